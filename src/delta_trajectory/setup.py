@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = 'delta_trajectory'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'tests']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Delta LADRC maintainers',
+    maintainer_email='maintainers@delta-ladrc.dev',
+    description='Delta robot reference trajectories and the trajectory node',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'trajectory = delta_trajectory.trajectory_node:main',
+        ],
+    },
+)
