@@ -1,0 +1,452 @@
+"""Kinematics of the 3-DOF Delta robot (REFERENCE.md section 1).
+
+Conventions: base plane z = 0, z up, platform below (p_z < 0); chain i at azimuth
+phi_i = 0, 120, 240 deg with u_i = (cos phi_i, sin phi_i, 0), t_i = (-sin phi_i, cos phi_i, 0);
+theta_i = 0 is a horizontal upper arm, theta_i > 0 points it down. Only a = R - r matters.
+
+Closure of chain i::
+
+    E_i = R u_i + L (cos theta_i u_i - sin theta_i e_z)          (elbow)
+    |p + r u_i - E_i| = l                                          (forearm length)
+
+Inverse (per chain, x_i = p.u_i - a, y_i = p.t_i, z = p_z)::
+
+    E cos(theta) + F sin(theta) + G = 0,  E = -2 L x_i,  F = 2 L z,
+    G = x_i^2 + y_i^2 + z^2 + L^2 - l^2,
+    theta_i = 2 atan((-F - sqrt(E^2 + F^2 - G^2)) / (G - E))       (elbow-out branch)
+
+Forward: the platform point p lies at distance l from the three centres C_i = E_i - r u_i;
+with c their circumcentre, rho = |C_1 - c| and n the unit normal with n_z < 0,
+p = c + sqrt(l^2 - rho^2) n.
+
+Velocity: s_i = p + r u_i - E_i, b_i = dE_i/dtheta_i = -L (sin theta_i u_i + cos theta_i e_z),
+A pdot = B thetad with A = [s_i^T], B = diag(s_i . b_i), J = A^-1 B, and
+Jdot thetad = A^-1 (Bdot thetad - Adot pdot) with sdot_i = pdot - b_i thetad_i,
+Bdot_ii = sdot_i . b_i + s_i . bdot_i, bdot_i = -L (cos theta_i u_i - sin theta_i e_z) thetad_i.
+
+Singularities: det B = 0 (arm and forearm aligned, workspace boundary) and det A = 0 (the three
+s_i coplanar). Guarded by cond(A) and the transmission measure min_i |s_i . b_i| / (l L).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from delta_sim.errors import SingularityError, UnreachableError
+from delta_sim.params import RobotParams
+
+__all__ = ["DeltaKinematics", "SingularityMeasures", "CHAIN_AZIMUTHS_RAD"]
+
+CHAIN_AZIMUTHS_RAD = np.array([0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0])
+_E_Z = np.array([0.0, 0.0, 1.0])
+
+
+class SingularityMeasures(NamedTuple):
+    """Distance-to-singularity measures of a joint configuration.
+
+    Attributes
+    ----------
+    condition_a : float
+        2-norm condition number of A = [s_i^T] (inf when det A = 0; >= 1).
+    transmission : float
+        min_i |s_i . b_i| / (l L) in [0, 1]; 0 when an arm and its forearm are aligned.
+    """
+
+    condition_a: float
+    transmission: float
+
+
+def _as_vec3(x: ArrayLike, name: str) -> NDArray[np.float64]:
+    v = np.asarray(x, dtype=float)
+    if v.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {v.shape}")
+    return v
+
+
+class DeltaKinematics:
+    """Inverse, forward and differential kinematics of a Delta robot.
+
+    Parameters
+    ----------
+    params : RobotParams
+        Geometry (R, r, L, l) and joint limits are used.
+    max_condition_a : float, optional
+        :meth:`check_regular` rejects cond(A) above this (default 20).
+    min_transmission : float, optional
+        :meth:`check_regular` rejects min |s_i . b_i| / (l L) below this (default 0.05).
+    """
+
+    def __init__(
+        self,
+        params: RobotParams,
+        max_condition_a: float = 20.0,
+        min_transmission: float = 0.05,
+    ) -> None:
+        if not max_condition_a > 1.0:
+            raise ValueError(f"max_condition_a must be in (1, inf), got {max_condition_a!r}")
+        if not 0.0 <= min_transmission < 1.0:
+            raise ValueError(f"min_transmission must be in [0, 1), got {min_transmission!r}")
+        self.params = params
+        self.max_condition_a = float(max_condition_a)
+        self.min_transmission = float(min_transmission)
+        self.R = params.base_radius_m
+        self.r = params.platform_radius_m
+        self.a = params.radius_difference_m
+        self.L = params.upper_arm_length_m
+        self.l = params.forearm_length_m
+        phi = CHAIN_AZIMUTHS_RAD
+        #: (3, 3) rows u_i
+        self.u = np.stack([np.cos(phi), np.sin(phi), np.zeros(3)], axis=1)
+        #: (3, 3) rows t_i
+        self.t = np.stack([-np.sin(phi), np.cos(phi), np.zeros(3)], axis=1)
+
+    # ---------------------------------------------------------------------------------
+    # inverse kinematics
+    # ---------------------------------------------------------------------------------
+    def inverse(self, p: ArrayLike, check_limits: bool = False) -> NDArray[np.float64]:
+        """Joint angles of the elbow-out branch for platform position ``p``.
+
+        Parameters
+        ----------
+        p : array_like, shape (3,)
+            Platform centre [m] in the base frame.
+        check_limits : bool, optional
+            Also raise if a joint falls outside [joint_min_rad, joint_max_rad].
+
+        Returns
+        -------
+        theta : ndarray, shape (3,)
+            Joint angles [rad], in (-pi, pi].
+
+        Raises
+        ------
+        UnreachableError
+            Naming the chain: the forearm cannot reach (E^2 + F^2 - G^2 < 0), or (with
+            ``check_limits``) the joint limit that is exceeded.
+        """
+        p = _as_vec3(p, "p")
+        if not np.all(np.isfinite(p)):
+            raise UnreachableError(f"platform position {p.tolist()} is not finite")
+        x = self.u @ p - self.a
+        y = self.t @ p
+        z = p[2]
+        L, l = self.L, self.l
+        E = -2.0 * L * x
+        F = np.full(3, 2.0 * L * z)
+        G = x * x + y * y + z * z + L * L - l * l
+        disc = E * E + F * F - G * G
+        theta = np.empty(3)
+        for i in range(3):
+            if disc[i] < 0.0:
+                dist = math.sqrt(x[i] ** 2 + y[i] ** 2 + z**2)
+                why = (
+                    "too far: the distance exceeds L + l"
+                    if dist > L
+                    else "too close: the forearm cannot fold back that far"
+                )
+                raise UnreachableError(
+                    f"point {np.round(p, 6).tolist()} m is unreachable for chain {i + 1} "
+                    f"(azimuth {math.degrees(CHAIN_AZIMUTHS_RAD[i]):.0f} deg): {why} "
+                    f"(E^2 + F^2 - G^2 = {disc[i]:.3e} < 0)"
+                )
+            half = math.atan2(-F[i] - math.sqrt(disc[i]), G[i] - E[i])
+            th = 2.0 * half
+            if th > math.pi:
+                th -= 2.0 * math.pi
+            elif th <= -math.pi:
+                th += 2.0 * math.pi
+            theta[i] = th
+        if check_limits:
+            self._check_limits(theta, p)
+        return theta
+
+    def _check_limits(self, theta: NDArray[np.float64], p: NDArray[np.float64]) -> None:
+        lo, hi = self.params.joint_min_rad, self.params.joint_max_rad
+        for i in range(3):
+            if not lo <= theta[i] <= hi:
+                raise UnreachableError(
+                    f"point {np.round(p, 6).tolist()} m needs joint {i + 1} at "
+                    f"{math.degrees(theta[i]):.2f} deg, outside the joint range "
+                    f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+                )
+
+    def inverse_batch(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Vectorised :meth:`inverse` (no limit check).
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            Platform positions [m].
+
+        Returns
+        -------
+        theta : ndarray, shape (n, 3)
+            Joint angles [rad].
+
+        Raises
+        ------
+        UnreachableError
+            Naming the first unreachable row and chain.
+        """
+        P = np.asarray(points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"points must have shape (n, 3), got {P.shape}")
+        x = P @ self.u.T - self.a
+        y = P @ self.t.T
+        z = P[:, 2:3]
+        L, l = self.L, self.l
+        E = -2.0 * L * x
+        F = 2.0 * L * z
+        G = x * x + y * y + z * z + L * L - l * l
+        disc = E * E + F * F - G * G
+        bad = ~(disc >= 0.0)
+        if np.any(bad):
+            k, i = map(int, np.argwhere(bad)[0])
+            raise UnreachableError(
+                f"point {k} = {np.round(P[k], 6).tolist()} m is unreachable for chain {i + 1} "
+                f"(E^2 + F^2 - G^2 = {disc[k, i]:.3e} < 0)"
+            )
+        th = 2.0 * np.arctan2(-F - np.sqrt(disc), G - E)
+        return np.where(th > math.pi, th - 2.0 * math.pi, np.where(th <= -math.pi, th + 2.0 * math.pi, th))
+
+    # ---------------------------------------------------------------------------------
+    # forward kinematics
+    # ---------------------------------------------------------------------------------
+    def elbows(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """Elbow points E_i [m], shape (3, 3) (row i = chain i)."""
+        th = _as_vec3(theta, "theta")
+        c = np.cos(th)[:, None]
+        s = np.sin(th)[:, None]
+        return self.R * self.u + self.L * (c * self.u - s * _E_Z)
+
+    def forward(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """Platform position for joint angles ``theta`` (circumcentre form).
+
+        Parameters
+        ----------
+        theta : array_like, shape (3,)
+            Joint angles [rad].
+
+        Returns
+        -------
+        p : ndarray, shape (3,)
+            Platform centre [m], the assembly below the sphere centres.
+
+        Raises
+        ------
+        UnreachableError
+            If the chains cannot be closed (circumradius > l).
+        SingularityError
+            If the three sphere centres are collinear.
+        """
+        th = _as_vec3(theta, "theta")
+        if not np.all(np.isfinite(th)):
+            raise UnreachableError(f"joint angles {th.tolist()} are not finite")
+        C = self.elbows(th) - self.r * self.u
+        a = C[0] - C[2]
+        b = C[1] - C[2]
+        axb = np.cross(a, b)
+        n2 = float(axb @ axb)
+        if n2 < 1e-24:
+            raise SingularityError(
+                f"joint angles {th.tolist()} rad put the three sphere centres on a line"
+            )
+        offset = np.cross((a @ a) * b - (b @ b) * a, axb) / (2.0 * n2)
+        c = C[2] + offset
+        rho2 = float(offset @ offset)
+        h2 = self.l * self.l - rho2
+        if h2 < 0.0:
+            raise UnreachableError(
+                f"joint angles {th.tolist()} rad cannot be assembled: the elbows are "
+                f"{math.sqrt(rho2):.4f} m from their circumcentre, more than l = {self.l} m"
+            )
+        n = axb / math.sqrt(n2)
+        if n[2] > 0.0:
+            n = -n
+        return c + math.sqrt(h2) * n
+
+    def forward_batch(self, thetas: ArrayLike) -> NDArray[np.float64]:
+        """Vectorised :meth:`forward`: shape (n, 3) joint angles [rad] -> (n, 3) positions [m].
+
+        Raises
+        ------
+        UnreachableError, SingularityError
+            As :meth:`forward`, naming the first bad row.
+        """
+        T = np.asarray(thetas, dtype=float)
+        if T.ndim != 2 or T.shape[1] != 3:
+            raise ValueError(f"thetas must have shape (n, 3), got {T.shape}")
+        c = np.cos(T)[:, :, None]
+        s = np.sin(T)[:, :, None]
+        C = self.R * self.u + self.L * (c * self.u - s * _E_Z) - self.r * self.u  # (n,3,3)
+        a = C[:, 0] - C[:, 2]
+        b = C[:, 1] - C[:, 2]
+        axb = np.cross(a, b)
+        n2 = np.einsum("ij,ij->i", axb, axb)
+        if np.any(n2 < 1e-24):
+            k = int(np.argmax(n2 < 1e-24))
+            raise SingularityError(f"row {k}: the three sphere centres are on a line")
+        aa = np.einsum("ij,ij->i", a, a)[:, None]
+        bb = np.einsum("ij,ij->i", b, b)[:, None]
+        offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2[:, None])
+        h2 = self.l * self.l - np.einsum("ij,ij->i", offset, offset)
+        if np.any(~(h2 >= 0.0)):
+            k = int(np.argmax(~(h2 >= 0.0)))
+            raise UnreachableError(f"row {k}: joint angles {T[k].tolist()} cannot be assembled")
+        n = axb / np.sqrt(n2)[:, None]
+        n = np.where(n[:, 2:3] > 0.0, -n, n)
+        return C[:, 2] + offset + np.sqrt(h2)[:, None] * n
+
+    # ---------------------------------------------------------------------------------
+    # differential kinematics
+    # ---------------------------------------------------------------------------------
+    def _terms(self, th: NDArray[np.float64], p: NDArray[np.float64]):
+        c = np.cos(th)[:, None]
+        s = np.sin(th)[:, None]
+        Epts = self.R * self.u + self.L * (c * self.u - s * _E_Z)
+        S = p + self.r * self.u - Epts  # rows s_i
+        Bv = -self.L * (s * self.u + c * _E_Z)  # rows b_i
+        sb = np.einsum("ij,ij->i", S, Bv)
+        return S, Bv, sb
+
+    def jacobian(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """J = A^-1 B with pdot = J thetad.
+
+        Parameters
+        ----------
+        theta : array_like, shape (3,)
+            Joint angles [rad].
+
+        Returns
+        -------
+        J : ndarray, shape (3, 3)
+            [m/rad]; column i is dp/dtheta_i.
+        """
+        th = _as_vec3(theta, "theta")
+        p = self.forward(th)
+        S, _, sb = self._terms(th, p)
+        return np.linalg.solve(S, np.diag(sb))
+
+    def jdot_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
+        """Jdot thetad, the velocity-product part of the platform acceleration.
+
+        Parameters
+        ----------
+        theta : array_like, shape (3,)
+            Joint angles [rad].
+        thetad : array_like, shape (3,)
+            Joint rates [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            [m/s^2]; pdd = J thetadd + Jdot thetad.
+        """
+        th = _as_vec3(theta, "theta")
+        qd = _as_vec3(thetad, "thetad")
+        p = self.forward(th)
+        S, Bv, sb = self._terms(th, p)
+        J = np.linalg.solve(S, np.diag(sb))
+        pd = J @ qd
+        c = np.cos(th)[:, None]
+        s = np.sin(th)[:, None]
+        Bdotv = -self.L * (c * self.u - s * _E_Z) * qd[:, None]  # rows bdot_i
+        Sdot = pd - Bv * qd[:, None]
+        bdot_diag = np.einsum("ij,ij->i", Sdot, Bv) + np.einsum("ij,ij->i", S, Bdotv)
+        rhs = bdot_diag * qd - Sdot @ pd
+        return np.linalg.solve(S, rhs)
+
+    def platform_velocity(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
+        """pdot = J thetad [m/s], shape (3,)."""
+        return self.jacobian(theta) @ _as_vec3(thetad, "thetad")
+
+    def joint_velocity(self, theta: ArrayLike, pdot: ArrayLike) -> NDArray[np.float64]:
+        """thetad = B^-1 A pdot [rad/s] for a platform velocity ``pdot`` [m/s], shape (3,).
+
+        Raises
+        ------
+        SingularityError
+            If an arm and its forearm are aligned (B singular).
+        """
+        th = _as_vec3(theta, "theta")
+        p = self.forward(th)
+        S, _, sb = self._terms(th, p)
+        if np.any(np.abs(sb) < 1e-12 * self.l * self.L):
+            raise SingularityError(f"B is singular at theta = {th.tolist()} rad")
+        return (S @ _as_vec3(pdot, "pdot")) / sb
+
+    def joint_acceleration(
+        self, theta: ArrayLike, thetad: ArrayLike, pdd: ArrayLike
+    ) -> NDArray[np.float64]:
+        """thetadd = J^-1 (pdd - Jdot thetad) [rad/s^2] for a platform acceleration [m/s^2]."""
+        th = _as_vec3(theta, "theta")
+        J = self.jacobian(th)
+        return np.linalg.solve(J, _as_vec3(pdd, "pdd") - self.jdot_qd(th, thetad))
+
+    # ---------------------------------------------------------------------------------
+    # singularities and workspace
+    # ---------------------------------------------------------------------------------
+    def singularity_measures(self, theta: ArrayLike) -> SingularityMeasures:
+        """cond(A) and min_i |s_i . b_i| / (l L) at ``theta`` [rad].
+
+        Raises
+        ------
+        UnreachableError, SingularityError
+            If ``theta`` cannot be assembled (see :meth:`forward`).
+        """
+        th = _as_vec3(theta, "theta")
+        p = self.forward(th)
+        S, _, sb = self._terms(th, p)
+        cond = float(np.linalg.cond(S))
+        if not math.isfinite(cond):
+            cond = math.inf
+        return SingularityMeasures(cond, float(np.min(np.abs(sb))) / (self.l * self.L))
+
+    def check_regular(self, theta: ArrayLike) -> SingularityMeasures:
+        """Raise unless ``theta`` is at a safe distance from both kinds of singularity.
+
+        Returns
+        -------
+        SingularityMeasures
+            The measures, when they pass.
+
+        Raises
+        ------
+        SingularityError
+            Naming the measure, its value and the threshold (and the chain for B).
+        """
+        th = _as_vec3(theta, "theta")
+        try:
+            meas = self.singularity_measures(th)
+        except SingularityError:
+            raise
+        if meas.condition_a > self.max_condition_a:
+            raise SingularityError(
+                f"theta = {np.round(th, 6).tolist()} rad is near a parallel (det A = 0) "
+                f"singularity: cond(A) = {meas.condition_a:.4g} > {self.max_condition_a:g}"
+            )
+        if meas.transmission < self.min_transmission:
+            p = self.forward(th)
+            _, _, sb = self._terms(th, p)
+            i = int(np.argmin(np.abs(sb)))
+            raise SingularityError(
+                f"theta = {np.round(th, 6).tolist()} rad is near a serial (det B = 0) "
+                f"singularity: chain {i + 1} arm and forearm nearly aligned, "
+                f"|s.b|/(l L) = {meas.transmission:.4g} < {self.min_transmission:g}"
+            )
+        return meas
+
+    def is_reachable(self, p: ArrayLike, check_singularity: bool = True) -> bool:
+        """True when ``p`` [m] has an IK solution within the joint limits (and, by default,
+        passes :meth:`check_regular`)."""
+        try:
+            th = self.inverse(p, check_limits=True)
+            if check_singularity:
+                self.check_regular(th)
+        except (UnreachableError, SingularityError):
+            return False
+        return True
