@@ -17,5 +17,7 @@ if [ -f "$REPO_ROOT/install/local_setup.bash" ]; then
     _delta_nounset=0; case $- in *u*) _delta_nounset=1; set +u;; esac
     # shellcheck disable=SC1091
     . "$REPO_ROOT/install/local_setup.bash"
-    [ "$_delta_nounset" = 1 ] && set -u
+    if [ "$_delta_nounset" = 1 ]; then set -u; fi
+    unset _delta_nounset
 fi
+true
