@@ -1,0 +1,332 @@
+"""Plant simulator node: owns simulated time, integrates the Delta robot, publishes its state.
+
+Lockstep (default), step k with t_k = k h:
+  publish /clock = t_k and /joint_states stamped t_k (measured angles, true velocities, the torque
+  applied over the previous period); wait until /jointN/effort_command stamped t_k has arrived
+  from every joint; integrate one period with those torques held (delta_sim.plant.Plant.step);
+  k <- k + 1. A step that is not complete after ``resend_after_s`` is published again (the
+  controllers and the trajectory node answer a repeated stamp with the message they already sent,
+  so nothing is computed twice); after ``step_timeout_s`` the plant names the joints whose effort
+  is missing and exits with code 1.
+Realtime: a wall-clock timer advances the plant by as many periods as the wall clock says,
+holding the latest command received from each joint (zero-order hold), and measures command age
+(wall time from publishing the state a command answers to applying it) and deadline misses
+(a period integrated without the command computed for it). Statistics are logged at the end and
+written as JSON when ``timing_report`` names a file.
+
+Off the critical path, after each state: /platform_pose (FK of the measured joints),
+/plant/disturbance (the injected torque d(t_k)), and /robot_markers at ``marker_rate_hz``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from delta_sim.closed_loop import SensorModel
+from delta_sim.disturbance import disturbance_from_config
+from delta_sim.errors import DeltaSimError
+from delta_sim.kinematics import DeltaKinematics
+from delta_sim.params import load_robot_params
+from delta_sim.plant import Plant
+from delta_sim.realtime_stats import LoopTimingStats
+from delta_sim.ros.markers import robot_marker_array
+from delta_sim.ros.params import ParamSpec, ParameterError, declare_parameters
+from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
+from delta_sim.ros.run import run_node
+
+JOINTS = ("joint1", "joint2", "joint3")
+
+PARAMS = (
+    ParamSpec("robot_config", "", "robot parameter file (YAML, key robot:); empty: config/robot.yaml"),
+    ParamSpec("payload_scale", 1.0, "true payload = scale x robot.yaml payload [-]", 0.0, 100.0),
+    ParamSpec("mode", "lockstep", "time mode", choices=("lockstep", "realtime")),
+    ParamSpec("control_period_s", 0.001, "control period h [s]", 1e-5, 0.1),
+    ParamSpec("physics_substeps", 5, "RK4 substeps per control period [-]", 1, 1000),
+    ParamSpec("duration_s", 0.0, "simulated time to run, then exit 0; 0: until stopped [s]",
+              0.0, 1e6),
+    ParamSpec("initial_positions_rad", [0.0, 0.0, 0.0], "start joint angles, at rest [rad]"),
+    ParamSpec("disturbance_type", "none", "injected disturbance torque d(t)",
+              choices=("none", "triangle", "step")),
+    ParamSpec("disturbance_amplitude_nm", [0.0, 0.0, 0.0], "disturbance amplitude per joint [N m]"),
+    ParamSpec("disturbance_frequency_hz", 1.0, "triangle-wave frequency [Hz]", 0.0, 1000.0),
+    ParamSpec("disturbance_phase_rad", [0.0, 0.0, 0.0], "triangle-wave phase per joint [rad]"),
+    ParamSpec("disturbance_start_s", 0.0, "step disturbance start time [s]", 0.0, 1e6),
+    ParamSpec("sensor_noise_std_rad", 0.0, "joint-angle noise standard deviation [rad]", 0.0, 1.0),
+    ParamSpec("sensor_quantization_rad", 0.0, "joint-angle quantizer step (0: none) [rad]",
+              0.0, 1.0),
+    ParamSpec("sensor_seed", 0, "seed of the measurement noise [-]", 0, 2**31 - 1),
+    ParamSpec("step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]",
+              0.01, 3600.0),
+    ParamSpec("resend_after_s", 0.5, "lockstep: publish an incomplete step again after [s]",
+              0.001, 3600.0),
+    ParamSpec("startup_timeout_s", 60.0, "wall time to wait for every participant [s]",
+              0.1, 3600.0),
+    ParamSpec("settle_s", 0.5, "wall time between all participants seen and step 0 [s]",
+              0.0, 60.0),
+    ParamSpec("wait_for_reference", True, "wait for a /joint_reference publisher before step 0"),
+    ParamSpec("extra_subscribers", 0, "further /joint_states subscribers to wait for "
+              "(for example a recorder) [-]", 0, 100),
+    ParamSpec("marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]",
+              0.0, 1000.0),
+    ParamSpec("progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]",
+              0.0, 3600.0),
+    ParamSpec("timing_report", "", "realtime: write loop-timing statistics to this JSON file"),
+)
+
+
+def stamp_from_ns(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def ns_from_stamp(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class PlantNode(Node):
+    """The plant: physics from delta_sim.plant, time and I/O here."""
+
+    def __init__(self) -> None:
+        super().__init__("plant")
+        self.exit_code = 0
+        p = declare_parameters(self, PARAMS)
+        self.p = p
+        robot = load_robot_params(p["robot_config"] or None)
+        robot = robot.with_payload(robot.payload_mass_kg * p["payload_scale"])
+        self.disturbance = disturbance_from_config({
+            "type": p["disturbance_type"],
+            "amplitude_nm": list(p["disturbance_amplitude_nm"]),
+            "frequency_hz": p["disturbance_frequency_hz"],
+            "phase_rad": list(p["disturbance_phase_rad"]),
+            "start_s": p["disturbance_start_s"],
+        })
+        self.h = p["control_period_s"]
+        self.period_ns = int(round(self.h * 1e9))
+        self.plant = Plant(robot, control_period_s=self.h, substeps=p["physics_substeps"],
+                           disturbance=self.disturbance)
+        self.kinematics = DeltaKinematics(robot)
+        self.sensor = SensorModel(p["sensor_noise_std_rad"], p["sensor_quantization_rad"],
+                                  p["sensor_seed"]).make()
+        q0 = np.asarray(p["initial_positions_rad"], dtype=float)
+        if q0.shape != (3,) or not np.all(np.isfinite(q0)):
+            raise ParameterError("parameter 'initial_positions_rad' must be 3 finite angles [rad]")
+        self.x = np.concatenate([q0, np.zeros(3)])
+        self.applied = np.zeros(3)
+        self.last_steps = int(round(p["duration_s"] / self.h)) if p["duration_s"] > 0 else None
+        self.k = 0
+        self.marker_every = (max(1, int(round(1.0 / (p["marker_rate_hz"] * self.h))))
+                             if p["marker_rate_hz"] > 0 else 0)
+        self.path: list[np.ndarray] = []
+
+        self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self.pub_state = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+        self.pub_pose = self.create_publisher(PointStamped, "/platform_pose", CONTROL_QOS)
+        self.pub_dist = self.create_publisher(JointState, "/plant/disturbance", CONTROL_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, "/robot_markers", MARKER_QOS)
+        self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
+        self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
+        self.latest: dict[str, tuple[float, int]] = {}   # realtime: joint -> (effort, stamp_ns)
+        for index, joint in enumerate(JOINTS):
+            self.create_subscription(JointState, self.effort_topics[joint],
+                                     lambda msg, j=joint: self.on_effort(j, msg), CONTROL_QOS)
+
+        self.state_msg = JointState(name=list(JOINTS))
+        self.clock_msg = ClockMsg()
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.started = False
+        self.t_wait_start = time.monotonic()
+        self.t_all_seen: float | None = None
+        self.t_step_published = 0.0
+        self.t_run_start = 0.0
+        self.t_last_progress = 0.0
+        self.published_wall_ns: dict[int, int] = {}
+        self.timing = LoopTimingStats(self.h)
+        self.supervisor = self.create_timer(0.05, self.supervise, clock=self.wall)
+        self.get_logger().info(
+            f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
+            f"{p['physics_substeps']}, duration={p['duration_s']:g} s, "
+            f"disturbance={p['disturbance_type']}, payload={robot.payload_mass_kg:g} kg")
+
+    # ----------------------------------------------------------------- start-up and supervision
+    def missing_participants(self) -> list[str]:
+        missing = [f"{j} (no publisher on {t})" for j, t in self.effort_topics.items()
+                   if self.count_publishers(t) < 1]
+        if self.p["wait_for_reference"] and self.count_publishers("/joint_reference") < 1:
+            missing.append("trajectory (no publisher on /joint_reference)")
+        wanted = len(JOINTS) + self.p["extra_subscribers"]
+        have = self.count_subscribers("/joint_states")
+        if have < wanted:
+            missing.append(f"/joint_states subscribers ({have} of {wanted})")
+        return missing
+
+    def supervise(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            missing = self.missing_participants()
+            if missing:
+                self.t_all_seen = None
+                if now - self.t_wait_start > self.p["startup_timeout_s"]:
+                    self.fail(f"start-up timeout after {self.p['startup_timeout_s']:g} s; "
+                              f"missing: {', '.join(missing)}")
+                return
+            if self.t_all_seen is None:
+                self.t_all_seen = now
+            if now - self.t_all_seen < self.p["settle_s"]:
+                return
+            self.start()
+            return
+        if self.p["progress_period_s"] > 0 and now - self.t_last_progress >= self.p["progress_period_s"]:
+            self.t_last_progress = now
+            sim_t = self.k * self.h
+            rtf = sim_t / max(now - self.t_run_start, 1e-9)
+            self.get_logger().info(f"progress: t = {sim_t:.3f} s, real-time factor {rtf:.2f}")
+        if self.p["mode"] != "lockstep":
+            return
+        waited = now - self.t_step_published
+        if waited > self.p["step_timeout_s"]:
+            missing = [j for j, v in self.efforts.items() if v is None]
+            self.fail(f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
+                      f"after {waited:.1f} s from: {', '.join(missing)}")
+        elif waited > self.p["resend_after_s"] and self.started:
+            self.publish_state(resend=True)
+
+    def start(self) -> None:
+        self.started = True
+        self.t_run_start = self.t_last_progress = time.monotonic()
+        self.get_logger().info("all participants connected; starting at t = 0")
+        self.publish_state()
+        if self.p["mode"] == "realtime":
+            self.rt_next = 1
+            self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
+
+    def fail(self, message: str) -> None:
+        self.get_logger().error(message)
+        self.finish(1)
+
+    def finish(self, code: int) -> None:
+        if self.p["mode"] == "realtime":
+            self.report_timing()
+        self.exit_code = code
+        self.context.try_shutdown()
+
+    # ----------------------------------------------------------------- publishing
+    def publish_state(self, resend: bool = False) -> None:
+        stamp_ns = self.k * self.period_ns
+        if not resend:
+            measured = self.sensor.measure(self.x[:3])
+            stamp = stamp_from_ns(stamp_ns)
+            self.clock_msg.clock = stamp
+            self.state_msg.header.stamp = stamp
+            self.state_msg.position = measured.tolist()
+            self.state_msg.velocity = self.x[3:].tolist()
+            self.state_msg.effort = self.applied.tolist()
+        self.t_step_published = time.monotonic()
+        self.published_wall_ns[stamp_ns] = time.monotonic_ns()
+        self.pub_clock.publish(self.clock_msg)
+        self.pub_state.publish(self.state_msg)
+        if not resend:
+            self.publish_auxiliary(stamp_ns)
+
+    def publish_auxiliary(self, stamp_ns: int) -> None:
+        t = self.k * self.h
+        stamp = self.state_msg.header.stamp
+        try:
+            p = self.kinematics.forward(np.asarray(self.state_msg.position))
+        except DeltaSimError:
+            p = np.full(3, np.nan)
+        pose = PointStamped()
+        pose.header.stamp = stamp
+        pose.header.frame_id = "base"
+        pose.point.x, pose.point.y, pose.point.z = (float(v) for v in p)
+        self.pub_pose.publish(pose)
+        dist = JointState(name=list(JOINTS))
+        dist.header.stamp = stamp
+        dist.effort = [float(v) for v in self.disturbance.torque(t)]
+        self.pub_dist.publish(dist)
+        if self.marker_every and self.k % self.marker_every == 0 and np.all(np.isfinite(p)):
+            self.path.append(p)
+            del self.path[:-400]
+            self.pub_markers.publish(robot_marker_array(
+                self.kinematics, self.x[:3], p, self.path, stamp))
+
+    # ----------------------------------------------------------------- lockstep
+    def on_effort(self, joint: str, msg: JointState) -> None:
+        if not msg.effort:
+            return
+        stamp_ns = ns_from_stamp(msg.header.stamp)
+        effort = float(msg.effort[0])
+        if self.p["mode"] == "realtime":
+            self.latest[joint] = (effort, stamp_ns)
+            return
+        if not self.started or stamp_ns != self.k * self.period_ns:
+            return                                   # a repeat of an earlier step
+        self.efforts[joint] = effort
+        if all(v is not None for v in self.efforts.values()):
+            self.advance(np.array([self.efforts[j] for j in JOINTS]))
+            for j in JOINTS:
+                self.efforts[j] = None
+            self.after_step()
+
+    def advance(self, tau: np.ndarray) -> None:
+        limit = self.plant.torque_limit_nm
+        self.applied = np.clip(np.where(np.isfinite(tau), tau, 0.0), -limit, limit)
+        self.x = self.plant.step(self.k * self.h, self.x, tau)
+        self.published_wall_ns.pop(self.k * self.period_ns, None)
+        self.k += 1
+
+    def after_step(self) -> None:
+        if not np.all(np.isfinite(self.x)):
+            self.publish_state()
+            self.fail(f"plant state became non-finite at t = {self.k * self.h:.4f} s")
+            return
+        self.publish_state()
+        if self.last_steps is not None and self.k >= self.last_steps:
+            self.get_logger().info(f"finished: t = {self.k * self.h:.3f} s simulated in "
+                                   f"{time.monotonic() - self.t_run_start:.2f} s wall")
+            self.finish(0)
+
+    # ----------------------------------------------------------------- realtime
+    def realtime_tick(self) -> None:
+        due = int((time.monotonic() - self.t_run_start) / self.h)
+        while self.rt_next <= due and self.context.ok():
+            wanted_ns = self.k * self.period_ns
+            tau = np.zeros(3)
+            now_ns = time.monotonic_ns()
+            for i, joint in enumerate(JOINTS):
+                effort, stamp_ns = self.latest.get(joint, (0.0, -1))
+                tau[i] = effort
+                sent = self.published_wall_ns.get(stamp_ns)
+                self.timing.add_command(joint, fresh=stamp_ns == wanted_ns,
+                                        age_s=(now_ns - sent) * 1e-9 if sent else math.nan)
+            self.timing.add_period(late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h)
+            self.rt_next += 1
+            self.advance(tau)
+            for stale in [s for s in self.published_wall_ns if s < wanted_ns - 100 * self.period_ns]:
+                del self.published_wall_ns[stale]
+            self.after_step()
+
+    def report_timing(self) -> None:
+        summary = self.timing.summary()
+        self.get_logger().info("realtime loop timing: " + json.dumps(summary))
+        if self.p["timing_report"]:
+            with open(self.p["timing_report"], "w") as stream:
+                json.dump(summary, stream, indent=2)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PlantNode, args, config_errors=(ValueError, DeltaSimError))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,40 @@
+"""The Jazzy node ``main()`` skeleton, with configuration errors turned into one-line refusals."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+EXIT_CONFIG = 2
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None,
+             config_errors: tuple[type[BaseException], ...] = (ValueError,)) -> int:
+    """Create the node with ``factory`` and spin it until shutdown.
+
+    Returns the process exit code: the node's ``exit_code`` attribute (0 by default), or
+    ``EXIT_CONFIG`` when construction raised one of ``config_errors`` (the message is printed as
+    one line naming the parameter).
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = factory()
+        except config_errors as error:
+            print(f"[refused] {error}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return int(getattr(node, "exit_code", 0) or 0)

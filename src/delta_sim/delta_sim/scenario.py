@@ -1,0 +1,138 @@
+"""Scenario files: one run's configuration, shared by the offline simulator and the bring-up.
+
+A scenario (``config/scenarios/NAME.yaml``, top-level key ``scenario:``) says which controller
+runs, on which trajectory, with which disturbance, model error, sensor, time mode and duration,
+and where the bag goes. ``scripts/simulate`` runs it offline (both controllers side by side);
+``scripts/bringup`` runs it through the node graph with the controller it names.
+
+Model error is expressed against the nominal model the controllers are tuned on:
+``payload_scale`` multiplies the payload mass of the *true* plant (2.0 = payload +100 %), and
+``b0_scale`` multiplies the b0 the LADRC controllers are given (0.5 = b0 -50 %).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from delta_sim.closed_loop import SensorModel
+from delta_sim.errors import ConfigError
+
+CONTROLLERS = ("ladrc", "pid")
+MODES = ("lockstep", "realtime")
+
+
+def repo_config_dir() -> Path:
+    """The repository's ``config/`` directory (this file lives in src/delta_sim/delta_sim/)."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "config" / "robot.yaml").is_file():
+            return parent / "config"
+    raise ConfigError(f"cannot find config/robot.yaml above {here}")
+
+
+@dataclass(frozen=True)
+class ModelError:
+    """Deliberate mismatch between the true plant and what the controllers assume."""
+
+    payload_scale: float = 1.0   # -, >= 0; true payload = scale * robot.yaml payload
+    b0_scale: float = 1.0        # -, > 0; LADRC b0 = scale * b0 of the nominal model
+
+    def __post_init__(self) -> None:
+        if not self.payload_scale >= 0.0:
+            raise ConfigError(f"model_error.payload_scale must be >= 0, got {self.payload_scale}")
+        if not self.b0_scale > 0.0:
+            raise ConfigError(f"model_error.b0_scale must be > 0, got {self.b0_scale}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run. Paths are resolved against the repository's config directory."""
+
+    name: str                                   # used for bag and report names
+    trajectory: str                             # key in config/trajectories.yaml
+    controller: str = "ladrc"                   # ladrc | pid (bring-up; simulate runs both)
+    duration_s: float = 4.0                     # s, > 0; simulated time after t = 0
+    mode: str = "lockstep"                      # lockstep | realtime
+    control_period_s: float = 0.001             # s, (0, 0.1]; controller sample time h
+    physics_substeps: int = 5                   # -, >= 1; RK4 substeps per control period
+    disturbance: dict = field(default_factory=lambda: {"type": "none"})
+    model_error: ModelError = field(default_factory=ModelError)
+    sensor: SensorModel = field(default_factory=SensorModel)
+    record: bool = True                         # bring-up records a bag
+    output_dir: str = "runs"                    # bags go to OUTPUT_DIR/NAME-CONTROLLER-...
+    robot_config: str = "robot.yaml"            # relative to config/
+    controllers_config: str = "controllers.yaml"
+    trajectories_config: str = "trajectories.yaml"
+    step_timeout_s: float = 10.0                # s, > 0; lockstep: wall time to wait per step
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"scenario.controller must be one of {CONTROLLERS}, "
+                              f"got {self.controller!r}")
+        if self.mode not in MODES:
+            raise ConfigError(f"scenario.mode must be one of {MODES}, got {self.mode!r}")
+        if not self.duration_s > 0.0:
+            raise ConfigError(f"scenario.duration_s must be > 0 s, got {self.duration_s}")
+        if not 0.0 < self.control_period_s <= 0.1:
+            raise ConfigError("scenario.control_period_s must be in (0, 0.1] s, "
+                              f"got {self.control_period_s}")
+        if int(self.physics_substeps) != self.physics_substeps or self.physics_substeps < 1:
+            raise ConfigError("scenario.physics_substeps must be an integer >= 1, "
+                              f"got {self.physics_substeps}")
+        if not self.step_timeout_s > 0.0:
+            raise ConfigError(f"scenario.step_timeout_s must be > 0 s, got {self.step_timeout_s}")
+
+    def config_path(self, which: str) -> Path:
+        """Absolute path of ``robot_config``, ``controllers_config`` or ``trajectories_config``."""
+        value = Path(getattr(self, which))
+        return value if value.is_absolute() else repo_config_dir() / value
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods in the run."""
+        return int(round(self.duration_s / self.control_period_s))
+
+
+_NESTED = {"model_error": ModelError, "sensor": SensorModel}
+
+
+def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenario:
+    """Build a Scenario from the mapping under ``scenario:``, refusing unknown keys by name."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping under 'scenario:'")
+    known = {f.name for f in fields(Scenario)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
+    kwargs = dict(data)
+    for key, cls in _NESTED.items():
+        if key in kwargs:
+            sub = kwargs[key] or {}
+            sub_known = {f.name for f in fields(cls)}
+            sub_unknown = sorted(set(sub) - sub_known)
+            if sub_unknown:
+                raise ConfigError(f"{source}: unknown key(s) {sub_unknown} in {key}; "
+                                  f"known: {sorted(sub_known)}")
+            kwargs[key] = cls(**sub)
+    for required in ("name", "trajectory"):
+        if required not in kwargs:
+            raise ConfigError(f"{source}: missing key '{required}'")
+    return Scenario(**kwargs)
+
+
+def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
+    """Load ``config/scenarios/NAME.yaml``; ``overrides`` replace top-level keys."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"scenario file not found: {path}")
+    with path.open() as stream:
+        document = yaml.safe_load(stream) or {}
+    if set(document) != {"scenario"}:
+        raise ConfigError(f"{path}: expected exactly one top-level key 'scenario'")
+    data = dict(document["scenario"])
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    return scenario_from_dict(data, source=str(path))
