@@ -142,11 +142,15 @@ class DeltaKinematics:
         theta = np.empty(3)
         for i in range(3):
             if disc[i] < 0.0:
+                # The elbow moves on a circle of radius L about the joint axis; the platform
+                # joint, seen from chain i's axis point, is at distance dist.
                 dist = math.sqrt(x[i] ** 2 + y[i] ** 2 + z**2)
                 why = (
-                    "too far: the distance exceeds L + l"
+                    f"too far: the platform joint is {dist:.4f} m from the joint axis and the "
+                    f"forearm (l = {l} m) cannot reach the elbow circle (L = {L} m)"
                     if dist > L
-                    else "too close: the forearm cannot fold back that far"
+                    else f"too close: the platform joint is {dist:.4f} m from the joint axis, "
+                    f"and the forearm (l = {l} m) is too long to meet the elbow circle (L = {L} m)"
                 )
                 raise UnreachableError(
                     f"point {np.round(p, 6).tolist()} m is unreachable for chain {i + 1} "
