@@ -280,7 +280,8 @@ def _deriv(x, tau, d, pv, k):  # pragma: no cover - compiled
 def rk4_step(x, tau_cmd, dist, period, substeps, pv, x_out):  # pragma: no cover - compiled
     """One control period of fixed-step RK4 under the held, saturated torque.
 
-    x: (6,) state [theta, thetad]; tau_cmd: (3,) commanded torque [N m];
+    x: (6,) state [theta, thetad]; tau_cmd: (3,) commanded torque [N m], saturated here
+    (non-finite components apply 0);
     dist: (2 substeps + 1, 3) disturbance torque at t + k h/2, h = period / substeps;
     pv: packed parameters; x_out: (6,) result. Returns False if the state went non-finite
     or through a configuration the kernel cannot evaluate.
@@ -289,7 +290,9 @@ def rk4_step(x, tau_cmd, dist, period, substeps, pv, x_out):  # pragma: no cover
     tau = np.empty(3)
     for i in range(3):
         v = tau_cmd[i]
-        if v > lim:
+        if not math.isfinite(v):  # a broken command drives nothing
+            v = 0.0
+        elif v > lim:
             v = lim
         elif v < -lim:
             v = -lim

@@ -1,0 +1,204 @@
+"""External disturbance torques d(t) injected at the joints.
+
+The plant integrates M thetadd + C thetad + G + F = tau + d(t) (CONTRACTS.md sign), so a
+positive d_i pushes joint i towards positive theta_i (arm down). Models, per joint i:
+
+- :class:`NoDisturbance`:     d_i(t) = 0
+- :class:`TriangleWave`:      d_i(t) = A_i tri(2 pi f t + phase_i),
+  tri(x) = (2/pi) asin(sin x), a zero-mean triangle of peak 1 in phase with sin x
+- :class:`StepDisturbance`:   d_i(t) = A_i for t >= t_0, else 0
+
+Each model is a frozen dataclass with ``torque(t) -> (3,)`` and a vectorised
+``torque_many(ts) -> (n, 3)`` (the plant reads d at the RK4 stage times in one call).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Protocol, Sequence, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from delta_sim.errors import ConfigError
+
+__all__ = [
+    "Disturbance",
+    "NoDisturbance",
+    "TriangleWave",
+    "StepDisturbance",
+    "disturbance_from_config",
+    "DISTURBANCE_TYPES",
+]
+
+PerJoint = Union[float, Sequence[float]]
+
+
+class Disturbance(Protocol):
+    """Anything with ``torque(t) -> (3,)`` [N m]."""
+
+    def torque(self, t: float) -> NDArray[np.float64]: ...
+
+
+def _per_joint(value: Any, name: str) -> tuple[float, float, float]:
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (3,))
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"disturbance '{name}' must be a number or 3 numbers, got {value!r}"
+        ) from None
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"disturbance '{name}' must be finite, got {value!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _finite(value: Any, name: str, lower: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ConfigError(f"disturbance '{name}' must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or (lower is not None and v < lower):
+        rng = f"[{lower:g}, inf)" if lower is not None else "(-inf, inf)"
+        raise ConfigError(f"disturbance '{name}' = {value!r} is outside {rng}")
+    return v
+
+
+@dataclass(frozen=True)
+class NoDisturbance:
+    """d(t) = 0."""
+
+    def torque(self, t: float) -> NDArray[np.float64]:
+        """Zero torque [N m], shape (3,)."""
+        return np.zeros(3)
+
+    def torque_many(self, ts: ArrayLike) -> NDArray[np.float64]:
+        """Zero torque [N m], shape (n, 3)."""
+        return np.zeros((np.size(ts), 3))
+
+
+@dataclass(frozen=True)
+class TriangleWave:
+    """Zero-mean triangular wave per joint, d_i = A_i tri(2 pi f t + phase_i).
+
+    Parameters
+    ----------
+    amplitude_nm : float or sequence of 3 floats
+        Peak torque A_i [N m] (sign allowed), broadcast to the three joints.
+    frequency_hz : float
+        f [Hz], [0, inf).
+    phase_rad : float or sequence of 3 floats, optional
+        phase_i [rad]; 0 gives d_i(0) = 0 rising, like sin.
+    """
+
+    amplitude_nm: PerJoint
+    frequency_hz: float
+    phase_rad: PerJoint = 0.0
+    _amp: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _phase: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        amp = _per_joint(self.amplitude_nm, "amplitude_nm")
+        phase = _per_joint(self.phase_rad, "phase_rad")
+        object.__setattr__(self, "amplitude_nm", amp)
+        object.__setattr__(self, "phase_rad", phase)
+        object.__setattr__(self, "frequency_hz", _finite(self.frequency_hz, "frequency_hz", 0.0))
+        object.__setattr__(self, "_amp", np.array(amp))
+        object.__setattr__(self, "_phase", np.array(phase))
+
+    def torque_many(self, ts: ArrayLike) -> NDArray[np.float64]:
+        """d at times ``ts`` [s], shape (n,) -> (n, 3) [N m]."""
+        t = np.atleast_1d(np.asarray(ts, dtype=float))[:, None]
+        # cycles since the rising zero crossing, shifted a quarter so the peak sits at 1/4
+        x = self.frequency_hz * t + self._phase / (2.0 * math.pi) + 0.25
+        frac = x - np.floor(x)
+        return self._amp * (1.0 - 4.0 * np.abs(frac - 0.5))
+
+    def torque(self, t: float) -> NDArray[np.float64]:
+        """d(t) [N m], shape (3,)."""
+        return self.torque_many(t)[0]
+
+
+@dataclass(frozen=True)
+class StepDisturbance:
+    """Constant torque switched on at ``start_s``: d_i = A_i for t >= start_s, else 0.
+
+    Parameters
+    ----------
+    amplitude_nm : float or sequence of 3 floats
+        A_i [N m].
+    start_s : float, optional
+        t_0 [s], finite.
+    """
+
+    amplitude_nm: PerJoint
+    start_s: float = 0.0
+    _amp: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        amp = _per_joint(self.amplitude_nm, "amplitude_nm")
+        object.__setattr__(self, "amplitude_nm", amp)
+        object.__setattr__(self, "start_s", _finite(self.start_s, "start_s"))
+        object.__setattr__(self, "_amp", np.array(amp))
+
+    def torque_many(self, ts: ArrayLike) -> NDArray[np.float64]:
+        """d at times ``ts`` [s], shape (n,) -> (n, 3) [N m]."""
+        t = np.atleast_1d(np.asarray(ts, dtype=float))[:, None]
+        return np.where(t >= self.start_s, self._amp, 0.0)
+
+    def torque(self, t: float) -> NDArray[np.float64]:
+        """d(t) [N m], shape (3,)."""
+        return self._amp.copy() if t >= self.start_s else np.zeros(3)
+
+
+DISTURBANCE_TYPES = ("none", "triangle", "step")
+_KEYS = {"type", "amplitude_nm", "frequency_hz", "phase_rad", "start_s"}
+
+
+def disturbance_from_config(
+    config: Mapping[str, Any] | None,
+) -> NoDisturbance | TriangleWave | StepDisturbance:
+    """Build a disturbance from a mapping.
+
+    Parameters
+    ----------
+    config : Mapping or None
+        ``type``: "none" | "triangle" | "step" (default "none"); ``amplitude_nm`` (number or 3
+        numbers; required for triangle and step), ``frequency_hz`` (required for triangle),
+        ``phase_rad`` (triangle, default 0), ``start_s`` (step, default 0). Keys that do not
+        apply to the chosen type are accepted and ignored (a node passes all of them); any
+        other key is an error. ``None`` means no disturbance.
+
+    Raises
+    ------
+    ConfigError
+        Naming an unknown key or type, a missing key, or a bad value.
+    """
+    if config is None:
+        return NoDisturbance()
+    if not isinstance(config, Mapping):
+        raise ConfigError(f"disturbance must be a mapping, got {type(config).__name__}")
+    unknown = sorted(set(config) - _KEYS)
+    if unknown:
+        raise ConfigError(
+            f"unknown disturbance key '{unknown[0]}' (accepted: {', '.join(sorted(_KEYS))})"
+        )
+    kind = config.get("type", "none")
+    if kind not in DISTURBANCE_TYPES:
+        raise ConfigError(
+            f"disturbance 'type' must be one of {DISTURBANCE_TYPES}, got {kind!r}"
+        )
+
+    def need(key: str) -> Any:
+        if key not in config:
+            raise ConfigError(f"disturbance of type '{kind}' needs key '{key}'")
+        return config[key]
+
+    if kind == "none":
+        return NoDisturbance()
+    if kind == "triangle":
+        return TriangleWave(
+            amplitude_nm=need("amplitude_nm"),
+            frequency_hz=need("frequency_hz"),
+            phase_rad=config.get("phase_rad", 0.0),
+        )
+    return StepDisturbance(amplitude_nm=need("amplitude_nm"), start_s=config.get("start_s", 0.0))
