@@ -34,39 +34,17 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from delta_sim.closed_loop import SensorModel
-from delta_sim.disturbance import disturbance_from_config
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
-from delta_sim.params import load_robot_params
-from delta_sim.plant import Plant
+from delta_sim.param_spec import ParamSpec
+from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
 from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
-from delta_sim.ros.params import ParamSpec, ParameterError, declare_parameters
+from delta_sim.ros.params import declare_parameters
 from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
 from delta_sim.ros.run import run_node
 
-JOINTS = ("joint1", "joint2", "joint3")
-
-PARAMS = (
-    ParamSpec("robot_config", "", "robot parameter file (YAML, key robot:); empty: config/robot.yaml"),
-    ParamSpec("payload_scale", 1.0, "true payload = scale x robot.yaml payload [-]", 0.0, 100.0),
-    ParamSpec("mode", "lockstep", "time mode", choices=("lockstep", "realtime")),
-    ParamSpec("control_period_s", 0.001, "control period h [s]", 1e-5, 0.1),
-    ParamSpec("physics_substeps", 5, "RK4 substeps per control period [-]", 1, 1000),
-    ParamSpec("duration_s", 0.0, "simulated time to run, then exit 0; 0: until stopped [s]",
-              0.0, 1e6),
-    ParamSpec("initial_positions_rad", [0.0, 0.0, 0.0], "start joint angles, at rest [rad]"),
-    ParamSpec("disturbance_type", "none", "injected disturbance torque d(t)",
-              choices=("none", "triangle", "step")),
-    ParamSpec("disturbance_amplitude_nm", [0.0, 0.0, 0.0], "disturbance amplitude per joint [N m]"),
-    ParamSpec("disturbance_frequency_hz", 1.0, "triangle-wave frequency [Hz]", 0.0, 1000.0),
-    ParamSpec("disturbance_phase_rad", [0.0, 0.0, 0.0], "triangle-wave phase per joint [rad]"),
-    ParamSpec("disturbance_start_s", 0.0, "step disturbance start time [s]", 0.0, 1e6),
-    ParamSpec("sensor_noise_std_rad", 0.0, "joint-angle noise standard deviation [rad]", 0.0, 1.0),
-    ParamSpec("sensor_quantization_rad", 0.0, "joint-angle quantizer step (0: none) [rad]",
-              0.0, 1.0),
-    ParamSpec("sensor_seed", 0, "seed of the measurement noise [-]", 0, 2**31 - 1),
+NODE_PARAMETERS = (
     ParamSpec("step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]",
               0.01, 3600.0),
     ParamSpec("resend_after_s", 0.5, "lockstep: publish an incomplete step again after [s]",
@@ -100,28 +78,17 @@ class PlantNode(Node):
     def __init__(self) -> None:
         super().__init__("plant")
         self.exit_code = 0
-        p = declare_parameters(self, PARAMS)
+        p = declare_parameters(self, PLANT_PARAMETERS + NODE_PARAMETERS)
         self.p = p
-        robot = load_robot_params(p["robot_config"] or None)
-        robot = robot.with_payload(robot.payload_mass_kg * p["payload_scale"])
-        self.disturbance = disturbance_from_config({
-            "type": p["disturbance_type"],
-            "amplitude_nm": list(p["disturbance_amplitude_nm"]),
-            "frequency_hz": p["disturbance_frequency_hz"],
-            "phase_rad": list(p["disturbance_phase_rad"]),
-            "start_s": p["disturbance_start_s"],
-        })
+        setup = build_plant(p)
+        robot = setup.robot
+        self.plant = setup.plant
+        self.disturbance = setup.plant.disturbance
         self.h = p["control_period_s"]
         self.period_ns = int(round(self.h * 1e9))
-        self.plant = Plant(robot, control_period_s=self.h, substeps=p["physics_substeps"],
-                           disturbance=self.disturbance)
         self.kinematics = DeltaKinematics(robot)
-        self.sensor = SensorModel(p["sensor_noise_std_rad"], p["sensor_quantization_rad"],
-                                  p["sensor_seed"]).make()
-        q0 = np.asarray(p["initial_positions_rad"], dtype=float)
-        if q0.shape != (3,) or not np.all(np.isfinite(q0)):
-            raise ParameterError("parameter 'initial_positions_rad' must be 3 finite angles [rad]")
-        self.x = np.concatenate([q0, np.zeros(3)])
+        self.sensor = setup.sensor.make()
+        self.x = setup.x0.copy()
         self.applied = np.zeros(3)
         self.last_steps = int(round(p["duration_s"] / self.h)) if p["duration_s"] > 0 else None
         self.k = 0
@@ -279,8 +246,7 @@ class PlantNode(Node):
             self.after_step()
 
     def advance(self, tau: np.ndarray) -> None:
-        limit = self.plant.torque_limit_nm
-        self.applied = np.clip(np.where(np.isfinite(tau), tau, 0.0), -limit, limit)
+        self.applied = self.plant.saturate(tau)
         self.x = self.plant.step(self.k * self.h, self.x, tau)
         self.published_wall_ns.pop(self.k * self.period_ns, None)
         self.k += 1

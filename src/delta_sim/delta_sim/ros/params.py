@@ -8,45 +8,33 @@ node does not declare are refused at start with a message naming the parameter.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.node import Node
 
+from delta_sim.param_spec import ParamSpec
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The rclpy descriptor of ``spec``: description, range (enforced by rclpy), read-only."""
+    result = ParameterDescriptor(name=spec.name, description=spec.description, read_only=True)
+    if spec.low is not None and spec.high is not None and not isinstance(spec.default, bool):
+        if isinstance(spec.default, int):
+            result.integer_range = [IntegerRange(
+                from_value=int(spec.low), to_value=int(spec.high), step=0)]
+        elif isinstance(spec.default, float):
+            result.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+        result.additional_constraints = f"in [{spec.low}, {spec.high}]"
+    if spec.choices:
+        result.additional_constraints = f"one of {list(spec.choices)}"
+    return result
+
 
 class ParameterError(ValueError):
     """A node parameter is missing, unknown, of the wrong type or out of range."""
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One declared parameter. ``low``/``high`` bound numbers; ``choices`` bound strings."""
-
-    name: str
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] | None = None
-
-    def descriptor(self) -> ParameterDescriptor:
-        descriptor = ParameterDescriptor(name=self.name, description=self.description,
-                                         read_only=True)
-        if self.low is not None and self.high is not None:
-            if isinstance(self.default, bool):
-                pass
-            elif isinstance(self.default, int):
-                descriptor.integer_range = [IntegerRange(
-                    from_value=int(self.low), to_value=int(self.high), step=0)]
-            elif isinstance(self.default, float):
-                descriptor.floating_point_range = [FloatingPointRange(
-                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
-            descriptor.additional_constraints = f"in [{self.low}, {self.high}]"
-        if self.choices:
-            descriptor.additional_constraints = f"one of {list(self.choices)}"
-        return descriptor
 
 
 def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
@@ -67,7 +55,7 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
     values: dict[str, Any] = {}
     for spec in specs:
         try:
-            parameter = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except InvalidParameterValueException as error:
             raise ParameterError(f"parameter '{spec.name}' out of range: accepted "
                                  f"[{spec.low}, {spec.high}] ({error})") from None

@@ -1,0 +1,177 @@
+"""Joint controller node: one joint's LADRC or PID, driven by the plant's state messages.
+
+Run one per joint, in the joint's namespace:
+    ros2 run delta_ladrc controller --ros-args -r __ns:=/joint1 -p joint:=joint1 ...
+
+Protocol (identical in lockstep and realtime): when this node holds both /joint_states and
+/joint_reference for the same stamp t_k, it calls the core controller once
+(``update(y_k, r_k, rdot_k, rddot_k, h)``) and publishes ``effort_command`` (sensor_msgs/JointState,
+one joint, torque in ``effort``) stamped t_k, then, for LADRC, ``eso_state`` (z1 in position,
+z2 in velocity, z3 / b0 as an equivalent torque in effort). A state whose stamp was already
+answered (the plant re-publishes an incomplete lockstep step) gets the same command again; the
+controller is never updated twice for one stamp. The controller never reads a clock.
+"""
+
+from __future__ import annotations
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from delta_ladrc.errors import ControllerConfigError
+from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
+
+# Same profile as delta_sim.ros.qos.CONTROL_QOS (delta_ladrc depends on no other package of ours).
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+def _descriptor(spec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=spec.name, description=spec.description,
+                                     read_only=True)
+    if spec.low is not None and spec.high is not None and not isinstance(spec.default, bool):
+        if isinstance(spec.default, int):
+            descriptor.integer_range = [IntegerRange(from_value=int(spec.low),
+                                                     to_value=int(spec.high), step=0)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    if spec.choices:
+        descriptor.additional_constraints = f"one of {list(spec.choices)}"
+    return descriptor
+
+
+class ControllerNode(Node):
+    """Thin adapter: messages in, one core ``update`` per stamp, messages out."""
+
+    def __init__(self) -> None:
+        super().__init__("controller")
+        values = self._declare()
+        self.controller = build_controller(values)
+        self.joint = values["joint"]
+        self.h = values["control_period_s"]
+        self.is_ladrc = values["controller_type"] == "ladrc"
+        self.index: int | None = None
+        self.states: dict[tuple[int, int], float] = {}
+        self.references: dict[tuple[int, int], tuple[float, float, float]] = {}
+        self.last_stamp: tuple[int, int] | None = None
+        self.started = False
+        self.effort_msg = JointState(name=[self.joint])
+        self.eso_msg = JointState(name=[self.joint])
+        self.pub_effort = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
+        self.pub_eso = (self.create_publisher(JointState, "eso_state", CONTROL_QOS)
+                        if self.is_ladrc else None)
+        self.create_subscription(JointState, "/joint_states", self.on_state, CONTROL_QOS)
+        self.create_subscription(JointTrajectory, "/joint_reference", self.on_reference,
+                                 CONTROL_QOS)
+        self.get_logger().info(f"{values['controller_type']} controller for {self.joint} ready")
+
+    def _declare(self) -> dict:
+        names = {spec.name for spec in CONTROLLER_PARAMETERS}
+        unknown = sorted(set(self._parameter_overrides) - names - {"use_sim_time"})
+        if unknown:
+            raise ControllerConfigError(f"unknown parameter(s) {unknown}; declared: {sorted(names)}")
+        values = {}
+        for spec in CONTROLLER_PARAMETERS:
+            try:
+                values[spec.name] = self.declare_parameter(
+                    spec.name, spec.default, _descriptor(spec)).value
+            except InvalidParameterValueException:
+                raise ControllerConfigError(
+                    f"parameter '{spec.name}' out of range: accepted [{spec.low}, {spec.high}]"
+                ) from None
+            if spec.choices and values[spec.name] not in spec.choices:
+                raise ControllerConfigError(f"parameter '{spec.name}' must be one of "
+                                            f"{list(spec.choices)}, got {values[spec.name]!r}")
+        return values
+
+    def on_state(self, msg: JointState) -> None:
+        if self.index is None:
+            if self.joint not in msg.name:
+                return
+            self.index = list(msg.name).index(self.joint)
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            if stamp == self.last_stamp:
+                self.publish()                # a repeated step: answer it again, unchanged
+            return
+        self.states[stamp] = msg.position[self.index]
+        self.try_update(stamp)
+
+    def on_reference(self, msg: JointTrajectory) -> None:
+        if not msg.points:
+            return
+        if self.index is None or len(msg.joint_names) <= self.index:
+            # The reference carries the same joint order as the state; find ours by name.
+            if self.joint not in msg.joint_names:
+                return
+        i = list(msg.joint_names).index(self.joint)
+        point = msg.points[0]
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            return
+        self.references[stamp] = (point.positions[i], point.velocities[i],
+                                  point.accelerations[i])
+        self.try_update(stamp)
+
+    def try_update(self, stamp: tuple[int, int]) -> None:
+        if stamp not in self.states or stamp not in self.references:
+            return
+        y = self.states.pop(stamp)
+        r, rd, rdd = self.references.pop(stamp)
+        if not self.started:
+            self.controller.reset(y)
+            self.started = True
+        u = self.controller.update(y, r, rd, rdd, self.h)
+        self.last_stamp = stamp
+        self.effort_msg.header.stamp.sec, self.effort_msg.header.stamp.nanosec = stamp
+        self.effort_msg.effort = [u]
+        self.publish()
+        if self.pub_eso is not None:
+            z1, z2, z3 = self.controller.observer_state
+            self.eso_msg.header.stamp = self.effort_msg.header.stamp
+            self.eso_msg.position = [z1]
+            self.eso_msg.velocity = [z2]
+            self.eso_msg.effort = [z3 / self.controller.b0]
+            self.pub_eso.publish(self.eso_msg)
+        for old in [s for s in self.states if s < stamp]:
+            del self.states[old]
+        for old in [s for s in self.references if s < stamp]:
+            del self.references[old]
+        if self.controller.fault:
+            self.get_logger().warning(f"{self.joint}: {self.controller.fault}",
+                                      throttle_duration_sec=1.0)
+
+    def publish(self) -> None:
+        self.pub_effort.publish(self.effort_msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = ControllerNode()
+        except (ControllerConfigError, ValueError) as error:
+            print(f"[refused] {error}", flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,121 @@
+"""One joint controller from a flat parameter mapping: the controller node's parameter table.
+
+The node declares ``CONTROLLER_PARAMETERS`` as ROS parameters (``config/controllers.yaml`` holds
+them in ros__parameters form per /jointN/controller); the offline closed loop calls
+``build_controller`` with the same values, so both run the same controller.
+
+``controller_type`` picks LADRC or PID. ``b0`` must be positive here: "from the nominal model"
+(``b0: 0.0`` in controllers.yaml) is resolved by the composition layer (scripts/delta_compose.py),
+which has the robot model; delta_ladrc itself knows no robot.
+PID gains are either placed at the matched bandwidth on J_n = 1/b0 (``pid_tuning: matched``, the
+fair baseline of REFERENCE.md section 5) or given (``pid_tuning: manual``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from delta_ladrc.errors import ConfigError
+from delta_ladrc.ladrc import GAINS_MODES, Ladrc, LadrcParams
+from delta_ladrc.pid import Pid, PidParams
+
+CONTROLLER_TYPES = ("ladrc", "pid")
+
+
+@dataclass(frozen=True)
+class ControllerParam:
+    """Schema of one controller parameter: default, description with unit, range or choices."""
+
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+
+
+CONTROLLER_PARAMETERS = (
+    ControllerParam("joint", "joint1", "joint this controller drives (name in /joint_states)"),
+    ControllerParam("controller_type", "ladrc", "control law", choices=CONTROLLER_TYPES),
+    ControllerParam("control_period_s", 0.001, "sample time h [s]", 1e-5, 0.1),
+    ControllerParam("torque_limit_nm", 300.0, "command magnitude limit [N m]", 1e-3, 1e5),
+    ControllerParam("rate_limit_nm_s", 0.0, "command rate limit (0: none) [N m/s]", 0.0, 1e9),
+    ControllerParam("controller_bandwidth_rad_s", 40.0, "w_c, closed-loop bandwidth [rad/s]",
+                    1e-3, 1e5),
+    ControllerParam("observer_bandwidth_rad_s", 200.0, "w_o, LADRC observer bandwidth [rad/s]",
+                    1e-3, 1e6),
+    ControllerParam("b0", 0.0, "input gain 1/M_ii [rad/s^2 per N m]; 0: from the nominal model "
+                    "(resolved by the bring-up)", 0.0, 1e6),
+    ControllerParam("gains", "discrete", "LADRC gain formula", choices=GAINS_MODES),
+    ControllerParam("acceleration_feedforward", True,
+                    "LADRC: add the reference acceleration to the law (false: the paper's law)"),
+    ControllerParam("z3_limit_factor", 2.0, "LADRC: |z3| <= factor b0 torque_limit [-]", 1.0, 1e6),
+    ControllerParam("pid_tuning", "matched", "PID gains: placed at w_c on J_n = 1/b0, or given",
+                    choices=("matched", "manual")),
+    ControllerParam("pid_kp_nm_rad", 0.0, "PID (manual) proportional gain [N m/rad]", 0.0, 1e9),
+    ControllerParam("pid_ki_nm_rad_s", 0.0, "PID (manual) integral gain [N m/(rad s)]", 0.0, 1e12),
+    ControllerParam("pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6),
+    ControllerParam("pid_derivative_filter_time_s", 0.0,
+                    "PID derivative filter Tf (0 with matched tuning: 1/(10 w_c)) [s]", 0.0, 10.0),
+    ControllerParam("pid_acceleration_feedforward", False,
+                    "PID: add J_n times the reference acceleration (off: plain PID baseline)"),
+)
+
+
+def resolve_controller_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Defaults overridden by ``values``; unknown names, bad choices, out-of-range refused."""
+    names = {spec.name for spec in CONTROLLER_PARAMETERS}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(names)}")
+    out: dict[str, Any] = {}
+    for spec in CONTROLLER_PARAMETERS:
+        value = values.get(spec.name, spec.default)
+        if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if spec.choices and value not in spec.choices:
+            raise ConfigError(f"parameter '{spec.name}' must be one of {list(spec.choices)}, "
+                              f"got {value!r}")
+        if spec.low is not None and not isinstance(value, bool) and isinstance(value, (int, float)):
+            if not spec.low <= value <= spec.high:
+                raise ConfigError(f"parameter '{spec.name}' = {value} out of range "
+                                  f"[{spec.low}, {spec.high}]")
+        out[spec.name] = value
+    return out
+
+
+def build_controller(values: Mapping[str, Any]) -> Ladrc | Pid:
+    """The joint controller described by ``values`` (names of ``CONTROLLER_PARAMETERS``).
+
+    Raises
+    ------
+    ConfigError
+        Unknown or out-of-range parameter, b0 not resolved (0), or an invalid combination
+        (the controller's own dataclass validation), naming the parameter.
+    """
+    v = resolve_controller_parameters(values)
+    b0 = v["b0"]
+    if b0 <= 0.0 and (v["controller_type"] == "ladrc" or v["pid_tuning"] == "matched"):
+        raise ConfigError("parameter 'b0' must be > 0 [rad/s^2 per N m]: give it, or let the "
+                          "bring-up compute it from the nominal model (b0: 0.0 in the YAML)")
+    if v["controller_type"] == "ladrc":
+        return Ladrc(LadrcParams(
+            controller_bandwidth_rad_s=v["controller_bandwidth_rad_s"],
+            observer_bandwidth_rad_s=v["observer_bandwidth_rad_s"],
+            b0=b0, sample_time_s=v["control_period_s"], gains=v["gains"],
+            acceleration_feedforward=v["acceleration_feedforward"],
+            torque_limit_nm=v["torque_limit_nm"], rate_limit_nm_s=v["rate_limit_nm_s"],
+            z3_limit_factor=v["z3_limit_factor"]))
+    common = dict(torque_limit_nm=v["torque_limit_nm"], rate_limit_nm_s=v["rate_limit_nm_s"],
+                  acceleration_feedforward=v["pid_acceleration_feedforward"])
+    if v["pid_tuning"] == "matched":
+        params = PidParams.matched(
+            v["controller_bandwidth_rad_s"], b0,
+            derivative_filter_time_s=v["pid_derivative_filter_time_s"] or None, **common)
+    else:
+        params = PidParams(kp_nm_rad=v["pid_kp_nm_rad"], ki_nm_rad_s=v["pid_ki_nm_rad_s"],
+                           kd_nm_s_rad=v["pid_kd_nm_s_rad"],
+                           derivative_filter_time_s=v["pid_derivative_filter_time_s"],
+                           nominal_inertia_kg_m2=(1.0 / b0 if b0 > 0 else 0.0), **common)
+    return Pid(params)

@@ -1,0 +1,1 @@
+"""Analysis of runs (offline results or bags): metrics, figures, reports."""

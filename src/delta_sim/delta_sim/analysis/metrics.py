@@ -1,0 +1,111 @@
+"""Tracking and effort metrics of one run, the numbers the paper's figures show.
+
+With t_k the sample times, q and q_ref (n, 3) the true and reference joint angles, tau (n, 3) the
+applied torques, and p = FK(q), p_ref = FK(q_ref) the platform positions, over the samples with
+t_k >= settle_s:
+
+    joint error      e_q = q_ref - q                 joint_rms_mrad, joint_max_mrad (all joints)
+    Cartesian error  e_p = |p_ref - p|               cartesian_rms_mm, cartesian_max_mm
+    torque           torque_rms_nm (all joints), torque_peak_nm = max |tau|
+    saturation       saturation_time_s = time with any |tau_i| >= limit (1e-9 relative)
+
+RMS over joints is the root of the mean of e^2 over every sample and joint. Per-joint values are
+in ``per_joint``. Keys are the same for offline runs (scripts/simulate) and bags (analyze).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from delta_sim.errors import DeltaSimError
+from delta_sim.kinematics import DeltaKinematics
+
+METRIC_KEYS = ("cartesian_rms_mm", "cartesian_max_mm", "joint_rms_mrad", "joint_max_mrad",
+               "torque_rms_nm", "torque_peak_nm", "saturation_time_s")
+
+
+@dataclass(frozen=True)
+class RunSeries:
+    """The time series the metrics need. Shapes: t (n,), the rest (n, 3)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    q_ref: np.ndarray
+    torque: np.ndarray
+
+
+def forward_many(kinematics: DeltaKinematics, q: np.ndarray) -> np.ndarray:
+    """FK of each row of ``q`` (n, 3) -> (n, 3) m; NaN rows where FK fails."""
+    out = np.full((len(q), 3), np.nan)
+    for k, row in enumerate(q):
+        if np.all(np.isfinite(row)):
+            try:
+                out[k] = kinematics.forward(row)
+            except DeltaSimError:
+                pass
+    return out
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x ** 2))) if x.size else math.nan
+
+
+def _max_abs(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def tracking_metrics(series: RunSeries, kinematics: DeltaKinematics, torque_limit_nm: float,
+                     settle_s: float = 0.0) -> dict:
+    """Metrics of ``series`` after ``settle_s`` seconds (module docstring gives the formulas).
+
+    Returns a dict with the keys of ``METRIC_KEYS`` plus ``per_joint`` (lists of 3) and
+    ``samples`` / ``duration_s`` of the window. A run that diverged (non-finite states) gives
+    infinite errors rather than silently dropping the samples.
+    """
+    window = series.t >= settle_s - 1e-12
+    t = series.t[window]
+    q, q_ref, tau = series.q[window], series.q_ref[window], series.torque[window]
+    diverged = not np.all(np.isfinite(q))
+    e_q = q_ref - q
+    p = forward_many(kinematics, q)
+    p_ref = forward_many(kinematics, q_ref)
+    e_p = np.linalg.norm(p_ref - p, axis=1)
+    dt = float(np.median(np.diff(series.t))) if len(series.t) > 1 else 0.0
+    saturated = np.any(np.abs(tau) >= torque_limit_nm * (1.0 - 1e-9), axis=1)
+    metrics = {
+        "cartesian_rms_mm": math.inf if diverged else _rms(e_p) * 1e3,
+        "cartesian_max_mm": math.inf if diverged else _max_abs(e_p) * 1e3,
+        "joint_rms_mrad": math.inf if diverged else _rms(e_q) * 1e3,
+        "joint_max_mrad": math.inf if diverged else _max_abs(e_q) * 1e3,
+        "torque_rms_nm": _rms(tau),
+        "torque_peak_nm": _max_abs(tau),
+        "saturation_time_s": float(np.count_nonzero(saturated)) * dt,
+        "samples": int(len(t)),
+        "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
+        "diverged": bool(diverged),
+        "per_joint": {
+            "joint_rms_mrad": [_rms(e_q[:, i]) * 1e3 for i in range(3)],
+            "joint_max_mrad": [_max_abs(e_q[:, i]) * 1e3 for i in range(3)],
+            "torque_rms_nm": [_rms(tau[:, i]) for i in range(3)],
+            "torque_peak_nm": [_max_abs(tau[:, i]) for i in range(3)],
+        },
+    }
+    return metrics
+
+
+def estimate_error_metrics(t: np.ndarray, estimate: np.ndarray, truth: np.ndarray,
+                           settle_s: float = 0.0) -> dict:
+    """RMS and max of ``estimate - truth`` (n, 3) after ``settle_s``, plus the RMS of ``truth``."""
+    window = t >= settle_s - 1e-12
+    diff = estimate[window] - truth[window]
+    return {
+        "rms_nm": _rms(diff),
+        "max_nm": _max_abs(diff),
+        "truth_rms_nm": _rms(truth[window]),
+        "per_joint_rms_nm": [_rms(diff[:, i]) for i in range(3)],
+    }

@@ -1,0 +1,133 @@
+"""Starting and stopping node processes the way ``ros2 run`` starts them.
+
+``find_executable(package, name)`` resolves PREFIX/lib/PACKAGE/NAME through the ament index on
+AMENT_PREFIX_PATH (``ament_index_python.get_package_prefix``), exactly what ``ros2 run`` does.
+``NodeProcesses`` starts each node in its own session (process group), sends its output to a log
+file, and stops them all: SIGINT first (the ROS way), then SIGTERM, then SIGKILL after timeouts,
+so no child outlives the group, even when the caller fails.
+
+No rclpy here: this is used by the bring-up script and by the tests.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from delta_sim.errors import ConfigError
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """PREFIX/lib/PACKAGE/EXECUTABLE of an installed ament package (as ``ros2 run`` finds it)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise ConfigError(f"package '{package}' not found on AMENT_PREFIX_PATH="
+                          f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}; build the workspace "
+                          "(scripts/setup) and source install/setup.bash") from None
+    path = prefix / "lib" / package / executable
+    if not os.access(path, os.X_OK):
+        raise ConfigError(f"executable '{executable}' not found in package '{package}' ({path})")
+    return path
+
+
+def write_params_file(path: Path, node_fqn: str, parameters: Mapping[str, Any]) -> Path:
+    """Write ``parameters`` for node ``node_fqn`` (e.g. '/joint1/controller') in ros__parameters form."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w") as stream:
+        yaml.safe_dump({node_fqn: {"ros__parameters": dict(parameters)}}, stream, sort_keys=True)
+    return path
+
+
+@dataclass
+class NodeProcess:
+    """One started node: its name, command line, log file and Popen handle."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    popen: subprocess.Popen = field(repr=False)
+
+    @property
+    def returncode(self) -> int | None:
+        return self.popen.poll()
+
+    def log_tail(self, lines: int = 20) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+
+class NodeProcesses:
+    """A set of node processes that are always stopped together (use as a context manager)."""
+
+    def __init__(self, log_dir: Path, env: Mapping[str, str] | None = None) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ if env is None else env)
+        self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self.env.setdefault("PYTHONUNBUFFERED", "1")
+        self.processes: list[NodeProcess] = []
+
+    def __enter__(self) -> "NodeProcesses":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop_all()
+
+    def start(self, name: str, package: str, executable: str, args: Sequence[str] = (),
+              ros_args: Sequence[str] = ()) -> NodeProcess:
+        """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``."""
+        argv = [str(find_executable(package, executable)), *args]
+        if ros_args:
+            argv += ["--ros-args", *ros_args]
+        log_path = self.log_dir / f"{name}.log"
+        log = log_path.open("wb")
+        try:
+            popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
+                                     start_new_session=True)
+        finally:
+            log.close()
+        process = NodeProcess(name, argv, log_path, popen)
+        self.processes.append(process)
+        return process
+
+    def failed(self) -> list[NodeProcess]:
+        """Processes that have exited with a non-zero code."""
+        return [p for p in self.processes if p.returncode not in (None, 0)]
+
+    def stop_all(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0) -> dict[str, int]:
+        """Stop every process (SIGINT, then SIGTERM, then SIGKILL) and return exit codes by name."""
+        for sig, timeout in ((signal.SIGINT, sigint_timeout_s), (signal.SIGTERM, sigterm_timeout_s),
+                             (signal.SIGKILL, 5.0)):
+            alive = [p for p in self.processes if p.popen.poll() is None]
+            if not alive:
+                break
+            for process in alive:
+                _signal_group(process.popen, sig)
+            deadline = time.monotonic() + timeout
+            for process in alive:
+                try:
+                    process.popen.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        for process in self.processes:      # children that outlived their leader
+            _signal_group(process.popen, signal.SIGKILL)
+        return {p.name: p.popen.returncode for p in self.processes}
+
+
+def _signal_group(popen: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(popen.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
