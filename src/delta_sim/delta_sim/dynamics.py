@@ -159,8 +159,8 @@ class TruthDynamics(_DynamicsBase):
         J = self.kin.jacobian(th)
         b = self._b(th)
         M = np.diag(np.full(3, self.diag_inertia)) + self.m_p * (J.T @ J)
+        # K_c,i = (b_i e_i^T + J)/2 (rod centre), K_w,i = b_i e_i^T - J (rod end-to-end)
         for i in range(3):
-        # K_c,i = (b_i e_i^T + J)/2, K_w,i = b_i e_i^T - J
             be = np.zeros((3, 3))
             be[:, i] = b[i]
             Kc = 0.5 * (be + J)
@@ -186,6 +186,32 @@ class TruthDynamics(_DynamicsBase):
             kw_dot_qd = beta[i] - a_p  # Kdot_w,i thetad
             out += self.m_f * (Kc.T @ kc_dot_qd) + (self.m_f / 12.0) * (Kw.T @ kw_dot_qd)
         return out
+
+    def coriolis_matrix(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
+        """C(theta, thetad) [kg m^2/s], shape (3, 3), in the sum-of-bodies form K^T Kdot.
+
+        With M = sum_b m_b K_b^T K_b this C makes Mdot - 2 C skew-symmetric and
+        ``C @ thetad == coriolis_qd(theta, thetad)``.
+        """
+        th = _as_vec3(theta, "theta")
+        qd = _as_vec3(thetad, "thetad")
+        J = self.kin.jacobian(th)
+        Jd = self.kin.jacobian_dot(th, qd)
+        b = self._b(th)
+        # bdot_i = dE_i/dtheta_i differentiated in time: -L (cos u_i - sin e_z) thetad_i
+        bd = -self.L * (
+            np.cos(th)[:, None] * self.kin.u - np.sin(th)[:, None] * _E_Z
+        ) * qd[:, None]
+        C = self.m_p * (J.T @ Jd)
+        for i in range(3):
+            be = np.zeros((3, 3))
+            be[:, i] = b[i]
+            bde = np.zeros((3, 3))
+            bde[:, i] = bd[i]
+            Kc, Kcd = 0.5 * (be + J), 0.5 * (bde + Jd)
+            Kw, Kwd = be - J, bde - Jd
+            C += self.m_f * (Kc.T @ Kcd) + (self.m_f / 12.0) * (Kw.T @ Kwd)
+        return C
 
     def gravity(self, theta: ArrayLike) -> NDArray[np.float64]:
         """Gravity torque G(theta) = dV/dtheta [N m], shape (3,)."""
@@ -246,6 +272,11 @@ class LumpedDynamics(_DynamicsBase):
         """M = I_a I_3 + m_eq J^T J [kg m^2], shape (3, 3)."""
         J = self.kin.jacobian(_as_vec3(theta, "theta"))
         return self.arm_inertia * np.eye(3) + self.m_eq * (J.T @ J)
+
+    def coriolis_matrix(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
+        """C = m_eq J^T Jdot [kg m^2/s], shape (3, 3); Mdot - 2 C is skew-symmetric."""
+        th = _as_vec3(theta, "theta")
+        return self.m_eq * (self.kin.jacobian(th).T @ self.kin.jacobian_dot(th, thetad))
 
     def coriolis_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """C thetad = m_eq J^T Jdot thetad [N m], shape (3,)."""

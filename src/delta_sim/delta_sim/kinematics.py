@@ -152,10 +152,12 @@ class DeltaKinematics:
                     else f"too close: the platform joint is {dist:.4f} m from the joint axis, "
                     f"and the forearm (l = {l} m) is too long to meet the elbow circle (L = {L} m)"
                 )
+                others = [str(j + 1) for j in range(i + 1, 3) if disc[j] < 0.0]
+                also = f"; chain(s) {', '.join(others)} cannot reach it either" if others else ""
                 raise UnreachableError(
                     f"point {np.round(p, 6).tolist()} m is unreachable for chain {i + 1} "
                     f"(azimuth {math.degrees(CHAIN_AZIMUTHS_RAD[i]):.0f} deg): {why} "
-                    f"(E^2 + F^2 - G^2 = {disc[i]:.3e} < 0)"
+                    f"(E^2 + F^2 - G^2 = {disc[i]:.3e} < 0){also}"
                 )
             half = math.atan2(-F[i] - math.sqrt(disc[i]), G[i] - E[i])
             th = 2.0 * half
@@ -363,6 +365,34 @@ class DeltaKinematics:
         bdot_diag = np.einsum("ij,ij->i", Sdot, Bv) + np.einsum("ij,ij->i", S, Bdotv)
         rhs = bdot_diag * qd - Sdot @ pd
         return np.linalg.solve(S, rhs)
+
+    def jacobian_dot(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
+        """Jdot = A^-1 (Bdot - Adot J), the time derivative of J along thetad.
+
+        Parameters
+        ----------
+        theta : array_like, shape (3,)
+            Joint angles [rad].
+        thetad : array_like, shape (3,)
+            Joint rates [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (3, 3)
+            [m/(rad s)]; ``jacobian_dot(theta, thetad) @ thetad == jdot_qd(theta, thetad)``.
+        """
+        th = _as_vec3(theta, "theta")
+        qd = _as_vec3(thetad, "thetad")
+        p = self.forward(th)
+        S, Bv, sb = self._terms(th, p)
+        J = np.linalg.solve(S, np.diag(sb))
+        pd = J @ qd
+        c = np.cos(th)[:, None]
+        s = np.sin(th)[:, None]
+        Bdotv = -self.L * (c * self.u - s * _E_Z) * qd[:, None]
+        Sdot = pd - Bv * qd[:, None]
+        bdot_diag = np.einsum("ij,ij->i", Sdot, Bv) + np.einsum("ij,ij->i", S, Bdotv)
+        return np.linalg.solve(S, np.diag(bdot_diag) - Sdot @ J)
 
     def platform_velocity(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """pdot = J thetad [m/s], shape (3,)."""
