@@ -21,7 +21,8 @@ PID (the paper's comparison); switch it on only to study feedforward separately.
 
 Matched bandwidth (REFERENCE.md 5): on the nominal inertia J_n = 1/b0, the poles of
 J_n s^3 + kd s^2 + kp s + ki at (s + w_c)^3 give kd = 3 J_n w_c, kp = 3 J_n w_c^2,
-ki = J_n w_c^3 (see :meth:`PidParams.matched`).
+ki = J_n w_c^3; with a derivative filter, :meth:`PidParams.matched` keeps the triple pole at
+-w_c exactly and puts the fourth (filter) pole at -(1/Tf - 3 w_c).
 
 Protocol (docs/CONTRACTS.md): ``reset(y, u0)`` loads the integrator with u0 so the first command
 is u0 when the reference equals the measurement; non-finite input or dt holds the last command
@@ -87,7 +88,15 @@ class PidParams:
     @classmethod
     def matched(cls, controller_bandwidth_rad_s: float, b0: float, *,
                 derivative_filter_time_s: float | None = None, **kwargs: Any) -> 'PidParams':
-        """Gains placing the nominal loop's three poles at -w_c.
+        """Gains placing three poles of the nominal loop J_n s^2 y = u exactly at -w_c.
+
+        With Tf = 0 this is REFERENCE.md's matched baseline: J_n s^3 + kd s^2 + kp s + ki =
+        J_n (s + w_c)^3, i.e. kd = 3 J_n w_c, kp = 3 J_n w_c^2, ki = J_n w_c^3. With a derivative
+        filter Tf > 0 the loop is of fourth order,
+        J_n Tf s^4 + J_n s^3 + (kp Tf + kd) s^2 + (kp + ki Tf) s + ki, and the gains are placed so
+        that it equals J_n Tf (s + w_c)^3 (s + p), p = 1/Tf - 3 w_c (the filter pole, > 0):
+        ki = J_n Tf p w_c^3, kp = J_n Tf (w_c^3 + 3 w_c^2 p) - ki Tf,
+        kd = J_n Tf (3 w_c^2 + 3 w_c p) - kp Tf; all tend to the Tf = 0 values as Tf -> 0.
 
         Parameters
         ----------
@@ -96,25 +105,35 @@ class PidParams:
         b0 : float
             Nominal input gain in rad/s^2 per N m, finite > 0; J_n = 1/b0.
         derivative_filter_time_s : float, optional
-            Tf in s; default 1/(10 w_c) (a filter pole a decade above w_c). The pole placement
-            is exact for Tf = 0; a filter shifts the poles slightly.
+            Tf in s, 0 <= Tf < 1/(3 w_c); default 1/(10 w_c) (fourth pole at -7 w_c).
         **kwargs
             Other fields (torque_limit_nm, rate_limit_nm_s, acceleration_feedforward).
 
         Returns
         -------
         PidParams
-            kd = 3 J_n w_c, kp = 3 J_n w_c^2, ki = J_n w_c^3, nominal_inertia_kg_m2 = J_n.
+            With nominal_inertia_kg_m2 = J_n.
         """
         _number('controller_bandwidth_rad_s', controller_bandwidth_rad_s, 'rad/s',
                 minimum=0.0, strict=True)
         _number('b0', b0, 'rad/s^2 per N m', minimum=0.0, strict=True)
         w = float(controller_bandwidth_rad_s)
         j_n = 1.0 / float(b0)
-        if derivative_filter_time_s is None:
-            derivative_filter_time_s = 0.1 / w
-        return cls(kp_nm_rad=3.0 * j_n * w * w, ki_nm_rad_s=j_n * w ** 3,
-                   kd_nm_s_rad=3.0 * j_n * w, derivative_filter_time_s=derivative_filter_time_s,
+        tf = 0.1 / w if derivative_filter_time_s is None else derivative_filter_time_s
+        _number('derivative_filter_time_s', tf, 's', minimum=0.0, strict=False)
+        tf = float(tf)
+        if tf == 0.0:
+            kp, ki, kd = 3.0 * j_n * w * w, j_n * w ** 3, 3.0 * j_n * w
+        else:
+            if tf * w * 3.0 >= 1.0:
+                raise ConfigError(
+                    f'derivative_filter_time_s must be < 1/(3 w_c) = {1.0 / (3.0 * w):.6g} s for '
+                    f'matched gains (w_c = {w:g} rad/s), got {tf!r}')
+            p = 1.0 / tf - 3.0 * w
+            ki = j_n * tf * p * w ** 3
+            kp = j_n * tf * (w ** 3 + 3.0 * w * w * p) - ki * tf
+            kd = j_n * tf * (3.0 * w * w + 3.0 * w * p) - kp * tf
+        return cls(kp_nm_rad=kp, ki_nm_rad_s=ki, kd_nm_s_rad=kd, derivative_filter_time_s=tf,
                    nominal_inertia_kg_m2=j_n, **kwargs)
 
     @classmethod
