@@ -2,7 +2,7 @@
 
 Joint reference (REFERENCE.md section 1, elbow-out branch)::
 
-    q   = IK(p)
+    q   = IK(p),  tan(q_i / 2) = (G_i + E_i) / (-F + sqrt(E_i^2 + F^2 - G_i^2))
     qd  = J^-1 pd              = B^-1 A pd
     qdd = J^-1 (pdd - Jdot qd)
 
@@ -273,7 +273,14 @@ class JointReference:
                     (px, py, pz),
                     f"chain {i + 1} cannot close (E^2 + F^2 - G^2 = {disc:.3e} < 0)",
                 )
-            th = 2.0 * math.atan2(-F - math.sqrt(disc), G - E)
+            # tan(th/2) = (-F - sqrt(disc)) / (G - E) = (G + E) / (-F + sqrt(disc)). The
+            # second form has no cancellation when F < 0 (platform below the base), while the
+            # first is 0/0 where G ~ E (it loses ~1e-13 rad there).
+            root = math.sqrt(disc)
+            if F < 0.0:
+                th = 2.0 * math.atan2(G + E, root - F)
+            else:
+                th = 2.0 * math.atan2(-F - root, G - E)
             if th > math.pi:
                 th -= 2.0 * math.pi
             elif th <= -math.pi:
