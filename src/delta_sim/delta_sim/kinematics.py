@@ -60,6 +60,11 @@ class SingularityMeasures(NamedTuple):
     transmission: float
 
 
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """a x b for 3-vectors (np.cross costs ~10x more on single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _as_vec3(x: ArrayLike, name: str) -> NDArray[np.float64]:
     v = np.asarray(x, dtype=float)
     if v.shape != (3,):
@@ -255,13 +260,13 @@ class DeltaKinematics:
         C = self.elbows(th) - self.r * self.u
         a = C[0] - C[2]
         b = C[1] - C[2]
-        axb = np.cross(a, b)
+        axb = _cross(a, b)
         n2 = float(axb @ axb)
         if n2 < 1e-24:
             raise SingularityError(
                 f"joint angles {th.tolist()} rad put the three sphere centres on a line"
             )
-        offset = np.cross((a @ a) * b - (b @ b) * a, axb) / (2.0 * n2)
+        offset = _cross((a @ a) * b - (b @ b) * a, axb) / (2.0 * n2)
         c = C[2] + offset
         rho2 = float(offset @ offset)
         h2 = self.l * self.l - rho2
