@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from delta_sim.disturbance import StepDisturbance, TriangleWave
+from delta_sim.dynamics import TruthDynamics
 from delta_sim.errors import ConfigError
 from delta_sim.plant import Plant
 from delta_sim.params import default_robot_params
@@ -160,7 +161,6 @@ def test_f_has_the_python_control_signature_and_other_params() -> None:
     assert xd[:3] == pytest.approx(x[3:])
     assert xd[3:] == pytest.approx(PLANT.dynamics.forward_dynamics(x[:3], x[3:], TAU), abs=1e-11)
     heavy = P.with_payload(3.0)
-    from delta_sim.dynamics import TruthDynamics
     assert PLANT.f(0.0, x, TAU, heavy)[3:] == pytest.approx(
         TruthDynamics(heavy).forward_dynamics(x[:3], x[3:], TAU), abs=1e-11)
 

@@ -49,8 +49,6 @@ _IDIAG, _MPF, _MF6, _GARM, _GPLAT = 4, 5, 6, 7, 8
 _FV, _FC, _VS, _TLIM = 9, 10, 11, 12
 N_PARAMS = 13
 
-_C120 = -0.5
-_S120 = math.sqrt(3.0) / 2.0
 
 
 def pack_params(params: RobotParams) -> np.ndarray:
@@ -83,6 +81,7 @@ def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
     th, qd, tq: (3,) joint angles [rad], rates [rad/s], total torque tau + d [N m];
     pv: packed parameters (see :func:`pack_params`).
     """
+    # pv layout: see pack_params (_R, _RP, _L, _LF, _IDIAG, _MPF, _MF6, _GARM, _GPLAT, ...)
     R = pv[0]
     rp = pv[1]
     L = pv[2]

@@ -459,10 +459,7 @@ class DeltaKinematics:
             Naming the measure, its value and the threshold (and the chain for B).
         """
         th = _as_vec3(theta, "theta")
-        try:
-            meas = self.singularity_measures(th)
-        except SingularityError:
-            raise
+        meas = self.singularity_measures(th)
         if meas.condition_a > self.max_condition_a:
             raise SingularityError(
                 f"theta = {np.round(th, 6).tolist()} rad is near a parallel (det A = 0) "
