@@ -108,6 +108,7 @@ class DeltaKinematics:
         self.u = np.stack([np.cos(phi), np.sin(phi), np.zeros(3)], axis=1)
         #: (3, 3) rows t_i
         self.t = np.stack([-np.sin(phi), np.cos(phi), np.zeros(3)], axis=1)
+        self._last_state: tuple | None = None
 
     # ---------------------------------------------------------------------------------
     # inverse kinematics
@@ -315,14 +316,41 @@ class DeltaKinematics:
     # ---------------------------------------------------------------------------------
     # differential kinematics
     # ---------------------------------------------------------------------------------
-    def _terms(self, th: NDArray[np.float64], p: NDArray[np.float64]):
+    def _regular_state(self, th: NDArray[np.float64]):
+        state = self._state(th)
+        if state[4] is None:
+            raise SingularityError(
+                f"theta = {np.round(th, 6).tolist()} rad is a parallel singularity: det A = 0"
+            )
+        return state
+
+    def _state(self, th: NDArray[np.float64]):
+        """(p, S = rows s_i, Bv = rows b_i, sb = s_i . b_i, J) at ``th``.
+
+        Memoised for the last configuration: one dynamics evaluation asks for J, Jdot and p
+        at the same theta several times. The entries are read-only arrays.
+        """
+        key = th.tobytes()
+        hit = self._last_state
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        p = self.forward(th)
         c = np.cos(th)[:, None]
         s = np.sin(th)[:, None]
         Epts = self.R * self.u + self.L * (c * self.u - s * _E_Z)
         S = p + self.r * self.u - Epts  # rows s_i
         Bv = -self.L * (s * self.u + c * _E_Z)  # rows b_i
         sb = np.einsum("ij,ij->i", S, Bv)
-        return S, Bv, sb
+        try:
+            J = np.linalg.solve(S, np.diag(sb))
+        except np.linalg.LinAlgError:
+            J = None  # det A = 0: reported by the callers that need J
+        for arr in (p, S, Bv, sb, J):
+            if arr is not None:
+                arr.flags.writeable = False
+        value = (p, S, Bv, sb, J)
+        self._last_state = (key, value)
+        return value
 
     def jacobian(self, theta: ArrayLike) -> NDArray[np.float64]:
         """J = A^-1 B with pdot = J thetad.
@@ -337,10 +365,8 @@ class DeltaKinematics:
         J : ndarray, shape (3, 3)
             [m/rad]; column i is dp/dtheta_i.
         """
-        th = _as_vec3(theta, "theta")
-        p = self.forward(th)
-        S, _, sb = self._terms(th, p)
-        return np.linalg.solve(S, np.diag(sb))
+        _, _, _, _, J = self._regular_state(_as_vec3(theta, "theta"))
+        return J.copy()
 
     def jdot_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """Jdot thetad, the velocity-product part of the platform acceleration.
@@ -359,9 +385,7 @@ class DeltaKinematics:
         """
         th = _as_vec3(theta, "theta")
         qd = _as_vec3(thetad, "thetad")
-        p = self.forward(th)
-        S, Bv, sb = self._terms(th, p)
-        J = np.linalg.solve(S, np.diag(sb))
+        _, S, Bv, _, J = self._regular_state(th)
         pd = J @ qd
         c = np.cos(th)[:, None]
         s = np.sin(th)[:, None]
@@ -388,9 +412,7 @@ class DeltaKinematics:
         """
         th = _as_vec3(theta, "theta")
         qd = _as_vec3(thetad, "thetad")
-        p = self.forward(th)
-        S, Bv, sb = self._terms(th, p)
-        J = np.linalg.solve(S, np.diag(sb))
+        _, S, Bv, _, J = self._regular_state(th)
         pd = J @ qd
         c = np.cos(th)[:, None]
         s = np.sin(th)[:, None]
@@ -412,8 +434,7 @@ class DeltaKinematics:
             If an arm and its forearm are aligned (B singular).
         """
         th = _as_vec3(theta, "theta")
-        p = self.forward(th)
-        S, _, sb = self._terms(th, p)
+        _, S, _, sb, _ = self._state(th)
         if np.any(np.abs(sb) < 1e-12 * self.l * self.L):
             raise SingularityError(f"B is singular at theta = {th.tolist()} rad")
         return (S @ _as_vec3(pdot, "pdot")) / sb
@@ -438,8 +459,7 @@ class DeltaKinematics:
             If ``theta`` cannot be assembled (see :meth:`forward`).
         """
         th = _as_vec3(theta, "theta")
-        p = self.forward(th)
-        S, _, sb = self._terms(th, p)
+        _, S, _, sb, _ = self._state(th)
         cond = float(np.linalg.cond(S))
         if not math.isfinite(cond):
             cond = math.inf
@@ -466,8 +486,7 @@ class DeltaKinematics:
                 f"singularity: cond(A) = {meas.condition_a:.4g} > {self.max_condition_a:g}"
             )
         if meas.transmission < self.min_transmission:
-            p = self.forward(th)
-            _, _, sb = self._terms(th, p)
+            sb = self._state(th)[3]
             i = int(np.argmin(np.abs(sb)))
             raise SingularityError(
                 f"theta = {np.round(th, 6).tolist()} rad is near a serial (det B = 0) "
