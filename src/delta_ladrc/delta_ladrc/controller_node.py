@@ -23,7 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from delta_ladrc.errors import ControllerConfigError
+from delta_ladrc.errors import ConfigError as ControllerConfigError
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
 
 # Same profile as delta_sim.ros.qos.CONTROL_QOS (delta_ladrc depends on no other package of ours).

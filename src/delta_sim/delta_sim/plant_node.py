@@ -26,7 +26,6 @@ import time
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -43,6 +42,7 @@ from delta_sim.ros.markers import robot_marker_array
 from delta_sim.ros.params import declare_parameters
 from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
 from delta_sim.ros.run import run_node
+from delta_sim.ros.stamps import ns_from_stamp, stamp_from_ns
 
 NODE_PARAMETERS = (
     ParamSpec("step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]",
@@ -62,14 +62,6 @@ NODE_PARAMETERS = (
               0.0, 3600.0),
     ParamSpec("timing_report", "", "realtime: write loop-timing statistics to this JSON file"),
 )
-
-
-def stamp_from_ns(ns: int) -> Time:
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def ns_from_stamp(stamp: Time) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class PlantNode(Node):

@@ -1,0 +1,146 @@
+"""Bring-up of the node graph for one scenario: every node its own process, as `ros2 run` starts it.
+
+``run_graph`` writes one ros__parameters file per node (from delta_compose.node_parameters),
+starts the plant, the trajectory node, three controllers (namespaces /joint1../joint3) and,
+when recording, the recorder, all from the colcon install; relays the plant's progress; and
+stops everything cleanly at the end (SIGINT, escalating to SIGTERM and SIGKILL), or as soon as
+any node fails, naming it. Used by scripts/bringup, scripts/experiment, scripts/demo and the
+ROS tests.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from delta_compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+from delta_sim.plant_setup import JOINTS
+from delta_sim.processes import NodeProcesses, write_params_file
+from delta_sim.scenario import Scenario
+
+_PROGRESS = re.compile(r"progress: (.*)$")
+
+
+@dataclass
+class GraphRun:
+    """Outcome of one bring-up."""
+
+    returncode: int                     # 0: every node finished cleanly
+    run_dir: Path
+    bag_dir: Path | None
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    failure: str = ""                   # what went wrong, naming the node
+    wall_s: float = 0.0
+
+
+def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
+              record: bool | None = None, env: dict[str, str] | None = None,
+              say: Callable[[str], None] = print, plant_overrides: dict | None = None,
+              node_overrides: dict[str, dict] | None = None,
+              timeout_s: float | None = None) -> GraphRun:
+    """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
+
+    ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
+    were composed from the scenario (tests use them, e.g. a short step timeout).
+    """
+    controller = controller or scenario.controller
+    record = scenario.record if record is None else record
+    run_dir = Path(run_dir)
+    params = node_parameters(scenario, controller)
+    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
+                         extra_subscribers=1 if record else 0)
+    params[PLANT].update(plant_overrides or {})
+    for name, overrides in (node_overrides or {}).items():
+        params[name].update(overrides)
+    files = {name: write_params_file(run_dir / "params" / (name.strip("/").replace("/", "_")
+                                                            + ".yaml"), name, values)
+             for name, values in params.items()}
+    bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
+    env = dict(os.environ if env is None else env)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    started = time.monotonic()
+    result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
+    limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
+    with NodeProcesses(run_dir / "logs", env=env) as nodes:
+        if record:
+            nodes.start("recorder", "delta_sim", "recorder", ros_args=[
+                "-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"])
+        for joint in JOINTS:
+            nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
+                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])])
+        nodes.start("trajectory", "delta_trajectory", "trajectory",
+                    ros_args=["--params-file", str(files[TRAJECTORY])])
+        plant = nodes.start("plant", "delta_sim", "plant",
+                            ros_args=["--params-file", str(files[PLANT])])
+        say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
+            f"{len(nodes.processes)} nodes started (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
+            f"logs in {run_dir / 'logs'}")
+        seen = 0
+        connected = False
+        interrupted = False
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        try:
+            while True:
+                time.sleep(0.2)
+                lines = plant.log_path.read_text(errors="replace").splitlines()
+                for line in lines[seen:]:
+                    if not connected and "all participants connected" in line:
+                        connected = True
+                        say("[bringup] graph connected; running")
+                    match = _PROGRESS.search(line)
+                    if match:
+                        say(f"[bringup] {match.group(1)}")
+                seen = len(lines)
+                failed = [p for p in nodes.failed() if p is not plant]
+                if failed:
+                    result.failure = ", ".join(f"{p.name} exited with code {p.returncode}"
+                                               for p in failed)
+                    break
+                if plant.returncode is not None:
+                    if plant.returncode != 0:
+                        result.failure = f"plant exited with code {plant.returncode}"
+                    break
+                early = [p for p in nodes.processes if p.returncode is not None]
+                if early:
+                    result.failure = ", ".join(f"{p.name} stopped early" for p in early)
+                    break
+                if time.monotonic() - started > limit:
+                    result.failure = f"run exceeded {limit:.0f} s wall time"
+                    break
+        except KeyboardInterrupt:
+            interrupted = True
+            result.failure = "interrupted (Ctrl-C)"
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            result.exit_codes = nodes.stop_all()
+        if result.failure:
+            say(f"[bringup] FAILED: {result.failure}")
+            for process in nodes.processes:
+                if process.returncode not in (0, None) or process is plant:
+                    tail = process.log_tail(8)
+                    if tail:
+                        say(f"[bringup] --- {process.name} (exit {process.returncode}) ---\n{tail}")
+        else:
+            bad = {name: code for name, code in result.exit_codes.items() if code != 0}
+            if bad:
+                result.failure = "nodes did not stop cleanly: " + ", ".join(
+                    f"{name} exit {code}" for name, code in bad.items())
+                say(f"[bringup] FAILED: {result.failure}")
+    result.wall_s = time.monotonic() - started
+    result.returncode = 130 if interrupted else (1 if result.failure else 0)
+    return result
+
+
+def default_run_dir(scenario: Scenario, controller: str | None) -> Path:
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    return Path(scenario.output_dir) / f"{scenario.name}-{controller or scenario.controller}-{stamp}"
+
+
+if __name__ == "__main__":
+    sys.exit("import this module; run scripts/bringup")

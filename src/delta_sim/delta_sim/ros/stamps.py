@@ -1,0 +1,11 @@
+"""Header stamps <-> integer nanoseconds (step k of period h is stamped k * round(h * 1e9) ns)."""
+
+from builtin_interfaces.msg import Time
+
+
+def stamp_from_ns(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def ns_from_stamp(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec

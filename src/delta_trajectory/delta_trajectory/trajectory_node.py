@@ -1,0 +1,90 @@
+"""Trajectory node: clocks the joint reference on simulated time and publishes it.
+
+On each /clock tick t_k (published by the plant) this node publishes, stamped t_k,
+  /joint_reference     trajectory_msgs/JointTrajectory with one point (q, qd, qdd of t_k), and
+  /platform_reference  geometry_msgs/PointStamped (the Cartesian reference point at t_k),
+unless it already has, and then publishes step k + 1 ahead of time: references do not depend on
+the robot's state, so sending them one step early takes them off the lockstep critical path
+(plant -> controllers -> plant). Each stamp is published once; a repeated tick (the plant
+re-publishing an incomplete step) repeats the message of that stamp. The feasibility check runs
+at start; an infeasible trajectory is refused with the time, the point and the reason.
+"""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from delta_sim.errors import DeltaSimError
+from delta_sim.plant_setup import JOINTS
+from delta_sim.ros.params import declare_parameters
+from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS
+from delta_sim.ros.run import run_node
+from delta_sim.ros.stamps import ns_from_stamp, stamp_from_ns
+
+from delta_trajectory.errors import TrajectoryError
+from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
+
+
+class TrajectoryNode(Node):
+    """Thin adapter over delta_trajectory.reference_setup."""
+
+    def __init__(self) -> None:
+        super().__init__("trajectory")
+        values = declare_parameters(self, TRAJECTORY_PARAMETERS)
+        setup = build_reference(values)
+        self.reference = setup.reference
+        self.period_ns = int(round(values["control_period_s"] * 1e9))
+        self.h = values["control_period_s"]
+        self.next_k = 0                      # first step not yet published
+        self.sent: dict[int, tuple[JointTrajectory, PointStamped]] = {}
+        self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
+        self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
+        self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
+        if setup.report is not None:
+            self.get_logger().info("feasible: " + setup.report.summary().replace("\n", "; "))
+        self.get_logger().info(f"trajectory '{values['trajectory']}' ready "
+                               f"(start pose {setup.reference.start_joint_rad.round(4).tolist()} rad)")
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        k = int(round(ns_from_stamp(msg.clock) / self.period_ns))
+        if k < self.next_k:
+            repeat = self.sent.get(k)
+            if repeat is not None:
+                self.pub_joint.publish(repeat[0])
+                self.pub_point.publish(repeat[1])
+            return
+        for step in range(max(k, self.next_k), k + 2):
+            self.publish_step(step)
+        self.next_k = k + 2
+        for old in [s for s in self.sent if s < k - 1]:
+            del self.sent[old]
+
+    def publish_step(self, k: int) -> None:
+        t = k * self.h
+        stamp = stamp_from_ns(k * self.period_ns)
+        p, _, _, q, qd, qdd = self.reference.sample_full(t)
+        joint = JointTrajectory(joint_names=list(JOINTS))
+        joint.header.stamp = stamp
+        joint.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=qd.tolist(),
+                                             accelerations=qdd.tolist(),
+                                             time_from_start=Duration())]
+        point = PointStamped()
+        point.header.stamp = stamp
+        point.header.frame_id = "base"
+        point.point.x, point.point.y, point.point.z = (float(v) for v in p)
+        self.pub_joint.publish(joint)
+        self.pub_point.publish(point)
+        self.sent[k] = (joint, point)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TrajectoryNode, args,
+                    config_errors=(ValueError, DeltaSimError, TrajectoryError))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
