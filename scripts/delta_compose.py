@@ -15,7 +15,7 @@ why a lockstep run of the node graph equals the offline run.
 Resolved here because it needs two packages at once:
 - the start pose: the plant starts at rest at the reference's start pose q_s;
 - b0 "from the nominal model" (b0: 0.0 in controllers.yaml): b0_i = 1 / M_ii(q_s) of the lumped
-  model (forearm split 2/3) of the nominal robot (robot.yaml payload), times the scenario's
+  model (forearm split 2/3) of the nominal robot (robot.yaml with the scenario's payload_kg), times the scenario's
   model_error.b0_scale. The same b0 tunes PID's matched gains (J_n = 1/b0), so both controllers
   are designed on the same, possibly wrong, nominal model.
 """
@@ -60,9 +60,9 @@ def load_controller_blocks(path: Path) -> dict[str, dict[str, Any]]:
     return blocks
 
 
-def nominal_b0(robot_config: Path, q_start: np.ndarray) -> np.ndarray:
-    """b0_i = 1 / M_ii(q_start) of the nominal lumped model, shape (3,)."""
-    nominal = LumpedDynamics(load_robot_params(robot_config))
+def nominal_b0(robot_config: Path, payload_kg: float, q_start: np.ndarray) -> np.ndarray:
+    """b0_i = 1 / M_ii(q_start) of the nominal lumped model carrying ``payload_kg``, shape (3,)."""
+    nominal = LumpedDynamics(load_robot_params(robot_config).with_payload(payload_kg))
     return 1.0 / np.diag(nominal.mass_matrix(q_start))
 
 
@@ -93,19 +93,20 @@ def node_parameters(scenario: Scenario, controller: str | None = None,
     controller = controller or scenario.controller
     h = scenario.control_period_s
     robot_config = scenario.config_path("robot_config")
+    true_payload = scenario.payload_kg * scenario.model_error.payload_scale
     trajectory = {
         "robot_config": str(robot_config),
         "trajectories_config": str(scenario.config_path("trajectories_config")),
         "trajectory": scenario.trajectory,
         "control_period_s": h,
         "check_duration_s": scenario.duration_s,
-        "payload_scale": scenario.model_error.payload_scale,
+        "payload_kg": true_payload,
     }
     reference = build_reference(trajectory, check=check_feasibility).reference
     q_start = reference.start_joint_rad
     plant = {
         "robot_config": str(robot_config),
-        "payload_scale": scenario.model_error.payload_scale,
+        "payload_kg": true_payload,
         "mode": scenario.mode,
         "control_period_s": h,
         "physics_substeps": int(scenario.physics_substeps),
@@ -116,7 +117,7 @@ def node_parameters(scenario: Scenario, controller: str | None = None,
         "sensor_seed": int(scenario.sensor.seed),
         **disturbance_parameters(scenario.disturbance),
     }
-    b0 = nominal_b0(robot_config, q_start)
+    b0 = nominal_b0(robot_config, scenario.payload_kg, q_start)
     result = {PLANT: plant, TRAJECTORY: trajectory}
     for i, (joint, block) in enumerate(load_controller_blocks(
             scenario.config_path("controllers_config")).items()):

@@ -5,6 +5,7 @@ scenario:
   trajectory: adept
   controller: ladrc
   duration_s: 3.2              # s: four 0.8 s cycles
+  payload_kg: 2.0              # kg, nominal payload (the controllers are designed for it)
   mode: lockstep
   control_period_s: 0.001
   physics_substeps: 5

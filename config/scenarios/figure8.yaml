@@ -6,6 +6,7 @@ scenario:
   trajectory: figure8          # config/trajectories.yaml
   controller: ladrc            # ladrc | pid (bring-up only; simulate runs both)
   duration_s: 5.0              # s: 1 s entry blend + two 2 s periods of the figure-8
+  payload_kg: 2.0              # kg, nominal payload (the controllers are designed for it)
   mode: lockstep               # lockstep | realtime
   control_period_s: 0.001      # s (1 kHz)
   physics_substeps: 5          # RK4 substeps per period (5 kHz physics)

@@ -6,6 +6,7 @@ scenario:
   trajectory: figure8
   controller: ladrc
   duration_s: 5.0
+  payload_kg: 2.0              # kg, nominal payload (the controllers are designed for it)
   mode: lockstep
   control_period_s: 0.001
   physics_substeps: 5

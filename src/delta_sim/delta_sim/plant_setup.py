@@ -23,7 +23,8 @@ JOINTS = ("joint1", "joint2", "joint3")
 
 PLANT_PARAMETERS = (
     ParamSpec("robot_config", "", "robot parameter file (YAML, key robot:); empty: config/robot.yaml"),
-    ParamSpec("payload_scale", 1.0, "true payload = scale x robot.yaml payload [-]", 0.0, 100.0),
+    ParamSpec("payload_kg", -1.0, "payload the true robot carries (-1: robot.yaml's) [kg]",
+              -1.0, 1000.0),
     ParamSpec("mode", "lockstep", "time mode", choices=("lockstep", "realtime")),
     ParamSpec("control_period_s", 0.001, "control period h [s]", 1e-5, 0.1),
     ParamSpec("physics_substeps", 5, "RK4 substeps per control period [-]", 1, 1000),
@@ -75,7 +76,8 @@ def build_plant(values: Mapping[str, Any]) -> PlantSetup:
     values = resolve(PLANT_PARAMETERS, {k: v for k, v in values.items()
                                         if k in {s.name for s in PLANT_PARAMETERS}})
     robot = load_robot_params(values["robot_config"] or None)
-    robot = robot.with_payload(robot.payload_mass_kg * values["payload_scale"])
+    if values["payload_kg"] >= 0.0:
+        robot = robot.with_payload(values["payload_kg"])
     plant = Plant(robot, control_period_s=values["control_period_s"],
                   substeps=values["physics_substeps"],
                   disturbance=disturbance_from_config(disturbance_config(values)))

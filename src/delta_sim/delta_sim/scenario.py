@@ -5,9 +5,10 @@ runs, on which trajectory, with which disturbance, model error, sensor, time mod
 and where the bag goes. ``scripts/simulate`` runs it offline (both controllers side by side);
 ``scripts/bringup`` runs it through the node graph with the controller it names.
 
-Model error is expressed against the nominal model the controllers are tuned on:
-``payload_scale`` multiplies the payload mass of the *true* plant (2.0 = payload +100 %), and
-``b0_scale`` multiplies the b0 the LADRC controllers are given (0.5 = b0 -50 %).
+The robot carries ``payload_kg`` (the nominal payload, which the controllers' nominal model
+assumes). Model error is expressed against that nominal model: ``model_error.payload_scale``
+multiplies the payload of the *true* plant (2.0 = payload +100 %), and ``model_error.b0_scale``
+multiplies the b0 the controllers are designed with (0.5 = b0 -50 %).
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ def repo_config_dir() -> Path:
 class ModelError:
     """Deliberate mismatch between the true plant and what the controllers assume."""
 
-    payload_scale: float = 1.0   # -, >= 0; true payload = scale * robot.yaml payload
-    b0_scale: float = 1.0        # -, > 0; LADRC b0 = scale * b0 of the nominal model
+    payload_scale: float = 1.0   # -, >= 0; true payload = scale * scenario payload_kg
+    b0_scale: float = 1.0        # -, > 0; controllers' b0 = scale * b0 of the nominal model
 
     def __post_init__(self) -> None:
         if not self.payload_scale >= 0.0:
@@ -56,6 +57,7 @@ class Scenario:
     trajectory: str                             # key in config/trajectories.yaml
     controller: str = "ladrc"                   # ladrc | pid (bring-up; simulate runs both)
     duration_s: float = 4.0                     # s, > 0; simulated time after t = 0
+    payload_kg: float = 2.0                     # kg, >= 0; nominal payload carried
     mode: str = "lockstep"                      # lockstep | realtime
     control_period_s: float = 0.001             # s, (0, 0.1]; controller sample time h
     physics_substeps: int = 5                   # -, >= 1; RK4 substeps per control period
@@ -83,6 +85,8 @@ class Scenario:
         if int(self.physics_substeps) != self.physics_substeps or self.physics_substeps < 1:
             raise ConfigError("scenario.physics_substeps must be an integer >= 1, "
                               f"got {self.physics_substeps}")
+        if not self.payload_kg >= 0.0:
+            raise ConfigError(f"scenario.payload_kg must be >= 0 kg, got {self.payload_kg}")
         if not self.step_timeout_s > 0.0:
             raise ConfigError(f"scenario.step_timeout_s must be > 0 s, got {self.step_timeout_s}")
 

@@ -29,8 +29,8 @@ TRAJECTORY_PARAMETERS = (
               -1.0, 60.0),
     ParamSpec("control_period_s", 0.001, "reference sample time h [s]", 1e-5, 0.1),
     ParamSpec("check_duration_s", 10.0, "feasibility check horizon [s]", 0.0, 3600.0),
-    ParamSpec("payload_scale", 1.0, "payload of the robot checked for torque, x robot.yaml [-]",
-              0.0, 100.0),
+    ParamSpec("payload_kg", -1.0, "payload for the torque check (-1: robot.yaml's) [kg]",
+              -1.0, 1000.0),
 )
 
 
@@ -56,7 +56,8 @@ def build_reference(values: Mapping[str, Any], check: bool = True) -> ReferenceS
     names = {s.name for s in TRAJECTORY_PARAMETERS}
     v = resolve(TRAJECTORY_PARAMETERS, {k: val for k, val in values.items() if k in names})
     robot = load_robot_params(v["robot_config"] or None)
-    robot = robot.with_payload(robot.payload_mass_kg * v["payload_scale"])
+    if v["payload_kg"] >= 0.0:
+        robot = robot.with_payload(v["payload_kg"])
     kinematics = DeltaKinematics(robot)
     spec = load_trajectory(v["trajectory"], v["trajectories_config"] or None)
     entry = None if v["entry_time_s"] < 0 else v["entry_time_s"]
