@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -229,19 +228,6 @@ class LadrcParams:
         """Bound on |z3| in rad/s^2 (inf when not clamped)."""
         return self.z3_limit_factor * self.b0 * self.torque_limit_nm
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], **overrides: Any) -> 'LadrcParams':
-        """Build from a mapping with the field names (e.g. a ROS parameter block).
-
-        Unknown keys are refused; ``overrides`` replace entries (e.g. a resolved b0).
-        """
-        merged = {**d, **overrides}
-        names = set(cls.__dataclass_fields__)
-        unknown = sorted(set(merged) - names)
-        if unknown:
-            raise ConfigError(f'{unknown[0]}: unknown LADRC parameter (accepted: {sorted(names)})')
-        return cls(**merged)
-
 
 class Ladrc:
     """LADRC joint controller (protocol of docs/CONTRACTS.md, section delta_ladrc).
@@ -380,14 +366,15 @@ class Ladrc:
                     self._note_fault('non-finite measurement')
                     return self._u
                 self.reset(position_rad, 0.0)
+            h = self._h_nominal
             if dt_s != self._dt:
-                h = self._h_nominal
                 if abs(dt_s - h) <= _DT_RTOL * h:
                     if self._dt != h:
                         self._use_sample_time(h)
                 else:
-                    self.dt_mismatch_count += 1
                     self._use_sample_time(float(dt_s))
+            if self._dt != h:
+                self.dt_mismatch_count += 1
             eso = self._eso
             u_prev = self._u
             if not math.isfinite(position_rad):

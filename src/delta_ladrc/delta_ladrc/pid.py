@@ -32,7 +32,6 @@ and sets ``fault``; ``update()`` never raises.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -135,16 +134,6 @@ class PidParams:
             kd = j_n * tf * (3.0 * w * w + 3.0 * w * p) - kp * tf
         return cls(kp_nm_rad=kp, ki_nm_rad_s=ki, kd_nm_s_rad=kd, derivative_filter_time_s=tf,
                    nominal_inertia_kg_m2=j_n, **kwargs)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], **overrides: Any) -> 'PidParams':
-        """Build from a mapping with the field names; unknown keys are refused."""
-        merged = {**d, **overrides}
-        names = set(cls.__dataclass_fields__)
-        unknown = sorted(set(merged) - names)
-        if unknown:
-            raise ConfigError(f'{unknown[0]}: unknown PID parameter (accepted: {sorted(names)})')
-        return cls(**merged)
 
 
 class Pid:

@@ -460,20 +460,25 @@ def ladrc_discrete_closed_loop(controller_bandwidth_rad_s: float, observer_bandw
     h = _positive('sample_time_s', sample_time_s, 's')
     kp, kd = controller_gains(_positive('controller_bandwidth_rad_s', controller_bandwidth_rad_s,
                                         'rad/s'), h, gains)
-    m_obs, n_obs, l_obs = observer_update_matrices(observer_bandwidth_rad_s, b0, h)
+    observer = observer_update_matrices(observer_bandwidth_rad_s, b0, h)
     phi, gam = zoh_plant(k0, a1, a2, h)
+    return _closed_loop_matrix(kp, kd, observer, b0, phi, gam, d)
+
+
+def _closed_loop_matrix(kp: float, kd: float,
+                        observer: tuple[np.ndarray, np.ndarray, np.ndarray], b0: float,
+                        phi: np.ndarray, gam: np.ndarray, d: int) -> np.ndarray:
+    m_obs, n_obs, l_obs = observer
     nu = max(d, 1)
     n = 5 + nu
     a = np.zeros((n, n))
-    c = np.array([1.0, 0.0])
     k_law = np.array([kp, kd, 1.0]) / b0
-    # z(k) = M z(k-1) + N u(k-1) + L C x(k)
+    # z(k) = M z(k-1) + N u(k-1) + L C x(k), C = [1, 0]
     zrow = np.zeros((3, n))
     zrow[:, 2:5] = m_obs
     zrow[:, 5] = n_obs
-    zrow[:, 0:2] = np.outer(l_obs, c)
+    zrow[:, 0] = l_obs
     urow = -k_law @ zrow  # u(k) = -K z(k)
-    # plant
     a[0:2, 0:2] = phi
     if d == 0:
         a[0:2, :] += np.outer(gam, urow)
@@ -575,9 +580,19 @@ def b0_mismatch_range(controller_bandwidth_rad_s: float, observer_bandwidth_rad_
         def ok(g: float) -> bool:
             return routh_array(bandwidth_characteristic_polynomial(wc, wo, g, a1, a2)).stable
     else:
+        # the loop depends on k0 and b0 only through g: b0 = 1, k0 = g, and Gamma is linear in k0
+        d = int(delay_samples)
+        if d < 0 or d != delay_samples:
+            raise ConfigError(f'delay_samples must be an integer >= 0, got {delay_samples!r}')
+        h = _positive('sample_time_s', sample_time_s, 's')
+        if gains not in GAINS_MODES:
+            raise ConfigError(f'gains must be one of {GAINS_MODES}, got {gains!r}')
+        kp, kd = controller_gains(_positive('controller_bandwidth_rad_s', wc, 'rad/s'), h, gains)
+        observer = observer_update_matrices(wo, 1.0, h)
+        phi, gam1 = zoh_plant(1.0, a1, a2, h)
+
         def ok(g: float) -> bool:
-            a = ladrc_discrete_closed_loop(wc, wo, 1.0, g, a1, a2, sample_time_s, gains,
-                                           delay_samples)
+            a = _closed_loop_matrix(kp, kd, observer, 1.0, phi, g * gam1, d)
             return spectral_radius(a) < 1.0
     return stable_gain_range(ok, g_min, g_max)
 
