@@ -31,12 +31,19 @@ Conventions of the loop (docs/CONTRACTS.md):
   gains and (for 'discrete' gains) kp, kd are recomputed for that dt and cached (bounded cache);
   ``dt_mismatch_count`` counts such steps. The step is not held: the ZOH model is exact for any
   dt, so the estimate stays consistent with the interval the input was actually held.
-- z3 during long saturation: because the APPLIED input is fed back, z3 keeps estimating the
-  true total disturbance and cannot wind up. In addition z3 is clamped to
-  |z3| <= z3_limit_factor * b0 * torque_limit_nm: a disturbance larger than that cannot be
-  cancelled by the actuator anyway, and the clamp keeps glitches (an outlier measurement) from
-  driving z3 far beyond what the law can use. With factor >= 1 it never acts on a disturbance
-  the actuator could still reject, so the observer is linear in normal operation.
+- z3 during long saturation: the APPLIED input is fed back, so z3 keeps estimating the true
+  total disturbance while saturated (a disturbance arriving during saturation is estimated as
+  fast as otherwise) and cannot wind up. z3 is deliberately NOT frozen while saturated: that
+  would leave a stale estimate when saturation ends. As a safety net, |z3| is clamped to
+  z3_limit_factor * b0 * torque_limit_nm (default factor 2): it bounds the estimate (and the
+  published equivalent torque) after an impact beyond the actuator's authority or a wild
+  measurement. It does not change the recovery from such an impact (the command is saturated
+  while the clamp acts), and with the default factor it stays inactive for any disturbance the
+  actuator can reject (tested with 250 N m against a 300 N m limit), so the observer is linear
+  in normal operation. When it does act the observer is
+  no longer linear; after a single-sample 0.05 rad measurement outlier the peak deviation is
+  10 mrad with factor 2 against 7 mrad unclamped (18 against 32 mrad for a 10 rad outlier).
+  z3_limit_factor = inf disables it.
 """
 
 from __future__ import annotations
