@@ -452,3 +452,12 @@ def test_shipped_controllers_yaml_builds_every_joint_and_is_robust():
                               k0=ratio * p.b0, sample_time_s=p.sample_time_s, gains=p.gains,
                               delay_samples=1)
             assert a.stable and a.margins.phase_margin_deg > 35.0
+
+
+def test_numpy_numbers_are_accepted_and_stored_as_plain_floats():
+    p = LadrcParams(np.int64(40), np.float32(200.0), np.float64(B0))
+    assert all(type(v) is float for v in (p.controller_bandwidth_rad_s,
+                                          p.observer_bandwidth_rad_s, p.b0))
+    assert p.kp == LadrcParams(40.0, 200.0, B0).kp
+    with pytest.raises(ConfigError, match='controller_bandwidth_rad_s'):
+        LadrcParams(True, 200.0, B0)

@@ -49,6 +49,7 @@ Conventions of the loop (docs/CONTRACTS.md):
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -151,7 +152,7 @@ def saturate(u: float, u_prev: float, torque_limit_nm: float, rate_limit_nm_s: f
 
 
 def _finite_positive(name: str, value: Any, unit: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(f'{name} must be a number > 0 ({unit}), got {value!r}')
     if not math.isfinite(value) or value <= 0.0:
         raise ConfigError(f'{name} must be finite and > 0 ({unit}), got {value!r}')
@@ -194,14 +195,17 @@ class LadrcParams:
             raise ConfigError('acceleration_feedforward must be a bool, '
                               f'got {self.acceleration_feedforward!r}')
         tl = self.torque_limit_nm
-        if isinstance(tl, bool) or not isinstance(tl, (int, float)) or math.isnan(tl) or tl <= 0:
+        if isinstance(tl, bool) or not isinstance(tl, numbers.Real) or math.isnan(tl) or tl <= 0:
             raise ConfigError(f'torque_limit_nm must be > 0 (N m, inf = none), got {tl!r}')
         rl = self.rate_limit_nm_s
-        if isinstance(rl, bool) or not isinstance(rl, (int, float)) or math.isnan(rl) or rl < 0:
+        if isinstance(rl, bool) or not isinstance(rl, numbers.Real) or math.isnan(rl) or rl < 0:
             raise ConfigError(f'rate_limit_nm_s must be >= 0 (N m/s, 0 = none), got {rl!r}')
         zf = self.z3_limit_factor
-        if isinstance(zf, bool) or not isinstance(zf, (int, float)) or math.isnan(zf) or zf < 1:
+        if isinstance(zf, bool) or not isinstance(zf, numbers.Real) or math.isnan(zf) or zf < 1:
             raise ConfigError(f'z3_limit_factor must be >= 1 (inf = no clamp), got {zf!r}')
+        for name in ('controller_bandwidth_rad_s', 'observer_bandwidth_rad_s', 'b0',
+                     'sample_time_s', 'torque_limit_nm', 'rate_limit_nm_s', 'z3_limit_factor'):
+            object.__setattr__(self, name, float(getattr(self, name)))  # plain floats in the loop
         wch = self.controller_bandwidth_rad_s * self.sample_time_s
         if self.gains == 'quasi_continuous' and wch >= 1.0:
             raise ConfigError(

@@ -32,6 +32,7 @@ and sets ``fault``; ``update()`` never raises.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +44,7 @@ __all__ = ['PidParams', 'Pid']
 def _number(name: str, value: Any, unit: str, *, minimum: float, strict: bool,
             allow_inf: bool = False) -> None:
     rng = f'> {minimum:g}' if strict else f'>= {minimum:g}'
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(f'{name} must be a number {rng} ({unit}), got {value!r}')
     bad = math.isnan(value) or (math.isinf(value) and not allow_inf)
     bad = bad or (value <= minimum if strict else value < minimum)
@@ -80,6 +81,9 @@ class PidParams:
                               f'got {self.acceleration_feedforward!r}')
         _number('nominal_inertia_kg_m2', self.nominal_inertia_kg_m2, 'kg m^2', minimum=0.0,
                 strict=False)
+        for name in ('kp_nm_rad', 'ki_nm_rad_s', 'kd_nm_s_rad', 'derivative_filter_time_s',
+                     'torque_limit_nm', 'rate_limit_nm_s', 'nominal_inertia_kg_m2'):
+            object.__setattr__(self, name, float(getattr(self, name)))  # plain floats in the loop
         if self.acceleration_feedforward and self.nominal_inertia_kg_m2 <= 0.0:
             raise ConfigError('nominal_inertia_kg_m2 must be > 0 (kg m^2) when '
                               f'acceleration_feedforward is on, got {self.nominal_inertia_kg_m2!r}')
