@@ -19,6 +19,21 @@ the controllers will clock it on) and every sample must satisfy, in this order:
 The first failing sample raises :class:`~delta_trajectory.errors.InfeasibleTrajectoryError`
 with its time, Cartesian point, joint angles and reason (or, with ``raise_on_failure=False``,
 is recorded in the report). The :class:`FeasibilityReport` holds the peaks over the whole grid.
+
+Cost. The reference is sampled point by point (its own scalar hot path, ~10 us per sample); the
+checks then run on blocks of samples at once: batched forward kinematics, A = [s_i^T], cond(A)
+from batched singular values, and the truth inverse dynamics in the closed form of
+:func:`truth_inverse_dynamics_many` (the same equations as ``TruthDynamics``, summed over the
+chains; cross-checked against it in the tests)::
+
+    tau = I_d qdd + (m_p + m_f) J^T a_P + (m_f / 6) ([b_i . a_P]_i + J^T sum_i a_E,i) + G + F
+
+with I_d = I_a0 + m_elbow L^2 + m_f L^2 / 3, a_P = J qdd + Jdot qd the platform acceleration
+and a_E,i = b_i qdd_i + bdot_i qd_i the elbow accelerations. A 10 s reference at 1 ms is
+checked in ~0.4 s (three quarters of it sampling the reference) instead of 5-9 s sample by
+sample. Other dynamics objects are evaluated sample by sample with
+their own ``inverse_dynamics``. The order of the checks, the first failing sample and every
+message are those of the sample-by-sample definition above.
 """
 
 from __future__ import annotations
@@ -28,17 +43,30 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
+from delta_sim.dynamics import TruthDynamics, friction_torque
 from delta_sim.errors import SingularityError, UnreachableError
-from delta_sim.kinematics import DeltaKinematics
+from delta_sim.kinematics import CHAIN_AZIMUTHS_RAD, DeltaKinematics
+from delta_sim.params import RobotParams
 
 from delta_trajectory.errors import InfeasibleTrajectoryError, TrajectoryConfigError
 
-__all__ = ["FeasibilityReport", "check_feasibility", "JointReferenceLike"]
+__all__ = [
+    "FeasibilityReport",
+    "check_feasibility",
+    "JointReferenceLike",
+    "truth_inverse_dynamics_many",
+    "singularity_measures_many",
+]
 
 
 class JointReferenceLike(Protocol):
-    """Anything with ``sample(t) -> (q, qd, qdd)``; a ``sample_cartesian(t)`` is used if present."""
+    """Anything with ``sample(t) -> (q, qd, qdd)``; a ``sample_cartesian(t)`` is used if present.
+
+    With ``sample_cartesian``, a ``sample_full(t) -> (p, pd, pdd, q, qd, qdd)`` (one evaluation
+    of both, as :class:`~delta_trajectory.joint.JointReference` has) is used if present.
+    """
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
@@ -121,6 +149,208 @@ def _positive(name: str, value: Any, allow_none: bool = False) -> float | None:
     return float(value)
 
 
+_E_Z = np.array([0.0, 0.0, 1.0])
+_U = np.stack([np.cos(CHAIN_AZIMUTHS_RAD), np.sin(CHAIN_AZIMUTHS_RAD), np.zeros(3)], axis=1)
+
+#: Samples per block of the batched checks (bounds memory on long horizons).
+BLOCK_SAMPLES = 4096
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """Batched kinematic terms of n joint configurations (rows where ``ok`` is False: garbage).
+
+    ok (n,): FK closes (finite angles, sphere centres not collinear, circumradius <= l);
+    p (n, 3) platform point [m]; S (n, 3, 3) rows s_i = p + r u_i - E_i [m]; Bv (n, 3, 3) rows
+    b_i = dE_i/dtheta_i [m/rad]; sb (n, 3) s_i . b_i [m^2/rad]; cos, sin (n, 3) of theta.
+    """
+
+    ok: NDArray[np.bool_]
+    p: NDArray[np.float64]
+    S: NDArray[np.float64]
+    Bv: NDArray[np.float64]
+    sb: NDArray[np.float64]
+    cos: NDArray[np.float64]
+    sin: NDArray[np.float64]
+
+
+def _geometry(params: RobotParams, theta: NDArray[np.float64]) -> _Geometry:
+    """FK (circumcentre form of DeltaKinematics.forward) and the velocity terms, row by row."""
+    R, r = params.base_radius_m, params.platform_radius_m
+    L, l = params.upper_arm_length_m, params.forearm_length_m
+    finite = np.all(np.isfinite(theta), axis=1)
+    th = np.where(finite[:, None], theta, 0.0)
+    c, s = np.cos(th), np.sin(th)
+    E = R * _U + L * (c[:, :, None] * _U - s[:, :, None] * _E_Z)  # (n, 3, 3) elbows
+    C = E - r * _U
+    a = C[:, 0] - C[:, 2]
+    b = C[:, 1] - C[:, 2]
+    axb = np.cross(a, b)
+    n2 = np.einsum("ij,ij->i", axb, axb)
+    spread = n2 >= 1e-24
+    n2s = np.where(spread, n2, 1.0)
+    aa = np.einsum("ij,ij->i", a, a)[:, None]
+    bb = np.einsum("ij,ij->i", b, b)[:, None]
+    offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2s[:, None])
+    h2 = l * l - np.einsum("ij,ij->i", offset, offset)
+    ok = finite & spread & (h2 >= 0.0)
+    nvec = axb / np.sqrt(n2s)[:, None]
+    nvec = np.where(nvec[:, 2:3] > 0.0, -nvec, nvec)
+    p = C[:, 2] + offset + np.sqrt(np.where(ok, h2, 0.0))[:, None] * nvec
+    S = p[:, None, :] + r * _U - E
+    Bv = -L * (s[:, :, None] * _U + c[:, :, None] * _E_Z)
+    sb = np.einsum("nij,nij->ni", S, Bv)
+    return _Geometry(ok, p, S, Bv, sb, c, s)
+
+
+def _as_rows(name: str, x: ArrayLike) -> NDArray[np.float64]:
+    v = np.asarray(x, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {v.shape}")
+    return v
+
+
+def _measures(geo: _Geometry, params: RobotParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """cond(A) (inf where not finite) and min_i |s_i . b_i| / (l L), NaN where not ``ok``.
+
+    cond(A) is the ratio of the extreme singular values, as ``numpy.linalg.cond``.
+    """
+    n = len(geo.ok)
+    cond = np.full(n, np.nan)
+    trans = np.full(n, np.nan)
+    if np.any(geo.ok):
+        sv = np.linalg.svd(geo.S[geo.ok], compute_uv=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = sv[:, 0] / sv[:, -1]
+        cond[geo.ok] = np.where(np.isfinite(ratio), ratio, np.inf)
+        ll = params.forearm_length_m * params.upper_arm_length_m
+        trans[geo.ok] = np.min(np.abs(geo.sb[geo.ok]), axis=1) / ll
+    return cond, trans
+
+
+def singularity_measures_many(
+    kinematics: DeltaKinematics, theta: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Batched :meth:`DeltaKinematics.singularity_measures`.
+
+    Parameters
+    ----------
+    kinematics : DeltaKinematics
+        Its geometry is used.
+    theta : array_like, shape (n, 3)
+        Joint angles [rad].
+
+    Returns
+    -------
+    condition_a, transmission : ndarray, shape (n,)
+        cond(A) [-] (inf for a singular A) and min_i |s_i . b_i| / (l L) [-]; NaN in rows that
+        cannot be assembled (where the scalar method raises).
+    """
+    th = _as_rows("theta", theta)
+    return _measures(_geometry(kinematics.params, th), kinematics.params)
+
+
+#: cond(A) above which the closed form leaves a row to the scalar model (A^-1 is meaningless).
+_COND_INVERTIBLE = 1e12
+
+
+def _inverse_dynamics_rows(
+    params: RobotParams, geo: _Geometry, qd: NDArray[np.float64], qdd: NDArray[np.float64],
+    cond: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Truth-model tau (n, 3) in the closed form of the module docstring; NaN rows where A is
+    numerically singular (``cond`` > 1e12) or the configuration cannot be assembled."""
+    n = len(geo.ok)
+    tau = np.full((n, 3), np.nan)
+    ok = geo.ok & (cond <= _COND_INVERTIBLE)
+    if not np.any(ok):
+        return tau
+    S, Bv, sb = geo.S[ok], geo.Bv[ok], geo.sb[ok]
+    c, s = geo.cos[ok], geo.sin[ok]
+    w, wd = qd[ok], qdd[ok]
+    L = params.upper_arm_length_m
+    m_f = params.forearm_mass_kg
+    g = params.gravity_m_s2
+    i_diag = params.actuator_inertia_kgm2 + params.elbow_mass_kg * L * L + m_f * L * L / 3.0
+    m_pf = params.moving_mass_kg + m_f
+    g_arm = (params.upper_arm_mass_kg * params.upper_arm_com_m + params.elbow_mass_kg * L
+             + 0.5 * m_f * L) * g
+    g_plat = (params.moving_mass_kg + 1.5 * m_f) * g
+
+    s_inv = np.linalg.inv(S)
+    J = s_inv * sb[:, None, :]  # J = A^-1 B, B = diag(s_i . b_i)
+    pd = np.einsum("nij,nj->ni", J, w)
+    dir_dot = -L * (c[:, :, None] * _U - s[:, :, None] * _E_Z)  # bdot_i / thetad_i
+    bdot = dir_dot * w[:, :, None]
+    sdot = pd[:, None, :] - Bv * w[:, :, None]
+    bdot_diag = np.einsum("nij,nij->ni", sdot, Bv) + np.einsum("nij,nij->ni", S, bdot)
+    rhs = bdot_diag * w - np.einsum("nij,nj->ni", sdot, pd)
+    a_p = np.einsum("nij,nj->ni", J, wd) + np.einsum("nij,nj->ni", s_inv, rhs)
+    a_e = Bv * wd[:, :, None] + bdot * w[:, :, None]  # elbow accelerations, rows
+    jt = np.swapaxes(J, 1, 2)
+    out = (
+        i_diag * wd
+        + m_pf * np.einsum("nij,nj->ni", jt, a_p)
+        + (m_f / 6.0) * (np.einsum("nij,nj->ni", Bv, a_p)
+                         + np.einsum("nij,nj->ni", jt, a_e.sum(axis=1)))
+        - g_arm * c
+        + g_plat * J[:, 2, :]
+        + friction_torque(params, w)
+    )
+    tau[ok] = out
+    return tau
+
+
+def truth_inverse_dynamics_many(
+    params: RobotParams, theta: ArrayLike, thetad: ArrayLike, thetadd: ArrayLike
+) -> NDArray[np.float64]:
+    """Batched truth-model inverse dynamics, tau = M qdd + C qd + G + F (friction included).
+
+    The closed form of the module docstring: the same model as
+    :meth:`delta_sim.dynamics.TruthDynamics.inverse_dynamics`, evaluated for n samples at once.
+
+    Parameters
+    ----------
+    params : RobotParams
+        Robot parameters (payload included in the platform mass).
+    theta, thetad, thetadd : array_like, shape (n, 3)
+        Joint angles [rad], rates [rad/s], accelerations [rad/s^2].
+
+    Returns
+    -------
+    tau : ndarray, shape (n, 3)
+        Joint torques [N m]; NaN rows where the configuration cannot be assembled or A is
+        numerically singular (cond(A) > 1e12), where the scalar model raises or is meaningless.
+    """
+    th = _as_rows("theta", theta)
+    qd = _as_rows("thetad", thetad)
+    qdd = _as_rows("thetadd", thetadd)
+    if not th.shape == qd.shape == qdd.shape:
+        raise ValueError(f"theta, thetad, thetadd shapes differ: {th.shape}, {qd.shape}, {qdd.shape}")
+    geo = _geometry(params, th)
+    return _inverse_dynamics_rows(params, geo, qd, qdd, _measures(geo, params)[0])
+
+
+def _same_geometry(a: RobotParams, b: RobotParams) -> bool:
+    names = ("base_radius_m", "platform_radius_m", "upper_arm_length_m", "forearm_length_m")
+    return all(getattr(a, k) == getattr(b, k) for k in names)
+
+
+def _first_max(values: NDArray[np.float64]) -> int:
+    """Index of the first entry within round-off (1e-12 relative) of the largest.
+
+    Symmetric trajectories give equal peaks on two joints or in every period; this picks the
+    first one instead of whichever round-off favours.
+    """
+    v = np.where(np.isnan(values), -np.inf, values)
+    top = float(np.max(v))
+    return int(np.argmax(v >= top - 1e-12 * abs(top)))
+
+
+# Order of the checks within one sample (the module docstring's list, refined).
+_SAMPLE, _JOINT, _ASSEMBLE, _COND, _TRANS, _SPEED, _ACCEL, _TORQUE = range(8)
+
+
 def check_feasibility(
     reference: JointReferenceLike,
     kinematics: DeltaKinematics,
@@ -147,8 +377,9 @@ def check_feasibility(
     kinematics : DeltaKinematics
         Singularity measures, FK, and default thresholds.
     dynamics : TruthDynamics
-        Inverse dynamics for the torque (use the truth model); ``dynamics.params`` gives the
-        default torque limit and the joint range.
+        Inverse dynamics for the torque (use the truth model; a ``TruthDynamics`` is evaluated
+        in blocks, any other object sample by sample); ``dynamics.params`` gives the default
+        torque limit and the joint range.
     duration_s : float
         Span to check [s], (0, inf).
     dt_s : float, optional
@@ -194,6 +425,9 @@ def check_feasibility(
     trans_min = float(kinematics.min_transmission if min_transmission is None else min_transmission)
     q_lo, q_hi = params.joint_min_rad, params.joint_max_rad
     cartesian = getattr(reference, "sample_cartesian", None)
+    full = getattr(reference, "sample_full", None) if cartesian is not None else None
+    batched_dynamics = type(dynamics) is TruthDynamics
+    nan3 = (math.nan,) * 3
 
     n = int(round(duration / dt)) + 1
     peak_qd = np.zeros(3)
@@ -201,100 +435,185 @@ def check_feasibility(
     peak_tau = np.zeros(3)
     sum_tau2 = np.zeros(3)
     peak_tau_t = 0.0
+    peak_tau_best = 0.0
     peak_v = peak_a = 0.0
     min_trans, max_cond = math.inf, 0.0
     q_min = np.full(3, math.inf)
     q_max = np.full(3, -math.inf)
     z_min, z_max = math.inf, -math.inf
-    violations: dict[str, str] = {}
+    # First failure of each check, keyed by (order, reason) -> (k, order, InfeasibleTrajectoryError
+    # arguments); blocks run in time order, so the first one recorded stays. An exception the
+    # sample-by-sample definition lets through (FK of q without a Cartesian reference, another
+    # model's inverse dynamics) is a "crash" (k, order, exception), re-raised in its turn.
+    events: dict[tuple[int, str], tuple[int, int, tuple]] = {}
+    crash: tuple[int, int, BaseException] | None = None
 
-    def fail(reason: str, t: float, p: Any, detail: str, q: Any = None) -> None:
-        err = InfeasibleTrajectoryError(reason, t, p, detail, q)
-        if raise_on_failure:
-            raise err
-        violations.setdefault(reason, str(err))
+    def record(k: int, order: int, *args: Any) -> None:
+        events.setdefault((order, args[0]), (k, order, args))
 
-    for k in range(n):
-        t = k * dt
-        if cartesian is not None:
-            p, pd, pdd = cartesian(t)
-        try:
-            q, qd, qdd = reference.sample(t)
-        except InfeasibleTrajectoryError as exc:
-            fail(exc.reason, t, exc.point_m, exc.detail)
-            continue
-        except (UnreachableError, SingularityError) as exc:
-            reason = "unreachable" if isinstance(exc, UnreachableError) else "near-singular"
-            fail(reason, t, p if cartesian is not None else (math.nan,) * 3, str(exc))
-            continue
+    def first(mask: NDArray[np.bool_]) -> int | None:
+        idx = np.flatnonzero(mask)
+        return int(idx[0]) if idx.size else None
+
+    def in_order() -> list[tuple[int, int, tuple]]:
+        return sorted(events.values(), key=lambda e: e[:2])
+
+    def finish_block() -> None:
+        """Raise now what the sample-by-sample definition would have raised by this block."""
+        pending = in_order()
+        if crash is not None and (not raise_on_failure or not pending
+                                  or pending[0][:2] > crash[:2]):
+            raise crash[2]
+        if raise_on_failure and pending:
+            raise InfeasibleTrajectoryError(*pending[0][2])
+
+    for k0 in range(0, n, BLOCK_SAMPLES):
+        k1 = min(n, k0 + BLOCK_SAMPLES)
+        m = k1 - k0
+        Q = np.full((m, 3), np.nan)
+        QD = np.full((m, 3), np.nan)
+        QDD = np.full((m, 3), np.nan)
+        P = np.full((m, 3), np.nan)
+        PD = np.full((m, 3), np.nan)
+        PDD = np.full((m, 3), np.nan)
+        sampled = np.zeros(m, dtype=bool)
+        stop = m
+        for j in range(m):
+            t = (k0 + j) * dt
+            try:
+                if full is not None:
+                    P[j], PD[j], PDD[j], Q[j], QD[j], QDD[j] = full(t)
+                else:
+                    if cartesian is not None:
+                        P[j], PD[j], PDD[j] = cartesian(t)
+                    Q[j], QD[j], QDD[j] = reference.sample(t)
+            except InfeasibleTrajectoryError as exc:
+                record(k0 + j, _SAMPLE, exc.reason, t, exc.point_m, exc.detail)
+            except (UnreachableError, SingularityError) as exc:
+                reason = "unreachable" if isinstance(exc, UnreachableError) else "near-singular"
+                p_t = tuple(cartesian(t)[0]) if cartesian is not None else nan3
+                record(k0 + j, _SAMPLE, reason, t, p_t, str(exc))
+            else:
+                sampled[j] = True
+                continue
+            if raise_on_failure:  # nothing after the first failing sample matters
+                stop = j + 1
+                break
+        rows = slice(0, stop)
+        Q, QD, QDD, P, PD, PDD, sampled = (a[rows] for a in (Q, QD, QDD, P, PD, PDD, sampled))
+
+        def t_of(j: int, k0: int = k0) -> float:
+            return (k0 + j) * dt
+
+        geo = _geometry(kinematics.params, Q)
         if cartesian is None:
-            p = kinematics.forward(q)
-            pd = pdd = None
-        if pd is not None:
-            peak_v = max(peak_v, float(np.linalg.norm(pd)))
-            peak_a = max(peak_a, float(np.linalg.norm(pdd)))
-        z_min, z_max = min(z_min, float(p[2])), max(z_max, float(p[2]))
-        np.minimum(q_min, q, out=q_min)
-        np.maximum(q_max, q, out=q_max)
+            broken = first(sampled & ~geo.ok)
+            if broken is not None:
+                try:
+                    kinematics.forward(Q[broken])
+                except (UnreachableError, SingularityError) as exc:
+                    if crash is None:
+                        crash = (k0 + broken, -1, exc)
+                sampled[broken:] = False
+            P = np.where(sampled[:, None], geo.p, np.nan)
+        evaluated = sampled & geo.ok
+
+        # peaks over the samples the definition reaches at each stage
+        if np.any(sampled):
+            if cartesian is not None:
+                peak_v = max(peak_v, float(np.max(np.linalg.norm(PD[sampled], axis=1))))
+                peak_a = max(peak_a, float(np.max(np.linalg.norm(PDD[sampled], axis=1))))
+            z_min = min(z_min, float(np.min(P[sampled, 2])))
+            z_max = max(z_max, float(np.max(P[sampled, 2])))
+            q_min = np.minimum(q_min, np.min(Q[sampled], axis=0))
+            q_max = np.maximum(q_max, np.max(Q[sampled], axis=0))
+
+        # 2. joint range
         if check_joint_limits:
-            out = [i for i in range(3) if not q_lo <= q[i] <= q_hi]
-            if out:
-                i = out[0]
-                fail(
-                    "joint-limit",
-                    t,
-                    p,
-                    f"joint {i + 1} at {math.degrees(q[i]):.2f} deg is outside "
-                    f"[{math.degrees(q_lo):.1f}, {math.degrees(q_hi):.1f}] deg",
-                    q,
-                )
-        try:
-            meas = kinematics.singularity_measures(q)
-        except (UnreachableError, SingularityError) as exc:
-            fail("near-singular", t, p, str(exc), q)
-            continue
-        min_trans = min(min_trans, meas.transmission)
-        max_cond = max(max_cond, meas.condition_a)
-        if meas.condition_a > cond_max:
-            fail("near-singular", t, p, f"cond(A) = {meas.condition_a:.4g} > {cond_max:g}", q)
-        if meas.transmission < trans_min:
-            fail(
-                "near-singular",
-                t,
-                p,
-                f"transmission min |s.b|/(l L) = {meas.transmission:.4g} < {trans_min:g}",
-                q,
-            )
-        aqd, aqdd = np.abs(qd), np.abs(qdd)
-        np.maximum(peak_qd, aqd, out=peak_qd)
-        np.maximum(peak_qdd, aqdd, out=peak_qdd)
-        if speed_limit is not None and aqd.max() > speed_limit:
-            i = int(np.argmax(aqd))
-            fail("over-speed", t, p, f"joint {i + 1} rate {qd[i]:+.4g} rad/s exceeds {speed_limit:g} rad/s", q)
-        if accel_limit is not None and aqdd.max() > accel_limit:
-            i = int(np.argmax(aqdd))
-            fail(
-                "over-acceleration",
-                t,
-                p,
-                f"joint {i + 1} acceleration {qdd[i]:+.4g} rad/s^2 exceeds {accel_limit:g} rad/s^2",
-                q,
-            )
-        tau = dynamics.inverse_dynamics(q, qd, qdd)
-        atau = np.abs(tau)
-        sum_tau2 += tau * tau
-        if atau.max() > peak_tau.max():
-            peak_tau_t = t
-        np.maximum(peak_tau, atau, out=peak_tau)
-        if atau.max() > limit:
-            i = int(np.argmax(atau))
-            fail(
-                "over-torque",
-                t,
-                p,
-                f"joint {i + 1} needs {tau[i]:+.2f} N m (truth inverse dynamics), limit {limit:g} N m",
-                q,
-            )
+            outside = ~((Q >= q_lo) & (Q <= q_hi))
+            j = first(sampled & np.any(outside, axis=1))
+            if j is not None:
+                i = int(np.argmax(outside[j]))
+                record(k0 + j, _JOINT, "joint-limit", t_of(j), P[j],
+                       f"joint {i + 1} at {math.degrees(Q[j, i]):.2f} deg is outside "
+                       f"[{math.degrees(q_lo):.1f}, {math.degrees(q_hi):.1f}] deg", Q[j])
+        # 3. regularity
+        j = first(sampled & ~geo.ok)
+        if j is not None:
+            try:
+                kinematics.singularity_measures(Q[j])
+                detail = "the chains cannot be closed"  # pragma: no cover - scalar disagrees
+            except (UnreachableError, SingularityError) as exc:
+                detail = str(exc)
+            record(k0 + j, _ASSEMBLE, "near-singular", t_of(j), P[j], detail, Q[j])
+        cond, trans = _measures(geo, kinematics.params)
+        if np.any(evaluated):
+            min_trans = min(min_trans, float(np.min(trans[evaluated])))
+            max_cond = max(max_cond, float(np.max(cond[evaluated])))
+        j = first(evaluated & (cond > cond_max))
+        if j is not None:
+            record(k0 + j, _COND, "near-singular", t_of(j), P[j],
+                   f"cond(A) = {cond[j]:.4g} > {cond_max:g}", Q[j])
+        j = first(evaluated & (trans < trans_min))
+        if j is not None:
+            record(k0 + j, _TRANS, "near-singular", t_of(j), P[j],
+                   f"transmission min |s.b|/(l L) = {trans[j]:.4g} < {trans_min:g}", Q[j])
+        # 4. joint rate and acceleration
+        aqd, aqdd = np.abs(QD), np.abs(QDD)
+        if np.any(evaluated):
+            peak_qd = np.maximum(peak_qd, np.max(aqd[evaluated], axis=0))
+            peak_qdd = np.maximum(peak_qdd, np.max(aqdd[evaluated], axis=0))
+        if speed_limit is not None:
+            j = first(evaluated & (np.max(aqd, axis=1) > speed_limit))
+            if j is not None:
+                i = _first_max(aqd[j])
+                record(k0 + j, _SPEED, "over-speed", t_of(j), P[j],
+                       f"joint {i + 1} rate {QD[j, i]:+.4g} rad/s exceeds {speed_limit:g} rad/s",
+                       Q[j])
+        if accel_limit is not None:
+            j = first(evaluated & (np.max(aqdd, axis=1) > accel_limit))
+            if j is not None:
+                i = _first_max(aqdd[j])
+                record(k0 + j, _ACCEL, "over-acceleration", t_of(j), P[j],
+                       f"joint {i + 1} acceleration {QDD[j, i]:+.4g} rad/s^2 exceeds "
+                       f"{accel_limit:g} rad/s^2", Q[j])
+        # 5. torque of the truth model
+        tau = np.full((len(Q), 3), np.nan)
+        if batched_dynamics and np.any(evaluated):
+            if _same_geometry(params, kinematics.params):
+                tau = _inverse_dynamics_rows(params, geo, QD, QDD, cond)
+            else:
+                dyn_geo = _geometry(params, Q)
+                tau = _inverse_dynamics_rows(params, dyn_geo, QD, QDD, _measures(dyn_geo, params)[0])
+        for j in np.flatnonzero(evaluated & ~np.all(np.isfinite(tau), axis=1)):
+            try:  # another model, or a row the closed form leaves to the scalar definition
+                tau[j] = dynamics.inverse_dynamics(Q[j], QD[j], QDD[j])
+            except Exception as exc:  # the definition lets it through: re-raised in order
+                if crash is None:
+                    crash = (k0 + int(j), _TORQUE, exc)
+                break
+        if np.any(evaluated):
+            atau = np.abs(tau[evaluated])
+            sum_tau2 += np.sum(tau[evaluated] ** 2, axis=0)
+            row_max = np.max(atau, axis=1)
+            best = _first_max(row_max)
+            if row_max[best] > peak_tau_best * (1.0 + 1e-12):
+                peak_tau_best = float(row_max[best])
+                peak_tau_t = t_of(int(np.flatnonzero(evaluated)[best]))
+            peak_tau = np.maximum(peak_tau, np.max(atau, axis=0))
+            over = np.zeros(len(Q), dtype=bool)
+            over[evaluated] = row_max > limit
+            j = first(over)
+            if j is not None:
+                i = _first_max(np.abs(tau[j]))
+                record(k0 + j, _TORQUE, "over-torque", t_of(j), P[j],
+                       f"joint {i + 1} needs {tau[j, i]:+.2f} N m (truth inverse dynamics), "
+                       f"limit {limit:g} N m", Q[j])
+        finish_block()
+
+    violations: dict[str, str] = {}
+    for _, _, args in in_order():
+        violations.setdefault(args[0], str(InfeasibleTrajectoryError(*args)))
 
     return FeasibilityReport(
         duration_s=duration,
