@@ -221,3 +221,40 @@ def test_matched_refuses_bad_values(kwargs, field):
     args = dict(controller_bandwidth_rad_s=40.0, b0=B0) | kwargs
     with pytest.raises(ConfigError, match=field):
         PidParams.matched(**args)
+
+
+def test_velocity_feedforward_discretisation_and_tracking():
+    """D on (rdot - ydot): equals the lfilter form with input rdot h - dy; tracks a 1 Hz sine
+    ~15x better than derivative on the measurement (measured 15.75 -> 1.08 mrad rms), and with
+    acceleration feedforward too 0.05 mrad."""
+    p = PidParams(kp_nm_rad=500.0, ki_nm_rad_s=3000.0, kd_nm_s_rad=40.0,
+                  derivative_filter_time_s=3e-3, torque_limit_nm=math.inf,
+                  velocity_feedforward=True)
+    rng = np.random.default_rng(12)
+    n = 300
+    y = np.cumsum(rng.normal(0, 1e-3, n))
+    r = 0.05 * np.sin(np.arange(n) * 0.02)
+    rd = rng.normal(0, 0.5, n)
+    c = Pid(p)
+    c.reset(0.0)
+    u = np.array([c.update(y[k], r[k], rd[k], 0.0, H) for k in range(n)])
+    tf = p.derivative_filter_time_s
+    x = rd * H - np.diff(np.concatenate([[0.0], y]))
+    d = lfilter([p.kd_nm_s_rad / (tf + H)], [1.0, -tf / (tf + H)], x)
+    e = r - y
+    np.testing.assert_allclose(u, p.kp_nm_rad * e + p.ki_nm_rad_s * H * np.cumsum(e) + d,
+                               rtol=1e-10, atol=1e-9)
+    w = 2 * math.pi
+    sine = lambda t: (0.3 * math.sin(w * t), 0.3 * w * math.cos(w * t),  # noqa: E731
+                      -0.3 * w * w * math.sin(w * t))
+    ref = np.array([sine(k * H)[0] for k in range(3000)])
+    rms = {}
+    for vff, aff in [(False, False), (True, False), (True, True)]:
+        ys, _ = run(Pid(PidParams.matched(40.0, B0, velocity_feedforward=vff,
+                                          acceleration_feedforward=aff)), 3000, sine)
+        rms[vff, aff] = np.sqrt(np.mean((ref - ys)[1000:] ** 2))
+    assert rms[False, False] > 0.015
+    assert rms[True, False] < rms[False, False] / 10
+    assert rms[True, True] < 1e-4
+    with pytest.raises(ConfigError, match='velocity_feedforward'):
+        PidParams(kp_nm_rad=1.0, velocity_feedforward='on')

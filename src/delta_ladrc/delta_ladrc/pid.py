@@ -12,12 +12,20 @@ for every Tf >= 0; Tf = 0 gives the plain backward difference)::
     u(k) = sat( kp e(k) + I(k) + D(k) [+ J_n rddot(k)] )
 
 Derivative on the measurement: a reference step gives no derivative kick, and the reference
-velocity is not used. Anti-windup by conditional integration: the integrator step is rejected
-when the limited command differs from the unlimited one and the error pushes further into the
-limit. Limits as in LADRC: rate limit first (if > 0), then magnitude.
+velocity is not used. That is the textbook baseline, but a poor tracker: with D opposing ydot
+alone, kp e ~ kd ydot, so a 1 Hz, 0.3 rad sine on the nominal joint is tracked with 15.8 mrad
+rms error (matched w_c = 40 rad/s). ``velocity_feedforward=True`` lets the derivative act on
+the error with the reference's analytic velocity, D(k) = (Tf D(k-1) + kd (rdot(k) dt -
+(y(k) - y(k-1)))) / (Tf + dt) (no kick either: rdot is smooth), as the LADRC law's
+kd (rdot - z2) does: 1.1 mrad on the same sine, 0.05 mrad with acceleration feedforward too.
+The feedback loop, hence the matched pole placement, is the same in both forms. Both
+feedforwards are OFF by default: the baseline against LADRC is plain PID (the paper's
+comparison); switch them on to study feedforward separately. Note that the LADRC law always
+uses rdot and by default rddot, so PID with both off is the weaker tracker by construction.
 
-Acceleration feedforward J_n rddot is OFF by default: the fair baseline against LADRC is plain
-PID (the paper's comparison); switch it on only to study feedforward separately.
+Anti-windup by conditional integration: the integrator step is rejected when the limited command
+differs from the unlimited one and the error pushes further into the limit. Limits as in LADRC:
+rate limit first (if > 0), then magnitude.
 
 Matched bandwidth (REFERENCE.md 5): on the nominal inertia J_n = 1/b0, the poles of
 J_n s^3 + kd s^2 + kp s + ki at (s + w_c)^3 give kd = 3 J_n w_c, kp = 3 J_n w_c^2,
@@ -64,6 +72,7 @@ class PidParams:
     torque_limit_nm: float = 300.0               # |u| bound, N m, > 0 (inf: none)
     rate_limit_nm_s: float = 0.0                 # |du/dt| bound, N m/s, >= 0 (0: none)
     acceleration_feedforward: bool = False       # add J_n rddot (off: the fair plain-PID baseline)
+    velocity_feedforward: bool = False           # D on (rdot - ydot) instead of -ydot (see module)
     nominal_inertia_kg_m2: float = 0.0           # J_n, kg m^2, > 0 when feedforward is on
 
     def __post_init__(self) -> None:
@@ -79,6 +88,9 @@ class PidParams:
         if not isinstance(self.acceleration_feedforward, bool):
             raise ConfigError('acceleration_feedforward must be a bool, '
                               f'got {self.acceleration_feedforward!r}')
+        if not isinstance(self.velocity_feedforward, bool):
+            raise ConfigError('velocity_feedforward must be a bool, '
+                              f'got {self.velocity_feedforward!r}')
         _number('nominal_inertia_kg_m2', self.nominal_inertia_kg_m2, 'kg m^2', minimum=0.0,
                 strict=False)
         for name in ('kp_nm_rad', 'ki_nm_rad_s', 'kd_nm_s_rad', 'derivative_filter_time_s',
@@ -152,7 +164,7 @@ class Pid:
     """
 
     __slots__ = ('params', 'fault', 'fault_count', '_kp', '_ki', '_kd', '_tf', '_limit',
-                 '_rate', '_ff', '_u', '_i', '_d', '_y_prev', '_initialised')
+                 '_rate', '_ff', '_vff', '_u', '_i', '_d', '_y_prev', '_initialised')
 
     def __init__(self, params: PidParams) -> None:
         if not isinstance(params, PidParams):
@@ -165,6 +177,7 @@ class Pid:
         self._limit = float(params.torque_limit_nm)
         self._rate = float(params.rate_limit_nm_s)
         self._ff = float(params.nominal_inertia_kg_m2) if params.acceleration_feedforward else 0.0
+        self._vff = 1.0 if params.velocity_feedforward else 0.0
         self._u = 0.0
         self._i = 0.0
         self._d = 0.0
@@ -230,13 +243,16 @@ class Pid:
 
     def update(self, position_rad: float, ref_position_rad: float, ref_velocity_rad_s: float,
                ref_acceleration_rad_s2: float, dt_s: float) -> float:
-        """One control step; returns the applied torque in N m (``ref_velocity_rad_s`` unused:
-        the derivative acts on the measurement)."""
+        """One control step; returns the applied torque in N m.
+
+        ``ref_velocity_rad_s`` is used only with ``velocity_feedforward``; it must be finite
+        in any case (the contract's reference triple)."""
         try:
             if not (dt_s > 0.0 and dt_s < math.inf):
                 self._note_fault('invalid dt')
                 return self._u
             if not (math.isfinite(position_rad) and math.isfinite(ref_position_rad)
+                    and math.isfinite(ref_velocity_rad_s)
                     and math.isfinite(ref_acceleration_rad_s2)):
                 self._note_fault('non-finite measurement' if not math.isfinite(position_rad)
                                  else 'non-finite reference')
@@ -246,7 +262,8 @@ class Pid:
             y = position_rad
             e = ref_position_rad - y
             tf = self._tf
-            d = (tf * self._d - self._kd * (y - self._y_prev)) / (tf + dt_s)
+            d = (tf * self._d + self._kd * (self._vff * ref_velocity_rad_s * dt_s
+                                            - (y - self._y_prev))) / (tf + dt_s)
             base = self._kp * e + d + self._ff * ref_acceleration_rad_s2
             i_new = self._i + self._ki * dt_s * e
             u_prev = self._u
