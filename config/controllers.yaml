@@ -22,8 +22,11 @@
 # - z3_limit_factor = 2: |z3| <= 2 b0 torque_limit, i.e. an equivalent disturbance up to twice the
 #   actuator's authority is estimated linearly; beyond it the actuator could not cancel it anyway.
 # - PID baseline at the same w_c, matched on J_n = 1/b0: three poles at -w_c, derivative filter
-#   Tf = 1/(10 w_c) = 2.5 ms (0 = this default) with its pole at -7 w_c; no acceleration
-#   feedforward (plain PID, the paper's comparison).
+#   Tf = 1/(10 w_c) = 2.5 ms (0 = this default) with its pole at -7 w_c. It gets the same
+#   reference information as LADRC's law (velocity: D acts on rdot - ydot; acceleration:
+#   + J_n rddot), so the comparison is of feedback and disturbance rejection, not of who sees
+#   more of the reference. Offline, figure8: plain PID (both feedforwards off) 22 mm rms,
+#   velocity only 3.1 mm, both 0.57 mm; LADRC 0.42 mm (7.8 mm with the paper's law, no rddot).
 
 /joint1/controller:
   ros__parameters:
@@ -43,7 +46,8 @@
     pid_ki_nm_rad_s: 0.0                # manual only [N m/(rad s)]
     pid_kd_nm_s_rad: 0.0                # manual only [N m s/rad]
     pid_derivative_filter_time_s: 0.0   # Tf [s]; 0 with matched: 1/(10 w_c)
-    pid_acceleration_feedforward: false # PID: + J_n rddot (off: plain PID baseline)
+    pid_velocity_feedforward: true      # PID: D on (rdot - ydot) (off: on -ydot only)
+    pid_acceleration_feedforward: true  # PID: + J_n rddot (both off: plain PID)
 
 /joint2/controller:
   ros__parameters:
@@ -63,7 +67,8 @@
     pid_ki_nm_rad_s: 0.0
     pid_kd_nm_s_rad: 0.0
     pid_derivative_filter_time_s: 0.0
-    pid_acceleration_feedforward: false
+    pid_velocity_feedforward: true
+    pid_acceleration_feedforward: true
 
 /joint3/controller:
   ros__parameters:
@@ -83,4 +88,5 @@
     pid_ki_nm_rad_s: 0.0
     pid_kd_nm_s_rad: 0.0
     pid_derivative_filter_time_s: 0.0
-    pid_acceleration_feedforward: false
+    pid_velocity_feedforward: true
+    pid_acceleration_feedforward: true

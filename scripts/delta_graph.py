@@ -84,7 +84,9 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
         seen = 0
         connected = False
         interrupted = False
-        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        def interrupt(signum, frame):
+            raise KeyboardInterrupt
+        previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
             while True:
                 time.sleep(0.2)
@@ -115,9 +117,10 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
                     break
         except KeyboardInterrupt:
             interrupted = True
-            result.failure = "interrupted (Ctrl-C)"
+            result.failure = "interrupted (SIGINT or SIGTERM)"
         finally:
-            signal.signal(signal.SIGINT, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
             result.exit_codes = nodes.stop_all()
         if result.failure:
             say(f"[bringup] FAILED: {result.failure}")

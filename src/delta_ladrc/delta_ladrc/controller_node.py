@@ -14,6 +14,8 @@ controller is never updated twice for one stamp. The controller never reads a cl
 
 from __future__ import annotations
 
+import os
+
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException
@@ -161,7 +163,11 @@ def main(args: list[str] | None = None) -> int:
         except (ControllerConfigError, ValueError) as error:
             print(f"[refused] {error}", flush=True)
             return 2
-        executor = SingleThreadedExecutor()
+        if os.environ.get("DELTA_EXECUTOR", "single") == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

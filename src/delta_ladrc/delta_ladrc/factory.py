@@ -58,8 +58,11 @@ CONTROLLER_PARAMETERS = (
     ControllerParam("pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6),
     ControllerParam("pid_derivative_filter_time_s", 0.0,
                     "PID derivative filter Tf (0 with matched tuning: 1/(10 w_c)) [s]", 0.0, 10.0),
-    ControllerParam("pid_acceleration_feedforward", False,
-                    "PID: add J_n times the reference acceleration (off: plain PID baseline)"),
+    ControllerParam("pid_velocity_feedforward", True,
+                    "PID: derivative acts on (rdot - ydot) instead of -ydot (the reference "
+                    "velocity LADRC's law also uses)"),
+    ControllerParam("pid_acceleration_feedforward", True,
+                    "PID: add J_n times the reference acceleration (LADRC's law adds rddot)"),
 )
 
 
@@ -108,7 +111,8 @@ def build_controller(values: Mapping[str, Any]) -> Ladrc | Pid:
             torque_limit_nm=v["torque_limit_nm"], rate_limit_nm_s=v["rate_limit_nm_s"],
             z3_limit_factor=v["z3_limit_factor"]))
     common = dict(torque_limit_nm=v["torque_limit_nm"], rate_limit_nm_s=v["rate_limit_nm_s"],
-                  acceleration_feedforward=v["pid_acceleration_feedforward"])
+                  acceleration_feedforward=v["pid_acceleration_feedforward"],
+                  velocity_feedforward=v["pid_velocity_feedforward"])
     if v["pid_tuning"] == "matched":
         params = PidParams.matched(
             v["controller_bandwidth_rad_s"], b0,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Callable
 
@@ -10,6 +11,14 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 EXIT_CONFIG = 2
+
+
+def make_executor():
+    """The executor every node of the graph spins (DELTA_EXECUTOR=events|single, default single)."""
+    if os.environ.get("DELTA_EXECUTOR", "single") == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
@@ -28,7 +37,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
         except config_errors as error:
             print(f"[refused] {error}", file=sys.stderr, flush=True)
             return EXIT_CONFIG
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
