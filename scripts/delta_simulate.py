@@ -106,8 +106,11 @@ class OfflineComparison:
         lines = [
             f"scenario {sc.name}: trajectory {sc.trajectory}, {sc.duration_s:g} s at "
             f"h = {1e3 * sc.control_period_s:g} ms, disturbance {dist_text}, "
-            f"payload x{sc.model_error.payload_scale:g}, b0 x{sc.model_error.b0_scale:g}",
+            f"payload {sc.payload_kg:g} kg x{sc.model_error.payload_scale:g}, "
+            f"b0 x{sc.model_error.b0_scale:g}",
             f"metrics over t >= {self.settle_s:g} s ({self.settle_source})",
+            *(f"  {_LABELS.get(n, n)}: {describe_controller(self.runs[n].parameters, n)}"
+              for n in names),
             "",
             f"{'':28s}" + "".join(f"{_LABELS.get(n, n):>12s}" for n in names),
         ]
@@ -121,6 +124,26 @@ class OfflineComparison:
             if faults:
                 lines.append(f"{_LABELS.get(n, n)}: {len(faults)} fault(s), first: {faults[0]}")
         return "\n".join(lines)
+
+
+def describe_controller(parameters: dict[str, dict[str, Any]], controller: str) -> str:
+    """One line: the design of the controllers in ``parameters`` (joint 1's block)."""
+    blocks = [parameters[controller_fqn(j)] for j in JOINTS]
+    b = blocks[0]
+    b0 = [blk["b0"] for blk in blocks]
+    b0_text = f"b0 {min(b0):.4g}" + (f"-{max(b0):.4g}" if max(b0) > min(b0) else "")
+
+    def on(key: str) -> str:
+        return "on" if b.get(key, False) else "off"
+
+    if controller == "ladrc":
+        return (f"w_c {b['controller_bandwidth_rad_s']:g} rad/s, w_o "
+                f"{b['observer_bandwidth_rad_s']:g} rad/s, {b0_text} rad/s^2 per N m, "
+                f"{b['gains']} gains, acceleration feedforward {on('acceleration_feedforward')}")
+    tuning = (f"matched at w_c {b['controller_bandwidth_rad_s']:g} rad/s on J_n = 1/b0 "
+              f"({b0_text})" if b["pid_tuning"] == "matched" else "manual gains")
+    return (f"{tuning}, velocity feedforward {on('pid_velocity_feedforward')}, "
+            f"acceleration feedforward {on('pid_acceleration_feedforward')}")
 
 
 def _fmt(value: float) -> str:

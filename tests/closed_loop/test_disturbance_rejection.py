@@ -5,13 +5,17 @@ time (1 ms), same bandwidth w_c = 40 rad/s (PID: three poles at -w_c on J_n = 1/
 w_o = 200 rad/s), same b0. Disturbance d: triangle, 15 N m, 1.5 Hz, phases 120 deg apart
 (config/scenarios/*_triangle.yaml). Metrics after the entry blend (t >= 1 s).
 
-Two different questions, answered separately:
+Three questions, answered separately (PID variants: tests/closed_loop/conftest.py):
 
-1. Total error under the disturbance (what the paper's figures show). LADRC's Cartesian RMS
-   error is a small fraction of PID's, but mostly because the plain PID (derivative on the
-   measurement, no reference velocity) lags the moving reference: e ~ qd / w_c. PID's error
-   hardly changes when the disturbance is switched on.
-2. The disturbance's own effect: the deviation q_disturbed - q_undisturbed of each controller,
+1. Total error under the disturbance against the paper's plain PID (derivative on the
+   measurement, no reference feedforward). LADRC's Cartesian RMS error is a small fraction of
+   PID's, but mostly because that PID lags the moving reference, e ~ qd / w_c: its error hardly
+   changes when the disturbance is switched on.
+2. The same against a PID with LADRC's reference feedforward (rdot in the derivative, J_n rddot
+   added): the lag is gone, and what is left is the structure of the feedback. LADRC's error
+   is then ~0.6-0.7 of PID's, close to the ratio 3 w_c / w_o derived below, not a small
+   fraction.
+3. The disturbance's own effect: the deviation q_disturbed - q_undisturbed of each controller,
    which removes the tracking lag. For w << w_c the disturbance-to-angle transfers are, with
    k0 the joint's true input gain ((M^-1)_ii of the truth model),
 
@@ -60,11 +64,11 @@ def _true_input_gain(run) -> float:
 
 
 @pytest.mark.parametrize("traj", ["figure8", "circle"])
-def test_ladrc_error_is_a_fraction_of_pid_under_disturbance(offline_run, traj):
+def test_ladrc_error_is_a_fraction_of_plain_pid_under_disturbance(offline_run, traj):
     lad = offline_run(f"{traj}_triangle", "ladrc").metrics
-    pid = offline_run(f"{traj}_triangle", "pid").metrics
+    pid = offline_run(f"{traj}_triangle", "pid:plain").metrics
     lad0 = offline_run(traj, "ladrc").metrics
-    pid0 = offline_run(traj, "pid").metrics
+    pid0 = offline_run(traj, "pid:plain").metrics
     ratio = lad["cartesian_rms_mm"] / pid["cartesian_rms_mm"]
     # measured: figure8 0.0274 (0.607 mm / 22.16 mm), circle 0.0395 (0.450 mm / 11.38 mm)
     assert ratio < 0.08
@@ -79,11 +83,35 @@ def test_ladrc_error_is_a_fraction_of_pid_under_disturbance(offline_run, traj):
 
 
 @pytest.mark.parametrize("traj", ["figure8", "circle"])
+def test_against_pid_with_the_same_feedforward(offline_run, traj):
+    lad = offline_run(f"{traj}_triangle", "ladrc")
+    pid = offline_run(f"{traj}_triangle", "pid:feedforward")
+    block = lad.parameters[f"/{JOINTS[0]}/controller"]
+    theory = 3.0 * block["controller_bandwidth_rad_s"] / block["observer_bandwidth_rad_s"]
+    ratio = lad.metrics["cartesian_rms_mm"] / pid.metrics["cartesian_rms_mm"]
+    # measured: figure8 0.670 (0.607 / 0.907 mm), circle 0.613 (0.450 / 0.733 mm); theory 0.6
+    assert ratio == pytest.approx(theory, abs=0.15)
+    # undisturbed (coupling and the pose-dependent inertia are the only "disturbance"):
+    # measured 0.740 (0.420 / 0.568 mm), 0.605 (0.154 / 0.255 mm)
+    lad0 = offline_run(traj, "ladrc").metrics["cartesian_rms_mm"]
+    pid0 = offline_run(traj, "pid:feedforward").metrics["cartesian_rms_mm"]
+    assert lad0 / pid0 == pytest.approx(theory, abs=0.2)
+    assert lad0 < pid0
+    # at the LADRC's level of torque (measured RMS 43.24 vs 43.22 N m, 28.44 vs 28.42 N m)
+    assert pid.metrics["torque_rms_nm"] == pytest.approx(lad.metrics["torque_rms_nm"], rel=0.02)
+
+
+@pytest.mark.parametrize("traj", ["figure8", "circle"])
 def test_disturbance_effect_alone(offline_run, traj):
     lad = offline_run(f"{traj}_triangle", "ladrc")
-    pid = offline_run(f"{traj}_triangle", "pid")
+    pid = offline_run(f"{traj}_triangle", "pid:plain")
     lad_q, lad_p = _deviation(lad, offline_run(traj, "ladrc"))
-    pid_q, pid_p = _deviation(pid, offline_run(traj, "pid"))
+    pid_q, pid_p = _deviation(pid, offline_run(traj, "pid:plain"))
+    # The effect isolates the feedback: the feedforward PID has the same loop and the same
+    # effect (measured 0.6623 vs 0.6621 mrad), however different its tracking error.
+    ff_q, _ = _deviation(offline_run(f"{traj}_triangle", "pid:feedforward"),
+                         offline_run(traj, "pid:feedforward"))
+    assert ff_q == pytest.approx(pid_q, rel=0.01)
     block = lad.parameters[f"/{JOINTS[0]}/controller"]
     w_c, w_o = block["controller_bandwidth_rad_s"], block["observer_bandwidth_rad_s"]
     dist = lad.parameters["/plant"]

@@ -45,7 +45,8 @@ def test_table_and_json(cli_run):
         assert data[c]["faults"] == 0
     ratio = data["ladrc"]["cartesian_rms_mm"] / data["pid"]["cartesian_rms_mm"]
     assert data["ratio_ladrc_over_pid"]["cartesian_rms_mm"] == pytest.approx(ratio, rel=1e-12)
-    assert ratio < 0.1  # the 5 s run gives 0.027; this window is the first 0.5 s after entry
+    # LADRC ahead of the configured PID, plain (measured 0.03) or with feedforward (0.75 here)
+    assert 0.0 < ratio < 1.0
     text = proc.stdout
     assert "metrics over t >= 1 s (the trajectory's entry time, the blend from rest)" in text
     header = next(line for line in text.splitlines() if "LADRC" in line and "PID" in line)

@@ -4,7 +4,8 @@ Metrics after the entry blend (t >= 1 s), truth plant with the scenarios' 2 kg p
 the nominal lumped model, w_c = 40 rad/s, w_o = 200 rad/s, h = 1 ms (config/controllers.yaml).
 Bounds are about twice the values measured when this test was written (noted next to each):
 room for legitimate changes of the model or the integrator, far below anything a broken loop
-gives (the matched PID is at 11-22 mm on the same runs).
+gives (the plain matched PID is at 11-22 mm on the same runs, 0.26-0.57 mm with LADRC's
+reference feedforward).
 """
 
 from __future__ import annotations
