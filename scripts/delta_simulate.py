@@ -131,7 +131,7 @@ def describe_controller(parameters: dict[str, dict[str, Any]], controller: str) 
     blocks = [parameters[controller_fqn(j)] for j in JOINTS]
     b = blocks[0]
     b0 = [blk["b0"] for blk in blocks]
-    b0_text = f"b0 {min(b0):.4g}" + (f"-{max(b0):.4g}" if max(b0) > min(b0) else "")
+    b0_text = f"b0 {min(b0):.4g}" + (f"-{max(b0):.4g}" if max(b0) - min(b0) > 1e-9 * max(b0) else "")
 
     def on(key: str) -> str:
         return "on" if b.get(key, False) else "off"
