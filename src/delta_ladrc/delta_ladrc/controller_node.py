@@ -19,6 +19,7 @@ import os
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -53,7 +54,8 @@ class ControllerNode(Node):
     """Thin adapter: messages in, one core ``update`` per stamp, messages out."""
 
     def __init__(self) -> None:
-        super().__init__("controller")
+        super().__init__("controller",
+                         start_parameter_services=os.environ.get("DELTA_EXECUTOR", "lean") != "lean")
         values = self._declare()
         self.controller = build_controller(values)
         self.joint = values["joint"]
@@ -154,6 +156,29 @@ class ControllerNode(Node):
         self.pub_effort.publish(self.effort_msg)
 
 
+def spin_subscriptions(node: Node) -> None:
+    """Lean spin for this node's two subscriptions (no timers, no services).
+
+    rclpy's SingleThreadedExecutor costs ~100-300 us per callback here (a wait set rebuilt from
+    every entity, a Task per callback); this waits on the subscriptions only, with one reusable
+    wait set, and drains each before waiting again. Returns when the context shuts down.
+    """
+    context = node.context
+    subscriptions = list(node.subscriptions)
+    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+    while context.ok():
+        wait_set.clear_entities()
+        for subscription in subscriptions:
+            wait_set.add_subscription(subscription.handle)
+        wait_set.wait(50_000_000)               # 50 ms: notice a shutdown promptly
+        ready = wait_set.get_ready_entities("subscription")
+        for subscription in subscriptions:
+            if subscription.handle.pointer in ready:
+                while (taken := subscription.handle.take_message(
+                        subscription.msg_type, subscription.raw)) is not None:
+                    subscription.callback(taken[0])
+
+
 def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node = None
@@ -163,13 +188,12 @@ def main(args: list[str] | None = None) -> int:
         except (ControllerConfigError, ValueError) as error:
             print(f"[refused] {error}", flush=True)
             return 2
-        if os.environ.get("DELTA_EXECUTOR", "single") == "events":
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
+        if os.environ.get("DELTA_EXECUTOR", "lean") == "lean":
+            spin_subscriptions(node)
         else:
             executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -4,10 +4,13 @@ Lockstep (default), step k with t_k = k h:
   publish /clock = t_k and /joint_states stamped t_k (measured angles, true velocities, the torque
   applied over the previous period); wait until /jointN/effort_command stamped t_k has arrived
   from every joint; integrate one period with those torques held (delta_sim.plant.Plant.step);
-  k <- k + 1. A step that is not complete after ``resend_after_s`` is published again (the
-  controllers and the trajectory node answer a repeated stamp with the message they already sent,
-  so nothing is computed twice); after ``step_timeout_s`` the plant names the joints whose effort
-  is missing and exits with code 1.
+  k <- k + 1. If step 0 is not complete after ``resend_after_s`` it is published again: a
+  participant whose reliable endpoints matched just after the first publication would otherwise
+  never see it (the controllers and the trajectory node answer a repeated stamp with the message
+  they already sent, so nothing is computed twice). From step 1 on every endpoint has matched and
+  reliable delivery holds, so nothing is re-sent and every topic carries exactly one message per
+  step. After ``step_timeout_s`` the plant names the joints whose effort is missing and exits
+  with code 1.
 Realtime: a wall-clock timer advances the plant by as many periods as the wall clock says,
 holding the latest command received from each joint (zero-order hold), and measures command age
 (wall time from publishing the state a command answers to applying it) and deadline misses
@@ -41,13 +44,13 @@ from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
 from delta_sim.ros.params import declare_parameters
 from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
-from delta_sim.ros.run import run_node
+from delta_sim.ros.run import node_options, run_node
 from delta_sim.ros.stamps import ns_from_stamp, stamp_from_ns
 
 NODE_PARAMETERS = (
     ParamSpec("step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]",
               0.01, 3600.0),
-    ParamSpec("resend_after_s", 0.5, "lockstep: publish an incomplete step again after [s]",
+    ParamSpec("resend_after_s", 1.0, "lockstep: publish step 0 again if incomplete after [s]",
               0.001, 3600.0),
     ParamSpec("startup_timeout_s", 60.0, "wall time to wait for every participant [s]",
               0.1, 3600.0),
@@ -68,7 +71,7 @@ class PlantNode(Node):
     """The plant: physics from delta_sim.plant, time and I/O here."""
 
     def __init__(self) -> None:
-        super().__init__("plant")
+        super().__init__("plant", **node_options())
         self.exit_code = 0
         p = declare_parameters(self, PLANT_PARAMETERS + NODE_PARAMETERS)
         self.p = p
@@ -107,10 +110,14 @@ class PlantNode(Node):
         self.t_wait_start = time.monotonic()
         self.t_all_seen: float | None = None
         self.t_step_published = 0.0
+        self.t_wait_from = 0.0
         self.t_run_start = 0.0
         self.t_last_progress = 0.0
         self.published_wall_ns: dict[int, int] = {}
         self.timing = LoopTimingStats(self.h)
+        # Lockstep cost split, seconds summed over steps: state published -> last effort in,
+        # integration, publishing (state and auxiliary topics).
+        self.split = {"wait": 0.0, "integrate": 0.0, "publish_state": 0.0, "publish_aux": 0.0}
         self.supervisor = self.create_timer(0.05, self.supervise, clock=self.wall)
         self.get_logger().info(
             f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
@@ -157,7 +164,7 @@ class PlantNode(Node):
             missing = [j for j, v in self.efforts.items() if v is None]
             self.fail(f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
                       f"after {waited:.1f} s from: {', '.join(missing)}")
-        elif waited > self.p["resend_after_s"] and self.started:
+        elif waited > self.p["resend_after_s"] and self.started and self.k == 0:
             self.publish_state(resend=True)
 
     def start(self) -> None:
@@ -190,12 +197,17 @@ class PlantNode(Node):
             self.state_msg.position = measured.tolist()
             self.state_msg.velocity = self.x[3:].tolist()
             self.state_msg.effort = self.applied.tolist()
-        self.t_step_published = time.monotonic()
-        self.published_wall_ns[stamp_ns] = time.monotonic_ns()
+        t0 = time.perf_counter()
         self.pub_clock.publish(self.clock_msg)
         self.pub_state.publish(self.state_msg)
+        t1 = time.perf_counter()
+        self.t_step_published = time.monotonic()
+        self.published_wall_ns[stamp_ns] = time.monotonic_ns()
         if not resend:
             self.publish_auxiliary(stamp_ns)
+        self.t_wait_from = time.perf_counter()
+        self.split["publish_state"] += t1 - t0
+        self.split["publish_aux"] += self.t_wait_from - t1
 
     def publish_auxiliary(self, stamp_ns: int) -> None:
         t = self.k * self.h
@@ -232,7 +244,10 @@ class PlantNode(Node):
             return                                   # a repeat of an earlier step
         self.efforts[joint] = effort
         if all(v is not None for v in self.efforts.values()):
+            t0 = time.perf_counter()
+            self.split["wait"] += t0 - self.t_wait_from
             self.advance(np.array([self.efforts[j] for j in JOINTS]))
+            self.split["integrate"] += time.perf_counter() - t0
             for j in JOINTS:
                 self.efforts[j] = None
             self.after_step()
@@ -250,8 +265,12 @@ class PlantNode(Node):
             return
         self.publish_state()
         if self.last_steps is not None and self.k >= self.last_steps:
+            wall = time.monotonic() - self.t_run_start
+            parts = ", ".join(f"{name} {seconds / self.k * 1e6:.0f} us"
+                              for name, seconds in self.split.items())
             self.get_logger().info(f"finished: t = {self.k * self.h:.3f} s simulated in "
-                                   f"{time.monotonic() - self.t_run_start:.2f} s wall")
+                                   f"{wall:.2f} s wall (real-time factor {self.k * self.h / wall:.2f})"
+                                   f"; per step: {wall / self.k * 1e6:.0f} us = {parts}")
             self.finish(0)
 
     # ----------------------------------------------------------------- realtime

@@ -22,7 +22,7 @@ from delta_sim.errors import DeltaSimError
 from delta_sim.plant_setup import JOINTS
 from delta_sim.ros.params import declare_parameters
 from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS
-from delta_sim.ros.run import run_node
+from delta_sim.ros.run import node_options, run_node
 from delta_sim.ros.stamps import ns_from_stamp, stamp_from_ns
 
 from delta_trajectory.errors import TrajectoryError
@@ -33,7 +33,7 @@ class TrajectoryNode(Node):
     """Thin adapter over delta_trajectory.reference_setup."""
 
     def __init__(self) -> None:
-        super().__init__("trajectory")
+        super().__init__("trajectory", **node_options())
         values = declare_parameters(self, TRAJECTORY_PARAMETERS)
         setup = build_reference(values)
         self.reference = setup.reference

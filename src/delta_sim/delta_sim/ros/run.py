@@ -10,15 +10,19 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from delta_sim.ros.lean_spin import spin_lean
+
 EXIT_CONFIG = 2
 
 
-def make_executor():
-    """The executor every node of the graph spins (DELTA_EXECUTOR=events|single, default single)."""
-    if os.environ.get("DELTA_EXECUTOR", "single") == "events":
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    return SingleThreadedExecutor()
+def executor_kind() -> str:
+    """How the graph's nodes spin: DELTA_EXECUTOR = lean (default) | single | events."""
+    return os.environ.get("DELTA_EXECUTOR", "lean")
+
+
+def node_options() -> dict:
+    """Node keyword arguments for the chosen executor (lean serves no parameter services)."""
+    return {"start_parameter_services": executor_kind() != "lean"}
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
@@ -37,9 +41,17 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
         except config_errors as error:
             print(f"[refused] {error}", file=sys.stderr, flush=True)
             return EXIT_CONFIG
-        executor = make_executor()
-        executor.add_node(node)
-        executor.spin()
+        kind = executor_kind()
+        if kind == "lean":
+            spin_lean(node)
+        else:
+            if kind == "events":
+                from rclpy.experimental import EventsExecutor
+                executor = EventsExecutor()
+            else:
+                executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,76 @@
+"""A test-side rclpy participant on the test's own domain: subscribes, collects, lists the graph.
+
+It runs in the pytest process with its own rclpy Context (domain id passed explicitly), spun in
+a background thread, and is shut down by ``close()`` (use it as a context manager).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import defaultdict
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+
+class Probe:
+    def __init__(self, domain_id: int, name: str = "test_probe") -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list] = defaultdict(list)
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - shutting down
+                if not self.context.ok():
+                    return
+
+    def subscribe(self, topic: str, msg_type, depth: int = 10000) -> None:
+        """Collect every message on ``topic`` (reliable, keep-last ``depth``)."""
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.RELIABLE)
+
+        def collect(msg, topic=topic):
+            with self._lock:
+                self.messages[topic].append(msg)
+
+        self.node.create_subscription(msg_type, topic, collect, qos)
+
+    def received(self, topic: str) -> list:
+        with self._lock:
+            return list(self.messages[topic])
+
+    def topic_types(self) -> dict[str, list[str]]:
+        return dict(self.node.get_topic_names_and_types())
+
+    def wait_for(self, condition, timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if condition():
+                return
+            time.sleep(0.1)
+        raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
+
+    def __enter__(self) -> "Probe":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

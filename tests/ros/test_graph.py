@@ -1,0 +1,191 @@
+"""The node graph as real processes over real DDS (localhost only, one ROS_DOMAIN_ID per test)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from delta_compose import run_offline
+from delta_graph import run_graph
+from delta_sim.processes import find_executable
+from delta_sim.scenario import load_scenario
+from probe import Probe
+
+REPO = Path(__file__).resolve().parents[2]
+FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
+pytestmark = pytest.mark.ros
+
+EXECUTABLES = [("delta_sim", "plant"), ("delta_sim", "recorder"), ("delta_sim", "replay"),
+               ("delta_sim", "analyze"), ("delta_sim", "reindex"),
+               ("delta_ladrc", "controller"), ("delta_ladrc", "tune"),
+               ("delta_trajectory", "trajectory")]
+
+DOCUMENTED_TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
+    "/platform_reference": "geometry_msgs/msg/PointStamped",
+    "/joint1/effort_command": "sensor_msgs/msg/JointState",
+    "/joint2/effort_command": "sensor_msgs/msg/JointState",
+    "/joint3/effort_command": "sensor_msgs/msg/JointState",
+    "/joint1/eso_state": "sensor_msgs/msg/JointState",
+    "/joint2/eso_state": "sensor_msgs/msg/JointState",
+    "/joint3/eso_state": "sensor_msgs/msg/JointState",
+    "/plant/disturbance": "sensor_msgs/msg/JointState",
+    "/platform_pose": "geometry_msgs/msg/PointStamped",
+    "/robot_markers": "visualization_msgs/msg/MarkerArray",
+}
+
+
+@pytest.mark.parametrize("package,executable", EXECUTABLES)
+def test_executable_is_found_like_ros2_run(package, executable):
+    from ament_index_python.packages import get_package_prefix
+
+    path = find_executable(package, executable)
+    assert path == Path(get_package_prefix(package)) / "lib" / package / executable
+    assert path.is_relative_to(REPO / "install"), "found in this workspace's colcon install"
+    assert os.access(path, os.X_OK)
+
+
+def start_graph(nodes, tmp_path, scenario, controller="ladrc", plant_extra=None):
+    """Start plant, trajectory and controllers from the composed parameters (as the bring-up does)."""
+    from delta_compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+    from delta_sim.processes import write_params_file
+
+    params = node_parameters(scenario, controller)
+    params[PLANT].update(plant_extra or {})
+    files = {name: write_params_file(tmp_path / "params" / f"{name.strip('/').replace('/', '_')}.yaml",
+                                     name, values) for name, values in params.items()}
+    started = {}
+    for joint in ("joint1", "joint2", "joint3"):
+        started[joint] = nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
+            "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])])
+    started["trajectory"] = nodes.start("trajectory", "delta_trajectory", "trajectory",
+                                        ros_args=["--params-file", str(files[TRAJECTORY])])
+    started["plant"] = nodes.start("plant", "delta_sim", "plant",
+                                   ros_args=["--params-file", str(files[PLANT])])
+    return started
+
+
+def test_nodes_advertise_documented_topics_and_stop_on_sigint(nodes, ros_env, tmp_path):
+    scenario = load_scenario(FIGURE8, duration_s=600.0)
+    started = start_graph(nodes, tmp_path, scenario, plant_extra={"marker_rate_hz": 50.0})
+    with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
+        probe.subscribe("/joint_states", JointState)
+        probe.wait_for(lambda: len(probe.received("/joint_states")) > 50, 60.0,
+                       "the graph to run (50 joint states)")
+        types = probe.topic_types()
+    for topic, type_name in DOCUMENTED_TOPICS.items():
+        assert types.get(topic) == [type_name], f"{topic}: advertised as {types.get(topic)}"
+    codes = nodes.stop_all()
+    assert codes == {name: 0 for name in codes}, f"exit codes after SIGINT: {codes}"
+    for name, process in started.items():
+        assert "Traceback" not in process.log_path.read_text(), f"{name} crashed"
+
+
+@pytest.mark.parametrize("controller", ["ladrc", "pid"])
+def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path):
+    scenario = load_scenario(FIGURE8, duration_s=2.0, controller=controller)
+    with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
+        probe.subscribe("/joint_states", JointState)
+        probe.subscribe("/joint1/effort_command", JointState)
+        result = run_graph(scenario, controller, tmp_path / "run", record=False, env=ros_env,
+                           plant_overrides={"extra_subscribers": 1}, say=lambda _: None)
+        assert result.returncode == 0, result.failure
+        probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
+                       "every joint state")
+        states = probe.received("/joint_states")
+        efforts = probe.received("/joint1/effort_command")
+    offline = run_offline(scenario, controller)
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states])
+    assert len(states) == scenario.steps + 1, "one /joint_states per step, none lost or repeated"
+    np.testing.assert_array_equal(stamps, np.arange(scenario.steps + 1) * 1_000_000)
+    graph_q = np.array([m.position for m in states])
+    error = np.max(np.abs(graph_q - offline.measured))
+    assert error <= 1e-9, f"graph vs offline joint angles differ by {error:.3g} rad"
+    assert np.ptp(graph_q[:, 0]) > 0.1, "the robot moved (the comparison is not of a resting robot)"
+    graph_u = np.array([m.effort[0] for m in efforts[:scenario.steps]])
+    np.testing.assert_allclose(graph_u, offline.command[:scenario.steps, 0], rtol=0, atol=1e-9)
+
+
+def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
+    bringup = subprocess.Popen(
+        [sys.executable, str(REPO / "scripts" / "bringup.py"), "--scenario", str(FIGURE8),
+         "--duration", "600", "--no-record", "--run-dir", str(tmp_path / "run")],
+        env={**ros_env}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True)
+    lines = []
+    try:
+        for line in bringup.stdout:
+            lines.append(line)
+            if "graph connected" in line:
+                break
+        time.sleep(1.0)
+        victims = subprocess.run(["pgrep", "-f", str(tmp_path / "run" / "params" / "joint2_controller.yaml")],
+                                 capture_output=True, text=True).stdout.split()
+        assert victims, "joint2 controller process not found"
+        for pid in victims:
+            os.kill(int(pid), signal.SIGKILL)
+        out, _ = bringup.communicate(timeout=120)
+        lines.append(out)
+    finally:
+        if bringup.poll() is None:
+            os.killpg(bringup.pid, signal.SIGKILL)
+    text = "".join(lines)
+    assert bringup.returncode == 1, text
+    assert "joint2_controller" in text and "FAILED" in text, text
+
+
+def test_plant_names_missing_joint_and_exits_nonzero(nodes, tmp_path):
+    scenario = load_scenario(FIGURE8, duration_s=600.0)
+    started = start_graph(nodes, tmp_path, scenario, plant_extra={"step_timeout_s": 2.0,
+                                                                  "progress_period_s": 0.5})
+    plant = started["plant"]
+    deadline = time.monotonic() + 60
+    while "progress" not in plant.log_path.read_text() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(started["joint3"].popen.pid, signal.SIGKILL)
+    code = plant.popen.wait(timeout=30)
+    log = plant.log_path.read_text()
+    assert code == 1, log[-2000:]
+    assert "lockstep timeout" in log and "joint3" in log.split("lockstep timeout")[-1], log[-2000:]
+
+
+@pytest.mark.parametrize("package,executable,ros_args,name", [
+    ("delta_ladrc", "controller", ["-p", "controller_bandwidth_rad_s:=-5.0"], "controller_bandwidth_rad_s"),
+    ("delta_ladrc", "controller", ["-p", "controller_type:=fuzzy"], "controller_type"),
+    ("delta_sim", "plant", ["-p", "control_period_s:=5.0"], "control_period_s"),
+    ("delta_sim", "plant", ["-p", "no_such_parameter:=1.0"], "no_such_parameter"),
+    ("delta_trajectory", "trajectory", ["-p", "trajectory:=nowhere"], "nowhere"),
+])
+def test_bad_parameter_is_refused_at_start_naming_it(nodes, package, executable, ros_args, name):
+    process = nodes.start(f"{executable}_bad", package, executable, ros_args=ros_args)
+    code = process.popen.wait(timeout=60)
+    output = process.log_path.read_text()
+    assert code == 2, output
+    assert name in output and "refused" in output, output
+
+
+def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path):
+    scenario = load_scenario(FIGURE8, duration_s=2.0, mode="realtime")
+    report = tmp_path / "timing.json"
+    result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
+                       plant_overrides={"timing_report": str(report)}, say=lambda _: None)
+    assert result.returncode == 0, result.failure
+    timing = json.loads(report.read_text())
+    assert timing["periods"] == scenario.steps
+    for key in ("command_age_p50_us", "command_age_p99_us", "deadline_miss_rate"):
+        assert np.isfinite(timing[key]), timing
+    assert 0.0 <= timing["deadline_miss_rate"] <= 1.0
+    assert 0.0 < timing["command_age_p50_us"] <= timing["command_age_p99_us"]
