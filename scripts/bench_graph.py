@@ -1,0 +1,63 @@
+"""Benchmark of the lockstep node graph: real-time factor and where each step's time goes.
+
+Runs figure8 with LADRC through the real graph (five processes, no recorder) once per executor
+variant, in one invocation so the variants see the same machine load, and prints for each: the
+real-time factor, the wall time per 1 ms step and its split as the plant sees it (waiting for the
+three efforts after publishing the state - the DDS round trip through the controllers -, its own
+integration, publishing the state, publishing the auxiliary topics). The last line is
+``lockstep_rtf=VALUE`` for the default (lean) variant.
+"""
+
+import argparse
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from delta_graph import run_graph  # noqa: E402
+from delta_sim.scenario import load_scenario  # noqa: E402
+
+FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$")
+
+
+def run_variant(scenario, executor: str, workdir: Path) -> tuple[float, str]:
+    env = dict(os.environ, DELTA_EXECUTOR=executor)
+    result = run_graph(scenario, "ladrc", workdir / executor, record=False, env=env,
+                       say=lambda _: None)
+    if result.returncode != 0:
+        raise SystemExit(f"bench_graph: the {executor} run failed: {result.failure}")
+    log = (workdir / executor / "logs" / "plant.log").read_text()
+    match = FINISHED.search(log)
+    if not match:
+        raise SystemExit(f"bench_graph: no timing line in the plant log of the {executor} run")
+    return float(match.group(1)), f"{match.group(2)} us per step = {match.group(3)}"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run")
+    parser.add_argument("--executors", default="lean,single",
+                        help="comma-separated variants: lean (default), single, events")
+    args = parser.parse_args()
+    repo = Path(__file__).resolve().parents[1]
+    scenario = load_scenario(repo / "config" / "scenarios" / "figure8.yaml",
+                             duration_s=args.duration)
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
+        for executor in args.executors.split(","):
+            rtf, split = run_variant(scenario, executor, Path(tmp))
+            results[executor] = rtf
+            print(f"{executor:>7}: real-time factor {rtf:.2f}; {split}", flush=True)
+    if "lean" in results and "single" in results:
+        print(f"lean / single real-time factor ratio: {results['lean'] / results['single']:.2f}")
+    first = "lean" if "lean" in results else next(iter(results))
+    print(f"lockstep_rtf={results[first]:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

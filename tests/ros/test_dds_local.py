@@ -1,0 +1,81 @@
+"""DDS stays on this machine: no RTPS packet from the graph on any non-loopback interface.
+
+A tcpdump capture on every non-loopback interface that is up watches for RTPS traffic (the UDP
+payload starts with the magic b'RTPS') and for the DDS multicast group 239.255.0.1 while the full
+bring-up runs. So that the test can fail, the test first sends one RTPS-looking datagram of its
+own out of such an interface and requires the capture to see it. Skipped, saying why, only where
+no capture is possible (no tcpdump, no permission, no non-loopback interface).
+"""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from delta_graph import run_graph
+from delta_sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.ros
+RTPS_FILTER = "udp and (dst net 239.255.0.0/16 or udp[8:4] = 0x52545053)"
+
+
+def external_interfaces() -> list[str]:
+    names = []
+    for path in Path("/sys/class/net").iterdir():
+        if path.name == "lo":
+            continue
+        if (path / "operstate").read_text().strip() in ("up", "unknown") and \
+                (path / "address").exists():
+            names.append(path.name)
+    return sorted(names)
+
+
+def test_no_dds_packet_leaves_the_machine(ros_env, tmp_path):
+    if shutil.which("tcpdump") is None:
+        pytest.skip("tcpdump is not installed (.ci/run installs it from Debian's packages)")
+    interfaces = external_interfaces()
+    if not interfaces:
+        pytest.skip("no non-loopback interface is up: nothing could leave the machine")
+    captures = []
+    for name in interfaces:
+        pcap = tmp_path / f"{name}.pcap"
+        process = subprocess.Popen(["tcpdump", "-i", name, "-nn", "-U", "-w", str(pcap), RTPS_FILTER],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        captures.append((name, pcap, process))
+    try:
+        time.sleep(1.5)
+        for name, _, process in captures:
+            if process.poll() is not None:
+                pytest.skip(f"tcpdump cannot capture on {name}: {process.stderr.read().decode()[:200]}")
+        # A canary the capture must see: one RTPS-looking datagram to the DDS multicast group.
+        canary = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        canary.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        canary.sendto(b"RTPS\x02\x03canary-from-test", ("239.255.0.1", 7400))
+        canary.close()
+        scenario = load_scenario(REPO / "config" / "scenarios" / "figure8.yaml", duration_s=1.0)
+        result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
+                           say=lambda _: None)
+        assert result.returncode == 0, result.failure
+        time.sleep(1.0)
+    finally:
+        for _, _, process in captures:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                process.wait(timeout=10)
+    packets = {}
+    for name, pcap, _ in captures:
+        listing = subprocess.run(["tcpdump", "-nn", "-r", str(pcap)], capture_output=True,
+                                 text=True).stdout.splitlines()
+        packets[name] = listing
+    seen = [line for lines in packets.values() for line in lines]
+    canaries = [line for line in seen if "239.255.0.1.7400" in line and "length 22" in line]
+    assert canaries, f"the capture did not see the test's own canary packet: {packets}"
+    leaked = [line for line in seen if line not in canaries]
+    assert not leaked, f"DDS packets on non-loopback interfaces: {leaked[:5]}"
