@@ -33,7 +33,7 @@ from delta_sim.bag.errors import DefinitionNotFoundError
 
 __all__ = ["SEPARATOR", "PRIMITIVE_TYPES", "search_prefixes", "split_type_name",
            "find_interface_file", "parse_dependencies", "message_definition", "type_hash",
-           "split_definition", "first_field_is_time"]
+           "split_definition"]
 
 SEPARATOR = "=" * 80
 PRIMITIVE_TYPES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8",
@@ -172,48 +172,3 @@ def split_definition(full_text: str, type_name: str) -> dict[str, str]:
         lines.append(line)
     sections[current] = "\n".join(lines)
     return sections
-
-
-def _first_field_type(text: str) -> str | None:
-    """Type of the first field of a .msg text (comments, blank lines and constants skipped)."""
-    for raw in text.split("\n"):
-        parts = raw.split("#", 1)[0].split()
-        if len(parts) < 2:
-            continue
-        if "=" in parts[1] or (len(parts) > 2 and parts[2].startswith("=")):
-            continue   # a constant (TYPE NAME=VALUE), not a field
-        return parts[0]
-    return None
-
-
-def first_field_is_time(full_text: str, type_name: str) -> bool:
-    """True if the first CDR field of the type is a ``builtin_interfaces/Time``.
-
-    Follows first fields down nested types (``std_msgs/Header`` starts with its stamp), so the
-    stamp of such a message is the ``int32 sec, uint32 nanosec`` right after the 4-byte CDR
-    encapsulation header. Arrays and sequences do not count (a sequence starts with a length).
-    """
-    sections = split_definition(full_text, type_name)
-    by_short = {}
-    for key in sections:
-        package, _, name = split_type_name(key)
-        by_short[f"{package}/{name}"] = sections[key]
-    current, package = type_name, split_type_name(type_name)[0]
-    for _ in range(_MAX_DEPTH):
-        text = sections.get(current)
-        if text is None:
-            pkg, _, name = split_type_name(current)
-            text = by_short.get(f"{pkg}/{name}")
-        if text is None:
-            return False
-        field_type = _first_field_type(text)
-        if field_type is None or "[" in field_type or field_type in PRIMITIVE_TYPES \
-                or field_type.startswith("string<"):
-            return False
-        if "/" not in field_type:
-            field_type = f"{package}/{field_type}"
-        pkg, _, name = split_type_name(field_type)
-        if (pkg, name) == ("builtin_interfaces", "Time"):
-            return True
-        current, package = field_type, pkg
-    return False
