@@ -252,6 +252,9 @@ def parse_metadata_yaml(text: str) -> BagMetadata:
     version = _get(root, "version", "")
     if isinstance(version, bool) or not isinstance(version, int) or version < 4:
         raise BagFormatError(f"metadata: unsupported version {version!r} (4..9 are read)")
+    for key in ("storage_identifier", "duration", "starting_time", "message_count",
+                "topics_with_message_count", "relative_file_paths"):
+        _get(root, key, "")
     topics = []
     for index, entry in enumerate(_get(root, "topics_with_message_count", "") or []):
         where = f"topics_with_message_count[{index}]."
