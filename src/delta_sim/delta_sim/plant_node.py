@@ -54,7 +54,7 @@ NODE_PARAMETERS = (
               0.001, 3600.0),
     ParamSpec("startup_timeout_s", 60.0, "wall time to wait for every participant [s]",
               0.1, 3600.0),
-    ParamSpec("settle_s", 0.5, "wall time between all participants seen and step 0 [s]",
+    ParamSpec("settle_s", 0.2, "wall time between all participants matched and step 0 [s]",
               0.0, 60.0),
     ParamSpec("wait_for_reference", True, "wait for a /joint_reference publisher before step 0"),
     ParamSpec("extra_subscribers", 0, "further /joint_states subscribers to wait for "
@@ -99,9 +99,11 @@ class PlantNode(Node):
         self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
         self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
         self.latest: dict[str, tuple[float, int]] = {}   # realtime: joint -> (effort, stamp_ns)
-        for index, joint in enumerate(JOINTS):
-            self.create_subscription(JointState, self.effort_topics[joint],
-                                     lambda msg, j=joint: self.on_effort(j, msg), CONTROL_QOS)
+        self.effort_subscriptions = {
+            joint: self.create_subscription(JointState, self.effort_topics[joint],
+                                            lambda msg, j=joint: self.on_effort(j, msg),
+                                            CONTROL_QOS)
+            for joint in JOINTS}
 
         self.state_msg = JointState(name=list(JOINTS))
         self.clock_msg = ClockMsg()
@@ -126,14 +128,22 @@ class PlantNode(Node):
 
     # ----------------------------------------------------------------- start-up and supervision
     def missing_participants(self) -> list[str]:
-        missing = [f"{j} (no publisher on {t})" for j, t in self.effort_topics.items()
-                   if self.count_publishers(t) < 1]
-        if self.p["wait_for_reference"] and self.count_publishers("/joint_reference") < 1:
-            missing.append("trajectory (no publisher on /joint_reference)")
+        """Who is not yet connected, judged by matched endpoints (not just discovered ones).
+
+        Step 0 goes out only when it cannot be missed: every effort topic has a matched
+        publisher, /joint_states has matched all controllers (plus ``extra_subscribers``), and
+        /clock has matched the trajectory node, which subscribes to /clock only after its own
+        /joint_reference publisher has matched every controller.
+        """
+        missing = [f"{joint} (no matched publisher on {self.effort_topics[joint]})"
+                   for joint, sub in self.effort_subscriptions.items()
+                   if sub.get_publisher_count() < 1]
         wanted = len(JOINTS) + self.p["extra_subscribers"]
-        have = self.count_subscribers("/joint_states")
+        have = self.pub_state.get_subscription_count()
         if have < wanted:
-            missing.append(f"/joint_states subscribers ({have} of {wanted})")
+            missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
+        if self.p["wait_for_reference"] and self.pub_clock.get_subscription_count() < 1:
+            missing.append("trajectory (no matched /clock subscriber)")
         return missing
 
     def supervise(self) -> None:

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PointStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from delta_sim.errors import DeltaSimError
+from delta_sim.param_spec import ParamSpec
 from delta_sim.plant_setup import JOINTS
 from delta_sim.ros.params import declare_parameters
 from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS
@@ -29,12 +31,18 @@ from delta_trajectory.errors import TrajectoryError
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
 
 
+NODE_PARAMETERS = (
+    ParamSpec("expected_subscribers", 3, "/joint_reference subscribers to match before "
+              "following /clock (the three controllers, plus a recorder) [-]", 0, 100),
+)
+
+
 class TrajectoryNode(Node):
     """Thin adapter over delta_trajectory.reference_setup."""
 
     def __init__(self) -> None:
         super().__init__("trajectory", **node_options())
-        values = declare_parameters(self, TRAJECTORY_PARAMETERS)
+        values = declare_parameters(self, TRAJECTORY_PARAMETERS + NODE_PARAMETERS)
         setup = build_reference(values)
         self.reference = setup.reference
         self.period_ns = int(round(values["control_period_s"] * 1e9))
@@ -43,11 +51,23 @@ class TrajectoryNode(Node):
         self.sent: dict[int, tuple[JointTrajectory, PointStamped]] = {}
         self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
-        self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
+        # Subscribe to /clock (which starts the plant) only once every reference subscriber
+        # has matched, so that no controller can miss the reference of step 0.
+        self.expected_subscribers = values["expected_subscribers"]
+        self.match_timer = self.create_timer(0.02, self.subscribe_when_matched,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         if setup.report is not None:
             self.get_logger().info("feasible: " + setup.report.summary().replace("\n", "; "))
         self.get_logger().info(f"trajectory '{values['trajectory']}' ready "
                                f"(start pose {setup.reference.start_joint_rad.round(4).tolist()} rad)")
+
+    def subscribe_when_matched(self) -> None:
+        if self.pub_joint.get_subscription_count() < self.expected_subscribers:
+            return
+        self.destroy_timer(self.match_timer)
+        self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
+        self.get_logger().info(f"/joint_reference matched {self.expected_subscribers} "
+                               "subscriber(s); following /clock")
 
     def on_clock(self, msg: ClockMsg) -> None:
         k = int(round(ns_from_stamp(msg.clock) / self.period_ns))
