@@ -1,0 +1,304 @@
+"""The real recorder executable against a real publisher process, on an isolated domain.
+
+The publisher (this file run as a script, ``publish`` mode) sends every project topic of
+DESIGN.md at each step k, stamped k * period, with the plant's QoS (/clock first, then the
+rest; markers every ``--marker-every`` steps). The recorder is started as ``ros2 run`` would
+(install/delta_sim/lib/delta_sim/recorder, found through the ament index).
+
+Checked: SIGINT gives a complete bag holding exactly one message per step per topic (no loss,
+no duplicate, in order), metadata.yaml and the MCAP statistics agree, QoS and type hashes come
+from the graph; SIGKILL mid-run, then the installed ``reindex``, gives a bag with every message
+of the torn file's complete chunks (counted with the mcap library).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+PROJECT_TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
+    "/platform_reference": "geometry_msgs/msg/PointStamped",
+    **{f"/joint{j}/effort_command": "sensor_msgs/msg/JointState" for j in (1, 2, 3)},
+    **{f"/joint{j}/eso_state": "sensor_msgs/msg/JointState" for j in (1, 2, 3)},
+    "/plant/disturbance": "sensor_msgs/msg/JointState",
+    "/platform_pose": "geometry_msgs/msg/PointStamped",
+    "/robot_markers": "visualization_msgs/msg/MarkerArray",
+}
+PERIOD_NS = 1_000_000
+HERE = Path(__file__).resolve()
+
+
+# ------------------------------------------------------------------------------------------
+# publisher process (python test_recorder.py publish ...)
+# ------------------------------------------------------------------------------------------
+def publish_main(argv: list[str]) -> int:
+    import importlib
+
+    import rclpy
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--steps", type=int, default=0, help="0: until SIGINT")
+    parser.add_argument("--marker-every", type=int, default=50)
+    parser.add_argument("--period-s", type=float, default=0.001)
+    options = parser.parse_args(argv)
+    rclpy.init()
+    node = rclpy.create_node("synthetic_publisher")
+
+    def qos(depth: int) -> QoSProfile:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+    publishers = {}
+    classes = {}
+    for topic, type_name in PROJECT_TOPICS.items():
+        package, _, name = type_name.split("/")
+        classes[topic] = getattr(importlib.import_module(f"{package}.msg"), name)
+        depth = 10 if topic == "/clock" else 1 if topic == "/robot_markers" else 100
+        publishers[topic] = node.create_publisher(classes[topic], topic, qos(depth))
+    # Start only once the recorder has a reliable subscription on every topic (its /clock
+    # subscription starts best-effort and is made reliable when it sees this publisher).
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline:
+        if all(any(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                   for i in node.get_subscriptions_info_by_topic(topic))
+               for topic in PROJECT_TOPICS):
+            break
+        time.sleep(0.05)
+    else:
+        print("no reliable recorder subscription on every topic", flush=True)
+        return 3
+    time.sleep(0.3)
+    from visualization_msgs.msg import Marker
+
+    msgs = {topic: cls() for topic, cls in classes.items()}
+    msgs["/joint_reference"].joint_names = ["joint1", "joint2", "joint3"]
+    from trajectory_msgs.msg import JointTrajectoryPoint
+    point = JointTrajectoryPoint()
+    msgs["/joint_reference"].points = [point]
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    start = time.monotonic()
+    k = 0
+    while not stop and (options.steps == 0 or k < options.steps):
+        sec, nsec = divmod(k * PERIOD_NS, 1_000_000_000)
+        clock = msgs["/clock"]
+        clock.clock.sec, clock.clock.nanosec = sec, nsec
+        publishers["/clock"].publish(clock)
+        for topic, msg in msgs.items():
+            if topic == "/clock":
+                continue
+            if topic == "/robot_markers":
+                if k % options.marker_every:
+                    continue
+                msg.markers = [Marker(id=k)]
+                publishers[topic].publish(msg)
+                continue
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
+            if topic == "/joint_reference":
+                point.positions = [float(k), 0.0, 0.0]
+            elif hasattr(msg, "position"):
+                msg.name = ["joint1", "joint2", "joint3"]
+                msg.position = [float(k), 1.0, 2.0]
+                msg.velocity = [0.0, 0.0, 0.0]
+                msg.effort = [0.1, 0.2, 0.3]
+            else:
+                msg.point.x = float(k)
+            publishers[topic].publish(msg)
+        k += 1
+        delay = start + k * options.period_s - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    from rclpy.duration import Duration
+    if not stop:
+        for publisher in publishers.values():
+            publisher.wait_for_all_acked(Duration(seconds=10))
+    print(f"published {k} steps", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+# ------------------------------------------------------------------------------------------
+# tests
+# ------------------------------------------------------------------------------------------
+def start_publisher(env: dict, log: Path, *args: str) -> subprocess.Popen:
+    handle = log.open("wb")
+    try:
+        return subprocess.Popen([sys.executable, str(HERE), "publish", *args], env=env,
+                                stdout=handle, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+    finally:
+        handle.close()
+
+
+def stop_group(popen: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 10.0) -> None:
+    """Signal the process group; escalate to SIGKILL; never leave a child behind."""
+    for s in (sig, signal.SIGKILL):
+        if popen.poll() is not None:
+            break
+        try:
+            os.killpg(popen.pid, s)
+        except ProcessLookupError:
+            break
+        try:
+            popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            pass
+    try:
+        os.killpg(popen.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def wait_for_log(path: Path, text: str, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"'{text}' not in {path} after {timeout} s:\n"
+                         f"{path.read_text(errors='replace') if path.exists() else ''}")
+
+
+pytestmark = [pytest.mark.ros]
+
+
+@pytest.mark.slow
+def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
+    import numpy as np
+    from mcap.reader import make_reader
+
+    from delta_sim.bag import msgdefs, read_bag, read_metadata
+
+    steps, marker_every = 1500, 50
+    bag = tmp_path / "lockstep_bag"
+    recorder = nodes.start("recorder", "delta_sim", "recorder",
+                           ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"])
+    wait_for_log(recorder.log_path, "recording 13 topics")
+    wall_start = time.time_ns()
+    publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", str(steps),
+                                "--marker-every", str(marker_every))
+    try:
+        assert publisher.wait(180) == 0, (tmp_path / "publisher.log").read_text()
+    finally:
+        stop_group(publisher)
+    wall_end = time.time_ns()
+    os.killpg(recorder.popen.pid, signal.SIGINT)
+    assert recorder.popen.wait(30) == 0, recorder.log_tail()
+    assert "closed bag" in recorder.log_tail()
+
+    meta = read_metadata(bag)
+    expected = {t: steps for t in PROJECT_TOPICS}
+    expected["/robot_markers"] = steps // marker_every
+    counts = {t.topic_metadata.name: t.message_count for t in meta.topics_with_message_count}
+    assert counts == expected
+    assert meta.message_count == sum(expected.values())
+    for info in meta.topics_with_message_count:
+        topic = info.topic_metadata
+        assert topic.type == PROJECT_TOPICS[topic.name]
+        # the graph's type hash (recorded) is the one rosidl wrote next to the .msg
+        assert topic.type_description_hash == msgdefs.type_hash(topic.type)
+        (offer,) = topic.offered_qos_profiles
+        assert (offer.reliability, offer.durability) == ("reliable", "volatile")
+    with open(bag / f"{bag.name}_0.mcap", "rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        stats = reader.get_summary().statistics
+        assert stats.message_count == meta.message_count
+        assert sum(1 for _ in reader.iter_messages()) == meta.message_count
+
+    data = read_bag(bag)
+    stamps = np.arange(steps, dtype=np.int64) * PERIOD_NS
+    np.testing.assert_array_equal(data["/clock"]["clock_ns"], stamps)
+    # log time of /clock is the sim time it carries (the recorder's clock is /clock itself)
+    np.testing.assert_array_equal(data["/clock"].log_time_ns, stamps)
+    for topic, series in data.items():
+        if topic in ("/clock", "/robot_markers"):
+            continue
+        np.testing.assert_array_equal(series["stamp_ns"], stamps, err_msg=topic)
+        assert np.all(np.diff(series.log_time_ns) >= 0), topic
+        assert series.log_time_ns[0] >= 0 and series.log_time_ns[-1] <= stamps[-1]
+        # publish time = DDS source timestamp, on the wall clock
+        assert wall_start <= series.publish_time_ns.min() <= series.publish_time_ns.max() \
+            <= wall_end, topic
+    np.testing.assert_array_equal(data["/robot_markers"]["marker_count"], 1)
+
+
+@pytest.mark.slow
+def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_path):
+    import numpy as np
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.records import Chunk, Message
+
+    from delta_sim.bag import read_bag, read_metadata
+    from delta_sim.processes import find_executable
+
+    bag = tmp_path / "killed_bag"
+    mcap_file = bag / f"{bag.name}_0.mcap"
+    recorder = nodes.start("recorder", "delta_sim", "recorder",
+                           ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"])
+    wait_for_log(recorder.log_path, "recording 13 topics")
+    publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", "0")
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline:
+            if mcap_file.exists() and mcap_file.stat().st_size > 3 * 768 * 1024:
+                break
+            assert publisher.poll() is None, (tmp_path / "publisher.log").read_text()
+            time.sleep(0.1)
+        else:
+            raise AssertionError("the bag did not grow past 3 chunks")
+        os.killpg(recorder.popen.pid, signal.SIGKILL)
+        recorder.popen.wait(10)
+    finally:
+        stop_group(publisher)
+    assert not (bag / "metadata.yaml").exists()
+
+    # Independent count with the mcap library: messages of the chunks that are whole and
+    # pass their CRC, stopping at the first record that is torn.
+    in_chunks = 0
+    with open(mcap_file, "rb") as stream:
+        try:
+            for record in StreamReader(stream, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    if len(record.data) != record.uncompressed_size:
+                        break
+                    in_chunks += sum(isinstance(r, Message)
+                                     for r in breakup_chunk(record, validate_crc=True))
+        except Exception:   # noqa: BLE001 - the torn end of the file
+            pass
+    assert in_chunks > 3000
+
+    result = subprocess.run([str(find_executable("delta_sim", "reindex")), str(bag)],
+                            env=ros_env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    meta = read_metadata(bag)
+    assert meta.message_count == in_chunks
+    data = read_bag(bag)
+    assert sum(len(s) for s in data.values()) == in_chunks
+    # every topic holds a gap-free prefix of what was published (nothing lost before the cut)
+    for topic, series in data.items():
+        if topic == "/clock":
+            values = series["clock_ns"]
+        elif topic == "/robot_markers":
+            continue
+        else:
+            values = series["stamp_ns"]
+        np.testing.assert_array_equal(values, np.arange(len(series)) * PERIOD_NS, err_msg=topic)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "publish":
+        raise SystemExit(publish_main(sys.argv[2:]))
+    raise SystemExit("usage: test_recorder.py publish [--steps N] [--marker-every M]")

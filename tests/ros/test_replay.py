@@ -1,0 +1,187 @@
+"""The real replay executable publishing a bag to a real subscriber process.
+
+A bag is written here with BagWriter from serialized messages; a subscriber process (this file
+run as a script, ``subscribe`` mode: reliable raw subscriptions, /clock included) stores the
+bytes it receives; the replay is started as ``ros2 run`` would. Checked: the subscriber gets
+exactly the bag's bytes, as many, in order, and /clock advances with them (from the bag's log
+times when the bag has no /clock, the bag's own /clock messages when it has).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve()
+TYPES = {"/joint_states": "sensor_msgs/msg/JointState",
+         "/platform_pose": "geometry_msgs/msg/PointStamped",
+         "/clock": "rosgraph_msgs/msg/Clock"}
+
+
+# ------------------------------------------------------------------------------------------
+# subscriber process (python test_replay.py subscribe OUT --expect TOPIC=N ...)
+# ------------------------------------------------------------------------------------------
+def subscribe_main(argv: list[str]) -> int:
+    import importlib
+
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("out")
+    parser.add_argument("--expect", nargs="+", required=True, help="TOPIC=COUNT")
+    parser.add_argument("--timeout-s", type=float, default=120.0)
+    options = parser.parse_args(argv)
+    expect = {item.rsplit("=", 1)[0]: int(item.rsplit("=", 1)[1]) for item in options.expect}
+    rclpy.init()
+    node = rclpy.create_node("replay_checker")
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    received: dict[str, list[str]] = {topic: [] for topic in expect}
+    for topic in expect:
+        package, _, name = TYPES[topic].split("/")
+        cls = getattr(importlib.import_module(f"{package}.msg"), name)
+        node.create_subscription(cls, topic, lambda data, t=topic: received[t].append(data.hex()),
+                                 qos, raw=True)
+    print("subscribed", flush=True)
+    deadline = time.monotonic() + options.timeout_s
+    while time.monotonic() < deadline and any(len(received[t]) < n for t, n in expect.items()):
+        rclpy.spin_once(node, timeout_sec=0.1)
+    end = time.monotonic() + 1.0       # anything extra (a duplicate) would arrive now
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    Path(options.out).write_text(json.dumps(received))
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+# ------------------------------------------------------------------------------------------
+# tests
+# ------------------------------------------------------------------------------------------
+def make_bag(path: Path, steps: int, with_clock: bool) -> None:
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from delta_sim.bag import BagWriter, QosProfile
+
+    t0 = 5_000_000_000
+    with BagWriter(path) as bag:
+        for topic, type_name in TYPES.items():
+            if topic != "/clock" or with_clock:
+                bag.add_topic(topic, type_name, [QosProfile(history="unknown", depth=0)])
+        for k in range(steps):
+            t = t0 + k * 2_000_000                   # 2 ms apart in log time
+            sec, nsec = divmod(t, 10**9)
+            if with_clock:
+                clock = Clock()
+                clock.clock.sec, clock.clock.nanosec = sec, nsec
+                bag.write("/clock", serialize_message(clock), t)
+            js = JointState(name=["joint1", "joint2", "joint3"], position=[k, 2.0 * k, -k])
+            js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
+            bag.write("/joint_states", serialize_message(js), t)
+            if k % 2 == 0:                           # a second topic at half the rate
+                pose = PointStamped()
+                pose.header.stamp = js.header.stamp
+                pose.point.x = float(k)
+                bag.write("/platform_pose", serialize_message(pose), t + 500_000)
+
+
+def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int],
+               rate: float) -> dict[str, list[bytes]]:
+    out = tmp_path / "received.json"
+    log = (tmp_path / "subscriber.log").open("wb")
+    subscriber = subprocess.Popen(
+        [sys.executable, str(HERE), "subscribe", str(out), "--expect",
+         *[f"{t}={n}" for t, n in expect.items()]],
+        env=ros_env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    log.close()
+    try:
+        deadline = time.monotonic() + 60
+        while "subscribed" not in (tmp_path / "subscriber.log").read_text(errors="replace"):
+            assert time.monotonic() < deadline and subscriber.poll() is None, \
+                (tmp_path / "subscriber.log").read_text()
+            time.sleep(0.05)
+        replay = nodes.start("replay", "delta_sim", "replay",
+                             args=[str(bag), "--rate", str(rate), "--wait-for-subscribers", "60",
+                                   "--delay", "0.5"])
+        assert replay.popen.wait(180) == 0, replay.log_tail()
+        assert "published" in replay.log_tail()
+        assert subscriber.wait(180) == 0, (tmp_path / "subscriber.log").read_text()
+    finally:
+        for sig in (signal.SIGINT, signal.SIGKILL):
+            if subscriber.poll() is None:
+                os.killpg(subscriber.pid, sig)
+                try:
+                    subscriber.wait(5)
+                except subprocess.TimeoutExpired:
+                    pass
+    return {t: [bytes.fromhex(h) for h in v] for t, v in json.loads(out.read_text()).items()}
+
+
+def bag_bytes(bag: Path) -> tuple[dict[str, list[bytes]], list[int]]:
+    from delta_sim.bag import iter_messages
+
+    by_topic: dict[str, list[bytes]] = {}
+    log_times = []
+    for message in iter_messages(bag):
+        by_topic.setdefault(message.topic, []).append(message.data)
+        log_times.append(message.log_time_ns)
+    return by_topic, log_times
+
+
+def clock_ns(data: bytes) -> int:
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    msg = deserialize_message(data, Clock)
+    return msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+
+pytestmark = [pytest.mark.ros]
+
+
+@pytest.mark.slow
+def test_replay_publishes_the_bag_bytes_and_clock_from_log_times(nodes, ros_env, tmp_path):
+    steps = 400
+    bag = tmp_path / "no_clock_bag"
+    make_bag(bag, steps, with_clock=False)
+    stored, log_times = bag_bytes(bag)
+    expected_clock = sorted(set(log_times))
+    received = run_replay(nodes, ros_env, tmp_path, bag,
+                          {"/joint_states": steps, "/platform_pose": steps // 2,
+                           "/clock": len(expected_clock)}, rate=4.0)
+    assert received["/joint_states"] == stored["/joint_states"]
+    assert received["/platform_pose"] == stored["/platform_pose"]
+    # /clock: one tick per distinct log time, in order, from the first to the last
+    assert [clock_ns(d) for d in received["/clock"]] == expected_clock
+
+
+@pytest.mark.slow
+def test_replay_replays_the_bags_own_clock(nodes, ros_env, tmp_path):
+    steps = 300
+    bag = tmp_path / "clock_bag"
+    make_bag(bag, steps, with_clock=True)
+    stored, _ = bag_bytes(bag)
+    received = run_replay(nodes, ros_env, tmp_path, bag,
+                          {"/joint_states": steps, "/platform_pose": steps // 2,
+                           "/clock": steps}, rate=10.0)
+    assert received == {t: stored[t] for t in received}
+    ticks = [clock_ns(d) for d in received["/clock"]]
+    assert ticks == sorted(ticks) and len(set(ticks)) == steps
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "subscribe":
+        raise SystemExit(subscribe_main(sys.argv[2:]))
+    raise SystemExit("usage: test_replay.py subscribe OUT --expect TOPIC=N ...")
