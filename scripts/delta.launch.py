@@ -38,7 +38,8 @@ def _nodes(context):
     params = node_parameters(scenario, controller)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
                          extra_subscribers=1 if record else 0)
-    params[TRAJECTORY]["expected_subscribers"] = 3 + (1 if record else 0)
+    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0),
+                              duration_s=scenario.duration_s)
     actions = []
     if record:
         bag = REPO / scenario.output_dir / (f"{scenario.name}-{controller}-"

@@ -55,7 +55,8 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
     params = node_parameters(scenario, controller)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
                          extra_subscribers=1 if record else 0)
-    params[TRAJECTORY]["expected_subscribers"] = 3 + (1 if record else 0)
+    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0),
+                              duration_s=scenario.duration_s)
     params[PLANT].update(plant_overrides or {})
     for name, overrides in (node_overrides or {}).items():
         params[name].update(overrides)

@@ -31,6 +31,7 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -193,6 +194,10 @@ class PlantNode(Node):
     def finish(self, code: int) -> None:
         if self.p["mode"] == "realtime":
             self.report_timing()
+        # Reliable delivery needs the writer alive until its readers have acknowledged:
+        # without this wait a recorder could miss the last messages of the run.
+        for publisher in (self.pub_state, self.pub_clock, self.pub_pose, self.pub_dist):
+            publisher.wait_for_all_acked(Duration(seconds=2.0))
         self.exit_code = code
         self.context.try_shutdown()
 

@@ -34,6 +34,8 @@ from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_refere
 NODE_PARAMETERS = (
     ParamSpec("expected_subscribers", 3, "/joint_reference subscribers to match before "
               "following /clock (the three controllers, plus a recorder) [-]", 0, 100),
+    ParamSpec("duration_s", 0.0, "publish no step after this simulated time (the plant's run "
+              "length, so every topic has one message per step); 0: no end [s]", 0.0, 1e6),
 )
 
 
@@ -48,6 +50,9 @@ class TrajectoryNode(Node):
         self.period_ns = int(round(values["control_period_s"] * 1e9))
         self.h = values["control_period_s"]
         self.next_k = 0                      # first step not yet published
+        self.last_tick: int | None = None    # step of the last /clock tick seen
+        self.last_step = (int(round(values["duration_s"] / self.h)) if values["duration_s"] > 0
+                          else None)
         self.sent: dict[int, tuple[JointTrajectory, PointStamped]] = {}
         self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
@@ -71,15 +76,17 @@ class TrajectoryNode(Node):
 
     def on_clock(self, msg: ClockMsg) -> None:
         k = int(round(ns_from_stamp(msg.clock) / self.period_ns))
-        if k < self.next_k:
-            repeat = self.sent.get(k)
+        if self.last_tick is not None and k <= self.last_tick:
+            repeat = self.sent.get(k)       # the plant re-published an incomplete step
             if repeat is not None:
                 self.pub_joint.publish(repeat[0])
                 self.pub_point.publish(repeat[1])
             return
-        for step in range(max(k, self.next_k), k + 2):
+        self.last_tick = k
+        last = k + 1 if self.last_step is None else min(k + 1, self.last_step)
+        for step in range(max(k, self.next_k), last + 1):
             self.publish_step(step)
-        self.next_k = k + 2
+        self.next_k = max(self.next_k, k + 2)
         for old in [s for s in self.sent if s < k - 1]:
             del self.sent[old]
 
