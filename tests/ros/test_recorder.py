@@ -56,7 +56,11 @@ def publish_main(argv: list[str]) -> int:
     node = rclpy.create_node("synthetic_publisher")
 
     def qos(depth: int) -> QoSProfile:
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+        # keep_all: a sample the transport dropped (a full receive buffer on a loaded machine)
+        # is repaired by retransmission only if the writer still holds it; keep_last 100 at
+        # 1 kHz would have overwritten it before the repair (the loss then is the publisher's,
+        # not the recorder's). The recorder's own queue (keep_last 1000) is still under test.
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 

@@ -233,11 +233,12 @@ class RecorderNode(Node):
 
     # -- the loop --------------------------------------------------------------------------
     def record(self, stop: threading.Event) -> None:
-        """Take and write messages until ``stop`` is set (checked after every wake)."""
+        """Take and write messages until ``stop`` is set (checked after every wake).
+
+        After ``stop``, what the middleware already holds is taken and written too, so a
+        message acknowledged to its publisher before the signal is in the bag.
+        """
         context = self.context
-        write = self.bag.write
-        wall_ns = time.time_ns
-        sim = self.use_sim_time
         next_discovery = 0.0
         wait_set = None
         handles: list[tuple[_Slot, Any, Any]] = []
@@ -257,27 +258,35 @@ class RecorderNode(Node):
             for _slot, handle, _cls in handles:
                 wait_set.add_subscription(handle)
             wait_set.wait(WAIT_TIMEOUT_NS)
-            for slot, handle, msg_class in handles:
-                take = handle.take_message
-                topic = slot.name
-                is_clock = topic == CLOCK_TOPIC
-                while True:
-                    taken = take(msg_class, True)
-                    if taken is None:
-                        break
-                    data, info = taken
-                    if is_clock and sim:
-                        clock = clock_ns_from_cdr(data)
-                        if clock is not None:
-                            self.sim_now_ns = clock
-                    if not slot.recorded:
-                        continue
-                    if not slot.registered:
-                        self._register(slot)
-                    log_ns = self.sim_now_ns if sim else wall_ns()
-                    publish_ns = info.get("source_timestamp") or log_ns
-                    write(topic, data, log_ns, publish_ns)
-                    slot.received += 1
+            self._drain(handles)
+        self._drain(handles)
+
+    def _drain(self, handles: list[tuple[_Slot, Any, Any]]) -> None:
+        """Take every message waiting on every subscription (in ``handles`` order) and write it."""
+        write = self.bag.write
+        wall_ns = time.time_ns
+        sim = self.use_sim_time
+        for slot, handle, msg_class in handles:
+            take = handle.take_message
+            topic = slot.name
+            is_clock = topic == CLOCK_TOPIC
+            while True:
+                taken = take(msg_class, True)
+                if taken is None:
+                    break
+                data, info = taken
+                if is_clock and sim:
+                    clock = clock_ns_from_cdr(data)
+                    if clock is not None:
+                        self.sim_now_ns = clock
+                if not slot.recorded:
+                    continue
+                if not slot.registered:
+                    self._register(slot)
+                log_ns = self.sim_now_ns if sim else wall_ns()
+                publish_ns = info.get("source_timestamp") or log_ns
+                write(topic, data, log_ns, publish_ns)
+                slot.received += 1
 
     def close_bag(self) -> None:
         """Close the bag (complete file and metadata.yaml) and say what it holds."""
