@@ -31,14 +31,18 @@ metrics over t >= T_e, the trajectory's entry time. Three studies:
    and the tuning tool (delta_ladrc.tuning.b0_mismatch_range, the sampled loop at h with no
    input delay, as the offline and lockstep loops run, plant k0/s^2) gives the stable interval
    (g_lo, g_hi). Predicted "stable" if [min g, max g] lies inside, "unstable" if it lies wholly
-   outside, "straddles" otherwise. The continuous Routh verdict is listed too. The upper bound
-   (M^-1)_ii / b0_i (the gain with the other joints free rather than held) is reported as well.
+   outside, "straddles" otherwise; the continuous Routh verdict is listed too. The same test
+   is made with the modal ratios eig(M^-1 B0^-1) (B0 = diag(b0)): the ESO and the law act on
+   v_i = b0_i u_i as on a unit-gain plant, so with one (w_c, w_o) on every joint the
+   linearised coupled loop y'' = M^-1 B0^-1 v splits exactly into three single-joint loops
+   with these gains (tests/closed_loop/test_studies.py checks the 18-state matrix).
 
 Divergence (the simulation's verdict, :func:`divergence_verdict`), over t >= T_e, any one of:
 non-finite state (the run stopped), saturation locked (some joint at the torque limit during
 more than half of the last second), error grows (joint error RMS over the last second above
 3 times that over the first second of the window and above 10 mrad), or error large (joint
-error RMS over the last second above 50 mrad, ~20 mm at the platform, 50 times the nominal).
+error RMS over the last second above 50 mrad: ~20 mm at the platform, ~70 times the
+nominal 0.7 mrad).
 """
 
 from __future__ import annotations
@@ -470,7 +474,25 @@ def bandwidth_sweep(config: SweepConfig, processes: int = 2) -> dict[str, Any]:
                                                               config.noise_std_rad),
             **s})
     return {"config": dataclasses.asdict(config), "shipped": list(shipped), "b0_nominal": b0,
-            "rows": rows}
+            "rows": rows, "exponents": sweep_exponents(rows)}
+
+
+def sweep_exponents(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Least-squares slopes of log(metric) against log(w_c) at each ratio w_o/w_c.
+
+    ``{"RATIO": {"cartesian_rms_mm": p, "noise_torque_rms_nm": q}}``: error ~ w_c^p and noise
+    torque ~ w_c^q along a line of the grid (NaN with fewer than two finite points).
+    """
+    out: dict[str, dict[str, float]] = {}
+    for ratio in sorted({r["ratio"] for r in rows}):
+        sel = [r for r in rows if r["ratio"] == ratio]
+        fits = {}
+        for key in ("cartesian_rms_mm", "noise_torque_rms_nm"):
+            pts = [(math.log(r["w_c_rad_s"]), math.log(r[key])) for r in sel
+                   if key in r and math.isfinite(r[key]) and r[key] > 0]
+            fits[key] = (float(np.polyfit(*zip(*pts), 1)[0]) if len(pts) >= 2 else math.nan)
+        out[f"{ratio:g}"] = fits
+    return out
 
 
 # --------------------------------------------------------------------------- study 2: Monte Carlo
@@ -976,6 +998,8 @@ def stability_table(st: dict[str, Any]) -> str:
             f"{_f(r['growth'])} | {agree(r['agree_predicted'])} | "
             f"{agree(r['agree_predicted_modal'])} |")
     lines.append("")
+    lines.append("Agreement counts:")
+    lines.append("")
     for key, label in (("predicted", "per-joint g, sampled"),
                        ("predicted_continuous", "per-joint g, continuous Routh"),
                        ("predicted_modal", "modal g, sampled"),
@@ -984,7 +1008,66 @@ def stability_table(st: dict[str, Any]) -> str:
         lines.append(f"- {label}: {c['agree']} of {c['decided']} decided cases agree with the "
                      f"simulation; {c['straddling']} straddle an edge along the trajectory "
                      f"({c['straddling_diverged']} of them diverged).")
+    lines += ["", *stability_findings(st)]
     return "\n".join(lines)
+
+
+def stability_findings(st: dict[str, Any]) -> list[str]:
+    """Plain-text reading of the disagreements and the straddling cases (Markdown bullets)."""
+    rows = st["rows"]
+    out = ["Where prediction and simulation part:", ""]
+    wrong = [r for r in rows if r["agree_predicted"] is False]
+    coupled = [r for r in wrong if r["g_modal_max"] >= r["sampled_range"][1]
+               or r["g_modal_min"] <= r["sampled_range"][0]]
+    if wrong:
+        out.append(
+            f"- The per-joint ratio (1/M_ii)/b0 misses {len(wrong)} case(s) ("
+            + ", ".join(f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}"
+                        for r in wrong)
+            + f"): predicted {', '.join(sorted({r['predicted'] for r in wrong}))}, simulated "
+            f"{', '.join(sorted({r['verdict'] for r in wrong}))}. In {len(coupled)} of them the "
+            "modal ratio eig(M^-1)/b0 leaves the predicted stable range: the joints are coupled "
+            "(M has negative off-diagonal terms: in the mode with all three arms moving together, "
+            "the platform's vertical motion, the gain eig_max(M^-1) reaches "
+            f"{max(r['g_modal_max'] / r['g_max'] for r in rows):.2f}x the largest per-joint "
+            "1/M_ii), so the loop is unstable in that mode while each joint, read alone, looks "
+            "stable.")
+    else:
+        out.append("- The per-joint ratio (1/M_ii)/b0 makes no wrong call on the decided cases.")
+    mwrong = [r for r in rows if r["agree_predicted_modal"] is False]
+    out.append(f"- The modal prediction makes {len(mwrong)} wrong call(s) on "
+               f"{st['counts']['predicted_modal']['decided']} decided cases." if mwrong else
+               f"- The modal prediction agrees on all {st['counts']['predicted_modal']['decided']}"
+               " decided cases.")
+    strad = [r for r in rows if r["predicted_modal"] == "straddles"]
+    calm = [r for r in strad if not r["diverged"]]
+    if strad:
+        out.append(
+            f"- {len(strad)} case(s) straddle an edge (the frozen-pose prediction changes along "
+            f"the trajectory); {len(strad) - len(calm)} diverged, {len(calm)} stayed bounded"
+            + (" (" + ", ".join(f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 "
+                                f"x{r['b0_scale']:g}" for r in calm) + ")" if calm else "")
+            + ". A time-varying loop that is unstable over part of the cycle can still stay "
+              "bounded if it leaves the unstable poses before the oscillation builds up; the "
+              "frozen-pose analysis cannot decide these.")
+    sat = [r for r in rows if r["verdict"] == "saturation locked"
+           and math.isfinite(r["cartesian_rms_mm"]) and r["cartesian_rms_mm"] < 20.0]
+    if sat:
+        out.append(
+            f"- {len(sat)} diverged case(s) keep a small position error (< 20 mm RMS) because "
+            "the torque limit caps the unstable high-frequency mode into a limit cycle: the "
+            "command chatters between +-limit (saturated most of the last second), which a "
+            "linear analysis calls unstable and a real drive would not survive.")
+    cont = [r for r in rows if r["predicted_modal_continuous"] == "stable" and r["diverged"]]
+    if cont:
+        out.append(
+            f"- Sampling: {len(cont)} case(s) are stable for the continuous Routh test on the "
+            "modal ratio but diverge ("
+            + ", ".join(f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}, "
+                        f"w_o h = {r['w_o_h']:g}" for r in cont)
+            + "); the sampled analysis at h moves the upper edge down and calls them correctly"
+              " or straddling.")
+    return out
 
 
 def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
@@ -1006,7 +1089,11 @@ def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
                f"{s['b0_nominal']:.4g} rad/s^2 per N m. Noise torque = rms(u_noisy - "
                f"u_noise-free); linear pred. = the single-joint sampled loop's response to white "
                f"noise (k0 = b0); torque step = rms(u_k - u_k-1).", "",
-               sweep_table(s), "", f"![sweep]({Path(paths['sweep_heatmaps']).name})",
+               sweep_table(s), "", "Power-law slopes along w_c at each w_o/w_c "
+               "(error ~ w_c^p, noise torque ~ w_c^q): " + "; ".join(
+                   f"{k}: p = {v['cartesian_rms_mm']:.2f}, q = {v['noise_torque_rms_nm']:.2f}"
+                   for k, v in s.get("exponents", {}).items()) + ".", "",
+               f"![sweep]({Path(paths['sweep_heatmaps']).name})",
                f"![sweep lines]({Path(paths['sweep_lines']).name})", ""]
     if "montecarlo" in results:
         m = results["montecarlo"]
