@@ -85,6 +85,9 @@ class PlantNode(Node):
         self.kinematics = DeltaKinematics(robot)
         self.sensor = setup.sensor.make()
         self.x = setup.x0.copy()
+        # Compile (or load from numba's cache) the integrator now: the first call costs ~0.3 s,
+        # which would be a stall at t = 0 in realtime mode.
+        self.plant.step(0.0, self.x.copy(), np.zeros(3))
         self.applied = np.zeros(3)
         self.last_steps = int(round(p["duration_s"] / self.h)) if p["duration_s"] > 0 else None
         self.k = 0
@@ -270,7 +273,8 @@ class PlantNode(Node):
     def advance(self, tau: np.ndarray) -> None:
         self.applied = self.plant.saturate(tau)
         self.x = self.plant.step(self.k * self.h, self.x, tau)
-        self.published_wall_ns.pop(self.k * self.period_ns, None)
+        if self.p["mode"] == "lockstep":
+            self.published_wall_ns.pop(self.k * self.period_ns, None)
         self.k += 1
 
     def after_step(self) -> None:
@@ -290,8 +294,15 @@ class PlantNode(Node):
 
     # ----------------------------------------------------------------- realtime
     def realtime_tick(self) -> None:
+        """Advance to the wall clock: every period that is due is integrated with the latest
+        commands held; the state is published once, after the last of them (states of periods
+        the plant fell behind on are never seen, as samples a real bus drops)."""
         due = int((time.monotonic() - self.t_run_start) / self.h)
-        while self.rt_next <= due and self.context.ok():
+        if self.rt_next > due:
+            return
+        if self.last_steps is not None:
+            due = min(due, self.last_steps)
+        while self.rt_next <= due:
             wanted_ns = self.k * self.period_ns
             tau = np.zeros(3)
             now_ns = time.monotonic_ns()
@@ -301,12 +312,14 @@ class PlantNode(Node):
                 sent = self.published_wall_ns.get(stamp_ns)
                 self.timing.add_command(joint, fresh=stamp_ns == wanted_ns,
                                         age_s=(now_ns - sent) * 1e-9 if sent else math.nan)
-            self.timing.add_period(late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h)
+            self.timing.add_period(
+                late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h)
             self.rt_next += 1
             self.advance(tau)
-            for stale in [s for s in self.published_wall_ns if s < wanted_ns - 100 * self.period_ns]:
-                del self.published_wall_ns[stale]
-            self.after_step()
+        oldest = self.k * self.period_ns - 1000 * self.period_ns
+        for stale in [s for s in self.published_wall_ns if s < oldest]:
+            del self.published_wall_ns[stale]
+        self.after_step()
 
     def report_timing(self) -> None:
         summary = self.timing.summary()

@@ -4,7 +4,8 @@ rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the no
 services included) and wraps each callback in a Task and a coroutine on every iteration; on
 this machine that costs on the order of 100-300 us per callback, more than the DDS round trip
 itself. ``spin_lean`` waits on the node's subscriptions and timers only, with one reusable wait
-set, and drains every ready subscription before waiting again. Callbacks run in this thread, in
+set, and drains every ready subscription before waiting again. Subscriptions are served before
+timers, so a timer (the realtime plant's period) always acts on the newest data. Callbacks run in this thread, in
 arrival order per subscription, exactly as with the single-threaded executor.
 
 What it does not serve: services (nodes that use it are created without parameter services;
@@ -46,10 +47,6 @@ def spin_lean(node: Node) -> None:
             return
         ready_timers = wait_set.get_ready_entities("timer")
         ready_subscriptions = wait_set.get_ready_entities("subscription")
-        for timer in timers:
-            if timer.handle.pointer in ready_timers and timer.handle.is_timer_ready():
-                timer.handle.call_timer()
-                timer.callback()
         for subscription in subscriptions:
             if subscription.handle.pointer in ready_subscriptions:
                 handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
@@ -61,3 +58,7 @@ def spin_lean(node: Node) -> None:
                     callback(taken[0])
                     if not context.ok():
                         return
+        for timer in timers:
+            if timer.handle.pointer in ready_timers and timer.handle.is_timer_ready():
+                timer.handle.call_timer()
+                timer.callback()
