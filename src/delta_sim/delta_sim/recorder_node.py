@@ -250,6 +250,10 @@ class RecorderNode(Node):
                 next_discovery = now + self.discovery_period_s
             current = [(s, s.subscription.handle, s.msg_class) for s in self.slots.values()
                        if s.subscription is not None]
+            if not current:                  # nothing to wait on yet (types from the graph)
+                handles = []
+                time.sleep(WAIT_TIMEOUT_NS / 1e9)
+                continue
             if wait_set is None or len(current) != len(handles) or any(
                     a[1] is not b[1] for a, b in zip(current, handles)):
                 handles = current
