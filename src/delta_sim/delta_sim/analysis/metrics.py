@@ -38,14 +38,28 @@ class RunSeries:
 
 
 def forward_many(kinematics: DeltaKinematics, q: np.ndarray) -> np.ndarray:
-    """FK of each row of ``q`` (n, 3) -> (n, 3) m; NaN rows where FK fails."""
+    """FK of each row of ``q`` (n, 3) rad -> (n, 3) m; NaN rows where FK fails.
+
+    The finite rows go through ``DeltaKinematics.forward_batch`` at once (same formula as
+    ``forward``, equal to it within 1e-15 m); only when that refuses the block (a row that
+    cannot be assembled or is singular) are the rows done one by one, so that just the bad
+    rows become NaN.
+    """
+    q = np.asarray(q, dtype=float).reshape(-1, 3)
     out = np.full((len(q), 3), np.nan)
-    for k, row in enumerate(q):
-        if np.all(np.isfinite(row)):
-            try:
-                out[k] = kinematics.forward(row)
-            except DeltaSimError:
-                pass
+    finite = np.all(np.isfinite(q), axis=1)
+    if not np.any(finite):
+        return out
+    try:
+        out[finite] = kinematics.forward_batch(q[finite])
+        return out
+    except DeltaSimError:
+        pass
+    for k in np.flatnonzero(finite):
+        try:
+            out[k] = kinematics.forward(q[k])
+        except DeltaSimError:
+            pass
     return out
 
 

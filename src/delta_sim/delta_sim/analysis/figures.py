@@ -1,0 +1,299 @@
+"""PNG figures of analysed runs, in the style of the paper's figures (matplotlib, Agg canvas).
+
+One file per figure, every run of the comparison overlaid (run i in colour Ci, the reference
+black dashed); every axis labelled with its unit, every figure titled, with a legend:
+
+    path.png               platform path, reference against actual: 3-D view and the x-y, y-z
+                           and x-z projections [mm] (paper Figs. 7 and 13)
+    joints.png             per joint: angle, reference against actual [deg], and the tracking
+                           error q_ref - q [mrad] against time (paper Figs. 10 and 12)
+    cartesian_error.png    e = FK(q_ref) - FK(q): x, y, z components and |e| [mm] against time
+    torques.png            per joint: commanded torque u_k [N m] against time
+    disturbance.png        per joint: injected d, true total disturbance f_true/b0 and the
+                           observer's estimate z3/b0 [N m], and the estimation error
+                           z3/b0 - f_true/b0 (only when some run has an estimate or a disturbance)
+
+The settling window's start is marked by a dotted vertical line on the time plots. Figures are
+drawn on ``matplotlib.figure.Figure`` objects (no pyplot state), so this works headless.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+from delta_sim.plant_setup import JOINTS
+
+__all__ = ["FIGURE_NAMES", "write_figures"]
+
+FIGURE_NAMES = ("path", "joints", "cartesian_error", "torques", "disturbance")
+DPI = 110
+STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
+         "figure.titlesize": 13, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.2}
+REF_STYLE = {"color": "k", "linestyle": "--", "linewidth": 1.0}
+
+
+class FigureRun:
+    """What a figure needs of one analysed run (kept small so tests can build one)."""
+
+    def __init__(self, label: str, t: np.ndarray, q: np.ndarray, q_ref: np.ndarray,
+                 p: np.ndarray, p_ref: np.ndarray, command: np.ndarray,
+                 disturbance: np.ndarray, estimate: np.ndarray, total: np.ndarray | None,
+                 settle_s: float, torque_limit_nm: float) -> None:
+        self.label, self.t, self.q, self.q_ref = label, t, q, q_ref
+        self.p, self.p_ref, self.command = p, p_ref, command
+        self.disturbance, self.estimate, self.total = disturbance, estimate, total
+        self.settle_s, self.torque_limit_nm = settle_s, torque_limit_nm
+
+    @property
+    def has_estimate(self) -> bool:
+        return bool(np.any(np.isfinite(self.estimate)))
+
+    @property
+    def has_disturbance(self) -> bool:
+        d = self.disturbance
+        return bool(np.any(np.isfinite(d) & (d != 0.0)))
+
+
+def _colour(i: int) -> str:
+    return f"C{i % 10}"
+
+
+def _mark_settle(ax, runs: Sequence[FigureRun]) -> None:
+    for s in sorted({r.settle_s for r in runs}):
+        ax.axvline(s, color="0.5", linestyle=":", linewidth=1.0)
+
+
+def _same_reference(runs: Sequence[FigureRun]) -> bool:
+    first = runs[0]
+    for r in runs[1:]:
+        if r.q_ref.shape != first.q_ref.shape or not np.allclose(
+                r.q_ref, first.q_ref, rtol=0.0, atol=1e-9, equal_nan=True):
+            return False
+    return True
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _suptitle(fig: Figure, text: str, runs: Sequence[FigureRun]) -> None:
+    fig.suptitle(text + "  -  " + " vs ".join(r.label for r in runs))
+
+
+def _figure_legend(fig: Figure, axes: Sequence) -> int:
+    """One legend below the plots with every distinct line label of ``axes``; rows used."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    ncol = min(4, max(1, len(labels)))
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, frameon=False)
+    return -(-len(labels) // ncol)
+
+
+def _layout(fig: Figure, legend_rows: int, wspace: float = 0.25, hspace: float = 0.2) -> None:
+    """Fixed margins (faster than tight_layout and the same for every run)."""
+    height = fig.get_figheight()
+    bottom = (0.55 + 0.25 * legend_rows) / height
+    fig.subplots_adjust(left=0.08, right=0.98, top=1.0 - 0.75 / height, bottom=bottom,
+                        wspace=wspace, hspace=hspace)
+
+
+def _window_ylim(ax, t: Sequence[np.ndarray], y: Sequence[np.ndarray], settle_s: float) -> None:
+    """Scale the y axis to the data after the settling window (the start-up transient of an
+    observer would otherwise flatten the rest); the clipped part is noted on the plot."""
+    inside = [yy[tt >= settle_s] for tt, yy in zip(t, y)]
+    inside = np.concatenate([v[np.isfinite(v)] for v in inside]) if inside else np.zeros(0)
+    everything = np.concatenate([v[np.isfinite(v)] for v in y]) if y else np.zeros(0)
+    if inside.size == 0 or everything.size == 0:
+        return
+    lo, hi = float(inside.min()), float(inside.max())
+    pad = 0.15 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    lo, hi = lo - pad, hi + pad
+    if everything.min() < lo or everything.max() > hi:
+        ax.set_ylim(lo, hi)
+        ax.text(0.01, 0.97, "before the window: clipped", transform=ax.transAxes,
+                ha="left", va="top", fontsize=8, color="0.4")
+
+
+def path_figure(runs: Sequence[FigureRun], path: Path) -> Path:
+    """3-D path with its three projections (file ``path.png``)."""
+    fig = Figure(figsize=(11.5, 9.5))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    views = [(fig.add_subplot(2, 2, 2), 0, 1, "x-y (top view)"),
+             (fig.add_subplot(2, 2, 3), 1, 2, "y-z"),
+             (fig.add_subplot(2, 2, 4), 0, 2, "x-z")]
+    refs = [runs[0]] if _same_reference(runs) else list(runs)
+    axis = "xyz"
+    for j, r in enumerate(refs):
+        ref = r.p_ref * 1e3
+        label = "reference" if len(refs) == 1 else f"reference ({r.label})"
+        style = dict(REF_STYLE) if len(refs) == 1 else {**REF_STYLE, "color": _colour(j)}
+        ax3.plot(ref[:, 0], ref[:, 1], ref[:, 2], label=label, **style)
+        for ax, a, b, _ in views:
+            ax.plot(ref[:, a], ref[:, b], label=label, **style)
+    for i, r in enumerate(runs):
+        p = r.p * 1e3
+        ax3.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), label=f"actual ({r.label})")
+        for ax, a, b, _ in views:
+            ax.plot(p[:, a], p[:, b], color=_colour(i), label=f"actual ({r.label})")
+    ax3.set_xlabel("x [mm]")
+    ax3.set_ylabel("y [mm]")
+    ax3.set_zlabel("z [mm]")
+    ax3.set_title("3-D path")
+    for ax, a, b, title in views:
+        ax.set_xlabel(f"{axis[a]} [mm]")
+        ax.set_ylabel(f"{axis[b]} [mm]")
+        ax.set_title(f"projection {title}")
+        ax.set_aspect("equal", adjustable="datalim")
+    rows = _figure_legend(fig, [views[0][0]])
+    _suptitle(fig, "Platform path, reference vs actual", runs)
+    _layout(fig, rows, wspace=0.3, hspace=0.3)
+    return _save(fig, path)
+
+
+def joints_figure(runs: Sequence[FigureRun], path: Path) -> Path:
+    """Per joint: angle tracking [deg] and tracking error [mrad] (file ``joints.png``)."""
+    fig = Figure(figsize=(12, 9))
+    axes = fig.subplots(3, 2, sharex=True)
+    refs = [runs[0]] if _same_reference(runs) else list(runs)
+    for j in range(3):
+        ax_q, ax_e = axes[j]
+        for k, r in enumerate(refs):
+            style = REF_STYLE if len(refs) == 1 else {**REF_STYLE, "color": _colour(k)}
+            ax_q.plot(r.t, np.degrees(r.q_ref[:, j]), zorder=3,
+                      label="reference" if len(refs) == 1 else f"reference ({r.label})",
+                      **style)
+        for i, r in enumerate(runs):
+            ax_q.plot(r.t, np.degrees(r.q[:, j]), color=_colour(i), label=f"actual ({r.label})")
+            ax_e.plot(r.t, (r.q_ref[:, j] - r.q[:, j]) * 1e3, color=_colour(i), label=r.label)
+        ax_q.set_ylabel(f"{JOINTS[j]} angle [deg]")
+        ax_e.set_ylabel(f"{JOINTS[j]} error [mrad]")
+        _mark_settle(ax_q, runs)
+        _mark_settle(ax_e, runs)
+    axes[0][0].set_title("joint angle, reference vs actual")
+    axes[0][1].set_title("tracking error q_ref - q (dotted: start of the metrics window)")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    rows = _figure_legend(fig, [axes[0][0]])
+    _suptitle(fig, "Joint tracking", runs)
+    _layout(fig, rows)
+    return _save(fig, path)
+
+
+def cartesian_error_figure(runs: Sequence[FigureRun], path: Path) -> Path:
+    """Components and norm of the Cartesian error [mm] (file ``cartesian_error.png``)."""
+    fig = Figure(figsize=(11, 9))
+    axes = fig.subplots(4, 1, sharex=True)
+    for i, r in enumerate(runs):
+        e = (r.p_ref - r.p) * 1e3
+        for c in range(3):
+            axes[c].plot(r.t, e[:, c], color=_colour(i), label=r.label)
+        axes[3].plot(r.t, np.linalg.norm(e, axis=1), color=_colour(i), label=r.label)
+    for c, name in enumerate(("e_x", "e_y", "e_z", "|e|")):
+        axes[c].set_ylabel(f"{name} [mm]")
+        _mark_settle(axes[c], runs)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title("e = FK(q_ref) - FK(q); dotted line: start of the metrics window")
+    rows = _figure_legend(fig, [axes[0]])
+    _suptitle(fig, "Cartesian tracking error", runs)
+    _layout(fig, rows)
+    return _save(fig, path)
+
+
+def torques_figure(runs: Sequence[FigureRun], path: Path) -> Path:
+    """Commanded torque per joint [N m] (file ``torques.png``)."""
+    fig = Figure(figsize=(11, 8))
+    axes = fig.subplots(3, 1, sharex=True)
+    for j in range(3):
+        ax = axes[j]
+        peak = 0.0
+        for i, r in enumerate(runs):
+            ax.plot(r.t, r.command[:, j], color=_colour(i), label=r.label)
+            finite = r.command[:, j][np.isfinite(r.command[:, j])]
+            peak = max(peak, float(np.max(np.abs(finite))) if finite.size else 0.0)
+        limit = min(r.torque_limit_nm for r in runs)
+        if peak > 0.7 * limit:
+            for sign in (1, -1):
+                ax.axhline(sign * limit, color="r", linestyle="--", linewidth=0.8,
+                           label="torque limit" if sign > 0 else None)
+        ax.set_ylabel(f"{JOINTS[j]} torque [N m]")
+        _mark_settle(ax, runs)
+    axes[0].set_title("commanded torque u_k; dotted line: start of the metrics window")
+    axes[-1].set_xlabel("time [s]")
+    rows = _figure_legend(fig, list(axes))
+    _suptitle(fig, "Joint torques", runs)
+    _layout(fig, rows)
+    return _save(fig, path)
+
+
+def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
+    """Injected disturbance, true total disturbance, estimate, and error (``disturbance.png``)."""
+    fig = Figure(figsize=(12.5, 9.5))
+    axes = fig.subplots(3, 2, sharex=True)
+    with_d = [r for r in runs if r.has_disturbance]
+    settle = min(r.settle_s for r in runs)
+    for j in range(3):
+        ax_s, ax_e = axes[j]
+        if with_d:
+            r = with_d[0]
+            ax_s.plot(r.t, r.disturbance[:, j], color="k", linewidth=1.4, label="injected d")
+        ts, es = [], []
+        for i, r in enumerate(runs):
+            if not r.has_estimate:
+                continue
+            if r.total is not None:
+                ax_s.plot(r.t, r.total[:, j], color=_colour(i), linestyle="--", linewidth=1.0,
+                          label=f"true total f/b0 ({r.label})")
+                err = r.estimate[:, j] - r.total[:, j]
+                ax_e.plot(r.t, err, color=_colour(i), label=f"estimate error ({r.label})")
+                es.append(err)
+                ts.append(r.t)
+            ax_s.plot(r.t, r.estimate[:, j], color=_colour(i), alpha=0.85,
+                      label=f"estimate z3/b0 ({r.label})")
+        if ts:
+            _window_ylim(ax_e, ts, es, settle)
+        ax_s.set_ylabel(f"{JOINTS[j]} torque [N m]")
+        ax_e.set_ylabel(f"{JOINTS[j]} error [N m]")
+        _mark_settle(ax_s, runs)
+        _mark_settle(ax_e, runs)
+        if not ax_e.get_legend_handles_labels()[0]:
+            ax_e.text(0.5, 0.5, "no observer estimate", ha="center", va="center",
+                      transform=ax_e.transAxes)
+    axes[0][0].set_title("injected, true total and estimated disturbance")
+    axes[0][1].set_title("estimation error z3/b0 - f_true/b0")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    rows = _figure_legend(fig, [axes[0][0], axes[0][1]])
+    _suptitle(fig, "Disturbance and its estimate", runs)
+    _layout(fig, rows)
+    return _save(fig, path)
+
+
+def write_figures(runs: Sequence[FigureRun], out_dir: str | Path) -> dict[str, Path]:
+    """Write every figure that applies to ``runs`` into ``out_dir``; name -> file.
+
+    ``disturbance.png`` is skipped when no run has an observer estimate or a non-zero
+    injected disturbance.
+    """
+    if not runs:
+        return {}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+    with matplotlib.rc_context(STYLE):
+        written["path"] = path_figure(runs, out / "path.png")
+        written["joints"] = joints_figure(runs, out / "joints.png")
+        written["cartesian_error"] = cartesian_error_figure(runs, out / "cartesian_error.png")
+        written["torques"] = torques_figure(runs, out / "torques.png")
+        if any(r.has_estimate or r.has_disturbance for r in runs):
+            written["disturbance"] = disturbance_figure(runs, out / "disturbance.png")
+    return written
