@@ -57,7 +57,8 @@ NODE_PARAMETERS = (
               0.1, 3600.0),
     ParamSpec("settle_s", 0.2, "wall time between all participants matched and step 0 [s]",
               0.0, 60.0),
-    ParamSpec("wait_for_reference", True, "wait for a /joint_reference publisher before step 0"),
+    ParamSpec("wait_for_reference", True, "wait for the trajectory node before step 0"),
+    ParamSpec("trajectory_node", "trajectory", "name of the trajectory node to wait for"),
     ParamSpec("extra_subscribers", 0, "further /joint_states subscribers to wait for "
               "(for example a recorder) [-]", 0, 100),
     ParamSpec("marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]",
@@ -136,8 +137,9 @@ class PlantNode(Node):
 
         Step 0 goes out only when it cannot be missed: every effort topic has a matched
         publisher, /joint_states has matched all controllers (plus ``extra_subscribers``), and
-        /clock has matched the trajectory node, which subscribes to /clock only after its own
-        /joint_reference publisher has matched every controller.
+        the trajectory node has subscribed to /clock, which it does only after its own
+        /joint_reference publisher has matched every controller (other /clock subscribers, such
+        as a recorder's, do not count).
         """
         missing = [f"{joint} (no matched publisher on {self.effort_topics[joint]})"
                    for joint, sub in self.effort_subscriptions.items()
@@ -146,8 +148,10 @@ class PlantNode(Node):
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
-        if self.p["wait_for_reference"] and self.pub_clock.get_subscription_count() < 1:
-            missing.append("trajectory (no matched /clock subscriber)")
+        if self.p["wait_for_reference"] and not any(
+                info.node_name == self.p["trajectory_node"]
+                for info in self.get_subscriptions_info_by_topic("/clock")):
+            missing.append(f"{self.p['trajectory_node']} (no /clock subscription yet)")
         return missing
 
     def supervise(self) -> None:
