@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'delta_sim'
@@ -9,6 +11,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # The repository's configuration, so that an installed node finds its defaults.
+        ('share/' + package_name + '/config', ['../../config/robot.yaml']),
+        ('share/' + package_name + '/config/scenarios', sorted(glob('../../config/scenarios/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

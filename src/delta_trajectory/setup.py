@@ -9,6 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # The repository's configuration, so that an installed node finds its defaults.
+        ('share/' + package_name + '/config', ['../../config/trajectories.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
