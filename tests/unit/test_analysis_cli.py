@@ -7,8 +7,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -112,8 +112,7 @@ def test_faulty_bag_timing_and_comparison(bags, tmp_path, capsys):
 def test_overrides_and_missing_parameters(bags, tmp_path):
     root, good, _ = bags
     lone = tmp_path / "lone"
-    (lone).mkdir()
-    import shutil
+    lone.mkdir()
     shutil.copytree(good, lone / "bag")
     run = load_bag_run(lone / "bag")
     assert run.info.torque_limit_nm == 300.0 and run.info.b0 is None
@@ -160,4 +159,4 @@ def test_installed_entry_point(bags, tmp_path):
     assert "Cartesian error RMS [mm]" in proc.stdout
     m = json.loads((tmp_path / "metrics.json").read_text())["runs"]["ladrc"]
     assert m["joint_max_mrad"] == pytest.approx(syn.JOINT_MAX_MRAD, rel=1e-12)
-    assert not math.isnan(m["cartesian_rms_mm"]) and sys.executable
+    assert not math.isnan(m["cartesian_rms_mm"])

@@ -15,7 +15,6 @@ from delta_sim.analysis.runs import (DEFAULT_TORQUE_LIMIT_NM, AnalysisError, Run
                                      run_from_closed_loop)
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.errors import ConfigError
-from delta_sim.params import DEFAULT_ROBOT_YAML
 
 
 def _result(n=50, h=1e-3, command_scale=1.0, observer=True):

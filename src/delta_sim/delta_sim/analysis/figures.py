@@ -269,10 +269,10 @@ def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
             ax_e.text(0.5, 0.5, "no observer estimate", ha="center", va="center",
                       transform=ax_e.transAxes)
     axes[0][0].set_title("injected, true total and estimated disturbance")
-    axes[0][1].set_title("estimation error z3/b0 - f_true/b0")
+    axes[0][1].set_title("estimation error z3/b0 - f_true/b0 (colour: run)")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    rows = _figure_legend(fig, [axes[0][0], axes[0][1]])
+    rows = _figure_legend(fig, [axes[0][0]])
     _suptitle(fig, "Disturbance and its estimate", runs)
     _layout(fig, rows)
     return _save(fig, path)

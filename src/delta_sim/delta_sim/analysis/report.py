@@ -29,8 +29,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from delta_sim.analysis import figures as figs
-from delta_sim.analysis.disturbance import (DISTURBANCE_KEYS, disturbance_metrics,
-                                            total_disturbance_torque)
+from delta_sim.analysis.disturbance import disturbance_metrics, total_disturbance_torque
 from delta_sim.analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
 from delta_sim.analysis.runs import DEFAULT_SETTLE_S, AnalysisError, Run
 from delta_sim.dynamics import TruthDynamics

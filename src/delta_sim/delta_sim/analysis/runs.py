@@ -82,10 +82,12 @@ def controller_fqn(joint: str) -> str:
 
 
 def effort_topic(joint: str) -> str:
+    """The joint's effort-command topic, e.g. ``/joint1/effort_command``."""
     return f"/{joint}/effort_command"
 
 
 def eso_topic(joint: str) -> str:
+    """The joint's observer-state topic, e.g. ``/joint1/eso_state``."""
     return f"/{joint}/eso_state"
 
 
@@ -340,7 +342,8 @@ class LoopTiming:
         stale = [j for j in self.joints.values() if j.stale]
         out["stale_age_mean_steps"] = (sum(j.stale_age_mean_steps * j.stale for j in stale)
                                        / sum(j.stale for j in stale) if stale else math.nan)
-        out["stale_age_max_steps"] = max((j.stale_age_max_steps for j in stale), default=0)
+        out["stale_age_max_steps"] = (max(j.stale_age_max_steps for j in stale) if stale
+                                      else math.nan)
         out["joints"] = {name: j.to_dict() for name, j in self.joints.items()}
         return out
 
@@ -674,6 +677,9 @@ def load_bag_run(path: str | Path, label: str | None = None,
         notes.append("no parameter files found beside the bag: defaults used")
     else:
         notes.append(f"parameters from {params_dir}")
+    if has_observer and info.b0 is None:
+        notes.append("observer estimate recorded but b0 unknown: no comparison with the true "
+                     "total disturbance (give b0, e.g. analyze --b0)")
     for i, joint in enumerate(JOINTS):
         missing_u = np.flatnonzero(~np.isfinite(command[:, i]))
         if missing_u.size == 1 and missing_u[0] == len(grid) - 1:
