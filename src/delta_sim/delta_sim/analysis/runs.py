@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -164,13 +165,26 @@ def load_params_dir(directory: str | Path) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _default_trajectories_yaml() -> Path:
+    """config/trajectories.yaml: beside robot.yaml (source tree), else delta_trajectory's share."""
+    beside = Path(DEFAULT_ROBOT_YAML).parent / "trajectories.yaml"
+    if beside.is_file():
+        return beside
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        candidate = Path(prefix) / "share" / "delta_trajectory" / "config" / "trajectories.yaml"
+        if prefix and candidate.is_file():
+            return candidate
+    return beside
+
+
 def entry_time_from_parameters(parameters: Mapping[str, Mapping[str, Any]]
                                ) -> tuple[float | None, str]:
     """(entry time [s] or None, where it came from) from the trajectory node's parameters.
 
     ``entry_time_s >= 0`` in the node's parameters wins; otherwise the entry of the named
     trajectory in its ``trajectories_config`` (default: config/trajectories.yaml beside
-    robot.yaml). Read as plain YAML: delta_sim does not depend on delta_trajectory.
+    robot.yaml, else the installed share/delta_trajectory/config). Read as plain YAML: delta_sim
+    does not depend on delta_trajectory.
     """
     values = parameters.get(TRAJECTORY)
     if not values:
@@ -179,8 +193,7 @@ def entry_time_from_parameters(parameters: Mapping[str, Mapping[str, Any]]
     override = float(values.get("entry_time_s", -1.0))
     if override >= 0.0:
         return override, f"entry time of trajectory '{name}' ({override:g} s, node parameter)"
-    path = Path(values.get("trajectories_config") or
-                Path(DEFAULT_ROBOT_YAML).parent / "trajectories.yaml")
+    path = Path(values.get("trajectories_config") or _default_trajectories_yaml())
     try:
         document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
         entry = float(document["trajectories"][name]["entry_time_s"])
