@@ -6,8 +6,10 @@ Per topic, as ``ros2 bag record`` does it:
 
 - a raw (serialized) subscription: the CDR bytes go straight into the bag
   (:class:`delta_sim.bag.BagWriter`), no Python message is ever built;
-- requested QoS: keep_last ``queue_depth`` (1000 by default: a full second of a 1 kHz topic
-  may wait before anything is lost), volatile, reliable, except /clock, which starts
+- requested QoS: keep_last ``queue_depth`` (10000 by default: ten seconds of a 1 kHz topic
+  may wait to be taken before anything is lost, so a recorder starved of CPU for a moment on
+  a loaded machine catches up instead of dropping; the queue costs memory only when it
+  fills), volatile, reliable, except /clock, which starts
   best-effort (a best-effort subscription matches reliable and best-effort publishers). As soon
   as publishers show on the graph, and before the topic's first message, the request is
   adapted to their offers with rosbag2's rule (reliable only if all offer reliable,
@@ -80,7 +82,8 @@ RECORDER_PARAMETERS = (
               "rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
     ParamSpec("topics", list(PROJECT_TOPICS), "topics to record (names after remapping); a name "
               "outside the project's table gets its type from the graph"),
-    ParamSpec("queue_depth", 1000, "subscription history depth per topic [messages]", 1, 100000),
+    ParamSpec("queue_depth", 10000, "subscription history depth per topic [messages]", 1,
+              1000000),
     ParamSpec("storage_preset_profile", "none", "chunk compression, as ros2 bag record's "
               "--storage-preset-profile", choices=("none", "zstd_fast")),
     ParamSpec("discovery_period_s", 0.1, "period of the graph poll for publishers [s] (wall "
