@@ -125,6 +125,8 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+            # The recorder goes last, so that it still takes the answers to the final state.
+            nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
             result.exit_codes = nodes.stop_all()
         if result.failure:
             say(f"[bringup] FAILED: {result.failure}")

@@ -106,11 +106,14 @@ class NodeProcesses:
         """Processes that have exited with a non-zero code."""
         return [p for p in self.processes if p.returncode not in (None, 0)]
 
-    def stop_all(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0) -> dict[str, int]:
-        """Stop every process (SIGINT, then SIGTERM, then SIGKILL) and return exit codes by name."""
+    def stop_all(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0,
+                 only: Sequence[str] | None = None) -> dict[str, int]:
+        """Stop every process, or those named in ``only`` (SIGINT, then SIGTERM, then SIGKILL),
+        and return the exit codes of all processes by name (None: still running)."""
+        chosen = [p for p in self.processes if only is None or p.name in only]
         for sig, timeout in ((signal.SIGINT, sigint_timeout_s), (signal.SIGTERM, sigterm_timeout_s),
                              (signal.SIGKILL, 5.0)):
-            alive = [p for p in self.processes if p.popen.poll() is None]
+            alive = [p for p in chosen if p.popen.poll() is None]
             if not alive:
                 break
             for process in alive:
@@ -121,9 +124,9 @@ class NodeProcesses:
                     process.popen.wait(max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for process in self.processes:      # children that outlived their leader
+        for process in chosen:              # children that outlived their leader
             _signal_group(process.popen, signal.SIGKILL)
-        return {p.name: p.popen.returncode for p in self.processes}
+        return {p.name: p.popen.poll() for p in self.processes}
 
 
 def _signal_group(popen: subprocess.Popen, sig: int) -> None:
