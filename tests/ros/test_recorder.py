@@ -134,6 +134,45 @@ def publish_main(argv: list[str]) -> int:
     return 0
 
 
+def publish_custom_main(argv: list[str]) -> int:
+    """/custom/status (std_msgs/String, best-effort) and /custom/latched (transient_local)."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    count = int(argv[0])
+    rclpy.init()
+    node = rclpy.create_node("custom_publisher")
+    latched = node.create_publisher(String, "/custom/latched", QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    status = node.create_publisher(String, "/custom/status", QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT))
+    latched.publish(String(data="published before anyone listened"))
+    print("latched sent", flush=True)
+
+    def subscribed(topic, **policy) -> bool:
+        return any(all(getattr(i.qos_profile, k) == v for k, v in policy.items())
+                   for i in node.get_subscriptions_info_by_topic(topic))
+
+    deadline = time.monotonic() + 60.0
+    while not (subscribed("/custom/status", reliability=ReliabilityPolicy.BEST_EFFORT)
+               and subscribed("/custom/latched", durability=DurabilityPolicy.TRANSIENT_LOCAL)):
+        if time.monotonic() > deadline:
+            print("the recorder did not adapt its subscriptions", flush=True)
+            return 3
+        time.sleep(0.05)
+    time.sleep(0.3)
+    for k in range(count):
+        status.publish(String(data=f"status {k}"))
+        time.sleep(0.002)
+    time.sleep(1.0)
+    print(f"published {count}", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
 # ------------------------------------------------------------------------------------------
 # tests
 # ------------------------------------------------------------------------------------------
@@ -302,7 +341,44 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
         np.testing.assert_array_equal(values, np.arange(len(series)) * PERIOD_NS, err_msg=topic)
 
 
+@pytest.mark.slow
+def test_types_from_the_graph_and_qos_adapted_to_the_offers(nodes, ros_env, tmp_path):
+    from delta_sim.bag import read_bag, read_metadata
+
+    log = (tmp_path / "custom.log").open("wb")
+    publisher = subprocess.Popen([sys.executable, str(HERE), "publish-custom", "200"], env=ros_env,
+                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    log.close()
+    try:
+        wait_for_log(tmp_path / "custom.log", "latched sent")
+        bag = tmp_path / "custom_bag"
+        recorder = nodes.start("recorder", "delta_sim", "recorder", ros_args=[
+            "-p", f"output:={bag}", "-p", "topics:=['/custom/status', '/custom/latched']"])
+        assert publisher.wait(120) == 0, (tmp_path / "custom.log").read_text()
+    finally:
+        stop_group(publisher)
+    os.killpg(recorder.popen.pid, signal.SIGINT)
+    assert recorder.popen.wait(30) == 0, recorder.log_tail()
+    meta = read_metadata(bag)
+    status = meta.topic("/custom/status")
+    latched = meta.topic("/custom/latched")
+    assert status.topic_metadata.type == latched.topic_metadata.type == "std_msgs/msg/String"
+    assert [o.reliability for o in status.topic_metadata.offered_qos_profiles] == ["best_effort"]
+    assert [o.durability for o in latched.topic_metadata.offered_qos_profiles] == [
+        "transient_local"]
+    # the latched message was published before the recorder started: transient_local got it
+    assert latched.message_count == 1
+    # best-effort may drop, but what arrived is in order and never duplicated
+    data = read_bag(bag)
+    texts = [m.data for m in data["/custom/status"]["messages"]]
+    numbers = [int(t.split()[1]) for t in texts]
+    assert 0 < len(numbers) <= 200 and numbers == sorted(set(numbers))
+    assert data["/custom/latched"]["messages"][0].data == "published before anyone listened"
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "publish":
         raise SystemExit(publish_main(sys.argv[2:]))
+    if len(sys.argv) > 1 and sys.argv[1] == "publish-custom":
+        raise SystemExit(publish_custom_main(sys.argv[2:]))
     raise SystemExit("usage: test_recorder.py publish [--steps N] [--marker-every M]")
