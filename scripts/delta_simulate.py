@@ -33,21 +33,12 @@ from delta_compose import PLANT, TRAJECTORY, controller_fqn, node_parameters, ru
 from delta_sim.analysis.metrics import RunSeries, tracking_metrics  # noqa: E402
 from delta_sim.closed_loop import ClosedLoopResult  # noqa: E402
 from delta_sim.errors import ConfigError, DeltaSimError  # noqa: E402
+from delta_sim.analysis.report import TABLE_ROWS  # noqa: E402
 from delta_sim.kinematics import DeltaKinematics  # noqa: E402
 from delta_sim.plant_setup import JOINTS, build_plant  # noqa: E402
 from delta_sim.scenario import CONTROLLERS, Scenario, load_scenario  # noqa: E402
 from delta_trajectory.reference_setup import build_reference  # noqa: E402
 
-#: Table rows: (metric key, label).
-TABLE_ROWS = (
-    ("joint_rms_mrad", "joint error RMS [mrad]"),
-    ("joint_max_mrad", "joint error max [mrad]"),
-    ("cartesian_rms_mm", "Cartesian error RMS [mm]"),
-    ("cartesian_max_mm", "Cartesian error max [mm]"),
-    ("torque_rms_nm", "torque RMS [N m]"),
-    ("torque_peak_nm", "torque peak [N m]"),
-    ("saturation_time_s", "saturation time [s]"),
-)
 _LABELS = {"ladrc": "LADRC", "pid": "PID"}
 
 

@@ -54,6 +54,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
+from delta_ladrc._reset import reset_inputs
 from delta_ladrc.errors import ConfigError, ObserverTooFastWarning
 from delta_ladrc.eso import Eso, observer_gains
 
@@ -332,21 +333,10 @@ class Ladrc:
             limit. With the reference equal to ``position_rad`` and at rest, the first command
             of ``update()`` equals it.
         """
-        try:
-            y = float(position_rad)
-            u0 = float(command_nm)
-        except (TypeError, ValueError):
-            y = u0 = math.nan
-        if not math.isfinite(y):
-            self._initialised = False
-            self._note_fault('non-finite measurement at reset')
+        checked = reset_inputs(self, position_rad, command_nm)
+        if checked is None:
             return
-        if not math.isfinite(u0):
-            self._note_fault('non-finite command at reset')
-            u0 = 0.0
-        else:
-            self.fault = None
-        u0 = min(max(u0, -self._limit), self._limit)
+        y, u0 = checked
         self._eso.reset(y, 0.0, -self._b0 * u0)
         self._u = u0
         self._initialised = True

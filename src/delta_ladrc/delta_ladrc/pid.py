@@ -44,6 +44,7 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from delta_ladrc._reset import reset_inputs
 from delta_ladrc.errors import ConfigError
 
 __all__ = ['PidParams', 'Pid']
@@ -210,21 +211,10 @@ class Pid:
         command_nm : float
             Torque in N m being applied now.
         """
-        try:
-            y = float(position_rad)
-            u0 = float(command_nm)
-        except (TypeError, ValueError):
-            y = u0 = math.nan
-        if not math.isfinite(y):
-            self._initialised = False
-            self._note_fault('non-finite measurement at reset')
+        checked = reset_inputs(self, position_rad, command_nm)
+        if checked is None:
             return
-        if not math.isfinite(u0):
-            self._note_fault('non-finite command at reset')
-            u0 = 0.0
-        else:
-            self.fault = None
-        u0 = min(max(u0, -self._limit), self._limit)
+        y, u0 = checked
         self._i = u0
         self._d = 0.0
         self._u = u0

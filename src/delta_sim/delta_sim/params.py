@@ -28,6 +28,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from delta_sim.config_files import find_config_file
 from delta_sim.errors import ConfigError
 
 __all__ = [
@@ -216,27 +217,9 @@ class RobotParams:
 
 
 def find_robot_yaml() -> Path:
-    """Locate config/robot.yaml: $DELTA_ROBOT_YAML, the source tree, then the ament share.
-
-    Returns the source-tree path (which may not exist) when nothing is found.
-    """
-    env = os.environ.get("DELTA_ROBOT_YAML")
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve()
-    # src/delta_sim/delta_sim/params.py -> repository root is parents[3]
-    repo_candidate = here.parents[3] / "config" / "robot.yaml" if len(here.parents) > 3 else None
-    if repo_candidate is not None and repo_candidate.is_file():
-        return repo_candidate
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            cand = Path(prefix) / "share" / "delta_sim" / "config" / "robot.yaml"
-            if cand.is_file():
-                return cand
-    cwd_candidate = Path.cwd() / "config" / "robot.yaml"
-    if cwd_candidate.is_file():
-        return cwd_candidate
-    return repo_candidate if repo_candidate is not None else cwd_candidate
+    """Locate config/robot.yaml: $DELTA_ROBOT_YAML, the source tree, the ament share, ./config
+    (delta_sim.config_files.find_config_file)."""
+    return find_config_file("delta_sim", "robot.yaml", "DELTA_ROBOT_YAML", __file__)
 
 
 DEFAULT_ROBOT_YAML: Path = find_robot_yaml()

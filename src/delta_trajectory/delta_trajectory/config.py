@@ -30,6 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
+from delta_sim.config_files import find_config_file
 from delta_sim.kinematics import DeltaKinematics
 
 from delta_trajectory.cartesian import (
@@ -162,24 +163,9 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
 
 def find_trajectories_yaml() -> Path:
     """Locate config/trajectories.yaml: $DELTA_TRAJECTORIES_YAML, the source tree, the ament
-    share of delta_trajectory, then ./config. Returns the source-tree path if none exists."""
-    env = os.environ.get("DELTA_TRAJECTORIES_YAML")
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve()
-    # src/delta_trajectory/delta_trajectory/config.py -> repository root is parents[3]
-    repo = here.parents[3] / "config" / "trajectories.yaml" if len(here.parents) > 3 else None
-    if repo is not None and repo.is_file():
-        return repo
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            cand = Path(prefix) / "share" / "delta_trajectory" / "config" / "trajectories.yaml"
-            if cand.is_file():
-                return cand
-    cwd = Path.cwd() / "config" / "trajectories.yaml"
-    if cwd.is_file():
-        return cwd
-    return repo if repo is not None else cwd
+    share of delta_trajectory, then ./config (delta_sim.config_files.find_config_file)."""
+    return find_config_file("delta_trajectory", "trajectories.yaml", "DELTA_TRAJECTORIES_YAML",
+                            __file__)
 
 
 DEFAULT_TRAJECTORIES_YAML: Path = find_trajectories_yaml()
