@@ -7,7 +7,6 @@ chunk index and chunk parser, independently of delta_sim.bag's scanner.
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys

@@ -211,9 +211,10 @@ def main(args: list[str] | None = None) -> int:
             time.sleep(options.delay)
         stats = node.play()
         node.wait_acked()
+        clock = "from the bag" if node.clock_from_bag else "from log times"
         print(f"[replay] published {int(stats['messages'])} messages of "
               f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
-              f"(rate {options.rate}, /clock {'from the bag' if node.clock_from_bag else 'from log times'}, "
+              f"(rate {options.rate}, /clock {clock}, "
               f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)", flush=True)
     except KeyboardInterrupt:
         pass
