@@ -107,14 +107,11 @@ class ControllerNode(Node):
             return
         self.states[stamp] = msg.position[self.index]
         self.try_update(stamp)
+        self.bound(self.states, "/joint_reference")
 
     def on_reference(self, msg: JointTrajectory) -> None:
-        if not msg.points:
+        if not msg.points or self.joint not in msg.joint_names:
             return
-        if self.index is None or len(msg.joint_names) <= self.index:
-            # The reference carries the same joint order as the state; find ours by name.
-            if self.joint not in msg.joint_names:
-                return
         i = list(msg.joint_names).index(self.joint)
         point = msg.points[0]
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -123,6 +120,7 @@ class ControllerNode(Node):
         self.references[stamp] = (point.positions[i], point.velocities[i],
                                   point.accelerations[i])
         self.try_update(stamp)
+        self.bound(self.references, "/joint_states")
 
     def try_update(self, stamp: tuple[int, int]) -> None:
         if stamp not in self.states or stamp not in self.references:
@@ -151,6 +149,13 @@ class ControllerNode(Node):
         if self.controller.fault:
             self.get_logger().warning(f"{self.joint}: {self.controller.fault}",
                                       throttle_duration_sec=1.0)
+
+    def bound(self, pending: dict, other: str) -> None:
+        """Keep at most 1000 unmatched messages: the other stream may be absent."""
+        if len(pending) > 1000:
+            del pending[min(pending)]
+            self.get_logger().warning(f"{self.joint}: no matching {other} message; waiting",
+                                      throttle_duration_sec=5.0)
 
     def publish(self) -> None:
         self.pub_effort.publish(self.effort_msg)
