@@ -30,7 +30,7 @@ from delta_ladrc.errors import ConfigError as ControllerConfigError
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
 
 # Same profile as delta_sim.ros.qos.CONTROL_QOS (delta_ladrc depends on no other package of ours).
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 

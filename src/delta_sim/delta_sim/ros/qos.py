@@ -1,21 +1,25 @@
 """QoS of the project's topics, chosen once here.
 
 - CONTROL_QOS (/joint_states, /joint_reference, /jointN/effort_command, /jointN/eso_state,
-  /plant/disturbance, /platform_pose, /platform_reference): reliable, keep-last 100, volatile.
-  Reliable because in lockstep a lost message would stall the step (the plant re-publishes after
-  a while, but loss must not be the normal case); depth 100 because at most a few messages per
-  topic are in flight in lockstep and a slow reader in realtime should lose old data, not block.
-- CLOCK_QOS (/clock): reliable, keep-last 10. rclpy's time source subscribes best-effort depth 1,
-  which matches a reliable publisher; our own nodes subscribe reliable so no tick is skipped.
+  /plant/disturbance, /platform_pose, /platform_reference): reliable, keep-all, volatile.
+  Reliable because a lost message would stall a lockstep step and leave a hole in the bag.
+  Keep-all because reliability is only as good as the writer's history: a sample the transport
+  drops is repaired from that history when the reader asks for it, so a keep-last writer can
+  overwrite it first. scripts/bench_recorder measured it: keep-last 100 publishers lost 692 of
+  48,079 messages at 12,000 msg/s, keep-all publishers none up to 46,000 msg/s. A keep-all
+  writer only blocks when its whole history (Fast DDS default: 5000 samples) is unacknowledged.
+- CLOCK_QOS (/clock): reliable, keep-all (it is recorded like the rest). rclpy's time source
+  subscribes best-effort depth 1, which matches a reliable publisher; our own nodes subscribe
+  reliable so that no tick is skipped.
 - MARKER_QOS (/robot_markers): reliable, keep-last 1: viewers only want the newest picture.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 MARKER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
