@@ -77,8 +77,11 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
         for joint in JOINTS:
             nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
                 "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])])
+        # The trajectory node works one step ahead of the plant, off the critical path: it can
+        # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
         nodes.start("trajectory", "delta_trajectory", "trajectory",
-                    ros_args=["--params-file", str(files[TRAJECTORY])])
+                    ros_args=["--params-file", str(files[TRAJECTORY])],
+                    niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")))
         plant = nodes.start("plant", "delta_sim", "plant",
                             ros_args=["--params-file", str(files[PLANT])])
         say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "

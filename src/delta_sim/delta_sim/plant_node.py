@@ -220,8 +220,8 @@ class PlantNode(Node):
             self.state_msg.velocity = self.x[3:].tolist()
             self.state_msg.effort = self.applied.tolist()
         t0 = time.perf_counter()
-        self.pub_clock.publish(self.clock_msg)
-        self.pub_state.publish(self.state_msg)
+        self.pub_state.publish(self.state_msg)     # the controllers' input first
+        self.pub_clock.publish(self.clock_msg)     # the trajectory node's tick: one step ahead
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
         self.published_wall_ns[stamp_ns] = time.monotonic_ns()

@@ -86,8 +86,9 @@ class NodeProcesses:
         self.stop_all()
 
     def start(self, name: str, package: str, executable: str, args: Sequence[str] = (),
-              ros_args: Sequence[str] = ()) -> NodeProcess:
-        """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``."""
+              ros_args: Sequence[str] = (), niceness: int = 0) -> NodeProcess:
+        """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
+        ``niceness`` > 0 lowers its CPU priority (os.nice in the child)."""
         argv = [str(find_executable(package, executable)), *args]
         if ros_args:
             argv += ["--ros-args", *ros_args]
@@ -95,7 +96,8 @@ class NodeProcesses:
         log = log_path.open("wb")
         try:
             popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                     start_new_session=True)
+                                     start_new_session=True,
+                                     preexec_fn=(lambda: os.nice(niceness)) if niceness else None)
         finally:
             log.close()
         process = NodeProcess(name, argv, log_path, popen)
