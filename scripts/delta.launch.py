@@ -9,13 +9,12 @@ in /joint1../joint3 and, with record:=true, the recorder writing runs/NAME-CONTR
 the plant finishes (or fails) the whole launch shuts down. DDS is kept on localhost.
 """
 
-import os
 import sys
 import time
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
+from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
                             RegisterEventHandler, SetEnvironmentVariable)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -38,8 +37,8 @@ def _nodes(context):
     params = node_parameters(scenario, controller)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
                          extra_subscribers=1 if record else 0)
-    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0),
-                              duration_s=scenario.duration_s)
+    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0))
+    params[TRAJECTORY].update(duration_s=scenario.duration_s)
     actions = []
     if record:
         bag = REPO / scenario.output_dir / (f"{scenario.name}-{controller}-"
@@ -58,15 +57,20 @@ def _nodes(context):
     plant = Node(package="delta_sim", executable="plant", name="plant",
                  parameters=[params[PLANT]], output="screen")
     actions.append(plant)
-    actions.append(RegisterEventHandler(OnProcessExit(
-        target_action=plant, on_exit=[EmitEvent(event=Shutdown(reason="plant finished"))])))
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=_plant_exited)))
     return actions
+
+
+def _plant_exited(event, context):
+    """The run is over when the plant exits: report how, then shut the launch down."""
+    outcome = "finished" if event.returncode == 0 else f"FAILED (exit code {event.returncode})"
+    return [LogInfo(msg=f"plant {outcome}; shutting down"),
+            EmitEvent(event=Shutdown(reason=f"plant {outcome}"))]
 
 
 def generate_launch_description():
     return LaunchDescription([
-        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                               os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")),
+        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
         DeclareLaunchArgument("scenario", default_value=str(
             REPO / "config" / "scenarios" / "figure8_triangle.yaml"),
             description="scenario file (config/scenarios/NAME.yaml)"),

@@ -33,9 +33,10 @@ from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop
 from delta_sim.dynamics import LumpedDynamics
 from delta_sim.errors import ConfigError
 from delta_sim.params import load_robot_params
-from delta_sim.plant_setup import JOINTS, build_plant
+from delta_sim.param_spec import resolve
+from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
 from delta_sim.scenario import Scenario
-from delta_trajectory.reference_setup import build_reference
+from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
 
 PLANT = "/plant"
 TRAJECTORY = "/trajectory"
@@ -118,7 +119,10 @@ def node_parameters(scenario: Scenario, controller: str | None = None,
         **disturbance_parameters(scenario.disturbance),
     }
     b0 = nominal_b0(robot_config, scenario.payload_kg, q_start)
-    result = {PLANT: plant, TRAJECTORY: trajectory}
+    # resolve(): every value checked against its node's table and typed as declared
+    # (a YAML integer where the node declares a double would be refused by rclpy).
+    result = {PLANT: resolve(PLANT_PARAMETERS, plant),
+              TRAJECTORY: resolve(TRAJECTORY_PARAMETERS, trajectory)}
     for i, (joint, block) in enumerate(load_controller_blocks(
             scenario.config_path("controllers_config")).items()):
         values = dict(block)

@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from delta_graph import run_graph  # noqa: E402
 from delta_sim.analysis.report import analyse_run  # noqa: E402
 from delta_sim.analysis.runs import load_bag_run  # noqa: E402
+from delta_sim.processes import lease_domain_id  # noqa: E402
 from delta_sim.scenario import ModelError, load_scenario  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -57,17 +59,25 @@ def cells(trajectories, disturbances, models, controllers, duration_s):
 
 
 def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> dict:
+    """Run every cell, ``workers`` at a time, each concurrent run on a domain id of its own."""
     todo = list(cells(*selection, duration_s))
     results: dict = {}
     lock = threading.Lock()
-    domains = iter(range(int(os.environ.get("ROS_DOMAIN_ID", "44")), 102))
+    stop = threading.Event()
     started = time.monotonic()
+    free_domains: queue.Queue = queue.Queue()
 
-    def one(item, domain):
+    def one(item) -> None:
+        if stop.is_set():
+            return
         key, scenario = item
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        run = run_graph(scenario, key[3], out / "-".join(key).replace("%", "pct"), record=True,
-                        env=env, say=lambda _: None)
+        domain = free_domains.get()
+        try:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+            run = run_graph(scenario, key[3], out / "-".join(key).replace("%", "pct"),
+                            record=True, env=env, say=lambda _: None, stop=stop)
+        finally:
+            free_domains.put(domain)
         metrics = None
         if run.returncode == 0:
             analysed = analyse_run(load_bag_run(run.bag_dir, label="-".join(key)))
@@ -75,25 +85,25 @@ def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> 
         with lock:
             results[key] = {"ok": run.returncode == 0, "failure": run.failure,
                             "wall_s": run.wall_s, "bag": str(run.bag_dir), "metrics": metrics}
-            done = len(results)
-            print(f"[experiment] {done}/{len(todo)} {' '.join(key)}: "
+            print(f"[experiment] {len(results)}/{len(todo)} {' '.join(key)}: "
                   + (f"Cartesian RMS {metrics['cartesian_rms_mm']:.3f} mm" if metrics
                      else f"FAILED ({run.failure})")
                   + f"  [{run.wall_s:.0f} s; {time.monotonic() - started:.0f} s total]", flush=True)
 
-    free_domains: queue.Queue = queue.Queue()
-    for _ in range(workers):
-        free_domains.put(next(domains))
-
-    def task(item):
-        domain = free_domains.get()          # each concurrent run has a domain of its own
+    with ExitStack() as leases:
+        for _ in range(workers):
+            free_domains.put(leases.enter_context(lease_domain_id()))
+        pool = ThreadPoolExecutor(max_workers=workers)
+        futures = [pool.submit(one, item) for item in todo]
         try:
-            one(item, domain)
-        finally:
-            free_domains.put(domain)
-
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(task, todo))
+            for future in futures:
+                future.result()
+        except KeyboardInterrupt:
+            print("[experiment] interrupted: stopping the running bring-ups", flush=True)
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     return results
 
 

@@ -22,7 +22,7 @@ from typing import Callable
 
 from delta_compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
 from delta_sim.plant_setup import JOINTS
-from delta_sim.processes import NodeProcesses, write_params_file
+from delta_sim.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_sim.scenario import Scenario
 
 _PROGRESS = re.compile(r"progress: (.*)$")
@@ -44,28 +44,45 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
               record: bool | None = None, env: dict[str, str] | None = None,
               say: Callable[[str], None] = print, plant_overrides: dict | None = None,
               node_overrides: dict[str, dict] | None = None,
-              timeout_s: float | None = None) -> GraphRun:
+              timeout_s: float | None = None,
+              stop: threading.Event | None = None) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
 
+    The graph runs on ``env``'s ROS_DOMAIN_ID if it has one, else on a leased free one.
     ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
-    were composed from the scenario (tests use them, e.g. a short step timeout).
+    were composed from the scenario (tests use them, e.g. a short step timeout). Setting
+    ``stop`` ends the run early (as Ctrl-C does), from another thread.
     """
+    env = dict(os.environ if env is None else env)
+    if env.get("ROS_DOMAIN_ID"):
+        return _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
+                          node_overrides, timeout_s, stop)
+    with lease_domain_id() as domain:
+        env["ROS_DOMAIN_ID"] = str(domain)
+        return _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
+                          node_overrides, timeout_s, stop)
+
+
+def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides, node_overrides,
+               timeout_s, stop) -> GraphRun:
     controller = controller or scenario.controller
     record = scenario.record if record is None else record
     run_dir = Path(run_dir)
     params = node_parameters(scenario, controller)
-    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
-                         extra_subscribers=1 if record else 0)
-    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0),
-                              duration_s=scenario.duration_s)
+    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
+    params[TRAJECTORY].update(duration_s=scenario.duration_s)
     params[PLANT].update(plant_overrides or {})
+    # What depends on the recorder goes on the command line, not into the parameter files, so
+    # that the files repeat the run node by node with or without a recorder.
+    recorders = 1 if record else 0
+    plant_extra = ["-p", f"extra_subscribers:={params[PLANT].pop('extra_subscribers', 0) + recorders}"]
+    trajectory_extra = ["-p", f"expected_subscribers:={3 + recorders}"]
     for name, overrides in (node_overrides or {}).items():
         params[name].update(overrides)
     files = {name: write_params_file(run_dir / "params" / (name.strip("/").replace("/", "_")
                                                             + ".yaml"), name, values)
              for name, values in params.items()}
     bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
-    env = dict(os.environ if env is None else env)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
     result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
@@ -80,10 +97,10 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
         # The trajectory node works one step ahead of the plant, off the critical path: it can
         # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
         nodes.start("trajectory", "delta_trajectory", "trajectory",
-                    ros_args=["--params-file", str(files[TRAJECTORY])],
+                    ros_args=["--params-file", str(files[TRAJECTORY]), *trajectory_extra],
                     niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")))
         plant = nodes.start("plant", "delta_sim", "plant",
-                            ros_args=["--params-file", str(files[PLANT])])
+                            ros_args=["--params-file", str(files[PLANT]), *plant_extra])
         say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
             f"{len(nodes.processes)} nodes started (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
             f"logs in {run_dir / 'logs'}")
@@ -119,6 +136,8 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
                 if early:
                     result.failure = ", ".join(f"{p.name} stopped early" for p in early)
                     break
+                if stop is not None and stop.is_set():
+                    raise KeyboardInterrupt
                 if time.monotonic() - started > limit:
                     result.failure = f"run exceeded {limit:.0f} s wall time"
                     break

@@ -7,42 +7,22 @@ through ``delta_sim.processes.NodeProcesses`` and always stopped at teardown, ev
 
 from __future__ import annotations
 
-import fcntl
 import os
-from pathlib import Path
 
 import pytest
 
-from delta_sim.processes import NodeProcesses
-
-LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
-
-
-def _allocate_domain_id():
-    LOCK_DIR.mkdir(exist_ok=True)
-    for domain in range(20, 100):
-        handle = open(LOCK_DIR / f"{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("no free ROS_DOMAIN_ID in 20..99")
+from delta_sim.processes import NodeProcesses, lease_domain_id
 
 
 @pytest.fixture
 def ros_env():
     """Environment for node processes: own ROS_DOMAIN_ID, localhost only."""
-    domain, handle = _allocate_domain_id()
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONUNBUFFERED"] = "1"
-    try:
+    with lease_domain_id() as domain:
+        env = dict(os.environ)
+        env["ROS_DOMAIN_ID"] = str(domain)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env["PYTHONUNBUFFERED"] = "1"
         yield env
-    finally:
-        handle.close()
 
 
 @pytest.fixture

@@ -57,8 +57,12 @@ def test_no_dds_packet_leaves_the_machine(ros_env, tmp_path):
         # A canary the capture must see: one RTPS-looking datagram to the DDS multicast group.
         canary = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         canary.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
-        canary.sendto(b"RTPS\x02\x03canary-from-test", ("239.255.0.1", 7400))
-        canary.close()
+        try:
+            canary.sendto(b"RTPS\x02\x03canary-from-test", ("239.255.0.1", 7400))
+        except OSError as error:
+            pytest.skip(f"no multicast route off this machine ({error}): nothing could leave it")
+        finally:
+            canary.close()
         scenario = load_scenario(REPO / "config" / "scenarios" / "figure8.yaml", duration_s=1.0)
         result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
                            say=lambda _: None)

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -120,28 +121,42 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
 
 
 def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
+    run_dir = tmp_path / "run"
     bringup = subprocess.Popen(
         [sys.executable, str(REPO / "scripts" / "bringup.py"), "--scenario", str(FIGURE8),
-         "--duration", "600", "--no-record", "--run-dir", str(tmp_path / "run")],
+         "--duration", "600", "--no-record", "--run-dir", str(run_dir)],
         env={**ros_env}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         start_new_session=True)
-    lines = []
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(bringup.stdout), daemon=True)
+    reader.start()
     try:
-        for line in bringup.stdout:
-            lines.append(line)
-            if "graph connected" in line:
-                break
+        deadline = time.monotonic() + 90
+        while not any("graph connected" in line for line in lines):
+            assert time.monotonic() < deadline and bringup.poll() is None, "".join(lines)
+            time.sleep(0.2)
         time.sleep(1.0)
-        victims = subprocess.run(["pgrep", "-f", str(tmp_path / "run" / "params" / "joint2_controller.yaml")],
+        victims = subprocess.run(["pgrep", "-f", str(run_dir / "params" / "joint2_controller.yaml")],
                                  capture_output=True, text=True).stdout.split()
         assert victims, "joint2 controller process not found"
         for pid in victims:
             os.kill(int(pid), signal.SIGKILL)
-        out, _ = bringup.communicate(timeout=120)
-        lines.append(out)
+        bringup.wait(timeout=120)
+        reader.join(timeout=10)
     finally:
-        if bringup.poll() is None:
-            os.killpg(bringup.pid, signal.SIGKILL)
+        if bringup.poll() is None:          # let the bring-up stop its nodes, then insist
+            bringup.send_signal(signal.SIGINT)
+            try:
+                bringup.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(bringup.pid, signal.SIGKILL)
+        leftovers = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True,
+                                   text=True).stdout.split()
+        for pid in leftovers:               # node processes of this test's own run directory
+            try:
+                os.killpg(int(pid), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
     text = "".join(lines)
     assert bringup.returncode == 1, text
     assert "joint2_controller" in text and "FAILED" in text, text
@@ -159,7 +174,9 @@ def test_plant_names_missing_joint_and_exits_nonzero(nodes, tmp_path):
     code = plant.popen.wait(timeout=30)
     log = plant.log_path.read_text()
     assert code == 1, log[-2000:]
-    assert "lockstep timeout" in log and "joint3" in log.split("lockstep timeout")[-1], log[-2000:]
+    assert "lockstep timeout" in log, log[-2000:]
+    named = log.split("lockstep timeout")[-1].splitlines()[0]
+    assert "joint3" in named and "joint1" not in named and "joint2" not in named, named
 
 
 @pytest.mark.parametrize("package,executable,ros_args,name", [
@@ -185,7 +202,10 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
     assert result.returncode == 0, result.failure
     timing = json.loads(report.read_text())
     assert timing["periods"] == scenario.steps
+    assert timing["commands"] == 3 * (scenario.steps - 1), "every period after the first judged"
     for key in ("command_age_p50_us", "command_age_p99_us", "deadline_miss_rate"):
-        assert np.isfinite(timing[key]), timing
-    assert 0.0 <= timing["deadline_miss_rate"] <= 1.0
+        assert timing[key] is not None and np.isfinite(timing[key]), timing
+    # Commands did arrive and were applied (a dead loop would miss every deadline and have no
+    # age), and the run stayed bounded (the plant exits 1 on a non-finite state).
+    assert timing["deadline_miss_rate"] < 1.0, timing
     assert 0.0 < timing["command_age_p50_us"] <= timing["command_age_p99_us"]

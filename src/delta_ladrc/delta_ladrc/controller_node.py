@@ -15,10 +15,12 @@ controller is never updated twice for one stamp. The controller never reads a cl
 from __future__ import annotations
 
 import os
+import sys
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import (InvalidHandle, InvalidParameterValueException,
+                              ParameterException)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -60,6 +62,7 @@ class ControllerNode(Node):
         self.controller = build_controller(values)
         self.joint = values["joint"]
         self.h = values["control_period_s"]
+        self.period_ns = int(round(self.h * 1e9))
         self.is_ladrc = values["controller_type"] == "ladrc"
         self.index: int | None = None
         self.states: dict[tuple[int, int], float] = {}
@@ -90,6 +93,8 @@ class ControllerNode(Node):
                 raise ControllerConfigError(
                     f"parameter '{spec.name}' out of range: accepted [{spec.low}, {spec.high}]"
                 ) from None
+            except ParameterException as error:      # e.g. an int given for a double
+                raise ControllerConfigError(f"parameter '{spec.name}': {error}") from None
             if spec.choices and values[spec.name] not in spec.choices:
                 raise ControllerConfigError(f"parameter '{spec.name}' must be one of "
                                             f"{list(spec.choices)}, got {values[spec.name]!r}")
@@ -130,7 +135,15 @@ class ControllerNode(Node):
         if not self.started:
             self.controller.reset(y)
             self.started = True
-        u = self.controller.update(y, r, rd, rdd, self.h)
+        # The step is the stamp difference: h in lockstep; more when a realtime plant skipped
+        # periods (the core recomputes its discretisation for that dt).
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        dt = self.h
+        if self.last_stamp is not None:
+            elapsed_ns = stamp_ns - (self.last_stamp[0] * 1_000_000_000 + self.last_stamp[1])
+            if elapsed_ns != self.period_ns:
+                dt = elapsed_ns * 1e-9
+        u = self.controller.update(y, r, rd, rdd, dt)
         self.last_stamp = stamp
         self.effort_msg.header.stamp.sec, self.effort_msg.header.stamp.nanosec = stamp
         self.effort_msg.effort = [u]
@@ -173,9 +186,14 @@ def spin_subscriptions(node: Node) -> None:
     wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
     while context.ok():
         wait_set.clear_entities()
-        for subscription in subscriptions:
-            wait_set.add_subscription(subscription.handle)
-        wait_set.wait(50_000_000)               # 50 ms: notice a shutdown promptly
+        try:
+            for subscription in subscriptions:
+                wait_set.add_subscription(subscription.handle)
+            wait_set.wait(50_000_000)           # 50 ms: notice a shutdown promptly
+        except InvalidHandle:
+            return
+        if not context.ok():
+            return
         ready = wait_set.get_ready_entities("subscription")
         for subscription in subscriptions:
             if subscription.handle.pointer in ready:
@@ -191,7 +209,7 @@ def main(args: list[str] | None = None) -> int:
         try:
             node = ControllerNode()
         except (ControllerConfigError, ValueError) as error:
-            print(f"[refused] {error}", flush=True)
+            print(f"[refused] {error}", file=sys.stderr, flush=True)
             return 2
         if os.environ.get("DELTA_EXECUTOR", "lean") == "lean":
             spin_subscriptions(node)

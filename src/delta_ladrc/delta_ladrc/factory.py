@@ -118,6 +118,9 @@ def build_controller(values: Mapping[str, Any]) -> Ladrc | Pid:
             v["controller_bandwidth_rad_s"], b0,
             derivative_filter_time_s=v["pid_derivative_filter_time_s"] or None, **common)
     else:
+        if b0 <= 0.0 and v["pid_acceleration_feedforward"]:
+            raise ConfigError("parameter 'pid_acceleration_feedforward' needs b0 > 0 (J_n = 1/b0) "
+                              "with manual PID gains")
         params = PidParams(kp_nm_rad=v["pid_kp_nm_rad"], ki_nm_rad_s=v["pid_ki_nm_rad_s"],
                            kd_nm_s_rad=v["pid_kd_nm_s_rad"],
                            derivative_filter_time_s=v["pid_derivative_filter_time_s"],

@@ -11,11 +11,15 @@ Lockstep (default), step k with t_k = k h:
   reliable delivery holds, so nothing is re-sent and every topic carries exactly one message per
   step. After ``step_timeout_s`` the plant names the joints whose effort is missing and exits
   with code 1.
-Realtime: a wall-clock timer advances the plant by as many periods as the wall clock says,
-holding the latest command received from each joint (zero-order hold), and measures command age
-(wall time from publishing the state a command answers to applying it) and deadline misses
-(a period integrated without the command computed for it). Statistics are logged at the end and
-written as JSON when ``timing_report`` names a file.
+Realtime: a wall-clock timer advances the plant by as many periods as the wall clock says.
+Period k (wall time [k h, (k+1) h) from the start) is integrated with, per joint, the latest
+command that had *arrived* by the period's start: a zero-order hold with the one-sample
+computational delay real hardware has, so the command answering state k acts over period k+1
+at the earliest. Measured: command age (wall time from publishing the state a command answers to
+the start of the period it is applied in) and deadline misses (a period k+1 that does not get
+the command answering state k). Statistics are logged when the run ends, also on SIGINT, and
+written as JSON when ``timing_report`` names a file. A joint that sends nothing for
+``step_timeout_s`` is named and the plant exits 1, as in lockstep.
 
 Off the critical path, after each state: /platform_pose (FK of the measured joints),
 /plant/disturbance (the injected torque d(t_k)), and /robot_markers at ``marker_rate_hz``.
@@ -25,7 +29,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
+from collections import deque
 
 import numpy as np
 import rclpy
@@ -103,7 +109,10 @@ class PlantNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "/robot_markers", MARKER_QOS)
         self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
         self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
-        self.latest: dict[str, tuple[float, int]] = {}   # realtime: joint -> (effort, stamp_ns)
+        # realtime: per joint, recent (arrival wall ns, effort, stamp ns), oldest first
+        self.arrivals: dict[str, deque] = {j: deque(maxlen=256) for j in JOINTS}
+        self.reported = False
+        self.finished = False
         self.effort_subscriptions = {
             joint: self.create_subscription(JointState, self.effort_topics[joint],
                                             lambda msg, j=joint: self.on_effort(j, msg),
@@ -117,6 +126,8 @@ class PlantNode(Node):
         self.t_wait_start = time.monotonic()
         self.t_all_seen: float | None = None
         self.t_step_published = 0.0
+        self.t_step_first = 0.0         # first publication of the current step (no resends)
+        self.t_missing_logged = 0.0
         self.t_wait_from = 0.0
         self.t_run_start = 0.0
         self.t_last_progress = 0.0
@@ -144,6 +155,11 @@ class PlantNode(Node):
         missing = [f"{joint} (no matched publisher on {self.effort_topics[joint]})"
                    for joint, sub in self.effort_subscriptions.items()
                    if sub.get_publisher_count() < 1]
+        doubled = [self.effort_topics[joint] for joint, sub in self.effort_subscriptions.items()
+                   if sub.get_publisher_count() > 1]
+        if doubled:
+            self.fail(f"more than one publisher on {', '.join(doubled)}: another graph shares "
+                      f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}; refusing to mix runs")
         wanted = len(JOINTS) + self.p["extra_subscribers"]
         have = self.pub_state.get_subscription_count()
         if have < wanted:
@@ -163,6 +179,9 @@ class PlantNode(Node):
                 if now - self.t_wait_start > self.p["startup_timeout_s"]:
                     self.fail(f"start-up timeout after {self.p['startup_timeout_s']:g} s; "
                               f"missing: {', '.join(missing)}")
+                elif now - self.t_missing_logged >= 2.0:
+                    self.t_missing_logged = now
+                    self.get_logger().info(f"waiting for: {', '.join(missing)}")
                 return
             if self.t_all_seen is None:
                 self.t_all_seen = now
@@ -176,18 +195,25 @@ class PlantNode(Node):
             rtf = sim_t / max(now - self.t_run_start, 1e-9)
             self.get_logger().info(f"progress: t = {sim_t:.3f} s, real-time factor {rtf:.2f}")
         if self.p["mode"] != "lockstep":
+            silent = [j for j in JOINTS if now - (self.arrivals[j][-1][0] * 1e-9
+                                                  if self.arrivals[j] else self.t_run_start)
+                      > self.p["step_timeout_s"]]
+            if silent:
+                self.fail(f"realtime: no effort for {self.p['step_timeout_s']:g} s from: "
+                          f"{', '.join(silent)}")
             return
-        waited = now - self.t_step_published
+        waited = now - self.t_step_first
         if waited > self.p["step_timeout_s"]:
             missing = [j for j, v in self.efforts.items() if v is None]
             self.fail(f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
                       f"after {waited:.1f} s from: {', '.join(missing)}")
-        elif waited > self.p["resend_after_s"] and self.started and self.k == 0:
+        elif (self.k == 0 and now - self.t_step_published > self.p["resend_after_s"]):
             self.publish_state(resend=True)
 
     def start(self) -> None:
         self.started = True
         self.t_run_start = self.t_last_progress = time.monotonic()
+        self.t_run_start_ns = int(self.t_run_start * 1e9)
         self.get_logger().info("all participants connected; starting at t = 0")
         self.publish_state()
         if self.p["mode"] == "realtime":
@@ -195,12 +221,16 @@ class PlantNode(Node):
             self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
 
     def fail(self, message: str) -> None:
+        if self.finished:
+            return
         self.get_logger().error(message)
         self.finish(1)
 
     def finish(self, code: int) -> None:
-        if self.p["mode"] == "realtime":
-            self.report_timing()
+        if self.finished:
+            return
+        self.finished = True
+        self.report_timing()
         # Reliable delivery needs the writer alive until its readers have acknowledged:
         # without this wait a recorder could miss the last messages of the run.
         for publisher in (self.pub_state, self.pub_clock, self.pub_pose, self.pub_dist):
@@ -224,7 +254,9 @@ class PlantNode(Node):
         self.pub_clock.publish(self.clock_msg)     # the trajectory node's tick: one step ahead
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
-        self.published_wall_ns[stamp_ns] = time.monotonic_ns()
+        if not resend:
+            self.t_step_first = self.t_step_published
+            self.published_wall_ns[stamp_ns] = time.monotonic_ns()
         if not resend:
             self.publish_auxiliary(stamp_ns)
         self.t_wait_from = time.perf_counter()
@@ -251,7 +283,7 @@ class PlantNode(Node):
             self.path.append(p)
             del self.path[:-400]
             self.pub_markers.publish(robot_marker_array(
-                self.kinematics, self.x[:3], p, self.path, stamp))
+                self.kinematics, np.asarray(self.state_msg.position), p, self.path, stamp))
 
     # ----------------------------------------------------------------- lockstep
     def on_effort(self, joint: str, msg: JointState) -> None:
@@ -260,7 +292,7 @@ class PlantNode(Node):
         stamp_ns = ns_from_stamp(msg.header.stamp)
         effort = float(msg.effort[0])
         if self.p["mode"] == "realtime":
-            self.latest[joint] = (effort, stamp_ns)
+            self.arrivals[joint].append((time.monotonic_ns(), effort, stamp_ns))
             return
         if not self.started or stamp_ns != self.k * self.period_ns:
             return                                   # a repeat of an earlier step
@@ -298,24 +330,30 @@ class PlantNode(Node):
 
     # ----------------------------------------------------------------- realtime
     def realtime_tick(self) -> None:
-        """Advance to the wall clock: every period that is due is integrated with the latest
-        commands held; the state is published once, after the last of them (states of periods
-        the plant fell behind on are never seen, as samples a real bus drops)."""
+        """Advance to the wall clock: every period that is due is integrated with the commands
+        that had arrived by its start (module docstring); the state is published once, after
+        the last of them (states of periods the plant fell behind on are never seen, as samples
+        a real bus drops)."""
         due = int((time.monotonic() - self.t_run_start) / self.h)
-        if self.rt_next > due:
-            return
         if self.last_steps is not None:
             due = min(due, self.last_steps)
+        if self.rt_next > due:
+            return
         while self.rt_next <= due:
-            wanted_ns = self.k * self.period_ns
+            start_ns = self.t_run_start_ns + self.k * self.period_ns
+            wanted_ns = (self.k - 1) * self.period_ns      # the answer to the previous state
             tau = np.zeros(3)
-            now_ns = time.monotonic_ns()
             for i, joint in enumerate(JOINTS):
-                effort, stamp_ns = self.latest.get(joint, (0.0, -1))
+                effort, stamp_ns = 0.0, -1
+                for arrival_ns, value, stamp in reversed(self.arrivals[joint]):
+                    if arrival_ns <= start_ns:
+                        effort, stamp_ns = value, stamp
+                        break
                 tau[i] = effort
                 sent = self.published_wall_ns.get(stamp_ns)
-                self.timing.add_command(joint, fresh=stamp_ns == wanted_ns,
-                                        age_s=(now_ns - sent) * 1e-9 if sent else math.nan)
+                if self.k > 0:
+                    self.timing.add_command(joint, fresh=stamp_ns == wanted_ns,
+                                            age_s=(start_ns - sent) * 1e-9 if sent else math.nan)
             self.timing.add_period(
                 late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h)
             self.rt_next += 1
@@ -326,11 +364,20 @@ class PlantNode(Node):
         self.after_step()
 
     def report_timing(self) -> None:
-        summary = self.timing.summary()
+        """Log (and write) the realtime loop statistics, once; NaN is written as null."""
+        if self.p["mode"] != "realtime" or self.reported:
+            return
+        self.reported = True
+        summary = {key: (None if isinstance(value, float) and math.isnan(value) else value)
+                   for key, value in self.timing.summary().items()}
         self.get_logger().info("realtime loop timing: " + json.dumps(summary))
         if self.p["timing_report"]:
             with open(self.p["timing_report"], "w") as stream:
-                json.dump(summary, stream, indent=2)
+                json.dump(summary, stream, indent=2, allow_nan=False)
+
+    def destroy_node(self) -> None:
+        self.report_timing()             # a run stopped by SIGINT still reports
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

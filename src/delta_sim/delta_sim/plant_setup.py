@@ -68,10 +68,13 @@ def disturbance_config(values: Mapping[str, Any]) -> dict[str, Any]:
 def build_plant(values: Mapping[str, Any]) -> PlantSetup:
     """Build the plant from parameter values (missing ones take their defaults).
 
+    Names that are not plant parameters are ignored (the node passes its own node-only
+    parameters too; the node itself refuses unknown overrides at declaration).
+
     Raises
     ------
     ConfigError
-        Unknown parameter, value out of range, or a bad robot file, naming it.
+        Value out of range, or a bad robot file, naming it.
     """
     values = resolve(PLANT_PARAMETERS, {k: v for k, v in values.items()
                                         if k in {s.name for s in PLANT_PARAMETERS}})

@@ -6,22 +6,50 @@ AMENT_PREFIX_PATH (``ament_index_python.get_package_prefix``), exactly what ``ro
 file, and stops them all: SIGINT first (the ROS way), then SIGTERM, then SIGKILL after timeouts,
 so no child outlives the group, even when the caller fails.
 
+``lease_domain_id()`` hands out a ROS_DOMAIN_ID no other run on this machine holds (an
+exclusive lock file per id), so concurrent bring-ups, experiments and tests never share DDS
+traffic.
+
 No rclpy here: this is used by the bring-up script and by the tests.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import yaml
 
 from delta_sim.errors import ConfigError
+
+
+DOMAIN_LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
+
+
+@contextmanager
+def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
+    """Hold a ROS_DOMAIN_ID in [first, last] that no other lease on this machine holds."""
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    for domain in range(first, last + 1):
+        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        try:
+            yield domain
+        finally:
+            handle.close()
+        return
+    raise ConfigError(f"no free ROS_DOMAIN_ID in {first}..{last} (locks in {DOMAIN_LOCK_DIR})")
 
 
 def find_executable(package: str, executable: str) -> Path:
@@ -96,8 +124,9 @@ class NodeProcesses:
         log = log_path.open("wb")
         try:
             popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                     start_new_session=True,
-                                     preexec_fn=(lambda: os.nice(niceness)) if niceness else None)
+                                     start_new_session=True)
+            if niceness:      # set from outside: preexec_fn is unsafe in threaded parents
+                os.setpriority(os.PRIO_PROCESS, popen.pid, niceness)
         finally:
             log.close()
         process = NodeProcess(name, argv, log_path, popen)
@@ -113,6 +142,8 @@ class NodeProcesses:
         """Stop every process, or those named in ``only`` (SIGINT, then SIGTERM, then SIGKILL),
         and return the exit codes of all processes by name (None: still running)."""
         chosen = [p for p in self.processes if only is None or p.name in only]
+        # Only groups whose leader is still ours: a reaped leader's group id may be reused.
+        live_groups = [p for p in chosen if p.popen.poll() is None]
         for sig, timeout in ((signal.SIGINT, sigint_timeout_s), (signal.SIGTERM, sigterm_timeout_s),
                              (signal.SIGKILL, 5.0)):
             alive = [p for p in chosen if p.popen.poll() is None]
@@ -126,7 +157,7 @@ class NodeProcesses:
                     process.popen.wait(max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for process in chosen:              # children that outlived their leader
+        for process in live_groups:         # children that outlived their leader
             _signal_group(process.popen, signal.SIGKILL)
         return {p.name: p.popen.poll() for p in self.processes}
 

@@ -72,6 +72,11 @@ class Scenario:
     step_timeout_s: float = 10.0                # s, > 0; lockstep: wall time to wait per step
 
     def __post_init__(self) -> None:
+        # YAML reads "duration_s: 4" as an int; node parameters declared as doubles refuse ints.
+        for name in ("duration_s", "payload_kg", "control_period_s", "step_timeout_s"):
+            value = getattr(self, name)
+            if isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, name, float(value))
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"scenario.controller must be one of {CONTROLLERS}, "
                               f"got {self.controller!r}")

@@ -48,6 +48,9 @@ class ReferenceSetup:
 def build_reference(values: Mapping[str, Any], check: bool = True) -> ReferenceSetup:
     """Build (and by default check) the joint reference described by ``values``.
 
+    Names that are not trajectory parameters are ignored (the node refuses unknown overrides
+    at declaration).
+
     Raises
     ------
     TrajectoryConfigError, InfeasibleTrajectoryError, ConfigError
