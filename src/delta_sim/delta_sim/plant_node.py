@@ -164,10 +164,11 @@ class PlantNode(Node):
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
-        if self.p["wait_for_reference"] and not any(
-                info.node_name == self.p["trajectory_node"]
-                for info in self.get_subscriptions_info_by_topic("/clock")):
-            missing.append(f"{self.p['trajectory_node']} (no /clock subscription yet)")
+        if self.p["wait_for_reference"] and (
+                self.pub_clock.get_subscription_count() < 1 or not any(
+                    info.node_name == self.p["trajectory_node"]
+                    for info in self.get_subscriptions_info_by_topic("/clock"))):
+            missing.append(f"{self.p['trajectory_node']} (no matched /clock subscription yet)")
         return missing
 
     def supervise(self) -> None:
