@@ -195,11 +195,18 @@ def spin_subscriptions(node: Node) -> None:
         if not context.ok():
             return
         ready = wait_set.get_ready_entities("subscription")
-        for subscription in subscriptions:
-            if subscription.handle.pointer in ready:
-                while (taken := subscription.handle.take_message(
-                        subscription.msg_type, subscription.raw)) is not None:
-                    subscription.callback(taken[0])
+        try:
+            for subscription in subscriptions:
+                if subscription.handle.pointer in ready:
+                    while (taken := subscription.handle.take_message(
+                            subscription.msg_type, subscription.raw)) is not None:
+                        subscription.callback(taken[0])
+        except RuntimeError:
+            # SIGINT in the middle of a take surfaces from the binding as a RuntimeError after
+            # rclpy's handler has shut the context down: that is a normal stop.
+            if context.ok():
+                raise
+            return
 
 
 def main(args: list[str] | None = None) -> int:

@@ -47,18 +47,26 @@ def spin_lean(node: Node) -> None:
             return
         ready_timers = wait_set.get_ready_entities("timer")
         ready_subscriptions = wait_set.get_ready_entities("subscription")
-        for subscription in subscriptions:
-            if subscription.handle.pointer in ready_subscriptions:
-                handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
-                callback = subscription.callback
-                while True:
-                    taken = handle.take_message(msg_type, raw)
-                    if taken is None:
-                        break
-                    callback(taken[0])
-                    if not context.ok():
-                        return
-        for timer in timers:
-            if timer.handle.pointer in ready_timers and timer.handle.is_timer_ready():
-                timer.handle.call_timer()
-                timer.callback()
+        try:
+            _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
+        except RuntimeError:
+            # SIGINT in the middle of a take surfaces from the binding as a RuntimeError after
+            # rclpy's handler has shut the context down: that is a normal stop.
+            if context.ok():
+                raise
+            return
+
+
+def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers) -> None:
+    """Drain every ready subscription, then run every ready timer."""
+    for subscription in subscriptions:
+        if subscription.handle.pointer in ready_subscriptions:
+            handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
+            while (taken := handle.take_message(msg_type, raw)) is not None:
+                subscription.callback(taken[0])
+                if not context.ok():
+                    return
+    for timer in timers:
+        if timer.handle.pointer in ready_timers and timer.handle.is_timer_ready():
+            timer.handle.call_timer()
+            timer.callback()
