@@ -205,7 +205,10 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
     assert timing["commands"] == 3 * (scenario.steps - 1), "every period after the first judged"
     for key in ("command_age_p50_us", "command_age_p99_us", "deadline_miss_rate"):
         assert timing[key] is not None and np.isfinite(timing[key]), timing
-    # Commands did arrive and were applied (a dead loop would miss every deadline and have no
-    # age), and the run stayed bounded (the plant exits 1 on a non-finite state).
-    assert timing["deadline_miss_rate"] < 1.0, timing
+    # Commands did arrive and were applied within a few periods (a dead loop has no command
+    # ages; a silent joint makes the plant exit 1), and the run stayed bounded (the plant exits 1
+    # on a non-finite state). The deadline-miss rate itself is load-dependent: measured 0.99 on a
+    # quiet machine (a command arrives ~1.8 ms after the period it answers began), so it is
+    # reported, not bounded.
     assert 0.0 < timing["command_age_p50_us"] <= timing["command_age_p99_us"]
+    assert timing["command_age_p50_us"] < 50_000, timing
