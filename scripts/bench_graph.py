@@ -1,7 +1,9 @@
 """Benchmark of the lockstep node graph: real-time factor and where each step's time goes.
 
-Runs figure8 with LADRC through the real graph (five processes, no recorder) once per executor
-variant, in one invocation so the variants see the same machine load, and prints for each: the
+Runs figure8 with LADRC through the real graph (five processes, no recorder) once per variant
+(lean: the project's spin loop with the plant and the controllers pinned to CPUs, the default;
+lean-unpinned; single: rclpy's SingleThreadedExecutor), in one invocation so the variants see
+the same machine load, and prints for each: the
 real-time factor, the wall time per 1 ms step and its split as the plant sees it (waiting for the
 three efforts after publishing the state - the DDS round trip through the controllers -, its own
 integration, publishing the state, publishing the auxiliary topics). The last line is
@@ -23,8 +25,16 @@ from delta_sim.scenario import load_scenario  # noqa: E402
 FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$")
 
 
+VARIANTS = {
+    "lean": {"DELTA_EXECUTOR": "lean"},
+    "lean-unpinned": {"DELTA_EXECUTOR": "lean", "DELTA_CPU_PINNING": "off"},
+    "single": {"DELTA_EXECUTOR": "single"},
+    "events": {"DELTA_EXECUTOR": "events"},
+}
+
+
 def run_variant(scenario, executor: str, workdir: Path) -> tuple[float, str]:
-    env = dict(os.environ, DELTA_EXECUTOR=executor)
+    env = dict(os.environ, **VARIANTS[executor])
     result = run_graph(scenario, "ladrc", workdir / executor, record=False, env=env,
                        say=lambda _: None)
     if result.returncode != 0:
@@ -40,8 +50,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run")
-    parser.add_argument("--executors", default="lean,single",
-                        help="comma-separated variants: lean (default), single, events")
+    parser.add_argument("--executors", default="lean,lean-unpinned,single",
+                        help=f"comma-separated variants of {sorted(VARIANTS)}")
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
     scenario = load_scenario(repo / "config" / "scenarios" / "figure8.yaml",
@@ -51,7 +61,7 @@ def main() -> int:
         for executor in args.executors.split(","):
             rtf, split = run_variant(scenario, executor, Path(tmp))
             results[executor] = rtf
-            print(f"{executor:>7}: real-time factor {rtf:.2f}; {split}", flush=True)
+            print(f"{executor:>13}: real-time factor {rtf:.2f}; {split}", flush=True)
     if "lean" in results and "single" in results:
         print(f"lean / single real-time factor ratio: {results['lean'] / results['single']:.2f}")
     first = "lean" if "lean" in results else next(iter(results))

@@ -74,6 +74,8 @@ def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> 
         domain = free_domains.get()
         try:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+            if workers > 1:       # two graphs at once: let the scheduler balance them
+                env["DELTA_CPU_PINNING"] = "off"
             run = run_graph(scenario, key[3], out / "-".join(key).replace("%", "pct"),
                             record=True, env=env, say=lambda _: None, stop=stop)
         finally:

@@ -91,16 +91,19 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
         if record:
             nodes.start("recorder", "delta_sim", "recorder", ros_args=[
                 "-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"])
+        pinning = cpu_plan()
         for joint in JOINTS:
             nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
-                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])])
+                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])],
+                cpus=pinning.get(f"{joint}_controller"))
         # The trajectory node works one step ahead of the plant, off the critical path: it can
         # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
         nodes.start("trajectory", "delta_trajectory", "trajectory",
                     ros_args=["--params-file", str(files[TRAJECTORY]), *trajectory_extra],
                     niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")))
         plant = nodes.start("plant", "delta_sim", "plant",
-                            ros_args=["--params-file", str(files[PLANT]), *plant_extra])
+                            ros_args=["--params-file", str(files[PLANT]), *plant_extra],
+                            cpus=pinning.get("plant"))
         say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
             f"{len(nodes.processes)} nodes started (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
             f"logs in {run_dir / 'logs'}")
@@ -166,6 +169,25 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
     result.wall_s = time.monotonic() - started
     result.returncode = 130 if interrupted else (1 if result.failure else 0)
     return result
+
+
+def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:
+    """CPUs to pin the plant and the controllers to (DELTA_CPU_PINNING=off: none).
+
+    The plant and the controllers take turns on the lockstep critical path (the plant waits for
+    the efforts, the controllers for the state), so giving the plant one CPU and the controllers
+    the others keeps each side's caches warm and stops them from migrating: scripts/bench_graph
+    measured 0.98 against 0.85 unpinned (paired runs, 2 cores). The trajectory node and the
+    recorder stay free.
+    """
+    cpus = sorted(available if available is not None else os.sched_getaffinity(0))
+    if os.environ.get("DELTA_CPU_PINNING", "on") == "off" or len(cpus) < 2:
+        return {}
+    plan = {"plant": {cpus[0]}}
+    rest = cpus[1:]
+    for i, joint in enumerate(JOINTS):
+        plan[f"{joint}_controller"] = {rest[i]} if len(rest) >= len(JOINTS) else set(rest)
+    return plan
 
 
 def default_run_dir(scenario: Scenario, controller: str | None) -> Path:

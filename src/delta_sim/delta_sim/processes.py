@@ -114,9 +114,10 @@ class NodeProcesses:
         self.stop_all()
 
     def start(self, name: str, package: str, executable: str, args: Sequence[str] = (),
-              ros_args: Sequence[str] = (), niceness: int = 0) -> NodeProcess:
+              ros_args: Sequence[str] = (), niceness: int = 0,
+              cpus: set[int] | None = None) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
-        ``niceness`` > 0 lowers its CPU priority (os.nice in the child)."""
+        ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs."""
         argv = [str(find_executable(package, executable)), *args]
         if ros_args:
             argv += ["--ros-args", *ros_args]
@@ -125,8 +126,12 @@ class NodeProcesses:
         try:
             popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
                                      start_new_session=True)
-            if niceness:      # set from outside: preexec_fn is unsafe in threaded parents
+            # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
+            # DDS threads, created later, inherit both.
+            if niceness:
                 os.setpriority(os.PRIO_PROCESS, popen.pid, niceness)
+            if cpus:
+                os.sched_setaffinity(popen.pid, cpus)
         finally:
             log.close()
         process = NodeProcess(name, argv, log_path, popen)
