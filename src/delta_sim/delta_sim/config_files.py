@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
 
 
 def find_config_file(package: str, filename: str, env_var: str, module_file: str) -> Path:
@@ -34,3 +37,25 @@ def find_config_file(package: str, filename: str, env_var: str, module_file: str
     if cwd.is_file():
         return cwd
     return repo if repo is not None else cwd
+
+
+def load_keyed_yaml(path: Path, key: str, error: type[Exception], what: str) -> Any:
+    """The value under the one top-level ``key`` of the YAML file ``path``.
+
+    Raises ``error`` (naming the file) if it cannot be read, is not YAML, lacks ``key`` or has
+    any other top-level key. ``what`` names the file's kind in the messages.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise error(f"cannot read {what} '{path}': {exc.strerror}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{what} '{path}' is not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping) or key not in doc:
+        raise error(f"{what} '{path}': missing top-level key '{key}'")
+    extra = [k for k in doc if k != key]
+    if extra:
+        raise error(f"{what} '{path}': unknown top-level key '{extra[0]}'")
+    return doc[key]

@@ -26,9 +26,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 
-from delta_sim.config_files import find_config_file
+from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.errors import ConfigError
 
 __all__ = [
@@ -240,21 +239,9 @@ def load_robot_params(path: str | os.PathLike[str] | None = None) -> RobotParams
         is missing, unknown or out of range (the message names it).
     """
     p = Path(path) if path is not None else DEFAULT_ROBOT_YAML
+    robot = load_keyed_yaml(p, "robot", ConfigError, "robot parameter file")
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read robot parameter file '{p}': {exc.strerror}") from exc
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"robot parameter file '{p}' is not valid YAML: {exc}") from exc
-    if not isinstance(doc, Mapping) or "robot" not in doc:
-        raise ConfigError(f"robot parameter file '{p}': missing top-level key 'robot'")
-    extra = [k for k in doc if k != "robot"]
-    if extra:
-        raise ConfigError(f"robot parameter file '{p}': unknown top-level key '{extra[0]}'")
-    try:
-        return RobotParams.from_dict(doc["robot"])
+        return RobotParams.from_dict(robot)
     except ConfigError as exc:
         raise ConfigError(f"{p}: {exc}") from None
 

@@ -28,9 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import yaml
 
-from delta_sim.config_files import find_config_file
+from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.kinematics import DeltaKinematics
 
 from delta_trajectory.cartesian import (
@@ -191,20 +190,7 @@ def load_trajectories(path: str | os.PathLike[str] | None = None) -> dict[str, T
         entry (the message names the file and the key).
     """
     p = Path(path) if path is not None else DEFAULT_TRAJECTORIES_YAML
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise TrajectoryConfigError(f"cannot read trajectory file '{p}': {exc.strerror}") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise TrajectoryConfigError(f"trajectory file '{p}' is not valid YAML: {exc}") from None
-    if not isinstance(doc, Mapping) or "trajectories" not in doc:
-        raise TrajectoryConfigError(f"{p}: missing top-level key 'trajectories'")
-    extra = [k for k in doc if k != "trajectories"]
-    if extra:
-        raise TrajectoryConfigError(f"{p}: unknown top-level key {extra[0]!r}")
-    entries = doc["trajectories"]
+    entries = load_keyed_yaml(p, "trajectories", TrajectoryConfigError, "trajectory file")
     if not isinstance(entries, Mapping) or not entries:
         raise TrajectoryConfigError(f"{p}: 'trajectories' must be a non-empty mapping")
     out: dict[str, TrajectorySpec] = {}

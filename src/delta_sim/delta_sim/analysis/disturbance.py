@@ -41,6 +41,7 @@ import numpy as np
 
 from delta_sim import _fast
 from delta_sim.dynamics import TruthDynamics
+from delta_sim.analysis.metrics import _max_abs, _rms
 from delta_sim.errors import DeltaSimError
 
 __all__ = ["DISTURBANCE_KEYS", "total_disturbance_torque", "estimate_lag_steps",
@@ -99,16 +100,6 @@ def total_disturbance_torque(dynamics: TruthDynamics, q: np.ndarray, qd: np.ndar
             continue
         out[k] = qdd / b0 - u[k]
     return out
-
-
-def _rms(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x ** 2))) if x.size else math.nan
-
-
-def _max_abs(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(np.max(np.abs(x))) if x.size else math.nan
 
 
 def estimate_lag_steps(estimate: np.ndarray, truth: np.ndarray, start: int,
