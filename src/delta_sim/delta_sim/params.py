@@ -26,7 +26,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
-
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.errors import ConfigError
 
