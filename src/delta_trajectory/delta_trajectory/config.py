@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.kinematics import DeltaKinematics
 
