@@ -116,8 +116,14 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
     error = np.max(np.abs(graph_q - offline.measured))
     assert error <= 1e-9, f"graph vs offline joint angles differ by {error:.3g} rad"
     assert np.ptp(graph_q[:, 0]) > 0.1, "the robot moved (the comparison is not of a resting robot)"
-    graph_u = np.array([m.effort[0] for m in efforts[:scenario.steps]])
-    np.testing.assert_allclose(graph_u, offline.command[:scenario.steps, 0], rtol=0, atol=1e-9)
+    # The plant waits for this probe's /joint_states subscription only, so its effort
+    # subscription may match the controllers a little late: compare what it got at its stamps
+    # (every step's effort is checked against the offline run in test_graph_bag.py).
+    assert efforts, "the probe received no /joint1/effort_command"
+    index = np.array([(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 1_000_000
+                      for m in efforts])
+    graph_u = np.array([m.effort[0] for m in efforts])
+    np.testing.assert_allclose(graph_u, offline.command[index, 0], rtol=0, atol=1e-9)
 
 
 def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
