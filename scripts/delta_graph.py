@@ -37,6 +37,7 @@ class GraphRun:
     bag_dir: Path | None
     exit_codes: dict[str, int | None] = field(default_factory=dict)
     failure: str = ""                   # what went wrong, naming the node
+    logs: str = ""                      # on failure: the log tails of the failed nodes
     wall_s: float = 0.0
 
 
@@ -153,19 +154,17 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
             # The recorder goes last, so that it still takes the answers to the final state.
             nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
             result.exit_codes = nodes.stop_all()
+        bad = {name: code for name, code in result.exit_codes.items() if code != 0}
+        if bad and not result.failure:
+            result.failure = "nodes did not stop cleanly: " + ", ".join(
+                f"{name} exit {code}" for name, code in bad.items())
         if result.failure:
             say(f"[bringup] FAILED: {result.failure}")
-            for process in nodes.processes:
-                if process.returncode not in (0, None) or process is plant:
-                    tail = process.log_tail(8)
-                    if tail:
-                        say(f"[bringup] --- {process.name} (exit {process.returncode}) ---\n{tail}")
-        else:
-            bad = {name: code for name, code in result.exit_codes.items() if code != 0}
-            if bad:
-                result.failure = "nodes did not stop cleanly: " + ", ".join(
-                    f"{name} exit {code}" for name, code in bad.items())
-                say(f"[bringup] FAILED: {result.failure}")
+            # A node killed at the end of stop_all wrote its threads' stacks first: show them.
+            tails = [f"--- {p.name} (exit {p.returncode}) ---\n{p.log_tail(40 if p.name in bad else 8)}"
+                     for p in nodes.processes if p.name in bad or p is plant]
+            result.logs = "\n".join(tails)
+            say("[bringup] " + result.logs)
     result.wall_s = time.monotonic() - started
     result.returncode = 130 if interrupted else (1 if result.failure else 0)
     return result

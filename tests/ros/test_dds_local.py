@@ -66,7 +66,7 @@ def test_no_dds_packet_leaves_the_machine(ros_env, tmp_path):
         scenario = load_scenario(REPO / "config" / "scenarios" / "figure8.yaml", duration_s=1.0)
         result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
                            say=lambda _: None)
-        assert result.returncode == 0, result.failure
+        assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         time.sleep(1.0)
     finally:
         for _, _, process in captures:

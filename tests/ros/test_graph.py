@@ -103,7 +103,7 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
         probe.subscribe("/joint1/effort_command", JointState)
         result = run_graph(scenario, controller, tmp_path / "run", record=False, env=ros_env,
                            plant_overrides={"extra_subscribers": 1}, say=lambda _: None)
-        assert result.returncode == 0, result.failure
+        assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
                        "every joint state")
         states = probe.received("/joint_states")
@@ -205,7 +205,7 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
     report = tmp_path / "timing.json"
     result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
                        plant_overrides={"timing_report": str(report)}, say=lambda _: None)
-    assert result.returncode == 0, result.failure
+    assert result.returncode == 0, f"{result.failure}\n{result.logs}"
     timing = json.loads(report.read_text())
     assert timing["periods"] == scenario.steps
     assert timing["commands"] == 3 * (scenario.steps - 1), "every period after the first judged"

@@ -37,7 +37,7 @@ def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
         probe.subscribe("/joint_states", JointState)
         result = run_graph(scenario, "ladrc", tmp_path / "run", record=True, env=ros_env,
                            plant_overrides={"extra_subscribers": 1}, say=lambda _: None)
-        assert result.returncode == 0, result.failure
+        assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
                        "every joint state at the probe")
         live = probe.received("/joint_states")

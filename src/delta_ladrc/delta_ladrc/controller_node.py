@@ -14,7 +14,9 @@ controller is never updated twice for one stamp. The controller never reads a cl
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import signal
 import sys
 
 import rclpy
@@ -210,6 +212,8 @@ def spin_subscriptions(node: Node) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
+    # SIGUSR1: every thread's stack to the log (delta_sim's process group sends it on a hang).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args)
     node = None
     try:

@@ -4,7 +4,9 @@
 AMENT_PREFIX_PATH (``ament_index_python.get_package_prefix``), exactly what ``ros2 run`` does.
 ``NodeProcesses`` starts each node in its own session (process group), sends its output to a log
 file, and stops them all: SIGINT first (the ROS way), then SIGTERM, then SIGKILL after timeouts,
-so no child outlives the group, even when the caller fails.
+so no child outlives the group, even when the caller fails. A node that ignores SIGTERM is sent
+``STACK_DUMP_SIGNAL`` before SIGKILL: our nodes answer it by writing every thread's Python stack
+to their log (``delta_sim.ros.run.enable_stack_dumps``), so a hang says where it hung.
 
 ``lease_domain_id()`` hands out a ROS_DOMAIN_ID no other run on this machine holds (an
 exclusive lock file per id), so concurrent bring-ups, experiments and tests never share DDS
@@ -31,6 +33,7 @@ from delta_sim.errors import ConfigError
 
 
 DOMAIN_LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
+STACK_DUMP_SIGNAL = signal.SIGUSR1
 
 
 @contextmanager
@@ -154,6 +157,10 @@ class NodeProcesses:
             alive = [p for p in chosen if p.popen.poll() is None]
             if not alive:
                 break
+            if sig == signal.SIGKILL:
+                for process in alive:       # the leader only: its stack, into its log
+                    _signal_process(process.popen, STACK_DUMP_SIGNAL)
+                time.sleep(0.5)
             for process in alive:
                 _signal_group(process.popen, sig)
             deadline = time.monotonic() + timeout
@@ -165,6 +172,13 @@ class NodeProcesses:
         for process in live_groups:         # children that outlived their leader
             _signal_group(process.popen, signal.SIGKILL)
         return {p.name: p.popen.poll() for p in self.processes}
+
+
+def _signal_process(popen: subprocess.Popen, sig: int) -> None:
+    try:
+        os.kill(popen.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
 
 
 def _signal_group(popen: subprocess.Popen, sig: int) -> None:

@@ -59,6 +59,7 @@ from delta_sim.bag.qos import INFINITE_NS, adapt_request_to_offers
 from delta_sim.errors import DeltaSimError
 from delta_sim.param_spec import ParamSpec
 from delta_sim.ros.params import declare_parameters
+from delta_sim.ros.run import enable_stack_dumps
 
 PROJECT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -312,6 +313,7 @@ def _never(_message: Any) -> None:   # pragma: no cover - never called, see Reco
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run delta_sim recorder``: record until SIGINT/SIGTERM, then close the bag."""
+    enable_stack_dumps()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())

@@ -43,6 +43,7 @@ from delta_sim.bag import BagError, QosProfile, iter_messages, open_bag
 from delta_sim.bag.qos import INFINITE_NS
 from delta_sim.errors import DeltaSimError
 from delta_sim.recorder_node import CLOCK_TOPIC, import_message_type
+from delta_sim.ros.run import enable_stack_dumps
 
 MIN_DEPTH = 1000
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -197,6 +198,7 @@ def main(args: list[str] | None = None) -> int:
     """``ros2 run delta_sim replay BAG [--rate R] [--topics ...]``."""
     argv = list(sys.argv if args is None else args)
     options = parse_args(remove_ros_args(argv)[1:])
+    enable_stack_dumps()
     rclpy.init(args=argv)
     node = None
     try:

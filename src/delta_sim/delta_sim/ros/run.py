@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import signal
 import sys
 from typing import Callable
 
@@ -13,6 +15,12 @@ from rclpy.node import Node
 from delta_sim.ros.lean_spin import spin_lean
 
 EXIT_CONFIG = 2
+
+
+def enable_stack_dumps() -> None:
+    """On SIGUSR1, write every thread's Python stack to stderr (the node's log), even when the
+    interpreter is stuck in C code: delta_sim.processes sends it to a node that will not stop."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 
 def executor_kind() -> str:
@@ -33,6 +41,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     ``EXIT_CONFIG`` when construction raised one of ``config_errors`` (the message is printed as
     one line naming the parameter).
     """
+    enable_stack_dumps()
     rclpy.init(args=args)
     node = None
     try:
