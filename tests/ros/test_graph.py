@@ -95,6 +95,25 @@ def test_nodes_advertise_documented_topics_and_stop_on_sigint(nodes, ros_env, tm
         assert "Traceback" not in process.log_path.read_text(), f"{name} crashed"
 
 
+def test_nodes_stop_cleanly_on_sigterm(nodes, ros_env, tmp_path):
+    """SIGTERM (what launch escalates to, and what `kill` sends) is a clean stop, like SIGINT."""
+    scenario = load_scenario(FIGURE8, duration_s=600.0)
+    started = start_graph(nodes, tmp_path, scenario)
+    with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
+        probe.subscribe("/joint_states", JointState)
+        probe.wait_for(lambda: len(probe.received("/joint_states")) > 50, 60.0,
+                       "the graph to run (50 joint states)")
+    for process in started.values():
+        os.killpg(process.popen.pid, signal.SIGTERM)
+    codes = {}
+    for name, process in started.items():
+        try:
+            codes[name] = process.popen.wait(15.0)
+        except subprocess.TimeoutExpired:
+            codes[name] = None
+    assert codes == {name: 0 for name in started}, f"exit codes after SIGTERM: {codes}"
+
+
 @pytest.mark.parametrize("controller", ["ladrc", "pid"])
 def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=2.0, controller=controller)

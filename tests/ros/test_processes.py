@@ -1,5 +1,6 @@
 """NodeProcesses stops what it started, escalating, and makes a node that will not stop say where
-it hangs (its threads' stacks, written to its log before SIGKILL).
+it hangs (its threads' stacks, written to its log before SIGKILL); stop_on_signals turns SIGINT
+into a stop even where SIGINT was inherited as ignored.
 
 The "node" here is a stand-in executable in a throw-away ament prefix, found through the ament
 index exactly as the real ones are; it calls the same enable_stack_dumps as every node's main.
@@ -35,12 +36,14 @@ stuck_in_shutdown()
 """
 
 POLITE = """\
-import time
-try:
+import signal
+from delta_sim.ros.run import stop_on_signals
+
+signal.signal(signal.SIGINT, signal.SIG_IGN)    # as a background job inherits it
+with stop_on_signals() as stop:
     print("running", flush=True)
-    time.sleep(600)
-except KeyboardInterrupt:
-    print("stopped on SIGINT", flush=True)
+    stop.wait(600)
+print("stopped" if stop.is_set() else "timed out", flush=True)
 """
 
 
@@ -71,13 +74,14 @@ def wait_for_line(process, text, timeout_s=30.0):
     raise AssertionError(f"{process.name} never printed {text!r}:\n{process.log_tail()}")
 
 
-def test_polite_node_stops_on_sigint(fake_prefix, tmp_path):
+def test_node_using_stop_on_signals_stops_on_sigint_even_if_started_ignoring_it(fake_prefix,
+                                                                               tmp_path):
     with NodeProcesses(tmp_path / "logs") as nodes:
         polite = nodes.start("polite", "fakepkg", "polite")
         wait_for_line(polite, "running")
         codes = nodes.stop_all(sigint_timeout_s=10.0)
     assert codes == {"polite": 0}
-    assert "stopped on SIGINT" in polite.log_path.read_text()
+    assert "stopped" in polite.log_path.read_text().splitlines()
 
 
 def test_stubborn_node_is_killed_with_its_child_after_dumping_its_stack(fake_prefix, tmp_path):

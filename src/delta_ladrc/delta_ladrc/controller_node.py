@@ -18,6 +18,7 @@ import faulthandler
 import os
 import signal
 import sys
+import threading
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -27,6 +28,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -176,45 +178,42 @@ class ControllerNode(Node):
         self.pub_effort.publish(self.effort_msg)
 
 
-def spin_subscriptions(node: Node) -> None:
-    """Lean spin for this node's two subscriptions (no timers, no services).
+def spin_subscriptions(node: Node, stop: threading.Event) -> None:
+    """Lean spin for this node's two subscriptions (no timers, no services), until ``stop``.
 
     rclpy's SingleThreadedExecutor costs ~100-300 us per callback here (a wait set rebuilt from
     every entity, a Task per callback); this waits on the subscriptions only, with one reusable
-    wait set, and drains each before waiting again. Returns when the context shuts down.
+    wait set, and drains each before waiting again.
     """
     context = node.context
     subscriptions = list(node.subscriptions)
     wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
-    while context.ok():
+    while context.ok() and not stop.is_set():
         wait_set.clear_entities()
         try:
             for subscription in subscriptions:
                 wait_set.add_subscription(subscription.handle)
-            wait_set.wait(50_000_000)           # 50 ms: notice a shutdown promptly
+            wait_set.wait(50_000_000)           # 50 ms: notice a stop promptly
         except InvalidHandle:
             return
-        if not context.ok():
-            return
         ready = wait_set.get_ready_entities("subscription")
-        try:
-            for subscription in subscriptions:
-                if subscription.handle.pointer in ready:
-                    while (taken := subscription.handle.take_message(
-                            subscription.msg_type, subscription.raw)) is not None:
-                        subscription.callback(taken[0])
-        except RuntimeError:
-            # SIGINT in the middle of a take surfaces from the binding as a RuntimeError after
-            # rclpy's handler has shut the context down: that is a normal stop.
-            if context.ok():
-                raise
-            return
+        for subscription in subscriptions:
+            if subscription.handle.pointer in ready:
+                while (taken := subscription.handle.take_message(
+                        subscription.msg_type, subscription.raw)) is not None:
+                    subscription.callback(taken[0])
 
 
 def main(args: list[str] | None = None) -> int:
     # SIGUSR1: every thread's stack to the log (delta_sim's process group sends it on a hang).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    rclpy.init(args=args)
+    # SIGINT and SIGTERM only set a flag: the main thread alone leaves the loop, destroys the node
+    # and shuts down. rclpy's own handlers shut the context down from a second thread, racing the
+    # main thread's shutdown (ros2/rclpy#1352); same scheme as delta_sim.ros.run.stop_on_signals.
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         try:
@@ -223,17 +222,20 @@ def main(args: list[str] | None = None) -> int:
             print(f"[refused] {error}", file=sys.stderr, flush=True)
             return 2
         if os.environ.get("DELTA_EXECUTOR", "lean") == "lean":
-            spin_subscriptions(node)
+            spin_subscriptions(node, stop)
         else:
             executor = SingleThreadedExecutor()
             executor.add_node(node)
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+            while node.context.ok() and not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+    except ExternalShutdownException:
         pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 

@@ -39,7 +39,6 @@ repairs it.
 from __future__ import annotations
 
 import importlib
-import signal
 import struct
 import sys
 import threading
@@ -52,14 +51,13 @@ import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from delta_sim.bag import BagError, BagWriter, QosProfile, msgdefs
 from delta_sim.bag.qos import INFINITE_NS, adapt_request_to_offers
 from delta_sim.errors import DeltaSimError
 from delta_sim.param_spec import ParamSpec
 from delta_sim.ros.params import declare_parameters
-from delta_sim.ros.run import enable_stack_dumps
+from delta_sim.ros.run import enable_stack_dumps, init_ros, stop_on_signals
 
 PROJECT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -314,31 +312,27 @@ def _never(_message: Any) -> None:   # pragma: no cover - never called, see Reco
 def main(args: list[str] | None = None) -> int:
     """``ros2 run delta_sim recorder``: record until SIGINT/SIGTERM, then close the bag."""
     enable_stack_dumps()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
-    try:
+    with stop_on_signals() as stop:
+        init_ros(args)
         try:
-            node = RecorderNode()
-        except (ValueError, DeltaSimError, OSError) as error:
-            print(f"[refused] {error}", file=sys.stderr, flush=True)
-            return 2
-        node.record(stop)
-    except Exception as error:   # noqa: BLE001 - the bag is still closed below
-        print(f"[recorder] stopped by {error!r}", file=sys.stderr, flush=True)
-        code = 1
-    finally:
-        if node is not None:
             try:
-                node.close_bag()
-            finally:
-                node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+                node = RecorderNode()
+            except (ValueError, DeltaSimError, OSError) as error:
+                print(f"[refused] {error}", file=sys.stderr, flush=True)
+                return 2
+            node.record(stop)
+        except Exception as error:   # noqa: BLE001 - the bag is still closed below
+            print(f"[recorder] stopped by {error!r}", file=sys.stderr, flush=True)
+            code = 1
+        finally:
+            if node is not None:
+                try:
+                    node.close_bag()
+                finally:
+                    node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

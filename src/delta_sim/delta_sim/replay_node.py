@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 from typing import Any, Sequence
 
@@ -43,7 +44,7 @@ from delta_sim.bag import BagError, QosProfile, iter_messages, open_bag
 from delta_sim.bag.qos import INFINITE_NS
 from delta_sim.errors import DeltaSimError
 from delta_sim.recorder_node import CLOCK_TOPIC, import_message_type
-from delta_sim.ros.run import enable_stack_dumps
+from delta_sim.ros.run import enable_stack_dumps, init_ros, stop_on_signals
 
 MIN_DEPTH = 1000
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -144,19 +145,20 @@ class ReplayNode(Node):
         extra = [self.clock_publisher] if self.clock_publisher is not None else []
         return [*self.publishers_by_topic.values(), *extra]
 
-    def wait_for_subscribers(self, timeout_s: float) -> bool:
+    def wait_for_subscribers(self, timeout_s: float, stop: threading.Event) -> bool:
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not stop.is_set():
             if all(p.get_subscription_count() > 0 for p in self._all_publishers()):
                 return True
-            time.sleep(0.02)
+            stop.wait(0.02)
         missing = [p.topic_name for p in self._all_publishers()
                    if p.get_subscription_count() == 0]
         self.get_logger().warning(f"no subscriber after {timeout_s} s on {missing}; playing")
         return False
 
-    def play(self) -> dict[str, float]:
-        """Publish every selected message on schedule; returns counts and lateness."""
+    def play(self, stop: threading.Event) -> dict[str, float]:
+        """Publish every selected message on schedule, until the end or ``stop``; returns counts
+        and lateness."""
         rate = self.options.rate
         publishers = self.publishers_by_topic
         clock_pub = self.clock_publisher
@@ -172,9 +174,9 @@ class ReplayNode(Node):
                 start = time.monotonic()
             due = start + (message.log_time_ns - first_log) / 1e9 / rate
             ahead = due - time.monotonic()
-            if ahead > 0.0:
-                time.sleep(ahead)
-            else:
+            if stop.is_set() or (ahead > 0.0 and stop.wait(ahead)):
+                break
+            if ahead <= 0.0:
                 worst_late = max(worst_late, -ahead)
             if clock_pub is not None and message.log_time_ns > last_clock:
                 clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(message.log_time_ns,
@@ -199,31 +201,31 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_args(remove_ros_args(argv)[1:])
     enable_stack_dumps()
-    rclpy.init(args=argv)
     node = None
-    try:
+    with stop_on_signals() as stop:
+        init_ros(argv)
         try:
-            node = ReplayNode(options)
-        except (ValueError, DeltaSimError, OSError) as error:
-            print(f"[refused] {error}", file=sys.stderr, flush=True)
-            return 2
-        if options.wait_for_subscribers is not None:
-            node.wait_for_subscribers(options.wait_for_subscribers)
-        if options.delay > 0.0:
-            time.sleep(options.delay)
-        stats = node.play()
-        node.wait_acked()
-        clock = "from the bag" if node.clock_from_bag else "from log times"
-        print(f"[replay] published {int(stats['messages'])} messages of "
-              f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
-              f"(rate {options.rate}, /clock {clock}, "
-              f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)", flush=True)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+            try:
+                node = ReplayNode(options)
+            except (ValueError, DeltaSimError, OSError) as error:
+                print(f"[refused] {error}", file=sys.stderr, flush=True)
+                return 2
+            if options.wait_for_subscribers is not None:
+                node.wait_for_subscribers(options.wait_for_subscribers, stop)
+            if options.delay > 0.0:
+                stop.wait(options.delay)
+            stats = node.play(stop)
+            node.wait_acked()
+            clock = "from the bag" if node.clock_from_bag else "from log times"
+            print(f"[replay] {'stopped after' if stop.is_set() else 'published'} "
+                  f"{int(stats['messages'])} messages of "
+                  f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
+                  f"(rate {options.rate}, /clock {clock}, "
+                  f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)", flush=True)
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

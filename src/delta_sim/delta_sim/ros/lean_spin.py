@@ -10,25 +10,27 @@ arrival order per subscription, exactly as with the single-threaded executor.
 
 What it does not serve: services (nodes that use it are created without parameter services;
 their parameters are read-only and fixed at start), clients, waitables (QoS event callbacks).
-It returns when the node's context is shut down (SIGINT via rclpy's handler, or
-``context.try_shutdown()`` from a callback).
+It returns when ``stop`` is set (SIGINT or SIGTERM, see ``delta_sim.ros.run.stop_on_signals``) or
+the node's context is shut down (``context.try_shutdown()`` from a callback).
 """
 
 from __future__ import annotations
+
+import threading
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-_POLL_NS = 50_000_000     # wake at least every 50 ms to notice a shutdown
+POLL_S = 0.05     # wake at least this often to notice a stop [s]
 
 
-def spin_lean(node: Node) -> None:
-    """Run ``node``'s subscription and timer callbacks until its context shuts down."""
+def spin_lean(node: Node, stop: threading.Event) -> None:
+    """Run ``node``'s subscription and timer callbacks until ``stop`` or its context shuts down."""
     context = node.context
     wait_set = None
     shape = None
-    while context.ok():
+    while context.ok() and not stop.is_set():
         subscriptions = list(node.subscriptions)
         timers = list(node.timers)
         if shape != (len(subscriptions), len(timers)):
@@ -40,21 +42,14 @@ def spin_lean(node: Node) -> None:
                 wait_set.add_subscription(subscription.handle)
             for timer in timers:
                 wait_set.add_timer(timer.handle)
-            wait_set.wait(_POLL_NS)
+            wait_set.wait(int(POLL_S * 1e9))
         except InvalidHandle:
             return
         if not context.ok():
             return
         ready_timers = wait_set.get_ready_entities("timer")
         ready_subscriptions = wait_set.get_ready_entities("subscription")
-        try:
-            _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
-        except RuntimeError:
-            # SIGINT in the middle of a take surfaces from the binding as a RuntimeError after
-            # rclpy's handler has shut the context down: that is a normal stop.
-            if context.ok():
-                raise
-            return
+        _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
 
 
 def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers) -> None:

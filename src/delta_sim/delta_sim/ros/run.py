@@ -1,4 +1,5 @@
-"""The Jazzy node ``main()`` skeleton, with configuration errors turned into one-line refusals."""
+"""The Jazzy node ``main()`` skeleton: configuration errors turned into one-line refusals, SIGINT and
+SIGTERM turned into a stop that the main thread alone carries out."""
 
 from __future__ import annotations
 
@@ -6,13 +7,16 @@ import faulthandler
 import os
 import signal
 import sys
-from typing import Callable
+import threading
+from contextlib import contextmanager
+from typing import Callable, Iterator
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
-from delta_sim.ros.lean_spin import spin_lean
+from delta_sim.ros.lean_spin import POLL_S, spin_lean
 
 EXIT_CONFIG = 2
 
@@ -33,38 +37,71 @@ def node_options() -> dict:
     return {"start_parameter_services": executor_kind() != "lean"}
 
 
+@contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """SIGINT and SIGTERM set the returned event, for the main thread to stop at its next poll.
+
+    Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own handlers
+    shut the context down from a second thread while the main thread, woken by the signal too,
+    shuts it down and destroys the node; that race (ros2/rclpy#1352) hung a node here now and
+    then. With this, the main thread alone leaves its spin loop, destroys the node and shuts
+    down. Python handlers replace whatever the node inherited, so a node started with SIGINT
+    ignored (a background job) still stops on it, as it does under rclpy's handlers.
+    """
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def init_ros(args: list[str] | None) -> None:
+    """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+
+def spin(node: Node, stop: threading.Event) -> None:
+    """Spin ``node`` with the chosen executor until ``stop`` is set or its context shuts down."""
+    kind = executor_kind()
+    if kind == "lean":
+        spin_lean(node, stop)
+        return
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    else:
+        executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while node.context.ok() and not stop.is_set():
+        executor.spin_once(timeout_sec=POLL_S)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None,
              config_errors: tuple[type[BaseException], ...] = (ValueError,)) -> int:
-    """Create the node with ``factory`` and spin it until shutdown.
+    """Create the node with ``factory`` and spin it until SIGINT, SIGTERM or its own shutdown.
 
     Returns the process exit code: the node's ``exit_code`` attribute (0 by default), or
     ``EXIT_CONFIG`` when construction raised one of ``config_errors`` (the message is printed as
     one line naming the parameter).
     """
     enable_stack_dumps()
-    rclpy.init(args=args)
     node = None
-    try:
+    with stop_on_signals() as stop:
+        init_ros(args)
         try:
-            node = factory()
-        except config_errors as error:
-            print(f"[refused] {error}", file=sys.stderr, flush=True)
-            return EXIT_CONFIG
-        kind = executor_kind()
-        if kind == "lean":
-            spin_lean(node)
-        else:
-            if kind == "events":
-                from rclpy.experimental import EventsExecutor
-                executor = EventsExecutor()
-            else:
-                executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+            try:
+                node = factory()
+            except config_errors as error:
+                print(f"[refused] {error}", file=sys.stderr, flush=True)
+                return EXIT_CONFIG
+            spin(node, stop)
+        except ExternalShutdownException:
+            pass
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return int(getattr(node, "exit_code", 0) or 0)
