@@ -98,12 +98,13 @@ def make_bag(path: Path, steps: int, with_clock: bool) -> None:
 
 
 def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int],
-               rate: float) -> dict[str, list[bytes]]:
+               rate: float = 1.0, stepped_input: bytes | None = None,
+               timeout_s: float = 120.0) -> dict[str, list[bytes]]:
     out = tmp_path / "received.json"
     log = (tmp_path / "subscriber.log").open("wb")
     subscriber = subprocess.Popen(
-        [sys.executable, str(HERE), "subscribe", str(out), "--expect",
-         *[f"{t}={n}" for t, n in expect.items()]],
+        [sys.executable, str(HERE), "subscribe", str(out), "--timeout-s", str(timeout_s),
+         "--expect", *[f"{t}={n}" for t, n in expect.items()]],
         env=ros_env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     log.close()
     try:
@@ -112,9 +113,15 @@ def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int]
             assert time.monotonic() < deadline and subscriber.poll() is None, \
                 (tmp_path / "subscriber.log").read_text()
             time.sleep(0.05)
+        pace = ["--stepped"] if stepped_input is not None else ["--rate", str(rate)]
         replay = nodes.start("replay", "delta_sim", "replay",
-                             args=[str(bag), "--rate", str(rate), "--wait-for-subscribers", "60",
-                                   "--delay", "0.5"])
+                             args=[str(bag), *pace, "--wait-for-subscribers", "60",
+                                   "--delay", "0.5"],
+                             stdin=subprocess.PIPE if stepped_input is not None
+                             else subprocess.DEVNULL)
+        if stepped_input is not None:
+            replay.popen.stdin.write(stepped_input)
+            replay.popen.stdin.close()
         assert replay.popen.wait(180) == 0, replay.log_tail()
         assert "published" in replay.log_tail()
         assert subscriber.wait(180) == 0, (tmp_path / "subscriber.log").read_text()
@@ -179,6 +186,80 @@ def test_replay_replays_the_bags_own_clock(nodes, ros_env, tmp_path):
     assert received == {t: stored[t] for t in received}
     ticks = [clock_ns(d) for d in received["/clock"]]
     assert ticks == sorted(ticks) and len(set(ticks)) == steps
+
+
+def test_stepped_replay_plays_exactly_the_steps_asked_for(nodes, ros_env, tmp_path):
+    """Enter = 1 step, N = N steps, then q: the subscriber gets those steps and nothing more
+    (a step = one log time; the bag's /platform_pose lies 0.5 ms after its /joint_states)."""
+    steps = 40
+    bag = tmp_path / "clock_bag"
+    make_bag(bag, steps, with_clock=True)
+    groups: dict[int, list[tuple[str, bytes]]] = {}
+    from delta_sim.bag import iter_messages
+    for message in iter_messages(bag):
+        groups.setdefault(message.log_time_ns, []).append((message.topic, message.data))
+    answers = b"\n4\nnonsense\n\n1\n\nq\n"
+    played_steps = 1 + 4 + 1 + 1 + 1           # "", "4", (nonsense: asked again) "", "1", ""
+    played = [groups[t] for t in sorted(groups)[:played_steps]]
+    expected: dict[str, list[bytes]] = {}
+    for group in played:
+        for topic, data in group:
+            expected.setdefault(topic, []).append(data)
+    received = run_replay(nodes, ros_env, tmp_path, bag,
+                          {t: len(v) for t, v in expected.items()},
+                          stepped_input=answers, timeout_s=60.0)
+    assert received == expected
+    log = (tmp_path / "logs" / "replay.log").read_text()
+    assert log.count("[replay] next step") == 6, log      # before each answer but the nonsense
+    assert "not understood: 'nonsense'" in log
+
+
+def test_stepped_replay_continues_timed_on_c(nodes, ros_env, tmp_path):
+    steps = 60
+    bag = tmp_path / "no_clock_bag"
+    make_bag(bag, steps, with_clock=False)
+    stored, log_times = bag_bytes(bag)
+    received = run_replay(nodes, ros_env, tmp_path, bag,
+                          {"/joint_states": steps, "/platform_pose": steps // 2,
+                           "/clock": len(set(log_times))},
+                          stepped_input=b"3\nc\n", timeout_s=60.0)
+    assert received["/joint_states"] == stored["/joint_states"]
+    assert received["/platform_pose"] == stored["/platform_pose"]
+
+
+def test_stepper_reads_lines_unbuffered_and_stops_at_the_end_of_input():
+    import threading
+
+    from delta_sim.replay_node import Stepper
+
+    read, write = os.pipe()
+    os.write(write, b"2\n\nc")              # several lines in one read, the last without \n
+    os.close(write)
+    said: list[str] = []
+    with os.fdopen(read, "rb") as stream:
+        stepper = Stepper(stream, threading.Event(), say=said.append)
+        admitted = [stepper.admit(t) for t in (0, 0, 1, 2, 2, 3)]
+    assert admitted == ["step", "step", "step", "step", "step", "timed"]
+    assert len(said) == 3
+    read, write = os.pipe()
+    os.close(write)
+    with os.fdopen(read, "rb") as stream:
+        assert Stepper(stream, threading.Event(), say=said.append).admit(0) is None
+
+
+def test_stepper_stops_waiting_when_stop_is_set():
+    import threading
+
+    from delta_sim.replay_node import Stepper
+
+    read, write = os.pipe()
+    stop = threading.Event()
+    threading.Timer(0.3, stop.set).start()
+    with os.fdopen(read, "rb") as stream:
+        started = time.monotonic()
+        assert Stepper(stream, stop, say=lambda _: None).admit(0) is None
+        assert time.monotonic() - started < 5.0
+    os.close(write)
 
 
 if __name__ == "__main__":

@@ -118,17 +118,18 @@ class NodeProcesses:
 
     def start(self, name: str, package: str, executable: str, args: Sequence[str] = (),
               ros_args: Sequence[str] = (), niceness: int = 0,
-              cpus: set[int] | None = None) -> NodeProcess:
+              cpus: set[int] | None = None, stdin: Any = subprocess.DEVNULL) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
-        ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs."""
+        ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
+        is ``stdin`` (none by default: a node in the background must not read the terminal)."""
         argv = [str(find_executable(package, executable)), *args]
         if ros_args:
             argv += ["--ros-args", *ros_args]
         log_path = self.log_dir / f"{name}.log"
         log = log_path.open("wb")
         try:
-            popen = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                     start_new_session=True)
+            popen = subprocess.Popen(argv, stdin=stdin, stdout=log, stderr=subprocess.STDOUT,
+                                     env=self.env, start_new_session=True)
             # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
             # DDS threads, created later, inherit both.
             if niceness:

@@ -1,6 +1,6 @@
 """Replay node: publishes a bag's messages again, with their original timing and /clock.
 
-``ros2 run delta_sim replay BAG [--rate R] [--topics T ...] [--delay S]
+``ros2 run delta_sim replay BAG [--rate R | --stepped] [--topics T ...] [--delay S]
 [--wait-for-subscribers [S]] [--ros-args ...]``
 
 Protocol:
@@ -18,6 +18,11 @@ Protocol:
   otherwise a /clock (rosgraph_msgs/Clock = the log time) is published, reliable keep_last 100,
   before each message whose log time is later than the last /clock sent. Nodes with
   ``use_sim_time`` then run on the bag's time;
+- ``--stepped``: one step at a time, a step being every message of one log time (in the
+  project's bags, one control step: the recorder logs on simulated time). Before each step it
+  asks on standard input: an empty line plays one step, a number N plays N steps, ``c``
+  continues with the timing above (at ``--rate``), ``q`` or the end of input stops. So
+  ``printf '100\n' | ros2 run delta_sim replay BAG --stepped`` plays exactly 100 steps;
 - ``--delay S`` waits S seconds of wall time before the first message (rosbag2's --delay);
   ``--wait-for-subscribers [S]`` first waits (up to S s, default 10) until every publisher has
   a matched subscription, so nothing published early is lost to discovery;
@@ -28,10 +33,12 @@ Protocol:
 from __future__ import annotations
 
 import argparse
+import os
+import select
 import sys
 import threading
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
 from rclpy.duration import Duration
@@ -97,6 +104,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("bag", help="bag directory or .mcap file")
     parser.add_argument("--rate", type=float, default=1.0,
                         help="playback rate: 2 plays twice as fast (default 1)")
+    parser.add_argument("--stepped", action="store_true",
+                        help="one step (one log time) at a time, as standard input asks: "
+                        "Enter = 1 step, N = N steps, c = continue timed, q = quit")
     parser.add_argument("--topics", nargs="+", default=None, help="topics to replay (all)")
     parser.add_argument("--delay", type=float, default=0.0,
                         help="wall time to wait before the first message [s]")
@@ -111,12 +121,74 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return options
 
 
+class Stepper:
+    """For --stepped: admits the bag's messages one step (one log time) at a time, asking the
+    input stream before each step how far to go."""
+
+    def __init__(self, stream: Any, stop: threading.Event,
+                 say: Callable[[str], None] = lambda text: print(text, flush=True)) -> None:
+        self.fd = stream.fileno()
+        self.stop = stop
+        self.say = say
+        self.pending = b""                  # read, not yet split into lines
+        self.current: int | None = None     # log time of the step being played
+        self.left = 0                       # steps still to play without asking
+
+    def admit(self, log_time_ns: int) -> str | None:
+        """'step': publish this message now; 'timed': play on with timing; None: stop."""
+        if log_time_ns == self.current:
+            return "step"
+        self.current = log_time_ns
+        if self.left == 0:
+            answer = self.ask(log_time_ns)
+            if answer is None or answer == "timed":
+                return answer
+            self.left = answer
+        self.left -= 1
+        return "step"
+
+    def ask(self, log_time_ns: int) -> int | str | None:
+        self.say(f"[replay] next step t = {log_time_ns / 1e9:.6f} s; "
+                 "Enter: 1 step, N: N steps, c: continue timed, q: quit")
+        while (line := self.read_line()) is not None:
+            text = line.strip().lower()
+            if text == "":
+                return 1
+            if text in ("c", "continue"):
+                return "timed"
+            if text in ("q", "quit"):
+                return None
+            if text.isdigit() and int(text) > 0:
+                return int(text)
+            self.say(f"[replay] not understood: {line.strip()!r} (Enter, N > 0, c or q)")
+        return None
+
+    def read_line(self) -> str | None:
+        """The next line, or None at the end of input or on stop; polls, so that a signal is
+        noticed while waiting (unbuffered reads: select sees no data a buffer holds)."""
+        while b"\n" not in self.pending:
+            if self.stop.is_set():
+                return None
+            ready, _, _ = select.select([self.fd], [], [], 0.1)
+            if not ready:
+                continue
+            chunk = os.read(self.fd, 4096)
+            if not chunk:
+                if not self.pending:
+                    return None
+                self.pending += b"\n"       # a last line without its newline
+            self.pending += chunk
+        line, self.pending = self.pending.split(b"\n", 1)
+        return line.decode(errors="replace")
+
+
 class ReplayNode(Node):
     """Publishers for the bag's topics; :meth:`play` publishes the messages."""
 
     def __init__(self, options: argparse.Namespace) -> None:
         super().__init__("replay")
         self.options = options
+        self.input = sys.stdin              # --stepped reads its commands here
         self.contents = open_bag(options.bag)
         types = self.contents.topic_types()
         selected = list(types) if options.topics is None else list(options.topics)
@@ -168,16 +240,29 @@ class ReplayNode(Node):
         start = 0.0
         count = 0
         worst_late = 0.0
+        stepper = Stepper(self.input, stop) if self.options.stepped else None
+        played_from = None
         for message in iter_messages(self.options.bag, self.selected):
-            if first_log is None:
-                first_log = message.log_time_ns
-                start = time.monotonic()
-            due = start + (message.log_time_ns - first_log) / 1e9 / rate
-            ahead = due - time.monotonic()
-            if stop.is_set() or (ahead > 0.0 and stop.wait(ahead)):
+            if played_from is None:
+                played_from = time.monotonic()
+            if stepper is not None:
+                go = stepper.admit(message.log_time_ns)
+                if go is None:
+                    break
+                if go == "timed":
+                    stepper = None              # from here on, timed from this message
+            if stepper is None:
+                if first_log is None:
+                    first_log = message.log_time_ns
+                    start = time.monotonic()
+                due = start + (message.log_time_ns - first_log) / 1e9 / rate
+                ahead = due - time.monotonic()
+                if stop.is_set() or (ahead > 0.0 and stop.wait(ahead)):
+                    break
+                if ahead <= 0.0:
+                    worst_late = max(worst_late, -ahead)
+            elif stop.is_set():
                 break
-            if ahead <= 0.0:
-                worst_late = max(worst_late, -ahead)
             if clock_pub is not None and message.log_time_ns > last_clock:
                 clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(message.log_time_ns,
                                                                       1_000_000_000)
@@ -185,7 +270,7 @@ class ReplayNode(Node):
                 last_clock = message.log_time_ns
             publishers[message.topic].publish(message.data)
             count += 1
-        elapsed = time.monotonic() - start if first_log is not None else 0.0
+        elapsed = time.monotonic() - played_from if played_from is not None else 0.0
         return {"messages": float(count), "elapsed_s": elapsed, "worst_late_s": worst_late}
 
     def wait_acked(self, timeout_s: float = 5.0) -> None:
@@ -197,7 +282,7 @@ class ReplayNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """``ros2 run delta_sim replay BAG [--rate R] [--topics ...]``."""
+    """``ros2 run delta_sim replay BAG [--rate R | --stepped] [--topics ...]``."""
     argv = list(sys.argv if args is None else args)
     options = parse_args(remove_ros_args(argv)[1:])
     enable_stack_dumps()
@@ -220,7 +305,7 @@ def main(args: list[str] | None = None) -> int:
             print(f"[replay] {'stopped after' if stop.is_set() else 'published'} "
                   f"{int(stats['messages'])} messages of "
                   f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
-                  f"(rate {options.rate}, /clock {clock}, "
+                  f"({'stepped' if options.stepped else f'rate {options.rate}'}, /clock {clock}, "
                   f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)", flush=True)
         finally:
             if node is not None:
