@@ -103,10 +103,9 @@ def test_nodes_stop_cleanly_on_sigterm(nodes, ros_env, tmp_path):
         probe.subscribe("/joint_states", JointState)
         probe.wait_for(lambda: len(probe.received("/joint_states")) > 50, 60.0,
                        "the graph to run (50 joint states)")
-    for process in started.values():
-        os.killpg(process.popen.pid, signal.SIGTERM)
     codes = {}
-    for name, process in started.items():
+    for name, process in reversed(started.items()):     # one at a time, as stop_all does
+        os.killpg(process.popen.pid, signal.SIGTERM)
         try:
             codes[name] = process.popen.wait(15.0)
         except subprocess.TimeoutExpired:

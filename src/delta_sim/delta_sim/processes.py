@@ -4,7 +4,8 @@
 AMENT_PREFIX_PATH (``ament_index_python.get_package_prefix``), exactly what ``ros2 run`` does.
 ``NodeProcesses`` starts each node in its own session (process group), sends its output to a log
 file, and stops them all: SIGINT first (the ROS way), then SIGTERM, then SIGKILL after timeouts,
-so no child outlives the group, even when the caller fails. A node that ignores SIGTERM is sent
+so no child outlives the group, even when the caller fails; one node at a time (see
+``NodeProcesses.stop_all``). A node that ignores SIGTERM is sent
 ``STACK_DUMP_SIGNAL`` before SIGKILL: our nodes answer it by writing every thread's Python stack
 to their log (``delta_sim.ros.run.enable_stack_dumps``), so a hang says where it hung.
 
@@ -148,13 +149,25 @@ class NodeProcesses:
 
     def stop_all(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0,
                  only: Sequence[str] | None = None) -> dict[str, int]:
-        """Stop every process, or those named in ``only`` (SIGINT, then SIGTERM, then SIGKILL),
-        and return the exit codes of all processes by name (None: still running)."""
+        """Stop every process, or those named in ``only``, and return the exit codes of all
+        processes by name (None: still running).
+
+        SIGINT goes to one process at a time, the last started first, each given up to
+        ``sigint_timeout_s`` to exit before the next is signalled. Fast DDS appears to deadlock,
+        rarely, in a participant's teardown while other participants of the graph tear down at
+        the same moment: twice here a node hung in rmw's node destruction (its stack dump said
+        so once) with its peers signalled at once; eProsima/Fast-DDS#6193 reports the same
+        pattern. What outlives SIGINT gets SIGTERM, then its stack dump is asked for and it gets
+        SIGKILL.
+        """
         chosen = [p for p in self.processes if only is None or p.name in only]
         # Only groups whose leader is still ours: a reaped leader's group id may be reused.
         live_groups = [p for p in chosen if p.popen.poll() is None]
-        for sig, timeout in ((signal.SIGINT, sigint_timeout_s), (signal.SIGTERM, sigterm_timeout_s),
-                             (signal.SIGKILL, 5.0)):
+        for process in reversed(chosen):
+            if process.popen.poll() is None:
+                _signal_group(process.popen, signal.SIGINT)
+                _wait(process, sigint_timeout_s)
+        for sig, timeout in ((signal.SIGTERM, sigterm_timeout_s), (signal.SIGKILL, 5.0)):
             alive = [p for p in chosen if p.popen.poll() is None]
             if not alive:
                 break
@@ -166,13 +179,17 @@ class NodeProcesses:
                 _signal_group(process.popen, sig)
             deadline = time.monotonic() + timeout
             for process in alive:
-                try:
-                    process.popen.wait(max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
+                _wait(process, deadline - time.monotonic())
         for process in live_groups:         # children that outlived their leader
             _signal_group(process.popen, signal.SIGKILL)
         return {p.name: p.popen.poll() for p in self.processes}
+
+
+def _wait(process: NodeProcess, timeout_s: float) -> None:
+    try:
+        process.popen.wait(max(0.0, timeout_s))
+    except subprocess.TimeoutExpired:
+        pass
 
 
 def _signal_process(popen: subprocess.Popen, sig: int) -> None:
