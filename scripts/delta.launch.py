@@ -36,8 +36,12 @@ def _nodes(context):
     record = LaunchConfiguration("record").perform(context).lower() in ("true", "1", "yes")
     params = node_parameters(scenario, controller)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
-                         extra_subscribers=1 if record else 0)
-    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0))
+                         extra_subscribers=1 if record else 0, aux_subscribers=1 if record else 0)
+    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0),
+                              platform_subscribers=1 if record else 0)
+    for joint in JOINTS:
+        params[controller_fqn(joint)].update(extra_subscribers=1 if record else 0,
+                                             eso_subscribers=1 if record else 0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
     actions = []
     if record:

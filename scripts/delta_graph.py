@@ -73,13 +73,18 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
     params[PLANT].update(plant_overrides or {})
+    for name, overrides in (node_overrides or {}).items():
+        params[name].update(overrides)
     # What depends on the recorder goes on the command line, not into the parameter files, so
     # that the files repeat the run node by node with or without a recorder.
     recorders = 1 if record else 0
-    plant_extra = ["-p", f"extra_subscribers:={params[PLANT].pop('extra_subscribers', 0) + recorders}"]
-    trajectory_extra = ["-p", f"expected_subscribers:={3 + recorders}"]
-    for name, overrides in (node_overrides or {}).items():
-        params[name].update(overrides)
+    def extra(name: str, key: str = "extra_subscribers") -> list[str]:
+        return ["-p", f"{key}:={params[name].pop(key, 0) + recorders}"]
+    plant_extra = extra(PLANT) + ["-p", f"aux_subscribers:={recorders}"]
+    controller_extra = {joint: extra(controller_fqn(joint))
+                        + extra(controller_fqn(joint), "eso_subscribers") for joint in JOINTS}
+    trajectory_extra = ["-p", f"expected_subscribers:={3 + recorders}",
+                        "-p", f"platform_subscribers:={recorders}"]
     files = {name: write_params_file(run_dir / "params" / (name.strip("/").replace("/", "_")
                                                             + ".yaml"), name, values)
              for name, values in params.items()}
@@ -95,7 +100,8 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
         pinning = cpu_plan()
         for joint in JOINTS:
             nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
-                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])],
+                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)]),
+                *controller_extra[joint]],
                 cpus=pinning.get(f"{joint}_controller"))
         # The trajectory node works one step ahead of the plant, off the critical path: it can
         # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).

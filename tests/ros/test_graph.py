@@ -119,11 +119,17 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
         probe.subscribe("/joint1/effort_command", JointState)
+        # The probe is one more subscriber of /joint_states (the plant waits for it) and of
+        # /joint1/effort_command (joint1's controller waits for it before it follows the plant).
         result = run_graph(scenario, controller, tmp_path / "run", record=False, env=ros_env,
-                           plant_overrides={"extra_subscribers": 1}, say=lambda _: None)
+                           plant_overrides={"extra_subscribers": 1},
+                           node_overrides={"/joint1/controller": {"extra_subscribers": 1}},
+                           say=lambda _: None)
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
                        "every joint state")
+        probe.wait_for(lambda: len(probe.received("/joint1/effort_command")) >= scenario.steps + 1,
+                       10.0, "every joint1 effort")
         states = probe.received("/joint_states")
         efforts = probe.received("/joint1/effort_command")
     offline = run_offline(scenario, controller)
@@ -134,14 +140,12 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
     error = np.max(np.abs(graph_q - offline.measured))
     assert error <= 1e-9, f"graph vs offline joint angles differ by {error:.3g} rad"
     assert np.ptp(graph_q[:, 0]) > 0.1, "the robot moved (the comparison is not of a resting robot)"
-    # The plant waits for this probe's /joint_states subscription only, so its effort
-    # subscription may match the controllers a little late: compare what it got at its stamps
-    # (every step's effort is checked against the offline run in test_graph_bag.py).
-    assert efforts, "the probe received no /joint1/effort_command"
-    index = np.array([(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 1_000_000
-                      for m in efforts])
+    effort_stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                              for m in efforts])
+    np.testing.assert_array_equal(effort_stamps, np.arange(scenario.steps + 1) * 1_000_000,
+                                  err_msg="one joint1 effort per step, none lost or repeated")
     graph_u = np.array([m.effort[0] for m in efforts])
-    np.testing.assert_allclose(graph_u, offline.command[index, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(graph_u, offline.command[:, 0], rtol=0, atol=1e-9)
 
 
 def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):

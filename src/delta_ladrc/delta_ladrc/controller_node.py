@@ -10,6 +10,11 @@ one joint, torque in ``effort``) stamped t_k, then, for LADRC, ``eso_state`` (z1
 z2 in velocity, z3 / b0 as an equivalent torque in effort). A state whose stamp was already
 answered (the plant re-publishes an incomplete lockstep step) gets the same command again; the
 controller is never updated twice for one stamp. The controller never reads a clock.
+
+Start-up: it subscribes to /joint_states only once effort_command has matched the plant and
+``extra_subscribers`` more (a recorder, a test's probe), and eso_state ``eso_subscribers``. The
+plant starts only when every controller's /joint_states subscription has matched, so nobody
+listening to this controller can miss a step.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_ladrc.errors import ConfigError as ControllerConfigError
-from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
+from delta_ladrc.factory import CONTROLLER_PARAMETERS, ControllerParam, build_controller
 
 # Same profile as delta_sim.ros.qos.CONTROL_QOS (delta_ladrc depends on no other package of ours).
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
@@ -56,6 +61,16 @@ def _descriptor(spec) -> ParameterDescriptor:
     return descriptor
 
 
+NODE_PARAMETERS = (
+    ControllerParam("extra_subscribers", 0, "effort_command subscribers besides the plant (a "
+                    "recorder, a probe) to match before this controller subscribes to "
+                    "/joint_states, so that the plant, which waits for that subscription, "
+                    "cannot start before they hear every step [-]", 0, 100),
+    ControllerParam("eso_subscribers", 0, "eso_state subscribers (a recorder) to match likewise "
+                    "(LADRC only) [-]", 0, 100),
+)
+
+
 class ControllerNode(Node):
     """Thin adapter: messages in, one core ``update`` per stamp, messages out."""
 
@@ -63,7 +78,8 @@ class ControllerNode(Node):
         super().__init__("controller",
                          start_parameter_services=os.environ.get("DELTA_EXECUTOR", "lean") != "lean")
         values = self._declare()
-        self.controller = build_controller(values)
+        self.controller = build_controller({spec.name: values[spec.name]
+                                            for spec in CONTROLLER_PARAMETERS})
         self.joint = values["joint"]
         self.h = values["control_period_s"]
         self.period_ns = int(round(self.h * 1e9))
@@ -78,18 +94,39 @@ class ControllerNode(Node):
         self.pub_effort = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
         self.pub_eso = (self.create_publisher(JointState, "eso_state", CONTROL_QOS)
                         if self.is_ladrc else None)
-        self.create_subscription(JointState, "/joint_states", self.on_state, CONTROL_QOS)
+        self.extra_subscribers = values["extra_subscribers"]
+        self.eso_subscribers = values["eso_subscribers"]
+        self.state_subscription = None      # see subscribe_when_matched
         self.create_subscription(JointTrajectory, "/joint_reference", self.on_reference,
                                  CONTROL_QOS)
         self.get_logger().info(f"{values['controller_type']} controller for {self.joint} ready")
 
+    def subscribe_when_matched(self) -> bool:
+        """Subscribe to /joint_states once effort_command has matched the plant and
+        ``extra_subscribers`` more, and eso_state ``eso_subscribers``; True once subscribed.
+        Called by the spin loop."""
+        if self.state_subscription is not None:
+            return True
+        if self.pub_effort.get_subscription_count() < 1 + self.extra_subscribers or (
+                self.pub_eso is not None
+                and self.pub_eso.get_subscription_count() < self.eso_subscribers):
+            return False
+        self.state_subscription = self.create_subscription(JointState, "/joint_states",
+                                                           self.on_state, CONTROL_QOS)
+        self.get_logger().info(f"{self.joint}: effort_command matched the plant and "
+                               f"{self.extra_subscribers} more, eso_state "
+                               f"{self.eso_subscribers if self.pub_eso else 'n/a'}; "
+                               "following /joint_states")
+        return True
+
     def _declare(self) -> dict:
-        names = {spec.name for spec in CONTROLLER_PARAMETERS}
+        specs = CONTROLLER_PARAMETERS + NODE_PARAMETERS
+        names = {spec.name for spec in specs}
         unknown = sorted(set(self._parameter_overrides) - names - {"use_sim_time"})
         if unknown:
             raise ControllerConfigError(f"unknown parameter(s) {unknown}; declared: {sorted(names)}")
         values = {}
-        for spec in CONTROLLER_PARAMETERS:
+        for spec in specs:
             try:
                 values[spec.name] = self.declare_parameter(
                     spec.name, spec.default, _descriptor(spec)).value
@@ -186,14 +223,20 @@ def spin_subscriptions(node: Node, stop: threading.Event) -> None:
     wait set, and drains each before waiting again.
     """
     context = node.context
-    subscriptions = list(node.subscriptions)
-    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+    subscriptions: list = []
+    wait_set = None
     while context.ok() and not stop.is_set():
+        connected = node.subscribe_when_matched()
+        current = list(node.subscriptions)
+        if wait_set is None or len(subscriptions) != len(current):
+            subscriptions = current
+            wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
         wait_set.clear_entities()
         try:
             for subscription in subscriptions:
                 wait_set.add_subscription(subscription.handle)
-            wait_set.wait(50_000_000)           # 50 ms: notice a stop promptly
+            # 50 ms: notice a stop promptly; 10 ms while waiting for the matches
+            wait_set.wait(50_000_000 if connected else 10_000_000)
         except InvalidHandle:
             return
         ready = wait_set.get_ready_entities("subscription")
@@ -227,7 +270,8 @@ def main(args: list[str] | None = None) -> int:
             executor = SingleThreadedExecutor()
             executor.add_node(node)
             while node.context.ok() and not stop.is_set():
-                executor.spin_once(timeout_sec=0.05)
+                connected = node.subscribe_when_matched()
+                executor.spin_once(timeout_sec=0.05 if connected else 0.01)
     except ExternalShutdownException:
         pass
     finally:

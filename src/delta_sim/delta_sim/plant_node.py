@@ -67,6 +67,9 @@ NODE_PARAMETERS = (
     ParamSpec("trajectory_node", "trajectory", "name of the trajectory node to wait for"),
     ParamSpec("extra_subscribers", 0, "further /joint_states subscribers to wait for "
               "(for example a recorder) [-]", 0, 100),
+    ParamSpec("aux_subscribers", 0, "subscribers (a recorder) that /platform_pose, "
+              "/plant/disturbance and /clock (besides the trajectory node) must match before "
+              "step 0 [-]", 0, 100),
     ParamSpec("marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]",
               0.0, 1000.0),
     ParamSpec("progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]",
@@ -147,7 +150,8 @@ class PlantNode(Node):
         """Who is not yet connected, judged by matched endpoints (not just discovered ones).
 
         Step 0 goes out only when it cannot be missed: every effort topic has a matched
-        publisher, /joint_states has matched all controllers (plus ``extra_subscribers``), and
+        publisher, /joint_states has matched all controllers (plus ``extra_subscribers``), the
+        auxiliary topics ``aux_subscribers`` (a recorder; /robot_markers is best effort), and
         the trajectory node has subscribed to /clock, which it does only after its own
         /joint_reference publisher has matched every controller (other /clock subscribers, such
         as a recorder's, do not count).
@@ -164,6 +168,12 @@ class PlantNode(Node):
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
+        aux = self.p["aux_subscribers"]
+        for publisher, wanted in ((self.pub_pose, aux), (self.pub_dist, aux),
+                                  (self.pub_clock, aux + int(self.p["wait_for_reference"]))):
+            have = publisher.get_subscription_count()
+            if have < wanted:
+                missing.append(f"{publisher.topic_name} subscribers ({have} of {wanted} matched)")
         if self.p["wait_for_reference"] and (
                 self.pub_clock.get_subscription_count() < 1 or not any(
                     info.node_name == self.p["trajectory_node"]

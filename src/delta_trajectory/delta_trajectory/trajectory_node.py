@@ -34,6 +34,8 @@ from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_refere
 NODE_PARAMETERS = (
     ParamSpec("expected_subscribers", 3, "/joint_reference subscribers to match before "
               "following /clock (the three controllers, plus a recorder) [-]", 0, 100),
+    ParamSpec("platform_subscribers", 0, "/platform_reference subscribers (a recorder) to "
+              "match before following /clock [-]", 0, 100),
     ParamSpec("duration_s", 0.0, "publish no step after this simulated time (the plant's run "
               "length, so every topic has one message per step); 0: no end [s]", 0.0, 1e6),
 )
@@ -59,6 +61,7 @@ class TrajectoryNode(Node):
         # Subscribe to /clock (which starts the plant) only once every reference subscriber
         # has matched, so that no controller can miss the reference of step 0.
         self.expected_subscribers = values["expected_subscribers"]
+        self.platform_subscribers = values["platform_subscribers"]
         self.match_timer = self.create_timer(0.02, self.subscribe_when_matched,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         if setup.report is not None:
@@ -67,7 +70,8 @@ class TrajectoryNode(Node):
                                f"(start pose {setup.reference.start_joint_rad.round(4).tolist()} rad)")
 
     def subscribe_when_matched(self) -> None:
-        if self.pub_joint.get_subscription_count() < self.expected_subscribers:
+        if (self.pub_joint.get_subscription_count() < self.expected_subscribers
+                or self.pub_point.get_subscription_count() < self.platform_subscribers):
             return
         self.destroy_timer(self.match_timer)
         self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
