@@ -43,9 +43,9 @@ def stop_on_signals() -> Iterator[threading.Event]:
 
     Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own handlers
     shut the context down from a second thread while the main thread, woken by the signal too,
-    shuts it down and destroys the node; that race (ros2/rclpy#1352) hung a node here now and
-    then. With this, the main thread alone leaves its spin loop, destroys the node and shuts
-    down. Python handlers replace whatever the node inherited, so a node started with SIGINT
+    shuts it down and destroys the node, a known race (ros2/rclpy#1352; here it made a
+    controller exit 1 now and then, and is a suspect for a node that hung at exit in CI). With
+    this, the main thread alone leaves its spin loop, destroys the node and shuts down. Python handlers replace whatever the node inherited, so a node started with SIGINT
     ignored (a background job) still stops on it, as it does under rclpy's handlers.
     """
     stop = threading.Event()
