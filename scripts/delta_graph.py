@@ -155,11 +155,17 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
             interrupted = True
             result.failure = "interrupted (SIGINT or SIGTERM)"
         finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-            # The recorder goes last, so that it still takes the answers to the final state.
-            nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
-            result.exit_codes = nodes.stop_all()
+            # A second Ctrl-C must not cut the stop short (nodes run in their own sessions and
+            # would be orphaned): while stopping, signals only say so.
+            for sig in previous:
+                signal.signal(sig, _say_stopping)
+            try:
+                # The recorder goes last, so that it still takes the answers to the final state.
+                nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
+                result.exit_codes = nodes.stop_all()
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
         bad = {name: code for name, code in result.exit_codes.items() if code != 0}
         if bad and not result.failure:
             result.failure = "nodes did not stop cleanly: " + ", ".join(
@@ -174,6 +180,10 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
     result.wall_s = time.monotonic() - started
     result.returncode = 130 if interrupted else (1 if result.failure else 0)
     return result
+
+
+def _say_stopping(signum, frame) -> None:
+    os.write(sys.stderr.fileno(), b"[bringup] stopping the nodes, one at a time; please wait\n")
 
 
 def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:

@@ -121,8 +121,10 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
         probe.subscribe("/joint1/effort_command", JointState)
         # The probe is one more subscriber of /joint_states (the plant waits for it) and of
         # /joint1/effort_command (joint1's controller waits for it before it follows the plant).
+        # Step 0 is re-sent if incomplete after resend_after_s (a recovery the exact counts
+        # below would see as a duplicate): a generous value for a loaded machine.
         result = run_graph(scenario, controller, tmp_path / "run", record=False, env=ros_env,
-                           plant_overrides={"extra_subscribers": 1},
+                           plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
                            node_overrides={"/joint1/controller": {"extra_subscribers": 1}},
                            say=lambda _: None)
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"

@@ -36,7 +36,8 @@ def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
         result = run_graph(scenario, "ladrc", tmp_path / "run", record=True, env=ros_env,
-                           plant_overrides={"extra_subscribers": 1}, say=lambda _: None)
+                           plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
+                           say=lambda _: None)
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
                        "every joint state at the probe")

@@ -123,7 +123,8 @@ def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int]
             replay.popen.stdin.write(stepped_input)
             replay.popen.stdin.close()
         assert replay.popen.wait(180) == 0, replay.log_tail()
-        assert "published" in replay.log_tail()
+        if stepped_input is None:
+            assert "[replay] published" in replay.log_tail()
         assert subscriber.wait(180) == 0, (tmp_path / "subscriber.log").read_text()
     finally:
         for sig in (signal.SIGINT, signal.SIGKILL):
@@ -228,38 +229,66 @@ def test_stepped_replay_continues_timed_on_c(nodes, ros_env, tmp_path):
 
 
 def test_stepper_reads_lines_unbuffered_and_stops_at_the_end_of_input():
-    import threading
-
     from delta_sim.replay_node import Stepper
+    from delta_sim.ros.run import StopFlag
 
     read, write = os.pipe()
     os.write(write, b"2\n\nc")              # several lines in one read, the last without \n
     os.close(write)
     said: list[str] = []
     with os.fdopen(read, "rb") as stream:
-        stepper = Stepper(stream, threading.Event(), say=said.append)
+        stepper = Stepper(stream, StopFlag(), say=said.append)
         admitted = [stepper.admit(t) for t in (0, 0, 1, 2, 2, 3)]
     assert admitted == ["step", "step", "step", "step", "step", "timed"]
     assert len(said) == 3
     read, write = os.pipe()
     os.close(write)
     with os.fdopen(read, "rb") as stream:
-        assert Stepper(stream, threading.Event(), say=said.append).admit(0) is None
+        assert Stepper(stream, StopFlag(), say=said.append).admit(0) is None
 
 
 def test_stepper_stops_waiting_when_stop_is_set():
     import threading
 
     from delta_sim.replay_node import Stepper
+    from delta_sim.ros.run import StopFlag
 
     read, write = os.pipe()
-    stop = threading.Event()
+    stop = StopFlag()
     threading.Timer(0.3, stop.set).start()
     with os.fdopen(read, "rb") as stream:
         started = time.monotonic()
         assert Stepper(stream, stop, say=lambda _: None).admit(0) is None
         assert time.monotonic() - started < 5.0
     os.close(write)
+
+
+def test_replay_stops_mid_bag_on_sigint(nodes, ros_env, tmp_path):
+    bag = tmp_path / "long_bag"
+    make_bag(bag, 5000, with_clock=False)          # 10 s of log time
+    replay = nodes.start("replay", "delta_sim", "replay", args=[str(bag), "--rate", "1"])
+    time.sleep(3.0)                                # start-up (~1 s), then playing
+    assert replay.popen.poll() is None, replay.log_tail()
+    started = time.monotonic()
+    os.killpg(replay.popen.pid, signal.SIGINT)
+    assert replay.popen.wait(10) == 0, replay.log_tail()
+    assert time.monotonic() - started < 3.0, "stopped at once, not at the end of the bag"
+    assert "[replay] stopped early after" in replay.log_tail()
+
+
+def test_stop_flag_wait_ends_on_a_signal_handled_while_waiting():
+    """The handler runs on the waiting thread itself: a lock-taking Event could deadlock here."""
+    import threading
+
+    from delta_sim.ros.run import stop_on_signals
+
+    with stop_on_signals() as stop:
+        for _ in range(20):                     # signals landing at random points of wait()
+            threading.Timer(0.013, os.kill, (os.getpid(), signal.SIGINT)).start()
+            started = time.monotonic()
+            assert stop.wait(10.0)
+            assert time.monotonic() - started < 2.0
+            stop.clear()
 
 
 if __name__ == "__main__":

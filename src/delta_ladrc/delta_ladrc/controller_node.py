@@ -107,9 +107,16 @@ class ControllerNode(Node):
         Called by the spin loop."""
         if self.state_subscription is not None:
             return True
-        if self.pub_effort.get_subscription_count() < 1 + self.extra_subscribers or (
-                self.pub_eso is not None
-                and self.pub_eso.get_subscription_count() < self.eso_subscribers):
+        efforts = self.pub_effort.get_subscription_count()
+        esos = self.pub_eso.get_subscription_count() if self.pub_eso is not None else 0
+        if efforts < 1 + self.extra_subscribers or (
+                self.pub_eso is not None and esos < self.eso_subscribers):
+            self.get_logger().info(
+                f"{self.joint}: waiting for effort_command subscribers ({efforts} of "
+                f"{1 + self.extra_subscribers} matched, the plant among them)"
+                + (f" and eso_state subscribers ({esos} of {self.eso_subscribers})"
+                   if self.pub_eso is not None and self.eso_subscribers else ""),
+                throttle_duration_sec=2.0)
             return False
         self.state_subscription = self.create_subscription(JointState, "/joint_states",
                                                            self.on_state, CONTROL_QOS)

@@ -182,6 +182,9 @@ class NodeProcesses:
                 _wait(process, deadline - time.monotonic())
         for process in live_groups:         # children that outlived their leader
             _signal_group(process.popen, signal.SIGKILL)
+        for process in chosen:
+            if process.popen.stdin is not None and process.popen.poll() is not None:
+                process.popen.stdin.close()
         return {p.name: p.popen.poll() for p in self.processes}
 
 

@@ -41,7 +41,6 @@ from __future__ import annotations
 import importlib
 import struct
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -57,7 +56,7 @@ from delta_sim.bag.qos import INFINITE_NS, adapt_request_to_offers
 from delta_sim.errors import DeltaSimError
 from delta_sim.param_spec import ParamSpec
 from delta_sim.ros.params import declare_parameters
-from delta_sim.ros.run import enable_stack_dumps, init_ros, stop_on_signals
+from delta_sim.ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
 
 PROJECT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -234,7 +233,7 @@ class RecorderNode(Node):
         slot.registered = True
 
     # -- the loop --------------------------------------------------------------------------
-    def record(self, stop: threading.Event) -> None:
+    def record(self, stop: StopFlag) -> None:
         """Take and write messages until ``stop`` is set (checked after every wake).
 
         After ``stop``, what the middleware already holds is taken and written too, so a

@@ -36,7 +36,6 @@ import argparse
 import os
 import select
 import sys
-import threading
 import time
 from typing import Any, Callable, Sequence
 
@@ -51,7 +50,7 @@ from delta_sim.bag import BagError, QosProfile, iter_messages, open_bag
 from delta_sim.bag.qos import INFINITE_NS
 from delta_sim.errors import DeltaSimError
 from delta_sim.recorder_node import CLOCK_TOPIC, import_message_type
-from delta_sim.ros.run import enable_stack_dumps, init_ros, stop_on_signals
+from delta_sim.ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
 
 MIN_DEPTH = 1000
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -125,7 +124,7 @@ class Stepper:
     """For --stepped: admits the bag's messages one step (one log time) at a time, asking the
     input stream before each step how far to go."""
 
-    def __init__(self, stream: Any, stop: threading.Event,
+    def __init__(self, stream: Any, stop: StopFlag,
                  say: Callable[[str], None] = lambda text: print(text, flush=True)) -> None:
         self.fd = stream.fileno()
         self.stop = stop
@@ -158,7 +157,7 @@ class Stepper:
                 return "timed"
             if text in ("q", "quit"):
                 return None
-            if text.isdigit() and int(text) > 0:
+            if text.isdecimal() and int(text) > 0:
                 return int(text)
             self.say(f"[replay] not understood: {line.strip()!r} (Enter, N > 0, c or q)")
         return None
@@ -217,18 +216,20 @@ class ReplayNode(Node):
         extra = [self.clock_publisher] if self.clock_publisher is not None else []
         return [*self.publishers_by_topic.values(), *extra]
 
-    def wait_for_subscribers(self, timeout_s: float, stop: threading.Event) -> bool:
+    def wait_for_subscribers(self, timeout_s: float, stop: StopFlag) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline and not stop.is_set():
             if all(p.get_subscription_count() > 0 for p in self._all_publishers()):
                 return True
             stop.wait(0.02)
+        if stop.is_set():
+            return False
         missing = [p.topic_name for p in self._all_publishers()
                    if p.get_subscription_count() == 0]
         self.get_logger().warning(f"no subscriber after {timeout_s} s on {missing}; playing")
         return False
 
-    def play(self, stop: threading.Event) -> dict[str, float]:
+    def play(self, stop: StopFlag) -> dict[str, Any]:
         """Publish every selected message on schedule, until the end or ``stop``; returns counts
         and lateness."""
         rate = self.options.rate
@@ -240,6 +241,7 @@ class ReplayNode(Node):
         start = 0.0
         count = 0
         worst_late = 0.0
+        complete = False                    # True once every message was published
         stepper = Stepper(self.input, stop) if self.options.stepped else None
         played_from = None
         for message in iter_messages(self.options.bag, self.selected):
@@ -270,8 +272,11 @@ class ReplayNode(Node):
                 last_clock = message.log_time_ns
             publishers[message.topic].publish(message.data)
             count += 1
+        else:
+            complete = True
         elapsed = time.monotonic() - played_from if played_from is not None else 0.0
-        return {"messages": float(count), "elapsed_s": elapsed, "worst_late_s": worst_late}
+        return {"messages": float(count), "elapsed_s": elapsed, "worst_late_s": worst_late,
+                "complete": complete}
 
     def wait_acked(self, timeout_s: float = 5.0) -> None:
         for publisher in self._all_publishers():
@@ -300,9 +305,10 @@ def main(args: list[str] | None = None) -> int:
             if options.delay > 0.0:
                 stop.wait(options.delay)
             stats = node.play(stop)
-            node.wait_acked()
+            if not stop.is_set():           # a signal means now: no 5 s wait in C code
+                node.wait_acked()
             clock = "from the bag" if node.clock_from_bag else "from log times"
-            print(f"[replay] {'stopped after' if stop.is_set() else 'published'} "
+            print(f"[replay] {'published' if stats['complete'] else 'stopped early after'} "
                   f"{int(stats['messages'])} messages of "
                   f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
                   f"({'stepped' if options.stepped else f'rate {options.rate}'}, /clock {clock}, "

@@ -16,7 +16,7 @@ the node's context is shut down (``context.try_shutdown()`` from a callback).
 
 from __future__ import annotations
 
-import threading
+from typing import Protocol
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -25,7 +25,11 @@ from rclpy.node import Node
 POLL_S = 0.05     # wake at least this often to notice a stop [s]
 
 
-def spin_lean(node: Node, stop: threading.Event) -> None:
+class Stop(Protocol):
+    def is_set(self) -> bool: ...
+
+
+def spin_lean(node: Node, stop: Stop) -> None:
     """Run ``node``'s subscription and timer callbacks until ``stop`` or its context shuts down."""
     context = node.context
     wait_set = None
@@ -65,3 +69,5 @@ def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
         if timer.handle.pointer in ready_timers and timer.handle.is_timer_ready():
             timer.handle.call_timer()
             timer.callback()
+            if not context.ok():
+                return

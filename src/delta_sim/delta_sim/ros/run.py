@@ -7,7 +7,7 @@ import faulthandler
 import os
 import signal
 import sys
-import threading
+import time
 from contextlib import contextmanager
 from typing import Callable, Iterator
 
@@ -37,9 +37,37 @@ def node_options() -> dict:
     return {"start_parameter_services": executor_kind() != "lean"}
 
 
+class StopFlag:
+    """Set by a signal handler, read by the main thread; no lock anywhere.
+
+    Not a ``threading.Event``: ``Event.set`` takes a lock that ``Event.wait`` holds for a moment,
+    and a Python signal handler runs on the very thread it interrupts, so a signal landing in
+    that moment would deadlock the node (cpython#126434 describes it for multiprocessing).
+    """
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def clear(self) -> None:
+        self._set = False
+
+    def wait(self, timeout_s: float) -> bool:
+        """Sleep up to ``timeout_s`` in slices of at most POLL_S; True if set (at once, then)."""
+        deadline = time.monotonic() + timeout_s
+        while not self._set and (left := deadline - time.monotonic()) > 0.0:
+            time.sleep(min(left, POLL_S))
+        return self._set
+
+
 @contextmanager
-def stop_on_signals() -> Iterator[threading.Event]:
-    """SIGINT and SIGTERM set the returned event, for the main thread to stop at its next poll.
+def stop_on_signals() -> Iterator[StopFlag]:
+    """SIGINT and SIGTERM set the returned flag, for the main thread to stop at its next poll.
 
     Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own handlers
     shut the context down from a second thread while the main thread, woken by the signal too,
@@ -48,7 +76,7 @@ def stop_on_signals() -> Iterator[threading.Event]:
     this, the main thread alone leaves its spin loop, destroys the node and shuts down. Python handlers replace whatever the node inherited, so a node started with SIGINT
     ignored (a background job) still stops on it, as it does under rclpy's handlers.
     """
-    stop = threading.Event()
+    stop = StopFlag()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -63,7 +91,7 @@ def init_ros(args: list[str] | None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
-def spin(node: Node, stop: threading.Event) -> None:
+def spin(node: Node, stop: StopFlag) -> None:
     """Spin ``node`` with the chosen executor until ``stop`` is set or its context shuts down."""
     kind = executor_kind()
     if kind == "lean":
