@@ -383,17 +383,9 @@ class DeltaKinematics:
         ndarray, shape (3,)
             [m/s^2]; pdd = J thetadd + Jdot thetad.
         """
-        th = _as_vec3(theta, "theta")
         qd = _as_vec3(thetad, "thetad")
-        _, S, Bv, _, J = self._regular_state(th)
-        pd = J @ qd
-        c = np.cos(th)[:, None]
-        s = np.sin(th)[:, None]
-        Bdotv = -self.L * (c * self.u - s * _E_Z) * qd[:, None]  # rows bdot_i
-        Sdot = pd - Bv * qd[:, None]
-        bdot_diag = np.einsum("ij,ij->i", Sdot, Bv) + np.einsum("ij,ij->i", S, Bdotv)
-        rhs = bdot_diag * qd - Sdot @ pd
-        return np.linalg.solve(S, rhs)
+        S, J, Sdot, bdot_diag = self._rate_terms(theta, qd)
+        return np.linalg.solve(S, bdot_diag * qd - Sdot @ (J @ qd))
 
     def jacobian_dot(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """Jdot = A^-1 (Bdot - Adot J), the time derivative of J along thetad.
@@ -410,16 +402,20 @@ class DeltaKinematics:
         ndarray, shape (3, 3)
             [m/(rad s)]; ``jacobian_dot(theta, thetad) @ thetad == jdot_qd(theta, thetad)``.
         """
+        S, J, Sdot, bdot_diag = self._rate_terms(theta, _as_vec3(thetad, "thetad"))
+        return np.linalg.solve(S, np.diag(bdot_diag) - Sdot @ J)
+
+    def _rate_terms(self, theta: ArrayLike, qd: NDArray[np.float64]):
+        """(S, J, Sdot, diag of Bdot) at ``theta`` moving at ``qd``: Adot = Sdot (rows
+        sdot_i = pdot - bdot_i), and Jdot = S^-1 (diag(Bdot) - Sdot J)."""
         th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
         _, S, Bv, _, J = self._regular_state(th)
-        pd = J @ qd
         c = np.cos(th)[:, None]
         s = np.sin(th)[:, None]
-        Bdotv = -self.L * (c * self.u - s * _E_Z) * qd[:, None]
-        Sdot = pd - Bv * qd[:, None]
+        Bdotv = -self.L * (c * self.u - s * _E_Z) * qd[:, None]  # rows bdot_i
+        Sdot = J @ qd - Bv * qd[:, None]
         bdot_diag = np.einsum("ij,ij->i", Sdot, Bv) + np.einsum("ij,ij->i", S, Bdotv)
-        return np.linalg.solve(S, np.diag(bdot_diag) - Sdot @ J)
+        return S, J, Sdot, bdot_diag
 
     def platform_velocity(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """pdot = J thetad [m/s], shape (3,)."""
