@@ -1,9 +1,12 @@
 # Shared environment for the project's scripts: sourced, not run.
-# Keeps DDS on this machine and activates the virtual environment and the colcon install.
+# Keeps DDS on this machine, activates the virtual environment and the colcon install, and puts
+# the wheels' own ament prefix (the venv: message packages, rclpy) on AMENT_PREFIX_PATH as a
+# sourced /opt/ros/jazzy would, so that `ros2 interface show sensor_msgs/msg/JointState` and the
+# ament index see them.
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export REPO_ROOT
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-# ROS_DOMAIN_ID: left unset, every bring-up leases a free one (delta_sim.processes); set it to pin.
+# ROS_DOMAIN_ID: left unset, every bring-up leases a free one (delta_bringup.processes); set it to pin.
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export PYTHONUNBUFFERED=1
 export MPLBACKEND=Agg
@@ -11,6 +14,12 @@ VENV="${DELTA_VENV:-$REPO_ROOT/.venv}"
 if [ -f "$VENV/bin/activate" ]; then
     # shellcheck disable=SC1091
     . "$VENV/bin/activate"
+fi
+if [ -d "$VENV/share/ament_index/resource_index/packages" ]; then
+    case ":${AMENT_PREFIX_PATH:-}:" in
+        *":$VENV:"*) ;;
+        *) export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VENV" ;;
+    esac
 fi
 if [ -f "$REPO_ROOT/install/local_setup.bash" ]; then
     # colcon's setup scripts read unset variables; relax nounset while sourcing them.
@@ -20,4 +29,14 @@ if [ -f "$REPO_ROOT/install/local_setup.bash" ]; then
     if [ "$_delta_nounset" = 1 ]; then set -u; fi
     unset _delta_nounset
 fi
+
+# Run scripts/setup unless the venv and the last package of the workspace are there, then
+# source this file again (the thin entry points call it first).
+delta_ensure_setup() {
+    if [ ! -x "$VENV/bin/python" ] || [ ! -d "$REPO_ROOT/install/delta_bringup" ]; then
+        "$REPO_ROOT/scripts/setup"
+        # shellcheck disable=SC1091
+        . "$REPO_ROOT/scripts/env.sh"
+    fi
+}
 true

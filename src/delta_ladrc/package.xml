@@ -2,16 +2,18 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>delta_ladrc</name>
-  <version>0.1.0</version>
-  <description>Linear active disturbance rejection (LADRC) and PID joint controllers, tuning and stability analysis, and the per-joint controller node.</description>
+  <version>0.2.0</version>
+  <description>Linear active disturbance rejection (LADRC) and PID joint controllers, observer, tuning and stability analysis, the tune tool and the per-joint controller node.</description>
   <maintainer email="maintainers@delta-ladrc.dev">Delta LADRC maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <depend>delta_ros</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

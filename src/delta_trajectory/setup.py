@@ -4,19 +4,19 @@ package_name = 'delta_trajectory'
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version='0.2.0',
     packages=find_packages(exclude=['test', 'tests']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        # The repository's configuration, so that an installed node finds its defaults.
-        ('share/' + package_name + '/config', ['../../config/trajectories.yaml']),
+        # config/ files are links to the repository's top-level config/.
+        ('share/' + package_name + '/config', ['config/trajectories.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description='Delta robot reference trajectories and the trajectory node',
+    description='Delta robot reference trajectories (figure-8 helix, circle, Adept cycle), feasibility checks and the trajectory node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

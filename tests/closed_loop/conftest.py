@@ -19,10 +19,10 @@ from typing import Any, Callable
 
 import pytest
 
-from delta_compose import controller_fqn, node_parameters
-from delta_simulate import ControllerRun, run_controller
+from delta_bringup.compose import controller_fqn, node_parameters
+from delta_bringup.simulate import ControllerRun, run_controller
 from delta_sim.plant_setup import JOINTS
-from delta_sim.scenario import Scenario, load_scenario
+from delta_bringup.scenario import Scenario, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 

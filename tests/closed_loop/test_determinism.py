@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from delta_simulate import run_controller
+from delta_bringup.simulate import run_controller
 from delta_sim.closed_loop import SensorModel
-from delta_sim.scenario import load_scenario
+from delta_bringup.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[2] / "config" / "scenarios" / "figure8_triangle.yaml"
 

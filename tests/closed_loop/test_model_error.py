@@ -25,7 +25,7 @@ from delta_ladrc.tuning import analyse_ladrc, b0_mismatch_range
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, build_plant
-from delta_sim.scenario import ModelError
+from delta_bringup.scenario import ModelError
 
 SETTLE_S = 1.0
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-import delta_simulate
-from delta_sim.analysis.metrics import METRIC_KEYS
+import delta_bringup.simulate as delta_simulate
+from delta_analysis.metrics import METRIC_KEYS
 
 REPO = Path(__file__).resolve().parents[2]
 

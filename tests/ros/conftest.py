@@ -2,7 +2,7 @@
 
 Each test gets its own ROS_DOMAIN_ID (held by an exclusive lock file, so concurrent test runs on
 this machine never share one) and DDS discovery limited to localhost. Processes are started
-through ``delta_sim.processes.NodeProcesses`` and always stopped at teardown, even on failure.
+through ``delta_bringup.processes.NodeProcesses`` and always stopped at teardown, even on failure.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import os
 
 import pytest
 
-from delta_sim.processes import NodeProcesses, lease_domain_id
+from delta_bringup.processes import NodeProcesses, lease_domain_id
 
 
 @pytest.fixture

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from delta_graph import run_graph
-from delta_sim.scenario import load_scenario
+from delta_bringup.graph import run_graph
+from delta_bringup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.ros

@@ -17,18 +17,18 @@ from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from delta_compose import run_offline
-from delta_graph import run_graph
-from delta_sim.processes import find_executable
-from delta_sim.scenario import load_scenario
+from delta_bringup.compose import run_offline
+from delta_bringup.graph import run_graph
+from delta_bringup.processes import find_executable
+from delta_bringup.scenario import load_scenario
 from probe import Probe
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
 pytestmark = pytest.mark.ros
 
-EXECUTABLES = [("delta_sim", "plant"), ("delta_sim", "recorder"), ("delta_sim", "replay"),
-               ("delta_sim", "analyze"), ("delta_sim", "reindex"),
+EXECUTABLES = [("delta_sim", "plant"), ("delta_bag", "record"), ("delta_bag", "replay"),
+               ("delta_analysis", "analyze"), ("delta_bag", "reindex"),
                ("delta_ladrc", "controller"), ("delta_ladrc", "tune"),
                ("delta_trajectory", "trajectory")]
 
@@ -61,8 +61,8 @@ def test_executable_is_found_like_ros2_run(package, executable):
 
 def start_graph(nodes, tmp_path, scenario, controller="ladrc", plant_extra=None):
     """Start plant, trajectory and controllers from the composed parameters (as the bring-up does)."""
-    from delta_compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
-    from delta_sim.processes import write_params_file
+    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+    from delta_bringup.processes import write_params_file
 
     params = node_parameters(scenario, controller)
     params[PLANT].update(plant_extra or {})

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from delta_compose import run_offline
-from delta_graph import run_graph
-from delta_sim.bag.reader import read_bag
-from delta_sim.scenario import load_scenario
+from delta_bringup.compose import run_offline
+from delta_bringup.graph import run_graph
+from delta_bag.reader import read_bag
+from delta_bringup.scenario import load_scenario
 from probe import Probe
 
 REPO = Path(__file__).resolve().parents[2]

@@ -15,11 +15,11 @@ import time
 
 import pytest
 
-from delta_sim.processes import NodeProcesses
+from delta_bringup.processes import NodeProcesses
 
 STUBBORN = """\
 import signal, subprocess, sys, time
-from delta_sim.ros.run import enable_stack_dumps
+from delta_ros.run import enable_stack_dumps
 
 def stuck_in_shutdown():
     while True:
@@ -37,7 +37,7 @@ stuck_in_shutdown()
 
 POLITE = """\
 import signal
-from delta_sim.ros.run import stop_on_signals
+from delta_ros.run import stop_on_signals
 
 signal.signal(signal.SIGINT, signal.SIG_IGN)    # as a background job inherits it
 with stop_on_signals() as stop:

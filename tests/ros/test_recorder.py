@@ -223,11 +223,11 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     import numpy as np
     from mcap.reader import make_reader
 
-    from delta_sim.bag import msgdefs, read_bag, read_metadata
+    from delta_bag import msgdefs, read_bag, read_metadata
 
     steps, marker_every = 1500, 50
     bag = tmp_path / "lockstep_bag"
-    recorder = nodes.start("recorder", "delta_sim", "recorder",
+    recorder = nodes.start("recorder", "delta_bag", "record",
                            ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"])
     wait_for_log(recorder.log_path, "recording 13 topics")
     wall_start = time.time_ns()
@@ -284,12 +284,12 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
     from mcap.stream_reader import StreamReader, breakup_chunk
     from mcap.records import Chunk, Message
 
-    from delta_sim.bag import read_bag, read_metadata
-    from delta_sim.processes import find_executable
+    from delta_bag import read_bag, read_metadata
+    from delta_bringup.processes import find_executable
 
     bag = tmp_path / "killed_bag"
     mcap_file = bag / f"{bag.name}_0.mcap"
-    recorder = nodes.start("recorder", "delta_sim", "recorder",
+    recorder = nodes.start("recorder", "delta_bag", "record",
                            ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"])
     wait_for_log(recorder.log_path, "recording 13 topics")
     publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", "0")
@@ -323,7 +323,7 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
             pass
     assert in_chunks > 3000
 
-    result = subprocess.run([str(find_executable("delta_sim", "reindex")), str(bag)],
+    result = subprocess.run([str(find_executable("delta_bag", "reindex")), str(bag)],
                             env=ros_env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     meta = read_metadata(bag)
@@ -343,7 +343,7 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
 
 @pytest.mark.slow
 def test_types_from_the_graph_and_qos_adapted_to_the_offers(nodes, ros_env, tmp_path):
-    from delta_sim.bag import read_bag, read_metadata
+    from delta_bag import read_bag, read_metadata
 
     log = (tmp_path / "custom.log").open("wb")
     publisher = subprocess.Popen([sys.executable, str(HERE), "publish-custom", "200"], env=ros_env,
@@ -352,7 +352,7 @@ def test_types_from_the_graph_and_qos_adapted_to_the_offers(nodes, ros_env, tmp_
     try:
         wait_for_log(tmp_path / "custom.log", "latched sent")
         bag = tmp_path / "custom_bag"
-        recorder = nodes.start("recorder", "delta_sim", "recorder", ros_args=[
+        recorder = nodes.start("recorder", "delta_bag", "record", ros_args=[
             "-p", f"output:={bag}", "-p", "topics:=['/custom/status', '/custom/latched']"])
         assert publisher.wait(120) == 0, (tmp_path / "custom.log").read_text()
     finally:

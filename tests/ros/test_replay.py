@@ -73,7 +73,7 @@ def make_bag(path: Path, steps: int, with_clock: bool) -> None:
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from delta_sim.bag import BagWriter, QosProfile
+    from delta_bag import BagWriter, QosProfile
 
     t0 = 5_000_000_000
     with BagWriter(path) as bag:
@@ -114,7 +114,7 @@ def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int]
                 (tmp_path / "subscriber.log").read_text()
             time.sleep(0.05)
         pace = ["--stepped"] if stepped_input is not None else ["--rate", str(rate)]
-        replay = nodes.start("replay", "delta_sim", "replay",
+        replay = nodes.start("replay", "delta_bag", "replay",
                              args=[str(bag), *pace, "--wait-for-subscribers", "60",
                                    "--delay", "0.5"],
                              stdin=subprocess.PIPE if stepped_input is not None
@@ -138,7 +138,7 @@ def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int]
 
 
 def bag_bytes(bag: Path) -> tuple[dict[str, list[bytes]], list[int]]:
-    from delta_sim.bag import iter_messages
+    from delta_bag import iter_messages
 
     by_topic: dict[str, list[bytes]] = {}
     log_times = []
@@ -196,7 +196,7 @@ def test_stepped_replay_plays_exactly_the_steps_asked_for(nodes, ros_env, tmp_pa
     bag = tmp_path / "clock_bag"
     make_bag(bag, steps, with_clock=True)
     groups: dict[int, list[tuple[str, bytes]]] = {}
-    from delta_sim.bag import iter_messages
+    from delta_bag import iter_messages
     for message in iter_messages(bag):
         groups.setdefault(message.log_time_ns, []).append((message.topic, message.data))
     answers = b"\n4\nnonsense\n\n1\n\nq\n"
@@ -229,8 +229,8 @@ def test_stepped_replay_continues_timed_on_c(nodes, ros_env, tmp_path):
 
 
 def test_stepper_reads_lines_unbuffered_and_stops_at_the_end_of_input():
-    from delta_sim.replay_node import Stepper
-    from delta_sim.ros.run import StopFlag
+    from delta_bag.replay_node import Stepper
+    from delta_ros.run import StopFlag
 
     read, write = os.pipe()
     os.write(write, b"2\n\nc")              # several lines in one read, the last without \n
@@ -250,8 +250,8 @@ def test_stepper_reads_lines_unbuffered_and_stops_at_the_end_of_input():
 def test_stepper_stops_waiting_when_stop_is_set():
     import threading
 
-    from delta_sim.replay_node import Stepper
-    from delta_sim.ros.run import StopFlag
+    from delta_bag.replay_node import Stepper
+    from delta_ros.run import StopFlag
 
     read, write = os.pipe()
     stop = StopFlag()
@@ -266,7 +266,7 @@ def test_stepper_stops_waiting_when_stop_is_set():
 def test_replay_stops_mid_bag_on_sigint(nodes, ros_env, tmp_path):
     bag = tmp_path / "long_bag"
     make_bag(bag, 5000, with_clock=False)          # 10 s of log time
-    replay = nodes.start("replay", "delta_sim", "replay", args=[str(bag), "--rate", "1"])
+    replay = nodes.start("replay", "delta_bag", "replay", args=[str(bag), "--rate", "1"])
     time.sleep(3.0)                                # start-up (~1 s), then playing
     assert replay.popen.poll() is None, replay.log_tail()
     started = time.monotonic()
@@ -280,7 +280,7 @@ def test_stop_flag_wait_ends_on_a_signal_handled_while_waiting():
     """The handler runs on the waiting thread itself: a lock-taking Event could deadlock here."""
     import threading
 
-    from delta_sim.ros.run import stop_on_signals
+    from delta_ros.run import stop_on_signals
 
     with stop_on_signals() as stop:
         for _ in range(20):                     # signals landing at random points of wait()

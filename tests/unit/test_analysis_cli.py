@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 import test_analysis_synthetic as syn
-from delta_sim.analysis.cli import main
-from delta_sim.analysis.disturbance import DISTURBANCE_KEYS
-from delta_sim.analysis.metrics import METRIC_KEYS
-from delta_sim.analysis.report import analyze_runs
-from delta_sim.analysis.runs import load_bag_run
+from delta_analysis.cli import main
+from delta_analysis.disturbance import DISTURBANCE_KEYS
+from delta_analysis.metrics import METRIC_KEYS
+from delta_analysis.report import analyze_runs
+from delta_analysis.runs import load_bag_run
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -149,7 +149,7 @@ def test_refusals(bags, tmp_path, capsys):
 
 def test_installed_entry_point(bags, tmp_path):
     _, good, _ = bags
-    exe = REPO / "install" / "delta_sim" / "lib" / "delta_sim" / "analyze"
+    exe = REPO / "install" / "delta_analysis" / "lib" / "delta_analysis" / "analyze"
     if not exe.exists():
         pytest.skip("colcon install not built")
     proc = subprocess.run([str(exe), str(good), "--no-figures", "--out", str(tmp_path)],

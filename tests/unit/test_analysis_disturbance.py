@@ -1,4 +1,4 @@
-"""delta_sim.analysis.disturbance: the true total disturbance against inverse dynamics and an
+"""delta_analysis.disturbance: the true total disturbance against inverse dynamics and an
 analytic holding case; the estimate numbers against constructed estimates with a known bias and
 delay; the lag of a triple-pole observer filter against its 3 / w_o group delay."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from delta_sim.analysis.disturbance import (DISTURBANCE_KEYS, disturbance_metrics,
+from delta_analysis.disturbance import (DISTURBANCE_KEYS, disturbance_metrics,
                                             estimate_lag_steps, total_disturbance_torque)
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.params import default_robot_params

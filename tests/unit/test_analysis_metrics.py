@@ -1,4 +1,4 @@
-"""delta_sim.analysis.metrics: batched FK against the row-by-row FK, tracking metrics against
+"""delta_analysis.metrics: batched FK against the row-by-row FK, tracking metrics against
 closed forms on the synthetic run (test_analysis_synthetic)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import test_analysis_synthetic as syn
-from delta_sim.analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
+from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import default_robot_params

@@ -1,4 +1,4 @@
-"""delta_sim.analysis.report.analyze_runs on the synthetic run: every number against its closed
+"""delta_analysis.report.analyze_runs on the synthetic run: every number against its closed
 form, the comparison ratios, the settling-window choice, JSON, Markdown and the figures."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import test_analysis_synthetic as syn
-from delta_sim.analysis.disturbance import DISTURBANCE_KEYS
-from delta_sim.analysis.metrics import METRIC_KEYS
-from delta_sim.analysis.report import analyze_runs, format_markdown, format_table
-from delta_sim.analysis.runs import AnalysisError
+from delta_analysis.disturbance import DISTURBANCE_KEYS
+from delta_analysis.metrics import METRIC_KEYS
+from delta_analysis.report import analyze_runs, format_markdown, format_table
+from delta_analysis.runs import AnalysisError
 from delta_sim.kinematics import DeltaKinematics
 
 

@@ -1,4 +1,4 @@
-"""delta_sim.analysis.runs: the context of a run (parameters, overrides, defaults and their
+"""delta_analysis.runs: the context of a run (parameters, overrides, defaults and their
 sources), the offline adapter, and the loop timing a bag shows (stale, missing, repeated)."""
 
 from __future__ import annotations
@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import test_analysis_synthetic as syn
-from delta_sim.analysis.runs import (DEFAULT_TORQUE_LIMIT_NM, AnalysisError, Run,
+from delta_analysis.runs import (DEFAULT_TORQUE_LIMIT_NM, AnalysisError, Run,
                                      entry_time_from_parameters, find_params_dir,
                                      load_params_dir, loop_timing, resolve_info,
                                      run_from_closed_loop)
 from delta_sim.closed_loop import ClosedLoopResult
-from delta_sim.errors import ConfigError
+from delta_analysis.errors import AnalysisError
 
 
 def _result(n=50, h=1e-3, command_scale=1.0, observer=True):
@@ -63,7 +63,7 @@ def test_resolve_info_overrides_win_and_defaults_are_named():
                                          ("entry_time_s", -1.0),
                                          ("control_period_s", 0.0)])
 def test_bad_context_refused_naming_the_field(field, value):
-    with pytest.raises(ConfigError, match=field):
+    with pytest.raises(AnalysisError, match=field):
         resolve_info("x", "test", syn.PARAMETERS, **{field: value})
 
 
@@ -168,7 +168,7 @@ def test_loop_timing_gaps_and_wall_clock_log_times():
 
 
 def test_plant_log_timing_beside_the_bag(tmp_path):
-    from delta_sim.analysis.runs import plant_log_timing
+    from delta_analysis.runs import plant_log_timing
     bag = tmp_path / "run" / "bag"
     bag.mkdir(parents=True)
     assert plant_log_timing(bag) is None

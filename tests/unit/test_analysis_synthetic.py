@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from delta_sim.analysis.runs import Run, resolve_info
+from delta_analysis.runs import Run, resolve_info
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.params import DEFAULT_ROBOT_YAML, load_robot_params
 
@@ -125,7 +125,7 @@ def write_bag(path: Path, s: dict[str, np.ndarray], *, eso: bool = True,
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-    from delta_sim.bag import BagWriter, QosProfile
+    from delta_bag import BagWriter, QosProfile
 
     topics = {"/clock": "rosgraph_msgs/msg/Clock", "/joint_states": "sensor_msgs/msg/JointState",
               "/plant/disturbance": "sensor_msgs/msg/JointState",

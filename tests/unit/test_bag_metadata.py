@@ -10,9 +10,9 @@ import yaml
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from delta_sim.bag import BagWriter, QosProfile
-from delta_sim.bag.errors import BagFormatError
-from delta_sim.bag.metadata import (BagMetadata, FileInformation, TopicInformation,
+from delta_bag import BagWriter, QosProfile
+from delta_bag.errors import BagFormatError
+from delta_bag.metadata import (BagMetadata, FileInformation, TopicInformation,
                                     TopicMetadata, dump_metadata_yaml, parse_metadata_yaml,
                                     read_metadata)
 

@@ -1,4 +1,4 @@
-"""Full message definitions and type hashes (delta_sim.bag.msgdefs), checked against the
+"""Full message definitions and type hashes (delta_bag.msgdefs), checked against the
 installed .msg/.json files read independently and against mcap_ros2's ros2msg parser."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from mcap_ros2._dynamic import generate_dynamic
 
-from delta_sim.bag import msgdefs
-from delta_sim.bag.errors import DefinitionNotFoundError
+from delta_bag import msgdefs
+from delta_bag.errors import DefinitionNotFoundError
 
 PROJECT_TYPES = ["rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState",
                  "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PointStamped",

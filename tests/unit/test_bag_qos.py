@@ -1,12 +1,12 @@
-"""QoS profiles in rosbag2's version-9 form (delta_sim.bag.qos)."""
+"""QoS profiles in rosbag2's version-9 form (delta_bag.qos)."""
 
 from __future__ import annotations
 
 import pytest
 import yaml
 
-from delta_sim.bag.errors import QosError
-from delta_sim.bag.qos import (INFINITE_NS, QosProfile, adapt_request_to_offers,
+from delta_bag.errors import QosError
+from delta_bag.qos import (INFINITE_NS, QosProfile, adapt_request_to_offers,
                                duration_from_dict, duration_to_dict, dump_qos_profiles,
                                parse_qos_profiles)
 

@@ -2,7 +2,7 @@
 reindex rebuilds it (metadata.yaml + a complete MCAP file).
 
 The expected message counts are computed from the intact file with the mcap library's own
-chunk index and chunk parser, independently of delta_sim.bag's scanner.
+chunk index and chunk parser, independently of delta_bag's scanner.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from mcap.stream_reader import breakup_chunk
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from delta_sim.bag import BagWriter, read_bag, read_metadata, reindex
-from delta_sim.bag.errors import BagError, BagFormatError
-from delta_sim.bag.reindex import main as reindex_main
+from delta_bag import BagWriter, read_bag, read_metadata, reindex
+from delta_bag.errors import BagError, BagFormatError
+from delta_bag.reindex import main as reindex_main
 
 
 def joint_state_bytes(k: int) -> bytes:
@@ -68,7 +68,7 @@ def test_sigkilled_writer_is_read_and_reindexed(tmp_path):
         import os, signal, sys
         from rclpy.serialization import serialize_message
         from sensor_msgs.msg import JointState
-        from delta_sim.bag import BagWriter
+        from delta_bag import BagWriter
         bag = BagWriter({str(bag_dir)!r}, chunk_size=4096)
         bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
         for k in range(2500):

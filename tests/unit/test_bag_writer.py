@@ -19,9 +19,9 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from delta_sim.bag import BagError, BagExistsError, BagWriter, QosProfile, read_bag
-from delta_sim.bag.metadata import parse_metadata_yaml
-from delta_sim.bag.writer import DEFAULT_CHUNK_SIZE
+from delta_bag import BagError, BagExistsError, BagWriter, QosProfile, read_bag
+from delta_bag.metadata import parse_metadata_yaml
+from delta_bag.writer import DEFAULT_CHUNK_SIZE
 
 TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",

@@ -19,55 +19,27 @@ listening to this controller can miss a step.
 
 from __future__ import annotations
 
-import faulthandler
-import os
-import signal
-import sys
-import threading
-
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import (InvalidHandle, InvalidParameterValueException,
-                              ParameterException)
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from delta_ladrc.errors import ConfigError as ControllerConfigError
-from delta_ladrc.factory import CONTROLLER_PARAMETERS, ControllerParam, build_controller
+from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
+from delta_ros.param_spec import ParamSpec
+from delta_ros.params import declare_parameters
+from delta_ros.qos import CONTROL_QOS
+from delta_ros.run import node_options, run_node
 
-# Same profile as delta_sim.ros.qos.CONTROL_QOS (delta_ladrc depends on no other package of ours).
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-
-
-def _descriptor(spec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(name=spec.name, description=spec.description,
-                                     read_only=True)
-    if spec.low is not None and spec.high is not None and not isinstance(spec.default, bool):
-        if isinstance(spec.default, int):
-            descriptor.integer_range = [IntegerRange(from_value=int(spec.low),
-                                                     to_value=int(spec.high), step=0)]
-        else:
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    if spec.choices:
-        descriptor.additional_constraints = f"one of {list(spec.choices)}"
-    return descriptor
-
+MATCH_POLL_S = 0.01
+"""How often the node checks its publishers' matches before it follows /joint_states [s]."""
 
 NODE_PARAMETERS = (
-    ControllerParam("extra_subscribers", 0, "effort_command subscribers besides the plant (a "
-                    "recorder, a probe) to match before this controller subscribes to "
-                    "/joint_states, so that the plant, which waits for that subscription, "
-                    "cannot start before they hear every step [-]", 0, 100),
-    ControllerParam("eso_subscribers", 0, "eso_state subscribers (a recorder) to match likewise "
-                    "(LADRC only) [-]", 0, 100),
+    ParamSpec("extra_subscribers", 0, "effort_command subscribers besides the plant (a "
+              "recorder, a probe) to match before this controller subscribes to "
+              "/joint_states, so that the plant, which waits for that subscription, "
+              "cannot start before they hear every step [-]", 0, 100),
+    ParamSpec("eso_subscribers", 0, "eso_state subscribers (a recorder) to match likewise "
+              "(LADRC only) [-]", 0, 100),
 )
 
 
@@ -75,9 +47,8 @@ class ControllerNode(Node):
     """Thin adapter: messages in, one core ``update`` per stamp, messages out."""
 
     def __init__(self) -> None:
-        super().__init__("controller",
-                         start_parameter_services=os.environ.get("DELTA_EXECUTOR", "lean") != "lean")
-        values = self._declare()
+        super().__init__("controller", **node_options())
+        values = declare_parameters(self, CONTROLLER_PARAMETERS + NODE_PARAMETERS)
         self.controller = build_controller({spec.name: values[spec.name]
                                             for spec in CONTROLLER_PARAMETERS})
         self.joint = values["joint"]
@@ -97,6 +68,8 @@ class ControllerNode(Node):
         self.extra_subscribers = values["extra_subscribers"]
         self.eso_subscribers = values["eso_subscribers"]
         self.state_subscription = None      # see subscribe_when_matched
+        self.match_timer = self.create_timer(MATCH_POLL_S, self.subscribe_when_matched,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(JointTrajectory, "/joint_reference", self.on_reference,
                                  CONTROL_QOS)
         self.get_logger().info(f"{values['controller_type']} controller for {self.joint} ready")
@@ -104,7 +77,7 @@ class ControllerNode(Node):
     def subscribe_when_matched(self) -> bool:
         """Subscribe to /joint_states once effort_command has matched the plant and
         ``extra_subscribers`` more, and eso_state ``eso_subscribers``; True once subscribed.
-        Called by the spin loop."""
+        Called by a steady-clock timer until it succeeds (the plant's /clock does not run yet)."""
         if self.state_subscription is not None:
             return True
         efforts = self.pub_effort.get_subscription_count()
@@ -120,33 +93,12 @@ class ControllerNode(Node):
             return False
         self.state_subscription = self.create_subscription(JointState, "/joint_states",
                                                            self.on_state, CONTROL_QOS)
+        self.destroy_timer(self.match_timer)
         self.get_logger().info(f"{self.joint}: effort_command matched the plant and "
                                f"{self.extra_subscribers} more, eso_state "
                                f"{self.eso_subscribers if self.pub_eso else 'n/a'}; "
                                "following /joint_states")
         return True
-
-    def _declare(self) -> dict:
-        specs = CONTROLLER_PARAMETERS + NODE_PARAMETERS
-        names = {spec.name for spec in specs}
-        unknown = sorted(set(self._parameter_overrides) - names - {"use_sim_time"})
-        if unknown:
-            raise ControllerConfigError(f"unknown parameter(s) {unknown}; declared: {sorted(names)}")
-        values = {}
-        for spec in specs:
-            try:
-                values[spec.name] = self.declare_parameter(
-                    spec.name, spec.default, _descriptor(spec)).value
-            except InvalidParameterValueException:
-                raise ControllerConfigError(
-                    f"parameter '{spec.name}' out of range: accepted [{spec.low}, {spec.high}]"
-                ) from None
-            except ParameterException as error:      # e.g. an int given for a double
-                raise ControllerConfigError(f"parameter '{spec.name}': {error}") from None
-            if spec.choices and values[spec.name] not in spec.choices:
-                raise ControllerConfigError(f"parameter '{spec.name}' must be one of "
-                                            f"{list(spec.choices)}, got {values[spec.name]!r}")
-        return values
 
     def on_state(self, msg: JointState) -> None:
         if self.index is None:
@@ -222,72 +174,8 @@ class ControllerNode(Node):
         self.pub_effort.publish(self.effort_msg)
 
 
-def spin_subscriptions(node: Node, stop: threading.Event) -> None:
-    """Lean spin for this node's two subscriptions (no timers, no services), until ``stop``.
-
-    rclpy's SingleThreadedExecutor costs ~100-300 us per callback here (a wait set rebuilt from
-    every entity, a Task per callback); this waits on the subscriptions only, with one reusable
-    wait set, and drains each before waiting again.
-    """
-    context = node.context
-    subscriptions: list = []
-    wait_set = None
-    while context.ok() and not stop.is_set():
-        connected = node.subscribe_when_matched()
-        current = list(node.subscriptions)
-        if wait_set is None or len(subscriptions) != len(current):
-            subscriptions = current
-            wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
-        wait_set.clear_entities()
-        try:
-            for subscription in subscriptions:
-                wait_set.add_subscription(subscription.handle)
-            # 50 ms: notice a stop promptly; 10 ms while waiting for the matches
-            wait_set.wait(50_000_000 if connected else 10_000_000)
-        except InvalidHandle:
-            return
-        ready = wait_set.get_ready_entities("subscription")
-        for subscription in subscriptions:
-            if subscription.handle.pointer in ready:
-                while (taken := subscription.handle.take_message(
-                        subscription.msg_type, subscription.raw)) is not None:
-                    subscription.callback(taken[0])
-
-
 def main(args: list[str] | None = None) -> int:
-    # SIGUSR1: every thread's stack to the log (delta_sim's process group sends it on a hang).
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
-    # SIGINT and SIGTERM only set a flag: the main thread alone leaves the loop, destroys the node
-    # and shuts down. rclpy's own handlers shut the context down from a second thread, racing the
-    # main thread's shutdown (ros2/rclpy#1352); same scheme as delta_sim.ros.run.stop_on_signals.
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        try:
-            node = ControllerNode()
-        except (ControllerConfigError, ValueError) as error:
-            print(f"[refused] {error}", file=sys.stderr, flush=True)
-            return 2
-        if os.environ.get("DELTA_EXECUTOR", "lean") == "lean":
-            spin_subscriptions(node, stop)
-        else:
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            while node.context.ok() and not stop.is_set():
-                connected = node.subscribe_when_matched()
-                executor.spin_once(timeout_sec=0.05 if connected else 0.01)
-    except ExternalShutdownException:
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return 0
+    return run_node(ControllerNode, args)
 
 
 if __name__ == "__main__":

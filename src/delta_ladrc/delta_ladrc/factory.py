@@ -5,7 +5,7 @@ them in ros__parameters form per /jointN/controller); the offline closed loop ca
 ``build_controller`` with the same values, so both run the same controller.
 
 ``controller_type`` picks LADRC or PID. ``b0`` must be positive here: "from the nominal model"
-(``b0: 0.0`` in controllers.yaml) is resolved by the composition layer (scripts/delta_compose.py),
+(``b0: 0.0`` in controllers.yaml) is resolved by the composition layer (delta_bringup.compose),
 which has the robot model; delta_ladrc itself knows no robot.
 PID gains are either placed at the matched bandwidth on J_n = 1/b0 (``pid_tuning: matched``, the
 fair baseline of REFERENCE.md section 5) or given (``pid_tuning: manual``).
@@ -13,79 +13,50 @@ fair baseline of REFERENCE.md section 5) or given (``pid_tuning: manual``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Mapping
 
 from delta_ladrc.errors import ConfigError
 from delta_ladrc.ladrc import GAINS_MODES, Ladrc, LadrcParams
 from delta_ladrc.pid import Pid, PidParams
+from delta_ros.param_spec import ParamSpec, resolve
 
 CONTROLLER_TYPES = ("ladrc", "pid")
 
 
-@dataclass(frozen=True)
-class ControllerParam:
-    """Schema of one controller parameter: default, description with unit, range or choices."""
-
-    name: str
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] | None = None
-
-
 CONTROLLER_PARAMETERS = (
-    ControllerParam("joint", "joint1", "joint this controller drives (name in /joint_states)"),
-    ControllerParam("controller_type", "ladrc", "control law", choices=CONTROLLER_TYPES),
-    ControllerParam("control_period_s", 0.001, "sample time h [s]", 1e-5, 0.1),
-    ControllerParam("torque_limit_nm", 300.0, "command magnitude limit [N m]", 1e-3, 1e5),
-    ControllerParam("rate_limit_nm_s", 0.0, "command rate limit (0: none) [N m/s]", 0.0, 1e9),
-    ControllerParam("controller_bandwidth_rad_s", 40.0, "w_c, closed-loop bandwidth [rad/s]",
+    ParamSpec("joint", "joint1", "joint this controller drives (name in /joint_states)"),
+    ParamSpec("controller_type", "ladrc", "control law", choices=CONTROLLER_TYPES),
+    ParamSpec("control_period_s", 0.001, "sample time h [s]", 1e-5, 0.1),
+    ParamSpec("torque_limit_nm", 300.0, "command magnitude limit [N m]", 1e-3, 1e5),
+    ParamSpec("rate_limit_nm_s", 0.0, "command rate limit (0: none) [N m/s]", 0.0, 1e9),
+    ParamSpec("controller_bandwidth_rad_s", 40.0, "w_c, closed-loop bandwidth [rad/s]",
                     1e-3, 1e5),
-    ControllerParam("observer_bandwidth_rad_s", 200.0, "w_o, LADRC observer bandwidth [rad/s]",
+    ParamSpec("observer_bandwidth_rad_s", 200.0, "w_o, LADRC observer bandwidth [rad/s]",
                     1e-3, 1e6),
-    ControllerParam("b0", 0.0, "input gain 1/M_ii [rad/s^2 per N m]; 0: from the nominal model "
+    ParamSpec("b0", 0.0, "input gain 1/M_ii [rad/s^2 per N m]; 0: from the nominal model "
                     "(resolved by the bring-up)", 0.0, 1e6),
-    ControllerParam("gains", "discrete", "LADRC gain formula", choices=GAINS_MODES),
-    ControllerParam("acceleration_feedforward", True,
+    ParamSpec("gains", "discrete", "LADRC gain formula", choices=GAINS_MODES),
+    ParamSpec("acceleration_feedforward", True,
                     "LADRC: add the reference acceleration to the law (false: the paper's law)"),
-    ControllerParam("z3_limit_factor", 2.0, "LADRC: |z3| <= factor b0 torque_limit [-]", 1.0, 1e6),
-    ControllerParam("pid_tuning", "matched", "PID gains: placed at w_c on J_n = 1/b0, or given",
+    ParamSpec("z3_limit_factor", 2.0, "LADRC: |z3| <= factor b0 torque_limit [-]", 1.0, 1e6),
+    ParamSpec("pid_tuning", "matched", "PID gains: placed at w_c on J_n = 1/b0, or given",
                     choices=("matched", "manual")),
-    ControllerParam("pid_kp_nm_rad", 0.0, "PID (manual) proportional gain [N m/rad]", 0.0, 1e9),
-    ControllerParam("pid_ki_nm_rad_s", 0.0, "PID (manual) integral gain [N m/(rad s)]", 0.0, 1e12),
-    ControllerParam("pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6),
-    ControllerParam("pid_derivative_filter_time_s", 0.0,
+    ParamSpec("pid_kp_nm_rad", 0.0, "PID (manual) proportional gain [N m/rad]", 0.0, 1e9),
+    ParamSpec("pid_ki_nm_rad_s", 0.0, "PID (manual) integral gain [N m/(rad s)]", 0.0, 1e12),
+    ParamSpec("pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6),
+    ParamSpec("pid_derivative_filter_time_s", 0.0,
                     "PID derivative filter Tf (0 with matched tuning: 1/(10 w_c)) [s]", 0.0, 10.0),
-    ControllerParam("pid_velocity_feedforward", True,
+    ParamSpec("pid_velocity_feedforward", True,
                     "PID: derivative acts on (rdot - ydot) instead of -ydot (the reference "
                     "velocity LADRC's law also uses)"),
-    ControllerParam("pid_acceleration_feedforward", True,
+    ParamSpec("pid_acceleration_feedforward", True,
                     "PID: add J_n times the reference acceleration (LADRC's law adds rddot)"),
 )
 
 
 def resolve_controller_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
     """Defaults overridden by ``values``; unknown names, bad choices, out-of-range refused."""
-    names = {spec.name for spec in CONTROLLER_PARAMETERS}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ConfigError(f"unknown controller parameter(s) {unknown}; known: {sorted(names)}")
-    out: dict[str, Any] = {}
-    for spec in CONTROLLER_PARAMETERS:
-        value = values.get(spec.name, spec.default)
-        if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if spec.choices and value not in spec.choices:
-            raise ConfigError(f"parameter '{spec.name}' must be one of {list(spec.choices)}, "
-                              f"got {value!r}")
-        if spec.low is not None and not isinstance(value, bool) and isinstance(value, (int, float)):
-            if not spec.low <= value <= spec.high:
-                raise ConfigError(f"parameter '{spec.name}' = {value} out of range "
-                                  f"[{spec.low}, {spec.high}]")
-        out[spec.name] = value
-    return out
+    return resolve(CONTROLLER_PARAMETERS, values, error=ConfigError, what="controller parameter")
 
 
 def build_controller(values: Mapping[str, Any]) -> Ladrc | Pid:

@@ -45,14 +45,14 @@ from visualization_msgs.msg import MarkerArray
 
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
-from delta_sim.param_spec import ParamSpec
+from delta_ros.param_spec import ParamSpec
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
 from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
-from delta_sim.ros.params import declare_parameters
-from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
-from delta_sim.ros.run import node_options, run_node
-from delta_sim.ros.stamps import ns_from_stamp, stamp_from_ns
+from delta_ros.params import declare_parameters
+from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
+from delta_ros.run import node_options, run_node
+from delta_ros.stamps import ns_from_stamp, stamp_from_ns
 
 NODE_PARAMETERS = (
     ParamSpec("step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]",

@@ -15,7 +15,7 @@ import numpy as np
 from delta_sim.closed_loop import SensorModel
 from delta_sim.disturbance import disturbance_from_config
 from delta_sim.errors import ConfigError
-from delta_sim.param_spec import ParamSpec, resolve
+from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.params import RobotParams, load_robot_params
 from delta_sim.plant import Plant
 

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.kinematics import DeltaKinematics
-from delta_sim.param_spec import ParamSpec, resolve
+from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.params import RobotParams, load_robot_params
 
 from delta_trajectory.config import TrajectorySpec, load_trajectory

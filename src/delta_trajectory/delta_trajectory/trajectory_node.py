@@ -20,12 +20,12 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from delta_sim.errors import DeltaSimError
-from delta_sim.param_spec import ParamSpec
+from delta_ros.param_spec import ParamSpec
 from delta_sim.plant_setup import JOINTS
-from delta_sim.ros.params import declare_parameters
-from delta_sim.ros.qos import CLOCK_QOS, CONTROL_QOS
-from delta_sim.ros.run import node_options, run_node
-from delta_sim.ros.stamps import ns_from_stamp, stamp_from_ns
+from delta_ros.params import declare_parameters
+from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
+from delta_ros.run import node_options, run_node
+from delta_ros.stamps import ns_from_stamp, stamp_from_ns
 
 from delta_trajectory.errors import TrajectoryError
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference

@@ -1,1 +1,1 @@
-"""ROS 2 adapter helpers shared by the delta_sim and delta_trajectory nodes (these import rclpy)."""
+"""The plant node's own message conversions (robot markers); these import message packages."""

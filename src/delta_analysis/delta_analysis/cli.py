@@ -1,0 +1,116 @@
+"""``ros2 run delta_analysis analyze BAG [BAG ...]``: the paper's numbers and figures from bags.
+
+    analyze BAG [BAG ...] [--json FILE] [--out DIR] [--settle S] [--labels L [L ...]]
+            [--baseline LABEL] [--torque-limit NM] [--b0 B [B B]] [--params DIR]
+            [--robot-config FILE] [--payload-kg KG] [--no-figures]
+
+Each bag is read onto its state grid (:mod:`delta_analysis.runs`), with the robot, torque
+limit, b0 and entry time from the parameter files the bring-up wrote beside it (or the
+options, or defaults the output names); the runs are analysed and compared
+(:mod:`delta_analysis.report`). Prints the table, writes DIR/metrics.json, DIR/report.md
+and DIR/*.png, and FILE when --json is given. Exit code 0, or 2 with a one-line message when a
+bag or an option is refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from delta_analysis.report import analyze_runs, format_table
+from delta_analysis.runs import load_bag_run
+from delta_analysis.errors import AnalysisError
+from delta_bag.errors import BagError
+from delta_sim.errors import DeltaSimError
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="analyze", description="Tracking, effort, disturbance-estimate and loop-timing "
+        "analysis of recorded runs (rosbag2 MCAP bags), with figures and a comparison.")
+    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG",
+                        help="bag directory (or .mcap file); several are compared")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers here")
+    parser.add_argument("--out", type=Path, default=Path("analysis"), metavar="DIR",
+                        help="output directory for report.md, metrics.json, figures "
+                             "(default: ./analysis)")
+    parser.add_argument("--settle", type=_non_negative, metavar="S",
+                        help="start of the metrics window [s] (default: the trajectory's "
+                             "entry time from the run's parameters, else 1.0 s)")
+    parser.add_argument("--labels", nargs="+", metavar="L", help="one name per bag")
+    parser.add_argument("--baseline", metavar="LABEL",
+                        help="run the others are divided by (default: the first)")
+    parser.add_argument("--torque-limit", type=_positive, metavar="NM",
+                        help="torque limit for the saturation time [N m] (default: from the "
+                             "parameters, else 300)")
+    parser.add_argument("--b0", type=_positive, nargs="+", metavar="B",
+                        help="observer b0 [rad/s^2 per N m], one value or three (default: "
+                             "from the controller parameters)")
+    parser.add_argument("--params", type=Path, metavar="DIR",
+                        help="node parameter files (default: BAG/../params or BAG/params)")
+    parser.add_argument("--robot-config", type=Path, metavar="FILE",
+                        help="robot parameter file, when the bag has no parameters beside it")
+    parser.add_argument("--payload-kg", type=_non_negative, metavar="KG",
+                        help="payload of the true robot [kg] (overrides the parameters)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``analyze``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.labels is not None and len(args.labels) != len(args.bags):
+        parser.error(f"--labels: {len(args.labels)} label(s) for {len(args.bags)} bag(s)")
+    if args.b0 is not None and len(args.b0) not in (1, 3):
+        parser.error(f"--b0: give one value or three, got {len(args.b0)}")
+    overrides = {}
+    if args.torque_limit is not None:
+        overrides["torque_limit_nm"] = args.torque_limit
+    if args.b0 is not None:
+        overrides["b0"] = args.b0
+    if args.robot_config is not None:
+        overrides["robot_config"] = args.robot_config
+    if args.payload_kg is not None:
+        overrides["payload_kg"] = args.payload_kg
+    labels = args.labels or [None] * len(args.bags)
+    try:
+        runs = [load_bag_run(bag, label, args.params, **overrides)
+                for bag, label in zip(args.bags, labels)]
+        result = analyze_runs(runs, args.out, args.settle, baseline=args.baseline,
+                              figures=not args.no_figures,
+                              title="Analysis of " + ", ".join(str(b) for b in args.bags))
+    except (AnalysisError, BagError, DeltaSimError, ValueError, KeyError) as error:
+        print(f"[analyze] refused: {error}", file=sys.stderr)
+        return 2
+    print(format_table(result))
+    print(f"[analyze] wrote {result['report']}, {result['json']}"
+          + (f" and {len(result['figures'])} figure(s) in {args.out}" if result["figures"]
+             else ""))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        print(f"[analyze] wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,707 @@
+"""A run: the time series of one closed-loop run on the control grid, from a bag or offline.
+
+Grid. Step k of a run is the time t_k = k h at which the plant sampled the state. A bag is put
+on that grid by header stamp: the grid is the sorted set of distinct /joint_states stamps, and
+every other stamped message (reference, effort commands, observer states, disturbance) goes to
+the row whose stamp equals its own exactly (in lockstep every topic carries one message per
+step with the step's stamp; DESIGN.md "Time and the control loop"). A step with no message on a
+topic leaves NaN in that topic's columns; repeated stamps keep the first message and are counted.
+
+Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
+
+    t            (n,) step times t_k [s]
+    q, qd        joint angle [rad] and rate [rad/s]. From a bag: /joint_states position (the
+                 MEASURED angle: the true one when the sensor model is off) and velocity (true).
+                 Offline: the true state (``ClosedLoopResult.q``), as scripts/simulate uses.
+    q_ref, qd_ref, qdd_ref   /joint_reference point 0 (positions, velocities, accelerations)
+    command      u_k: the torque the controller computed at t_k (/jointN/effort_command effort)
+    applied      the torque the plant applied over [t_{k-1}, t_k) (/joint_states effort; offline
+                 sat(u_{k-1}), 0 at k = 0): the input the observer saw before its step k
+    disturbance  injected d(t_k) (/plant/disturbance effort); NaN if not recorded
+    estimate     z3_k / b0: the observer's total-disturbance estimate as an equivalent torque
+                 (/jointN/eso_state effort; offline observer[:, :, 2] / b0); NaN for PID
+
+:class:`RunInfo` carries what the numbers need besides the series (robot model, torque limit,
+b0, entry time, control period), each with a sentence saying where it came from. For a bag it
+is read from the node parameter files the bring-up writes next to the bag
+(``RUN_DIR/params/{plant,trajectory,jointN_controller}.yaml``, bag in ``RUN_DIR/NAME``), from
+explicit overrides, else from defaults that the report names.
+
+:class:`LoopTiming` is what a bag shows of the loop timing (the wall-clock command age is not in
+a bag): per joint the effort messages per step, steps without one, repeated stamps; stamp gaps
+of /joint_states; and the applied-versus-commanded check: the plant applied over
+[t_k, t_{k+1}) the torque it reports in /joint_states at t_{k+1}; it is "fresh" when it equals
+sat(u_k) (the command answering state k), "stale" when it equals an earlier command sat(u_j),
+j < k (age k - j steps), "unmatched" when it equals no command of the last ``max_age_steps``;
+a step whose command u_k is not in the bag is not judged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from delta_sim.closed_loop import ClosedLoopResult
+from delta_analysis.errors import AnalysisError
+from delta_sim.kinematics import DeltaKinematics
+from delta_sim.params import DEFAULT_ROBOT_YAML, RobotParams, load_robot_params
+from delta_sim.plant_setup import JOINTS, build_plant
+
+__all__ = ["AnalysisError", "RunInfo", "Run", "LoopTiming", "JointTiming",
+           "DEFAULT_TORQUE_LIMIT_NM", "DEFAULT_SETTLE_S", "PLANT", "TRAJECTORY",
+           "controller_fqn", "find_params_dir", "load_params_dir", "resolve_info",
+           "entry_time_from_parameters", "run_from_closed_loop", "load_bag_run",
+           "loop_timing", "plant_log_timing"]
+
+PLANT = "/plant"
+TRAJECTORY = "/trajectory"
+DEFAULT_TORQUE_LIMIT_NM = 300.0
+"""Torque limit [N m] assumed when neither parameters nor an override give one."""
+DEFAULT_SETTLE_S = 1.0
+"""Settling window [s] when the trajectory's entry time cannot be recovered."""
+
+STATE_TOPIC = "/joint_states"
+REFERENCE_TOPIC = "/joint_reference"
+PLATFORM_REFERENCE_TOPIC = "/platform_reference"
+DISTURBANCE_TOPIC = "/plant/disturbance"
+
+
+def controller_fqn(joint: str) -> str:
+    """Fully qualified name of a joint's controller node, e.g. ``/joint1/controller``."""
+    return f"/{joint}/controller"
+
+
+def effort_topic(joint: str) -> str:
+    """The joint's effort-command topic, e.g. ``/joint1/effort_command``."""
+    return f"/{joint}/effort_command"
+
+
+def eso_topic(joint: str) -> str:
+    """The joint's observer-state topic, e.g. ``/joint1/eso_state``."""
+    return f"/{joint}/eso_state"
+
+
+# --------------------------------------------------------------------------------------
+# What the numbers need besides the series
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RunInfo:
+    """Context of a run; every ``*_source`` is a short phrase for the report."""
+
+    label: str
+    source: str                          # "bag PATH" or "offline"
+    controller: str                      # ladrc | pid | unknown
+    mode: str                            # lockstep | realtime | offline | unknown
+    control_period_s: float              # h [s], > 0
+    robot: RobotParams                   # the true robot (payload included)
+    robot_source: str
+    torque_limit_nm: float               # limit for the saturation time [N m], > 0
+    torque_limit_source: str
+    plant_torque_limit_nm: float         # the plant's clip [N m] (applied = clip(u))
+    b0: np.ndarray | None                # (3,) observer input gain [rad/s^2 per N m], or None
+    b0_source: str
+    entry_time_s: float | None           # trajectory entry (blend) time [s], or None
+    entry_source: str
+    q_is_measured: bool                  # q is the sensor reading (bag) rather than the truth
+    parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.control_period_s) and self.control_period_s > 0.0):
+            raise AnalysisError(f"control_period_s must be > 0 s, got {self.control_period_s}")
+        for name in ("torque_limit_nm", "plant_torque_limit_nm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise AnalysisError(f"{name} must be a finite torque > 0 N m, got {value}")
+        if self.b0 is not None:
+            b0 = np.asarray(self.b0, dtype=float)
+            if b0.shape != (3,) or not np.all(np.isfinite(b0) & (b0 > 0.0)):
+                raise AnalysisError(f"b0 must be 3 finite values > 0 rad/s^2 per N m, got "
+                                  f"{self.b0!r}")
+            object.__setattr__(self, "b0", b0)
+        if self.entry_time_s is not None and not (math.isfinite(self.entry_time_s)
+                                                  and self.entry_time_s >= 0.0):
+            raise AnalysisError(f"entry_time_s must be >= 0 s, got {self.entry_time_s}")
+
+    @property
+    def kinematics(self) -> DeltaKinematics:
+        return DeltaKinematics(self.robot)
+
+
+def find_params_dir(bag_path: str | Path) -> Path | None:
+    """The bring-up's parameter directory of a bag: ``BAG/params`` or ``BAG/../params``."""
+    bag = Path(bag_path)
+    base = bag if bag.is_dir() else bag.parent
+    for candidate in (base / "params", base.parent / "params"):
+        if (candidate / "plant.yaml").is_file():
+            return candidate
+    return None
+
+
+def load_params_dir(directory: str | Path) -> dict[str, dict[str, Any]]:
+    """Node parameters by fully qualified name from every ``*.yaml`` (ros__parameters form)."""
+    out: dict[str, dict[str, Any]] = {}
+    for path in sorted(Path(directory).glob("*.yaml")):
+        try:
+            document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        except (OSError, yaml.YAMLError) as error:
+            raise AnalysisError(f"cannot read parameter file {path}: {error}") from error
+        if not isinstance(document, dict):
+            raise AnalysisError(f"{path}: expected '<node>: ros__parameters: ...'")
+        for node, block in document.items():
+            if isinstance(block, dict) and isinstance(block.get("ros__parameters"), dict):
+                name = node if str(node).startswith("/") else f"/{node}"
+                out[name] = dict(block["ros__parameters"])
+    return out
+
+
+def _default_trajectories_yaml() -> Path:
+    """config/trajectories.yaml: beside robot.yaml (source tree), else delta_trajectory's share."""
+    beside = Path(DEFAULT_ROBOT_YAML).parent / "trajectories.yaml"
+    if beside.is_file():
+        return beside
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        candidate = Path(prefix) / "share" / "delta_trajectory" / "config" / "trajectories.yaml"
+        if prefix and candidate.is_file():
+            return candidate
+    return beside
+
+
+def entry_time_from_parameters(parameters: Mapping[str, Mapping[str, Any]]
+                               ) -> tuple[float | None, str]:
+    """(entry time [s] or None, where it came from) from the trajectory node's parameters.
+
+    ``entry_time_s >= 0`` in the node's parameters wins; otherwise the entry of the named
+    trajectory in its ``trajectories_config`` (default: config/trajectories.yaml beside
+    robot.yaml, else the installed share/delta_trajectory/config). Read as plain YAML: delta_sim
+    does not depend on delta_trajectory.
+    """
+    values = parameters.get(TRAJECTORY)
+    if not values:
+        return None, "no trajectory parameters"
+    name = str(values.get("trajectory", "figure8"))
+    override = float(values.get("entry_time_s", -1.0))
+    if override >= 0.0:
+        return override, f"entry time of trajectory '{name}' ({override:g} s, node parameter)"
+    path = Path(values.get("trajectories_config") or _default_trajectories_yaml())
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        entry = float(document["trajectories"][name]["entry_time_s"])
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return None, f"entry time of '{name}' not found in {path}"
+    return entry, f"entry time of trajectory '{name}' ({entry:g} s, {path.name})"
+
+
+def _per_joint(value: float | Sequence[float] | None, what: str) -> np.ndarray | None:
+    if value is None:
+        return None
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.shape == (1,):
+        arr = np.repeat(arr, 3)
+    if arr.shape != (3,):
+        raise AnalysisError(f"{what}: give one value or three, got {value!r}")
+    return arr
+
+
+def resolve_info(label: str, source: str, parameters: Mapping[str, Mapping[str, Any]] | None,
+                 *, mode: str | None = None, controller: str | None = None,
+                 control_period_s: float | None = None, robot: RobotParams | None = None,
+                 robot_config: str | Path | None = None, payload_kg: float | None = None,
+                 torque_limit_nm: float | None = None, b0: float | Sequence[float] | None = None,
+                 entry_time_s: float | None = None, q_is_measured: bool = False,
+                 has_observer: bool | None = None) -> RunInfo:
+    """A :class:`RunInfo` from node parameters (may be None or partial) and overrides.
+
+    Precedence for each item: the explicit argument, then the parameters (/plant: robot file,
+    payload, mode, period; /jointN/controller: b0, torque limit, controller type; /trajectory:
+    entry time), then a default (robot.yaml with its own payload, 300 N m, no b0, no entry
+    time). The torque limit is the smaller of the plant's and the controllers', as
+    scripts/simulate takes it.
+    """
+    parameters = dict(parameters or {})
+    plant_values = parameters.get(PLANT)
+    controllers = [parameters.get(controller_fqn(j)) for j in JOINTS]
+    have_controllers = all(c is not None for c in controllers)
+
+    if robot is not None:
+        robot_source = "given"
+    elif robot_config is not None or plant_values is None:
+        robot = load_robot_params(robot_config)
+        if payload_kg is not None and payload_kg >= 0.0:
+            robot = robot.with_payload(payload_kg)
+        robot_source = (f"{robot_config or DEFAULT_ROBOT_YAML}, payload "
+                        f"{robot.payload_mass_kg:g} kg"
+                        + ("" if plant_values is not None or robot_config is not None
+                           else " (no plant parameters)"))
+    else:
+        values = dict(plant_values)
+        if payload_kg is not None:
+            values["payload_kg"] = payload_kg
+        robot = build_plant(values).robot
+        robot_source = (f"plant parameters ({Path(values.get('robot_config') or DEFAULT_ROBOT_YAML).name}"
+                        f", payload {robot.payload_mass_kg:g} kg)")
+    plant_limit = float(robot.torque_limit_nm)
+
+    if torque_limit_nm is not None:
+        limit, limit_source = float(torque_limit_nm), "given"
+    elif plant_values is not None or have_controllers:
+        limits = [plant_limit] if plant_values is not None else []
+        limits += [float(c["torque_limit_nm"]) for c in controllers
+                   if c is not None and "torque_limit_nm" in c]
+        limit = min(limits) if limits else plant_limit
+        limit_source = "min of plant and controller limits (parameters)"
+    elif robot_config is not None:
+        limit, limit_source = plant_limit, "robot file"
+    else:
+        limit, limit_source = DEFAULT_TORQUE_LIMIT_NM, f"default {DEFAULT_TORQUE_LIMIT_NM:g} N m"
+
+    types = {str(c.get("controller_type")) for c in controllers if c is not None}
+    if controller is None:
+        if len(types) == 1:
+            controller = types.pop()
+        elif has_observer is not None:
+            controller = "ladrc" if has_observer else "unknown"
+        else:
+            controller = "unknown"
+
+    b0_arr = _per_joint(b0, "b0")
+    if b0_arr is not None:
+        b0_source = "given"
+    elif have_controllers and all("b0" in c for c in controllers):
+        b0_arr = np.array([float(c["b0"]) for c in controllers])
+        b0_source = "controller parameters"
+    else:
+        b0_source = "unknown (no controller parameters; pass b0)"
+
+    if entry_time_s is not None:
+        entry, entry_source = float(entry_time_s), "given"
+    else:
+        entry, entry_source = entry_time_from_parameters(parameters)
+
+    if control_period_s is None:
+        for values in (plant_values, *controllers, parameters.get(TRAJECTORY)):
+            if values and "control_period_s" in values:
+                control_period_s = float(values["control_period_s"])
+                break
+        else:
+            control_period_s = 1e-3
+    if mode is None:
+        mode = str(plant_values.get("mode", "lockstep")) if plant_values else "unknown"
+    return RunInfo(label=label, source=source, controller=controller, mode=mode,
+                   control_period_s=float(control_period_s), robot=robot,
+                   robot_source=robot_source, torque_limit_nm=limit,
+                   torque_limit_source=limit_source, plant_torque_limit_nm=plant_limit,
+                   b0=b0_arr, b0_source=b0_source, entry_time_s=entry,
+                   entry_source=entry_source, q_is_measured=q_is_measured,
+                   parameters=parameters)
+
+
+# --------------------------------------------------------------------------------------
+# Loop timing as a bag shows it
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JointTiming:
+    """One joint's effort stream against the state grid (see the module docstring)."""
+
+    messages: int                  # /jointN/effort_command messages in the bag
+    steps_without: int             # grid steps with no effort stamped t_k
+    repeated: int                  # messages beyond the first with the same stamp
+    unknown_stamps: int            # efforts whose stamp is no state stamp
+    receive_delay_median_s: float  # median of log time - stamp [s] (NaN: clocks not comparable)
+    receive_delay_max_s: float
+    fresh: int                     # steps whose applied torque is sat(u_k)
+    stale: int                     # ... an earlier command sat(u_j), j < k
+    unmatched: int                 # ... no command of the last max_age_steps steps
+    stale_age_mean_steps: float    # mean k - j over the stale steps (NaN if none)
+    stale_age_max_steps: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class LoopTiming:
+    """What the bag shows of the loop timing (the wall-clock command age is not recorded)."""
+
+    state_messages: int            # /joint_states messages
+    steps: int                     # distinct state stamps (grid rows)
+    repeated_states: int           # state messages beyond the first per stamp
+    stamp_gaps: int                # consecutive state stamps more than 1.5 h apart
+    max_stamp_gap_s: float         # largest interval between consecutive state stamps [s]
+    effort_messages_per_step: float  # all joints' efforts / (3 steps); 1 in a clean lockstep run
+    joints: Mapping[str, JointTiming]
+
+    @property
+    def fresh_fraction(self) -> float:
+        checked = sum(j.fresh + j.stale + j.unmatched for j in self.joints.values())
+        return sum(j.fresh for j in self.joints.values()) / checked if checked else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {k: v for k, v in self.__dict__.items() if k != "joints"}
+        out["fresh_fraction"] = self.fresh_fraction
+        out["stale_steps"] = sum(j.stale for j in self.joints.values())
+        out["unmatched_steps"] = sum(j.unmatched for j in self.joints.values())
+        out["steps_without_effort"] = sum(j.steps_without for j in self.joints.values())
+        stale = [j for j in self.joints.values() if j.stale]
+        out["stale_age_mean_steps"] = (sum(j.stale_age_mean_steps * j.stale for j in stale)
+                                       / sum(j.stale for j in stale) if stale else math.nan)
+        out["stale_age_max_steps"] = (max(j.stale_age_max_steps for j in stale) if stale
+                                      else math.nan)
+        out["joints"] = {name: j.to_dict() for name, j in self.joints.items()}
+        return out
+
+
+_PLANT_TIMING = "realtime loop timing: "
+
+
+def plant_log_timing(bag_path: str | Path) -> dict[str, Any] | None:
+    """The realtime plant's own timing summary from the bring-up's log beside a bag, or None.
+
+    Looks for ``logs/plant.log`` in the bag's run directory (``BAG/..``) and returns the JSON
+    of its last ``realtime loop timing:`` line (command age percentiles [us], deadline-miss
+    rate; :class:`delta_sim.realtime_stats.LoopTimingStats`).
+    """
+    bag = Path(bag_path)
+    base = bag if bag.is_dir() else bag.parent
+    for log in (base / "logs" / "plant.log", base.parent / "logs" / "plant.log"):
+        if not log.is_file():
+            continue
+        found = None
+        for line in log.read_text(errors="replace").splitlines():
+            at = line.find(_PLANT_TIMING)
+            if at >= 0:
+                try:
+                    found = json.loads(line[at + len(_PLANT_TIMING):])
+                except json.JSONDecodeError:
+                    continue
+        if isinstance(found, dict):
+            return {"file": str(log), **found}
+    return None
+
+
+def _match_applied(applied: np.ndarray, command: np.ndarray, limit: float,
+                   max_age_steps: int) -> tuple[int, int, int, list[int]]:
+    """(fresh, stale, unmatched, ages) of one joint: applied[k+1] against sat(command[j<=k])."""
+    sat = np.clip(command, -limit, limit)
+    fresh = stale = unmatched = 0
+    ages: list[int] = []
+    for k in range(len(applied) - 1):
+        a = applied[k + 1]
+        if not (math.isfinite(a) and math.isfinite(sat[k])):
+            continue                     # no applied torque or no command u_k in the bag
+        if sat[k] == a:
+            fresh += 1
+            continue
+        lo = max(0, k - max_age_steps)
+        hits = np.flatnonzero(sat[lo:k] == a)
+        if hits.size:
+            stale += 1
+            ages.append(k - (lo + int(hits[-1])))
+        else:
+            unmatched += 1
+    return fresh, stale, unmatched, ages
+
+
+def loop_timing(grid_ns: np.ndarray, state_count: int, period_s: float,
+                efforts: Mapping[str, tuple[np.ndarray, np.ndarray]], command: np.ndarray,
+                applied: np.ndarray, plant_limit_nm: float, max_age_steps: int = 1000
+                ) -> LoopTiming:
+    """Loop timing from the stamps of a bag (module docstring).
+
+    Parameters
+    ----------
+    grid_ns : (n,) int64
+        Distinct /joint_states stamps [ns], sorted.
+    state_count : int
+        Number of /joint_states messages (repeats included).
+    period_s : float
+        Control period h [s].
+    efforts : mapping joint -> (stamp_ns (m,), log_time_ns (m,))
+        Every effort message's stamp and receive time.
+    command, applied : (n, 3)
+        Commands on the grid and the applied torques reported in /joint_states.
+    plant_limit_nm : float
+        The plant's clip [N m].
+    """
+    steps = int(len(grid_ns))
+    gaps = np.diff(grid_ns) * 1e-9 if steps > 1 else np.zeros(0)
+    per_joint: dict[str, JointTiming] = {}
+    total = 0
+    for i, joint in enumerate(JOINTS):
+        stamps, logs = efforts.get(joint, (np.zeros(0, np.int64), np.zeros(0, np.int64)))
+        total += len(stamps)
+        unique, first = np.unique(stamps, return_index=True)
+        known = np.isin(unique, grid_ns)
+        delay = (logs[first] - stamps[first]) * 1e-9 if len(stamps) else np.zeros(0)
+        # a sim-time recording has log times on the stamps' clock; a wall-clock one does not
+        comparable = delay.size and np.median(np.abs(delay)) < 1e3
+        fresh, stale, unmatched, ages = _match_applied(applied[:, i], command[:, i],
+                                                       plant_limit_nm, max_age_steps)
+        per_joint[joint] = JointTiming(
+            messages=int(len(stamps)), steps_without=int(steps - np.count_nonzero(known)),
+            repeated=int(len(stamps) - len(unique)), unknown_stamps=int(np.count_nonzero(~known)),
+            receive_delay_median_s=float(np.median(delay)) if comparable else math.nan,
+            receive_delay_max_s=float(np.max(delay)) if comparable else math.nan,
+            fresh=fresh, stale=stale, unmatched=unmatched,
+            stale_age_mean_steps=float(np.mean(ages)) if ages else math.nan,
+            stale_age_max_steps=int(max(ages)) if ages else 0)
+    return LoopTiming(state_messages=int(state_count), steps=steps,
+                      repeated_states=int(state_count - steps),
+                      stamp_gaps=int(np.count_nonzero(gaps > 1.5 * period_s)),
+                      max_stamp_gap_s=float(gaps.max()) if gaps.size else 0.0,
+                      effort_messages_per_step=total / (3 * steps) if steps else math.nan,
+                      joints=per_joint)
+
+
+# --------------------------------------------------------------------------------------
+# The run
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Run:
+    """One run on its control grid (module docstring lists the columns and their sources)."""
+
+    info: RunInfo
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    command: np.ndarray
+    applied: np.ndarray
+    disturbance: np.ndarray
+    estimate: np.ndarray
+    timing: LoopTiming | None = None
+    notes: tuple[str, ...] = ()
+    plant_log: Mapping[str, Any] | None = None   # realtime plant's own timing summary, if found
+
+    def __post_init__(self) -> None:
+        n = len(self.t)
+        if n < 2:
+            raise AnalysisError(f"run '{self.info.label}': needs at least 2 samples, has {n}")
+        for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "command", "applied",
+                     "disturbance", "estimate"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != (n, 3):
+                raise AnalysisError(f"run '{self.info.label}': {name} has shape {value.shape}, "
+                                    f"expected ({n}, 3)")
+            object.__setattr__(self, name, value)
+
+    @property
+    def label(self) -> str:
+        return self.info.label
+
+    @property
+    def has_estimate(self) -> bool:
+        return bool(np.any(np.isfinite(self.estimate)))
+
+    @property
+    def has_disturbance(self) -> bool:
+        return bool(np.any(np.isfinite(self.disturbance)))
+
+    def with_label(self, label: str) -> "Run":
+        return replace(self, info=replace(self.info, label=label))
+
+    def platform(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p, p_ref): FK of q and of q_ref [m], (n, 3) each, NaN rows where FK fails."""
+        from delta_analysis.metrics import forward_many
+        kin = self.info.kinematics
+        return forward_many(kin, self.q), forward_many(kin, self.q_ref)
+
+
+def run_from_closed_loop(result: ClosedLoopResult, label: str,
+                         parameters: Mapping[str, Mapping[str, Any]] | None = None,
+                         **overrides: Any) -> Run:
+    """A :class:`Run` of an offline result (``delta_compose.run_offline``).
+
+    Parameters
+    ----------
+    result : ClosedLoopResult
+    label : str
+        Name in tables and legends.
+    parameters : mapping, optional
+        The node parameters the run was built from (``delta_compose.node_parameters``): they
+        give the robot, torque limit, b0 and entry time as for a bag.
+    **overrides
+        Keyword arguments of :func:`resolve_info` (robot, torque_limit_nm, b0, entry_time_s,
+        controller, ...).
+
+    Notes
+    -----
+    q is the true state; ``applied`` is sat(u_{k-1}) with the plant's limit (0 at k = 0);
+    ``estimate`` is observer z3 / b0 when the controllers exposed their observer and b0 is
+    known.
+    """
+    h = float(np.median(np.diff(result.t))) if len(result.t) > 1 else 1e-3
+    has_observer = bool(np.any(np.isfinite(result.observer[:, :, 2])))
+    overrides.setdefault("control_period_s", h)
+    overrides.setdefault("mode", "offline")
+    info = resolve_info(label, "offline", parameters, has_observer=has_observer, **overrides)
+    command = np.asarray(result.command, dtype=float)
+    applied = np.zeros_like(command)
+    applied[1:] = np.clip(np.where(np.isfinite(command[:-1]), command[:-1], 0.0),
+                          -info.plant_torque_limit_nm, info.plant_torque_limit_nm)
+    notes = []
+    if has_observer and info.b0 is not None:
+        estimate = result.observer[:, :, 2] / info.b0
+    else:
+        estimate = np.full_like(command, np.nan)
+        if has_observer:
+            notes.append("observer state recorded but b0 unknown: no disturbance estimate")
+    return Run(info=info, t=np.asarray(result.t, dtype=float), q=result.q, qd=result.qd,
+               q_ref=result.q_ref, qd_ref=result.qd_ref, qdd_ref=result.qdd_ref,
+               command=command, applied=applied, disturbance=result.disturbance,
+               estimate=estimate, notes=tuple(notes + [f"fault: {f}" for f in result.faults[:3]]))
+
+
+def _first_by_stamp(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct stamps sorted, index of the first message of each)."""
+    order = np.argsort(stamp_ns, kind="stable")
+    unique, first = np.unique(stamp_ns[order], return_index=True)
+    return unique, order[first]
+
+
+def _on_grid(grid_ns: np.ndarray, stamp_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Rows of ``values`` placed on the grid by exact stamp (first message wins; NaN if none)."""
+    values = np.asarray(values, dtype=float)
+    out = np.full((len(grid_ns),) + values.shape[1:], np.nan)
+    if len(stamp_ns) == 0:
+        return out
+    unique, first = _first_by_stamp(stamp_ns)
+    pos = np.searchsorted(grid_ns, unique)
+    ok = (pos < len(grid_ns)) & (grid_ns[np.minimum(pos, len(grid_ns) - 1)] == unique)
+    out[pos[ok]] = values[first[ok]]
+    return out
+
+
+def _columns(names: Sequence[str], values: np.ndarray, wanted: Sequence[str]) -> np.ndarray:
+    """(N, 3) columns of ``values`` in the order of ``wanted`` (by name when names match)."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2:
+        return np.full((len(values), 3), np.nan)
+    names = list(names)
+    if all(w in names for w in wanted):
+        idx = [names.index(w) for w in wanted]
+    else:
+        idx = list(range(3))
+    out = np.full((values.shape[0], 3), np.nan)
+    for c, j in enumerate(idx):
+        if j < values.shape[1]:
+            out[:, c] = values[:, j]
+    return out
+
+
+def load_bag_run(path: str | Path, label: str | None = None,
+                 params_dir: str | Path | None = None, **overrides: Any) -> Run:
+    """Read a bag (directory or .mcap) into a :class:`Run` on its state grid.
+
+    Parameters
+    ----------
+    path : str or Path
+        The bag.
+    label : str, optional
+        Name in tables and legends; default: the bag directory's name.
+    params_dir : str or Path, optional
+        Directory of node parameter files; default :func:`find_params_dir` (none found: the
+        defaults of :func:`resolve_info`).
+    **overrides
+        Keyword arguments of :func:`resolve_info` (torque_limit_nm, b0, entry_time_s,
+        robot_config, payload_kg, ...).
+
+    Raises
+    ------
+    AnalysisError
+        No /joint_states or /joint_reference, or no message on them.
+    """
+    from delta_bag import BagError, open_bag, read_bag
+
+    path = Path(path)
+    label = label or (path.name if path.is_dir() else path.stem)
+    try:
+        types = open_bag(path).topic_types()
+    except (BagError, OSError) as error:
+        raise AnalysisError(f"cannot open bag {path}: {error}") from error
+    missing = [t for t in (STATE_TOPIC, REFERENCE_TOPIC) if t not in types]
+    if missing:
+        raise AnalysisError(f"bag {path} has no {', '.join(missing)} (topics: {sorted(types)})")
+    wanted = [STATE_TOPIC, REFERENCE_TOPIC, DISTURBANCE_TOPIC,
+              *(effort_topic(j) for j in JOINTS), *(eso_topic(j) for j in JOINTS)]
+    try:
+        data = read_bag(path, [t for t in wanted if t in types])
+    except (BagError, OSError) as error:
+        raise AnalysisError(f"cannot read bag {path}: {error}") from error
+
+    state = data[STATE_TOPIC]
+    if len(state) == 0:
+        raise AnalysisError(f"bag {path}: /joint_states holds no message")
+    grid, first = _first_by_stamp(state["stamp_ns"])
+    names = state["name"]
+    q = _columns(names, state["position"][first], JOINTS)
+    qd = _columns(names, state["velocity"][first], JOINTS)
+    applied = _columns(names, state["effort"][first], JOINTS)
+    ref = data[REFERENCE_TOPIC]
+    ref_names = ref["joint_names"] if len(ref) else list(JOINTS)
+    q_ref, qd_ref, qdd_ref = (_on_grid(grid, ref["stamp_ns"],
+                                       _columns(ref_names, ref[key], JOINTS))
+                              for key in ("positions", "velocities", "accelerations"))
+    if DISTURBANCE_TOPIC in data and len(data[DISTURBANCE_TOPIC]):
+        dist = data[DISTURBANCE_TOPIC]
+        disturbance = _on_grid(grid, dist["stamp_ns"], _columns(dist["name"], dist["effort"], JOINTS))
+    else:
+        disturbance = np.full((len(grid), 3), np.nan)
+
+    command = np.full((len(grid), 3), np.nan)
+    estimate = np.full((len(grid), 3), np.nan)
+    efforts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    has_observer = False
+    for i, joint in enumerate(JOINTS):
+        topic = effort_topic(joint)
+        if topic in data and len(data[topic]):
+            msg = data[topic]
+            command[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
+            efforts[joint] = (msg["stamp_ns"], msg["log_time_ns"])
+        topic = eso_topic(joint)
+        if topic in data and len(data[topic]):
+            msg = data[topic]
+            estimate[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
+            has_observer = True
+
+    t = grid * 1e-9
+    h_stamps = float(np.median(np.diff(grid))) * 1e-9 if len(grid) > 1 else 1e-3
+    if params_dir is None:
+        params_dir = find_params_dir(path)
+    parameters = load_params_dir(params_dir) if params_dir is not None else {}
+    if not parameters:
+        overrides.setdefault("control_period_s", h_stamps)
+    info = resolve_info(label, f"bag {path}", parameters, has_observer=has_observer,
+                        q_is_measured=True, **overrides)
+    notes = []
+    if params_dir is None:
+        notes.append("no parameter files found beside the bag: defaults used")
+    else:
+        notes.append(f"parameters from {params_dir}")
+    if has_observer and info.b0 is None:
+        notes.append("observer estimate recorded but b0 unknown: no comparison with the true "
+                     "total disturbance (give b0, e.g. analyze --b0)")
+    for i, joint in enumerate(JOINTS):
+        missing_u = np.flatnonzero(~np.isfinite(command[:, i]))
+        if missing_u.size == 1 and missing_u[0] == len(grid) - 1:
+            notes.append(f"{joint}: the final step's effort (computed after the plant's last "
+                         "step, never applied) is not in the bag")
+        elif missing_u.size:
+            notes.append(f"{joint}: {missing_u.size} step(s) without an effort command, first "
+                         f"at t = {t[missing_u[0]]:.4f} s")
+    if not np.all(np.isfinite(q_ref).all(axis=1)):
+        missing_ref = int(np.count_nonzero(~np.isfinite(q_ref).all(axis=1)))
+        notes.append(f"{missing_ref} step(s) without a reference")
+    timing = loop_timing(grid, len(state), info.control_period_s, efforts, command, applied,
+                         info.plant_torque_limit_nm)
+    return Run(info=info, t=t, q=q, qd=qd, q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref,
+               command=command, applied=applied, disturbance=disturbance, estimate=estimate,
+               timing=timing, notes=tuple(notes), plant_log=plant_log_timing(path))

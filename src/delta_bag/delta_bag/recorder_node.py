@@ -1,0 +1,338 @@
+"""Recorder node: writes the project's topics to a rosbag2 bag (Jazzy layout, storage mcap).
+
+``ros2 run delta_bag record --ros-args -p output:=DIR [-p topics:="['/a', '/b']"]``
+
+Per topic, as ``ros2 bag record`` does it:
+
+- a raw (serialized) subscription: the CDR bytes go straight into the bag
+  (:class:`delta_bag.BagWriter`), no Python message is ever built;
+- requested QoS: keep_last ``queue_depth`` (10000 by default: ten seconds of a 1 kHz topic
+  may wait to be taken before anything is lost, so a recorder starved of CPU for a moment on
+  a loaded machine catches up instead of dropping; the queue costs memory only when it
+  fills), volatile, reliable, except /clock, which starts
+  best-effort (a best-effort subscription matches reliable and best-effort publishers). As soon
+  as publishers show on the graph, and before the topic's first message, the request is
+  adapted to their offers with rosbag2's rule (reliable only if all offer reliable,
+  transient_local only if all offer it): /clock from the plant (reliable) is then recorded
+  reliably too;
+- the topic enters the bag (schema + channel) when its first publisher is seen, or with its
+  first message, carrying the offered QoS of all its publishers then on the graph
+  (``get_publishers_info_by_topic``) and the type hash the graph reports; a topic that never
+  had a publisher is not in the bag (rosbag2 does the same);
+- log time = receive time on the node's clock: simulated time when ``use_sim_time`` is true
+  (the latest /clock value taken, /clock being taken first in every cycle), else the wall
+  clock; publish time = the DDS source timestamp of the message info (wall clock of the
+  publisher's write), exactly as rosbag2 Jazzy stores it.
+
+The loop: one rcl wait set over every subscription (timeout 100 ms); when it wakes, each
+subscription is drained until empty, /clock first. This is what an executor does, minus its
+per-callback overhead, which is what lets one Python process keep up with a dozen 1 kHz topics
+(scripts/bench_recorder measures it). It services only these subscriptions: the node offers no
+parameter services while recording.
+
+Shutdown: SIGINT or SIGTERM set a flag the loop checks after each wake, so a signal never
+interrupts a write; the bag is then closed completely (summary, statistics, metadata.yaml). A
+SIGKILL leaves the file readable up to its last complete chunk; ``ros2 run delta_bag reindex DIR``
+repairs it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import struct
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from delta_bag import BagError, BagWriter, QosProfile, msgdefs
+from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
+from delta_ros.param_spec import ParamSpec
+from delta_ros.params import declare_parameters
+from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
+
+PROJECT_TOPICS: dict[str, str] = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
+    "/platform_reference": "geometry_msgs/msg/PointStamped",
+    **{f"/joint{j}/effort_command": "sensor_msgs/msg/JointState" for j in (1, 2, 3)},
+    **{f"/joint{j}/eso_state": "sensor_msgs/msg/JointState" for j in (1, 2, 3)},
+    "/plant/disturbance": "sensor_msgs/msg/JointState",
+    "/platform_pose": "geometry_msgs/msg/PointStamped",
+    "/robot_markers": "visualization_msgs/msg/MarkerArray",
+}
+"""Every topic of DESIGN.md's table and its type (what the recorder records by default)."""
+
+CLOCK_TOPIC = "/clock"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+WAIT_TIMEOUT_NS = 100_000_000
+
+RECORDER_PARAMETERS = (
+    ParamSpec("output", "", "bag directory to create (must not exist); empty: "
+              "rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
+    ParamSpec("topics", list(PROJECT_TOPICS), "topics to record (names after remapping); a name "
+              "outside the project's table gets its type from the graph"),
+    ParamSpec("queue_depth", 10000, "subscription history depth per topic [messages]", 1,
+              1000000),
+    ParamSpec("storage_preset_profile", "none", "chunk compression, as ros2 bag record's "
+              "--storage-preset-profile", choices=("none", "zstd_fast")),
+    ParamSpec("discovery_period_s", 0.1, "period of the graph poll for publishers [s] (wall "
+              "clock)", 0.01, 10.0),
+)
+
+_TIME_LE = struct.Struct("<iI")
+_TIME_BE = struct.Struct(">iI")
+
+
+def default_output_name(now: datetime | None = None) -> str:
+    """rosbag2's default bag name, ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
+    return (now or datetime.now()).strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+def qos_from_rclpy(profile: QoSProfile) -> QosProfile:
+    """The bag form of an rclpy QoS profile (as the graph reports a publisher's offer)."""
+    def ns(duration: Any) -> int:
+        return max(0, min(int(duration.nanoseconds), INFINITE_NS))
+
+    return QosProfile(history=profile.history.name.lower(), depth=int(profile.depth),
+                      reliability=profile.reliability.name.lower(),
+                      durability=profile.durability.name.lower(),
+                      deadline_ns=ns(profile.deadline), lifespan_ns=ns(profile.lifespan),
+                      liveliness=profile.liveliness.name.lower(),
+                      liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
+                      avoid_ros_namespace_conventions=bool(
+                          profile.avoid_ros_namespace_conventions))
+
+
+def import_message_type(type_name: str) -> type:
+    """The Python class of ``pkg/msg/Type``."""
+    package, namespace, name = msgdefs.split_type_name(type_name)
+    try:
+        return getattr(importlib.import_module(f"{package}.{namespace}"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {type_name} is not installed (no Python module "
+                       f"{package}.{namespace}.{name})") from None
+
+
+def clock_ns_from_cdr(data: bytes) -> int | None:
+    """Nanoseconds of a CDR-serialized rosgraph_msgs/Clock (sec, nanosec after the 4-byte
+    encapsulation header), or None if the buffer is too short or the time negative."""
+    if len(data) < 12:
+        return None
+    sec, nsec = (_TIME_LE if data[1] & 1 else _TIME_BE).unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec if sec >= 0 else None
+
+
+@dataclass
+class _Slot:
+    """One subscribed topic: its subscription and its state in the bag."""
+
+    name: str
+    type_name: str | None
+    recorded: bool = True          # False: only /clock for sim time, not written
+    msg_class: Any = None
+    subscription: Any = None
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    registered: bool = False
+    received: int = 0
+
+
+class RecorderNode(Node):
+    """Raw subscriptions to the recorded topics; :meth:`record` drains them into a BagWriter."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        values = declare_parameters(self, RECORDER_PARAMETERS)
+        topics = list(dict.fromkeys(str(t) for t in values["topics"]))
+        bad = [t for t in topics if not t.startswith("/")]
+        if bad or not topics:
+            raise BagError(f"parameter 'topics' must list absolute topic names, got {topics!r}")
+        self.output = values["output"] or default_output_name()
+        self.queue_depth = int(values["queue_depth"])
+        self.discovery_period_s = float(values["discovery_period_s"])
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        compression = "zstd" if values["storage_preset_profile"] == "zstd_fast" else "none"
+        self.slots: dict[str, _Slot] = {name: _Slot(name, PROJECT_TOPICS.get(name))
+                                        for name in topics}
+        if self.use_sim_time and CLOCK_TOPIC not in self.slots:
+            self.slots[CLOCK_TOPIC] = _Slot(CLOCK_TOPIC, CLOCK_TYPE, recorded=False)
+        if CLOCK_TOPIC in self.slots:   # taken first in every cycle (sim-time log times)
+            self.slots = {CLOCK_TOPIC: self.slots.pop(CLOCK_TOPIC), **self.slots}
+            if self.slots[CLOCK_TOPIC].type_name is None:
+                self.slots[CLOCK_TOPIC].type_name = CLOCK_TYPE
+            self.slots[CLOCK_TOPIC].reliability = "best_effort"
+        self.bag = BagWriter(self.output, compression=compression)
+        self.sim_now_ns = 0
+        for slot in self.slots.values():
+            if slot.type_name is not None:
+                self._subscribe(slot)
+        self.get_logger().info(
+            f"recording {sum(s.recorded for s in self.slots.values())} topics to {self.output} "
+            f"(log time: {'/clock' if self.use_sim_time else 'wall clock'})")
+
+    # -- subscriptions ---------------------------------------------------------------------
+    def _subscribe(self, slot: _Slot) -> None:
+        assert slot.type_name is not None
+        slot.msg_class = import_message_type(slot.type_name)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth,
+                         reliability=ReliabilityPolicy.RELIABLE if slot.reliability == "reliable"
+                         else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL
+                         if slot.durability == "transient_local" else DurabilityPolicy.VOLATILE)
+        old = slot.subscription
+        # The callback is never called: record() takes the messages itself.
+        slot.subscription = self.create_subscription(slot.msg_class, slot.name, _never, qos,
+                                                     raw=True)
+        if old is not None:
+            self.destroy_subscription(old)
+
+    def _discover(self) -> None:
+        """Register topics whose publishers appeared; adapt QoS before the first message."""
+        for slot in self.slots.values():
+            if slot.registered:
+                continue
+            infos = self.get_publishers_info_by_topic(slot.name)
+            if not infos:
+                continue
+            offers = [qos_from_rclpy(i.qos_profile) for i in infos]
+            wanted = adapt_request_to_offers(offers)
+            if slot.type_name is None:
+                slot.type_name = infos[0].topic_type
+                slot.reliability, slot.durability = wanted
+                self._subscribe(slot)
+            elif slot.received == 0 and wanted != (slot.reliability, slot.durability):
+                slot.reliability, slot.durability = wanted
+                self._subscribe(slot)
+            if slot.recorded:
+                self._register(slot, infos)
+            else:
+                slot.registered = True
+
+    def _register(self, slot: _Slot, infos: list | None = None) -> None:
+        """Add the topic to the bag with the offers of the publishers now on the graph."""
+        if infos is None:
+            infos = self.get_publishers_info_by_topic(slot.name)
+        assert slot.type_name is not None
+        offers = [qos_from_rclpy(i.qos_profile) for i in infos if i.topic_type == slot.type_name]
+        type_hash = None
+        for info in infos:
+            text = str(getattr(info, "topic_type_hash", ""))
+            if text.startswith("RIHS01_") and len(text) == 7 + 64:
+                type_hash = text
+                break
+        self.bag.add_topic(slot.name, slot.type_name, offers, type_hash=type_hash)
+        slot.registered = True
+
+    # -- the loop --------------------------------------------------------------------------
+    def record(self, stop: StopFlag) -> None:
+        """Take and write messages until ``stop`` is set (checked after every wake).
+
+        After ``stop``, what the middleware already holds is taken and written too, so a
+        message acknowledged to its publisher before the signal is in the bag.
+        """
+        context = self.context
+        next_discovery = 0.0
+        wait_set = None
+        handles: list[tuple[_Slot, Any, Any]] = []
+        while not stop.is_set():
+            now = time.monotonic()
+            if now >= next_discovery:
+                if any(not s.registered for s in self.slots.values()):
+                    self._discover()
+                next_discovery = now + self.discovery_period_s
+            current = [(s, s.subscription.handle, s.msg_class) for s in self.slots.values()
+                       if s.subscription is not None]
+            if not current:                  # nothing to wait on yet (types from the graph)
+                handles = []
+                time.sleep(WAIT_TIMEOUT_NS / 1e9)
+                continue
+            if wait_set is None or len(current) != len(handles) or any(
+                    a[1] is not b[1] for a, b in zip(current, handles)):
+                handles = current
+                wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
+            wait_set.clear_entities()
+            for _slot, handle, _cls in handles:
+                wait_set.add_subscription(handle)
+            wait_set.wait(WAIT_TIMEOUT_NS)
+            self._drain(handles)
+        self._drain(handles)
+
+    def _drain(self, handles: list[tuple[_Slot, Any, Any]]) -> None:
+        """Take every message waiting on every subscription (in ``handles`` order) and write it."""
+        write = self.bag.write
+        wall_ns = time.time_ns
+        sim = self.use_sim_time
+        for slot, handle, msg_class in handles:
+            take = handle.take_message
+            topic = slot.name
+            is_clock = topic == CLOCK_TOPIC
+            while True:
+                taken = take(msg_class, True)
+                if taken is None:
+                    break
+                data, info = taken
+                if is_clock and sim:
+                    clock = clock_ns_from_cdr(data)
+                    if clock is not None:
+                        self.sim_now_ns = clock
+                if not slot.recorded:
+                    continue
+                if not slot.registered:
+                    self._register(slot)
+                log_ns = self.sim_now_ns if sim else wall_ns()
+                publish_ns = info.get("source_timestamp") or log_ns
+                write(topic, data, log_ns, publish_ns)
+                slot.received += 1
+
+    def close_bag(self) -> None:
+        """Close the bag (complete file and metadata.yaml) and say what it holds."""
+        if self.bag.closed:
+            return
+        metadata = self.bag.close()
+        counts = ", ".join(f"{t.topic_metadata.name}: {t.message_count}"
+                           for t in metadata.topics_with_message_count)
+        print(f"[recorder] closed bag {self.output}: {metadata.message_count} messages "
+              f"({counts})", flush=True)
+
+
+def _never(_message: Any) -> None:   # pragma: no cover - never called, see RecorderNode.record
+    raise AssertionError("the recorder takes messages itself")
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run delta_bag record``: record until SIGINT/SIGTERM, then close the bag."""
+    enable_stack_dumps()
+    node = None
+    code = 0
+    with stop_on_signals() as stop:
+        init_ros(args)
+        try:
+            try:
+                node = RecorderNode()
+            except (ValueError, BagError, OSError) as error:
+                print(f"[refused] {error}", file=sys.stderr, flush=True)
+                return 2
+            node.record(stop)
+        except Exception as error:   # noqa: BLE001 - the bag is still closed below
+            print(f"[recorder] stopped by {error!r}", file=sys.stderr, flush=True)
+            code = 1
+        finally:
+            if node is not None:
+                try:
+                    node.close_bag()
+                finally:
+                    node.destroy_node()
+            rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

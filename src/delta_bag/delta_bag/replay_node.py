@@ -1,0 +1,323 @@
+"""Replay node: publishes a bag's messages again, with their original timing and /clock.
+
+``ros2 run delta_bag replay BAG [--rate R | --stepped] [--topics T ...] [--delay S]
+[--wait-for-subscribers [S]] [--ros-args ...]``
+
+Protocol:
+
+- the bag (a directory, or a bare .mcap; a killed recorder's bag is read up to its last
+  complete chunk) is read in log-time order; message i is published, as the bytes the bag holds
+  (``Publisher.publish(bytes)``), at wall time ``t0 + (log_i - log_0) / R`` (R = ``--rate``,
+  default 1): the original spacing scaled by 1/R. A late message is published at once (no
+  message is skipped);
+- each topic's publisher uses the QoS its original publishers offered (metadata
+  ``offered_qos_profiles``), as ``ros2 bag play`` does: if all offers agree on the policies
+  that decide compatibility (reliability, durability, deadline, liveliness and lease), that
+  profile with keep_last history, depth max(offered depth, 1000); otherwise reliable, volatile;
+- /clock: if the bag holds /clock (and it is selected), it is replayed like any topic;
+  otherwise a /clock (rosgraph_msgs/Clock = the log time) is published, reliable keep_last 100,
+  before each message whose log time is later than the last /clock sent. Nodes with
+  ``use_sim_time`` then run on the bag's time;
+- ``--stepped``: one step at a time, a step being every message of one log time (in the
+  project's bags, one control step: the recorder logs on simulated time). Before each step it
+  asks on standard input: an empty line plays one step, a number N plays N steps, ``c``
+  continues with the timing above (at ``--rate``), ``q`` or the end of input stops. So
+  ``printf '100\n' | ros2 run delta_bag replay BAG --stepped`` plays exactly 100 steps;
+- ``--delay S`` waits S seconds of wall time before the first message (rosbag2's --delay);
+  ``--wait-for-subscribers [S]`` first waits (up to S s, default 10) until every publisher has
+  a matched subscription, so nothing published early is lost to discovery;
+- at the end, waits (up to 5 s) until reliable subscribers acknowledged everything, logs what
+  it published and how late it ran, and exits 0. SIGINT stops it early (exit 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import select
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.utilities import remove_ros_args
+
+from delta_bag import BagError, QosProfile, iter_messages, open_bag
+from delta_bag.qos import INFINITE_NS
+from delta_bag.recorder_node import CLOCK_TOPIC, import_message_type
+from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
+
+MIN_DEPTH = 1000
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+
+def _compatible_same(offers: Sequence[QosProfile]) -> bool:
+    first = offers[0]
+    return all((o.reliability, o.durability, o.deadline_ns, o.liveliness,
+                o.liveliness_lease_duration_ns) ==
+               (first.reliability, first.durability, first.deadline_ns, first.liveliness,
+                first.liveliness_lease_duration_ns) for o in offers)
+
+
+def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
+    """The QoS to replay a topic with, from its recorded offers (see the module docstring)."""
+    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MIN_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+    if not offers or not _compatible_same(offers):
+        return profile
+    offer = offers[0]
+    reliability = {"reliable": ReliabilityPolicy.RELIABLE,
+                   "best_effort": ReliabilityPolicy.BEST_EFFORT}.get(offer.reliability)
+    durability = {"volatile": DurabilityPolicy.VOLATILE,
+                  "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}.get(offer.durability)
+    if reliability is not None:
+        profile.reliability = reliability
+    if durability is not None:
+        profile.durability = durability
+    profile.depth = max(MIN_DEPTH, offer.depth)
+
+    def duration(ns: int) -> Duration | None:
+        return None if ns in (0, INFINITE_NS) else Duration(nanoseconds=ns)
+
+    for name, ns in (("deadline", offer.deadline_ns), ("lifespan", offer.lifespan_ns),
+                     ("liveliness_lease_duration", offer.liveliness_lease_duration_ns)):
+        value = duration(ns)
+        if value is not None:
+            setattr(profile, name, value)
+    if offer.liveliness == "manual_by_topic":
+        profile.liveliness = LivelinessPolicy.MANUAL_BY_TOPIC
+    return profile
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="replay", description="Publish a bag's messages "
+                                     "again with their original timing and /clock.")
+    parser.add_argument("bag", help="bag directory or .mcap file")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="playback rate: 2 plays twice as fast (default 1)")
+    parser.add_argument("--stepped", action="store_true",
+                        help="one step (one log time) at a time, as standard input asks: "
+                        "Enter = 1 step, N = N steps, c = continue timed, q = quit")
+    parser.add_argument("--topics", nargs="+", default=None, help="topics to replay (all)")
+    parser.add_argument("--delay", type=float, default=0.0,
+                        help="wall time to wait before the first message [s]")
+    parser.add_argument("--wait-for-subscribers", type=float, nargs="?", const=10.0,
+                        default=None, metavar="S",
+                        help="wait up to S s (default 10) for a subscriber on every topic")
+    options = parser.parse_args(list(argv))
+    if not options.rate > 0.0 or options.rate > 1e6:
+        parser.error(f"--rate must be in (0, 1e6], got {options.rate}")
+    if options.delay < 0.0:
+        parser.error(f"--delay must be >= 0, got {options.delay}")
+    return options
+
+
+class Stepper:
+    """For --stepped: admits the bag's messages one step (one log time) at a time, asking the
+    input stream before each step how far to go."""
+
+    def __init__(self, stream: Any, stop: StopFlag,
+                 say: Callable[[str], None] = lambda text: print(text, flush=True)) -> None:
+        self.fd = stream.fileno()
+        self.stop = stop
+        self.say = say
+        self.pending = b""                  # read, not yet split into lines
+        self.current: int | None = None     # log time of the step being played
+        self.left = 0                       # steps still to play without asking
+
+    def admit(self, log_time_ns: int) -> str | None:
+        """'step': publish this message now; 'timed': play on with timing; None: stop."""
+        if log_time_ns == self.current:
+            return "step"
+        self.current = log_time_ns
+        if self.left == 0:
+            answer = self.ask(log_time_ns)
+            if answer is None or answer == "timed":
+                return answer
+            self.left = answer
+        self.left -= 1
+        return "step"
+
+    def ask(self, log_time_ns: int) -> int | str | None:
+        self.say(f"[replay] next step t = {log_time_ns / 1e9:.6f} s; "
+                 "Enter: 1 step, N: N steps, c: continue timed, q: quit")
+        while (line := self.read_line()) is not None:
+            text = line.strip().lower()
+            if text == "":
+                return 1
+            if text in ("c", "continue"):
+                return "timed"
+            if text in ("q", "quit"):
+                return None
+            if text.isdecimal() and int(text) > 0:
+                return int(text)
+            self.say(f"[replay] not understood: {line.strip()!r} (Enter, N > 0, c or q)")
+        return None
+
+    def read_line(self) -> str | None:
+        """The next line, or None at the end of input or on stop; polls, so that a signal is
+        noticed while waiting (unbuffered reads: select sees no data a buffer holds)."""
+        while b"\n" not in self.pending:
+            if self.stop.is_set():
+                return None
+            ready, _, _ = select.select([self.fd], [], [], 0.1)
+            if not ready:
+                continue
+            chunk = os.read(self.fd, 4096)
+            if not chunk:
+                if not self.pending:
+                    return None
+                self.pending += b"\n"       # a last line without its newline
+            self.pending += chunk
+        line, self.pending = self.pending.split(b"\n", 1)
+        return line.decode(errors="replace")
+
+
+class ReplayNode(Node):
+    """Publishers for the bag's topics; :meth:`play` publishes the messages."""
+
+    def __init__(self, options: argparse.Namespace) -> None:
+        super().__init__("replay")
+        self.options = options
+        self.input = sys.stdin              # --stepped reads its commands here
+        self.contents = open_bag(options.bag)
+        types = self.contents.topic_types()
+        selected = list(types) if options.topics is None else list(options.topics)
+        unknown = [t for t in selected if t not in types]
+        if unknown:
+            raise BagError(f"topic(s) {unknown} not in bag {options.bag}; topics: "
+                           f"{sorted(types)}")
+        self.selected = selected
+        self.publishers_by_topic: dict[str, Any] = {}
+        for info in self.contents.metadata.topics_with_message_count:
+            meta = info.topic_metadata
+            if meta.name not in selected:
+                continue
+            msg_class = import_message_type(meta.type)
+            self.publishers_by_topic[meta.name] = self.create_publisher(
+                msg_class, meta.name, publisher_qos(meta.offered_qos_profiles))
+        self.clock_from_bag = CLOCK_TOPIC in self.publishers_by_topic
+        self.clock_publisher = None
+        if not self.clock_from_bag:
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_class = Clock
+            self.clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
+
+    def _all_publishers(self) -> list[Any]:
+        extra = [self.clock_publisher] if self.clock_publisher is not None else []
+        return [*self.publishers_by_topic.values(), *extra]
+
+    def wait_for_subscribers(self, timeout_s: float, stop: StopFlag) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in self._all_publishers()):
+                return True
+            stop.wait(0.02)
+        if stop.is_set():
+            return False
+        missing = [p.topic_name for p in self._all_publishers()
+                   if p.get_subscription_count() == 0]
+        self.get_logger().warning(f"no subscriber after {timeout_s} s on {missing}; playing")
+        return False
+
+    def play(self, stop: StopFlag) -> dict[str, Any]:
+        """Publish every selected message on schedule, until the end or ``stop``; returns counts
+        and lateness."""
+        rate = self.options.rate
+        publishers = self.publishers_by_topic
+        clock_pub = self.clock_publisher
+        clock_msg = self.clock_class() if clock_pub is not None else None
+        last_clock = -1
+        first_log = None
+        start = 0.0
+        count = 0
+        worst_late = 0.0
+        complete = False                    # True once every message was published
+        stepper = Stepper(self.input, stop) if self.options.stepped else None
+        played_from = None
+        for message in iter_messages(self.options.bag, self.selected):
+            if played_from is None:
+                played_from = time.monotonic()
+            if stepper is not None:
+                go = stepper.admit(message.log_time_ns)
+                if go is None:
+                    break
+                if go == "timed":
+                    stepper = None              # from here on, timed from this message
+            if stepper is None:
+                if first_log is None:
+                    first_log = message.log_time_ns
+                    start = time.monotonic()
+                due = start + (message.log_time_ns - first_log) / 1e9 / rate
+                ahead = due - time.monotonic()
+                if stop.is_set() or (ahead > 0.0 and stop.wait(ahead)):
+                    break
+                if ahead <= 0.0:
+                    worst_late = max(worst_late, -ahead)
+            elif stop.is_set():
+                break
+            if clock_pub is not None and message.log_time_ns > last_clock:
+                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(message.log_time_ns,
+                                                                      1_000_000_000)
+                clock_pub.publish(clock_msg)
+                last_clock = message.log_time_ns
+            publishers[message.topic].publish(message.data)
+            count += 1
+        else:
+            complete = True
+        elapsed = time.monotonic() - played_from if played_from is not None else 0.0
+        return {"messages": float(count), "elapsed_s": elapsed, "worst_late_s": worst_late,
+                "complete": complete}
+
+    def wait_acked(self, timeout_s: float = 5.0) -> None:
+        for publisher in self._all_publishers():
+            try:
+                publisher.wait_for_all_acked(Duration(seconds=timeout_s))
+            except Exception:   # noqa: BLE001 - best-effort publishers cannot be acked
+                pass
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run delta_bag replay BAG [--rate R | --stepped] [--topics ...]``."""
+    argv = list(sys.argv if args is None else args)
+    options = parse_args(remove_ros_args(argv)[1:])
+    enable_stack_dumps()
+    node = None
+    with stop_on_signals() as stop:
+        init_ros(argv)
+        try:
+            try:
+                node = ReplayNode(options)
+            except (ValueError, BagError, OSError) as error:
+                print(f"[refused] {error}", file=sys.stderr, flush=True)
+                return 2
+            if options.wait_for_subscribers is not None:
+                node.wait_for_subscribers(options.wait_for_subscribers, stop)
+            if options.delay > 0.0:
+                stop.wait(options.delay)
+            stats = node.play(stop)
+            if not stop.is_set():           # a signal means now: no 5 s wait in C code
+                node.wait_acked()
+            clock = "from the bag" if node.clock_from_bag else "from log times"
+            print(f"[replay] {'published' if stats['complete'] else 'stopped early after'} "
+                  f"{int(stats['messages'])} messages of "
+                  f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
+                  f"({'stepped' if options.stepped else f'rate {options.rate}'}, /clock {clock}, "
+                  f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)", flush=True)
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

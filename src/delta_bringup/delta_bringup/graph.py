@@ -1,0 +1,211 @@
+"""Bring-up of the node graph for one scenario: every node its own process, as `ros2 run` starts it.
+
+``run_graph`` writes one ros__parameters file per node (from delta_compose.node_parameters),
+starts the plant, the trajectory node, three controllers (namespaces /joint1../joint3) and,
+when recording, the recorder, all from the colcon install; relays the plant's progress; and
+stops everything cleanly at the end (SIGINT, escalating to SIGTERM and SIGKILL), or as soon as
+any node fails, naming it. Used by scripts/bringup, scripts/experiment, scripts/demo and the
+ROS tests.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+from delta_sim.plant_setup import JOINTS
+from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
+from delta_bringup.scenario import Scenario
+
+_PROGRESS = re.compile(r"progress: (.*)$")
+
+
+@dataclass
+class GraphRun:
+    """Outcome of one bring-up."""
+
+    returncode: int                     # 0: every node finished cleanly
+    run_dir: Path
+    bag_dir: Path | None
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    failure: str = ""                   # what went wrong, naming the node
+    logs: str = ""                      # on failure: the log tails of the failed nodes
+    wall_s: float = 0.0
+
+
+def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
+              record: bool | None = None, env: dict[str, str] | None = None,
+              say: Callable[[str], None] = print, plant_overrides: dict | None = None,
+              node_overrides: dict[str, dict] | None = None,
+              timeout_s: float | None = None,
+              stop: threading.Event | None = None) -> GraphRun:
+    """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
+
+    The graph runs on ``env``'s ROS_DOMAIN_ID if it has one, else on a leased free one.
+    ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
+    were composed from the scenario (tests use them, e.g. a short step timeout). Setting
+    ``stop`` ends the run early (as Ctrl-C does), from another thread.
+    """
+    env = dict(os.environ if env is None else env)
+    if env.get("ROS_DOMAIN_ID"):
+        return _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
+                          node_overrides, timeout_s, stop)
+    with lease_domain_id() as domain:
+        env["ROS_DOMAIN_ID"] = str(domain)
+        return _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
+                          node_overrides, timeout_s, stop)
+
+
+def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides, node_overrides,
+               timeout_s, stop) -> GraphRun:
+    controller = controller or scenario.controller
+    record = scenario.record if record is None else record
+    run_dir = Path(run_dir)
+    params = node_parameters(scenario, controller)
+    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
+    params[TRAJECTORY].update(duration_s=scenario.duration_s)
+    params[PLANT].update(plant_overrides or {})
+    for name, overrides in (node_overrides or {}).items():
+        params[name].update(overrides)
+    # What depends on the recorder goes on the command line, not into the parameter files, so
+    # that the files repeat the run node by node with or without a recorder.
+    recorders = 1 if record else 0
+    def extra(name: str, key: str = "extra_subscribers") -> list[str]:
+        return ["-p", f"{key}:={params[name].pop(key, 0) + recorders}"]
+    plant_extra = extra(PLANT) + ["-p", f"aux_subscribers:={recorders}"]
+    controller_extra = {joint: extra(controller_fqn(joint))
+                        + extra(controller_fqn(joint), "eso_subscribers") for joint in JOINTS}
+    trajectory_extra = ["-p", f"expected_subscribers:={3 + recorders}",
+                        "-p", f"platform_subscribers:={recorders}"]
+    files = {name: write_params_file(run_dir / "params" / (name.strip("/").replace("/", "_")
+                                                            + ".yaml"), name, values)
+             for name, values in params.items()}
+    bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    started = time.monotonic()
+    result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
+    limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
+    with NodeProcesses(run_dir / "logs", env=env) as nodes:
+        if record:
+            nodes.start("recorder", "delta_bag", "record", ros_args=[
+                "-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"])
+        pinning = cpu_plan()
+        for joint in JOINTS:
+            nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
+                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)]),
+                *controller_extra[joint]],
+                cpus=pinning.get(f"{joint}_controller"))
+        # The trajectory node works one step ahead of the plant, off the critical path: it can
+        # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
+        nodes.start("trajectory", "delta_trajectory", "trajectory",
+                    ros_args=["--params-file", str(files[TRAJECTORY]), *trajectory_extra],
+                    niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")))
+        plant = nodes.start("plant", "delta_sim", "plant",
+                            ros_args=["--params-file", str(files[PLANT]), *plant_extra],
+                            cpus=pinning.get("plant"))
+        say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
+            f"{len(nodes.processes)} nodes started (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
+            f"logs in {run_dir / 'logs'}")
+        seen = 0
+        connected = False
+        interrupted = False
+        def interrupt(signum, frame):
+            raise KeyboardInterrupt
+        previous = ({sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+                    if threading.current_thread() is threading.main_thread() else {})
+        try:
+            while True:
+                time.sleep(0.2)
+                lines = plant.log_path.read_text(errors="replace").splitlines()
+                for line in lines[seen:]:
+                    if not connected and "all participants connected" in line:
+                        connected = True
+                        say("[bringup] graph connected; running")
+                    match = _PROGRESS.search(line)
+                    if match:
+                        say(f"[bringup] {match.group(1)}")
+                seen = len(lines)
+                failed = [p for p in nodes.failed() if p is not plant]
+                if failed:
+                    result.failure = ", ".join(f"{p.name} exited with code {p.returncode}"
+                                               for p in failed)
+                    break
+                if plant.returncode is not None:
+                    if plant.returncode != 0:
+                        result.failure = f"plant exited with code {plant.returncode}"
+                    break
+                early = [p for p in nodes.processes if p.returncode is not None]
+                if early:
+                    result.failure = ", ".join(f"{p.name} stopped early" for p in early)
+                    break
+                if stop is not None and stop.is_set():
+                    raise KeyboardInterrupt
+                if time.monotonic() - started > limit:
+                    result.failure = f"run exceeded {limit:.0f} s wall time"
+                    break
+        except KeyboardInterrupt:
+            interrupted = True
+            result.failure = "interrupted (SIGINT or SIGTERM)"
+        finally:
+            # A second Ctrl-C must not cut the stop short (nodes run in their own sessions and
+            # would be orphaned): while stopping, signals only say so.
+            for sig in previous:
+                signal.signal(sig, _say_stopping)
+            try:
+                # The recorder goes last, so that it still takes the answers to the final state.
+                nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
+                result.exit_codes = nodes.stop_all()
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+        bad = {name: code for name, code in result.exit_codes.items() if code != 0}
+        if bad and not result.failure:
+            result.failure = "nodes did not stop cleanly: " + ", ".join(
+                f"{name} exit {code}" for name, code in bad.items())
+        if result.failure:
+            say(f"[bringup] FAILED: {result.failure}")
+            # A node killed at the end of stop_all wrote its threads' stacks first: show them.
+            tails = [f"--- {p.name} (exit {p.returncode}) ---\n{p.log_tail(40 if p.name in bad else 8)}"
+                     for p in nodes.processes if p.name in bad or p is plant]
+            result.logs = "\n".join(tails)
+            say("[bringup] " + result.logs)
+    result.wall_s = time.monotonic() - started
+    result.returncode = 130 if interrupted else (1 if result.failure else 0)
+    return result
+
+
+def _say_stopping(signum, frame) -> None:
+    os.write(sys.stderr.fileno(), b"[bringup] stopping the nodes, one at a time; please wait\n")
+
+
+def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:
+    """CPUs to pin the plant and the controllers to (DELTA_CPU_PINNING=off: none).
+
+    The plant and the controllers take turns on the lockstep critical path (the plant waits for
+    the efforts, the controllers for the state), so giving the plant one CPU and the controllers
+    the others keeps each side's caches warm and stops them from migrating: scripts/bench_graph
+    measured 0.98 against 0.85 unpinned (paired runs, 2 cores). The trajectory node and the
+    recorder stay free.
+    """
+    cpus = sorted(available if available is not None else os.sched_getaffinity(0))
+    if os.environ.get("DELTA_CPU_PINNING", "on") == "off" or len(cpus) < 2:
+        return {}
+    plan = {"plant": {cpus[0]}}
+    rest = cpus[1:]
+    for i, joint in enumerate(JOINTS):
+        plan[f"{joint}_controller"] = {rest[i]} if len(rest) >= len(JOINTS) else set(rest)
+    return plan
+
+
+def default_run_dir(scenario: Scenario, controller: str | None) -> Path:
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    return Path(scenario.output_dir) / f"{scenario.name}-{controller or scenario.controller}-{stamp}"
+

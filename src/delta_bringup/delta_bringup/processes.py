@@ -1,0 +1,209 @@
+"""Starting and stopping node processes the way ``ros2 run`` starts them.
+
+``find_executable(package, name)`` resolves PREFIX/lib/PACKAGE/NAME through the ament index on
+AMENT_PREFIX_PATH (``ament_index_python.get_package_prefix``), exactly what ``ros2 run`` does.
+``NodeProcesses`` starts each node in its own session (process group), sends its output to a log
+file, and stops them all: SIGINT first (the ROS way), then SIGTERM, then SIGKILL after timeouts,
+so no child outlives the group, even when the caller fails; one node at a time (see
+``NodeProcesses.stop_all``). A node that ignores SIGTERM is sent
+``STACK_DUMP_SIGNAL`` before SIGKILL: our nodes answer it by writing every thread's Python stack
+to their log (``delta_ros.run.enable_stack_dumps``), so a hang says where it hung.
+
+``lease_domain_id()`` hands out a ROS_DOMAIN_ID no other run on this machine holds (an
+exclusive lock file per id), so concurrent bring-ups, experiments and tests never share DDS
+traffic.
+
+No rclpy here: this is used by the bring-up script and by the tests.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import yaml
+
+from delta_bringup.errors import ConfigError
+
+
+DOMAIN_LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+
+
+@contextmanager
+def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
+    """Hold a ROS_DOMAIN_ID in [first, last] that no other lease on this machine holds."""
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    for domain in range(first, last + 1):
+        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        try:
+            yield domain
+        finally:
+            handle.close()
+        return
+    raise ConfigError(f"no free ROS_DOMAIN_ID in {first}..{last} (locks in {DOMAIN_LOCK_DIR})")
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """PREFIX/lib/PACKAGE/EXECUTABLE of an installed ament package (as ``ros2 run`` finds it)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise ConfigError(f"package '{package}' not found on AMENT_PREFIX_PATH="
+                          f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}; build the workspace "
+                          "(scripts/setup) and source install/setup.bash") from None
+    path = prefix / "lib" / package / executable
+    if not os.access(path, os.X_OK):
+        raise ConfigError(f"executable '{executable}' not found in package '{package}' ({path})")
+    return path
+
+
+def write_params_file(path: Path, node_fqn: str, parameters: Mapping[str, Any]) -> Path:
+    """Write ``parameters`` for node ``node_fqn`` (e.g. '/joint1/controller') in ros__parameters form."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w") as stream:
+        yaml.safe_dump({node_fqn: {"ros__parameters": dict(parameters)}}, stream, sort_keys=True)
+    return path
+
+
+@dataclass
+class NodeProcess:
+    """One started node: its name, command line, log file and Popen handle."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    popen: subprocess.Popen = field(repr=False)
+
+    @property
+    def returncode(self) -> int | None:
+        return self.popen.poll()
+
+    def log_tail(self, lines: int = 20) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+
+class NodeProcesses:
+    """A set of node processes that are always stopped together (use as a context manager)."""
+
+    def __init__(self, log_dir: Path, env: Mapping[str, str] | None = None) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ if env is None else env)
+        self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self.env.setdefault("PYTHONUNBUFFERED", "1")
+        self.processes: list[NodeProcess] = []
+
+    def __enter__(self) -> "NodeProcesses":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop_all()
+
+    def start(self, name: str, package: str, executable: str, args: Sequence[str] = (),
+              ros_args: Sequence[str] = (), niceness: int = 0,
+              cpus: set[int] | None = None, stdin: Any = subprocess.DEVNULL) -> NodeProcess:
+        """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
+        ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
+        is ``stdin`` (none by default: a node in the background must not read the terminal)."""
+        argv = [str(find_executable(package, executable)), *args]
+        if ros_args:
+            argv += ["--ros-args", *ros_args]
+        log_path = self.log_dir / f"{name}.log"
+        log = log_path.open("wb")
+        try:
+            popen = subprocess.Popen(argv, stdin=stdin, stdout=log, stderr=subprocess.STDOUT,
+                                     env=self.env, start_new_session=True)
+            # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
+            # DDS threads, created later, inherit both.
+            if niceness:
+                os.setpriority(os.PRIO_PROCESS, popen.pid, niceness)
+            if cpus:
+                os.sched_setaffinity(popen.pid, cpus)
+        finally:
+            log.close()
+        process = NodeProcess(name, argv, log_path, popen)
+        self.processes.append(process)
+        return process
+
+    def failed(self) -> list[NodeProcess]:
+        """Processes that have exited with a non-zero code."""
+        return [p for p in self.processes if p.returncode not in (None, 0)]
+
+    def stop_all(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0,
+                 only: Sequence[str] | None = None) -> dict[str, int]:
+        """Stop every process, or those named in ``only``, and return the exit codes of all
+        processes by name (None: still running).
+
+        SIGINT goes to one process at a time, the last started first, each given up to
+        ``sigint_timeout_s`` to exit before the next is signalled. Fast DDS appears to deadlock,
+        rarely, in a participant's teardown while other participants of the graph tear down at
+        the same moment: twice here a node hung in rmw's node destruction (its stack dump said
+        so once) with its peers signalled at once; eProsima/Fast-DDS#6193 reports the same
+        pattern. What outlives SIGINT gets SIGTERM, then its stack dump is asked for and it gets
+        SIGKILL.
+        """
+        chosen = [p for p in self.processes if only is None or p.name in only]
+        # Only groups whose leader is still ours: a reaped leader's group id may be reused.
+        live_groups = [p for p in chosen if p.popen.poll() is None]
+        for process in reversed(chosen):
+            if process.popen.poll() is None:
+                _signal_group(process.popen, signal.SIGINT)
+                _wait(process, sigint_timeout_s)
+        for sig, timeout in ((signal.SIGTERM, sigterm_timeout_s), (signal.SIGKILL, 5.0)):
+            alive = [p for p in chosen if p.popen.poll() is None]
+            if not alive:
+                break
+            if sig == signal.SIGKILL:
+                for process in alive:       # the leader only: its stack, into its log
+                    _signal_process(process.popen, STACK_DUMP_SIGNAL)
+                time.sleep(0.5)
+            for process in alive:
+                _signal_group(process.popen, sig)
+            deadline = time.monotonic() + timeout
+            for process in alive:
+                _wait(process, deadline - time.monotonic())
+        for process in live_groups:         # children that outlived their leader
+            _signal_group(process.popen, signal.SIGKILL)
+        for process in chosen:
+            if process.popen.stdin is not None and process.popen.poll() is not None:
+                process.popen.stdin.close()
+        return {p.name: p.popen.poll() for p in self.processes}
+
+
+def _wait(process: NodeProcess, timeout_s: float) -> None:
+    try:
+        process.popen.wait(max(0.0, timeout_s))
+    except subprocess.TimeoutExpired:
+        pass
+
+
+def _signal_process(popen: subprocess.Popen, sig: int) -> None:
+    try:
+        os.kill(popen.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _signal_group(popen: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(popen.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass

@@ -1,0 +1,174 @@
+"""Scenario files: one run's configuration, shared by the offline simulator and the bring-up.
+
+A scenario (``config/scenarios/NAME.yaml``, top-level key ``scenario:``) says which controller
+runs, on which trajectory, with which disturbance, model error, sensor, time mode and duration,
+and where the bag goes. ``scripts/simulate`` runs it offline (both controllers side by side);
+``scripts/bringup`` runs it through the node graph with the controller it names.
+
+The robot carries ``payload_kg`` (the nominal payload, which the controllers' nominal model
+assumes). Model error is expressed against that nominal model: ``model_error.payload_scale``
+multiplies the payload of the *true* plant (2.0 = payload +100 %), and ``model_error.b0_scale``
+multiplies the b0 the controllers are designed with (0.5 = b0 -50 %).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from delta_sim.closed_loop import SensorModel
+from delta_bringup.errors import ConfigError
+
+CONTROLLERS = ("ladrc", "pid")
+MODES = ("lockstep", "realtime")
+
+
+def config_dir() -> Path:
+    """The configuration directory: robot, controllers, trajectories and ``scenarios/``.
+
+    In order: ``$DELTA_CONFIG_DIR``; the repository's ``config/`` when this module runs from a
+    source checkout (a ``--symlink-install`` build does); ``share/delta_bringup/config`` of the
+    installed package (found through the ament index). Relative paths in a scenario resolve here.
+    """
+    env = os.environ.get("DELTA_CONFIG_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    if len(here.parents) > 3 and (here.parents[3] / "config" / "robot.yaml").is_file():
+        return here.parents[3] / "config"
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:             # no ROS environment: only the source tree could have served
+        raise ConfigError(f"cannot find config/ above {here} and ament_index_python is not "
+                          "importable (source the workspace, or set DELTA_CONFIG_DIR)") from None
+    try:
+        return Path(get_package_share_directory("delta_bringup")) / "config"
+    except PackageNotFoundError:
+        raise ConfigError(f"cannot find config/ above {here}, and delta_bringup is not on "
+                          "AMENT_PREFIX_PATH (source the workspace, or set DELTA_CONFIG_DIR)") from None
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """A scenario file from a path, or from a name of ``config/scenarios/`` (``figure8_triangle``)."""
+    path = Path(name_or_path)
+    if path.is_file() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
+        return path
+    return config_dir() / "scenarios" / f"{path}.yaml"
+
+
+@dataclass(frozen=True)
+class ModelError:
+    """Deliberate mismatch between the true plant and what the controllers assume."""
+
+    payload_scale: float = 1.0   # -, >= 0; true payload = scale * scenario payload_kg
+    b0_scale: float = 1.0        # -, > 0; controllers' b0 = scale * b0 of the nominal model
+
+    def __post_init__(self) -> None:
+        if not self.payload_scale >= 0.0:
+            raise ConfigError(f"model_error.payload_scale must be >= 0, got {self.payload_scale}")
+        if not self.b0_scale > 0.0:
+            raise ConfigError(f"model_error.b0_scale must be > 0, got {self.b0_scale}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run. Paths are resolved against the repository's config directory."""
+
+    name: str                                   # used for bag and report names
+    trajectory: str                             # key in config/trajectories.yaml
+    controller: str = "ladrc"                   # ladrc | pid (bring-up; simulate runs both)
+    duration_s: float = 4.0                     # s, > 0; simulated time after t = 0
+    payload_kg: float = 2.0                     # kg, >= 0; nominal payload carried
+    mode: str = "lockstep"                      # lockstep | realtime
+    control_period_s: float = 0.001             # s, (0, 0.1]; controller sample time h
+    physics_substeps: int = 5                   # -, >= 1; RK4 substeps per control period
+    disturbance: dict = field(default_factory=lambda: {"type": "none"})
+    model_error: ModelError = field(default_factory=ModelError)
+    sensor: SensorModel = field(default_factory=SensorModel)
+    record: bool = True                         # bring-up records a bag
+    output_dir: str = "runs"                    # bags go to OUTPUT_DIR/NAME-CONTROLLER-...
+    robot_config: str = "robot.yaml"            # relative to config/
+    controllers_config: str = "controllers.yaml"
+    trajectories_config: str = "trajectories.yaml"
+    step_timeout_s: float = 10.0                # s, > 0; lockstep: wall time to wait per step
+
+    def __post_init__(self) -> None:
+        # YAML reads "duration_s: 4" as an int; node parameters declared as doubles refuse ints.
+        for name in ("duration_s", "payload_kg", "control_period_s", "step_timeout_s"):
+            value = getattr(self, name)
+            if isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, name, float(value))
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"scenario.controller must be one of {CONTROLLERS}, "
+                              f"got {self.controller!r}")
+        if self.mode not in MODES:
+            raise ConfigError(f"scenario.mode must be one of {MODES}, got {self.mode!r}")
+        if not self.duration_s > 0.0:
+            raise ConfigError(f"scenario.duration_s must be > 0 s, got {self.duration_s}")
+        if not 0.0 < self.control_period_s <= 0.1:
+            raise ConfigError("scenario.control_period_s must be in (0, 0.1] s, "
+                              f"got {self.control_period_s}")
+        if int(self.physics_substeps) != self.physics_substeps or self.physics_substeps < 1:
+            raise ConfigError("scenario.physics_substeps must be an integer >= 1, "
+                              f"got {self.physics_substeps}")
+        if not self.payload_kg >= 0.0:
+            raise ConfigError(f"scenario.payload_kg must be >= 0 kg, got {self.payload_kg}")
+        if not self.step_timeout_s > 0.0:
+            raise ConfigError(f"scenario.step_timeout_s must be > 0 s, got {self.step_timeout_s}")
+
+    def config_path(self, which: str) -> Path:
+        """Absolute path of ``robot_config``, ``controllers_config`` or ``trajectories_config``."""
+        value = Path(getattr(self, which))
+        return value if value.is_absolute() else config_dir() / value
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods in the run."""
+        return int(round(self.duration_s / self.control_period_s))
+
+
+_NESTED = {"model_error": ModelError, "sensor": SensorModel}
+
+
+def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenario:
+    """Build a Scenario from the mapping under ``scenario:``, refusing unknown keys by name."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping under 'scenario:'")
+    known = {f.name for f in fields(Scenario)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
+    kwargs = dict(data)
+    for key, cls in _NESTED.items():
+        if key in kwargs:
+            sub = kwargs[key] or {}
+            sub_known = {f.name for f in fields(cls)}
+            sub_unknown = sorted(set(sub) - sub_known)
+            if sub_unknown:
+                raise ConfigError(f"{source}: unknown key(s) {sub_unknown} in {key}; "
+                                  f"known: {sorted(sub_known)}")
+            kwargs[key] = cls(**sub)
+    for required in ("name", "trajectory"):
+        if required not in kwargs:
+            raise ConfigError(f"{source}: missing key '{required}'")
+    return Scenario(**kwargs)
+
+
+def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
+    """Load a scenario by path or by name (``config/scenarios/NAME.yaml``); ``overrides`` replace
+    top-level keys."""
+    path = scenario_path(path)
+    if not path.is_file():
+        known = sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
+        raise ConfigError(f"scenario file not found: {path} (scenarios by name: {known})")
+    with path.open() as stream:
+        document = yaml.safe_load(stream) or {}
+    if set(document) != {"scenario"}:
+        raise ConfigError(f"{path}: expected exactly one top-level key 'scenario'")
+    data = dict(document["scenario"])
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    return scenario_from_dict(data, source=str(path))

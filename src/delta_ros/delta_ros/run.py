@@ -1,0 +1,135 @@
+"""The Jazzy node ``main()`` skeleton: configuration errors turned into one-line refusals, SIGINT and
+SIGTERM turned into a stop that the main thread alone carries out."""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import sys
+import time
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from delta_ros.lean_spin import POLL_S, spin_lean
+
+EXIT_CONFIG = 2
+
+
+def enable_stack_dumps() -> None:
+    """On SIGUSR1, write every thread's Python stack to stderr (the node's log), even when the
+    interpreter is stuck in C code: delta_bringup.processes sends it to a node that will not stop."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+
+
+def executor_kind() -> str:
+    """How the graph's nodes spin: DELTA_EXECUTOR = lean (default) | single | events."""
+    return os.environ.get("DELTA_EXECUTOR", "lean")
+
+
+def node_options() -> dict:
+    """Node keyword arguments for the chosen executor (lean serves no parameter services)."""
+    return {"start_parameter_services": executor_kind() != "lean"}
+
+
+class StopFlag:
+    """Set by a signal handler, read by the main thread; no lock anywhere.
+
+    Not a ``threading.Event``: ``Event.set`` takes a lock that ``Event.wait`` holds for a moment,
+    and a Python signal handler runs on the very thread it interrupts, so a signal landing in
+    that moment would deadlock the node (cpython#126434 describes it for multiprocessing).
+    """
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def clear(self) -> None:
+        self._set = False
+
+    def wait(self, timeout_s: float) -> bool:
+        """Sleep up to ``timeout_s`` in slices of at most POLL_S; True if set (at once, then)."""
+        deadline = time.monotonic() + timeout_s
+        while not self._set and (left := deadline - time.monotonic()) > 0.0:
+            time.sleep(min(left, POLL_S))
+        return self._set
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[StopFlag]:
+    """SIGINT and SIGTERM set the returned flag, for the main thread to stop at its next poll.
+
+    Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own handlers
+    shut the context down from a second thread while the main thread, woken by the signal too,
+    shuts it down and destroys the node, a known race (ros2/rclpy#1352; here it made a
+    controller exit 1 now and then, and is a suspect for a node that hung at exit in CI). With
+    this, the main thread alone leaves its spin loop, destroys the node and shuts down. Python handlers replace whatever the node inherited, so a node started with SIGINT
+    ignored (a background job) still stops on it, as it does under rclpy's handlers.
+    """
+    stop = StopFlag()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def init_ros(args: list[str] | None) -> None:
+    """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+
+def spin(node: Node, stop: StopFlag) -> None:
+    """Spin ``node`` with the chosen executor until ``stop`` is set or its context shuts down."""
+    kind = executor_kind()
+    if kind == "lean":
+        spin_lean(node, stop)
+        return
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    else:
+        executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while node.context.ok() and not stop.is_set():
+        executor.spin_once(timeout_sec=POLL_S)
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None,
+             config_errors: tuple[type[BaseException], ...] = (ValueError,)) -> int:
+    """Create the node with ``factory`` and spin it until SIGINT, SIGTERM or its own shutdown.
+
+    Returns the process exit code: the node's ``exit_code`` attribute (0 by default), or
+    ``EXIT_CONFIG`` when construction raised one of ``config_errors`` (the message is printed as
+    one line naming the parameter).
+    """
+    enable_stack_dumps()
+    node = None
+    with stop_on_signals() as stop:
+        init_ros(args)
+        try:
+            try:
+                node = factory()
+            except config_errors as error:
+                print(f"[refused] {error}", file=sys.stderr, flush=True)
+                return EXIT_CONFIG
+            spin(node, stop)
+        except ExternalShutdownException:
+            pass
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return int(getattr(node, "exit_code", 0) or 0)
