@@ -1,4 +1,4 @@
-"""scripts/studies (library scripts/delta_studies.py): quick versions of the three studies.
+"""scripts/studies (library delta_bringup.studies): quick versions of the three studies.
 
 - divergence_verdict on synthetic runs whose answer is known;
 - the noise-torque prediction (impulse-response sum) against a discrete Lyapunov solution;

@@ -153,7 +153,7 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
 def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
     run_dir = tmp_path / "run"
     bringup = subprocess.Popen(
-        [sys.executable, str(REPO / "scripts" / "bringup.py"), "--scenario", str(FIGURE8),
+        [sys.executable, "-m", "delta_bringup.bringup", "--scenario", str(FIGURE8),
          "--duration", "600", "--no-record", "--run-dir", str(run_dir)],
         env={**ros_env}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         start_new_session=True)

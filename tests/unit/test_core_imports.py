@@ -1,9 +1,10 @@
 """Core modules never import rclpy or message packages.
 
-Walks src/*/<package>/ for every module whose file name does not end in ``_node.py`` (and
-skips a ``ros/`` sub-package of a delta_* package, the ROS adapters), imports each one in a
-fresh interpreter, and checks sys.modules after each import. New modules are covered
-automatically.
+Walks src/*/<package>/ for every module that is not a ROS adapter, imports each one in a fresh
+interpreter (the installed packages of the sourced workspace), and checks sys.modules after
+each import. ROS adapters are: node modules (``*_node.py``), a ``ros/`` sub-package, the adapter
+package delta_ros except its pure ``param_spec``, and the modules listed in ``ADAPTERS`` (each
+with its reason). New modules are covered automatically.
 """
 
 from __future__ import annotations
@@ -18,10 +19,15 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 
+ADAPTERS = {
+    # publishes the benchmark's messages itself: a ROS process, like a node
+    "delta_bringup.bench.recorder",
+}
+PURE_IN_ADAPTER_PACKAGES = {"delta_ros.param_spec"}
+
 _CHECK = r"""
 import importlib, json, sys
-sys.path[:0] = json.loads(sys.argv[1])
-modules = json.loads(sys.argv[2])
+modules = json.loads(sys.argv[1])
 
 def forbidden():
     return {m for m in sys.modules
@@ -42,44 +48,51 @@ print(json.dumps(report))
 """
 
 
-def core_modules() -> tuple[list[str], list[str]]:
-    """(module names, package source roots) of every core module under src/."""
+def module_names() -> list[str]:
+    """Every module of every package under src/, as a dotted name."""
     names: list[str] = []
-    roots: list[str] = []
     for pkg_root in sorted(p for p in SRC.iterdir() if p.is_dir()):
         for pkg in sorted(d for d in pkg_root.iterdir() if (d / "__init__.py").is_file()):
-            roots.append(str(pkg_root))
             for path in sorted(pkg.rglob("*.py")):
                 rel = path.relative_to(pkg_root)
-                if path.name.endswith("_node.py"):
-                    continue
-                if pkg.name.startswith("delta_") and rel.parts[1:2] == ("ros",):
-                    continue
                 if any(part == "__pycache__" for part in rel.parts):
                     continue
                 parts = list(rel.with_suffix("").parts)
                 if parts[-1] == "__init__":
                     parts = parts[:-1]
                 names.append(".".join(parts))
-    return names, roots
+    return names
 
 
-def test_walk_finds_the_model_modules() -> None:
-    names, _ = core_modules()
+def is_adapter(name: str) -> bool:
+    parts = name.split(".")
+    if name in PURE_IN_ADAPTER_PACKAGES:
+        return False
+    return (parts[-1].endswith("_node") or "ros" in parts[1:] or parts[0] == "delta_ros"
+            or name in ADAPTERS)
+
+
+def core_modules() -> list[str]:
+    return [name for name in module_names() if not is_adapter(name)]
+
+
+def test_walk_finds_the_core_modules_of_every_package() -> None:
+    names = core_modules()
     for expected in ("delta_sim.kinematics", "delta_sim.dynamics", "delta_sim.plant",
-                     "delta_sim.params", "delta_sim.disturbance"):
+                     "delta_sim.params", "delta_sim.disturbance", "delta_ladrc.ladrc",
+                     "delta_ladrc.eso", "delta_trajectory.joint", "delta_bag.writer",
+                     "delta_bag.reader", "delta_analysis.metrics", "delta_bringup.compose",
+                     "delta_ros.param_spec"):
         assert expected in names
     assert not any(n.endswith("_node") for n in names)
     assert not any(n.startswith("delta_sim.ros") for n in names)
+    assert "delta_ros.run" not in names and "delta_ros.params" not in names
 
 
 def test_core_modules_do_not_import_rclpy_or_messages() -> None:
-    names, roots = core_modules()
-    env = dict(os.environ)
-    proc = subprocess.run(
-        [sys.executable, "-c", _CHECK, json.dumps(roots), json.dumps(names)],
-        capture_output=True, text=True, timeout=300, env=env,
-    )
+    names = core_modules()
+    proc = subprocess.run([sys.executable, "-c", _CHECK, json.dumps(names)],
+                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     if report:

@@ -312,7 +312,7 @@ def main(args: list[str] | None = None) -> int:
     enable_stack_dumps()
     node = None
     code = 0
-    with stop_on_signals() as stop:
+    with stop_on_signals(restore=False) as stop:
         init_ros(args)
         try:
             try:

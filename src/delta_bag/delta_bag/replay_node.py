@@ -291,7 +291,7 @@ def main(args: list[str] | None = None) -> int:
     options = parse_args(remove_ros_args(argv)[1:])
     enable_stack_dumps()
     node = None
-    with stop_on_signals() as stop:
+    with stop_on_signals(restore=False) as stop:
         init_ros(argv)
         try:
             try:

@@ -1,11 +1,12 @@
 """Bring-up of the node graph for one scenario: every node its own process, as `ros2 run` starts it.
 
-``run_graph`` writes one ros__parameters file per node (from delta_compose.node_parameters),
-starts the plant, the trajectory node, three controllers (namespaces /joint1../joint3) and,
-when recording, the recorder, all from the colcon install; relays the plant's progress; and
-stops everything cleanly at the end (SIGINT, escalating to SIGTERM and SIGKILL), or as soon as
-any node fails, naming it. Used by scripts/bringup, scripts/experiment, scripts/demo and the
-ROS tests.
+``plan_graph`` writes one ros__parameters file per node (``delta_bringup.compose``) into
+RUN_DIR/params/ and lists the node processes: the plant, the trajectory node, three controllers
+(namespaces /joint1../joint3) and, when recording, the recorder. ``run_graph`` starts them from
+the colcon install, relays the plant's progress, and stops everything cleanly at the end
+(SIGINT, escalating to SIGTERM and SIGKILL), or as soon as any node fails, naming it. Used by
+scripts/bringup, scripts/experiment, scripts/demo and the ROS tests; ``launch/delta.launch.py``
+starts the same plan under ``ros2 launch``.
 """
 
 from __future__ import annotations
@@ -64,8 +65,34 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
                           node_overrides, timeout_s, stop)
 
 
-def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides, node_overrides,
-               timeout_s, stop) -> GraphRun:
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node process of the graph, as ``ros2 run PACKAGE EXECUTABLE --ros-args ...`` starts it."""
+
+    name: str                       # process name: its log is logs/NAME.log
+    package: str
+    executable: str
+    ros_args: tuple[str, ...]       # after --ros-args: remaps, --params-file, -p overrides
+    cpus: frozenset[int] | None = None
+    niceness: int | None = None
+
+
+@dataclass(frozen=True)
+class GraphPlan:
+    """The node processes of one run, in start order (the plant last), and where things go."""
+
+    controller: str
+    run_dir: Path
+    bag_dir: Path | None
+    nodes: tuple[NodeLaunch, ...]
+
+
+def plan_graph(scenario: Scenario, controller: str | None, run_dir: Path,
+               record: bool | None = None, plant_overrides: dict | None = None,
+               node_overrides: dict[str, dict] | None = None) -> GraphPlan:
+    """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
+    the processes to start: the recorder (when recording), three controllers, the trajectory
+    node, the plant. ``run_graph`` and ``launch/delta.launch.py`` both start exactly these."""
     controller = controller or scenario.controller
     record = scenario.record if record is None else record
     run_dir = Path(run_dir)
@@ -78,8 +105,10 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
     # What depends on the recorder goes on the command line, not into the parameter files, so
     # that the files repeat the run node by node with or without a recorder.
     recorders = 1 if record else 0
+
     def extra(name: str, key: str = "extra_subscribers") -> list[str]:
         return ["-p", f"{key}:={params[name].pop(key, 0) + recorders}"]
+
     plant_extra = extra(PLANT) + ["-p", f"aux_subscribers:={recorders}"]
     controller_extra = {joint: extra(controller_fqn(joint))
                         + extra(controller_fqn(joint), "eso_subscribers") for joint in JOINTS}
@@ -89,28 +118,44 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
                                                             + ".yaml"), name, values)
              for name, values in params.items()}
     bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
+    pinning = cpu_plan()
+    nodes = []
+    if record:
+        nodes.append(NodeLaunch("recorder", "delta_bag", "record", (
+            "-p", f"output:={bag_dir}", "-p", "use_sim_time:=true")))
+    for joint in JOINTS:
+        cpus = pinning.get(f"{joint}_controller")
+        nodes.append(NodeLaunch(
+            f"{joint}_controller", "delta_ladrc", "controller",
+            ("-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)]),
+             *controller_extra[joint]), cpus=frozenset(cpus) if cpus else None))
+    # The trajectory node works one step ahead of the plant, off the critical path: it can
+    # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
+    nodes.append(NodeLaunch("trajectory", "delta_trajectory", "trajectory",
+                            ("--params-file", str(files[TRAJECTORY]), *trajectory_extra),
+                            niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5"))))
+    cpus = pinning.get("plant")
+    nodes.append(NodeLaunch("plant", "delta_sim", "plant",
+                            ("--params-file", str(files[PLANT]), *plant_extra),
+                            cpus=frozenset(cpus) if cpus else None))
+    return GraphPlan(controller=controller, run_dir=run_dir, bag_dir=bag_dir, nodes=tuple(nodes))
+
+
+def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides, node_overrides,
+               timeout_s, stop) -> GraphRun:
+    plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides)
+    controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
     result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
     limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
     with NodeProcesses(run_dir / "logs", env=env) as nodes:
-        if record:
-            nodes.start("recorder", "delta_bag", "record", ros_args=[
-                "-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"])
-        pinning = cpu_plan()
-        for joint in JOINTS:
-            nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
-                "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)]),
-                *controller_extra[joint]],
-                cpus=pinning.get(f"{joint}_controller"))
-        # The trajectory node works one step ahead of the plant, off the critical path: it can
-        # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
-        nodes.start("trajectory", "delta_trajectory", "trajectory",
-                    ros_args=["--params-file", str(files[TRAJECTORY]), *trajectory_extra],
-                    niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")))
-        plant = nodes.start("plant", "delta_sim", "plant",
-                            ros_args=["--params-file", str(files[PLANT]), *plant_extra],
-                            cpus=pinning.get("plant"))
+        for node in plan.nodes:
+            process = nodes.start(node.name, node.package, node.executable,
+                                  ros_args=list(node.ros_args),
+                                  cpus=set(node.cpus) if node.cpus else None,
+                                  niceness=node.niceness or 0)
+        plant = process
         say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
             f"{len(nodes.processes)} nodes started (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
             f"logs in {run_dir / 'logs'}")

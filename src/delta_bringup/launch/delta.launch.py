@@ -1,85 +1,100 @@
 """ros2 launch file of the node graph, for a real ROS 2 Jazzy installation.
 
-    ros2 launch scripts/delta.launch.py scenario:=config/scenarios/figure8_triangle.yaml \
-        [controller:=pid] [record:=true]
+    ros2 launch delta_bringup delta.launch.py scenario:=figure8_triangle controller:=ladrc \
+        mode:=lockstep duration:=2.0 record:=true
 
-Starts the same nodes with the same parameters as scripts/bringup (both take them from
-scripts/delta_compose.node_parameters): the plant, the trajectory node, one controller per joint
-in /joint1../joint3 and, with record:=true, the recorder writing runs/NAME-CONTROLLER-TIME/. When
-the plant finishes (or fails) the whole launch shuts down. DDS is kept on localhost.
+Starts the processes of ``delta_bringup.graph.plan_graph``, exactly those ``scripts/bringup``
+starts, with the same parameter files: the recorder (record:=true), one controller per joint in
+/joint1../joint3, the trajectory node and the plant. The run directory is the bring-up's:
+RUN_DIR/params/ (one ros__parameters file per node), RUN_DIR/logs/ (each node's ROS log, through
+ROS_LOG_DIR) and the bag RUN_DIR/NAME-CONTROLLER/. When the plant finishes (or fails) the other
+nodes get a moment to deliver the last step's messages to the recorder, then the launch shuts
+down. On a terminal Ctrl-C every node stops cleanly (exit 0) and the recorder closes its bag.
+DDS is kept on localhost.
 """
 
-import sys
 import time
 from pathlib import Path
 
 from launch import LaunchDescription
 from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
-                            RegisterEventHandler, SetEnvironmentVariable)
+                            RegisterEventHandler, SetEnvironmentVariable, TimerAction)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-
-from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
-from delta_sim.plant_setup import JOINTS
+from delta_bringup.graph import plan_graph
 from delta_bringup.scenario import load_scenario
 
-REPO = Path(__file__).resolve().parents[1]
+# After the plant exits: time for the controllers' answers to its last state to reach the
+# recorder before every node is stopped (scripts/bringup stops the recorder last instead).
+DRAIN_S = 1.0
+
+
+def _truthy(text: str) -> bool:
+    return text.strip().lower() in ("true", "1", "yes", "on")
 
 
 def _nodes(context):
-    scenario = load_scenario(LaunchConfiguration("scenario").perform(context))
-    controller = LaunchConfiguration("controller").perform(context) or scenario.controller
-    record = LaunchConfiguration("record").perform(context).lower() in ("true", "1", "yes")
-    params = node_parameters(scenario, controller)
-    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0,
-                         extra_subscribers=1 if record else 0, aux_subscribers=1 if record else 0)
-    params[TRAJECTORY].update(expected_subscribers=3 + (1 if record else 0),
-                              platform_subscribers=1 if record else 0)
-    for joint in JOINTS:
-        params[controller_fqn(joint)].update(extra_subscribers=1 if record else 0,
-                                             eso_subscribers=1 if record else 0)
-    params[TRAJECTORY].update(duration_s=scenario.duration_s)
-    actions = []
-    if record:
-        bag = REPO / scenario.output_dir / (f"{scenario.name}-{controller}-"
-                                            f"{time.strftime('%Y%m%dT%H%M%S')}") / \
-            f"{scenario.name}-{controller}"
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        actions.append(Node(package="delta_bag", executable="record", name="recorder",
-                            parameters=[{"output": str(bag), "use_sim_time": True}],
-                            output="screen"))
-    for joint in JOINTS:
-        actions.append(Node(package="delta_ladrc", executable="controller", name="controller",
-                            namespace=f"/{joint}", parameters=[params[controller_fqn(joint)]],
-                            output="screen"))
-    actions.append(Node(package="delta_trajectory", executable="trajectory", name="trajectory",
-                        parameters=[params[TRAJECTORY]], output="screen"))
-    plant = Node(package="delta_sim", executable="plant", name="plant",
-                 parameters=[params[PLANT]], output="screen")
-    actions.append(plant)
-    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=_plant_exited)))
+    def arg(name: str) -> str:
+        return LaunchConfiguration(name).perform(context)
+
+    duration = arg("duration")
+    scenario = load_scenario(arg("scenario"), controller=arg("controller") or None,
+                             mode=arg("mode") or None,
+                             duration_s=float(duration) if duration else None)
+    controller = scenario.controller
+    run_dir = Path(arg("run_dir") or Path(scenario.output_dir) / (
+        f"{scenario.name}-{controller}-{time.strftime('%Y%m%dT%H%M%S')}")).resolve()
+    plan = plan_graph(scenario, controller, run_dir, record=_truthy(arg("record")))
+    logs = run_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    actions = [LogInfo(msg=f"{scenario.name}: {controller}, {scenario.mode}, "
+                           f"{scenario.duration_s:g} s; run directory {run_dir}")]
+    plant = None
+    for node in plan.nodes:
+        action = Node(package=node.package, executable=node.executable,
+                      arguments=["--ros-args", *node.ros_args], output="screen",
+                      additional_env={"ROS_LOG_DIR": str(logs / node.name)})
+        actions.append(action)
+        if node.name == "plant":
+            plant = action
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant,
+                                                      on_exit=_plant_exited)))
     return actions
 
 
 def _plant_exited(event, context):
     """The run is over when the plant exits: report how, then shut the launch down."""
     outcome = "finished" if event.returncode == 0 else f"FAILED (exit code {event.returncode})"
-    return [LogInfo(msg=f"plant {outcome}; shutting down"),
-            EmitEvent(event=Shutdown(reason=f"plant {outcome}"))]
+    return [LogInfo(msg=f"plant {outcome}; stopping the other nodes in {DRAIN_S:g} s"),
+            TimerAction(period=DRAIN_S,
+                        actions=[EmitEvent(event=Shutdown(reason=f"plant {outcome}"))])]
 
 
 def generate_launch_description():
     return LaunchDescription([
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-        DeclareLaunchArgument("scenario", default_value=str(
-            REPO / "config" / "scenarios" / "figure8_triangle.yaml"),
-            description="scenario file (config/scenarios/NAME.yaml)"),
-        DeclareLaunchArgument("controller", default_value="",
-                              description="ladrc | pid (default: the scenario's)"),
-        DeclareLaunchArgument("record", default_value="true",
-                              description="record every topic to a rosbag2 MCAP bag"),
+        DeclareLaunchArgument(
+            "scenario", default_value="figure8_triangle",
+            description="scenario: a name of config/scenarios/ (figure8_triangle, circle, ...) "
+                        "or the path of a scenario file"),
+        DeclareLaunchArgument(
+            "controller", default_value="",
+            description="joint controller, ladrc or pid (empty: the scenario's)"),
+        DeclareLaunchArgument(
+            "mode", default_value="",
+            description="time mode, lockstep or realtime (empty: the scenario's)"),
+        DeclareLaunchArgument(
+            "duration", default_value="",
+            description="simulated seconds to run (empty: the scenario's duration_s)"),
+        DeclareLaunchArgument(
+            "record", default_value="true",
+            description="record every topic to a rosbag2 MCAP bag in the run directory"),
+        DeclareLaunchArgument(
+            "run_dir", default_value="",
+            description="run directory for params/, logs/ and the bag (empty: "
+                        "OUTPUT_DIR/NAME-CONTROLLER-TIME under the current directory)"),
         OpaqueFunction(function=_nodes),
     ])

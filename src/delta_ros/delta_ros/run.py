@@ -66,15 +66,22 @@ class StopFlag:
 
 
 @contextmanager
-def stop_on_signals() -> Iterator[StopFlag]:
+def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
     """SIGINT and SIGTERM set the returned flag, for the main thread to stop at its next poll.
 
     Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own handlers
     shut the context down from a second thread while the main thread, woken by the signal too,
     shuts it down and destroys the node, a known race (ros2/rclpy#1352; here it made a
     controller exit 1 now and then, and is a suspect for a node that hung at exit in CI). With
-    this, the main thread alone leaves its spin loop, destroys the node and shuts down. Python handlers replace whatever the node inherited, so a node started with SIGINT
-    ignored (a background job) still stops on it, as it does under rclpy's handlers.
+    this, the main thread alone leaves its spin loop, destroys the node and shuts down. Python
+    handlers replace whatever the node inherited, so a node started with SIGINT ignored (a
+    background job) still stops on it, as it does under rclpy's handlers.
+
+    ``restore=False`` (a node's ``main``) keeps the flag handlers until the process exits: a
+    terminal Ctrl-C under ``ros2 launch`` sends SIGINT twice, once from the terminal to the
+    whole process group and once from launch to each process, and the second one, landing
+    after the handlers were restored, raised KeyboardInterrupt while the interpreter was
+    finishing, so that a node that had stopped cleanly died with exit code -2.
     """
     stop = StopFlag()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
@@ -82,8 +89,9 @@ def stop_on_signals() -> Iterator[StopFlag]:
     try:
         yield stop
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        if restore:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 def init_ros(args: list[str] | None) -> None:
@@ -117,7 +125,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
     """
     enable_stack_dumps()
     node = None
-    with stop_on_signals() as stop:
+    with stop_on_signals(restore=False) as stop:
         init_ros(args)
         try:
             try:

@@ -1,0 +1,190 @@
+"""The layout: one package per job, dependency arrows pointing one way, declared dependencies.
+
+- Imports between the project's packages follow ``ALLOWED`` (DESIGN.md, "Layout"): nothing
+  depends on a package above it. The controller cores (every delta_ladrc module but the node
+  and the parameter table) and the bag cores import nothing of ours.
+- Every package.xml declares what its code imports: the project's packages as <depend>, ROS
+  packages and Python libraries by their key (or, without a rosdep key, in a comment).
+- No module changes ``sys.path``; setup.py files install nothing through ``../`` paths.
+- Every ``ros2 run PACKAGE EXECUTABLE`` the README names is an executable of the installed
+  workspace, found through the ament index as ``ros2 run`` finds it; the launch file is installed
+  and declares each of its arguments with a description.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SRC = REPO / "src"
+PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / "package.xml").is_file())
+
+ALLOWED = {
+    "delta_ros": set(),
+    "delta_sim": {"delta_ros"},
+    "delta_ladrc": {"delta_ros"},
+    "delta_trajectory": {"delta_sim", "delta_ros"},
+    "delta_bag": {"delta_ros"},
+    "delta_analysis": {"delta_sim", "delta_bag"},
+    "delta_bringup": {"delta_sim", "delta_ladrc", "delta_trajectory", "delta_bag",
+                      "delta_analysis", "delta_ros"},
+}
+# Modules of a package that may import nothing of ours but their own package.
+SELF_CONTAINED = {
+    "delta_ladrc": lambda name: name not in {"delta_ladrc.controller_node", "delta_ladrc.factory"},
+    "delta_bag": lambda name: not name.endswith("_node"),
+    "delta_ros": lambda name: True,
+}
+# Import name -> the package.xml key that declares it (None: standard library or build tool).
+KEYS = {
+    "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
+    "numba": "numba", "setuptools": None,
+}
+
+
+def modules(package: str) -> dict[str, Path]:
+    """Dotted module name -> file, for every module of ``package`` (launch files included)."""
+    root = SRC / package
+    out = {}
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root)
+        if rel.parts[0] in ("build", "test") or path.name == "setup.py":
+            continue
+        parts = list(rel.with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def imported_top_levels(path: Path) -> set[str]:
+    """Top-level names of every module ``path`` imports, at any depth of the file."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def declared(package: str) -> tuple[set[str], str]:
+    """(dependency keys, comment text) of a package.xml."""
+    text = (SRC / package / "package.xml").read_text()
+    tree = ET.fromstring(text)
+    keys = {e.text.strip() for e in tree if e.tag.endswith("depend") and e.text}
+    comments = " ".join(re.findall(r"<!--(.*?)-->", text, flags=re.S))
+    return keys, comments
+
+
+def test_every_package_is_known() -> None:
+    assert set(PACKAGES) == set(ALLOWED), "a package was added: give it its arrows in ALLOWED"
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_dependency_arrows_point_one_way(package: str) -> None:
+    wrong = []
+    for name, path in modules(package).items():
+        ours = {m for m in imported_top_levels(path) if m in ALLOWED} - {package}
+        allowed = ALLOWED[package]
+        if package in SELF_CONTAINED and SELF_CONTAINED[package](name):
+            allowed = set()
+        if ours - allowed:
+            wrong.append(f"{name} imports {sorted(ours - allowed)}")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_arrows_have_no_cycle() -> None:
+    seen: dict[str, int] = {}
+
+    def depth(package: str, stack: tuple[str, ...] = ()) -> int:
+        assert package not in stack, f"cycle: {' -> '.join(stack + (package,))}"
+        if package not in seen:
+            seen[package] = 1 + max((depth(d, stack + (package,)) for d in ALLOWED[package]),
+                                    default=0)
+        return seen[package]
+
+    for package in ALLOWED:
+        depth(package)
+    assert seen["delta_bringup"] == max(seen.values())
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_xml_declares_what_the_code_imports(package: str) -> None:
+    keys, comments = declared(package)
+    stdlib = set(__import__("sys").stdlib_module_names)
+    missing = []
+    for name, path in modules(package).items():
+        for top in imported_top_levels(path) - stdlib - {package}:
+            key = KEYS.get(top, top)
+            if key is None:
+                continue
+            if key not in keys and key not in comments:
+                missing.append(f"{name} imports {top} (key {key})")
+    assert not missing, f"{package}/package.xml lacks:\n" + "\n".join(missing)
+
+
+def test_nothing_changes_sys_path() -> None:
+    pattern = re.compile(r"sys\.path\s*(\.(insert|append|extend)\b|\[.*\]\s*=|\s*[+]?=)")
+    offenders = []
+    for folder in ("src", "scripts", "tests"):
+        for path in sorted((REPO / folder).rglob("*")):
+            if not path.is_file() or "__pycache__" in path.parts or path.suffix in (".pyc", ".yaml"):
+                continue
+            for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+                if pattern.search(line) and "pattern = re.compile" not in line:
+                    offenders.append(f"{path.relative_to(REPO)}:{number}: {line.strip()}")
+    assert not offenders, "\n".join(offenders)
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_setup_py_installs_nothing_from_outside_the_package(package: str) -> None:
+    assert "../" not in (SRC / package / "setup.py").read_text()
+
+
+def _executables_named_in_readme() -> list[tuple[str, str]]:
+    text = (REPO / "README.md").read_text()
+    return sorted(set(re.findall(r"ros2 run (delta_\w+) (\w+)", text)))
+
+
+def test_the_readme_names_an_executable_of_every_node_package() -> None:
+    named = {package for package, _ in _executables_named_in_readme()}
+    assert named >= set(PACKAGES) - {"delta_ros"}
+
+
+@pytest.mark.parametrize("package,executable", _executables_named_in_readme())
+def test_readme_executables_are_in_the_ament_index(package: str, executable: str) -> None:
+    ament = pytest.importorskip("ament_index_python.packages")
+    prefix = Path(ament.get_package_prefix(package))
+    exe = prefix / "lib" / package / executable
+    assert exe.is_file(), f"ros2 run {package} {executable}: no {exe}"
+
+
+def test_every_package_is_in_the_ament_index() -> None:
+    ament = pytest.importorskip("ament_index_python.packages")
+    assert set(PACKAGES) <= set(ament.get_packages_with_prefixes())
+
+
+def test_launch_file_is_installed_and_declares_described_arguments() -> None:
+    ament = pytest.importorskip("ament_index_python.packages")
+    installed = Path(ament.get_package_share_directory("delta_bringup")) / "launch" / \
+        "delta.launch.py"
+    assert installed.is_file()
+    tree = ast.parse(installed.read_text())
+    declared_arguments = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "DeclareLaunchArgument":
+            name = node.args[0].value
+            kwargs = {k.arg: k.value for k in node.keywords}
+            description = kwargs.get("description")
+            declared_arguments[name] = (description.value if isinstance(description, ast.Constant)
+                                        else "")
+    assert set(declared_arguments) >= {"scenario", "controller", "mode", "duration", "record"}
+    for name, description in declared_arguments.items():
+        assert len(description) > 10, f"launch argument {name} has no description"
