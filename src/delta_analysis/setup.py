@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description="Analysis of runs from bags or offline results: tracking, effort and disturbance-estimate metrics, the paper's figures, reports, and the analyze tool.",
+    description=(
+        "Analysis of runs from bags or offline results: tracking, effort and disturbance-estimate "
+        "metrics, the paper's figures, reports, and the analyze tool."
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

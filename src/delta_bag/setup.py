@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description='rosbag2-compatible MCAP bags (the Jazzy layout): writer, reader, metadata.yaml, message definitions, reindex; the record and replay nodes.',
+    description=(
+        'rosbag2-compatible MCAP bags (the Jazzy layout): writer, reader, metadata.yaml, message '
+        'definitions, reindex; the record and replay nodes.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -20,7 +20,11 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description="Composition of the Delta LADRC node graph: scenario to node parameters, the offline closed loop, bring-up and process supervision, experiments, studies, the demo, benchmarks, the launch file and the project's configuration.",
+    description=(
+        "Composition of the Delta LADRC node graph: scenario to node parameters, the offline "
+        "closed loop, bring-up and process supervision, experiments, studies, the demo, "
+        "benchmarks, the launch file and the project's configuration."
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -16,7 +16,10 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description='Linear active disturbance rejection (LADRC) and PID joint controllers, observer, tuning and stability analysis, the tune tool and the per-joint controller node.',
+    description=(
+        'Linear active disturbance rejection (LADRC) and PID joint controllers, observer, tuning '
+        'and stability analysis, the tune tool and the per-joint controller node.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

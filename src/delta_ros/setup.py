@@ -14,10 +14,12 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description="The one ROS 2 adapter layer of the project's nodes: parameter declaration from ParamSpec tables, QoS profiles, the lean spin loop, stop and signal handling, stamps.",
+    description=(
+        "The one ROS 2 adapter layer of the project's nodes: parameter declaration from ParamSpec "
+        "tables, QoS profiles, the lean spin loop, stop and signal handling, stamps."
+    ),
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [
-        ],
+        'console_scripts': [],
     },
 )

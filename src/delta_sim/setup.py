@@ -16,7 +16,10 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description='Delta parallel robot model (parameters, kinematics, dynamics, friction, disturbances, sensor), the plant and the plant simulator node.',
+    description=(
+        'Delta parallel robot model (parameters, kinematics, dynamics, friction, disturbances, '
+        'sensor), the plant and the plant simulator node.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -16,7 +16,10 @@ setup(
     zip_safe=True,
     maintainer='Delta LADRC maintainers',
     maintainer_email='maintainers@delta-ladrc.dev',
-    description='Delta robot reference trajectories (figure-8 helix, circle, Adept cycle), feasibility checks and the trajectory node.',
+    description=(
+        'Delta robot reference trajectories (figure-8 helix, circle, Adept cycle), feasibility '
+        'checks and the trajectory node.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -14,15 +14,16 @@ not move when the configured baseline changes:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 
 from delta_bringup.compose import controller_fqn, node_parameters
+from delta_bringup.scenario import Scenario, load_scenario
 from delta_bringup.simulate import ControllerRun, run_controller
 from delta_sim.plant_setup import JOINTS
-from delta_bringup.scenario import Scenario, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 

@@ -13,31 +13,45 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from delta_bringup.scenario import load_scenario
 from delta_bringup.simulate import run_controller
 from delta_sim.closed_loop import SensorModel
-from delta_bringup.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[2] / "config" / "scenarios" / "figure8_triangle.yaml"
 
-ARRAYS = ("t", "q", "qd", "measured", "q_ref", "qd_ref", "qdd_ref", "command", "disturbance",
-          "observer")
+ARRAYS = (
+    "t",
+    "q",
+    "qd",
+    "measured",
+    "q_ref",
+    "qd_ref",
+    "qdd_ref",
+    "command",
+    "disturbance",
+    "observer",
+)
 
 
 def _noisy(seed: int) -> dict:
-    return dict(duration_s=1.5, sensor=SensorModel(noise_std_rad=1e-4, quantization_rad=2e-5,
-                                                   seed=seed))
+    return dict(
+        duration_s=1.5, sensor=SensorModel(noise_std_rad=1e-4, quantization_rad=2e-5, seed=seed)
+    )
 
 
 @pytest.fixture(scope="module")
 def runs(offline_run):
-    return {tag: offline_run("figure8_triangle", "ladrc", **_noisy(seed)).result
-            for tag, seed in (("a", 1), ("c", 2))}
+    return {
+        tag: offline_run("figure8_triangle", "ladrc", **_noisy(seed)).result
+        for tag, seed in (("a", 1), ("c", 2))
+    }
 
 
 def test_same_seed_identical(runs):
     # built again from the file (the session cache would hand back the same object)
-    fresh = run_controller(dataclasses.replace(load_scenario(SCENARIO), **_noisy(1)),
-                           "ladrc").result
+    fresh = run_controller(
+        dataclasses.replace(load_scenario(SCENARIO), **_noisy(1)), "ladrc"
+    ).result
     for name in ARRAYS:
         assert np.array_equal(getattr(runs["a"], name), getattr(fresh, name), equal_nan=True), name
     assert runs["a"].faults == fresh.faults == []

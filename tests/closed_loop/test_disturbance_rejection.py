@@ -109,8 +109,9 @@ def test_disturbance_effect_alone(offline_run, traj):
     pid_q, pid_p = _deviation(pid, offline_run(traj, "pid:plain"))
     # The effect isolates the feedback: the feedforward PID has the same loop and the same
     # effect (measured 0.6623 vs 0.6621 mrad), however different its tracking error.
-    ff_q, _ = _deviation(offline_run(f"{traj}_triangle", "pid:feedforward"),
-                         offline_run(traj, "pid:feedforward"))
+    ff_q, _ = _deviation(
+        offline_run(f"{traj}_triangle", "pid:feedforward"), offline_run(traj, "pid:feedforward")
+    )
     assert ff_q == pytest.approx(pid_q, rel=0.01)
     block = lad.parameters[f"/{JOINTS[0]}/controller"]
     w_c, w_o = block["controller_bandwidth_rad_s"], block["observer_bandwidth_rad_s"]
@@ -119,10 +120,12 @@ def test_disturbance_effect_alone(offline_run, traj):
     k0 = _true_input_gain(offline_run(traj, "ladrc"))
     predicted_pid = slope * k0 / w_c**3
     predicted_lad = 3.0 * slope * k0 / (w_o * w_c**2)
-    print(f"\n{traj}: disturbance effect joint RMS LADRC {lad_q:.4f} mrad, PID {pid_q:.4f} mrad "
-          f"(low-frequency predictions {1e3 * predicted_lad:.4f}, {1e3 * predicted_pid:.4f}); "
-          f"Cartesian RMS LADRC {lad_p:.4f} mm, PID {pid_p:.4f} mm; ratio {lad_q / pid_q:.3f} "
-          f"(3 w_c / w_o = {3 * w_c / w_o:.3f})")
+    print(
+        f"\n{traj}: disturbance effect joint RMS LADRC {lad_q:.4f} mrad, PID {pid_q:.4f} mrad "
+        f"(low-frequency predictions {1e3 * predicted_lad:.4f}, {1e3 * predicted_pid:.4f}); "
+        f"Cartesian RMS LADRC {lad_p:.4f} mm, PID {pid_p:.4f} mm; ratio {lad_q / pid_q:.3f} "
+        f"(3 w_c / w_o = {3 * w_c / w_o:.3f})"
+    )
     # The ratio of the effects against the low-frequency theory 3 w_c / w_o = 0.600;
     # measured 0.619 joint, 0.616 Cartesian, on both trajectories.
     assert lad_q / pid_q == pytest.approx(3.0 * w_c / w_o, abs=0.08)

@@ -21,19 +21,19 @@ import math
 import numpy as np
 import pytest
 
+from delta_bringup.scenario import ModelError
 from delta_ladrc.tuning import analyse_ladrc, b0_mismatch_range
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, build_plant
-from delta_bringup.scenario import ModelError
 
 SETTLE_S = 1.0
 
 # (case, model error, Cartesian RMS bound mm, max bound mm)   measured: RMS, max; g range
 CASES = [
-    ("payload +100 %", ModelError(payload_scale=2.0), 1.5, 3.0),   # 0.781, 1.575; g 0.88-1.04
-    ("b0 -50 %", ModelError(b0_scale=0.5), 1.5, 2.5),              # 0.775, 1.231; g 2.06-2.39
-    ("b0 +100 %", ModelError(b0_scale=2.0), 4.5, 8.0),             # 2.345, 4.168; g 0.51-0.60
+    ("payload +100 %", ModelError(payload_scale=2.0), 1.5, 3.0),  # 0.781, 1.575; g 0.88-1.04
+    ("b0 -50 %", ModelError(b0_scale=0.5), 1.5, 2.5),  # 0.775, 1.231; g 2.06-2.39
+    ("b0 +100 %", ModelError(b0_scale=2.0), 4.5, 8.0),  # 2.345, 4.168; g 0.51-0.60
 ]
 
 
@@ -64,9 +64,13 @@ def _halves_rms_mm(run) -> tuple[float, float]:
 @pytest.fixture(scope="module")
 def predicted(offline_run):
     block = _blocks(offline_run("figure8", "ladrc"))[0]
-    return b0_mismatch_range(block["controller_bandwidth_rad_s"], block["observer_bandwidth_rad_s"],
-                             sample_time_s=block["control_period_s"], gains=block["gains"],
-                             delay_samples=0)
+    return b0_mismatch_range(
+        block["controller_bandwidth_rad_s"],
+        block["observer_bandwidth_rad_s"],
+        sample_time_s=block["control_period_s"],
+        gains=block["gains"],
+        delay_samples=0,
+    )
 
 
 def test_model_error_is_applied(offline_run):
@@ -87,16 +91,24 @@ def test_ladrc_stays_stable_as_predicted(offline_run, predicted, case, error, rm
     g_lo, g_hi = _gain_ratio_range(run)
     block = _blocks(run)[0]
     worst = g_lo if abs(math.log(g_lo)) > abs(math.log(g_hi)) else g_hi
-    analysis = analyse_ladrc(block["controller_bandwidth_rad_s"], block["observer_bandwidth_rad_s"],
-                             block["b0"], k0=worst * block["b0"],
-                             sample_time_s=block["control_period_s"], gains=block["gains"])
+    analysis = analyse_ladrc(
+        block["controller_bandwidth_rad_s"],
+        block["observer_bandwidth_rad_s"],
+        block["b0"],
+        k0=worst * block["b0"],
+        sample_time_s=block["control_period_s"],
+        gains=block["gains"],
+    )
     first, second = _halves_rms_mm(run)
     m = run.metrics
-    print(f"\n{case}: g in [{g_lo:.3f}, {g_hi:.3f}], predicted stable range "
-          f"({predicted.low:.3f}, {predicted.high:.3f}); at g = {worst:.3f}: phase margin "
-          f"{analysis.margins.phase_margin_deg:.1f} deg, sampled radius {analysis.discrete_radius:.5f}; "
-          f"Cartesian RMS {m['cartesian_rms_mm']:.3f} mm, max {m['cartesian_max_mm']:.3f} mm; "
-          f"halves {first:.3f} / {second:.3f} mm")
+    print(
+        f"\n{case}: g in [{g_lo:.3f}, {g_hi:.3f}], predicted stable range "
+        f"({predicted.low:.3f}, {predicted.high:.3f}); at g = {worst:.3f}: phase margin "
+        f"{analysis.margins.phase_margin_deg:.1f} deg, "
+        f"sampled radius {analysis.discrete_radius:.5f}; "
+        f"Cartesian RMS {m['cartesian_rms_mm']:.3f} mm, max {m['cartesian_max_mm']:.3f} mm; "
+        f"halves {first:.3f} / {second:.3f} mm"
+    )
     # the tuning tool's verdict for this ratio
     assert predicted.low < g_lo and g_hi < predicted.high
     assert analysis.stable
@@ -114,9 +126,14 @@ def test_outside_the_predicted_range_the_loop_locks_into_saturation(offline_run,
     g_lo, _ = _gain_ratio_range(run)
     block = _blocks(run)[0]
     assert g_lo > predicted.high
-    assert not analyse_ladrc(block["controller_bandwidth_rad_s"], block["observer_bandwidth_rad_s"],
-                             block["b0"], k0=g_lo * block["b0"],
-                             sample_time_s=block["control_period_s"], gains=block["gains"]).stable
+    assert not analyse_ladrc(
+        block["controller_bandwidth_rad_s"],
+        block["observer_bandwidth_rad_s"],
+        block["b0"],
+        k0=g_lo * block["b0"],
+        sample_time_s=block["control_period_s"],
+        gains=block["gains"],
+    ).stable
     m = run.metrics
     window = run.result.t[-1] - SETTLE_S
     # measured: saturated 3.84 s of the 4 s window, torque RMS 283 N m (limit 300 N m),

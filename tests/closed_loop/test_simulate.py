@@ -28,9 +28,13 @@ def short_scenario(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def cli_run(short_scenario, tmp_path_factory):
     out = tmp_path_factory.mktemp("out") / "result.json"
-    proc = subprocess.run([str(REPO / "scripts" / "simulate"), "--scenario", str(short_scenario),
-                           "--json", str(out)], capture_output=True, text=True, timeout=300,
-                          env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+    proc = subprocess.run(
+        [str(REPO / "scripts" / "simulate"), "--scenario", str(short_scenario), "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"),
+    )
     return proc, out
 
 
@@ -51,8 +55,13 @@ def test_table_and_json(cli_run):
     assert "metrics over t >= 1 s (the trajectory's entry time, the blend from rest)" in text
     header = next(line for line in text.splitlines() if "LADRC" in line and "PID" in line)
     assert header.index("LADRC") < header.index("PID")
-    for label in ("joint error RMS [mrad]", "Cartesian error max [mm]", "torque peak [N m]",
-                  "saturation time [s]", "LADRC / PID Cartesian RMS"):
+    for label in (
+        "joint error RMS [mrad]",
+        "Cartesian error max [mm]",
+        "torque peak [N m]",
+        "saturation time [s]",
+        "LADRC / PID Cartesian RMS",
+    ):
         assert label in text
     row = next(line for line in text.splitlines() if line.startswith("Cartesian error RMS [mm]"))
     lad, pid = (float(v) for v in row.split()[-2:])
@@ -62,18 +71,34 @@ def test_table_and_json(cli_run):
 
 def test_settle_and_controller_options(short_scenario, tmp_path, capsys):
     out = tmp_path / "ladrc.json"
-    assert delta_simulate.main(["--scenario", str(short_scenario), "--controllers", "ladrc",
-                                "--settle", "0.5", "--json", str(out)]) == 0
+    assert (
+        delta_simulate.main(
+            [
+                "--scenario",
+                str(short_scenario),
+                "--controllers",
+                "ladrc",
+                "--settle",
+                "0.5",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     data = json.loads(out.read_text())
     assert "pid" not in data and data["settle_s"] == 0.5
     assert data["ladrc"]["samples"] == 1001
     assert "t >= 0.5 s (given)" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--controllers", "ladrc,mpc"], "--controllers"),
-    (["--settle", "-1"], "--settle"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--controllers", "ladrc,mpc"], "--controllers"),
+        (["--settle", "-1"], "--settle"),
+    ],
+)
 def test_bad_arguments_exit_2(short_scenario, capsys, args, message):
     with pytest.raises(SystemExit) as exc:
         delta_simulate.main(["--scenario", str(short_scenario), *args])

@@ -21,7 +21,7 @@ from delta_sim.plant import Plant
 from delta_trajectory.cartesian import Circle
 from delta_trajectory.joint import JointReference
 
-H = 2e-3          # s, a non-default period: t_k = k h must follow it
+H = 2e-3  # s, a non-default period: t_k = k h must follow it
 STEPS = 60
 
 
@@ -42,14 +42,22 @@ class RecordingController:
     def law(self, k: int, y: float, r: float, rd: float, rdd: float) -> float:
         return 4000.0 * (r - y) + 30.0 * rd + 2.0 * rdd + 25.0 * math.sin(0.7 * k + self.joint)
 
-    def update(self, position_rad: float, ref_position_rad: float, ref_velocity_rad_s: float,
-               ref_acceleration_rad_s2: float, dt_s: float) -> float:
+    def update(
+        self,
+        position_rad: float,
+        ref_position_rad: float,
+        ref_velocity_rad_s: float,
+        ref_acceleration_rad_s2: float,
+        dt_s: float,
+    ) -> float:
         k = len(self.calls)
-        self.calls.append((position_rad, ref_position_rad, ref_velocity_rad_s,
-                           ref_acceleration_rad_s2, dt_s))
+        self.calls.append(
+            (position_rad, ref_position_rad, ref_velocity_rad_s, ref_acceleration_rad_s2, dt_s)
+        )
         self.fault = "stand-in fault" if k == self._fault_at else None
-        return self.law(k, position_rad, ref_position_rad, ref_velocity_rad_s,
-                        ref_acceleration_rad_s2)
+        return self.law(
+            k, position_rad, ref_position_rad, ref_velocity_rad_s, ref_acceleration_rad_s2
+        )
 
 
 class RecordingReference:
@@ -69,16 +77,25 @@ def setup():
     params = default_robot_params().with_payload(2.0)
     kin = DeltaKinematics(params)
     reference = JointReference(Circle(), kin, entry_time_s=0.05)
-    disturbance = TriangleWave(amplitude_nm=[15.0, 10.0, 5.0], frequency_hz=5.0,
-                               phase_rad=[0.0, 1.0, 2.0])
+    disturbance = TriangleWave(
+        amplitude_nm=[15.0, 10.0, 5.0], frequency_hz=5.0, phase_rad=[0.0, 1.0, 2.0]
+    )
     plant = Plant(params, control_period_s=H, substeps=5, disturbance=disturbance)
     sensor = SensorModel(noise_std_rad=2e-4, quantization_rad=1e-4, seed=11)
     x0 = np.concatenate([reference.start_joint_rad + [1e-3, -2e-3, 0.5e-3], [0.1, 0.0, -0.1]])
     controllers = [RecordingController(i, fault_at=(7 if i == 1 else None)) for i in range(3)]
     recorded = RecordingReference(reference)
     result = run_closed_loop(plant, controllers, recorded, STEPS * H, x0=x0, sensor=sensor)
-    return dict(params=params, reference=reference, plant=plant, sensor=sensor, x0=x0,
-                controllers=controllers, recorded=recorded, result=result)
+    return dict(
+        params=params,
+        reference=reference,
+        plant=plant,
+        sensor=sensor,
+        x0=x0,
+        controllers=controllers,
+        recorded=recorded,
+        result=result,
+    )
 
 
 def test_matches_hand_rolled_loop(setup):
@@ -113,12 +130,14 @@ def test_command_k_from_measurement_k_and_reference_at_t_k(setup):
     for i, c in enumerate(controllers):
         calls = np.array(c.calls)
         assert calls.shape == (STEPS + 1, 5)
-        assert np.array_equal(calls[:, 0], result.measured[:, i])     # y_k, not q_k or y_k-1
+        assert np.array_equal(calls[:, 0], result.measured[:, i])  # y_k, not q_k or y_k-1
         assert np.array_equal(calls[:, 1], result.q_ref[:, i])
         assert np.array_equal(calls[:, 2], result.qd_ref[:, i])
         assert np.array_equal(calls[:, 3], result.qdd_ref[:, i])
         assert np.all(calls[:, 4] == H)
-        assert np.array_equal(result.command[:, i], [c.law(k, *calls[k, :4]) for k in range(STEPS + 1)])
+        assert np.array_equal(
+            result.command[:, i], [c.law(k, *calls[k, :4]) for k in range(STEPS + 1)]
+        )
     # measurement noise makes y_0 differ from q_0: the reset must take the measurement
     assert not np.array_equal(result.measured[0], result.q[0])
 
@@ -143,8 +162,9 @@ def test_plant_holds_command_k_over_the_period(setup):
 def test_disturbance_faults_and_observer_recorded(setup):
     s = setup
     result, plant = s["result"], s["plant"]
-    assert np.array_equal(result.disturbance,
-                          np.array([plant.disturbance.torque(k * H) for k in range(STEPS + 1)]))
+    assert np.array_equal(
+        result.disturbance, np.array([plant.disturbance.torque(k * H) for k in range(STEPS + 1)])
+    )
     assert result.faults == [f"t={7 * H:.4f} s joint2: stand-in fault"]
     assert np.all(np.isnan(result.observer))  # the stand-ins expose no observer_state
     assert np.array_equal(result.joint_error, result.q_ref - result.q)

@@ -34,7 +34,7 @@ from delta_sim.params import load_robot_params
 from delta_sim.plant_setup import JOINTS
 
 H = 1e-3
-SHORT_S = 2.5      # entry time 1 s + 1.5 s of tracking: enough for the trends below
+SHORT_S = 2.5  # entry time 1 s + 1.5 s of tracking: enough for the trends below
 STAB_S = 3.0
 
 
@@ -42,9 +42,18 @@ def _synthetic(error: np.ndarray, command: np.ndarray, t: np.ndarray) -> ClosedL
     n = len(t)
     q_ref = np.zeros((n, 3))
     zeros = np.zeros((n, 3))
-    return ClosedLoopResult(t=t, q=q_ref - error, qd=zeros, measured=q_ref - error,
-                            q_ref=q_ref, qd_ref=zeros, qdd_ref=zeros, command=command,
-                            disturbance=zeros, observer=np.full((n, 3, 3), np.nan))
+    return ClosedLoopResult(
+        t=t,
+        q=q_ref - error,
+        qd=zeros,
+        measured=q_ref - error,
+        q_ref=q_ref,
+        qd_ref=zeros,
+        qdd_ref=zeros,
+        command=command,
+        disturbance=zeros,
+        observer=np.full((n, 3, 3), np.nan),
+    )
 
 
 def test_divergence_verdict_on_known_signals():
@@ -54,7 +63,7 @@ def test_divergence_verdict_on_known_signals():
     cases = {
         "bounded": (1e-3 * wave, quiet),
         "error grows": (1e-3 * np.exp(1.2 * (t - 1.0))[:, None] * wave, quiet),  # x120 over 4 s
-        "error large": (0.1 * wave, quiet),                      # 70 mrad RMS, not growing
+        "error large": (0.1 * wave, quiet),  # 70 mrad RMS, not growing
         "saturation locked": (1e-3 * wave, 300.0 * np.sign(wave)),
     }
     for expected, (error, command) in cases.items():
@@ -81,7 +90,7 @@ def test_linear_noise_torque_equals_the_lyapunov_solution(wc, wo, g):
     k_law = np.array([kp, kd, 1.0]) / b0
     d = -float(k_law @ l_obs)
     b = np.concatenate([gam * d, l_obs, [d]])
-    c = a[5, :]                       # u(k) = c s(k) + d n(k)
+    c = a[5, :]  # u(k) = c s(k) + d n(k)
     # balance the units (rad, rad/s^2, N m) before the Kronecker solve: A = T A_b T^-1
     a_bal, t = matrix_balance(a, permute=False)
     t_inv = np.linalg.inv(t)
@@ -89,7 +98,7 @@ def test_linear_noise_torque_equals_the_lyapunov_solution(wc, wo, g):
     expected = sigma * math.sqrt(d * d + c @ p @ c)
     got = ds.linear_noise_torque_rms(wc, wo, b0, g * b0, H, sigma)
     assert got == pytest.approx(expected, rel=1e-9)
-    assert got > sigma * abs(d)       # more than the direct feed-through alone
+    assert got > sigma * abs(d)  # more than the direct feed-through alone
 
 
 def _coupled_loop(wc: float, wo: float, gain: np.ndarray) -> np.ndarray:
@@ -100,14 +109,14 @@ def _coupled_loop(wc: float, wo: float, gain: np.ndarray) -> np.ndarray:
     k_law = np.array([kp, kd, 1.0])
     # state: x_i (2) for i = 0..2, then z_i(k-1) (3), then u_i(k-1) (1)
     size = 18
-    xi = lambda i: slice(2 * i, 2 * i + 2)          # noqa: E731
-    zi = lambda i: slice(6 + 3 * i, 9 + 3 * i)      # noqa: E731
-    ui = lambda i: 15 + i                           # noqa: E731
+    xi = lambda i: slice(2 * i, 2 * i + 2)  # noqa: E731 - index map of the state layout
+    zi = lambda i: slice(6 + 3 * i, 9 + 3 * i)  # noqa: E731 - index map of the state layout
+    ui = lambda i: 15 + i  # noqa: E731 - index map of the state layout
     z_rows = np.zeros((3, 3, size))
     for i in range(3):
         z_rows[i][:, zi(i)] = m
         z_rows[i][:, ui(i)] = n
-        z_rows[i][:, 2 * i] += l_obs                # y_i(k)
+        z_rows[i][:, 2 * i] += l_obs  # y_i(k)
     u_rows = np.array([-k_law @ z_rows[i] for i in range(3)])
     a = np.zeros((size, size))
     for i in range(3):
@@ -121,7 +130,7 @@ def _coupled_loop(wc: float, wo: float, gain: np.ndarray) -> np.ndarray:
 
 def test_modal_gains_decide_the_coupled_linear_loop():
     """The claim behind the modal prediction, checked on the real mass matrix at the start pose."""
-    case = ds.StudyCase(duration_s=0.001, b0_scale=0.25)   # one sample: the start pose
+    case = ds.StudyCase(duration_s=0.001, b0_scale=0.25)  # one sample: the start pose
     parameters = ds.case_parameters(case)
     robot = ds.true_robot(case, parameters)
     q0 = np.array(parameters["/plant"]["initial_positions_rad"])
@@ -130,13 +139,18 @@ def test_modal_gains_decide_the_coupled_linear_loop():
     gain = np.linalg.inv(mass) / b0[None, :]
     coupled = np.linalg.eigvals(_coupled_loop(40.0, 200.0, gain))
     modal_g = np.linalg.eigvals(gain).real
-    single = np.concatenate([np.linalg.eigvals(
-        ladrc_discrete_closed_loop(40.0, 200.0, 1.0, g, 0.0, 0.0, H, "discrete", 0))
-        for g in modal_g])
+    single = np.concatenate(
+        [
+            np.linalg.eigvals(
+                ladrc_discrete_closed_loop(40.0, 200.0, 1.0, g, 0.0, 0.0, H, "discrete", 0)
+            )
+            for g in modal_g
+        ]
+    )
     distance = np.abs(coupled[:, None] - single[None, :])
-    rows, cols = linear_sum_assignment(distance)      # one-to-one, multiplicities included
-    assert distance[rows, cols].max() < 1e-9          # measured ~1e-14
-    assert np.abs(coupled).max() > 1.0                # this case is modally unstable
+    rows, cols = linear_sum_assignment(distance)  # one-to-one, multiplicities included
+    assert distance[rows, cols].max() < 1e-9  # measured ~1e-14
+    assert np.abs(coupled).max() > 1.0  # this case is modally unstable
     # and gain_ratio_along_reference reports exactly these ratios at the start pose
     g = ds.gain_ratio_along_reference(case)
     assert g["g_modal_min"] == pytest.approx(modal_g.min(), rel=1e-12)
@@ -162,10 +176,14 @@ def test_sweep_error_falls_and_noise_torque_rises_with_bandwidth(sweep):
     rows = sorted(sweep["rows"], key=lambda r: r["w_c_rad_s"])
     err = [r["cartesian_rms_mm"] for r in rows]
     noise = [r["noise_torque_rms_nm"] for r in rows]
-    print("\nsweep w_c 20/40/80, w_o = 5 w_c: Cartesian RMS "
-          + ", ".join(f"{e:.4g}" for e in err) + " mm; noise torque "
-          + ", ".join(f"{n:.4g}" for n in noise) + " N m; linear "
-          + ", ".join(f"{r['noise_torque_linear_nm']:.4g}" for r in rows))
+    print(
+        "\nsweep w_c 20/40/80, w_o = 5 w_c: Cartesian RMS "
+        + ", ".join(f"{e:.4g}" for e in err)
+        + " mm; noise torque "
+        + ", ".join(f"{n:.4g}" for n in noise)
+        + " N m; linear "
+        + ", ".join(f"{r['noise_torque_linear_nm']:.4g}" for r in rows)
+    )
     assert all(not r["diverged"] for r in rows)
     # measured on 5 s: 3.83, 0.607, 0.088 mm; noise torque 0.164, 0.921, 5.11 N m
     assert err[0] > 3.0 * err[1] > 9.0 * err[2]
@@ -181,17 +199,20 @@ def test_sweep_error_falls_and_noise_torque_rises_with_bandwidth(sweep):
 def test_monte_carlo_uncertainty_reaches_the_true_plant_only():
     base = ds.case_parameters(ds.StudyCase())
     robot0 = ds.true_robot(ds.StudyCase(), base)
-    case = ds.StudyCase("pid", payload_kg=4.0, viscous_friction_scale=1.5,
-                        coulomb_friction_scale=0.5, b0_scale=2.0)
+    case = ds.StudyCase(
+        "pid", payload_kg=4.0, viscous_friction_scale=1.5, coulomb_friction_scale=0.5, b0_scale=2.0
+    )
     parameters = ds.case_parameters(case)
     robot = ds.true_robot(case, parameters)
     assert robot.payload_mass_kg == 4.0 and robot0.payload_mass_kg == 2.0
     assert robot.viscous_friction_nms_per_rad == pytest.approx(
-        1.5 * robot0.viscous_friction_nms_per_rad)
+        1.5 * robot0.viscous_friction_nms_per_rad
+    )
     assert robot.coulomb_friction_nm == pytest.approx(0.5 * robot0.coulomb_friction_nm)
-    for j in JOINTS:   # designed on the nominal model (2 kg), b0 scaled
+    for j in JOINTS:  # designed on the nominal model (2 kg), b0 scaled
         assert parameters[f"/{j}/controller"]["b0"] == pytest.approx(
-            2.0 * base[f"/{j}/controller"]["b0"], rel=1e-12)
+            2.0 * base[f"/{j}/controller"]["b0"], rel=1e-12
+        )
         assert parameters[f"/{j}/controller"]["controller_type"] == "pid"
 
 
@@ -200,23 +221,25 @@ def test_monte_carlo_draws_follow_the_stated_distributions():
     payload = np.array([d["payload_kg"] for d in draws])
     b0 = np.log(np.array([d["b0_scale"] for d in draws]))
     visc = np.array([d["viscous_scale"] for d in draws])
-    assert 0.0 <= payload.min() and payload.max() <= 4.0
+    assert payload.min() >= 0.0 and payload.max() <= 4.0
     assert payload.mean() == pytest.approx(2.0, abs=0.1)
     assert math.log(0.5) <= b0.min() and b0.max() <= math.log(2.0)
-    assert np.median(b0) == pytest.approx(0.0, abs=0.06)          # log-uniform about 1
+    assert np.median(b0) == pytest.approx(0.0, abs=0.06)  # log-uniform about 1
     assert np.std(b0) == pytest.approx(2 * math.log(2) / math.sqrt(12), rel=0.05)
-    assert 0.5 <= visc.min() and visc.max() <= 1.5
+    assert visc.min() >= 0.5 and visc.max() <= 1.5
 
 
 def test_monte_carlo_is_reproducible_and_seed_dependent():
     config = ds.MonteCarloConfig(runs=3, seed=11, controllers=("ladrc",), duration_s=SHORT_S)
     first = ds.monte_carlo(config, processes=2)
     again = ds.monte_carlo(config, processes=1)
-    other = ds.monte_carlo(ds.MonteCarloConfig(runs=3, seed=12, controllers=("ladrc",),
-                                               duration_s=SHORT_S), processes=2)
+    other = ds.monte_carlo(
+        ds.MonteCarloConfig(runs=3, seed=12, controllers=("ladrc",), duration_s=SHORT_S),
+        processes=2,
+    )
     key = "cartesian_rms_mm"
     a = [r[key] for r in first["runs"]["ladrc"]]
-    assert a == [r[key] for r in again["runs"]["ladrc"]]          # bit-identical
+    assert a == [r[key] for r in again["runs"]["ladrc"]]  # bit-identical
     assert first["draws"] == again["draws"]
     assert first["statistics"] == again["statistics"]
     b = [r[key] for r in other["runs"]["ladrc"]]
@@ -232,8 +255,9 @@ UNSTABLE = (0.1, 12.0)
 
 @pytest.fixture(scope="module")
 def stability():
-    config = ds.StabilityConfig(designs=((40.0, 200.0),), b0_scales=(*UNSTABLE, *STABLE, 0.25),
-                                duration_s=STAB_S)
+    config = ds.StabilityConfig(
+        designs=((40.0, 200.0),), b0_scales=(*UNSTABLE, *STABLE, 0.25), duration_s=STAB_S
+    )
     return {r["b0_scale"]: r for r in ds.stability_study(config)["rows"]}
 
 
@@ -256,7 +280,7 @@ def test_predicted_stable_settings_stay_bounded(stability, scale):
     assert (r["predicted"], r["predicted_continuous"], r["predicted_modal"]) == ("stable",) * 3
     assert not r["diverged"] and r["verdict"] == "bounded"
     assert r["saturation_time_s"] == 0.0
-    assert r["cartesian_rms_mm"] < 6.0          # measured (5 s): 0.80, 0.61, 2.53 mm
+    assert r["cartesian_rms_mm"] < 6.0  # measured (5 s): 0.80, 0.61, 2.53 mm
     assert r["growth"] < 2.0
 
 

@@ -20,8 +20,8 @@ from delta_sim.plant_setup import build_plant
 
 # (scenario, RMS bound mm, max bound mm)           measured: RMS, max
 TRACKING = [
-    ("figure8", 0.8, 1.6),          # 0.420 mm, 0.847 mm
-    ("circle", 0.3, 0.55),          # 0.154 mm, 0.288 mm
+    ("figure8", 0.8, 1.6),  # 0.420 mm, 0.847 mm
+    ("circle", 0.3, 0.55),  # 0.154 mm, 0.288 mm
 ]
 
 
@@ -45,7 +45,9 @@ def test_metrics_cross_check(offline_run, name):
     kin = DeltaKinematics(build_plant(run.parameters["/plant"]).robot)
     w = r.t >= 1.0 - 1e-12
     e = np.linalg.norm(kin.forward_batch(r.q_ref[w]) - kin.forward_batch(r.q[w]), axis=1)
-    assert run.metrics["cartesian_rms_mm"] == pytest.approx(1e3 * math.sqrt(np.mean(e**2)), rel=1e-9)
+    assert run.metrics["cartesian_rms_mm"] == pytest.approx(
+        1e3 * math.sqrt(np.mean(e**2)), rel=1e-9
+    )
     assert run.metrics["cartesian_max_mm"] == pytest.approx(1e3 * np.max(e), rel=1e-9)
     # the reference the loop tracked is the trajectory: at t = 2 s it is on the Cartesian path
     k = int(np.argmin(np.abs(r.t - 2.0)))
@@ -56,6 +58,6 @@ def test_ladrc_tracks_the_disturbed_runs_too(offline_run):
     """With the 15 N m, 1.5 Hz triangular disturbance LADRC stays sub-millimetre."""
     f8 = offline_run("figure8_triangle", "ladrc").metrics
     ci = offline_run("circle_triangle", "ladrc").metrics
-    assert f8["cartesian_rms_mm"] < 1.2 and f8["cartesian_max_mm"] < 2.4   # 0.607, 1.172
-    assert ci["cartesian_rms_mm"] < 0.9 and ci["cartesian_max_mm"] < 1.3   # 0.450, 0.657
+    assert f8["cartesian_rms_mm"] < 1.2 and f8["cartesian_max_mm"] < 2.4  # 0.607, 1.172
+    assert ci["cartesian_rms_mm"] < 0.9 and ci["cartesian_max_mm"] < 1.3  # 0.450, 0.657
     assert f8["saturation_time_s"] == 0.0 and ci["saturation_time_s"] == 0.0

@@ -33,14 +33,15 @@ class Probe:
         while self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutting down
+            except Exception:
                 if not self.context.ok():
                     return
 
     def subscribe(self, topic: str, msg_type, depth: int = 10000) -> None:
         """Collect every message on ``topic`` (reliable, keep-last ``depth``)."""
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                         reliability=ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
+        )
 
         def collect(msg, topic=topic):
             with self._lock:
@@ -69,7 +70,7 @@ class Probe:
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=2.0)
 
-    def __enter__(self) -> "Probe":
+    def __enter__(self) -> Probe:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -31,8 +31,9 @@ def external_interfaces() -> list[str]:
     for path in Path("/sys/class/net").iterdir():
         if path.name == "lo":
             continue
-        if (path / "operstate").read_text().strip() in ("up", "unknown") and \
-                (path / "address").exists():
+        if (path / "operstate").read_text().strip() in ("up", "unknown") and (
+            path / "address"
+        ).exists():
             names.append(path.name)
     return sorted(names)
 
@@ -46,14 +47,19 @@ def test_no_dds_packet_leaves_the_machine(ros_env, tmp_path):
     captures = []
     for name in interfaces:
         pcap = tmp_path / f"{name}.pcap"
-        process = subprocess.Popen(["tcpdump", "-i", name, "-nn", "-U", "-w", str(pcap), RTPS_FILTER],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        process = subprocess.Popen(
+            ["tcpdump", "-i", name, "-nn", "-U", "-w", str(pcap), RTPS_FILTER],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         captures.append((name, pcap, process))
     try:
         time.sleep(1.5)
         for name, _, process in captures:
             if process.poll() is not None:
-                pytest.skip(f"tcpdump cannot capture on {name}: {process.stderr.read().decode()[:200]}")
+                pytest.skip(
+                    f"tcpdump cannot capture on {name}: {process.stderr.read().decode()[:200]}"
+                )
         # A canary the capture must see: one RTPS-looking datagram to the DDS multicast group.
         canary = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         canary.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
@@ -64,8 +70,9 @@ def test_no_dds_packet_leaves_the_machine(ros_env, tmp_path):
         finally:
             canary.close()
         scenario = load_scenario(REPO / "config" / "scenarios" / "figure8.yaml", duration_s=1.0)
-        result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
-                           say=lambda _: None)
+        result = run_graph(
+            scenario, "ladrc", tmp_path / "run", record=False, env=ros_env, say=lambda _: None
+        )
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         time.sleep(1.0)
     finally:
@@ -75,8 +82,9 @@ def test_no_dds_packet_leaves_the_machine(ros_env, tmp_path):
                 process.wait(timeout=10)
     packets = {}
     for name, pcap, _ in captures:
-        listing = subprocess.run(["tcpdump", "-nn", "-r", str(pcap)], capture_output=True,
-                                 text=True).stdout.splitlines()
+        listing = subprocess.run(
+            ["tcpdump", "-nn", "-r", str(pcap)], capture_output=True, text=True
+        ).stdout.splitlines()
         packets[name] = listing
     seen = [line for lines in packets.values() for line in lines]
     canaries = [line for line in seen if "239.255.0.1.7400" in line and "length 22" in line]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -13,24 +14,28 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PointStamped
+from probe import Probe
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
 
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
-from probe import Probe
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
 pytestmark = pytest.mark.ros
 
-EXECUTABLES = [("delta_sim", "plant"), ("delta_bag", "record"), ("delta_bag", "replay"),
-               ("delta_analysis", "analyze"), ("delta_bag", "reindex"),
-               ("delta_ladrc", "controller"), ("delta_ladrc", "tune"),
-               ("delta_trajectory", "trajectory")]
+EXECUTABLES = [
+    ("delta_sim", "plant"),
+    ("delta_bag", "record"),
+    ("delta_bag", "replay"),
+    ("delta_analysis", "analyze"),
+    ("delta_bag", "reindex"),
+    ("delta_ladrc", "controller"),
+    ("delta_ladrc", "tune"),
+    ("delta_trajectory", "trajectory"),
+]
 
 DOCUMENTED_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -60,22 +65,36 @@ def test_executable_is_found_like_ros2_run(package, executable):
 
 
 def start_graph(nodes, tmp_path, scenario, controller="ladrc", plant_extra=None):
-    """Start plant, trajectory and controllers from the composed parameters (as the bring-up does)."""
+    """Start plant, trajectory and controllers from the composed parameters (as the bring-up
+    does)."""
     from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
     from delta_bringup.processes import write_params_file
 
     params = node_parameters(scenario, controller)
     params[PLANT].update(plant_extra or {})
-    files = {name: write_params_file(tmp_path / "params" / f"{name.strip('/').replace('/', '_')}.yaml",
-                                     name, values) for name, values in params.items()}
+    files = {
+        name: write_params_file(
+            tmp_path / "params" / f"{name.strip('/').replace('/', '_')}.yaml", name, values
+        )
+        for name, values in params.items()
+    }
     started = {}
     for joint in ("joint1", "joint2", "joint3"):
-        started[joint] = nodes.start(f"{joint}_controller", "delta_ladrc", "controller", ros_args=[
-            "-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])])
-    started["trajectory"] = nodes.start("trajectory", "delta_trajectory", "trajectory",
-                                        ros_args=["--params-file", str(files[TRAJECTORY])])
-    started["plant"] = nodes.start("plant", "delta_sim", "plant",
-                                   ros_args=["--params-file", str(files[PLANT])])
+        started[joint] = nodes.start(
+            f"{joint}_controller",
+            "delta_ladrc",
+            "controller",
+            ros_args=["-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])],
+        )
+    started["trajectory"] = nodes.start(
+        "trajectory",
+        "delta_trajectory",
+        "trajectory",
+        ros_args=["--params-file", str(files[TRAJECTORY])],
+    )
+    started["plant"] = nodes.start(
+        "plant", "delta_sim", "plant", ros_args=["--params-file", str(files[PLANT])]
+    )
     return started
 
 
@@ -84,8 +103,11 @@ def test_nodes_advertise_documented_topics_and_stop_on_sigint(nodes, ros_env, tm
     started = start_graph(nodes, tmp_path, scenario, plant_extra={"marker_rate_hz": 50.0})
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
-        probe.wait_for(lambda: len(probe.received("/joint_states")) > 50, 60.0,
-                       "the graph to run (50 joint states)")
+        probe.wait_for(
+            lambda: len(probe.received("/joint_states")) > 50,
+            60.0,
+            "the graph to run (50 joint states)",
+        )
         types = probe.topic_types()
     for topic, type_name in DOCUMENTED_TOPICS.items():
         assert types.get(topic) == [type_name], f"{topic}: advertised as {types.get(topic)}"
@@ -101,10 +123,13 @@ def test_nodes_stop_cleanly_on_sigterm(nodes, ros_env, tmp_path):
     started = start_graph(nodes, tmp_path, scenario)
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
-        probe.wait_for(lambda: len(probe.received("/joint_states")) > 50, 60.0,
-                       "the graph to run (50 joint states)")
+        probe.wait_for(
+            lambda: len(probe.received("/joint_states")) > 50,
+            60.0,
+            "the graph to run (50 joint states)",
+        )
     codes = {}
-    for name, process in reversed(started.items()):     # one at a time, as stop_all does
+    for name, process in reversed(started.items()):  # one at a time, as stop_all does
         os.killpg(process.popen.pid, signal.SIGTERM)
         try:
             codes[name] = process.popen.wait(15.0)
@@ -123,15 +148,27 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
         # /joint1/effort_command (joint1's controller waits for it before it follows the plant).
         # Step 0 is re-sent if incomplete after resend_after_s (a recovery the exact counts
         # below would see as a duplicate): a generous value for a loaded machine.
-        result = run_graph(scenario, controller, tmp_path / "run", record=False, env=ros_env,
-                           plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
-                           node_overrides={"/joint1/controller": {"extra_subscribers": 1}},
-                           say=lambda _: None)
+        result = run_graph(
+            scenario,
+            controller,
+            tmp_path / "run",
+            record=False,
+            env=ros_env,
+            plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
+            node_overrides={"/joint1/controller": {"extra_subscribers": 1}},
+            say=lambda _: None,
+        )
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
-        probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
-                       "every joint state")
-        probe.wait_for(lambda: len(probe.received("/joint1/effort_command")) >= scenario.steps + 1,
-                       10.0, "every joint1 effort")
+        probe.wait_for(
+            lambda: len(probe.received("/joint_states")) >= scenario.steps + 1,
+            10.0,
+            "every joint state",
+        )
+        probe.wait_for(
+            lambda: len(probe.received("/joint1/effort_command")) >= scenario.steps + 1,
+            10.0,
+            "every joint1 effort",
+        )
         states = probe.received("/joint_states")
         efforts = probe.received("/joint1/effort_command")
     offline = run_offline(scenario, controller)
@@ -142,10 +179,12 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
     error = np.max(np.abs(graph_q - offline.measured))
     assert error <= 1e-9, f"graph vs offline joint angles differ by {error:.3g} rad"
     assert np.ptp(graph_q[:, 0]) > 0.1, "the robot moved (the comparison is not of a resting robot)"
-    effort_stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                              for m in efforts])
-    np.testing.assert_array_equal(effort_stamps, np.arange(scenario.steps + 1) * 1_000_000,
-                                  err_msg="one joint1 effort per step, none lost or repeated")
+    effort_stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in efforts])
+    np.testing.assert_array_equal(
+        effort_stamps,
+        np.arange(scenario.steps + 1) * 1_000_000,
+        err_msg="one joint1 effort per step, none lost or repeated",
+    )
     graph_u = np.array([m.effort[0] for m in efforts])
     np.testing.assert_allclose(graph_u, offline.command[:, 0], rtol=0, atol=1e-9)
 
@@ -153,10 +192,24 @@ def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path
 def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
     run_dir = tmp_path / "run"
     bringup = subprocess.Popen(
-        [sys.executable, "-m", "delta_bringup.bringup", "--scenario", str(FIGURE8),
-         "--duration", "600", "--no-record", "--run-dir", str(run_dir)],
-        env={**ros_env}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "delta_bringup.bringup",
+            "--scenario",
+            str(FIGURE8),
+            "--duration",
+            "600",
+            "--no-record",
+            "--run-dir",
+            str(run_dir),
+        ],
+        env={**ros_env},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(bringup.stdout), daemon=True)
     reader.start()
@@ -166,27 +219,29 @@ def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
             assert time.monotonic() < deadline and bringup.poll() is None, "".join(lines)
             time.sleep(0.2)
         time.sleep(1.0)
-        victims = subprocess.run(["pgrep", "-f", str(run_dir / "params" / "joint2_controller.yaml")],
-                                 capture_output=True, text=True).stdout.split()
+        victims = subprocess.run(
+            ["pgrep", "-f", str(run_dir / "params" / "joint2_controller.yaml")],
+            capture_output=True,
+            text=True,
+        ).stdout.split()
         assert victims, "joint2 controller process not found"
         for pid in victims:
             os.kill(int(pid), signal.SIGKILL)
         bringup.wait(timeout=120)
         reader.join(timeout=10)
     finally:
-        if bringup.poll() is None:          # let the bring-up stop its nodes, then insist
+        if bringup.poll() is None:  # let the bring-up stop its nodes, then insist
             bringup.send_signal(signal.SIGINT)
             try:
                 bringup.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 os.killpg(bringup.pid, signal.SIGKILL)
-        leftovers = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True,
-                                   text=True).stdout.split()
-        for pid in leftovers:               # node processes of this test's own run directory
-            try:
+        leftovers = subprocess.run(
+            ["pgrep", "-f", str(run_dir)], capture_output=True, text=True
+        ).stdout.split()
+        for pid in leftovers:  # node processes of this test's own run directory
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(int(pid), signal.SIGKILL)
-            except ProcessLookupError:
-                pass
     text = "".join(lines)
     assert bringup.returncode == 1, text
     assert "joint2_controller" in text and "FAILED" in text, text
@@ -194,8 +249,9 @@ def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
 
 def test_plant_names_missing_joint_and_exits_nonzero(nodes, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=600.0)
-    started = start_graph(nodes, tmp_path, scenario, plant_extra={"step_timeout_s": 2.0,
-                                                                  "progress_period_s": 0.5})
+    started = start_graph(
+        nodes, tmp_path, scenario, plant_extra={"step_timeout_s": 2.0, "progress_period_s": 0.5}
+    )
     plant = started["plant"]
     deadline = time.monotonic() + 60
     while "progress" not in plant.log_path.read_text() and time.monotonic() < deadline:
@@ -209,13 +265,21 @@ def test_plant_names_missing_joint_and_exits_nonzero(nodes, tmp_path):
     assert "joint3" in named and "joint1" not in named and "joint2" not in named, named
 
 
-@pytest.mark.parametrize("package,executable,ros_args,name", [
-    ("delta_ladrc", "controller", ["-p", "controller_bandwidth_rad_s:=-5.0"], "controller_bandwidth_rad_s"),
-    ("delta_ladrc", "controller", ["-p", "controller_type:=fuzzy"], "controller_type"),
-    ("delta_sim", "plant", ["-p", "control_period_s:=5.0"], "control_period_s"),
-    ("delta_sim", "plant", ["-p", "no_such_parameter:=1.0"], "no_such_parameter"),
-    ("delta_trajectory", "trajectory", ["-p", "trajectory:=nowhere"], "nowhere"),
-])
+@pytest.mark.parametrize(
+    "package,executable,ros_args,name",
+    [
+        (
+            "delta_ladrc",
+            "controller",
+            ["-p", "controller_bandwidth_rad_s:=-5.0"],
+            "controller_bandwidth_rad_s",
+        ),
+        ("delta_ladrc", "controller", ["-p", "controller_type:=fuzzy"], "controller_type"),
+        ("delta_sim", "plant", ["-p", "control_period_s:=5.0"], "control_period_s"),
+        ("delta_sim", "plant", ["-p", "no_such_parameter:=1.0"], "no_such_parameter"),
+        ("delta_trajectory", "trajectory", ["-p", "trajectory:=nowhere"], "nowhere"),
+    ],
+)
 def test_bad_parameter_is_refused_at_start_naming_it(nodes, package, executable, ros_args, name):
     process = nodes.start(f"{executable}_bad", package, executable, ros_args=ros_args)
     code = process.popen.wait(timeout=60)
@@ -227,8 +291,15 @@ def test_bad_parameter_is_refused_at_start_naming_it(nodes, package, executable,
 def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=2.0, mode="realtime")
     report = tmp_path / "timing.json"
-    result = run_graph(scenario, "ladrc", tmp_path / "run", record=False, env=ros_env,
-                       plant_overrides={"timing_report": str(report)}, say=lambda _: None)
+    result = run_graph(
+        scenario,
+        "ladrc",
+        tmp_path / "run",
+        record=False,
+        env=ros_env,
+        plant_overrides={"timing_report": str(report)},
+        say=lambda _: None,
+    )
     assert result.returncode == 0, f"{result.failure}\n{result.logs}"
     timing = json.loads(report.read_text())
     assert timing["periods"] == scenario.steps

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from probe import Probe
 from sensor_msgs.msg import JointState
 
+from delta_bag.reader import read_bag
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
-from delta_bag.reader import read_bag
 from delta_bringup.scenario import load_scenario
-from probe import Probe
 
 REPO = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.ros
@@ -31,16 +31,26 @@ PER_STEP_TOPICS = {
 
 
 def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
-    scenario = load_scenario(REPO / "config" / "scenarios" / "figure8_triangle.yaml",
-                             duration_s=1.5)
+    scenario = load_scenario(
+        REPO / "config" / "scenarios" / "figure8_triangle.yaml", duration_s=1.5
+    )
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
-        result = run_graph(scenario, "ladrc", tmp_path / "run", record=True, env=ros_env,
-                           plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
-                           say=lambda _: None)
+        result = run_graph(
+            scenario,
+            "ladrc",
+            tmp_path / "run",
+            record=True,
+            env=ros_env,
+            plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
+            say=lambda _: None,
+        )
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
-        probe.wait_for(lambda: len(probe.received("/joint_states")) >= scenario.steps + 1, 10.0,
-                       "every joint state at the probe")
+        probe.wait_for(
+            lambda: len(probe.received("/joint_states")) >= scenario.steps + 1,
+            10.0,
+            "every joint state at the probe",
+        )
         live = probe.received("/joint_states")
     bag = read_bag(result.bag_dir)
     steps = scenario.steps + 1
@@ -48,9 +58,14 @@ def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
     for topic, type_name in PER_STEP_TOPICS.items():
         data = bag[topic]
         assert data.type == type_name, topic
-        assert len(data.log_time_ns) == steps, f"{topic}: {len(data.log_time_ns)} messages, want {steps}"
-        stamps = (np.asarray(data.fields["clock_ns"]) if topic == "/clock"
-                  else np.asarray(data.fields["stamp_ns"]))
+        assert len(data.log_time_ns) == steps, (
+            f"{topic}: {len(data.log_time_ns)} messages, want {steps}"
+        )
+        stamps = (
+            np.asarray(data.fields["clock_ns"])
+            if topic == "/clock"
+            else np.asarray(data.fields["stamp_ns"])
+        )
         np.testing.assert_array_equal(stamps, expected_stamps, err_msg=topic)
     assert len(bag["/robot_markers"].log_time_ns) >= 1
     bag_q = np.asarray(bag["/joint_states"].fields["position"])
@@ -58,8 +73,9 @@ def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
     np.testing.assert_array_equal(bag_q, live_q)
     offline = run_offline(scenario, "ladrc")
     np.testing.assert_allclose(bag_q, offline.measured, rtol=0, atol=1e-9)
-    effort = np.column_stack([np.asarray(bag[f"/joint{i}/effort_command"].fields["effort"])[:, 0]
-                              for i in (1, 2, 3)])
+    effort = np.column_stack(
+        [np.asarray(bag[f"/joint{i}/effort_command"].fields["effort"])[:, 0] for i in (1, 2, 3)]
+    )
     np.testing.assert_allclose(effort, offline.command, rtol=0, atol=1e-9)
     injected = np.asarray(bag["/plant/disturbance"].fields["effort"])
     np.testing.assert_allclose(injected, offline.disturbance, rtol=0, atol=1e-12)

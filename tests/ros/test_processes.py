@@ -59,8 +59,9 @@ def fake_prefix(tmp_path, monkeypatch):
         path = lib / name
         path.write_text(f"#!{sys.executable}\n{body}")
         path.chmod(0o755)
-    monkeypatch.setenv("AMENT_PREFIX_PATH",
-                       f"{prefix}{os.pathsep}{os.environ.get('AMENT_PREFIX_PATH', '')}")
+    monkeypatch.setenv(
+        "AMENT_PREFIX_PATH", f"{prefix}{os.pathsep}{os.environ.get('AMENT_PREFIX_PATH', '')}"
+    )
     return prefix
 
 
@@ -74,8 +75,9 @@ def wait_for_line(process, text, timeout_s=30.0):
     raise AssertionError(f"{process.name} never printed {text!r}:\n{process.log_tail()}")
 
 
-def test_node_using_stop_on_signals_stops_on_sigint_even_if_started_ignoring_it(fake_prefix,
-                                                                               tmp_path):
+def test_node_using_stop_on_signals_stops_on_sigint_even_if_started_ignoring_it(
+    fake_prefix, tmp_path
+):
     with NodeProcesses(tmp_path / "logs") as nodes:
         polite = nodes.start("polite", "fakepkg", "polite")
         wait_for_line(polite, "running")

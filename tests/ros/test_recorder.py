@@ -14,6 +14,7 @@ of the torn file's complete chunks (counted with the mcap library).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
@@ -45,7 +46,7 @@ def publish_main(argv: list[str]) -> int:
     import importlib
 
     import rclpy
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=0, help="0: until SIGINT")
@@ -60,9 +61,12 @@ def publish_main(argv: list[str]) -> int:
         # is repaired by retransmission only if the writer still holds it; keep_last 100 at
         # 1 kHz would have overwritten it before the repair (the loss then is the publisher's,
         # not the recorder's). The recorder's own queue (keep_last 1000) is still under test.
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_ALL,
+            depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
 
     publishers = {}
     classes = {}
@@ -75,9 +79,13 @@ def publish_main(argv: list[str]) -> int:
     # subscription starts best-effort and is made reliable when it sees this publisher).
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline:
-        if all(any(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-                   for i in node.get_subscriptions_info_by_topic(topic))
-               for topic in PROJECT_TOPICS):
+        if all(
+            any(
+                i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                for i in node.get_subscriptions_info_by_topic(topic)
+            )
+            for topic in PROJECT_TOPICS
+        ):
             break
         time.sleep(0.05)
     else:
@@ -89,6 +97,7 @@ def publish_main(argv: list[str]) -> int:
     msgs = {topic: cls() for topic, cls in classes.items()}
     msgs["/joint_reference"].joint_names = ["joint1", "joint2", "joint3"]
     from trajectory_msgs.msg import JointTrajectoryPoint
+
     point = JointTrajectoryPoint()
     msgs["/joint_reference"].points = [point]
     stop = []
@@ -125,6 +134,7 @@ def publish_main(argv: list[str]) -> int:
         if delay > 0:
             time.sleep(delay)
     from rclpy.duration import Duration
+
     if not stop:
         for publisher in publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=10))
@@ -143,21 +153,37 @@ def publish_custom_main(argv: list[str]) -> int:
     count = int(argv[0])
     rclpy.init()
     node = rclpy.create_node("custom_publisher")
-    latched = node.create_publisher(String, "/custom/latched", QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    status = node.create_publisher(String, "/custom/status", QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT))
+    latched = node.create_publisher(
+        String,
+        "/custom/latched",
+        QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        ),
+    )
+    status = node.create_publisher(
+        String,
+        "/custom/status",
+        QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.BEST_EFFORT
+        ),
+    )
     latched.publish(String(data="published before anyone listened"))
     print("latched sent", flush=True)
 
     def subscribed(topic, **policy) -> bool:
-        return any(all(getattr(i.qos_profile, k) == v for k, v in policy.items())
-                   for i in node.get_subscriptions_info_by_topic(topic))
+        return any(
+            all(getattr(i.qos_profile, k) == v for k, v in policy.items())
+            for i in node.get_subscriptions_info_by_topic(topic)
+        )
 
     deadline = time.monotonic() + 60.0
-    while not (subscribed("/custom/status", reliability=ReliabilityPolicy.BEST_EFFORT)
-               and subscribed("/custom/latched", durability=DurabilityPolicy.TRANSIENT_LOCAL)):
+    while not (
+        subscribed("/custom/status", reliability=ReliabilityPolicy.BEST_EFFORT)
+        and subscribed("/custom/latched", durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    ):
         if time.monotonic() > deadline:
             print("the recorder did not adapt its subscriptions", flush=True)
             return 3
@@ -179,9 +205,13 @@ def publish_custom_main(argv: list[str]) -> int:
 def start_publisher(env: dict, log: Path, *args: str) -> subprocess.Popen:
     handle = log.open("wb")
     try:
-        return subprocess.Popen([sys.executable, str(HERE), "publish", *args], env=env,
-                                stdout=handle, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+        return subprocess.Popen(
+            [sys.executable, str(HERE), "publish", *args],
+            env=env,
+            stdout=handle,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
     finally:
         handle.close()
 
@@ -195,14 +225,10 @@ def stop_group(popen: subprocess.Popen, sig: int = signal.SIGINT, timeout: float
             os.killpg(popen.pid, s)
         except ProcessLookupError:
             break
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            pass
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(popen.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
 
 
 def wait_for_log(path: Path, text: str, timeout: float = 60.0) -> None:
@@ -211,8 +237,10 @@ def wait_for_log(path: Path, text: str, timeout: float = 60.0) -> None:
         if path.exists() and text in path.read_text(errors="replace"):
             return
         time.sleep(0.05)
-    raise AssertionError(f"'{text}' not in {path} after {timeout} s:\n"
-                         f"{path.read_text(errors='replace') if path.exists() else ''}")
+    raise AssertionError(
+        f"'{text}' not in {path} after {timeout} s:\n"
+        f"{path.read_text(errors='replace') if path.exists() else ''}"
+    )
 
 
 pytestmark = [pytest.mark.ros]
@@ -227,12 +255,22 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
 
     steps, marker_every = 1500, 50
     bag = tmp_path / "lockstep_bag"
-    recorder = nodes.start("recorder", "delta_bag", "record",
-                           ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"])
+    recorder = nodes.start(
+        "recorder",
+        "delta_bag",
+        "record",
+        ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
+    )
     wait_for_log(recorder.log_path, "recording 13 topics")
     wall_start = time.time_ns()
-    publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", str(steps),
-                                "--marker-every", str(marker_every))
+    publisher = start_publisher(
+        ros_env,
+        tmp_path / "publisher.log",
+        "--steps",
+        str(steps),
+        "--marker-every",
+        str(marker_every),
+    )
     try:
         assert publisher.wait(180) == 0, (tmp_path / "publisher.log").read_text()
     finally:
@@ -273,24 +311,29 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
         assert np.all(np.diff(series.log_time_ns) >= 0), topic
         assert series.log_time_ns[0] >= 0 and series.log_time_ns[-1] <= stamps[-1]
         # publish time = DDS source timestamp, on the wall clock
-        assert wall_start <= series.publish_time_ns.min() <= series.publish_time_ns.max() \
-            <= wall_end, topic
+        assert (
+            wall_start <= series.publish_time_ns.min() <= series.publish_time_ns.max() <= wall_end
+        ), topic
     np.testing.assert_array_equal(data["/robot_markers"]["marker_count"], 1)
 
 
 @pytest.mark.slow
 def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_path):
     import numpy as np
-    from mcap.stream_reader import StreamReader, breakup_chunk
     from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
 
     from delta_bag import read_bag, read_metadata
     from delta_bringup.processes import find_executable
 
     bag = tmp_path / "killed_bag"
     mcap_file = bag / f"{bag.name}_0.mcap"
-    recorder = nodes.start("recorder", "delta_bag", "record",
-                           ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"])
+    recorder = nodes.start(
+        "recorder",
+        "delta_bag",
+        "record",
+        ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
+    )
     wait_for_log(recorder.log_path, "recording 13 topics")
     publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", "0")
     try:
@@ -317,14 +360,20 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
                 if isinstance(record, Chunk):
                     if len(record.data) != record.uncompressed_size:
                         break
-                    in_chunks += sum(isinstance(r, Message)
-                                     for r in breakup_chunk(record, validate_crc=True))
-        except Exception:   # noqa: BLE001 - the torn end of the file
+                    in_chunks += sum(
+                        isinstance(r, Message) for r in breakup_chunk(record, validate_crc=True)
+                    )
+        except Exception:
             pass
     assert in_chunks > 3000
 
-    result = subprocess.run([str(find_executable("delta_bag", "reindex")), str(bag)],
-                            env=ros_env, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [str(find_executable("delta_bag", "reindex")), str(bag)],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     meta = read_metadata(bag)
     assert meta.message_count == in_chunks
@@ -346,14 +395,28 @@ def test_types_from_the_graph_and_qos_adapted_to_the_offers(nodes, ros_env, tmp_
     from delta_bag import read_bag, read_metadata
 
     log = (tmp_path / "custom.log").open("wb")
-    publisher = subprocess.Popen([sys.executable, str(HERE), "publish-custom", "200"], env=ros_env,
-                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    publisher = subprocess.Popen(
+        [sys.executable, str(HERE), "publish-custom", "200"],
+        env=ros_env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     log.close()
     try:
         wait_for_log(tmp_path / "custom.log", "latched sent")
         bag = tmp_path / "custom_bag"
-        recorder = nodes.start("recorder", "delta_bag", "record", ros_args=[
-            "-p", f"output:={bag}", "-p", "topics:=['/custom/status', '/custom/latched']"])
+        recorder = nodes.start(
+            "recorder",
+            "delta_bag",
+            "record",
+            ros_args=[
+                "-p",
+                f"output:={bag}",
+                "-p",
+                "topics:=['/custom/status', '/custom/latched']",
+            ],
+        )
         assert publisher.wait(120) == 0, (tmp_path / "custom.log").read_text()
     finally:
         stop_group(publisher)
@@ -365,7 +428,8 @@ def test_types_from_the_graph_and_qos_adapted_to_the_offers(nodes, ros_env, tmp_
     assert status.topic_metadata.type == latched.topic_metadata.type == "std_msgs/msg/String"
     assert [o.reliability for o in status.topic_metadata.offered_qos_profiles] == ["best_effort"]
     assert [o.durability for o in latched.topic_metadata.offered_qos_profiles] == [
-        "transient_local"]
+        "transient_local"
+    ]
     # the latched message was published before the recorder started: transient_local got it
     assert latched.message_count == 1
     # best-effort may drop, but what arrived is in order and never duplicated

@@ -10,6 +10,7 @@ times when the bag has no /clock, the bag's own /clock messages when it has).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -21,9 +22,11 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve()
-TYPES = {"/joint_states": "sensor_msgs/msg/JointState",
-         "/platform_pose": "geometry_msgs/msg/PointStamped",
-         "/clock": "rosgraph_msgs/msg/Clock"}
+TYPES = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/platform_pose": "geometry_msgs/msg/PointStamped",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
 
 
 # ------------------------------------------------------------------------------------------
@@ -43,19 +46,24 @@ def subscribe_main(argv: list[str]) -> int:
     expect = {item.rsplit("=", 1)[0]: int(item.rsplit("=", 1)[1]) for item in options.expect}
     rclpy.init()
     node = rclpy.create_node("replay_checker")
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
-                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=10000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
     received: dict[str, list[str]] = {topic: [] for topic in expect}
     for topic in expect:
         package, _, name = TYPES[topic].split("/")
         cls = getattr(importlib.import_module(f"{package}.msg"), name)
-        node.create_subscription(cls, topic, lambda data, t=topic: received[t].append(data.hex()),
-                                 qos, raw=True)
+        node.create_subscription(
+            cls, topic, lambda data, t=topic: received[t].append(data.hex()), qos, raw=True
+        )
     print("subscribed", flush=True)
     deadline = time.monotonic() + options.timeout_s
     while time.monotonic() < deadline and any(len(received[t]) < n for t, n in expect.items()):
         rclpy.spin_once(node, timeout_sec=0.1)
-    end = time.monotonic() + 1.0       # anything extra (a duplicate) would arrive now
+    end = time.monotonic() + 1.0  # anything extra (a duplicate) would arrive now
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     Path(options.out).write_text(json.dumps(received))
@@ -81,7 +89,7 @@ def make_bag(path: Path, steps: int, with_clock: bool) -> None:
             if topic != "/clock" or with_clock:
                 bag.add_topic(topic, type_name, [QosProfile(history="unknown", depth=0)])
         for k in range(steps):
-            t = t0 + k * 2_000_000                   # 2 ms apart in log time
+            t = t0 + k * 2_000_000  # 2 ms apart in log time
             sec, nsec = divmod(t, 10**9)
             if with_clock:
                 clock = Clock()
@@ -90,35 +98,57 @@ def make_bag(path: Path, steps: int, with_clock: bool) -> None:
             js = JointState(name=["joint1", "joint2", "joint3"], position=[k, 2.0 * k, -k])
             js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
             bag.write("/joint_states", serialize_message(js), t)
-            if k % 2 == 0:                           # a second topic at half the rate
+            if k % 2 == 0:  # a second topic at half the rate
                 pose = PointStamped()
                 pose.header.stamp = js.header.stamp
                 pose.point.x = float(k)
                 bag.write("/platform_pose", serialize_message(pose), t + 500_000)
 
 
-def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int],
-               rate: float = 1.0, stepped_input: bytes | None = None,
-               timeout_s: float = 120.0) -> dict[str, list[bytes]]:
+def run_replay(
+    nodes,
+    ros_env,
+    tmp_path: Path,
+    bag: Path,
+    expect: dict[str, int],
+    rate: float = 1.0,
+    stepped_input: bytes | None = None,
+    timeout_s: float = 120.0,
+) -> dict[str, list[bytes]]:
     out = tmp_path / "received.json"
     log = (tmp_path / "subscriber.log").open("wb")
     subscriber = subprocess.Popen(
-        [sys.executable, str(HERE), "subscribe", str(out), "--timeout-s", str(timeout_s),
-         "--expect", *[f"{t}={n}" for t, n in expect.items()]],
-        env=ros_env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        [
+            sys.executable,
+            str(HERE),
+            "subscribe",
+            str(out),
+            "--timeout-s",
+            str(timeout_s),
+            "--expect",
+            *[f"{t}={n}" for t, n in expect.items()],
+        ],
+        env=ros_env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     log.close()
     try:
         deadline = time.monotonic() + 60
         while "subscribed" not in (tmp_path / "subscriber.log").read_text(errors="replace"):
-            assert time.monotonic() < deadline and subscriber.poll() is None, \
-                (tmp_path / "subscriber.log").read_text()
+            assert time.monotonic() < deadline and subscriber.poll() is None, (
+                tmp_path / "subscriber.log"
+            ).read_text()
             time.sleep(0.05)
         pace = ["--stepped"] if stepped_input is not None else ["--rate", str(rate)]
-        replay = nodes.start("replay", "delta_bag", "replay",
-                             args=[str(bag), *pace, "--wait-for-subscribers", "60",
-                                   "--delay", "0.5"],
-                             stdin=subprocess.PIPE if stepped_input is not None
-                             else subprocess.DEVNULL)
+        replay = nodes.start(
+            "replay",
+            "delta_bag",
+            "replay",
+            args=[str(bag), *pace, "--wait-for-subscribers", "60", "--delay", "0.5"],
+            stdin=subprocess.PIPE if stepped_input is not None else subprocess.DEVNULL,
+        )
         if stepped_input is not None:
             replay.popen.stdin.write(stepped_input)
             replay.popen.stdin.close()
@@ -130,10 +160,8 @@ def run_replay(nodes, ros_env, tmp_path: Path, bag: Path, expect: dict[str, int]
         for sig in (signal.SIGINT, signal.SIGKILL):
             if subscriber.poll() is None:
                 os.killpg(subscriber.pid, sig)
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     subscriber.wait(5)
-                except subprocess.TimeoutExpired:
-                    pass
     return {t: [bytes.fromhex(h) for h in v] for t, v in json.loads(out.read_text()).items()}
 
 
@@ -166,9 +194,14 @@ def test_replay_publishes_the_bag_bytes_and_clock_from_log_times(nodes, ros_env,
     make_bag(bag, steps, with_clock=False)
     stored, log_times = bag_bytes(bag)
     expected_clock = sorted(set(log_times))
-    received = run_replay(nodes, ros_env, tmp_path, bag,
-                          {"/joint_states": steps, "/platform_pose": steps // 2,
-                           "/clock": len(expected_clock)}, rate=4.0)
+    received = run_replay(
+        nodes,
+        ros_env,
+        tmp_path,
+        bag,
+        {"/joint_states": steps, "/platform_pose": steps // 2, "/clock": len(expected_clock)},
+        rate=4.0,
+    )
     assert received["/joint_states"] == stored["/joint_states"]
     assert received["/platform_pose"] == stored["/platform_pose"]
     # /clock: one tick per distinct log time, in order, from the first to the last
@@ -181,9 +214,14 @@ def test_replay_replays_the_bags_own_clock(nodes, ros_env, tmp_path):
     bag = tmp_path / "clock_bag"
     make_bag(bag, steps, with_clock=True)
     stored, _ = bag_bytes(bag)
-    received = run_replay(nodes, ros_env, tmp_path, bag,
-                          {"/joint_states": steps, "/platform_pose": steps // 2,
-                           "/clock": steps}, rate=10.0)
+    received = run_replay(
+        nodes,
+        ros_env,
+        tmp_path,
+        bag,
+        {"/joint_states": steps, "/platform_pose": steps // 2, "/clock": steps},
+        rate=10.0,
+    )
     assert received == {t: stored[t] for t in received}
     ticks = [clock_ns(d) for d in received["/clock"]]
     assert ticks == sorted(ticks) and len(set(ticks)) == steps
@@ -197,21 +235,28 @@ def test_stepped_replay_plays_exactly_the_steps_asked_for(nodes, ros_env, tmp_pa
     make_bag(bag, steps, with_clock=True)
     groups: dict[int, list[tuple[str, bytes]]] = {}
     from delta_bag import iter_messages
+
     for message in iter_messages(bag):
         groups.setdefault(message.log_time_ns, []).append((message.topic, message.data))
     answers = b"\n4\nnonsense\n\n1\n\nq\n"
-    played_steps = 1 + 4 + 1 + 1 + 1           # "", "4", (nonsense: asked again) "", "1", ""
+    played_steps = 1 + 4 + 1 + 1 + 1  # "", "4", (nonsense: asked again) "", "1", ""
     played = [groups[t] for t in sorted(groups)[:played_steps]]
     expected: dict[str, list[bytes]] = {}
     for group in played:
         for topic, data in group:
             expected.setdefault(topic, []).append(data)
-    received = run_replay(nodes, ros_env, tmp_path, bag,
-                          {t: len(v) for t, v in expected.items()},
-                          stepped_input=answers, timeout_s=60.0)
+    received = run_replay(
+        nodes,
+        ros_env,
+        tmp_path,
+        bag,
+        {t: len(v) for t, v in expected.items()},
+        stepped_input=answers,
+        timeout_s=60.0,
+    )
     assert received == expected
     log = (tmp_path / "logs" / "replay.log").read_text()
-    assert log.count("[replay] next step") == 6, log      # before each answer but the nonsense
+    assert log.count("[replay] next step") == 6, log  # before each answer but the nonsense
     assert "not understood: 'nonsense'" in log
 
 
@@ -220,10 +265,15 @@ def test_stepped_replay_continues_timed_on_c(nodes, ros_env, tmp_path):
     bag = tmp_path / "no_clock_bag"
     make_bag(bag, steps, with_clock=False)
     stored, log_times = bag_bytes(bag)
-    received = run_replay(nodes, ros_env, tmp_path, bag,
-                          {"/joint_states": steps, "/platform_pose": steps // 2,
-                           "/clock": len(set(log_times))},
-                          stepped_input=b"3\nc\n", timeout_s=60.0)
+    received = run_replay(
+        nodes,
+        ros_env,
+        tmp_path,
+        bag,
+        {"/joint_states": steps, "/platform_pose": steps // 2, "/clock": len(set(log_times))},
+        stepped_input=b"3\nc\n",
+        timeout_s=60.0,
+    )
     assert received["/joint_states"] == stored["/joint_states"]
     assert received["/platform_pose"] == stored["/platform_pose"]
 
@@ -233,7 +283,7 @@ def test_stepper_reads_lines_unbuffered_and_stops_at_the_end_of_input():
     from delta_ros.run import StopFlag
 
     read, write = os.pipe()
-    os.write(write, b"2\n\nc")              # several lines in one read, the last without \n
+    os.write(write, b"2\n\nc")  # several lines in one read, the last without \n
     os.close(write)
     said: list[str] = []
     with os.fdopen(read, "rb") as stream:
@@ -265,9 +315,9 @@ def test_stepper_stops_waiting_when_stop_is_set():
 
 def test_replay_stops_mid_bag_on_sigint(nodes, ros_env, tmp_path):
     bag = tmp_path / "long_bag"
-    make_bag(bag, 5000, with_clock=False)          # 10 s of log time
+    make_bag(bag, 5000, with_clock=False)  # 10 s of log time
     replay = nodes.start("replay", "delta_bag", "replay", args=[str(bag), "--rate", "1"])
-    time.sleep(3.0)                                # start-up (~1 s), then playing
+    time.sleep(3.0)  # start-up (~1 s), then playing
     assert replay.popen.poll() is None, replay.log_tail()
     started = time.monotonic()
     os.killpg(replay.popen.pid, signal.SIGINT)
@@ -283,7 +333,7 @@ def test_stop_flag_wait_ends_on_a_signal_handled_while_waiting():
     from delta_ros.run import stop_on_signals
 
     with stop_on_signals() as stop:
-        for _ in range(20):                     # signals landing at random points of wait()
+        for _ in range(20):  # signals landing at random points of wait()
             threading.Timer(0.013, os.kill, (os.getpid(), signal.SIGINT)).start()
             started = time.monotonic()
             assert stop.wait(10.0)

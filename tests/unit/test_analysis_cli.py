@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import test_analysis_synthetic as syn
+
 from delta_analysis.cli import main
 from delta_analysis.disturbance import DISTURBANCE_KEYS
 from delta_analysis.metrics import METRIC_KEYS
@@ -34,9 +34,12 @@ def bags(tmp_path_factory):
     faulty_series = syn.cached_series()
     # the plant applied u_{k-3} over step k = 1500 on joint 1 (a stale command)
     faulty_series["applied"][1501, 0] = faulty_series["command"][1497, 0]
-    faulty = syn.write_bag(root / "run" / "faulty", faulty_series,
-                           drop=frozenset({(100, 0), (101, 0), (syn.N - 1, 2)}),
-                           repeat=frozenset({(0, 1)}))
+    faulty = syn.write_bag(
+        root / "run" / "faulty",
+        faulty_series,
+        drop=frozenset({(100, 0), (101, 0), (syn.N - 1, 2)}),
+        repeat=frozenset({(0, 1)}),
+    )
     return root, good, faulty
 
 
@@ -81,16 +84,35 @@ def test_bag_run_reads_the_stamped_series(bags):
     _, good, _ = bags
     run = load_bag_run(good)
     s = syn.cached_series()
-    for key in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "command", "applied", "disturbance",
-                "estimate"):
+    for key in (
+        "q",
+        "qd",
+        "q_ref",
+        "qd_ref",
+        "qdd_ref",
+        "command",
+        "applied",
+        "disturbance",
+        "estimate",
+    ):
         np.testing.assert_array_equal(getattr(run, key), s[key], err_msg=key)
     np.testing.assert_allclose(run.t, s["t"], rtol=0, atol=1e-12)
 
 
 def test_faulty_bag_timing_and_comparison(bags, tmp_path, capsys):
     _, good, faulty = bags
-    code = main([str(good), str(faulty), "--labels", "clean", "faulty", "--no-figures",
-                 "--out", str(tmp_path)])
+    code = main(
+        [
+            str(good),
+            str(faulty),
+            "--labels",
+            "clean",
+            "faulty",
+            "--no-figures",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     result = json.loads((tmp_path / "metrics.json").read_text())
@@ -117,16 +139,43 @@ def test_overrides_and_missing_parameters(bags, tmp_path):
     run = load_bag_run(lone / "bag")
     assert run.info.torque_limit_nm == 300.0 and run.info.b0 is None
     assert any("no parameter files" in n for n in run.notes)
-    assert main([str(lone / "bag"), "--no-figures", "--out", str(tmp_path / "o"),
-                 "--torque-limit", "80", "--b0", *map(str, syn.B0), "--payload-kg", "2",
-                 "--settle", "1"]) == 0
+    assert (
+        main(
+            [
+                str(lone / "bag"),
+                "--no-figures",
+                "--out",
+                str(tmp_path / "o"),
+                "--torque-limit",
+                "80",
+                "--b0",
+                *map(str, syn.B0),
+                "--payload-kg",
+                "2",
+                "--settle",
+                "1",
+            ]
+        )
+        == 0
+    )
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())["runs"]["bag"]
     assert m["saturation_time_s"] == pytest.approx(syn.SATURATION_S, rel=1e-9)
     assert m["disturbance_estimate_vs_total_rms_nm"] == pytest.approx(syn.BIAS_NM, rel=1e-9)
     assert m["run"]["settle_source"] == "given"
     # --params points at the parameter files from anywhere
-    assert main([str(lone / "bag"), "--no-figures", "--out", str(tmp_path / "p"),
-                 "--params", str(root / "run" / "params")]) == 0
+    assert (
+        main(
+            [
+                str(lone / "bag"),
+                "--no-figures",
+                "--out",
+                str(tmp_path / "p"),
+                "--params",
+                str(root / "run" / "params"),
+            ]
+        )
+        == 0
+    )
     m = json.loads((tmp_path / "p" / "metrics.json").read_text())["runs"]["bag"]
     assert m["run"]["torque_limit_nm"] == syn.LIMIT_NM
 
@@ -140,8 +189,12 @@ def test_refusals(bags, tmp_path, capsys):
     assert "/joint_reference" in capsys.readouterr().err
     assert main([str(good), "--out", str(tmp_path / "o"), "--settle", "9", "--no-figures"]) == 2
     assert "empty" in capsys.readouterr().err
-    for argv in ([str(good), "--labels", "a", "b"], [str(good), "--b0", "1", "2"],
-                 [str(good), "--torque-limit", "-3"], [str(good), "--settle", "nan"]):
+    for argv in (
+        [str(good), "--labels", "a", "b"],
+        [str(good), "--b0", "1", "2"],
+        [str(good), "--torque-limit", "-3"],
+        [str(good), "--settle", "nan"],
+    ):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2
@@ -152,9 +205,13 @@ def test_installed_entry_point(bags, tmp_path):
     exe = REPO / "install" / "delta_analysis" / "lib" / "delta_analysis" / "analyze"
     if not exe.exists():
         pytest.skip("colcon install not built")
-    proc = subprocess.run([str(exe), str(good), "--no-figures", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.run(
+        [str(exe), str(good), "--no-figures", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     assert proc.returncode == 0, proc.stderr
     assert "Cartesian error RMS [mm]" in proc.stdout
     m = json.loads((tmp_path / "metrics.json").read_text())["runs"]["ladrc"]

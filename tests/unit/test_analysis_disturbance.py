@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from delta_analysis.disturbance import (DISTURBANCE_KEYS, disturbance_metrics,
-                                            estimate_lag_steps, total_disturbance_torque)
+from delta_analysis.disturbance import (
+    DISTURBANCE_KEYS,
+    disturbance_metrics,
+    estimate_lag_steps,
+    total_disturbance_torque,
+)
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.params import default_robot_params
 
@@ -25,8 +29,12 @@ def dyn():
 
 def _states(n, seed):
     rng = np.random.default_rng(seed)
-    return (rng.uniform(0.1, 0.7, (n, 3)), rng.uniform(-2.0, 2.0, (n, 3)),
-            rng.uniform(-80.0, 80.0, (n, 3)), rng.uniform(-15.0, 15.0, (n, 3)))
+    return (
+        rng.uniform(0.1, 0.7, (n, 3)),
+        rng.uniform(-2.0, 2.0, (n, 3)),
+        rng.uniform(-80.0, 80.0, (n, 3)),
+        rng.uniform(-15.0, 15.0, (n, 3)),
+    )
 
 
 @pytest.mark.parametrize("use_fast", [True, False])
@@ -36,8 +44,9 @@ def test_total_satisfies_inverse_dynamics(dyn, use_fast):
     for k in range(len(q)):
         # qdd = f + b0 u with f = b0 * total: inverse dynamics must give back u + d
         qdd = B0 * (total[k] + u[k])
-        np.testing.assert_allclose(dyn.inverse_dynamics(q[k], qd[k], qdd), u[k] + d[k],
-                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            dyn.inverse_dynamics(q[k], qd[k], qdd), u[k] + d[k], rtol=0, atol=1e-9
+        )
 
 
 def test_fast_and_reference_paths_agree(dyn):
@@ -54,7 +63,7 @@ def test_holding_torque_at_rest_leaves_minus_the_holding_torque(dyn):
     u = np.array([dyn.gravity(row) + dyn.friction(np.zeros(3)) for row in q])
     total = total_disturbance_torque(dyn, q, qd, u, np.zeros_like(q), B0)
     np.testing.assert_allclose(total, -u, rtol=0, atol=1e-9)
-    assert np.all(np.abs(u) > 5.0)        # a real holding torque, not a trivial zero
+    assert np.all(np.abs(u) > 5.0)  # a real holding torque, not a trivial zero
 
 
 def test_injected_disturbance_enters_as_m_inverse_d(dyn):
@@ -94,19 +103,24 @@ def test_metrics_of_a_biased_delayed_estimate():
     assert set(DISTURBANCE_KEYS) <= set(m)
     assert m["disturbance_estimate_lag_ms"] == pytest.approx(7.0, abs=1e-9)
     assert m["disturbance_estimate_vs_total_lagged_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(bias ** 2)), rel=1e-12)
+        math.sqrt(np.mean(bias**2)), rel=1e-12
+    )
     assert m["per_joint"]["disturbance_estimate_vs_total_lagged_rms_nm"] == pytest.approx(
-        np.abs(bias), rel=1e-12)
+        np.abs(bias), rel=1e-12
+    )
     diff = estimate[w] - total[w]
     assert m["disturbance_estimate_vs_total_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(diff ** 2)), rel=1e-12)
+        math.sqrt(np.mean(diff**2)), rel=1e-12
+    )
     assert m["disturbance_estimate_vs_total_max_nm"] == pytest.approx(np.max(np.abs(diff)))
     diff = estimate[w] - injected[w]
     assert m["disturbance_estimate_vs_injected_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(diff ** 2)), rel=1e-12)
+        math.sqrt(np.mean(diff**2)), rel=1e-12
+    )
     assert m["disturbance_injected_rms_nm"] == pytest.approx(5.0, rel=1e-12)
     assert m["disturbance_total_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(total[w] ** 2)), rel=1e-12)
+        math.sqrt(np.mean(total[w] ** 2)), rel=1e-12
+    )
 
 
 def test_estimate_equal_to_total_plus_constant_gravity():
@@ -134,9 +148,10 @@ def test_lag_of_a_triple_pole_observer_is_three_over_w_o(w_o):
     h = 1e-3
     t = np.arange(6001) * h
     f = 10.0 * np.sin(2 * np.pi * 0.5 * t) + 4.0 * np.sin(2 * np.pi * 0.8 * t + 1.0)
-    filt = signal.lti([w_o ** 3], np.poly([-w_o] * 3))
+    filt = signal.lti([w_o**3], np.poly([-w_o] * 3))
     _, z, _ = signal.lsim(filt, f, t)
-    lag, rms, _ = estimate_lag_steps(np.tile(z[:, None], 3), np.tile(f[:, None], 3),
-                                     start=1000, max_lag=100)
+    lag, rms, _ = estimate_lag_steps(
+        np.tile(z[:, None], 3), np.tile(f[:, None], 3), start=1000, max_lag=100
+    )
     assert abs(lag * h - 3.0 / w_o) <= 1.0e-3
     assert rms < 0.02 * 10.0

@@ -3,12 +3,13 @@ closed forms on the synthetic run (test_analysis_synthetic)."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
 import pytest
-
 import test_analysis_synthetic as syn
+
 from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -23,10 +24,8 @@ def kin():
 def _row_by_row(kin, q):
     out = np.full((len(q), 3), np.nan)
     for k, row in enumerate(q):
-        try:
+        with contextlib.suppress(DeltaSimError):
             out[k] = kin.forward(row)
-        except DeltaSimError:
-            pass
     return out
 
 
@@ -41,7 +40,7 @@ def test_forward_many_nan_only_on_the_bad_rows(kin):
     q = np.random.default_rng(4).uniform(0.0, 0.8, size=(50, 3))
     q[7] = np.nan
     q[20] = [np.inf, 0.1, 0.2]
-    q[33] = [0.0, 3.0, 0.0]            # the elbows are too far apart to close the chains
+    q[33] = [0.0, 3.0, 0.0]  # the elbows are too far apart to close the chains
     with pytest.raises(DeltaSimError):
         kin.forward(q[33])
     out = forward_many(kin, q)
@@ -56,8 +55,9 @@ def test_tracking_metrics_hand_values(kin):
     s = syn.cached_series()
     robot = default_robot_params().with_payload(syn.PAYLOAD_KG)
     kin = DeltaKinematics(robot)
-    m = tracking_metrics(RunSeries(s["t"], s["q"], s["q_ref"], s["command"]), kin,
-                         syn.LIMIT_NM, syn.SETTLE)
+    m = tracking_metrics(
+        RunSeries(s["t"], s["q"], s["q_ref"], s["command"]), kin, syn.LIMIT_NM, syn.SETTLE
+    )
     assert set(METRIC_KEYS) <= set(m)
     assert m["samples"] == 1001 and m["duration_s"] == pytest.approx(1.0, abs=1e-12)
     assert m["joint_rms_mrad"] == pytest.approx(syn.JOINT_RMS_MRAD, rel=1e-12)
@@ -65,24 +65,29 @@ def test_tracking_metrics_hand_values(kin):
     assert m["per_joint"]["joint_rms_mrad"] == pytest.approx([0.0, 2.0, 0.0], abs=1e-12)
     assert m["torque_rms_nm"] == pytest.approx(syn.TORQUE_RMS_NM, rel=1e-12)
     assert m["torque_peak_nm"] == pytest.approx(syn.TORQUE_PEAK_NM, rel=1e-12)
-    assert m["per_joint"]["torque_rms_nm"][0] == pytest.approx(50 * math.sqrt(500 / 1001), rel=1e-12)
-    assert m["per_joint"]["torque_rms_nm"][1] == pytest.approx(70 * math.sqrt(501 / 1001), rel=1e-12)
+    assert m["per_joint"]["torque_rms_nm"][0] == pytest.approx(
+        50 * math.sqrt(500 / 1001), rel=1e-12
+    )
+    assert m["per_joint"]["torque_rms_nm"][1] == pytest.approx(
+        70 * math.sqrt(501 / 1001), rel=1e-12
+    )
     assert m["saturation_time_s"] == pytest.approx(syn.SATURATION_S, rel=1e-9)
     # Cartesian error: FK row by row here; to first order it is |column 2 of J| times 2 mrad
     w = s["t"] >= syn.SETTLE
     e = np.linalg.norm(_row_by_row(kin, s["q_ref"][w]) - _row_by_row(kin, s["q"][w]), axis=1)
-    assert m["cartesian_rms_mm"] == pytest.approx(np.sqrt(np.mean(e ** 2)) * 1e3, rel=1e-9)
+    assert m["cartesian_rms_mm"] == pytest.approx(np.sqrt(np.mean(e**2)) * 1e3, rel=1e-9)
     assert m["cartesian_max_mm"] == pytest.approx(np.max(e) * 1e3, rel=1e-9)
     lin = np.array([np.linalg.norm(kin.jacobian(q)[:, 1]) * syn.OFFSET_RAD for q in s["q_ref"][w]])
-    assert m["cartesian_rms_mm"] == pytest.approx(np.sqrt(np.mean(lin ** 2)) * 1e3, rel=1e-2)
+    assert m["cartesian_rms_mm"] == pytest.approx(np.sqrt(np.mean(lin**2)) * 1e3, rel=1e-2)
 
 
 def test_settling_window_moves_the_numbers(kin):
     s = syn.cached_series()
-    m0 = tracking_metrics(RunSeries(s["t"], s["q"], s["q_ref"], s["command"]), kin,
-                          syn.LIMIT_NM, 0.0)
+    m0 = tracking_metrics(
+        RunSeries(s["t"], s["q"], s["q_ref"], s["command"]), kin, syn.LIMIT_NM, 0.0
+    )
     assert m0["samples"] == syn.N
     # over the whole run joint3 is 80 N m on 300 of 2001 samples: 0.3 s still, RMS lower
     assert m0["saturation_time_s"] == pytest.approx(0.3, rel=1e-9)
-    ms3 = (300 * 80.0 ** 2 + 1701 * 20.0 ** 2) / 2001
+    ms3 = (300 * 80.0**2 + 1701 * 20.0**2) / 2001
     assert m0["per_joint"]["torque_rms_nm"][2] == pytest.approx(math.sqrt(ms3), rel=1e-12)

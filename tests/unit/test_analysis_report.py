@@ -9,8 +9,8 @@ import struct
 
 import numpy as np
 import pytest
-
 import test_analysis_synthetic as syn
+
 from delta_analysis.disturbance import DISTURBANCE_KEYS
 from delta_analysis.metrics import METRIC_KEYS
 from delta_analysis.report import analyze_runs, format_markdown, format_table
@@ -45,26 +45,27 @@ def test_every_metric_matches_its_closed_form(analysed):
     w = s["t"] >= syn.SETTLE
     kin = DeltaKinematics(syn.load_robot_params(syn.DEFAULT_ROBOT_YAML).with_payload(2.0))
     e = [np.linalg.norm(kin.forward(a) - kin.forward(b)) for a, b in zip(s["q_ref"][w], s["q"][w])]
-    assert m["cartesian_rms_mm"] == pytest.approx(math.sqrt(np.mean(np.square(e))) * 1e3,
-                                                  rel=1e-9)
+    assert m["cartesian_rms_mm"] == pytest.approx(math.sqrt(np.mean(np.square(e))) * 1e3, rel=1e-9)
     # disturbance: the estimate is f_true/b0 + 3 N m exactly
     assert m["disturbance_estimate_vs_total_rms_nm"] == pytest.approx(syn.BIAS_NM, rel=1e-9)
     assert m["disturbance_estimate_vs_total_max_nm"] == pytest.approx(syn.BIAS_NM, rel=1e-9)
     assert m["disturbance_estimate_lag_ms"] == 0.0
-    assert m["disturbance_estimate_vs_total_lagged_rms_nm"] == pytest.approx(syn.BIAS_NM,
-                                                                            rel=1e-9)
+    assert m["disturbance_estimate_vs_total_lagged_rms_nm"] == pytest.approx(syn.BIAS_NM, rel=1e-9)
     assert m["disturbance_injected_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(s["disturbance"][w] ** 2)), rel=1e-12)
+        math.sqrt(np.mean(s["disturbance"][w] ** 2)), rel=1e-12
+    )
     assert m["disturbance_injected_rms_nm"] == pytest.approx(syn.D_AMP / math.sqrt(2), rel=2e-3)
     diff = s["estimate"][w] - s["disturbance"][w]
     assert m["disturbance_estimate_vs_injected_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(diff ** 2)), rel=1e-9)
+        math.sqrt(np.mean(diff**2)), rel=1e-9
+    )
     assert m["disturbance_total_rms_nm"] == pytest.approx(
-        math.sqrt(np.mean(s["total"][w] ** 2)), rel=1e-9)
+        math.sqrt(np.mean(s["total"][w] ** 2)), rel=1e-9
+    )
     r = m["run"]
     assert r["settle_s"] == syn.SETTLE and "entry time" in r["settle_source"]
     assert r["torque_limit_nm"] == syn.LIMIT_NM and r["b0"] == pytest.approx(list(syn.B0))
-    assert "loop_timing" not in m                          # not a bag
+    assert "loop_timing" not in m  # not a bag
 
 
 def test_comparison_ratios(analysed):
@@ -73,7 +74,7 @@ def test_comparison_ratios(analysed):
     ratio = result["comparison"]["double"]
     assert ratio["joint_rms_mrad"] == pytest.approx(2.0, rel=1e-12)
     assert ratio["joint_max_mrad"] == pytest.approx(2.0, rel=1e-12)
-    assert ratio["cartesian_rms_mm"] == pytest.approx(2.0, rel=2e-3)   # FK nearly linear
+    assert ratio["cartesian_rms_mm"] == pytest.approx(2.0, rel=2e-3)  # FK nearly linear
     assert ratio["torque_rms_nm"] == pytest.approx(1.0, rel=1e-12)
     assert ratio["saturation_time_s"] == pytest.approx(1.0, rel=1e-12)
 
@@ -88,8 +89,7 @@ def test_json_file_holds_the_returned_numbers(analysed):
 
 def test_figures_are_written_and_readable(analysed):
     result, out = analysed
-    assert set(result["figures"]) == {"path", "joints", "cartesian_error", "torques",
-                                      "disturbance"}
+    assert set(result["figures"]) == {"path", "joints", "cartesian_error", "torques", "disturbance"}
     for name, file in result["figures"].items():
         path = out / file
         assert path.stat().st_size > 30_000, name
@@ -102,8 +102,9 @@ def test_table_and_markdown(analysed):
     table = format_table(result)
     row = next(line for line in table.splitlines() if line.startswith("joint error RMS"))
     cells = row.split()[-3:]
-    assert [float(c) for c in cells] == pytest.approx([syn.JOINT_RMS_MRAD, 2 * syn.JOINT_RMS_MRAD,
-                                                      2.0], rel=1e-3)
+    assert [float(c) for c in cells] == pytest.approx(
+        [syn.JOINT_RMS_MRAD, 2 * syn.JOINT_RMS_MRAD, 2.0], rel=1e-3
+    )
     assert "ratio = run / baseline (base)" in table
     assert "(b) est - true total RMS" in table
     md = (out / "report.md").read_text()
@@ -116,8 +117,18 @@ def test_table_and_markdown(analysed):
 
 def test_default_settle_without_entry_time_and_given_settle(tmp_path):
     run = syn.synthetic_run("bare", with_estimate=False)
-    run = run.__class__(**{**run.__dict__, "info": run.info.__class__(
-        **{**run.info.__dict__, "entry_time_s": None, "entry_source": "no trajectory parameters"})})
+    run = run.__class__(
+        **{
+            **run.__dict__,
+            "info": run.info.__class__(
+                **{
+                    **run.info.__dict__,
+                    "entry_time_s": None,
+                    "entry_source": "no trajectory parameters",
+                }
+            ),
+        }
+    )
     result = analyze_runs([run], tmp_path / "a", figures=False)
     r = result["runs"]["bare"]
     assert r["run"]["settle_s"] == 1.0 and r["run"]["settle_source"].startswith("default 1")
@@ -138,8 +149,10 @@ def test_disturbance_figure_skipped_without_disturbance_or_estimate(tmp_path):
 
 
 def test_labels_made_unique_and_baseline_checked(tmp_path):
-    runs = [syn.synthetic_run("same", with_estimate=False),
-            syn.synthetic_run("same", with_estimate=False)]
+    runs = [
+        syn.synthetic_run("same", with_estimate=False),
+        syn.synthetic_run("same", with_estimate=False),
+    ]
     result = analyze_runs(runs, tmp_path, figures=False, baseline=None)
     assert result["order"] == ["same", "same#2"]
     with pytest.raises(AnalysisError, match="baseline"):

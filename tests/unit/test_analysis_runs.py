@@ -7,14 +7,20 @@ import math
 
 import numpy as np
 import pytest
-
 import test_analysis_synthetic as syn
-from delta_analysis.runs import (DEFAULT_TORQUE_LIMIT_NM, AnalysisError, Run,
-                                     entry_time_from_parameters, find_params_dir,
-                                     load_params_dir, loop_timing, resolve_info,
-                                     run_from_closed_loop)
-from delta_sim.closed_loop import ClosedLoopResult
+
 from delta_analysis.errors import AnalysisError
+from delta_analysis.runs import (
+    DEFAULT_TORQUE_LIMIT_NM,
+    Run,
+    entry_time_from_parameters,
+    find_params_dir,
+    load_params_dir,
+    loop_timing,
+    resolve_info,
+    run_from_closed_loop,
+)
+from delta_sim.closed_loop import ClosedLoopResult
 
 
 def _result(n=50, h=1e-3, command_scale=1.0, observer=True):
@@ -25,14 +31,24 @@ def _result(n=50, h=1e-3, command_scale=1.0, observer=True):
     if observer:
         obs[:, :, 2] = rng.uniform(-20, 20, (n, 3))
     command = rng.uniform(-400, 400, (n, 3)) * command_scale
-    return ClosedLoopResult(t=t, q=q, qd=q * 0, measured=q, q_ref=q + 1e-3, qd_ref=q * 0,
-                            qdd_ref=q * 0, command=command, disturbance=np.ones((n, 3)),
-                            observer=obs, faults=["t=0.0100 s joint1: non-finite"])
+    return ClosedLoopResult(
+        t=t,
+        q=q,
+        qd=q * 0,
+        measured=q,
+        q_ref=q + 1e-3,
+        qd_ref=q * 0,
+        qdd_ref=q * 0,
+        command=command,
+        disturbance=np.ones((n, 3)),
+        observer=obs,
+        faults=["t=0.0100 s joint1: non-finite"],
+    )
 
 
 def test_resolve_info_from_parameters():
     info = resolve_info("x", "test", syn.PARAMETERS)
-    assert info.torque_limit_nm == syn.LIMIT_NM                 # min(plant 300, controllers 80)
+    assert info.torque_limit_nm == syn.LIMIT_NM  # min(plant 300, controllers 80)
     assert info.plant_torque_limit_nm == 300.0
     assert "min of plant and controller" in info.torque_limit_source
     np.testing.assert_array_equal(info.b0, syn.B0)
@@ -44,8 +60,15 @@ def test_resolve_info_from_parameters():
 
 
 def test_resolve_info_overrides_win_and_defaults_are_named():
-    info = resolve_info("x", "test", syn.PARAMETERS, torque_limit_nm=55.0, b0=[1.0],
-                        entry_time_s=0.25, payload_kg=0.0)
+    info = resolve_info(
+        "x",
+        "test",
+        syn.PARAMETERS,
+        torque_limit_nm=55.0,
+        b0=[1.0],
+        entry_time_s=0.25,
+        payload_kg=0.0,
+    )
     assert info.torque_limit_nm == 55.0 and info.torque_limit_source == "given"
     np.testing.assert_array_equal(info.b0, [1.0, 1.0, 1.0])
     assert info.entry_time_s == 0.25 and info.robot.payload_mass_kg == 0.0
@@ -57,11 +80,17 @@ def test_resolve_info_overrides_win_and_defaults_are_named():
     assert "no plant parameters" in bare.robot_source
 
 
-@pytest.mark.parametrize("field,value", [("b0", [0.5, -1.0, 0.5]), ("b0", [1.0, 2.0]),
-                                         ("torque_limit_nm", 0.0),
-                                         ("torque_limit_nm", math.inf),
-                                         ("entry_time_s", -1.0),
-                                         ("control_period_s", 0.0)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("b0", [0.5, -1.0, 0.5]),
+        ("b0", [1.0, 2.0]),
+        ("torque_limit_nm", 0.0),
+        ("torque_limit_nm", math.inf),
+        ("entry_time_s", -1.0),
+        ("control_period_s", 0.0),
+    ],
+)
 def test_bad_context_refused_naming_the_field(field, value):
     with pytest.raises(AnalysisError, match=field):
         resolve_info("x", "test", syn.PARAMETERS, **{field: value})
@@ -71,11 +100,18 @@ def test_entry_time_from_the_trajectories_file(tmp_path):
     cfg = tmp_path / "traj.yaml"
     cfg.write_text("trajectories:\n  loop: {kind: circle, entry_time_s: 0.75}\n")
     entry, source = entry_time_from_parameters(
-        {"/trajectory": {"trajectory": "loop", "trajectories_config": str(cfg),
-                         "entry_time_s": -1.0}})
+        {
+            "/trajectory": {
+                "trajectory": "loop",
+                "trajectories_config": str(cfg),
+                "entry_time_s": -1.0,
+            }
+        }
+    )
     assert entry == 0.75 and "traj.yaml" in source
     entry, source = entry_time_from_parameters(
-        {"/trajectory": {"trajectory": "nope", "trajectories_config": str(cfg)}})
+        {"/trajectory": {"trajectory": "nope", "trajectories_config": str(cfg)}}
+    )
     assert entry is None and "not found" in source
     # the project's own file: figure8 enters in 1 s (config/trajectories.yaml)
     entry, _ = entry_time_from_parameters({"/trajectory": {"trajectory": "figure8"}})
@@ -115,36 +151,53 @@ def test_run_shapes_are_checked():
     with pytest.raises(AnalysisError, match="q_ref"):
         Run(**{**run.__dict__, "q_ref": run.q_ref[:-1]})
     with pytest.raises(AnalysisError, match="at least 2"):
-        Run(**{**run.__dict__, **{k: getattr(run, k)[:1] for k in
-                                   ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "command",
-                                    "applied", "disturbance", "estimate")}})
+        Run(
+            **{
+                **run.__dict__,
+                **{
+                    k: getattr(run, k)[:1]
+                    for k in (
+                        "t",
+                        "q",
+                        "qd",
+                        "q_ref",
+                        "qd_ref",
+                        "qdd_ref",
+                        "command",
+                        "applied",
+                        "disturbance",
+                        "estimate",
+                    )
+                },
+            }
+        )
 
 
 def test_loop_timing_counts_stale_missing_and_repeated():
     n, h = 30, 1e-3
     grid = np.arange(n, dtype=np.int64) * 1_000_000
     command = np.arange(n * 3, dtype=float).reshape(n, 3) + 1.0
-    command[5, 1] = 500.0                       # above the plant's 300 N m: applied clipped
+    command[5, 1] = 500.0  # above the plant's 300 N m: applied clipped
     applied = np.zeros((n, 3))
-    applied[1:] = np.clip(command[:-1], -300, 300)   # fresh by default
-    applied[11, 0] = command[8, 0]             # step 10 applied u_8: stale, age 2
-    applied[21, 0] = command[20 - 5, 0]        # age 5
-    applied[16, 2] = -7.5                      # matches no command
+    applied[1:] = np.clip(command[:-1], -300, 300)  # fresh by default
+    applied[11, 0] = command[8, 0]  # step 10 applied u_8: stale, age 2
+    applied[21, 0] = command[20 - 5, 0]  # age 5
+    applied[16, 2] = -7.5  # matches no command
     efforts = {}
     for i, j in enumerate(syn.JOINTS):
         stamps = list(grid)
         if i == 1:
-            stamps.remove(grid[12])             # one step without an effort
-            stamps += [grid[3], grid[3]]        # two repeats of step 3
+            stamps.remove(grid[12])  # one step without an effort
+            stamps += [grid[3], grid[3]]  # two repeats of step 3
         if i == 2:
-            stamps.append(99_999_999_999)       # a stamp that is no state stamp
+            stamps.append(99_999_999_999)  # a stamp that is no state stamp
         stamps = np.array(stamps, dtype=np.int64)
-        efforts[j] = (stamps, stamps + 2_000_000)   # received 2 ms after their stamp
+        efforts[j] = (stamps, stamps + 2_000_000)  # received 2 ms after their stamp
     timing = loop_timing(grid, n + 2, h, efforts, command, applied, 300.0)
     j1, j2, j3 = (timing.joints[j] for j in syn.JOINTS)
     assert (j1.fresh, j1.stale, j1.unmatched) == (n - 3, 2, 0)
     assert j1.stale_age_mean_steps == 3.5 and j1.stale_age_max_steps == 5
-    assert (j2.fresh, j2.stale, j2.unmatched) == (n - 1, 0, 0)   # the clipped 500 is fresh
+    assert (j2.fresh, j2.stale, j2.unmatched) == (n - 1, 0, 0)  # the clipped 500 is fresh
     assert (j2.steps_without, j2.repeated, j2.messages) == (1, 2, n + 1)
     assert (j3.unmatched, j3.unknown_stamps) == (1, 1)
     assert j1.receive_delay_median_s == pytest.approx(2e-3)
@@ -160,7 +213,7 @@ def test_loop_timing_gaps_and_wall_clock_log_times():
     grid = np.array([0, 1, 2, 5, 6, 16], dtype=np.int64) * 1_000_000
     n = len(grid)
     command = np.ones((n, 3))
-    wall = 1_700_000_000 * 10 ** 9
+    wall = 1_700_000_000 * 10**9
     efforts = {j: (grid, grid + wall) for j in syn.JOINTS}
     timing = loop_timing(grid, n, 1e-3, efforts, command, np.ones((n, 3)), 300.0)
     assert timing.stamp_gaps == 2 and timing.max_stamp_gap_s == pytest.approx(0.010)
@@ -169,6 +222,7 @@ def test_loop_timing_gaps_and_wall_clock_log_times():
 
 def test_plant_log_timing_beside_the_bag(tmp_path):
     from delta_analysis.runs import plant_log_timing
+
     bag = tmp_path / "run" / "bag"
     bag.mkdir(parents=True)
     assert plant_log_timing(bag) is None
@@ -177,7 +231,8 @@ def test_plant_log_timing_beside_the_bag(tmp_path):
         "[INFO] [1.0] [plant]: plant ready\n"
         '[INFO] [2.0] [plant]: realtime loop timing: {"command_age_p50_us": 900.5, '
         '"deadline_miss_rate": 0.25}\n'
-        "[INFO] [3.0] [plant]: realtime loop timing: {broken\n")
+        "[INFO] [3.0] [plant]: realtime loop timing: {broken\n"
+    )
     found = plant_log_timing(bag)
     assert found["command_age_p50_us"] == 900.5 and found["deadline_miss_rate"] == 0.25
     assert found["file"].endswith("plant.log")

@@ -41,18 +41,30 @@ BIAS_NM = 3.0
 
 JOINT_RMS_MRAD = 2.0 / math.sqrt(3.0)
 JOINT_MAX_MRAD = 2.0
-TORQUE_RMS_NM = math.sqrt((50.0 ** 2 * 500 + 70.0 ** 2 * 501 + 300 * 80.0 ** 2 + 701 * 20.0 ** 2)
-                          / (3 * 1001))
+TORQUE_RMS_NM = math.sqrt(
+    (50.0**2 * 500 + 70.0**2 * 501 + 300 * 80.0**2 + 701 * 20.0**2) / (3 * 1001)
+)
 TORQUE_PEAK_NM = 80.0
 SATURATION_S = 0.3
 
 PARAMETERS = {
-    "/plant": {"robot_config": str(DEFAULT_ROBOT_YAML), "payload_kg": PAYLOAD_KG,
-               "mode": "lockstep", "control_period_s": H},
+    "/plant": {
+        "robot_config": str(DEFAULT_ROBOT_YAML),
+        "payload_kg": PAYLOAD_KG,
+        "mode": "lockstep",
+        "control_period_s": H,
+    },
     "/trajectory": {"trajectory": "figure8", "entry_time_s": SETTLE, "control_period_s": H},
-    **{f"/{j}/controller": {"joint": j, "controller_type": "ladrc", "b0": float(B0[i]),
-                            "torque_limit_nm": LIMIT_NM, "control_period_s": H}
-       for i, j in enumerate(JOINTS)},
+    **{
+        f"/{j}/controller": {
+            "joint": j,
+            "controller_type": "ladrc",
+            "b0": float(B0[i]),
+            "torque_limit_nm": LIMIT_NM,
+            "control_period_s": H,
+        }
+        for i, j in enumerate(JOINTS)
+    },
 }
 
 
@@ -72,15 +84,29 @@ def series() -> dict[str, np.ndarray]:
     command[:, 2] = np.where((k >= 1200) & (k < 1500), 80.0, 20.0)
     applied = np.zeros((N, 3))
     applied[1:] = command[:-1]
-    disturbance = D_AMP * np.sin(2 * np.pi * 1.5 * t[:, None]
-                                 + 2 * np.pi * np.arange(3) / 3.0)
+    disturbance = D_AMP * np.sin(2 * np.pi * 1.5 * t[:, None] + 2 * np.pi * np.arange(3) / 3.0)
     robot = load_robot_params(DEFAULT_ROBOT_YAML).with_payload(PAYLOAD_KG)
     dyn = TruthDynamics(robot)
-    total = np.array([dyn.forward_dynamics(q[i], qd[i], applied[i] + disturbance[i]) / B0
-                      - applied[i] for i in range(N)])
+    total = np.array(
+        [
+            dyn.forward_dynamics(q[i], qd[i], applied[i] + disturbance[i]) / B0 - applied[i]
+            for i in range(N)
+        ]
+    )
     estimate = total + BIAS_NM
-    return dict(t=t, q=q, qd=qd, q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref, command=command,
-                applied=applied, disturbance=disturbance, estimate=estimate, total=total)
+    return dict(
+        t=t,
+        q=q,
+        qd=qd,
+        q_ref=q_ref,
+        qd_ref=qd_ref,
+        qdd_ref=qdd_ref,
+        command=command,
+        applied=applied,
+        disturbance=disturbance,
+        estimate=estimate,
+        total=total,
+    )
 
 
 _CACHE: dict[str, dict[str, np.ndarray]] = {}
@@ -92,8 +118,12 @@ def cached_series() -> dict[str, np.ndarray]:
     return {k: v.copy() for k, v in _CACHE["s"].items()}
 
 
-def synthetic_run(label: str = "synthetic", offset_scale: float = 1.0,
-                  with_estimate: bool = True, **info_overrides) -> Run:
+def synthetic_run(
+    label: str = "synthetic",
+    offset_scale: float = 1.0,
+    with_estimate: bool = True,
+    **info_overrides,
+) -> Run:
     """The synthetic run as a :class:`Run` (offline form: q is the truth)."""
     s = cached_series()
     s["q"] = s["q_ref"] + (s["q"] - s["q_ref"]) * offset_scale
@@ -112,9 +142,15 @@ def write_params(directory: Path, parameters=None) -> Path:
     return directory
 
 
-def write_bag(path: Path, s: dict[str, np.ndarray], *, eso: bool = True,
-              drop: frozenset = frozenset(), repeat: frozenset = frozenset(),
-              without_reference: bool = False) -> Path:
+def write_bag(
+    path: Path,
+    s: dict[str, np.ndarray],
+    *,
+    eso: bool = True,
+    drop: frozenset = frozenset(),
+    repeat: frozenset = frozenset(),
+    without_reference: bool = False,
+) -> Path:
     """Serialise the series as the node graph's messages into a bag at ``path``.
 
     ``drop`` / ``repeat``: (step, joint index) pairs whose effort is left out / sent twice.
@@ -127,9 +163,12 @@ def write_bag(path: Path, s: dict[str, np.ndarray], *, eso: bool = True,
 
     from delta_bag import BagWriter, QosProfile
 
-    topics = {"/clock": "rosgraph_msgs/msg/Clock", "/joint_states": "sensor_msgs/msg/JointState",
-              "/plant/disturbance": "sensor_msgs/msg/JointState",
-              **{f"/{j}/effort_command": "sensor_msgs/msg/JointState" for j in JOINTS}}
+    topics = {
+        "/clock": "rosgraph_msgs/msg/Clock",
+        "/joint_states": "sensor_msgs/msg/JointState",
+        "/plant/disturbance": "sensor_msgs/msg/JointState",
+        **{f"/{j}/effort_command": "sensor_msgs/msg/JointState" for j in JOINTS},
+    }
     if not without_reference:
         topics["/joint_reference"] = "trajectory_msgs/msg/JointTrajectory"
     if eso:
@@ -145,18 +184,29 @@ def write_bag(path: Path, s: dict[str, np.ndarray], *, eso: bool = True,
             ns = int(round(tk * 1e9))
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
-            def put(topic, msg):
+            def put(topic, msg, ns=ns):
                 bag.write(topic, serialize_message(msg), ns)
 
             put("/clock", Clock(clock=stamp))
-            state = JointState(name=list(JOINTS), position=floats(s["q"][k]),
-                               velocity=floats(s["qd"][k]), effort=floats(s["applied"][k]))
+            state = JointState(
+                name=list(JOINTS),
+                position=floats(s["q"][k]),
+                velocity=floats(s["qd"][k]),
+                effort=floats(s["applied"][k]),
+            )
             state.header.stamp = stamp
             put("/joint_states", state)
             if not without_reference:
-                ref = JointTrajectory(joint_names=list(JOINTS), points=[JointTrajectoryPoint(
-                    positions=floats(s["q_ref"][k]), velocities=floats(s["qd_ref"][k]),
-                    accelerations=floats(s["qdd_ref"][k]))])
+                ref = JointTrajectory(
+                    joint_names=list(JOINTS),
+                    points=[
+                        JointTrajectoryPoint(
+                            positions=floats(s["q_ref"][k]),
+                            velocities=floats(s["qd_ref"][k]),
+                            accelerations=floats(s["qdd_ref"][k]),
+                        )
+                    ],
+                )
                 ref.header.stamp = stamp
                 put("/joint_reference", ref)
             for i, j in enumerate(JOINTS):
@@ -167,8 +217,12 @@ def write_bag(path: Path, s: dict[str, np.ndarray], *, eso: bool = True,
                     if (k, i) in repeat:
                         put(f"/{j}/effort_command", effort)
                 if eso:
-                    z = JointState(name=[j], position=[float(s["q"][k, i])],
-                                   velocity=[0.0], effort=[float(s["estimate"][k, i])])
+                    z = JointState(
+                        name=[j],
+                        position=[float(s["q"][k, i])],
+                        velocity=[0.0],
+                        effort=[float(s["estimate"][k, i])],
+                    )
                     z.header.stamp = stamp
                     put(f"/{j}/eso_state", z)
             dist = JointState(name=list(JOINTS), effort=floats(s["disturbance"][k]))

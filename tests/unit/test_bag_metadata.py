@@ -12,17 +12,48 @@ from sensor_msgs.msg import JointState
 
 from delta_bag import BagWriter, QosProfile
 from delta_bag.errors import BagFormatError
-from delta_bag.metadata import (BagMetadata, FileInformation, TopicInformation,
-                                    TopicMetadata, dump_metadata_yaml, parse_metadata_yaml,
-                                    read_metadata)
+from delta_bag.metadata import (
+    BagMetadata,
+    FileInformation,
+    TopicInformation,
+    TopicMetadata,
+    dump_metadata_yaml,
+    parse_metadata_yaml,
+    read_metadata,
+)
 
-TOP_KEYS = ["version", "storage_identifier", "duration", "starting_time", "message_count",
-            "topics_with_message_count", "compression_format", "compression_mode",
-            "relative_file_paths", "files", "custom_data", "ros_distro"]
-TOPIC_KEYS = ["name", "type", "serialization_format", "offered_qos_profiles",
-              "type_description_hash"]
-QOS_KEYS = ["history", "depth", "reliability", "durability", "deadline", "lifespan",
-            "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"]
+TOP_KEYS = [
+    "version",
+    "storage_identifier",
+    "duration",
+    "starting_time",
+    "message_count",
+    "topics_with_message_count",
+    "compression_format",
+    "compression_mode",
+    "relative_file_paths",
+    "files",
+    "custom_data",
+    "ros_distro",
+]
+TOPIC_KEYS = [
+    "name",
+    "type",
+    "serialization_format",
+    "offered_qos_profiles",
+    "type_description_hash",
+]
+QOS_KEYS = [
+    "history",
+    "depth",
+    "reliability",
+    "durability",
+    "deadline",
+    "lifespan",
+    "liveliness",
+    "liveliness_lease_duration",
+    "avoid_ros_namespace_conventions",
+]
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 # A complete metadata.yaml as Jazzy's rosbag2 (yaml-cpp) lays it out, written by hand.
@@ -77,7 +108,7 @@ rosbag2_bagfile_information:
         nanoseconds: 2000000
       message_count: 3
   custom_data: ~
-  ros_distro: jazzy"""
+  ros_distro: jazzy"""  # noqa: E501 - verbatim metadata.yaml: type hashes do not wrap
 
 
 @pytest.fixture()
@@ -85,8 +116,9 @@ def fixed_bag(tmp_path, monkeypatch):
     monkeypatch.delenv("ROS_DISTRO", raising=False)
     path = tmp_path / "fixed"
     with BagWriter(path) as bag:
-        bag.add_topic("/joint_states", "sensor_msgs/msg/JointState",
-                      [QosProfile(history="unknown", depth=0)])
+        bag.add_topic(
+            "/joint_states", "sensor_msgs/msg/JointState", [QosProfile(history="unknown", depth=0)]
+        )
         bag.add_topic("/silent", "std_msgs/msg/String")
         for k in range(3):
             bag.write("/joint_states", serialize_message(JointState()), 1000 + k * 1_000_000)
@@ -109,9 +141,14 @@ def test_every_key_and_type(fixed_bag):
     assert info["message_count"] == 3 and isinstance(info["message_count"], int)
     assert info["compression_format"] == "" and info["compression_mode"] == ""
     assert info["relative_file_paths"] == ["fixed_0.mcap"]
-    assert info["files"] == [{"path": "fixed_0.mcap",
-                              "starting_time": {"nanoseconds_since_epoch": 1000},
-                              "duration": {"nanoseconds": 2_000_000}, "message_count": 3}]
+    assert info["files"] == [
+        {
+            "path": "fixed_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": 1000},
+            "duration": {"nanoseconds": 2_000_000},
+            "message_count": 3,
+        }
+    ]
     assert list(info["files"][0]) == ["path", "starting_time", "duration", "message_count"]
     assert info["custom_data"] is None
     assert info["ros_distro"] == "jazzy"
@@ -127,8 +164,9 @@ def test_every_key_and_type(fixed_bag):
     assert [t["message_count"] for t in topics] == [3, 0]
     (qos,) = js["offered_qos_profiles"]
     assert list(qos) == QOS_KEYS
-    assert all(isinstance(qos[k], str) for k in ("history", "reliability", "durability",
-                                                  "liveliness"))
+    assert all(
+        isinstance(qos[k], str) for k in ("history", "reliability", "durability", "liveliness")
+    )
     assert qos["deadline"] == qos["lifespan"] == qos["liveliness_lease_duration"] == INFINITE
     assert isinstance(qos["depth"], int) and qos["avoid_ros_namespace_conventions"] is False
 
@@ -137,7 +175,8 @@ def test_parse_round_trip(fixed_bag):
     meta = read_metadata(fixed_bag)
     assert meta.message_count == 3 and meta.version == 9
     assert meta.topic("/joint_states").topic_metadata.offered_qos_profiles == (
-        QosProfile(history="unknown", depth=0),)
+        QosProfile(history="unknown", depth=0),
+    )
     assert dump_metadata_yaml(meta) == EXPECTED_TEXT
     assert parse_metadata_yaml(dump_metadata_yaml(meta)) == meta
 
@@ -148,9 +187,9 @@ def test_custom_data_and_ros_distro(tmp_path, monkeypatch):
         bag.add_topic("/a", "std_msgs/msg/String")
     info = yaml.safe_load((tmp_path / "c" / "metadata.yaml").read_text())
     info = info["rosbag2_bagfile_information"]
-    assert info["custom_data"] == {"scenario": "fig8", "seed": "42"}   # strings, even "42"
+    assert info["custom_data"] == {"scenario": "fig8", "seed": "42"}  # strings, even "42"
     assert info["message_count"] == 0
-    assert info["starting_time"] == {"nanoseconds_since_epoch": 2**63 - 1}   # rosbag2: max()
+    assert info["starting_time"] == {"nanoseconds_since_epoch": 2**63 - 1}  # rosbag2: max()
 
 
 def test_reads_a_version_8_file_with_qos_as_a_string():
@@ -183,35 +222,46 @@ rosbag2_bagfile_information:
         nanoseconds: 6500190420
       message_count: 14
   custom_data: ~
-  ros_distro: humble"""
+  ros_distro: humble"""  # noqa: E501 - verbatim version-8 metadata.yaml: one-line QoS string
     meta = parse_metadata_yaml(text)
     assert meta.version == 8 and meta.message_count == 14 and meta.ros_distro == "humble"
     (profile,) = meta.topic("/chatter").topic_metadata.offered_qos_profiles
     assert (profile.history, profile.reliability, profile.durability) == (
-        "unknown", "reliable", "volatile")
+        "unknown",
+        "reliable",
+        "volatile",
+    )
 
 
-@pytest.mark.parametrize("text,field", [
-    ("rosbag2_bagfile_information: {version: 9}", "storage_identifier"),
-    ("[1, 2]", "rosbag2_bagfile_information"),
-    ("rosbag2_bagfile_information: {version: 2}", "version"),
-    (": : :", "YAML"),
-])
+@pytest.mark.parametrize(
+    "text,field",
+    [
+        ("rosbag2_bagfile_information: {version: 9}", "storage_identifier"),
+        ("[1, 2]", "rosbag2_bagfile_information"),
+        ("rosbag2_bagfile_information: {version: 2}", "version"),
+        (": : :", "YAML"),
+    ],
+)
 def test_malformed_metadata_is_refused_naming_the_problem(text, field):
     with pytest.raises(BagFormatError, match=field):
         parse_metadata_yaml(text)
 
 
-@pytest.mark.parametrize("build,field", [
-    (lambda: TopicMetadata(name="no_slash", type="a/msg/B"), "name"),
-    (lambda: TopicMetadata(name="/a", type="JointState"), "type"),
-    (lambda: FileInformation(path="", message_count=0), "path"),
-    (lambda: FileInformation(path="x", duration_ns=-1), "duration"),
-    (lambda: TopicInformation(TopicMetadata(name="/a", type="a/msg/B"), message_count=-2),
-     "message_count"),
-    (lambda: BagMetadata(version=10), "version"),
-    (lambda: BagMetadata(starting_time_ns=2**63), "starting_time"),
-])
+@pytest.mark.parametrize(
+    "build,field",
+    [
+        (lambda: TopicMetadata(name="no_slash", type="a/msg/B"), "name"),
+        (lambda: TopicMetadata(name="/a", type="JointState"), "type"),
+        (lambda: FileInformation(path="", message_count=0), "path"),
+        (lambda: FileInformation(path="x", duration_ns=-1), "duration"),
+        (
+            lambda: TopicInformation(TopicMetadata(name="/a", type="a/msg/B"), message_count=-2),
+            "message_count",
+        ),
+        (lambda: BagMetadata(version=10), "version"),
+        (lambda: BagMetadata(starting_time_ns=2**63), "starting_time"),
+    ],
+)
 def test_invalid_values_are_refused_by_name(build, field):
     with pytest.raises(BagFormatError, match=field):
         build()

@@ -12,9 +12,13 @@ from mcap_ros2._dynamic import generate_dynamic
 from delta_bag import msgdefs
 from delta_bag.errors import DefinitionNotFoundError
 
-PROJECT_TYPES = ["rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState",
-                 "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PointStamped",
-                 "visualization_msgs/msg/MarkerArray"]
+PROJECT_TYPES = [
+    "rosgraph_msgs/msg/Clock",
+    "sensor_msgs/msg/JointState",
+    "trajectory_msgs/msg/JointTrajectory",
+    "geometry_msgs/msg/PointStamped",
+    "visualization_msgs/msg/MarkerArray",
+]
 
 
 def installed(type_name: str, ext: str = ".msg") -> Path:
@@ -33,8 +37,17 @@ def test_joint_state_definition_has_its_dependencies_in_rosbag2_form():
     stamp = installed("builtin_interfaces/msg/Time").read_text()
     sep = "=" * 80
     # rosbag2: root text, then "\n" + 80 '=' + "\n" + "MSG: <name as the field wrote it>\n" + text
-    expected = (joint_state + "\n" + sep + "\nMSG: std_msgs/Header\n" + header
-                + "\n" + sep + "\nMSG: builtin_interfaces/Time\n" + stamp)
+    expected = (
+        joint_state
+        + "\n"
+        + sep
+        + "\nMSG: std_msgs/Header\n"
+        + header
+        + "\n"
+        + sep
+        + "\nMSG: builtin_interfaces/Time\n"
+        + stamp
+    )
     assert text == expected
 
 
@@ -82,10 +95,16 @@ def test_type_hash_is_the_one_rosidl_generated(type_name):
 
 
 def test_dependencies_follow_the_rosbag2_field_regex():
-    text = "# comment Foo/Bar x\nint32 A=1\nHeader header\nfoo_msgs/Thing[3] things\n" \
-           "string[<=4] names\nbuiltin_interfaces/Time stamp\nPoint[] points\n"
+    text = (
+        "# comment Foo/Bar x\nint32 A=1\nHeader header\nfoo_msgs/Thing[3] things\n"
+        "string[<=4] names\nbuiltin_interfaces/Time stamp\nPoint[] points\n"
+    )
     assert msgdefs.parse_dependencies(text, "pkg") == [
-        "builtin_interfaces/Time", "foo_msgs/Thing", "pkg/Header", "pkg/Point"]
+        "builtin_interfaces/Time",
+        "foo_msgs/Thing",
+        "pkg/Header",
+        "pkg/Point",
+    ]
 
 
 @pytest.mark.parametrize("name", ["nope_msgs/msg/Nothing", "std_msgs/msg/NoSuchType"])

@@ -6,12 +6,27 @@ import pytest
 import yaml
 
 from delta_bag.errors import QosError
-from delta_bag.qos import (INFINITE_NS, QosProfile, adapt_request_to_offers,
-                               duration_from_dict, duration_to_dict, dump_qos_profiles,
-                               parse_qos_profiles)
+from delta_bag.qos import (
+    INFINITE_NS,
+    QosProfile,
+    adapt_request_to_offers,
+    dump_qos_profiles,
+    duration_from_dict,
+    duration_to_dict,
+    parse_qos_profiles,
+)
 
-V9_KEYS = ["history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
-           "liveliness_lease_duration", "avoid_ros_namespace_conventions"]
+V9_KEYS = [
+    "history",
+    "depth",
+    "reliability",
+    "durability",
+    "deadline",
+    "lifespan",
+    "liveliness",
+    "liveliness_lease_duration",
+    "avoid_ros_namespace_conventions",
+]
 
 # What Jazzy's rosbag2 writes for a Fast DDS publisher (history and depth are not reported by
 # the graph, so they come out unknown / 0), written out by hand in yaml-cpp's block style.
@@ -54,8 +69,13 @@ def test_foxy_infinities_read_as_infinite(sec, nsec):
 
 
 def test_v9_dict_has_rosbag2_keys_in_order_and_string_enums():
-    d = QosProfile(history="keep_last", depth=7, reliability="best_effort",
-                   durability="transient_local", deadline_ns=1_500_000_000).to_dict()
+    d = QosProfile(
+        history="keep_last",
+        depth=7,
+        reliability="best_effort",
+        durability="transient_local",
+        deadline_ns=1_500_000_000,
+    ).to_dict()
     assert list(d) == V9_KEYS
     assert d["history"] == "keep_last" and d["depth"] == 7
     assert d["reliability"] == "best_effort" and d["durability"] == "transient_local"
@@ -69,8 +89,16 @@ def test_dump_matches_rosbag2_channel_metadata_text():
 
 
 def test_dump_parses_back_with_an_independent_yaml_parser():
-    profiles = [QosProfile(), QosProfile(history="keep_all", depth=0, reliability="best_effort",
-                                         lifespan_ns=2_000_000_001, liveliness="manual_by_topic")]
+    profiles = [
+        QosProfile(),
+        QosProfile(
+            history="keep_all",
+            depth=0,
+            reliability="best_effort",
+            lifespan_ns=2_000_000_001,
+            liveliness="manual_by_topic",
+        ),
+    ]
     loaded = yaml.safe_load(dump_qos_profiles(profiles))
     assert loaded == [p.to_dict() for p in profiles]
     assert parse_qos_profiles(dump_qos_profiles(profiles)) == profiles
@@ -78,19 +106,36 @@ def test_dump_parses_back_with_an_independent_yaml_parser():
 
 def test_reads_version_8_integer_enums():
     # A Humble-era (metadata version <= 8) offered_qos_profiles string: rmw enum integers.
-    text = ("- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n"
-            "    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n"
-            "    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n"
-            "    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false")
+    text = (
+        "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n"
+        "    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n"
+        "    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n"
+        "    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false"
+    )
     (profile,) = parse_qos_profiles(text)
-    assert profile == QosProfile(history="unknown", depth=0, reliability="reliable",
-                                 durability="volatile", liveliness="automatic")
+    assert profile == QosProfile(
+        history="unknown",
+        depth=0,
+        reliability="reliable",
+        durability="volatile",
+        liveliness="automatic",
+    )
 
 
-@pytest.mark.parametrize("field,value", [
-    ("history", "keep_some"), ("reliability", "sure"), ("durability", 7),
-    ("liveliness", None), ("depth", -1), ("depth", 2**32), ("deadline_ns", -5),
-    ("lifespan_ns", 2**63), ("avoid_ros_namespace_conventions", "no")])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("history", "keep_some"),
+        ("reliability", "sure"),
+        ("durability", 7),
+        ("liveliness", None),
+        ("depth", -1),
+        ("depth", 2**32),
+        ("deadline_ns", -5),
+        ("lifespan_ns", 2**63),
+        ("avoid_ros_namespace_conventions", "no"),
+    ],
+)
 def test_bad_field_is_refused_by_name(field, value):
     with pytest.raises(QosError, match=field):
         QosProfile(**{field: value})
@@ -103,13 +148,16 @@ def test_missing_field_is_named():
         QosProfile.from_dict(d)
 
 
-@pytest.mark.parametrize("offers,expected", [
-    ([], ("reliable", "volatile")),
-    ([QosProfile()], ("reliable", "volatile")),
-    ([QosProfile(reliability="best_effort")], ("best_effort", "volatile")),
-    ([QosProfile(), QosProfile(reliability="best_effort")], ("best_effort", "volatile")),
-    ([QosProfile(durability="transient_local")] * 2, ("reliable", "transient_local")),
-    ([QosProfile(durability="transient_local"), QosProfile()], ("reliable", "volatile")),
-])
+@pytest.mark.parametrize(
+    "offers,expected",
+    [
+        ([], ("reliable", "volatile")),
+        ([QosProfile()], ("reliable", "volatile")),
+        ([QosProfile(reliability="best_effort")], ("best_effort", "volatile")),
+        ([QosProfile(), QosProfile(reliability="best_effort")], ("best_effort", "volatile")),
+        ([QosProfile(durability="transient_local")] * 2, ("reliable", "transient_local")),
+        ([QosProfile(durability="transient_local"), QosProfile()], ("reliable", "volatile")),
+    ],
+)
 def test_request_adapts_to_offers_like_rosbag2(offers, expected):
     assert adapt_request_to_offers(offers) == expected

@@ -14,9 +14,9 @@ import textwrap
 
 import numpy as np
 import pytest
+from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
-from mcap.data_stream import ReadDataStream
 from mcap.stream_reader import breakup_chunk
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -58,8 +58,12 @@ def messages_in_complete_chunks(intact, cut: int) -> int:
 
 def all_message_bytes(path) -> list[bytes]:
     with open(path, "rb") as stream:
-        return [m.data for _s, _c, m in make_reader(stream, validate_crcs=True).iter_messages(
-            log_time_order=False)]
+        return [
+            m.data
+            for _s, _c, m in make_reader(stream, validate_crcs=True).iter_messages(
+                log_time_order=False
+            )
+        ]
 
 
 def test_sigkilled_writer_is_read_and_reindexed(tmp_path):
@@ -78,8 +82,9 @@ def test_sigkilled_writer_is_read_and_reindexed(tmp_path):
         print(bag.durable_message_count, bag.message_count, flush=True)
         os.kill(os.getpid(), signal.SIGKILL)
     """)
-    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                            timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == -9, result.stderr
     durable, written = map(int, result.stdout.split())
     assert 0 < durable < written == 2500
@@ -124,15 +129,26 @@ def cut_points(intact_file):
     ends = [c.chunk_start_offset + c.chunk_length for c in summary.chunk_indexes]
     size = intact_file.stat().st_size
     rng = np.random.default_rng(7)
-    points = {ends[0] - 1, ends[0], ends[0] + 5, ends[3] - 9, ends[3], ends[-1] - 1,
-              ends[-1] + 3, size - 30, size - 1, 40}
+    points = {
+        ends[0] - 1,
+        ends[0],
+        ends[0] + 5,
+        ends[3] - 9,
+        ends[3],
+        ends[-1] - 1,
+        ends[-1] + 3,
+        size - 30,
+        size - 1,
+        40,
+    }
     points.update(int(x) for x in rng.integers(100, size - 1, 12))
     return sorted(points)
 
 
 def test_truncated_anywhere_keeps_exactly_the_complete_chunks(tmp_path, intact):
     intact_file, sent = intact
-    assert len(make_reader(open(intact_file, "rb")).get_summary().chunk_indexes) > 10
+    with open(intact_file, "rb") as stream:
+        assert len(make_reader(stream).get_summary().chunk_indexes) > 10
     for cut in cut_points(intact_file):
         bag_dir = tmp_path / f"cut{cut}"
         bag_dir.mkdir()
@@ -153,7 +169,9 @@ def test_reindex_of_a_complete_bag_reproduces_its_metadata(tmp_path, intact):
     result = reindex(copy)
     assert result.rewritten == () and result.problems == ()
     assert result.metadata == original
-    assert (copy / "metadata.yaml").read_text() == (intact_file.parent / "metadata.yaml").read_text()
+    assert (copy / "metadata.yaml").read_text() == (
+        intact_file.parent / "metadata.yaml"
+    ).read_text()
 
 
 def test_corrupt_chunk_ends_the_scan(tmp_path, intact):
@@ -162,11 +180,12 @@ def test_corrupt_chunk_ends_the_scan(tmp_path, intact):
         summary = make_reader(stream).get_summary()
     third = summary.chunk_indexes[2]
     data = bytearray(intact_file.read_bytes())
-    data[third.chunk_start_offset + 200] ^= 0xFF          # flip a byte inside chunk 3's data
+    data[third.chunk_start_offset + 200] ^= 0xFF  # flip a byte inside chunk 3's data
     bag_dir = tmp_path / "corrupt"
     bag_dir.mkdir()
-    (bag_dir / "full_0.mcap").write_bytes(bytes(data[:third.chunk_start_offset
-                                                      + third.chunk_length + 50]))
+    (bag_dir / "full_0.mcap").write_bytes(
+        bytes(data[: third.chunk_start_offset + third.chunk_length + 50])
+    )
     result = reindex(bag_dir)
     expected = messages_in_complete_chunks(intact_file, third.chunk_start_offset)
     assert result.metadata.message_count == expected

@@ -51,9 +51,14 @@ def messages_at(k: int) -> dict[str, object]:
     ref = JointTrajectory()
     ref.header.stamp = t
     ref.joint_names = ["joint1", "joint2", "joint3"]
-    ref.points = [JointTrajectoryPoint(positions=[k, 2.0 * k, 3.0 * k],
-                                       velocities=[0.5, 0.25, k], accelerations=[-1.0, 0.0, k],
-                                       time_from_start=Duration(sec=0, nanosec=k))]
+    ref.points = [
+        JointTrajectoryPoint(
+            positions=[k, 2.0 * k, 3.0 * k],
+            velocities=[0.5, 0.25, k],
+            accelerations=[-1.0, 0.0, k],
+            time_from_start=Duration(sec=0, nanosec=k),
+        )
+    ]
     pose = PointStamped()
     pose.header.stamp = t
     pose.point.x, pose.point.y, pose.point.z = 0.01 * k, -0.02 * k, -1.0 + 1e-4 * k
@@ -61,8 +66,14 @@ def messages_at(k: int) -> dict[str, object]:
     effort.header.stamp = t
     effort.name, effort.effort = ["joint1"], [7.5 * k]
     markers = MarkerArray(markers=[Marker(id=i) for i in range(k % 4)])
-    return {"/clock": Clock(clock=t), "/joint_states": js, "/joint_reference": ref,
-            "/platform_pose": pose, "/joint1/effort_command": effort, "/robot_markers": markers}
+    return {
+        "/clock": Clock(clock=t),
+        "/joint_states": js,
+        "/joint_reference": ref,
+        "/platform_pose": pose,
+        "/joint1/effort_command": effort,
+        "/robot_markers": markers,
+    }
 
 
 def write_bag(path, steps: int, **kwargs) -> dict[str, list[bytes]]:
@@ -103,9 +114,14 @@ def test_existing_directory_is_refused(tmp_path):
     assert afile.read_text() == "x"
 
 
-@pytest.mark.parametrize("kwargs,field", [({"storage_name": "sqlite3"}, "storage_name"),
-                                          ({"compression": "lz4"}, "compression"),
-                                          ({"chunk_size": 10}, "chunk_size")])
+@pytest.mark.parametrize(
+    "kwargs,field",
+    [
+        ({"storage_name": "sqlite3"}, "storage_name"),
+        ({"compression": "lz4"}, "compression"),
+        ({"chunk_size": 10}, "chunk_size"),
+    ],
+)
 def test_bad_options_are_refused_by_name(tmp_path, kwargs, field):
     with pytest.raises(BagError, match=field):
         BagWriter(tmp_path / "b", **kwargs)
@@ -126,10 +142,10 @@ def test_validating_reader_accepts_the_file_and_statistics_count_every_message(b
     by_channel = {summary.channels[cid].topic: n for cid, n in stats.channel_message_counts.items()}
     assert by_channel == {topic: len(v) for topic, v in written.items()}
     assert stats.channel_count == len(TYPES)
-    assert stats.schema_count == len(set(TYPES.values()))   # one schema per type
+    assert stats.schema_count == len(set(TYPES.values()))  # one schema per type
     assert stats.message_start_time == T0_NS
     assert stats.message_end_time == T0_NS + 299 * STEP_NS
-    assert stats.metadata_count == 2          # rosbag2 record at open and at close
+    assert stats.metadata_count == 2  # rosbag2 record at open and at close
     # the messages hold exactly the bytes written, in order per topic
     got = {topic: [] for topic in TYPES}
     for _schema, channel, message in messages:
@@ -155,8 +171,9 @@ def test_schemas_and_channels_are_rosbag2s(bag):
         assert qos == [QosProfile(history="unknown", depth=0).to_dict()]
         # every schema is a ros2msg definition mcap_ros2 can build a decoder from
         assert schema.name in generate_dynamic(schema.name, schema.data.decode())
-    text = summary.schemas[next(c.schema_id for c in summary.channels.values()
-                                if c.topic == "/joint_states")].data.decode()
+    text = summary.schemas[
+        next(c.schema_id for c in summary.channels.values() if c.topic == "/joint_states")
+    ].data.decode()
     assert "MSG: std_msgs/Header" in text and "MSG: builtin_interfaces/Time" in text
 
 
@@ -168,10 +185,11 @@ def test_rosbag2_metadata_record_is_the_metadata_yaml_map(bag):
     first = yaml.safe_load(records[0].metadata["serialized_metadata"])
     last = yaml.safe_load(records[-1].metadata["serialized_metadata"])
     on_disk = yaml.safe_load((path / "metadata.yaml").read_text())
-    assert "rosbag2_bagfile_information" not in last     # rosbag2 stores the map itself
+    assert "rosbag2_bagfile_information" not in last  # rosbag2 stores the map itself
     assert last == on_disk["rosbag2_bagfile_information"]
     assert first["message_count"] == 0 and first["starting_time"] == {
-        "nanoseconds_since_epoch": 2**63 - 1}
+        "nanoseconds_since_epoch": 2**63 - 1
+    }
     assert parse_metadata_yaml(records[-1].metadata["serialized_metadata"]).message_count == 1800
 
 
@@ -182,7 +200,7 @@ def test_round_trip_values(bag):
     n = 300
     ks = np.arange(n)
     ns = ks * STEP_NS
-    for topic, series in data.items():
+    for _topic, series in data.items():
         assert len(series) == n
         np.testing.assert_array_equal(series.log_time_ns, T0_NS + ns)
         np.testing.assert_array_equal(series.publish_time_ns, T0_NS + ns + 17)
@@ -234,8 +252,9 @@ def test_ragged_arrays_are_nan_padded(tmp_path):
         for k, position in enumerate([[1.0], [1.0, 2.0, 3.0], []]):
             bag.write("/j", serialize_message(JointState(position=position)), k)
     position = read_bag(tmp_path / "r")["/j"]["position"]
-    np.testing.assert_array_equal(position, [[1.0, np.nan, np.nan], [1.0, 2.0, 3.0],
-                                             [np.nan, np.nan, np.nan]])
+    np.testing.assert_array_equal(
+        position, [[1.0, np.nan, np.nan], [1.0, 2.0, 3.0], [np.nan, np.nan, np.nan]]
+    )
 
 
 def test_zstd_chunks_and_many_chunks(tmp_path):
@@ -263,7 +282,9 @@ def test_default_is_uncompressed_768_kib_chunks(bag):
 def test_unknown_topic_write_and_type_clash_are_refused(tmp_path):
     with BagWriter(tmp_path / "u") as bag:
         bag.add_topic("/a", "std_msgs/msg/String")
-        assert bag.add_topic("/a", "std_msgs/msg/String") == bag.add_topic("/a", "std_msgs/msg/String")
+        assert bag.add_topic("/a", "std_msgs/msg/String") == bag.add_topic(
+            "/a", "std_msgs/msg/String"
+        )
         with pytest.raises(BagError, match="/b"):
             bag.write("/b", b"\x00\x01\x00\x00", 0)
         with pytest.raises(BagError, match="std_msgs/msg/String"):

@@ -68,8 +68,12 @@ def is_adapter(name: str) -> bool:
     parts = name.split(".")
     if name in PURE_IN_ADAPTER_PACKAGES:
         return False
-    return (parts[-1].endswith("_node") or "ros" in parts[1:] or parts[0] == "delta_ros"
-            or name in ADAPTERS)
+    return (
+        parts[-1].endswith("_node")
+        or "ros" in parts[1:]
+        or parts[0] == "delta_ros"
+        or name in ADAPTERS
+    )
 
 
 def core_modules() -> list[str]:
@@ -78,11 +82,21 @@ def core_modules() -> list[str]:
 
 def test_walk_finds_the_core_modules_of_every_package() -> None:
     names = core_modules()
-    for expected in ("delta_sim.kinematics", "delta_sim.dynamics", "delta_sim.plant",
-                     "delta_sim.params", "delta_sim.disturbance", "delta_ladrc.ladrc",
-                     "delta_ladrc.eso", "delta_trajectory.joint", "delta_bag.writer",
-                     "delta_bag.reader", "delta_analysis.metrics", "delta_bringup.compose",
-                     "delta_ros.param_spec"):
+    for expected in (
+        "delta_sim.kinematics",
+        "delta_sim.dynamics",
+        "delta_sim.plant",
+        "delta_sim.params",
+        "delta_sim.disturbance",
+        "delta_ladrc.ladrc",
+        "delta_ladrc.eso",
+        "delta_trajectory.joint",
+        "delta_bag.writer",
+        "delta_bag.reader",
+        "delta_analysis.metrics",
+        "delta_bringup.compose",
+        "delta_ros.param_spec",
+    ):
         assert expected in names
     assert not any(n.endswith("_node") for n in names)
     assert not any(n.startswith("delta_sim.ros") for n in names)
@@ -91,10 +105,17 @@ def test_walk_finds_the_core_modules_of_every_package() -> None:
 
 def test_core_modules_do_not_import_rclpy_or_messages() -> None:
     names = core_modules()
-    proc = subprocess.run([sys.executable, "-c", _CHECK, json.dumps(names)],
-                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHECK, json.dumps(names)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ),
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     if report:
-        pytest.fail("core modules breaking the no-ROS rule:\n" +
-                    "\n".join(f"  {k}: {v}" for k, v in sorted(report.items())))
+        pytest.fail(
+            "core modules breaking the no-ROS rule:\n"
+            + "\n".join(f"  {k}: {v}" for k, v in sorted(report.items()))
+        )

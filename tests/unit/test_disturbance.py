@@ -43,7 +43,8 @@ def test_step_disturbance() -> None:
     assert step.torque(0.4999) == pytest.approx([0.0, 0.0, 0.0])
     assert step.torque(0.5) == pytest.approx([1.0, -2.0, 3.0])
     assert step.torque_many([0.0, 0.5, 1.0]) == pytest.approx(
-        np.array([[0, 0, 0], [1, -2, 3], [1, -2, 3]], dtype=float))
+        np.array([[0, 0, 0], [1, -2, 3], [1, -2, 3]], dtype=float)
+    )
 
 
 def test_no_disturbance() -> None:
@@ -52,8 +53,12 @@ def test_no_disturbance() -> None:
 
 
 def test_from_config_builds_each_type_and_ignores_keys_of_other_types() -> None:
-    common = {"amplitude_nm": [3.0, 2.0, 1.0], "frequency_hz": 1.0, "phase_rad": [0, 0, 0],
-              "start_s": 0.2}
+    common = {
+        "amplitude_nm": [3.0, 2.0, 1.0],
+        "frequency_hz": 1.0,
+        "phase_rad": [0, 0, 0],
+        "start_s": 0.2,
+    }
     assert isinstance(disturbance_from_config({**common, "type": "none"}), NoDisturbance)
     assert disturbance_from_config(None) == NoDisturbance()
     tri = disturbance_from_config({**common, "type": "triangle"})
@@ -64,13 +69,17 @@ def test_from_config_builds_each_type_and_ignores_keys_of_other_types() -> None:
 
 @pytest.mark.parametrize(
     ("config", "words"),
-    [({"type": "triangle", "amplitude_nm": 1.0, "frequency_hz": 1.0, "freq": 2.0},
-      "unknown disturbance key 'freq'"),
-     ({"type": "sine"}, "'type' must be one of"),
-     ({"type": "triangle", "frequency_hz": 1.0}, "needs key 'amplitude_nm'"),
-     ({"type": "triangle", "amplitude_nm": 1.0, "frequency_hz": -1.0}, "'frequency_hz'"),
-     ({"type": "step", "amplitude_nm": [1.0, 2.0]}, "'amplitude_nm'"),
-     ({"type": "step", "amplitude_nm": 1.0, "start_s": math.nan}, "'start_s'")],
+    [
+        (
+            {"type": "triangle", "amplitude_nm": 1.0, "frequency_hz": 1.0, "freq": 2.0},
+            "unknown disturbance key 'freq'",
+        ),
+        ({"type": "sine"}, "'type' must be one of"),
+        ({"type": "triangle", "frequency_hz": 1.0}, "needs key 'amplitude_nm'"),
+        ({"type": "triangle", "amplitude_nm": 1.0, "frequency_hz": -1.0}, "'frequency_hz'"),
+        ({"type": "step", "amplitude_nm": [1.0, 2.0]}, "'amplitude_nm'"),
+        ({"type": "step", "amplitude_nm": 1.0, "start_s": math.nan}, "'start_s'"),
+    ],
 )
 def test_bad_disturbance_config_names_the_problem(config: dict, words: str) -> None:
     with pytest.raises(ConfigError, match=words):

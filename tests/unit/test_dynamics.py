@@ -45,7 +45,9 @@ def _dM(model, th: np.ndarray, eps: float = 1e-6) -> np.ndarray:
 def _christoffel_c(model, th: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """C_ij = sum_k Gamma_ijk qd_k, Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)/2."""
     dM = _dM(model, th)  # dM[k, i, j]
-    gamma = 0.5 * (np.einsum("kij->ijk", dM) + np.einsum("jik->ijk", dM) - np.einsum("ijk->ijk", dM))
+    gamma = 0.5 * (
+        np.einsum("kij->ijk", dM) + np.einsum("jik->ijk", dM) - np.einsum("ijk->ijk", dM)
+    )
     return np.einsum("ijk,k->ij", gamma, qd)
 
 
@@ -60,7 +62,9 @@ def test_mass_matrix_is_symmetric_positive_definite(name: str, k: int) -> None:
 @pytest.mark.parametrize("k", range(len(STATES)))
 def test_truth_kinetic_energy_by_bodies_equals_quadratic_form(k: int) -> None:
     th, qd = STATES[k]
-    assert TRUTH.kinetic_energy(th, qd) == pytest.approx(0.5 * qd @ TRUTH.mass_matrix(th) @ qd, rel=1e-12)
+    assert TRUTH.kinetic_energy(th, qd) == pytest.approx(
+        0.5 * qd @ TRUTH.mass_matrix(th) @ qd, rel=1e-12
+    )
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -140,7 +144,8 @@ def test_friction_is_viscous_plus_smooth_coulomb() -> None:
     )
     assert TRUTH.friction(qd) == pytest.approx(expected, rel=1e-14)
     assert TRUTH.friction(np.array([10.0, 0.0, -10.0]))[0] == pytest.approx(
-        10 * P.viscous_friction_nms_per_rad + P.coulomb_friction_nm, rel=1e-12)
+        10 * P.viscous_friction_nms_per_rad + P.coulomb_friction_nm, rel=1e-12
+    )
 
 
 def test_truth_equals_lumped_when_forearms_are_massless() -> None:
@@ -148,7 +153,9 @@ def test_truth_equals_lumped_when_forearms_are_massless() -> None:
     truth, lumped = TruthDynamics(p0), LumpedDynamics(p0, forearm_split=0.3)
     for th, qd in STATES[:4]:
         assert truth.mass_matrix(th) == pytest.approx(lumped.mass_matrix(th), rel=1e-12)
-        assert truth.coriolis_qd(th, qd) == pytest.approx(lumped.coriolis_qd(th, qd), rel=1e-9, abs=1e-9)
+        assert truth.coriolis_qd(th, qd) == pytest.approx(
+            lumped.coriolis_qd(th, qd), rel=1e-9, abs=1e-9
+        )
         assert truth.gravity(th) == pytest.approx(lumped.gravity(th), rel=1e-12)
 
 
@@ -163,7 +170,9 @@ def test_payload_adds_to_the_platform_mass() -> None:
     J = KIN.jacobian(th)
     heavy = TruthDynamics(P.with_payload(2.0))
     assert heavy.mass_matrix(th) - TRUTH.mass_matrix(th) == pytest.approx(2.0 * J.T @ J, abs=1e-12)
-    assert heavy.gravity(th) - TRUTH.gravity(th) == pytest.approx(2.0 * P.gravity_m_s2 * J[2], abs=1e-12)
+    assert heavy.gravity(th) - TRUTH.gravity(th) == pytest.approx(
+        2.0 * P.gravity_m_s2 * J[2], abs=1e-12
+    )
 
 
 def test_reference_numbers_inertia_and_holding_torque() -> None:
@@ -171,7 +180,7 @@ def test_reference_numbers_inertia_and_holding_torque() -> None:
     for z in np.linspace(-1.2, -0.9, 7):
         for x, y in ((0.0, 0.0), (0.15, 0.0), (0.0, -0.15)):
             diag.extend(np.diag(TRUTH.mass_matrix(KIN.inverse([x, y, z]))))
-    assert 1.75 < min(diag) and max(diag) < 2.5, (min(diag), max(diag))
+    assert min(diag) > 1.75 and max(diag) < 2.5, (min(diag), max(diag))
     th = KIN.inverse([0.0, 0.0, -1.0])
     hold = TRUTH.inverse_dynamics(th, np.zeros(3), np.zeros(3)) - TRUTH.friction(np.zeros(3))
     # gravity pulls the arms down (theta up): the motors push back with about 19 N m
@@ -180,6 +189,7 @@ def test_reference_numbers_inertia_and_holding_torque() -> None:
 
 
 # --- compiled kernel ------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("with_payload", [0.0, 3.0])
 def test_fast_kernel_equals_numpy_reference(with_payload: float) -> None:
@@ -197,12 +207,14 @@ def test_fast_kernel_equals_numpy_reference(with_payload: float) -> None:
 
 def test_fast_kernel_reports_an_unassemblable_configuration() -> None:
     out = np.empty(3)
-    ok = _fast.truth_accel(np.array([0.0, math.pi, 0.0]), np.zeros(3), np.zeros(3),
-                           _fast.pack_params(P), out)
+    ok = _fast.truth_accel(
+        np.array([0.0, math.pi, 0.0]), np.zeros(3), np.zeros(3), _fast.pack_params(P), out
+    )
     assert not ok
 
 
 # --- model error of the nominal model -------------------------------------------------------
+
 
 def _fast_stroke(n: int = 401) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """305 mm straight stroke in 0.2 s at z = -1.0 m, quintic time law (rest to rest)."""
@@ -223,7 +235,9 @@ def _fast_stroke(n: int = 401) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return q, qd, qdd
 
 
-def test_lumped_versus_truth_torque_gap_on_a_fast_stroke(capsys: pytest.CaptureFixture[str]) -> None:
+def test_lumped_versus_truth_torque_gap_on_a_fast_stroke(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     q, qd, qdd = _fast_stroke()
     frictionless = P.replace(viscous_friction_nms_per_rad=0.0, coulomb_friction_nm=0.0)
     truth = TruthDynamics(frictionless)
@@ -236,9 +250,11 @@ def test_lumped_versus_truth_torque_gap_on_a_fast_stroke(capsys: pytest.CaptureF
         rows.append((split, gap, np.max(np.abs(tt)), np.max(np.abs(tl - tt))))
     with capsys.disabled():
         for split, gap, peak, worst in rows:
-            print(f"\n[lumped vs truth] 305 mm / 0.2 s stroke, rho_f = {split:.3f}: "
-                  f"rms torque gap {100 * gap:.2f} % of rms truth torque, "
-                  f"peak truth torque {peak:.1f} N m, max |gap| {worst:.2f} N m")
+            print(
+                f"\n[lumped vs truth] 305 mm / 0.2 s stroke, rho_f = {split:.3f}: "
+                f"rms torque gap {100 * gap:.2f} % of rms truth torque, "
+                f"peak truth torque {peak:.1f} N m, max |gap| {worst:.2f} N m"
+            )
     gap_23 = rows[0][1]
     assert 0.005 < gap_23 < 0.05  # REFERENCE.md: about 2 % rms
     assert 150.0 < rows[0][2] < 320.0  # REFERENCE.md: peaks near 230 N m

@@ -15,7 +15,7 @@ CASES = [(200.0, 1e-3), (50.0, 1e-3), (1000.0, 1e-3), (3000.0, 1e-3), (400.0, 2e
 def reference_gains(w_o, h):
     """L straight from REFERENCE.md 5, written independently of the module."""
     beta = math.exp(-w_o * h)
-    return np.array([1 - beta ** 3, 1.5 / h * (1 - beta) ** 2 * (1 + beta), (1 - beta) ** 3 / h ** 2])
+    return np.array([1 - beta**3, 1.5 / h * (1 - beta) ** 2 * (1 + beta), (1 - beta) ** 3 / h**2])
 
 
 def reference_model(b0, h):
@@ -28,7 +28,7 @@ def reference_model(b0, h):
 def test_error_matrix_characteristic_polynomial_is_triple_beta(w_o, h):
     m = observer_error_matrix(w_o, h)
     beta = math.exp(-w_o * h)
-    expected = np.array([1.0, -3 * beta, 3 * beta ** 2, -beta ** 3])  # (z - beta)^3
+    expected = np.array([1.0, -3 * beta, 3 * beta**2, -(beta**3)])  # (z - beta)^3
     np.testing.assert_allclose(np.poly(m), expected, rtol=0, atol=1e-9)
     # and the same from matrices built here, so a wrong gain or model in the module shows
     ad, _ = reference_model(1.0, h)
@@ -120,7 +120,7 @@ def test_z3_clamp_bounds_the_estimate_only_beyond_the_limit():
     eso.reset(0.0, 0.0, 50.0)
     assert eso.z3 == 10.0
     eso.reset(0.0)
-    eso.update(1.0, 0.0)          # huge innovation: l3 * 1 rad ~ 6e3 rad/s^2
+    eso.update(1.0, 0.0)  # huge innovation: l3 * 1 rad ~ 6e3 rad/s^2
     assert eso.z3 == 10.0
     free = Eso(200.0, 0.45, 1e-3)
     free.reset(0.0)
@@ -128,7 +128,7 @@ def test_z3_clamp_bounds_the_estimate_only_beyond_the_limit():
     assert free.z3 > 5000.0
     small = Eso(200.0, 0.45, 1e-3, z3_limit=10.0)
     small.reset(0.0)
-    small.update(1e-4, 0.0)       # within the bound: identical to the unclamped observer
+    small.update(1e-4, 0.0)  # within the bound: identical to the unclamped observer
     free.reset(0.0)
     free.update(1e-4, 0.0)
     assert small.state == free.state
@@ -144,17 +144,20 @@ def test_set_sample_time_equals_a_fresh_observer():
     assert a.gains == Eso(300.0, 0.45, 1e-3).gains
 
 
-@pytest.mark.parametrize('kwargs, name', [
-    (dict(observer_bandwidth_rad_s=0.0), 'observer_bandwidth_rad_s'),
-    (dict(observer_bandwidth_rad_s=-5.0), 'observer_bandwidth_rad_s'),
-    (dict(observer_bandwidth_rad_s=math.nan), 'observer_bandwidth_rad_s'),
-    (dict(b0=0.0), 'b0'),
-    (dict(b0=-0.4), 'b0'),
-    (dict(sample_time_s=0.0), 'sample_time_s'),
-    (dict(sample_time_s=math.inf), 'sample_time_s'),
-    (dict(z3_limit=0.0), 'z3_limit'),
-    (dict(z3_limit=math.nan), 'z3_limit'),
-])
+@pytest.mark.parametrize(
+    'kwargs, name',
+    [
+        (dict(observer_bandwidth_rad_s=0.0), 'observer_bandwidth_rad_s'),
+        (dict(observer_bandwidth_rad_s=-5.0), 'observer_bandwidth_rad_s'),
+        (dict(observer_bandwidth_rad_s=math.nan), 'observer_bandwidth_rad_s'),
+        (dict(b0=0.0), 'b0'),
+        (dict(b0=-0.4), 'b0'),
+        (dict(sample_time_s=0.0), 'sample_time_s'),
+        (dict(sample_time_s=math.inf), 'sample_time_s'),
+        (dict(z3_limit=0.0), 'z3_limit'),
+        (dict(z3_limit=math.nan), 'z3_limit'),
+    ],
+)
 def test_eso_refuses_bad_parameters(kwargs, name):
     args = dict(observer_bandwidth_rad_s=200.0, b0=0.45, sample_time_s=1e-3) | kwargs
     with pytest.raises(ConfigError, match=name):

@@ -40,7 +40,9 @@ def closure_residual(theta: np.ndarray, p: np.ndarray) -> np.ndarray:
     for i in range(3):
         phi = 2 * math.pi * i / 3
         u = np.array([math.cos(phi), math.sin(phi), 0.0])
-        elbow = P.base_radius_m * u + L * (math.cos(theta[i]) * u - math.sin(theta[i]) * np.array([0, 0, 1.0]))
+        elbow = P.base_radius_m * u + L * (
+            math.cos(theta[i]) * u - math.sin(theta[i]) * np.array([0, 0, 1.0])
+        )
         res.append(abs(np.linalg.norm(p + P.platform_radius_m * u - elbow) - LF))
     return np.array(res)
 
@@ -168,8 +170,11 @@ def test_check_regular_reports_the_condition_number() -> None:
 
 @pytest.mark.parametrize(
     ("point", "words"),
-    [([0.0, 0.0, -2.0], "chain 1 .*too far"), ([0.0, 0.0, -0.1], "chain 1 .*too close"),
-     ([1.2, 0.0, -1.0], "chain 2 .*too far")],
+    [
+        ([0.0, 0.0, -2.0], "chain 1 .*too far"),
+        ([0.0, 0.0, -0.1], "chain 1 .*too close"),
+        ([1.2, 0.0, -1.0], "chain 2 .*too far"),
+    ],
 )
 def test_unreachable_point_names_chain_and_reason(point: list[float], words: str) -> None:
     with pytest.raises(UnreachableError, match=words):

@@ -19,6 +19,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 # ----------------------------------------------------------------------------- helpers
 
+
 class ReferenceLadrc:
     """Independent LADRC from the matrices of REFERENCE.md 5 (numpy, written for the tests).
 
@@ -26,14 +27,16 @@ class ReferenceLadrc:
     ``feed='raw'`` feeds the observer the unsaturated command (the windup pitfall).
     """
 
-    def __init__(self, w_c, w_o, b0, h, limit=math.inf, rate=0.0, ff=True, order='correct',
-                 feed='applied'):
+    def __init__(
+        self, w_c, w_o, b0, h, limit=math.inf, rate=0.0, ff=True, order='correct', feed='applied'
+    ):
         beta, zc = math.exp(-w_o * h), math.exp(-w_c * h)
         self.ad = np.array([[1, h, h * h / 2], [0, 1, h], [0, 0, 1]])
         self.bd = b0 * np.array([h * h / 2, h, 0])
-        self.l = np.array([1 - beta ** 3, 1.5 / h * (1 - beta) ** 2 * (1 + beta),
-                           (1 - beta) ** 3 / h ** 2])
-        self.kp, self.kd = (1 - zc) ** 2 / h ** 2, (1 - zc) * (3 + zc) / (2 * h)
+        self.l = np.array(
+            [1 - beta**3, 1.5 / h * (1 - beta) ** 2 * (1 + beta), (1 - beta) ** 3 / h**2]
+        )
+        self.kp, self.kd = (1 - zc) ** 2 / h**2, (1 - zc) * (3 + zc) / (2 * h)
         self.b0, self.h, self.limit, self.rate, self.ff = b0, h, limit, rate, ff
         self.order, self.feed = order, feed
 
@@ -65,8 +68,17 @@ class ReferenceLadrc:
         return tuple(self.z)
 
 
-def run(controller, n, reference=lambda t: (0.0, 0.0, 0.0), disturbance=lambda t: 0.0,
-        b=B0, y0=0.0, u0=0.0, h=H, glitch=None):
+def run(
+    controller,
+    n,
+    reference=lambda t: (0.0, 0.0, 0.0),
+    disturbance=lambda t: 0.0,
+    b=B0,
+    y0=0.0,
+    u0=0.0,
+    h=H,
+    glitch=None,
+):
     """Double integrator ydd = b (u + d), simulated exactly (ZOH) at the sample instants."""
     y, v = y0, 0.0
     controller.reset(y0, u0)
@@ -89,8 +101,10 @@ def ladrc(w_c=40.0, w_o=200.0, **kw):
 
 # ----------------------------------------------------------------------------- gains and law
 
-@pytest.mark.parametrize('w_c, h', [(40.0, 1e-3), (10.0, 1e-3), (300.0, 1e-3), (900.0, 1e-3),
-                                    (60.0, 5e-4), (5.0, 0.02)])
+
+@pytest.mark.parametrize(
+    'w_c, h', [(40.0, 1e-3), (10.0, 1e-3), (300.0, 1e-3), (900.0, 1e-3), (60.0, 5e-4), (5.0, 0.02)]
+)
 def test_exact_discrete_gains_place_the_double_integrator_poles_at_exp_minus_wc_h(w_c, h):
     """Perfect state knowledge, x(k+1) = A x + B b0 u, u = -(kp x1 + kd x2)/b0."""
     kp, kd = controller_gains(w_c, h, 'discrete')
@@ -131,6 +145,7 @@ def test_b0_from_inertia():
 
 # ----------------------------------------------------------------------------- loop order
 
+
 def scenario_reference(t):
     w = 2 * math.pi
     return 0.3 * math.sin(w * t), 0.3 * w * math.cos(w * t), -0.3 * w * w * math.sin(w * t)
@@ -144,13 +159,23 @@ def test_controller_equals_an_independent_matrix_implementation():
     """Same closed loop (tracking, disturbance, b mismatch, saturation and rate limit)."""
     kw = dict(torque_limit_nm=60.0, rate_limit_nm_s=2e4, z3_limit_factor=math.inf)
     ours = run(ladrc(**kw), 800, scenario_reference, scenario_disturbance, b=0.6)
-    ref = run(ReferenceLadrc(40.0, 200.0, B0, H, limit=60.0, rate=2e4), 800, scenario_reference,
-              scenario_disturbance, b=0.6)
+    ref = run(
+        ReferenceLadrc(40.0, 200.0, B0, H, limit=60.0, rate=2e4),
+        800,
+        scenario_reference,
+        scenario_disturbance,
+        b=0.6,
+    )
     assert np.sum(np.abs(ours['u']) >= 60.0) > 10  # the limits were exercised
     np.testing.assert_allclose(ours['u'], ref['u'], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(ours['z3'], ref['z3'], rtol=1e-9, atol=1e-7)
-    wrong = run(ReferenceLadrc(40.0, 200.0, B0, H, limit=60.0, rate=2e4, order='wrong'), 800,
-                scenario_reference, scenario_disturbance, b=0.6)
+    wrong = run(
+        ReferenceLadrc(40.0, 200.0, B0, H, limit=60.0, rate=2e4, order='wrong'),
+        800,
+        scenario_reference,
+        scenario_disturbance,
+        b=0.6,
+    )
     assert np.max(np.abs(wrong['u'] - ours['u'])) > 1.0  # the comparison would catch the swap
 
 
@@ -159,7 +184,7 @@ def test_wrong_order_degrades_disturbance_rejection():
 
     Measured: peak error after a 20 N m step 1.650 mrad (right order) vs 1.768 mrad (wrong).
     """
-    dist = lambda t: 20.0 if t >= 0.2 else 0.0  # noqa: E731
+    dist = lambda t: 20.0 if t >= 0.2 else 0.0  # noqa: E731 - one-line disturbance signal
     right = run(ReferenceLadrc(40.0, 200.0, B0, H), 1500, disturbance=dist)
     wrong = run(ReferenceLadrc(40.0, 200.0, B0, H, order='wrong'), 1500, disturbance=dist)
     ours = run(ladrc(torque_limit_nm=math.inf), 1500, disturbance=dist)
@@ -170,6 +195,7 @@ def test_wrong_order_degrades_disturbance_rejection():
 
 
 # ----------------------------------------------------------------------------- behaviour
+
 
 def test_disturbance_estimate_and_rejection_in_closed_loop():
     """Constant 20 N m from t = 0.2 s: z3/b0 within 2 % of it by 8/w_o, error then -> 0."""
@@ -195,7 +221,7 @@ def test_constant_acceleration_reference_error_with_and_without_feedforward():
     """r = a t^2 / 2: with rddot fed forward the error vanishes; without it the estimate of the
     (zero) total disturbance cannot help and e_ss = a / kp exactly."""
     a = 10.0
-    ref = lambda t: (0.5 * a * t * t, a * t, a)  # noqa: E731
+    ref = lambda t: (0.5 * a * t * t, a * t, a)  # noqa: E731 - one-line reference signal
     on = run(ladrc(acceleration_feedforward=True), 1000, ref)
     off = run(ladrc(acceleration_feedforward=False), 1000, ref)
     kp = LadrcParams(40.0, 200.0, B0).kp
@@ -208,7 +234,7 @@ def test_constant_acceleration_reference_error_with_and_without_feedforward():
 
 def test_bumpless_start_holds_against_gravity():
     """Holding torque 19 N m: reset with it, the joint does not move; reset with 0 it sags."""
-    gravity = lambda t: -19.0  # noqa: E731
+    gravity = lambda t: -19.0  # noqa: E731 - one-line disturbance signal for run()
     c = ladrc()
     c.reset(0.2, 19.0)
     assert c.observer_state == (0.2, 0.0, -B0 * 19.0)
@@ -230,6 +256,7 @@ def test_update_without_reset_starts_from_the_first_measurement():
 
 # ----------------------------------------------------------------------------- limits
 
+
 def test_command_never_exceeds_the_torque_limit_or_the_rate_limit():
     rng = np.random.default_rng(7)
     c = ladrc(torque_limit_nm=150.0, rate_limit_nm_s=5e4)
@@ -249,7 +276,7 @@ def test_observer_fed_the_applied_input_does_not_wind_up():
     stays exact (z3 = 0 = the true total disturbance) and there is no overshoot; fed the
     unsaturated command it attributes the missing torque to f and the loop winds up
     (measured overshoot ~24 rad)."""
-    step = lambda t: (1.0, 0.0, 0.0)  # noqa: E731
+    step = lambda t: (1.0, 0.0, 0.0)  # noqa: E731 - one-line reference signal for run()
     ours = run(ladrc(z3_limit_factor=math.inf), 1500, step)
     raw = run(ReferenceLadrc(40.0, 200.0, B0, H, limit=300.0, feed='raw'), 1500, step)
     assert np.sum(np.abs(ours['u']) >= 300.0) > 100
@@ -261,20 +288,18 @@ def test_observer_fed_the_applied_input_does_not_wind_up():
 
 
 def test_rate_limited_command_is_what_the_observer_sees():
-    ours = run(ladrc(rate_limit_nm_s=2e4, z3_limit_factor=math.inf), 600,
-               lambda t: (0.2, 0.0, 0.0))
+    ours = run(ladrc(rate_limit_nm_s=2e4, z3_limit_factor=math.inf), 600, lambda t: (0.2, 0.0, 0.0))
     steps = np.abs(np.diff(ours['u']))
     assert np.max(steps) == pytest.approx(2e4 * H, rel=1e-12)  # the rate limit acted
-    assert np.max(np.abs(ours['z3'])) < 1e-6                   # and the estimate stayed exact
+    assert np.max(np.abs(ours['z3'])) < 1e-6  # and the estimate stayed exact
 
 
 def test_z3_keeps_tracking_a_disturbance_during_long_saturation():
     """The chosen treatment: no freeze. A 50 N m disturbance arriving while the command is
     saturated is estimated within 2 % by 8/w_o, still during saturation."""
-    out = run(ladrc(), 400, lambda t: (1.0, 0.0, 0.0),
-              lambda t: 50.0 if t >= 0.02 else 0.0)
+    out = run(ladrc(), 400, lambda t: (1.0, 0.0, 0.0), lambda t: 50.0 if t >= 0.02 else 0.0)
     k = 20 + 1 + int(math.ceil(8.0 / 200.0 / H))
-    assert np.all(np.abs(out['u'][:k + 1]) == 300.0)
+    assert np.all(np.abs(out['u'][: k + 1]) == 300.0)
     assert abs(out['z3'][k] / B0 - 50.0) <= 0.02 * 50.0
 
 
@@ -282,7 +307,7 @@ def test_z3_clamp_bounds_an_impact_beyond_authority_and_changes_nothing_else():
     """2000 N m for 20 ms (beyond the 300 N m actuator): |z3| <= 2 b0 u_max and the clamp is
     reached, yet the joint trajectory equals the unclamped one (u is saturated while they
     differ). Within authority (250 N m) the clamp never acts: identical to the last bit."""
-    impact = lambda t: 2000.0 if 0.2 <= t < 0.22 else 0.0  # noqa: E731
+    impact = lambda t: 2000.0 if 0.2 <= t < 0.22 else 0.0  # noqa: E731 - one-line disturbance
     clamped = run(ladrc(z3_limit_factor=2.0), 2000, disturbance=impact)
     tight = run(ladrc(z3_limit_factor=1.0), 2000, disturbance=impact)
     free = run(ladrc(z3_limit_factor=math.inf), 2000, disturbance=impact)
@@ -291,13 +316,14 @@ def test_z3_clamp_bounds_an_impact_beyond_authority_and_changes_nothing_else():
     assert np.max(np.abs(free['z3'])) > 2.5 * bound
     np.testing.assert_allclose(clamped['y'], free['y'], rtol=0, atol=1e-9)
     np.testing.assert_allclose(tight['y'], free['y'], rtol=0, atol=1e-9)
-    within = lambda t: 250.0 if 0.2 <= t < 0.5 else 0.0  # noqa: E731
+    within = lambda t: 250.0 if 0.2 <= t < 0.5 else 0.0  # noqa: E731 - one-line disturbance
     a = run(ladrc(z3_limit_factor=2.0), 1000, disturbance=within)
     b = run(ladrc(z3_limit_factor=math.inf), 1000, disturbance=within)
     np.testing.assert_array_equal(a['u'], b['u'])
 
 
 # ----------------------------------------------------------------------------- faults and dt
+
 
 def test_non_finite_measurement_holds_the_command_and_predicts_the_observer():
     c = ladrc()
@@ -315,8 +341,9 @@ def test_non_finite_measurement_holds_the_command_and_predicts_the_observer():
     assert c.fault is None and math.isfinite(u3)
 
 
-@pytest.mark.parametrize('bad', [(0.0, math.nan, 0.0, 0.0), (0.0, 0.1, math.inf, 0.0),
-                                 (0.0, 0.1, 0.0, -math.inf)])
+@pytest.mark.parametrize(
+    'bad', [(0.0, math.nan, 0.0, 0.0), (0.0, 0.1, math.inf, 0.0), (0.0, 0.1, 0.0, -math.inf)]
+)
 def test_non_finite_reference_holds_the_command(bad):
     c = ladrc()
     c.reset(0.0)
@@ -340,8 +367,13 @@ def test_update_never_raises_on_garbage():
     c = ladrc()
     c.reset(0.0)
     u1 = c.update(0.0, 0.1, 0.0, 0.0, H)
-    for args in [(None, 0.1, 0.0, 0.0, H), ('x', 0.1, 0.0, 0.0, H), (0.0, None, 0.0, 0.0, H),
-                 (0.0, 0.1, 0.0, 0.0, None), (1e308, 0.1, 0.0, 0.0, H)]:
+    for args in [
+        (None, 0.1, 0.0, 0.0, H),
+        ('x', 0.1, 0.0, 0.0, H),
+        (0.0, None, 0.0, 0.0, H),
+        (0.0, 0.1, 0.0, 0.0, None),
+        (1e308, 0.1, 0.0, 0.0, H),
+    ]:
         assert c.update(*args) == u1
         assert c.fault is not None
     c2 = ladrc()
@@ -380,17 +412,31 @@ def test_dt_change_recomputes_the_discretisation():
 GOOD = dict(controller_bandwidth_rad_s=40.0, observer_bandwidth_rad_s=200.0, b0=B0)
 
 
-@pytest.mark.parametrize('field, value', [
-    ('controller_bandwidth_rad_s', 0.0), ('controller_bandwidth_rad_s', -40.0),
-    ('controller_bandwidth_rad_s', math.nan), ('controller_bandwidth_rad_s', math.inf),
-    ('controller_bandwidth_rad_s', '40'),
-    ('observer_bandwidth_rad_s', 0.0), ('observer_bandwidth_rad_s', -1.0),
-    ('b0', 0.0), ('b0', -0.45), ('b0', math.nan),
-    ('sample_time_s', 0.0), ('sample_time_s', -1e-3),
-    ('gains', 'exact'), ('acceleration_feedforward', 'yes'),
-    ('torque_limit_nm', 0.0), ('torque_limit_nm', -300.0), ('torque_limit_nm', math.nan),
-    ('rate_limit_nm_s', -1.0), ('z3_limit_factor', 0.5), ('z3_limit_factor', math.nan),
-])
+@pytest.mark.parametrize(
+    'field, value',
+    [
+        ('controller_bandwidth_rad_s', 0.0),
+        ('controller_bandwidth_rad_s', -40.0),
+        ('controller_bandwidth_rad_s', math.nan),
+        ('controller_bandwidth_rad_s', math.inf),
+        ('controller_bandwidth_rad_s', '40'),
+        ('observer_bandwidth_rad_s', 0.0),
+        ('observer_bandwidth_rad_s', -1.0),
+        ('b0', 0.0),
+        ('b0', -0.45),
+        ('b0', math.nan),
+        ('sample_time_s', 0.0),
+        ('sample_time_s', -1e-3),
+        ('gains', 'exact'),
+        ('acceleration_feedforward', 'yes'),
+        ('torque_limit_nm', 0.0),
+        ('torque_limit_nm', -300.0),
+        ('torque_limit_nm', math.nan),
+        ('rate_limit_nm_s', -1.0),
+        ('z3_limit_factor', 0.5),
+        ('z3_limit_factor', math.nan),
+    ],
+)
 def test_parameters_refused_with_the_field_named(field, value):
     with pytest.raises(ConfigError, match=field):
         LadrcParams(**(GOOD | {field: value}))
@@ -426,9 +472,11 @@ def test_parameters_are_frozen_and_the_controller_wants_them():
 
 # ----------------------------------------------------------------------------- configuration
 
+
 def test_shipped_controllers_yaml_builds_every_joint_and_is_robust():
     from delta_ladrc.factory import build_controller
     from delta_ladrc.tuning import analyse_ladrc
+
     blocks = yaml.safe_load((REPO / 'config' / 'controllers.yaml').read_text())
     assert set(blocks) == {'/joint1/controller', '/joint2/controller', '/joint3/controller'}
     checked = set()
@@ -448,16 +496,23 @@ def test_shipped_controllers_yaml_builds_every_joint_and_is_robust():
         checked.add(p)
         # M_ii in 1.8-2.4 kg m^2 around a nominal b0: stable with one sample of delay
         for ratio in (0.75, 1.0, 1.35):
-            a = analyse_ladrc(p.controller_bandwidth_rad_s, p.observer_bandwidth_rad_s, p.b0,
-                              k0=ratio * p.b0, sample_time_s=p.sample_time_s, gains=p.gains,
-                              delay_samples=1)
+            a = analyse_ladrc(
+                p.controller_bandwidth_rad_s,
+                p.observer_bandwidth_rad_s,
+                p.b0,
+                k0=ratio * p.b0,
+                sample_time_s=p.sample_time_s,
+                gains=p.gains,
+                delay_samples=1,
+            )
             assert a.stable and a.margins.phase_margin_deg > 35.0
 
 
 def test_numpy_numbers_are_accepted_and_stored_as_plain_floats():
     p = LadrcParams(np.int64(40), np.float32(200.0), np.float64(B0))
-    assert all(type(v) is float for v in (p.controller_bandwidth_rad_s,
-                                          p.observer_bandwidth_rad_s, p.b0))
+    assert all(
+        type(v) is float for v in (p.controller_bandwidth_rad_s, p.observer_bandwidth_rad_s, p.b0)
+    )
     assert p.kp == LadrcParams(40.0, 200.0, B0).kp
     with pytest.raises(ConfigError, match='controller_bandwidth_rad_s'):
         LadrcParams(True, 200.0, B0)

@@ -31,8 +31,14 @@ ALLOWED = {
     "delta_trajectory": {"delta_sim", "delta_ros"},
     "delta_bag": {"delta_ros"},
     "delta_analysis": {"delta_sim", "delta_bag"},
-    "delta_bringup": {"delta_sim", "delta_ladrc", "delta_trajectory", "delta_bag",
-                      "delta_analysis", "delta_ros"},
+    "delta_bringup": {
+        "delta_sim",
+        "delta_ladrc",
+        "delta_trajectory",
+        "delta_bag",
+        "delta_analysis",
+        "delta_ros",
+    },
 }
 # Modules of a package that may import nothing of ours but their own package.
 SELF_CONTAINED = {
@@ -42,9 +48,14 @@ SELF_CONTAINED = {
 }
 # Import name -> the package.xml key that declares it (None: standard library or build tool).
 KEYS = {
-    "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
-    "matplotlib": "python3-matplotlib", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
-    "numba": "numba", "setuptools": None,
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+    "mcap": "mcap",
+    "mcap_ros2": "mcap-ros2-support",
+    "numba": "numba",
+    "setuptools": None,
 }
 
 
@@ -106,8 +117,9 @@ def test_the_arrows_have_no_cycle() -> None:
     def depth(package: str, stack: tuple[str, ...] = ()) -> int:
         assert package not in stack, f"cycle: {' -> '.join(stack + (package,))}"
         if package not in seen:
-            seen[package] = 1 + max((depth(d, stack + (package,)) for d in ALLOWED[package]),
-                                    default=0)
+            seen[package] = 1 + max(
+                (depth(d, stack + (package,)) for d in ALLOWED[package]), default=0
+            )
         return seen[package]
 
     for package in ALLOWED:
@@ -135,7 +147,11 @@ def test_nothing_changes_sys_path() -> None:
     offenders = []
     for folder in ("src", "scripts", "tests"):
         for path in sorted((REPO / folder).rglob("*")):
-            if not path.is_file() or "__pycache__" in path.parts or path.suffix in (".pyc", ".yaml"):
+            if (
+                not path.is_file()
+                or "__pycache__" in path.parts
+                or path.suffix in (".pyc", ".yaml")
+            ):
                 continue
             for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
                 if pattern.search(line) and "pattern = re.compile" not in line:
@@ -173,8 +189,9 @@ def test_every_package_is_in_the_ament_index() -> None:
 
 def test_launch_file_is_installed_and_declares_described_arguments() -> None:
     ament = pytest.importorskip("ament_index_python.packages")
-    installed = Path(ament.get_package_share_directory("delta_bringup")) / "launch" / \
-        "delta.launch.py"
+    installed = (
+        Path(ament.get_package_share_directory("delta_bringup")) / "launch" / "delta.launch.py"
+    )
     assert installed.is_file()
     tree = ast.parse(installed.read_text())
     declared_arguments = {}
@@ -183,8 +200,9 @@ def test_launch_file_is_installed_and_declares_described_arguments() -> None:
             name = node.args[0].value
             kwargs = {k.arg: k.value for k in node.keywords}
             description = kwargs.get("description")
-            declared_arguments[name] = (description.value if isinstance(description, ast.Constant)
-                                        else "")
+            declared_arguments[name] = (
+                description.value if isinstance(description, ast.Constant) else ""
+            )
     assert set(declared_arguments) >= {"scenario", "controller", "mode", "duration", "record"}
     for name, description in declared_arguments.items():
         assert len(description) > 10, f"launch argument {name} has no description"

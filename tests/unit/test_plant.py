@@ -12,8 +12,8 @@ from scipy.integrate import solve_ivp
 from delta_sim.disturbance import StepDisturbance, TriangleWave
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.errors import ConfigError
-from delta_sim.plant import Plant
 from delta_sim.params import default_robot_params
+from delta_sim.plant import Plant
 
 P = default_robot_params()
 FRICTIONLESS = P.replace(viscous_friction_nms_per_rad=0.0, coulomb_friction_nm=0.0)
@@ -44,16 +44,19 @@ def test_step_matches_an_adaptive_high_order_integrator_of_f() -> None:
     dist = TriangleWave(10.0, 2.0)
     plant = Plant(P, disturbance=dist)
     x0 = _x0()
-    sol = solve_ivp(plant.f, (0.05, 0.051), x0, method="DOP853", args=(TAU, None),
-                    rtol=1e-13, atol=1e-14)
+    sol = solve_ivp(
+        plant.f, (0.05, 0.051), x0, method="DOP853", args=(TAU, None), rtol=1e-13, atol=1e-14
+    )
     assert plant.step(0.05, x0, TAU) == pytest.approx(sol.y[:, -1], abs=1e-11)
 
 
 def test_rk4_is_fourth_order() -> None:
     x0 = _x0(qd=(3.0, -4.0, 2.0))
     exact = Plant(P, control_period_s=0.01, substeps=400).step(0.0, x0, TAU)
-    err = [np.max(np.abs(Plant(P, control_period_s=0.01, substeps=n).step(0.0, x0, TAU) - exact))
-           for n in (1, 2, 4)]
+    err = [
+        np.max(np.abs(Plant(P, control_period_s=0.01, substeps=n).step(0.0, x0, TAU) - exact))
+        for n in (1, 2, 4)
+    ]
     ratios = [err[0] / err[1], err[1] / err[2]]
     assert all(12.0 < r < 20.0 for r in ratios), (err, ratios)
 
@@ -69,20 +72,26 @@ def _drift(params, seconds: float, x0: np.ndarray) -> float:
     return worst
 
 
-def test_energy_is_conserved_without_torque_and_friction(capsys: pytest.CaptureFixture[str]) -> None:
+def test_energy_is_conserved_without_torque_and_friction(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     # Unpowered, the robot falls out of the workspace into a parallel singularity after about
     # 0.5 s at g = 9.81; so: 0.35 s at full gravity, and 1 s at g = 1 m/s^2 and at g = 0.
     x0 = _x0(p=(0.05, 0.02, -1.0), qd=(0.3, -0.2, 0.1))
-    cases = [(FRICTIONLESS, 0.35, "g = 9.81, 0.35 s"),
-             (FRICTIONLESS.replace(gravity_m_s2=1.0), 1.0, "g = 1.00, 1.00 s"),
-             (FRICTIONLESS.replace(gravity_m_s2=0.0), 1.0, "g = 0.00, 1.00 s")]
+    cases = [
+        (FRICTIONLESS, 0.35, "g = 9.81, 0.35 s"),
+        (FRICTIONLESS.replace(gravity_m_s2=1.0), 1.0, "g = 1.00, 1.00 s"),
+        (FRICTIONLESS.replace(gravity_m_s2=0.0), 1.0, "g = 0.00, 1.00 s"),
+    ]
     results = []
     for params, seconds, label in cases:
         results.append((label, _drift(params, seconds, x0)))
     with capsys.disabled():
         for label, worst in results:
-            print(f"\n[energy] RK4 1 ms / 5 substeps, zero torque, no friction, {label}: "
-                  f"max |E - E0| = {worst:.2e} J")
+            print(
+                f"\n[energy] RK4 1 ms / 5 substeps, zero torque, no friction, {label}: "
+                f"max |E - E0| = {worst:.2e} J"
+            )
     for label, worst in results:
         assert worst < 1e-9, (label, worst)
 
@@ -137,8 +146,13 @@ def test_disturbance_adds_to_the_torque() -> None:
     assert with_d.f(0.0, x, TAU) == pytest.approx(PLANT.f(0.0, x, TAU + d), abs=1e-12)
 
 
-@pytest.mark.parametrize("dist", [StepDisturbance([50.0, 0.0, -50.0], 0.6e-3),
-                                  TriangleWave([40.0, -20.0, 10.0], 300.0, [0.0, 1.0, 2.0])])
+@pytest.mark.parametrize(
+    "dist",
+    [
+        StepDisturbance([50.0, 0.0, -50.0], 0.6e-3),
+        TriangleWave([40.0, -20.0, 10.0], 300.0, [0.0, 1.0, 2.0]),
+    ],
+)
 def test_disturbance_is_read_at_the_rk4_stage_times(dist) -> None:
     # classical RK4 written out on f(t, x, u), which calls d(t) itself
     plant = Plant(P, control_period_s=1e-3, substeps=2, disturbance=dist)
@@ -162,7 +176,8 @@ def test_f_has_the_python_control_signature_and_other_params() -> None:
     assert xd[3:] == pytest.approx(PLANT.dynamics.forward_dynamics(x[:3], x[3:], TAU), abs=1e-11)
     heavy = P.with_payload(3.0)
     assert PLANT.f(0.0, x, TAU, heavy)[3:] == pytest.approx(
-        TruthDynamics(heavy).forward_dynamics(x[:3], x[3:], TAU), abs=1e-11)
+        TruthDynamics(heavy).forward_dynamics(x[:3], x[3:], TAU), abs=1e-11
+    )
 
 
 def test_failed_step_returns_nan_and_says_why() -> None:
@@ -174,8 +189,10 @@ def test_failed_step_returns_nan_and_says_why() -> None:
     assert PLANT.last_error is None
 
 
-@pytest.mark.parametrize(("kwargs", "name"), [({"control_period_s": 0.0}, "control_period_s"),
-                                               ({"substeps": 0}, "substeps")])
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [({"control_period_s": 0.0}, "control_period_s"), ({"substeps": 0}, "substeps")],
+)
 def test_bad_plant_settings_are_refused(kwargs: dict, name: str) -> None:
     with pytest.raises(ConfigError, match=name):
         Plant(P, **kwargs)

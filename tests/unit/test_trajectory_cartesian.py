@@ -25,11 +25,15 @@ from delta_trajectory.errors import TrajectoryConfigError
 
 SAMPLERS = {
     "figure8": lambda: Figure8Helix(),
-    "circle": lambda: Circle(CircleParams(radius_m=0.12, period_s=0.9, phase_rad=0.3, clockwise=True)),
+    "circle": lambda: Circle(
+        CircleParams(radius_m=0.12, period_s=0.9, phase_rad=0.3, clockwise=True)
+    ),
     "adept_septic": lambda: AdeptCycle(AdeptCycleParams(direction_deg=30.0, dwell_s=0.05)),
     "adept_quintic": lambda: AdeptCycle(AdeptCycleParams(profile="quintic", cycle_time_s=0.6)),
     "p2p_septic": lambda: PointToPoint(
-        PointToPointParams(start_m=(0.05, -0.1, -0.95), goal_m=(-0.1, 0.1, -1.1), duration_s=0.4, start_time_s=0.1)
+        PointToPointParams(
+            start_m=(0.05, -0.1, -0.95), goal_m=(-0.1, 0.1, -1.1), duration_s=0.4, start_time_s=0.1
+        )
     ),
     "p2p_quintic": lambda: PointToPoint(PointToPointParams(profile="quintic")),
     "hold": lambda: Hold(HoldParams(point_m=(0.1, 0.0, -1.05))),
@@ -99,7 +103,10 @@ def test_figure8_formula_and_paper_peaks():
     t = 0.37
     p, _, _ = f8.sample(t)
     w = 2 * math.pi
-    assert p == pytest.approx([0.2 * math.sin(w * t), 0.1 * math.sin(2 * w * t), -1.0 + 0.05 * math.sin(w * t / 2)], abs=1e-15)
+    assert p == pytest.approx(
+        [0.2 * math.sin(w * t), 0.1 * math.sin(2 * w * t), -1.0 + 0.05 * math.sin(w * t / 2)],
+        abs=1e-15,
+    )
     assert f8.period_s == pytest.approx(2.0)
     ts = np.arange(0, 2.0, 1e-3)
     v = np.array([np.linalg.norm(f8.sample(t)[1]) for t in ts])
@@ -109,7 +116,9 @@ def test_figure8_formula_and_paper_peaks():
     assert 16.0 < a.max() < 18.0
     # Periodic with period 4 pi / w.
     for t in (0.1, 0.77):
-        assert np.allclose(np.concatenate(f8.sample(t)), np.concatenate(f8.sample(t + 2.0)), atol=1e-12)
+        assert np.allclose(
+            np.concatenate(f8.sample(t)), np.concatenate(f8.sample(t + 2.0)), atol=1e-12
+        )
 
 
 def test_circle_geometry():
@@ -156,7 +165,11 @@ def test_adept_geometry_and_timing():
     assert mid_up[1][0] == 0.0 and mid_up[1][2] > 0
     # Across at the top: z constant, then B + 25 mm at rest.
     mid_across = ad.sample(tv + th / 2)
-    assert mid_across[0][2] == pytest.approx(-0.975) and mid_across[1][2] == 0.0 and mid_across[1][0] > 0
+    assert (
+        mid_across[0][2] == pytest.approx(-0.975)
+        and mid_across[1][2] == 0.0
+        and mid_across[1][0] > 0
+    )
     across_end = ad.sample(tv + th)
     assert across_end[0] == pytest.approx(B_ + [0, 0, 0.025], abs=1e-15)
     # Down to B at rest at the half cycle, then the same legs back to A.
@@ -172,16 +185,22 @@ def test_adept_geometry_and_timing():
     assert length == pytest.approx(0.710, rel=1e-6)
     # Repeats: period 0.8 s; 100 cycles take 80 s.
     for t in (0.05, 0.3, 0.61):
-        assert np.allclose(np.concatenate(ad.sample(t)), np.concatenate(ad.sample(t + 80.0)), atol=1e-9)
+        assert np.allclose(
+            np.concatenate(ad.sample(t)), np.concatenate(ad.sample(t + 80.0)), atol=1e-9
+        )
     assert np.max(np.linalg.norm(V, axis=1)) > 0
 
 
 def test_adept_dwell_and_direction():
-    ad = AdeptCycle(AdeptCycleParams(cycle_time_s=1.0, dwell_s=0.1, direction_deg=90.0, centre_m=(0.1, 0.0, -1.05)))
+    ad = AdeptCycle(
+        AdeptCycleParams(
+            cycle_time_s=1.0, dwell_s=0.1, direction_deg=90.0, centre_m=(0.1, 0.0, -1.05)
+        )
+    )
     assert ad.cycles_per_minute == pytest.approx(60.0)
     # Motion time per half 0.4 s; at rest at B over [0.4, 0.5] and at A over [0.9, 1.0].
     B_ = ad.place_point_m
-    assert B_ == pytest.approx([0.1, 0.1525, -1.05], abs=1e-12)
+    assert pytest.approx([0.1, 0.1525, -1.05], abs=1e-12) == B_
     for t in (0.4, 0.45, 0.4999):
         p, v, a = ad.sample(t)
         assert p == pytest.approx(B_, abs=1e-12) and np.all(v == 0) and np.all(a == 0)
@@ -190,7 +209,9 @@ def test_adept_dwell_and_direction():
 
 
 def test_point_to_point_rest_to_rest():
-    prm = PointToPointParams(start_m=(0.0, 0.0, -1.0), goal_m=(0.1, -0.2, -1.05), duration_s=0.5, start_time_s=0.2)
+    prm = PointToPointParams(
+        start_m=(0.0, 0.0, -1.0), goal_m=(0.1, -0.2, -1.05), duration_s=0.5, start_time_s=0.2
+    )
     pp = PointToPoint(prm)
     for t in (-1.0, 0.0, 0.2):
         p, v, a = pp.sample(t)

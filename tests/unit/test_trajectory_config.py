@@ -63,16 +63,43 @@ def _good_doc() -> dict:
 @pytest.mark.parametrize(
     "mutate, expected",
     [
-        (lambda d: d["trajectories"]["figure8"].update(amplitude_q_m=0.1), "trajectories.figure8: unknown key 'amplitude_q_m'"),
-        (lambda d: d["trajectories"]["circle"].pop("radius_m"), "trajectories.circle: missing key 'radius_m'"),
+        (
+            lambda d: d["trajectories"]["figure8"].update(amplitude_q_m=0.1),
+            "trajectories.figure8: unknown key 'amplitude_q_m'",
+        ),
+        (
+            lambda d: d["trajectories"]["circle"].pop("radius_m"),
+            "trajectories.circle: missing key 'radius_m'",
+        ),
         (lambda d: d["trajectories"]["adept"].pop("entry_time_s"), "missing key 'entry_time_s'"),
-        (lambda d: d["trajectories"]["adept"].update(cycle_time_s=0.0), "trajectories.adept.cycle_time_s = 0.0 is outside [0.05, 100]"),
-        (lambda d: d["trajectories"]["figure8"].update(entry_time_s=-1), "trajectories.figure8.entry_time_s = -1 is outside"),
-        (lambda d: d["trajectories"]["figure8"].update(angular_frequency_rad_s="fast"), "trajectories.figure8.angular_frequency_rad_s must be a real number"),
-        (lambda d: d["trajectories"]["hold"].update(point_m=[0.0, 0.0, 1.0]), "trajectories.hold.point_m[2] = 1.0 is outside"),
-        (lambda d: d["trajectories"]["p2p"].update(profile="cubic"), "trajectories.p2p.profile = 'cubic' is not one of quintic, septic"),
-        (lambda d: d["trajectories"]["circle"].update(kind="ellipse"), "trajectories.circle.kind = 'ellipse' is not one of"),
-        (lambda d: d["trajectories"]["circle"].pop("kind"), "trajectories.circle: missing key 'kind'"),
+        (
+            lambda d: d["trajectories"]["adept"].update(cycle_time_s=0.0),
+            "trajectories.adept.cycle_time_s = 0.0 is outside [0.05, 100]",
+        ),
+        (
+            lambda d: d["trajectories"]["figure8"].update(entry_time_s=-1),
+            "trajectories.figure8.entry_time_s = -1 is outside",
+        ),
+        (
+            lambda d: d["trajectories"]["figure8"].update(angular_frequency_rad_s="fast"),
+            "trajectories.figure8.angular_frequency_rad_s must be a real number",
+        ),
+        (
+            lambda d: d["trajectories"]["hold"].update(point_m=[0.0, 0.0, 1.0]),
+            "trajectories.hold.point_m[2] = 1.0 is outside",
+        ),
+        (
+            lambda d: d["trajectories"]["p2p"].update(profile="cubic"),
+            "trajectories.p2p.profile = 'cubic' is not one of quintic, septic",
+        ),
+        (
+            lambda d: d["trajectories"]["circle"].update(kind="ellipse"),
+            "trajectories.circle.kind = 'ellipse' is not one of",
+        ),
+        (
+            lambda d: d["trajectories"]["circle"].pop("kind"),
+            "trajectories.circle: missing key 'kind'",
+        ),
         (lambda d: d.update(extra=1), "unknown top-level key 'extra'"),
         (lambda d: d.update(trajectories={}), "'trajectories' must be a non-empty mapping"),
         (lambda d: d["trajectories"].update(bad=[1, 2]), "trajectories.bad must be a mapping"),
@@ -95,7 +122,9 @@ def test_bad_files_refused(tmp_path):
         load_trajectory("figure8", _write(tmp_path, "trajectories: [unclosed"))
     with pytest.raises(TrajectoryConfigError, match="missing top-level key 'trajectories'"):
         load_trajectory("figure8", _write(tmp_path, "robot: {}\n"))
-    with pytest.raises(TrajectoryConfigError, match=r"unknown trajectory 'spiral' \(defined: figure8, circle"):
+    with pytest.raises(
+        TrajectoryConfigError, match=r"unknown trajectory 'spiral' \(defined: figure8, circle"
+    ):
         load_trajectory("spiral")
 
 

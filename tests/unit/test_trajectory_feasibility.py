@@ -49,7 +49,11 @@ def test_figure8_peaks_match_independent_computation(robot):
         qd_pk = np.maximum(qd_pk, np.abs(qd))
         qdd_pk = np.maximum(qdd_pk, np.abs(qdd))
         tau_pk = np.maximum(tau_pk, np.abs(tau))
-    for mine, other in ((rep.peak_joint_speed_rad_s, qd_pk), (rep.peak_joint_accel_rad_s2, qdd_pk), (rep.peak_torque_nm, tau_pk)):
+    for mine, other in (
+        (rep.peak_joint_speed_rad_s, qd_pk),
+        (rep.peak_joint_accel_rad_s2, qdd_pk),
+        (rep.peak_torque_nm, tau_pk),
+    ):
         assert np.all(np.array(mine) >= other - 1e-9)
         assert np.all(np.array(mine) <= other * 1.02)
     # REFERENCE.md: the figure-8 peaks ~1.8 m/s, ~17 m/s^2 and ~75 N m on this robot.
@@ -79,13 +83,18 @@ def test_over_torque_refused_with_time_point_reason(robot):
     e = exc.value
     assert e.reason == "over-torque"
     msg = str(e)
-    assert "over-torque" in msg and f"t = {e.time_s:.4f} s" in msg and "N m" in msg and "p = (" in msg
+    assert (
+        "over-torque" in msg and f"t = {e.time_s:.4f} s" in msg and "N m" in msg and "p = (" in msg
+    )
     # The point is the reference at that time, and it is the first sample over the limit.
     assert np.allclose(e.point_m, ref.sample_cartesian(e.time_s)[0])
     tau = _independent(kin, dyn, *ref.sample_cartesian(e.time_s))[3]
     assert np.max(np.abs(tau)) > params.torque_limit_nm
     for t in np.arange(0.0, e.time_s - dt / 2, dt):
-        assert np.max(np.abs(_independent(kin, dyn, *ref.sample_cartesian(t))[3])) <= params.torque_limit_nm
+        assert (
+            np.max(np.abs(_independent(kin, dyn, *ref.sample_cartesian(t))[3]))
+            <= params.torque_limit_nm
+        )
 
 
 def test_default_torque_limit_read_from_params(robot):
@@ -110,11 +119,20 @@ def test_unreachable_refused_with_time_point_reason(robot):
     ref = JointReference(wide, kin, entry_time_s=0.5)
     with pytest.raises(InfeasibleTrajectoryError) as exc:
         check_feasibility(
-            ref, kin, dyn, duration_s=1.0, dt_s=1e-3, check_joint_limits=False,
-            max_condition_a=float("inf"), min_transmission=0.0, torque_limit_nm=1e12,
+            ref,
+            kin,
+            dyn,
+            duration_s=1.0,
+            dt_s=1e-3,
+            check_joint_limits=False,
+            max_condition_a=float("inf"),
+            min_transmission=0.0,
+            torque_limit_nm=1e12,
         )
     e = exc.value
-    assert e.reason == "unreachable" and "unreachable" in str(e) and f"t = {e.time_s:.4f} s" in str(e)
+    assert (
+        e.reason == "unreachable" and "unreachable" in str(e) and f"t = {e.time_s:.4f} s" in str(e)
+    )
     assert 0.0 < e.time_s < 1.0
     with pytest.raises(UnreachableError):
         kin.inverse(e.point_m)
@@ -128,7 +146,9 @@ def test_unreachable_refused_with_time_point_reason(robot):
 
 def test_near_singular_and_joint_limit(robot):
     params, kin, dyn = robot
-    down = PointToPoint(PointToPointParams(start_m=(0, 0, -1.3), goal_m=(0, 0, -1.4605), duration_s=1.0))
+    down = PointToPoint(
+        PointToPointParams(start_m=(0, 0, -1.3), goal_m=(0, 0, -1.4605), duration_s=1.0)
+    )
     ref = JointReference(down, kin, entry_time_s=0.0)
     with pytest.raises(InfeasibleTrajectoryError) as exc:
         check_feasibility(ref, kin, dyn, duration_s=1.0, dt_s=2e-3)
@@ -151,7 +171,9 @@ def test_over_speed_and_over_acceleration(robot):
         check_feasibility(ref, kin, dyn, 3.0, 1e-3, speed_limit_rad_s=2.0)
     assert exc.value.reason == "over-speed" and "exceeds 2 rad/s" in str(exc.value)
     qd = ref.sample(exc.value.time_s)[1]
-    assert np.max(np.abs(qd)) > 2.0 and np.max(np.abs(ref.sample(exc.value.time_s - 1e-3)[1])) <= 2.0
+    assert (
+        np.max(np.abs(qd)) > 2.0 and np.max(np.abs(ref.sample(exc.value.time_s - 1e-3)[1])) <= 2.0
+    )
     with pytest.raises(InfeasibleTrajectoryError) as exc:
         check_feasibility(ref, kin, dyn, 3.0, 1e-3, accel_limit_rad_s2=10.0)
     assert exc.value.reason == "over-acceleration"
@@ -160,7 +182,9 @@ def test_over_speed_and_over_acceleration(robot):
 def test_collect_violations_without_raising(robot):
     _, kin, dyn = robot
     ref = JointReference(AdeptCycle(AdeptCycleParams(cycle_time_s=0.45)), kin, entry_time_s=0.0)
-    rep = check_feasibility(ref, kin, dyn, 0.45, 2e-3, speed_limit_rad_s=3.0, raise_on_failure=False)
+    rep = check_feasibility(
+        ref, kin, dyn, 0.45, 2e-3, speed_limit_rad_s=3.0, raise_on_failure=False
+    )
     assert not rep.feasible
     reasons = " ".join(rep.violations)
     assert "over-torque" in reasons and "over-speed" in reasons

@@ -39,8 +39,9 @@ def robot():
 
 def _random_states(kin: DeltaKinematics, n: int, seed: int = 7):
     rng = np.random.default_rng(seed)
-    points = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n),
-                              rng.uniform(-1.25, -0.85, n)])
+    points = np.column_stack(
+        [rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-1.25, -0.85, n)]
+    )
     q = kin.inverse_batch(points)
     return q, rng.normal(0.0, 3.0, (n, 3)), rng.normal(0.0, 50.0, (n, 3))
 
@@ -55,11 +56,18 @@ def test_closed_form_matches_truth_model(robot):
     # Each term on its own: rest (gravity + friction at zero speed), then pure velocity terms.
     zero = np.zeros_like(q)
     static = np.array([dyn.gravity(row) + dyn.friction(np.zeros(3)) for row in q])
-    np.testing.assert_allclose(truth_inverse_dynamics_many(params, q, zero, zero), static,
-                               rtol=1e-9, atol=1e-9)
-    cor = np.array([dyn.coriolis_qd(a, b) + dyn.gravity(a) + dyn.friction(b) for a, b in zip(q, qd)])
-    np.testing.assert_allclose(truth_inverse_dynamics_many(params, q, qd, zero), cor,
-                               rtol=1e-9, atol=1e-9 * np.max(np.abs(cor)))
+    np.testing.assert_allclose(
+        truth_inverse_dynamics_many(params, q, zero, zero), static, rtol=1e-9, atol=1e-9
+    )
+    cor = np.array(
+        [dyn.coriolis_qd(a, b) + dyn.gravity(a) + dyn.friction(b) for a, b in zip(q, qd)]
+    )
+    np.testing.assert_allclose(
+        truth_inverse_dynamics_many(params, q, qd, zero),
+        cor,
+        rtol=1e-9,
+        atol=1e-9 * np.max(np.abs(cor)),
+    )
 
 
 def test_closed_form_flags_what_cannot_be_assembled(robot):
@@ -71,7 +79,9 @@ def test_closed_form_flags_what_cannot_be_assembled(robot):
     with pytest.raises(UnreachableError):
         kin.forward(q[1])
     tau = truth_inverse_dynamics_many(short, q, qd, qdd)
-    assert np.allclose(tau[0], TruthDynamics(short).inverse_dynamics(q[0], qd[0], qdd[0]), rtol=1e-9)
+    assert np.allclose(
+        tau[0], TruthDynamics(short).inverse_dynamics(q[0], qd[0], qdd[0]), rtol=1e-9
+    )
     assert np.all(np.isnan(tau[1:]))
     cond, trans = singularity_measures_many(kin, q)
     assert np.isfinite(cond[0]) and np.all(np.isnan(cond[1:])) and np.all(np.isnan(trans[1:]))
@@ -97,8 +107,16 @@ def _scalar_check(ref, kin, dyn, duration, dt, limit=None, speed=None, accel=Non
     """The sample-by-sample definition (no raising): peaks and first failure per reason."""
     params = dyn.params
     limit = params.torque_limit_nm if limit is None else limit
-    out = dict(qd=np.zeros(3), qdd=np.zeros(3), tau=np.zeros(3), tau2=np.zeros(3), t_tau=0.0,
-               cond=0.0, trans=math.inf, v=0.0)
+    out = dict(
+        qd=np.zeros(3),
+        qdd=np.zeros(3),
+        tau=np.zeros(3),
+        tau2=np.zeros(3),
+        t_tau=0.0,
+        cond=0.0,
+        trans=math.inf,
+        v=0.0,
+    )
     first: dict[str, InfeasibleTrajectoryError] = {}
 
     def fail(reason, t, p, detail, q=None):
@@ -121,7 +139,10 @@ def _scalar_check(ref, kin, dyn, duration, dt, limit=None, speed=None, accel=Non
         except (UnreachableError, SingularityError) as exc:
             fail("near-singular", t, p, str(exc), q)
             continue
-        out["cond"], out["trans"] = max(out["cond"], m.condition_a), min(out["trans"], m.transmission)
+        out["cond"], out["trans"] = (
+            max(out["cond"], m.condition_a),
+            min(out["trans"], m.transmission),
+        )
         if m.condition_a > kin.max_condition_a or m.transmission < kin.min_transmission:
             fail("near-singular", t, p, "", q)
         out["qd"] = np.maximum(out["qd"], np.abs(qd))
@@ -167,19 +188,35 @@ def test_blocked_check_equals_sample_by_sample(robot, monkeypatch, block):
     assert rep.feasible and not first
     _assert_report_matches(rep, out, first)
     # A reference that leaves the workspace: every reason, first of each, in order.
-    wide = JointReference(Figure8Helix(Figure8HelixParams(amplitude_x_m=0.9, centre_m=(0, 0, -1.3))),
-                          kin, entry_time_s=0.5)
-    rep = check_feasibility(wide, kin, dyn, 1.0, 2e-3, speed_limit_rad_s=2.0,
-                            accel_limit_rad_s2=30.0, raise_on_failure=False)
+    wide = JointReference(
+        Figure8Helix(Figure8HelixParams(amplitude_x_m=0.9, centre_m=(0, 0, -1.3))),
+        kin,
+        entry_time_s=0.5,
+    )
+    rep = check_feasibility(
+        wide,
+        kin,
+        dyn,
+        1.0,
+        2e-3,
+        speed_limit_rad_s=2.0,
+        accel_limit_rad_s2=30.0,
+        raise_on_failure=False,
+    )
     out, first = _scalar_check(wide, kin, dyn, 1.0, 2e-3, speed=2.0, accel=30.0)
     assert {"unreachable", "joint-limit", "over-speed", "over-torque"} <= set(first)
     _assert_report_matches(rep, out, first)
     # Straight down to the stretched-arm boundary, joint range not checked: near-singular.
-    down = JointReference(PointToPoint(PointToPointParams(start_m=(0, 0, -1.3),
-                                                          goal_m=(0, 0, -1.4605), duration_s=1.0)),
-                          kin, entry_time_s=0.0)
-    rep = check_feasibility(down, kin, dyn, 1.0, 2e-3, check_joint_limits=False,
-                            raise_on_failure=False)
+    down = JointReference(
+        PointToPoint(
+            PointToPointParams(start_m=(0, 0, -1.3), goal_m=(0, 0, -1.4605), duration_s=1.0)
+        ),
+        kin,
+        entry_time_s=0.0,
+    )
+    rep = check_feasibility(
+        down, kin, dyn, 1.0, 2e-3, check_joint_limits=False, raise_on_failure=False
+    )
     out, first = _scalar_check(down, kin, dyn, 1.0, 2e-3, joints=False)
     assert "near-singular" in first
     _assert_report_matches(rep, out, first)
@@ -190,13 +227,19 @@ def test_first_failure_across_blocks(robot, monkeypatch):
     params, kin, dyn = robot
     monkeypatch.setattr(feasibility, "BLOCK_SAMPLES", 50)
     ref = JointReference(AdeptCycle(AdeptCycleParams(cycle_time_s=0.45)), kin, entry_time_s=0.0)
-    rep = check_feasibility(ref, kin, dyn, 0.45, 1e-3, speed_limit_rad_s=3.0, raise_on_failure=False)
-    times = {v.split(")")[0].split("(")[1]: float(v.split("t = ")[1].split(" s")[0])
-             for v in rep.violations}
+    rep = check_feasibility(
+        ref, kin, dyn, 0.45, 1e-3, speed_limit_rad_s=3.0, raise_on_failure=False
+    )
+    times = {
+        v.split(")")[0].split("(")[1]: float(v.split("t = ")[1].split(" s")[0])
+        for v in rep.violations
+    }
     assert times["over-speed"] > 0.05 > times["over-torque"]  # different blocks
     with pytest.raises(InfeasibleTrajectoryError) as exc:
         check_feasibility(ref, kin, dyn, 0.45, 1e-3, speed_limit_rad_s=3.0)
-    assert exc.value.reason == "over-torque" and exc.value.time_s == pytest.approx(times["over-torque"])
+    assert exc.value.reason == "over-torque" and exc.value.time_s == pytest.approx(
+        times["over-torque"]
+    )
     # The message names the joint: q2 = q3 on this path, the tie goes to the first joint.
     q = np.array(exc.value.joint_rad)
     tau = dyn.inverse_dynamics(*ref.sample(exc.value.time_s))

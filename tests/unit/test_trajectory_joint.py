@@ -31,9 +31,15 @@ def kin() -> DeltaKinematics:
 
 SAMPLERS = {
     "figure8": Figure8Helix,
-    "circle": lambda: Circle(CircleParams(radius_m=0.2, period_s=0.8, centre_m=(0.05, 0.02, -1.05))),
+    "circle": lambda: Circle(
+        CircleParams(radius_m=0.2, period_s=0.8, centre_m=(0.05, 0.02, -1.05))
+    ),
     "adept": lambda: AdeptCycle(AdeptCycleParams(direction_deg=60.0, cycle_time_s=0.7)),
-    "p2p": lambda: PointToPoint(PointToPointParams(start_m=(-0.2, 0.1, -0.95), goal_m=(0.2, -0.1, -1.15), duration_s=0.6, start_time_s=0.3)),
+    "p2p": lambda: PointToPoint(
+        PointToPointParams(
+            start_m=(-0.2, 0.1, -0.95), goal_m=(0.2, -0.1, -1.15), duration_s=0.6, start_time_s=0.3
+        )
+    ),
 }
 
 
@@ -108,11 +114,14 @@ def test_entry_continuity_at_entry_end(kin, name):
     lo = np.concatenate(ref.sample(te - eps))
     hi = np.concatenate(ref.sample(te + eps))
     at = np.concatenate(ref.sample(te))
-    # Jumps would be >~ 1e-2 (the start point is 3-5 cm from the path); slopes times 2 eps are ~1e-6.
+    # Jumps would be >~ 1e-2 (the start point is 3-5 cm from the path); slopes times 2 eps are
+    # ~1e-6.
     assert np.max(np.abs(hi - lo)) < 1e-5
     bare = JointReference(sampler, kin, entry_time_s=0.0 if name in ("adept", "p2p") else 1e-3)
     for t in (te, te + 0.1, 1.3):
-        assert np.allclose(np.concatenate(ref.sample(t)), np.concatenate(bare.sample(t)), atol=1e-12, rtol=0)
+        assert np.allclose(
+            np.concatenate(ref.sample(t)), np.concatenate(bare.sample(t)), atol=1e-12, rtol=0
+        )
     assert np.allclose(at, np.concatenate(bare.sample(te)), atol=1e-12, rtol=0)
     # And at t = 0 the reference is at rest at the given start point.
     p, pd, pdd = ref.sample_cartesian(0.0)
@@ -183,13 +192,17 @@ def test_deterministic_and_consistent(kin):
         assert fa == fb and fa == ref_a.sample_flat(t)
         p, pd, pdd, q, qd, qdd = ref_a.sample_full(t)
         assert np.array_equal(np.concatenate([q, qd, qdd]), np.array(fa))
-        assert np.array_equal(np.concatenate([p, pd, pdd]), np.concatenate(ref_a.sample_cartesian(t)))
+        assert np.array_equal(
+            np.concatenate([p, pd, pdd]), np.concatenate(ref_a.sample_cartesian(t))
+        )
 
 
 def test_unreachable_sample_raises_with_time_and_point(kin):
     ref = JointReference(Hold(HoldParams(point_m=(0.0, 0.0, -1.0))), kin, entry_time_s=0.0)
     far = JointReference(
-        PointToPoint(PointToPointParams(start_m=(0, 0, -1.0), goal_m=(0, 0, -1.9), duration_s=1.0)), kin, entry_time_s=0.0
+        PointToPoint(PointToPointParams(start_m=(0, 0, -1.0), goal_m=(0, 0, -1.9), duration_s=1.0)),
+        kin,
+        entry_time_s=0.0,
     )
     assert ref.sample(3.0)[0] == pytest.approx(kin.inverse([0, 0, -1.0]))
     with pytest.raises(InfeasibleTrajectoryError) as exc:

@@ -51,25 +51,45 @@ def test_delay_can_make_only_the_sampled_loop_unstable(capsys):
 
 
 def test_plant_and_gain_options(capsys):
-    code, out, _ = run_main(capsys, BASE + ['--a1', '2', '--a2', '30', '--h', '0.0005',
-                                            '--gains', 'quasi_continuous', '--delay', '2'])
+    code, out, _ = run_main(
+        capsys,
+        BASE
+        + [
+            '--a1',
+            '2',
+            '--a2',
+            '30',
+            '--h',
+            '0.0005',
+            '--gains',
+            'quasi_continuous',
+            '--delay',
+            '2',
+        ],
+    )
     assert code == 0
     assert 'plant k0/(s^2 + 2 s + 30)' in out
     assert 'gains quasi_continuous (kp = 1600 1/s^2, kd = 80 1/s)' in out
     assert 'input delay 2 sample(s)' in out
 
 
-@pytest.mark.parametrize('argv, needle', [
-    (['--wo', '200', '--b0', '0.45'], '--wc'),
-    (BASE[:2] + ['--wo', '-200', '--b0', '0.45'], '--wo'),
-    (['--wc', '0', '--wo', '200', '--b0', '0.45'], '--wc'),
-    (['--wc', '40', '--wo', '200', '--b0', '0'], '--b0'),
-    (BASE + ['--h', '0'], '--h'),
-    (BASE + ['--gains', 'tustin'], '--gains'),
-    (BASE + ['--delay', '-1'], '--delay'),
-    (BASE + ['--wc', 'fast'], '--wc'),
-    (['--wc', '1200', '--wo', '3600', '--b0', '0.45', '--gains', 'quasi_continuous'], 'w_c h < 1'),
-])
+@pytest.mark.parametrize(
+    'argv, needle',
+    [
+        (['--wo', '200', '--b0', '0.45'], '--wc'),
+        (BASE[:2] + ['--wo', '-200', '--b0', '0.45'], '--wo'),
+        (['--wc', '0', '--wo', '200', '--b0', '0.45'], '--wc'),
+        (['--wc', '40', '--wo', '200', '--b0', '0'], '--b0'),
+        (BASE + ['--h', '0'], '--h'),
+        (BASE + ['--gains', 'tustin'], '--gains'),
+        (BASE + ['--delay', '-1'], '--delay'),
+        (BASE + ['--wc', 'fast'], '--wc'),
+        (
+            ['--wc', '1200', '--wo', '3600', '--b0', '0.45', '--gains', 'quasi_continuous'],
+            'w_c h < 1',
+        ),
+    ],
+)
 def test_bad_arguments_exit_2_with_a_message(capsys, argv, needle):
     code, out, err = run_main(capsys, argv)
     assert code == 2
@@ -90,10 +110,20 @@ def test_plot_writes_png_files(capsys, tmp_path):
 
 def test_module_entry_point_runs():
     env = dict(os.environ, MPLBACKEND='Agg')
-    proc = subprocess.run([sys.executable, '-m', 'delta_ladrc.tune'] + BASE, env=env,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, '-m', 'delta_ladrc.tune'] + BASE,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == 'stable: yes'
-    bad = subprocess.run([sys.executable, '-m', 'delta_ladrc.tune', '--wc', '1'], env=env,
-                         capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        [sys.executable, '-m', 'delta_ladrc.tune', '--wc', '1'],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 2

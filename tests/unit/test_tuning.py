@@ -33,9 +33,9 @@ H = 1e-3
 
 def continuous_state_matrix(w_c, w_o, b0, k0, a1, a2):
     """Plant [y, v] + continuous ESO [z1, z2, z3] + law, r = 0, written out here."""
-    kp, kd = w_c ** 2, 2 * w_c
-    b1, b2, b3 = 3 * w_o, 3 * w_o ** 2, w_o ** 3
-    k = np.array([0, 0, -kp, -kd, -1.0]) / b0       # u = k . [y, v, z1, z2, z3]
+    kp, kd = w_c**2, 2 * w_c
+    b1, b2, b3 = 3 * w_o, 3 * w_o**2, w_o**3
+    k = np.array([0, 0, -kp, -kd, -1.0]) / b0  # u = k . [y, v, z1, z2, z3]
     a = np.zeros((5, 5))
     a[0, 1] = 1
     a[1, :2] = [-a2, -a1]
@@ -54,17 +54,18 @@ def random_plants(rng, n):
         b0 = 10 ** rng.uniform(-1, 1)
         k0 = b0 * 10 ** rng.uniform(-2, 2)
         a1 = rng.uniform(-2, 2) * w_c
-        a2 = rng.uniform(-2, 2) * w_c ** 2
+        a2 = rng.uniform(-2, 2) * w_c**2
         yield w_c, w_o, b0, k0, a1, a2
 
 
 # ----------------------------------------------------------------------------- eq. 18
 
+
 def test_eq18_bandwidth_form_and_state_space_agree():
     rng = np.random.default_rng(1)
     for w_c, w_o, b0, k0, a1, a2 in random_plants(rng, 200):
         b1, b2, b3 = continuous_eso_gains(w_o)
-        d18 = ladrc_characteristic_polynomial(w_c ** 2, 2 * w_c, b1, b2, b3, b0, k0, a1, a2)
+        d18 = ladrc_characteristic_polynomial(w_c**2, 2 * w_c, b1, b2, b3, b0, k0, a1, a2)
         bw = bandwidth_characteristic_polynomial(w_c, w_o, k0 / b0, a1, a2)
         ss = np.poly(continuous_state_matrix(w_c, w_o, b0, k0, a1, a2))
         scale = np.abs(np.poly([-w_c] * 2 + [-w_o] * 3)) + np.abs(bw)
@@ -75,21 +76,23 @@ def test_eq18_bandwidth_form_and_state_space_agree():
 @pytest.mark.parametrize('w_c, w_o', [(1.0, 3.0), (40.0, 200.0), (7.0, 70.0)])
 def test_nominal_double_integrator_polynomial_is_wc_squared_wo_cubed(w_c, w_o):
     expected = np.poly([-w_c, -w_c, -w_o, -w_o, -w_o])
-    np.testing.assert_allclose(bandwidth_characteristic_polynomial(w_c, w_o, 1.0), expected,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        bandwidth_characteristic_polynomial(w_c, w_o, 1.0), expected, rtol=1e-12
+    )
 
 
 def test_one_plus_c_p_numerator_is_eq18():
     rng = np.random.default_rng(2)
     for w_c, w_o, b0, k0, a1, a2 in random_plants(rng, 50):
         b1, b2, b3 = continuous_eso_gains(w_o)
-        cn, cd = equivalent_feedback(w_c ** 2, 2 * w_c, b1, b2, b3, b0)
+        cn, cd = equivalent_feedback(w_c**2, 2 * w_c, b1, b2, b3, b0)
         lhs = np.polyadd(np.polymul(cn, [k0]), np.polymul(cd, [1.0, a1, a2]))
-        d18 = ladrc_characteristic_polynomial(w_c ** 2, 2 * w_c, b1, b2, b3, b0, k0, a1, a2)
+        d18 = ladrc_characteristic_polynomial(w_c**2, 2 * w_c, b1, b2, b3, b0, k0, a1, a2)
         np.testing.assert_allclose(lhs, d18, rtol=1e-11, atol=1e-12 * np.abs(d18).max())
 
 
 # ----------------------------------------------------------------------------- Routh
+
 
 def verdict_by_roots(coeffs):
     roots = np.roots(coeffs)
@@ -103,7 +106,7 @@ def test_routh_verdict_agrees_with_numpy_roots_on_ladrc_loops():
     for w_c, w_o, b0, k0, a1, a2 in random_plants(rng, 1500):
         coeffs = bandwidth_characteristic_polynomial(w_c, w_o, k0 / b0, a1, a2)
         re_max, mag = verdict_by_roots(coeffs)
-        if abs(re_max) <= 1e-7 * mag:   # on the boundary to round-off: no verdict to compare
+        if abs(re_max) <= 1e-7 * mag:  # on the boundary to round-off: no verdict to compare
             skipped += 1
             continue
         result = routh_array(coeffs)
@@ -139,7 +142,7 @@ def test_routh_verdict_agrees_with_numpy_roots_on_random_polynomials():
 def test_routh_table_entries_are_the_papers_eq20():
     w_c, w_o, b0, k0, a1, a2 = 40.0, 200.0, 0.45, 0.6, 3.0, 20.0
     b1, b2, b3 = continuous_eso_gains(w_o)
-    d = ladrc_characteristic_polynomial(w_c ** 2, 2 * w_c, b1, b2, b3, b0, k0, a1, a2)
+    d = ladrc_characteristic_polynomial(w_c**2, 2 * w_c, b1, b2, b3, b0, k0, a1, a2)
     d0, d1, d2, d3, d4, d5 = d
     b31 = (d1 * d2 - d0 * d3) / d1
     b32 = (d1 * d4 - d0 * d5) / d1
@@ -153,21 +156,28 @@ def test_routh_table_entries_are_the_papers_eq20():
     np.testing.assert_allclose([t[4, 0], t[5, 0]], [b51, d5], rtol=1e-12)
 
 
-@pytest.mark.parametrize('coeffs, stable, rhp, zero_first, zero_row', [
-    ([1, 2, 3, 4], True, 0, False, False),                  # s^1 row: (2*3 - 4)/2 = 1
-    ([1, 1, 1, 1], False, 0, False, True),                  # (s + 1)(s^2 + 1): roots on j axis
-    ([1, 1, 2, 2, 3], False, 2, True, False),               # zero first-column entry, 2 RHP
-    ([1, 2, 2, 4, 11, 10], False, 2, True, False),          # textbook epsilon case
-    ([1, 0, 3, 0, 2], False, 0, False, True),               # (s^2 + 1)(s^2 + 2)
-    ([1, 3, 2, 0], False, 0, False, True),                  # root at the origin: aux. a s
-    ([-1, -3, -2], True, 0, False, False),                  # -(s + 1)(s + 2)
-    ([1, -1, 2], False, 2, False, False),
-    ([0, 0, 1, 5], True, 0, False, False),                  # leading zeros dropped
-])
+@pytest.mark.parametrize(
+    'coeffs, stable, rhp, zero_first, zero_row',
+    [
+        ([1, 2, 3, 4], True, 0, False, False),  # s^1 row: (2*3 - 4)/2 = 1
+        ([1, 1, 1, 1], False, 0, False, True),  # (s + 1)(s^2 + 1): roots on j axis
+        ([1, 1, 2, 2, 3], False, 2, True, False),  # zero first-column entry, 2 RHP
+        ([1, 2, 2, 4, 11, 10], False, 2, True, False),  # textbook epsilon case
+        ([1, 0, 3, 0, 2], False, 0, False, True),  # (s^2 + 1)(s^2 + 2)
+        ([1, 3, 2, 0], False, 0, False, True),  # root at the origin: aux. a s
+        ([-1, -3, -2], True, 0, False, False),  # -(s + 1)(s + 2)
+        ([1, -1, 2], False, 2, False, False),
+        ([0, 0, 1, 5], True, 0, False, False),  # leading zeros dropped
+    ],
+)
 def test_routh_special_cases(coeffs, stable, rhp, zero_first, zero_row):
     r = routh_array(coeffs)
-    assert (r.stable, r.rhp_roots, r.zero_first_column, r.zero_row) == \
-        (stable, rhp, zero_first, zero_row)
+    assert (r.stable, r.rhp_roots, r.zero_first_column, r.zero_row) == (
+        stable,
+        rhp,
+        zero_first,
+        zero_row,
+    )
     assert r.stable == (np.max(np.roots(coeffs).real) < -1e-12)
 
 
@@ -181,8 +191,10 @@ def test_routh_first_example_entry_and_refusals():
 
 # ----------------------------------------------------------------------------- margins
 
-@pytest.mark.parametrize('ratio, pm, ms, crossover', [(3, 36, 1.76, 1.96), (5, 41, 1.62, 2.74),
-                                                      (10, 49, 1.47, 4.49)])
+
+@pytest.mark.parametrize(
+    'ratio, pm, ms, crossover', [(3, 36, 1.76, 1.96), (5, 41, 1.62, 2.74), (10, 49, 1.47, 4.49)]
+)
 @pytest.mark.parametrize('w_c', [1.0, 40.0])
 def test_nominal_margins_match_reference(ratio, pm, ms, crossover, w_c):
     m = loop_margins(*loop_transfer_function(w_c, ratio * w_c, 0.45, 0.45))
@@ -202,8 +214,12 @@ def test_gain_margins_are_the_routh_stable_range_of_k0_over_b0(ratio):
     assert rng.nominal_stable
     assert rng.low == pytest.approx(m.lower_gain_margin, rel=1e-5)
     assert rng.high == pytest.approx(m.upper_gain_margin, rel=1e-5)
-    for g, ok in [(0.98 * rng.low, False), (1.02 * rng.low, True), (0.98 * rng.high, True),
-                  (1.02 * rng.high, False)]:
+    for g, ok in [
+        (0.98 * rng.low, False),
+        (1.02 * rng.low, True),
+        (0.98 * rng.high, True),
+        (1.02 * rng.high, False),
+    ]:
         roots = np.roots(bandwidth_characteristic_polynomial(1.0, ratio, g))
         assert (np.max(roots.real) < 0) == ok
 
@@ -229,8 +245,10 @@ def test_margins_of_analytic_loops():
 
 # ----------------------------------------------------------------------------- sampled loop
 
-@pytest.mark.parametrize('w_c, w_o, h', [(40.0, 200.0, 1e-3), (100.0, 300.0, 1e-3),
-                                         (20.0, 200.0, 5e-4)])
+
+@pytest.mark.parametrize(
+    'w_c, w_o, h', [(40.0, 200.0, 1e-3), (100.0, 300.0, 1e-3), (20.0, 200.0, 5e-4)]
+)
 def test_nominal_sampled_loop_eigenvalues_are_zc_twice_and_beta_three_times(w_c, w_o, h):
     a = ladrc_discrete_closed_loop(w_c, w_o, 0.45, 0.45, 0.0, 0.0, h)
     zc, beta = math.exp(-w_c * h), math.exp(-w_o * h)
@@ -243,11 +261,15 @@ def test_sampled_loop_matrix_reproduces_the_controller_implementation(delay, gai
     """Plant 0.6/(s^2 + 2 s + 50) with b0 = 0.45; the Ladrc class on an exact ZOH plant (built
     here with scipy) follows X(k+1) = A X(k) from the same initial state."""
     w_c, w_o, b0, k0, a1, a2 = 30.0, 150.0, 0.45, 0.6, 2.0, 50.0
-    ad, bd, *_ = cont2discrete((np.array([[0, 1], [-a2, -a1]]), np.array([[0], [k0]]),
-                                np.eye(2), np.zeros((2, 1))), H, method='zoh')
+    ad, bd, *_ = cont2discrete(
+        (np.array([[0, 1], [-a2, -a1]]), np.array([[0], [k0]]), np.eye(2), np.zeros((2, 1))),
+        H,
+        method='zoh',
+    )
     y0, v0, u0 = 0.1, -0.5, 5.0
-    c = Ladrc(LadrcParams(w_c, w_o, b0, gains=gains, torque_limit_nm=math.inf,
-                          z3_limit_factor=math.inf))
+    c = Ladrc(
+        LadrcParams(w_c, w_o, b0, gains=gains, torque_limit_nm=math.inf, z3_limit_factor=math.inf)
+    )
     c.reset(y0, u0)
     x = np.array([y0, v0])
     queue = [u0] * delay
@@ -274,9 +296,17 @@ def test_small_matrix_exponential_matches_scipy():
 
 def largest_stable_wo_h(ratio, g, delay, gains, upper=3.0):
     """First instability of the sampled loop in w_o h (h = 1 ms), scanned then bisected."""
+
     def ok(woh):
-        return spectral_radius(ladrc_discrete_closed_loop(
-            woh / H / ratio, woh / H, 1.0, g, 0.0, 0.0, H, gains, delay)) < 1.0
+        return (
+            spectral_radius(
+                ladrc_discrete_closed_loop(
+                    woh / H / ratio, woh / H, 1.0, g, 0.0, 0.0, H, gains, delay
+                )
+            )
+            < 1.0
+        )
+
     grid = np.arange(0.01, upper + 1e-9, 0.01)
     for lo, hi in zip(grid[:-1], grid[1:]):
         if not ok(hi):
@@ -287,13 +317,22 @@ def largest_stable_wo_h(ratio, g, delay, gains, upper=3.0):
     return math.inf
 
 
-@pytest.mark.parametrize('ratio, g, delay, expected', [
-    (3, 2.0, 0, 1.44), (5, 2.0, 0, 1.95), (10, 2.0, 0, math.inf),
-    (3, 1.0, 1, 0.85), (5, 1.0, 1, 1.15), (10, 1.0, 1, 1.78),
-    (5, 1.0, 0, math.inf), (10, 1.0, 0, math.inf),
-])
-def test_sampled_stability_limits_match_reference_with_quasi_continuous_gains(ratio, g, delay,
-                                                                              expected):
+@pytest.mark.parametrize(
+    'ratio, g, delay, expected',
+    [
+        (3, 2.0, 0, 1.44),
+        (5, 2.0, 0, 1.95),
+        (10, 2.0, 0, math.inf),
+        (3, 1.0, 1, 0.85),
+        (5, 1.0, 1, 1.15),
+        (10, 1.0, 1, 1.78),
+        (5, 1.0, 0, math.inf),
+        (10, 1.0, 0, math.inf),
+    ],
+)
+def test_sampled_stability_limits_match_reference_with_quasi_continuous_gains(
+    ratio, g, delay, expected
+):
     """REFERENCE.md 5's table (largest stable w_o h; > 3 shown as inf) is reproduced with the
     quasi-continuous gains; the exact discrete gains do at least as well."""
     found = largest_stable_wo_h(ratio, g, delay, 'quasi_continuous')
@@ -325,11 +364,13 @@ def test_stable_gain_range_edges_and_limits():
 
 # ----------------------------------------------------------------------------- PID, analysis
 
+
 @pytest.mark.parametrize('tf', [0.0, 1 / 400.0])
 def test_pid_polynomial_has_the_matched_triple_pole(tf):
     p = PidParams.matched(40.0, 0.45, derivative_filter_time_s=tf)
-    poly = pid_characteristic_polynomial(p.kp_nm_rad, p.ki_nm_rad_s, p.kd_nm_s_rad,
-                                         p.derivative_filter_time_s, 0.45)
+    poly = pid_characteristic_polynomial(
+        p.kp_nm_rad, p.ki_nm_rad_s, p.kd_nm_s_rad, p.derivative_filter_time_s, 0.45
+    )
     roots = [-40.0] * 3 + ([] if tf == 0 else [-(1 / tf - 120.0)])
     np.testing.assert_allclose(poly / poly[0], np.poly(roots), rtol=1e-9)
 
@@ -346,17 +387,20 @@ def test_analyse_ladrc_verdicts():
     assert not sampled_only.stable
 
 
-@pytest.mark.parametrize('kwargs, name', [
-    (dict(controller_bandwidth_rad_s=0.0), 'controller_bandwidth_rad_s'),
-    (dict(observer_bandwidth_rad_s=-1.0), 'observer_bandwidth_rad_s'),
-    (dict(b0=0.0), 'b0'),
-    (dict(k0=math.nan), 'k0'),
-    (dict(a1=math.inf), 'a1'),
-    (dict(sample_time_s=0.0), 'sample_time_s'),
-    (dict(gains='zoh'), 'gains'),
-    (dict(delay_samples=-1), 'delay_samples'),
-    (dict(delay_samples=1.5), 'delay_samples'),
-])
+@pytest.mark.parametrize(
+    'kwargs, name',
+    [
+        (dict(controller_bandwidth_rad_s=0.0), 'controller_bandwidth_rad_s'),
+        (dict(observer_bandwidth_rad_s=-1.0), 'observer_bandwidth_rad_s'),
+        (dict(b0=0.0), 'b0'),
+        (dict(k0=math.nan), 'k0'),
+        (dict(a1=math.inf), 'a1'),
+        (dict(sample_time_s=0.0), 'sample_time_s'),
+        (dict(gains='zoh'), 'gains'),
+        (dict(delay_samples=-1), 'delay_samples'),
+        (dict(delay_samples=1.5), 'delay_samples'),
+    ],
+)
 def test_analysis_refuses_bad_arguments(kwargs, name):
     args = dict(controller_bandwidth_rad_s=40.0, observer_bandwidth_rad_s=200.0, b0=0.45) | kwargs
     with pytest.raises(ConfigError, match=name):

@@ -18,12 +18,12 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
+from delta_analysis.errors import AnalysisError
 from delta_analysis.report import analyze_runs, format_table
 from delta_analysis.runs import load_bag_run
-from delta_analysis.errors import AnalysisError
 from delta_bag.errors import BagError
 from delta_sim.errors import DeltaSimError
 
@@ -44,32 +44,68 @@ def _non_negative(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="analyze", description="Tracking, effort, disturbance-estimate and loop-timing "
-        "analysis of recorded runs (rosbag2 MCAP bags), with figures and a comparison.")
-    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG",
-                        help="bag directory (or .mcap file); several are compared")
+        prog="analyze",
+        description="Tracking, effort, disturbance-estimate and loop-timing "
+        "analysis of recorded runs (rosbag2 MCAP bags), with figures and a comparison.",
+    )
+    parser.add_argument(
+        "bags",
+        nargs="+",
+        type=Path,
+        metavar="BAG",
+        help="bag directory (or .mcap file); several are compared",
+    )
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers here")
-    parser.add_argument("--out", type=Path, default=Path("analysis"), metavar="DIR",
-                        help="output directory for report.md, metrics.json, figures "
-                             "(default: ./analysis)")
-    parser.add_argument("--settle", type=_non_negative, metavar="S",
-                        help="start of the metrics window [s] (default: the trajectory's "
-                             "entry time from the run's parameters, else 1.0 s)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("analysis"),
+        metavar="DIR",
+        help="output directory for report.md, metrics.json, figures (default: ./analysis)",
+    )
+    parser.add_argument(
+        "--settle",
+        type=_non_negative,
+        metavar="S",
+        help="start of the metrics window [s] (default: the trajectory's "
+        "entry time from the run's parameters, else 1.0 s)",
+    )
     parser.add_argument("--labels", nargs="+", metavar="L", help="one name per bag")
-    parser.add_argument("--baseline", metavar="LABEL",
-                        help="run the others are divided by (default: the first)")
-    parser.add_argument("--torque-limit", type=_positive, metavar="NM",
-                        help="torque limit for the saturation time [N m] (default: from the "
-                             "parameters, else 300)")
-    parser.add_argument("--b0", type=_positive, nargs="+", metavar="B",
-                        help="observer b0 [rad/s^2 per N m], one value or three (default: "
-                             "from the controller parameters)")
-    parser.add_argument("--params", type=Path, metavar="DIR",
-                        help="node parameter files (default: BAG/../params or BAG/params)")
-    parser.add_argument("--robot-config", type=Path, metavar="FILE",
-                        help="robot parameter file, when the bag has no parameters beside it")
-    parser.add_argument("--payload-kg", type=_non_negative, metavar="KG",
-                        help="payload of the true robot [kg] (overrides the parameters)")
+    parser.add_argument(
+        "--baseline", metavar="LABEL", help="run the others are divided by (default: the first)"
+    )
+    parser.add_argument(
+        "--torque-limit",
+        type=_positive,
+        metavar="NM",
+        help="torque limit for the saturation time [N m] (default: from the parameters, else 300)",
+    )
+    parser.add_argument(
+        "--b0",
+        type=_positive,
+        nargs="+",
+        metavar="B",
+        help="observer b0 [rad/s^2 per N m], one value or three (default: "
+        "from the controller parameters)",
+    )
+    parser.add_argument(
+        "--params",
+        type=Path,
+        metavar="DIR",
+        help="node parameter files (default: BAG/../params or BAG/params)",
+    )
+    parser.add_argument(
+        "--robot-config",
+        type=Path,
+        metavar="FILE",
+        help="robot parameter file, when the bag has no parameters beside it",
+    )
+    parser.add_argument(
+        "--payload-kg",
+        type=_non_negative,
+        metavar="KG",
+        help="payload of the true robot [kg] (overrides the parameters)",
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     return parser
 
@@ -93,18 +129,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides["payload_kg"] = args.payload_kg
     labels = args.labels or [None] * len(args.bags)
     try:
-        runs = [load_bag_run(bag, label, args.params, **overrides)
-                for bag, label in zip(args.bags, labels)]
-        result = analyze_runs(runs, args.out, args.settle, baseline=args.baseline,
-                              figures=not args.no_figures,
-                              title="Analysis of " + ", ".join(str(b) for b in args.bags))
+        runs = [
+            load_bag_run(bag, label, args.params, **overrides)
+            for bag, label in zip(args.bags, labels)
+        ]
+        result = analyze_runs(
+            runs,
+            args.out,
+            args.settle,
+            baseline=args.baseline,
+            figures=not args.no_figures,
+            title="Analysis of " + ", ".join(str(b) for b in args.bags),
+        )
     except (AnalysisError, BagError, DeltaSimError, ValueError, KeyError) as error:
         print(f"[analyze] refused: {error}", file=sys.stderr)
         return 2
     print(format_table(result))
-    print(f"[analyze] wrote {result['report']}, {result['json']}"
-          + (f" and {len(result['figures'])} figure(s) in {args.out}" if result["figures"]
-             else ""))
+    print(
+        f"[analyze] wrote {result['report']}, {result['json']}"
+        + (f" and {len(result['figures'])} figure(s) in {args.out}" if result["figures"] else "")
+    )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")

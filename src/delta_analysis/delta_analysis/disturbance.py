@@ -39,24 +39,38 @@ from typing import Any
 
 import numpy as np
 
+from delta_analysis.metrics import _max_abs, _rms
 from delta_sim import _fast
 from delta_sim.dynamics import TruthDynamics
-from delta_analysis.metrics import _max_abs, _rms
 from delta_sim.errors import DeltaSimError
 
-__all__ = ["DISTURBANCE_KEYS", "total_disturbance_torque", "estimate_lag_steps",
-           "disturbance_metrics"]
+__all__ = [
+    "DISTURBANCE_KEYS",
+    "total_disturbance_torque",
+    "estimate_lag_steps",
+    "disturbance_metrics",
+]
 
-DISTURBANCE_KEYS = ("disturbance_injected_rms_nm", "disturbance_total_rms_nm",
-                    "disturbance_estimate_vs_injected_rms_nm",
-                    "disturbance_estimate_vs_total_rms_nm",
-                    "disturbance_estimate_vs_total_max_nm", "disturbance_estimate_lag_ms",
-                    "disturbance_estimate_vs_total_lagged_rms_nm")
+DISTURBANCE_KEYS = (
+    "disturbance_injected_rms_nm",
+    "disturbance_total_rms_nm",
+    "disturbance_estimate_vs_injected_rms_nm",
+    "disturbance_estimate_vs_total_rms_nm",
+    "disturbance_estimate_vs_total_max_nm",
+    "disturbance_estimate_lag_ms",
+    "disturbance_estimate_vs_total_lagged_rms_nm",
+)
 
 
-def total_disturbance_torque(dynamics: TruthDynamics, q: np.ndarray, qd: np.ndarray,
-                             applied: np.ndarray, injected: np.ndarray,
-                             b0: np.ndarray, use_fast: bool = True) -> np.ndarray:
+def total_disturbance_torque(
+    dynamics: TruthDynamics,
+    q: np.ndarray,
+    qd: np.ndarray,
+    applied: np.ndarray,
+    injected: np.ndarray,
+    b0: np.ndarray,
+    use_fast: bool = True,
+) -> np.ndarray:
     """True total disturbance in torque units, f_true / b0 = FD(q, qd, u + d) / b0 - u.
 
     Parameters
@@ -102,8 +116,9 @@ def total_disturbance_torque(dynamics: TruthDynamics, q: np.ndarray, qd: np.ndar
     return out
 
 
-def estimate_lag_steps(estimate: np.ndarray, truth: np.ndarray, start: int,
-                       max_lag: int) -> tuple[int, float, list[float]]:
+def estimate_lag_steps(
+    estimate: np.ndarray, truth: np.ndarray, start: int, max_lag: int
+) -> tuple[int, float, list[float]]:
     """The delay L in 0..max_lag steps minimising RMS(estimate[k] - truth[k - L]), k >= start.
 
     Returns (L*, the RMS at L* [N m], the RMS per joint at L*). The compared samples are
@@ -115,18 +130,23 @@ def estimate_lag_steps(estimate: np.ndarray, truth: np.ndarray, start: int,
         return 0, math.nan, [math.nan] * 3
     best = (0, math.inf)
     for lag in range(max_lag + 1):
-        diff = estimate[first:] - truth[first - lag:n - lag]
+        diff = estimate[first:] - truth[first - lag : n - lag]
         value = _rms(diff)
         if value < best[1]:
             best = (lag, value)
     lag = best[0]
-    diff = estimate[first:] - truth[first - lag:n - lag]
+    diff = estimate[first:] - truth[first - lag : n - lag]
     return lag, best[1], [_rms(diff[:, i]) for i in range(3)]
 
 
-def disturbance_metrics(t: np.ndarray, estimate: np.ndarray | None, injected: np.ndarray,
-                        total: np.ndarray | None, settle_s: float = 0.0,
-                        max_lag_s: float = 0.1) -> dict[str, Any]:
+def disturbance_metrics(
+    t: np.ndarray,
+    estimate: np.ndarray | None,
+    injected: np.ndarray,
+    total: np.ndarray | None,
+    settle_s: float = 0.0,
+    max_lag_s: float = 0.1,
+) -> dict[str, Any]:
     """The numbers of the module docstring (NaN where an input is missing).
 
     Parameters
@@ -168,13 +188,11 @@ def disturbance_metrics(t: np.ndarray, estimate: np.ndarray | None, injected: np
             out["disturbance_estimate_vs_total_rms_nm"] = _rms(diff)
             out["disturbance_estimate_vs_total_max_nm"] = _max_abs(diff)
             per["disturbance_estimate_vs_total_rms_nm"] = [_rms(diff[:, i]) for i in range(3)]
-            per["disturbance_estimate_vs_total_max_nm"] = [_max_abs(diff[:, i])
-                                                           for i in range(3)]
+            per["disturbance_estimate_vs_total_max_nm"] = [_max_abs(diff[:, i]) for i in range(3)]
             h = float(np.median(np.diff(t))) if len(t) > 1 else math.nan
             if math.isfinite(h) and h > 0.0:
                 start = int(np.argmax(window)) if np.any(window) else len(t)
-                lag, rms, rms_joint = estimate_lag_steps(z, f_all, start,
-                                                         int(round(max_lag_s / h)))
+                lag, rms, rms_joint = estimate_lag_steps(z, f_all, start, int(round(max_lag_s / h)))
                 out["disturbance_estimate_lag_ms"] = lag * h * 1e3
                 out["disturbance_estimate_vs_total_lagged_rms_nm"] = rms
                 per["disturbance_estimate_vs_total_lagged_rms_nm"] = rms_joint

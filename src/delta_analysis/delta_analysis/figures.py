@@ -19,8 +19,8 @@ drawn on ``matplotlib.figure.Figure`` objects (no pyplot state), so this works h
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 import numpy as np
@@ -32,18 +32,37 @@ __all__ = ["FIGURE_NAMES", "write_figures"]
 
 FIGURE_NAMES = ("path", "joints", "cartesian_error", "torques", "disturbance")
 DPI = 110
-STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
-         "figure.titlesize": 13, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.2}
+STYLE = {
+    "font.size": 10,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10,
+    "legend.fontsize": 9,
+    "figure.titlesize": 13,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "lines.linewidth": 1.2,
+}
 REF_STYLE = {"color": "k", "linestyle": "--", "linewidth": 1.0}
 
 
 class FigureRun:
     """What a figure needs of one analysed run (kept small so tests can build one)."""
 
-    def __init__(self, label: str, t: np.ndarray, q: np.ndarray, q_ref: np.ndarray,
-                 p: np.ndarray, p_ref: np.ndarray, command: np.ndarray,
-                 disturbance: np.ndarray, estimate: np.ndarray, total: np.ndarray | None,
-                 settle_s: float, torque_limit_nm: float) -> None:
+    def __init__(
+        self,
+        label: str,
+        t: np.ndarray,
+        q: np.ndarray,
+        q_ref: np.ndarray,
+        p: np.ndarray,
+        p_ref: np.ndarray,
+        command: np.ndarray,
+        disturbance: np.ndarray,
+        estimate: np.ndarray,
+        total: np.ndarray | None,
+        settle_s: float,
+        torque_limit_nm: float,
+    ) -> None:
         self.label, self.t, self.q, self.q_ref = label, t, q, q_ref
         self.p, self.p_ref, self.command = p, p_ref, command
         self.disturbance, self.estimate, self.total = disturbance, estimate, total
@@ -72,7 +91,8 @@ def _same_reference(runs: Sequence[FigureRun]) -> bool:
     first = runs[0]
     for r in runs[1:]:
         if r.q_ref.shape != first.q_ref.shape or not np.allclose(
-                r.q_ref, first.q_ref, rtol=0.0, atol=1e-9, equal_nan=True):
+            r.q_ref, first.q_ref, rtol=0.0, atol=1e-9, equal_nan=True
+        ):
             return False
     return True
 
@@ -103,8 +123,9 @@ def _layout(fig: Figure, legend_rows: int, wspace: float = 0.25, hspace: float =
     """Fixed margins (faster than tight_layout and the same for every run)."""
     height = fig.get_figheight()
     bottom = (0.55 + 0.25 * legend_rows) / height
-    fig.subplots_adjust(left=0.08, right=0.98, top=1.0 - 0.75 / height, bottom=bottom,
-                        wspace=wspace, hspace=hspace)
+    fig.subplots_adjust(
+        left=0.08, right=0.98, top=1.0 - 0.75 / height, bottom=bottom, wspace=wspace, hspace=hspace
+    )
 
 
 def _window_ylim(ax, t: Sequence[np.ndarray], y: Sequence[np.ndarray], settle_s: float) -> None:
@@ -120,17 +141,27 @@ def _window_ylim(ax, t: Sequence[np.ndarray], y: Sequence[np.ndarray], settle_s:
     lo, hi = lo - pad, hi + pad
     if everything.min() < lo or everything.max() > hi:
         ax.set_ylim(lo, hi)
-        ax.text(0.01, 0.97, "before the window: clipped", transform=ax.transAxes,
-                ha="left", va="top", fontsize=8, color="0.4")
+        ax.text(
+            0.01,
+            0.97,
+            "before the window: clipped",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=8,
+            color="0.4",
+        )
 
 
 def path_figure(runs: Sequence[FigureRun], path: Path) -> Path:
     """3-D path with its three projections (file ``path.png``)."""
     fig = Figure(figsize=(11.5, 9.5))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
-    views = [(fig.add_subplot(2, 2, 2), 0, 1, "x-y (top view)"),
-             (fig.add_subplot(2, 2, 3), 1, 2, "y-z"),
-             (fig.add_subplot(2, 2, 4), 0, 2, "x-z")]
+    views = [
+        (fig.add_subplot(2, 2, 2), 0, 1, "x-y (top view)"),
+        (fig.add_subplot(2, 2, 3), 1, 2, "y-z"),
+        (fig.add_subplot(2, 2, 4), 0, 2, "x-z"),
+    ]
     refs = [runs[0]] if _same_reference(runs) else list(runs)
     axis = "xyz"
     for j, r in enumerate(refs):
@@ -169,9 +200,13 @@ def joints_figure(runs: Sequence[FigureRun], path: Path) -> Path:
         ax_q, ax_e = axes[j]
         for k, r in enumerate(refs):
             style = REF_STYLE if len(refs) == 1 else {**REF_STYLE, "color": _colour(k)}
-            ax_q.plot(r.t, np.degrees(r.q_ref[:, j]), zorder=3,
-                      label="reference" if len(refs) == 1 else f"reference ({r.label})",
-                      **style)
+            ax_q.plot(
+                r.t,
+                np.degrees(r.q_ref[:, j]),
+                zorder=3,
+                label="reference" if len(refs) == 1 else f"reference ({r.label})",
+                **style,
+            )
         for i, r in enumerate(runs):
             ax_q.plot(r.t, np.degrees(r.q[:, j]), color=_colour(i), label=f"actual ({r.label})")
             ax_e.plot(r.t, (r.q_ref[:, j] - r.q[:, j]) * 1e3, color=_colour(i), label=r.label)
@@ -223,8 +258,13 @@ def torques_figure(runs: Sequence[FigureRun], path: Path) -> Path:
         limit = min(r.torque_limit_nm for r in runs)
         if peak > 0.7 * limit:
             for sign in (1, -1):
-                ax.axhline(sign * limit, color="r", linestyle="--", linewidth=0.8,
-                           label="torque limit" if sign > 0 else None)
+                ax.axhline(
+                    sign * limit,
+                    color="r",
+                    linestyle="--",
+                    linewidth=0.8,
+                    label="torque limit" if sign > 0 else None,
+                )
         ax.set_ylabel(f"{JOINTS[j]} torque [N m]")
         _mark_settle(ax, runs)
     axes[0].set_title("commanded torque u_k; dotted line: start of the metrics window")
@@ -251,14 +291,25 @@ def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
             if not r.has_estimate:
                 continue
             if r.total is not None:
-                ax_s.plot(r.t, r.total[:, j], color=_colour(i), linestyle="--", linewidth=1.0,
-                          label=f"true total f/b0 ({r.label})")
+                ax_s.plot(
+                    r.t,
+                    r.total[:, j],
+                    color=_colour(i),
+                    linestyle="--",
+                    linewidth=1.0,
+                    label=f"true total f/b0 ({r.label})",
+                )
                 err = r.estimate[:, j] - r.total[:, j]
                 ax_e.plot(r.t, err, color=_colour(i), label=f"estimate error ({r.label})")
                 es.append(err)
                 ts.append(r.t)
-            ax_s.plot(r.t, r.estimate[:, j], color=_colour(i), alpha=0.85,
-                      label=f"estimate z3/b0 ({r.label})")
+            ax_s.plot(
+                r.t,
+                r.estimate[:, j],
+                color=_colour(i),
+                alpha=0.85,
+                label=f"estimate z3/b0 ({r.label})",
+            )
         if ts:
             _window_ylim(ax_e, ts, es, settle)
         ax_s.set_ylabel(f"{JOINTS[j]} torque [N m]")
@@ -266,8 +317,9 @@ def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
         _mark_settle(ax_s, runs)
         _mark_settle(ax_e, runs)
         if not ax_e.get_legend_handles_labels()[0]:
-            ax_e.text(0.5, 0.5, "no observer estimate", ha="center", va="center",
-                      transform=ax_e.transAxes)
+            ax_e.text(
+                0.5, 0.5, "no observer estimate", ha="center", va="center", transform=ax_e.transAxes
+            )
     axes[0][0].set_title("injected, true total and estimated disturbance")
     axes[0][1].set_title("estimation error z3/b0 - f_true/b0 (colour: run)")
     for ax in axes[-1]:

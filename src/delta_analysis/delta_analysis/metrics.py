@@ -15,6 +15,7 @@ in ``per_joint``. Keys are the same for offline runs (scripts/simulate) and bags
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -23,8 +24,15 @@ import numpy as np
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 
-METRIC_KEYS = ("cartesian_rms_mm", "cartesian_max_mm", "joint_rms_mrad", "joint_max_mrad",
-               "torque_rms_nm", "torque_peak_nm", "saturation_time_s")
+METRIC_KEYS = (
+    "cartesian_rms_mm",
+    "cartesian_max_mm",
+    "joint_rms_mrad",
+    "joint_max_mrad",
+    "torque_rms_nm",
+    "torque_peak_nm",
+    "saturation_time_s",
+)
 
 
 @dataclass(frozen=True)
@@ -56,16 +64,14 @@ def forward_many(kinematics: DeltaKinematics, q: np.ndarray) -> np.ndarray:
     except DeltaSimError:
         pass
     for k in np.flatnonzero(finite):
-        try:
+        with contextlib.suppress(DeltaSimError):
             out[k] = kinematics.forward(q[k])
-        except DeltaSimError:
-            pass
     return out
 
 
 def _rms(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x ** 2))) if x.size else math.nan
+    return float(np.sqrt(np.mean(x**2))) if x.size else math.nan
 
 
 def _max_abs(x: np.ndarray) -> float:
@@ -73,8 +79,9 @@ def _max_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if x.size else math.nan
 
 
-def tracking_metrics(series: RunSeries, kinematics: DeltaKinematics, torque_limit_nm: float,
-                     settle_s: float = 0.0) -> dict:
+def tracking_metrics(
+    series: RunSeries, kinematics: DeltaKinematics, torque_limit_nm: float, settle_s: float = 0.0
+) -> dict:
     """Metrics of ``series`` after ``settle_s`` seconds (module docstring gives the formulas).
 
     Returns a dict with the keys of ``METRIC_KEYS`` plus ``per_joint`` (lists of 3) and
@@ -112,8 +119,9 @@ def tracking_metrics(series: RunSeries, kinematics: DeltaKinematics, torque_limi
     return metrics
 
 
-def estimate_error_metrics(t: np.ndarray, estimate: np.ndarray, truth: np.ndarray,
-                           settle_s: float = 0.0) -> dict:
+def estimate_error_metrics(
+    t: np.ndarray, estimate: np.ndarray, truth: np.ndarray, settle_s: float = 0.0
+) -> dict:
     """RMS and max of ``estimate - truth`` (n, 3) after ``settle_s``, plus the RMS of ``truth``."""
     window = t >= settle_s - 1e-12
     diff = estimate[window] - truth[window]

@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +35,19 @@ from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, trackin
 from delta_analysis.runs import DEFAULT_SETTLE_S, AnalysisError, Run
 from delta_sim.dynamics import TruthDynamics
 
-__all__ = ["TABLE_ROWS", "DISTURBANCE_ROWS", "TIMING_ROWS", "PLANT_LOG_ROWS", "COMPARED_KEYS", "AnalysedRun",
-           "analyse_run", "analyze_runs", "format_table", "format_markdown", "jsonable"]
+__all__ = [
+    "TABLE_ROWS",
+    "DISTURBANCE_ROWS",
+    "TIMING_ROWS",
+    "PLANT_LOG_ROWS",
+    "COMPARED_KEYS",
+    "AnalysedRun",
+    "analyse_run",
+    "analyze_runs",
+    "format_table",
+    "format_markdown",
+    "jsonable",
+]
 
 #: (metric key, label): the rows scripts/simulate prints, in its order.
 TABLE_ROWS = (
@@ -86,15 +98,26 @@ class AnalysedRun:
     settle_s: float
     settle_source: str
     metrics: dict[str, Any]
-    p: np.ndarray                 # FK(q) [m], (n, 3)
-    p_ref: np.ndarray             # FK(q_ref) [m], (n, 3)
-    total: np.ndarray | None      # f_true / b0 [N m], (n, 3), when an estimate is compared
+    p: np.ndarray  # FK(q) [m], (n, 3)
+    p_ref: np.ndarray  # FK(q_ref) [m], (n, 3)
+    total: np.ndarray | None  # f_true / b0 [N m], (n, 3), when an estimate is compared
 
     def figure_run(self) -> figs.FigureRun:
         r = self.run
-        return figs.FigureRun(r.label, r.t, r.q, r.q_ref, self.p, self.p_ref, r.command,
-                              r.disturbance, r.estimate, self.total, self.settle_s,
-                              r.info.torque_limit_nm)
+        return figs.FigureRun(
+            r.label,
+            r.t,
+            r.q,
+            r.q_ref,
+            self.p,
+            self.p_ref,
+            r.command,
+            r.disturbance,
+            r.estimate,
+            self.total,
+            self.settle_s,
+            r.info.torque_limit_nm,
+        )
 
 
 def _settle(run: Run, settle_s: float | None) -> tuple[float, str]:
@@ -102,26 +125,32 @@ def _settle(run: Run, settle_s: float | None) -> tuple[float, str]:
         return float(settle_s), "given"
     if run.info.entry_time_s is not None:
         return float(run.info.entry_time_s), run.info.entry_source
-    return DEFAULT_SETTLE_S, (f"default {DEFAULT_SETTLE_S:g} s: entry time not recoverable "
-                              f"({run.info.entry_source})")
+    return DEFAULT_SETTLE_S, (
+        f"default {DEFAULT_SETTLE_S:g} s: entry time not recoverable ({run.info.entry_source})"
+    )
 
 
 def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
     """Metrics of one run (module docstring); ``settle_s`` None: entry time, else 1 s."""
     settle, source = _settle(run, settle_s)
     if settle >= run.t[-1]:
-        raise AnalysisError(f"run '{run.label}': the metrics window t >= {settle:g} s is empty "
-                            f"(the run ends at {run.t[-1]:g} s)")
+        raise AnalysisError(
+            f"run '{run.label}': the metrics window t >= {settle:g} s is empty "
+            f"(the run ends at {run.t[-1]:g} s)"
+        )
     info = run.info
     kinematics = info.kinematics
-    metrics = tracking_metrics(RunSeries(run.t, run.q, run.q_ref, run.command), kinematics,
-                               info.torque_limit_nm, settle)
+    metrics = tracking_metrics(
+        RunSeries(run.t, run.q, run.q_ref, run.command), kinematics, info.torque_limit_nm, settle
+    )
     total = None
     if run.has_estimate and info.b0 is not None:
-        total = total_disturbance_torque(TruthDynamics(info.robot), run.q, run.qd, run.applied,
-                                         run.disturbance, info.b0)
-    dist = disturbance_metrics(run.t, run.estimate if run.has_estimate else None,
-                               run.disturbance, total, settle)
+        total = total_disturbance_torque(
+            TruthDynamics(info.robot), run.q, run.qd, run.applied, run.disturbance, info.b0
+        )
+    dist = disturbance_metrics(
+        run.t, run.estimate if run.has_estimate else None, run.disturbance, total, settle
+    )
     per_joint = dist.pop("per_joint")
     metrics.update(dist)
     metrics["per_joint"].update(per_joint)
@@ -130,19 +159,33 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         if run.plant_log is not None:
             metrics["loop_timing"]["plant_log"] = dict(run.plant_log)
     metrics["run"] = {
-        "label": run.label, "source": info.source, "controller": info.controller,
-        "mode": info.mode, "control_period_s": info.control_period_s,
-        "settle_s": settle, "settle_source": source,
-        "torque_limit_nm": info.torque_limit_nm, "torque_limit_source": info.torque_limit_source,
+        "label": run.label,
+        "source": info.source,
+        "controller": info.controller,
+        "mode": info.mode,
+        "control_period_s": info.control_period_s,
+        "settle_s": settle,
+        "settle_source": source,
+        "torque_limit_nm": info.torque_limit_nm,
+        "torque_limit_source": info.torque_limit_source,
         "b0": None if info.b0 is None else [float(v) for v in info.b0],
-        "b0_source": info.b0_source, "robot_source": info.robot_source,
+        "b0_source": info.b0_source,
+        "robot_source": info.robot_source,
         "payload_kg": info.robot.payload_mass_kg,
-        "q_source": ("measured angle (/joint_states position)" if info.q_is_measured
-                     else "true angle"),
+        "q_source": (
+            "measured angle (/joint_states position)" if info.q_is_measured else "true angle"
+        ),
         "notes": list(run.notes),
     }
-    return AnalysedRun(run, settle, source, metrics, forward_many(kinematics, run.q),
-                       forward_many(kinematics, run.q_ref), total)
+    return AnalysedRun(
+        run,
+        settle,
+        source,
+        metrics,
+        forward_many(kinematics, run.q),
+        forward_many(kinematics, run.q_ref),
+        total,
+    )
 
 
 def _unique_labels(runs: Sequence[Run]) -> list[Run]:
@@ -192,9 +235,15 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def analyze_runs(runs: Sequence[Run], out_dir: str | Path, settle_s: float | None = None, *,
-                 baseline: str | None = None, figures: bool = True,
-                 title: str = "Run analysis") -> dict[str, Any]:
+def analyze_runs(
+    runs: Sequence[Run],
+    out_dir: str | Path,
+    settle_s: float | None = None,
+    *,
+    baseline: str | None = None,
+    figures: bool = True,
+    title: str = "Run analysis",
+) -> dict[str, Any]:
     """Analyse ``runs``, compare them, write metrics.json, report.md and the figures.
 
     Parameters
@@ -234,8 +283,11 @@ def analyze_runs(runs: Sequence[Run], out_dir: str | Path, settle_s: float | Non
     out.mkdir(parents=True, exist_ok=True)
     written = figs.write_figures([a.figure_run() for a in analysed], out) if figures else {}
     base = next(a for a in analysed if a.run.label == baseline).metrics
-    comparison = {a.run.label: {k: _ratio(a.metrics.get(k), base.get(k)) for k in COMPARED_KEYS}
-                  for a in analysed if a.run.label != baseline}
+    comparison = {
+        a.run.label: {k: _ratio(a.metrics.get(k), base.get(k)) for k in COMPARED_KEYS}
+        for a in analysed
+        if a.run.label != baseline
+    }
     result: dict[str, Any] = {
         "title": title,
         "order": labels,
@@ -290,12 +342,16 @@ def _rows(result: dict[str, Any]) -> list[tuple[str, str, list[Any]]]:
             rows.append(("disturbance", label, values))
     if any("loop_timing" in runs[n] for n in order):
         for key, label in TIMING_ROWS:
-            rows.append(("timing", label, [runs[n].get("loop_timing", {}).get(key)
-                                           for n in order]))
+            rows.append(("timing", label, [runs[n].get("loop_timing", {}).get(key) for n in order]))
     if any("plant_log" in runs[n].get("loop_timing", {}) for n in order):
         for key, label in PLANT_LOG_ROWS:
-            rows.append(("timing", label, [runs[n].get("loop_timing", {}).get("plant_log", {})
-                                           .get(key) for n in order]))
+            rows.append(
+                (
+                    "timing",
+                    label,
+                    [runs[n].get("loop_timing", {}).get("plant_log", {}).get(key) for n in order],
+                )
+            )
     return rows
 
 
@@ -317,9 +373,11 @@ def format_table(result: dict[str, Any]) -> str:
     lines = []
     for n in order:
         r = runs[n]["run"]
-        lines.append(f"{n}: {r['source']}; {r['controller']}, {r['mode']}; metrics over "
-                     f"t >= {r['settle_s']:g} s ({r['settle_source']}); torque limit "
-                     f"{_fmt(r['torque_limit_nm'])} N m ({r['torque_limit_source']})")
+        lines.append(
+            f"{n}: {r['source']}; {r['controller']}, {r['mode']}; metrics over "
+            f"t >= {r['settle_s']:g} s ({r['settle_source']}); torque limit "
+            f"{_fmt(r['torque_limit_nm'])} N m ({r['torque_limit_source']})"
+        )
     ratio_cols = _ratio_columns(result)
     if ratio_cols:
         lines.append(f"ratio = run / baseline ({result['baseline']})")
@@ -335,8 +393,9 @@ def format_table(result: dict[str, Any]) -> str:
         cells = [_fmt(v) for v in values]
         for n in ratio_cols:
             cells.append(_fmt(result["comparison"][n].get(key)) if key in COMPARED_KEYS else "")
-        lines.append(f"{label:{_LABEL_WIDTH}s}" + "".join(f"{c:>{w}s}"
-                                                        for c, w in zip(cells, widths)))
+        lines.append(
+            f"{label:{_LABEL_WIDTH}s}" + "".join(f"{c:>{w}s}" for c, w in zip(cells, widths))
+        )
     for n in order:
         for note in runs[n]["run"]["notes"]:
             lines.append(f"{n}: {note}")
@@ -386,17 +445,26 @@ def format_markdown(result: dict[str, Any]) -> str:
     base = result["baseline"]
     ratio_cols = _ratio_columns(result)
     out = [f"# {result.get('title', 'Run analysis')}", ""]
-    out += ["## Runs", "", "| run | source | controller | mode | metrics window | torque limit | "
-            "b0 | robot |", "|---|---|---|---|---|---|---|---|"]
+    out += [
+        "## Runs",
+        "",
+        "| run | source | controller | mode | metrics window | torque limit | b0 | robot |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for n in order:
         r = runs[n]["run"]
         b0 = "-" if r["b0"] is None else ", ".join(f"{v:.4g}" for v in r["b0"])
-        out.append(f"| {n} | {r['source']} | {r['controller']} | {r['mode']} | "
-                   f"t >= {r['settle_s']:g} s ({r['settle_source']}) | "
-                   f"{_fmt(r['torque_limit_nm'])} N m ({r['torque_limit_source']}) | "
-                   f"{b0} ({r['b0_source']}) | {r['robot_source']} |")
-    out += ["", "Joint angles q: " + "; ".join(f"{n}: {runs[n]['run']['q_source']}"
-                                             for n in order) + ".", ""]
+        out.append(
+            f"| {n} | {r['source']} | {r['controller']} | {r['mode']} | "
+            f"t >= {r['settle_s']:g} s ({r['settle_source']}) | "
+            f"{_fmt(r['torque_limit_nm'])} N m ({r['torque_limit_source']}) | "
+            f"{b0} ({r['b0_source']}) | {r['robot_source']} |"
+        )
+    out += [
+        "",
+        "Joint angles q: " + "; ".join(f"{n}: {runs[n]['run']['q_source']}" for n in order) + ".",
+        "",
+    ]
     out += ["## Metrics", ""]
     head = "| metric | " + " | ".join(order) + "".join(f" | {n} / {base}" for n in ratio_cols)
     out += [head + " |", "|---" * (1 + len(order) + len(ratio_cols)) + "|"]
@@ -409,13 +477,24 @@ def format_markdown(result: dict[str, Any]) -> str:
     out += ["", "Per joint (joint1, joint2, joint3):", ""]
     for n in order:
         pj = runs[n]["per_joint"]
-        parts = [f"{k} [{', '.join(_fmt(v) for v in vals)}]" for k, vals in pj.items()
-                 if any(not math.isnan(_number(v)) for v in vals)]
+        parts = [
+            f"{k} [{', '.join(_fmt(v) for v in vals)}]"
+            for k, vals in pj.items()
+            if any(not math.isnan(_number(v)) for v in vals)
+        ]
         out.append(f"- {n}: " + "; ".join(parts))
-    out += ["", "## Definitions", "", "Tracking: e_q = q_ref - q; e_p = |FK(q_ref) - FK(q)|; "
-            "RMS over every sample (and joint) in the window, max = largest magnitude. Torque: "
-            "the commanded u_k; saturation time = time with some |u_k,i| at the limit.", "",
-            "### Disturbance", "", DISTURBANCE_DEFINITIONS]
+    out += [
+        "",
+        "## Definitions",
+        "",
+        "Tracking: e_q = q_ref - q; e_p = |FK(q_ref) - FK(q)|; "
+        "RMS over every sample (and joint) in the window, max = largest magnitude. Torque: "
+        "the commanded u_k; saturation time = time with some |u_k,i| at the limit.",
+        "",
+        "### Disturbance",
+        "",
+        DISTURBANCE_DEFINITIONS,
+    ]
     if any("loop_timing" in runs[n] for n in order):
         out += ["### Loop timing", "", TIMING_DEFINITIONS]
     notes = [(n, note) for n in order for note in runs[n]["run"]["notes"]]
@@ -423,11 +502,13 @@ def format_markdown(result: dict[str, Any]) -> str:
         out += ["## Notes", ""] + [f"- {n}: {note}" for n, note in notes] + [""]
     if result.get("figures"):
         out += ["## Figures", ""]
-        captions = {"path": "Platform path, reference vs actual (3-D and projections)",
-                    "joints": "Joint tracking and tracking error",
-                    "cartesian_error": "Cartesian tracking error",
-                    "torques": "Commanded joint torques",
-                    "disturbance": "Injected and total disturbance against the estimate"}
+        captions = {
+            "path": "Platform path, reference vs actual (3-D and projections)",
+            "joints": "Joint tracking and tracking error",
+            "cartesian_error": "Cartesian tracking error",
+            "torques": "Commanded joint torques",
+            "disturbance": "Injected and total disturbance against the estimate",
+        }
         for name, file in result["figures"].items():
             out += [f"![{captions.get(name, name)}]({file})", ""]
     return "\n".join(out) + "\n"

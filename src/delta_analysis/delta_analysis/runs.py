@@ -41,24 +41,40 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
 
-from delta_sim.closed_loop import ClosedLoopResult
 from delta_analysis.errors import AnalysisError
+from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import DEFAULT_ROBOT_YAML, RobotParams, load_robot_params
 from delta_sim.plant_setup import JOINTS, build_plant
 
-__all__ = ["AnalysisError", "RunInfo", "Run", "LoopTiming", "JointTiming",
-           "DEFAULT_TORQUE_LIMIT_NM", "DEFAULT_SETTLE_S", "PLANT", "TRAJECTORY",
-           "controller_fqn", "find_params_dir", "load_params_dir", "resolve_info",
-           "entry_time_from_parameters", "run_from_closed_loop", "load_bag_run",
-           "loop_timing", "plant_log_timing"]
+__all__ = [
+    "AnalysisError",
+    "RunInfo",
+    "Run",
+    "LoopTiming",
+    "JointTiming",
+    "DEFAULT_TORQUE_LIMIT_NM",
+    "DEFAULT_SETTLE_S",
+    "PLANT",
+    "TRAJECTORY",
+    "controller_fqn",
+    "find_params_dir",
+    "load_params_dir",
+    "resolve_info",
+    "entry_time_from_parameters",
+    "run_from_closed_loop",
+    "load_bag_run",
+    "loop_timing",
+    "plant_log_timing",
+]
 
 PLANT = "/plant"
 TRAJECTORY = "/trajectory"
@@ -96,20 +112,20 @@ class RunInfo:
     """Context of a run; every ``*_source`` is a short phrase for the report."""
 
     label: str
-    source: str                          # "bag PATH" or "offline"
-    controller: str                      # ladrc | pid | unknown
-    mode: str                            # lockstep | realtime | offline | unknown
-    control_period_s: float              # h [s], > 0
-    robot: RobotParams                   # the true robot (payload included)
+    source: str  # "bag PATH" or "offline"
+    controller: str  # ladrc | pid | unknown
+    mode: str  # lockstep | realtime | offline | unknown
+    control_period_s: float  # h [s], > 0
+    robot: RobotParams  # the true robot (payload included)
     robot_source: str
-    torque_limit_nm: float               # limit for the saturation time [N m], > 0
+    torque_limit_nm: float  # limit for the saturation time [N m], > 0
     torque_limit_source: str
-    plant_torque_limit_nm: float         # the plant's clip [N m] (applied = clip(u))
-    b0: np.ndarray | None                # (3,) observer input gain [rad/s^2 per N m], or None
+    plant_torque_limit_nm: float  # the plant's clip [N m] (applied = clip(u))
+    b0: np.ndarray | None  # (3,) observer input gain [rad/s^2 per N m], or None
     b0_source: str
-    entry_time_s: float | None           # trajectory entry (blend) time [s], or None
+    entry_time_s: float | None  # trajectory entry (blend) time [s], or None
     entry_source: str
-    q_is_measured: bool                  # q is the sensor reading (bag) rather than the truth
+    q_is_measured: bool  # q is the sensor reading (bag) rather than the truth
     parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -122,11 +138,13 @@ class RunInfo:
         if self.b0 is not None:
             b0 = np.asarray(self.b0, dtype=float)
             if b0.shape != (3,) or not np.all(np.isfinite(b0) & (b0 > 0.0)):
-                raise AnalysisError(f"b0 must be 3 finite values > 0 rad/s^2 per N m, got "
-                                  f"{self.b0!r}")
+                raise AnalysisError(
+                    f"b0 must be 3 finite values > 0 rad/s^2 per N m, got {self.b0!r}"
+                )
             object.__setattr__(self, "b0", b0)
-        if self.entry_time_s is not None and not (math.isfinite(self.entry_time_s)
-                                                  and self.entry_time_s >= 0.0):
+        if self.entry_time_s is not None and not (
+            math.isfinite(self.entry_time_s) and self.entry_time_s >= 0.0
+        ):
             raise AnalysisError(f"entry_time_s must be >= 0 s, got {self.entry_time_s}")
 
     @property
@@ -173,8 +191,9 @@ def _default_trajectories_yaml() -> Path:
     return beside
 
 
-def entry_time_from_parameters(parameters: Mapping[str, Mapping[str, Any]]
-                               ) -> tuple[float | None, str]:
+def entry_time_from_parameters(
+    parameters: Mapping[str, Mapping[str, Any]],
+) -> tuple[float | None, str]:
     """(entry time [s] or None, where it came from) from the trajectory node's parameters.
 
     ``entry_time_s >= 0`` in the node's parameters wins; otherwise the entry of the named
@@ -209,13 +228,23 @@ def _per_joint(value: float | Sequence[float] | None, what: str) -> np.ndarray |
     return arr
 
 
-def resolve_info(label: str, source: str, parameters: Mapping[str, Mapping[str, Any]] | None,
-                 *, mode: str | None = None, controller: str | None = None,
-                 control_period_s: float | None = None, robot: RobotParams | None = None,
-                 robot_config: str | Path | None = None, payload_kg: float | None = None,
-                 torque_limit_nm: float | None = None, b0: float | Sequence[float] | None = None,
-                 entry_time_s: float | None = None, q_is_measured: bool = False,
-                 has_observer: bool | None = None) -> RunInfo:
+def resolve_info(
+    label: str,
+    source: str,
+    parameters: Mapping[str, Mapping[str, Any]] | None,
+    *,
+    mode: str | None = None,
+    controller: str | None = None,
+    control_period_s: float | None = None,
+    robot: RobotParams | None = None,
+    robot_config: str | Path | None = None,
+    payload_kg: float | None = None,
+    torque_limit_nm: float | None = None,
+    b0: float | Sequence[float] | None = None,
+    entry_time_s: float | None = None,
+    q_is_measured: bool = False,
+    has_observer: bool | None = None,
+) -> RunInfo:
     """A :class:`RunInfo` from node parameters (may be None or partial) and overrides.
 
     Precedence for each item: the explicit argument, then the parameters (/plant: robot file,
@@ -235,25 +264,35 @@ def resolve_info(label: str, source: str, parameters: Mapping[str, Mapping[str, 
         robot = load_robot_params(robot_config)
         if payload_kg is not None and payload_kg >= 0.0:
             robot = robot.with_payload(payload_kg)
-        robot_source = (f"{robot_config or DEFAULT_ROBOT_YAML}, payload "
-                        f"{robot.payload_mass_kg:g} kg"
-                        + ("" if plant_values is not None or robot_config is not None
-                           else " (no plant parameters)"))
+        robot_source = (
+            f"{robot_config or DEFAULT_ROBOT_YAML}, payload "
+            f"{robot.payload_mass_kg:g} kg"
+            + (
+                ""
+                if plant_values is not None or robot_config is not None
+                else " (no plant parameters)"
+            )
+        )
     else:
         values = dict(plant_values)
         if payload_kg is not None:
             values["payload_kg"] = payload_kg
         robot = build_plant(values).robot
-        robot_source = (f"plant parameters ({Path(values.get('robot_config') or DEFAULT_ROBOT_YAML).name}"
-                        f", payload {robot.payload_mass_kg:g} kg)")
+        robot_source = (
+            f"plant parameters ({Path(values.get('robot_config') or DEFAULT_ROBOT_YAML).name}"
+            f", payload {robot.payload_mass_kg:g} kg)"
+        )
     plant_limit = float(robot.torque_limit_nm)
 
     if torque_limit_nm is not None:
         limit, limit_source = float(torque_limit_nm), "given"
     elif plant_values is not None or have_controllers:
         limits = [plant_limit] if plant_values is not None else []
-        limits += [float(c["torque_limit_nm"]) for c in controllers
-                   if c is not None and "torque_limit_nm" in c]
+        limits += [
+            float(c["torque_limit_nm"])
+            for c in controllers
+            if c is not None and "torque_limit_nm" in c
+        ]
         limit = min(limits) if limits else plant_limit
         limit_source = "min of plant and controller limits (parameters)"
     elif robot_config is not None:
@@ -293,13 +332,24 @@ def resolve_info(label: str, source: str, parameters: Mapping[str, Mapping[str, 
             control_period_s = 1e-3
     if mode is None:
         mode = str(plant_values.get("mode", "lockstep")) if plant_values else "unknown"
-    return RunInfo(label=label, source=source, controller=controller, mode=mode,
-                   control_period_s=float(control_period_s), robot=robot,
-                   robot_source=robot_source, torque_limit_nm=limit,
-                   torque_limit_source=limit_source, plant_torque_limit_nm=plant_limit,
-                   b0=b0_arr, b0_source=b0_source, entry_time_s=entry,
-                   entry_source=entry_source, q_is_measured=q_is_measured,
-                   parameters=parameters)
+    return RunInfo(
+        label=label,
+        source=source,
+        controller=controller,
+        mode=mode,
+        control_period_s=float(control_period_s),
+        robot=robot,
+        robot_source=robot_source,
+        torque_limit_nm=limit,
+        torque_limit_source=limit_source,
+        plant_torque_limit_nm=plant_limit,
+        b0=b0_arr,
+        b0_source=b0_source,
+        entry_time_s=entry,
+        entry_source=entry_source,
+        q_is_measured=q_is_measured,
+        parameters=parameters,
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -309,16 +359,16 @@ def resolve_info(label: str, source: str, parameters: Mapping[str, Mapping[str, 
 class JointTiming:
     """One joint's effort stream against the state grid (see the module docstring)."""
 
-    messages: int                  # /jointN/effort_command messages in the bag
-    steps_without: int             # grid steps with no effort stamped t_k
-    repeated: int                  # messages beyond the first with the same stamp
-    unknown_stamps: int            # efforts whose stamp is no state stamp
+    messages: int  # /jointN/effort_command messages in the bag
+    steps_without: int  # grid steps with no effort stamped t_k
+    repeated: int  # messages beyond the first with the same stamp
+    unknown_stamps: int  # efforts whose stamp is no state stamp
     receive_delay_median_s: float  # median of log time - stamp [s] (NaN: clocks not comparable)
     receive_delay_max_s: float
-    fresh: int                     # steps whose applied torque is sat(u_k)
-    stale: int                     # ... an earlier command sat(u_j), j < k
-    unmatched: int                 # ... no command of the last max_age_steps steps
-    stale_age_mean_steps: float    # mean k - j over the stale steps (NaN if none)
+    fresh: int  # steps whose applied torque is sat(u_k)
+    stale: int  # ... an earlier command sat(u_j), j < k
+    unmatched: int  # ... no command of the last max_age_steps steps
+    stale_age_mean_steps: float  # mean k - j over the stale steps (NaN if none)
     stale_age_max_steps: int
 
     def to_dict(self) -> dict[str, Any]:
@@ -329,11 +379,11 @@ class JointTiming:
 class LoopTiming:
     """What the bag shows of the loop timing (the wall-clock command age is not recorded)."""
 
-    state_messages: int            # /joint_states messages
-    steps: int                     # distinct state stamps (grid rows)
-    repeated_states: int           # state messages beyond the first per stamp
-    stamp_gaps: int                # consecutive state stamps more than 1.5 h apart
-    max_stamp_gap_s: float         # largest interval between consecutive state stamps [s]
+    state_messages: int  # /joint_states messages
+    steps: int  # distinct state stamps (grid rows)
+    repeated_states: int  # state messages beyond the first per stamp
+    stamp_gaps: int  # consecutive state stamps more than 1.5 h apart
+    max_stamp_gap_s: float  # largest interval between consecutive state stamps [s]
     effort_messages_per_step: float  # all joints' efforts / (3 steps); 1 in a clean lockstep run
     joints: Mapping[str, JointTiming]
 
@@ -349,10 +399,14 @@ class LoopTiming:
         out["unmatched_steps"] = sum(j.unmatched for j in self.joints.values())
         out["steps_without_effort"] = sum(j.steps_without for j in self.joints.values())
         stale = [j for j in self.joints.values() if j.stale]
-        out["stale_age_mean_steps"] = (sum(j.stale_age_mean_steps * j.stale for j in stale)
-                                       / sum(j.stale for j in stale) if stale else math.nan)
-        out["stale_age_max_steps"] = (max(j.stale_age_max_steps for j in stale) if stale
-                                      else math.nan)
+        out["stale_age_mean_steps"] = (
+            sum(j.stale_age_mean_steps * j.stale for j in stale) / sum(j.stale for j in stale)
+            if stale
+            else math.nan
+        )
+        out["stale_age_max_steps"] = (
+            max(j.stale_age_max_steps for j in stale) if stale else math.nan
+        )
         out["joints"] = {name: j.to_dict() for name, j in self.joints.items()}
         return out
 
@@ -377,7 +431,7 @@ def plant_log_timing(bag_path: str | Path) -> dict[str, Any] | None:
             at = line.find(_PLANT_TIMING)
             if at >= 0:
                 try:
-                    found = json.loads(line[at + len(_PLANT_TIMING):])
+                    found = json.loads(line[at + len(_PLANT_TIMING) :])
                 except json.JSONDecodeError:
                     continue
         if isinstance(found, dict):
@@ -385,8 +439,9 @@ def plant_log_timing(bag_path: str | Path) -> dict[str, Any] | None:
     return None
 
 
-def _match_applied(applied: np.ndarray, command: np.ndarray, limit: float,
-                   max_age_steps: int) -> tuple[int, int, int, list[int]]:
+def _match_applied(
+    applied: np.ndarray, command: np.ndarray, limit: float, max_age_steps: int
+) -> tuple[int, int, int, list[int]]:
     """(fresh, stale, unmatched, ages) of one joint: applied[k+1] against sat(command[j<=k])."""
     sat = np.clip(command, -limit, limit)
     fresh = stale = unmatched = 0
@@ -394,7 +449,7 @@ def _match_applied(applied: np.ndarray, command: np.ndarray, limit: float,
     for k in range(len(applied) - 1):
         a = applied[k + 1]
         if not (math.isfinite(a) and math.isfinite(sat[k])):
-            continue                     # no applied torque or no command u_k in the bag
+            continue  # no applied torque or no command u_k in the bag
         if sat[k] == a:
             fresh += 1
             continue
@@ -408,10 +463,16 @@ def _match_applied(applied: np.ndarray, command: np.ndarray, limit: float,
     return fresh, stale, unmatched, ages
 
 
-def loop_timing(grid_ns: np.ndarray, state_count: int, period_s: float,
-                efforts: Mapping[str, tuple[np.ndarray, np.ndarray]], command: np.ndarray,
-                applied: np.ndarray, plant_limit_nm: float, max_age_steps: int = 1000
-                ) -> LoopTiming:
+def loop_timing(
+    grid_ns: np.ndarray,
+    state_count: int,
+    period_s: float,
+    efforts: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    command: np.ndarray,
+    applied: np.ndarray,
+    plant_limit_nm: float,
+    max_age_steps: int = 1000,
+) -> LoopTiming:
     """Loop timing from the stamps of a bag (module docstring).
 
     Parameters
@@ -441,22 +502,31 @@ def loop_timing(grid_ns: np.ndarray, state_count: int, period_s: float,
         delay = (logs[first] - stamps[first]) * 1e-9 if len(stamps) else np.zeros(0)
         # a sim-time recording has log times on the stamps' clock; a wall-clock one does not
         comparable = delay.size and np.median(np.abs(delay)) < 1e3
-        fresh, stale, unmatched, ages = _match_applied(applied[:, i], command[:, i],
-                                                       plant_limit_nm, max_age_steps)
+        fresh, stale, unmatched, ages = _match_applied(
+            applied[:, i], command[:, i], plant_limit_nm, max_age_steps
+        )
         per_joint[joint] = JointTiming(
-            messages=int(len(stamps)), steps_without=int(steps - np.count_nonzero(known)),
-            repeated=int(len(stamps) - len(unique)), unknown_stamps=int(np.count_nonzero(~known)),
+            messages=int(len(stamps)),
+            steps_without=int(steps - np.count_nonzero(known)),
+            repeated=int(len(stamps) - len(unique)),
+            unknown_stamps=int(np.count_nonzero(~known)),
             receive_delay_median_s=float(np.median(delay)) if comparable else math.nan,
             receive_delay_max_s=float(np.max(delay)) if comparable else math.nan,
-            fresh=fresh, stale=stale, unmatched=unmatched,
+            fresh=fresh,
+            stale=stale,
+            unmatched=unmatched,
             stale_age_mean_steps=float(np.mean(ages)) if ages else math.nan,
-            stale_age_max_steps=int(max(ages)) if ages else 0)
-    return LoopTiming(state_messages=int(state_count), steps=steps,
-                      repeated_states=int(state_count - steps),
-                      stamp_gaps=int(np.count_nonzero(gaps > 1.5 * period_s)),
-                      max_stamp_gap_s=float(gaps.max()) if gaps.size else 0.0,
-                      effort_messages_per_step=total / (3 * steps) if steps else math.nan,
-                      joints=per_joint)
+            stale_age_max_steps=int(max(ages)) if ages else 0,
+        )
+    return LoopTiming(
+        state_messages=int(state_count),
+        steps=steps,
+        repeated_states=int(state_count - steps),
+        stamp_gaps=int(np.count_nonzero(gaps > 1.5 * period_s)),
+        max_stamp_gap_s=float(gaps.max()) if gaps.size else 0.0,
+        effort_messages_per_step=total / (3 * steps) if steps else math.nan,
+        joints=per_joint,
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -479,18 +549,28 @@ class Run:
     estimate: np.ndarray
     timing: LoopTiming | None = None
     notes: tuple[str, ...] = ()
-    plant_log: Mapping[str, Any] | None = None   # realtime plant's own timing summary, if found
+    plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing summary, if found
 
     def __post_init__(self) -> None:
         n = len(self.t)
         if n < 2:
             raise AnalysisError(f"run '{self.info.label}': needs at least 2 samples, has {n}")
-        for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "command", "applied",
-                     "disturbance", "estimate"):
+        for name in (
+            "q",
+            "qd",
+            "q_ref",
+            "qd_ref",
+            "qdd_ref",
+            "command",
+            "applied",
+            "disturbance",
+            "estimate",
+        ):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (n, 3):
-                raise AnalysisError(f"run '{self.info.label}': {name} has shape {value.shape}, "
-                                    f"expected ({n}, 3)")
+                raise AnalysisError(
+                    f"run '{self.info.label}': {name} has shape {value.shape}, expected ({n}, 3)"
+                )
             object.__setattr__(self, name, value)
 
     @property
@@ -505,19 +585,23 @@ class Run:
     def has_disturbance(self) -> bool:
         return bool(np.any(np.isfinite(self.disturbance)))
 
-    def with_label(self, label: str) -> "Run":
+    def with_label(self, label: str) -> Run:
         return replace(self, info=replace(self.info, label=label))
 
     def platform(self) -> tuple[np.ndarray, np.ndarray]:
         """(p, p_ref): FK of q and of q_ref [m], (n, 3) each, NaN rows where FK fails."""
         from delta_analysis.metrics import forward_many
+
         kin = self.info.kinematics
         return forward_many(kin, self.q), forward_many(kin, self.q_ref)
 
 
-def run_from_closed_loop(result: ClosedLoopResult, label: str,
-                         parameters: Mapping[str, Mapping[str, Any]] | None = None,
-                         **overrides: Any) -> Run:
+def run_from_closed_loop(
+    result: ClosedLoopResult,
+    label: str,
+    parameters: Mapping[str, Mapping[str, Any]] | None = None,
+    **overrides: Any,
+) -> Run:
     """A :class:`Run` of an offline result (``delta_compose.run_offline``).
 
     Parameters
@@ -545,8 +629,11 @@ def run_from_closed_loop(result: ClosedLoopResult, label: str,
     info = resolve_info(label, "offline", parameters, has_observer=has_observer, **overrides)
     command = np.asarray(result.command, dtype=float)
     applied = np.zeros_like(command)
-    applied[1:] = np.clip(np.where(np.isfinite(command[:-1]), command[:-1], 0.0),
-                          -info.plant_torque_limit_nm, info.plant_torque_limit_nm)
+    applied[1:] = np.clip(
+        np.where(np.isfinite(command[:-1]), command[:-1], 0.0),
+        -info.plant_torque_limit_nm,
+        info.plant_torque_limit_nm,
+    )
     notes = []
     if has_observer and info.b0 is not None:
         estimate = result.observer[:, :, 2] / info.b0
@@ -554,10 +641,20 @@ def run_from_closed_loop(result: ClosedLoopResult, label: str,
         estimate = np.full_like(command, np.nan)
         if has_observer:
             notes.append("observer state recorded but b0 unknown: no disturbance estimate")
-    return Run(info=info, t=np.asarray(result.t, dtype=float), q=result.q, qd=result.qd,
-               q_ref=result.q_ref, qd_ref=result.qd_ref, qdd_ref=result.qdd_ref,
-               command=command, applied=applied, disturbance=result.disturbance,
-               estimate=estimate, notes=tuple(notes + [f"fault: {f}" for f in result.faults[:3]]))
+    return Run(
+        info=info,
+        t=np.asarray(result.t, dtype=float),
+        q=result.q,
+        qd=result.qd,
+        q_ref=result.q_ref,
+        qd_ref=result.qd_ref,
+        qdd_ref=result.qdd_ref,
+        command=command,
+        applied=applied,
+        disturbance=result.disturbance,
+        estimate=estimate,
+        notes=tuple(notes + [f"fault: {f}" for f in result.faults[:3]]),
+    )
 
 
 def _first_by_stamp(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -597,8 +694,12 @@ def _columns(names: Sequence[str], values: np.ndarray, wanted: Sequence[str]) ->
     return out
 
 
-def load_bag_run(path: str | Path, label: str | None = None,
-                 params_dir: str | Path | None = None, **overrides: Any) -> Run:
+def load_bag_run(
+    path: str | Path,
+    label: str | None = None,
+    params_dir: str | Path | None = None,
+    **overrides: Any,
+) -> Run:
     """Read a bag (directory or .mcap) into a :class:`Run` on its state grid.
 
     Parameters
@@ -630,8 +731,13 @@ def load_bag_run(path: str | Path, label: str | None = None,
     missing = [t for t in (STATE_TOPIC, REFERENCE_TOPIC) if t not in types]
     if missing:
         raise AnalysisError(f"bag {path} has no {', '.join(missing)} (topics: {sorted(types)})")
-    wanted = [STATE_TOPIC, REFERENCE_TOPIC, DISTURBANCE_TOPIC,
-              *(effort_topic(j) for j in JOINTS), *(eso_topic(j) for j in JOINTS)]
+    wanted = [
+        STATE_TOPIC,
+        REFERENCE_TOPIC,
+        DISTURBANCE_TOPIC,
+        *(effort_topic(j) for j in JOINTS),
+        *(eso_topic(j) for j in JOINTS),
+    ]
     try:
         data = read_bag(path, [t for t in wanted if t in types])
     except (BagError, OSError) as error:
@@ -647,12 +753,15 @@ def load_bag_run(path: str | Path, label: str | None = None,
     applied = _columns(names, state["effort"][first], JOINTS)
     ref = data[REFERENCE_TOPIC]
     ref_names = ref["joint_names"] if len(ref) else list(JOINTS)
-    q_ref, qd_ref, qdd_ref = (_on_grid(grid, ref["stamp_ns"],
-                                       _columns(ref_names, ref[key], JOINTS))
-                              for key in ("positions", "velocities", "accelerations"))
+    q_ref, qd_ref, qdd_ref = (
+        _on_grid(grid, ref["stamp_ns"], _columns(ref_names, ref[key], JOINTS))
+        for key in ("positions", "velocities", "accelerations")
+    )
     if DISTURBANCE_TOPIC in data and len(data[DISTURBANCE_TOPIC]):
         dist = data[DISTURBANCE_TOPIC]
-        disturbance = _on_grid(grid, dist["stamp_ns"], _columns(dist["name"], dist["effort"], JOINTS))
+        disturbance = _on_grid(
+            grid, dist["stamp_ns"], _columns(dist["name"], dist["effort"], JOINTS)
+        )
     else:
         disturbance = np.full((len(grid), 3), np.nan)
 
@@ -679,29 +788,56 @@ def load_bag_run(path: str | Path, label: str | None = None,
     parameters = load_params_dir(params_dir) if params_dir is not None else {}
     if not parameters:
         overrides.setdefault("control_period_s", h_stamps)
-    info = resolve_info(label, f"bag {path}", parameters, has_observer=has_observer,
-                        q_is_measured=True, **overrides)
+    info = resolve_info(
+        label, f"bag {path}", parameters, has_observer=has_observer, q_is_measured=True, **overrides
+    )
     notes = []
     if params_dir is None:
         notes.append("no parameter files found beside the bag: defaults used")
     else:
         notes.append(f"parameters from {params_dir}")
     if has_observer and info.b0 is None:
-        notes.append("observer estimate recorded but b0 unknown: no comparison with the true "
-                     "total disturbance (give b0, e.g. analyze --b0)")
+        notes.append(
+            "observer estimate recorded but b0 unknown: no comparison with the true "
+            "total disturbance (give b0, e.g. analyze --b0)"
+        )
     for i, joint in enumerate(JOINTS):
         missing_u = np.flatnonzero(~np.isfinite(command[:, i]))
         if missing_u.size == 1 and missing_u[0] == len(grid) - 1:
-            notes.append(f"{joint}: the final step's effort (computed after the plant's last "
-                         "step, never applied) is not in the bag")
+            notes.append(
+                f"{joint}: the final step's effort (computed after the plant's last "
+                "step, never applied) is not in the bag"
+            )
         elif missing_u.size:
-            notes.append(f"{joint}: {missing_u.size} step(s) without an effort command, first "
-                         f"at t = {t[missing_u[0]]:.4f} s")
+            notes.append(
+                f"{joint}: {missing_u.size} step(s) without an effort command, first "
+                f"at t = {t[missing_u[0]]:.4f} s"
+            )
     if not np.all(np.isfinite(q_ref).all(axis=1)):
         missing_ref = int(np.count_nonzero(~np.isfinite(q_ref).all(axis=1)))
         notes.append(f"{missing_ref} step(s) without a reference")
-    timing = loop_timing(grid, len(state), info.control_period_s, efforts, command, applied,
-                         info.plant_torque_limit_nm)
-    return Run(info=info, t=t, q=q, qd=qd, q_ref=q_ref, qd_ref=qd_ref, qdd_ref=qdd_ref,
-               command=command, applied=applied, disturbance=disturbance, estimate=estimate,
-               timing=timing, notes=tuple(notes), plant_log=plant_log_timing(path))
+    timing = loop_timing(
+        grid,
+        len(state),
+        info.control_period_s,
+        efforts,
+        command,
+        applied,
+        info.plant_torque_limit_nm,
+    )
+    return Run(
+        info=info,
+        t=t,
+        q=q,
+        qd=qd,
+        q_ref=q_ref,
+        qd_ref=qd_ref,
+        qdd_ref=qdd_ref,
+        command=command,
+        applied=applied,
+        disturbance=disturbance,
+        estimate=estimate,
+        timing=timing,
+        notes=tuple(notes),
+        plant_log=plant_log_timing(path),
+    )

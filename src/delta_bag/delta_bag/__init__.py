@@ -11,17 +11,45 @@ No rclpy here; the recorder and replay nodes are ``delta_bag.recorder_node`` and
 ``delta_bag.replay_node``.
 """
 
-from delta_bag.errors import (BagError, BagExistsError, BagFormatError,
-                                  DefinitionNotFoundError, QosError)
-from delta_bag.metadata import (BagMetadata, FileInformation, TopicInformation,
-                                    TopicMetadata, parse_metadata_yaml, read_metadata)
+from delta_bag.errors import (
+    BagError,
+    BagExistsError,
+    BagFormatError,
+    DefinitionNotFoundError,
+    QosError,
+)
+from delta_bag.metadata import (
+    BagMetadata,
+    FileInformation,
+    TopicInformation,
+    TopicMetadata,
+    parse_metadata_yaml,
+    read_metadata,
+)
 from delta_bag.qos import QosProfile
-from delta_bag.reader import (BagContents, RawMessage, TopicData, iter_messages, open_bag,
-                                  read_bag)
+from delta_bag.reader import BagContents, RawMessage, TopicData, iter_messages, open_bag, read_bag
 from delta_bag.reindex import reindex
 from delta_bag.writer import BagWriter
 
-__all__ = ["BagError", "BagExistsError", "BagFormatError", "DefinitionNotFoundError", "QosError",
-           "BagMetadata", "FileInformation", "TopicInformation", "TopicMetadata",
-           "parse_metadata_yaml", "read_metadata", "QosProfile", "BagContents", "RawMessage",
-           "TopicData", "iter_messages", "open_bag", "read_bag", "reindex", "BagWriter"]
+__all__ = [
+    "BagError",
+    "BagExistsError",
+    "BagFormatError",
+    "DefinitionNotFoundError",
+    "QosError",
+    "BagMetadata",
+    "FileInformation",
+    "TopicInformation",
+    "TopicMetadata",
+    "parse_metadata_yaml",
+    "read_metadata",
+    "QosProfile",
+    "BagContents",
+    "RawMessage",
+    "TopicData",
+    "iter_messages",
+    "open_bag",
+    "read_bag",
+    "reindex",
+    "BagWriter",
+]

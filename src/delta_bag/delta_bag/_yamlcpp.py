@@ -18,19 +18,51 @@ from typing import Any
 __all__ = ["dump", "quote"]
 
 _PLAIN = re.compile(r"^[A-Za-z0-9_/.][A-Za-z0-9_/.\-+]*$")
-_KEYWORDS = {"~", "null", "Null", "NULL", "true", "True", "TRUE", "false", "False", "FALSE",
-             "yes", "Yes", "YES", "no", "No", "NO", "on", "On", "ON", "off", "Off", "OFF",
-             "y", "Y", "n", "N"}
-_NUMBER = re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$|^0x[0-9a-fA-F]+$|"
-                     r"^0o[0-7]+$|^[-+]?\.(inf|Inf|INF)$|^\.(nan|NaN|NAN)$")
+_KEYWORDS = {
+    "~",
+    "null",
+    "Null",
+    "NULL",
+    "true",
+    "True",
+    "TRUE",
+    "false",
+    "False",
+    "FALSE",
+    "yes",
+    "Yes",
+    "YES",
+    "no",
+    "No",
+    "NO",
+    "on",
+    "On",
+    "ON",
+    "off",
+    "Off",
+    "OFF",
+    "y",
+    "Y",
+    "n",
+    "N",
+}
+_NUMBER = re.compile(
+    r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$|^0x[0-9a-fA-F]+$|"
+    r"^0o[0-7]+$|^[-+]?\.(inf|Inf|INF)$|^\.(nan|NaN|NAN)$"
+)
 
 
 def quote(text: str) -> str:
     """``text`` as a YAML scalar: plain if unambiguous, else double-quoted with escapes."""
     if text and _PLAIN.match(text) and text not in _KEYWORDS and not _NUMBER.match(text):
         return text
-    escaped = (text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-               .replace("\t", "\\t").replace("\r", "\\r"))
+    escaped = (
+        text.replace("\\", "\\\\")
+        .replace('"', '\\"')
+        .replace("\n", "\\n")
+        .replace("\t", "\\t")
+        .replace("\r", "\\r")
+    )
     return f'"{escaped}"'
 
 
@@ -71,7 +103,7 @@ def _lines(value: Any, indent: int) -> list[str]:
         for child in value:
             if _is_block(child):
                 inner = _lines(child, indent + 2)
-                out.append(f"{pad}- {inner[0][indent + 2:]}")
+                out.append(f"{pad}- {inner[0][indent + 2 :]}")
                 out.extend(inner[1:])
             elif isinstance(child, (dict, list)):
                 out.append(f"{pad}- {_flow_empty(child)}")

@@ -34,18 +34,30 @@ map without the top key as the ``serialized_metadata`` of its ``rosbag2`` metada
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from delta_bag import _yamlcpp
 from delta_bag.errors import BagFormatError
 from delta_bag.qos import QosProfile, parse_qos_profiles
 
-__all__ = ["METADATA_VERSION", "METADATA_FILENAME", "TOP_KEY", "UNSET_START_NS",
-           "TopicMetadata", "TopicInformation", "FileInformation", "BagMetadata",
-           "dump_metadata_yaml", "dump_serialized_metadata", "parse_metadata_yaml",
-           "read_metadata", "write_metadata"]
+__all__ = [
+    "METADATA_VERSION",
+    "METADATA_FILENAME",
+    "TOP_KEY",
+    "UNSET_START_NS",
+    "TopicMetadata",
+    "TopicInformation",
+    "FileInformation",
+    "BagMetadata",
+    "dump_metadata_yaml",
+    "dump_serialized_metadata",
+    "parse_metadata_yaml",
+    "read_metadata",
+    "write_metadata",
+]
 
 METADATA_VERSION = 9
 METADATA_FILENAME = "metadata.yaml"
@@ -62,35 +74,41 @@ def _check_count(value: Any, name: str) -> None:
 
 def _check_time(value: Any, name: str) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= _INT64_MAX:
-        raise BagFormatError(f"metadata field '{name}' must be an integer in [0, 2**63-1] ns, "
-                             f"got {value!r}")
+        raise BagFormatError(
+            f"metadata field '{name}' must be an integer in [0, 2**63-1] ns, got {value!r}"
+        )
 
 
 @dataclass(frozen=True)
 class TopicMetadata:
     """One topic as rosbag2 describes it."""
 
-    name: str                         # topic name, starts with '/'
-    type: str                         # pkg/msg/Type
+    name: str  # topic name, starts with '/'
+    type: str  # pkg/msg/Type
     serialization_format: str = "cdr"
     offered_qos_profiles: tuple[QosProfile, ...] = ()
-    type_description_hash: str = ""   # RIHS01_<64 hex>, or "" when unknown
+    type_description_hash: str = ""  # RIHS01_<64 hex>, or "" when unknown
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.startswith("/"):
             raise BagFormatError(f"topic_metadata 'name' must start with '/', got {self.name!r}")
         if not isinstance(self.type, str) or self.type.count("/") != 2:
-            raise BagFormatError(f"topic_metadata 'type' of {self.name} must be pkg/msg/Type, "
-                                 f"got {self.type!r}")
+            raise BagFormatError(
+                f"topic_metadata 'type' of {self.name} must be pkg/msg/Type, got {self.type!r}"
+            )
         if not isinstance(self.serialization_format, str) or not self.serialization_format:
-            raise BagFormatError(f"topic_metadata 'serialization_format' of {self.name} must be "
-                                 f"a non-empty string, got {self.serialization_format!r}")
+            raise BagFormatError(
+                f"topic_metadata 'serialization_format' of {self.name} must be "
+                f"a non-empty string, got {self.serialization_format!r}"
+            )
         if not all(isinstance(p, QosProfile) for p in self.offered_qos_profiles):
-            raise BagFormatError(f"topic_metadata 'offered_qos_profiles' of {self.name} must be "
-                                 "QosProfile objects")
+            raise BagFormatError(
+                f"topic_metadata 'offered_qos_profiles' of {self.name} must be QosProfile objects"
+            )
         if not isinstance(self.type_description_hash, str):
-            raise BagFormatError(f"topic_metadata 'type_description_hash' of {self.name} must "
-                                 "be a string")
+            raise BagFormatError(
+                f"topic_metadata 'type_description_hash' of {self.name} must be a string"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -113,8 +131,10 @@ class TopicInformation:
         _check_count(self.message_count, "message_count")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"topic_metadata": self.topic_metadata.to_dict(),
-                "message_count": self.message_count}
+        return {
+            "topic_metadata": self.topic_metadata.to_dict(),
+            "message_count": self.message_count,
+        }
 
 
 @dataclass(frozen=True)
@@ -122,8 +142,8 @@ class FileInformation:
     """One storage file of the bag (path relative to the bag directory)."""
 
     path: str
-    starting_time_ns: int = UNSET_START_NS   # first log time in the file [ns since epoch]
-    duration_ns: int = 0                     # last - first log time in the file [ns]
+    starting_time_ns: int = UNSET_START_NS  # first log time in the file [ns since epoch]
+    duration_ns: int = 0  # last - first log time in the file [ns]
     message_count: int = 0
 
     def __post_init__(self) -> None:
@@ -134,18 +154,20 @@ class FileInformation:
         _check_count(self.message_count, "files.message_count")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"path": self.path,
-                "starting_time": {"nanoseconds_since_epoch": self.starting_time_ns},
-                "duration": {"nanoseconds": self.duration_ns},
-                "message_count": self.message_count}
+        return {
+            "path": self.path,
+            "starting_time": {"nanoseconds_since_epoch": self.starting_time_ns},
+            "duration": {"nanoseconds": self.duration_ns},
+            "message_count": self.message_count,
+        }
 
 
 @dataclass(frozen=True)
 class BagMetadata:
     """Everything metadata.yaml (version 9) says about a bag."""
 
-    starting_time_ns: int = UNSET_START_NS   # first log time [ns since epoch]
-    duration_ns: int = 0                     # last - first log time [ns]
+    starting_time_ns: int = UNSET_START_NS  # first log time [ns since epoch]
+    duration_ns: int = 0  # last - first log time [ns]
     message_count: int = 0
     topics_with_message_count: tuple[TopicInformation, ...] = ()
     relative_file_paths: tuple[str, ...] = ()
@@ -158,20 +180,25 @@ class BagMetadata:
     version: int = METADATA_VERSION
 
     def __post_init__(self) -> None:
-        if isinstance(self.version, bool) or not isinstance(self.version, int) \
-                or not 1 <= self.version <= METADATA_VERSION:
-            raise BagFormatError(f"metadata 'version' must be an integer in "
-                                 f"[1, {METADATA_VERSION}], got {self.version!r}")
+        if (
+            isinstance(self.version, bool)
+            or not isinstance(self.version, int)
+            or not 1 <= self.version <= METADATA_VERSION
+        ):
+            raise BagFormatError(
+                f"metadata 'version' must be an integer in "
+                f"[1, {METADATA_VERSION}], got {self.version!r}"
+            )
         _check_time(self.starting_time_ns, "starting_time")
         _check_time(self.duration_ns, "duration")
         _check_count(self.message_count, "message_count")
-        for name in ("storage_identifier", "compression_format", "compression_mode",
-                     "ros_distro"):
+        for name in ("storage_identifier", "compression_format", "compression_mode", "ros_distro"):
             if not isinstance(getattr(self, name), str):
                 raise BagFormatError(f"metadata field '{name}' must be a string")
         if not all(isinstance(t, TopicInformation) for t in self.topics_with_message_count):
-            raise BagFormatError("metadata 'topics_with_message_count' must hold "
-                                 "TopicInformation objects")
+            raise BagFormatError(
+                "metadata 'topics_with_message_count' must hold TopicInformation objects"
+            )
         if not all(isinstance(f, FileInformation) for f in self.files):
             raise BagFormatError("metadata 'files' must hold FileInformation objects")
         if not all(isinstance(p, str) for p in self.relative_file_paths):
@@ -201,8 +228,10 @@ class BagMetadata:
         for info in self.topics_with_message_count:
             if info.topic_metadata.name == name:
                 return info
-        raise KeyError(f"topic {name!r} not in the bag; topics: "
-                       f"{[t.topic_metadata.name for t in self.topics_with_message_count]}")
+        raise KeyError(
+            f"topic {name!r} not in the bag; topics: "
+            f"{[t.topic_metadata.name for t in self.topics_with_message_count]}"
+        )
 
 
 def dump_serialized_metadata(metadata: BagMetadata) -> str:
@@ -252,8 +281,14 @@ def parse_metadata_yaml(text: str) -> BagMetadata:
     version = _get(root, "version", "")
     if isinstance(version, bool) or not isinstance(version, int) or version < 4:
         raise BagFormatError(f"metadata: unsupported version {version!r} (4..9 are read)")
-    for key in ("storage_identifier", "duration", "starting_time", "message_count",
-                "topics_with_message_count", "relative_file_paths"):
+    for key in (
+        "storage_identifier",
+        "duration",
+        "starting_time",
+        "message_count",
+        "topics_with_message_count",
+        "relative_file_paths",
+    ):
         _get(root, key, "")
     topics = []
     for index, entry in enumerate(_get(root, "topics_with_message_count", "") or []):
@@ -261,21 +296,29 @@ def parse_metadata_yaml(text: str) -> BagMetadata:
         meta = _get(entry, "topic_metadata", where)
         where += "topic_metadata."
         qos = meta.get("offered_qos_profiles", "") if isinstance(meta, Mapping) else ""
-        topics.append(TopicInformation(
-            topic_metadata=TopicMetadata(
-                name=_get(meta, "name", where),
-                type=_get(meta, "type", where),
-                serialization_format=_get(meta, "serialization_format", where),
-                offered_qos_profiles=tuple(parse_qos_profiles(qos)),
-                type_description_hash=meta.get("type_description_hash", "") or ""),
-            message_count=_get(entry, "message_count", where[:-len("topic_metadata.")])))
+        topics.append(
+            TopicInformation(
+                topic_metadata=TopicMetadata(
+                    name=_get(meta, "name", where),
+                    type=_get(meta, "type", where),
+                    serialization_format=_get(meta, "serialization_format", where),
+                    offered_qos_profiles=tuple(parse_qos_profiles(qos)),
+                    type_description_hash=meta.get("type_description_hash", "") or "",
+                ),
+                message_count=_get(entry, "message_count", where[: -len("topic_metadata.")]),
+            )
+        )
     files = []
     for index, entry in enumerate(root.get("files") or []):
         where = f"files[{index}]."
-        files.append(FileInformation(path=_get(entry, "path", where),
-                                     starting_time_ns=_ns(entry, "starting_time", where),
-                                     duration_ns=_ns(entry, "duration", where),
-                                     message_count=_get(entry, "message_count", where)))
+        files.append(
+            FileInformation(
+                path=_get(entry, "path", where),
+                starting_time_ns=_ns(entry, "starting_time", where),
+                duration_ns=_ns(entry, "duration", where),
+                message_count=_get(entry, "message_count", where),
+            )
+        )
     custom = root.get("custom_data") or {}
     return BagMetadata(
         version=version,
@@ -299,9 +342,11 @@ def read_metadata(bag_dir: str | Path) -> BagMetadata:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
-        raise BagFormatError(f"cannot read {path}: {error.strerror} (a bag whose recorder was "
-                             "killed has none: rebuild it with 'ros2 run delta_bag reindex "
-                             f"{bag_dir}')") from None
+        raise BagFormatError(
+            f"cannot read {path}: {error.strerror} (a bag whose recorder was "
+            "killed has none: rebuild it with 'ros2 run delta_bag reindex "
+            f"{bag_dir}')"
+        ) from None
     return parse_metadata_yaml(text)
 
 

@@ -7,7 +7,8 @@ does this module:
 
 - dependencies of a .msg text are the field types matched by
   ``(?:^|\\n)\\s*([a-zA-Z0-9_/]+)(?:\\[[^\\]]*\\])?\\s+`` that are not primitives; a name without
-  ``/`` belongs to the same package (``Marker`` in visualization_msgs -> ``visualization_msgs/Marker``);
+  ``/`` belongs to the same package (``Marker`` in visualization_msgs ->
+  ``visualization_msgs/Marker``);
 - they are taken in sorted order, depth first, each type once per definition;
 - the ``MSG:`` line names the dependency as the field wrote it (``std_msgs/Header``), and the
   text of ``pkg/Type`` is read from ``share/pkg/msg/Type.msg``;
@@ -31,14 +32,38 @@ from pathlib import Path
 
 from delta_bag.errors import DefinitionNotFoundError
 
-__all__ = ["SEPARATOR", "PRIMITIVE_TYPES", "search_prefixes", "split_type_name",
-           "find_interface_file", "parse_dependencies", "message_definition", "type_hash",
-           "split_definition"]
+__all__ = [
+    "SEPARATOR",
+    "PRIMITIVE_TYPES",
+    "search_prefixes",
+    "split_type_name",
+    "find_interface_file",
+    "parse_dependencies",
+    "message_definition",
+    "type_hash",
+    "split_definition",
+]
 
 SEPARATOR = "=" * 80
-PRIMITIVE_TYPES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8",
-                             "int16", "uint16", "int32", "uint32", "int64", "uint64", "string",
-                             "wstring"})
+PRIMITIVE_TYPES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    }
+)
 _FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_NAME = re.compile(rf"^({_NAME})/(?:({_NAME})/)?({_NAME})$")
@@ -59,14 +84,16 @@ def split_type_name(type_name: str) -> tuple[str, str, str]:
     """(package, namespace, name) of ``pkg/msg/Type`` or ``pkg/Type`` (namespace ``msg``)."""
     match = _TYPE_NAME.match(type_name)
     if match is None:
-        raise DefinitionNotFoundError(f"type name '{type_name}' is not of the form "
-                                      "pkg/msg/Type or pkg/Type")
+        raise DefinitionNotFoundError(
+            f"type name '{type_name}' is not of the form pkg/msg/Type or pkg/Type"
+        )
     package, namespace, name = match.groups()
     return package, namespace or "msg", name
 
 
-def find_interface_file(type_name: str, extension: str = ".msg",
-                        prefixes: list[Path] | None = None) -> Path:
+def find_interface_file(
+    type_name: str, extension: str = ".msg", prefixes: list[Path] | None = None
+) -> Path:
     """Path of ``share/pkg/<ns>/Type<extension>`` in the first prefix that has it."""
     package, namespace, name = split_type_name(type_name)
     searched = search_prefixes() if prefixes is None else prefixes
@@ -77,7 +104,8 @@ def find_interface_file(type_name: str, extension: str = ".msg",
     raise DefinitionNotFoundError(
         f"no {package}/{namespace}/{name}{extension} under any prefix "
         f"{[str(p) for p in searched]} (is the package installed and its prefix on "
-        "AMENT_PREFIX_PATH?)")
+        "AMENT_PREFIX_PATH?)"
+    )
 
 
 def parse_dependencies(text: str, package: str) -> list[str]:
@@ -122,8 +150,9 @@ def message_definition(type_name: str, prefixes: list[Path] | None = None) -> st
 
     def append(name: str, depth: int) -> str:
         if depth <= 0:
-            raise DefinitionNotFoundError(f"recursion limit resolving the definition of "
-                                          f"{type_name}")
+            raise DefinitionNotFoundError(
+                f"recursion limit resolving the definition of {type_name}"
+            )
         text = _read_text(name, key)
         package = split_type_name(name)[0]
         result = text
@@ -151,8 +180,9 @@ def type_hash(type_name: str, prefixes: list[Path] | None = None) -> str:
         if entry.get("type_name") == full:
             value = entry.get("hash_string", "")
             if not _HASH.match(value):
-                raise DefinitionNotFoundError(f"{path}: hash of {full} is not RIHS01_<64 hex>: "
-                                              f"{value!r}")
+                raise DefinitionNotFoundError(
+                    f"{path}: hash of {full} is not RIHS01_<64 hex>: {value!r}"
+                )
             return value
     raise DefinitionNotFoundError(f"{path}: no type hash for {full}")
 

@@ -7,11 +7,14 @@ durations as ``{sec, nsec}``::
 
     - history: keep_last          # system_default | keep_last | keep_all | unknown
       depth: 10
-      reliability: reliable       # system_default | reliable | best_effort | unknown | best_available
-      durability: volatile        # system_default | transient_local | volatile | unknown | best_available
+      reliability: reliable       # system_default | reliable | best_effort | unknown
+                                  #   | best_available
+      durability: volatile        # system_default | transient_local | volatile | unknown
+                                  #   | best_available
       deadline: {sec: 9223372036, nsec: 854775807}     # "infinite" = RMW_DURATION_INFINITE
       lifespan: {sec: 9223372036, nsec: 854775807}
-      liveliness: automatic       # system_default | automatic | manual_by_topic | unknown | best_available
+      liveliness: automatic       # system_default | automatic | manual_by_topic | unknown
+                                  #   | best_available
       liveliness_lease_duration: {sec: 9223372036, nsec: 854775807}
       avoid_ros_namespace_conventions: false
 
@@ -25,31 +28,61 @@ every publisher offers reliable, transient_local only if every publisher offers 
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from delta_bag import _yamlcpp
 from delta_bag.errors import QosError
 
-__all__ = ["INFINITE_NS", "HISTORY", "RELIABILITY", "DURABILITY", "LIVELINESS", "QosProfile",
-           "duration_to_dict", "duration_from_dict", "dump_qos_profiles", "parse_qos_profiles",
-           "adapt_request_to_offers"]
+__all__ = [
+    "INFINITE_NS",
+    "HISTORY",
+    "RELIABILITY",
+    "DURABILITY",
+    "LIVELINESS",
+    "QosProfile",
+    "duration_to_dict",
+    "duration_from_dict",
+    "dump_qos_profiles",
+    "parse_qos_profiles",
+    "adapt_request_to_offers",
+]
 
 INFINITE_NS = 2**63 - 1
 """RMW_DURATION_INFINITE in nanoseconds ({sec: 9223372036, nsec: 854775807})."""
 
 # Accepted names, and the rmw enum values that metadata versions <= 8 wrote instead.
 HISTORY = {"system_default": 0, "keep_last": 1, "keep_all": 2, "unknown": 3}
-RELIABILITY = {"system_default": 0, "reliable": 1, "best_effort": 2, "unknown": 3,
-               "best_available": 4}
-DURABILITY = {"system_default": 0, "transient_local": 1, "volatile": 2, "unknown": 3,
-              "best_available": 4}
-LIVELINESS = {"system_default": 0, "automatic": 1, "manual_by_node": 2, "manual_by_topic": 3,
-              "unknown": 4, "best_available": 5}
+RELIABILITY = {
+    "system_default": 0,
+    "reliable": 1,
+    "best_effort": 2,
+    "unknown": 3,
+    "best_available": 4,
+}
+DURABILITY = {
+    "system_default": 0,
+    "transient_local": 1,
+    "volatile": 2,
+    "unknown": 3,
+    "best_available": 4,
+}
+LIVELINESS = {
+    "system_default": 0,
+    "automatic": 1,
+    "manual_by_node": 2,
+    "manual_by_topic": 3,
+    "unknown": 4,
+    "best_available": 5,
+}
 
 # Durations that Foxy-era RMWs reported for "infinite"; rosbag2 maps them to INFINITE_NS.
-_FOXY_INFINITE = {(0x7FFFFFFF, 0xFFFFFFFF), (0x7FFFFFFF, 0x7FFFFFFF),
-                  (INFINITE_NS // 10**9, INFINITE_NS % 10**9)}
+_FOXY_INFINITE = {
+    (0x7FFFFFFF, 0xFFFFFFFF),
+    (0x7FFFFFFF, 0x7FFFFFFF),
+    (INFINITE_NS // 10**9, INFINITE_NS % 10**9),
+}
 
 
 def duration_to_dict(nanoseconds: int) -> dict[str, int]:
@@ -77,8 +110,9 @@ def _policy(value: Any, names: Mapping[str, int], field: str) -> str:
         for name, number in names.items():
             if number == value:
                 return name
-        raise QosError(f"QoS field '{field}' = {value} is not an rmw enum value "
-                       f"{sorted(names.values())}")
+        raise QosError(
+            f"QoS field '{field}' = {value} is not an rmw enum value {sorted(names.values())}"
+        )
     if isinstance(value, str) and value in names:
         return value
     raise QosError(f"QoS field '{field}' must be one of {sorted(names)}, got {value!r}")
@@ -88,36 +122,49 @@ def _policy(value: Any, names: Mapping[str, int], field: str) -> str:
 class QosProfile:
     """One offered (or requested) QoS profile, as rosbag2 records it."""
 
-    history: str = "keep_last"          # one of HISTORY
-    depth: int = 10                     # history depth [messages], 0 .. 2**32-1 (0 = unknown)
-    reliability: str = "reliable"       # one of RELIABILITY
-    durability: str = "volatile"        # one of DURABILITY
-    deadline_ns: int = INFINITE_NS      # [ns], 0 .. INFINITE_NS
-    lifespan_ns: int = INFINITE_NS      # [ns], 0 .. INFINITE_NS
-    liveliness: str = "automatic"       # one of LIVELINESS
-    liveliness_lease_duration_ns: int = INFINITE_NS   # [ns], 0 .. INFINITE_NS
+    history: str = "keep_last"  # one of HISTORY
+    depth: int = 10  # history depth [messages], 0 .. 2**32-1 (0 = unknown)
+    reliability: str = "reliable"  # one of RELIABILITY
+    durability: str = "volatile"  # one of DURABILITY
+    deadline_ns: int = INFINITE_NS  # [ns], 0 .. INFINITE_NS
+    lifespan_ns: int = INFINITE_NS  # [ns], 0 .. INFINITE_NS
+    liveliness: str = "automatic"  # one of LIVELINESS
+    liveliness_lease_duration_ns: int = INFINITE_NS  # [ns], 0 .. INFINITE_NS
     avoid_ros_namespace_conventions: bool = False
 
     def __post_init__(self) -> None:
-        for field, names in (("history", HISTORY), ("reliability", RELIABILITY),
-                             ("durability", DURABILITY), ("liveliness", LIVELINESS)):
+        for field, names in (
+            ("history", HISTORY),
+            ("reliability", RELIABILITY),
+            ("durability", DURABILITY),
+            ("liveliness", LIVELINESS),
+        ):
             value = getattr(self, field)
             if not isinstance(value, str) or value not in names:
-                raise QosError(f"QoS field '{field}' must be one of {sorted(names)}, "
-                               f"got {value!r}")
-        if isinstance(self.depth, bool) or not isinstance(self.depth, int) \
-                or not 0 <= self.depth <= 2**32 - 1:
-            raise QosError(f"QoS field 'depth' must be an integer in [0, 2**32-1], "
-                           f"got {self.depth!r}")
+                raise QosError(f"QoS field '{field}' must be one of {sorted(names)}, got {value!r}")
+        if (
+            isinstance(self.depth, bool)
+            or not isinstance(self.depth, int)
+            or not 0 <= self.depth <= 2**32 - 1
+        ):
+            raise QosError(
+                f"QoS field 'depth' must be an integer in [0, 2**32-1], got {self.depth!r}"
+            )
         for field in ("deadline_ns", "lifespan_ns", "liveliness_lease_duration_ns"):
             value = getattr(self, field)
-            if isinstance(value, bool) or not isinstance(value, int) \
-                    or not 0 <= value <= INFINITE_NS:
-                raise QosError(f"QoS field '{field}' must be an integer in [0, 2**63-1] ns, "
-                               f"got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int)
+                or not 0 <= value <= INFINITE_NS
+            ):
+                raise QosError(
+                    f"QoS field '{field}' must be an integer in [0, 2**63-1] ns, got {value!r}"
+                )
         if not isinstance(self.avoid_ros_namespace_conventions, bool):
-            raise QosError("QoS field 'avoid_ros_namespace_conventions' must be a bool, got "
-                           f"{self.avoid_ros_namespace_conventions!r}")
+            raise QosError(
+                "QoS field 'avoid_ros_namespace_conventions' must be a bool, got "
+                f"{self.avoid_ros_namespace_conventions!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """The version-9 map, keys in rosbag2's order (qos.cpp ``encode``)."""
@@ -134,12 +181,21 @@ class QosProfile:
         }
 
     @classmethod
-    def from_dict(cls, value: Mapping[str, Any]) -> "QosProfile":
+    def from_dict(cls, value: Mapping[str, Any]) -> QosProfile:
         """Read a version-9 map (string policies) or an older one (rmw enum integers)."""
         if not isinstance(value, Mapping):
             raise QosError(f"a QoS profile must be a map, got {value!r}")
-        known = {"history", "depth", "reliability", "durability", "deadline", "lifespan",
-                 "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"}
+        known = {
+            "history",
+            "depth",
+            "reliability",
+            "durability",
+            "deadline",
+            "lifespan",
+            "liveliness",
+            "liveliness_lease_duration",
+            "avoid_ros_namespace_conventions",
+        }
         missing = sorted(known - set(value))
         if missing:
             raise QosError(f"QoS profile lacks field(s) {missing}")
@@ -159,8 +215,9 @@ class QosProfile:
             deadline_ns=duration_from_dict(value["deadline"], "deadline"),
             lifespan_ns=duration_from_dict(value["lifespan"], "lifespan"),
             liveliness=_policy(value["liveliness"], LIVELINESS, "liveliness"),
-            liveliness_lease_duration_ns=duration_from_dict(value["liveliness_lease_duration"],
-                                                            "liveliness_lease_duration"),
+            liveliness_lease_duration_ns=duration_from_dict(
+                value["liveliness_lease_duration"], "liveliness_lease_duration"
+            ),
             avoid_ros_namespace_conventions=avoid,
         )
 
@@ -200,8 +257,8 @@ def adapt_request_to_offers(offers: Sequence[QosProfile]) -> tuple[str, str]:
     """
     if not offers:
         return "reliable", "volatile"
-    reliability = "reliable" if all(o.reliability == "reliable" for o in offers) \
-        else "best_effort"
-    durability = "transient_local" if all(o.durability == "transient_local" for o in offers) \
-        else "volatile"
+    reliability = "reliable" if all(o.reliability == "reliable" for o in offers) else "best_effort"
+    durability = (
+        "transient_local" if all(o.durability == "transient_local" for o in offers) else "volatile"
+    )
     return reliability, durability

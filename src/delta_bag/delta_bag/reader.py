@@ -32,9 +32,10 @@ import os
 import re
 import struct
 import zlib
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -43,13 +44,30 @@ from mcap.records import Channel, Chunk, Header, McapRecord, Message, Metadata, 
 from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
 
 from delta_bag.errors import BagError, BagFormatError
-from delta_bag.metadata import (METADATA_FILENAME, UNSET_START_NS, BagMetadata,
-                                    FileInformation, TopicInformation, TopicMetadata,
-                                    parse_metadata_yaml)
+from delta_bag.metadata import (
+    METADATA_FILENAME,
+    UNSET_START_NS,
+    BagMetadata,
+    FileInformation,
+    TopicInformation,
+    TopicMetadata,
+    parse_metadata_yaml,
+)
 from delta_bag.qos import parse_qos_profiles
 
-__all__ = ["McapScan", "ScannedBag", "RawMessage", "TopicData", "BagContents", "scan_bag",
-           "open_bag", "iter_messages", "read_bag", "bag_mcap_files", "ordered_mcap_files"]
+__all__ = [
+    "McapScan",
+    "ScannedBag",
+    "RawMessage",
+    "TopicData",
+    "BagContents",
+    "scan_bag",
+    "open_bag",
+    "iter_messages",
+    "read_bag",
+    "bag_mcap_files",
+    "ordered_mcap_files",
+]
 
 _MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _OPCODE_FOOTER = 0x02
@@ -88,21 +106,26 @@ class McapScan:
             while True:
                 prefix = stream.read(9)
                 if len(prefix) < 9:
-                    self.problem = (f"file ends at byte {offset} without a footer (its writer "
-                                    "did not close it)" if not prefix else
-                                    f"file ends inside a record header at byte {offset}")
+                    self.problem = (
+                        f"file ends at byte {offset} without a footer (its writer did not close it)"
+                        if not prefix
+                        else f"file ends inside a record header at byte {offset}"
+                    )
                     return
                 opcode, length = struct.unpack("<BQ", prefix)
                 if offset + 9 + length > size:
-                    self.problem = (f"record (opcode 0x{opcode:02x}) at byte {offset} needs "
-                                    f"{length} bytes, the file ends {size - offset - 9} bytes on")
+                    self.problem = (
+                        f"record (opcode 0x{opcode:02x}) at byte {offset} needs "
+                        f"{length} bytes, the file ends {size - offset - 9} bytes on"
+                    )
                     return
                 body = stream.read(length)
                 try:
                     records = self._parse(opcode, prefix + body)
                 except (McapError, struct.error, ValueError, zlib.error) as error:
-                    self.problem = f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: " \
-                                   f"{error}"
+                    self.problem = (
+                        f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: {error}"
+                    )
                     return
                 offset += 9 + length
                 self.valid_end = offset
@@ -114,8 +137,9 @@ class McapScan:
                     return
 
     def _parse(self, opcode: int, raw: bytes) -> list[McapRecord]:
-        reader = StreamReader(io.BytesIO(raw), skip_magic=True, emit_chunks=True,
-                              validate_crcs=True)
+        reader = StreamReader(
+            io.BytesIO(raw), skip_magic=True, emit_chunks=True, validate_crcs=True
+        )
         record = next(iter(reader.records), None)
         if record is None:
             return []
@@ -145,11 +169,11 @@ class RawMessage:
 class BagContents:
     """What a bag holds: its metadata and, per topic, its schema."""
 
-    path: Path                         # the bag directory, or the bare .mcap file
+    path: Path  # the bag directory, or the bare .mcap file
     mcap_files: tuple[Path, ...]
-    metadata: BagMetadata              # from metadata.yaml, else rebuilt from the MCAP files
-    schemas: Mapping[str, Schema]      # topic -> schema
-    complete: bool                     # every file has its footer (no truncation)
+    metadata: BagMetadata  # from metadata.yaml, else rebuilt from the MCAP files
+    schemas: Mapping[str, Schema]  # topic -> schema
+    complete: bool  # every file has its footer (no truncation)
 
     @property
     def topics(self) -> list[TopicMetadata]:
@@ -170,8 +194,7 @@ def bag_mcap_files(path: str | Path) -> tuple[Path | None, list[Path]]:
     if meta_path.is_file():
         metadata = parse_metadata_yaml(meta_path.read_text(encoding="utf-8"))
         if metadata.storage_identifier != "mcap":
-            raise BagFormatError(f"{path}: storage '{metadata.storage_identifier}' is not "
-                                 "mcap")
+            raise BagFormatError(f"{path}: storage '{metadata.storage_identifier}' is not mcap")
         files = [path / Path(p).name for p in metadata.relative_file_paths]
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
@@ -185,9 +208,10 @@ def bag_mcap_files(path: str | Path) -> tuple[Path | None, list[Path]]:
 
 def ordered_mcap_files(directory: Path) -> list[Path]:
     """The ``*.mcap`` files of a directory in rosbag2's split order (NAME_0, NAME_1, ...)."""
-    return sorted(Path(directory).glob("*.mcap"),
-                  key=lambda p: (int(m.group(1)) if (m := _INDEX.search(p.name)) else -1,
-                                 p.name))
+    return sorted(
+        Path(directory).glob("*.mcap"),
+        key=lambda p: (int(m.group(1)) if (m := _INDEX.search(p.name)) else -1, p.name),
+    )
 
 
 def _has_footer(path: Path) -> bool:
@@ -202,14 +226,18 @@ def _has_footer(path: Path) -> bool:
 
 def _topic_metadata(channel: Channel, schema: Schema | None) -> TopicMetadata:
     qos = channel.metadata.get("offered_qos_profiles", "")
-    return TopicMetadata(name=channel.topic, type=schema.name if schema else "unknown/msg/Unknown",
-                         serialization_format=channel.message_encoding,
-                         offered_qos_profiles=tuple(parse_qos_profiles(qos)),
-                         type_description_hash=channel.metadata.get("topic_type_hash", ""))
+    return TopicMetadata(
+        name=channel.topic,
+        type=schema.name if schema else "unknown/msg/Unknown",
+        serialization_format=channel.message_encoding,
+        offered_qos_profiles=tuple(parse_qos_profiles(qos)),
+        type_description_hash=channel.metadata.get("topic_type_hash", ""),
+    )
 
 
-def _file_messages(path: Path, complete: bool, topics: set[str] | None
-                   ) -> Iterator[tuple[Channel, Message]]:
+def _file_messages(
+    path: Path, complete: bool, topics: set[str] | None
+) -> Iterator[tuple[Channel, Message]]:
     """(channel, message) of one file: log-time order if indexed, else file order."""
     if complete:
         with open(path, "rb") as stream:
@@ -217,7 +245,8 @@ def _file_messages(path: Path, complete: bool, topics: set[str] | None
             summary = reader.get_summary()
             if summary is not None:
                 for _schema, channel, message in reader.iter_messages(
-                        topics=None if topics is None else sorted(topics), log_time_order=True):
+                    topics=None if topics is None else sorted(topics), log_time_order=True
+                ):
                     yield channel, message
                 return
     schemas: dict[int, Schema] = {}
@@ -242,9 +271,9 @@ def _file_messages(path: Path, complete: bool, topics: set[str] | None
 class ScannedBag:
     """What a record-level scan of a bag's files found (see :func:`scan_bag`)."""
 
-    metadata: BagMetadata                 # rebuilt from the complete records
-    schemas: Mapping[str, Schema]         # topic -> schema
-    scans: tuple[McapScan, ...]           # one per file, after the scan
+    metadata: BagMetadata  # rebuilt from the complete records
+    schemas: Mapping[str, Schema]  # topic -> schema
+    scans: tuple[McapScan, ...]  # one per file, after the scan
 
 
 def scan_bag(files: Sequence[Path]) -> ScannedBag:
@@ -295,19 +324,29 @@ def scan_bag(files: Sequence[Path]) -> ScannedBag:
                     except BagFormatError:
                         continue
                     custom, distro = previous.custom_data, previous.ros_distro
-        file_infos.append(FileInformation(path=path.name, starting_time_ns=first,
-                                          duration_ns=last - first if n else 0,
-                                          message_count=n))
+        file_infos.append(
+            FileInformation(
+                path=path.name,
+                starting_time_ns=first,
+                duration_ns=last - first if n else 0,
+                message_count=n,
+            )
+        )
         if n:
             first_all, last_all = min(first_all, first), max(last_all, last)
         total += n
     metadata = BagMetadata(
-        starting_time_ns=first_all, duration_ns=last_all - first_all if total else 0,
+        starting_time_ns=first_all,
+        duration_ns=last_all - first_all if total else 0,
         message_count=total,
-        topics_with_message_count=tuple(TopicInformation(meta, counts[name])
-                                        for name, meta in topics.items()),
-        relative_file_paths=tuple(p.name for p in files), files=tuple(file_infos),
-        custom_data=dict(custom), ros_distro=distro or "jazzy")
+        topics_with_message_count=tuple(
+            TopicInformation(meta, counts[name]) for name, meta in topics.items()
+        ),
+        relative_file_paths=tuple(p.name for p in files),
+        files=tuple(file_infos),
+        custom_data=dict(custom),
+        ros_distro=distro or "jazzy",
+    )
     return ScannedBag(metadata=metadata, schemas=schemas_by_topic, scans=tuple(scans))
 
 
@@ -338,8 +377,13 @@ def open_bag(path: str | Path) -> BagContents:
                 schema = summary.schemas.get(channel.schema_id)
                 if schema is not None:
                     schemas.setdefault(channel.topic, schema)
-    return BagContents(path=Path(path), mcap_files=tuple(files), metadata=metadata,
-                       schemas=schemas, complete=complete)
+    return BagContents(
+        path=Path(path),
+        mcap_files=tuple(files),
+        metadata=metadata,
+        schemas=schemas,
+        complete=complete,
+    )
 
 
 def iter_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
@@ -360,8 +404,8 @@ class TopicData:
 
     name: str
     type: str
-    log_time_ns: np.ndarray          # (N,) int64, receive time
-    publish_time_ns: np.ndarray      # (N,) int64
+    log_time_ns: np.ndarray  # (N,) int64, receive time
+    publish_time_ns: np.ndarray  # (N,) int64
     fields: Mapping[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -375,8 +419,9 @@ class TopicData:
         try:
             return self.fields[key]
         except KeyError:
-            raise KeyError(f"{self.name} ({self.type}) has no field {key!r}; fields: "
-                           f"{sorted(self.keys())}") from None
+            raise KeyError(
+                f"{self.name} ({self.type}) has no field {key!r}; fields: {sorted(self.keys())}"
+            ) from None
 
     def __contains__(self, key: object) -> bool:
         return key in ("log_time_ns", "publish_time_ns") or key in self.fields
@@ -391,7 +436,7 @@ def _rows(rows: Sequence[Sequence[float]]) -> np.ndarray:
     out = np.full((len(rows), width), np.nan)
     for i, row in enumerate(rows):
         if len(row):
-            out[i, :len(row)] = row
+            out[i, : len(row)] = row
     return out
 
 
@@ -403,11 +448,15 @@ def _stamps(msgs: Sequence[Any], attr: str = "header") -> dict[str, np.ndarray]:
 
 def _joint_state(msgs: Sequence[Any]) -> dict[str, Any]:
     names = [list(m.name) for m in msgs]
-    return {**_stamps(msgs), "frame_id": msgs[0].header.frame_id if msgs else "",
-            "name": names[0] if names else [], "names": names,
-            "position": _rows([m.position for m in msgs]),
-            "velocity": _rows([m.velocity for m in msgs]),
-            "effort": _rows([m.effort for m in msgs])}
+    return {
+        **_stamps(msgs),
+        "frame_id": msgs[0].header.frame_id if msgs else "",
+        "name": names[0] if names else [],
+        "names": names,
+        "position": _rows([m.position for m in msgs]),
+        "velocity": _rows([m.velocity for m in msgs]),
+        "effort": _rows([m.effort for m in msgs]),
+    }
 
 
 def _joint_trajectory(msgs: Sequence[Any]) -> dict[str, Any]:
@@ -416,18 +465,32 @@ def _joint_trajectory(msgs: Sequence[Any]) -> dict[str, Any]:
     def column(name: str) -> np.ndarray:
         return _rows([getattr(p, name) if p is not None else [] for p in first])
 
-    return {**_stamps(msgs), "joint_names": list(msgs[0].joint_names) if msgs else [],
-            "positions": column("positions"), "velocities": column("velocities"),
-            "accelerations": column("accelerations"), "effort": column("effort"),
-            "time_from_start_s": np.array(
-                [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 if p is not None
-                 else np.nan for p in first], dtype=float)}
+    return {
+        **_stamps(msgs),
+        "joint_names": list(msgs[0].joint_names) if msgs else [],
+        "positions": column("positions"),
+        "velocities": column("velocities"),
+        "accelerations": column("accelerations"),
+        "effort": column("effort"),
+        "time_from_start_s": np.array(
+            [
+                p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
+                if p is not None
+                else np.nan
+                for p in first
+            ],
+            dtype=float,
+        ),
+    }
 
 
 def _point_stamped(msgs: Sequence[Any]) -> dict[str, Any]:
     point = np.array([[m.point.x, m.point.y, m.point.z] for m in msgs], dtype=float)
-    return {**_stamps(msgs), "point": point.reshape(len(msgs), 3),
-            "frame_id": msgs[0].header.frame_id if msgs else ""}
+    return {
+        **_stamps(msgs),
+        "point": point.reshape(len(msgs), 3),
+        "frame_id": msgs[0].header.frame_id if msgs else "",
+    }
 
 
 def _clock(msgs: Sequence[Any]) -> dict[str, Any]:
@@ -436,8 +499,10 @@ def _clock(msgs: Sequence[Any]) -> dict[str, Any]:
 
 
 def _marker_array(msgs: Sequence[Any]) -> dict[str, Any]:
-    return {"marker_count": np.array([len(m.markers) for m in msgs], dtype=np.int64),
-            "messages": list(msgs)}
+    return {
+        "marker_count": np.array([len(m.markers) for m in msgs], dtype=np.int64),
+        "messages": list(msgs),
+    }
 
 
 def _generic(msgs: Sequence[Any]) -> dict[str, Any]:
@@ -503,8 +568,11 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str,
     for topic in selected:
         msgs = decoded[topic]
         extractor = EXTRACTORS.get(types[topic], _generic)
-        result[topic] = TopicData(name=topic, type=types[topic],
-                                  log_time_ns=np.array(log_times[topic], dtype=np.int64),
-                                  publish_time_ns=np.array(pub_times[topic], dtype=np.int64),
-                                  fields=extractor(msgs))
+        result[topic] = TopicData(
+            name=topic,
+            type=types[topic],
+            log_time_ns=np.array(log_times[topic], dtype=np.int64),
+            publish_time_ns=np.array(pub_times[topic], dtype=np.int64),
+            fields=extractor(msgs),
+        )
     return result

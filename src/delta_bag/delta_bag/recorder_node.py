@@ -75,16 +75,32 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 WAIT_TIMEOUT_NS = 100_000_000
 
 RECORDER_PARAMETERS = (
-    ParamSpec("output", "", "bag directory to create (must not exist); empty: "
-              "rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
-    ParamSpec("topics", list(PROJECT_TOPICS), "topics to record (names after remapping); a name "
-              "outside the project's table gets its type from the graph"),
-    ParamSpec("queue_depth", 10000, "subscription history depth per topic [messages]", 1,
-              1000000),
-    ParamSpec("storage_preset_profile", "none", "chunk compression, as ros2 bag record's "
-              "--storage-preset-profile", choices=("none", "zstd_fast")),
-    ParamSpec("discovery_period_s", 0.1, "period of the graph poll for publishers [s] (wall "
-              "clock)", 0.01, 10.0),
+    ParamSpec(
+        "output",
+        "",
+        "bag directory to create (must not exist); empty: "
+        "rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory",
+    ),
+    ParamSpec(
+        "topics",
+        list(PROJECT_TOPICS),
+        "topics to record (names after remapping); a name "
+        "outside the project's table gets its type from the graph",
+    ),
+    ParamSpec("queue_depth", 10000, "subscription history depth per topic [messages]", 1, 1000000),
+    ParamSpec(
+        "storage_preset_profile",
+        "none",
+        "chunk compression, as ros2 bag record's --storage-preset-profile",
+        choices=("none", "zstd_fast"),
+    ),
+    ParamSpec(
+        "discovery_period_s",
+        0.1,
+        "period of the graph poll for publishers [s] (wall clock)",
+        0.01,
+        10.0,
+    ),
 )
 
 _TIME_LE = struct.Struct("<iI")
@@ -98,17 +114,21 @@ def default_output_name(now: datetime | None = None) -> str:
 
 def qos_from_rclpy(profile: QoSProfile) -> QosProfile:
     """The bag form of an rclpy QoS profile (as the graph reports a publisher's offer)."""
+
     def ns(duration: Any) -> int:
         return max(0, min(int(duration.nanoseconds), INFINITE_NS))
 
-    return QosProfile(history=profile.history.name.lower(), depth=int(profile.depth),
-                      reliability=profile.reliability.name.lower(),
-                      durability=profile.durability.name.lower(),
-                      deadline_ns=ns(profile.deadline), lifespan_ns=ns(profile.lifespan),
-                      liveliness=profile.liveliness.name.lower(),
-                      liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
-                      avoid_ros_namespace_conventions=bool(
-                          profile.avoid_ros_namespace_conventions))
+    return QosProfile(
+        history=profile.history.name.lower(),
+        depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(),
+        deadline_ns=ns(profile.deadline),
+        lifespan_ns=ns(profile.lifespan),
+        liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def import_message_type(type_name: str) -> type:
@@ -117,8 +137,10 @@ def import_message_type(type_name: str) -> type:
     try:
         return getattr(importlib.import_module(f"{package}.{namespace}"), name)
     except (ImportError, AttributeError):
-        raise BagError(f"message type {type_name} is not installed (no Python module "
-                       f"{package}.{namespace}.{name})") from None
+        raise BagError(
+            f"message type {type_name} is not installed (no Python module "
+            f"{package}.{namespace}.{name})"
+        ) from None
 
 
 def clock_ns_from_cdr(data: bytes) -> int | None:
@@ -136,7 +158,7 @@ class _Slot:
 
     name: str
     type_name: str | None
-    recorded: bool = True          # False: only /clock for sim time, not written
+    recorded: bool = True  # False: only /clock for sim time, not written
     msg_class: Any = None
     subscription: Any = None
     reliability: str = "reliable"
@@ -160,11 +182,12 @@ class RecorderNode(Node):
         self.discovery_period_s = float(values["discovery_period_s"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         compression = "zstd" if values["storage_preset_profile"] == "zstd_fast" else "none"
-        self.slots: dict[str, _Slot] = {name: _Slot(name, PROJECT_TOPICS.get(name))
-                                        for name in topics}
+        self.slots: dict[str, _Slot] = {
+            name: _Slot(name, PROJECT_TOPICS.get(name)) for name in topics
+        }
         if self.use_sim_time and CLOCK_TOPIC not in self.slots:
             self.slots[CLOCK_TOPIC] = _Slot(CLOCK_TOPIC, CLOCK_TYPE, recorded=False)
-        if CLOCK_TOPIC in self.slots:   # taken first in every cycle (sim-time log times)
+        if CLOCK_TOPIC in self.slots:  # taken first in every cycle (sim-time log times)
             self.slots = {CLOCK_TOPIC: self.slots.pop(CLOCK_TOPIC), **self.slots}
             if self.slots[CLOCK_TOPIC].type_name is None:
                 self.slots[CLOCK_TOPIC].type_name = CLOCK_TYPE
@@ -176,21 +199,28 @@ class RecorderNode(Node):
                 self._subscribe(slot)
         self.get_logger().info(
             f"recording {sum(s.recorded for s in self.slots.values())} topics to {self.output} "
-            f"(log time: {'/clock' if self.use_sim_time else 'wall clock'})")
+            f"(log time: {'/clock' if self.use_sim_time else 'wall clock'})"
+        )
 
     # -- subscriptions ---------------------------------------------------------------------
     def _subscribe(self, slot: _Slot) -> None:
         assert slot.type_name is not None
         slot.msg_class = import_message_type(slot.type_name)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.queue_depth,
-                         reliability=ReliabilityPolicy.RELIABLE if slot.reliability == "reliable"
-                         else ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL
-                         if slot.durability == "transient_local" else DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE
+            if slot.reliability == "reliable"
+            else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL
+            if slot.durability == "transient_local"
+            else DurabilityPolicy.VOLATILE,
+        )
         old = slot.subscription
         # The callback is never called: record() takes the messages itself.
-        slot.subscription = self.create_subscription(slot.msg_class, slot.name, _never, qos,
-                                                     raw=True)
+        slot.subscription = self.create_subscription(
+            slot.msg_class, slot.name, _never, qos, raw=True
+        )
         if old is not None:
             self.destroy_subscription(old)
 
@@ -248,14 +278,20 @@ class RecorderNode(Node):
                 if any(not s.registered for s in self.slots.values()):
                     self._discover()
                 next_discovery = now + self.discovery_period_s
-            current = [(s, s.subscription.handle, s.msg_class) for s in self.slots.values()
-                       if s.subscription is not None]
-            if not current:                  # nothing to wait on yet (types from the graph)
+            current = [
+                (s, s.subscription.handle, s.msg_class)
+                for s in self.slots.values()
+                if s.subscription is not None
+            ]
+            if not current:  # nothing to wait on yet (types from the graph)
                 handles = []
                 time.sleep(WAIT_TIMEOUT_NS / 1e9)
                 continue
-            if wait_set is None or len(current) != len(handles) or any(
-                    a[1] is not b[1] for a, b in zip(current, handles)):
+            if (
+                wait_set is None
+                or len(current) != len(handles)
+                or any(a[1] is not b[1] for a, b in zip(current, handles))
+            ):
                 handles = current
                 wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
             wait_set.clear_entities()
@@ -297,13 +333,17 @@ class RecorderNode(Node):
         if self.bag.closed:
             return
         metadata = self.bag.close()
-        counts = ", ".join(f"{t.topic_metadata.name}: {t.message_count}"
-                           for t in metadata.topics_with_message_count)
-        print(f"[recorder] closed bag {self.output}: {metadata.message_count} messages "
-              f"({counts})", flush=True)
+        counts = ", ".join(
+            f"{t.topic_metadata.name}: {t.message_count}"
+            for t in metadata.topics_with_message_count
+        )
+        print(
+            f"[recorder] closed bag {self.output}: {metadata.message_count} messages ({counts})",
+            flush=True,
+        )
 
 
-def _never(_message: Any) -> None:   # pragma: no cover - never called, see RecorderNode.record
+def _never(_message: Any) -> None:  # pragma: no cover - never called, see RecorderNode.record
     raise AssertionError("the recorder takes messages itself")
 
 
@@ -321,7 +361,7 @@ def main(args: list[str] | None = None) -> int:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return 2
             node.record(stop)
-        except Exception as error:   # noqa: BLE001 - the bag is still closed below
+        except Exception as error:
             print(f"[recorder] stopped by {error!r}", file=sys.stderr, flush=True)
             code = 1
         finally:

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 from mcap.records import Channel, Message, Schema
 
@@ -37,9 +37,9 @@ __all__ = ["ReindexResult", "reindex", "main"]
 class ReindexResult:
     """What reindexing did."""
 
-    metadata: BagMetadata                 # the metadata.yaml written
-    rewritten: tuple[str, ...]            # files that had no footer and were rewritten
-    problems: tuple[str, ...]             # per file, why its scan stopped early
+    metadata: BagMetadata  # the metadata.yaml written
+    rewritten: tuple[str, ...]  # files that had no footer and were rewritten
+    problems: tuple[str, ...]  # per file, why its scan stopped early
 
 
 def _rewrite(path: Path, custom_data: dict[str, str], ros_distro: str) -> int:
@@ -47,8 +47,13 @@ def _rewrite(path: Path, custom_data: dict[str, str], ros_distro: str) -> int:
     tmp = path.with_name(f".{path.name}.reindex.tmp")
     if tmp.exists():
         tmp.unlink()
-    out = _McapBagFile(tmp, custom_data=custom_data, ros_distro=ros_distro,
-                       initial_record=False, file_name=path.name)
+    out = _McapBagFile(
+        tmp,
+        custom_data=custom_data,
+        ros_distro=ros_distro,
+        initial_record=False,
+        file_name=path.name,
+    )
     try:
         schemas: dict[int, Schema] = {}
         topics: dict[int, str] = {}
@@ -58,18 +63,22 @@ def _rewrite(path: Path, custom_data: dict[str, str], ros_distro: str) -> int:
             elif isinstance(record, Channel):
                 schema = schemas.get(record.schema_id)
                 if schema is None:
-                    continue    # rosbag2 never writes a channel without a schema
-                out.add_topic(record.topic, schema.name,
-                              type_hash=record.metadata.get("topic_type_hash", ""),
-                              message_definition=schema.data.decode("utf-8"),
-                              serialization_format=record.message_encoding,
-                              definition_encoding=schema.encoding,
-                              raw_qos=record.metadata.get("offered_qos_profiles", ""),
-                              offered_qos_profiles=_profiles(record))
+                    continue  # rosbag2 never writes a channel without a schema
+                out.add_topic(
+                    record.topic,
+                    schema.name,
+                    type_hash=record.metadata.get("topic_type_hash", ""),
+                    message_definition=schema.data.decode("utf-8"),
+                    serialization_format=record.message_encoding,
+                    definition_encoding=schema.encoding,
+                    raw_qos=record.metadata.get("offered_qos_profiles", ""),
+                    offered_qos_profiles=_profiles(record),
+                )
                 topics[record.id] = record.topic
             elif isinstance(record, Message) and record.channel_id in topics:
-                out.write(topics[record.channel_id], record.data, record.log_time,
-                          record.publish_time)
+                out.write(
+                    topics[record.channel_id], record.data, record.log_time, record.publish_time
+                )
         out.close()
     except BaseException:
         out.abandon()
@@ -117,23 +126,24 @@ def reindex(bag_dir: str | Path, *, rewrite: bool = True) -> ReindexResult:
     if rewrite:
         for scan in scanned.scans:
             if not scan.complete:
-                _rewrite(scan.path, dict(scanned.metadata.custom_data),
-                         scanned.metadata.ros_distro)
+                _rewrite(scan.path, dict(scanned.metadata.custom_data), scanned.metadata.ros_distro)
                 rewritten.append(scan.path.name)
     write_metadata(bag_dir, scanned.metadata)
-    return ReindexResult(metadata=scanned.metadata, rewritten=tuple(rewritten),
-                         problems=problems)
+    return ReindexResult(metadata=scanned.metadata, rewritten=tuple(rewritten), problems=problems)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run delta_bag reindex BAG [--no-rewrite]``."""
     args = list(sys.argv[1:] if argv is None else argv)
     if "--ros-args" in args:
-        args = args[:args.index("--ros-args")]
+        args = args[: args.index("--ros-args")]
     parser = argparse.ArgumentParser(prog="reindex", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", help="bag directory")
-    parser.add_argument("--no-rewrite", action="store_true",
-                        help="only write metadata.yaml; leave torn .mcap files as they are")
+    parser.add_argument(
+        "--no-rewrite",
+        action="store_true",
+        help="only write metadata.yaml; leave torn .mcap files as they are",
+    )
     options = parser.parse_args(args)
     try:
         result = reindex(options.bag, rewrite=not options.no_rewrite)
@@ -145,13 +155,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"[reindex] {problem}")
     for name in result.rewritten:
         print(f"[reindex] rewrote {name} up to its last complete chunk")
-    print(f"[reindex] {options.bag}: {meta.message_count} messages on "
-          f"{len(meta.topics_with_message_count)} topics, duration {meta.duration_ns / 1e9:.3f} s; "
-          f"wrote {Path(options.bag) / METADATA_FILENAME}")
+    print(
+        f"[reindex] {options.bag}: {meta.message_count} messages on "
+        f"{len(meta.topics_with_message_count)} topics, duration {meta.duration_ns / 1e9:.3f} s; "
+        f"wrote {Path(options.bag) / METADATA_FILENAME}"
+    )
     for info in meta.topics_with_message_count:
         print(f"  {info.topic_metadata.name} ({info.topic_metadata.type}): {info.message_count}")
     return 0
 
 
-if __name__ == "__main__":   # pragma: no cover
+if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

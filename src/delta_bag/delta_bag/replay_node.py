@@ -33,17 +33,24 @@ Protocol:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import select
 import sys
 import time
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.utilities import remove_ros_args
 
 from delta_bag import BagError, QosProfile, iter_messages, open_bag
@@ -52,31 +59,48 @@ from delta_bag.recorder_node import CLOCK_TOPIC, import_message_type
 from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
 
 MIN_DEPTH = 1000
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 def _compatible_same(offers: Sequence[QosProfile]) -> bool:
     first = offers[0]
-    return all((o.reliability, o.durability, o.deadline_ns, o.liveliness,
-                o.liveliness_lease_duration_ns) ==
-               (first.reliability, first.durability, first.deadline_ns, first.liveliness,
-                first.liveliness_lease_duration_ns) for o in offers)
+    return all(
+        (o.reliability, o.durability, o.deadline_ns, o.liveliness, o.liveliness_lease_duration_ns)
+        == (
+            first.reliability,
+            first.durability,
+            first.deadline_ns,
+            first.liveliness,
+            first.liveliness_lease_duration_ns,
+        )
+        for o in offers
+    )
 
 
 def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
     """The QoS to replay a topic with, from its recorded offers (see the module docstring)."""
-    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=MIN_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=MIN_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
     if not offers or not _compatible_same(offers):
         return profile
     offer = offers[0]
-    reliability = {"reliable": ReliabilityPolicy.RELIABLE,
-                   "best_effort": ReliabilityPolicy.BEST_EFFORT}.get(offer.reliability)
-    durability = {"volatile": DurabilityPolicy.VOLATILE,
-                  "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}.get(offer.durability)
+    reliability = {
+        "reliable": ReliabilityPolicy.RELIABLE,
+        "best_effort": ReliabilityPolicy.BEST_EFFORT,
+    }.get(offer.reliability)
+    durability = {
+        "volatile": DurabilityPolicy.VOLATILE,
+        "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+    }.get(offer.durability)
     if reliability is not None:
         profile.reliability = reliability
     if durability is not None:
@@ -86,8 +110,11 @@ def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
     def duration(ns: int) -> Duration | None:
         return None if ns in (0, INFINITE_NS) else Duration(nanoseconds=ns)
 
-    for name, ns in (("deadline", offer.deadline_ns), ("lifespan", offer.lifespan_ns),
-                     ("liveliness_lease_duration", offer.liveliness_lease_duration_ns)):
+    for name, ns in (
+        ("deadline", offer.deadline_ns),
+        ("lifespan", offer.lifespan_ns),
+        ("liveliness_lease_duration", offer.liveliness_lease_duration_ns),
+    ):
         value = duration(ns)
         if value is not None:
             setattr(profile, name, value)
@@ -97,20 +124,33 @@ def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="replay", description="Publish a bag's messages "
-                                     "again with their original timing and /clock.")
+    parser = argparse.ArgumentParser(
+        prog="replay",
+        description="Publish a bag's messages again with their original timing and /clock.",
+    )
     parser.add_argument("bag", help="bag directory or .mcap file")
-    parser.add_argument("--rate", type=float, default=1.0,
-                        help="playback rate: 2 plays twice as fast (default 1)")
-    parser.add_argument("--stepped", action="store_true",
-                        help="one step (one log time) at a time, as standard input asks: "
-                        "Enter = 1 step, N = N steps, c = continue timed, q = quit")
+    parser.add_argument(
+        "--rate", type=float, default=1.0, help="playback rate: 2 plays twice as fast (default 1)"
+    )
+    parser.add_argument(
+        "--stepped",
+        action="store_true",
+        help="one step (one log time) at a time, as standard input asks: "
+        "Enter = 1 step, N = N steps, c = continue timed, q = quit",
+    )
     parser.add_argument("--topics", nargs="+", default=None, help="topics to replay (all)")
-    parser.add_argument("--delay", type=float, default=0.0,
-                        help="wall time to wait before the first message [s]")
-    parser.add_argument("--wait-for-subscribers", type=float, nargs="?", const=10.0,
-                        default=None, metavar="S",
-                        help="wait up to S s (default 10) for a subscriber on every topic")
+    parser.add_argument(
+        "--delay", type=float, default=0.0, help="wall time to wait before the first message [s]"
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        type=float,
+        nargs="?",
+        const=10.0,
+        default=None,
+        metavar="S",
+        help="wait up to S s (default 10) for a subscriber on every topic",
+    )
     options = parser.parse_args(list(argv))
     if not options.rate > 0.0 or options.rate > 1e6:
         parser.error(f"--rate must be in (0, 1e6], got {options.rate}")
@@ -123,14 +163,18 @@ class Stepper:
     """For --stepped: admits the bag's messages one step (one log time) at a time, asking the
     input stream before each step how far to go."""
 
-    def __init__(self, stream: Any, stop: StopFlag,
-                 say: Callable[[str], None] = lambda text: print(text, flush=True)) -> None:
+    def __init__(
+        self,
+        stream: Any,
+        stop: StopFlag,
+        say: Callable[[str], None] = lambda text: print(text, flush=True),
+    ) -> None:
         self.fd = stream.fileno()
         self.stop = stop
         self.say = say
-        self.pending = b""                  # read, not yet split into lines
-        self.current: int | None = None     # log time of the step being played
-        self.left = 0                       # steps still to play without asking
+        self.pending = b""  # read, not yet split into lines
+        self.current: int | None = None  # log time of the step being played
+        self.left = 0  # steps still to play without asking
 
     def admit(self, log_time_ns: int) -> str | None:
         """'step': publish this message now; 'timed': play on with timing; None: stop."""
@@ -146,8 +190,10 @@ class Stepper:
         return "step"
 
     def ask(self, log_time_ns: int) -> int | str | None:
-        self.say(f"[replay] next step t = {log_time_ns / 1e9:.6f} s; "
-                 "Enter: 1 step, N: N steps, c: continue timed, q: quit")
+        self.say(
+            f"[replay] next step t = {log_time_ns / 1e9:.6f} s; "
+            "Enter: 1 step, N: N steps, c: continue timed, q: quit"
+        )
         while (line := self.read_line()) is not None:
             text = line.strip().lower()
             if text == "":
@@ -174,7 +220,7 @@ class Stepper:
             if not chunk:
                 if not self.pending:
                     return None
-                self.pending += b"\n"       # a last line without its newline
+                self.pending += b"\n"  # a last line without its newline
             self.pending += chunk
         line, self.pending = self.pending.split(b"\n", 1)
         return line.decode(errors="replace")
@@ -186,14 +232,13 @@ class ReplayNode(Node):
     def __init__(self, options: argparse.Namespace) -> None:
         super().__init__("replay")
         self.options = options
-        self.input = sys.stdin              # --stepped reads its commands here
+        self.input = sys.stdin  # --stepped reads its commands here
         self.contents = open_bag(options.bag)
         types = self.contents.topic_types()
         selected = list(types) if options.topics is None else list(options.topics)
         unknown = [t for t in selected if t not in types]
         if unknown:
-            raise BagError(f"topic(s) {unknown} not in bag {options.bag}; topics: "
-                           f"{sorted(types)}")
+            raise BagError(f"topic(s) {unknown} not in bag {options.bag}; topics: {sorted(types)}")
         self.selected = selected
         self.publishers_by_topic: dict[str, Any] = {}
         for info in self.contents.metadata.topics_with_message_count:
@@ -202,7 +247,8 @@ class ReplayNode(Node):
                 continue
             msg_class = import_message_type(meta.type)
             self.publishers_by_topic[meta.name] = self.create_publisher(
-                msg_class, meta.name, publisher_qos(meta.offered_qos_profiles))
+                msg_class, meta.name, publisher_qos(meta.offered_qos_profiles)
+            )
         self.clock_from_bag = CLOCK_TOPIC in self.publishers_by_topic
         self.clock_publisher = None
         if not self.clock_from_bag:
@@ -223,8 +269,7 @@ class ReplayNode(Node):
             stop.wait(0.02)
         if stop.is_set():
             return False
-        missing = [p.topic_name for p in self._all_publishers()
-                   if p.get_subscription_count() == 0]
+        missing = [p.topic_name for p in self._all_publishers() if p.get_subscription_count() == 0]
         self.get_logger().warning(f"no subscriber after {timeout_s} s on {missing}; playing")
         return False
 
@@ -240,7 +285,7 @@ class ReplayNode(Node):
         start = 0.0
         count = 0
         worst_late = 0.0
-        complete = False                    # True once every message was published
+        complete = False  # True once every message was published
         stepper = Stepper(self.input, stop) if self.options.stepped else None
         played_from = None
         for message in iter_messages(self.options.bag, self.selected):
@@ -251,7 +296,7 @@ class ReplayNode(Node):
                 if go is None:
                     break
                 if go == "timed":
-                    stepper = None              # from here on, timed from this message
+                    stepper = None  # from here on, timed from this message
             if stepper is None:
                 if first_log is None:
                     first_log = message.log_time_ns
@@ -265,8 +310,9 @@ class ReplayNode(Node):
             elif stop.is_set():
                 break
             if clock_pub is not None and message.log_time_ns > last_clock:
-                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(message.log_time_ns,
-                                                                      1_000_000_000)
+                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(
+                    message.log_time_ns, 1_000_000_000
+                )
                 clock_pub.publish(clock_msg)
                 last_clock = message.log_time_ns
             publishers[message.topic].publish(message.data)
@@ -274,15 +320,17 @@ class ReplayNode(Node):
         else:
             complete = True
         elapsed = time.monotonic() - played_from if played_from is not None else 0.0
-        return {"messages": float(count), "elapsed_s": elapsed, "worst_late_s": worst_late,
-                "complete": complete}
+        return {
+            "messages": float(count),
+            "elapsed_s": elapsed,
+            "worst_late_s": worst_late,
+            "complete": complete,
+        }
 
     def wait_acked(self, timeout_s: float = 5.0) -> None:
         for publisher in self._all_publishers():
-            try:
+            with contextlib.suppress(Exception):
                 publisher.wait_for_all_acked(Duration(seconds=timeout_s))
-            except Exception:   # noqa: BLE001 - best-effort publishers cannot be acked
-                pass
 
 
 def main(args: list[str] | None = None) -> int:
@@ -304,14 +352,17 @@ def main(args: list[str] | None = None) -> int:
             if options.delay > 0.0:
                 stop.wait(options.delay)
             stats = node.play(stop)
-            if not stop.is_set():           # a signal means now: no 5 s wait in C code
+            if not stop.is_set():  # a signal means now: no 5 s wait in C code
                 node.wait_acked()
             clock = "from the bag" if node.clock_from_bag else "from log times"
-            print(f"[replay] {'published' if stats['complete'] else 'stopped early after'} "
-                  f"{int(stats['messages'])} messages of "
-                  f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
-                  f"({'stepped' if options.stepped else f'rate {options.rate}'}, /clock {clock}, "
-                  f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)", flush=True)
+            print(
+                f"[replay] {'published' if stats['complete'] else 'stopped early after'} "
+                f"{int(stats['messages'])} messages of "
+                f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
+                f"({'stepped' if options.stepped else f'rate {options.rate}'}, /clock {clock}, "
+                f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)",
+                flush=True,
+            )
         finally:
             if node is not None:
                 node.destroy_node()

@@ -29,19 +29,26 @@ off), and the header's library string names this writer.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from mcap.writer import CompressionType, Writer
 
 from delta_bag import msgdefs
 from delta_bag.errors import BagError, BagExistsError, DefinitionNotFoundError
-from delta_bag.metadata import (UNSET_START_NS, BagMetadata, FileInformation,
-                                    TopicInformation, TopicMetadata, dump_serialized_metadata,
-                                    write_metadata)
+from delta_bag.metadata import (
+    UNSET_START_NS,
+    BagMetadata,
+    FileInformation,
+    TopicInformation,
+    TopicMetadata,
+    dump_serialized_metadata,
+    write_metadata,
+)
 from delta_bag.qos import QosProfile, dump_qos_profiles
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "PROFILE", "LIBRARY", "COMPRESSIONS", "BagWriter"]
@@ -52,7 +59,7 @@ PROFILE = "ros2"
 COMPRESSIONS = ("none", "zstd")
 try:
     _MCAP_VERSION = version("mcap")
-except PackageNotFoundError:   # pragma: no cover - mcap is a hard dependency
+except PackageNotFoundError:  # pragma: no cover - mcap is a hard dependency
     _MCAP_VERSION = "unknown"
 LIBRARY = f"delta_bag 0.1 (mcap-python {_MCAP_VERSION}; rosbag2_storage_mcap layout)"
 """Header library string (rosbag2 writes the mcap C++ default, ``libmcap <version>``)."""
@@ -108,28 +115,39 @@ def _ros_distro() -> str:
 class _McapBagFile:
     """One rosbag2 MCAP storage file and the bookkeeping of its metadata (no directory logic)."""
 
-    def __init__(self, path: Path, *, compression: str = "none",
-                 chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 custom_data: Mapping[str, str] | None = None,
-                 ros_distro: str | None = None, initial_record: bool = True,
-                 file_name: str | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        compression: str = "none",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        custom_data: Mapping[str, str] | None = None,
+        ros_distro: str | None = None,
+        initial_record: bool = True,
+        file_name: str | None = None,
+    ) -> None:
         if compression not in COMPRESSIONS:
-            raise BagError(f"compression must be one of {list(COMPRESSIONS)}, got "
-                           f"{compression!r}")
-        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \
-                or not 1024 <= chunk_size <= 2**31:
-            raise BagError(f"chunk_size must be an integer in [1024, 2**31] bytes, got "
-                           f"{chunk_size!r}")
+            raise BagError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
+        if (
+            isinstance(chunk_size, bool)
+            or not isinstance(chunk_size, int)
+            or not 1024 <= chunk_size <= 2**31
+        ):
+            raise BagError(
+                f"chunk_size must be an integer in [1024, 2**31] bytes, got {chunk_size!r}"
+            )
         self.path = Path(path)
-        self.file_name = file_name or self.path.name   # the name metadata refers to
+        self.file_name = file_name or self.path.name  # the name metadata refers to
         self.compression = compression
         self.custom_data = dict(custom_data or {})
         self.ros_distro = ros_distro if ros_distro is not None else _ros_distro()
         self._sink = _FileSink(self.path)
-        self._mcap = Writer(self._sink, chunk_size=chunk_size,
-                            compression=CompressionType.ZSTD if compression == "zstd"
-                            else CompressionType.NONE,
-                            enable_crcs=True)
+        self._mcap = Writer(
+            self._sink,
+            chunk_size=chunk_size,
+            compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE,
+            enable_crcs=True,
+        )
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
@@ -142,14 +160,22 @@ class _McapBagFile:
             self._write_rosbag2_record(self.metadata())
 
     # -- topics and messages -------------------------------------------------------------
-    def add_topic(self, name: str, type_name: str,
-                  offered_qos_profiles: Iterable[QosProfile | Mapping[str, Any]] = (),
-                  type_hash: str | None = None, message_definition: str | None = None,
-                  serialization_format: str = "cdr",
-                  definition_encoding: str = "ros2msg", raw_qos: str | None = None) -> int:
+    def add_topic(
+        self,
+        name: str,
+        type_name: str,
+        offered_qos_profiles: Iterable[QosProfile | Mapping[str, Any]] = (),
+        type_hash: str | None = None,
+        message_definition: str | None = None,
+        serialization_format: str = "cdr",
+        definition_encoding: str = "ros2msg",
+        raw_qos: str | None = None,
+    ) -> int:
         self._check_open()
-        profiles = tuple(p if isinstance(p, QosProfile) else QosProfile.from_dict(p)
-                         for p in offered_qos_profiles)
+        profiles = tuple(
+            p if isinstance(p, QosProfile) else QosProfile.from_dict(p)
+            for p in offered_qos_profiles
+        )
         if message_definition is None:
             try:
                 message_definition = msgdefs.message_definition(type_name)
@@ -161,50 +187,68 @@ class _McapBagFile:
                 type_hash = msgdefs.type_hash(type_name)
             except DefinitionNotFoundError:
                 type_hash = ""
-        metadata = TopicMetadata(name=name, type=type_name,
-                                 serialization_format=serialization_format,
-                                 offered_qos_profiles=profiles,
-                                 type_description_hash=type_hash)
+        metadata = TopicMetadata(
+            name=name,
+            type=type_name,
+            serialization_format=serialization_format,
+            offered_qos_profiles=profiles,
+            type_description_hash=type_hash,
+        )
         existing = self._topics.get(name)
         if existing is not None:
             if existing.metadata.type != type_name:
-                raise BagError(f"topic {name} is already in the bag with type "
-                               f"{existing.metadata.type}, not {type_name}")
+                raise BagError(
+                    f"topic {name} is already in the bag with type "
+                    f"{existing.metadata.type}, not {type_name}"
+                )
             return existing.channel_id
         schema_id = self._schemas.get(type_name)
         if schema_id is None:
             schema_id = self._mcap.register_schema(
-                name=type_name, encoding=definition_encoding,
-                data=message_definition.encode("utf-8"))
+                name=type_name,
+                encoding=definition_encoding,
+                data=message_definition.encode("utf-8"),
+            )
             self._schemas[type_name] = schema_id
         channel_id = self._mcap.register_channel(
-            topic=name, message_encoding=serialization_format, schema_id=schema_id,
-            metadata={"offered_qos_profiles": dump_qos_profiles(profiles)
-                      if raw_qos is None else raw_qos,
-                      "topic_type_hash": type_hash})
+            topic=name,
+            message_encoding=serialization_format,
+            schema_id=schema_id,
+            metadata={
+                "offered_qos_profiles": dump_qos_profiles(profiles) if raw_qos is None else raw_qos,
+                "topic_type_hash": type_hash,
+            },
+        )
         self._topics[name] = _Topic(channel_id, metadata)
         return channel_id
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         entry = self._topics.get(topic)
         if entry is None:
-            raise BagError(f"topic {topic!r} was not added to the bag (add_topic first); "
-                           f"topics: {sorted(self._topics)}")
+            raise BagError(
+                f"topic {topic!r} was not added to the bag (add_topic first); "
+                f"topics: {sorted(self._topics)}"
+            )
         if self._closed:
             raise BagError(f"bag file {self.path} is closed")
         if log_time_ns < 0 or publish_time_ns < 0:
-            raise BagError(f"negative timestamp on {topic}: log {log_time_ns} ns, publish "
-                           f"{publish_time_ns} ns")
+            raise BagError(
+                f"negative timestamp on {topic}: log {log_time_ns} ns, publish {publish_time_ns} ns"
+            )
         calls = self._sink.write_calls
-        self._mcap.add_message(channel_id=entry.channel_id, log_time=log_time_ns, data=data,
-                               publish_time=publish_time_ns)
+        self._mcap.add_message(
+            channel_id=entry.channel_id,
+            log_time=log_time_ns,
+            data=data,
+            publish_time=publish_time_ns,
+        )
         entry.message_count += 1
         self.message_count += 1
         if log_time_ns < self._first_ns:
             self._first_ns = log_time_ns
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
-        if self._sink.write_calls != calls:   # a chunk went to the OS: all so far is on file
+        if self._sink.write_calls != calls:  # a chunk went to the OS: all so far is on file
             self.durable_message_count = self.message_count
 
     def flush(self) -> None:
@@ -224,19 +268,31 @@ class _McapBagFile:
     def metadata(self) -> BagMetadata:
         start = self._first_ns
         duration = self._last_ns - start if self.message_count else 0
-        file_info = FileInformation(path=self.file_name, starting_time_ns=start,
-                                    duration_ns=duration, message_count=self.message_count)
+        file_info = FileInformation(
+            path=self.file_name,
+            starting_time_ns=start,
+            duration_ns=duration,
+            message_count=self.message_count,
+        )
         return BagMetadata(
-            starting_time_ns=start, duration_ns=duration, message_count=self.message_count,
-            topics_with_message_count=tuple(TopicInformation(t.metadata, t.message_count)
-                                            for t in self._topics.values()),
-            relative_file_paths=(self.file_name,), files=(file_info,),
-            compression_format="", compression_mode="", custom_data=self.custom_data,
-            ros_distro=self.ros_distro)
+            starting_time_ns=start,
+            duration_ns=duration,
+            message_count=self.message_count,
+            topics_with_message_count=tuple(
+                TopicInformation(t.metadata, t.message_count) for t in self._topics.values()
+            ),
+            relative_file_paths=(self.file_name,),
+            files=(file_info,),
+            compression_format="",
+            compression_mode="",
+            custom_data=self.custom_data,
+            ros_distro=self.ros_distro,
+        )
 
     def _write_rosbag2_record(self, metadata: BagMetadata) -> None:
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata":
-                                            dump_serialized_metadata(metadata)})
+        self._mcap.add_metadata(
+            "rosbag2", {"serialized_metadata": dump_serialized_metadata(metadata)}
+        )
 
     def _check_open(self) -> None:
         if self._closed:
@@ -292,23 +348,34 @@ class BagWriter:
     ...     bag.write("/joint_states", cdr_bytes, log_time_ns, publish_time_ns)
     """
 
-    def __init__(self, directory: str | Path, *, storage_name: str | None = None,
-                 compression: str = "none", chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 custom_data: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        directory: str | Path,
+        *,
+        storage_name: str | None = None,
+        compression: str = "none",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        custom_data: Mapping[str, str] | None = None,
+    ) -> None:
         if storage_name not in (None, "mcap"):
-            raise BagError(f"storage_name must be 'mcap' (the only storage written here), got "
-                           f"{storage_name!r}")
+            raise BagError(
+                f"storage_name must be 'mcap' (the only storage written here), got {storage_name!r}"
+            )
         self.directory = Path(directory)
         if self.directory.exists() or self.directory.is_symlink():
-            raise BagExistsError(f"Bag directory already exists ({self.directory}), can't "
-                                 "overwrite existing bag")
+            raise BagExistsError(
+                f"Bag directory already exists ({self.directory}), can't overwrite existing bag"
+            )
         if compression not in COMPRESSIONS:
-            raise BagError(f"compression must be one of {list(COMPRESSIONS)}, got "
-                           f"{compression!r}")
+            raise BagError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
         self.directory.mkdir(parents=True)
         name = self.directory.resolve().name
-        self._file = _McapBagFile(self.directory / f"{name}_0.mcap", compression=compression,
-                                  chunk_size=chunk_size, custom_data=custom_data)
+        self._file = _McapBagFile(
+            self.directory / f"{name}_0.mcap",
+            compression=compression,
+            chunk_size=chunk_size,
+            custom_data=custom_data,
+        )
         self._metadata: BagMetadata | None = None
 
     @property
@@ -338,9 +405,14 @@ class BagWriter:
     def has_topic(self, name: str) -> bool:
         return self._file.has_topic(name)
 
-    def add_topic(self, name: str, type: str,
-                  offered_qos_profiles: Iterable[QosProfile | Mapping[str, Any]] = (),
-                  type_hash: str | None = None, message_definition: str | None = None) -> int:
+    def add_topic(
+        self,
+        name: str,
+        type: str,
+        offered_qos_profiles: Iterable[QosProfile | Mapping[str, Any]] = (),
+        type_hash: str | None = None,
+        message_definition: str | None = None,
+    ) -> int:
         """Add a topic: its Schema (once per type) and Channel. Returns the channel id.
 
         Parameters
@@ -359,11 +431,11 @@ class BagWriter:
         """
         if self._metadata is not None:
             raise BagError(f"bag {self.directory} is closed")
-        return self._file.add_topic(name, type, offered_qos_profiles, type_hash,
-                                    message_definition)
+        return self._file.add_topic(name, type, offered_qos_profiles, type_hash, message_definition)
 
-    def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
+    def write(
+        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
+    ) -> None:
         """Append one serialized (CDR) message.
 
         Parameters
@@ -377,8 +449,9 @@ class BagWriter:
         publish_time_ns : int, optional
             Publish time [ns]; the log time when None.
         """
-        self._file.write(topic, data, log_time_ns,
-                         log_time_ns if publish_time_ns is None else publish_time_ns)
+        self._file.write(
+            topic, data, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns
+        )
 
     def flush(self) -> None:
         """End the chunk in progress and hand it to the OS (it then survives a crash)."""
@@ -399,9 +472,13 @@ class BagWriter:
             self._metadata = metadata
         return self._metadata
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 traceback: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
         self.close()

@@ -1,1 +1,2 @@
-"""delta_bringup: the composition layer (scenario -> node parameters), bring-up and supervision, experiments, studies and the demo."""
+"""delta_bringup: the composition layer (scenario -> node parameters), bring-up and supervision,
+experiments, studies and the demo."""

@@ -4,9 +4,8 @@ import argparse
 import sys
 from pathlib import Path
 
-
-from delta_bringup.graph import default_run_dir, run_graph
 from delta_bringup.errors import USER_ERRORS
+from delta_bringup.graph import default_run_dir, run_graph
 from delta_bringup.scenario import load_scenario
 
 
@@ -20,8 +19,9 @@ def main(argv=None) -> int:
     parser.add_argument("--run-dir", type=Path, help="default: OUTPUT_DIR/NAME-CONTROLLER-TIME")
     args = parser.parse_args(argv)
     try:
-        scenario = load_scenario(args.scenario, controller=args.controller, mode=args.mode,
-                                 duration_s=args.duration)
+        scenario = load_scenario(
+            args.scenario, controller=args.controller, mode=args.mode, duration_s=args.duration
+        )
     except USER_ERRORS as error:
         print(f"[bringup] refused: {error}", file=sys.stderr)
         return 2
@@ -33,8 +33,10 @@ def main(argv=None) -> int:
         print(f"[bringup] refused: {error}", file=sys.stderr)
         return 2
     if result.returncode == 0:
-        print(f"[bringup] done in {result.wall_s:.1f} s wall; run directory {result.run_dir}"
-              + (f"; bag {result.bag_dir}" if result.bag_dir else ""))
+        print(
+            f"[bringup] done in {result.wall_s:.1f} s wall; run directory {result.run_dir}"
+            + (f"; bag {result.bag_dir}" if result.bag_dir else "")
+        )
     return result.returncode
 
 

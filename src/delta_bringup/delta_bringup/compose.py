@@ -15,9 +15,9 @@ why a lockstep run of the node graph equals the offline run.
 Resolved here because it needs two packages at once:
 - the start pose: the plant starts at rest at the reference's start pose q_s;
 - b0 "from the nominal model" (b0: 0.0 in controllers.yaml): b0_i = 1 / M_ii(q_s) of the lumped
-  model (forearm split 2/3) of the nominal robot (robot.yaml with the scenario's payload_kg), times the scenario's
-  model_error.b0_scale. The same b0 tunes PID's matched gains (J_n = 1/b0), so both controllers
-  are designed on the same, possibly wrong, nominal model.
+  model (forearm split 2/3) of the nominal robot (robot.yaml with the scenario's payload_kg),
+  times the scenario's model_error.b0_scale. The same b0 tunes PID's matched gains (J_n = 1/b0),
+  so both controllers are designed on the same, possibly wrong, nominal model.
 """
 
 from __future__ import annotations
@@ -28,14 +28,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from delta_bringup.errors import ConfigError
+from delta_bringup.scenario import Scenario
 from delta_ladrc.factory import build_controller, resolve_controller_parameters
+from delta_ros.param_spec import resolve
 from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop
 from delta_sim.dynamics import LumpedDynamics
-from delta_bringup.errors import ConfigError
 from delta_sim.params import load_robot_params
-from delta_ros.param_spec import resolve
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
-from delta_bringup.scenario import Scenario
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
 
 PLANT = "/plant"
@@ -69,6 +69,7 @@ def nominal_b0(robot_config: Path, payload_kg: float, q_start: np.ndarray) -> np
 
 def disturbance_parameters(config: dict[str, Any]) -> dict[str, Any]:
     """The plant's flat disturbance parameters from a scenario's ``disturbance`` mapping."""
+
     def per_joint(value: Any) -> list[float]:
         values = [float(value)] * 3 if np.isscalar(value) else [float(v) for v in value]
         if len(values) != 3:
@@ -88,8 +89,9 @@ def disturbance_parameters(config: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def node_parameters(scenario: Scenario, controller: str | None = None,
-                    check_feasibility: bool = True) -> dict[str, dict[str, Any]]:
+def node_parameters(
+    scenario: Scenario, controller: str | None = None, check_feasibility: bool = True
+) -> dict[str, dict[str, Any]]:
     """Parameters of every node of the scenario's graph, by fully qualified node name."""
     controller = controller or scenario.controller
     h = scenario.control_period_s
@@ -121,10 +123,13 @@ def node_parameters(scenario: Scenario, controller: str | None = None,
     b0 = nominal_b0(robot_config, scenario.payload_kg, q_start)
     # resolve(): every value checked against its node's table and typed as declared
     # (a YAML integer where the node declares a double would be refused by rclpy).
-    result = {PLANT: resolve(PLANT_PARAMETERS, plant),
-              TRAJECTORY: resolve(TRAJECTORY_PARAMETERS, trajectory)}
-    for i, (joint, block) in enumerate(load_controller_blocks(
-            scenario.config_path("controllers_config")).items()):
+    result = {
+        PLANT: resolve(PLANT_PARAMETERS, plant),
+        TRAJECTORY: resolve(TRAJECTORY_PARAMETERS, trajectory),
+    }
+    for i, (joint, block) in enumerate(
+        load_controller_blocks(scenario.config_path("controllers_config")).items()
+    ):
         values = dict(block)
         values.update(joint=joint, controller_type=controller, control_period_s=h)
         if float(values.get("b0", 0.0)) <= 0.0:
@@ -134,12 +139,16 @@ def node_parameters(scenario: Scenario, controller: str | None = None,
     return result
 
 
-def run_offline(scenario: Scenario, controller: str | None = None,
-                parameters: dict[str, dict[str, Any]] | None = None) -> ClosedLoopResult:
+def run_offline(
+    scenario: Scenario,
+    controller: str | None = None,
+    parameters: dict[str, dict[str, Any]] | None = None,
+) -> ClosedLoopResult:
     """The offline closed loop of the scenario, built from exactly the nodes' parameters."""
     parameters = parameters or node_parameters(scenario, controller)
     setup = build_plant(parameters[PLANT])
     reference = build_reference(parameters[TRAJECTORY], check=False).reference
     controllers = [build_controller(parameters[controller_fqn(j)]) for j in JOINTS]
-    return run_closed_loop(setup.plant, controllers, reference, scenario.duration_s,
-                           x0=setup.x0, sensor=setup.sensor)
+    return run_closed_loop(
+        setup.plant, controllers, reference, scenario.duration_s, x0=setup.x0, sensor=setup.sensor
+    )

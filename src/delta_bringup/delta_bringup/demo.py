@@ -11,22 +11,22 @@ import sys
 import time
 from pathlib import Path
 
-
-from delta_bringup.graph import run_graph
 from delta_analysis.report import analyze_runs, format_table
 from delta_analysis.runs import load_bag_run
+from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 
 
-
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="scripts/demo", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="scripts/demo",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--duration", type=float, help="simulated seconds (default: scenario's)")
     parser.add_argument("--out", type=Path, help="default: runs/demo-TIME")
     args = parser.parse_args(argv)
-    scenario = load_scenario("figure8_triangle",
-                             duration_s=args.duration)
+    scenario = load_scenario("figure8_triangle", duration_s=args.duration)
     out = args.out or Path("runs") / f"demo-{time.strftime('%Y%m%dT%H%M%S')}"
     started = time.monotonic()
     bags = {}
@@ -36,12 +36,19 @@ def main(argv=None) -> int:
             print(f"[demo] the {controller} run failed: {result.failure}", file=sys.stderr)
             return 1
         bags[controller] = result.bag_dir
-        print(f"[demo] {controller}: {scenario.duration_s:g} s simulated in {result.wall_s:.1f} s "
-              f"wall; bag {result.bag_dir}", flush=True)
+        print(
+            f"[demo] {controller}: {scenario.duration_s:g} s simulated in {result.wall_s:.1f} s "
+            f"wall; bag {result.bag_dir}",
+            flush=True,
+        )
     print("[demo] analysing the bags", flush=True)
     runs = [load_bag_run(bags["ladrc"], label="LADRC"), load_bag_run(bags["pid"], label="PID")]
-    analysis = analyze_runs(runs, out / "analysis", baseline="PID",
-                            title="Demo: figure-8 helix with a triangular-wave disturbance")
+    analysis = analyze_runs(
+        runs,
+        out / "analysis",
+        baseline="PID",
+        title="Demo: figure-8 helix with a triangular-wave disturbance",
+    )
     print(format_table(analysis))
     print(f"[demo] report: {analysis['report']}")
     print(f"[demo] numbers: {analysis['json']}")

@@ -26,6 +26,12 @@ class ConfigError(BringupError, ValueError):
 
 
 USER_ERRORS: tuple[type[BaseException], ...] = (
-    ValueError, BringupError, DeltaSimError, TrajectoryError, BagError, AnalysisError,
-    ParameterError)
+    ValueError,
+    BringupError,
+    DeltaSimError,
+    TrajectoryError,
+    BagError,
+    AnalysisError,
+    ParameterError,
+)
 """What a command line of this package reports as one line (exit code 2), not as a traceback."""

@@ -24,20 +24,28 @@ from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
-
-from delta_bringup.graph import run_graph
 from delta_analysis.report import analyse_run
 from delta_analysis.runs import load_bag_run
+from delta_bringup.graph import run_graph
 from delta_bringup.processes import lease_domain_id
 from delta_bringup.scenario import ModelError, load_scenario
 
 TRAJECTORIES = {"circle": "circle", "figure8": "figure8", "adept": "adept"}
 DISTURBANCES = ("none", "triangle")
-MODELS = {"nominal": ModelError(), "payload+100%": ModelError(payload_scale=2.0),
-          "b0-50%": ModelError(b0_scale=0.5)}
+MODELS = {
+    "nominal": ModelError(),
+    "payload+100%": ModelError(payload_scale=2.0),
+    "b0-50%": ModelError(b0_scale=0.5),
+}
 CONTROLLERS = ("pid", "ladrc")
-KEYS = ("cartesian_rms_mm", "cartesian_max_mm", "joint_rms_mrad", "torque_rms_nm",
-        "torque_peak_nm", "saturation_time_s")
+KEYS = (
+    "cartesian_rms_mm",
+    "cartesian_max_mm",
+    "joint_rms_mrad",
+    "torque_rms_nm",
+    "torque_peak_nm",
+    "saturation_time_s",
+)
 
 
 def triangle() -> dict:
@@ -47,12 +55,18 @@ def triangle() -> dict:
 
 def cells(trajectories, disturbances, models, controllers, duration_s):
     for trajectory, disturbance, model, controller in itertools.product(
-            trajectories, disturbances, models, controllers):
+        trajectories, disturbances, models, controllers
+    ):
         base = load_scenario(TRAJECTORIES[trajectory])
-        scenario = replace(base, name=f"{trajectory}-{disturbance}-{model}", controller=controller,
-                           disturbance=triangle() if disturbance == "triangle" else {"type": "none"},
-                           model_error=MODELS[model],
-                           duration_s=duration_s or base.duration_s, record=True)
+        scenario = replace(
+            base,
+            name=f"{trajectory}-{disturbance}-{model}",
+            controller=controller,
+            disturbance=triangle() if disturbance == "triangle" else {"type": "none"},
+            model_error=MODELS[model],
+            duration_s=duration_s or base.duration_s,
+            record=True,
+        )
         yield (trajectory, disturbance, model, controller), scenario
 
 
@@ -72,10 +86,17 @@ def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> 
         domain = free_domains.get()
         try:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-            if workers > 1:       # two graphs at once: let the scheduler balance them
+            if workers > 1:  # two graphs at once: let the scheduler balance them
                 env["DELTA_CPU_PINNING"] = "off"
-            run = run_graph(scenario, key[3], out / "-".join(key).replace("%", "pct"),
-                            record=True, env=env, say=lambda _: None, stop=stop)
+            run = run_graph(
+                scenario,
+                key[3],
+                out / "-".join(key).replace("%", "pct"),
+                record=True,
+                env=env,
+                say=lambda _: None,
+                stop=stop,
+            )
         finally:
             free_domains.put(domain)
         metrics = None
@@ -83,12 +104,23 @@ def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> 
             analysed = analyse_run(load_bag_run(run.bag_dir, label="-".join(key)))
             metrics = {k: analysed.metrics.get(k) for k in KEYS}
         with lock:
-            results[key] = {"ok": run.returncode == 0, "failure": run.failure,
-                            "wall_s": run.wall_s, "bag": str(run.bag_dir), "metrics": metrics}
-            print(f"[experiment] {len(results)}/{len(todo)} {' '.join(key)}: "
-                  + (f"Cartesian RMS {metrics['cartesian_rms_mm']:.3f} mm" if metrics
-                     else f"FAILED ({run.failure})")
-                  + f"  [{run.wall_s:.0f} s; {time.monotonic() - started:.0f} s total]", flush=True)
+            results[key] = {
+                "ok": run.returncode == 0,
+                "failure": run.failure,
+                "wall_s": run.wall_s,
+                "bag": str(run.bag_dir),
+                "metrics": metrics,
+            }
+            print(
+                f"[experiment] {len(results)}/{len(todo)} {' '.join(key)}: "
+                + (
+                    f"Cartesian RMS {metrics['cartesian_rms_mm']:.3f} mm"
+                    if metrics
+                    else f"FAILED ({run.failure})"
+                )
+                + f"  [{run.wall_s:.0f} s; {time.monotonic() - started:.0f} s total]",
+                flush=True,
+            )
 
     with ExitStack() as leases:
         for _ in range(workers):
@@ -109,49 +141,88 @@ def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> 
 
 def summarise(results: dict, out: Path) -> str:
     rows = []
-    header = (f"{'trajectory':9} {'disturbance':11} {'model':13} | {'PID mm':>8} {'LADRC mm':>9} "
-              f"{'ratio':>6} | {'PID Nm':>7} {'LADRC Nm':>8} | sat s P/L")
-    lines = ["Cartesian RMS error after the entry (mm), RMS torque (N m), saturation time; "
-             "ratio = LADRC / PID", header, "-" * len(header)]
-    for (trajectory, disturbance, model) in sorted({k[:3] for k in results}):
+    header = (
+        f"{'trajectory':9} {'disturbance':11} {'model':13} | {'PID mm':>8} {'LADRC mm':>9} "
+        f"{'ratio':>6} | {'PID Nm':>7} {'LADRC Nm':>8} | sat s P/L"
+    )
+    lines = [
+        "Cartesian RMS error after the entry (mm), RMS torque (N m), saturation time; "
+        "ratio = LADRC / PID",
+        header,
+        "-" * len(header),
+    ]
+    for trajectory, disturbance, model in sorted({k[:3] for k in results}):
         pid = results.get((trajectory, disturbance, model, "pid"), {}).get("metrics")
         ladrc = results.get((trajectory, disturbance, model, "ladrc"), {}).get("metrics")
+
         def get(m, k):
             return m[k] if m else float("nan")
-        ratio = get(ladrc, "cartesian_rms_mm") / get(pid, "cartesian_rms_mm") if pid and ladrc else float("nan")
-        lines.append(f"{trajectory:9} {disturbance:11} {model:13} | {get(pid, 'cartesian_rms_mm'):8.3f} "
-                     f"{get(ladrc, 'cartesian_rms_mm'):9.3f} {ratio:6.3f} | {get(pid, 'torque_rms_nm'):7.1f} "
-                     f"{get(ladrc, 'torque_rms_nm'):8.1f} | {get(pid, 'saturation_time_s'):.2f}/"
-                     f"{get(ladrc, 'saturation_time_s'):.2f}")
-        rows.append({"trajectory": trajectory, "disturbance": disturbance, "model": model,
-                     "pid": pid, "ladrc": ladrc, "ratio_cartesian_rms": ratio})
+
+        ratio = (
+            get(ladrc, "cartesian_rms_mm") / get(pid, "cartesian_rms_mm")
+            if pid and ladrc
+            else float("nan")
+        )
+        lines.append(
+            f"{trajectory:9} {disturbance:11} {model:13} | {get(pid, 'cartesian_rms_mm'):8.3f} "
+            f"{get(ladrc, 'cartesian_rms_mm'):9.3f} {ratio:6.3f} | "
+            f"{get(pid, 'torque_rms_nm'):7.1f} "
+            f"{get(ladrc, 'torque_rms_nm'):8.1f} | {get(pid, 'saturation_time_s'):.2f}/"
+            f"{get(ladrc, 'saturation_time_s'):.2f}"
+        )
+        rows.append(
+            {
+                "trajectory": trajectory,
+                "disturbance": disturbance,
+                "model": model,
+                "pid": pid,
+                "ladrc": ladrc,
+                "ratio_cartesian_rms": ratio,
+            }
+        )
     failed = [" ".join(k) + f": {v['failure']}" for k, v in results.items() if not v["ok"]]
     if failed:
         lines.append("failed runs: " + "; ".join(failed))
     table = "\n".join(lines)
-    (out / "metrics.json").write_text(json.dumps({"rows": rows, "runs": {
-        " ".join(k): v for k, v in results.items()}}, indent=2, default=str) + "\n")
-    (out / "report.md").write_text("# Scenario matrix through the node graph (lockstep)\n\n"
-                                   "```\n" + table + "\n```\n\nBags: one directory per run "
-                                   "under this folder. Regenerate: `scripts/experiment`.\n")
+    (out / "metrics.json").write_text(
+        json.dumps(
+            {"rows": rows, "runs": {" ".join(k): v for k, v in results.items()}},
+            indent=2,
+            default=str,
+        )
+        + "\n"
+    )
+    (out / "report.md").write_text(
+        "# Scenario matrix through the node graph (lockstep)\n\n"
+        "```\n" + table + "\n```\n\nBags: one directory per run "
+        "under this folder. Regenerate: `scripts/experiment`.\n"
+    )
     return table
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="scripts/experiment", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="scripts/experiment",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--out", type=Path, help="default: runs/experiment-TIME")
     parser.add_argument("--trajectories", default=",".join(TRAJECTORIES))
     parser.add_argument("--disturbances", default=",".join(DISTURBANCES))
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--controllers", default=",".join(CONTROLLERS))
-    parser.add_argument("--duration", type=float, help="simulated seconds per run "
-                        "(default: each scenario's)")
+    parser.add_argument(
+        "--duration", type=float, help="simulated seconds per run (default: each scenario's)"
+    )
     parser.add_argument("--workers", type=int, default=2, help="runs at a time (default 2)")
     args = parser.parse_args(argv)
     selection = []
-    for value, known in ((args.trajectories, TRAJECTORIES), (args.disturbances, DISTURBANCES),
-                         (args.models, MODELS), (args.controllers, CONTROLLERS)):
+    for value, known in (
+        (args.trajectories, TRAJECTORIES),
+        (args.disturbances, DISTURBANCES),
+        (args.models, MODELS),
+        (args.controllers, CONTROLLERS),
+    ):
         chosen = [v for v in value.split(",") if v]
         unknown = [v for v in chosen if v not in known]
         if unknown:
@@ -162,8 +233,10 @@ def main(argv=None) -> int:
     total = 1
     for chosen in selection:
         total *= len(chosen)
-    print(f"[experiment] {total} runs through the node graph, {args.workers} at a time, "
-          f"into {out}", flush=True)
+    print(
+        f"[experiment] {total} runs through the node graph, {args.workers} at a time, into {out}",
+        flush=True,
+    )
     results = run_matrix(out, selection, args.duration, args.workers)
     print(summarise(results, out))
     print(f"[experiment] report: {out / 'report.md'}; numbers: {out / 'metrics.json'}")

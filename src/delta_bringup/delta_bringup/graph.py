@@ -17,14 +17,14 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
-from delta_sim.plant_setup import JOINTS
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
+from delta_sim.plant_setup import JOINTS
 
 _PROGRESS = re.compile(r"progress: (.*)$")
 
@@ -33,21 +33,27 @@ _PROGRESS = re.compile(r"progress: (.*)$")
 class GraphRun:
     """Outcome of one bring-up."""
 
-    returncode: int                     # 0: every node finished cleanly
+    returncode: int  # 0: every node finished cleanly
     run_dir: Path
     bag_dir: Path | None
     exit_codes: dict[str, int | None] = field(default_factory=dict)
-    failure: str = ""                   # what went wrong, naming the node
-    logs: str = ""                      # on failure: the log tails of the failed nodes
+    failure: str = ""  # what went wrong, naming the node
+    logs: str = ""  # on failure: the log tails of the failed nodes
     wall_s: float = 0.0
 
 
-def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
-              record: bool | None = None, env: dict[str, str] | None = None,
-              say: Callable[[str], None] = print, plant_overrides: dict | None = None,
-              node_overrides: dict[str, dict] | None = None,
-              timeout_s: float | None = None,
-              stop: threading.Event | None = None) -> GraphRun:
+def run_graph(
+    scenario: Scenario,
+    controller: str | None,
+    run_dir: Path,
+    record: bool | None = None,
+    env: dict[str, str] | None = None,
+    say: Callable[[str], None] = print,
+    plant_overrides: dict | None = None,
+    node_overrides: dict[str, dict] | None = None,
+    timeout_s: float | None = None,
+    stop: threading.Event | None = None,
+) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
 
     The graph runs on ``env``'s ROS_DOMAIN_ID if it has one, else on a leased free one.
@@ -57,22 +63,43 @@ def run_graph(scenario: Scenario, controller: str | None, run_dir: Path,
     """
     env = dict(os.environ if env is None else env)
     if env.get("ROS_DOMAIN_ID"):
-        return _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
-                          node_overrides, timeout_s, stop)
+        return _run_graph(
+            scenario,
+            controller,
+            run_dir,
+            record,
+            env,
+            say,
+            plant_overrides,
+            node_overrides,
+            timeout_s,
+            stop,
+        )
     with lease_domain_id() as domain:
         env["ROS_DOMAIN_ID"] = str(domain)
-        return _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
-                          node_overrides, timeout_s, stop)
+        return _run_graph(
+            scenario,
+            controller,
+            run_dir,
+            record,
+            env,
+            say,
+            plant_overrides,
+            node_overrides,
+            timeout_s,
+            stop,
+        )
 
 
 @dataclass(frozen=True)
 class NodeLaunch:
-    """One node process of the graph, as ``ros2 run PACKAGE EXECUTABLE --ros-args ...`` starts it."""
+    """One node process of the graph, as ``ros2 run PACKAGE EXECUTABLE --ros-args ...`` starts
+    it."""
 
-    name: str                       # process name: its log is logs/NAME.log
+    name: str  # process name: its log is logs/NAME.log
     package: str
     executable: str
-    ros_args: tuple[str, ...]       # after --ros-args: remaps, --params-file, -p overrides
+    ros_args: tuple[str, ...]  # after --ros-args: remaps, --params-file, -p overrides
     cpus: frozenset[int] | None = None
     niceness: int | None = None
 
@@ -87,9 +114,14 @@ class GraphPlan:
     nodes: tuple[NodeLaunch, ...]
 
 
-def plan_graph(scenario: Scenario, controller: str | None, run_dir: Path,
-               record: bool | None = None, plant_overrides: dict | None = None,
-               node_overrides: dict[str, dict] | None = None) -> GraphPlan:
+def plan_graph(
+    scenario: Scenario,
+    controller: str | None,
+    run_dir: Path,
+    record: bool | None = None,
+    plant_overrides: dict | None = None,
+    node_overrides: dict[str, dict] | None = None,
+) -> GraphPlan:
     """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
     the processes to start: the recorder (when recording), three controllers, the trajectory
     node, the plant. ``run_graph`` and ``launch/delta.launch.py`` both start exactly these."""
@@ -110,39 +142,87 @@ def plan_graph(scenario: Scenario, controller: str | None, run_dir: Path,
         return ["-p", f"{key}:={params[name].pop(key, 0) + recorders}"]
 
     plant_extra = extra(PLANT) + ["-p", f"aux_subscribers:={recorders}"]
-    controller_extra = {joint: extra(controller_fqn(joint))
-                        + extra(controller_fqn(joint), "eso_subscribers") for joint in JOINTS}
-    trajectory_extra = ["-p", f"expected_subscribers:={3 + recorders}",
-                        "-p", f"platform_subscribers:={recorders}"]
-    files = {name: write_params_file(run_dir / "params" / (name.strip("/").replace("/", "_")
-                                                            + ".yaml"), name, values)
-             for name, values in params.items()}
+    controller_extra = {
+        joint: extra(controller_fqn(joint)) + extra(controller_fqn(joint), "eso_subscribers")
+        for joint in JOINTS
+    }
+    trajectory_extra = [
+        "-p",
+        f"expected_subscribers:={3 + recorders}",
+        "-p",
+        f"platform_subscribers:={recorders}",
+    ]
+    files = {
+        name: write_params_file(
+            run_dir / "params" / (name.strip("/").replace("/", "_") + ".yaml"), name, values
+        )
+        for name, values in params.items()
+    }
     bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
     pinning = cpu_plan()
     nodes = []
     if record:
-        nodes.append(NodeLaunch("recorder", "delta_bag", "record", (
-            "-p", f"output:={bag_dir}", "-p", "use_sim_time:=true")))
+        nodes.append(
+            NodeLaunch(
+                "recorder",
+                "delta_bag",
+                "record",
+                ("-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"),
+            )
+        )
     for joint in JOINTS:
         cpus = pinning.get(f"{joint}_controller")
-        nodes.append(NodeLaunch(
-            f"{joint}_controller", "delta_ladrc", "controller",
-            ("-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)]),
-             *controller_extra[joint]), cpus=frozenset(cpus) if cpus else None))
+        nodes.append(
+            NodeLaunch(
+                f"{joint}_controller",
+                "delta_ladrc",
+                "controller",
+                (
+                    "-r",
+                    f"__ns:=/{joint}",
+                    "--params-file",
+                    str(files[controller_fqn(joint)]),
+                    *controller_extra[joint],
+                ),
+                cpus=frozenset(cpus) if cpus else None,
+            )
+        )
     # The trajectory node works one step ahead of the plant, off the critical path: it can
     # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
-    nodes.append(NodeLaunch("trajectory", "delta_trajectory", "trajectory",
-                            ("--params-file", str(files[TRAJECTORY]), *trajectory_extra),
-                            niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5"))))
+    nodes.append(
+        NodeLaunch(
+            "trajectory",
+            "delta_trajectory",
+            "trajectory",
+            ("--params-file", str(files[TRAJECTORY]), *trajectory_extra),
+            niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")),
+        )
+    )
     cpus = pinning.get("plant")
-    nodes.append(NodeLaunch("plant", "delta_sim", "plant",
-                            ("--params-file", str(files[PLANT]), *plant_extra),
-                            cpus=frozenset(cpus) if cpus else None))
+    nodes.append(
+        NodeLaunch(
+            "plant",
+            "delta_sim",
+            "plant",
+            ("--params-file", str(files[PLANT]), *plant_extra),
+            cpus=frozenset(cpus) if cpus else None,
+        )
+    )
     return GraphPlan(controller=controller, run_dir=run_dir, bag_dir=bag_dir, nodes=tuple(nodes))
 
 
-def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides, node_overrides,
-               timeout_s, stop) -> GraphRun:
+def _run_graph(
+    scenario,
+    controller,
+    run_dir,
+    record,
+    env,
+    say,
+    plant_overrides,
+    node_overrides,
+    timeout_s,
+    stop,
+) -> GraphRun:
     plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides)
     controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -151,21 +231,33 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
     limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
     with NodeProcesses(run_dir / "logs", env=env) as nodes:
         for node in plan.nodes:
-            process = nodes.start(node.name, node.package, node.executable,
-                                  ros_args=list(node.ros_args),
-                                  cpus=set(node.cpus) if node.cpus else None,
-                                  niceness=node.niceness or 0)
+            process = nodes.start(
+                node.name,
+                node.package,
+                node.executable,
+                ros_args=list(node.ros_args),
+                cpus=set(node.cpus) if node.cpus else None,
+                niceness=node.niceness or 0,
+            )
         plant = process
-        say(f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
-            f"{len(nodes.processes)} nodes started (ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
-            f"logs in {run_dir / 'logs'}")
+        say(
+            f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
+            f"{len(nodes.processes)} nodes started "
+            f"(ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
+            f"logs in {run_dir / 'logs'}"
+        )
         seen = 0
         connected = False
         interrupted = False
+
         def interrupt(signum, frame):
             raise KeyboardInterrupt
-        previous = ({sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-                    if threading.current_thread() is threading.main_thread() else {})
+
+        previous = (
+            {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+            if threading.current_thread() is threading.main_thread()
+            else {}
+        )
         try:
             while True:
                 time.sleep(0.2)
@@ -180,8 +272,9 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
                 seen = len(lines)
                 failed = [p for p in nodes.failed() if p is not plant]
                 if failed:
-                    result.failure = ", ".join(f"{p.name} exited with code {p.returncode}"
-                                               for p in failed)
+                    result.failure = ", ".join(
+                        f"{p.name} exited with code {p.returncode}" for p in failed
+                    )
                     break
                 if plant.returncode is not None:
                     if plant.returncode != 0:
@@ -214,12 +307,16 @@ def _run_graph(scenario, controller, run_dir, record, env, say, plant_overrides,
         bad = {name: code for name, code in result.exit_codes.items() if code != 0}
         if bad and not result.failure:
             result.failure = "nodes did not stop cleanly: " + ", ".join(
-                f"{name} exit {code}" for name, code in bad.items())
+                f"{name} exit {code}" for name, code in bad.items()
+            )
         if result.failure:
             say(f"[bringup] FAILED: {result.failure}")
             # A node killed at the end of stop_all wrote its threads' stacks first: show them.
-            tails = [f"--- {p.name} (exit {p.returncode}) ---\n{p.log_tail(40 if p.name in bad else 8)}"
-                     for p in nodes.processes if p.name in bad or p is plant]
+            tails = [
+                f"--- {p.name} (exit {p.returncode}) ---\n{p.log_tail(40 if p.name in bad else 8)}"
+                for p in nodes.processes
+                if p.name in bad or p is plant
+            ]
             result.logs = "\n".join(tails)
             say("[bringup] " + result.logs)
     result.wall_s = time.monotonic() - started
@@ -252,5 +349,6 @@ def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:
 
 def default_run_dir(scenario: Scenario, controller: str | None) -> Path:
     stamp = time.strftime("%Y%m%dT%H%M%S")
-    return Path(scenario.output_dir) / f"{scenario.name}-{controller or scenario.controller}-{stamp}"
-
+    return (
+        Path(scenario.output_dir) / f"{scenario.name}-{controller or scenario.controller}-{stamp}"
+    )

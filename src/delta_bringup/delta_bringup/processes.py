@@ -23,15 +23,15 @@ import os
 import signal
 import subprocess
 import time
-from contextlib import contextmanager
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any
 
 import yaml
 
 from delta_bringup.errors import ConfigError
-
 
 DOMAIN_LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
 STACK_DUMP_SIGNAL = signal.SIGUSR1
@@ -42,7 +42,8 @@ def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
     """Hold a ROS_DOMAIN_ID in [first, last] that no other lease on this machine holds."""
     DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
     for domain in range(first, last + 1):
-        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "w")
+        # The flock lives as long as the handle: it stays open while the lease is yielded.
+        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held across yield
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -63,9 +64,11 @@ def find_executable(package: str, executable: str) -> Path:
     try:
         prefix = Path(get_package_prefix(package))
     except PackageNotFoundError:
-        raise ConfigError(f"package '{package}' not found on AMENT_PREFIX_PATH="
-                          f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}; build the workspace "
-                          "(scripts/setup) and source install/setup.bash") from None
+        raise ConfigError(
+            f"package '{package}' not found on AMENT_PREFIX_PATH="
+            f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}; build the workspace "
+            "(scripts/setup) and source install/setup.bash"
+        ) from None
     path = prefix / "lib" / package / executable
     if not os.access(path, os.X_OK):
         raise ConfigError(f"executable '{executable}' not found in package '{package}' ({path})")
@@ -73,7 +76,8 @@ def find_executable(package: str, executable: str) -> Path:
 
 
 def write_params_file(path: Path, node_fqn: str, parameters: Mapping[str, Any]) -> Path:
-    """Write ``parameters`` for node ``node_fqn`` (e.g. '/joint1/controller') in ros__parameters form."""
+    """Write ``parameters`` for node ``node_fqn`` (e.g. '/joint1/controller') in ros__parameters
+    form."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w") as stream:
         yaml.safe_dump({node_fqn: {"ros__parameters": dict(parameters)}}, stream, sort_keys=True)
@@ -111,15 +115,23 @@ class NodeProcesses:
         self.env.setdefault("PYTHONUNBUFFERED", "1")
         self.processes: list[NodeProcess] = []
 
-    def __enter__(self) -> "NodeProcesses":
+    def __enter__(self) -> NodeProcesses:
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         self.stop_all()
 
-    def start(self, name: str, package: str, executable: str, args: Sequence[str] = (),
-              ros_args: Sequence[str] = (), niceness: int = 0,
-              cpus: set[int] | None = None, stdin: Any = subprocess.DEVNULL) -> NodeProcess:
+    def start(
+        self,
+        name: str,
+        package: str,
+        executable: str,
+        args: Sequence[str] = (),
+        ros_args: Sequence[str] = (),
+        niceness: int = 0,
+        cpus: set[int] | None = None,
+        stdin: Any = subprocess.DEVNULL,
+    ) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
         ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
         is ``stdin`` (none by default: a node in the background must not read the terminal)."""
@@ -129,8 +141,14 @@ class NodeProcesses:
         log_path = self.log_dir / f"{name}.log"
         log = log_path.open("wb")
         try:
-            popen = subprocess.Popen(argv, stdin=stdin, stdout=log, stderr=subprocess.STDOUT,
-                                     env=self.env, start_new_session=True)
+            popen = subprocess.Popen(
+                argv,
+                stdin=stdin,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                start_new_session=True,
+            )
             # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
             # DDS threads, created later, inherit both.
             if niceness:
@@ -147,8 +165,12 @@ class NodeProcesses:
         """Processes that have exited with a non-zero code."""
         return [p for p in self.processes if p.returncode not in (None, 0)]
 
-    def stop_all(self, sigint_timeout_s: float = 5.0, sigterm_timeout_s: float = 3.0,
-                 only: Sequence[str] | None = None) -> dict[str, int]:
+    def stop_all(
+        self,
+        sigint_timeout_s: float = 5.0,
+        sigterm_timeout_s: float = 3.0,
+        only: Sequence[str] | None = None,
+    ) -> dict[str, int]:
         """Stop every process, or those named in ``only``, and return the exit codes of all
         processes by name (None: still running).
 
@@ -172,7 +194,7 @@ class NodeProcesses:
             if not alive:
                 break
             if sig == signal.SIGKILL:
-                for process in alive:       # the leader only: its stack, into its log
+                for process in alive:  # the leader only: its stack, into its log
                     _signal_process(process.popen, STACK_DUMP_SIGNAL)
                 time.sleep(0.5)
             for process in alive:
@@ -180,7 +202,7 @@ class NodeProcesses:
             deadline = time.monotonic() + timeout
             for process in alive:
                 _wait(process, deadline - time.monotonic())
-        for process in live_groups:         # children that outlived their leader
+        for process in live_groups:  # children that outlived their leader
             _signal_group(process.popen, signal.SIGKILL)
         for process in chosen:
             if process.popen.stdin is not None and process.popen.poll() is not None:
@@ -189,21 +211,15 @@ class NodeProcesses:
 
 
 def _wait(process: NodeProcess, timeout_s: float) -> None:
-    try:
+    with suppress(subprocess.TimeoutExpired):
         process.popen.wait(max(0.0, timeout_s))
-    except subprocess.TimeoutExpired:
-        pass
 
 
 def _signal_process(popen: subprocess.Popen, sig: int) -> None:
-    try:
+    with suppress(ProcessLookupError, PermissionError):
         os.kill(popen.pid, sig)
-    except (ProcessLookupError, PermissionError):
-        pass
 
 
 def _signal_group(popen: subprocess.Popen, sig: int) -> None:
-    try:
+    with suppress(ProcessLookupError, PermissionError):
         os.killpg(popen.pid, sig)
-    except (ProcessLookupError, PermissionError):
-        pass

@@ -20,8 +20,8 @@ from typing import Any
 
 import yaml
 
-from delta_sim.closed_loop import SensorModel
 from delta_bringup.errors import ConfigError
+from delta_sim.closed_loop import SensorModel
 
 CONTROLLERS = ("ladrc", "pid")
 MODES = ("lockstep", "realtime")
@@ -42,18 +42,23 @@ def config_dir() -> Path:
         return here.parents[3] / "config"
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    except ImportError:             # no ROS environment: only the source tree could have served
-        raise ConfigError(f"cannot find config/ above {here} and ament_index_python is not "
-                          "importable (source the workspace, or set DELTA_CONFIG_DIR)") from None
+    except ImportError:  # no ROS environment: only the source tree could have served
+        raise ConfigError(
+            f"cannot find config/ above {here} and ament_index_python is not "
+            "importable (source the workspace, or set DELTA_CONFIG_DIR)"
+        ) from None
     try:
         return Path(get_package_share_directory("delta_bringup")) / "config"
     except PackageNotFoundError:
-        raise ConfigError(f"cannot find config/ above {here}, and delta_bringup is not on "
-                          "AMENT_PREFIX_PATH (source the workspace, or set DELTA_CONFIG_DIR)") from None
+        raise ConfigError(
+            f"cannot find config/ above {here}, and delta_bringup is not on "
+            "AMENT_PREFIX_PATH (source the workspace, or set DELTA_CONFIG_DIR)"
+        ) from None
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
-    """A scenario file from a path, or from a name of ``config/scenarios/`` (``figure8_triangle``)."""
+    """A scenario file from a path, or from a name of ``config/scenarios/``
+    (``figure8_triangle``)."""
     path = Path(name_or_path)
     if path.is_file() or path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
         return path
@@ -64,8 +69,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
 class ModelError:
     """Deliberate mismatch between the true plant and what the controllers assume."""
 
-    payload_scale: float = 1.0   # -, >= 0; true payload = scale * scenario payload_kg
-    b0_scale: float = 1.0        # -, > 0; controllers' b0 = scale * b0 of the nominal model
+    payload_scale: float = 1.0  # -, >= 0; true payload = scale * scenario payload_kg
+    b0_scale: float = 1.0  # -, > 0; controllers' b0 = scale * b0 of the nominal model
 
     def __post_init__(self) -> None:
         if not self.payload_scale >= 0.0:
@@ -78,23 +83,23 @@ class ModelError:
 class Scenario:
     """One run. Paths are resolved against the repository's config directory."""
 
-    name: str                                   # used for bag and report names
-    trajectory: str                             # key in config/trajectories.yaml
-    controller: str = "ladrc"                   # ladrc | pid (bring-up; simulate runs both)
-    duration_s: float = 4.0                     # s, > 0; simulated time after t = 0
-    payload_kg: float = 2.0                     # kg, >= 0; nominal payload carried
-    mode: str = "lockstep"                      # lockstep | realtime
-    control_period_s: float = 0.001             # s, (0, 0.1]; controller sample time h
-    physics_substeps: int = 5                   # -, >= 1; RK4 substeps per control period
+    name: str  # used for bag and report names
+    trajectory: str  # key in config/trajectories.yaml
+    controller: str = "ladrc"  # ladrc | pid (bring-up; simulate runs both)
+    duration_s: float = 4.0  # s, > 0; simulated time after t = 0
+    payload_kg: float = 2.0  # kg, >= 0; nominal payload carried
+    mode: str = "lockstep"  # lockstep | realtime
+    control_period_s: float = 0.001  # s, (0, 0.1]; controller sample time h
+    physics_substeps: int = 5  # -, >= 1; RK4 substeps per control period
     disturbance: dict = field(default_factory=lambda: {"type": "none"})
     model_error: ModelError = field(default_factory=ModelError)
     sensor: SensorModel = field(default_factory=SensorModel)
-    record: bool = True                         # bring-up records a bag
-    output_dir: str = "runs"                    # bags go to OUTPUT_DIR/NAME-CONTROLLER-...
-    robot_config: str = "robot.yaml"            # relative to config/
+    record: bool = True  # bring-up records a bag
+    output_dir: str = "runs"  # bags go to OUTPUT_DIR/NAME-CONTROLLER-...
+    robot_config: str = "robot.yaml"  # relative to config/
     controllers_config: str = "controllers.yaml"
     trajectories_config: str = "trajectories.yaml"
-    step_timeout_s: float = 10.0                # s, > 0; lockstep: wall time to wait per step
+    step_timeout_s: float = 10.0  # s, > 0; lockstep: wall time to wait per step
 
     def __post_init__(self) -> None:
         # YAML reads "duration_s: 4" as an int; node parameters declared as doubles refuse ints.
@@ -103,18 +108,21 @@ class Scenario:
             if isinstance(value, int) and not isinstance(value, bool):
                 object.__setattr__(self, name, float(value))
         if self.controller not in CONTROLLERS:
-            raise ConfigError(f"scenario.controller must be one of {CONTROLLERS}, "
-                              f"got {self.controller!r}")
+            raise ConfigError(
+                f"scenario.controller must be one of {CONTROLLERS}, got {self.controller!r}"
+            )
         if self.mode not in MODES:
             raise ConfigError(f"scenario.mode must be one of {MODES}, got {self.mode!r}")
         if not self.duration_s > 0.0:
             raise ConfigError(f"scenario.duration_s must be > 0 s, got {self.duration_s}")
         if not 0.0 < self.control_period_s <= 0.1:
-            raise ConfigError("scenario.control_period_s must be in (0, 0.1] s, "
-                              f"got {self.control_period_s}")
+            raise ConfigError(
+                f"scenario.control_period_s must be in (0, 0.1] s, got {self.control_period_s}"
+            )
         if int(self.physics_substeps) != self.physics_substeps or self.physics_substeps < 1:
-            raise ConfigError("scenario.physics_substeps must be an integer >= 1, "
-                              f"got {self.physics_substeps}")
+            raise ConfigError(
+                f"scenario.physics_substeps must be an integer >= 1, got {self.physics_substeps}"
+            )
         if not self.payload_kg >= 0.0:
             raise ConfigError(f"scenario.payload_kg must be >= 0 kg, got {self.payload_kg}")
         if not self.step_timeout_s > 0.0:
@@ -149,8 +157,9 @@ def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenar
             sub_known = {f.name for f in fields(cls)}
             sub_unknown = sorted(set(sub) - sub_known)
             if sub_unknown:
-                raise ConfigError(f"{source}: unknown key(s) {sub_unknown} in {key}; "
-                                  f"known: {sorted(sub_known)}")
+                raise ConfigError(
+                    f"{source}: unknown key(s) {sub_unknown} in {key}; known: {sorted(sub_known)}"
+                )
             kwargs[key] = cls(**sub)
     for required in ("name", "trajectory"):
         if required not in kwargs:

@@ -23,19 +23,19 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
-
-from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters, run_offline
 from delta_analysis.metrics import RunSeries, tracking_metrics
-from delta_sim.closed_loop import ClosedLoopResult
-from delta_bringup.errors import USER_ERRORS, ConfigError
 from delta_analysis.report import TABLE_ROWS
+from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters, run_offline
+from delta_bringup.errors import USER_ERRORS, ConfigError
+from delta_bringup.scenario import CONTROLLERS, Scenario, load_scenario
+from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, build_plant
-from delta_bringup.scenario import CONTROLLERS, Scenario, load_scenario
 from delta_trajectory.reference_setup import build_reference
 
 _LABELS = {"ladrc": "LADRC", "pid": "PID"}
@@ -45,11 +45,11 @@ _LABELS = {"ladrc": "LADRC", "pid": "PID"}
 class ControllerRun:
     """One controller's offline run of a scenario and its metrics."""
 
-    controller: str                      # ladrc | pid
+    controller: str  # ladrc | pid
     parameters: dict[str, dict[str, Any]]  # node parameters it was built from
     result: ClosedLoopResult
-    metrics: dict[str, Any]              # tracking_metrics(...) after settle_s
-    torque_limit_nm: float               # limit used for the saturation time [N m]
+    metrics: dict[str, Any]  # tracking_metrics(...) after settle_s
+    torque_limit_nm: float  # limit used for the saturation time [N m]
 
 
 @dataclass(frozen=True)
@@ -57,8 +57,8 @@ class OfflineComparison:
     """Several controllers on one scenario, metrics over t >= settle_s."""
 
     scenario: Scenario
-    settle_s: float              # s; start of the metrics window
-    settle_source: str           # how settle_s was chosen (for the table header)
+    settle_s: float  # s; start of the metrics window
+    settle_source: str  # how settle_s was chosen (for the table header)
     runs: dict[str, ControllerRun]
 
     def ratio(self, key: str = "cartesian_rms_mm", num: str = "ladrc", den: str = "pid") -> float:
@@ -70,19 +70,33 @@ class OfflineComparison:
 
     def to_json(self) -> dict[str, Any]:
         """``{"ladrc": {...}, "pid": {...}, "scenario": name, "settle_s": S, ...}``."""
-        out: dict[str, Any] = {c: _jsonable(run.metrics) | {"faults": len(run.result.faults)}
-                               for c, run in self.runs.items()}
-        out.update(scenario=self.scenario.name, trajectory=self.scenario.trajectory,
-                   duration_s=self.scenario.duration_s,
-                   control_period_s=self.scenario.control_period_s,
-                   disturbance=self.scenario.disturbance,
-                   model_error={"payload_scale": self.scenario.model_error.payload_scale,
-                                "b0_scale": self.scenario.model_error.b0_scale},
-                   settle_s=self.settle_s, settle_source=self.settle_source)
+        out: dict[str, Any] = {
+            c: _jsonable(run.metrics) | {"faults": len(run.result.faults)}
+            for c, run in self.runs.items()
+        }
+        out.update(
+            scenario=self.scenario.name,
+            trajectory=self.scenario.trajectory,
+            duration_s=self.scenario.duration_s,
+            control_period_s=self.scenario.control_period_s,
+            disturbance=self.scenario.disturbance,
+            model_error={
+                "payload_scale": self.scenario.model_error.payload_scale,
+                "b0_scale": self.scenario.model_error.b0_scale,
+            },
+            settle_s=self.settle_s,
+            settle_source=self.settle_source,
+        )
         if "ladrc" in self.runs and "pid" in self.runs:
             out["ratio_ladrc_over_pid"] = {
-                key: _json_number(self.ratio(key)) for key in
-                ("cartesian_rms_mm", "cartesian_max_mm", "joint_rms_mrad", "torque_rms_nm")}
+                key: _json_number(self.ratio(key))
+                for key in (
+                    "cartesian_rms_mm",
+                    "cartesian_max_mm",
+                    "joint_rms_mrad",
+                    "torque_rms_nm",
+                )
+            }
         return out
 
     def format_table(self) -> str:
@@ -99,14 +113,17 @@ class OfflineComparison:
             f"payload {sc.payload_kg:g} kg x{sc.model_error.payload_scale:g}, "
             f"b0 x{sc.model_error.b0_scale:g}",
             f"metrics over t >= {self.settle_s:g} s ({self.settle_source})",
-            *(f"  {_LABELS.get(n, n)}: {describe_controller(self.runs[n].parameters, n)}"
-              for n in names),
+            *(
+                f"  {_LABELS.get(n, n)}: {describe_controller(self.runs[n].parameters, n)}"
+                for n in names
+            ),
             "",
             f"{'':28s}" + "".join(f"{_LABELS.get(n, n):>12s}" for n in names),
         ]
         for key, label in TABLE_ROWS:
-            lines.append(f"{label:28s}" + "".join(
-                f"{_fmt(self.runs[n].metrics[key]):>12s}" for n in names))
+            lines.append(
+                f"{label:28s}" + "".join(f"{_fmt(self.runs[n].metrics[key]):>12s}" for n in names)
+            )
         if "ladrc" in self.runs and "pid" in self.runs:
             lines.append(f"{'LADRC / PID Cartesian RMS':28s}{_fmt(self.ratio()):>12s}")
         for n in names:
@@ -121,19 +138,28 @@ def describe_controller(parameters: dict[str, dict[str, Any]], controller: str) 
     blocks = [parameters[controller_fqn(j)] for j in JOINTS]
     b = blocks[0]
     b0 = [blk["b0"] for blk in blocks]
-    b0_text = f"b0 {min(b0):.4g}" + (f"-{max(b0):.4g}" if max(b0) - min(b0) > 1e-9 * max(b0) else "")
+    b0_text = f"b0 {min(b0):.4g}" + (
+        f"-{max(b0):.4g}" if max(b0) - min(b0) > 1e-9 * max(b0) else ""
+    )
 
     def on(key: str) -> str:
         return "on" if b.get(key, False) else "off"
 
     if controller == "ladrc":
-        return (f"w_c {b['controller_bandwidth_rad_s']:g} rad/s, w_o "
-                f"{b['observer_bandwidth_rad_s']:g} rad/s, {b0_text} rad/s^2 per N m, "
-                f"{b['gains']} gains, acceleration feedforward {on('acceleration_feedforward')}")
-    tuning = (f"matched at w_c {b['controller_bandwidth_rad_s']:g} rad/s on J_n = 1/b0 "
-              f"({b0_text})" if b["pid_tuning"] == "matched" else "manual gains")
-    return (f"{tuning}, velocity feedforward {on('pid_velocity_feedforward')}, "
-            f"acceleration feedforward {on('pid_acceleration_feedforward')}")
+        return (
+            f"w_c {b['controller_bandwidth_rad_s']:g} rad/s, w_o "
+            f"{b['observer_bandwidth_rad_s']:g} rad/s, {b0_text} rad/s^2 per N m, "
+            f"{b['gains']} gains, acceleration feedforward {on('acceleration_feedforward')}"
+        )
+    tuning = (
+        f"matched at w_c {b['controller_bandwidth_rad_s']:g} rad/s on J_n = 1/b0 ({b0_text})"
+        if b["pid_tuning"] == "matched"
+        else "manual gains"
+    )
+    return (
+        f"{tuning}, velocity feedforward {on('pid_velocity_feedforward')}, "
+        f"acceleration feedforward {on('pid_acceleration_feedforward')}"
+    )
 
 
 def _fmt(value: float) -> str:
@@ -161,9 +187,12 @@ def entry_time_s(parameters: dict[str, dict[str, Any]]) -> float:
     return float(build_reference(parameters[TRAJECTORY], check=False).reference.entry_time_s)
 
 
-def run_controller(scenario: Scenario, controller: str,
-                   parameters: dict[str, dict[str, Any]] | None = None,
-                   settle_s: float | None = None) -> ControllerRun:
+def run_controller(
+    scenario: Scenario,
+    controller: str,
+    parameters: dict[str, dict[str, Any]] | None = None,
+    settle_s: float | None = None,
+) -> ControllerRun:
     """Run ``controller`` on ``scenario`` offline and take its metrics after ``settle_s``.
 
     Parameters
@@ -182,16 +211,23 @@ def run_controller(scenario: Scenario, controller: str,
     parameters = parameters or node_parameters(scenario, controller)
     result = run_offline(scenario, controller, parameters)
     robot = build_plant(parameters[PLANT]).robot
-    limit = min([robot.torque_limit_nm] + [float(parameters[controller_fqn(j)]["torque_limit_nm"])
-                                          for j in JOINTS])
+    limit = min(
+        [robot.torque_limit_nm]
+        + [float(parameters[controller_fqn(j)]["torque_limit_nm"]) for j in JOINTS]
+    )
     settle = entry_time_s(parameters) if settle_s is None else float(settle_s)
-    metrics = tracking_metrics(RunSeries(result.t, result.q, result.q_ref, result.command),
-                               DeltaKinematics(robot), limit, settle)
+    metrics = tracking_metrics(
+        RunSeries(result.t, result.q, result.q_ref, result.command),
+        DeltaKinematics(robot),
+        limit,
+        settle,
+    )
     return ControllerRun(controller, parameters, result, metrics, limit)
 
 
-def compare(scenario: Scenario, controllers: Sequence[str] = ("ladrc", "pid"),
-            settle_s: float | None = None) -> OfflineComparison:
+def compare(
+    scenario: Scenario, controllers: Sequence[str] = ("ladrc", "pid"), settle_s: float | None = None
+) -> OfflineComparison:
     """Run each controller on ``scenario`` (same plant, reference, sensor, b0) and compare.
 
     The feasibility check of the reference runs once (it does not depend on the controller).
@@ -205,8 +241,7 @@ def compare(scenario: Scenario, controllers: Sequence[str] = ("ladrc", "pid"),
         if settle is None:
             settle = entry_time_s(parameters)
         runs[controller] = run_controller(scenario, controller, parameters, settle)
-    source = ("given" if settle_s is not None
-              else "the trajectory's entry time, the blend from rest")
+    source = "given" if settle_s is not None else "the trajectory's entry time, the blend from rest"
     return OfflineComparison(scenario, float(settle), source, runs)
 
 
@@ -215,28 +250,40 @@ def _controllers(text: str) -> tuple[str, ...]:
     bad = [n for n in names if n not in CONTROLLERS]
     if bad or not names or len(set(names)) != len(names):
         raise argparse.ArgumentTypeError(
-            f"expected a comma-separated list of distinct {list(CONTROLLERS)}, got {text!r}")
+            f"expected a comma-separated list of distinct {list(CONTROLLERS)}, got {text!r}"
+        )
     return names
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="scripts/simulate",
-        description="Run a scenario offline (no ROS) for PID and LADRC and compare them.")
+        description="Run a scenario offline (no ROS) for PID and LADRC and compare them.",
+    )
     parser.add_argument("--scenario", required=True, type=Path, help="config/scenarios/NAME.yaml")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers here")
-    parser.add_argument("--controllers", type=_controllers, default=("ladrc", "pid"),
-                        help="comma-separated, default ladrc,pid")
-    parser.add_argument("--settle", type=float, metavar="S",
-                        help="start of the metrics window [s] (default: the entry time)")
+    parser.add_argument(
+        "--controllers",
+        type=_controllers,
+        default=("ladrc", "pid"),
+        help="comma-separated, default ladrc,pid",
+    )
+    parser.add_argument(
+        "--settle",
+        type=float,
+        metavar="S",
+        help="start of the metrics window [s] (default: the entry time)",
+    )
     args = parser.parse_args(argv)
     if args.settle is not None and not (math.isfinite(args.settle) and args.settle >= 0.0):
         parser.error(f"--settle must be a time >= 0 s, got {args.settle}")
     try:
         scenario = load_scenario(args.scenario)
         if args.settle is not None and args.settle >= scenario.duration_s:
-            raise ConfigError(f"--settle {args.settle:g} s leaves no samples: the scenario "
-                              f"runs {scenario.duration_s:g} s")
+            raise ConfigError(
+                f"--settle {args.settle:g} s leaves no samples: the scenario "
+                f"runs {scenario.duration_s:g} s"
+            )
         comparison = compare(scenario, args.controllers, args.settle)
     except USER_ERRORS as error:
         print(f"[simulate] refused: {error}", file=sys.stderr)

@@ -56,40 +56,49 @@ import os
 import sys
 import time
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-
-from delta_bringup.compose import (PLANT, TRAJECTORY, controller_fqn,
-                           load_controller_blocks, node_parameters)
+from delta_analysis.metrics import RunSeries, tracking_metrics
+from delta_bringup.compose import (
+    PLANT,
+    TRAJECTORY,
+    controller_fqn,
+    load_controller_blocks,
+    node_parameters,
+)
+from delta_bringup.errors import USER_ERRORS, ConfigError
+from delta_bringup.scenario import CONTROLLERS, ModelError, Scenario, config_dir, load_scenario
 from delta_ladrc.errors import ObserverTooFastWarning
 from delta_ladrc.eso import observer_update_matrices
 from delta_ladrc.factory import build_controller, resolve_controller_parameters
 from delta_ladrc.ladrc import controller_gains
-from delta_ladrc.tuning import (b0_mismatch_range, ladrc_discrete_closed_loop,
-                                spectral_radius, zoh_plant)
-from delta_analysis.metrics import RunSeries, tracking_metrics
+from delta_ladrc.tuning import (
+    b0_mismatch_range,
+    ladrc_discrete_closed_loop,
+    spectral_radius,
+    zoh_plant,
+)
 from delta_sim.closed_loop import ClosedLoopResult, SensorModel, run_closed_loop
 from delta_sim.dynamics import TruthDynamics
-from delta_bringup.errors import USER_ERRORS, ConfigError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import RobotParams
 from delta_sim.plant import Plant
 from delta_sim.plant_setup import JOINTS, build_plant
-from delta_bringup.scenario import CONTROLLERS, ModelError, Scenario, load_scenario, config_dir
 from delta_trajectory.reference_setup import build_reference
 
 DEFAULT_SCENARIO = config_dir() / "scenarios" / "figure8_triangle.yaml"
 STUDIES = ("sweep", "montecarlo", "stability")
 
 # divergence thresholds (module docstring)
-SATURATION_LOCK_FRACTION = 0.5     # of the last second
-GROWTH_FACTOR = 3.0                # last-second RMS over first-second RMS
-GROWTH_FLOOR_MRAD = 10.0           # growth only counts above this RMS
-LARGE_ERROR_MRAD = 50.0            # last-second joint error RMS
+SATURATION_LOCK_FRACTION = 0.5  # of the last second
+GROWTH_FACTOR = 3.0  # last-second RMS over first-second RMS
+GROWTH_FLOOR_MRAD = 10.0  # growth only counts above this RMS
+LARGE_ERROR_MRAD = 50.0  # last-second joint error RMS
 
 
 class StudyError(ConfigError):
@@ -98,44 +107,56 @@ class StudyError(ConfigError):
 
 # --------------------------------------------------------------------------- one case
 
+
 @dataclass(frozen=True)
 class StudyCase:
     """One offline run: a design, a true plant and a sensor on the scenario's trajectory."""
 
-    controller: str = "ladrc"                 # ladrc | pid
+    controller: str = "ladrc"  # ladrc | pid
     controller_bandwidth_rad_s: float = 40.0  # w_c [rad/s], > 0 (PID: matched at it)
-    observer_bandwidth_rad_s: float = 200.0   # w_o [rad/s], > 0 (LADRC only)
-    b0_scale: float = 1.0                     # controllers' b0 = scale * nominal [-], > 0
-    payload_kg: float | None = None           # true payload [kg], >= 0; None: nominal
-    viscous_friction_scale: float = 1.0       # true F_v = scale * robot.yaml's [-], >= 0
-    coulomb_friction_scale: float = 1.0       # true F_c = scale * robot.yaml's [-], >= 0
-    noise_std_rad: float = 0.0                # joint-angle noise std [rad], >= 0
-    quantization_rad: float = 0.0             # joint-angle quantizer step [rad], >= 0
-    sensor_seed: int = 1                      # noise seed, in [0, 2^31)
-    duration_s: float = 5.0                   # simulated time [s], > entry time
+    observer_bandwidth_rad_s: float = 200.0  # w_o [rad/s], > 0 (LADRC only)
+    b0_scale: float = 1.0  # controllers' b0 = scale * nominal [-], > 0
+    payload_kg: float | None = None  # true payload [kg], >= 0; None: nominal
+    viscous_friction_scale: float = 1.0  # true F_v = scale * robot.yaml's [-], >= 0
+    coulomb_friction_scale: float = 1.0  # true F_c = scale * robot.yaml's [-], >= 0
+    noise_std_rad: float = 0.0  # joint-angle noise std [rad], >= 0
+    quantization_rad: float = 0.0  # joint-angle quantizer step [rad], >= 0
+    sensor_seed: int = 1  # noise seed, in [0, 2^31)
+    duration_s: float = 5.0  # simulated time [s], > entry time
     scenario_path: str = str(DEFAULT_SCENARIO)
-    noise_free_twin: bool = False             # also run without noise (noise torque)
+    noise_free_twin: bool = False  # also run without noise (noise torque)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
-            raise StudyError(f"case.controller must be one of {CONTROLLERS}, "
-                             f"got {self.controller!r}")
-        for name in ("controller_bandwidth_rad_s", "observer_bandwidth_rad_s", "b0_scale",
-                     "duration_s"):
+            raise StudyError(
+                f"case.controller must be one of {CONTROLLERS}, got {self.controller!r}"
+            )
+        for name in (
+            "controller_bandwidth_rad_s",
+            "observer_bandwidth_rad_s",
+            "b0_scale",
+            "duration_s",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise StudyError(f"case.{name} must be finite and > 0, got {value!r}")
-        for name in ("viscous_friction_scale", "coulomb_friction_scale", "noise_std_rad",
-                     "quantization_rad"):
+        for name in (
+            "viscous_friction_scale",
+            "coulomb_friction_scale",
+            "noise_std_rad",
+            "quantization_rad",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise StudyError(f"case.{name} must be finite and >= 0, got {value!r}")
-        if self.payload_kg is not None and not (math.isfinite(self.payload_kg)
-                                                and self.payload_kg >= 0.0):
+        if self.payload_kg is not None and not (
+            math.isfinite(self.payload_kg) and self.payload_kg >= 0.0
+        ):
             raise StudyError(f"case.payload_kg must be >= 0 kg or None, got {self.payload_kg!r}")
         if not 0 <= int(self.sensor_seed) < 2**31 or int(self.sensor_seed) != self.sensor_seed:
-            raise StudyError(f"case.sensor_seed must be an integer in [0, 2^31), "
-                             f"got {self.sensor_seed!r}")
+            raise StudyError(
+                f"case.sensor_seed must be an integer in [0, 2^31), got {self.sensor_seed!r}"
+            )
 
 
 @dataclass
@@ -144,10 +165,10 @@ class CaseRun:
 
     case: StudyCase
     parameters: dict[str, dict[str, Any]]  # node parameters (true payload in /plant)
-    robot: RobotParams                      # the true robot (payload, friction)
+    robot: RobotParams  # the true robot (payload, friction)
     result: ClosedLoopResult
-    clean: ClosedLoopResult | None          # the noise-free twin, if asked
-    settle_s: float                         # metrics window start (entry time) [s]
+    clean: ClosedLoopResult | None  # the noise-free twin, if asked
+    settle_s: float  # metrics window start (entry time) [s]
     torque_limit_nm: float
 
 
@@ -155,9 +176,12 @@ def case_scenario(case: StudyCase) -> Scenario:
     """The case's scenario: its duration, b0 scale and sensor replace the file's."""
     base = load_scenario(case.scenario_path)
     return dataclasses.replace(
-        base, duration_s=case.duration_s, controller=case.controller,
+        base,
+        duration_s=case.duration_s,
+        controller=case.controller,
         model_error=ModelError(payload_scale=1.0, b0_scale=case.b0_scale),
-        sensor=SensorModel(case.noise_std_rad, case.quantization_rad, int(case.sensor_seed)))
+        sensor=SensorModel(case.noise_std_rad, case.quantization_rad, int(case.sensor_seed)),
+    )
 
 
 def case_parameters(case: StudyCase, check_feasibility: bool = False) -> dict[str, dict[str, Any]]:
@@ -185,14 +209,23 @@ def true_robot(case: StudyCase, parameters: dict[str, dict[str, Any]]) -> RobotP
     return robot.replace(
         viscous_friction_nms_per_rad=robot.viscous_friction_nms_per_rad
         * case.viscous_friction_scale,
-        coulomb_friction_nm=robot.coulomb_friction_nm * case.coulomb_friction_scale)
+        coulomb_friction_nm=robot.coulomb_friction_nm * case.coulomb_friction_scale,
+    )
 
 
-def _loop(parameters: dict[str, dict[str, Any]], robot: RobotParams, duration_s: float,
-          sensor: SensorModel) -> ClosedLoopResult:
+def _loop(
+    parameters: dict[str, dict[str, Any]],
+    robot: RobotParams,
+    duration_s: float,
+    sensor: SensorModel,
+) -> ClosedLoopResult:
     setup = build_plant(parameters[PLANT])
-    plant = Plant(robot, control_period_s=setup.plant.control_period_s,
-                  substeps=setup.plant.substeps, disturbance=setup.plant.disturbance)
+    plant = Plant(
+        robot,
+        control_period_s=setup.plant.control_period_s,
+        substeps=setup.plant.substeps,
+        disturbance=setup.plant.disturbance,
+    )
     reference = build_reference(parameters[TRAJECTORY], check=False).reference
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ObserverTooFastWarning)  # w_o h > 0.5 is studied on purpose
@@ -206,18 +239,25 @@ def simulate_case(case: StudyCase) -> CaseRun:
     robot = true_robot(case, parameters)
     setup = build_plant(parameters[PLANT])
     result = _loop(parameters, robot, case.duration_s, setup.sensor)
-    clean = _loop(parameters, robot, case.duration_s, SensorModel()) if case.noise_free_twin else None
+    clean = (
+        _loop(parameters, robot, case.duration_s, SensorModel()) if case.noise_free_twin else None
+    )
     settle = float(build_reference(parameters[TRAJECTORY], check=False).reference.entry_time_s)
     if settle + 1.0 > case.duration_s:
-        raise StudyError(f"case.duration_s = {case.duration_s:g} s must exceed the entry time "
-                         f"{settle:g} s by at least 1 s")
-    limit = min([robot.torque_limit_nm] + [float(parameters[controller_fqn(j)]["torque_limit_nm"])
-                                          for j in JOINTS])
+        raise StudyError(
+            f"case.duration_s = {case.duration_s:g} s must exceed the entry time "
+            f"{settle:g} s by at least 1 s"
+        )
+    limit = min(
+        [robot.torque_limit_nm]
+        + [float(parameters[controller_fqn(j)]["torque_limit_nm"]) for j in JOINTS]
+    )
     return CaseRun(case, parameters, robot, result, clean, settle, limit)
 
 
-def divergence_verdict(result: ClosedLoopResult, torque_limit_nm: float,
-                       settle_s: float) -> tuple[bool, str, dict[str, float]]:
+def divergence_verdict(
+    result: ClosedLoopResult, torque_limit_nm: float, settle_s: float
+) -> tuple[bool, str, dict[str, float]]:
     """The simulation's stability verdict (module docstring gives the rule).
 
     Returns
@@ -238,14 +278,18 @@ def divergence_verdict(result: ClosedLoopResult, torque_limit_nm: float,
 
     def rms(mask: np.ndarray) -> float:
         x = e[mask]
-        return float(np.sqrt(np.mean(x ** 2))) * 1e3 if np.all(np.isfinite(x)) else math.inf
+        return float(np.sqrt(np.mean(x**2))) * 1e3 if np.all(np.isfinite(x)) else math.inf
 
     first_rms, last_rms = rms(first), rms(last)
     saturated = np.any(np.abs(result.command[last]) >= torque_limit_nm * (1.0 - 1e-9), axis=1)
     sat_fraction = float(np.mean(saturated))
     growth = last_rms / first_rms if first_rms > 0 else math.inf
-    indicators = {"first_rms_mrad": first_rms, "last_rms_mrad": last_rms, "growth": growth,
-                  "last_saturated_fraction": sat_fraction}
+    indicators = {
+        "first_rms_mrad": first_rms,
+        "last_rms_mrad": last_rms,
+        "growth": growth,
+        "last_saturated_fraction": sat_fraction,
+    }
     if not np.all(finite) or any("non-finite" in f for f in result.faults):
         return True, "non-finite state", indicators
     if sat_fraction > SATURATION_LOCK_FRACTION:
@@ -259,15 +303,16 @@ def divergence_verdict(result: ClosedLoopResult, torque_limit_nm: float,
 
 def _rms(x: np.ndarray) -> float:
     x = np.asarray(x, dtype=float)
-    return float(np.sqrt(np.mean(x ** 2))) if x.size and np.all(np.isfinite(x)) else math.inf
+    return float(np.sqrt(np.mean(x**2))) if x.size and np.all(np.isfinite(x)) else math.inf
 
 
 def case_summary(run: CaseRun) -> dict[str, Any]:
     """The numbers of one case (JSON-ready floats; inf for diverged errors)."""
     r = run.result
     kin = DeltaKinematics(run.robot)
-    metrics = tracking_metrics(RunSeries(r.t, r.q, r.q_ref, r.command), kin,
-                               run.torque_limit_nm, run.settle_s)
+    metrics = tracking_metrics(
+        RunSeries(r.t, r.q, r.q_ref, r.command), kin, run.torque_limit_nm, run.settle_s
+    )
     diverged, reason, indicators = divergence_verdict(r, run.torque_limit_nm, run.settle_s)
     window = r.t >= run.settle_s - 1e-12
     u = r.command[window]
@@ -288,8 +333,8 @@ def case_summary(run: CaseRun) -> dict[str, Any]:
     if run.clean is not None:
         c = run.clean
         out["cartesian_rms_clean_mm"] = tracking_metrics(
-            RunSeries(c.t, c.q, c.q_ref, c.command), kin, run.torque_limit_nm,
-            run.settle_s)["cartesian_rms_mm"]
+            RunSeries(c.t, c.q, c.q_ref, c.command), kin, run.torque_limit_nm, run.settle_s
+        )["cartesian_rms_mm"]
         out["noise_torque_rms_nm"] = _rms(u - c.command[window])
     return out
 
@@ -299,8 +344,11 @@ def run_case(case: StudyCase) -> dict[str, Any]:
     return case_summary(simulate_case(case))
 
 
-def run_cases(cases: Sequence[StudyCase], processes: int = 2,
-              runner: Callable[[StudyCase], dict[str, Any]] = run_case) -> list[dict[str, Any]]:
+def run_cases(
+    cases: Sequence[StudyCase],
+    processes: int = 2,
+    runner: Callable[[StudyCase], dict[str, Any]] = run_case,
+) -> list[dict[str, Any]]:
     """Run the cases, in order, on ``processes`` worker processes (1: in this process).
 
     The result does not depend on ``processes``: every case is deterministic on its own.
@@ -316,9 +364,17 @@ def run_cases(cases: Sequence[StudyCase], processes: int = 2,
 
 # --------------------------------------------------------------------------- analysis helpers
 
-def linear_noise_torque_rms(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: float,
-                            b0: float, k0: float, sample_time_s: float, noise_std_rad: float,
-                            gains: str = "discrete", steps: int = 20000) -> float:
+
+def linear_noise_torque_rms(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    b0: float,
+    k0: float,
+    sample_time_s: float,
+    noise_std_rad: float,
+    gains: str = "discrete",
+    steps: int = 20000,
+) -> float:
     """RMS torque [N m] that white measurement noise of std ``noise_std_rad`` causes in the
     sampled single-joint LADRC loop (plant k0/s^2 with ZOH, zero reference, no limits).
 
@@ -377,14 +433,24 @@ def gain_ratio_along_reference(case: StudyCase, every: int = 10) -> dict[str, fl
         free.append(np.diag(inverse) / b0)
         modal.append(np.linalg.eigvalsh(scale[:, None] * inverse * scale[None, :]))
     held, free, modal = np.array(held), np.array(free), np.array(modal)
-    return {"g_min": float(held.min()), "g_max": float(held.max()),
-            "g_free_min": float(free.min()), "g_free_max": float(free.max()),
-            "g_modal_min": float(modal.min()), "g_modal_max": float(modal.max())}
+    return {
+        "g_min": float(held.min()),
+        "g_max": float(held.max()),
+        "g_free_min": float(free.min()),
+        "g_free_max": float(free.max()),
+        "g_modal_min": float(modal.min()),
+        "g_modal_max": float(modal.max()),
+    }
 
 
-def predict_stability(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: float,
-                      sample_time_s: float, g_min: float, g_max: float,
-                      gains: str = "discrete") -> dict[str, Any]:
+def predict_stability(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    sample_time_s: float,
+    g_min: float,
+    g_max: float,
+    gains: str = "discrete",
+) -> dict[str, Any]:
     """The tuning tool's verdict for the gain-ratio interval [g_min, g_max].
 
     Returns
@@ -407,12 +473,20 @@ def predict_stability(controller_bandwidth_rad_s: float, observer_bandwidth_rad_
             return "unstable"
         return "straddles"
 
-    radius = [spectral_radius(ladrc_discrete_closed_loop(wc, wo, 1.0, g, 0.0, 0.0, sample_time_s,
-                                                          gains, 0)) for g in (g_min, g_max)]
-    return {"sampled_range": [sampled.low, sampled.high],
-            "continuous_range": [continuous.low, continuous.high],
-            "predicted": verdict(sampled), "predicted_continuous": verdict(continuous),
-            "radius_at_g_min": radius[0], "radius_at_g_max": radius[1]}
+    radius = [
+        spectral_radius(
+            ladrc_discrete_closed_loop(wc, wo, 1.0, g, 0.0, 0.0, sample_time_s, gains, 0)
+        )
+        for g in (g_min, g_max)
+    ]
+    return {
+        "sampled_range": [sampled.low, sampled.high],
+        "continuous_range": [continuous.low, continuous.high],
+        "predicted": verdict(sampled),
+        "predicted_continuous": verdict(continuous),
+        "radius_at_g_min": radius[0],
+        "radius_at_g_max": radius[1],
+    }
 
 
 def shipped_design(scenario_path: str | Path = DEFAULT_SCENARIO) -> tuple[float, float]:
@@ -424,22 +498,26 @@ def shipped_design(scenario_path: str | Path = DEFAULT_SCENARIO) -> tuple[float,
 
 def nominal_b0(scenario_path: str | Path = DEFAULT_SCENARIO) -> float:
     """Joint 1's nominal b0 of the scenario (rad/s^2 per N m)."""
-    return float(node_parameters(load_scenario(scenario_path), "ladrc",
-                                 check_feasibility=False)[controller_fqn(JOINTS[0])]["b0"])
+    return float(
+        node_parameters(load_scenario(scenario_path), "ladrc", check_feasibility=False)[
+            controller_fqn(JOINTS[0])
+        ]["b0"]
+    )
 
 
 # --------------------------------------------------------------------------- study 1: sweep
+
 
 @dataclass(frozen=True)
 class SweepConfig:
     """The bandwidth grid and the sensor of the sweep."""
 
     controller_bandwidths_rad_s: tuple[float, ...] = (20.0, 30.0, 40.0, 60.0, 80.0)  # w_c
-    observer_ratios: tuple[float, ...] = (3.0, 5.0, 8.0, 10.0)   # w_o / w_c [-]
-    noise_std_rad: float = 20e-6         # rad, >= 0
-    quantization_rad: float = 0.0        # rad, >= 0 (0: none)
+    observer_ratios: tuple[float, ...] = (3.0, 5.0, 8.0, 10.0)  # w_o / w_c [-]
+    noise_std_rad: float = 20e-6  # rad, >= 0
+    quantization_rad: float = 0.0  # rad, >= 0 (0: none)
     sensor_seed: int = 7
-    duration_s: float = 5.0              # s
+    duration_s: float = 5.0  # s
     scenario_path: str = str(DEFAULT_SCENARIO)
 
     def __post_init__(self) -> None:
@@ -449,11 +527,21 @@ class SweepConfig:
             raise StudyError("sweep.observer_ratios: give values > 0")
 
     def cases(self) -> list[StudyCase]:
-        return [StudyCase("ladrc", wc, r * wc, noise_std_rad=self.noise_std_rad,
-                          quantization_rad=self.quantization_rad, sensor_seed=self.sensor_seed,
-                          duration_s=self.duration_s, scenario_path=self.scenario_path,
-                          noise_free_twin=True)
-                for r in self.observer_ratios for wc in self.controller_bandwidths_rad_s]
+        return [
+            StudyCase(
+                "ladrc",
+                wc,
+                r * wc,
+                noise_std_rad=self.noise_std_rad,
+                quantization_rad=self.quantization_rad,
+                sensor_seed=self.sensor_seed,
+                duration_s=self.duration_s,
+                scenario_path=self.scenario_path,
+                noise_free_twin=True,
+            )
+            for r in self.observer_ratios
+            for wc in self.controller_bandwidths_rad_s
+        ]
 
 
 def bandwidth_sweep(config: SweepConfig, processes: int = 2) -> dict[str, Any]:
@@ -466,14 +554,26 @@ def bandwidth_sweep(config: SweepConfig, processes: int = 2) -> dict[str, Any]:
     rows = []
     for case, s in zip(cases, summaries):
         wc, wo = case.controller_bandwidth_rad_s, case.observer_bandwidth_rad_s
-        rows.append({
-            "w_c_rad_s": wc, "w_o_rad_s": wo, "ratio": wo / wc, "w_o_h": wo * h,
-            "shipped": bool(abs(wc - shipped[0]) < 1e-9 and abs(wo - shipped[1]) < 1e-9),
-            "noise_torque_linear_nm": linear_noise_torque_rms(wc, wo, b0, b0, h,
-                                                              config.noise_std_rad),
-            **s})
-    return {"config": dataclasses.asdict(config), "shipped": list(shipped), "b0_nominal": b0,
-            "rows": rows, "exponents": sweep_exponents(rows)}
+        rows.append(
+            {
+                "w_c_rad_s": wc,
+                "w_o_rad_s": wo,
+                "ratio": wo / wc,
+                "w_o_h": wo * h,
+                "shipped": bool(abs(wc - shipped[0]) < 1e-9 and abs(wo - shipped[1]) < 1e-9),
+                "noise_torque_linear_nm": linear_noise_torque_rms(
+                    wc, wo, b0, b0, h, config.noise_std_rad
+                ),
+                **s,
+            }
+        )
+    return {
+        "config": dataclasses.asdict(config),
+        "shipped": list(shipped),
+        "b0_nominal": b0,
+        "rows": rows,
+        "exponents": sweep_exponents(rows),
+    }
 
 
 def sweep_exponents(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float]]:
@@ -487,25 +587,29 @@ def sweep_exponents(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, float
         sel = [r for r in rows if r["ratio"] == ratio]
         fits = {}
         for key in ("cartesian_rms_mm", "noise_torque_rms_nm"):
-            pts = [(math.log(r["w_c_rad_s"]), math.log(r[key])) for r in sel
-                   if key in r and math.isfinite(r[key]) and r[key] > 0]
-            fits[key] = (float(np.polyfit(*zip(*pts), 1)[0]) if len(pts) >= 2 else math.nan)
+            pts = [
+                (math.log(r["w_c_rad_s"]), math.log(r[key]))
+                for r in sel
+                if key in r and math.isfinite(r[key]) and r[key] > 0
+            ]
+            fits[key] = float(np.polyfit(*zip(*pts), 1)[0]) if len(pts) >= 2 else math.nan
         out[f"{ratio:g}"] = fits
     return out
 
 
 # --------------------------------------------------------------------------- study 2: Monte Carlo
 
+
 @dataclass(frozen=True)
 class MonteCarloConfig:
     """Uncertainty of the true plant and of b0, for LADRC and PID at the same w_c."""
 
-    runs: int = 40                        # paired draws, >= 1
+    runs: int = 40  # paired draws, >= 1
     seed: int = 2024
-    payload_kg: tuple[float, float] = (0.0, 4.0)      # uniform, kg
-    viscous_scale: tuple[float, float] = (0.5, 1.5)   # uniform, -
-    coulomb_scale: tuple[float, float] = (0.5, 1.5)   # uniform, -
-    b0_scale: tuple[float, float] = (0.5, 2.0)        # log-uniform, -
+    payload_kg: tuple[float, float] = (0.0, 4.0)  # uniform, kg
+    viscous_scale: tuple[float, float] = (0.5, 1.5)  # uniform, -
+    coulomb_scale: tuple[float, float] = (0.5, 1.5)  # uniform, -
+    b0_scale: tuple[float, float] = (0.5, 2.0)  # log-uniform, -
     controller_bandwidth_rad_s: float = 40.0
     observer_bandwidth_rad_s: float = 200.0
     controllers: tuple[str, ...] = ("ladrc", "pid")
@@ -518,12 +622,15 @@ class MonteCarloConfig:
         for name in ("payload_kg", "viscous_scale", "coulomb_scale", "b0_scale"):
             lo, hi = getattr(self, name)
             if not (0.0 <= lo <= hi) or (name == "b0_scale" and lo <= 0.0):
-                raise StudyError(f"montecarlo.{name} must be an interval 0 <= low <= high "
-                                 f"(b0_scale: low > 0), got {(lo, hi)}")
+                raise StudyError(
+                    f"montecarlo.{name} must be an interval 0 <= low <= high "
+                    f"(b0_scale: low > 0), got {(lo, hi)}"
+                )
         bad = [c for c in self.controllers if c not in CONTROLLERS]
         if bad or not self.controllers:
-            raise StudyError(f"montecarlo.controllers must be from {CONTROLLERS}, got "
-                             f"{self.controllers!r}")
+            raise StudyError(
+                f"montecarlo.controllers must be from {CONTROLLERS}, got {self.controllers!r}"
+            )
 
     def draws(self) -> list[dict[str, float]]:
         """The sampled plants, a function of ``seed`` and ``runs`` only."""
@@ -534,17 +641,32 @@ class MonteCarloConfig:
             viscous = rng.uniform(*self.viscous_scale)
             coulomb = rng.uniform(*self.coulomb_scale)
             b0 = math.exp(rng.uniform(math.log(self.b0_scale[0]), math.log(self.b0_scale[1])))
-            out.append({"payload_kg": float(payload), "viscous_scale": float(viscous),
-                        "coulomb_scale": float(coulomb), "b0_scale": float(b0)})
+            out.append(
+                {
+                    "payload_kg": float(payload),
+                    "viscous_scale": float(viscous),
+                    "coulomb_scale": float(coulomb),
+                    "b0_scale": float(b0),
+                }
+            )
         return out
 
     def cases(self) -> list[StudyCase]:
-        return [StudyCase(c, self.controller_bandwidth_rad_s, self.observer_bandwidth_rad_s,
-                          b0_scale=d["b0_scale"], payload_kg=d["payload_kg"],
-                          viscous_friction_scale=d["viscous_scale"],
-                          coulomb_friction_scale=d["coulomb_scale"], duration_s=self.duration_s,
-                          scenario_path=self.scenario_path)
-                for d in self.draws() for c in self.controllers]
+        return [
+            StudyCase(
+                c,
+                self.controller_bandwidth_rad_s,
+                self.observer_bandwidth_rad_s,
+                b0_scale=d["b0_scale"],
+                payload_kg=d["payload_kg"],
+                viscous_friction_scale=d["viscous_scale"],
+                coulomb_friction_scale=d["coulomb_scale"],
+                duration_s=self.duration_s,
+                scenario_path=self.scenario_path,
+            )
+            for d in self.draws()
+            for c in self.controllers
+        ]
 
 
 def _quantile(values: np.ndarray, q: float) -> float:
@@ -556,9 +678,14 @@ def distribution_summary(values: Sequence[float], diverged: Sequence[bool]) -> d
     """median, p95, max (diverged runs count as infinite error), mean of the bounded, diverged."""
     v = np.array([math.inf if d else x for x, d in zip(values, diverged)], dtype=float)
     bounded = v[np.isfinite(v)]
-    return {"median": _quantile(v, 0.5), "p95": _quantile(v, 0.95), "max": float(np.max(v)),
-            "mean_bounded": float(np.mean(bounded)) if bounded.size else math.nan,
-            "diverged": int(np.sum(~np.isfinite(v))), "runs": int(v.size)}
+    return {
+        "median": _quantile(v, 0.5),
+        "p95": _quantile(v, 0.95),
+        "max": float(np.max(v)),
+        "mean_bounded": float(np.mean(bounded)) if bounded.size else math.nan,
+        "diverged": int(np.sum(~np.isfinite(v))),
+        "runs": int(v.size),
+    }
 
 
 def monte_carlo(config: MonteCarloConfig, processes: int = 2) -> dict[str, Any]:
@@ -570,20 +697,38 @@ def monte_carlo(config: MonteCarloConfig, processes: int = 2) -> dict[str, Any]:
     for d in draws:
         for c in config.controllers:
             per[c].append({**d, **next(it)})
-    stats = {c: distribution_summary([r["cartesian_rms_mm"] for r in rows],
-                                     [r["diverged"] for r in rows]) for c, rows in per.items()}
-    out: dict[str, Any] = {"config": dataclasses.asdict(config), "draws": draws, "runs": per,
-                           "statistics": stats}
+    stats = {
+        c: distribution_summary(
+            [r["cartesian_rms_mm"] for r in rows], [r["diverged"] for r in rows]
+        )
+        for c, rows in per.items()
+    }
+    out: dict[str, Any] = {
+        "config": dataclasses.asdict(config),
+        "draws": draws,
+        "runs": per,
+        "statistics": stats,
+    }
     if "ladrc" in per and "pid" in per:
-        ratio = np.array([a["cartesian_rms_mm"] / b["cartesian_rms_mm"]
-                          for a, b in zip(per["ladrc"], per["pid"])])
+        ratio = np.array(
+            [
+                a["cartesian_rms_mm"] / b["cartesian_rms_mm"]
+                for a, b in zip(per["ladrc"], per["pid"])
+            ]
+        )
         out["paired_ratio_ladrc_over_pid"] = {
-            "median": _quantile(ratio, 0.5), "min": float(np.min(ratio)),
-            "max": float(np.max(ratio)), "ladrc_better": int(np.sum(ratio < 1.0))}
+            "median": _quantile(ratio, 0.5),
+            "min": float(np.min(ratio)),
+            "max": float(np.max(ratio)),
+            "ladrc_better": int(np.sum(ratio < 1.0)),
+        }
         out["spearman_vs_cartesian_rms"] = {
-            c: {k: _spearman([r[k] for r in rows], [r["cartesian_rms_mm"] for r in rows])
-                for k in ("payload_kg", "viscous_scale", "coulomb_scale", "b0_scale")}
-            for c, rows in per.items()}
+            c: {
+                k: _spearman([r[k] for r in rows], [r["cartesian_rms_mm"] for r in rows])
+                for k in ("payload_kg", "viscous_scale", "coulomb_scale", "b0_scale")
+            }
+            for c, rows in per.items()
+        }
     return out
 
 
@@ -598,14 +743,33 @@ def _spearman(x: Sequence[float], y: Sequence[float]) -> float:
 
 # --------------------------------------------------------------------------- study 3: stability
 
+
 @dataclass(frozen=True)
 class StabilityConfig:
     """Designs (w_c, w_o) and b0 scales spanning predicted-stable and -unstable loops."""
 
-    designs: tuple[tuple[float, float], ...] = ((40.0, 120.0), (40.0, 200.0), (40.0, 400.0),
-                                                (80.0, 800.0))     # (w_c, w_o) [rad/s]
-    b0_scales: tuple[float, ...] = (0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 1.0, 2.0, 3.0, 4.0,
-                                    6.0, 8.0, 12.0)
+    designs: tuple[tuple[float, float], ...] = (
+        (40.0, 120.0),
+        (40.0, 200.0),
+        (40.0, 400.0),
+        (80.0, 800.0),
+    )  # (w_c, w_o) [rad/s]
+    b0_scales: tuple[float, ...] = (
+        0.1,
+        0.15,
+        0.2,
+        0.25,
+        0.3,
+        0.4,
+        0.5,
+        1.0,
+        2.0,
+        3.0,
+        4.0,
+        6.0,
+        8.0,
+        12.0,
+    )
     duration_s: float = 5.0
     scenario_path: str = str(DEFAULT_SCENARIO)
 
@@ -616,18 +780,29 @@ class StabilityConfig:
             raise StudyError("stability.b0_scales: give scales > 0")
 
     def cases(self) -> list[StudyCase]:
-        return [StudyCase("ladrc", wc, wo, b0_scale=s, duration_s=self.duration_s,
-                          scenario_path=self.scenario_path)
-                for wc, wo in self.designs for s in self.b0_scales]
+        return [
+            StudyCase(
+                "ladrc",
+                wc,
+                wo,
+                b0_scale=s,
+                duration_s=self.duration_s,
+                scenario_path=self.scenario_path,
+            )
+            for wc, wo in self.designs
+            for s in self.b0_scales
+        ]
 
 
 def _agreement(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
     decided = [r for r in rows if r[key] != "straddles"]
     straddling = [r for r in rows if r[key] == "straddles"]
-    return {"decided": len(decided),
-            "agree": sum((r[key] == "unstable") == r["diverged"] for r in decided),
-            "straddling": len(straddling),
-            "straddling_diverged": sum(r["diverged"] for r in straddling)}
+    return {
+        "decided": len(decided),
+        "agree": sum((r[key] == "unstable") == r["diverged"] for r in decided),
+        "straddling": len(straddling),
+        "straddling_diverged": sum(r["diverged"] for r in straddling),
+    }
 
 
 def stability_study(config: StabilityConfig, processes: int = 2) -> dict[str, Any]:
@@ -646,36 +821,58 @@ def stability_study(config: StabilityConfig, processes: int = 2) -> dict[str, An
         g = gain_ratio_along_reference(case)
         held = predict_stability(wc, wo, h, g["g_min"], g["g_max"])
         modal = predict_stability(wc, wo, h, g["g_modal_min"], g["g_modal_max"])
-        rows.append({"w_c_rad_s": wc, "w_o_rad_s": wo, "w_o_h": wo * h,
-                     "b0_scale": case.b0_scale, **g, **held,
-                     "predicted_modal": modal["predicted"],
-                     "predicted_modal_continuous": modal["predicted_continuous"],
-                     "radius_at_g_modal_min": modal["radius_at_g_min"],
-                     "radius_at_g_modal_max": modal["radius_at_g_max"],
-                     "observed": "diverged" if s["diverged"] else "bounded", **s})
+        rows.append(
+            {
+                "w_c_rad_s": wc,
+                "w_o_rad_s": wo,
+                "w_o_h": wo * h,
+                "b0_scale": case.b0_scale,
+                **g,
+                **held,
+                "predicted_modal": modal["predicted"],
+                "predicted_modal_continuous": modal["predicted_continuous"],
+                "radius_at_g_modal_min": modal["radius_at_g_min"],
+                "radius_at_g_modal_max": modal["radius_at_g_max"],
+                "observed": "diverged" if s["diverged"] else "bounded",
+                **s,
+            }
+        )
     for r in rows:
         for key in ("predicted", "predicted_modal"):
-            r[f"agree_{key}"] = (None if r[key] == "straddles"
-                                 else (r[key] == "unstable") == r["diverged"])
-    counts = {"cases": len(rows),
-              **{f"{key}": _agreement(rows, key) for key in
-                 ("predicted", "predicted_continuous", "predicted_modal",
-                  "predicted_modal_continuous")}}
+            r[f"agree_{key}"] = (
+                None if r[key] == "straddles" else (r[key] == "unstable") == r["diverged"]
+            )
+    counts = {
+        "cases": len(rows),
+        **{
+            f"{key}": _agreement(rows, key)
+            for key in (
+                "predicted",
+                "predicted_continuous",
+                "predicted_modal",
+                "predicted_modal_continuous",
+            )
+        },
+    }
     return {"config": dataclasses.asdict(config), "rows": rows, "counts": counts}
 
 
 # --------------------------------------------------------------------------- figures
 
+
 def _plt():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
 def _plain_ticks(ax, axes: str = "xy") -> None:
     """Log axes labelled 0.5, 1, 2 rather than 5 x 10^-1."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     fmt = FuncFormatter(lambda v, _: f"{v:g}")
     for name in axes:
         axis = ax.xaxis if name == "x" else ax.yaxis
@@ -688,11 +885,13 @@ def _plain_ticks(ax, axes: str = "xy") -> None:
 
 def _null_format():
     from matplotlib.ticker import NullFormatter
+
     return NullFormatter()
 
 
 def _plain_format():
     from matplotlib.ticker import FuncFormatter
+
     return FuncFormatter(lambda v, _: f"{v:g}")
 
 
@@ -702,10 +901,16 @@ def plot_sweep(sweep: dict[str, Any], path: Path) -> Path:
     rows = sweep["rows"]
     wcs = sorted({r["w_c_rad_s"] for r in rows})
     ratios = sorted({r["ratio"] for r in rows})
-    panels = [("cartesian_rms_mm", "Cartesian error RMS [mm]", "viridis", True),
-              ("torque_rms_nm", "torque RMS [N m]", "magma", False),
-              ("noise_torque_rms_nm", "noise-induced torque RMS [N m]\n"
-               "rms(u_noisy - u_noise-free)", "inferno", True)]
+    panels = [
+        ("cartesian_rms_mm", "Cartesian error RMS [mm]", "viridis", True),
+        ("torque_rms_nm", "torque RMS [N m]", "magma", False),
+        (
+            "noise_torque_rms_nm",
+            "noise-induced torque RMS [N m]\nrms(u_noisy - u_noise-free)",
+            "inferno",
+            True,
+        ),
+    ]
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
     cfg = sweep["config"]
     for ax, (key, title, cmap, log) in zip(axes, panels):
@@ -715,6 +920,7 @@ def plot_sweep(sweep: dict[str, Any], path: Path) -> Path:
         finite = np.where(np.isfinite(grid), grid, np.nan)
         positive = finite[finite > 0]
         from matplotlib.colors import LogNorm, Normalize
+
         if not positive.size:
             norm = None
         elif log:
@@ -731,24 +937,41 @@ def plot_sweep(sweep: dict[str, Any], path: Path) -> Path:
                 text = "div." if not np.isfinite(v) else f"{v:.3g}"
                 rgba = im.cmap(im.norm(v)) if np.isfinite(v) else (1, 1, 1, 1)
                 light = 0.299 * rgba[0] + 0.587 * rgba[1] + 0.114 * rgba[2] > 0.55
-                ax.text(j, i, text, ha="center", va="center", fontsize=9,
-                        color="black" if light else "white")
+                ax.text(
+                    j,
+                    i,
+                    text,
+                    ha="center",
+                    va="center",
+                    fontsize=9,
+                    color="black" if light else "white",
+                )
         for r in rows:
             if r["shipped"]:
-                ax.add_patch(plt.Rectangle((wcs.index(r["w_c_rad_s"]) - 0.5,
-                                            ratios.index(r["ratio"]) - 0.5), 1, 1, fill=False,
-                                           edgecolor="cyan", linewidth=3,
-                                           label="shipped (controllers.yaml)"))
+                ax.add_patch(
+                    plt.Rectangle(
+                        (wcs.index(r["w_c_rad_s"]) - 0.5, ratios.index(r["ratio"]) - 0.5),
+                        1,
+                        1,
+                        fill=False,
+                        edgecolor="cyan",
+                        linewidth=3,
+                        label="shipped (controllers.yaml)",
+                    )
+                )
         ax.set_xticks(range(len(wcs)), [f"{w:g}" for w in wcs])
         ax.set_yticks(range(len(ratios)), [f"{q:g}" for q in ratios])
         ax.set_xlabel("controller bandwidth w_c [rad/s]")
         ax.set_ylabel("observer / controller bandwidth w_o / w_c [-]")
         ax.set_title(title, fontsize=11)
         ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
-    fig.suptitle(f"LADRC bandwidth sweep on {Path(cfg['scenario_path']).stem}, sensor noise "
-                 f"{cfg['noise_std_rad'] * 1e6:g} urad std (seed {cfg['sensor_seed']}), "
-                 f"quantization {'none' if cfg['quantization_rad'] == 0 else cfg['quantization_rad']}"
-                 f", metrics over t >= entry time", fontsize=12)
+    fig.suptitle(
+        f"LADRC bandwidth sweep on {Path(cfg['scenario_path']).stem}, sensor noise "
+        f"{cfg['noise_std_rad'] * 1e6:g} urad std (seed {cfg['sensor_seed']}), "
+        f"quantization {'none' if cfg['quantization_rad'] == 0 else cfg['quantization_rad']}"
+        f", metrics over t >= entry time",
+        fontsize=12,
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -764,26 +987,71 @@ def plot_sweep_lines(sweep: dict[str, Any], path: Path) -> Path:
     for color, q in zip(colors, ratios):
         sel = sorted((r for r in rows if r["ratio"] == q), key=lambda r: r["w_c_rad_s"])
         wc = [r["w_c_rad_s"] for r in sel]
-        axes[0].plot(wc, [r["cartesian_rms_mm"] for r in sel], "o-", color=color,
-                     label=f"w_o/w_c = {q:g}, with noise")
-        axes[0].plot(wc, [r["cartesian_rms_clean_mm"] for r in sel], "s--", color=color,
-                     alpha=0.6, label=f"w_o/w_c = {q:g}, noise-free")
-        axes[1].plot(wc, [r["noise_torque_rms_nm"] for r in sel], "o-", color=color,
-                     label=f"w_o/w_c = {q:g}, simulated")
-        axes[1].plot(wc, [r["noise_torque_linear_nm"] for r in sel], "x:", color=color,
-                     label=f"w_o/w_c = {q:g}, linear prediction")
+        axes[0].plot(
+            wc,
+            [r["cartesian_rms_mm"] for r in sel],
+            "o-",
+            color=color,
+            label=f"w_o/w_c = {q:g}, with noise",
+        )
+        axes[0].plot(
+            wc,
+            [r["cartesian_rms_clean_mm"] for r in sel],
+            "s--",
+            color=color,
+            alpha=0.6,
+            label=f"w_o/w_c = {q:g}, noise-free",
+        )
+        axes[1].plot(
+            wc,
+            [r["noise_torque_rms_nm"] for r in sel],
+            "o-",
+            color=color,
+            label=f"w_o/w_c = {q:g}, simulated",
+        )
+        axes[1].plot(
+            wc,
+            [r["noise_torque_linear_nm"] for r in sel],
+            "x:",
+            color=color,
+            label=f"w_o/w_c = {q:g}, linear prediction",
+        )
     for r in rows:
         if r["shipped"]:
-            axes[0].plot(r["w_c_rad_s"], r["cartesian_rms_mm"], "*", ms=18, mfc="none",
-                         mec="red", mew=2, label="shipped")
-            axes[1].plot(r["w_c_rad_s"], r["noise_torque_rms_nm"], "*", ms=18, mfc="none",
-                         mec="red", mew=2, label="shipped")
-    axes[0].set(xscale="log", yscale="log", xlabel="controller bandwidth w_c [rad/s]",
-                ylabel="Cartesian error RMS [mm]", title="tracking error (figure-8 + triangle "
-                "disturbance)")
-    axes[1].set(xscale="log", yscale="log", xlabel="controller bandwidth w_c [rad/s]",
-                ylabel="noise-induced torque RMS [N m]",
-                title="noise in the command: simulated vs single-joint linear loop")
+            axes[0].plot(
+                r["w_c_rad_s"],
+                r["cartesian_rms_mm"],
+                "*",
+                ms=18,
+                mfc="none",
+                mec="red",
+                mew=2,
+                label="shipped",
+            )
+            axes[1].plot(
+                r["w_c_rad_s"],
+                r["noise_torque_rms_nm"],
+                "*",
+                ms=18,
+                mfc="none",
+                mec="red",
+                mew=2,
+                label="shipped",
+            )
+    axes[0].set(
+        xscale="log",
+        yscale="log",
+        xlabel="controller bandwidth w_c [rad/s]",
+        ylabel="Cartesian error RMS [mm]",
+        title="tracking error (figure-8 + triangle disturbance)",
+    )
+    axes[1].set(
+        xscale="log",
+        yscale="log",
+        xlabel="controller bandwidth w_c [rad/s]",
+        ylabel="noise-induced torque RMS [N m]",
+        title="noise in the command: simulated vs single-joint linear loop",
+    )
     wcs = sorted({r["w_c_rad_s"] for r in rows})
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
@@ -802,8 +1070,12 @@ def plot_monte_carlo(mc: dict[str, Any], path: Path) -> Path:
     cfg = mc["config"]
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), constrained_layout=True)
     styles = {"ladrc": ("tab:blue", "LADRC"), "pid": ("tab:orange", "PID (matched, feedforward)")}
-    finite_all = [r["cartesian_rms_mm"] for rows in mc["runs"].values() for r in rows
-                  if math.isfinite(r["cartesian_rms_mm"])]
+    finite_all = [
+        r["cartesian_rms_mm"]
+        for rows in mc["runs"].values()
+        for r in rows
+        if math.isfinite(r["cartesian_rms_mm"])
+    ]
     top = max(finite_all) * 1.5 if finite_all else 1.0
     for c, rows in mc["runs"].items():
         color, label = styles.get(c, (None, c))
@@ -812,25 +1084,47 @@ def plot_monte_carlo(mc: dict[str, Any], path: Path) -> Path:
         y = np.concatenate([[0.0], np.arange(1, len(v) + 1) / len(v)])
         shown = np.where(np.isfinite(v), v, top)
         shown = np.concatenate([[shown[0]], shown])
-        axes[0].step(shown, y, where="post", color=color, lw=2,
-                     label=f"{label}: median {st['median']:.3g}, p95 {st['p95']:.3g}, "
-                           f"max {st['max']:.3g} mm, diverged {st['diverged']}/{st['runs']}")
+        axes[0].step(
+            shown,
+            y,
+            where="post",
+            color=color,
+            lw=2,
+            label=f"{label}: median {st['median']:.3g}, p95 {st['p95']:.3g}, "
+            f"max {st['max']:.3g} mm, diverged {st['diverged']}/{st['runs']}",
+        )
         axes[0].axvline(st["median"], color=color, ls=":", alpha=0.7)
         x = [r["b0_scale"] for r in rows]
         yy = [r["cartesian_rms_mm"] if not r["diverged"] else top for r in rows]
-        sc = axes[1].scatter(x, yy, c=[r["payload_kg"] for r in rows], cmap="viridis",
-                             vmin=cfg["payload_kg"][0], vmax=cfg["payload_kg"][1],
-                             marker="o" if c == "ladrc" else "^", edgecolors=color,
-                             linewidths=1.2, s=40, label=label)
+        sc = axes[1].scatter(
+            x,
+            yy,
+            c=[r["payload_kg"] for r in rows],
+            cmap="viridis",
+            vmin=cfg["payload_kg"][0],
+            vmax=cfg["payload_kg"][1],
+            marker="o" if c == "ladrc" else "^",
+            edgecolors=color,
+            linewidths=1.2,
+            s=40,
+            label=label,
+        )
     fig.colorbar(sc, ax=axes[1], label="true payload [kg] (nominal 2 kg)")
-    axes[0].set(xscale="log", xlabel="Cartesian error RMS [mm] (log)",
-                ylabel="fraction of runs with error <= x",
-                title=f"ECDF over {cfg['runs']} paired draws (seed {cfg['seed']})")
+    axes[0].set(
+        xscale="log",
+        xlabel="Cartesian error RMS [mm] (log)",
+        ylabel="fraction of runs with error <= x",
+        title=f"ECDF over {cfg['runs']} paired draws (seed {cfg['seed']})",
+    )
     axes[0].set_ylim(0.0, 1.02)
     axes[0].legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13))
-    axes[1].set(xscale="log", yscale="log", xlabel="controllers' b0 / nominal b0 [-] (log)",
-                ylabel="Cartesian error RMS [mm] (log)",
-                title="error against the b0 error (colour: payload)")
+    axes[1].set(
+        xscale="log",
+        yscale="log",
+        xlabel="controllers' b0 / nominal b0 [-] (log)",
+        ylabel="Cartesian error RMS [mm] (log)",
+        title="error against the b0 error (colour: payload)",
+    )
     axes[1].legend(fontsize=8)
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
@@ -838,11 +1132,14 @@ def plot_monte_carlo(mc: dict[str, Any], path: Path) -> Path:
     if any(r["diverged"] for rows in mc["runs"].values() for r in rows):
         axes[0].axvline(top, color="gray", ls="--", lw=1)
         axes[0].annotate("diverged", (top, 0.05), rotation=90, fontsize=8, color="gray")
-    fig.suptitle(f"Monte Carlo on {Path(cfg['scenario_path']).stem}: payload U"
-                 f"{tuple(cfg['payload_kg'])} kg, viscous and Coulomb friction x U"
-                 f"{tuple(cfg['viscous_scale'])}, b0 x log-U{tuple(cfg['b0_scale'])}; "
-                 f"w_c = {cfg['controller_bandwidth_rad_s']:g} rad/s, LADRC w_o = "
-                 f"{cfg['observer_bandwidth_rad_s']:g} rad/s", fontsize=11)
+    fig.suptitle(
+        f"Monte Carlo on {Path(cfg['scenario_path']).stem}: payload U"
+        f"{tuple(cfg['payload_kg'])} kg, viscous and Coulomb friction x U"
+        f"{tuple(cfg['viscous_scale'])}, b0 x log-U{tuple(cfg['b0_scale'])}; "
+        f"w_c = {cfg['controller_bandwidth_rad_s']:g} rad/s, LADRC w_o = "
+        f"{cfg['observer_bandwidth_rad_s']:g} rad/s",
+        fontsize=11,
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -857,18 +1154,31 @@ def plot_stability(st: dict[str, Any], path: Path) -> Path:
     ncols = 2 if len(designs) > 1 else 1
     nrows = int(math.ceil(len(designs) / ncols))
     per = max(sum(1 for r in rows if (r["w_c_rad_s"], r["w_o_rad_s"]) == d) for d in designs)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(8 * ncols, 0.33 * per * nrows + 2.2 * nrows),
-                             sharex=True, constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        nrows,
+        ncols,
+        figsize=(8 * ncols, 0.33 * per * nrows + 2.2 * nrows),
+        sharex=True,
+        constrained_layout=True,
+        squeeze=False,
+    )
     g_all = [r["g_modal_min"] for r in rows] + [r["g_modal_max"] for r in rows]
     lo_x, hi_x = min(g_all) / 1.5, max(g_all) * 1.5
     symbol = {"stable": "S", "unstable": "U", "straddles": "~"}
     for ax, (wc, wo) in zip(axes.flat, designs):
-        sel = sorted((r for r in rows if (r["w_c_rad_s"], r["w_o_rad_s"]) == (wc, wo)),
-                     key=lambda r: -r["b0_scale"])
+        sel = sorted(
+            (r for r in rows if (r["w_c_rad_s"], r["w_o_rad_s"]) == (wc, wo)),
+            key=lambda r: -r["b0_scale"],
+        )
         s_lo, s_hi = sel[0]["sampled_range"]
         c_lo, c_hi = sel[0]["continuous_range"]
-        ax.axvspan(max(s_lo, lo_x), min(s_hi, hi_x), color="tab:green", alpha=0.15,
-                   label="predicted stable g (sampled loop at h)")
+        ax.axvspan(
+            max(s_lo, lo_x),
+            min(s_hi, hi_x),
+            color="tab:green",
+            alpha=0.15,
+            label="predicted stable g (sampled loop at h)",
+        )
         for x in (c_lo, c_hi):
             ax.axvline(x, color="tab:green", ls="--", lw=1)
         ax.plot([], [], color="tab:green", ls="--", lw=1, label="continuous Routh edges")
@@ -877,19 +1187,29 @@ def plot_stability(st: dict[str, Any], path: Path) -> Path:
             ax.plot([r["g_modal_min"], r["g_modal_max"]], [y, y], color=color, lw=1.2)
             ax.plot([r["g_min"], r["g_max"]], [y, y], color=color, lw=5, solid_capstyle="butt")
             ax.plot(r["g_modal_max"], y, "X" if r["diverged"] else "o", color=color, ms=7)
-            wrong = [name for key, name in (("agree_predicted", "joint"),
-                                            ("agree_predicted_modal", "modal"))
-                     if r[key] is False]
-            ax.annotate(f"b0 x{r['b0_scale']:g}  [{symbol[r['predicted']]}/"
-                        f"{symbol[r['predicted_modal']]}]"
-                        + (f" wrong: {', '.join(wrong)}" if wrong else ""),
-                        (r["g_modal_max"], y), textcoords="offset points", xytext=(8, -3),
-                        fontsize=7.5, color="black" if not wrong else "darkred")
+            wrong = [
+                name
+                for key, name in (("agree_predicted", "joint"), ("agree_predicted_modal", "modal"))
+                if r[key] is False
+            ]
+            ax.annotate(
+                f"b0 x{r['b0_scale']:g}  [{symbol[r['predicted']]}/"
+                f"{symbol[r['predicted_modal']]}]"
+                + (f" wrong: {', '.join(wrong)}" if wrong else ""),
+                (r["g_modal_max"], y),
+                textcoords="offset points",
+                xytext=(8, -3),
+                fontsize=7.5,
+                color="black" if not wrong else "darkred",
+            )
         ax.plot([], [], "o-", color="tab:blue", label="simulation bounded")
         ax.plot([], [], "X-", color="tab:red", label="simulation diverged")
-        ax.set_title(f"w_c = {wc:g}, w_o = {wo:g} rad/s (w_o/w_c = {wo / wc:g}, w_o h = "
-                     f"{sel[0]['w_o_h']:g})\nstable g in ({s_lo:.3g}, {s_hi:.3g}) sampled, "
-                     f"({c_lo:.3g}, {c_hi:.3g}) Routh", fontsize=9.5)
+        ax.set_title(
+            f"w_c = {wc:g}, w_o = {wo:g} rad/s (w_o/w_c = {wo / wc:g}, w_o h = "
+            f"{sel[0]['w_o_h']:g})\nstable g in ({s_lo:.3g}, {s_hi:.3g}) sampled, "
+            f"({c_lo:.3g}, {c_hi:.3g}) Routh",
+            fontsize=9.5,
+        )
         ax.set_yticks([])
         ax.set_ylim(-0.8, len(sel) - 0.2)
         ax.grid(True, axis="x", which="both", alpha=0.3)
@@ -897,25 +1217,29 @@ def plot_stability(st: dict[str, Any], path: Path) -> Path:
         ax.set_xlim(lo_x, hi_x)
         _plain_ticks(ax, "x")
         ax.set_xlabel("gain ratio g = k0 / b0 along the reference [-]")
-    for ax in list(axes.flat)[len(designs):]:
+    for ax in list(axes.flat)[len(designs) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7.5, loc="upper left")
     c = st["counts"]
     j, m = c["predicted"], c["predicted_modal"]
-    fig.suptitle("Tuning-tool stability prediction vs simulation (LADRC, "
-                 f"{Path(st['config']['scenario_path']).stem}). Thick: per-joint g = (1/M_ii)/b0; "
-                 "thin: modal g = eig(M^-1)/b0; [per-joint/modal prediction: S stable, "
-                 "U unstable, ~ straddles an edge]\n"
-                 f"per-joint: {j['agree']}/{j['decided']} decided agree, {j['straddling']} "
-                 f"straddle ({j['straddling_diverged']} diverged);  modal: {m['agree']}/"
-                 f"{m['decided']} decided agree, {m['straddling']} straddle "
-                 f"({m['straddling_diverged']} diverged)", fontsize=10.5)
+    fig.suptitle(
+        "Tuning-tool stability prediction vs simulation (LADRC, "
+        f"{Path(st['config']['scenario_path']).stem}). Thick: per-joint g = (1/M_ii)/b0; "
+        "thin: modal g = eig(M^-1)/b0; [per-joint/modal prediction: S stable, "
+        "U unstable, ~ straddles an edge]\n"
+        f"per-joint: {j['agree']}/{j['decided']} decided agree, {j['straddling']} "
+        f"straddle ({j['straddling_diverged']} diverged);  modal: {m['agree']}/"
+        f"{m['decided']} decided agree, {m['straddling']} straddle "
+        f"({m['straddling_diverged']} diverged)",
+        fontsize=10.5,
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
 # --------------------------------------------------------------------------- reports
+
 
 def _num(value: Any) -> Any:
     if isinstance(value, float):
@@ -938,41 +1262,53 @@ def _f(value: float, digits: int = 3) -> str:
 
 
 def sweep_table(sweep: dict[str, Any]) -> str:
-    lines = ["| w_c [rad/s] | w_o/w_c | w_o [rad/s] | w_o h | Cart. RMS [mm] | noise-free [mm] "
-             "| torque RMS [N m] | noise torque [N m] | linear pred. [N m] | torque step RMS "
-             "[N m] | verdict |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        "| w_c [rad/s] | w_o/w_c | w_o [rad/s] | w_o h | Cart. RMS [mm] | noise-free [mm] "
+        "| torque RMS [N m] | noise torque [N m] | linear pred. [N m] | torque step RMS "
+        "[N m] | verdict |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
     for r in sweep["rows"]:
         mark = " **(shipped)**" if r["shipped"] else ""
         lines.append(
             f"| {r['w_c_rad_s']:g}{mark} | {r['ratio']:g} | {r['w_o_rad_s']:g} | {r['w_o_h']:g} | "
             f"{_f(r['cartesian_rms_mm'])} | {_f(r['cartesian_rms_clean_mm'])} | "
             f"{_f(r['torque_rms_nm'])} | {_f(r['noise_torque_rms_nm'])} | "
-            f"{_f(r['noise_torque_linear_nm'])} | {_f(r['torque_step_rms_nm'])} | {r['verdict']} |")
+            f"{_f(r['noise_torque_linear_nm'])} | {_f(r['torque_step_rms_nm'])} | {r['verdict']} |"
+        )
     return "\n".join(lines)
 
 
 def monte_carlo_table(mc: dict[str, Any]) -> str:
-    lines = ["| controller | median [mm] | p95 [mm] | max [mm] | mean of bounded [mm] | diverged |",
-             "|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| controller | median [mm] | p95 [mm] | max [mm] | mean of bounded [mm] | diverged |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
     for c, s in mc["statistics"].items():
-        lines.append(f"| {c} | {_f(s['median'])} | {_f(s['p95'])} | {_f(s['max'])} | "
-                     f"{_f(s['mean_bounded'])} | {s['diverged']}/{s['runs']} |")
+        lines.append(
+            f"| {c} | {_f(s['median'])} | {_f(s['p95'])} | {_f(s['max'])} | "
+            f"{_f(s['mean_bounded'])} | {s['diverged']}/{s['runs']} |"
+        )
     if "paired_ratio_ladrc_over_pid" in mc:
         p = mc["paired_ratio_ladrc_over_pid"]
         lines.append("")
-        lines.append(f"Paired LADRC/PID Cartesian RMS ratio: median {_f(p['median'])}, range "
-                     f"[{_f(p['min'])}, {_f(p['max'])}]; LADRC better in {p['ladrc_better']} of "
-                     f"{mc['config']['runs']} draws.")
+        lines.append(
+            f"Paired LADRC/PID Cartesian RMS ratio: median {_f(p['median'])}, range "
+            f"[{_f(p['min'])}, {_f(p['max'])}]; LADRC better in {p['ladrc_better']} of "
+            f"{mc['config']['runs']} draws."
+        )
         lines.append("")
-        lines.append("Spearman rank correlation of the Cartesian RMS with each uncertain "
-                     "parameter:")
+        lines.append(
+            "Spearman rank correlation of the Cartesian RMS with each uncertain parameter:"
+        )
         lines.append("")
         lines.append("| controller | payload | viscous | Coulomb | b0 scale |")
         lines.append("|---|---:|---:|---:|---:|")
         for c, s in mc["spearman_vs_cartesian_rms"].items():
-            lines.append(f"| {c} | {_f(s['payload_kg'], 2)} | {_f(s['viscous_scale'], 2)} | "
-                         f"{_f(s['coulomb_scale'], 2)} | {_f(s['b0_scale'], 2)} |")
+            lines.append(
+                f"| {c} | {_f(s['payload_kg'], 2)} | {_f(s['viscous_scale'], 2)} | "
+                f"{_f(s['coulomb_scale'], 2)} | {_f(s['b0_scale'], 2)} |"
+            )
     return "\n".join(lines)
 
 
@@ -980,11 +1316,13 @@ def stability_table(st: dict[str, Any]) -> str:
     def agree(value: bool | None) -> str:
         return "-" if value is None else ("yes" if value else "**NO**")
 
-    lines = ["| w_c | w_o | w_o h | b0 scale | g joint (1/M_ii)/b0 | g modal eig(M^-1)/b0 "
-             "| sampled stable g | pred. joint | pred. modal | Routh joint/modal "
-             "| rho at modal g ends | observed | reason | Cart. RMS [mm] | sat. last s | growth "
-             "| agree joint | agree modal |",
-             "|---:|---:|---:|---:|---|---|---|---|---|---|---|---|---|---:|---:|---:|---|---|"]
+    lines = [
+        "| w_c | w_o | w_o h | b0 scale | g joint (1/M_ii)/b0 | g modal eig(M^-1)/b0 "
+        "| sampled stable g | pred. joint | pred. modal | Routh joint/modal "
+        "| rho at modal g ends | observed | reason | Cart. RMS [mm] | sat. last s | growth "
+        "| agree joint | agree modal |",
+        "|---:|---:|---:|---:|---|---|---|---|---|---|---|---|---|---:|---:|---:|---|---|",
+    ]
     for r in st["rows"]:
         lines.append(
             f"| {r['w_c_rad_s']:g} | {r['w_o_rad_s']:g} | {r['w_o_h']:g} | {r['b0_scale']:g} | "
@@ -995,18 +1333,23 @@ def stability_table(st: dict[str, Any]) -> str:
             f"{r['radius_at_g_modal_max']:.4f} | {r['observed']} | {r['verdict']} | "
             f"{_f(r['cartesian_rms_mm'])} | {r['last_saturated_fraction']:.2f} | "
             f"{_f(r['growth'])} | {agree(r['agree_predicted'])} | "
-            f"{agree(r['agree_predicted_modal'])} |")
+            f"{agree(r['agree_predicted_modal'])} |"
+        )
     lines.append("")
     lines.append("Agreement counts:")
     lines.append("")
-    for key, label in (("predicted", "per-joint g, sampled"),
-                       ("predicted_continuous", "per-joint g, continuous Routh"),
-                       ("predicted_modal", "modal g, sampled"),
-                       ("predicted_modal_continuous", "modal g, continuous Routh")):
+    for key, label in (
+        ("predicted", "per-joint g, sampled"),
+        ("predicted_continuous", "per-joint g, continuous Routh"),
+        ("predicted_modal", "modal g, sampled"),
+        ("predicted_modal_continuous", "modal g, continuous Routh"),
+    ):
         c = st["counts"][key]
-        lines.append(f"- {label}: {c['agree']} of {c['decided']} decided cases agree with the "
-                     f"simulation; {c['straddling']} straddle an edge along the trajectory "
-                     f"({c['straddling_diverged']} of them diverged).")
+        lines.append(
+            f"- {label}: {c['agree']} of {c['decided']} decided cases agree with the "
+            f"simulation; {c['straddling']} straddle an edge along the trajectory "
+            f"({c['straddling_diverged']} of them diverged)."
+        )
     lines += ["", *stability_findings(st)]
     return "\n".join(lines)
 
@@ -1016,13 +1359,18 @@ def stability_findings(st: dict[str, Any]) -> list[str]:
     rows = st["rows"]
     out = ["Where prediction and simulation part:", ""]
     wrong = [r for r in rows if r["agree_predicted"] is False]
-    coupled = [r for r in wrong if r["g_modal_max"] >= r["sampled_range"][1]
-               or r["g_modal_min"] <= r["sampled_range"][0]]
+    coupled = [
+        r
+        for r in wrong
+        if r["g_modal_max"] >= r["sampled_range"][1] or r["g_modal_min"] <= r["sampled_range"][0]
+    ]
     if wrong:
         out.append(
             f"- The per-joint ratio (1/M_ii)/b0 misses {len(wrong)} case(s) ("
-            + ", ".join(f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}"
-                        for r in wrong)
+            + ", ".join(
+                f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}"
+                for r in wrong
+            )
             + f"): predicted {', '.join(sorted({r['predicted'] for r in wrong}))}, simulated "
             f"{', '.join(sorted({r['verdict'] for r in wrong}))}. In {len(coupled)} of them the "
             "modal ratio eig(M^-1)/b0 leaves the predicted stable range: the joints are coupled "
@@ -1030,42 +1378,65 @@ def stability_findings(st: dict[str, Any]) -> list[str]:
             "the platform's vertical motion, the gain eig_max(M^-1) reaches "
             f"{max(r['g_modal_max'] / r['g_max'] for r in rows):.2f}x the largest per-joint "
             "1/M_ii), so the loop is unstable in that mode while each joint, read alone, looks "
-            "stable.")
+            "stable."
+        )
     else:
         out.append("- The per-joint ratio (1/M_ii)/b0 makes no wrong call on the decided cases.")
     mwrong = [r for r in rows if r["agree_predicted_modal"] is False]
-    out.append(f"- The modal prediction makes {len(mwrong)} wrong call(s) on "
-               f"{st['counts']['predicted_modal']['decided']} decided cases." if mwrong else
-               f"- The modal prediction agrees on all {st['counts']['predicted_modal']['decided']}"
-               " decided cases.")
+    out.append(
+        f"- The modal prediction makes {len(mwrong)} wrong call(s) on "
+        f"{st['counts']['predicted_modal']['decided']} decided cases."
+        if mwrong
+        else f"- The modal prediction agrees on all {st['counts']['predicted_modal']['decided']}"
+        " decided cases."
+    )
     strad = [r for r in rows if r["predicted_modal"] == "straddles"]
     calm = [r for r in strad if not r["diverged"]]
     if strad:
         out.append(
             f"- {len(strad)} case(s) straddle an edge (the frozen-pose prediction changes along "
             f"the trajectory); {len(strad) - len(calm)} diverged, {len(calm)} stayed bounded"
-            + (" (" + ", ".join(f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 "
-                                f"x{r['b0_scale']:g}" for r in calm) + ")" if calm else "")
+            + (
+                " ("
+                + ", ".join(
+                    f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}"
+                    for r in calm
+                )
+                + ")"
+                if calm
+                else ""
+            )
             + ". A time-varying loop that is unstable over part of the cycle can still stay "
-              "bounded if it leaves the unstable poses before the oscillation builds up; the "
-              "frozen-pose analysis cannot decide these.")
-    sat = [r for r in rows if r["verdict"] == "saturation locked"
-           and math.isfinite(r["cartesian_rms_mm"]) and r["cartesian_rms_mm"] < 20.0]
+            "bounded if it leaves the unstable poses before the oscillation builds up; the "
+            "frozen-pose analysis cannot decide these."
+        )
+    sat = [
+        r
+        for r in rows
+        if r["verdict"] == "saturation locked"
+        and math.isfinite(r["cartesian_rms_mm"])
+        and r["cartesian_rms_mm"] < 20.0
+    ]
     if sat:
         out.append(
             f"- {len(sat)} diverged case(s) keep a small position error (< 20 mm RMS) because "
             "the torque limit caps the unstable high-frequency mode into a limit cycle: the "
             "command chatters between +-limit (saturated most of the last second), which a "
-            "linear analysis calls unstable and a real drive would not survive.")
+            "linear analysis calls unstable and a real drive would not survive."
+        )
     cont = [r for r in rows if r["predicted_modal_continuous"] == "stable" and r["diverged"]]
     if cont:
         out.append(
             f"- Sampling: {len(cont)} case(s) are stable for the continuous Routh test on the "
             "modal ratio but diverge ("
-            + ", ".join(f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}, "
-                        f"w_o h = {r['w_o_h']:g}" for r in cont)
+            + ", ".join(
+                f"w_c {r['w_c_rad_s']:g}/w_o {r['w_o_rad_s']:g} b0 x{r['b0_scale']:g}, "
+                f"w_o h = {r['w_o_h']:g}"
+                for r in cont
+            )
             + "); the sampled analysis at h moves the upper edge down and calls them correctly"
-              " or straddling.")
+            " or straddling."
+        )
     return out
 
 
@@ -1073,55 +1444,84 @@ def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
     """Figures (PNG), summary.json and summary.md in ``out_dir``; returns the paths written."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: dict[str, str] = {}
-    md = ["# Studies beyond the paper (offline closed loop)", "",
-          f"Command: `{results['command']}`; run time {results['wall_time_s']:.1f} s on "
-          f"{results['processes']} process(es).", ""]
+    md = [
+        "# Studies beyond the paper (offline closed loop)",
+        "",
+        f"Command: `{results['command']}`; run time {results['wall_time_s']:.1f} s on "
+        f"{results['processes']} process(es).",
+        "",
+    ]
     if "sweep" in results:
         s = results["sweep"]
         paths["sweep_heatmaps"] = str(plot_sweep(s, out_dir / "sweep_heatmaps.png"))
         paths["sweep_lines"] = str(plot_sweep_lines(s, out_dir / "sweep_lines.png"))
         cfg = s["config"]
-        md += ["## 1. Bandwidth sweep (LADRC)", "",
-               f"Scenario {Path(cfg['scenario_path']).stem}, {cfg['duration_s']:g} s, sensor "
-               f"noise {cfg['noise_std_rad'] * 1e6:g} urad std (seed {cfg['sensor_seed']}), "
-               f"quantization {cfg['quantization_rad']:g} rad (0: none); nominal b0 "
-               f"{s['b0_nominal']:.4g} rad/s^2 per N m. Noise torque = rms(u_noisy - "
-               f"u_noise-free); linear pred. = the single-joint sampled loop's response to white "
-               f"noise (k0 = b0); torque step = rms(u_k - u_k-1).", "",
-               sweep_table(s), "", "Power-law slopes along w_c at each w_o/w_c "
-               "(error ~ w_c^p, noise torque ~ w_c^q): " + "; ".join(
-                   f"{k}: p = {v['cartesian_rms_mm']:.2f}, q = {v['noise_torque_rms_nm']:.2f}"
-                   for k, v in s.get("exponents", {}).items()) + ".", "",
-               f"![sweep]({Path(paths['sweep_heatmaps']).name})",
-               f"![sweep lines]({Path(paths['sweep_lines']).name})", ""]
+        md += [
+            "## 1. Bandwidth sweep (LADRC)",
+            "",
+            f"Scenario {Path(cfg['scenario_path']).stem}, {cfg['duration_s']:g} s, sensor "
+            f"noise {cfg['noise_std_rad'] * 1e6:g} urad std (seed {cfg['sensor_seed']}), "
+            f"quantization {cfg['quantization_rad']:g} rad (0: none); nominal b0 "
+            f"{s['b0_nominal']:.4g} rad/s^2 per N m. Noise torque = rms(u_noisy - "
+            f"u_noise-free); linear pred. = the single-joint sampled loop's response to white "
+            f"noise (k0 = b0); torque step = rms(u_k - u_k-1).",
+            "",
+            sweep_table(s),
+            "",
+            "Power-law slopes along w_c at each w_o/w_c "
+            "(error ~ w_c^p, noise torque ~ w_c^q): "
+            + "; ".join(
+                f"{k}: p = {v['cartesian_rms_mm']:.2f}, q = {v['noise_torque_rms_nm']:.2f}"
+                for k, v in s.get("exponents", {}).items()
+            )
+            + ".",
+            "",
+            f"![sweep]({Path(paths['sweep_heatmaps']).name})",
+            f"![sweep lines]({Path(paths['sweep_lines']).name})",
+            "",
+        ]
     if "montecarlo" in results:
         m = results["montecarlo"]
         paths["montecarlo"] = str(plot_monte_carlo(m, out_dir / "montecarlo.png"))
         cfg = m["config"]
-        md += ["## 2. Monte Carlo robustness", "",
-               f"{cfg['runs']} paired draws (seed {cfg['seed']}) on "
-               f"{Path(cfg['scenario_path']).stem}, {cfg['duration_s']:g} s: true payload "
-               f"U{tuple(cfg['payload_kg'])} kg, viscous and Coulomb friction scaled by "
-               f"U{tuple(cfg['viscous_scale'])}, controllers' b0 scaled log-uniformly in "
-               f"{tuple(cfg['b0_scale'])}; no sensor noise. LADRC w_c "
-               f"{cfg['controller_bandwidth_rad_s']:g}, w_o {cfg['observer_bandwidth_rad_s']:g} "
-               f"rad/s; PID matched at the same w_c on J_n = 1/b0 with the same reference "
-               f"feedforward. Cartesian RMS error after the entry time; a diverged run counts as "
-               f"infinite.", "", monte_carlo_table(m), "",
-               f"![montecarlo]({Path(paths['montecarlo']).name})", ""]
+        md += [
+            "## 2. Monte Carlo robustness",
+            "",
+            f"{cfg['runs']} paired draws (seed {cfg['seed']}) on "
+            f"{Path(cfg['scenario_path']).stem}, {cfg['duration_s']:g} s: true payload "
+            f"U{tuple(cfg['payload_kg'])} kg, viscous and Coulomb friction scaled by "
+            f"U{tuple(cfg['viscous_scale'])}, controllers' b0 scaled log-uniformly in "
+            f"{tuple(cfg['b0_scale'])}; no sensor noise. LADRC w_c "
+            f"{cfg['controller_bandwidth_rad_s']:g}, w_o {cfg['observer_bandwidth_rad_s']:g} "
+            f"rad/s; PID matched at the same w_c on J_n = 1/b0 with the same reference "
+            f"feedforward. Cartesian RMS error after the entry time; a diverged run counts as "
+            f"infinite.",
+            "",
+            monte_carlo_table(m),
+            "",
+            f"![montecarlo]({Path(paths['montecarlo']).name})",
+            "",
+        ]
     if "stability" in results:
         st = results["stability"]
         paths["stability"] = str(plot_stability(st, out_dir / "stability.png"))
-        md += ["## 3. Stability prediction vs simulation (LADRC)", "",
-               "g = k0/b0 along the reference, truth model: per joint k0 = 1/M_ii (the other "
-               "joints held), modal k0 = eig(M^-1) (the linearised three-joint loop with the "
-               "same w_c, w_o on every joint splits into these modal loops). Prediction: the "
-               "sampled loop of delta_ladrc.tuning.b0_mismatch_range (h, no delay, plant "
-               "k0/s^2); rho = its spectral radius at the ends of the modal g interval; Routh = "
-               "the continuous polynomial (eq. 18). Observed: divergence_verdict (non-finite; "
-               "saturation locked over > 50 % of the last second; error growth > 3x and "
-               "> 10 mrad; or last-second joint RMS > 50 mrad).", "",
-               stability_table(st), "", f"![stability]({Path(paths['stability']).name})", ""]
+        md += [
+            "## 3. Stability prediction vs simulation (LADRC)",
+            "",
+            "g = k0/b0 along the reference, truth model: per joint k0 = 1/M_ii (the other "
+            "joints held), modal k0 = eig(M^-1) (the linearised three-joint loop with the "
+            "same w_c, w_o on every joint splits into these modal loops). Prediction: the "
+            "sampled loop of delta_ladrc.tuning.b0_mismatch_range (h, no delay, plant "
+            "k0/s^2); rho = its spectral radius at the ends of the modal g interval; Routh = "
+            "the continuous polynomial (eq. 18). Observed: divergence_verdict (non-finite; "
+            "saturation locked over > 50 % of the last second; error growth > 3x and "
+            "> 10 mrad; or last-second joint RMS > 50 mrad).",
+            "",
+            stability_table(st),
+            "",
+            f"![stability]({Path(paths['stability']).name})",
+            "",
+        ]
     (out_dir / "summary.md").write_text("\n".join(md) + "\n")
     paths["summary_md"] = str(out_dir / "summary.md")
     (out_dir / "summary.json").write_text(json.dumps(_num(results), indent=1) + "\n")
@@ -1146,46 +1546,75 @@ def load_summary(path: Path) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- command line
 
-def configs(quick: bool, seed: int, scenario: str) -> tuple[SweepConfig, MonteCarloConfig,
-                                                            StabilityConfig]:
+
+def configs(
+    quick: bool, seed: int, scenario: str
+) -> tuple[SweepConfig, MonteCarloConfig, StabilityConfig]:
     """The three studies' configurations (``quick``: a smaller grid, fewer runs, 3 s runs)."""
     if quick:
-        return (SweepConfig((20.0, 40.0, 80.0), (3.0, 5.0, 10.0), duration_s=3.0,
-                            sensor_seed=seed, scenario_path=scenario),
-                MonteCarloConfig(runs=8, seed=seed, duration_s=3.0, scenario_path=scenario),
-                StabilityConfig(designs=((40.0, 200.0), (80.0, 800.0)),
-                                b0_scales=(0.1, 0.2, 0.5, 1.0, 2.0, 8.0), duration_s=3.0,
-                                scenario_path=scenario))
-    return (SweepConfig(sensor_seed=seed, scenario_path=scenario),
-            MonteCarloConfig(seed=seed, scenario_path=scenario),
-            StabilityConfig(scenario_path=scenario))
+        return (
+            SweepConfig(
+                (20.0, 40.0, 80.0),
+                (3.0, 5.0, 10.0),
+                duration_s=3.0,
+                sensor_seed=seed,
+                scenario_path=scenario,
+            ),
+            MonteCarloConfig(runs=8, seed=seed, duration_s=3.0, scenario_path=scenario),
+            StabilityConfig(
+                designs=((40.0, 200.0), (80.0, 800.0)),
+                b0_scales=(0.1, 0.2, 0.5, 1.0, 2.0, 8.0),
+                duration_s=3.0,
+                scenario_path=scenario,
+            ),
+        )
+    return (
+        SweepConfig(sensor_seed=seed, scenario_path=scenario),
+        MonteCarloConfig(seed=seed, scenario_path=scenario),
+        StabilityConfig(scenario_path=scenario),
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="scripts/studies",
         description="Bandwidth sweep, Monte Carlo robustness and stability prediction vs "
-                    "simulation on the offline closed loop; PNG figures, summary.json and "
-                    "summary.md in --out.")
+        "simulation on the offline closed loop; PNG figures, summary.json and "
+        "summary.md in --out.",
+    )
     parser.add_argument("study", nargs="?", default="all", choices=(*STUDIES, "all"))
     parser.add_argument("--out", type=Path, default=Path("runs/studies"), help="output directory")
-    parser.add_argument("--quick", action="store_true", help="smaller grids, fewer and shorter runs")
-    parser.add_argument("--seed", type=int, default=7,
-                        help="seed of the sweep's sensor noise and of the Monte Carlo draws")
+    parser.add_argument(
+        "--quick", action="store_true", help="smaller grids, fewer and shorter runs"
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=7,
+        help="seed of the sweep's sensor noise and of the Monte Carlo draws",
+    )
     parser.add_argument("--runs", type=int, help="Monte Carlo draws (default 40, --quick 8)")
-    parser.add_argument("--processes", type=int, default=min(2, os.cpu_count() or 1),
-                        help="worker processes (default 2)")
+    parser.add_argument(
+        "--processes",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes (default 2)",
+    )
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
-    parser.add_argument("--replot", action="store_true",
-                        help="no simulation: redraw the figures and summary.md from "
-                             "--out/summary.json")
+    parser.add_argument(
+        "--replot",
+        action="store_true",
+        help="no simulation: redraw the figures and summary.md from --out/summary.json",
+    )
     args = parser.parse_args(argv)
     if args.replot:
         try:
             paths = write_outputs(load_summary(args.out / "summary.json"), args.out)
         except (OSError, ValueError, KeyError) as error:
-            print(f"[studies] refused: cannot replot from {args.out / 'summary.json'}: {error}",
-                  file=sys.stderr)
+            print(
+                f"[studies] refused: cannot replot from {args.out / 'summary.json'}: {error}",
+                file=sys.stderr,
+            )
             return 2
         for key, value in paths.items():
             print(f"[studies] wrote {key}: {value}")
@@ -1221,7 +1650,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         results["timings_s"] = timings
         results["wall_time_s"] = time.perf_counter() - started
         results["command"] = "scripts/studies " + " ".join(
-            sys.argv[1:] if argv is None else list(argv))
+            sys.argv[1:] if argv is None else list(argv)
+        )
         paths = write_outputs(results, args.out)
     except USER_ERRORS as error:
         print(f"[studies] refused: {error}", file=sys.stderr)

@@ -17,8 +17,15 @@ import time
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
-                            RegisterEventHandler, SetEnvironmentVariable, TimerAction)
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+    SetEnvironmentVariable,
+    TimerAction,
+)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
@@ -41,60 +48,88 @@ def _nodes(context):
         return LaunchConfiguration(name).perform(context)
 
     duration = arg("duration")
-    scenario = load_scenario(arg("scenario"), controller=arg("controller") or None,
-                             mode=arg("mode") or None,
-                             duration_s=float(duration) if duration else None)
+    scenario = load_scenario(
+        arg("scenario"),
+        controller=arg("controller") or None,
+        mode=arg("mode") or None,
+        duration_s=float(duration) if duration else None,
+    )
     controller = scenario.controller
-    run_dir = Path(arg("run_dir") or Path(scenario.output_dir) / (
-        f"{scenario.name}-{controller}-{time.strftime('%Y%m%dT%H%M%S')}")).resolve()
+    run_dir = Path(
+        arg("run_dir")
+        or Path(scenario.output_dir)
+        / (f"{scenario.name}-{controller}-{time.strftime('%Y%m%dT%H%M%S')}")
+    ).resolve()
     plan = plan_graph(scenario, controller, run_dir, record=_truthy(arg("record")))
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    actions = [LogInfo(msg=f"{scenario.name}: {controller}, {scenario.mode}, "
-                           f"{scenario.duration_s:g} s; run directory {run_dir}")]
+    actions = [
+        LogInfo(
+            msg=f"{scenario.name}: {controller}, {scenario.mode}, "
+            f"{scenario.duration_s:g} s; run directory {run_dir}"
+        )
+    ]
     plant = None
     for node in plan.nodes:
-        action = Node(package=node.package, executable=node.executable,
-                      arguments=["--ros-args", *node.ros_args], output="screen",
-                      additional_env={"ROS_LOG_DIR": str(logs / node.name)})
+        action = Node(
+            package=node.package,
+            executable=node.executable,
+            arguments=["--ros-args", *node.ros_args],
+            output="screen",
+            additional_env={"ROS_LOG_DIR": str(logs / node.name)},
+        )
         actions.append(action)
         if node.name == "plant":
             plant = action
-    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant,
-                                                      on_exit=_plant_exited)))
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=_plant_exited)))
     return actions
 
 
 def _plant_exited(event, context):
     """The run is over when the plant exits: report how, then shut the launch down."""
     outcome = "finished" if event.returncode == 0 else f"FAILED (exit code {event.returncode})"
-    return [LogInfo(msg=f"plant {outcome}; stopping the other nodes in {DRAIN_S:g} s"),
-            TimerAction(period=DRAIN_S,
-                        actions=[EmitEvent(event=Shutdown(reason=f"plant {outcome}"))])]
+    return [
+        LogInfo(msg=f"plant {outcome}; stopping the other nodes in {DRAIN_S:g} s"),
+        TimerAction(period=DRAIN_S, actions=[EmitEvent(event=Shutdown(reason=f"plant {outcome}"))]),
+    ]
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-        DeclareLaunchArgument(
-            "scenario", default_value="figure8_triangle",
-            description="scenario: a name of config/scenarios/ (figure8_triangle, circle, ...) "
-                        "or the path of a scenario file"),
-        DeclareLaunchArgument(
-            "controller", default_value="",
-            description="joint controller, ladrc or pid (empty: the scenario's)"),
-        DeclareLaunchArgument(
-            "mode", default_value="",
-            description="time mode, lockstep or realtime (empty: the scenario's)"),
-        DeclareLaunchArgument(
-            "duration", default_value="",
-            description="simulated seconds to run (empty: the scenario's duration_s)"),
-        DeclareLaunchArgument(
-            "record", default_value="true",
-            description="record every topic to a rosbag2 MCAP bag in the run directory"),
-        DeclareLaunchArgument(
-            "run_dir", default_value="",
-            description="run directory for params/, logs/ and the bag (empty: "
-                        "OUTPUT_DIR/NAME-CONTROLLER-TIME under the current directory)"),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+            DeclareLaunchArgument(
+                "scenario",
+                default_value="figure8_triangle",
+                description="scenario: a name of config/scenarios/ (figure8_triangle, circle, ...) "
+                "or the path of a scenario file",
+            ),
+            DeclareLaunchArgument(
+                "controller",
+                default_value="",
+                description="joint controller, ladrc or pid (empty: the scenario's)",
+            ),
+            DeclareLaunchArgument(
+                "mode",
+                default_value="",
+                description="time mode, lockstep or realtime (empty: the scenario's)",
+            ),
+            DeclareLaunchArgument(
+                "duration",
+                default_value="",
+                description="simulated seconds to run (empty: the scenario's duration_s)",
+            ),
+            DeclareLaunchArgument(
+                "record",
+                default_value="true",
+                description="record every topic to a rosbag2 MCAP bag in the run directory",
+            ),
+            DeclareLaunchArgument(
+                "run_dir",
+                default_value="",
+                description="run directory for params/, logs/ and the bag (empty: "
+                "OUTPUT_DIR/NAME-CONTROLLER-TIME under the current directory)",
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

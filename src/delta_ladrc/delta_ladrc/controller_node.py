@@ -34,12 +34,23 @@ MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
 
 NODE_PARAMETERS = (
-    ParamSpec("extra_subscribers", 0, "effort_command subscribers besides the plant (a "
-              "recorder, a probe) to match before this controller subscribes to "
-              "/joint_states, so that the plant, which waits for that subscription, "
-              "cannot start before they hear every step [-]", 0, 100),
-    ParamSpec("eso_subscribers", 0, "eso_state subscribers (a recorder) to match likewise "
-              "(LADRC only) [-]", 0, 100),
+    ParamSpec(
+        "extra_subscribers",
+        0,
+        "effort_command subscribers besides the plant (a "
+        "recorder, a probe) to match before this controller subscribes to "
+        "/joint_states, so that the plant, which waits for that subscription, "
+        "cannot start before they hear every step [-]",
+        0,
+        100,
+    ),
+    ParamSpec(
+        "eso_subscribers",
+        0,
+        "eso_state subscribers (a recorder) to match likewise (LADRC only) [-]",
+        0,
+        100,
+    ),
 )
 
 
@@ -49,8 +60,9 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller", **node_options())
         values = declare_parameters(self, CONTROLLER_PARAMETERS + NODE_PARAMETERS)
-        self.controller = build_controller({spec.name: values[spec.name]
-                                            for spec in CONTROLLER_PARAMETERS})
+        self.controller = build_controller(
+            {spec.name: values[spec.name] for spec in CONTROLLER_PARAMETERS}
+        )
         self.joint = values["joint"]
         self.h = values["control_period_s"]
         self.period_ns = int(round(self.h * 1e9))
@@ -63,15 +75,18 @@ class ControllerNode(Node):
         self.effort_msg = JointState(name=[self.joint])
         self.eso_msg = JointState(name=[self.joint])
         self.pub_effort = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
-        self.pub_eso = (self.create_publisher(JointState, "eso_state", CONTROL_QOS)
-                        if self.is_ladrc else None)
+        self.pub_eso = (
+            self.create_publisher(JointState, "eso_state", CONTROL_QOS) if self.is_ladrc else None
+        )
         self.extra_subscribers = values["extra_subscribers"]
         self.eso_subscribers = values["eso_subscribers"]
-        self.state_subscription = None      # see subscribe_when_matched
-        self.match_timer = self.create_timer(MATCH_POLL_S, self.subscribe_when_matched,
-                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_subscription(JointTrajectory, "/joint_reference", self.on_reference,
-                                 CONTROL_QOS)
+        self.state_subscription = None  # see subscribe_when_matched
+        self.match_timer = self.create_timer(
+            MATCH_POLL_S, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.create_subscription(
+            JointTrajectory, "/joint_reference", self.on_reference, CONTROL_QOS
+        )
         self.get_logger().info(f"{values['controller_type']} controller for {self.joint} ready")
 
     def subscribe_when_matched(self) -> bool:
@@ -83,21 +98,29 @@ class ControllerNode(Node):
         efforts = self.pub_effort.get_subscription_count()
         esos = self.pub_eso.get_subscription_count() if self.pub_eso is not None else 0
         if efforts < 1 + self.extra_subscribers or (
-                self.pub_eso is not None and esos < self.eso_subscribers):
+            self.pub_eso is not None and esos < self.eso_subscribers
+        ):
             self.get_logger().info(
                 f"{self.joint}: waiting for effort_command subscribers ({efforts} of "
                 f"{1 + self.extra_subscribers} matched, the plant among them)"
-                + (f" and eso_state subscribers ({esos} of {self.eso_subscribers})"
-                   if self.pub_eso is not None and self.eso_subscribers else ""),
-                throttle_duration_sec=2.0)
+                + (
+                    f" and eso_state subscribers ({esos} of {self.eso_subscribers})"
+                    if self.pub_eso is not None and self.eso_subscribers
+                    else ""
+                ),
+                throttle_duration_sec=2.0,
+            )
             return False
-        self.state_subscription = self.create_subscription(JointState, "/joint_states",
-                                                           self.on_state, CONTROL_QOS)
+        self.state_subscription = self.create_subscription(
+            JointState, "/joint_states", self.on_state, CONTROL_QOS
+        )
         self.destroy_timer(self.match_timer)
-        self.get_logger().info(f"{self.joint}: effort_command matched the plant and "
-                               f"{self.extra_subscribers} more, eso_state "
-                               f"{self.eso_subscribers if self.pub_eso else 'n/a'}; "
-                               "following /joint_states")
+        self.get_logger().info(
+            f"{self.joint}: effort_command matched the plant and "
+            f"{self.extra_subscribers} more, eso_state "
+            f"{self.eso_subscribers if self.pub_eso else 'n/a'}; "
+            "following /joint_states"
+        )
         return True
 
     def on_state(self, msg: JointState) -> None:
@@ -108,7 +131,7 @@ class ControllerNode(Node):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if self.last_stamp is not None and stamp <= self.last_stamp:
             if stamp == self.last_stamp:
-                self.publish()                # a repeated step: answer it again, unchanged
+                self.publish()  # a repeated step: answer it again, unchanged
             return
         self.states[stamp] = msg.position[self.index]
         self.try_update(stamp)
@@ -122,8 +145,7 @@ class ControllerNode(Node):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if self.last_stamp is not None and stamp <= self.last_stamp:
             return
-        self.references[stamp] = (point.positions[i], point.velocities[i],
-                                  point.accelerations[i])
+        self.references[stamp] = (point.positions[i], point.velocities[i], point.accelerations[i])
         self.try_update(stamp)
         self.bound(self.references, "/joint_states")
 
@@ -160,15 +182,17 @@ class ControllerNode(Node):
         for old in [s for s in self.references if s < stamp]:
             del self.references[old]
         if self.controller.fault:
-            self.get_logger().warning(f"{self.joint}: {self.controller.fault}",
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(
+                f"{self.joint}: {self.controller.fault}", throttle_duration_sec=1.0
+            )
 
     def bound(self, pending: dict, other: str) -> None:
         """Keep at most 1000 unmatched messages: the other stream may be absent."""
         if len(pending) > 1000:
             del pending[min(pending)]
-            self.get_logger().warning(f"{self.joint}: no matching {other} message; waiting",
-                                      throttle_duration_sec=5.0)
+            self.get_logger().warning(
+                f"{self.joint}: no matching {other} message; waiting", throttle_duration_sec=5.0
+            )
 
     def publish(self) -> None:
         self.pub_effort.publish(self.effort_msg)

@@ -61,7 +61,9 @@ def _check_positive(name: str, value: float, unit: str) -> float:
     return v
 
 
-def observer_gains(observer_bandwidth_rad_s: float, sample_time_s: float) -> tuple[float, float, float]:
+def observer_gains(
+    observer_bandwidth_rad_s: float, sample_time_s: float
+) -> tuple[float, float, float]:
     """Gains L of the ZOH current-form ESO with its triple eigenvalue at exp(-w_o h).
 
     Parameters
@@ -80,9 +82,9 @@ def observer_gains(observer_bandwidth_rad_s: float, sample_time_s: float) -> tup
     h = _check_positive('sample_time_s', sample_time_s, 's')
     beta = math.exp(-w_o * h)
     one_m = -math.expm1(-w_o * h)  # 1 - beta without cancellation for small w_o h
-    l1 = 1.0 - beta ** 3
+    l1 = 1.0 - beta**3
     l2 = 1.5 / h * one_m * one_m * (1.0 + beta)
-    l3 = one_m ** 3 / (h * h)
+    l3 = one_m**3 / (h * h)
     return l1, l2, l3
 
 
@@ -110,8 +112,9 @@ def observer_matrices(b0: float, sample_time_s: float) -> tuple[np.ndarray, np.n
     return ad, bd, c
 
 
-def observer_update_matrices(observer_bandwidth_rad_s: float, b0: float,
-                             sample_time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def observer_update_matrices(
+    observer_bandwidth_rad_s: float, b0: float, sample_time_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Matrices of z(k) = M z(k-1) + N u(k-1) + L y(k) (current form).
 
     Returns
@@ -156,13 +159,32 @@ class Eso:
         Position (rad), velocity (rad/s) and total-disturbance (rad/s^2) estimates.
     """
 
-    __slots__ = ('observer_bandwidth_rad_s', 'b0', 'z3_limit', 'sample_time_s',
-                 'z1', 'z2', 'z3', '_h', '_hh2', '_l1', '_l2', '_l3', '_cache')
+    __slots__ = (
+        'observer_bandwidth_rad_s',
+        'b0',
+        'z3_limit',
+        'sample_time_s',
+        'z1',
+        'z2',
+        'z3',
+        '_h',
+        '_hh2',
+        '_l1',
+        '_l2',
+        '_l3',
+        '_cache',
+    )
 
-    def __init__(self, observer_bandwidth_rad_s: float, b0: float, sample_time_s: float,
-                 z3_limit: float = math.inf) -> None:
+    def __init__(
+        self,
+        observer_bandwidth_rad_s: float,
+        b0: float,
+        sample_time_s: float,
+        z3_limit: float = math.inf,
+    ) -> None:
         self.observer_bandwidth_rad_s = _check_positive(
-            'observer_bandwidth_rad_s', observer_bandwidth_rad_s, 'rad/s')
+            'observer_bandwidth_rad_s', observer_bandwidth_rad_s, 'rad/s'
+        )
         self.b0 = _check_positive('b0', b0, '1/(kg m^2)')
         self.sample_time_s = _check_positive('sample_time_s', sample_time_s, 's')
         z3_limit = float(z3_limit)

@@ -13,7 +13,8 @@ fair baseline of REFERENCE.md section 5) or given (``pid_tuning: manual``).
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from delta_ladrc.errors import ConfigError
 from delta_ladrc.ladrc import GAINS_MODES, Ladrc, LadrcParams
@@ -29,28 +30,51 @@ CONTROLLER_PARAMETERS = (
     ParamSpec("control_period_s", 0.001, "sample time h [s]", 1e-5, 0.1),
     ParamSpec("torque_limit_nm", 300.0, "command magnitude limit [N m]", 1e-3, 1e5),
     ParamSpec("rate_limit_nm_s", 0.0, "command rate limit (0: none) [N m/s]", 0.0, 1e9),
-    ParamSpec("controller_bandwidth_rad_s", 40.0, "w_c, closed-loop bandwidth [rad/s]",
-                    1e-3, 1e5),
-    ParamSpec("observer_bandwidth_rad_s", 200.0, "w_o, LADRC observer bandwidth [rad/s]",
-                    1e-3, 1e6),
-    ParamSpec("b0", 0.0, "input gain 1/M_ii [rad/s^2 per N m]; 0: from the nominal model "
-                    "(resolved by the bring-up)", 0.0, 1e6),
+    ParamSpec("controller_bandwidth_rad_s", 40.0, "w_c, closed-loop bandwidth [rad/s]", 1e-3, 1e5),
+    ParamSpec(
+        "observer_bandwidth_rad_s", 200.0, "w_o, LADRC observer bandwidth [rad/s]", 1e-3, 1e6
+    ),
+    ParamSpec(
+        "b0",
+        0.0,
+        "input gain 1/M_ii [rad/s^2 per N m]; 0: from the nominal model (resolved by the bring-up)",
+        0.0,
+        1e6,
+    ),
     ParamSpec("gains", "discrete", "LADRC gain formula", choices=GAINS_MODES),
-    ParamSpec("acceleration_feedforward", True,
-                    "LADRC: add the reference acceleration to the law (false: the paper's law)"),
+    ParamSpec(
+        "acceleration_feedforward",
+        True,
+        "LADRC: add the reference acceleration to the law (false: the paper's law)",
+    ),
     ParamSpec("z3_limit_factor", 2.0, "LADRC: |z3| <= factor b0 torque_limit [-]", 1.0, 1e6),
-    ParamSpec("pid_tuning", "matched", "PID gains: placed at w_c on J_n = 1/b0, or given",
-                    choices=("matched", "manual")),
+    ParamSpec(
+        "pid_tuning",
+        "matched",
+        "PID gains: placed at w_c on J_n = 1/b0, or given",
+        choices=("matched", "manual"),
+    ),
     ParamSpec("pid_kp_nm_rad", 0.0, "PID (manual) proportional gain [N m/rad]", 0.0, 1e9),
     ParamSpec("pid_ki_nm_rad_s", 0.0, "PID (manual) integral gain [N m/(rad s)]", 0.0, 1e12),
     ParamSpec("pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6),
-    ParamSpec("pid_derivative_filter_time_s", 0.0,
-                    "PID derivative filter Tf (0 with matched tuning: 1/(10 w_c)) [s]", 0.0, 10.0),
-    ParamSpec("pid_velocity_feedforward", True,
-                    "PID: derivative acts on (rdot - ydot) instead of -ydot (the reference "
-                    "velocity LADRC's law also uses)"),
-    ParamSpec("pid_acceleration_feedforward", True,
-                    "PID: add J_n times the reference acceleration (LADRC's law adds rddot)"),
+    ParamSpec(
+        "pid_derivative_filter_time_s",
+        0.0,
+        "PID derivative filter Tf (0 with matched tuning: 1/(10 w_c)) [s]",
+        0.0,
+        10.0,
+    ),
+    ParamSpec(
+        "pid_velocity_feedforward",
+        True,
+        "PID: derivative acts on (rdot - ydot) instead of -ydot (the reference "
+        "velocity LADRC's law also uses)",
+    ),
+    ParamSpec(
+        "pid_acceleration_feedforward",
+        True,
+        "PID: add J_n times the reference acceleration (LADRC's law adds rddot)",
+    ),
 )
 
 
@@ -71,29 +95,49 @@ def build_controller(values: Mapping[str, Any]) -> Ladrc | Pid:
     v = resolve_controller_parameters(values)
     b0 = v["b0"]
     if b0 <= 0.0 and (v["controller_type"] == "ladrc" or v["pid_tuning"] == "matched"):
-        raise ConfigError("parameter 'b0' must be > 0 [rad/s^2 per N m]: give it, or let the "
-                          "bring-up compute it from the nominal model (b0: 0.0 in the YAML)")
+        raise ConfigError(
+            "parameter 'b0' must be > 0 [rad/s^2 per N m]: give it, or let the "
+            "bring-up compute it from the nominal model (b0: 0.0 in the YAML)"
+        )
     if v["controller_type"] == "ladrc":
-        return Ladrc(LadrcParams(
-            controller_bandwidth_rad_s=v["controller_bandwidth_rad_s"],
-            observer_bandwidth_rad_s=v["observer_bandwidth_rad_s"],
-            b0=b0, sample_time_s=v["control_period_s"], gains=v["gains"],
-            acceleration_feedforward=v["acceleration_feedforward"],
-            torque_limit_nm=v["torque_limit_nm"], rate_limit_nm_s=v["rate_limit_nm_s"],
-            z3_limit_factor=v["z3_limit_factor"]))
-    common = dict(torque_limit_nm=v["torque_limit_nm"], rate_limit_nm_s=v["rate_limit_nm_s"],
-                  acceleration_feedforward=v["pid_acceleration_feedforward"],
-                  velocity_feedforward=v["pid_velocity_feedforward"])
+        return Ladrc(
+            LadrcParams(
+                controller_bandwidth_rad_s=v["controller_bandwidth_rad_s"],
+                observer_bandwidth_rad_s=v["observer_bandwidth_rad_s"],
+                b0=b0,
+                sample_time_s=v["control_period_s"],
+                gains=v["gains"],
+                acceleration_feedforward=v["acceleration_feedforward"],
+                torque_limit_nm=v["torque_limit_nm"],
+                rate_limit_nm_s=v["rate_limit_nm_s"],
+                z3_limit_factor=v["z3_limit_factor"],
+            )
+        )
+    common = dict(
+        torque_limit_nm=v["torque_limit_nm"],
+        rate_limit_nm_s=v["rate_limit_nm_s"],
+        acceleration_feedforward=v["pid_acceleration_feedforward"],
+        velocity_feedforward=v["pid_velocity_feedforward"],
+    )
     if v["pid_tuning"] == "matched":
         params = PidParams.matched(
-            v["controller_bandwidth_rad_s"], b0,
-            derivative_filter_time_s=v["pid_derivative_filter_time_s"] or None, **common)
+            v["controller_bandwidth_rad_s"],
+            b0,
+            derivative_filter_time_s=v["pid_derivative_filter_time_s"] or None,
+            **common,
+        )
     else:
         if b0 <= 0.0 and v["pid_acceleration_feedforward"]:
-            raise ConfigError("parameter 'pid_acceleration_feedforward' needs b0 > 0 (J_n = 1/b0) "
-                              "with manual PID gains")
-        params = PidParams(kp_nm_rad=v["pid_kp_nm_rad"], ki_nm_rad_s=v["pid_ki_nm_rad_s"],
-                           kd_nm_s_rad=v["pid_kd_nm_s_rad"],
-                           derivative_filter_time_s=v["pid_derivative_filter_time_s"],
-                           nominal_inertia_kg_m2=(1.0 / b0 if b0 > 0 else 0.0), **common)
+            raise ConfigError(
+                "parameter 'pid_acceleration_feedforward' needs b0 > 0 (J_n = 1/b0) "
+                "with manual PID gains"
+            )
+        params = PidParams(
+            kp_nm_rad=v["pid_kp_nm_rad"],
+            ki_nm_rad_s=v["pid_ki_nm_rad_s"],
+            kd_nm_s_rad=v["pid_kd_nm_s_rad"],
+            derivative_filter_time_s=v["pid_derivative_filter_time_s"],
+            nominal_inertia_kg_m2=(1.0 / b0 if b0 > 0 else 0.0),
+            **common,
+        )
     return Pid(params)

@@ -94,8 +94,9 @@ def b0_from_inertia(inertia_kg_m2: float) -> float:
     return 1.0 / m
 
 
-def controller_gains(controller_bandwidth_rad_s: float, sample_time_s: float,
-                     gains: str = 'discrete') -> tuple[float, float]:
+def controller_gains(
+    controller_bandwidth_rad_s: float, sample_time_s: float, gains: str = 'discrete'
+) -> tuple[float, float]:
     """PD gains (kp in 1/s^2, kd in 1/s) of the LADRC law from the controller bandwidth.
 
     Parameters
@@ -123,9 +124,18 @@ def controller_gains(controller_bandwidth_rad_s: float, sample_time_s: float,
     raise ConfigError(f'gains must be one of {GAINS_MODES}, got {gains!r}')
 
 
-def ladrc_law(z1: float, z2: float, z3: float, ref_position_rad: float,
-              ref_velocity_rad_s: float, ref_acceleration_rad_s2: float, kp: float, kd: float,
-              b0: float, acceleration_feedforward: bool = True) -> float:
+def ladrc_law(
+    z1: float,
+    z2: float,
+    z3: float,
+    ref_position_rad: float,
+    ref_velocity_rad_s: float,
+    ref_acceleration_rad_s2: float,
+    kp: float,
+    kd: float,
+    b0: float,
+    acceleration_feedforward: bool = True,
+) -> float:
     """Unsaturated LADRC command u = (kp (r - z1) + kd (rdot - z2) + [rddot] - z3) / b0, N m.
 
     With ``acceleration_feedforward=False`` this is the paper's law (eqs. 7-8) exactly.
@@ -136,8 +146,9 @@ def ladrc_law(z1: float, z2: float, z3: float, ref_position_rad: float,
     return (u0 - z3) / b0
 
 
-def saturate(u: float, u_prev: float, torque_limit_nm: float, rate_limit_nm_s: float,
-             dt_s: float) -> float:
+def saturate(
+    u: float, u_prev: float, torque_limit_nm: float, rate_limit_nm_s: float, dt_s: float
+) -> float:
     """Rate limit (if rate_limit_nm_s > 0) then magnitude limit; returns the applied torque, N m."""
     if rate_limit_nm_s > 0.0:
         step = rate_limit_nm_s * dt_s
@@ -175,15 +186,15 @@ class LadrcParams:
         w_o h > 0.5.
     """
 
-    controller_bandwidth_rad_s: float           # w_c, rad/s, finite > 0
-    observer_bandwidth_rad_s: float             # w_o, rad/s, finite > 0 (usually 3-10 w_c)
-    b0: float                                   # input gain, rad/s^2 per N m = 1/M_ii, finite > 0
-    sample_time_s: float = 1e-3                 # h, s, finite > 0
-    gains: str = 'discrete'                     # 'discrete' | 'quasi_continuous'
-    acceleration_feedforward: bool = True       # add rddot to the law (False: paper's law)
-    torque_limit_nm: float = 300.0              # |u| bound, N m, > 0 (inf: none)
-    rate_limit_nm_s: float = 0.0                # |du/dt| bound, N m/s, >= 0 (0: none)
-    z3_limit_factor: float = 2.0                # |z3| <= factor b0 torque_limit, >= 1 (inf: none)
+    controller_bandwidth_rad_s: float  # w_c, rad/s, finite > 0
+    observer_bandwidth_rad_s: float  # w_o, rad/s, finite > 0 (usually 3-10 w_c)
+    b0: float  # input gain, rad/s^2 per N m = 1/M_ii, finite > 0
+    sample_time_s: float = 1e-3  # h, s, finite > 0
+    gains: str = 'discrete'  # 'discrete' | 'quasi_continuous'
+    acceleration_feedforward: bool = True  # add rddot to the law (False: paper's law)
+    torque_limit_nm: float = 300.0  # |u| bound, N m, > 0 (inf: none)
+    rate_limit_nm_s: float = 0.0  # |du/dt| bound, N m/s, >= 0 (0: none)
+    z3_limit_factor: float = 2.0  # |z3| <= factor b0 torque_limit, >= 1 (inf: none)
 
     def __post_init__(self) -> None:
         _finite_positive('controller_bandwidth_rad_s', self.controller_bandwidth_rad_s, 'rad/s')
@@ -193,8 +204,9 @@ class LadrcParams:
         if self.gains not in GAINS_MODES:
             raise ConfigError(f'gains must be one of {GAINS_MODES}, got {self.gains!r}')
         if not isinstance(self.acceleration_feedforward, bool):
-            raise ConfigError('acceleration_feedforward must be a bool, '
-                              f'got {self.acceleration_feedforward!r}')
+            raise ConfigError(
+                f'acceleration_feedforward must be a bool, got {self.acceleration_feedforward!r}'
+            )
         tl = self.torque_limit_nm
         if isinstance(tl, bool) or not isinstance(tl, numbers.Real) or math.isnan(tl) or tl <= 0:
             raise ConfigError(f'torque_limit_nm must be > 0 (N m, inf = none), got {tl!r}')
@@ -204,21 +216,31 @@ class LadrcParams:
         zf = self.z3_limit_factor
         if isinstance(zf, bool) or not isinstance(zf, numbers.Real) or math.isnan(zf) or zf < 1:
             raise ConfigError(f'z3_limit_factor must be >= 1 (inf = no clamp), got {zf!r}')
-        for name in ('controller_bandwidth_rad_s', 'observer_bandwidth_rad_s', 'b0',
-                     'sample_time_s', 'torque_limit_nm', 'rate_limit_nm_s', 'z3_limit_factor'):
+        for name in (
+            'controller_bandwidth_rad_s',
+            'observer_bandwidth_rad_s',
+            'b0',
+            'sample_time_s',
+            'torque_limit_nm',
+            'rate_limit_nm_s',
+            'z3_limit_factor',
+        ):
             object.__setattr__(self, name, float(getattr(self, name)))  # plain floats in the loop
         wch = self.controller_bandwidth_rad_s * self.sample_time_s
         if self.gains == 'quasi_continuous' and wch >= 1.0:
             raise ConfigError(
                 'controller_bandwidth_rad_s: quasi_continuous gains need w_c h < 1, got '
                 f'w_c h = {wch:.4g} (w_c = {self.controller_bandwidth_rad_s!r} rad/s, '
-                f'h = {self.sample_time_s!r} s); use gains=discrete or a lower bandwidth')
+                f'h = {self.sample_time_s!r} s); use gains=discrete or a lower bandwidth'
+            )
         woh = self.observer_bandwidth_rad_s * self.sample_time_s
         if woh > OBSERVER_WARN_WO_H:
             warnings.warn(
                 f'observer_bandwidth_rad_s: w_o h = {woh:.3g} > {OBSERVER_WARN_WO_H}; the loop '
                 'loses its tolerance to delay, filtering and b0 error (REFERENCE.md 5)',
-                ObserverTooFastWarning, stacklevel=3)
+                ObserverTooFastWarning,
+                stacklevel=3,
+            )
 
     @property
     def kp(self) -> float:
@@ -258,9 +280,24 @@ class Ladrc:
         Number of updates whose dt differed from the configured sample time.
     """
 
-    __slots__ = ('params', 'fault', 'fault_count', 'dt_mismatch_count', '_eso', '_u',
-                 '_initialised', '_kp', '_kd', '_dt', '_gain_cache', '_b0', '_ff', '_limit',
-                 '_rate', '_h_nominal')
+    __slots__ = (
+        'params',
+        'fault',
+        'fault_count',
+        'dt_mismatch_count',
+        '_eso',
+        '_u',
+        '_initialised',
+        '_kp',
+        '_kd',
+        '_dt',
+        '_gain_cache',
+        '_b0',
+        '_ff',
+        '_limit',
+        '_rate',
+        '_h_nominal',
+    )
 
     def __init__(self, params: LadrcParams) -> None:
         if not isinstance(params, LadrcParams):
@@ -271,8 +308,12 @@ class Ladrc:
         self._limit = float(params.torque_limit_nm)
         self._rate = float(params.rate_limit_nm_s)
         self._h_nominal = float(params.sample_time_s)
-        self._eso = Eso(params.observer_bandwidth_rad_s, params.b0, params.sample_time_s,
-                        z3_limit=params.z3_limit)
+        self._eso = Eso(
+            params.observer_bandwidth_rad_s,
+            params.b0,
+            params.sample_time_s,
+            z3_limit=params.z3_limit,
+        )
         self._gain_cache: dict[float, tuple[float, float]] = {}
         self._dt = 0.0
         self._kp = 0.0
@@ -345,8 +386,14 @@ class Ladrc:
         self.fault = why
         self.fault_count += 1
 
-    def update(self, position_rad: float, ref_position_rad: float, ref_velocity_rad_s: float,
-               ref_acceleration_rad_s2: float, dt_s: float) -> float:
+    def update(
+        self,
+        position_rad: float,
+        ref_position_rad: float,
+        ref_velocity_rad_s: float,
+        ref_acceleration_rad_s2: float,
+        dt_s: float,
+    ) -> float:
         """One control step; returns the applied (saturated) torque in N m.
 
         Parameters
@@ -384,13 +431,26 @@ class Ladrc:
                 return u_prev
             # (1) observer first: z(k) from y(k) and the input applied over the last period
             eso.update(position_rad, u_prev)
-            if not (math.isfinite(ref_position_rad) and math.isfinite(ref_velocity_rad_s)
-                    and math.isfinite(ref_acceleration_rad_s2)):
+            if not (
+                math.isfinite(ref_position_rad)
+                and math.isfinite(ref_velocity_rad_s)
+                and math.isfinite(ref_acceleration_rad_s2)
+            ):
                 self._note_fault('non-finite reference')
                 return u_prev
             # (2) the law on z(k)
-            u = ladrc_law(eso.z1, eso.z2, eso.z3, ref_position_rad, ref_velocity_rad_s,
-                          ref_acceleration_rad_s2, self._kp, self._kd, self._b0, self._ff)
+            u = ladrc_law(
+                eso.z1,
+                eso.z2,
+                eso.z3,
+                ref_position_rad,
+                ref_velocity_rad_s,
+                ref_acceleration_rad_s2,
+                self._kp,
+                self._kd,
+                self._b0,
+                self._ff,
+            )
             if u - u != 0.0:  # inf or nan: the observer diverged (e.g. absurd inputs)
                 eso.reset(position_rad, 0.0, -self._b0 * u_prev)
                 self._note_fault('observer diverged; re-initialised')

@@ -50,8 +50,9 @@ from delta_ladrc.errors import ConfigError
 __all__ = ['PidParams', 'Pid']
 
 
-def _number(name: str, value: Any, unit: str, *, minimum: float, strict: bool,
-            allow_inf: bool = False) -> None:
+def _number(
+    name: str, value: Any, unit: str, *, minimum: float, strict: bool, allow_inf: bool = False
+) -> None:
     rng = f'> {minimum:g}' if strict else f'>= {minimum:g}'
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(f'{name} must be a number {rng} ({unit}), got {value!r}')
@@ -66,44 +67,74 @@ def _number(name: str, value: Any, unit: str, *, minimum: float, strict: bool,
 class PidParams:
     """Parameters of one joint's PID, validated on construction (ConfigError names the field)."""
 
-    kp_nm_rad: float                             # proportional gain, N m/rad, finite > 0
-    ki_nm_rad_s: float = 0.0                     # integral gain, N m/(rad s), finite >= 0
-    kd_nm_s_rad: float = 0.0                     # derivative gain, N m s/rad, finite >= 0
-    derivative_filter_time_s: float = 0.0        # Tf of kd s/(Tf s + 1), s, finite >= 0
-    torque_limit_nm: float = 300.0               # |u| bound, N m, > 0 (inf: none)
-    rate_limit_nm_s: float = 0.0                 # |du/dt| bound, N m/s, >= 0 (0: none)
-    acceleration_feedforward: bool = False       # add J_n rddot (off: the fair plain-PID baseline)
-    velocity_feedforward: bool = False           # D on (rdot - ydot) instead of -ydot (see module)
-    nominal_inertia_kg_m2: float = 0.0           # J_n, kg m^2, > 0 when feedforward is on
+    kp_nm_rad: float  # proportional gain, N m/rad, finite > 0
+    ki_nm_rad_s: float = 0.0  # integral gain, N m/(rad s), finite >= 0
+    kd_nm_s_rad: float = 0.0  # derivative gain, N m s/rad, finite >= 0
+    derivative_filter_time_s: float = 0.0  # Tf of kd s/(Tf s + 1), s, finite >= 0
+    torque_limit_nm: float = 300.0  # |u| bound, N m, > 0 (inf: none)
+    rate_limit_nm_s: float = 0.0  # |du/dt| bound, N m/s, >= 0 (0: none)
+    acceleration_feedforward: bool = False  # add J_n rddot (off: the fair plain-PID baseline)
+    velocity_feedforward: bool = False  # D on (rdot - ydot) instead of -ydot (see module)
+    nominal_inertia_kg_m2: float = 0.0  # J_n, kg m^2, > 0 when feedforward is on
 
     def __post_init__(self) -> None:
         _number('kp_nm_rad', self.kp_nm_rad, 'N m/rad', minimum=0.0, strict=True)
         _number('ki_nm_rad_s', self.ki_nm_rad_s, 'N m/(rad s)', minimum=0.0, strict=False)
         _number('kd_nm_s_rad', self.kd_nm_s_rad, 'N m s/rad', minimum=0.0, strict=False)
-        _number('derivative_filter_time_s', self.derivative_filter_time_s, 's',
-                minimum=0.0, strict=False)
-        _number('torque_limit_nm', self.torque_limit_nm, 'N m', minimum=0.0, strict=True,
-                allow_inf=True)
-        _number('rate_limit_nm_s', self.rate_limit_nm_s, 'N m/s, 0 = none', minimum=0.0,
-                strict=False, allow_inf=True)
+        _number(
+            'derivative_filter_time_s',
+            self.derivative_filter_time_s,
+            's',
+            minimum=0.0,
+            strict=False,
+        )
+        _number(
+            'torque_limit_nm', self.torque_limit_nm, 'N m', minimum=0.0, strict=True, allow_inf=True
+        )
+        _number(
+            'rate_limit_nm_s',
+            self.rate_limit_nm_s,
+            'N m/s, 0 = none',
+            minimum=0.0,
+            strict=False,
+            allow_inf=True,
+        )
         if not isinstance(self.acceleration_feedforward, bool):
-            raise ConfigError('acceleration_feedforward must be a bool, '
-                              f'got {self.acceleration_feedforward!r}')
+            raise ConfigError(
+                f'acceleration_feedforward must be a bool, got {self.acceleration_feedforward!r}'
+            )
         if not isinstance(self.velocity_feedforward, bool):
-            raise ConfigError('velocity_feedforward must be a bool, '
-                              f'got {self.velocity_feedforward!r}')
-        _number('nominal_inertia_kg_m2', self.nominal_inertia_kg_m2, 'kg m^2', minimum=0.0,
-                strict=False)
-        for name in ('kp_nm_rad', 'ki_nm_rad_s', 'kd_nm_s_rad', 'derivative_filter_time_s',
-                     'torque_limit_nm', 'rate_limit_nm_s', 'nominal_inertia_kg_m2'):
+            raise ConfigError(
+                f'velocity_feedforward must be a bool, got {self.velocity_feedforward!r}'
+            )
+        _number(
+            'nominal_inertia_kg_m2', self.nominal_inertia_kg_m2, 'kg m^2', minimum=0.0, strict=False
+        )
+        for name in (
+            'kp_nm_rad',
+            'ki_nm_rad_s',
+            'kd_nm_s_rad',
+            'derivative_filter_time_s',
+            'torque_limit_nm',
+            'rate_limit_nm_s',
+            'nominal_inertia_kg_m2',
+        ):
             object.__setattr__(self, name, float(getattr(self, name)))  # plain floats in the loop
         if self.acceleration_feedforward and self.nominal_inertia_kg_m2 <= 0.0:
-            raise ConfigError('nominal_inertia_kg_m2 must be > 0 (kg m^2) when '
-                              f'acceleration_feedforward is on, got {self.nominal_inertia_kg_m2!r}')
+            raise ConfigError(
+                'nominal_inertia_kg_m2 must be > 0 (kg m^2) when '
+                f'acceleration_feedforward is on, got {self.nominal_inertia_kg_m2!r}'
+            )
 
     @classmethod
-    def matched(cls, controller_bandwidth_rad_s: float, b0: float, *,
-                derivative_filter_time_s: float | None = None, **kwargs: Any) -> 'PidParams':
+    def matched(
+        cls,
+        controller_bandwidth_rad_s: float,
+        b0: float,
+        *,
+        derivative_filter_time_s: float | None = None,
+        **kwargs: Any,
+    ) -> PidParams:
         """Gains placing three poles of the nominal loop J_n s^2 y = u exactly at -w_c.
 
         With Tf = 0 this is REFERENCE.md's matched baseline: J_n s^3 + kd s^2 + kp s + ki =
@@ -130,8 +161,13 @@ class PidParams:
         PidParams
             With nominal_inertia_kg_m2 = J_n.
         """
-        _number('controller_bandwidth_rad_s', controller_bandwidth_rad_s, 'rad/s',
-                minimum=0.0, strict=True)
+        _number(
+            'controller_bandwidth_rad_s',
+            controller_bandwidth_rad_s,
+            'rad/s',
+            minimum=0.0,
+            strict=True,
+        )
         _number('b0', b0, 'rad/s^2 per N m', minimum=0.0, strict=True)
         w = float(controller_bandwidth_rad_s)
         j_n = 1.0 / float(b0)
@@ -139,18 +175,25 @@ class PidParams:
         _number('derivative_filter_time_s', tf, 's', minimum=0.0, strict=False)
         tf = float(tf)
         if tf == 0.0:
-            kp, ki, kd = 3.0 * j_n * w * w, j_n * w ** 3, 3.0 * j_n * w
+            kp, ki, kd = 3.0 * j_n * w * w, j_n * w**3, 3.0 * j_n * w
         else:
             if tf * w * 3.0 >= 1.0:
                 raise ConfigError(
                     f'derivative_filter_time_s must be < 1/(3 w_c) = {1.0 / (3.0 * w):.6g} s for '
-                    f'matched gains (w_c = {w:g} rad/s), got {tf!r}')
+                    f'matched gains (w_c = {w:g} rad/s), got {tf!r}'
+                )
             p = 1.0 / tf - 3.0 * w
-            ki = j_n * tf * p * w ** 3
-            kp = j_n * tf * (w ** 3 + 3.0 * w * w * p) - ki * tf
+            ki = j_n * tf * p * w**3
+            kp = j_n * tf * (w**3 + 3.0 * w * w * p) - ki * tf
             kd = j_n * tf * (3.0 * w * w + 3.0 * w * p) - kp * tf
-        return cls(kp_nm_rad=kp, ki_nm_rad_s=ki, kd_nm_s_rad=kd, derivative_filter_time_s=tf,
-                   nominal_inertia_kg_m2=j_n, **kwargs)
+        return cls(
+            kp_nm_rad=kp,
+            ki_nm_rad_s=ki,
+            kd_nm_s_rad=kd,
+            derivative_filter_time_s=tf,
+            nominal_inertia_kg_m2=j_n,
+            **kwargs,
+        )
 
 
 class Pid:
@@ -164,8 +207,24 @@ class Pid:
         Number of updates that held their command.
     """
 
-    __slots__ = ('params', 'fault', 'fault_count', '_kp', '_ki', '_kd', '_tf', '_limit',
-                 '_rate', '_ff', '_vff', '_u', '_i', '_d', '_y_prev', '_initialised')
+    __slots__ = (
+        'params',
+        'fault',
+        'fault_count',
+        '_kp',
+        '_ki',
+        '_kd',
+        '_tf',
+        '_limit',
+        '_rate',
+        '_ff',
+        '_vff',
+        '_u',
+        '_i',
+        '_d',
+        '_y_prev',
+        '_initialised',
+    )
 
     def __init__(self, params: PidParams) -> None:
         if not isinstance(params, PidParams):
@@ -231,8 +290,14 @@ class Pid:
         lim = self._limit
         return lim if u > lim else (-lim if u < -lim else u)
 
-    def update(self, position_rad: float, ref_position_rad: float, ref_velocity_rad_s: float,
-               ref_acceleration_rad_s2: float, dt_s: float) -> float:
+    def update(
+        self,
+        position_rad: float,
+        ref_position_rad: float,
+        ref_velocity_rad_s: float,
+        ref_acceleration_rad_s2: float,
+        dt_s: float,
+    ) -> float:
         """One control step; returns the applied torque in N m.
 
         ``ref_velocity_rad_s`` is used only with ``velocity_feedforward``; it must be finite
@@ -241,19 +306,27 @@ class Pid:
             if not (dt_s > 0.0 and dt_s < math.inf):
                 self._note_fault('invalid dt')
                 return self._u
-            if not (math.isfinite(position_rad) and math.isfinite(ref_position_rad)
-                    and math.isfinite(ref_velocity_rad_s)
-                    and math.isfinite(ref_acceleration_rad_s2)):
-                self._note_fault('non-finite measurement' if not math.isfinite(position_rad)
-                                 else 'non-finite reference')
+            if not (
+                math.isfinite(position_rad)
+                and math.isfinite(ref_position_rad)
+                and math.isfinite(ref_velocity_rad_s)
+                and math.isfinite(ref_acceleration_rad_s2)
+            ):
+                self._note_fault(
+                    'non-finite measurement'
+                    if not math.isfinite(position_rad)
+                    else 'non-finite reference'
+                )
                 return self._u
             if not self._initialised:
                 self.reset(position_rad, 0.0)
             y = position_rad
             e = ref_position_rad - y
             tf = self._tf
-            d = (tf * self._d + self._kd * (self._vff * ref_velocity_rad_s * dt_s
-                                            - (y - self._y_prev))) / (tf + dt_s)
+            d = (
+                tf * self._d
+                + self._kd * (self._vff * ref_velocity_rad_s * dt_s - (y - self._y_prev))
+            ) / (tf + dt_s)
             base = self._kp * e + d + self._ff * ref_acceleration_rad_s2
             i_new = self._i + self._ki * dt_s * e
             u_prev = self._u

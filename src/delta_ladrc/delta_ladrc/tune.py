@@ -26,8 +26,12 @@ import numpy as np
 
 from delta_ladrc.errors import ConfigError, ObserverTooFastWarning
 from delta_ladrc.ladrc import GAINS_MODES, Ladrc, LadrcParams
-from delta_ladrc.tuning import LadrcAnalysis, analyse_ladrc, loop_transfer_function, \
-    simulate_joint_loop
+from delta_ladrc.tuning import (
+    LadrcAnalysis,
+    analyse_ladrc,
+    loop_transfer_function,
+    simulate_joint_loop,
+)
 
 __all__ = ['main', 'format_report', 'write_plots']
 
@@ -39,22 +43,40 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog='python -m delta_ladrc.tune',
-                description='Stability analysis of one LADRC joint loop.')
+    p = _Parser(
+        prog='python -m delta_ladrc.tune', description='Stability analysis of one LADRC joint loop.'
+    )
     p.add_argument('--wc', type=float, required=True, help='controller bandwidth w_c [rad/s]')
     p.add_argument('--wo', type=float, required=True, help='observer bandwidth w_o [rad/s]')
     p.add_argument('--b0', type=float, required=True, help='design input gain [rad/s^2 per N m]')
-    p.add_argument('--k0', type=float, default=None,
-                   help='true plant gain [rad/s^2 per N m] (default: b0)')
+    p.add_argument(
+        '--k0', type=float, default=None, help='true plant gain [rad/s^2 per N m] (default: b0)'
+    )
     p.add_argument('--a1', type=float, default=0.0, help='plant s coefficient a1 [1/s]')
     p.add_argument('--a2', type=float, default=0.0, help='plant constant a2 [1/s^2]')
     p.add_argument('--h', type=float, default=1e-3, help='sample time [s] (default 0.001)')
-    p.add_argument('--gains', choices=GAINS_MODES, default='discrete',
-                   help='controller gains of the sampled loop (default discrete)')
-    p.add_argument('--delay', type=int, nargs='?', const=1, default=0, metavar='N',
-                   help='input delay of the sampled loop in samples (flag alone: 1)')
-    p.add_argument('--plot', type=Path, default=None, metavar='DIR',
-                   help='write bode.png and step.png into DIR')
+    p.add_argument(
+        '--gains',
+        choices=GAINS_MODES,
+        default='discrete',
+        help='controller gains of the sampled loop (default discrete)',
+    )
+    p.add_argument(
+        '--delay',
+        type=int,
+        nargs='?',
+        const=1,
+        default=0,
+        metavar='N',
+        help='input delay of the sampled loop in samples (flag alone: 1)',
+    )
+    p.add_argument(
+        '--plot',
+        type=Path,
+        default=None,
+        metavar='DIR',
+        help='write bode.png and step.png into DIR',
+    )
     return p
 
 
@@ -106,9 +128,12 @@ def format_report(a: LadrcAnalysis) -> str:
         notes.append('zero first-column entry replaced by epsilon')
     if r.zero_row:
         notes.append('zero row replaced by the auxiliary polynomial derivative')
-    lines.append(f'Routh verdict: {"stable" if r.stable else "unstable"} '
-                 f'({r.rhp_roots} sign change(s) in the first column'
-                 + (f'; {"; ".join(notes)}' if notes else '') + ')')
+    lines.append(
+        f'Routh verdict: {"stable" if r.stable else "unstable"} '
+        f'({r.rhp_roots} sign change(s) in the first column'
+        + (f'; {"; ".join(notes)}' if notes else '')
+        + ')'
+    )
     lines.append('Closed-loop roots [1/s]:')
     for z in sorted(a.roots, key=lambda z: (z.real, z.imag)):
         lines.append('  ' + _fmt_complex(complex(z)))
@@ -116,19 +141,27 @@ def format_report(a: LadrcAnalysis) -> str:
     if math.isnan(m.crossover_rad_s):
         lines.append('  crossover: none found')
     else:
-        lines.append(f'  crossover: {m.crossover_rad_s:.5g} rad/s ({m.crossover_rad_s / wc:.3g} w_c)')
+        lines.append(
+            f'  crossover: {m.crossover_rad_s:.5g} rad/s ({m.crossover_rad_s / wc:.3g} w_c)'
+        )
         lines.append(f'  phase margin: {m.phase_margin_deg:.4g} deg')
     if math.isinf(m.upper_gain_margin):
         lines.append('  upper gain margin: inf')
     else:
-        lines.append(f'  upper gain margin: {m.upper_gain_margin:.4g} ({m.upper_gain_margin_db:.4g} dB)'
-                     f' at {m.upper_gain_margin_rad_s:.5g} rad/s')
+        lines.append(
+            f'  upper gain margin: {m.upper_gain_margin:.4g} ({m.upper_gain_margin_db:.4g} dB)'
+            f' at {m.upper_gain_margin_rad_s:.5g} rad/s'
+        )
     if m.lower_gain_margin == 0.0:
         lines.append('  lower gain margin: none (0)')
     else:
-        lines.append(f'  lower gain margin: {m.lower_gain_margin:.4g} ({m.lower_gain_margin_db:.4g} dB)'
-                     f' at {m.lower_gain_margin_rad_s:.5g} rad/s')
-    lines.append(f'  peak sensitivity Ms: {m.peak_sensitivity:.4g} at {m.peak_sensitivity_rad_s:.5g} rad/s')
+        lines.append(
+            f'  lower gain margin: {m.lower_gain_margin:.4g} ({m.lower_gain_margin_db:.4g} dB)'
+            f' at {m.lower_gain_margin_rad_s:.5g} rad/s'
+        )
+    lines.append(
+        f'  peak sensitivity Ms: {m.peak_sensitivity:.4g} at {m.peak_sensitivity_rad_s:.5g} rad/s'
+    )
     lines += [
         '',
         f'Sampled loop: h = {a.sample_time_s:g} s, gains {a.gains} (kp = {a.kp:.6g} 1/s^2, '
@@ -142,8 +175,10 @@ def format_report(a: LadrcAnalysis) -> str:
         lines.append(f'    {_fmt_complex(complex(z))}   |z| = {abs(z):.8g}')
     lines += [
         'Stable k0/b0 range (gain mismatch the loop tolerates):',
-        f'  continuous (Routh): {_fmt_range(a.continuous_gain_range.low, a.continuous_gain_range.high)}',
-        f'  sampled (h, gains, delay): {_fmt_range(a.discrete_gain_range.low, a.discrete_gain_range.high)}',
+        '  continuous (Routh): '
+        f'{_fmt_range(a.continuous_gain_range.low, a.continuous_gain_range.high)}',
+        '  sampled (h, gains, delay): '
+        f'{_fmt_range(a.discrete_gain_range.low, a.discrete_gain_range.high)}',
         '',
         f'continuous: {"stable" if a.continuous_stable else "unstable"}; '
         f'sampled: {"stable" if a.discrete_stable else "unstable"}',
@@ -155,14 +190,16 @@ def format_report(a: LadrcAnalysis) -> str:
 def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     """Write ``bode.png`` and ``step.png`` for an analysis into ``directory``; returns the paths."""
     import matplotlib
+
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     wc = a.controller_bandwidth_rad_s
-    title = (f'w_c = {wc:g} rad/s, w_o = {a.observer_bandwidth_rad_s:g} rad/s, '
-             f'k0/b0 = {a.k0 / a.b0:.3g}')
+    title = (
+        f'w_c = {wc:g} rad/s, w_o = {a.observer_bandwidth_rad_s:g} rad/s, k0/b0 = {a.k0 / a.b0:.3g}'
+    )
     num, den = loop_transfer_function(wc, a.observer_bandwidth_rad_s, a.b0, a.k0, a.a1, a.a2)
     w = np.logspace(math.log10(wc) - 2.5, math.log10(a.observer_bandwidth_rad_s) + 2.0, 2000)
     lw = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
@@ -182,9 +219,14 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     ax2.semilogx(w, phase, label='arg L')
     ax2.axhline(-180.0, color='r', lw=0.8, ls='--', label='-180 deg')
     if not math.isnan(a.margins.crossover_rad_s):
-        ax2.axvline(a.margins.crossover_rad_s, color='g', lw=0.8, ls=':',
-                    label=f'crossover {a.margins.crossover_rad_s:.3g} rad/s, '
-                          f'PM {a.margins.phase_margin_deg:.3g} deg')
+        ax2.axvline(
+            a.margins.crossover_rad_s,
+            color='g',
+            lw=0.8,
+            ls=':',
+            label=f'crossover {a.margins.crossover_rad_s:.3g} rad/s, '
+            f'PM {a.margins.phase_margin_deg:.3g} deg',
+        )
     ax2.set_xlabel('frequency [rad/s]')
     ax2.set_ylabel('phase [deg]')
     ax2.grid(True, which='both', alpha=0.3)
@@ -203,14 +245,26 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     dist_nm = 0.1 * step_rad * a.kp / a.b0  # a tenth of the step's initial proportional torque
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', ObserverTooFastWarning)
-        params = LadrcParams(wc, a.observer_bandwidth_rad_s, a.b0, sample_time_s=h,
-                             gains=a.gains, torque_limit_nm=math.inf,
-                             z3_limit_factor=math.inf)
+        params = LadrcParams(
+            wc,
+            a.observer_bandwidth_rad_s,
+            a.b0,
+            sample_time_s=h,
+            gains=a.gains,
+            torque_limit_nm=math.inf,
+            z3_limit_factor=math.inf,
+        )
     sim = simulate_joint_loop(
-        Ladrc(params), a.k0, a.a1, a.a2, h, n,
+        Ladrc(params),
+        a.k0,
+        a.a1,
+        a.a2,
+        h,
+        n,
         reference=lambda t: (step_rad if t >= t_ref else 0.0, 0.0, 0.0),
         disturbance_nm=lambda t: dist_nm if t >= t_dist else 0.0,
-        delay_samples=a.delay_samples)
+        delay_samples=a.delay_samples,
+    )
     y = np.clip(sim['y'], -1e3, 1e3)
     u = np.clip(sim['u'], -1e9, 1e9)
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
@@ -220,8 +274,10 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     ax1.set_ylabel('angle [rad]')
     ax1.grid(True, alpha=0.3)
     ax1.legend(loc='lower right')
-    ax1.set_title(f'Sampled closed loop (h = {h:g} s, gains {a.gains}, delay '
-                  f'{a.delay_samples} sample(s))\n{title}')
+    ax1.set_title(
+        f'Sampled closed loop (h = {h:g} s, gains {a.gains}, delay '
+        f'{a.delay_samples} sample(s))\n{title}'
+    )
     ax2.plot(sim['t'], u, label='command u')
     ax2.plot(sim['t'], sim['d'], 'r--', label='input disturbance d')
     ax2.set_xlabel('time [s]')
@@ -254,13 +310,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             LadrcParams(args.wc, args.wo, args.b0, sample_time_s=args.h, gains=args.gains)
         for warning in caught:
             print(f'warning: {warning.message}', file=sys.stderr)
-        analysis = analyse_ladrc(args.wc, args.wo, args.b0, args.k0, args.a1, args.a2, args.h,
-                                 args.gains, args.delay)
+        analysis = analyse_ladrc(
+            args.wc, args.wo, args.b0, args.k0, args.a1, args.a2, args.h, args.gains, args.delay
+        )
     except ConfigError as exc:
         message = str(exc)
         flag = next((f for name, f in _FLAGS.items() if message.startswith(name)), None)
-        print(f'{parser.prog}: error: ' + (f'{flag}: ' if flag else '') + message,
-              file=sys.stderr)
+        print(f'{parser.prog}: error: ' + (f'{flag}: ' if flag else '') + message, file=sys.stderr)
         return 2
     print(format_report(analysis))
     if args.plot is not None:

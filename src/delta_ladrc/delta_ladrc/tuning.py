@@ -10,7 +10,8 @@ w_o^3):
 
     D(s) = b0 s^5 + b0 (beta1 + kd + a1) s^4
          + b0 (beta2 + kp + kd beta1 + a1 (beta1 + kd) + a2) s^3
-         + [b0 a1 (beta2 + kp + kd beta1) + b0 a2 (beta1 + kd) + k0 (kp beta1 + kd beta2 + beta3)] s^2
+         + [b0 a1 (beta2 + kp + kd beta1) + b0 a2 (beta1 + kd)
+            + k0 (kp beta1 + kd beta2 + beta3)] s^2
          + [b0 a2 (beta2 + kp + kd beta1) + k0 (kp beta2 + kd beta3)] s + k0 kp beta3
 
   and its bandwidth form (REFERENCE.md 5; with g = 1, a1 = a2 = 0 it is (s + w_c)^2 (s + w_o)^3);
@@ -85,15 +86,24 @@ def _finite(name: str, value: float, unit: str) -> float:
 
 # --------------------------------------------------------------------------- polynomials
 
+
 def continuous_eso_gains(observer_bandwidth_rad_s: float) -> tuple[float, float, float]:
     """(beta1, beta2, beta3) = (3 w_o, 3 w_o^2, w_o^3) of the continuous ESO, poles at -w_o."""
     w_o = _positive('observer_bandwidth_rad_s', observer_bandwidth_rad_s, 'rad/s')
-    return 3.0 * w_o, 3.0 * w_o * w_o, w_o ** 3
+    return 3.0 * w_o, 3.0 * w_o * w_o, w_o**3
 
 
-def ladrc_characteristic_polynomial(kp: float, kd: float, beta1: float, beta2: float,
-                                    beta3: float, b0: float, k0: float, a1: float = 0.0,
-                                    a2: float = 0.0) -> np.ndarray:
+def ladrc_characteristic_polynomial(
+    kp: float,
+    kd: float,
+    beta1: float,
+    beta2: float,
+    beta3: float,
+    b0: float,
+    k0: float,
+    a1: float = 0.0,
+    a2: float = 0.0,
+) -> np.ndarray:
     """Closed-loop characteristic polynomial D(s) of the paper's eq. 18 (leading coefficient b0).
 
     Parameters
@@ -113,19 +123,26 @@ def ladrc_characteristic_polynomial(kp: float, kd: float, beta1: float, beta2: f
         Coefficients of s^5 ... s^0.
     """
     b1, b2, b3 = beta1, beta2, beta3
-    return np.array([
-        b0,
-        b0 * (b1 + kd + a1),
-        b0 * (b2 + kp + kd * b1 + a1 * (b1 + kd) + a2),
-        b0 * a1 * (b2 + kp + kd * b1) + b0 * a2 * (b1 + kd) + k0 * (kp * b1 + kd * b2 + b3),
-        b0 * a2 * (b2 + kp + kd * b1) + k0 * (kp * b2 + kd * b3),
-        k0 * kp * b3,
-    ], dtype=float)
+    return np.array(
+        [
+            b0,
+            b0 * (b1 + kd + a1),
+            b0 * (b2 + kp + kd * b1 + a1 * (b1 + kd) + a2),
+            b0 * a1 * (b2 + kp + kd * b1) + b0 * a2 * (b1 + kd) + k0 * (kp * b1 + kd * b2 + b3),
+            b0 * a2 * (b2 + kp + kd * b1) + k0 * (kp * b2 + kd * b3),
+            k0 * kp * b3,
+        ],
+        dtype=float,
+    )
 
 
-def bandwidth_characteristic_polynomial(controller_bandwidth_rad_s: float,
-                                        observer_bandwidth_rad_s: float, gain_ratio: float,
-                                        a1: float = 0.0, a2: float = 0.0) -> np.ndarray:
+def bandwidth_characteristic_polynomial(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    gain_ratio: float,
+    a1: float = 0.0,
+    a2: float = 0.0,
+) -> np.ndarray:
     """Monic D(s) / b0 written out in the bandwidth parameterisation (REFERENCE.md 5).
 
     Parameters
@@ -141,22 +158,34 @@ def bandwidth_characteristic_polynomial(controller_bandwidth_rad_s: float,
     -------
     ndarray, shape (6,)
     """
-    wc, wo, g = float(controller_bandwidth_rad_s), float(observer_bandwidth_rad_s), float(gain_ratio)
+    wc, wo, g = (
+        float(controller_bandwidth_rad_s),
+        float(observer_bandwidth_rad_s),
+        float(gain_ratio),
+    )
     q = wc * wc + 6.0 * wc * wo + 3.0 * wo * wo
     p = 2.0 * wc + 3.0 * wo
-    return np.array([
-        1.0,
-        a1 + p,
-        a2 + a1 * p + q,
-        a1 * q + a2 * p + g * (3.0 * wc * wc * wo + 6.0 * wc * wo * wo + wo ** 3),
-        a2 * q + g * (3.0 * wc * wc * wo * wo + 2.0 * wc * wo ** 3),
-        g * wc * wc * wo ** 3,
-    ])
+    return np.array(
+        [
+            1.0,
+            a1 + p,
+            a2 + a1 * p + q,
+            a1 * q + a2 * p + g * (3.0 * wc * wc * wo + 6.0 * wc * wo * wo + wo**3),
+            a2 * q + g * (3.0 * wc * wc * wo * wo + 2.0 * wc * wo**3),
+            g * wc * wc * wo**3,
+        ]
+    )
 
 
-def pid_characteristic_polynomial(kp_nm_rad: float, ki_nm_rad_s: float, kd_nm_s_rad: float,
-                                  derivative_filter_time_s: float, k0: float, a1: float = 0.0,
-                                  a2: float = 0.0) -> np.ndarray:
+def pid_characteristic_polynomial(
+    kp_nm_rad: float,
+    ki_nm_rad_s: float,
+    kd_nm_s_rad: float,
+    derivative_filter_time_s: float,
+    k0: float,
+    a1: float = 0.0,
+    a2: float = 0.0,
+) -> np.ndarray:
     """Closed-loop polynomial of P = k0/(s^2 + a1 s + a2) with kp + ki/s + kd s/(Tf s + 1).
 
     s (Tf s + 1)(s^2 + a1 s + a2) + k0 [(kp s + ki)(Tf s + 1) + kd s^2]; degree 4 for Tf > 0,
@@ -166,12 +195,14 @@ def pid_characteristic_polynomial(kp_nm_rad: float, ki_nm_rad_s: float, kd_nm_s_
     tf = float(derivative_filter_time_s)
     plant = np.array([1.0, a1, a2])
     left = np.polymul(np.polymul([1.0, 0.0], [tf, 1.0]), plant)
-    right = k0 * np.polyadd(np.polymul([kp_nm_rad, ki_nm_rad_s], [tf, 1.0]),
-                            [kd_nm_s_rad, 0.0, 0.0])
+    right = k0 * np.polyadd(
+        np.polymul([kp_nm_rad, ki_nm_rad_s], [tf, 1.0]), [kd_nm_s_rad, 0.0, 0.0]
+    )
     return np.trim_zeros(np.polyadd(left, right), 'f')
 
 
 # --------------------------------------------------------------------------- Routh
+
 
 @dataclass(frozen=True)
 class RouthResult:
@@ -237,9 +268,9 @@ def routh_array(coefficients: Sequence[float], rtol: float = 1e-10) -> RouthResu
     n = c.size - 1
     m = n // 2 + 1
     table = np.zeros((n + 1, m))
-    table[0, :len(c[0::2])] = c[0::2]
+    table[0, : len(c[0::2])] = c[0::2]
     if n >= 1:
-        table[1, :len(c[1::2])] = c[1::2]
+        table[1, : len(c[1::2])] = c[1::2]
     zero_first = False
     zero_row = False
 
@@ -275,14 +306,23 @@ def routh_array(coefficients: Sequence[float], rtol: float = 1e-10) -> RouthResu
     signs = np.sign(first)
     changes = int(np.sum(signs[1:] != signs[:-1]))
     stable = bool(not zero_first and not zero_row and np.all(first > 0))
-    return RouthResult(coefficients=c, table=table, first_column=first, stable=stable,
-                       rhp_roots=changes, zero_first_column=zero_first, zero_row=zero_row)
+    return RouthResult(
+        coefficients=c,
+        table=table,
+        first_column=first,
+        stable=stable,
+        rhp_roots=changes,
+        zero_first_column=zero_first,
+        zero_row=zero_row,
+    )
 
 
 # --------------------------------------------------------------------------- loop shapes
 
-def equivalent_feedback(kp: float, kd: float, beta1: float, beta2: float, beta3: float,
-                        b0: float) -> tuple[np.ndarray, np.ndarray]:
+
+def equivalent_feedback(
+    kp: float, kd: float, beta1: float, beta2: float, beta3: float, b0: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Feedback part C(s) of the LADRC as a two-degree-of-freedom loop, (num, den) in s.
 
     u = C_r(s) r - C(s) y; C has an integrator and relative degree 1.
@@ -292,15 +332,21 @@ def equivalent_feedback(kp: float, kd: float, beta1: float, beta2: float, beta3:
     return num, den
 
 
-def plant_transfer_function(k0: float, a1: float = 0.0,
-                            a2: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def plant_transfer_function(
+    k0: float, a1: float = 0.0, a2: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """P(s) = k0 / (s^2 + a1 s + a2) as (num, den)."""
     return np.array([float(k0)]), np.array([1.0, float(a1), float(a2)])
 
 
-def loop_transfer_function(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: float,
-                           b0: float, k0: float, a1: float = 0.0,
-                           a2: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def loop_transfer_function(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    b0: float,
+    k0: float,
+    a1: float = 0.0,
+    a2: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Loop gain L(s) = C(s) P(s) of the continuous bandwidth design, (num, den)."""
     wc = _positive('controller_bandwidth_rad_s', controller_bandwidth_rad_s, 'rad/s')
     b1, b2, b3 = continuous_eso_gains(observer_bandwidth_rad_s)
@@ -318,14 +364,14 @@ class LoopMargins:
     negative real axis inside the unit circle), ``lower_gain_margin`` < 1 (0 if none).
     """
 
-    crossover_rad_s: float            # gain crossover with the smallest phase margin, rad/s
-    phase_margin_deg: float           # 180 + arg L at that crossover, wrapped to (-180, 180]
+    crossover_rad_s: float  # gain crossover with the smallest phase margin, rad/s
+    phase_margin_deg: float  # 180 + arg L at that crossover, wrapped to (-180, 180]
     crossovers_rad_s: tuple[float, ...]
     upper_gain_margin: float
     upper_gain_margin_rad_s: float
     lower_gain_margin: float
     lower_gain_margin_rad_s: float
-    peak_sensitivity: float           # Ms = max |1/(1 + L)|
+    peak_sensitivity: float  # Ms = max |1/(1 + L)|
     peak_sensitivity_rad_s: float
 
     @property
@@ -334,20 +380,30 @@ class LoopMargins:
 
     @property
     def lower_gain_margin_db(self) -> float:
-        return 20.0 * math.log10(self.lower_gain_margin) if self.lower_gain_margin > 0 else -math.inf
+        return (
+            20.0 * math.log10(self.lower_gain_margin) if self.lower_gain_margin > 0 else -math.inf
+        )
 
 
 def _frequency_range(num: np.ndarray, den: np.ndarray) -> tuple[float, float]:
-    mags = np.abs(np.concatenate([np.roots(num), np.roots(den)])) if (len(num) > 1 or len(den) > 1) \
+    mags = (
+        np.abs(np.concatenate([np.roots(num), np.roots(den)]))
+        if (len(num) > 1 or len(den) > 1)
         else np.array([])
+    )
     mags = mags[mags > 1e-12]
     if mags.size == 0:
         return 1e-3, 1e3
     return float(mags.min()) * 1e-3, float(mags.max()) * 1e3
 
 
-def loop_margins(num: Sequence[float], den: Sequence[float], w_min_rad_s: float | None = None,
-                 w_max_rad_s: float | None = None, points: int = 20000) -> LoopMargins:
+def loop_margins(
+    num: Sequence[float],
+    den: Sequence[float],
+    w_min_rad_s: float | None = None,
+    w_max_rad_s: float | None = None,
+    points: int = 20000,
+) -> LoopMargins:
     """Crossover, phase margin, upper and lower gain margins and Ms of L = num/den.
 
     Parameters
@@ -374,8 +430,9 @@ def loop_margins(num: Sequence[float], den: Sequence[float], w_min_rad_s: float 
     logmag = np.log(np.abs(lw))
     crossovers = []
     for i in np.nonzero(np.sign(logmag[1:]) != np.sign(logmag[:-1]))[0]:
-        crossovers.append(brentq(lambda x: math.log(abs(lval(x))), w[i], w[i + 1], xtol=1e-14,
-                                 rtol=1e-13))
+        crossovers.append(
+            brentq(lambda x: math.log(abs(lval(x))), w[i], w[i + 1], xtol=1e-14, rtol=1e-13)
+        )
     pms = [((180.0 + math.degrees(np.angle(lval(x)))) + 180.0) % 360.0 - 180.0 for x in crossovers]
     if pms:
         k = int(np.argmin(pms))
@@ -397,19 +454,32 @@ def loop_margins(num: Sequence[float], den: Sequence[float], w_min_rad_s: float 
     sens = np.abs(1.0 / (1.0 + lw))
     i = int(np.argmax(sens))
     a, b = math.log(w[max(i - 1, 0)]), math.log(w[min(i + 1, len(w) - 1)])
-    res = minimize_scalar(lambda lx: -abs(1.0 / (1.0 + lval(math.exp(lx)))), bounds=(a, b),
-                          method='bounded', options={'xatol': 1e-12})
+    res = minimize_scalar(
+        lambda lx: -abs(1.0 / (1.0 + lval(math.exp(lx)))),
+        bounds=(a, b),
+        method='bounded',
+        options={'xatol': 1e-12},
+    )
     ms, w_ms = (-res.fun, math.exp(res.x)) if -res.fun >= sens[i] else (sens[i], w[i])
-    return LoopMargins(crossover_rad_s=w_c, phase_margin_deg=pm,
-                       crossovers_rad_s=tuple(crossovers), upper_gain_margin=upper,
-                       upper_gain_margin_rad_s=w_up, lower_gain_margin=lower,
-                       lower_gain_margin_rad_s=w_low, peak_sensitivity=float(ms),
-                       peak_sensitivity_rad_s=float(w_ms))
+    return LoopMargins(
+        crossover_rad_s=w_c,
+        phase_margin_deg=pm,
+        crossovers_rad_s=tuple(crossovers),
+        upper_gain_margin=upper,
+        upper_gain_margin_rad_s=w_up,
+        lower_gain_margin=lower,
+        lower_gain_margin_rad_s=w_low,
+        peak_sensitivity=float(ms),
+        peak_sensitivity_rad_s=float(w_ms),
+    )
 
 
 # --------------------------------------------------------------------------- discrete loop
 
-def zoh_plant(k0: float, a1: float, a2: float, sample_time_s: float) -> tuple[np.ndarray, np.ndarray]:
+
+def zoh_plant(
+    k0: float, a1: float, a2: float, sample_time_s: float
+) -> tuple[np.ndarray, np.ndarray]:
     """ZOH discretisation of xdot = [[0, 1], [-a2, -a1]] x + [0, k0] u, x = [y, ydot].
 
     Returns
@@ -435,7 +505,7 @@ def _expm(m: np.ndarray) -> np.ndarray:
     """
     norm = float(np.max(np.sum(np.abs(m), axis=1)))
     squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
-    a = m / (2.0 ** squarings)
+    a = m / (2.0**squarings)
     result = np.eye(m.shape[0])
     term = np.eye(m.shape[0])
     for k in range(1, 19):
@@ -446,9 +516,17 @@ def _expm(m: np.ndarray) -> np.ndarray:
     return result
 
 
-def ladrc_discrete_closed_loop(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: float,
-                               b0: float, k0: float, a1: float, a2: float, sample_time_s: float,
-                               gains: str = 'discrete', delay_samples: int = 0) -> np.ndarray:
+def ladrc_discrete_closed_loop(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    b0: float,
+    k0: float,
+    a1: float,
+    a2: float,
+    sample_time_s: float,
+    gains: str = 'discrete',
+    delay_samples: int = 0,
+) -> np.ndarray:
     """Closed-loop transition matrix of the sampled LADRC loop (zero reference, no limits).
 
     Parameters
@@ -476,16 +554,23 @@ def ladrc_discrete_closed_loop(controller_bandwidth_rad_s: float, observer_bandw
     if d < 0 or d != delay_samples:
         raise ConfigError(f'delay_samples must be an integer >= 0, got {delay_samples!r}')
     h = _positive('sample_time_s', sample_time_s, 's')
-    kp, kd = controller_gains(_positive('controller_bandwidth_rad_s', controller_bandwidth_rad_s,
-                                        'rad/s'), h, gains)
+    kp, kd = controller_gains(
+        _positive('controller_bandwidth_rad_s', controller_bandwidth_rad_s, 'rad/s'), h, gains
+    )
     observer = observer_update_matrices(observer_bandwidth_rad_s, b0, h)
     phi, gam = zoh_plant(k0, a1, a2, h)
     return _closed_loop_matrix(kp, kd, observer, b0, phi, gam, d)
 
 
-def _closed_loop_matrix(kp: float, kd: float,
-                        observer: tuple[np.ndarray, np.ndarray, np.ndarray], b0: float,
-                        phi: np.ndarray, gam: np.ndarray, d: int) -> np.ndarray:
+def _closed_loop_matrix(
+    kp: float,
+    kd: float,
+    observer: tuple[np.ndarray, np.ndarray, np.ndarray],
+    b0: float,
+    phi: np.ndarray,
+    gam: np.ndarray,
+    d: int,
+) -> np.ndarray:
     m_obs, n_obs, l_obs = observer
     nu = max(d, 1)
     n = 5 + nu
@@ -516,6 +601,7 @@ def spectral_radius(matrix: np.ndarray) -> float:
 
 # --------------------------------------------------------------------------- gain sweeps
 
+
 @dataclass(frozen=True)
 class GainRange:
     """Interval (low, high) of the gain ratio g = k0/b0 that keeps the loop stable.
@@ -530,8 +616,13 @@ class GainRange:
     nominal_stable: bool
 
 
-def stable_gain_range(is_stable: Callable[[float], bool], g_min: float = 1e-4,
-                      g_max: float = 1e4, points: int = 241, rtol: float = 1e-6) -> GainRange:
+def stable_gain_range(
+    is_stable: Callable[[float], bool],
+    g_min: float = 1e-4,
+    g_max: float = 1e4,
+    points: int = 241,
+    rtol: float = 1e-6,
+) -> GainRange:
     """Stable interval of a gain ratio by a log grid scan and bisection of its edges.
 
     Parameters
@@ -544,8 +635,9 @@ def stable_gain_range(is_stable: Callable[[float], bool], g_min: float = 1e-4,
     rtol : float
         Relative accuracy of the edges.
     """
-    grid = np.unique(np.concatenate([np.logspace(math.log10(g_min), math.log10(g_max), points),
-                                     [1.0]]))
+    grid = np.unique(
+        np.concatenate([np.logspace(math.log10(g_min), math.log10(g_max), points), [1.0]])
+    )
     flags = np.array([bool(is_stable(float(g))) for g in grid])
     i_one = int(np.searchsorted(grid, 1.0))
     nominal = bool(flags[i_one])
@@ -584,10 +676,17 @@ def stable_gain_range(is_stable: Callable[[float], bool], g_min: float = 1e-4,
     return GainRange(low, high, nominal)
 
 
-def b0_mismatch_range(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: float,
-                      a1: float = 0.0, a2: float = 0.0, sample_time_s: float | None = None,
-                      gains: str = 'discrete', delay_samples: int = 0,
-                      g_min: float = 1e-4, g_max: float = 1e4) -> GainRange:
+def b0_mismatch_range(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    a1: float = 0.0,
+    a2: float = 0.0,
+    sample_time_s: float | None = None,
+    gains: str = 'discrete',
+    delay_samples: int = 0,
+    g_min: float = 1e-4,
+    g_max: float = 1e4,
+) -> GainRange:
     """Stable range of g = k0/b0 (how far the true gain may be from the design b0).
 
     Continuous (Routh on the bandwidth polynomial) when ``sample_time_s`` is None, else the
@@ -595,6 +694,7 @@ def b0_mismatch_range(controller_bandwidth_rad_s: float, observer_bandwidth_rad_
     """
     wc, wo = float(controller_bandwidth_rad_s), float(observer_bandwidth_rad_s)
     if sample_time_s is None:
+
         def ok(g: float) -> bool:
             return routh_array(bandwidth_characteristic_polynomial(wc, wo, g, a1, a2)).stable
     else:
@@ -612,17 +712,27 @@ def b0_mismatch_range(controller_bandwidth_rad_s: float, observer_bandwidth_rad_
         def ok(g: float) -> bool:
             a = _closed_loop_matrix(kp, kd, observer, 1.0, phi, g * gam1, d)
             return spectral_radius(a) < 1.0
+
     return stable_gain_range(ok, g_min, g_max)
 
 
 # --------------------------------------------------------------------------- simulation
 
-def simulate_joint_loop(controller: object, k0: float, a1: float, a2: float,
-                        sample_time_s: float, n_steps: int,
-                        reference: Callable[[float], tuple[float, float, float]],
-                        disturbance_nm: Callable[[float], float] | None = None,
-                        y0: float = 0.0, v0: float = 0.0, command0_nm: float = 0.0,
-                        delay_samples: int = 0) -> dict[str, np.ndarray]:
+
+def simulate_joint_loop(
+    controller: object,
+    k0: float,
+    a1: float,
+    a2: float,
+    sample_time_s: float,
+    n_steps: int,
+    reference: Callable[[float], tuple[float, float, float]],
+    disturbance_nm: Callable[[float], float] | None = None,
+    y0: float = 0.0,
+    v0: float = 0.0,
+    command0_nm: float = 0.0,
+    delay_samples: int = 0,
+) -> dict[str, np.ndarray]:
     """Sampled closed loop of one joint with the exact ZOH plant k0/(s^2 + a1 s + a2).
 
     Step k: y(k) measured, (r, rdot, rddot) = reference(t_k), u(k) = controller.update(...),
@@ -655,6 +765,7 @@ def simulate_joint_loop(controller: object, k0: float, a1: float, a2: float,
 
 # --------------------------------------------------------------------------- one-call analysis
 
+
 @dataclass(frozen=True)
 class LadrcAnalysis:
     """Everything :func:`analyse_ladrc` computes (see the module docstring)."""
@@ -668,9 +779,9 @@ class LadrcAnalysis:
     sample_time_s: float
     gains: str
     delay_samples: int
-    polynomial: np.ndarray            # monic continuous D(s)/b0, s^5..s^0
+    polynomial: np.ndarray  # monic continuous D(s)/b0, s^5..s^0
     routh: RouthResult
-    roots: np.ndarray                 # continuous closed-loop roots, 1/s
+    roots: np.ndarray  # continuous closed-loop roots, 1/s
     margins: LoopMargins
     discrete_eigenvalues: np.ndarray  # with the given delay
     discrete_radius: float
@@ -694,10 +805,17 @@ class LadrcAnalysis:
         return self.continuous_stable and self.discrete_stable
 
 
-def analyse_ladrc(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: float, b0: float,
-                  k0: float | None = None, a1: float = 0.0, a2: float = 0.0,
-                  sample_time_s: float = 1e-3, gains: str = 'discrete',
-                  delay_samples: int = 0) -> LadrcAnalysis:
+def analyse_ladrc(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    b0: float,
+    k0: float | None = None,
+    a1: float = 0.0,
+    a2: float = 0.0,
+    sample_time_s: float = 1e-3,
+    gains: str = 'discrete',
+    delay_samples: int = 0,
+) -> LadrcAnalysis:
     """Continuous and sampled stability analysis of one LADRC joint loop.
 
     Parameters
@@ -742,8 +860,24 @@ def analyse_ladrc(controller_bandwidth_rad_s: float, observer_bandwidth_rad_s: f
     disc_range = b0_mismatch_range(wc, wo, a1, a2, h, gains, delay_samples)
     kp, kd = controller_gains(wc, h, gains)
     return LadrcAnalysis(
-        controller_bandwidth_rad_s=wc, observer_bandwidth_rad_s=wo, b0=b0, k0=k0, a1=a1, a2=a2,
-        sample_time_s=h, gains=gains, delay_samples=int(delay_samples), polynomial=poly,
-        routh=routh, roots=roots, margins=margins, discrete_eigenvalues=eig,
-        discrete_radius=radius, discrete_radius_no_delay=radius0,
-        continuous_gain_range=cont_range, discrete_gain_range=disc_range, kp=kp, kd=kd)
+        controller_bandwidth_rad_s=wc,
+        observer_bandwidth_rad_s=wo,
+        b0=b0,
+        k0=k0,
+        a1=a1,
+        a2=a2,
+        sample_time_s=h,
+        gains=gains,
+        delay_samples=int(delay_samples),
+        polynomial=poly,
+        routh=routh,
+        roots=roots,
+        margins=margins,
+        discrete_eigenvalues=eig,
+        discrete_radius=radius,
+        discrete_radius_no_delay=radius0,
+        continuous_gain_range=cont_range,
+        discrete_gain_range=disc_range,
+        kp=kp,
+        kd=kd,
+    )

@@ -5,8 +5,8 @@ services included) and wraps each callback in a Task and a coroutine on every it
 this machine that costs on the order of 100-300 us per callback, more than the DDS round trip
 itself. ``spin_lean`` waits on the node's subscriptions and timers only, with one reusable wait
 set, and drains every ready subscription before waiting again. Subscriptions are served before
-timers, so a timer (the realtime plant's period) always acts on the newest data. Callbacks run in this thread, in
-arrival order per subscription, exactly as with the single-threaded executor.
+timers, so a timer (the realtime plant's period) always acts on the newest data. Callbacks run
+in this thread, in arrival order per subscription, exactly as with the single-threaded executor.
 
 What it does not serve: services (nodes that use it are created without parameter services;
 their parameters are read-only and fixed at start), clients, waitables (QoS event callbacks).
@@ -22,7 +22,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-POLL_S = 0.05     # wake at least this often to notice a stop [s]
+POLL_S = 0.05  # wake at least this often to notice a stop [s]
 
 
 class Stop(Protocol):

@@ -2,13 +2,15 @@
 
 Pure data, no rclpy: the cores publish their parameter tables in this form, the ROS adapters
 declare them with descriptors (delta_ros.params), and the composition layer
-(delta_bringup.compose) writes parameter files from the same names, so a node and the offline closed loop are configured identically.
+(delta_bringup.compose) writes parameter files from the same names, so a node and the offline
+closed loop are configured identically.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 
 class ParameterError(ValueError):
@@ -29,17 +31,25 @@ class ParamSpec:
     def check(self, value: Any, error: type[Exception] = ParameterError) -> Any:
         """Return ``value`` if acceptable, else raise ``error`` naming the parameter."""
         if self.choices is not None and value not in self.choices:
-            raise error(f"parameter '{self.name}' must be one of {list(self.choices)}, "
-                              f"got {value!r}")
-        if self.low is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not self.low <= value <= self.high:
-                raise error(f"parameter '{self.name}' = {value} out of range "
-                                  f"[{self.low}, {self.high}]")
+            raise error(
+                f"parameter '{self.name}' must be one of {list(self.choices)}, got {value!r}"
+            )
+        if (
+            self.low is not None
+            and isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and not self.low <= value <= self.high
+        ):
+            raise error(f"parameter '{self.name}' = {value} out of range [{self.low}, {self.high}]")
         return value
 
 
-def resolve(specs: Iterable[ParamSpec], values: Mapping[str, Any] | None = None,
-            error: type[Exception] = ParameterError, what: str = "parameter") -> dict[str, Any]:
+def resolve(
+    specs: Iterable[ParamSpec],
+    values: Mapping[str, Any] | None = None,
+    error: type[Exception] = ParameterError,
+    what: str = "parameter",
+) -> dict[str, Any]:
     """Defaults of ``specs`` overridden by ``values``; unknown names and bad values refused.
 
     ``error`` is the exception raised (the caller's own configuration error, a ValueError), and
@@ -54,7 +64,11 @@ def resolve(specs: Iterable[ParamSpec], values: Mapping[str, Any] | None = None,
     out = {}
     for spec in specs:
         value = values.get(spec.name, spec.default)
-        if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
+        if (
+            isinstance(spec.default, float)
+            and isinstance(value, int)
+            and not isinstance(value, bool)
+        ):
             value = float(value)
         out[spec.name] = spec.check(value, error)
     return out

@@ -8,7 +8,8 @@ node does not declare are refused at start with a message naming the parameter.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
@@ -22,11 +23,13 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     result = ParameterDescriptor(name=spec.name, description=spec.description, read_only=True)
     if spec.low is not None and spec.high is not None and not isinstance(spec.default, bool):
         if isinstance(spec.default, int):
-            result.integer_range = [IntegerRange(
-                from_value=int(spec.low), to_value=int(spec.high), step=0)]
+            result.integer_range = [
+                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)
+            ]
         elif isinstance(spec.default, float):
-            result.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+            result.floating_point_range = [
+                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
+            ]
         result.additional_constraints = f"in [{spec.low}, {spec.high}]"
     if spec.choices:
         result.additional_constraints = f"one of {list(spec.choices)}"
@@ -44,22 +47,27 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
     """
     declared = {spec.name for spec in specs}
     allowed_extra = {"use_sim_time"}
-    unknown = sorted(set(node._parameter_overrides) - declared - allowed_extra)  # noqa: SLF001
+    unknown = sorted(set(node._parameter_overrides) - declared - allowed_extra)
     if unknown:
-        raise ParameterError(f"unknown parameter(s) for {node.get_fully_qualified_name()}: "
-                             f"{unknown}; declared: {sorted(declared)}")
+        raise ParameterError(
+            f"unknown parameter(s) for {node.get_fully_qualified_name()}: "
+            f"{unknown}; declared: {sorted(declared)}"
+        )
     values: dict[str, Any] = {}
     for spec in specs:
         try:
             parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except InvalidParameterValueException as error:
-            raise ParameterError(f"parameter '{spec.name}' out of range: accepted "
-                                 f"[{spec.low}, {spec.high}] ({error})") from None
+            raise ParameterError(
+                f"parameter '{spec.name}' out of range: accepted "
+                f"[{spec.low}, {spec.high}] ({error})"
+            ) from None
         except (ParameterException, TypeError) as error:
             raise ParameterError(f"parameter '{spec.name}': {error}") from None
         value = parameter.value
         if spec.choices and value not in spec.choices:
-            raise ParameterError(f"parameter '{spec.name}' must be one of {list(spec.choices)}, "
-                                 f"got {value!r}")
+            raise ParameterError(
+                f"parameter '{spec.name}' must be one of {list(spec.choices)}, got {value!r}"
+            )
         values[spec.name] = value
     return values

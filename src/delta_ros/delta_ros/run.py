@@ -1,5 +1,5 @@
-"""The Jazzy node ``main()`` skeleton: configuration errors turned into one-line refusals, SIGINT and
-SIGTERM turned into a stop that the main thread alone carries out."""
+"""The Jazzy node ``main()`` skeleton: configuration errors turned into one-line refusals, SIGINT
+and SIGTERM turned into a stop that the main thread alone carries out."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Callable, Iterator
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -23,7 +23,8 @@ EXIT_CONFIG = 2
 
 def enable_stack_dumps() -> None:
     """On SIGUSR1, write every thread's Python stack to stderr (the node's log), even when the
-    interpreter is stuck in C code: delta_bringup.processes sends it to a node that will not stop."""
+    interpreter is stuck in C code: delta_bringup.processes sends it to a node that will not
+    stop."""
     faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 
@@ -84,8 +85,9 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
     finishing, so that a node that had stopped cleanly died with exit code -2.
     """
     stop = StopFlag()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         yield stop
     finally:
@@ -107,6 +109,7 @@ def spin(node: Node, stop: StopFlag) -> None:
         return
     if kind == "events":
         from rclpy.experimental import EventsExecutor
+
         executor = EventsExecutor()
     else:
         executor = SingleThreadedExecutor()
@@ -115,8 +118,11 @@ def spin(node: Node, stop: StopFlag) -> None:
         executor.spin_once(timeout_sec=POLL_S)
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None,
-             config_errors: tuple[type[BaseException], ...] = (ValueError,)) -> int:
+def run_node(
+    factory: Callable[[], Node],
+    args: list[str] | None = None,
+    config_errors: tuple[type[BaseException], ...] = (ValueError,),
+) -> int:
     """Create the node with ``factory`` and spin it until SIGINT, SIGTERM or its own shutdown.
 
     Returns the process exit code: the node's ``exit_code`` attribute (0 by default), or

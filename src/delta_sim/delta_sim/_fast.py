@@ -50,7 +50,6 @@ _FV, _FC, _VS, _TLIM = 9, 10, 11, 12
 N_PARAMS = 13
 
 
-
 def pack_params(params: RobotParams) -> np.ndarray:
     """Pack the scalars the kernel needs into a float64 vector, shape (N_PARAMS,)."""
     p = params

@@ -13,8 +13,9 @@ imports delta_ladrc or delta_trajectory; the scripts compose them.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -26,8 +27,14 @@ class JointController(Protocol):
 
     def reset(self, position_rad: float, command_nm: float = 0.0) -> None: ...
 
-    def update(self, position_rad: float, ref_position_rad: float, ref_velocity_rad_s: float,
-               ref_acceleration_rad_s2: float, dt_s: float) -> float: ...
+    def update(
+        self,
+        position_rad: float,
+        ref_position_rad: float,
+        ref_velocity_rad_s: float,
+        ref_acceleration_rad_s2: float,
+        dt_s: float,
+    ) -> float: ...
 
 
 class JointReferenceSampler(Protocol):
@@ -52,18 +59,19 @@ class SensorModel:
     the plant node, which applies the same model, reproduces it exactly.
     """
 
-    noise_std_rad: float = 0.0       # rad, >= 0; standard deviation of the additive noise
-    quantization_rad: float = 0.0    # rad, >= 0; quantizer step (0: none)
-    seed: int = 0                    # seed of numpy's default_rng for the noise
+    noise_std_rad: float = 0.0  # rad, >= 0; standard deviation of the additive noise
+    quantization_rad: float = 0.0  # rad, >= 0; quantizer step (0: none)
+    seed: int = 0  # seed of numpy's default_rng for the noise
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.noise_std_rad) and self.noise_std_rad >= 0.0):
             raise ConfigError(f"sensor.noise_std_rad must be >= 0 rad, got {self.noise_std_rad}")
         if not (np.isfinite(self.quantization_rad) and self.quantization_rad >= 0.0):
             raise ConfigError(
-                f"sensor.quantization_rad must be >= 0 rad, got {self.quantization_rad}")
+                f"sensor.quantization_rad must be >= 0 rad, got {self.quantization_rad}"
+            )
 
-    def make(self) -> "Sensor":
+    def make(self) -> Sensor:
         """A fresh sensor with its own random stream."""
         return Sensor(self)
 
@@ -114,10 +122,15 @@ class ClosedLoopResult:
         return self.q_ref - self.q
 
 
-def run_closed_loop(plant: PlantStepper, controllers: Sequence[JointController],
-                    reference: JointReferenceSampler, duration_s: float,
-                    x0: np.ndarray | None = None, sensor: SensorModel | None = None,
-                    disturbance=None) -> ClosedLoopResult:
+def run_closed_loop(
+    plant: PlantStepper,
+    controllers: Sequence[JointController],
+    reference: JointReferenceSampler,
+    duration_s: float,
+    x0: np.ndarray | None = None,
+    sensor: SensorModel | None = None,
+    disturbance=None,
+) -> ClosedLoopResult:
     """Simulate the sampled-data loop for ``duration_s`` seconds.
 
     Parameters
@@ -158,8 +171,10 @@ def run_closed_loop(plant: PlantStepper, controllers: Sequence[JointController],
         x = np.array(x0, dtype=float)
 
     n = steps + 1
-    out = {name: np.full((n, 3), np.nan) for name in
-           ("q", "qd", "measured", "q_ref", "qd_ref", "qdd_ref", "command", "disturbance")}
+    out = {
+        name: np.full((n, 3), np.nan)
+        for name in ("q", "qd", "measured", "q_ref", "qd_ref", "qdd_ref", "command", "disturbance")
+    }
     observer = np.full((n, 3, 3), np.nan)
     t_axis = np.arange(n) * h
     faults: list[str] = []
@@ -173,8 +188,9 @@ def run_closed_loop(plant: PlantStepper, controllers: Sequence[JointController],
                 controller.reset(float(y[i]))
         tau = np.empty(3)
         for i, controller in enumerate(controllers):
-            tau[i] = controller.update(float(y[i]), float(q_ref[i]), float(qd_ref[i]),
-                                       float(qdd_ref[i]), h)
+            tau[i] = controller.update(
+                float(y[i]), float(q_ref[i]), float(qd_ref[i]), float(qdd_ref[i]), h
+            )
             fault = getattr(controller, "fault", None)
             if fault:
                 faults.append(f"t={t:.4f} s joint{i + 1}: {fault}")

@@ -9,8 +9,9 @@ returned, so that the error about the missing file names where it was expected.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 

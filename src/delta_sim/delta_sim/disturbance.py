@@ -15,8 +15,9 @@ Each model is a frozen dataclass with ``torque(t) -> (3,)`` and a vectorised
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Protocol, Sequence, Union
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,7 +33,7 @@ __all__ = [
     "DISTURBANCE_TYPES",
 ]
 
-PerJoint = Union[float, Sequence[float]]
+PerJoint = float | Sequence[float]
 
 
 class Disturbance(Protocol):
@@ -184,9 +185,7 @@ def disturbance_from_config(
         )
     kind = config.get("type", "none")
     if kind not in DISTURBANCE_TYPES:
-        raise ConfigError(
-            f"disturbance 'type' must be one of {DISTURBANCE_TYPES}, got {kind!r}"
-        )
+        raise ConfigError(f"disturbance 'type' must be one of {DISTURBANCE_TYPES}, got {kind!r}")
 
     def need(key: str) -> Any:
         if key not in config:

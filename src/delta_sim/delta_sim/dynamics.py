@@ -65,7 +65,9 @@ class _DynamicsBase:
     def mass_matrix(self, theta: ArrayLike) -> NDArray[np.float64]:  # pragma: no cover
         raise NotImplementedError
 
-    def coriolis_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:  # pragma: no cover
+    def coriolis_qd(
+        self, theta: ArrayLike, thetad: ArrayLike
+    ) -> NDArray[np.float64]:  # pragma: no cover
         raise NotImplementedError
 
     def gravity(self, theta: ArrayLike) -> NDArray[np.float64]:  # pragma: no cover
@@ -199,9 +201,7 @@ class TruthDynamics(_DynamicsBase):
         Jd = self.kin.jacobian_dot(th, qd)
         b = self._b(th)
         # bdot_i = dE_i/dtheta_i differentiated in time: -L (cos u_i - sin e_z) thetad_i
-        bd = -self.L * (
-            np.cos(th)[:, None] * self.kin.u - np.sin(th)[:, None] * _E_Z
-        ) * qd[:, None]
+        bd = -self.L * (np.cos(th)[:, None] * self.kin.u - np.sin(th)[:, None] * _E_Z) * qd[:, None]
         C = self.m_p * (J.T @ Jd)
         for i in range(3):
             be = np.zeros((3, 3))
@@ -227,9 +227,7 @@ class TruthDynamics(_DynamicsBase):
         v_e = self._b(th) * qd[:, None]
         t_arms = 0.5 * self.params.actuator_inertia_kgm2 * float(qd @ qd)
         t_elbows = 0.5 * self.params.elbow_mass_kg * float(np.sum(v_e * v_e))
-        t_rods = (self.m_f / 6.0) * float(
-            np.sum(v_e * v_e) + np.sum(v_e @ v_p) + 3.0 * (v_p @ v_p)
-        )
+        t_rods = (self.m_f / 6.0) * float(np.sum(v_e * v_e) + np.sum(v_e @ v_p) + 3.0 * (v_p @ v_p))
         t_platform = 0.5 * self.m_p * float(v_p @ v_p)
         return t_arms + t_elbows + t_rods + t_platform
 

@@ -62,7 +62,9 @@ class SingularityMeasures(NamedTuple):
 
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """a x b for 3-vectors (np.cross costs ~10x more on single vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _as_vec3(x: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -140,10 +142,10 @@ class DeltaKinematics:
         x = self.u @ p - self.a
         y = self.t @ p
         z = p[2]
-        L, l = self.L, self.l
+        L, forearm = self.L, self.l
         E = -2.0 * L * x
         F = np.full(3, 2.0 * L * z)
-        G = x * x + y * y + z * z + L * L - l * l
+        G = x * x + y * y + z * z + L * L - forearm * forearm
         disc = E * E + F * F - G * G
         theta = np.empty(3)
         for i in range(3):
@@ -153,10 +155,11 @@ class DeltaKinematics:
                 dist = math.sqrt(x[i] ** 2 + y[i] ** 2 + z**2)
                 why = (
                     f"too far: the platform joint is {dist:.4f} m from the joint axis and the "
-                    f"forearm (l = {l} m) cannot reach the elbow circle (L = {L} m)"
+                    f"forearm (l = {forearm} m) cannot reach the elbow circle (L = {L} m)"
                     if dist > L
                     else f"too close: the platform joint is {dist:.4f} m from the joint axis, "
-                    f"and the forearm (l = {l} m) is too long to meet the elbow circle (L = {L} m)"
+                    f"and the forearm (l = {forearm} m) is too long to meet the elbow circle "
+                    f"(L = {L} m)"
                 )
                 others = [str(j + 1) for j in range(i + 1, 3) if disc[j] < 0.0]
                 also = f"; chain(s) {', '.join(others)} cannot reach it either" if others else ""
@@ -210,10 +213,10 @@ class DeltaKinematics:
         x = P @ self.u.T - self.a
         y = P @ self.t.T
         z = P[:, 2:3]
-        L, l = self.L, self.l
+        L, forearm = self.L, self.l
         E = -2.0 * L * x
         F = 2.0 * L * z
-        G = x * x + y * y + z * z + L * L - l * l
+        G = x * x + y * y + z * z + L * L - forearm * forearm
         disc = E * E + F * F - G * G
         bad = ~(disc >= 0.0)
         if np.any(bad):
@@ -223,7 +226,9 @@ class DeltaKinematics:
                 f"(E^2 + F^2 - G^2 = {disc[k, i]:.3e} < 0)"
             )
         th = 2.0 * np.arctan2(-F - np.sqrt(disc), G - E)
-        return np.where(th > math.pi, th - 2.0 * math.pi, np.where(th <= -math.pi, th + 2.0 * math.pi, th))
+        return np.where(
+            th > math.pi, th - 2.0 * math.pi, np.where(th <= -math.pi, th + 2.0 * math.pi, th)
+        )
 
     # ---------------------------------------------------------------------------------
     # forward kinematics

@@ -21,10 +21,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.errors import ConfigError
@@ -166,11 +167,11 @@ class RobotParams:
         return self.platform_mass_kg + self.payload_mass_kg
 
     # --- construction ---------------------------------------------------------------------
-    def with_payload(self, payload_kg: float) -> "RobotParams":
+    def with_payload(self, payload_kg: float) -> RobotParams:
         """Return a copy carrying ``payload_kg`` [kg] (validated, >= 0) instead."""
         return dataclasses.replace(self, payload_mass_kg=payload_kg)
 
-    def replace(self, **changes: Any) -> "RobotParams":
+    def replace(self, **changes: Any) -> RobotParams:
         """Return a validated copy with the given fields changed (model-error studies)."""
         unknown = sorted(set(changes) - set(_RANGES))
         if unknown:
@@ -183,7 +184,7 @@ class RobotParams:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "RobotParams":
+    def from_dict(cls, d: Mapping[str, Any]) -> RobotParams:
         """Build from a mapping holding exactly the field names.
 
         Parameters

@@ -68,7 +68,11 @@ class Plant:
             raise ConfigError(
                 f"plant 'control_period_s' must be in (0, 1] s, got {control_period_s!r}"
             )
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        if (
+            isinstance(substeps, bool)
+            or not isinstance(substeps, (int, np.integer))
+            or substeps < 1
+        ):
             raise ConfigError(f"plant 'substeps' must be an integer >= 1, got {substeps!r}")
         self.params = params
         self.control_period_s = float(control_period_s)
@@ -106,7 +110,9 @@ class Plant:
         if many is not None:
             table = np.asarray(many(ts), dtype=float)
         else:
-            table = np.array([np.asarray(self.disturbance.torque(float(s)), dtype=float) for s in ts])
+            table = np.array(
+                [np.asarray(self.disturbance.torque(float(s)), dtype=float) for s in ts]
+            )
         return np.ascontiguousarray(table.reshape(len(ts), 3))
 
     def _model_for(self, params: RobotParams | None) -> tuple[NDArray[np.float64], TruthDynamics]:

@@ -34,7 +34,6 @@ import time
 from collections import deque
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -43,37 +42,58 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from delta_sim.errors import DeltaSimError
-from delta_sim.kinematics import DeltaKinematics
 from delta_ros.param_spec import ParamSpec
-from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
-from delta_sim.realtime_stats import LoopTimingStats
-from delta_sim.ros.markers import robot_marker_array
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
 from delta_ros.run import node_options, run_node
 from delta_ros.stamps import ns_from_stamp, stamp_from_ns
+from delta_sim.errors import DeltaSimError
+from delta_sim.kinematics import DeltaKinematics
+from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
+from delta_sim.realtime_stats import LoopTimingStats
+from delta_sim.ros.markers import robot_marker_array
 
 NODE_PARAMETERS = (
-    ParamSpec("step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]",
-              0.01, 3600.0),
-    ParamSpec("resend_after_s", 1.0, "lockstep: publish step 0 again if incomplete after [s]",
-              0.001, 3600.0),
-    ParamSpec("startup_timeout_s", 60.0, "wall time to wait for every participant [s]",
-              0.1, 3600.0),
-    ParamSpec("settle_s", 0.2, "wall time between all participants matched and step 0 [s]",
-              0.0, 60.0),
+    ParamSpec(
+        "step_timeout_s", 10.0, "lockstep: wall time to wait for a step's efforts [s]", 0.01, 3600.0
+    ),
+    ParamSpec(
+        "resend_after_s",
+        1.0,
+        "lockstep: publish step 0 again if incomplete after [s]",
+        0.001,
+        3600.0,
+    ),
+    ParamSpec(
+        "startup_timeout_s", 60.0, "wall time to wait for every participant [s]", 0.1, 3600.0
+    ),
+    ParamSpec(
+        "settle_s", 0.2, "wall time between all participants matched and step 0 [s]", 0.0, 60.0
+    ),
     ParamSpec("wait_for_reference", True, "wait for the trajectory node before step 0"),
     ParamSpec("trajectory_node", "trajectory", "name of the trajectory node to wait for"),
-    ParamSpec("extra_subscribers", 0, "further /joint_states subscribers to wait for "
-              "(for example a recorder) [-]", 0, 100),
-    ParamSpec("aux_subscribers", 0, "subscribers (a recorder) that /platform_pose, "
-              "/plant/disturbance and /clock (besides the trajectory node) must match before "
-              "step 0 [-]", 0, 100),
-    ParamSpec("marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]",
-              0.0, 1000.0),
-    ParamSpec("progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]",
-              0.0, 3600.0),
+    ParamSpec(
+        "extra_subscribers",
+        0,
+        "further /joint_states subscribers to wait for (for example a recorder) [-]",
+        0,
+        100,
+    ),
+    ParamSpec(
+        "aux_subscribers",
+        0,
+        "subscribers (a recorder) that /platform_pose, "
+        "/plant/disturbance and /clock (besides the trajectory node) must match before "
+        "step 0 [-]",
+        0,
+        100,
+    ),
+    ParamSpec(
+        "marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]", 0.0, 1000.0
+    ),
+    ParamSpec(
+        "progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]", 0.0, 3600.0
+    ),
     ParamSpec("timing_report", "", "realtime: write loop-timing statistics to this JSON file"),
 )
 
@@ -101,8 +121,11 @@ class PlantNode(Node):
         self.applied = np.zeros(3)
         self.last_steps = int(round(p["duration_s"] / self.h)) if p["duration_s"] > 0 else None
         self.k = 0
-        self.marker_every = (max(1, int(round(1.0 / (p["marker_rate_hz"] * self.h))))
-                             if p["marker_rate_hz"] > 0 else 0)
+        self.marker_every = (
+            max(1, int(round(1.0 / (p["marker_rate_hz"] * self.h))))
+            if p["marker_rate_hz"] > 0
+            else 0
+        )
         self.path: list[np.ndarray] = []
 
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
@@ -117,10 +140,14 @@ class PlantNode(Node):
         self.reported = False
         self.finished = False
         self.effort_subscriptions = {
-            joint: self.create_subscription(JointState, self.effort_topics[joint],
-                                            lambda msg, j=joint: self.on_effort(j, msg),
-                                            CONTROL_QOS)
-            for joint in JOINTS}
+            joint: self.create_subscription(
+                JointState,
+                self.effort_topics[joint],
+                lambda msg, j=joint: self.on_effort(j, msg),
+                CONTROL_QOS,
+            )
+            for joint in JOINTS
+        }
 
         self.state_msg = JointState(name=list(JOINTS))
         self.clock_msg = ClockMsg()
@@ -129,7 +156,7 @@ class PlantNode(Node):
         self.t_wait_start = time.monotonic()
         self.t_all_seen: float | None = None
         self.t_step_published = 0.0
-        self.t_step_first = 0.0         # first publication of the current step (no resends)
+        self.t_step_first = 0.0  # first publication of the current step (no resends)
         self.t_missing_logged = 0.0
         self.t_wait_from = 0.0
         self.t_run_start = 0.0
@@ -143,7 +170,8 @@ class PlantNode(Node):
         self.get_logger().info(
             f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
             f"{p['physics_substeps']}, duration={p['duration_s']:g} s, "
-            f"disturbance={p['disturbance_type']}, payload={robot.payload_mass_kg:g} kg")
+            f"disturbance={p['disturbance_type']}, payload={robot.payload_mass_kg:g} kg"
+        )
 
     # ----------------------------------------------------------------- start-up and supervision
     def missing_participants(self) -> list[str]:
@@ -156,28 +184,41 @@ class PlantNode(Node):
         /joint_reference publisher has matched every controller (other /clock subscribers, such
         as a recorder's, do not count).
         """
-        missing = [f"{joint} (no matched publisher on {self.effort_topics[joint]})"
-                   for joint, sub in self.effort_subscriptions.items()
-                   if sub.get_publisher_count() < 1]
-        doubled = [self.effort_topics[joint] for joint, sub in self.effort_subscriptions.items()
-                   if sub.get_publisher_count() > 1]
+        missing = [
+            f"{joint} (no matched publisher on {self.effort_topics[joint]})"
+            for joint, sub in self.effort_subscriptions.items()
+            if sub.get_publisher_count() < 1
+        ]
+        doubled = [
+            self.effort_topics[joint]
+            for joint, sub in self.effort_subscriptions.items()
+            if sub.get_publisher_count() > 1
+        ]
         if doubled:
-            self.fail(f"more than one publisher on {', '.join(doubled)}: another graph shares "
-                      f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}; refusing to mix runs")
+            self.fail(
+                f"more than one publisher on {', '.join(doubled)}: another graph shares "
+                f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}; refusing to mix runs"
+            )
         wanted = len(JOINTS) + self.p["extra_subscribers"]
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
         aux = self.p["aux_subscribers"]
-        for publisher, wanted in ((self.pub_pose, aux), (self.pub_dist, aux),
-                                  (self.pub_clock, aux + int(self.p["wait_for_reference"]))):
+        for publisher, wanted in (
+            (self.pub_pose, aux),
+            (self.pub_dist, aux),
+            (self.pub_clock, aux + int(self.p["wait_for_reference"])),
+        ):
             have = publisher.get_subscription_count()
             if have < wanted:
                 missing.append(f"{publisher.topic_name} subscribers ({have} of {wanted} matched)")
         if self.p["wait_for_reference"] and (
-                self.pub_clock.get_subscription_count() < 1 or not any(
-                    info.node_name == self.p["trajectory_node"]
-                    for info in self.get_subscriptions_info_by_topic("/clock"))):
+            self.pub_clock.get_subscription_count() < 1
+            or not any(
+                info.node_name == self.p["trajectory_node"]
+                for info in self.get_subscriptions_info_by_topic("/clock")
+            )
+        ):
             missing.append(f"{self.p['trajectory_node']} (no matched /clock subscription yet)")
         return missing
 
@@ -188,8 +229,10 @@ class PlantNode(Node):
             if missing:
                 self.t_all_seen = None
                 if now - self.t_wait_start > self.p["startup_timeout_s"]:
-                    self.fail(f"start-up timeout after {self.p['startup_timeout_s']:g} s; "
-                              f"missing: {', '.join(missing)}")
+                    self.fail(
+                        f"start-up timeout after {self.p['startup_timeout_s']:g} s; "
+                        f"missing: {', '.join(missing)}"
+                    )
                 elif now - self.t_missing_logged >= 2.0:
                     self.t_missing_logged = now
                     self.get_logger().info(f"waiting for: {', '.join(missing)}")
@@ -200,25 +243,35 @@ class PlantNode(Node):
                 return
             self.start()
             return
-        if self.p["progress_period_s"] > 0 and now - self.t_last_progress >= self.p["progress_period_s"]:
+        if (
+            self.p["progress_period_s"] > 0
+            and now - self.t_last_progress >= self.p["progress_period_s"]
+        ):
             self.t_last_progress = now
             sim_t = self.k * self.h
             rtf = sim_t / max(now - self.t_run_start, 1e-9)
             self.get_logger().info(f"progress: t = {sim_t:.3f} s, real-time factor {rtf:.2f}")
         if self.p["mode"] != "lockstep":
-            silent = [j for j in JOINTS if now - (self.arrivals[j][-1][0] * 1e-9
-                                                  if self.arrivals[j] else self.t_run_start)
-                      > self.p["step_timeout_s"]]
+            silent = [
+                j
+                for j in JOINTS
+                if now - (self.arrivals[j][-1][0] * 1e-9 if self.arrivals[j] else self.t_run_start)
+                > self.p["step_timeout_s"]
+            ]
             if silent:
-                self.fail(f"realtime: no effort for {self.p['step_timeout_s']:g} s from: "
-                          f"{', '.join(silent)}")
+                self.fail(
+                    f"realtime: no effort for {self.p['step_timeout_s']:g} s from: "
+                    f"{', '.join(silent)}"
+                )
             return
         waited = now - self.t_step_first
         if waited > self.p["step_timeout_s"]:
             missing = [j for j, v in self.efforts.items() if v is None]
-            self.fail(f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
-                      f"after {waited:.1f} s from: {', '.join(missing)}")
-        elif (self.k == 0 and now - self.t_step_published > self.p["resend_after_s"]):
+            self.fail(
+                f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
+                f"after {waited:.1f} s from: {', '.join(missing)}"
+            )
+        elif self.k == 0 and now - self.t_step_published > self.p["resend_after_s"]:
             self.publish_state(resend=True)
 
     def start(self) -> None:
@@ -261,8 +314,8 @@ class PlantNode(Node):
             self.state_msg.velocity = self.x[3:].tolist()
             self.state_msg.effort = self.applied.tolist()
         t0 = time.perf_counter()
-        self.pub_state.publish(self.state_msg)     # the controllers' input first
-        self.pub_clock.publish(self.clock_msg)     # the trajectory node's tick: one step ahead
+        self.pub_state.publish(self.state_msg)  # the controllers' input first
+        self.pub_clock.publish(self.clock_msg)  # the trajectory node's tick: one step ahead
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
         if not resend:
@@ -293,8 +346,11 @@ class PlantNode(Node):
         if self.marker_every and self.k % self.marker_every == 0 and np.all(np.isfinite(p)):
             self.path.append(p)
             del self.path[:-400]
-            self.pub_markers.publish(robot_marker_array(
-                self.kinematics, np.asarray(self.state_msg.position), p, self.path, stamp))
+            self.pub_markers.publish(
+                robot_marker_array(
+                    self.kinematics, np.asarray(self.state_msg.position), p, self.path, stamp
+                )
+            )
 
     # ----------------------------------------------------------------- lockstep
     def on_effort(self, joint: str, msg: JointState) -> None:
@@ -306,7 +362,7 @@ class PlantNode(Node):
             self.arrivals[joint].append((time.monotonic_ns(), effort, stamp_ns))
             return
         if not self.started or stamp_ns != self.k * self.period_ns:
-            return                                   # a repeat of an earlier step
+            return  # a repeat of an earlier step
         self.efforts[joint] = effort
         if all(v is not None for v in self.efforts.values()):
             t0 = time.perf_counter()
@@ -332,11 +388,14 @@ class PlantNode(Node):
         self.publish_state()
         if self.last_steps is not None and self.k >= self.last_steps:
             wall = time.monotonic() - self.t_run_start
-            parts = ", ".join(f"{name} {seconds / self.k * 1e6:.0f} us"
-                              for name, seconds in self.split.items())
-            self.get_logger().info(f"finished: t = {self.k * self.h:.3f} s simulated in "
-                                   f"{wall:.2f} s wall (real-time factor {self.k * self.h / wall:.2f})"
-                                   f"; per step: {wall / self.k * 1e6:.0f} us = {parts}")
+            parts = ", ".join(
+                f"{name} {seconds / self.k * 1e6:.0f} us" for name, seconds in self.split.items()
+            )
+            self.get_logger().info(
+                f"finished: t = {self.k * self.h:.3f} s simulated in "
+                f"{wall:.2f} s wall (real-time factor {self.k * self.h / wall:.2f})"
+                f"; per step: {wall / self.k * 1e6:.0f} us = {parts}"
+            )
             self.finish(0)
 
     # ----------------------------------------------------------------- realtime
@@ -352,7 +411,7 @@ class PlantNode(Node):
             return
         while self.rt_next <= due:
             start_ns = self.t_run_start_ns + self.k * self.period_ns
-            wanted_ns = (self.k - 1) * self.period_ns      # the answer to the previous state
+            wanted_ns = (self.k - 1) * self.period_ns  # the answer to the previous state
             tau = np.zeros(3)
             for i, joint in enumerate(JOINTS):
                 effort, stamp_ns = 0.0, -1
@@ -363,10 +422,14 @@ class PlantNode(Node):
                 tau[i] = effort
                 sent = self.published_wall_ns.get(stamp_ns)
                 if self.k > 0:
-                    self.timing.add_command(joint, fresh=stamp_ns == wanted_ns,
-                                            age_s=(start_ns - sent) * 1e-9 if sent else math.nan)
+                    self.timing.add_command(
+                        joint,
+                        fresh=stamp_ns == wanted_ns,
+                        age_s=(start_ns - sent) * 1e-9 if sent else math.nan,
+                    )
             self.timing.add_period(
-                late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h)
+                late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h
+            )
             self.rt_next += 1
             self.advance(tau)
         oldest = self.k * self.period_ns - 1000 * self.period_ns
@@ -379,15 +442,17 @@ class PlantNode(Node):
         if self.p["mode"] != "realtime" or self.reported:
             return
         self.reported = True
-        summary = {key: (None if isinstance(value, float) and math.isnan(value) else value)
-                   for key, value in self.timing.summary().items()}
+        summary = {
+            key: (None if isinstance(value, float) and math.isnan(value) else value)
+            for key, value in self.timing.summary().items()
+        }
         self.get_logger().info("realtime loop timing: " + json.dumps(summary))
         if self.p["timing_report"]:
             with open(self.p["timing_report"], "w") as stream:
                 json.dump(summary, stream, indent=2, allow_nan=False)
 
     def destroy_node(self) -> None:
-        self.report_timing()             # a run stopped by SIGINT still reports
+        self.report_timing()  # a run stopped by SIGINT still reports
         super().destroy_node()
 
 

@@ -7,39 +7,49 @@ both is what makes a lockstep run equal the offline run.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
+from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.closed_loop import SensorModel
 from delta_sim.disturbance import disturbance_from_config
 from delta_sim.errors import ConfigError
-from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.params import RobotParams, load_robot_params
 from delta_sim.plant import Plant
 
 JOINTS = ("joint1", "joint2", "joint3")
 
 PLANT_PARAMETERS = (
-    ParamSpec("robot_config", "", "robot parameter file (YAML, key robot:); empty: config/robot.yaml"),
-    ParamSpec("payload_kg", -1.0, "payload the true robot carries (-1: robot.yaml's) [kg]",
-              -1.0, 1000.0),
+    ParamSpec(
+        "robot_config", "", "robot parameter file (YAML, key robot:); empty: config/robot.yaml"
+    ),
+    ParamSpec(
+        "payload_kg", -1.0, "payload the true robot carries (-1: robot.yaml's) [kg]", -1.0, 1000.0
+    ),
     ParamSpec("mode", "lockstep", "time mode", choices=("lockstep", "realtime")),
     ParamSpec("control_period_s", 0.001, "control period h [s]", 1e-5, 0.1),
     ParamSpec("physics_substeps", 5, "RK4 substeps per control period [-]", 1, 1000),
-    ParamSpec("duration_s", 0.0, "simulated time to run, then exit 0; 0: until stopped [s]",
-              0.0, 1e6),
+    ParamSpec(
+        "duration_s", 0.0, "simulated time to run, then exit 0; 0: until stopped [s]", 0.0, 1e6
+    ),
     ParamSpec("initial_positions_rad", [0.0, 0.0, 0.0], "start joint angles, at rest [rad]"),
-    ParamSpec("disturbance_type", "none", "injected disturbance torque d(t)",
-              choices=("none", "triangle", "step")),
+    ParamSpec(
+        "disturbance_type",
+        "none",
+        "injected disturbance torque d(t)",
+        choices=("none", "triangle", "step"),
+    ),
     ParamSpec("disturbance_amplitude_nm", [0.0, 0.0, 0.0], "disturbance amplitude per joint [N m]"),
     ParamSpec("disturbance_frequency_hz", 1.0, "triangle-wave frequency [Hz]", 0.0, 1000.0),
     ParamSpec("disturbance_phase_rad", [0.0, 0.0, 0.0], "triangle-wave phase per joint [rad]"),
     ParamSpec("disturbance_start_s", 0.0, "step disturbance start time [s]", 0.0, 1e6),
     ParamSpec("sensor_noise_std_rad", 0.0, "joint-angle noise standard deviation [rad]", 0.0, 1.0),
-    ParamSpec("sensor_quantization_rad", 0.0, "joint-angle quantizer step (0: none) [rad]",
-              0.0, 1.0),
+    ParamSpec(
+        "sensor_quantization_rad", 0.0, "joint-angle quantizer step (0: none) [rad]", 0.0, 1.0
+    ),
     ParamSpec("sensor_seed", 0, "seed of the measurement noise [-]", 0, 2**31 - 1),
 )
 
@@ -48,10 +58,10 @@ PLANT_PARAMETERS = (
 class PlantSetup:
     """What a run needs from the plant's parameters."""
 
-    robot: RobotParams          # the true robot (payload scaled)
+    robot: RobotParams  # the true robot (payload scaled)
     plant: Plant
     sensor: SensorModel
-    x0: np.ndarray              # (6,) initial [q, qd]
+    x0: np.ndarray  # (6,) initial [q, qd]
 
 
 def disturbance_config(values: Mapping[str, Any]) -> dict[str, Any]:
@@ -76,18 +86,26 @@ def build_plant(values: Mapping[str, Any]) -> PlantSetup:
     ConfigError
         Value out of range, or a bad robot file, naming it.
     """
-    values = resolve(PLANT_PARAMETERS, {k: v for k, v in values.items()
-                                        if k in {s.name for s in PLANT_PARAMETERS}})
+    values = resolve(
+        PLANT_PARAMETERS,
+        {k: v for k, v in values.items() if k in {s.name for s in PLANT_PARAMETERS}},
+    )
     robot = load_robot_params(values["robot_config"] or None)
     if values["payload_kg"] >= 0.0:
         robot = robot.with_payload(values["payload_kg"])
-    plant = Plant(robot, control_period_s=values["control_period_s"],
-                  substeps=values["physics_substeps"],
-                  disturbance=disturbance_from_config(disturbance_config(values)))
-    sensor = SensorModel(values["sensor_noise_std_rad"], values["sensor_quantization_rad"],
-                         values["sensor_seed"])
+    plant = Plant(
+        robot,
+        control_period_s=values["control_period_s"],
+        substeps=values["physics_substeps"],
+        disturbance=disturbance_from_config(disturbance_config(values)),
+    )
+    sensor = SensorModel(
+        values["sensor_noise_std_rad"], values["sensor_quantization_rad"], values["sensor_seed"]
+    )
     q0 = np.asarray(values["initial_positions_rad"], dtype=float)
     if q0.shape != (3,) or not np.all(np.isfinite(q0)):
-        raise ConfigError("parameter 'initial_positions_rad' must be 3 finite angles [rad], "
-                          f"got {values['initial_positions_rad']!r}")
+        raise ConfigError(
+            "parameter 'initial_positions_rad' must be 3 finite angles [rad], "
+            f"got {values['initial_positions_rad']!r}"
+        )
     return PlantSetup(robot, plant, sensor, np.concatenate([q0, np.zeros(3)]))

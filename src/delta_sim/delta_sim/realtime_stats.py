@@ -3,7 +3,8 @@
 For each control period the plant integrates, and each joint:
   command age   = wall time from publishing the state a command answers to applying it (s);
   deadline miss = the period was integrated without the command computed for its own state
-                  (the joint's latest command answers an older state: zero-order hold of stale data).
+                  (the joint's latest command answers an older state: zero-order hold of stale
+                  data).
 Timer lateness (how late the period started against the ideal wall-clock schedule) is kept too.
 """
 
@@ -35,6 +36,7 @@ class LoopTimingStats:
 
     def summary(self) -> dict[str, float]:
         """Percentiles in microseconds, rates as fractions; NaN where there is no sample."""
+
         def pct(values: list[float], q: float) -> float:
             return float(np.percentile(values, q) * 1e6) if values else math.nan
 

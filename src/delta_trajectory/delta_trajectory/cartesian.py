@@ -43,8 +43,9 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -157,9 +158,7 @@ def _real(
     right = "inf)" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
     rng = f"{left}, {right}"
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TrajectoryConfigError(
-            f"{owner}.{name} must be a real number in {rng}, got {value!r}"
-        )
+        raise TrajectoryConfigError(f"{owner}.{name} must be a real number in {rng}, got {value!r}")
     v = float(value)
     bad = not math.isfinite(v)
     if lo is not None:
@@ -247,9 +246,14 @@ class CartesianSampler(abc.ABC):
 # --- figure-8 space helix -------------------------------------------------------------------
 @dataclass(frozen=True)
 class Figure8HelixParams:
-    """Figure-8 space helix ``x = x0 + A sin(w t), y = y0 + B sin(2 w t), z = z0 + C sin(w t/2)``."""
+    """Figure-8 space helix ``x = x0 + A sin(w t), y = y0 + B sin(2 w t),
+    z = z0 + C sin(w t/2)``."""
 
-    centre_m: tuple[float, float, float] = (0.0, 0.0, -1.0)  # (x0, y0, z0) [m], |x|,|y| <= 2, z in [-3, 0)
+    centre_m: tuple[float, float, float] = (
+        0.0,
+        0.0,
+        -1.0,
+    )  # (x0, y0, z0) [m], |x|,|y| <= 2, z in [-3, 0)
     amplitude_x_m: float = 0.2  # A [m], [0, 1]
     amplitude_y_m: float = 0.1  # B [m], [0, 1]
     amplitude_z_m: float = 0.05  # C [m], [0, 1]
@@ -264,7 +268,9 @@ class Figure8HelixParams:
         _set(
             self,
             "angular_frequency_rad_s",
-            _real(o, "angular_frequency_rad_s", self.angular_frequency_rad_s, 0.0, 200.0, lo_open=True),
+            _real(
+                o, "angular_frequency_rad_s", self.angular_frequency_rad_s, 0.0, 200.0, lo_open=True
+            ),
         )
 
 
@@ -305,7 +311,11 @@ class Figure8Helix(CartesianSampler):
 class CircleParams:
     """Horizontal circle at the centre's height, constant speed 2 pi R / T."""
 
-    centre_m: tuple[float, float, float] = (0.0, 0.0, -1.0)  # (xc, yc, z0) [m], |x|,|y| <= 2, z in [-3, 0)
+    centre_m: tuple[float, float, float] = (
+        0.0,
+        0.0,
+        -1.0,
+    )  # (xc, yc, z0) [m], |x|,|y| <= 2, z in [-3, 0)
     radius_m: float = 0.15  # R [m], (0, 1]
     period_s: float = 1.0  # T, one revolution [s], [0.05, 1000]
     phase_rad: float = 0.0  # phi at t = 0, from +x [rad], [-2 pi, 2 pi]
@@ -352,13 +362,19 @@ class AdeptCycleParams:
     + sqrt(d)) = 0.182 for h = 25 mm, d = 305 mm.
     """
 
-    centre_m: tuple[float, float, float] = (0.0, 0.0, -1.0)  # stroke midpoint at pick/place height [m]
+    centre_m: tuple[float, float, float] = (
+        0.0,
+        0.0,
+        -1.0,
+    )  # stroke midpoint at pick/place height [m]
     stroke_m: float = 0.305  # d, horizontal leg [m], (0, 2]
     lift_m: float = 0.025  # h, vertical legs [m], (0, 0.5]
     direction_deg: float = 0.0  # azimuth of A -> B in the xy-plane, from +x [deg], [-360, 360]
     cycle_time_s: float = 0.8  # one full cycle A -> B -> A [s], [0.05, 100]
     dwell_s: float = 0.0  # rest at B and at A after each half [s], [0, cycle_time_s / 2)
-    vertical_time_fraction: float = 0.18  # share of a half's motion time per vertical leg [-], (0, 0.5)
+    vertical_time_fraction: float = (
+        0.18  # share of a half's motion time per vertical leg [-], (0, 0.5)
+    )
     profile: str = "septic"  # rest-to-rest profile of each leg: quintic | septic
 
     def __post_init__(self) -> None:
@@ -499,7 +515,17 @@ class PointToPoint(CartesianSampler):
         s, ds, dds = self._s((t - self._t0) / T)
         v, a = ds / T, dds / (T * T)
         (x0, y0, z0), (dx, dy, dz) = self._p0, self._dp
-        return (x0 + s * dx, y0 + s * dy, z0 + s * dz, v * dx, v * dy, v * dz, a * dx, a * dy, a * dz)
+        return (
+            x0 + s * dx,
+            y0 + s * dy,
+            z0 + s * dz,
+            v * dx,
+            v * dy,
+            v * dz,
+            a * dx,
+            a * dy,
+            a * dz,
+        )
 
 
 # --- hold -----------------------------------------------------------------------------------

@@ -24,13 +24,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.kinematics import DeltaKinematics
-
 from delta_trajectory.cartesian import (
     AdeptCycle,
     AdeptCycleParams,
@@ -126,9 +126,7 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
     if kind is None:
         raise TrajectoryConfigError(f"{where}: missing key 'kind' (accepted: {', '.join(KINDS)})")
     if kind not in KINDS:
-        raise TrajectoryConfigError(
-            f"{where}.kind = {kind!r} is not one of {', '.join(KINDS)}"
-        )
+        raise TrajectoryConfigError(f"{where}.kind = {kind!r} is not one of {', '.join(KINDS)}")
     params_cls, _ = KINDS[kind]
     fields = tuple(f.name for f in dataclasses.fields(params_cls))
     accepted = _COMMON_KEYS + _OPTIONAL_KEYS + fields
@@ -141,8 +139,10 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
         if key not in d:
             raise TrajectoryConfigError(f"{where}: missing key {key!r} for kind {kind}")
     entry = d["entry_time_s"]
-    if isinstance(entry, bool) or not isinstance(entry, (int, float)) or not (
-        math.isfinite(entry) and 0.0 <= entry <= MAX_ENTRY_TIME_S
+    if (
+        isinstance(entry, bool)
+        or not isinstance(entry, (int, float))
+        or not (math.isfinite(entry) and 0.0 <= entry <= MAX_ENTRY_TIME_S)
     ):
         raise TrajectoryConfigError(
             f"{where}.entry_time_s = {entry!r} is outside [0, {MAX_ENTRY_TIME_S:g}] s"
@@ -156,14 +156,17 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
         # "Figure8HelixParams.amplitude_x_m = ..." -> "trajectories.figure8.amplitude_x_m = ..."
         msg = str(exc).replace(params_cls.__name__ + ".", where + ".", 1)
         raise TrajectoryConfigError(msg) from None
-    return TrajectorySpec(name=name, kind=kind, params=params, entry_time_s=float(entry), description=description)
+    return TrajectorySpec(
+        name=name, kind=kind, params=params, entry_time_s=float(entry), description=description
+    )
 
 
 def find_trajectories_yaml() -> Path:
     """Locate config/trajectories.yaml: $DELTA_TRAJECTORIES_YAML, the source tree, the ament
     share of delta_trajectory, then ./config (delta_sim.config_files.find_config_file)."""
-    return find_config_file("delta_trajectory", "trajectories.yaml", "DELTA_TRAJECTORIES_YAML",
-                            __file__)
+    return find_config_file(
+        "delta_trajectory", "trajectories.yaml", "DELTA_TRAJECTORIES_YAML", __file__
+    )
 
 
 DEFAULT_TRAJECTORIES_YAML: Path = find_trajectories_yaml()
@@ -212,7 +215,5 @@ def load_trajectory(name: str, path: str | os.PathLike[str] | None = None) -> Tr
     """
     specs = load_trajectories(path)
     if name not in specs:
-        raise TrajectoryConfigError(
-            f"unknown trajectory {name!r} (defined: {', '.join(specs)})"
-        )
+        raise TrajectoryConfigError(f"unknown trajectory {name!r} (defined: {', '.join(specs)})")
     return specs[name]

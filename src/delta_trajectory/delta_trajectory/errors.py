@@ -12,7 +12,7 @@ Both derive from :class:`ValueError`: they mean "this input value is not accepta
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 __all__ = ["TrajectoryError", "TrajectoryConfigError", "InfeasibleTrajectoryError", "REASONS"]
 
@@ -68,7 +68,10 @@ class InfeasibleTrajectoryError(TrajectoryError, ValueError):
         self.joint_rad = None if joint_rad is None else tuple(float(v) for v in joint_rad)
         self.detail = detail
         point = ", ".join(f"{v:+.4f}" for v in self.point_m)
-        msg = f"infeasible trajectory ({reason}) at t = {self.time_s:.4f} s, p = ({point}) m: {detail}"
+        msg = (
+            f"infeasible trajectory ({reason}) at t = {self.time_s:.4f} s, "
+            f"p = ({point}) m: {detail}"
+        )
         if self.joint_rad is not None:
             msg += " [q = (" + ", ".join(f"{v:+.4f}" for v in self.joint_rad) + ") rad]"
         super().__init__(msg)

@@ -49,7 +49,6 @@ from delta_sim.dynamics import TruthDynamics, friction_torque
 from delta_sim.errors import SingularityError, UnreachableError
 from delta_sim.kinematics import CHAIN_AZIMUTHS_RAD, DeltaKinematics
 from delta_sim.params import RobotParams
-
 from delta_trajectory.errors import InfeasibleTrajectoryError, TrajectoryConfigError
 
 __all__ = [
@@ -103,7 +102,9 @@ class FeasibilityReport:
     torque_limit_nm: float  # allowed |tau_i| (fraction applied) [N m]
     speed_limit_rad_s: float | None  # allowed |qd_i| or None (not checked) [rad/s]
     accel_limit_rad_s2: float | None  # allowed |qdd_i| or None (not checked) [rad/s^2]
-    violations: tuple[str, ...] = field(default=())  # messages of failing samples (first per reason)
+    violations: tuple[str, ...] = field(
+        default=()
+    )  # messages of failing samples (first per reason)
 
     @property
     def feasible(self) -> bool:
@@ -142,8 +143,10 @@ class FeasibilityReport:
 def _positive(name: str, value: Any, allow_none: bool = False) -> float | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-        math.isfinite(value) and value > 0
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0)
     ):
         raise TrajectoryConfigError(f"{name} must be a real number in (0, inf), got {value!r}")
     return float(value)
@@ -177,7 +180,7 @@ class _Geometry:
 def _geometry(params: RobotParams, theta: NDArray[np.float64]) -> _Geometry:
     """FK (circumcentre form of DeltaKinematics.forward) and the velocity terms, row by row."""
     R, r = params.base_radius_m, params.platform_radius_m
-    L, l = params.upper_arm_length_m, params.forearm_length_m
+    L, forearm = params.upper_arm_length_m, params.forearm_length_m
     finite = np.all(np.isfinite(theta), axis=1)
     th = np.where(finite[:, None], theta, 0.0)
     c, s = np.cos(th), np.sin(th)
@@ -192,7 +195,7 @@ def _geometry(params: RobotParams, theta: NDArray[np.float64]) -> _Geometry:
     aa = np.einsum("ij,ij->i", a, a)[:, None]
     bb = np.einsum("ij,ij->i", b, b)[:, None]
     offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2s[:, None])
-    h2 = l * l - np.einsum("ij,ij->i", offset, offset)
+    h2 = forearm * forearm - np.einsum("ij,ij->i", offset, offset)
     ok = finite & spread & (h2 >= 0.0)
     nvec = axb / np.sqrt(n2s)[:, None]
     nvec = np.where(nvec[:, 2:3] > 0.0, -nvec, nvec)
@@ -210,7 +213,9 @@ def _as_rows(name: str, x: ArrayLike) -> NDArray[np.float64]:
     return v
 
 
-def _measures(geo: _Geometry, params: RobotParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _measures(
+    geo: _Geometry, params: RobotParams
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """cond(A) (inf where not finite) and min_i |s_i . b_i| / (l L), NaN where not ``ok``.
 
     cond(A) is the ratio of the extreme singular values, as ``numpy.linalg.cond``.
@@ -255,8 +260,11 @@ _COND_INVERTIBLE = 1e12
 
 
 def _inverse_dynamics_rows(
-    params: RobotParams, geo: _Geometry, qd: NDArray[np.float64], qdd: NDArray[np.float64],
-    cond: NDArray[np.float64]
+    params: RobotParams,
+    geo: _Geometry,
+    qd: NDArray[np.float64],
+    qdd: NDArray[np.float64],
+    cond: NDArray[np.float64],
 ) -> NDArray[np.float64]:
     """Truth-model tau (n, 3) in the closed form of the module docstring; NaN rows where A is
     numerically singular (``cond`` > 1e12) or the configuration cannot be assembled."""
@@ -273,8 +281,9 @@ def _inverse_dynamics_rows(
     g = params.gravity_m_s2
     i_diag = params.actuator_inertia_kgm2 + params.elbow_mass_kg * L * L + m_f * L * L / 3.0
     m_pf = params.moving_mass_kg + m_f
-    g_arm = (params.upper_arm_mass_kg * params.upper_arm_com_m + params.elbow_mass_kg * L
-             + 0.5 * m_f * L) * g
+    g_arm = (
+        params.upper_arm_mass_kg * params.upper_arm_com_m + params.elbow_mass_kg * L + 0.5 * m_f * L
+    ) * g
     g_plat = (params.moving_mass_kg + 1.5 * m_f) * g
 
     s_inv = np.linalg.inv(S)
@@ -291,8 +300,8 @@ def _inverse_dynamics_rows(
     out = (
         i_diag * wd
         + m_pf * np.einsum("nij,nj->ni", jt, a_p)
-        + (m_f / 6.0) * (np.einsum("nij,nj->ni", Bv, a_p)
-                         + np.einsum("nij,nj->ni", jt, a_e.sum(axis=1)))
+        + (m_f / 6.0)
+        * (np.einsum("nij,nj->ni", Bv, a_p) + np.einsum("nij,nj->ni", jt, a_e.sum(axis=1)))
         - g_arm * c
         + g_plat * J[:, 2, :]
         + friction_torque(params, w)
@@ -326,7 +335,9 @@ def truth_inverse_dynamics_many(
     qd = _as_rows("thetad", thetad)
     qdd = _as_rows("thetadd", thetadd)
     if not th.shape == qd.shape == qdd.shape:
-        raise ValueError(f"theta, thetad, thetadd shapes differ: {th.shape}, {qd.shape}, {qdd.shape}")
+        raise ValueError(
+            f"theta, thetad, thetadd shapes differ: {th.shape}, {qd.shape}, {qdd.shape}"
+        )
     geo = _geometry(params, th)
     return _inverse_dynamics_rows(params, geo, qd, qdd, _measures(geo, params)[0])
 
@@ -414,7 +425,9 @@ def check_feasibility(
     dt = _positive("dt_s", dt_s)
     assert duration is not None and dt is not None
     params = dynamics.params
-    limit = _positive("torque_limit_nm", params.torque_limit_nm if torque_limit_nm is None else torque_limit_nm)
+    limit = _positive(
+        "torque_limit_nm", params.torque_limit_nm if torque_limit_nm is None else torque_limit_nm
+    )
     assert limit is not None
     if isinstance(torque_fraction, bool) or not (0.0 < torque_fraction <= 1.0):
         raise TrajectoryConfigError(f"torque_fraction must be in (0, 1], got {torque_fraction!r}")
@@ -461,8 +474,9 @@ def check_feasibility(
     def finish_block() -> None:
         """Raise now what the sample-by-sample definition would have raised by this block."""
         pending = in_order()
-        if crash is not None and (not raise_on_failure or not pending
-                                  or pending[0][:2] > crash[:2]):
+        if crash is not None and (
+            not raise_on_failure or not pending or pending[0][:2] > crash[:2]
+        ):
             raise crash[2]
         if raise_on_failure and pending:
             raise InfeasibleTrajectoryError(*pending[0][2])
@@ -530,13 +544,20 @@ def check_feasibility(
 
         # 2. joint range
         if check_joint_limits:
-            outside = ~((Q >= q_lo) & (Q <= q_hi))
+            outside = ~((q_lo <= Q) & (q_hi >= Q))
             j = first(sampled & np.any(outside, axis=1))
             if j is not None:
                 i = int(np.argmax(outside[j]))
-                record(k0 + j, _JOINT, "joint-limit", t_of(j), P[j],
-                       f"joint {i + 1} at {math.degrees(Q[j, i]):.2f} deg is outside "
-                       f"[{math.degrees(q_lo):.1f}, {math.degrees(q_hi):.1f}] deg", Q[j])
+                record(
+                    k0 + j,
+                    _JOINT,
+                    "joint-limit",
+                    t_of(j),
+                    P[j],
+                    f"joint {i + 1} at {math.degrees(Q[j, i]):.2f} deg is outside "
+                    f"[{math.degrees(q_lo):.1f}, {math.degrees(q_hi):.1f}] deg",
+                    Q[j],
+                )
         # 3. regularity
         j = first(sampled & ~geo.ok)
         if j is not None:
@@ -552,12 +573,26 @@ def check_feasibility(
             max_cond = max(max_cond, float(np.max(cond[evaluated])))
         j = first(evaluated & (cond > cond_max))
         if j is not None:
-            record(k0 + j, _COND, "near-singular", t_of(j), P[j],
-                   f"cond(A) = {cond[j]:.4g} > {cond_max:g}", Q[j])
+            record(
+                k0 + j,
+                _COND,
+                "near-singular",
+                t_of(j),
+                P[j],
+                f"cond(A) = {cond[j]:.4g} > {cond_max:g}",
+                Q[j],
+            )
         j = first(evaluated & (trans < trans_min))
         if j is not None:
-            record(k0 + j, _TRANS, "near-singular", t_of(j), P[j],
-                   f"transmission min |s.b|/(l L) = {trans[j]:.4g} < {trans_min:g}", Q[j])
+            record(
+                k0 + j,
+                _TRANS,
+                "near-singular",
+                t_of(j),
+                P[j],
+                f"transmission min |s.b|/(l L) = {trans[j]:.4g} < {trans_min:g}",
+                Q[j],
+            )
         # 4. joint rate and acceleration
         aqd, aqdd = np.abs(QD), np.abs(QDD)
         if np.any(evaluated):
@@ -567,16 +602,29 @@ def check_feasibility(
             j = first(evaluated & (np.max(aqd, axis=1) > speed_limit))
             if j is not None:
                 i = _first_max(aqd[j])
-                record(k0 + j, _SPEED, "over-speed", t_of(j), P[j],
-                       f"joint {i + 1} rate {QD[j, i]:+.4g} rad/s exceeds {speed_limit:g} rad/s",
-                       Q[j])
+                record(
+                    k0 + j,
+                    _SPEED,
+                    "over-speed",
+                    t_of(j),
+                    P[j],
+                    f"joint {i + 1} rate {QD[j, i]:+.4g} rad/s exceeds {speed_limit:g} rad/s",
+                    Q[j],
+                )
         if accel_limit is not None:
             j = first(evaluated & (np.max(aqdd, axis=1) > accel_limit))
             if j is not None:
                 i = _first_max(aqdd[j])
-                record(k0 + j, _ACCEL, "over-acceleration", t_of(j), P[j],
-                       f"joint {i + 1} acceleration {QDD[j, i]:+.4g} rad/s^2 exceeds "
-                       f"{accel_limit:g} rad/s^2", Q[j])
+                record(
+                    k0 + j,
+                    _ACCEL,
+                    "over-acceleration",
+                    t_of(j),
+                    P[j],
+                    f"joint {i + 1} acceleration {QDD[j, i]:+.4g} rad/s^2 exceeds "
+                    f"{accel_limit:g} rad/s^2",
+                    Q[j],
+                )
         # 5. torque of the truth model
         tau = np.full((len(Q), 3), np.nan)
         if batched_dynamics and np.any(evaluated):
@@ -584,7 +632,9 @@ def check_feasibility(
                 tau = _inverse_dynamics_rows(params, geo, QD, QDD, cond)
             else:
                 dyn_geo = _geometry(params, Q)
-                tau = _inverse_dynamics_rows(params, dyn_geo, QD, QDD, _measures(dyn_geo, params)[0])
+                tau = _inverse_dynamics_rows(
+                    params, dyn_geo, QD, QDD, _measures(dyn_geo, params)[0]
+                )
         for j in np.flatnonzero(evaluated & ~np.all(np.isfinite(tau), axis=1)):
             try:  # another model, or a row the closed form leaves to the scalar definition
                 tau[j] = dynamics.inverse_dynamics(Q[j], QD[j], QDD[j])
@@ -606,9 +656,16 @@ def check_feasibility(
             j = first(over)
             if j is not None:
                 i = _first_max(np.abs(tau[j]))
-                record(k0 + j, _TORQUE, "over-torque", t_of(j), P[j],
-                       f"joint {i + 1} needs {tau[j, i]:+.2f} N m (truth inverse dynamics), "
-                       f"limit {limit:g} N m", Q[j])
+                record(
+                    k0 + j,
+                    _TORQUE,
+                    "over-torque",
+                    t_of(j),
+                    P[j],
+                    f"joint {i + 1} needs {tau[j, i]:+.2f} N m (truth inverse dynamics), "
+                    f"limit {limit:g} N m",
+                    Q[j],
+                )
         finish_block()
 
     violations: dict[str, str] = {}

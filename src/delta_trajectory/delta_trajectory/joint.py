@@ -25,7 +25,8 @@ sigma''' vanish at tau = 0 and at tau = 1, sigma(1) = 1)::
     t <= 0:          p_ref = p_s,                                pd_ref = 0, pdd_ref = 0
     0 < t < T_e:     p_ref = p_s + sigma(tau) (p(t) - p_s)
                      pd_ref  = sigma (pd(t)) + (sigma' / T_e) (p(t) - p_s)
-                     pdd_ref = sigma pdd(t) + 2 (sigma' / T_e) pd(t) + (sigma'' / T_e^2) (p(t) - p_s)
+                     pdd_ref = sigma pdd(t) + 2 (sigma' / T_e) pd(t)
+                               + (sigma'' / T_e^2) (p(t) - p_s)
     t >= T_e:        p_ref = p(t)   (the trajectory itself, on its own clock)
 
 so p_ref, pd_ref and pdd_ref are continuous at t = 0 and at t = T_e. For t <= 0 the joint
@@ -38,13 +39,13 @@ p_s (PointToPoint, Hold, AdeptCycle from its pick point).
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from delta_sim.errors import SingularityError, UnreachableError
 from delta_sim.kinematics import CHAIN_AZIMUTHS_RAD, DeltaKinematics
-
 from delta_trajectory.cartesian import CartesianSampler, Flat9, profile_function
 from delta_trajectory.errors import InfeasibleTrajectoryError, TrajectoryConfigError
 
@@ -102,7 +103,8 @@ class EntryBlend(CartesianSampler):
         self.start_point_m = _vec3("start_point_m", start_point_m)
         if isinstance(entry_time_s, bool) or not isinstance(entry_time_s, (int, float)):
             raise TrajectoryConfigError(
-                f"entry_time_s must be a real number in [0, {MAX_ENTRY_TIME_S:g}], got {entry_time_s!r}"
+                f"entry_time_s must be a real number in [0, {MAX_ENTRY_TIME_S:g}], "
+                f"got {entry_time_s!r}"
             )
         if not (0.0 <= entry_time_s <= MAX_ENTRY_TIME_S):
             raise TrajectoryConfigError(
@@ -238,7 +240,9 @@ class JointReference:
         kin = self.kinematics
         pd = (0.3, -0.2, 0.1)
         pdd = (1.0, 2.0, -3.0)
-        q, qd, qdd = (np.array(v) for v in np.reshape(self._joint_flat(0.0, (*p_s, *pd, *pdd)), (3, 3)))
+        q, qd, qdd = (
+            np.array(v) for v in np.reshape(self._joint_flat(0.0, (*p_s, *pd, *pdd)), (3, 3))
+        )
         q_ref = kin.inverse(np.array(p_s))
         J = kin.jacobian(q_ref)
         ok = (

@@ -9,14 +9,14 @@ refused with the time, the point and the reason.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
+from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.kinematics import DeltaKinematics
-from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.params import RobotParams, load_robot_params
-
 from delta_trajectory.config import TrajectorySpec, load_trajectory
 from delta_trajectory.feasibility import FeasibilityReport, check_feasibility
 from delta_trajectory.joint import JointReference
@@ -25,12 +25,18 @@ TRAJECTORY_PARAMETERS = (
     ParamSpec("robot_config", "", "robot parameter file; empty: config/robot.yaml"),
     ParamSpec("trajectories_config", "", "trajectory file; empty: config/trajectories.yaml"),
     ParamSpec("trajectory", "figure8", "name of the trajectory in the trajectories file"),
-    ParamSpec("entry_time_s", -1.0, "blend time from the start pose (-1: the file's value) [s]",
-              -1.0, 60.0),
+    ParamSpec(
+        "entry_time_s",
+        -1.0,
+        "blend time from the start pose (-1: the file's value) [s]",
+        -1.0,
+        60.0,
+    ),
     ParamSpec("control_period_s", 0.001, "reference sample time h [s]", 1e-5, 0.1),
     ParamSpec("check_duration_s", 10.0, "feasibility check horizon [s]", 0.0, 3600.0),
-    ParamSpec("payload_kg", -1.0, "payload for the torque check (-1: robot.yaml's) [kg]",
-              -1.0, 1000.0),
+    ParamSpec(
+        "payload_kg", -1.0, "payload for the torque check (-1: robot.yaml's) [kg]", -1.0, 1000.0
+    ),
 )
 
 
@@ -67,7 +73,12 @@ def build_reference(values: Mapping[str, Any], check: bool = True) -> ReferenceS
     reference = spec.joint_reference(kinematics, entry_time_s=entry)
     report = None
     if check and v["check_duration_s"] > 0:
-        report = check_feasibility(reference, kinematics, TruthDynamics(robot),
-                                   duration_s=v["check_duration_s"], dt_s=v["control_period_s"],
-                                   torque_limit_nm=robot.torque_limit_nm)
+        report = check_feasibility(
+            reference,
+            kinematics,
+            TruthDynamics(robot),
+            duration_s=v["check_duration_s"],
+            dt_s=v["control_period_s"],
+            torque_limit_nm=robot.torque_limit_nm,
+        )
     return ReferenceSetup(spec, reference, kinematics, robot, report)

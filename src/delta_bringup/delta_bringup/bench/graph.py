@@ -17,7 +17,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 
@@ -34,8 +33,9 @@ VARIANTS = {
 
 def run_variant(scenario, executor: str, workdir: Path) -> tuple[float, str]:
     env = dict(os.environ, **VARIANTS[executor])
-    result = run_graph(scenario, "ladrc", workdir / executor, record=False, env=env,
-                       say=lambda _: None)
+    result = run_graph(
+        scenario, "ladrc", workdir / executor, record=False, env=env, say=lambda _: None
+    )
     if result.returncode != 0:
         raise SystemExit(f"bench_graph: the {executor} run failed: {result.failure}")
     log = (workdir / executor / "logs" / "plant.log").read_text()
@@ -46,14 +46,17 @@ def run_variant(scenario, executor: str, workdir: Path) -> tuple[float, str]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run")
-    parser.add_argument("--executors", default="lean,lean-unpinned,single",
-                        help=f"comma-separated variants of {sorted(VARIANTS)}")
+    parser.add_argument(
+        "--executors",
+        default="lean,lean-unpinned,single",
+        help=f"comma-separated variants of {sorted(VARIANTS)}",
+    )
     args = parser.parse_args()
-    scenario = load_scenario("figure8",
-                             duration_s=args.duration)
+    scenario = load_scenario("figure8", duration_s=args.duration)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for executor in args.executors.split(","):

@@ -53,15 +53,19 @@ def per_call_us(fn, min_time_s: float = 0.3) -> float:
 
 def first_call_seconds(cache_dir: str) -> tuple[float, float]:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    out = subprocess.run([sys.executable, "-c", _FIRST_CALL], env=env, check=True,
-                         capture_output=True, text=True).stdout.split()
+    out = subprocess.run(
+        [sys.executable, "-c", _FIRST_CALL], env=env, check=True, capture_output=True, text=True
+    ).stdout.split()
     return float(out[0]), float(out[1])
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--no-compile-check", action="store_true",
-                        help="skip measuring numba's first-call time in fresh interpreters")
+    parser.add_argument(
+        "--no-compile-check",
+        action="store_true",
+        help="skip measuring numba's first-call time in fresh interpreters",
+    )
     args = parser.parse_args()
 
     from delta_sim import _fast
@@ -106,24 +110,34 @@ def main() -> int:
     ref_plant = Plant(params, use_fast=False)
     ref_step_us = per_call_us(lambda: ref_plant.step(0.0, x, tau), min_time_s=0.5)
 
-    print(f"numba available: {_fast.HAVE_NUMBA}; first call in this process "
-          f"(compile or cache load): {warm * 1e3:.1f} ms")
+    print(
+        f"numba available: {_fast.HAVE_NUMBA}; first call in this process "
+        f"(compile or cache load): {warm * 1e3:.1f} ms"
+    )
     print(f"truth forward dynamics, numpy reference : {ref_us:9.2f} us / evaluation")
     print(f"lumped forward dynamics, numpy          : {lumped_us:9.2f} us / evaluation")
     print(f"truth forward dynamics, compiled kernel : {fast_call_us:9.2f} us / call from Python")
-    print(f"  inside the RK4 kernel                 : {kernel_step_us / 20:9.2f} us / evaluation "
-          f"(kernel step {kernel_step_us:.2f} us / 20)")
+    print(
+        f"  inside the RK4 kernel                 : {kernel_step_us / 20:9.2f} us / evaluation "
+        f"(kernel step {kernel_step_us:.2f} us / 20)"
+    )
     print(f"plant step 1 ms, 5 substeps, reference  : {ref_step_us:9.1f} us")
-    print(f"plant step 1 ms, 5 substeps, fast       : {step_us:9.2f} us "
-          f"(with a triangle disturbance: {step_dist_us:.2f} us)")
-    print(f"plant real-time factor (1 ms / step)    : {1e3 / step_us:9.1f} x "
-          f"(speed-up over the numpy reference: {ref_step_us / step_us:.0f} x)")
+    print(
+        f"plant step 1 ms, 5 substeps, fast       : {step_us:9.2f} us "
+        f"(with a triangle disturbance: {step_dist_us:.2f} us)"
+    )
+    print(
+        f"plant real-time factor (1 ms / step)    : {1e3 / step_us:9.1f} x "
+        f"(speed-up over the numpy reference: {ref_step_us / step_us:.0f} x)"
+    )
     if not args.no_compile_check and _fast.HAVE_NUMBA:
         with tempfile.TemporaryDirectory() as cache:
             imp_cold, cold = first_call_seconds(cache)
             imp_warm, hot = first_call_seconds(cache)
-        print(f"numba first call, fresh interpreter     : cold cache {cold:.2f} s, "
-              f"warm cache {hot:.3f} s (import {imp_cold:.2f} s / {imp_warm:.2f} s)")
+        print(
+            f"numba first call, fresh interpreter     : cold cache {cold:.2f} s, "
+            f"warm cache {hot:.3f} s (import {imp_cold:.2f} s / {imp_warm:.2f} s)"
+        )
     print(f"plant_step_us={step_us:.2f}")
     return 0
 

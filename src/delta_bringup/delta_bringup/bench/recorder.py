@@ -9,10 +9,10 @@ messages or the publisher cannot reach the rate (then the result is a lower boun
 publisher, not the recorder, was the limit).
 
 Several publisher processes can share the topics (``--publishers N``); on a 2-core machine they
-compete with the recorder for the CPU. The publisher is reliable keep_all by default: a sample dropped by the transport (a full
-receive buffer on a loaded machine) is then retransmitted, so what is measured is the
-recorder's own loss (its subscription queues overflowing); ``--publisher-qos keep_last`` uses
-the project's CONTROL_QOS instead (reliable, keep_last 100).
+compete with the recorder for the CPU. The publisher is reliable keep_all by default: a sample
+dropped by the transport (a full receive buffer on a loaded machine) is then retransmitted, so
+what is measured is the recorder's own loss (its subscription queues overflowing);
+``--publisher-qos keep_last`` uses the project's CONTROL_QOS instead (reliable, keep_last 100).
 
 Run inside the environment:  . scripts/env.sh && scripts/bench_recorder [--seconds 4]
 Prints messages/s, MB/s and the recorder's CPU use per rate beside the rate of a 1 kHz lockstep
@@ -50,33 +50,50 @@ def publisher_main(argv: list[str]) -> int:
     parser.add_argument("--rate", type=float, required=True)
     parser.add_argument("--seconds", type=float, required=True)
     parser.add_argument("--topics", type=int, default=TOPICS)
-    parser.add_argument("--first", type=int, default=0, help="publish topics first, "
-                        "first + step, ... (several publisher processes share the topics)")
+    parser.add_argument(
+        "--first",
+        type=int,
+        default=0,
+        help="publish topics first, "
+        "first + step, ... (several publisher processes share the topics)",
+    )
     parser.add_argument("--step", type=int, default=1)
     parser.add_argument("--qos", choices=("keep_all", "keep_last"), default="keep_all")
     options = parser.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
-    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL if options.qos == "keep_all"
-                     else HistoryPolicy.KEEP_LAST, depth=100,
-                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if options.qos == "keep_all" else HistoryPolicy.KEEP_LAST,
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
     names = [f"/bench/t{i}" for i in range(options.first, options.topics, options.step)]
     publishers = [node.create_publisher(JointState, name, qos) for name in names]
     deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline:      # the recorder subscribes once it sees us
-        if all(any(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-                   for i in node.get_subscriptions_info_by_topic(n)) for n in names):
+    while time.monotonic() < deadline:  # the recorder subscribes once it sees us
+        if all(
+            any(
+                i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                for i in node.get_subscriptions_info_by_topic(n)
+            )
+            for n in names
+        ):
             break
         time.sleep(0.05)
     else:
         print(json.dumps({"error": "no recorder subscription"}), flush=True)
         return 3
     time.sleep(0.5)
-    msg = JointState(name=["joint1", "joint2", "joint3"], position=[0.1, 0.2, 0.3],
-                     velocity=[1.0, 2.0, 3.0], effort=[4.0, 5.0, 6.0])
+    msg = JointState(
+        name=["joint1", "joint2", "joint3"],
+        position=[0.1, 0.2, 0.3],
+        velocity=[1.0, 2.0, 3.0],
+        effort=[4.0, 5.0, 6.0],
+    )
     data = serialize_message(msg)
     sent = [0] * len(names)
-    per_tick = options.rate / 1000.0            # messages per 1 ms tick, over all topics
+    per_tick = options.rate / 1000.0  # messages per 1 ms tick, over all topics
     owed = 0.0
     start = time.monotonic()
     tick = 0
@@ -94,7 +111,7 @@ def publisher_main(argv: list[str]) -> int:
             try:
                 publishers[index].publish(data)
                 sent[index] += 1
-            except Exception:       # noqa: BLE001 - a full keep_all history times out
+            except Exception:
                 failures += 1
             index = (index + 1) % len(names)
             owed -= 1.0
@@ -104,8 +121,17 @@ def publisher_main(argv: list[str]) -> int:
     elapsed = time.monotonic() - start
     for publisher in publishers:
         publisher.wait_for_all_acked(Duration(seconds=10))
-    print(json.dumps({"sent": dict(zip(names, sent)), "elapsed_s": elapsed,
-                      "bytes": len(data), "failures": failures}), flush=True)
+    print(
+        json.dumps(
+            {
+                "sent": dict(zip(names, sent)),
+                "elapsed_s": elapsed,
+                "bytes": len(data),
+                "failures": failures,
+            }
+        ),
+        flush=True,
+    )
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
@@ -119,7 +145,8 @@ def allocate_domain_id():
     lock_dir.mkdir(exist_ok=True)
     start = 60 + os.getpid() % 40
     for domain in [*range(start, 100), *range(20, start)]:
-        handle = open(lock_dir / f"{domain}.lock", "w")
+        # The flock lives as long as the handle: it is returned open to hold the domain.
+        handle = open(lock_dir / f"{domain}.lock", "w")  # noqa: SIM115 - returned to the caller
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -148,29 +175,66 @@ def kill_group(popen: subprocess.Popen) -> None:
             pass
 
 
-def run_level(rate: float, seconds: float, qos: str, workdir: Path, env: dict,
-              queue_depth: int, n_publishers: int) -> dict:
+def run_level(
+    rate: float,
+    seconds: float,
+    qos: str,
+    workdir: Path,
+    env: dict,
+    queue_depth: int,
+    n_publishers: int,
+) -> dict:
     from delta_bag import read_metadata
     from delta_bringup.processes import find_executable
 
     bag = workdir / f"bench_{int(rate)}"
     topics = "[" + ", ".join(f"'/bench/t{i}'" for i in range(TOPICS)) + "]"
     log = (workdir / f"recorder_{int(rate)}.log").open("wb")
-    recorder = subprocess.Popen([str(find_executable("delta_bag", "record")), "--ros-args",
-                                 "-p", f"output:={bag}", "-p", f"topics:={topics}",
-                                 "-p", f"queue_depth:={queue_depth}"],
-                                env=env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+    recorder = subprocess.Popen(
+        [
+            str(find_executable("delta_bag", "record")),
+            "--ros-args",
+            "-p",
+            f"output:={bag}",
+            "-p",
+            f"topics:={topics}",
+            "-p",
+            f"queue_depth:={queue_depth}",
+        ],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     log.close()
     publishers: list[subprocess.Popen] = []
     try:
         for first in range(n_publishers):
-            publishers.append(subprocess.Popen(
-                [sys.executable, "-m", "delta_bringup.bench.recorder", "--publisher", "--rate", str(rate / n_publishers),
-                 "--seconds", str(seconds), "--qos", qos, "--first", str(first),
-                 "--step", str(n_publishers)],
-                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                start_new_session=True, text=True))
+            publishers.append(
+                subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "delta_bringup.bench.recorder",
+                        "--publisher",
+                        "--rate",
+                        str(rate / n_publishers),
+                        "--seconds",
+                        str(seconds),
+                        "--qos",
+                        qos,
+                        "--first",
+                        str(first),
+                        "--step",
+                        str(n_publishers),
+                    ],
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                    text=True,
+                )
+            )
         cpu0, wall0 = cpu_seconds(recorder.pid), time.monotonic()
         outputs = [p.communicate(timeout=seconds + 120)[0] for p in publishers]
         cpu1, wall1 = cpu_seconds(recorder.pid), time.monotonic()
@@ -183,9 +247,11 @@ def run_level(rate: float, seconds: float, qos: str, workdir: Path, env: dict,
         for publisher in publishers:
             kill_group(publisher)
         kill_group(recorder)
-    summary = {"sent": {k: v for s in summaries for k, v in s["sent"].items()},
-               "elapsed_s": max(s["elapsed_s"] for s in summaries),
-               "failures": sum(s["failures"] for s in summaries)}
+    summary = {
+        "sent": {k: v for s in summaries for k, v in s["sent"].items()},
+        "elapsed_s": max(s["elapsed_s"] for s in summaries),
+        "failures": sum(s["failures"] for s in summaries),
+    }
     meta = read_metadata(bag)
     got = {t.topic_metadata.name: t.message_count for t in meta.topics_with_message_count}
     sent = summary["sent"]
@@ -195,10 +261,17 @@ def run_level(rate: float, seconds: float, qos: str, workdir: Path, env: dict,
     elapsed = summary["elapsed_s"]
     shutil.rmtree(bag, ignore_errors=True)
     cpu = cpu1 - cpu0
-    return {"offered": rate, "achieved": total_sent / elapsed, "sent": total_sent,
-            "recorded": meta.message_count, "lost": lost, "mb_s": size / elapsed / 1e6,
-            "cpu": cpu / (wall1 - wall0), "us_per_msg": cpu / max(meta.message_count, 1) * 1e6,
-            "failures": summary["failures"]}
+    return {
+        "offered": rate,
+        "achieved": total_sent / elapsed,
+        "sent": total_sent,
+        "recorded": meta.message_count,
+        "lost": lost,
+        "mb_s": size / elapsed / 1e6,
+        "cpu": cpu / (wall1 - wall0),
+        "us_per_msg": cpu / max(meta.message_count, 1) * 1e6,
+        "failures": summary["failures"],
+    }
 
 
 def main() -> int:
@@ -209,47 +282,73 @@ def main() -> int:
     parser.add_argument("--start-rate", type=float, default=float(LOCKSTEP_RATE))
     parser.add_argument("--max-rate", type=float, default=400_000.0)
     parser.add_argument("--publisher-qos", choices=("keep_all", "keep_last"), default="keep_all")
-    parser.add_argument("--queue-depth", type=int, default=10000,
-                        help="the recorder's queue_depth parameter (its default: 10000)")
-    parser.add_argument("--publishers", type=int, default=1,
-                        help="publisher processes sharing the topics (default 1)")
+    parser.add_argument(
+        "--queue-depth",
+        type=int,
+        default=10000,
+        help="the recorder's queue_depth parameter (its default: 10000)",
+    )
+    parser.add_argument(
+        "--publishers",
+        type=int,
+        default=1,
+        help="publisher processes sharing the topics (default 1)",
+    )
     options = parser.parse_args()
     env = dict(os.environ)
-    domain, _lock = allocate_domain_id()          # held until this process exits
+    domain, _lock = allocate_domain_id()  # held until this process exits
     env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     workdir = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
-    print(f"recorder benchmark: {TOPICS} topics of JointState (3 joints), "
-          f"{options.seconds:.0f} s per rate, publisher {options.publisher_qos}, recorder "
-          f"queue_depth {options.queue_depth}, "
-          f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {os.cpu_count()} cores "
-          f"(load {os.getloadavg()[0]:.1f})")
+    print(
+        f"recorder benchmark: {TOPICS} topics of JointState (3 joints), "
+        f"{options.seconds:.0f} s per rate, publisher {options.publisher_qos}, recorder "
+        f"queue_depth {options.queue_depth}, "
+        f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {os.cpu_count()} cores "
+        f"(load {os.getloadavg()[0]:.1f})"
+    )
     print(f"1 kHz lockstep run: {LOCKSTEP_RATE} msg/s (12 topics at 1 kHz + markers at 20 Hz)")
-    print(f"{'offered':>10} {'achieved':>10} {'sent':>8} {'recorded':>9} {'lost':>6} "
-          f"{'MB/s':>6} {'rec. CPU':>8} {'CPU/msg':>8}")
+    print(
+        f"{'offered':>10} {'achieved':>10} {'sent':>8} {'recorded':>9} {'lost':>6} "
+        f"{'MB/s':>6} {'rec. CPU':>8} {'CPU/msg':>8}"
+    )
     best = 0.0
     costs: list[float] = []
     rate = options.start_rate
     try:
         while rate <= options.max_rate:
-            r = run_level(rate, options.seconds, options.publisher_qos, workdir, env,
-                          options.queue_depth, options.publishers)
-            print(f"{r['offered']:10.0f} {r['achieved']:10.0f} {r['sent']:8d} "
-                  f"{r['recorded']:9d} {r['lost']:6d} {r['mb_s']:6.2f} {r['cpu'] * 100:7.0f}% "
-                  f"{r['us_per_msg']:6.1f}us", flush=True)
+            r = run_level(
+                rate,
+                options.seconds,
+                options.publisher_qos,
+                workdir,
+                env,
+                options.queue_depth,
+                options.publishers,
+            )
+            print(
+                f"{r['offered']:10.0f} {r['achieved']:10.0f} {r['sent']:8d} "
+                f"{r['recorded']:9d} {r['lost']:6d} {r['mb_s']:6.2f} {r['cpu'] * 100:7.0f}% "
+                f"{r['us_per_msg']:6.1f}us",
+                flush=True,
+            )
             costs.append(r["us_per_msg"])
             if r["lost"]:
                 print(f"  {r['lost']} messages lost at {r['achieved']:.0f} msg/s: stop")
                 break
             if r["failures"]:
-                print(f"  saturated: {r['failures']} publish calls timed out (the recorder's "
-                      f"side stopped acknowledging); nothing lost, stop")
+                print(
+                    f"  saturated: {r['failures']} publish calls timed out (the recorder's "
+                    f"side stopped acknowledging); nothing lost, stop"
+                )
                 break
             best = max(best, r["achieved"])
             if r["achieved"] < 0.9 * rate:
-                print(f"  the publisher reached only {r['achieved']:.0f} of {rate:.0f} msg/s: "
-                      "the recorder kept up with all it could send (a lower bound)")
+                print(
+                    f"  the publisher reached only {r['achieved']:.0f} of {rate:.0f} msg/s: "
+                    "the recorder kept up with all it could send (a lower bound)"
+                )
                 break
             rate *= 2.0
     finally:
@@ -257,9 +356,11 @@ def main() -> int:
     headroom = best / LOCKSTEP_RATE
     if costs:
         cost = min(costs)
-        print(f"recorder CPU per message (all its threads, DDS included): {cost:.1f} us, i.e. "
-              f"one dedicated core would record ~{1e6 / cost:.0f} msg/s "
-              f"({1e6 / cost / LOCKSTEP_RATE:.1f} x lockstep; an estimate, not measured)")
+        print(
+            f"recorder CPU per message (all its threads, DDS included): {cost:.1f} us, i.e. "
+            f"one dedicated core would record ~{1e6 / cost:.0f} msg/s "
+            f"({1e6 / cost / LOCKSTEP_RATE:.1f} x lockstep; an estimate, not measured)"
+        )
     print(f"sustained lossless rate {best:.0f} msg/s = {headroom:.2f} x the 1 kHz lockstep rate")
     print(f"recorder_headroom={headroom:.2f}")
     return 0

@@ -3,7 +3,7 @@ traced path) in frame ``base`` (z up, base plane z = 0), for Foxglove or RViz.""
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -18,8 +18,9 @@ def _points(rows: np.ndarray) -> list[Point]:
     return [Point(x=float(r[0]), y=float(r[1]), z=float(r[2])) for r in rows]
 
 
-def _marker(kind: int, ident: int, stamp: Time, rgba: tuple[float, float, float, float],
-            width: float) -> Marker:
+def _marker(
+    kind: int, ident: int, stamp: Time, rgba: tuple[float, float, float, float], width: float
+) -> Marker:
     marker = Marker(type=kind, id=ident, action=Marker.ADD, ns="delta")
     marker.header.frame_id = "base"
     marker.header.stamp = stamp
@@ -29,12 +30,17 @@ def _marker(kind: int, ident: int, stamp: Time, rgba: tuple[float, float, float,
     return marker
 
 
-def robot_marker_array(kinematics: DeltaKinematics, theta: np.ndarray, p: np.ndarray,
-                       path: Sequence[np.ndarray], stamp: Time) -> MarkerArray:
+def robot_marker_array(
+    kinematics: DeltaKinematics,
+    theta: np.ndarray,
+    p: np.ndarray,
+    path: Sequence[np.ndarray],
+    stamp: Time,
+) -> MarkerArray:
     """Markers for joint angles ``theta`` (rad, (3,)) and platform position ``p`` (m, (3,))."""
-    joints = kinematics.R * kinematics.u                      # (3, 3) motor axes
-    elbows = kinematics.elbows(theta)                         # (3, 3)
-    ball_joints = p + kinematics.r * kinematics.u             # (3, 3)
+    joints = kinematics.R * kinematics.u  # (3, 3) motor axes
+    elbows = kinematics.elbows(theta)  # (3, 3)
+    ball_joints = p + kinematics.r * kinematics.u  # (3, 3)
     arms = _marker(Marker.LINE_LIST, 0, stamp, (0.9, 0.5, 0.1, 1.0), 0.03)
     arms.points = _points(np.stack([joints, elbows], axis=1).reshape(-1, 3))
     forearms = _marker(Marker.LINE_LIST, 1, stamp, (0.2, 0.6, 0.9, 1.0), 0.015)
