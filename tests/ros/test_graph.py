@@ -138,6 +138,33 @@ def test_nodes_stop_cleanly_on_sigterm(nodes, ros_env, tmp_path):
     assert codes == {name: 0 for name in started}, f"exit codes after SIGTERM: {codes}"
 
 
+def test_repeated_sigint_while_stopping_is_still_a_clean_stop(nodes, ros_env, tmp_path):
+    """A terminal Ctrl-C under ros2 launch: SIGINT from the terminal to the process group, then
+    again from launch to each process 10-50 ms later. Every node keeps exiting 0 however the
+    second (and further) SIGINTs fall during its stop; before the fix, one landing during
+    Python's finalization killed the node (exit -2)."""
+    scenario = load_scenario(FIGURE8, duration_s=600.0)
+    started = start_graph(nodes, tmp_path, scenario)
+    with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
+        probe.subscribe("/joint_states", JointState)
+        probe.wait_for(
+            lambda: len(probe.received("/joint_states")) > 50,
+            60.0,
+            "the graph to run (50 joint states)",
+        )
+    codes = {}
+    for name, process in reversed(started.items()):
+        deadline = time.monotonic() + 15.0
+        while process.popen.poll() is None and time.monotonic() < deadline:
+            os.killpg(process.popen.pid, signal.SIGINT)
+            time.sleep(0.01)
+        try:
+            codes[name] = process.popen.wait(1.0)
+        except subprocess.TimeoutExpired:
+            codes[name] = None
+    assert codes == {name: 0 for name in started}, f"exit codes under repeated SIGINT: {codes}"
+
+
 @pytest.mark.parametrize("controller", ["ladrc", "pid"])
 def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=2.0, controller=controller)

@@ -55,7 +55,7 @@ from delta_bag import BagError, BagWriter, QosProfile, msgdefs
 from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
+from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
 
 PROJECT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -171,7 +171,7 @@ class RecorderNode(Node):
     """Raw subscriptions to the recorded topics; :meth:`record` drains them into a BagWriter."""
 
     def __init__(self) -> None:
-        super().__init__("recorder")
+        super().__init__("recorder", **node_options())
         values = declare_parameters(self, RECORDER_PARAMETERS)
         topics = list(dict.fromkeys(str(t) for t in values["topics"]))
         bad = [t for t in topics if not t.startswith("/")]

@@ -56,7 +56,7 @@ from rclpy.utilities import remove_ros_args
 from delta_bag import BagError, QosProfile, iter_messages, open_bag
 from delta_bag.qos import INFINITE_NS
 from delta_bag.recorder_node import CLOCK_TOPIC, import_message_type
-from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, stop_on_signals
+from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
 
 MIN_DEPTH = 1000
 CLOCK_QOS = QoSProfile(
@@ -230,7 +230,7 @@ class ReplayNode(Node):
     """Publishers for the bag's topics; :meth:`play` publishes the messages."""
 
     def __init__(self, options: argparse.Namespace) -> None:
-        super().__init__("replay")
+        super().__init__("replay", **node_options())
         self.options = options
         self.input = sys.stdin  # --stepped reads its commands here
         self.contents = open_bag(options.bag)

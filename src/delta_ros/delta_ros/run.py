@@ -78,11 +78,14 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
     handlers replace whatever the node inherited, so a node started with SIGINT ignored (a
     background job) still stops on it, as it does under rclpy's handlers.
 
-    ``restore=False`` (a node's ``main``) keeps the flag handlers until the process exits: a
-    terminal Ctrl-C under ``ros2 launch`` sends SIGINT twice, once from the terminal to the
-    whole process group and once from launch to each process, and the second one, landing
-    after the handlers were restored, raised KeyboardInterrupt while the interpreter was
-    finishing, so that a node that had stopped cleanly died with exit code -2.
+    ``restore=False`` (a node's ``main``, which is stopping for good): SIGINT is ignored from
+    here to the end of the process. A terminal Ctrl-C under ``ros2 launch`` sends SIGINT twice,
+    once from the terminal to the whole process group and once, 10-50 ms later, from launch to
+    each process. Python's finalization puts its handled signals back to the default action
+    before the slow rclpy and DDS clean-up, and the second SIGINT, landing in that window,
+    killed a node that had stopped cleanly (exit code -2; seen in 5 of 9 Ctrl-Cs with the real
+    ``ros2 launch``). An ignored signal is not a Python handler, so finalization leaves it
+    alone. SIGTERM keeps its default action: a teardown that hangs still dies on it.
     """
     stop = StopFlag()
     previous = {
@@ -94,6 +97,9 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
         if restore:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+        else:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def init_ros(args: list[str] | None) -> None:
