@@ -14,7 +14,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap, mcap-ros2-support: MCAP records and ros2msg/CDR decoding; no rosdep key is used here, pip install mcap==1.6.0 mcap-ros2-support==0.6.0 (requirements.txt) -->
-  <!-- the message packages of the recorded topics (sensor_msgs, trajectory_msgs, geometry_msgs, visualization_msgs) are imported by name at run time -->
+  <!-- the message packages of the recorded topics (sensor_msgs, trajectory_msgs, geometry_msgs, visualization_msgs, diagnostic_msgs) are imported by name at run time -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

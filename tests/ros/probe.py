@@ -18,10 +18,10 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
 class Probe:
-    def __init__(self, domain_id: int, name: str = "test_probe") -> None:
+    def __init__(self, domain_id: int, name: str = "test_probe", namespace: str = "") -> None:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = Node(name, context=self.context)
+        self.node = Node(name, namespace=namespace, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.messages: dict[str, list] = defaultdict(list)

@@ -35,6 +35,9 @@ PROJECT_TOPICS = {
     "/platform_pose": "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
 }
+# What the recorder subscribes to by default: the topics above (published here) and /diagnostics
+# (the plant's verdict on the commands; not published by this test's synthetic graph).
+RECORDED_TOPICS = {**PROJECT_TOPICS, "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 PERIOD_NS = 1_000_000
 HERE = Path(__file__).resolve()
 
@@ -261,7 +264,7 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
         "record",
         ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
     )
-    wait_for_log(recorder.log_path, "recording 13 topics")
+    wait_for_log(recorder.log_path, f"recording {len(RECORDED_TOPICS)} topics")
     wall_start = time.time_ns()
     publisher = start_publisher(
         ros_env,
@@ -282,13 +285,13 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
 
     meta = read_metadata(bag)
     expected = {t: steps for t in PROJECT_TOPICS}
-    expected["/robot_markers"] = steps // marker_every
+    expected["/robot_markers"] = steps // marker_every  # (/diagnostics: no publisher, no topic)
     counts = {t.topic_metadata.name: t.message_count for t in meta.topics_with_message_count}
     assert counts == expected
     assert meta.message_count == sum(expected.values())
     for info in meta.topics_with_message_count:
         topic = info.topic_metadata
-        assert topic.type == PROJECT_TOPICS[topic.name]
+        assert topic.type == RECORDED_TOPICS[topic.name]
         # the graph's type hash (recorded) is the one rosidl wrote next to the .msg
         assert topic.type_description_hash == msgdefs.type_hash(topic.type)
         (offer,) = topic.offered_qos_profiles
@@ -334,7 +337,7 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
         "record",
         ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
     )
-    wait_for_log(recorder.log_path, "recording 13 topics")
+    wait_for_log(recorder.log_path, f"recording {len(RECORDED_TOPICS)} topics")
     publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", "0")
     try:
         deadline = time.monotonic() + 120.0

@@ -67,8 +67,9 @@ PROJECT_TOPICS: dict[str, str] = {
     "/plant/disturbance": "sensor_msgs/msg/JointState",
     "/platform_pose": "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
-"""Every topic of DESIGN.md's table and its type (what the recorder records by default)."""
+"""Every topic of DESIGN.md's table, and /diagnostics, with its type (recorded by default)."""
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"

@@ -24,6 +24,7 @@ from pathlib import Path
 from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
+from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_sim.plant_setup import JOINTS
 
 _PROGRESS = re.compile(r"progress: (.*)$")
@@ -273,12 +274,15 @@ def _run_graph(
                 failed = [p for p in nodes.failed() if p is not plant]
                 if failed:
                     result.failure = ", ".join(
-                        f"{p.name} exited with code {p.returncode}" for p in failed
+                        f"{p.name} exited with code {p.returncode}{_verdict(p.log_path)}"
+                        for p in failed
                     )
                     break
                 if plant.returncode is not None:
                     if plant.returncode != 0:
-                        result.failure = f"plant exited with code {plant.returncode}"
+                        result.failure = f"plant exited with code {plant.returncode}" + (
+                            _verdict(plant.log_path)
+                        )
                     break
                 early = [p for p in nodes.processes if p.returncode is not None]
                 if early:
@@ -320,8 +324,23 @@ def _run_graph(
             result.logs = "\n".join(tails)
             say("[bringup] " + result.logs)
     result.wall_s = time.monotonic() - started
-    result.returncode = 130 if interrupted else (1 if result.failure else 0)
+    if interrupted:
+        result.returncode = 130
+    elif EXIT_INTRUDER in result.exit_codes.values() or plant.returncode == EXIT_INTRUDER:
+        result.returncode = EXIT_INTRUDER
+    elif plant.returncode == EXIT_INVALID:
+        result.returncode = EXIT_INVALID
+    else:
+        result.returncode = 1 if result.failure else 0
     return result
+
+
+def _verdict(log_path: Path) -> str:
+    """The plant's own words on why a run failed or is invalid (its last error line), or ''."""
+    for line in reversed(log_path.read_text(errors="replace").splitlines()):
+        if "foreign publisher" in line or "run invalid" in line:
+            return ": " + line.split("]: ", 1)[-1]
+    return ""
 
 
 def _say_stopping(signum, frame) -> None:

@@ -15,6 +15,11 @@ Start-up: it subscribes to /joint_states only once effort_command has matched th
 ``extra_subscribers`` more (a recorder, a test's probe), and eso_state ``eso_subscribers``. The
 plant starts only when every controller's /joint_states subscription has matched, so nobody
 listening to this controller can miss a step.
+
+Admission: /joint_states may come from ``state_publisher`` (the plant) and /joint_reference from
+``reference_publisher`` (the trajectory node) alone, plus ``admit_publishers``; a foreign
+publisher on either, found at start or when it appears (``delta_ros.admission``), is named and
+the controller exits with code 3.
 """
 
 from __future__ import annotations
@@ -25,13 +30,16 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
+from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
-from delta_ros.run import node_options, run_node
+from delta_ros.run import EXIT_INTRUDER, node_options, run_node
 
 MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
+ADMISSION_POLL_S = 0.25
+"""How often the node checks who publishes on its input topics [s]."""
 
 NODE_PARAMETERS = (
     ParamSpec(
@@ -43,6 +51,13 @@ NODE_PARAMETERS = (
         "cannot start before they hear every step [-]",
         0,
         100,
+    ),
+    ParamSpec("state_publisher", "/plant", "the one node admitted on /joint_states"),
+    ParamSpec("reference_publisher", "/trajectory", "the one node admitted on /joint_reference"),
+    ParamSpec(
+        "admit_publishers",
+        "",
+        "further nodes (fully qualified, comma-separated) admitted on the input topics",
     ),
     ParamSpec(
         "eso_subscribers",
@@ -87,7 +102,30 @@ class ControllerNode(Node):
         self.create_subscription(
             JointTrajectory, "/joint_reference", self.on_reference, CONTROL_QOS
         )
+        self.exit_code = 0
+        admitted = parse_admitted(values["admit_publishers"])
+        self.guard = PublisherGuard(
+            self,
+            {
+                "/joint_states": {values["state_publisher"]} | admitted,
+                "/joint_reference": {values["reference_publisher"]} | admitted,
+            },
+        )
+        self.create_timer(
+            ADMISSION_POLL_S, self.check_publishers, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.get_logger().info(f"{values['controller_type']} controller for {self.joint} ready")
+
+    def check_publishers(self) -> None:
+        """Stop, naming it, when a foreign node publishes on /joint_states or /joint_reference."""
+        intruders = self.guard.check()
+        if intruders:
+            self.get_logger().error(
+                f"{self.joint}: foreign publisher(s) on the controller's inputs: "
+                f"{'; '.join(intruders)}; stopping"
+            )
+            self.exit_code = EXIT_INTRUDER
+            self.context.try_shutdown()
 
     def subscribe_when_matched(self) -> bool:
         """Subscribe to /joint_states once effort_command has matched the plant and

@@ -16,9 +16,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from delta_ros.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
 from delta_ros.lean_spin import POLL_S, spin_lean
-
-EXIT_CONFIG = 2
 
 
 def enable_stack_dumps() -> None:

@@ -23,6 +23,14 @@ written as JSON when ``timing_report`` names a file. A joint that sends nothing 
 
 Off the critical path, after each state: /platform_pose (FK of the measured joints),
 /plant/disturbance (the injected torque d(t_k)), and /robot_markers at ``marker_rate_hz``.
+
+Admission: /jointN/effort_command may be published by /jointN/controller alone (plus the nodes
+named in ``admit_publishers``). The plant checks the publishers it is matched with at start and
+whenever their number changes (``delta_ros.admission``), and a foreign one stops the run, named,
+with exit code 3 (before step 0: the run never starts). A non-finite command is applied as zero
+torque (``Plant.saturate``), counted per joint, logged with its step, and reported on
+/diagnostics (diagnostic_msgs/DiagnosticArray, level ERROR); a run that received one ends with
+exit code 4: complete, recorded, and invalid.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ import time
 from collections import deque
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -42,10 +51,11 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
-from delta_ros.run import node_options, run_node
+from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, node_options, run_node
 from delta_ros.stamps import ns_from_stamp, stamp_from_ns
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -95,6 +105,12 @@ NODE_PARAMETERS = (
         "progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]", 0.0, 3600.0
     ),
     ParamSpec("timing_report", "", "realtime: write loop-timing statistics to this JSON file"),
+    ParamSpec(
+        "admit_publishers",
+        "",
+        "nodes (fully qualified, comma-separated) admitted on the effort topics besides "
+        "/jointN/controller",
+    ),
 )
 
 
@@ -139,6 +155,14 @@ class PlantNode(Node):
         self.arrivals: dict[str, deque] = {j: deque(maxlen=256) for j in JOINTS}
         self.reported = False
         self.finished = False
+        admitted = parse_admitted(p["admit_publishers"])
+        self.guard = PublisherGuard(
+            self, {self.effort_topics[j]: {f"/{j}/controller"} | admitted for j in JOINTS}
+        )
+        self.non_finite = {j: 0 for j in JOINTS}
+        self.first_non_finite_step: int | None = None
+        self.t_diagnostics = 0.0
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", CONTROL_QOS)
         self.effort_subscriptions = {
             joint: self.create_subscription(
                 JointState,
@@ -189,16 +213,7 @@ class PlantNode(Node):
             for joint, sub in self.effort_subscriptions.items()
             if sub.get_publisher_count() < 1
         ]
-        doubled = [
-            self.effort_topics[joint]
-            for joint, sub in self.effort_subscriptions.items()
-            if sub.get_publisher_count() > 1
-        ]
-        if doubled:
-            self.fail(
-                f"more than one publisher on {', '.join(doubled)}: another graph shares "
-                f"ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}; refusing to mix runs"
-            )
+        missing += [f"{topic} (publishers not yet identified)" for topic in self.guard.unsettled()]
         wanted = len(JOINTS) + self.p["extra_subscribers"]
         have = self.pub_state.get_subscription_count()
         if have < wanted:
@@ -224,6 +239,16 @@ class PlantNode(Node):
 
     def supervise(self) -> None:
         now = time.monotonic()
+        intruders = self.guard.check()
+        if intruders:
+            self.fail(
+                f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
+                f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
+                EXIT_INTRUDER,
+            )
+            return
+        if self.started and sum(self.non_finite.values()) and now - self.t_diagnostics >= 1.0:
+            self.publish_diagnostics()
         if not self.started:
             missing = self.missing_participants()
             if missing:
@@ -284,23 +309,81 @@ class PlantNode(Node):
             self.rt_next = 1
             self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
 
-    def fail(self, message: str) -> None:
+    def fail(self, message: str, code: int = 1) -> None:
         if self.finished:
             return
         self.get_logger().error(message)
-        self.finish(1)
+        self.finish(code)
 
     def finish(self, code: int) -> None:
         if self.finished:
             return
         self.finished = True
         self.report_timing()
+        bad = sum(self.non_finite.values())
+        if bad:
+            self.get_logger().error(
+                f"run invalid: {bad} non-finite effort command(s) applied as 0 N m "
+                f"({self.non_finite_summary()})"
+            )
+            code = code or EXIT_INVALID
+        self.publish_diagnostics()
         # Reliable delivery needs the writer alive until its readers have acknowledged:
         # without this wait a recorder could miss the last messages of the run.
-        for publisher in (self.pub_state, self.pub_clock, self.pub_pose, self.pub_dist):
+        for publisher in (
+            self.pub_state,
+            self.pub_clock,
+            self.pub_pose,
+            self.pub_dist,
+            self.pub_diagnostics,
+        ):
             publisher.wait_for_all_acked(Duration(seconds=2.0))
         self.exit_code = code
         self.context.try_shutdown()
+
+    # ----------------------------------------------------------------- diagnostics
+    def non_finite_summary(self) -> str:
+        counts = ", ".join(f"{j}: {n}" for j, n in self.non_finite.items())
+        return f"{counts}; first at step {self.first_non_finite_step}"
+
+    def count_non_finite(self, joint: str, effort: float, stamp_ns: int) -> None:
+        """A non-finite command: count it, log it with its step, report it on /diagnostics."""
+        self.non_finite[joint] += 1
+        step = stamp_ns // self.period_ns
+        if self.first_non_finite_step is None:
+            self.first_non_finite_step = step
+        if self.non_finite[joint] == 1:
+            self.get_logger().error(
+                f"{joint}: non-finite effort {effort} for step {step} "
+                f"(t = {step * self.h:.3f} s), applied as 0 N m; the run is invalid"
+            )
+            self.publish_diagnostics()
+        else:
+            self.get_logger().error(
+                f"{joint}: {self.non_finite[joint]} non-finite efforts so far (step {step})",
+                throttle_duration_sec=1.0,
+            )
+
+    def publish_diagnostics(self) -> None:
+        """/diagnostics: the command check, OK or ERROR with the counts (a recorded verdict)."""
+        self.t_diagnostics = time.monotonic()
+        bad = sum(self.non_finite.values())
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR if bad else DiagnosticStatus.OK,
+            name="plant: effort commands",
+            hardware_id="delta_sim",
+            message=(f"{bad} non-finite effort command(s): run invalid" if bad else "all finite"),
+            values=[
+                KeyValue(key=f"{j} non-finite", value=str(n)) for j, n in self.non_finite.items()
+            ]
+            + [
+                KeyValue(key="first non-finite step", value=str(self.first_non_finite_step)),
+                KeyValue(key="run valid", value="false" if bad else "true"),
+            ],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = stamp_from_ns(self.k * self.period_ns)
+        self.pub_diagnostics.publish(array)
 
     # ----------------------------------------------------------------- publishing
     def publish_state(self, resend: bool = False) -> None:
@@ -360,9 +443,13 @@ class PlantNode(Node):
         effort = float(msg.effort[0])
         if self.p["mode"] == "realtime":
             self.arrivals[joint].append((time.monotonic_ns(), effort, stamp_ns))
+            if not math.isfinite(effort):
+                self.count_non_finite(joint, effort, stamp_ns)
             return
         if not self.started or stamp_ns != self.k * self.period_ns:
             return  # a repeat of an earlier step
+        if not math.isfinite(effort):
+            self.count_non_finite(joint, effort, stamp_ns)
         self.efforts[joint] = effort
         if all(v is not None for v in self.efforts.values()):
             t0 = time.perf_counter()
