@@ -22,17 +22,19 @@ Resolved here because it needs two packages at once:
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import Scenario
+from delta_ladrc.errors import ConfigError as ControllerConfigError
 from delta_ladrc.factory import build_controller, resolve_controller_parameters
-from delta_ros.param_spec import resolve
+from delta_ros.param_spec import brief_repr, resolve
 from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop
+from delta_sim.config_files import load_yaml_file
 from delta_sim.dynamics import LumpedDynamics
 from delta_sim.params import load_robot_params
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
@@ -47,14 +49,24 @@ def controller_fqn(joint: str) -> str:
 
 
 def load_controller_blocks(path: Path) -> dict[str, dict[str, Any]]:
-    """ros__parameters of /jointN/controller from controllers.yaml, keyed by joint name."""
-    with Path(path).open() as stream:
-        document = yaml.safe_load(stream) or {}
+    """ros__parameters of /jointN/controller from controllers.yaml, keyed by joint name.
+
+    Other top-level blocks are ignored (a parameter file may hold other nodes' parameters).
+    """
+    document = load_yaml_file(path, ConfigError, "controllers file")
+    if not isinstance(document, Mapping):
+        document = {}
     blocks = {}
     for joint in JOINTS:
         for key in (controller_fqn(joint), controller_fqn(joint).lstrip("/")):
             if key in document:
-                blocks[joint] = dict(document[key].get("ros__parameters", {}))
+                block = document[key]
+                values = block.get("ros__parameters", {}) if isinstance(block, Mapping) else None
+                if not isinstance(values, Mapping):
+                    raise ConfigError(
+                        f"{path}: '{key}' must be a mapping with a mapping 'ros__parameters:'"
+                    )
+                blocks[joint] = dict(values)
                 break
         else:
             raise ConfigError(f"{path}: no block '{controller_fqn(joint)}: ros__parameters:'")
@@ -70,22 +82,40 @@ def nominal_b0(robot_config: Path, payload_kg: float, q_start: np.ndarray) -> np
 def disturbance_parameters(config: dict[str, Any]) -> dict[str, Any]:
     """The plant's flat disturbance parameters from a scenario's ``disturbance`` mapping."""
 
-    def per_joint(value: Any) -> list[float]:
-        values = [float(value)] * 3 if np.isscalar(value) else [float(v) for v in value]
-        if len(values) != 3:
-            raise ConfigError(f"disturbance: expected one value or three, got {value!r}")
-        return values
+    def number(key: str, value: Any) -> float:
+        # keys the disturbance type does not use are not checked by disturbance_from_config,
+        # but they are written to the plant's parameters all the same
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+            raise ConfigError(f"disturbance '{key}': expected a number, got {brief_repr(value)}")
+        try:
+            return float(value)
+        except OverflowError:
+            raise ConfigError(
+                f"disturbance '{key}' = {brief_repr(value)} is beyond any float"
+            ) from None
+
+    def per_joint(key: str, value: Any) -> list[float]:
+        if not isinstance(value, (list, tuple)):
+            return [number(key, value)] * 3
+        if len(value) != 3:
+            raise ConfigError(
+                f"disturbance '{key}': expected one value or three, got {brief_repr(value)}"
+            )
+        return [number(key, v) for v in value]
 
     known = {"type", "amplitude_nm", "frequency_hz", "phase_rad", "start_s"}
-    unknown = sorted(set(config) - known)
+    unknown = sorted((k for k in config if k not in known), key=repr)
     if unknown:
-        raise ConfigError(f"scenario disturbance: unknown key(s) {unknown}; known: {sorted(known)}")
+        raise ConfigError(
+            f"scenario disturbance: unknown key(s) {[brief_repr(k) for k in unknown[:5]]}; "
+            f"known: {sorted(known)}"
+        )
     return {
         "disturbance_type": config.get("type", "none"),
-        "disturbance_amplitude_nm": per_joint(config.get("amplitude_nm", 0.0)),
-        "disturbance_frequency_hz": float(config.get("frequency_hz", 1.0)),
-        "disturbance_phase_rad": per_joint(config.get("phase_rad", 0.0)),
-        "disturbance_start_s": float(config.get("start_s", 0.0)),
+        "disturbance_amplitude_nm": per_joint("amplitude_nm", config.get("amplitude_nm", 0.0)),
+        "disturbance_frequency_hz": number("frequency_hz", config.get("frequency_hz", 1.0)),
+        "disturbance_phase_rad": per_joint("phase_rad", config.get("phase_rad", 0.0)),
+        "disturbance_start_s": number("start_s", config.get("start_s", 0.0)),
     }
 
 
@@ -127,14 +157,39 @@ def node_parameters(
         PLANT: resolve(PLANT_PARAMETERS, plant),
         TRAJECTORY: resolve(TRAJECTORY_PARAMETERS, trajectory),
     }
-    for i, (joint, block) in enumerate(
-        load_controller_blocks(scenario.config_path("controllers_config")).items()
-    ):
+    result.update(
+        controller_parameters(
+            scenario.config_path("controllers_config"),
+            controller,
+            h,
+            b0,
+            scenario.model_error.b0_scale,
+        )
+    )
+    return result
+
+
+def controller_parameters(
+    path: Path,
+    controller: str,
+    control_period_s: float,
+    b0_nominal: Sequence[float],
+    b0_scale: float,
+) -> dict[str, dict[str, Any]]:
+    """Parameters of the three controller nodes, by fully qualified name: the blocks of the
+    controllers file ``path`` with the scenario's ``controller`` type and period; b0 0.0 is
+    replaced by ``b0_nominal[i]`` [rad/s^2 per N m], then every b0 is scaled by ``b0_scale``."""
+    result = {}
+    for i, (joint, block) in enumerate(load_controller_blocks(path).items()):
         values = dict(block)
-        values.update(joint=joint, controller_type=controller, control_period_s=h)
-        if float(values.get("b0", 0.0)) <= 0.0:
-            values["b0"] = float(b0[i])
-        values["b0"] = float(values["b0"]) * scenario.model_error.b0_scale
+        values.update(joint=joint, controller_type=controller, control_period_s=control_period_s)
+        try:  # the file's values, as written: names, types and ranges
+            values = resolve_controller_parameters(values)
+        except ControllerConfigError as exc:
+            raise ControllerConfigError(f"{path}: {controller_fqn(joint)}: {exc}") from None
+        if values["b0"] <= 0.0:
+            values["b0"] = float(b0_nominal[i])
+        values["b0"] = values["b0"] * b0_scale
         result[controller_fqn(joint)] = resolve_controller_parameters(values)
     return result
 

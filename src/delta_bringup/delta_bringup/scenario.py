@@ -13,18 +13,53 @@ multiplies the b0 the controllers are designed with (0.5 = b0 -50 %).
 
 from __future__ import annotations
 
+import math
 import os
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from delta_bringup.errors import ConfigError
+from delta_ros.param_spec import brief_repr
 from delta_sim.closed_loop import SensorModel
+from delta_sim.config_files import load_yaml_file
+from delta_sim.disturbance import disturbance_from_config
+from delta_sim.errors import ConfigError as SimConfigError
 
 CONTROLLERS = ("ladrc", "pid")
 MODES = ("lockstep", "realtime")
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")  # a scenario's name is part of bag and run directories
+SENSOR_SEED_MAX = 2**31 - 1  # the plant's sensor_seed range
+
+
+def _real(
+    key: str, value: Any, low: float, high: float = math.inf, low_open: bool = False
+) -> float:
+    """``value`` as a float if it is a finite real number in its range, else ConfigError."""
+    rng = f"{'(' if low_open else '['}{low:g}, {high:g}{']' if math.isfinite(high) else ')'}"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key} must be a real number in {rng}, got {brief_repr(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond any float
+        number = math.inf
+    if not (
+        math.isfinite(number) and (low < number if low_open else low <= number) and number <= high
+    ):
+        raise ConfigError(f"{key} must be finite and in {rng}, got {brief_repr(value)}")
+    return number
+
+
+def _text(key: str, value: Any, pattern: re.Pattern[str] | None = None) -> str:
+    if not isinstance(value, str) or not value or not value.isprintable():
+        raise ConfigError(f"{key} must be non-empty printable text, got {brief_repr(value)}")
+    if pattern is not None and not pattern.fullmatch(value):
+        raise ConfigError(
+            f"{key} must be letters, digits, '_', '-' or '.', got {brief_repr(value)}"
+        )
+    return value
 
 
 def config_dir() -> Path:
@@ -73,10 +108,12 @@ class ModelError:
     b0_scale: float = 1.0  # -, > 0; controllers' b0 = scale * b0 of the nominal model
 
     def __post_init__(self) -> None:
-        if not self.payload_scale >= 0.0:
-            raise ConfigError(f"model_error.payload_scale must be >= 0, got {self.payload_scale}")
-        if not self.b0_scale > 0.0:
-            raise ConfigError(f"model_error.b0_scale must be > 0, got {self.b0_scale}")
+        object.__setattr__(
+            self, "payload_scale", _real("model_error.payload_scale", self.payload_scale, 0.0)
+        )
+        object.__setattr__(
+            self, "b0_scale", _real("model_error.b0_scale", self.b0_scale, 0.0, low_open=True)
+        )
 
 
 @dataclass(frozen=True)
@@ -102,31 +139,56 @@ class Scenario:
     step_timeout_s: float = 10.0  # s, > 0; lockstep: wall time to wait per step
 
     def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        _text("scenario.name", self.name, _NAME)
+        _text("scenario.trajectory", self.trajectory)
+        if not isinstance(self.controller, str) or self.controller not in CONTROLLERS:
+            raise ConfigError(
+                f"scenario.controller must be one of {CONTROLLERS}, "
+                f"got {brief_repr(self.controller)}"
+            )
+        if not isinstance(self.mode, str) or self.mode not in MODES:
+            raise ConfigError(f"scenario.mode must be one of {MODES}, got {brief_repr(self.mode)}")
         # YAML reads "duration_s: 4" as an int; node parameters declared as doubles refuse ints.
-        for name in ("duration_s", "payload_kg", "control_period_s", "step_timeout_s"):
-            value = getattr(self, name)
-            if isinstance(value, int) and not isinstance(value, bool):
-                object.__setattr__(self, name, float(value))
-        if self.controller not in CONTROLLERS:
+        put("duration_s", _real("scenario.duration_s [s]", self.duration_s, 0.0, low_open=True))
+        put("payload_kg", _real("scenario.payload_kg [kg]", self.payload_kg, 0.0))
+        put(
+            "control_period_s",
+            _real("scenario.control_period_s [s]", self.control_period_s, 0.0, 0.1, True),
+        )
+        substeps = self.physics_substeps
+        if (
+            isinstance(substeps, bool)
+            or not isinstance(substeps, (int, float))
+            or not (1 <= substeps < math.inf and int(substeps) == substeps)
+        ):
             raise ConfigError(
-                f"scenario.controller must be one of {CONTROLLERS}, got {self.controller!r}"
+                f"scenario.physics_substeps must be an integer >= 1, got {brief_repr(substeps)}"
             )
-        if self.mode not in MODES:
-            raise ConfigError(f"scenario.mode must be one of {MODES}, got {self.mode!r}")
-        if not self.duration_s > 0.0:
-            raise ConfigError(f"scenario.duration_s must be > 0 s, got {self.duration_s}")
-        if not 0.0 < self.control_period_s <= 0.1:
+        put(
+            "step_timeout_s",
+            _real("scenario.step_timeout_s [s]", self.step_timeout_s, 0.0, low_open=True),
+        )
+        if not isinstance(self.disturbance, Mapping):
             raise ConfigError(
-                f"scenario.control_period_s must be in (0, 0.1] s, got {self.control_period_s}"
+                f"scenario.disturbance must be a mapping, got {brief_repr(self.disturbance)}"
             )
-        if int(self.physics_substeps) != self.physics_substeps or self.physics_substeps < 1:
+        try:
+            disturbance_from_config(self.disturbance)
+        except SimConfigError as exc:
+            raise ConfigError(f"scenario.disturbance: {exc}") from None
+        if not isinstance(self.model_error, ModelError):
+            raise ConfigError(f"scenario.model_error must be a mapping of {_names(ModelError)}")
+        if not isinstance(self.sensor, SensorModel):
+            raise ConfigError(f"scenario.sensor must be a mapping of {_names(SensorModel)}")
+        if not isinstance(self.record, bool):
             raise ConfigError(
-                f"scenario.physics_substeps must be an integer >= 1, got {self.physics_substeps}"
+                f"scenario.record must be true or false, got {brief_repr(self.record)}"
             )
-        if not self.payload_kg >= 0.0:
-            raise ConfigError(f"scenario.payload_kg must be >= 0 kg, got {self.payload_kg}")
-        if not self.step_timeout_s > 0.0:
-            raise ConfigError(f"scenario.step_timeout_s must be > 0 s, got {self.step_timeout_s}")
+        for name in ("output_dir", "robot_config", "controllers_config", "trajectories_config"):
+            _text(f"scenario.{name}", getattr(self, name))
 
     def config_path(self, which: str) -> Path:
         """Absolute path of ``robot_config``, ``controllers_config`` or ``trajectories_config``."""
@@ -142,25 +204,52 @@ class Scenario:
 _NESTED = {"model_error": ModelError, "sensor": SensorModel}
 
 
+def _names(cls: type) -> str:
+    return ", ".join(f.name for f in fields(cls))
+
+
+def _unknown(data: Mapping[Any, Any], known: set[str]) -> str:
+    """The keys of ``data`` not in ``known``, for a message ('' if none)."""
+    unknown = sorted((k for k in data if k not in known), key=repr)
+    return "[" + ", ".join(brief_repr(k) for k in unknown[:5]) + "]" if unknown else ""
+
+
+def _sensor(sub: Mapping[str, Any]) -> SensorModel:
+    """SensorModel from a mapping, its types checked first (SensorModel checks only ranges)."""
+    for key in ("noise_std_rad", "quantization_rad"):
+        if key in sub:
+            _real(f"sensor.{key} [rad]", sub[key], 0.0)
+    seed = sub.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SENSOR_SEED_MAX:
+        raise ConfigError(
+            f"sensor.seed must be an integer in [0, {SENSOR_SEED_MAX}], got {brief_repr(seed)}"
+        )
+    return SensorModel(**sub)
+
+
 def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenario:
     """Build a Scenario from the mapping under ``scenario:``, refusing unknown keys by name."""
-    if not isinstance(data, dict):
+    if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: expected a mapping under 'scenario:'")
     known = {f.name for f in fields(Scenario)}
-    unknown = sorted(set(data) - known)
+    unknown = _unknown(data, known)
     if unknown:
         raise ConfigError(f"{source}: unknown key(s) {unknown}; known: {sorted(known)}")
     kwargs = dict(data)
     for key, cls in _NESTED.items():
         if key in kwargs:
-            sub = kwargs[key] or {}
+            sub = kwargs[key] if kwargs[key] is not None else {}
+            if not isinstance(sub, Mapping):
+                raise ConfigError(
+                    f"{source}: {key} must be a mapping of {_names(cls)}, got {brief_repr(sub)}"
+                )
             sub_known = {f.name for f in fields(cls)}
-            sub_unknown = sorted(set(sub) - sub_known)
+            sub_unknown = _unknown(sub, sub_known)
             if sub_unknown:
                 raise ConfigError(
                     f"{source}: unknown key(s) {sub_unknown} in {key}; known: {sorted(sub_known)}"
                 )
-            kwargs[key] = cls(**sub)
+            kwargs[key] = _sensor(sub) if cls is SensorModel else cls(**sub)
     for required in ("name", "trajectory"):
         if required not in kwargs:
             raise ConfigError(f"{source}: missing key '{required}'")
@@ -174,10 +263,12 @@ def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
     if not path.is_file():
         known = sorted(p.stem for p in (config_dir() / "scenarios").glob("*.yaml"))
         raise ConfigError(f"scenario file not found: {path} (scenarios by name: {known})")
-    with path.open() as stream:
-        document = yaml.safe_load(stream) or {}
-    if set(document) != {"scenario"}:
+    document = load_yaml_file(path, ConfigError, "scenario file")
+    if not isinstance(document, Mapping) or set(document) != {"scenario"}:
         raise ConfigError(f"{path}: expected exactly one top-level key 'scenario'")
-    data = dict(document["scenario"])
+    data = document["scenario"]
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: expected a mapping under 'scenario:', got {brief_repr(data)}")
+    data = dict(data)
     data.update({k: v for k, v in overrides.items() if v is not None})
     return scenario_from_dict(data, source=str(path))

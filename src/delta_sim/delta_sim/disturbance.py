@@ -22,6 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from delta_ros.param_spec import brief_repr
 from delta_sim.errors import ConfigError
 
 __all__ = [
@@ -42,25 +43,48 @@ class Disturbance(Protocol):
     def torque(self, t: float) -> NDArray[np.float64]: ...
 
 
-def _per_joint(value: Any, name: str) -> tuple[float, float, float]:
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _as_float(value: Any) -> float:
     try:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (3,))
-    except (TypeError, ValueError):
+        return float(value)
+    except OverflowError:  # an integer beyond any float
+        return math.nan
+
+
+def _per_joint(value: Any, name: str) -> tuple[float, float, float]:
+    # The shape is checked before numpy sees the value: np.asarray would walk (and allocate)
+    # any nesting it is given, a YAML alias bomb included.
+    if _is_number(value):
+        items = [value] * 3
+    elif (
+        isinstance(value, (Sequence, np.ndarray))
+        and not isinstance(value, (str, bytes))
+        and len(value) in (1, 3)
+        and all(_is_number(v) for v in value)
+    ):
+        items = list(value) * (3 // len(value))
+    else:
         raise ConfigError(
-            f"disturbance '{name}' must be a number or 3 numbers, got {value!r}"
-        ) from None
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"disturbance '{name}' must be finite, got {value!r}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
+            f"disturbance '{name}' must be a number or 3 numbers, got {brief_repr(value)}"
+        )
+    numbers = [_as_float(v) for v in items]
+    if not all(math.isfinite(v) for v in numbers):
+        raise ConfigError(f"disturbance '{name}' must be finite, got {brief_repr(value)}")
+    return (numbers[0], numbers[1], numbers[2])
 
 
 def _finite(value: Any, name: str, lower: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ConfigError(f"disturbance '{name}' must be a number, got {value!r}")
-    v = float(value)
+    if not _is_number(value):
+        raise ConfigError(f"disturbance '{name}' must be a number, got {brief_repr(value)}")
+    v = _as_float(value)
     if not math.isfinite(v) or (lower is not None and v < lower):
         rng = f"[{lower:g}, inf)" if lower is not None else "(-inf, inf)"
-        raise ConfigError(f"disturbance '{name}' = {value!r} is outside {rng}")
+        raise ConfigError(f"disturbance '{name}' = {brief_repr(value)} is outside {rng}")
     return v
 
 
@@ -178,14 +202,17 @@ def disturbance_from_config(
         return NoDisturbance()
     if not isinstance(config, Mapping):
         raise ConfigError(f"disturbance must be a mapping, got {type(config).__name__}")
-    unknown = sorted(set(config) - _KEYS)
+    unknown = sorted((k for k in config if k not in _KEYS), key=repr)
     if unknown:
         raise ConfigError(
-            f"unknown disturbance key '{unknown[0]}' (accepted: {', '.join(sorted(_KEYS))})"
+            f"unknown disturbance key {brief_repr(unknown[0])} "
+            f"(accepted: {', '.join(sorted(_KEYS))})"
         )
     kind = config.get("type", "none")
-    if kind not in DISTURBANCE_TYPES:
-        raise ConfigError(f"disturbance 'type' must be one of {DISTURBANCE_TYPES}, got {kind!r}")
+    if not isinstance(kind, str) or kind not in DISTURBANCE_TYPES:
+        raise ConfigError(
+            f"disturbance 'type' must be one of {DISTURBANCE_TYPES}, got {brief_repr(kind)}"
+        )
 
     def need(key: str) -> Any:
         if key not in config:

@@ -27,6 +27,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from delta_ros.param_spec import brief_repr
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.errors import ConfigError
 
@@ -114,19 +115,23 @@ class RobotParams:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(
                     f"robot parameter '{f.name}' must be a real number in "
-                    f"{_range_text(f.name)}, got {value!r}"
+                    f"{_range_text(f.name)}, got {brief_repr(value)}"
                 )
-            value = float(value)
-            object.__setattr__(self, f.name, value)
+            try:
+                number = float(value)
+            except OverflowError:  # an integer beyond any float: outside every range
+                number = math.nan
+            object.__setattr__(self, f.name, number)
             lo, hi, lo_incl = _RANGES[f.name]
-            bad = not math.isfinite(value)
+            bad = not math.isfinite(number)
             if lo is not None:
-                bad = bad or (value < lo if lo_incl else value <= lo)
+                bad = bad or (number < lo if lo_incl else number <= lo)
             if hi is not None:
-                bad = bad or value > hi
+                bad = bad or number > hi
             if bad:
                 raise ConfigError(
-                    f"robot parameter '{f.name}' = {value!r} is outside {_range_text(f.name)}"
+                    f"robot parameter '{f.name}' = {brief_repr(value)} is outside "
+                    f"{_range_text(f.name)}"
                 )
         if self.joint_min_rad >= self.joint_max_rad:
             raise ConfigError(
@@ -203,7 +208,7 @@ class RobotParams:
         unknown = [k for k in d if k not in names]
         if unknown:
             raise ConfigError(
-                f"unknown robot parameter '{unknown[0]}' (accepted: {', '.join(names)})"
+                f"unknown robot parameter {brief_repr(unknown[0])} (accepted: {', '.join(names)})"
             )
         missing = [n for n in names if n not in d]
         if missing:

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from delta_ros.param_spec import brief_repr
 from delta_trajectory.errors import TrajectoryConfigError
 
 __all__ = [
@@ -140,7 +141,7 @@ def profile_function(name: str) -> Callable[[float], tuple[float, float, float]]
         return PROFILES[name]
     except KeyError:
         raise TrajectoryConfigError(
-            f"unknown profile {name!r} (accepted: {', '.join(PROFILES)})"
+            f"unknown profile {brief_repr(name)} (accepted: {', '.join(PROFILES)})"
         ) from None
 
 
@@ -158,15 +159,20 @@ def _real(
     right = "inf)" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
     rng = f"{left}, {right}"
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TrajectoryConfigError(f"{owner}.{name} must be a real number in {rng}, got {value!r}")
-    v = float(value)
+        raise TrajectoryConfigError(
+            f"{owner}.{name} must be a real number in {rng}, got {brief_repr(value)}"
+        )
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond any float: outside every range
+        v = math.nan
     bad = not math.isfinite(v)
     if lo is not None:
         bad = bad or (v <= lo if lo_open else v < lo)
     if hi is not None:
         bad = bad or (v >= hi if hi_open else v > hi)
     if bad:
-        raise TrajectoryConfigError(f"{owner}.{name} = {value!r} is outside {rng}")
+        raise TrajectoryConfigError(f"{owner}.{name} = {brief_repr(value)} is outside {rng}")
     return v
 
 
@@ -178,7 +184,9 @@ _Z_MIN_M = -3.0
 def _point(owner: str, name: str, value: Any) -> tuple[float, float, float]:
     rng = "[x, y, z] with |x|, |y| <= 2 m and -3 m <= z < 0 m (platform below the base)"
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
-        raise TrajectoryConfigError(f"{owner}.{name} must be a point {rng}, got {value!r}")
+        raise TrajectoryConfigError(
+            f"{owner}.{name} must be a point {rng}, got {brief_repr(value)}"
+        )
     if len(value) != 3:
         raise TrajectoryConfigError(
             f"{owner}.{name} must have 3 coordinates {rng}, got {len(value)}"
@@ -192,14 +200,16 @@ def _point(owner: str, name: str, value: Any) -> tuple[float, float, float]:
 def _choice(owner: str, name: str, value: Any, accepted: Sequence[str]) -> str:
     if not isinstance(value, str) or value not in accepted:
         raise TrajectoryConfigError(
-            f"{owner}.{name} = {value!r} is not one of {', '.join(accepted)}"
+            f"{owner}.{name} = {brief_repr(value)} is not one of {', '.join(accepted)}"
         )
     return value
 
 
 def _flag(owner: str, name: str, value: Any) -> bool:
     if not isinstance(value, (bool, np.bool_)):
-        raise TrajectoryConfigError(f"{owner}.{name} must be true or false, got {value!r}")
+        raise TrajectoryConfigError(
+            f"{owner}.{name} must be true or false, got {brief_repr(value)}"
+        )
     return bool(value)
 
 

@@ -22,13 +22,14 @@ out-of-range value raises :class:`~delta_trajectory.errors.TrajectoryConfigError
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from delta_ros.param_spec import brief_repr
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.kinematics import DeltaKinematics
 from delta_trajectory.cartesian import (
@@ -68,6 +69,7 @@ KINDS: dict[str, tuple[type, type[CartesianSampler]]] = {
 
 _COMMON_KEYS = ("kind", "entry_time_s")
 _OPTIONAL_KEYS = ("description",)
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")  # what a trajectory's name may be made of
 
 
 @dataclass(frozen=True)
@@ -125,15 +127,18 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
     kind = d.get("kind")
     if kind is None:
         raise TrajectoryConfigError(f"{where}: missing key 'kind' (accepted: {', '.join(KINDS)})")
-    if kind not in KINDS:
-        raise TrajectoryConfigError(f"{where}.kind = {kind!r} is not one of {', '.join(KINDS)}")
+    if not isinstance(kind, str) or kind not in KINDS:
+        raise TrajectoryConfigError(
+            f"{where}.kind = {brief_repr(kind)} is not one of {', '.join(KINDS)}"
+        )
     params_cls, _ = KINDS[kind]
     fields = tuple(f.name for f in dataclasses.fields(params_cls))
     accepted = _COMMON_KEYS + _OPTIONAL_KEYS + fields
     for key in d:
         if key not in accepted:
             raise TrajectoryConfigError(
-                f"{where}: unknown key {key!r} for kind {kind} (accepted: {', '.join(accepted)})"
+                f"{where}: unknown key {brief_repr(key)} for kind {kind} "
+                f"(accepted: {', '.join(accepted)})"
             )
     for key in _COMMON_KEYS + fields:
         if key not in d:
@@ -142,14 +147,16 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
     if (
         isinstance(entry, bool)
         or not isinstance(entry, (int, float))
-        or not (math.isfinite(entry) and 0.0 <= entry <= MAX_ENTRY_TIME_S)
+        or not 0.0 <= entry <= MAX_ENTRY_TIME_S  # NaN fails it too; no float() of a huge int
     ):
         raise TrajectoryConfigError(
-            f"{where}.entry_time_s = {entry!r} is outside [0, {MAX_ENTRY_TIME_S:g}] s"
+            f"{where}.entry_time_s = {brief_repr(entry)} is outside [0, {MAX_ENTRY_TIME_S:g}] s"
         )
     description = d.get("description", "")
     if not isinstance(description, str):
-        raise TrajectoryConfigError(f"{where}.description must be text, got {description!r}")
+        raise TrajectoryConfigError(
+            f"{where}.description must be text, got {brief_repr(description)}"
+        )
     try:
         params = params_cls(**{k: d[k] for k in fields})
     except TrajectoryConfigError as exc:
@@ -197,8 +204,13 @@ def load_trajectories(path: str | os.PathLike[str] | None = None) -> dict[str, T
         raise TrajectoryConfigError(f"{p}: 'trajectories' must be a non-empty mapping")
     out: dict[str, TrajectorySpec] = {}
     for name, d in entries.items():
+        # a name is a ROS parameter value and part of every message: plain text only
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
+            raise TrajectoryConfigError(
+                f"{p}: trajectory name {brief_repr(name)} must be letters, digits, '_', '-', '.'"
+            )
         try:
-            out[str(name)] = trajectory_from_dict(str(name), d)
+            out[name] = trajectory_from_dict(name, d)
         except TrajectoryConfigError as exc:
             raise TrajectoryConfigError(f"{p}: {exc}") from None
     return out
@@ -214,6 +226,8 @@ def load_trajectory(name: str, path: str | os.PathLike[str] | None = None) -> Tr
         message lists the names it has).
     """
     specs = load_trajectories(path)
-    if name not in specs:
-        raise TrajectoryConfigError(f"unknown trajectory {name!r} (defined: {', '.join(specs)})")
+    if not isinstance(name, str) or name not in specs:
+        raise TrajectoryConfigError(
+            f"unknown trajectory {brief_repr(name)} (defined: {', '.join(specs)})"
+        )
     return specs[name]
