@@ -56,7 +56,10 @@ QOS_KEYS = [
 ]
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
-# A complete metadata.yaml as Jazzy's rosbag2 (yaml-cpp) lays it out, written by hand.
+# A complete metadata.yaml as Jazzy's rosbag2 (yaml-cpp 0.8.0) lays it out, written by hand. The
+# empty offered_qos_profiles of /silent: yaml-cpp opens a block sequence after "key:" with a
+# newline, and EmitEndSeq, finding no child, forces flow style and writes "[]" at the
+# sequence's own column (src/emitter.cpp), two columns deeper than its key.
 EXPECTED_TEXT = """\
 rosbag2_bagfile_information:
   version: 9
@@ -93,7 +96,8 @@ rosbag2_bagfile_information:
         name: /silent
         type: std_msgs/msg/String
         serialization_format: cdr
-        offered_qos_profiles: []
+        offered_qos_profiles:
+          []
         type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
       message_count: 0
   compression_format: ""
@@ -185,9 +189,11 @@ def test_custom_data_and_ros_distro(tmp_path, monkeypatch):
     monkeypatch.setenv("ROS_DISTRO", "jazzy")
     with BagWriter(tmp_path / "c", custom_data={"scenario": "fig8", "seed": "42"}) as bag:
         bag.add_topic("/a", "std_msgs/msg/String")
-    info = yaml.safe_load((tmp_path / "c" / "metadata.yaml").read_text())
-    info = info["rosbag2_bagfile_information"]
-    assert info["custom_data"] == {"scenario": "fig8", "seed": "42"}  # strings, even "42"
+    text = (tmp_path / "c" / "metadata.yaml").read_text()
+    # yaml-cpp writes the string "42" plain (IsValidPlainScalar knows no numbers): seed: 42
+    assert "\n  custom_data:\n    scenario: fig8\n    seed: 42\n  ros_distro: jazzy" in text
+    assert read_metadata(tmp_path / "c").custom_data == {"scenario": "fig8", "seed": "42"}
+    info = yaml.safe_load(text)["rosbag2_bagfile_information"]
     assert info["message_count"] == 0
     assert info["starting_time"] == {"nanoseconds_since_epoch": 2**63 - 1}  # rosbag2: max()
 
@@ -265,3 +271,103 @@ def test_malformed_metadata_is_refused_naming_the_problem(text, field):
 def test_invalid_values_are_refused_by_name(build, field):
     with pytest.raises(BagFormatError, match=field):
         build()
+
+
+# ------------------------------------------------------------------------------------------
+# yaml-cpp's emitter (delta_bag._yamlcpp): the rules read in yaml-cpp 0.8.0's emitter.cpp,
+# emitterutils.cpp and exp.h, expected texts written by hand from them.
+# ------------------------------------------------------------------------------------------
+def test_empty_groups_are_flow_at_their_block_column():
+    from delta_bag._yamlcpp import dump
+
+    assert dump([]) == "[]" and dump({}) == "{}"
+    value = {"a": [], "b": {}, "c": [[], {}, [1]], "d": {"e": [], "f": 0}, "g": [{"h": []}]}
+    assert dump(value) == (
+        "a:\n  []\nb:\n  {}\nc:\n  -\n    []\n  - {}\n  -\n    - 1\n"
+        "d:\n  e:\n    []\n  f: 0\ng:\n  - h:\n      []"
+    )
+
+
+@pytest.mark.parametrize(
+    "text,emitted",
+    [
+        ("", '""'),
+        ("~", '"~"'),
+        ("null", '"null"'),
+        ("NULL", '"NULL"'),
+        ("nULL", "nULL"),
+        ("true", "true"),  # yaml-cpp does not quote what YAML 1.1 would read as bool or int
+        ("42", "42"),
+        ("1.5e3", "1.5e3"),
+        ("my run_0.mcap", "my run_0.mcap"),
+        ("/joint1/effort_command", "/joint1/effort_command"),
+        ("a: b", '"a: b"'),
+        ("a:", '"a:"'),
+        ("a:b", "a:b"),
+        (":a", ":a"),
+        ("a #b", '"a #b"'),
+        ("a#b", "a#b"),
+        ("-", '"-"'),
+        ("- a", '"- a"'),
+        ("-a", "-a"),
+        ("?", '"?"'),
+        ("#a", '"#a"'),
+        ("'a", "\"'a\""),
+        ("it's", "it's"),
+        ("a&b", '"a&b"'),
+        ("*a", '"*a"'),
+        (" a", '" a"'),
+        ("a ", '"a "'),
+        ("a\tb", '"a\\tb"'),
+        ("a\nb", '"a\\nb"'),
+        ('say "x"', 'say "x"'),
+        ('"x"', '"\\"x\\""'),
+        ("back\\slash", "back\\slash"),
+        ("\x01", '"\\x01"'),
+        ("\x7f", "\"\x7f\""),  # DEL: not plain, but written as it is inside the quotes
+        ("caf\u00e9", "caf\u00e9"),
+        ("\u0085", "\u0085"),  # NEL is printable to yaml-cpp
+        ("\u0086", '"\\x86"'),
+        ("\ufeffa", '"\\ufeffa"'),
+    ],
+)
+def test_strings_are_plain_exactly_when_yaml_cpp_writes_them_plain(text, emitted):
+    from delta_bag._yamlcpp import quote
+
+    assert quote(text) == emitted
+    # and the emitted form reads back as the same string through the metadata parser (but
+    # DEL and NEL, which PyYAML refuses in a stream or reads as a line break)
+    if not {"\x7f", "\x85"} & set(text):
+        meta = BagMetadata(ros_distro=text)
+        assert parse_metadata_yaml(dump_metadata_yaml(meta)).ros_distro == text
+
+
+def test_the_opening_rosbag2_record_and_channel_qos_are_yaml_cpp_text(fixed_bag):
+    """The record written when the bag opens has no topic yet: an empty sequence."""
+    from mcap.reader import make_reader
+
+    with open(fixed_bag / "fixed_0.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        records = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
+    assert records[0].metadata["serialized_metadata"] == (
+        "version: 9\nstorage_identifier: mcap\nduration:\n  nanoseconds: 0\n"
+        "starting_time:\n  nanoseconds_since_epoch: 9223372036854775807\nmessage_count: 0\n"
+        "topics_with_message_count:\n  []\n"
+        'compression_format: ""\ncompression_mode: ""\n'
+        "relative_file_paths:\n  - fixed_0.mcap\nfiles:\n  - path: fixed_0.mcap\n"
+        "    starting_time:\n      nanoseconds_since_epoch: 9223372036854775807\n"
+        "    duration:\n      nanoseconds: 0\n    message_count: 0\n"
+        "custom_data: ~\nros_distro: jazzy"
+    )
+    # the closing record is metadata.yaml's map without its top key, two columns shallower
+    closing = records[-1].metadata["serialized_metadata"]
+    body = EXPECTED_TEXT.split("\n")[1:]
+    assert closing == "\n".join(line[2:] for line in body)
+    # a channel's offered_qos_profiles is YAML::Dump of the sequence: "[]" when empty
+    assert channels["/silent"].metadata["offered_qos_profiles"] == "[]"
+    assert (
+        channels["/joint_states"]
+        .metadata["offered_qos_profiles"]
+        .startswith("- history: unknown\n  depth: 0\n  reliability: reliable\n")
+    )

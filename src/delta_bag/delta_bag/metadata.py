@@ -27,13 +27,16 @@ Layout (rosbag2_storage yaml.hpp ``convert<BagMetadata>::encode``, keys in this 
       custom_data: ~                                  # a null node when empty
       ros_distro: jazzy
 
-written in yaml-cpp's block style (see delta_bag._yamlcpp). The MCAP file carries the same
+written in yaml-cpp's block style (see delta_bag._yamlcpp; an empty sequence, such as the
+``offered_qos_profiles`` of a topic no publisher offered, is ``[]`` on the line below its key,
+two columns deeper). The MCAP file carries the same
 map without the top key as the ``serialized_metadata`` of its ``rosbag2`` metadata record
 (rosbag2_storage_mcap ``update_metadata``). ``ros2 bag info`` trusts this file.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -260,6 +263,40 @@ def _ns(node: Any, key: str, where: str) -> int:
     return min(value, _INT64_MAX)
 
 
+def _load_yaml(text: str) -> Any:
+    """YAML as yaml-cpp-written metadata means it: a plain scalar is text unless it is a
+    canonical decimal integer, ``true``/``false`` or a null (yaml-cpp writes the string "42"
+    or "yes" unquoted; YAML 1.1 resolvers would turn them into numbers and booleans)."""
+    import yaml
+
+    class TextLoader(yaml.SafeLoader):
+        pass
+
+    TextLoader.yaml_implicit_resolvers = {}
+    TextLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:null", re.compile(r"^(?:~|null|Null|NULL|)$"), ["~", "n", "N", ""]
+    )
+    TextLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:bool", re.compile(r"^(?:true|false)$"), ["t", "f"]
+    )
+    TextLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:int", re.compile(r"^-?(?:0|[1-9][0-9]*)$"), list("-0123456789")
+    )
+    try:
+        return yaml.load(text, Loader=TextLoader)  # a SafeLoader: no arbitrary objects
+    except yaml.YAMLError as error:
+        raise BagFormatError(f"metadata is not valid YAML: {error}") from None
+
+
+def _text(value: Any) -> str:
+    """The text of a scalar that rosbag2 reads as a string (``as<std::string>()``)."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return value if isinstance(value, str) else str(value)
+
+
 def parse_metadata_yaml(text: str) -> BagMetadata:
     """Parse metadata.yaml text (or a ``serialized_metadata`` string) of version >= 4.
 
@@ -268,12 +305,7 @@ def parse_metadata_yaml(text: str) -> BagMetadata:
     BagFormatError
         Not YAML, a required key is missing, or a value has the wrong type.
     """
-    import yaml
-
-    try:
-        root = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise BagFormatError(f"metadata is not valid YAML: {error}") from None
+    root = _load_yaml(text)
     if isinstance(root, Mapping) and TOP_KEY in root:
         root = root[TOP_KEY]
     if not isinstance(root, Mapping):
@@ -313,26 +345,28 @@ def parse_metadata_yaml(text: str) -> BagMetadata:
         where = f"files[{index}]."
         files.append(
             FileInformation(
-                path=_get(entry, "path", where),
+                path=_text(_get(entry, "path", where)),
                 starting_time_ns=_ns(entry, "starting_time", where),
                 duration_ns=_ns(entry, "duration", where),
                 message_count=_get(entry, "message_count", where),
             )
         )
     custom = root.get("custom_data") or {}
+    if not isinstance(custom, Mapping):
+        raise BagFormatError(f"metadata: 'custom_data' must be a map, got {custom!r}")
     return BagMetadata(
         version=version,
-        storage_identifier=_get(root, "storage_identifier", ""),
+        storage_identifier=_text(_get(root, "storage_identifier", "")),
         duration_ns=_ns(root, "duration", ""),
         starting_time_ns=_ns(root, "starting_time", ""),
         message_count=_get(root, "message_count", ""),
         topics_with_message_count=tuple(topics),
-        compression_format=root.get("compression_format", "") or "",
-        compression_mode=root.get("compression_mode", "") or "",
-        relative_file_paths=tuple(_get(root, "relative_file_paths", "") or ()),
+        compression_format=_text(root.get("compression_format", "")),
+        compression_mode=_text(root.get("compression_mode", "")),
+        relative_file_paths=tuple(_text(p) for p in _get(root, "relative_file_paths", "") or ()),
         files=tuple(files),
-        custom_data={str(k): str(v) for k, v in custom.items()},
-        ros_distro=root.get("ros_distro", "") or "",
+        custom_data={_text(k): _text(v) for k, v in custom.items()},
+        ros_distro=_text(root.get("ros_distro", "")),
     )
 
 
