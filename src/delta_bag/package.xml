@@ -14,6 +14,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap, mcap-ros2-support: MCAP records and ros2msg/CDR decoding; no rosdep key is used here, pip install mcap==1.6.0 mcap-ros2-support==0.6.0 (requirements.txt) -->
+  <!-- zstandard: zstd chunks and rosbag2's file-compressed .mcap.zstd bags, pip install zstandard==0.26.0 (requirements.txt); lz4: lz4 chunks, installed with mcap (a dependency of mcap==1.6.0) -->
   <!-- the message packages of the recorded topics (sensor_msgs, trajectory_msgs, geometry_msgs, visualization_msgs) are imported by name at run time -->
   <test_depend>python3-pytest</test_depend>
 

@@ -21,8 +21,8 @@ from mcap.stream_reader import breakup_chunk
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from delta_bag import BagWriter, read_bag, read_metadata, reindex
-from delta_bag.errors import BagError, BagFormatError
+from delta_bag import BagWriter, iter_messages, read_bag, read_metadata, reindex
+from delta_bag.errors import BagError, BagFormatError, BagIntegrityError
 from delta_bag.reindex import main as reindex_main
 
 
@@ -91,8 +91,11 @@ def test_sigkilled_writer_is_read_and_reindexed(tmp_path):
     assert not (bag_dir / "metadata.yaml").exists()
     with pytest.raises(BagFormatError, match="reindex"):
         read_metadata(bag_dir)
-    # readable as it is, up to its last complete chunk
-    before = read_bag(bag_dir)["/joint_states"]
+    # refused as it is (what it lost at its end is unknown), saying what is readable
+    with pytest.raises(BagIntegrityError, match=f"without a footer.* {durable} messages in"):
+        read_bag(bag_dir)
+    # salvaged: readable up to its last complete chunk
+    before = read_bag(bag_dir, salvage=True)["/joint_states"]
     assert len(before) == durable
     np.testing.assert_array_equal(before["position"][:, 0], np.arange(durable))
     # reindex: complete file, metadata.yaml, the same messages
@@ -203,3 +206,109 @@ def test_cli(tmp_path, intact, capsys):
     assert "missing" in capsys.readouterr().err
     with pytest.raises(BagError, match="no .mcap"):
         reindex(tmp_path)
+
+
+# ------------------------------------------------------------------------------------------
+# Damage: reindex keeps every intact chunk, rewrites no complete file, keeps the original
+# ------------------------------------------------------------------------------------------
+def chunk_messages(intact_file) -> list[list[bytes]]:
+    """Message bytes of each chunk of ``intact_file`` (mcap's index and parser)."""
+    out = []
+    with open(intact_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+        for index in summary.chunk_indexes:
+            stream.seek(index.chunk_start_offset + 1 + 8)
+            chunk = Chunk.read(ReadDataStream(stream))
+            out.append(
+                [r.data for r in breakup_chunk(chunk, validate_crc=True) if isinstance(r, Message)]
+            )
+    return out
+
+
+def test_reindex_of_a_damaged_complete_bag_rewrites_nothing_and_loses_nothing_intact(
+    tmp_path, intact, capsys
+):
+    intact_file, sent = intact
+    with open(intact_file, "rb") as stream:
+        indexes = make_reader(stream).get_summary().chunk_indexes
+    per_chunk = chunk_messages(intact_file)
+    k = 4
+    bag_dir = tmp_path / "damaged"
+    shutil.copytree(intact_file.parent, bag_dir)
+    (bag_dir / "metadata.yaml").unlink()
+    data = bytearray(intact_file.read_bytes())
+    data[indexes[k].chunk_start_offset + indexes[k].chunk_length // 2] ^= 0xFF
+    (bag_dir / "full_0.mcap").write_bytes(bytes(data))
+    assert reindex_main([str(bag_dir)]) == 3  # something is lost: non-zero
+    printed = capsys.readouterr()
+    n = len(per_chunk[k])
+    start, end = indexes[k].message_start_time / 1e9, indexes[k].message_end_time / 1e9
+    assert f"lost {n} messages in 1 chunk(s), log time {start:.6f}-{end:.6f} s" in printed.err
+    assert f"chunk {k} at byte {indexes[k].chunk_start_offset}" in printed.out
+    assert "is complete (its footer is intact): not rewritten" in printed.out
+    # the file is untouched (no .orig needed), metadata.yaml counts what its summary records
+    assert (bag_dir / "full_0.mcap").read_bytes() == bytes(data)
+    assert sorted(p.name for p in bag_dir.iterdir()) == ["full_0.mcap", "metadata.yaml"]
+    assert read_metadata(bag_dir).message_count == len(sent) == 1200
+    # every intact chunk is still read, in order
+    kept = [m.data for m in iter_messages(bag_dir, salvage=True)]
+    assert kept == [b for i, c in enumerate(per_chunk) if i != k for b in c]
+    assert len(kept) == 1200 - n
+
+
+def test_reindex_of_a_torn_bag_keeps_every_intact_chunk_before_and_after_the_damage(
+    tmp_path, intact, capsys
+):
+    intact_file, _sent = intact
+    with open(intact_file, "rb") as stream:
+        indexes = make_reader(stream).get_summary().chunk_indexes
+    per_chunk = chunk_messages(intact_file)
+    damaged, cut_in = 3, 9
+    bag_dir = tmp_path / "torn"
+    bag_dir.mkdir()
+    data = bytearray(intact_file.read_bytes())
+    data[indexes[damaged].chunk_start_offset + indexes[damaged].chunk_length // 2] ^= 0xFF
+    cut = indexes[cut_in].chunk_start_offset + 77
+    torn_bytes = bytes(data[:cut])
+    (bag_dir / "full_0.mcap").write_bytes(torn_bytes)
+    result = reindex(bag_dir)
+    assert result.rewritten == ("full_0.mcap",) and result.kept_damaged == ()
+    assert result.originals == (bag_dir / "full_0.mcap.orig",)
+    assert (bag_dir / "full_0.mcap.orig").read_bytes() == torn_bytes  # the original, as it was
+    expected = [b for i, c in enumerate(per_chunk[:cut_in]) if i != damaged for b in c]
+    assert len(expected) > sum(len(c) for c in per_chunk[:damaged])  # chunks after it count
+    assert all_message_bytes(bag_dir / "full_0.mcap") == expected
+    assert result.metadata.message_count == len(expected)
+    # what was lost: the damaged chunk (count known from its MessageIndex), the cut one
+    damaged_region, cut_region = result.lost
+    assert (damaged_region.chunk, damaged_region.messages) == (damaged, len(per_chunk[damaged]))
+    assert cut_region.chunk == cut_in and cut_region.messages is None
+    assert cut_region.start_ns == indexes[cut_in].message_start_time
+    assert result.lost_messages == len(per_chunk[damaged])
+    # the rewritten bag is complete and reads without salvage; a second reindex changes nothing
+    assert len(read_bag(bag_dir)["/joint_states"]) + len(
+        read_bag(bag_dir)["/joint_states_copy"]
+    ) == len(expected)
+    again = reindex(bag_dir)
+    assert again.rewritten == () and again.lost == () and again.metadata == result.metadata
+    assert (bag_dir / "full_0.mcap.orig").read_bytes() == torn_bytes
+    # the command line says so and exits 3
+    (bag_dir / "full_0.mcap").unlink()
+    (bag_dir / "full_0.mcap.orig").rename(bag_dir / "full_0.mcap")
+    assert reindex_main([str(bag_dir)]) == 3
+    printed = capsys.readouterr()
+    assert "the original is kept as full_0.mcap.orig" in printed.out
+    assert f"lost {len(per_chunk[damaged])} messages and an unknown number in 1" in printed.err
+
+
+def test_a_second_rewrite_never_overwrites_a_kept_original(tmp_path, intact):
+    intact_file, _ = intact
+    bag_dir = tmp_path / "twice"
+    bag_dir.mkdir()
+    torn = intact_file.read_bytes()[: intact_file.stat().st_size // 2]
+    (bag_dir / "full_0.mcap").write_bytes(torn)
+    (bag_dir / "full_0.mcap.orig").write_bytes(b"an earlier original")
+    result = reindex(bag_dir)
+    assert result.originals == (bag_dir / "full_0.mcap.orig.1",)
+    assert (bag_dir / "full_0.mcap.orig").read_bytes() == b"an earlier original"
+    assert (bag_dir / "full_0.mcap.orig.1").read_bytes() == torn

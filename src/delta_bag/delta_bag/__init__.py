@@ -2,8 +2,11 @@
 
 - :class:`BagWriter` writes a bag directory as ``ros2 bag record -s mcap`` does.
 - :func:`read_bag` decodes a bag (ours or a real one) into numpy arrays per topic;
-  :func:`open_bag` and :func:`iter_messages` give its metadata and raw messages.
-- :func:`reindex` repairs a bag whose recorder was killed.
+  :func:`open_bag` and :func:`iter_messages` give its metadata and raw messages. All three
+  verify the bag first (:mod:`delta_bag.integrity`) and refuse a damaged or short one with
+  :class:`BagIntegrityError`, unless asked to salvage its intact chunks.
+- :func:`reindex` repairs a bag whose recorder was killed, losing nothing intact.
+- :mod:`delta_bag.storage`: which storage and compression forms are read.
 - :mod:`delta_bag.qos`, :mod:`delta_bag.metadata`, :mod:`delta_bag.msgdefs`: the
   QoS, metadata.yaml (version 9) and message-definition forms rosbag2 uses.
 
@@ -15,9 +18,12 @@ from delta_bag.errors import (
     BagError,
     BagExistsError,
     BagFormatError,
+    BagIntegrityError,
+    BagUnsupportedError,
     DefinitionNotFoundError,
     QosError,
 )
+from delta_bag.integrity import BagIntegrity, LostRegion
 from delta_bag.metadata import (
     BagMetadata,
     FileInformation,
@@ -35,6 +41,10 @@ __all__ = [
     "BagError",
     "BagExistsError",
     "BagFormatError",
+    "BagIntegrityError",
+    "BagUnsupportedError",
+    "BagIntegrity",
+    "LostRegion",
     "DefinitionNotFoundError",
     "QosError",
     "BagMetadata",

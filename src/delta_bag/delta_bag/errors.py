@@ -6,7 +6,17 @@ Messages name the offending path, topic, type or field.
 
 from __future__ import annotations
 
-__all__ = ["BagError", "BagExistsError", "BagFormatError", "QosError", "DefinitionNotFoundError"]
+from typing import Any
+
+__all__ = [
+    "BagError",
+    "BagExistsError",
+    "BagFormatError",
+    "BagUnsupportedError",
+    "BagIntegrityError",
+    "QosError",
+    "DefinitionNotFoundError",
+]
 
 
 class BagError(Exception):
@@ -19,6 +29,19 @@ class BagExistsError(BagError, FileExistsError):
 
 class BagFormatError(BagError, ValueError):
     """A bag, an MCAP file or a metadata.yaml is missing, malformed or of an unsupported form."""
+
+
+class BagUnsupportedError(BagFormatError):
+    """The bag is stored in a form this reader does not read (storage, compression)."""
+
+
+class BagIntegrityError(BagFormatError):
+    """The bag is damaged or short; ``integrity`` (a :class:`delta_bag.integrity.BagIntegrity`)
+    says exactly what is unreadable or missing. Reading with ``salvage=True`` reads the rest."""
+
+    def __init__(self, message: str, integrity: Any = None) -> None:
+        super().__init__(message)
+        self.integrity = integrity
 
 
 class QosError(BagError, ValueError):

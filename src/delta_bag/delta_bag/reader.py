@@ -1,14 +1,23 @@
-"""Reading rosbag2 MCAP bags (ours or a real ``ros2 bag record``'s) into numpy arrays.
+"""Reading rosbag2 MCAP bags (ours or a real ``ros2 bag record``'s) into numpy arrays, with
+every byte checked first.
 
-A bag is a directory (metadata.yaml + ``NAME_<i>.mcap`` files, read in ``relative_file_paths``
-order) or a bare ``.mcap`` file. Messages are CDR; they are decoded from the bag's own
-``ros2msg`` schemas by ``mcap_ros2`` (foxglove's mcap-ros2-support, pure Python), so no ROS
-installation is needed and any type with a schema decodes.
+A bag is a directory (metadata.yaml + storage files in ``relative_file_paths`` order) or a bare
+storage file: ``.mcap``, or ``.mcap.zstd`` (rosbag2's file compression); see
+:mod:`delta_bag.storage` for what is read and what is refused as unsupported. Messages are CDR;
+they are decoded from the bag's own ``ros2msg`` schemas by ``mcap_ros2`` (foxglove's
+mcap-ros2-support, pure Python), so no ROS installation is needed and any type with a schema
+decodes.
 
-Files whose writer was killed have no summary and may end in a torn record. :class:`McapScan`
-reads such a file record by record and keeps only complete records (a chunk either is whole
-and its CRC checks, or is dropped together with everything after it); :mod:`reindex` uses it
-to repair a bag, and the readers here fall back to it when a file has no footer.
+Integrity, by default: :func:`open_bag` (which :func:`read_bag` and :func:`iter_messages` use)
+scans every record of every file (:mod:`delta_bag.integrity`: chunk CRCs, record lengths, chunk
+contents against their message indexes, counts against each file's Statistics) and compares
+the messages found with metadata.yaml (per topic, per file, in total). A bag with anything
+damaged, cut or missing is refused with :class:`~delta_bag.errors.BagIntegrityError`, whose
+one-line message names the chunk (number, byte offset), its log-time range and its message
+count, or the counts promised and found. With ``salvage=True`` every intact chunk is read, the
+damaged ones are skipped, and ``BagContents.integrity`` says exactly what was skipped (a torn
+file of a killed recorder is read up to its last complete chunk this way; ``reindex`` repairs
+it for good). Messages are held in memory once read.
 
 ``read_bag`` returns, per topic, a :class:`TopicData`: ``log_time_ns`` and ``publish_time_ns``
 (N,) int64 plus fields by type:
@@ -27,129 +36,48 @@ to repair a bag, and the readers here fall back to it when a file has no footer.
 
 from __future__ import annotations
 
-import io
-import os
-import re
-import struct
-import zlib
+from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Header, McapRecord, Message, Metadata, Schema
-from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
+from mcap.records import Channel, Schema
 
-from delta_bag.errors import BagError, BagFormatError
+from delta_bag.errors import BagError, BagFormatError, BagIntegrityError
+from delta_bag.integrity import BagIntegrity, FileScan, assess, scan_file
 from delta_bag.metadata import (
-    METADATA_FILENAME,
     UNSET_START_NS,
     BagMetadata,
     FileInformation,
     TopicInformation,
     TopicMetadata,
     parse_metadata_yaml,
+    read_metadata,
 )
 from delta_bag.qos import parse_qos_profiles
+from delta_bag.storage import (
+    BagLayout,
+    StorageFile,
+    load_storage_file,
+    ordered_storage_files,
+    resolve_bag,
+)
 
 __all__ = [
-    "McapScan",
-    "ScannedBag",
     "RawMessage",
     "TopicData",
     "BagContents",
+    "ScannedBag",
     "scan_bag",
+    "rebuild_metadata",
     "open_bag",
     "iter_messages",
     "read_bag",
     "bag_mcap_files",
     "ordered_mcap_files",
 ]
-
-_MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
-_OPCODE_FOOTER = 0x02
-_INDEX = re.compile(r"_(\d+)\.mcap$")
-
-
-# --------------------------------------------------------------------------------------
-# Record-level scan that survives a torn file
-# --------------------------------------------------------------------------------------
-class McapScan:
-    """Read an MCAP file record by record, keeping only complete records.
-
-    Iterate :meth:`records` (chunks are opened into their Schema/Channel/Message records);
-    afterwards ``complete`` tells whether the footer and closing magic were reached,
-    ``valid_end`` is the byte offset just after the last complete record, ``chunks`` counts
-    the complete chunks and ``problem`` says why the scan stopped early (None if it did not).
-    """
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self.complete = False
-        self.valid_end = 0
-        self.chunks = 0
-        self.problem: str | None = None
-        self.header: Header | None = None
-
-    def records(self) -> Iterator[McapRecord]:
-        """Complete records in file order (chunk contents expanded, CRCs checked)."""
-        with open(self.path, "rb") as stream:
-            size = os.fstat(stream.fileno()).st_size
-            magic = stream.read(MAGIC_SIZE)
-            if magic != _MAGIC:
-                raise BagFormatError(f"{self.path} is not an MCAP file (bad magic)")
-            offset = MAGIC_SIZE
-            self.valid_end = offset
-            while True:
-                prefix = stream.read(9)
-                if len(prefix) < 9:
-                    self.problem = (
-                        f"file ends at byte {offset} without a footer (its writer did not close it)"
-                        if not prefix
-                        else f"file ends inside a record header at byte {offset}"
-                    )
-                    return
-                opcode, length = struct.unpack("<BQ", prefix)
-                if offset + 9 + length > size:
-                    self.problem = (
-                        f"record (opcode 0x{opcode:02x}) at byte {offset} needs "
-                        f"{length} bytes, the file ends {size - offset - 9} bytes on"
-                    )
-                    return
-                body = stream.read(length)
-                try:
-                    records = self._parse(opcode, prefix + body)
-                except (McapError, struct.error, ValueError, zlib.error) as error:
-                    self.problem = (
-                        f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: {error}"
-                    )
-                    return
-                offset += 9 + length
-                self.valid_end = offset
-                yield from records
-                if opcode == _OPCODE_FOOTER:
-                    self.complete = stream.read(MAGIC_SIZE) == _MAGIC
-                    if not self.complete:
-                        self.problem = "footer not followed by the closing magic"
-                    return
-
-    def _parse(self, opcode: int, raw: bytes) -> list[McapRecord]:
-        reader = StreamReader(
-            io.BytesIO(raw), skip_magic=True, emit_chunks=True, validate_crcs=True
-        )
-        record = next(iter(reader.records), None)
-        if record is None:
-            return []
-        if isinstance(record, Header):
-            self.header = record
-        if isinstance(record, Chunk):
-            contents = breakup_chunk(record, validate_crc=True)
-            self.chunks += 1
-            return list(contents)
-        return [record]
 
 
 # --------------------------------------------------------------------------------------
@@ -165,15 +93,20 @@ class RawMessage:
     publish_time_ns: int
 
 
+_Stored = tuple[int, int, str, memoryview]  # log time, publish time, topic, CDR bytes
+
+
 @dataclass(frozen=True)
 class BagContents:
-    """What a bag holds: its metadata and, per topic, its schema."""
+    """What a bag holds: its metadata, per topic its schema, and its verified messages."""
 
-    path: Path  # the bag directory, or the bare .mcap file
+    path: Path  # the bag directory, or the bare storage file
     mcap_files: tuple[Path, ...]
-    metadata: BagMetadata  # from metadata.yaml, else rebuilt from the MCAP files
+    metadata: BagMetadata  # from metadata.yaml, else rebuilt from the storage files
     schemas: Mapping[str, Schema]  # topic -> schema
     complete: bool  # every file has its footer (no truncation)
+    integrity: BagIntegrity | None = None  # what the scan found (ok: nothing wrong)
+    stored: tuple[tuple[_Stored, ...], ...] = field(default=(), repr=False, compare=False)
 
     @property
     def topics(self) -> list[TopicMetadata]:
@@ -182,46 +115,25 @@ class BagContents:
     def topic_types(self) -> dict[str, str]:
         return {t.name: t.type for t in self.topics}
 
-
-def bag_mcap_files(path: str | Path) -> tuple[Path | None, list[Path]]:
-    """(bag directory or None, MCAP files in order) of a bag directory or a bare .mcap."""
-    path = Path(path)
-    if path.is_file():
-        return None, [path]
-    if not path.is_dir():
-        raise BagFormatError(f"no bag at {path}: neither a directory nor a file")
-    meta_path = path / METADATA_FILENAME
-    if meta_path.is_file():
-        metadata = parse_metadata_yaml(meta_path.read_text(encoding="utf-8"))
-        if metadata.storage_identifier != "mcap":
-            raise BagFormatError(f"{path}: storage '{metadata.storage_identifier}' is not mcap")
-        files = [path / Path(p).name for p in metadata.relative_file_paths]
-        missing = [str(f) for f in files if not f.is_file()]
-        if missing:
-            raise BagFormatError(f"{path}: metadata.yaml lists missing file(s) {missing}")
-        return path, files
-    files = ordered_mcap_files(path)
-    if not files:
-        raise BagFormatError(f"{path} holds no metadata.yaml and no .mcap file")
-    return path, files
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+        """The readable messages in log-time order within each file (files in order)."""
+        wanted = None if topics is None else set(topics)
+        for file_messages in self.stored:
+            for log_ns, publish_ns, topic, data in file_messages:
+                if wanted is None or topic in wanted:
+                    yield RawMessage(topic, bytes(data), log_ns, publish_ns)
 
 
 def ordered_mcap_files(directory: Path) -> list[Path]:
-    """The ``*.mcap`` files of a directory in rosbag2's split order (NAME_0, NAME_1, ...)."""
-    return sorted(
-        Path(directory).glob("*.mcap"),
-        key=lambda p: (int(m.group(1)) if (m := _INDEX.search(p.name)) else -1, p.name),
-    )
+    """The storage files (``*.mcap``, ``*.mcap.zstd``) of a directory in rosbag2's split order
+    (NAME_0, NAME_1, ...)."""
+    return ordered_storage_files(directory)
 
 
-def _has_footer(path: Path) -> bool:
-    with open(path, "rb") as stream:
-        size = os.fstat(stream.fileno()).st_size
-        if size < 2 * MAGIC_SIZE + 9 + 20:
-            return False
-        stream.seek(size - MAGIC_SIZE - 9 - 20)
-        tail = stream.read()
-    return tail[-MAGIC_SIZE:] == _MAGIC and tail[0] == _OPCODE_FOOTER
+def bag_mcap_files(path: str | Path) -> tuple[Path | None, list[Path]]:
+    """(bag directory or None, storage files in order) of a bag directory or a bare file."""
+    layout = resolve_bag(path)
+    return layout.bag_dir, [f.path for f in layout.files]
 
 
 def _topic_metadata(channel: Channel, schema: Schema | None) -> TopicMetadata:
@@ -235,99 +147,110 @@ def _topic_metadata(channel: Channel, schema: Schema | None) -> TopicMetadata:
     )
 
 
-def _file_messages(
-    path: Path, complete: bool, topics: set[str] | None
-) -> Iterator[tuple[Channel, Message]]:
-    """(channel, message) of one file: log-time order if indexed, else file order."""
-    if complete:
-        with open(path, "rb") as stream:
-            reader = make_reader(stream)
-            summary = reader.get_summary()
-            if summary is not None:
-                for _schema, channel, message in reader.iter_messages(
-                    topics=None if topics is None else sorted(topics), log_time_order=True
-                ):
-                    yield channel, message
-                return
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    buffered: list[tuple[int, int, Channel, Message]] = []
-    for record in McapScan(path).records():
-        if isinstance(record, Schema):
-            schemas[record.id] = record
-        elif isinstance(record, Channel):
-            channels[record.id] = record
-        elif isinstance(record, Message):
-            channel = channels.get(record.channel_id)
-            if channel is None or (topics is not None and channel.topic not in topics):
-                continue
-            buffered.append((record.log_time, len(buffered), channel, record))
-    buffered.sort(key=lambda item: (item[0], item[1]))
-    for _t, _i, channel, message in buffered:
-        yield channel, message
-
-
 @dataclass(frozen=True)
 class ScannedBag:
-    """What a record-level scan of a bag's files found (see :func:`scan_bag`)."""
+    """Every storage file of a bag, scanned (see :func:`scan_bag`)."""
 
-    metadata: BagMetadata  # rebuilt from the complete records
-    schemas: Mapping[str, Schema]  # topic -> schema
-    scans: tuple[McapScan, ...]  # one per file, after the scan
+    path: Path
+    bag_dir: Path | None
+    metadata_yaml: BagMetadata | None  # the bag's metadata.yaml, if it has one
+    files: tuple[Path, ...]
+    compressions: tuple[str, ...]  # file compression per file ("" or "zstd")
+    scans: tuple[FileScan, ...]
+    integrity: BagIntegrity
 
 
-def scan_bag(files: Sequence[Path]) -> ScannedBag:
-    """Rebuild a bag's metadata from the complete records of its MCAP files.
+def scan_bag(path: str | Path, files: Sequence[Path] | None = None) -> ScannedBag:
+    """Scan every storage file of the bag at ``path`` (or the given ``files`` of a directory,
+    ignoring its metadata.yaml's file list, as reindex does) and assess its integrity."""
+    path = Path(path)
+    if files is None:
+        layout = resolve_bag(path)
+    else:  # the files given; metadata.yaml, if readable, only for the comparison
+        storage = tuple(
+            StorageFile(Path(f), "zstd" if Path(f).name.endswith(".zstd") else "") for f in files
+        )
+        try:
+            metadata = read_metadata(path)
+        except BagFormatError:
+            metadata = None
+        layout = BagLayout(path, path, metadata, storage)
+    storage = layout.files
+    scans = []
+    problems = []
+    for item in storage:
+        data, problem = load_storage_file(item)
+        if problem is not None:
+            problems.append(problem)
+        scans.append(scan_file(data, item.name))
+    compressions = tuple(
+        f.compression or ("zstd" if f.name.endswith(".zstd") else "") for f in storage
+    )
+    integrity = assess(str(path), layout.metadata, scans, compressions, problems)
+    return ScannedBag(
+        path=path,
+        bag_dir=layout.bag_dir,
+        metadata_yaml=layout.metadata,
+        files=tuple(f.path for f in storage),
+        compressions=compressions,
+        scans=tuple(scans),
+        integrity=integrity,
+    )
 
-    Topics come from the Channel records (type from the Schema, QoS and type hash from the
-    channel metadata), counts and times from the Message records in complete chunks; a
-    ``rosbag2`` metadata record, if any, gives custom_data and ros_distro.
+
+def _last_rosbag2_record(scans: Sequence[FileScan]) -> BagMetadata | None:
+    for scan in reversed(scans):
+        for text in reversed(scan.rosbag2_records):
+            if not text:
+                continue
+            try:
+                return parse_metadata_yaml(text)
+            except BagFormatError:
+                continue
+    return None
+
+
+def rebuild_metadata(
+    scans: Sequence[FileScan],
+    compressions: Sequence[str] = (),
+    with_unreadable: Sequence[bool] | None = None,
+) -> BagMetadata:
+    """metadata.yaml (version 9) as the storage files tell it, as ``ros2 bag reindex`` does.
+
+    Topics from the Channel records (type from the Schema, QoS and type hash from the channel
+    metadata) in channel-id order (registration order), counts and times from the readable
+    messages and, for the files flagged in ``with_unreadable``, also from the messages the
+    skipped chunks' indexes count (what a complete file's summary records); custom_data and
+    ros_distro from the last ``rosbag2`` record.
     """
+    flags = list(with_unreadable) if with_unreadable is not None else [False] * len(scans)
     topics: dict[str, TopicMetadata] = {}
-    counts: dict[str, int] = {}
-    schemas_by_topic: dict[str, Schema] = {}
-    file_infos: list[FileInformation] = []
-    scans: list[McapScan] = []
-    custom: Mapping[str, str] = {}
-    distro = ""
+    counts: Counter[str] = Counter()
+    file_infos = []
     first_all, last_all, total = UNSET_START_NS, 0, 0
-    for path in files:
-        scan = McapScan(path)
-        scans.append(scan)
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
-        first, last, n = UNSET_START_NS, 0, 0
-        for record in scan.records():
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-                schema = schemas.get(record.schema_id)
-                if record.topic not in topics:
-                    topics[record.topic] = _topic_metadata(record, schema)
-                    counts[record.topic] = 0
-                    if schema is not None:
-                        schemas_by_topic[record.topic] = schema
-            elif isinstance(record, Message):
-                channel = channels.get(record.channel_id)
-                if channel is None:
-                    continue
-                counts[channel.topic] += 1
-                n += 1
-                first = min(first, record.log_time)
-                last = max(last, record.log_time)
-            elif isinstance(record, Metadata) and record.name == "rosbag2":
-                text = record.metadata.get("serialized_metadata", "")
-                if text:
-                    try:
-                        previous = parse_metadata_yaml(text)
-                    except BagFormatError:
-                        continue
-                    custom, distro = previous.custom_data, previous.ros_distro
+    for i, scan in enumerate(scans):
+        for channel_id in sorted(scan.channels):
+            channel = scan.channels[channel_id]
+            if channel.topic not in topics:
+                topics[channel.topic] = _topic_metadata(
+                    channel, scan.schemas.get(channel.schema_id)
+                )
+        per_topic = scan.found_per_topic()
+        times = [m[0] for m in scan.messages]
+        if flags[i]:
+            for region in scan.lost:
+                per_topic.update({t: n for t, n in region.per_topic.items() if t in topics})
+                if region.messages and not region.bounded and region.start_ns is not None:
+                    times += [region.start_ns, region.end_ns]
+        counts.update(per_topic)
+        n = sum(per_topic.values())
+        first = min(times, default=UNSET_START_NS)
+        last = max(times, default=0)
+        name = scan.name.removesuffix(".zstd")
         file_infos.append(
             FileInformation(
-                path=path.name,
-                starting_time_ns=first,
+                path=name,
+                starting_time_ns=first if n else UNSET_START_NS,
                 duration_ns=last - first if n else 0,
                 message_count=n,
             )
@@ -335,64 +258,91 @@ def scan_bag(files: Sequence[Path]) -> ScannedBag:
         if n:
             first_all, last_all = min(first_all, first), max(last_all, last)
         total += n
-    metadata = BagMetadata(
+    previous = _last_rosbag2_record(scans)
+    compressed = any(compressions)
+    return BagMetadata(
         starting_time_ns=first_all,
         duration_ns=last_all - first_all if total else 0,
         message_count=total,
         topics_with_message_count=tuple(
             TopicInformation(meta, counts[name]) for name, meta in topics.items()
         ),
-        relative_file_paths=tuple(p.name for p in files),
+        relative_file_paths=tuple(s.name for s in scans),
         files=tuple(file_infos),
-        custom_data=dict(custom),
-        ros_distro=distro or "jazzy",
+        compression_format="zstd" if compressed else "",
+        compression_mode="FILE" if compressed else "",
+        custom_data=dict(previous.custom_data) if previous is not None else {},
+        ros_distro=(previous.ros_distro if previous is not None else "") or "jazzy",
     )
-    return ScannedBag(metadata=metadata, schemas=schemas_by_topic, scans=tuple(scans))
 
 
-def open_bag(path: str | Path) -> BagContents:
-    """Metadata and schemas of a bag (directory or .mcap), without decoding the messages.
+def open_bag(path: str | Path, *, salvage: bool = False) -> BagContents:
+    """Metadata, schemas and verified messages of a bag (directory or storage file).
 
-    When metadata.yaml is missing (a killed recorder), the metadata is rebuilt from the MCAP
-    files' complete records, as ``reindex`` would.
+    Parameters
+    ----------
+    path : str or Path
+        A bag directory, a bare ``.mcap`` or ``.mcap.zstd`` file.
+    salvage : bool
+        Read every intact chunk of a damaged or short bag instead of refusing it; what was
+        skipped is in ``integrity`` (see :class:`delta_bag.integrity.BagIntegrity`).
+
+    Raises
+    ------
+    BagIntegrityError
+        The bag is damaged, cut or short of what metadata.yaml promises (not with salvage).
+    BagUnsupportedError
+        It is stored in a form this reader does not read.
+    BagFormatError
+        It is not a bag at all.
+
+    When metadata.yaml is missing (a killed recorder), the metadata is rebuilt from the
+    storage files' readable records, as ``reindex`` would.
     """
-    bag_dir, files = bag_mcap_files(path)
-    complete = all(_has_footer(f) for f in files)
+    scanned = scan_bag(path)
+    integrity = scanned.integrity
+    if not integrity.ok and not salvage:
+        hint = "--salvage (salvage=True) reads every intact chunk"
+        if any(scan.torn for scan in scanned.scans):
+            hint += f"; 'ros2 run delta_bag reindex {path}' repairs a killed recorder's bag"
+        raise BagIntegrityError(f"{integrity.summary()}; {hint}", integrity)
+    metadata = scanned.metadata_yaml or rebuild_metadata(scanned.scans, scanned.compressions)
     schemas: dict[str, Schema] = {}
-    metadata = None
-    if bag_dir is not None and (bag_dir / METADATA_FILENAME).is_file():
-        metadata = parse_metadata_yaml((bag_dir / METADATA_FILENAME).read_text("utf-8"))
-    if metadata is None or not complete:
-        scanned = scan_bag(files)
-        schemas.update(scanned.schemas)
-        if metadata is None:
-            metadata = scanned.metadata
-    else:
-        for f in files:
-            with open(f, "rb") as stream:
-                summary = make_reader(stream).get_summary()
-            if summary is None:
-                continue
-            for channel in summary.channels.values():
-                schema = summary.schemas.get(channel.schema_id)
-                if schema is not None:
-                    schemas.setdefault(channel.topic, schema)
+    stored = []
+    for scan in scanned.scans:
+        for channel_id in sorted(scan.channels):
+            channel = scan.channels[channel_id]
+            schema = scan.schemas.get(channel.schema_id)
+            if schema is not None:
+                schemas.setdefault(channel.topic, schema)
+        messages = sorted(scan.messages, key=lambda m: m[0])  # stable: file order on ties
+        stored.append(
+            tuple((log, pub, scan.topic_of(channel), data) for log, pub, channel, data in messages)
+        )
     return BagContents(
         path=Path(path),
-        mcap_files=tuple(files),
+        mcap_files=scanned.files,
         metadata=metadata,
         schemas=schemas,
-        complete=complete,
+        complete=all(scan.footer_ok for scan in scanned.scans),
+        integrity=integrity,
+        stored=tuple(stored),
     )
 
 
-def iter_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
-    """Raw messages of a bag in log-time order (within each file; files in order)."""
-    _bag_dir, files = bag_mcap_files(path)
-    wanted = None if topics is None else set(topics)
-    for f in files:
-        for channel, message in _file_messages(f, _has_footer(f), wanted):
-            yield RawMessage(channel.topic, message.data, message.log_time, message.publish_time)
+def _contents(bag: str | Path | BagContents, salvage: bool) -> BagContents:
+    return bag if isinstance(bag, BagContents) else open_bag(bag, salvage=salvage)
+
+
+def iter_messages(
+    path: str | Path | BagContents,
+    topics: Iterable[str] | None = None,
+    *,
+    salvage: bool = False,
+) -> Iterator[RawMessage]:
+    """Raw messages of a bag in log-time order (within each file; files in order), after the
+    integrity check of :func:`open_bag` (``path`` may be its result)."""
+    yield from _contents(path, salvage).messages(topics)
 
 
 # --------------------------------------------------------------------------------------
@@ -521,16 +471,25 @@ EXTRACTORS: dict[str, Callable[[Sequence[Any]], dict[str, Any]]] = {
 }
 
 
-def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, TopicData]:
-    """Decode a bag into per-topic arrays.
+def read_bag(
+    path: str | Path | BagContents,
+    topics: Iterable[str] | None = None,
+    *,
+    salvage: bool = False,
+) -> dict[str, TopicData]:
+    """Decode a bag into per-topic arrays, after the integrity check of :func:`open_bag`.
 
     Parameters
     ----------
-    path : str or Path
-        A bag directory or a bare ``.mcap`` file (a killed recorder's file is read up to its
-        last complete chunk).
+    path : str, Path or BagContents
+        A bag directory, a bare ``.mcap``/``.mcap.zstd`` file, or what :func:`open_bag`
+        returned for one.
     topics : iterable of str, optional
         Topics to read (all when None). A topic not in the bag raises KeyError naming it.
+    salvage : bool
+        Read a damaged or short bag's intact chunks instead of refusing it
+        (:class:`~delta_bag.errors.BagIntegrityError`); a killed recorder's file is then read
+        up to its last complete chunk.
 
     Returns
     -------
@@ -540,20 +499,22 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str,
     """
     from mcap_ros2.decoder import DecoderFactory
 
-    contents = open_bag(path)
+    contents = _contents(path, salvage)
     types = contents.topic_types()
     wanted = None if topics is None else list(topics)
     if wanted is not None:
         unknown = [t for t in wanted if t not in types]
         if unknown:
-            raise KeyError(f"topic(s) {unknown} not in bag {path}; topics: {sorted(types)}")
+            raise KeyError(
+                f"topic(s) {unknown} not in bag {contents.path}; topics: {sorted(types)}"
+            )
     selected = list(types) if wanted is None else wanted
     factory = DecoderFactory()
     decoders: dict[str, Callable[[bytes], Any]] = {}
     decoded: dict[str, list[Any]] = {t: [] for t in selected}
     log_times: dict[str, list[int]] = {t: [] for t in selected}
     pub_times: dict[str, list[int]] = {t: [] for t in selected}
-    for message in iter_messages(path, selected):
+    for message in contents.messages(selected):
         decoder = decoders.get(message.topic)
         if decoder is None:
             schema = contents.schemas.get(message.topic)

@@ -1,18 +1,25 @@
-"""``ros2 run delta_bag reindex BAG``: repair a bag whose recorder was killed.
+"""``ros2 run delta_bag reindex BAG``: rebuild a bag's metadata.yaml and repair its torn files,
+never losing intact data.
 
-A recorder stopped by SIGKILL (or a power cut) leaves its MCAP file without summary and
-footer, possibly ending in a torn chunk, and leaves no metadata.yaml. Every chunk before the
-tear is complete in the file (the writer hands whole chunks to the OS). Reindexing:
+Like ``ros2 bag reindex``, which rebuilds metadata.yaml from the storage files. Every storage
+file of the directory (``*.mcap``, ``*.mcap.zstd``, in split order; metadata.yaml's own list is
+not trusted) is scanned record by record (:mod:`delta_bag.integrity`), then:
 
-1. scans each ``*.mcap`` of the directory record by record and keeps the complete records
-   (a chunk counts only if it is whole and its CRC checks: :class:`delta_bag.reader.McapScan`);
-2. rewrites each file that has no footer into a complete MCAP (same schemas, channels,
-   messages, order and timestamps; a final ``rosbag2`` record; summary with statistics and
-   indexes) through a temporary file and an atomic rename, unless ``--no-rewrite``;
-3. writes metadata.yaml (version 9) rebuilt from the records: topics from the channels (QoS
-   and type hash from their metadata), counts and times from the messages.
+- a complete file (its footer intact) is never rewritten, damaged or not: as with rosbag2's
+  reindex, only metadata.yaml is. Its damage stays where it is, visible to every reader (which
+  refuses the bag, or salvages around the damage); metadata.yaml counts what the file's
+  indexes record, the messages of its unreadable chunks included;
+- a torn file (no footer: its recorder was killed, or it was cut short) is rewritten into a
+  complete MCAP file holding the messages of EVERY intact chunk, before and after any damaged
+  stretch, in file order, with their log and publish times, schemas and channels, a final
+  ``rosbag2`` record and a full summary (through a temporary file and a rename); the original
+  is kept beside it as ``NAME_0.mcap.orig`` (``NAME_0.mcap.orig.1``, ... if that exists), and
+  is never deleted. A file-compressed torn file is not rewritten (metadata.yaml only);
+- metadata.yaml (version 9) is then written from what the files hold.
 
-Like ``ros2 bag reindex``, which rebuilds metadata.yaml from the storage files.
+Exit code: 0 when nothing was lost; 3 when something was (each damaged or cut stretch is named:
+file, chunk, byte offset, log-time range, message count where the file tells it; then the
+totals); 1 when the directory is not a bag or a file cannot be read at all.
 """
 
 from __future__ import annotations
@@ -23,113 +30,183 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.records import Channel, Message, Schema
-
 from delta_bag.errors import BagError
+from delta_bag.integrity import FileScan, LostRegion, format_log_time, scan_file
 from delta_bag.metadata import METADATA_FILENAME, BagMetadata, write_metadata
-from delta_bag.reader import McapScan, ordered_mcap_files, scan_bag
+from delta_bag.qos import parse_qos_profiles
+from delta_bag.reader import _last_rosbag2_record, rebuild_metadata, scan_bag
+from delta_bag.storage import ordered_storage_files
 from delta_bag.writer import _McapBagFile
 
-__all__ = ["ReindexResult", "reindex", "main"]
+__all__ = ["EXIT_LOST", "ReindexResult", "reindex", "main"]
+
+EXIT_LOST = 3
+"""Exit code of ``reindex`` when something could not be kept."""
 
 
 @dataclass(frozen=True)
 class ReindexResult:
-    """What reindexing did."""
+    """What reindexing did and what could not be kept."""
 
     metadata: BagMetadata  # the metadata.yaml written
-    rewritten: tuple[str, ...]  # files that had no footer and were rewritten
-    problems: tuple[str, ...]  # per file, why its scan stopped early
+    rewritten: tuple[str, ...]  # torn files rewritten into complete ones
+    originals: tuple[Path, ...]  # where each rewritten file's original is kept
+    kept_damaged: tuple[str, ...]  # complete files with unreadable chunks, left as they are
+    problems: tuple[str, ...]  # per file: why it is torn, and each lost stretch
+    lost: tuple[LostRegion, ...]  # every stretch that could not be kept (or read)
+    warnings: tuple[str, ...]  # damage that lost no message
+
+    @property
+    def lost_messages(self) -> int:
+        """Messages known to be lost (the stretches whose count the file tells)."""
+        return sum(r.messages or 0 for r in self.lost)
+
+    @property
+    def anything_lost(self) -> bool:
+        return bool(self.lost)
+
+    def loss_summary(self) -> str:
+        """One line: how much was lost (messages, chunks, log-time range)."""
+        if not self.lost:
+            return "nothing lost"
+        unknown = sum(r.messages is None for r in self.lost)
+        chunks = sum(r.chunk is not None for r in self.lost)
+        starts = [r.start_ns for r in self.lost if r.start_ns is not None]
+        ends = [r.end_ns for r in self.lost if r.end_ns is not None]
+        span = (
+            f", log time {format_log_time(min(starts))}-{format_log_time(max(ends))} s"
+            if starts and ends
+            else ""
+        )
+        count = f"{self.lost_messages} messages"
+        if unknown:
+            count += f" and an unknown number in {unknown} stretch(es)"
+        return f"lost {count} in {chunks} chunk(s){span}"
 
 
-def _rewrite(path: Path, custom_data: dict[str, str], ros_distro: str) -> int:
-    """Rewrite ``path`` keeping its complete records; returns the messages kept."""
+def _free_name(path: Path) -> Path:
+    if not path.exists():
+        return path
+    k = 1
+    while path.with_name(f"{path.name}.{k}").exists():
+        k += 1
+    return path.with_name(f"{path.name}.{k}")
+
+
+def _rewrite(path: Path, scan: FileScan, custom_data: dict[str, str], ros_distro: str) -> Path:
+    """Rewrite torn ``path`` from its readable records; returns where the original is kept."""
     tmp = path.with_name(f".{path.name}.reindex.tmp")
-    if tmp.exists():
-        tmp.unlink()
+    tmp.unlink(missing_ok=True)
     out = _McapBagFile(
         tmp,
+        compression="zstd" if "zstd" in scan.chunk_compressions else "none",
         custom_data=custom_data,
         ros_distro=ros_distro,
         initial_record=False,
         file_name=path.name,
     )
     try:
-        schemas: dict[int, Schema] = {}
         topics: dict[int, str] = {}
-        for record in McapScan(path).records():
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                schema = schemas.get(record.schema_id)
-                if schema is None:
-                    continue  # rosbag2 never writes a channel without a schema
-                out.add_topic(
-                    record.topic,
-                    schema.name,
-                    type_hash=record.metadata.get("topic_type_hash", ""),
-                    message_definition=schema.data.decode("utf-8"),
-                    serialization_format=record.message_encoding,
-                    definition_encoding=schema.encoding,
-                    raw_qos=record.metadata.get("offered_qos_profiles", ""),
-                    offered_qos_profiles=_profiles(record),
-                )
-                topics[record.id] = record.topic
-            elif isinstance(record, Message) and record.channel_id in topics:
-                out.write(
-                    topics[record.channel_id], record.data, record.log_time, record.publish_time
-                )
+        for channel_id in sorted(scan.channels):  # registration order
+            channel = scan.channels[channel_id]
+            schema = scan.schemas.get(channel.schema_id)
+            if schema is None:
+                continue  # rosbag2 never writes a channel without a schema
+            out.add_topic(
+                channel.topic,
+                schema.name,
+                offered_qos_profiles=parse_qos_profiles(
+                    channel.metadata.get("offered_qos_profiles", "")
+                ),
+                type_hash=channel.metadata.get("topic_type_hash", ""),
+                message_definition=schema.data.decode("utf-8"),
+                serialization_format=channel.message_encoding,
+                definition_encoding=schema.encoding,
+                raw_qos=channel.metadata.get("offered_qos_profiles", ""),
+            )
+            topics[channel_id] = channel.topic
+        for log_ns, publish_ns, channel_id, data in scan.messages:  # file order
+            if channel_id in topics:
+                out.write(topics[channel_id], bytes(data), log_ns, publish_ns)
         out.close()
     except BaseException:
         out.abandon()
         tmp.unlink(missing_ok=True)
         raise
+    original = _free_name(path.with_name(path.name + ".orig"))
+    path.rename(original)
     tmp.replace(path)
-    return out.message_count
-
-
-def _profiles(channel: Channel) -> list:
-    from delta_bag.qos import parse_qos_profiles
-
-    return parse_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
+    return original
 
 
 def reindex(bag_dir: str | Path, *, rewrite: bool = True) -> ReindexResult:
-    """Rebuild ``bag_dir/metadata.yaml`` (and, by default, complete torn MCAP files).
+    """Rebuild ``bag_dir/metadata.yaml``; by default also rewrite torn files (never a
+    complete one), keeping their originals.
 
     Parameters
     ----------
     bag_dir : str or Path
         The bag directory.
     rewrite : bool
-        Rewrite files without a footer into complete MCAP files (default True).
+        Rewrite torn files into complete ones (default True); the originals are kept.
 
     Returns
     -------
     ReindexResult
-        The metadata written, the files rewritten, and why each torn scan stopped.
+        The metadata written, the files rewritten and their kept originals, and everything
+        that could not be kept.
 
     Raises
     ------
-    BagFormatError
-        No .mcap file in the directory, or a file is not MCAP at all.
+    BagError
+        Not a directory, no storage file in it, or a file that is not MCAP at all.
     """
     bag_dir = Path(bag_dir)
     if not bag_dir.is_dir():
         raise BagError(f"reindex needs a bag directory, {bag_dir} is not one")
-    files = ordered_mcap_files(bag_dir)
+    files = ordered_storage_files(bag_dir)
     if not files:
         raise BagError(f"{bag_dir} holds no .mcap file")
-    scanned = scan_bag(files)
-    problems = tuple(f"{s.path.name}: {s.problem}" for s in scanned.scans if s.problem)
-    rewritten = []
-    if rewrite:
-        for scan in scanned.scans:
-            if not scan.complete:
-                _rewrite(scan.path, dict(scanned.metadata.custom_data), scanned.metadata.ros_distro)
-                rewritten.append(scan.path.name)
-    write_metadata(bag_dir, scanned.metadata)
-    return ReindexResult(metadata=scanned.metadata, rewritten=tuple(rewritten), problems=problems)
+    scanned = scan_bag(bag_dir, files)
+    previous = _last_rosbag2_record(scanned.scans)
+    custom = dict(previous.custom_data) if previous is not None else {}
+    distro = (previous.ros_distro if previous is not None else "") or "jazzy"
+    problems: list[str] = []
+    lost: list[LostRegion] = []
+    final: list[FileScan] = []
+    rewritten: list[str] = []
+    originals: list[Path] = []
+    complete: list[bool] = []
+    kept_damaged: list[str] = []
+    for path, compression, scan in zip(scanned.files, scanned.compressions, scanned.scans):
+        if scan.torn is not None:
+            problems.append(scan.torn)
+        problems += [r.describe() for r in scan.lost]
+        lost += scan.lost
+        complete.append(scan.footer_ok)
+        if scan.footer_ok and scan.lost:
+            kept_damaged.append(path.name)
+        if scan.footer_ok or not rewrite or compression:
+            final.append(scan)
+            continue
+        originals.append(_rewrite(path, scan, custom, distro))
+        rewritten.append(path.name)
+        final.append(scan_file(path.read_bytes(), path.name))
+    load_problems = [p for p in scanned.integrity.problems if "zstd stream" in p]
+    problems += load_problems
+    metadata = rebuild_metadata(final, scanned.compressions, with_unreadable=complete)
+    write_metadata(bag_dir, metadata)
+    if load_problems:  # a cut compressed file: its tail is lost, of unknown size
+        lost.append(LostRegion(file="; ".join(load_problems), offset=0, length=0, reason="is cut"))
+    return ReindexResult(
+        metadata=metadata,
+        rewritten=tuple(rewritten),
+        originals=tuple(originals),
+        kept_damaged=tuple(kept_damaged),
+        problems=tuple(problems),
+        lost=tuple(lost),
+        warnings=tuple(w for s in scanned.scans for w in s.warnings),
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -142,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--no-rewrite",
         action="store_true",
-        help="only write metadata.yaml; leave torn .mcap files as they are",
+        help="only write metadata.yaml; leave torn files as they are",
     )
     options = parser.parse_args(args)
     try:
@@ -153,8 +230,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     meta = result.metadata
     for problem in result.problems:
         print(f"[reindex] {problem}")
-    for name in result.rewritten:
-        print(f"[reindex] rewrote {name} up to its last complete chunk")
+    for warning in result.warnings:
+        print(f"[reindex] note: {warning}")
+    for name in result.kept_damaged:
+        print(
+            f"[reindex] {name} is complete (its footer is intact): not rewritten, as rosbag2's "
+            "reindex rewrites only metadata.yaml; its unreadable chunks stay in it, readers "
+            "refuse the bag or salvage around them"
+        )
+    for name, original in zip(result.rewritten, result.originals):
+        print(
+            f"[reindex] rewrote {name} with every intact chunk; the original is kept as "
+            f"{original.name}"
+        )
     print(
         f"[reindex] {options.bag}: {meta.message_count} messages on "
         f"{len(meta.topics_with_message_count)} topics, duration {meta.duration_ns / 1e9:.3f} s; "
@@ -162,6 +250,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     for info in meta.topics_with_message_count:
         print(f"  {info.topic_metadata.name} ({info.topic_metadata.type}): {info.message_count}")
+    if result.anything_lost:
+        print(f"[reindex] {result.loss_summary()}: see above", file=sys.stderr)
+        return EXIT_LOST
     return 0
 
 
