@@ -7,8 +7,9 @@ rest; markers every ``--marker-every`` steps). The recorder is started as ``ros2
 
 Checked: SIGINT gives a complete bag holding exactly one message per step per topic (no loss,
 no duplicate, in order), metadata.yaml and the MCAP statistics agree, QoS and type hashes come
-from the graph; SIGKILL mid-run, then the installed ``reindex``, gives a bag with every message
-of the torn file's complete chunks (counted with the mcap library).
+from the graph; SIGKILL after the recorder took every step loses less than 0.1 s of simulated
+time (its chunk budget), and the installed ``reindex`` then gives a bag with every message of
+the torn file's complete chunks (counted with the mcap library).
 """
 
 from __future__ import annotations
@@ -52,6 +53,9 @@ def publish_main(argv: list[str]) -> int:
     parser.add_argument("--steps", type=int, default=0, help="0: until SIGINT")
     parser.add_argument("--marker-every", type=int, default=50)
     parser.add_argument("--period-s", type=float, default=0.001)
+    parser.add_argument(
+        "--linger-s", type=float, default=0.0, help="stay up this long after the last step"
+    )
     options = parser.parse_args(argv)
     rclpy.init()
     node = rclpy.create_node("synthetic_publisher")
@@ -139,6 +143,9 @@ def publish_main(argv: list[str]) -> int:
         for publisher in publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=10))
     print(f"published {k} steps", flush=True)
+    lingering = time.monotonic() + options.linger_s
+    while not stop and time.monotonic() < lingering:
+        time.sleep(0.05)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
@@ -318,7 +325,12 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
 
 
 @pytest.mark.slow
-def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_path):
+def test_sigkill_loses_under_0_1_s_of_steps_and_reindex_keeps_every_complete_chunk(
+    nodes, ros_env, tmp_path
+):
+    """The publisher sends 3050 steps (3 s of simulated time), waits until the recorder has
+    acknowledged every message, and stays up; the recorder, having taken them, is SIGKILLed.
+    What it loses is the chunk it had not closed: less than its 0.1 s budget of log time."""
     import numpy as np
     from mcap.records import Chunk, Message
     from mcap.stream_reader import StreamReader, breakup_chunk
@@ -326,6 +338,9 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
     from delta_bag import read_bag, read_metadata
     from delta_bringup.processes import find_executable
 
+    # 3050 steps: the budget closes chunks at log times 99 + 99 m ms, the last one complete
+    # at 2970 ms, so the kill can lose up to 79 ms (of the 99 a chunk can hold)
+    steps, marker_every, budget_ns = 3050, 50, 100_000_000
     bag = tmp_path / "killed_bag"
     mcap_file = bag / f"{bag.name}_0.mcap"
     recorder = nodes.start(
@@ -335,16 +350,21 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
         ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
     )
     wait_for_log(recorder.log_path, "recording 13 topics")
-    publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", "0")
+    log = tmp_path / "publisher.log"
+    publisher = start_publisher(
+        ros_env,
+        log,
+        "--steps",
+        str(steps),
+        "--marker-every",
+        str(marker_every),
+        "--linger-s",
+        "120",
+    )
     try:
-        deadline = time.monotonic() + 120.0
-        while time.monotonic() < deadline:
-            if mcap_file.exists() and mcap_file.stat().st_size > 3 * 768 * 1024:
-                break
-            assert publisher.poll() is None, (tmp_path / "publisher.log").read_text()
-            time.sleep(0.1)
-        else:
-            raise AssertionError("the bag did not grow past 3 chunks")
+        wait_for_log(log, f"published {steps} steps", timeout=180.0)
+        time.sleep(1.0)  # every message acknowledged: the recorder's wait set has woken
+        assert recorder.popen.poll() is None, recorder.log_tail()
         os.killpg(recorder.popen.pid, signal.SIGKILL)
         recorder.popen.wait(10)
     finally:
@@ -354,18 +374,52 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
     # Independent count with the mcap library: messages of the chunks that are whole and
     # pass their CRC, stopping at the first record that is torn.
     in_chunks = 0
+    chunks = 0
     with open(mcap_file, "rb") as stream:
         try:
             for record in StreamReader(stream, emit_chunks=True).records:
                 if isinstance(record, Chunk):
                     if len(record.data) != record.uncompressed_size:
                         break
+                    chunks += 1
                     in_chunks += sum(
                         isinstance(r, Message) for r in breakup_chunk(record, validate_crc=True)
                     )
         except Exception:
             pass
-    assert in_chunks > 3000
+    # 3 s of steps in chunks of < 0.1 s: 30 (the 768 KiB byte budget alone closes ~25)
+    assert chunks >= 30
+
+    # What the kill lost, per topic: the steps missing from the end (salvage reads the torn
+    # file up to its last complete chunk; every topic holds a gap-free prefix).
+    data = read_bag(bag, salvage=True)
+    assert sum(len(s) for s in data.values()) == in_chunks
+    lost_steps = {}
+    lag_ns = 0  # the recorder's receive lag: log time (its /clock) - stamp
+    for topic, series in data.items():
+        if topic == "/robot_markers":
+            continue
+        values = series["clock_ns"] if topic == "/clock" else series["stamp_ns"]
+        np.testing.assert_array_equal(values, np.arange(len(series)) * PERIOD_NS, err_msg=topic)
+        lost_steps[topic] = steps - len(series)
+        lag_ns = max(lag_ns, int(np.max(series.log_time_ns - values)))
+    clock = data["/clock"]
+    lost_sim_ns = (steps - 1) * PERIOD_NS - int(clock.log_time_ns[-1])
+    print(
+        f"SIGKILL lost {lost_sim_ns / 1e9:.3f} s of simulated time: {lost_steps['/clock']} "
+        f"of {steps} steps on /clock, {sorted(set(lost_steps.values()))} per topic (budget "
+        f"{budget_ns / 1e9} s, {chunks} chunks, recorder lag up to {lag_ns / 1e6:.0f} ms)"
+    )
+    # The budget is on log time: what was taken and not yet written spans < 0.1 s of it.
+    # /clock logs its own time, so its steps lost ARE the simulated time lost.
+    assert 0 <= lost_sim_ns < budget_ns
+    assert lost_steps["/clock"] * PERIOD_NS == lost_sim_ns
+    # A message taken late carries a later log time: a topic loses at most the recorder's lag
+    # more than /clock.
+    for topic, lost in lost_steps.items():
+        assert lost_sim_ns <= lost * PERIOD_NS <= lost_sim_ns + lag_ns + PERIOD_NS, topic
+    markers = len(data["/robot_markers"])
+    assert steps // marker_every - markers <= budget_ns // PERIOD_NS // marker_every + 1
 
     result = subprocess.run(
         [str(find_executable("delta_bag", "reindex")), str(bag)],
@@ -374,20 +428,14 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
         text=True,
         timeout=120,
     )
+    # the recorder was killed between writes: the file ends after a complete record, so
+    # reindex loses nothing of it
     assert result.returncode == 0, result.stdout + result.stderr
+    assert (bag / f"{mcap_file.name}.orig").is_file()
     meta = read_metadata(bag)
     assert meta.message_count == in_chunks
     data = read_bag(bag)
     assert sum(len(s) for s in data.values()) == in_chunks
-    # every topic holds a gap-free prefix of what was published (nothing lost before the cut)
-    for topic, series in data.items():
-        if topic == "/clock":
-            values = series["clock_ns"]
-        elif topic == "/robot_markers":
-            continue
-        else:
-            values = series["stamp_ns"]
-        np.testing.assert_array_equal(values, np.arange(len(series)) * PERIOD_NS, err_msg=topic)
 
 
 @pytest.mark.slow

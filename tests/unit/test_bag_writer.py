@@ -120,6 +120,8 @@ def test_existing_directory_is_refused(tmp_path):
         ({"storage_name": "sqlite3"}, "storage_name"),
         ({"compression": "lz4"}, "compression"),
         ({"chunk_size": 10}, "chunk_size"),
+        ({"max_chunk_span_ns": 0}, "max_chunk_span_ns"),
+        ({"max_chunk_span_ns": 0.1}, "max_chunk_span_ns"),
     ],
 )
 def test_bad_options_are_refused_by_name(tmp_path, kwargs, field):
@@ -291,3 +293,78 @@ def test_unknown_topic_write_and_type_clash_are_refused(tmp_path):
             bag.add_topic("/a", "std_msgs/msg/Int32")
     with pytest.raises(BagError, match="closed"):
         bag.add_topic("/c", "std_msgs/msg/String")
+
+
+SPAN_NS = 100_000_000  # the recorder's default budget, 0.1 s
+
+
+def _write_steps(bag: BagWriter, steps: int, watch: list[int]) -> None:
+    """Three small messages per 1 ms step; after each write, how much log time is at risk."""
+    for topic, type_name in (
+        ("/clock", TYPES["/clock"]),
+        ("/joint_states", TYPES["/joint_states"]),
+    ):
+        bag.add_topic(topic, type_name)
+    bag.add_topic("/joint1/effort_command", TYPES["/joint1/effort_command"])
+    log_times: list[int] = []
+    for k in range(steps):
+        t = k * STEP_NS
+        for topic, msg in messages_at(k).items():
+            if topic in ("/clock", "/joint_states", "/joint1/effort_command"):
+                bag.write(topic, serialize_message(msg), t)
+                log_times.append(t)
+                at_risk = log_times[bag.durable_message_count :]
+                durable_last = (
+                    log_times[bag.durable_message_count - 1] if bag.durable_message_count else None
+                )
+                # the log time the messages not yet in the file span, from the last one in it
+                watch.append(
+                    at_risk[-1] - (durable_last if durable_last is not None else at_risk[0])
+                )
+
+
+def test_chunks_close_on_the_log_time_budget(tmp_path):
+    watch: list[int] = []
+    with BagWriter(tmp_path / "budget", max_chunk_span_ns=SPAN_NS) as bag:
+        _write_steps(bag, 2000, watch)
+    assert max(watch) < SPAN_NS and max(watch) >= SPAN_NS - 2 * STEP_NS  # tight, never over
+    with open(tmp_path / "budget" / "budget_0.mcap", "rb") as stream:
+        chunks = make_reader(stream, validate_crcs=True).get_summary().chunk_indexes
+    # every chunk spans less than the budget from the end of the one before it
+    assert chunks[0].message_end_time - chunks[0].message_start_time < SPAN_NS
+    for before, after in zip(chunks, chunks[1:]):
+        assert after.message_end_time - before.message_end_time < SPAN_NS
+    assert len(chunks) == 21  # 2 s of steps: the first chunk 100 steps, then 99 each
+    assert all(c.uncompressed_size < DEFAULT_CHUNK_SIZE // 2 for c in chunks)  # not the bytes
+    # the byte budget alone (rosbag2's) leaves far more at risk: the same steps in one chunk
+    watch = []
+    with BagWriter(tmp_path / "bytes") as bag:
+        _write_steps(bag, 2000, watch)
+    assert max(watch) == 1999 * STEP_NS
+
+
+def test_a_sigkilled_writer_loses_less_than_its_log_time_budget(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+
+    bag_dir = tmp_path / "killed"
+    script = textwrap.dedent(f"""
+        import os, signal
+        from rclpy.serialization import serialize_message
+        from sensor_msgs.msg import JointState
+        from delta_bag import BagWriter
+        bag = BagWriter({str(bag_dir)!r}, max_chunk_span_ns={SPAN_NS})
+        bag.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        for k in range(2345):
+            msg = JointState(name=["joint1"], position=[float(k)])
+            bag.write("/joint_states", serialize_message(msg), k * 1_000_000)
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=120)
+    assert result.returncode == -9, result.stderr
+    kept = read_bag(bag_dir, salvage=True)["/joint_states"]
+    lost_ns = 2344 * STEP_NS - int(kept.log_time_ns[-1])
+    print(f"SIGKILLed writer: {2345 - len(kept)} of 2345 steps lost, {lost_ns / 1e9:.3f} s")
+    assert 0 <= lost_ns < SPAN_NS and 2345 - len(kept) == lost_ns // STEP_NS
+    np.testing.assert_array_equal(kept["position"][:, 0], np.arange(len(kept)))

@@ -33,7 +33,10 @@ parameter services while recording.
 Shutdown: SIGINT or SIGTERM set a flag the loop checks after each wake, so a signal never
 interrupts a write; the bag is then closed completely (summary, statistics, metadata.yaml). A
 SIGKILL leaves the file readable up to its last complete chunk; ``ros2 run delta_bag reindex DIR``
-repairs it.
+repairs it. What a crash can lose is bounded: a chunk is closed at 768 KiB (rosbag2's byte
+budget) and, with ``max_chunk_span_s`` (default 0.1 s), before a message whose log time is that
+much after the last log time already in the file, so the messages at risk (taken, not yet in
+the file) span less than 0.1 s of log time: of simulated time under ``use_sim_time``.
 """
 
 from __future__ import annotations
@@ -93,6 +96,15 @@ RECORDER_PARAMETERS = (
         "none",
         "chunk compression, as ros2 bag record's --storage-preset-profile",
         choices=("none", "zstd_fast"),
+    ),
+    ParamSpec(
+        "max_chunk_span_s",
+        0.1,
+        "log-time budget of a chunk (simulated time under use_sim_time): a chunk is closed "
+        "before a message this much after the last one in the file, so a crash loses less "
+        "than this much log time; 0: the 768 KiB byte budget alone [s]",
+        0.0,
+        3600.0,
     ),
     ParamSpec(
         "discovery_period_s",
@@ -192,7 +204,12 @@ class RecorderNode(Node):
             if self.slots[CLOCK_TOPIC].type_name is None:
                 self.slots[CLOCK_TOPIC].type_name = CLOCK_TYPE
             self.slots[CLOCK_TOPIC].reliability = "best_effort"
-        self.bag = BagWriter(self.output, compression=compression)
+        span_s = float(values["max_chunk_span_s"])
+        self.bag = BagWriter(
+            self.output,
+            compression=compression,
+            max_chunk_span_ns=round(span_s * 1e9) if span_s > 0.0 else None,
+        )
         self.sim_now_ns = 0
         for slot in self.slots.values():
             if slot.type_name is not None:

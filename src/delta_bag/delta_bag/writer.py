@@ -19,11 +19,15 @@ What ``ros2 bag record -s mcap`` writes, and so what :class:`BagWriter` writes:
 
 Crash safety: the file is written with unbuffered OS writes, and the writer only writes at
 chunk boundaries, so everything up to the last complete chunk is in the file (the kernel's page
-cache survives a SIGKILL of the process). ``ros2 run delta_bag reindex DIR`` rebuilds such a
-bag (:mod:`delta_bag.reindex`).
+cache survives a SIGKILL of the process); what a crash loses is the chunk in progress. A chunk
+is closed when it reaches ``chunk_size`` bytes, and, with ``max_chunk_span_ns`` = S, before a
+message whose log time is S or more after the last log time already in the file (after the
+chunk's first message, for the first chunk): the messages at risk then always lie within less
+than S of log time (simulated time in a sim-time recording). ``ros2 run delta_bag reindex DIR``
+rebuilds such a bag (:mod:`delta_bag.reindex`).
 
-Differences from rosbag2 that readers do not see: chunk CRCs are computed (rosbag2 turns them
-off), and the header's library string names this writer.
+Differences from rosbag2 that readers do not see: chunk CRCs and the data section's CRC are
+computed (rosbag2 turns both off), and the header's library string names this writer.
 """
 
 from __future__ import annotations
@@ -125,7 +129,17 @@ class _McapBagFile:
         ros_distro: str | None = None,
         initial_record: bool = True,
         file_name: str | None = None,
+        max_chunk_span_ns: int | None = None,
     ) -> None:
+        if max_chunk_span_ns is not None and (
+            isinstance(max_chunk_span_ns, bool)
+            or not isinstance(max_chunk_span_ns, int)
+            or max_chunk_span_ns <= 0
+        ):
+            raise BagError(
+                f"max_chunk_span_ns must be a positive integer [ns] or None, got "
+                f"{max_chunk_span_ns!r}"
+            )
         if compression not in COMPRESSIONS:
             raise BagError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
         if (
@@ -147,7 +161,12 @@ class _McapBagFile:
             chunk_size=chunk_size,
             compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE,
             enable_crcs=True,
+            enable_data_crcs=True,
         )
+        self.max_chunk_span_ns = max_chunk_span_ns
+        self._durable_last_ns: int | None = None  # latest log time handed to the OS
+        self._pending_first_ns: int | None = None  # log times in the chunk in progress
+        self._pending_last_ns: int | None = None
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
@@ -235,6 +254,15 @@ class _McapBagFile:
             raise BagError(
                 f"negative timestamp on {topic}: log {log_time_ns} ns, publish {publish_time_ns} ns"
             )
+        if self.max_chunk_span_ns is not None and self._pending_first_ns is not None:
+            since = (
+                self._durable_last_ns
+                if self._durable_last_ns is not None
+                else self._pending_first_ns
+            )
+            if log_time_ns - since >= self.max_chunk_span_ns:
+                self._mcap.flush()  # the chunk in progress would span the budget: close it
+                self._made_durable()
         calls = self._sink.write_calls
         self._mcap.add_message(
             channel_id=entry.channel_id,
@@ -248,14 +276,26 @@ class _McapBagFile:
             self._first_ns = log_time_ns
         if log_time_ns > self._last_ns:
             self._last_ns = log_time_ns
+        if self._pending_first_ns is None:
+            self._pending_first_ns = self._pending_last_ns = log_time_ns
+        else:
+            self._pending_first_ns = min(self._pending_first_ns, log_time_ns)
+            self._pending_last_ns = max(self._pending_last_ns or 0, log_time_ns)
         if self._sink.write_calls != calls:  # a chunk went to the OS: all so far is on file
-            self.durable_message_count = self.message_count
+            self._made_durable()
+
+    def _made_durable(self) -> None:
+        """Everything written so far is in the file."""
+        self.durable_message_count = self.message_count
+        if self._pending_last_ns is not None:
+            self._durable_last_ns = max(self._durable_last_ns or 0, self._pending_last_ns)
+        self._pending_first_ns = self._pending_last_ns = None
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS."""
         self._check_open()
         self._mcap.flush()
-        self.durable_message_count = self.message_count
+        self._made_durable()
 
     # -- metadata ------------------------------------------------------------------------
     @property
@@ -333,6 +373,10 @@ class BagWriter:
         Chunk size [bytes] (default 768 KiB, rosbag2's).
     custom_data : mapping of str to str, optional
         ``custom_data`` of metadata.yaml.
+    max_chunk_span_ns : int, optional
+        Log-time budget of a chunk [ns]: the chunk in progress is closed before a message
+        this much or more after the last log time already in the file, so a crash loses less
+        than this much log time (None: the byte budget alone, as rosbag2).
 
     Raises
     ------
@@ -356,6 +400,7 @@ class BagWriter:
         compression: str = "none",
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         custom_data: Mapping[str, str] | None = None,
+        max_chunk_span_ns: int | None = None,
     ) -> None:
         if storage_name not in (None, "mcap"):
             raise BagError(
@@ -375,6 +420,7 @@ class BagWriter:
             compression=compression,
             chunk_size=chunk_size,
             custom_data=custom_data,
+            max_chunk_span_ns=max_chunk_span_ns,
         )
         self._metadata: BagMetadata | None = None
 
