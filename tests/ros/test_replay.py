@@ -4,7 +4,9 @@ A bag is written here with BagWriter from serialized messages; a subscriber proc
 run as a script, ``subscribe`` mode: reliable raw subscriptions, /clock included) stores the
 bytes it receives; the replay is started as ``ros2 run`` would. Checked: the subscriber gets
 exactly the bag's bytes, as many, in order, and /clock advances with them (from the bag's log
-times when the bag has no /clock, the bag's own /clock messages when it has).
+times when the bag has no /clock, the bag's own /clock messages when it has). A bag with a
+damaged chunk is refused (exit 2, one line naming the chunk) before anything is published;
+with --salvage exactly the intact chunks' messages are published.
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ def subscribe_main(argv: list[str]) -> int:
 # ------------------------------------------------------------------------------------------
 # tests
 # ------------------------------------------------------------------------------------------
-def make_bag(path: Path, steps: int, with_clock: bool) -> None:
+def make_bag(path: Path, steps: int, with_clock: bool, chunk_size: int | None = None) -> None:
     from geometry_msgs.msg import PointStamped
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
@@ -84,7 +86,7 @@ def make_bag(path: Path, steps: int, with_clock: bool) -> None:
     from delta_bag import BagWriter, QosProfile
 
     t0 = 5_000_000_000
-    with BagWriter(path) as bag:
+    with BagWriter(path, **({} if chunk_size is None else {"chunk_size": chunk_size})) as bag:
         for topic, type_name in TYPES.items():
             if topic != "/clock" or with_clock:
                 bag.add_topic(topic, type_name, [QosProfile(history="unknown", depth=0)])
@@ -114,6 +116,7 @@ def run_replay(
     rate: float = 1.0,
     stepped_input: bytes | None = None,
     timeout_s: float = 120.0,
+    extra_args: tuple[str, ...] = (),
 ) -> dict[str, list[bytes]]:
     out = tmp_path / "received.json"
     log = (tmp_path / "subscriber.log").open("wb")
@@ -146,7 +149,7 @@ def run_replay(
             "replay",
             "delta_bag",
             "replay",
-            args=[str(bag), *pace, "--wait-for-subscribers", "60", "--delay", "0.5"],
+            args=[str(bag), *pace, "--wait-for-subscribers", "60", "--delay", "0.5", *extra_args],
             stdin=subprocess.PIPE if stepped_input is not None else subprocess.DEVNULL,
         )
         if stepped_input is not None:
@@ -324,6 +327,85 @@ def test_replay_stops_mid_bag_on_sigint(nodes, ros_env, tmp_path):
     assert replay.popen.wait(10) == 0, replay.log_tail()
     assert time.monotonic() - started < 3.0, "stopped at once, not at the end of the bag"
     assert "[replay] stopped early after" in replay.log_tail()
+
+
+def _damage_chunk(bag: Path, k: int) -> tuple[dict, dict[str, list[bytes]], list[int]]:
+    """Flip a byte in the middle of chunk k; return its index entry and, by mcap's own parser,
+    the intact chunks' message bytes per topic and their log times."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    mcap_file = bag / f"{bag.name}_0.mcap"
+    kept: dict[str, list[bytes]] = {}
+    log_times: list[int] = []
+    with open(mcap_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+        topics = {c.id: c.topic for c in summary.channels.values()}
+        for i, index in enumerate(summary.chunk_indexes):
+            if i == k:
+                continue
+            stream.seek(index.chunk_start_offset + 9)
+            for record in breakup_chunk(Chunk.read(ReadDataStream(stream)), validate_crc=True):
+                if isinstance(record, Message):
+                    kept.setdefault(topics[record.channel_id], []).append(record.data)
+                    log_times.append(record.log_time)
+        target = summary.chunk_indexes[k]
+    data = bytearray(mcap_file.read_bytes())
+    data[target.chunk_start_offset + target.chunk_length // 2] ^= 0xFF
+    mcap_file.write_bytes(bytes(data))
+    entry = {
+        "offset": target.chunk_start_offset,
+        "start": target.message_start_time,
+        "end": target.message_end_time,
+    }
+    return entry, kept, log_times
+
+
+def test_replay_refuses_a_damaged_bag_before_publishing(nodes, tmp_path):
+    bag = tmp_path / "damaged_bag"
+    make_bag(bag, 400, with_clock=False, chunk_size=4096)
+    chunk, kept, _ = _damage_chunk(bag, 3)
+    replay = nodes.start("replay", "delta_bag", "replay", args=[str(bag), "--rate", "100"])
+    assert replay.popen.wait(60) == 2, replay.log_tail()
+    log = replay.log_tail()
+    (line,) = [text for text in log.splitlines() if text.startswith("[refused]")]
+    start, end = chunk["start"] / 1e9, chunk["end"] / 1e9
+    readable = sum(map(len, kept.values()))
+    assert f"is damaged: damaged_bag_0.mcap chunk 3 at byte {chunk['offset']} (" in line
+    assert f"log time {start:.6f}-{end:.6f} s, {600 - readable} messages: " in line
+    assert "fails its CRC" in line
+    assert f"[{readable} messages readable of the 600 metadata.yaml promises]" in line
+    assert "[replay] published" not in log
+
+
+@pytest.mark.slow
+def test_replay_with_salvage_publishes_exactly_the_intact_chunks(nodes, ros_env, tmp_path):
+    bag = tmp_path / "damaged_bag"
+    make_bag(bag, 400, with_clock=False, chunk_size=4096)
+    chunk, kept, log_times = _damage_chunk(bag, 3)
+    assert 0 < len(kept["/joint_states"]) < 400
+    expected_clock = sorted(set(log_times))
+    received = run_replay(
+        nodes,
+        ros_env,
+        tmp_path,
+        bag,
+        {
+            "/joint_states": len(kept["/joint_states"]),
+            "/platform_pose": len(kept["/platform_pose"]),
+            "/clock": len(expected_clock),
+        },
+        rate=4.0,
+        extra_args=("--salvage",),
+    )
+    assert received["/joint_states"] == kept["/joint_states"]
+    assert received["/platform_pose"] == kept["/platform_pose"]
+    assert [clock_ns(d) for d in received["/clock"]] == expected_clock
+    log = (tmp_path / "logs" / "replay.log").read_text()
+    assert f"[replay] skipped damaged_bag_0.mcap chunk 3 at byte {chunk['offset']}" in log
+    assert f"[replay] published {len(log_times)} messages" in log
 
 
 def test_stop_flag_wait_ends_on_a_signal_handled_while_waiting():

@@ -217,3 +217,113 @@ def test_installed_entry_point(bags, tmp_path):
     m = json.loads((tmp_path / "metrics.json").read_text())["runs"]["ladrc"]
     assert m["joint_max_mrad"] == pytest.approx(syn.JOINT_MAX_MRAD, rel=1e-12)
     assert not math.isnan(m["cartesian_rms_mm"])
+
+
+# ------------------------------------------------------------------------------------------
+# Damaged and short bags: refused with one line, or salvaged into an INCOMPLETE run
+# ------------------------------------------------------------------------------------------
+def _chunks(mcap_file: Path) -> list[dict]:
+    """Per chunk, with mcap's own index and parser: offset, times, /joint_states count."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    out = []
+    with open(mcap_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+        states = {c.id for c in summary.channels.values() if c.topic == "/joint_states"}
+        for index in summary.chunk_indexes:
+            stream.seek(index.chunk_start_offset + 9)
+            records = breakup_chunk(Chunk.read(ReadDataStream(stream)), validate_crc=True)
+            messages = [r for r in records if isinstance(r, Message)]
+            out.append(
+                {
+                    "offset": index.chunk_start_offset,
+                    "length": index.chunk_length,
+                    "start": index.message_start_time,
+                    "end": index.message_end_time,
+                    "messages": len(messages),
+                    "states": sum(m.channel_id in states for m in messages),
+                }
+            )
+    return out
+
+
+def test_a_damaged_bag_is_refused_and_salvaged_as_an_incomplete_run(bags, tmp_path, capsys):
+    _, good, _ = bags
+    bag = tmp_path / "run" / "damaged"
+    shutil.copytree(good, bag)
+    mcap_file = bag / "ladrc_0.mcap"
+    chunks = _chunks(mcap_file)
+    assert len(chunks) >= 3
+    k = 1
+    data = bytearray(mcap_file.read_bytes())
+    data[chunks[k]["offset"] + chunks[k]["length"] // 2] ^= 0xFF  # mid-chunk, a value byte
+    mcap_file.write_bytes(bytes(data))
+    out = tmp_path / "out"
+    assert main([str(bag), "--no-figures", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"[analyze] refused: bag {bag} is damaged: ")
+    start, end = chunks[k]["start"] / 1e9, chunks[k]["end"] / 1e9
+    assert (
+        f"chunk {k} at byte {chunks[k]['offset']} ({chunks[k]['length']} bytes, log time "
+        f"{start:.6f}-{end:.6f} s, {chunks[k]['messages']} messages: " in err
+    ), err
+    assert not (out / "metrics.json").exists()
+    # salvaged: the run is analysed from the other chunks and marked incomplete everywhere
+    assert main([str(bag), "--no-figures", "--out", str(out), "--salvage", "--labels", "s"]) == 0
+    printed = capsys.readouterr().out
+    result = json.loads((out / "metrics.json").read_text())
+    run = result["runs"]["s"]["run"]
+    assert run["incomplete"] is True
+    (skipped,) = run["skipped"]
+    assert (skipped["chunk"], skipped["offset"], skipped["messages"]) == (
+        k,
+        chunks[k]["offset"],
+        chunks[k]["messages"],
+    )
+    assert (skipped["start_ns"], skipped["end_ns"]) == (chunks[k]["start"], chunks[k]["end"])
+    assert skipped["per_topic"]["/joint_states"] == chunks[k]["states"]
+    assert (
+        run["integrity"]["readable_messages"]
+        == sum(c["messages"] for c in chunks) - (chunks[k]["messages"])
+    )
+    assert run["integrity"]["missing"]["/joint_states"] == chunks[k]["states"]
+    kept_steps = syn.N - chunks[k]["states"]
+    assert result["runs"]["s"]["loop_timing"]["steps"] == kept_steps
+    assert result["runs"]["s"]["loop_timing"]["stamp_gaps"] == 1  # the hole
+    assert "s: INCOMPLETE run (salvaged from a damaged or short bag)" in printed
+    assert f"[analyze] {bag}: skipped ladrc_0.mcap chunk {k} at byte" in printed
+    report = (out / "report.md").read_text()
+    assert "## Integrity: INCOMPLETE runs" in report and f"chunk {k} at byte" in report
+    # an intact bag's run is marked complete
+    assert main([str(good), "--no-figures", "--out", str(tmp_path / "good")]) == 0
+    good_run = json.loads((tmp_path / "good" / "metrics.json").read_text())["runs"]["ladrc"]
+    assert good_run["run"]["incomplete"] is False and good_run["run"]["skipped"] == []
+    assert "INCOMPLETE" not in capsys.readouterr().out
+
+
+def test_a_cut_bag_with_its_old_metadata_says_promised_and_found(bags, tmp_path, capsys):
+    _, good, _ = bags
+    bag = tmp_path / "run" / "cut"
+    shutil.copytree(good, bag)
+    mcap_file = bag / "ladrc_0.mcap"
+    chunks = _chunks(mcap_file)
+    m = 2
+    mcap_file.write_bytes(mcap_file.read_bytes()[: chunks[m]["offset"] + 1000])
+    found = sum(c["states"] for c in chunks[:m])
+    total = sum(c["messages"] for c in chunks[:m])
+    promised = sum(c["messages"] for c in chunks)
+    assert main([str(bag), "--no-figures", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert (
+        f"metadata.yaml promises {promised} messages, the files hold {total} (" in err
+        and f"/joint_states {syn.N} promised, {found} found" in err
+    ), err
+    assert main([str(bag), "--no-figures", "--out", str(tmp_path / "o"), "--salvage"]) == 0
+    run = json.loads((tmp_path / "o" / "metrics.json").read_text())["runs"]["cut"]["run"]
+    assert run["incomplete"] is True
+    assert run["integrity"]["promised"]["/joint_states"] == syn.N
+    assert run["integrity"]["readable"]["/joint_states"] == found
+    assert run["integrity"]["missing"]["/joint_states"] == syn.N - found

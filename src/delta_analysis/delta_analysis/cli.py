@@ -2,7 +2,7 @@
 
     analyze BAG [BAG ...] [--json FILE] [--out DIR] [--settle S] [--labels L [L ...]]
             [--baseline LABEL] [--torque-limit NM] [--b0 B [B B]] [--params DIR]
-            [--robot-config FILE] [--payload-kg KG] [--no-figures]
+            [--robot-config FILE] [--payload-kg KG] [--no-figures] [--salvage]
 
 Each bag is read onto its state grid (:mod:`delta_analysis.runs`), with the robot, torque
 limit, b0 and entry time from the parameter files the bring-up wrote beside it (or the
@@ -10,6 +10,13 @@ options, or defaults the output names); the runs are analysed and compared
 (:mod:`delta_analysis.report`). Prints the table, writes DIR/metrics.json, DIR/report.md
 and DIR/*.png, and FILE when --json is given. Exit code 0, or 2 with a one-line message when a
 bag or an option is refused.
+
+Every bag is verified before it is analysed (chunk CRCs, record lengths, message counts against
+metadata.yaml: :func:`delta_bag.open_bag`). A damaged or short bag is refused (exit 2) with one
+line naming what is wrong: the chunk (number, byte offset), its log-time range and its message
+count, or the counts metadata.yaml promised and the files hold. ``--salvage`` reads every intact
+chunk instead, prints exactly what was skipped, and the run is marked INCOMPLETE in the table,
+metrics.json (``run.incomplete``, ``run.skipped``, ``run.integrity``) and report.md.
 """
 
 from __future__ import annotations
@@ -107,6 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="payload of the true robot [kg] (overrides the parameters)",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument(
+        "--salvage",
+        action="store_true",
+        help="analyse a damaged or short bag from its intact chunks (the run is marked "
+        "incomplete, with what was skipped) instead of refusing it",
+    )
     return parser
 
 
@@ -130,9 +143,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     labels = args.labels or [None] * len(args.bags)
     try:
         runs = [
-            load_bag_run(bag, label, args.params, **overrides)
+            load_bag_run(bag, label, args.params, salvage=args.salvage, **overrides)
             for bag, label in zip(args.bags, labels)
         ]
+        for bag, run in zip(args.bags, runs):
+            if run.incomplete and run.integrity is not None:
+                print(f"[analyze] {bag}: INCOMPLETE, salvaged: {run.integrity['summary']}")
+                for region in run.integrity["skipped"]:
+                    print(f"[analyze] {bag}: skipped {region['description']}")
         result = analyze_runs(
             runs,
             args.out,

@@ -7,7 +7,11 @@ objects (from bags or offline results) and, per run, over the samples with t_k >
   cartesian_rms_mm, cartesian_max_mm, joint_rms_mrad, joint_max_mrad, torque_rms_nm,
   torque_peak_nm (of the commanded u_k), saturation_time_s (time with some |u_k,i| at the limit);
 - the disturbance numbers of :mod:`delta_analysis.disturbance` (LADRC runs);
-- for bags, the loop timing the bag shows (:class:`~delta_analysis.runs.LoopTiming`).
+- for bags, the loop timing the bag shows (:class:`~delta_analysis.runs.LoopTiming`);
+- for a run salvaged from a damaged or short bag (``analyze --salvage``): ``run.incomplete``
+  true, ``run.skipped`` (each skipped chunk or stretch: file, chunk, byte offset, log-time range,
+  messages per topic, why) and ``run.integrity`` (readable, promised and missing counts); the
+  table and report.md say INCOMPLETE and list what was skipped.
 
 The settling window: ``settle_s`` when given; else the run's trajectory entry time (from its
 parameters); else 1.0 s. The source is stated per run. Comparison: every metric of every run
@@ -176,6 +180,9 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
             "measured angle (/joint_states position)" if info.q_is_measured else "true angle"
         ),
         "notes": list(run.notes),
+        "incomplete": run.incomplete,
+        "skipped": list(run.integrity.get("skipped", [])) if run.integrity else [],
+        "integrity": dict(run.integrity) if run.integrity is not None else None,
     }
     return AnalysedRun(
         run,
@@ -366,6 +373,28 @@ def _ratio_header(result: dict[str, Any], label: str) -> str:
     return "ratio" if len(_ratio_columns(result)) == 1 else f"ratio {label}"
 
 
+def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
+    """What an incomplete run lacks: a headline, each skipped stretch, the missing counts."""
+    if not run.get("incomplete"):
+        return []
+    integrity = run.get("integrity") or {}
+    promised = integrity.get("promised_messages")
+    of = f" of the {promised} metadata.yaml promises" if promised is not None else ""
+    lines = [
+        f"{label}: INCOMPLETE run (salvaged from a damaged or short bag): "
+        f"{integrity.get('readable_messages')} messages readable{of}; the metrics cover "
+        "only those"
+    ]
+    lines += [f"{label}:   skipped {region['description']}" for region in run.get("skipped", [])]
+    missing = integrity.get("missing") or {}
+    if missing:
+        lines.append(
+            f"{label}:   missing against metadata.yaml: "
+            + ", ".join(f"{t} {n}" for t, n in missing.items())
+        )
+    return lines
+
+
 def format_table(result: dict[str, Any]) -> str:
     """The terminal table: one column per run, then each run over the baseline."""
     order = result["order"]
@@ -378,6 +407,7 @@ def format_table(result: dict[str, Any]) -> str:
             f"t >= {r['settle_s']:g} s ({r['settle_source']}); torque limit "
             f"{_fmt(r['torque_limit_nm'])} N m ({r['torque_limit_source']})"
         )
+        lines += _incomplete_lines(n, r)
     ratio_cols = _ratio_columns(result)
     if ratio_cols:
         lines.append(f"ratio = run / baseline ({result['baseline']})")
@@ -465,6 +495,10 @@ def format_markdown(result: dict[str, Any]) -> str:
         "Joint angles q: " + "; ".join(f"{n}: {runs[n]['run']['q_source']}" for n in order) + ".",
         "",
     ]
+    incomplete = [line for n in order for line in _incomplete_lines(n, runs[n]["run"])]
+    if incomplete:
+        out += ["## Integrity: INCOMPLETE runs", ""]
+        out += [f"- {line.replace(':   ', ': ', 1)}" for line in incomplete] + [""]
     out += ["## Metrics", ""]
     head = "| metric | " + " | ".join(order) + "".join(f" | {n} / {base}" for n in ratio_cols)
     out += [head + " |", "|---" * (1 + len(order) + len(ratio_cols)) + "|"]

@@ -34,6 +34,12 @@ of /joint_states; and the applied-versus-commanded check: the plant applied over
 sat(u_k) (the command answering state k), "stale" when it equals an earlier command sat(u_j),
 j < k (age k - j steps), "unmatched" when it equals no command of the last ``max_age_steps``;
 a step whose command u_k is not in the bag is not judged.
+
+Integrity: a bag is read only once verified (:func:`delta_bag.open_bag`: chunk CRCs, record
+lengths, counts against metadata.yaml); a damaged or short bag is refused, unless
+``load_bag_run(..., salvage=True)``, which reads its intact chunks and marks the run
+incomplete: ``Run.integrity`` is then the bag's account of what was skipped (chunks, byte
+offsets, log-time ranges, message counts) and what metadata.yaml promised that is missing.
 """
 
 from __future__ import annotations
@@ -550,6 +556,7 @@ class Run:
     timing: LoopTiming | None = None
     notes: tuple[str, ...] = ()
     plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing summary, if found
+    integrity: Mapping[str, Any] | None = None  # the bag's integrity account (BagIntegrity)
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -576,6 +583,11 @@ class Run:
     @property
     def label(self) -> str:
         return self.info.label
+
+    @property
+    def incomplete(self) -> bool:
+        """Salvaged from a damaged or short bag: some of the run is missing."""
+        return bool(self.integrity and self.integrity.get("incomplete"))
 
     @property
     def has_estimate(self) -> bool:
@@ -698,6 +710,8 @@ def load_bag_run(
     path: str | Path,
     label: str | None = None,
     params_dir: str | Path | None = None,
+    *,
+    salvage: bool = False,
     **overrides: Any,
 ) -> Run:
     """Read a bag (directory or .mcap) into a :class:`Run` on its state grid.
@@ -711,6 +725,9 @@ def load_bag_run(
     params_dir : str or Path, optional
         Directory of node parameter files; default :func:`find_params_dir` (none found: the
         defaults of :func:`resolve_info`).
+    salvage : bool
+        Read a damaged or short bag's intact chunks instead of refusing it; the run is then
+        marked incomplete (``Run.integrity``).
     **overrides
         Keyword arguments of :func:`resolve_info` (torque_limit_nm, b0, entry_time_s,
         robot_config, payload_kg, ...).
@@ -718,16 +735,20 @@ def load_bag_run(
     Raises
     ------
     AnalysisError
-        No /joint_states or /joint_reference, or no message on them.
+        The bag is damaged or short (without ``salvage``; the message says what is wrong), or
+        has no /joint_states or /joint_reference, or no message on them.
     """
-    from delta_bag import BagError, open_bag, read_bag
+    from delta_bag import BagError, BagIntegrityError, open_bag, read_bag
 
     path = Path(path)
     label = label or (path.name if path.is_dir() else path.stem)
     try:
-        types = open_bag(path).topic_types()
+        contents = open_bag(path, salvage=salvage)
+    except BagIntegrityError as error:
+        raise AnalysisError(str(error)) from error
     except (BagError, OSError) as error:
         raise AnalysisError(f"cannot open bag {path}: {error}") from error
+    types = contents.topic_types()
     missing = [t for t in (STATE_TOPIC, REFERENCE_TOPIC) if t not in types]
     if missing:
         raise AnalysisError(f"bag {path} has no {', '.join(missing)} (topics: {sorted(types)})")
@@ -739,7 +760,7 @@ def load_bag_run(
         *(eso_topic(j) for j in JOINTS),
     ]
     try:
-        data = read_bag(path, [t for t in wanted if t in types])
+        data = read_bag(contents, [t for t in wanted if t in types])
     except (BagError, OSError) as error:
         raise AnalysisError(f"cannot read bag {path}: {error}") from error
 
@@ -791,7 +812,10 @@ def load_bag_run(
     info = resolve_info(
         label, f"bag {path}", parameters, has_observer=has_observer, q_is_measured=True, **overrides
     )
+    integrity = contents.integrity.to_dict() if contents.integrity is not None else None
     notes = []
+    if integrity is not None and integrity["incomplete"]:
+        notes.append(f"INCOMPLETE (salvaged): {integrity['summary']}")
     if params_dir is None:
         notes.append("no parameter files found beside the bag: defaults used")
     else:
@@ -840,4 +864,5 @@ def load_bag_run(
         timing=timing,
         notes=tuple(notes),
         plant_log=plant_log_timing(path),
+        integrity=integrity,
     )

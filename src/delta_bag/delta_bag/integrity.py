@@ -979,7 +979,8 @@ class BagIntegrity:
 
 
 def _counts(diffs: Sequence[tuple[str, int, int, int]]) -> str:
-    top = sorted(diffs, key=lambda d: (-abs(d[1] - d[2] - d[3]), d[0]))[:4]
+    """The first mismatching topics, in the bag's topic order (the full list is in to_dict)."""
+    top = diffs[:4]
     text = ", ".join(
         f"{t} {p} promised, {f} found" + (f" (+{u} unreadable)" if u else "") for t, p, f, u in top
     )

@@ -1,12 +1,17 @@
 """Replay node: publishes a bag's messages again, with their original timing and /clock.
 
 ``ros2 run delta_bag replay BAG [--rate R | --stepped] [--topics T ...] [--delay S]
-[--wait-for-subscribers [S]] [--ros-args ...]``
+[--wait-for-subscribers [S]] [--salvage] [--ros-args ...]``
 
 Protocol:
 
-- the bag (a directory, or a bare .mcap; a killed recorder's bag is read up to its last
-  complete chunk) is read in log-time order; message i is published, as the bytes the bag holds
+- the bag (a directory, or a bare .mcap or .mcap.zstd) is verified before anything is published
+  (:func:`delta_bag.open_bag`: chunk CRCs, record lengths, counts against metadata.yaml); a
+  damaged or short bag (a killed recorder's included) is refused, exit 2, with one line naming
+  the chunk, its log-time range and message count, or the counts promised and found.
+  ``--salvage`` plays every intact chunk instead and first prints, one line each, exactly what
+  is skipped;
+- the messages are played in log-time order; message i is published, as the bytes the bag holds
   (``Publisher.publish(bytes)``), at wall time ``t0 + (log_i - log_0) / R`` (R = ``--rate``,
   default 1): the original spacing scaled by 1/R. A late message is published at once (no
   message is skipped);
@@ -140,6 +145,12 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     )
     parser.add_argument("--topics", nargs="+", default=None, help="topics to replay (all)")
     parser.add_argument(
+        "--salvage",
+        action="store_true",
+        help="play a damaged or short bag's intact chunks (saying what is skipped) instead of "
+        "refusing it",
+    )
+    parser.add_argument(
         "--delay", type=float, default=0.0, help="wall time to wait before the first message [s]"
     )
     parser.add_argument(
@@ -233,7 +244,12 @@ class ReplayNode(Node):
         super().__init__("replay", **node_options())
         self.options = options
         self.input = sys.stdin  # --stepped reads its commands here
-        self.contents = open_bag(options.bag)
+        self.contents = open_bag(options.bag, salvage=options.salvage)
+        integrity = self.contents.integrity
+        if integrity is not None and not integrity.ok:
+            print(f"[replay] salvaging: {integrity.summary()}", flush=True)
+            for line in integrity.report_lines():
+                print(f"[replay] {line}", flush=True)
         types = self.contents.topic_types()
         selected = list(types) if options.topics is None else list(options.topics)
         unknown = [t for t in selected if t not in types]
@@ -288,7 +304,7 @@ class ReplayNode(Node):
         complete = False  # True once every message was published
         stepper = Stepper(self.input, stop) if self.options.stepped else None
         played_from = None
-        for message in iter_messages(self.options.bag, self.selected):
+        for message in iter_messages(self.contents, self.selected):
             if played_from is None:
                 played_from = time.monotonic()
             if stepper is not None:
