@@ -462,3 +462,35 @@ def test_unsupported_storage_is_named_as_such(intact, tmp_path):
     with pytest.raises(BagFormatError, match="not an MCAP file \\(bad magic\\)") as error:
         read_bag(garbage)
     assert not isinstance(error.value, (BagUnsupportedError, BagIntegrityError))
+
+
+def test_damage_outside_the_chunks_loses_no_message(intact, tmp_path):
+    """A damaged footer, summary or message index: every message still verifies and reads;
+    what is damaged is said (warnings), nothing is refused."""
+    from delta_bag import reindex
+
+    chunks = chunks_of(intact / "full_0.mcap")
+    everything = expected_without(chunks, set())
+    size = (intact / "full_0.mcap").stat().st_size
+    footer = size - 8 - 29
+    with open(intact / "full_0.mcap", "rb") as stream:
+        index = make_reader(stream).get_summary().chunk_indexes[2]
+    message_index = min(index.message_index_offsets.values())
+    cases = {
+        "footer": (footer, "its footer is damaged or missing after a complete data"),
+        "pointer": (footer + 12, "its footer points at byte"),
+        "summary": (footer - 40, "its summary fails its CRC"),
+        "index": (message_index + 9 + 6 + 3, "the MessageIndex of chunk 2"),
+    }
+    for name, (at, warning) in cases.items():
+        bag, mcap_file = copy_bag(intact, tmp_path, name)
+        patch(mcap_file, at, flip)
+        contents = open_bag(bag)
+        assert contents.integrity.ok, name
+        assert any(warning in w for w in contents.integrity.warnings), contents.integrity.warnings
+        assert [(m.topic, m.log_time_ns, m.data) for m in contents.messages()] == everything
+    # reindex rewrites the file whose footer is damaged (keeping it), loses nothing
+    result = reindex(tmp_path / "footer")
+    assert result.rewritten == ("full_0.mcap",) and result.lost == ()
+    assert (tmp_path / "footer" / "full_0.mcap.orig").stat().st_size == size
+    assert salvaged(tmp_path / "footer") == everything

@@ -177,7 +177,7 @@ def test_reindex_of_a_complete_bag_reproduces_its_metadata(tmp_path, intact):
     ).read_text()
 
 
-def test_corrupt_chunk_ends_the_scan(tmp_path, intact):
+def test_a_corrupt_chunk_just_before_the_cut_is_reported_by_its_crc(tmp_path, intact):
     intact_file, sent = intact
     with open(intact_file, "rb") as stream:
         summary = make_reader(stream).get_summary()

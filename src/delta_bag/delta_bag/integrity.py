@@ -129,6 +129,8 @@ class LostRegion:
             where += f", log time {'within ' if self.bounded else ''}{span}"
         elif self.start_ns is not None:
             where += f", log time after {format_log_time(self.start_ns)} s"
+        elif self.end_ns is not None:
+            where += f", log time before {format_log_time(self.end_ns)} s"
         if self.messages is None:
             where += ", an unknown number of messages)"
         else:
@@ -728,6 +730,11 @@ def scan_file(buf: bytes, name: str) -> FileScan:
     close(index_complete=scan.finished or (summary is not None and at >= limit))
     if scan.footer_ok:
         scan.finished = True
+    elif scan.finished:
+        scan.warnings.append(
+            f"{name}: its footer is damaged or missing after a complete data section (DataEnd "
+            "reached): every record was read; reindex rebuilds the summary"
+        )
     else:
         scan.torn = (
             f"{name} ends without a footer: its writer did not close it (its data ends at "
