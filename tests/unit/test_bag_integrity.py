@@ -494,3 +494,19 @@ def test_damage_outside_the_chunks_loses_no_message(intact, tmp_path):
     assert result.rewritten == ("full_0.mcap",) and result.lost == ()
     assert (tmp_path / "footer" / "full_0.mcap.orig").stat().st_size == size
     assert salvaged(tmp_path / "footer") == everything
+
+
+def test_the_readme_reliability_section_names_tests_that_exist():
+    import re
+
+    repo = Path(__file__).resolve().parents[2]
+    text = (repo / "README.md").read_text()
+    section = text[text.index("## Reliability\n") : text.index("## Known limits\n")]
+    named = re.findall(r"`((?:tests/[\w/]+\.py)?::test_\w+)`", section)
+    assert len(named) >= 20
+    current = None
+    for reference in named:
+        path, _, test = reference.partition("::")
+        current = path or current  # "::test" names a test of the file named before it
+        source = (repo / current).read_text()
+        assert re.search(rf"^def {test}\(", source, re.M), f"{current}::{test}"
