@@ -510,3 +510,24 @@ def test_the_readme_reliability_section_names_tests_that_exist():
         current = path or current  # "::test" names a test of the file named before it
         source = (repo / current).read_text()
         assert re.search(rf"^def {test}\(", source, re.M), f"{current}::{test}"
+
+
+def test_reindex_of_a_cut_file_compressed_bag_reports_its_lost_tail(intact, tmp_path, capsys):
+    from delta_bag.reindex import main as reindex_main
+
+    bag = tmp_path / "full"
+    shutil.copytree(intact, bag)
+    compressed = _rosbag2_file_compression(bag)
+    raw = compressed.read_bytes()
+    compressed.write_bytes(raw[: len(raw) // 2])
+    before = compressed.read_bytes()
+    readable = open_bag(bag, salvage=True).integrity.found_total
+    assert reindex_main([str(bag)]) == 3
+    printed = capsys.readouterr()
+    assert "the zstd stream ends inside its frame" in printed.out
+    assert "an unknown number" in printed.err
+    assert compressed.read_bytes() == before  # a compressed file is not rewritten
+    meta = read_metadata(bag)
+    assert meta.message_count == readable and meta.compression_mode == "FILE"
+    assert meta.relative_file_paths == ("full_0.mcap.zstd",)
+    assert meta.files[0].path == "full_0.mcap"

@@ -298,7 +298,10 @@ def test_reindex_of_a_torn_bag_keeps_every_intact_chunk_before_and_after_the_dam
     assert reindex_main([str(bag_dir)]) == 3
     printed = capsys.readouterr()
     assert "the original is kept as full_0.mcap.orig" in printed.out
-    assert f"lost {len(per_chunk[damaged])} messages and an unknown number in 1" in printed.err
+    assert (
+        f"lost {len(per_chunk[damaged])} messages and an unknown number of messages in 1"
+        in printed.err
+    )
 
 
 def test_a_second_rewrite_never_overwrites_a_kept_original(tmp_path, intact):

@@ -207,6 +207,7 @@ class FileScan:
     rosbag2_records: list[str] = field(default_factory=list)  # serialized_metadata texts
     statistics: Statistics | None = None
     torn: str | None = None  # why the data section is unfinished (None: it is finished)
+    cut_stream: str | None = None  # a compressed file whose stream breaks off: what happened
 
     def topic_of(self, channel_id: int) -> str:
         channel = self.channels.get(channel_id)
@@ -737,8 +738,8 @@ def scan_file(buf: bytes, name: str) -> FileScan:
         )
     else:
         scan.torn = (
-            f"{name} ends without a footer: its writer did not close it (its data ends at "
-            f"byte {scan.end_of_data} of {len(buf)})"
+            f"{name} ends without a footer: its writer did not close it, or it was cut (its "
+            f"data ends at byte {scan.end_of_data} of {len(buf)})"
         )
     if summary is not None:
         scan.statistics = summary.statistics
@@ -907,6 +908,7 @@ class BagIntegrity:
     promised_total: int | None
     problems: tuple[str, ...]  # each a thing wrong with the data; empty: the bag is intact
     warnings: tuple[str, ...]  # damage that loses no message (indexes, summary)
+    cut_streams: tuple[str, ...] = ()  # compressed files whose stream breaks or ends early
 
     @property
     def ok(self) -> bool:
@@ -940,7 +942,7 @@ class BagIntegrity:
         """One line: what is wrong (or that nothing is)."""
         if self.ok:
             return f"bag {self.path} is intact: {self.found_total} messages"
-        damaged = bool(self.lost) or any("zstd stream" in p for p in self.problems)
+        damaged = bool(self.lost or self.cut_streams)
         items = list(self.problems)
         if len(items) > 3:
             items = [*items[:3], f"and {len(items) - 3} more"]
@@ -1082,4 +1084,5 @@ def assess(
         promised_total=promised_total,
         problems=tuple(problems),
         warnings=tuple(warnings),
+        cut_streams=tuple(load_problems),
     )

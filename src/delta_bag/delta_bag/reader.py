@@ -72,6 +72,7 @@ __all__ = [
     "ScannedBag",
     "scan_bag",
     "rebuild_metadata",
+    "last_rosbag2_metadata",
     "open_bag",
     "iter_messages",
     "read_bag",
@@ -180,9 +181,11 @@ def scan_bag(path: str | Path, files: Sequence[Path] | None = None) -> ScannedBa
     problems = []
     for item in storage:
         data, problem = load_storage_file(item)
+        scan = scan_file(data, item.name)
         if problem is not None:
             problems.append(problem)
-        scans.append(scan_file(data, item.name))
+            scan.cut_stream = problem
+        scans.append(scan)
     compressions = tuple(
         f.compression or ("zstd" if f.name.endswith(".zstd") else "") for f in storage
     )
@@ -198,7 +201,8 @@ def scan_bag(path: str | Path, files: Sequence[Path] | None = None) -> ScannedBa
     )
 
 
-def _last_rosbag2_record(scans: Sequence[FileScan]) -> BagMetadata | None:
+def last_rosbag2_metadata(scans: Sequence[FileScan]) -> BagMetadata | None:
+    """The metadata of the last readable ``rosbag2`` record of the files (None: none)."""
     for scan in reversed(scans):
         for text in reversed(scan.rosbag2_records):
             if not text:
@@ -258,7 +262,7 @@ def rebuild_metadata(
         if n:
             first_all, last_all = min(first_all, first), max(last_all, last)
         total += n
-    previous = _last_rosbag2_record(scans)
+    previous = last_rosbag2_metadata(scans)
     compressed = any(compressions)
     return BagMetadata(
         starting_time_ns=first_all,

@@ -14,7 +14,8 @@ not trusted) is scanned record by record (:mod:`delta_bag.integrity`), then:
   stretch, in file order, with their log and publish times, schemas and channels, a final
   ``rosbag2`` record and a full summary (through a temporary file and a rename); the original
   is kept beside it as ``NAME_0.mcap.orig`` (``NAME_0.mcap.orig.1``, ... if that exists), and
-  is never deleted. A file-compressed torn file is not rewritten (metadata.yaml only);
+  is never deleted. A file-compressed torn file (its zstd stream cut short) is not rewritten:
+  metadata.yaml only, and what followed the cut is reported lost;
 - metadata.yaml (version 9) is then written from what the files hold.
 
 Exit code: 0 when nothing was lost; 3 when something was (each damaged or cut stretch is named:
@@ -34,7 +35,7 @@ from delta_bag.errors import BagError
 from delta_bag.integrity import FileScan, LostRegion, format_log_time, scan_file
 from delta_bag.metadata import METADATA_FILENAME, BagMetadata, write_metadata
 from delta_bag.qos import parse_qos_profiles
-from delta_bag.reader import _last_rosbag2_record, rebuild_metadata, scan_bag
+from delta_bag.reader import last_rosbag2_metadata, rebuild_metadata, scan_bag
 from delta_bag.storage import ordered_storage_files
 from delta_bag.writer import _McapBagFile
 
@@ -80,7 +81,8 @@ class ReindexResult:
         )
         count = f"{self.lost_messages} messages"
         if unknown:
-            count += f" and an unknown number in {unknown} stretch(es)"
+            unknown_part = f"an unknown number of messages in {unknown} stretch(es)"
+            count = f"{count} and {unknown_part}" if self.lost_messages else unknown_part
         return f"lost {count} in {chunks} chunk(s){span}"
 
 
@@ -168,7 +170,7 @@ def reindex(bag_dir: str | Path, *, rewrite: bool = True) -> ReindexResult:
     if not files:
         raise BagError(f"{bag_dir} holds no .mcap file")
     scanned = scan_bag(bag_dir, files)
-    previous = _last_rosbag2_record(scanned.scans)
+    previous = last_rosbag2_metadata(scanned.scans)
     custom = dict(previous.custom_data) if previous is not None else {}
     distro = (previous.ros_distro if previous is not None else "") or "jazzy"
     problems: list[str] = []
@@ -183,6 +185,18 @@ def reindex(bag_dir: str | Path, *, rewrite: bool = True) -> ReindexResult:
             problems.append(scan.torn)
         problems += [r.describe() for r in scan.lost]
         lost += scan.lost
+        if scan.cut_stream is not None:  # what followed in the compressed file is lost
+            problems.append(scan.cut_stream)
+            lost.append(
+                LostRegion(
+                    file=scan.name,
+                    offset=scan.size,
+                    length=0,
+                    reason="is where its zstd stream breaks off: the rest of the file is lost",
+                    start_ns=scan.last_log_ns(),
+                    bounded=True,
+                )
+            )
         complete.append(scan.footer_ok)
         if scan.footer_ok and scan.lost:
             kept_damaged.append(path.name)
@@ -192,12 +206,8 @@ def reindex(bag_dir: str | Path, *, rewrite: bool = True) -> ReindexResult:
         originals.append(_rewrite(path, scan, custom, distro))
         rewritten.append(path.name)
         final.append(scan_file(path.read_bytes(), path.name))
-    load_problems = [p for p in scanned.integrity.problems if "zstd stream" in p]
-    problems += load_problems
     metadata = rebuild_metadata(final, scanned.compressions, with_unreadable=complete)
     write_metadata(bag_dir, metadata)
-    if load_problems:  # a cut compressed file: its tail is lost, of unknown size
-        lost.append(LostRegion(file="; ".join(load_problems), offset=0, length=0, reason="is cut"))
     return ReindexResult(
         metadata=metadata,
         rewritten=tuple(rewritten),
