@@ -73,6 +73,7 @@ def test_intruder_joining_a_running_graph_is_named_within_a_second(ros_env, tmp_
     assert result.returncode == EXIT_INTRUDER, (result.failure, result.logs)
     assert "/intruder" in result.failure and "/joint1/effort_command" in result.failure
     detected = float(_LOG_TIME.search(plant_log.read_text()).group(1))
+    print(f"intruder named {detected - matched:.3f} s after it matched the plant")
     assert detected - matched < 1.0, f"named {detected - matched:.2f} s after matching"
 
 

@@ -417,10 +417,12 @@ def test_sigkill_loses_under_0_1_s_of_steps_and_reindex_keeps_every_complete_chu
     # /clock logs its own time, so its steps lost ARE the simulated time lost.
     assert 0 <= lost_sim_ns < budget_ns
     assert lost_steps["/clock"] * PERIOD_NS == lost_sim_ns
-    # A message taken late carries a later log time: a topic loses at most the recorder's lag
-    # more than /clock.
+    # A message taken late carries a later log time: a topic loses what /clock lost plus the
+    # recorder's receive lag for its last messages. That lag is not in the bag (those messages
+    # are the lost ones); the kept ones show 14-18 ms on a quiet machine, and the last ones
+    # were seen up to 38 ms later than /clock under load, so the bound allows 100 ms of lag.
     for topic, lost in lost_steps.items():
-        assert lost_sim_ns <= lost * PERIOD_NS <= lost_sim_ns + lag_ns + PERIOD_NS, topic
+        assert lost_sim_ns <= lost * PERIOD_NS <= lost_sim_ns + max(lag_ns, 100_000_000), topic
     markers = len(data["/robot_markers"])
     assert steps // marker_every - markers <= budget_ns // PERIOD_NS // marker_every + 1
 
