@@ -24,6 +24,7 @@ from probe import Probe
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from delta_analysis.runs import load_bag_run
 from delta_bag import read_bag
 from delta_bringup.graph import plan_graph, run_graph
 from delta_bringup.scenario import load_scenario
@@ -125,5 +126,9 @@ def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, 
     assert statuses[-1].level == 2 and last["run valid"] == "false"
     assert last["joint1 non-finite"] == "10" and last["first non-finite step"] == "50"
     assert last["joint2 non-finite"] == "0"
+    run = load_bag_run(plan.bag_dir)
+    assert run.invalid.startswith("10 non-finite effort command(s): run invalid"), run.invalid
+    assert "joint1 non-finite: 10" in run.invalid and "first at step 50" in run.invalid
+    assert any(note.startswith("INVALID run") for note in run.notes)
     applied = bag["/joint_states"]["effort"]
     assert (applied[51:61, 0] == 0.0).all(), "a NaN command is applied as zero torque"

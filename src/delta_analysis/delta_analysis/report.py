@@ -181,6 +181,7 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         ),
         "notes": list(run.notes),
         "incomplete": run.incomplete,
+        "invalid": run.invalid,
         "skipped": list(run.integrity.get("skipped", [])) if run.integrity else [],
         "integrity": dict(run.integrity) if run.integrity is not None else None,
     }
@@ -374,7 +375,13 @@ def _ratio_header(result: dict[str, Any], label: str) -> str:
 
 
 def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
-    """What an incomplete run lacks: a headline, each skipped stretch, the missing counts."""
+    """What an incomplete run lacks: a headline, each skipped stretch, the missing counts; and
+    the plant's verdict on an invalid run."""
+    if run.get("invalid"):
+        return [
+            f"{label}: INVALID run: {run['invalid']}",
+            *_incomplete_lines(label, {**run, "invalid": ""}),
+        ]
     if not run.get("incomplete"):
         return []
     integrity = run.get("integrity") or {}

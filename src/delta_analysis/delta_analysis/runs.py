@@ -93,6 +93,9 @@ STATE_TOPIC = "/joint_states"
 REFERENCE_TOPIC = "/joint_reference"
 PLATFORM_REFERENCE_TOPIC = "/platform_reference"
 DISTURBANCE_TOPIC = "/plant/disturbance"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+PLANT_COMMAND_CHECK = "plant: effort commands"
+"""The name of the plant's DiagnosticStatus about the commands it received."""
 
 
 def controller_fqn(joint: str) -> str:
@@ -557,6 +560,7 @@ class Run:
     notes: tuple[str, ...] = ()
     plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing summary, if found
     integrity: Mapping[str, Any] | None = None  # the bag's integrity account (BagIntegrity)
+    invalid: str = ""  # the plant's verdict when it judged the run invalid (/diagnostics)
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -706,6 +710,28 @@ def _columns(names: Sequence[str], values: np.ndarray, wanted: Sequence[str]) ->
     return out
 
 
+def plant_verdict(diagnostics: Any) -> str:
+    """The plant's last word on the commands (/diagnostics), when it judged the run invalid.
+
+    Returns its message and counts (``'10 non-finite effort command(s): run invalid (joint1
+    non-finite: 10, ...)'``), or ``''`` for a valid run or a bag without the topic.
+    """
+    if diagnostics is None or len(diagnostics) == 0:
+        return ""
+    last = None
+    for array in diagnostics["messages"]:
+        for status in array.status:
+            if status.name == PLANT_COMMAND_CHECK:
+                last = status
+    if last is None:
+        return ""
+    values = {kv.key: kv.value for kv in last.values}
+    if values.get("run valid", "true") != "false":
+        return ""
+    counts = ", ".join(f"{k}: {v}" for k, v in values.items() if k.endswith("non-finite"))
+    return f"{last.message} ({counts}; first at step {values.get('first non-finite step')})"
+
+
 def load_bag_run(
     path: str | Path,
     label: str | None = None,
@@ -758,6 +784,7 @@ def load_bag_run(
         DISTURBANCE_TOPIC,
         *(effort_topic(j) for j in JOINTS),
         *(eso_topic(j) for j in JOINTS),
+        DIAGNOSTICS_TOPIC,
     ]
     try:
         data = read_bag(contents, [t for t in wanted if t in types])
@@ -816,6 +843,9 @@ def load_bag_run(
     notes = []
     if integrity is not None and integrity["incomplete"]:
         notes.append(f"INCOMPLETE (salvaged): {integrity['summary']}")
+    verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
+    if verdict:
+        notes.append(f"INVALID run: {verdict}")
     if params_dir is None:
         notes.append("no parameter files found beside the bag: defaults used")
     else:
@@ -865,4 +895,5 @@ def load_bag_run(
         notes=tuple(notes),
         plant_log=plant_log_timing(path),
         integrity=integrity,
+        invalid=verdict,
     )
