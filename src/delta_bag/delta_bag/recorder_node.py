@@ -27,8 +27,8 @@ Per topic, as ``ros2 bag record`` does it:
 The loop: one rcl wait set over every subscription (timeout 100 ms); when it wakes, each
 subscription is drained until empty, /clock first. This is what an executor does, minus its
 per-callback overhead, which is what lets one Python process keep up with a dozen 1 kHz topics
-(scripts/bench_recorder measures it). It services only these subscriptions: the node offers no
-parameter services while recording.
+(scripts/bench_recorder measures it). The node's services (parameters, type description) are in
+the same wait set and answered after each drain (``delta_ros.lean_spin.serve_ready_services``).
 
 Shutdown: SIGINT or SIGTERM set a flag the loop checks after each wake, so a signal never
 interrupts a write; the bag is then closed completely (summary, statistics, metadata.yaml). A
@@ -53,6 +53,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from delta_bag import BagError, BagWriter, QosProfile, msgdefs
 from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
+from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
@@ -67,8 +68,12 @@ PROJECT_TOPICS: dict[str, str] = {
     "/plant/disturbance": "sensor_msgs/msg/JointState",
     "/platform_pose": "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
+    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+    "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
 }
-"""Every topic of DESIGN.md's table and its type (what the recorder records by default)."""
+"""Every topic of DESIGN.md's table and its type (what the recorder records by default), with
+the parameter changes: accepted (/parameter_events) and applied, stamped with the step they
+took effect at (/parameter_applied, delta_ros.live_params)."""
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -272,6 +277,7 @@ class RecorderNode(Node):
         next_discovery = 0.0
         wait_set = None
         handles: list[tuple[_Slot, Any, Any]] = []
+        services = list(self.services)
         while not stop.is_set():
             now = time.monotonic()
             if now >= next_discovery:
@@ -293,12 +299,14 @@ class RecorderNode(Node):
                 or any(a[1] is not b[1] for a, b in zip(current, handles))
             ):
                 handles = current
-                wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
+                wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, len(services), 0, context.handle)
             wait_set.clear_entities()
             for _slot, handle, _cls in handles:
                 wait_set.add_subscription(handle)
+            add_services(wait_set, services)
             wait_set.wait(WAIT_TIMEOUT_NS)
             self._drain(handles)
+            serve_ready_services(self, wait_set, services)
         self._drain(handles)
 
     def _drain(self, handles: list[tuple[_Slot, Any, Any]]) -> None:

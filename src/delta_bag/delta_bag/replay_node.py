@@ -230,7 +230,7 @@ class ReplayNode(Node):
     """Publishers for the bag's topics; :meth:`play` publishes the messages."""
 
     def __init__(self, options: argparse.Namespace) -> None:
-        super().__init__("replay", **node_options())
+        super().__init__("replay", **node_options(services=False))  # play() serves none
         self.options = options
         self.input = sys.stdin  # --stepped reads its commands here
         self.contents = open_bag(options.bag)

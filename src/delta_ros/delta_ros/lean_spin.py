@@ -1,26 +1,36 @@
 """A lean spin loop for one node on the 1 kHz critical path.
 
-rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the node (parameter
-services included) and wraps each callback in a Task and a coroutine on every iteration; on
-this machine that costs on the order of 100-300 us per callback, more than the DDS round trip
-itself. ``spin_lean`` waits on the node's subscriptions and timers only, with one reusable wait
-set, and drains every ready subscription before waiting again. Subscriptions are served before
-timers, so a timer (the realtime plant's period) always acts on the newest data. Callbacks run
-in this thread, in arrival order per subscription, exactly as with the single-threaded executor.
+rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the node and wraps
+each callback in a Task and a coroutine on every iteration; on this machine that costs on the
+order of 100-300 us per callback, more than the DDS round trip itself. ``spin_lean`` waits on
+the node's subscriptions, timers and services with one reusable wait set, and drains every
+ready subscription before waiting again. Subscriptions are served before timers, so a timer
+(the realtime plant's period) always acts on the newest data; services (the parameter services
+and ``~/get_type_description``) come last: a request is answered within one wake of its
+arrival, between two callbacks, never in the middle of one. Callbacks run in this thread, in
+arrival order per subscription, exactly as with the single-threaded executor.
 
-What it does not serve: services (nodes that use it are created without parameter services;
-their parameters are read-only and fixed at start), clients, waitables (QoS event callbacks).
-It returns when ``stop`` is set (SIGINT or SIGTERM, see ``delta_ros.run.stop_on_signals``) or
-the node's context is shut down (``context.try_shutdown()`` from a callback).
+Serving a service is what rclpy's executor does (``executors.Executor._take_service``): take the
+request (``service_take_request(Request)`` returns the request and its header, or None), call
+the callback with a fresh Response, send the response with the request's header. A callback
+that raises is logged and its request dropped (the client times out): a bad request must not
+stop the node. ``add_services`` and ``serve_ready_services`` let a node with its own loop (the
+recorder) serve its services from its own wait set.
+
+What it does not serve: clients, guard conditions, waitables (QoS event callbacks). It returns
+when ``stop`` is set (SIGINT or SIGTERM, see ``delta_ros.run.stop_on_signals``) or the node's
+context is shut down (``context.try_shutdown()`` from a callback).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.service import Service
 
 POLL_S = 0.05  # wake at least this often to notice a stop [s]
 
@@ -30,22 +40,25 @@ class Stop(Protocol):
 
 
 def spin_lean(node: Node, stop: Stop) -> None:
-    """Run ``node``'s subscription and timer callbacks until ``stop`` or its context shuts down."""
+    """Run ``node``'s subscription, timer and service callbacks until ``stop`` or its context
+    shuts down."""
     context = node.context
     wait_set = None
     shape = None
     while context.ok() and not stop.is_set():
         subscriptions = list(node.subscriptions)
         timers = list(node.timers)
-        if shape != (len(subscriptions), len(timers)):
-            shape = (len(subscriptions), len(timers))
-            wait_set = _rclpy.WaitSet(shape[0], 0, shape[1], 0, 0, 0, context.handle)
+        services = list(node.services)
+        if shape != (len(subscriptions), len(timers), len(services)):
+            shape = (len(subscriptions), len(timers), len(services))
+            wait_set = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, context.handle)
         wait_set.clear_entities()
         try:
             for subscription in subscriptions:
                 wait_set.add_subscription(subscription.handle)
             for timer in timers:
                 wait_set.add_timer(timer.handle)
+            add_services(wait_set, services)
             wait_set.wait(int(POLL_S * 1e9))
         except InvalidHandle:
             return
@@ -54,6 +67,8 @@ def spin_lean(node: Node, stop: Stop) -> None:
         ready_timers = wait_set.get_ready_entities("timer")
         ready_subscriptions = wait_set.get_ready_entities("subscription")
         _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
+        if services and context.ok():
+            serve_ready_services(node, wait_set, services)
 
 
 def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers) -> None:
@@ -71,3 +86,46 @@ def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
             timer.callback()
             if not context.ok():
                 return
+
+
+def add_services(wait_set: Any, services: Sequence[Service]) -> None:
+    """Add ``services`` to ``wait_set`` (made with room for them; see ``serve_ready_services``)."""
+    for service in services:
+        wait_set.add_service(service.handle)
+
+
+def serve_ready_services(node: Node, wait_set: Any, services: Sequence[Service]) -> int:
+    """Answer every request waiting on the services ``wait_set`` found ready; returns how many."""
+    ready = wait_set.get_ready_entities("service")
+    if not ready:
+        return 0
+    served = 0
+    for service in services:
+        if service.handle.pointer in ready:
+            while serve_one(node, service):
+                served += 1
+    return served
+
+
+def serve_one(node: Node, service: Service) -> bool:
+    """Take one request of ``service`` and answer it; False when none was waiting."""
+    try:
+        with service.handle:
+            taken = service.handle.service_take_request(service.srv_type.Request)
+    except InvalidHandle:
+        return False
+    if taken is None:
+        return False
+    request, header = taken
+    if request is None or header is None:
+        return False
+    try:
+        response = service.callback(request, service.srv_type.Response())
+        service.send_response(response, header)
+    except InvalidHandle:
+        return False
+    except Exception as error:  # a bad request must not stop the control loop
+        node.get_logger().error(
+            f"service {service.srv_name}: request dropped: {error!r}", throttle_duration_sec=1.0
+        )
+    return True

@@ -46,7 +46,7 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
         type or not one of the choices. The message names the parameter and what is accepted.
     """
     declared = {spec.name for spec in specs}
-    allowed_extra = {"use_sim_time"}
+    allowed_extra = {"use_sim_time", "start_type_description_service"}
     unknown = sorted(set(node._parameter_overrides) - declared - allowed_extra)
     if unknown:
         raise ParameterError(

@@ -14,11 +14,14 @@ from contextlib import contextmanager
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from delta_ros.lean_spin import POLL_S, spin_lean
 
 EXIT_CONFIG = 2
+TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
+"""rclpy's switch of the ~/get_type_description service (on by default)."""
 
 
 def enable_stack_dumps() -> None:
@@ -33,9 +36,28 @@ def executor_kind() -> str:
     return os.environ.get("DELTA_EXECUTOR", "lean")
 
 
-def node_options() -> dict:
-    """Node keyword arguments for the chosen executor (lean serves no parameter services)."""
-    return {"start_parameter_services": executor_kind() != "lean"}
+def parameter_services() -> bool:
+    """Whether nodes serve their parameter services: always, unless DELTA_PARAMETER_SERVICES=off.
+
+    The switch exists for ``scripts/bench_graph`` only (its ``lean-noservices`` variant measures
+    what serving them costs); every executor, the lean loop included, answers them.
+    """
+    return os.environ.get("DELTA_PARAMETER_SERVICES", "on") != "off"
+
+
+def node_options(services: bool = True) -> dict:
+    """Node keyword arguments: its parameter services on (see ``parameter_services``).
+
+    ``services=False`` is for a node whose own loop answers no service (the replay tool): it is
+    created without parameter services and without ``~/get_type_description``, so that it
+    advertises nothing it would leave unanswered.
+    """
+    if not services:
+        return {
+            "start_parameter_services": False,
+            "parameter_overrides": [Parameter(TYPE_DESCRIPTION_PARAMETER, value=False)],
+        }
+    return {"start_parameter_services": parameter_services()}
 
 
 class StopFlag:
