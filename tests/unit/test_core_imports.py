@@ -3,7 +3,7 @@
 Walks src/*/<package>/ for every module that is not a ROS adapter, imports each one in a fresh
 interpreter (the installed packages of the sourced workspace), and checks sys.modules after
 each import. ROS adapters are: node modules (``*_node.py``), a ``ros/`` sub-package, the adapter
-package delta_ros except its pure ``param_spec``, and the modules listed in ``ADAPTERS`` (each
+package delta_ros except its pure ``param_spec`` and ``schedule``, and the modules listed in ``ADAPTERS`` (each
 with its reason). New modules are covered automatically.
 """
 
@@ -23,7 +23,7 @@ ADAPTERS = {
     # publishes the benchmark's messages itself: a ROS process, like a node
     "delta_bringup.bench.recorder",
 }
-PURE_IN_ADAPTER_PACKAGES = {"delta_ros.param_spec"}
+PURE_IN_ADAPTER_PACKAGES = {"delta_ros.param_spec", "delta_ros.schedule"}
 
 _CHECK = r"""
 import importlib, json, sys

@@ -17,7 +17,17 @@ Resolved here because it needs two packages at once:
 - b0 "from the nominal model" (b0: 0.0 in controllers.yaml): b0_i = 1 / M_ii(q_s) of the lumped
   model (forearm split 2/3) of the nominal robot (robot.yaml with the scenario's payload_kg),
   times the scenario's model_error.b0_scale. The same b0 tunes PID's matched gains (J_n = 1/b0),
-  so both controllers are designed on the same, possibly wrong, nominal model.
+  so both controllers are designed on the same, possibly wrong, nominal model. The nominal
+  model's own 1/M_ii (before b0_scale) is the controllers' ``nominal_plant_gain``: the plant
+  a runtime change is checked against for stability.
+
+Scheduled changes (the scenario's ``parameter_changes``) become one schedule per node,
+``{step: {parameter: value}}`` (``parameter_schedules``, checked here in order as the nodes
+check them): the bring-up gives each node its schedule as the parameter ``parameter_schedule``
+and the node applies it itself at the boundary of that step; ``run_offline`` applies the same
+schedule at the same steps. A node that knows its own step applies a change at exactly that
+step, whatever the machine's speed; a change sent from outside (a service call timed against
+/clock) could not be, unless the plant waited for it.
 """
 
 from __future__ import annotations
@@ -30,12 +40,18 @@ import yaml
 
 from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import Scenario
-from delta_ladrc.factory import build_controller, resolve_controller_parameters
-from delta_ros.param_spec import resolve
+from delta_ladrc.factory import (
+    CONTROLLER_PARAMETERS,
+    build_controller,
+    checked_change,
+    resolve_controller_parameters,
+)
+from delta_ros.param_spec import ParamSpec, resolve
+from delta_ros.schedule import Schedule, coerce_value, step_at
 from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop
 from delta_sim.dynamics import LumpedDynamics
 from delta_sim.params import load_robot_params
-from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
+from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
 
 PLANT = "/plant"
@@ -132,6 +148,7 @@ def node_parameters(
     ):
         values = dict(block)
         values.update(joint=joint, controller_type=controller, control_period_s=h)
+        values.setdefault("nominal_plant_gain", float(b0[i]))
         if float(values.get("b0", 0.0)) <= 0.0:
             values["b0"] = float(b0[i])
         values["b0"] = float(values["b0"]) * scenario.model_error.b0_scale
@@ -139,16 +156,134 @@ def node_parameters(
     return result
 
 
+def _node_tables(fqn: str) -> tuple[ParamSpec, ...] | None:
+    if fqn == PLANT:
+        return PLANT_PARAMETERS
+    if fqn in {controller_fqn(j) for j in JOINTS}:
+        return CONTROLLER_PARAMETERS
+    if fqn == TRAJECTORY:
+        return TRAJECTORY_PARAMETERS
+    return None
+
+
+def change_checker(fqn: str, values: dict[str, Any]):
+    """The check a running node ``fqn`` makes of its parameters after a change (the same
+    function its delta_ros.live_params uses): returns what its ``retune`` takes."""
+    if fqn == PLANT:
+        return plant_change
+    plant_gain = values.get("nominal_plant_gain") or values.get("b0") or None
+    return lambda candidate: checked_change(candidate, plant_gain)
+
+
+def parameter_schedules(
+    scenario: Scenario, parameters: dict[str, dict[str, Any]]
+) -> dict[str, Schedule]:
+    """The scenario's ``parameter_changes`` as one schedule per node, ``{step: {name: value}}``.
+
+    A change at time_s takes effect at the first step k with k h >= time_s (delta_ros.schedule
+    .step_at). Every change is checked as the node will check it: a node of the graph, a
+    tunable parameter of that node, a value of the declared type in range, and the node's
+    parameters after each step's changes valid (for a controller: the nominal loop predicted
+    stable).
+
+    Raises
+    ------
+    ConfigError
+        Naming the change (its index in the scenario) and what is wrong.
+    """
+    h = scenario.control_period_s
+    schedules: dict[str, Schedule] = {}
+    for i, change in enumerate(scenario.parameter_changes):
+        where = f"parameter_changes[{i}]"
+        specs = _node_tables(change.node) if change.node in parameters else None
+        if specs is None:
+            raise ConfigError(
+                f"{where}: node {change.node!r} is not a node of the graph "
+                f"(tunable nodes: {PLANT}, {', '.join(controller_fqn(j) for j in JOINTS)})"
+            )
+        spec = next((s for s in specs if s.name == change.parameter), None)
+        tunable = sorted(s.name for s in specs if s.tunable)
+        if spec is None or not spec.tunable:
+            raise ConfigError(
+                f"{where}: {change.parameter!r} is not a tunable parameter of {change.node}"
+                f"; tunable: {tunable}"
+            )
+        value = change.value
+        if isinstance(value, tuple):
+            value = list(value)
+        try:
+            value = coerce_value(spec, value, where)
+            step = step_at(change.time_s, h)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+        schedules.setdefault(change.node, {}).setdefault(step, {})[change.parameter] = value
+    for fqn, schedule in schedules.items():
+        schedules[fqn] = dict(sorted(schedule.items()))
+        values = dict(parameters[fqn])
+        check = change_checker(fqn, values)
+        for step, changes in schedules[fqn].items():
+            values.update(changes)
+            try:
+                check(dict(values))
+            except ValueError as error:
+                raise ConfigError(
+                    f"parameter_changes: {fqn} at t = {step * h:g} s (step {step}): "
+                    f"{' '.join(str(error).split())}"
+                ) from None
+    return schedules
+
+
 def run_offline(
     scenario: Scenario,
     controller: str | None = None,
     parameters: dict[str, dict[str, Any]] | None = None,
+    schedules: dict[str, Schedule] | None = None,
 ) -> ClosedLoopResult:
-    """The offline closed loop of the scenario, built from exactly the nodes' parameters."""
+    """The offline closed loop of the scenario, built from exactly the nodes' parameters.
+
+    ``schedules`` (default: the scenario's ``parameter_schedules``) are applied at their steps
+    as the nodes apply them: the plant's through ``Plant.retune``, a controller's through its
+    ``retune``, before anything of that step is computed. The result lists them in
+    ``parameter_changes``.
+    """
     parameters = parameters or node_parameters(scenario, controller)
+    if schedules is None:
+        schedules = parameter_schedules(scenario, parameters)
     setup = build_plant(parameters[PLANT])
     reference = build_reference(parameters[TRAJECTORY], check=False).reference
     controllers = [build_controller(parameters[controller_fqn(j)]) for j in JOINTS]
-    return run_closed_loop(
-        setup.plant, controllers, reference, scenario.duration_s, x0=setup.x0, sensor=setup.sensor
+    targets = {PLANT: setup.plant.retune} | {
+        controller_fqn(j): c.retune for j, c in zip(JOINTS, controllers)
+    }
+    h = scenario.control_period_s
+    current = {fqn: dict(parameters[fqn]) for fqn in schedules}
+    checks = {fqn: change_checker(fqn, parameters[fqn]) for fqn in schedules}
+    steps = sorted({step for schedule in schedules.values() for step in schedule})
+    applied: list[dict[str, Any]] = []
+
+    def on_step(k: int) -> None:
+        if not steps or k != steps[0]:
+            return
+        steps.pop(0)
+        for fqn, schedule in schedules.items():
+            if k not in schedule:
+                continue
+            current[fqn].update(schedule[k])
+            staged = checks[fqn](dict(current[fqn]))
+            if fqn == PLANT:
+                targets[fqn](*staged)
+            else:
+                targets[fqn](staged)
+            applied.append({"step": k, "t_s": k * h, "node": fqn, "changes": dict(schedule[k])})
+
+    result = run_closed_loop(
+        setup.plant,
+        controllers,
+        reference,
+        scenario.duration_s,
+        x0=setup.x0,
+        sensor=setup.sensor,
+        on_step=on_step if steps else None,
     )
+    result.parameter_changes = applied
+    return result

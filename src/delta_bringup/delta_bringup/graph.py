@@ -21,9 +21,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+from delta_bringup.compose import (
+    PLANT,
+    TRAJECTORY,
+    controller_fqn,
+    node_parameters,
+    parameter_schedules,
+)
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
+from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
 _PROGRESS = re.compile(r"progress: (.*)$")
@@ -129,6 +136,9 @@ def plan_graph(
     record = scenario.record if record is None else record
     run_dir = Path(run_dir)
     params = node_parameters(scenario, controller)
+    # each node applies its own scheduled changes at their steps (see delta_bringup.compose)
+    for name, schedule in parameter_schedules(scenario, params).items():
+        params[name]["parameter_schedule"] = format_schedule(schedule)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
     params[PLANT].update(plant_overrides or {})

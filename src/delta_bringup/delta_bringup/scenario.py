@@ -9,6 +9,11 @@ The robot carries ``payload_kg`` (the nominal payload, which the controllers' no
 assumes). Model error is expressed against that nominal model: ``model_error.payload_scale``
 multiplies the payload of the *true* plant (2.0 = payload +100 %), and ``model_error.b0_scale``
 multiplies the b0 the controllers are designed with (0.5 = b0 -50 %).
+
+``parameter_changes`` schedules runtime changes of tunable node parameters, each
+``{time_s, node, parameter, value}`` (e.g. ``{time_s: 2.5, node: /joint1/controller, parameter:
+observer_bandwidth_rad_s, value: 400.0}``): they take effect at the first control step at or
+after time_s, in the node graph and offline alike (delta_bringup.compose.parameter_schedules).
 """
 
 from __future__ import annotations
@@ -80,6 +85,29 @@ class ModelError:
 
 
 @dataclass(frozen=True)
+class ParameterChange:
+    """One scheduled change: ``node`` sets ``parameter`` to ``value`` at ``time_s``."""
+
+    time_s: float  # s, >= 0 and <= the run's duration; applied at the first step t_k >= time_s
+    node: str  # fully qualified node name: /plant or /jointN/controller
+    parameter: str  # a tunable parameter of that node
+    value: Any  # a number, bool, string or list of numbers, as the parameter is declared
+
+    def __post_init__(self) -> None:
+        t = self.time_s
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0.0 <= t < float("inf"):
+            raise ConfigError(f"parameter_changes: time_s must be a time >= 0 s, got {t!r}")
+        object.__setattr__(self, "time_s", float(t))
+        for name in ("node", "parameter"):
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise ConfigError(
+                    f"parameter_changes: {name} must be a name, got {getattr(self, name)!r}"
+                )
+        if isinstance(self.value, list):
+            object.__setattr__(self, "value", tuple(self.value))
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One run. Paths are resolved against the repository's config directory."""
 
@@ -100,6 +128,7 @@ class Scenario:
     controllers_config: str = "controllers.yaml"
     trajectories_config: str = "trajectories.yaml"
     step_timeout_s: float = 10.0  # s, > 0; lockstep: wall time to wait per step
+    parameter_changes: tuple[ParameterChange, ...] = ()  # scheduled runtime changes, by time
 
     def __post_init__(self) -> None:
         # YAML reads "duration_s: 4" as an int; node parameters declared as doubles refuse ints.
@@ -127,6 +156,14 @@ class Scenario:
             raise ConfigError(f"scenario.payload_kg must be >= 0 kg, got {self.payload_kg}")
         if not self.step_timeout_s > 0.0:
             raise ConfigError(f"scenario.step_timeout_s must be > 0 s, got {self.step_timeout_s}")
+        for i, change in enumerate(self.parameter_changes):
+            if not isinstance(change, ParameterChange):
+                raise ConfigError(f"scenario.parameter_changes[{i}] must be a ParameterChange")
+            if change.time_s > self.duration_s:
+                raise ConfigError(
+                    f"scenario.parameter_changes[{i}]: time_s = {change.time_s:g} s is after "
+                    f"the end of the run ({self.duration_s:g} s)"
+                )
 
     def config_path(self, which: str) -> Path:
         """Absolute path of ``robot_config``, ``controllers_config`` or ``trajectories_config``."""
@@ -161,10 +198,35 @@ def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Scenar
                     f"{source}: unknown key(s) {sub_unknown} in {key}; known: {sorted(sub_known)}"
                 )
             kwargs[key] = cls(**sub)
+    if "parameter_changes" in kwargs:
+        kwargs["parameter_changes"] = parameter_changes_from_list(
+            kwargs["parameter_changes"], source
+        )
     for required in ("name", "trajectory"):
         if required not in kwargs:
             raise ConfigError(f"{source}: missing key '{required}'")
     return Scenario(**kwargs)
+
+
+def parameter_changes_from_list(entries: Any, source: str = "scenario") -> tuple:
+    """``parameter_changes`` of a scenario file: a list of {time_s, node, parameter, value}."""
+    if entries is None:
+        return ()
+    if not isinstance(entries, (list, tuple)):
+        raise ConfigError(f"{source}: parameter_changes must be a list of changes")
+    keys = {f.name for f in fields(ParameterChange)}
+    changes = []
+    for i, entry in enumerate(entries):
+        if isinstance(entry, ParameterChange):
+            changes.append(entry)
+            continue
+        if not isinstance(entry, dict) or set(entry) != keys:
+            raise ConfigError(
+                f"{source}: parameter_changes[{i}] must have exactly the keys "
+                f"{sorted(keys)}, got {entry!r}"
+            )
+        changes.append(ParameterChange(**entry))
+    return tuple(changes)
 
 
 def load_scenario(path: str | Path, **overrides: Any) -> Scenario:

@@ -11,6 +11,14 @@ z2 in velocity, z3 / b0 as an equivalent torque in effort). A state whose stamp 
 answered (the plant re-publishes an incomplete lockstep step) gets the same command again; the
 controller is never updated twice for one stamp. The controller never reads a clock.
 
+Runtime tuning (delta_ros.live_params): the tunable parameters of ``CONTROLLER_PARAMETERS``
+(bandwidths, b0, gains form, feedforward, limits, PID gains and filter) accept ``ros2 param set``.
+A change is checked as at start plus the nominal loop's stability (``factory.checked_change``),
+refused with a one-line reason or accepted; an accepted change takes effect at the next step
+this node computes, through ``retune`` (observer state and last command kept), and is published
+on /parameter_applied stamped with that step. ``parameter_schedule`` (from the scenario's
+``parameter_changes``) is applied the same way at its steps.
+
 Start-up: it subscribes to /joint_states only once effort_command has matched the plant and
 ``extra_subscribers`` more (a recorder, a test's probe), and eso_state ``eso_subscribers``. The
 plant starts only when every controller's /joint_states subscription has matched, so nobody
@@ -24,11 +32,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller
+from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
+from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.run import node_options, run_node
+from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 
 MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
@@ -51,6 +61,7 @@ NODE_PARAMETERS = (
         0,
         100,
     ),
+    SCHEDULE_SPEC,
 )
 
 
@@ -60,8 +71,17 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller", **node_options())
         values = declare_parameters(self, CONTROLLER_PARAMETERS + NODE_PARAMETERS)
-        self.controller = build_controller(
-            {spec.name: values[spec.name] for spec in CONTROLLER_PARAMETERS}
+        core_values = {spec.name: values[spec.name] for spec in CONTROLLER_PARAMETERS}
+        self.controller = build_controller(core_values)
+        # the plant a change is checked against: the nominal model's, else the start b0
+        plant_gain = values["nominal_plant_gain"] or values["b0"] or None
+        self.live = LiveParameters(
+            self,
+            CONTROLLER_PARAMETERS,
+            core_values,
+            check=lambda v: checked_change(v, plant_gain),
+            apply=lambda params, _changes: self.controller.retune(params),
+            schedule=parse_schedule(values["parameter_schedule"], CONTROLLER_PARAMETERS),
         )
         self.joint = values["joint"]
         self.h = values["control_period_s"]
@@ -154,12 +174,13 @@ class ControllerNode(Node):
             return
         y = self.states.pop(stamp)
         r, rd, rdd = self.references.pop(stamp)
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        self.live.at_step(stamp_ns // self.period_ns, stamp_ns)  # the step boundary
         if not self.started:
             self.controller.reset(y)
             self.started = True
         # The step is the stamp difference: h in lockstep; more when a realtime plant skipped
         # periods (the core recomputes its discretisation for that dt).
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
         dt = self.h
         if self.last_stamp is not None:
             elapsed_ns = stamp_ns - (self.last_stamp[0] * 1_000_000_000 + self.last_stamp[1])

@@ -213,6 +213,28 @@ class Eso:
         self._h = h
         self._hh2, self._l1, self._l2, self._l3 = coeffs
 
+    def retune(
+        self, observer_bandwidth_rad_s: float, b0: float, z3_limit: float = math.inf
+    ) -> None:
+        """New bandwidth w_o (rad/s), input gain b0 and z3 bound (rad/s^2); the state is kept.
+
+        The gains are recomputed for the sample time in use. z1, z2, z3 stay exactly as they are
+        (a z3 beyond a lowered bound is clamped by the next update), so the next update is the
+        one an observer built with these values and holding this state would make.
+        """
+        w_o = _check_positive('observer_bandwidth_rad_s', observer_bandwidth_rad_s, 'rad/s')
+        b0 = _check_positive('b0', b0, '1/(kg m^2)')
+        z3_limit = float(z3_limit)
+        if math.isnan(z3_limit) or z3_limit <= 0.0:
+            raise ConfigError(f'z3_limit must be > 0 (rad/s^2, inf = no clamp), got {z3_limit!r}')
+        self.observer_bandwidth_rad_s = w_o
+        self.b0 = b0
+        self.z3_limit = z3_limit
+        self._cache.clear()
+        h = self._h
+        self._h = 0.0
+        self.set_sample_time(h)
+
     @property
     def current_sample_time_s(self) -> float:
         """Sample time (s) the gains are currently built for."""

@@ -19,6 +19,7 @@ from typing import Any
 from delta_ladrc.errors import ConfigError
 from delta_ladrc.ladrc import GAINS_MODES, Ladrc, LadrcParams
 from delta_ladrc.pid import Pid, PidParams
+from delta_ladrc.tuning import nominal_loop_radius
 from delta_ros.param_spec import ParamSpec, resolve
 
 CONTROLLER_TYPES = ("ladrc", "pid")
@@ -28,11 +29,25 @@ CONTROLLER_PARAMETERS = (
     ParamSpec("joint", "joint1", "joint this controller drives (name in /joint_states)"),
     ParamSpec("controller_type", "ladrc", "control law", choices=CONTROLLER_TYPES),
     ParamSpec("control_period_s", 0.001, "sample time h [s]", 1e-5, 0.1),
-    ParamSpec("torque_limit_nm", 300.0, "command magnitude limit [N m]", 1e-3, 1e5),
-    ParamSpec("rate_limit_nm_s", 0.0, "command rate limit (0: none) [N m/s]", 0.0, 1e9),
-    ParamSpec("controller_bandwidth_rad_s", 40.0, "w_c, closed-loop bandwidth [rad/s]", 1e-3, 1e5),
+    ParamSpec("torque_limit_nm", 300.0, "command magnitude limit [N m]", 1e-3, 1e5, tunable=True),
     ParamSpec(
-        "observer_bandwidth_rad_s", 200.0, "w_o, LADRC observer bandwidth [rad/s]", 1e-3, 1e6
+        "rate_limit_nm_s", 0.0, "command rate limit (0: none) [N m/s]", 0.0, 1e9, tunable=True
+    ),
+    ParamSpec(
+        "controller_bandwidth_rad_s",
+        40.0,
+        "w_c, closed-loop bandwidth [rad/s]",
+        1e-3,
+        1e5,
+        tunable=True,
+    ),
+    ParamSpec(
+        "observer_bandwidth_rad_s",
+        200.0,
+        "w_o, LADRC observer bandwidth [rad/s]",
+        1e-3,
+        1e6,
+        tunable=True,
     ),
     ParamSpec(
         "b0",
@@ -40,40 +55,62 @@ CONTROLLER_PARAMETERS = (
         "input gain 1/M_ii [rad/s^2 per N m]; 0: from the nominal model (resolved by the bring-up)",
         0.0,
         1e6,
+        tunable=True,
     ),
-    ParamSpec("gains", "discrete", "LADRC gain formula", choices=GAINS_MODES),
+    ParamSpec("gains", "discrete", "LADRC gain formula", choices=GAINS_MODES, tunable=True),
     ParamSpec(
         "acceleration_feedforward",
         True,
         "LADRC: add the reference acceleration to the law (false: the paper's law)",
+        tunable=True,
     ),
-    ParamSpec("z3_limit_factor", 2.0, "LADRC: |z3| <= factor b0 torque_limit [-]", 1.0, 1e6),
+    ParamSpec(
+        "z3_limit_factor", 2.0, "LADRC: |z3| <= factor b0 torque_limit [-]", 1.0, 1e6, tunable=True
+    ),
     ParamSpec(
         "pid_tuning",
         "matched",
         "PID gains: placed at w_c on J_n = 1/b0, or given",
         choices=("matched", "manual"),
+        tunable=True,
     ),
-    ParamSpec("pid_kp_nm_rad", 0.0, "PID (manual) proportional gain [N m/rad]", 0.0, 1e9),
-    ParamSpec("pid_ki_nm_rad_s", 0.0, "PID (manual) integral gain [N m/(rad s)]", 0.0, 1e12),
-    ParamSpec("pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6),
+    ParamSpec(
+        "pid_kp_nm_rad", 0.0, "PID (manual) proportional gain [N m/rad]", 0.0, 1e9, tunable=True
+    ),
+    ParamSpec(
+        "pid_ki_nm_rad_s", 0.0, "PID (manual) integral gain [N m/(rad s)]", 0.0, 1e12, tunable=True
+    ),
+    ParamSpec(
+        "pid_kd_nm_s_rad", 0.0, "PID (manual) derivative gain [N m s/rad]", 0.0, 1e6, tunable=True
+    ),
     ParamSpec(
         "pid_derivative_filter_time_s",
         0.0,
         "PID derivative filter Tf (0 with matched tuning: 1/(10 w_c)) [s]",
         0.0,
         10.0,
+        tunable=True,
     ),
     ParamSpec(
         "pid_velocity_feedforward",
         True,
         "PID: derivative acts on (rdot - ydot) instead of -ydot (the reference "
         "velocity LADRC's law also uses)",
+        tunable=True,
     ),
     ParamSpec(
         "pid_acceleration_feedforward",
         True,
         "PID: add J_n times the reference acceleration (LADRC's law adds rddot)",
+        tunable=True,
+    ),
+    ParamSpec(
+        "nominal_plant_gain",
+        0.0,
+        "k0 = 1/M_ii of the nominal model, the plant k0/s^2 a runtime change is checked "
+        "against for stability (0: the b0 the controller started with) [rad/s^2 per N m]",
+        0.0,
+        1e6,
     ),
 )
 
@@ -141,3 +178,41 @@ def build_controller(values: Mapping[str, Any]) -> Ladrc | Pid:
             **common,
         )
     return Pid(params)
+
+
+def checked_change(values: Mapping[str, Any], plant_gain: float | None) -> LadrcParams | PidParams:
+    """The core parameters a running controller may switch to (``Ladrc.retune``/``Pid.retune``).
+
+    ``values`` are the controller's parameters after the change (names of
+    ``CONTROLLER_PARAMETERS``). Checked as at start (ranges, choices, b0, the dataclasses'
+    combinations), then the sampled loop on the nominal plant k0/s^2, k0 = ``plant_gain``
+    (delta_ladrc.tuning.nominal_loop_radius), must be stable; ``plant_gain`` None skips that
+    (no nominal plant known).
+
+    Raises
+    ------
+    ConfigError
+        With a one-line reason (what ``ros2 param set`` prints when the change is refused).
+    """
+    params = build_controller(values).params
+    if plant_gain is not None and plant_gain > 0.0:
+        h = float(values["control_period_s"])
+        radius = nominal_loop_radius(params, plant_gain, h)
+        if not radius < 1.0:
+            if isinstance(params, LadrcParams):
+                gains = (
+                    f"w_c = {params.controller_bandwidth_rad_s:g} rad/s, w_o = "
+                    f"{params.observer_bandwidth_rad_s:g} rad/s, b0 = {params.b0:.6g}, "
+                    f"{params.gains} gains"
+                )
+            else:
+                gains = (
+                    f"kp = {params.kp_nm_rad:.6g}, ki = {params.ki_nm_rad_s:.6g}, kd = "
+                    f"{params.kd_nm_s_rad:.6g}, Tf = {params.derivative_filter_time_s:.6g} s"
+                )
+            raise ConfigError(
+                f"predicted unstable: with {gains} the sampled loop on the nominal plant "
+                f"k0/s^2 (k0 = {plant_gain:.6g} rad/s^2 per N m, h = {h:g} s) has spectral "
+                f"radius {radius:.4f} >= 1 (delta_ladrc.tuning)"
+            )
+    return params

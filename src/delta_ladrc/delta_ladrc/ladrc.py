@@ -27,6 +27,9 @@ Conventions of the loop (docs/CONTRACTS.md):
   ``fault`` set; non-finite or non-positive dt: nothing changes, command held, ``fault`` set.
   ``fault`` describes the latest update (None when it was good); ``fault_count`` counts all.
   update() never raises.
+- ``retune(params)`` between two updates: new gains, b0, feedforward and limits; the observer
+  state and the last applied command are kept (bumpless: the next command is the one a
+  controller built with ``params`` and this state computes).
 - dt_s: if it differs from the configured sample time by more than 1e-9 relative, the observer
   gains and (for 'discrete' gains) kp, kd are recomputed for that dt and cached (bounded cache);
   ``dt_mismatch_count`` counts such steps. The step is not held: the ZOH model is exact for any
@@ -360,6 +363,42 @@ class Ladrc:
         self._kp, self._kd = gains
         self._eso.set_sample_time(h)
         self._dt = h
+
+    def retune(self, params: LadrcParams) -> None:
+        """Switch to new parameters between two updates, bumplessly.
+
+        Kept: the observer state (z1, z2, z3), the last applied command (the input the observer
+        is fed at the next update, and the rate limit's reference), the initialisation and the
+        fault counters. Changed: the law's gains, b0, the feedforward switch, the limits and the
+        observer's gains (w_o, b0, z3 bound). The next update is therefore exactly the one a
+        controller built with ``params`` and holding this state would compute: the torque moves
+        only by what the new gains and limits imply.
+
+        Parameters
+        ----------
+        params : LadrcParams
+            Its ``sample_time_s`` must be this controller's (a running loop's period is fixed).
+
+        Raises
+        ------
+        ConfigError
+            Not a LadrcParams, or another sample time; nothing is changed then.
+        """
+        if not isinstance(params, LadrcParams):
+            raise ConfigError(f'params must be LadrcParams, got {type(params).__name__}')
+        if params.sample_time_s != self._h_nominal:
+            raise ConfigError(
+                f'sample_time_s cannot change on a running controller ({self._h_nominal!r} s, '
+                f'got {params.sample_time_s!r} s)'
+            )
+        self._eso.retune(params.observer_bandwidth_rad_s, params.b0, params.z3_limit)
+        self.params = params
+        self._b0 = params.b0
+        self._ff = params.acceleration_feedforward
+        self._limit = float(params.torque_limit_nm)
+        self._rate = float(params.rate_limit_nm_s)
+        self._gain_cache.clear()
+        self._use_sample_time(self._dt)
 
     def reset(self, position_rad: float, command_nm: float = 0.0) -> None:
         """Bumpless start from a measurement.

@@ -34,7 +34,9 @@ ki = J_n w_c^3; with a derivative filter, :meth:`PidParams.matched` keeps the tr
 
 Protocol (docs/CONTRACTS.md): ``reset(y, u0)`` loads the integrator with u0 so the first command
 is u0 when the reference equals the measurement; non-finite input or dt holds the last command
-and sets ``fault``; ``update()`` never raises.
+and sets ``fault``; ``update()`` never raises. ``retune(params)`` between two updates changes
+gains, filter, limits and feedforward and keeps I, D, the previous measurement and the last
+command (bumpless).
 """
 
 from __future__ import annotations
@@ -259,6 +261,31 @@ class Pid:
     def _note_fault(self, why: str) -> None:
         self.fault = why
         self.fault_count += 1
+
+    def retune(self, params: PidParams) -> None:
+        """Switch to new gains, filter, limits and feedforward between two updates, bumplessly.
+
+        Kept: the integrator I and the filtered derivative D (both torques, so a new ki or kd
+        acts on the error from here on, without a jump), the previous measurement, the last
+        applied command (the rate limit's reference) and the initialisation. The next update is
+        the one a controller built with ``params`` and holding this state computes.
+
+        Raises
+        ------
+        ConfigError
+            Not a PidParams; nothing is changed then.
+        """
+        if not isinstance(params, PidParams):
+            raise ConfigError(f'params must be PidParams, got {type(params).__name__}')
+        self.params = params
+        self._kp = float(params.kp_nm_rad)
+        self._ki = float(params.ki_nm_rad_s)
+        self._kd = float(params.kd_nm_s_rad)
+        self._tf = float(params.derivative_filter_time_s)
+        self._limit = float(params.torque_limit_nm)
+        self._rate = float(params.rate_limit_nm_s)
+        self._ff = float(params.nominal_inertia_kg_m2) if params.acceleration_feedforward else 0.0
+        self._vff = 1.0 if params.velocity_feedforward else 0.0
 
     def reset(self, position_rad: float, command_nm: float = 0.0) -> None:
         """Bumpless start: integrator = command_nm (clipped), derivative state 0.

@@ -65,6 +65,8 @@ __all__ = [
     'stable_gain_range',
     'b0_mismatch_range',
     'pid_characteristic_polynomial',
+    'pid_discrete_closed_loop',
+    'nominal_loop_radius',
     'simulate_joint_loop',
     'analyse_ladrc',
 ]
@@ -597,6 +599,94 @@ def _closed_loop_matrix(
 def spectral_radius(matrix: np.ndarray) -> float:
     """max |eigenvalue| of a square matrix."""
     return float(np.max(np.abs(np.linalg.eigvals(np.asarray(matrix, dtype=float)))))
+
+
+def pid_discrete_closed_loop(
+    kp_nm_rad: float,
+    ki_nm_rad_s: float,
+    kd_nm_s_rad: float,
+    derivative_filter_time_s: float,
+    k0: float,
+    a1: float,
+    a2: float,
+    sample_time_s: float,
+) -> np.ndarray:
+    """Closed-loop transition matrix of the sampled PID loop as :class:`delta_ladrc.pid.Pid`
+    computes it (zero reference, no limits, no feedforward), on the ZOH plant k0/(s^2 + a1 s + a2).
+
+    With e(k) = -y(k) and c = 1/(Tf + h) the controller's step is I(k) = I(k-1) - ki h y(k),
+    D(k) = c (Tf D(k-1) - kd (y(k) - y(k-1))), u(k) = -kp y(k) + I(k) + D(k), and u(k) is held
+    over [t(k), t(k+1)).
+
+    Returns
+    -------
+    ndarray, shape (5, 5)
+        Acting on [y(k), ydot(k), I(k-1), D(k-1), y(k-1)].
+    """
+    h = _positive('sample_time_s', sample_time_s, 's')
+    kp, ki, kd = (
+        _finite(n, v, u)
+        for n, v, u in (
+            ('kp_nm_rad', kp_nm_rad, 'N m/rad'),
+            ('ki_nm_rad_s', ki_nm_rad_s, 'N m/(rad s)'),
+            ('kd_nm_s_rad', kd_nm_s_rad, 'N m s/rad'),
+        )
+    )
+    tf = _finite('derivative_filter_time_s', derivative_filter_time_s, 's')
+    if tf < 0.0:
+        raise ConfigError(f'derivative_filter_time_s must be >= 0 (s), got {tf!r}')
+    phi, gam = zoh_plant(k0, a1, a2, h)
+    c = 1.0 / (tf + h)
+    i_row = np.array([-ki * h, 0.0, 1.0, 0.0, 0.0])
+    d_row = np.array([-kd * c, 0.0, 0.0, tf * c, kd * c])
+    u_row = np.array([-kp, 0.0, 0.0, 0.0, 0.0]) + i_row + d_row
+    a = np.zeros((5, 5))
+    a[0:2, 0:2] = phi
+    a[0:2, :] += np.outer(gam, u_row)
+    a[2, :] = i_row
+    a[3, :] = d_row
+    a[4, 0] = 1.0
+    return a
+
+
+def nominal_loop_radius(params: object, plant_gain: float, sample_time_s: float) -> float:
+    """Spectral radius of the sampled loop of a joint controller on its nominal plant.
+
+    The nominal plant is the double integrator k0/s^2 with k0 = ``plant_gain`` (1/M_ii of the
+    nominal model, rad/s^2 per N m), sampled at ``sample_time_s`` with the command of step k
+    held over [t(k), t(k+1)), as in lockstep; limits and feedforward do not enter. ``params`` is
+    a :class:`~delta_ladrc.ladrc.LadrcParams` (:func:`ladrc_discrete_closed_loop`) or a
+    :class:`~delta_ladrc.pid.PidParams` (:func:`pid_discrete_closed_loop`). Below 1: stable.
+    """
+    from delta_ladrc.ladrc import LadrcParams
+    from delta_ladrc.pid import PidParams
+
+    k0 = _positive('plant_gain', plant_gain, 'rad/s^2 per N m')
+    if isinstance(params, LadrcParams):
+        matrix = ladrc_discrete_closed_loop(
+            params.controller_bandwidth_rad_s,
+            params.observer_bandwidth_rad_s,
+            params.b0,
+            k0,
+            0.0,
+            0.0,
+            sample_time_s,
+            params.gains,
+        )
+    elif isinstance(params, PidParams):
+        matrix = pid_discrete_closed_loop(
+            params.kp_nm_rad,
+            params.ki_nm_rad_s,
+            params.kd_nm_s_rad,
+            params.derivative_filter_time_s,
+            k0,
+            0.0,
+            0.0,
+            sample_time_s,
+        )
+    else:
+        raise ConfigError(f'params must be LadrcParams or PidParams, got {type(params).__name__}')
+    return spectral_radius(matrix)
 
 
 # --------------------------------------------------------------------------- gain sweeps

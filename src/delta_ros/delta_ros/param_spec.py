@@ -19,7 +19,12 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter. ``low``/``high`` bound numbers (inclusive); ``choices`` bound strings."""
+    """One parameter. ``low``/``high`` bound numbers (inclusive); ``choices`` bound strings.
+
+    ``tunable``: the running node accepts a new value (``ros2 param set``) and applies it at a
+    step boundary (delta_ros.live_params); otherwise the parameter is read-only once the node
+    runs, and its descriptor says so.
+    """
 
     name: str
     default: Any
@@ -27,6 +32,7 @@ class ParamSpec:
     low: float | None = None
     high: float | None = None
     choices: tuple[str, ...] | None = None
+    tunable: bool = False
 
     def check(self, value: Any, error: type[Exception] = ParameterError) -> Any:
         """Return ``value`` if acceptable, else raise ``error`` naming the parameter."""

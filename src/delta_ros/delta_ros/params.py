@@ -2,8 +2,9 @@
 
 Every parameter a node reads is declared here with a description (unit included), a range
 (``floating_point_range`` / ``integer_range``, enforced by rclpy) or a set of choices, and
-``read_only``. Values outside the range, an unknown choice, or an override for a parameter the
-node does not declare are refused at start with a message naming the parameter.
+``read_only`` unless the spec is ``tunable`` (changed at runtime through delta_ros.live_params).
+Values outside the range, an unknown choice, or an override for a parameter the node does not
+declare are refused at start with a message naming the parameter.
 """
 
 from __future__ import annotations
@@ -19,8 +20,11 @@ from delta_ros.param_spec import ParameterError, ParamSpec
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """The rclpy descriptor of ``spec``: description, range (enforced by rclpy), read-only."""
-    result = ParameterDescriptor(name=spec.name, description=spec.description, read_only=True)
+    """The rclpy descriptor of ``spec``: description, range (enforced by rclpy), read-only
+    unless tunable."""
+    result = ParameterDescriptor(
+        name=spec.name, description=spec.description, read_only=not spec.tunable
+    )
     if spec.low is not None and spec.high is not None and not isinstance(spec.default, bool):
         if isinstance(spec.default, int):
             result.integer_range = [

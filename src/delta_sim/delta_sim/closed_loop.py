@@ -7,13 +7,16 @@ Discrete-time semantics (identical to the lockstep node graph, step k, t_k = k h
     u_k,i = controller_i.update(y_k,i, r_k,i, h) one command per joint, from y_k and r_k only
     x(t_k+1) = plant.step(t_k, x(t_k), u_k)      u_k held over [t_k, t_k+1), RK4 substeps
 
+A scheduled parameter change of step k (``on_step(k)``, e.g. ``Ladrc.retune``, ``Plant.retune``)
+is made before anything of step k is computed, as the nodes make it at their step boundary.
+
 The controllers and the reference come in through small protocols (below), so this module never
 imports delta_ladrc or delta_trajectory; the scripts compose them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -115,6 +118,9 @@ class ClosedLoopResult:
     disturbance: np.ndarray
     observer: np.ndarray
     faults: list[str] = field(default_factory=list)
+    parameter_changes: list[dict] = field(default_factory=list)
+    """Changes made during the run: {"step", "t_s", "node", "changes": {name: value}}, in order
+    (filled by the caller that made them, delta_bringup.compose.run_offline)."""
 
     @property
     def joint_error(self) -> np.ndarray:
@@ -130,6 +136,7 @@ def run_closed_loop(
     x0: np.ndarray | None = None,
     sensor: SensorModel | None = None,
     disturbance=None,
+    on_step: Callable[[int], None] | None = None,
 ) -> ClosedLoopResult:
     """Simulate the sampled-data loop for ``duration_s`` seconds.
 
@@ -148,7 +155,11 @@ def run_closed_loop(
     sensor : SensorModel, optional
         Measurement noise and quantization (default: perfect sensor).
     disturbance : object with ``torque(t) -> (3,)``, optional
-        Only recorded here (the plant applies its own); default: ``plant.disturbance`` if any.
+        Only recorded here (the plant applies its own); default: ``plant.disturbance`` if any,
+        read at every step (a retuned plant's new disturbance is recorded from its step on).
+    on_step : callable k -> None, optional
+        Called at the start of step k, before the measurement: where scheduled parameter
+        changes are made.
 
     Returns
     -------
@@ -160,8 +171,7 @@ def run_closed_loop(
     steps = int(round(duration_s / h))
     if steps < 1:
         raise ConfigError(f"duration_s must cover at least one control period, got {duration_s}")
-    if disturbance is None:
-        disturbance = getattr(plant, "disturbance", None)
+    fixed_disturbance = disturbance
     sensor_state = (sensor or SensorModel()).make()
 
     if x0 is None:
@@ -181,6 +191,8 @@ def run_closed_loop(
 
     for k in range(n):
         t = k * h
+        if on_step is not None:
+            on_step(k)
         y = sensor_state.measure(x[:3])
         q_ref, qd_ref, qdd_ref = reference.sample(t)
         if k == 0:
@@ -201,6 +213,11 @@ def run_closed_loop(
         out["measured"][k] = y
         out["q_ref"][k], out["qd_ref"][k], out["qdd_ref"][k] = q_ref, qd_ref, qdd_ref
         out["command"][k] = tau
+        disturbance = (
+            fixed_disturbance
+            if fixed_disturbance is not None
+            else getattr(plant, "disturbance", None)
+        )
         out["disturbance"][k] = disturbance.torque(t) if disturbance is not None else 0.0
         if k < steps:
             x = plant.step(t, x, tau)

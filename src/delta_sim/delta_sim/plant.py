@@ -90,6 +90,32 @@ class Plant:
         self._zero_dist = np.zeros((2 * self.substeps + 1, 3))
         self._no_dist = isinstance(self.disturbance, NoDisturbance)
 
+    def retune(self, params: RobotParams | None = None, disturbance: Any = None) -> None:
+        """Use other robot parameters (e.g. another payload) and/or another disturbance from
+        the next :meth:`step` on; the period and the substeps stay. The plant holds no state
+        of the run, so afterwards it is exactly a plant built with these arguments (the caller
+        keeps the robot's state x). None leaves that part as it is; to switch the disturbance
+        off, pass :class:`~delta_sim.disturbance.NoDisturbance`.
+
+        Raises
+        ------
+        TypeError
+            ``params`` is not a RobotParams; nothing is changed then.
+        """
+        if params is not None:
+            if not isinstance(params, RobotParams):
+                raise TypeError(f"params must be a RobotParams, got {type(params).__name__}")
+            pv = _fast.pack_params(params)
+            dynamics = TruthDynamics(params)
+            self.params = params
+            self.torque_limit_nm = params.torque_limit_nm
+            self.dynamics = dynamics
+            self._pv = pv
+            self._pv_cache = {}
+        if disturbance is not None:
+            self.disturbance = disturbance
+            self._no_dist = isinstance(disturbance, NoDisturbance)
+
     # ------------------------------------------------------------------------------------
     def saturate(self, tau: ArrayLike) -> NDArray[np.float64]:
         """Applied torque sat(tau) [N m], shape (3,): clipped to the limit, non-finite -> 0."""

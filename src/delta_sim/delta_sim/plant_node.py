@@ -21,6 +21,13 @@ the command answering state k). Statistics are logged when the run ends, also on
 written as JSON when ``timing_report`` names a file. A joint that sends nothing for
 ``step_timeout_s`` is named and the plant exits 1, as in lockstep.
 
+Runtime tuning (delta_ros.live_params): the injected disturbance (type: on/off, amplitude,
+frequency, phase, start) and the payload accept ``ros2 param set``; a change is checked as at
+start and takes effect at the next step boundary (lockstep: before the state of step k is
+published, so /plant/disturbance of t_k and the integration over [t_k, t_k+1) both use it;
+realtime: before period k is integrated) through ``Plant.retune``, the robot's state kept. The
+step is published on /parameter_applied. ``parameter_schedule`` is applied the same way.
+
 Off the critical path, after each state: /platform_pose (FK of the measured joints),
 /plant/disturbance (the injected torque d(t_k)), and /robot_markers at ``marker_rate_hz``.
 """
@@ -42,14 +49,16 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
 from delta_ros.run import node_options, run_node
+from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp, stamp_from_ns
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
-from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant
+from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
 from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
 
@@ -95,6 +104,7 @@ NODE_PARAMETERS = (
         "progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]", 0.0, 3600.0
     ),
     ParamSpec("timing_report", "", "realtime: write loop-timing statistics to this JSON file"),
+    SCHEDULE_SPEC,
 )
 
 
@@ -109,7 +119,14 @@ class PlantNode(Node):
         setup = build_plant(p)
         robot = setup.robot
         self.plant = setup.plant
-        self.disturbance = setup.plant.disturbance
+        self.live = LiveParameters(
+            self,
+            PLANT_PARAMETERS,
+            p,
+            check=plant_change,
+            apply=lambda staged, _changes: self.plant.retune(*staged),
+            schedule=parse_schedule(p["parameter_schedule"], PLANT_PARAMETERS),
+        )
         self.h = p["control_period_s"]
         self.period_ns = int(round(self.h * 1e9))
         self.kinematics = DeltaKinematics(robot)
@@ -305,6 +322,8 @@ class PlantNode(Node):
     # ----------------------------------------------------------------- publishing
     def publish_state(self, resend: bool = False) -> None:
         stamp_ns = self.k * self.period_ns
+        if not resend and self.p["mode"] == "lockstep":
+            self.live.at_step(self.k, stamp_ns)  # the step boundary, before step k goes out
         if not resend:
             measured = self.sensor.measure(self.x[:3])
             stamp = stamp_from_ns(stamp_ns)
@@ -341,7 +360,7 @@ class PlantNode(Node):
         self.pub_pose.publish(pose)
         dist = JointState(name=list(JOINTS))
         dist.header.stamp = stamp
-        dist.effort = [float(v) for v in self.disturbance.torque(t)]
+        dist.effort = [float(v) for v in self.plant.disturbance.torque(t)]
         self.pub_dist.publish(dist)
         if self.marker_every and self.k % self.marker_every == 0 and np.all(np.isfinite(p)):
             self.path.append(p)
@@ -431,6 +450,7 @@ class PlantNode(Node):
                 late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h
             )
             self.rt_next += 1
+            self.live.at_step(self.k, self.k * self.period_ns)  # before period k is integrated
             self.advance(tau)
         oldest = self.k * self.period_ns - 1000 * self.period_ns
         for stale in [s for s in self.published_wall_ns if s < oldest]:

@@ -21,13 +21,20 @@ from delta_sim.params import RobotParams, load_robot_params
 from delta_sim.plant import Plant
 
 JOINTS = ("joint1", "joint2", "joint3")
+MAX_DISTURBANCE_NM = 1e4
+"""Largest injected amplitude a running plant accepts [N m] (30x the torque limit)."""
 
 PLANT_PARAMETERS = (
     ParamSpec(
         "robot_config", "", "robot parameter file (YAML, key robot:); empty: config/robot.yaml"
     ),
     ParamSpec(
-        "payload_kg", -1.0, "payload the true robot carries (-1: robot.yaml's) [kg]", -1.0, 1000.0
+        "payload_kg",
+        -1.0,
+        "payload the true robot carries (-1: robot.yaml's) [kg]",
+        -1.0,
+        1000.0,
+        tunable=True,
     ),
     ParamSpec("mode", "lockstep", "time mode", choices=("lockstep", "realtime")),
     ParamSpec("control_period_s", 0.001, "control period h [s]", 1e-5, 0.1),
@@ -41,11 +48,31 @@ PLANT_PARAMETERS = (
         "none",
         "injected disturbance torque d(t)",
         choices=("none", "triangle", "step"),
+        tunable=True,
     ),
-    ParamSpec("disturbance_amplitude_nm", [0.0, 0.0, 0.0], "disturbance amplitude per joint [N m]"),
-    ParamSpec("disturbance_frequency_hz", 1.0, "triangle-wave frequency [Hz]", 0.0, 1000.0),
-    ParamSpec("disturbance_phase_rad", [0.0, 0.0, 0.0], "triangle-wave phase per joint [rad]"),
-    ParamSpec("disturbance_start_s", 0.0, "step disturbance start time [s]", 0.0, 1e6),
+    ParamSpec(
+        "disturbance_amplitude_nm",
+        [0.0, 0.0, 0.0],
+        "disturbance amplitude per joint [N m]",
+        tunable=True,
+    ),
+    ParamSpec(
+        "disturbance_frequency_hz",
+        1.0,
+        "triangle-wave frequency [Hz]",
+        0.0,
+        1000.0,
+        tunable=True,
+    ),
+    ParamSpec(
+        "disturbance_phase_rad",
+        [0.0, 0.0, 0.0],
+        "triangle-wave phase per joint [rad]",
+        tunable=True,
+    ),
+    ParamSpec(
+        "disturbance_start_s", 0.0, "step disturbance start time [s]", 0.0, 1e6, tunable=True
+    ),
     ParamSpec("sensor_noise_std_rad", 0.0, "joint-angle noise standard deviation [rad]", 0.0, 1.0),
     ParamSpec(
         "sensor_quantization_rad", 0.0, "joint-angle quantizer step (0: none) [rad]", 0.0, 1.0
@@ -109,3 +136,29 @@ def build_plant(values: Mapping[str, Any]) -> PlantSetup:
             f"got {values['initial_positions_rad']!r}"
         )
     return PlantSetup(robot, plant, sensor, np.concatenate([q0, np.zeros(3)]))
+
+
+def plant_change(values: Mapping[str, Any]) -> tuple[RobotParams, Any]:
+    """(robot, disturbance) a running plant switches to (``Plant.retune``) for ``values``, the
+    plant's parameters after a change (payload, disturbance), checked as ``build_plant`` checks
+    them at start.
+
+    Raises
+    ------
+    ConfigError
+        A value out of range or not valid for its disturbance, with a one-line reason.
+    """
+    for name in ("disturbance_amplitude_nm", "disturbance_phase_rad"):
+        given = values.get(name, ())
+        if not isinstance(given, (list, tuple)) or len(given) != 3:
+            raise ConfigError(
+                f"parameter '{name}' must be 3 numbers (one per joint), got {given!r}"
+            )
+    amplitude = np.asarray(values.get("disturbance_amplitude_nm"), dtype=float)
+    if not np.all(np.abs(amplitude) <= MAX_DISTURBANCE_NM):
+        raise ConfigError(
+            f"parameter 'disturbance_amplitude_nm' = {amplitude.tolist()} out of range "
+            f"[-{MAX_DISTURBANCE_NM:g}, {MAX_DISTURBANCE_NM:g}] N m"
+        )
+    setup = build_plant(values)
+    return setup.robot, setup.plant.disturbance
