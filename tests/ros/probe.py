@@ -1,4 +1,5 @@
-"""A test-side rclpy participant on the test's own domain: subscribes, collects, lists the graph.
+"""A test-side rclpy participant on the test's own domain: subscribes, collects, lists the graph,
+and calls nodes' parameter services (rclpy's AsyncParameterClient, what ``ros2 param`` uses).
 
 It runs in the pytest process with its own rclpy Context (domain id passed explicitly), spun in
 a background thread, and is shut down by ``close()`` (use it as a context manager).
@@ -14,6 +15,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
@@ -63,6 +66,33 @@ class Probe:
                 return
             time.sleep(0.1)
         raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+    def parameter_client(self, node_name: str, timeout_s: float = 20.0) -> AsyncParameterClient:
+        """A parameter client of ``node_name`` whose services are all available."""
+        client = AsyncParameterClient(self.node, node_name)
+        assert client.wait_for_services(timeout_s), f"{node_name}: parameter services not found"
+        return client
+
+    def result(self, future, timeout_s: float = 10.0, what: str = "a service answer"):
+        """The result of a client ``future`` (the probe's thread spins it)."""
+        self.wait_for(future.done, timeout_s, what)
+        return future.result()
+
+    def set_parameter(self, node_name: str, name: str, value):
+        """SetParametersResult of setting one parameter on ``node_name``."""
+        client = self.parameter_client(node_name)
+        response = self.result(
+            client.set_parameters([Parameter(name, value=value)]), what=f"set {name}"
+        )
+        return response.results[0]
+
+    def get_parameters(self, node_name: str, names: list[str]) -> dict:
+        """Values of ``names`` on ``node_name`` (plain Python values)."""
+        from rclpy.parameter import parameter_value_to_python
+
+        client = self.parameter_client(node_name)
+        response = self.result(client.get_parameters(names), what=f"get {names}")
+        return {n: parameter_value_to_python(v) for n, v in zip(names, response.values)}
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)

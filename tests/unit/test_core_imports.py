@@ -3,8 +3,8 @@
 Walks src/*/<package>/ for every module that is not a ROS adapter, imports each one in a fresh
 interpreter (the installed packages of the sourced workspace), and checks sys.modules after
 each import. ROS adapters are: node modules (``*_node.py``), a ``ros/`` sub-package, the adapter
-package delta_ros except its pure ``param_spec`` and ``schedule``, and the modules listed in ``ADAPTERS`` (each
-with its reason). New modules are covered automatically.
+package delta_ros except its pure ``param_spec`` and ``schedule``, and the modules listed in
+``ADAPTERS`` (each with its reason). New modules are covered automatically.
 """
 
 from __future__ import annotations
