@@ -1,5 +1,6 @@
 """A recorded lockstep run: the bag holds exactly one message per step on every per-step topic,
-with the stamps and values the live run published (and the offline closed loop computed)."""
+with the stamps and values the live run published (and the offline closed loop computed), with
+scheduled parameter changes applied at exactly their steps by the graph and offline alike."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from probe import Probe
+from rclpy.parameter import parameter_value_to_python
 from sensor_msgs.msg import JointState
 
 from delta_bag.reader import read_bag
@@ -30,15 +32,44 @@ PER_STEP_TOPICS = {
 }
 
 
-def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
+# A controller change of each kind and two plant changes, mid-run (scenario parameter_changes).
+SCHEDULES = {
+    "ladrc": [
+        (0.6, "/joint2/controller", "observer_bandwidth_rad_s", 450.0),
+        (0.6, "/joint2/controller", "controller_bandwidth_rad_s", 50.0),
+        (0.75, "/joint1/controller", "b0", 0.3),
+    ],
+    "pid": [
+        (0.6, "/joint2/controller", "controller_bandwidth_rad_s", 55.0),
+        (0.75, "/joint1/controller", "pid_velocity_feedforward", False),
+    ],
+}
+PLANT_SCHEDULE = [
+    (0.9, "/plant", "disturbance_amplitude_nm", [30.0, 0.0, 15.0]),
+    (1.1, "/plant", "payload_kg", 3.0),
+]
+
+
+@pytest.mark.parametrize("controller", ["ladrc", "pid"])
+def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp_path):
+    changes = [
+        {"time_s": t, "node": node, "parameter": name, "value": value}
+        for t, node, name, value in SCHEDULES[controller] + PLANT_SCHEDULE
+    ]
     scenario = load_scenario(
-        REPO / "config" / "scenarios" / "figure8_triangle.yaml", duration_s=1.5
+        REPO / "config" / "scenarios" / "figure8_triangle.yaml",
+        duration_s=1.5,
+        controller=controller,
+        parameter_changes=changes,
     )
+    per_step = dict(PER_STEP_TOPICS)
+    if controller == "pid":
+        per_step = {t: v for t, v in per_step.items() if not t.endswith("/eso_state")}
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
         result = run_graph(
             scenario,
-            "ladrc",
+            controller,
             tmp_path / "run",
             record=True,
             env=ros_env,
@@ -55,7 +86,7 @@ def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
     bag = read_bag(result.bag_dir)
     steps = scenario.steps + 1
     expected_stamps = np.arange(steps) * 1_000_000
-    for topic, type_name in PER_STEP_TOPICS.items():
+    for topic, type_name in per_step.items():
         data = bag[topic]
         assert data.type == type_name, topic
         assert len(data.log_time_ns) == steps, (
@@ -71,8 +102,40 @@ def test_recorded_lockstep_run_matches_live_and_offline(ros_env, tmp_path):
     bag_q = np.asarray(bag["/joint_states"].fields["position"])
     live_q = np.array([m.position for m in live])
     np.testing.assert_array_equal(bag_q, live_q)
-    offline = run_offline(scenario, "ladrc")
+    offline = run_offline(scenario, controller)
     np.testing.assert_allclose(bag_q, offline.measured, rtol=0, atol=1e-9)
+    # every scheduled change, applied by its node at its step and recorded with it
+    applied = sorted(
+        (
+            m.stamp.sec * 1_000_000_000 + m.stamp.nanosec,
+            m.node,
+            p.name,
+            parameter_value_to_python(p.value),
+        )
+        for m in bag["/parameter_applied"]["messages"]
+        for p in m.changed_parameters
+    )
+    wanted = sorted(
+        (round(c["time_s"] * 1e3) * 1_000_000, c["node"], c["parameter"], c["value"])
+        for c in changes
+    )
+    assert applied == wanted
+    assert sorted((c["step"], c["node"]) for c in offline.parameter_changes) == sorted(
+        {(round(c["time_s"] * 1e3), c["node"]) for c in changes}
+    )
+    unchanged = run_offline(
+        load_scenario(
+            REPO / "config" / "scenarios" / "figure8_triangle.yaml",
+            duration_s=1.5,
+            controller=controller,
+        ),
+        controller,
+    )
+    first = min(round(c["time_s"] * 1e3) for c in changes)
+    np.testing.assert_array_equal(offline.command[:first], unchanged.command[:first])
+    assert np.max(np.abs(offline.command[first:] - unchanged.command[first:])) > 0.1, (
+        "the scheduled changes changed the run"
+    )
     effort = np.column_stack(
         [np.asarray(bag[f"/joint{i}/effort_command"].fields["effort"])[:, 0] for i in (1, 2, 3)]
     )
