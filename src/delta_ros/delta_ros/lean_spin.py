@@ -3,12 +3,16 @@
 rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the node and wraps
 each callback in a Task and a coroutine on every iteration; on this machine that costs on the
 order of 100-300 us per callback, more than the DDS round trip itself. ``spin_lean`` waits on
-the node's subscriptions, timers and services with one reusable wait set, and drains every
+the node's subscriptions, timers and services with reusable wait sets, and drains every
 ready subscription before waiting again. Subscriptions are served before timers, so a timer
 (the realtime plant's period) always acts on the newest data; services (the parameter services
-and ``~/get_type_description``) come last: a request is answered within one wake of its
-arrival, between two callbacks, never in the middle of one. Callbacks run in this thread, in
-arrival order per subscription, exactly as with the single-threaded executor.
+and ``~/get_type_description``) come last, between two callbacks, never in the middle of one.
+A loop that wakes a few thousand times a second does not need to look at its services on every
+wake: they join the wait set at most every ``SERVICE_POLL_S`` (5 ms; each service in the wait
+set costs ~1 us per wake in rmw), and on every wait that can block for long (an idle node
+wakes for a request at once). A request is answered within ~5 ms of its arrival while the loop
+is busy. Callbacks run in this thread, in arrival order per subscription, exactly as with the
+single-threaded executor.
 
 Serving a service is what rclpy's executor does (``executors.Executor._take_service``): take the
 request (``service_take_request(Request)`` returns the request and its header, or None), call
@@ -24,6 +28,7 @@ context is shut down (``context.try_shutdown()`` from a callback).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any, Protocol
 
@@ -33,6 +38,7 @@ from rclpy.node import Node
 from rclpy.service import Service
 
 POLL_S = 0.05  # wake at least this often to notice a stop [s]
+SERVICE_POLL_S = 0.005  # while busy, look at the services at most this often [s]
 
 
 class Stop(Protocol):
@@ -43,23 +49,30 @@ def spin_lean(node: Node, stop: Stop) -> None:
     """Run ``node``'s subscription, timer and service callbacks until ``stop`` or its context
     shuts down."""
     context = node.context
-    wait_set = None
+    full = lean = None  # wait sets with and without the services
     shape = None
+    next_service_check = 0.0
     while context.ok() and not stop.is_set():
         subscriptions = list(node.subscriptions)
         timers = list(node.timers)
         services = list(node.services)
         if shape != (len(subscriptions), len(timers), len(services)):
             shape = (len(subscriptions), len(timers), len(services))
-            wait_set = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, context.handle)
+            full = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, context.handle)
+            lean = _rclpy.WaitSet(shape[0], 0, shape[1], 0, 0, 0, context.handle)
+        now = time.monotonic()
+        with_services = bool(services) and now >= next_service_check
+        wait_set = full if with_services else lean
+        timeout_s = POLL_S if with_services else min(POLL_S, next_service_check - now)
         wait_set.clear_entities()
         try:
             for subscription in subscriptions:
                 wait_set.add_subscription(subscription.handle)
             for timer in timers:
                 wait_set.add_timer(timer.handle)
-            add_services(wait_set, services)
-            wait_set.wait(int(POLL_S * 1e9))
+            if with_services:
+                add_services(wait_set, services)
+            wait_set.wait(max(0, int(timeout_s * 1e9)))
         except InvalidHandle:
             return
         if not context.ok():
@@ -67,8 +80,9 @@ def spin_lean(node: Node, stop: Stop) -> None:
         ready_timers = wait_set.get_ready_entities("timer")
         ready_subscriptions = wait_set.get_ready_entities("subscription")
         _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
-        if services and context.ok():
+        if with_services and context.ok():
             serve_ready_services(node, wait_set, services)
+            next_service_check = time.monotonic() + SERVICE_POLL_S
 
 
 def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers) -> None:
