@@ -150,10 +150,12 @@ def write_bag(
     drop: frozenset = frozenset(),
     repeat: frozenset = frozenset(),
     without_reference: bool = False,
+    applied: tuple = (),
 ) -> Path:
     """Serialise the series as the node graph's messages into a bag at ``path``.
 
     ``drop`` / ``repeat``: (step, joint index) pairs whose effort is left out / sent twice.
+    ``applied``: (step, node, {name: value}) written to /parameter_applied at that step.
     """
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
@@ -173,6 +175,11 @@ def write_bag(
         topics["/joint_reference"] = "trajectory_msgs/msg/JointTrajectory"
     if eso:
         topics.update({f"/{j}/eso_state": "sensor_msgs/msg/JointState" for j in JOINTS})
+    if applied:
+        from rcl_interfaces.msg import ParameterEvent
+        from rclpy.parameter import Parameter
+
+        topics["/parameter_applied"] = "rcl_interfaces/msg/ParameterEvent"
 
     def floats(row):
         return [float(v) for v in row]
@@ -228,6 +235,13 @@ def write_bag(
             dist = JointState(name=list(JOINTS), effort=floats(s["disturbance"][k]))
             dist.header.stamp = stamp
             put("/plant/disturbance", dist)
+            for step, node, changes in applied:
+                if step == k:
+                    event = ParameterEvent(stamp=stamp, node=node)
+                    event.changed_parameters = [
+                        Parameter(n, value=v).to_parameter_msg() for n, v in changes.items()
+                    ]
+                    put("/parameter_applied", event)
     return path
 
 

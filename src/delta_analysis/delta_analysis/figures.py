@@ -12,8 +12,13 @@ black dashed); every axis labelled with its unit, every figure titled, with a le
     disturbance.png        per joint: injected d, true total disturbance f_true/b0 and the
                            observer's estimate z3/b0 [N m], and the estimation error
                            z3/b0 - f_true/b0 (only when some run has an estimate or a disturbance)
+    parameter_changes.png  for the first run with runtime parameter changes: per joint the
+                           tracking error [mrad], joint 1's estimate z3/b0 against the true
+                           total f_true/b0, and the estimation error per joint [N m], each with
+                           its RMS per segment between changes written on the plot
 
-The settling window's start is marked by a dotted vertical line on the time plots. Figures are
+The settling window's start is marked by a dotted vertical line on the time plots, every
+runtime parameter change by a dash-dotted one. Figures are
 drawn on ``matplotlib.figure.Figure`` objects (no pyplot state), so this works headless.
 """
 
@@ -30,7 +35,8 @@ from delta_sim.plant_setup import JOINTS
 
 __all__ = ["FIGURE_NAMES", "write_figures"]
 
-FIGURE_NAMES = ("path", "joints", "cartesian_error", "torques", "disturbance")
+FIGURE_NAMES = ("path", "joints", "cartesian_error", "torques", "disturbance", "parameter_changes")
+CHANGE_STYLE = {"color": "0.25", "linestyle": "-.", "linewidth": 1.0}
 DPI = 110
 STYLE = {
     "font.size": 10,
@@ -67,6 +73,8 @@ class FigureRun:
         self.p, self.p_ref, self.command = p, p_ref, command
         self.disturbance, self.estimate, self.total = disturbance, estimate, total
         self.settle_s, self.torque_limit_nm = settle_s, torque_limit_nm
+        self.changes: list[tuple[float, str, str]] = []  # (t [s], node, "name = value, ...")
+        self.segments: list[dict] = []  # report's metrics per segment between changes
 
     @property
     def has_estimate(self) -> bool:
@@ -83,8 +91,11 @@ def _colour(i: int) -> str:
 
 
 def _mark_settle(ax, runs: Sequence[FigureRun]) -> None:
+    """The start of the metrics window (dotted) and every parameter change (dash-dotted)."""
     for s in sorted({r.settle_s for r in runs}):
         ax.axvline(s, color="0.5", linestyle=":", linewidth=1.0)
+    for t in sorted({c[0] for r in runs for c in r.changes}):
+        ax.axvline(t, label="parameter change", **CHANGE_STYLE)
 
 
 def _same_reference(runs: Sequence[FigureRun]) -> bool:
@@ -330,11 +341,81 @@ def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
     return _save(fig, path)
 
 
+def _segment_rms(ax, run: FigureRun, key: str, unit: str) -> None:
+    """Write each segment's RMS of ``key`` on ``ax``, above the segment."""
+    for segment in run.segments:
+        value = segment.get(key)
+        if not isinstance(value, (int, float)) or not np.isfinite(value):
+            continue
+        middle = 0.5 * (segment["from_s"] + segment["to_s"])
+        ax.text(
+            middle,
+            0.97,
+            f"RMS {value:.3g} {unit}",
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            va="top",
+            fontsize=9,
+            bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.8},
+        )
+
+
+def _changes_title(changes: Sequence[tuple[float, str, str]], most: int = 3) -> str:
+    """``t = 3 s: name = v on /a, /b; ...``: the changes grouped by time and values."""
+    groups: dict[tuple[float, str], list[str]] = {}
+    for t, node, values in changes:
+        groups.setdefault((t, values), []).append(node)
+    parts = [
+        f"t = {t:g} s: {values} on {', '.join(nodes)}" for (t, values), nodes in groups.items()
+    ]
+    return "; ".join(parts[:most]) + (" ..." if len(parts) > most else "")
+
+
+def parameter_changes_figure(run: FigureRun, path: Path) -> Path:
+    """Tracking error and disturbance estimate around the changes (``parameter_changes.png``)."""
+    fig = Figure(figsize=(12, 9.5))
+    axes = fig.subplots(3, 1, sharex=True)
+    show = run.t >= min(run.settle_s, min(c[0] for c in run.changes))
+    t = run.t[show]
+    for j in range(3):
+        axes[0].plot(
+            t, (run.q_ref[show, j] - run.q[show, j]) * 1e3, color=_colour(j), label=JOINTS[j]
+        )
+    axes[0].set_ylabel("tracking error q_ref - q [mrad]")
+    _segment_rms(axes[0], run, "joint_rms_mrad", "mrad")
+    if run.has_estimate:
+        axes[1].plot(t, run.estimate[show, 0], color="C0", label="estimate z3/b0 (joint1)")
+        if run.total is not None:
+            axes[1].plot(
+                t, run.total[show, 0], color="k", linestyle="--", label="true total f/b0 (joint1)"
+            )
+            for j in range(3):
+                axes[2].plot(
+                    t,
+                    run.estimate[show, j] - run.total[show, j],
+                    color=_colour(j),
+                    label=JOINTS[j],
+                )
+            _segment_rms(axes[2], run, "disturbance_estimate_vs_total_rms_nm", "N m")
+    axes[1].set_ylabel("joint1 disturbance [N m]")
+    axes[2].set_ylabel("estimation error [N m]")
+    if not axes[2].get_legend_handles_labels()[0]:
+        axes[2].text(0.5, 0.5, "no estimate to compare", ha="center", transform=axes[2].transAxes)
+    for ax in axes:
+        _mark_settle(ax, [run])
+    axes[0].set_title(_changes_title(run.changes), fontsize=9)
+    axes[-1].set_xlabel("time [s]")
+    rows = _figure_legend(fig, list(axes))
+    fig.suptitle(f"Before and after the parameter changes  -  {run.label}")
+    _layout(fig, rows)
+    return _save(fig, path)
+
+
 def write_figures(runs: Sequence[FigureRun], out_dir: str | Path) -> dict[str, Path]:
     """Write every figure that applies to ``runs`` into ``out_dir``; name -> file.
 
     ``disturbance.png`` is skipped when no run has an observer estimate or a non-zero
-    injected disturbance.
+    injected disturbance, ``parameter_changes.png`` when no run has parameter changes.
     """
     if not runs:
         return {}
@@ -348,4 +429,9 @@ def write_figures(runs: Sequence[FigureRun], out_dir: str | Path) -> dict[str, P
         written["torques"] = torques_figure(runs, out / "torques.png")
         if any(r.has_estimate or r.has_disturbance for r in runs):
             written["disturbance"] = disturbance_figure(runs, out / "disturbance.png")
+        changed = [r for r in runs if r.changes]
+        if changed:
+            written["parameter_changes"] = parameter_changes_figure(
+                changed[0], out / "parameter_changes.png"
+            )
     return written

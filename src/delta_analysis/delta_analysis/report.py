@@ -7,7 +7,11 @@ objects (from bags or offline results) and, per run, over the samples with t_k >
   cartesian_rms_mm, cartesian_max_mm, joint_rms_mrad, joint_max_mrad, torque_rms_nm,
   torque_peak_nm (of the commanded u_k), saturation_time_s (time with some |u_k,i| at the limit);
 - the disturbance numbers of :mod:`delta_analysis.disturbance` (LADRC runs);
-- for bags, the loop timing the bag shows (:class:`~delta_analysis.runs.LoopTiming`).
+- for bags, the loop timing the bag shows (:class:`~delta_analysis.runs.LoopTiming`);
+- for a run with runtime parameter changes (``Run.parameter_changes``): the same tracking,
+  effort and estimate numbers per segment between two changes (``segments``: before the first
+  change, after it, ...; each from the later of its change and the settling time), so that
+  before and after can be compared; the figures mark every change.
 
 The settling window: ``settle_s`` when given; else the run's trajectory entry time (from its
 parameters); else 1.0 s. The source is stated per run. Comparison: every metric of every run
@@ -104,7 +108,7 @@ class AnalysedRun:
 
     def figure_run(self) -> figs.FigureRun:
         r = self.run
-        return figs.FigureRun(
+        run = figs.FigureRun(
             r.label,
             r.t,
             r.q,
@@ -118,6 +122,9 @@ class AnalysedRun:
             self.settle_s,
             r.info.torque_limit_nm,
         )
+        run.changes = [(c.t_s, c.node, c.values_text()) for c in r.parameter_changes]
+        run.segments = self.metrics.get("segments", [])
+        return run
 
 
 def _settle(run: Run, settle_s: float | None) -> tuple[float, str]:
@@ -154,6 +161,18 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
     per_joint = dist.pop("per_joint")
     metrics.update(dist)
     metrics["per_joint"].update(per_joint)
+    notes = list(run.notes)
+    if run.parameter_changes:
+        metrics["parameter_changes"] = [c.to_dict() for c in run.parameter_changes]
+        metrics["segments"] = _segments(run, settle, kinematics, total)
+        model = sorted(
+            {n for c in run.parameter_changes for n in c.changes if n in ("b0", "payload_kg")}
+        )
+        if model and total is not None:
+            notes.append(
+                f"{', '.join(model)} changed at runtime: the true total disturbance is computed "
+                "with the start values throughout"
+            )
     if run.timing is not None:
         metrics["loop_timing"] = run.timing.to_dict()
         if run.plant_log is not None:
@@ -175,7 +194,7 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         "q_source": (
             "measured angle (/joint_states position)" if info.q_is_measured else "true angle"
         ),
-        "notes": list(run.notes),
+        "notes": notes,
     }
     return AnalysedRun(
         run,
@@ -186,6 +205,58 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         forward_many(kinematics, run.q_ref),
         total,
     )
+
+
+SEGMENT_KEYS = (
+    "joint_rms_mrad",
+    "joint_max_mrad",
+    "cartesian_rms_mm",
+    "torque_rms_nm",
+    "disturbance_estimate_vs_total_rms_nm",
+)
+
+
+def _segments(run: Run, settle: float, kinematics, total: np.ndarray | None) -> list[dict]:
+    """Metrics between consecutive parameter changes (module docstring): one entry per segment
+    with its window [from_s, to_s), the changes it starts with (``changed``; none for the first)
+    and the numbers of ``SEGMENT_KEYS``. A segment that ends before the settling time is left
+    out."""
+    edges = sorted({c.t_s for c in run.parameter_changes if c.t_s < run.t[-1]})
+    starts = [(-math.inf, [])] + [
+        (t, [c.describe() for c in run.parameter_changes if c.t_s == t]) for t in edges
+    ]
+    out = []
+    for i, (t_change, changed) in enumerate(starts):
+        start = max(t_change, settle)
+        end = edges[i] if i < len(edges) else math.inf
+        window = run.t < end - 1e-12
+        if np.count_nonzero(window & (run.t >= start - 1e-12)) < 2:
+            continue
+        t = run.t[window]
+        numbers = tracking_metrics(
+            RunSeries(t, run.q[window], run.q_ref[window], run.command[window]),
+            kinematics,
+            run.info.torque_limit_nm,
+            start,
+        )
+        numbers.update(
+            disturbance_metrics(
+                t,
+                run.estimate[window] if run.has_estimate else None,
+                run.disturbance[window],
+                total[window] if total is not None else None,
+                start,
+            )
+        )
+        out.append(
+            {
+                "from_s": start,
+                "to_s": float(run.t[-1]) if end == math.inf else end,
+                "changed": changed,
+                **{k: numbers.get(k, math.nan) for k in SEGMENT_KEYS},
+            }
+        )
+    return out
 
 
 def _unique_labels(runs: Sequence[Run]) -> list[Run]:
@@ -397,9 +468,49 @@ def format_table(result: dict[str, Any]) -> str:
             f"{label:{_LABEL_WIDTH}s}" + "".join(f"{c:>{w}s}" for c, w in zip(cells, widths))
         )
     for n in order:
+        lines += _segment_lines(n, runs[n])
+    for n in order:
         for note in runs[n]["run"]["notes"]:
             lines.append(f"{n}: {note}")
     return "\n".join(lines)
+
+
+_SEGMENT_LABELS = {key: label for key, label in TABLE_ROWS + DISTURBANCE_ROWS}
+
+
+def _change_text(change: dict[str, Any]) -> str:
+    """``NODE name = value, ...`` of a change in metrics.json form."""
+
+    def text(value: Any) -> str:
+        return f"{value:g}" if isinstance(value, float) else str(value)
+
+    values = ", ".join(f"{k} = {text(v)}" for k, v in change["changes"].items())
+    return f"{change['node']} {values}"
+
+
+def _segment_header(segment: dict[str, Any]) -> str:
+    return f"t in [{segment['from_s']:g}, {segment['to_s']:g}) s"
+
+
+def _segment_lines(name: str, metrics: dict[str, Any]) -> list[str]:
+    """The terminal form of a run's parameter changes and its metrics per segment."""
+    segments = metrics.get("segments")
+    if not segments:
+        return []
+    lines = ["", f"{name}: parameter changes (in effect from the step named)"]
+    for c in metrics.get("parameter_changes", []):
+        lines.append(f"  t = {c['t_s']:.3f} s (step {c['step']}): {_change_text(c)}")
+    headers = [_segment_header(g) for g in segments]
+    widths = [max(12, len(h) + 2) for h in headers]
+    cells = "".join(f"{h:>{w}s}" for h, w in zip(headers, widths))
+    lines.append(f"{'  metrics per segment':{_LABEL_WIDTH}s}" + cells)
+    for key in SEGMENT_KEYS:
+        cells = [_fmt(g.get(key)) for g in segments]
+        lines.append(
+            f"{'  ' + _SEGMENT_LABELS[key]:{_LABEL_WIDTH}s}"
+            + "".join(f"{c:>{w}s}" for c, w in zip(cells, widths))
+        )
+    return lines
 
 
 DISTURBANCE_DEFINITIONS = """\
@@ -497,6 +608,25 @@ def format_markdown(result: dict[str, Any]) -> str:
     ]
     if any("loop_timing" in runs[n] for n in order):
         out += ["### Loop timing", "", TIMING_DEFINITIONS]
+    changed = [n for n in order if runs[n].get("segments")]
+    if changed:
+        out += ["## Parameter changes", ""]
+        for n in changed:
+            segments = runs[n]["segments"]
+            out += [f"{n}: changes in effect from the step named (a bag's /parameter_applied)", ""]
+            out += [
+                f"- t = {c['t_s']:.3f} s (step {c['step']}): {_change_text(c)}"
+                for c in runs[n]["parameter_changes"]
+            ]
+            out += ["", "| metric | " + " | ".join(_segment_header(g) for g in segments) + " |"]
+            out += ["|---" * (1 + len(segments)) + "|"]
+            for key in SEGMENT_KEYS:
+                out.append(
+                    f"| {_SEGMENT_LABELS[key]} | "
+                    + " | ".join(_fmt(g.get(key)) for g in segments)
+                    + " |"
+                )
+            out.append("")
     notes = [(n, note) for n in order for note in runs[n]["run"]["notes"]]
     if notes:
         out += ["## Notes", ""] + [f"- {n}: {note}" for n, note in notes] + [""]
@@ -508,6 +638,8 @@ def format_markdown(result: dict[str, Any]) -> str:
             "cartesian_error": "Cartesian tracking error",
             "torques": "Commanded joint torques",
             "disturbance": "Injected and total disturbance against the estimate",
+            "parameter_changes": "Tracking error and disturbance estimate before and after "
+            "the parameter changes",
         }
         for name, file in result["figures"].items():
             out += [f"![{captions.get(name, name)}]({file})", ""]

@@ -21,6 +21,9 @@ Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
     estimate     z3_k / b0: the observer's total-disturbance estimate as an equivalent torque
                  (/jointN/eso_state effort; offline observer[:, :, 2] / b0); NaN for PID
 
+and ``parameter_changes``: the runtime parameter changes, each at the step it took effect at
+(a bag's /parameter_applied, stamped with that step; offline: the schedule the loop applied).
+
 :class:`RunInfo` carries what the numbers need besides the series (robot model, torque limit,
 b0, entry time, control period), each with a sentence saying where it came from. For a bag it
 is read from the node parameter files the bring-up writes next to the bag
@@ -59,6 +62,8 @@ __all__ = [
     "AnalysisError",
     "RunInfo",
     "Run",
+    "ParameterChange",
+    "parameter_changes_from_messages",
     "LoopTiming",
     "JointTiming",
     "DEFAULT_TORQUE_LIMIT_NM",
@@ -83,6 +88,7 @@ DEFAULT_TORQUE_LIMIT_NM = 300.0
 DEFAULT_SETTLE_S = 1.0
 """Settling window [s] when the trajectory's entry time cannot be recovered."""
 
+APPLIED_TOPIC = "/parameter_applied"
 STATE_TOPIC = "/joint_states"
 REFERENCE_TOPIC = "/joint_reference"
 PLATFORM_REFERENCE_TOPIC = "/platform_reference"
@@ -533,6 +539,77 @@ def loop_timing(
 # The run
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class ParameterChange:
+    """Parameters ``node`` changed at step ``step`` (t_s = its time): in effect from that step."""
+
+    t_s: float
+    step: int
+    node: str
+    changes: Mapping[str, Any]
+
+    def values_text(self) -> str:
+        """E.g. ``observer_bandwidth_rad_s = 500``."""
+
+        def text(value: Any) -> str:
+            return f"{value:g}" if isinstance(value, float) else str(value)
+
+        return ", ".join(f"{k} = {text(v)}" for k, v in self.changes.items())
+
+    def describe(self) -> str:
+        """E.g. ``/joint1/controller observer_bandwidth_rad_s = 500``."""
+        return f"{self.node} {self.values_text()}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "t_s": self.t_s,
+            "step": self.step,
+            "node": self.node,
+            "changes": dict(self.changes),
+        }
+
+
+_PARAMETER_VALUE_FIELDS = {
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
+
+
+def _parameter_value(value: Any) -> Any:
+    """A decoded rcl_interfaces/ParameterValue as a plain Python value (None if not set)."""
+    name = _PARAMETER_VALUE_FIELDS.get(int(getattr(value, "type", 0)))
+    if name is None:
+        return None
+    got = getattr(value, name)
+    return (
+        got
+        if name in ("bool_value", "integer_value", "double_value", "string_value")
+        else [v for v in got]
+    )
+
+
+def parameter_changes_from_messages(messages: Sequence[Any], period_s: float) -> tuple:
+    """:class:`ParameterChange` of decoded /parameter_applied messages (ParameterEvent, stamp =
+    the step it took effect at), in time order."""
+    out = []
+    for m in messages:
+        stamp_ns = int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec)
+        changes = {p.name: _parameter_value(p.value) for p in m.changed_parameters}
+        out.append(
+            ParameterChange(
+                stamp_ns * 1e-9, int(round(stamp_ns * 1e-9 / period_s)), m.node, changes
+            )
+        )
+    return tuple(sorted(out, key=lambda c: (c.step, c.node)))
+
+
+@dataclass(frozen=True)
 class Run:
     """One run on its control grid (module docstring lists the columns and their sources)."""
 
@@ -550,6 +627,7 @@ class Run:
     timing: LoopTiming | None = None
     notes: tuple[str, ...] = ()
     plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing summary, if found
+    parameter_changes: tuple[ParameterChange, ...] = ()  # runtime changes, in time order
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -654,6 +732,10 @@ def run_from_closed_loop(
         disturbance=result.disturbance,
         estimate=estimate,
         notes=tuple(notes + [f"fault: {f}" for f in result.faults[:3]]),
+        parameter_changes=tuple(
+            ParameterChange(float(c["t_s"]), int(c["step"]), c["node"], dict(c["changes"]))
+            for c in getattr(result, "parameter_changes", ())
+        ),
     )
 
 
@@ -737,6 +819,7 @@ def load_bag_run(
         DISTURBANCE_TOPIC,
         *(effort_topic(j) for j in JOINTS),
         *(eso_topic(j) for j in JOINTS),
+        APPLIED_TOPIC,
     ]
     try:
         data = read_bag(path, [t for t in wanted if t in types])
@@ -840,4 +923,8 @@ def load_bag_run(
         timing=timing,
         notes=tuple(notes),
         plant_log=plant_log_timing(path),
+        parameter_changes=parameter_changes_from_messages(
+            data[APPLIED_TOPIC]["messages"] if APPLIED_TOPIC in data else [],
+            info.control_period_s,
+        ),
     )
