@@ -16,10 +16,13 @@ setup(
     maintainer_email='maintainers@delta-ladrc.dev',
     description=(
         "The one ROS 2 adapter layer of the project's nodes: parameter declaration from ParamSpec "
-        "tables, QoS profiles, the lean spin loop, stop and signal handling, stamps."
+        "tables, QoS profiles, the lean spin loop, stop and signal handling, stamps, runtime "
+        "parameter changes; the param tool."
     ),
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'param = delta_ros.param_cli:main',
+        ],
     },
 )

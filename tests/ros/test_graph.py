@@ -35,6 +35,7 @@ EXECUTABLES = [
     ("delta_ladrc", "controller"),
     ("delta_ladrc", "tune"),
     ("delta_trajectory", "trajectory"),
+    ("delta_ros", "param"),
 ]
 
 DOCUMENTED_TOPICS = {

@@ -5,11 +5,13 @@ loop reproduces the run from that record; refused changes leave the node running
 
 from __future__ import annotations
 
+import subprocess
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from probe import Probe
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import parameter_value_to_python
@@ -18,6 +20,7 @@ from sensor_msgs.msg import JointState
 from delta_bag.reader import read_bag
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
+from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -44,10 +47,24 @@ class GraphThread:
             run_dir,
             record=True,
             env=ros_env,
-            plant_overrides={"resend_after_s": 10.0},
+            # the probe is one more /joint_states subscriber: the plant must wait for it too,
+            # or it could start before a controller subscribed (that one would miss step 0)
+            plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
             say=lambda _: None,
             stop=self.stop,
         )
+
+    def wait_running(self, probe: Probe, states: int, timeout_s: float = 120.0) -> None:
+        """Until the probe heard ``states`` joint states; fails at once if the run ended."""
+
+        def running() -> bool:
+            if self.result is not None:
+                raise AssertionError(
+                    f"the run ended early: {self.result.failure}\n{self.result.logs}"
+                )
+            return len(probe.received("/joint_states")) > states
+
+        probe.wait_for(running, timeout_s, f"the graph to run ({states} joint states)")
 
     def join(self, timeout_s: float):
         self.thread.join(timeout_s)
@@ -82,9 +99,7 @@ def test_live_bandwidth_change_is_recorded_and_reproduced_offline(ros_env, tmp_p
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
         graph = GraphThread(scenario, ros_env, tmp_path / "run")
-        probe.wait_for(
-            lambda: len(probe.received("/joint_states")) > 300, 120.0, "the graph to run"
-        )
+        graph.wait_running(probe, 300)
         seen = len(probe.received("/joint_states"))
         result = probe.set_parameter("/joint1/controller", "observer_bandwidth_rad_s", 350.0)
         assert result.successful, result.reason
@@ -147,9 +162,7 @@ def test_parameter_services_on_every_node_and_refused_changes(ros_env, tmp_path)
         probe.subscribe("/joint_states", JointState)
         graph = GraphThread(scenario, ros_env, tmp_path / "run")
         try:
-            probe.wait_for(
-                lambda: len(probe.received("/joint_states")) > 200, 120.0, "the graph to run"
-            )
+            graph.wait_running(probe, 200)
             # list, get, describe, types (ros2 param list/get/describe/dump) on every node
             for node in NODES:
                 client = probe.parameter_client(node)
@@ -189,6 +202,22 @@ def test_parameter_services_on_every_node_and_refused_changes(ros_env, tmp_path)
                     30.0,
                     f"the graph to keep running after refusing {name}",
                 )
+            # the same through `ros2 run delta_ros param` (ros2 param's stand-in)
+            tool = [str(find_executable("delta_ros", "param")), "--timeout", "20"]
+            done = subprocess.run(
+                [*tool, "set", "/joint2/controller", "gains", "fast"],
+                env=ros_env,
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert done.returncode == 1 and "must be one of" in done.stderr, done
+            done = subprocess.run(
+                [*tool, "dump", "/plant"], env=ros_env, capture_output=True, text=True, timeout=60
+            )
+            assert done.returncode == 0, done.stderr
+            dumped = yaml.safe_load(done.stdout)["/plant"]["ros__parameters"]
+            assert dumped["mode"] == "lockstep" and dumped["control_period_s"] == 0.001
         finally:
             graph.stop.set()
             run = graph.join(120.0)
