@@ -35,6 +35,9 @@ PROJECT_TOPICS = {
     "/platform_pose": "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
 }
+# recorded by default too; the synthetic publisher publishes none (its node's own parameter
+# event at start-up may or may not reach the recorder), so they are left out of the counts
+PARAMETER_TOPICS = ("/parameter_events", "/parameter_applied")
 PERIOD_NS = 1_000_000
 HERE = Path(__file__).resolve()
 
@@ -261,7 +264,7 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
         "record",
         ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
     )
-    wait_for_log(recorder.log_path, "recording 13 topics")
+    wait_for_log(recorder.log_path, f"recording {len(PROJECT_TOPICS) + 2} topics")
     wall_start = time.time_ns()
     publisher = start_publisher(
         ros_env,
@@ -284,10 +287,13 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     expected = {t: steps for t in PROJECT_TOPICS}
     expected["/robot_markers"] = steps // marker_every
     counts = {t.topic_metadata.name: t.message_count for t in meta.topics_with_message_count}
+    others = sum(counts.pop(t, 0) for t in PARAMETER_TOPICS)
     assert counts == expected
-    assert meta.message_count == sum(expected.values())
+    assert meta.message_count == sum(expected.values()) + others
     for info in meta.topics_with_message_count:
         topic = info.topic_metadata
+        if topic.name in PARAMETER_TOPICS:
+            continue
         assert topic.type == PROJECT_TOPICS[topic.name]
         # the graph's type hash (recorded) is the one rosidl wrote next to the .msg
         assert topic.type_description_hash == msgdefs.type_hash(topic.type)
@@ -305,7 +311,7 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     # log time of /clock is the sim time it carries (the recorder's clock is /clock itself)
     np.testing.assert_array_equal(data["/clock"].log_time_ns, stamps)
     for topic, series in data.items():
-        if topic in ("/clock", "/robot_markers"):
+        if topic in ("/clock", "/robot_markers", *PARAMETER_TOPICS):
             continue
         np.testing.assert_array_equal(series["stamp_ns"], stamps, err_msg=topic)
         assert np.all(np.diff(series.log_time_ns) >= 0), topic
@@ -334,7 +340,7 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
         "record",
         ros_args=["-p", f"output:={bag}", "-p", "use_sim_time:=true"],
     )
-    wait_for_log(recorder.log_path, "recording 13 topics")
+    wait_for_log(recorder.log_path, f"recording {len(PROJECT_TOPICS) + 2} topics")
     publisher = start_publisher(ros_env, tmp_path / "publisher.log", "--steps", "0")
     try:
         deadline = time.monotonic() + 120.0
@@ -383,7 +389,7 @@ def test_sigkill_then_reindex_keeps_every_complete_chunk(nodes, ros_env, tmp_pat
     for topic, series in data.items():
         if topic == "/clock":
             values = series["clock_ns"]
-        elif topic == "/robot_markers":
+        elif topic in ("/robot_markers", *PARAMETER_TOPICS):
             continue
         else:
             values = series["stamp_ns"]

@@ -213,6 +213,7 @@ SEGMENT_KEYS = (
     "cartesian_rms_mm",
     "torque_rms_nm",
     "disturbance_estimate_vs_total_rms_nm",
+    "disturbance_estimate_lag_ms",
 )
 
 
