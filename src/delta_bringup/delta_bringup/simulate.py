@@ -86,6 +86,10 @@ class OfflineComparison:
             },
             settle_s=self.settle_s,
             settle_source=self.settle_source,
+            parameter_changes=[
+                {"time_s": c.time_s, "node": c.node, "parameter": c.parameter, "value": c.value}
+                for c in self.scenario.parameter_changes
+            ],
         )
         if "ladrc" in self.runs and "pid" in self.runs:
             out["ratio_ladrc_over_pid"] = {
@@ -116,6 +120,10 @@ class OfflineComparison:
             *(
                 f"  {_LABELS.get(n, n)}: {describe_controller(self.runs[n].parameters, n)}"
                 for n in names
+            ),
+            *(
+                f"  at t = {c.time_s:g} s: {c.node} {c.parameter} = {c.value}"
+                for c in sc.parameter_changes
             ),
             "",
             f"{'':28s}" + "".join(f"{_LABELS.get(n, n):>12s}" for n in names),
