@@ -78,6 +78,16 @@ class Probe:
         self.wait_for(future.done, timeout_s, what)
         return future.result()
 
+    def call_service(self, name: str, srv_type, request, timeout_s: float = 20.0):
+        """The response of one call of service ``name`` (None if it is not there in time)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                return None
+            return self.result(client.call_async(request), timeout_s, f"an answer of {name}")
+        finally:
+            self.node.destroy_client(client)
+
     def set_parameter(self, node_name: str, name: str, value):
         """SetParametersResult of setting one parameter on ``node_name``."""
         client = self.parameter_client(node_name)

@@ -14,8 +14,9 @@ import pytest
 import yaml
 from probe import Probe
 from rcl_interfaces.msg import ParameterType
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 from sensor_msgs.msg import JointState
+from type_description_interfaces.srv import GetTypeDescription
 
 from delta_bag.reader import read_bag
 from delta_bringup.compose import run_offline
@@ -175,6 +176,13 @@ def test_parameter_services_on_every_node_and_refused_changes(ros_env, tmp_path)
                 assert [d.name for d in described] == list(names), node
                 types = probe.result(client.get_parameter_types(names)).types
                 assert list(types) == [v.type for v in values], node
+                # the other service every node advertises answers too
+                described = probe.call_service(
+                    f"{node}/get_type_description",
+                    GetTypeDescription,
+                    GetTypeDescription.Request(type_name="sensor_msgs/msg/JointState"),
+                )
+                assert described is not None, f"{node}/get_type_description answered nothing"
             controller = probe.parameter_client("/joint2/controller")
             described = {
                 d.name: d
@@ -187,6 +195,18 @@ def test_parameter_services_on_every_node_and_refused_changes(ros_env, tmp_path)
             assert described["joint"].read_only
             assert described["observer_bandwidth_rad_s"].floating_point_range[0].from_value > 0
             b0 = probe.get_parameters("/joint2/controller", ["b0"])["b0"]
+            atomic = probe.result(
+                controller.set_parameters_atomically(
+                    [
+                        Parameter("observer_bandwidth_rad_s", value=300.0),
+                        Parameter("b0", value=b0 / 10),
+                    ]
+                )
+            ).result
+            assert not atomic.successful and "predicted unstable" in atomic.reason, atomic
+            assert probe.get_parameters("/joint2/controller", ["observer_bandwidth_rad_s"]) == {
+                "observer_bandwidth_rad_s": 200.0
+            }, "an atomic set refused as a whole"
             for node, name, value, words in REFUSALS:
                 if value == "b0/10":
                     value = b0 / 10.0
