@@ -36,9 +36,15 @@ PROJECT_TOPICS = {
     "/platform_pose": "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
 }
-# What the recorder subscribes to by default: the topics above (published here) and /diagnostics
-# (the plant's verdict on the commands; not published by this test's synthetic graph).
-RECORDED_TOPICS = {**PROJECT_TOPICS, "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+# recorded by default too: /diagnostics (the plant's verdict on the commands) and the parameter
+# changes; the synthetic publisher publishes none of them (its node's own parameter event at
+# start-up may or may not reach the recorder), so they are left out of the counts
+PARAMETER_TOPICS = ("/parameter_events", "/parameter_applied")
+RECORDED_TOPICS = {
+    **PROJECT_TOPICS,
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    **{topic: "rcl_interfaces/msg/ParameterEvent" for topic in PARAMETER_TOPICS},
+}
 PERIOD_NS = 1_000_000
 HERE = Path(__file__).resolve()
 
@@ -294,10 +300,13 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     expected = {t: steps for t in PROJECT_TOPICS}
     expected["/robot_markers"] = steps // marker_every  # (/diagnostics: no publisher, no topic)
     counts = {t.topic_metadata.name: t.message_count for t in meta.topics_with_message_count}
+    others = sum(counts.pop(t, 0) for t in PARAMETER_TOPICS)
     assert counts == expected
-    assert meta.message_count == sum(expected.values())
+    assert meta.message_count == sum(expected.values()) + others
     for info in meta.topics_with_message_count:
         topic = info.topic_metadata
+        if topic.name in PARAMETER_TOPICS:
+            continue
         assert topic.type == RECORDED_TOPICS[topic.name]
         # the graph's type hash (recorded) is the one rosidl wrote next to the .msg
         assert topic.type_description_hash == msgdefs.type_hash(topic.type)
@@ -315,7 +324,7 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     # log time of /clock is the sim time it carries (the recorder's clock is /clock itself)
     np.testing.assert_array_equal(data["/clock"].log_time_ns, stamps)
     for topic, series in data.items():
-        if topic in ("/clock", "/robot_markers"):
+        if topic in ("/clock", "/robot_markers", *PARAMETER_TOPICS):
             continue
         np.testing.assert_array_equal(series["stamp_ns"], stamps, err_msg=topic)
         assert np.all(np.diff(series.log_time_ns) >= 0), topic
@@ -400,7 +409,7 @@ def test_sigkill_loses_under_0_1_s_of_steps_and_reindex_keeps_every_complete_chu
     lost_steps = {}
     lag_ns = 0  # the recorder's receive lag: log time (its /clock) - stamp
     for topic, series in data.items():
-        if topic == "/robot_markers":
+        if topic in ("/robot_markers", *PARAMETER_TOPICS):
             continue
         values = series["clock_ns"] if topic == "/clock" else series["stamp_ns"]
         np.testing.assert_array_equal(values, np.arange(len(series)) * PERIOD_NS, err_msg=topic)
