@@ -125,6 +125,12 @@ class StudyCase:
     duration_s: float = 5.0  # simulated time [s], > entry time
     scenario_path: str = str(DEFAULT_SCENARIO)
     noise_free_twin: bool = False  # also run without noise (noise torque)
+    trajectory: str | None = None  # key of trajectories.yaml; None: the scenario's
+    disturbance_on: bool = True  # False: the scenario's injected disturbance switched off
+    # further controller parameters (names of delta_ladrc.factory.CONTROLLER_PARAMETERS), the
+    # same on every joint, e.g. (("pid_velocity_feedforward", False),)
+    controller_overrides: tuple[tuple[str, Any], ...] = ()
+    window_start_s: float | None = None  # metrics over t >= this [s], >= 0; None: entry time
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -157,6 +163,12 @@ class StudyCase:
             raise StudyError(
                 f"case.sensor_seed must be an integer in [0, 2^31), got {self.sensor_seed!r}"
             )
+        if self.window_start_s is not None and not (
+            math.isfinite(self.window_start_s) and self.window_start_s >= 0.0
+        ):
+            raise StudyError(
+                f"case.window_start_s must be >= 0 s or None, got {self.window_start_s!r}"
+            )
 
 
 @dataclass
@@ -179,6 +191,8 @@ def case_scenario(case: StudyCase) -> Scenario:
         base,
         duration_s=case.duration_s,
         controller=case.controller,
+        trajectory=case.trajectory or base.trajectory,
+        disturbance=base.disturbance if case.disturbance_on else {"type": "none"},
         model_error=ModelError(payload_scale=1.0, b0_scale=case.b0_scale),
         sensor=SensorModel(case.noise_std_rad, case.quantization_rad, int(case.sensor_seed)),
     )
@@ -199,6 +213,7 @@ def case_parameters(case: StudyCase, check_feasibility: bool = False) -> dict[st
         block = dict(parameters[controller_fqn(joint)])
         block["controller_bandwidth_rad_s"] = float(case.controller_bandwidth_rad_s)
         block["observer_bandwidth_rad_s"] = float(case.observer_bandwidth_rad_s)
+        block.update(case.controller_overrides)
         parameters[controller_fqn(joint)] = resolve_controller_parameters(block)
     return parameters
 
@@ -242,11 +257,15 @@ def simulate_case(case: StudyCase) -> CaseRun:
     clean = (
         _loop(parameters, robot, case.duration_s, SensorModel()) if case.noise_free_twin else None
     )
-    settle = float(build_reference(parameters[TRAJECTORY], check=False).reference.entry_time_s)
+    settle = (
+        float(build_reference(parameters[TRAJECTORY], check=False).reference.entry_time_s)
+        if case.window_start_s is None
+        else float(case.window_start_s)
+    )
     if settle + 1.0 > case.duration_s:
         raise StudyError(
-            f"case.duration_s = {case.duration_s:g} s must exceed the entry time "
-            f"{settle:g} s by at least 1 s"
+            f"case.duration_s = {case.duration_s:g} s must exceed the metrics window's "
+            f"start {settle:g} s by at least 1 s"
         )
     limit = min(
         [robot.torque_limit_nm]
@@ -1576,11 +1595,17 @@ def configs(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    if args_in[:1] == ["frontier"]:  # its own options: delta_bringup.frontier
+        from delta_bringup.frontier import main as frontier_main
+
+        return frontier_main(args_in[1:])
     parser = argparse.ArgumentParser(
         prog="scripts/studies",
         description="Bandwidth sweep, Monte Carlo robustness and stability prediction vs "
         "simulation on the offline closed loop; PNG figures, summary.json and "
-        "summary.md in --out.",
+        "summary.md in --out. `scripts/studies frontier --help`: the error vs noise-torque "
+        "frontiers of LADRC and PID (delta_bringup.frontier).",
     )
     parser.add_argument("study", nargs="?", default="all", choices=(*STUDIES, "all"))
     parser.add_argument("--out", type=Path, default=Path("runs/studies"), help="output directory")
@@ -1606,7 +1631,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="no simulation: redraw the figures and summary.md from --out/summary.json",
     )
-    args = parser.parse_args(argv)
+    args = parser.parse_args(args_in)
     if args.replot:
         try:
             paths = write_outputs(load_summary(args.out / "summary.json"), args.out)
