@@ -204,8 +204,11 @@ class FrontierConfig:
     """The tuning grids, the sensor and the runs of the frontier study."""
 
     controller_bandwidths_rad_s: tuple[float, ...] = (10, 14, 20, 28, 40, 56, 80, 113, 160)
-    observer_ratios: tuple[float, ...] = (2, 3, 4, 5, 7, 10, 14)  # LADRC w_o / w_c [-]
-    filter_pole_ratios: tuple[float, ...] = (0.5, 1, 2, 4, 7, 15, 30)  # PID p / w_c [-]
+    # LADRC w_o / w_c [-] and PID p / w_c [-]: wide enough that the frontier leaves the grid's
+    # edge of the second knob (a frontier along the edge says the grid, not the controller,
+    # ends there)
+    observer_ratios: tuple[float, ...] = (1, 1.5, 2, 3, 4, 5, 7, 10, 14)
+    filter_pole_ratios: tuple[float, ...] = (0.1, 0.25, 0.5, 1, 2, 4, 7, 15, 30)
     families: tuple[str, ...] = FAMILIES
     noise_std_rad: float = 20e-6  # rad, >= 0 (the bandwidth sweep's)
     quantization_rad: float = 2.0 * math.pi / 2**20  # rad, >= 0: a 20-bit encoder on the arm
@@ -409,10 +412,13 @@ def interpolate(points: Sequence[tuple[float, float]], x: np.ndarray) -> np.ndar
     return np.exp(np.interp(np.log(x), lx, ly))
 
 
+MARKS = (0.01, 0.1, 1.0, 10.0)  # abscissae (N m or mm) at which ratios are also given
+
+
 def _ratio_over(
     a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]], samples: int
 ) -> dict[str, Any]:
-    """Ratio y_a(x) / y_b(x) over the common x range of two frontiers."""
+    """Ratio y_a(x) / y_b(x) over the common x range of two frontiers (and at ``MARKS``)."""
     lo = max(min(p[0] for p in a), min(p[0] for p in b))
     hi = min(max(p[0] for p in a), max(p[0] for p in b))
     if not lo <= hi:
@@ -424,6 +430,11 @@ def _ratio_over(
         "median": float(np.median(ratio)),
         "min": float(np.min(ratio)),
         "max": float(np.max(ratio)),
+        "at": {
+            f"{m:g}": float(interpolate(a, np.array([m]))[0] / interpolate(b, np.array([m]))[0])
+            for m in MARKS
+            if lo <= m <= hi
+        },
         "x": x.tolist(),
         "ratio": ratio.tolist(),
     }
@@ -752,13 +763,19 @@ def _range(rng: Sequence[float] | None, unit: str) -> str:
     return "no overlap" if rng is None else f"{_f(rng[0])}-{_f(rng[1])} {unit}"
 
 
+def _marks(ratio: dict[str, Any]) -> str:
+    at = ratio.get("at", {})
+    return " / ".join(_f(at[f"{m:g}"], 2) if f"{m:g}" in at else "-" for m in MARKS)
+
+
 def comparison_table(results: dict[str, Any]) -> str:
     """The ratios read off the frontiers, nominal and under each model error (Markdown)."""
     lines = [
         "| comparison | model | common noise-torque range | error ratio at equal noise "
         "torque: median [min, max] | common error range | noise-torque ratio at equal error: "
-        "median [min, max] | frontier points (non-dominated / stable / re-run) |",
-        "|---|---|---|---|---|---|---|",
+        "median [min, max] | error ratio at T_n = 0.01 / 0.1 / 1 / 10 N m | frontier points "
+        "(non-dominated / stable / re-run) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for model, block in _models(results):
         for pair, c in block["comparisons"].items():
@@ -773,7 +790,7 @@ def comparison_table(results: dict[str, Any]) -> str:
                 f"| {FAMILY_LABELS[a]} / {FAMILY_LABELS[b]} | {model} | "
                 f"{_range(n['range'], 'N m')} | {_f(n['median'])} [{_f(n['min'])}, "
                 f"{_f(n['max'])}] | {_range(e['range'], 'mm')} | {_f(e['median'])} "
-                f"[{_f(e['min'])}, {_f(e['max'])}] | {count} |"
+                f"[{_f(e['min'])}, {_f(e['max'])}] | {_marks(n)} | {count} |"
             )
     return "\n".join(lines)
 

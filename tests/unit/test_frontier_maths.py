@@ -80,6 +80,8 @@ def test_compare_frontiers_is_exact_on_power_laws_and_keeps_to_the_common_range(
     assert n["range"] == pytest.approx([1.0, 10.0])
     np.testing.assert_allclose(n["ratio"], 0.5, rtol=1e-12)
     assert n["median"] == pytest.approx(0.5, rel=1e-12)
+    assert set(n["at"]) == {"1", "10"}  # the marks 0.01 and 0.1 N m lie outside [1, 10]
+    assert n["at"]["10"] == pytest.approx(0.5, rel=1e-12)
     # at equal error e: T_a = 0.5 / e, T_b = 1 / e, ratio 0.5; common e in [0.05, 1] (a: [0.05,
     # 5], b: [0.01, 1])
     assert e["range"] == pytest.approx([0.05, 1.0])
