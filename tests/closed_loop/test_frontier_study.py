@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -111,3 +112,9 @@ def test_outputs_and_replot(study, tmp_path, capsys):
     assert ds.main(["frontier", "--replot", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "frontier.png").is_file()
     assert "frontier.png" in capsys.readouterr().out
+
+
+def test_the_noise_only_run_must_hold_the_start_pose():
+    fr.check_held_pose(CONFIG)  # 'hold': the workspace centre, where the figure-8 starts
+    with pytest.raises(fr.StudyError, match="must hold the start pose"):
+        fr.check_held_pose(dataclasses.replace(CONFIG, noise_trajectory="circle"))

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -147,11 +148,8 @@ class Tuning:
     @property
     def observer_bandwidth_rad_s(self) -> float:
         """w_o [rad/s] (LADRC); PID: the unused default 5 w_c."""
-        return (
-            self.ratio * self.controller_bandwidth_rad_s
-            if self.family == "ladrc"
-            else (5.0 * self.controller_bandwidth_rad_s)
-        )
+        scale = self.ratio if self.family == "ladrc" else 5.0
+        return scale * self.controller_bandwidth_rad_s
 
     @property
     def derivative_filter_time_s(self) -> float:
@@ -294,10 +292,28 @@ def tuning_cases(
     return tracking, noise
 
 
+@functools.lru_cache(maxsize=8)
 def entry_time(scenario_path: str | Path) -> float:
     """T_e of the scenario's trajectory [s]: both runs' metrics windows start there."""
     parameters = node_parameters(load_scenario(scenario_path), check_feasibility=False)
     return float(build_reference(parameters[TRAJECTORY], check=False).reference.entry_time_s)
+
+
+def check_held_pose(config: FrontierConfig) -> None:
+    """Refuse a noise-only trajectory that does not hold the tracking trajectory's start pose
+    (the noise torque is measured there), checked every 0.1 s of the noise-only run."""
+    tracking, noise = tuning_cases(Tuning("ladrc", 40.0, 5.0), config)
+    start = build_reference(case_parameters(tracking)[TRAJECTORY], check=False).reference
+    held = build_reference(case_parameters(noise)[TRAJECTORY], check=False).reference
+    q_start = np.asarray(start.sample(0.0)[0])
+    for t in np.arange(0.0, noise.duration_s + 1e-9, 0.1):
+        q, qd, qdd = (np.asarray(v) for v in held.sample(float(t)))
+        if not (np.allclose(q, q_start, rtol=0, atol=1e-9) and not np.any(qd) and not np.any(qdd)):
+            raise StudyError(
+                f"frontier.noise_trajectory {config.noise_trajectory!r} must hold the start "
+                f"pose {np.round(q_start, 6).tolist()} rad of the scenario's trajectory; at "
+                f"t = {t:g} s it is at {np.round(q, 6).tolist()} rad"
+            )
 
 
 def run_frontier_case(case: StudyCase) -> dict[str, Any]:
@@ -658,6 +674,7 @@ def frontier_study(
     """Run the study (module docstring); the results mapping (JSON-ready with ``_num``)."""
     timings: dict[str, float] = {}
     started = time.perf_counter()
+    check_held_pose(config)
     tunings = config.tunings()
     say(f"[frontier] {len(tunings)} tunings x 3 runs (tracking, noise-only, its twin) ...")
     rows = evaluate(tunings, config, None, processes)
