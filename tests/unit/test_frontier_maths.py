@@ -162,3 +162,19 @@ def test_pid_filter_pole_ratio_places_the_fourth_pole(family):
     np.testing.assert_allclose(roots[1:], -40.0, rtol=1e-3)  # the triple pole (ill-conditioned)
     feedforward = dict(tuning.overrides())["pid_velocity_feedforward"]
     assert feedforward == (family == "pid")
+
+
+@pytest.mark.parametrize("ratio, expected", [(3.0, 1.76), (5.0, 1.62), (10.0, 1.47)])
+def test_ladrc_peak_sensitivity_is_reference_md_s(ratio, expected):
+    # REFERENCE.md 5, nominal double integrator: w_o/w_c = 3, 5, 10 give Ms 1.76, 1.62, 1.47
+    assert fr.peak_sensitivity(fr.Tuning("ladrc", 40.0, ratio)) == pytest.approx(
+        expected, abs=0.005
+    )
+
+
+@pytest.mark.parametrize("family, ratio", [("ladrc", 1.0), ("pid", 0.5), ("pid_plain", 7.0)])
+def test_peak_sensitivity_depends_on_the_shape_not_on_w_c(family, ratio):
+    # every gain scales with w_c, so L(j w) at w = x w_c is the same function of x
+    ms = [fr.peak_sensitivity(fr.Tuning(family, wc, ratio)) for wc in (10.0, 40.0, 160.0)]
+    np.testing.assert_allclose(ms, ms[1], rtol=1e-6)
+    assert 1.0 < ms[0] < 2.5

@@ -100,6 +100,8 @@ from delta_bringup.studies import (
     run_cases,
     simulate_case,
 )
+from delta_ladrc.pid import PidParams
+from delta_ladrc.tuning import loop_margins, loop_transfer_function
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS
 from delta_trajectory.reference_setup import build_reference
@@ -179,6 +181,27 @@ class Tuning:
         return (self.family, self.controller_bandwidth_rad_s, self.ratio)
 
 
+def peak_sensitivity(tuning: Tuning) -> float:
+    """Ms = max |1 / (1 + L(jw))| of the tuning's continuous nominal loop [-].
+
+    L = C P with P = b0 / s^2 (the nominal joint) and C the feedback part of the controller:
+    LADRC's equivalent C(s) of REFERENCE.md 5 (continuous gains), PID's kp + ki/s +
+    kd s/(Tf s + 1) (matched gains; D acts on the measurement in both PID forms). C scales with
+    1/b0, so Ms depends on the tuning alone. No sampling, no delay: a robustness reading the
+    frontier (which prices noise, not margins) leaves out.
+    """
+    wc = tuning.controller_bandwidth_rad_s
+    if tuning.family == "ladrc":
+        num, den = loop_transfer_function(wc, tuning.observer_bandwidth_rad_s, 1.0, 1.0)
+    else:
+        tf = tuning.derivative_filter_time_s
+        pid = PidParams.matched(wc, 1.0, derivative_filter_time_s=tf)
+        kp, ki, kd = pid.kp_nm_rad, pid.ki_nm_rad_s, pid.kd_nm_s_rad
+        num = np.array([kp * tf + kd, kp + ki * tf, ki])
+        den = np.polymul([tf, 1.0, 0.0], [1.0, 0.0, 0.0])
+    return float(loop_margins(num, den).peak_sensitivity)
+
+
 def shipped_tunings(scenario_path: str | Path = DEFAULT_SCENARIO) -> dict[str, Tuning]:
     """The shipped tuning of each family, from the scenario's controllers.yaml (joint 1)."""
     scenario = load_scenario(scenario_path)
@@ -205,7 +228,7 @@ class FrontierConfig:
     # LADRC w_o / w_c [-] and PID p / w_c [-]: wide enough that the frontier leaves the grid's
     # edge of the second knob (a frontier along the edge says the grid, not the controller,
     # ends there)
-    observer_ratios: tuple[float, ...] = (1, 1.5, 2, 3, 4, 5, 7, 10, 14)
+    observer_ratios: tuple[float, ...] = (0.5, 0.7, 1, 1.5, 2, 3, 4, 5, 7, 10)
     filter_pole_ratios: tuple[float, ...] = (0.1, 0.25, 0.5, 1, 2, 4, 7, 15, 30)
     families: tuple[str, ...] = FAMILIES
     noise_std_rad: float = 20e-6  # rad, >= 0 (the bandwidth sweep's)
@@ -352,6 +375,7 @@ def tuning_row(tuning: Tuning, tracking: dict[str, Any], noise: dict[str, Any]) 
         "verdict": tracking["verdict"],
         "noise_verdict": noise["verdict"],
         "stable": bool(stable),
+        "peak_sensitivity": peak_sensitivity(tuning),
         "faults": tracking["faults"] + noise["faults"],
     }
 
@@ -761,8 +785,9 @@ def frontier_table(results: dict[str, Any]) -> str:
     shipped = {f: p["tuning"] for f, p in results["shipped"].items()}
     lines = [
         "| controller | w_c [rad/s] | second knob | noise torque [N m] | Cart. RMS [mm] "
-        "| measured-angle RMS [mm] | peak torque [N m] | torque RMS [N m] | saturated [s] |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|",
+        "| measured-angle RMS [mm] | peak torque [N m] | torque RMS [N m] | saturated [s] "
+        "| Ms |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for family, front in results["fronts"].items():
         for r in front:
@@ -771,7 +796,8 @@ def frontier_table(results: dict[str, Any]) -> str:
                 f"| {FAMILY_LABELS[family]} | {r['w_c_rad_s']:g}{mark} | {_knob(r)} | "
                 f"{_f(r['noise_torque_nm'])} | {_f(r['error_mm'])} | "
                 f"{_f(r['error_measured_mm'])} | {_f(r['torque_peak_nm'])} | "
-                f"{_f(r['torque_rms_nm'])} | {r['saturation_time_s']:.3g} |"
+                f"{_f(r['torque_rms_nm'])} | {r['saturation_time_s']:.3g} | "
+                f"{r['peak_sensitivity']:.2f} |"
             )
     return "\n".join(lines)
 
@@ -863,14 +889,15 @@ def graph_table(results: dict[str, Any]) -> str:
 def cloud_table(rows: Sequence[dict[str, Any]]) -> str:
     lines = [
         "| controller | w_c | second knob | noise torque [N m] | Cart. RMS [mm] | peak [N m] "
-        "| saturated [s] | tracking verdict | noise-run verdict |",
-        "|---|---:|---|---:|---:|---:|---:|---|---|",
+        "| saturated [s] | Ms | tracking verdict | noise-run verdict |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {FAMILY_LABELS[r['family']]} | {r['w_c_rad_s']:g} | {_knob(r)} | "
             f"{_f(r['noise_torque_nm'])} | {_f(r['error_mm'])} | {_f(r['torque_peak_nm'])} | "
-            f"{r['saturation_time_s']:.3g} | {r['verdict']} | {r['noise_verdict']} |"
+            f"{r['saturation_time_s']:.3g} | {r['peak_sensitivity']:.2f} | {r['verdict']} | "
+            f"{r['noise_verdict']} |"
         )
     return "\n".join(lines)
 
