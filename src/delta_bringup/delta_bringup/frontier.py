@@ -1036,9 +1036,14 @@ def plot_frontier(results: dict[str, Any], path: Path) -> Path:
         title="LADRC / PID error at equal noise torque (log-log interpolation)",
     )
     ax.legend(fontsize=7.5)
+    from matplotlib.ticker import LogLocator
+
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         _plain_ticks(ax)
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            if hi / lo > 1e3:  # 1-2-5 labels would collide over more than three decades
+                axis.set_major_locator(LogLocator(base=10.0, subs=(1.0,)))
     fig.suptitle(
         f"Error vs noise torque on {Path(cfg['scenario_path']).stem}: Pareto frontiers of "
         "LADRC (w_c x w_o/w_c) and matched PID (w_c x derivative filter), offline, seeded",
