@@ -110,7 +110,8 @@ class StudyError(ConfigError):
 
 @dataclass(frozen=True)
 class StudyCase:
-    """One offline run: a design, a true plant and a sensor on the scenario's trajectory."""
+    """One offline run: a design, a true plant and a sensor on the scenario's trajectory (or
+    another of trajectories.yaml), with or without its disturbance."""
 
     controller: str = "ladrc"  # ladrc | pid
     controller_bandwidth_rad_s: float = 40.0  # w_c [rad/s], > 0 (PID: matched at it)
