@@ -27,7 +27,8 @@ def test_graph_rerun_of_a_frontier_point_equals_its_offline_metrics(ros_env, tmp
     point = fr.graph_points(front, 1)[0]
     assert (point["w_c_rad_s"], point["ratio"]) == (28.0, 2.0)
 
-    check = fr.graph_check(point, config, tmp_path, ros_env)
+    # the three bring-ups at once, each on a ROS_DOMAIN_ID of its own (a test under a minute)
+    check = fr.graph_check(point, config, tmp_path, ros_env, workers=3)
 
     for name, arrays in check["arrays"].items():
         assert arrays["samples"] == 2001, name

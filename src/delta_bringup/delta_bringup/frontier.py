@@ -63,7 +63,7 @@ import os
 import queue
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -577,11 +577,50 @@ GRAPH_KEYS = {  # frontier row key: graph metric (analyse_run of the tracking ba
 }
 
 
+def on_domains(
+    jobs: Sequence[Callable[[dict[str, str]], Any]],
+    workers: int = 1,
+    env: dict[str, str] | None = None,
+) -> list[Any]:
+    """``job(env)`` for each job, ``workers`` at a time, in order of ``jobs``.
+
+    One worker with an ``env`` that names a ROS_DOMAIN_ID: in turn on that domain. Otherwise
+    each running job gets a leased ROS_DOMAIN_ID of its own; with more than one at a time the
+    graphs share the CPUs unpinned (DELTA_CPU_PINNING=off), as scripts/experiment does.
+    """
+    base = dict(os.environ if env is None else env)
+    if workers <= 1 and base.get("ROS_DOMAIN_ID") and env is not None:
+        return [job(base) for job in jobs]
+    workers = max(1, min(workers, len(jobs)))
+    with ExitStack() as leases:
+        domains: queue.Queue[int] = queue.Queue()
+        for _ in range(workers):
+            domains.put(leases.enter_context(lease_domain_id()))
+
+        def one(job: Callable[[dict[str, str]], Any]) -> Any:
+            domain = domains.get()
+            try:
+                own = dict(base, ROS_DOMAIN_ID=str(domain))
+                if workers > 1:
+                    own["DELTA_CPU_PINNING"] = "off"
+                return job(own)
+            finally:
+                domains.put(domain)
+
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            return list(pool.map(one, jobs))
+
+
 def graph_check(
-    row: dict[str, Any], config: FrontierConfig, out_dir: Path, env: dict[str, str]
+    row: dict[str, Any],
+    config: FrontierConfig,
+    out_dir: Path,
+    env: dict[str, str] | None = None,
+    workers: int = 1,
 ) -> dict[str, Any]:
     """A frontier point's three runs through the node graph against the offline numbers.
 
+    The runs go ``workers`` at a time (:func:`on_domains`; one: in turn on ``env``'s domain).
     Returns the offline and graph values of ``error_measured_mm``, ``torque_rms_nm``,
     ``torque_peak_nm``, ``saturation_time_s`` and ``noise_torque_nm``, their relative
     differences, and per run the largest |q_bag - q_measured| [rad] and |u_bag - u| [N m]
@@ -594,10 +633,9 @@ def graph_check(
     )
     slug = tuning.label.replace(" ", "_").replace("/", "")
     started = time.perf_counter()
-    bags = {
-        name: graph_case(case, out_dir / f"{slug}-{name}", env)
-        for name, case in (("tracking", tracking), ("noise", noise), ("twin", twin))
-    }
+    runs = (("tracking", tracking), ("noise", noise), ("twin", twin))
+    jobs = [functools.partial(graph_case, case, out_dir / f"{slug}-{name}") for name, case in runs]
+    bags = dict(zip((name for name, _ in runs), on_domains(jobs, workers, env)))
     wall = time.perf_counter() - started
     offline_tracking, offline_noise = simulate_case(tracking), simulate_case(noise)
     offline = {
@@ -648,25 +686,10 @@ def graph_points(front: Sequence[dict[str, Any]], count: int) -> list[dict[str, 
 def graph_checks(
     rows: Sequence[dict[str, Any]], config: FrontierConfig, out_dir: Path, workers: int = 1
 ) -> list[dict[str, Any]]:
-    """:func:`graph_check` of each row, ``workers`` graphs at a time, each on a leased
-    ROS_DOMAIN_ID (two at once share the CPUs unpinned, as scripts/experiment does)."""
-    with ExitStack() as leases:
-        domains: queue.Queue[int] = queue.Queue()
-        for _ in range(max(1, workers)):
-            domains.put(leases.enter_context(lease_domain_id()))
-
-        def one(row: dict[str, Any]) -> dict[str, Any]:
-            domain = domains.get()
-            try:
-                env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-                if workers > 1:
-                    env["DELTA_CPU_PINNING"] = "off"
-                return graph_check(row, config, out_dir, env)
-            finally:
-                domains.put(domain)
-
-        with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-            return list(pool.map(one, rows))
+    """:func:`graph_check` of each row (its three runs in turn), ``workers`` points at a time,
+    each on a leased ROS_DOMAIN_ID."""
+    jobs = [functools.partial(graph_check, row, config, out_dir) for row in rows]
+    return on_domains(jobs, workers)
 
 
 # --------------------------------------------------------------------------- the study
