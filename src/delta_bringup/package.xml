@@ -22,6 +22,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- launch and launch_ros are needed by launch/delta.launch.py only (ros2 launch); the scripted bring-up runs without them -->
+  <!-- dask, distributed: the engine of many runs (delta_bringup.engine, a LocalCluster or an existing Dask cluster); no rosdep key is used here, pip install dask==2026.11.0 distributed==2026.11.0 (requirements.txt) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -3,10 +3,14 @@
 Matrix (default): controller {PID, LADRC} x trajectory {circle, figure-8 helix, Adept cycle} x
 disturbance {none, triangular wave} x model {nominal, payload +100 %, b0 -50 %} = 36 lockstep
 runs. Each run is a full bring-up (plant, trajectory, three controllers, recorder: six
-processes) recorded under OUT/CELL/; independent runs go two at a time, each pair on its own
-ROS_DOMAIN_ID, to use both cores. Every bag is then analysed (delta_analysis), and one table
-(terminal), metrics.json and report.md summarise the matrix, with the LADRC/PID ratio of the
-Cartesian RMS error per cell.
+processes) recorded under OUT/CELL/attempt-N/, and a task of the Dask engine
+(``delta_bringup.engine``): on a local cluster sized to this machine by default, or on an
+existing cluster with ``--scheduler ADDRESS`` (or DASK_SCHEDULER_ADDRESS), each run on its own
+ROS_DOMAIN_ID of the host that runs it, DDS on localhost there. The bag is analysed where it was
+written; results stream back as runs finish (OUT/CELL/result.json each), a failed or lost run is
+retried once, and one table (terminal), metrics.json and report.md summarise the matrix, with
+the LADRC/PID ratio of the Cartesian RMS error per cell. ``--serial`` runs the same tasks one
+after another in this process, without Dask. The last line is always ``runs_ok=K/N``.
 """
 
 from __future__ import annotations
@@ -14,20 +18,19 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import os
-import queue
 import sys
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
-from delta_analysis.report import analyse_run
-from delta_analysis.runs import load_bag_run
-from delta_bringup.graph import run_graph
-from delta_bringup.processes import lease_domain_id
+from delta_bringup.engine import (
+    METRIC_KEYS,
+    RunResult,
+    RunTask,
+    make_client,
+    run_serial,
+    run_tasks,
+)
 from delta_bringup.scenario import ModelError, load_scenario
 
 TRAJECTORIES = {"circle": "circle", "figure8": "figure8", "adept": "adept"}
@@ -38,19 +41,17 @@ MODELS = {
     "b0-50%": ModelError(b0_scale=0.5),
 }
 CONTROLLERS = ("pid", "ladrc")
-KEYS = (
-    "cartesian_rms_mm",
-    "cartesian_max_mm",
-    "joint_rms_mrad",
-    "torque_rms_nm",
-    "torque_peak_nm",
-    "saturation_time_s",
-)
+KEYS = METRIC_KEYS
 
 
 def triangle() -> dict:
     """The triangular-wave disturbance of config/scenarios/figure8_triangle.yaml."""
     return load_scenario("figure8_triangle").disturbance
+
+
+def slug(*parts: str) -> str:
+    """A scenario and directory name for a cell (scenario names take no '+' or '%')."""
+    return "-".join(parts).replace("+", "plus").replace("%", "pct")
 
 
 def cells(trajectories, disturbances, models, controllers, duration_s):
@@ -60,7 +61,7 @@ def cells(trajectories, disturbances, models, controllers, duration_s):
         base = load_scenario(TRAJECTORIES[trajectory])
         scenario = replace(
             base,
-            name=f"{trajectory}-{disturbance}-{model}",
+            name=slug(trajectory, disturbance, model),
             controller=controller,
             disturbance=triangle() if disturbance == "triangle" else {"type": "none"},
             model_error=MODELS[model],
@@ -70,73 +71,91 @@ def cells(trajectories, disturbances, models, controllers, duration_s):
         yield (trajectory, disturbance, model, controller), scenario
 
 
-def run_matrix(out: Path, selection, duration_s: float | None, workers: int) -> dict:
-    """Run every cell, ``workers`` at a time, each concurrent run on a domain id of its own."""
-    todo = list(cells(*selection, duration_s))
+def matrix_tasks(
+    out: Path, selection, duration_s: float | None, limit: int | None = None
+) -> list[RunTask]:
+    """The matrix's runs in product order (the first ``limit`` of them), writing under ``out``."""
+    out = Path(out).resolve()
+    tasks = [
+        RunTask(
+            key=key,
+            scenario=scenario,
+            controller=key[3],
+            run_dir=str(out / slug(*key)),
+        )
+        for key, scenario in cells(*selection, duration_s)
+    ]
+    return tasks[:limit] if limit else tasks
+
+
+def _record(result: RunResult, results: dict, total: int, started: float) -> None:
+    """Keep a finished run, write its result.json next to its attempts, print one line."""
+    results[result.key] = {
+        "ok": result.ok,
+        "failure": result.failure,
+        "wall_s": result.wall_s,
+        "bag": result.bag,
+        "host": result.host,
+        "domain_id": result.domain_id,
+        "attempt": result.attempt,
+        "metrics": result.metrics,
+    }
+    if result.run_dir:
+        (Path(result.run_dir).parent / "result.json").write_text(
+            json.dumps(result.as_json(), indent=2, default=str) + "\n"
+        )
+    retried = f", attempt {result.attempt}" if result.attempt > 1 else ""
+    print(
+        f"[experiment] {len(results)}/{total} {' '.join(result.key)}: "
+        + (
+            f"Cartesian RMS {result.metrics['cartesian_rms_mm']:.3f} mm"
+            if result.ok and result.metrics
+            else f"FAILED ({result.failure})"
+        )
+        + f"  [{result.wall_s:.0f} s on {result.host or '?'}{retried}; "
+        f"{time.monotonic() - started:.0f} s total]",
+        flush=True,
+    )
+    if not result.ok and result.logs:
+        print("[experiment] log tail:\n" + result.logs, flush=True)
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
+def run_matrix(
+    tasks: list[RunTask],
+    scheduler: str | None = None,
+    workers: int | None = None,
+    serial: bool = False,
+) -> dict:
+    """Run ``tasks`` on the engine (or one by one in this process with ``serial``); results by
+    cell key, as they were written. KeyboardInterrupt leaves the finished ones in ``results``
+    and re-raises (``Interrupted`` carries them)."""
     results: dict = {}
-    lock = threading.Lock()
-    stop = threading.Event()
     started = time.monotonic()
-    free_domains: queue.Queue = queue.Queue()
 
-    def one(item) -> None:
-        if stop.is_set():
-            return
-        key, scenario = item
-        domain = free_domains.get()
-        try:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-            if workers > 1:  # two graphs at once: let the scheduler balance them
-                env["DELTA_CPU_PINNING"] = "off"
-            run = run_graph(
-                scenario,
-                key[3],
-                out / "-".join(key).replace("%", "pct"),
-                record=True,
-                env=env,
-                say=lambda _: None,
-                stop=stop,
-            )
-        finally:
-            free_domains.put(domain)
-        metrics = None
-        if run.returncode == 0:
-            analysed = analyse_run(load_bag_run(run.bag_dir, label="-".join(key)))
-            metrics = {k: analysed.metrics.get(k) for k in KEYS}
-        with lock:
-            results[key] = {
-                "ok": run.returncode == 0,
-                "failure": run.failure,
-                "wall_s": run.wall_s,
-                "bag": str(run.bag_dir),
-                "metrics": metrics,
-            }
-            print(
-                f"[experiment] {len(results)}/{len(todo)} {' '.join(key)}: "
-                + (
-                    f"Cartesian RMS {metrics['cartesian_rms_mm']:.3f} mm"
-                    if metrics
-                    else f"FAILED ({run.failure})"
-                )
-                + f"  [{run.wall_s:.0f} s; {time.monotonic() - started:.0f} s total]",
-                flush=True,
-            )
+    def on_result(result: RunResult) -> None:
+        _record(result, results, len(tasks), started)
 
-    with ExitStack() as leases:
-        for _ in range(workers):
-            free_domains.put(leases.enter_context(lease_domain_id()))
-        pool = ThreadPoolExecutor(max_workers=workers)
-        futures = [pool.submit(one, item) for item in todo]
-        try:
-            for future in futures:
-                future.result()
-        except KeyboardInterrupt:
-            print("[experiment] interrupted: stopping the running bring-ups", flush=True)
-            stop.set()
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        pool.shutdown(wait=True)
+    try:
+        if serial:
+            run_serial(tasks, on_result)
+        else:
+            with make_client(scheduler, workers, say=_say) as client:
+                run_tasks(client, tasks, on_result, say=_say)
+    except KeyboardInterrupt as interrupt:
+        raise Interrupted(results) from interrupt
     return results
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a matrix: ``results`` are the runs that had finished."""
+
+    def __init__(self, results: dict) -> None:
+        super().__init__()
+        self.results = results
 
 
 def summarise(results: dict, out: Path) -> str:
@@ -206,7 +225,11 @@ def main(argv=None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--out", type=Path, help="default: runs/experiment-TIME")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="default: runs/experiment-TIME; on a cluster, a path on storage every host shares",
+    )
     parser.add_argument("--trajectories", default=",".join(TRAJECTORIES))
     parser.add_argument("--disturbances", default=",".join(DISTURBANCES))
     parser.add_argument("--models", default=",".join(MODELS))
@@ -214,7 +237,20 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--duration", type=float, help="simulated seconds per run (default: each scenario's)"
     )
-    parser.add_argument("--workers", type=int, default=2, help="runs at a time (default 2)")
+    parser.add_argument("--limit", type=int, help="only the first N cells of the matrix")
+    parser.add_argument(
+        "--scheduler",
+        help="address of a running Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else a "
+        "local cluster)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes of the local cluster (default: cores // 2, at least 1)",
+    )
+    parser.add_argument(
+        "--serial", action="store_true", help="one run after another in this process, no Dask"
+    )
     args = parser.parse_args(argv)
     selection = []
     for value, known in (
@@ -228,19 +264,33 @@ def main(argv=None) -> int:
         if unknown:
             parser.error(f"unknown {unknown}; choose from {list(known)}")
         selection.append(chosen)
+    if args.limit is not None and args.limit < 1:
+        parser.error(f"--limit must be >= 1, got {args.limit}")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     out = args.out or Path("runs") / f"experiment-{time.strftime('%Y%m%dT%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
-    total = 1
-    for chosen in selection:
-        total *= len(chosen)
-    print(
-        f"[experiment] {total} runs through the node graph, {args.workers} at a time, into {out}",
-        flush=True,
-    )
-    results = run_matrix(out, selection, args.duration, args.workers)
+    tasks = matrix_tasks(out, selection, args.duration, args.limit)
+    where = "serially in this process" if args.serial else "on the Dask engine"
+    print(f"[experiment] {len(tasks)} runs through the node graph {where}, into {out}", flush=True)
+    started = time.monotonic()
+    try:
+        results = run_matrix(tasks, args.scheduler, args.workers, args.serial)
+    except Interrupted as interrupt:
+        results = interrupt.results
+        print("[experiment] interrupted: remaining runs cancelled", flush=True)
+        print(summarise(results, out))
+        ok = sum(v["ok"] for v in results.values())
+        print(f"runs_ok={ok}/{len(tasks)}", flush=True)
+        return 130
     print(summarise(results, out))
-    print(f"[experiment] report: {out / 'report.md'}; numbers: {out / 'metrics.json'}")
-    return 0 if all(v["ok"] for v in results.values()) else 1
+    print(
+        f"[experiment] report: {out / 'report.md'}; numbers: {out / 'metrics.json'}; "
+        f"wall {time.monotonic() - started:.1f} s"
+    )
+    ok = sum(v["ok"] for v in results.values())
+    print(f"runs_ok={ok}/{len(tasks)}", flush=True)
+    return 0 if ok == len(tasks) else 1
 
 
 if __name__ == "__main__":

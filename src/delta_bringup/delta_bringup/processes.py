@@ -35,6 +35,10 @@ from delta_bringup.errors import ConfigError
 
 DOMAIN_LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
 STACK_DUMP_SIGNAL = signal.SIGUSR1
+# Open lock files of the leases this process holds, by domain id: node processes started on a
+# leased domain inherit the handle, so the lease lasts until the last of them has exited, even
+# when the process that leased it dies first (a flock belongs to the open file, not the process).
+_HELD: dict[int, Any] = {}
 
 
 @contextmanager
@@ -49,9 +53,11 @@ def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
         except OSError:
             handle.close()
             continue
+        _HELD[domain] = handle
         try:
             yield domain
         finally:
+            _HELD.pop(domain, None)
             handle.close()
         return
     raise ConfigError(f"no free ROS_DOMAIN_ID in {first}..{last} (locks in {DOMAIN_LOCK_DIR})")
@@ -140,14 +146,20 @@ class NodeProcesses:
             argv += ["--ros-args", *ros_args]
         log_path = self.log_dir / f"{name}.log"
         log = log_path.open("wb")
+        # The node stops by itself if this process dies (delta_ros.run.watch_parent), and holds
+        # this process's lease of its domain id while it lives (see _HELD).
+        env = dict(self.env, DELTA_PARENT_PID=str(os.getpid()))
+        domain = env.get("ROS_DOMAIN_ID", "")
+        lease = _HELD.get(int(domain)) if domain.isdigit() else None
         try:
             popen = subprocess.Popen(
                 argv,
                 stdin=stdin,
                 stdout=log,
                 stderr=subprocess.STDOUT,
-                env=self.env,
+                env=env,
                 start_new_session=True,
+                pass_fds=(lease.fileno(),) if lease is not None else (),
             )
             # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
             # DDS threads, created later, inherit both.

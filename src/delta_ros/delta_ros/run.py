@@ -7,6 +7,7 @@ import faulthandler
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -90,6 +91,7 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
     previous = {
         sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
     }
+    watch_parent(stop)
     try:
         yield stop
     finally:
@@ -99,6 +101,38 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
         else:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+PARENT_PID_ENV = "DELTA_PARENT_PID"
+
+
+def watch_parent(stop: StopFlag, period_s: float = 0.5) -> None:
+    """Set ``stop`` once the process that started this node is gone (DELTA_PARENT_PID names it).
+
+    ``delta_bringup.processes.NodeProcesses`` sets it: a supervisor killed outright (a Dask
+    worker lost mid-run, a SIGKILLed bring-up) cannot stop its nodes, which run in their own
+    sessions, and lockstep peers would wait for each other forever. The check is on
+    ``os.getppid()``, which changes when the parent dies (the child is re-parented), so it holds
+    whichever thread of the parent started the node. Without the variable nothing is watched.
+    """
+    try:
+        parent = int(os.environ.get(PARENT_PID_ENV, ""))
+    except ValueError:
+        return
+
+    def watch() -> None:
+        while not stop.is_set():
+            if os.getppid() != parent:
+                print(
+                    f"[delta_ros] parent process {parent} is gone: stopping",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                stop.set()
+                return
+            time.sleep(period_s)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def init_ros(args: list[str] | None) -> None:

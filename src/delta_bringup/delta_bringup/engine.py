@@ -1,0 +1,404 @@
+"""Many graph runs at once on Dask distributed: a local cluster by default, or an existing one.
+
+A run is a task: ``RunTask`` (a scenario, a controller, node parameter overrides and the
+directory to write to) -> ``RunResult`` (the metrics of its bag, where the bag is, how long it
+took, on which host, at which attempt). ``execute_run`` is what a Dask worker executes: it leases
+a free ROS_DOMAIN_ID *on the worker's host* (``delta_bringup.processes.lease_domain_id``), runs
+the node graph there with DDS discovery limited to localhost (``delta_bringup.graph.run_graph``),
+analyses the bag where it was written and returns the numbers; nothing of ROS crosses hosts, so
+graphs never see each other. The bag stays where the run executed: with ``--out`` on shared
+storage every host writes into the same tree.
+
+Protocol of one run of many (``run_tasks``):
+
+- every task is submitted at once with ``retries=1``; a run that fails raises ``RunFailed``
+  (its failure and its nodes' log tails), so Dask runs it once more, on any worker; a worker
+  lost mid-run (killed, its host gone) has its task rescheduled by the scheduler (the local
+  cluster allows one such loss per task, ``distributed.scheduler.allowed-failures``; an
+  existing scheduler keeps its own setting, 3 by default). Each attempt writes into a directory
+  of its own, RUN_DIR/attempt-N, so a retry never meets the debris of the one before.
+- results are handed to ``on_result`` as they finish, in completion order, with a progress
+  line (done, failed, running, ETA) at most every ``progress_period_s``;
+- a task that fails twice, or whose workers kept dying, comes back as a failed ``RunResult``
+  carrying the log tail; the client never waits on a cluster without workers for more than
+  ``no_worker_timeout_s``;
+- Ctrl-C (KeyboardInterrupt) sets a ``distributed.Event`` that every running task watches (its
+  graph then stops as on Ctrl-C, the bag closed), cancels what has not started, and re-raises:
+  what ``on_result`` already had stays written.
+
+The local cluster (``make_client`` without an address) is sized to what one graph run costs:
+six processes on the lockstep critical path keep about two cores busy (scripts/bench_graph), so
+``workers = max(1, cores // CORES_PER_RUN)`` worker processes with one thread each (one run at
+a time per worker; more would only slow each run down), listening on 127.0.0.1 only, no
+dashboard.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager, suppress
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from delta_analysis.report import analyse_run
+from delta_analysis.runs import DEFAULT_SETTLE_S, load_bag_run
+from delta_bringup.errors import BringupError
+from delta_bringup.graph import run_graph
+from delta_bringup.processes import lease_domain_id
+from delta_bringup.scenario import Scenario
+
+CORES_PER_RUN = 2  # cores one lockstep graph run keeps busy (plant, controllers, recorder)
+METRIC_KEYS = (
+    "cartesian_rms_mm",
+    "cartesian_max_mm",
+    "joint_rms_mrad",
+    "torque_rms_nm",
+    "torque_peak_nm",
+    "saturation_time_s",
+)
+
+
+class RunFailed(BringupError):
+    """A graph run that did not finish cleanly: ``args`` = (failure, log tail, attempt dir)."""
+
+    def __init__(self, failure: str, logs: str = "", run_dir: str = "") -> None:
+        super().__init__(failure, logs, run_dir)
+        self.failure, self.logs, self.run_dir = failure, logs, run_dir
+
+    def __str__(self) -> str:
+        return self.failure
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One graph run: ``scenario`` with ``controller``, written under ``run_dir``."""
+
+    key: tuple[str, ...]  # what the run is in its study (trajectory, disturbance, model, ...)
+    scenario: Scenario
+    controller: str
+    run_dir: str  # absolute path on the host that runs it (shared storage: the same everywhere)
+    plant_overrides: dict = field(default_factory=dict)  # plant parameters after composition
+    node_overrides: dict = field(default_factory=dict)  # by node name
+    timeout_s: float | None = None  # wall-time limit of the run (None: run_graph's default)
+
+    @property
+    def label(self) -> str:
+        return "-".join(self.key)
+
+    @property
+    def dask_key(self) -> str:
+        return "run-" + self.label.replace("%", "pct") + "-" + uuid.uuid4().hex[:8]
+
+
+@dataclass
+class RunResult:
+    """What comes back from one run (the last attempt)."""
+
+    key: tuple[str, ...]
+    ok: bool
+    metrics: dict[str, float] | None = None  # METRIC_KEYS, from the bag
+    failure: str = ""
+    logs: str = ""  # log tails of the failed nodes (failures only)
+    bag: str = ""
+    settle_s: float | None = None  # metrics window t >= settle_s [s]
+    run_dir: str = ""  # the attempt's directory
+    wall_s: float = 0.0  # of the graph run
+    host: str = ""
+    domain_id: int | None = None
+    attempt: int = 1  # 2: the first attempt failed or its worker was lost
+
+    def as_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["key"] = list(self.key)
+        return data
+
+
+def local_workers(cores: int | None = None) -> int:
+    """Worker processes of the default local cluster: one per CORES_PER_RUN cores, at least 1."""
+    cores = cores if cores is not None else len(os.sched_getaffinity(0))
+    return max(1, cores // CORES_PER_RUN)
+
+
+def _attempt_dir(run_dir: Path) -> tuple[Path, int]:
+    """RUN_DIR/attempt-N for the first N not taken (mkdir is the claim, so concurrent attempts
+    on one file system never share one)."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for attempt in range(1, 100):
+        path = run_dir / f"attempt-{attempt}"
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path, attempt
+    raise BringupError(f"{run_dir}: 99 attempts already")
+
+
+def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
+    """Run ``task`` here (on a Dask worker, or in-process for a serial run) and analyse its bag.
+
+    Leases a free ROS_DOMAIN_ID on this host for the run; DDS stays on localhost. Raises
+    ``RunFailed`` when the graph did not finish cleanly (so that Dask retries it). With
+    ``stop_event`` (the name of a ``distributed.Event``), the run stops early once it is set.
+    """
+    run_dir, attempt = _attempt_dir(Path(task.run_dir))
+    stop = threading.Event()
+    watcher = _watch_stop_event(stop_event, stop) if stop_event else None
+    try:
+        with lease_domain_id() as domain:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+            env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+            # Two graphs on one host must not pin their plants to the same CPU: pinning only
+            # where the worker was told it runs alone (the local cluster of one worker).
+            env.setdefault("DELTA_CPU_PINNING", "off")
+            run = run_graph(
+                task.scenario,
+                task.controller,
+                run_dir,
+                record=True,
+                env=env,
+                say=lambda _: None,
+                plant_overrides=task.plant_overrides or None,
+                node_overrides=task.node_overrides or None,
+                timeout_s=task.timeout_s,
+                stop=stop,
+            )
+    finally:
+        stop.set()  # ends the watcher
+        if watcher is not None:
+            watcher.join(timeout=5.0)
+    if run.returncode != 0:
+        raise RunFailed(
+            f"{run.failure or f'exit {run.returncode}'} (attempt {attempt} on "
+            f"{socket.gethostname()}, ROS_DOMAIN_ID={domain})",
+            run.logs,
+            str(run_dir),
+        )
+    recorded = load_bag_run(run.bag_dir, label=task.label)
+    # A run shorter than the entry into the path (a smoke test, --duration 0.3) is measured
+    # over its second half instead of not at all; the window used is in the result.
+    entry = recorded.info.entry_time_s
+    entry = DEFAULT_SETTLE_S if entry is None else entry
+    analysed = analyse_run(recorded, None if entry < recorded.t[-1] else 0.5 * recorded.t[-1])
+    return RunResult(
+        key=task.key,
+        ok=True,
+        metrics={k: analysed.metrics.get(k) for k in METRIC_KEYS},
+        bag=str(run.bag_dir),
+        settle_s=analysed.settle_s,
+        run_dir=str(run_dir),
+        wall_s=run.wall_s,
+        host=socket.gethostname(),
+        domain_id=domain,
+        attempt=attempt,
+    )
+
+
+def _watch_stop_event(name: str, stop: threading.Event) -> threading.Thread | None:
+    """Set ``stop`` when the cluster-wide event ``name`` is set (polled each second)."""
+    try:
+        from distributed import Event, get_client
+
+        event = Event(name, client=get_client())
+    except (ImportError, ValueError):  # not on a worker: nothing to watch
+        return None
+
+    def watch() -> None:
+        while not stop.is_set():
+            with suppress(Exception):  # a scheduler that went away: the run ends on its own
+                if event.wait(timeout=1.0):
+                    stop.set()
+                    return
+            stop.wait(0.2)
+
+    thread = threading.Thread(target=watch, name="stop-watch", daemon=True)
+    thread.start()
+    return thread
+
+
+@contextmanager
+def make_client(
+    scheduler: str | None = None, workers: int | None = None, say: Callable[[str], None] = print
+) -> Iterator[Any]:
+    """A Dask client: on the scheduler at ``scheduler`` (or DASK_SCHEDULER_ADDRESS), else on a
+    new local cluster of ``workers`` (default ``local_workers()``) single-threaded worker
+    processes on 127.0.0.1. The local cluster is closed on exit, with its workers."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    if address:
+        client = Client(address, timeout="30s")
+        try:
+            info = client.scheduler_info()
+            threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+            say(
+                f"[engine] scheduler {address}: {len(info.get('workers', {}))} workers, "
+                f"{threads} threads"
+            )
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or local_workers()
+    config = {
+        # One loss of a worker per task, then it is reported (retries=1 covers failures).
+        "distributed.scheduler.allowed-failures": 1,
+        # No task queued on a busy worker: a worker with a free thread takes the next run.
+        "distributed.scheduler.worker-saturation": 1.0,
+        "distributed.worker.daemon": False,
+    }
+    with dask.config.set(config):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            scheduler_port=0,
+            dashboard_address=None,
+            silence_logs=40,
+            env={"DELTA_CPU_PINNING": "on" if n == 1 else "off"},
+        )
+        try:
+            client = Client(cluster)
+            try:
+                say(
+                    f"[engine] local cluster {cluster.scheduler_address}: {n} workers x 1 thread "
+                    f"({len(os.sched_getaffinity(0))} cores, {CORES_PER_RUN} per graph run)"
+                )
+                yield client
+            finally:
+                client.close()
+        finally:
+            cluster.close()
+
+
+def _executing(dask_worker) -> int:  # runs on each worker (Client.run)
+    return len(dask_worker.state.executing)
+
+
+def run_tasks(
+    client: Any,
+    tasks: Sequence[RunTask],
+    on_result: Callable[[RunResult], None],
+    retries: int = 1,
+    say: Callable[[str], None] = print,
+    progress_period_s: float = 5.0,
+    no_worker_timeout_s: float = 120.0,
+) -> list[RunResult]:
+    """Submit every task, stream the results to ``on_result`` as they finish (see the module
+    docstring for retries, failures and Ctrl-C); returns them in completion order."""
+    from distributed import Event, as_completed
+
+    stop_name = f"delta-stop-{uuid.uuid4().hex}"
+    futures = client.map(
+        execute_run,
+        list(tasks),
+        stop_event=stop_name,
+        key=[task.dask_key for task in tasks],
+        retries=retries,
+        pure=False,
+    )
+    by_key = {future.key: task for future, task in zip(futures, tasks, strict=True)}
+    results: list[RunResult] = []
+    started = time.monotonic()
+    last_progress = 0.0
+    no_workers_since: float | None = None
+    pending = as_completed(futures, with_results=False)
+
+    def progress(force: bool = False) -> None:
+        nonlocal last_progress
+        now = time.monotonic()
+        if not force and now - last_progress < progress_period_s:
+            return
+        last_progress = now
+        try:
+            running = sum(client.run(_executing, on_error="ignore").values())
+        except Exception:  # a progress line must not end the study
+            running = -1
+        done = len(results)
+        failed = sum(not r.ok for r in results)
+        left = len(tasks) - done
+        eta = (now - started) / done * left if done else float("nan")
+        say(
+            f"[engine] {done}/{len(tasks)} done, {failed} failed, "
+            f"{running if running >= 0 else '?'} running, "
+            f"ETA {'?' if eta != eta else f'{eta:.0f} s'}  [{now - started:.0f} s]"
+        )
+
+    try:
+        while not pending.is_empty():
+            batch = []
+            with suppress(TimeoutError):
+                batch = pending.next_batch(block=False) or []
+            if not batch:
+                time.sleep(0.2)
+                if not client.scheduler_info().get("workers"):
+                    no_workers_since = no_workers_since or time.monotonic()
+                    if time.monotonic() - no_workers_since > no_worker_timeout_s:
+                        raise BringupError(
+                            f"no Dask worker for {no_worker_timeout_s:.0f} s: "
+                            f"{len(tasks) - len(results)} runs not done"
+                        )
+                else:
+                    no_workers_since = None
+                progress()
+                continue
+            for future in batch:
+                task = by_key[future.key]
+                result = _collect(future, task)
+                if result is None:
+                    continue
+                results.append(result)
+                on_result(result)
+                progress(force=True)
+    except BaseException:
+        with suppress(Exception):
+            Event(stop_name, client=client).set()
+        with suppress(Exception):
+            client.cancel([f for f in futures if not f.done()])
+        raise
+    return results
+
+
+def _collect(future: Any, task: RunTask) -> RunResult | None:
+    """The RunResult of a finished future; a failed one for an error; None if cancelled."""
+    if future.status == "finished":
+        return future.result()
+    if future.status == "cancelled":
+        return None
+    error = future.exception()
+    if isinstance(error, RunFailed):
+        return RunResult(
+            key=task.key,
+            ok=False,
+            failure=error.failure + " (retried once)",
+            logs=error.logs,
+            run_dir=error.run_dir,
+        )
+    # KilledWorker (its workers kept dying) or an error outside the graph run.
+    return RunResult(key=task.key, ok=False, failure=f"{type(error).__name__}: {error}")
+
+
+def run_serial(tasks: Sequence[RunTask], on_result: Callable[[RunResult], None]) -> list[RunResult]:
+    """The same tasks one after another in this process, without Dask (for comparisons)."""
+    results = []
+    for task in tasks:
+        try:
+            result = execute_run(task)
+        except RunFailed as error:
+            result = RunResult(
+                key=task.key,
+                ok=False,
+                failure=error.failure,
+                logs=error.logs,
+                run_dir=error.run_dir,
+            )
+        results.append(result)
+        on_result(result)
+    return results
