@@ -110,6 +110,7 @@ class RunResult:
     run_dir: str = ""  # the attempt's directory
     wall_s: float = 0.0  # of the graph run
     host: str = ""
+    worker: str = ""  # the Dask worker's address ('' in a serial run)
     domain_id: int | None = None
     attempt: int = 1  # 2: the first attempt failed or its worker was lost
 
@@ -194,9 +195,19 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
         run_dir=str(run_dir),
         wall_s=run.wall_s,
         host=socket.gethostname(),
+        worker=_worker_address(),
         domain_id=domain,
         attempt=attempt,
     )
+
+
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return ""
 
 
 def _watch_stop_event(name: str, stop: threading.Event) -> threading.Thread | None:

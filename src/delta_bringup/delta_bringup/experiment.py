@@ -96,6 +96,8 @@ def _record(result: RunResult, results: dict, total: int, started: float) -> Non
         "wall_s": result.wall_s,
         "bag": result.bag,
         "host": result.host,
+        "worker": result.worker,
+        "settle_s": result.settle_s,
         "domain_id": result.domain_id,
         "attempt": result.attempt,
         "metrics": result.metrics,
