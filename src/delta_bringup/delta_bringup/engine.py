@@ -40,6 +40,7 @@ import socket
 import threading
 import time
 import uuid
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass, field
@@ -302,25 +303,44 @@ def run_tasks(
     progress_period_s: float = 5.0,
     no_worker_timeout_s: float = 120.0,
 ) -> list[RunResult]:
-    """Submit every task, stream the results to ``on_result`` as they finish (see the module
-    docstring for retries, failures and Ctrl-C); returns them in completion order."""
+    """Run every task on the cluster, streaming the results to ``on_result`` as they finish (see
+    the module docstring for retries, failures and Ctrl-C); returns them in completion order.
+
+    At most as many tasks are in flight as the cluster has worker threads (read again as
+    workers come and go): a scheduler left at its default ``worker-saturation`` of 1.1 would
+    otherwise queue two runs on one single-threaded worker while another sits idle, and
+    Ctrl-C has less to cancel.
+    """
     from distributed import Event, as_completed
 
     stop_name = f"delta-stop-{uuid.uuid4().hex}"
-    futures = client.map(
-        execute_run,
-        list(tasks),
-        stop_event=stop_name,
-        key=[task.dask_key for task in tasks],
-        retries=retries,
-        pure=False,
-    )
-    by_key = {future.key: task for future, task in zip(futures, tasks, strict=True)}
+    waiting = deque(tasks)
+    in_flight: dict[str, RunTask] = {}
+    futures: list[Any] = []
     results: list[RunResult] = []
     started = time.monotonic()
     last_progress = 0.0
     no_workers_since: float | None = None
-    pending = as_completed(futures, with_results=False)
+    finished = as_completed()
+
+    def threads() -> int:
+        workers = client.scheduler_info().get("workers", {})
+        return sum(w.get("nthreads", 1) for w in workers.values())
+
+    def submit(capacity: int) -> None:
+        while waiting and len(in_flight) < max(1, capacity):
+            task = waiting.popleft()
+            future = client.submit(
+                execute_run,
+                task,
+                stop_event=stop_name,
+                key=task.dask_key,
+                retries=retries,
+                pure=False,
+            )
+            in_flight[future.key] = task
+            futures.append(future)
+            finished.add(future)
 
     def progress(force: bool = False) -> None:
         nonlocal last_progress
@@ -343,13 +363,13 @@ def run_tasks(
         )
 
     try:
-        while not pending.is_empty():
-            batch = []
-            with suppress(TimeoutError):
-                batch = pending.next_batch(block=False) or []
+        submit(threads())
+        while in_flight or waiting:
+            batch = finished.next_batch(block=False) if not finished.is_empty() else []
             if not batch:
-                time.sleep(0.2)
-                if not client.scheduler_info().get("workers"):
+                time.sleep(0.5)
+                capacity = threads()
+                if capacity == 0:
                     no_workers_since = no_workers_since or time.monotonic()
                     if time.monotonic() - no_workers_since > no_worker_timeout_s:
                         raise BringupError(
@@ -358,16 +378,18 @@ def run_tasks(
                         )
                 else:
                     no_workers_since = None
+                submit(capacity)
                 progress()
                 continue
             for future in batch:
-                task = by_key[future.key]
+                task = in_flight.pop(future.key)
                 result = _collect(future, task)
                 if result is None:
                     continue
                 results.append(result)
                 on_result(result)
-                progress(force=True)
+            submit(threads())
+            progress(force=True)
     except BaseException:
         with suppress(Exception):
             Event(stop_name, client=client).set()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import signal
 import sys
 import time
 from dataclasses import replace
@@ -221,6 +222,10 @@ def summarise(results: dict, out: Path) -> str:
     return table
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="scripts/experiment",
@@ -276,6 +281,9 @@ def main(argv=None) -> int:
     where = "serially in this process" if args.serial else "on the Dask engine"
     print(f"[experiment] {len(tasks)} runs through the node graph {where}, into {out}", flush=True)
     started = time.monotonic()
+    # Ctrl-C and SIGTERM cancel the matrix, even when SIGINT came in ignored (a background job).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         results = run_matrix(tasks, args.scheduler, args.workers, args.serial)
     except Interrupted as interrupt:
