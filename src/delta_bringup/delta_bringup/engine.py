@@ -11,7 +11,8 @@ storage every host writes into the same tree.
 
 Protocol of one run of many (``run_tasks``):
 
-- every task is submitted at once with ``retries=1``; a run that fails raises ``RunFailed``
+- tasks are submitted with ``retries=1``, as many at a time as the cluster has worker threads
+  (the rest wait on the client and follow as runs finish); a run that fails raises ``RunFailed``
   (its failure and its nodes' log tails), so Dask runs it once more, on any worker; a worker
   lost mid-run (killed, its host gone) has its task rescheduled by the scheduler (the local
   cluster allows one such loss per task, ``distributed.scheduler.allowed-failures``; an
@@ -23,7 +24,7 @@ Protocol of one run of many (``run_tasks``):
   carrying the log tail; the client never waits on a cluster without workers for more than
   ``no_worker_timeout_s``;
 - Ctrl-C (KeyboardInterrupt) sets a ``distributed.Event`` that every running task watches (its
-  graph then stops as on Ctrl-C, the bag closed), cancels what has not started, and re-raises:
+  graph then stops as on Ctrl-C, the bag closed), cancels what is in flight, and re-raises:
   what ``on_result`` already had stays written.
 
 The local cluster (``make_client`` without an address) is sized to what one graph run costs:
