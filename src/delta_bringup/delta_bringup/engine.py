@@ -419,20 +419,25 @@ def _collect(future: Any, task: RunTask) -> RunResult | None:
     return RunResult(key=task.key, ok=False, failure=f"{type(error).__name__}: {error}")
 
 
-def run_serial(tasks: Sequence[RunTask], on_result: Callable[[RunResult], None]) -> list[RunResult]:
-    """The same tasks one after another in this process, without Dask (for comparisons)."""
+def run_serial(
+    tasks: Sequence[RunTask], on_result: Callable[[RunResult], None], retries: int = 1
+) -> list[RunResult]:
+    """The same tasks one after another in this process, without Dask (for comparisons); a
+    failed run is retried ``retries`` times, as on the cluster."""
     results = []
     for task in tasks:
-        try:
-            result = execute_run(task)
-        except RunFailed as error:
-            result = RunResult(
-                key=task.key,
-                ok=False,
-                failure=error.failure,
-                logs=error.logs,
-                run_dir=error.run_dir,
-            )
+        for attempt in range(retries + 1):
+            try:
+                result = execute_run(task)
+                break
+            except RunFailed as error:
+                result = RunResult(
+                    key=task.key,
+                    ok=False,
+                    failure=error.failure + (" (retried once)" if attempt else ""),
+                    logs=error.logs,
+                    run_dir=error.run_dir,
+                )
         results.append(result)
         on_result(result)
     return results
