@@ -32,11 +32,13 @@ def parse_admitted(text: str) -> set[str]:
 UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"
 """What rcl reports for an endpoint whose participant's node names have not arrived yet."""
 
-UNNAMED_GRACE_S = 0.5
+UNNAMED_GRACE_S = 10.0
 """How long an endpoint may stay without a node name before it counts as foreign [s]. The
-endpoint is discovered a little before the ROS node information of its participant (rmw's
-ros_discovery_info), so a fresh, legitimate publisher is briefly unnamed; a bare DDS writer,
-which has no ROS node, stays unnamed."""
+endpoint is discovered before the ROS node information of its participant (rmw's
+ros_discovery_info, a topic of its own), so a fresh, legitimate publisher is unnamed for a
+while; a bare DDS writer, which has no ROS node, stays unnamed. 0.5 s was too short: with two
+graphs and a Dask worker on a loaded 2-core machine (load 5-16), a run's own controllers stayed
+unnamed longer and the run was refused. A named intruder is still found at once."""
 
 
 def unexpected_publishers(
