@@ -26,7 +26,14 @@ from delta_bringup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8_triangle.yaml"
-NODES = ("/plant", "/trajectory", "/joint1/controller", "/joint2/controller", "/recorder")
+NODES = (
+    "/plant",
+    "/trajectory",
+    "/joint1/controller",
+    "/joint2/controller",
+    "/joint3/controller",
+    "/recorder",
+)
 pytestmark = pytest.mark.ros
 
 
