@@ -254,14 +254,15 @@ def parameter_schedules(
         specs = _node_tables(change.node) if change.node in parameters else None
         if specs is None:
             raise ConfigError(
-                f"{where}: node {change.node!r} is not a node of the graph "
+                f"{where}: node {brief_repr(change.node)} is not a node of the graph "
                 f"(tunable nodes: {PLANT}, {', '.join(controller_fqn(j) for j in JOINTS)})"
             )
         spec = next((s for s in specs if s.name == change.parameter), None)
         tunable = sorted(s.name for s in specs if s.tunable)
         if spec is None or not spec.tunable:
             raise ConfigError(
-                f"{where}: {change.parameter!r} is not a tunable parameter of {change.node}"
+                f"{where}: {brief_repr(change.parameter)} is not a tunable parameter of "
+                f"{change.node}"
                 f"; tunable: {tunable}"
             )
         value = change.value

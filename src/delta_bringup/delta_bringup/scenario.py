@@ -133,12 +133,15 @@ class ParameterChange:
     def __post_init__(self) -> None:
         t = self.time_s
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0.0 <= t < float("inf"):
-            raise ConfigError(f"parameter_changes: time_s must be a time >= 0 s, got {t!r}")
+            raise ConfigError(
+                f"parameter_changes: time_s must be a time >= 0 s, got {brief_repr(t)}"
+            )
         object.__setattr__(self, "time_s", float(t))
         for name in ("node", "parameter"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ConfigError(
-                    f"parameter_changes: {name} must be a name, got {getattr(self, name)!r}"
+                    f"parameter_changes: {name} must be a name, got "
+                    f"{brief_repr(getattr(self, name))}"
                 )
         if isinstance(self.value, list):
             object.__setattr__(self, "value", tuple(self.value))
@@ -253,9 +256,10 @@ def _unknown(data: Mapping[Any, Any], known: set[str]) -> str:
 
 def _sensor(sub: Mapping[str, Any]) -> SensorModel:
     """SensorModel from a mapping, its types checked first (SensorModel checks only ranges)."""
+    sub = dict(sub)
     for key in ("noise_std_rad", "quantization_rad"):
-        if key in sub:
-            _real(f"sensor.{key} [rad]", sub[key], 0.0)
+        if key in sub:  # as a float: an integer beyond int64 would reach numpy otherwise
+            sub[key] = _real(f"sensor.{key} [rad]", sub[key], 0.0)
     seed = sub.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SENSOR_SEED_MAX:
         raise ConfigError(
@@ -312,7 +316,7 @@ def parameter_changes_from_list(entries: Any, source: str = "scenario") -> tuple
         if not isinstance(entry, dict) or set(entry) != keys:
             raise ConfigError(
                 f"{source}: parameter_changes[{i}] must have exactly the keys "
-                f"{sorted(keys)}, got {entry!r}"
+                f"{sorted(keys)}, got {brief_repr(entry)}"
             )
         changes.append(ParameterChange(**entry))
     return tuple(changes)

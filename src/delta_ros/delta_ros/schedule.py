@@ -19,7 +19,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from delta_ros.param_spec import ParameterError, ParamSpec
+from delta_ros.param_spec import ParameterError, ParamSpec, brief_repr
 
 __all__ = [
     "SCHEDULE_SPEC",
@@ -50,11 +50,11 @@ def step_at(time_s: float, period_s: float) -> int:
     """The first step k >= 0 with k h >= ``time_s`` (to 1e-9 h): where a change at ``time_s``
     takes effect."""
     if isinstance(time_s, bool) or not isinstance(time_s, (int, float)):
-        raise ParameterError(f"time_s must be a number of seconds, got {time_s!r}")
+        raise ParameterError(f"time_s must be a number of seconds, got {brief_repr(time_s)}")
     if not (math.isfinite(time_s) and time_s >= 0.0):
-        raise ParameterError(f"time_s must be finite and >= 0 s, got {time_s!r}")
+        raise ParameterError(f"time_s must be finite and >= 0 s, got {brief_repr(time_s)}")
     if not (math.isfinite(period_s) and period_s > 0.0):
-        raise ParameterError(f"the control period must be > 0 s, got {period_s!r}")
+        raise ParameterError(f"the control period must be > 0 s, got {brief_repr(period_s)}")
     return max(0, math.ceil(time_s / period_s - 1e-9))
 
 
@@ -73,7 +73,7 @@ def coerce_value(spec: ParamSpec, value: Any, where: str = "") -> Any:
 
     def bad(kind: str) -> ParameterError:
         return ParameterError(
-            f"{prefix}parameter '{spec.name}' must be {kind}, got {value!r} "
+            f"{prefix}parameter '{spec.name}' must be {kind}, got {brief_repr(value)} "
             f"({type(value).__name__})"
         )
 
@@ -121,7 +121,9 @@ def parse_schedule(text: str, specs: Sequence[ParamSpec]) -> Schedule:
         parameter that is unknown or read-only, a value of the wrong type or out of range.
     """
     if not isinstance(text, str):
-        raise ParameterError(f"parameter 'parameter_schedule' must be a string, got {text!r}")
+        raise ParameterError(
+            f"parameter 'parameter_schedule' must be a string, got {brief_repr(text)}"
+        )
     if not text.strip():
         return {}
     if len(text) > _MAX_TEXT:
@@ -140,14 +142,16 @@ def parse_schedule(text: str, specs: Sequence[ParamSpec]) -> Schedule:
     for i, entry in enumerate(entries):
         where = f"parameter_schedule[{i}]"
         if not isinstance(entry, dict) or set(entry) != {"step", "parameter", "value"}:
-            raise ParameterError(f"{where}: expected {{step, parameter, value}}, got {entry!r}")
+            raise ParameterError(
+                f"{where}: expected {{step, parameter, value}}, got {brief_repr(entry)}"
+            )
         step, name = entry["step"], entry["parameter"]
         if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step <= _MAX_STEP:
-            raise ParameterError(f"{where}: step must be an integer >= 0, got {step!r}")
+            raise ParameterError(f"{where}: step must be an integer >= 0, got {brief_repr(step)}")
         spec = tunable.get(name) if isinstance(name, str) else None
         if spec is None:
             raise ParameterError(
-                f"{where}: {name!r} is not a tunable parameter of this node; tunable: "
+                f"{where}: {brief_repr(name)} is not a tunable parameter of this node; tunable: "
                 f"{sorted(tunable)}"
             )
         schedule.setdefault(step, {})[name] = coerce_value(spec, entry["value"], where)

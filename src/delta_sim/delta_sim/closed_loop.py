@@ -16,12 +16,14 @@ imports delta_ladrc or delta_trajectory; the scripts compose them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from delta_ros.param_spec import brief_repr
 from delta_sim.errors import ConfigError
 
 
@@ -67,12 +69,16 @@ class SensorModel:
     seed: int = 0  # seed of numpy's default_rng for the noise
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.noise_std_rad) and self.noise_std_rad >= 0.0):
-            raise ConfigError(f"sensor.noise_std_rad must be >= 0 rad, got {self.noise_std_rad}")
-        if not (np.isfinite(self.quantization_rad) and self.quantization_rad >= 0.0):
-            raise ConfigError(
-                f"sensor.quantization_rad must be >= 0 rad, got {self.quantization_rad}"
-            )
+        for name in ("noise_std_rad", "quantization_rad"):
+            value = getattr(self, name)
+            try:  # math, not numpy: numpy refuses an integer beyond int64 with a TypeError
+                ok = not isinstance(value, bool) and math.isfinite(value) and value >= 0.0
+            except (TypeError, OverflowError):
+                ok = False
+            if not ok:
+                raise ConfigError(
+                    f"sensor.{name} must be a finite number >= 0 rad, got {brief_repr(value)}"
+                )
 
     def make(self) -> Sensor:
         """A fresh sensor with its own random stream."""
