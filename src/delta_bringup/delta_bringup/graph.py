@@ -11,6 +11,7 @@ starts the same plan under ``ros2 launch``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -70,21 +71,10 @@ def run_graph(
     ``stop`` ends the run early (as Ctrl-C does), from another thread.
     """
     env = dict(os.environ if env is None else env)
-    if env.get("ROS_DOMAIN_ID"):
-        return _run_graph(
-            scenario,
-            controller,
-            run_dir,
-            record,
-            env,
-            say,
-            plant_overrides,
-            node_overrides,
-            timeout_s,
-            stop,
-        )
-    with lease_domain_id() as domain:
-        env["ROS_DOMAIN_ID"] = str(domain)
+    pinned = bool(env.get("ROS_DOMAIN_ID"))
+    with contextlib.nullcontext() if pinned else lease_domain_id() as domain:
+        if not pinned:
+            env["ROS_DOMAIN_ID"] = str(domain)
         return _run_graph(
             scenario,
             controller,
