@@ -54,6 +54,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -244,6 +245,17 @@ class PlantNode(Node):
             have = publisher.get_subscription_count()
             if have < wanted:
                 missing.append(f"{publisher.topic_name} subscribers ({have} of {wanted} matched)")
+        # rclpy's time source subscribes to /clock best effort, so a recorder's time source
+        # alone must not count as the recorder: its own subscription (and the trajectory
+        # node's) is reliable. A bag once lost 10 of 1501 /clock messages to this gap.
+        wanted = aux + int(self.p["wait_for_reference"])
+        reliable = sum(
+            1
+            for info in self.get_subscriptions_info_by_topic("/clock")
+            if info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        )
+        if reliable < wanted:
+            missing.append(f"/clock reliable subscribers ({reliable} of {wanted} discovered)")
         if self.p["wait_for_reference"] and (
             self.pub_clock.get_subscription_count() < 1
             or not any(
