@@ -1,6 +1,8 @@
 """A recorded lockstep run: the bag holds exactly one message per step on every per-step topic,
-with the stamps and values the live run published (and the offline closed loop computed), with
-scheduled parameter changes applied at exactly their steps by the graph and offline alike."""
+the reference of every step exactly once (in windows of points), one message per
+``aux_decimation`` steps on the auxiliary topics, with the stamps and values the live run
+published (and the offline closed loop computed), with scheduled parameter changes applied at
+exactly their steps by the graph and offline alike."""
 
 from __future__ import annotations
 
@@ -23,13 +25,16 @@ pytestmark = pytest.mark.ros
 PER_STEP_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/joint_states": "sensor_msgs/msg/JointState",
-    "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
+    **{f"/joint{i}/effort_command": "sensor_msgs/msg/JointState" for i in (1, 2, 3)},
+}
+AUX_TOPICS = {  # one message every AUX_DECIMATION steps (the nodes' default)
     "/platform_reference": "geometry_msgs/msg/PointStamped",
     "/plant/disturbance": "sensor_msgs/msg/JointState",
     "/platform_pose": "geometry_msgs/msg/PointStamped",
-    **{f"/joint{i}/effort_command": "sensor_msgs/msg/JointState" for i in (1, 2, 3)},
     **{f"/joint{i}/eso_state": "sensor_msgs/msg/JointState" for i in (1, 2, 3)},
 }
+AUX_DECIMATION = 10
+REFERENCE_WINDOW = 100  # the trajectory node's default reference_window_steps
 
 
 # A controller change of each kind and two plant changes, mid-run (scenario parameter_changes).
@@ -62,9 +67,9 @@ def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp
         controller=controller,
         parameter_changes=changes,
     )
-    per_step = dict(PER_STEP_TOPICS)
+    aux = dict(AUX_TOPICS)
     if controller == "pid":
-        per_step = {t: v for t, v in per_step.items() if not t.endswith("/eso_state")}
+        aux = {t: v for t, v in aux.items() if not t.endswith("/eso_state")}
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
         probe.subscribe("/joint_states", JointState)
         result = run_graph(
@@ -86,18 +91,26 @@ def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp
     bag = read_bag(result.bag_dir)
     steps = scenario.steps + 1
     expected_stamps = np.arange(steps) * 1_000_000
-    for topic, type_name in per_step.items():
-        data = bag[topic]
-        assert data.type == type_name, topic
-        assert len(data.log_time_ns) == steps, (
-            f"{topic}: {len(data.log_time_ns)} messages, want {steps}"
-        )
-        stamps = (
-            np.asarray(data.fields["clock_ns"])
-            if topic == "/clock"
-            else np.asarray(data.fields["stamp_ns"])
-        )
-        np.testing.assert_array_equal(stamps, expected_stamps, err_msg=topic)
+    for topics, every in ((PER_STEP_TOPICS, 1), (aux, AUX_DECIMATION)):
+        for topic, type_name in topics.items():
+            data = bag[topic]
+            assert data.type == type_name, topic
+            want = expected_stamps[::every]
+            assert len(data.log_time_ns) == len(want), (
+                f"{topic}: {len(data.log_time_ns)} messages, want {len(want)}"
+            )
+            stamps = (
+                np.asarray(data.fields["clock_ns"])
+                if topic == "/clock"
+                else np.asarray(data.fields["stamp_ns"])
+            )
+            np.testing.assert_array_equal(stamps, want, err_msg=topic)
+    # the reference: windows of REFERENCE_WINDOW points, every step's point exactly once
+    reference = bag["/joint_reference"]
+    assert reference.type == "trajectory_msgs/msg/JointTrajectory"
+    assert len(reference) == -(-steps // REFERENCE_WINDOW)
+    np.testing.assert_array_equal(reference.fields["stamp_ns"], expected_stamps[::REFERENCE_WINDOW])
+    np.testing.assert_array_equal(reference.fields["point_stamp_ns"], expected_stamps)
     assert len(bag["/robot_markers"].log_time_ns) >= 1
     bag_q = np.asarray(bag["/joint_states"].fields["position"])
     live_q = np.array([m.position for m in live])
@@ -141,4 +154,16 @@ def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp
     )
     np.testing.assert_allclose(effort, offline.command, rtol=0, atol=1e-9)
     injected = np.asarray(bag["/plant/disturbance"].fields["effort"])
-    np.testing.assert_allclose(injected, offline.disturbance, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(injected, offline.disturbance[::AUX_DECIMATION], rtol=0, atol=1e-12)
+    for key, want in (
+        ("point_positions", offline.q_ref),
+        ("point_velocities", offline.qd_ref),
+        ("point_accelerations", offline.qdd_ref),
+    ):
+        np.testing.assert_array_equal(reference.fields[key], want, err_msg=key)
+    if controller == "ladrc":
+        for i in range(3):
+            eso = bag[f"/joint{i + 1}/eso_state"].fields
+            observer = offline.observer[::AUX_DECIMATION, i]
+            np.testing.assert_allclose(eso["position"][:, 0], observer[:, 0], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(eso["velocity"][:, 0], observer[:, 1], rtol=0, atol=1e-9)

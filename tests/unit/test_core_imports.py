@@ -23,7 +23,12 @@ ADAPTERS = {
     # publishes the benchmark's messages itself: a ROS process, like a node
     "delta_bringup.bench.recorder",
 }
-PURE_IN_ADAPTER_PACKAGES = {"delta_ros.param_spec", "delta_ros.exit_codes", "delta_ros.schedule"}
+PURE_IN_ADAPTER_PACKAGES = {
+    "delta_ros.param_spec",
+    "delta_ros.exit_codes",
+    "delta_ros.schedule",
+    "delta_ros.wire",
+}
 
 _CHECK = r"""
 import importlib, json, sys

@@ -13,7 +13,9 @@ Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
     q, qd        joint angle [rad] and rate [rad/s]. From a bag: /joint_states position (the
                  MEASURED angle: the true one when the sensor model is off) and velocity (true).
                  Offline: the true state (``ClosedLoopResult.q``), as scripts/simulate uses.
-    q_ref, qd_ref, qdd_ref   /joint_reference point 0 (positions, velocities, accelerations)
+    q_ref, qd_ref, qdd_ref   /joint_reference points (positions, velocities, accelerations), each
+                 at its stamp: header stamp + time_from_start (one point per message, or a
+                 window of points ahead)
     command      u_k: the torque the controller computed at t_k (/jointN/effort_command effort)
     applied      the torque the plant applied over [t_{k-1}, t_k) (/joint_states effort; offline
                  sat(u_{k-1}), 0 at k = 0): the input the observer saw before its step k
@@ -884,8 +886,9 @@ def load_bag_run(
     applied = _columns(names, state["effort"][first], JOINTS)
     ref = data[REFERENCE_TOPIC]
     ref_names = ref["joint_names"] if len(ref) else list(JOINTS)
+    # every point of every message (one per step, or windows ahead), by its own stamp
     q_ref, qd_ref, qdd_ref = (
-        _on_grid(grid, ref["stamp_ns"], _columns(ref_names, ref[key], JOINTS))
+        _on_grid(grid, ref["point_stamp_ns"], _columns(ref_names, ref[f"point_{key}"], JOINTS))
         for key in ("positions", "velocities", "accelerations")
     )
     if DISTURBANCE_TOPIC in data and len(data[DISTURBANCE_TOPIC]):

@@ -25,9 +25,12 @@ it for good). Messages are held in memory once read.
 - sensor_msgs/msg/JointState: ``stamp_ns``, ``stamp_s`` (N,), ``name`` (names of the first
   message), ``names`` (per message), ``position``, ``velocity``, ``effort`` (N, k) with
   k = the longest array (shorter rows padded with NaN), ``frame_id``;
-- trajectory_msgs/msg/JointTrajectory (first point of each message): ``stamp_ns``,
+- trajectory_msgs/msg/JointTrajectory: per message (its first point) ``stamp_ns``,
   ``stamp_s``, ``joint_names``, ``positions``, ``velocities``, ``accelerations``, ``effort``
-  (N, k), ``time_from_start_s`` (N,);
+  (N, k), ``time_from_start_s`` (N,); and per point of every message (P points, a window of
+  points per message or one): ``point_stamp_ns`` (P,) = header stamp + time_from_start,
+  ``point_message`` (P,) the index of its message, ``point_positions``, ``point_velocities``,
+  ``point_accelerations`` (P, k);
 - geometry_msgs/msg/PointStamped: ``stamp_ns``, ``stamp_s``, ``point`` (N, 3), ``frame_id``;
 - rosgraph_msgs/msg/Clock: ``clock_ns``, ``clock_s`` (N,);
 - any other type: ``stamp_ns``/``stamp_s`` when it has a header, and ``messages`` (the decoded
@@ -419,8 +422,24 @@ def _joint_trajectory(msgs: Sequence[Any]) -> dict[str, Any]:
     def column(name: str) -> np.ndarray:
         return _rows([getattr(p, name) if p is not None else [] for p in first])
 
+    stamps = _stamps(msgs)
+    every = [(i, p) for i, m in enumerate(msgs) for p in m.points]
+    point_ns = np.array(
+        [
+            stamps["stamp_ns"][i]
+            + p.time_from_start.sec * 1_000_000_000
+            + p.time_from_start.nanosec
+            for i, p in every
+        ],
+        dtype=np.int64,
+    )
     return {
-        **_stamps(msgs),
+        **stamps,
+        "point_stamp_ns": point_ns,
+        "point_message": np.array([i for i, _ in every], dtype=np.int64),
+        "point_positions": _rows([p.positions for _, p in every]),
+        "point_velocities": _rows([p.velocities for _, p in every]),
+        "point_accelerations": _rows([p.accelerations for _, p in every]),
         "joint_names": list(msgs[0].joint_names) if msgs else [],
         "positions": column("positions"),
         "velocities": column("velocities"),

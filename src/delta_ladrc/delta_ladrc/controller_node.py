@@ -45,6 +45,8 @@ from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.run import EXIT_INTRUDER, node_options, run_node
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
+from delta_ros.stamps import ns_from_stamp
+from delta_ros.wire import JointStateWire, WireError, decode_joint_state
 
 MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
@@ -76,8 +78,21 @@ NODE_PARAMETERS = (
         0,
         100,
     ),
+    ParamSpec(
+        "aux_decimation",
+        10,
+        "publish eso_state every this many steps (LADRC) [-]",
+        1,
+        1000000,
+    ),
     SCHEDULE_SPEC,
 )
+MAX_PENDING_STATES = 1000
+"""States kept waiting for their reference before the oldest is dropped."""
+MAX_PENDING_REFERENCES = 200_000
+"""Reference points kept ahead (200 s at 1 kHz) before the oldest is dropped."""
+STALE_SWEEP_STEPS = 256
+"""Every this many updates, drop buffered inputs older than the step answered."""
 
 
 class ControllerNode(Node):
@@ -102,13 +117,18 @@ class ControllerNode(Node):
         self.h = values["control_period_s"]
         self.period_ns = int(round(self.h * 1e9))
         self.is_ladrc = values["controller_type"] == "ladrc"
-        self.index: int | None = None
-        self.states: dict[tuple[int, int], float] = {}
-        self.references: dict[tuple[int, int], tuple[float, float, float]] = {}
-        self.last_stamp: tuple[int, int] | None = None
+        self.index = 0
+        self.state_names: tuple[str, ...] = ()
+        # pending inputs by stamp [ns]: states waiting for their reference, references ahead
+        self.states: dict[int, float] = {}
+        self.references: dict[int, tuple[float, float, float]] = {}
+        self.last_stamp_ns: int | None = None  # the last step answered
         self.started = False
-        self.effort_msg = JointState(name=[self.joint])
-        self.eso_msg = JointState(name=[self.joint])
+        self.updates = 0
+        self.aux_every = values["aux_decimation"]
+        # effort_command and eso_state go out as CDR bytes (delta_ros.wire)
+        self.effort_wire = JointStateWire([self.joint])
+        self.effort_bytes = b""
         self.pub_effort = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
         self.pub_eso = (
             self.create_publisher(JointState, "eso_state", CONTROL_QOS) if self.is_ladrc else None
@@ -170,7 +190,7 @@ class ControllerNode(Node):
             )
             return False
         self.state_subscription = self.create_subscription(
-            JointState, "/joint_states", self.on_state, CONTROL_QOS
+            JointState, "/joint_states", self.on_state, CONTROL_QOS, raw=True
         )
         self.destroy_timer(self.match_timer)
         self.get_logger().info(
@@ -181,80 +201,114 @@ class ControllerNode(Node):
         )
         return True
 
-    def on_state(self, msg: JointState) -> None:
-        if self.index is None:
+    def on_state(self, data: bytes) -> None:
+        try:
+            msg = decode_joint_state(data)
+        except WireError as error:
+            self.get_logger().error(
+                f"{self.joint}: unreadable /joint_states message ({error}); ignored",
+                throttle_duration_sec=1.0,
+            )
+            return
+        if msg.name != self.state_names:
             if self.joint not in msg.name:
                 return
-            self.index = list(msg.name).index(self.joint)
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            if stamp == self.last_stamp:
+            self.state_names, self.index = msg.name, msg.name.index(self.joint)
+        stamp_ns = msg.stamp_ns
+        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
+            if stamp_ns == self.last_stamp_ns:
                 self.publish()  # a repeated step: answer it again, unchanged
             return
-        self.states[stamp] = msg.position[self.index]
-        self.try_update(stamp)
-        self.bound(self.states, "/joint_reference")
+        self.states[stamp_ns] = msg.position[self.index]
+        if stamp_ns not in self.references:
+            self.report_reference_gap(stamp_ns)
+        self.try_update(stamp_ns)
+        self.bound(self.states, MAX_PENDING_STATES, "/joint_reference")
 
     def on_reference(self, msg: JointTrajectory) -> None:
+        """Buffer every point of a reference message (one step or a window ahead), keyed by its
+        time: header stamp + time_from_start; points of steps already answered are ignored."""
         if not msg.points or self.joint not in msg.joint_names:
             return
         i = list(msg.joint_names).index(self.joint)
-        point = msg.points[0]
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            return
-        self.references[stamp] = (point.positions[i], point.velocities[i], point.accelerations[i])
-        self.try_update(stamp)
-        self.bound(self.references, "/joint_states")
+        start_ns = ns_from_stamp(msg.header.stamp)
+        last = self.last_stamp_ns
+        for point in msg.points:
+            tfs = point.time_from_start
+            stamp_ns = start_ns + tfs.sec * 1_000_000_000 + tfs.nanosec
+            if last is not None and stamp_ns <= last:
+                continue
+            self.references[stamp_ns] = (
+                point.positions[i],
+                point.velocities[i],
+                point.accelerations[i],
+            )
+            if stamp_ns in self.states:
+                self.try_update(stamp_ns)
+                last = self.last_stamp_ns
+        self.bound(self.references, MAX_PENDING_REFERENCES, "/joint_states")
 
-    def try_update(self, stamp: tuple[int, int]) -> None:
-        if stamp not in self.states or stamp not in self.references:
+    def report_reference_gap(self, stamp_ns: int) -> None:
+        """Say so when the state of a step arrives before its reference: in lockstep the step
+        waits for the reference; a window that comes late shows up here."""
+        ahead = max(self.references) if self.references else None
+        self.get_logger().warning(
+            f"{self.joint}: ran out of reference at t = {stamp_ns * 1e-9:.4f} s ("
+            + (f"buffered up to t = {ahead * 1e-9:.4f} s" if ahead is not None else "none buffered")
+            + "); waiting for /joint_reference",
+            throttle_duration_sec=1.0,
+        )
+
+    def try_update(self, stamp_ns: int) -> None:
+        if stamp_ns not in self.states or stamp_ns not in self.references:
             return
-        y = self.states.pop(stamp)
-        r, rd, rdd = self.references.pop(stamp)
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
-        self.live.at_step(stamp_ns // self.period_ns, stamp_ns)  # the step boundary
+        y = self.states.pop(stamp_ns)
+        r, rd, rdd = self.references.pop(stamp_ns)
+        step = stamp_ns // self.period_ns
+        self.live.at_step(step, stamp_ns)  # the step boundary
         if not self.started:
             self.controller.reset(y)
             self.started = True
         # The step is the stamp difference: h in lockstep; more when a realtime plant skipped
         # periods (the core recomputes its discretisation for that dt).
         dt = self.h
-        if self.last_stamp is not None:
-            elapsed_ns = stamp_ns - (self.last_stamp[0] * 1_000_000_000 + self.last_stamp[1])
+        if self.last_stamp_ns is not None:
+            elapsed_ns = stamp_ns - self.last_stamp_ns
             if elapsed_ns != self.period_ns:
                 dt = elapsed_ns * 1e-9
         u = self.controller.update(y, r, rd, rdd, dt)
-        self.last_stamp = stamp
-        self.effort_msg.header.stamp.sec, self.effort_msg.header.stamp.nanosec = stamp
-        self.effort_msg.effort = [u]
+        self.last_stamp_ns = stamp_ns
+        self.effort_bytes = self.effort_wire.encode(stamp_ns, effort=(u,))
         self.publish()
-        if self.pub_eso is not None:
+        if self.pub_eso is not None and step % self.aux_every == 0:
             z1, z2, z3 = self.controller.observer_state
-            self.eso_msg.header.stamp = self.effort_msg.header.stamp
-            self.eso_msg.position = [z1]
-            self.eso_msg.velocity = [z2]
-            self.eso_msg.effort = [z3 / self.controller.b0]
-            self.pub_eso.publish(self.eso_msg)
-        for old in [s for s in self.states if s < stamp]:
-            del self.states[old]
-        for old in [s for s in self.references if s < stamp]:
-            del self.references[old]
+            self.pub_eso.publish(
+                self.effort_wire.encode(stamp_ns, (z1,), (z2,), (z3 / self.controller.b0,))
+            )
+        self.updates += 1
+        if self.updates % STALE_SWEEP_STEPS == 0 or self.states:
+            # what a realtime plant's skipped periods left behind
+            for old in [s for s in self.states if s < stamp_ns]:
+                del self.states[old]
+        if self.updates % STALE_SWEEP_STEPS == 0:
+            for old in [s for s in self.references if s < stamp_ns]:
+                del self.references[old]
         if self.controller.fault:
             self.get_logger().warning(
                 f"{self.joint}: {self.controller.fault}", throttle_duration_sec=1.0
             )
 
-    def bound(self, pending: dict, other: str) -> None:
-        """Keep at most 1000 unmatched messages: the other stream may be absent."""
-        if len(pending) > 1000:
-            del pending[min(pending)]
+    def bound(self, pending: dict, most: int, other: str) -> None:
+        """Keep at most ``most`` unmatched entries: the other stream may be absent."""
+        if len(pending) > most:
+            for old in sorted(pending)[: len(pending) - most]:
+                del pending[old]
             self.get_logger().warning(
                 f"{self.joint}: no matching {other} message; waiting", throttle_duration_sec=5.0
             )
 
     def publish(self) -> None:
-        self.pub_effort.publish(self.effort_msg)
+        self.pub_effort.publish(self.effort_bytes)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -28,8 +28,10 @@ published, so /plant/disturbance of t_k and the integration over [t_k, t_k+1) bo
 realtime: before period k is integrated) through ``Plant.retune``, the robot's state kept. The
 step is published on /parameter_applied. ``parameter_schedule`` is applied the same way.
 
-Off the critical path, after each state: /platform_pose (FK of the measured joints),
-/plant/disturbance (the injected torque d(t_k)), and /robot_markers at ``marker_rate_hz``.
+The per-step messages (/joint_states, /clock, the efforts) travel as CDR bytes
+(``delta_ros.wire``), never as Python messages. Off the critical path, after the state, every
+``aux_decimation`` steps (default 10): /platform_pose (FK of the measured joints) and
+/plant/disturbance (the injected torque d(t_k)); /robot_markers at ``marker_rate_hz``.
 
 Admission: /jointN/effort_command may be published by /jointN/controller alone (plus the nodes
 named in ``admit_publishers``). The plant checks the publishers it is matched with at start and
@@ -66,7 +68,8 @@ from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
 from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, node_options, run_node
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
-from delta_ros.stamps import ns_from_stamp, stamp_from_ns
+from delta_ros.stamps import stamp_from_ns
+from delta_ros.wire import JointStateWire, WireError, decode_joint_state, encode_clock
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
@@ -107,6 +110,13 @@ NODE_PARAMETERS = (
         "step 0 [-]",
         0,
         100,
+    ),
+    ParamSpec(
+        "aux_decimation",
+        10,
+        "publish /platform_pose and /plant/disturbance every this many steps [-]",
+        1,
+        1000000,
     ),
     ParamSpec(
         "marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]", 0.0, 1000.0
@@ -181,18 +191,23 @@ class PlantNode(Node):
         self.first_non_finite_step: int | None = None
         self.t_diagnostics = 0.0
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", CONTROL_QOS)
+        # The per-step messages travel as CDR bytes (delta_ros.wire): no Python message.
         self.effort_subscriptions = {
             joint: self.create_subscription(
                 JointState,
                 self.effort_topics[joint],
-                lambda msg, j=joint: self.on_effort(j, msg),
+                lambda data, j=joint: self.on_effort(j, data),
                 CONTROL_QOS,
+                raw=True,
             )
             for joint in JOINTS
         }
 
-        self.state_msg = JointState(name=list(JOINTS))
-        self.clock_msg = ClockMsg()
+        self.state_wire = JointStateWire(JOINTS)
+        self.state_bytes = b""
+        self.clock_bytes = b""
+        self.measured = np.zeros(3)
+        self.aux_every = p["aux_decimation"]
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.started = False
         self.t_wait_start = time.monotonic()
@@ -420,16 +435,14 @@ class PlantNode(Node):
         if not resend and self.p["mode"] == "lockstep":
             self.live.at_step(self.k, stamp_ns)  # the step boundary, before step k goes out
         if not resend:
-            measured = self.sensor.measure(self.x[:3])
-            stamp = stamp_from_ns(stamp_ns)
-            self.clock_msg.clock = stamp
-            self.state_msg.header.stamp = stamp
-            self.state_msg.position = measured.tolist()
-            self.state_msg.velocity = self.x[3:].tolist()
-            self.state_msg.effort = self.applied.tolist()
+            self.measured = self.sensor.measure(self.x[:3])
+            self.state_bytes = self.state_wire.encode(
+                stamp_ns, self.measured.tolist(), self.x[3:].tolist(), self.applied.tolist()
+            )
+            self.clock_bytes = encode_clock(stamp_ns)
         t0 = time.perf_counter()
-        self.pub_state.publish(self.state_msg)  # the controllers' input first
-        self.pub_clock.publish(self.clock_msg)  # the trajectory node's tick: one step ahead
+        self.pub_state.publish(self.state_bytes)  # the controllers' input first
+        self.pub_clock.publish(self.clock_bytes)  # the trajectory node's tick
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
         if not resend:
@@ -442,36 +455,47 @@ class PlantNode(Node):
         self.split["publish_aux"] += self.t_wait_from - t1
 
     def publish_auxiliary(self, stamp_ns: int) -> None:
-        t = self.k * self.h
-        stamp = self.state_msg.header.stamp
+        """/platform_pose and /plant/disturbance of step k every ``aux_decimation`` steps, and
+        /robot_markers at ``marker_rate_hz``: off the critical path, after the state."""
+        pose_due = self.k % self.aux_every == 0
+        markers_due = self.marker_every and self.k % self.marker_every == 0
+        if not (pose_due or markers_due):
+            return
+        stamp = stamp_from_ns(stamp_ns)
         try:
-            p = self.kinematics.forward(np.asarray(self.state_msg.position))
+            p = self.kinematics.forward(self.measured)
         except DeltaSimError:
             p = np.full(3, np.nan)
-        pose = PointStamped()
-        pose.header.stamp = stamp
-        pose.header.frame_id = "base"
-        pose.point.x, pose.point.y, pose.point.z = (float(v) for v in p)
-        self.pub_pose.publish(pose)
-        dist = JointState(name=list(JOINTS))
-        dist.header.stamp = stamp
-        dist.effort = [float(v) for v in self.plant.disturbance.torque(t)]
-        self.pub_dist.publish(dist)
-        if self.marker_every and self.k % self.marker_every == 0 and np.all(np.isfinite(p)):
+        if pose_due:
+            pose = PointStamped()
+            pose.header.stamp = stamp
+            pose.header.frame_id = "base"
+            pose.point.x, pose.point.y, pose.point.z = (float(v) for v in p)
+            self.pub_pose.publish(pose)
+            dist = JointState(name=list(JOINTS))
+            dist.header.stamp = stamp
+            dist.effort = [float(v) for v in self.plant.disturbance.torque(self.k * self.h)]
+            self.pub_dist.publish(dist)
+        if markers_due and np.all(np.isfinite(p)):
             self.path.append(p)
             del self.path[:-400]
             self.pub_markers.publish(
-                robot_marker_array(
-                    self.kinematics, np.asarray(self.state_msg.position), p, self.path, stamp
-                )
+                robot_marker_array(self.kinematics, self.measured, p, self.path, stamp)
             )
 
     # ----------------------------------------------------------------- lockstep
-    def on_effort(self, joint: str, msg: JointState) -> None:
+    def on_effort(self, joint: str, data: bytes) -> None:
+        try:
+            msg = decode_joint_state(data)
+        except WireError as error:
+            self.get_logger().error(
+                f"{joint}: unreadable effort command ({error}); ignored", throttle_duration_sec=1.0
+            )
+            return
         if not msg.effort:
             return
-        stamp_ns = ns_from_stamp(msg.header.stamp)
-        effort = float(msg.effort[0])
+        stamp_ns = msg.stamp_ns
+        effort = msg.effort[0]
         if self.p["mode"] == "realtime":
             self.arrivals[joint].append((time.monotonic_ns(), effort, stamp_ns))
             if not math.isfinite(effort):

@@ -1,13 +1,21 @@
-"""Trajectory node: clocks the joint reference on simulated time and publishes it.
+"""Trajectory node: the joint reference on simulated time, sent ahead in windows.
 
-On each /clock tick t_k (published by the plant) this node publishes, stamped t_k,
-  /joint_reference     trajectory_msgs/JointTrajectory with one point (q, qd, qdd of t_k), and
-  /platform_reference  geometry_msgs/PointStamped (the Cartesian reference point at t_k),
-unless it already has, and then publishes step k + 1 ahead of time: references do not depend on
-the robot's state, so sending them one step early takes them off the lockstep critical path
-(plant -> controllers -> plant). Each stamp is published once; a repeated tick (the plant
-re-publishing an incomplete step) repeats the message of that stamp. The feasibility check runs
-at start; an infeasible trajectory is refused with the time, the point and the reason.
+/joint_reference (trajectory_msgs/JointTrajectory) carries the reference of
+``reference_window_steps`` consecutive steps in one message, as joint_trajectory_controller
+receives a trajectory: header stamp t_j of the window's first step, and per step k a point with
+positions, velocities, accelerations (q, qd, qdd of t_k) and time_from_start = t_k - t_j. The
+controllers buffer the points and sample them by stamp (header + time_from_start), so a point
+is the exact reference of its step, as with one message per step (``reference_window_steps``
+1). References do not depend on the robot's state: windows go out ahead of the plant, off the
+lockstep critical path (plant -> controllers -> plant). The first two windows are sent before the
+node follows /clock (and so before the plant starts); on each /clock tick t_k the node makes sure
+the window after the one holding step k is out. A repeated tick (the plant re-publishing an
+incomplete step) sends the windows from step k on again (the controllers ignore points they
+already hold). No point lies after ``duration_s``.
+
+/platform_reference (geometry_msgs/PointStamped, the Cartesian reference point) goes out for
+every ``aux_decimation``-th step, with the window that holds it. The feasibility check runs at
+start; an infeasible trajectory is refused with the time, the point and the reason.
 """
 
 from __future__ import annotations
@@ -23,7 +31,8 @@ from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
 from delta_ros.run import node_options, run_node
-from delta_ros.stamps import ns_from_stamp, stamp_from_ns
+from delta_ros.stamps import stamp_from_ns
+from delta_ros.wire import WireError, decode_clock
 from delta_sim.errors import DeltaSimError
 from delta_sim.plant_setup import JOINTS
 from delta_trajectory.errors import TrajectoryError
@@ -46,6 +55,20 @@ NODE_PARAMETERS = (
         100,
     ),
     ParamSpec(
+        "reference_window_steps",
+        100,
+        "steps of reference per /joint_reference message, sent ahead [-]",
+        1,
+        1000000,
+    ),
+    ParamSpec(
+        "aux_decimation",
+        10,
+        "publish /platform_reference every this many steps [-]",
+        1,
+        1000000,
+    ),
+    ParamSpec(
         "duration_s",
         0.0,
         "publish no step after this simulated time (the plant's run "
@@ -66,12 +89,14 @@ class TrajectoryNode(Node):
         self.reference = setup.reference
         self.period_ns = int(round(values["control_period_s"] * 1e9))
         self.h = values["control_period_s"]
-        self.next_k = 0  # first step not yet published
+        self.window = values["reference_window_steps"]
+        self.aux_every = values["aux_decimation"]
+        self.next_window = 0  # first window not yet published
         self.last_tick: int | None = None  # step of the last /clock tick seen
         self.last_step = (
             int(round(values["duration_s"] / self.h)) if values["duration_s"] > 0 else None
         )
-        self.sent: dict[int, tuple[JointTrajectory, PointStamped]] = {}
+        self.sent: dict[int, JointTrajectory] = {}  # windows by index, from the current one
         self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
         # Subscribe to /clock (which starts the plant) only once every reference subscriber
@@ -95,48 +120,72 @@ class TrajectoryNode(Node):
         ):
             return
         self.destroy_timer(self.match_timer)
-        self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
+        self.publish_windows(until=1)
+        self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS, raw=True)
         self.get_logger().info(
-            f"/joint_reference matched {self.expected_subscribers} subscriber(s); following /clock"
+            f"/joint_reference matched {self.expected_subscribers} subscriber(s); "
+            f"windows of {self.window} step(s) sent ahead; following /clock"
         )
 
-    def on_clock(self, msg: ClockMsg) -> None:
-        k = int(round(ns_from_stamp(msg.clock) / self.period_ns))
+    def on_clock(self, data: bytes) -> None:
+        try:
+            k = int(round(decode_clock(data) / self.period_ns))
+        except WireError as error:
+            self.get_logger().error(f"unreadable /clock message ({error})", throttle_duration_sec=1)
+            return
+        window = k // self.window
         if self.last_tick is not None and k <= self.last_tick:
-            repeat = self.sent.get(k)  # the plant re-published an incomplete step
-            if repeat is not None:
-                self.pub_joint.publish(repeat[0])
-                self.pub_point.publish(repeat[1])
+            # the plant re-published an incomplete step: send what covers it again
+            for j in sorted(self.sent):
+                if j >= window:
+                    self.pub_joint.publish(self.sent[j])
             return
         self.last_tick = k
-        last = k + 1 if self.last_step is None else min(k + 1, self.last_step)
-        for step in range(max(k, self.next_k), last + 1):
-            self.publish_step(step)
-        self.next_k = max(self.next_k, k + 2)
-        for old in [s for s in self.sent if s < k - 1]:
+        self.publish_windows(until=window + 1)
+        for old in [j for j in self.sent if j < window]:
             del self.sent[old]
 
-    def publish_step(self, k: int) -> None:
-        t = k * self.h
-        stamp = stamp_from_ns(k * self.period_ns)
-        p, _, _, q, qd, qdd = self.reference.sample_full(t)
+    def publish_windows(self, until: int) -> None:
+        """Publish every window not yet sent up to index ``until`` (none past the last step)."""
+        while self.next_window <= until:
+            first = self.next_window * self.window
+            if self.last_step is not None and first > self.last_step:
+                return
+            last = first + self.window - 1
+            if self.last_step is not None:
+                last = min(last, self.last_step)
+            self.sent[self.next_window] = self.publish_window(first, last)
+            self.next_window += 1
+
+    def publish_window(self, first: int, last: int) -> JointTrajectory:
+        """The points of steps ``first`` ... ``last`` in one message, and their platform
+        references at the decimation; returns the message (a repeated tick sends it again)."""
         joint = JointTrajectory(joint_names=list(JOINTS))
-        joint.header.stamp = stamp
-        joint.points = [
-            JointTrajectoryPoint(
-                positions=q.tolist(),
-                velocities=qd.tolist(),
-                accelerations=qdd.tolist(),
-                time_from_start=Duration(),
+        joint.header.stamp = stamp_from_ns(first * self.period_ns)
+        points = []
+        for k in range(first, last + 1):
+            p, _, _, q, qd, qdd = self.reference.sample_full(k * self.h)
+            points.append(
+                JointTrajectoryPoint(
+                    positions=q.tolist(),
+                    velocities=qd.tolist(),
+                    accelerations=qdd.tolist(),
+                    time_from_start=duration_from_ns((k - first) * self.period_ns),
+                )
             )
-        ]
-        point = PointStamped()
-        point.header.stamp = stamp
-        point.header.frame_id = "base"
-        point.point.x, point.point.y, point.point.z = (float(v) for v in p)
+            if k % self.aux_every == 0:
+                point = PointStamped()
+                point.header.stamp = stamp_from_ns(k * self.period_ns)
+                point.header.frame_id = "base"
+                point.point.x, point.point.y, point.point.z = (float(v) for v in p)
+                self.pub_point.publish(point)
+        joint.points = points
         self.pub_joint.publish(joint)
-        self.pub_point.publish(point)
-        self.sent[k] = (joint, point)
+        return joint
+
+
+def duration_from_ns(ns: int) -> Duration:
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def main(args: list[str] | None = None) -> int:
