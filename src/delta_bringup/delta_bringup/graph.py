@@ -132,6 +132,13 @@ def plan_graph(
         params[name]["parameter_schedule"] = format_schedule(schedule)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
+    if scenario.mode == "realtime" and realtime_scheduling():
+        params[PLANT].update(realtime_priority=PLANT_PRIORITY, lock_memory=True)
+        params[TRAJECTORY].update(realtime_priority=TRAJECTORY_PRIORITY, lock_memory=True)
+        for joint in JOINTS:
+            params[controller_fqn(joint)].update(
+                realtime_priority=CONTROLLER_PRIORITY, lock_memory=True
+            )
     params[PLANT].update(plant_overrides or {})
     for name, overrides in (node_overrides or {}).items():
         params[name].update(overrides)
@@ -345,6 +352,18 @@ def _verdict(log_path: Path) -> str:
 
 def _say_stopping(signum, frame) -> None:
     os.write(sys.stderr.fileno(), b"[bringup] stopping the nodes, one at a time; please wait\n")
+
+
+PLANT_PRIORITY = 80
+CONTROLLER_PRIORITY = 70
+TRAJECTORY_PRIORITY = 60
+"""SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first."""
+
+
+def realtime_scheduling() -> bool:
+    """Whether realtime runs ask for SCHED_FIFO and locked memory (DELTA_REALTIME_SCHEDULING=off:
+    no; scripts/bench_realtime compares the two)."""
+    return os.environ.get("DELTA_REALTIME_SCHEDULING", "on") != "off"
 
 
 def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:

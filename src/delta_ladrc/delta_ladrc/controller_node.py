@@ -43,6 +43,7 @@ from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
+from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import EXIT_INTRUDER, node_options, run_node
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp
@@ -86,6 +87,7 @@ NODE_PARAMETERS = (
         1000000,
     ),
     SCHEDULE_SPEC,
+    *REALTIME_PARAMETERS,
 )
 MAX_PENDING_STATES = 1000
 """States kept waiting for their reference before the oldest is dropped."""
@@ -154,7 +156,10 @@ class ControllerNode(Node):
         self.create_timer(
             ADMISSION_POLL_S, self.check_publishers, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
-        self.get_logger().info(f"{values['controller_type']} controller for {self.joint} ready")
+        self.get_logger().info(
+            f"{values['controller_type']} controller for {self.joint} ready; "
+            + apply_realtime(values["realtime_priority"], values["lock_memory"])
+        )
 
     def check_publishers(self) -> None:
         """Stop, naming it, when a foreign node publishes on /joint_states or /joint_reference."""
@@ -251,10 +256,14 @@ class ControllerNode(Node):
     def report_reference_gap(self, stamp_ns: int) -> None:
         """Say so when the state of a step arrives before its reference: in lockstep the step
         waits for the reference; a window that comes late shows up here."""
-        ahead = max(self.references) if self.references else None
+        ahead = max(self.references, default=None)
         self.get_logger().warning(
             f"{self.joint}: ran out of reference at t = {stamp_ns * 1e-9:.4f} s ("
-            + (f"buffered up to t = {ahead * 1e-9:.4f} s" if ahead is not None else "none buffered")
+            + (
+                f"buffered up to t = {ahead * 1e-9:.4f} s"
+                if ahead is not None and ahead > stamp_ns
+                else "nothing buffered ahead"
+            )
             + "); waiting for /joint_reference",
             throttle_duration_sec=1.0,
         )

@@ -21,6 +21,17 @@ that raises is logged and its request dropped (the client times out): a bad requ
 stop the node. ``add_services`` and ``serve_ready_services`` let a node with its own loop (the
 recorder) serve its services from its own wait set.
 
+A node with a period of its own (the realtime plant) gives the loop a ``Deadline``: the loop
+sleeps in its wait until ``spin_margin_ns`` before the deadline (woken by any message), then
+polls (waits of zero timeout, taking every message as it arrives) until the deadline, and calls
+``on_due`` on time, after taking what arrived up to that moment. An rclpy timer instead fires
+when the wait returns after its period, late by the wake-up and whatever callback ran first.
+
+A subscription in the node's ``polled_subscriptions`` (a set, when the node has one) is not
+waited on: the node takes its messages when it wants them (``take_all``, from a timer), so a
+topic the node needs only now and then (the trajectory node's /clock) does not wake it on every
+message.
+
 What it does not serve: clients, guard conditions, waitables (QoS event callbacks). It returns
 when ``stop`` is set (SIGINT or SIGTERM, see ``delta_ros.run.stop_on_signals``) or the node's
 context is shut down (``context.try_shutdown()`` from a callback).
@@ -45,15 +56,27 @@ class Stop(Protocol):
     def is_set(self) -> bool: ...
 
 
-def spin_lean(node: Node, stop: Stop) -> None:
-    """Run ``node``'s subscription, timer and service callbacks until ``stop`` or its context
-    shuts down."""
+class Deadline(Protocol):
+    spin_margin_ns: int
+    """How long before the deadline the loop stops sleeping and polls [ns]."""
+
+    def due_ns(self) -> int | None:
+        """The next deadline, ``time.monotonic_ns()`` time, or None (none now)."""
+
+    def on_due(self) -> None:
+        """Called at (not before) the deadline."""
+
+
+def spin_lean(node: Node, stop: Stop, deadline: Deadline | None = None) -> None:
+    """Run ``node``'s subscription, timer and service callbacks, and ``deadline`` on time,
+    until ``stop`` or its context shuts down."""
     context = node.context
     full = lean = None  # wait sets with and without the services
     shape = None
     next_service_check = 0.0
+    polled = getattr(node, "polled_subscriptions", ())
     while context.ok() and not stop.is_set():
-        subscriptions = list(node.subscriptions)
+        subscriptions = [s for s in node.subscriptions if s not in polled]
         timers = list(node.timers)
         services = list(node.services)
         if shape != (len(subscriptions), len(timers), len(services)):
@@ -64,6 +87,10 @@ def spin_lean(node: Node, stop: Stop) -> None:
         with_services = bool(services) and now >= next_service_check
         wait_set = full if with_services else lean
         timeout_s = POLL_S if with_services else min(POLL_S, next_service_check - now)
+        due = deadline.due_ns() if deadline is not None else None
+        if due is not None:
+            # sleep until the margin before the deadline, then poll
+            timeout_s = min(timeout_s, (due - deadline.spin_margin_ns - time.monotonic_ns()) * 1e-9)
         wait_set.clear_entities()
         try:
             for subscription in subscriptions:
@@ -80,6 +107,8 @@ def spin_lean(node: Node, stop: Stop) -> None:
         ready_timers = wait_set.get_ready_entities("timer")
         ready_subscriptions = wait_set.get_ready_entities("subscription")
         _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
+        if due is not None and context.ok() and time.monotonic_ns() >= due:
+            deadline.on_due()
         if with_services and context.ok():
             serve_ready_services(node, wait_set, services)
             next_service_check = time.monotonic() + SERVICE_POLL_S
@@ -100,6 +129,20 @@ def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
             timer.callback()
             if not context.ok():
                 return
+
+
+def take_all(subscription: Any) -> int:
+    """Take every message waiting on ``subscription`` and call its callback with each; returns
+    how many (0 when an executor already took them)."""
+    handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
+    taken_count = 0
+    try:
+        while (taken := handle.take_message(msg_type, raw)) is not None:
+            subscription.callback(taken[0])
+            taken_count += 1
+    except InvalidHandle:
+        pass
+    return taken_count
 
 
 def add_services(wait_set: Any, services: Sequence[Service]) -> None:

@@ -11,6 +11,8 @@
 - CLOCK_QOS (/clock): reliable, keep-all (it is recorded like the rest). rclpy's time source
   subscribes best-effort depth 1, which matches a reliable publisher; our own nodes subscribe
   reliable so that no tick is skipped.
+- CLOCK_LATEST_QOS (/clock, for a node that wants the latest tick only: the trajectory node
+  sending reference windows ahead): reliable, keep-last 1.
 - MARKER_QOS (/robot_markers): reliable, keep-last 1: viewers only want the newest picture.
 """
 
@@ -23,6 +25,12 @@ CONTROL_QOS = QoSProfile(
 )
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CLOCK_LATEST_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -164,10 +164,14 @@ def init_ros(args: list[str] | None) -> None:
 
 
 def spin(node: Node, stop: StopFlag) -> None:
-    """Spin ``node`` with the chosen executor until ``stop`` is set or its context shuts down."""
+    """Spin ``node`` with the chosen executor until ``stop`` is set or its context shuts down.
+
+    The lean loop also keeps the node's ``deadline`` (``delta_ros.lean_spin.Deadline``), when it
+    has one; a node that has one must use a timer instead under the other executors
+    (``executor_kind() != "lean"``)."""
     kind = executor_kind()
     if kind == "lean":
-        spin_lean(node, stop)
+        spin_lean(node, stop, getattr(node, "deadline", None))
         return
     if kind == "events":
         from rclpy.experimental import EventsExecutor

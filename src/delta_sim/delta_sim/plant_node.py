@@ -66,7 +66,8 @@ from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
-from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, node_options, run_node
+from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
+from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, executor_kind, node_options, run_node
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import stamp_from_ns
 from delta_ros.wire import JointStateWire, WireError, decode_joint_state, encode_clock
@@ -126,12 +127,20 @@ NODE_PARAMETERS = (
     ),
     ParamSpec("timing_report", "", "realtime: write loop-timing statistics to this JSON file"),
     ParamSpec(
+        "spin_margin_us",
+        100.0,
+        "realtime: poll for commands this long before each period starts, instead of sleeping [us]",
+        0.0,
+        100000.0,
+    ),
+    ParamSpec(
         "admit_publishers",
         "",
         "nodes (fully qualified, comma-separated) admitted on the effort topics besides "
         "/jointN/controller",
     ),
     SCHEDULE_SPEC,
+    *REALTIME_PARAMETERS,
 )
 
 
@@ -224,6 +233,11 @@ class PlantNode(Node):
         # integration, publishing (state and auxiliary topics).
         self.split = {"wait": 0.0, "integrate": 0.0, "publish_state": 0.0, "publish_aux": 0.0}
         self.supervisor = self.create_timer(0.05, self.supervise, clock=self.wall)
+        # realtime: the period by absolute deadlines in the lean loop (``due_ns``, ``on_due``),
+        # by a timer under the other executors
+        self.deadline = self if p["mode"] == "realtime" and executor_kind() == "lean" else None
+        self.spin_margin_ns = int(p["spin_margin_us"] * 1e3)
+        self.get_logger().info(apply_realtime(p["realtime_priority"], p["lock_memory"]))
         self.get_logger().info(
             f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
             f"{p['physics_substeps']}, duration={p['duration_s']:g} s, "
@@ -345,13 +359,14 @@ class PlantNode(Node):
 
     def start(self) -> None:
         self.started = True
-        self.t_run_start = self.t_last_progress = time.monotonic()
-        self.t_run_start_ns = int(self.t_run_start * 1e9)
+        self.t_run_start_ns = time.monotonic_ns()
+        self.t_run_start = self.t_last_progress = self.t_run_start_ns * 1e-9
         self.get_logger().info("all participants connected; starting at t = 0")
         self.publish_state()
         if self.p["mode"] == "realtime":
             self.rt_next = 1
-            self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
+            if self.deadline is None:
+                self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
 
     def fail(self, message: str, code: int = 1) -> None:
         if self.finished:
@@ -541,12 +556,21 @@ class PlantNode(Node):
             self.finish(0)
 
     # ----------------------------------------------------------------- realtime
+    def due_ns(self) -> int | None:
+        """The start of the next period (monotonic ns), once running (lean loop deadline)."""
+        if not self.started or self.finished:
+            return None
+        return self.t_run_start_ns + self.rt_next * self.period_ns
+
+    def on_due(self) -> None:
+        self.realtime_tick()
+
     def realtime_tick(self) -> None:
         """Advance to the wall clock: every period that is due is integrated with the commands
         that had arrived by its start (module docstring); the state is published once, after
         the last of them (states of periods the plant fell behind on are never seen, as samples
         a real bus drops)."""
-        due = int((time.monotonic() - self.t_run_start) / self.h)
+        due = (time.monotonic_ns() - self.t_run_start_ns) // self.period_ns
         if self.last_steps is not None:
             due = min(due, self.last_steps)
         if self.rt_next > due:

@@ -7,11 +7,14 @@ positions, velocities, accelerations (q, qd, qdd of t_k) and time_from_start = t
 controllers buffer the points and sample them by stamp (header + time_from_start), so a point
 is the exact reference of its step, as with one message per step (``reference_window_steps``
 1). References do not depend on the robot's state: windows go out ahead of the plant, off the
-lockstep critical path (plant -> controllers -> plant). The first two windows are sent before the
-node follows /clock (and so before the plant starts); on each /clock tick t_k the node makes sure
-the window after the one holding step k is out. A repeated tick (the plant re-publishing an
-incomplete step) sends the windows from step k on again (the controllers ignore points they
-already hold). No point lies after ``duration_s``.
+lockstep critical path (plant -> controllers -> plant). The first ``windows_ahead`` + 1 windows
+are sent before the node follows /clock (and so before the plant starts); on each /clock tick
+t_k the node makes sure the ``windows_ahead`` windows after the one holding step k are out. A
+repeated tick (the plant re-publishing an incomplete step) sends the windows from step k on
+again (the controllers ignore points they already hold). No point lies after ``duration_s``.
+With windows of more than one step the node does not wake on every tick: its /clock
+subscription keeps the latest tick only, and a steady timer looks at it every ``clock_poll_s``
+(the subscription is not in the lean loop's wait set; ``delta_ros.lean_spin``).
 
 /platform_reference (geometry_msgs/PointStamped, the Cartesian reference point) goes out for
 every ``aux_decimation``-th step, with the window that holds it. The feasibility check runs at
@@ -27,9 +30,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from delta_ros.lean_spin import take_all
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
+from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS
+from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import node_options, run_node
 from delta_ros.stamps import stamp_from_ns
 from delta_ros.wire import WireError, decode_clock
@@ -62,6 +67,21 @@ NODE_PARAMETERS = (
         1000000,
     ),
     ParamSpec(
+        "windows_ahead",
+        2,
+        "windows sent beyond the one holding the plant's step [-]",
+        1,
+        1000,
+    ),
+    ParamSpec(
+        "clock_poll_s",
+        0.01,
+        "with windows of more than one step: look at the latest /clock tick this often "
+        "(wall time) instead of waking on every tick [s]",
+        0.0001,
+        1.0,
+    ),
+    ParamSpec(
         "aux_decimation",
         10,
         "publish /platform_reference every this many steps [-]",
@@ -76,6 +96,7 @@ NODE_PARAMETERS = (
         0.0,
         1e6,
     ),
+    *REALTIME_PARAMETERS,
 )
 
 
@@ -90,6 +111,9 @@ class TrajectoryNode(Node):
         self.period_ns = int(round(values["control_period_s"] * 1e9))
         self.h = values["control_period_s"]
         self.window = values["reference_window_steps"]
+        self.ahead = values["windows_ahead"]
+        self.clock_poll_s = values["clock_poll_s"]
+        self.polled_subscriptions: set = set()  # see delta_ros.lean_spin
         self.aux_every = values["aux_decimation"]
         self.next_window = 0  # first window not yet published
         self.last_tick: int | None = None  # step of the last /clock tick seen
@@ -110,7 +134,8 @@ class TrajectoryNode(Node):
             self.get_logger().info("feasible: " + setup.report.summary().replace("\n", "; "))
         self.get_logger().info(
             f"trajectory '{values['trajectory']}' ready "
-            f"(start pose {setup.reference.start_joint_rad.round(4).tolist()} rad)"
+            f"(start pose {setup.reference.start_joint_rad.round(4).tolist()} rad); "
+            + apply_realtime(values["realtime_priority"], values["lock_memory"])
         )
 
     def subscribe_when_matched(self) -> None:
@@ -120,8 +145,19 @@ class TrajectoryNode(Node):
         ):
             return
         self.destroy_timer(self.match_timer)
-        self.publish_windows(until=1)
-        self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS, raw=True)
+        self.publish_windows(until=self.ahead)
+        if self.window == 1:  # a message per step: follow every tick
+            self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS, raw=True)
+        else:  # windows ahead: the latest tick, looked at every clock_poll_s
+            clock = self.create_subscription(
+                ClockMsg, "/clock", self.on_clock, CLOCK_LATEST_QOS, raw=True
+            )
+            self.polled_subscriptions = {clock}
+            self.create_timer(
+                self.clock_poll_s,
+                lambda: take_all(clock),
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         self.get_logger().info(
             f"/joint_reference matched {self.expected_subscribers} subscriber(s); "
             f"windows of {self.window} step(s) sent ahead; following /clock"
@@ -141,7 +177,7 @@ class TrajectoryNode(Node):
                     self.pub_joint.publish(self.sent[j])
             return
         self.last_tick = k
-        self.publish_windows(until=window + 1)
+        self.publish_windows(until=window + self.ahead)
         for old in [j for j in self.sent if j < window]:
             del self.sent[old]
 

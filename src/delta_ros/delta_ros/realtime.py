@@ -1,0 +1,106 @@
+"""Realtime scheduling for a node process: SCHED_FIFO for every thread, memory locked.
+
+``apply_realtime(priority, lock_memory)`` puts every thread of the process (the node's thread and
+the middleware's receive and event threads, which exist once the node does) under SCHED_FIFO at
+``priority``, so that a message wakes its reader ahead of any normal process (the middleware's
+threads one level above the calling thread, so that they deliver a message while the node's own
+thread polls for a deadline on the same CPU: a FIFO thread is never preempted by one of its own
+level), and locks the
+process's memory (``mlockall(MCL_CURRENT | MCL_FUTURE)``) so that no page fault stalls a period.
+Threads started later inherit the policy from the thread that starts them. Where the process is
+not allowed (no CAP_SYS_NICE, RLIMIT_RTPRIO 0, RLIMIT_MEMLOCK too small), nothing fails: the
+returned sentence says what the process got and what it was refused, for the node's log.
+
+The kernel's realtime throttling (``/proc/sys/kernel/sched_rt_runtime_us``, 0.95 s of every
+second by default) still leaves other processes 5 % of each CPU, should a FIFO thread spin.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import threading
+
+from delta_ros.param_spec import ParamSpec
+
+MCL_CURRENT = 1
+MCL_FUTURE = 2
+
+
+def _threads() -> list[int]:
+    try:
+        return sorted(int(t) for t in os.listdir("/proc/self/task"))
+    except OSError:
+        return [0]
+
+
+def set_fifo(priority: int) -> tuple[int, str]:
+    """SCHED_FIFO at ``priority`` for the calling thread and ``priority + 1`` for the others;
+    (threads changed, refusal or '')."""
+    if not hasattr(os, "SCHED_FIFO"):
+        return 0, "SCHED_FIFO does not exist on this system"
+    me = threading.get_native_id()
+    changed, refusal = 0, ""
+    for tid in _threads():
+        level = priority if tid == me else priority + 1
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(level))
+            changed += 1
+        except PermissionError as error:
+            refusal = f"SCHED_FIFO refused ({error.strerror}; needs CAP_SYS_NICE or RLIMIT_RTPRIO)"
+            break
+        except ProcessLookupError:
+            continue  # a thread that ended meanwhile
+        except OSError as error:
+            refusal = f"SCHED_FIFO refused ({error.strerror})"
+            break
+    return changed, refusal
+
+
+def lock_memory() -> str:
+    """``mlockall(MCL_CURRENT | MCL_FUTURE)``; '' when it worked, else why not."""
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return "memory not locked (no C library found)"
+    libc = ctypes.CDLL(name, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        errno = ctypes.get_errno()
+        return f"memory not locked (mlockall: {os.strerror(errno)}; needs CAP_IPC_LOCK)"
+    return ""
+
+
+def apply_realtime(priority: int, memory: bool) -> str:
+    """SCHED_FIFO at ``priority`` (0: leave the scheduling alone) and, if ``memory``, locked
+    memory, for the whole process; returns one sentence saying what it got."""
+    got, refused = [], []
+    if priority > 0:
+        changed, refusal = set_fifo(priority)
+        if refusal:
+            refused.append(refusal)
+        if changed:
+            got.append(f"SCHED_FIFO priority {priority} on {changed} thread(s)")
+    if memory:
+        refusal = lock_memory()
+        if refusal:
+            refused.append(refusal)
+        else:
+            got.append("memory locked")
+    if not got and not refused:
+        return "scheduling: normal (SCHED_OTHER), memory not locked"
+    text = "scheduling: " + (", ".join(got) if got else "normal (SCHED_OTHER)")
+    return text + (f"; {'; '.join(refused)}" if refused else "")
+
+
+REALTIME_PARAMETERS = (
+    ParamSpec(
+        "realtime_priority",
+        0,
+        "SCHED_FIFO priority of the node's thread (its middleware threads one above); "
+        "0: normal scheduling [-]",
+        0,
+        97,
+    ),
+    ParamSpec("lock_memory", False, "lock the process's memory (mlockall)"),
+)
+"""The scheduling parameters of the nodes on the control loop (plant, controllers)."""
