@@ -40,7 +40,7 @@ def executor_kind() -> str:
 def parameter_services() -> bool:
     """Whether nodes serve their parameter services: always, unless DELTA_PARAMETER_SERVICES=off.
 
-    The switch exists for ``scripts/bench_graph`` only (its ``lean-noservices`` variant measures
+    The switch exists for ``scripts/bench_graph`` only (its ``noservices`` variant measures
     what serving them costs); every executor, the lean loop included, answers them.
     """
     return os.environ.get("DELTA_PARAMETER_SERVICES", "on") != "off"

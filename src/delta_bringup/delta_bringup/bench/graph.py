@@ -1,17 +1,27 @@
 """Benchmark of the lockstep node graph: real-time factor and where each step's time goes.
 
-Runs figure8 with LADRC through the real graph (five processes, no recorder) once per variant
-(lean: the project's spin loop with the plant and the controllers pinned to CPUs, the default,
-parameter services served; lean-noservices: the same without parameter services, what serving
-them costs; lean-unpinned; single: rclpy's SingleThreadedExecutor), in one invocation so the
-variants see the same machine load (``--repeat N`` alternates them N times: paired runs), and
-prints for each: the
-real-time factor, the wall time per 1 ms step and its split as the plant sees it (waiting for the
-three efforts after publishing the state - the DDS round trip through the controllers -, its own
-integration, publishing the state, publishing the auxiliary topics) and the CPU time all five
-processes used per step once connected (less sensitive to other load on the machine than the
-wall clock), then the median per variant. The last line is ``lockstep_rtf=VALUE`` for the
-default (lean) variant.
+Runs figure8 with LADRC through the real graph (five node processes; with ``+rec`` a recorder
+too) once per variant, in one invocation so that the variants see the same machine load
+(``--repeat N`` alternates them N times: paired runs). Variants (``--variants``):
+
+- ``default``: the project's defaults (lean loop, plant and controllers pinned, parameter
+  services served, references in windows of 100 steps, auxiliary topics every 10 steps);
+- ``per-step``: one reference message per step and every auxiliary topic every step (the
+  protocol before windows and decimation); ``window-only``: windows, auxiliaries every step;
+- ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
+  SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
+- ``shm`` / ``udp``: Fast DDS with only its shared-memory / only its UDPv4 transport
+  (``FASTDDS_BUILTIN_TRANSPORTS``); ``async``: asynchronous publication
+  (``RMW_FASTRTPS_PUBLICATION_MODE``);
+- any of them with ``+rec``: with the recorder.
+
+For each run it prints the real-time factor, the wall time per 1 ms step and its split as the
+plant sees it (waiting for the three efforts after publishing the state - the DDS round trip
+through the controllers -, its own integration, publishing the state, publishing the auxiliary
+topics) and the CPU time all node processes used per step once connected (less sensitive to
+other load than the wall clock), then per variant the medians and the ratio to the first
+variant's run of the same round. The last lines are ``cpu_per_step_us=VALUE`` and
+``lockstep_rtf=VALUE`` of the first variant.
 """
 
 import argparse
@@ -29,13 +39,37 @@ from delta_bringup.scenario import load_scenario
 FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$")
 
 
-VARIANTS = {
-    "lean": {"DELTA_EXECUTOR": "lean"},
-    "lean-noservices": {"DELTA_EXECUTOR": "lean", "DELTA_PARAMETER_SERVICES": "off"},
-    "lean-unpinned": {"DELTA_EXECUTOR": "lean", "DELTA_CPU_PINNING": "off"},
-    "single": {"DELTA_EXECUTOR": "single"},
-    "events": {"DELTA_EXECUTOR": "events"},
+PER_STEP = {"reference_window_steps": 1, "aux_decimation": 1}
+VARIANTS: dict[str, tuple[dict[str, str], dict[str, int]]] = {
+    # name: (environment, parameters for every node that has them)
+    "default": ({}, {}),
+    "per-step": ({}, PER_STEP),
+    "window-only": ({}, {"aux_decimation": 1}),
+    "noservices": ({"DELTA_PARAMETER_SERVICES": "off"}, {}),
+    "unpinned": ({"DELTA_CPU_PINNING": "off"}, {}),
+    "single": ({"DELTA_EXECUTOR": "single"}, {}),
+    "events": ({"DELTA_EXECUTOR": "events"}, {}),
+    "shm": ({"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {}),
+    "udp": ({"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}, {}),
+    "async": ({"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
+NODE_KEYS = {  # which node declares which of the variant parameters
+    "/plant": ("aux_decimation",),
+    "/trajectory": ("reference_window_steps", "aux_decimation"),
+    **{f"/joint{j}/controller": ("aux_decimation",) for j in (1, 2, 3)},
+}
+
+
+def variant(name: str) -> tuple[dict[str, str], dict[str, dict[str, int]], bool]:
+    """(environment, node overrides, record) of a variant name such as ``per-step+rec``."""
+    base, _, suffix = name.partition("+")
+    if base not in VARIANTS or suffix not in ("", "rec"):
+        raise KeyError(name)
+    env, values = VARIANTS[base]
+    overrides = {
+        node: {k: values[k] for k in keys if k in values} for node, keys in NODE_KEYS.items()
+    }
+    return env, {n: o for n, o in overrides.items() if o}, suffix == "rec"
 
 
 def children_cpu_s() -> float:
@@ -77,10 +111,11 @@ def running_descendants_cpu_s(pid: int | None = None) -> float:
     return total
 
 
-def run_variant(scenario, executor: str, workdir: Path) -> tuple[float, str, float]:
-    """(real-time factor, the plant's split, CPU time of all five processes per step [us],
+def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float]:
+    """(real-time factor, the plant's split, CPU time of all node processes per step [us],
     from the moment the graph connected to the end of the run, its stop included)."""
-    env = dict(os.environ, **VARIANTS[executor])
+    extra_env, overrides, record = variant(name)
+    env = dict(os.environ, **extra_env)
     cpu_before = children_cpu_s()
     at_start: list[float] = []
 
@@ -88,15 +123,17 @@ def run_variant(scenario, executor: str, workdir: Path) -> tuple[float, str, flo
         if "graph connected" in line and not at_start:
             at_start.append(running_descendants_cpu_s())
 
-    result = run_graph(scenario, "ladrc", workdir, record=False, env=env, say=say)
+    result = run_graph(
+        scenario, "ladrc", workdir, record=record, env=env, say=say, node_overrides=overrides
+    )
     used = children_cpu_s() - cpu_before - (at_start[0] if at_start else 0.0)
     cpu_us = used / scenario.steps * 1e6
     if result.returncode != 0:
-        raise SystemExit(f"bench_graph: the {executor} run failed: {result.failure}")
+        raise SystemExit(f"bench_graph: the {name} run failed: {result.failure}")
     log = (workdir / "logs" / "plant.log").read_text()
     match = FINISHED.search(log)
     if not match:
-        raise SystemExit(f"bench_graph: no timing line in the plant log of the {executor} run")
+        raise SystemExit(f"bench_graph: no timing line in the plant log of the {name} run")
     return float(match.group(1)), f"{match.group(2)} us per step = {match.group(3)}", cpu_us
 
 
@@ -106,59 +143,50 @@ def main() -> int:
     )
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run")
     parser.add_argument(
-        "--executors",
-        default="lean,lean-noservices,lean-unpinned,single",
-        help=f"comma-separated variants of {sorted(VARIANTS)}",
+        "--variants",
+        default="default,per-step,default+rec",
+        help=f"comma-separated, the first is the reference: {', '.join(VARIANTS)} "
+        "(each also with +rec)",
     )
     parser.add_argument(
         "--repeat", type=int, default=1, help="run the variants in turn this many times (paired)"
     )
     args = parser.parse_args()
-    variants = args.executors.split(",")
-    unknown = [v for v in variants if v not in VARIANTS]
+    variants = args.variants.split(",")
+    unknown = []
+    for name in variants:
+        try:
+            variant(name)
+        except KeyError:
+            unknown.append(name)
     if unknown or args.repeat < 1:
-        parser.error(f"unknown variant(s) {unknown} (known: {sorted(VARIANTS)}) or --repeat < 1")
+        parser.error(f"unknown variant(s) {unknown} (known: {', '.join(VARIANTS)}) or --repeat < 1")
     scenario = load_scenario("figure8", duration_s=args.duration)
     runs: dict[str, list[float]] = {v: [] for v in variants}
     cpu: dict[str, list[float]] = {v: [] for v in variants}
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for round_ in range(args.repeat):
-            for executor in variants:
-                rtf, split, cpu_us = run_variant(
-                    scenario, executor, Path(tmp) / f"{executor}-{round_}"
-                )
-                runs[executor].append(rtf)
-                cpu[executor].append(cpu_us)
+            for name in variants:
+                rtf, split, cpu_us = run_variant(scenario, name, Path(tmp) / f"{name}-{round_}")
+                runs[name].append(rtf)
+                cpu[name].append(cpu_us)
                 print(
-                    f"{executor:>15}: real-time factor {rtf:.2f}; {split}; CPU of all "
+                    f"{name:>16}: real-time factor {rtf:.2f}; {split}; CPU of all "
                     f"processes {cpu_us:.0f} us per step (after start-up)",
                     flush=True,
                 )
-    results = {v: statistics.median(r) for v, r in runs.items()}
-    if args.repeat > 1:
-        for v, r in runs.items():
-            print(
-                f"{v:>15}: median real-time factor {results[v]:.2f} of {len(r)} runs, median "
-                f"CPU {statistics.median(cpu[v]):.0f} us per step"
-            )
-    if "lean" in results and "single" in results:
-        print(f"lean / single real-time factor ratio: {results['lean'] / results['single']:.2f}")
-    if "lean" in results and "lean-noservices" in results:
-        pairs = [a / b for a, b in zip(runs["lean"], runs["lean-noservices"])]
+    first = variants[0]
+    print(f"medians of {args.repeat} round(s); ratios are paired (same round) to {first}:")
+    for name in variants:
+        rtf_ratio = statistics.median(a / b for a, b in zip(runs[name], runs[first]))
+        cpu_ratio = statistics.median(a / b for a, b in zip(cpu[name], cpu[first]))
         print(
-            "parameter services on / off real-time factor: ratio of the medians "
-            f"{results['lean'] / results['lean-noservices']:.2f}, median of the paired ratios "
-            f"{statistics.median(pairs):.2f} (pairs: " + ", ".join(f"{p:.2f}" for p in pairs) + ")"
+            f"{name:>16}: real-time factor {statistics.median(runs[name]):.2f} "
+            f"(x{rtf_ratio:.2f}), CPU {statistics.median(cpu[name]):.0f} us per step "
+            f"(x{cpu_ratio:.2f})"
         )
-        cpu_pairs = [a / b for a, b in zip(cpu["lean"], cpu["lean-noservices"])]
-        print(
-            "parameter services on / off CPU per step: median of the paired ratios "
-            f"{statistics.median(cpu_pairs):.3f} (pairs: "
-            + ", ".join(f"{p:.3f}" for p in cpu_pairs)
-            + ")"
-        )
-    first = "lean" if "lean" in results else next(iter(results))
-    print(f"lockstep_rtf={results[first]:.3f}")
+    print(f"cpu_per_step_us={statistics.median(cpu[first]):.0f}")
+    print(f"lockstep_rtf={statistics.median(runs[first]):.3f}")
     return 0
 
 

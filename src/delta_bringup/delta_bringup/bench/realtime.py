@@ -1,0 +1,131 @@
+"""Benchmark of realtime mode: command age and deadline misses at 1 kHz, and the highest
+control rate whose deadline-miss rate stays under 1 %.
+
+Realtime mode (DESIGN.md "Time and the control loop") runs the plant on the wall clock and
+applies, per period, the latest command that has arrived (zero-order hold, one sample of
+computational delay). A deadline miss is a period integrated without the command that answers
+the state published one period before; the command age is the wall time from publishing that
+state to the start of the period the command is applied in (the plant's timing report,
+``delta_sim.realtime_stats``).
+
+Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds (five node processes, no
+recorder) with the project's realtime scheduling (SCHED_FIFO, locked memory, the plant's period
+by absolute deadlines: ``delta_ros.realtime``, ``delta_ros.lean_spin``) and without it
+(``DELTA_REALTIME_SCHEDULING=off``), alternating ``--repeat`` times in one invocation (paired
+runs), and prints each run's statistics and the medians.
+
+Part 2 finds the highest control rate with misses under 1 %: runs of ``--search-duration``
+seconds at the rates of ``--rates`` (Hz, ascending), with the default scheduling, stopping at
+the first rate that misses 1 % or more.
+
+Each line of the runs is ``KEY=VALUE`` friendly; the last line is ``realtime_miss_rate=VALUE``
+(the median of part 1 with the default scheduling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+from delta_bringup.graph import run_graph
+from delta_bringup.scenario import load_scenario
+
+SCHEDULING = {"fifo": {}, "normal": {"DELTA_REALTIME_SCHEDULING": "off"}}
+
+
+def realtime_run(rate_hz: float, duration_s: float, env_extra: dict, workdir: Path) -> dict:
+    """One realtime run of figure8 (LADRC) at ``rate_hz``; the plant's timing report."""
+    scenario = load_scenario(
+        "figure8", mode="realtime", duration_s=duration_s, control_period_s=1.0 / rate_hz
+    )
+    report = workdir / "timing.json"
+    result = run_graph(
+        scenario,
+        "ladrc",
+        workdir,
+        record=False,
+        env=dict(os.environ, **env_extra),
+        say=lambda _line: None,
+        plant_overrides={"timing_report": str(report)},
+    )
+    if result.returncode != 0 or not report.is_file():
+        raise SystemExit(
+            f"bench_realtime: the run at {rate_hz:g} Hz failed: {result.failure}\n{result.logs}"
+        )
+    return json.loads(report.read_text())
+
+
+def line(label: str, stats: dict) -> str:
+    def us(key: str) -> str:
+        value = stats.get(key)
+        return "n/a" if value is None else f"{value:.0f}"
+
+    return (
+        f"{label}: deadline_miss_rate={stats['deadline_miss_rate']:.4f} "
+        f"command_age_p50_us={us('command_age_p50_us')} "
+        f"command_age_p99_us={us('command_age_p99_us')} "
+        f"period_late_p50_us={us('period_late_p50_us')} "
+        f"period_late_p99_us={us('period_late_p99_us')}"
+    )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--duration", type=float, default=10.0, help="seconds per 1 kHz run")
+    parser.add_argument("--repeat", type=int, default=1, help="paired rounds of part 1")
+    parser.add_argument(
+        "--rates",
+        default="250,500,750,1000,1250,1500,2000",
+        help="control rates to try in part 2, ascending [Hz] (empty: skip part 2)",
+    )
+    parser.add_argument("--search-duration", type=float, default=4.0, help="seconds per rate")
+    args = parser.parse_args()
+    if args.repeat < 1 or args.duration <= 0:
+        parser.error("--repeat must be >= 1 and --duration > 0")
+    rates = sorted(float(r) for r in args.rates.split(",") if r.strip())
+    results: dict[str, list[dict]] = {name: [] for name in SCHEDULING}
+    with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
+        for round_ in range(args.repeat):
+            for name, env_extra in SCHEDULING.items():
+                stats = realtime_run(
+                    1000.0, args.duration, env_extra, Path(tmp) / f"{name}{round_}"
+                )
+                results[name].append(stats)
+                print(line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats), flush=True)
+        medians = {
+            name: {
+                key: statistics.median(r[key] for r in runs if r.get(key) is not None)
+                for key in runs[0]
+                if isinstance(runs[0][key], (int, float))
+                and any(r.get(key) is not None for r in runs)
+            }
+            for name, runs in results.items()
+        }
+        for name, stats in medians.items():
+            print(line(f"1 kHz, {name:>6} scheduling, median of {args.repeat}", stats))
+        best = None
+        for rate in rates:
+            stats = realtime_run(rate, args.search_duration, {}, Path(tmp) / f"rate{rate:g}")
+            print(line(f"{rate:g} Hz", stats), flush=True)
+            if stats["deadline_miss_rate"] >= 0.01:
+                break
+            best = rate
+    if rates:
+        print(
+            "highest_rate_under_1pct_misses_hz="
+            + ("none" if best is None else f"{best:g}")
+            + (f" (of {', '.join(f'{r:g}' for r in rates)})")
+        )
+    print(f"realtime_miss_rate={medians['fifo']['deadline_miss_rate']:.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
