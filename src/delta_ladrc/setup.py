@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'controller = delta_ladrc.controller_node:main',
+            'controllers = delta_ladrc.controller_node:main_composed',
             'tune = delta_ladrc.tune:main',
         ],
     },

@@ -18,7 +18,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +29,7 @@ from delta_bringup.compose import (
     node_parameters,
     parameter_schedules,
 )
+from delta_bringup.errors import ConfigError
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
@@ -100,6 +101,7 @@ class NodeLaunch:
     ros_args: tuple[str, ...]  # after --ros-args: remaps, --params-file, -p overrides
     cpus: frozenset[int] | None = None
     niceness: int | None = None
+    args: tuple[str, ...] = ()  # before --ros-args
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,7 @@ def plan_graph(
     record: bool | None = None,
     plant_overrides: dict | None = None,
     node_overrides: dict[str, dict] | None = None,
+    env: Mapping[str, str] | None = None,
 ) -> GraphPlan:
     """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
     the processes to start: the recorder (when recording), three controllers, the trajectory
@@ -132,7 +135,8 @@ def plan_graph(
         params[name]["parameter_schedule"] = format_schedule(schedule)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
-    if scenario.mode == "realtime" and realtime_scheduling():
+    env = os.environ if env is None else env
+    if scenario.mode == "realtime" and realtime_scheduling(env):
         params[PLANT].update(realtime_priority=PLANT_PRIORITY, lock_memory=True)
         params[TRAJECTORY].update(realtime_priority=TRAJECTORY_PRIORITY, lock_memory=True)
         for joint in JOINTS:
@@ -167,7 +171,7 @@ def plan_graph(
         for name, values in params.items()
     }
     bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
-    pinning = cpu_plan()
+    pinning = cpu_plan(env=env)
     nodes = []
     if record:
         nodes.append(
@@ -178,7 +182,30 @@ def plan_graph(
                 ("-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"),
             )
         )
-    for joint in JOINTS:
+    if composed_controllers(env):
+        cpus = set().union(*(pinning.get(f"{joint}_controller", set()) for joint in JOINTS))
+        overrides = controller_extra[JOINTS[0]]  # -p applies to every node of the process
+        if any(controller_extra[joint] != overrides for joint in JOINTS):
+            raise ConfigError(
+                "composed controllers take one set of command-line overrides: "
+                f"{ {joint: controller_extra[joint] for joint in JOINTS} } differ"
+            )
+        nodes.append(
+            NodeLaunch(
+                "controllers",
+                "delta_ladrc",
+                "controllers",
+                tuple(
+                    arg
+                    for joint in JOINTS
+                    for arg in ("--params-file", str(files[controller_fqn(joint)]))
+                )
+                + tuple(overrides),
+                cpus=frozenset(cpus) if cpus else None,
+                args=tuple(JOINTS),
+            )
+        )
+    for joint in JOINTS if not composed_controllers(env) else ():
         cpus = pinning.get(f"{joint}_controller")
         nodes.append(
             NodeLaunch(
@@ -203,7 +230,7 @@ def plan_graph(
             "delta_trajectory",
             "trajectory",
             ("--params-file", str(files[TRAJECTORY]), *trajectory_extra),
-            niceness=int(os.environ.get("DELTA_TRAJECTORY_NICE", "5")),
+            niceness=int(env.get("DELTA_TRAJECTORY_NICE", "5")),
         )
     )
     cpus = pinning.get("plant")
@@ -231,7 +258,7 @@ def _run_graph(
     timeout_s,
     stop,
 ) -> GraphRun:
-    plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides)
+    plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides, env)
     controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
@@ -243,6 +270,7 @@ def _run_graph(
                 node.name,
                 node.package,
                 node.executable,
+                args=list(node.args),
                 ros_args=list(node.ros_args),
                 cpus=set(node.cpus) if node.cpus else None,
                 niceness=node.niceness or 0,
@@ -360,13 +388,21 @@ TRAJECTORY_PRIORITY = 60
 """SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first."""
 
 
-def realtime_scheduling() -> bool:
+def composed_controllers(env: Mapping[str, str]) -> bool:
+    """Whether the three controllers run in one process (DELTA_COMPOSED_CONTROLLERS=on; the
+    default is one process each; scripts/bench_graph compares the two)."""
+    return env.get("DELTA_COMPOSED_CONTROLLERS", "off") == "on"
+
+
+def realtime_scheduling(env: Mapping[str, str]) -> bool:
     """Whether realtime runs ask for SCHED_FIFO and locked memory (DELTA_REALTIME_SCHEDULING=off:
     no; scripts/bench_realtime compares the two)."""
-    return os.environ.get("DELTA_REALTIME_SCHEDULING", "on") != "off"
+    return env.get("DELTA_REALTIME_SCHEDULING", "on") != "off"
 
 
-def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:
+def cpu_plan(
+    available: set[int] | None = None, env: Mapping[str, str] | None = None
+) -> dict[str, set[int]]:
     """CPUs to pin the plant and the controllers to (DELTA_CPU_PINNING=off: none).
 
     The plant and the controllers take turns on the lockstep critical path (the plant waits for
@@ -376,7 +412,8 @@ def cpu_plan(available: set[int] | None = None) -> dict[str, set[int]]:
     recorder stay free.
     """
     cpus = sorted(available if available is not None else os.sched_getaffinity(0))
-    if os.environ.get("DELTA_CPU_PINNING", "on") == "off" or len(cpus) < 2:
+    env = os.environ if env is None else env
+    if env.get("DELTA_CPU_PINNING", "on") == "off" or len(cpus) < 2:
         return {}
     plan = {"plant": {cpus[0]}}
     rest = cpus[1:]

@@ -74,7 +74,7 @@ def _nodes(context):
         action = Node(
             package=node.package,
             executable=node.executable,
-            arguments=["--ros-args", *node.ros_args],
+            arguments=[*node.args, "--ros-args", *node.ros_args],
             output="screen",
             additional_env={"ROS_LOG_DIR": str(logs / node.name)},
         )

@@ -32,8 +32,11 @@ the controller exits with code 3.
 
 from __future__ import annotations
 
+import sys
+
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -44,7 +47,7 @@ from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
-from delta_ros.run import EXIT_INTRUDER, node_options, run_node
+from delta_ros.run import EXIT_CONFIG, EXIT_INTRUDER, node_options, run_node, run_nodes
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp
 from delta_ros.wire import JointStateWire, WireError, decode_joint_state
@@ -100,8 +103,8 @@ STALE_SWEEP_STEPS = 256
 class ControllerNode(Node):
     """Thin adapter: messages in, one core ``update`` per stamp, messages out."""
 
-    def __init__(self) -> None:
-        super().__init__("controller", **node_options())
+    def __init__(self, namespace: str | None = None) -> None:
+        super().__init__("controller", namespace=namespace, **node_options())
         values = declare_parameters(self, CONTROLLER_PARAMETERS + NODE_PARAMETERS)
         core_values = {spec.name: values[spec.name] for spec in CONTROLLER_PARAMETERS}
         self.controller = build_controller(core_values)
@@ -322,6 +325,23 @@ class ControllerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     return run_node(ControllerNode, args)
+
+
+def main_composed(args: list[str] | None = None) -> int:
+    """Several joint controllers in one process, spun by one thread (an option beside one
+    process per joint, the default; ``scripts/bench_graph`` measures both):
+
+        ros2 run delta_ladrc controllers joint1 joint2 joint3 --ros-args \
+            --params-file joint1_controller.yaml --params-file joint2_controller.yaml ...
+
+    Each joint's node is /JOINT/controller and takes its parameters from the block of that name;
+    each behaves exactly as the node of ``main`` (same topics, same updates)."""
+    argv = sys.argv if args is None else args
+    joints = remove_ros_args(argv)[1:]
+    if not joints:
+        print("[refused] controllers: name the joints, e.g. controllers joint1 joint2 joint3")
+        return EXIT_CONFIG
+    return run_nodes(lambda: [ControllerNode(namespace=f"/{joint}") for joint in joints], argv)
 
 
 if __name__ == "__main__":

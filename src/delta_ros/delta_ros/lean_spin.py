@@ -67,18 +67,20 @@ class Deadline(Protocol):
         """Called at (not before) the deadline."""
 
 
-def spin_lean(node: Node, stop: Stop, deadline: Deadline | None = None) -> None:
-    """Run ``node``'s subscription, timer and service callbacks, and ``deadline`` on time,
-    until ``stop`` or its context shuts down."""
-    context = node.context
+def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | None = None) -> None:
+    """Run the subscription, timer and service callbacks of ``nodes`` (one node, or several
+    sharing a context and this thread: the composed controllers), and ``deadline`` on time,
+    until ``stop`` or their context shuts down."""
+    nodes = [nodes] if isinstance(nodes, Node) else list(nodes)
+    context = nodes[0].context
     full = lean = None  # wait sets with and without the services
     shape = None
     next_service_check = 0.0
-    polled = getattr(node, "polled_subscriptions", ())
+    polled = set().union(*(getattr(node, "polled_subscriptions", ()) for node in nodes))
     while context.ok() and not stop.is_set():
-        subscriptions = [s for s in node.subscriptions if s not in polled]
-        timers = list(node.timers)
-        services = list(node.services)
+        subscriptions = [s for node in nodes for s in node.subscriptions if s not in polled]
+        timers = [t for node in nodes for t in node.timers]
+        services = [(node, service) for node in nodes for service in node.services]
         if shape != (len(subscriptions), len(timers), len(services)):
             shape = (len(subscriptions), len(timers), len(services))
             full = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, context.handle)
@@ -98,7 +100,7 @@ def spin_lean(node: Node, stop: Stop, deadline: Deadline | None = None) -> None:
             for timer in timers:
                 wait_set.add_timer(timer.handle)
             if with_services:
-                add_services(wait_set, services)
+                add_services(wait_set, [service for _, service in services])
             wait_set.wait(max(0, int(timeout_s * 1e9)))
         except InvalidHandle:
             return
@@ -110,7 +112,10 @@ def spin_lean(node: Node, stop: Stop, deadline: Deadline | None = None) -> None:
         if due is not None and context.ok() and time.monotonic_ns() >= due:
             deadline.on_due()
         if with_services and context.ok():
-            serve_ready_services(node, wait_set, services)
+            for node in nodes:
+                serve_ready_services(
+                    node, wait_set, [service for owner, service in services if owner is node]
+                )
             next_service_check = time.monotonic() + SERVICE_POLL_S
 
 

@@ -9,7 +9,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 import rclpy
@@ -163,15 +163,18 @@ def init_ros(args: list[str] | None) -> None:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
-def spin(node: Node, stop: StopFlag) -> None:
-    """Spin ``node`` with the chosen executor until ``stop`` is set or its context shuts down.
+def spin(nodes: Node | Sequence[Node], stop: StopFlag) -> None:
+    """Spin ``nodes`` (one node or several in this process) with the chosen executor until
+    ``stop`` is set or their context shuts down.
 
-    The lean loop also keeps the node's ``deadline`` (``delta_ros.lean_spin.Deadline``), when it
+    The lean loop also keeps a node's ``deadline`` (``delta_ros.lean_spin.Deadline``), when it
     has one; a node that has one must use a timer instead under the other executors
     (``executor_kind() != "lean"``)."""
+    nodes = [nodes] if isinstance(nodes, Node) else list(nodes)
     kind = executor_kind()
     if kind == "lean":
-        spin_lean(node, stop, getattr(node, "deadline", None))
+        deadlines = [d for d in (getattr(n, "deadline", None) for n in nodes) if d is not None]
+        spin_lean(nodes, stop, deadlines[0] if deadlines else None)
         return
     if kind == "events":
         from rclpy.experimental import EventsExecutor
@@ -179,8 +182,9 @@ def spin(node: Node, stop: StopFlag) -> None:
         executor = EventsExecutor()
     else:
         executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    while node.context.ok() and not stop.is_set():
+    for node in nodes:
+        executor.add_node(node)
+    while nodes[0].context.ok() and not stop.is_set():
         executor.spin_once(timeout_sec=POLL_S)
 
 
@@ -195,21 +199,31 @@ def run_node(
     ``EXIT_CONFIG`` when construction raised one of ``config_errors`` (the message is printed as
     one line naming the parameter).
     """
+    return run_nodes(lambda: [factory()], args, config_errors)
+
+
+def run_nodes(
+    factory: Callable[[], Sequence[Node]],
+    args: list[str] | None = None,
+    config_errors: tuple[type[BaseException], ...] = (ValueError,),
+) -> int:
+    """``run_node`` for several nodes in one process (composed), spun by one thread; the exit
+    code is the highest of the nodes' ``exit_code``."""
     enable_stack_dumps()
-    node = None
+    nodes: list[Node] = []
     with stop_on_signals(restore=False) as stop:
         init_ros(args)
         try:
             try:
-                node = factory()
+                nodes = list(factory())
             except config_errors as error:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return EXIT_CONFIG
-            spin(node, stop)
+            spin(nodes, stop)
         except ExternalShutdownException:
             pass
         finally:
-            if node is not None:
+            for node in nodes:
                 node.destroy_node()
             rclpy.try_shutdown()
-    return int(getattr(node, "exit_code", 0) or 0)
+    return max((int(getattr(node, "exit_code", 0) or 0) for node in nodes), default=0)

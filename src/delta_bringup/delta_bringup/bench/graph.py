@@ -8,6 +8,7 @@ too) once per variant, in one invocation so that the variants see the same machi
   services served, references in windows of 100 steps, auxiliary topics every 10 steps);
 - ``per-step``: one reference message per step and every auxiliary topic every step (the
   protocol before windows and decimation); ``window-only``: windows, auxiliaries every step;
+- ``composed``: the three controllers in one process (``delta_ladrc controllers``);
 - ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
   SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
 - ``shm`` / ``udp``: Fast DDS with only its shared-memory / only its UDPv4 transport
@@ -49,6 +50,7 @@ VARIANTS: dict[str, tuple[dict[str, str], dict[str, int]]] = {
     "unpinned": ({"DELTA_CPU_PINNING": "off"}, {}),
     "single": ({"DELTA_EXECUTOR": "single"}, {}),
     "events": ({"DELTA_EXECUTOR": "events"}, {}),
+    "composed": ({"DELTA_COMPOSED_CONTROLLERS": "on"}, {}),
     "shm": ({"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {}),
     "udp": ({"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}, {}),
     "async": ({"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),

@@ -16,8 +16,10 @@ what is measured is the recorder's own loss (its subscription queues overflowing
 
 Run inside the environment:  . scripts/env.sh && scripts/bench_recorder [--seconds 4]
 Prints messages/s, MB/s and the recorder's CPU use per rate beside the rate of a 1 kHz lockstep
-run (12 topics at 1 kHz + markers at 20 Hz = 12020 msg/s). The last line is machine-readable:
-recorder_headroom=VALUE  (highest lossless rate / lockstep rate).
+run at real time (5 topics every step, 6 auxiliary topics every 10th, reference windows and
+markers: 5630 msg/s; 12020 msg/s with one message per step on every topic, the protocol before
+windows and decimation). A graph at a real-time factor of 2 offers twice that. The last line is
+machine-readable: recorder_headroom=VALUE  (highest lossless rate / lockstep rate).
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ import time
 from pathlib import Path
 
 TOPICS = 12
-LOCKSTEP_RATE = 12 * 1000 + 20
+# Messages per simulated second of a 1 kHz lockstep run with the recorder: /clock,
+# /joint_states and three efforts every step, six auxiliary topics every 10th step (the default
+# aux_decimation), /joint_reference in windows of 100 steps, /robot_markers at 20 Hz.
+LOCKSTEP_RATE = 5 * 1000 + 6 * 100 + 10 + 20
+# The protocol before windows and decimation: 12 topics every step, markers at 20 Hz.
+PER_STEP_LOCKSTEP_RATE = 12 * 1000 + 20
 HERE = Path(__file__).resolve()
 
 
@@ -291,8 +298,9 @@ def main() -> int:
     parser.add_argument(
         "--publishers",
         type=int,
-        default=1,
-        help="publisher processes sharing the topics (default 1)",
+        default=2,
+        help="publisher processes sharing the topics (default 2: one alone could not send "
+        "fast enough to find the recorder's limit)",
     )
     options = parser.parse_args()
     env = dict(os.environ)
@@ -308,7 +316,11 @@ def main() -> int:
         f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {os.cpu_count()} cores "
         f"(load {os.getloadavg()[0]:.1f})"
     )
-    print(f"1 kHz lockstep run: {LOCKSTEP_RATE} msg/s (12 topics at 1 kHz + markers at 20 Hz)")
+    print(
+        f"1 kHz lockstep run at real time: {LOCKSTEP_RATE} msg/s "
+        f"({PER_STEP_LOCKSTEP_RATE} msg/s with every topic every step)"
+    )
+    print(f"publisher processes: {options.publishers}")
     print(
         f"{'offered':>10} {'achieved':>10} {'sent':>8} {'recorded':>9} {'lost':>6} "
         f"{'MB/s':>6} {'rec. CPU':>8} {'CPU/msg':>8}"
@@ -361,7 +373,10 @@ def main() -> int:
             f"one dedicated core would record ~{1e6 / cost:.0f} msg/s "
             f"({1e6 / cost / LOCKSTEP_RATE:.1f} x lockstep; an estimate, not measured)"
         )
-    print(f"sustained lossless rate {best:.0f} msg/s = {headroom:.2f} x the 1 kHz lockstep rate")
+    print(
+        f"sustained lossless rate {best:.0f} msg/s = {headroom:.2f} x the 1 kHz lockstep rate "
+        f"({best / PER_STEP_LOCKSTEP_RATE:.2f} x the rate of one message per step on every topic)"
+    )
     print(f"recorder_headroom={headroom:.2f}")
     return 0
 
