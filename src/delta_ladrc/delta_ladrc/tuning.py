@@ -40,7 +40,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from delta_ladrc.errors import ConfigError
 from delta_ladrc.eso import observer_update_matrices
@@ -417,6 +416,8 @@ def loop_margins(
     points : int
         Log-spaced grid points; crossings found on the grid are refined with Brent's method.
     """
+    from scipy.optimize import brentq, minimize_scalar  # here: a node need not load scipy
+
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)
     lo, hi = _frequency_range(num, den)

@@ -17,10 +17,10 @@ from delta_ros.param_spec import ParamSpec, resolve
 from delta_sim.closed_loop import SensorModel
 from delta_sim.disturbance import disturbance_from_config
 from delta_sim.errors import ConfigError
+from delta_sim.joints import JOINTS  # noqa: F401 - re-exported: the names in chain order
 from delta_sim.params import RobotParams, load_robot_params
 from delta_sim.plant import Plant
 
-JOINTS = ("joint1", "joint2", "joint3")
 MAX_DISTURBANCE_NM = 1e4
 """Largest injected amplitude a running plant accepts [N m] (30x the torque limit)."""
 

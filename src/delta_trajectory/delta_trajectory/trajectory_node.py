@@ -39,7 +39,7 @@ from delta_ros.run import node_options, run_node
 from delta_ros.stamps import stamp_from_ns
 from delta_ros.wire import WireError, decode_clock
 from delta_sim.errors import DeltaSimError
-from delta_sim.plant_setup import JOINTS
+from delta_sim.joints import JOINTS
 from delta_trajectory.errors import TrajectoryError
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
 
