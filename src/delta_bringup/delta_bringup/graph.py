@@ -36,6 +36,7 @@ from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
+_LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock stamp
 _PROGRESS = re.compile(r"progress: (.*)$")
 
 
@@ -50,6 +51,7 @@ class GraphRun:
     failure: str = ""  # what went wrong, naming the node
     logs: str = ""  # on failure: the log tails of the failed nodes
     wall_s: float = 0.0
+    startup_s: float | None = None  # first node started -> the plant's step 0 (its log stamp)
 
 
 def run_graph(
@@ -262,6 +264,7 @@ def _run_graph(
     controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
+    started_wall = time.time()
     result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
     limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
     with NodeProcesses(run_dir / "logs", env=env) as nodes:
@@ -301,7 +304,14 @@ def _run_graph(
                 for line in lines[seen:]:
                     if not connected and "all participants connected" in line:
                         connected = True
-                        say("[bringup] graph connected; running")
+                        stamp = _LOG_STAMP.search(line)
+                        if stamp:
+                            result.startup_s = float(stamp.group(1)) - started_wall
+                        say(
+                            "[bringup] graph connected"
+                            + (f" {result.startup_s:.2f} s after start" if stamp else "")
+                            + "; running"
+                        )
                     match = _PROGRESS.search(line)
                     if match:
                         say(f"[bringup] {match.group(1)}")

@@ -4,6 +4,7 @@ and SIGTERM turned into a stop that the main thread alone carries out."""
 from __future__ import annotations
 
 import faulthandler
+import gc
 import os
 import signal
 import sys
@@ -158,6 +159,20 @@ def watch_parent(stop: StopFlag, period_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+def freeze_start_up_objects() -> None:
+    """Move every object alive after start-up (modules, rclpy, numpy, numba, the node) out of
+    the garbage collector's reach (``gc.freeze``), unless DELTA_GC_FREEZE=off.
+
+    The collector's full passes scan every tracked object; with numba or scipy loaded that is
+    hundreds of thousands, and perf showed ``gc_collect_main`` and its visitors taking about half
+    of the plant's and a controller's CPU in a lockstep run. What the loop allocates afterwards
+    is still collected; what start-up built is never freed anyway."""
+    if os.environ.get("DELTA_GC_FREEZE", "on") == "off":
+        return
+    gc.collect()
+    gc.freeze()
+
+
 def init_ros(args: list[str] | None) -> None:
     """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -219,6 +234,7 @@ def run_nodes(
             except config_errors as error:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return EXIT_CONFIG
+            freeze_start_up_objects()
             spin(nodes, stop)
         except ExternalShutdownException:
             pass

@@ -9,6 +9,7 @@ too) once per variant, in one invocation so that the variants see the same machi
 - ``per-step``: one reference message per step and every auxiliary topic every step (the
   protocol before windows and decimation); ``window-only``: windows, auxiliaries every step;
 - ``composed``: the three controllers in one process (``delta_ladrc controllers``);
+- ``nofreeze``: without ``gc.freeze()`` after start-up (``delta_ros.run``);
 - ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
   SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
 - ``shm`` / ``udp``: Fast DDS with only its shared-memory / only its UDPv4 transport
@@ -22,10 +23,12 @@ through the controllers -, its own integration, publishing the state, publishing
 topics) and the CPU time all node processes used per step once connected (less sensitive to
 other load than the wall clock), then per variant the medians and the ratio to the first
 variant's run of the same round. The last lines are ``cpu_per_step_us=VALUE`` and
-``lockstep_rtf=VALUE`` of the first variant.
+``lockstep_rtf=VALUE`` of the first variant, after ``startup_s=`` (first node process started to
+the plant's step 0, from the plant's log stamp).
 """
 
 import argparse
+import math
 import os
 import re
 import resource
@@ -51,6 +54,7 @@ VARIANTS: dict[str, tuple[dict[str, str], dict[str, int]]] = {
     "single": ({"DELTA_EXECUTOR": "single"}, {}),
     "events": ({"DELTA_EXECUTOR": "events"}, {}),
     "composed": ({"DELTA_COMPOSED_CONTROLLERS": "on"}, {}),
+    "nofreeze": ({"DELTA_GC_FREEZE": "off"}, {}),
     "shm": ({"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {}),
     "udp": ({"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}, {}),
     "async": ({"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
@@ -113,9 +117,10 @@ def running_descendants_cpu_s(pid: int | None = None) -> float:
     return total
 
 
-def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float]:
+def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, float]:
     """(real-time factor, the plant's split, CPU time of all node processes per step [us],
-    from the moment the graph connected to the end of the run, its stop included)."""
+    from the moment the graph connected to the end of the run, its stop included, and the
+    bring-up time: first process started to step 0 [s])."""
     extra_env, overrides, record = variant(name)
     env = dict(os.environ, **extra_env)
     cpu_before = children_cpu_s()
@@ -136,7 +141,8 @@ def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float]:
     match = FINISHED.search(log)
     if not match:
         raise SystemExit(f"bench_graph: no timing line in the plant log of the {name} run")
-    return float(match.group(1)), f"{match.group(2)} us per step = {match.group(3)}", cpu_us
+    split = f"{match.group(2)} us per step = {match.group(3)}"
+    return float(match.group(1)), split, cpu_us, result.startup_s or math.nan
 
 
 def main() -> int:
@@ -166,15 +172,20 @@ def main() -> int:
     scenario = load_scenario("figure8", duration_s=args.duration)
     runs: dict[str, list[float]] = {v: [] for v in variants}
     cpu: dict[str, list[float]] = {v: [] for v in variants}
+    startup: dict[str, list[float]] = {v: [] for v in variants}
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for round_ in range(args.repeat):
             for name in variants:
-                rtf, split, cpu_us = run_variant(scenario, name, Path(tmp) / f"{name}-{round_}")
+                rtf, split, cpu_us, up_s = run_variant(
+                    scenario, name, Path(tmp) / f"{name}-{round_}"
+                )
                 runs[name].append(rtf)
                 cpu[name].append(cpu_us)
+                startup[name].append(up_s)
                 print(
                     f"{name:>16}: real-time factor {rtf:.2f}; {split}; CPU of all "
-                    f"processes {cpu_us:.0f} us per step (after start-up)",
+                    f"processes {cpu_us:.0f} us per step (after start-up); bring-up "
+                    f"{up_s:.2f} s",
                     flush=True,
                 )
     first = variants[0]
@@ -185,8 +196,9 @@ def main() -> int:
         print(
             f"{name:>16}: real-time factor {statistics.median(runs[name]):.2f} "
             f"(x{rtf_ratio:.2f}), CPU {statistics.median(cpu[name]):.0f} us per step "
-            f"(x{cpu_ratio:.2f})"
+            f"(x{cpu_ratio:.2f}), bring-up {statistics.median(startup[name]):.2f} s"
         )
+    print(f"startup_s={statistics.median(startup[first]):.2f}")
     print(f"cpu_per_step_us={statistics.median(cpu[first]):.0f}")
     print(f"lockstep_rtf={statistics.median(runs[first]):.3f}")
     return 0
