@@ -35,6 +35,7 @@ setup(
             'studies = delta_bringup.studies:main',
             'bench_graph = delta_bringup.bench.graph:main',
             'bench_model = delta_bringup.bench.model:main',
+            'bench_realtime = delta_bringup.bench.realtime:main',
             'bench_recorder = delta_bringup.bench.recorder:main',
         ],
     },

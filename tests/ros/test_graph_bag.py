@@ -14,6 +14,7 @@ from probe import Probe
 from rclpy.parameter import parameter_value_to_python
 from sensor_msgs.msg import JointState
 
+from delta_analysis.runs import load_bag_run
 from delta_bag.reader import read_bag
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
@@ -155,6 +156,11 @@ def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp
     np.testing.assert_allclose(effort, offline.command, rtol=0, atol=1e-9)
     injected = np.asarray(bag["/plant/disturbance"].fields["effort"])
     np.testing.assert_allclose(injected, offline.disturbance[::AUX_DECIMATION], rtol=0, atol=1e-12)
+    # the analysis fills the steps between from the plant's parameters and recorded changes
+    run = load_bag_run(result.bag_dir)
+    np.testing.assert_allclose(run.disturbance, offline.disturbance, rtol=0, atol=1e-9)
+    assert any("computed from the plant's parameters" in note for note in run.notes), run.notes
+    np.testing.assert_array_equal(run.q_ref, offline.q_ref)
     for key, want in (
         ("point_positions", offline.q_ref),
         ("point_velocities", offline.qd_ref),

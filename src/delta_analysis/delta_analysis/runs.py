@@ -19,9 +19,12 @@ Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
     command      u_k: the torque the controller computed at t_k (/jointN/effort_command effort)
     applied      the torque the plant applied over [t_{k-1}, t_k) (/joint_states effort; offline
                  sat(u_{k-1}), 0 at k = 0): the input the observer saw before its step k
-    disturbance  injected d(t_k) (/plant/disturbance effort); NaN if not recorded
+    disturbance  injected d(t_k) (/plant/disturbance effort, recorded every aux_decimation steps;
+                 the steps between computed from the plant's parameters, see
+                 :func:`injected_on_grid`); NaN if not recorded
     estimate     z3_k / b0: the observer's total-disturbance estimate as an equivalent torque
-                 (/jointN/eso_state effort; offline observer[:, :, 2] / b0); NaN for PID
+                 (/jointN/eso_state effort, every aux_decimation steps: NaN between; offline
+                 observer[:, :, 2] / b0); NaN for PID
 
 and ``parameter_changes``: the runtime parameter changes, each at the step it took effect at
 (a bag's /parameter_applied, stamped with that step; offline: the schedule the loop applied).
@@ -62,9 +65,10 @@ import yaml
 
 from delta_analysis.errors import AnalysisError
 from delta_sim.closed_loop import ClosedLoopResult
+from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import DEFAULT_ROBOT_YAML, RobotParams, load_robot_params
-from delta_sim.plant_setup import JOINTS, build_plant
+from delta_sim.plant_setup import JOINTS, build_plant, plant_change
 
 __all__ = [
     "AnalysisError",
@@ -816,6 +820,59 @@ def plant_verdict(diagnostics: Any) -> str:
     return f"{last.message} ({counts}; first at step {values.get('first non-finite step')})"
 
 
+def injected_on_grid(
+    t: np.ndarray,
+    recorded: np.ndarray,
+    plant_values: Mapping[str, Any] | None,
+    changes: Sequence[ParameterChange],
+) -> tuple[np.ndarray, str]:
+    """The injected disturbance d(t_k) at every step, and a note saying how it was obtained.
+
+    /plant/disturbance is recorded every ``aux_decimation`` steps; the steps between are
+    computed with the plant's own disturbance model from its parameter file and its recorded
+    changes (``plant_change`` at each change's step, as the plant applies them), after checking
+    that the model reproduces every recorded sample (to 1e-9 N m). Where the check fails, or
+    the parameters are missing, the recorded samples are returned as they are (NaN between).
+    """
+    recorded = np.asarray(recorded, dtype=float)
+    have = np.isfinite(recorded).all(axis=1)
+    if have.all() or not have.any():
+        return recorded, ""
+    if plant_values is None:
+        return recorded, (
+            f"injected disturbance recorded at {int(have.sum())} of {len(t)} steps; no plant "
+            "parameters to compute the others"
+        )
+    values = dict(plant_values)
+    plant_changes = sorted((c for c in changes if c.node == PLANT), key=lambda c: c.step)
+    try:
+        disturbance = build_plant(values).plant.disturbance
+        computed = np.empty_like(recorded)
+        pending = iter(plant_changes)
+        change = next(pending, None)
+        for k, tk in enumerate(t):
+            while change is not None and change.step <= k:
+                values.update(change.changes)
+                disturbance = plant_change(values)[1]
+                change = next(pending, None)
+            computed[k] = disturbance.torque(float(tk))
+    except (ValueError, DeltaSimError) as error:
+        return recorded, f"injected disturbance between the recorded steps not computed: {error}"
+    gap = float(np.max(np.abs(computed[have] - recorded[have])))
+    if not gap <= 1e-9:
+        return recorded, (
+            "injected disturbance between the recorded steps not computed: the plant's "
+            f"parameters reproduce the recorded samples only to {gap:.3g} N m"
+        )
+    out = recorded.copy()
+    out[~have] = computed[~have]
+    return out, (
+        f"injected disturbance recorded at {int(have.sum())} of {len(t)} steps, the others "
+        f"computed from the plant's parameters and changes (recorded ones reproduced to "
+        f"{gap:.1e} N m)"
+    )
+
+
 def load_bag_run(
     path: str | Path,
     label: str | None = None,
@@ -927,6 +984,15 @@ def load_bag_run(
     )
     integrity = contents.integrity.to_dict() if contents.integrity is not None else None
     notes = []
+    parameter_changes = parameter_changes_from_messages(
+        data[APPLIED_TOPIC]["messages"] if APPLIED_TOPIC in data else [],
+        info.control_period_s,
+    )
+    disturbance, note = injected_on_grid(
+        t, disturbance, parameters.get(PLANT) if parameters else None, parameter_changes
+    )
+    if note:
+        notes.append(note)
     if integrity is not None and integrity["incomplete"]:
         notes.append(f"INCOMPLETE (salvaged): {integrity['summary']}")
     verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
@@ -982,8 +1048,5 @@ def load_bag_run(
         plant_log=plant_log_timing(path),
         integrity=integrity,
         invalid=verdict,
-        parameter_changes=parameter_changes_from_messages(
-            data[APPLIED_TOPIC]["messages"] if APPLIED_TOPIC in data else [],
-            info.control_period_s,
-        ),
+        parameter_changes=parameter_changes,
     )
