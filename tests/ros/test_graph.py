@@ -338,6 +338,11 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
     # ages; a silent joint makes the plant exit 1), and the run stayed bounded (the plant exits 1
     # on a non-finite state). The deadline-miss rate itself is load-dependent: measured 0.99 on a
     # quiet machine (a command arrives ~1.8 ms after the period it answers began), so it is
-    # reported, not bounded.
+    # reported, not bounded (scripts/bench_realtime measures it).
     assert 0.0 < timing["command_age_p50_us"] <= timing["command_age_p99_us"]
     assert timing["command_age_p50_us"] < 50_000, timing
+    # a realtime run asks for SCHED_FIFO and locked memory, and each loop node says what it got
+    for name in ("plant", "trajectory", "joint1_controller"):
+        log = (tmp_path / "run" / "logs" / f"{name}.log").read_text()
+        line = next((x for x in log.splitlines() if "scheduling: " in x), "")
+        assert "SCHED_FIFO priority" in line or "refused" in line, (name, line)
