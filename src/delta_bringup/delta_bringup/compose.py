@@ -295,13 +295,16 @@ def run_offline(
     controller: str | None = None,
     parameters: dict[str, dict[str, Any]] | None = None,
     schedules: dict[str, Schedule] | None = None,
+    command_delay_steps: int = 0,
 ) -> ClosedLoopResult:
     """The offline closed loop of the scenario, built from exactly the nodes' parameters.
 
     ``schedules`` (default: the scenario's ``parameter_schedules``) are applied at their steps
     as the nodes apply them: the plant's through ``Plant.retune``, a controller's through its
     ``retune``, before anything of that step is computed. The result lists them in
-    ``parameter_changes``.
+    ``parameter_changes``. ``command_delay_steps`` n delays every command by n samples
+    (``delta_sim.closed_loop.run_closed_loop``): the model a realtime run across a link is set
+    against.
     """
     parameters = parameters or node_parameters(scenario, controller)
     if schedules is None:
@@ -341,6 +344,7 @@ def run_offline(
         x0=setup.x0,
         sensor=setup.sensor,
         on_step=on_step if steps else None,
+        command_delay_steps=command_delay_steps,
     )
     result.parameter_changes = applied
     return result

@@ -27,6 +27,7 @@ import numpy as np
 from delta_ladrc.errors import ConfigError, ObserverTooFastWarning
 from delta_ladrc.ladrc import GAINS_MODES, Ladrc, LadrcParams
 from delta_ladrc.tuning import (
+    DELAY_SEARCH_SAMPLES,
     LadrcAnalysis,
     analyse_ladrc,
     loop_transfer_function,
@@ -107,6 +108,15 @@ def _fmt_complex(z: complex, unit: str = '') -> str:
     return f'{z.real: .6g} {"+" if z.imag >= 0 else "-"} {abs(z.imag):.6g}j{unit}'
 
 
+def _fmt_delay_margin(a: LadrcAnalysis) -> str:
+    d, h = a.delay_margin_samples, a.sample_time_s
+    head = 'Delay margin of the sampled loop (input delay it tolerates, k0/b0 as given): '
+    if d < 0:
+        return head + 'none (unstable without delay)'
+    bound = ' or more (search limit)' if d >= DELAY_SEARCH_SAMPLES else ''
+    return head + f'{d} sample(s){bound} = {d * h * 1e3:.4g} ms; unstable at {d + 1}'
+
+
 def format_report(a: LadrcAnalysis) -> str:
     """Human-readable report of an analysis; its last line is ``stable: yes`` or ``stable: no``."""
     m = a.margins
@@ -179,6 +189,7 @@ def format_report(a: LadrcAnalysis) -> str:
         f'{_fmt_range(a.continuous_gain_range.low, a.continuous_gain_range.high)}',
         '  sampled (h, gains, delay): '
         f'{_fmt_range(a.discrete_gain_range.low, a.discrete_gain_range.high)}',
+        _fmt_delay_margin(a),
         '',
         f'continuous: {"stable" if a.continuous_stable else "unstable"}; '
         f'sampled: {"stable" if a.discrete_stable else "unstable"}',

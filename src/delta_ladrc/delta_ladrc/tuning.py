@@ -67,6 +67,8 @@ __all__ = [
     'pid_characteristic_polynomial',
     'pid_discrete_closed_loop',
     'nominal_loop_radius',
+    'delay_margin',
+    'nominal_delay_margin',
     'simulate_joint_loop',
     'analyse_ladrc',
 ]
@@ -610,19 +612,23 @@ def pid_discrete_closed_loop(
     a1: float,
     a2: float,
     sample_time_s: float,
+    delay_samples: int = 0,
 ) -> np.ndarray:
     """Closed-loop transition matrix of the sampled PID loop as :class:`delta_ladrc.pid.Pid`
     computes it (zero reference, no limits, no feedforward), on the ZOH plant k0/(s^2 + a1 s + a2).
 
     With e(k) = -y(k) and c = 1/(Tf + h) the controller's step is I(k) = I(k-1) - ki h y(k),
     D(k) = c (Tf D(k-1) - kd (y(k) - y(k-1))), u(k) = -kp y(k) + I(k) + D(k), and u(k) is held
-    over [t(k), t(k+1)).
+    over [t(k + d), t(k + d + 1)) (``delay_samples`` d >= 0; d = 0: over [t(k), t(k+1))).
 
     Returns
     -------
-    ndarray, shape (5, 5)
-        Acting on [y(k), ydot(k), I(k-1), D(k-1), y(k-1)].
+    ndarray, shape (5 + d, 5 + d)
+        Acting on [y(k), ydot(k), I(k-1), D(k-1), y(k-1), u(k-1), ..., u(k-d)].
     """
+    d = int(delay_samples)
+    if d < 0 or d != delay_samples:
+        raise ConfigError(f'delay_samples must be an integer >= 0, got {delay_samples!r}')
     h = _positive('sample_time_s', sample_time_s, 's')
     kp, ki, kd = (
         _finite(n, v, u)
@@ -637,12 +643,22 @@ def pid_discrete_closed_loop(
         raise ConfigError(f'derivative_filter_time_s must be >= 0 (s), got {tf!r}')
     phi, gam = zoh_plant(k0, a1, a2, h)
     c = 1.0 / (tf + h)
-    i_row = np.array([-ki * h, 0.0, 1.0, 0.0, 0.0])
-    d_row = np.array([-kd * c, 0.0, 0.0, tf * c, kd * c])
-    u_row = np.array([-kp, 0.0, 0.0, 0.0, 0.0]) + i_row + d_row
-    a = np.zeros((5, 5))
+    n = 5 + d
+    i_row = np.zeros(n)
+    i_row[[0, 2]] = -ki * h, 1.0
+    d_row = np.zeros(n)
+    d_row[[0, 3, 4]] = -kd * c, tf * c, kd * c
+    u_row = i_row + d_row
+    u_row[0] -= kp
+    a = np.zeros((n, n))
     a[0:2, 0:2] = phi
-    a[0:2, :] += np.outer(gam, u_row)
+    if d == 0:
+        a[0:2, :] += np.outer(gam, u_row)
+    else:
+        a[0:2, 5 + d - 1] += gam  # u(k - d) acts over [t(k), t(k+1))
+        a[5, :] = u_row
+        for j in range(1, d):
+            a[5 + j, 5 + j - 1] = 1.0
     a[2, :] = i_row
     a[3, :] = d_row
     a[4, 0] = 1.0
@@ -687,6 +703,73 @@ def nominal_loop_radius(params: object, plant_gain: float, sample_time_s: float)
     else:
         raise ConfigError(f'params must be LadrcParams or PidParams, got {type(params).__name__}')
     return spectral_radius(matrix)
+
+
+DELAY_SEARCH_SAMPLES = 200  # samples; the delay margin search stops here
+
+
+def delay_margin(is_stable: Callable[[int], bool], max_samples: int = DELAY_SEARCH_SAMPLES) -> int:
+    """Delay margin of a sampled loop: the largest d such that the loop is stable with every
+    input delay 0, 1, ..., d samples.
+
+    ``is_stable(d)`` says whether the loop with d samples of delay is stable. Returns -1 when
+    the loop is unstable without delay, and ``max_samples`` when it is stable up to the search
+    limit (a lower bound then). The first unstable delay is ``delay_margin + 1``: a loop can be
+    stable again at a larger delay (stability in d need not be monotonic), which this margin,
+    like a phase margin, does not count.
+    """
+    if int(max_samples) != max_samples or max_samples < 0:
+        raise ConfigError(f'max_samples must be an integer >= 0, got {max_samples!r}')
+    for d in range(int(max_samples) + 1):
+        if not is_stable(d):
+            return d - 1
+    return int(max_samples)
+
+
+def nominal_delay_margin(
+    params: object,
+    plant_gain: float,
+    sample_time_s: float,
+    a1: float = 0.0,
+    a2: float = 0.0,
+    max_samples: int = DELAY_SEARCH_SAMPLES,
+) -> int:
+    """Delay margin in samples (:func:`delay_margin`) of a joint controller's sampled loop on the
+    plant k0/(s^2 + a1 s + a2), k0 = ``plant_gain`` (the nominal plant: a1 = a2 = 0).
+
+    The command of step k acts over [t(k + d), t(k + d + 1)); the controller does not know the
+    delay (LADRC's observer is fed the command it issued). ``params``: a
+    :class:`~delta_ladrc.ladrc.LadrcParams` or :class:`~delta_ladrc.pid.PidParams`.
+    """
+    from delta_ladrc.ladrc import LadrcParams
+    from delta_ladrc.pid import PidParams
+
+    k0 = _positive('plant_gain', plant_gain, 'rad/s^2 per N m')
+    h = _positive('sample_time_s', sample_time_s, 's')
+    if isinstance(params, LadrcParams):
+        kp, kd = controller_gains(params.controller_bandwidth_rad_s, h, params.gains)
+        observer = observer_update_matrices(params.observer_bandwidth_rad_s, params.b0, h)
+        phi, gam = zoh_plant(k0, a1, a2, h)
+
+        def matrix(d: int) -> np.ndarray:
+            return _closed_loop_matrix(kp, kd, observer, params.b0, phi, gam, d)
+    elif isinstance(params, PidParams):
+
+        def matrix(d: int) -> np.ndarray:
+            return pid_discrete_closed_loop(
+                params.kp_nm_rad,
+                params.ki_nm_rad_s,
+                params.kd_nm_s_rad,
+                params.derivative_filter_time_s,
+                k0,
+                a1,
+                a2,
+                h,
+                d,
+            )
+    else:
+        raise ConfigError(f'params must be LadrcParams or PidParams, got {type(params).__name__}')
+    return delay_margin(lambda d: spectral_radius(matrix(d)) < 1.0, max_samples)
 
 
 # --------------------------------------------------------------------------- gain sweeps
@@ -880,6 +963,7 @@ class LadrcAnalysis:
     discrete_gain_range: GainRange
     kp: float = field(default=math.nan)  # gains of the implementation at h
     kd: float = field(default=math.nan)
+    delay_margin_samples: int = -1  # largest d with the loop stable for every delay 0..d
 
     @property
     def continuous_stable(self) -> bool:
@@ -949,6 +1033,11 @@ def analyse_ladrc(
     cont_range = b0_mismatch_range(wc, wo, a1, a2)
     disc_range = b0_mismatch_range(wc, wo, a1, a2, h, gains, delay_samples)
     kp, kd = controller_gains(wc, h, gains)
+    observer = observer_update_matrices(wo, b0, h)
+    phi, gam = zoh_plant(k0, a1, a2, h)
+    margin = delay_margin(
+        lambda d: spectral_radius(_closed_loop_matrix(kp, kd, observer, b0, phi, gam, d)) < 1.0
+    )
     return LadrcAnalysis(
         controller_bandwidth_rad_s=wc,
         observer_bandwidth_rad_s=wo,
@@ -970,4 +1059,5 @@ def analyse_ladrc(
         discrete_gain_range=disc_range,
         kp=kp,
         kd=kd,
+        delay_margin_samples=margin,
     )

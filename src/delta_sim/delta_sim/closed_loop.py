@@ -5,7 +5,12 @@ Discrete-time semantics (identical to the lockstep node graph, step k, t_k = k h
     y_k   = Q(q(t_k) + n_k)                      measurement: seeded noise n_k, quantizer Q
     r_k   = reference.sample(t_k)                (q_ref, qd_ref, qdd_ref), each (3,)
     u_k,i = controller_i.update(y_k,i, r_k,i, h) one command per joint, from y_k and r_k only
-    x(t_k+1) = plant.step(t_k, x(t_k), u_k)      u_k held over [t_k, t_k+1), RK4 substeps
+    x(t_k+1) = plant.step(t_k, x(t_k), u_k-n)    u_k-n held over [t_k, t_k+1), RK4 substeps
+
+with n = ``command_delay_steps`` (default 0, the lockstep graph): the command computed at t_k acts
+over [t_k+n, t_k+n+1), the model of a link that delays every command by n samples; over the first
+n periods the plant holds 0 N m, as the realtime plant does before a command has arrived. The
+controllers are not told: LADRC's observer is fed the command it issued, as on the real link.
 
 A scheduled parameter change of step k (``on_step(k)``, e.g. ``Ladrc.retune``, ``Plant.retune``)
 is made before anything of step k is computed, as the nodes make it at their step boundary.
@@ -143,6 +148,7 @@ def run_closed_loop(
     sensor: SensorModel | None = None,
     disturbance=None,
     on_step: Callable[[int], None] | None = None,
+    command_delay_steps: int = 0,
 ) -> ClosedLoopResult:
     """Simulate the sampled-data loop for ``duration_s`` seconds.
 
@@ -166,6 +172,8 @@ def run_closed_loop(
     on_step : callable k -> None, optional
         Called at the start of step k, before the measurement: where scheduled parameter
         changes are made.
+    command_delay_steps : int, optional
+        n >= 0: the command of step k is applied over period k + n (0 N m before it).
 
     Returns
     -------
@@ -177,6 +185,13 @@ def run_closed_loop(
     steps = int(round(duration_s / h))
     if steps < 1:
         raise ConfigError(f"duration_s must cover at least one control period, got {duration_s}")
+    delay = command_delay_steps
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+        raise ConfigError(
+            f"command_delay_steps must be an integer >= 0, got {brief_repr(command_delay_steps)}"
+        )
+    # commands in flight, oldest first: pending[0] is the one applied over the current period
+    pending = [np.zeros(3) for _ in range(delay)]
     fixed_disturbance = disturbance
     sensor_state = (sensor or SensorModel()).make()
 
@@ -226,7 +241,8 @@ def run_closed_loop(
         )
         out["disturbance"][k] = disturbance.torque(t) if disturbance is not None else 0.0
         if k < steps:
-            x = plant.step(t, x, tau)
+            pending.append(tau)
+            x = plant.step(t, x, pending.pop(0))
             if not np.all(np.isfinite(x)):
                 faults.append(f"t={t:.4f} s: plant state became non-finite; run stopped")
                 break
