@@ -29,6 +29,7 @@ from delta_bringup.compose import (
     node_parameters,
     parameter_schedules,
 )
+from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
@@ -49,6 +50,7 @@ class GraphRun:
     failure: str = ""  # what went wrong, naming the node
     logs: str = ""  # on failure: the log tails of the failed nodes
     wall_s: float = 0.0
+    network: dict | None = None  # across an emulated link: its description, counters, delays
 
 
 def run_graph(
@@ -230,8 +232,16 @@ def _run_graph(
     started = time.monotonic()
     result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
     limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
-    with NodeProcesses(run_dir / "logs", env=env) as nodes:
+    link_context = (
+        EmulatedLink(scenario.network, run_dir / "network")
+        if scenario.network is not None
+        else contextlib.nullcontext()
+    )
+    if scenario.network is not None:
+        remote_names(scenario.network, [node.name for node in plan.nodes])
+    with link_context as link, NodeProcesses(run_dir / "logs", env=env) as nodes:
         for node in plan.nodes:
+            prefix, node_env = link_environment(link, node.name, {})
             process = nodes.start(
                 node.name,
                 node.package,
@@ -239,7 +249,11 @@ def _run_graph(
                 ros_args=list(node.ros_args),
                 cpus=set(node.cpus) if node.cpus else None,
                 niceness=node.niceness or 0,
+                prefix=prefix,
+                extra_env=node_env,
             )
+        if link is not None:
+            say(f"[bringup] network: {link.describe()}")
         plant = process
         say(
             f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
@@ -323,6 +337,10 @@ def _run_graph(
             ]
             result.logs = "\n".join(tails)
             say("[bringup] " + result.logs)
+        if link is not None:
+            result.network = {"link": link.describe(), "veth": link.counters()}
+    if link is not None:  # the delay line writes its statistics when it stops
+        result.network["delay_line"] = link.stats()
     result.wall_s = time.monotonic() - started
     if interrupted:
         result.returncode = 130

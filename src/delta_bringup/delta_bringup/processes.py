@@ -137,18 +137,22 @@ class NodeProcesses:
         niceness: int = 0,
         cpus: set[int] | None = None,
         stdin: Any = subprocess.DEVNULL,
+        prefix: Sequence[str] = (),
+        extra_env: Mapping[str, str] | None = None,
     ) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
         ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
-        is ``stdin`` (none by default: a node in the background must not read the terminal)."""
-        argv = [str(find_executable(package, executable)), *args]
+        is ``stdin`` (none by default: a node in the background must not read the terminal).
+        ``prefix`` goes before the command (``ip netns exec NS``: it must exec the command in
+        place, keeping the pid); ``extra_env`` is added to this node's environment."""
+        argv = [*prefix, str(find_executable(package, executable)), *args]
         if ros_args:
             argv += ["--ros-args", *ros_args]
         log_path = self.log_dir / f"{name}.log"
         log = log_path.open("wb")
         # The node stops by itself if this process dies (delta_ros.run.watch_parent), and holds
         # this process's lease of its domain id while it lives (see _HELD).
-        env = dict(self.env, DELTA_PARENT_PID=str(os.getpid()))
+        env = dict(self.env, **(extra_env or {}), DELTA_PARENT_PID=str(os.getpid()))
         domain = env.get("ROS_DOMAIN_ID", "")
         lease = _HELD.get(int(domain)) if domain.isdigit() else None
         try:

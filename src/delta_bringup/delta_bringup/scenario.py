@@ -14,6 +14,10 @@ multiplies the b0 the controllers are designed with (0.5 = b0 -50 %).
 ``{time_s, node, parameter, value}`` (e.g. ``{time_s: 2.5, node: /joint1/controller, parameter:
 observer_bandwidth_rad_s, value: 400.0}``): they take effect at the first control step at or
 after time_s, in the node graph and offline alike (delta_bringup.compose.parameter_schedules).
+
+``network: {delay_ms, jitter_ms, loss_percent, seed, remote}`` puts the processes named in
+``remote`` (default: the three controllers) on a second emulated host across a link with that
+one-way delay, jitter and loss (delta_bringup.netns; needs root). Offline, it changes nothing.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_bringup.errors import ConfigError
+from delta_bringup.netns import NetworkConfig, network_from_dict
 from delta_ros.param_spec import brief_repr
 from delta_sim.closed_loop import SensorModel
 from delta_sim.config_files import load_yaml_file
@@ -169,6 +174,7 @@ class Scenario:
     trajectories_config: str = "trajectories.yaml"
     step_timeout_s: float = 10.0  # s, > 0; lockstep: wall time to wait per step
     parameter_changes: tuple[ParameterChange, ...] = ()  # scheduled runtime changes, by time
+    network: NetworkConfig | None = None  # controllers on a second emulated host (netns)
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -221,6 +227,7 @@ class Scenario:
             )
         for name in ("output_dir", "robot_config", "controllers_config", "trajectories_config"):
             _text(f"scenario.{name}", getattr(self, name))
+        put("network", network_from_dict(self.network))
         for i, change in enumerate(self.parameter_changes):
             if not isinstance(change, ParameterChange):
                 raise ConfigError(f"scenario.parameter_changes[{i}] must be a ParameterChange")

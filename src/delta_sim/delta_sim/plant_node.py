@@ -513,6 +513,7 @@ class PlantNode(Node):
                 f"finished: t = {self.k * self.h:.3f} s simulated in "
                 f"{wall:.2f} s wall (real-time factor {self.k * self.h / wall:.2f})"
                 f"; per step: {wall / self.k * 1e6:.0f} us = {parts}"
+                + (f"; link: {os.environ['DELTA_LINK']}" if os.environ.get("DELTA_LINK") else "")
             )
             self.finish(0)
 

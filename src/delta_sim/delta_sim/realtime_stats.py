@@ -45,6 +45,7 @@ class LoopTimingStats:
         return {
             "periods": periods,
             "commands": len(self.fresh),
+            "command_age_min_us": pct(self.ages_s, 0),
             "command_age_p50_us": pct(self.ages_s, 50),
             "command_age_p99_us": pct(self.ages_s, 99),
             "command_age_max_us": pct(self.ages_s, 100),
