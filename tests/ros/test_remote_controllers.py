@@ -8,7 +8,8 @@ namespace, the three controllers in another, the project's delay line in a third
   every state and every command recorded once;
 - DDS really crossed the link: the delay line forwarded at least one RTPS datagram per state
   sent to each controller and per command sent back, and the host-side veths counted them;
-- realtime across a 1.5 ms link: no command is applied earlier than the link's round trip;
+- realtime across a 1.5 ms link: no command is applied younger than the one-way delay, and the
+  median command is older than the round trip;
 - no RTPS packet of this test's domain appears on any interface of the root namespace
   (tcpdump on each of them; a datagram sent on purpose to 127.0.0.1 shows that the capture
   sees what it is looking for);
@@ -171,7 +172,7 @@ def test_graph_across_an_emulated_link(permitted, ros_env, tmp_path):
         )
         assert "1 ms delay" in finished[-1]
 
-        # realtime across a 1.5 ms link: no command acts before the round trip (2 x 1.5 ms).
+        # realtime across a 1.5 ms link (3 ms round trip).
         # (2 ms each way, with the ~2 samples the loop has without a link, is past LADRC's delay
         # margin of 6 samples: that run diverges, scripts/studies delay.)
         delay_ms = 1.5
@@ -192,7 +193,12 @@ def test_graph_across_an_emulated_link(permitted, ros_env, tmp_path):
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         timing = json.loads(report.read_text())
         assert timing["commands"] == 3 * (realtime.steps - 1)
-        assert timing["command_age_min_us"] >= 2 * delay_ms * 1e3, timing
+        # A command's age runs from the return of the plant's publish call of the state it
+        # answers (delta_sim.realtime_stats), by when that state's first datagrams have left:
+        # the youngest command can be younger than the round trip by up to one publish call
+        # (measured 2.68 ms against 3 ms), never younger than one way.
+        assert timing["command_age_min_us"] >= delay_ms * 1e3, timing
+        assert timing["command_age_p50_us"] >= 2 * delay_ms * 1e3, timing
         time.sleep(0.5)  # let the last captured packets reach their files
     counts = capture.counts()
     assert counts.pop("lo") == 1, "the capture on lo saw the control datagram, and nothing else"

@@ -1601,6 +1601,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from delta_bringup.frontier import main as frontier_main
 
         return frontier_main(args_in[1:])
+    if args_in[:1] == ["delay"]:  # its own options: delta_bringup.delay_study (needs root)
+        from delta_bringup.delay_study import main as delay_main
+
+        return delay_main(args_in[1:])
     parser = argparse.ArgumentParser(
         prog="scripts/studies",
         description="Bandwidth sweep, Monte Carlo robustness and stability prediction vs "
