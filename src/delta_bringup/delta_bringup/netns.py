@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_bringup.errors import BringupError, ConfigError
+from delta_ros.param_spec import brief_repr
 
 LOCAL_ADDRESS = "10.77.0.1"
 REMOTE_ADDRESS = "10.77.0.2"
@@ -80,13 +81,20 @@ class NetworkConfig:
             ok = ok and 0.0 <= value <= high and (name != "loss_percent" or value < high)
             if not ok:
                 bracket = ")" if name == "loss_percent" else "]"
-                raise ConfigError(f"network.{name} must be a number in [0, {high:g}{bracket}")
+                raise ConfigError(
+                    f"network.{name} must be a number in [0, {high:g}{bracket}, "
+                    f"got {brief_repr(value)}"
+                )
             object.__setattr__(self, name, float(value))
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"network.seed must be an integer >= 0, got {self.seed!r}")
+            raise ConfigError(f"network.seed must be an integer >= 0, got {brief_repr(self.seed)}")
         remote = self.remote
-        if isinstance(remote, str) or not all(isinstance(n, str) and n for n in remote):
-            raise ConfigError(f"network.remote must be a list of node process names: {remote!r}")
+        if not isinstance(remote, (list, tuple)) or not all(
+            isinstance(n, str) and n for n in remote
+        ):
+            raise ConfigError(
+                f"network.remote must be a list of node process names, got {brief_repr(remote)}"
+            )
         object.__setattr__(self, "remote", tuple(remote))
 
     def describe(self) -> str:
@@ -101,9 +109,9 @@ def network_from_dict(data: Any) -> NetworkConfig | None:
     if data is None or isinstance(data, NetworkConfig):
         return data
     if not isinstance(data, Mapping):
-        raise ConfigError(f"scenario.network must be a mapping, got {data!r}")
+        raise ConfigError(f"scenario.network must be a mapping, got {brief_repr(data)}")
     known = set(NetworkConfig.__dataclass_fields__)
-    unknown = sorted(str(k) for k in data if k not in known)
+    unknown = sorted(brief_repr(k) for k in data if k not in known)[:5]
     if unknown:
         raise ConfigError(f"scenario.network: unknown key(s) {unknown}; known: {sorted(known)}")
     return NetworkConfig(**dict(data))
@@ -342,4 +350,6 @@ def remote_names(config: NetworkConfig | None, known: Sequence[str]) -> None:
         return
     unknown = [n for n in config.remote if n not in known]
     if unknown:
-        raise ConfigError(f"network.remote: {unknown} are not processes of the graph: {known}")
+        raise ConfigError(
+            f"network.remote: {brief_repr(unknown)} are not processes of the graph: {known}"
+        )
