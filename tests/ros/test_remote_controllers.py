@@ -8,8 +8,8 @@ namespace, the three controllers in another, the project's delay line in a third
   every state and every command recorded once;
 - DDS really crossed the link: the delay line forwarded at least one RTPS datagram per state
   sent to each controller and per command sent back, and the host-side veths counted them;
-- realtime across a 1.5 ms link: no command is applied younger than the one-way delay, and the
-  median command is older than the round trip;
+- realtime across a 1.5 ms link: every frame held at least the delay each way (the delay
+  line's own statistics), and the median command older than the round trip;
 - no RTPS packet of this test's domain appears on any interface of the root namespace
   (tcpdump on each of them; a datagram sent on purpose to 127.0.0.1 shows that the capture
   sees what it is looking for);
@@ -193,11 +193,15 @@ def test_graph_across_an_emulated_link(permitted, ros_env, tmp_path):
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         timing = json.loads(report.read_text())
         assert timing["commands"] == 3 * (realtime.steps - 1)
-        # A command's age runs from the return of the plant's publish call of the state it
-        # answers (delta_sim.realtime_stats), by when that state's first datagrams have left:
-        # the youngest command can be younger than the round trip by up to one publish call
-        # (measured 2.68 ms against 3 ms), never younger than one way.
-        assert timing["command_age_min_us"] >= delay_ms * 1e3, timing
+        # Every frame, each way, was held at least the delay (the delay line's own clock)...
+        for direction in result.network["delay_line"]["directions"]:
+            assert direction["forwarded"] > 0 and direction["dropped"] == 0, direction
+            assert direction["hold_min_us"] >= delay_ms * 1e3, direction
+        # ...so commands are at least a round trip old. The plant's command age runs from the
+        # return of its publish call of the state a command answers (delta_sim.realtime_stats),
+        # which a loaded machine can preempt for milliseconds after the datagrams left: its
+        # minimum is not a bound (measured 2.68 ms, and 0.44 ms at load average 12, against a
+        # 3 ms round trip), its median is.
         assert timing["command_age_p50_us"] >= 2 * delay_ms * 1e3, timing
         time.sleep(0.5)  # let the last captured packets reach their files
     counts = capture.counts()

@@ -127,6 +127,7 @@ class Direction:
             "forwarded": self.forwarded,
             "dropped": self.dropped,
             "rtps_received": self.rtps,
+            "hold_min_us": min(self.holds_s) * 1e6 if n else None,
             "hold_mean_us": mean * 1e6 if n else None,
             "hold_std_us": std * 1e6 if n > 1 else None,
             "hold_error_p50_us": pct(self.hold_errors_s, 50),
