@@ -12,9 +12,10 @@ too) once per variant, in one invocation so that the variants see the same machi
 - ``nofreeze``: without ``gc.freeze()`` after start-up (``delta_ros.run``);
 - ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
   SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
-- ``shm`` / ``udp``: Fast DDS with only its shared-memory / only its UDPv4 transport
-  (``FASTDDS_BUILTIN_TRANSPORTS``); ``async``: asynchronous publication
-  (``RMW_FASTRTPS_PUBLICATION_MODE``);
+- ``async``: asynchronous publication (``RMW_FASTRTPS_PUBLICATION_MODE``). (Choosing Fast
+  DDS's transports by ``FASTDDS_BUILTIN_TRANSPORTS`` or an XML profile is not a variant: with
+  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` rmw_fastrtps sets the participant's transports
+  itself, shared memory plus UDPv4 on 127.0.0.1, and neither changes anything.)
 - any of them with ``+rec``: with the recorder.
 
 For each run it prints the real-time factor, the wall time per 1 ms step and its split as the
@@ -55,8 +56,6 @@ VARIANTS: dict[str, tuple[dict[str, str], dict[str, int]]] = {
     "events": ({"DELTA_EXECUTOR": "events"}, {}),
     "composed": ({"DELTA_COMPOSED_CONTROLLERS": "on"}, {}),
     "nofreeze": ({"DELTA_GC_FREEZE": "off"}, {}),
-    "shm": ({"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}, {}),
-    "udp": ({"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}, {}),
     "async": ({"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
 NODE_KEYS = {  # which node declares which of the variant parameters
