@@ -197,11 +197,9 @@ def test_graph_across_an_emulated_link(permitted, ros_env, tmp_path):
         for direction in result.network["delay_line"]["directions"]:
             assert direction["forwarded"] > 0 and direction["dropped"] == 0, direction
             assert direction["hold_min_us"] >= delay_ms * 1e3, direction
-        # ...so commands are at least a round trip old. The plant's command age runs from the
-        # return of its publish call of the state a command answers (delta_sim.realtime_stats),
-        # which a loaded machine can preempt for milliseconds after the datagrams left: its
-        # minimum is not a bound (measured 2.68 ms, and 0.44 ms at load average 12, against a
-        # 3 ms round trip), its median is.
+        # ...so every command is at least a round trip old: the plant's command age runs from
+        # the moment it hands the state a command answers to DDS (delta_sim.realtime_stats).
+        assert timing["command_age_min_us"] >= 2 * delay_ms * 1e3, timing
         assert timing["command_age_p50_us"] >= 2 * delay_ms * 1e3, timing
         time.sleep(0.5)  # let the last captured packets reach their files
     counts = capture.counts()

@@ -456,13 +456,14 @@ class PlantNode(Node):
             )
             self.clock_bytes = encode_clock(stamp_ns)
         t0 = time.perf_counter()
+        handed_ns = time.monotonic_ns()  # the state handed to DDS: command ages count from here
         self.pub_state.publish(self.state_bytes)  # the controllers' input first
         self.pub_clock.publish(self.clock_bytes)  # the trajectory node's tick
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
         if not resend:
             self.t_step_first = self.t_step_published
-            self.published_wall_ns[stamp_ns] = time.monotonic_ns()
+            self.published_wall_ns[stamp_ns] = handed_ns
         if not resend:
             self.publish_auxiliary(stamp_ns)
         self.t_wait_from = time.perf_counter()

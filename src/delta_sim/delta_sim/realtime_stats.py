@@ -1,7 +1,8 @@
 """Loop-timing statistics of the realtime mode: command age and deadline misses.
 
 For each control period the plant integrates, and each joint:
-  command age   = wall time from publishing the state a command answers to applying it (s);
+  command age   = wall time from the plant handing the state a command answers to DDS (just
+                  before its publish call) to applying the command (s);
   deadline miss = the period was integrated without the command computed for its own state
                   (the joint's latest command answers an older state: zero-order hold of stale
                   data).
