@@ -110,3 +110,27 @@ def test_clock_bytes_are_rclpys(stamp_ns):
     assert ns_from_stamp(deserialize_message(encode_clock(stamp_ns), ClockMsg).clock) == stamp_ns
     with pytest.raises(WireError):
         decode_clock(encode_clock(stamp_ns)[:-1])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    stamp_ns=stamps,
+    values=st.lists(value, min_size=9, max_size=9),
+    names=st.sampled_from([["joint1", "joint2", "joint3"], ["joint1", "joint2", "jointX"], []]),
+    counts=st.sampled_from([(3, 3, 3), (3, 3, 0), (0, 0, 1)]),
+    frame=st.sampled_from(["", "base"]),
+)
+def test_the_fast_path_reads_what_the_generic_decoder_reads(stamp_ns, values, names, counts, frame):
+    """Bytes from rclpy (padding uninitialised) of the expected layout or of another one."""
+    expected = JointStateWire(["joint1", "joint2", "joint3"], expect=[(3, 3, 3)])
+    msg = JointState(name=names)
+    msg.header.stamp = stamp_from_ns(stamp_ns)
+    msg.header.frame_id = frame
+    msg.position, msg.velocity, msg.effort = (
+        values[3 * i : 3 * i + n] for i, n in enumerate(counts)
+    )
+    data = serialize_message(msg)
+    fast, generic = expected.decode(data), decode_joint_state(data)
+    assert fast.stamp_ns == generic.stamp_ns and fast.name == generic.name
+    for a, b in zip(fast[2:], generic[2:]):
+        assert same_arrays(a, b)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 ENCAPSULATION = b"\x00\x01\x00\x00"
 _U32 = struct.Struct("<I")
@@ -34,8 +34,7 @@ class WireError(ValueError):
     """Bytes that are not a little-endian CDR JointState."""
 
 
-@dataclass(frozen=True)
-class DecodedJointState:
+class DecodedJointState(NamedTuple):
     """What the control loop reads of a JointState: stamp [ns], names, and the three arrays."""
 
     stamp_ns: int
@@ -55,25 +54,72 @@ def _string(text: str, offset: int) -> bytes:
     return b"\x00" * _pad(offset, 4) + _U32.pack(len(data)) + data
 
 
+def _string_check(text: str, offset: int) -> tuple[int, bytes]:
+    """(offset in the message, the bytes that must be there) of a string written at
+    ``offset`` (from the data start): its length and characters, not the padding before it."""
+    data = text.encode() + b"\x00"
+    return 4 + offset + _pad(offset, 4), _U32.pack(len(data)) + data
+
+
 class JointStateWire:
     """Encoder of the JointStates of one set of joints, and decoder of any JointState.
 
     ``encode(stamp_ns, position, velocity, effort)`` returns the serialized message: the part
     after the stamp (frame_id and names) is built once; each call packs the stamp and the three
     arrays (each of ``len(names)`` values, or empty).
+
+    ``decode(data)`` reads a message laid out as ``expect`` says (array lengths, e.g.
+    ``(3, 3, 3)``; names and frame_id as given) with one precompiled unpack, after checking its
+    length, names and counts; anything else goes to ``decode_joint_state``. Both give the same
+    result for the same bytes.
     """
 
-    def __init__(self, names: Sequence[str], frame_id: str = "") -> None:
+    def __init__(
+        self,
+        names: Sequence[str],
+        frame_id: str = "",
+        expect: Sequence[tuple[int, int, int]] = (),
+    ) -> None:
         self.names = tuple(names)
         body = _string(frame_id, _STAMP.size)
+        checks = [_string_check(frame_id, _STAMP.size)]
         offset = _STAMP.size + len(body)
         body += b"\x00" * _pad(offset, 4) + _U32.pack(len(self.names))
+        checks.append((4 + offset + _pad(offset, 4), _U32.pack(len(self.names))))
         for name in self.names:
             offset = _STAMP.size + len(body)
             body += _string(name, offset)
+            checks.append(_string_check(name, offset))
         self._fixed = body  # frame_id and names, from the end of the stamp
         self._after_stamp = _STAMP.size + len(body)  # offset of the position count
         self._arrays: dict[tuple[int, int, int], tuple[struct.Struct, ...]] = {}
+        self._checks = tuple(checks)
+        self._decoders: dict[int, tuple[struct.Struct, tuple[int, int, int]]] = {}
+        for counts in expect:
+            fmt = (
+                "<4xiI"
+                + "x" * len(self._fixed)
+                + "".join(part.format[1:] for part in self._layout(tuple(counts)))
+            )
+            layout = struct.Struct(fmt)
+            self._decoders[layout.size] = (layout, tuple(counts))
+
+    def decode(self, data: bytes) -> DecodedJointState:
+        """The message in ``data``; the fast path for the expected layouts (class docstring)."""
+        known = self._decoders.get(len(data))
+        if known is not None and data[:2] == ENCAPSULATION[:2]:
+            layout, (n1, n2, n3) = known
+            if all(data[at : at + len(want)] == want for at, want in self._checks):
+                values = layout.unpack_from(data)
+                if values[2] == n1 and values[3 + n1] == n2 and values[4 + n1 + n2] == n3:
+                    return DecodedJointState(
+                        values[0] * 1_000_000_000 + values[1],
+                        self.names,
+                        values[3 : 3 + n1],
+                        values[4 + n1 : 4 + n1 + n2],
+                        values[5 + n1 + n2 : 5 + n1 + n2 + n3],
+                    )
+        return decode_joint_state(data)
 
     def _layout(self, counts: tuple[int, int, int]) -> tuple[struct.Struct, ...]:
         """One Struct per array (its padding, count, padding, values), for these counts."""

@@ -70,7 +70,7 @@ from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, executor_kind, node_options, run_node
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import stamp_from_ns
-from delta_ros.wire import JointStateWire, WireError, decode_joint_state, encode_clock
+from delta_ros.wire import JointStateWire, WireError, encode_clock
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
@@ -213,6 +213,7 @@ class PlantNode(Node):
         }
 
         self.state_wire = JointStateWire(JOINTS)
+        self.effort_wires = {j: JointStateWire([j], expect=[(0, 0, 1)]) for j in JOINTS}
         self.state_bytes = b""
         self.clock_bytes = b""
         self.measured = np.zeros(3)
@@ -502,7 +503,7 @@ class PlantNode(Node):
     # ----------------------------------------------------------------- lockstep
     def on_effort(self, joint: str, data: bytes) -> None:
         try:
-            msg = decode_joint_state(data)
+            msg = self.effort_wires[joint].decode(data)
         except WireError as error:
             self.get_logger().error(
                 f"{joint}: unreadable effort command ({error}); ignored", throttle_duration_sec=1.0
