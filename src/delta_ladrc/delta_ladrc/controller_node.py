@@ -50,7 +50,7 @@ from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import EXIT_CONFIG, EXIT_INTRUDER, node_options, run_node, run_nodes
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp
-from delta_ros.wire import JointStateWire, WireError
+from delta_ros.wire import JointStateWire, WireError, decode_joint_state
 
 MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
@@ -133,8 +133,8 @@ class ControllerNode(Node):
         self.aux_every = values["aux_decimation"]
         # effort_command and eso_state go out as CDR bytes (delta_ros.wire)
         self.effort_wire = JointStateWire([self.joint])
-        # /joint_states as the plant sends it: three joints, three arrays of three
-        self.state_wire = JointStateWire([f"joint{i}" for i in (1, 2, 3)], expect=[(3, 3, 3)])
+        # /joint_states is read with the layout of its first message (delta_ros.wire)
+        self.state_wire: JointStateWire | None = None
         self.effort_bytes = b""
         self.pub_effort = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
         self.pub_eso = (
@@ -213,7 +213,12 @@ class ControllerNode(Node):
 
     def on_state(self, data: bytes) -> None:
         try:
-            msg = self.state_wire.decode(data)
+            if self.state_wire is not None:
+                msg = self.state_wire.decode(data)
+            else:
+                msg = decode_joint_state(data)
+                counts = (len(msg.position), len(msg.velocity), len(msg.effort))
+                self.state_wire = JointStateWire(msg.name, expect=[counts])
         except WireError as error:
             self.get_logger().error(
                 f"{self.joint}: unreadable /joint_states message ({error}); ignored",
