@@ -7,7 +7,10 @@ a free ROS_DOMAIN_ID *on the worker's host* (``delta_bringup.processes.lease_dom
 the node graph there with DDS discovery limited to localhost (``delta_bringup.graph.run_graph``),
 analyses the bag where it was written and returns the numbers; nothing of ROS crosses hosts, so
 graphs never see each other. The bag stays where the run executed: with ``--out`` on shared
-storage every host writes into the same tree.
+storage every host writes into the same tree. With ``RunTask.fetch`` the worker runs in a
+scratch directory of its own host instead and returns the attempt's files (bag, logs, parameter
+files) as bytes with the result; the client writes them under RUN_DIR/attempt-N and the scratch
+directory is removed: no shared storage needed.
 
 Protocol of one run of many (``run_tasks``):
 
@@ -32,12 +35,19 @@ six processes on the lockstep critical path keep about two cores busy (scripts/b
 ``workers = max(1, cores // CORES_PER_RUN)`` worker processes with one thread each (one run at
 a time per worker; more would only slow each run down), listening on 127.0.0.1 only, no
 dashboard.
+
+Offline work (``map_batches``: the studies' closed-loop simulations, one process each) goes as
+batches of many items per task, in order, each task retried once; a local cluster for it has one
+worker per core (``cores_per_task=1``).
 """
 
 from __future__ import annotations
 
+import math
 import os
+import shutil
 import socket
+import tempfile
 import threading
 import time
 import uuid
@@ -54,6 +64,7 @@ from delta_bringup.errors import BringupError
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import lease_domain_id
 from delta_bringup.scenario import Scenario
+from delta_sim.params import load_robot_params
 
 CORES_PER_RUN = 2  # cores one lockstep graph run keeps busy (plant, controllers, recorder)
 METRIC_KEYS = (
@@ -88,6 +99,10 @@ class RunTask:
     plant_overrides: dict = field(default_factory=dict)  # plant parameters after composition
     node_overrides: dict = field(default_factory=dict)  # by node name
     timeout_s: float | None = None  # wall-time limit of the run (None: run_graph's default)
+    # fields of the true robot (delta_sim.params.RobotParams, e.g. friction) for the plant
+    # alone: written into the attempt's robot.yaml, which the plant then loads
+    robot_overrides: dict = field(default_factory=dict)
+    fetch: bool = False  # run in the worker's scratch space, send the files back (module doc)
 
     @property
     def label(self) -> str:
@@ -115,17 +130,22 @@ class RunResult:
     worker: str = ""  # the Dask worker's address ('' in a serial run)
     domain_id: int | None = None
     attempt: int = 1  # 2: the first attempt failed or its worker was lost
+    # fetch: the attempt's files by path relative to its directory (None once written out)
+    files: dict[str, bytes] | None = None
+    fetched_from: str = ""  # fetch: HOST:DIR the files came from (removed there)
 
     def as_json(self) -> dict[str, Any]:
         data = asdict(self)
         data["key"] = list(self.key)
+        data.pop("files")
         return data
 
 
-def local_workers(cores: int | None = None) -> int:
-    """Worker processes of the default local cluster: one per CORES_PER_RUN cores, at least 1."""
+def local_workers(cores: int | None = None, cores_per_task: int = CORES_PER_RUN) -> int:
+    """Worker processes of the default local cluster: one per ``cores_per_task`` cores (a graph
+    run: CORES_PER_RUN; an offline simulation: 1), at least 1."""
     cores = cores if cores is not None else len(os.sched_getaffinity(0))
-    return max(1, cores // CORES_PER_RUN)
+    return max(1, cores // cores_per_task)
 
 
 def _attempt_dir(run_dir: Path) -> tuple[Path, int]:
@@ -148,8 +168,23 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
     Leases a free ROS_DOMAIN_ID on this host for the run; DDS stays on localhost. Raises
     ``RunFailed`` when the graph did not finish cleanly (so that Dask retries it). With
     ``stop_event`` (the name of a ``distributed.Event``), the run stops early once it is set.
+    With ``task.fetch`` the run goes into a scratch directory of this host (DELTA_SCRATCH_DIR,
+    else the temporary directory) and its files come back in ``RunResult.files``; the scratch
+    directory of a failed attempt is kept, for its logs.
     """
-    run_dir, attempt = _attempt_dir(Path(task.run_dir))
+    if task.fetch:
+        attempt = _dask_attempt()
+        scratch_root = os.environ.get("DELTA_SCRATCH_DIR")
+        scratch = Path(tempfile.mkdtemp(prefix="delta-run-", dir=scratch_root))
+        run_dir = scratch / f"attempt-{attempt}"
+        run_dir.mkdir()
+    else:
+        run_dir, attempt = _attempt_dir(Path(task.run_dir))
+    plant_overrides = dict(task.plant_overrides)
+    if task.robot_overrides:
+        plant_overrides["robot_config"] = str(
+            write_robot_file(task.scenario, task.robot_overrides, run_dir / "robot.yaml")
+        )
     stop = threading.Event()
     watcher = _watch_stop_event(stop_event, stop) if stop_event else None
     try:
@@ -166,7 +201,7 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
                 record=True,
                 env=env,
                 say=lambda _: None,
-                plant_overrides=task.plant_overrides or None,
+                plant_overrides=plant_overrides or None,
                 node_overrides=task.node_overrides or None,
                 timeout_s=task.timeout_s,
                 stop=stop,
@@ -175,12 +210,13 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
         stop.set()  # ends the watcher
         if watcher is not None:
             watcher.join(timeout=5.0)
+    host = socket.gethostname()
     if run.returncode != 0:
         raise RunFailed(
             f"{run.failure or f'exit {run.returncode}'} (attempt {attempt} on "
-            f"{socket.gethostname()}, ROS_DOMAIN_ID={domain})",
+            f"{host}, ROS_DOMAIN_ID={domain})",
             run.logs,
-            str(run_dir),
+            f"{host}:{run_dir}" if task.fetch else str(run_dir),
         )
     recorded = load_bag_run(run.bag_dir, label=task.label)
     # A run shorter than the entry into the path (a smoke test, --duration 0.3) is measured
@@ -188,7 +224,7 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
     entry = recorded.info.entry_time_s
     entry = DEFAULT_SETTLE_S if entry is None else entry
     analysed = analyse_run(recorded, None if entry < recorded.t[-1] else 0.5 * recorded.t[-1])
-    return RunResult(
+    result = RunResult(
         key=task.key,
         ok=True,
         metrics={k: analysed.metrics.get(k) for k in METRIC_KEYS},
@@ -196,11 +232,75 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
         settle_s=analysed.settle_s,
         run_dir=str(run_dir),
         wall_s=run.wall_s,
-        host=socket.gethostname(),
+        host=host,
         worker=_worker_address(),
         domain_id=domain,
         attempt=attempt,
     )
+    if task.fetch:
+        result.files = {
+            str(path.relative_to(run_dir)): path.read_bytes()
+            for path in sorted(run_dir.rglob("*"))
+            if path.is_file()
+        }
+        result.fetched_from = f"{host}:{run_dir}"
+        shutil.rmtree(scratch)
+    return result
+
+
+def write_robot_file(scenario: Scenario, overrides: dict, path: Path) -> Path:
+    """The scenario's robot file with ``overrides`` (RobotParams fields) applied, at ``path``.
+
+    Raises ConfigError (delta_sim) naming an unknown field or a value out of range.
+    """
+    import yaml
+
+    robot = load_robot_params(scenario.config_path("robot_config")).replace(**overrides)
+    robot = type(robot).from_dict(robot.to_dict())  # validated
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # safe_dump writes floats with repr(): the plant reads back exactly these numbers
+    path.write_text(yaml.safe_dump({"robot": robot.to_dict()}, sort_keys=False))
+    return path
+
+
+def _dask_attempt() -> int:
+    """Which attempt of the current Dask task this is (1 outside Dask), counted in the
+    scheduler's metadata, so that it survives the loss of the worker of an earlier attempt."""
+    try:
+        from distributed import get_client, get_worker
+
+        key = get_worker().get_current_task()
+        client = get_client()
+    except (ImportError, ValueError):
+        return 1
+    path = ["delta-attempts", str(key)]
+    attempt = int(client.get_metadata(path, 0)) + 1
+    client.set_metadata(path, attempt)
+    return attempt
+
+
+def materialise(result: RunResult, task: RunTask) -> RunResult:
+    """Write the files a fetching run sent back under ``task.run_dir``/attempt-N (N its
+    attempt) and point the result's paths there; a result without files is returned as is."""
+    if result.files is None:
+        return result
+    target = Path(task.run_dir) / f"attempt-{result.attempt}"
+    try:
+        target.mkdir(parents=True)
+    except FileExistsError:  # a directory left by an earlier matrix into the same --out
+        target, _ = _attempt_dir(Path(task.run_dir))
+    root = target.resolve()
+    for name, data in result.files.items():
+        path = (target / name).resolve()
+        if root not in path.parents:
+            raise BringupError(f"{result.fetched_from}: refused file outside the run: {name}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    if result.bag:
+        result.bag = str(target / Path(result.bag).relative_to(result.run_dir))
+    result.run_dir = str(target)
+    result.files = None
+    return result
 
 
 def _worker_address() -> str:
@@ -236,11 +336,15 @@ def _watch_stop_event(name: str, stop: threading.Event) -> threading.Thread | No
 
 @contextmanager
 def make_client(
-    scheduler: str | None = None, workers: int | None = None, say: Callable[[str], None] = print
+    scheduler: str | None = None,
+    workers: int | None = None,
+    say: Callable[[str], None] = print,
+    cores_per_task: int = CORES_PER_RUN,
 ) -> Iterator[Any]:
     """A Dask client: on the scheduler at ``scheduler`` (or DASK_SCHEDULER_ADDRESS), else on a
-    new local cluster of ``workers`` (default ``local_workers()``) single-threaded worker
-    processes on 127.0.0.1. The local cluster is closed on exit, with its workers."""
+    new local cluster of ``workers`` (default ``local_workers(cores_per_task=...)``)
+    single-threaded worker processes on 127.0.0.1. The local cluster is closed on exit, with
+    its workers."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -258,7 +362,7 @@ def make_client(
         finally:
             client.close()
         return
-    n = workers or local_workers()
+    n = workers or local_workers(cores_per_task=cores_per_task)
     config = {
         # One loss of a worker per task, then it is reported (retries=1 covers failures).
         "distributed.scheduler.allowed-failures": 1,
@@ -282,7 +386,7 @@ def make_client(
             try:
                 say(
                     f"[engine] local cluster {cluster.scheduler_address}: {n} workers x 1 thread "
-                    f"({len(os.sched_getaffinity(0))} cores, {CORES_PER_RUN} per graph run)"
+                    f"({len(os.sched_getaffinity(0))} cores, {cores_per_task} per task)"
                 )
                 yield client
             finally:
@@ -317,7 +421,7 @@ def run_tasks(
     stop_name = f"delta-stop-{uuid.uuid4().hex}"
     waiting = deque(tasks)
     in_flight: dict[str, RunTask] = {}
-    futures: list[Any] = []
+    futures: dict[str, Any] = {}  # not yet collected (a collected one is let go: its bag bytes)
     results: list[RunResult] = []
     started = time.monotonic()
     last_progress = 0.0
@@ -340,7 +444,7 @@ def run_tasks(
                 pure=False,
             )
             in_flight[future.key] = task
-            futures.append(future)
+            futures[future.key] = future
             finished.add(future)
 
     def progress(force: bool = False) -> None:
@@ -384,10 +488,11 @@ def run_tasks(
                 continue
             for future in batch:
                 task = in_flight.pop(future.key)
+                futures.pop(future.key, None)
                 result = _collect(future, task)
                 if result is None:
                     continue
-                results.append(result)
+                results.append(materialise(result, task))
                 on_result(result)
             submit(threads())
             progress(force=True)
@@ -395,7 +500,7 @@ def run_tasks(
         with suppress(Exception):
             Event(stop_name, client=client).set()
         with suppress(Exception):
-            client.cancel([f for f in futures if not f.done()])
+            client.cancel([f for f in futures.values() if not f.done()])
         raise
     return results
 
@@ -438,6 +543,100 @@ def run_serial(
                     logs=error.logs,
                     run_dir=error.run_dir,
                 )
-        results.append(result)
+        results.append(materialise(result, task))
         on_result(result)
     return results
+
+
+# --------------------------------------------------------------------------- offline batches
+
+
+def cluster_threads(client: Any) -> int:
+    """Worker threads of the cluster behind ``client`` now."""
+    workers = client.scheduler_info().get("workers", {})
+    return sum(w.get("nthreads", 1) for w in workers.values())
+
+
+def default_batch_size(items: int, threads: int, tasks_per_thread: int = 4) -> int:
+    """Items per task: about ``tasks_per_thread`` tasks per worker thread, so that a slow batch
+    near the end does not leave the other threads idle for long, and no more tasks than that:
+    each task costs a scheduler round trip and pickling its function."""
+    return max(1, math.ceil(items / (max(1, threads) * tasks_per_thread)))
+
+
+def _run_batch(function: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+    return [function(item) for item in items]
+
+
+def map_batches(
+    client: Any,
+    function: Callable[[Any], Any],
+    items: Sequence[Any],
+    batch_size: int | None = None,
+    say: Callable[[str], None] = print,
+    name: str = "batch",
+    retries: int = 1,
+    progress_period_s: float = 5.0,
+) -> list[Any]:
+    """``[function(item) for item in items]`` on the cluster, ``batch_size`` items per task
+    (default ``default_batch_size``), results in the order of ``items``.
+
+    ``function`` must be importable on the workers (a module-level function of an installed
+    package). A task that raises is retried ``retries`` times; if it still raises, the error
+    is raised here and the other tasks are cancelled (so is everything on Ctrl-C).
+    """
+    from distributed import as_completed
+
+    items = list(items)
+    if not items:
+        return []
+    threads = cluster_threads(client)
+    size = batch_size or default_batch_size(len(items), threads)
+    if size < 1:
+        raise BringupError(f"batch size must be >= 1, got {size}")
+    chunks = [items[i : i + size] for i in range(0, len(items), size)]
+    tag = uuid.uuid4().hex[:8]
+    say(
+        f"[engine] {name}: {len(items)} items in {len(chunks)} tasks of <= {size} "
+        f"on {threads} worker threads"
+    )
+    futures = {
+        client.submit(
+            _run_batch, function, chunk, key=f"{name}-{j}-{tag}", retries=retries, pure=False
+        ): j
+        for j, chunk in enumerate(chunks)
+    }
+    out: list[list[Any] | None] = [None] * len(chunks)
+    started = last = time.monotonic()
+    done = 0
+    try:
+        for future in as_completed(futures):
+            out[futures[future]] = future.result()  # raises the item's error
+            done += 1
+            now = time.monotonic()
+            if now - last >= progress_period_s or done == len(chunks):
+                last = now
+                say(f"[engine] {name}: {done}/{len(chunks)} tasks done  [{now - started:.0f} s]")
+    except BaseException:
+        with suppress(Exception):
+            client.cancel(list(futures))
+        raise
+    return [result for chunk in out for result in chunk]
+
+
+@dataclass
+class BatchMap:
+    """``map_batches`` on one client as a mapper ``(function, items) -> results`` that knows
+    the cores it runs on (what the studies take)."""
+
+    client: Any
+    batch_size: int | None = None
+    say: Callable[[str], None] = print
+
+    def __call__(self, function: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        name = getattr(function, "__name__", "batch").replace("_", "-")
+        return map_batches(self.client, function, items, self.batch_size, self.say, name)
+
+    @property
+    def cores(self) -> int:
+        return cluster_threads(self.client)

@@ -11,6 +11,13 @@ written; results stream back as runs finish (OUT/CELL/result.json each), a faile
 retried once, and one table (terminal), metrics.json and report.md summarise the matrix, with
 the LADRC/PID ratio of the Cartesian RMS error per cell. ``--serial`` runs the same tasks one
 after another in this process, without Dask. The last line is always ``runs_ok=K/N``.
+
+``--montecarlo N --seed S`` runs a Monte Carlo instead of the matrix (``delta_bringup.montecarlo``):
+N draws of payload, friction, b0, disturbance phase and sensor noise on one scenario, each draw
+once per controller, and a table of mean, std and percentiles of the tracking metrics per
+controller; every run's draw is in its result.json and in metrics.json. ``--fetch-bags``: each
+run goes into the worker host's scratch space and its bag, logs and parameter files come back to
+this client, under ``--out`` (no shared storage needed).
 """
 
 from __future__ import annotations
@@ -32,6 +39,10 @@ from delta_bringup.engine import (
     run_serial,
     run_tasks,
 )
+from delta_bringup.errors import USER_ERRORS
+from delta_bringup.montecarlo import GraphMonteCarlo, draw_tasks, run_label
+from delta_bringup.montecarlo import draw as montecarlo_draw
+from delta_bringup.montecarlo import summarise as summarise_montecarlo
 from delta_bringup.scenario import ModelError, load_scenario
 
 TRAJECTORIES = {"circle": "circle", "figure8": "figure8", "adept": "adept"}
@@ -73,7 +84,7 @@ def cells(trajectories, disturbances, models, controllers, duration_s):
 
 
 def matrix_tasks(
-    out: Path, selection, duration_s: float | None, limit: int | None = None
+    out: Path, selection, duration_s: float | None, limit: int | None = None, fetch: bool = False
 ) -> list[RunTask]:
     """The matrix's runs in product order (the first ``limit`` of them), writing under ``out``."""
     out = Path(out).resolve()
@@ -83,15 +94,20 @@ def matrix_tasks(
             scenario=scenario,
             controller=key[3],
             run_dir=str(out / slug(*key)),
+            fetch=fetch,
         )
         for key, scenario in cells(*selection, duration_s)
     ]
     return tasks[:limit] if limit else tasks
 
 
-def _record(result: RunResult, results: dict, total: int, started: float) -> None:
-    """Keep a finished run, write its result.json next to its attempts, print one line."""
+def _record(
+    result: RunResult, results: dict, total: int, started: float, extra: dict | None = None
+) -> None:
+    """Keep a finished run (with ``extra``, e.g. its draw), write its result.json next to its
+    attempts, print one line."""
     results[result.key] = {
+        **(extra or {}),
         "ok": result.ok,
         "failure": result.failure,
         "wall_s": result.wall_s,
@@ -103,9 +119,11 @@ def _record(result: RunResult, results: dict, total: int, started: float) -> Non
         "attempt": result.attempt,
         "metrics": result.metrics,
     }
-    if result.run_dir:
+    if result.fetched_from:
+        results[result.key]["fetched_from"] = result.fetched_from
+    if result.run_dir and Path(result.run_dir).parent.is_dir():
         (Path(result.run_dir).parent / "result.json").write_text(
-            json.dumps(result.as_json(), indent=2, default=str) + "\n"
+            json.dumps({**(extra or {}), **result.as_json()}, indent=2, default=str) + "\n"
         )
     retried = f", attempt {result.attempt}" if result.attempt > 1 else ""
     print(
@@ -132,15 +150,16 @@ def run_matrix(
     scheduler: str | None = None,
     workers: int | None = None,
     serial: bool = False,
+    extras: dict | None = None,
 ) -> dict:
     """Run ``tasks`` on the engine (or one by one in this process with ``serial``); results by
-    cell key, as they were written. KeyboardInterrupt leaves the finished ones in ``results``
-    and re-raises (``Interrupted`` carries them)."""
+    cell key, as they were written, each with ``extras[key]`` added. KeyboardInterrupt leaves
+    the finished ones in ``results`` and re-raises (``Interrupted`` carries them)."""
     results: dict = {}
     started = time.monotonic()
 
     def on_result(result: RunResult) -> None:
-        _record(result, results, len(tasks), started)
+        _record(result, results, len(tasks), started, (extras or {}).get(result.key))
 
     try:
         if serial:
@@ -222,6 +241,27 @@ def summarise(results: dict, out: Path) -> str:
     return table
 
 
+def summarise_draws(config: GraphMonteCarlo, results: dict, out: Path) -> str:
+    """The Monte Carlo's table; metrics.json (config, summary, every run with its draw) and
+    report.md in ``out``."""
+    numbers, table = summarise_montecarlo(config, results)
+    (out / "metrics.json").write_text(
+        json.dumps(
+            {**numbers, "runs": {" ".join(k): v for k, v in results.items()}},
+            indent=2,
+            default=str,
+        )
+        + "\n"
+    )
+    (out / "report.md").write_text(
+        "# Monte Carlo through the node graph (lockstep)\n\n```\n" + table + "\n```\n\n"
+        f"Draws: `numpy.random.default_rng([{config.seed}, i])` for draw i "
+        "(delta_bringup.montecarlo); each run's draw is in metrics.json and its result.json. "
+        f"Regenerate: `scripts/experiment --montecarlo {config.draws} --seed {config.seed}`.\n"
+    )
+    return table
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -258,6 +298,24 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--serial", action="store_true", help="one run after another in this process, no Dask"
     )
+    parser.add_argument(
+        "--fetch-bags",
+        action="store_true",
+        help="run in each worker's scratch space and bring the bags (and logs) back into --out",
+    )
+    parser.add_argument(
+        "--montecarlo",
+        type=int,
+        metavar="N",
+        help="instead of the matrix: N draws (payload, friction, b0, disturbance phase, "
+        "sensor noise), each run once per controller",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=1, help="Monte Carlo seed S: draw i uses rng([S, i])"
+    )
+    parser.add_argument(
+        "--scenario", default="figure8_triangle", help="Monte Carlo scenario (name or path)"
+    )
     args = parser.parse_args(argv)
     selection = []
     for value, known in (
@@ -275,25 +333,58 @@ def main(argv=None) -> int:
         parser.error(f"--limit must be >= 1, got {args.limit}")
     if args.workers is not None and args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.duration is not None and not args.duration > 0:
+        parser.error(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or Path("runs") / f"experiment-{time.strftime('%Y%m%dT%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
-    tasks = matrix_tasks(out, selection, args.duration, args.limit)
+    extras: dict = {}
+    if args.montecarlo is not None:
+        try:
+            config = GraphMonteCarlo(
+                draws=args.montecarlo,
+                seed=args.seed,
+                scenario=args.scenario,
+                controllers=tuple(selection[3]),
+                duration_s=args.duration,
+            )
+            tasks = draw_tasks(config, out, fetch=args.fetch_bags)
+        except USER_ERRORS as error:
+            print(f"[experiment] refused: {error}", file=sys.stderr)
+            return 2
+        tasks = tasks[: args.limit] if args.limit else tasks
+        draws = {run_label(i): montecarlo_draw(config, i) for i in range(config.draws)}
+        extras = {task.key: {"draw": draws[task.key[0]]} for task in tasks}
+
+        def table(results: dict) -> str:
+            return summarise_draws(config, results, out)
+
+        what = f"Monte Carlo runs ({config.draws} draws, seed {config.seed})"
+    else:
+        tasks = matrix_tasks(out, selection, args.duration, args.limit, fetch=args.fetch_bags)
+
+        def table(results: dict) -> str:
+            return summarise(results, out)
+
+        what = "runs"
     where = "serially in this process" if args.serial else "on the Dask engine"
-    print(f"[experiment] {len(tasks)} runs through the node graph {where}, into {out}", flush=True)
+    print(
+        f"[experiment] {len(tasks)} {what} through the node graph {where}, into {out}",
+        flush=True,
+    )
     started = time.monotonic()
     # Ctrl-C and SIGTERM cancel the matrix, even when SIGINT came in ignored (a background job).
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
-        results = run_matrix(tasks, args.scheduler, args.workers, args.serial)
+        results = run_matrix(tasks, args.scheduler, args.workers, args.serial, extras)
     except Interrupted as interrupt:
         results = interrupt.results
         print("[experiment] interrupted: remaining runs cancelled", flush=True)
-        print(summarise(results, out))
+        print(table(results))
         ok = sum(v["ok"] for v in results.values())
         print(f"runs_ok={ok}/{len(tasks)}", flush=True)
         return 130
-    print(summarise(results, out))
+    print(table(results))
     print(
         f"[experiment] report: {out / 'report.md'}; numbers: {out / 'metrics.json'}; "
         f"wall {time.monotonic() - started:.1f} s"
