@@ -43,23 +43,29 @@ more than half of the last second), error grows (joint error RMS over the last s
 3 times that over the first second of the window and above 10 mrad), or error large (joint
 error RMS over the last second above 50 mrad: ~20 mm at the platform, ~70 times the
 nominal 0.7 mrad).
+
+Where the simulations run: ``scripts/studies`` hands the cases to the Dask engine
+(``delta_bringup.engine.map_batches``: many cases per task, a local cluster of one worker per
+core by default, ``--scheduler ADDRESS`` for an existing cluster) or, with ``--serial``, runs
+them in this process; every case is deterministic on its own, so the numbers are the same either
+way. Each study prints its throughput: simulated seconds per wall second per core.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
 import multiprocessing
-import os
 import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -71,6 +77,7 @@ from delta_bringup.compose import (
     load_controller_blocks,
     node_parameters,
 )
+from delta_bringup.engine import BatchMap, make_client
 from delta_bringup.errors import USER_ERRORS, ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, Scenario, config_dir, load_scenario
 from delta_ladrc.errors import ObserverTooFastWarning
@@ -364,17 +371,60 @@ def run_case(case: StudyCase) -> dict[str, Any]:
     return case_summary(simulate_case(case))
 
 
+class Mapper(Protocol):
+    """Runs ``function`` over ``items`` somewhere (``delta_bringup.engine.BatchMap``), results
+    in order, on ``cores`` cores."""
+
+    cores: int
+
+    def __call__(
+        self, function: Callable[[StudyCase], dict[str, Any]], items: Sequence[StudyCase]
+    ) -> list[dict[str, Any]]: ...
+
+
+def simulated_seconds(cases: Sequence[StudyCase]) -> float:
+    """Simulated time of the cases' loops [s] (a noise-free twin counts as a second loop)."""
+    return float(sum(c.duration_s * (2 if c.noise_free_twin else 1) for c in cases))
+
+
 def run_cases(
     cases: Sequence[StudyCase],
     processes: int = 2,
     runner: Callable[[StudyCase], dict[str, Any]] = run_case,
+    mapper: Mapper | None = None,
+    throughput: dict[str, float] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the cases, in order, on ``processes`` worker processes (1: in this process).
+    """Run the cases, in order: through ``mapper`` (the Dask engine) if given, else on
+    ``processes`` worker processes (1: in this process).
 
-    The result does not depend on ``processes``: every case is deterministic on its own.
+    The result depends on neither: every case is deterministic on its own. ``throughput``, if
+    given, receives ``simulated_s``, ``wall_s``, ``cores`` and ``per_core`` (simulated seconds
+    per wall second per core).
     """
     if processes < 1:
         raise StudyError(f"processes must be >= 1, got {processes}")
+    started = time.perf_counter()
+    if mapper is not None:
+        cores = mapper.cores
+        summaries = mapper(runner, cases)
+    else:
+        cores = 1 if processes == 1 or len(cases) <= 1 else min(processes, len(cases))
+        summaries = _run_local(cases, processes, runner)
+    if throughput is not None:
+        wall = time.perf_counter() - started
+        simulated = simulated_seconds(cases)
+        throughput.update(
+            simulated_s=simulated,
+            wall_s=wall,
+            cores=cores,
+            per_core=simulated / wall / max(1, cores) if wall > 0 else math.nan,
+        )
+    return summaries
+
+
+def _run_local(
+    cases: Sequence[StudyCase], processes: int, runner: Callable[[StudyCase], dict[str, Any]]
+) -> list[dict[str, Any]]:
     if processes == 1 or len(cases) <= 1:
         return [runner(c) for c in cases]
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
@@ -564,10 +614,13 @@ class SweepConfig:
         ]
 
 
-def bandwidth_sweep(config: SweepConfig, processes: int = 2) -> dict[str, Any]:
+def bandwidth_sweep(
+    config: SweepConfig, processes: int = 2, mapper: Mapper | None = None
+) -> dict[str, Any]:
     """Run the sweep; rows ordered by ratio then w_c, with the linear noise prediction."""
     cases = config.cases()
-    summaries = run_cases(cases, processes)
+    throughput: dict[str, float] = {}
+    summaries = run_cases(cases, processes, mapper=mapper, throughput=throughput)
     b0 = nominal_b0(config.scenario_path)
     h = load_scenario(config.scenario_path).control_period_s
     shipped = shipped_design(config.scenario_path)
@@ -593,6 +646,7 @@ def bandwidth_sweep(config: SweepConfig, processes: int = 2) -> dict[str, Any]:
         "b0_nominal": b0,
         "rows": rows,
         "exponents": sweep_exponents(rows),
+        "throughput": throughput,
     }
 
 
@@ -708,10 +762,13 @@ def distribution_summary(values: Sequence[float], diverged: Sequence[bool]) -> d
     }
 
 
-def monte_carlo(config: MonteCarloConfig, processes: int = 2) -> dict[str, Any]:
+def monte_carlo(
+    config: MonteCarloConfig, processes: int = 2, mapper: Mapper | None = None
+) -> dict[str, Any]:
     """Run the paired draws for every controller; per-run rows and per-controller statistics."""
     draws = config.draws()
-    summaries = run_cases(config.cases(), processes)
+    throughput: dict[str, float] = {}
+    summaries = run_cases(config.cases(), processes, mapper=mapper, throughput=throughput)
     per: dict[str, list[dict[str, Any]]] = {c: [] for c in config.controllers}
     it = iter(summaries)
     for d in draws:
@@ -728,6 +785,7 @@ def monte_carlo(config: MonteCarloConfig, processes: int = 2) -> dict[str, Any]:
         "draws": draws,
         "runs": per,
         "statistics": stats,
+        "throughput": throughput,
     }
     if "ladrc" in per and "pid" in per:
         ratio = np.array(
@@ -825,7 +883,9 @@ def _agreement(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
     }
 
 
-def stability_study(config: StabilityConfig, processes: int = 2) -> dict[str, Any]:
+def stability_study(
+    config: StabilityConfig, processes: int = 2, mapper: Mapper | None = None
+) -> dict[str, Any]:
     """Predict each case with the tuning tool, simulate it, compare.
 
     Two predictions per case: from the per-joint ratio g = (1/M_ii)/b0 (``predicted``, the
@@ -833,7 +893,8 @@ def stability_study(config: StabilityConfig, processes: int = 2) -> dict[str, An
     each with its sampled (h) and continuous verdict. ``counts`` gives the agreement of each.
     """
     cases = config.cases()
-    summaries = run_cases(cases, processes)
+    throughput: dict[str, float] = {}
+    summaries = run_cases(cases, processes, mapper=mapper, throughput=throughput)
     h = load_scenario(config.scenario_path).control_period_s
     rows = []
     for case, s in zip(cases, summaries):
@@ -874,7 +935,12 @@ def stability_study(config: StabilityConfig, processes: int = 2) -> dict[str, An
             )
         },
     }
-    return {"config": dataclasses.asdict(config), "rows": rows, "counts": counts}
+    return {
+        "config": dataclasses.asdict(config),
+        "rows": rows,
+        "counts": counts,
+        "throughput": throughput,
+    }
 
 
 # --------------------------------------------------------------------------- figures
@@ -1595,6 +1661,18 @@ def configs(
     )
 
 
+def throughput_line(t: dict[str, float]) -> str:
+    """``simulated_s in wall_s on cores: per_core`` as one line."""
+    return (
+        f"{t['simulated_s']:.0f} simulated s in {t['wall_s']:.1f} s wall on {t['cores']} "
+        f"core(s): throughput={t['per_core']:.2f} simulated s per wall s per core"
+    )
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args_in = list(sys.argv[1:] if argv is None else argv)
     if args_in[:1] == ["frontier"]:  # its own options: delta_bringup.frontier
@@ -1621,10 +1699,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--runs", type=int, help="Monte Carlo draws (default 40, --quick 8)")
     parser.add_argument(
+        "--scheduler",
+        help="address of a running Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else a "
+        "local cluster)",
+    )
+    parser.add_argument(
+        "--workers",
         "--processes",
+        dest="workers",
         type=int,
-        default=min(2, os.cpu_count() or 1),
-        help="worker processes (default 2)",
+        help="worker processes of the local cluster (default: one per core)",
+    )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        help="simulations per Dask task (default: about 4 tasks per worker thread)",
+    )
+    parser.add_argument(
+        "--serial", action="store_true", help="every simulation in this process, no Dask"
     )
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
     parser.add_argument(
@@ -1645,8 +1737,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for key, value in paths.items():
             print(f"[studies] wrote {key}: {value}")
         return 0
-    if args.processes < 1:
-        parser.error(f"--processes must be >= 1, got {args.processes}")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.batch is not None and args.batch < 1:
+        parser.error(f"--batch must be >= 1, got {args.batch}")
     if not 0 <= args.seed < 2**31:
         parser.error(f"--seed must be in [0, 2^31), got {args.seed}")
     started = time.perf_counter()
@@ -1657,22 +1751,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the feasibility check of the nominal reference runs once, up front
         node_parameters(load_scenario(args.scenario), "ladrc", check_feasibility=True)
         studies = STUDIES if args.study == "all" else (args.study,)
-        results: dict[str, Any] = {"processes": args.processes}
+        results: dict[str, Any] = {}
         timings = {}
-        for name in studies:
-            t0 = time.perf_counter()
-            print(f"[studies] {name} ...", flush=True)
-            if name == "sweep":
-                results[name] = bandwidth_sweep(sweep_cfg, args.processes)
-                print(sweep_table(results[name]))
-            elif name == "montecarlo":
-                results[name] = monte_carlo(mc_cfg, args.processes)
-                print(monte_carlo_table(results[name]))
-            else:
-                results[name] = stability_study(st_cfg, args.processes)
-                print(stability_table(results[name]))
-            timings[name] = time.perf_counter() - t0
-            print(f"[studies] {name}: {timings[name]:.1f} s", flush=True)
+        with contextlib.ExitStack() as stack:
+            mapper = None
+            if not args.serial:
+                client = stack.enter_context(
+                    make_client(args.scheduler, args.workers, say=_say, cores_per_task=1)
+                )
+                mapper = BatchMap(client, args.batch, say=_say)
+            results["processes"] = 1 if mapper is None else mapper.cores
+            results["engine"] = "serial" if mapper is None else "dask"
+            for name in studies:
+                t0 = time.perf_counter()
+                print(f"[studies] {name} ...", flush=True)
+                if name == "sweep":
+                    results[name] = bandwidth_sweep(sweep_cfg, 1, mapper)
+                    print(sweep_table(results[name]))
+                elif name == "montecarlo":
+                    results[name] = monte_carlo(mc_cfg, 1, mapper)
+                    print(monte_carlo_table(results[name]))
+                else:
+                    results[name] = stability_study(st_cfg, 1, mapper)
+                    print(stability_table(results[name]))
+                timings[name] = time.perf_counter() - t0
+                print(f"[studies] {name}: {timings[name]:.1f} s", flush=True)
+                print(f"[studies] {name}: {throughput_line(results[name]['throughput'])}")
         results["timings_s"] = timings
         results["wall_time_s"] = time.perf_counter() - started
         results["command"] = "scripts/studies " + " ".join(
@@ -1681,6 +1785,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         paths = write_outputs(results, args.out)
     except USER_ERRORS as error:
         print(f"[studies] refused: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # a scheduler that cannot be reached
+        print(f"[studies] refused: {type(error).__name__}: {error}", file=sys.stderr)
         return 2
     for key, value in paths.items():
         print(f"[studies] wrote {key}: {value}")
