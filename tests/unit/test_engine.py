@@ -82,14 +82,23 @@ def test_fetched_files_land_under_the_client_s_attempt_directory(tmp_path) -> No
         bag="/scratch/attempt-2/bag",
         run_dir="/scratch/attempt-2",
         attempt=2,
-        files={"bag/bag_0.mcap": b"\x89MCAP", "bag/metadata.yaml": b"x: 1\n", "logs/a.log": b""},
+        files={
+            "bag/bag_0.mcap": b"\x89MCAP /scratch/attempt-2/",
+            "bag/metadata.yaml": b"x: 1\n",
+            "logs/a.log": b"",
+            "params/plant.yaml": b"robot_config: /scratch/attempt-2/robot.yaml\n",
+        },
         fetched_from="host:/scratch/attempt-2",
     )
     assert "files" not in result.as_json()
     materialise(result, task)
     target = tmp_path / "client" / "cell" / "attempt-2"
     assert result.run_dir == str(target) and result.bag == str(target / "bag")
-    assert (target / "bag" / "bag_0.mcap").read_bytes() == b"\x89MCAP"
+    assert (target / "bag" / "bag_0.mcap").read_bytes() == b"\x89MCAP /scratch/attempt-2/"
+    # parameter files name the run's own files by their path here, the bag is as recorded
+    assert (target / "params" / "plant.yaml").read_text() == (
+        f"robot_config: {target}/robot.yaml\n"
+    )
     assert (target / "logs" / "a.log").is_file() and result.files is None
     # the same attempt number again (an earlier matrix into the same --out): a new directory
     again = RunResult(key=task.key, ok=True, run_dir="/s/attempt-2", attempt=2, files={"f": b"1"})

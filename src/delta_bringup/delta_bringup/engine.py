@@ -281,7 +281,11 @@ def _dask_attempt() -> int:
 
 def materialise(result: RunResult, task: RunTask) -> RunResult:
     """Write the files a fetching run sent back under ``task.run_dir``/attempt-N (N its
-    attempt) and point the result's paths there; a result without files is returned as is."""
+    attempt) and point the result's paths there; a result without files is returned as is.
+
+    The parameter files (params/*.yaml) name the run's own files (the robot file of a Monte
+    Carlo draw) by the worker's path: those are rewritten to the client's, so that the analysis
+    of the fetched bag here finds them."""
     if result.files is None:
         return result
     target = Path(task.run_dir) / f"attempt-{result.attempt}"
@@ -295,6 +299,8 @@ def materialise(result: RunResult, task: RunTask) -> RunResult:
         if root not in path.parents:
             raise BringupError(f"{result.fetched_from}: refused file outside the run: {name}")
         path.parent.mkdir(parents=True, exist_ok=True)
+        if name.startswith("params/") and name.endswith(".yaml") and result.run_dir:
+            data = data.replace(os.fsencode(result.run_dir), os.fsencode(target))
         path.write_bytes(data)
     if result.bag:
         result.bag = str(target / Path(result.bag).relative_to(result.run_dir))
