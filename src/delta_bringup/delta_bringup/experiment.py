@@ -311,10 +311,10 @@ def main(argv=None) -> int:
         "sensor noise), each run once per controller",
     )
     parser.add_argument(
-        "--seed", type=int, default=1, help="Monte Carlo seed S: draw i uses rng([S, i])"
+        "--seed", type=int, help="Monte Carlo seed S (default 1): draw i uses rng([S, i])"
     )
     parser.add_argument(
-        "--scenario", default="figure8_triangle", help="Monte Carlo scenario (name or path)"
+        "--scenario", help="Monte Carlo scenario, name or path (default figure8_triangle)"
     )
     args = parser.parse_args(argv)
     selection = []
@@ -333,6 +333,8 @@ def main(argv=None) -> int:
         parser.error(f"--limit must be >= 1, got {args.limit}")
     if args.workers is not None and args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.montecarlo is None and (args.seed is not None or args.scenario is not None):
+        parser.error("--seed and --scenario belong to --montecarlo N")
     if args.duration is not None and not args.duration > 0:
         parser.error(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or Path("runs") / f"experiment-{time.strftime('%Y%m%dT%H%M%S')}"
@@ -342,8 +344,8 @@ def main(argv=None) -> int:
         try:
             config = GraphMonteCarlo(
                 draws=args.montecarlo,
-                seed=args.seed,
-                scenario=args.scenario,
+                seed=1 if args.seed is None else args.seed,
+                scenario=args.scenario or "figure8_triangle",
                 controllers=tuple(selection[3]),
                 duration_s=args.duration,
             )
