@@ -1537,6 +1537,10 @@ def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
         f"{results['processes']} process(es).",
         "",
     ]
+    for name in STUDIES:
+        if "throughput" in results.get(name, {}):
+            md += [f"- {name}: {throughput_line(results[name]['throughput'])}"]
+    md += [""] if any("throughput" in results.get(n, {}) for n in STUDIES) else []
     if "sweep" in results:
         s = results["sweep"]
         paths["sweep_heatmaps"] = str(plot_sweep(s, out_dir / "sweep_heatmaps.png"))
