@@ -883,6 +883,21 @@ def _agreement(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
     }
 
 
+def stability_case(case: StudyCase) -> dict[str, Any]:
+    """One case of the stability study, what a task runs: the simulation's ``summary``
+    (:func:`case_summary`), the gain ratios along the reference (``gain``) and the two
+    predictions (``held``: per joint, ``modal``)."""
+    h = load_scenario(case.scenario_path).control_period_s
+    wc, wo = case.controller_bandwidth_rad_s, case.observer_bandwidth_rad_s
+    g = gain_ratio_along_reference(case)
+    return {
+        "summary": run_case(case),
+        "gain": g,
+        "held": predict_stability(wc, wo, h, g["g_min"], g["g_max"]),
+        "modal": predict_stability(wc, wo, h, g["g_modal_min"], g["g_modal_max"]),
+    }
+
+
 def stability_study(
     config: StabilityConfig, processes: int = 2, mapper: Mapper | None = None
 ) -> dict[str, Any]:
@@ -891,17 +906,16 @@ def stability_study(
     Two predictions per case: from the per-joint ratio g = (1/M_ii)/b0 (``predicted``, the
     single-joint reading) and from the modal ratios eig(M^-1 B0^-1) (``predicted_modal``);
     each with its sampled (h) and continuous verdict. ``counts`` gives the agreement of each.
+    A case's predictions are made in its task, beside its simulation (:func:`stability_case`).
     """
     cases = config.cases()
     throughput: dict[str, float] = {}
-    summaries = run_cases(cases, processes, mapper=mapper, throughput=throughput)
+    done = run_cases(cases, processes, stability_case, mapper, throughput)
     h = load_scenario(config.scenario_path).control_period_s
     rows = []
-    for case, s in zip(cases, summaries):
+    for case, one in zip(cases, done):
         wc, wo = case.controller_bandwidth_rad_s, case.observer_bandwidth_rad_s
-        g = gain_ratio_along_reference(case)
-        held = predict_stability(wc, wo, h, g["g_min"], g["g_max"])
-        modal = predict_stability(wc, wo, h, g["g_modal_min"], g["g_modal_max"])
+        s, g, held, modal = one["summary"], one["gain"], one["held"], one["modal"]
         rows.append(
             {
                 "w_c_rad_s": wc,
