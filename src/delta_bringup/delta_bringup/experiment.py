@@ -102,10 +102,15 @@ def matrix_tasks(
 
 
 def _record(
-    result: RunResult, results: dict, total: int, started: float, extra: dict | None = None
+    result: RunResult,
+    results: dict,
+    total: int,
+    started: float,
+    extra: dict | None = None,
+    cell_dir: str = "",
 ) -> None:
-    """Keep a finished run (with ``extra``, e.g. its draw), write its result.json next to its
-    attempts, print one line."""
+    """Keep a finished run (with ``extra``, e.g. its draw), write its result.json into
+    ``cell_dir`` (beside its attempts), print one line."""
     results[result.key] = {
         **(extra or {}),
         "ok": result.ok,
@@ -121,8 +126,9 @@ def _record(
     }
     if result.fetched_from:
         results[result.key]["fetched_from"] = result.fetched_from
-    if result.run_dir and Path(result.run_dir).parent.is_dir():
-        (Path(result.run_dir).parent / "result.json").write_text(
+    if cell_dir:
+        Path(cell_dir).mkdir(parents=True, exist_ok=True)
+        (Path(cell_dir) / "result.json").write_text(
             json.dumps({**(extra or {}), **result.as_json()}, indent=2, default=str) + "\n"
         )
     retried = f", attempt {result.attempt}" if result.attempt > 1 else ""
@@ -157,9 +163,11 @@ def run_matrix(
     the finished ones in ``results`` and re-raises (``Interrupted`` carries them)."""
     results: dict = {}
     started = time.monotonic()
+    cell_dirs = {task.key: task.run_dir for task in tasks}
 
     def on_result(result: RunResult) -> None:
-        _record(result, results, len(tasks), started, (extras or {}).get(result.key))
+        extra = (extras or {}).get(result.key)
+        _record(result, results, len(tasks), started, extra, cell_dirs[result.key])
 
     try:
         if serial:
