@@ -369,6 +369,7 @@ def make_client(
             client.close()
         return
     n = workers or local_workers(cores_per_task=cores_per_task)
+    pin_allowed = os.environ.get("DELTA_CPU_PINNING", "on") != "off"
     config = {
         # One loss of a worker per task, then it is reported (retries=1 covers failures).
         "distributed.scheduler.allowed-failures": 1,
@@ -385,7 +386,9 @@ def make_client(
             scheduler_port=0,
             dashboard_address=None,
             silence_logs=40,
-            env={"DELTA_CPU_PINNING": "on" if n == 1 else "off"},
+            # pinning only for a worker alone on this machine, and never against the user's
+            # DELTA_CPU_PINNING=off (other load on the machine can make pinning a loss)
+            env={"DELTA_CPU_PINNING": "on" if n == 1 and pin_allowed else "off"},
         )
         try:
             client = Client(cluster)
