@@ -9,6 +9,7 @@ too) once per variant, in one invocation so that the variants see the same machi
 - ``per-step``: one reference message per step and every auxiliary topic every step (the
   protocol before windows and decimation); ``window-only``: windows, auxiliaries every step;
 - ``composed``: the three controllers in one process (``delta_ladrc controllers``);
+  ``composed-events``: that, and every node on the EventsExecutor;
 - ``nofreeze``: without ``gc.freeze()`` after start-up (``delta_ros.run``);
 - ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
   SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
@@ -55,6 +56,7 @@ VARIANTS: dict[str, tuple[dict[str, str], dict[str, int]]] = {
     "single": ({"DELTA_EXECUTOR": "single"}, {}),
     "events": ({"DELTA_EXECUTOR": "events"}, {}),
     "composed": ({"DELTA_COMPOSED_CONTROLLERS": "on"}, {}),
+    "composed-events": ({"DELTA_COMPOSED_CONTROLLERS": "on", "DELTA_EXECUTOR": "events"}, {}),
     "nofreeze": ({"DELTA_GC_FREEZE": "off"}, {}),
     "async": ({"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
