@@ -23,8 +23,12 @@ from delta_sim.errors import ConfigError as SimConfigError
 from delta_sim.params import load_robot_params
 
 
-@pytest.mark.parametrize("cores,workers", [(1, 1), (2, 1), (3, 1), (4, 2), (8, 4), (64, 32)])
-def test_local_cluster_has_one_worker_per_two_cores(cores: int, workers: int) -> None:
+@pytest.mark.parametrize(
+    "cores,workers", [(1, 1), (2, 2), (3, 2), (4, 2), (5, 2), (6, 3), (8, 4), (64, 32)]
+)
+def test_local_cluster_has_one_worker_per_two_cores_and_two_from_two_cores(
+    cores: int, workers: int
+) -> None:
     assert local_workers(cores) == workers
 
 

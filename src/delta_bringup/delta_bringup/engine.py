@@ -32,9 +32,11 @@ Protocol of one run of many (``run_tasks``):
 
 The local cluster (``make_client`` without an address) is sized to what one graph run costs:
 six processes on the lockstep critical path keep about two cores busy (scripts/bench_graph), so
-``workers = max(1, cores // CORES_PER_RUN)`` worker processes with one thread each (one run at
-a time per worker; more would only slow each run down), listening on 127.0.0.1 only, no
-dashboard.
+``cores // CORES_PER_RUN`` worker processes with one thread each (one run at a time per
+worker), but at least two where there are two cores: a run also spends seconds starting,
+connecting, stopping and analysing, when it leaves the CPU to another, and on the shared 2-core
+reference machine two runs at a time did the 36-run matrix in 498 s against 1199 s one at a
+time (README, "Running many runs"). Listening on 127.0.0.1 only, no dashboard.
 
 Offline work (``map_batches``: the studies' closed-loop simulations, one process each) goes as
 batches of many items per task, in order, each task retried once; a local cluster for it has one
@@ -143,9 +145,10 @@ class RunResult:
 
 def local_workers(cores: int | None = None, cores_per_task: int = CORES_PER_RUN) -> int:
     """Worker processes of the default local cluster: one per ``cores_per_task`` cores (a graph
-    run: CORES_PER_RUN; an offline simulation: 1), at least 1."""
+    run: CORES_PER_RUN; an offline simulation: 1), at least 1, and at least 2 where there are
+    two cores (module docstring: two graph runs overlap their idle phases)."""
     cores = cores if cores is not None else len(os.sched_getaffinity(0))
-    return max(1, cores // cores_per_task)
+    return max(min(cores, 2), cores // cores_per_task)
 
 
 def _attempt_dir(run_dir: Path) -> tuple[Path, int]:
