@@ -3,6 +3,8 @@ processes, as on a cluster of hosts, every address 127.0.0.1, no dashboard.
 
 - The first four cells of the matrix (0.3 s each) through ``--scheduler`` give metrics equal to
   a serial run of the same tasks in one process, and both workers take runs.
+- ``--montecarlo 2 --fetch-bags``: the bags come back from the workers into --out, and the
+  analysis of them here gives the workers' numbers; each run carries its draw.
 - A worker killed (SIGKILL, nanny and all) while a graph run is on it: that run is retried on the
   other worker, the matrix completes with the same numbers, and the killed run's orphaned nodes
   stop by themselves (delta_ros.run.watch_parent).
@@ -24,6 +26,14 @@ from pathlib import Path
 
 import psutil
 import pytest
+import yaml
+
+from delta_analysis.report import analyse_run
+from delta_analysis.runs import load_bag_run
+from delta_bringup.engine import METRIC_KEYS
+from delta_bringup.montecarlo import GraphMonteCarlo, draw
+from delta_bringup.scenario import load_scenario
+from delta_sim.params import load_robot_params
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -175,6 +185,52 @@ def test_matrix_on_the_cluster_equals_the_serial_run(cluster, serial, tmp_path):
     assert len({run["worker"] for run in got.values()}) == 2, "both workers took runs"
 
 
+def test_a_montecarlo_on_the_cluster_brings_its_bags_back(cluster, tmp_path):
+    """``--montecarlo 2 --fetch-bags``: four graph runs on the workers' scratch space; the bags,
+    logs and parameter files come back into --out, the scratch directories are gone, and the
+    bags there give the workers' numbers and carry each run's draw. (Before the test that
+    kills a worker: this one needs both.)"""
+    out_dir = tmp_path / "mc"
+    popen = subprocess.Popen(
+        [sys.executable, "-m", "delta_bringup.experiment", "--montecarlo", "2", "--seed", "7",
+         "--duration", "0.5", "--fetch-bags", "--scheduler", cluster.address,
+         "--out", str(out_dir)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+    )  # fmt: skip
+    out = finish(popen, 150)
+    assert popen.returncode == 0 and out.rstrip().endswith("runs_ok=4/4"), out[-3000:]
+    assert "Monte Carlo through the node graph: 2 draws (seed 7)" in out
+    for controller in ("pid", "ladrc"):
+        assert f"{controller:10} cartesian_rms_mm     2 " in out, out[-3000:]
+    got = runs(out_dir)
+    assert sorted(got) == [f"draw000{i} {c}" for i in (0, 1) for c in ("ladrc", "pid")]
+    config = GraphMonteCarlo(draws=2, seed=7, duration_s=0.5)
+    nominal = load_robot_params(load_scenario(config.scenario).config_path("robot_config"))
+    for cell, run in got.items():
+        d = draw(config, int(cell.split()[0][4:]))
+        assert run["draw"] == d, cell
+        host, scratch = run["fetched_from"].split(":", 1)
+        assert not Path(scratch).exists(), f"{cell}: the worker kept its scratch {scratch}"
+        bag = Path(run["bag"])
+        assert bag.parent.parent.parent == out_dir.resolve(), bag
+        assert (bag / "metadata.yaml").is_file() and (bag.parent / "logs" / "plant.log").is_file()
+        analysed = analyse_run(load_bag_run(bag), run["settle_s"])
+        assert {k: analysed.metrics.get(k) for k in METRIC_KEYS} == run["metrics"], cell
+        plant = yaml.safe_load((bag.parent / "params" / "plant.yaml").read_text())
+        plant = plant["/plant"]["ros__parameters"]
+        assert plant["payload_kg"] == d["payload_kg"]
+        assert (plant["sensor_noise_std_rad"], plant["sensor_seed"]) == (
+            d["noise_std_rad"],
+            d["sensor_seed"],
+        )
+        robot = yaml.safe_load((bag.parent / "robot.yaml").read_text())["robot"]
+        assert robot["coulomb_friction_nm"] == nominal.coulomb_friction_nm * d["coulomb_scale"]
+        assert robot["viscous_friction_nms_per_rad"] == (
+            nominal.viscous_friction_nms_per_rad * d["viscous_scale"]
+        )
+    assert len({run["worker"] for run in got.values()}) == 2, "both workers took runs"
+
+
 def test_a_worker_killed_mid_run_is_retried_and_the_matrix_completes(cluster, serial, tmp_path):
     victim = cluster.popens["worker2"]
     popen = subprocess.Popen(
@@ -217,57 +273,3 @@ def _cmdline(process: psutil.Process) -> list[str]:
     with contextlib.suppress(psutil.NoSuchProcess, psutil.ZombieProcess):
         return process.cmdline()
     return []
-
-
-def test_a_montecarlo_on_the_cluster_brings_its_bags_back(cluster, tmp_path):
-    """``--montecarlo 2 --fetch-bags``: four graph runs on the workers' scratch space; the bags,
-    logs and parameter files come back into --out, the scratch directories are gone, and the
-    bags there give the workers' numbers and carry each run's draw."""
-    import yaml
-
-    from delta_analysis.report import analyse_run
-    from delta_analysis.runs import load_bag_run
-    from delta_bringup.engine import METRIC_KEYS
-    from delta_bringup.montecarlo import GraphMonteCarlo, draw
-    from delta_bringup.scenario import load_scenario
-    from delta_sim.params import load_robot_params
-
-    out_dir = tmp_path / "mc"
-    popen = subprocess.Popen(
-        [sys.executable, "-m", "delta_bringup.experiment", "--montecarlo", "2", "--seed", "7",
-         "--duration", "0.5", "--fetch-bags", "--scheduler", cluster.address,
-         "--out", str(out_dir)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
-    )  # fmt: skip
-    out = finish(popen, 150)
-    assert popen.returncode == 0 and out.rstrip().endswith("runs_ok=4/4"), out[-3000:]
-    assert "Monte Carlo through the node graph: 2 draws (seed 7)" in out
-    for controller in ("pid", "ladrc"):
-        assert f"{controller:10} cartesian_rms_mm     2 " in out, out[-3000:]
-    got = runs(out_dir)
-    assert sorted(got) == [f"draw000{i} {c}" for i in (0, 1) for c in ("ladrc", "pid")]
-    config = GraphMonteCarlo(draws=2, seed=7, duration_s=0.5)
-    nominal = load_robot_params(load_scenario(config.scenario).config_path("robot_config"))
-    for cell, run in got.items():
-        d = draw(config, int(cell.split()[0][4:]))
-        assert run["draw"] == d, cell
-        host, scratch = run["fetched_from"].split(":", 1)
-        assert not Path(scratch).exists(), f"{cell}: the worker kept its scratch {scratch}"
-        bag = Path(run["bag"])
-        assert bag.parent.parent.parent == out_dir.resolve(), bag
-        assert (bag / "metadata.yaml").is_file() and (bag.parent / "logs" / "plant.log").is_file()
-        analysed = analyse_run(load_bag_run(bag), run["settle_s"])
-        assert {k: analysed.metrics.get(k) for k in METRIC_KEYS} == run["metrics"], cell
-        plant = yaml.safe_load((bag.parent / "params" / "plant.yaml").read_text())
-        plant = plant["/plant"]["ros__parameters"]
-        assert plant["payload_kg"] == d["payload_kg"]
-        assert (plant["sensor_noise_std_rad"], plant["sensor_seed"]) == (
-            d["noise_std_rad"],
-            d["sensor_seed"],
-        )
-        robot = yaml.safe_load((bag.parent / "robot.yaml").read_text())["robot"]
-        assert robot["coulomb_friction_nm"] == nominal.coulomb_friction_nm * d["coulomb_scale"]
-        assert robot["viscous_friction_nms_per_rad"] == (
-            nominal.viscous_friction_nms_per_rad * d["viscous_scale"]
-        )
-    assert len({run["worker"] for run in got.values()}) == 2, "both workers took runs"
