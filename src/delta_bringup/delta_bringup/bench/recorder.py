@@ -296,6 +296,13 @@ def main() -> int:
         help="the recorder's queue_depth parameter (its default: 10000)",
     )
     parser.add_argument(
+        "--refine",
+        type=int,
+        default=2,
+        help="after the first failing rate, halve the interval to the best lossless one this "
+        "many times (default 2)",
+    )
+    parser.add_argument(
         "--publishers",
         type=int,
         default=2,
@@ -328,6 +335,8 @@ def main() -> int:
     best = 0.0
     costs: list[float] = []
     rate = options.start_rate
+    failed_at = None  # the lowest rate that lost messages or saturated the recorder
+    refinements = 0
     try:
         while rate <= options.max_rate:
             r = run_level(
@@ -346,23 +355,31 @@ def main() -> int:
                 flush=True,
             )
             costs.append(r["us_per_msg"])
-            if r["lost"]:
-                print(f"  {r['lost']} messages lost at {r['achieved']:.0f} msg/s: stop")
-                break
-            if r["failures"]:
+            if r["lost"] or r["failures"]:
                 print(
-                    f"  saturated: {r['failures']} publish calls timed out (the recorder's "
-                    f"side stopped acknowledging); nothing lost, stop"
+                    f"  {r['lost']} messages lost at {r['achieved']:.0f} msg/s"
+                    if r["lost"]
+                    else f"  saturated: {r['failures']} publish calls timed out (the recorder's "
+                    "side stopped acknowledging); nothing lost"
+                )
+                failed_at = rate
+            elif r["achieved"] < 0.9 * rate:
+                best = max(best, r["achieved"])
+                print(
+                    f"  the publishers reached only {r['achieved']:.0f} of {rate:.0f} msg/s: "
+                    "the recorder kept up with all they could send (a lower bound)"
                 )
                 break
-            best = max(best, r["achieved"])
-            if r["achieved"] < 0.9 * rate:
-                print(
-                    f"  the publisher reached only {r['achieved']:.0f} of {rate:.0f} msg/s: "
-                    "the recorder kept up with all it could send (a lower bound)"
-                )
+            else:
+                best = max(best, r["achieved"])
+            if failed_at is None:
+                rate *= 2.0
+            elif refinements < options.refine and best > 0:
+                refinements += 1  # between the best lossless rate and the first failure
+                rate = (best + failed_at) / 2.0
+                print(f"  refining between {best:.0f} and {failed_at:.0f} msg/s")
+            else:
                 break
-            rate *= 2.0
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     headroom = best / LOCKSTEP_RATE
