@@ -336,9 +336,9 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
         assert timing[key] is not None and np.isfinite(timing[key]), timing
     # Commands did arrive and were applied within a few periods (a dead loop has no command
     # ages; a silent joint makes the plant exit 1), and the run stayed bounded (the plant exits 1
-    # on a non-finite state). The deadline-miss rate itself is load-dependent: measured 0.99 on a
-    # quiet machine (a command arrives ~1.8 ms after the period it answers began), so it is
-    # reported, not bounded (scripts/bench_realtime measures it).
+    # on a non-finite state). The deadline-miss rate itself is load-dependent: 0.07-0.08 on a
+    # quiet machine with SCHED_FIFO, 0.13-0.40 without, over 0.2 under load, so it is reported,
+    # not bounded (scripts/bench_realtime measures it).
     assert 0.0 < timing["command_age_p50_us"] <= timing["command_age_p99_us"]
     assert timing["command_age_p50_us"] < 50_000, timing
     # a realtime run asks for SCHED_FIFO and locked memory, and each loop node says what it got
