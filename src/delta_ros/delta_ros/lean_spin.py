@@ -76,9 +76,14 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
     full = lean = None  # wait sets with and without the services
     shape = None
     next_service_check = 0.0
-    polled = set().union(*(getattr(node, "polled_subscriptions", ()) for node in nodes))
     while context.ok() and not stop.is_set():
-        subscriptions = [s for node in nodes for s in node.subscriptions if s not in polled]
+        # read on every pass: a node may choose what it polls after the loop started
+        subscriptions = [
+            s
+            for node in nodes
+            for s in node.subscriptions
+            if s not in getattr(node, "polled_subscriptions", ())
+        ]
         timers = [t for node in nodes for t in node.timers]
         services = [(node, service) for node in nodes for service in node.services]
         if shape != (len(subscriptions), len(timers), len(services)):
