@@ -1,6 +1,7 @@
 """The lean loop in-process: a subscription a node marks as polled, even after the loop has
 started (as the trajectory node does once its windows are out), is not waited on or dispatched
-by the loop; ``take_all`` takes what waited on it."""
+by the loop; ``take_all`` takes what waited on it. A loop left with nothing but services to
+wait on keeps running (rcl refuses an empty wait set)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,10 @@ from delta_ros.lean_spin import spin_lean, take_all
 from delta_ros.qos import CLOCK_QOS
 from delta_ros.wire import encode_clock
 
-pytestmark = pytest.mark.ros
+pytestmark = [
+    pytest.mark.ros,
+    pytest.mark.filterwarnings("error::pytest.PytestUnhandledThreadExceptionWarning"),
+]
 
 
 def test_a_subscription_polled_after_the_loop_started_is_left_to_take_all(ros_env):
@@ -46,6 +50,7 @@ def test_a_subscription_polled_after_the_loop_started_is_left_to_take_all(ros_en
             publisher.publish(encode_clock(k))
         time.sleep(0.5)
         assert len(got) == 1, "a polled subscription is not dispatched by the loop"
+        assert loop.is_alive(), "the loop runs on with only services to wait on"
         stop.set()
         loop.join(5.0)
         assert take_all(subscription) == 5

@@ -45,6 +45,7 @@ worker per core (``cores_per_task=1``).
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import shutil
@@ -341,6 +342,32 @@ def _watch_stop_event(name: str, stop: threading.Event) -> threading.Thread | No
     thread = threading.Thread(target=watch, name="stop-watch", daemon=True)
     thread.start()
     return thread
+
+
+def add_cluster_arguments(
+    parser: argparse.ArgumentParser, workers_default: str, aliases: tuple[str, ...] = ()
+) -> None:
+    """``--scheduler`` and ``--workers`` (plus ``aliases``), as every command on the engine
+    takes them; ``workers_default`` says what ``local_workers`` gives that command."""
+    parser.add_argument(
+        "--scheduler",
+        help="address of a running Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else a "
+        "local cluster)",
+    )
+    parser.add_argument(
+        "--workers",
+        *aliases,
+        dest="workers",
+        type=_at_least_one,
+        help=f"worker processes of the local cluster (default: {workers_default})",
+    )
+
+
+def _at_least_one(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
 
 
 @contextmanager

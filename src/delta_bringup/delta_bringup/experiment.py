@@ -35,6 +35,7 @@ from delta_bringup.engine import (
     METRIC_KEYS,
     RunResult,
     RunTask,
+    add_cluster_arguments,
     make_client,
     run_serial,
     run_tasks,
@@ -293,15 +294,8 @@ def main(argv=None) -> int:
         "--duration", type=float, help="simulated seconds per run (default: each scenario's)"
     )
     parser.add_argument("--limit", type=int, help="only the first N cells of the matrix")
-    parser.add_argument(
-        "--scheduler",
-        help="address of a running Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else a "
-        "local cluster)",
-    )
-    parser.add_argument(
-        "--workers",
-        type=int,
-        help="worker processes of the local cluster (default: cores // 2, at least 1)",
+    add_cluster_arguments(
+        parser, "one per two cores, at least 2 where there are two: graph runs overlap"
     )
     parser.add_argument(
         "--serial", action="store_true", help="one run after another in this process, no Dask"
@@ -339,8 +333,6 @@ def main(argv=None) -> int:
         selection.append(chosen)
     if args.limit is not None and args.limit < 1:
         parser.error(f"--limit must be >= 1, got {args.limit}")
-    if args.workers is not None and args.workers < 1:
-        parser.error(f"--workers must be >= 1, got {args.workers}")
     if args.montecarlo is None and (args.seed is not None or args.scenario is not None):
         parser.error("--seed and --scenario belong to --montecarlo N")
     if args.duration is not None and not args.duration > 0:

@@ -77,7 +77,7 @@ from delta_bringup.compose import (
     load_controller_blocks,
     node_parameters,
 )
-from delta_bringup.engine import BatchMap, make_client
+from delta_bringup.engine import BatchMap, add_cluster_arguments, make_client
 from delta_bringup.errors import USER_ERRORS, ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, Scenario, config_dir, load_scenario
 from delta_ladrc.errors import ObserverTooFastWarning
@@ -1720,18 +1720,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="seed of the sweep's sensor noise and of the Monte Carlo draws",
     )
     parser.add_argument("--runs", type=int, help="Monte Carlo draws (default 40, --quick 8)")
-    parser.add_argument(
-        "--scheduler",
-        help="address of a running Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else a "
-        "local cluster)",
-    )
-    parser.add_argument(
-        "--workers",
-        "--processes",
-        dest="workers",
-        type=int,
-        help="worker processes of the local cluster (default: one per core)",
-    )
+    add_cluster_arguments(parser, "one per core", aliases=("--processes",))
     parser.add_argument(
         "--batch",
         type=int,
@@ -1759,8 +1748,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         for key, value in paths.items():
             print(f"[studies] wrote {key}: {value}")
         return 0
-    if args.workers is not None and args.workers < 1:
-        parser.error(f"--workers must be >= 1, got {args.workers}")
     if args.batch is not None and args.batch < 1:
         parser.error(f"--batch must be >= 1, got {args.batch}")
     if not 0 <= args.seed < 2**31:

@@ -249,8 +249,7 @@ class ControllerNode(Node):
         start_ns = ns_from_stamp(msg.header.stamp)
         last = self.last_stamp_ns
         for point in msg.points:
-            tfs = point.time_from_start
-            stamp_ns = start_ns + tfs.sec * 1_000_000_000 + tfs.nanosec
+            stamp_ns = start_ns + ns_from_stamp(point.time_from_start)
             if last is not None and stamp_ns <= last:
                 continue
             self.references[stamp_ns] = (

@@ -229,17 +229,7 @@ class Pid:
     )
 
     def __init__(self, params: PidParams) -> None:
-        if not isinstance(params, PidParams):
-            raise ConfigError(f'params must be PidParams, got {type(params).__name__}')
-        self.params = params
-        self._kp = float(params.kp_nm_rad)
-        self._ki = float(params.ki_nm_rad_s)
-        self._kd = float(params.kd_nm_s_rad)
-        self._tf = float(params.derivative_filter_time_s)
-        self._limit = float(params.torque_limit_nm)
-        self._rate = float(params.rate_limit_nm_s)
-        self._ff = float(params.nominal_inertia_kg_m2) if params.acceleration_feedforward else 0.0
-        self._vff = 1.0 if params.velocity_feedforward else 0.0
+        self.retune(params)
         self._u = 0.0
         self._i = 0.0
         self._d = 0.0

@@ -91,13 +91,22 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
             full = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, context.handle)
             lean = _rclpy.WaitSet(shape[0], 0, shape[1], 0, 0, 0, context.handle)
         now = time.monotonic()
-        with_services = bool(services) and now >= next_service_check
+        # an rcl wait set must hold something: with every subscription polled and no timer, the
+        # services are waited on at every pass
+        with_services = bool(services) and (
+            now >= next_service_check or not (subscriptions or timers)
+        )
         wait_set = full if with_services else lean
         timeout_s = POLL_S if with_services else min(POLL_S, next_service_check - now)
         due = deadline.due_ns() if deadline is not None else None
         if due is not None:
             # sleep until the margin before the deadline, then poll
             timeout_s = min(timeout_s, (due - deadline.spin_margin_ns - time.monotonic_ns()) * 1e-9)
+        if not (subscriptions or timers or with_services):
+            time.sleep(max(0.0, timeout_s))  # nothing at all to wait on
+            if due is not None and time.monotonic_ns() >= due:
+                deadline.on_due()
+            continue
         wait_set.clear_entities()
         try:
             for subscription in subscriptions:

@@ -23,7 +23,6 @@ start; an infeasible trajectory is refused with the time, the point and the reas
 
 from __future__ import annotations
 
-from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -36,7 +35,7 @@ from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import node_options, run_node
-from delta_ros.stamps import stamp_from_ns
+from delta_ros.stamps import duration_from_ns, stamp_from_ns
 from delta_ros.wire import WireError, decode_clock
 from delta_sim.errors import DeltaSimError
 from delta_sim.joints import JOINTS
@@ -218,10 +217,6 @@ class TrajectoryNode(Node):
         joint.points = points
         self.pub_joint.publish(joint)
         return joint
-
-
-def duration_from_ns(ns: int) -> Duration:
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def main(args: list[str] | None = None) -> int:
