@@ -33,7 +33,7 @@ fi
 # Run scripts/setup unless the venv and the last package of the workspace are there, then
 # source this file again (the thin entry points call it first).
 delta_ensure_setup() {
-    if [ ! -x "$VENV/bin/python" ] || [ ! -d "$REPO_ROOT/install/delta_bringup" ]; then
+    if [ ! -x "$VENV/bin/python" ] || [ ! -d "$REPO_ROOT/install/delta_studies" ]; then
         "$REPO_ROOT/scripts/setup"
         # shellcheck disable=SC1091
         . "$REPO_ROOT/scripts/env.sh"

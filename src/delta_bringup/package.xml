@@ -3,7 +3,7 @@
 <package format="3">
   <name>delta_bringup</name>
   <version>0.2.0</version>
-  <description>Composition of the Delta LADRC node graph: scenario to node parameters, the offline closed loop, bring-up and process supervision, experiments, studies, the demo, benchmarks, the launch file and the project's configuration.</description>
+  <description>Composition of the Delta LADRC node graph: scenario to node parameters, the offline closed loop, bring-up and process supervision, network emulation, the demo, the launch file and the project's configuration.</description>
   <maintainer email="maintainers@delta-ladrc.dev">Delta LADRC maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -22,7 +22,6 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- launch and launch_ros are needed by launch/delta.launch.py only (ros2 launch); the scripted bring-up runs without them -->
-  <!-- dask, distributed: the engine of many runs (delta_bringup.engine, a LocalCluster or an existing Dask cluster); no rosdep key is used here, pip install dask==2026.11.0 distributed==2026.11.0 (requirements.txt) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

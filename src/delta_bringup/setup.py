@@ -22,21 +22,15 @@ setup(
     maintainer_email='maintainers@delta-ladrc.dev',
     description=(
         "Composition of the Delta LADRC node graph: scenario to node parameters, the offline "
-        "closed loop, bring-up and process supervision, experiments, studies, the demo, "
-        "benchmarks, the launch file and the project's configuration."
+        "closed loop, bring-up and process supervision, network emulation, the demo, the "
+        "launch file and the project's configuration."
     ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'bringup = delta_bringup.bringup:main',
             'demo = delta_bringup.demo:main',
-            'experiment = delta_bringup.experiment:main',
             'simulate = delta_bringup.simulate:main',
-            'studies = delta_bringup.studies:main',
-            'bench_graph = delta_bringup.bench.graph:main',
-            'bench_model = delta_bringup.bench.model:main',
-            'bench_realtime = delta_bringup.bench.realtime:main',
-            'bench_recorder = delta_bringup.bench.recorder:main',
         ],
     },
 )

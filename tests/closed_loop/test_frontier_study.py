@@ -1,4 +1,4 @@
-"""scripts/studies frontier (library delta_bringup.frontier) on a tiny grid, offline:
+"""scripts/studies frontier (library delta_studies.frontier) on a tiny grid, offline:
 
 - the noise torque of the held-reference run is the sensor's alone: PID with and without
   feedforward give the same command bit for bit (the held reference has rdot = rddot = 0), and
@@ -18,8 +18,8 @@ import math
 
 import pytest
 
-from delta_bringup import frontier as fr
-from delta_bringup import studies as ds
+from delta_studies import frontier as fr
+from delta_studies import studies as ds
 
 CONFIG = fr.FrontierConfig(
     controller_bandwidths_rad_s=(20.0, 40.0),

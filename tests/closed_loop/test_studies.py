@@ -1,4 +1,4 @@
-"""scripts/studies (library delta_bringup.studies): quick versions of the three studies.
+"""scripts/studies (library delta_studies.studies): quick versions of the three studies.
 
 - divergence_verdict on synthetic runs whose answer is known;
 - the noise-torque prediction (impulse-response sum) against a discrete Lyapunov solution;
@@ -24,7 +24,7 @@ import pytest
 from scipy.linalg import matrix_balance, solve_discrete_lyapunov
 from scipy.optimize import linear_sum_assignment
 
-import delta_bringup.studies as ds
+import delta_studies.studies as ds
 from delta_ladrc.eso import observer_update_matrices
 from delta_ladrc.ladrc import controller_gains
 from delta_ladrc.tuning import ladrc_discrete_closed_loop, zoh_plant

@@ -12,8 +12,8 @@ import json
 
 import pytest
 
-import delta_bringup.studies as ds
-from delta_bringup.engine import BatchMap, make_client
+import delta_studies.studies as ds
+from delta_studies.engine import BatchMap, make_client
 
 pytestmark = pytest.mark.slow
 SHORT_S = 2.5

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from delta_bringup.engine import RunTask, make_client, run_tasks
+from delta_studies.engine import RunTask, make_client, run_tasks
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 

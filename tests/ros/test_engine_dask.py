@@ -30,8 +30,8 @@ import yaml
 
 from delta_analysis.report import analyse_run
 from delta_analysis.runs import load_bag_run
-from delta_bringup.engine import METRIC_KEYS
-from delta_bringup.montecarlo import GraphMonteCarlo, draw
+from delta_studies.engine import METRIC_KEYS
+from delta_studies.montecarlo import GraphMonteCarlo, draw
 from delta_bringup.scenario import load_scenario
 from delta_sim.params import load_robot_params
 
@@ -140,7 +140,7 @@ def cluster(tmp_path_factory):
 
 
 def experiment(*args: str) -> list[str]:
-    return [sys.executable, "-m", "delta_bringup.experiment", "--duration", DURATION_S,
+    return [sys.executable, "-m", "delta_studies.experiment", "--duration", DURATION_S,
             "--limit", LIMIT, *args]  # fmt: skip
 
 
@@ -192,7 +192,7 @@ def test_a_montecarlo_on_the_cluster_brings_its_bags_back(cluster, tmp_path):
     kills a worker: this one needs both.)"""
     out_dir = tmp_path / "mc"
     popen = subprocess.Popen(
-        [sys.executable, "-m", "delta_bringup.experiment", "--montecarlo", "2", "--seed", "7",
+        [sys.executable, "-m", "delta_studies.experiment", "--montecarlo", "2", "--seed", "7",
          "--duration", "0.5", "--fetch-bags", "--scheduler", cluster.address,
          "--out", str(out_dir)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,

@@ -1,4 +1,4 @@
-"""A point of an error vs noise-torque frontier (delta_bringup.frontier) re-run through the node
+"""A point of an error vs noise-torque frontier (delta_studies.frontier) re-run through the node
 graph equals its offline numbers: the tracking run, the noise-only run and its perfect-sensor
 twin, each a lockstep bring-up recorded to a bag and analysed by delta_analysis."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from delta_bringup import frontier as fr
+from delta_studies import frontier as fr
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

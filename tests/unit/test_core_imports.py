@@ -21,7 +21,7 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 
 ADAPTERS = {
     # publishes the benchmark's messages itself: a ROS process, like a node
-    "delta_bringup.bench.recorder",
+    "delta_studies.bench.recorder",
 }
 PURE_IN_ADAPTER_PACKAGES = {
     "delta_ros.param_spec",

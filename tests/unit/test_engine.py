@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from delta_bringup.engine import (
+from delta_studies.engine import (
     RunFailed,
     RunResult,
     RunTask,

@@ -1,4 +1,4 @@
-"""The frontier maths of delta_bringup.frontier (no simulation):
+"""The frontier maths of delta_studies.frontier (no simulation):
 
 - pareto_front returns exactly the non-dominated points of a cloud, checked against an
   independent O(n^2) dominance test on random clouds, coarse integer clouds full of ties and
@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_bringup import frontier as fr
+from delta_studies import frontier as fr
 
 
 def brute_force_front(x: np.ndarray, y: np.ndarray) -> set[int]:

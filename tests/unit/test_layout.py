@@ -39,6 +39,15 @@ ALLOWED = {
         "delta_analysis",
         "delta_ros",
     },
+    "delta_studies": {
+        "delta_bringup",
+        "delta_sim",
+        "delta_ladrc",
+        "delta_trajectory",
+        "delta_bag",
+        "delta_analysis",
+        "delta_ros",
+    },
 }
 # Modules of a package that may import nothing of ours but their own package.
 SELF_CONTAINED = {
@@ -124,7 +133,7 @@ def test_the_arrows_have_no_cycle() -> None:
 
     for package in ALLOWED:
         depth(package)
-    assert seen["delta_bringup"] == max(seen.values())
+    assert seen["delta_studies"] == max(seen.values())
 
 
 @pytest.mark.parametrize("package", PACKAGES)

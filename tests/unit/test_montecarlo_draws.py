@@ -1,4 +1,4 @@
-"""The graph Monte Carlo's draws and runs (delta_bringup.montecarlo), without starting a node."""
+"""The graph Monte Carlo's draws and runs (delta_studies.montecarlo), without starting a node."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from delta_bringup.compose import TRAJECTORY
 from delta_bringup.errors import ConfigError
-from delta_bringup.montecarlo import GraphMonteCarlo, draw, draw_tasks, statistics, summarise
+from delta_studies.montecarlo import GraphMonteCarlo, draw, draw_tasks, statistics, summarise
 from delta_bringup.scenario import load_scenario
 from delta_sim.params import load_robot_params
 

@@ -4,7 +4,7 @@ Matrix (default): controller {PID, LADRC} x trajectory {circle, figure-8 helix, 
 disturbance {none, triangular wave} x model {nominal, payload +100 %, b0 -50 %} = 36 lockstep
 runs. Each run is a full bring-up (plant, trajectory, three controllers, recorder: six
 processes) recorded under OUT/CELL/attempt-N/, and a task of the Dask engine
-(``delta_bringup.engine``): on a local cluster sized to this machine by default, or on an
+(``delta_studies.engine``): on a local cluster sized to this machine by default, or on an
 existing cluster with ``--scheduler ADDRESS`` (or DASK_SCHEDULER_ADDRESS), each run on its own
 ROS_DOMAIN_ID of the host that runs it, DDS on localhost there. The bag is analysed where it was
 written; results stream back as runs finish (OUT/CELL/result.json each), a failed or lost run is
@@ -12,7 +12,7 @@ retried once, and one table (terminal), metrics.json and report.md summarise the
 the LADRC/PID ratio of the Cartesian RMS error per cell. ``--serial`` runs the same tasks one
 after another in this process, without Dask. The last line is always ``runs_ok=K/N``.
 
-``--montecarlo N --seed S`` runs a Monte Carlo instead of the matrix (``delta_bringup.montecarlo``):
+``--montecarlo N --seed S`` runs a Monte Carlo instead of the matrix (``delta_studies.montecarlo``):
 N draws of payload, friction, b0, disturbance phase and sensor noise on one scenario, each draw
 once per controller, and a table of mean, std and percentiles of the tracking metrics per
 controller; every run's draw is in its result.json and in metrics.json. ``--fetch-bags``: each
@@ -31,7 +31,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from delta_bringup.engine import (
+from delta_studies.engine import (
     METRIC_KEYS,
     RunResult,
     RunTask,
@@ -41,9 +41,9 @@ from delta_bringup.engine import (
     run_tasks,
 )
 from delta_bringup.errors import USER_ERRORS
-from delta_bringup.montecarlo import GraphMonteCarlo, draw_tasks, run_label
-from delta_bringup.montecarlo import draw as montecarlo_draw
-from delta_bringup.montecarlo import summarise as summarise_montecarlo
+from delta_studies.montecarlo import GraphMonteCarlo, draw_tasks, run_label
+from delta_studies.montecarlo import draw as montecarlo_draw
+from delta_studies.montecarlo import summarise as summarise_montecarlo
 from delta_bringup.scenario import ModelError, load_scenario
 
 TRAJECTORIES = {"circle": "circle", "figure8": "figure8", "adept": "adept"}
@@ -265,7 +265,7 @@ def summarise_draws(config: GraphMonteCarlo, results: dict, out: Path) -> str:
     (out / "report.md").write_text(
         "# Monte Carlo through the node graph (lockstep)\n\n```\n" + table + "\n```\n\n"
         f"Draws: `numpy.random.default_rng([{config.seed}, i])` for draw i "
-        "(delta_bringup.montecarlo); each run's draw is in metrics.json and its result.json. "
+        "(delta_studies.montecarlo); each run's draw is in metrics.json and its result.json. "
         f"Regenerate: `scripts/experiment --montecarlo {config.draws} --seed {config.seed}`.\n"
     )
     return table

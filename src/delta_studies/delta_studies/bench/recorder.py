@@ -222,7 +222,7 @@ def run_level(
                     [
                         sys.executable,
                         "-m",
-                        "delta_bringup.bench.recorder",
+                        "delta_studies.bench.recorder",
                         "--publisher",
                         "--rate",
                         str(rate / n_publishers),

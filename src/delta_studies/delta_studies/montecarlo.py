@@ -15,7 +15,7 @@ them. In that order, each draw takes
     sensor_seed       ~ integers [0, 2^31)        seed of that noise
 
 and is run once per controller (paired draws: PID and LADRC see the same plant, disturbance and
-noise), each as a lockstep bring-up on the Dask engine (``delta_bringup.engine``). The summary
+noise), each as a lockstep bring-up on the Dask engine (``delta_studies.engine``). The summary
 gives, per controller, the mean, standard deviation and percentiles of the tracking metrics over
 the runs that finished, and the paired LADRC / PID ratio of the Cartesian RMS error.
 """
@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from delta_bringup.compose import TRAJECTORY
-from delta_bringup.engine import RunTask
+from delta_studies.engine import RunTask
 from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, load_scenario
 from delta_sim.closed_loop import SensorModel

@@ -14,7 +14,7 @@ deadline-miss rate. The command answering state k acts from period k + n with
 
 so the run's effective delay is n50 = ceil(p50 age / h) samples. The offline model is the lockstep
 loop with ``command_delay_steps`` = n (0 N m over the first n periods, as the realtime plant),
-for n = 0 .. margin + 3; its verdict is delta_bringup.studies.divergence_verdict. The tuning
+for n = 0 .. margin + 3; its verdict is delta_studies.studies.divergence_verdict. The tuning
 tool's delay margin (delta_ladrc.tuning.nominal_delay_margin: the sampled loop on the nominal
 plant k0/s^2, k0 = 1/M_ii at the start pose, joint 1) is marked. The model applies where the
 delay is nearly constant (no jitter, a plant that keeps its schedule); a run's n varies from
@@ -43,7 +43,7 @@ from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_graph
 from delta_bringup.netns import NetworkConfig
 from delta_bringup.scenario import load_scenario, scenario_path
-from delta_bringup.studies import divergence_verdict
+from delta_studies.studies import divergence_verdict
 from delta_ladrc.factory import build_controller
 from delta_ladrc.tuning import nominal_delay_margin
 from delta_sim.kinematics import DeltaKinematics

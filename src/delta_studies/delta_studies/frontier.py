@@ -2,7 +2,7 @@
 
 A comparison at one tuning of each controller is an opinion; this study compares what each
 controller can reach for a given price in sensor-noise amplification. Every run is the offline
-twin of the node graph (``delta_bringup.studies.simulate_case``: the plant, reference, sensor and
+twin of the node graph (``delta_studies.studies.simulate_case``: the plant, reference, sensor and
 controllers a lockstep bring-up builds), with a seeded joint-angle sensor: Gaussian noise of
 std sigma, then a uniform quantizer of step q (the figure-8 scenario's own sensor is perfect,
 so both come from :class:`FrontierConfig`). For every tuning:
@@ -85,7 +85,7 @@ from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import lease_domain_id
 from delta_bringup.scenario import ModelError, load_scenario
-from delta_bringup.studies import (
+from delta_studies.studies import (
     DEFAULT_SCENARIO,
     StudyCase,
     StudyError,
@@ -1092,7 +1092,7 @@ def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
         f"quantization {cfg['quantization_rad'] * 1e6:.4g} urad (seed {cfg['sensor_seed']}); "
         "metrics over t >= the entry time. Noise torque = rms(u - u*) of the noise-only run "
         "against its perfect-sensor twin. Definitions: module docstring of "
-        "delta_bringup.frontier.",
+        "delta_studies.frontier.",
         "",
         f"{tp['simulations']} simulations ({tp['simulated_s']:.0f} simulated s) in "
         f"{tp['offline_wall_s']:.1f} s on {tp['processes']} process(es): "

@@ -45,7 +45,7 @@ error RMS over the last second above 50 mrad: ~20 mm at the platform, ~70 times 
 nominal 0.7 mrad).
 
 Where the simulations run: ``scripts/studies`` hands the cases to the Dask engine
-(``delta_bringup.engine.map_batches``: many cases per task, a local cluster of one worker per
+(``delta_studies.engine.map_batches``: many cases per task, a local cluster of one worker per
 core by default, ``--scheduler ADDRESS`` for an existing cluster) or, with ``--serial``, runs
 them in this process; every case is deterministic on its own, so the numbers are the same either
 way. Each study prints its throughput: simulated seconds per wall second per core.
@@ -77,7 +77,7 @@ from delta_bringup.compose import (
     load_controller_blocks,
     node_parameters,
 )
-from delta_bringup.engine import BatchMap, add_cluster_arguments, make_client
+from delta_studies.engine import BatchMap, add_cluster_arguments, make_client
 from delta_bringup.errors import USER_ERRORS, ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, Scenario, config_dir, load_scenario
 from delta_ladrc.errors import ObserverTooFastWarning
@@ -372,7 +372,7 @@ def run_case(case: StudyCase) -> dict[str, Any]:
 
 
 class Mapper(Protocol):
-    """Runs ``function`` over ``items`` somewhere (``delta_bringup.engine.BatchMap``), results
+    """Runs ``function`` over ``items`` somewhere (``delta_studies.engine.BatchMap``), results
     in order, on ``cores`` cores."""
 
     cores: int
@@ -1693,12 +1693,12 @@ def _say(line: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args_in = list(sys.argv[1:] if argv is None else argv)
-    if args_in[:1] == ["frontier"]:  # its own options: delta_bringup.frontier
-        from delta_bringup.frontier import main as frontier_main
+    if args_in[:1] == ["frontier"]:  # its own options: delta_studies.frontier
+        from delta_studies.frontier import main as frontier_main
 
         return frontier_main(args_in[1:])
-    if args_in[:1] == ["delay"]:  # its own options: delta_bringup.delay_study (needs root)
-        from delta_bringup.delay_study import main as delay_main
+    if args_in[:1] == ["delay"]:  # its own options: delta_studies.delay_study (needs root)
+        from delta_studies.delay_study import main as delay_main
 
         return delay_main(args_in[1:])
     parser = argparse.ArgumentParser(
@@ -1706,7 +1706,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Bandwidth sweep, Monte Carlo robustness and stability prediction vs "
         "simulation on the offline closed loop; PNG figures, summary.json and "
         "summary.md in --out. `scripts/studies frontier --help`: the error vs noise-torque "
-        "frontiers of LADRC and PID (delta_bringup.frontier).",
+        "frontiers of LADRC and PID (delta_studies.frontier).",
     )
     parser.add_argument("study", nargs="?", default="all", choices=(*STUDIES, "all"))
     parser.add_argument("--out", type=Path, default=Path("runs/studies"), help="output directory")
