@@ -1,4 +1,5 @@
-"""The three controllers composed in one process (DELTA_COMPOSED_CONTROLLERS=on): the same
+"""The three controllers composed in one process (ExecutionOptions(composed_controllers=True),
+``--composed-controllers``): the same
 graph, the same messages, equal to the offline closed loop, with one controller process."""
 
 from __future__ import annotations
@@ -10,17 +11,20 @@ from delta_bag.reader import read_bag
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import plan_graph, run_graph
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 
 pytestmark = pytest.mark.ros
 
 
-def test_composed_plan_starts_one_controller_process(monkeypatch, tmp_path):
-    monkeypatch.setenv("DELTA_COMPOSED_CONTROLLERS", "on")
-    plan = plan_graph(load_scenario("figure8", duration_s=0.1), "ladrc", tmp_path, record=True)
+def test_composed_plan_starts_one_controller_process(tmp_path):
+    options = ExecutionOptions(composed_controllers=True)
+    plan = plan_graph(
+        load_scenario("figure8", duration_s=0.1), "ladrc", tmp_path, record=True, options=options
+    )
     names = [node.name for node in plan.nodes]
     assert names.count("controllers") == 1 and not any(n.endswith("_controller") for n in names)
     composed = plan.nodes[names.index("controllers")]
-    assert composed.args == ("joint1", "joint2", "joint3")
+    assert composed.args == ("joint1", "joint2", "joint3", *options.node_arguments())
     files = [
         composed.ros_args[i + 1] for i, a in enumerate(composed.ros_args) if a == "--params-file"
     ]
@@ -30,9 +34,14 @@ def test_composed_plan_starts_one_controller_process(monkeypatch, tmp_path):
 @pytest.mark.parametrize("controller", ["ladrc", "pid"])
 def test_composed_controllers_equal_the_offline_loop(controller, ros_env, tmp_path):
     scenario = load_scenario("figure8_triangle", duration_s=0.6, controller=controller)
-    env = dict(ros_env, DELTA_COMPOSED_CONTROLLERS="on")
     result = run_graph(
-        scenario, controller, tmp_path / "run", record=True, env=env, say=lambda _: None
+        scenario,
+        controller,
+        tmp_path / "run",
+        record=True,
+        env=dict(ros_env),
+        say=lambda _: None,
+        options=ExecutionOptions(composed_controllers=True),
     )
     assert result.returncode == 0, f"{result.failure}\n{result.logs}"
     logs = sorted(p.name for p in (tmp_path / "run" / "logs").glob("*.log"))

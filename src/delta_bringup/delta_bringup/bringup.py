@@ -7,6 +7,7 @@ from pathlib import Path
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import default_run_dir, run_graph
 from delta_bringup.scenario import load_scenario
+from delta_ros import execution
 
 
 def main(argv=None) -> int:
@@ -17,6 +18,7 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, help="simulated seconds (override)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
     parser.add_argument("--run-dir", type=Path, help="default: OUTPUT_DIR/NAME-CONTROLLER-TIME")
+    execution.add_arguments(parser)
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(
@@ -28,7 +30,8 @@ def main(argv=None) -> int:
     record = False if args.no_record else None
     run_dir = args.run_dir or default_run_dir(scenario, args.controller)
     try:
-        result = run_graph(scenario, args.controller, run_dir, record=record)
+        options = execution.from_arguments(args, scenario.execution)
+        result = run_graph(scenario, args.controller, run_dir, record=record, options=options)
     except USER_ERRORS as error:
         print(f"[bringup] refused: {error}", file=sys.stderr)
         return 2

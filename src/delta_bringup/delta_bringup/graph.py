@@ -33,6 +33,7 @@ from delta_bringup.errors import ConfigError
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
+from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
@@ -67,31 +68,25 @@ def run_graph(
     node_overrides: dict[str, dict] | None = None,
     timeout_s: float | None = None,
     stop: threading.Event | None = None,
+    options: ExecutionOptions | None = None,
 ) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
 
     The graph runs on ``env``'s ROS_DOMAIN_ID if it has one, else on a leased free one.
     ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
     were composed from the scenario (tests use them, e.g. a short step timeout). Setting
-    ``stop`` ends the run early (as Ctrl-C does), from another thread.
+    ``stop`` ends the run early (as Ctrl-C does), from another thread. ``options``: how the
+    processes run (default the scenario's ``execution``; see ``plan_graph``).
     """
     env = dict(os.environ if env is None else env)
     pinned = bool(env.get("ROS_DOMAIN_ID"))
     with contextlib.nullcontext() if pinned else lease_domain_id() as domain:
         if not pinned:
             env["ROS_DOMAIN_ID"] = str(domain)
-        return _run_graph(
-            scenario,
-            controller,
-            run_dir,
-            record,
-            env,
-            say,
-            plant_overrides,
-            node_overrides,
-            timeout_s,
-            stop,
+        plan = plan_graph(
+            scenario, controller, run_dir, record, plant_overrides, node_overrides, options
         )
+        return _run_plan(plan, scenario, env, say, timeout_s, stop)
 
 
 @dataclass(frozen=True)
@@ -116,6 +111,7 @@ class GraphPlan:
     run_dir: Path
     bag_dir: Path | None
     nodes: tuple[NodeLaunch, ...]
+    options: ExecutionOptions = field(default_factory=ExecutionOptions)  # what built it
 
 
 def plan_graph(
@@ -125,11 +121,17 @@ def plan_graph(
     record: bool | None = None,
     plant_overrides: dict | None = None,
     node_overrides: dict[str, dict] | None = None,
-    env: Mapping[str, str] | None = None,
+    options: ExecutionOptions | None = None,
 ) -> GraphPlan:
     """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
     the processes to start: the recorder (when recording), three controllers, the trajectory
-    node, the plant. ``run_graph`` and ``launch/delta.launch.py`` both start exactly these."""
+    node, the plant. ``run_graph`` and ``launch/delta.launch.py`` both start exactly these.
+
+    ``options`` (default ``scenario.execution``) decides composition, CPU pinning, realtime
+    scheduling and the trajectory node's niceness here; its node-level fields (executor,
+    parameter services, GC freeze) go to every node as command-line arguments
+    (``ExecutionOptions.node_arguments``)."""
+    options = scenario.execution if options is None else options
     controller = controller or scenario.controller
     record = scenario.record if record is None else record
     run_dir = Path(run_dir)
@@ -139,8 +141,7 @@ def plan_graph(
         params[name]["parameter_schedule"] = format_schedule(schedule)
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
-    env = os.environ if env is None else env
-    if scenario.mode == "realtime" and realtime_scheduling(env):
+    if scenario.mode == "realtime" and options.realtime_scheduling:
         params[PLANT].update(realtime_priority=PLANT_PRIORITY, lock_memory=True)
         params[TRAJECTORY].update(realtime_priority=TRAJECTORY_PRIORITY, lock_memory=True)
         for joint in JOINTS:
@@ -175,7 +176,8 @@ def plan_graph(
         for name, values in params.items()
     }
     bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
-    pinning = cpu_plan(env=env)
+    pinning = cpu_plan(pinning=options.cpu_pinning)
+    node_args = options.node_arguments()
     nodes = []
     if record:
         nodes.append(
@@ -184,9 +186,10 @@ def plan_graph(
                 "delta_bag",
                 "record",
                 ("-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"),
+                args=node_args,
             )
         )
-    if composed_controllers(env):
+    if options.composed_controllers:
         cpus = set().union(*(pinning.get(f"{joint}_controller", set()) for joint in JOINTS))
         overrides = controller_extra[JOINTS[0]]  # -p applies to every node of the process
         if any(controller_extra[joint] != overrides for joint in JOINTS):
@@ -206,10 +209,10 @@ def plan_graph(
                 )
                 + tuple(overrides),
                 cpus=frozenset(cpus) if cpus else None,
-                args=tuple(JOINTS),
+                args=(*JOINTS, *node_args),
             )
         )
-    for joint in JOINTS if not composed_controllers(env) else ():
+    for joint in JOINTS if not options.composed_controllers else ():
         cpus = pinning.get(f"{joint}_controller")
         nodes.append(
             NodeLaunch(
@@ -224,6 +227,7 @@ def plan_graph(
                     *controller_extra[joint],
                 ),
                 cpus=frozenset(cpus) if cpus else None,
+                args=node_args,
             )
         )
     # The trajectory node works one step ahead of the plant, off the critical path: it can
@@ -234,7 +238,8 @@ def plan_graph(
             "delta_trajectory",
             "trajectory",
             ("--params-file", str(files[TRAJECTORY]), *trajectory_extra),
-            niceness=int(env.get("DELTA_TRAJECTORY_NICE", "5")),
+            niceness=options.trajectory_niceness,
+            args=node_args,
         )
     )
     cpus = pinning.get("plant")
@@ -245,24 +250,26 @@ def plan_graph(
             "plant",
             ("--params-file", str(files[PLANT]), *plant_extra),
             cpus=frozenset(cpus) if cpus else None,
+            args=node_args,
         )
     )
-    return GraphPlan(controller=controller, run_dir=run_dir, bag_dir=bag_dir, nodes=tuple(nodes))
+    return GraphPlan(
+        controller=controller,
+        run_dir=run_dir,
+        bag_dir=bag_dir,
+        nodes=tuple(nodes),
+        options=options,
+    )
 
 
-def _run_graph(
-    scenario,
-    controller,
-    run_dir,
-    record,
-    env,
-    say,
-    plant_overrides,
-    node_overrides,
-    timeout_s,
-    stop,
+def _run_plan(
+    plan: GraphPlan,
+    scenario: Scenario,
+    env: dict[str, str],
+    say: Callable[[str], None],
+    timeout_s: float | None,
+    stop: threading.Event | None,
 ) -> GraphRun:
-    plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides, env)
     controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
@@ -416,22 +423,9 @@ TRAJECTORY_PRIORITY = 60
 """SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first."""
 
 
-def composed_controllers(env: Mapping[str, str]) -> bool:
-    """Whether the three controllers run in one process (DELTA_COMPOSED_CONTROLLERS=on; the
-    default is one process each; scripts/bench_graph compares the two)."""
-    return env.get("DELTA_COMPOSED_CONTROLLERS", "off") == "on"
-
-
-def realtime_scheduling(env: Mapping[str, str]) -> bool:
-    """Whether realtime runs ask for SCHED_FIFO and locked memory (DELTA_REALTIME_SCHEDULING=off:
-    no; scripts/bench_realtime compares the two)."""
-    return env.get("DELTA_REALTIME_SCHEDULING", "on") != "off"
-
-
-def cpu_plan(
-    available: set[int] | None = None, env: Mapping[str, str] | None = None
-) -> dict[str, set[int]]:
-    """CPUs to pin the plant and the controllers to (DELTA_CPU_PINNING=off: none).
+def cpu_plan(available: set[int] | None = None, pinning: bool = True) -> dict[str, set[int]]:
+    """CPUs to pin the plant and the controllers to (``pinning=False``, the option
+    ``ExecutionOptions.cpu_pinning``: none).
 
     The plant and the controllers take turns on the lockstep critical path (the plant waits for
     the efforts, the controllers for the state), so giving the plant one CPU and the controllers
@@ -440,8 +434,7 @@ def cpu_plan(
     recorder stay free.
     """
     cpus = sorted(available if available is not None else os.sched_getaffinity(0))
-    env = os.environ if env is None else env
-    if env.get("DELTA_CPU_PINNING", "on") == "off" or len(cpus) < 2:
+    if not pinning or len(cpus) < 2:
         return {}
     plan = {"plant": {cpus[0]}}
     rest = cpus[1:]

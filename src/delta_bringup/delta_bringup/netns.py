@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_bringup.errors import BringupError, ConfigError
+from delta_ros import environment
 from delta_ros.param_spec import brief_repr
 
 LOCAL_ADDRESS = "10.77.0.1"
@@ -294,7 +295,7 @@ class EmulatedLink:
         return {
             "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
             "ROS_STATIC_PEERS": peer,
-            "DELTA_LINK": self.describe(),
+            environment.LINK: self.describe(),
         }
 
     def describe(self) -> str:

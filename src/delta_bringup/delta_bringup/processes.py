@@ -32,6 +32,7 @@ from typing import Any
 import yaml
 
 from delta_bringup.errors import ConfigError
+from delta_ros import environment
 
 DOMAIN_LOCK_DIR = Path("/tmp/delta_ladrc_domain_ids")
 STACK_DUMP_SIGNAL = signal.SIGUSR1
@@ -152,7 +153,7 @@ class NodeProcesses:
         log = log_path.open("wb")
         # The node stops by itself if this process dies (delta_ros.run.watch_parent), and holds
         # this process's lease of its domain id while it lives (see _HELD).
-        env = dict(self.env, **(extra_env or {}), DELTA_PARENT_PID=str(os.getpid()))
+        env = dict(self.env, **(extra_env or {}), **{environment.PARENT_PID: str(os.getpid())})
         domain = env.get("ROS_DOMAIN_ID", "")
         lease = _HELD.get(int(domain)) if domain.isdigit() else None
         try:

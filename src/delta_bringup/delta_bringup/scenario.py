@@ -32,6 +32,8 @@ from typing import Any
 
 from delta_bringup.errors import ConfigError
 from delta_bringup.netns import NetworkConfig, network_from_dict
+from delta_ros import environment
+from delta_ros.execution import ExecutionOptions, ExecutionOptionsError
 from delta_ros.param_spec import brief_repr
 from delta_sim.closed_loop import SensorModel
 from delta_sim.config_files import load_yaml_file
@@ -79,7 +81,7 @@ def config_dir() -> Path:
     source checkout (a ``--symlink-install`` build does); ``share/delta_bringup/config`` of the
     installed package (found through the ament index). Relative paths in a scenario resolve here.
     """
-    env = os.environ.get("DELTA_CONFIG_DIR")
+    env = environment.config_file(environment.CONFIG_DIR)
     if env:
         return Path(env)
     here = Path(__file__).resolve()
@@ -175,6 +177,8 @@ class Scenario:
     step_timeout_s: float = 10.0  # s, > 0; lockstep: wall time to wait per step
     parameter_changes: tuple[ParameterChange, ...] = ()  # scheduled runtime changes, by time
     network: NetworkConfig | None = None  # controllers on a second emulated host (netns)
+    # how the processes run, not what they compute (delta_ros.execution); block execution:
+    execution: ExecutionOptions = field(default_factory=ExecutionOptions)
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -228,6 +232,11 @@ class Scenario:
         for name in ("output_dir", "robot_config", "controllers_config", "trajectories_config"):
             _text(f"scenario.{name}", getattr(self, name))
         put("network", network_from_dict(self.network))
+        if not isinstance(self.execution, ExecutionOptions):
+            try:
+                put("execution", ExecutionOptions.from_dict(self.execution))
+            except ExecutionOptionsError as exc:
+                raise ConfigError(f"scenario.{exc}") from None
         for i, change in enumerate(self.parameter_changes):
             if not isinstance(change, ParameterChange):
                 raise ConfigError(f"scenario.parameter_changes[{i}] must be a ParameterChange")

@@ -47,6 +47,7 @@ from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
+from delta_ros.execution import split_node_arguments
 from delta_ros.run import EXIT_CONFIG, EXIT_INTRUDER, node_options, run_node, run_nodes
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp
@@ -343,7 +344,7 @@ def main_composed(args: list[str] | None = None) -> int:
     Each joint's node is /JOINT/controller and takes its parameters from the block of that name;
     each behaves exactly as the node of ``main`` (same topics, same updates)."""
     argv = sys.argv if args is None else args
-    joints = remove_ros_args(argv)[1:]
+    joints = remove_ros_args(split_node_arguments(argv)[1])[1:]
     if not joints:
         print("[refused] controllers: name the joints, e.g. controllers joint1 joint2 joint3")
         return EXIT_CONFIG

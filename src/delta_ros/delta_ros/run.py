@@ -19,6 +19,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from delta_ros import environment
+from delta_ros.execution import ExecutionOptions, ExecutionOptionsError, split_node_arguments
 from delta_ros.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
 from delta_ros.lean_spin import POLL_S, spin_lean
 
@@ -33,18 +35,28 @@ def enable_stack_dumps() -> None:
     faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 
+_process_options = ExecutionOptions()
+"""This process's execution options: set by ``run_nodes`` from its command line
+(``delta_ros.execution.split_node_arguments``), the defaults until then."""
+
+
+def process_options() -> ExecutionOptions:
+    """The execution options this node process was started with."""
+    return _process_options
+
+
 def executor_kind() -> str:
-    """How the graph's nodes spin: DELTA_EXECUTOR = lean (default) | single | events."""
-    return os.environ.get("DELTA_EXECUTOR", "lean")
+    """How the graph's nodes spin: ``--executor=lean`` (default) | single | events."""
+    return _process_options.executor
 
 
 def parameter_services() -> bool:
-    """Whether nodes serve their parameter services: always, unless DELTA_PARAMETER_SERVICES=off.
+    """Whether nodes serve their parameter services: always, unless ``--parameter-services=off``.
 
     The switch exists for ``scripts/bench_graph`` only (its ``noservices`` variant measures
     what serving them costs); every executor, the lean loop included, answers them.
     """
-    return os.environ.get("DELTA_PARAMETER_SERVICES", "on") != "off"
+    return _process_options.parameter_services
 
 
 def node_options(services: bool = True) -> dict:
@@ -127,7 +139,7 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-PARENT_PID_ENV = "DELTA_PARENT_PID"
+PARENT_PID_ENV = environment.PARENT_PID
 
 
 def watch_parent(stop: StopFlag, period_s: float = 0.5) -> None:
@@ -139,9 +151,8 @@ def watch_parent(stop: StopFlag, period_s: float = 0.5) -> None:
     ``os.getppid()``, which changes when the parent dies (the child is re-parented), so it holds
     whichever thread of the parent started the node. Without the variable nothing is watched.
     """
-    try:
-        parent = int(os.environ.get(PARENT_PID_ENV, ""))
-    except ValueError:
+    parent = environment.parent_pid()
+    if parent is None:
         return
 
     def watch() -> None:
@@ -161,21 +172,26 @@ def watch_parent(stop: StopFlag, period_s: float = 0.5) -> None:
 
 def freeze_start_up_objects() -> None:
     """Move every object alive after start-up (modules, rclpy, numpy, numba, the node) out of
-    the garbage collector's reach (``gc.freeze``), unless DELTA_GC_FREEZE=off.
+    the garbage collector's reach (``gc.freeze``), unless ``--gc-freeze=off``.
 
     The collector's full passes scan every tracked object; with numba or scipy loaded that is
     hundreds of thousands, and perf showed ``gc_collect_main`` and its visitors taking about half
     of the plant's and a controller's CPU in a lockstep run. What the loop allocates afterwards
     is still collected; what start-up built is never freed anyway."""
-    if os.environ.get("DELTA_GC_FREEZE", "on") == "off":
+    if not _process_options.gc_freeze:
         return
     gc.collect()
     gc.freeze()
 
 
 def init_ros(args: list[str] | None) -> None:
-    """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``)."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``), after taking
+    this process's execution options (``--executor=``, ``--parameter-services=``,
+    ``--gc-freeze=``) off the command line (``delta_ros.execution.split_node_arguments``;
+    raises its ExecutionOptionsError for a bad value)."""
+    global _process_options
+    _process_options, rest = split_node_arguments(sys.argv if args is None else args)
+    rclpy.init(args=rest, signal_handler_options=SignalHandlerOptions.NO)
 
 
 def spin(nodes: Node | Sequence[Node], stop: StopFlag) -> None:
@@ -227,7 +243,11 @@ def run_nodes(
     enable_stack_dumps()
     nodes: list[Node] = []
     with stop_on_signals(restore=False) as stop:
-        init_ros(args)
+        try:
+            init_ros(args)
+        except ExecutionOptionsError as error:
+            print(f"[refused] {error}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG
         try:
             try:
                 nodes = list(factory())

@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from delta_ros import environment
 from delta_ros.param_spec import brief_repr
 
 #: Larger configuration files are refused before parsing (the shipped ones are a few kB) [bytes].
@@ -37,7 +38,7 @@ def find_config_file(package: str, filename: str, env_var: str, module_file: str
     ``module_file`` is the ``__file__`` of a module at src/PACKAGE/PACKAGE/MODULE.py, from which
     the repository root is found.
     """
-    env = os.environ.get(env_var)
+    env = environment.config_file(env_var)
     if env:
         return Path(env)
     here = Path(module_file).resolve()

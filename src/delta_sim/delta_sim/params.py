@@ -27,6 +27,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from delta_ros import environment
 from delta_ros.param_spec import brief_repr
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.errors import ConfigError
@@ -223,7 +224,7 @@ class RobotParams:
 def find_robot_yaml() -> Path:
     """Locate config/robot.yaml: $DELTA_ROBOT_YAML, the source tree, the ament share, ./config
     (delta_sim.config_files.find_config_file)."""
-    return find_config_file("delta_sim", "robot.yaml", "DELTA_ROBOT_YAML", __file__)
+    return find_config_file("delta_sim", "robot.yaml", environment.ROBOT_YAML, __file__)
 
 
 DEFAULT_ROBOT_YAML: Path = find_robot_yaml()

@@ -61,6 +61,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from delta_ros import environment
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
@@ -554,7 +555,7 @@ class PlantNode(Node):
                 f"finished: t = {self.k * self.h:.3f} s simulated in "
                 f"{wall:.2f} s wall (real-time factor {self.k * self.h / wall:.2f})"
                 f"; per step: {wall / self.k * 1e6:.0f} us = {parts}"
-                + (f"; link: {os.environ['DELTA_LINK']}" if os.environ.get("DELTA_LINK") else "")
+                + (f"; link: {link}" if (link := environment.link_description()) else "")
             )
             self.finish(0)
 

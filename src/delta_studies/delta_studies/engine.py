@@ -57,7 +57,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,8 @@ from delta_bringup.errors import BringupError
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import lease_domain_id
 from delta_bringup.scenario import Scenario
+from delta_ros import environment
+from delta_ros.execution import ExecutionOptions
 from delta_sim.params import load_robot_params
 
 CORES_PER_RUN = 2  # cores one lockstep graph run keeps busy (plant, controllers, recorder)
@@ -106,6 +108,9 @@ class RunTask:
     # alone: written into the attempt's robot.yaml, which the plant then loads
     robot_overrides: dict = field(default_factory=dict)
     fetch: bool = False  # run in the worker's scratch space, send the files back (module doc)
+    # how the run's processes run (default: the scenario's execution block); CPU pinning only
+    # where the worker runs alone (execute_run's ``alone``)
+    options: ExecutionOptions | None = None
 
     @property
     def label(self) -> str:
@@ -166,7 +171,7 @@ def _attempt_dir(run_dir: Path) -> tuple[Path, int]:
     raise BringupError(f"{run_dir}: 99 attempts already")
 
 
-def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
+def execute_run(task: RunTask, stop_event: str | None = None, alone: bool = False) -> RunResult:
     """Run ``task`` here (on a Dask worker, or in-process for a serial run) and analyse its bag.
 
     Leases a free ROS_DOMAIN_ID on this host for the run; DDS stays on localhost. Raises
@@ -174,11 +179,16 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
     ``stop_event`` (the name of a ``distributed.Event``), the run stops early once it is set.
     With ``task.fetch`` the run goes into a scratch directory of this host (DELTA_SCRATCH_DIR,
     else the temporary directory) and its files come back in ``RunResult.files``; the scratch
-    directory of a failed attempt is kept, for its logs.
+    directory of a failed attempt is kept, for its logs. The task's options apply, but CPU
+    pinning only when ``alone`` (this worker is the cluster's only one): two graphs on one host
+    must not pin their plants to the same CPU.
     """
+    options = task.options if task.options is not None else task.scenario.execution
+    if not alone:
+        options = replace(options, cpu_pinning=False)
     if task.fetch:
         attempt = _dask_attempt()
-        scratch_root = os.environ.get("DELTA_SCRATCH_DIR")
+        scratch_root = environment.scratch_dir()
         scratch = Path(tempfile.mkdtemp(prefix="delta-run-", dir=scratch_root))
         run_dir = scratch / f"attempt-{attempt}"
         run_dir.mkdir()
@@ -195,9 +205,6 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
         with lease_domain_id() as domain:
             env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
             env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-            # Two graphs on one host must not pin their plants to the same CPU: pinning only
-            # where the worker was told it runs alone (the local cluster of one worker).
-            env.setdefault("DELTA_CPU_PINNING", "off")
             run = run_graph(
                 task.scenario,
                 task.controller,
@@ -209,6 +216,7 @@ def execute_run(task: RunTask, stop_event: str | None = None) -> RunResult:
                 node_overrides=task.node_overrides or None,
                 timeout_s=task.timeout_s,
                 stop=stop,
+                options=options,
             )
     finally:
         stop.set()  # ends the watcher
@@ -399,7 +407,6 @@ def make_client(
             client.close()
         return
     n = workers or local_workers(cores_per_task=cores_per_task)
-    pin_allowed = os.environ.get("DELTA_CPU_PINNING", "on") != "off"
     config = {
         # One loss of a worker per task, then it is reported (retries=1 covers failures).
         "distributed.scheduler.allowed-failures": 1,
@@ -416,9 +423,6 @@ def make_client(
             scheduler_port=0,
             dashboard_address=None,
             silence_logs=40,
-            # pinning only for a worker alone on this machine, and never against the user's
-            # DELTA_CPU_PINNING=off (other load on the machine can make pinning a loss)
-            env={"DELTA_CPU_PINNING": "on" if n == 1 and pin_allowed else "off"},
         )
         try:
             client = Client(cluster)
@@ -472,12 +476,16 @@ def run_tasks(
         return sum(w.get("nthreads", 1) for w in workers.values())
 
     def submit(capacity: int) -> None:
+        # pinning only for a worker alone in its cluster (and never against the task's
+        # cpu_pinning=False: other load on the machine can make pinning a loss)
+        alone = len(client.scheduler_info().get("workers", {})) == 1
         while waiting and len(in_flight) < max(1, capacity):
             task = waiting.popleft()
             future = client.submit(
                 execute_run,
                 task,
                 stop_event=stop_name,
+                alone=alone,
                 key=task.dask_key,
                 retries=retries,
                 pure=False,

@@ -31,6 +31,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from delta_ros import execution
 from delta_studies.engine import (
     METRIC_KEYS,
     RunResult,
@@ -318,6 +319,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--scenario", help="Monte Carlo scenario, name or path (default figure8_triangle)"
     )
+    execution.add_arguments(parser)
     args = parser.parse_args(argv)
     selection = []
     for value, known in (
@@ -368,6 +370,11 @@ def main(argv=None) -> int:
             return summarise(results, out)
 
         what = "runs"
+    # the execution flags given, over each run's scenario block (CPU pinning: engine.execute_run)
+    tasks = [
+        replace(task, options=execution.from_arguments(args, task.scenario.execution))
+        for task in tasks
+    ]
     where = "serially in this process" if args.serial else "on the Dask engine"
     print(
         f"[experiment] {len(tasks)} {what} through the node graph {where}, into {out}",

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from delta_ros import environment
 from delta_ros.param_spec import brief_repr
 from delta_sim.config_files import find_config_file, load_keyed_yaml
 from delta_sim.kinematics import DeltaKinematics
@@ -172,7 +173,7 @@ def find_trajectories_yaml() -> Path:
     """Locate config/trajectories.yaml: $DELTA_TRAJECTORIES_YAML, the source tree, the ament
     share of delta_trajectory, then ./config (delta_sim.config_files.find_config_file)."""
     return find_config_file(
-        "delta_trajectory", "trajectories.yaml", "DELTA_TRAJECTORIES_YAML", __file__
+        "delta_trajectory", "trajectories.yaml", environment.TRAJECTORIES_YAML, __file__
     )
 
 

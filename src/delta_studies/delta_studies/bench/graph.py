@@ -38,27 +38,29 @@ import statistics
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 
 FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$")
 
 
 PER_STEP = {"reference_window_steps": 1, "aux_decimation": 1}
-VARIANTS: dict[str, tuple[dict[str, str], dict[str, int]]] = {
-    # name: (environment, parameters for every node that has them)
-    "default": ({}, {}),
-    "per-step": ({}, PER_STEP),
-    "window-only": ({}, {"aux_decimation": 1}),
-    "noservices": ({"DELTA_PARAMETER_SERVICES": "off"}, {}),
-    "unpinned": ({"DELTA_CPU_PINNING": "off"}, {}),
-    "single": ({"DELTA_EXECUTOR": "single"}, {}),
-    "events": ({"DELTA_EXECUTOR": "events"}, {}),
-    "composed": ({"DELTA_COMPOSED_CONTROLLERS": "on"}, {}),
-    "composed-events": ({"DELTA_COMPOSED_CONTROLLERS": "on", "DELTA_EXECUTOR": "events"}, {}),
-    "nofreeze": ({"DELTA_GC_FREEZE": "off"}, {}),
-    "async": ({"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
+VARIANTS: dict[str, tuple[dict[str, Any], dict[str, str], dict[str, int]]] = {
+    # name: (ExecutionOptions fields, environment, parameters for every node that has them)
+    "default": ({}, {}, {}),
+    "per-step": ({}, {}, PER_STEP),
+    "window-only": ({}, {}, {"aux_decimation": 1}),
+    "noservices": ({"parameter_services": False}, {}, {}),
+    "unpinned": ({"cpu_pinning": False}, {}, {}),
+    "single": ({"executor": "single"}, {}, {}),
+    "events": ({"executor": "events"}, {}, {}),
+    "composed": ({"composed_controllers": True}, {}, {}),
+    "composed-events": ({"composed_controllers": True, "executor": "events"}, {}, {}),
+    "nofreeze": ({"gc_freeze": False}, {}, {}),
+    "async": ({}, {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
 NODE_KEYS = {  # which node declares which of the variant parameters
     "/plant": ("aux_decimation",),
@@ -67,16 +69,24 @@ NODE_KEYS = {  # which node declares which of the variant parameters
 }
 
 
-def variant(name: str) -> tuple[dict[str, str], dict[str, dict[str, int]], bool]:
-    """(environment, node overrides, record) of a variant name such as ``per-step+rec``."""
+def variant(
+    name: str,
+) -> tuple[ExecutionOptions, dict[str, str], dict[str, dict[str, int]], bool]:
+    """(execution options, environment, node overrides, record) of a variant name such as
+    ``per-step+rec``."""
     base, _, suffix = name.partition("+")
     if base not in VARIANTS or suffix not in ("", "rec"):
         raise KeyError(name)
-    env, values = VARIANTS[base]
+    options, env, values = VARIANTS[base]
     overrides = {
         node: {k: values[k] for k in keys if k in values} for node, keys in NODE_KEYS.items()
     }
-    return env, {n: o for n, o in overrides.items() if o}, suffix == "rec"
+    return (
+        ExecutionOptions(**options),
+        env,
+        {n: o for n, o in overrides.items() if o},
+        suffix == "rec",
+    )
 
 
 def children_cpu_s() -> float:
@@ -122,7 +132,7 @@ def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, 
     """(real-time factor, the plant's split, CPU time of all node processes per step [us],
     from the moment the graph connected to the end of the run, its stop included, and the
     bring-up time: first process started to step 0 [s])."""
-    extra_env, overrides, record = variant(name)
+    options, extra_env, overrides, record = variant(name)
     env = dict(os.environ, **extra_env)
     cpu_before = children_cpu_s()
     at_start: list[float] = []
@@ -132,7 +142,14 @@ def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, 
             at_start.append(running_descendants_cpu_s())
 
     result = run_graph(
-        scenario, "ladrc", workdir, record=record, env=env, say=say, node_overrides=overrides
+        scenario,
+        "ladrc",
+        workdir,
+        record=record,
+        env=env,
+        say=say,
+        node_overrides=overrides,
+        options=options,
     )
     used = children_cpu_s() - cpu_before - (at_start[0] if at_start else 0.0)
     cpu_us = used / scenario.steps * 1e6

@@ -11,7 +11,7 @@ state to the start of the period the command is applied in (the plant's timing r
 Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds (five node processes, no
 recorder) with the project's realtime scheduling (SCHED_FIFO, locked memory, the plant's period
 by absolute deadlines: ``delta_ros.realtime``, ``delta_ros.lean_spin``) and without it
-(``DELTA_REALTIME_SCHEDULING=off``), alternating ``--repeat`` times in one invocation (paired
+(``ExecutionOptions(realtime_scheduling=False)``), alternating ``--repeat`` times in one invocation (paired
 runs), and prints each run's statistics and the medians.
 
 Part 2 finds the highest control rate with misses under 1 %: runs of ``--search-duration``
@@ -34,11 +34,17 @@ from pathlib import Path
 
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 
-SCHEDULING = {"fifo": {}, "normal": {"DELTA_REALTIME_SCHEDULING": "off"}}
+SCHEDULING = {
+    "fifo": ExecutionOptions(),
+    "normal": ExecutionOptions(realtime_scheduling=False),
+}
 
 
-def realtime_run(rate_hz: float, duration_s: float, env_extra: dict, workdir: Path) -> dict:
+def realtime_run(
+    rate_hz: float, duration_s: float, options: ExecutionOptions, workdir: Path
+) -> dict:
     """One realtime run of figure8 (LADRC) at ``rate_hz``; the plant's timing report."""
     scenario = load_scenario(
         "figure8", mode="realtime", duration_s=duration_s, control_period_s=1.0 / rate_hz
@@ -49,7 +55,7 @@ def realtime_run(rate_hz: float, duration_s: float, env_extra: dict, workdir: Pa
         "ladrc",
         workdir,
         record=False,
-        env=dict(os.environ, **env_extra),
+        options=options,
         say=lambda _line: None,
         plant_overrides={"timing_report": str(report)},
     )
@@ -93,9 +99,9 @@ def main() -> int:
     results: dict[str, list[dict]] = {name: [] for name in SCHEDULING}
     with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
         for round_ in range(args.repeat):
-            for name, env_extra in SCHEDULING.items():
+            for name, options in SCHEDULING.items():
                 stats = realtime_run(
-                    1000.0, args.duration, env_extra, Path(tmp) / f"{name}{round_}"
+                    1000.0, args.duration, options, Path(tmp) / f"{name}{round_}"
                 )
                 results[name].append(stats)
                 print(line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats), flush=True)
@@ -112,7 +118,7 @@ def main() -> int:
             print(line(f"1 kHz, {name:>6} scheduling, median of {args.repeat}", stats))
         best = None
         for rate in rates:
-            stats = realtime_run(rate, args.search_duration, {}, Path(tmp) / f"rate{rate:g}")
+            stats = realtime_run(rate, args.search_duration, ExecutionOptions(), Path(tmp) / f"rate{rate:g}")
             print(line(f"{rate:g} Hz", stats), flush=True)
             if stats["deadline_miss_rate"] >= 0.01:
                 break
