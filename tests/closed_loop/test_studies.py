@@ -32,6 +32,10 @@ from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.dynamics import LumpedDynamics, TruthDynamics
 from delta_sim.params import load_robot_params
 from delta_sim.plant_setup import JOINTS
+from delta_studies import cases as dc
+from delta_studies import robustness as rob
+from delta_studies import stability as stab
+from delta_studies import sweep as swp
 
 H = 1e-3
 SHORT_S = 2.5  # entry time 1 s + 1.5 s of tracking: enough for the trends below
@@ -67,15 +71,15 @@ def test_divergence_verdict_on_known_signals():
         "saturation locked": (1e-3 * wave, 300.0 * np.sign(wave)),
     }
     for expected, (error, command) in cases.items():
-        diverged, reason, ind = ds.divergence_verdict(_synthetic(error, command, t), 300.0, 1.0)
+        diverged, reason, ind = dc.divergence_verdict(_synthetic(error, command, t), 300.0, 1.0)
         assert reason == expected, (expected, ind)
         assert diverged == (expected != "bounded")
     error = 1e-3 * wave
     error[-10:] = np.nan
-    assert ds.divergence_verdict(_synthetic(error, quiet, t), 300.0, 1.0)[1] == "non-finite state"
+    assert dc.divergence_verdict(_synthetic(error, quiet, t), 300.0, 1.0)[1] == "non-finite state"
     # saturated 40 % of the last second only: not locked
     command = np.where(t[:, None] > 4.6, 300.0, 0.0) * np.ones(3)
-    assert ds.divergence_verdict(_synthetic(1e-3 * wave, command, t), 300.0, 1.0)[1] == "bounded"
+    assert dc.divergence_verdict(_synthetic(1e-3 * wave, command, t), 300.0, 1.0)[1] == "bounded"
 
 
 @pytest.mark.parametrize("wc, wo, g", [(40.0, 200.0, 1.0), (80.0, 800.0, 1.0), (40.0, 120.0, 2.5)])
@@ -96,7 +100,7 @@ def test_linear_noise_torque_equals_the_lyapunov_solution(wc, wo, g):
     t_inv = np.linalg.inv(t)
     p = t @ solve_discrete_lyapunov(a_bal, np.outer(t_inv @ b, t_inv @ b)) @ t.T
     expected = sigma * math.sqrt(d * d + c @ p @ c)
-    got = ds.linear_noise_torque_rms(wc, wo, b0, g * b0, H, sigma)
+    got = swp.linear_noise_torque_rms(wc, wo, b0, g * b0, H, sigma)
     assert got == pytest.approx(expected, rel=1e-9)
     assert got > sigma * abs(d)  # more than the direct feed-through alone
 
@@ -130,9 +134,9 @@ def _coupled_loop(wc: float, wo: float, gain: np.ndarray) -> np.ndarray:
 
 def test_modal_gains_decide_the_coupled_linear_loop():
     """The claim behind the modal prediction, checked on the real mass matrix at the start pose."""
-    case = ds.StudyCase(duration_s=0.001, b0_scale=0.25)  # one sample: the start pose
-    parameters = ds.case_parameters(case)
-    robot = ds.true_robot(case, parameters)
+    case = dc.StudyCase(duration_s=0.001, b0_scale=0.25)  # one sample: the start pose
+    parameters = dc.case_parameters(case)
+    robot = dc.true_robot(case, parameters)
     q0 = np.array(parameters["/plant"]["initial_positions_rad"])
     mass = TruthDynamics(robot).mass_matrix(q0)
     b0 = np.array([parameters[f"/{j}/controller"]["b0"] for j in JOINTS])
@@ -152,7 +156,7 @@ def test_modal_gains_decide_the_coupled_linear_loop():
     assert distance[rows, cols].max() < 1e-9  # measured ~1e-14
     assert np.abs(coupled).max() > 1.0  # this case is modally unstable
     # and gain_ratio_along_reference reports exactly these ratios at the start pose
-    g = ds.gain_ratio_along_reference(case)
+    g = stab.gain_ratio_along_reference(case)
     assert g["g_modal_min"] == pytest.approx(modal_g.min(), rel=1e-12)
     assert g["g_modal_max"] == pytest.approx(modal_g.max(), rel=1e-12)
     # symmetric pose: M = a I + c (11^T - I), eigenvalues a + 2c (vertical mode) and a - c
@@ -169,7 +173,7 @@ def test_modal_gains_decide_the_coupled_linear_loop():
 
 @pytest.fixture(scope="module")
 def sweep():
-    return ds.bandwidth_sweep(ds.SweepConfig((20.0, 40.0, 80.0), (5.0,), duration_s=SHORT_S))
+    return swp.bandwidth_sweep(swp.SweepConfig((20.0, 40.0, 80.0), (5.0,), duration_s=SHORT_S))
 
 
 def test_sweep_error_falls_and_noise_torque_rises_with_bandwidth(sweep):
@@ -197,13 +201,13 @@ def test_sweep_error_falls_and_noise_torque_rises_with_bandwidth(sweep):
 
 
 def test_monte_carlo_uncertainty_reaches_the_true_plant_only():
-    base = ds.case_parameters(ds.StudyCase())
-    robot0 = ds.true_robot(ds.StudyCase(), base)
-    case = ds.StudyCase(
+    base = dc.case_parameters(dc.StudyCase())
+    robot0 = dc.true_robot(dc.StudyCase(), base)
+    case = dc.StudyCase(
         "pid", payload_kg=4.0, viscous_friction_scale=1.5, coulomb_friction_scale=0.5, b0_scale=2.0
     )
-    parameters = ds.case_parameters(case)
-    robot = ds.true_robot(case, parameters)
+    parameters = dc.case_parameters(case)
+    robot = dc.true_robot(case, parameters)
     assert robot.payload_mass_kg == 4.0 and robot0.payload_mass_kg == 2.0
     assert robot.viscous_friction_nms_per_rad == pytest.approx(
         1.5 * robot0.viscous_friction_nms_per_rad
@@ -217,7 +221,7 @@ def test_monte_carlo_uncertainty_reaches_the_true_plant_only():
 
 
 def test_monte_carlo_draws_follow_the_stated_distributions():
-    draws = ds.MonteCarloConfig(runs=4000, seed=3).draws()
+    draws = rob.MonteCarloConfig(runs=4000, seed=3).draws()
     payload = np.array([d["payload_kg"] for d in draws])
     b0 = np.log(np.array([d["b0_scale"] for d in draws]))
     visc = np.array([d["viscous_scale"] for d in draws])
@@ -230,11 +234,11 @@ def test_monte_carlo_draws_follow_the_stated_distributions():
 
 
 def test_monte_carlo_is_reproducible_and_seed_dependent():
-    config = ds.MonteCarloConfig(runs=3, seed=11, controllers=("ladrc",), duration_s=SHORT_S)
-    first = ds.monte_carlo(config, processes=2)
-    again = ds.monte_carlo(config, processes=1)
-    other = ds.monte_carlo(
-        ds.MonteCarloConfig(runs=3, seed=12, controllers=("ladrc",), duration_s=SHORT_S),
+    config = rob.MonteCarloConfig(runs=3, seed=11, controllers=("ladrc",), duration_s=SHORT_S)
+    first = rob.monte_carlo(config, processes=2)
+    again = rob.monte_carlo(config, processes=1)
+    other = rob.monte_carlo(
+        rob.MonteCarloConfig(runs=3, seed=12, controllers=("ladrc",), duration_s=SHORT_S),
         processes=2,
     )
     key = "cartesian_rms_mm"
@@ -255,10 +259,10 @@ UNSTABLE = (0.1, 12.0)
 
 @pytest.fixture(scope="module")
 def stability():
-    config = ds.StabilityConfig(
+    config = stab.StabilityConfig(
         designs=((40.0, 200.0),), b0_scales=(*UNSTABLE, *STABLE, 0.25), duration_s=STAB_S
     )
-    return {r["b0_scale"]: r for r in ds.stability_study(config)["rows"]}
+    return {r["b0_scale"]: r for r in stab.stability_study(config)["rows"]}
 
 
 @pytest.mark.parametrize("scale", UNSTABLE)

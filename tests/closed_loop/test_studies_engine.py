@@ -13,6 +13,10 @@ import json
 import pytest
 
 import delta_studies.studies as ds
+from delta_studies import cases as dc
+from delta_studies import robustness as rob
+from delta_studies import stability as stab
+from delta_studies import sweep as swp
 from delta_studies.engine import BatchMap, make_client
 
 pytestmark = pytest.mark.slow
@@ -28,17 +32,25 @@ def client():
 
 def numbers(result: dict) -> str:
     """The study's numbers as JSON text (inf and NaN spelled out), without its timing."""
-    return json.dumps(ds._num({k: v for k, v in result.items() if k != "throughput"}))
+    return json.dumps(dc.number({k: v for k, v in result.items() if k != "throughput"}))
 
 
 @pytest.mark.parametrize(
     "study,config,batch",
     [
-        (ds.bandwidth_sweep, ds.SweepConfig((20.0, 40.0, 80.0), (5.0,), duration_s=SHORT_S), 2),
-        (ds.monte_carlo, ds.MonteCarloConfig(runs=3, seed=11, duration_s=SHORT_S), 4),
         (
-            ds.stability_study,
-            ds.StabilityConfig(
+            swp.bandwidth_sweep,
+            swp.SweepConfig((20.0, 40.0, 80.0), (5.0,), duration_s=SHORT_S),
+            2,
+        ),
+        (
+            rob.monte_carlo,
+            rob.MonteCarloConfig(runs=3, seed=11, duration_s=SHORT_S),
+            4,
+        ),
+        (
+            stab.stability_study,
+            stab.StabilityConfig(
                 designs=((40.0, 200.0),), b0_scales=(0.25, 1.0, 8.0), duration_s=3.0
             ),
             None,

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import pytest
 
-from delta_studies.engine import RunTask, make_client, run_tasks
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
+from delta_studies.engine import RunTask, make_client, run_tasks
 
 REPO = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.ros

@@ -30,10 +30,10 @@ import yaml
 
 from delta_analysis.report import analyse_run
 from delta_analysis.runs import load_bag_run
-from delta_studies.engine import METRIC_KEYS
-from delta_studies.montecarlo import GraphMonteCarlo, draw
 from delta_bringup.scenario import load_scenario
 from delta_sim.params import load_robot_params
+from delta_studies.engine import METRIC_KEYS
+from delta_studies.montecarlo import GraphMonteCarlo, draw
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -11,7 +11,7 @@ from delta_studies import frontier as fr
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_graph_rerun_of_a_frontier_point_equals_its_offline_metrics(ros_env, tmp_path):
+def test_graph_rerun_of_a_frontier_point_equals_its_offline_metrics(tmp_path):
     # Plain PID with a non-default derivative filter: the overrides that make the point (Tf,
     # both feedforwards off) must reach the controller nodes, or the numbers differ.
     config = fr.quick_config(
@@ -27,8 +27,9 @@ def test_graph_rerun_of_a_frontier_point_equals_its_offline_metrics(ros_env, tmp
     point = fr.graph_points(front, 1)[0]
     assert (point["w_c_rad_s"], point["ratio"]) == (28.0, 2.0)
 
-    # the three bring-ups at once, each on a ROS_DOMAIN_ID of its own (a test under a minute)
-    check = fr.graph_check(point, config, tmp_path, ros_env, workers=3)
+    # the three bring-ups at once on a local cluster of the engine, each on a ROS_DOMAIN_ID
+    # leased on this host (a test under a minute)
+    check = fr.graph_check(point, config, tmp_path, workers=3)
 
     for name, arrays in check["arrays"].items():
         assert arrays["samples"] == 2001, name

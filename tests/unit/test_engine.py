@@ -7,6 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from delta_bringup.errors import BringupError
+from delta_bringup.scenario import load_scenario
+from delta_sim.errors import ConfigError as SimConfigError
+from delta_sim.params import load_robot_params
 from delta_studies.engine import (
     RunFailed,
     RunResult,
@@ -17,10 +21,6 @@ from delta_studies.engine import (
     materialise,
     write_robot_file,
 )
-from delta_bringup.errors import BringupError
-from delta_bringup.scenario import load_scenario
-from delta_sim.errors import ConfigError as SimConfigError
-from delta_sim.params import load_robot_params
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,10 @@
   and the parameter table) and the bag cores import nothing of ours.
 - Every package.xml declares what its code imports: the project's packages as <depend>, ROS
   packages and Python libraries by their key (or, without a rosdep key, in a comment).
+- Between the modules of all packages: no import cycle (two modules importing each other, at any
+  depth of either file, directly or through others), and no module imports a private name
+  (``_name``) of another module; a private module (``delta_sim._fast``) is a package's own and
+  is imported as a module.
 - No module changes ``sys.path``; setup.py files install nothing through ``../`` paths.
 - Every ``ros2 run PACKAGE EXECUTABLE`` the README names is an executable of the installed
   workspace, found through the ament index as ``ros2 run`` finds it; the launch file is installed
@@ -117,6 +121,83 @@ def test_dependency_arrows_point_one_way(package: str) -> None:
             allowed = set()
         if ours - allowed:
             wrong.append(f"{name} imports {sorted(ours - allowed)}")
+    assert not wrong, "\n".join(wrong)
+
+
+def all_modules() -> dict[str, Path]:
+    """Dotted name -> file of every module of every package (launch files excluded)."""
+    out = {}
+    for package in PACKAGES:
+        for name, path in modules(package).items():
+            if path.parent.name != "launch":
+                out[name] = path
+    return out
+
+
+def imported_modules(path: Path, known: dict[str, Path]) -> dict[str, set[str]]:
+    """Our modules that ``path`` imports (at any depth of the file) -> the names it takes from
+    each (``from M import a, b``: M -> {a, b}, or M.a -> set() where M.a is itself a module)."""
+    out: dict[str, set[str]] = {}
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name in known:
+                    out.setdefault(alias.name, set())
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in known:
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                if sub in known:
+                    out.setdefault(sub, set())
+                else:
+                    out.setdefault(node.module, set()).add(alias.name)
+    return out
+
+
+def test_no_import_cycle_between_modules() -> None:
+    known = all_modules()
+    graph = {
+        name: set(imported_modules(path, known)) - {name}
+        for name, path in known.items()
+        # a package's __init__ is imported with any of its modules: its own imports only count
+    }
+    cycles = []
+    state: dict[str, int] = {}  # 1: on the stack, 2: done
+
+    def visit(name: str, stack: list[str]) -> None:
+        state[name] = 1
+        stack.append(name)
+        for other in sorted(graph[name]):
+            if state.get(other) == 1:
+                cycles.append(" -> ".join(stack[stack.index(other) :] + [other]))
+            elif other not in state:
+                visit(other, stack)
+        stack.pop()
+        state[name] = 2
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [])
+    assert not cycles, "import cycles between modules:\n" + "\n".join(cycles)
+
+
+def test_the_import_cycle_check_finds_one(tmp_path: Path) -> None:
+    """The checker above on two modules that import each other (one of them lazily)."""
+    a, b = tmp_path / "a.py", tmp_path / "b.py"
+    a.write_text("from pkg.b import g\n")
+    b.write_text("def g():\n    from pkg.a import f\n")
+    known = {"pkg.a": a, "pkg.b": b}
+    assert set(imported_modules(a, known)) == {"pkg.b"}
+    assert set(imported_modules(b, known)) == {"pkg.a"}
+
+
+def test_no_module_imports_a_private_name_of_another() -> None:
+    known = all_modules()
+    wrong = []
+    for name, path in known.items():
+        for module, names in imported_modules(path, known).items():
+            private = sorted(n for n in names if n.startswith("_"))
+            if private:
+                wrong.append(f"{name} imports {private} from {module}")
     assert not wrong, "\n".join(wrong)
 
 

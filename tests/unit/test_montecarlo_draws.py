@@ -9,9 +9,9 @@ import pytest
 
 from delta_bringup.compose import TRAJECTORY
 from delta_bringup.errors import ConfigError
-from delta_studies.montecarlo import GraphMonteCarlo, draw, draw_tasks, statistics, summarise
 from delta_bringup.scenario import load_scenario
 from delta_sim.params import load_robot_params
+from delta_studies.montecarlo import GraphMonteCarlo, draw, draw_tasks, statistics, summarise
 
 
 def test_a_draw_depends_on_the_seed_and_its_index_only():

@@ -69,12 +69,14 @@ def forward_many(kinematics: DeltaKinematics, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rms(x: np.ndarray) -> float:
+def root_mean_square(x: np.ndarray) -> float:
+    """sqrt(mean(x^2)) over the finite entries of ``x`` (NaN if none)."""
     x = x[np.isfinite(x)]
     return float(np.sqrt(np.mean(x**2))) if x.size else math.nan
 
 
-def _max_abs(x: np.ndarray) -> float:
+def max_abs(x: np.ndarray) -> float:
+    """max |x| over the finite entries of ``x`` (NaN if none)."""
     x = x[np.isfinite(x)]
     return float(np.max(np.abs(x))) if x.size else math.nan
 
@@ -99,21 +101,21 @@ def tracking_metrics(
     dt = float(np.median(np.diff(series.t))) if len(series.t) > 1 else 0.0
     saturated = np.any(np.abs(tau) >= torque_limit_nm * (1.0 - 1e-9), axis=1)
     metrics = {
-        "cartesian_rms_mm": math.inf if diverged else _rms(e_p) * 1e3,
-        "cartesian_max_mm": math.inf if diverged else _max_abs(e_p) * 1e3,
-        "joint_rms_mrad": math.inf if diverged else _rms(e_q) * 1e3,
-        "joint_max_mrad": math.inf if diverged else _max_abs(e_q) * 1e3,
-        "torque_rms_nm": _rms(tau),
-        "torque_peak_nm": _max_abs(tau),
+        "cartesian_rms_mm": math.inf if diverged else root_mean_square(e_p) * 1e3,
+        "cartesian_max_mm": math.inf if diverged else max_abs(e_p) * 1e3,
+        "joint_rms_mrad": math.inf if diverged else root_mean_square(e_q) * 1e3,
+        "joint_max_mrad": math.inf if diverged else max_abs(e_q) * 1e3,
+        "torque_rms_nm": root_mean_square(tau),
+        "torque_peak_nm": max_abs(tau),
         "saturation_time_s": float(np.count_nonzero(saturated)) * dt,
         "samples": int(len(t)),
         "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
         "diverged": bool(diverged),
         "per_joint": {
-            "joint_rms_mrad": [_rms(e_q[:, i]) * 1e3 for i in range(3)],
-            "joint_max_mrad": [_max_abs(e_q[:, i]) * 1e3 for i in range(3)],
-            "torque_rms_nm": [_rms(tau[:, i]) for i in range(3)],
-            "torque_peak_nm": [_max_abs(tau[:, i]) for i in range(3)],
+            "joint_rms_mrad": [root_mean_square(e_q[:, i]) * 1e3 for i in range(3)],
+            "joint_max_mrad": [max_abs(e_q[:, i]) * 1e3 for i in range(3)],
+            "torque_rms_nm": [root_mean_square(tau[:, i]) for i in range(3)],
+            "torque_peak_nm": [max_abs(tau[:, i]) for i in range(3)],
         },
     }
     return metrics
@@ -126,8 +128,8 @@ def estimate_error_metrics(
     window = t >= settle_s - 1e-12
     diff = estimate[window] - truth[window]
     return {
-        "rms_nm": _rms(diff),
-        "max_nm": _max_abs(diff),
-        "truth_rms_nm": _rms(truth[window]),
-        "per_joint_rms_nm": [_rms(diff[:, i]) for i in range(3)],
+        "rms_nm": root_mean_square(diff),
+        "max_nm": max_abs(diff),
+        "truth_rms_nm": root_mean_square(truth[window]),
+        "per_joint_rms_nm": [root_mean_square(diff[:, i]) for i in range(3)],
     }

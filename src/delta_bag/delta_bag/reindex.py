@@ -37,7 +37,7 @@ from delta_bag.metadata import METADATA_FILENAME, BagMetadata, write_metadata
 from delta_bag.qos import parse_qos_profiles
 from delta_bag.reader import last_rosbag2_metadata, rebuild_metadata, scan_bag
 from delta_bag.storage import ordered_storage_files
-from delta_bag.writer import _McapBagFile
+from delta_bag.writer import McapBagFile
 
 __all__ = ["EXIT_LOST", "ReindexResult", "reindex", "main"]
 
@@ -99,7 +99,7 @@ def _rewrite(path: Path, scan: FileScan, custom_data: dict[str, str], ros_distro
     """Rewrite torn ``path`` from its readable records; returns where the original is kept."""
     tmp = path.with_name(f".{path.name}.reindex.tmp")
     tmp.unlink(missing_ok=True)
-    out = _McapBagFile(
+    out = McapBagFile(
         tmp,
         compression="zstd" if "zstd" in scan.chunk_compressions else "none",
         custom_data=custom_data,

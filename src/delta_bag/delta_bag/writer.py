@@ -116,7 +116,7 @@ def _ros_distro() -> str:
     return os.environ.get("ROS_DISTRO") or "jazzy"
 
 
-class _McapBagFile:
+class McapBagFile:
     """One rosbag2 MCAP storage file and the bookkeeping of its metadata (no directory logic)."""
 
     def __init__(
@@ -415,7 +415,7 @@ class BagWriter:
             raise BagError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
         self.directory.mkdir(parents=True)
         name = self.directory.resolve().name
-        self._file = _McapBagFile(
+        self._file = McapBagFile(
             self.directory / f"{name}_0.mcap",
             compression=compression,
             chunk_size=chunk_size,

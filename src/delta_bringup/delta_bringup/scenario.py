@@ -23,7 +23,6 @@ one-way delay, jitter and loss (delta_bringup.netns; needs root). Offline, it ch
 from __future__ import annotations
 
 import math
-import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields

@@ -42,12 +42,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
 from delta_ros.admission import PublisherGuard, parse_admitted
+from delta_ros.execution import split_node_arguments
 from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
-from delta_ros.execution import split_node_arguments
 from delta_ros.run import EXIT_CONFIG, EXIT_INTRUDER, node_options, run_node, run_nodes
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp

@@ -141,9 +141,7 @@ def split_node_arguments(argv: Sequence[str]) -> tuple[ExecutionOptions, list[st
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options as command-line flags (scripts/bringup, scripts/experiment, benchmarks)."""
     group = parser.add_argument_group("execution (how the processes run, not what they compute)")
-    group.add_argument(
-        "--executor", choices=EXECUTORS, help="how each node spins (default: lean)"
-    )
+    group.add_argument("--executor", choices=EXECUTORS, help="how each node spins (default: lean)")
     group.add_argument(
         "--composed-controllers",
         action="store_const",

@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from delta_sim.kinematics import DeltaKinematics, _as_vec3
+from delta_sim.kinematics import DeltaKinematics, as_vec3
 from delta_sim.params import RobotParams
 
 __all__ = ["TruthDynamics", "LumpedDynamics", "friction_torque"]
@@ -75,7 +75,7 @@ class _DynamicsBase:
 
     def friction(self, thetad: ArrayLike) -> NDArray[np.float64]:
         """Joint friction F(thetad) [N m], shape (3,)."""
-        return friction_torque(self.params, _as_vec3(thetad, "thetad"))
+        return friction_torque(self.params, as_vec3(thetad, "thetad"))
 
     def inverse_dynamics(
         self, theta: ArrayLike, thetad: ArrayLike, thetadd: ArrayLike
@@ -87,9 +87,9 @@ class _DynamicsBase:
         theta, thetad, thetadd : array_like, shape (3,)
             Joint angles [rad], rates [rad/s], accelerations [rad/s^2].
         """
-        th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
-        qdd = _as_vec3(thetadd, "thetadd")
+        th = as_vec3(theta, "theta")
+        qd = as_vec3(thetad, "thetad")
+        qdd = as_vec3(thetadd, "thetadd")
         return (
             self.mass_matrix(th) @ qdd
             + self.coriolis_qd(th, qd)
@@ -109,9 +109,9 @@ class _DynamicsBase:
         tau : array_like, shape (3,)
             Total generalised joint torque, motor torque plus disturbance (tau + d) [N m].
         """
-        th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
-        rhs = _as_vec3(tau, "tau") - self.coriolis_qd(th, qd) - self.gravity(th) - self.friction(qd)
+        th = as_vec3(theta, "theta")
+        qd = as_vec3(thetad, "thetad")
+        rhs = as_vec3(tau, "tau") - self.coriolis_qd(th, qd) - self.gravity(th) - self.friction(qd)
         return np.linalg.solve(self.mass_matrix(th), rhs)
 
     def kinetic_energy(self, theta: ArrayLike, thetad: ArrayLike) -> float:  # pragma: no cover
@@ -157,7 +157,7 @@ class TruthDynamics(_DynamicsBase):
 
     def mass_matrix(self, theta: ArrayLike) -> NDArray[np.float64]:
         """Joint-space inertia M(theta) [kg m^2], shape (3, 3), symmetric positive definite."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         J = self.kin.jacobian(th)
         b = self._b(th)
         M = np.diag(np.full(3, self.diag_inertia)) + self.m_p * (J.T @ J)
@@ -172,8 +172,8 @@ class TruthDynamics(_DynamicsBase):
 
     def coriolis_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """Velocity-product torque C(theta, thetad) thetad [N m], shape (3,)."""
-        th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
+        th = as_vec3(theta, "theta")
+        qd = as_vec3(thetad, "thetad")
         J = self.kin.jacobian(th)
         a_p = self.kin.jdot_qd(th, qd)
         b = self._b(th)
@@ -195,8 +195,8 @@ class TruthDynamics(_DynamicsBase):
         With M = sum_b m_b K_b^T K_b this C makes Mdot - 2 C skew-symmetric and
         ``C @ thetad == coriolis_qd(theta, thetad)``.
         """
-        th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
+        th = as_vec3(theta, "theta")
+        qd = as_vec3(thetad, "thetad")
         J = self.kin.jacobian(th)
         Jd = self.kin.jacobian_dot(th, qd)
         b = self._b(th)
@@ -215,14 +215,14 @@ class TruthDynamics(_DynamicsBase):
 
     def gravity(self, theta: ArrayLike) -> NDArray[np.float64]:
         """Gravity torque G(theta) = dV/dtheta [N m], shape (3,)."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         J = self.kin.jacobian(th)
         return -self.gravity_arm * np.cos(th) + self.gravity_platform * J[2, :]
 
     def kinetic_energy(self, theta: ArrayLike, thetad: ArrayLike) -> float:
         """T [J], summed body by body from the elbow and platform velocities."""
-        th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
+        th = as_vec3(theta, "theta")
+        qd = as_vec3(thetad, "thetad")
         v_p = self.kin.jacobian(th) @ qd
         v_e = self._b(th) * qd[:, None]
         t_arms = 0.5 * self.params.actuator_inertia_kgm2 * float(qd @ qd)
@@ -233,7 +233,7 @@ class TruthDynamics(_DynamicsBase):
 
     def potential_energy(self, theta: ArrayLike) -> float:
         """V [J], summed body by body from the heights of the arm, elbow and platform."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         p = self.params
         z_p = float(self.kin.forward(th)[2])
         z_e = -self.L * np.sin(th)
@@ -268,34 +268,34 @@ class LumpedDynamics(_DynamicsBase):
 
     def mass_matrix(self, theta: ArrayLike) -> NDArray[np.float64]:
         """M = I_a I_3 + m_eq J^T J [kg m^2], shape (3, 3)."""
-        J = self.kin.jacobian(_as_vec3(theta, "theta"))
+        J = self.kin.jacobian(as_vec3(theta, "theta"))
         return self.arm_inertia * np.eye(3) + self.m_eq * (J.T @ J)
 
     def coriolis_matrix(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """C = m_eq J^T Jdot [kg m^2/s], shape (3, 3); Mdot - 2 C is skew-symmetric."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         return self.m_eq * (self.kin.jacobian(th).T @ self.kin.jacobian_dot(th, thetad))
 
     def coriolis_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """C thetad = m_eq J^T Jdot thetad [N m], shape (3,)."""
-        th = _as_vec3(theta, "theta")
-        qd = _as_vec3(thetad, "thetad")
+        th = as_vec3(theta, "theta")
+        qd = as_vec3(thetad, "thetad")
         return self.m_eq * (self.kin.jacobian(th).T @ self.kin.jdot_qd(th, qd))
 
     def gravity(self, theta: ArrayLike) -> NDArray[np.float64]:
         """G_i = -(m_arm l_cm + m_el L) g cos theta_i + m_eq g J_zi [N m], shape (3,)."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         J = self.kin.jacobian(th)
         return -self.gravity_arm * np.cos(th) + self.m_eq * self.g * J[2, :]
 
     def kinetic_energy(self, theta: ArrayLike, thetad: ArrayLike) -> float:
         """T = 1/2 thetad^T M thetad [J]."""
-        qd = _as_vec3(thetad, "thetad")
+        qd = as_vec3(thetad, "thetad")
         return 0.5 * float(qd @ self.mass_matrix(theta) @ qd)
 
     def potential_energy(self, theta: ArrayLike) -> float:
         """V [J] of the lumped masses."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         p = self.params
         z_p = float(self.kin.forward(th)[2])
         arm = -(p.upper_arm_mass_kg * p.upper_arm_com_m + self.m_el * self.L) * np.sum(np.sin(th))

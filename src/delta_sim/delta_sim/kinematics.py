@@ -67,7 +67,8 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     )
 
 
-def _as_vec3(x: ArrayLike, name: str) -> NDArray[np.float64]:
+def as_vec3(x: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``x`` as a float vector of shape (3,); ValueError naming ``name`` otherwise."""
     v = np.asarray(x, dtype=float)
     if v.shape != (3,):
         raise ValueError(f"{name} must have shape (3,), got {v.shape}")
@@ -136,7 +137,7 @@ class DeltaKinematics:
             Naming the chain: the forearm cannot reach (E^2 + F^2 - G^2 < 0), or (with
             ``check_limits``) the joint limit that is exceeded.
         """
-        p = _as_vec3(p, "p")
+        p = as_vec3(p, "p")
         if not np.all(np.isfinite(p)):
             raise UnreachableError(f"platform position {p.tolist()} is not finite")
         x = self.u @ p - self.a
@@ -235,7 +236,7 @@ class DeltaKinematics:
     # ---------------------------------------------------------------------------------
     def elbows(self, theta: ArrayLike) -> NDArray[np.float64]:
         """Elbow points E_i [m], shape (3, 3) (row i = chain i)."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         c = np.cos(th)[:, None]
         s = np.sin(th)[:, None]
         return self.R * self.u + self.L * (c * self.u - s * _E_Z)
@@ -260,7 +261,7 @@ class DeltaKinematics:
         SingularityError
             If the three sphere centres are collinear.
         """
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         if not np.all(np.isfinite(th)):
             raise UnreachableError(f"joint angles {th.tolist()} are not finite")
         C = self.elbows(th) - self.r * self.u
@@ -370,7 +371,7 @@ class DeltaKinematics:
         J : ndarray, shape (3, 3)
             [m/rad]; column i is dp/dtheta_i.
         """
-        _, _, _, _, J = self._regular_state(_as_vec3(theta, "theta"))
+        _, _, _, _, J = self._regular_state(as_vec3(theta, "theta"))
         return J.copy()
 
     def jdot_qd(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
@@ -388,7 +389,7 @@ class DeltaKinematics:
         ndarray, shape (3,)
             [m/s^2]; pdd = J thetadd + Jdot thetad.
         """
-        qd = _as_vec3(thetad, "thetad")
+        qd = as_vec3(thetad, "thetad")
         S, J, Sdot, bdot_diag = self._rate_terms(theta, qd)
         return np.linalg.solve(S, bdot_diag * qd - Sdot @ (J @ qd))
 
@@ -407,13 +408,13 @@ class DeltaKinematics:
         ndarray, shape (3, 3)
             [m/(rad s)]; ``jacobian_dot(theta, thetad) @ thetad == jdot_qd(theta, thetad)``.
         """
-        S, J, Sdot, bdot_diag = self._rate_terms(theta, _as_vec3(thetad, "thetad"))
+        S, J, Sdot, bdot_diag = self._rate_terms(theta, as_vec3(thetad, "thetad"))
         return np.linalg.solve(S, np.diag(bdot_diag) - Sdot @ J)
 
     def _rate_terms(self, theta: ArrayLike, qd: NDArray[np.float64]):
         """(S, J, Sdot, diag of Bdot) at ``theta`` moving at ``qd``: Adot = Sdot (rows
         sdot_i = pdot - bdot_i), and Jdot = S^-1 (diag(Bdot) - Sdot J)."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         _, S, Bv, _, J = self._regular_state(th)
         c = np.cos(th)[:, None]
         s = np.sin(th)[:, None]
@@ -424,7 +425,7 @@ class DeltaKinematics:
 
     def platform_velocity(self, theta: ArrayLike, thetad: ArrayLike) -> NDArray[np.float64]:
         """pdot = J thetad [m/s], shape (3,)."""
-        return self.jacobian(theta) @ _as_vec3(thetad, "thetad")
+        return self.jacobian(theta) @ as_vec3(thetad, "thetad")
 
     def joint_velocity(self, theta: ArrayLike, pdot: ArrayLike) -> NDArray[np.float64]:
         """thetad = B^-1 A pdot [rad/s] for a platform velocity ``pdot`` [m/s], shape (3,).
@@ -434,19 +435,19 @@ class DeltaKinematics:
         SingularityError
             If an arm and its forearm are aligned (B singular).
         """
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         _, S, _, sb, _ = self._state(th)
         if np.any(np.abs(sb) < 1e-12 * self.l * self.L):
             raise SingularityError(f"B is singular at theta = {th.tolist()} rad")
-        return (S @ _as_vec3(pdot, "pdot")) / sb
+        return (S @ as_vec3(pdot, "pdot")) / sb
 
     def joint_acceleration(
         self, theta: ArrayLike, thetad: ArrayLike, pdd: ArrayLike
     ) -> NDArray[np.float64]:
         """thetadd = J^-1 (pdd - Jdot thetad) [rad/s^2] for a platform acceleration [m/s^2]."""
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         J = self.jacobian(th)
-        return np.linalg.solve(J, _as_vec3(pdd, "pdd") - self.jdot_qd(th, thetad))
+        return np.linalg.solve(J, as_vec3(pdd, "pdd") - self.jdot_qd(th, thetad))
 
     # ---------------------------------------------------------------------------------
     # singularities and workspace
@@ -459,7 +460,7 @@ class DeltaKinematics:
         UnreachableError, SingularityError
             If ``theta`` cannot be assembled (see :meth:`forward`).
         """
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         _, S, _, sb, _ = self._state(th)
         cond = float(np.linalg.cond(S))
         if not math.isfinite(cond):
@@ -479,7 +480,7 @@ class DeltaKinematics:
         SingularityError
             Naming the measure, its value and the threshold (and the chain for B).
         """
-        th = _as_vec3(theta, "theta")
+        th = as_vec3(theta, "theta")
         meas = self.singularity_measures(th)
         if meas.condition_a > self.max_condition_a:
             raise SingularityError(

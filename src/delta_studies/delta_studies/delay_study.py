@@ -14,7 +14,7 @@ deadline-miss rate. The command answering state k acts from period k + n with
 
 so the run's effective delay is n50 = ceil(p50 age / h) samples. The offline model is the lockstep
 loop with ``command_delay_steps`` = n (0 N m over the first n periods, as the realtime plant),
-for n = 0 .. margin + 3; its verdict is delta_studies.studies.divergence_verdict. The tuning
+for n = 0 .. margin + 3; its verdict is delta_studies.cases.divergence_verdict. The tuning
 tool's delay margin (delta_ladrc.tuning.nominal_delay_margin: the sampled loop on the nominal
 plant k0/s^2, k0 = 1/M_ii at the start pose, joint 1) is marked. The model applies where the
 delay is nearly constant (no jitter, a plant that keeps its schedule); a run's n varies from
@@ -37,17 +37,18 @@ from typing import Any
 
 import numpy as np
 
+from delta_analysis.study_figures import plot_delay
 from delta_bag.reader import read_bag
 from delta_bringup.compose import TRAJECTORY, controller_fqn, node_parameters, run_offline
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_graph
 from delta_bringup.netns import NetworkConfig
 from delta_bringup.scenario import load_scenario, scenario_path
-from delta_studies.studies import divergence_verdict
 from delta_ladrc.factory import build_controller
 from delta_ladrc.tuning import nominal_delay_margin
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import load_robot_params
+from delta_studies.cases import divergence_verdict
 from delta_trajectory.reference_setup import build_reference
 
 SETTLE_S = 1.0  # s; errors over t >= 1 s, after the entry blend
@@ -171,63 +172,6 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def figure(summary: dict, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax, ax_age) = plt.subplots(1, 2, figsize=(11, 4.2))
-    colours = {"ladrc": "tab:blue", "pid": "tab:orange"}
-    for c in summary["controllers"]:
-        model = [m for m in summary["model"] if m["controller"] == c]
-        stable = [m for m in model if not m["diverged"]]
-        ax.semilogy(
-            [m["delay_samples"] for m in stable], [m["cartesian_rms_mm"] for m in stable],
-            "-o", color=colours.get(c), ms=3, label=f"{c}: offline model, n-sample delay",
-        )  # fmt: skip
-        for m in model:
-            if m["diverged"]:
-                ax.plot(
-                    m["delay_samples"], ax.get_ylim()[1] if stable else 1, "x", color=colours[c]
-                )
-        graph = [g for g in summary["graph"] if g["controller"] == c and "cartesian_rms_mm" in g]
-        ax.semilogy(
-            [g["effective_delay_samples"] for g in graph], [g["cartesian_rms_mm"] for g in graph],
-            "s", color=colours.get(c), mfc="none", ms=8, label=f"{c}: realtime graph (at n50)",
-        )  # fmt: skip
-        ax.axvline(summary["margins"][c] + 0.5, color=colours.get(c), ls="--", lw=1)
-        ax.text(
-            summary["margins"][c] + 0.55, ax.get_ylim()[0] * 1.5, f"{c} delay margin",
-            rotation=90, color=colours.get(c), fontsize=8,
-        )  # fmt: skip
-        timed = [
-            g for g in summary["graph"] if g["controller"] == c and g.get("command_age_p50_us")
-        ]
-        ax_age.plot(
-            [g["delay_ms"] for g in timed], [g["command_age_p50_us"] / 1e3 for g in timed],
-            "-o", color=colours.get(c), label=f"{c}: command age p50",
-        )  # fmt: skip
-        ax_age.plot(
-            [g["delay_ms"] for g in timed], [g["command_age_p99_us"] / 1e3 for g in timed],
-            ":", color=colours.get(c), label=f"{c}: p99",
-        )  # fmt: skip
-    delays = sorted({g["delay_ms"] for g in summary["graph"]})
-    ax_age.plot(delays, [2 * d for d in delays], "k--", lw=1, label="round trip 2 d")
-    ax.set_xlabel("command delay n [samples of 1 ms]")
-    ax.set_ylabel("Cartesian RMS error, t >= 1 s [mm]")
-    ax.set_title("figure-8: error vs delay (x: diverged)")
-    ax.legend(fontsize=7)
-    ax_age.set_xlabel("one-way link delay d [ms]")
-    ax_age.set_ylabel("command age [ms]")
-    ax_age.set_title("realtime across the link")
-    ax_age.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="scripts/studies delay", description=__doc__.split("\n\n")[0]
@@ -271,7 +215,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = table(summary)
     (args.out / "summary.md").write_text(text + "\n")
     print(text)
-    print(f"[studies] wrote {figure(summary, args.out / 'delay.png')}")
+    print(f"[studies] wrote {plot_delay(summary, args.out / 'delay.png')}")
     print(f"[studies] delay: {summary['wall_s']:.0f} s")
     return 0
 

@@ -595,6 +595,29 @@ def run_serial(
     return results
 
 
+def run_in_order(
+    tasks: Sequence[RunTask],
+    scheduler: str | None = None,
+    workers: int | None = None,
+    serial: bool = False,
+    say: Callable[[str], None] = print,
+) -> list[RunResult]:
+    """Every task through the engine, results in the order of ``tasks``: on the scheduler at
+    ``scheduler``, else on a local cluster of ``workers`` (``make_client``), or one after
+    another in this process with ``serial`` (``run_serial``); retries as there."""
+    if not tasks:
+        return []
+    if len({task.key for task in tasks}) != len(tasks):
+        raise BringupError("run_in_order: two tasks share a key")
+    if serial:
+        results = run_serial(tasks, lambda _: None)
+    else:
+        with make_client(scheduler, workers, say=say) as client:
+            results = run_tasks(client, tasks, lambda _: None, say=say)
+    by_key = {result.key: result for result in results}
+    return [by_key[task.key] for task in tasks]
+
+
 # --------------------------------------------------------------------------- offline batches
 
 

@@ -31,6 +31,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from delta_bringup.errors import USER_ERRORS
+from delta_bringup.scenario import ModelError, load_scenario
 from delta_ros import execution
 from delta_studies.engine import (
     METRIC_KEYS,
@@ -41,11 +43,9 @@ from delta_studies.engine import (
     run_serial,
     run_tasks,
 )
-from delta_bringup.errors import USER_ERRORS
 from delta_studies.montecarlo import GraphMonteCarlo, draw_tasks, run_label
 from delta_studies.montecarlo import draw as montecarlo_draw
 from delta_studies.montecarlo import summarise as summarise_montecarlo
-from delta_bringup.scenario import ModelError, load_scenario
 
 TRAJECTORIES = {"circle": "circle", "figure8": "figure8", "adept": "adept"}
 DISTURBANCES = ("none", "triangle")

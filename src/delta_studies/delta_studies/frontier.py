@@ -59,12 +59,9 @@ import dataclasses
 import functools
 import json
 import math
-import os
-import queue
 import sys
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,8 +70,10 @@ from typing import Any
 import numpy as np
 
 from delta_analysis.metrics import RunSeries, tracking_metrics
+from delta_analysis.plotting import fmt
 from delta_analysis.report import analyse_run
 from delta_analysis.runs import Run, load_bag_run
+from delta_analysis.study_figures import plot_frontier
 from delta_bringup.compose import (
     PLANT,
     TRAJECTORY,
@@ -82,28 +81,32 @@ from delta_bringup.compose import (
     node_parameters,
 )
 from delta_bringup.errors import USER_ERRORS
-from delta_bringup.graph import run_graph
-from delta_bringup.processes import lease_domain_id
 from delta_bringup.scenario import ModelError, load_scenario
-from delta_studies.studies import (
-    DEFAULT_SCENARIO,
-    StudyCase,
-    StudyError,
-    _f,
-    _num,
-    _plain_ticks,
-    _plt,
-    case_parameters,
-    case_scenario,
-    case_summary,
-    load_summary,
-    run_cases,
-    simulate_case,
-)
 from delta_ladrc.pid import PidParams
 from delta_ladrc.tuning import loop_margins, loop_transfer_function
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS
+from delta_studies.cases import (
+    DEFAULT_SCENARIO,
+    Mapper,
+    StudyCase,
+    StudyError,
+    case_parameters,
+    case_scenario,
+    case_summary,
+    load_summary,
+    number,
+    run_cases,
+    simulate_case,
+)
+from delta_studies.engine import (
+    BatchMap,
+    RunResult,
+    RunTask,
+    add_cluster_arguments,
+    make_client,
+    run_in_order,
+)
 from delta_trajectory.reference_setup import build_reference
 
 FAMILIES = ("ladrc", "pid", "pid_plain")
@@ -385,10 +388,12 @@ def evaluate(
     config: FrontierConfig,
     model_error: ModelError | None = None,
     processes: int = 2,
+    mapper: Mapper | None = None,
 ) -> list[dict[str, Any]]:
-    """Both runs of every tuning (on ``processes`` workers); one :func:`tuning_row` each."""
+    """Both runs of every tuning (through ``mapper``, else on a local cluster of ``processes``
+    workers, 1: in this process; ``studies.run_cases``); one :func:`tuning_row` each."""
     cases = [c for t in tunings for c in tuning_cases(t, config, model_error)]
-    summaries = run_cases(cases, processes, runner=run_frontier_case)
+    summaries = run_cases(cases, processes, runner=run_frontier_case, mapper=mapper)
     return [tuning_row(t, summaries[2 * i], summaries[2 * i + 1]) for i, t in enumerate(tunings)]
 
 
@@ -535,9 +540,9 @@ def place_on_frontier(row: dict[str, Any], front: Sequence[dict[str, Any]]) -> d
 # --------------------------------------------------------------------------- graph check
 
 
-def graph_case(case: StudyCase, run_dir: Path, env: dict[str, str]) -> Run:
-    """``case`` through the node graph (lockstep, recorded) with exactly the case's node
-    parameters; the recorded run (delta_analysis)."""
+def graph_task(case: StudyCase, run_dir: Path) -> RunTask:
+    """``case`` as a task of the engine: a lockstep, recorded bring-up with exactly the case's
+    node parameters (those that differ from the scenario's composition as overrides)."""
     scenario = dataclasses.replace(case_scenario(case), name=run_dir.name, record=True)
     wanted = case_parameters(case)
     base = node_parameters(scenario, case.controller, check_feasibility=False)
@@ -545,19 +550,21 @@ def graph_case(case: StudyCase, run_dir: Path, env: dict[str, str]) -> Run:
         name: {k: v for k, v in values.items() if base[name].get(k) != v}
         for name, values in wanted.items()
     }
-    result = run_graph(
-        scenario,
-        case.controller,
-        run_dir,
-        record=True,
-        env=env,
-        say=lambda _: None,
+    return RunTask(
+        key=(run_dir.name,),
+        scenario=scenario,
+        controller=case.controller,
+        run_dir=str(Path(run_dir).resolve()),
         plant_overrides=changes.pop(PLANT),
         node_overrides={name: values for name, values in changes.items() if values},
     )
-    if result.returncode != 0:
-        raise StudyError(f"graph run {run_dir} failed: {result.failure}\n{result.logs}")
-    return load_bag_run(result.bag_dir, label=run_dir.name)
+
+
+def graph_run(result: RunResult) -> Run:
+    """The recorded run of a finished task (delta_analysis); StudyError if it failed."""
+    if not result.ok:
+        raise StudyError(f"graph run {result.run_dir} failed: {result.failure}\n{result.logs}")
+    return load_bag_run(Path(result.bag), label=result.key[0])
 
 
 def noise_torque_rms(
@@ -577,66 +584,35 @@ GRAPH_KEYS = {  # frontier row key: graph metric (analyse_run of the tracking ba
 }
 
 
-def on_domains(
-    jobs: Sequence[Callable[[dict[str, str]], Any]],
-    workers: int = 1,
-    env: dict[str, str] | None = None,
-) -> list[Any]:
-    """``job(env)`` for each job, ``workers`` at a time, in order of ``jobs``.
-
-    One worker with an ``env`` that names a ROS_DOMAIN_ID: in turn on that domain. Otherwise
-    each running job gets a leased ROS_DOMAIN_ID of its own; with more than one at a time the
-    graphs share the CPUs unpinned (DELTA_CPU_PINNING=off), as scripts/experiment does.
-    """
-    base = dict(os.environ if env is None else env)
-    if workers <= 1 and base.get("ROS_DOMAIN_ID") and env is not None:
-        return [job(base) for job in jobs]
-    workers = max(1, min(workers, len(jobs)))
-    with ExitStack() as leases:
-        domains: queue.Queue[int] = queue.Queue()
-        for _ in range(workers):
-            domains.put(leases.enter_context(lease_domain_id()))
-
-        def one(job: Callable[[dict[str, str]], Any]) -> Any:
-            domain = domains.get()
-            try:
-                own = dict(base, ROS_DOMAIN_ID=str(domain))
-                if workers > 1:
-                    own["DELTA_CPU_PINNING"] = "off"
-                return job(own)
-            finally:
-                domains.put(domain)
-
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            return list(pool.map(one, jobs))
+GRAPH_RUNS = ("tracking", "noise", "twin")
 
 
-def graph_check(
-    row: dict[str, Any],
-    config: FrontierConfig,
-    out_dir: Path,
-    env: dict[str, str] | None = None,
-    workers: int = 1,
-) -> dict[str, Any]:
-    """A frontier point's three runs through the node graph against the offline numbers.
-
-    The runs go ``workers`` at a time (:func:`on_domains`; one: in turn on ``env``'s domain).
-    Returns the offline and graph values of ``error_measured_mm``, ``torque_rms_nm``,
-    ``torque_peak_nm``, ``saturation_time_s`` and ``noise_torque_nm``, their relative
-    differences, and per run the largest |q_bag - q_measured| [rad] and |u_bag - u| [N m]
-    against the offline arrays (NaN where a bag misses a sample).
-    """
+def graph_tasks(row: dict[str, Any], config: FrontierConfig, out_dir: Path) -> list[RunTask]:
+    """A frontier point's three runs through the node graph (``GRAPH_RUNS``): the tracking run,
+    the noise-only run and its perfect-sensor twin."""
     tuning = row_tuning(row)
     tracking, noise = tuning_cases(tuning, config)
     twin = dataclasses.replace(
         noise, noise_std_rad=0.0, quantization_rad=0.0, noise_free_twin=False
     )
     slug = tuning.label.replace(" ", "_").replace("/", "")
-    started = time.perf_counter()
-    runs = (("tracking", tracking), ("noise", noise), ("twin", twin))
-    jobs = [functools.partial(graph_case, case, out_dir / f"{slug}-{name}") for name, case in runs]
-    bags = dict(zip((name for name, _ in runs), on_domains(jobs, workers, env)))
-    wall = time.perf_counter() - started
+    cases = dict(zip(GRAPH_RUNS, (tracking, noise, twin)))
+    return [graph_task(cases[name], Path(out_dir) / f"{slug}-{name}") for name in GRAPH_RUNS]
+
+
+def graph_comparison(
+    row: dict[str, Any], config: FrontierConfig, results: Sequence[RunResult]
+) -> dict[str, Any]:
+    """A frontier point's three graph runs (``results``, in ``GRAPH_RUNS`` order) against its
+    offline numbers.
+
+    Returns the offline and graph values of ``error_measured_mm``, ``torque_rms_nm``,
+    ``torque_peak_nm``, ``saturation_time_s`` and ``noise_torque_nm``, their relative
+    differences, and per run the largest |q_bag - q_measured| [rad] and |u_bag - u| [N m]
+    against the offline arrays (NaN where a bag misses a sample).
+    """
+    tracking, noise = tuning_cases(row_tuning(row), config)
+    bags = {name: graph_run(result) for name, result in zip(GRAPH_RUNS, results)}
     offline_tracking, offline_noise = simulate_case(tracking), simulate_case(noise)
     offline = {
         "tracking": offline_tracking.result,
@@ -663,15 +639,15 @@ def graph_check(
         for key in graph
     }
     return {
-        "tuning": tuning.label,
-        "family": tuning.family,
+        "tuning": row_tuning(row).label,
+        "family": row["family"],
         "offline": values,
         "graph": graph,
         "relative_difference": rel,
         "max_relative_difference": max(rel.values()),
         "arrays": arrays,
         "bags": {name: str(bag.info.source) for name, bag in bags.items()},
-        "wall_s": wall,
+        "wall_s": float(sum(result.wall_s or 0.0 for result in results)),
     }
 
 
@@ -684,12 +660,38 @@ def graph_points(front: Sequence[dict[str, Any]], count: int) -> list[dict[str, 
 
 
 def graph_checks(
-    rows: Sequence[dict[str, Any]], config: FrontierConfig, out_dir: Path, workers: int = 1
+    rows: Sequence[dict[str, Any]],
+    config: FrontierConfig,
+    out_dir: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    serial: bool = False,
+    say=print,
 ) -> list[dict[str, Any]]:
-    """:func:`graph_check` of each row (its three runs in turn), ``workers`` points at a time,
-    each on a leased ROS_DOMAIN_ID."""
-    jobs = [functools.partial(graph_check, row, config, out_dir) for row in rows]
-    return on_domains(jobs, workers)
+    """:func:`graph_comparison` of each row, its three runs and every other row's through the
+    engine at once (``delta_studies.engine.run_in_order``: a local cluster of ``workers`` by
+    default, each run on a ROS_DOMAIN_ID leased on its host, retried once; ``scheduler``: an
+    existing cluster; ``serial``: one after another in this process). ``wall_s`` of a check is
+    the wall time of its three runs, summed."""
+    tasks = [task for row in rows for task in graph_tasks(row, config, out_dir)]
+    results = run_in_order(tasks, scheduler, workers, serial, say=say)
+    n = len(GRAPH_RUNS)
+    return [
+        graph_comparison(row, config, results[n * i : n * (i + 1)]) for i, row in enumerate(rows)
+    ]
+
+
+def graph_check(
+    row: dict[str, Any],
+    config: FrontierConfig,
+    out_dir: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    serial: bool = False,
+) -> dict[str, Any]:
+    """A frontier point's three runs through the node graph against the offline numbers
+    (:func:`graph_comparison`; the runs as in :func:`graph_checks`)."""
+    return graph_checks([row], config, out_dir, workers, scheduler, serial, say=lambda _: None)[0]
 
 
 # --------------------------------------------------------------------------- the study
@@ -717,14 +719,22 @@ def frontier_study(
     graph_workers: int = 1,
     graph_dir: Path | None = None,
     say=print,
+    mapper: Mapper | None = None,
+    scheduler: str | None = None,
+    serial: bool = False,
 ) -> dict[str, Any]:
-    """Run the study (module docstring); the results mapping (JSON-ready with ``_num``)."""
+    """Run the study (module docstring); the results mapping (JSON-ready with ``cases.number``).
+
+    The offline simulations go through ``mapper`` (the engine's ``BatchMap``), else on a local
+    cluster of ``processes`` workers (1: in this process); the graph checks through the engine
+    (:func:`graph_checks`: ``graph_workers`` runs at a time on a local cluster, or on
+    ``scheduler``, or ``serial``)."""
     timings: dict[str, float] = {}
     started = time.perf_counter()
     check_held_pose(config)
     tunings = config.tunings()
     say(f"[frontier] {len(tunings)} tunings x 3 runs (tracking, noise-only, its twin) ...")
-    rows = evaluate(tunings, config, None, processes)
+    rows = evaluate(tunings, config, None, processes, mapper)
     timings["nominal_s"] = time.perf_counter() - started
     fronts = {f: frontier_rows(rows, f) for f in config.families}
     shipped = shipped_tunings(config.scenario_path)
@@ -741,7 +751,7 @@ def frontier_study(
     t0 = time.perf_counter()
     for name, error in config.model_errors:
         say(f"[frontier] {name}: the {len(on_front)} frontier tunings again ...")
-        error_rows = evaluate(on_front, config, error, processes)
+        error_rows = evaluate(on_front, config, error, processes, mapper)
         error_fronts = {f: frontier_rows(error_rows, f) for f in config.families}
         models[name] = {
             "model_error": dataclasses.asdict(error),
@@ -764,7 +774,13 @@ def frontier_study(
         say(f"[frontier] {len(selected)} frontier points through the node graph (3 runs each) ...")
         t0 = time.perf_counter()
         checks = graph_checks(
-            selected, config, graph_dir or Path("runs/studies/frontier-graph"), graph_workers
+            selected,
+            config,
+            graph_dir or Path("runs/studies/frontier-graph"),
+            graph_workers,
+            scheduler,
+            serial,
+            say=say,
         )
         timings["graph_s"] = time.perf_counter() - t0
     timings["total_s"] = time.perf_counter() - started
@@ -777,7 +793,7 @@ def frontier_study(
         "model_errors": models,
         "graph_checks": checks,
         "throughput": {
-            "processes": processes,
+            "processes": processes if mapper is None else mapper.cores,
             "simulations": simulations,
             "simulated_s": simulated_s,
             "offline_wall_s": timings["offline_s"],
@@ -817,21 +833,21 @@ def frontier_table(results: dict[str, Any]) -> str:
             mark = " **(shipped)**" if row_tuning(r).label == shipped.get(family) else ""
             lines.append(
                 f"| {FAMILY_LABELS[family]} | {r['w_c_rad_s']:g}{mark} | {_knob(r)} | "
-                f"{_f(r['noise_torque_nm'])} | {_f(r['error_mm'])} | "
-                f"{_f(r['error_measured_mm'])} | {_f(r['torque_peak_nm'])} | "
-                f"{_f(r['torque_rms_nm'])} | {r['saturation_time_s']:.3g} | "
+                f"{fmt(r['noise_torque_nm'])} | {fmt(r['error_mm'])} | "
+                f"{fmt(r['error_measured_mm'])} | {fmt(r['torque_peak_nm'])} | "
+                f"{fmt(r['torque_rms_nm'])} | {r['saturation_time_s']:.3g} | "
                 f"{r['peak_sensitivity']:.2f} |"
             )
     return "\n".join(lines)
 
 
 def _range(rng: Sequence[float] | None, unit: str) -> str:
-    return "no overlap" if rng is None else f"{_f(rng[0])}-{_f(rng[1])} {unit}"
+    return "no overlap" if rng is None else f"{fmt(rng[0])}-{fmt(rng[1])} {unit}"
 
 
 def _marks(ratio: dict[str, Any]) -> str:
     at = ratio.get("at", {})
-    return " / ".join(_f(at[f"{m:g}"], 2) if f"{m:g}" in at else "-" for m in MARKS)
+    return " / ".join(fmt(at[f"{m:g}"], 2) if f"{m:g}" in at else "-" for m in MARKS)
 
 
 def comparison_table(results: dict[str, Any]) -> str:
@@ -854,9 +870,9 @@ def comparison_table(results: dict[str, Any]) -> str:
             )
             lines.append(
                 f"| {FAMILY_LABELS[a]} / {FAMILY_LABELS[b]} | {model} | "
-                f"{_range(n['range'], 'N m')} | {_f(n['median'])} [{_f(n['min'])}, "
-                f"{_f(n['max'])}] | {_range(e['range'], 'mm')} | {_f(e['median'])} "
-                f"[{_f(e['min'])}, {_f(e['max'])}] | {_marks(n)} | {count} |"
+                f"{_range(n['range'], 'N m')} | {fmt(n['median'])} [{fmt(n['min'])}, "
+                f"{fmt(n['max'])}] | {_range(e['range'], 'mm')} | {fmt(e['median'])} "
+                f"[{fmt(e['min'])}, {fmt(e['max'])}] | {_marks(n)} | {count} |"
             )
     return "\n".join(lines)
 
@@ -870,12 +886,12 @@ def shipped_lines(results: dict[str, Any]) -> list[str]:
             f"on the frontier (point {p['frontier_index'] + 1} of "
             f"{len(results['fronts'][family])} by noise torque)"
             if p["on_frontier"]
-            else f"off the frontier: {_f(p['error_ratio'])} x the frontier's error at its noise "
-            f"torque, {_f(p['noise_ratio'])} x the frontier's noise torque at its error"
+            else f"off the frontier: {fmt(p['error_ratio'])} x the frontier's error at its noise "
+            f"torque, {fmt(p['noise_ratio'])} x the frontier's noise torque at its error"
         )
         out.append(
-            f"- {FAMILY_LABELS[family]} shipped ({p['tuning']}): {_f(r['error_mm'])} mm with "
-            f"{_f(r['noise_torque_nm'])} N m of noise torque, {where}; frontier neighbours: "
+            f"- {FAMILY_LABELS[family]} shipped ({p['tuning']}): {fmt(r['error_mm'])} mm with "
+            f"{fmt(r['noise_torque_nm'])} N m of noise torque, {where}; frontier neighbours: "
             f"{', '.join(p['neighbours']) or 'none'}."
         )
     return out
@@ -918,7 +934,7 @@ def cloud_table(rows: Sequence[dict[str, Any]]) -> str:
     for r in rows:
         lines.append(
             f"| {FAMILY_LABELS[r['family']]} | {r['w_c_rad_s']:g} | {_knob(r)} | "
-            f"{_f(r['noise_torque_nm'])} | {_f(r['error_mm'])} | {_f(r['torque_peak_nm'])} | "
+            f"{fmt(r['noise_torque_nm'])} | {fmt(r['error_mm'])} | {fmt(r['torque_peak_nm'])} | "
             f"{r['saturation_time_s']:.3g} | {r['peak_sensitivity']:.2f} | {r['verdict']} | "
             f"{r['noise_verdict']} |"
         )
@@ -936,151 +952,26 @@ def headline(results: dict[str, Any]) -> list[str]:
             over = (
                 "no common noise-torque range"
                 if n["range"] is None
-                else f"median over noise torque {_f(n['range'][0])}-{_f(n['range'][1])} N m"
+                else f"median over noise torque {fmt(n['range'][0])}-{fmt(n['range'][1])} N m"
             )
             out.append(
-                f"frontier_ratio{tag}={_f(n['median'])} ({pair} Cartesian RMS at equal noise "
+                f"frontier_ratio{tag}={fmt(n['median'])} ({pair} Cartesian RMS at equal noise "
                 f"torque, {over}; noise-torque ratio at equal error "
-                f"{_f(c['equal_error']['median'])})"
+                f"{fmt(c['equal_error']['median'])})"
             )
     return out
 
 
 # --------------------------------------------------------------------------- figure
 
-_STYLE = {"ladrc": ("tab:blue", "o"), "pid": ("tab:orange", "s"), "pid_plain": ("tab:gray", "^")}
-
-
-def plot_frontier(results: dict[str, Any], path: Path) -> Path:
-    """Clouds and frontiers; the frontiers under the model errors; the ratio along them."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, 3, figsize=(19, 6.0), constrained_layout=True)
-    ax = axes[0]
-    shipped = {f: p["tuning"] for f, p in results["shipped"].items()}
-    checked = {c["tuning"] for c in results["graph_checks"]}
-    for family, front in results["fronts"].items():
-        color, marker = _STYLE[family]
-        own = [r for r in results["rows"] if r["family"] == family]
-        ok = [r for r in own if r["stable"]]
-        ax.scatter(
-            [r["noise_torque_nm"] for r in ok],
-            [r["error_mm"] for r in ok],
-            s=14,
-            color=color,
-            marker=marker,
-            alpha=0.3,
-            label=f"{FAMILY_LABELS[family]}: {len(ok)} stable of {len(own)} tunings",
-        )
-        ax.plot(
-            [r["noise_torque_nm"] for r in front],
-            [r["error_mm"] for r in front],
-            "-",
-            color=color,
-            marker=marker,
-            lw=2,
-            ms=5,
-            label=f"{FAMILY_LABELS[family]} frontier ({len(front)} points)",
-        )
-        for r in own:
-            label = row_tuning(r).label
-            if label == shipped.get(family):
-                ax.plot(
-                    r["noise_torque_nm"],
-                    r["error_mm"],
-                    "*",
-                    ms=19,
-                    mfc="none",
-                    mec=color,
-                    mew=2,
-                    label=f"shipped {family} (w_c {r['w_c_rad_s']:g})",
-                )
-            if label in checked:
-                ax.plot(r["noise_torque_nm"], r["error_mm"], "o", ms=11, mfc="none", mec="k")
-    if checked:
-        ax.plot([], [], "o", ms=11, mfc="none", mec="k", label="re-run through the node graph")
-    cfg = results["config"]
-    ax.set(
-        xscale="log",
-        yscale="log",
-        xlabel="noise torque T_n: rms(u - u_perfect sensor), reference held [N m]",
-        ylabel="Cartesian RMS error, disturbed figure-8 [mm]",
-        title=f"every tuning, sensor {cfg['noise_std_rad'] * 1e6:g} urad + "
-        f"{cfg['quantization_rad'] * 1e6:.3g} urad steps (seed {cfg['sensor_seed']})",
-    )
-    ax.legend(fontsize=7.5, loc="lower left")
-
-    ax = axes[1]
-    dashes = {"nominal": "-", "payload+100%": "--", "b0-50%": ":"}
-    for model, block in _models(results):
-        for family, front in block["fronts"].items():
-            if family == "pid_plain":
-                continue
-            color, marker = _STYLE[family]
-            ax.plot(
-                [r["noise_torque_nm"] for r in front],
-                [r["error_mm"] for r in front],
-                dashes.get(model, "-."),
-                color=color,
-                marker=marker,
-                ms=4,
-                label=f"{FAMILY_LABELS[family]}, {model}",
-            )
-    ax.set(
-        xscale="log",
-        yscale="log",
-        xlabel="noise torque T_n [N m]",
-        ylabel="Cartesian RMS error [mm]",
-        title="frontiers under the model errors (frontier tunings re-run)",
-    )
-    ax.legend(fontsize=7.5, loc="lower left")
-
-    ax = axes[2]
-    for model, block in _models(results):
-        for pair, c in block["comparisons"].items():
-            n = c["equal_noise"]
-            if n["range"] is None:
-                continue
-            color = "tab:orange" if pair == "ladrc/pid" else "tab:gray"
-            ax.plot(
-                n["x"],
-                n["ratio"],
-                dashes.get(model, "-."),
-                color=color,
-                lw=2,
-                label=f"LADRC / {FAMILY_LABELS[pair.split('/')[1]]}, {model}: median "
-                f"{_f(n['median'], 2)}",
-            )
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set(
-        xscale="log",
-        yscale="log",
-        xlabel="noise torque T_n [N m]",
-        ylabel="error ratio at equal noise torque [-]",
-        title="LADRC / PID error at equal noise torque (log-log interpolation)",
-    )
-    ax.legend(fontsize=7.5)
-    from matplotlib.ticker import LogLocator
-
-    for ax in axes:
-        ax.grid(True, which="both", alpha=0.3)
-        _plain_ticks(ax)
-        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
-            if hi / lo > 1e3:  # 1-2-5 labels would collide over more than three decades
-                axis.set_major_locator(LogLocator(base=10.0, subs=(1.0,)))
-    fig.suptitle(
-        f"Error vs noise torque on {Path(cfg['scenario_path']).stem}: Pareto frontiers of "
-        "LADRC (w_c x w_o/w_c) and matched PID (w_c x derivative filter), offline, seeded",
-        fontsize=12,
-    )
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
 
 def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
     """frontier.png, frontier.md and frontier.json in ``out_dir``; the paths written."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = {"figure": str(plot_frontier(results, out_dir / "frontier.png"))}
+    row_labels = [row_tuning(r).label for r in results["rows"]]
+    paths = {
+        "figure": str(plot_frontier(results, out_dir / "frontier.png", FAMILY_LABELS, row_labels))
+    }
     cfg, tp = results["config"], results["throughput"]
     md = [
         "# Error vs noise torque: Pareto frontiers of LADRC and PID (offline closed loop)",
@@ -1124,7 +1015,7 @@ def write_outputs(results: dict[str, Any], out_dir: Path) -> dict[str, str]:
     md += ["## Every tuning (nominal model)", "", cloud_table(results["rows"]), ""]
     (out_dir / "frontier.md").write_text("\n".join(md) + "\n")
     paths["markdown"] = str(out_dir / "frontier.md")
-    (out_dir / "frontier.json").write_text(json.dumps(_num(results), indent=1) + "\n")
+    (out_dir / "frontier.json").write_text(json.dumps(number(results), indent=1) + "\n")
     paths["json"] = str(out_dir / "frontier.json")
     return paths
 
@@ -1145,8 +1036,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=7, help="sensor noise seed")
     parser.add_argument("--noise-std", type=float, help="sensor noise std [rad] (20e-6)")
     parser.add_argument("--quantization", type=float, help="quantizer step [rad] (2 pi / 2^20)")
+    add_cluster_arguments(parser, "one per core", aliases=("--processes",))
     parser.add_argument(
-        "--processes", type=int, default=min(2, os.cpu_count() or 1), help="worker processes"
+        "--serial",
+        action="store_true",
+        help="every simulation and graph run in this process, no Dask",
     )
     parser.add_argument(
         "--graph-points",
@@ -1154,7 +1048,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=3,
         help="frontier points per controller re-run through the node graph (0: none)",
     )
-    parser.add_argument("--graph-workers", type=int, default=1, help="node graphs at a time")
+    parser.add_argument(
+        "--graph-workers",
+        type=int,
+        default=1,
+        help="node graphs at a time (workers of the graph runs' local cluster)",
+    )
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
     parser.add_argument(
         "--replot", action="store_true", help="no simulation: redraw from --out/frontier.json"
@@ -1169,8 +1068,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for key, value in paths.items():
             print(f"[frontier] wrote {key}: {value}")
         return 0
-    if args.processes < 1 or args.graph_workers < 1:
-        parser.error("--processes and --graph-workers must be >= 1")
+    if args.graph_workers < 1:
+        parser.error("--graph-workers must be >= 1")
     started = time.perf_counter()
     try:
         overrides: dict[str, Any] = {
@@ -1183,13 +1082,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             overrides["quantization_rad"] = args.quantization
         config = quick_config(**overrides) if args.quick else FrontierConfig(**overrides)
         node_parameters(load_scenario(args.scenario), "ladrc", check_feasibility=True)
-        results = frontier_study(
-            config,
-            args.processes,
-            args.graph_points,
-            args.graph_workers,
-            args.out / "frontier-graph",
-        )
+        with ExitStack() as stack:
+            mapper = None
+            if not args.serial:
+                client = stack.enter_context(
+                    make_client(args.scheduler, args.workers, say=print, cores_per_task=1)
+                )
+                mapper = BatchMap(client)
+            results = frontier_study(
+                config,
+                1,
+                args.graph_points,
+                args.graph_workers,
+                args.out / "frontier-graph",
+                mapper=mapper,
+                scheduler=args.scheduler,
+                serial=args.serial,
+            )
         results["command"] = "scripts/studies frontier " + " ".join(
             sys.argv[1:] if argv is None else list(argv)
         )
@@ -1204,6 +1113,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         paths = write_outputs(results, args.out)
     except USER_ERRORS as error:
         print(f"[frontier] refused: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # a scheduler that cannot be reached
+        print(f"[frontier] refused: {type(error).__name__}: {error}", file=sys.stderr)
         return 2
     tp = results["throughput"]
     print(

@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 
 from delta_bringup.compose import TRAJECTORY
-from delta_studies.engine import RunTask
 from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, load_scenario
 from delta_sim.closed_loop import SensorModel
 from delta_sim.params import load_robot_params
+from delta_studies.engine import RunTask
 
 SUMMARY_KEYS = ("cartesian_rms_mm", "cartesian_max_mm", "joint_rms_mrad", "torque_rms_nm")
 PERCENTILES = (5, 50, 95)

@@ -11,8 +11,8 @@ state to the start of the period the command is applied in (the plant's timing r
 Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds (five node processes, no
 recorder) with the project's realtime scheduling (SCHED_FIFO, locked memory, the plant's period
 by absolute deadlines: ``delta_ros.realtime``, ``delta_ros.lean_spin``) and without it
-(``ExecutionOptions(realtime_scheduling=False)``), alternating ``--repeat`` times in one invocation (paired
-runs), and prints each run's statistics and the medians.
+(``ExecutionOptions(realtime_scheduling=False)``), alternating ``--repeat`` times in one
+invocation (paired runs), and prints each run's statistics and the medians.
 
 Part 2 finds the highest control rate with misses under 1 %: runs of ``--search-duration``
 seconds at the rates of ``--rates`` (Hz, ascending), with the default scheduling, stopping at
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import tempfile
@@ -100,9 +99,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
         for round_ in range(args.repeat):
             for name, options in SCHEDULING.items():
-                stats = realtime_run(
-                    1000.0, args.duration, options, Path(tmp) / f"{name}{round_}"
-                )
+                stats = realtime_run(1000.0, args.duration, options, Path(tmp) / f"{name}{round_}")
                 results[name].append(stats)
                 print(line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats), flush=True)
         medians = {
@@ -118,7 +115,9 @@ def main() -> int:
             print(line(f"1 kHz, {name:>6} scheduling, median of {args.repeat}", stats))
         best = None
         for rate in rates:
-            stats = realtime_run(rate, args.search_duration, ExecutionOptions(), Path(tmp) / f"rate{rate:g}")
+            stats = realtime_run(
+                rate, args.search_duration, ExecutionOptions(), Path(tmp) / f"rate{rate:g}"
+            )
             print(line(f"{rate:g} Hz", stats), flush=True)
             if stats["deadline_miss_rate"] >= 0.01:
                 break
