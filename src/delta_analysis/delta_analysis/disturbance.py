@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_analysis.metrics import max_abs, root_mean_square
+from delta_analysis.metrics import finite_rms, max_abs
 from delta_sim import _fast
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.errors import DeltaSimError
@@ -131,12 +131,12 @@ def estimate_lag_steps(
     best = (0, math.inf)
     for lag in range(max_lag + 1):
         diff = estimate[first:] - truth[first - lag : n - lag]
-        value = root_mean_square(diff)
+        value = finite_rms(diff)
         if value < best[1]:
             best = (lag, value)
     lag = best[0]
     diff = estimate[first:] - truth[first - lag : n - lag]
-    return lag, best[1], [root_mean_square(diff[:, i]) for i in range(3)]
+    return lag, best[1], [finite_rms(diff[:, i]) for i in range(3)]
 
 
 def disturbance_metrics(
@@ -170,24 +170,24 @@ def disturbance_metrics(
     d = np.asarray(injected, dtype=float)[window]
     out: dict[str, Any] = {k: math.nan for k in DISTURBANCE_KEYS}
     per: dict[str, list[float]] = {k: list(nan3) for k in DISTURBANCE_KEYS}
-    out["disturbance_injected_rms_nm"] = root_mean_square(d)
-    per["disturbance_injected_rms_nm"] = [root_mean_square(d[:, i]) for i in range(3)]
+    out["disturbance_injected_rms_nm"] = finite_rms(d)
+    per["disturbance_injected_rms_nm"] = [finite_rms(d[:, i]) for i in range(3)]
     if total is not None:
         f = np.asarray(total, dtype=float)[window]
-        out["disturbance_total_rms_nm"] = root_mean_square(f)
-        per["disturbance_total_rms_nm"] = [root_mean_square(f[:, i]) for i in range(3)]
+        out["disturbance_total_rms_nm"] = finite_rms(f)
+        per["disturbance_total_rms_nm"] = [finite_rms(f[:, i]) for i in range(3)]
     if estimate is not None and np.any(np.isfinite(estimate)):
         z = np.asarray(estimate, dtype=float)
         zw = z[window]
         diff = zw - d
-        out["disturbance_estimate_vs_injected_rms_nm"] = root_mean_square(diff)
-        per["disturbance_estimate_vs_injected_rms_nm"] = [root_mean_square(diff[:, i]) for i in range(3)]
+        out["disturbance_estimate_vs_injected_rms_nm"] = finite_rms(diff)
+        per["disturbance_estimate_vs_injected_rms_nm"] = [finite_rms(diff[:, i]) for i in range(3)]
         if total is not None:
             f_all = np.asarray(total, dtype=float)
             diff = zw - f_all[window]
-            out["disturbance_estimate_vs_total_rms_nm"] = root_mean_square(diff)
+            out["disturbance_estimate_vs_total_rms_nm"] = finite_rms(diff)
             out["disturbance_estimate_vs_total_max_nm"] = max_abs(diff)
-            per["disturbance_estimate_vs_total_rms_nm"] = [root_mean_square(diff[:, i]) for i in range(3)]
+            per["disturbance_estimate_vs_total_rms_nm"] = [finite_rms(diff[:, i]) for i in range(3)]
             per["disturbance_estimate_vs_total_max_nm"] = [max_abs(diff[:, i]) for i in range(3)]
             h = float(np.median(np.diff(t))) if len(t) > 1 else math.nan
             if math.isfinite(h) and h > 0.0:

@@ -69,7 +69,7 @@ def forward_many(kinematics: DeltaKinematics, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def root_mean_square(x: np.ndarray) -> float:
+def finite_rms(x: np.ndarray) -> float:
     """sqrt(mean(x^2)) over the finite entries of ``x`` (NaN if none)."""
     x = x[np.isfinite(x)]
     return float(np.sqrt(np.mean(x**2))) if x.size else math.nan
@@ -101,20 +101,20 @@ def tracking_metrics(
     dt = float(np.median(np.diff(series.t))) if len(series.t) > 1 else 0.0
     saturated = np.any(np.abs(tau) >= torque_limit_nm * (1.0 - 1e-9), axis=1)
     metrics = {
-        "cartesian_rms_mm": math.inf if diverged else root_mean_square(e_p) * 1e3,
+        "cartesian_rms_mm": math.inf if diverged else finite_rms(e_p) * 1e3,
         "cartesian_max_mm": math.inf if diverged else max_abs(e_p) * 1e3,
-        "joint_rms_mrad": math.inf if diverged else root_mean_square(e_q) * 1e3,
+        "joint_rms_mrad": math.inf if diverged else finite_rms(e_q) * 1e3,
         "joint_max_mrad": math.inf if diverged else max_abs(e_q) * 1e3,
-        "torque_rms_nm": root_mean_square(tau),
+        "torque_rms_nm": finite_rms(tau),
         "torque_peak_nm": max_abs(tau),
         "saturation_time_s": float(np.count_nonzero(saturated)) * dt,
         "samples": int(len(t)),
         "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
         "diverged": bool(diverged),
         "per_joint": {
-            "joint_rms_mrad": [root_mean_square(e_q[:, i]) * 1e3 for i in range(3)],
+            "joint_rms_mrad": [finite_rms(e_q[:, i]) * 1e3 for i in range(3)],
             "joint_max_mrad": [max_abs(e_q[:, i]) * 1e3 for i in range(3)],
-            "torque_rms_nm": [root_mean_square(tau[:, i]) for i in range(3)],
+            "torque_rms_nm": [finite_rms(tau[:, i]) for i in range(3)],
             "torque_peak_nm": [max_abs(tau[:, i]) for i in range(3)],
         },
     }
@@ -128,8 +128,8 @@ def estimate_error_metrics(
     window = t >= settle_s - 1e-12
     diff = estimate[window] - truth[window]
     return {
-        "rms_nm": root_mean_square(diff),
+        "rms_nm": finite_rms(diff),
         "max_nm": max_abs(diff),
-        "truth_rms_nm": root_mean_square(truth[window]),
-        "per_joint_rms_nm": [root_mean_square(diff[:, i]) for i in range(3)],
+        "truth_rms_nm": finite_rms(truth[window]),
+        "per_joint_rms_nm": [finite_rms(diff[:, i]) for i in range(3)],
     }
