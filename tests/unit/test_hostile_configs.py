@@ -591,13 +591,15 @@ def dry_runs(monkeypatch: pytest.MonkeyPatch) -> None:
             dry_compose(scenario, controller)
         return Composed()
 
-    def run_graph(scenario: Scenario, controller: Any, run_dir: Path, record: Any) -> GraphRun:
+    def run_graph(
+        scenario: Scenario, controller: Any, run_dir: Path, record: Any, options: Any = None
+    ) -> GraphRun:
         with monkeypatch.context() as m:
             m.setattr(
                 "delta_bringup.graph.node_parameters",
                 lambda s, c: node_parameters(s, c, check_feasibility=False),
             )
-            plan = plan_graph(scenario, controller, run_dir, record)
+            plan = plan_graph(scenario, controller, run_dir, record, options=options)
         return GraphRun(returncode=0, run_dir=plan.run_dir, bag_dir=plan.bag_dir)
 
     monkeypatch.setattr(simulate, "compare", compare)

@@ -1,6 +1,7 @@
-"""Batched feasibility check: the closed-form truth inverse dynamics and the batched
-singularity measures against delta_sim's scalar models, and the blocked check against a plain
-sample-by-sample loop (the definition in the feasibility module's docstring)."""
+"""Batched feasibility check: delta_sim's batched truth inverse dynamics (the plant's closed
+form, delta_sim.dynamics.truth_inverse_dynamics_many) and batched singularity measures
+(delta_sim.kinematics) against delta_sim's single-point models, and the blocked check against
+a plain sample-by-sample loop (the definition in the feasibility module's docstring)."""
 
 from __future__ import annotations
 
@@ -9,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from delta_sim.dynamics import LumpedDynamics, TruthDynamics
+from delta_sim.dynamics import LumpedDynamics, TruthDynamics, truth_inverse_dynamics_many
 from delta_sim.errors import SingularityError, UnreachableError
-from delta_sim.kinematics import DeltaKinematics
+from delta_sim.kinematics import DeltaKinematics, singularity_measures_many
 from delta_sim.params import default_robot_params
 from delta_trajectory import feasibility
 from delta_trajectory.cartesian import (
@@ -23,11 +24,7 @@ from delta_trajectory.cartesian import (
     PointToPointParams,
 )
 from delta_trajectory.errors import InfeasibleTrajectoryError
-from delta_trajectory.feasibility import (
-    check_feasibility,
-    singularity_measures_many,
-    truth_inverse_dynamics_many,
-)
+from delta_trajectory.feasibility import check_feasibility
 from delta_trajectory.joint import JointReference
 
 

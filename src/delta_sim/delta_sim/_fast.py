@@ -41,7 +41,15 @@ except ImportError:  # pragma: no cover - exercised only without numba
         return fn
 
 
-__all__ = ["pack_params", "truth_accel", "rk4_step", "HAVE_NUMBA", "N_PARAMS"]
+__all__ = [
+    "pack_params",
+    "truth_terms",
+    "truth_accel",
+    "truth_inverse_dynamics_rows",
+    "rk4_step",
+    "HAVE_NUMBA",
+    "N_PARAMS",
+]
 
 # Layout of the packed parameter vector.
 _R, _RP, _L, _LF = 0, 1, 2, 3
@@ -74,11 +82,11 @@ def pack_params(params: RobotParams) -> np.ndarray:
 
 
 @_jit
-def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
-    """thetadd = M^-1 (tq - C thetad - G - F) into ``out`` (3,); returns False on failure.
+def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
+    """The closed form's M (3, 3), C thetad, G and F (3,) each into the arrays given; returns
+    False where the configuration cannot be assembled or A is singular (then they are garbage).
 
-    th, qd, tq: (3,) joint angles [rad], rates [rad/s], total torque tau + d [N m];
-    pv: packed parameters (see :func:`pack_params`).
+    th, qd: (3,) joint angles [rad], rates [rad/s]; pv: packed parameters (:func:`pack_params`).
     """
     # pv layout: see pack_params (_R, _RP, _L, _LF, _IDIAG, _MPF, _MF6, _GARM, _GPLAT, ...)
     R = pv[0]
@@ -217,7 +225,6 @@ def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
     mpf = pv[5]
     mf6 = pv[6]
     # M
-    M = np.empty((3, 3))
     for r in range(3):
         for c in range(r, 3):
             jtj = J[0, r] * J[0, c] + J[1, r] * J[1, c] + J[2, r] * J[2, c]
@@ -228,20 +235,38 @@ def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
                 v += pv[4]
             M[r, c] = v
             M[c, r] = v
-    # right-hand side tq - C qd - G - F
+    # C qd, G, F
     btx = Bt[0, 0] + Bt[1, 0] + Bt[2, 0]
     bty = Bt[0, 1] + Bt[1, 1] + Bt[2, 1]
     btz = Bt[0, 2] + Bt[1, 2] + Bt[2, 2]
-    f = np.empty(3)
     cs = (c0, c1, c2)
     for i in range(3):
         jta = J[0, i] * ap[0] + J[1, i] * ap[1] + J[2, i] * ap[2]
         jtb = J[0, i] * btx + J[1, i] * bty + J[2, i] * btz
         ba = Bm[i, 0] * ap[0] + Bm[i, 1] * ap[1] + Bm[i, 2] * ap[2]
-        cqd = mpf * jta + mf6 * (jtb + ba)
-        grav = -pv[7] * cs[i] + pv[8] * J[2, i]
-        fric = pv[9] * qd[i] + pv[10] * math.tanh(qd[i] / pv[11])
-        f[i] = tq[i] - cqd - grav - fric
+        cqd[i] = mpf * jta + mf6 * (jtb + ba)
+        grav[i] = -pv[7] * cs[i] + pv[8] * J[2, i]
+        fric[i] = pv[9] * qd[i] + pv[10] * math.tanh(qd[i] / pv[11])
+    return True
+
+
+@_jit
+def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
+    """thetadd = M^-1 (tq - C thetad - G - F) into ``out`` (3,); returns False on failure.
+
+    th, qd, tq: (3,) joint angles [rad], rates [rad/s], total torque tau + d [N m];
+    pv: packed parameters (see :func:`pack_params`).
+    """
+    M = np.empty((3, 3))
+    cqd = np.empty(3)
+    grav = np.empty(3)
+    fric = np.empty(3)
+    if not truth_terms(th, qd, pv, M, cqd, grav, fric):
+        return False
+    # right-hand side tq - C qd - G - F
+    f = np.empty(3)
+    for i in range(3):
+        f[i] = tq[i] - cqd[i] - grav[i] - fric[i]
     # solve M x = f (symmetric 3x3, adjugate)
     m00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
     m01 = M[0, 2] * M[2, 1] - M[0, 1] * M[2, 2]
@@ -257,6 +282,30 @@ def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
     out[1] = (m01 * f[0] + m11 * f[1] + m12 * f[2]) * idm
     out[2] = (m02 * f[0] + m12 * f[1] + m22 * f[2]) * idm
     return math.isfinite(out[0]) and math.isfinite(out[1]) and math.isfinite(out[2])
+
+
+@_jit
+def truth_inverse_dynamics_rows(th, qd, qdd, pv, out):  # pragma: no cover - compiled
+    """tau = M thetadd + C thetad + G + F for each row of th, qd, qdd (n, 3) into ``out``
+    (n, 3); NaN rows where :func:`truth_terms` fails."""
+    M = np.empty((3, 3))
+    cqd = np.empty(3)
+    grav = np.empty(3)
+    fric = np.empty(3)
+    for k in range(th.shape[0]):
+        if not truth_terms(th[k], qd[k], pv, M, cqd, grav, fric):
+            for i in range(3):
+                out[k, i] = np.nan
+            continue
+        for i in range(3):
+            out[k, i] = (
+                M[i, 0] * qdd[k, 0]
+                + M[i, 1] * qdd[k, 1]
+                + M[i, 2] * qdd[k, 2]
+                + cqd[i]
+                + grav[i]
+                + fric[i]
+            )
 
 
 @_jit

@@ -36,10 +36,17 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from delta_sim.kinematics import DeltaKinematics, as_vec3
+from delta_sim import _fast
+from delta_sim.kinematics import (
+    DeltaKinematics,
+    as_rows,
+    as_vec3,
+    batch_geometry,
+    batch_measures,
+)
 from delta_sim.params import RobotParams
 
-__all__ = ["TruthDynamics", "LumpedDynamics", "friction_torque"]
+__all__ = ["TruthDynamics", "LumpedDynamics", "friction_torque", "truth_inverse_dynamics_many"]
 
 _E_Z = np.array([0.0, 0.0, 1.0])
 
@@ -300,3 +307,61 @@ class LumpedDynamics(_DynamicsBase):
         z_p = float(self.kin.forward(th)[2])
         arm = -(p.upper_arm_mass_kg * p.upper_arm_com_m + self.m_el * self.L) * np.sum(np.sin(th))
         return float(self.g * (arm + self.m_eq * z_p))
+
+
+#: cond(A) above which the batched inverse dynamics leaves a row NaN (A^-1 is meaningless).
+COND_INVERTIBLE = 1e12
+
+
+def truth_inverse_dynamics_many(
+    params: RobotParams,
+    theta: ArrayLike,
+    thetad: ArrayLike,
+    thetadd: ArrayLike,
+    condition_a: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """Batched truth-model inverse dynamics, tau = M qdd + C qd + G + F (friction included).
+
+    The model of :meth:`TruthDynamics.inverse_dynamics`, evaluated for n samples at once by the
+    closed form the plant integrates (``delta_sim._fast.truth_terms``: the same M, C qd, G and F
+    as its forward dynamics), one compiled loop over the rows.
+
+    Parameters
+    ----------
+    params : RobotParams
+        Robot parameters (payload included in the platform mass).
+    theta, thetad, thetadd : array_like, shape (n, 3)
+        Joint angles [rad], rates [rad/s], accelerations [rad/s^2].
+    condition_a : array_like, shape (n,), optional
+        cond(A) of each row if already known (``delta_sim.kinematics.batch_measures``);
+        computed otherwise.
+
+    Returns
+    -------
+    tau : ndarray, shape (n, 3)
+        Joint torques [N m]; NaN rows where the configuration cannot be assembled or A is
+        numerically singular (cond(A) > 1e12), where the scalar model raises or is meaningless.
+    """
+    th = as_rows("theta", theta)
+    qd = as_rows("thetad", thetad)
+    qdd = as_rows("thetadd", thetadd)
+    if not th.shape == qd.shape == qdd.shape:
+        raise ValueError(
+            f"theta, thetad, thetadd shapes differ: {th.shape}, {qd.shape}, {qdd.shape}"
+        )
+    if condition_a is None:
+        condition_a = batch_measures(batch_geometry(params, th), params)[0]
+    cond = np.asarray(condition_a, dtype=float)
+    tau = np.full(th.shape, np.nan)
+    ok = np.all(np.isfinite(th), axis=1) & (cond <= COND_INVERTIBLE)
+    if np.any(ok):
+        rows = np.empty((int(np.count_nonzero(ok)), 3))
+        _fast.truth_inverse_dynamics_rows(
+            np.ascontiguousarray(th[ok]),
+            np.ascontiguousarray(qd[ok]),
+            np.ascontiguousarray(qdd[ok]),
+            _fast.pack_params(params),
+            rows,
+        )
+        tau[ok] = rows
+    return tau

@@ -31,6 +31,7 @@ s_i coplanar). Guarded by cond(A) and the transmission measure min_i |s_i . b_i|
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -39,7 +40,15 @@ from numpy.typing import ArrayLike, NDArray
 from delta_sim.errors import SingularityError, UnreachableError
 from delta_sim.params import RobotParams
 
-__all__ = ["DeltaKinematics", "SingularityMeasures", "CHAIN_AZIMUTHS_RAD"]
+__all__ = [
+    "DeltaKinematics",
+    "SingularityMeasures",
+    "CHAIN_AZIMUTHS_RAD",
+    "BatchGeometry",
+    "batch_geometry",
+    "batch_measures",
+    "singularity_measures_many",
+]
 
 CHAIN_AZIMUTHS_RAD = np.array([0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0])
 _E_Z = np.array([0.0, 0.0, 1.0])
@@ -507,3 +516,108 @@ class DeltaKinematics:
         except (UnreachableError, SingularityError):
             return False
         return True
+
+
+# --------------------------------------------------------------------------- batched
+# The same kinematics for n configurations at once (numpy over rows), cross-checked against
+# the single-point methods above in tests/unit/test_trajectory_feasibility_batch.py.
+
+_U_ROWS = np.stack([np.cos(CHAIN_AZIMUTHS_RAD), np.sin(CHAIN_AZIMUTHS_RAD), np.zeros(3)], axis=1)
+
+
+@dataclass(frozen=True)
+class BatchGeometry:
+    """Batched kinematic terms of n joint configurations (rows where ``ok`` is False: garbage).
+
+    ok (n,): FK closes (finite angles, sphere centres not collinear, circumradius <= l);
+    p (n, 3) platform point [m]; S (n, 3, 3) rows s_i = p + r u_i - E_i [m]; Bv (n, 3, 3) rows
+    b_i = dE_i/dtheta_i [m/rad]; sb (n, 3) s_i . b_i [m^2/rad]; cos, sin (n, 3) of theta.
+    """
+
+    ok: NDArray[np.bool_]
+    p: NDArray[np.float64]
+    S: NDArray[np.float64]
+    Bv: NDArray[np.float64]
+    sb: NDArray[np.float64]
+    cos: NDArray[np.float64]
+    sin: NDArray[np.float64]
+
+
+def batch_geometry(params: RobotParams, theta: NDArray[np.float64]) -> BatchGeometry:
+    """FK (circumcentre form of :meth:`DeltaKinematics.forward`) and the velocity terms of n
+    joint configurations ``theta`` (n, 3) [rad] at once."""
+    R, r = params.base_radius_m, params.platform_radius_m
+    L, forearm = params.upper_arm_length_m, params.forearm_length_m
+    finite = np.all(np.isfinite(theta), axis=1)
+    th = np.where(finite[:, None], theta, 0.0)
+    c, s = np.cos(th), np.sin(th)
+    E = R * _U_ROWS + L * (c[:, :, None] * _U_ROWS - s[:, :, None] * _E_Z)  # (n, 3, 3) elbows
+    C = E - r * _U_ROWS
+    a = C[:, 0] - C[:, 2]
+    b = C[:, 1] - C[:, 2]
+    axb = np.cross(a, b)
+    n2 = np.einsum("ij,ij->i", axb, axb)
+    spread = n2 >= 1e-24
+    n2s = np.where(spread, n2, 1.0)
+    aa = np.einsum("ij,ij->i", a, a)[:, None]
+    bb = np.einsum("ij,ij->i", b, b)[:, None]
+    offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2s[:, None])
+    h2 = forearm * forearm - np.einsum("ij,ij->i", offset, offset)
+    ok = finite & spread & (h2 >= 0.0)
+    nvec = axb / np.sqrt(n2s)[:, None]
+    nvec = np.where(nvec[:, 2:3] > 0.0, -nvec, nvec)
+    p = C[:, 2] + offset + np.sqrt(np.where(ok, h2, 0.0))[:, None] * nvec
+    S = p[:, None, :] + r * _U_ROWS - E
+    Bv = -L * (s[:, :, None] * _U_ROWS + c[:, :, None] * _E_Z)
+    sb = np.einsum("nij,nij->ni", S, Bv)
+    return BatchGeometry(ok, p, S, Bv, sb, c, s)
+
+
+def as_rows(name: str, x: ArrayLike) -> NDArray[np.float64]:
+    """``x`` as a float array of shape (n, 3); ValueError naming ``name`` otherwise."""
+    v = np.asarray(x, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {v.shape}")
+    return v
+
+
+def batch_measures(
+    geo: BatchGeometry, params: RobotParams
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """cond(A) (inf where not finite) and min_i |s_i . b_i| / (l L), NaN where not ``ok``.
+
+    cond(A) is the ratio of the extreme singular values, as ``numpy.linalg.cond``.
+    """
+    n = len(geo.ok)
+    cond = np.full(n, np.nan)
+    trans = np.full(n, np.nan)
+    if np.any(geo.ok):
+        sv = np.linalg.svd(geo.S[geo.ok], compute_uv=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = sv[:, 0] / sv[:, -1]
+        cond[geo.ok] = np.where(np.isfinite(ratio), ratio, np.inf)
+        ll = params.forearm_length_m * params.upper_arm_length_m
+        trans[geo.ok] = np.min(np.abs(geo.sb[geo.ok]), axis=1) / ll
+    return cond, trans
+
+
+def singularity_measures_many(
+    kinematics: DeltaKinematics, theta: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Batched :meth:`DeltaKinematics.singularity_measures`.
+
+    Parameters
+    ----------
+    kinematics : DeltaKinematics
+        Its geometry is used.
+    theta : array_like, shape (n, 3)
+        Joint angles [rad].
+
+    Returns
+    -------
+    condition_a, transmission : ndarray, shape (n,)
+        cond(A) [-] (inf for a singular A) and min_i |s_i . b_i| / (l L) [-]; NaN in rows that
+        cannot be assembled (where the scalar method raises).
+    """
+    th = as_rows("theta", theta)
+    return batch_measures(batch_geometry(kinematics.params, th), kinematics.params)

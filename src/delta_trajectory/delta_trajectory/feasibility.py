@@ -21,17 +21,13 @@ with its time, Cartesian point, joint angles and reason (or, with ``raise_on_fai
 is recorded in the report). The :class:`FeasibilityReport` holds the peaks over the whole grid.
 
 Cost. The reference is sampled point by point (its own scalar hot path, ~10 us per sample); the
-checks then run on blocks of samples at once: batched forward kinematics, A = [s_i^T], cond(A)
-from batched singular values, and the truth inverse dynamics in the closed form of
-:func:`truth_inverse_dynamics_many` (the same equations as ``TruthDynamics``, summed over the
-chains; cross-checked against it in the tests)::
-
-    tau = I_d qdd + (m_p + m_f) J^T a_P + (m_f / 6) ([b_i . a_P]_i + J^T sum_i a_E,i) + G + F
-
-with I_d = I_a0 + m_elbow L^2 + m_f L^2 / 3, a_P = J qdd + Jdot qd the platform acceleration
-and a_E,i = b_i qdd_i + bdot_i qd_i the elbow accelerations. A 10 s reference at 1 ms is
-checked in ~0.4 s (three quarters of it sampling the reference) instead of 5-9 s sample by
-sample. Other dynamics objects are evaluated sample by sample with
+checks then run on blocks of samples at once, with delta_sim's batched models:
+``delta_sim.kinematics.batch_geometry`` (forward kinematics, A = [s_i^T]) and
+``batch_measures`` (cond(A) from batched singular values, the transmission), and
+``delta_sim.dynamics.truth_inverse_dynamics_many`` (the truth inverse dynamics in the closed form
+the plant integrates; both cross-checked against the single-point models in the tests). A 10 s
+reference at 1 ms is checked in a fraction of a second instead of 5-9 s sample by sample. Other
+dynamics objects are evaluated sample by sample with
 their own ``inverse_dynamics``. The order of the checks, the first failing sample and every
 message are those of the sample-by-sample definition above.
 """
@@ -43,11 +39,11 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from delta_sim.dynamics import TruthDynamics, friction_torque
+from delta_sim.dynamics import TruthDynamics, truth_inverse_dynamics_many
 from delta_sim.errors import SingularityError, UnreachableError
-from delta_sim.kinematics import CHAIN_AZIMUTHS_RAD, DeltaKinematics
+from delta_sim.kinematics import DeltaKinematics, batch_geometry, batch_measures
 from delta_sim.params import RobotParams
 from delta_trajectory.errors import InfeasibleTrajectoryError, TrajectoryConfigError
 
@@ -55,8 +51,6 @@ __all__ = [
     "FeasibilityReport",
     "check_feasibility",
     "JointReferenceLike",
-    "truth_inverse_dynamics_many",
-    "singularity_measures_many",
 ]
 
 
@@ -152,194 +146,8 @@ def _positive(name: str, value: Any, allow_none: bool = False) -> float | None:
     return float(value)
 
 
-_E_Z = np.array([0.0, 0.0, 1.0])
-_U = np.stack([np.cos(CHAIN_AZIMUTHS_RAD), np.sin(CHAIN_AZIMUTHS_RAD), np.zeros(3)], axis=1)
-
 #: Samples per block of the batched checks (bounds memory on long horizons).
 BLOCK_SAMPLES = 4096
-
-
-@dataclass(frozen=True)
-class _Geometry:
-    """Batched kinematic terms of n joint configurations (rows where ``ok`` is False: garbage).
-
-    ok (n,): FK closes (finite angles, sphere centres not collinear, circumradius <= l);
-    p (n, 3) platform point [m]; S (n, 3, 3) rows s_i = p + r u_i - E_i [m]; Bv (n, 3, 3) rows
-    b_i = dE_i/dtheta_i [m/rad]; sb (n, 3) s_i . b_i [m^2/rad]; cos, sin (n, 3) of theta.
-    """
-
-    ok: NDArray[np.bool_]
-    p: NDArray[np.float64]
-    S: NDArray[np.float64]
-    Bv: NDArray[np.float64]
-    sb: NDArray[np.float64]
-    cos: NDArray[np.float64]
-    sin: NDArray[np.float64]
-
-
-def _geometry(params: RobotParams, theta: NDArray[np.float64]) -> _Geometry:
-    """FK (circumcentre form of DeltaKinematics.forward) and the velocity terms, row by row."""
-    R, r = params.base_radius_m, params.platform_radius_m
-    L, forearm = params.upper_arm_length_m, params.forearm_length_m
-    finite = np.all(np.isfinite(theta), axis=1)
-    th = np.where(finite[:, None], theta, 0.0)
-    c, s = np.cos(th), np.sin(th)
-    E = R * _U + L * (c[:, :, None] * _U - s[:, :, None] * _E_Z)  # (n, 3, 3) elbows
-    C = E - r * _U
-    a = C[:, 0] - C[:, 2]
-    b = C[:, 1] - C[:, 2]
-    axb = np.cross(a, b)
-    n2 = np.einsum("ij,ij->i", axb, axb)
-    spread = n2 >= 1e-24
-    n2s = np.where(spread, n2, 1.0)
-    aa = np.einsum("ij,ij->i", a, a)[:, None]
-    bb = np.einsum("ij,ij->i", b, b)[:, None]
-    offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2s[:, None])
-    h2 = forearm * forearm - np.einsum("ij,ij->i", offset, offset)
-    ok = finite & spread & (h2 >= 0.0)
-    nvec = axb / np.sqrt(n2s)[:, None]
-    nvec = np.where(nvec[:, 2:3] > 0.0, -nvec, nvec)
-    p = C[:, 2] + offset + np.sqrt(np.where(ok, h2, 0.0))[:, None] * nvec
-    S = p[:, None, :] + r * _U - E
-    Bv = -L * (s[:, :, None] * _U + c[:, :, None] * _E_Z)
-    sb = np.einsum("nij,nij->ni", S, Bv)
-    return _Geometry(ok, p, S, Bv, sb, c, s)
-
-
-def _as_rows(name: str, x: ArrayLike) -> NDArray[np.float64]:
-    v = np.asarray(x, dtype=float)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (n, 3), got {v.shape}")
-    return v
-
-
-def _measures(
-    geo: _Geometry, params: RobotParams
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """cond(A) (inf where not finite) and min_i |s_i . b_i| / (l L), NaN where not ``ok``.
-
-    cond(A) is the ratio of the extreme singular values, as ``numpy.linalg.cond``.
-    """
-    n = len(geo.ok)
-    cond = np.full(n, np.nan)
-    trans = np.full(n, np.nan)
-    if np.any(geo.ok):
-        sv = np.linalg.svd(geo.S[geo.ok], compute_uv=False)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = sv[:, 0] / sv[:, -1]
-        cond[geo.ok] = np.where(np.isfinite(ratio), ratio, np.inf)
-        ll = params.forearm_length_m * params.upper_arm_length_m
-        trans[geo.ok] = np.min(np.abs(geo.sb[geo.ok]), axis=1) / ll
-    return cond, trans
-
-
-def singularity_measures_many(
-    kinematics: DeltaKinematics, theta: ArrayLike
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Batched :meth:`DeltaKinematics.singularity_measures`.
-
-    Parameters
-    ----------
-    kinematics : DeltaKinematics
-        Its geometry is used.
-    theta : array_like, shape (n, 3)
-        Joint angles [rad].
-
-    Returns
-    -------
-    condition_a, transmission : ndarray, shape (n,)
-        cond(A) [-] (inf for a singular A) and min_i |s_i . b_i| / (l L) [-]; NaN in rows that
-        cannot be assembled (where the scalar method raises).
-    """
-    th = _as_rows("theta", theta)
-    return _measures(_geometry(kinematics.params, th), kinematics.params)
-
-
-#: cond(A) above which the closed form leaves a row to the scalar model (A^-1 is meaningless).
-_COND_INVERTIBLE = 1e12
-
-
-def _inverse_dynamics_rows(
-    params: RobotParams,
-    geo: _Geometry,
-    qd: NDArray[np.float64],
-    qdd: NDArray[np.float64],
-    cond: NDArray[np.float64],
-) -> NDArray[np.float64]:
-    """Truth-model tau (n, 3) in the closed form of the module docstring; NaN rows where A is
-    numerically singular (``cond`` > 1e12) or the configuration cannot be assembled."""
-    n = len(geo.ok)
-    tau = np.full((n, 3), np.nan)
-    ok = geo.ok & (cond <= _COND_INVERTIBLE)
-    if not np.any(ok):
-        return tau
-    S, Bv, sb = geo.S[ok], geo.Bv[ok], geo.sb[ok]
-    c, s = geo.cos[ok], geo.sin[ok]
-    w, wd = qd[ok], qdd[ok]
-    L = params.upper_arm_length_m
-    m_f = params.forearm_mass_kg
-    g = params.gravity_m_s2
-    i_diag = params.actuator_inertia_kgm2 + params.elbow_mass_kg * L * L + m_f * L * L / 3.0
-    m_pf = params.moving_mass_kg + m_f
-    g_arm = (
-        params.upper_arm_mass_kg * params.upper_arm_com_m + params.elbow_mass_kg * L + 0.5 * m_f * L
-    ) * g
-    g_plat = (params.moving_mass_kg + 1.5 * m_f) * g
-
-    s_inv = np.linalg.inv(S)
-    J = s_inv * sb[:, None, :]  # J = A^-1 B, B = diag(s_i . b_i)
-    pd = np.einsum("nij,nj->ni", J, w)
-    dir_dot = -L * (c[:, :, None] * _U - s[:, :, None] * _E_Z)  # bdot_i / thetad_i
-    bdot = dir_dot * w[:, :, None]
-    sdot = pd[:, None, :] - Bv * w[:, :, None]
-    bdot_diag = np.einsum("nij,nij->ni", sdot, Bv) + np.einsum("nij,nij->ni", S, bdot)
-    rhs = bdot_diag * w - np.einsum("nij,nj->ni", sdot, pd)
-    a_p = np.einsum("nij,nj->ni", J, wd) + np.einsum("nij,nj->ni", s_inv, rhs)
-    a_e = Bv * wd[:, :, None] + bdot * w[:, :, None]  # elbow accelerations, rows
-    jt = np.swapaxes(J, 1, 2)
-    out = (
-        i_diag * wd
-        + m_pf * np.einsum("nij,nj->ni", jt, a_p)
-        + (m_f / 6.0)
-        * (np.einsum("nij,nj->ni", Bv, a_p) + np.einsum("nij,nj->ni", jt, a_e.sum(axis=1)))
-        - g_arm * c
-        + g_plat * J[:, 2, :]
-        + friction_torque(params, w)
-    )
-    tau[ok] = out
-    return tau
-
-
-def truth_inverse_dynamics_many(
-    params: RobotParams, theta: ArrayLike, thetad: ArrayLike, thetadd: ArrayLike
-) -> NDArray[np.float64]:
-    """Batched truth-model inverse dynamics, tau = M qdd + C qd + G + F (friction included).
-
-    The closed form of the module docstring: the same model as
-    :meth:`delta_sim.dynamics.TruthDynamics.inverse_dynamics`, evaluated for n samples at once.
-
-    Parameters
-    ----------
-    params : RobotParams
-        Robot parameters (payload included in the platform mass).
-    theta, thetad, thetadd : array_like, shape (n, 3)
-        Joint angles [rad], rates [rad/s], accelerations [rad/s^2].
-
-    Returns
-    -------
-    tau : ndarray, shape (n, 3)
-        Joint torques [N m]; NaN rows where the configuration cannot be assembled or A is
-        numerically singular (cond(A) > 1e12), where the scalar model raises or is meaningless.
-    """
-    th = _as_rows("theta", theta)
-    qd = _as_rows("thetad", thetad)
-    qdd = _as_rows("thetadd", thetadd)
-    if not th.shape == qd.shape == qdd.shape:
-        raise ValueError(
-            f"theta, thetad, thetadd shapes differ: {th.shape}, {qd.shape}, {qdd.shape}"
-        )
-    geo = _geometry(params, th)
-    return _inverse_dynamics_rows(params, geo, qd, qdd, _measures(geo, params)[0])
 
 
 def _same_geometry(a: RobotParams, b: RobotParams) -> bool:
@@ -519,7 +327,7 @@ def check_feasibility(
         def t_of(j: int, k0: int = k0) -> float:
             return (k0 + j) * dt
 
-        geo = _geometry(kinematics.params, Q)
+        geo = batch_geometry(kinematics.params, Q)
         if cartesian is None:
             broken = first(sampled & ~geo.ok)
             if broken is not None:
@@ -567,7 +375,7 @@ def check_feasibility(
             except (UnreachableError, SingularityError) as exc:
                 detail = str(exc)
             record(k0 + j, _ASSEMBLE, "near-singular", t_of(j), P[j], detail, Q[j])
-        cond, trans = _measures(geo, kinematics.params)
+        cond, trans = batch_measures(geo, kinematics.params)
         if np.any(evaluated):
             min_trans = min(min_trans, float(np.min(trans[evaluated])))
             max_cond = max(max_cond, float(np.max(cond[evaluated])))
@@ -628,13 +436,8 @@ def check_feasibility(
         # 5. torque of the truth model
         tau = np.full((len(Q), 3), np.nan)
         if batched_dynamics and np.any(evaluated):
-            if _same_geometry(params, kinematics.params):
-                tau = _inverse_dynamics_rows(params, geo, QD, QDD, cond)
-            else:
-                dyn_geo = _geometry(params, Q)
-                tau = _inverse_dynamics_rows(
-                    params, dyn_geo, QD, QDD, _measures(dyn_geo, params)[0]
-                )
+            same = _same_geometry(params, kinematics.params)
+            tau = truth_inverse_dynamics_many(params, Q, QD, QDD, cond if same else None)
         for j in np.flatnonzero(evaluated & ~np.all(np.isfinite(tau), axis=1)):
             try:  # another model, or a row the closed form leaves to the scalar definition
                 tau[j] = dynamics.inverse_dynamics(Q[j], QD[j], QDD[j])
