@@ -18,10 +18,10 @@ import math
 
 import pytest
 
+from delta_ladrc.tuning import linear_noise_torque_rms
 from delta_studies import cases as dc
 from delta_studies import frontier as fr
 from delta_studies import studies as ds
-from delta_studies import sweep as swp
 
 CONFIG = fr.FrontierConfig(
     controller_bandwidths_rad_s=(20.0, 40.0),
@@ -57,7 +57,7 @@ def test_noise_torque_is_the_sensors_alone(study):
     b0 = dc.nominal_b0()
     sigma = math.hypot(CONFIG.noise_std_rad, CONFIG.quantization_rad / math.sqrt(12.0))
     for r in _rows(study["rows"], "ladrc"):
-        linear = swp.linear_noise_torque_rms(r["w_c_rad_s"], r["w_o_rad_s"], b0, b0, 1e-3, sigma)
+        linear = linear_noise_torque_rms(r["w_c_rad_s"], r["w_o_rad_s"], b0, b0, 1e-3, sigma)
         # measured: 0.3 % at w_c 20, 1.6 % at w_c 40 (the truth model's 1/M_ii is not b0)
         assert r["noise_torque_nm"] == pytest.approx(linear, rel=0.05)
 

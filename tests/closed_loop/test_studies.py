@@ -27,7 +27,7 @@ from scipy.optimize import linear_sum_assignment
 import delta_studies.studies as ds
 from delta_ladrc.eso import observer_update_matrices
 from delta_ladrc.ladrc import controller_gains
-from delta_ladrc.tuning import ladrc_discrete_closed_loop, zoh_plant
+from delta_ladrc.tuning import ladrc_discrete_closed_loop, linear_noise_torque_rms, zoh_plant
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.dynamics import LumpedDynamics, TruthDynamics
 from delta_sim.params import load_robot_params
@@ -100,7 +100,7 @@ def test_linear_noise_torque_equals_the_lyapunov_solution(wc, wo, g):
     t_inv = np.linalg.inv(t)
     p = t @ solve_discrete_lyapunov(a_bal, np.outer(t_inv @ b, t_inv @ b)) @ t.T
     expected = sigma * math.sqrt(d * d + c @ p @ c)
-    got = swp.linear_noise_torque_rms(wc, wo, b0, g * b0, H, sigma)
+    got = linear_noise_torque_rms(wc, wo, b0, g * b0, H, sigma)
     assert got == pytest.approx(expected, rel=1e-9)
     assert got > sigma * abs(d)  # more than the direct feed-through alone
 

@@ -31,6 +31,12 @@ u(k - d), the current-form ESO z(k) = M z(k-1) + N u(k-1) + L y(k) (fed the comm
 it does not know about the delay d) and u(k) = -(kp z1 + kd z2 + z3) / b0 with the discrete or
 quasi-continuous gains; closed-loop state [x(k), z(k-1), u(k-1), ..., u(k-max(d,1))]. For the
 nominal loop without delay its eigenvalues are exactly {z_c, z_c, beta, beta, beta, 0}.
+
+Sampled-loop predictions the offline studies test against simulation (delta_studies):
+``linear_noise_torque_rms``, the torque RMS white measurement noise of std sigma causes,
+sigma sqrt(sum_k h_k^2) with h the impulse response from the measurement to u of the loop above
+(d = 0, zero reference, no limits); ``predict_stability``, the verdict of the sampled and the
+continuous stable g intervals (``b0_mismatch_range``) on an interval [g_min, g_max] of g.
 """
 
 from __future__ import annotations
@@ -46,6 +52,8 @@ from delta_ladrc.eso import observer_update_matrices
 from delta_ladrc.ladrc import GAINS_MODES, controller_gains
 
 __all__ = [
+    "linear_noise_torque_rms",
+    "predict_stability",
     'RouthResult',
     'LoopMargins',
     'GainRange',
@@ -1062,3 +1070,92 @@ def analyse_ladrc(
         kd=kd,
         delay_margin_samples=margin,
     )
+
+
+# --------------------------------------------------------------------------- sampled-loop
+# predictions (the studies compare them with simulation: delta_studies.sweep, .stability)
+
+
+def linear_noise_torque_rms(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    b0: float,
+    k0: float,
+    sample_time_s: float,
+    noise_std_rad: float,
+    gains: str = "discrete",
+    steps: int = 20000,
+) -> float:
+    """RMS torque [N m] that white measurement noise of std ``noise_std_rad`` causes in the
+    sampled single-joint LADRC loop (plant k0/s^2 with ZOH, zero reference, no limits).
+
+    State s(k) = [y, ydot, z(k-1) (3), u(k-1)]; z(k) = M z(k-1) + N u(k-1) + L (y(k) + n(k)),
+    u(k) = -(kp z1 + kd z2 + z3)/b0, x(k+1) = Phi x(k) + Gamma u(k). The variance is
+    sigma^2 sum_k h_k^2 with h the impulse response from n to u (summed until it has decayed).
+    """
+    h = float(sample_time_s)
+    kp, kd = controller_gains(controller_bandwidth_rad_s, h, gains)
+    m, n_obs, l_obs = observer_update_matrices(observer_bandwidth_rad_s, b0, h)
+    phi, gam = zoh_plant(k0, 0.0, 0.0, h)
+    k_law = np.array([kp, kd, 1.0]) / b0
+    x = np.zeros(2)
+    z = np.zeros(3)
+    u_prev = 0.0
+    total = 0.0
+    for k in range(steps):
+        noise = 1.0 if k == 0 else 0.0
+        z = m @ z + n_obs * u_prev + l_obs * (x[0] + noise)
+        u = -float(k_law @ z)
+        total += u * u
+        x = phi @ x + gam * u
+        u_prev = u
+        if k > 100 and abs(u) < 1e-14 * math.sqrt(total):
+            break
+    return float(noise_std_rad) * math.sqrt(total)
+
+
+def predict_stability(
+    controller_bandwidth_rad_s: float,
+    observer_bandwidth_rad_s: float,
+    sample_time_s: float,
+    g_min: float,
+    g_max: float,
+    gains: str = "discrete",
+) -> dict[str, object]:
+    """The tuning tool's verdict for the gain-ratio interval [g_min, g_max] (g = k0/b0, the
+    plant's true gain over the controller's b0, e.g. its range along a reference).
+
+    Returns
+    -------
+    dict
+        ``sampled_range`` and ``continuous_range`` (stable g intervals of
+        :func:`b0_mismatch_range`, sampled at h without delay and continuous
+        Routh), ``predicted`` and ``predicted_continuous`` ('stable': the interval lies
+        inside, 'unstable': wholly outside, 'straddles'), and the sampled loop's spectral
+        radius at both ends (``radius_at_g_min``, ``radius_at_g_max``).
+    """
+    wc, wo = float(controller_bandwidth_rad_s), float(observer_bandwidth_rad_s)
+    sampled = b0_mismatch_range(wc, wo, sample_time_s=sample_time_s, gains=gains, delay_samples=0)
+    continuous = b0_mismatch_range(wc, wo)
+
+    def verdict(rng) -> str:
+        if rng.low < g_min and g_max < rng.high:
+            return "stable"
+        if g_max <= rng.low or g_min >= rng.high:
+            return "unstable"
+        return "straddles"
+
+    radius = [
+        spectral_radius(
+            ladrc_discrete_closed_loop(wc, wo, 1.0, g, 0.0, 0.0, sample_time_s, gains, 0)
+        )
+        for g in (g_min, g_max)
+    ]
+    return {
+        "sampled_range": [sampled.low, sampled.high],
+        "continuous_range": [continuous.low, continuous.high],
+        "predicted": verdict(sampled),
+        "predicted_continuous": verdict(continuous),
+        "radius_at_g_min": radius[0],
+        "radius_at_g_max": radius[1],
+    }

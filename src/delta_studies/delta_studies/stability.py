@@ -33,9 +33,7 @@ from delta_bringup.compose import (
 )
 from delta_bringup.scenario import load_scenario
 from delta_ladrc.tuning import (
-    b0_mismatch_range,
-    ladrc_discrete_closed_loop,
-    spectral_radius,
+    predict_stability,
 )
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.plant_setup import JOINTS
@@ -89,52 +87,6 @@ def gain_ratio_along_reference(case: StudyCase, every: int = 10) -> dict[str, fl
         "g_free_max": float(free.max()),
         "g_modal_min": float(modal.min()),
         "g_modal_max": float(modal.max()),
-    }
-
-
-def predict_stability(
-    controller_bandwidth_rad_s: float,
-    observer_bandwidth_rad_s: float,
-    sample_time_s: float,
-    g_min: float,
-    g_max: float,
-    gains: str = "discrete",
-) -> dict[str, Any]:
-    """The tuning tool's verdict for the gain-ratio interval [g_min, g_max].
-
-    Returns
-    -------
-    dict
-        ``sampled_range`` and ``continuous_range`` (stable g intervals of
-        :func:`delta_ladrc.tuning.b0_mismatch_range`, sampled at h without delay and continuous
-        Routh), ``predicted`` and ``predicted_continuous`` ('stable': the interval lies
-        inside, 'unstable': wholly outside, 'straddles'), and the sampled loop's spectral
-        radius at both ends (``radius_at_g_min``, ``radius_at_g_max``).
-    """
-    wc, wo = float(controller_bandwidth_rad_s), float(observer_bandwidth_rad_s)
-    sampled = b0_mismatch_range(wc, wo, sample_time_s=sample_time_s, gains=gains, delay_samples=0)
-    continuous = b0_mismatch_range(wc, wo)
-
-    def verdict(rng) -> str:
-        if rng.low < g_min and g_max < rng.high:
-            return "stable"
-        if g_max <= rng.low or g_min >= rng.high:
-            return "unstable"
-        return "straddles"
-
-    radius = [
-        spectral_radius(
-            ladrc_discrete_closed_loop(wc, wo, 1.0, g, 0.0, 0.0, sample_time_s, gains, 0)
-        )
-        for g in (g_min, g_max)
-    ]
-    return {
-        "sampled_range": [sampled.low, sampled.high],
-        "continuous_range": [continuous.low, continuous.high],
-        "predicted": verdict(sampled),
-        "predicted_continuous": verdict(continuous),
-        "radius_at_g_min": radius[0],
-        "radius_at_g_max": radius[1],
     }
 
 

@@ -26,10 +26,8 @@ import numpy as np
 
 from delta_analysis.plotting import fmt
 from delta_bringup.scenario import load_scenario
-from delta_ladrc.eso import observer_update_matrices
-from delta_ladrc.ladrc import controller_gains
 from delta_ladrc.tuning import (
-    zoh_plant,
+    linear_noise_torque_rms,
 )
 from delta_studies.cases import (
     DEFAULT_SCENARIO,
@@ -40,45 +38,6 @@ from delta_studies.cases import (
     run_cases,
     shipped_design,
 )
-
-
-def linear_noise_torque_rms(
-    controller_bandwidth_rad_s: float,
-    observer_bandwidth_rad_s: float,
-    b0: float,
-    k0: float,
-    sample_time_s: float,
-    noise_std_rad: float,
-    gains: str = "discrete",
-    steps: int = 20000,
-) -> float:
-    """RMS torque [N m] that white measurement noise of std ``noise_std_rad`` causes in the
-    sampled single-joint LADRC loop (plant k0/s^2 with ZOH, zero reference, no limits).
-
-    State s(k) = [y, ydot, z(k-1) (3), u(k-1)]; z(k) = M z(k-1) + N u(k-1) + L (y(k) + n(k)),
-    u(k) = -(kp z1 + kd z2 + z3)/b0, x(k+1) = Phi x(k) + Gamma u(k). The variance is
-    sigma^2 sum_k h_k^2 with h the impulse response from n to u (summed until it has decayed).
-    """
-    h = float(sample_time_s)
-    kp, kd = controller_gains(controller_bandwidth_rad_s, h, gains)
-    m, n_obs, l_obs = observer_update_matrices(observer_bandwidth_rad_s, b0, h)
-    phi, gam = zoh_plant(k0, 0.0, 0.0, h)
-    k_law = np.array([kp, kd, 1.0]) / b0
-    x = np.zeros(2)
-    z = np.zeros(3)
-    u_prev = 0.0
-    total = 0.0
-    for k in range(steps):
-        noise = 1.0 if k == 0 else 0.0
-        z = m @ z + n_obs * u_prev + l_obs * (x[0] + noise)
-        u = -float(k_law @ z)
-        total += u * u
-        x = phi @ x + gam * u
-        u_prev = u
-        if k > 100 and abs(u) < 1e-14 * math.sqrt(total):
-            break
-    return float(noise_std_rad) * math.sqrt(total)
-
 
 # --------------------------------------------------------------------------- study 1: sweep
 
