@@ -42,7 +42,6 @@ from delta_bringup.compose import (
     load_controller_blocks,
     node_parameters,
 )
-from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, Scenario, config_dir, load_scenario
 from delta_ladrc.errors import ObserverTooFastWarning
 from delta_ladrc.factory import build_controller, resolve_controller_parameters
@@ -52,6 +51,7 @@ from delta_sim.params import RobotParams
 from delta_sim.plant import Plant
 from delta_sim.plant_setup import JOINTS, build_plant
 from delta_studies.engine import BatchMap, make_client
+from delta_studies.errors import StudyError
 from delta_trajectory.reference_setup import build_reference
 
 DEFAULT_SCENARIO = config_dir() / "scenarios" / "figure8_triangle.yaml"
@@ -60,10 +60,6 @@ SATURATION_LOCK_FRACTION = 0.5  # of the last second
 GROWTH_FACTOR = 3.0  # last-second RMS over first-second RMS
 GROWTH_FLOOR_MRAD = 10.0  # growth only counts above this RMS
 LARGE_ERROR_MRAD = 50.0  # last-second joint error RMS
-
-
-class StudyError(ConfigError):
-    """A study or case asked for something out of range (names the field)."""
 
 
 # --------------------------------------------------------------------------- one case

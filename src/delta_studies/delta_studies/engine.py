@@ -63,13 +63,13 @@ from typing import Any
 
 from delta_analysis.report import analyse_run
 from delta_analysis.runs import DEFAULT_SETTLE_S, load_bag_run
-from delta_bringup.errors import BringupError
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import lease_domain_id
 from delta_bringup.scenario import Scenario
 from delta_ros import environment
 from delta_ros.execution import ExecutionOptions
 from delta_sim.params import load_robot_params
+from delta_studies.errors import StudiesError
 
 CORES_PER_RUN = 2  # cores one lockstep graph run keeps busy (plant, controllers, recorder)
 METRIC_KEYS = (
@@ -82,7 +82,7 @@ METRIC_KEYS = (
 )
 
 
-class RunFailed(BringupError):
+class RunFailed(StudiesError):
     """A graph run that did not finish cleanly: ``args`` = (failure, log tail, attempt dir)."""
 
     def __init__(self, failure: str, logs: str = "", run_dir: str = "") -> None:
@@ -168,7 +168,7 @@ def _attempt_dir(run_dir: Path) -> tuple[Path, int]:
         except FileExistsError:
             continue
         return path, attempt
-    raise BringupError(f"{run_dir}: 99 attempts already")
+    raise StudiesError(f"{run_dir}: 99 attempts already")
 
 
 def execute_run(task: RunTask, stop_event: str | None = None, alone: bool = False) -> RunResult:
@@ -309,7 +309,7 @@ def materialise(result: RunResult, task: RunTask) -> RunResult:
     for name, data in result.files.items():
         path = (target / name).resolve()
         if root not in path.parents:
-            raise BringupError(f"{result.fetched_from}: refused file outside the run: {name}")
+            raise StudiesError(f"{result.fetched_from}: refused file outside the run: {name}")
         path.parent.mkdir(parents=True, exist_ok=True)
         if name.startswith("params/") and name.endswith(".yaml") and result.run_dir:
             data = data.replace(os.fsencode(result.run_dir), os.fsencode(target))
@@ -524,7 +524,7 @@ def run_tasks(
                 if capacity == 0:
                     no_workers_since = no_workers_since or time.monotonic()
                     if time.monotonic() - no_workers_since > no_worker_timeout_s:
-                        raise BringupError(
+                        raise StudiesError(
                             f"no Dask worker for {no_worker_timeout_s:.0f} s: "
                             f"{len(tasks) - len(results)} runs not done"
                         )
@@ -608,7 +608,7 @@ def run_in_order(
     if not tasks:
         return []
     if len({task.key for task in tasks}) != len(tasks):
-        raise BringupError("run_in_order: two tasks share a key")
+        raise StudiesError("run_in_order: two tasks share a key")
     if serial:
         results = run_serial(tasks, lambda _: None)
     else:
@@ -663,7 +663,7 @@ def map_batches(
     threads = cluster_threads(client)
     size = batch_size or default_batch_size(len(items), threads)
     if size < 1:
-        raise BringupError(f"batch size must be >= 1, got {size}")
+        raise StudiesError(f"batch size must be >= 1, got {size}")
     chunks = [items[i : i + size] for i in range(0, len(items), size)]
     tag = uuid.uuid4().hex[:8]
     say(

@@ -90,7 +90,6 @@ from delta_studies.cases import (
     DEFAULT_SCENARIO,
     Mapper,
     StudyCase,
-    StudyError,
     case_parameters,
     case_scenario,
     case_summary,
@@ -107,6 +106,7 @@ from delta_studies.engine import (
     make_client,
     run_in_order,
 )
+from delta_studies.errors import StudyError
 from delta_trajectory.reference_setup import build_reference
 
 FAMILIES = ("ladrc", "pid", "pid_plain")

@@ -19,7 +19,8 @@ import numpy as np
 
 from delta_analysis.plotting import fmt
 from delta_bringup.scenario import CONTROLLERS
-from delta_studies.cases import DEFAULT_SCENARIO, Mapper, StudyCase, StudyError, run_cases
+from delta_studies.cases import DEFAULT_SCENARIO, Mapper, StudyCase, run_cases
+from delta_studies.errors import StudyError
 
 # --------------------------------------------------------------------------- study 2: Monte Carlo
 

@@ -41,12 +41,12 @@ from delta_studies.cases import (
     DEFAULT_SCENARIO,
     Mapper,
     StudyCase,
-    StudyError,
     case_parameters,
     run_case,
     run_cases,
     true_robot,
 )
+from delta_studies.errors import StudyError
 from delta_trajectory.reference_setup import build_reference
 
 

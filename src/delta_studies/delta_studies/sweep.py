@@ -33,11 +33,11 @@ from delta_studies.cases import (
     DEFAULT_SCENARIO,
     Mapper,
     StudyCase,
-    StudyError,
     nominal_b0,
     run_cases,
     shipped_design,
 )
+from delta_studies.errors import StudyError
 
 # --------------------------------------------------------------------------- study 1: sweep
 
