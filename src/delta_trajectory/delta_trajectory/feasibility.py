@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from delta_sim.dynamics import TruthDynamics, truth_inverse_dynamics_many
 from delta_sim.errors import SingularityError, UnreachableError
-from delta_sim.kinematics import DeltaKinematics, batch_geometry, batch_measures
+from delta_sim.kinematics import BatchGeometry, DeltaKinematics, batch_geometry, batch_measures
 from delta_sim.params import RobotParams
 from delta_trajectory.errors import InfeasibleTrajectoryError, TrajectoryConfigError
 
@@ -239,59 +239,122 @@ def check_feasibility(
     assert limit is not None
     if isinstance(torque_fraction, bool) or not (0.0 < torque_fraction <= 1.0):
         raise TrajectoryConfigError(f"torque_fraction must be in (0, 1], got {torque_fraction!r}")
-    limit *= float(torque_fraction)
-    speed_limit = _positive("speed_limit_rad_s", speed_limit_rad_s, allow_none=True)
-    accel_limit = _positive("accel_limit_rad_s2", accel_limit_rad_s2, allow_none=True)
-    cond_max = float(kinematics.max_condition_a if max_condition_a is None else max_condition_a)
-    trans_min = float(kinematics.min_transmission if min_transmission is None else min_transmission)
-    q_lo, q_hi = params.joint_min_rad, params.joint_max_rad
-    cartesian = getattr(reference, "sample_cartesian", None)
-    full = getattr(reference, "sample_full", None) if cartesian is not None else None
-    batched_dynamics = type(dynamics) is TruthDynamics
-    nan3 = (math.nan,) * 3
-
+    checks = _Checks(
+        reference,
+        kinematics,
+        dynamics,
+        dt,
+        torque_limit_nm=limit * float(torque_fraction),
+        speed_limit=_positive("speed_limit_rad_s", speed_limit_rad_s, allow_none=True),
+        accel_limit=_positive("accel_limit_rad_s2", accel_limit_rad_s2, allow_none=True),
+        cond_max=float(kinematics.max_condition_a if max_condition_a is None else max_condition_a),
+        trans_min=float(
+            kinematics.min_transmission if min_transmission is None else min_transmission
+        ),
+        check_joint_limits=check_joint_limits,
+        raise_on_failure=raise_on_failure,
+    )
     n = int(round(duration / dt)) + 1
-    peak_qd = np.zeros(3)
-    peak_qdd = np.zeros(3)
-    peak_tau = np.zeros(3)
-    sum_tau2 = np.zeros(3)
-    peak_tau_t = 0.0
-    peak_tau_best = 0.0
-    peak_v = peak_a = 0.0
-    min_trans, max_cond = math.inf, 0.0
-    q_min = np.full(3, math.inf)
-    q_max = np.full(3, -math.inf)
-    z_min, z_max = math.inf, -math.inf
-    # First failure of each check, keyed by (order, reason) -> (k, order, InfeasibleTrajectoryError
-    # arguments); blocks run in time order, so the first one recorded stays. An exception the
-    # sample-by-sample definition lets through (FK of q without a Cartesian reference, another
-    # model's inverse dynamics) is a "crash" (k, order, exception), re-raised in its turn.
-    events: dict[tuple[int, str], tuple[int, int, tuple]] = {}
-    crash: tuple[int, int, BaseException] | None = None
+    for k0 in range(0, n, BLOCK_SAMPLES):
+        block = checks.sample(k0, min(n, k0 + BLOCK_SAMPLES) - k0)  # 1. reachable
+        checks.joint_range(block)  # 2.
+        checks.regularity(block)  # 3.
+        checks.rates(block)  # 4.
+        checks.torque(block)  # 5.
+        checks.finish_block()
+    return checks.report(duration, n)
 
-    def record(k: int, order: int, *args: Any) -> None:
-        events.setdefault((order, args[0]), (k, order, args))
 
-    def first(mask: NDArray[np.bool_]) -> int | None:
-        idx = np.flatnonzero(mask)
-        return int(idx[0]) if idx.size else None
+@dataclass
+class _Block:
+    """One block of samples k0 .. k0 + len - 1 and what the checks share about them."""
 
-    def in_order() -> list[tuple[int, int, tuple]]:
-        return sorted(events.values(), key=lambda e: e[:2])
+    k0: int
+    Q: NDArray[np.float64]
+    QD: NDArray[np.float64]
+    QDD: NDArray[np.float64]
+    P: NDArray[np.float64]
+    sampled: NDArray[np.bool_]  # the definition reaches the checks of these samples
+    geo: BatchGeometry
+    evaluated: NDArray[np.bool_]  # sampled and assembled (FK closes)
+    cond: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
-    def finish_block() -> None:
+
+class _Checks:
+    """The checks of :func:`check_feasibility`, one method each, over blocks of samples in time
+    order; the first failure of each check and the peaks are kept across blocks.
+
+    First failures are keyed by (order, reason) -> (k, order, InfeasibleTrajectoryError
+    arguments); blocks run in time order, so the first one recorded stays. An exception the
+    sample-by-sample definition lets through (FK of q without a Cartesian reference, another
+    model's inverse dynamics) is a "crash" (k, order, exception), re-raised in its turn.
+    """
+
+    def __init__(
+        self,
+        reference: JointReferenceLike,
+        kinematics: DeltaKinematics,
+        dynamics: _Dynamics,
+        dt: float,
+        *,
+        torque_limit_nm: float,
+        speed_limit: float | None,
+        accel_limit: float | None,
+        cond_max: float,
+        trans_min: float,
+        check_joint_limits: bool,
+        raise_on_failure: bool,
+    ) -> None:
+        self.reference, self.kinematics, self.dynamics, self.dt = (
+            reference,
+            kinematics,
+            dynamics,
+            dt,
+        )
+        self.limit, self.speed_limit, self.accel_limit = torque_limit_nm, speed_limit, accel_limit
+        self.cond_max, self.trans_min = cond_max, trans_min
+        self.check_joint_limits, self.raise_on_failure = check_joint_limits, raise_on_failure
+        self.cartesian = getattr(reference, "sample_cartesian", None)
+        self.full = getattr(reference, "sample_full", None) if self.cartesian is not None else None
+        self.batched_dynamics = type(dynamics) is TruthDynamics
+        self.events: dict[tuple[int, str], tuple[int, int, tuple]] = {}
+        self.crash: tuple[int, int, BaseException] | None = None
+        self.peak_qd = np.zeros(3)
+        self.peak_qdd = np.zeros(3)
+        self.peak_tau = np.zeros(3)
+        self.sum_tau2 = np.zeros(3)
+        self.peak_tau_t = 0.0
+        self.peak_tau_best = 0.0
+        self.peak_v = self.peak_a = 0.0
+        self.min_trans, self.max_cond = math.inf, 0.0
+        self.q_min = np.full(3, math.inf)
+        self.q_max = np.full(3, -math.inf)
+        self.z_min, self.z_max = math.inf, -math.inf
+
+    def record(self, k: int, order: int, *args: Any) -> None:
+        self.events.setdefault((order, args[0]), (k, order, args))
+
+    def in_order(self) -> list[tuple[int, int, tuple]]:
+        return sorted(self.events.values(), key=lambda e: e[:2])
+
+    def t_of(self, block: _Block, j: int) -> float:
+        return (block.k0 + j) * self.dt
+
+    def finish_block(self) -> None:
         """Raise now what the sample-by-sample definition would have raised by this block."""
-        pending = in_order()
+        pending = self.in_order()
+        crash = self.crash
         if crash is not None and (
-            not raise_on_failure or not pending or pending[0][:2] > crash[:2]
+            not self.raise_on_failure or not pending or pending[0][:2] > crash[:2]
         ):
             raise crash[2]
-        if raise_on_failure and pending:
+        if self.raise_on_failure and pending:
             raise InfeasibleTrajectoryError(*pending[0][2])
 
-    for k0 in range(0, n, BLOCK_SAMPLES):
-        k1 = min(n, k0 + BLOCK_SAMPLES)
-        m = k1 - k0
+    def sample(self, k0: int, m: int) -> _Block:
+        """1. Sample the reference at t_k (failures: its own reason, 'unreachable' or
+        'near-singular'), then assemble the block's geometry and the sampled peaks."""
+        cartesian, full, nan3 = self.cartesian, self.full, (math.nan,) * 3
         Q = np.full((m, 3), np.nan)
         QD = np.full((m, 3), np.nan)
         QDD = np.full((m, 3), np.nan)
@@ -301,198 +364,217 @@ def check_feasibility(
         sampled = np.zeros(m, dtype=bool)
         stop = m
         for j in range(m):
-            t = (k0 + j) * dt
+            t = (k0 + j) * self.dt
             try:
                 if full is not None:
                     P[j], PD[j], PDD[j], Q[j], QD[j], QDD[j] = full(t)
                 else:
                     if cartesian is not None:
                         P[j], PD[j], PDD[j] = cartesian(t)
-                    Q[j], QD[j], QDD[j] = reference.sample(t)
+                    Q[j], QD[j], QDD[j] = self.reference.sample(t)
             except InfeasibleTrajectoryError as exc:
-                record(k0 + j, _SAMPLE, exc.reason, t, exc.point_m, exc.detail)
+                self.record(k0 + j, _SAMPLE, exc.reason, t, exc.point_m, exc.detail)
             except (UnreachableError, SingularityError) as exc:
                 reason = "unreachable" if isinstance(exc, UnreachableError) else "near-singular"
                 p_t = tuple(cartesian(t)[0]) if cartesian is not None else nan3
-                record(k0 + j, _SAMPLE, reason, t, p_t, str(exc))
+                self.record(k0 + j, _SAMPLE, reason, t, p_t, str(exc))
             else:
                 sampled[j] = True
                 continue
-            if raise_on_failure:  # nothing after the first failing sample matters
+            if self.raise_on_failure:  # nothing after the first failing sample matters
                 stop = j + 1
                 break
         rows = slice(0, stop)
         Q, QD, QDD, P, PD, PDD, sampled = (a[rows] for a in (Q, QD, QDD, P, PD, PDD, sampled))
-
-        def t_of(j: int, k0: int = k0) -> float:
-            return (k0 + j) * dt
-
-        geo = batch_geometry(kinematics.params, Q)
+        geo = batch_geometry(self.kinematics.params, Q)
         if cartesian is None:
-            broken = first(sampled & ~geo.ok)
+            broken = _first(sampled & ~geo.ok)
             if broken is not None:
                 try:
-                    kinematics.forward(Q[broken])
+                    self.kinematics.forward(Q[broken])
                 except (UnreachableError, SingularityError) as exc:
-                    if crash is None:
-                        crash = (k0 + broken, -1, exc)
+                    if self.crash is None:
+                        self.crash = (k0 + broken, -1, exc)
                 sampled[broken:] = False
             P = np.where(sampled[:, None], geo.p, np.nan)
-        evaluated = sampled & geo.ok
-
         # peaks over the samples the definition reaches at each stage
         if np.any(sampled):
             if cartesian is not None:
-                peak_v = max(peak_v, float(np.max(np.linalg.norm(PD[sampled], axis=1))))
-                peak_a = max(peak_a, float(np.max(np.linalg.norm(PDD[sampled], axis=1))))
-            z_min = min(z_min, float(np.min(P[sampled, 2])))
-            z_max = max(z_max, float(np.max(P[sampled, 2])))
-            q_min = np.minimum(q_min, np.min(Q[sampled], axis=0))
-            q_max = np.maximum(q_max, np.max(Q[sampled], axis=0))
+                self.peak_v = max(self.peak_v, float(np.max(np.linalg.norm(PD[sampled], axis=1))))
+                self.peak_a = max(self.peak_a, float(np.max(np.linalg.norm(PDD[sampled], axis=1))))
+            self.z_min = min(self.z_min, float(np.min(P[sampled, 2])))
+            self.z_max = max(self.z_max, float(np.max(P[sampled, 2])))
+            self.q_min = np.minimum(self.q_min, np.min(Q[sampled], axis=0))
+            self.q_max = np.maximum(self.q_max, np.max(Q[sampled], axis=0))
+        return _Block(k0, Q, QD, QDD, P, sampled, geo, sampled & geo.ok)
 
-        # 2. joint range
-        if check_joint_limits:
-            outside = ~((q_lo <= Q) & (q_hi >= Q))
-            j = first(sampled & np.any(outside, axis=1))
-            if j is not None:
-                i = int(np.argmax(outside[j]))
-                record(
-                    k0 + j,
-                    _JOINT,
-                    "joint-limit",
-                    t_of(j),
-                    P[j],
-                    f"joint {i + 1} at {math.degrees(Q[j, i]):.2f} deg is outside "
-                    f"[{math.degrees(q_lo):.1f}, {math.degrees(q_hi):.1f}] deg",
-                    Q[j],
-                )
-        # 3. regularity
-        j = first(sampled & ~geo.ok)
+    def joint_range(self, b: _Block) -> None:
+        """2. Within [joint_min_rad, joint_max_rad] ('joint-limit')."""
+        if not self.check_joint_limits:
+            return
+        q_lo, q_hi = self.dynamics.params.joint_min_rad, self.dynamics.params.joint_max_rad
+        outside = ~((q_lo <= b.Q) & (q_hi >= b.Q))
+        j = _first(b.sampled & np.any(outside, axis=1))
+        if j is not None:
+            i = int(np.argmax(outside[j]))
+            self.record(
+                b.k0 + j,
+                _JOINT,
+                "joint-limit",
+                self.t_of(b, j),
+                b.P[j],
+                f"joint {i + 1} at {math.degrees(b.Q[j, i]):.2f} deg is outside "
+                f"[{math.degrees(q_lo):.1f}, {math.degrees(q_hi):.1f}] deg",
+                b.Q[j],
+            )
+
+    def regularity(self, b: _Block) -> None:
+        """3. Assembled, cond(A) <= max and transmission >= min ('near-singular')."""
+        kinematics = self.kinematics
+        j = _first(b.sampled & ~b.geo.ok)
         if j is not None:
             try:
-                kinematics.singularity_measures(Q[j])
+                kinematics.singularity_measures(b.Q[j])
                 detail = "the chains cannot be closed"  # pragma: no cover - scalar disagrees
             except (UnreachableError, SingularityError) as exc:
                 detail = str(exc)
-            record(k0 + j, _ASSEMBLE, "near-singular", t_of(j), P[j], detail, Q[j])
-        cond, trans = batch_measures(geo, kinematics.params)
+            self.record(
+                b.k0 + j, _ASSEMBLE, "near-singular", self.t_of(b, j), b.P[j], detail, b.Q[j]
+            )
+        cond, trans = batch_measures(b.geo, kinematics.params)
+        b.cond = cond
+        evaluated = b.evaluated
         if np.any(evaluated):
-            min_trans = min(min_trans, float(np.min(trans[evaluated])))
-            max_cond = max(max_cond, float(np.max(cond[evaluated])))
-        j = first(evaluated & (cond > cond_max))
+            self.min_trans = min(self.min_trans, float(np.min(trans[evaluated])))
+            self.max_cond = max(self.max_cond, float(np.max(cond[evaluated])))
+        j = _first(evaluated & (cond > self.cond_max))
         if j is not None:
-            record(
-                k0 + j,
+            self.record(
+                b.k0 + j,
                 _COND,
                 "near-singular",
-                t_of(j),
-                P[j],
-                f"cond(A) = {cond[j]:.4g} > {cond_max:g}",
-                Q[j],
+                self.t_of(b, j),
+                b.P[j],
+                f"cond(A) = {cond[j]:.4g} > {self.cond_max:g}",
+                b.Q[j],
             )
-        j = first(evaluated & (trans < trans_min))
+        j = _first(evaluated & (trans < self.trans_min))
         if j is not None:
-            record(
-                k0 + j,
+            self.record(
+                b.k0 + j,
                 _TRANS,
                 "near-singular",
-                t_of(j),
-                P[j],
-                f"transmission min |s.b|/(l L) = {trans[j]:.4g} < {trans_min:g}",
-                Q[j],
+                self.t_of(b, j),
+                b.P[j],
+                f"transmission min |s.b|/(l L) = {trans[j]:.4g} < {self.trans_min:g}",
+                b.Q[j],
             )
-        # 4. joint rate and acceleration
-        aqd, aqdd = np.abs(QD), np.abs(QDD)
+
+    def rates(self, b: _Block) -> None:
+        """4. |qd_i| <= speed limit ('over-speed'), |qdd_i| <= acceleration limit
+        ('over-acceleration'), when given."""
+        aqd, aqdd = np.abs(b.QD), np.abs(b.QDD)
+        evaluated = b.evaluated
         if np.any(evaluated):
-            peak_qd = np.maximum(peak_qd, np.max(aqd[evaluated], axis=0))
-            peak_qdd = np.maximum(peak_qdd, np.max(aqdd[evaluated], axis=0))
-        if speed_limit is not None:
-            j = first(evaluated & (np.max(aqd, axis=1) > speed_limit))
+            self.peak_qd = np.maximum(self.peak_qd, np.max(aqd[evaluated], axis=0))
+            self.peak_qdd = np.maximum(self.peak_qdd, np.max(aqdd[evaluated], axis=0))
+        if self.speed_limit is not None:
+            j = _first(evaluated & (np.max(aqd, axis=1) > self.speed_limit))
             if j is not None:
                 i = _first_max(aqd[j])
-                record(
-                    k0 + j,
+                self.record(
+                    b.k0 + j,
                     _SPEED,
                     "over-speed",
-                    t_of(j),
-                    P[j],
-                    f"joint {i + 1} rate {QD[j, i]:+.4g} rad/s exceeds {speed_limit:g} rad/s",
-                    Q[j],
+                    self.t_of(b, j),
+                    b.P[j],
+                    f"joint {i + 1} rate {b.QD[j, i]:+.4g} rad/s exceeds "
+                    f"{self.speed_limit:g} rad/s",
+                    b.Q[j],
                 )
-        if accel_limit is not None:
-            j = first(evaluated & (np.max(aqdd, axis=1) > accel_limit))
+        if self.accel_limit is not None:
+            j = _first(evaluated & (np.max(aqdd, axis=1) > self.accel_limit))
             if j is not None:
                 i = _first_max(aqdd[j])
-                record(
-                    k0 + j,
+                self.record(
+                    b.k0 + j,
                     _ACCEL,
                     "over-acceleration",
-                    t_of(j),
-                    P[j],
-                    f"joint {i + 1} acceleration {QDD[j, i]:+.4g} rad/s^2 exceeds "
-                    f"{accel_limit:g} rad/s^2",
-                    Q[j],
+                    self.t_of(b, j),
+                    b.P[j],
+                    f"joint {i + 1} acceleration {b.QDD[j, i]:+.4g} rad/s^2 exceeds "
+                    f"{self.accel_limit:g} rad/s^2",
+                    b.Q[j],
                 )
-        # 5. torque of the truth model
+
+    def torque(self, b: _Block) -> None:
+        """5. |tau_i| <= the torque limit, tau of the truth model's inverse dynamics
+        ('over-torque')."""
+        params, evaluated, Q = self.dynamics.params, b.evaluated, b.Q
         tau = np.full((len(Q), 3), np.nan)
-        if batched_dynamics and np.any(evaluated):
-            same = _same_geometry(params, kinematics.params)
-            tau = truth_inverse_dynamics_many(params, Q, QD, QDD, cond if same else None)
+        if self.batched_dynamics and np.any(evaluated):
+            same = _same_geometry(params, self.kinematics.params)
+            tau = truth_inverse_dynamics_many(params, Q, b.QD, b.QDD, b.cond if same else None)
         for j in np.flatnonzero(evaluated & ~np.all(np.isfinite(tau), axis=1)):
             try:  # another model, or a row the closed form leaves to the scalar definition
-                tau[j] = dynamics.inverse_dynamics(Q[j], QD[j], QDD[j])
+                tau[j] = self.dynamics.inverse_dynamics(Q[j], b.QD[j], b.QDD[j])
             except Exception as exc:  # the definition lets it through: re-raised in order
-                if crash is None:
-                    crash = (k0 + int(j), _TORQUE, exc)
+                if self.crash is None:
+                    self.crash = (b.k0 + int(j), _TORQUE, exc)
                 break
-        if np.any(evaluated):
-            atau = np.abs(tau[evaluated])
-            sum_tau2 += np.sum(tau[evaluated] ** 2, axis=0)
-            row_max = np.max(atau, axis=1)
-            best = _first_max(row_max)
-            if row_max[best] > peak_tau_best * (1.0 + 1e-12):
-                peak_tau_best = float(row_max[best])
-                peak_tau_t = t_of(int(np.flatnonzero(evaluated)[best]))
-            peak_tau = np.maximum(peak_tau, np.max(atau, axis=0))
-            over = np.zeros(len(Q), dtype=bool)
-            over[evaluated] = row_max > limit
-            j = first(over)
-            if j is not None:
-                i = _first_max(np.abs(tau[j]))
-                record(
-                    k0 + j,
-                    _TORQUE,
-                    "over-torque",
-                    t_of(j),
-                    P[j],
-                    f"joint {i + 1} needs {tau[j, i]:+.2f} N m (truth inverse dynamics), "
-                    f"limit {limit:g} N m",
-                    Q[j],
-                )
-        finish_block()
+        if not np.any(evaluated):
+            return
+        atau = np.abs(tau[evaluated])
+        self.sum_tau2 += np.sum(tau[evaluated] ** 2, axis=0)
+        row_max = np.max(atau, axis=1)
+        best = _first_max(row_max)
+        if row_max[best] > self.peak_tau_best * (1.0 + 1e-12):
+            self.peak_tau_best = float(row_max[best])
+            self.peak_tau_t = self.t_of(b, int(np.flatnonzero(evaluated)[best]))
+        self.peak_tau = np.maximum(self.peak_tau, np.max(atau, axis=0))
+        over = np.zeros(len(Q), dtype=bool)
+        over[evaluated] = row_max > self.limit
+        j = _first(over)
+        if j is not None:
+            i = _first_max(np.abs(tau[j]))
+            self.record(
+                b.k0 + j,
+                _TORQUE,
+                "over-torque",
+                self.t_of(b, j),
+                b.P[j],
+                f"joint {i + 1} needs {tau[j, i]:+.2f} N m (truth inverse dynamics), "
+                f"limit {self.limit:g} N m",
+                Q[j],
+            )
 
-    violations: dict[str, str] = {}
-    for _, _, args in in_order():
-        violations.setdefault(args[0], str(InfeasibleTrajectoryError(*args)))
+    def report(self, duration: float, n: int) -> FeasibilityReport:
+        violations: dict[str, str] = {}
+        for _, _, args in self.in_order():
+            violations.setdefault(args[0], str(InfeasibleTrajectoryError(*args)))
+        return FeasibilityReport(
+            duration_s=duration,
+            dt_s=self.dt,
+            n_samples=n,
+            peak_joint_speed_rad_s=_v3(self.peak_qd),
+            peak_joint_accel_rad_s2=_v3(self.peak_qdd),
+            peak_torque_nm=_v3(self.peak_tau),
+            rms_torque_nm=_v3(np.sqrt(self.sum_tau2 / n)),
+            peak_torque_time_s=self.peak_tau_t,
+            peak_platform_speed_m_s=self.peak_v,
+            peak_platform_accel_m_s2=self.peak_a,
+            min_transmission=self.min_trans,
+            max_condition_a=self.max_cond,
+            joint_min_rad=_v3(self.q_min),
+            joint_max_rad=_v3(self.q_max),
+            z_range_m=(self.z_min, self.z_max),
+            torque_limit_nm=self.limit,
+            speed_limit_rad_s=self.speed_limit,
+            accel_limit_rad_s2=self.accel_limit,
+            violations=tuple(violations.values()),
+        )
 
-    return FeasibilityReport(
-        duration_s=duration,
-        dt_s=dt,
-        n_samples=n,
-        peak_joint_speed_rad_s=_v3(peak_qd),
-        peak_joint_accel_rad_s2=_v3(peak_qdd),
-        peak_torque_nm=_v3(peak_tau),
-        rms_torque_nm=_v3(np.sqrt(sum_tau2 / n)),
-        peak_torque_time_s=peak_tau_t,
-        peak_platform_speed_m_s=peak_v,
-        peak_platform_accel_m_s2=peak_a,
-        min_transmission=min_trans,
-        max_condition_a=max_cond,
-        joint_min_rad=_v3(q_min),
-        joint_max_rad=_v3(q_max),
-        z_range_m=(z_min, z_max),
-        torque_limit_nm=limit,
-        speed_limit_rad_s=speed_limit,
-        accel_limit_rad_s2=accel_limit,
-        violations=tuple(violations.values()),
-    )
+
+def _first(mask: NDArray[np.bool_]) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
