@@ -200,10 +200,7 @@ def format_report(a: LadrcAnalysis) -> str:
 
 def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     """Write ``bode.png`` and ``step.png`` for an analysis into ``directory``; returns the paths."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # a bare Figure: no pyplot state, works headless
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -217,7 +214,8 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     phase = np.degrees(np.unwrap(np.angle(lw)))
     # start the unwrapped phase in (-360, 0]: -270 deg for the double-integrator loop
     phase -= 360.0 * math.ceil(phase[0] / 360.0)
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
+    fig = Figure(figsize=(8, 7))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.semilogx(w, 20 * np.log10(np.abs(lw)), label='loop gain |L| = |C P|')
     ax1.semilogx(w, 20 * np.log10(np.abs(1 / (1 + lw))), label='sensitivity |S| = |1/(1+L)|')
     ax1.semilogx(w, 20 * np.log10(np.abs(lw / (1 + lw))), label='complementary |T| = |L/(1+L)|')
@@ -245,7 +243,6 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     fig.tight_layout()
     bode = directory / 'bode.png'
     fig.savefig(bode, dpi=110)
-    plt.close(fig)
 
     # Sampled closed loop with the implementation itself, no limits.
     h = a.sample_time_s
@@ -278,7 +275,8 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     )
     y = np.clip(sim['y'], -1e3, 1e3)
     u = np.clip(sim['u'], -1e9, 1e9)
-    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
+    fig = Figure(figsize=(8, 7))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.plot(sim['t'], sim['r'], 'k--', label='reference r')
     ax1.plot(sim['t'], y, label='joint angle y')
     ax1.axvline(t_dist, color='r', lw=0.8, ls=':', label=f'disturbance step {dist_nm:.3g} N m')
@@ -298,7 +296,6 @@ def write_plots(a: LadrcAnalysis, directory: Path) -> list[Path]:
     fig.tight_layout()
     step = directory / 'step.png'
     fig.savefig(step, dpi=110)
-    plt.close(fig)
     return [bode, step]
 
 
