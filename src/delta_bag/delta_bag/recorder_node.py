@@ -37,6 +37,13 @@ repairs it. What a crash can lose is bounded: a chunk is closed at 768 KiB (rosb
 budget) and, with ``max_chunk_span_s`` (default 0.1 s), before a message whose log time is that
 much after the last log time already in the file, so the messages at risk (taken, not yet in
 the file) span less than 0.1 s of log time: of simulated time under ``use_sim_time``.
+
+End of the run (delta_ros.run_end): the recorder records the plant's announcement on
+/plant/run_end like any topic (it follows it even when ``topics`` leaves it out), then keeps
+recording until no other node publishes on the recorded topics any more (the trajectory node and
+the controllers leave on the announcement, the plant after it) or ``run_end_grace_s`` has
+passed, and then closes the bag and exits 0, as on SIGINT. ``stay_after_run`` true: it records
+on until stopped.
 """
 
 from __future__ import annotations
@@ -50,7 +57,9 @@ from datetime import datetime
 from typing import Any
 
 import rclpy
+from rclpy.serialization import deserialize_message
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -60,6 +69,13 @@ from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
+from delta_ros.run_end import (
+    RUN_END_TOPIC,
+    RUN_END_TYPE,
+    STAY_AFTER_RUN,
+    RunEnd,
+    parse_run_end,
+)
 
 PROJECT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -74,11 +90,13 @@ PROJECT_TOPICS: dict[str, str] = {
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
+    RUN_END_TOPIC: RUN_END_TYPE,
 }
 """Every topic of DESIGN.md's table and its type (what the recorder records by default), with
 the plant's verdict on the commands (/diagnostics) and the parameter changes: accepted
 (/parameter_events) and applied, stamped with the step they took effect at
-(/parameter_applied, delta_ros.live_params)."""
+(/parameter_applied, delta_ros.live_params), and the plant's end-of-run announcement
+(/plant/run_end, delta_ros.run_end)."""
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -119,6 +137,15 @@ RECORDER_PARAMETERS = (
         "period of the graph poll for publishers [s] (wall clock)",
         0.01,
         10.0,
+    ),
+    STAY_AFTER_RUN,
+    ParamSpec(
+        "run_end_grace_s",
+        2.0,
+        "after /plant/run_end: record until no other node publishes on the recorded topics, "
+        "or this long at most, then close the bag and exit [s] (wall clock)",
+        0.0,
+        3600.0,
     ),
 )
 
@@ -204,6 +231,12 @@ class RecorderNode(Node):
         self.slots: dict[str, _Slot] = {
             name: _Slot(name, PROJECT_TOPICS.get(name)) for name in topics
         }
+        self.stay_after_run = bool(values["stay_after_run"])
+        self.run_end_grace_s = float(values["run_end_grace_s"])
+        self.run_end: RunEnd | None = None
+        self.run_end_wall = 0.0
+        if not self.stay_after_run and RUN_END_TOPIC not in self.slots:
+            self.slots[RUN_END_TOPIC] = _Slot(RUN_END_TOPIC, RUN_END_TYPE, recorded=False)
         if self.use_sim_time and CLOCK_TOPIC not in self.slots:
             self.slots[CLOCK_TOPIC] = _Slot(CLOCK_TOPIC, CLOCK_TYPE, recorded=False)
         if CLOCK_TOPIC in self.slots:  # taken first in every cycle (sim-time log times)
@@ -303,6 +336,8 @@ class RecorderNode(Node):
                 if any(not s.registered for s in self.slots.values()):
                     self._discover()
                 next_discovery = now + self.discovery_period_s
+                if self.run_end is not None and not self.stay_after_run and self._run_over(now):
+                    break
             current = [
                 (s, s.subscription.handle, s.msg_class)
                 for s in self.slots.values()
@@ -346,6 +381,8 @@ class RecorderNode(Node):
                     clock = clock_ns_from_cdr(data)
                     if clock is not None:
                         self.sim_now_ns = clock
+                elif topic == RUN_END_TOPIC and self.run_end is None:
+                    self._on_run_end(data)
                 if not slot.recorded:
                     continue
                 if not slot.registered:
@@ -354,6 +391,35 @@ class RecorderNode(Node):
                 publish_ns = info.get("source_timestamp") or log_ns
                 write(topic, data, log_ns, publish_ns)
                 slot.received += 1
+
+    def _on_run_end(self, data: bytes) -> None:
+        """The plant announced the end of the run: say so, and start the grace period."""
+        try:
+            self.run_end = parse_run_end(deserialize_message(data, DiagnosticStatus))
+        except Exception as error:  # a malformed announcement is recorded, not followed
+            self.get_logger().warning(f"ignored a malformed {RUN_END_TOPIC}: {error}")
+            return
+        self.run_end_wall = time.monotonic()
+        self.get_logger().info(
+            f"the run ended: {self.run_end.summary()}; "
+            + (
+                "recording on (stay_after_run is true)"
+                if self.stay_after_run
+                else "closing the bag once the other nodes have left"
+            )
+        )
+
+    def _run_over(self, now: float) -> bool:
+        """After the announcement: True once no other node publishes on a recorded topic, or
+        ``run_end_grace_s`` after it."""
+        if now - self.run_end_wall >= self.run_end_grace_s:
+            return True
+        me = (self.get_name(), self.get_namespace())
+        for slot in self.slots.values():
+            for info in self.get_publishers_info_by_topic(slot.name):
+                if (info.node_name, info.node_namespace) != me:
+                    return False
+        return True
 
     def close_bag(self) -> None:
         """Close the bag (complete file and metadata.yaml) and say what it holds."""
@@ -375,7 +441,8 @@ def _never(_message: Any) -> None:  # pragma: no cover - never called, see Recor
 
 
 def main(args: list[str] | None = None) -> int:
-    """``ros2 run delta_bag record``: record until SIGINT/SIGTERM, then close the bag."""
+    """``ros2 run delta_bag record``: record until SIGINT/SIGTERM or the end of the run
+    (/plant/run_end), then close the bag."""
     enable_stack_dumps()
     node = None
     code = 0

@@ -34,6 +34,7 @@ from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
+from delta_ros.run_end import ANNOUNCED
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
@@ -118,6 +119,21 @@ class GraphPlan:
     nodes: tuple[NodeLaunch, ...]
 
 
+def run_parameters(scenario: Scenario, controller: str | None = None) -> dict[str, dict]:
+    """Every node's parameters for a run of ``scenario``, by fully qualified name: the composed
+    ones (``delta_bringup.compose.node_parameters``), each node's scheduled changes, the plant's
+    step timeout and progress period, the trajectory node's end. What ``plan_graph`` writes to
+    the parameter files (before the recorder's and realtime's additions), and what
+    config/node_defaults.yaml holds for the default scenario (delta_bringup.node_defaults)."""
+    params = node_parameters(scenario, controller or scenario.controller)
+    # each node applies its own scheduled changes at their steps (see delta_bringup.compose)
+    for name, schedule in parameter_schedules(scenario, params).items():
+        params[name]["parameter_schedule"] = format_schedule(schedule)
+    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
+    params[TRAJECTORY].update(duration_s=scenario.duration_s)
+    return params
+
+
 def plan_graph(
     scenario: Scenario,
     controller: str | None,
@@ -133,12 +149,7 @@ def plan_graph(
     controller = controller or scenario.controller
     record = scenario.record if record is None else record
     run_dir = Path(run_dir)
-    params = node_parameters(scenario, controller)
-    # each node applies its own scheduled changes at their steps (see delta_bringup.compose)
-    for name, schedule in parameter_schedules(scenario, params).items():
-        params[name]["parameter_schedule"] = format_schedule(schedule)
-    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
-    params[TRAJECTORY].update(duration_s=scenario.duration_s)
+    params = run_parameters(scenario, controller)
     env = os.environ if env is None else env
     if scenario.mode == "realtime" and realtime_scheduling(env):
         params[PLANT].update(realtime_priority=PLANT_PRIORITY, lock_memory=True)
@@ -301,6 +312,7 @@ def _run_graph(
         )
         seen = 0
         connected = False
+        ended = False  # the plant announced the end of the run: the others leave with exit 0
         interrupted = False
 
         def interrupt(signum, frame):
@@ -326,6 +338,8 @@ def _run_graph(
                             + (f" {result.startup_s:.2f} s after start" if stamp else "")
                             + "; running"
                         )
+                    if ANNOUNCED in line:
+                        ended = True
                     match = _PROGRESS.search(line)
                     if match:
                         say(f"[bringup] {match.group(1)}")
@@ -343,7 +357,11 @@ def _run_graph(
                             _verdict(plant.log_path)
                         )
                     break
-                early = [p for p in nodes.processes if p.returncode is not None]
+                early = [
+                    p
+                    for p in nodes.processes
+                    if p.returncode is not None and not (ended and p.returncode == 0)
+                ]
                 if early:
                     result.failure = ", ".join(f"{p.name} stopped early" for p in early)
                     break

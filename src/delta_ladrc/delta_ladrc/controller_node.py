@@ -28,6 +28,15 @@ Admission: /joint_states may come from ``state_publisher`` (the plant) and /join
 ``reference_publisher`` (the trajectory node) alone, plus ``admit_publishers``; a foreign
 publisher on either, found at start or when it appears (``delta_ros.admission``), is named and
 the controller exits with code 3.
+
+Contradictions with the plant are refused by name at the first /joint_states message (the
+plant's first publication), exit code 2: a ``joint`` that is not among its names, or an
+``effort_command`` topic that is another joint's (/jointM/effort_command, which the plant
+applies to jointM, while ``joint`` is jointN). The plant then names the joint whose effort is
+missing and ends the run.
+
+End of the run: on the plant's announcement (/plant/run_end) the node exits 0, unless
+``stay_after_run`` (delta_ros.run_end).
 """
 
 from __future__ import annotations
@@ -44,10 +53,12 @@ from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
+from delta_ros.node_defaults import load_node_defaults
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import EXIT_CONFIG, EXIT_INTRUDER, node_options, run_node, run_nodes
+from delta_ros.run_end import LINGER_S, STAY_AFTER_RUN, follow_run_end
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp
 from delta_ros.wire import JointStateWire, WireError, decode_joint_state
@@ -90,6 +101,7 @@ NODE_PARAMETERS = (
         1000000,
     ),
     SCHEDULE_SPEC,
+    STAY_AFTER_RUN,
     *REALTIME_PARAMETERS,
 )
 MAX_PENDING_STATES = 1000
@@ -105,7 +117,11 @@ class ControllerNode(Node):
 
     def __init__(self, namespace: str | None = None) -> None:
         super().__init__("controller", namespace=namespace, **node_options())
-        values = declare_parameters(self, CONTROLLER_PARAMETERS + NODE_PARAMETERS)
+        values = declare_parameters(
+            self,
+            CONTROLLER_PARAMETERS + NODE_PARAMETERS,
+            load_node_defaults("delta_ladrc", __file__, self.get_fully_qualified_name()),
+        )
         core_values = {spec.name: values[spec.name] for spec in CONTROLLER_PARAMETERS}
         self.controller = build_controller(core_values)
         # the plant a change is checked against: the nominal model's, else the start b0
@@ -161,6 +177,7 @@ class ControllerNode(Node):
         self.create_timer(
             ADMISSION_POLL_S, self.check_publishers, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        self.run_end = follow_run_end(self, values["stay_after_run"])
         self.get_logger().info(
             f"{values['controller_type']} controller for {self.joint} ready; "
             + apply_realtime(values["realtime_priority"], values["lock_memory"])
@@ -226,9 +243,17 @@ class ControllerNode(Node):
             )
             return
         if msg.name != self.state_names:
-            if self.joint not in msg.name:
+            contradiction = self.contradiction(msg.name)
+            if contradiction:
+                self.get_logger().error(f"[refused] {contradiction}")
+                self.exit_code = EXIT_CONFIG
+                self.context.try_shutdown()
                 return
             self.state_names, self.index = msg.name, msg.name.index(self.joint)
+            # leave after the trajectory node, one joint after the other: peers tearing down
+            # their DDS participants at the same moment have deadlocked Fast DDS (see
+            # delta_bringup.processes.NodeProcesses.stop_all)
+            self.run_end.linger_s = LINGER_S * (2 + self.index)
         stamp_ns = msg.stamp_ns
         if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
             if stamp_ns == self.last_stamp_ns:
@@ -239,6 +264,25 @@ class ControllerNode(Node):
             self.report_reference_gap(stamp_ns)
         self.try_update(stamp_ns)
         self.bound(self.states, MAX_PENDING_STATES, "/joint_reference")
+
+    def contradiction(self, names: tuple[str, ...]) -> str | None:
+        """Why this controller's ``joint`` contradicts the plant's /joint_states ``names``
+        (not among them, or another joint's effort topic), or None."""
+        listed = ", ".join(names)
+        if self.joint not in names:
+            return (
+                f"parameter 'joint' = {self.joint!r} of {self.get_fully_qualified_name()} is "
+                f"not in /joint_states (names: {listed}); give -p joint:=NAME with one of them"
+            )
+        topic = self.pub_effort.topic_name
+        owner = next((n for n in names if topic == f"/{n}/effort_command"), None)
+        if owner is not None and owner != self.joint:
+            return (
+                f"parameter 'joint' = {self.joint!r} of {self.get_fully_qualified_name()} "
+                f"contradicts its topic {topic}, which the plant applies to {owner}; start it "
+                f"in namespace /{self.joint} or with -p joint:={owner}"
+            )
+        return None
 
     def on_reference(self, msg: JointTrajectory) -> None:
         """Buffer every point of a reference message (one step or a window ahead), keyed by its

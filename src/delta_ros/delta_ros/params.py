@@ -9,7 +9,7 @@ declare are refused at start with a message naming the parameter.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -40,8 +40,13 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return result
 
 
-def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+def declare_parameters(
+    node: Node, specs: Sequence[ParamSpec], defaults: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """Declare ``specs`` on ``node`` and return their values by name.
+
+    ``defaults`` (the node's installed defaults, delta_ros.node_defaults) replace the specs'
+    own defaults by name; each is checked against its spec as a value would be.
 
     Raises
     ------
@@ -57,10 +62,18 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]
             f"unknown parameter(s) for {node.get_fully_qualified_name()}: "
             f"{unknown}; declared: {sorted(declared)}"
         )
+    defaults = dict(defaults or {})
+    stray = sorted(set(defaults) - declared, key=str)
+    if stray:
+        raise ParameterError(
+            f"installed defaults of {node.get_fully_qualified_name()} name undeclared "
+            f"parameter(s) {stray}; declared: {sorted(declared)}"
+        )
     values: dict[str, Any] = {}
     for spec in specs:
+        default = spec.check(defaults[spec.name]) if spec.name in defaults else spec.default
         try:
-            parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            parameter = node.declare_parameter(spec.name, default, descriptor(spec))
         except InvalidParameterValueException as error:
             raise ParameterError(
                 f"parameter '{spec.name}' out of range: accepted "

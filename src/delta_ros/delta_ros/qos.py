@@ -14,6 +14,8 @@
 - CLOCK_LATEST_QOS (/clock, for a node that wants the latest tick only: the trajectory node
   sending reference windows ahead): reliable, keep-last 1.
 - MARKER_QOS (/robot_markers): reliable, keep-last 1: viewers only want the newest picture.
+- LATCHED_QOS (/plant/run_end, /trajectory/start_pose): reliable, transient local, keep-last 1:
+  one message that a node subscribing later still gets, while its publisher lives.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -39,4 +41,10 @@ MARKER_QOS = QoSProfile(
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

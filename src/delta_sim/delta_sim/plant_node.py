@@ -40,6 +40,18 @@ with exit code 3 (before step 0: the run never starts). A non-finite command is 
 torque (``Plant.saturate``), counted per joint, logged with its step, and reported on
 /diagnostics (diagnostic_msgs/DiagnosticArray, level ERROR); a run that received one ends with
 exit code 4: complete, recorded, and invalid.
+
+End of the run (delta_ros.run_end): whatever ends it (the last step, a step timeout, an intruder,
+a non-finite state, a refusal at start, SIGINT), the plant publishes one announcement on
+/plant/run_end (reason, exit code, steps, simulated time; in realtime the loop-timing summary as
+``timing``) and waits for its readers to acknowledge it before it exits; the trajectory node, the
+controllers and the recorder leave when they receive it.
+
+Start pose: the trajectory node publishes the start pose of its reference on
+/trajectory/start_pose (latched). Before step 0 the plant waits for it (with
+``wait_for_reference``) and refuses to start, naming both, when ``initial_positions_rad``
+differs from it by more than ``start_pose_tolerance_rad`` on any joint: a plant that starts
+elsewhere than the reference would show up as a tracking error at t = 0 instead.
 """
 
 from __future__ import annotations
@@ -64,10 +76,20 @@ from visualization_msgs.msg import MarkerArray
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
+from delta_ros.node_defaults import load_node_defaults
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
-from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, executor_kind, node_options, run_node
+from delta_ros.qos import LATCHED_QOS
+from delta_ros.run import (
+    EXIT_CONFIG,
+    EXIT_INTRUDER,
+    EXIT_INVALID,
+    executor_kind,
+    node_options,
+    run_node,
+)
+from delta_ros.run_end import ANNOUNCED, RUN_END_TOPIC, RunEnd, build_run_end
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import stamp_from_ns
 from delta_ros.wire import JointStateWire, WireError, encode_clock
@@ -76,6 +98,9 @@ from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
 from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
+
+START_POSE_TOPIC = "/trajectory/start_pose"
+"""The trajectory node's start pose (sensor_msgs/JointState, latched), checked at start."""
 
 NODE_PARAMETERS = (
     ParamSpec(
@@ -96,6 +121,14 @@ NODE_PARAMETERS = (
     ),
     ParamSpec("wait_for_reference", True, "wait for the trajectory node before step 0"),
     ParamSpec("trajectory_node", "trajectory", "name of the trajectory node to wait for"),
+    ParamSpec(
+        "start_pose_tolerance_rad",
+        1e-6,
+        "largest difference per joint between initial_positions_rad and the trajectory's "
+        "start pose (/trajectory/start_pose) accepted at start [rad]",
+        0.0,
+        10.0,
+    ),
     ParamSpec(
         "extra_subscribers",
         0,
@@ -150,7 +183,11 @@ class PlantNode(Node):
     def __init__(self) -> None:
         super().__init__("plant", **node_options())
         self.exit_code = 0
-        p = declare_parameters(self, PLANT_PARAMETERS + NODE_PARAMETERS)
+        p = declare_parameters(
+            self,
+            PLANT_PARAMETERS + NODE_PARAMETERS,
+            load_node_defaults("delta_sim", __file__, self.get_fully_qualified_name()),
+        )
         self.p = p
         setup = build_plant(p)
         robot = setup.robot
@@ -186,6 +223,12 @@ class PlantNode(Node):
         self.pub_pose = self.create_publisher(PointStamped, "/platform_pose", CONTROL_QOS)
         self.pub_dist = self.create_publisher(JointState, "/plant/disturbance", CONTROL_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, "/robot_markers", MARKER_QOS)
+        self.pub_run_end = self.create_publisher(DiagnosticStatus, RUN_END_TOPIC, LATCHED_QOS)
+        self.reference_start: list[float] | None = None  # /trajectory/start_pose, once received
+        self.create_subscription(
+            JointState, START_POSE_TOPIC, self.on_reference_start, LATCHED_QOS
+        )
+        self.timing_summary: dict | None = None
         self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
         self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
         # realtime: per joint, recent (arrival wall ns, effort, stamp ns), oldest first
@@ -294,7 +337,34 @@ class PlantNode(Node):
             )
         ):
             missing.append(f"{self.p['trajectory_node']} (no matched /clock subscription yet)")
+        if self.p["wait_for_reference"] and self.reference_start is None:
+            missing.append(f"the trajectory's start pose ({START_POSE_TOPIC})")
         return missing
+
+    def on_reference_start(self, msg: JointState) -> None:
+        """The trajectory's start pose, by joint name (the plant's order)."""
+        by_name = dict(zip(msg.name, msg.position))
+        if all(j in by_name for j in JOINTS):
+            self.reference_start = [float(by_name[j]) for j in JOINTS]
+
+    def start_pose_mismatch(self) -> str | None:
+        """Why ``initial_positions_rad`` contradicts the trajectory's start pose, or None."""
+        if not self.p["wait_for_reference"] or self.reference_start is None:
+            return None
+        mine = self.x[:3]
+        off = [abs(a - b) for a, b in zip(mine, self.reference_start)]
+        worst = max(range(len(off)), key=off.__getitem__)
+        if off[worst] <= self.p["start_pose_tolerance_rad"]:
+            return None
+        wanted = ", ".join(repr(v) for v in self.reference_start)
+        return (
+            f"parameter 'initial_positions_rad' = {[float(v) for v in mine]} does not match "
+            f"the start pose of {self.p['trajectory_node']}'s reference ({START_POSE_TOPIC}: "
+            f"[{wanted}]): {JOINTS[worst]} is {off[worst]:.6g} rad off (tolerance "
+            f"start_pose_tolerance_rad = {self.p['start_pose_tolerance_rad']:g} rad); start "
+            f"the plant with -p initial_positions_rad:='[{wanted}]', or the trajectory node "
+            "with the trajectory this start pose belongs to"
+        )
 
     def supervise(self) -> None:
         now = time.monotonic()
@@ -304,6 +374,7 @@ class PlantNode(Node):
                 f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
                 f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
                 EXIT_INTRUDER,
+                reason="intruder",
             )
             return
         if self.started and sum(self.non_finite.values()) and now - self.t_diagnostics >= 1.0:
@@ -325,6 +396,10 @@ class PlantNode(Node):
                 self.t_all_seen = now
             if now - self.t_all_seen < self.p["settle_s"]:
                 return
+            mismatch = self.start_pose_mismatch()
+            if mismatch:
+                self.fail(f"[refused] {mismatch}", EXIT_CONFIG)
+                return
             self.start()
             return
         if (
@@ -345,7 +420,8 @@ class PlantNode(Node):
             if silent:
                 self.fail(
                     f"realtime: no effort for {self.p['step_timeout_s']:g} s from: "
-                    f"{', '.join(silent)}"
+                    f"{', '.join(silent)}",
+                    reason="step_timeout",
                 )
             return
         waited = now - self.t_step_first
@@ -353,7 +429,8 @@ class PlantNode(Node):
             missing = [j for j, v in self.efforts.items() if v is None]
             self.fail(
                 f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
-                f"after {waited:.1f} s from: {', '.join(missing)}"
+                f"after {waited:.1f} s from: {', '.join(missing)}",
+                reason="step_timeout",
             )
         elif self.k == 0 and now - self.t_step_published > self.p["resend_after_s"]:
             self.publish_state(resend=True)
@@ -369,25 +446,28 @@ class PlantNode(Node):
             if self.deadline is None:
                 self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
 
-    def fail(self, message: str, code: int = 1) -> None:
+    def fail(self, message: str, code: int = 1, reason: str = "failed") -> None:
         if self.finished:
             return
         self.get_logger().error(message)
-        self.finish(code)
+        self.finish(code, reason, message)
 
-    def finish(self, code: int) -> None:
+    def finish(self, code: int, reason: str = "completed", verdict: str = "") -> None:
         if self.finished:
             return
         self.finished = True
         self.report_timing()
         bad = sum(self.non_finite.values())
         if bad:
-            self.get_logger().error(
+            verdict_invalid = (
                 f"run invalid: {bad} non-finite effort command(s) applied as 0 N m "
                 f"({self.non_finite_summary()})"
             )
-            code = code or EXIT_INVALID
+            self.get_logger().error(verdict_invalid)
+            if not code:
+                code, reason, verdict = EXIT_INVALID, "invalid", verdict_invalid
         self.publish_diagnostics()
+        self.announce_end(code, reason, verdict)
         # Reliable delivery needs the writer alive until its readers have acknowledged:
         # without this wait a recorder could miss the last messages of the run.
         for publisher in (
@@ -396,10 +476,21 @@ class PlantNode(Node):
             self.pub_pose,
             self.pub_dist,
             self.pub_diagnostics,
+            self.pub_run_end,
         ):
             publisher.wait_for_all_acked(Duration(seconds=2.0))
         self.exit_code = code
         self.context.try_shutdown()
+
+    def announce_end(self, code: int, reason: str, verdict: str = "") -> None:
+        """Publish the end of the run on /plant/run_end (delta_ros.run_end), once."""
+        sim_t = self.k * self.h
+        if not verdict:
+            verdict = f"completed: t = {sim_t:.3f} s, {self.k} steps"
+        verdict = verdict.removeprefix("[refused] ")
+        end = RunEnd(reason, int(code), self.k, sim_t, verdict, self.timing_summary)
+        self.pub_run_end.publish(build_run_end(end))
+        self.get_logger().info(f"{ANNOUNCED}: {end.summary()}")
 
     # ----------------------------------------------------------------- diagnostics
     def non_finite_summary(self) -> str:
@@ -612,7 +703,7 @@ class PlantNode(Node):
         if self.p["mode"] != "realtime" or self.reported:
             return
         self.reported = True
-        summary = {
+        self.timing_summary = summary = {
             key: (None if isinstance(value, float) and math.isnan(value) else value)
             for key, value in self.timing.summary().items()
         }
@@ -623,6 +714,13 @@ class PlantNode(Node):
 
     def destroy_node(self) -> None:
         self.report_timing()  # a run stopped by SIGINT still reports
+        if not self.finished and self.context.ok():  # stopped from outside (SIGINT, SIGTERM)
+            self.finished = True
+            self.announce_end(
+                self.exit_code, "interrupted", "interrupted (SIGINT or SIGTERM) at "
+                f"t = {self.k * self.h:.3f} s, step {self.k}"
+            )
+            self.pub_run_end.wait_for_all_acked(Duration(seconds=1.0))
         super().destroy_node()
 
 

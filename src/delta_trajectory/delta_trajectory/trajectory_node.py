@@ -19,6 +19,11 @@ subscription keeps the latest tick only, and a steady timer looks at it every ``
 /platform_reference (geometry_msgs/PointStamped, the Cartesian reference point) goes out for
 every ``aux_decimation``-th step, with the window that holds it. The feasibility check runs at
 start; an infeasible trajectory is refused with the time, the point and the reason.
+
+/trajectory/start_pose (sensor_msgs/JointState, latched: reliable, transient local, keep last 1)
+carries the reference's start pose q(0), published once at start: the plant checks its own
+start pose against it before step 0. When the plant announces the end of the run on
+/plant/run_end the node exits 0 (unless ``stay_after_run``; delta_ros.run_end).
 """
 
 from __future__ import annotations
@@ -27,14 +32,17 @@ from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from delta_ros.lean_spin import take_all
 from delta_ros.param_spec import ParamSpec
+from delta_ros.node_defaults import load_node_defaults
 from delta_ros.params import declare_parameters
-from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS
+from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS, LATCHED_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import node_options, run_node
+from delta_ros.run_end import STAY_AFTER_RUN, follow_run_end
 from delta_ros.stamps import duration_from_ns, stamp_from_ns
 from delta_ros.wire import WireError, decode_clock
 from delta_sim.errors import DeltaSimError
@@ -95,8 +103,10 @@ NODE_PARAMETERS = (
         0.0,
         1e6,
     ),
+    STAY_AFTER_RUN,
     *REALTIME_PARAMETERS,
 )
+START_POSE_TOPIC = "/trajectory/start_pose"
 
 
 class TrajectoryNode(Node):
@@ -104,7 +114,11 @@ class TrajectoryNode(Node):
 
     def __init__(self) -> None:
         super().__init__("trajectory", **node_options())
-        values = declare_parameters(self, TRAJECTORY_PARAMETERS + NODE_PARAMETERS)
+        values = declare_parameters(
+            self,
+            TRAJECTORY_PARAMETERS + NODE_PARAMETERS,
+            load_node_defaults("delta_trajectory", __file__, self.get_fully_qualified_name()),
+        )
         setup = build_reference(values)
         self.reference = setup.reference
         self.period_ns = int(round(values["control_period_s"] * 1e9))
@@ -122,6 +136,15 @@ class TrajectoryNode(Node):
         self.sent: dict[int, JointTrajectory] = {}  # windows by index, from the current one
         self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
+        self.pub_start = self.create_publisher(JointState, START_POSE_TOPIC, LATCHED_QOS)
+        self.pub_start.publish(
+            JointState(
+                name=list(JOINTS),
+                position=[float(v) for v in self.reference.start_joint_rad],
+                velocity=[0.0] * len(JOINTS),
+            )
+        )
+        self.run_end = follow_run_end(self, values["stay_after_run"])
         # Subscribe to /clock (which starts the plant) only once every reference subscriber
         # has matched, so that no controller can miss the reference of step 0.
         self.expected_subscribers = values["expected_subscribers"]

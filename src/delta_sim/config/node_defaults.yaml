@@ -1,0 +1,1 @@
+../../../config/node_defaults.yaml
