@@ -10,7 +10,10 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         # config/ files are links to the repository's top-level config/.
-        ('share/' + package_name + '/config', ['config/trajectories.yaml', 'config/node_defaults.yaml']),
+        (
+            'share/' + package_name + '/config',
+            ['config/trajectories.yaml', 'config/node_defaults.yaml'],
+        ),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -57,11 +57,11 @@ from datetime import datetime
 from typing import Any
 
 import rclpy
-from rclpy.serialization import deserialize_message
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
 from delta_bag import BagError, BagWriter, QosProfile, msgdefs
 from delta_bag.qos import INFINITE_NS, adapt_request_to_offers

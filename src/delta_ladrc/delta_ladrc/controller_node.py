@@ -52,8 +52,8 @@ from trajectory_msgs.msg import JointTrajectory
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.live_params import LiveParameters
-from delta_ros.param_spec import ParamSpec
 from delta_ros.node_defaults import load_node_defaults
+from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime

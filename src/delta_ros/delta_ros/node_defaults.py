@@ -37,7 +37,9 @@ def defaults_block(document: Any, fqn: str, where: str = FILENAME) -> dict[str, 
     if document is None:
         return {}
     if not isinstance(document, Mapping):
-        raise ParameterError(f"{where}: expected a mapping of node names, got {brief_repr(document)}")
+        raise ParameterError(
+            f"{where}: expected a mapping of node names, got {brief_repr(document)}"
+        )
     for key in (fqn, fqn.lstrip("/")):
         if key in document:
             block = document[key]
@@ -54,4 +56,5 @@ def load_node_defaults(package: str, module_file: str, fqn: str) -> dict[str, An
     path = find_config_file(package, FILENAME, ENV_VAR, module_file)
     if not path.is_file():
         return {}
-    return defaults_block(load_yaml_file(path, ParameterError, "node defaults file"), fqn, str(path))
+    document = load_yaml_file(path, ParameterError, "node defaults file")
+    return defaults_block(document, fqn, str(path))

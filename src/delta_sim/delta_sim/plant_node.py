@@ -75,12 +75,11 @@ from visualization_msgs.msg import MarkerArray
 
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.live_params import LiveParameters
-from delta_ros.param_spec import ParamSpec
 from delta_ros.node_defaults import load_node_defaults
+from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, MARKER_QOS
+from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, LATCHED_QOS, MARKER_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
-from delta_ros.qos import LATCHED_QOS
 from delta_ros.run import (
     EXIT_CONFIG,
     EXIT_INTRUDER,
@@ -225,9 +224,7 @@ class PlantNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "/robot_markers", MARKER_QOS)
         self.pub_run_end = self.create_publisher(DiagnosticStatus, RUN_END_TOPIC, LATCHED_QOS)
         self.reference_start: list[float] | None = None  # /trajectory/start_pose, once received
-        self.create_subscription(
-            JointState, START_POSE_TOPIC, self.on_reference_start, LATCHED_QOS
-        )
+        self.create_subscription(JointState, START_POSE_TOPIC, self.on_reference_start, LATCHED_QOS)
         self.timing_summary: dict | None = None
         self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
         self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
@@ -717,8 +714,9 @@ class PlantNode(Node):
         if not self.finished and self.context.ok():  # stopped from outside (SIGINT, SIGTERM)
             self.finished = True
             self.announce_end(
-                self.exit_code, "interrupted", "interrupted (SIGINT or SIGTERM) at "
-                f"t = {self.k * self.h:.3f} s, step {self.k}"
+                self.exit_code,
+                "interrupted",
+                f"interrupted (SIGINT or SIGTERM) at t = {self.k * self.h:.3f} s, step {self.k}",
             )
             self.pub_run_end.wait_for_all_acked(Duration(seconds=1.0))
         super().destroy_node()

@@ -36,8 +36,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from delta_ros.lean_spin import take_all
-from delta_ros.param_spec import ParamSpec
 from delta_ros.node_defaults import load_node_defaults
+from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS, LATCHED_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
