@@ -131,10 +131,16 @@ def parse_run_end(msg: DiagnosticStatus) -> RunEnd:
     except ValueError as error:
         raise ValueError(f"run end: unreadable value ({error})") from None
     end = RunEnd(values["reason"], exit_code, steps, sim_time_s, msg.message, timing)
-    level = DiagnosticStatus.OK if end.completed else DiagnosticStatus.ERROR
-    if bytes(msg.level) != bytes(level):
+    level = _level(DiagnosticStatus.OK if end.completed else DiagnosticStatus.ERROR)
+    if _level(msg.level) != level:
         raise ValueError(f"run end: level {msg.level!r} with reason {end.reason!r}")
     return end
+
+
+def _level(value: bytes | int) -> int:
+    """A DiagnosticStatus level as a number: rclpy holds it as one byte, a bag reader may
+    hold it as an integer."""
+    return value[0] if isinstance(value, (bytes, bytearray)) else int(value)
 
 
 class RunEndFollower:

@@ -483,7 +483,7 @@ class PlantNode(Node):
         """Publish the end of the run on /plant/run_end (delta_ros.run_end), once."""
         sim_t = self.k * self.h
         if not verdict:
-            verdict = f"completed: t = {sim_t:.3f} s, {self.k} steps"
+            verdict = f"run completed: t = {sim_t:.3f} s"
         verdict = verdict.removeprefix("[refused] ")
         end = RunEnd(reason, int(code), self.k, sim_t, verdict, self.timing_summary)
         self.pub_run_end.publish(build_run_end(end))
