@@ -124,3 +124,13 @@ def test_a_malformed_defaults_document_is_refused(document, words) -> None:
 def test_a_node_without_a_block_keeps_its_tables_defaults() -> None:
     assert defaults_block(shipped(), "/joint4/controller") == {}
     assert defaults_block(None, "/plant") == {}
+
+
+def test_the_parameter_tables_of_docs_by_hand_are_current() -> None:
+    from delta_bringup.node_defaults import docs_with_tables, parameter_tables
+
+    page = (REPO / "docs" / "by_hand.md").read_text()
+    assert docs_with_tables(page, parameter_tables()) == page, (
+        "stale: python -m delta_bringup.node_defaults --docs docs/by_hand.md"
+    )
+    assert "| `b0` | `0.3906823584519561` (scenario) |" in page

@@ -9,6 +9,7 @@ the same files in a workspace). The file is generated, never edited by hand:
 
     python -m delta_bringup.node_defaults --write      # after changing a config file
     python -m delta_bringup.node_defaults --check      # exit 1 if the file is stale
+    python -m delta_bringup.node_defaults --docs       # the parameter tables of docs/by_hand.md
 
 and tests/unit/test_node_defaults.py fails when it is stale. The nodes read their block at start
 (``delta_ros.node_defaults``): the robot model stays where it is (delta_sim, used by the
@@ -75,6 +76,83 @@ _Dumper.add_representer(
 )
 
 
+DOCS_BEGIN = "<!-- BEGIN parameter tables: python -m delta_bringup.node_defaults --docs -->"
+DOCS_END = "<!-- END parameter tables -->"
+
+
+def node_tables() -> dict[str, tuple[str, tuple]]:
+    """Per node (fully qualified name, /jointN/controller as one): its executable and its whole
+    parameter table (core table, then the node's own)."""
+    from delta_bag.recorder_node import RECORDER_PARAMETERS
+    from delta_ladrc.controller_node import NODE_PARAMETERS as CONTROLLER_NODE
+    from delta_ladrc.factory import CONTROLLER_PARAMETERS
+    from delta_sim.plant_node import NODE_PARAMETERS as PLANT_NODE
+    from delta_sim.plant_setup import PLANT_PARAMETERS
+    from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS
+    from delta_trajectory.trajectory_node import NODE_PARAMETERS as TRAJECTORY_NODE
+
+    return {
+        "/plant": ("delta_sim plant", PLANT_PARAMETERS + PLANT_NODE),
+        "/trajectory": ("delta_trajectory trajectory", TRAJECTORY_PARAMETERS + TRAJECTORY_NODE),
+        "/jointN/controller": ("delta_ladrc controller", CONTROLLER_PARAMETERS + CONTROLLER_NODE),
+        "/recorder": ("delta_bag record", RECORDER_PARAMETERS),
+    }
+
+
+def _number(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, str):
+        text = repr(value) if value == "" else value
+    elif isinstance(value, list):
+        text = "[" + ", ".join(_cell(v).strip("`") for v in value) + "]"
+    else:
+        text = repr(value)
+    return f"`{text}`"
+
+
+def parameter_tables(params: dict[str, dict[str, Any]] | None = None) -> str:
+    """Markdown: one table per node, every parameter with its default when started by hand
+    (``params``: the installed defaults; joint1's for the controllers, b0 and joint differ per
+    joint), its range or choices, whether ``ros2 param set`` may change it, its description."""
+    params = node_defaults() if params is None else params
+    out = []
+    for fqn, (executable, specs) in node_tables().items():
+        installed = params.get("/joint1/controller" if fqn == "/jointN/controller" else fqn, {})
+        out += [f"### {fqn} (`ros2 run {executable}`)", ""]
+        out += ["| parameter | default by hand | range | tunable | description |"]
+        out += ["|---|---|---|---|---|"]
+        for spec in specs:
+            default = installed.get(spec.name, spec.default)
+            if spec.choices:
+                accepted = " \\| ".join(spec.choices)
+            elif spec.low is not None:
+                accepted = f"[{_number(spec.low)}, {_number(spec.high)}]"
+            else:
+                accepted = ""
+            mark = " (scenario)" if spec.name in installed and default != spec.default else ""
+            description = spec.description.replace("|", "\\|")
+            out.append(
+                f"| `{spec.name}` | {_cell(default)}{mark} | {accepted} | "
+                f"{'yes' if spec.tunable else ''} | {description} |"
+            )
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def docs_with_tables(text: str, tables: str) -> str:
+    """``text`` (docs/by_hand.md) with the part between the markers replaced by ``tables``."""
+    head, sep, rest = text.partition(DOCS_BEGIN)
+    _, sep2, tail = rest.partition(DOCS_END)
+    if not sep or not sep2:
+        raise ValueError(f"the page lacks the markers {DOCS_BEGIN!r} ... {DOCS_END!r}")
+    return f"{head}{DOCS_BEGIN}\n\n{tables}\n{DOCS_END}{tail}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m delta_bringup.node_defaults", description=__doc__.split("\n\n")[0]
@@ -82,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     action = parser.add_mutually_exclusive_group()
     action.add_argument("--write", action="store_true", help=f"write config/{FILENAME}")
     action.add_argument("--check", action="store_true", help="exit 1 if the file is stale")
+    action.add_argument(
+        "--docs", type=Path, metavar="PAGE", help="rewrite the parameter tables of PAGE"
+    )
     args = parser.parse_args(argv)
     try:
         text = render(node_defaults())
@@ -89,7 +170,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[node_defaults] refused: {error}", file=sys.stderr)
         return 2
     path = config_dir() / FILENAME
-    if args.write:
+    if args.docs:
+        page = args.docs
+        page.write_text(docs_with_tables(page.read_text(), parameter_tables()))
+        print(f"[node_defaults] wrote the parameter tables of {page}")
+    elif args.write:
         path.write_text(text)
         print(f"[node_defaults] wrote {path}")
     elif args.check:
