@@ -30,6 +30,7 @@ from delta_bringup.graph import plan_graph, run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_ros.qos import CONTROL_QOS
+from delta_ros.run_end import parse_run_end
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
@@ -87,6 +88,9 @@ def test_intruder_present_before_start_stops_the_run(nodes, ros_env, tmp_path):
         )
     assert result.returncode == EXIT_INTRUDER, (result.failure, result.logs)
     assert "/joint9/controller" in result.failure and "/joint2/effort_command" in result.failure
+    plant_log = (tmp_path / "run" / "logs" / "plant.log").read_text()
+    assert "announced on /plant/run_end: foreign publisher(s)" in plant_log
+    assert "(reason intruder, plant exit code 3, 0 steps" in plant_log
 
 
 def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, tmp_path):
@@ -130,5 +134,8 @@ def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, 
     assert run.invalid.startswith("10 non-finite effort command(s): run invalid"), run.invalid
     assert "joint1 non-finite: 10" in run.invalid and "first at step 50" in run.invalid
     assert any(note.startswith("INVALID run") for note in run.notes)
+    (end,) = [parse_run_end(m) for m in bag["/plant/run_end"]["messages"]]
+    assert (end.reason, end.exit_code, end.steps) == ("invalid", EXIT_INVALID, steps)
+    assert end.message.startswith("run invalid: 10 non-finite effort command(s)")
     applied = bag["/joint_states"]["effort"]
     assert (applied[51:61, 0] == 0.0).all(), "a NaN command is applied as zero torque"
