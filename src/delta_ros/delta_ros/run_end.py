@@ -51,6 +51,15 @@ LINGER_S = 0.2
 """Wall time a follower keeps serving after the announcement before it leaves [s]: what the
 plant published just before it (the final state) is still answered and recorded."""
 
+INTERRUPTED_LINGER_S = 5.0
+"""The same after an ``interrupted`` run [s]: whoever interrupted the plant (a terminal's Ctrl-C
+reaches every process of its group; the bring-up and ``ros2 launch`` stop the nodes one at a
+time) is usually stopping the others too; they give it that long to do so in its own order
+before they leave by themselves. A SIGTERM that reached a node in its last moments of exiting
+would end it with -15 instead of 0 (delta_ros.run restores SIGTERM's default action for its
+teardown), and peers tearing down their DDS participants all at once have deadlocked Fast DDS
+(delta_bringup.processes.NodeProcesses.stop_all)."""
+
 ANNOUNCED = "announced on /plant/run_end"
 """Words of the plant's log line when it publishes the announcement (the bring-up reads it)."""
 
@@ -145,9 +154,9 @@ def _level(value: bytes | int) -> int:
 
 class RunEndFollower:
     """Subscribes ``node`` to /plant/run_end; on the announcement it logs it and, unless
-    ``stay``, shuts the node's context down ``linger_s`` later (its ``main`` then returns the
-    node's exit code, 0). ``on_end`` is called with the announcement first (the recorder uses
-    it). ``ended`` holds the announcement once received."""
+    ``stay``, shuts the node's context down ``linger_s`` later (``INTERRUPTED_LINGER_S`` more
+    after an interrupted run; its ``main`` then returns the node's exit code, 0). ``on_end`` is
+    called with the announcement first. ``ended`` holds the announcement once received."""
 
     def __init__(
         self,
@@ -182,9 +191,12 @@ class RunEndFollower:
                 f"the run ended: {end.summary()}; staying (stay_after_run is true)"
             )
             return
-        self.node.get_logger().info(f"the run ended: {end.summary()}; exiting")
+        linger_s = self.linger_s
+        if end.reason == "interrupted":
+            linger_s += INTERRUPTED_LINGER_S
+        self.node.get_logger().info(f"the run ended: {end.summary()}; exiting in {linger_s:.1f} s")
         self._timer = self.node.create_timer(
-            self.linger_s, self._leave, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            linger_s, self._leave, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
 
     def _leave(self) -> None:
