@@ -10,6 +10,8 @@ DELTA_CONFIG_DIR        the configuration directory (robot.yaml, scenarios/, ...
                         of the repository's or the installed one (delta_bringup.scenario)
 DELTA_ROBOT_YAML        the robot file (delta_sim.params), in place of config/robot.yaml
 DELTA_TRAJECTORIES_YAML the trajectories file (delta_trajectory.config)
+DELTA_NODE_DEFAULTS     the nodes' installed defaults (delta_ros.node_defaults), in place of
+                        config/node_defaults.yaml
 DELTA_SCRATCH_DIR       where a fetched run writes on a Dask worker's host (default: the
                         system's temporary directory; delta_studies.engine)
 DELTA_PARENT_PID        set by delta_bringup.processes for each node it starts: the node stops
@@ -29,11 +31,20 @@ from collections.abc import Mapping
 CONFIG_DIR = "DELTA_CONFIG_DIR"
 ROBOT_YAML = "DELTA_ROBOT_YAML"
 TRAJECTORIES_YAML = "DELTA_TRAJECTORIES_YAML"
+NODE_DEFAULTS = "DELTA_NODE_DEFAULTS"
 SCRATCH_DIR = "DELTA_SCRATCH_DIR"
 PARENT_PID = "DELTA_PARENT_PID"
 LINK = "DELTA_LINK"
 
-VARIABLES = (CONFIG_DIR, ROBOT_YAML, TRAJECTORIES_YAML, SCRATCH_DIR, PARENT_PID, LINK)
+VARIABLES = (
+    CONFIG_DIR,
+    ROBOT_YAML,
+    TRAJECTORIES_YAML,
+    NODE_DEFAULTS,
+    SCRATCH_DIR,
+    PARENT_PID,
+    LINK,
+)
 
 
 def _get(name: str, env: Mapping[str, str] | None = None) -> str | None:
@@ -44,8 +55,8 @@ def _get(name: str, env: Mapping[str, str] | None = None) -> str | None:
 
 
 def config_file(variable: str) -> str | None:
-    """The path a configuration-file variable (CONFIG_DIR, ROBOT_YAML, TRAJECTORIES_YAML)
-    names, or None when unset or empty."""
+    """The path a configuration-file variable (CONFIG_DIR, ROBOT_YAML, TRAJECTORIES_YAML,
+    NODE_DEFAULTS) names, or None when unset or empty."""
     return _get(variable)
 
 
