@@ -220,19 +220,28 @@ def test_loop_timing_gaps_and_wall_clock_log_times():
     assert math.isnan(timing.joints["joint1"].receive_delay_median_s)
 
 
-def test_plant_log_timing_beside_the_bag(tmp_path):
-    from delta_analysis.runs import plant_log_timing
+def test_run_end_timing_from_the_announcement():
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-    bag = tmp_path / "run" / "bag"
-    bag.mkdir(parents=True)
-    assert plant_log_timing(bag) is None
-    (tmp_path / "run" / "logs").mkdir()
-    (tmp_path / "run" / "logs" / "plant.log").write_text(
-        "[INFO] [1.0] [plant]: plant ready\n"
-        '[INFO] [2.0] [plant]: realtime loop timing: {"command_age_p50_us": 900.5, '
-        '"deadline_miss_rate": 0.25}\n'
-        "[INFO] [3.0] [plant]: realtime loop timing: {broken\n"
+    from delta_analysis.runs import run_end_timing
+
+    def status(**values):
+        return DiagnosticStatus(
+            name="plant", values=[KeyValue(key=k, value=v) for k, v in values.items()]
+        )
+
+    assert run_end_timing(None) is None
+    assert run_end_timing({"messages": [status(reason="completed")]}) is None
+    assert run_end_timing({"messages": [status(timing="{broken")]}) is None
+    found = run_end_timing(
+        {
+            "messages": [
+                status(
+                    reason="completed",
+                    timing='{"command_age_p50_us": 900.5, "deadline_miss_rate": 0.25}',
+                )
+            ]
+        }
     )
-    found = plant_log_timing(bag)
     assert found["command_age_p50_us"] == 900.5 and found["deadline_miss_rate"] == 0.25
-    assert found["file"].endswith("plant.log")
+    assert found["source"] == "/plant/run_end in the bag"

@@ -183,6 +183,7 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
             metrics["loop_timing"]["plant_log"] = dict(run.plant_log)
     metrics["run"] = {
         "label": run.label,
+        "record": dict(run.record) if run.record is not None else None,
         "source": info.source,
         "controller": info.controller,
         "mode": info.mode,

@@ -31,9 +31,13 @@ and ``parameter_changes``: the runtime parameter changes, each at the step it to
 
 :class:`RunInfo` carries what the numbers need besides the series (robot model, torque limit,
 b0, entry time, control period), each with a sentence saying where it came from. For a bag it
-is read from the node parameter files the bring-up writes next to the bag
-(``RUN_DIR/params/{plant,trajectory,jointN_controller}.yaml``, bag in ``RUN_DIR/NAME``), from
-explicit overrides, else from defaults that the report names.
+is read from the run record inside the bag (``delta_bag.run_record``: who controlled each joint,
+the interface version, the node parameters, the execution options; in the bag's
+``custom_data``), from explicit overrides, else from defaults that the report names. A bag
+without a record (an older one, or recorded by hand) falls back to the parameter files beside
+it (``RUN_DIR/params/``, ``delta_bag.run_record.RunLayout``), and the report says so. The
+realtime plant's own timing summary is the ``timing`` value of its end-of-run announcement
+(/plant/run_end, recorded), never a log file.
 
 :class:`LoopTiming` is what a bag shows of the loop timing (the wall-clock command age is not in
 a bag): per joint the effort messages per step, steps without one, repeated stamps; stamp gaps
@@ -90,7 +94,7 @@ __all__ = [
     "run_from_closed_loop",
     "load_bag_run",
     "loop_timing",
-    "plant_log_timing",
+    "run_end_timing",
 ]
 
 PLANT = "/plant"
@@ -101,6 +105,7 @@ DEFAULT_SETTLE_S = 1.0
 """Settling window [s] when the trajectory's entry time cannot be recovered."""
 
 APPLIED_TOPIC = "/parameter_applied"
+RUN_END_TOPIC = "/plant/run_end"
 STATE_TOPIC = "/joint_states"
 REFERENCE_TOPIC = "/joint_reference"
 PLATFORM_REFERENCE_TOPIC = "/platform_reference"
@@ -432,31 +437,25 @@ class LoopTiming:
         return out
 
 
-_PLANT_TIMING = "realtime loop timing: "
+def run_end_timing(run_end: Any) -> dict[str, Any] | None:
+    """The realtime plant's own timing summary from a bag's /plant/run_end, or None.
 
-
-def plant_log_timing(bag_path: str | Path) -> dict[str, Any] | None:
-    """The realtime plant's own timing summary from the bring-up's log beside a bag, or None.
-
-    Looks for ``logs/plant.log`` in the bag's run directory (``BAG/..``) and returns the JSON
-    of its last ``realtime loop timing:`` line (command age percentiles [us], deadline-miss
-    rate; :class:`delta_sim.realtime_stats.LoopTimingStats`).
+    The plant announces the end of the run once (diagnostic_msgs/DiagnosticStatus); its
+    ``timing`` value is the JSON summary of the loop (command age percentiles [us],
+    deadline-miss rate; :class:`delta_sim.realtime_stats.LoopTimingStats`).
     """
-    bag = Path(bag_path)
-    base = bag if bag.is_dir() else bag.parent
-    for log in (base / "logs" / "plant.log", base.parent / "logs" / "plant.log"):
-        if not log.is_file():
+    if run_end is None or len(run_end) == 0:
+        return None
+    for status in reversed(run_end["messages"]):
+        values = {kv.key: kv.value for kv in status.values}
+        if "timing" not in values:
             continue
-        found = None
-        for line in log.read_text(errors="replace").splitlines():
-            at = line.find(_PLANT_TIMING)
-            if at >= 0:
-                try:
-                    found = json.loads(line[at + len(_PLANT_TIMING) :])
-                except json.JSONDecodeError:
-                    continue
+        try:
+            found = json.loads(values["timing"])
+        except json.JSONDecodeError:
+            continue
         if isinstance(found, dict):
-            return {"file": str(log), **found}
+            return {"source": f"{RUN_END_TOPIC} in the bag", **found}
     return None
 
 
@@ -641,10 +640,11 @@ class Run:
     estimate: np.ndarray
     timing: LoopTiming | None = None
     notes: tuple[str, ...] = ()
-    plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing summary, if found
+    plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing (/plant/run_end)
     integrity: Mapping[str, Any] | None = None  # the bag's integrity account (BagIntegrity)
     invalid: str = ""  # the plant's verdict when it judged the run invalid (/diagnostics)
     parameter_changes: tuple[ParameterChange, ...] = ()  # runtime changes, in time order
+    record: Mapping[str, Any] | None = None  # the run record in the bag (delta_bag.run_record)
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -890,8 +890,9 @@ def load_bag_run(
     label : str, optional
         Name in tables and legends; default: the bag directory's name.
     params_dir : str or Path, optional
-        Directory of node parameter files; default :func:`find_params_dir` (none found: the
-        defaults of :func:`resolve_info`).
+        Directory of node parameter files, instead of the run record in the bag; a bag without
+        a record: default :func:`find_params_dir` (none found: the defaults of
+        :func:`resolve_info`).
     salvage : bool
         Read a damaged or short bag's intact chunks instead of refusing it; the run is then
         marked incomplete (``Run.integrity``).
@@ -906,6 +907,7 @@ def load_bag_run(
         has no /joint_states or /joint_reference, or no message on them.
     """
     from delta_bag import BagError, BagIntegrityError, open_bag, read_bag
+    from delta_bag.run_record import record_from_custom_data
 
     path = Path(path)
     label = label or (path.name if path.is_dir() else path.stem)
@@ -927,7 +929,12 @@ def load_bag_run(
         *(eso_topic(j) for j in JOINTS),
         DIAGNOSTICS_TOPIC,
         APPLIED_TOPIC,
+        RUN_END_TOPIC,
     ]
+    try:
+        record = record_from_custom_data(contents.metadata.custom_data)
+    except BagError as error:
+        raise AnalysisError(f"bag {path}: {error}") from error
     try:
         data = read_bag(contents, [t for t in wanted if t in types])
     except (BagError, OSError) as error:
@@ -974,9 +981,14 @@ def load_bag_run(
 
     t = grid * 1e-9
     h_stamps = float(np.median(np.diff(grid))) * 1e-9 if len(grid) > 1 else 1e-3
-    if params_dir is None:
-        params_dir = find_params_dir(path)
-    parameters = load_params_dir(params_dir) if params_dir is not None else {}
+    from_record = params_dir is None and record is not None
+    if from_record:
+        parameters = {k: dict(v) for k, v in record.parameters.items()}
+        overrides.setdefault("controller", record.controller_label)
+    else:
+        if params_dir is None:
+            params_dir = find_params_dir(path)
+        parameters = load_params_dir(params_dir) if params_dir is not None else {}
     if not parameters:
         overrides.setdefault("control_period_s", h_stamps)
     info = resolve_info(
@@ -998,10 +1010,15 @@ def load_bag_run(
     verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
     if verdict:
         notes.append(f"INVALID run: {verdict}")
-    if params_dir is None:
-        notes.append("no parameter files found beside the bag: defaults used")
+    if from_record:
+        notes.append(
+            f"controlled by {record.controller_label} (controller interface version "
+            f"{record.controller_interface_version}); parameters from the run record in the bag"
+        )
+    elif params_dir is None:
+        notes.append("no run record in the bag and no parameter files beside it: defaults used")
     else:
-        notes.append(f"parameters from {params_dir}")
+        notes.append(f"no run record in the bag: parameters from {params_dir}")
     if has_observer and info.b0 is None:
         notes.append(
             "observer estimate recorded but b0 unknown: no comparison with the true "
@@ -1045,7 +1062,8 @@ def load_bag_run(
         estimate=estimate,
         timing=timing,
         notes=tuple(notes),
-        plant_log=plant_log_timing(path),
+        plant_log=run_end_timing(data.get(RUN_END_TOPIC)),
+        record=record.to_dict() if record is not None else None,
         integrity=integrity,
         invalid=verdict,
         parameter_changes=parameter_changes,

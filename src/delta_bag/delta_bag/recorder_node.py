@@ -55,7 +55,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from delta_bag import BagError, BagWriter, QosProfile, msgdefs
+from delta_bag.errors import BagFormatError
 from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
+from delta_bag.run_record import VERSION_KEY, RunRecord
+from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
@@ -74,11 +77,13 @@ PROJECT_TOPICS: dict[str, str] = {
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
+    "/plant/run_end": "diagnostic_msgs/msg/DiagnosticStatus",
 }
 """Every topic of DESIGN.md's table and its type (what the recorder records by default), with
 the plant's verdict on the commands (/diagnostics) and the parameter changes: accepted
 (/parameter_events) and applied, stamped with the step they took effect at
-(/parameter_applied, delta_ros.live_params)."""
+(/parameter_applied, delta_ros.live_params), and the plant's end-of-run announcement with its
+timing summary (/plant/run_end)."""
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -112,6 +117,12 @@ RECORDER_PARAMETERS = (
         "than this much log time; 0: the 768 KiB byte budget alone [s]",
         0.0,
         3600.0,
+    ),
+    ParamSpec(
+        "run_record",
+        "",
+        "the run record (JSON, delta_bag.run_record) written into the bag's custom_data; "
+        "the controller interface version is written in any case",
     ),
     ParamSpec(
         "discovery_period_s",
@@ -212,9 +223,16 @@ class RecorderNode(Node):
                 self.slots[CLOCK_TOPIC].type_name = CLOCK_TYPE
             self.slots[CLOCK_TOPIC].reliability = "best_effort"
         span_s = float(values["max_chunk_span_s"])
+        custom_data = {VERSION_KEY: str(CONTROLLER_INTERFACE_VERSION)}
+        if values["run_record"]:
+            try:  # checked before the bag exists: a malformed record refuses the start
+                custom_data.update(RunRecord.from_json(values["run_record"]).custom_data())
+            except BagFormatError as error:
+                raise ValueError(f"parameter 'run_record': {error}") from None
         self.bag = BagWriter(
             self.output,
             compression=compression,
+            custom_data=custom_data,
             max_chunk_span_ns=round(span_s * 1e9) if span_s > 0.0 else None,
         )
         self.sim_now_ns = 0

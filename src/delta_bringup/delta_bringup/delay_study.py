@@ -39,6 +39,7 @@ import numpy as np
 
 from delta_bag.reader import read_bag
 from delta_bringup.compose import TRAJECTORY, controller_fqn, node_parameters, run_offline
+from delta_bringup.controllers import ControllerSpec
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_graph
 from delta_bringup.netns import NetworkConfig
@@ -85,11 +86,13 @@ def graph_run(scenario, controller: str, delay_ms: float, jitter_ms: float, out:
     report = out / "timing.json"
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
+    spec = ControllerSpec.parse(controller)  # ours, or a user's NAME=CMD (graph runs only)
     result = run_graph(
-        run, controller, out, record=True, plant_overrides={"timing_report": str(report)},
+        run, spec, out, record=True, plant_overrides={"timing_report": str(report)},
         say=lambda _: None,
     )  # fmt: skip
-    row: dict[str, Any] = {"controller": controller, "delay_ms": delay_ms, "jitter_ms": jitter_ms}
+    controller = spec.label if spec.kind == "ours" else "ladrc"  # the reference's composition
+    row: dict[str, Any] = {"controller": spec.label, "delay_ms": delay_ms, "jitter_ms": jitter_ms}
     row["wall_s"] = time.monotonic() - started
     plant_log = (out / "logs" / "plant.log").read_text(errors="replace")
     row["diverged"] = "non-finite" in plant_log
@@ -159,7 +162,7 @@ def table(summary: dict) -> str:
         lines.append(
             f"| {c} | {g['delay_ms']:g} | {age} | {miss} | {n if n is not None else '-'} | "
             f"{mm(g) if not g.get('failure') else 'failed: ' + g['failure'][:60]} | {mm(model)} | "
-            f"{summary['margins'][c]} |"
+            f"{summary['margins'].get(c, '-')} |"
         )
     lines += ["", "| controller | model delay n [samples] | Cartesian RMS [mm] | verdict |"]
     lines += ["|---|---|---|---|"]
@@ -189,13 +192,15 @@ def figure(summary: dict, path: Path) -> Path:
         for m in model:
             if m["diverged"]:
                 ax.plot(
-                    m["delay_samples"], ax.get_ylim()[1] if stable else 1, "x", color=colours[c]
+                    m["delay_samples"], ax.get_ylim()[1] if stable else 1, "x", color=colours.get(c)
                 )
         graph = [g for g in summary["graph"] if g["controller"] == c and "cartesian_rms_mm" in g]
         ax.semilogy(
             [g["effective_delay_samples"] for g in graph], [g["cartesian_rms_mm"] for g in graph],
             "s", color=colours.get(c), mfc="none", ms=8, label=f"{c}: realtime graph (at n50)",
         )  # fmt: skip
+        if c not in summary["margins"]:  # a user's controller: no model, no margin
+            continue
         ax.axvline(summary["margins"][c] + 0.5, color=colours.get(c), ls="--", lw=1)
         ax.text(
             summary["margins"][c] + 0.55, ax.get_ylim()[0] * 1.5, f"{c} delay margin",
@@ -236,7 +241,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--jitter-ms", type=float, default=0.0)
     parser.add_argument("--duration", type=float, default=3.0, help="simulated s per run")
     parser.add_argument(
-        "--controllers", nargs="+", default=["ladrc", "pid"], choices=("ladrc", "pid")
+        "--controllers",
+        nargs="+",
+        default=["ladrc", "pid"],
+        metavar="ladrc|pid|NAME=CMD",
+        help="ours (model and graph) or yours, NAME='CMD ... {joint} ...' (graph runs only)",
     )
     parser.add_argument("--scenario", default="figure8_remote_realtime")
     parser.add_argument("--no-graph", action="store_true", help="the offline model only")
@@ -247,17 +256,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(scenario_path(args.scenario), duration_s=args.duration)
         if scenario.network is None:
             scenario = dataclasses.replace(scenario, network=NetworkConfig())
-        summary: dict[str, Any] = {"controllers": args.controllers, "graph": [], "model": []}
-        summary["margins"] = {c: delay_margins(scenario, c) for c in args.controllers}
-        for c in args.controllers:
+        specs = {s.label: s for s in map(ControllerSpec.parse, args.controllers)}
+        if any(s.kind == "external" for s in specs.values()):
+            raise ValueError("--controllers: 'external' belongs to scripts/bringup")
+        ours = [c for c, s in specs.items() if s.kind == "ours"]
+        summary: dict[str, Any] = {"controllers": list(specs), "graph": [], "model": []}
+        summary["margins"] = {c: delay_margins(scenario, c) for c in ours}
+        for c in ours:
             for n in range(0, summary["margins"][c] + 4):
                 summary["model"].append(model_run(scenario, c, n))
                 print(f"[delay] model {c} n={n}: {summary['model'][-1]}", flush=True)
         if not args.no_graph:
-            for c in args.controllers:
+            for c, spec in specs.items():
                 for d in args.delays_ms:
                     out = args.out / f"{c}-{d:g}ms"
-                    summary["graph"].append(graph_run(scenario, c, d, args.jitter_ms, out))
+                    summary["graph"].append(
+                        graph_run(scenario, spec.text(), d, args.jitter_ms, out)
+                    )
                     print(f"[delay] graph {c} d={d:g} ms: {summary['graph'][-1]}", flush=True)
     except USER_ERRORS as error:
         print(f"[studies] refused: {error}", file=sys.stderr)

@@ -31,6 +31,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from delta_bringup.controllers import ControllerSpec, parse_controller_list
 from delta_bringup.engine import (
     METRIC_KEYS,
     RunResult,
@@ -68,20 +69,23 @@ def slug(*parts: str) -> str:
 
 
 def cells(trajectories, disturbances, models, controllers, duration_s):
-    for trajectory, disturbance, model, controller in itertools.product(
-        trajectories, disturbances, models, controllers
+    """(key, scenario) per cell; a controller is a name, a spec text or a ControllerSpec (the
+    key holds its label; delta_bringup.controllers)."""
+    specs = [c if isinstance(c, ControllerSpec) else ControllerSpec.parse(c) for c in controllers]
+    for trajectory, disturbance, model, spec in itertools.product(
+        trajectories, disturbances, models, specs
     ):
         base = load_scenario(TRAJECTORIES[trajectory])
         scenario = replace(
             base,
             name=slug(trajectory, disturbance, model),
-            controller=controller,
+            controller=spec.label if spec.kind == "ours" else base.controller,
             disturbance=triangle() if disturbance == "triangle" else {"type": "none"},
             model_error=MODELS[model],
             duration_s=duration_s or base.duration_s,
             record=True,
         )
-        yield (trajectory, disturbance, model, controller), scenario
+        yield (trajectory, disturbance, model, spec.label), scenario
 
 
 def matrix_tasks(
@@ -89,11 +93,17 @@ def matrix_tasks(
 ) -> list[RunTask]:
     """The matrix's runs in product order (the first ``limit`` of them), writing under ``out``."""
     out = Path(out).resolve()
+    texts = {
+        spec.label: spec.text()
+        for spec in (
+            c if isinstance(c, ControllerSpec) else ControllerSpec.parse(c) for c in selection[3]
+        )
+    }
     tasks = [
         RunTask(
             key=key,
             scenario=scenario,
-            controller=key[3],
+            controller=texts[key[3]],
             run_dir=str(out / slug(*key)),
             fetch=fetch,
         )
@@ -190,43 +200,56 @@ class Interrupted(KeyboardInterrupt):
 
 
 def summarise(results: dict, out: Path) -> str:
+    """The matrix's table (a column per controller, by label; ratio = LADRC / PID where both
+    ran), metrics.json and report.md in ``out``."""
     rows = []
+    labels = list(dict.fromkeys(k[3] for k in results))
+    names = {label: label.upper() if label in ("pid", "ladrc") else label for label in labels}
+    both = {"pid", "ladrc"} <= set(labels)
     header = (
-        f"{'trajectory':9} {'disturbance':11} {'model':13} | {'PID mm':>8} {'LADRC mm':>9} "
-        f"{'ratio':>6} | {'PID Nm':>7} {'LADRC Nm':>8} | sat s P/L"
+        f"{'trajectory':9} {'disturbance':11} {'model':13} | "
+        + " ".join(f"{names[c] + ' mm':>9}" for c in labels)
+        + (f" {'ratio':>6}" if both else "")
+        + " | "
+        + " ".join(f"{names[c] + ' Nm':>9}" for c in labels)
+        + " | sat s "
+        + "/".join(names[c][0] if c in ("pid", "ladrc") else c for c in labels)
     )
     lines = [
-        "Cartesian RMS error after the entry (mm), RMS torque (N m), saturation time; "
-        "ratio = LADRC / PID",
+        "Cartesian RMS error after the entry (mm), RMS torque (N m), saturation time"
+        + ("; ratio = LADRC / PID" if both else ""),
         header,
         "-" * len(header),
     ]
+
+    def get(m, k):
+        return m[k] if m else float("nan")
+
     for trajectory, disturbance, model in sorted({k[:3] for k in results}):
-        pid = results.get((trajectory, disturbance, model, "pid"), {}).get("metrics")
-        ladrc = results.get((trajectory, disturbance, model, "ladrc"), {}).get("metrics")
-
-        def get(m, k):
-            return m[k] if m else float("nan")
-
+        metrics = {
+            c: results.get((trajectory, disturbance, model, c), {}).get("metrics") for c in labels
+        }
+        pid, ladrc = metrics.get("pid"), metrics.get("ladrc")
         ratio = (
             get(ladrc, "cartesian_rms_mm") / get(pid, "cartesian_rms_mm")
             if pid and ladrc
             else float("nan")
         )
         lines.append(
-            f"{trajectory:9} {disturbance:11} {model:13} | {get(pid, 'cartesian_rms_mm'):8.3f} "
-            f"{get(ladrc, 'cartesian_rms_mm'):9.3f} {ratio:6.3f} | "
-            f"{get(pid, 'torque_rms_nm'):7.1f} "
-            f"{get(ladrc, 'torque_rms_nm'):8.1f} | {get(pid, 'saturation_time_s'):.2f}/"
-            f"{get(ladrc, 'saturation_time_s'):.2f}"
+            f"{trajectory:9} {disturbance:11} {model:13} | "
+            + " ".join(f"{get(metrics[c], 'cartesian_rms_mm'):9.3f}" for c in labels)
+            + (f" {ratio:6.3f}" if both else "")
+            + " | "
+            + " ".join(f"{get(metrics[c], 'torque_rms_nm'):9.1f}" for c in labels)
+            + " | "
+            + "/".join(f"{get(metrics[c], 'saturation_time_s'):.2f}" for c in labels)
         )
         rows.append(
             {
                 "trajectory": trajectory,
                 "disturbance": disturbance,
                 "model": model,
-                "pid": pid,
-                "ladrc": ladrc,
+                **metrics,
                 "ratio_cartesian_rms": ratio,
             }
         )
@@ -289,7 +312,12 @@ def main(argv=None) -> int:
     parser.add_argument("--trajectories", default=",".join(TRAJECTORIES))
     parser.add_argument("--disturbances", default=",".join(DISTURBANCES))
     parser.add_argument("--models", default=",".join(MODELS))
-    parser.add_argument("--controllers", default=",".join(CONTROLLERS))
+    parser.add_argument(
+        "--controllers",
+        default=",".join(CONTROLLERS),
+        help="comma-separated: pid, ladrc and your own as NAME='CMD ... {joint} ...' "
+        "(docs/controller_interface.md); e.g. pid,ladrc,mine='python3 my.py --joint {joint}'",
+    )
     parser.add_argument(
         "--duration", type=float, help="simulated seconds per run (default: each scenario's)"
     )
@@ -324,13 +352,19 @@ def main(argv=None) -> int:
         (args.trajectories, TRAJECTORIES),
         (args.disturbances, DISTURBANCES),
         (args.models, MODELS),
-        (args.controllers, CONTROLLERS),
     ):
         chosen = [v for v in value.split(",") if v]
         unknown = [v for v in chosen if v not in known]
         if unknown:
             parser.error(f"unknown {unknown}; choose from {list(known)}")
         selection.append(chosen)
+    try:
+        specs = parse_controller_list(args.controllers)
+    except USER_ERRORS as error:
+        parser.error(str(error))
+    if any(spec.kind == "external" for spec in specs):
+        parser.error("--controllers: 'external' belongs to scripts/bringup (one run)")
+    selection.append(specs)
     if args.limit is not None and args.limit < 1:
         parser.error(f"--limit must be >= 1, got {args.limit}")
     if args.montecarlo is None and (args.seed is not None or args.scenario is not None):
@@ -346,7 +380,7 @@ def main(argv=None) -> int:
                 draws=args.montecarlo,
                 seed=1 if args.seed is None else args.seed,
                 scenario=args.scenario or "figure8_triangle",
-                controllers=tuple(selection[3]),
+                controllers=tuple(spec.text() for spec in selection[3]),
                 duration_s=args.duration,
             )
             tasks = draw_tasks(config, out, fetch=args.fetch_bags)

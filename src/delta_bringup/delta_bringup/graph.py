@@ -1,8 +1,11 @@
 """Bring-up of the node graph for one scenario: every node its own process, as `ros2 run` starts it.
 
 ``plan_graph`` writes one ros__parameters file per node (``delta_bringup.compose``) into
-RUN_DIR/params/ and lists the node processes: the plant, the trajectory node, three controllers
-(namespaces /joint1../joint3) and, when recording, the recorder. ``run_graph`` starts them from
+RUN_DIR/params/ (``delta_bag.run_record.RunLayout``) and lists the node processes: the plant,
+the trajectory node, the controllers (namespaces /joint1../joint3: ours, a user's command, or
+none when the user starts them, ``delta_bringup.controllers``) and, when recording, the
+recorder, which writes the run record (who controlled each joint, the interface version, the
+node parameters, the execution options) into the bag. ``run_graph`` starts them from
 the colcon install, relays the plant's progress, and stops everything cleanly at the end
 (SIGINT, escalating to SIGTERM and SIGKILL), or as soon as any node fails, naming it. Used by
 scripts/bringup, scripts/experiment, scripts/demo and the ROS tests; ``launch/delta.launch.py``
@@ -22,6 +25,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from delta_bag.run_record import JointController, RunLayout, RunRecord
 from delta_bringup.compose import (
     PLANT,
     TRAJECTORY,
@@ -29,16 +33,24 @@ from delta_bringup.compose import (
     node_parameters,
     parameter_schedules,
 )
+from delta_bringup.controllers import ControllerSpec, given_parameters
 from delta_bringup.errors import ConfigError
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
+from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
 _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock stamp
 _PROGRESS = re.compile(r"progress: (.*)$")
+_WAITING = re.compile(r"waiting for: (.*)$")
+EXTERNAL_STARTUP_TIMEOUT_S = 600.0
+"""How long the plant waits for controllers the user starts by hand (--controller external) [s]."""
+EARLY_EXIT_GRACE_S = 5.0
+"""A node that ends with exit 0 before the plant (it heard /plant/run_end) is not a failure if
+the plant exits within this long [s]."""
 
 
 @dataclass
@@ -58,7 +70,7 @@ class GraphRun:
 
 def run_graph(
     scenario: Scenario,
-    controller: str | None,
+    controller: str | ControllerSpec | None,
     run_dir: Path,
     record: bool | None = None,
     env: dict[str, str] | None = None,
@@ -67,8 +79,12 @@ def run_graph(
     node_overrides: dict[str, dict] | None = None,
     timeout_s: float | None = None,
     stop: threading.Event | None = None,
+    options: Mapping | None = None,
 ) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
+
+    ``controller``: a :class:`ControllerSpec` or its text (ladrc, pid, external, NAME=CMD, CMD;
+    None: the scenario's). ``options``: the execution options, recorded in the run record.
 
     The graph runs on ``env``'s ROS_DOMAIN_ID if it has one, else on a leased free one.
     ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
@@ -91,6 +107,7 @@ def run_graph(
             node_overrides,
             timeout_s,
             stop,
+            options,
         )
 
 
@@ -106,50 +123,74 @@ class NodeLaunch:
     cpus: frozenset[int] | None = None
     niceness: int | None = None
     args: tuple[str, ...] = ()  # before --ros-args
+    command: tuple[str, ...] = ()  # a user's controller: this command line, instead of ros2 run
 
 
 @dataclass(frozen=True)
 class GraphPlan:
     """The node processes of one run, in start order (the plant last), and where things go."""
 
-    controller: str
+    controller: str  # the controllers' label
     run_dir: Path
     bag_dir: Path | None
     nodes: tuple[NodeLaunch, ...]
+    spec: ControllerSpec | None = None
+    record: RunRecord | None = None
 
 
 def plan_graph(
     scenario: Scenario,
-    controller: str | None,
+    controller: str | ControllerSpec | None,
     run_dir: Path,
     record: bool | None = None,
     plant_overrides: dict | None = None,
     node_overrides: dict[str, dict] | None = None,
     env: Mapping[str, str] | None = None,
+    options: Mapping | None = None,
 ) -> GraphPlan:
     """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
     the processes to start: the recorder (when recording), three controllers, the trajectory
     node, the plant. ``run_graph`` and ``launch/delta.launch.py`` both start exactly these."""
-    controller = controller or scenario.controller
+    spec = (
+        controller
+        if isinstance(controller, ControllerSpec)
+        else ControllerSpec.parse(controller or scenario.controller)
+    )
+    controller = spec.label
+    ours = spec.kind == "ours"
     record = scenario.record if record is None else record
-    run_dir = Path(run_dir)
-    params = node_parameters(scenario, controller)
+    layout = RunLayout(run_dir)
+    run_dir = layout.run_dir
+    # an outside controller is given what the contract says (delta_bringup.controllers), taken
+    # from our controllers' composition (b0 of the nominal model, h, the torque limit)
+    params = node_parameters(scenario, spec.label if ours else "ladrc")
     # each node applies its own scheduled changes at their steps (see delta_bringup.compose)
     for name, schedule in parameter_schedules(scenario, params).items():
+        if not ours and name in {controller_fqn(j) for j in JOINTS}:
+            raise ConfigError(
+                f"scenario {scenario.name}: parameter_changes of {name} need our controller; "
+                f"{spec.label} is not ours (drop them or run ladrc/pid)"
+            )
         params[name]["parameter_schedule"] = format_schedule(schedule)
+    if not ours:
+        for joint in JOINTS:
+            params[controller_fqn(joint)] = given_parameters(params[controller_fqn(joint)])
     params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
     params[TRAJECTORY].update(duration_s=scenario.duration_s)
     env = os.environ if env is None else env
     if scenario.mode == "realtime" and realtime_scheduling(env):
         params[PLANT].update(realtime_priority=PLANT_PRIORITY, lock_memory=True)
         params[TRAJECTORY].update(realtime_priority=TRAJECTORY_PRIORITY, lock_memory=True)
-        for joint in JOINTS:
+        for joint in JOINTS if ours else ():
             params[controller_fqn(joint)].update(
                 realtime_priority=CONTROLLER_PRIORITY, lock_memory=True
             )
+    if spec.kind == "external":
+        params[PLANT].update(startup_timeout_s=EXTERNAL_STARTUP_TIMEOUT_S)
     params[PLANT].update(plant_overrides or {})
     for name, overrides in (node_overrides or {}).items():
-        params[name].update(overrides)
+        if name in params:
+            params[name].update(overrides)
     # What depends on the recorder goes on the command line, not into the parameter files, so
     # that the files repeat the run node by node with or without a recorder.
     recorders = 1 if record else 0
@@ -157,9 +198,16 @@ def plan_graph(
     def extra(name: str, key: str = "extra_subscribers") -> list[str]:
         return ["-p", f"{key}:={params[name].pop(key, 0) + recorders}"]
 
-    plant_extra = extra(PLANT) + ["-p", f"aux_subscribers:={recorders}"]
+    plant_extra = extra(PLANT) + [
+        "-p",
+        f"aux_subscribers:={recorders}",
+        "-p",
+        f"effort_subscribers:={recorders}",
+    ]
     controller_extra = {
         joint: extra(controller_fqn(joint)) + extra(controller_fqn(joint), "eso_subscribers")
+        if ours
+        else []
         for joint in JOINTS
     }
     trajectory_extra = [
@@ -169,24 +217,63 @@ def plan_graph(
         f"platform_subscribers:={recorders}",
     ]
     files = {
-        name: write_params_file(
-            run_dir / "params" / (name.strip("/").replace("/", "_") + ".yaml"), name, values
-        )
+        name: write_params_file(layout.params_file(name), name, values)
         for name, values in params.items()
     }
-    bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
+    bag_dir = layout.bag_dir(scenario.name, controller) if record else None
     pinning = cpu_plan(env=env)
     nodes = []
+    commands = {}  # joint -> the command line that starts its controller
+    if spec.kind == "command":
+        groups = [[joint] for joint in JOINTS] if spec.per_joint else [list(JOINTS)]
+        for group in groups:
+            argv = spec.argv(group, [files[controller_fqn(j)] for j in group])
+            for joint in group:
+                commands[joint] = tuple(argv)
+            name = f"{group[0]}_controller" if len(group) == 1 else "controllers"
+            nodes.append(NodeLaunch(name, "", "", (), command=tuple(argv)))
+    run_record = RunRecord(
+        controller_interface_version=CONTROLLER_INTERFACE_VERSION,
+        scenario=scenario.name,
+        mode=scenario.mode,
+        duration_s=scenario.duration_s,
+        controllers={
+            joint: JointController(
+                label=controller,
+                kind=spec.kind,
+                node=controller_fqn(joint),
+                command=commands.get(joint, ()),
+                package="delta_ladrc" if ours else "",
+                executable=("controllers" if composed_controllers(env) else "controller")
+                if ours
+                else "",
+            )
+            for joint in JOINTS
+        },
+        parameters=params,
+        options=dict(options) if options is not None else execution_options(env),
+    )
     if record:
-        nodes.append(
+        recorder_file = write_params_file(
+            layout.params_file("/recorder"), "/recorder", {"run_record": run_record.to_json()}
+        )
+        nodes.insert(
+            0,
             NodeLaunch(
                 "recorder",
                 "delta_bag",
                 "record",
-                ("-p", f"output:={bag_dir}", "-p", "use_sim_time:=true"),
-            )
+                (
+                    "--params-file",
+                    str(recorder_file),
+                    "-p",
+                    f"output:={bag_dir}",
+                    "-p",
+                    "use_sim_time:=true",
+                ),
+            ),
         )
-    if composed_controllers(env):
+    if ours and composed_controllers(env):
         cpus = set().union(*(pinning.get(f"{joint}_controller", set()) for joint in JOINTS))
         overrides = controller_extra[JOINTS[0]]  # -p applies to every node of the process
         if any(controller_extra[joint] != overrides for joint in JOINTS):
@@ -209,7 +296,7 @@ def plan_graph(
                 args=tuple(JOINTS),
             )
         )
-    for joint in JOINTS if not composed_controllers(env) else ():
+    for joint in JOINTS if ours and not composed_controllers(env) else ():
         cpus = pinning.get(f"{joint}_controller")
         nodes.append(
             NodeLaunch(
@@ -247,7 +334,29 @@ def plan_graph(
             cpus=frozenset(cpus) if cpus else None,
         )
     )
-    return GraphPlan(controller=controller, run_dir=run_dir, bag_dir=bag_dir, nodes=tuple(nodes))
+    return GraphPlan(
+        controller=controller,
+        run_dir=run_dir,
+        bag_dir=bag_dir,
+        nodes=tuple(nodes),
+        spec=spec,
+        record=run_record,
+    )
+
+
+def execution_options(env: Mapping[str, str]) -> dict:
+    """The execution options of a run as far as they are chosen today (the DELTA_* environment
+    and what it decides), for the run record when the caller passes none."""
+    return {
+        "environment": {
+            k: v
+            for k, v in sorted(env.items())
+            if k.startswith("DELTA_") and k != "DELTA_PARENT_PID"
+        },
+        "composed_controllers": composed_controllers(env),
+        "realtime_scheduling": realtime_scheduling(env),
+        "cpu_pinning": {k: sorted(v) for k, v in cpu_plan(env=env).items()},
+    }
 
 
 def _run_graph(
@@ -261,8 +370,11 @@ def _run_graph(
     node_overrides,
     timeout_s,
     stop,
+    options=None,
 ) -> GraphRun:
-    plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides, env)
+    plan = plan_graph(
+        scenario, controller, run_dir, record, plant_overrides, node_overrides, env, options
+    )
     controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
@@ -270,13 +382,13 @@ def _run_graph(
     result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
     limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
     link_context = (
-        EmulatedLink(scenario.network, run_dir / "network")
+        EmulatedLink(scenario.network, RunLayout(run_dir).network_dir)
         if scenario.network is not None
         else contextlib.nullcontext()
     )
     if scenario.network is not None:
         remote_names(scenario.network, [node.name for node in plan.nodes])
-    with link_context as link, NodeProcesses(run_dir / "logs", env=env) as nodes:
+    with link_context as link, NodeProcesses(RunLayout(run_dir).logs_dir, env=env) as nodes:
         for node in plan.nodes:
             prefix, node_env = link_environment(link, node.name, {})
             process = nodes.start(
@@ -289,6 +401,7 @@ def _run_graph(
                 niceness=node.niceness or 0,
                 prefix=prefix,
                 extra_env=node_env,
+                command=node.command,
             )
         if link is not None:
             say(f"[bringup] network: {link.describe()}")
@@ -299,6 +412,16 @@ def _run_graph(
             f"(ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
             f"logs in {run_dir / 'logs'}"
         )
+        external = plan.spec is not None and plan.spec.kind == "external"
+        if external:
+            say(
+                "[bringup] external controllers: start the nodes "
+                + ", ".join(controller_fqn(j) for j in JOINTS)
+                + f" on ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')} "
+                "(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), as docs/controller_interface.md "
+                f"says; their parameters: {RunLayout(run_dir).params_dir}/jointN_controller.yaml"
+            )
+        early_since: float | None = None
         seen = 0
         connected = False
         interrupted = False
@@ -329,6 +452,9 @@ def _run_graph(
                     match = _PROGRESS.search(line)
                     if match:
                         say(f"[bringup] {match.group(1)}")
+                    match = _WAITING.search(line) if external and not connected else None
+                    if match:
+                        say(f"[bringup] still waiting for: {match.group(1)}")
                 seen = len(lines)
                 failed = [p for p in nodes.failed() if p is not plant]
                 if failed:
@@ -345,8 +471,11 @@ def _run_graph(
                     break
                 early = [p for p in nodes.processes if p.returncode is not None]
                 if early:
-                    result.failure = ", ".join(f"{p.name} stopped early" for p in early)
-                    break
+                    # a node that heard the end of the run may end just before the plant
+                    early_since = early_since if early_since is not None else time.monotonic()
+                    if time.monotonic() - early_since > EARLY_EXIT_GRACE_S:
+                        result.failure = ", ".join(f"{p.name} stopped early" for p in early)
+                        break
                 if stop is not None and stop.is_set():
                     raise KeyboardInterrupt
                 if time.monotonic() - started > limit:
@@ -450,8 +579,11 @@ def cpu_plan(
     return plan
 
 
-def default_run_dir(scenario: Scenario, controller: str | None) -> Path:
+def default_run_dir(scenario: Scenario, controller: str | ControllerSpec | None) -> Path:
+    """OUTPUT_DIR/NAME-LABEL-TIME (``RunLayout.timestamped``)."""
+    if isinstance(controller, ControllerSpec):
+        label = controller.label
+    else:
+        label = ControllerSpec.parse(controller or scenario.controller).label
     stamp = time.strftime("%Y%m%dT%H%M%S")
-    return (
-        Path(scenario.output_dir) / f"{scenario.name}-{controller or scenario.controller}-{stamp}"
-    )
+    return RunLayout.timestamped(scenario.output_dir, scenario.name, label, stamp).run_dir

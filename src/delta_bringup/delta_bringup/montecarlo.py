@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from delta_bringup.compose import TRAJECTORY
+from delta_bringup.controllers import ControllerSpec
 from delta_bringup.engine import RunTask
 from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import CONTROLLERS, ModelError, load_scenario
@@ -48,7 +49,7 @@ class GraphMonteCarlo:
     draws: int  # N, >= 1
     seed: int  # S, in [0, 2^31)
     scenario: str = "figure8_triangle"  # name or path
-    controllers: tuple[str, ...] = CONTROLLERS
+    controllers: tuple[str, ...] = CONTROLLERS  # ladrc, pid, NAME=CMD (delta_bringup.controllers)
     duration_s: float | None = None  # simulated time per run [s], > 0; None: the scenario's
     payload_kg: tuple[float, float] = (0.0, 4.0)  # uniform [kg], 0 <= low <= high
     viscous_scale: tuple[float, float] = (0.5, 1.5)  # uniform [-], 0 <= low <= high
@@ -63,11 +64,13 @@ class GraphMonteCarlo:
             raise ConfigError(
                 f"montecarlo: --seed must be an integer in [0, 2^31), got {self.seed!r}"
             )
-        bad = [c for c in self.controllers if c not in CONTROLLERS]
-        if bad or not self.controllers:
-            raise ConfigError(
-                f"montecarlo: controllers must be from {CONTROLLERS}, got {self.controllers!r}"
-            )
+        if not self.controllers:
+            raise ConfigError("montecarlo: no controllers")
+        specs = [ControllerSpec.parse(c) for c in self.controllers]
+        if any(spec.kind == "external" for spec in specs):
+            raise ConfigError("montecarlo: 'external' controllers cannot run many draws")
+        if len({spec.label for spec in specs}) != len(specs):
+            raise ConfigError(f"montecarlo: controller labels must differ: {self.controllers!r}")
         if self.duration_s is not None and not (
             math.isfinite(self.duration_s) and self.duration_s > 0
         ):
@@ -119,11 +122,12 @@ def draw_tasks(config: GraphMonteCarlo, out: Path, fetch: bool = False) -> list[
                 math.fmod(float(p) + d["phase_offset_rad"], 2.0 * math.pi) for p in phases
             ]
         for controller in config.controllers:
-            key = (run_label(index), controller)
+            spec = ControllerSpec.parse(controller)
+            key = (run_label(index), spec.label)
             scenario = replace(
                 base,
                 name=f"{base.name}-{run_label(index)}",
-                controller=controller,
+                controller=spec.label if spec.kind == "ours" else base.controller,
                 disturbance=disturbance,
                 model_error=ModelError(payload_scale=1.0, b0_scale=d["b0_scale"]),
                 sensor=SensorModel(
@@ -180,7 +184,8 @@ def summarise(
         header,
         "-" * len(header),
     ]
-    for controller in config.controllers:
+    labels = [ControllerSpec.parse(c).label for c in config.controllers]
+    for controller in labels:
         ok = [r for k, r in runs.items() if k[1] == controller and r["ok"] and r["metrics"]]
         per = {}
         for metric in SUMMARY_KEYS:
@@ -191,7 +196,7 @@ def summarise(
                 + " ".join(f"{s[f'p{q}']:9.4g}" for q in PERCENTILES)
             )
         numbers["per_controller"][controller] = per
-    if {"pid", "ladrc"} <= set(config.controllers):
+    if {"pid", "ladrc"} <= set(labels):
         ratios = []
         for index in range(config.draws):
             pid = runs.get((run_label(index), "pid"))

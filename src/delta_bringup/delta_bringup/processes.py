@@ -139,14 +139,20 @@ class NodeProcesses:
         stdin: Any = subprocess.DEVNULL,
         prefix: Sequence[str] = (),
         extra_env: Mapping[str, str] | None = None,
+        command: Sequence[str] = (),
     ) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
         ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
         is ``stdin`` (none by default: a node in the background must not read the terminal).
         ``prefix`` goes before the command (``ip netns exec NS``: it must exec the command in
-        place, keeping the pid); ``extra_env`` is added to this node's environment."""
-        argv = [*prefix, str(find_executable(package, executable)), *args]
-        if ros_args:
+        place, keeping the pid); ``extra_env`` is added to this node's environment.
+        ``command``: a user's command line, started instead of PACKAGE's EXECUTABLE (its
+        arguments, ``--ros-args`` included, are already in it), supervised the same way."""
+        if command:
+            argv = [*prefix, *command]
+        else:
+            argv = [*prefix, str(find_executable(package, executable)), *args]
+        if ros_args and not command:
             argv += ["--ros-args", *ros_args]
         log_path = self.log_dir / f"{name}.log"
         log = log_path.open("wb")
@@ -156,15 +162,18 @@ class NodeProcesses:
         domain = env.get("ROS_DOMAIN_ID", "")
         lease = _HELD.get(int(domain)) if domain.isdigit() else None
         try:
-            popen = subprocess.Popen(
-                argv,
-                stdin=stdin,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                env=env,
-                start_new_session=True,
-                pass_fds=(lease.fileno(),) if lease is not None else (),
-            )
+            try:
+                popen = subprocess.Popen(
+                    argv,
+                    stdin=stdin,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    env=env,
+                    start_new_session=True,
+                    pass_fds=(lease.fileno(),) if lease is not None else (),
+                )
+            except OSError as error:  # a user's command that is not there or not executable
+                raise ConfigError(f"{name}: cannot start {argv[len(prefix)]!r}: {error}") from None
             # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
             # DDS threads, created later, inherit both.
             if niceness:

@@ -3,9 +3,15 @@
     ros2 launch delta_bringup delta.launch.py scenario:=figure8_triangle controller:=ladrc \
         mode:=lockstep duration:=2.0 record:=true
 
+    ros2 launch delta_bringup delta.launch.py \
+        controller_command:="python3 examples/pd_controller.py --joint {joint}"
+    ros2 launch delta_bringup delta.launch.py controller:=external   # you start the controllers
+
 Starts the processes of ``delta_bringup.graph.plan_graph``, exactly those ``scripts/bringup``
-starts, with the same parameter files: the recorder (record:=true), one controller per joint in
-/joint1../joint3, the trajectory node and the plant. The run directory is the bring-up's:
+starts, with the same parameter files: the recorder (record:=true), the controllers (ours, one
+per joint in /joint1../joint3; a user's command; none with controller:=external;
+docs/controller_interface.md), the trajectory node and the plant. The run directory is the
+bring-up's (delta_bag.run_record.RunLayout):
 RUN_DIR/params/ (one ros__parameters file per node), RUN_DIR/logs/ (each node's ROS log, through
 ROS_LOG_DIR) and the bag RUN_DIR/NAME-CONTROLLER/. When the plant finishes (or fails) the other
 nodes get a moment to deliver the last step's messages to the recorder, then the launch shuts
@@ -20,6 +26,7 @@ from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
     EmitEvent,
+    ExecuteProcess,
     LogInfo,
     OpaqueFunction,
     RegisterEventHandler,
@@ -31,6 +38,8 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from delta_bag.run_record import RunLayout
+from delta_bringup.controllers import ControllerSpec
 from delta_bringup.graph import plan_graph
 from delta_bringup.scenario import load_scenario
 
@@ -48,20 +57,33 @@ def _nodes(context):
         return LaunchConfiguration(name).perform(context)
 
     duration = arg("duration")
+    command = arg("controller_command")
+    if command and arg("controller"):
+        raise ValueError("controller and controller_command: give one of them")
+    spec = (
+        ControllerSpec.parse(command or arg("controller")) if command or arg("controller") else None
+    )
     scenario = load_scenario(
         arg("scenario"),
-        controller=arg("controller") or None,
+        controller=spec.label if spec is not None and spec.kind == "ours" else None,
         mode=arg("mode") or None,
         duration_s=float(duration) if duration else None,
     )
-    controller = scenario.controller
-    run_dir = Path(
-        arg("run_dir")
-        or Path(scenario.output_dir)
-        / (f"{scenario.name}-{controller}-{time.strftime('%Y%m%dT%H%M%S')}")
-    ).resolve()
-    plan = plan_graph(scenario, controller, run_dir, record=_truthy(arg("record")))
-    logs = run_dir / "logs"
+    spec = spec or ControllerSpec.parse(scenario.controller)
+    controller = spec.label
+    layout = (
+        RunLayout(Path(arg("run_dir")).resolve())
+        if arg("run_dir")
+        else RunLayout.timestamped(
+            Path(scenario.output_dir).resolve(),
+            scenario.name,
+            controller,
+            time.strftime("%Y%m%dT%H%M%S"),
+        )
+    )
+    run_dir = layout.run_dir
+    plan = plan_graph(scenario, spec, run_dir, record=_truthy(arg("record")))
+    logs = layout.logs_dir
     logs.mkdir(parents=True, exist_ok=True)
     actions = [
         LogInfo(
@@ -69,14 +91,28 @@ def _nodes(context):
             f"{scenario.duration_s:g} s; run directory {run_dir}"
         )
     ]
+    if spec.kind == "external":
+        actions.append(
+            LogInfo(
+                msg="external controllers: start /joint1/controller, /joint2/controller, "
+                f"/joint3/controller (parameters: {layout.params_dir}/jointN_controller.yaml)"
+            )
+        )
     plant = None
     for node in plan.nodes:
+        env = {"ROS_LOG_DIR": str(logs / node.name)}
+        if node.command:  # a user's controller: its own command line
+            action = ExecuteProcess(
+                cmd=list(node.command), output="screen", additional_env=env, name=node.name
+            )
+            actions.append(action)
+            continue
         action = Node(
             package=node.package,
             executable=node.executable,
             arguments=[*node.args, "--ros-args", *node.ros_args],
             output="screen",
-            additional_env={"ROS_LOG_DIR": str(logs / node.name)},
+            additional_env=env,
         )
         actions.append(action)
         if node.name == "plant":
@@ -107,7 +143,14 @@ def generate_launch_description():
             DeclareLaunchArgument(
                 "controller",
                 default_value="",
-                description="joint controller, ladrc or pid (empty: the scenario's)",
+                description="joint controller: ladrc, pid, external (you start the "
+                "/jointN/controller nodes) or NAME=CMD (empty: the scenario's)",
+            ),
+            DeclareLaunchArgument(
+                "controller_command",
+                default_value="",
+                description="your controller's command, with {joint} (started once per joint) "
+                "or {joints} (once for all); see docs/controller_interface.md",
             ),
             DeclareLaunchArgument(
                 "mode",

@@ -53,6 +53,7 @@ from collections import deque
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -62,6 +63,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from delta_ros.admission import PublisherGuard, parse_admitted
+from delta_ros.interface import CONTROLLER_INTERFACE_PARAMETER, CONTROLLER_INTERFACE_VERSION
 from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
@@ -113,6 +115,14 @@ NODE_PARAMETERS = (
         100,
     ),
     ParamSpec(
+        "effort_subscribers",
+        0,
+        "subscribers (a recorder) that every /jointN/effort_command must have besides the "
+        "plant before step 0, so that a controller need not know who listens to it [-]",
+        0,
+        100,
+    ),
+    ParamSpec(
         "aux_decimation",
         10,
         "publish /platform_pose and /plant/disturbance every this many steps [-]",
@@ -152,6 +162,15 @@ class PlantNode(Node):
         self.exit_code = 0
         p = declare_parameters(self, PLANT_PARAMETERS + NODE_PARAMETERS)
         self.p = p
+        # the controller interface this plant speaks (docs/controller_interface.md): read-only
+        self.declare_parameter(
+            CONTROLLER_INTERFACE_PARAMETER,
+            CONTROLLER_INTERFACE_VERSION,
+            ParameterDescriptor(
+                description="version of the controller interface (docs/controller_interface.md)",
+                read_only=True,
+            ),
+        )
         setup = build_plant(p)
         robot = setup.robot
         self.plant = setup.plant
@@ -266,6 +285,15 @@ class PlantNode(Node):
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
+        # A recorder must hear each controller's first answer: its effort subscriptions must be
+        # on the graph before step 0 (seen from here; the controller need not count them).
+        for topic in self.effort_topics.values():
+            have = self.count_subscribers(topic) - 1
+            if have < self.p["effort_subscribers"]:
+                missing.append(
+                    f"{topic} subscribers besides the plant ({have} of "
+                    f"{self.p['effort_subscribers']} discovered)"
+                )
         aux = self.p["aux_subscribers"]
         for publisher, wanted in (
             (self.pub_pose, aux),

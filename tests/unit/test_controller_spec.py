@@ -1,0 +1,100 @@
+"""ControllerSpec: what a runner's controller string means (delta_bringup.controllers)."""
+
+import pytest
+
+from delta_bringup.controllers import (
+    GIVEN_PARAMETERS,
+    ControllerSpec,
+    given_parameters,
+    parse_controller_list,
+    program_label,
+)
+from delta_bringup.errors import ConfigError
+
+PD = "python3 examples/pd_controller.py --joint {joint}"
+
+
+def test_ours_and_external():
+    assert ControllerSpec.parse("ladrc") == ControllerSpec("ladrc", "ours")
+    assert ControllerSpec.parse("pid").kind == "ours"
+    assert ControllerSpec.parse("external") == ControllerSpec("external", "external")
+    with pytest.raises(ConfigError, match="takes no label"):
+        ControllerSpec.parse("pid", label="mine")
+
+
+def test_command_labels():
+    spec = ControllerSpec.parse(PD)
+    assert (spec.label, spec.kind, spec.command) == ("pd_controller", "command", PD)
+    assert ControllerSpec.parse(f"mine={PD}") == ControllerSpec("mine", "command", PD)
+    assert ControllerSpec.parse(PD, label="pd40").label == "pd40"
+    assert program_label("ros2 run my_pkg my_ctl --joint {joint}") == "my_ctl"
+    assert program_label("env FOO=1 python3 -u /x/y/ctl.py {joints}") == "ctl"
+    # an '=' inside the command does not make a label
+    spec = ControllerSpec.parse("python3 c.py --gain=3 --joint {joint}")
+    assert spec.label == "c" and spec.command.startswith("python3")
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("", "empty"),
+        ("python3 c.py", "exactly one"),
+        ("python3 c.py {joint} {joints}", "exactly one"),
+        ("python3 c.py {joint} {node}", "unknown field"),
+        ("python3 c.py --joint {joint} 'open", "quotation"),
+        ("mine=", "no command"),
+        ("ladrc=python3 c.py {joint}", "taken"),
+        ("python3 c.py --x{ros_args} {joint}", "stand alone"),
+    ],
+)
+def test_refused(text, match):
+    with pytest.raises(ConfigError, match=match):
+        ControllerSpec.parse(text)
+
+
+def test_argv_per_joint_and_for_all(tmp_path):
+    spec = ControllerSpec.parse(PD)
+    assert spec.per_joint
+    argv = spec.argv(["joint2"], [tmp_path / "j2.yaml"])
+    assert argv == [
+        "python3",
+        "examples/pd_controller.py",
+        "--joint",
+        "joint2",
+        "--ros-args",
+        "-r",
+        "__ns:=/joint2",
+        "--params-file",
+        str(tmp_path / "j2.yaml"),
+    ]
+    spec = ControllerSpec.parse("all=my_ctl --joints {joints} {ros_args} --verbose")
+    assert not spec.per_joint
+    files = [tmp_path / f"{j}.yaml" for j in ("joint1", "joint2", "joint3")]
+    argv = spec.argv(["joint1", "joint2", "joint3"], files)
+    assert argv[:3] == ["my_ctl", "--joints", "joint1,joint2,joint3"]
+    assert argv[3:] == [
+        "--ros-args",
+        *[a for f in files for a in ("--params-file", str(f))],
+        "--verbose",
+    ]
+
+
+def test_text_round_trip():
+    for text in ("ladrc", "external", f"mine={PD}"):
+        assert ControllerSpec.parse(ControllerSpec.parse(text).text()) == ControllerSpec.parse(text)
+
+
+def test_list_keeps_commas_inside_a_command():
+    specs = parse_controller_list(f"pid,ladrc,mine={PD} --gains 1,2,3,two=python3 t.py {{joint}}")
+    assert [s.label for s in specs] == ["pid", "ladrc", "mine", "two"]
+    assert specs[2].command == f"{PD} --gains 1,2,3"
+    with pytest.raises(ConfigError, match="differ"):
+        parse_controller_list("pid,pid")
+    with pytest.raises(ConfigError, match="none"):
+        parse_controller_list(",")
+
+
+def test_given_parameters_are_the_contracts():
+    composed = {"joint": "joint1", "control_period_s": 0.001, "torque_limit_nm": 50.0, "b0": 2.5}
+    assert given_parameters({**composed, "observer_bandwidth_rad_s": 300.0}) == composed
+    assert set(GIVEN_PARAMETERS) == set(composed)

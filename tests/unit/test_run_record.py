@@ -1,0 +1,101 @@
+"""The run record and layout (delta_bag.run_record): round trip through a real bag, read back
+with an independent reader (the mcap library and mcap-ros2-support), and by the analysis."""
+
+import json
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from delta_bag import BagWriter, QosProfile, open_bag
+from delta_bag.errors import BagFormatError
+from delta_bag.run_record import (
+    RECORD_KEY,
+    VERSION_KEY,
+    JointController,
+    RunLayout,
+    RunRecord,
+    record_from_custom_data,
+)
+
+
+def record() -> RunRecord:
+    return RunRecord(
+        controller_interface_version=1,
+        scenario="figure8_triangle",
+        mode="realtime",
+        duration_s=2.0,
+        controllers={
+            j: JointController(
+                label="pd_controller",
+                kind="command",
+                node=f"/{j}/controller",
+                command=("python3", "examples/pd_controller.py", "--joint", j),
+            )
+            for j in ("joint1", "joint2", "joint3")
+        },
+        parameters={"/plant": {"mode": "realtime", "control_period_s": 0.001, "payload_kg": 1.5}},
+        options={"executor": "lean", "cpu_pinning": {"plant": [0]}},
+    )
+
+
+def test_layout():
+    layout = RunLayout("runs/x")
+    assert (
+        layout.params_file("/joint1/controller") == layout.run_dir / "params/joint1_controller.yaml"
+    )
+    assert layout.params_file("/plant").name == "plant.yaml"
+    assert layout.logs_dir.name == "logs" and layout.network_dir.name == "network"
+    assert layout.bag_dir("circle", "mine=x y").name == "circle-mine_x_y"
+    assert RunLayout.timestamped("out", "circle", "pid", "T1").run_dir.name == "circle-pid-T1"
+
+
+def test_json_round_trip_and_refusals():
+    r = record()
+    assert RunRecord.from_json(r.to_json()) == r
+    assert r.controller_label == "pd_controller"
+    assert record_from_custom_data({}) is None
+    with pytest.raises(BagFormatError, match="not JSON"):
+        RunRecord.from_json("{")
+    with pytest.raises(BagFormatError, match="malformed"):
+        RunRecord.from_json('{"scenario": "x"}')
+
+
+def test_record_in_a_bag_read_back_independently(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from rclpy.serialization import serialize_message
+
+    r = record()
+    bag_dir = tmp_path / "bag"
+    timing = {"command_age_p50_us": 812.0, "deadline_miss_rate": 0.01}
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.OK,
+        name="plant",
+        message="completed",
+        values=[
+            KeyValue(key="reason", value="completed"),
+            KeyValue(key="timing", value=json.dumps(timing)),
+        ],
+    )
+    with BagWriter(bag_dir, custom_data=r.custom_data()) as bag:
+        bag.add_topic("/plant/run_end", "diagnostic_msgs/msg/DiagnosticStatus", [QosProfile()])
+        bag.write("/plant/run_end", serialize_message(status), 5, 5)
+    # metadata.yaml, as rosbag2 reads it
+    meta = yaml.safe_load((bag_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9
+    assert RunRecord.from_json(meta["custom_data"][RECORD_KEY]) == r
+    assert str(meta["custom_data"][VERSION_KEY]) == "1"  # a plain YAML scalar
+    # the MCAP file alone, through the mcap library: the rosbag2 metadata record carries it too
+    (mcap_path,) = bag_dir.glob("*.mcap")
+    with mcap_path.open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        records = {m.name: m.metadata for m in reader.iter_metadata()}
+        serialized = yaml.safe_load(records["rosbag2"]["serialized_metadata"])
+        assert RunRecord.from_json(serialized["custom_data"][RECORD_KEY]) == r
+        stream.seek(0)
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        (decoded,) = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/plant/run_end"])]
+        assert {kv.key: kv.value for kv in decoded.values}["timing"] == json.dumps(timing)
+    # and our reader
+    assert record_from_custom_data(open_bag(bag_dir).metadata.custom_data) == r
