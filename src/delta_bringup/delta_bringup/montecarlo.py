@@ -66,7 +66,10 @@ class GraphMonteCarlo:
             )
         if not self.controllers:
             raise ConfigError("montecarlo: no controllers")
-        specs = [ControllerSpec.parse(c) for c in self.controllers]
+        try:
+            specs = [ControllerSpec.parse(c) for c in self.controllers]
+        except ConfigError as error:
+            raise ConfigError(f"montecarlo: controllers: {error}") from None
         if any(spec.kind == "external" for spec in specs):
             raise ConfigError("montecarlo: 'external' controllers cannot run many draws")
         if len({spec.label for spec in specs}) != len(specs):
