@@ -37,6 +37,14 @@ CONTROL_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# The newest state only: a controller that falls behind answers the latest state, not a queue
+# of old ones (in lockstep there is one state in flight, so nothing is lost).
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 RUN_END_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
@@ -65,7 +73,7 @@ class PDController(Node):
         self.last: tuple[int, JointState] | None = None  # the last stamp answered, and how
         self.ended = Future()
         self.pub = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
-        self.create_subscription(JointState, "/joint_states", self.on_state, CONTROL_QOS)
+        self.create_subscription(JointState, "/joint_states", self.on_state, STATE_QOS)
         self.create_subscription(
             JointTrajectory, "/joint_reference", self.on_reference, CONTROL_QOS
         )

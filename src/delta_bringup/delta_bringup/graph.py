@@ -124,6 +124,7 @@ class NodeLaunch:
     niceness: int | None = None
     args: tuple[str, ...] = ()  # before --ros-args
     command: tuple[str, ...] = ()  # a user's controller: this command line, instead of ros2 run
+    fifo_priority: int | None = None  # SCHED_FIFO set from outside (a user's realtime controller)
 
 
 @dataclass(frozen=True)
@@ -231,7 +232,24 @@ def plan_graph(
             for joint in group:
                 commands[joint] = tuple(argv)
             name = f"{group[0]}_controller" if len(group) == 1 else "controllers"
-            nodes.append(NodeLaunch(name, "", "", (), command=tuple(argv)))
+            cpus = set().union(*(pinning.get(f"{j}_controller", set()) for j in group))
+            # realtime: the priority ours ask for themselves, given from outside
+            fifo = (
+                CONTROLLER_PRIORITY
+                if scenario.mode == "realtime" and realtime_scheduling(env)
+                else None
+            )
+            nodes.append(
+                NodeLaunch(
+                    name,
+                    "",
+                    "",
+                    (),
+                    cpus=frozenset(cpus) if cpus else None,
+                    command=tuple(argv),
+                    fifo_priority=fifo,
+                )
+            )
     run_record = RunRecord(
         controller_interface_version=CONTROLLER_INTERFACE_VERSION,
         scenario=scenario.name,
@@ -402,6 +420,7 @@ def _run_graph(
                 prefix=prefix,
                 extra_env=node_env,
                 command=node.command,
+                fifo_priority=node.fifo_priority,
             )
         if link is not None:
             say(f"[bringup] network: {link.describe()}")

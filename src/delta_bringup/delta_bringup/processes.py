@@ -140,6 +140,7 @@ class NodeProcesses:
         prefix: Sequence[str] = (),
         extra_env: Mapping[str, str] | None = None,
         command: Sequence[str] = (),
+        fifo_priority: int | None = None,
     ) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
         ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
@@ -147,7 +148,10 @@ class NodeProcesses:
         ``prefix`` goes before the command (``ip netns exec NS``: it must exec the command in
         place, keeping the pid); ``extra_env`` is added to this node's environment.
         ``command``: a user's command line, started instead of PACKAGE's EXECUTABLE (its
-        arguments, ``--ros-args`` included, are already in it), supervised the same way."""
+        arguments, ``--ros-args`` included, are already in it), supervised the same way.
+        ``fifo_priority``: SCHED_FIFO at that priority, set from outside at once (threads the
+        process starts later inherit it), for a process that cannot ask for it itself; where
+        this process may not, the process keeps the normal policy."""
         if command:
             argv = [*prefix, *command]
         else:
@@ -180,6 +184,9 @@ class NodeProcesses:
                 os.setpriority(os.PRIO_PROCESS, popen.pid, niceness)
             if cpus:
                 os.sched_setaffinity(popen.pid, cpus)
+            if fifo_priority is not None:
+                with suppress(PermissionError, OSError):
+                    os.sched_setscheduler(popen.pid, os.SCHED_FIFO, os.sched_param(fifo_priority))
         finally:
             log.close()
         process = NodeProcess(name, argv, log_path, popen)
