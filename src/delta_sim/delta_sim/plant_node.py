@@ -40,6 +40,10 @@ with exit code 3 (before step 0: the run never starts). A non-finite command is 
 torque (``Plant.saturate``), counted per joint, logged with its step, and reported on
 /diagnostics (diagnostic_msgs/DiagnosticArray, level ERROR); a run that received one ends with
 exit code 4: complete, recorded, and invalid.
+
+The controller side of all this is docs/controller_interface.md; the plant declares the version
+of that contract it speaks as the read-only parameter ``controller_interface_version``
+(``delta_ros.interface``).
 """
 
 from __future__ import annotations
@@ -269,7 +273,9 @@ class PlantNode(Node):
         """Who is not yet connected, judged by matched endpoints (not just discovered ones).
 
         Step 0 goes out only when it cannot be missed: every effort topic has a matched
-        publisher, /joint_states has matched all controllers (plus ``extra_subscribers``), the
+        publisher and ``effort_subscribers`` subscriptions besides the plant's (a recorder, so
+        that a controller need not count who listens to it), /joint_states has matched all
+        controllers (plus ``extra_subscribers``), the
         auxiliary topics ``aux_subscribers`` (a recorder; /robot_markers is best effort), and
         the trajectory node has subscribed to /clock, which it does only after its own
         /joint_reference publisher has matched every controller (other /clock subscribers, such
