@@ -98,3 +98,49 @@ def test_given_parameters_are_the_contracts():
     composed = {"joint": "joint1", "control_period_s": 0.001, "torque_limit_nm": 50.0, "b0": 2.5}
     assert given_parameters({**composed, "observer_bandwidth_rad_s": 300.0}) == composed
     assert set(GIVEN_PARAMETERS) == set(composed)
+
+
+def test_runners_key_by_label_and_pass_the_spec(tmp_path):
+    from delta_bringup.experiment import matrix_tasks
+    from delta_bringup.montecarlo import GraphMonteCarlo, draw_tasks
+
+    specs = parse_controller_list(f"pid,mine={PD}")
+    tasks = matrix_tasks(tmp_path, [["circle"], ["none"], ["nominal"], specs], 1.0)
+    assert [(t.key[3], t.controller) for t in tasks] == [("pid", "pid"), ("mine", f"mine={PD}")]
+    assert [t.scenario.controller for t in tasks] == ["pid", "ladrc"]  # a scenario names ours
+    config = GraphMonteCarlo(draws=1, seed=1, controllers=("pid", f"mine={PD}"), duration_s=1.0)
+    tasks = draw_tasks(config, tmp_path)
+    assert [(t.key, t.controller) for t in tasks] == [
+        (("draw0000", "pid"), "pid"),
+        (("draw0000", "mine"), f"mine={PD}"),
+    ]
+    with pytest.raises(ConfigError, match="external"):
+        GraphMonteCarlo(draws=1, seed=1, controllers=("external",))
+
+
+def test_plan_of_a_command_and_of_external(tmp_path):
+    from delta_bringup.graph import plan_graph
+    from delta_bringup.scenario import load_scenario
+
+    scenario = load_scenario("figure8_triangle", duration_s=1.0)
+    plan = plan_graph(scenario, PD, tmp_path / "a", env={})
+    names = [n.name for n in plan.nodes]
+    assert names == [
+        "recorder",
+        "joint1_controller",
+        "joint2_controller",
+        "joint3_controller",
+        "trajectory",
+        "plant",
+    ]
+    command = plan.nodes[1].command
+    assert command[:4] == ("python3", "examples/pd_controller.py", "--joint", "joint1")
+    params = tmp_path / "a" / "params" / "joint1_controller.yaml"
+    assert command[4:] == ("--ros-args", "-r", "__ns:=/joint1", "--params-file", str(params))
+    plant = plan.nodes[-1].ros_args
+    assert "effort_subscribers:=1" in plant  # the plant, not the controller, counts the recorder
+    assert plan.record.controllers["joint2"].command[3] == "joint2"
+    assert plan.record.parameters["/joint1/controller"]["joint"] == "joint1"
+    plan = plan_graph(scenario, "external", tmp_path / "b", env={}, record=False)
+    assert [n.name for n in plan.nodes] == ["trajectory", "plant"]
+    assert (tmp_path / "b" / "params" / "joint3_controller.yaml").is_file()

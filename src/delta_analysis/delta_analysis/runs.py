@@ -179,10 +179,13 @@ class RunInfo:
 
 
 def find_params_dir(bag_path: str | Path) -> Path | None:
-    """The bring-up's parameter directory of a bag: ``BAG/params`` or ``BAG/../params``."""
+    """The bring-up's parameter directory of a bag without a run record: the run directory's
+    (``delta_bag.run_record.RunLayout``) of ``BAG`` or of ``BAG/..``."""
+    from delta_bag.run_record import RunLayout
+
     bag = Path(bag_path)
     base = bag if bag.is_dir() else bag.parent
-    for candidate in (base / "params", base.parent / "params"):
+    for candidate in (RunLayout(base).params_dir, RunLayout(base.parent).params_dir):
         if (candidate / "plant.yaml").is_file():
             return candidate
     return None
