@@ -48,9 +48,6 @@ _PROGRESS = re.compile(r"progress: (.*)$")
 _WAITING = re.compile(r"waiting for: (.*)$")
 EXTERNAL_STARTUP_TIMEOUT_S = 600.0
 """How long the plant waits for controllers the user starts by hand (--controller external) [s]."""
-EARLY_EXIT_GRACE_S = 5.0
-"""A node that ends with exit 0 before the plant (it heard /plant/run_end) is not a failure if
-the plant exits within this long [s]."""
 
 
 @dataclass
@@ -440,7 +437,7 @@ def _run_graph(
                 "(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), as docs/controller_interface.md "
                 f"says; their parameters: {RunLayout(run_dir).params_dir}/jointN_controller.yaml"
             )
-        early_since: float | None = None
+
         seen = 0
         connected = False
         interrupted = False
@@ -490,11 +487,8 @@ def _run_graph(
                     break
                 early = [p for p in nodes.processes if p.returncode is not None]
                 if early:
-                    # a node that heard the end of the run may end just before the plant
-                    early_since = early_since if early_since is not None else time.monotonic()
-                    if time.monotonic() - early_since > EARLY_EXIT_GRACE_S:
-                        result.failure = ", ".join(f"{p.name} stopped early" for p in early)
-                        break
+                    result.failure = ", ".join(f"{p.name} stopped early" for p in early)
+                    break
                 if stop is not None and stop.is_set():
                     raise KeyboardInterrupt
                 if time.monotonic() - started > limit:
