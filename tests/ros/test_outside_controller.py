@@ -5,6 +5,7 @@ itself; real processes over real DDS, one ROS_DOMAIN_ID per test."""
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 import threading
 import time
@@ -18,7 +19,7 @@ from delta_bag import open_bag, read_bag
 from delta_bag.run_record import RunLayout, record_from_custom_data
 from delta_bringup.controllers import ControllerSpec
 from delta_bringup.graph import run_graph
-from delta_bringup.processes import NodeProcesses
+from delta_bringup.processes import NodeProcesses, find_executable
 from delta_bringup.scenario import load_scenario
 from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 
@@ -117,6 +118,24 @@ def test_external_controllers_started_by_hand(ros_env, tmp_path):
             time.sleep(0.2)
         said = " ".join(lines)
         assert "/joint1/controller" in said and str(layout.params_dir) in said
+        # the plant declares the interface version it speaks, read-only
+        param = [str(find_executable("delta_ros", "param"))]
+        got = subprocess.run(
+            [*param, "get", "/plant", "controller_interface_version"],
+            env=ros_env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert got.returncode == 0 and str(CONTROLLER_INTERFACE_VERSION) in got.stdout, got
+        changed = subprocess.run(
+            [*param, "set", "/plant", "controller_interface_version", "2"],
+            env=ros_env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert changed.returncode != 0, changed
         for joint in JOINTS:
             mine.start(
                 joint,
