@@ -602,6 +602,8 @@ def dry_runs(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(simulate, "compare", compare)
     monkeypatch.setattr(bringup, "run_graph", run_graph)
+    # a dry run records no bag: nothing for the bring-up's results table to analyse
+    monkeypatch.setattr(bringup, "results_table", lambda bag_dir, out: "")
 
 
 def run_cli(main: Callable[[list[str]], int], argv: list[str]) -> tuple[int, str]:
