@@ -144,3 +144,18 @@ def test_plan_of_a_command_and_of_external(tmp_path):
     plan = plan_graph(scenario, "external", tmp_path / "b", env={}, record=False)
     assert [n.name for n in plan.nodes] == ["trajectory", "plant"]
     assert (tmp_path / "b" / "params" / "joint3_controller.yaml").is_file()
+
+
+def test_the_example_imports_nothing_of_ours():
+    import ast
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "pd_controller.py"
+    names = set()
+    for node in ast.walk(ast.parse(example.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            names.add((node.module or "").split(".")[0])
+    allowed = {"argparse", "sys", "rclpy", "builtin_interfaces", "diagnostic_msgs"}
+    assert names <= allowed | {"sensor_msgs", "trajectory_msgs"}, names
