@@ -517,18 +517,19 @@ def plot_delay(summary: dict[str, Any], path: Path) -> Path:
         for m in model:
             if m["diverged"]:
                 ax.plot(
-                    m["delay_samples"], ax.get_ylim()[1] if stable else 1, "x", color=colours[c]
+                    m["delay_samples"], ax.get_ylim()[1] if stable else 1, "x", color=colours.get(c)
                 )
         graph = [g for g in summary["graph"] if g["controller"] == c and "cartesian_rms_mm" in g]
         ax.semilogy(
             [g["effective_delay_samples"] for g in graph], [g["cartesian_rms_mm"] for g in graph],
             "s", color=colours.get(c), mfc="none", ms=8, label=f"{c}: realtime graph (at n50)",
         )  # fmt: skip
-        ax.axvline(summary["margins"][c] + 0.5, color=colours.get(c), ls="--", lw=1)
-        ax.text(
-            summary["margins"][c] + 0.55, ax.get_ylim()[0] * 1.5, f"{c} delay margin",
-            rotation=90, color=colours.get(c), fontsize=8,
-        )  # fmt: skip
+        if c in summary["margins"]:  # a user's controller has no model, so no margin
+            ax.axvline(summary["margins"][c] + 0.5, color=colours.get(c), ls="--", lw=1)
+            ax.text(
+                summary["margins"][c] + 0.55, ax.get_ylim()[0] * 1.5, f"{c} delay margin",
+                rotation=90, color=colours.get(c), fontsize=8,
+            )  # fmt: skip
         timed = [
             g for g in summary["graph"] if g["controller"] == c and g.get("command_age_p50_us")
         ]

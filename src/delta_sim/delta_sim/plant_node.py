@@ -52,6 +52,9 @@ Start pose: the trajectory node publishes the start pose of its reference on
 ``wait_for_reference``) and refuses to start, naming both, when ``initial_positions_rad``
 differs from it by more than ``start_pose_tolerance_rad`` on any joint: a plant that starts
 elsewhere than the reference would show up as a tracking error at t = 0 instead.
+The controller side of all this is docs/controller_interface.md; the plant declares the version
+of that contract it speaks as the read-only parameter ``controller_interface_version``
+(``delta_ros.interface``).
 """
 
 from __future__ import annotations
@@ -65,6 +68,7 @@ from collections import deque
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -75,6 +79,7 @@ from visualization_msgs.msg import MarkerArray
 
 from delta_ros import environment
 from delta_ros.admission import PublisherGuard, parse_admitted
+from delta_ros.interface import CONTROLLER_INTERFACE_PARAMETER, CONTROLLER_INTERFACE_VERSION
 from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
@@ -146,6 +151,14 @@ NODE_PARAMETERS = (
         100,
     ),
     ParamSpec(
+        "effort_subscribers",
+        0,
+        "subscribers (a recorder) that every /jointN/effort_command must have besides the "
+        "plant before step 0, so that a controller need not know who listens to it [-]",
+        0,
+        100,
+    ),
+    ParamSpec(
         "aux_decimation",
         10,
         "publish /platform_pose and /plant/disturbance every this many steps [-]",
@@ -189,6 +202,15 @@ class PlantNode(Node):
             load_node_defaults("delta_sim", __file__, self.get_fully_qualified_name()),
         )
         self.p = p
+        # the controller interface this plant speaks (docs/controller_interface.md): read-only
+        self.declare_parameter(
+            CONTROLLER_INTERFACE_PARAMETER,
+            CONTROLLER_INTERFACE_VERSION,
+            ParameterDescriptor(
+                description="version of the controller interface (docs/controller_interface.md)",
+                read_only=True,
+            ),
+        )
         setup = build_plant(p)
         robot = setup.robot
         self.plant = setup.plant
@@ -291,7 +313,9 @@ class PlantNode(Node):
         """Who is not yet connected, judged by matched endpoints (not just discovered ones).
 
         Step 0 goes out only when it cannot be missed: every effort topic has a matched
-        publisher, /joint_states has matched all controllers (plus ``extra_subscribers``), the
+        publisher and ``effort_subscribers`` subscriptions besides the plant's (a recorder, so
+        that a controller need not count who listens to it), /joint_states has matched all
+        controllers (plus ``extra_subscribers``), the
         auxiliary topics ``aux_subscribers`` (a recorder; /robot_markers is best effort), and
         the trajectory node has subscribed to /clock, which it does only after its own
         /joint_reference publisher has matched every controller (other /clock subscribers, such
@@ -307,6 +331,15 @@ class PlantNode(Node):
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
+        # A recorder must hear each controller's first answer: its effort subscriptions must be
+        # on the graph before step 0 (seen from here; the controller need not count them).
+        for topic in self.effort_topics.values():
+            have = self.count_subscribers(topic) - 1
+            if have < self.p["effort_subscribers"]:
+                missing.append(
+                    f"{topic} subscribers besides the plant ({have} of "
+                    f"{self.p['effort_subscribers']} discovered)"
+                )
         aux = self.p["aux_subscribers"]
         for publisher, wanted in (
             (self.pub_pose, aux),
