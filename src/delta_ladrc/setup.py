@@ -23,8 +23,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = delta_ladrc.controller_node:main',
-            'controllers = delta_ladrc.controller_node:main_composed',
+            'controller = delta_ladrc.entry:controller',
+            'controllers = delta_ladrc.entry:controllers',
             'tune = delta_ladrc.tune:main',
         ],
     },

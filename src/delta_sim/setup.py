@@ -23,7 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant = delta_sim.plant_node:main',
+            'plant = delta_sim.entry:plant',
         ],
     },
 )

@@ -33,7 +33,12 @@ from delta_bringup.errors import ConfigError
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
-from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
+from delta_ros.exit_codes import (
+    EXIT_INTRUDER,
+    EXIT_INVALID,
+    EXIT_STALE_COMMAND,
+    EXIT_WRONG_STAMP,
+)
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
@@ -391,8 +396,8 @@ def _run_graph(
         result.returncode = 130
     elif EXIT_INTRUDER in result.exit_codes.values() or plant.returncode == EXIT_INTRUDER:
         result.returncode = EXIT_INTRUDER
-    elif plant.returncode == EXIT_INVALID:
-        result.returncode = EXIT_INVALID
+    elif plant.returncode in (EXIT_INVALID, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP):
+        result.returncode = plant.returncode  # the plant's verdict (docs/verdicts.md)
     else:
         result.returncode = 1 if result.failure else 0
     return result
@@ -401,7 +406,10 @@ def _run_graph(
 def _verdict(log_path: Path) -> str:
     """The plant's own words on why a run failed or is invalid (its last error line), or ''."""
     for line in reversed(log_path.read_text(errors="replace").splitlines()):
-        if "foreign publisher" in line or "run invalid" in line:
+        if any(
+            word in line
+            for word in ("foreign publisher", "run invalid", "stale command from", "timeout:")
+        ):
             return ": " + line.split("]: ", 1)[-1]
     return ""
 

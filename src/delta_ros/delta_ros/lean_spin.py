@@ -14,6 +14,15 @@ wakes for a request at once). A request is answered within ~5 ms of its arrival 
 is busy. Callbacks run in this thread, in arrival order per subscription, exactly as with the
 single-threaded executor.
 
+Service work is bounded so that it can never starve the loop: one look at the services answers
+requests for at most ``SERVICE_BUDGET_S`` (at least one request), and the next look comes no
+sooner than ``SERVICE_POLL_S`` and than ``SERVICE_SHARE`` allows: after answering for d seconds
+the loop serves its subscriptions and deadline for at least d (1 - share) / share before it
+looks again, so requests take at most that share of a busy loop's time. Requests beyond the
+budget stay queued in the middleware (the parameter services keep up to 1000) and are answered
+at the next looks: every request is answered, a burst just takes longer. The services take
+turns: each look starts where the last one stopped.
+
 Serving a service is what rclpy's executor does (``executors.Executor._take_service``): take the
 request (``service_take_request(Request)`` returns the request and its header, or None), call
 the callback with a fresh Response, send the response with the request's header. A callback
@@ -50,6 +59,8 @@ from rclpy.service import Service
 
 POLL_S = 0.05  # wake at least this often to notice a stop [s]
 SERVICE_POLL_S = 0.005  # while busy, look at the services at most this often [s]
+SERVICE_BUDGET_S = 0.0005  # answer requests for at most this long per look (>= 1 request) [s]
+SERVICE_SHARE = 0.2  # at most this fraction of a busy loop's time goes to requests [-]
 
 
 class Stop(Protocol):
@@ -76,6 +87,7 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
     full = lean = None  # wait sets with and without the services
     shape = None
     next_service_check = 0.0
+    turn = 0  # the service the next look starts with
     while context.ok() and not stop.is_set():
         # read on every pass: a node may choose what it polls after the loop started
         subscriptions = [
@@ -126,11 +138,11 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
         if due is not None and context.ok() and time.monotonic_ns() >= due:
             deadline.on_due()
         if with_services and context.ok():
-            for node in nodes:
-                serve_ready_services(
-                    node, wait_set, [service for owner, service in services if owner is node]
-                )
-            next_service_check = time.monotonic() + SERVICE_POLL_S
+            t0 = time.monotonic()
+            turn = serve_within(wait_set, services, SERVICE_BUDGET_S, turn)
+            now = time.monotonic()
+            rest = (now - t0) * (1.0 - SERVICE_SHARE) / SERVICE_SHARE
+            next_service_check = now + max(SERVICE_POLL_S, rest)
 
 
 def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers) -> None:
@@ -181,6 +193,33 @@ def serve_ready_services(node: Node, wait_set: Any, services: Sequence[Service])
             while serve_one(node, service):
                 served += 1
     return served
+
+
+def serve_within(
+    wait_set: Any, services: Sequence[tuple[Node, Service]], budget_s: float, first: int = 0
+) -> int:
+    """Answer requests waiting on the services ``wait_set`` found ready, one at a time, the
+    services in turn from index ``first``, until ``budget_s`` [s] has been spent (at least one
+    request is answered); the rest wait in the middleware for the next look.
+
+    Returns the index of the service to start from next time."""
+    ready = wait_set.get_ready_entities("service")
+    if not ready or not services:
+        return first
+    n = len(services)
+    pending = [i for i, (_, service) in enumerate(services) if service.handle.pointer in ready]
+    deadline = time.monotonic() + budget_s
+    i = first % n
+    while pending:
+        index = min(pending, key=lambda j: (j - i) % n)  # the next ready one, round robin
+        owner, service = services[index]
+        if not serve_one(owner, service):
+            pending.remove(index)
+            continue
+        i = (index + 1) % n
+        if time.monotonic() >= deadline:
+            break
+    return i
 
 
 def serve_one(node: Node, service: Service) -> bool:

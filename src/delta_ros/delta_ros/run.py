@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from delta_ros.entry import interrupted
 from delta_ros.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
 from delta_ros.lean_spin import POLL_S, spin_lean
 
@@ -112,6 +113,8 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
     alone. SIGTERM keeps its default action: a teardown that hangs still dies on it.
     """
     stop = StopFlag()
+    if interrupted():  # a Ctrl-C between the node's imports and here (delta_ros.entry)
+        stop.set()
     previous = {
         sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
     }

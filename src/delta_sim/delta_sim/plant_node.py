@@ -18,8 +18,16 @@ computational delay real hardware has, so the command answering state k acts ove
 at the earliest. Measured: command age (wall time from publishing the state a command answers to
 the start of the period it is applied in) and deadline misses (a period k+1 that does not get
 the command answering state k). Statistics are logged when the run ends, also on SIGINT, and
-written as JSON when ``timing_report`` names a file. A joint that sends nothing for
-``step_timeout_s`` is named and the plant exits 1, as in lockstep.
+written as JSON when ``timing_report`` names a file. A per-joint watchdog
+(delta_sim.command_watchdog) names a joint whose newest command leaves a published state
+unanswered for more than ``command_timeout_periods`` periods (joint, time, age) and, as
+``stale_command_action`` says, ends the run with exit code 5 before the stale command is applied
+(stop, the default), keeps applying it (hold) or applies 0 N m (zero). A joint that sends
+nothing for ``step_timeout_s`` is named and the plant exits 1, as in lockstep.
+Lockstep: a command whose stamp answers no pending step is named with the stamp it carried and
+the one expected, and a step timeout names each missing joint silent or answering the wrong
+step (delta_sim.step_answers); exit code 6 when one was answering, else 1. The verdict's reason
+(docs/verdicts.md) is kept in ``end_reason``.
 
 Runtime tuning (delta_ros.live_params): the injected disturbance (type: on/off, amplitude,
 frequency, phase, start) and the payload accept ``ros2 param set``; a change is checked as at
@@ -62,6 +70,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from delta_ros.admission import PublisherGuard, parse_admitted
+from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
 from delta_ros.live_params import LiveParameters
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
@@ -71,11 +80,13 @@ from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, executor_kind, node_optio
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import stamp_from_ns
 from delta_ros.wire import JointStateWire, WireError, encode_clock
+from delta_sim.command_watchdog import STALE_ACTIONS, CommandWatchdog
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
 from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
+from delta_sim.step_answers import StepAnswers
 
 NODE_PARAMETERS = (
     ParamSpec(
@@ -138,6 +149,21 @@ NODE_PARAMETERS = (
         "",
         "nodes (fully qualified, comma-separated) admitted on the effort topics besides "
         "/jointN/controller",
+    ),
+    ParamSpec(
+        "command_timeout_periods",
+        100,
+        "realtime: a published state unanswered for longer than this many periods makes the "
+        "joint's command stale (delta_sim.command_watchdog) [-]",
+        1,
+        10_000_000,
+    ),
+    ParamSpec(
+        "stale_command_action",
+        "stop",
+        "realtime: on a stale command, end the run (stop), keep applying it (hold) or apply "
+        "0 N m (zero)",
+        choices=STALE_ACTIONS,
     ),
     SCHEDULE_SPEC,
     *REALTIME_PARAMETERS,
@@ -228,8 +254,12 @@ class PlantNode(Node):
         self.t_wait_from = 0.0
         self.t_run_start = 0.0
         self.t_last_progress = 0.0
-        self.published_wall_ns: dict[int, int] = {}
         self.timing = LoopTimingStats(self.h)
+        self.watchdog = CommandWatchdog(
+            JOINTS, self.period_ns, p["command_timeout_periods"], p["stale_command_action"]
+        )
+        self.answers = StepAnswers(JOINTS, self.period_ns)
+        self.end_reason = ""  # the verdict's reason (docs/verdicts.md), set when the run ends
         # Lockstep cost split, seconds summed over steps: state published -> last effort in,
         # integration, publishing (state and auxiliary topics).
         self.split = {"wait": 0.0, "integrate": 0.0, "publish_state": 0.0, "publish_aux": 0.0}
@@ -304,6 +334,7 @@ class PlantNode(Node):
                 f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
                 f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
                 EXIT_INTRUDER,
+                "intruder",
             )
             return
         if self.started and sum(self.non_finite.values()) and now - self.t_diagnostics >= 1.0:
@@ -345,15 +376,19 @@ class PlantNode(Node):
             if silent:
                 self.fail(
                     f"realtime: no effort for {self.p['step_timeout_s']:g} s from: "
-                    f"{', '.join(silent)}"
+                    f"{', '.join(silent)}",
+                    reason="step_timeout",
                 )
             return
         waited = now - self.t_step_first
         if waited > self.p["step_timeout_s"]:
             missing = [j for j, v in self.efforts.items() if v is None]
+            reason, named = self.answers.timeout(missing, self.k)
             self.fail(
                 f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
-                f"after {waited:.1f} s from: {', '.join(missing)}"
+                f"after {waited:.1f} s from: {named}",
+                EXIT_WRONG_STAMP if reason == "wrong_stamp" else 1,
+                reason,
             )
         elif self.k == 0 and now - self.t_step_published > self.p["resend_after_s"]:
             self.publish_state(resend=True)
@@ -369,16 +404,18 @@ class PlantNode(Node):
             if self.deadline is None:
                 self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
 
-    def fail(self, message: str, code: int = 1) -> None:
+    def fail(self, message: str, code: int = 1, reason: str = "failed") -> None:
         if self.finished:
             return
         self.get_logger().error(message)
+        self.end_reason = reason
         self.finish(code)
 
     def finish(self, code: int) -> None:
         if self.finished:
             return
         self.finished = True
+        self.end_reason = self.end_reason or "completed"
         self.report_timing()
         bad = sum(self.non_finite.values())
         if bad:
@@ -387,6 +424,8 @@ class PlantNode(Node):
                 f"({self.non_finite_summary()})"
             )
             code = code or EXIT_INVALID
+            if self.end_reason == "completed":
+                self.end_reason = "invalid"
         self.publish_diagnostics()
         # Reliable delivery needs the writer alive until its readers have acknowledged:
         # without this wait a recorder could miss the last messages of the run.
@@ -464,7 +503,7 @@ class PlantNode(Node):
         self.t_step_published = time.monotonic()
         if not resend:
             self.t_step_first = self.t_step_published
-            self.published_wall_ns[stamp_ns] = handed_ns
+            self.watchdog.state_published(self.k, handed_ns)
         if not resend:
             self.publish_auxiliary(stamp_ns)
         self.t_wait_from = time.perf_counter()
@@ -518,8 +557,20 @@ class PlantNode(Node):
             if not math.isfinite(effort):
                 self.count_non_finite(joint, effort, stamp_ns)
             return
-        if not self.started or stamp_ns != self.k * self.period_ns:
-            return  # a repeat of an earlier step
+        if not self.started:
+            return
+        if stamp_ns != self.k * self.period_ns:
+            kind, message = self.answers.classify(joint, stamp_ns, self.k)
+            if message:
+                self.get_logger().error(message)
+            elif kind == "wrong":
+                self.get_logger().error(
+                    f"{joint}: {self.answers.by_joint[joint].wrong_total} commands answering no "
+                    f"pending step so far (the last stamped {stamp_ns} ns, expected "
+                    f"{self.k * self.period_ns} ns)",
+                    throttle_duration_sec=1.0,
+                )
+            return  # a repeat of an earlier step, or a wrong stamp
         if not math.isfinite(effort):
             self.count_non_finite(joint, effort, stamp_ns)
         self.efforts[joint] = effort
@@ -535,8 +586,6 @@ class PlantNode(Node):
     def advance(self, tau: np.ndarray) -> None:
         self.applied = self.plant.saturate(tau)
         self.x = self.plant.step(self.k * self.h, self.x, tau)
-        if self.p["mode"] == "lockstep":
-            self.published_wall_ns.pop(self.k * self.period_ns, None)
         self.k += 1
 
     def after_step(self) -> None:
@@ -588,8 +637,24 @@ class PlantNode(Node):
                     if arrival_ns <= start_ns:
                         effort, stamp_ns = value, stamp
                         break
-                tau[i] = effort
-                sent = self.published_wall_ns.get(stamp_ns)
+                judged = self.watchdog.judge(
+                    joint, stamp_ns // self.period_ns if stamp_ns >= 0 else -1, effort, start_ns
+                )
+                if judged.event:
+                    log = self.get_logger().error if judged.stale else self.get_logger().warn
+                    log(f"t = {self.k * self.h:.3f} s: {judged.event}")
+                if judged.stop:
+                    self.fail(
+                        f"realtime: stale command from {joint} at t = {self.k * self.h:.3f} s "
+                        f"(age {judged.unanswered_ns * 1e-9:.3f} s > command_timeout_periods "
+                        f"{self.watchdog.timeout_periods} x {self.h * 1e3:g} ms); stopping the "
+                        "run before a stale command is applied",
+                        EXIT_STALE_COMMAND,
+                        "stale_command",
+                    )
+                    return
+                tau[i] = judged.effort
+                sent = self.watchdog.sent_ns(stamp_ns // self.period_ns) if stamp_ns >= 0 else None
                 if self.k > 0:
                     self.timing.add_command(
                         joint,
@@ -602,9 +667,6 @@ class PlantNode(Node):
             self.rt_next += 1
             self.live.at_step(self.k, self.k * self.period_ns)  # before period k is integrated
             self.advance(tau)
-        oldest = self.k * self.period_ns - 1000 * self.period_ns
-        for stale in [s for s in self.published_wall_ns if s < oldest]:
-            del self.published_wall_ns[stale]
         self.after_step()
 
     def report_timing(self) -> None:
@@ -614,7 +676,7 @@ class PlantNode(Node):
         self.reported = True
         summary = {
             key: (None if isinstance(value, float) and math.isnan(value) else value)
-            for key, value in self.timing.summary().items()
+            for key, value in (self.timing.summary() | self.watchdog.summary()).items()
         }
         self.get_logger().info("realtime loop timing: " + json.dumps(summary))
         if self.p["timing_report"]:
