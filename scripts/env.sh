@@ -14,6 +14,18 @@ VENV="${DELTA_VENV:-$REPO_ROOT/.venv}"
 if [ -f "$VENV/bin/activate" ]; then
     # shellcheck disable=SC1091
     . "$VENV/bin/activate"
+    # The library path the ROS wheels' bootstrapper would set by re-executing every Python
+    # process once at start-up: set here, no re-exec happens, and a Ctrl-C in that first moment
+    # is not lost across the exec (a node that missed it ran on until its start-up timeout).
+    for _delta_lib in "$VENV/lib" "$VENV"/lib/python3*/site-packages/ros_*.libs; do
+        case ":${LD_LIBRARY_PATH:-}:" in
+            *":$_delta_lib:"*) ;;
+            *) [ -d "$_delta_lib" ] && LD_LIBRARY_PATH="$_delta_lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" ;;
+        esac
+    done
+    unset _delta_lib
+    export LD_LIBRARY_PATH
+    export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
 fi
 if [ -d "$VENV/share/ament_index/resource_index/packages" ]; then
     case ":${AMENT_PREFIX_PATH:-}:" in
