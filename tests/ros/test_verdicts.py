@@ -1,0 +1,222 @@
+"""The rig stays in charge: verdicts on a misbehaving controller, a request flood and an early
+Ctrl-C, with real node processes over real DDS (own ROS_DOMAIN_ID, localhost only)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from probe import Probe
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from delta_bag import open_bag
+from delta_bringup.graph import run_graph
+from delta_bringup.processes import find_executable
+from delta_bringup.scenario import load_scenario
+from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+
+REPO = Path(__file__).resolve().parents[2]
+FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
+MISBEHAVING = Path(__file__).resolve().parent / "misbehaving_controller.py"
+pytestmark = pytest.mark.ros
+
+
+def start_graph(nodes, tmp_path, scenario, plant_extra=None, skip_joint=None):
+    """Plant, trajectory and the LADRC controllers from the composed parameters; the controller
+    of ``skip_joint`` is left for the test to start."""
+    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+    from delta_bringup.processes import write_params_file
+
+    params = node_parameters(scenario, "ladrc")
+    params[PLANT].update(plant_extra or {})
+    files = {
+        name: write_params_file(
+            tmp_path / "params" / f"{name.strip('/').replace('/', '_')}.yaml", name, values
+        )
+        for name, values in params.items()
+    }
+    started = {}
+    for joint in ("joint1", "joint2", "joint3"):
+        if joint == skip_joint:
+            continue
+        started[joint] = nodes.start(
+            f"{joint}_controller",
+            "delta_ladrc",
+            "controller",
+            ros_args=["-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])],
+        )
+    started["trajectory"] = nodes.start(
+        "trajectory",
+        "delta_trajectory",
+        "trajectory",
+        ros_args=["--params-file", str(files[TRAJECTORY])],
+    )
+    started["plant"] = nodes.start(
+        "plant", "delta_sim", "plant", ros_args=["--params-file", str(files[PLANT])]
+    )
+    return started
+
+
+def test_a_wrong_stamp_is_named_with_both_stamps_and_the_timeout_says_who_answered(
+    nodes, ros_env, tmp_path
+):
+    scenario = load_scenario(FIGURE8, duration_s=60.0)
+    started = start_graph(
+        nodes, tmp_path, scenario, plant_extra={"step_timeout_s": 2.0, "startup_timeout_s": 20.0}, skip_joint="joint3"
+    )
+    log = (tmp_path / "joint3_wrong.log").open("wb")
+    wrong = subprocess.Popen(
+        [sys.executable, str(MISBEHAVING), "--joint", "joint3", "--stamp-offset-ns", "1"]
+        + ["--ros-args", "-r", "__ns:=/joint3"],
+        env=ros_env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    try:
+        code = started["plant"].popen.wait(timeout=120)
+    finally:
+        os.killpg(wrong.pid, signal.SIGINT)
+        try:
+            wrong.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(wrong.pid, signal.SIGKILL)
+        log.close()
+    text = started["plant"].log_path.read_text()
+    assert code == EXIT_WRONG_STAMP, text[-3000:]
+    assert (
+        "joint3: command stamped 0.000000001 s answers no pending step "
+        "(expected 0.000000000 s, step 0)" in text
+    ), text[-3000:]
+    timeout = text.split("lockstep timeout")[-1].splitlines()[0]
+    assert "joint3 (answering the wrong step" in timeout, timeout
+    assert "the last stamped 0.000000001 s, expected 0.000000000 s" in timeout, timeout
+    assert "joint1" not in timeout and "joint2" not in timeout, timeout
+
+
+def _pids_of(run_dir: Path, name: str) -> list[int]:
+    out = subprocess.run(
+        ["pgrep", "-f", str(run_dir / "params" / name)], capture_output=True, text=True
+    ).stdout
+    return [int(pid) for pid in out.split()]
+
+
+def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable_bag(
+    ros_env, tmp_path
+):
+    """SIGSTOP of joint2's controller for 0.5 s: the watchdog names it within its timeout
+    (200 periods, 0.2 s), the run ends with verdict stale_command, the bag is complete."""
+    scenario = load_scenario(FIGURE8, duration_s=30.0, mode="realtime")
+    run_dir = tmp_path / "run"
+    result: dict = {}
+
+    def run() -> None:
+        result["run"] = run_graph(
+            scenario,
+            "ladrc",
+            run_dir,
+            record=True,
+            env=ros_env,
+            plant_overrides={"command_timeout_periods": 200, "progress_period_s": 0.5},
+            say=lambda _: None,
+        )
+
+    runner = threading.Thread(target=run, daemon=True)
+    runner.start()
+    plant_log = run_dir / "logs" / "plant.log"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and runner.is_alive():
+        if plant_log.exists() and "progress" in plant_log.read_text():
+            break
+        time.sleep(0.2)
+    assert runner.is_alive(), result
+    victims = _pids_of(run_dir, "joint2_controller.yaml")
+    assert victims, "joint2's controller process not found"
+    stopped_at = time.monotonic()
+    for pid in victims:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(0.5)
+    finally:
+        for pid in victims:
+            os.kill(pid, signal.SIGCONT)
+    runner.join(timeout=120)
+    assert not runner.is_alive(), "the run did not end"
+    graph = result["run"]
+    text = plant_log.read_text()
+    assert graph.returncode == EXIT_STALE_COMMAND, f"{graph.failure}\n{text[-3000:]}"
+    assert graph.exit_codes["plant"] == EXIT_STALE_COMMAND
+    named = [line for line in text.splitlines() if "stale command:" in line]
+    assert named and "joint2" in named[0], text[-3000:]
+    # named within its timeout: the age it gives is just past 0.2 s, well inside the 0.5 s stall
+    age = float(named[0].split("unanswered for ")[1].split(" s")[0])
+    assert 0.2 < age < 0.5, named[0]
+    assert "stale command from joint2" in text
+    assert time.monotonic() - stopped_at < 60
+    bag = open_bag(graph.bag_dir)  # complete: no salvage needed
+    assert bag.integrity is None or not bag.integrity.incomplete
+
+
+def test_a_burst_of_500_parameter_sets_is_answered_while_the_loop_keeps_stepping(
+    nodes, ros_env, tmp_path
+):
+    scenario = load_scenario(FIGURE8, duration_s=60.0)
+    start_graph(nodes, tmp_path, scenario)
+    with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
+        probe.subscribe("/clock", Clock, depth=100000)
+        probe.wait_for(lambda: len(probe.received("/clock")) > 100, 90.0, "the graph to step")
+        client = probe.parameter_client("/joint1/controller")
+        value = client.get_parameters(["torque_limit_nm"])
+        current = probe.result(value).values[0].double_value
+        answered_at: list[int] = []  # the number of /clock ticks seen when each answer came
+
+        def done(_future) -> None:
+            answered_at.append(len(probe.received("/clock")))
+
+        futures = []
+        for _ in range(500):
+            future = client.set_parameters([Parameter("torque_limit_nm", value=current)])
+            future.add_done_callback(done)
+            futures.append(future)
+        probe.wait_for(lambda: all(f.done() for f in futures), 120.0, "500 answers")
+        results = [f.result().results[0] for f in futures]
+    assert len(results) == 500
+    assert all(r.successful for r in results), [r.reason for r in results if not r.successful][:3]
+    # the loop kept stepping between the answers: the plant's clock advanced while they came,
+    # and many answers saw a new tick since the previous one (one pass answering everything
+    # would show the same count for all 500)
+    assert max(answered_at) - min(answered_at) >= 50, (min(answered_at), max(answered_at))
+    distinct = len(set(answered_at))
+    assert distinct >= 20, distinct
+
+
+@pytest.mark.parametrize(
+    "package,executable",
+    [("delta_sim", "plant"), ("delta_ladrc", "controller"), ("delta_trajectory", "trajectory")],
+)
+def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, executable):
+    """SIGINT while the node imports (0.3-1.2 s after exec) or builds itself: exit 0, no
+    traceback. (The first ~0.1-0.3 s are the interpreter's own start and the console-script
+    wrapper's importlib.metadata import, before any code of ours runs: not covered.)"""
+    path = find_executable(package, executable)
+    for delay in (0.3, 0.6, 1.2, 2.5):
+        log = tmp_path / f"{executable}_{delay}.log"
+        with log.open("wb") as out:
+            node = subprocess.Popen([str(path)], env=ros_env, stdout=out, stderr=subprocess.STDOUT)
+            time.sleep(delay)
+            node.send_signal(signal.SIGINT)
+            try:
+                code = node.wait(timeout=60)
+            finally:
+                if node.poll() is None:
+                    node.kill()
+        text = log.read_text()
+        assert code == 0, (delay, code, text[-2000:])
+        assert "Traceback" not in text and "KeyboardInterrupt" not in text, (delay, text[-2000:])
