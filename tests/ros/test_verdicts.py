@@ -69,7 +69,11 @@ def test_a_wrong_stamp_is_named_with_both_stamps_and_the_timeout_says_who_answer
 ):
     scenario = load_scenario(FIGURE8, duration_s=60.0)
     started = start_graph(
-        nodes, tmp_path, scenario, plant_extra={"step_timeout_s": 2.0, "startup_timeout_s": 20.0}, skip_joint="joint3"
+        nodes,
+        tmp_path,
+        scenario,
+        plant_extra={"step_timeout_s": 2.0, "startup_timeout_s": 20.0},
+        skip_joint="joint3",
     )
     log = (tmp_path / "joint3_wrong.log").open("wb")
     wrong = subprocess.Popen(
@@ -198,18 +202,25 @@ def test_a_burst_of_500_parameter_sets_is_answered_while_the_loop_keeps_stepping
 
 
 @pytest.mark.parametrize(
-    "package,executable",
-    [("delta_sim", "plant"), ("delta_ladrc", "controller"), ("delta_trajectory", "trajectory")],
+    "package,executable,ros_args",
+    [
+        ("delta_sim", "plant", []),
+        ("delta_ladrc", "controller", ["--ros-args", "-p", "b0:=0.5"]),
+        ("delta_trajectory", "trajectory", []),
+    ],
 )
-def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, executable):
-    """SIGINT while the node imports (0.3-1.2 s after exec) or builds itself: exit 0, no
-    traceback. (The first ~0.1-0.3 s are the interpreter's own start and the console-script
-    wrapper's importlib.metadata import, before any code of ours runs: not covered.)"""
+def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, executable, ros_args):
+    """SIGINT while the node imports or builds itself (1-3 s after exec, where the issue saw
+    tracebacks under ``ros2 launch``): exit 0, no traceback. Not covered, and not tested: the
+    interpreter's own start and the console-script wrapper's ``importlib.metadata`` import,
+    before any code of ours runs (0.1 s on an idle machine, up to 0.8 s measured under load)."""
     path = find_executable(package, executable)
-    for delay in (0.3, 0.6, 1.2, 2.5):
+    for delay in (1.0, 1.8, 2.6):
         log = tmp_path / f"{executable}_{delay}.log"
         with log.open("wb") as out:
-            node = subprocess.Popen([str(path)], env=ros_env, stdout=out, stderr=subprocess.STDOUT)
+            node = subprocess.Popen(
+                [str(path), *ros_args], env=ros_env, stdout=out, stderr=subprocess.STDOUT
+            )
             time.sleep(delay)
             node.send_signal(signal.SIGINT)
             try:
