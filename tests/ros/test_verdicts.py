@@ -165,7 +165,8 @@ def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable
     assert "stale command from joint2" in text
     assert time.monotonic() - stopped_at < 60
     bag = open_bag(graph.bag_dir)  # complete: no salvage needed
-    assert bag.integrity is None or not bag.integrity.incomplete
+    assert bag.integrity.ok, bag.integrity.summary()
+    assert bag.topic_types().get("/joint_states")
 
 
 def test_a_burst_of_500_parameter_sets_is_answered_while_the_loop_keeps_stepping(
