@@ -151,11 +151,15 @@ def write_bag(
     repeat: frozenset = frozenset(),
     without_reference: bool = False,
     applied: tuple = (),
+    foreign: tuple = (),
+    run_end: tuple = (),
 ) -> Path:
     """Serialise the series as the node graph's messages into a bag at ``path``.
 
     ``drop`` / ``repeat``: (step, joint index) pairs whose effort is left out / sent twice.
     ``applied``: (step, node, {name: value}) written to /parameter_applied at that step.
+    ``foreign``: (step, joint index, effort) written as a second effort of that step (an
+    intruder's). ``run_end``: (reason, message) written to /plant/run_end after the last step.
     """
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
@@ -173,6 +177,8 @@ def write_bag(
     }
     if not without_reference:
         topics["/joint_reference"] = "trajectory_msgs/msg/JointTrajectory"
+    if run_end:
+        topics["/plant/run_end"] = "diagnostic_msgs/msg/DiagnosticStatus"
     if eso:
         topics.update({f"/{j}/eso_state": "sensor_msgs/msg/JointState" for j in JOINTS})
     if applied:
@@ -223,6 +229,11 @@ def write_bag(
                     put(f"/{j}/effort_command", effort)
                     if (k, i) in repeat:
                         put(f"/{j}/effort_command", effort)
+                for step, index, value in foreign:
+                    if (step, index) == (k, i):
+                        other = JointState(name=[j], effort=[float(value)])
+                        other.header.stamp = stamp
+                        put(f"/{j}/effort_command", other)
                 if eso:
                     z = JointState(
                         name=[j],
@@ -242,6 +253,13 @@ def write_bag(
                         Parameter(n, value=v).to_parameter_msg() for n, v in changes.items()
                     ]
                     put("/parameter_applied", event)
+        if run_end:
+            from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+            reason, message = run_end
+            status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="plant", message=message)
+            status.values = [KeyValue(key="reason", value=reason)]
+            bag.write("/plant/run_end", serialize_message(status), ns + 1)
     return path
 
 

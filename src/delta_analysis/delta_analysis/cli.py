@@ -147,10 +147,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             for bag, label in zip(args.bags, labels)
         ]
         for bag, run in zip(args.bags, runs):
-            if run.incomplete and run.integrity is not None:
+            if run.integrity is not None and run.integrity.get("incomplete"):
                 print(f"[analyze] {bag}: INCOMPLETE, salvaged: {run.integrity['summary']}")
                 for region in run.integrity["skipped"]:
                     print(f"[analyze] {bag}: skipped {region['description']}")
+            if run.ended_early:
+                print(f"[analyze] {bag}: INCOMPLETE run: {run.ended_early}")
+            if run.foreign:
+                print(f"[analyze] {bag}: FOREIGN messages: {run.foreign}")
+            for warning in (run.integrity or {}).get("warnings", []):
+                print(f"[analyze] {bag}: integrity warning (no message lost): {warning}")
         result = analyze_runs(
             runs,
             args.out,

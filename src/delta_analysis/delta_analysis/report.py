@@ -200,6 +200,8 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         ),
         "notes": notes,
         "incomplete": run.incomplete,
+        "ended_early": run.ended_early,
+        "foreign": run.foreign,
         "invalid": run.invalid,
         "skipped": list(run.integrity.get("skipped", [])) if run.integrity else [],
         "integrity": dict(run.integrity) if run.integrity is not None else None,
@@ -454,6 +456,16 @@ def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
             f"{label}: INVALID run: {run['invalid']}",
             *_incomplete_lines(label, {**run, "invalid": ""}),
         ]
+    if run.get("foreign"):
+        return [
+            f"{label}: FOREIGN messages: {run['foreign']}",
+            *_incomplete_lines(label, {**run, "foreign": ""}),
+        ]
+    if run.get("ended_early"):
+        return [
+            f"{label}: INCOMPLETE run: {run['ended_early']}; the metrics cover only that",
+            *_incomplete_lines(label, {**run, "ended_early": "", "incomplete": _salvaged(run)}),
+        ]
     if not run.get("incomplete"):
         return []
     integrity = run.get("integrity") or {}
@@ -472,6 +484,10 @@ def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
             + ", ".join(f"{t} {n}" for t, n in missing.items())
         )
     return lines
+
+
+def _salvaged(run: dict[str, Any]) -> bool:
+    return bool((run.get("integrity") or {}).get("incomplete"))
 
 
 def format_table(result: dict[str, Any]) -> str:

@@ -101,6 +101,8 @@ DEFAULT_SETTLE_S = 1.0
 """Settling window [s] when the trajectory's entry time cannot be recovered."""
 
 APPLIED_TOPIC = "/parameter_applied"
+RUN_END_TOPIC = "/plant/run_end"  # the plant's end-of-run announcement (DiagnosticStatus)
+PARAMETER_EVENTS_TOPIC = "/parameter_events"
 STATE_TOPIC = "/joint_states"
 REFERENCE_TOPIC = "/joint_reference"
 PLATFORM_REFERENCE_TOPIC = "/platform_reference"
@@ -645,6 +647,8 @@ class Run:
     integrity: Mapping[str, Any] | None = None  # the bag's integrity account (BagIntegrity)
     invalid: str = ""  # the plant's verdict when it judged the run invalid (/diagnostics)
     parameter_changes: tuple[ParameterChange, ...] = ()  # runtime changes, in time order
+    ended_early: str = ""  # the run ended before its planned duration: when, and who stopped it
+    foreign: str = ""  # messages from publishers outside the graph, named with their counts
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -674,8 +678,9 @@ class Run:
 
     @property
     def incomplete(self) -> bool:
-        """Salvaged from a damaged or short bag: some of the run is missing."""
-        return bool(self.integrity and self.integrity.get("incomplete"))
+        """Salvaged from a damaged or short bag, or ended before its planned duration: some
+        of the run is missing."""
+        return bool(self.integrity and self.integrity.get("incomplete")) or bool(self.ended_early)
 
     @property
     def has_estimate(self) -> bool:
@@ -927,6 +932,8 @@ def load_bag_run(
         *(eso_topic(j) for j in JOINTS),
         DIAGNOSTICS_TOPIC,
         APPLIED_TOPIC,
+        RUN_END_TOPIC,
+        PARAMETER_EVENTS_TOPIC,
     ]
     try:
         data = read_bag(contents, [t for t in wanted if t in types])
@@ -998,6 +1005,16 @@ def load_bag_run(
     verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
     if verdict:
         notes.append(f"INVALID run: {verdict}")
+    early = _ended_early(path, state, data, parameters, info.control_period_s)
+    foreign = _foreign(
+        data, efforts_present=[effort_topic(j) for j in JOINTS], h=info.control_period_s
+    )
+    if early:
+        notes.append(f"INCOMPLETE run: {early}")
+    if foreign:
+        notes.append(f"FOREIGN messages: {foreign}")
+    if integrity is not None and integrity.get("warnings"):
+        notes.append("integrity warnings (no message lost): " + "; ".join(integrity["warnings"]))
     if params_dir is None:
         notes.append("no parameter files found beside the bag: defaults used")
     else:
@@ -1049,4 +1066,61 @@ def load_bag_run(
         integrity=integrity,
         invalid=verdict,
         parameter_changes=parameter_changes,
+        ended_early=early,
+        foreign=foreign,
     )
+
+
+def _ended_early(
+    path: Path,
+    state: Any,
+    data: Mapping[str, Any],
+    parameters: Mapping[str, Any],
+    period_s: float,
+) -> str:
+    """'ended at t = ... s of a planned ... s; stopped by ...' or '' (delta_analysis.verdicts)."""
+    from delta_analysis.verdicts import ended_early, plant_log_verdict, run_end_verdict
+
+    announced = None
+    if RUN_END_TOPIC in data and len(data[RUN_END_TOPIC]):
+        announced = run_end_verdict(data[RUN_END_TOPIC]["messages"])
+    planned = (parameters.get(PLANT) or {}).get("duration_s")
+    early = ended_early(int(state["stamp_ns"].max()), period_s, planned)
+    if early is None:
+        if announced is None or announced.get("reason", "completed") == "completed":
+            return ""
+        early_text = f"ended with verdict {announced.get('reason')}"
+    else:
+        early_text = f"ended at t = {early[0]:.3f} s of a planned {early[1]:.3f} s"
+    if announced is not None:
+        who = f"the plant: {announced.get('reason', '?')}: {announced['message']}"
+    else:
+        base = path if path.is_dir() else path.parent
+        who = ""
+        for log in (base / "logs" / "plant.log", base.parent / "logs" / "plant.log"):
+            if log.is_file():
+                who = plant_log_verdict(log.read_text(errors="replace"))
+                who = f"the plant ({log}): {who}" if who else ""
+                break
+        who = who or "unknown (no /plant/run_end in the bag, no plant log beside it)"
+    return f"{early_text}; stopped by {who}"
+
+
+def _foreign(data: Mapping[str, Any], efforts_present: Sequence[str], h: float) -> str:
+    """Foreign messages on the per-step topics and /parameter_events, one line or ''."""
+    from delta_analysis.verdicts import describe_foreign, foreign_count, foreign_parameter_events
+
+    period_ns = int(round(h * 1e9))
+    counts: dict[str, int] = {}
+    for topic in (STATE_TOPIC, *efforts_present):
+        if topic in data and len(data[topic]):
+            msg = data[topic]
+            columns = [
+                np.asarray(msg[key], dtype=float) for key in ("position", "velocity", "effort")
+            ]
+            rows = np.hstack([c.reshape(len(msg), -1) for c in columns if c.size])
+            counts[topic] = foreign_count(msg["stamp_ns"], rows, period_ns)
+    events = {}
+    if PARAMETER_EVENTS_TOPIC in data and len(data[PARAMETER_EVENTS_TOPIC]):
+        events = foreign_parameter_events(m.node for m in data[PARAMETER_EVENTS_TOPIC]["messages"])
+    return describe_foreign(counts, events)

@@ -1,0 +1,99 @@
+"""analyze's verdict marks: a run that ended before its planned duration is INCOMPLETE (with
+who stopped it), messages from publishers outside the graph are marked and counted, integrity
+warnings are printed; on bags of real serialized messages, and the pure parts on their own."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import test_analysis_synthetic as syn
+
+from delta_analysis.cli import main
+from delta_analysis.runs import load_bag_run
+from delta_analysis.verdicts import (
+    ended_early,
+    foreign_count,
+    foreign_parameter_events,
+    plant_log_verdict,
+)
+
+H_NS = 1_000_000
+
+
+def test_ended_early_against_the_planned_last_step():
+    assert ended_early(2000 * H_NS, 1e-3, 2.0) is None  # the last step t_N = 2.000 s is there
+    assert ended_early(290 * H_NS, 1e-3, 5.0) == (0.29, 5.0)
+    assert ended_early(290 * H_NS, 1e-3, 0.0) is None  # "until stopped": no plan to miss
+    assert ended_early(290 * H_NS, 1e-3, None) is None
+
+
+def test_foreign_count_by_stamp_grid_and_content():
+    stamps = np.array([0, 0, 1, 2, 2, 3, 3, 3]) * H_NS
+    rows = np.array([[1.0], [1.0], [2.0], [3.0], [9.0], [4.0], [np.nan], [4.0]])
+    # step 0 repeated identically (a re-send): ours; step 2's and step 3's differing copies: not
+    assert foreign_count(stamps, rows, H_NS) == 2
+    off_grid = np.array([0, 1, H_NS + 7])
+    assert foreign_count(off_grid, np.zeros((3, 1)), H_NS) == 2
+
+
+def test_foreign_parameter_events_and_plant_log():
+    events = ["/plant", "joint1/controller", "/intruder", "/intruder", "/trajectory"]
+    assert foreign_parameter_events(events) == {"/intruder": 2}
+    log = (
+        "[INFO] [1.0] [plant]: all participants connected\n"
+        "[ERROR] [2.0] [plant]: realtime: stale command from joint2 at t = 0.290 s\n"
+        "[INFO] [2.1] [plant]: realtime loop timing: {}\n"
+    )
+    assert plant_log_verdict(log) == "realtime: stale command from joint2 at t = 0.290 s"
+
+
+def _params(duration_s: float) -> dict:
+    parameters = copy.deepcopy(syn.PARAMETERS)
+    parameters["/plant"]["duration_s"] = duration_s
+    return parameters
+
+
+def test_a_run_cut_short_is_incomplete_and_names_who_stopped_it(tmp_path, capsys):
+    root = tmp_path / "run"
+    syn.write_params(root / "params", _params(5.0))  # planned 5 s; the bag holds 2 s
+    bag = syn.write_bag(
+        root / "short",
+        syn.cached_series(),
+        run_end=("stale_command", "realtime: stale command from joint2 at t = 2.000 s"),
+    )
+    run = load_bag_run(bag)
+    assert run.incomplete
+    assert "ended at t = 2.000 s of a planned 5.000 s" in run.ended_early
+    assert "stopped by the plant: stale_command: realtime: stale command from joint2" in (
+        run.ended_early
+    )
+    out = tmp_path / "out"
+    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    printed = capsys.readouterr().out
+    assert "INCOMPLETE run: ended at t = 2.000 s of a planned 5.000 s" in printed
+    report = (out / "report.md").read_text()
+    assert "INCOMPLETE run: ended at t = 2.000 s" in report
+    metrics = (out / "metrics.json").read_text()
+    assert '"incomplete": true' in metrics
+
+
+def test_a_complete_run_is_not_marked(tmp_path):
+    root = tmp_path / "run"
+    syn.write_params(root / "params", _params(2.0))
+    run = load_bag_run(syn.write_bag(root / "full", syn.cached_series()))
+    assert not run.incomplete and not run.ended_early and not run.foreign
+
+
+def test_an_intruders_efforts_are_marked_and_counted(tmp_path, capsys):
+    root = tmp_path / "run"
+    syn.write_params(root / "params", _params(2.0))
+    intruder = tuple((k, 0, 123.0) for k in range(500, 514))  # 14 efforts on joint1
+    bag = syn.write_bag(root / "intruded", syn.cached_series(), foreign=intruder)
+    run = load_bag_run(bag)
+    assert "14 on /joint1/effort_command" in run.foreign, run.foreign
+    assert "joint2" not in run.foreign and "/joint_states" not in run.foreign
+    out = tmp_path / "out"
+    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    assert "FOREIGN messages: " in capsys.readouterr().out
+    assert "14 on /joint1/effort_command" in (out / "report.md").read_text()
