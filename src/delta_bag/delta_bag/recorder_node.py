@@ -41,6 +41,8 @@ the file) span less than 0.1 s of log time: of simulated time under ``use_sim_ti
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import importlib
 import struct
 import sys
@@ -197,6 +199,7 @@ class RecorderNode(Node):
         if bad or not topics:
             raise BagError(f"parameter 'topics' must list absolute topic names, got {topics!r}")
         self.output = values["output"] or default_output_name()
+        self.abandoned = False  # a write failed: the file was closed as it was
         self.queue_depth = int(values["queue_depth"])
         self.discovery_period_s = float(values["discovery_period_s"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -355,9 +358,18 @@ class RecorderNode(Node):
                 write(topic, data, log_ns, publish_ns)
                 slot.received += 1
 
+    def write_failed(self, error: OSError) -> None:
+        """A write to the bag failed: close its file as it is (no summary: that write would
+        fail too) and say so in one line."""
+        kept = self.bag.durable_message_count
+        self.abandoned = True
+        with contextlib.suppress(OSError):
+            self.bag.abandon()
+        print(_write_failed_line(self.output, error, kept), file=sys.stderr, flush=True)
+
     def close_bag(self) -> None:
         """Close the bag (complete file and metadata.yaml) and say what it holds."""
-        if self.bag.closed:
+        if self.bag.closed or self.abandoned:
             return
         metadata = self.bag.close()
         counts = ", ".join(
@@ -368,6 +380,16 @@ class RecorderNode(Node):
             f"[recorder] closed bag {self.output}: {metadata.message_count} messages ({counts})",
             flush=True,
         )
+
+
+def _write_failed_line(output: Any, error: OSError, kept: int) -> str:
+    """The one line a failed write gets: where, what is kept, how to salvage."""
+    what = "disk full" if error.errno == errno.ENOSPC else f"write failed ({error.strerror})"
+    return (
+        f"[recorder] {what} writing {output}: recording stopped; the bag keeps the {kept} "
+        f"message(s) already in its file; salvage it with 'ros2 run delta_bag reindex {output}' "
+        f"(or read it with 'analyze --salvage') once there is space"
+    )
 
 
 def _never(_message: Any) -> None:  # pragma: no cover - never called, see RecorderNode.record
@@ -388,6 +410,9 @@ def main(args: list[str] | None = None) -> int:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return 2
             node.record(stop)
+        except OSError as error:  # a full disk, most likely: one line, and a bag that salvages
+            node.write_failed(error)
+            code = 1
         except Exception as error:
             print(f"[recorder] stopped by {error!r}", file=sys.stderr, flush=True)
             code = 1

@@ -518,6 +518,12 @@ class BagWriter:
             self._metadata = metadata
         return self._metadata
 
+    def abandon(self) -> None:
+        """Close the storage file as it is, without summary or metadata.yaml (after a write
+        failed, a full disk: what is on file stays readable up to its last complete chunk, and
+        ``reindex`` or a salvaging read recovers it)."""
+        self._file.abandon()
+
     def __enter__(self) -> BagWriter:
         return self
 
