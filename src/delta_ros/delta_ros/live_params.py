@@ -11,7 +11,9 @@ Protocol (one instance per node, every call from the node's one spin thread):
    (the same check as at start, plus what the node adds: for a controller, the stability of
    the nominal loop). A refusal returns ``SetParametersResult(successful=False, reason=...)``
    with a one-line reason and changes nothing; an accepted change is stored as *pending*: the
-   parameter services report it at once, the loop does not use it yet.
+   parameter services report it at once, the loop does not use it yet. A request that sets
+   every parameter to the value already in effect (or pending) is accepted as it is: nothing
+   to check, stage, apply or log (``unchanged_sets`` counts them).
 2. At the boundary of step k (before step k is computed: a controller before its update for
    the state stamped t_k, the lockstep plant before it publishes the state of t_k) the node
    calls ``at_step(k, t_k)``: the pending changes and then the schedule's entries for step k
@@ -114,6 +116,7 @@ class LiveParameters:
         self.applied: list[tuple[int, dict[str, Any]]] = []  # (step, changes), in order
         self._steps = list(self.schedule)  # scheduled steps still to come, ascending
         self._internal = False
+        self.unchanged_sets = 0  # accepted requests that set a parameter to its value
         self._check_schedule()
         self.name = node.get_fully_qualified_name()
         self.publisher = node.create_publisher(ParameterEvent, APPLIED_TOPIC, APPLIED_QOS)
@@ -150,6 +153,12 @@ class LiveParameters:
                     )
                 changes[parameter.name] = coerce_value(spec, _plain(parameter.value))
             if not changes:
+                return SetParametersResult(successful=True)
+            effective = {**self.values, **self.pending}
+            if all(_same(effective.get(name), value) for name, value in changes.items()):
+                # a set to the value already in effect (or pending): nothing to check, stage or
+                # log; cheap, so that a flood of them costs the loop little (delta_ros.lean_spin)
+                self.unchanged_sets += 1
                 return SetParametersResult(successful=True)
             staged = self.check({**self.values, **self.pending, **changes})
         except (ValueError, TypeError, ArithmeticError) as error:
@@ -214,6 +223,11 @@ class LiveParameters:
             f"{_describe(changes)}"
         )
         return True
+
+
+def _same(current: Any, requested: Any) -> bool:
+    """Whether ``requested`` is exactly the value in effect (same type, same value)."""
+    return type(current) is type(requested) and current == requested
 
 
 def _describe(changes: Mapping[str, Any]) -> str:
