@@ -427,3 +427,29 @@ if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "subscribe":
         raise SystemExit(subscribe_main(sys.argv[2:]))
     raise SystemExit("usage: test_replay.py subscribe OUT --expect TOPIC=N ...")
+
+
+@pytest.mark.parametrize("rate", [10.0, 100.0])
+def test_replay_at_any_rate_delivers_every_message_to_a_reliable_subscriber(
+    nodes, ros_env, tmp_path, rate
+):
+    """--rate 10 used to arrive 3-35 messages short (keep_last 1000 writers overwrote samples
+    before a slower subscriber acknowledged them); --rate 100 asks for 50 kHz, far more than one
+    subscriber takes, so the replay has to wait for it."""
+    steps = 5000
+    bag = tmp_path / "fast_bag"
+    make_bag(bag, steps, with_clock=True)
+    stored, _ = bag_bytes(bag)
+    received = run_replay(
+        nodes,
+        ros_env,
+        tmp_path,
+        bag,
+        {"/joint_states": steps, "/platform_pose": steps // 2, "/clock": steps},
+        rate=rate,
+    )
+    for topic in ("/joint_states", "/platform_pose", "/clock"):
+        assert len(received[topic]) == len(stored[topic]), topic
+        assert received[topic] == stored[topic], topic
+    log = (tmp_path / "logs" / "replay.log").read_text()
+    assert "could not be published" not in log and "not acknowledged" not in log, log[-2000:]

@@ -18,7 +18,11 @@ Protocol:
 - each topic's publisher uses the QoS its original publishers offered (metadata
   ``offered_qos_profiles``), as ``ros2 bag play`` does: if all offers agree on the policies
   that decide compatibility (reliability, durability, deadline, liveliness and lease), that
-  profile with keep_last history, depth max(offered depth, 1000); otherwise reliable, volatile;
+  profile with keep_last history, depth max(offered depth, 1000); otherwise reliable, volatile.
+  A reliable volatile topic is published with keep-all history instead, at any ``--rate``: a
+  subscriber that falls behind makes the replay wait (a publish refused while the writer's
+  history is full is retried) instead of losing a sample, and a message that still could not
+  be published, or a topic not acknowledged at the end, is counted and named;
 - /clock: if the bag holds /clock (and it is selected), it is replayed like any topic;
   otherwise a /clock (rosgraph_msgs/Clock = the log time) is published, reliable keep_last 100,
   before each message whose log time is later than the last /clock sent. Nodes with
@@ -38,7 +42,6 @@ Protocol:
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import select
 import sys
@@ -48,6 +51,7 @@ from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -96,7 +100,7 @@ def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
         durability=DurabilityPolicy.VOLATILE,
     )
     if not offers or not _compatible_same(offers):
-        return profile
+        return _keep_all_if_reliable(profile)
     offer = offers[0]
     reliability = {
         "reliable": ReliabilityPolicy.RELIABLE,
@@ -125,6 +129,18 @@ def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
             setattr(profile, name, value)
     if offer.liveliness == "manual_by_topic":
         profile.liveliness = LivelinessPolicy.MANUAL_BY_TOPIC
+    return _keep_all_if_reliable(profile)
+
+
+def _keep_all_if_reliable(profile: QoSProfile) -> QoSProfile:
+    """Reliable and volatile: keep-all history, so that a subscriber slower than the replay
+    makes ``publish`` wait instead of a sample being overwritten before it was acknowledged
+    (keep_last 1000 lost 3-35 messages at --rate 10)."""
+    if (
+        profile.reliability == ReliabilityPolicy.RELIABLE
+        and profile.durability == DurabilityPolicy.VOLATILE
+    ):
+        profile.history = HistoryPolicy.KEEP_ALL
     return profile
 
 
@@ -300,6 +316,7 @@ class ReplayNode(Node):
         first_log = None
         start = 0.0
         count = 0
+        undelivered = 0  # messages whose publish never succeeded (stopped while blocked)
         worst_late = 0.0
         complete = False  # True once every message was published
         stepper = Stepper(self.input, stop) if self.options.stepped else None
@@ -331,8 +348,10 @@ class ReplayNode(Node):
                 )
                 clock_pub.publish(clock_msg)
                 last_clock = message.log_time_ns
-            publishers[message.topic].publish(message.data)
-            count += 1
+            if _publish(publishers[message.topic], message.data, stop):
+                count += 1
+            else:
+                undelivered += 1
         else:
             complete = True
         elapsed = time.monotonic() - played_from if played_from is not None else 0.0
@@ -341,12 +360,34 @@ class ReplayNode(Node):
             "elapsed_s": elapsed,
             "worst_late_s": worst_late,
             "complete": complete,
+            "undelivered": undelivered,
         }
 
-    def wait_acked(self, timeout_s: float = 5.0) -> None:
+    def wait_acked(self, timeout_s: float = 5.0) -> list[str]:
+        """Wait until reliable subscribers acknowledged everything; returns the topics that
+        were not acknowledged in time."""
+        unacked = []
         for publisher in self._all_publishers():
-            with contextlib.suppress(Exception):
-                publisher.wait_for_all_acked(Duration(seconds=timeout_s))
+            try:
+                if not publisher.wait_for_all_acked(Duration(seconds=timeout_s)):
+                    unacked.append(publisher.topic_name)
+            except Exception:
+                continue
+        return unacked
+
+
+def _publish(publisher: Any, data: bytes, stop: StopFlag, give_up_s: float = 30.0) -> bool:
+    """Publish ``data``; a keep-all writer whose history is full refuses after its blocking time
+    (an RCLError): retry until it goes, ``stop`` or ``give_up_s``. False: not delivered."""
+    deadline = time.monotonic() + give_up_s
+    while True:
+        try:
+            publisher.publish(data)
+            return True
+        except _rclpy.RCLError:
+            if stop.is_set() or time.monotonic() > deadline:
+                return False
+            time.sleep(0.001)
 
 
 def main(args: list[str] | None = None) -> int:
@@ -368,8 +409,9 @@ def main(args: list[str] | None = None) -> int:
             if options.delay > 0.0:
                 stop.wait(options.delay)
             stats = node.play(stop)
+            unacked = []
             if not stop.is_set():  # a signal means now: no 5 s wait in C code
-                node.wait_acked()
+                unacked = node.wait_acked()
             clock = "from the bag" if node.clock_from_bag else "from log times"
             print(
                 f"[replay] {'published' if stats['complete'] else 'stopped early after'} "
@@ -379,6 +421,18 @@ def main(args: list[str] | None = None) -> int:
                 f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)",
                 flush=True,
             )
+            if stats["undelivered"]:
+                print(
+                    f"[replay] {stats['undelivered']} message(s) could not be published (a "
+                    "subscriber kept the writer's history full until the replay gave up)",
+                    flush=True,
+                )
+            if unacked:
+                print(
+                    "[replay] not acknowledged by every reliable subscriber within 5 s: "
+                    + ", ".join(unacked),
+                    flush=True,
+                )
         finally:
             if node is not None:
                 node.destroy_node()

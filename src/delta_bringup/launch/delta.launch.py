@@ -11,6 +11,13 @@ ROS_LOG_DIR) and the bag RUN_DIR/NAME-CONTROLLER/. When the plant finishes (or f
 nodes get a moment to deliver the last step's messages to the recorder, then the launch shuts
 down. On a terminal Ctrl-C every node stops cleanly (exit 0) and the recorder closes its bag.
 DDS is kept on localhost.
+
+Exit status: Jazzy's launch ends with 0 whatever its processes' exit codes, and non-zero (1)
+only when an action or event handler raises. So when the plant, or any other node, exits with a
+non-zero code, the verdict is printed (``[delta] VERDICT: plant exit code 5: stale_command
+...``) and, once the drain is over, an action raises: ``ros2 launch`` then ends with exit code
+1. Launch cannot carry the node's own code (5 here): the printed verdict gives it, and
+docs/verdicts.md lists them.
 """
 
 import time
@@ -33,6 +40,7 @@ from launch_ros.actions import Node
 
 from delta_bringup.graph import plan_graph
 from delta_bringup.scenario import load_scenario
+from delta_ros.exit_codes import describe_exit
 
 # After the plant exits: time for the controllers' answers to its last state to reach the
 # recorder before every node is stopped (scripts/bringup stops the recorder last instead).
@@ -81,17 +89,54 @@ def _nodes(context):
         actions.append(action)
         if node.name == "plant":
             plant = action
+        else:
+            actions.append(
+                RegisterEventHandler(
+                    OnProcessExit(target_action=action, on_exit=_node_exited(node.name))
+                )
+            )
     actions.append(RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=_plant_exited)))
     return actions
 
 
+class RunFailed(RuntimeError):
+    """Raised by an action so that ``ros2 launch`` ends non-zero (see the module docstring)."""
+
+
+def _fail(verdict: str):
+    def raise_(_context):
+        raise RunFailed(verdict)
+
+    return OpaqueFunction(function=raise_)
+
+
 def _plant_exited(event, context):
-    """The run is over when the plant exits: report how, then shut the launch down."""
-    outcome = "finished" if event.returncode == 0 else f"FAILED (exit code {event.returncode})"
+    """The run is over when the plant exits: report how, then shut the launch down (and make
+    the launch fail if the plant did)."""
+    if event.returncode == 0:
+        return [
+            LogInfo(msg=f"plant finished; stopping the other nodes in {DRAIN_S:g} s"),
+            TimerAction(
+                period=DRAIN_S, actions=[EmitEvent(event=Shutdown(reason="plant finished"))]
+            ),
+        ]
+    verdict = f"plant {describe_exit(event.returncode)}"
     return [
-        LogInfo(msg=f"plant {outcome}; stopping the other nodes in {DRAIN_S:g} s"),
-        TimerAction(period=DRAIN_S, actions=[EmitEvent(event=Shutdown(reason=f"plant {outcome}"))]),
+        LogInfo(msg=f"[delta] VERDICT: {verdict}; stopping the other nodes in {DRAIN_S:g} s"),
+        TimerAction(period=DRAIN_S, actions=[_fail(verdict)]),
     ]
+
+
+def _node_exited(name: str):
+    """A node other than the plant exited: a non-zero code fails the launch, with its verdict."""
+
+    def on_exit(event, context):
+        if event.returncode == 0:
+            return None
+        verdict = f"{name} {describe_exit(event.returncode)}"
+        return [LogInfo(msg=f"[delta] VERDICT: {verdict}"), _fail(verdict)]
+
+    return on_exit
 
 
 def generate_launch_description():

@@ -12,3 +12,23 @@ EXIT_STALE_COMMAND = 5
 EXIT_WRONG_STAMP = 6
 """Lockstep: a step timed out while a missing joint was answering with stamps of no pending
 step."""
+
+EXIT_MEANINGS = {
+    0: "completed",
+    1: "failed (a step timeout, a start-up timeout, a non-finite state or a crash: see its log)",
+    EXIT_CONFIG: "refused at start (configuration)",
+    EXIT_INTRUDER: "intruder (a foreign publisher on a control topic)",
+    EXIT_INVALID: "invalid (non-finite commands)",
+    EXIT_STALE_COMMAND: "stale_command (a realtime command older than command_timeout_periods)",
+    EXIT_WRONG_STAMP: "wrong_stamp (a lockstep controller answering no pending step)",
+}
+"""What each exit code of a node says (docs/verdicts.md), for launchers that print verdicts."""
+
+
+def describe_exit(code: int | None) -> str:
+    """``'exit code 5: stale_command (...)'``; a negative code is the signal that ended it."""
+    if code is None:
+        return "still running"
+    if code < 0:
+        return f"exit code {code}: killed by signal {-code}"
+    return f"exit code {code}: {EXIT_MEANINGS.get(code, 'failed')}"
