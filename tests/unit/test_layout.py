@@ -40,10 +40,13 @@ ALLOWED = {
         "delta_ros",
     },
 }
-# Modules of a package that may import nothing of ours but their own package.
+# Modules of a package that may import nothing of ours but their own package (a node's
+# console entry points, PACKAGE.entry, belong to its ROS adapter: delta_ros.entry).
 SELF_CONTAINED = {
-    "delta_ladrc": lambda name: name not in {"delta_ladrc.controller_node", "delta_ladrc.factory"},
-    "delta_bag": lambda name: not name.endswith("_node"),
+    "delta_ladrc": lambda name: (
+        name not in {"delta_ladrc.controller_node", "delta_ladrc.factory", "delta_ladrc.entry"}
+    ),
+    "delta_bag": lambda name: not name.endswith("_node") and name != "delta_bag.entry",
     "delta_ros": lambda name: True,
 }
 # Import name -> the package.xml key that declares it (None: standard library or build tool).
