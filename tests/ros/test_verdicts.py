@@ -16,6 +16,7 @@ from probe import Probe
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
+from delta_analysis.runs import load_bag_run
 from delta_bag import open_bag
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
@@ -167,6 +168,11 @@ def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable
     bag = open_bag(graph.bag_dir)  # complete: no salvage needed
     assert bag.integrity.ok, bag.integrity.summary()
     assert bag.topic_types().get("/joint_states")
+    # and analyze marks it INCOMPLETE, naming who stopped it (the plant's log beside the bag)
+    run = load_bag_run(graph.bag_dir)
+    assert run.incomplete, run.notes
+    assert "of a planned 30.000 s" in run.ended_early, run.ended_early
+    assert "stale command from joint2" in run.ended_early, run.ended_early
 
 
 def test_a_burst_of_500_parameter_sets_is_answered_while_the_loop_keeps_stepping(
