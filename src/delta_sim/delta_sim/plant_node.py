@@ -503,7 +503,8 @@ class PlantNode(Node):
         self.t_step_published = time.monotonic()
         if not resend:
             self.t_step_first = self.t_step_published
-            self.watchdog.state_published(self.k, handed_ns)
+            if self.p["mode"] == "realtime":
+                self.watchdog.state_published(self.k, handed_ns)
         if not resend:
             self.publish_auxiliary(stamp_ns)
         self.t_wait_from = time.perf_counter()
