@@ -1,0 +1,73 @@
+"""/robot_description, /tf_static and /tf of the plant, as robot_state_publisher offers them.
+
+- /robot_description: std_msgs/msg/String, the URDF of delta_sim.description, once at start;
+  reliable, transient local, keep last 1 (a late joiner, a recorder, RViz, gets it).
+- /tf_static: tf2_msgs/msg/TFMessage with every fixed joint, once at start; reliable,
+  transient local, keep last 1 (tf2's static QoS).
+- /tf: tf2_msgs/msg/TFMessage with every moving joint (the three active joints and the passive
+  ones from the kinematics), stamped with the step's simulated time; reliable, volatile,
+  keep last 100 (tf2's dynamic QoS), every ``tf_decimation`` steps.
+
+The maths is in delta_sim.description; this module only builds the messages.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TransformStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
+
+from delta_sim.description import DeltaDescription, quaternion_xyzw
+
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+TF_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def transform_message(
+    transforms: list, stamp: Time
+) -> TFMessage:
+    """TFMessage of (joint, rotation (3, 3), translation (3,)) triples, parent -> child."""
+    out = []
+    for joint, rotation, translation in transforms:
+        msg = TransformStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = joint.parent
+        msg.child_frame_id = joint.child
+        msg.transform.translation.x, msg.transform.translation.y, msg.transform.translation.z = (
+            float(v) for v in translation
+        )
+        q = quaternion_xyzw(rotation)
+        r = msg.transform.rotation
+        r.x, r.y, r.z, r.w = (float(v) for v in q)
+        out.append(msg)
+    return TFMessage(transforms=out)
+
+
+class RobotStatePublisher:
+    """The plant's description and TF publishers (``publish(theta, p, stamp)`` per sample)."""
+
+    def __init__(self, node: Node, description: DeltaDescription) -> None:
+        self.description = description
+        self.pub_description = node.create_publisher(String, "/robot_description", LATCHED_QOS)
+        self.pub_static = node.create_publisher(TFMessage, "/tf_static", LATCHED_QOS)
+        self.pub_tf = node.create_publisher(TFMessage, "/tf", TF_QOS)
+        self.pub_description.publish(String(data=description.urdf()))
+        self.pub_static.publish(transform_message(description.static_transforms(), Time()))
+
+    def publish(self, theta: np.ndarray, p: np.ndarray, stamp: Time) -> None:
+        """/tf for measured joint angles ``theta`` [rad] and platform position ``p`` [m]."""
+        self.pub_tf.publish(transform_message(self.description.transforms(theta, p), stamp))
