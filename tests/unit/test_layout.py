@@ -31,12 +31,16 @@ ALLOWED = {
     "delta_trajectory": {"delta_sim", "delta_ros"},
     "delta_bag": {"delta_ros"},
     "delta_analysis": {"delta_sim", "delta_bag"},
+    # the description's data, the `urdf` command and the live view; the generator itself is in
+    # delta_sim, which publishes the description and must not depend on this package
+    "delta_description": {"delta_sim", "delta_bag", "delta_ros"},
     "delta_bringup": {
         "delta_sim",
         "delta_ladrc",
         "delta_trajectory",
         "delta_bag",
         "delta_analysis",
+        "delta_description",
         "delta_ros",
     },
 }

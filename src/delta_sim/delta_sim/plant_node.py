@@ -31,7 +31,8 @@ step is published on /parameter_applied. ``parameter_schedule`` is applied the s
 The per-step messages (/joint_states, /clock, the efforts) travel as CDR bytes
 (``delta_ros.wire``), never as Python messages. Off the critical path, after the state, every
 ``aux_decimation`` steps (default 10): /platform_pose (FK of the measured joints) and
-/plant/disturbance (the injected torque d(t_k)); /robot_markers at ``marker_rate_hz``.
+/plant/disturbance (the injected torque d(t_k)); /robot_markers at ``marker_rate_hz``; /tf at
+``tf_rate_hz``, after /robot_description and /tf_static at start (delta_sim.ros.robot_tf).
 
 Admission: /jointN/effort_command may be published by /jointN/controller alone (plus the nodes
 named in ``admit_publishers``). The plant checks the publishers it is matched with at start and
@@ -71,11 +72,13 @@ from delta_ros.run import EXIT_INTRUDER, EXIT_INVALID, executor_kind, node_optio
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import stamp_from_ns
 from delta_ros.wire import JointStateWire, WireError, encode_clock
+from delta_sim.description import DeltaDescription
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
 from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.markers import robot_marker_array
+from delta_sim.ros.robot_tf import RobotStatePublisher
 
 NODE_PARAMETERS = (
     ParamSpec(
@@ -121,6 +124,13 @@ NODE_PARAMETERS = (
     ),
     ParamSpec(
         "marker_rate_hz", 20.0, "/robot_markers rate in simulated time (0: off) [Hz]", 0.0, 1000.0
+    ),
+    ParamSpec(
+        "tf_rate_hz",
+        50.0,
+        "/tf rate in simulated time (0: no /robot_description, /tf_static, /tf) [Hz]",
+        0.0,
+        1000.0,
     ),
     ParamSpec(
         "progress_period_s", 0.0, "log progress every this much wall time (0: off) [s]", 0.0, 3600.0
@@ -180,6 +190,9 @@ class PlantNode(Node):
             else 0
         )
         self.path: list[np.ndarray] = []
+        # /robot_description, /tf_static and /tf (delta_sim.ros.robot_tf), every tf_every steps
+        self.tf_every = max(1, round(1.0 / (p["tf_rate_hz"] * self.h))) if p["tf_rate_hz"] else 0
+        self.robot_tf = RobotStatePublisher(self, DeltaDescription(robot)) if self.tf_every else None
 
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.pub_state = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)
@@ -396,6 +409,7 @@ class PlantNode(Node):
             self.pub_pose,
             self.pub_dist,
             self.pub_diagnostics,
+            *(self.robot_tf.publishers if self.robot_tf else ()),
         ):
             publisher.wait_for_all_acked(Duration(seconds=2.0))
         self.exit_code = code
@@ -476,7 +490,8 @@ class PlantNode(Node):
         /robot_markers at ``marker_rate_hz``: off the critical path, after the state."""
         pose_due = self.k % self.aux_every == 0
         markers_due = self.marker_every and self.k % self.marker_every == 0
-        if not (pose_due or markers_due):
+        tf_due = self.tf_every and self.k % self.tf_every == 0
+        if not (pose_due or markers_due or tf_due):
             return
         stamp = stamp_from_ns(stamp_ns)
         try:
@@ -499,6 +514,8 @@ class PlantNode(Node):
             self.pub_markers.publish(
                 robot_marker_array(self.kinematics, self.measured, p, self.path, stamp)
             )
+        if tf_due and np.all(np.isfinite(p)):
+            self.robot_tf.publish(self.measured, p, stamp)
 
     # ----------------------------------------------------------------- lockstep
     def on_effort(self, joint: str, data: bytes) -> None:

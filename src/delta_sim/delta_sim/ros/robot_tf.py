@@ -65,6 +65,7 @@ class RobotStatePublisher:
         self.pub_description = node.create_publisher(String, "/robot_description", LATCHED_QOS)
         self.pub_static = node.create_publisher(TFMessage, "/tf_static", LATCHED_QOS)
         self.pub_tf = node.create_publisher(TFMessage, "/tf", TF_QOS)
+        self.publishers = (self.pub_description, self.pub_static, self.pub_tf)
         self.pub_description.publish(String(data=description.urdf()))
         self.pub_static.publish(transform_message(description.static_transforms(), Time()))
 

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>delta_description</name>
+  <version>0.2.0</version>
+  <description>The Delta robot description (URDF generated from config/robot.yaml by delta_sim.description), its RViz and Foxglove layouts, and the live view (a Foxglove WebSocket server of the running graph).</description>
+  <maintainer email="maintainers@delta-ladrc.dev">Delta LADRC maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <depend>delta_sim</depend>
+  <depend>delta_bag</depend>
+  <depend>delta_ros</depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- foxglove: the Foxglove SDK, no rosdep key: pip install foxglove-sdk==0.30.3 (requirements.txt) -->
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
