@@ -39,6 +39,7 @@ import numpy as np
 
 from delta_analysis import figures as figs
 from delta_analysis.disturbance import disturbance_metrics, total_disturbance_torque
+from delta_analysis.robot_figure import robot_figure
 from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
 from delta_analysis.runs import DEFAULT_SETTLE_S, AnalysisError, Run
 from delta_sim.dynamics import TruthDynamics
@@ -362,6 +363,16 @@ def analyze_runs(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = figs.write_figures([a.figure_run() for a in analysed], out) if figures else {}
+    if figures:  # the robot itself along the path, drawn from its description
+        first = analysed[0]
+        written["robot"] = robot_figure(
+            first.run.info.robot,
+            first.run.t,
+            first.run.q,
+            [(a.run.label, a.p) for a in analysed],
+            first.p_ref,
+            out / "robot.png",
+        )
     base = next(a for a in analysed if a.run.label == baseline).metrics
     comparison = {
         a.run.label: {k: _ratio(a.metrics.get(k), base.get(k)) for k in COMPARED_KEYS}
