@@ -13,6 +13,7 @@
   <depend>delta_bag</depend>
   <depend>delta_analysis</depend>
   <depend>delta_ros</depend>
+  <exec_depend>delta_description</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

@@ -16,6 +16,11 @@ def main(argv=None) -> int:
     parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override the scenario's")
     parser.add_argument("--duration", type=float, help="simulated seconds (override)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="serve the running graph to Foxglove at ws://127.0.0.1:8765 (docs/visualization.md)",
+    )
     parser.add_argument("--run-dir", type=Path, help="default: OUTPUT_DIR/NAME-CONTROLLER-TIME")
     args = parser.parse_args(argv)
     try:
@@ -28,7 +33,7 @@ def main(argv=None) -> int:
     record = False if args.no_record else None
     run_dir = args.run_dir or default_run_dir(scenario, args.controller)
     try:
-        result = run_graph(scenario, args.controller, run_dir, record=record)
+        result = run_graph(scenario, args.controller, run_dir, record=record, live=args.live)
     except USER_ERRORS as error:
         print(f"[bringup] refused: {error}", file=sys.stderr)
         return 2

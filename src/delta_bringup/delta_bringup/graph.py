@@ -67,13 +67,15 @@ def run_graph(
     node_overrides: dict[str, dict] | None = None,
     timeout_s: float | None = None,
     stop: threading.Event | None = None,
+    live: bool = False,
 ) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
 
     The graph runs on ``env``'s ROS_DOMAIN_ID if it has one, else on a leased free one.
     ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
     were composed from the scenario (tests use them, e.g. a short step timeout). Setting
-    ``stop`` ends the run early (as Ctrl-C does), from another thread.
+    ``stop`` ends the run early (as Ctrl-C does), from another thread. ``live``: serve the
+    running graph over the Foxglove WebSocket protocol (delta_description's live view).
     """
     env = dict(os.environ if env is None else env)
     pinned = bool(env.get("ROS_DOMAIN_ID"))
@@ -91,6 +93,7 @@ def run_graph(
             node_overrides,
             timeout_s,
             stop,
+            live,
         )
 
 
@@ -126,6 +129,7 @@ def plan_graph(
     plant_overrides: dict | None = None,
     node_overrides: dict[str, dict] | None = None,
     env: Mapping[str, str] | None = None,
+    live: bool = False,
 ) -> GraphPlan:
     """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
     the processes to start: the recorder (when recording), three controllers, the trajectory
@@ -177,6 +181,8 @@ def plan_graph(
     bag_dir = run_dir / f"{scenario.name}-{controller}" if record else None
     pinning = cpu_plan(env=env)
     nodes = []
+    if live:  # best-effort sampled subscriptions: the plant does not wait for it
+        nodes.append(NodeLaunch("live_view", "delta_description", "live_view", ()))
     if record:
         nodes.append(
             NodeLaunch(
@@ -261,8 +267,11 @@ def _run_graph(
     node_overrides,
     timeout_s,
     stop,
+    live=False,
 ) -> GraphRun:
-    plan = plan_graph(scenario, controller, run_dir, record, plant_overrides, node_overrides, env)
+    plan = plan_graph(
+        scenario, controller, run_dir, record, plant_overrides, node_overrides, env, live=live
+    )
     controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()

@@ -4,7 +4,10 @@
 ``scripts/bringup --live``; then Foxglove (or Lichtblick): Open connection, Foxglove WebSocket,
 ``ws://127.0.0.1:8765``, and the shipped layout foxglove/delta_layout.json.
 
-Protocol: the server (foxglove.start_server, subprotocol ``foxglove.websocket.v1``) advertises one
+Protocol: the server (foxglove.start_server) speaks the Foxglove WebSocket protocol under its
+current subprotocol name ``foxglove.sdk.v1`` (the same messages as ``foxglove.websocket.v1``;
+foxglove-sdk accepts only the new name: the Foxglove app offers both, Lichtblick from its
+release of December 2025 on). It advertises one
 channel per topic with message encoding ``cdr`` and schema encoding ``ros2msg`` (the full message
 definition, as a rosbag2 MCAP holds it: delta_bag.msgdefs), and sends each message as the CDR
 bytes the topic carried, logged at its header stamp (simulated time). The server broadcasts the
