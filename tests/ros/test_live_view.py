@@ -12,6 +12,7 @@ starts the same node."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import socket
 import struct
@@ -55,8 +56,7 @@ def test_plan_with_live_starts_the_live_view(tmp_path):
     assert ("delta_description", "live_view") in names
     assert names[-1] == ("delta_sim", "plant")
     assert ("delta_description", "live_view") not in [
-        (n.package, n.executable)
-        for n in plan_graph(scenario, None, tmp_path, record=False).nodes
+        (n.package, n.executable) for n in plan_graph(scenario, None, tmp_path, record=False).nodes
     ]
 
 
@@ -81,9 +81,10 @@ def test_live_view_speaks_the_foxglove_protocol(nodes, ros_env, tmp_path):
         except OSError:
             assert time.monotonic() < deadline, "the live view never listened"
             time.sleep(0.3)
-    ws = websockets_sync.connect(
-        f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=5
-    ).__enter__()
+    client = contextlib.ExitStack()
+    ws = client.enter_context(
+        websockets_sync.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=5)
+    )
     graph.start()
     decoded: dict[str, list] = {}
     try:
@@ -108,7 +109,9 @@ def test_live_view_speaks_the_foxglove_protocol(nodes, ros_env, tmp_path):
         subscriptions = []
         for sub_id, topic in enumerate(WANTED, start=1):
             c = by_topic[topic]
-            schema = Schema(id=c["id"], name=c["schemaName"], encoding="ros2msg", data=c["schema"].encode())
+            schema = Schema(
+                id=c["id"], name=c["schemaName"], encoding="ros2msg", data=c["schema"].encode()
+            )
             decoders[sub_id] = (topic, factory.decoder_for("cdr", schema))
             subscriptions.append({"id": sub_id, "channelId": c["id"]})
         ws.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
@@ -124,7 +127,7 @@ def test_live_view_speaks_the_foxglove_protocol(nodes, ros_env, tmp_path):
             topic, decode = decoders[sub_id]
             decoded.setdefault(topic, []).append((log_time, decode(frame[13:])))
     finally:
-        ws.__exit__(None, None, None)
+        client.close()
         graph.join(timeout=300)
     assert outcome["result"].returncode == 0, outcome["result"].failure
     robot = urdf.URDF.from_xml_string(decoded["/robot_description"][0][1].data)

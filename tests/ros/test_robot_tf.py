@@ -79,7 +79,9 @@ def test_default_bringup_bag_holds_description_and_tf(ros_env, tmp_path):
 
     bag = read_bag(result.bag_dir)
     pose = bag["/platform_pose"]
-    pose_at = dict(zip(np.asarray(pose.fields["stamp_ns"]).tolist(), np.asarray(pose.fields["point"])))
+    pose_at = dict(
+        zip(np.asarray(pose.fields["stamp_ns"]).tolist(), np.asarray(pose.fields["point"]))
+    )
     tf_messages = decoded["/tf"]
     steps = scenario.steps + 1
     every = 20  # 50 Hz at h = 1 ms (the plant's default tf_rate_hz)

@@ -89,7 +89,14 @@ def test_json_file_holds_the_returned_numbers(analysed):
 
 def test_figures_are_written_and_readable(analysed):
     result, out = analysed
-    assert set(result["figures"]) == {"path", "joints", "cartesian_error", "torques", "disturbance"}
+    assert set(result["figures"]) == {
+        "path",
+        "joints",
+        "cartesian_error",
+        "torques",
+        "disturbance",
+        "robot",
+    }
     for name, file in result["figures"].items():
         path = out / file
         assert path.stat().st_size > 30_000, name

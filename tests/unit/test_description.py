@@ -84,7 +84,9 @@ def test_urdf_carries_the_plants_geometry_and_masses() -> None:
         phi = 2 * math.pi * (i - 1) / 3
         origin = robot.joint_map[f"joint{i}"].origin.xyz
         np.testing.assert_allclose(
-            origin, [P.base_radius_m * math.cos(phi), P.base_radius_m * math.sin(phi), 0], atol=1e-12
+            origin,
+            [P.base_radius_m * math.cos(phi), P.base_radius_m * math.sin(phi), 0],
+            atol=1e-12,
         )
         assert robot.joint_map[f"elbow{i}_swing"].origin.xyz[0] == pytest.approx(
             P.upper_arm_length_m

@@ -56,6 +56,7 @@ KEYS = {
     "scipy": "python3-scipy",
     "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
+    "mpl_toolkits": "python3-matplotlib",  # ships with matplotlib (its 3-D axes)
     "mcap": "mcap",
     "mcap_ros2": "mcap-ros2-support",
     "numba": "numba",

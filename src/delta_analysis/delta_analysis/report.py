@@ -39,8 +39,8 @@ import numpy as np
 
 from delta_analysis import figures as figs
 from delta_analysis.disturbance import disturbance_metrics, total_disturbance_torque
-from delta_analysis.robot_figure import robot_figure
 from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
+from delta_analysis.robot_figure import robot_figure
 from delta_analysis.runs import DEFAULT_SETTLE_S, AnalysisError, Run
 from delta_sim.dynamics import TruthDynamics
 

@@ -122,7 +122,7 @@ def robot_figure(
         How many poses along the run to draw.
     """
     description = DeltaDescription(robot)
-    fig = Figure(figsize=(12.5, 6.6))
+    fig = Figure(figsize=(12.5, 7.6))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
     segs = []

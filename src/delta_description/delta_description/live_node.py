@@ -87,7 +87,7 @@ def _message_type(type_name: str) -> type:
     return getattr(module, name)
 
 
-def _stamp_ns(stamp) -> int:  # noqa: ANN001 - builtin_interfaces/Time
+def _stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
@@ -106,7 +106,7 @@ class _Resend:
     def __init__(self, view: LiveView) -> None:
         self.view = view
 
-    def on_subscribe(self, client, channel) -> None:  # noqa: ANN001 - foxglove types
+    def on_subscribe(self, client, channel) -> None:
         self.view.resend(channel.topic)
 
 

@@ -17,7 +17,9 @@ from delta_sim.params import load_robot_params
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ros2 run delta_description urdf", description=__doc__)
-    parser.add_argument("--robot", type=Path, help="robot parameter file (default config/robot.yaml)")
+    parser.add_argument(
+        "--robot", type=Path, help="robot parameter file (default config/robot.yaml)"
+    )
     parser.add_argument("--output", type=Path, help="write here instead of standard output")
     args = parser.parse_args(argv)
     try:

@@ -252,7 +252,7 @@ class DeltaDescription:
 
     def _links(self) -> tuple[LinkSpec, ...]:
         P = self.params
-        R, r, L, l = (
+        R, r, L, lf = (
             P.base_radius_m,
             P.platform_radius_m,
             P.upper_arm_length_m,
@@ -304,22 +304,20 @@ class DeltaDescription:
                 LinkSpec(
                     f"elbow{i}",
                     P.elbow_mass_kg,
-                    visuals=(
-                        Visual("sphere", (0.035,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "arm"),
-                    ),
+                    visuals=(Visual("sphere", (0.035,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "arm"),),
                 )
             )
             links.append(
                 LinkSpec(
                     f"forearm{i}",
                     m_f,
-                    (0.5 * l, 0.0, 0.0),
-                    (0.0, m_f * l * l / 12.0, m_f * l * l / 12.0),
+                    (0.5 * lf, 0.0, 0.0),
+                    (0.0, m_f * lf * lf / 12.0, m_f * lf * lf / 12.0),
                     (
                         Visual(
                             "cylinder",
-                            (_FOREARM_RADIUS, l),
-                            (0.5 * l, 0.0, 0.0),
+                            (_FOREARM_RADIUS, lf),
+                            (0.5 * lf, 0.0, 0.0),
                             (0.0, half_pi, 0.0),
                             "forearm",
                         ),
@@ -442,7 +440,9 @@ class DeltaDescription:
                     ET.SubElement(geometry, "box", size=fmt(visual.size))
                 elif visual.shape == "cylinder":
                     radius, length = visual.size
-                    ET.SubElement(geometry, "cylinder", radius=fmt((radius,)), length=fmt((length,)))
+                    ET.SubElement(
+                        geometry, "cylinder", radius=fmt((radius,)), length=fmt((length,))
+                    )
                 else:
                     ET.SubElement(geometry, "sphere", radius=fmt(visual.size))
                 ET.SubElement(v, "material", name=visual.material)

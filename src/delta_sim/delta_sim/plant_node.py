@@ -192,7 +192,9 @@ class PlantNode(Node):
         self.path: list[np.ndarray] = []
         # /robot_description, /tf_static and /tf (delta_sim.ros.robot_tf), every tf_every steps
         self.tf_every = max(1, round(1.0 / (p["tf_rate_hz"] * self.h))) if p["tf_rate_hz"] else 0
-        self.robot_tf = RobotStatePublisher(self, DeltaDescription(robot)) if self.tf_every else None
+        self.robot_tf = (
+            RobotStatePublisher(self, DeltaDescription(robot)) if self.tf_every else None
+        )
 
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.pub_state = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)

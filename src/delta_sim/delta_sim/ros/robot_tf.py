@@ -37,9 +37,7 @@ TF_QOS = QoSProfile(
 )
 
 
-def transform_message(
-    transforms: list, stamp: Time
-) -> TFMessage:
+def transform_message(transforms: list, stamp: Time) -> TFMessage:
     """TFMessage of (joint, rotation (3, 3), translation (3,)) triples, parent -> child."""
     out = []
     for joint, rotation, translation in transforms:
