@@ -132,7 +132,14 @@ def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, 
             at_start.append(running_descendants_cpu_s())
 
     result = run_graph(
-        scenario, "ladrc", workdir, record=record, env=env, say=say, node_overrides=overrides
+        scenario,
+        "ladrc",
+        workdir,
+        record=record,
+        env=env,
+        say=say,
+        node_overrides=overrides,
+        plant_overrides={"tf_rate_hz": 0.0},  # TF off: scripts/bench_live measures it
     )
     used = children_cpu_s() - cpu_before - (at_start[0] if at_start else 0.0)
     cpu_us = used / scenario.steps * 1e6

@@ -51,7 +51,7 @@ def realtime_run(rate_hz: float, duration_s: float, env_extra: dict, workdir: Pa
         record=False,
         env=dict(os.environ, **env_extra),
         say=lambda _line: None,
-        plant_overrides={"timing_report": str(report)},
+        plant_overrides={"timing_report": str(report), "tf_rate_hz": 0.0},  # TF off
     )
     if result.returncode != 0 or not report.is_file():
         raise SystemExit(
