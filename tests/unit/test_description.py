@@ -206,3 +206,22 @@ def test_shipped_urdf_is_the_generators_output() -> None:
         "urdf/delta.urdf is stale: ros2 run delta_description urdf > "
         "src/delta_description/urdf/delta.urdf"
     )
+
+
+@pytest.mark.parametrize("executable", ["urdf", "live_view"])
+def test_new_executables_answer_help_and_start_nothing(executable: str, tmp_path: Path) -> None:
+    import subprocess
+
+    ament = pytest.importorskip("ament_index_python.packages")
+    exe = Path(ament.get_package_prefix("delta_description")) / "lib" / "delta_description"
+    done = subprocess.run(
+        [str(exe / executable), "--help"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "usage" in done.stdout.lower() or "Parameters" in done.stdout
+    assert not list(tmp_path.iterdir()), "--help created files"
+    assert "live view:" not in done.stdout + done.stderr  # no server started
