@@ -44,6 +44,10 @@ RECORDED_TOPICS = {
     **PROJECT_TOPICS,
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     **{topic: "rcl_interfaces/msg/ParameterEvent" for topic in PARAMETER_TOPICS},
+    # the robot (from the plant; the synthetic publisher publishes none of them)
+    "/robot_description": "std_msgs/msg/String",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/tf": "tf2_msgs/msg/TFMessage",
 }
 PERIOD_NS = 1_000_000
 HERE = Path(__file__).resolve()
