@@ -1,4 +1,5 @@
-"""The robot itself drawn along its path (file ``robot.png``): a 3-D view and a front view (x-z).
+"""The robot itself drawn along its path (file ``robot.png``): a 3-D view, a front view (x-z)
+and the platform path from above (x-y, zoomed to the path).
 
 The links are those of the robot description (delta_sim.description, the generator of the URDF
 the plant publishes on /robot_description): base plate and motors, upper arms from each joint
@@ -122,9 +123,11 @@ def robot_figure(
         How many poses along the run to draw.
     """
     description = DeltaDescription(robot)
-    fig = Figure(figsize=(12.5, 7.6))
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax2 = fig.add_subplot(1, 2, 2)
+    fig = Figure(figsize=(14.5, 7.6))
+    grid = fig.add_gridspec(1, 3, width_ratios=(1.25, 1.0, 0.8))
+    ax3 = fig.add_subplot(grid[0, 0], projection="3d")
+    ax2 = fig.add_subplot(grid[0, 1])
+    axp = fig.add_subplot(grid[0, 2])
     segs = []
     shown_t = []
     for k in _pose_indices(np.asarray(t), poses):
@@ -141,13 +144,32 @@ def robot_figure(
         _draw_robot(ax3, ax2, seg, 1.0 if j == len(segs) - 1 else 0.28, robot)
     mm = 1e3
     ref = np.asarray(p_ref) * mm
-    ax3.plot(*ref.T, color="k", ls="--", lw=1.0, label="reference path")
-    ax2.plot(ref[:, 0], ref[:, 2], color="k", ls="--", lw=1.0, label="reference path")
-    for i, (label, p) in enumerate(paths):
+    for i, (label, p) in enumerate(paths):  # widest first, so that every run shows
         p = np.asarray(p) * mm
         colour = PATH_COLOURS[i % len(PATH_COLOURS)]
-        ax3.plot(*p.T, color=colour, lw=1.3, label=f"actual path ({label})")
-        ax2.plot(p[:, 0], p[:, 2], color=colour, lw=1.3, label=f"actual path ({label})")
+        width = 2.6 - 1.6 * i / max(1, len(paths) - 1) if len(paths) > 1 else 1.4
+        for ax, (a, b) in ((ax2, (0, 2)), (axp, (0, 1))):
+            ax.plot(p[:, a], p[:, b], color=colour, lw=width, label=f"actual path ({label})")
+        ax3.plot(*p.T, color=colour, lw=width, label=f"actual path ({label})")
+    ax3.plot(*ref.T, color="k", ls="--", lw=1.0, label="reference path")
+    for ax, (a, b) in ((ax2, (0, 2)), (axp, (0, 1))):
+        ax.plot(ref[:, a], ref[:, b], color="k", ls="--", lw=1.0, label="reference path")
+    centres = np.array([seg["platform"] for seg in segs]) * mm if segs else np.zeros((0, 3))
+    axp.scatter(
+        centres[:, 0],
+        centres[:, 1],
+        color=PLATFORM_COLOUR,
+        s=45,
+        ec="k",
+        zorder=5,
+        label="platform at the drawn poses",
+    )
+    axp.set_aspect("equal", adjustable="datalim")
+    axp.set_xlabel("x [mm]")
+    axp.set_ylabel("y [mm]")
+    axp.set_title("the path from above (x-y, zoomed)")
+    axp.grid(True, alpha=0.3)
+    axp.legend(loc="upper right", fontsize=8, framealpha=0.85)
     # the links' colours in the legend
     for colour, name, width in (
         (ARM_COLOUR, "upper arms", 5),
@@ -176,6 +198,6 @@ def robot_figure(
     ax2.legend(loc="lower right", fontsize=8, framealpha=0.85)
     times = ", ".join(f"{s:.2f}" for s in shown_t)
     fig.suptitle(f"{title}: poses at t = {times} s (latest solid)")
-    fig.subplots_adjust(left=0.02, right=0.98, top=0.9, bottom=0.08, wspace=0.08)
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.9, bottom=0.08, wspace=0.12)
     fig.savefig(path, dpi=110)
     return path
