@@ -7,8 +7,8 @@ A running graph (lockstep) and the live view node on a free port; a WebSocket cl
 serverInfo and the advertised channels (CDR messages with ros2msg schemas), subscribes, and
 decodes what arrives with the advertised schemas (mcap-ros2-support's decoder): the robot
 description parses as a URDF naming joint1..3, /tf carries the platform's chain, joint states
-and torques have three joints, /joint_error is reference - measured. ``plan_graph(live=True)``
-starts the same node."""
+have three joints with their applied torques, /joint_error is reference - measured.
+``plan_graph(live=True)`` starts the same node."""
 
 from __future__ import annotations
 
@@ -38,7 +38,6 @@ WANTED = [
     "/tf_static",
     "/tf",
     "/joint_states",
-    "/joint1/effort_command",
     "/joint_error",
 ]
 
@@ -140,7 +139,7 @@ def test_live_view_speaks_the_foxglove_protocol(nodes, ros_env, tmp_path):
     log_time, _ = decoded["/joint_states"][-1]
     stamp = state.header.stamp.sec * 10**9 + state.header.stamp.nanosec
     assert log_time == stamp  # logged at the simulated time of its stamp
-    assert len(decoded["/joint1/effort_command"][-1][1].effort) == 1
+    assert len(state.effort) == 3  # the applied torques
     error = decoded["/joint_error"][-1][1]
     assert list(error.name) == ["joint1", "joint2", "joint3"]
     assert all(abs(e) < 0.05 for e in error.position)  # a tracking error, not an angle

@@ -20,6 +20,11 @@ plant's reliable writers, and this process wakes ``rate_hz`` times a second, not
 /robot_description and /tf_static (reliable, transient local) are forwarded as they come and
 sent again to each client that subscribes to them later.
 
+Torques: /joint_states carries in ``effort`` the torque applied over the previous period (after
+saturation), so the three 1 kHz effort topics are not subscribed: each subscription costs DDS
+work per message even when only the newest is kept (scripts/bench_live measured the view with
+them first: +34 % CPU per step, against +X % without).
+
 Derived channel /joint_error (sensor_msgs/msg/JointState, position = reference - measured [rad],
 stamped with the state's time): from the newest /joint_states and the /joint_reference point
 of the same time.
@@ -52,7 +57,6 @@ SAMPLED = {
     "/tf": "tf2_msgs/msg/TFMessage",
     "/joint_states": "sensor_msgs/msg/JointState",
     "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
-    **{f"/{j}/effort_command": "sensor_msgs/msg/JointState" for j in JOINTS},
     **{f"/{j}/eso_state": "sensor_msgs/msg/JointState" for j in JOINTS},
     "/plant/disturbance": "sensor_msgs/msg/JointState",
     "/platform_pose": "geometry_msgs/msg/PointStamped",

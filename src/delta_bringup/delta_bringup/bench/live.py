@@ -38,6 +38,7 @@ VARIANTS = ("notf", "tf", "live", "live+client")
 
 def _client(port: int, stop: threading.Event, received: list[int]) -> None:
     """Subscribe to every advertised channel of the live view and count the messages."""
+    from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
 
     while not stop.is_set():
@@ -53,6 +54,8 @@ def _client(port: int, stop: threading.Event, received: list[int]) -> None:
                 frame = ws.recv(timeout=0.5)
             except TimeoutError:
                 continue
+            except ConnectionClosed:  # the run ended: the live view stopped
+                return
             if isinstance(frame, str):
                 message = json.loads(frame)
                 if message.get("op") == "advertise":
