@@ -225,3 +225,36 @@ def test_new_executables_answer_help_and_start_nothing(executable: str, tmp_path
     assert "usage" in done.stdout.lower() or "Parameters" in done.stdout
     assert not list(tmp_path.iterdir()), "--help created files"
     assert "live view:" not in done.stdout + done.stderr  # no server started
+
+
+def test_the_foxglove_layout_names_only_topics_a_bag_or_the_live_view_has() -> None:
+    import json
+    import re
+
+    from delta_bag.recorder_node import PROJECT_TOPICS
+    from delta_description.live_node import ERROR_TOPIC, LATCHED, SAMPLED
+
+    layout = json.loads((REPO / "src/delta_description/foxglove/delta_layout.json").read_text())
+    scripts = layout["userNodes"].values()
+    outputs = set()
+    for script in scripts:
+        source = script["sourceCode"]
+        outputs.add(re.search(r'export const output = "([^"]+)"', source).group(1))
+        inputs = re.search(r"export const inputs = \[([^\]]*)\]", source).group(1)
+        for topic in re.findall(r'"([^"]+)"', inputs):
+            assert topic in PROJECT_TOPICS, f"a user script reads {topic}, which no bag holds"
+    assert all(o.startswith("/studio_script/") for o in outputs)
+    known = set(PROJECT_TOPICS) | set(LATCHED) | set(SAMPLED) | {ERROR_TOPIC} | outputs
+    named = set()
+    for config in layout["configById"].values():
+        for path in config.get("paths", []):
+            named.add(re.match(r"(/[^.]+)\.", path["value"]).group(1))
+        named.update(t for t, v in config.get("topics", {}).items() if v.get("visible"))
+    assert named, "the layout names no topic"
+    assert named <= known, f"unknown topics in the layout: {sorted(named - known)}"
+
+    # every panel of the layout tree has a configuration
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert set(leaves(layout["layout"])) == set(layout["configById"])
