@@ -110,8 +110,8 @@ NODE_PARAMETERS = (
         "aux_subscribers",
         0,
         "subscribers (a recorder) that /platform_pose, "
-        "/plant/disturbance and /clock (besides the trajectory node) must match before "
-        "step 0 [-]",
+        "/plant/disturbance, /clock (besides the trajectory node) and /tf (when on) must "
+        "match before step 0 [-]",
         0,
         100,
     ),
@@ -286,6 +286,7 @@ class PlantNode(Node):
             (self.pub_pose, aux),
             (self.pub_dist, aux),
             (self.pub_clock, aux + int(self.p["wait_for_reference"])),
+            *(((self.robot_tf.pub_tf, aux),) if self.robot_tf else ()),
         ):
             have = publisher.get_subscription_count()
             if have < wanted:
