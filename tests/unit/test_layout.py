@@ -35,12 +35,16 @@ ALLOWED = {
     "delta_trajectory": {"delta_sim", "delta_ros"},
     "delta_bag": {"delta_ros"},
     "delta_analysis": {"delta_sim", "delta_bag"},
+    # the description's data, the `urdf` command and the live view; the generator itself is in
+    # delta_sim, which publishes the description and must not depend on this package
+    "delta_description": {"delta_sim", "delta_bag", "delta_ros"},
     "delta_bringup": {
         "delta_sim",
         "delta_ladrc",
         "delta_trajectory",
         "delta_bag",
         "delta_analysis",
+        "delta_description",
         "delta_ros",
     },
     "delta_studies": {
@@ -68,6 +72,7 @@ KEYS = {
     "scipy": "python3-scipy",
     "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
+    "mpl_toolkits": "python3-matplotlib",  # ships with matplotlib (its 3-D axes)
     "mcap": "mcap",
     "mcap_ros2": "mcap-ros2-support",
     "numba": "numba",

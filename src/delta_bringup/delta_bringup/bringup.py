@@ -49,6 +49,11 @@ def main(argv=None) -> int:
     parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override the scenario's")
     parser.add_argument("--duration", type=float, help="simulated seconds (override)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="serve the running graph to Foxglove at ws://127.0.0.1:8765 (docs/visualization.md)",
+    )
     parser.add_argument("--run-dir", type=Path, help="default: OUTPUT_DIR/NAME-CONTROLLER-TIME")
     execution.add_arguments(parser)
     args = parser.parse_args(argv)
@@ -77,7 +82,7 @@ def main(argv=None) -> int:
     run_dir = args.run_dir or default_run_dir(scenario, spec)
     try:
         options = execution.from_arguments(args, scenario.execution)
-        result = run_graph(scenario, spec, run_dir, record=record, options=options)
+        result = run_graph(scenario, spec, run_dir, record=record, options=options, live=args.live)
     except USER_ERRORS as error:
         print(f"[bringup] refused: {error}", file=sys.stderr)
         return 2

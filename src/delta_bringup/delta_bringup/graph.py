@@ -84,6 +84,7 @@ def run_graph(
     timeout_s: float | None = None,
     stop: threading.Event | None = None,
     options: ExecutionOptions | None = None,
+    live: bool = False,
 ) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
 
@@ -94,7 +95,8 @@ def run_graph(
     ``plant_overrides`` / ``node_overrides`` (by node name) change node parameters after they
     were composed from the scenario (tests use them, e.g. a short step timeout). Setting
     ``stop`` ends the run early (as Ctrl-C does), from another thread. ``options``: how the
-    processes run (default the scenario's ``execution``; see ``plan_graph``).
+    processes run (default the scenario's ``execution``; see ``plan_graph``). ``live``: serve
+    the running graph over the Foxglove WebSocket protocol (delta_description's live view).
     """
     env = dict(os.environ if env is None else env)
     pinned = bool(env.get("ROS_DOMAIN_ID"))
@@ -102,7 +104,14 @@ def run_graph(
         if not pinned:
             env["ROS_DOMAIN_ID"] = str(domain)
         plan = plan_graph(
-            scenario, controller, run_dir, record, plant_overrides, node_overrides, options
+            scenario,
+            controller,
+            run_dir,
+            record,
+            plant_overrides,
+            node_overrides,
+            options,
+            live=live,
         )
         return _run_plan(plan, scenario, env, say, timeout_s, stop)
 
@@ -159,6 +168,7 @@ def plan_graph(
     plant_overrides: dict | None = None,
     node_overrides: dict[str, dict] | None = None,
     options: ExecutionOptions | None = None,
+    live: bool = False,
 ) -> GraphPlan:
     """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
     the processes to start: the recorder (when recording), three controllers (ours, or the
@@ -285,6 +295,8 @@ def plan_graph(
         parameters=params,
         options=options.to_dict(),
     )
+    if live:  # best-effort sampled subscriptions: the plant does not wait for it
+        nodes.append(NodeLaunch("live_view", "delta_description", "live_view", ()))
     if record:
         recorder_file = write_params_file(
             layout.params_file("/recorder"), "/recorder", {"run_record": run_record.to_json()}

@@ -56,7 +56,7 @@ def realtime_run(
         record=False,
         options=options,
         say=lambda _line: None,
-        plant_overrides={"timing_report": str(report)},
+        plant_overrides={"timing_report": str(report), "tf_rate_hz": 0.0},  # TF off
     )
     if result.returncode != 0 or not report.is_file():
         raise SystemExit(
