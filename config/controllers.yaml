@@ -1,11 +1,11 @@
 # Joint controllers of the RL5-1450 Delta, one block per node /jointN/controller
 # (ros__parameters form; names and ranges: delta_ladrc.factory.CONTROLLER_PARAMETERS).
-# The bring-up (scripts/delta_compose.py) overrides joint, controller_type and control_period_s
+# The bring-up (delta_bringup.compose) overrides joint, controller_type and control_period_s
 # from the scenario, and resolves b0: 0.0 to 1/M_ii of the nominal (lumped) model at the start pose.
 #
-# Why these defaults (h = 1 ms; check any change with `python -m delta_ladrc.tune`):
+# Why these defaults (h = 1 ms; check any change with `ros2 run delta_ladrc tune`):
 # - Plant: over z in [-1.2, -0.9] m, M_ii ~ 1.8-2.4 kg m^2, so b0 = 1/M_ii ~ 0.42-0.56
-#   rad/s^2 per N m (REFERENCE.md 3); with b0 taken at one pose the true-to-nominal gain ratio
+#   rad/s^2 per N m (docs/model.md 3); with b0 taken at one pose the true-to-nominal gain ratio
 #   k0/b0 stays within ~0.75-1.35 over the workspace.
 # - controller_bandwidth_rad_s = 40 (w_c h = 0.04): ~6 Hz closed loop, well above the 1 Hz
 #   figure-8 (the reference acceleration is fed forward), while a 0.1 rad error asks

@@ -1,6 +1,6 @@
 # Delta robot parameters (plain YAML, not ros__parameters). SI units throughout.
 # Default set: Autonox RL5-1450 (3-axis), from CAD data published in a public Delta-robot
-# identification repository (see docs REFERENCE.md section 3). Conventions: base plane z = 0,
+# identification repository (see docs/model.md section 3). Conventions: base plane z = 0,
 # z up, platform below; theta_i = 0 horizontal upper arm, theta_i > 0 arm down.
 # Every key is required; an unknown key is an error. Loaded by delta_sim.params.load_robot_params.
 robot:

@@ -30,6 +30,13 @@ if [ -f "$REPO_ROOT/install/local_setup.bash" ]; then
     unset _delta_nounset
 fi
 
+# The project's `ros2` stand-in (scripts/standin/ros2: run, param, bag info|play|record|reindex),
+# at the end of PATH: a real ros2 (a sourced Jazzy installation) comes first and is used.
+case ":${PATH:-}:" in
+    *":$REPO_ROOT/scripts/standin:"*) ;;
+    *) export PATH="${PATH:+$PATH:}$REPO_ROOT/scripts/standin" ;;
+esac
+
 # Run scripts/setup unless the venv and the last package of the workspace are there, then
 # source this file again (the thin entry points call it first).
 delta_ensure_setup() {

@@ -1,5 +1,5 @@
 # The paper's disturbance experiment: the figure-8 helix with a triangular-wave torque
-# disturbance on every joint (REFERENCE.md 4: 10-20 % of the peak joint torque at 1-2 Hz is a
+# disturbance on every joint (docs/model.md 4: 10-20 % of the peak joint torque at 1-2 Hz is a
 # fair stress; the figure-8 peaks near 75 N m, so 15 N m at 1.5 Hz, phases 120 deg apart).
 scenario:
   name: figure8_triangle

@@ -24,6 +24,7 @@ setup(
             'record = delta_bag.recorder_node:main',
             'replay = delta_bag.replay_node:main',
             'reindex = delta_bag.reindex:main',
+            'info = delta_bag.info:main',
         ],
     },
 )

@@ -1,9 +1,9 @@
 """The real recorder executable against a real publisher process, on an isolated domain.
 
 The publisher (this file run as a script, ``publish`` mode) sends every project topic of
-DESIGN.md at each step k, stamped k * period, with the plant's QoS (/clock first, then the
-rest; markers every ``--marker-every`` steps). The recorder is started as ``ros2 run`` would
-(install/delta_sim/lib/delta_sim/recorder, found through the ament index).
+docs/model.md's topic table at each step k, stamped k * period, with the plant's QoS (/clock
+first, then the rest; markers every ``--marker-every`` steps). The recorder is started as
+``ros2 run`` would (install/delta_sim/lib/delta_sim/recorder, found through the ament index).
 
 Checked: SIGINT gives a complete bag holding exactly one message per step per topic (no loss,
 no duplicate, in order), metadata.yaml and the MCAP statistics agree, QoS and type hashes come

@@ -1,4 +1,4 @@
-"""metadata.yaml, version 9, field by field against REFERENCE.md section 7 and rosbag2's
+"""metadata.yaml, version 9, field by field against docs/model.md section 7 and rosbag2's
 yaml-cpp output, and the parse / dump round trip."""
 
 from __future__ import annotations

@@ -202,7 +202,7 @@ def test_cli(tmp_path, intact, capsys):
     assert reindex_main([str(copy)]) == 0
     out = capsys.readouterr().out
     assert "1200 messages" in out and "metadata.yaml" in out
-    assert reindex_main([str(tmp_path / "missing")]) == 1
+    assert reindex_main([str(tmp_path / "missing")]) == 2  # refused, as analyze refuses
     assert "missing" in capsys.readouterr().err
     with pytest.raises(BagError, match="no .mcap"):
         reindex(tmp_path)

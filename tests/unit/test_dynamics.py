@@ -256,5 +256,5 @@ def test_lumped_versus_truth_torque_gap_on_a_fast_stroke(
                 f"peak truth torque {peak:.1f} N m, max |gap| {worst:.2f} N m"
             )
     gap_23 = rows[0][1]
-    assert 0.005 < gap_23 < 0.05  # REFERENCE.md: about 2 % rms
-    assert 150.0 < rows[0][2] < 320.0  # REFERENCE.md: peaks near 230 N m
+    assert 0.005 < gap_23 < 0.05  # docs/model.md: about 2 % rms
+    assert 150.0 < rows[0][2] < 320.0  # docs/model.md: peaks near 230 N m

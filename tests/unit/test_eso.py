@@ -13,7 +13,7 @@ CASES = [(200.0, 1e-3), (50.0, 1e-3), (1000.0, 1e-3), (3000.0, 1e-3), (400.0, 2e
 
 
 def reference_gains(w_o, h):
-    """L straight from REFERENCE.md 5, written independently of the module."""
+    """L straight from docs/model.md 5, written independently of the module."""
     beta = math.exp(-w_o * h)
     return np.array([1 - beta**3, 1.5 / h * (1 - beta) ** 2 * (1 + beta), (1 - beta) ** 3 / h**2])
 

@@ -166,7 +166,7 @@ def test_pid_filter_pole_ratio_places_the_fourth_pole(family):
 
 @pytest.mark.parametrize("ratio, expected", [(3.0, 1.76), (5.0, 1.62), (10.0, 1.47)])
 def test_ladrc_peak_sensitivity_is_reference_md_s(ratio, expected):
-    # REFERENCE.md 5, nominal double integrator: w_o/w_c = 3, 5, 10 give Ms 1.76, 1.62, 1.47
+    # docs/model.md 5, nominal double integrator: w_o/w_c = 3, 5, 10 give Ms 1.76, 1.62, 1.47
     assert fr.peak_sensitivity(fr.Tuning("ladrc", 40.0, ratio)) == pytest.approx(
         expected, abs=0.005
     )

@@ -21,7 +21,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 class ReferenceLadrc:
-    """Independent LADRC from the matrices of REFERENCE.md 5 (numpy, written for the tests).
+    """Independent LADRC from the matrices of docs/model.md 5 (numpy, written for the tests).
 
     ``order='wrong'`` computes u from the previous estimate before the observer takes y(k);
     ``feed='raw'`` feeds the observer the unsaturated command (the windup pitfall).

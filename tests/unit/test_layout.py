@@ -1,6 +1,6 @@
 """The layout: one package per job, dependency arrows pointing one way, declared dependencies.
 
-- Imports between the project's packages follow ``ALLOWED`` (DESIGN.md, "Layout"): nothing
+- Imports between the project's packages follow ``ALLOWED`` (docs/model.md, "Layout"): nothing
   depends on a package above it. The controller cores (every delta_ladrc module but the node
   and the parameter table) and the bag cores import nothing of ours.
 - Every package.xml declares what its code imports: the project's packages as <depend>, ROS

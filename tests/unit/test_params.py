@@ -44,7 +44,7 @@ def test_default_file_is_found_and_is_the_rl5_1450_set() -> None:
 
 def test_actuator_inertia_matches_reference() -> None:
     p = default_robot_params()
-    # I_a0 = N^2 J_motor + I_cm + m l_cm^2, computed by hand from REFERENCE.md section 3
+    # I_a0 = N^2 J_motor + I_cm + m l_cm^2, computed by hand from docs/model.md section 3
     by_hand = 55.0**2 * 2.07e-4 + 0.0654 + 3.696 * 0.2463**2
     assert p.actuator_inertia_kgm2 == pytest.approx(by_hand, rel=1e-12)
     assert p.actuator_inertia_kgm2 == pytest.approx(0.92, abs=0.01)

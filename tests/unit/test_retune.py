@@ -30,7 +30,7 @@ INPUTS = [  # (y, r, rd, rdd) of four steps of a moving reference
 
 
 def ladrc_by_hand(z, u_prev, y, r, rd, rdd, w_c, w_o, b0, h=H):
-    """One step of REFERENCE.md 5's discrete LADRC from the state z(k-1), u(k-1)."""
+    """One step of docs/model.md 5's discrete LADRC from the state z(k-1), u(k-1)."""
     beta = math.exp(-w_o * h)
     gain = np.array([1 - beta**3, 1.5 / h * (1 - beta) ** 2 * (1 + beta), (1 - beta) ** 3 / h**2])
     ad = np.array([[1, h, h * h / 2], [0, 1, h], [0, 0, 1]])

@@ -111,7 +111,7 @@ def test_figure8_formula_and_paper_peaks():
     ts = np.arange(0, 2.0, 1e-3)
     v = np.array([np.linalg.norm(f8.sample(t)[1]) for t in ts])
     a = np.array([np.linalg.norm(f8.sample(t)[2]) for t in ts])
-    # REFERENCE.md: peaks ~1.8 m/s and ~17 m/s^2.
+    # docs/model.md: peaks ~1.8 m/s and ~17 m/s^2.
     assert 1.7 < v.max() < 1.9
     assert 16.0 < a.max() < 18.0
     # Periodic with period 4 pi / w.

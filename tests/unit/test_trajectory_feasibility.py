@@ -56,7 +56,7 @@ def test_figure8_peaks_match_independent_computation(robot):
     ):
         assert np.all(np.array(mine) >= other - 1e-9)
         assert np.all(np.array(mine) <= other * 1.02)
-    # REFERENCE.md: the figure-8 peaks ~1.8 m/s, ~17 m/s^2 and ~75 N m on this robot.
+    # docs/model.md: the figure-8 peaks ~1.8 m/s, ~17 m/s^2 and ~75 N m on this robot.
     assert 1.7 < rep.peak_platform_speed_m_s < 1.9
     assert 16.0 < rep.peak_platform_accel_m_s2 < 18.5
     assert 60.0 < max(rep.peak_torque_nm) < 90.0
@@ -70,7 +70,7 @@ def test_start_at_rest_needs_only_the_holding_torque(robot):
     q0 = ref.start_joint_rad
     g = dyn.gravity(q0) + dyn.friction(np.zeros(3))
     assert max(rep.peak_torque_nm) == pytest.approx(float(np.max(np.abs(g))), rel=1e-3)
-    assert 10.0 < max(rep.peak_torque_nm) < 30.0  # REFERENCE.md: ~19 N m static holding
+    assert 10.0 < max(rep.peak_torque_nm) < 30.0  # docs/model.md: ~19 N m static holding
 
 
 def test_over_torque_refused_with_time_point_reason(robot):

@@ -1,5 +1,5 @@
 """Stability analysis: eq. 18 three ways, Routh against numpy.roots, loop margins against
-REFERENCE.md and analytic loops, the sampled loop against the implementation, b0 sweeps."""
+docs/model.md and analytic loops, the sampled loop against the implementation, b0 sweeps."""
 
 import math
 
@@ -333,7 +333,7 @@ def largest_stable_wo_h(ratio, g, delay, gains, upper=3.0):
 def test_sampled_stability_limits_match_reference_with_quasi_continuous_gains(
     ratio, g, delay, expected
 ):
-    """REFERENCE.md 5's table (largest stable w_o h; > 3 shown as inf) is reproduced with the
+    """docs/model.md 5's table (largest stable w_o h; > 3 shown as inf) is reproduced with the
     quasi-continuous gains; the exact discrete gains do at least as well."""
     found = largest_stable_wo_h(ratio, g, delay, 'quasi_continuous')
     if math.isinf(expected):

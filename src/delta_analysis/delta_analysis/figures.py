@@ -3,8 +3,11 @@
 One file per figure, every run of the comparison overlaid (run i in colour Ci, the reference
 black dashed); every axis labelled with its unit, every figure titled, with a legend:
 
-    path.png               platform path, reference against actual: 3-D view and the x-y, y-z
-                           and x-z projections [mm] (paper Figs. 7 and 13)
+    path.png               platform path, reference (wide grey) against actual: 3-D view and
+                           the x-y, y-z and x-z projections [mm] (paper Figs. 7 and 13); the
+                           actual path is drawn with its deviation from the reference magnified
+                           by a round factor (named in the legend), since sub-millimetre errors
+                           on a 400 mm path would otherwise hide under the reference
     joints.png             per joint: angle, reference against actual [deg], and the tracking
                            error q_ref - q [mrad] against time (paper Figs. 10 and 12)
     cartesian_error.png    e = FK(q_ref) - FK(q): x, y, z components and |e| [mm] against time
@@ -16,6 +19,10 @@ black dashed); every axis labelled with its unit, every figure titled, with a le
                            tracking error [mrad], joint 1's estimate z3/b0 against the true
                            total f_true/b0, and the estimation error per joint [N m], each with
                            its RMS per segment between changes written on the plot
+
+Topics sampled every n-th step (eso_state, /plant/disturbance) sit on the per-step time grid
+with NaN between their samples; they are drawn through their own samples (``_samples``), not
+as the gappy grid, on which a line would have nothing to join.
 
 The settling window's start is marked by a dotted vertical line on the time plots, every
 runtime parameter change by a dash-dotted one. Figures are
@@ -108,6 +115,28 @@ def _same_reference(runs: Sequence[FigureRun]) -> bool:
     return True
 
 
+def _samples(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The finite samples of ``y`` against ``t``: a topic sampled every n-th step is NaN between
+    its samples on the step grid, and a line through that grid draws nothing."""
+    keep = np.isfinite(y)
+    return t[keep], y[keep]
+
+
+PATH_REF_STYLE = {"color": "0.6", "linewidth": 3.5, "alpha": 0.7, "solid_capstyle": "round"}
+
+
+def _deviation_gain(runs: Sequence[FigureRun]) -> float:
+    """A round factor (1, 2, 5, 10, 20, ...) that makes the largest deviation of an actual path
+    from its reference about 4 % of the path's extent; 1 when it is already that large."""
+    extent = max(float(np.nanmax(np.ptp(r.p_ref, axis=0))) for r in runs)
+    worst = max(float(np.nanmax(np.linalg.norm(r.p - r.p_ref, axis=1))) for r in runs)
+    if not np.isfinite(worst) or worst <= 0.0 or worst >= 0.04 * extent:
+        return 1.0
+    raw = 0.04 * extent / worst
+    decade = 10.0 ** np.floor(np.log10(raw))
+    return float(max(m * decade for m in (1.0, 2.0, 5.0) if m * decade <= raw))
+
+
 def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(path, dpi=DPI)
     return path
@@ -175,18 +204,20 @@ def path_figure(runs: Sequence[FigureRun], path: Path) -> Path:
     ]
     refs = [runs[0]] if _same_reference(runs) else list(runs)
     axis = "xyz"
+    gain = _deviation_gain(runs)
     for j, r in enumerate(refs):
         ref = r.p_ref * 1e3
         label = "reference" if len(refs) == 1 else f"reference ({r.label})"
-        style = dict(REF_STYLE) if len(refs) == 1 else {**REF_STYLE, "color": _colour(j)}
+        style = dict(PATH_REF_STYLE) if len(refs) == 1 else {**PATH_REF_STYLE, "color": _colour(j)}
         ax3.plot(ref[:, 0], ref[:, 1], ref[:, 2], label=label, **style)
         for ax, a, b, _ in views:
             ax.plot(ref[:, a], ref[:, b], label=label, **style)
     for i, r in enumerate(runs):
-        p = r.p * 1e3
-        ax3.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), label=f"actual ({r.label})")
+        p = (r.p_ref + gain * (r.p - r.p_ref)) * 1e3
+        label = f"actual ({r.label})" + (f", deviation x{gain:g}" if gain != 1.0 else "")
+        ax3.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), linewidth=1.0, label=label)
         for ax, a, b, _ in views:
-            ax.plot(p[:, a], p[:, b], color=_colour(i), label=f"actual ({r.label})")
+            ax.plot(p[:, a], p[:, b], color=_colour(i), linewidth=1.0, label=label)
     ax3.set_xlabel("x [mm]")
     ax3.set_ylabel("y [mm]")
     ax3.set_zlabel("z [mm]")
@@ -197,7 +228,10 @@ def path_figure(runs: Sequence[FigureRun], path: Path) -> Path:
         ax.set_title(f"projection {title}")
         ax.set_aspect("equal", adjustable="datalim")
     rows = _figure_legend(fig, [views[0][0]])
-    _suptitle(fig, "Platform path, reference vs actual", runs)
+    title = "Platform path, reference vs actual"
+    if gain != 1.0:
+        title += f" (actual: its deviation from the reference magnified x{gain:g})"
+    _suptitle(fig, title, runs)
     _layout(fig, rows, wspace=0.3, hspace=0.3)
     return _save(fig, path)
 
@@ -296,27 +330,27 @@ def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
         ax_s, ax_e = axes[j]
         if with_d:
             r = with_d[0]
-            ax_s.plot(r.t, r.disturbance[:, j], color="k", linewidth=1.4, label="injected d")
+            ax_s.plot(
+                *_samples(r.t, r.disturbance[:, j]), color="k", linewidth=1.4, label="injected d"
+            )
         ts, es = [], []
         for i, r in enumerate(runs):
             if not r.has_estimate:
                 continue
             if r.total is not None:
                 ax_s.plot(
-                    r.t,
-                    r.total[:, j],
+                    *_samples(r.t, r.total[:, j]),
                     color=_colour(i),
                     linestyle="--",
                     linewidth=1.0,
                     label=f"true total f/b0 ({r.label})",
                 )
-                err = r.estimate[:, j] - r.total[:, j]
-                ax_e.plot(r.t, err, color=_colour(i), label=f"estimate error ({r.label})")
+                t_err, err = _samples(r.t, r.estimate[:, j] - r.total[:, j])
+                ax_e.plot(t_err, err, color=_colour(i), label=f"estimate error ({r.label})")
                 es.append(err)
-                ts.append(r.t)
+                ts.append(t_err)
             ax_s.plot(
-                r.t,
-                r.estimate[:, j],
+                *_samples(r.t, r.estimate[:, j]),
                 color=_colour(i),
                 alpha=0.85,
                 label=f"estimate z3/b0 ({r.label})",
@@ -384,15 +418,19 @@ def parameter_changes_figure(run: FigureRun, path: Path) -> Path:
     axes[0].set_ylabel("tracking error q_ref - q [mrad]")
     _segment_rms(axes[0], run, "joint_rms_mrad", "mrad")
     if run.has_estimate:
-        axes[1].plot(t, run.estimate[show, 0], color="C0", label="estimate z3/b0 (joint1)")
+        axes[1].plot(
+            *_samples(t, run.estimate[show, 0]), color="C0", label="estimate z3/b0 (joint1)"
+        )
         if run.total is not None:
             axes[1].plot(
-                t, run.total[show, 0], color="k", linestyle="--", label="true total f/b0 (joint1)"
+                *_samples(t, run.total[show, 0]),
+                color="k",
+                linestyle="--",
+                label="true total f/b0 (joint1)",
             )
             for j in range(3):
                 axes[2].plot(
-                    t,
-                    run.estimate[show, j] - run.total[show, j],
+                    *_samples(t, run.estimate[show, j] - run.total[show, j]),
                     color=_colour(j),
                     label=JOINTS[j],
                 )

@@ -4,7 +4,7 @@ Grid. Step k of a run is the time t_k = k h at which the plant sampled the state
 on that grid by header stamp: the grid is the sorted set of distinct /joint_states stamps, and
 every other stamped message (reference, effort commands, observer states, disturbance) goes to
 the row whose stamp equals its own exactly (in lockstep every topic carries one message per
-step with the step's stamp; DESIGN.md "Time and the control loop"). A step with no message on a
+step with the step's stamp; docs/model.md "Time and the control loop"). A step with no message on a
 topic leaves NaN in that topic's columns; repeated stamps keep the first message and are counted.
 
 Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
@@ -702,7 +702,7 @@ def run_from_closed_loop(
     parameters: Mapping[str, Mapping[str, Any]] | None = None,
     **overrides: Any,
 ) -> Run:
-    """A :class:`Run` of an offline result (``delta_compose.run_offline``).
+    """A :class:`Run` of an offline result (``delta_bringup.compose.run_offline``).
 
     Parameters
     ----------
@@ -710,7 +710,7 @@ def run_from_closed_loop(
     label : str
         Name in tables and legends.
     parameters : mapping, optional
-        The node parameters the run was built from (``delta_compose.node_parameters``): they
+        The node parameters the run was built from (``delta_bringup.compose.node_parameters``): they
         give the robot, torque limit, b0 and entry time as for a bag.
     **overrides
         Keyword arguments of :func:`resolve_info` (robot, torque_limit_nm, b0, entry_time_s,

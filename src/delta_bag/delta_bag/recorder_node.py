@@ -59,7 +59,14 @@ from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
+from delta_ros.run import (
+    StopFlag,
+    enable_stack_dumps,
+    init_ros,
+    node_help,
+    node_options,
+    stop_on_signals,
+)
 
 PROJECT_TOPICS: dict[str, str] = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -75,7 +82,7 @@ PROJECT_TOPICS: dict[str, str] = {
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
 }
-"""Every topic of DESIGN.md's table and its type (what the recorder records by default), with
+"""Every topic of docs/model.md's topic table and its type (what the recorder records by default), with
 the plant's verdict on the commands (/diagnostics) and the parameter changes: accepted
 (/parameter_events) and applied, stamped with the step they took effect at
 (/parameter_applied, delta_ros.live_params)."""
@@ -376,6 +383,9 @@ def _never(_message: Any) -> None:  # pragma: no cover - never called, see Recor
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run delta_bag record``: record until SIGINT/SIGTERM, then close the bag."""
+    summary = "Records the graph's topics (or those given) to a rosbag2 MCAP bag until SIGINT."
+    if (help_code := node_help(args, RECORDER_PARAMETERS, summary)) is not None:
+        return help_code
     enable_stack_dumps()
     node = None
     code = 0

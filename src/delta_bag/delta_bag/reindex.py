@@ -224,7 +224,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if "--ros-args" in args:
         args = args[: args.index("--ros-args")]
-    parser = argparse.ArgumentParser(prog="reindex", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="ros2 run delta_bag reindex", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("bag", help="bag directory")
     parser.add_argument(
         "--no-rewrite",
@@ -235,8 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = reindex(options.bag, rewrite=not options.no_rewrite)
     except (BagError, OSError) as error:
-        print(f"[reindex] {error}", file=sys.stderr)
-        return 1
+        print(f"[reindex] refused: {error}", file=sys.stderr)
+        return 2  # a user error (a path that is no bag, a form it does not read): as analyze
     meta = result.metadata
     for problem in result.problems:
         print(f"[reindex] {problem}")

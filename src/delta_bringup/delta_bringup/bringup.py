@@ -1,4 +1,5 @@
-"""Command line of scripts/bringup (see delta_graph.run_graph for what it does)."""
+"""Command line of scripts/bringup (see delta_bringup.graph.run_graph for what it does); a run
+that recorded ends with its results table (delta_analysis.report, from the bag)."""
 
 import argparse
 import sys
@@ -37,7 +38,23 @@ def main(argv=None) -> int:
             f"[bringup] done in {result.wall_s:.1f} s wall; run directory {result.run_dir}"
             + (f"; bag {result.bag_dir}" if result.bag_dir else "")
         )
+        if result.bag_dir:
+            _print_results(result.bag_dir, Path(result.run_dir) / "analysis")
     return result.returncode
+
+
+def _print_results(bag_dir: Path, out: Path) -> None:
+    """The recorded run's results table, from its bag (figures: ``analyze BAG``)."""
+    from delta_analysis.report import analyze_runs, format_table
+    from delta_analysis.runs import load_bag_run
+
+    try:
+        analysis = analyze_runs([load_bag_run(bag_dir)], out, figures=False)
+    except USER_ERRORS as error:
+        print(f"[bringup] the bag could not be analysed: {error}", file=sys.stderr)
+        return
+    print(format_table(analysis))
+    print(f"[bringup] numbers: {analysis['json']}; figures: ros2 run delta_analysis analyze {bag_dir}")
 
 
 if __name__ == "__main__":

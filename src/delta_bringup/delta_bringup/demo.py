@@ -13,6 +13,7 @@ from pathlib import Path
 
 from delta_analysis.report import analyze_runs, format_table
 from delta_analysis.runs import load_bag_run
+from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 
@@ -26,7 +27,11 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, help="simulated seconds (default: scenario's)")
     parser.add_argument("--out", type=Path, help="default: runs/demo-TIME")
     args = parser.parse_args(argv)
-    scenario = load_scenario("figure8_triangle", duration_s=args.duration)
+    try:
+        scenario = load_scenario("figure8_triangle", duration_s=args.duration)
+    except USER_ERRORS as error:
+        print(f"[demo] refused: {error}", file=sys.stderr)
+        return 2
     out = args.out or Path("runs") / f"demo-{time.strftime('%Y%m%dT%H%M%S')}"
     started = time.monotonic()
     bags = {}

@@ -185,7 +185,7 @@ def peak_sensitivity(tuning: Tuning) -> float:
     """Ms = max |1 / (1 + L(jw))| of the tuning's continuous nominal loop [-].
 
     L = C P with P = b0 / s^2 (the nominal joint) and C the feedback part of the controller:
-    LADRC's equivalent C(s) of REFERENCE.md 5 (continuous gains), PID's kp + ki/s +
+    LADRC's equivalent C(s) of docs/model.md 5 (continuous gains), PID's kp + ki/s +
     kd s/(Tf s + 1) (matched gains; D acts on the measurement in both PID forms). C scales with
     1/b0, so Ms depends on the tuning alone. No sampling, no delay: a robustness reading the
     frontier (which prices noise, not margins) leaves out.

@@ -1,7 +1,7 @@
 """Offline comparison of the joint controllers on one scenario (the library of scripts/simulate).
 
 For each controller c (PID and LADRC by default) the scenario's offline closed loop is run from
-exactly the node graph's parameters (``delta_compose.run_offline``: same plant, reference and
+exactly the node graph's parameters (``delta_bringup.compose.run_offline``: same plant, reference and
 b0), then the tracking metrics of ``delta_analysis.metrics`` are taken over the samples
 with t_k >= settle_s:
 
@@ -209,7 +209,7 @@ def run_controller(
     controller : str
         'ladrc' or 'pid'.
     parameters : dict, optional
-        Node parameters (``delta_compose.node_parameters``), e.g. edited for a model-error
+        Node parameters (``delta_bringup.compose.node_parameters``), e.g. edited for a model-error
         study; default: the scenario's, with the feasibility check.
     settle_s : float, optional
         Start of the metrics window [s]; default the trajectory's entry time.

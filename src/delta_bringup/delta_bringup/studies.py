@@ -1,6 +1,6 @@
 """Studies beyond the paper on the offline closed loop (the library of scripts/studies).
 
-Every run is the offline twin of the node graph (``delta_compose``: the same plant, reference,
+Every run is the offline twin of the node graph (``delta_bringup.compose``: the same plant, reference,
 sensor and controllers a lockstep bring-up builds), with one scenario (default
 figure8_triangle: the figure-8 helix under the 15 N m, 1.5 Hz triangular disturbance) and
 metrics over t >= T_e, the trajectory's entry time. Three studies:
@@ -207,7 +207,7 @@ def case_scenario(case: StudyCase) -> Scenario:
 
 
 def case_parameters(case: StudyCase, check_feasibility: bool = False) -> dict[str, dict[str, Any]]:
-    """Node parameters of the case (``delta_compose.node_parameters`` plus the case's edits).
+    """Node parameters of the case (``delta_bringup.compose.node_parameters`` plus the case's edits).
 
     The controllers' b0 comes from the nominal model (scenario payload) times ``b0_scale``; the
     true payload (``payload_kg``) goes to the plant and the trajectory's feasibility model only.
@@ -1705,8 +1705,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="scripts/studies",
         description="Bandwidth sweep, Monte Carlo robustness and stability prediction vs "
         "simulation on the offline closed loop; PNG figures, summary.json and "
-        "summary.md in --out. `scripts/studies frontier --help`: the error vs noise-torque "
-        "frontiers of LADRC and PID (delta_bringup.frontier).",
+        "summary.md in --out. Two more studies take their own options: "
+        "`scripts/studies frontier --help` (the error vs noise-torque frontiers of LADRC and "
+        "PID) and `scripts/studies delay --help` (error and stability against the delay of an "
+        "emulated network, needs root).",
+        epilog="studies: sweep, montecarlo, stability, all (these three), frontier, delay",
     )
     parser.add_argument("study", nargs="?", default="all", choices=(*STUDIES, "all"))
     parser.add_argument("--out", type=Path, default=Path("runs/studies"), help="output directory")

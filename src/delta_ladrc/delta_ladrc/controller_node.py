@@ -47,7 +47,14 @@ from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
-from delta_ros.run import EXIT_CONFIG, EXIT_INTRUDER, node_options, run_node, run_nodes
+from delta_ros.run import (
+    EXIT_CONFIG,
+    EXIT_INTRUDER,
+    node_help,
+    node_options,
+    run_node,
+    run_nodes,
+)
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
 from delta_ros.stamps import ns_from_stamp
 from delta_ros.wire import JointStateWire, WireError, decode_joint_state
@@ -330,7 +337,7 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(ControllerNode, args)
+    return run_node(ControllerNode, args, parameters=CONTROLLER_PARAMETERS + NODE_PARAMETERS)
 
 
 def main_composed(args: list[str] | None = None) -> int:
@@ -343,6 +350,13 @@ def main_composed(args: list[str] | None = None) -> int:
     Each joint's node is /JOINT/controller and takes its parameters from the block of that name;
     each behaves exactly as the node of ``main`` (same topics, same updates)."""
     argv = sys.argv if args is None else args
+    specs = CONTROLLER_PARAMETERS + NODE_PARAMETERS
+    summary = (
+        "Several joint controllers in one process, each /JOINT/controller: "
+        "ros2 run delta_ladrc controllers joint1 joint2 joint3 --ros-args --params-file ..."
+    )
+    if (code := node_help(argv, specs, summary)) is not None:
+        return code
     joints = remove_ros_args(argv)[1:]
     if not joints:
         print("[refused] controllers: name the joints, e.g. controllers joint1 joint2 joint3")

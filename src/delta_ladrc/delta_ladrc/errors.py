@@ -27,6 +27,6 @@ class ObserverTooFastWarning(UserWarning):
     """The observer bandwidth is high for the sample time (w_o h > 0.5).
 
     The ZOH current-form observer itself stays stable far beyond this, but the loop loses its
-    tolerance to a one-sample delay, sensor filtering and b0 error (REFERENCE.md section 5:
+    tolerance to a one-sample delay, sensor filtering and b0 error (docs/model.md section 5:
     with one sample of delay the loop goes unstable near w_o h = 0.85 for w_o/w_c = 3).
     """

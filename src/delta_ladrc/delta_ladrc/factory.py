@@ -8,7 +8,7 @@ them in ros__parameters form per /jointN/controller); the offline closed loop ca
 (``b0: 0.0`` in controllers.yaml) is resolved by the composition layer (delta_bringup.compose),
 which has the robot model; delta_ladrc itself knows no robot.
 PID gains are either placed at the matched bandwidth on J_n = 1/b0 (``pid_tuning: matched``, the
-fair baseline of REFERENCE.md section 5) or given (``pid_tuning: manual``).
+fair baseline of docs/model.md section 5) or given (``pid_tuning: manual``).
 """
 
 from __future__ import annotations

@@ -72,7 +72,7 @@ __all__ = [
 ]
 
 GAINS_MODES = ('discrete', 'quasi_continuous')
-#: Largest w_o h without an ObserverTooFastWarning (REFERENCE.md section 5).
+#: Largest w_o h without an ObserverTooFastWarning (docs/model.md section 5).
 OBSERVER_WARN_WO_H = 0.5
 _DT_RTOL = 1e-9
 _CACHE_SIZE = 32
@@ -240,7 +240,7 @@ class LadrcParams:
         if woh > OBSERVER_WARN_WO_H:
             warnings.warn(
                 f'observer_bandwidth_rad_s: w_o h = {woh:.3g} > {OBSERVER_WARN_WO_H}; the loop '
-                'loses its tolerance to delay, filtering and b0 error (REFERENCE.md 5)',
+                'loses its tolerance to delay, filtering and b0 error (docs/model.md 5)',
                 ObserverTooFastWarning,
                 stacklevel=3,
             )

@@ -27,7 +27,7 @@ Anti-windup by conditional integration: the integrator step is rejected when the
 differs from the unlimited one and the error pushes further into the limit. Limits as in LADRC:
 rate limit first (if > 0), then magnitude.
 
-Matched bandwidth (REFERENCE.md 5): on the nominal inertia J_n = 1/b0, the poles of
+Matched bandwidth (docs/model.md 5): on the nominal inertia J_n = 1/b0, the poles of
 J_n s^3 + kd s^2 + kp s + ki at (s + w_c)^3 give kd = 3 J_n w_c, kp = 3 J_n w_c^2,
 ki = J_n w_c^3; with a derivative filter, :meth:`PidParams.matched` keeps the triple pole at
 -w_c exactly and puts the fourth (filter) pole at -(1/Tf - 3 w_c).
@@ -139,7 +139,7 @@ class PidParams:
     ) -> PidParams:
         """Gains placing three poles of the nominal loop J_n s^2 y = u exactly at -w_c.
 
-        With Tf = 0 this is REFERENCE.md's matched baseline: J_n s^3 + kd s^2 + kp s + ki =
+        With Tf = 0 this is docs/model.md's matched baseline: J_n s^3 + kd s^2 + kp s + ki =
         J_n (s + w_c)^3, i.e. kd = 3 J_n w_c, kp = 3 J_n w_c^2, ki = J_n w_c^3. With a derivative
         filter Tf > 0 the loop is of fourth order,
         J_n Tf s^4 + J_n s^3 + (kp Tf + kd) s^2 + (kp + ki Tf) s + ki, and the gains are placed so

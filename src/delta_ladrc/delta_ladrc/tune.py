@@ -1,7 +1,7 @@
 """Command-line LADRC tuning check: Routh table, roots, margins, sampled eigenvalues, verdict.
 
-    python -m delta_ladrc.tune --wc 40 --wo 200 --b0 0.45 [--k0 0.5 --a1 0 --a2 0 --h 0.001]
-                               [--gains discrete|quasi_continuous] [--delay [N]] [--plot DIR]
+    ros2 run delta_ladrc tune --wc 40 --wo 200 --b0 0.45 [--k0 0.5 --a1 0 --a2 0 --h 0.001]
+                              [--gains discrete|quasi_continuous] [--delay [N]] [--plot DIR]
 
 Plant k0 / (s^2 + a1 s + a2) (k0 defaults to b0), LADRC designed with (w_c, w_o, b0). Prints the
 continuous analysis of the bandwidth design (paper eqs. 18-20 and the equivalent 2-DOF loop,
@@ -40,12 +40,13 @@ __all__ = ['main', 'format_report', 'write_plots']
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit code 2
         self.print_usage(sys.stderr)
-        raise SystemExit(f'{self.prog}: error: {message}') from None
+        print(f'{self.prog}: error: {message}', file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(
-        prog='python -m delta_ladrc.tune', description='Stability analysis of one LADRC joint loop.'
+        prog='ros2 run delta_ladrc tune', description='Stability analysis of one LADRC joint loop.'
     )
     p.add_argument('--wc', type=float, required=True, help='controller bandwidth w_c [rad/s]')
     p.add_argument('--wo', type=float, required=True, help='observer bandwidth w_o [rad/s]')

@@ -14,7 +14,7 @@ w_o^3):
             + k0 (kp beta1 + kd beta2 + beta3)] s^2
          + [b0 a2 (beta2 + kp + kd beta1) + k0 (kp beta2 + kd beta3)] s + k0 kp beta3
 
-  and its bandwidth form (REFERENCE.md 5; with g = 1, a1 = a2 = 0 it is (s + w_c)^2 (s + w_o)^3);
+  and its bandwidth form (docs/model.md 5; with g = 1, a1 = a2 = 0 it is (s + w_c)^2 (s + w_o)^3);
 - the Routh array (paper eq. 20) with zero first-column entries replaced by a small epsilon and
   all-zero rows by the derivative of the auxiliary polynomial; stable iff every first-column
   entry is strictly positive (any zero means roots on the imaginary axis or to its right);
@@ -146,7 +146,7 @@ def bandwidth_characteristic_polynomial(
     a1: float = 0.0,
     a2: float = 0.0,
 ) -> np.ndarray:
-    """Monic D(s) / b0 written out in the bandwidth parameterisation (REFERENCE.md 5).
+    """Monic D(s) / b0 written out in the bandwidth parameterisation (docs/model.md 5).
 
     Parameters
     ----------

@@ -21,6 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from delta_ros.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
 from delta_ros.lean_spin import POLL_S, spin_lean
+from delta_ros.param_spec import ParamSpec
 
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
 """rclpy's switch of the ~/get_type_description service (on by default)."""
@@ -203,10 +204,51 @@ def spin(nodes: Node | Sequence[Node], stop: StopFlag) -> None:
         executor.spin_once(timeout_sec=POLL_S)
 
 
+HELP_FLAGS = ("-h", "--help")
+
+
+def node_help(
+    args: list[str] | None, parameters: Sequence[ParamSpec], summary: str = ""
+) -> int | None:
+    """Print the node's usage and parameter table and return 0 if ``args`` ask for ``--help``
+    (or ``-h``) before ``--ros-args``; else None. Nothing is initialised or created.
+
+    The usage names the command as the user types it, ``ros2 run PKG EXE``: the executable is
+    installed as ``PREFIX/lib/PKG/EXE`` (the ament layout), so PKG is its directory's name.
+    """
+    argv = list(sys.argv if args is None else args)
+    own = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if not any(flag in own for flag in HELP_FLAGS):
+        return None
+    exe = os.path.basename(argv[0]) if argv else "node"
+    package = os.path.basename(os.path.dirname(os.path.abspath(argv[0]))) if argv else ""
+    command = f"ros2 run {package} {exe}" if package.startswith("delta_") else exe
+    lines = [f"usage: {command} [--ros-args -p NAME:=VALUE ... --params-file FILE]"]
+    if summary:
+        lines += ["", summary]
+    lines += ["", "parameters (name, type, default, accepted values; * = tunable while running):"]
+    for spec in parameters:
+        accepted = (
+            f"one of {list(spec.choices)}"
+            if spec.choices
+            else f"[{spec.low}, {spec.high}]"
+            if spec.low is not None
+            else ""
+        )
+        kind = type(spec.default).__name__
+        lines.append(
+            f"  {spec.name}{'*' if spec.tunable else ''} ({kind}, default {spec.default!r})"
+            f"{' ' + accepted if accepted else ''}: {spec.description}"
+        )
+    print("\n".join(lines), flush=True)
+    return 0
+
+
 def run_node(
     factory: Callable[[], Node],
     args: list[str] | None = None,
     config_errors: tuple[type[BaseException], ...] = (ValueError,),
+    parameters: Sequence[ParamSpec] = (),
 ) -> int:
     """Create the node with ``factory`` and spin it until SIGINT, SIGTERM or its own shutdown.
 
@@ -214,16 +256,23 @@ def run_node(
     ``EXIT_CONFIG`` when construction raised one of ``config_errors`` (the message is printed as
     one line naming the parameter).
     """
-    return run_nodes(lambda: [factory()], args, config_errors)
+    summary = (factory.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+    if (code := node_help(args, parameters, summary)) is not None:
+        return code
+    return run_nodes(lambda: [factory()], args, config_errors, parameters)
 
 
 def run_nodes(
     factory: Callable[[], Sequence[Node]],
     args: list[str] | None = None,
     config_errors: tuple[type[BaseException], ...] = (ValueError,),
+    parameters: Sequence[ParamSpec] = (),
 ) -> int:
     """``run_node`` for several nodes in one process (composed), spun by one thread; the exit
-    code is the highest of the nodes' ``exit_code``."""
+    code is the highest of the nodes' ``exit_code``. ``--help`` prints ``parameters`` and
+    returns 0 before anything starts (``node_help``)."""
+    if (code := node_help(args, parameters)) is not None:
+        return code
     enable_stack_dumps()
     nodes: list[Node] = []
     with stop_on_signals(restore=False) as stop:

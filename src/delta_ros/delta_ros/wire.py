@@ -8,7 +8,7 @@ encodes the bytes rmw_fastrtps would put on the wire (XCDR1, little endian, the 
 whatever was in its buffer) and decodes any serialized JointState, whatever its names: the
 decoder reads the lengths it finds, so a message from another publisher is read as correctly as
 one of ours. Published with ``Publisher.publish(bytes)`` and taken with ``raw=True``
-subscriptions (REFERENCE.md section 6).
+subscriptions (docs/model.md section 6).
 
 CDR as used here: a 4-byte encapsulation header (``00 01 00 00``: CDR, little endian), then the
 fields in order, each primitive aligned to its size counted from the end of that header; a

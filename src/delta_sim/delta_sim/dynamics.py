@@ -1,4 +1,4 @@
-"""Joint-space rigid-body dynamics of the Delta robot (REFERENCE.md section 2).
+"""Joint-space rigid-body dynamics of the Delta robot (docs/model.md section 2).
 
 Both models have the form (CONTRACTS.md sign convention)::
 

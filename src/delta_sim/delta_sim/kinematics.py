@@ -1,4 +1,4 @@
-"""Kinematics of the 3-DOF Delta robot (REFERENCE.md section 1).
+"""Kinematics of the 3-DOF Delta robot (docs/model.md section 1).
 
 Conventions: base plane z = 0, z up, platform below (p_z < 0); chain i at azimuth
 phi_i = 0, 120, 240 deg with u_i = (cos phi_i, sin phi_i, 0), t_i = (-sin phi_i, cos phi_i, 0);

@@ -1,7 +1,7 @@
 """Physical parameters of the Delta robot and their YAML loader.
 
 One frozen dataclass, :class:`RobotParams`, holds geometry, masses, inertias, drive train,
-friction and limits, all in SI units. Conventions (REFERENCE.md section 1): base plane z = 0,
+friction and limits, all in SI units. Conventions (docs/model.md section 1): base plane z = 0,
 z up, platform below; chain i at azimuth phi_i = 0, 120, 240 deg; theta_i = 0 is a horizontal
 upper arm, theta_i > 0 points it down. Only ``a = R - r`` enters kinematics and dynamics.
 
@@ -163,7 +163,7 @@ class RobotParams:
 
     @property
     def actuator_inertia_kgm2(self) -> float:
-        """I_a0 = N^2 J_motor + I_arm about the axis [kg m^2] (REFERENCE.md: ~0.92)."""
+        """I_a0 = N^2 J_motor + I_arm about the axis [kg m^2] (docs/model.md: ~0.92)."""
         return self.reflected_motor_inertia_kgm2 + self.arm_inertia_axis_kgm2
 
     @property

@@ -627,7 +627,12 @@ class PlantNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(PlantNode, args, config_errors=(ValueError, DeltaSimError))
+    return run_node(
+        PlantNode,
+        args,
+        config_errors=(ValueError, DeltaSimError),
+        parameters=PLANT_PARAMETERS + NODE_PARAMETERS,
+    )
 
 
 if __name__ == "__main__":

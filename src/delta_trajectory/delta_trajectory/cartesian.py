@@ -1,7 +1,7 @@
 """Cartesian reference trajectories of the Delta platform centre, with analytic derivatives.
 
 Each sampler is a pure, deterministic function of time: ``sample(t) -> (p, pd, pdd)``, arrays
-of shape (3,) in m, m/s, m/s^2, frame of REFERENCE.md section 1 (base plane z = 0, z up,
+of shape (3,) in m, m/s, m/s^2, frame of docs/model.md section 1 (base plane z = 0, z up,
 platform below, so z < 0). ``sample_flat(t)`` returns the same nine numbers as a tuple of floats
 (px, py, pz, vx, vy, vz, ax, ay, az); it is the hot path (scalar ``math``, no numpy), used by
 :class:`delta_trajectory.joint.JointReference` every control period.

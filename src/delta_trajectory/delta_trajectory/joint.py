@@ -1,6 +1,6 @@
 """Joint-space reference of a Delta robot from a Cartesian sampler, with a smooth entry.
 
-Joint reference (REFERENCE.md section 1, elbow-out branch)::
+Joint reference (docs/model.md section 1, elbow-out branch)::
 
     q   = IK(p),  tan(q_i / 2) = (G_i + E_i) / (-F + sqrt(E_i^2 + F^2 - G_i^2))
     qd  = J^-1 pd              = B^-1 A pd

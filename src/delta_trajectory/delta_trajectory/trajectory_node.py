@@ -221,7 +221,10 @@ class TrajectoryNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     return run_node(
-        TrajectoryNode, args, config_errors=(ValueError, DeltaSimError, TrajectoryError)
+        TrajectoryNode,
+        args,
+        config_errors=(ValueError, DeltaSimError, TrajectoryError),
+        parameters=TRAJECTORY_PARAMETERS + NODE_PARAMETERS,
     )
 
 

@@ -1,7 +1,7 @@
 """Benchmark of realtime mode: command age and deadline misses at 1 kHz, and the highest
 control rate whose deadline-miss rate stays under 1 %.
 
-Realtime mode (DESIGN.md "Time and the control loop") runs the plant on the wall clock and
+Realtime mode (docs/model.md "Time and the control loop") runs the plant on the wall clock and
 applies, per period, the latest command that has arrived (zero-order hold, one sample of
 computational delay). A deadline miss is a period integrated without the command that answers
 the state published one period before; the command age is the wall time from publishing that
@@ -76,6 +76,7 @@ def line(label: str, stats: dict) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(
+        prog="scripts/bench_realtime",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--duration", type=float, default=10.0, help="seconds per 1 kHz run")
