@@ -103,7 +103,9 @@ def test_every_drawn_series_has_joined_finite_points(drawn, name):
         pts = _line_points(line)
         finite = np.all(np.isfinite(pts), axis=1)
         joined = int(np.count_nonzero(finite[1:] & finite[:-1]))
-        assert joined >= 1, f"{name}: series {line.get_label()!r} draws nothing ({finite.sum()} finite)"
+        assert joined >= 1, (
+            f"{name}: series {line.get_label()!r} draws nothing ({finite.sum()} finite)"
+        )
         if len(pts) > 2:  # a data series, not a marker line (axvline / axhline: two points)
             assert finite.sum() >= 10, f"{name}: {line.get_label()!r} has {finite.sum()} points"
 

@@ -51,7 +51,7 @@ def _non_negative(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="analyze",
+        prog="ros2 run delta_analysis analyze",
         description="Tracking, effort, disturbance-estimate and loop-timing "
         "analysis of recorded runs (rosbag2 MCAP bags), with figures and a comparison.",
     )

@@ -82,9 +82,9 @@ PROJECT_TOPICS: dict[str, str] = {
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
 }
-"""Every topic of docs/model.md's topic table and its type (what the recorder records by default), with
-the plant's verdict on the commands (/diagnostics) and the parameter changes: accepted
-(/parameter_events) and applied, stamped with the step they took effect at
+"""Every topic of docs/model.md's topic table and its type (what the recorder records by
+default), with the plant's verdict on the commands (/diagnostics) and the parameter changes:
+accepted (/parameter_events) and applied, stamped with the step they took effect at
 (/parameter_applied, delta_ros.live_params)."""
 
 CLOCK_TOPIC = "/clock"

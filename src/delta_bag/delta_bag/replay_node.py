@@ -130,7 +130,7 @@ def publisher_qos(offers: Sequence[QosProfile]) -> QoSProfile:
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="replay",
+        prog="ros2 run delta_bag replay",
         description="Publish a bag's messages again with their original timing and /clock.",
     )
     parser.add_argument("bag", help="bag directory or .mcap file")

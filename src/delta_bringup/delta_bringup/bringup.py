@@ -54,7 +54,9 @@ def _print_results(bag_dir: Path, out: Path) -> None:
         print(f"[bringup] the bag could not be analysed: {error}", file=sys.stderr)
         return
     print(format_table(analysis))
-    print(f"[bringup] numbers: {analysis['json']}; figures: ros2 run delta_analysis analyze {bag_dir}")
+    print(
+        f"[bringup] numbers: {analysis['json']}; figures: ros2 run delta_analysis analyze {bag_dir}"
+    )
 
 
 if __name__ == "__main__":

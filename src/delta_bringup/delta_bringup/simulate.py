@@ -1,9 +1,9 @@
 """Offline comparison of the joint controllers on one scenario (the library of scripts/simulate).
 
 For each controller c (PID and LADRC by default) the scenario's offline closed loop is run from
-exactly the node graph's parameters (``delta_bringup.compose.run_offline``: same plant, reference and
-b0), then the tracking metrics of ``delta_analysis.metrics`` are taken over the samples
-with t_k >= settle_s:
+exactly the node graph's parameters (``delta_bringup.compose.run_offline``: same plant,
+reference and b0), then the tracking metrics of ``delta_analysis.metrics`` are taken over the
+samples with t_k >= settle_s:
 
     joint error e_q = q_ref - q (mrad), Cartesian error |FK(q_ref) - FK(q)| (mm): RMS and max;
     torque: RMS and peak of the commanded torque u_k (N m), saturation time (s) = time with

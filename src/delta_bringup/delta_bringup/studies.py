@@ -1,7 +1,7 @@
 """Studies beyond the paper on the offline closed loop (the library of scripts/studies).
 
-Every run is the offline twin of the node graph (``delta_bringup.compose``: the same plant, reference,
-sensor and controllers a lockstep bring-up builds), with one scenario (default
+Every run is the offline twin of the node graph (``delta_bringup.compose``: the same plant,
+reference, sensor and controllers a lockstep bring-up builds), with one scenario (default
 figure8_triangle: the figure-8 helix under the 15 N m, 1.5 Hz triangular disturbance) and
 metrics over t >= T_e, the trajectory's entry time. Three studies:
 
@@ -207,7 +207,7 @@ def case_scenario(case: StudyCase) -> Scenario:
 
 
 def case_parameters(case: StudyCase, check_feasibility: bool = False) -> dict[str, dict[str, Any]]:
-    """Node parameters of the case (``delta_bringup.compose.node_parameters`` plus the case's edits).
+    """Node parameters of the case (``delta_bringup.compose.node_parameters`` plus its edits).
 
     The controllers' b0 comes from the nominal model (scenario payload) times ``b0_scale``; the
     true payload (``payload_kg``) goes to the plant and the trajectory's feasibility model only.

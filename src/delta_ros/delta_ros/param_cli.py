@@ -58,7 +58,7 @@ def parse_value(text: str) -> Any:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="param", description="ros2 param for the embedded set-up (list, get, set, ...)"
+        prog="ros2 param", description="ros2 param for the embedded set-up (list, get, set, ...)"
     )
     parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a node")
     sub = parser.add_subparsers(dest="verb", required=True)

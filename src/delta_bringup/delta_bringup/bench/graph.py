@@ -149,7 +149,8 @@ def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, 
 def main() -> int:
     parser = argparse.ArgumentParser(
         prog="scripts/bench_graph",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds per run")
     parser.add_argument(

@@ -60,7 +60,9 @@ def first_call_seconds(cache_dir: str) -> tuple[float, float]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(prog="scripts/bench_model", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="scripts/bench_model", description=__doc__.splitlines()[0]
+    )
     parser.add_argument(
         "--no-compile-check",
         action="store_true",

@@ -77,7 +77,8 @@ def line(label: str, stats: dict) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(
         prog="scripts/bench_realtime",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--duration", type=float, default=10.0, help="seconds per 1 kHz run")
     parser.add_argument("--repeat", type=int, default=1, help="paired rounds of part 1")

@@ -284,7 +284,9 @@ def run_level(
 def main() -> int:
     if len(sys.argv) > 1 and sys.argv[1] == "--publisher":
         return publisher_main(sys.argv[2:])
-    parser = argparse.ArgumentParser(prog="scripts/bench_recorder", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="scripts/bench_recorder", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--seconds", type=float, default=4.0, help="publishing time per rate")
     parser.add_argument("--start-rate", type=float, default=float(LOCKSTEP_RATE))
     parser.add_argument("--max-rate", type=float, default=400_000.0)

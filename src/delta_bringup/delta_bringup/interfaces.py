@@ -1,0 +1,222 @@
+"""docs/interfaces.md, generated: one interface table per node of the graph.
+
+Each node's parameters come from its ParamSpec table (the one the node declares, the one
+``--help`` prints), so the page cannot drift from the code; the topics each node publishes and
+subscribes to are listed in ``NODES`` below (the node modules create them). Every node also
+serves the standard parameter services (``~/list_parameters``, ``~/get_parameters``,
+``~/set_parameters``, ``~/set_parameters_atomically``, ``~/describe_parameters``,
+``~/get_parameter_types``) and ``~/get_type_description``.
+
+    python -m delta_bringup.interfaces            # print the page
+    python -m delta_bringup.interfaces --write    # write docs/interfaces.md (scripts/figures does)
+
+``tests/unit/test_interfaces_doc.py`` fails when docs/interfaces.md differs from the print.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from delta_ros.param_spec import ParamSpec
+
+__all__ = ["NODES", "NodeInterface", "format_page", "graph_table", "main", "node_parameters"]
+
+
+@dataclass(frozen=True)
+class NodeInterface:
+    """One node of the graph: its name, how it is started, what it publishes and reads."""
+
+    name: str  # fully qualified node name
+    package: str
+    executable: str
+    summary: str
+    publishes: tuple[str, ...]
+    subscribes: tuple[str, ...]
+
+    @property
+    def anchor(self) -> str:
+        """The heading's anchor on docs/interfaces.md: the heading is the executable's name."""
+        return self.executable
+
+
+NODES = (
+    NodeInterface(
+        "/plant",
+        "delta_sim",
+        "plant",
+        "The robot: integrates the truth model one control period per step (lockstep) or on "
+        "the wall clock (realtime), owns /clock.",
+        (
+            "/clock",
+            "/joint_states",
+            "/platform_pose (every 10th step)",
+            "/plant/disturbance (every 10th step)",
+            "/robot_markers",
+            "/diagnostics",
+            "/parameter_applied",
+        ),
+        ("/jointN/effort_command (N = 1, 2, 3)",),
+    ),
+    NodeInterface(
+        "/trajectory",
+        "delta_trajectory",
+        "trajectory",
+        "The reference: joint positions, velocities and accelerations in windows of points "
+        "ahead of /clock.",
+        ("/joint_reference", "/platform_reference (every 10th step)"),
+        ("/clock",),
+    ),
+    NodeInterface(
+        "/joint1/controller",
+        "delta_ladrc",
+        "controller",
+        "One joint's LADRC or PID (namespace /jointN: `--ros-args -r __ns:=/joint1`); "
+        "`controllers joint1 joint2 joint3` runs the three in one process.",
+        (
+            "/jointN/effort_command",
+            "/jointN/eso_state (LADRC, every 10th step)",
+            "/parameter_applied",
+        ),
+        ("/joint_states", "/joint_reference"),
+    ),
+    NodeInterface(
+        "/recorder",
+        "delta_bag",
+        "record",
+        "Every topic of the graph (or those given) to a rosbag2 MCAP bag.",
+        (),
+        (
+            "every topic of docs/model.md's topic table, /parameter_events, "
+            "/parameter_applied, /diagnostics",
+        ),
+    ),
+)
+
+
+def node_parameters() -> dict[str, Sequence[ParamSpec]]:
+    """Node name -> the ParamSpec table the node declares (imported here, not at module load:
+    the node modules import rclpy)."""
+    from delta_bag.recorder_node import RECORDER_PARAMETERS
+    from delta_ladrc import controller_node
+    from delta_ladrc.factory import CONTROLLER_PARAMETERS
+    from delta_sim import plant_node
+    from delta_sim.plant_setup import PLANT_PARAMETERS
+    from delta_trajectory import trajectory_node
+    from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS
+
+    return {
+        "/plant": PLANT_PARAMETERS + plant_node.NODE_PARAMETERS,
+        "/trajectory": TRAJECTORY_PARAMETERS + trajectory_node.NODE_PARAMETERS,
+        "/joint1/controller": CONTROLLER_PARAMETERS + controller_node.NODE_PARAMETERS,
+        "/recorder": RECORDER_PARAMETERS,
+    }
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _accepted(spec: ParamSpec) -> str:
+    if spec.choices:
+        return ", ".join(f"`{c}`" for c in spec.choices)
+    if spec.low is not None:
+        return f"[{spec.low:g}, {spec.high:g}]" if spec.high is not None else f">= {spec.low:g}"
+    return ""
+
+
+def _default(value: object) -> str:
+    text = repr(value)
+    return f"`{text}`" if len(text) <= 40 else f"`{text[:37]}...`"
+
+
+def format_page(parameters: dict[str, Sequence[ParamSpec]] | None = None) -> str:
+    """The whole of docs/interfaces.md."""
+    tables = node_parameters() if parameters is None else parameters
+    out = [
+        "# Node interfaces",
+        "",
+        "Generated by `python -m delta_bringup.interfaces --write` from each node's parameter",
+        "table (the one it declares and its `--help` prints); do not edit by hand:",
+        "`tests/unit/test_interfaces_doc.py` fails when this page and the tables differ.",
+        "Every node also serves the standard parameter services (`ros2 param list|get|set|",
+        "describe|dump`, see [tuning.md](tuning.md)) and `~/get_type_description`.",
+        "Tunable: `ros2 param set` on the running node is accepted and applied at a step",
+        "boundary; the others are read-only once the node runs.",
+        "",
+    ]
+    for node in NODES:
+        out += [
+            f"## {node.executable}",
+            "",
+            f"`{node.name}`: `ros2 run {node.package} {node.executable}`. {node.summary}",
+            "",
+            "- publishes: " + (", ".join(f"`{t}`" for t in node.publishes) or "nothing"),
+            "- subscribes: " + (", ".join(f"`{t}`" for t in node.subscribes) or "nothing"),
+            "",
+            "| parameter | type | default | accepted | tunable | description |",
+            "|---|---|---|---|---|---|",
+        ]
+        for spec in tables[node.name]:
+            out.append(
+                f"| `{spec.name}` | {type(spec.default).__name__} "
+                f"| {_cell(_default(spec.default))} "
+                f"| {_cell(_accepted(spec))} | {'yes' if spec.tunable else ''} "
+                f"| {_cell(spec.description)} |"
+            )
+        out.append("")
+    return "\n".join(out)
+
+
+def graph_table(parameters: dict[str, Sequence[ParamSpec]] | None = None) -> str:
+    """The README's table of the graph's nodes, one row per node, each linking to its
+    interface table on docs/interfaces.md (the README holds this text verbatim: a test)."""
+    tables = node_parameters() if parameters is None else parameters
+    rows = [
+        "| node | started by | publishes | subscribes | parameters |",
+        "|---|---|---|---|---|",
+    ]
+    for node in NODES:
+        short = [t.split(" (")[0] for t in node.publishes]
+        reads = [t.split(" (")[0] for t in node.subscribes]
+        rows.append(
+            f"| `{node.name}` | `ros2 run {node.package} {node.executable}` "
+            f"| {', '.join(f'`{t}`' for t in short) or '-'} "
+            f"| {', '.join(f'`{t}`' if t.startswith('/') else t for t in reads) or '-'} "
+            f"| [{len(tables[node.name])}](docs/interfaces.md#{node.anchor}) |"
+        )
+    return "\n".join(rows)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m delta_bringup.interfaces", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "--write",
+        type=Path,
+        nargs="?",
+        const=Path("docs/interfaces.md"),
+        help="write the page (default path: docs/interfaces.md)",
+    )
+    parser.add_argument(
+        "--readme-table", action="store_true", help="print the README's node table instead"
+    )
+    args = parser.parse_args(argv)
+    if args.readme_table:
+        print(graph_table())
+        return 0
+    page = format_page()
+    if args.write is None:
+        print(page, end="")
+    else:
+        args.write.write_text(page)
+        print(f"[interfaces] wrote {args.write}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
