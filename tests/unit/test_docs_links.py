@@ -1,10 +1,10 @@
 """Every document link resolves inside the repository.
 
 - Every relative link and image of README.md and docs/*.md names a file of the repository, and
-  every anchor (``page.md#anchor``, ``#anchor``) a heading of that page, by GitHub's rule
+  every anchor (``PAGE#anchor``, ``#anchor``) a heading of that page, by GitHub's rule
   (lower case, punctuation dropped, spaces to hyphens, ``-1``, ``-2`` for repeats).
 - Every ``*.md`` that a file of src/, config/, scripts/ or tests/ names exists (repository
-  root or docs/), and a cited section of docs/model.md ("docs/model.md section 5",
+  root or docs/; the report.md, summary.md and frontier.md a run writes are outputs), and a cited section of docs/model.md ("docs/model.md section 5",
   "docs/model.md 2", 'docs/model.md "Time and the control loop"') is a heading of that page.
 - Nothing cites a document outside the repository (the design and reference notes the project
   was started from are not part of it; docs/model.md holds what the code relies on).
@@ -82,6 +82,8 @@ def _code_files() -> list[Path]:
     return files
 
 
+# Markdown files the code writes into a run's output directory: names of outputs, not citations.
+WRITTEN = {"report.md", "summary.md", "frontier.md"}
 MD_NAME = re.compile(r"(?<![\w/.-])((?:[\w.-]+/)*[\w-]+\.md)\b")
 MODEL_CITATION = re.compile(
     r"docs/model\.md(?:,)?\s+(?:section\s+)?(\d+)\b|docs/model\.md,? \"([^\"]+)\""
@@ -96,7 +98,7 @@ def test_every_md_named_in_the_code_exists() -> None:
         except UnicodeDecodeError:
             continue
         for name in set(MD_NAME.findall(text)):
-            if name.startswith(("http", "www.")):
+            if name.startswith(("http", "www.")) or Path(name).name in WRITTEN:
                 continue
             candidates = [REPO / name, REPO / "docs" / name, REPO / "docs" / Path(name).name]
             if not any(c.is_file() for c in candidates):
@@ -109,6 +111,8 @@ def test_cited_sections_of_the_model_page_exist() -> None:
     numbers = {m.group(1) for h in headings if (m := re.match(r"(\d+)\.", h))}
     wrong = []
     for path in [*_code_files(), *PAGES]:
+        if path == Path(__file__).resolve():
+            continue
         try:
             text = path.read_text()
         except UnicodeDecodeError:

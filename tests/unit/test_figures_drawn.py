@@ -126,12 +126,30 @@ def test_the_sampled_estimate_and_disturbance_are_drawn_as_their_samples(drawn):
 
 
 def test_path_tells_actual_from_reference(drawn):
+    """The actual paths are drawn apart from the reference: their deviation magnified by the
+    factor the legend names, faithfully (drawn = reference + k (actual - reference)), the
+    largest by at least 2 % of the path's size in some view, in a colour and width of their
+    own."""
     _, captured = drawn
-    top = next(ax for ax in captured["path"].axes if ax.get_title().endswith("x-y (top view)"))
-    lines = {line.get_label(): line.get_xydata() for line in top.get_lines()}
-    ref = lines["reference"]
-    actual = next(v for k, v in lines.items() if k.startswith("actual (LADRC)"))
-    extent = float(np.ptp(ref, axis=0).max())
-    # what the reader sees: the two drawn lines apart by at least 1 % of the path's size
-    assert float(np.max(np.linalg.norm(actual - ref, axis=1))) > 0.01 * extent
-    assert "deviation x" in next(k for k in lines if k.startswith("actual (LADRC)"))
+    runs = {"LADRC": _run("LADRC", 0.3, True), "PID": _run("PID", 0.6, False)}
+    views = {"x-y (top view)": (0, 1), "y-z": (1, 2), "x-z": (0, 2)}
+    widest = 0.0
+    for ax in captured["path"].axes:
+        title = ax.get_title().removeprefix("projection ")
+        if title not in views:
+            continue
+        a, b = views[title]
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        ref = lines["reference"]
+        extent = float(np.ptp(runs["LADRC"].p_ref * 1e3, axis=0).max())
+        for label, run in runs.items():
+            name = next(k for k in lines if k.startswith(f"actual ({label})"))
+            gain = float(name.rsplit("deviation x", 1)[1])
+            drawn_xy = lines[name].get_xydata()
+            expected = (run.p_ref + gain * (run.p - run.p_ref))[:, [a, b]] * 1e3
+            np.testing.assert_allclose(drawn_xy, expected, rtol=0, atol=1e-9)
+            gap = np.linalg.norm(drawn_xy - ref.get_xydata(), axis=1)
+            widest = max(widest, float(np.max(gap)) / extent)
+            assert lines[name].get_color() != ref.get_color()
+            assert lines[name].get_linewidth() < ref.get_linewidth()
+    assert widest > 0.02

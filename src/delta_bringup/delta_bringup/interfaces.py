@@ -71,7 +71,7 @@ NODES = (
         ("/clock",),
     ),
     NodeInterface(
-        "/joint1/controller",
+        "/jointN/controller",
         "delta_ladrc",
         "controller",
         "One joint's LADRC or PID (namespace /jointN: `--ros-args -r __ns:=/joint1`); "
@@ -90,8 +90,8 @@ NODES = (
         "Every topic of the graph (or those given) to a rosbag2 MCAP bag.",
         (),
         (
-            "every topic of docs/model.md's topic table, /parameter_events, "
-            "/parameter_applied, /diagnostics",
+            "every topic of the graph (docs/model.md section 9, with /parameter_events, "
+            "/parameter_applied, /diagnostics)",
         ),
     ),
 )
@@ -111,7 +111,7 @@ def node_parameters() -> dict[str, Sequence[ParamSpec]]:
     return {
         "/plant": PLANT_PARAMETERS + plant_node.NODE_PARAMETERS,
         "/trajectory": TRAJECTORY_PARAMETERS + trajectory_node.NODE_PARAMETERS,
-        "/joint1/controller": CONTROLLER_PARAMETERS + controller_node.NODE_PARAMETERS,
+        "/jointN/controller": CONTROLLER_PARAMETERS + controller_node.NODE_PARAMETERS,
         "/recorder": RECORDER_PARAMETERS,
     }
 
@@ -124,8 +124,23 @@ def _accepted(spec: ParamSpec) -> str:
     if spec.choices:
         return ", ".join(f"`{c}`" for c in spec.choices)
     if spec.low is not None:
-        return f"[{spec.low:g}, {spec.high:g}]" if spec.high is not None else f">= {spec.low:g}"
+        integer = isinstance(spec.default, int) and not isinstance(spec.default, bool)
+
+        def number(x: float) -> str:
+            return str(int(x)) if integer else f"{x:g}"
+
+        low = number(spec.low)
+        return f"[{low}, {number(spec.high)}]" if spec.high is not None else f">= {low}"
     return ""
+
+
+def _topics(topics: Sequence[str]) -> str:
+    """``/a`` (note), ``/b``: the name in code, its note after it."""
+    out = []
+    for topic in topics:
+        name, _, note = topic.partition(" (")
+        out.append(f"`{name}`" + (f" ({note}" if note else "") if name.startswith("/") else topic)
+    return ", ".join(out) or "nothing"
 
 
 def _default(value: object) -> str:
@@ -154,8 +169,8 @@ def format_page(parameters: dict[str, Sequence[ParamSpec]] | None = None) -> str
             "",
             f"`{node.name}`: `ros2 run {node.package} {node.executable}`. {node.summary}",
             "",
-            "- publishes: " + (", ".join(f"`{t}`" for t in node.publishes) or "nothing"),
-            "- subscribes: " + (", ".join(f"`{t}`" for t in node.subscribes) or "nothing"),
+            "- publishes: " + _topics(node.publishes),
+            "- subscribes: " + _topics(node.subscribes),
             "",
             "| parameter | type | default | accepted | tunable | description |",
             "|---|---|---|---|---|---|",
