@@ -92,7 +92,8 @@ def test_a_node_help_prints_its_whole_parameter_table(tmp_path: Path) -> None:
 
 
 def _one_line_refusal(proc: subprocess.CompletedProcess) -> str:
-    lines = [ln for ln in proc.stderr.splitlines() if not ln.startswith("[ros2 stand-in]")]
+    running = "[ros2 stand-in] the project's stand-in for ros2"  # the label, not the refusal
+    lines = [ln for ln in proc.stderr.splitlines() if not ln.startswith(running)]
     assert proc.returncode == 2, f"exit {proc.returncode}: {proc.stderr[-1500:]}"
     assert len(lines) == 1, f"not one line: {lines}"
     return lines[0]

@@ -160,7 +160,8 @@ def format_page(parameters: dict[str, Sequence[ParamSpec]] | None = None) -> str
         "Every node also serves the standard parameter services (`ros2 param list|get|set|",
         "describe|dump`, see [tuning.md](tuning.md)) and `~/get_type_description`.",
         "Tunable: `ros2 param set` on the running node is accepted and applied at a step",
-        "boundary; the others are read-only once the node runs.",
+        "boundary; the others are read-only once the node runs. The defaults are those of the",
+        "parameter table; the bring-up writes each run's values into its parameter files.",
         "",
     ]
     for node in NODES:
@@ -172,7 +173,7 @@ def format_page(parameters: dict[str, Sequence[ParamSpec]] | None = None) -> str
             "- publishes: " + _topics(node.publishes),
             "- subscribes: " + _topics(node.subscribes),
             "",
-            "| parameter | type | default | accepted | tunable | description |",
+            "| parameter | type | table default | accepted | tunable | description |",
             "|---|---|---|---|---|---|",
         ]
         for spec in tables[node.name]:
