@@ -141,3 +141,11 @@ def test_nothing_cites_a_document_outside_the_repository() -> None:
             if OUTSIDE.search(line):
                 found.append(f"{path.relative_to(REPO)}:{number}: {line.strip()[:90]}")
     assert not found, "\n".join(found)
+
+
+def test_the_readme_is_a_tour_of_at_most_250_lines() -> None:
+    lines = (REPO / "README.md").read_text().splitlines()
+    assert len(lines) <= 250, f"README.md has {len(lines)} lines: move the detail into docs/"
+    headings = [h for h in HEADING.findall(FENCE.sub("", "\n".join(lines)))]
+    # the two commands come first, before any results
+    assert headings.index("Two commands") < headings.index("Results")
