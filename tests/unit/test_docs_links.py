@@ -4,8 +4,9 @@
   every anchor (``PAGE#anchor``, ``#anchor``) a heading of that page, by GitHub's rule
   (lower case, punctuation dropped, spaces to hyphens, ``-1``, ``-2`` for repeats).
 - Every ``*.md`` that a file of src/, config/, scripts/ or tests/ names exists (repository
-  root or docs/; the report.md, summary.md and frontier.md a run writes are outputs), and a cited section of docs/model.md ("docs/model.md section 5",
-  "docs/model.md 2", 'docs/model.md "Time and the control loop"') is a heading of that page.
+  root or docs/; the report.md, summary.md and frontier.md a run writes are outputs), and a
+  cited section of docs/model.md ("docs/model.md section 5", "docs/model.md 2",
+  'docs/model.md "Time and the control loop"') is a heading of that page.
 - Nothing cites a document outside the repository (the design and reference notes the project
   was started from are not part of it; docs/model.md holds what the code relies on).
 """
