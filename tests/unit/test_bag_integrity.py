@@ -500,8 +500,8 @@ def test_the_readme_reliability_section_names_tests_that_exist():
     import re
 
     repo = Path(__file__).resolve().parents[2]
-    text = (repo / "README.md").read_text()
-    section = text[text.index("## Reliability\n") : text.index("## Known limits\n")]
+    text = (repo / "docs" / "reliability.md").read_text()  # the README's section, moved there
+    section = text[text.index("## The bags\n") : text.index("## Stopping nodes\n")]
     named = re.findall(r"`((?:tests/[\w/]+\.py)?::test_\w+)`", section)
     assert len(named) >= 20
     current = None
