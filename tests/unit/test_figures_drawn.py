@@ -153,3 +153,41 @@ def test_path_tells_actual_from_reference(drawn):
             assert lines[name].get_color() != ref.get_color()
             assert lines[name].get_linewidth() < ref.get_linewidth()
     assert widest > 0.02
+
+
+def test_every_figure_the_report_writes_draws_every_series(tmp_path):
+    """Through ``analyze_runs`` (what analyze and the demo call), with the estimate and the
+    injected disturbance decimated to every 10th step as the graph publishes them: every PNG
+    it writes, whatever figure modules it uses, draws each of its lines with joined points."""
+    import test_analysis_synthetic as syn
+
+    from delta_analysis.report import analyze_runs
+
+    runs = []
+    for label, scale, estimate in (("LADRC", 1.0, True), ("PID", 2.0, False)):
+        run = syn.synthetic_run(label, offset_scale=scale, with_estimate=estimate)
+        run.estimate[:] = _sampled(run.estimate)
+        run.disturbance[:] = _sampled(run.disturbance)
+        runs.append(run)
+    captured: dict[str, Figure] = {}
+    original = Figure.savefig
+
+    def record(self, fname, *args, **kwargs):
+        captured[str(fname).rsplit("/", 1)[-1]] = self
+        return original(self, fname, *args, **kwargs)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(Figure, "savefig", record)
+    try:
+        result = analyze_runs(runs, tmp_path, baseline="PID")
+    finally:
+        mp.undo()
+    assert set(result["figures"]) >= {"path", "joints", "disturbance"}
+    assert len(captured) == len(result["figures"])
+    for name, fig in captured.items():
+        for line in [line for ax in fig.axes for line in ax.get_lines()]:
+            pts = _line_points(line)
+            finite = np.all(np.isfinite(pts), axis=1)
+            assert np.count_nonzero(finite[1:] & finite[:-1]) >= 1, (
+                f"{name}: {line.get_label()!r} draws nothing"
+            )
