@@ -24,6 +24,7 @@ setup(
             'record = delta_bag.entry:record',
             'replay = delta_bag.entry:replay',
             'reindex = delta_bag.reindex:main',
+            'info = delta_bag.info:main',
         ],
     },
 )

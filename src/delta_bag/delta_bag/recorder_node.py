@@ -73,7 +73,14 @@ from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
+from delta_ros.run import (
+    StopFlag,
+    enable_stack_dumps,
+    init_ros,
+    node_help,
+    node_options,
+    stop_on_signals,
+)
 from delta_ros.run_end import (
     RUN_END_TOPIC,
     RUN_END_TYPE,
@@ -100,9 +107,9 @@ PROJECT_TOPICS: dict[str, str] = {
     "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
     RUN_END_TOPIC: RUN_END_TYPE,
 }
-"""Every topic of DESIGN.md's table and its type (what the recorder records by default), with
-the plant's verdict on the commands (/diagnostics) and the parameter changes: accepted
-(/parameter_events) and applied, stamped with the step they took effect at
+"""Every topic of docs/model.md's topic table and its type (what the recorder records by
+default), with the plant's verdict on the commands (/diagnostics) and the parameter changes:
+accepted (/parameter_events) and applied, stamped with the step they took effect at
 (/parameter_applied, delta_ros.live_params), and the plant's end-of-run announcement
 (/plant/run_end, delta_ros.run_end)."""
 
@@ -484,6 +491,12 @@ def _never(_message: Any) -> None:  # pragma: no cover - never called, see Recor
 def main(args: list[str] | None = None) -> int:
     """``ros2 run delta_bag record``: record until SIGINT/SIGTERM or the end of the run
     (/plant/run_end), then close the bag."""
+    summary = (
+        "Records the graph's topics (or those given) to a rosbag2 MCAP bag until SIGINT or the "
+        "end of the run (/plant/run_end)."
+    )
+    if (help_code := node_help(args, RECORDER_PARAMETERS, summary)) is not None:
+        return help_code
     enable_stack_dumps()
     node = None
     code = 0

@@ -24,7 +24,10 @@ def results_table(bag_dir: Path, out: Path) -> str:
     from delta_analysis.runs import load_bag_run
 
     result = analyze_runs([load_bag_run(bag_dir)], out, figures=False, title=f"Run {bag_dir}")
-    return format_table(result) + f"\n[bringup] analysis: {result['report']}, {result['json']}"
+    return (
+        format_table(result) + f"\n[bringup] analysis: {result['report']}, {result['json']}; "
+        f"figures: ros2 run delta_analysis analyze {bag_dir}"
+    )
 
 
 def main(argv=None) -> int:

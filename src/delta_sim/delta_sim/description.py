@@ -8,7 +8,7 @@ closures are the cut), and the passive joints' values come from the plant's kine
 
 Tree (frame names = link names; every joint's child frame is its link)::
 
-    base                                       z up, base plane z = 0 (REFERENCE.md section 1)
+    base                                       z up, base plane z = 0 (docs/model.md section 1)
      +- joint{i}        revolute, axis y       upper_arm{i}  origin R u_i, yaw phi_i; q = theta_i
      |   +- elbow{i}_swing   revolute, axis y  elbow{i}      origin (L, 0, 0);  q = alpha_i
      |       +- elbow{i}_tilt revolute, axis z forearm{i}    q = beta_i

@@ -196,8 +196,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="scripts/studies",
         description="Bandwidth sweep, Monte Carlo robustness and stability prediction vs "
         "simulation on the offline closed loop; PNG figures, summary.json and "
-        "summary.md in --out. `scripts/studies frontier --help`: the error vs noise-torque "
-        "frontiers of LADRC and PID (delta_studies.frontier).",
+        "summary.md in --out. Two more studies take their own options: "
+        "`scripts/studies frontier --help` (the error vs noise-torque frontiers of LADRC and "
+        "PID) and `scripts/studies delay --help` (error and stability against the delay of an "
+        "emulated network, needs root).",
+        epilog="studies: sweep, montecarlo, stability, all (these three), frontier, delay",
     )
     parser.add_argument("study", nargs="?", default="all", choices=(*STUDIES, "all"))
     parser.add_argument("--out", type=Path, default=Path("runs/studies"), help="output directory")
