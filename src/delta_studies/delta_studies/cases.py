@@ -1,8 +1,8 @@
 """One offline case of the studies: what it is, how it runs, how it is judged and summarised.
 
 A case (:class:`StudyCase`) is one run of the offline twin of the node graph
-(``delta_bringup.compose``: the same plant, reference, sensor and controllers a lockstep bring-
-up builds), on one scenario (default figure8_triangle: the figure-8 helix under the 15 N m,
+(``delta_bringup.compose``: the same plant, reference, sensor and controllers a lockstep
+bring-up builds), on one scenario (default figure8_triangle: the figure-8 helix under the 15 N m,
 1.5 Hz triangular disturbance), with metrics over t >= T_e, the trajectory's entry time. Shared
 by every study of this package (sweep, robustness, stability, frontier, delay study), with the
 helpers of their reports (``number``, ``fmt``, ``denumber``, ``load_summary``).
