@@ -12,6 +12,7 @@ starts the same plan under ``ros2 launch``.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import signal
@@ -30,6 +31,7 @@ from delta_bringup.compose import (
     parameter_schedules,
 )
 from delta_bringup.errors import ConfigError
+from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
 from delta_bringup.scenario import Scenario
@@ -54,6 +56,7 @@ class GraphRun:
     wall_s: float = 0.0
     startup_s: float | None = None  # first node started -> the plant's step 0 (its log stamp)
     network: dict | None = None  # across an emulated link: its description, counters, delays
+    host: dict | None = None  # realtime: the machine's floor before the run, steal during it
 
 
 def run_graph(
@@ -268,6 +271,9 @@ def _run_graph(
     started = time.monotonic()
     started_wall = time.time()
     result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
+    if scenario.mode == "realtime" and scenario.network is None:
+        result.host = _probe_host(scenario, env, say)
+    host_cpu = cpu_times()
     limit = timeout_s if timeout_s is not None else 120.0 + 200.0 * scenario.duration_s
     link_context = (
         EmulatedLink(scenario.network, run_dir / "network")
@@ -387,6 +393,10 @@ def _run_graph(
     if link is not None:  # the delay line writes its statistics when it stops
         result.network["delay_line"] = link.stats()
     result.wall_s = time.monotonic() - started
+    if result.host is not None:
+        result.host["steal_fraction_during_run"] = steal_fraction(host_cpu, cpu_times())
+        say("[bringup] host: " + describe_host(result.host))
+        (run_dir / "host.json").write_text(json.dumps(result.host, indent=1) + "\n")
     if interrupted:
         result.returncode = 130
     elif EXIT_INTRUDER in result.exit_codes.values() or plant.returncode == EXIT_INTRUDER:
@@ -396,6 +406,46 @@ def _run_graph(
     else:
         result.returncode = 1 if result.failure else 0
     return result
+
+
+def _probe_host(scenario: Scenario, env: dict[str, str], say: Callable[[str], None]) -> dict:
+    """The machine's realtime floor just before a realtime run (``delta_bringup.floor``): one
+    second of bare round trips at the run's control rate, pinned and scheduled as the plant and
+    a controller will be, so that the run's miss rate can be read against the host's own."""
+    plan = cpu_plan(env=env)
+    plant, controller = plan.get("plant"), plan.get("joint1_controller")
+    periods = max(100, int(round(1.0 / scenario.control_period_s)))
+    try:
+        floor = measure_floor(
+            "realtime",
+            periods,
+            scenario.control_period_s,
+            fifo=realtime_scheduling(env),
+            cpus=(min(plant) if plant else None, min(controller) if controller else None),
+            warmup=100,
+            env=env,
+        )
+    except RuntimeError as error:
+        say(f"[bringup] host floor not measured: {error}")
+        return {"floor": None}
+    say(f"[bringup] host {floor.summary()}")
+    return {"floor": floor.to_dict()}
+
+
+def describe_host(host: Mapping) -> str:
+    """One line: the floor's miss rate and round trip before the run, the steal during it."""
+    parts = []
+    floor = host.get("floor")
+    if floor:
+        parts.append(
+            f"the bare round trip missed {100 * floor['miss_rate']:.2f} % of "
+            f"{floor['period_us']:.0f} us periods just before the run (median "
+            f"{floor['rtt_median_us']:.0f} us, p99 {floor['rtt_p99_us']:.0f} us)"
+        )
+    steal = host.get("steal_fraction_during_run")
+    if steal is not None:
+        parts.append(f"{100 * steal:.1f} % of the machine's CPU time was stolen during the run")
+    return "; ".join(parts) or "nothing measured"
 
 
 def _verdict(log_path: Path) -> str:

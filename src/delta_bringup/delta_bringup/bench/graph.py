@@ -24,9 +24,22 @@ plant sees it (waiting for the three efforts after publishing the state - the DD
 through the controllers -, its own integration, publishing the state, publishing the auxiliary
 topics) and the CPU time all node processes used per step once connected (less sensitive to
 other load than the wall clock), then per variant the medians and the ratio to the first
-variant's run of the same round. The last lines are ``cpu_per_step_us=VALUE`` and
-``lockstep_rtf=VALUE`` of the first variant, after ``startup_s=`` (first node process started to
-the plant's step 0, from the plant's log stamp).
+variant's run of the same round.
+
+The floor (``delta_bringup.floor``): every round starts with the bare round trip between two
+rclpy processes pinned as the plant and a controller are, on the same loop and wire format, so
+that the graph's figures are read against what this machine can do at that moment:
+``step_over_floor`` is the first variant's wall time per step over the round trip median of the
+same round, ``cpu_over_floor`` its CPU per step over the CPU of one bare round trip, and
+``recorder_ratio`` the wall time per step of ``default+rec`` over ``default`` (when both run).
+The goals (issue "speed judged against the floor"): step_over_floor <= 1.5, recorder_ratio <=
+1.2, cpu_over_floor <= 2.5. For the first variant, where its CPU goes: per process and per
+thread, in us per step (``delta_bringup.bench.threads``, sampled at 4 Hz from /proc).
+
+The last lines are ``startup_s=`` (first node process started to the plant's step 0, from the
+plant's log stamp), ``cpu_per_step_us=``, ``lockstep_rtf=`` of the first variant, then
+``floor_rtt_median_us=``, ``cpu_over_floor=``, ``recorder_ratio=`` (where measured) and
+``step_over_floor=``.
 """
 
 import argparse
@@ -37,9 +50,12 @@ import resource
 import statistics
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
-from delta_bringup.graph import run_graph
+from delta_bringup.bench.threads import ThreadSampler, breakdown_lines
+from delta_bringup.floor import measure_floor
+from delta_bringup.graph import cpu_plan, run_graph
 from delta_bringup.scenario import load_scenario
 
 FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$")
@@ -118,22 +134,42 @@ def running_descendants_cpu_s(pid: int | None = None) -> float:
     return total
 
 
-def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, float]:
-    """(real-time factor, the plant's split, CPU time of all node processes per step [us],
-    from the moment the graph connected to the end of the run, its stop included, and the
-    bring-up time: first process started to step 0 [s])."""
+@dataclass
+class VariantRun:
+    rtf: float  # real-time factor
+    step_us: float  # wall time per step, as the plant measured it
+    split: str  # the plant's split of it
+    cpu_us: float  # CPU of all node processes per step, from connection to the end
+    startup_s: float  # first process started to step 0
+    breakdown: list[str]  # per process and thread, us per step
+
+
+def floor_cpus(env: dict[str, str]) -> tuple[int | None, int | None]:
+    """The CPUs of (the plant, the first controller) as the graph pins them, for the floor."""
+    plan = cpu_plan(env=env)
+    plant, controller = plan.get("plant"), plan.get("joint1_controller")
+    return (min(plant) if plant else None, min(controller) if controller else None)
+
+
+def run_variant(scenario, name: str, workdir: Path) -> VariantRun:
+    """One run of the graph in variant ``name``: its timing, CPU and where the CPU went."""
     extra_env, overrides, record = variant(name)
     env = dict(os.environ, **extra_env)
     cpu_before = children_cpu_s()
     at_start: list[float] = []
+    marks: list[dict] = []
 
-    def say(line: str) -> None:
-        if "graph connected" in line and not at_start:
-            at_start.append(running_descendants_cpu_s())
+    with ThreadSampler() as sampler:
 
-    result = run_graph(
-        scenario, "ladrc", workdir, record=record, env=env, say=say, node_overrides=overrides
-    )
+        def say(line: str) -> None:
+            if "graph connected" in line and not at_start:
+                at_start.append(running_descendants_cpu_s())
+                marks.append(sampler.mark())
+
+        result = run_graph(
+            scenario, "ladrc", workdir, record=record, env=env, say=say, node_overrides=overrides
+        )
+        threads = sampler.since(marks[0]) if marks else {}
     used = children_cpu_s() - cpu_before - (at_start[0] if at_start else 0.0)
     cpu_us = used / scenario.steps * 1e6
     if result.returncode != 0:
@@ -143,7 +179,14 @@ def run_variant(scenario, name: str, workdir: Path) -> tuple[float, str, float, 
     if not match:
         raise SystemExit(f"bench_graph: no timing line in the plant log of the {name} run")
     split = f"{match.group(2)} us per step = {match.group(3)}"
-    return float(match.group(1)), split, cpu_us, result.startup_s or math.nan
+    return VariantRun(
+        rtf=float(match.group(1)),
+        step_us=float(match.group(2)),
+        split=split,
+        cpu_us=cpu_us,
+        startup_s=result.startup_s or math.nan,
+        breakdown=breakdown_lines(threads, scenario.steps),
+    )
 
 
 def main() -> int:
@@ -160,6 +203,9 @@ def main() -> int:
     parser.add_argument(
         "--repeat", type=int, default=1, help="run the variants in turn this many times (paired)"
     )
+    parser.add_argument(
+        "--floor-count", type=int, default=3000, help="bare round trips per floor measurement"
+    )
     args = parser.parse_args()
     variants = args.variants.split(",")
     unknown = []
@@ -174,21 +220,29 @@ def main() -> int:
     runs: dict[str, list[float]] = {v: [] for v in variants}
     cpu: dict[str, list[float]] = {v: [] for v in variants}
     startup: dict[str, list[float]] = {v: [] for v in variants}
+    step: dict[str, list[float]] = {v: [] for v in variants}
+    floors = []
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
         for round_ in range(args.repeat):
+            floor = measure_floor("lockstep", args.floor_count, cpus=floor_cpus(dict(os.environ)))
+            floors.append(floor)
+            print(f"{'floor':>16}: {floor.summary()}", flush=True)
             for name in variants:
-                rtf, split, cpu_us, up_s = run_variant(
-                    scenario, name, Path(tmp) / f"{name}-{round_}"
-                )
-                runs[name].append(rtf)
-                cpu[name].append(cpu_us)
-                startup[name].append(up_s)
+                run = run_variant(scenario, name, Path(tmp) / f"{name}-{round_}")
+                runs[name].append(run.rtf)
+                cpu[name].append(run.cpu_us)
+                startup[name].append(run.startup_s)
+                step[name].append(run.step_us)
                 print(
-                    f"{name:>16}: real-time factor {rtf:.2f}; {split}; CPU of all "
-                    f"processes {cpu_us:.0f} us per step (after start-up); bring-up "
-                    f"{up_s:.2f} s",
+                    f"{name:>16}: real-time factor {run.rtf:.2f}; {run.split}; CPU of all "
+                    f"processes {run.cpu_us:.0f} us per step (after start-up); bring-up "
+                    f"{run.startup_s:.2f} s; {run.step_us / floor.rtt_median_us:.2f}x the "
+                    "floor's round trip",
                     flush=True,
                 )
+                if name == variants[0]:
+                    print(f"{'':>16}  where its CPU went (us per step, main threads first):")
+                    print("\n".join(run.breakdown), flush=True)
     first = variants[0]
     print(f"medians of {args.repeat} round(s); ratios are paired (same round) to {first}:")
     for name in variants:
@@ -199,9 +253,22 @@ def main() -> int:
             f"(x{rtf_ratio:.2f}), CPU {statistics.median(cpu[name]):.0f} us per step "
             f"(x{cpu_ratio:.2f}), bring-up {statistics.median(startup[name]):.2f} s"
         )
+    step_over_floor = statistics.median(s / f.rtt_median_us for s, f in zip(step[first], floors))
+    cpu_over_floor = statistics.median(
+        c / f.cpu_per_roundtrip_us for c, f in zip(cpu[first], floors)
+    )
     print(f"startup_s={statistics.median(startup[first]):.2f}")
     print(f"cpu_per_step_us={statistics.median(cpu[first]):.0f}")
     print(f"lockstep_rtf={statistics.median(runs[first]):.3f}")
+    print(f"floor_rtt_median_us={statistics.median(f.rtt_median_us for f in floors):.0f}")
+    print(f"floor_rtt_p99_us={statistics.median(f.rtt_p99_us for f in floors):.0f}")
+    floor_cpu = statistics.median(f.cpu_per_roundtrip_us for f in floors)
+    print(f"floor_cpu_per_roundtrip_us={floor_cpu:.0f}")
+    print(f"cpu_over_floor={cpu_over_floor:.2f} (goal <= 2.5)")
+    if "default" in step and "default+rec" in step:
+        ratio = statistics.median(a / b for a, b in zip(step["default+rec"], step["default"]))
+        print(f"recorder_ratio={ratio:.2f} (goal <= 1.2)")
+    print(f"step_over_floor={step_over_floor:.2f} (goal <= 1.5; {first})")
     return 0
 
 

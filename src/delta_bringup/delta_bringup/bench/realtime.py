@@ -18,8 +18,16 @@ Part 2 finds the highest control rate with misses under 1 %: runs of ``--search-
 seconds at the rates of ``--rates`` (Hz, ascending), with the default scheduling, stopping at
 the first rate that misses 1 % or more.
 
-Each line of the runs is ``KEY=VALUE`` friendly; the last line is ``realtime_miss_rate=VALUE``
-(the median of part 1 with the default scheduling).
+The floor (``delta_bringup.floor``): each round of part 1 first measures the bare round trip
+between two rclpy processes, pinned as the plant and a controller are, at the same 1 kHz on
+absolute deadlines, with each scheduling: its miss rate (periods that start before their answer
+is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss rate over the floor's
+FIFO miss rate (goal <= 3), as medians of the paired rounds; the steal time (``/proc/stat``)
+during each run is printed beside its misses.
+
+Each line of the runs is ``KEY=VALUE`` friendly; the last lines are ``realtime_miss_rate=VALUE``
+(the median of part 1 with the default scheduling), ``floor_miss_rate=`` and
+``miss_over_floor=``.
 """
 
 from __future__ import annotations
@@ -32,6 +40,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from delta_bringup.bench.graph import floor_cpus
+from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 
@@ -44,6 +54,7 @@ def realtime_run(rate_hz: float, duration_s: float, env_extra: dict, workdir: Pa
         "figure8", mode="realtime", duration_s=duration_s, control_period_s=1.0 / rate_hz
     )
     report = workdir / "timing.json"
+    before = cpu_times()
     result = run_graph(
         scenario,
         "ladrc",
@@ -57,7 +68,9 @@ def realtime_run(rate_hz: float, duration_s: float, env_extra: dict, workdir: Pa
         raise SystemExit(
             f"bench_realtime: the run at {rate_hz:g} Hz failed: {result.failure}\n{result.logs}"
         )
-    return json.loads(report.read_text())
+    stats = json.loads(report.read_text())
+    stats["steal_fraction"] = steal_fraction(before, cpu_times())
+    return stats
 
 
 def line(label: str, stats: dict) -> str:
@@ -71,7 +84,19 @@ def line(label: str, stats: dict) -> str:
         f"command_age_p99_us={us('command_age_p99_us')} "
         f"period_late_p50_us={us('period_late_p50_us')} "
         f"period_late_p99_us={us('period_late_p99_us')}"
+        + (
+            f" steal={100 * stats['steal_fraction']:.1f}%"
+            if stats.get("steal_fraction") is not None
+            else ""
+        )
     )
+
+
+def ratio(graph: float, floor: float) -> str:
+    """graph / floor, written out where the floor missed nothing."""
+    if floor > 0:
+        return f"{graph / floor:.2f}"
+    return "1.00 (neither missed)" if graph == 0 else "inf (the floor missed nothing)"
 
 
 def main() -> int:
@@ -86,13 +111,33 @@ def main() -> int:
         help="control rates to try in part 2, ascending [Hz] (empty: skip part 2)",
     )
     parser.add_argument("--search-duration", type=float, default=4.0, help="seconds per rate")
+    parser.add_argument(
+        "--floor-periods", type=int, default=5000, help="1 kHz periods per floor measurement"
+    )
     args = parser.parse_args()
     if args.repeat < 1 or args.duration <= 0:
         parser.error("--repeat must be >= 1 and --duration > 0")
     rates = sorted(float(r) for r in args.rates.split(",") if r.strip())
     results: dict[str, list[dict]] = {name: [] for name in SCHEDULING}
+    floors: dict[str, list] = {name: [] for name in SCHEDULING}
+    cpus = floor_cpus(dict(os.environ))
     with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
         for round_ in range(args.repeat):
+            for name in SCHEDULING:
+                before = cpu_times()
+                floor = measure_floor(
+                    "realtime", args.floor_periods, 1e-3, fifo=name == "fifo", cpus=cpus
+                )
+                floors[name].append(floor)
+                steal = steal_fraction(before, cpu_times())
+                print(
+                    f"floor, {name:>6} scheduling, round {round_ + 1}: "
+                    f"floor_miss_rate={floor.miss_rate:.4f} "
+                    f"rtt_median_us={floor.rtt_median_us:.0f} rtt_p99_us={floor.rtt_p99_us:.0f}"
+                    + (f" steal={100 * steal:.1f}%" if steal is not None else "")
+                    + f" ({floor.scheduling})",
+                    flush=True,
+                )
             for name, env_extra in SCHEDULING.items():
                 stats = realtime_run(
                     1000.0, args.duration, env_extra, Path(tmp) / f"{name}{round_}"
@@ -123,7 +168,16 @@ def main() -> int:
             + ("none" if best is None else f"{best:g}")
             + (f" (of {', '.join(f'{r:g}' for r in rates)})")
         )
-    print(f"realtime_miss_rate={medians['fifo']['deadline_miss_rate']:.4f}")
+    graph_miss = medians["fifo"]["deadline_miss_rate"]
+    floor_miss = statistics.median(f.miss_rate for f in floors["fifo"])
+    normal_floor = statistics.median(f.miss_rate for f in floors["normal"])
+    print(
+        f"normal scheduling: graph {medians['normal']['deadline_miss_rate']:.4f}, floor "
+        f"{normal_floor:.4f}, ratio {ratio(medians['normal']['deadline_miss_rate'], normal_floor)}"
+    )
+    print(f"realtime_miss_rate={graph_miss:.4f}")
+    print(f"floor_miss_rate={floor_miss:.4f}")
+    print(f"miss_over_floor={ratio(graph_miss, floor_miss)} (goal <= 3; SCHED_FIFO)")
     return 0
 
 

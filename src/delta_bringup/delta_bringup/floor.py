@@ -1,0 +1,352 @@
+"""The machine's floor: the bare round trip between two rclpy processes, measured as a step is.
+
+Every lockstep step of the graph contains at least one DDS round trip (the plant publishes the
+state, a controller answers with its effort), and every realtime period must fit one inside its
+budget. How long that round trip takes depends more on the machine (its virtual CPUs, the steal
+time, the other load) than on this project's code, and it moves by a factor of two between
+sittings on a shared machine. So the benchmarks and the realtime bring-up measure it in the same
+invocation, with the same loop, wire format, QoS and scheduling as the graph, and state their
+figures as ratios to it.
+
+Two processes, each one rclpy node spun by the project's lean loop (``delta_ros.lean_spin``):
+
+- ``ping`` (where the plant runs) publishes a three-joint sensor_msgs/JointState as CDR bytes
+  (``delta_ros.wire``, the plant's /joint_states) on ``/floor/ping``, stamped with its sequence
+  number k, on the control QoS;
+- ``echo`` (where a controller runs) decodes it and answers with a one-joint JointState of the
+  same stamp on ``/floor/pong``, as a controller answers with its effort.
+
+Lockstep (``mode="lockstep"``): ping k+1 goes out as soon as pong k is in; the round trip is
+the time from publishing ping k to taking pong k. Realtime (``mode="realtime"``): ping k goes
+out at the start of period k (absolute deadlines t0 + k h, ``delta_ros.lean_spin.Deadline``);
+a *miss* is a period k+1 that starts before pong k has arrived: the same rule as the plant's
+deadline misses (``delta_sim.realtime_stats``), with the whole period as the budget (the plant
+spends part of it integrating before it publishes, so the graph's budget is shorter).
+
+Each process measures its own CPU time (``time.process_time``: all its threads, the middleware's
+included) between the first and the last measured round trip, so ``cpu_per_roundtrip_us`` is
+what one bare round trip costs the machine. Before measuring, ``warmup`` round trips are made
+(discovery, the first allocations, the shared-memory segments).
+
+``measure_floor`` runs the pair as two child processes on a leased ROS_DOMAIN_ID, localhost
+only, and returns a ``Floor``; ``python -m delta_bringup.floor`` prints one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+
+from delta_bringup.processes import lease_domain_id
+
+PING_TOPIC = "/floor/ping"
+PONG_TOPIC = "/floor/pong"
+_RESULT = "floor_result "  # prefix of the JSON line each role prints at its end
+
+
+@dataclass(frozen=True)
+class Floor:
+    """What the bare round trip costs here, now.
+
+    ``miss_rate`` and ``period_us`` are None in lockstep.
+    """
+
+    mode: str  # lockstep | realtime
+    count: int  # measured round trips (realtime: periods)
+    rtt_median_us: float
+    rtt_p99_us: float
+    cpu_per_roundtrip_us: float  # both processes, all their threads
+    fifo: bool  # both processes asked for SCHED_FIFO (plant's and controller's levels)
+    scheduling: str  # what the two processes got, in their words
+    period_us: float | None = None
+    miss_rate: float | None = None  # fraction of periods that started before their pong
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def summary(self) -> str:
+        text = (
+            f"floor ({self.mode}, {self.count} round trips): round trip median "
+            f"{self.rtt_median_us:.0f} us, p99 {self.rtt_p99_us:.0f} us, CPU "
+            f"{self.cpu_per_roundtrip_us:.0f} us per round trip"
+        )
+        if self.miss_rate is not None:
+            text += f", {100 * self.miss_rate:.2f} % of {self.period_us:.0f} us periods missed"
+        return text
+
+
+def percentile(values: list[float], q: float) -> float:
+    """The ``q`` quantile (0..1) of ``values`` by linear interpolation (numpy's default)."""
+    ordered = sorted(values)
+    if not ordered:
+        return math.nan
+    position = q * (len(ordered) - 1)
+    low = math.floor(position)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
+
+
+def measure_floor(
+    mode: str = "lockstep",
+    count: int = 2000,
+    period_s: float = 1e-3,
+    fifo: bool = False,
+    cpus: tuple[int | None, int | None] = (None, None),
+    warmup: int = 200,
+    env: Mapping[str, str] | None = None,
+    timeout_s: float = 60.0,
+) -> Floor:
+    """Run the ping and echo processes once and return their figures.
+
+    ``cpus``: the CPU each of (ping, echo) is pinned to, as the graph pins the plant and the
+    controllers (None: not pinned). ``fifo``: SCHED_FIFO at the plant's (80) and a
+    controller's (70) levels, memory locked, as a realtime bring-up asks.
+    """
+    if mode not in ("lockstep", "realtime"):
+        raise ValueError(f"mode must be lockstep or realtime, not {mode!r}")
+    if count < 10 or warmup < 0 or period_s <= 0:
+        raise ValueError("count >= 10, warmup >= 0 and period_s > 0 are needed")
+    env = dict(os.environ if env is None else env)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    pinned = bool(env.get("ROS_DOMAIN_ID"))
+    with contextlib.nullcontext() if pinned else lease_domain_id() as domain:
+        if not pinned:
+            env["ROS_DOMAIN_ID"] = str(domain)
+        common = [
+            f"--mode={mode}",
+            f"--count={count}",
+            f"--warmup={warmup}",
+            f"--period-us={period_s * 1e6:.3f}",
+        ]
+        roles = {}
+        for role, cpu, priority in (("echo", cpus[1], 70), ("ping", cpus[0], 80)):
+            command = [sys.executable, "-m", "delta_bringup.floor", role, *common]
+            if fifo:
+                command.append(f"--fifo={priority}")
+            if cpu is not None:
+                command.append(f"--cpu={cpu}")
+            roles[role] = subprocess.Popen(
+                command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            )
+        try:
+            outputs = {}
+            deadline = time.monotonic() + timeout_s
+            for role in ("ping", "echo"):
+                left = max(1.0, deadline - time.monotonic())
+                out, err = roles[role].communicate(timeout=left)
+                line = next((x for x in out.splitlines() if x.startswith(_RESULT)), None)
+                if roles[role].returncode != 0 or line is None:
+                    raise RuntimeError(
+                        f"floor probe: the {role} process failed (exit "
+                        f"{roles[role].returncode}): {err.strip()[-400:]}"
+                    )
+                outputs[role] = json.loads(line[len(_RESULT) :])
+        except subprocess.TimeoutExpired as error:
+            raise RuntimeError(f"floor probe: no result within {timeout_s:g} s") from error
+        finally:
+            for process in roles.values():
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
+    ping, echo = outputs["ping"], outputs["echo"]
+    rtts = ping["rtt_us"]
+    return Floor(
+        mode=mode,
+        count=len(rtts) if mode == "lockstep" else ping["periods"],
+        rtt_median_us=percentile(rtts, 0.5),
+        rtt_p99_us=percentile(rtts, 0.99),
+        cpu_per_roundtrip_us=(ping["cpu_s"] + echo["cpu_s"]) / max(1, len(rtts)) * 1e6,
+        fifo=fifo,
+        scheduling=f"ping: {ping['scheduling']}; echo: {echo['scheduling']}",
+        period_us=period_s * 1e6 if mode == "realtime" else None,
+        miss_rate=ping["misses"] / ping["periods"] if mode == "realtime" else None,
+    )
+
+
+def cpu_times() -> tuple[int, ...]:
+    """The machine's CPU time counters (``/proc/stat``'s ``cpu`` line, clock ticks): user,
+    nice, system, idle, iowait, irq, softirq, steal, ... (empty where there is no /proc)."""
+    try:
+        with open("/proc/stat") as stream:
+            first = stream.readline().split()
+    except OSError:
+        return ()
+    return tuple(int(v) for v in first[1:])
+
+
+def steal_fraction(before: tuple[int, ...], after: tuple[int, ...]) -> float | None:
+    """Fraction of the machine's CPU time stolen by the hypervisor between two ``cpu_times``
+    (the time the virtual CPUs were ready to run and did not), or None where not counted.
+    guest and guest_nice are already inside user and nice, so they are left out of the total."""
+    if len(before) < 8 or len(after) < 8:
+        return None
+    delta = [b - a for a, b in zip(before[:8], after[:8])]
+    total = sum(delta)
+    return delta[7] / total if total > 0 else None
+
+
+# --- the two roles (child processes) ---------------------------------------------------------
+
+
+def _role_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m delta_bringup.floor",
+        description="One side of the floor probe (delta_bringup.floor); measure_floor starts "
+        "both. Without a role: measure the floor and print it.",
+    )
+    parser.add_argument("role", nargs="?", choices=("ping", "echo"))
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--count", type=int, default=2000)
+    parser.add_argument("--warmup", type=int, default=200)
+    parser.add_argument("--period-us", type=float, default=1000.0)
+    parser.add_argument("--fifo", type=int, default=0, help="SCHED_FIFO priority (0: normal)")
+    parser.add_argument("--cpu", type=int, default=None)
+    args = parser.parse_args(argv)
+    if args.role is None:
+        try:
+            floor = measure_floor(
+                args.mode, args.count, args.period_us * 1e-6, bool(args.fifo), warmup=args.warmup
+            )
+        except (RuntimeError, ValueError) as error:
+            print(f"floor: {error}", file=sys.stderr)
+            return 2
+        print(floor.summary())
+        print(json.dumps(floor.to_dict()))
+        return 0
+    if args.cpu is not None:
+        os.sched_setaffinity(0, {args.cpu})
+    return _run_role(args)
+
+
+def _run_role(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from delta_ros.lean_spin import spin_lean
+    from delta_ros.qos import CONTROL_QOS
+    from delta_ros.realtime import apply_realtime
+    from delta_ros.run import StopFlag, init_ros
+    from delta_ros.wire import JointStateWire
+
+    init_ros(None)
+    node = Node(f"floor_{args.role}")
+    stop = StopFlag()
+    total = args.warmup + args.count
+    period_ns = int(round(args.period_us * 1e3))
+    three = JointStateWire(("joint1", "joint2", "joint3"), expect=[(3, 3, 3)])
+    one = JointStateWire(("joint1",), expect=[(0, 0, 1)])
+    result: dict = {"rtt_us": []}
+    cpu_at: dict[str, float] = {}
+
+    if args.role == "echo":
+        publisher = node.create_publisher(JointState, PONG_TOPIC, CONTROL_QOS)
+
+        def on_ping(data: bytes) -> None:
+            k = three.decode(data).stamp_ns
+            if k == args.warmup:
+                cpu_at["first"] = time.process_time()
+            publisher.publish(one.encode(k, effort=(0.0,)))
+            if k == total - 1:
+                cpu_at["last"] = time.process_time()
+                stop.set()
+
+        node.create_subscription(JointState, PING_TOPIC, on_ping, CONTROL_QOS, raw=True)
+    else:
+        publisher = node.create_publisher(JointState, PING_TOPIC, CONTROL_QOS)
+        state = {"k": -1, "answered": True, "misses": 0, "periods": 0}
+        sent_ns: dict[int, int] = {}  # ping k -> when it was published
+        values = (0.1, 0.2, 0.3)
+
+        def send(k: int) -> None:
+            state["k"], state["answered"] = k, False
+            if k == args.warmup:
+                cpu_at["first"] = time.process_time()
+            sent_ns[k] = time.monotonic_ns()
+            publisher.publish(three.encode(k, values, values, values))
+
+        def on_pong(data: bytes) -> None:
+            now = time.monotonic_ns()
+            k = one.decode(data).stamp_ns
+            sent = sent_ns.pop(k, None)
+            if sent is not None and k >= args.warmup:
+                result["rtt_us"].append((now - sent) * 1e-3)
+            if k != state["k"]:
+                return  # a pong after its period ended (realtime): counted as a miss
+            state["answered"] = True
+            if args.mode == "realtime":
+                return  # the next ping waits for its period; the last verdict ends the run
+            if k == total - 1:
+                cpu_at["last"] = time.process_time()
+                stop.set()
+            else:
+                send(k + 1)
+
+        node.create_subscription(JointState, PONG_TOPIC, on_pong, CONTROL_QOS, raw=True)
+
+        class Periods:
+            """The realtime ping's deadlines: one ping at the start of each period."""
+
+            spin_margin_ns = 100_000
+
+            def __init__(self) -> None:
+                self.start_ns: int | None = None
+
+            def due_ns(self) -> int | None:
+                if self.start_ns is None:
+                    return None
+                return self.start_ns + (state["k"] + 1) * period_ns
+
+            def on_due(self) -> None:
+                k = state["k"] + 1
+                if k > args.warmup:  # period k starts: did pong k-1 arrive? (count verdicts)
+                    state["periods"] += 1
+                    state["misses"] += 0 if state["answered"] else 1
+                if k >= total:
+                    cpu_at["last"] = time.process_time()
+                    stop.set()
+                    return
+                send(k)
+
+        periods = Periods()
+
+    scheduling = apply_realtime(args.fifo, args.fifo > 0) if args.fifo else "normal scheduling"
+    # wait for the other side (both directions matched), then give discovery a moment
+    deadline = time.monotonic() + 20.0
+    other = PING_TOPIC if args.role == "echo" else PONG_TOPIC
+    while publisher.get_subscription_count() == 0 or node.count_publishers(other) == 0:
+        if time.monotonic() > deadline:
+            print(f"floor {args.role}: the other process never connected", file=sys.stderr)
+            return 1
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if args.role == "ping":
+        time.sleep(0.3)
+        if args.mode == "lockstep":
+            send(0)
+            spin_lean(node, stop)
+        else:
+            periods.start_ns = time.monotonic_ns() + period_ns
+            state["k"] = -1
+            spin_lean(node, stop, periods)
+        result.update(misses=state["misses"], periods=state["periods"])
+    else:
+        spin_lean(node, stop)
+        time.sleep(0.2)  # let the last pong leave before the process ends
+    result["cpu_s"] = cpu_at.get("last", 0.0) - cpu_at.get("first", 0.0)
+    result["scheduling"] = scheduling
+    print(_RESULT + json.dumps(result), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_role_main(sys.argv[1:]))

@@ -1,0 +1,63 @@
+"""The floor probe's arithmetic (delta_bringup.floor) and the per-thread CPU sampler
+(delta_bringup.bench.threads), against independent computations."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from delta_bringup.bench.threads import ThreadSampler, breakdown_lines, process_label
+from delta_bringup.floor import percentile, steal_fraction
+
+
+@pytest.mark.parametrize("q", [0.0, 0.25, 0.5, 0.9, 0.99, 1.0])
+@pytest.mark.parametrize("n", [1, 2, 7, 100, 1001])
+def test_percentile_equals_numpy(q, n):
+    values = list(np.random.default_rng(n).exponential(300.0, n))
+    assert percentile(values, q) == pytest.approx(float(np.quantile(values, q)), rel=1e-12)
+
+
+def test_steal_fraction_from_proc_stat_counters():
+    # user nice system idle iowait irq softirq steal guest guest_nice (ticks)
+    before = (100, 0, 50, 800, 0, 0, 0, 50, 30, 0)
+    after = (160, 0, 70, 900, 0, 0, 0, 70, 60, 0)  # +60 +20 +100 +20 steal: 200 in all
+    assert steal_fraction(before, after) == pytest.approx(20 / 200)
+    assert steal_fraction((), after) is None
+    assert steal_fraction(before, before) is None
+
+
+def test_thread_sampler_sees_a_busy_child_by_name():
+    # a child that spins for 0.6 s of its own CPU time, says so, then sleeps: whatever the load,
+    # the sampler must find that CPU time (plus the interpreter's start-up) in its main thread
+    with ThreadSampler(period_s=0.05) as sampler:
+        mark = sampler.mark()
+        child = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                "import time\nt=time.process_time()\nwhile time.process_time()-t<0.6: pass\n"
+                "print('done', flush=True)\ntime.sleep(30)",
+                "__node:=busy",
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert child.stdout.readline().strip() == "done"
+            time.sleep(0.3)  # a few samples after the spin
+            used = sampler.since(mark)
+        finally:
+            child.kill()
+            child.wait()
+    mine = {k: v for k, v in used.items() if k.pid == child.pid}
+    assert mine, "the child's threads were not sampled"
+    assert {k.process for k in mine} == {"/busy"}
+    assert 0.58 <= sum(mine.values()) < 1.0
+    lines = breakdown_lines(used, steps=1000)
+    assert any(line.strip().startswith("/busy:") for line in lines)
+    assert process_label(os.getpid())  # some label, never an exception
