@@ -61,17 +61,14 @@ def process_label(pid: int) -> str:
     except OSError:
         return str(pid)
     text = " ".join(argv)
+    programs = [os.path.basename(a) for a in argv if not a.startswith("-")]
+    # the interpreter's first argument (the console script, or the module after -m)
+    program = next((p for p in programs if not p.startswith("python")), str(pid))
     node, ns = _NODE.search(text), _NS.search(text)
     if node or ns:
-        name = node.group(1) if node else ""
         space = ns.group(1).rstrip("/") if ns else ""
-        return f"{space}/{name}" if name else space or text
-    programs = [os.path.basename(a) for a in argv if not a.startswith("-")]
-    # `python -m module` or a console script: the last path-like word names the program
-    for word in reversed(programs[:3]):
-        if word and not word.startswith("python"):
-            return word
-    return programs[0] if programs else str(pid)
+        return f"{space}/{node.group(1) if node else program}"
+    return program
 
 
 class ThreadSampler:
