@@ -19,6 +19,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- websockets: scripts/bench_live's Foxglove WebSocket client; pip install websockets==17.4 (requirements.txt) -->
   <!-- dask, distributed: the engine of many runs (delta_studies.engine, a LocalCluster or an existing Dask cluster); no rosdep key is used here, pip install dask==2026.11.0 distributed==2026.11.0 (requirements.txt) -->
   <test_depend>python3-pytest</test_depend>
 

@@ -123,7 +123,7 @@ def test_plan_of_a_command_and_of_external(tmp_path):
     from delta_bringup.scenario import load_scenario
 
     scenario = load_scenario("figure8_triangle", duration_s=1.0)
-    plan = plan_graph(scenario, PD, tmp_path / "a", env={})
+    plan = plan_graph(scenario, PD, tmp_path / "a")
     names = [n.name for n in plan.nodes]
     assert names == [
         "recorder",
@@ -141,7 +141,7 @@ def test_plan_of_a_command_and_of_external(tmp_path):
     assert "effort_subscribers:=1" in plant  # the plant, not the controller, counts the recorder
     assert plan.record.controllers["joint2"].command[3] == "joint2"
     assert plan.record.parameters["/joint1/controller"]["joint"] == "joint1"
-    plan = plan_graph(scenario, "external", tmp_path / "b", env={}, record=False)
+    plan = plan_graph(scenario, "external", tmp_path / "b", record=False)
     assert [n.name for n in plan.nodes] == ["trajectory", "plant"]
     assert (tmp_path / "b" / "params" / "joint3_controller.yaml").is_file()
 

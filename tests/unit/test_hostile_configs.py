@@ -592,7 +592,12 @@ def dry_runs(monkeypatch: pytest.MonkeyPatch) -> None:
         return Composed()
 
     def run_graph(
-        scenario: Scenario, controller: Any, run_dir: Path, record: Any, options: Any = None
+        scenario: Scenario,
+        controller: Any,
+        run_dir: Path,
+        record: Any,
+        options: Any = None,
+        live: bool = False,
     ) -> GraphRun:
         with monkeypatch.context() as m:
             m.setattr(

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from delta_sim.description import DeltaDescription
@@ -170,13 +171,15 @@ def robot_figure(
     axp.set_title("the path from above (x-y, zoomed)")
     axp.grid(True, alpha=0.3)
     axp.legend(loc="upper right", fontsize=8, framealpha=0.85)
-    # the links' colours in the legend
-    for colour, name, width in (
-        (ARM_COLOUR, "upper arms", 5),
-        (FOREARM_COLOUR, "forearms", 2),
-        (PLATFORM_COLOUR, "platform", 6),
-    ):
-        ax2.plot([], [], color=colour, lw=width, label=name)
+    # the links' colours in the legend: handles of their own, not empty series on the axes
+    link_keys = [
+        Line2D([], [], color=colour, lw=width, label=name)
+        for colour, name, width in (
+            (ARM_COLOUR, "upper arms", 5),
+            (FOREARM_COLOUR, "forearms", 2),
+            (PLATFORM_COLOUR, "platform", 6),
+        )
+    ]
     reach = (robot.base_radius_m + robot.upper_arm_length_m + 0.05) * mm
     low = min(float(np.nanmin(ref[:, 2])) if ref.size else -1000.0, -900.0) - 80.0
     ax3.set_xlim(-reach, reach)
@@ -195,7 +198,8 @@ def robot_figure(
     ax2.set_ylabel("z [mm]")
     ax2.set_title("front view (x-z)")
     ax2.grid(True, alpha=0.3)
-    ax2.legend(loc="lower right", fontsize=8, framealpha=0.85)
+    handles, _ = ax2.get_legend_handles_labels()
+    ax2.legend(handles=handles + link_keys, loc="lower right", fontsize=8, framealpha=0.85)
     times = ", ".join(f"{s:.2f}" for s in shown_t)
     fig.suptitle(f"{title}: poses at t = {times} s (latest solid)")
     fig.subplots_adjust(left=0.01, right=0.99, top=0.9, bottom=0.08, wspace=0.12)

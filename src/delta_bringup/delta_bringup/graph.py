@@ -48,7 +48,7 @@ from delta_ros.exit_codes import (
     EXIT_WRONG_STAMP,
 )
 from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
-from delta_ros.run_end import ANNOUNCED
+from delta_ros.run_end_protocol import ANNOUNCED
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 

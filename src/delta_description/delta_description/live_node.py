@@ -32,7 +32,6 @@ of the same time.
 
 from __future__ import annotations
 
-import sys
 import threading
 
 import foxglove
@@ -225,15 +224,8 @@ class LiveView(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if args is None else list(args)
-    own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
-    if "-h" in own or "--help" in own:
-        print(__doc__)
-        print("Parameters (--ros-args -p NAME:=VALUE):")
-        for spec in LIVE_PARAMETERS:
-            print(f"  {spec.name} (default {spec.default!r}): {spec.description}")
-        return 0
-    return run_node(LiveView, args)
+    """``ros2 run delta_description live_view``; ``--help`` prints the parameters, starts nothing."""
+    return run_node(LiveView, args, parameters=LIVE_PARAMETERS)
 
 
 if __name__ == "__main__":

@@ -20,84 +20,25 @@ Protocol (fixed for every participant, ours and a user's):
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from delta_ros.param_spec import ParamSpec
 from delta_ros.qos import LATCHED_QOS
-
-RUN_END_TOPIC = "/plant/run_end"
-RUN_END_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
-RUN_END_NAME = "plant"
-REASONS = (
-    "completed",
-    "step_timeout",
-    "stale_command",
-    "wrong_stamp",
-    "intruder",
-    "invalid",
-    "interrupted",
-    "failed",
+from delta_ros.run_end_protocol import (  # noqa: F401 - the protocol, re-exported
+    ANNOUNCED,
+    INTERRUPTED_LINGER_S,
+    LINGER_S,
+    REASONS,
+    RUN_END_NAME,
+    RUN_END_TOPIC,
+    RUN_END_TYPE,
+    STAY_AFTER_RUN,
+    RunEnd,
 )
-"""Why a run ended: only ``completed`` is a successful run (level OK)."""
-
-LINGER_S = 0.2
-"""Wall time a follower keeps serving after the announcement before it leaves [s]: what the
-plant published just before it (the final state) is still answered and recorded."""
-
-INTERRUPTED_LINGER_S = 5.0
-"""The same after an ``interrupted`` run [s]: whoever interrupted the plant (a terminal's Ctrl-C
-reaches every process of its group; the bring-up and ``ros2 launch`` stop the nodes one at a
-time) is usually stopping the others too; they give it that long to do so in its own order
-before they leave by themselves. A SIGTERM that reached a node in its last moments of exiting
-would end it with -15 instead of 0 (delta_ros.run restores SIGTERM's default action for its
-teardown), and peers tearing down their DDS participants all at once have deadlocked Fast DDS
-(delta_bringup.processes.NodeProcesses.stop_all)."""
-
-ANNOUNCED = "announced on /plant/run_end"
-"""Words of the plant's log line when it publishes the announcement (the bring-up reads it)."""
-
-STAY_AFTER_RUN = ParamSpec(
-    "stay_after_run",
-    False,
-    "keep running after the plant announces the end of the run on /plant/run_end "
-    "(false: exit 0 then)",
-)
-
-
-@dataclass(frozen=True)
-class RunEnd:
-    """The content of one announcement."""
-
-    reason: str  # one of REASONS
-    exit_code: int  # the plant's process exit code
-    steps: int  # control steps completed, >= 0
-    sim_time_s: float  # s, simulated time reached
-    message: str  # the one-line verdict
-    timing: dict[str, Any] | None = None  # realtime: the loop-timing summary
-
-    def __post_init__(self) -> None:
-        if self.reason not in REASONS:
-            raise ValueError(f"run end: reason {self.reason!r} is not one of {list(REASONS)}")
-        if self.steps < 0 or not math.isfinite(self.sim_time_s):
-            raise ValueError(f"run end: steps {self.steps}, sim_time_s {self.sim_time_s}")
-
-    @property
-    def completed(self) -> bool:
-        return self.reason == "completed"
-
-    def summary(self) -> str:
-        """One line for a log: the verdict, reason, exit code and how far the run got."""
-        return (
-            f"{self.message} (reason {self.reason}, plant exit code {self.exit_code}, "
-            f"{self.steps} steps, t = {self.sim_time_s:.3f} s)"
-        )
 
 
 def build_run_end(end: RunEnd) -> DiagnosticStatus:
