@@ -224,7 +224,7 @@ class LiveView(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """``ros2 run delta_description live_view``; ``--help`` prints the parameters, starts nothing."""
+    """``ros2 run delta_description live_view`` (``--help``: its parameters, starting nothing)."""
     return run_node(LiveView, args, parameters=LIVE_PARAMETERS)
 
 
