@@ -37,8 +37,9 @@ PROJECT_TOPICS = {
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
 }
 # recorded by default too: /diagnostics (the plant's verdict on the commands), the parameter
-# changes and /plant/run_end; the synthetic publisher publishes none of them (its node's own parameter event at
-# start-up may or may not reach the recorder), so they are left out of the counts
+# changes and /plant/run_end; the synthetic publisher publishes none of them (its node's own
+# parameter event at start-up may or may not reach the recorder), so they are left out of the
+# counts
 PARAMETER_TOPICS = ("/parameter_events", "/parameter_applied")
 RECORDED_TOPICS = {
     **PROJECT_TOPICS,
