@@ -985,9 +985,10 @@ def load_bag_run(
     t = grid * 1e-9
     h_stamps = float(np.median(np.diff(grid))) * 1e-9 if len(grid) > 1 else 1e-3
     from_record = params_dir is None and record is not None
+    if record is not None:  # who controlled the run: the bag says, whatever the parameters
+        overrides.setdefault("controller", record.controller_label)
     if from_record:
         parameters = {k: dict(v) for k, v in record.parameters.items()}
-        overrides.setdefault("controller", record.controller_label)
     else:
         if params_dir is None:
             params_dir = find_params_dir(path)
