@@ -21,8 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'record = delta_bag.entry:record',
-            'replay = delta_bag.entry:replay',
+            'record = delta_ros.entry:record',
+            'replay = delta_ros.entry:replay',
             'reindex = delta_bag.reindex:main',
         ],
     },

@@ -46,7 +46,7 @@ SELF_CONTAINED = {
     "delta_ladrc": lambda name: (
         name not in {"delta_ladrc.controller_node", "delta_ladrc.factory", "delta_ladrc.entry"}
     ),
-    "delta_bag": lambda name: not name.endswith("_node") and name != "delta_bag.entry",
+    "delta_bag": lambda name: not name.endswith("_node"),
     "delta_ros": lambda name: True,
 }
 # Import name -> the package.xml key that declares it (None: standard library or build tool).

@@ -71,3 +71,10 @@ def entry(module: str, function: str = "main") -> Callable[[], int]:
     run.__name__ = run.__qualname__ = function
     run.__doc__ = f"Run {module}.{function} (delta_ros.entry.start)."
     return run
+
+
+# delta_bag's package __init__ imports numpy and mcap (its public API), so its nodes' entry
+# points cannot live inside it: importing delta_bag.anything runs those imports before a
+# handler of ours is in place. They live here, naming the modules by string only.
+record = entry("delta_bag.recorder_node")
+replay = entry("delta_bag.replay_node")
