@@ -97,3 +97,21 @@ def test_an_intruders_efforts_are_marked_and_counted(tmp_path, capsys):
     assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
     assert "FOREIGN messages: " in capsys.readouterr().out
     assert "14 on /joint1/effort_command" in (out / "report.md").read_text()
+
+
+def test_integrity_warnings_that_lost_nothing_are_printed_and_in_the_report(tmp_path, capsys):
+    root = tmp_path / "run"
+    syn.write_params(root / "params", _params(2.0))
+    bag = syn.write_bag(root / "warned", syn.cached_series())
+    mcap_file = next(bag.glob("*.mcap"))
+    data = bytearray(mcap_file.read_bytes())
+    at = len(data) - 8 - 29 - 40  # inside the summary section: its CRC no longer matches
+    data[at] ^= 0xFF
+    mcap_file.write_bytes(bytes(data))
+    out = tmp_path / "out"
+    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    printed = capsys.readouterr().out
+    assert "integrity warning (no message lost): " in printed and "summary" in printed, printed
+    assert "integrity warnings (no message lost): " in (out / "report.md").read_text()
+    run = load_bag_run(bag)
+    assert not run.incomplete, "a warning loses nothing: the run is complete"
