@@ -36,13 +36,15 @@ PROJECT_TOPICS = {
     "/platform_pose": "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
 }
-# recorded by default too: /diagnostics (the plant's verdict on the commands) and the parameter
-# changes; the synthetic publisher publishes none of them (its node's own parameter event at
-# start-up may or may not reach the recorder), so they are left out of the counts
+# recorded by default too: /diagnostics (the plant's verdict on the commands), the parameter
+# changes and the plant's end-of-run announcement; the synthetic publisher publishes none of
+# them (its node's own parameter event at start-up may or may not reach the recorder), so they
+# are left out of the counts
 PARAMETER_TOPICS = ("/parameter_events", "/parameter_applied")
 RECORDED_TOPICS = {
     **PROJECT_TOPICS,
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/plant/run_end": "diagnostic_msgs/msg/DiagnosticStatus",
     **{topic: "rcl_interfaces/msg/ParameterEvent" for topic in PARAMETER_TOPICS},
 }
 PERIOD_NS = 1_000_000
