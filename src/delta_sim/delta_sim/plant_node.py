@@ -224,7 +224,9 @@ class PlantNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "/robot_markers", MARKER_QOS)
         self.pub_run_end = self.create_publisher(DiagnosticStatus, RUN_END_TOPIC, LATCHED_QOS)
         self.reference_start: list[float] | None = None  # /trajectory/start_pose, once received
-        self.create_subscription(JointState, START_POSE_TOPIC, self.on_reference_start, LATCHED_QOS)
+        self.start_pose_subscription = self.create_subscription(
+            JointState, START_POSE_TOPIC, self.on_reference_start, LATCHED_QOS
+        )  # checked before step 0, then destroyed (not in the loop's wait set during the run)
         self.timing_summary: dict | None = None
         self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
         self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
@@ -434,6 +436,7 @@ class PlantNode(Node):
 
     def start(self) -> None:
         self.started = True
+        self.destroy_subscription(self.start_pose_subscription)
         self.t_run_start_ns = time.monotonic_ns()
         self.t_run_start = self.t_last_progress = self.t_run_start_ns * 1e-9
         self.get_logger().info("all participants connected; starting at t = 0")
