@@ -44,6 +44,7 @@ PARAMETER_TOPICS = ("/parameter_events", "/parameter_applied")
 RECORDED_TOPICS = {
     **PROJECT_TOPICS,
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/plant/run_end": "diagnostic_msgs/msg/DiagnosticStatus",
     **{topic: "rcl_interfaces/msg/ParameterEvent" for topic in PARAMETER_TOPICS},
     # the robot (from the plant; the synthetic publisher publishes none of them)
     "/robot_description": "std_msgs/msg/String",
