@@ -22,8 +22,8 @@ sent again to each client that subscribes to them later.
 
 Torques: /joint_states carries in ``effort`` the torque applied over the previous period (after
 saturation), so the three 1 kHz effort topics are not subscribed: each subscription costs DDS
-work per message even when only the newest is kept (scripts/bench_live measured the view with
-them first: +34 % CPU per step, against +X % without).
+work per message even when only the newest is kept (scripts/bench_live, on a loaded machine:
+the view with them cost +34 % CPU per step of the whole graph, without them +18 to +22 %).
 
 Derived channel /joint_error (sensor_msgs/msg/JointState, position = reference - measured [rad],
 stamped with the state's time): from the newest /joint_states and the /joint_reference point
