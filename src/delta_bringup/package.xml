@@ -14,6 +14,7 @@
   <depend>delta_analysis</depend>
   <depend>delta_ros</depend>
   <exec_depend>delta_description</exec_depend>
+  <!-- websockets: the WebSocket client of the live-view benchmark (bench/live.py), no rosdep key used here: pip install websockets==17.4 (requirements.txt) -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
