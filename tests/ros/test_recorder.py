@@ -50,7 +50,6 @@ RECORDED_TOPICS = {
     "/robot_description": "std_msgs/msg/String",
     "/tf_static": "tf2_msgs/msg/TFMessage",
     "/tf": "tf2_msgs/msg/TFMessage",
-    "/plant/run_end": "diagnostic_msgs/msg/DiagnosticStatus",  # the end-of-run announcement
 }
 PERIOD_NS = 1_000_000
 HERE = Path(__file__).resolve()
