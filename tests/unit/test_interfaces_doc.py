@@ -10,6 +10,7 @@ prints (tests/unit/test_help.py) and what it declares at start are the same tabl
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from delta_bringup import interfaces
@@ -55,7 +56,11 @@ def test_the_node_tables_are_the_ones_the_nodes_declare() -> None:
             "CONTROLLER_PARAMETERS + NODE_PARAMETERS",
         ),
         "/recorder": ("delta_bag/delta_bag/recorder_node.py", "RECORDER_PARAMETERS"),
+        "/live_view": ("delta_description/delta_description/live_node.py", "LIVE_PARAMETERS"),
     }
+    assert set(declared) == set(interfaces.node_parameters())
     for name, (path, expression) in declared.items():
         source = (REPO / "src" / path).read_text()
-        assert f"declare_parameters(self, {expression})" in source, f"{name}: {path}"
+        # declare_parameters(self, TABLE) or (self, TABLE, installed defaults), on any lines
+        call = r"declare_parameters\(\s*self,\s*" + re.escape(expression) + r"\s*[,)]"
+        assert re.search(call, source), f"{name}: {path} does not declare {expression}"

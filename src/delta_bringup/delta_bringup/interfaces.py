@@ -56,10 +56,14 @@ NODES = (
             "/platform_pose (every 10th step)",
             "/plant/disturbance (every 10th step)",
             "/robot_markers",
+            "/robot_description (latched)",
+            "/tf_static (latched)",
+            "/tf (every tf_rate_hz of simulated time)",
             "/diagnostics",
             "/parameter_applied",
+            "/plant/run_end (latched, once, when the run ends)",
         ),
-        ("/jointN/effort_command (N = 1, 2, 3)",),
+        ("/jointN/effort_command (N = 1, 2, 3)", "/trajectory/start_pose"),
     ),
     NodeInterface(
         "/trajectory",
@@ -67,8 +71,12 @@ NODES = (
         "trajectory",
         "The reference: joint positions, velocities and accelerations in windows of points "
         "ahead of /clock.",
-        ("/joint_reference", "/platform_reference (every 10th step)"),
-        ("/clock",),
+        (
+            "/joint_reference",
+            "/platform_reference (every 10th step)",
+            "/trajectory/start_pose (latched)",
+        ),
+        ("/clock", "/plant/run_end"),
     ),
     NodeInterface(
         "/jointN/controller",
@@ -81,7 +89,7 @@ NODES = (
             "/jointN/eso_state (LADRC, every 10th step)",
             "/parameter_applied",
         ),
-        ("/joint_states", "/joint_reference"),
+        ("/joint_states", "/joint_reference", "/plant/run_end"),
     ),
     NodeInterface(
         "/recorder",
@@ -91,7 +99,26 @@ NODES = (
         (),
         (
             "every topic of the graph (docs/model.md section 9, with /parameter_events, "
-            "/parameter_applied, /diagnostics)",
+            "/parameter_applied, /diagnostics, /plant/run_end)",
+        ),
+    ),
+    NodeInterface(
+        "/live_view",
+        "delta_description",
+        "live_view",
+        "The running graph served over the Foxglove WebSocket protocol (`scripts/bringup "
+        "--live`; docs/visualization.md).",
+        (),
+        (
+            "/robot_description",
+            "/tf_static",
+            "/tf",
+            "/joint_states",
+            "/joint_reference",
+            "/jointN/eso_state",
+            "/plant/disturbance",
+            "/platform_pose",
+            "/platform_reference",
         ),
     ),
 )
@@ -101,6 +128,7 @@ def node_parameters() -> dict[str, Sequence[ParamSpec]]:
     """Node name -> the ParamSpec table the node declares (imported here, not at module load:
     the node modules import rclpy)."""
     from delta_bag.recorder_node import RECORDER_PARAMETERS
+    from delta_description.live_node import LIVE_PARAMETERS
     from delta_ladrc import controller_node
     from delta_ladrc.factory import CONTROLLER_PARAMETERS
     from delta_sim import plant_node
@@ -113,6 +141,7 @@ def node_parameters() -> dict[str, Sequence[ParamSpec]]:
         "/trajectory": TRAJECTORY_PARAMETERS + trajectory_node.NODE_PARAMETERS,
         "/jointN/controller": CONTROLLER_PARAMETERS + controller_node.NODE_PARAMETERS,
         "/recorder": RECORDER_PARAMETERS,
+        "/live_view": LIVE_PARAMETERS,
     }
 
 
