@@ -28,6 +28,7 @@ from delta_analysis.runs import load_bag_run
 from delta_bag import read_bag
 from delta_bringup.graph import plan_graph, run_graph
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.run_end import parse_run_end
@@ -35,6 +36,7 @@ from delta_ros.run_end import parse_run_end
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
 pytestmark = pytest.mark.ros
+SEPARATE = ExecutionOptions(composed_controllers=False)  # one process per controller
 _LOG_TIME = re.compile(r"\[(\d+\.\d+)\] \[plant\]: foreign publisher")
 
 
@@ -98,7 +100,7 @@ def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, 
     steps 50-59; the other nodes are the bring-up's own, recorded."""
     steps, bad = 200, range(50, 60)
     scenario = load_scenario(FIGURE8, duration_s=steps * 1e-3)
-    plan = plan_graph(scenario, "ladrc", tmp_path / "run", record=True)
+    plan = plan_graph(scenario, "ladrc", tmp_path / "run", record=True, options=SEPARATE)
     with Probe(int(ros_env["ROS_DOMAIN_ID"]), name="controller", namespace="/joint1") as probe:
         effort = probe.node.create_publisher(JointState, "/joint1/effort_command", CONTROL_QOS)
 

@@ -21,10 +21,12 @@ from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
 pytestmark = pytest.mark.ros
+SEPARATE = ExecutionOptions(composed_controllers=False)  # one process per controller
 
 EXECUTABLES = [
     ("delta_sim", "plant"),
@@ -229,6 +231,7 @@ def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
             "--duration",
             "600",
             "--no-record",
+            "--separate-controllers",  # joint2's controller is a process of its own
             "--run-dir",
             str(run_dir),
         ],
@@ -327,6 +330,7 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
         env=ros_env,
         plant_overrides={"timing_report": str(report)},
         say=lambda _: None,
+        options=SEPARATE,  # each controller process says what scheduling it got
     )
     assert result.returncode == 0, f"{result.failure}\n{result.logs}"
     timing = json.loads(report.read_text())

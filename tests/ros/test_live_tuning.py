@@ -23,6 +23,7 @@ from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8_triangle.yaml"
@@ -35,6 +36,7 @@ NODES = (
     "/recorder",
 )
 pytestmark = pytest.mark.ros
+SEPARATE = ExecutionOptions(composed_controllers=False)  # one process per controller
 
 
 class GraphThread:
@@ -60,6 +62,7 @@ class GraphThread:
             plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
             say=lambda _: None,
             stop=self.stop,
+            options=SEPARATE,  # joint1's controller logs to logs/joint1_controller.log
         )
 
     def wait_running(self, probe: Probe, states: int, timeout_s: float = 120.0) -> None:

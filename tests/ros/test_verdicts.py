@@ -21,12 +21,14 @@ from delta_bag import open_bag
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
+from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
 MISBEHAVING = Path(__file__).resolve().parent / "misbehaving_controller.py"
 pytestmark = pytest.mark.ros
+SEPARATE = ExecutionOptions(composed_controllers=False)  # one process per controller
 
 
 def start_graph(nodes, tmp_path, scenario, plant_extra=None, skip_joint=None):
@@ -131,6 +133,7 @@ def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable
             env=ros_env,
             plant_overrides={"command_timeout_periods": 200, "progress_period_s": 0.5},
             say=lambda _: None,
+            options=SEPARATE,  # joint2's controller is a process of its own, stopped alone
         )
 
     runner = threading.Thread(target=run, daemon=True)

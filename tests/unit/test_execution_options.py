@@ -57,6 +57,10 @@ def test_command_line_flags_over_a_base() -> None:
     assert execution.from_arguments(args, base) == ExecutionOptions(
         executor="lean", composed_controllers=True, cpu_pinning=False
     )
+    args = parser.parse_args(["--separate-controllers"])
+    assert execution.from_arguments(args, base) == ExecutionOptions(
+        executor="events", composed_controllers=False
+    )
 
 
 def test_scenario_block() -> None:
@@ -76,12 +80,14 @@ def test_the_plan_carries_the_options(tmp_path: Path) -> None:
     for node in plan.nodes:
         assert node.args[-3:] == options.node_arguments(), node.name
     assert {n.name: n.niceness for n in plan.nodes}["trajectory"] == 3
-    # the scenario's block is the default
+    # the defaults compose the controllers; the scenario's block is the default of its runs
+    names = [n.name for n in plan_graph(scenario, "ladrc", tmp_path / "c", record=False).nodes]
+    assert "controllers" in names and "joint1_controller" not in names
     blocked = scenario.__class__(
-        **{**scenario.__dict__, "execution": ExecutionOptions(composed_controllers=True)}
+        **{**scenario.__dict__, "execution": ExecutionOptions(composed_controllers=False)}
     )
     names = [n.name for n in plan_graph(blocked, "ladrc", tmp_path / "b", record=False).nodes]
-    assert "controllers" in names and "joint1_controller" not in names
+    assert "controllers" not in names and "joint1_controller" in names
     assert cpu_plan({0, 1, 2, 3}, pinning=False) == {}
     assert cpu_plan({0, 1, 2, 3})["plant"] == {0}
 

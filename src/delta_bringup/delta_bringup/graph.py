@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from delta_bag.run_record import JointController, RunLayout, RunRecord
@@ -183,6 +183,14 @@ def plan_graph(
     parameter services, GC freeze) go to every node as command-line arguments
     (``ExecutionOptions.node_arguments``)."""
     options = scenario.execution if options is None else options
+    if (
+        options.composed_controllers
+        and scenario.network is not None
+        and any(name.endswith("_controller") for name in scenario.network.remote)
+    ):
+        # the link puts the processes it names on the other host: the three controllers as
+        # processes of their own, as ``network.remote`` names them
+        options = replace(options, composed_controllers=False)
     spec = (
         controller
         if isinstance(controller, ControllerSpec)

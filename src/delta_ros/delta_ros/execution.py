@@ -8,7 +8,8 @@ field                     default  meaning
 ========================  =======  =========================================================
 ``executor``              lean     how each node spins: lean (delta_ros.lean_spin), single
                                    (rclpy SingleThreadedExecutor) or events (EventsExecutor)
-``composed_controllers``  False    the three joint controllers in one process
+``composed_controllers``  True     the three joint controllers in one process (False: one
+                                   process per node; docs/performance.md has the figures)
 ``cpu_pinning``           True     the plant on one CPU, the controllers on the others
 ``realtime_scheduling``   True     realtime runs ask for SCHED_FIFO and locked memory
 ``parameter_services``    True     every node serves its parameter services
@@ -60,7 +61,7 @@ class ExecutionOptions:
     """How the graph's processes run (module docstring)."""
 
     executor: str = "lean"
-    composed_controllers: bool = False
+    composed_controllers: bool = True  # the fastest layout that keeps graph == offline
     cpu_pinning: bool = True
     realtime_scheduling: bool = True
     parameter_services: bool = True
@@ -146,7 +147,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--composed-controllers",
         action="store_const",
         const=True,
-        help="the three joint controllers in one process",
+        help="the three joint controllers in one process (the default)",
+    )
+    group.add_argument(
+        "--separate-controllers",
+        dest="composed_controllers",
+        action="store_const",
+        const=False,
+        help="one process per controller node, as `ros2 run` starts them one by one",
     )
     group.add_argument(
         "--no-cpu-pinning",

@@ -8,8 +8,9 @@ too) once per variant, in one invocation so that the variants see the same machi
   services served, references in windows of 100 steps, auxiliary topics every 10 steps);
 - ``per-step``: one reference message per step and every auxiliary topic every step (the
   protocol before windows and decimation); ``window-only``: windows, auxiliaries every step;
-- ``composed``: the three controllers in one process (``delta_ladrc controllers``);
-  ``composed-events``: that, and every node on the EventsExecutor;
+- ``composed``: the three controllers in one process (``delta_ladrc controllers``; the
+  default layout); ``separate``: one process per controller node; ``composed-events`` and
+  ``separate-events``: those, and every node on the EventsExecutor;
 - ``nofreeze``: without ``gc.freeze()`` after start-up (``delta_ros.run``);
 - ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
   SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
@@ -60,7 +61,7 @@ from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
 from delta_studies.bench.threads import ThreadSampler, breakdown_lines
 
-FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$")
+FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$", re.MULTILINE)
 
 
 PER_STEP = {"reference_window_steps": 1, "aux_decimation": 1}
@@ -74,7 +75,9 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, str], dict[str, int]]] = {
     "single": ({"executor": "single"}, {}, {}),
     "events": ({"executor": "events"}, {}, {}),
     "composed": ({"composed_controllers": True}, {}, {}),
+    "separate": ({"composed_controllers": False}, {}, {}),
     "composed-events": ({"composed_controllers": True, "executor": "events"}, {}, {}),
+    "separate-events": ({"composed_controllers": False, "executor": "events"}, {}, {}),
     "nofreeze": ({"gc_freeze": False}, {}, {}),
     "async": ({}, {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
