@@ -23,7 +23,8 @@ between two rclpy processes, pinned as the plant and a controller are, at the sa
 absolute deadlines, with each scheduling: its miss rate (periods that start before their answer
 is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss rate over the floor's
 FIFO miss rate (goal <= 3), as medians of the paired rounds; the steal time (``/proc/stat``)
-during each run is printed beside its misses.
+during each run is printed beside its misses, and for each FIFO run where its CPU went, per
+process and thread in us per period (``delta_studies.bench.threads``).
 
 Each line of the runs is ``KEY=VALUE`` friendly; the last lines are ``realtime_miss_rate=VALUE``
 (the median of part 1 with the default scheduling), ``floor_miss_rate=`` and
@@ -44,6 +45,7 @@ from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
 from delta_studies.bench.graph import floor_cpus
+from delta_studies.bench.threads import ThreadSampler, breakdown_lines
 
 SCHEDULING = {
     "fifo": ExecutionOptions(),
@@ -60,21 +62,32 @@ def realtime_run(
     )
     report = workdir / "timing.json"
     before = cpu_times()
-    result = run_graph(
-        scenario,
-        "ladrc",
-        workdir,
-        record=False,
-        options=options,
-        say=lambda _line: None,
-        plant_overrides={"timing_report": str(report), "tf_rate_hz": 0.0},  # TF off
-    )
+    marks: list[dict] = []
+    with ThreadSampler() as sampler:
+
+        def say(line: str) -> None:
+            if "graph connected" in line and not marks:
+                marks.append(sampler.mark())
+
+        result = run_graph(
+            scenario,
+            "ladrc",
+            workdir,
+            record=False,
+            options=options,
+            say=say,
+            plant_overrides={"timing_report": str(report), "tf_rate_hz": 0.0},  # TF off
+        )
+        threads = sampler.since(marks[0]) if marks else {}
     if result.returncode != 0 or not report.is_file():
         raise SystemExit(
             f"bench_realtime: the run at {rate_hz:g} Hz failed: {result.failure}\n{result.logs}"
         )
     stats = json.loads(report.read_text())
     stats["steal_fraction"] = steal_fraction(before, cpu_times())
+    # where the CPU went, per process and thread, in us per period (the floor's probe, which the
+    # bring-up runs before a realtime run, is over by the time the graph connects)
+    stats["breakdown"] = breakdown_lines(threads, scenario.steps)
     return stats
 
 
@@ -153,6 +166,9 @@ def main() -> int:
                 stats = realtime_run(1000.0, args.duration, options, Path(tmp) / f"{name}{round_}")
                 results[name].append(stats)
                 print(line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats), flush=True)
+                if name == "fifo":
+                    print("  where its CPU went (us per 1 ms period, main threads first):")
+                    print("\n".join(stats["breakdown"]), flush=True)
         medians = {
             name: {
                 key: statistics.median(r[key] for r in runs if r.get(key) is not None)
