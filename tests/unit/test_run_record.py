@@ -62,6 +62,36 @@ def test_json_round_trip_and_refusals():
         RunRecord.from_json('{"scenario": "x"}')
 
 
+def test_parameters_naming_files_of_the_run_follow_the_run_when_it_moves():
+    from dataclasses import replace
+
+    r = replace(
+        record(),
+        run_dir="/scratch/delta-run-1/attempt-1",
+        parameters={
+            "/plant": {
+                "robot_config": "/scratch/delta-run-1/attempt-1/robot.yaml",
+                "trajectory_config": "/elsewhere/trajectories.yaml",
+                "payload_kg": 2.0,
+            },
+            "/joint1/controller": {"joint": "joint1"},
+        },
+    )
+    assert RunRecord.from_json(r.to_json()) == r
+    moved = r.parameters_at("/home/me/runs/attempt-1/")
+    assert moved["/plant"] == {
+        "robot_config": "/home/me/runs/attempt-1/robot.yaml",
+        "trajectory_config": "/elsewhere/trajectories.yaml",  # outside the run: unchanged
+        "payload_kg": 2.0,
+    }
+    assert moved["/joint1/controller"] == {"joint": "joint1"}
+    # a record without its directory (an older one) leaves every value as it is
+    assert replace(r, run_dir="").parameters_at("/x") == r.parameters
+    # a sibling whose name merely starts with the run's is not inside it
+    sibling = replace(r, parameters={"/plant": {"f": "/scratch/delta-run-1/attempt-10/a"}})
+    assert sibling.parameters_at("/y")["/plant"]["f"] == "/scratch/delta-run-1/attempt-10/a"
+
+
 def test_record_in_a_bag_read_back_independently(tmp_path):
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message

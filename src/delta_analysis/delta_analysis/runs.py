@@ -993,7 +993,8 @@ def load_bag_run(
     if record is not None:  # who controlled the run: the bag says, whatever the parameters
         overrides.setdefault("controller", record.controller_label)
     if from_record:
-        parameters = {k: dict(v) for k, v in record.parameters.items()}
+        # the files a parameter names inside the run directory, where the bag's run is now
+        parameters = record.parameters_at(Path(path).resolve().parent)
     else:
         if params_dir is None:
             params_dir = find_params_dir(path)

@@ -112,6 +112,24 @@ class RunRecord:
     parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
     record_version: int = RECORD_VERSION
+    run_dir: str = ""  # where the run was written: parameters may name files inside it
+
+    def parameters_at(self, run_dir: Path | str) -> dict[str, dict[str, Any]]:
+        """The node parameters with the files they name inside the run's directory found under
+        ``run_dir`` instead (a run moved, or fetched back from another host: a Monte Carlo
+        draw's robot file)."""
+        old = self.run_dir.rstrip("/")
+        new = str(run_dir).rstrip("/")
+
+        def rebase(value: Any) -> Any:
+            if old and isinstance(value, str) and (value == old or value.startswith(old + "/")):
+                return new + value[len(old) :]
+            return value
+
+        return {
+            node: {name: rebase(value) for name, value in values.items()}
+            for node, values in self.parameters.items()
+        }
 
     @property
     def controller_label(self) -> str:
@@ -159,6 +177,7 @@ class RunRecord:
                 parameters={str(k): dict(v) for k, v in dict(data.get("parameters", {})).items()},
                 options=dict(data.get("options", {})),
                 record_version=int(data.get("record_version", RECORD_VERSION)),
+                run_dir=str(data.get("run_dir", "")),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise BagFormatError(f"run record: malformed ({error!r})") from None

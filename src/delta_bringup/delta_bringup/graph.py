@@ -25,6 +25,9 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from delta_bag.run_record import JointController, RunLayout, RunRecord
 from delta_bringup.compose import (
@@ -38,7 +41,12 @@ from delta_bringup.controllers import ControllerSpec, given_parameters
 from delta_bringup.errors import ConfigError
 from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
-from delta_bringup.processes import NodeProcesses, lease_domain_id, write_params_file
+from delta_bringup.processes import (
+    NodeProcesses,
+    lease_domain_id,
+    write_node_blocks,
+    write_params_file,
+)
 from delta_bringup.scenario import Scenario
 from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import (
@@ -305,6 +313,7 @@ def plan_graph(
         },
         parameters=params,
         options=options.to_dict(),
+        run_dir=str(run_dir.resolve()),
     )
     if live:  # best-effort sampled subscriptions: the plant does not wait for it
         nodes.append(NodeLaunch("live_view", "delta_description", "live_view", ()))
@@ -333,10 +342,17 @@ def plan_graph(
         cpus = set().union(*(pinning.get(f"{joint}_controller", set()) for joint in JOINTS))
         overrides = controller_extra[JOINTS[0]]  # -p applies to every node of the process
         if any(controller_extra[joint] != overrides for joint in JOINTS):
-            raise ConfigError(
-                "composed controllers take one set of command-line overrides: "
-                f"{ {joint: controller_extra[joint] for joint in JOINTS} } differ"
-            )
+            # values that differ by joint go into one more file, a block per controller (each
+            # node of the process takes its own block), after the controllers' own files
+            overrides = [
+                "--params-file",
+                str(
+                    write_node_blocks(
+                        layout.params_file("/controllers/overrides"),
+                        {controller_fqn(j): _ros_args_values(controller_extra[j]) for j in JOINTS},
+                    )
+                ),
+            ]
         nodes.append(
             NodeLaunch(
                 "controllers",
@@ -402,6 +418,17 @@ def plan_graph(
         spec=spec,
         record=run_record,
     )
+
+
+def _ros_args_values(args: list[str]) -> dict[str, Any]:
+    """The ``-p NAME:=VALUE`` pairs of ``args`` as parameters (VALUE read as YAML, as ROS does)."""
+    values = {}
+    for flag, assignment in zip(args[::2], args[1::2]):
+        if flag != "-p":
+            raise ValueError(f"not a parameter assignment: {flag} {assignment}")
+        name, _, text = assignment.partition(":=")
+        values[name] = yaml.safe_load(text)
+    return values
 
 
 def _run_plan(

@@ -85,9 +85,19 @@ def find_executable(package: str, executable: str) -> Path:
 def write_params_file(path: Path, node_fqn: str, parameters: Mapping[str, Any]) -> Path:
     """Write ``parameters`` for node ``node_fqn`` (e.g. '/joint1/controller') in ros__parameters
     form."""
+    return write_node_blocks(path, {node_fqn: parameters})
+
+
+def write_node_blocks(path: Path, blocks: Mapping[str, Mapping[str, Any]]) -> Path:
+    """Write one ros__parameters block per node (``{fqn: {name: value}}``) into one file: a
+    process of several nodes given it applies each block to its own node."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w") as stream:
-        yaml.safe_dump({node_fqn: {"ros__parameters": dict(parameters)}}, stream, sort_keys=True)
+        yaml.safe_dump(
+            {fqn: {"ros__parameters": dict(values)} for fqn, values in blocks.items()},
+            stream,
+            sort_keys=True,
+        )
     return path
 
 

@@ -19,12 +19,16 @@ Protocol (fixed for every participant, ours and a user's):
 
 from __future__ import annotations
 
+import contextlib
 import json
+import time
+import weakref
 from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from delta_ros.qos import LATCHED_QOS
@@ -93,6 +97,13 @@ def _level(value: bytes | int) -> int:
     return value[0] if isinstance(value, (bytes, bytearray)) else int(value)
 
 
+ACK_TIMEOUT_S = 5.0
+"""How long a leaving follower waits, at most, for its readers to acknowledge what it published
+[s] (the recorder may lag the graph by a fraction of a second under load)."""
+
+_FOLLOWERS: weakref.WeakSet = weakref.WeakSet()  # the followers of this process
+
+
 class RunEndFollower:
     """Subscribes ``node`` to /plant/run_end; on the announcement it logs it and, unless
     ``stay``, shuts the node's context down ``linger_s`` later (``INTERRUPTED_LINGER_S`` more
@@ -107,6 +118,7 @@ class RunEndFollower:
         on_end: Callable[[RunEnd], None] | None = None,
     ) -> None:
         self.node = node
+        _FOLLOWERS.add(self)
         self.stay = stay
         self.linger_s = linger_s
         self.on_end = on_end
@@ -142,6 +154,17 @@ class RunEndFollower:
 
     def _leave(self) -> None:
         self.node.destroy_timer(self._timer)
+        # Reliable delivery needs the writer alive until its readers have acknowledged: a
+        # recorder that lags the graph still takes the last efforts. Every node of this process
+        # (the composed controllers share one context, which this shuts down), bounded.
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        for follower in list(_FOLLOWERS):
+            for publisher in list(follower.node.publishers):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                with contextlib.suppress(Exception):  # a publisher destroyed meanwhile
+                    publisher.wait_for_all_acked(Duration(seconds=left))
         self.node.context.try_shutdown()
 
 
