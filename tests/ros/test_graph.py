@@ -70,10 +70,13 @@ def test_executable_is_found_like_ros2_run(package, executable):
 def start_graph(nodes, tmp_path, scenario, controller="ladrc", plant_extra=None):
     """Start plant, trajectory and controllers from the composed parameters (as the bring-up
     does)."""
-    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn
+    from delta_bringup.graph import run_parameters
     from delta_bringup.processes import write_params_file
 
-    params = node_parameters(scenario, controller)
+    # the bring-up's own composition (the trajectory's end included: a node started without it
+    # runs the installed default scenario's duration)
+    params = run_parameters(scenario, controller)
     params[PLANT].update(plant_extra or {})
     files = {
         name: write_params_file(

@@ -34,10 +34,13 @@ SEPARATE = ExecutionOptions(composed_controllers=False)  # one process per contr
 def start_graph(nodes, tmp_path, scenario, plant_extra=None, skip_joint=None):
     """Plant, trajectory and the LADRC controllers from the composed parameters; the controller
     of ``skip_joint`` is left for the test to start."""
-    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn, node_parameters
+    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn
+    from delta_bringup.graph import run_parameters
     from delta_bringup.processes import write_params_file
 
-    params = node_parameters(scenario, "ladrc")
+    # the bring-up's own composition (the trajectory's end included: a node started without it
+    # runs the installed default scenario's duration)
+    params = run_parameters(scenario, "ladrc")
     params[PLANT].update(plant_extra or {})
     files = {
         name: write_params_file(
