@@ -90,11 +90,24 @@ def test_five_nodes_by_hand_run_the_default_scenario_as_the_bring_up(nodes, tmp_
     scenario = load_scenario(DEFAULT_SCENARIO)
     offline = run_offline(scenario)
     data = read_bag(bag)
-    q = np.asarray(data["/joint_states"].fields["position"])
-    assert q.shape == (scenario.steps + 1, 3)
+    # Started by hand, nothing tells the plant to wait long before it re-sends step 0 (a
+    # participant whose endpoints matched late would miss it; a cold first start compiles for
+    # seconds): a re-sent state and its answers repeat stamp 0, identical, and nothing else may
+    # repeat.
+    state = data["/joint_states"]
+    stamps = np.asarray(state.fields["stamp_ns"])
+    q_all = np.asarray(state.fields["position"])
+    first = np.r_[True, np.diff(stamps) != 0]
+    assert set(stamps[~first]) <= {0}, "only step 0 may be published again"
+    np.testing.assert_array_equal(q_all[stamps == 0], np.repeat(q_all[:1], (stamps == 0).sum(), 0))
+    q = q_all[first]
+    np.testing.assert_array_equal(stamps[first], np.arange(scenario.steps + 1) * 1_000_000)
     np.testing.assert_allclose(q, offline.measured, rtol=0, atol=1e-9)
     for joint in JOINTS:  # the answers to the final state too: the recorder left last
-        assert len(data[f"/{joint}/effort_command"].log_time_ns) == scenario.steps + 1, joint
+        effort = data[f"/{joint}/effort_command"]
+        answered = np.asarray(effort.fields["stamp_ns"])
+        assert set(answered[np.r_[True, np.diff(answered) != 0] == 0]) <= {0}, joint
+        assert len(np.unique(answered)) == scenario.steps + 1, joint
     end, msg = run_end_of(bag)
     assert (end.reason, end.exit_code, end.steps) == ("completed", 0, scenario.steps)
     assert end.sim_time_s == pytest.approx(scenario.duration_s) and msg.level == 0
