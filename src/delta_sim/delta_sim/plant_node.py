@@ -81,7 +81,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -378,6 +378,16 @@ class PlantNode(Node):
         have = self.pub_state.get_subscription_count()
         if have < wanted:
             missing.append(f"/joint_states subscribers ({have} of {wanted} matched)")
+        # Every /joint_states reader already on the graph that can match (a volatile one) must
+        # have matched too: a recorder started by hand before the plant, which nothing counts,
+        # would otherwise miss the first states while its endpoints are still being matched.
+        known = sum(
+            1
+            for info in self.get_subscriptions_info_by_topic(self.pub_state.topic_name)
+            if info.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        if have < known:
+            missing.append(f"/joint_states subscribers ({have} of {known} discovered matched)")
         # A recorder must hear each controller's first answer: its effort subscriptions must be
         # on the graph before step 0 (seen from here; the controller need not count them).
         for topic in self.effort_topics.values():
