@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import time
 from pathlib import Path
@@ -181,14 +182,28 @@ def test_an_interrupted_run_is_announced_and_every_node_leaves(nodes, tmp_path):
     )
     plant = started["plant"]
     wait_for_line(plant, "all participants connected", 120.0)
-    time.sleep(1.0)
+    # mid-run: once the plant reports progress past step 0 (on a loaded machine the first
+    # reference windows can take a heartbeat period or a step-0 re-send to arrive)
+    deadline = time.monotonic() + 120.0
+    while not any(
+        float(t) > 0.05
+        for t in re.findall(
+            r"progress: t = ([0-9.]+) s", plant.log_path.read_text(errors="replace")
+        )
+    ):
+        assert plant.returncode is None and time.monotonic() < deadline, plant.log_tail(20)
+        time.sleep(0.1)
     os.killpg(plant.popen.pid, signal.SIGINT)
     codes = wait_all(started, 60.0)
     assert codes == {name: 0 for name in started}, f"{codes}\n{logs(started)}"
     end, msg = run_end_of(bag)
     assert end.reason == "interrupted" and msg.level == 2 and end.steps > 0
     assert end.message.startswith("interrupted (SIGINT or SIGTERM)")
-    assert len(read_bag(bag)["/joint_states"].log_time_ns) == end.steps + 1
+    # every state up to the last step is in the bag, once (step 0 may have been re-sent: see
+    # the first test)
+    stamps = np.asarray(read_bag(bag)["/joint_states"].fields["stamp_ns"])
+    assert set(stamps[np.r_[False, np.diff(stamps) == 0]]) <= {0}, "only step 0 may repeat"
+    np.testing.assert_array_equal(np.unique(stamps), np.arange(end.steps + 1) * 1_000_000)
 
 
 def test_a_realtime_run_announces_its_timing_and_the_bring_up_counts_it_a_success(
