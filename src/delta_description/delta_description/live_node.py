@@ -45,6 +45,7 @@ from delta_bag import msgdefs
 from delta_ros.lean_spin import take_all
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
+from delta_ros.qos import LATCHED_QOS
 from delta_ros.run import run_node
 from delta_sim.joints import JOINTS
 
@@ -69,12 +70,6 @@ LIVE_PARAMETERS = (
     ParamSpec(
         "rate_hz", 30.0, "forwarding rate of each sampled topic (wall clock) [Hz]", 0.1, 1000.0
     ),
-)
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 SAMPLED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -21,14 +21,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
+from delta_ros.qos import LATCHED_QOS
 from delta_sim.description import DeltaDescription, quaternion_xyzw
 
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 TF_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,

@@ -59,7 +59,7 @@ from delta_bringup.floor import measure_floor
 from delta_bringup.graph import cpu_plan, run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
-from delta_studies.bench.threads import ThreadSampler, breakdown_lines
+from delta_studies.bench.threads import ThreadSampler, breakdown_lines, descendants
 
 FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$", re.MULTILINE)
 
@@ -119,31 +119,13 @@ def running_descendants_cpu_s(pid: int | None = None) -> float:
     from /proc (0 where it cannot be read)."""
     tick = os.sysconf("SC_CLK_TCK")
     total = 0.0
-    todo = [pid or os.getpid()]
-    seen = set()
-    while todo:
-        parent = todo.pop()
+    for kid in descendants(pid or os.getpid()):
         try:
-            tasks = os.listdir(f"/proc/{parent}/task")
-        except OSError:
-            continue
-        for task in tasks:
-            try:
-                with open(f"/proc/{parent}/task/{task}/children") as stream:
-                    kids = [int(k) for k in stream.read().split()]
-            except OSError:
-                continue
-            for kid in kids:
-                if kid in seen:
-                    continue
-                seen.add(kid)
-                todo.append(kid)
-                try:
-                    with open(f"/proc/{kid}/stat") as stream:
-                        fields = stream.read().rsplit(")", 1)[1].split()
-                    total += (int(fields[11]) + int(fields[12])) / tick
-                except (OSError, IndexError, ValueError):
-                    pass
+            with open(f"/proc/{kid}/stat") as stream:
+                fields = stream.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            pass
     return total
 
 

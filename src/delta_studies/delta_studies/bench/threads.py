@@ -32,7 +32,8 @@ class ThreadKey:
     thread: str  # the thread's comm name
 
 
-def _descendants(root: int) -> list[int]:
+def descendants(root: int) -> list[int]:
+    """The pids of every running descendant of ``root`` (from /proc/PID/task/TID/children)."""
     found, todo = [], [root]
     while todo:
         parent = todo.pop()
@@ -93,7 +94,7 @@ class ThreadSampler:
         self._thread.join()
 
     def sample(self) -> None:
-        for pid in _descendants(self.root):
+        for pid in descendants(self.root):
             label = self._labels.get(pid) or self._labels.setdefault(pid, process_label(pid))
             try:
                 tids = os.listdir(f"/proc/{pid}/task")
