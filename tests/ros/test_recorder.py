@@ -221,6 +221,29 @@ def publish_custom_main(argv: list[str]) -> int:
     return 0
 
 
+def durabilities_main(argv: list[str]) -> int:
+    """Print the durability each recorder subscription on the topics of ``argv`` requests, once
+    a subscription is on every one of them (no publisher is created)."""
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node("qos_probe")
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline:
+        infos = {t: node.get_subscriptions_info_by_topic(t) for t in argv}
+        if all(infos.values()):
+            for topic, found in infos.items():
+                names = sorted({i.qos_profile.durability.name.lower() for i in found})
+                print(f"{topic} {','.join(names)}", flush=True)
+            break
+        time.sleep(0.05)
+    else:
+        print("no subscription on every topic", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
 # ------------------------------------------------------------------------------------------
 # tests
 # ------------------------------------------------------------------------------------------
@@ -508,9 +531,37 @@ def test_types_from_the_graph_and_qos_adapted_to_the_offers(nodes, ros_env, tmp_
     assert data["/custom/latched"]["messages"][0].data == "published before anyone listened"
 
 
+def test_latched_topics_are_subscribed_transient_local_before_any_publisher(
+    nodes, ros_env, tmp_path
+):
+    """/plant/run_end, /robot_description and /tf_static are subscribed as the plant offers them
+    from the start: a re-subscription when the plant appears could miss the one announcement it
+    publishes just before it exits (it did, on a loaded CI machine)."""
+    recorder = nodes.start(
+        "recorder", "delta_bag", "record", ros_args=["-p", f"output:={tmp_path / 'bag'}"]
+    )
+    topics = ["/plant/run_end", "/robot_description", "/tf_static", "/joint_states"]
+    probe = subprocess.run(
+        [sys.executable, str(HERE), "durabilities", *topics],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert recorder.returncode is None, recorder.log_tail()
+    assert probe.stdout.split("\n")[:-1] == [
+        "/plant/run_end transient_local",
+        "/robot_description transient_local",
+        "/tf_static transient_local",
+        "/joint_states volatile",
+    ], probe.stdout + probe.stderr
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "publish":
         raise SystemExit(publish_main(sys.argv[2:]))
     if len(sys.argv) > 1 and sys.argv[1] == "publish-custom":
         raise SystemExit(publish_custom_main(sys.argv[2:]))
+    if len(sys.argv) > 1 and sys.argv[1] == "durabilities":
+        raise SystemExit(durabilities_main(sys.argv[2:]))
     raise SystemExit("usage: test_recorder.py publish [--steps N] [--marker-every M]")

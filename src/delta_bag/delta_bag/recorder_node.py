@@ -10,7 +10,11 @@ Per topic, as ``ros2 bag record`` does it:
   may wait to be taken before anything is lost, so a recorder starved of CPU for a moment on
   a loaded machine catches up instead of dropping; the queue costs memory only when it
   fills), volatile, reliable, except /clock, which starts
-  best-effort (a best-effort subscription matches reliable and best-effort publishers). As soon
+  best-effort (a best-effort subscription matches reliable and best-effort publishers), and the
+  project's latched topics (``LATCHED_TOPICS``), which start transient local as their
+  publishers offer them: re-subscribing there would open a window in which a new reader is not
+  yet matched by the writer, and /plant/run_end, published once just before the plant exits,
+  was lost that way on a loaded machine. As soon
   as publishers show on the graph, and before the topic's first message, the request is
   adapted to their offers with rosbag2's rule (reliable only if all offer reliable,
   transient_local only if all offer it): /clock from the plant (reliable) is then recorded
@@ -112,6 +116,10 @@ default), with the plant's verdict on the commands (/diagnostics) and the parame
 accepted (/parameter_events) and applied, stamped with the step they took effect at
 (/parameter_applied, delta_ros.live_params), and the plant's end-of-run announcement
 (/plant/run_end, delta_ros.run_end)."""
+
+LATCHED_TOPICS = frozenset({RUN_END_TOPIC, "/robot_description", "/tf_static"})
+"""Project topics published with delta_ros.qos.LATCHED_QOS (transient local): their
+subscriptions start transient local."""
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -234,6 +242,12 @@ class _Slot:
     received: int = 0
 
 
+def _project_slot(name: str, recorded: bool = True) -> _Slot:
+    """The slot of topic ``name``: the type and durability the project gives it, if any."""
+    durability = "transient_local" if name in LATCHED_TOPICS else "volatile"
+    return _Slot(name, PROJECT_TOPICS.get(name), recorded=recorded, durability=durability)
+
+
 class RecorderNode(Node):
     """Raw subscriptions to the recorded topics; :meth:`record` drains them into a BagWriter."""
 
@@ -250,15 +264,13 @@ class RecorderNode(Node):
         self.discovery_period_s = float(values["discovery_period_s"])
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         compression = "zstd" if values["storage_preset_profile"] == "zstd_fast" else "none"
-        self.slots: dict[str, _Slot] = {
-            name: _Slot(name, PROJECT_TOPICS.get(name)) for name in topics
-        }
+        self.slots: dict[str, _Slot] = {name: _project_slot(name) for name in topics}
         self.stay_after_run = bool(values["stay_after_run"])
         self.run_end_grace_s = float(values["run_end_grace_s"])
         self.run_end: RunEnd | None = None
         self.run_end_wall = 0.0
         if not self.stay_after_run and RUN_END_TOPIC not in self.slots:
-            self.slots[RUN_END_TOPIC] = _Slot(RUN_END_TOPIC, RUN_END_TYPE, recorded=False)
+            self.slots[RUN_END_TOPIC] = _project_slot(RUN_END_TOPIC, recorded=False)
         if self.use_sim_time and CLOCK_TOPIC not in self.slots:
             self.slots[CLOCK_TOPIC] = _Slot(CLOCK_TOPIC, CLOCK_TYPE, recorded=False)
         if CLOCK_TOPIC in self.slots:  # taken first in every cycle (sim-time log times)
