@@ -10,9 +10,11 @@ service budget (``delta_ros.lean_spin``: at most ``SERVICE_BUDGET_S`` per look, 
 ``SERVICE_SHARE`` of a busy loop's time), so the loop keeps its period.
 
 Printed per run: the deadline-miss rate and command ages from the plant's timing report, the
-verdict (exit code), and for a burst run how many of the requests were answered and over how
-long. Last lines: the median miss rates with and without the burst and their difference in
-percentage points, ``param_burst_miss_rate_delta_pp=VALUE``.
+verdict (exit code), and for a burst run how many of the requests the controller answered and
+over how long (counted from its /parameter_events: one per set) and how many responses came
+back to the client. Last lines: the paired differences and the spread of the runs without the
+burst (what a difference must exceed to mean anything), the median miss rates with and without
+the burst and their difference in percentage points, ``param_burst_miss_rate_delta_pp=VALUE``.
 """
 
 from __future__ import annotations
@@ -40,24 +42,45 @@ def send_burst(domain: int, count: int, wait_s: float, settle_s: float, deadline
     requests of PARAMETER (its current value) at once; wait up to ``deadline_s`` for the
     answers. Returns counts and times [s]."""
     import rclpy
+    from rcl_interfaces.msg import ParameterEvent
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     context = Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node("bench_param_burst", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    # The target's own count of the sets it answered: each set publishes one ParameterEvent
+    # (a no-op set too), whatever happens to the response on its way back.
+    events: list[float] = []
+    node.create_subscription(
+        ParameterEvent,
+        "/parameter_events",
+        lambda msg: events.append(time.monotonic()) if msg.node == TARGET else None,
+        QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE),
+    )
     try:
-        client = AsyncParameterClient(node, TARGET)
+        # keep-all: rclpy's default client QoS keeps the last 10 responses only, so a burst's
+        # responses taken more slowly than they arrive would be dropped here, not by the target
+        client = AsyncParameterClient(
+            node,
+            TARGET,
+            qos_profile=QoSProfile(
+                history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+            ),
+        )
         if not client.wait_for_services(wait_s):
             return {"answered": 0, "sent": 0, "error": "parameter services not found"}
         future = client.get_parameters([PARAMETER])
         executor.spin_until_future_complete(future, timeout_sec=10.0)
         value = future.result().values[0].double_value
         time.sleep(settle_s)
+        executor.spin_once(timeout_sec=0.0)
+        events.clear()
         t0 = time.monotonic()
         futures = [client.set_parameters([Parameter(PARAMETER, value=value)]) for _ in range(count)]
         sent_s = time.monotonic() - t0
@@ -79,6 +102,8 @@ def send_burst(domain: int, count: int, wait_s: float, settle_s: float, deadline
             "answered": answered,
             "successful": ok,
             "answered_in_s": last - t0,
+            "target_answered": len(events),
+            "target_answered_in_s": (events[-1] - t0) if events else 0.0,
         }
     finally:
         node.destroy_node()
@@ -130,9 +155,11 @@ def line(label: str, stats: dict) -> str:
     burst = stats.get("burst")
     if burst:
         text += (
-            f" burst: {burst.get('answered', 0)}/{burst.get('sent', 0)} answered"
+            f" burst: sent in {burst.get('sent_in_s', 0):.3f} s;"
+            f" {burst.get('target_answered', 0)}/{burst.get('sent', 0)} answered by the target"
+            f" in {burst.get('target_answered_in_s', 0):.2f} s;"
+            f" {burst.get('answered', 0)} responses received"
             f" ({burst.get('successful', 0)} successful) in {burst.get('answered_in_s', 0):.2f} s"
-            f", sent in {burst.get('sent_in_s', 0):.3f} s"
         )
     if stats.get("failure"):
         text += f" failure: {stats['failure']}"
@@ -166,6 +193,13 @@ def main() -> int:
         print("bench_param_burst: no timing report from some runs", file=sys.stderr)
         return 1
     burst, quiet = statistics.median(rates["burst"]), statistics.median(rates["quiet"])
+    pairs = [(b - q) * 100 for b, q in zip(rates["burst"], rates["quiet"])]
+    spread = (max(rates["quiet"]) - min(rates["quiet"])) * 100
+    print(
+        "paired differences [pp]: "
+        + ", ".join(f"{d:+.2f}" for d in pairs)
+        + f"; runs without the burst spread over {spread:.2f} pp"
+    )
     print(f"median deadline_miss_rate: with burst {burst:.4f}, without {quiet:.4f}")
     print(f"param_burst_miss_rate_delta_pp={(burst - quiet) * 100:.2f}")
     return 0
