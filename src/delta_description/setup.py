@@ -25,7 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'urdf = delta_description.urdf_cli:main',
-            'live_view = delta_description.live_node:main',
+            'live_view = delta_description.entry:live_view',
         ],
     },
 )

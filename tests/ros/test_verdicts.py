@@ -111,6 +111,35 @@ def test_a_wrong_stamp_is_named_with_both_stamps_and_the_timeout_says_who_answer
     assert "joint1" not in timeout and "joint2" not in timeout, timeout
 
 
+def test_a_realtime_clock_starts_once_every_joint_has_answered_state_0(nodes, ros_env, tmp_path):
+    """Realtime, joint2's first answer takes 0.4 s (four command timeouts): the plant waits for
+    it before its clock starts, so the run completes with no stale command; without that wait
+    the watchdog stopped it at t = 0.1 s ("no command yet"), as it stopped one quiet start in
+    four when a controller's reader got its first states 0.1 s late from the middleware."""
+    import json
+
+    scenario = load_scenario(FIGURE8, duration_s=1.0, mode="realtime")
+    report = tmp_path / "timing.json"
+    started = start_graph(
+        nodes, tmp_path, scenario, plant_extra={"timing_report": str(report)}, skip_joint="joint2"
+    )
+    slow = nodes.start(
+        "joint2_slow",
+        "",
+        "",
+        command=[sys.executable, str(MISBEHAVING), "--joint", "joint2"]
+        + ["--first-answer-delay-s", "0.4", "--ros-args", "-r", "__ns:=/joint2"],
+    )
+    code = started["plant"].popen.wait(timeout=180)
+    text = started["plant"].log_path.read_text()
+    assert code == 0, f"{text[-3000:]}\n{slow.log_tail(20)}"
+    waited = text.split("every joint answered state 0 ")[1].split(" ms")[0]
+    assert float(waited) >= 400.0, waited
+    assert "stale command" not in text, text[-3000:]
+    timing = json.loads(report.read_text())
+    assert timing["joint2_stale_episodes"] == 0 and timing["joint2_longest_unanswered_s"] < 0.1
+
+
 def _pids_of(run_dir: Path, name: str) -> list[int]:
     out = subprocess.run(
         ["pgrep", "-f", str(run_dir / "params" / name)], capture_output=True, text=True
@@ -224,9 +253,10 @@ def test_a_burst_of_500_parameter_sets_is_answered_while_the_loop_keeps_stepping
 )
 def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, executable, ros_args):
     """SIGINT while the node imports or builds itself (1-3 s after exec, where the issue saw
-    tracebacks under ``ros2 launch``): exit 0, no traceback. Not covered, and not tested: the
-    interpreter's own start and the console-script wrapper's ``importlib.metadata`` import,
-    before any code of ours runs (0.1 s on an idle machine, up to 0.8 s measured under load)."""
+    tracebacks under ``ros2 launch``): exit 0, no traceback. Not covered here: the interpreter's
+    own start and the console-script wrapper's ``importlib.metadata`` import, before any code of
+    ours runs (0.1 s on an idle machine, up to 0.8 s measured under load); a runner of ours
+    covers it (the next test)."""
     path = find_executable(package, executable)
     for delay in (1.0, 1.8, 2.6):
         log = tmp_path / f"{executable}_{delay}.log"
@@ -244,3 +274,41 @@ def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, exec
         text = log.read_text()
         assert code == 0, (delay, code, text[-2000:])
         assert "Traceback" not in text and "KeyboardInterrupt" not in text, (delay, text[-2000:])
+
+
+@pytest.mark.parametrize(
+    "package,executable",
+    [
+        ("delta_sim", "plant"),
+        ("delta_ladrc", "controllers"),
+        ("delta_trajectory", "trajectory"),
+        ("delta_bag", "record"),
+        ("delta_description", "live_view"),
+    ],
+)
+def test_a_runner_s_stop_in_a_node_s_first_instant_is_a_clean_exit(
+    nodes, tmp_path, package, executable
+):
+    """A runner of ours starts its nodes with SIGINT and SIGTERM held until their entry point
+    has its handlers (NodeProcesses.start(hold_signals=True)): SIGINT at once after exec, in
+    the interpreter's start or the console-script wrapper, is a clean exit 0, no traceback,
+    and so is a SIGTERM."""
+    args = ["joint1", "joint2", "joint3"] if executable == "controllers" else []
+    for k, (sig, delay) in enumerate(
+        [(signal.SIGINT, 0.0), (signal.SIGINT, 0.02), (signal.SIGINT, 0.06), (signal.SIGTERM, 0.0)]
+    ):
+        node = nodes.start(
+            f"{executable}_{k}",
+            package,
+            executable,
+            args=args,
+            ros_args=["-p", f"output:={tmp_path / f'bag{k}'}"] if executable == "record" else [],
+            hold_signals=True,
+        )
+        time.sleep(delay)
+        os.killpg(node.popen.pid, sig)
+        code = node.popen.wait(timeout=60)
+        text = node.log_path.read_text()
+        assert code == 0, (sig, delay, code, text[-2000:])
+        assert "Traceback" not in text and "KeyboardInterrupt" not in text, (delay, text[-2000:])
+        assert "while starting: stopped before the node started" in text, text[-2000:]

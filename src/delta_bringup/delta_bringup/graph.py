@@ -470,6 +470,7 @@ def _run_plan(
                 extra_env=node_env,
                 command=node.command,
                 fifo_priority=node.fifo_priority,
+                hold_signals=not node.command,  # ours unblock them in delta_ros.entry
             )
         if link is not None:
             say(f"[bringup] network: {link.describe()}")

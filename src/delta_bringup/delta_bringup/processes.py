@@ -152,6 +152,7 @@ class NodeProcesses:
         extra_env: Mapping[str, str] | None = None,
         command: Sequence[str] = (),
         fifo_priority: int | None = None,
+        hold_signals: bool = False,
     ) -> NodeProcess:
         """Start PACKAGE's EXECUTABLE with ``args`` and, after ``--ros-args``, ``ros_args``;
         ``niceness`` > 0 lowers its CPU priority, ``cpus`` pins it to those CPUs; standard input
@@ -162,7 +163,13 @@ class NodeProcesses:
         arguments, ``--ros-args`` included, are already in it), supervised the same way.
         ``fifo_priority``: SCHED_FIFO at that priority, set from outside at once (threads the
         process starts later inherit it), for a process that cannot ask for it itself; where
-        this process may not, the process keeps the normal policy."""
+        this process may not, the process keeps the normal policy.
+        ``hold_signals``: start it with SIGINT and SIGTERM blocked, for our own node executables
+        only (their entry point, ``delta_ros.entry.start``, unblocks them once its handlers are
+        in place): a stop sent while its interpreter and console-script wrapper start (0.1 s
+        here, up to 0.8 s under load, before any code of ours) is held until then and ends the
+        node cleanly, instead of a KeyboardInterrupt traceback. Never for a user's command: a
+        program that does not unblock them would ignore the runner's SIGINT and SIGTERM."""
         if command:
             argv = [*prefix, *command]
         else:
@@ -176,6 +183,8 @@ class NodeProcesses:
         env = dict(self.env, **(extra_env or {}), **{environment.PARENT_PID: str(os.getpid())})
         domain = env.get("ROS_DOMAIN_ID", "")
         lease = _HELD.get(int(domain)) if domain.isdigit() else None
+        # the child inherits the signal mask of the thread that starts it
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_SIGNALS) if hold_signals else None
         try:
             try:
                 popen = subprocess.Popen(
@@ -189,6 +198,9 @@ class NodeProcesses:
                 )
             except OSError as error:  # a user's command that is not there or not executable
                 raise ConfigError(f"{name}: cannot start {argv[len(prefix)]!r}: {error}") from None
+            finally:
+                if held is not None:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, held)
             # Set from outside, at once (preexec_fn is unsafe in threaded parents); the node's
             # DDS threads, created later, inherit both.
             if niceness:
@@ -261,6 +273,10 @@ def _wait(process: NodeProcess, timeout_s: float) -> None:
 def _signal_process(popen: subprocess.Popen, sig: int) -> None:
     with suppress(ProcessLookupError, PermissionError):
         os.kill(popen.pid, sig)
+
+
+HELD_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
+"""What ``NodeProcesses.start(hold_signals=True)`` blocks in the node until its entry point."""
 
 
 def _signal_group(popen: subprocess.Popen, sig: int) -> None:

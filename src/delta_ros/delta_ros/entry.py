@@ -12,6 +12,14 @@ the node module itself:
 2. From the end of the import until the node's own handlers are in place
    (``delta_ros.run.stop_on_signals``, which asks ``interrupted()``), a signal is remembered, and
    the node stops at once after start-up, cleanly, as if it had come a moment later.
+3. Before this function runs (the interpreter's start and the console-script wrapper, which
+   imports ``importlib.metadata`` and looks the entry point up: 0.1 s here, up to 0.8 s under
+   load) nothing of ours can catch a signal. A runner of ours therefore starts the node with
+   SIGINT and SIGTERM blocked (``delta_bringup.processes.NodeProcesses.start(hold_signals=
+   True)``), and ``start`` unblocks them once its handlers are in place: a signal sent in that
+   window is delivered then, and taken as in 1. A node started from a terminal (``ros2 run``)
+   or by ``ros2 launch`` has nothing blocked, and a Ctrl-C in that first 0.1 s still ends it
+   with Python's KeyboardInterrupt traceback.
 
 No rclpy here (it is what is being imported).
 """
@@ -50,6 +58,7 @@ def start(module: str, function: str = "main") -> int:
     for sig in _SIGNALS:
         signal.signal(sig, _raise)
     try:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # held by a runner until now (3.)
         main: Callable[[], int] = getattr(importlib.import_module(module), function)
         for sig in _SIGNALS:
             signal.signal(sig, _remember)

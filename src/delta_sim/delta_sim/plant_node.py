@@ -11,7 +11,14 @@ Lockstep (default), step k with t_k = k h:
   reliable delivery holds, so nothing is re-sent and every topic carries exactly one message per
   step. After ``step_timeout_s`` the plant names the joints whose effort is missing and exits
   with code 1.
-Realtime: a wall-clock timer advances the plant by as many periods as the wall clock says.
+Realtime: state 0 goes out as in lockstep (re-sent after ``resend_after_s``, the step timeout
+naming whoever is missing), and the wall clock starts (t = 0) when every joint has answered it:
+one round trip with each controller shows that both ends of every link have matched. A reader
+that the plant's writer had matched, but that had not yet matched the writer itself, otherwise
+got its first states about 0.1 s late (repaired by the middleware), enough for the watchdog
+below to stop one run in four of a quiet 1 kHz start. Period 0 is integrated with those
+answers. From then on a wall-clock timer advances the plant by as many periods as the wall
+clock says.
 Period k (wall time [k h, (k+1) h) from the start) is integrated with, per joint, the latest
 command that had *arrived* by the period's start: a zero-order hold with the one-sample
 computational delay real hardware has, so the command answering state k acts over period k+1
@@ -326,6 +333,7 @@ class PlantNode(Node):
         self.aux_every = p["aux_decimation"]
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.started = False
+        self.clock_started = False  # realtime: every joint has answered state 0
         self.t_wait_start = time.monotonic()
         self.t_all_seen: float | None = None
         self.t_step_published = 0.0
@@ -499,7 +507,7 @@ class PlantNode(Node):
             sim_t = self.k * self.h
             rtf = sim_t / max(now - self.t_run_start, 1e-9)
             self.get_logger().info(f"progress: t = {sim_t:.3f} s, real-time factor {rtf:.2f}")
-        if self.p["mode"] != "lockstep":
+        if self.p["mode"] != "lockstep" and self.clock_started:
             silent = [
                 j
                 for j in JOINTS
@@ -518,7 +526,8 @@ class PlantNode(Node):
             missing = [j for j, v in self.efforts.items() if v is None]
             reason, named = self.answers.timeout(missing, self.k)
             self.fail(
-                f"lockstep timeout: no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
+                f"{'lockstep timeout' if self.p['mode'] == 'lockstep' else 'realtime start'}: "
+                f"no effort for step {self.k} (t = {self.k * self.h:.3f} s) "
                 f"after {waited:.1f} s from: {named}",
                 EXIT_WRONG_STAMP if reason == "wrong_stamp" else 1,
                 reason=reason,
@@ -533,10 +542,22 @@ class PlantNode(Node):
         self.t_run_start = self.t_last_progress = self.t_run_start_ns * 1e-9
         self.get_logger().info("all participants connected; starting at t = 0")
         self.publish_state()
-        if self.p["mode"] == "realtime":
-            self.rt_next = 1
-            if self.deadline is None:
-                self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
+
+    def start_clock(self) -> None:
+        """Realtime: every joint has answered state 0; the wall clock starts now (t = 0)."""
+        self.clock_started = True
+        self.t_run_start_ns = time.monotonic_ns()
+        self.t_run_start = self.t_last_progress = self.t_run_start_ns * 1e-9
+        self.watchdog.state_published(0, self.t_run_start_ns)  # ages count from the clock's start
+        self.efforts = {j: None for j in JOINTS}
+        self.get_logger().info(
+            f"every joint answered state 0 "
+            f"{(self.t_run_start - self.t_step_first) * 1e3:.1f} ms after its first publication; "
+            "the realtime clock starts (t = 0)"
+        )
+        self.rt_next = 1
+        if self.deadline is None:
+            self.rt_timer = self.create_timer(self.h, self.realtime_tick, clock=self.wall)
 
     def fail(self, message: str, code: int = 1, reason: str = "failed") -> None:
         if self.finished:
@@ -649,7 +670,7 @@ class PlantNode(Node):
         self.t_step_published = time.monotonic()
         if not resend:
             self.t_step_first = self.t_step_published
-            if self.p["mode"] == "realtime":
+            if self.p["mode"] == "realtime" and self.clock_started:
                 self.watchdog.state_published(self.k, handed_ns)
         if not resend:
             self.publish_auxiliary(stamp_ns)
@@ -706,20 +727,18 @@ class PlantNode(Node):
             self.arrivals[joint].append((time.monotonic_ns(), effort, stamp_ns))
             if not math.isfinite(effort):
                 self.count_non_finite(joint, effort, stamp_ns)
+            if self.started and not self.clock_started:
+                if stamp_ns != 0:
+                    self.note_unexpected_stamp(joint, stamp_ns)
+                else:
+                    self.efforts[joint] = effort
+                    if all(v is not None for v in self.efforts.values()):
+                        self.start_clock()
             return
         if not self.started:
             return
         if stamp_ns != self.k * self.period_ns:
-            kind, message = self.answers.classify(joint, stamp_ns, self.k)
-            if message:
-                self.get_logger().error(message)
-            elif kind == "wrong":
-                self.get_logger().error(
-                    f"{joint}: {self.answers.by_joint[joint].wrong_total} commands answering no "
-                    f"pending step so far (the last stamped {stamp_ns} ns, expected "
-                    f"{self.k * self.period_ns} ns)",
-                    throttle_duration_sec=1.0,
-                )
+            self.note_unexpected_stamp(joint, stamp_ns)
             return  # a repeat of an earlier step, or a wrong stamp
         if not math.isfinite(effort):
             self.count_non_finite(joint, effort, stamp_ns)
@@ -732,6 +751,20 @@ class PlantNode(Node):
             for j in JOINTS:
                 self.efforts[j] = None
             self.after_step()
+
+    def note_unexpected_stamp(self, joint: str, stamp_ns: int) -> None:
+        """A command stamped other than the pending step: a repeat passes, a wrong stamp is
+        named (delta_sim.step_answers)."""
+        kind, message = self.answers.classify(joint, stamp_ns, self.k)
+        if message:
+            self.get_logger().error(message)
+        elif kind == "wrong":
+            self.get_logger().error(
+                f"{joint}: {self.answers.by_joint[joint].wrong_total} commands answering no "
+                f"pending step so far (the last stamped {stamp_ns} ns, expected "
+                f"{self.k * self.period_ns} ns)",
+                throttle_duration_sec=1.0,
+            )
 
     def advance(self, tau: np.ndarray) -> None:
         self.applied = self.plant.saturate(tau)
@@ -760,7 +793,7 @@ class PlantNode(Node):
     # ----------------------------------------------------------------- realtime
     def due_ns(self) -> int | None:
         """The start of the next period (monotonic ns), once running (lean loop deadline)."""
-        if not self.started or self.finished:
+        if not self.clock_started or self.finished:
             return None
         return self.t_run_start_ns + self.rt_next * self.period_ns
 
