@@ -338,7 +338,8 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
     assert result.returncode == 0, f"{result.failure}\n{result.logs}"
     timing = json.loads(report.read_text())
     assert timing["periods"] == scenario.steps
-    assert timing["commands"] == 3 * (scenario.steps - 1), "every period after the first judged"
+    # every period judged but the first two (they apply the answers to state 0, the handshake)
+    assert timing["commands"] == 3 * (scenario.steps - 2), "every period after the second judged"
     for key in ("command_age_p50_us", "command_age_p99_us", "deadline_miss_rate"):
         assert timing[key] is not None and np.isfinite(timing[key]), timing
     # Commands did arrive and were applied within a few periods (a dead loop has no command

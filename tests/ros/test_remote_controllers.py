@@ -192,7 +192,9 @@ def test_graph_across_an_emulated_link(permitted, ros_env, tmp_path):
         )
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"
         timing = json.loads(report.read_text())
-        assert timing["commands"] == 3 * (realtime.steps - 1)
+        # every period's command is counted, but periods 0 and 1 (they apply the answers to
+        # state 0, the start's handshake, which arrived before the clock started)
+        assert timing["commands"] == 3 * (realtime.steps - 2)
         # Every frame, each way, was held at least the delay (the delay line's own clock)...
         for direction in result.network["delay_line"]["directions"]:
             assert direction["forwarded"] > 0 and direction["dropped"] == 0, direction

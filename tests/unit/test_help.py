@@ -19,6 +19,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 INSTALL = REPO / "install"
 STANDIN = REPO / "scripts" / "standin" / "ros2"
+STANDIN_MARK = "The Delta LADRC project's stand-in for ros2"
 
 
 def installed_executables() -> list[tuple[str, Path]]:
@@ -114,8 +115,12 @@ def test_user_errors_are_one_line_with_exit_2(tmp_path: Path) -> None:
 
 def test_the_standin_runs_the_workspace_under_ros2_command_lines(tmp_path: Path) -> None:
     env_path = os.environ.get("PATH", "")
-    real = [d for d in env_path.split(os.pathsep) if (Path(d) / "ros2").is_file()]
-    if any(Path(d).resolve() != STANDIN.parent.resolve() for d in real):
+    real = [
+        d
+        for d in env_path.split(os.pathsep)
+        if (Path(d) / "ros2").is_file() and STANDIN_MARK not in (Path(d) / "ros2").read_text()
+    ]
+    if real:
         pytest.skip("a real ros2 is on PATH: the stand-in gives way to it")
     proc = _run([str(STANDIN), "run", "delta_ladrc", "tune", "--help"], tmp_path)
     assert proc.returncode == 0 and "usage: ros2 run delta_ladrc tune" in proc.stdout
@@ -125,6 +130,23 @@ def test_the_standin_runs_the_workspace_under_ros2_command_lines(tmp_path: Path)
     proc = _run([str(STANDIN), "param", "--help"], tmp_path)
     assert proc.returncode == 0 and "list" in proc.stdout
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_second_checkout_s_standin_on_path_is_not_a_real_ros2(tmp_path: Path) -> None:
+    """Two workspaces sourced: each stand-in would hand over to the other for ever."""
+    other = tmp_path / "other" / "ros2"
+    other.parent.mkdir()
+    other.write_text(STANDIN.read_text())
+    other.chmod(0o755)
+    env = dict(
+        os.environ, PATH=f"{other.parent}{os.pathsep}{STANDIN.parent}{os.pathsep}/usr/bin:/bin"
+    )
+    work = tmp_path / "work"
+    work.mkdir()
+    proc = subprocess.run(
+        [str(STANDIN), "--help"], cwd=work, env=env, capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0 and STANDIN_MARK in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_the_standin_gives_way_to_a_real_ros2_on_path(tmp_path: Path) -> None:

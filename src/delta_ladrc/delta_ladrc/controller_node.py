@@ -56,7 +56,7 @@ from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.qos import CONTROL_QOS
+from delta_ros.qos import CONTROL_QOS, volatile_readers
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import (
     EXIT_CONFIG,
@@ -83,7 +83,8 @@ NODE_PARAMETERS = (
         "effort_command subscribers besides the plant (a "
         "recorder, a probe) to match before this controller subscribes to "
         "/joint_states, so that the plant, which waits for that subscription, "
-        "cannot start before they hear every step [-]",
+        "cannot start before they hear every step (every reader already on the graph is "
+        "matched first in any case) [-]",
         0,
         100,
     ),
@@ -208,19 +209,22 @@ class ControllerNode(Node):
         Called by a steady-clock timer until it succeeds (the plant's /clock does not run yet)."""
         if self.state_subscription is not None:
             return True
+        # the counted ones (the plant, and a recorder the runner counts), and every reader
+        # already on the graph (a recorder started by hand, which nobody counts, would
+        # otherwise miss the first answers while its endpoints are still being matched)
         efforts = self.pub_effort.get_subscription_count()
+        wanted = max(1 + self.extra_subscribers, volatile_readers(self, self.pub_effort.topic_name))
         esos = self.pub_eso.get_subscription_count() if self.pub_eso is not None else 0
-        if efforts < 1 + self.extra_subscribers or (
-            self.pub_eso is not None and esos < self.eso_subscribers
-        ):
+        eso_wanted = (
+            max(self.eso_subscribers, volatile_readers(self, self.pub_eso.topic_name))
+            if self.pub_eso is not None
+            else 0
+        )
+        if efforts < wanted or esos < eso_wanted:
             self.get_logger().info(
                 f"{self.joint}: waiting for effort_command subscribers ({efforts} of "
-                f"{1 + self.extra_subscribers} matched, the plant among them)"
-                + (
-                    f" and eso_state subscribers ({esos} of {self.eso_subscribers})"
-                    if self.pub_eso is not None and self.eso_subscribers
-                    else ""
-                ),
+                f"{wanted} matched, the plant among them)"
+                + (f" and eso_state subscribers ({esos} of {eso_wanted})" if eso_wanted else ""),
                 throttle_duration_sec=2.0,
             )
             return False

@@ -18,6 +18,8 @@
   one message that a node subscribing later still gets, while its publisher lives.
 """
 
+from typing import Any
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 CONTROL_QOS = QoSProfile(
@@ -48,3 +50,16 @@ LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+
+def volatile_readers(node: Any, topic: str) -> int:
+    """How many subscriptions on ``topic`` the graph (as ``node`` sees it) holds that a
+    volatile writer can match (a transient-local reader cannot). A writer whose matched count
+    has reached this has matched every reader already on the graph: what a publisher waits for
+    before its first message, so that a recorder started earlier, which nobody counts, misses
+    nothing while its endpoints are still being matched."""
+    return sum(
+        1
+        for info in node.get_subscriptions_info_by_topic(topic)
+        if info.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL
+    )

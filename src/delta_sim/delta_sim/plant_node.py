@@ -88,7 +88,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -101,7 +101,7 @@ from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, LATCHED_QOS, MARKER_QOS
+from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, LATCHED_QOS, MARKER_QOS, volatile_readers
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import (
     EXIT_CONFIG,
@@ -389,11 +389,7 @@ class PlantNode(Node):
         # Every /joint_states reader already on the graph that can match (a volatile one) must
         # have matched too: a recorder started by hand before the plant, which nothing counts,
         # would otherwise miss the first states while its endpoints are still being matched.
-        known = sum(
-            1
-            for info in self.get_subscriptions_info_by_topic(self.pub_state.topic_name)
-            if info.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL
-        )
+        known = volatile_readers(self, self.pub_state.topic_name)
         if have < known:
             missing.append(f"/joint_states subscribers ({have} of {known} discovered matched)")
         # A recorder must hear each controller's first answer: its effort subscriptions must be
@@ -838,7 +834,9 @@ class PlantNode(Node):
                     return
                 tau[i] = judged.effort
                 sent = self.watchdog.sent_ns(stamp_ns // self.period_ns) if stamp_ns >= 0 else None
-                if self.k > 0:
+                # periods 0 and 1 apply the answers to state 0, the start's handshake (not
+                # a realtime answer: it arrived before the clock started)
+                if self.k > 1:
                     self.timing.add_command(
                         joint,
                         fresh=stamp_ns == wanted_ns,
