@@ -228,6 +228,7 @@ def _role_main(argv: list[str]) -> int:
 
 def _run_role(args: argparse.Namespace) -> int:
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
@@ -339,7 +340,9 @@ def _run_role(args: argparse.Namespace) -> int:
         result.update(misses=state["misses"], periods=state["periods"])
     else:
         spin_lean(node, stop)
-        time.sleep(0.2)  # let the last pong leave before the process ends
+    # the last ping (the echo stops on it) or pong must reach the other side before this
+    # process leaves: a writer gone before its reader acknowledged takes the message with it
+    publisher.wait_for_all_acked(Duration(seconds=5.0))
     result["cpu_s"] = cpu_at.get("last", 0.0) - cpu_at.get("first", 0.0)
     result["scheduling"] = scheduling
     print(_RESULT + json.dumps(result), flush=True)

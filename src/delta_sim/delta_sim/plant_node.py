@@ -834,13 +834,15 @@ class PlantNode(Node):
                     return
                 tau[i] = judged.effort
                 sent = self.watchdog.sent_ns(stamp_ns // self.period_ns) if stamp_ns >= 0 else None
-                # periods 0 and 1 apply the answers to state 0, the start's handshake (not
-                # a realtime answer: it arrived before the clock started)
+                # Periods 0 and 1 apply the answers to state 0, the start's handshake, which
+                # arrived before the clock started: not judged. A later period that still
+                # applies one is a miss, but its age is not a realtime answer's (the plant
+                # waited for it), so it has none.
                 if self.k > 1:
                     self.timing.add_command(
                         joint,
                         fresh=stamp_ns == wanted_ns,
-                        age_s=(start_ns - sent) * 1e-9 if sent else math.nan,
+                        age_s=(start_ns - sent) * 1e-9 if sent and stamp_ns > 0 else math.nan,
                     )
             self.timing.add_period(
                 late_by_s=(time.monotonic() - self.t_run_start) - self.rt_next * self.h
