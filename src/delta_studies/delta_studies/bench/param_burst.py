@@ -75,8 +75,16 @@ def send_burst(domain: int, count: int, wait_s: float, settle_s: float, deadline
         )
         if not client.wait_for_services(wait_s):
             return {"answered": 0, "sent": 0, "error": "parameter services not found"}
-        future = client.get_parameters([PARAMETER])
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        # A request sent while the service's reader has not yet matched the client's writer is
+        # lost (the client saw the service on the graph, which says nothing of the other side):
+        # ask again, a few times.
+        for _ in range(3):
+            future = client.get_parameters([PARAMETER])
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            if future.result() is not None:
+                break
+        else:
+            return {"answered": 0, "sent": 0, "error": f"no answer to a get of {PARAMETER}"}
         value = future.result().values[0].double_value
         time.sleep(settle_s)
         executor.spin_once(timeout_sec=0.0)
@@ -161,6 +169,8 @@ def line(label: str, stats: dict) -> str:
             f" {burst.get('answered', 0)} responses received"
             f" ({burst.get('successful', 0)} successful) in {burst.get('answered_in_s', 0):.2f} s"
         )
+    if burst and burst.get("error"):
+        text += f" burst not sent: {burst['error']}"
     if stats.get("failure"):
         text += f" failure: {stats['failure']}"
     return text
