@@ -132,35 +132,30 @@ def test_the_standin_runs_the_workspace_under_ros2_command_lines(tmp_path: Path)
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_second_checkout_s_standin_on_path_is_not_a_real_ros2(tmp_path: Path) -> None:
-    """Two workspaces sourced: each stand-in would hand over to the other for ever."""
-    other = tmp_path / "other" / "ros2"
-    other.parent.mkdir()
-    other.write_text(STANDIN.read_text())
-    other.chmod(0o755)
+def _standin_after(tmp_path: Path, first_ros2: str, *args: str) -> subprocess.CompletedProcess:
+    """Run the stand-in with ``args``, PATH holding first a ``ros2`` of text ``first_ros2``,
+    then the stand-in's own directory."""
+    first = tmp_path / "bin" / "ros2"
+    first.parent.mkdir()
+    first.write_text(first_ros2)
+    first.chmod(0o755)
     env = dict(
-        os.environ, PATH=f"{other.parent}{os.pathsep}{STANDIN.parent}{os.pathsep}/usr/bin:/bin"
+        os.environ, PATH=f"{first.parent}{os.pathsep}{STANDIN.parent}{os.pathsep}/usr/bin:/bin"
     )
     work = tmp_path / "work"
     work.mkdir()
-    proc = subprocess.run(
-        [str(STANDIN), "--help"], cwd=work, env=env, capture_output=True, text=True, timeout=60
+    return subprocess.run(
+        [str(STANDIN), *args], cwd=work, env=env, capture_output=True, text=True, timeout=60
     )
+
+
+def test_a_second_checkout_s_standin_on_path_is_not_a_real_ros2(tmp_path: Path) -> None:
+    """Two workspaces sourced: each stand-in would hand over to the other for ever."""
+    proc = _standin_after(tmp_path, STANDIN.read_text(), "--help")
     assert proc.returncode == 0 and STANDIN_MARK in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_the_standin_gives_way_to_a_real_ros2_on_path(tmp_path: Path) -> None:
-    real = tmp_path / "bin" / "ros2"
-    real.parent.mkdir()
-    real.write_text('#!/bin/sh\necho "the real ros2: $*"\n')
-    real.chmod(0o755)
-    env = dict(
-        os.environ, PATH=f"{real.parent}{os.pathsep}{STANDIN.parent}{os.pathsep}/usr/bin:/bin"
-    )
-    work = tmp_path / "work"
-    work.mkdir()
-    proc = subprocess.run(
-        [str(STANDIN), "bag", "info", "x"], cwd=work, env=env, capture_output=True, text=True
-    )
+    proc = _standin_after(tmp_path, '#!/bin/sh\necho "the real ros2: $*"\n', "bag", "info", "x")
     assert proc.returncode == 0 and proc.stdout.strip() == "the real ros2: bag info x"
     assert "stand-in" not in proc.stderr
