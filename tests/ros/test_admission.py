@@ -82,11 +82,21 @@ def test_intruder_joining_a_running_graph_is_named_within_a_second(ros_env, tmp_
 
 
 def test_intruder_present_before_start_stops_the_run(nodes, ros_env, tmp_path):
+    """The intruder's participant is older than the plant's, and on a loaded machine the plant
+    found it only 1.5 s after it had started (CI): the plant checks the publishers it knows of.
+    ``settle_s`` 30 s gives discovery that long before step 0 (the test does not wait for it:
+    the plant stops the run as soon as it sees the intruder)."""
     scenario = load_scenario(FIGURE8, duration_s=5.0)
     with Probe(int(ros_env["ROS_DOMAIN_ID"]), name="controller", namespace="/joint9") as probe:
         probe.node.create_publisher(JointState, "/joint2/effort_command", CONTROL_QOS)
         result = run_graph(
-            scenario, "ladrc", tmp_path / "run", record=False, env=ros_env, say=lambda _line: None
+            scenario,
+            "ladrc",
+            tmp_path / "run",
+            record=False,
+            env=ros_env,
+            say=lambda _line: None,
+            plant_overrides={"settle_s": 30.0},
         )
     assert result.returncode == EXIT_INTRUDER, (result.failure, result.logs)
     assert "/joint9/controller" in result.failure and "/joint2/effort_command" in result.failure

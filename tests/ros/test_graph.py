@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from composed_graph import start_graph
 from probe import Probe
 from sensor_msgs.msg import JointState
 
@@ -65,43 +66,6 @@ def test_executable_is_found_like_ros2_run(package, executable):
     assert path == Path(get_package_prefix(package)) / "lib" / package / executable
     assert path.is_relative_to(REPO / "install"), "found in this workspace's colcon install"
     assert os.access(path, os.X_OK)
-
-
-def start_graph(nodes, tmp_path, scenario, controller="ladrc", plant_extra=None):
-    """Start plant, trajectory and controllers from the composed parameters (as the bring-up
-    does)."""
-    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn
-    from delta_bringup.graph import run_parameters
-    from delta_bringup.processes import write_params_file
-
-    # the bring-up's own composition (the trajectory's end included: a node started without it
-    # runs the installed default scenario's duration)
-    params = run_parameters(scenario, controller)
-    params[PLANT].update(plant_extra or {})
-    files = {
-        name: write_params_file(
-            tmp_path / "params" / f"{name.strip('/').replace('/', '_')}.yaml", name, values
-        )
-        for name, values in params.items()
-    }
-    started = {}
-    for joint in ("joint1", "joint2", "joint3"):
-        started[joint] = nodes.start(
-            f"{joint}_controller",
-            "delta_ladrc",
-            "controller",
-            ros_args=["-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])],
-        )
-    started["trajectory"] = nodes.start(
-        "trajectory",
-        "delta_trajectory",
-        "trajectory",
-        ros_args=["--params-file", str(files[TRAJECTORY])],
-    )
-    started["plant"] = nodes.start(
-        "plant", "delta_sim", "plant", ros_args=["--params-file", str(files[PLANT])]
-    )
-    return started
 
 
 def test_nodes_advertise_documented_topics_and_stop_on_sigint(nodes, ros_env, tmp_path):

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from composed_graph import start_graph
 from probe import Probe
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -29,45 +30,6 @@ FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
 MISBEHAVING = Path(__file__).resolve().parent / "misbehaving_controller.py"
 pytestmark = pytest.mark.ros
 SEPARATE = ExecutionOptions(composed_controllers=False)  # one process per controller
-
-
-def start_graph(nodes, tmp_path, scenario, plant_extra=None, skip_joint=None):
-    """Plant, trajectory and the LADRC controllers from the composed parameters; the controller
-    of ``skip_joint`` is left for the test to start."""
-    from delta_bringup.compose import PLANT, TRAJECTORY, controller_fqn
-    from delta_bringup.graph import run_parameters
-    from delta_bringup.processes import write_params_file
-
-    # the bring-up's own composition (the trajectory's end included: a node started without it
-    # runs the installed default scenario's duration)
-    params = run_parameters(scenario, "ladrc")
-    params[PLANT].update(plant_extra or {})
-    files = {
-        name: write_params_file(
-            tmp_path / "params" / f"{name.strip('/').replace('/', '_')}.yaml", name, values
-        )
-        for name, values in params.items()
-    }
-    started = {}
-    for joint in ("joint1", "joint2", "joint3"):
-        if joint == skip_joint:
-            continue
-        started[joint] = nodes.start(
-            f"{joint}_controller",
-            "delta_ladrc",
-            "controller",
-            ros_args=["-r", f"__ns:=/{joint}", "--params-file", str(files[controller_fqn(joint)])],
-        )
-    started["trajectory"] = nodes.start(
-        "trajectory",
-        "delta_trajectory",
-        "trajectory",
-        ros_args=["--params-file", str(files[TRAJECTORY])],
-    )
-    started["plant"] = nodes.start(
-        "plant", "delta_sim", "plant", ros_args=["--params-file", str(files[PLANT])]
-    )
-    return started
 
 
 def test_a_wrong_stamp_is_named_with_both_stamps_and_the_timeout_says_who_answered(

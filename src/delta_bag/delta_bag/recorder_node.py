@@ -28,6 +28,12 @@ Per topic, as ``ros2 bag record`` does it:
   clock; publish time = the DDS source timestamp of the message info (wall clock of the
   publisher's write), exactly as rosbag2 Jazzy stores it.
 
+Status (delta_ros.recording): on /recorder/status (latched) the recorder says, per recorded
+topic, how many messages it has received: once at start and again whenever a topic gets its
+first message. The plant holds step 0 until every recorder on the graph has heard each topic
+that carries step 0, so a recorder started before the others loses nothing while their writers
+are still matching it.
+
 The loop: one rcl wait set over every subscription (timeout 100 ms); when it wakes, each
 subscription is drained until empty, /clock first. This is what an executor does, minus its
 per-callback overhead, which is what lets one Python process keep up with a dozen 1 kHz topics
@@ -77,6 +83,7 @@ from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
+from delta_ros.recording import RECORDER_STATUS_QOS, RECORDER_STATUS_TOPIC, status_message
 from delta_ros.run import (
     StopFlag,
     enable_stack_dumps,
@@ -295,6 +302,10 @@ class RecorderNode(Node):
         for slot in self.slots.values():
             if slot.type_name is not None:
                 self._subscribe(slot)
+        self.pub_status = self.create_publisher(
+            DiagnosticStatus, RECORDER_STATUS_TOPIC, RECORDER_STATUS_QOS
+        )
+        self.publish_status()
         self.get_logger().info(
             f"recording {sum(s.recorded for s in self.slots.values())} topics to {self.output} "
             f"(log time: {'/clock' if self.use_sim_time else 'wall clock'})"
@@ -359,6 +370,13 @@ class RecorderNode(Node):
         self.bag.add_topic(slot.name, slot.type_name, offers, type_hash=type_hash)
         slot.registered = True
 
+    def publish_status(self) -> None:
+        """What this recorder has received so far, per recorded topic (delta_ros.recording)."""
+        received = {s.name: s.received for s in self.slots.values() if s.recorded}
+        self.pub_status.publish(
+            status_message(self.get_fully_qualified_name(), str(self.output), received)
+        )
+
     # -- the loop --------------------------------------------------------------------------
     def record(self, stop: StopFlag) -> None:
         """Take and write messages until ``stop`` is set (checked after every wake).
@@ -409,6 +427,7 @@ class RecorderNode(Node):
         write = self.bag.write
         wall_ns = time.time_ns
         sim = self.use_sim_time
+        silent = [slot for slot, _handle, _cls in handles if slot.recorded and not slot.received]
         for slot, handle, msg_class in handles:
             take = handle.take_message
             topic = slot.name
@@ -432,6 +451,8 @@ class RecorderNode(Node):
                 publish_ns = info.get("source_timestamp") or log_ns
                 write(topic, data, log_ns, publish_ns)
                 slot.received += 1
+        if any(slot.received for slot in silent):  # a topic's first message: tell the plant
+            self.publish_status()
 
     def _on_run_end(self, data: bytes) -> None:
         """The plant announced the end of the run: say so, and start the grace period."""

@@ -8,8 +8,9 @@ Protocol (identical in lockstep and realtime): when this node holds both /joint_
 (``update(y_k, r_k, rdot_k, rddot_k, h)``) and publishes ``effort_command`` (sensor_msgs/JointState,
 one joint, torque in ``effort``) stamped t_k, then, for LADRC, ``eso_state`` (z1 in position,
 z2 in velocity, z3 / b0 as an equivalent torque in effort). A state whose stamp was already
-answered (the plant re-publishes an incomplete lockstep step) gets the same command again; the
-controller is never updated twice for one stamp. The controller never reads a clock.
+answered (the plant re-publishes an incomplete step 0) gets the same command again, and the
+same eso_state; the controller is never updated twice for one stamp. The controller never
+reads a clock.
 
 Runtime tuning (delta_ros.live_params): the tunable parameters of ``CONTROLLER_PARAMETERS``
 (bandwidths, b0, gains form, feedforward, limits, PID gains and filter) accept ``ros2 param set``.
@@ -161,6 +162,7 @@ class ControllerNode(Node):
         # /joint_states is read with the layout of its first message (delta_ros.wire)
         self.state_wire: JointStateWire | None = None
         self.effort_bytes = b""
+        self.eso_bytes = b""  # the observer state published with the last command, if any
         self.pub_effort = self.create_publisher(JointState, "effort_command", CONTROL_QOS)
         self.pub_eso = (
             self.create_publisher(JointState, "eso_state", CONTROL_QOS) if self.is_ladrc else None
@@ -270,6 +272,8 @@ class ControllerNode(Node):
         if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
             if stamp_ns == self.last_stamp_ns:
                 self.publish()  # a repeated step: answer it again, unchanged
+                if self.eso_bytes:  # and its observer state (a recorder may need it)
+                    self.pub_eso.publish(self.eso_bytes)
             return
         self.states[stamp_ns] = msg.position[self.index]
         if stamp_ns not in self.references:
@@ -354,11 +358,13 @@ class ControllerNode(Node):
         self.last_stamp_ns = stamp_ns
         self.effort_bytes = self.effort_wire.encode(stamp_ns, effort=(u,))
         self.publish()
+        self.eso_bytes = b""
         if self.pub_eso is not None and step % self.aux_every == 0:
             z1, z2, z3 = self.controller.observer_state
-            self.pub_eso.publish(
-                self.effort_wire.encode(stamp_ns, (z1,), (z2,), (z3 / self.controller.b0,))
+            self.eso_bytes = self.effort_wire.encode(
+                stamp_ns, (z1,), (z2,), (z3 / self.controller.b0,)
             )
+            self.pub_eso.publish(self.eso_bytes)
         self.updates += 1
         if self.updates % STALE_SWEEP_STEPS == 0 or self.states:
             # what a realtime plant's skipped periods left behind

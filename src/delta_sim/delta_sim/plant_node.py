@@ -9,10 +9,14 @@ Lockstep (default), step k with t_k = k h:
   never see it (the controllers and the trajectory node answer a repeated stamp with the message
   they already sent, so nothing is computed twice). From step 1 on every endpoint has matched and
   reliable delivery holds, so nothing is re-sent and every topic carries exactly one message per
-  step. After ``step_timeout_s`` the plant names the joints whose effort is missing and exits
-  with code 1.
+  step. Step 0 is complete only when, besides, every recorder on the graph says it has heard
+  each topic that carries step 0 (delta_ros.recording): a recorder whose readers another
+  node's writer had not yet matched gets step 0 from a re-send instead of losing it. After
+  ``step_timeout_s`` the plant names the joints whose effort is missing (or the recorders still
+  waiting) and exits with code 1.
 Realtime: state 0 goes out as in lockstep (re-sent after ``resend_after_s``, the step timeout
-naming whoever is missing), and the wall clock starts (t = 0) when every joint has answered it:
+naming whoever is missing), and the wall clock starts (t = 0) when every joint has answered it
+(and every recorder has heard step 0, as in lockstep):
 one round trip with each controller shows that both ends of every link have matched. A reader
 that the plant's writer had matched, but that had not yet matched the writer itself, otherwise
 got its first states about 0.1 s late (repaired by the middleware), enough for the watchdog
@@ -94,7 +98,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from delta_ros import environment
-from delta_ros.admission import PublisherGuard, parse_admitted
+from delta_ros.admission import PublisherGuard, fully_qualified, parse_admitted
 from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
 from delta_ros.interface import CONTROLLER_INTERFACE_PARAMETER, CONTROLLER_INTERFACE_VERSION
 from delta_ros.live_params import LiveParameters
@@ -103,6 +107,12 @@ from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS, LATCHED_QOS, MARKER_QOS, volatile_readers
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
+from delta_ros.recording import (
+    RECORDER_STATUS_READER_QOS,
+    RECORDER_STATUS_TOPIC,
+    parse_status,
+    recorders_waiting,
+)
 from delta_ros.run import (
     EXIT_CONFIG,
     EXIT_INTRUDER,
@@ -298,6 +308,15 @@ class PlantNode(Node):
         self.start_pose_subscription = self.create_subscription(
             JointState, START_POSE_TOPIC, self.on_reference_start, LATCHED_QOS
         )  # checked before step 0, then destroyed (not in the loop's wait set during the run)
+        # what each recorder has heard (delta_ros.recording); until step 0 is complete
+        self.recorder_statuses: dict[str, dict[str, int]] = {}
+        self.recorder_subscription = self.create_subscription(
+            DiagnosticStatus,
+            RECORDER_STATUS_TOPIC,
+            self.on_recorder_status,
+            RECORDER_STATUS_READER_QOS,
+        )
+        self.step0_held = False  # every joint answered step 0; a recorder has not heard it all
         self.timing_summary: dict | None = None
         self.effort_topics = {j: f"/{j}/effort_command" for j in JOINTS}
         self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
@@ -440,6 +459,48 @@ class PlantNode(Node):
         if all(j in by_name for j in JOINTS):
             self.reference_start = [float(by_name[j]) for j in JOINTS]
 
+    def on_recorder_status(self, msg: DiagnosticStatus) -> None:
+        name, received = parse_status(msg)
+        self.recorder_statuses[name] = received
+        if self.step0_held:
+            self.complete_step_zero()
+
+    def recorders_waiting(self) -> list[str]:
+        """What the recorders on the graph have not heard of step 0 yet (delta_ros.recording)."""
+        recorders = sorted(
+            {
+                fully_qualified(info.node_namespace, info.node_name)
+                for info in self.get_publishers_info_by_topic(RECORDER_STATUS_TOPIC)
+            }
+        )
+        return recorders_waiting(
+            recorders, self.recorder_statuses, lambda topic: self.count_publishers(topic) > 0
+        )
+
+    def complete_step_zero(self) -> None:
+        """Every joint has answered state 0: go on, once every recorder has heard step 0 too
+        (until then state 0 is re-sent, and its answers with it)."""
+        waiting = self.recorders_waiting()
+        now = time.monotonic()
+        if waiting:
+            if not self.step0_held or now - self.t_missing_logged >= 2.0:
+                self.t_missing_logged = now
+                self.get_logger().info(
+                    f"step 0 answered by every joint; waiting for: {', '.join(waiting)}"
+                )
+            self.step0_held = True
+            return
+        if self.step0_held:
+            self.get_logger().info(
+                f"every recorder has heard step 0, {(now - self.t_step_first) * 1e3:.0f} ms "
+                "after its first publication"
+            )
+        self.step0_held = False
+        if self.p["mode"] == "realtime":
+            self.start_clock()
+        else:
+            self.complete_step(np.array([self.efforts[j] for j in JOINTS]))
+
     def start_pose_mismatch(self) -> str | None:
         """Why ``initial_positions_rad`` contradicts the trajectory's start pose, or None."""
         if not self.p["wait_for_reference"] or self.reference_start is None:
@@ -461,6 +522,10 @@ class PlantNode(Node):
 
     def supervise(self) -> None:
         now = time.monotonic()
+        if self.recorder_subscription is not None and (self.k > 0 or self.clock_started):
+            # step 0 is over: out of the loop's wait set (not from its own callback)
+            self.destroy_subscription(self.recorder_subscription)
+            self.recorder_subscription = None
         intruders = self.guard.check()
         if intruders:
             self.fail(
@@ -517,8 +582,19 @@ class PlantNode(Node):
                     reason="step_timeout",
                 )
             return
+        if self.step0_held:
+            self.complete_step_zero()  # a recorder may have left the graph
+            if not self.step0_held:
+                return
         waited = now - self.t_step_first
-        if waited > self.p["step_timeout_s"]:
+        if waited > self.p["step_timeout_s"] and self.step0_held:
+            self.fail(
+                f"{'lockstep timeout' if self.p['mode'] == 'lockstep' else 'realtime start'}: "
+                f"every joint answered step 0, but after {waited:.1f} s still waiting for: "
+                f"{', '.join(self.recorders_waiting())}",
+                reason="step_timeout",
+            )
+        elif waited > self.p["step_timeout_s"]:
             missing = [j for j, v in self.efforts.items() if v is None]
             reason, named = self.answers.timeout(missing, self.k)
             self.fail(
@@ -668,18 +744,18 @@ class PlantNode(Node):
             self.t_step_first = self.t_step_published
             if self.p["mode"] == "realtime" and self.clock_started:
                 self.watchdog.state_published(self.k, handed_ns)
-        if not resend:
-            self.publish_auxiliary(stamp_ns)
+        self.publish_auxiliary(stamp_ns, resend)
         self.t_wait_from = time.perf_counter()
         self.split["publish_state"] += t1 - t0
         self.split["publish_aux"] += self.t_wait_from - t1
 
-    def publish_auxiliary(self, stamp_ns: int) -> None:
+    def publish_auxiliary(self, stamp_ns: int, resend: bool = False) -> None:
         """/platform_pose and /plant/disturbance of step k every ``aux_decimation`` steps, and
-        /robot_markers at ``marker_rate_hz``: off the critical path, after the state."""
+        /robot_markers at ``marker_rate_hz``: off the critical path, after the state. A re-sent
+        step publishes the first two again, not the pictures."""
         pose_due = self.k % self.aux_every == 0
-        markers_due = self.marker_every and self.k % self.marker_every == 0
-        tf_due = self.tf_every and self.k % self.tf_every == 0
+        markers_due = self.marker_every and self.k % self.marker_every == 0 and not resend
+        tf_due = self.tf_every and self.k % self.tf_every == 0 and not resend
         if not (pose_due or markers_due or tf_due):
             return
         stamp = stamp_from_ns(stamp_ns)
@@ -729,7 +805,7 @@ class PlantNode(Node):
                 else:
                     self.efforts[joint] = effort
                     if all(v is not None for v in self.efforts.values()):
-                        self.start_clock()
+                        self.complete_step_zero()
             return
         if not self.started:
             return
@@ -740,13 +816,20 @@ class PlantNode(Node):
             self.count_non_finite(joint, effort, stamp_ns)
         self.efforts[joint] = effort
         if all(v is not None for v in self.efforts.values()):
-            t0 = time.perf_counter()
-            self.split["wait"] += t0 - self.t_wait_from
-            self.advance(np.array([self.efforts[j] for j in JOINTS]))
-            self.split["integrate"] += time.perf_counter() - t0
-            for j in JOINTS:
-                self.efforts[j] = None
-            self.after_step()
+            if self.k == 0:
+                self.complete_step_zero()
+            else:
+                self.complete_step(np.array([self.efforts[j] for j in JOINTS]))
+
+    def complete_step(self, tau: np.ndarray) -> None:
+        """Lockstep: every joint has answered step k; integrate it and publish step k + 1."""
+        t0 = time.perf_counter()
+        self.split["wait"] += t0 - self.t_wait_from
+        self.advance(tau)
+        self.split["integrate"] += time.perf_counter() - t0
+        for j in JOINTS:
+            self.efforts[j] = None
+        self.after_step()
 
     def note_unexpected_stamp(self, joint: str, stamp_ns: int) -> None:
         """A command stamped other than the pending step: a repeat passes, a wrong stamp is

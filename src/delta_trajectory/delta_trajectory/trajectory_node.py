@@ -11,7 +11,8 @@ lockstep critical path (plant -> controllers -> plant). The first ``windows_ahea
 are sent before the node follows /clock (and so before the plant starts); on each /clock tick
 t_k the node makes sure the ``windows_ahead`` windows after the one holding step k are out. A
 repeated tick (the plant re-publishing an incomplete step) sends the windows from step k on
-again (the controllers ignore points they already hold). No point lies after ``duration_s``.
+again, with their /platform_reference points (the controllers ignore points they already
+hold; a recorder that had not heard them gets them now). No point lies after ``duration_s``.
 With windows of more than one step the node does not wake on every tick: its /clock
 subscription keeps the latest tick only, and a steady timer looks at it every ``clock_poll_s``
 (the subscription is not in the lean loop's wait set; ``delta_ros.lean_spin``).
@@ -133,7 +134,8 @@ class TrajectoryNode(Node):
         self.last_step = (
             int(round(values["duration_s"] / self.h)) if values["duration_s"] > 0 else None
         )
-        self.sent: dict[int, JointTrajectory] = {}  # windows by index, from the current one
+        # windows by index, from the current one: (joint message, its platform points)
+        self.sent: dict[int, tuple[JointTrajectory, list[PointStamped]]] = {}
         self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
         self.pub_start = self.create_publisher(JointState, START_POSE_TOPIC, LATCHED_QOS)
@@ -196,7 +198,10 @@ class TrajectoryNode(Node):
             # the plant re-published an incomplete step: send what covers it again
             for j in sorted(self.sent):
                 if j >= window:
-                    self.pub_joint.publish(self.sent[j])
+                    joint, points = self.sent[j]
+                    self.pub_joint.publish(joint)
+                    for point in points:
+                        self.pub_point.publish(point)
             return
         self.last_tick = k
         self.publish_windows(until=window + self.ahead)
@@ -215,12 +220,13 @@ class TrajectoryNode(Node):
             self.sent[self.next_window] = self.publish_window(first, last)
             self.next_window += 1
 
-    def publish_window(self, first: int, last: int) -> JointTrajectory:
+    def publish_window(self, first: int, last: int) -> tuple[JointTrajectory, list[PointStamped]]:
         """The points of steps ``first`` ... ``last`` in one message, and their platform
-        references at the decimation; returns the message (a repeated tick sends it again)."""
+        references at the decimation; returns the messages (a repeated tick sends them again)."""
         joint = JointTrajectory(joint_names=list(JOINTS))
         joint.header.stamp = stamp_from_ns(first * self.period_ns)
         points = []
+        platform = []
         for k in range(first, last + 1):
             p, _, _, q, qd, qdd = self.reference.sample_full(k * self.h)
             points.append(
@@ -237,9 +243,10 @@ class TrajectoryNode(Node):
                 point.header.frame_id = "base"
                 point.point.x, point.point.y, point.point.z = (float(v) for v in p)
                 self.pub_point.publish(point)
+                platform.append(point)
         joint.points = points
         self.pub_joint.publish(joint)
-        return joint
+        return joint, platform
 
 
 def main(args: list[str] | None = None) -> int:
