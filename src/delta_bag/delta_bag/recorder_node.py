@@ -305,6 +305,7 @@ class RecorderNode(Node):
         self.pub_status = self.create_publisher(
             DiagnosticStatus, RECORDER_STATUS_TOPIC, RECORDER_STATUS_QOS
         )
+        self.heard_all: list | None = None  # the handles once each had a message
         self.publish_status()
         self.get_logger().info(
             f"recording {sum(s.recorded for s in self.slots.values())} topics to {self.output} "
@@ -427,7 +428,11 @@ class RecorderNode(Node):
         write = self.bag.write
         wall_ns = time.time_ns
         sim = self.use_sim_time
-        silent = [slot for slot, _handle, _cls in handles if slot.recorded and not slot.received]
+        silent = (
+            [slot for slot, _handle, _cls in handles if slot.recorded and not slot.received]
+            if self.heard_all is not handles
+            else []
+        )
         for slot, handle, msg_class in handles:
             take = handle.take_message
             topic = slot.name
@@ -453,6 +458,8 @@ class RecorderNode(Node):
                 slot.received += 1
         if any(slot.received for slot in silent):  # a topic's first message: tell the plant
             self.publish_status()
+        if not silent:
+            self.heard_all = handles  # every topic has had a message: nothing more to tell
 
     def _on_run_end(self, data: bytes) -> None:
         """The plant announced the end of the run: say so, and start the grace period."""
