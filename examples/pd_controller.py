@@ -142,12 +142,19 @@ def main() -> int:
         print(f"[pd_controller] refused: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # Ctrl-C while starting: rclpy closed the context under the constructor
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         executor.spin_until_future_complete(node.ended)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise  # a real error; after Ctrl-C, a callback publishing into the closed context
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
