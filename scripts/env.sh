@@ -6,6 +6,9 @@
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export REPO_ROOT
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Participants re-announce every 0.25 s, so that one started before the others is found at once
+# (config/fastdds_localhost.xml says why); a profile of your own wins.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$REPO_ROOT/config/fastdds_localhost.xml}"
 # ROS_DOMAIN_ID: left unset, every bring-up leases a free one (delta_bringup.processes); set it to pin.
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export PYTHONUNBUFFERED=1
