@@ -25,14 +25,11 @@ from collections.abc import Callable, Mapping
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from delta_ros.qos import LATCHED_QOS
+
 RECORDER_STATUS_TOPIC = "/recorder/status"
 
-RECORDER_STATUS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+RECORDER_STATUS_QOS = LATCHED_QOS
 """The recorder's writer: its latest status, for a plant that subscribes later."""
 
 RECORDER_STATUS_READER_QOS = QoSProfile(
