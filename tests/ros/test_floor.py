@@ -25,9 +25,18 @@ def test_realtime_floor_counts_periods_and_misses(ros_env):
     assert len(floor.summary()) > 0
 
 
-def test_a_period_shorter_than_any_round_trip_misses_every_time(ros_env):
-    # 20 us is far below one DDS round trip between processes: nearly every period misses (a
-    # period whose start the loop reaches late may find its answer in: the plant's rule too)
-    floor = measure_floor("realtime", count=200, period_s=20e-6, warmup=20, env=ros_env)
+def test_a_period_whose_answer_never_comes_is_a_miss(ros_env):
+    # the echo takes every ping and never answers: each period starts before its pong, so every
+    # measured period is a miss, whatever the machine's timing (a check of the plant's rule that
+    # a short period would make only likely: one whose start the loop reaches late finds its
+    # answer in)
+    floor = measure_floor(
+        "realtime", count=200, period_s=1e-3, warmup=20, env=ros_env, answer=False
+    )
     assert floor.count == 200
-    assert floor.miss_rate > 0.5
+    assert floor.miss_rate == 1.0
+
+
+def test_a_lockstep_ping_without_answers_is_refused():
+    with pytest.raises(ValueError, match="answer=False needs mode='realtime'"):
+        measure_floor("lockstep", answer=False)

@@ -1,5 +1,6 @@
-"""The floor probe's arithmetic (delta_bringup.floor) and the per-thread CPU sampler
-(delta_bringup.bench.threads), against independent computations."""
+"""The floor probe's arithmetic and its handling of a child that hangs after its result
+(delta_bringup.floor), and the per-thread CPU sampler (delta_studies.bench.threads), against
+independent computations."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from delta_bringup.floor import percentile, steal_fraction
+from delta_bringup.floor import _RESULT, _Probe, percentile, steal_fraction
 from delta_studies.bench.threads import ThreadSampler, breakdown_lines, process_label
 
 
@@ -20,6 +21,33 @@ from delta_studies.bench.threads import ThreadSampler, breakdown_lines, process_
 def test_percentile_equals_numpy(q, n):
     values = list(np.random.default_rng(n).exponential(300.0, n))
     assert percentile(values, q) == pytest.approx(float(np.quantile(values, q)), rel=1e-12)
+
+
+def test_a_probe_that_hangs_after_its_result_keeps_its_figures_and_is_killed(capsys):
+    # a stand-in child: prints its figures, then hangs where a middleware teardown would
+    script = (
+        "import faulthandler, signal, time\n"
+        "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+        f"print({_RESULT!r} + '{{\"rtt_us\": [1.5]}}', flush=True)\n"
+        "def teardown():\n    time.sleep(60)\n"
+        "teardown()\n"
+    )
+    probe = _Probe("ping", [sys.executable, "-c", script], dict(os.environ))
+    assert probe.result(time.monotonic() + 20.0) == {"rtt_us": [1.5]}
+    started = time.monotonic()
+    probe.finish(0.5)
+    assert time.monotonic() - started < 10.0
+    assert probe.popen.returncode == -9
+    said = capsys.readouterr().err
+    assert "the ping process had not exited 0.5 s after its result (figures kept; killed)" in said
+    assert "in teardown" in said  # its stack, as faulthandler wrote it
+
+
+def test_a_probe_that_fails_before_its_result_is_an_error_with_its_stderr():
+    script = "import sys; sys.stderr.write('the other process never connected'); sys.exit(1)"
+    probe = _Probe("echo", [sys.executable, "-c", script], dict(os.environ))
+    with pytest.raises(RuntimeError, match=r"echo process failed \(exit 1\): the other process"):
+        probe.result(time.monotonic() + 20.0)
 
 
 def test_steal_fraction_from_proc_stat_counters():

@@ -41,11 +41,12 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
-from delta_bringup.processes import lease_domain_id
+from delta_bringup.processes import STACK_DUMP_SIGNAL, lease_domain_id
 
 PING_TOPIC = "/floor/ping"
 PONG_TOPIC = "/floor/pong"
@@ -103,15 +104,25 @@ def measure_floor(
     warmup: int = 200,
     env: Mapping[str, str] | None = None,
     timeout_s: float = 60.0,
+    answer: bool = True,
+    exit_grace_s: float = 10.0,
 ) -> Floor:
     """Run the ping and echo processes once and return their figures.
 
     ``cpus``: the CPU each of (ping, echo) is pinned to, as the graph pins the plant and the
     controllers (None: not pinned). ``fifo``: SCHED_FIFO at the plant's (80) and a
-    controller's (70) levels, memory locked, as a realtime bring-up asks.
+    controller's (70) levels, memory locked, as a realtime bring-up asks. ``answer=False``
+    (realtime only): the echo takes every ping and never answers, so every period is a miss,
+    whatever the machine's timing (the check of the miss rule).
+
+    A process's figures count once it has printed them: one that then does not exit within
+    ``exit_grace_s`` (a middleware teardown that hangs, seen once in CI) has its stacks written
+    to stderr and is killed, and the probe says so on stderr without losing the figures.
     """
     if mode not in ("lockstep", "realtime"):
         raise ValueError(f"mode must be lockstep or realtime, not {mode!r}")
+    if not answer and mode != "realtime":
+        raise ValueError("answer=False needs mode='realtime' (a lockstep ping would wait for ever)")
     if count < 10 or warmup < 0 or period_s <= 0:
         raise ValueError("count >= 10, warmup >= 0 and period_s > 0 are needed")
     env = dict(os.environ if env is None else env)
@@ -133,29 +144,15 @@ def measure_floor(
                 command.append(f"--fifo={priority}")
             if cpu is not None:
                 command.append(f"--cpu={cpu}")
-            roles[role] = subprocess.Popen(
-                command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-            )
+            if role == "echo" and not answer:
+                command.append("--silent")
+            roles[role] = _Probe(role, command, env)
         try:
-            outputs = {}
             deadline = time.monotonic() + timeout_s
-            for role in ("ping", "echo"):
-                left = max(1.0, deadline - time.monotonic())
-                out, err = roles[role].communicate(timeout=left)
-                line = next((x for x in out.splitlines() if x.startswith(_RESULT)), None)
-                if roles[role].returncode != 0 or line is None:
-                    raise RuntimeError(
-                        f"floor probe: the {role} process failed (exit "
-                        f"{roles[role].returncode}): {err.strip()[-400:]}"
-                    )
-                outputs[role] = json.loads(line[len(_RESULT) :])
-        except subprocess.TimeoutExpired as error:
-            raise RuntimeError(f"floor probe: no result within {timeout_s:g} s") from error
+            outputs = {role: roles[role].result(deadline) for role in ("ping", "echo")}
         finally:
-            for process in roles.values():
-                if process.poll() is None:
-                    process.kill()
-                    process.wait()
+            for probe in roles.values():
+                probe.finish(exit_grace_s)
     ping, echo = outputs["ping"], outputs["echo"]
     rtts = ping["rtt_us"]
     return Floor(
@@ -169,6 +166,76 @@ def measure_floor(
         period_us=period_s * 1e6 if mode == "realtime" else None,
         miss_rate=ping["misses"] / ping["periods"] if mode == "realtime" else None,
     )
+
+
+class _Probe:
+    """One role's child process, its output read as it comes (the result line is the product;
+    the process's exit is only awaited, within a grace period, after it)."""
+
+    def __init__(self, role: str, command: list[str], env: Mapping[str, str]) -> None:
+        self.role = role
+        self.popen = subprocess.Popen(
+            command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        self.line: str | None = None
+        self.printed = threading.Event()  # the result line is in, or stdout has closed
+        self.err: list[str] = []
+        threading.Thread(target=self._read_out, daemon=True).start()
+        self.err_reader = threading.Thread(target=self._read_err, daemon=True)
+        self.err_reader.start()
+
+    def _read_out(self) -> None:
+        for text in self.popen.stdout:
+            if text.startswith(_RESULT) and self.line is None:
+                self.line = text
+                self.printed.set()
+        self.printed.set()
+
+    def _read_err(self) -> None:
+        for text in self.popen.stderr:
+            self.err.append(text)
+
+    def result(self, deadline: float) -> dict:
+        """The role's figures, once printed (RuntimeError: it failed, or nothing by deadline)."""
+        if not self.printed.wait(max(0.0, deadline - time.monotonic())):
+            raise RuntimeError(f"floor probe: no result from the {self.role} process in time")
+        if self.line is None:
+            self.popen.wait()
+            self.err_reader.join(5.0)
+            raise RuntimeError(
+                f"floor probe: the {self.role} process failed (exit {self.popen.returncode}): "
+                f"{''.join(self.err).strip()[-400:]}"
+            )
+        return json.loads(self.line[len(_RESULT) :])
+
+    def finish(self, grace_s: float) -> None:
+        """Wait up to ``grace_s`` for the exit; a process still there is dumped and killed."""
+        try:
+            code = self.popen.wait(grace_s if self.line is not None else 0.0)
+        except subprocess.TimeoutExpired:
+            pass
+        else:
+            if code != 0 and self.line is not None:
+                print(
+                    f"floor probe: the {self.role} process exited {code} after its result "
+                    "(figures kept)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            return
+        if self.line is not None:  # it finished its work and hangs on the way out: say where
+            self.popen.send_signal(STACK_DUMP_SIGNAL)
+            time.sleep(1.0)
+        self.popen.kill()
+        self.popen.wait()
+        self.err_reader.join(5.0)
+        if self.line is not None:
+            print(
+                f"floor probe: the {self.role} process had not exited {grace_s:g} s after its "
+                f"result (figures kept; killed). Its stacks:\n{''.join(self.err[-60:])}",
+                file=sys.stderr,
+                flush=True,
+            )
 
 
 def cpu_times() -> tuple[int, ...]:
@@ -209,6 +276,7 @@ def _role_main(argv: list[str]) -> int:
     parser.add_argument("--period-us", type=float, default=1000.0)
     parser.add_argument("--fifo", type=int, default=0, help="SCHED_FIFO priority (0: normal)")
     parser.add_argument("--cpu", type=int, default=None)
+    parser.add_argument("--silent", action="store_true", help="echo: never answer a ping")
     args = parser.parse_args(argv)
     if args.role is None:
         try:
@@ -235,9 +303,10 @@ def _run_role(args: argparse.Namespace) -> int:
     from delta_ros.lean_spin import spin_lean
     from delta_ros.qos import CONTROL_QOS
     from delta_ros.realtime import apply_realtime
-    from delta_ros.run import StopFlag, init_ros
+    from delta_ros.run import StopFlag, enable_stack_dumps, init_ros
     from delta_ros.wire import JointStateWire
 
+    enable_stack_dumps()
     init_ros(None)
     node = Node(f"floor_{args.role}")
     stop = StopFlag()
@@ -255,7 +324,8 @@ def _run_role(args: argparse.Namespace) -> int:
             k = three.decode(data).stamp_ns
             if k == args.warmup:
                 cpu_at["first"] = time.process_time()
-            publisher.publish(one.encode(k, effort=(0.0,)))
+            if not args.silent:
+                publisher.publish(one.encode(k, effort=(0.0,)))
             if k == total - 1:
                 cpu_at["last"] = time.process_time()
                 stop.set()
