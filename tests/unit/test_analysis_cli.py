@@ -127,6 +127,13 @@ def test_faulty_bag_timing_and_comparison(bags, tmp_path, capsys):
     notes = result["runs"]["faulty"]["run"]["notes"]
     assert any("joint3: the final step's effort" in n for n in notes)
     assert any("joint1: 2 step(s) without an effort command" in n for n in notes)
+    # lockstep: the plant applied an effort at every step, so two lost ones make the recording
+    # incomplete; joint3's final one (computed after the last step) does not
+    faulty_run = result["runs"]["faulty"]["run"]
+    assert faulty_run["incomplete"] and "joint1 2 of 2001 steps" in faulty_run["missing"]
+    assert "joint3" not in faulty_run["missing"]
+    assert "faulty: INCOMPLETE recording: effort commands the graph published" in printed
+    assert not result["runs"]["clean"]["run"]["incomplete"]
     assert "stale commands applied" in printed and not list(tmp_path.glob("*.png"))
     assert result["comparison"]["faulty"]["joint_rms_mrad"] == pytest.approx(1.0, rel=1e-12)
 

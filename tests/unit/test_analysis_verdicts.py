@@ -1,6 +1,7 @@
 """analyze's verdict marks: a run that ended before its planned duration is INCOMPLETE (with
-who stopped it), messages from publishers outside the graph are marked and counted, integrity
-warnings are printed; on bags of real serialized messages, and the pure parts on their own."""
+who stopped it), so is a recording that lacks effort commands the graph published; messages
+from publishers outside the graph are marked and counted, integrity warnings are printed; on
+bags of real serialized messages, and the pure parts on their own."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ import test_analysis_synthetic as syn
 from delta_analysis.cli import main
 from delta_analysis.runs import load_bag_run
 from delta_analysis.verdicts import (
+    describe_missing,
     ended_early,
     foreign_count,
     foreign_parameter_events,
+    missing_efforts,
     plant_log_verdict,
 )
 
@@ -26,6 +29,21 @@ def test_ended_early_against_the_planned_last_step():
     assert ended_early(290 * H_NS, 1e-3, 5.0) == (0.29, 5.0)
     assert ended_early(290 * H_NS, 1e-3, 0.0) is None  # "until stopped": no plan to miss
     assert ended_early(290 * H_NS, 1e-3, None) is None
+
+
+def test_missing_efforts_by_mode():
+    command = np.ones((6, 3))
+    command[2, 0] = command[3, 0] = np.nan  # joint1 lost two steps
+    command[5, 2] = np.nan  # joint3's last step: computed after the plant's last integration
+    command[:, 1] = np.nan  # joint2: nothing at all
+    assert missing_efforts(command, "lockstep") == {"joint1": 2, "joint2": 5}
+    assert missing_efforts(command, "realtime") == {"joint2": 6}  # late answers are legitimate
+    assert missing_efforts(np.ones((6, 3)), "lockstep") == {}
+    assert describe_missing({}, 6, "lockstep") == ""
+    assert describe_missing({"joint2": 6}, 6, "realtime") == (
+        "effort commands the graph published are not in the bag (no effort command of that "
+        "joint at all): joint2 6 of 6 steps"
+    )
 
 
 def test_foreign_count_by_stamp_grid_and_content():
@@ -83,6 +101,24 @@ def test_a_complete_run_is_not_marked(tmp_path):
     syn.write_params(root / "params", _params(2.0))
     run = load_bag_run(syn.write_bag(root / "full", syn.cached_series()))
     assert not run.incomplete and not run.ended_early and not run.foreign
+
+
+def test_a_realtime_bag_without_one_joints_efforts_is_an_incomplete_recording(tmp_path, capsys):
+    root = tmp_path / "run"
+    parameters = _params(2.0)
+    parameters["/plant"]["mode"] = "realtime"
+    syn.write_params(root / "params", parameters)
+    joint2_lost = frozenset((k, 1) for k in range(syn.N))
+    bag = syn.write_bag(root / "lost", syn.cached_series(), drop=joint2_lost)
+    run = load_bag_run(bag)
+    assert run.incomplete and not run.ended_early
+    assert f"joint2 {syn.N} of {syn.N} steps" in run.missing, run.missing
+    out = tmp_path / "out"
+    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    assert "INCOMPLETE recording: effort commands" in capsys.readouterr().out
+    assert "INCOMPLETE recording: " in (out / "report.md").read_text()
+    metrics = (out / "metrics.json").read_text()
+    assert '"incomplete": true' in metrics
 
 
 def test_an_intruders_efforts_are_marked_and_counted(tmp_path, capsys):

@@ -132,3 +132,30 @@ def test_the_robot_file_carries_the_overrides_exactly(tmp_path) -> None:
         write_robot_file(scenario, {"friction": 1.0}, tmp_path / "b.yaml")
     with pytest.raises(SimConfigError, match="coulomb_friction_nm"):
         write_robot_file(scenario, {"coulomb_friction_nm": -1.0}, tmp_path / "c.yaml")
+
+
+def test_a_clean_exit_whose_bag_lost_efforts_is_a_failed_attempt(tmp_path, monkeypatch) -> None:
+    # the graph is replaced by a synthetic bag of a lockstep run whose recording lost two of
+    # joint1's efforts (the graph's own runs are in tests/ros): its numbers would be partial, so
+    # the attempt fails (Dask retries it) instead of coming back ok
+    import test_analysis_synthetic as syn
+
+    from delta_bringup.graph import GraphRun
+    from delta_studies import engine
+
+    def graph_with_a_lossy_recording(scenario, controller, run_dir, **_):
+        syn.write_params(Path(run_dir) / "params")
+        bag = syn.write_bag(
+            Path(run_dir) / "bag", syn.cached_series(), drop=frozenset({(10, 0), (11, 0)})
+        )
+        return GraphRun(returncode=0, run_dir=Path(run_dir), bag_dir=bag)
+
+    monkeypatch.setattr(engine, "run_graph", graph_with_a_lossy_recording)
+    task = RunTask(
+        key=("cell",),
+        scenario=load_scenario("figure8"),
+        controller="ladrc",
+        run_dir=str(tmp_path / "cell"),
+    )
+    with pytest.raises(RunFailed, match=r"recording incomplete: .*joint1 2 of 2001 steps"):
+        engine.execute_run(task)

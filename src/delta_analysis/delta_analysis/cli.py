@@ -153,6 +153,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f"[analyze] {bag}: skipped {region['description']}")
             if run.ended_early:
                 print(f"[analyze] {bag}: INCOMPLETE run: {run.ended_early}")
+            if run.missing:
+                print(f"[analyze] {bag}: INCOMPLETE recording: {run.missing}")
             if run.foreign:
                 print(f"[analyze] {bag}: FOREIGN messages: {run.foreign}")
             for warning in (run.integrity or {}).get("warnings", []):

@@ -11,7 +11,8 @@ objects (from bags or offline results) and, per run, over the samples with t_k >
 - for a run salvaged from a damaged or short bag (``analyze --salvage``): ``run.incomplete``
   true, ``run.skipped`` (each skipped chunk or stretch: file, chunk, byte offset, log-time range,
   messages per topic, why) and ``run.integrity`` (readable, promised and missing counts); the
-  table and report.md say INCOMPLETE and list what was skipped.
+  table and report.md say INCOMPLETE and list what was skipped. A bag lacking effort commands
+  the graph published (``Run.missing``) is INCOMPLETE too: ``run.missing`` names them.
 - for a run with runtime parameter changes (``Run.parameter_changes``): the same tracking,
   effort and estimate numbers per segment between two changes (``segments``: before the first
   change, after it, ...; each from the later of its change and the settling time), so that
@@ -204,6 +205,7 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         "incomplete": run.incomplete,
         "ended_early": run.ended_early,
         "foreign": run.foreign,
+        "missing": run.missing,
         "invalid": run.invalid,
         "skipped": list(run.integrity.get("skipped", [])) if run.integrity else [],
         "integrity": dict(run.integrity) if run.integrity is not None else None,
@@ -473,6 +475,12 @@ def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
             f"{label}: FOREIGN messages: {run['foreign']}",
             *_incomplete_lines(label, {**run, "foreign": ""}),
         ]
+    if run.get("missing"):
+        return [
+            f"{label}: INCOMPLETE recording: {run['missing']}; the torque metrics cover only "
+            "the steps in the bag",
+            *_incomplete_lines(label, {**run, "missing": "", "incomplete": _other_gaps(run)}),
+        ]
     if run.get("ended_early"):
         return [
             f"{label}: INCOMPLETE run: {run['ended_early']}; the metrics cover only that",
@@ -496,6 +504,11 @@ def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
             + ", ".join(f"{t} {n}" for t, n in missing.items())
         )
     return lines
+
+
+def _other_gaps(run: dict[str, Any]) -> bool:
+    """Whether a run is incomplete for a reason besides its missing messages."""
+    return bool(run.get("ended_early")) or _salvaged(run)
 
 
 def _salvaged(run: dict[str, Any]) -> bool:

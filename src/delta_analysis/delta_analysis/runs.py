@@ -68,6 +68,7 @@ import numpy as np
 import yaml
 
 from delta_analysis.errors import AnalysisError
+from delta_analysis.verdicts import describe_missing, missing_efforts
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -651,6 +652,7 @@ class Run:
     record: Mapping[str, Any] | None = None  # the run record in the bag (delta_bag.run_record)
     ended_early: str = ""  # the run ended before its planned duration: when, and who stopped it
     foreign: str = ""  # messages from publishers outside the graph, named with their counts
+    missing: str = ""  # messages the graph published that the bag lacks (delta_analysis.verdicts)
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -680,9 +682,10 @@ class Run:
 
     @property
     def incomplete(self) -> bool:
-        """Salvaged from a damaged or short bag, or ended before its planned duration: some
-        of the run is missing."""
-        return bool(self.integrity and self.integrity.get("incomplete")) or bool(self.ended_early)
+        """Salvaged from a damaged or short bag, ended before its planned duration, or missing
+        messages the graph published: some of the run is missing."""
+        salvaged = bool(self.integrity and self.integrity.get("incomplete"))
+        return salvaged or bool(self.ended_early) or bool(self.missing)
 
     @property
     def has_estimate(self) -> bool:
@@ -1044,6 +1047,9 @@ def load_bag_run(
             "observer estimate recorded but b0 unknown: no comparison with the true "
             "total disturbance (give b0, e.g. analyze --b0)"
         )
+    missing = describe_missing(missing_efforts(command, info.mode), len(grid), info.mode)
+    if missing:
+        notes.append(f"INCOMPLETE recording: {missing}")
     for i, joint in enumerate(JOINTS):
         missing_u = np.flatnonzero(~np.isfinite(command[:, i]))
         if missing_u.size == 1 and missing_u[0] == len(grid) - 1:
@@ -1089,6 +1095,7 @@ def load_bag_run(
         parameter_changes=parameter_changes,
         ended_early=early,
         foreign=foreign,
+        missing=missing,
     )
 
 

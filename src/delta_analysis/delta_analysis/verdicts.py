@@ -1,5 +1,5 @@
 """Verdicts a bag carries that the metrics alone would hide: a run that ended early, messages
-from publishers outside the graph.
+the graph published that the bag lacks, messages from publishers outside the graph.
 
 Ended early. A run planned for D seconds (the plant's ``duration_s``; 0: until stopped) at
 period h has its last state at t_N = N h with N = round(D / h). A bag whose last /joint_states
@@ -7,6 +7,14 @@ stamp is before t_N ended early: the run is INCOMPLETE, whatever its integrity. 
 is the plant's end-of-run announcement (/plant/run_end: its ``reason`` and one-line verdict)
 when the bag holds one, else the plant's last error line in the bring-up's logs/plant.log
 beside the bag, else unknown.
+
+Missing messages. In lockstep the plant integrates step k only with every joint's effort
+stamped t_k, so a bag whose run went past step k and holds no effort of joint i stamped t_k
+lost that message (the last step is the exception: its efforts are computed after the plant's
+last integration and may come after the recorder has stopped). In realtime a late or skipped
+answer is legitimate (the plant's deadline statistics count it), so only a joint with no effort
+in the bag at all marks the recording as incomplete. Either way the run is INCOMPLETE: its
+torque metrics would cover a part of the run, or nothing (NaN).
 
 Foreign messages. The graph publishes every per-step topic (/joint_states, the efforts,
 /joint_reference, /clock) exactly once per step, stamped t_k = k h, and re-sends step 0 with
@@ -50,6 +58,44 @@ def ended_early(
     if last_step >= planned_steps:
         return None
     return last_step * period_s, planned_steps * period_s
+
+
+def missing_efforts(command: np.ndarray, mode: str) -> dict[str, int]:
+    """Per joint with missing effort commands (module docstring), how many steps lack one.
+
+    Parameters
+    ----------
+    command : (N, 3) float array
+        Each joint's effort command placed on the state grid by exact stamp; NaN where the bag
+        has none.
+    mode : str
+        The plant's mode: lockstep counts every step but the last; any other mode counts a joint
+        only when it has no effort at all (then all N steps).
+    """
+    command = np.asarray(command, dtype=float)
+    absent = ~np.isfinite(command)
+    counts = {}
+    for i in range(command.shape[1]):
+        if mode == "lockstep":
+            n = int(np.count_nonzero(absent[:-1, i]))
+        else:
+            n = len(command) if absent[:, i].all() else 0
+        if n:
+            counts[f"joint{i + 1}"] = n
+    return counts
+
+
+def describe_missing(counts: Mapping[str, int], steps: int, mode: str) -> str:
+    """One line naming the missing effort commands, or '' when none are missing."""
+    if not counts:
+        return ""
+    parts = ", ".join(f"{joint} {n} of {steps} steps" for joint, n in counts.items())
+    why = (
+        "lockstep: the plant applied one at every step"
+        if mode == "lockstep"
+        else "no effort command of that joint at all"
+    )
+    return f"effort commands the graph published are not in the bag ({why}): {parts}"
 
 
 def foreign_count(stamp_ns: np.ndarray, rows: np.ndarray, period_ns: int) -> int:

@@ -16,7 +16,9 @@ Protocol of one run of many (``run_tasks``):
 
 - tasks are submitted with ``retries=1``, as many at a time as the cluster has worker threads
   (the rest wait on the client and follow as runs finish); a run that fails raises ``RunFailed``
-  (its failure and its nodes' log tails), so Dask runs it once more, on any worker; a worker
+  (its failure and its nodes' log tails), so Dask runs it once more, on any worker (a run whose
+  graph ended cleanly but whose bag lacks effort commands the graph published,
+  ``delta_analysis.runs.Run.missing``, fails too: its numbers would be NaN or partial); a worker
   lost mid-run (killed, its host gone) has its task rescheduled by the scheduler (the local
   cluster allows one such loss per task, ``distributed.scheduler.allowed-failures``; an
   existing scheduler keeps its own setting, 3 by default). Each attempt writes into a directory
@@ -231,6 +233,13 @@ def execute_run(task: RunTask, stop_event: str | None = None, alone: bool = Fals
             f"{host}:{run_dir}" if task.fetch else str(run_dir),
         )
     recorded = load_bag_run(run.bag_dir, label=task.label)
+    if recorded.missing:  # the graph ran, but its bag cannot give every number: retry it
+        raise RunFailed(
+            f"recording incomplete: {recorded.missing} (attempt {attempt} on {host}, "
+            f"ROS_DOMAIN_ID={domain})",
+            "",
+            f"{host}:{run_dir}" if task.fetch else str(run_dir),
+        )
     # A run shorter than the entry into the path (a smoke test, --duration 0.3) is measured
     # over its second half instead of not at all; the window used is in the result.
     entry = recorded.info.entry_time_s
