@@ -9,6 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # node executables: plain scripts, not console-script wrappers (delta_ros.entry)
+        ('lib/' + package_name, ['bin/record', 'bin/replay']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -21,8 +23,6 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'record = delta_ros.entry:record',
-            'replay = delta_ros.entry:replay',
             'reindex = delta_bag.reindex:main',
             'info = delta_bag.info:main',
         ],

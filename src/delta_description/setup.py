@@ -9,6 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # node executables: plain scripts, not console-script wrappers (delta_ros.entry)
+        ('lib/' + package_name, ['bin/live_view']),
         ('share/' + package_name + '/urdf', ['urdf/delta.urdf']),
         ('share/' + package_name + '/rviz', ['rviz/delta.rviz']),
         ('share/' + package_name + '/foxglove', ['foxglove/delta_layout.json']),
@@ -25,7 +27,6 @@ setup(
     entry_points={
         'console_scripts': [
             'urdf = delta_description.urdf_cli:main',
-            'live_view = delta_description.entry:live_view',
         ],
     },
 )

@@ -9,6 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # node executables: plain scripts, not console-script wrappers (delta_ros.entry)
+        ('lib/' + package_name, ['bin/controller', 'bin/controllers']),
         # config/ files are links to the repository's top-level config/.
         (
             'share/' + package_name + '/config',
@@ -26,8 +28,6 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = delta_ladrc.entry:controller',
-            'controllers = delta_ladrc.entry:controllers',
             'tune = delta_ladrc.tune:main',
         ],
     },

@@ -9,6 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # node executables: plain scripts, not console-script wrappers (delta_ros.entry)
+        ('lib/' + package_name, ['bin/trajectory']),
         # config/ files are links to the repository's top-level config/.
         (
             'share/' + package_name + '/config',
@@ -24,9 +26,4 @@ setup(
         'checks and the trajectory node.'
     ),
     license='Apache-2.0',
-    entry_points={
-        'console_scripts': [
-            'trajectory = delta_trajectory.entry:trajectory',
-        ],
-    },
 )

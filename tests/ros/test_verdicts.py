@@ -24,6 +24,7 @@ from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+from delta_studies.bench.startup import NODE_EXECUTABLES, handlers_in_place
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
@@ -216,9 +217,8 @@ def test_a_burst_of_500_parameter_sets_is_answered_while_the_loop_keeps_stepping
 def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, executable, ros_args):
     """SIGINT while the node imports or builds itself (1-3 s after exec, where the issue saw
     tracebacks under ``ros2 launch``): exit 0, no traceback. Not covered here: the interpreter's
-    own start and the console-script wrapper's ``importlib.metadata`` import, before any code of
-    ours runs (0.1 s on an idle machine, up to 0.8 s measured under load); a runner of ours
-    covers it (the next test)."""
+    own start, before any code of ours runs (scripts/bench_startup measures it); a runner of
+    ours covers it (the test after the next)."""
     path = find_executable(package, executable)
     for delay in (1.0, 1.8, 2.6):
         log = tmp_path / f"{executable}_{delay}.log"
@@ -238,6 +238,44 @@ def test_ctrl_c_during_start_up_is_a_clean_exit(ros_env, tmp_path, package, exec
         assert "Traceback" not in text and "KeyboardInterrupt" not in text, (delay, text[-2000:])
 
 
+@pytest.mark.parametrize("package,executable", NODE_EXECUTABLES)
+def test_ctrl_c_as_soon_as_a_node_started_by_hand_has_its_handlers_is_a_clean_exit(
+    ros_env, tmp_path, package, executable
+):
+    """Started as ``ros2 run`` starts it (nothing blocked), SIGINT the moment the executable's
+    own handlers are in place (read from /proc/PID/status): the node executables are plain
+    scripts whose first import installs them, so from there on, imports included, a Ctrl-C is
+    one line and exit 0."""
+    args = ["joint1", "joint2", "joint3"] if executable == "controllers" else []
+    if executable == "record":
+        args += ["--ros-args", "-p", f"output:={tmp_path / 'bag'}"]
+    log = tmp_path / f"{executable}.log"
+    with log.open("wb") as out:
+        node = subprocess.Popen(
+            [str(find_executable(package, executable)), *args],
+            env=ros_env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            cwd=tmp_path,
+        )
+        try:
+            deadline = time.monotonic() + 30.0
+            while not handlers_in_place(node.pid):
+                assert node.poll() is None and time.monotonic() < deadline, log.read_text()
+                time.sleep(0.0002)
+            node.send_signal(signal.SIGINT)
+            code = node.wait(timeout=60)
+        finally:
+            if node.poll() is None:
+                node.kill()
+                node.wait()
+    text = log.read_text()
+    assert code == 0, (code, text[-2000:])
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text[-2000:]
+    assert "SIGINT while starting: stopped before the node started" in text, text[-2000:]
+    assert not (tmp_path / "bag").exists()  # stopped before it started: nothing recorded
+
+
 @pytest.mark.parametrize(
     "package,executable",
     [
@@ -253,8 +291,7 @@ def test_a_runner_s_stop_in_a_node_s_first_instant_is_a_clean_exit(
 ):
     """A runner of ours starts its nodes with SIGINT and SIGTERM held until their entry point
     has its handlers (NodeProcesses.start(hold_signals=True)): SIGINT at once after exec, in
-    the interpreter's start or the console-script wrapper, is a clean exit 0, no traceback,
-    and so is a SIGTERM."""
+    the interpreter's own start, is a clean exit 0, no traceback, and so is a SIGTERM."""
     args = ["joint1", "joint2", "joint3"] if executable == "controllers" else []
     for k, (sig, delay) in enumerate(
         [(signal.SIGINT, 0.0), (signal.SIGINT, 0.02), (signal.SIGINT, 0.06), (signal.SIGTERM, 0.0)]

@@ -58,11 +58,9 @@ ALLOWED = {
     },
 }
 # Modules of a package that may import nothing of ours but their own package (a node's
-# console entry points, PACKAGE.entry, belong to its ROS adapter: delta_ros.entry).
+# executables, PACKAGE/bin/*, call its ROS adapter: delta_ros.entry).
 SELF_CONTAINED = {
-    "delta_ladrc": lambda name: (
-        name not in {"delta_ladrc.controller_node", "delta_ladrc.factory", "delta_ladrc.entry"}
-    ),
+    "delta_ladrc": lambda name: name not in {"delta_ladrc.controller_node", "delta_ladrc.factory"},
     "delta_bag": lambda name: not name.endswith("_node"),
     "delta_ros": lambda name: True,
 }

@@ -166,10 +166,10 @@ class NodeProcesses:
         this process may not, the process keeps the normal policy.
         ``hold_signals``: start it with SIGINT and SIGTERM blocked, for our own node executables
         only (their entry point, ``delta_ros.entry.start``, unblocks them once its handlers are
-        in place): a stop sent while its interpreter and console-script wrapper start (0.1 s
-        here, up to 0.8 s under load, before any code of ours) is held until then and ends the
-        node cleanly, instead of a KeyboardInterrupt traceback. Never for a user's command: a
-        program that does not unblock them would ignore the runner's SIGINT and SIGTERM."""
+        in place): a stop sent while its interpreter starts (before any code of ours) is held
+        until then and ends the node cleanly, instead of a KeyboardInterrupt traceback. Never
+        for a user's command: a program that does not unblock them would ignore the runner's
+        SIGINT and SIGTERM."""
         if command:
             argv = [*prefix, *command]
         else:
