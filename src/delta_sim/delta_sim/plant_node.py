@@ -946,8 +946,11 @@ class PlantNode(Node):
         }
         self.get_logger().info("realtime loop timing: " + json.dumps(summary))
         if self.p["timing_report"]:
+            # the file also has the misses over time and when period 0 started (the system's
+            # CLOCK_MONOTONIC, comparable with other processes' time.monotonic())
+            timeline = self.timing.timeline() | {"clock_start_monotonic_s": self.t_run_start}
             with open(self.p["timing_report"], "w") as stream:
-                json.dump(summary, stream, indent=2, allow_nan=False)
+                json.dump(summary | timeline, stream, indent=2, allow_nan=False)
 
     def destroy_node(self) -> None:
         self.report_timing()  # a run stopped by SIGINT still reports

@@ -84,6 +84,8 @@ def send_burst(domain: int, count: int, wait_s: float, settle_s: float, deadline
             "answered_in_s": last - t0,
             "target_answered": len(events),
             "target_answered_in_s": (events[-1] - t0) if events else 0.0,
+            # CLOCK_MONOTONIC, as the plant's timing report has its clock start
+            "sent_at_monotonic_s": t0,
         }
     finally:
         node.destroy_node()
