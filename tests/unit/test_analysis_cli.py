@@ -132,7 +132,9 @@ def test_faulty_bag_timing_and_comparison(bags, tmp_path, capsys):
     faulty_run = result["runs"]["faulty"]["run"]
     assert faulty_run["incomplete"] and "joint1 2 of 2001 steps" in faulty_run["missing"]
     assert "joint3" not in faulty_run["missing"]
-    assert "faulty: INCOMPLETE recording: effort commands the graph published" in printed
+    assert "faulty: INCOMPLETE recording: messages the graph published are not in the bag" in (
+        printed
+    )
     assert not result["runs"]["clean"]["run"]["incomplete"]
     assert "stale commands applied" in printed and not list(tmp_path.glob("*.png"))
     assert result["comparison"]["faulty"]["joint_rms_mrad"] == pytest.approx(1.0, rel=1e-12)

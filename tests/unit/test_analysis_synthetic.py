@@ -159,7 +159,8 @@ def write_bag(
     ``drop`` / ``repeat``: (step, joint index) pairs whose effort is left out / sent twice.
     ``applied``: (step, node, {name: value}) written to /parameter_applied at that step.
     ``foreign``: (step, joint index, effort) written as a second effort of that step (an
-    intruder's). ``run_end``: (reason, message) written to /plant/run_end after the last step.
+    intruder's). ``run_end``: (reason, message[, steps]) written to /plant/run_end after the last
+    step.
     """
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
@@ -256,9 +257,11 @@ def write_bag(
         if run_end:
             from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-            reason, message = run_end
+            reason, message, *steps = run_end
             status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="plant", message=message)
             status.values = [KeyValue(key="reason", value=reason)]
+            if steps:  # the plant's last step, as the plant announces it
+                status.values.append(KeyValue(key="steps", value=str(steps[0])))
             bag.write("/plant/run_end", serialize_message(status), ns + 1)
     return path
 

@@ -18,6 +18,7 @@ from delta_analysis.verdicts import (
     foreign_count,
     foreign_parameter_events,
     missing_efforts,
+    missing_states,
     plant_log_verdict,
 )
 
@@ -41,8 +42,20 @@ def test_missing_efforts_by_mode():
     assert missing_efforts(np.ones((6, 3)), "lockstep") == {}
     assert describe_missing({}, 6, "lockstep") == ""
     assert describe_missing({"joint2": 6}, 6, "realtime") == (
-        "effort commands the graph published are not in the bag (no effort command of that "
-        "joint at all): joint2 6 of 6 steps"
+        "messages the graph published are not in the bag: effort commands (no effort command "
+        "of that joint at all): joint2 6 of 6 steps"
+    )
+
+
+def test_missing_states_after_the_bag_s_last_one():
+    # lockstep: the plant announced step 300, the bag's states end at step 212
+    assert missing_states(212 * H_NS, 1e-3, 300, "lockstep") == 88
+    assert missing_states(300 * H_NS, 1e-3, 300, "lockstep") == 0
+    assert missing_states(212 * H_NS, 1e-3, None, "lockstep") == 0  # no announcement
+    assert missing_states(212 * H_NS, 1e-3, 300, "realtime") == 0  # skipped periods publish none
+    assert describe_missing({}, 213, "lockstep", states=88, announced=300) == (
+        "messages the graph published are not in the bag: the last 88 state(s) the plant "
+        "published (it announced 300 steps; the bag's states end at step 212)"
     )
 
 
@@ -96,6 +109,21 @@ def test_a_run_cut_short_is_incomplete_and_names_who_stopped_it(tmp_path, capsys
     assert '"incomplete": true' in metrics
 
 
+def test_a_completed_run_whose_bag_lost_its_last_states_is_an_incomplete_recording(tmp_path):
+    # the plant announced that it completed 2100 steps of a planned 2.1 s; the bag's states end
+    # at step 2000 (a recorder that lost the tail): the recording is short, not the run
+    root = tmp_path / "run"
+    syn.write_params(root / "params", _params(2.1))
+    bag = syn.write_bag(
+        root / "short_tail",
+        syn.cached_series(),
+        run_end=("completed", "run completed: t = 2.100 s", 2100),
+    )
+    run = load_bag_run(bag)
+    assert run.incomplete and not run.ended_early, run.ended_early
+    assert "the last 100 state(s) the plant published" in run.missing, run.missing
+
+
 def test_a_complete_run_is_not_marked(tmp_path):
     root = tmp_path / "run"
     syn.write_params(root / "params", _params(2.0))
@@ -115,7 +143,7 @@ def test_a_realtime_bag_without_one_joints_efforts_is_an_incomplete_recording(tm
     assert f"joint2 {syn.N} of {syn.N} steps" in run.missing, run.missing
     out = tmp_path / "out"
     assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
-    assert "INCOMPLETE recording: effort commands" in capsys.readouterr().out
+    assert "INCOMPLETE recording: messages the graph published are not" in capsys.readouterr().out
     assert "INCOMPLETE recording: " in (out / "report.md").read_text()
     metrics = (out / "metrics.json").read_text()
     assert '"incomplete": true' in metrics

@@ -68,7 +68,7 @@ import numpy as np
 import yaml
 
 from delta_analysis.errors import AnalysisError
-from delta_analysis.verdicts import describe_missing, missing_efforts
+from delta_analysis.verdicts import describe_missing, missing_efforts, missing_states
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -1047,7 +1047,13 @@ def load_bag_run(
             "observer estimate recorded but b0 unknown: no comparison with the true "
             "total disturbance (give b0, e.g. analyze --b0)"
         )
-    missing = describe_missing(missing_efforts(command, info.mode), len(grid), info.mode)
+    announced = _announced_steps(data)
+    lost_states = missing_states(
+        int(state["stamp_ns"].max()), info.control_period_s, announced, info.mode
+    )
+    missing = describe_missing(
+        missing_efforts(command, info.mode), len(grid), info.mode, lost_states, announced or 0
+    )
     if missing:
         notes.append(f"INCOMPLETE recording: {missing}")
     for i, joint in enumerate(JOINTS):
@@ -1113,7 +1119,11 @@ def _ended_early(
     if RUN_END_TOPIC in data and len(data[RUN_END_TOPIC]):
         announced = run_end_verdict(data[RUN_END_TOPIC]["messages"])
     planned = (parameters.get(PLANT) or {}).get("duration_s")
-    early = ended_early(int(state["stamp_ns"].max()), period_s, planned)
+    last_ns = int(state["stamp_ns"].max())
+    steps = _announced_steps(data)
+    if steps is not None:  # how far the run went, whatever the recording kept (Run.missing)
+        last_ns = max(last_ns, int(round(steps * period_s * 1e9)))
+    early = ended_early(last_ns, period_s, planned)
     if early is None:
         if announced is None or announced.get("reason", "completed") == "completed":
             return ""
@@ -1132,6 +1142,19 @@ def _ended_early(
                 break
         who = who or "unknown (no /plant/run_end in the bag, no plant log beside it)"
     return f"{early_text}; stopped by {who}"
+
+
+def _announced_steps(data: Mapping[str, Any]) -> int | None:
+    """The last step the plant announced on /plant/run_end, or None (no announcement)."""
+    from delta_analysis.verdicts import run_end_verdict
+
+    if RUN_END_TOPIC not in data or not len(data[RUN_END_TOPIC]):
+        return None
+    steps = (run_end_verdict(data[RUN_END_TOPIC]["messages"]) or {}).get("steps")
+    try:
+        return int(steps) if steps is not None else None
+    except ValueError:
+        return None
 
 
 def _foreign(data: Mapping[str, Any], efforts_present: Sequence[str], h: float) -> str:

@@ -8,7 +8,10 @@ is the plant's end-of-run announcement (/plant/run_end: its ``reason`` and one-l
 when the bag holds one, else the plant's last error line in the bring-up's logs/plant.log
 beside the bag, else unknown.
 
-Missing messages. In lockstep the plant integrates step k only with every joint's effort
+Missing messages. In lockstep the plant publishes the state of every step, so a bag whose last
+state is before the last step the plant announced (/plant/run_end's ``steps``) lacks the states
+in between: the run went on, the recording did not (the run did not end early then). And the
+plant integrates step k only with every joint's effort
 stamped t_k, so a bag whose run went past step k and holds no effort of joint i stamped t_k
 lost that message (the last step is the exception: its efforts are computed after the plant's
 last integration and may come after the recorder has stopped). In realtime a late or skipped
@@ -85,17 +88,37 @@ def missing_efforts(command: np.ndarray, mode: str) -> dict[str, int]:
     return counts
 
 
-def describe_missing(counts: Mapping[str, int], steps: int, mode: str) -> str:
-    """One line naming the missing effort commands, or '' when none are missing."""
-    if not counts:
+def missing_states(
+    last_stamp_ns: int, period_s: float, announced_steps: int | None, mode: str
+) -> int:
+    """States the plant published after the bag's last one (module docstring): lockstep, with
+    the plant's announced last step known; else 0."""
+    if mode != "lockstep" or announced_steps is None or period_s <= 0:
+        return 0
+    return max(0, int(announced_steps) - int(round(last_stamp_ns * 1e-9 / period_s)))
+
+
+def describe_missing(
+    counts: Mapping[str, int], steps: int, mode: str, states: int = 0, announced: int = 0
+) -> str:
+    """One line naming the missing states and effort commands, or '' when none are missing."""
+    parts = []
+    if states:
+        parts.append(
+            f"the last {states} state(s) the plant published (it announced {announced} steps; "
+            f"the bag's states end at step {announced - states})"
+        )
+    if counts:
+        listed = ", ".join(f"{joint} {n} of {steps} steps" for joint, n in counts.items())
+        why = (
+            "lockstep: the plant applied one at every step"
+            if mode == "lockstep"
+            else "no effort command of that joint at all"
+        )
+        parts.append(f"effort commands ({why}): {listed}")
+    if not parts:
         return ""
-    parts = ", ".join(f"{joint} {n} of {steps} steps" for joint, n in counts.items())
-    why = (
-        "lockstep: the plant applied one at every step"
-        if mode == "lockstep"
-        else "no effort command of that joint at all"
-    )
-    return f"effort commands the graph published are not in the bag ({why}): {parts}"
+    return "messages the graph published are not in the bag: " + "; ".join(parts)
 
 
 def foreign_count(stamp_ns: np.ndarray, rows: np.ndarray, period_ns: int) -> int:

@@ -163,8 +163,14 @@ class RunEndFollower:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
+                acked = True
                 with contextlib.suppress(Exception):  # a publisher destroyed meanwhile
-                    publisher.wait_for_all_acked(Duration(seconds=left))
+                    acked = publisher.wait_for_all_acked(Duration(seconds=left))
+                if not acked:
+                    follower.node.get_logger().warning(
+                        f"{publisher.topic_name}: not acknowledged by every reader within "
+                        f"{ACK_TIMEOUT_S:g} s of the end; a recorder may lack the last messages"
+                    )
         self.node.context.try_shutdown()
 
 

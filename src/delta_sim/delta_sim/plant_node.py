@@ -665,7 +665,11 @@ class PlantNode(Node):
             self.pub_run_end,
             *(self.robot_tf.publishers if self.robot_tf else ()),
         ):
-            publisher.wait_for_all_acked(Duration(seconds=2.0))
+            if not publisher.wait_for_all_acked(Duration(seconds=2.0)):
+                self.get_logger().warning(
+                    f"{publisher.topic_name}: not acknowledged by every reader within 2 s of "
+                    "the end; a recorder may lack the run's last messages on it"
+                )
         self.exit_code = code
         self.context.try_shutdown()
 
