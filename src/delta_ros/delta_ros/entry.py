@@ -13,14 +13,14 @@ lib/PACKAGE as ``ros2 run`` expects) is a three-line script that calls ``start(m
    (``delta_ros.run.stop_on_signals``, which asks ``interrupted()``), a signal is remembered, and
    the node stops at once after start-up, cleanly, as if it had come a moment later.
 3. Before this function runs, nothing of ours can catch a signal: the interpreter's own start
-   (the site module and the ROS wheels' .pth hook: about 30 ms here, 50 ms under load). That is
+   (the site module and the ROS wheels' .pth hook: about 33 ms here, 49 ms under load). That is
    why the executables are plain scripts: setuptools' console-script wrapper imports
    ``importlib.metadata`` and searches the installed distributions for its entry point first,
-   which doubled that window (about 110 ms under load, measured from exec to the handlers being
-   in place). A runner of ours starts the node with SIGINT and SIGTERM blocked
-   (``delta_bringup.processes.NodeProcesses.start(hold_signals=True)``), and ``start`` unblocks
-   them once its handlers are in place: a signal sent in that window is delivered then, and
-   taken as in 1. A node started from a terminal (``ros2 run``) or by ``ros2 launch`` has
+   which doubled that window (70 ms idle, 110 ms under load, from exec to the handlers being
+   in place: scripts/bench_startup). A runner of ours starts the node with SIGINT and SIGTERM
+   blocked (``delta_bringup.processes.NodeProcesses.start(hold_signals=True)``), and ``start``
+   unblocks them once its handlers are in place: a signal sent in that window is delivered
+   then, and taken as in 1. A node started from a terminal (``ros2 run``) or by ``ros2 launch`` has
    nothing blocked, and a Ctrl-C in the interpreter's first 30-50 ms still ends it with
    Python's KeyboardInterrupt traceback.
 

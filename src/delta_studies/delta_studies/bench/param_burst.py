@@ -82,6 +82,7 @@ def realtime_run(duration_s: float, burst: int, burst_at_s: float, workdir: Path
     stats = json.loads(report.read_text()) if report.is_file() else {}
     stats["returncode"] = result.returncode
     stats["failure"] = result.failure
+    stats["logs"] = result.logs  # the failed nodes' log tails
     stats["burst"] = burst_result
     return stats
 
@@ -106,7 +107,7 @@ def line(label: str, stats: dict) -> str:
     if burst and burst.get("error"):
         text += f" burst not sent: {burst['error']}"
     if stats.get("failure"):
-        text += f" failure: {stats['failure']}"
+        text += f" failure: {stats['failure']}\n{stats.get('logs', '')}"
     return text
 
 
