@@ -59,9 +59,9 @@ def interrupted() -> bool:
 def start(module: str, function: str = "main") -> int:
     """Import ``module`` and return ``module.function()``, an interrupt during the import
     being a clean exit 0 (module docstring)."""
-    for sig in _SIGNALS:
-        signal.signal(sig, _raise)
-    try:
+    try:  # the handlers are set inside: a signal right after the first one is caught too
+        for sig in _SIGNALS:
+            signal.signal(sig, _raise)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # held by a runner until now (3.)
         main: Callable[[], int] = getattr(importlib.import_module(module), function)
         for sig in _SIGNALS:
