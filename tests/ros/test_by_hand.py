@@ -211,7 +211,7 @@ def test_a_realtime_run_announces_its_timing_and_the_bring_up_counts_it_a_succes
 ):
     """Through the bring-up (every node leaves by itself on the announcement, which run_graph
     must count as a clean end): the realtime timing summary is in /plant/run_end as JSON, the
-    same numbers the plant writes to its timing report."""
+    same numbers the plant writes to its timing report, which adds the misses over time."""
     scenario = load_scenario(DEFAULT_SCENARIO, duration_s=1.0, mode="realtime")
     report = tmp_path / "timing.json"
     result = run_graph(
@@ -227,4 +227,10 @@ def test_a_realtime_run_announces_its_timing_and_the_bring_up_counts_it_a_succes
     assert result.exit_codes == {name: 0 for name in result.exit_codes}
     end, _ = run_end_of(result.bag_dir)
     assert end.reason == "completed" and end.steps == scenario.steps
-    assert end.timing == json.loads(report.read_text())
+    written = json.loads(report.read_text())
+    timeline = written.pop("timeline")  # the file only: misses per 0.1 s block, clock start
+    assert end.timing == written
+    assert timeline["block_periods"] == 100 and len(timeline["misses_per_block"]) == 10
+    assert sum(timeline["misses_per_block"]) == round(
+        written["deadline_miss_rate"] * written["commands"]
+    )

@@ -954,7 +954,7 @@ class PlantNode(Node):
             # CLOCK_MONOTONIC, comparable with other processes' time.monotonic())
             timeline = self.timing.timeline() | {"clock_start_monotonic_s": self.t_run_start}
             with open(self.p["timing_report"], "w") as stream:
-                json.dump(summary | timeline, stream, indent=2, allow_nan=False)
+                json.dump(summary | {"timeline": timeline}, stream, indent=2, allow_nan=False)
 
     def destroy_node(self) -> None:
         self.report_timing()  # a run stopped by SIGINT still reports

@@ -80,6 +80,7 @@ def realtime_run(duration_s: float, burst: int, burst_at_s: float, workdir: Path
         if sender is not None:
             sender.join(timeout=60.0)
     stats = json.loads(report.read_text()) if report.is_file() else {}
+    stats.update(stats.pop("timeline", {}))  # misses per block, the clock start
     stats["returncode"] = result.returncode
     stats["failure"] = result.failure
     stats["logs"] = result.logs  # the failed nodes' log tails
