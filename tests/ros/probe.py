@@ -68,8 +68,15 @@ class Probe:
         raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
     def parameter_client(self, node_name: str, timeout_s: float = 20.0) -> AsyncParameterClient:
-        """A parameter client of ``node_name`` whose services are all available."""
-        client = AsyncParameterClient(self.node, node_name)
+        """A parameter client of ``node_name`` whose services are all available.
+
+        Keep-all: rclpy's default service QoS keeps the last 10 requests and responses, so a
+        burst of requests whose responses this thread takes more slowly than they come would
+        lose them here, on the client's side, not at the node under test."""
+        keep_all = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+        )
+        client = AsyncParameterClient(self.node, node_name, qos_profile=keep_all)
         assert client.wait_for_services(timeout_s), f"{node_name}: parameter services not found"
         return client
 

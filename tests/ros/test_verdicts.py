@@ -159,8 +159,11 @@ def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable
     named = [line for line in text.splitlines() if "stale command:" in line]
     assert named and "joint2" in named[0], text[-3000:]
     # named within its timeout: the age it gives is just past 0.2 s, well inside the 0.5 s stall
+    # (printed to the microsecond, so an age less than 0.5 us past the timeout prints as 0.2)
     age = float(named[0].split("unanswered for ")[1].split(" s")[0])
-    assert 0.2 < age < 0.5, named[0]
+    assert 0.2 <= age < 0.5, named[0]
+    periods = float(named[0].split(" s (")[1].split(" periods")[0])
+    assert periods == pytest.approx(age / 1e-3, abs=1e-3), named[0]
     assert "stale command from joint2" in text
     assert time.monotonic() - stopped_at < 60
     bag = open_bag(graph.bag_dir)  # complete: no salvage needed

@@ -155,7 +155,7 @@ class CommandWatchdog:
             )
             event = (
                 f"{joint}: stale command: {answered}, a published state unanswered for "
-                f"{waited * 1e-9:.3f} s ({waited / self.period_ns:.0f} periods > "
+                f"{waited * 1e-9:.6f} s ({waited / self.period_ns:.3f} periods > "
                 f"command_timeout_periods {self.timeout_periods}); "
                 f"stale_command_action={self.action}"
             )
