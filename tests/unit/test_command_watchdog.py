@@ -38,7 +38,11 @@ def test_a_stalled_joint_is_named_once_with_its_age_and_stops_the_run():
     # period k starts at (k + 1) ms; state 10 went out at 10 ms: stale once (k + 1) - 10 > 5
     assert stale[0] == 15
     first = judged[15]["joint2"]
-    assert first.stop and "joint2" in first.event and "0.006 s" in first.event, first.event
+    assert (
+        first.stop
+        and "joint2" in first.event
+        and "0.006000 s (6.000 periods > command_timeout_periods 5)" in first.event
+    ), first.event
     assert "t = 0.009 s" in first.event  # the state its newest command answers
     assert all(not judged[k]["joint2"].event for k in stale[1:]), "named once"
     assert not any(p["joint1"].stale or p["joint3"].stale for p in judged)

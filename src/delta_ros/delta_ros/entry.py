@@ -36,6 +36,7 @@ from collections.abc import Callable
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _pending = False
+_raised: int | None = None  # the signal _raise turned into StartInterrupted, if any
 
 
 class StartInterrupted(BaseException):
@@ -43,6 +44,12 @@ class StartInterrupted(BaseException):
 
 
 def _raise(signum: int, frame: object) -> None:
+    # Remembered as well as raised: a handler that runs inside a weakref callback or a __del__
+    # (importlib's module locks have one) raises where Python prints the exception and goes on,
+    # and the import would then finish as if no signal had come (seen in CI: a recorder that
+    # ran on after a SIGINT 0.06 s after exec).
+    global _raised
+    _raised = signum
     raise StartInterrupted(signum)
 
 
@@ -66,6 +73,8 @@ def start(module: str, function: str = "main") -> int:
         main: Callable[[], int] = getattr(importlib.import_module(module), function)
         for sig in _SIGNALS:
             signal.signal(sig, _remember)
+        if _raised is not None:  # raised where Python swallowed it: a stop all the same
+            raise StartInterrupted(_raised)
     except StartInterrupted as stop:
         for sig in _SIGNALS:
             signal.signal(sig, signal.SIG_IGN)  # a second Ctrl-C (launch sends two) changes nothing
