@@ -19,10 +19,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 
-ADAPTERS = {
-    # publishes the benchmark's messages itself: a ROS process, like a node
-    "delta_studies.bench.recorder",
-}
+ADAPTERS: set[str] = set()  # ROS adapters named otherwise than the rules above (none now)
 PURE_IN_ADAPTER_PACKAGES = {
     "delta_ros.param_spec",
     "delta_ros.exit_codes",

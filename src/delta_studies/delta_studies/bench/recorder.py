@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from delta_bringup.processes import lease_domain_id
+
 TOPICS = 12
 # Messages per simulated second of a 1 kHz lockstep run with the recorder: /clock,
 # /joint_states and three efforts every step, six auxiliary topics every 10th step (the default
@@ -43,124 +45,6 @@ LOCKSTEP_RATE = 5 * 1000 + 6 * 100 + 10 + 20
 # The protocol before windows and decimation: 12 topics every step, markers at 20 Hz.
 PER_STEP_LOCKSTEP_RATE = 12 * 1000 + 20
 HERE = Path(__file__).resolve()
-
-
-def publisher_main(argv: list[str]) -> int:
-    """Publish ``rate`` msg/s over ``topics`` topics for ``seconds``; print a JSON summary."""
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--rate", type=float, required=True)
-    parser.add_argument("--seconds", type=float, required=True)
-    parser.add_argument("--topics", type=int, default=TOPICS)
-    parser.add_argument(
-        "--first",
-        type=int,
-        default=0,
-        help="publish topics first, "
-        "first + step, ... (several publisher processes share the topics)",
-    )
-    parser.add_argument("--step", type=int, default=1)
-    parser.add_argument("--qos", choices=("keep_all", "keep_last"), default="keep_all")
-    options = parser.parse_args(argv)
-    rclpy.init()
-    node = rclpy.create_node("bench_publisher")
-    qos = QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if options.qos == "keep_all" else HistoryPolicy.KEEP_LAST,
-        depth=100,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
-    names = [f"/bench/t{i}" for i in range(options.first, options.topics, options.step)]
-    publishers = [node.create_publisher(JointState, name, qos) for name in names]
-    deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline:  # the recorder subscribes once it sees us
-        if all(
-            any(
-                i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-                for i in node.get_subscriptions_info_by_topic(n)
-            )
-            for n in names
-        ):
-            break
-        time.sleep(0.05)
-    else:
-        print(json.dumps({"error": "no recorder subscription"}), flush=True)
-        return 3
-    time.sleep(0.5)
-    msg = JointState(
-        name=["joint1", "joint2", "joint3"],
-        position=[0.1, 0.2, 0.3],
-        velocity=[1.0, 2.0, 3.0],
-        effort=[4.0, 5.0, 6.0],
-    )
-    data = serialize_message(msg)
-    sent = [0] * len(names)
-    per_tick = options.rate / 1000.0  # messages per 1 ms tick, over all topics
-    owed = 0.0
-    start = time.monotonic()
-    tick = 0
-    failures = 0
-    index = 0
-    while True:
-        now = time.monotonic()
-        if now - start >= options.seconds:
-            break
-        due = int((now - start) * 1000.0) + 1
-        while tick < due:
-            owed += per_tick
-            tick += 1
-        while owed >= 1.0:
-            try:
-                publishers[index].publish(data)
-                sent[index] += 1
-            except Exception:
-                failures += 1
-            index = (index + 1) % len(names)
-            owed -= 1.0
-        sleep = start + tick / 1000.0 - time.monotonic()
-        if sleep > 0:
-            time.sleep(sleep)
-    elapsed = time.monotonic() - start
-    for publisher in publishers:
-        publisher.wait_for_all_acked(Duration(seconds=10))
-    print(
-        json.dumps(
-            {
-                "sent": dict(zip(names, sent)),
-                "elapsed_s": elapsed,
-                "bytes": len(data),
-                "failures": failures,
-            }
-        ),
-        flush=True,
-    )
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
-
-
-def allocate_domain_id():
-    """A ROS_DOMAIN_ID nobody else on this machine holds (the test fixtures' lock files)."""
-    import fcntl
-
-    lock_dir = Path("/tmp/delta_ladrc_domain_ids")
-    lock_dir.mkdir(exist_ok=True)
-    start = 60 + os.getpid() % 40
-    for domain in [*range(start, 100), *range(20, start)]:
-        # The flock lives as long as the handle: it is returned open to hold the domain.
-        handle = open(lock_dir / f"{domain}.lock", "w")  # noqa: SIM115 - returned to the caller
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("no free ROS_DOMAIN_ID in 20..99")
 
 
 def cpu_seconds(pid: int) -> float:
@@ -222,8 +106,7 @@ def run_level(
                     [
                         sys.executable,
                         "-m",
-                        "delta_studies.bench.recorder",
-                        "--publisher",
+                        "delta_studies.bench.recorder_node",
                         "--rate",
                         str(rate / n_publishers),
                         "--seconds",
@@ -282,8 +165,6 @@ def run_level(
 
 
 def main() -> int:
-    if len(sys.argv) > 1 and sys.argv[1] == "--publisher":
-        return publisher_main(sys.argv[2:])
     parser = argparse.ArgumentParser(
         prog="scripts/bench_recorder", description=__doc__.split("\n\n")[0]
     )
@@ -312,8 +193,13 @@ def main() -> int:
         "fast enough to find the recorder's limit)",
     )
     options = parser.parse_args()
+    with lease_domain_id() as domain:
+        return bench(options, domain)
+
+
+def bench(options: argparse.Namespace, domain: int) -> int:
+    """The rates, one recorder and its publishers each, on ``domain``; prints the table."""
     env = dict(os.environ)
-    domain, _lock = allocate_domain_id()  # held until this process exits
     env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
