@@ -1023,7 +1023,8 @@ def load_bag_run(
     verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
     if verdict:
         notes.append(f"INVALID run: {verdict}")
-    early = _ended_early(path, state, data, parameters, info.control_period_s)
+    run_end = _run_end(data)
+    early = _ended_early(path, state, run_end, parameters, info.control_period_s)
     foreign = _foreign(
         data, efforts_present=[effort_topic(j) for j in JOINTS], h=info.control_period_s
     )
@@ -1047,7 +1048,7 @@ def load_bag_run(
             "observer estimate recorded but b0 unknown: no comparison with the true "
             "total disturbance (give b0, e.g. analyze --b0)"
         )
-    announced = _announced_steps(data)
+    announced = _announced_steps(run_end)
     lost_states = missing_states(
         int(state["stamp_ns"].max()), info.control_period_s, announced, info.mode
     )
@@ -1108,19 +1109,16 @@ def load_bag_run(
 def _ended_early(
     path: Path,
     state: Any,
-    data: Mapping[str, Any],
+    announced: Mapping[str, str] | None,
     parameters: Mapping[str, Any],
     period_s: float,
 ) -> str:
     """'ended at t = ... s of a planned ... s; stopped by ...' or '' (delta_analysis.verdicts)."""
-    from delta_analysis.verdicts import ended_early, plant_log_verdict, run_end_verdict
+    from delta_analysis.verdicts import ended_early, plant_log_verdict
 
-    announced = None
-    if RUN_END_TOPIC in data and len(data[RUN_END_TOPIC]):
-        announced = run_end_verdict(data[RUN_END_TOPIC]["messages"])
     planned = (parameters.get(PLANT) or {}).get("duration_s")
     last_ns = int(state["stamp_ns"].max())
-    steps = _announced_steps(data)
+    steps = _announced_steps(announced)
     if steps is not None:  # how far the run went, whatever the recording kept (Run.missing)
         last_ns = max(last_ns, int(round(steps * period_s * 1e9)))
     early = ended_early(last_ns, period_s, planned)
@@ -1144,15 +1142,19 @@ def _ended_early(
     return f"{early_text}; stopped by {who}"
 
 
-def _announced_steps(data: Mapping[str, Any]) -> int | None:
-    """The last step the plant announced on /plant/run_end, or None (no announcement)."""
+def _run_end(data: Mapping[str, Any]) -> dict[str, str] | None:
+    """The plant's announcement in the bag (/plant/run_end, delta_analysis.verdicts), or None."""
     from delta_analysis.verdicts import run_end_verdict
 
     if RUN_END_TOPIC not in data or not len(data[RUN_END_TOPIC]):
         return None
-    steps = (run_end_verdict(data[RUN_END_TOPIC]["messages"]) or {}).get("steps")
+    return run_end_verdict(data[RUN_END_TOPIC]["messages"])
+
+
+def _announced_steps(announced: Mapping[str, str] | None) -> int | None:
+    """The last step the plant announced (``_run_end``), or None (no announcement)."""
     try:
-        return int(steps) if steps is not None else None
+        return int(announced["steps"]) if announced and "steps" in announced else None
     except ValueError:
         return None
 
