@@ -162,3 +162,31 @@ def test_external_controllers_started_by_hand(ros_env, tmp_path):
     check_record(result.bag_dir, "external", "external")
     run = load_bag_run(result.bag_dir)
     assert run.info.controller == "external" and np.all(np.isfinite(run.q))
+
+
+SLOW_TO_LEAVE = """\
+import importlib.util, os, signal, sys, time
+
+spec = importlib.util.spec_from_file_location("pd_controller", {example!r})
+example = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(example)
+code = example.main()  # returns once the plant has announced the end of the run
+signal.signal(signal.SIGINT, lambda *_: os._exit(3))  # signalled while leaving: exit 3
+time.sleep(1.5)  # a slow teardown, well inside the runner's wait
+sys.exit(code)
+"""
+
+
+def test_a_controller_leaving_by_itself_after_the_run_is_not_signalled(ros_env, tmp_path):
+    """After the plant's announcement the runner waits for the nodes to leave by themselves
+    (delta_bringup.graph.END_EXIT_WAIT_S) before it sends SIGINT: a SIGINT reaching a Python
+    node in its interpreter's finalization kills it (exit -2), as happened to the example."""
+    script = tmp_path / "slow_to_leave.py"
+    script.write_text(SLOW_TO_LEAVE.format(example=str(EXAMPLE)))
+    scenario = load_scenario("figure8_triangle", mode="lockstep", duration_s=0.2)
+    spec = ControllerSpec.parse(f"{sys.executable} {script} --joint {{joint}}")
+    result = run_graph(scenario, spec, tmp_path / "run", env=ros_env, say=lambda line: None)
+    assert result.returncode == 0, result.failure + "\n" + result.logs
+    assert {name: result.exit_codes[f"{name}_controller"] for name in JOINTS} == {
+        name: 0 for name in JOINTS
+    }

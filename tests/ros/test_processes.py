@@ -114,3 +114,19 @@ def test_stubborn_node_is_killed_with_its_child_after_dumping_its_stack(fake_pre
     else:
         os.kill(child_pid, signal.SIGKILL)
         raise AssertionError("the stubborn node's child outlived the group")
+
+
+def test_wait_exit_waits_for_processes_to_leave_by_themselves_and_signals_none(tmp_path):
+    with NodeProcesses(tmp_path / "logs") as nodes:
+        quick = nodes.start(
+            "quick", "", "", command=[sys.executable, "-c", "import time; time.sleep(0.3)"]
+        )
+        slow = nodes.start(
+            "slow", "", "", command=[sys.executable, "-c", "import time; time.sleep(600)"]
+        )
+        started = time.monotonic()
+        assert nodes.wait_exit(1.0) == [slow]
+        assert 1.0 <= time.monotonic() - started < 5.0
+        assert quick.returncode == 0 and slow.returncode is None  # the slow one not signalled
+        assert nodes.wait_exit(0.5, only=["quick"]) == []
+    assert slow.returncode == -signal.SIGINT  # stop_all's, on leaving the block

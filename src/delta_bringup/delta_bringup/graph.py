@@ -65,6 +65,10 @@ _PROGRESS = re.compile(r"progress: (.*)$")
 _WAITING = re.compile(r"waiting for: (.*)$")
 EXTERNAL_STARTUP_TIMEOUT_S = 600.0
 """How long the plant waits for controllers the user starts by hand (--controller external) [s]."""
+END_EXIT_WAIT_S = 5.0
+"""After the plant has announced the end of the run and exited, how long the runner waits for
+the other nodes to exit by themselves (they follow /plant/run_end; the recorder closes its bag
+once they have left) before it stops what is left with SIGINT [s]."""
 
 
 @dataclass
@@ -563,6 +567,15 @@ def _run_plan(
             for sig in previous:
                 signal.signal(sig, _say_stopping)
             try:
+                if ended and plant.returncode is not None and not interrupted:
+                    # The others leave by themselves on the announcement (LINGER_S after it); a
+                    # SIGINT that reaches a Python node already in its interpreter's
+                    # finalization, where SIGINT's default action is back, kills it (exit -2).
+                    # The live view does not follow the run: it is stopped at once.
+                    nodes.wait_exit(
+                        END_EXIT_WAIT_S,
+                        only=[p.name for p in nodes.processes if p.name != "live_view"],
+                    )
                 # The recorder goes last, so that it still takes the answers to the final state.
                 nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
                 result.exit_codes = nodes.stop_all()

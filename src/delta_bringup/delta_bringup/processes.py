@@ -220,6 +220,17 @@ class NodeProcesses:
         """Processes that have exited with a non-zero code."""
         return [p for p in self.processes if p.returncode not in (None, 0)]
 
+    def wait_exit(self, timeout_s: float, only: Sequence[str] | None = None) -> list[NodeProcess]:
+        """Wait up to ``timeout_s`` for every process, or those named in ``only``, to exit by
+        itself, and return those still running (nothing is signalled)."""
+        deadline = time.monotonic() + timeout_s
+        for process in self.processes:
+            if only is None or process.name in only:
+                _wait(process, deadline - time.monotonic())
+        return [
+            p for p in self.processes if (only is None or p.name in only) and p.returncode is None
+        ]
+
     def stop_all(
         self,
         sigint_timeout_s: float = 5.0,
