@@ -18,6 +18,7 @@ Ends with exit 0 when the plant announces the end of the run (/plant/run_end) or
 """
 
 import argparse
+import signal
 import sys
 
 import rclpy
@@ -156,6 +157,9 @@ def main() -> int:
         if rclpy.ok():
             raise  # a real error; after Ctrl-C, a callback publishing into the closed context
     finally:
+        # Leaving: a further SIGINT must not kill the process while the interpreter finalizes
+        # (it puts SIGINT's default action back then; ros2 launch sends two on a Ctrl-C).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -153,11 +153,13 @@ def test_external_controllers_started_by_hand(ros_env, tmp_path):
             )
         thread.join(timeout=300.0)
         assert not thread.is_alive()
+        assert mine.wait_exit(10.0) == []  # they leave by themselves on /plant/run_end ...
     finally:
-        mine.stop_all()
+        codes = mine.stop_all()
         thread.join(timeout=60.0)
     result = outcome["result"]
     assert result.returncode == 0, result.failure + "\n" + result.logs
+    assert codes == {joint: 0 for joint in JOINTS}  # ... with exit 0
     assert not any(name.endswith("controller") for name in result.exit_codes)  # none of ours
     check_record(result.bag_dir, "external", "external")
     run = load_bag_run(result.bag_dir)

@@ -109,60 +109,23 @@ def plot_sweep_lines(sweep: dict[str, Any], path: Path) -> Path:
     ratios = sorted({r["ratio"] for r in rows})
     fig, axes = subplots(1, 2, figsize=(13, 4.8), constrained_layout=True)
     colors = matplotlib.colormaps["viridis"](np.linspace(0, 0.9, len(ratios)))
+    series = (  # axis, value, line style, opacity, what the line is
+        (axes[0], "cartesian_rms_mm", "o-", 1.0, "with noise"),
+        (axes[0], "cartesian_rms_clean_mm", "s--", 0.6, "noise-free"),
+        (axes[1], "noise_torque_rms_nm", "o-", 1.0, "simulated"),
+        (axes[1], "noise_torque_linear_nm", "x:", 1.0, "linear prediction"),
+    )
     for color, q in zip(colors, ratios):
         sel = sorted((r for r in rows if r["ratio"] == q), key=lambda r: r["w_c_rad_s"])
         wc = [r["w_c_rad_s"] for r in sel]
-        axes[0].plot(
-            wc,
-            [r["cartesian_rms_mm"] for r in sel],
-            "o-",
-            color=color,
-            label=f"w_o/w_c = {q:g}, with noise",
-        )
-        axes[0].plot(
-            wc,
-            [r["cartesian_rms_clean_mm"] for r in sel],
-            "s--",
-            color=color,
-            alpha=0.6,
-            label=f"w_o/w_c = {q:g}, noise-free",
-        )
-        axes[1].plot(
-            wc,
-            [r["noise_torque_rms_nm"] for r in sel],
-            "o-",
-            color=color,
-            label=f"w_o/w_c = {q:g}, simulated",
-        )
-        axes[1].plot(
-            wc,
-            [r["noise_torque_linear_nm"] for r in sel],
-            "x:",
-            color=color,
-            label=f"w_o/w_c = {q:g}, linear prediction",
-        )
+        for ax, key, style, alpha, what in series:
+            label = f"w_o/w_c = {q:g}, {what}"
+            ax.plot(wc, [r[key] for r in sel], style, color=color, alpha=alpha, label=label)
+    shipped = dict(ms=18, mfc="none", mec="red", mew=2, label="shipped")
     for r in rows:
         if r["shipped"]:
-            axes[0].plot(
-                r["w_c_rad_s"],
-                r["cartesian_rms_mm"],
-                "*",
-                ms=18,
-                mfc="none",
-                mec="red",
-                mew=2,
-                label="shipped",
-            )
-            axes[1].plot(
-                r["w_c_rad_s"],
-                r["noise_torque_rms_nm"],
-                "*",
-                ms=18,
-                mfc="none",
-                mec="red",
-                mew=2,
-                label="shipped",
-            )
+            axes[0].plot(r["w_c_rad_s"], r["cartesian_rms_mm"], "*", **shipped)
+            axes[1].plot(r["w_c_rad_s"], r["noise_torque_rms_nm"], "*", **shipped)
     axes[0].set(
         xscale="log",
         yscale="log",
