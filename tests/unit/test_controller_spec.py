@@ -1,5 +1,7 @@
 """ControllerSpec: what a runner's controller string means (delta_bringup.controllers)."""
 
+import sys
+
 import pytest
 
 from delta_bringup.controllers import (
@@ -157,5 +159,5 @@ def test_the_example_imports_nothing_of_ours():
             names |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
             names.add((node.module or "").split(".")[0])
-    allowed = {"argparse", "sys", "rclpy", "builtin_interfaces", "diagnostic_msgs"}
-    assert names <= allowed | {"sensor_msgs", "trajectory_msgs"}, names
+    ros = {"rclpy", "builtin_interfaces", "diagnostic_msgs", "sensor_msgs", "trajectory_msgs"}
+    assert names - set(sys.stdlib_module_names) <= ros, names  # the standard library, and ROS
