@@ -24,6 +24,7 @@ from delta_bringup.graph import run_graph
 from delta_bringup.node_defaults import DEFAULT_SCENARIO
 from delta_bringup.scenario import load_scenario
 from delta_ros.run_end import parse_run_end
+from delta_sim.plant_node import NODE_PARAMETERS
 
 pytestmark = pytest.mark.ros
 
@@ -82,12 +83,22 @@ def run_end_of(bag: Path):
 
 def test_five_nodes_by_hand_run_the_default_scenario_as_the_bring_up(nodes, tmp_path):
     """No parameter at all (the controllers their namespace), started in a mixed order, the
-    plant first: the default scenario to its end, recorded, equal to the bring-up's run (its
-    offline twin) to 1e-9 rad; every node, the recorder included, exits 0 by itself."""
+    recorder first, then the plant: the default scenario to its end, recorded from step 0,
+    equal to the bring-up's run (its offline twin) to 1e-9 rad; every node, the recorder
+    included, exits 0 by itself."""
     bag = tmp_path / "bag"
     started = start_by_hand(nodes, ["plant", "joint3", "trajectory", "joint1", "joint2"], bag=bag)
     codes = wait_all(started, RUN_S)
     assert codes == {name: 0 for name in started}, f"{codes}\n{logs(started)}"
+    # The plant is not told of the recorder, older than itself and found 0.4-0.6 s after its
+    # start (once 0.42 s: the bag began at t = 0.108 s): it gives discovery that long first.
+    plant_log = started["plant"].log_path.read_text()
+    ready, start = (
+        float(re.search(rf"\[(\d+\.\d+)\] \[plant\]: {words}", plant_log).group(1))
+        for words in ("plant ready", "all participants connected")
+    )
+    discovery_s = next(spec.default for spec in NODE_PARAMETERS if spec.name == "discovery_s")
+    assert start - ready >= discovery_s - 0.1, f"step 0 {start - ready:.3f} s after its start"
     scenario = load_scenario(DEFAULT_SCENARIO)
     offline = run_offline(scenario)
     data = read_bag(bag)

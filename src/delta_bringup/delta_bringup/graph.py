@@ -250,6 +250,8 @@ def plan_graph(
         f"aux_subscribers:={recorders}",
         "-p",
         f"effort_subscribers:={recorders}",
+        "-p",
+        "discovery_s:=0.0",  # the plant is told of every node here, by count
     ]
     controller_extra = {
         joint: extra(controller_fqn(joint)) + extra(controller_fqn(joint), "eso_subscribers")

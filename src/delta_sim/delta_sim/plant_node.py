@@ -13,7 +13,10 @@ Lockstep (default), step k with t_k = k h:
   each topic that carries step 0 (delta_ros.recording): a recorder whose readers another
   node's writer had not yet matched gets step 0 from a re-send instead of losing it. After
   ``step_timeout_s`` the plant names the joints whose effort is missing (or the recorders still
-  waiting) and exits with code 1.
+  waiting) and exits with code 1. A recorder is on the graph for the plant once discovered, and
+  a participant started before the plant is found 0.4-0.6 s after the plant starts (Fast DDS
+  here): step 0 goes out ``discovery_s`` after the plant's start at the earliest (the bring-up,
+  which names every node by count, gives 0).
 Realtime: state 0 goes out as in lockstep (re-sent after ``resend_after_s``, the step timeout
 naming whoever is missing), and the wall clock starts (t = 0) when every joint has answered it
 (and every recorder has heard step 0, as in lockstep):
@@ -154,6 +157,15 @@ NODE_PARAMETERS = (
     ),
     ParamSpec(
         "settle_s", 0.2, "wall time between all participants matched and step 0 [s]", 0.0, 60.0
+    ),
+    ParamSpec(
+        "discovery_s",
+        1.5,
+        "wall time after the plant's start before step 0 at the earliest, so that a node started "
+        "before the plant that it is not told to wait for (a recorder started by hand) is "
+        "discovered, and waited for, first (the bring-up, which tells it every node, gives 0) [s]",
+        0.0,
+        60.0,
     ),
     ParamSpec("wait_for_reference", True, "wait for the trajectory node before step 0"),
     ParamSpec("trajectory_node", "trajectory", "name of the trajectory node to wait for"),
@@ -553,6 +565,10 @@ class PlantNode(Node):
             if self.t_all_seen is None:
                 self.t_all_seen = now
             if now - self.t_all_seen < self.p["settle_s"]:
+                return
+            if now - self.t_wait_start < self.p["discovery_s"]:
+                # A participant older than the plant is found 0.4-0.6 s after the plant's start
+                # here, and a recorder it is not told of is waited for (step 0) only once found.
                 return
             mismatch = self.start_pose_mismatch()
             if mismatch:
