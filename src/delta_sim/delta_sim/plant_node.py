@@ -365,7 +365,6 @@ class PlantNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.started = False
         self.clock_started = False  # realtime: every joint has answered state 0
-        self.t_wait_start = time.monotonic()
         self.t_all_seen: float | None = None
         self.t_step_published = 0.0
         self.t_step_first = 0.0  # first publication of the current step (no resends)
@@ -388,6 +387,7 @@ class PlantNode(Node):
         self.deadline = self if p["mode"] == "realtime" and executor_kind() == "lean" else None
         self.spin_margin_ns = int(p["spin_margin_us"] * 1e3)
         self.get_logger().info(apply_realtime(p["realtime_priority"], p["lock_memory"]))
+        self.t_wait_start = time.monotonic()  # the start-up timeout and discovery_s count from here
         self.get_logger().info(
             f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
             f"{p['physics_substeps']}, duration={p['duration_s']:g} s, "
