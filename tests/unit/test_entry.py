@@ -43,6 +43,26 @@ def main():
     return 42
 """
 
+# A node module whose import turns the interrupt into an error of its own, as numpy's C import
+# does ("ImportError: ... PyCapsule_Import could not import module datetime").
+_CONVERTING_MODULE = """
+import os, signal
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(100000):
+        pass
+except BaseException as error:
+    raise ImportError(f"could not import module datetime ({error!r})") from None
+
+def main():
+    print("main ran")
+    return 42
+"""
+
+_BROKEN_MODULE = """
+raise ImportError("a real import error")
+"""
+
 
 def _start(tmp_path, source: str) -> subprocess.CompletedProcess:
     (tmp_path / "node_module.py").write_text(textwrap.dedent(source))
@@ -66,3 +86,17 @@ def test_a_signal_whose_exception_python_swallowed_still_stops_the_start(tmp_pat
     assert done.returncode == 0, (done.stdout, done.stderr)
     assert "[node_module] SIGINT while starting: stopped before the node started" in done.stdout
     assert "main ran" not in done.stdout
+
+
+def test_an_import_error_caused_by_the_signal_is_a_clean_exit_too(tmp_path):
+    done = _start(tmp_path, _CONVERTING_MODULE)
+    assert done.returncode == 0, (done.stdout, done.stderr)
+    assert "[node_module] SIGINT while starting: stopped before the node started" in done.stdout
+    assert "main ran" not in done.stdout and "Traceback" not in done.stderr
+
+
+def test_an_import_error_without_a_signal_is_raised(tmp_path):
+    done = _start(tmp_path, _BROKEN_MODULE)
+    assert done.returncode == 1
+    assert "ImportError: a real import error" in done.stderr
+    assert "while starting" not in done.stdout

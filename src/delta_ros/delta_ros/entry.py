@@ -8,7 +8,9 @@ lib/PACKAGE as ``ros2 run`` expects) is a three-line script that calls ``start(m
 
 1. SIGINT and SIGTERM raise ``StartInterrupted`` (a BaseException, so no library's ``except
    Exception`` swallows it) while the module is imported; the process then says so in one line
-   and exits 0: nothing had started, nothing is lost.
+   and exits 0: nothing had started, nothing is lost. An import that fails after such a signal
+   fails because of it (numpy's C import turns it into an ImportError) and is taken the same
+   way; one that fails with no signal is a real error and raises.
 2. From the end of the import until the node's own handlers are in place
    (``delta_ros.run.stop_on_signals``, which asks ``interrupted()``), a signal is remembered, and
    the node stops at once after start-up, cleanly, as if it had come a moment later.
@@ -75,10 +77,15 @@ def start(module: str, function: str = "main") -> int:
             signal.signal(sig, _remember)
         if _raised is not None:  # raised where Python swallowed it: a stop all the same
             raise StartInterrupted(_raised)
-    except StartInterrupted as stop:
+    except (StartInterrupted, Exception):
+        # An extension module's import may turn the interrupt into its own error (numpy, hit
+        # in its C import of datetime: "ImportError: ... PyCapsule_Import could not import
+        # module datetime"); after a signal, whatever failed the import is that signal.
+        if _raised is None:
+            raise
         for sig in _SIGNALS:
             signal.signal(sig, signal.SIG_IGN)  # a second Ctrl-C (launch sends two) changes nothing
-        name = signal.Signals(stop.args[0]).name
+        name = signal.Signals(_raised).name
         print(f"[{module}] {name} while starting: stopped before the node started", flush=True)
         return 0
     return main()
