@@ -11,6 +11,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # plain scripts, not console scripts: delta_ros.entry.start_command says why
+        ('lib/' + package_name, ['bin/bringup', 'bin/demo', 'bin/simulate']),
         ('share/' + package_name + '/launch', ['launch/delta.launch.py']),
         # config/ is a link to the repository's top-level config/: the installed copy.
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
@@ -26,11 +28,4 @@ setup(
         "launch file and the project's configuration."
     ),
     license='Apache-2.0',
-    entry_points={
-        'console_scripts': [
-            'bringup = delta_bringup.bringup:main',
-            'demo = delta_bringup.demo:main',
-            'simulate = delta_bringup.simulate:main',
-        ],
-    },
 )

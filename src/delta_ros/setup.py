@@ -17,12 +17,14 @@ setup(
     description=(
         "The one ROS 2 adapter layer of the project's nodes: parameter declaration from ParamSpec "
         "tables, QoS profiles, the lean spin loop, stop and signal handling, stamps, runtime "
-        "parameter changes; the param tool."
+        "parameter changes; the param, topic and node tools."
     ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'param = delta_ros.param_cli:main',
+            'topic = delta_ros.graph_cli:main_topic',
+            'node = delta_ros.graph_cli:main_node',
         ],
     },
 )

@@ -76,6 +76,12 @@ def test_default_bringup_bag_holds_description_and_tf(ros_env, tmp_path):
                 np.array([tr.x, tr.y, tr.z]),
             )
     assert set(static_edges) == fixed
+    # simulated time: /tf_static stamped with step 0's time, every log time within the run
+    for _, msg in decoded["/tf_static"]:
+        assert {(tf.header.stamp.sec, tf.header.stamp.nanosec) for tf in msg.transforms} == {(0, 0)}
+    end_ns = round(scenario.duration_s * 1e9)
+    for topic, messages in decoded.items():
+        assert all(0 <= log_time <= end_ns for log_time, _ in messages), topic
 
     bag = read_bag(result.bag_dir)
     pose = bag["/platform_pose"]

@@ -7,6 +7,11 @@
   frame equals the forward kinematics (position, and the base's orientation), and each forearm
   frame starts at its elbow (DeltaKinematics.elbows) and reaches its platform joint p + r u_i
   along its x axis, to round-off, over many poses.
+- Physics tools can load it: every link but the root has a mass and an inertia tensor that
+  is positive definite and satisfies the triangle inequality (checked here by hand, for the
+  default robot and with a payload), each link's collision shapes are its visuals, and MuJoCo's
+  URDF import (when the ``mujoco`` package is installed; not a requirement) compiles it into a
+  model with the plant's masses.
 - The shipped urdf/delta.urdf is the generator's output for config/robot.yaml.
 """
 
@@ -93,6 +98,72 @@ def test_urdf_carries_the_plants_geometry_and_masses() -> None:
         )
     assert robot.joint_map["wrist1_tilt"].origin.xyz[0] == pytest.approx(P.forearm_length_m)
     assert robot.joint_map["platform_fixed"].origin.xyz[0] == pytest.approx(-P.platform_radius_m)
+
+
+@pytest.mark.parametrize("payload_kg", [0.0, 2.0])
+def test_every_moving_link_has_a_physical_inertia(payload_kg: float) -> None:
+    """A mass > 0 and an inertia tensor (about the centre of mass, as read back from the URDF)
+    that is symmetric, positive definite and satisfies the triangle inequality
+    I_a + I_b >= I_c of its principal moments, on every link but the root."""
+    description = DeltaDescription(P.with_payload(payload_kg))
+    robot = urdf.URDF.from_xml_string(description.urdf())
+    moving = {j.child for j in robot.joints}
+    assert moving == {link.name for link in robot.links} - {"base"}
+    for link in robot.links:
+        if link.name == "base":
+            continue
+        assert link.inertial is not None, f"{link.name} has no <inertial>"
+        assert link.inertial.mass > 0, link.name
+        i = link.inertial.inertia
+        tensor = np.array(
+            [[i.ixx, i.ixy, i.ixz], [i.ixy, i.iyy, i.iyz], [i.ixz, i.iyz, i.izz]], dtype=float
+        )
+        principal = np.linalg.eigvalsh(tensor)
+        assert principal.min() > 0, f"{link.name}: inertia not positive definite: {principal}"
+        a, b, c = principal
+        assert a + b >= c * (1 - 1e-12), f"{link.name}: triangle inequality fails: {principal}"
+    # the mass that translates with the platform (the platform and the parts at P_1) is m_p
+    translating = sum(robot.link_map[n].inertial.mass for n in ("platform", "wrist1"))
+    translating += robot.link_map["platform_mount1"].inertial.mass
+    assert translating == pytest.approx(P.with_payload(payload_kg).moving_mass_kg, rel=1e-12)
+    tensors = description.inertia_tensors()
+    assert set(tensors) == moving
+    for name, (mass, tensor) in tensors.items():
+        assert mass == pytest.approx(robot.link_map[name].inertial.mass, rel=1e-12)
+        assert np.all(np.linalg.eigvalsh(tensor) > 0)
+
+
+def test_each_links_collision_shapes_are_its_visuals() -> None:
+    robot = parsed()
+    for link in robot.links:
+        assert link.visuals, f"{link.name} draws nothing"
+        assert len(link.collisions) == len(link.visuals), link.name
+        for visual, collision in zip(link.visuals, link.collisions):
+            assert type(collision.geometry) is type(visual.geometry)
+            assert vars(collision.geometry) == vars(visual.geometry)
+            assert collision.origin.xyz == visual.origin.xyz
+            assert collision.origin.rpy == visual.origin.rpy
+
+
+def test_mujoco_loads_the_urdf_with_the_plants_masses() -> None:
+    """MuJoCo's URDF import refuses a degenerate inertia ("inertia must have positive
+    eigenvalues") or a massless moving body; the shipped file loads and steps."""
+    mujoco = pytest.importorskip("mujoco")
+    shipped = REPO / "src" / "delta_description" / "urdf" / "delta.urdf"
+    for text in (D.urdf(), shipped.read_text()):
+        model = mujoco.MjModel.from_xml_string(text)
+        assert model.njnt == len(D.moving)
+        assert {model.joint(j).name for j in range(model.njnt)} == {j.name for j in D.moving}
+        expected = 3 * (P.upper_arm_mass_kg + P.forearm_mass_kg + P.elbow_mass_kg) + (
+            P.moving_mass_kg
+        )
+        assert float(np.sum(model.body_mass)) == pytest.approx(expected, rel=1e-9)
+        assert np.all(model.body_inertia[1:] > 0)  # body 0 is the world (with the base)
+        assert model.ngeom >= sum(len(link.visuals) for link in D.links)
+        data = mujoco.MjData(model)
+        for _ in range(50):
+            mujoco.mj_step(model, data)
+        assert np.all(np.isfinite(data.qpos))
 
 
 def _compose(theta: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -159,3 +159,21 @@ def test_the_standin_gives_way_to_a_real_ros2_on_path(tmp_path: Path) -> None:
     proc = _standin_after(tmp_path, '#!/bin/sh\necho "the real ros2: $*"\n', "bag", "info", "x")
     assert proc.returncode == 0 and proc.stdout.strip() == "the real ros2: bag info x"
     assert "stand-in" not in proc.stderr
+
+
+def test_the_standin_has_the_topic_and_node_verbs_and_bag_play_clock(tmp_path: Path) -> None:
+    env_path = os.environ.get("PATH", "")
+    if any(
+        (Path(d) / "ros2").is_file() and STANDIN_MARK not in (Path(d) / "ros2").read_text()
+        for d in env_path.split(os.pathsep)
+    ):
+        pytest.skip("a real ros2 is on PATH: the stand-in gives way to it")
+    for verb in (["topic", "list"], ["topic", "echo"], ["topic", "hz"], ["node", "list"]):
+        proc = _run([str(STANDIN), *verb, "--help"], tmp_path)
+        assert proc.returncode == 0, proc.stderr[-1500:]
+        assert f"usage: ros2 {verb[0]} {verb[1]}" in proc.stdout, proc.stdout[:500]
+    # --clock [HZ] is taken (the replay publishes /clock anyway) and said so, not refused
+    proc = _run([str(STANDIN), "bag", "play", "--clock", "100", "--help"], tmp_path)
+    assert proc.returncode == 0 and "usage: ros2 run delta_bag replay" in proc.stdout
+    assert "always publishes /clock" in proc.stderr
+    assert list(tmp_path.iterdir()) == []

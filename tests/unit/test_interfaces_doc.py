@@ -36,6 +36,48 @@ def test_every_parameter_of_every_node_is_on_the_page() -> None:
         assert section.count("\n| `") == len(tables[node.name])
 
 
+def test_the_page_shows_the_by_hand_defaults_beside_the_table_defaults() -> None:
+    """A node started by hand takes its block of config/node_defaults.yaml (the plant: 5 s,
+    the triangle disturbance; each controller: its b0), not the table's default: the page says
+    both, in each node's row, where they differ."""
+    import yaml
+
+    page = (REPO / "docs" / "interfaces.md").read_text()
+    document = yaml.safe_load((REPO / "config" / "node_defaults.yaml").read_text())
+    tables = interfaces.node_parameters()
+    blocks = {
+        "/plant": "/plant",
+        "/trajectory": "/trajectory",
+        "/jointN/controller": "/joint1/controller",
+    }
+    differing = 0
+    for name, block_name in blocks.items():
+        node = next(n for n in interfaces.NODES if n.name == name)
+        section = page.split(f"\n## {node.executable}\n", 1)[1].split("\n## ", 1)[0]
+        assert "| table default | by hand |" in section
+        rows = {
+            line.split("|")[1].strip().strip("`"): [c.strip() for c in line.split("|")[1:-1]]
+            for line in section.splitlines()
+            if line.startswith("| `")
+        }
+        for spec in tables[name]:
+            value = document[block_name]["ros__parameters"].get(spec.name, spec.default)
+            cells = rows[spec.name]
+            assert cells[2] == f"`{spec.default!r}`"[:42] or cells[2].endswith("...`")
+            if value != spec.default:
+                differing += 1
+                text = repr(value)
+                assert cells[3].startswith(f"`{text[:37]}"), f"{name} {spec.name}: {cells}"
+            else:
+                assert cells[3] == "", f"{name} {spec.name}: {cells}"
+    assert differing >= 3  # duration_s, disturbance_type, b0 at least
+    plant = page.split("\n## plant\n", 1)[1].split("\n## ", 1)[0]
+    assert "| `duration_s` | float | `0.0` | `5.0` |" in plant
+    assert "| `disturbance_type` | str | `'none'` | `'triangle'` |" in plant
+    controller = page.split("\n## controller\n", 1)[1].split("\n## ", 1)[0]
+    assert "| `b0` | float | `0.0` | `0.39068" in controller
+
+
 def test_readme_holds_the_generated_node_table() -> None:
     readme = (REPO / "README.md").read_text()
     assert interfaces.graph_table() in readme, (

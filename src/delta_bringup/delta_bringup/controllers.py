@@ -23,6 +23,7 @@ shell would split it (``shlex``), without a shell: no pipes, no variables.
 
 from __future__ import annotations
 
+import difflib
 import re
 import shlex
 import string
@@ -62,6 +63,8 @@ class ControllerSpec:
             if label is not None and label != text:
                 raise ConfigError(f"controller {text!r} takes no label (got {label!r})")
             return ControllerSpec(text, "ours" if text in OURS else "external")
+        if not any(mark in text for mark in "= \t{"):  # a bare word: a name, not a command
+            raise ConfigError(unknown_controller(text))
         name, sep, rest = text.partition("=")
         if sep and _NAME.match(name.strip()) and " " not in name.strip():
             name, command = name.strip(), rest.strip()
@@ -108,6 +111,18 @@ class ControllerSpec:
         return out
 
 
+CHOICES = "ladrc, pid, external, NAME=CMD, or a command holding {joint} or {joints}"
+"""What a runner's --controller takes, as the refusal of an unknown one lists it."""
+
+
+def unknown_controller(text: str) -> str:
+    """The refusal of a bare word that names no controller (``ladcr``), with the choices and
+    the closest of ours."""
+    close = difflib.get_close_matches(text, [*OURS, EXTERNAL], n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown controller {text!r}{hint}; choose one of: {CHOICES}"
+
+
 def check_template(command: str) -> None:
     """Refuse a command that is not a usable template (module docstring). Raises ConfigError."""
     try:
@@ -145,12 +160,16 @@ def program_label(command: str) -> str:
 
 def parse_controller_list(text: str) -> list[ControllerSpec]:
     """Specs of a comma-separated list (``pid,ladrc,mine=python3 c.py --joint {joint}``): a
-    comma starts a new item only before ``ladrc``, ``pid``, ``external`` or ``NAME=``; other
-    commas belong to the command before them. Labels must differ."""
+    comma starts a new item before ``ladrc``, ``pid``, ``external`` or ``NAME=``, and after
+    ``ladrc``, ``pid`` or ``external``; other commas belong to the command before them. Labels
+    must differ."""
     items: list[str] = []
     for piece in text.split(","):
         head = piece.strip()
         starts = head in OURS or head == EXTERNAL or bool(re.match(r"^[A-Za-z][\w.+-]*=", head))
+        # after one of ours no command goes on: the piece is an item of its own (a typo such as
+        # 'pid,ladcr' is then refused by name)
+        starts = starts or bool(items and items[-1].strip() in (*OURS, EXTERNAL))
         if items and not starts:
             items[-1] += "," + piece
         elif head:

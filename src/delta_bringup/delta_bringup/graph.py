@@ -266,7 +266,7 @@ def plan_graph(
         f"platform_subscribers:={recorders}",
     ]
     files = {
-        name: write_params_file(layout.params_file(name), name, values)
+        name: _params_file(write_params_file, layout.params_file(name), name, values)
         for name, values in params.items()
     }
     bag_dir = layout.bag_dir(scenario.name, controller) if record else None
@@ -324,8 +324,11 @@ def plan_graph(
     if live:  # best-effort sampled subscriptions: the plant does not wait for it
         nodes.append(NodeLaunch("live_view", "delta_description", "live_view", ()))
     if record:
-        recorder_file = write_params_file(
-            layout.params_file("/recorder"), "/recorder", {"run_record": run_record.to_json()}
+        recorder_file = _params_file(
+            write_params_file,
+            layout.params_file("/recorder"),
+            "/recorder",
+            {"run_record": run_record.to_json()},
         )
         nodes.insert(
             0,
@@ -353,7 +356,8 @@ def plan_graph(
             overrides = [
                 "--params-file",
                 str(
-                    write_node_blocks(
+                    _params_file(
+                        write_node_blocks,
                         layout.params_file("/controllers/overrides"),
                         {controller_fqn(j): _ros_args_values(controller_extra[j]) for j in JOINTS},
                     )
@@ -424,6 +428,17 @@ def plan_graph(
         spec=spec,
         record=run_record,
     )
+
+
+def _params_file(write: Callable[..., Path], path: Path, *args: Any) -> Path:
+    """``write(path, *args)``; a parameter file that cannot be written (a full disk, a
+    read-only run directory) is a ConfigError of one line naming it."""
+    try:
+        return write(path, *args)
+    except OSError as error:
+        raise ConfigError(
+            f"cannot write the parameter file {path}: {error.strerror or error}"
+        ) from None
 
 
 def _ros_args_values(args: list[str]) -> dict[str, Any]:

@@ -256,7 +256,11 @@ def compare(
 def _controllers(text: str) -> tuple[str, ...]:
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     bad = [n for n in names if n not in CONTROLLERS]
-    if bad or not names or len(set(names)) != len(names):
+    if bad:  # offline, ours only: a user's command runs through the graph (scripts/bringup)
+        raise argparse.ArgumentTypeError(
+            f"unknown controller {bad[0]!r}; choose one of: {', '.join(CONTROLLERS)}"
+        )
+    if not names or len(set(names)) != len(names):
         raise argparse.ArgumentTypeError(
             f"expected a comma-separated list of distinct {list(CONTROLLERS)}, got {text!r}"
         )
@@ -269,7 +273,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Run a scenario offline (no ROS) for PID and LADRC and compare them.",
     )
     parser.add_argument("--scenario", required=True, type=Path, help="config/scenarios/NAME.yaml")
-    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the numbers here")
+    parser.add_argument(
+        "--json",
+        type=Path,
+        metavar="FILE",
+        help="also write the numbers here (its directory must exist)",
+    )
     parser.add_argument(
         "--controllers",
         type=_controllers,
@@ -285,6 +294,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.settle is not None and not (math.isfinite(args.settle) and args.settle >= 0.0):
         parser.error(f"--settle must be a time >= 0 s, got {args.settle}")
+    if args.json is not None and not args.json.parent.is_dir():
+        # refused before the runs, not created: a mistyped directory would hide the numbers
+        print(
+            f"[simulate] refused: --json {args.json}: no directory {args.json.parent}",
+            file=sys.stderr,
+        )
+        return 2
     try:
         scenario = load_scenario(args.scenario)
         if args.settle is not None and args.settle >= scenario.duration_s:
@@ -298,7 +314,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(comparison.format_table())
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(comparison.to_json(), indent=2) + "\n")
         print(f"[simulate] wrote {args.json}")
     return 0

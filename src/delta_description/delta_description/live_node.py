@@ -10,15 +10,21 @@ foxglove-sdk accepts only the new name: the Foxglove app offers both, Lichtblick
 release of December 2025 on). It advertises one
 channel per topic with message encoding ``cdr`` and schema encoding ``ros2msg`` (the full message
 definition, as a rosbag2 MCAP holds it: delta_bag.msgdefs), and sends each message as the CDR
-bytes the topic carried, logged at its header stamp (simulated time). The server broadcasts the
-simulated time of the newest /joint_states too (capability ``time``).
+bytes the topic carried. Every message is logged in simulated time, as the bag holds it: a
+stamped one (every sampled topic, /tf included: the plant stamps each /tf with its step's
+time) at its header stamp; /robot_description (no stamp), /tf_static and each
+/joint_reference window (stamped ahead of the plant) at the simulated time of the newest
+/joint_states (0 before the first). The server broadcasts that time too (capability ``time``).
 
 Throttle: the per-step topics are subscribed best effort, keep last 1, and never waited on
 (``polled_subscriptions``, delta_ros.lean_spin): DDS keeps only the newest sample, and a timer
 at ``rate_hz`` (wall clock) takes it and forwards it. A best-effort reader never holds back the
 plant's reliable writers, and this process wakes ``rate_hz`` times a second, not at 1 kHz.
-/robot_description and /tf_static (reliable, transient local) are forwarded as they come and
-sent again to each client that subscribes to them later.
+/joint_reference is the exception: the trajectory sends its windows of points ahead of the
+plant, so the view keeps the last ``REFERENCE_DEPTH`` windows (at the default 100 steps a
+window, ten a second of simulated time), forwards each, and keeps their points until the plant
+has passed them. /robot_description and /tf_static (reliable, transient local) are forwarded as
+they come and sent again to each client that subscribes to them later, to that client alone.
 
 Torques: /joint_states carries in ``effort`` the torque applied over the previous period (after
 saturation), so the three 1 kHz effort topics are not subscribed: each subscription costs DDS
@@ -26,7 +32,7 @@ work per message even when only the newest is kept (scripts/bench_live, on a loa
 the view with them cost +34 % CPU per step of the whole graph, without them +18 to +22 %).
 
 Derived channel /joint_error (sensor_msgs/msg/JointState, position = reference - measured [rad],
-stamped with the state's time): from the newest /joint_states and the /joint_reference point
+stamped with the state's time): for each forwarded /joint_states, from the kept reference point
 of the same time.
 """
 
@@ -77,6 +83,18 @@ SAMPLED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
+REFERENCE_TOPIC = "/joint_reference"
+REFERENCE_DEPTH = 64
+"""/joint_reference windows DDS keeps between two timer ticks (best effort, never waited on)."""
+REFERENCE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=REFERENCE_DEPTH,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+MAX_REFERENCE_POINTS = 100_000
+"""Reference points kept at most (the oldest go first): a bound, far above what windows ahead
+of the plant hold (3 windows of 100 points by default)."""
 
 
 def _message_type(type_name: str) -> type:
@@ -98,14 +116,18 @@ def _channel(topic: str, type_name: str) -> foxglove.Channel:
     return foxglove.Channel(topic, schema=schema, message_encoding="cdr")
 
 
-class _Resend:
-    """Server listener: a client subscribing to a latched channel gets its message again."""
+class _Resend(foxglove.ServerListener):
+    """Server listener: a client subscribing to a latched channel gets its message again, alone.
+
+    A subclass of the SDK's ServerListener, whose other callbacks (``on_unsubscribe``, called
+    for each channel a client leaves or disconnects from, ...) do nothing: the server calls
+    them all."""
 
     def __init__(self, view: LiveView) -> None:
         self.view = view
 
     def on_subscribe(self, client, channel) -> None:
-        self.view.resend(channel.topic)
+        self.view.resend(channel.topic, client.id)
 
 
 class LiveView(Node):
@@ -120,6 +142,10 @@ class LiveView(Node):
         self.latched: dict[str, bytes] = {}
         self.lock = threading.Lock()
         self.newest: dict[str, bytes] = {}
+        self.windows: list[bytes] = []  # /joint_reference windows taken this tick
+        # reference point time [ns] -> (joint names, positions), oldest first
+        self.reference: dict[int, tuple[tuple[str, ...], tuple[float, ...]]] = {}
+        self.sim_time_ns = 0  # the stamp of the newest /joint_states
         self.server = foxglove.start_server(
             name="delta live view",
             host=p["host"],
@@ -140,16 +166,18 @@ class LiveView(Node):
         self.polled_subscriptions: set = set()  # see delta_ros.lean_spin
         self.sampled = []
         for topic, type_name in SAMPLED.items():
+            reference = topic == REFERENCE_TOPIC
             sub = self.create_subscription(
                 _message_type(type_name),
                 topic,
-                lambda data, t=topic: self.newest.__setitem__(t, data),
-                SAMPLED_QOS,
+                self.windows.append
+                if reference
+                else lambda data, t=topic: self.newest.__setitem__(t, data),
+                REFERENCE_QOS if reference else SAMPLED_QOS,
                 raw=True,
             )
             self.polled_subscriptions.add(sub)
             self.sampled.append(sub)
-        self.reference: JointTrajectory | None = None
         self.create_timer(1.0 / p["rate_hz"], self.forward)
         self.get_logger().info(
             f"live view: Foxglove WebSocket on ws://{p['host']}:{self.port} "
@@ -159,59 +187,88 @@ class LiveView(Node):
     def on_latched(self, topic: str, data: bytes) -> None:
         with self.lock:
             self.latched[topic] = data
-        self.channels[topic].log(data)
+        self.channels[topic].log(data, log_time=self.sim_time_ns)
 
-    def resend(self, topic: str) -> None:
+    def resend(self, topic: str, client_id: int | None = None) -> None:
+        """Send ``topic``'s latched message again, to client ``client_id`` only (None: all).
+
+        foxglove-sdk makes each connected client a sink of its own, and numbers clients and
+        sinks with two counters of the process that both start at 1 and both advance once per
+        connection; this process has no other sink (no MCAP writer), so a client's sink id is
+        its client id (tests/ros/test_live_view.py checks that only the new client gets it)."""
         with self.lock:
             data = self.latched.get(topic)
         if data is not None:
-            self.channels[topic].log(data)
+            self.channels[topic].log(data, log_time=self.sim_time_ns, sink_id=client_id)
 
     def forward(self) -> None:
-        """Take the newest sample of every sampled topic and send it (with /joint_error)."""
+        """Take the newest sample of every sampled topic, and every reference window, and send
+        them (with /joint_error for the newest /joint_states)."""
         self.newest.clear()
+        self.windows.clear()
         for sub in self.sampled:
             take_all(sub)
-        for topic, data in self.newest.items():
-            self.channels[topic].log(data, log_time=self._log_time(topic, data))
-        if "/joint_reference" in self.newest:
-            self.reference = deserialize_message(self.newest["/joint_reference"], JointTrajectory)
+        state = None
         if "/joint_states" in self.newest:
             state = deserialize_message(self.newest["/joint_states"], JointState)
-            t_ns = _stamp_ns(state.header.stamp)
+            self.sim_time_ns = _stamp_ns(state.header.stamp)
+        for data in self.windows:
+            self.channels[REFERENCE_TOPIC].log(data, log_time=self.sim_time_ns)
+            self.keep_window(deserialize_message(data, JointTrajectory))
+        for topic, data in self.newest.items():
+            self.channels[topic].log(data, log_time=self._log_time(topic, data))
+        if state is not None:
+            t_ns = self.sim_time_ns
             self.server.broadcast_time(t_ns)
             error = self.joint_error(state, t_ns)
             if error is not None:
                 self.channels[ERROR_TOPIC].log(serialize_message(error), log_time=t_ns)
+            # the plant has passed these points: drop them
+            self.reference = {t: v for t, v in self.reference.items() if t > t_ns}
 
-    def _log_time(self, topic: str, data: bytes) -> int | None:
-        """The header stamp [ns] of a stamped message (every sampled type but TFMessage)."""
-        if topic == "/tf":
-            return None
-        # every other sampled type starts with std_msgs/Header: CDR header (4 bytes), then
-        # int32 sec, uint32 nanosec (little endian in the project's graph)
-        if len(data) < 12 or data[1] != 1:
-            return None
-        sec = int.from_bytes(data[4:8], "little", signed=True)
-        nanosec = int.from_bytes(data[8:12], "little")
+    def keep_window(self, window: JointTrajectory) -> None:
+        """Keep every point of a /joint_reference window by its time (header + time_from_start)."""
+        base_ns = _stamp_ns(window.header.stamp)
+        names = tuple(window.joint_names)
+        for point in window.points:
+            self.reference[base_ns + _stamp_ns(point.time_from_start)] = (
+                names,
+                tuple(point.positions),
+            )
+        excess = len(self.reference) - MAX_REFERENCE_POINTS
+        if excess > 0:  # the oldest first (the windows come in time order)
+            for t in list(self.reference)[:excess]:
+                del self.reference[t]
+
+    def _log_time(self, topic: str, data: bytes) -> int:
+        """The header stamp [ns] of a sampled message: its own header's, for /tf its first
+        transform's (the plant stamps them all with the step's time); the simulated time of
+        the newest /joint_states when it has none."""
+        # CDR: encapsulation header (4 bytes, data[1] == 1: little endian, as in this graph);
+        # a std_msgs/Header starts with int32 sec, uint32 nanosec; a TFMessage with the uint32
+        # length of its transforms, then the first TransformStamped's header
+        offset = 8 if topic == "/tf" else 4
+        if len(data) < offset + 8 or data[1] != 1:
+            return self.sim_time_ns
+        if topic == "/tf" and int.from_bytes(data[4:8], "little") == 0:
+            return self.sim_time_ns
+        sec = int.from_bytes(data[offset : offset + 4], "little", signed=True)
+        nanosec = int.from_bytes(data[offset + 4 : offset + 8], "little")
         return sec * 1_000_000_000 + nanosec
 
     def joint_error(self, state: JointState, t_ns: int) -> JointState | None:
-        """reference - measured at the state's time, when the reference has that point."""
-        if self.reference is None or not self.reference.points:
+        """reference - measured at the state's time, when a kept window has that point."""
+        point = self.reference.get(t_ns)
+        if point is None:
             return None
-        base_ns = _stamp_ns(self.reference.header.stamp)
-        for point in self.reference.points:
-            if base_ns + _stamp_ns(point.time_from_start) == t_ns:
-                names = list(self.reference.joint_names)
-                measured = dict(zip(state.name, state.position))
-                if not all(n in measured for n in names):
-                    return None
-                out = JointState(name=names)
-                out.header.stamp = state.header.stamp
-                out.position = [float(r) - measured[n] for n, r in zip(names, point.positions)]
-                return out
-        return None
+        names, positions = point
+        measured = dict(zip(state.name, state.position))
+        if not all(n in measured for n in names):
+            return None
+        out = JointState(name=list(names))
+        out.header.stamp = state.header.stamp
+        out.position = [float(r) - measured[n] for n, r in zip(names, positions)]
+        return out
 
     def destroy_node(self) -> None:
         self.server.stop()

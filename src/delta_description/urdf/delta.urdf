@@ -45,6 +45,30 @@
       </geometry>
       <material name="motor" />
     </visual>
+    <collision>
+      <origin xyz="0 0 0.085" rpy="0 0 0" />
+      <geometry>
+        <cylinder radius="0.41" length="0.03" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.33 0 0" rpy="1.57079632679 0 0" />
+      <geometry>
+        <cylinder radius="0.07" length="0.16" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.165 0.285788383249 0" rpy="1.57079632679 0 2.09439510239" />
+      <geometry>
+        <cylinder radius="0.07" length="0.16" />
+      </geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.165 -0.285788383249 0" rpy="1.57079632679 0 4.18879020479" />
+      <geometry>
+        <cylinder radius="0.07" length="0.16" />
+      </geometry>
+    </collision>
   </link>
   <link name="upper_arm1">
     <visual>
@@ -54,10 +78,16 @@
       </geometry>
       <material name="arm" />
     </visual>
+    <collision>
+      <origin xyz="0.21 0 0" rpy="0 0 0" />
+      <geometry>
+        <box size="0.42 0.06 0.06" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0.2463 0 0" rpy="0 0 0" />
       <mass value="3.696" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0.0654" iyz="0" izz="0.0654" />
+      <inertia ixx="0.0022176" ixy="0" ixz="0" iyy="0.0654" iyz="0" izz="0.0654" />
     </inertial>
   </link>
   <link name="elbow1">
@@ -68,10 +98,16 @@
       </geometry>
       <material name="arm" />
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.035" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="0.226" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+      <inertia ixx="0.00011074" ixy="0" ixz="0" iyy="0.00011074" iyz="0" izz="0.00011074" />
     </inertial>
   </link>
   <link name="forearm1">
@@ -82,10 +118,16 @@
       </geometry>
       <material name="forearm" />
     </visual>
+    <collision>
+      <origin xyz="0.5275 0 0" rpy="0 1.57079632679 0" />
+      <geometry>
+        <cylinder radius="0.012" length="1.055" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0.5275 0 0" rpy="0 0 0" />
       <mass value="1.05" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0.0973896875" iyz="0" izz="0.0973896875" />
+      <inertia ixx="7.56e-05" ixy="0" ixz="0" iyy="0.0973896875" iyz="0" izz="0.0973896875" />
     </inertial>
   </link>
   <link name="upper_arm2">
@@ -96,10 +138,16 @@
       </geometry>
       <material name="arm" />
     </visual>
+    <collision>
+      <origin xyz="0.21 0 0" rpy="0 0 0" />
+      <geometry>
+        <box size="0.42 0.06 0.06" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0.2463 0 0" rpy="0 0 0" />
       <mass value="3.696" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0.0654" iyz="0" izz="0.0654" />
+      <inertia ixx="0.0022176" ixy="0" ixz="0" iyy="0.0654" iyz="0" izz="0.0654" />
     </inertial>
   </link>
   <link name="elbow2">
@@ -110,10 +158,16 @@
       </geometry>
       <material name="arm" />
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.035" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="0.226" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+      <inertia ixx="0.00011074" ixy="0" ixz="0" iyy="0.00011074" iyz="0" izz="0.00011074" />
     </inertial>
   </link>
   <link name="forearm2">
@@ -124,10 +178,16 @@
       </geometry>
       <material name="forearm" />
     </visual>
+    <collision>
+      <origin xyz="0.5275 0 0" rpy="0 1.57079632679 0" />
+      <geometry>
+        <cylinder radius="0.012" length="1.055" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0.5275 0 0" rpy="0 0 0" />
       <mass value="1.05" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0.0973896875" iyz="0" izz="0.0973896875" />
+      <inertia ixx="7.56e-05" ixy="0" ixz="0" iyy="0.0973896875" iyz="0" izz="0.0973896875" />
     </inertial>
   </link>
   <link name="upper_arm3">
@@ -138,10 +198,16 @@
       </geometry>
       <material name="arm" />
     </visual>
+    <collision>
+      <origin xyz="0.21 0 0" rpy="0 0 0" />
+      <geometry>
+        <box size="0.42 0.06 0.06" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0.2463 0 0" rpy="0 0 0" />
       <mass value="3.696" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0.0654" iyz="0" izz="0.0654" />
+      <inertia ixx="0.0022176" ixy="0" ixz="0" iyy="0.0654" iyz="0" izz="0.0654" />
     </inertial>
   </link>
   <link name="elbow3">
@@ -152,10 +218,16 @@
       </geometry>
       <material name="arm" />
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.035" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="0.226" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+      <inertia ixx="0.00011074" ixy="0" ixz="0" iyy="0.00011074" iyz="0" izz="0.00011074" />
     </inertial>
   </link>
   <link name="forearm3">
@@ -166,14 +238,58 @@
       </geometry>
       <material name="forearm" />
     </visual>
+    <collision>
+      <origin xyz="0.5275 0 0" rpy="0 1.57079632679 0" />
+      <geometry>
+        <cylinder radius="0.012" length="1.055" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0.5275 0 0" rpy="0 0 0" />
       <mass value="1.05" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0.0973896875" iyz="0" izz="0.0973896875" />
+      <inertia ixx="7.56e-05" ixy="0" ixz="0" iyy="0.0973896875" iyz="0" izz="0.0973896875" />
     </inertial>
   </link>
-  <link name="wrist1" />
-  <link name="platform_mount1" />
+  <link name="wrist1">
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.02" />
+      </geometry>
+      <material name="platform" />
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.02" />
+      </geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <mass value="0.01" />
+      <inertia ixx="1.6e-06" ixy="0" ixz="0" iyy="1.6e-06" iyz="0" izz="1.6e-06" />
+    </inertial>
+  </link>
+  <link name="platform_mount1">
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.02" />
+      </geometry>
+      <material name="platform" />
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.02" />
+      </geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <mass value="0.01" />
+      <inertia ixx="1.6e-06" ixy="0" ixz="0" iyy="1.6e-06" iyz="0" izz="1.6e-06" />
+    </inertial>
+  </link>
   <link name="platform">
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -182,10 +298,16 @@
       </geometry>
       <material name="platform" />
     </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0" />
+      <geometry>
+        <cylinder radius="0.145" length="0.03" />
+      </geometry>
+    </collision>
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
-      <mass value="2.916" />
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+      <mass value="2.896" />
+      <inertia ixx="0.0154393" ixy="0" ixz="0" iyy="0.0154393" iyz="0" izz="0.0304442" />
     </inertial>
   </link>
   <joint name="joint1" type="revolute">

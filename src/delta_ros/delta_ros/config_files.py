@@ -56,8 +56,8 @@ def find_config_file(package: str, filename: str, env_var: str, module_file: str
     return repo if repo is not None else cwd
 
 
-def _yaml_problem(exc: yaml.YAMLError) -> str:
-    """The parser's complaint and where, on one line."""
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """The parser's complaint and where, on one line (also for ``delta_ros.ros_args``)."""
     mark = getattr(exc, "problem_mark", None)
     problem = getattr(exc, "problem", None) or str(exc)
     context = getattr(exc, "context", None)
@@ -89,7 +89,7 @@ def load_yaml_file(path: Path, error: type[Exception], what: str) -> Any:
     try:
         return yaml.load(text, Loader=_LOADER)  # a safe loader: SafeConstructor either way
     except yaml.YAMLError as exc:
-        raise error(f"{what} {where} is not valid YAML: {_yaml_problem(exc)}") from None
+        raise error(f"{what} {where} is not valid YAML: {yaml_problem(exc)}") from None
     except (ValueError, TypeError, OverflowError, RecursionError) as exc:
         # raised by the constructors of a well-formed node: int('9' * 5000), a 13th month,
         # or (pure-Python parser only) nesting deeper than the interpreter's stack

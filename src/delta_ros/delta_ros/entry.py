@@ -34,7 +34,10 @@ from __future__ import annotations
 
 import importlib
 import signal
+import sys
 from collections.abc import Callable
+
+from delta_ros.exit_codes import EXIT_CONFIG
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _pending = False
@@ -65,9 +68,9 @@ def interrupted() -> bool:
     return _pending
 
 
-def start(module: str, function: str = "main") -> int:
-    """Import ``module`` and return ``module.function()``, an interrupt during the import
-    being a clean exit 0 (module docstring)."""
+def _import(module: str, function: str, what: str) -> Callable[[], int] | None:
+    """``module.function`` imported under the handlers of the module docstring (1. and 2.), or
+    None, after one line naming ``what`` was stopped, when a signal came during the import."""
     try:  # the handlers are set inside: a signal right after the first one is caught too
         for sig in _SIGNALS:
             signal.signal(sig, _raise)
@@ -86,6 +89,55 @@ def start(module: str, function: str = "main") -> int:
         for sig in _SIGNALS:
             signal.signal(sig, signal.SIG_IGN)  # a second Ctrl-C (launch sends two) changes nothing
         name = signal.Signals(_raised).name
-        print(f"[{module}] {name} while starting: stopped before the node started", flush=True)
+        print(f"[{module}] {name} while starting: stopped before {what} started", flush=True)
+        return None
+    return main
+
+
+def start(module: str, function: str = "main") -> int:
+    """Import ``module`` and return ``module.function()``, an interrupt during the import
+    being a clean exit 0 (module docstring). ROS arguments rcl cannot parse (a missing
+    ``--params-file``) are refused in one line with exit code 2 before ``main`` runs
+    (``delta_ros.ros_args.check``)."""
+    main = _import(module, function, "the node")
+    if main is None:
         return 0
+    from delta_ros import ros_args  # rclpy is imported by now: the node's module imports it
+
+    try:
+        ros_args.check(sys.argv)  # before main: some read their arguments through rcl first
+    except ros_args.RosArgumentsError as error:
+        print(f"[refused] {error}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG
     return main()
+
+
+EXIT_INTERRUPTED = 130
+"""A command line stopped by SIGINT or SIGTERM (128 + SIGINT, as the shell reports a Ctrl-C)."""
+
+
+def start_command(module: str, function: str = "main") -> int:
+    """The entry point of a command line (scripts/bringup, scripts/demo, scripts/experiment,
+    ``ros2 run delta_bringup bringup``): ``module.function()``, imported as ``start`` imports a
+    node, a stop signal during the import being one line and exit code 130 (docs/verdicts.md:
+    an interrupted bring-up exits 130) rather than a KeyboardInterrupt traceback.
+
+    Once imported, the command handles signals as it did before (the handlers it inherited are
+    put back: Python's KeyboardInterrupt for SIGINT); a signal between the import and that
+    moment, or a KeyboardInterrupt that the command lets out of ``function``, is the same one
+    line and 130."""
+    previous = {sig: signal.getsignal(sig) for sig in _SIGNALS}
+    main = _import(module, function, "the command")
+    if main is None:
+        return EXIT_INTERRUPTED
+    for sig, handler in previous.items():
+        signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+    try:
+        if _pending:
+            raise KeyboardInterrupt
+        return main()
+    except KeyboardInterrupt:
+        for sig in _SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+        print(f"[{module}] interrupted (SIGINT or SIGTERM): stopped", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED

@@ -8,7 +8,10 @@
 
 Talks to the node's parameter services (rcl_interfaces) through rclpy's AsyncParameterClient,
 on this shell's ROS_DOMAIN_ID. Prints what ``ros2 param`` prints (a refused ``set`` prints the
-node's reason); exit code 0, 1 when the node refused or answered nothing, 2 on bad usage.
+node's reason; ``get`` of a parameter the node does not declare: ``Parameter not set`` on stderr
+and exit code 1; of one declared without a value: ``Parameter not set.`` and exit code 0, as
+Jazzy's ros2param does); exit code 0, 1 when the node refused or answered nothing, 2 on bad
+usage.
 """
 
 from __future__ import annotations
@@ -40,6 +43,20 @@ TYPE_NAMES = {
 }
 
 
+GET_LABELS = {
+    ParameterType.PARAMETER_BOOL: "Boolean value is:",
+    ParameterType.PARAMETER_INTEGER: "Integer value is:",
+    ParameterType.PARAMETER_DOUBLE: "Double value is:",
+    ParameterType.PARAMETER_STRING: "String value is:",
+    ParameterType.PARAMETER_BYTE_ARRAY: "Byte values are:",
+    ParameterType.PARAMETER_BOOL_ARRAY: "Boolean values are:",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "Integer values are:",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "Double values are:",
+    ParameterType.PARAMETER_STRING_ARRAY: "String values are:",
+}
+"""What ``ros2 param get`` prints before a value of each type (Jazzy's ros2param)."""
+
+
 class Failed(Exception):
     """The node refused, or did not answer in time."""
 
@@ -68,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(verb)
         p.add_argument("node")
         p.add_argument("name")
+        if verb == "get":
+            p.add_argument("--hide-type", action="store_true", help="print the value alone")
     p = sub.add_parser("set")
     p.add_argument("node")
     p.add_argument("name")
@@ -106,19 +125,28 @@ class Session:
         self.node.destroy_node()
 
 
-def run(args: argparse.Namespace, out=sys.stdout) -> int:
-    session = Session(args.node, args.timeout)
+def run(args: argparse.Namespace, out=sys.stdout, session_class=Session) -> int:
+    """Carry out ``args`` (``build_parser``) with a ``session_class(node, timeout_s)``;
+    raises Failed for what ``ros2 param`` reports as an error (exit code 1)."""
+    session = session_class(args.node, args.timeout)
     try:
         if args.verb == "list":
             print(f"{session.target}:", file=out)
             for name in session.names():
                 print(f"  {name}", file=out)
         elif args.verb == "get":
-            value = session.values([args.name])[args.name]
-            if value.type == ParameterType.PARAMETER_NOT_SET:
-                raise Failed(f"Parameter not set: {args.name}")
-            kind = TYPE_NAMES[value.type].capitalize()
-            print(f"{kind} value is: {parameter_value_to_python(value)}", file=out)
+            values = session.values([args.name])
+            if args.name not in values:  # not declared: the node answers no value at all
+                raise Failed("Parameter not set")
+            value = values[args.name]
+            if value.type == ParameterType.PARAMETER_NOT_SET:  # declared, without a value
+                print("Parameter not set." if not args.hide_type else "None", file=out)
+            elif value.type not in GET_LABELS:
+                raise Failed(f"Unknown parameter type '{value.type}'")
+            elif args.hide_type:
+                print(parameter_value_to_python(value), file=out)
+            else:
+                print(GET_LABELS[value.type], parameter_value_to_python(value), file=out)
         elif args.verb == "set":
             parameter = Parameter(args.name, value=parse_value(args.value))
             result = session.call(session.client.set_parameters([parameter])).results[0]

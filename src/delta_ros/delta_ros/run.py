@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from delta_ros import environment
+from delta_ros import environment, ros_args
 from delta_ros.entry import interrupted
 from delta_ros.execution import ExecutionOptions, ExecutionOptionsError, split_node_arguments
 from delta_ros.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
@@ -192,10 +192,21 @@ def init_ros(args: list[str] | None) -> None:
     """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``), after taking
     this process's execution options (``--executor=``, ``--parameter-services=``,
     ``--gc-freeze=``) off the command line (``delta_ros.execution.split_node_arguments``;
-    raises its ExecutionOptionsError for a bad value)."""
+    raises its ExecutionOptionsError for a bad value).
+
+    ROS arguments rcl cannot take (a missing or unparsable ``--params-file``, a malformed
+    ``-p``) are a command-line error, as argparse treats its own: one line ``[refused] ...`` on
+    stderr and ``SystemExit(EXIT_CONFIG)``, for every node whatever its ``main`` catches
+    (``delta_ros.ros_args``)."""
     global _process_options
     _process_options, rest = split_node_arguments(sys.argv if args is None else args)
-    rclpy.init(args=rest, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        ros_args.init(
+            rest, lambda argv: rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        )
+    except ros_args.RosArgumentsError as error:
+        print(f"[refused] {error}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_CONFIG) from None
 
 
 def spin(nodes: Node | Sequence[Node], stop: StopFlag) -> None:

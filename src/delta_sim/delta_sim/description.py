@@ -28,12 +28,26 @@ R_y(alpha) R_z(beta) x = d gives
 (the two hinges of a parallelogram: alpha about the arm's axis, beta its shear). The wrist undoes
 both, so the platform only translates: its frame has the base's orientation at p = FK(theta).
 
-Inertias follow the plant's exact model (delta_sim.dynamics.TruthDynamics): upper arm m_arm at
-l_cm with I_arm,cm about the joint axis; elbow parts m_elbow as a point mass at the elbow; each
-forearm one thin rod of mass m_f from E_i to P_i (m_f l^2 / 12 about its centre); the platform
-m_platform + m_payload, translating. The drive's reflected inertia N^2 J_motor and the friction
-F_v, F_c are joint properties: the friction goes in each active joint's <dynamics>, the gear
-ratio in a <transmission>.
+Masses and inertias follow the plant's model (delta_sim.dynamics.TruthDynamics) wherever it has
+one, and the drawn shape's where it has none, so that every moving link has a mass and a
+positive definite inertia tensor satisfying the triangle inequality (what a physics engine's
+URDF import, MuJoCo's for one, demands):
+
+- upper arm: m_arm at l_cm; about the joint axis (y) and about z the plant's I_arm,cm; about its
+  length (x) the box of the drawing, m_arm (w^2 + w^2) / 12 (the plant has no rotation about x);
+- elbow: m_elbow at the elbow (a point mass in the plant), with the inertia of the drawn sphere,
+  2/5 m_elbow r^2;
+- forearm: the thin rod of mass m_f from E_i to P_i, m_f l^2 / 12 across it (the plant's), and
+  the drawn cylinder's m_f r^2 / 2 about its length;
+- the platform with its payload, m_platform + m_payload: it only translates, so the plant needs
+  no inertia; the drawn disc's (m (3 r^2 + t^2) / 12 across, m r^2 / 2 about z). Of that mass,
+  ``WRIST_PART_MASS_KG`` each is placed at the platform joint P_1 on ``wrist1`` and on
+  ``platform_mount1`` (the parts of the ball joint there, as small spheres), so that no link
+  that moves is massless; both translate with the platform, so the translating mass stays m_p.
+
+Every link's collision shapes are its visuals. The drive's reflected inertia N^2 J_motor and the
+friction F_v, F_c are joint properties: the friction goes in each active joint's <dynamics>, the
+gear ratio in a <transmission>; N^2 J_motor has no URDF element and is left out.
 """
 
 from __future__ import annotations
@@ -52,6 +66,7 @@ from delta_sim.params import RobotParams
 __all__ = [
     "ROOT_FRAME",
     "PLATFORM_FRAME",
+    "WRIST_PART_MASS_KG",
     "JointSpec",
     "LinkSpec",
     "DeltaDescription",
@@ -67,6 +82,11 @@ _FOREARM_RADIUS = 0.012
 _PLATE_THICKNESS = 0.03
 _MOTOR_RADIUS = 0.07
 _MOTOR_LENGTH = 0.16
+_ELBOW_RADIUS = 0.035
+_PLATFORM_RIM = 0.02  # the drawn platform disc's radius beyond r [m]
+_WRIST_RADIUS = 0.02  # the ball-joint parts at P_1 (wrist1, platform_mount1) [m]
+WRIST_PART_MASS_KG = 0.01
+"""Mass [kg] of the platform's m_p placed at P_1 on each of wrist1 and platform_mount1."""
 _VELOCITY_LIMIT_RAD_S = 100.0  # URDF requires one; the plant imposes none
 
 
@@ -101,7 +121,7 @@ class Visual:
 @dataclass(frozen=True)
 class LinkSpec:
     """One URDF link: mass [kg] at ``com`` (link frame) with the diagonal inertia about it
-    (ixx, iyy, izz) [kg m^2]; ``mass`` None: no <inertial> (a massless frame)."""
+    (ixx, iyy, izz) [kg m^2]; ``mass`` None: no <inertial> (only the root, which does not move)."""
 
     name: str
     mass: float | None = None
@@ -153,6 +173,12 @@ def quaternion_xyzw(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
         q[3] = (m[k, j] - m[j, k]) / s
     q /= np.linalg.norm(q)
     return -q if q[3] < 0.0 else q
+
+
+def _sphere_inertia(mass: float, radius: float) -> tuple[float, float, float]:
+    """Principal inertias of a solid sphere, 2/5 m r^2 about each axis [kg m^2]."""
+    i = 0.4 * mass * radius * radius
+    return (i, i, i)
 
 
 class DeltaDescription:
@@ -279,16 +305,17 @@ class DeltaDescription:
                 )
             )
         links = [LinkSpec(ROOT_FRAME, visuals=tuple(base_visuals))]
-        m_f = P.forearm_mass_kg
+        m_arm, m_f, m_e = P.upper_arm_mass_kg, P.forearm_mass_kg, P.elbow_mass_kg
+        i_arm = P.upper_arm_inertia_com_kgm2
         for i in (1, 2, 3):
             links.append(
                 LinkSpec(
                     f"upper_arm{i}",
-                    P.upper_arm_mass_kg,
+                    m_arm,
                     (P.upper_arm_com_m, 0.0, 0.0),
-                    # thin along x: about its length ~0; about the joint axis (y) the plant's
-                    # I_arm,cm, and the same about z
-                    (0.0, P.upper_arm_inertia_com_kgm2, P.upper_arm_inertia_com_kgm2),
+                    # about its length (x) the drawn box's cross-section; about the joint axis
+                    # (y) the plant's I_arm,cm, and the same about z
+                    (m_arm * _ARM_WIDTH**2 / 6.0, i_arm, i_arm),
                     (
                         Visual(
                             "box",
@@ -303,8 +330,11 @@ class DeltaDescription:
             links.append(
                 LinkSpec(
                     f"elbow{i}",
-                    P.elbow_mass_kg,
-                    visuals=(Visual("sphere", (0.035,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "arm"),),
+                    m_e,
+                    inertia=_sphere_inertia(m_e, _ELBOW_RADIUS),
+                    visuals=(
+                        Visual("sphere", (_ELBOW_RADIUS,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "arm"),
+                    ),
                 )
             )
             links.append(
@@ -312,7 +342,8 @@ class DeltaDescription:
                     f"forearm{i}",
                     m_f,
                     (0.5 * lf, 0.0, 0.0),
-                    (0.0, m_f * lf * lf / 12.0, m_f * lf * lf / 12.0),
+                    # the thin rod across (the plant's), the drawn cylinder about its length
+                    (0.5 * m_f * _FOREARM_RADIUS**2, m_f * lf * lf / 12.0, m_f * lf * lf / 12.0),
                     (
                         Visual(
                             "cylinder",
@@ -324,24 +355,55 @@ class DeltaDescription:
                     ),
                 )
             )
-        links += [
-            LinkSpec("wrist1"),
-            LinkSpec("platform_mount1"),
+        m_w = self.wrist_part_mass_kg
+        m_plate = P.moving_mass_kg - 2.0 * m_w
+        plate_r, plate_t = r + _PLATFORM_RIM, _PLATE_THICKNESS
+        plate_across = m_plate * (3.0 * plate_r**2 + plate_t**2) / 12.0
+        for name in ("wrist1", "platform_mount1"):
+            links.append(
+                LinkSpec(
+                    name,
+                    m_w,
+                    inertia=_sphere_inertia(m_w, _WRIST_RADIUS),
+                    visuals=(
+                        Visual(
+                            "sphere", (_WRIST_RADIUS,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "platform"
+                        ),
+                    ),
+                )
+            )
+        links.append(
             LinkSpec(
                 PLATFORM_FRAME,
-                P.moving_mass_kg,
+                m_plate,
+                inertia=(plate_across, plate_across, 0.5 * m_plate * plate_r**2),
                 visuals=(
                     Visual(
                         "cylinder",
-                        (r + 0.02, 0.03),
+                        (plate_r, plate_t),
                         (0.0, 0.0, 0.0),
                         (0.0, 0.0, 0.0),
                         "platform",
                     ),
                 ),
-            ),
-        ]
+            )
+        )
         return tuple(links)
+
+    @property
+    def wrist_part_mass_kg(self) -> float:
+        """Mass [kg] of m_p on each of wrist1 and platform_mount1: ``WRIST_PART_MASS_KG``, at
+        most 1 % of the translating mass m_p (so the platform keeps 98 % of it or more)."""
+        return min(WRIST_PART_MASS_KG, 0.01 * self.params.moving_mass_kg)
+
+    def inertia_tensors(self) -> dict[str, tuple[float, NDArray[np.float64]]]:
+        """Link name -> (mass [kg], inertia tensor (3, 3) about the centre of mass [kg m^2]) of
+        every link with an <inertial>."""
+        return {
+            link.name: (float(link.mass), np.diag(np.asarray(link.inertia, dtype=float)))
+            for link in self.links
+            if link.mass is not None
+        }
 
     # ------------------------------------------------------------------ joint values
     def joint_positions(self, theta: ArrayLike, p: ArrayLike | None = None) -> dict[str, float]:
@@ -432,20 +494,22 @@ class DeltaDescription:
             ET.SubElement(material, "color", rgba=fmt(rgba))
         for link in self.links:
             element = ET.SubElement(robot, "link", name=link.name)
-            for visual in link.visuals:
-                v = ET.SubElement(element, "visual")
-                ET.SubElement(v, "origin", xyz=fmt(visual.xyz), rpy=fmt(visual.rpy))
-                geometry = ET.SubElement(v, "geometry")
-                if visual.shape == "box":
-                    ET.SubElement(geometry, "box", size=fmt(visual.size))
-                elif visual.shape == "cylinder":
-                    radius, length = visual.size
-                    ET.SubElement(
-                        geometry, "cylinder", radius=fmt((radius,)), length=fmt((length,))
-                    )
-                else:
-                    ET.SubElement(geometry, "sphere", radius=fmt(visual.size))
-                ET.SubElement(v, "material", name=visual.material)
+            for kind in ("visual", "collision"):  # the collision shapes are the visuals
+                for visual in link.visuals:
+                    v = ET.SubElement(element, kind)
+                    ET.SubElement(v, "origin", xyz=fmt(visual.xyz), rpy=fmt(visual.rpy))
+                    geometry = ET.SubElement(v, "geometry")
+                    if visual.shape == "box":
+                        ET.SubElement(geometry, "box", size=fmt(visual.size))
+                    elif visual.shape == "cylinder":
+                        radius, length = visual.size
+                        ET.SubElement(
+                            geometry, "cylinder", radius=fmt((radius,)), length=fmt((length,))
+                        )
+                    else:
+                        ET.SubElement(geometry, "sphere", radius=fmt(visual.size))
+                    if kind == "visual":
+                        ET.SubElement(v, "material", name=visual.material)
             if link.mass is not None:
                 inertial = ET.SubElement(element, "inertial")
                 ET.SubElement(inertial, "origin", xyz=fmt(link.com), rpy="0 0 0")
