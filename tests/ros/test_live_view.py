@@ -229,3 +229,15 @@ def test_live_view_speaks_the_foxglove_protocol(nodes, ros_env, tmp_path):
     time.sleep(1.0)  # both clients have left
     log = live.log_path.read_text(errors="replace")
     assert "AttributeError" not in log and "Callback failed" not in log, log[-2000:]
+
+
+def test_the_bringup_prints_the_live_view_address(ros_env, tmp_path):
+    """``--live``: the console says where Foxglove connects (not only the live view's log)."""
+    scenario = load_scenario(REPO / "config" / "scenarios" / "figure8.yaml", duration_s=2.0)
+    said: list[str] = []
+    result = run_graph(
+        scenario, None, tmp_path / "run", record=False, env=ros_env, say=said.append, live=True
+    )
+    assert result.returncode == 0, f"{result.failure}\n{result.logs}"
+    lines = [line for line in said if "live view:" in line]
+    assert len(lines) == 1 and "ws://127.0.0.1:" in lines[0], said

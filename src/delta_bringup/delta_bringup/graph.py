@@ -63,6 +63,7 @@ from delta_sim.plant_setup import JOINTS
 _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock stamp
 _PROGRESS = re.compile(r"progress: (.*)$")
 _WAITING = re.compile(r"waiting for: (.*)$")
+_LIVE_URL = re.compile(r"live view: (Foxglove WebSocket on ws://\S+)")
 EXTERNAL_STARTUP_TIMEOUT_S = 600.0
 """How long the plant waits for controllers the user starts by hand (--controller external) [s]."""
 END_EXIT_WAIT_S = 5.0
@@ -513,6 +514,7 @@ def _run_plan(
             )
 
         seen = 0
+        live_view = next((p for p in nodes.processes if p.name == "live_view"), None)
         connected = False
         ended = False  # the plant announced the end of the run: the others leave with exit 0
         interrupted = False
@@ -549,6 +551,11 @@ def _run_plan(
                     if match:
                         say(f"[bringup] still waiting for: {match.group(1)}")
                 seen = len(lines)
+                if live_view is not None and (
+                    url := _LIVE_URL.search(live_view.log_path.read_text(errors="replace"))
+                ):
+                    say(f"[bringup] live view: {url.group(1)} (Foxglove: Open connection)")
+                    live_view = None
                 failed = [p for p in nodes.failed() if p is not plant]
                 if failed:
                     result.failure = ", ".join(
