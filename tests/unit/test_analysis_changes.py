@@ -12,7 +12,7 @@ import pytest
 import test_analysis_synthetic as syn
 
 from delta_analysis.report import analyze_runs, format_markdown, format_table
-from delta_analysis.runs import ParameterChange, load_bag_run
+from delta_analysis.runs import UNNAMED_CLIENT, ParameterChange, load_bag_run
 
 CHANGE_STEP = 1500
 OFFSET_AFTER = 0.5e-3  # rad: joint2's offset after the change (2e-3 before)
@@ -66,10 +66,17 @@ def test_changes_are_read_from_the_bag_at_their_step(tmp_path):
     )
     bag = syn.write_bag(tmp_path / "bag", changed_series(), applied=applied)
     run = load_bag_run(bag, params_dir=syn.write_params(tmp_path / "params"))
+    # no schedule holds them and no parameter client is in the bag: set by an unnamed client
     assert run.parameter_changes == (
-        ParameterChange(1.5, 1500, "/joint1/controller", {"observer_bandwidth_rad_s": 500.0}),
         ParameterChange(
-            1.8, 1800, "/plant", {"disturbance_amplitude_nm": [1.0, 2.0, 3.0], "payload_kg": 3.0}
+            1.5, 1500, "/joint1/controller", {"observer_bandwidth_rad_s": 500.0}, UNNAMED_CLIENT
+        ),
+        ParameterChange(
+            1.8,
+            1800,
+            "/plant",
+            {"disturbance_amplitude_nm": [1.0, 2.0, 3.0], "payload_kg": 3.0},
+            UNNAMED_CLIENT,
         ),
     )
     result = analyze_runs([run], tmp_path / "out", figures=False)

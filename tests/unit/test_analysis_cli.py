@@ -136,7 +136,7 @@ def test_faulty_bag_timing_and_comparison(bags, tmp_path, capsys):
         printed
     )
     assert not result["runs"]["clean"]["run"]["incomplete"]
-    assert "stale commands applied" in printed and not list(tmp_path.glob("*.png"))
+    assert "late commands (older than normal)" in printed and not list(tmp_path.glob("*.png"))
     assert result["comparison"]["faulty"]["joint_rms_mrad"] == pytest.approx(1.0, rel=1e-12)
 
 

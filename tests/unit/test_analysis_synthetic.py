@@ -153,6 +153,7 @@ def write_bag(
     applied: tuple = (),
     foreign: tuple = (),
     run_end: tuple = (),
+    parameter_events: tuple = (),
 ) -> Path:
     """Serialise the series as the node graph's messages into a bag at ``path``.
 
@@ -160,7 +161,8 @@ def write_bag(
     ``applied``: (step, node, {name: value}) written to /parameter_applied at that step.
     ``foreign``: (step, joint index, effort) written as a second effort of that step (an
     intruder's). ``run_end``: (reason, message[, steps]) written to /plant/run_end after the last
-    step.
+    step. ``parameter_events``: (step, node, [declared name, ...], {changed name: value})
+    written to /parameter_events at that step.
     """
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
@@ -182,11 +184,13 @@ def write_bag(
         topics["/plant/run_end"] = "diagnostic_msgs/msg/DiagnosticStatus"
     if eso:
         topics.update({f"/{j}/eso_state": "sensor_msgs/msg/JointState" for j in JOINTS})
-    if applied:
+    if applied or parameter_events:
         from rcl_interfaces.msg import ParameterEvent
         from rclpy.parameter import Parameter
-
+    if applied:
         topics["/parameter_applied"] = "rcl_interfaces/msg/ParameterEvent"
+    if parameter_events:
+        topics["/parameter_events"] = "rcl_interfaces/msg/ParameterEvent"
 
     def floats(row):
         return [float(v) for v in row]
@@ -254,6 +258,16 @@ def write_bag(
                         Parameter(n, value=v).to_parameter_msg() for n, v in changes.items()
                     ]
                     put("/parameter_applied", event)
+            for step, node, declared, changed in parameter_events:
+                if step == k:
+                    event = ParameterEvent(stamp=stamp, node=node)
+                    event.new_parameters = [
+                        Parameter(n, value=False).to_parameter_msg() for n in declared
+                    ]
+                    event.changed_parameters = [
+                        Parameter(n, value=v).to_parameter_msg() for n, v in changed.items()
+                    ]
+                    put("/parameter_events", event)
         if run_end:
             from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 

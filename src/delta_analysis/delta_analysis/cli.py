@@ -30,7 +30,7 @@ from pathlib import Path
 
 from delta_analysis.errors import AnalysisError
 from delta_analysis.report import analyze_runs, format_table
-from delta_analysis.runs import load_bag_run
+from delta_analysis.runs import Run, load_bag_run
 from delta_bag.errors import BagError
 from delta_sim.errors import DeltaSimError
 
@@ -140,6 +140,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         overrides["robot_config"] = args.robot_config
     if args.payload_kg is not None:
         overrides["payload_kg"] = args.payload_kg
+    if args.out.exists() and not args.out.is_dir():
+        print(f"[analyze] refused: --out {args.out} is a file, not a directory", file=sys.stderr)
+        return 2
     labels = args.labels or [None] * len(args.bags)
     try:
         runs = [
@@ -147,18 +150,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             for bag, label in zip(args.bags, labels)
         ]
         for bag, run in zip(args.bags, runs):
-            if run.integrity is not None and run.integrity.get("incomplete"):
-                print(f"[analyze] {bag}: INCOMPLETE, salvaged: {run.integrity['summary']}")
-                for region in run.integrity["skipped"]:
-                    print(f"[analyze] {bag}: skipped {region['description']}")
-            if run.ended_early:
-                print(f"[analyze] {bag}: INCOMPLETE run: {run.ended_early}")
-            if run.missing:
-                print(f"[analyze] {bag}: INCOMPLETE recording: {run.missing}")
-            if run.foreign:
-                print(f"[analyze] {bag}: FOREIGN messages: {run.foreign}")
-            for warning in (run.integrity or {}).get("warnings", []):
-                print(f"[analyze] {bag}: integrity warning (no message lost): {warning}")
+            for line in verdict_lines(run):
+                print(f"[analyze] {bag}: {line}")
         result = analyze_runs(
             runs,
             args.out,
@@ -167,7 +160,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             figures=not args.no_figures,
             title="Analysis of " + ", ".join(str(b) for b in args.bags),
         )
-    except (AnalysisError, BagError, DeltaSimError, ValueError, KeyError) as error:
+        for bag, label in zip(args.bags, result["order"]):
+            shortened = result["runs"][label]["run"]["window_shortened"]
+            if shortened:
+                print(f"[analyze] {bag}: metrics window shortened: {shortened}")
+    except (AnalysisError, BagError, DeltaSimError, ValueError, KeyError, OSError) as error:
         print(f"[analyze] refused: {error}", file=sys.stderr)
         return 2
     print(format_table(result))
@@ -180,6 +177,37 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.json.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
         print(f"[analyze] wrote {args.json}")
     return 0
+
+
+def verdict_lines(run: Run) -> list[str]:
+    """What a run's bag says besides its numbers, the plant's verdict first: the verdict, a
+    salvaged bag, an early end, missing, non-finite and foreign messages, integrity warnings,
+    parameter changes with who asked for them."""
+    lines = []
+    if run.verdict:
+        lines.append(f"the plant's verdict: {run.verdict}")
+    if run.integrity is not None and run.integrity.get("incomplete"):
+        lines.append(f"INCOMPLETE, salvaged: {run.integrity['summary']}")
+        lines += [f"skipped {region['description']}" for region in run.integrity["skipped"]]
+    if run.ended_early:
+        lines.append(f"INCOMPLETE run: {run.ended_early}")
+    if run.missing:
+        lines.append(f"INCOMPLETE recording: {run.missing}")
+    if run.invalid:
+        lines.append(f"INVALID run: {run.invalid}")
+    if run.non_finite:
+        lines.append(f"NON-FINITE commands: {run.non_finite}")
+    if run.foreign:
+        lines.append(f"FOREIGN messages: {run.foreign}")
+    for warning in (run.integrity or {}).get("warnings", []):
+        lines.append(f"integrity warning (no message lost): {warning}")
+    for change in run.parameter_changes:
+        source = change.source_text()
+        lines.append(
+            f"parameter change at t = {change.t_s:.3f} s (in effect from step {change.step}): "
+            f"{change.describe()}" + (f", {source}" if source else "")
+        )
+    return lines
 
 
 if __name__ == "__main__":

@@ -370,9 +370,23 @@ def disturbance_figure(runs: Sequence[FigureRun], path: Path) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     rows = _figure_legend(fig, [axes[0][0]])
-    _suptitle(fig, "Disturbance and its estimate", runs)
+    fig.suptitle(disturbance_title(runs))
     _layout(fig, rows)
     return _save(fig, path)
+
+
+def disturbance_title(runs: Sequence[FigureRun]) -> str:
+    """The title of ``disturbance.png``: the runs whose estimate it draws, and the runs it
+    leaves out for want of an observer (PID), by name."""
+    drawn = [r.label for r in runs if r.has_estimate]
+    without = [r.label for r in runs if not r.has_estimate]
+    if drawn:
+        text = "Disturbance and the observer's estimate  -  " + ", ".join(drawn)
+    else:
+        text = "Injected disturbance"
+    if without:
+        text += f" ({', '.join(without)}: no observer, no estimate drawn)"
+    return text
 
 
 def _segment_rms(ax, run: FigureRun, key: str, unit: str) -> None:

@@ -42,7 +42,7 @@ from delta_analysis import figures as figs
 from delta_analysis.disturbance import disturbance_metrics, total_disturbance_torque
 from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
 from delta_analysis.robot_figure import robot_figure
-from delta_analysis.runs import DEFAULT_SETTLE_S, AnalysisError, Run
+from delta_analysis.runs import DEFAULT_SETTLE_S, AnalysisError, ParameterChange, Run
 from delta_sim.dynamics import TruthDynamics
 
 __all__ = [
@@ -81,11 +81,12 @@ DISTURBANCE_ROWS = (
 TIMING_ROWS = (
     ("effort_messages_per_step", "effort msgs per joint-step"),
     ("steps_without_effort", "joint-steps without effort"),
-    ("stale_steps", "stale commands applied"),
-    ("stale_age_mean_steps", "stale command age mean [steps]"),
-    ("stale_age_max_steps", "stale command age max [steps]"),
+    ("normal_age_steps", "normal command age [periods]"),
+    ("on_time_fraction", "commands of normal age [fraction]"),
+    ("late_steps", "late commands (older than normal)"),
+    ("late_age_mean_steps", "late command age mean [periods]"),
+    ("late_age_max_steps", "late command age max [periods]"),
     ("unmatched_steps", "applied matches no command"),
-    ("fresh_fraction", "fresh commands [fraction]"),
     ("repeated_states", "repeated state stamps"),
     ("stamp_gaps", "state stamp gaps"),
     ("max_stamp_gap_s", "largest state interval [s]"),
@@ -144,13 +145,26 @@ def _settle(run: Run, settle_s: float | None) -> tuple[float, str]:
 
 
 def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
-    """Metrics of one run (module docstring); ``settle_s`` None: entry time, else 1 s."""
+    """Metrics of one run (module docstring); ``settle_s`` None: entry time, else 1 s.
+
+    A run that ends before its default window starts (a short or interrupted run) is analysed
+    over the whole run instead, and ``run.window_shortened`` says so; a window given as
+    ``settle_s`` that holds no sample is refused.
+    """
     settle, source = _settle(run, settle_s)
+    shortened = ""
     if settle >= run.t[-1]:
-        raise AnalysisError(
-            f"run '{run.label}': the metrics window t >= {settle:g} s is empty "
-            f"(the run ends at {run.t[-1]:g} s)"
+        if settle_s is not None:
+            raise AnalysisError(
+                f"run '{run.label}': the metrics window t >= {settle:g} s is empty "
+                f"(the run ends at {run.t[-1]:g} s)"
+            )
+        shortened = (
+            f"the run ends at t = {run.t[-1]:.3f} s, before the metrics window t >= "
+            f"{settle:g} s ({source}) starts: the metrics cover the whole run from "
+            f"t = {run.t[0]:g} s, the trajectory's entry included"
         )
+        settle, source = float(run.t[0]), f"shortened: {shortened}"
     info = run.info
     kinematics = info.kinematics
     metrics = tracking_metrics(
@@ -207,6 +221,9 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         "foreign": run.foreign,
         "missing": run.missing,
         "invalid": run.invalid,
+        "non_finite": run.non_finite,
+        "verdict": run.verdict,
+        "window_shortened": shortened,
         "skipped": list(run.integrity.get("skipped", [])) if run.integrity else [],
         "integrity": dict(run.integrity) if run.integrity is not None else None,
     }
@@ -465,11 +482,11 @@ def _ratio_header(result: dict[str, Any], label: str) -> str:
 def _incomplete_lines(label: str, run: dict[str, Any]) -> list[str]:
     """What an incomplete run lacks: a headline, each skipped stretch, the missing counts; and
     the plant's verdict on an invalid run."""
-    if run.get("invalid"):
-        return [
-            f"{label}: INVALID run: {run['invalid']}",
-            *_incomplete_lines(label, {**run, "invalid": ""}),
-        ]
+    if run.get("invalid") or run.get("non_finite"):
+        lines = [f"{label}: INVALID run: {run['invalid']}"] if run.get("invalid") else []
+        if run.get("non_finite"):
+            lines.append(f"{label}: NON-FINITE commands: {run['non_finite']}")
+        return lines + _incomplete_lines(label, {**run, "invalid": "", "non_finite": ""})
     if run.get("foreign"):
         return [
             f"{label}: FOREIGN messages: {run['foreign']}",
@@ -564,7 +581,9 @@ def _change_text(change: dict[str, Any]) -> str:
         return f"{value:g}" if isinstance(value, float) else str(value)
 
     values = ", ".join(f"{k} = {text(v)}" for k, v in change["changes"].items())
-    return f"{change['node']} {values}"
+    by = change.get("by") or ""
+    source = ParameterChange(0.0, 0, change["node"], {}, by).source_text()
+    return f"{change['node']} {values}" + (f", {source}" if source else "")
 
 
 def _segment_header(segment: dict[str, Any]) -> str:
@@ -616,10 +635,15 @@ The wall-clock command age (state published -> command applied) is not in a bag 
 plant measures it and logs it). What the bag shows, on the grid of /joint_states stamps:
 effort messages per joint and step (1 in a clean lockstep run; the step-0 re-send can add one),
 joint-steps with no effort stamped t_k, state stamp gaps (> 1.5 h), and the applied torque
-the plant reports in /joint_states at t_k+1 checked against the commands: "fresh" when it is
-sat(u_k), "stale" when it is an earlier command (age counted in steps), "matches no command"
-otherwise (e.g. no command had arrived yet); a step whose command is not in the bag is not
-judged. Repeated state stamps: the plant's re-sends of step 0 until every node has matched.
+the plant reports in /joint_states at t_k+1 checked against the commands: its age is 0 when it
+is sat(u_k), k - j when it is an earlier command sat(u_j); "matches no command" otherwise (e.g.
+no command had arrived yet); a step whose command is not in the bag, or not finite, is not
+judged. The normal age is the contract's (docs/controller_interface.md): 0 periods in lockstep
+(the answer to state k acts over the period after t_k), 1 in realtime (the one-sample delay:
+it acts over the next period); "commands of normal age" is the fraction of judged joint-steps
+whose applied command was no older than that, "late commands" counts the older ones, with
+their ages. A clean run reads 1 and 0 in either mode. Repeated state stamps: the plant's
+re-sends of step 0 until every node has matched.
 metrics.json also holds, per joint, the recorder's receive delay (log time - stamp, on the
 simulated clock of a use_sim_time recording): it shows the recorder's backlog, not the loop's
 latency. When the bring-up's plant log lies beside the bag (RUN_DIR/logs/plant.log), the

@@ -202,6 +202,6 @@ def robot_figure(
     ax2.legend(handles=handles + link_keys, loc="lower right", fontsize=8, framealpha=0.85)
     times = ", ".join(f"{s:.2f}" for s in shown_t)
     fig.suptitle(f"{title}: poses at t = {times} s (latest solid)")
-    fig.subplots_adjust(left=0.01, right=0.99, top=0.9, bottom=0.08, wspace=0.12)
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.9, bottom=0.08, wspace=0.36)
     fig.savefig(path, dpi=110)
     return path

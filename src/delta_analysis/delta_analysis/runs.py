@@ -27,7 +27,9 @@ Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
                  observer[:, :, 2] / b0); NaN for PID
 
 and ``parameter_changes``: the runtime parameter changes, each at the step it took effect at
-(a bag's /parameter_applied, stamped with that step; offline: the schedule the loop applied).
+(a bag's /parameter_applied, stamped with that step; offline: the schedule the loop applied),
+each with who asked for it (``ParameterChange.by``: the node's schedule, or the parameter client
+last seen on /parameter_events before it, delta_analysis.verdicts).
 
 :class:`RunInfo` carries what the numbers need besides the series (robot model, torque limit,
 b0, entry time, control period), each with a sentence saying where it came from. For a bag it
@@ -43,9 +45,13 @@ realtime plant's own timing summary is the ``timing`` value of its end-of-run an
 a bag): per joint the effort messages per step, steps without one, repeated stamps; stamp gaps
 of /joint_states; and the applied-versus-commanded check: the plant applied over
 [t_k, t_{k+1}) the torque it reports in /joint_states at t_{k+1}; it is "fresh" when it equals
-sat(u_k) (the command answering state k), "stale" when it equals an earlier command sat(u_j),
-j < k (age k - j steps), "unmatched" when it equals no command of the last ``max_age_steps``;
-a step whose command u_k is not in the bag is not judged.
+sat(u_k) (the command answering state k, age 0), "stale" when it equals an earlier command
+sat(u_j), j < k (age k - j steps), "unmatched" when it equals no command of the last
+``max_age_steps``; a step whose command u_k is not in the bag, or is not finite, is not judged.
+Whether an age is normal depends on the mode (docs/controller_interface.md): in lockstep the
+answer to state k acts over [t_k, t_{k+1}) (normal age 0), in realtime one period later
+(normal age 1: the one-sample delay). An applied command no older than the normal age is "on
+time", an older one "late".
 
 Integrity: a bag is read only once verified (:func:`delta_bag.open_bag`: chunk CRCs, record
 lengths, counts against metadata.yaml); a damaged or short bag is refused, unless
@@ -68,7 +74,16 @@ import numpy as np
 import yaml
 
 from delta_analysis.errors import AnalysisError
-from delta_analysis.verdicts import describe_missing, missing_efforts, missing_states
+from delta_analysis.verdicts import (
+    describe_missing,
+    describe_non_finite,
+    describe_parameter_clients,
+    describe_run_end,
+    missing_efforts,
+    missing_states,
+    non_finite_efforts,
+    parameter_clients,
+)
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -80,6 +95,8 @@ __all__ = [
     "RunInfo",
     "Run",
     "ParameterChange",
+    "SCHEDULED",
+    "UNNAMED_CLIENT",
     "parameter_changes_from_messages",
     "LoopTiming",
     "JointTiming",
@@ -396,11 +413,15 @@ class JointTiming:
     unknown_stamps: int  # efforts whose stamp is no state stamp
     receive_delay_median_s: float  # median of log time - stamp [s] (NaN: clocks not comparable)
     receive_delay_max_s: float
-    fresh: int  # steps whose applied torque is sat(u_k)
-    stale: int  # ... an earlier command sat(u_j), j < k
+    fresh: int  # steps whose applied torque is sat(u_k) (age 0)
+    stale: int  # ... an earlier command sat(u_j), j < k (age k - j >= 1)
     unmatched: int  # ... no command of the last max_age_steps steps
     stale_age_mean_steps: float  # mean k - j over the stale steps (NaN if none)
     stale_age_max_steps: int
+    on_time: int = 0  # steps whose applied command is no older than the normal age
+    late: int = 0  # ... older than the normal age
+    late_age_mean_steps: float = math.nan  # mean k - j over the late steps (NaN if none)
+    late_age_max_steps: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -417,15 +438,32 @@ class LoopTiming:
     max_stamp_gap_s: float  # largest interval between consecutive state stamps [s]
     effort_messages_per_step: float  # all joints' efforts / (3 steps); 1 in a clean lockstep run
     joints: Mapping[str, JointTiming]
+    normal_age_steps: int = 0  # the contract's command age: 0 lockstep, 1 realtime [periods]
 
     @property
     def fresh_fraction(self) -> float:
         checked = sum(j.fresh + j.stale + j.unmatched for j in self.joints.values())
         return sum(j.fresh for j in self.joints.values()) / checked if checked else math.nan
 
+    @property
+    def on_time_fraction(self) -> float:
+        """Of the judged steps, those whose applied command was no older than the normal age."""
+        checked = sum(j.fresh + j.stale + j.unmatched for j in self.joints.values())
+        return sum(j.on_time for j in self.joints.values()) / checked if checked else math.nan
+
     def to_dict(self) -> dict[str, Any]:
         out = {k: v for k, v in self.__dict__.items() if k != "joints"}
         out["fresh_fraction"] = self.fresh_fraction
+        out["on_time_fraction"] = self.on_time_fraction
+        out["on_time_steps"] = sum(j.on_time for j in self.joints.values())
+        out["late_steps"] = sum(j.late for j in self.joints.values())
+        late = [j for j in self.joints.values() if j.late]
+        out["late_age_mean_steps"] = (
+            sum(j.late_age_mean_steps * j.late for j in late) / sum(j.late for j in late)
+            if late
+            else math.nan
+        )
+        out["late_age_max_steps"] = max(j.late_age_max_steps for j in late) if late else math.nan
         out["stale_steps"] = sum(j.stale for j in self.joints.values())
         out["unmatched_steps"] = sum(j.unmatched for j in self.joints.values())
         out["steps_without_effort"] = sum(j.steps_without for j in self.joints.values())
@@ -497,6 +535,7 @@ def loop_timing(
     applied: np.ndarray,
     plant_limit_nm: float,
     max_age_steps: int = 1000,
+    normal_age_steps: int = 0,
 ) -> LoopTiming:
     """Loop timing from the stamps of a bag (module docstring).
 
@@ -514,6 +553,12 @@ def loop_timing(
         Commands on the grid and the applied torques reported in /joint_states.
     plant_limit_nm : float
         The plant's clip [N m].
+    max_age_steps : int
+        Oldest command an applied torque is matched against [steps].
+    normal_age_steps : int
+        The age the contract makes normal (docs/controller_interface.md): 0 in lockstep (the
+        answer to state k acts over [t_k, t_k+1)), 1 in realtime (it acts one period later);
+        an applied command older than that is late.
     """
     steps = int(len(grid_ns))
     gaps = np.diff(grid_ns) * 1e-9 if steps > 1 else np.zeros(0)
@@ -530,6 +575,7 @@ def loop_timing(
         fresh, stale, unmatched, ages = _match_applied(
             applied[:, i], command[:, i], plant_limit_nm, max_age_steps
         )
+        late_ages = [a for a in ages if a > normal_age_steps]
         per_joint[joint] = JointTiming(
             messages=int(len(stamps)),
             steps_without=int(steps - np.count_nonzero(known)),
@@ -542,6 +588,10 @@ def loop_timing(
             unmatched=unmatched,
             stale_age_mean_steps=float(np.mean(ages)) if ages else math.nan,
             stale_age_max_steps=int(max(ages)) if ages else 0,
+            on_time=fresh + len(ages) - len(late_ages),
+            late=len(late_ages),
+            late_age_mean_steps=float(np.mean(late_ages)) if late_ages else math.nan,
+            late_age_max_steps=int(max(late_ages)) if late_ages else 0,
         )
     return LoopTiming(
         state_messages=int(state_count),
@@ -551,6 +601,7 @@ def loop_timing(
         max_stamp_gap_s=float(gaps.max()) if gaps.size else 0.0,
         effort_messages_per_step=total / (3 * steps) if steps else math.nan,
         joints=per_joint,
+        normal_age_steps=int(normal_age_steps),
     )
 
 
@@ -565,6 +616,7 @@ class ParameterChange:
     step: int
     node: str
     changes: Mapping[str, Any]
+    by: str = ""  # who asked for it: "parameter_schedule", a parameter client's node, or ""
 
     def values_text(self) -> str:
         """E.g. ``observer_bandwidth_rad_s = 500``."""
@@ -578,13 +630,28 @@ class ParameterChange:
         """E.g. ``/joint1/controller observer_bandwidth_rad_s = 500``."""
         return f"{self.node} {self.values_text()}"
 
+    def source_text(self) -> str:
+        """Who asked for the change, e.g. ``set by /delta_param_client`` ('' if unknown)."""
+        if self.by == SCHEDULED:
+            return "scheduled (the node's parameter_schedule)"
+        if self.by == UNNAMED_CLIENT:
+            return "set at runtime by a parameter client the bag does not name"
+        return f"set by {self.by}" if self.by else ""
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "t_s": self.t_s,
             "step": self.step,
             "node": self.node,
             "changes": dict(self.changes),
+            "by": self.by,
         }
+
+
+SCHEDULED = "parameter_schedule"
+"""``ParameterChange.by`` of a change the node applied from its own ``parameter_schedule``."""
+UNNAMED_CLIENT = "unnamed client"
+"""``ParameterChange.by`` of a runtime change whose client left no /parameter_events in the bag."""
 
 
 _PARAMETER_VALUE_FIELDS = {
@@ -653,6 +720,8 @@ class Run:
     ended_early: str = ""  # the run ended before its planned duration: when, and who stopped it
     foreign: str = ""  # messages from publishers outside the graph, named with their counts
     missing: str = ""  # messages the graph published that the bag lacks (delta_analysis.verdicts)
+    non_finite: str = ""  # recorded non-finite effort commands, per joint with the first step
+    verdict: str = ""  # the plant's end-of-run announcement (/plant/run_end) as one line
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -765,7 +834,9 @@ def run_from_closed_loop(
         estimate=estimate,
         notes=tuple(notes + [f"fault: {f}" for f in result.faults[:3]]),
         parameter_changes=tuple(
-            ParameterChange(float(c["t_s"]), int(c["step"]), c["node"], dict(c["changes"]))
+            ParameterChange(
+                float(c["t_s"]), int(c["step"]), c["node"], dict(c["changes"]), SCHEDULED
+            )
             for c in getattr(result, "parameter_changes", ())
         ),
     )
@@ -952,8 +1023,19 @@ def load_bag_run(
         raise AnalysisError(f"cannot read bag {path}: {error}") from error
 
     state = data[STATE_TOPIC]
-    if len(state) == 0:
-        raise AnalysisError(f"bag {path}: /joint_states holds no message")
+    run_end = _run_end(data)
+    verdict_line = describe_run_end(run_end)
+    if len(np.unique(state["stamp_ns"])) < 2:
+        said = f"the plant's verdict: {verdict_line}; " if verdict_line else ""
+        held = (
+            "holds no message"
+            if len(state) == 0
+            else f"holds the state of one step only (t = {int(state['stamp_ns'][0]) * 1e-9:.3f} s)"
+        )
+        raise AnalysisError(
+            f"bag {path}: {said}/joint_states {held}: no run to analyse"
+            + ("" if verdict_line else " (and no /plant/run_end in the bag)")
+        )
     grid, first = _first_by_stamp(state["stamp_ns"])
     names = state["name"]
     q = _columns(names, state["position"][first], JOINTS)
@@ -975,6 +1057,7 @@ def load_bag_run(
         disturbance = np.full((len(grid), 3), np.nan)
 
     command = np.full((len(grid), 3), np.nan)
+    present = np.zeros((len(grid), 3), dtype=bool)  # an effort of that step is in the bag
     estimate = np.full((len(grid), 3), np.nan)
     efforts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     has_observer = False
@@ -983,6 +1066,7 @@ def load_bag_run(
         if topic in data and len(data[topic]):
             msg = data[topic]
             command[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
+            present[:, i] = np.isin(grid, msg["stamp_ns"])
             efforts[joint] = (msg["stamp_ns"], msg["log_time_ns"])
         topic = eso_topic(joint)
         if topic in data and len(data[topic]):
@@ -1023,11 +1107,17 @@ def load_bag_run(
     verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
     if verdict:
         notes.append(f"INVALID run: {verdict}")
-    run_end = _run_end(data)
     early = _ended_early(path, state, run_end, parameters, info.control_period_s)
     foreign = _foreign(
         data, efforts_present=[effort_topic(j) for j in JOINTS], h=info.control_period_s
     )
+    clients = parameter_clients(_parameter_event_times(data))
+    parameter_changes = _attributed(
+        parameter_changes, clients, _applied_times(data, info.control_period_s), parameters
+    )
+    clients_text = describe_parameter_clients(clients)
+    if clients_text:
+        notes.append(clients_text)
     if early:
         notes.append(f"INCOMPLETE run: {early}")
     if foreign:
@@ -1053,12 +1143,19 @@ def load_bag_run(
         int(state["stamp_ns"].max()), info.control_period_s, announced, info.mode
     )
     missing = describe_missing(
-        missing_efforts(command, info.mode), len(grid), info.mode, lost_states, announced or 0
+        missing_efforts(command, info.mode, present),
+        len(grid),
+        info.mode,
+        lost_states,
+        announced or 0,
     )
     if missing:
         notes.append(f"INCOMPLETE recording: {missing}")
+    non_finite = describe_non_finite(non_finite_efforts(command, present, t), len(grid))
+    if non_finite:
+        notes.append(f"NON-FINITE commands: {non_finite}")
     for i, joint in enumerate(JOINTS):
-        missing_u = np.flatnonzero(~np.isfinite(command[:, i]))
+        missing_u = np.flatnonzero(~present[:, i])
         if missing_u.size == 1 and missing_u[0] == len(grid) - 1:
             notes.append(
                 f"{joint}: the final step's effort (computed after the plant's last "
@@ -1080,6 +1177,7 @@ def load_bag_run(
         command,
         applied,
         info.plant_torque_limit_nm,
+        normal_age_steps=1 if info.mode == "realtime" else 0,
     )
     return Run(
         info=info,
@@ -1103,6 +1201,8 @@ def load_bag_run(
         ended_early=early,
         foreign=foreign,
         missing=missing,
+        non_finite=non_finite,
+        verdict=verdict_line,
     )
 
 
@@ -1123,7 +1223,12 @@ def _ended_early(
         last_ns = max(last_ns, int(round(steps * period_s * 1e9)))
     early = ended_early(last_ns, period_s, planned)
     if early is None:
-        if announced is None or announced.get("reason", "completed") == "completed":
+        reached = bool(planned) and planned > 0  # the planned last step is there
+        if (
+            announced is None
+            or reached
+            or announced.get("reason", "completed") in ("completed", "invalid")
+        ):
             return ""
         early_text = f"ended with verdict {announced.get('reason')}"
     else:
@@ -1157,6 +1262,65 @@ def _announced_steps(announced: Mapping[str, str] | None) -> int | None:
         return int(announced["steps"]) if announced and "steps" in announced else None
     except ValueError:
         return None
+
+
+def _parameter_event_times(data: Mapping[str, Any]) -> list[tuple[str, float]]:
+    """(node, receive time [s]) of every /parameter_events message of the bag."""
+    if PARAMETER_EVENTS_TOPIC not in data or not len(data[PARAMETER_EVENTS_TOPIC]):
+        return []
+    events = data[PARAMETER_EVENTS_TOPIC]
+    return [
+        (str(m.node), int(log) * 1e-9)
+        for m, log in zip(events["messages"], events["log_time_ns"], strict=True)
+    ]
+
+
+def _applied_times(data: Mapping[str, Any], period_s: float) -> dict[tuple[int, str], float]:
+    """Receive time [s] of each /parameter_applied message, by (step, node)."""
+    if APPLIED_TOPIC not in data or not len(data[APPLIED_TOPIC]):
+        return {}
+    applied = data[APPLIED_TOPIC]
+    out: dict[tuple[int, str], float] = {}
+    for m, log in zip(applied["messages"], applied["log_time_ns"], strict=True):
+        stamp_ns = int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec)
+        out.setdefault((int(round(stamp_ns * 1e-9 / period_s)), str(m.node)), int(log) * 1e-9)
+    return out
+
+
+def _scheduled_steps(values: Mapping[str, Any] | None) -> dict[int, dict[str, Any]]:
+    """A node's ``parameter_schedule`` (JSON text) as {step: {name: value}}; {} if none."""
+    text = (values or {}).get("parameter_schedule") or ""
+    try:
+        entries = json.loads(text) if text else []
+    except (TypeError, json.JSONDecodeError):
+        return {}
+    out: dict[int, dict[str, Any]] = {}
+    for entry in entries if isinstance(entries, list) else []:
+        if isinstance(entry, dict) and {"step", "parameter"} <= entry.keys():
+            out.setdefault(int(entry["step"]), {})[str(entry["parameter"])] = entry.get("value")
+    return out
+
+
+def _attributed(
+    changes: Sequence[ParameterChange],
+    clients: Mapping[str, Sequence[float]],
+    applied_at: Mapping[tuple[int, str], float],
+    parameters: Mapping[str, Mapping[str, Any]],
+) -> tuple[ParameterChange, ...]:
+    """``changes`` with ``by`` set: the node's own schedule when it holds that step's change,
+    else the parameter client seen last before the change was applied (by receive time), else
+    ``UNNAMED_CLIENT``."""
+    out = []
+    for change in changes:
+        scheduled = _scheduled_steps(parameters.get(change.node)).get(change.step, {})
+        if scheduled and set(change.changes) <= set(scheduled):
+            by = SCHEDULED
+        else:
+            at = applied_at.get((change.step, change.node), math.inf)
+            seen = [(t, name) for name, times in clients.items() for t in times if t <= at]
+            by = max(seen)[1] if seen else UNNAMED_CLIENT
+        out.append(replace(change, by=by))
+    return tuple(out)
 
 
 def _foreign(data: Mapping[str, Any], efforts_present: Sequence[str], h: float) -> str:

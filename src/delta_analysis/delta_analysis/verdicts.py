@@ -1,12 +1,15 @@
 """Verdicts a bag carries that the metrics alone would hide: a run that ended early, messages
-the graph published that the bag lacks, messages from publishers outside the graph.
+the graph published that the bag lacks, non-finite commands, messages from publishers outside
+the graph, and the parameter clients that tuned the run.
 
 Ended early. A run planned for D seconds (the plant's ``duration_s``; 0: until stopped) at
 period h has its last state at t_N = N h with N = round(D / h). A bag whose last /joint_states
-stamp is before t_N ended early: the run is INCOMPLETE, whatever its integrity. Who stopped it
-is the plant's end-of-run announcement (/plant/run_end: its ``reason`` and one-line verdict)
-when the bag holds one, else the plant's last error line in the bring-up's logs/plant.log
-beside the bag, else unknown.
+stamp is before t_N ended early: the run is INCOMPLETE, whatever its integrity. A run that
+reached t_N is not, whatever its verdict (``invalid``: it completed with non-finite commands).
+Who stopped it is the plant's end-of-run announcement (/plant/run_end: its ``reason`` and
+one-line verdict) when the bag holds one, else the plant's last error line in the bring-up's
+logs/plant.log beside the bag, else unknown. With no plan known, a verdict other than
+``completed`` and ``invalid`` marks the run as ended early.
 
 Missing messages. In lockstep the plant publishes the state of every step, so a bag whose last
 state is before the last step the plant announced (/plant/run_end's ``steps``) lacks the states
@@ -17,7 +20,9 @@ lost that message (the last step is the exception: its efforts are computed afte
 last integration and may come after the recorder has stopped). In realtime a late or skipped
 answer is legitimate (the plant's deadline statistics count it), so only a joint with no effort
 in the bag at all marks the recording as incomplete. Either way the run is INCOMPLETE: its
-torque metrics would cover a part of the run, or nothing (NaN).
+torque metrics would cover a part of the run, or nothing (NaN). A command whose effort is NaN
+or infinite is a recorded command: it is present, and counted as non-finite instead (per joint,
+with its first step), which the plant's verdict ``invalid`` names too.
 
 Foreign messages. The graph publishes every per-step topic (/joint_states, the efforts,
 /joint_reference, /clock) exactly once per step, stamped t_k = k h, and re-sends step 0 with
@@ -26,11 +31,19 @@ answering it again). So, per topic, a message is foreign when its stamp is off t
 or when an earlier message of the same stamp differs from it (the first of each stamp is taken
 as the graph's own: a second graph on the same domain, started at the same time, publishes
 from the same grid, and which one was ours is not decidable from the bag). /parameter_events
-from a node that is none of the graph's is foreign too. Counts per topic. Pure: no rclpy.
+from a node that is none of the graph's and none of the parameter tools' is foreign too.
+Counts per topic.
+
+Parameter clients. ``ros2 param`` (the project's stand-in, node ``/delta_param_client``, or
+ros2cli's hidden ``/_ros2cli_*`` nodes) is a node on the domain for as long as a call lasts, and
+rclpy publishes its own parameter declarations on /parameter_events: those are a parameter
+client at a time, not an intruder. The change itself is the graph node's (its /parameter_events
+entry, and /parameter_applied with the step it took effect at). Pure: no rclpy.
 """
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -48,6 +61,17 @@ GRAPH_NODES = frozenset(
 )
 """Fully qualified names of the graph's own nodes (their /parameter_events are its own)."""
 
+PARAMETER_CLIENTS = frozenset({"/delta_param_client"})
+"""Nodes of the project's parameter tool (``ros2 param``'s stand-in, ``delta_ros.param_cli``)."""
+PARAMETER_CLIENT_PREFIXES = ("/_ros2cli",)
+"""Name prefixes of ros2cli's own nodes (``ros2 param`` with a ROS 2 installation)."""
+
+
+def is_parameter_client(node: str) -> bool:
+    """Whether ``node`` (fully qualified) is a parameter tool's node (module docstring)."""
+    name = node if node.startswith("/") else f"/{node}"
+    return name in PARAMETER_CLIENTS or name.startswith(PARAMETER_CLIENT_PREFIXES)
+
 
 def ended_early(
     last_stamp_ns: int, period_s: float, planned_duration_s: float | None
@@ -63,7 +87,9 @@ def ended_early(
     return last_step * period_s, planned_steps * period_s
 
 
-def missing_efforts(command: np.ndarray, mode: str) -> dict[str, int]:
+def missing_efforts(
+    command: np.ndarray, mode: str, present: np.ndarray | None = None
+) -> dict[str, int]:
     """Per joint with missing effort commands (module docstring), how many steps lack one.
 
     Parameters
@@ -74,9 +100,12 @@ def missing_efforts(command: np.ndarray, mode: str) -> dict[str, int]:
     mode : str
         The plant's mode: lockstep counts every step but the last; any other mode counts a joint
         only when it has no effort at all (then all N steps).
+    present : (N, 3) bool array, optional
+        Whether the bag holds an effort of that joint stamped with that step, its value finite
+        or not (a NaN command is a recorded command); default: where ``command`` is finite.
     """
     command = np.asarray(command, dtype=float)
-    absent = ~np.isfinite(command)
+    absent = ~(np.isfinite(command) if present is None else np.asarray(present, dtype=bool))
     counts = {}
     for i in range(command.shape[1]):
         if mode == "lockstep":
@@ -121,6 +150,40 @@ def describe_missing(
     return "messages the graph published are not in the bag: " + "; ".join(parts)
 
 
+def non_finite_efforts(
+    command: np.ndarray, present: np.ndarray, t: np.ndarray
+) -> dict[str, tuple[int, int, float]]:
+    """Per joint with recorded non-finite effort commands: (how many, first step, its time [s]).
+
+    ``command`` (N, 3) holds the efforts on the state grid, ``present`` (N, 3) whether the bag
+    has one there, ``t`` (N,) the step times; the step number is round(t / h) as the stamps
+    give it, so the first row of the grid need not be step 0.
+    """
+    command = np.asarray(command, dtype=float)
+    bad = np.asarray(present, dtype=bool) & ~np.isfinite(command)
+    h = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    out = {}
+    for i in range(command.shape[1]):
+        rows = np.flatnonzero(bad[:, i])
+        if rows.size:
+            first = int(rows[0])
+            step = int(round(t[first] / h)) if h > 0 else first
+            out[f"joint{i + 1}"] = (int(rows.size), step, float(t[first]))
+    return out
+
+
+def describe_non_finite(counts: Mapping[str, tuple[int, int, float]], steps: int) -> str:
+    """One line naming the joints with non-finite commands, or ''."""
+    if not counts:
+        return ""
+    return "non-finite effort commands in the bag (recorded; the plant applies them as 0 N m): " + (
+        ", ".join(
+            f"{joint} {n} of {steps} steps, the first at step {step} (t = {t:.3f} s)"
+            for joint, (n, step, t) in counts.items()
+        )
+    )
+
+
 def foreign_count(stamp_ns: np.ndarray, rows: np.ndarray, period_ns: int) -> int:
     """Messages of one per-step topic that the graph did not publish (module docstring).
 
@@ -152,13 +215,40 @@ def foreign_count(stamp_ns: np.ndarray, rows: np.ndarray, period_ns: int) -> int
 
 
 def foreign_parameter_events(nodes: Iterable[str], graph: frozenset[str] = GRAPH_NODES) -> dict:
-    """Per node outside ``graph``, how many /parameter_events it published."""
+    """Per node outside ``graph`` that is no parameter client (:func:`is_parameter_client`),
+    how many /parameter_events it published."""
     counts: dict[str, int] = {}
     for node in nodes:
         name = node if node.startswith("/") else f"/{node}"
-        if name not in graph:
+        if name not in graph and not is_parameter_client(name):
             counts[name] = counts.get(name, 0) + 1
     return counts
+
+
+def parameter_clients(events: Iterable[tuple[str, float]]) -> dict[str, list[float]]:
+    """Per parameter client (:func:`is_parameter_client`), the times [s] of its
+    /parameter_events, from ``(node, time)`` pairs; in time order."""
+    out: dict[str, list[float]] = {}
+    for node, t in events:
+        name = node if node.startswith("/") else f"/{node}"
+        if is_parameter_client(name):
+            out.setdefault(name, []).append(float(t))
+    return {name: sorted(times) for name, times in out.items()}
+
+
+def describe_parameter_clients(clients: Mapping[str, Sequence[float]]) -> str:
+    """One line naming the parameter clients seen on the domain and when, or ''."""
+    if not clients:
+        return ""
+    parts = []
+    for name, times in clients.items():
+        shown = ", ".join(f"{t:.3f}" for t in sorted(set(round(t, 3) for t in times))[:5])
+        more = " ..." if len(set(round(t, 3) for t in times)) > 5 else ""
+        parts.append(f"{name} at t = {shown}{more} s")
+    return (
+        "parameter client(s) on the domain (ros2 param; their own parameter declarations on "
+        "/parameter_events): " + ", ".join(parts)
+    )
 
 
 def describe_foreign(counts: Mapping[str, int], events: Mapping[str, int]) -> str:
@@ -181,6 +271,24 @@ def run_end_verdict(messages: Sequence[Any]) -> dict[str, str] | None:
     last = messages[-1]
     values = {kv.key: kv.value for kv in getattr(last, "values", [])}
     return {"message": str(last.message), **values}
+
+
+def describe_run_end(announced: Mapping[str, str] | None) -> str:
+    """The plant's verdict of a ``run_end_verdict`` as one line, e.g. ``intruder (plant exit
+    code 3, 0 steps, t = 0.000 s): foreign publisher(s) ...``; '' for None."""
+    if not announced:
+        return ""
+    facts = []
+    if "exit_code" in announced:
+        facts.append(f"plant exit code {announced['exit_code']}")
+    if "steps" in announced:
+        facts.append(f"{announced['steps']} steps")
+    with contextlib.suppress(KeyError, ValueError):
+        facts.append(f"t = {float(announced['sim_time_s']):.3f} s")
+    head = announced.get("reason", "unknown reason")
+    if facts:
+        head += f" ({', '.join(facts)})"
+    return f"{head}: {announced.get('message', '')}"
 
 
 def plant_log_verdict(log_text: str) -> str:
