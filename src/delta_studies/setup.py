@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'experiment = delta_studies.experiment:main',
+            'evaluate = delta_studies.evaluate:main',
             'studies = delta_studies.studies:main',
             'bench_graph = delta_studies.bench.graph:main',
             'bench_model = delta_studies.bench.model:main',
