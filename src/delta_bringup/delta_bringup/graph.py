@@ -58,6 +58,7 @@ from delta_ros.exit_codes import (
 from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 from delta_ros.run_end_protocol import ANNOUNCED
 from delta_ros.schedule import format_schedule
+from delta_ros.shm import remove_stale_port_segments
 from delta_sim.plant_setup import JOINTS
 
 _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock stamp
@@ -115,6 +116,9 @@ def run_graph(
     the running graph over the Foxglove WebSocket protocol (delta_description's live view).
     """
     env = dict(os.environ if env is None else env)
+    removed = remove_stale_port_segments()  # or a node that picks one waits for it forever
+    if removed:
+        say(f"[bringup] removed {len(removed)} stale Fast DDS port file(s): {', '.join(removed)}")
     pinned = bool(env.get("ROS_DOMAIN_ID"))
     with contextlib.nullcontext() if pinned else lease_domain_id() as domain:
         if not pinned:

@@ -1,14 +1,14 @@
 """QoS of the project's topics, chosen once here.
 
 - CONTROL_QOS (/joint_states, /joint_reference, /jointN/effort_command, /jointN/eso_state,
-  /plant/disturbance, /platform_pose, /platform_reference): reliable, keep-all, volatile.
-  Reliable because a lost message would stall a lockstep step and leave a hole in the bag.
-  Keep-all because reliability is only as good as the writer's history: a sample the transport
-  drops is repaired from that history when the reader asks for it, so a keep-last writer can
-  overwrite it first. scripts/bench_recorder measured it: keep-last 100 publishers lost 692 of
-  48,079 messages at 12,000 msg/s, keep-all publishers none up to 46,000 msg/s. A keep-all
-  writer only blocks when its whole history (Fast DDS default: 5000 samples) is unacknowledged.
-- CLOCK_QOS (/clock): reliable, keep-all (it is recorded like the rest). rclpy's time source
+  /plant/disturbance, /platform_pose, /platform_reference): reliable, volatile, keep-last
+  ``WRITER_HISTORY_DEPTH`` (5000). Reliable, so that a lost message is repaired from the writer's
+  history. Keep-last, so that a reader that stops acknowledging (someone's suspended
+  ``ros2 topic echo``) costs only its own messages: the writer overwrites its oldest sample
+  instead of blocking, and a publish never fails. Deep, so that any reader less than 5000
+  messages behind loses nothing (a keep-all writer gave the same 5000 samples of slack, and then
+  blocked and failed). docs/reliability.md has the measurements.
+- CLOCK_QOS (/clock): as CONTROL_QOS (it is recorded like the rest). rclpy's time source
   subscribes best-effort depth 1, which matches a reliable publisher; our own nodes subscribe
   reliable so that no tick is skipped.
 - CLOCK_LATEST_QOS (/clock, for a node that wants the latest tick only: the trajectory node
@@ -22,13 +22,18 @@ from typing import Any
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+WRITER_HISTORY_DEPTH = 5000
+"""Messages a control-topic writer keeps for readers that have not acknowledged them [-]."""
+
 CONTROL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_ALL,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=WRITER_HISTORY_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
 CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_ALL,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=WRITER_HISTORY_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -28,6 +28,13 @@ MCL_CURRENT = 1
 MCL_FUTURE = 2
 
 
+NORMAL_THREADS = ("dds.asyn",)
+"""Name prefixes of the middleware threads left under normal scheduling: Fast DDS's asynchronous
+writer thread is off the critical path (publication is synchronous), and it spins while a
+matched reader's shared-memory port is full (a reader stopped with Ctrl-Z): above the node's
+thread on its CPU it would starve it for good."""
+
+
 def _threads() -> list[int]:
     try:
         return sorted(int(t) for t in os.listdir("/proc/self/task"))
@@ -35,14 +42,24 @@ def _threads() -> list[int]:
         return [0]
 
 
+def _thread_name(tid: int) -> str:
+    try:
+        with open(f"/proc/self/task/{tid}/comm") as stream:
+            return stream.read().strip()
+    except OSError:
+        return ""
+
+
 def set_fifo(priority: int) -> tuple[int, str]:
-    """SCHED_FIFO at ``priority`` for the calling thread and ``priority + 1`` for the others;
-    (threads changed, refusal or '')."""
+    """SCHED_FIFO at ``priority`` for the calling thread and ``priority + 1`` for the others
+    (but ``NORMAL_THREADS``); (threads changed, refusal or '')."""
     if not hasattr(os, "SCHED_FIFO"):
         return 0, "SCHED_FIFO does not exist on this system"
     me = threading.get_native_id()
     changed, refusal = 0, ""
     for tid in _threads():
+        if tid != me and _thread_name(tid).startswith(NORMAL_THREADS):
+            continue
         level = priority if tid == me else priority + 1
         try:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(level))
