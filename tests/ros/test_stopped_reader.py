@@ -54,11 +54,17 @@ def _start_strangers(env: dict[str, str], log_dir: Path) -> list[subprocess.Pope
             )
         )
     deadline = time.monotonic() + 30.0
-    for i, _ in enumerate(STRANGERS):
-        path = log_dir / f"stranger{i}.log"
-        while "ready" not in path.read_text():
-            assert time.monotonic() < deadline, f"stranger {i} did not start: {path.read_text()}"
-            time.sleep(0.05)
+    try:
+        for i, _ in enumerate(STRANGERS):
+            path = log_dir / f"stranger{i}.log"
+            while "ready" not in path.read_text():
+                assert time.monotonic() < deadline, (
+                    f"stranger {i} did not start: {path.read_text()}"
+                )
+                time.sleep(0.05)
+    except BaseException:
+        _stop(started)
+        raise
     return started
 
 

@@ -302,3 +302,15 @@ def test_launch_file_is_installed_and_declares_described_arguments() -> None:
     assert set(declared_arguments) >= {"scenario", "controller", "mode", "duration", "record"}
     for name, description in declared_arguments.items():
         assert len(description) > 10, f"launch argument {name} has no description"
+
+
+def test_the_architecture_page_names_every_package():
+    """docs/architecture.md is the map a newcomer reads first: every package of src/ is on it."""
+    root = Path(__file__).resolve().parents[2]
+    page = (root / "docs" / "architecture.md").read_text()
+    packages = sorted(
+        p.parent.name for p in (root / "src").glob("*/package.xml") if p.parent.name != "vendor"
+    )
+    assert len(packages) >= 9, packages
+    missing = [name for name in packages if f"`{name}`" not in page]
+    assert not missing, f"docs/architecture.md does not name: {missing}"

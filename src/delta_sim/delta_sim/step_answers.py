@@ -66,8 +66,8 @@ class StepAnswers:
         message = ""
         if record.wrong_total == 1:
             message = (
-                f"{joint}: command stamped {_fmt(stamp_ns)} answers no pending step "
-                f"(expected {_fmt(expected_ns)}, step {step}); ignored"
+                f"{joint}: command stamped {format_stamp(stamp_ns)} answers no pending step "
+                f"(expected {format_stamp(expected_ns)}, step {step}); ignored"
             )
         return "wrong", message
 
@@ -84,14 +84,15 @@ class StepAnswers:
                 answering = True
                 parts.append(
                     f"{joint} (answering the wrong step: {record.answers} command(s), the last "
-                    f"stamped {_fmt(record.last_stamp_ns)}, expected {_fmt(expected_ns)})"
+                    f"stamped {format_stamp(record.last_stamp_ns)}, expected "
+                    f"{format_stamp(expected_ns)})"
                 )
             else:
                 parts.append(f"{joint} (silent)")
         return ("wrong_stamp" if answering else "step_timeout"), ", ".join(parts)
 
 
-def _fmt(stamp_ns: int | None) -> str:
+def format_stamp(stamp_ns: int | None) -> str:
     """A stamp as seconds with nanoseconds shown (a stamp off by 1 ns must be visible)."""
     if stamp_ns is None:
         return "none"
