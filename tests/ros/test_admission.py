@@ -151,3 +151,43 @@ def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, 
     assert end.message.startswith("run invalid: 10 non-finite effort command(s)")
     applied = bag["/joint_states"]["effort"]
     assert (applied[51:61, 0] == 0.0).all(), "a NaN command is applied as zero torque"
+
+
+@pytest.mark.parametrize(("name", "namespace"), [("controller", "/joint1"), ("stray", "")])
+def test_an_intruder_s_commands_are_never_applied(name, namespace, ros_env, tmp_path):
+    """An impersonator with the controller's own node name, or a stray node, answering every
+    state with 50 N m on /joint1/effort_command: the run stops naming it (exit 3, in the bag)
+    and not one of its commands was integrated (the applied torque the plant reports in
+    /joint_states never is 50 N m). Before, 28 of 72 of an impersonator's were applied."""
+    scenario = load_scenario(FIGURE8, duration_s=300.0)
+    outcome = {}
+    runner = threading.Thread(
+        target=lambda: outcome.update(
+            result=run_graph(scenario, "ladrc", tmp_path / "run", env=ros_env, say=lambda _: None)
+        )
+    )
+    runner.start()
+    plant_log = tmp_path / "run" / "logs" / "plant.log"
+    deadline = time.monotonic() + 90.0
+    while time.monotonic() < deadline and "progress: t =" not in (
+        plant_log.read_text() if plant_log.exists() else ""
+    ):
+        time.sleep(0.2)
+    assert runner.is_alive(), outcome
+    with Probe(int(ros_env["ROS_DOMAIN_ID"]), name=name, namespace=namespace) as probe:
+        publisher = probe.node.create_publisher(JointState, "/joint1/effort_command", CONTROL_QOS)
+
+        def answer(state: JointState) -> None:
+            publisher.publish(JointState(header=state.header, name=["joint1"], effort=[50.0]))
+
+        probe.node.create_subscription(JointState, "/joint_states", answer, CONTROL_QOS)
+        runner.join(120.0)
+    assert not runner.is_alive(), "the bring-up did not end after the intruder appeared"
+    result = outcome["result"]
+    assert result.returncode == EXIT_INTRUDER, (result.failure, result.logs)
+    assert f"{namespace}/{name}" in result.failure, result.failure
+    bag = read_bag(result.bag_dir, ["/joint_states", "/plant/run_end"])
+    (end,) = [parse_run_end(m) for m in bag["/plant/run_end"]["messages"]]
+    assert (end.reason, end.exit_code) == ("intruder", EXIT_INTRUDER)
+    applied = bag["/joint_states"]["effort"][:, 0]
+    assert len(applied) > 100 and not (applied == 50.0).any(), "an intruder's command applied"

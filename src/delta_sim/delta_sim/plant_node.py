@@ -153,6 +153,7 @@ class PlantNode(Node):
         self.guard = PublisherGuard(
             self, {self.effort_topics[j]: {f"/{j}/controller"} | admitted for j in JOINTS}
         )
+        self.held: list[tuple[str, bytes]] = []  # commands waiting for admission to settle
         self.diagnostics = CommandDiagnostics(self, JOINTS, self.period_ns)
         # The per-step messages travel as CDR bytes (delta_ros.wire): no Python message.
         self.effort_subscriptions = {
@@ -275,15 +276,10 @@ class PlantNode(Node):
             # step 0 is over: out of the loop's wait set (not from its own callback)
             self.destroy_subscription(self.recorder_subscription)
             self.recorder_subscription = None
-        intruders = self.guard.check()
-        if intruders:
-            self.fail(
-                f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
-                f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
-                EXIT_INTRUDER,
-                reason="intruder",
-            )
-        elif self.started:
+        self.supervise_admission()
+        if self.finished:
+            return
+        if self.started:
             self.diagnostics.publish_due(self.k)
             self.supervise_run(now)
         else:
@@ -497,7 +493,41 @@ class PlantNode(Node):
         self.split["publish_state"] += t1 - t0
         self.split["publish_aux"] += self.t_wait_from - t1
 
+    def admitted(self, joint: str, data: bytes) -> bool:
+        """Whether a command may be taken: the topic's publishers are the ones admission has
+        identified. A new publisher is judged at once, before its command can be applied: an
+        intruder (or an impersonator of the controller's name) stops the run; a command that
+        comes while a publisher is still unnamed waits until admission has settled."""
+        topic = self.effort_topics[joint]
+        if self.effort_subscriptions[joint].get_publisher_count() == self.guard.counts.get(topic):
+            return True
+        self.supervise_admission()
+        if self.finished:
+            return False
+        if topic in self.guard.unsettled():
+            self.held.append((joint, data))
+            return False
+        return True
+
+    def supervise_admission(self) -> None:
+        """Stop the run on an intruder; once every publisher is identified, take the commands
+        held back meanwhile."""
+        intruders = self.guard.check()
+        if intruders:
+            self.fail(
+                f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
+                f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
+                EXIT_INTRUDER,
+                reason="intruder",
+            )
+        elif self.held and not self.guard.unsettled():
+            held, self.held = self.held, []
+            for joint, data in held:
+                self.on_effort(joint, data)
+
     def on_effort(self, joint: str, data: bytes) -> None:
+        if not self.admitted(joint, data):
+            return
         try:
             msg = self.effort_wires[joint].decode(data)
         except WireError as error:
