@@ -123,6 +123,8 @@ def _start_command(tmp_path, source: str) -> subprocess.CompletedProcess:
         capture_output=True,
         text=True,
         timeout=60,
+        # as from a terminal: a CI runner may hand SIGINT down ignored, and a command respects that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 

@@ -18,6 +18,9 @@ DELTA_PARENT_PID        set by delta_bringup.processes for each node it starts: 
                         once that process is gone (delta_ros.run.watch_parent)
 DELTA_LINK              set by delta_bringup.netns for a node across an emulated link: its
                         description, which the plant adds to its start-up line
+DELTA_EVALUATE_CACHE    where scripts/evaluate keeps the baselines' results (default
+                        $XDG_CACHE_HOME/delta_ladrc/evaluate; delta_studies.evaluate)
+XDG_CACHE_HOME          the user's cache directory (default ~/.cache)
 ======================  ==================================================================
 
 (``DELTA_VENV`` is read by the shell scripts alone: scripts/env.sh, scripts/setup.)
@@ -35,6 +38,8 @@ NODE_DEFAULTS = "DELTA_NODE_DEFAULTS"
 SCRATCH_DIR = "DELTA_SCRATCH_DIR"
 PARENT_PID = "DELTA_PARENT_PID"
 LINK = "DELTA_LINK"
+EVALUATE_CACHE = "DELTA_EVALUATE_CACHE"
+XDG_CACHE_HOME = "XDG_CACHE_HOME"
 
 VARIABLES = (
     CONFIG_DIR,
@@ -44,6 +49,8 @@ VARIABLES = (
     SCRATCH_DIR,
     PARENT_PID,
     LINK,
+    EVALUATE_CACHE,
+    XDG_CACHE_HOME,
 )
 
 
@@ -76,3 +83,13 @@ def parent_pid() -> int | None:
 def link_description() -> str | None:
     """DELTA_LINK: the emulated link this process runs across, or None."""
     return _get(LINK)
+
+
+def evaluate_cache() -> str | None:
+    """DELTA_EVALUATE_CACHE, or None."""
+    return _get(EVALUATE_CACHE)
+
+
+def user_cache_dir() -> str | None:
+    """XDG_CACHE_HOME, or None (then ~/.cache)."""
+    return _get(XDG_CACHE_HOME)

@@ -48,6 +48,7 @@ import numpy as np
 from delta_bringup.controllers import ControllerSpec
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.scenario import config_dir
+from delta_ros import environment
 from delta_studies import bench_suite
 from delta_studies.bench_runs import add_rejection, outcome_of
 from delta_studies.bench_suite import (
@@ -124,10 +125,10 @@ def code_version(tests: Sequence[BenchTest], limits: Limits) -> str:
 def default_cache() -> Path:
     """$DELTA_EVALUATE_CACHE, else $XDG_CACHE_HOME/delta_ladrc/evaluate, else
     ~/.cache/delta_ladrc/evaluate."""
-    env = os.environ.get("DELTA_EVALUATE_CACHE")
+    env = environment.evaluate_cache()
     if env:
         return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    base = environment.user_cache_dir() or str(Path.home() / ".cache")
     return Path(base) / "delta_ladrc" / "evaluate"
 
 
