@@ -10,8 +10,11 @@ EXIT_STALE_COMMAND = 5
 """Realtime: a joint's command went stale (``command_timeout_periods``) under
 ``stale_command_action=stop``; the run ended before the stale command was applied."""
 EXIT_WRONG_STAMP = 6
-"""Lockstep: a step timed out while a missing joint was answering with stamps of no pending
-step."""
+"""A joint answered with stamps of no pending (lockstep) or published (realtime) step: in
+lockstep the step timed out, in realtime the joint's last admitted command went stale."""
+EXIT_SUITE_FAILED = 7
+"""``scripts/evaluate``: the controller failed at least one test of the suite (not a node's
+code)."""
 
 EXIT_MEANINGS = {
     0: "completed",
@@ -20,7 +23,7 @@ EXIT_MEANINGS = {
     EXIT_INTRUDER: "intruder (a foreign publisher on a control topic)",
     EXIT_INVALID: "invalid (non-finite commands)",
     EXIT_STALE_COMMAND: "stale_command (a realtime command older than command_timeout_periods)",
-    EXIT_WRONG_STAMP: "wrong_stamp (a lockstep controller answering no pending step)",
+    EXIT_WRONG_STAMP: "wrong_stamp (a controller answering no pending or published step)",
 }
 """What each exit code of a node says (docs/verdicts.md), for launchers that print verdicts."""
 

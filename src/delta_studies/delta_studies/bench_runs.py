@@ -120,8 +120,8 @@ def bench_metrics(
         metrics.update(realtime_timing(run.plant_log))
         if run.timing is not None:
             timing = run.timing.to_dict()
-            metrics["stale_steps"] = timing.get("stale_steps")
-            metrics["fresh_fraction"] = timing.get("fresh_fraction")
+            metrics["late_steps"] = timing.get("late_steps")
+            metrics["on_time_fraction"] = timing.get("on_time_fraction")
     return metrics
 
 

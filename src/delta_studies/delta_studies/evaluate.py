@@ -49,6 +49,7 @@ from delta_bringup.controllers import ControllerSpec
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.scenario import config_dir
 from delta_ros import environment
+from delta_ros.exit_codes import EXIT_SUITE_FAILED
 from delta_studies import bench_suite
 from delta_studies.bench_runs import add_rejection, outcome_of
 from delta_studies.bench_suite import (
@@ -70,9 +71,6 @@ from delta_studies.engine import (
     run_tasks,
 )
 
-EXIT_SUITE_FAILED = 7
-"""The controller failed at least one test of the suite (free among the project's exit codes:
-0-6 are the nodes' and the bring-up's, delta_ros.exit_codes; 130 interrupted)."""
 BASELINES = ("ladrc", "pid")
 OVERHEAD_S = 6.0  # wall time of a graph run beyond its simulated time, for the ETA [s]
 QUICK_TESTS = ("figure8_triangle", "step")

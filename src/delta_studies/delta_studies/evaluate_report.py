@@ -142,7 +142,7 @@ def realtime_table(card: Mapping[str, Any]) -> str:
                 if isinstance(miss, (int, float)) and math.isfinite(miss)
                 else "-"
             )
-            + f" | {_num(m.get('stale_steps'))} |"
+            + f" | {_num(m.get('late_steps'))} |"
         )
     return "\n".join(lines)
 
