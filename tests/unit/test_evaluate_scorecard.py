@@ -209,3 +209,44 @@ def test_progress_counts_done_and_estimates_the_rest_by_duration() -> None:
     # 10 s for a weight of 4 + 6; the rest weighs 14 + 6: 20 s expected
     assert line.startswith("[evaluate] 1/2 me a: PASS")
     assert "elapsed 10 s, ~20 s remaining" in line
+
+
+def test_the_error_figure_keeps_its_ticks_when_an_error_is_nearly_zero(tmp_path):
+    """A held pose with a perfect sensor tracks to 1e-10 mm: the log axis must still be ticked
+    and labelled (11 decades left matplotlib with no tick at all)."""
+    import matplotlib.figure
+
+    from delta_analysis.evaluate_figures import LOG_FLOOR, plot_errors
+
+    def outcome(value):
+        return {
+            "verdict": "completed",
+            "metrics": {"cartesian_rms_mm": value, "cartesian_max_mm": value},
+        }
+
+    results = {
+        "hold": {"mine": outcome(2.6), "ladrc": outcome(1.7e-10)},
+        "circle": {"mine": outcome(3.0), "ladrc": outcome(0.15)},
+    }
+    seen = []
+    original = matplotlib.figure.Figure.savefig
+
+    def spy(self, *args, **kwargs):
+        seen.extend((ax.get_ylim(), list(ax.get_yticks())) for ax in self.axes)
+        return original(self, *args, **kwargs)
+
+    matplotlib.figure.Figure.savefig = spy
+    try:
+        plot_errors(
+            ["hold", "circle"],
+            ["mine", "ladrc"],
+            results,
+            {"hold": (1, 2), "circle": (1.5, 3)},
+            tmp_path / "e.png",
+            "t",
+        )
+    finally:
+        matplotlib.figure.Figure.savefig = original
+    assert len(seen) == 2
+    for (low, _high), ticks in seen:
+        assert low >= LOG_FLOOR * 0.999 and len(ticks) >= 3, (low, ticks)

@@ -25,6 +25,9 @@ from delta_analysis.plotting import fmt, plain_ticks, save, subplots
 OURS_STYLE = {"ladrc": ("tab:blue", "o", "LADRC"), "pid": ("tab:orange", "s", "PID")}
 USER_STYLE = ("tab:green", "D")
 
+LOG_FLOOR = 1e-3
+"""Lowest value a log axis of these figures shows [the axis unit: mm]."""
+
 
 def style(label: str) -> tuple[str, str, str]:
     """(colour, marker, legend name) of a controller label: ours in the studies' colours, any
@@ -56,7 +59,9 @@ def _bars(
     width = 0.8 / max(1, len(labels))
     values = [_value(results[t].get(label), key) for t in tests for label in labels]
     finite = [v for v in values if math.isfinite(v) and v > 0]
-    floor = (min(finite) / 3.0 if finite else 0.1) if log else 0.0
+    # a log axis starts at LOG_FLOOR at the lowest: an error of 1e-10 mm (a held pose with a
+    # perfect sensor) would stretch it over 11 decades, too many for any tick to be drawn
+    floor = max(min(finite) / 3.0 if finite else 0.1, LOG_FLOOR) if log else 0.0
     for j, label in enumerate(labels):
         color, _, name = style(label)
         offset = (j - (len(labels) - 1) / 2) * width
@@ -102,8 +107,8 @@ def plot_errors(
     """
     fig, axes = subplots(2, 1, figsize=(12, 8), constrained_layout=True)
     for ax, key, index, what in (
-        (axes[0], "cartesian_rms_mm", 0, "Cartesian RMS error [mm]"),
-        (axes[1], "cartesian_max_mm", 1, "Cartesian max error [mm]"),
+        (axes[0], "cartesian_rms_mm", 0, "Cartesian RMS error [mm] (under 0.001: not drawn)"),
+        (axes[1], "cartesian_max_mm", 1, "Cartesian max error [mm] (under 0.001: not drawn)"),
     ):
         x = _bars(ax, tests, labels, results, key, log=True)
         for i, t in enumerate(tests):
