@@ -113,3 +113,26 @@ def test_decimate() -> None:
     assert decimate(np.arange(10), 3).tolist() == [0, 3, 6, 9]
     with pytest.raises(ValueError):
         decimate(np.arange(3), 0)
+
+
+def test_the_host_floor_of_a_realtime_run_is_read_from_its_run_directory(tmp_path):
+    import json
+
+    from delta_studies.bench_runs import host_floor
+
+    floor = {"miss_rate": 0.074, "rtt_median_us": 398.5, "period_us": 1000.0}
+    (tmp_path / "host.json").write_text(
+        json.dumps({"floor": floor, "steal_fraction_during_run": 0.0037})
+    )
+    assert host_floor(tmp_path) == {
+        "floor_miss_rate": 0.074,
+        "floor_rtt_median_us": 398.5,
+        "steal_fraction": 0.0037,
+    }
+    (tmp_path / "host.json").write_text(json.dumps({"floor": None}))
+    assert host_floor(tmp_path)["floor_miss_rate"] is None
+    assert host_floor(tmp_path / "missing") == {
+        "floor_miss_rate": None,
+        "floor_rtt_median_us": None,
+        "steal_fraction": None,
+    }

@@ -11,6 +11,7 @@ response and realtime timing of ``delta_analysis.grading``) and the series the r
 from __future__ import annotations
 
 import contextlib
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import SimpleNamespace
@@ -125,6 +126,22 @@ def bench_metrics(
     return metrics
 
 
+def host_floor(run_dir: str | Path) -> dict[str, float | None]:
+    """What the bring-up measured of the host before a realtime run (``host.json`` in its run
+    directory): the bare round trip's deadline-miss rate and median at the same period, and the
+    CPU stolen during the run; None where it was not measured."""
+    try:
+        host = json.loads((Path(run_dir) / "host.json").read_text())
+    except (OSError, ValueError):
+        host = {}
+    floor = host.get("floor") or {}
+    return {
+        "floor_miss_rate": floor.get("miss_rate"),
+        "floor_rtt_median_us": floor.get("rtt_median_us"),
+        "steal_fraction": host.get("steal_fraction_during_run"),
+    }
+
+
 def outcome_of(
     test: BenchTest, result: RunResult, limits: Limits
 ) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
@@ -150,6 +167,8 @@ def outcome_of(
         if run.incomplete:
             outcome.update(verdict="recording_incomplete", failure=run.missing or run.ended_early)
         outcome["metrics"] = bench_metrics(test, run, limits)
+        if test.mode == "realtime":
+            outcome["metrics"].update(host_floor(result.run_dir))
         series = run_series(run)
     else:
         bag = _bag_of(result.run_dir)

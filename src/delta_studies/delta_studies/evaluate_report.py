@@ -127,8 +127,8 @@ def realtime_table(card: Mapping[str, Any]) -> str:
         return ""
     lines = [
         "| test | controller | verdict | command age p50 / p99 / max [us] | deadline misses | "
-        "stale steps (bag) |",
-        "|---|---|---|---:|---:|---:|",
+        "host floor's misses | late commands (bag) |",
+        "|---|---|---|---:|---:|---:|---:|",
     ]
     for name, label, e in rows:
         m = e.get("metrics") or {}
@@ -142,9 +142,16 @@ def realtime_table(card: Mapping[str, Any]) -> str:
                 if isinstance(miss, (int, float)) and math.isfinite(miss)
                 else "-"
             )
-            + f" | {_num(m.get('late_steps'))} |"
+            + f" | {_percent(m.get('floor_miss_rate'))} | {_num(m.get('late_steps'))} |"
         )
     return "\n".join(lines)
+
+
+def _percent(value: Any) -> str:
+    """A fraction as a percentage, '-' when not measured."""
+    if isinstance(value, (int, float)) and math.isfinite(value):
+        return f"{100 * value:.2f} %"
+    return "-"
 
 
 def step_lines(card: Mapping[str, Any]) -> list[str]:
