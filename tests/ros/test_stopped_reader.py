@@ -28,6 +28,7 @@ from delta_bringup.scenario import load_scenario
 from delta_ros.exit_codes import EXIT_STALE_COMMAND
 from delta_ros.qos import WRITER_HISTORY_DEPTH
 from delta_ros.run_end import parse_run_end
+from delta_ros.shm import remove_stale_port_segments
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
@@ -74,11 +75,16 @@ def _start_strangers(env: dict[str, str], log_dir: Path) -> list[subprocess.Pope
 
 
 def _stop(processes: list[subprocess.Popen]) -> None:
+    """Kill the strangers, then remove the shared-memory ports they leave behind: a process
+    killed after a SIGSTOP can leave its port locked half-way, and every later participant
+    that picks that port would wait for it forever (the next test's nodes, seen in CI)."""
     for process in processes:
         if process.poll() is None:
             process.send_signal(signal.SIGCONT)
             process.kill()
         process.wait(10.0)
+    subprocess.run(["fastdds", "shm", "clean"], capture_output=True, timeout=60, check=False)
+    remove_stale_port_segments(min_age_s=0.0)
 
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
