@@ -23,6 +23,8 @@ PLANT = "/plant"  # the plant node (publishes the state, the clock and the run's
 TRAJECTORY = "/trajectory"  # the trajectory node (publishes the reference)
 CONTROLLER_NAME = "controller"  # a joint's controller node's name, in namespace /<joint>
 CONTROLLER_FQN_PATTERN = "/jointN/controller"  # the controllers' nodes, as the docs name them
+RECORDER = "/recorder"  # the bag recorder node
+LIVE_VIEW = "/live_view"  # the Foxglove live-view node
 
 
 def controller_fqn(joint: str) -> str:
@@ -46,6 +48,7 @@ PARAMETER_EVENTS_TOPIC = "/parameter_events"  # ROS's parameter events
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"  # the URDF (latched)
 TF_TOPIC = "/tf"  # the links' moving transforms
 TF_STATIC_TOPIC = "/tf_static"  # the links' fixed transforms (latched)
+ROBOT_MARKERS_TOPIC = "/robot_markers"  # the plant's markers for the 3-D views
 EFFORT_TOPIC_PATTERN = "/jointN/effort_command"  # the controllers' commands, as the docs name them
 ESO_TOPIC_PATTERN = "/jointN/eso_state"  # the observers' states, as the docs name them
 
