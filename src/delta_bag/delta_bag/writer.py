@@ -388,8 +388,8 @@ class BagWriter:
     Examples
     --------
     >>> with BagWriter("run1") as bag:                                  # doctest: +SKIP
-    ...     bag.add_topic("/joint_states", "sensor_msgs/msg/JointState", [QosProfile()])
-    ...     bag.write("/joint_states", cdr_bytes, log_time_ns, publish_time_ns)
+    ...     bag.add_topic("/chatter", "std_msgs/msg/String", [QosProfile()])
+    ...     bag.write("/chatter", cdr_bytes, log_time_ns, publish_time_ns)
     """
 
     def __init__(

@@ -47,6 +47,7 @@ from delta_ladrc.factory import (
     checked_change,
     resolve_controller_parameters,
 )
+from delta_ros.interface import PLANT, TRAJECTORY, controller_fqn  # importable from here too
 from delta_ros.param_spec import ParamSpec, brief_repr, resolve
 from delta_ros.schedule import Schedule, coerce_value, step_at
 from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop
@@ -55,13 +56,6 @@ from delta_sim.dynamics import LumpedDynamics
 from delta_sim.params import load_robot_params
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
-
-PLANT = "/plant"
-TRAJECTORY = "/trajectory"
-
-
-def controller_fqn(joint: str) -> str:
-    return f"/{joint}/controller"
 
 
 def load_controller_blocks(path: Path) -> dict[str, dict[str, Any]]:

@@ -26,6 +26,32 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from delta_ros.interface import (
+    APPLIED_TOPIC,
+    CLOCK_TOPIC,
+    CONTROLLER_FQN_PATTERN,
+    DIAGNOSTICS_TOPIC,
+    DISTURBANCE_TOPIC,
+    EFFORT_TOPIC_PATTERN,
+    ESO_TOPIC_PATTERN,
+    JOINTS,
+    LIVE_VIEW,
+    PARAMETER_EVENTS_TOPIC,
+    PLANT,
+    PLATFORM_POSE_TOPIC,
+    PLATFORM_REFERENCE_TOPIC,
+    RECORDER,
+    REFERENCE_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    ROBOT_MARKERS_TOPIC,
+    RUN_END_TOPIC,
+    START_POSE_TOPIC,
+    STATE_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    TRAJECTORY,
+    controller_fqn,
+)
 from delta_ros.param_spec import ParamSpec
 
 __all__ = [
@@ -58,80 +84,80 @@ class NodeInterface:
 
 NODES = (
     NodeInterface(
-        "/plant",
+        PLANT,
         "delta_sim",
         "plant",
         "The robot: integrates the truth model one control period per step (lockstep) or on "
-        "the wall clock (realtime), owns /clock.",
+        f"the wall clock (realtime), owns {CLOCK_TOPIC}.",
         (
-            "/clock",
-            "/joint_states",
-            "/platform_pose (every 10th step)",
-            "/plant/disturbance (every 10th step)",
-            "/robot_markers",
-            "/robot_description (latched)",
-            "/tf_static (latched)",
-            "/tf (every tf_rate_hz of simulated time)",
-            "/diagnostics",
-            "/parameter_applied",
-            "/plant/run_end (latched, once, when the run ends)",
+            CLOCK_TOPIC,
+            STATE_TOPIC,
+            f"{PLATFORM_POSE_TOPIC} (every 10th step)",
+            f"{DISTURBANCE_TOPIC} (every 10th step)",
+            ROBOT_MARKERS_TOPIC,
+            f"{ROBOT_DESCRIPTION_TOPIC} (latched)",
+            f"{TF_STATIC_TOPIC} (latched)",
+            f"{TF_TOPIC} (every tf_rate_hz of simulated time)",
+            DIAGNOSTICS_TOPIC,
+            APPLIED_TOPIC,
+            f"{RUN_END_TOPIC} (latched, once, when the run ends)",
         ),
-        ("/jointN/effort_command (N = 1, 2, 3)", "/trajectory/start_pose"),
+        (f"{EFFORT_TOPIC_PATTERN} (N = 1, 2, 3)", START_POSE_TOPIC),
     ),
     NodeInterface(
-        "/trajectory",
+        TRAJECTORY,
         "delta_trajectory",
         "trajectory",
         "The reference: joint positions, velocities and accelerations in windows of points "
-        "ahead of /clock.",
+        f"ahead of {CLOCK_TOPIC}.",
         (
-            "/joint_reference",
-            "/platform_reference (every 10th step)",
-            "/trajectory/start_pose (latched)",
+            REFERENCE_TOPIC,
+            f"{PLATFORM_REFERENCE_TOPIC} (every 10th step)",
+            f"{START_POSE_TOPIC} (latched)",
         ),
-        ("/clock", "/plant/run_end"),
+        (CLOCK_TOPIC, RUN_END_TOPIC),
     ),
     NodeInterface(
-        "/jointN/controller",
+        CONTROLLER_FQN_PATTERN,
         "delta_ladrc",
         "controller",
         "One joint's LADRC or PID (namespace /jointN: `--ros-args -r __ns:=/joint1`); "
         "`controllers joint1 joint2 joint3` runs the three in one process.",
         (
-            "/jointN/effort_command",
-            "/jointN/eso_state (LADRC, every 10th step)",
-            "/parameter_applied",
+            EFFORT_TOPIC_PATTERN,
+            f"{ESO_TOPIC_PATTERN} (LADRC, every 10th step)",
+            APPLIED_TOPIC,
         ),
-        ("/joint_states", "/joint_reference", "/plant/run_end"),
+        (STATE_TOPIC, REFERENCE_TOPIC, RUN_END_TOPIC),
     ),
     NodeInterface(
-        "/recorder",
+        RECORDER,
         "delta_bag",
         "record",
         "Every topic of the graph (or those given) to a rosbag2 MCAP bag.",
         (),
         (
-            "every topic of the graph (docs/model.md section 9, with /parameter_events, "
-            "/parameter_applied, /diagnostics, /plant/run_end)",
+            f"every topic of the graph (docs/model.md section 9, with {PARAMETER_EVENTS_TOPIC}, "
+            f"{APPLIED_TOPIC}, {DIAGNOSTICS_TOPIC}, {RUN_END_TOPIC})",
         ),
     ),
     NodeInterface(
-        "/live_view",
+        LIVE_VIEW,
         "delta_description",
         "live_view",
         "The running graph served over the Foxglove WebSocket protocol (`scripts/bringup "
         "--live`; docs/visualization.md).",
         (),
         (
-            "/robot_description",
-            "/tf_static",
-            "/tf",
-            "/joint_states",
-            "/joint_reference",
-            "/jointN/eso_state",
-            "/plant/disturbance",
-            "/platform_pose",
-            "/platform_reference",
+            ROBOT_DESCRIPTION_TOPIC,
+            TF_STATIC_TOPIC,
+            TF_TOPIC,
+            STATE_TOPIC,
+            REFERENCE_TOPIC,
+            ESO_TOPIC_PATTERN,
+            DISTURBANCE_TOPIC,
+            PLATFORM_POSE_TOPIC,
+            PLATFORM_REFERENCE_TOPIC,
         ),
     ),
 )
@@ -150,15 +176,15 @@ def node_parameters() -> dict[str, Sequence[ParamSpec]]:
     from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS
 
     return {
-        "/plant": PLANT_PARAMETERS + plant_node.NODE_PARAMETERS,
-        "/trajectory": TRAJECTORY_PARAMETERS + trajectory_node.NODE_PARAMETERS,
-        "/jointN/controller": CONTROLLER_PARAMETERS + controller_node.NODE_PARAMETERS,
-        "/recorder": RECORDER_PARAMETERS,
-        "/live_view": LIVE_PARAMETERS,
+        PLANT: PLANT_PARAMETERS + plant_node.NODE_PARAMETERS,
+        TRAJECTORY: TRAJECTORY_PARAMETERS + trajectory_node.NODE_PARAMETERS,
+        CONTROLLER_FQN_PATTERN: CONTROLLER_PARAMETERS + controller_node.NODE_PARAMETERS,
+        RECORDER: RECORDER_PARAMETERS,
+        LIVE_VIEW: LIVE_PARAMETERS,
     }
 
 
-BY_HAND_BLOCK = {"/jointN/controller": "/joint1/controller"}
+BY_HAND_BLOCK = {CONTROLLER_FQN_PATTERN: controller_fqn(JOINTS[0])}
 """The block of config/node_defaults.yaml shown for a node of several instances."""
 
 

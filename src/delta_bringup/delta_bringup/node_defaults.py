@@ -28,7 +28,9 @@ import yaml
 
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_parameters
+from delta_bringup.interfaces import BY_HAND_BLOCK
 from delta_bringup.scenario import config_dir, load_scenario
+from delta_ros.interface import CONTROLLER_FQN_PATTERN, PLANT, RECORDER, TRAJECTORY
 from delta_ros.node_defaults import FILENAME
 
 DEFAULT_SCENARIO = "figure8_triangle"
@@ -92,10 +94,10 @@ def node_tables() -> dict[str, tuple[str, tuple]]:
     from delta_trajectory.trajectory_node import NODE_PARAMETERS as TRAJECTORY_NODE
 
     return {
-        "/plant": ("delta_sim plant", PLANT_PARAMETERS + PLANT_NODE),
-        "/trajectory": ("delta_trajectory trajectory", TRAJECTORY_PARAMETERS + TRAJECTORY_NODE),
-        "/jointN/controller": ("delta_ladrc controller", CONTROLLER_PARAMETERS + CONTROLLER_NODE),
-        "/recorder": ("delta_bag record", RECORDER_PARAMETERS),
+        PLANT: ("delta_sim plant", PLANT_PARAMETERS + PLANT_NODE),
+        TRAJECTORY: ("delta_trajectory trajectory", TRAJECTORY_PARAMETERS + TRAJECTORY_NODE),
+        CONTROLLER_FQN_PATTERN: ("delta_ladrc controller", CONTROLLER_PARAMETERS + CONTROLLER_NODE),
+        RECORDER: ("delta_bag record", RECORDER_PARAMETERS),
     }
 
 
@@ -122,7 +124,7 @@ def parameter_tables(params: dict[str, dict[str, Any]] | None = None) -> str:
     params = node_defaults() if params is None else params
     out = []
     for fqn, (executable, specs) in node_tables().items():
-        installed = params.get("/joint1/controller" if fqn == "/jointN/controller" else fqn, {})
+        installed = params.get(BY_HAND_BLOCK.get(fqn, fqn), {})
         out += [f"### {fqn} (`ros2 run {executable}`)", ""]
         out += ["| parameter | default by hand | range | tunable | description |"]
         out += ["|---|---|---|---|---|"]

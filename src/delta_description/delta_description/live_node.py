@@ -48,25 +48,36 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_bag import msgdefs
+from delta_ros.interface import (
+    DISTURBANCE_TOPIC,
+    JOINTS,
+    PLATFORM_POSE_TOPIC,
+    PLATFORM_REFERENCE_TOPIC,
+    REFERENCE_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    STATE_TOPIC,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    eso_topic,
+)
 from delta_ros.lean_spin import take_all
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
 from delta_ros.qos import LATCHED_QOS
 from delta_ros.run import run_node
-from delta_sim.joints import JOINTS
 
 LATCHED = {
-    "/robot_description": "std_msgs/msg/String",
-    "/tf_static": "tf2_msgs/msg/TFMessage",
+    ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String",
+    TF_STATIC_TOPIC: "tf2_msgs/msg/TFMessage",
 }
 SAMPLED = {
-    "/tf": "tf2_msgs/msg/TFMessage",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
-    **{f"/{j}/eso_state": "sensor_msgs/msg/JointState" for j in JOINTS},
-    "/plant/disturbance": "sensor_msgs/msg/JointState",
-    "/platform_pose": "geometry_msgs/msg/PointStamped",
-    "/platform_reference": "geometry_msgs/msg/PointStamped",
+    TF_TOPIC: "tf2_msgs/msg/TFMessage",
+    STATE_TOPIC: "sensor_msgs/msg/JointState",
+    REFERENCE_TOPIC: "trajectory_msgs/msg/JointTrajectory",
+    **{eso_topic(j): "sensor_msgs/msg/JointState" for j in JOINTS},
+    DISTURBANCE_TOPIC: "sensor_msgs/msg/JointState",
+    PLATFORM_POSE_TOPIC: "geometry_msgs/msg/PointStamped",
+    PLATFORM_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
 }
 ERROR_TOPIC = "/joint_error"
 
@@ -83,7 +94,6 @@ SAMPLED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-REFERENCE_TOPIC = "/joint_reference"
 REFERENCE_DEPTH = 64
 """/joint_reference windows DDS keeps between two timer ticks (best effort, never waited on)."""
 REFERENCE_QOS = QoSProfile(
@@ -209,8 +219,8 @@ class LiveView(Node):
         for sub in self.sampled:
             take_all(sub)
         state = None
-        if "/joint_states" in self.newest:
-            state = deserialize_message(self.newest["/joint_states"], JointState)
+        if STATE_TOPIC in self.newest:
+            state = deserialize_message(self.newest[STATE_TOPIC], JointState)
             self.sim_time_ns = _stamp_ns(state.header.stamp)
         for data in self.windows:
             self.channels[REFERENCE_TOPIC].log(data, log_time=self.sim_time_ns)
@@ -247,10 +257,10 @@ class LiveView(Node):
         # CDR: encapsulation header (4 bytes, data[1] == 1: little endian, as in this graph);
         # a std_msgs/Header starts with int32 sec, uint32 nanosec; a TFMessage with the uint32
         # length of its transforms, then the first TransformStamped's header
-        offset = 8 if topic == "/tf" else 4
+        offset = 8 if topic == TF_TOPIC else 4
         if len(data) < offset + 8 or data[1] != 1:
             return self.sim_time_ns
-        if topic == "/tf" and int.from_bytes(data[4:8], "little") == 0:
+        if topic == TF_TOPIC and int.from_bytes(data[4:8], "little") == 0:
             return self.sim_time_ns
         sec = int.from_bytes(data[offset : offset + 4], "little", signed=True)
         nanosec = int.from_bytes(data[offset + 4 : offset + 8], "little")

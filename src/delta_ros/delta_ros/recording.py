@@ -25,9 +25,19 @@ from collections.abc import Callable, Mapping
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from delta_ros.interface import (
+    CLOCK_TOPIC,
+    DISTURBANCE_TOPIC,
+    JOINTS,
+    PLATFORM_POSE_TOPIC,
+    PLATFORM_REFERENCE_TOPIC,
+    RECORDER_STATUS_TOPIC,
+    REFERENCE_TOPIC,
+    STATE_TOPIC,
+    effort_topic,
+    eso_topic,
+)
 from delta_ros.qos import LATCHED_QOS
-
-RECORDER_STATUS_TOPIC = "/recorder/status"
 
 RECORDER_STATUS_QOS = LATCHED_QOS
 """The recorder's writer: its latest status, for a plant that subscribes later."""
@@ -42,14 +52,14 @@ RECORDER_STATUS_READER_QOS = QoSProfile(
 latest statuses must all fit."""
 
 STEP_ZERO_TOPICS = (
-    "/clock",
-    "/joint_states",
-    "/plant/disturbance",
-    "/platform_pose",
-    "/joint_reference",
-    "/platform_reference",
-    *(f"/joint{j}/effort_command" for j in (1, 2, 3)),
-    *(f"/joint{j}/eso_state" for j in (1, 2, 3)),
+    CLOCK_TOPIC,
+    STATE_TOPIC,
+    DISTURBANCE_TOPIC,
+    PLATFORM_POSE_TOPIC,
+    REFERENCE_TOPIC,
+    PLATFORM_REFERENCE_TOPIC,
+    *(effort_topic(j) for j in JOINTS),
+    *(eso_topic(j) for j in JOINTS),
 )
 """The topics that carry a message of step 0 (and of every step, or every ``aux_decimation``-th
 one), and that are published again when state 0 is."""

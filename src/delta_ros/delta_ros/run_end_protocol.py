@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from delta_ros.interface import RUN_END_TOPIC  # noqa: F401 - re-exported (its home: interface)
 from delta_ros.param_spec import ParamSpec
 
-RUN_END_TOPIC = "/plant/run_end"
 RUN_END_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 RUN_END_NAME = "plant"
 REASONS = (

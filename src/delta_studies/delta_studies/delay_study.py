@@ -47,6 +47,7 @@ from delta_bringup.netns import NetworkConfig
 from delta_bringup.scenario import load_scenario, scenario_path
 from delta_ladrc.factory import build_controller
 from delta_ladrc.tuning import nominal_delay_margin
+from delta_ros.interface import STATE_TOPIC
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import load_robot_params
 from delta_studies.cases import divergence_verdict
@@ -109,7 +110,7 @@ def graph_run(scenario, controller: str, delay_ms: float, jitter_ms: float, out:
     row["effective_delay_samples"] = math.ceil(age * 1e-6 / h) if age else None
     reference = build_reference(node_parameters(run, controller)[TRAJECTORY], check=False)
     if result.bag_dir is not None and result.bag_dir.exists() and not row["diverged"]:
-        states = read_bag(result.bag_dir, topics=["/joint_states"], salvage=True)["/joint_states"]
+        states = read_bag(result.bag_dir, topics=[STATE_TOPIC], salvage=True)[STATE_TOPIC]
         t = np.asarray(states.fields["stamp_ns"]) * 1e-9
         q = np.asarray(states.fields["position"])
         row.update(errors_of(t, q, run, reference.reference))

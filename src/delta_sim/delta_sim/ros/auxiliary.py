@@ -9,6 +9,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from delta_ros.interface import DISTURBANCE_TOPIC, PLATFORM_POSE_TOPIC, ROBOT_MARKERS_TOPIC
 from delta_ros.qos import CONTROL_QOS, MARKER_QOS
 from delta_ros.stamps import stamp_from_ns
 from delta_sim.errors import DeltaSimError
@@ -44,9 +45,9 @@ class AuxiliaryPublishers:
         self.aux_every, self.marker_every = aux_every, marker_every
         self.robot_tf, self.tf_every = robot_tf, tf_every
         self.path: list[np.ndarray] = []
-        self.pub_pose = node.create_publisher(PointStamped, "/platform_pose", CONTROL_QOS)
-        self.pub_dist = node.create_publisher(JointState, "/plant/disturbance", CONTROL_QOS)
-        self.pub_markers = node.create_publisher(MarkerArray, "/robot_markers", MARKER_QOS)
+        self.pub_pose = node.create_publisher(PointStamped, PLATFORM_POSE_TOPIC, CONTROL_QOS)
+        self.pub_dist = node.create_publisher(JointState, DISTURBANCE_TOPIC, CONTROL_QOS)
+        self.pub_markers = node.create_publisher(MarkerArray, ROBOT_MARKERS_TOPIC, MARKER_QOS)
 
     @property
     def publishers(self) -> list:

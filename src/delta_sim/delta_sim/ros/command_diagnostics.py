@@ -9,6 +9,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from delta_ros.interface import DIAGNOSTICS_TOPIC
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.stamps import stamp_from_ns
 
@@ -22,7 +23,7 @@ class CommandDiagnostics:
         self.non_finite = {j: 0 for j in joints}
         self.first_step: int | None = None
         self.t_published = 0.0
-        self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", CONTROL_QOS)
+        self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, CONTROL_QOS)
 
     @property
     def total(self) -> int:

@@ -25,6 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
+from delta_ros.interface import ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC
 from delta_ros.qos import LATCHED_QOS
 from delta_sim.description import DeltaDescription, quaternion_xyzw
 
@@ -63,9 +64,9 @@ class RobotStatePublisher:
         """``start_stamp``: the simulated time of the plant's first step, /tf_static's stamp
         (default 0, where every run starts)."""
         self.description = description
-        self.pub_description = node.create_publisher(String, "/robot_description", LATCHED_QOS)
-        self.pub_static = node.create_publisher(TFMessage, "/tf_static", LATCHED_QOS)
-        self.pub_tf = node.create_publisher(TFMessage, "/tf", TF_QOS)
+        self.pub_description = node.create_publisher(String, ROBOT_DESCRIPTION_TOPIC, LATCHED_QOS)
+        self.pub_static = node.create_publisher(TFMessage, TF_STATIC_TOPIC, LATCHED_QOS)
+        self.pub_tf = node.create_publisher(TFMessage, TF_TOPIC, TF_QOS)
         self.publishers = (self.pub_description, self.pub_static, self.pub_tf)
         self.pub_description.publish(String(data=description.urdf()))
         self.pub_static.publish(

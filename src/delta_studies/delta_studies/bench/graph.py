@@ -59,6 +59,7 @@ from delta_bringup.floor import measure_floor
 from delta_bringup.graph import cpu_plan, run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
+from delta_ros.interface import JOINTS, PLANT, TRAJECTORY, controller_fqn
 from delta_studies.bench.threads import ThreadSampler, breakdown_lines, descendants
 
 FINISHED = re.compile(r"real-time factor ([0-9.]+)\); per step: ([0-9]+) us = (.*)$", re.MULTILINE)
@@ -82,9 +83,9 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, str], dict[str, int]]] = {
     "async": ({}, {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
 NODE_KEYS = {  # which node declares which of the variant parameters
-    "/plant": ("aux_decimation",),
-    "/trajectory": ("reference_window_steps", "aux_decimation"),
-    **{f"/joint{j}/controller": ("aux_decimation",) for j in (1, 2, 3)},
+    PLANT: ("aux_decimation",),
+    TRAJECTORY: ("reference_window_steps", "aux_decimation"),
+    **{controller_fqn(j): ("aux_decimation",) for j in JOINTS},
 }
 
 

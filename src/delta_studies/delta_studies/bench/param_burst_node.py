@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import time
 
+from delta_ros.interface import JOINTS, PARAMETER_EVENTS_TOPIC, controller_fqn
+
 PARAMETER = "torque_limit_nm"
-TARGET = "/joint1/controller"
+TARGET = controller_fqn(JOINTS[0])
 
 
 def send_burst(domain: int, count: int, wait_s: float, settle_s: float, deadline_s: float) -> dict:
@@ -31,7 +33,7 @@ def send_burst(domain: int, count: int, wait_s: float, settle_s: float, deadline
     events: list[float] = []
     node.create_subscription(
         ParameterEvent,
-        "/parameter_events",
+        PARAMETER_EVENTS_TOPIC,
         lambda msg: events.append(time.monotonic()) if msg.node == TARGET else None,
         QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE),
     )

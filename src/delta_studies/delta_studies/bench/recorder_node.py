@@ -8,6 +8,7 @@ import json
 import sys
 import time
 
+from delta_ros.interface import JOINTS
 from delta_studies.bench.recorder import TOPICS
 
 
@@ -59,7 +60,7 @@ def main(argv: list[str]) -> int:
         return 3
     time.sleep(0.5)
     msg = JointState(
-        name=["joint1", "joint2", "joint3"],
+        name=list(JOINTS),
         position=[0.1, 0.2, 0.3],
         velocity=[1.0, 2.0, 3.0],
         effort=[4.0, 5.0, 6.0],
