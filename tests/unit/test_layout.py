@@ -7,8 +7,9 @@
   packages and Python libraries by their key (or, without a rosdep key, in a comment).
 - Between the modules of all packages: no import cycle (two modules importing each other, at any
   depth of either file, directly or through others), and no module imports a private name
-  (``_name``) of another module; a private module (``delta_sim._fast``) is a package's own and
-  is imported as a module.
+  (``_name``) of another module; a private module (``delta_sim._fast``) is a package's own:
+  imported as a module, and only by its own package (``from delta_sim import _fast`` in another
+  package is refused as well; delta_sim.kernels is the public name of its kernels).
 - No module changes ``sys.path``; setup.py files install nothing through ``../`` paths.
 - Every ``ros2 run PACKAGE EXECUTABLE`` the README names is an executable of the installed
   workspace, found through the ament index as ``ros2 run`` finds it; the launch file is installed
@@ -34,7 +35,8 @@ ALLOWED = {
     "delta_ladrc": {"delta_ros"},
     "delta_trajectory": {"delta_sim", "delta_ros"},
     "delta_bag": {"delta_ros"},
-    "delta_analysis": {"delta_sim", "delta_bag"},
+    # delta_ros: the graph's names (delta_ros.interface), pure
+    "delta_analysis": {"delta_sim", "delta_bag", "delta_ros"},
     # the description's data, the `urdf` command and the live view; the generator itself is in
     # delta_sim, which publishes the description and must not depend on this package
     "delta_description": {"delta_sim", "delta_bag", "delta_ros"},
@@ -205,6 +207,39 @@ def test_no_module_imports_a_private_name_of_another() -> None:
             if private:
                 wrong.append(f"{name} imports {private} from {module}")
     assert not wrong, "\n".join(wrong)
+
+
+def private_module_imports(known: dict[str, Path]) -> list[str]:
+    """``importer imports M`` for each module M with a private part (``pkg._fast``,
+    ``pkg._sub.mod``) that a module of another package imports, in any of the import forms
+    (``import pkg._fast``, ``from pkg import _fast``, ``from pkg._fast import f``)."""
+    wrong = []
+    for name, path in known.items():
+        for module in imported_modules(path, known):
+            private = any(part.startswith("_") for part in module.split("."))
+            if private and module.split(".")[0] != name.split(".")[0]:
+                wrong.append(f"{name} imports {module}")
+    return wrong
+
+
+def test_no_module_imports_another_packages_private_module() -> None:
+    wrong = private_module_imports(all_modules())
+    assert not wrong, "private modules of another package:\n" + "\n".join(wrong)
+
+
+def test_the_private_module_check_finds_them(tmp_path: Path) -> None:
+    """The checker above on each import form, from another package and from the module's own."""
+    (tmp_path / "__init__.py").write_text("")
+    (tmp_path / "_fast.py").write_text("def f():\n    pass\n")
+    forms = ["from pkg import _fast\n", "import pkg._fast\n", "from pkg._fast import f\n"]
+    known = {"pkg": tmp_path / "__init__.py", "pkg._fast": tmp_path / "_fast.py"}
+    for i, text in enumerate(forms):
+        for package in ("other", "pkg"):
+            (tmp_path / f"{package}{i}.py").write_text(text)
+            known[f"{package}.m{i}"] = tmp_path / f"{package}{i}.py"
+    assert sorted(private_module_imports(known)) == [
+        f"other.m{i} imports pkg._fast" for i in range(len(forms))
+    ]
 
 
 def test_the_arrows_have_no_cycle() -> None:

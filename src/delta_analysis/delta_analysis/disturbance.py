@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from delta_analysis.metrics import finite_rms, max_abs
-from delta_sim import _fast
+from delta_sim import kernels
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.errors import DeltaSimError
 
@@ -86,7 +86,7 @@ def total_disturbance_torque(
     b0 : (3,)
         Observer input gains [rad/s^2 per N m].
     use_fast : bool
-        Evaluate FD with the plant's compiled kernel (``delta_sim._fast.truth_accel``, the
+        Evaluate FD with the plant's compiled kernel (``delta_sim.kernels.truth_accel``, the
         same equations, ~50x faster) instead of ``dynamics.forward_dynamics``.
 
     Returns
@@ -100,11 +100,11 @@ def total_disturbance_torque(
     out = np.full(q.shape, np.nan)
     ok = np.all(np.isfinite(q) & np.isfinite(qd) & np.isfinite(u), axis=1)
     if use_fast:
-        pv = _fast.pack_params(dynamics.params)
+        pv = kernels.pack_params(dynamics.params)
         acc = np.empty(3)
         tau = u + d
         for k in np.flatnonzero(ok):
-            if _fast.truth_accel(q[k].copy(), qd[k].copy(), tau[k].copy(), pv, acc):
+            if kernels.truth_accel(q[k].copy(), qd[k].copy(), tau[k].copy(), pv, acc):
                 out[k] = acc / b0 - u[k]
         return out
     for k in np.flatnonzero(ok):

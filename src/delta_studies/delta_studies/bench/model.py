@@ -20,12 +20,12 @@ import numpy as np
 _FIRST_CALL = r"""
 import time, numpy as np
 t0 = time.perf_counter()
-from delta_sim import _fast
+from delta_sim import kernels
 from delta_sim.params import default_robot_params
 t1 = time.perf_counter()
-pv = _fast.pack_params(default_robot_params())
+pv = kernels.pack_params(default_robot_params())
 x = np.array([0.3, 0.3, 0.3, 0.1, -0.1, 0.2]); out = np.empty(6)
-_fast.rk4_step(x, np.zeros(3), np.zeros((11, 3)), 1e-3, 5, pv, out)
+kernels.rk4_step(x, np.zeros(3), np.zeros((11, 3)), 1e-3, 5, pv, out)
 t2 = time.perf_counter()
 print(f"{t1 - t0:.6f} {t2 - t1:.6f}")
 """
@@ -70,7 +70,7 @@ def main() -> int:
     )
     args = parser.parse_args()
 
-    from delta_sim import _fast
+    from delta_sim import kernels
     from delta_sim.disturbance import TriangleWave
     from delta_sim.dynamics import LumpedDynamics, TruthDynamics
     from delta_sim.params import default_robot_params
@@ -83,11 +83,11 @@ def main() -> int:
     qd = np.array([1.0, -2.0, 0.5])
     tau = np.array([-20.0, 10.0, -40.0])
     x = np.concatenate([th, qd])
-    pv = _fast.pack_params(params)
+    pv = kernels.pack_params(params)
     acc = np.empty(3)
 
     t0 = time.perf_counter()
-    _fast.truth_accel(th, qd, tau, pv, acc)  # compile or load from cache
+    kernels.truth_accel(th, qd, tau, pv, acc)  # compile or load from cache
     warm = time.perf_counter() - t0
     plant = Plant(params)
     plant_dist = Plant(params, disturbance=TriangleWave([15.0, 15.0, 15.0], 1.0, [0.0, 2.1, 4.2]))
@@ -105,15 +105,15 @@ def main() -> int:
 
     ref_us = per_call_us(lambda: truth.forward_dynamics(fresh(), qd, tau))
     lumped_us = per_call_us(lambda: lumped.forward_dynamics(fresh(), qd, tau))
-    fast_call_us = per_call_us(lambda: _fast.truth_accel(th, qd, tau, pv, acc))
-    kernel_step_us = per_call_us(lambda: _fast.rk4_step(x, tau, dist_table, 1e-3, 5, pv, out))
+    fast_call_us = per_call_us(lambda: kernels.truth_accel(th, qd, tau, pv, acc))
+    kernel_step_us = per_call_us(lambda: kernels.rk4_step(x, tau, dist_table, 1e-3, 5, pv, out))
     step_us = per_call_us(lambda: plant.step(0.0, x, tau))
     step_dist_us = per_call_us(lambda: plant_dist.step(0.0, x, tau))
     ref_plant = Plant(params, use_fast=False)
     ref_step_us = per_call_us(lambda: ref_plant.step(0.0, x, tau), min_time_s=0.5)
 
     print(
-        f"numba available: {_fast.HAVE_NUMBA}; first call in this process "
+        f"numba available: {kernels.HAVE_NUMBA}; first call in this process "
         f"(compile or cache load): {warm * 1e3:.1f} ms"
     )
     print(f"truth forward dynamics, numpy reference : {ref_us:9.2f} us / evaluation")
@@ -132,7 +132,7 @@ def main() -> int:
         f"plant real-time factor (1 ms / step)    : {1e3 / step_us:9.1f} x "
         f"(speed-up over the numpy reference: {ref_step_us / step_us:.0f} x)"
     )
-    if not args.no_compile_check and _fast.HAVE_NUMBA:
+    if not args.no_compile_check and kernels.HAVE_NUMBA:
         with tempfile.TemporaryDirectory() as cache:
             imp_cold, cold = first_call_seconds(cache)
             imp_warm, hot = first_call_seconds(cache)
