@@ -541,6 +541,253 @@ def _indexed_counts(
     return sum(per_channel.values()), per_channel
 
 
+class _RecordReader:
+    """One pass over the data section's records: what ``scan_file`` gathers before its verdicts."""
+
+    def __init__(self, buf: bytes, name: str, scan: FileScan, summary: _Summary | None) -> None:
+        self.buf, self.name, self.scan, self.summary = buf, name, scan, summary
+        footer_at = len(buf) - _MAGIC_SIZE - _FOOTER_SIZE
+        self.limit = (
+            summary.start if summary is not None else footer_at if scan.footer_ok else len(buf)
+        )
+        self.indexed = {c.chunk_start_offset: c for c in summary.chunk_indexes} if summary else {}
+        self.numbers = {offset: i for i, offset in enumerate(self.indexed)}
+        self.view = memoryview(buf)
+        self.pending: list[_Chunk] = []  # chunks found; their verdict waits for their MessageIndex
+        self.spans: list[
+            tuple[int, int, int]
+        ] = []  # (offset, first, last log time): loose messages
+        self.open_chunk: _Chunk | None = None
+        self.next_number = 0
+        self.data_crc, self.data_end_at = 0, 0
+        self.at = _MAGIC_SIZE
+
+    def close(self, index_complete: bool) -> None:
+        """The open chunk's MessageIndex records are all read: set it aside for its verdict."""
+        chunk = self.open_chunk
+        if chunk is None:
+            return
+        disagreement = _index_disagreement(chunk, index_complete)
+        if disagreement is not None:
+            if chunk.crc_matched:
+                self.scan.warnings.append(
+                    f"{self.name}: the MessageIndex of chunk {chunk.number} at byte "
+                    f"{chunk.offset} is damaged (the chunk {disagreement}); the chunk "
+                    "verifies by its CRC and is read"
+                )
+            elif chunk.problem is None:
+                chunk.problem = disagreement
+        self.pending.append(chunk)
+        self.open_chunk = None
+
+    def skipped(self, start: int, stop: int, reason: str) -> None:
+        """Bytes [start, stop) could not be read as records."""
+        summary, buf = self.summary, self.buf
+        if summary is not None:
+            inside = [c for c in summary.chunk_indexes if start <= c.chunk_start_offset < stop]
+            for index in inside:
+                where = index.chunk_start_offset
+                self.pending.append(
+                    _Chunk(
+                        number=self.numbers[where],
+                        offset=where,
+                        length=index.chunk_length,
+                        problem=reason
+                        if where == start
+                        else f"is inside a broken stretch from byte {start}: the record "
+                        f"there {reason.removeprefix('is unreadable: a ')}",
+                    )
+                )
+            if not inside:
+                self.scan.warnings.append(
+                    f"{self.name}: bytes {start}-{stop} are unreadable (a record that {reason}); "
+                    "the summary indexes no chunk there: no message is lost"
+                )
+            return
+        chunk = _Chunk(number=self.next_number, offset=start, length=stop - start, problem=reason)
+        self.next_number += 1
+        if buf[start] == OP_CHUNK and start + 9 + _CHUNK_HEAD.size <= len(buf):
+            first, last = _CHUNK_HEAD.unpack_from(buf, start + 9)[:2]
+            if first <= last:
+                chunk.start_ns, chunk.end_ns = first, last
+            chunk.index = _indexes_after(buf, _fields_end(buf, start), stop)
+        self.pending.append(chunk)
+
+    def read_all(self) -> None:
+        """Read record after record up to the summary (or DataEnd, or what cannot be read)."""
+        while self.at < self.limit and self._step():
+            pass
+
+    def _step(self) -> bool:
+        """Read the record at ``self.at``; False when the data section ends here."""
+        at, limit = self.at, self.limit
+        if limit - at < 9:
+            self.close(index_complete=False)
+            self.skipped(
+                at, limit, f"is cut: the file ends {limit - at} bytes into a record header"
+            )
+            self.at = limit
+            return False
+        opcode, length = _PREFIX.unpack_from(self.buf, at)
+        end = at + 9 + length
+        if opcode not in _DATA_OPCODES or end > limit:
+            return self._broken_record(opcode, length)
+        body = self.view[at + 9 : end]
+        if opcode == OP_MESSAGE_INDEX:
+            self._message_index(body, end)
+        else:
+            self.close(index_complete=True)
+            if opcode == OP_CHUNK:
+                chunk = self._open_chunk(body, end)
+                if chunk.framing_broken:
+                    return self._resync_after_chunk(chunk)
+                self._check_chunk_index(chunk)
+            else:
+                self._loose_record(opcode, length, body, end)
+        self.at = end
+        self.scan.end_of_data = end
+        return opcode != OP_DATA_END
+
+    def _broken_record(self, opcode: int, length: int) -> bool:
+        """A record with an unknown opcode or a length past the limit: skip to the next one."""
+        at, limit, name, scan = self.at, self.limit, self.name, self.scan
+        self.close(index_complete=False)
+        kind = "chunk record" if opcode == OP_CHUNK else f"record (opcode 0x{opcode:02x})"
+        why = (
+            "has no valid opcode"
+            if opcode not in _DATA_OPCODES
+            else f"claims {length} bytes, only {limit - at - 9} follow"
+        )
+        resume = _next_record(self.buf, at, limit, self.summary, name)
+        if resume is None and self.summary is None and not scan.footer_ok:
+            # the end of a torn file: a record cut short, or garbage after the last record
+            if opcode in _NOT_MESSAGES:
+                scan.warnings.append(
+                    f"{name}: the file ends inside a {kind} at byte {at} (no message is lost there)"
+                )
+            else:
+                self.skipped(at, limit, f"is cut: a {kind} that {why}")
+            return False
+        self.skipped(
+            at, resume if resume is not None else limit, f"is unreadable: a {kind} that {why}"
+        )
+        if resume is None:
+            return False
+        self.at = resume
+        return True
+
+    def _message_index(self, body: memoryview, end: int) -> None:
+        """A MessageIndex record: the open chunk's, when it follows that chunk's records."""
+        chunk = self.open_chunk
+        if chunk is not None and self.at == chunk.index_end:
+            try:
+                channel_id, entries = _message_index(body)
+                chunk.index[channel_id] = entries
+            except _PARSE_ERRORS as error:
+                self.scan.warnings.append(
+                    f"{self.name}: a MessageIndex record at byte {self.at} does not parse ({error})"
+                )
+            chunk.index_end = end
+
+    def _open_chunk(self, body: memoryview, end: int) -> _Chunk:
+        """Decode the chunk record at ``self.at``; it stays open for its MessageIndex records."""
+        number = self.numbers.get(self.at, self.next_number)
+        chunk = self.open_chunk = _decode_chunk(body, number, self.at, self.name)
+        chunk.index_end = end
+        self.next_number = number + 1
+        return chunk
+
+    def _resync_after_chunk(self, chunk: _Chunk) -> bool:
+        """The open ``chunk``'s length field lies: close it and resume at the next record."""
+        at = self.at
+        resume = _next_record(self.buf, at, self.limit, self.summary, self.name)
+        stop = resume if resume is not None else self.limit
+        if self.summary is None:
+            chunk.length = stop - at
+            chunk.index = _indexes_after(self.buf, _fields_end(self.buf, at), stop)
+        self.close(index_complete=False)
+        if resume is None:
+            return False
+        self.at = resume
+        return True
+
+    def _check_chunk_index(self, chunk: _Chunk) -> None:
+        """The open ``chunk`` against the summary's ChunkIndex entry for its offset."""
+        at = self.at
+        index = self.indexed.get(at)
+        if self.summary is not None and chunk.problem is None:
+            if index is None:
+                self.scan.warnings.append(
+                    f"{self.name}: chunk at byte {at} is not in the summary's index"
+                )
+            elif index.chunk_length != chunk.length:
+                chunk.problem = (
+                    f"is {chunk.length} bytes, its index entry says {index.chunk_length}"
+                )
+
+    def _loose_record(self, opcode: int, length: int, body: memoryview, end: int) -> None:
+        """A record outside any chunk: Header, Schema, Channel, Message, Metadata, DataEnd."""
+        at, name, scan = self.at, self.name, self.scan
+        if opcode == OP_HEADER:
+            try:
+                scan.header = _parse(Header, body)
+            except _PARSE_ERRORS as error:
+                scan.warnings.append(f"{name}: its Header record does not parse ({error})")
+        elif opcode in (OP_SCHEMA, OP_CHANNEL):
+            try:
+                record = _parse(Schema if opcode == OP_SCHEMA else Channel, body)
+                (scan.schemas if opcode == OP_SCHEMA else scan.channels)[record.id] = record
+            except _PARSE_ERRORS as error:
+                scan.warnings.append(f"{name}: a record at byte {at} does not parse ({error})")
+        elif opcode == OP_MESSAGE:
+            if length < _MESSAGE_HEAD.size:
+                self.skipped(at, end, "is a Message record shorter than its header")
+            else:
+                channel_id, _seq, log_ns, publish_ns = _MESSAGE_HEAD.unpack_from(body, 0)
+                scan.messages.append((log_ns, publish_ns, channel_id, body[_MESSAGE_HEAD.size :]))
+                self.spans.append((at, log_ns, log_ns))
+        elif opcode == OP_METADATA:
+            try:
+                metadata = _parse(Metadata, body)
+                if metadata.name == "rosbag2":
+                    scan.rosbag2_records.append(metadata.metadata.get("serialized_metadata", ""))
+            except _PARSE_ERRORS as error:
+                scan.warnings.append(f"{name}: a Metadata record at byte {at} is damaged ({error})")
+        elif opcode == OP_DATA_END:
+            scan.finished = True
+            self.data_end_at = at
+            if length >= 4:
+                (self.data_crc,) = _U32.unpack_from(body, 0)
+
+
+def _judge_ending(scan: FileScan, size: int) -> None:
+    """Whether the data section was closed, from the footer and DataEnd."""
+    if scan.footer_ok:
+        scan.finished = True
+    elif scan.finished:
+        scan.warnings.append(
+            f"{scan.name}: its footer is damaged or missing after a complete data section "
+            "(DataEnd reached): every record was read; reindex rebuilds the summary"
+        )
+    else:
+        scan.torn = (
+            f"{scan.name} ends without a footer: its writer did not close it, or it was cut (its "
+            f"data ends at byte {scan.end_of_data} of {size})"
+        )
+
+
+def _check_data_crc(scan: FileScan, view: memoryview, data_crc: int, data_end_at: int) -> None:
+    """The data section against DataEnd's CRC, once every chunk verified."""
+    if data_crc and not scan.lost:
+        computed = zlib.crc32(view[:data_end_at])
+        if computed != data_crc:
+            scan.warnings.append(
+                f"{scan.name}: its data section fails its CRC (stored 0x{data_crc:08x}, computed "
+                f"0x{computed:08x}) while every chunk verifies: the damage is in records "
+                "outside the chunks (indexes, metadata), no message is lost"
+            )
+
+
 def scan_file(buf: bytes, name: str) -> FileScan:
     """Check every record of one MCAP file (see the module docstring). Damage does not raise:
     it is recorded in the result (``lost``, ``torn``, ``warnings``).
@@ -556,206 +803,20 @@ def scan_file(buf: bytes, name: str) -> FileScan:
     if not buf.startswith(MCAP_MAGIC):
         raise BagFormatError(f"{name} is not an MCAP file (bad magic)")
     summary = _read_summary(buf, scan)
-    footer_at = len(buf) - _MAGIC_SIZE - _FOOTER_SIZE
-    limit = summary.start if summary is not None else footer_at if scan.footer_ok else len(buf)
-    indexed = {c.chunk_start_offset: c for c in summary.chunk_indexes} if summary else {}
-    numbers = {offset: i for i, offset in enumerate(indexed)}
-    view = memoryview(buf)
-    pending: list[_Chunk] = []  # chunks found; their verdict waits for their MessageIndex
-    spans: list[tuple[int, int, int]] = []  # (offset, first, last log time) of loose messages
-    open_chunk: _Chunk | None = None
-    next_number = 0
-    data_crc, data_end_at = 0, 0
-    at = _MAGIC_SIZE
-
-    def close(index_complete: bool) -> None:
-        nonlocal open_chunk
-        if open_chunk is None:
-            return
-        disagreement = _index_disagreement(open_chunk, index_complete)
-        if disagreement is not None:
-            if open_chunk.crc_matched:
-                scan.warnings.append(
-                    f"{name}: the MessageIndex of chunk {open_chunk.number} at byte "
-                    f"{open_chunk.offset} is damaged (the chunk {disagreement}); the chunk "
-                    "verifies by its CRC and is read"
-                )
-            elif open_chunk.problem is None:
-                open_chunk.problem = disagreement
-        pending.append(open_chunk)
-        open_chunk = None
-
-    def skipped(start: int, stop: int, reason: str) -> None:
-        """Bytes [start, stop) could not be read as records."""
-        nonlocal next_number
-        if summary is not None:
-            inside = [c for c in summary.chunk_indexes if start <= c.chunk_start_offset < stop]
-            for index in inside:
-                where = index.chunk_start_offset
-                pending.append(
-                    _Chunk(
-                        number=numbers[where],
-                        offset=where,
-                        length=index.chunk_length,
-                        problem=reason
-                        if where == start
-                        else f"is inside a broken stretch from byte {start}: the record "
-                        f"there {reason.removeprefix('is unreadable: a ')}",
-                    )
-                )
-            if not inside:
-                scan.warnings.append(
-                    f"{name}: bytes {start}-{stop} are unreadable (a record that {reason}); "
-                    "the summary indexes no chunk there: no message is lost"
-                )
-            return
-        chunk = _Chunk(number=next_number, offset=start, length=stop - start, problem=reason)
-        next_number += 1
-        if buf[start] == OP_CHUNK and start + 9 + _CHUNK_HEAD.size <= len(buf):
-            first, last = _CHUNK_HEAD.unpack_from(buf, start + 9)[:2]
-            if first <= last:
-                chunk.start_ns, chunk.end_ns = first, last
-            chunk.index = _indexes_after(buf, _fields_end(buf, start), stop)
-        pending.append(chunk)
-
-    while at < limit:
-        if limit - at < 9:
-            close(index_complete=False)
-            skipped(at, limit, f"is cut: the file ends {limit - at} bytes into a record header")
-            at = limit
-            break
-        opcode, length = _PREFIX.unpack_from(buf, at)
-        end = at + 9 + length
-        if opcode not in _DATA_OPCODES or end > limit:
-            close(index_complete=False)
-            kind = "chunk record" if opcode == OP_CHUNK else f"record (opcode 0x{opcode:02x})"
-            why = (
-                "has no valid opcode"
-                if opcode not in _DATA_OPCODES
-                else f"claims {length} bytes, only {limit - at - 9} follow"
-            )
-            resume = _next_record(buf, at, limit, summary, name)
-            if resume is None and summary is None and not scan.footer_ok:
-                # the end of a torn file: a record cut short, or garbage after the last record
-                if opcode in _NOT_MESSAGES:
-                    scan.warnings.append(
-                        f"{name}: the file ends inside a {kind} at byte {at} (no message "
-                        "is lost there)"
-                    )
-                else:
-                    skipped(at, limit, f"is cut: a {kind} that {why}")
-                break
-            skipped(
-                at, resume if resume is not None else limit, f"is unreadable: a {kind} that {why}"
-            )
-            if resume is None:
-                break
-            at = resume
-            continue
-        body = view[at + 9 : end]
-        if opcode == OP_MESSAGE_INDEX:
-            if open_chunk is not None and at == open_chunk.index_end:
-                try:
-                    channel_id, entries = _message_index(body)
-                    open_chunk.index[channel_id] = entries
-                except _PARSE_ERRORS as error:
-                    scan.warnings.append(
-                        f"{name}: a MessageIndex record at byte {at} does not parse ({error})"
-                    )
-                open_chunk.index_end = end
-            at = end
-            scan.end_of_data = at
-            continue
-        close(index_complete=True)
-        if opcode == OP_CHUNK:
-            number = numbers.get(at, next_number)
-            open_chunk = _decode_chunk(body, number, at, name)
-            open_chunk.index_end = end
-            next_number = number + 1
-            if open_chunk.framing_broken:  # its length field lies: find the next record
-                resume = _next_record(buf, at, limit, summary, name)
-                stop = resume if resume is not None else limit
-                if summary is None:
-                    open_chunk.length = stop - at
-                    open_chunk.index = _indexes_after(buf, _fields_end(buf, at), stop)
-                close(index_complete=False)
-                if resume is None:
-                    break
-                at = resume
-                continue
-            index = indexed.get(at)
-            if summary is not None and open_chunk.problem is None:
-                if index is None:
-                    scan.warnings.append(
-                        f"{name}: chunk at byte {at} is not in the summary's index"
-                    )
-                elif index.chunk_length != open_chunk.length:
-                    open_chunk.problem = (
-                        f"is {open_chunk.length} bytes, its index entry says {index.chunk_length}"
-                    )
-        elif opcode == OP_HEADER:
-            try:
-                scan.header = _parse(Header, body)
-            except _PARSE_ERRORS as error:
-                scan.warnings.append(f"{name}: its Header record does not parse ({error})")
-        elif opcode in (OP_SCHEMA, OP_CHANNEL):
-            try:
-                record = _parse(Schema if opcode == OP_SCHEMA else Channel, body)
-                (scan.schemas if opcode == OP_SCHEMA else scan.channels)[record.id] = record
-            except _PARSE_ERRORS as error:
-                scan.warnings.append(f"{name}: a record at byte {at} does not parse ({error})")
-        elif opcode == OP_MESSAGE:
-            if length < _MESSAGE_HEAD.size:
-                skipped(at, end, "is a Message record shorter than its header")
-            else:
-                channel_id, _seq, log_ns, publish_ns = _MESSAGE_HEAD.unpack_from(body, 0)
-                scan.messages.append((log_ns, publish_ns, channel_id, body[_MESSAGE_HEAD.size :]))
-                spans.append((at, log_ns, log_ns))
-        elif opcode == OP_METADATA:
-            try:
-                metadata = _parse(Metadata, body)
-                if metadata.name == "rosbag2":
-                    scan.rosbag2_records.append(metadata.metadata.get("serialized_metadata", ""))
-            except _PARSE_ERRORS as error:
-                scan.warnings.append(f"{name}: a Metadata record at byte {at} is damaged ({error})")
-        elif opcode == OP_DATA_END:
-            scan.finished = True
-            data_end_at = at
-            if length >= 4:
-                (data_crc,) = _U32.unpack_from(body, 0)
-            at = end
-            scan.end_of_data = at
-            break
-        at = end
-        scan.end_of_data = at
-    close(index_complete=scan.finished or (summary is not None and at >= limit))
-    if scan.footer_ok:
-        scan.finished = True
-    elif scan.finished:
-        scan.warnings.append(
-            f"{name}: its footer is damaged or missing after a complete data section (DataEnd "
-            "reached): every record was read; reindex rebuilds the summary"
-        )
-    else:
-        scan.torn = (
-            f"{name} ends without a footer: its writer did not close it, or it was cut (its "
-            f"data ends at byte {scan.end_of_data} of {len(buf)})"
-        )
+    reader = _RecordReader(buf, name, scan, summary)
+    reader.read_all()
+    reader.close(
+        index_complete=scan.finished or (summary is not None and reader.at >= reader.limit)
+    )
+    _judge_ending(scan, len(buf))
     if summary is not None:
         scan.statistics = summary.statistics
         for schema_id, schema in summary.schemas.items():
             scan.schemas.setdefault(schema_id, schema)
         for channel_id, channel in summary.channels.items():
             scan.channels.setdefault(channel_id, channel)
-    _settle(scan, pending, summary, buf, spans)
-    if data_crc and not scan.lost:
-        computed = zlib.crc32(view[:data_end_at])
-        if computed != data_crc:
-            scan.warnings.append(
-                f"{name}: its data section fails its CRC (stored 0x{data_crc:08x}, computed "
-                f"0x{computed:08x}) while every chunk verifies: the damage is in records "
-                "outside the chunks (indexes, metadata), no message is lost"
-            )
+    _settle(scan, reader.pending, summary, buf, reader.spans)
+    _check_data_crc(scan, reader.view, reader.data_crc, reader.data_end_at)
     return scan
 
 
