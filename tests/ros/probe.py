@@ -52,6 +52,30 @@ class Probe:
 
         self.node.create_subscription(msg_type, topic, collect, qos)
 
+    def listen_to_graph(self) -> None:
+        """Subscribe to every per-step and auxiliary topic of the graph, as a recorder does, so
+        that the probe may be counted as one of the run's ``listeners``
+        (``run_graph(..., listeners=1)``, delta_ros.participants)."""
+        from geometry_msgs.msg import PointStamped
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from tf2_msgs.msg import TFMessage
+        from trajectory_msgs.msg import JointTrajectory
+
+        types = {
+            "/clock": Clock,
+            "/joint_states": JointState,
+            "/joint_reference": JointTrajectory,
+            "/platform_reference": PointStamped,
+            "/platform_pose": PointStamped,
+            "/plant/disturbance": JointState,
+            "/tf": TFMessage,
+        }
+        for joint in ("joint1", "joint2", "joint3"):
+            types[f"/{joint}/effort_command"] = types[f"/{joint}/eso_state"] = JointState
+        for topic, msg_type in types.items():
+            self.subscribe(topic, msg_type)
+
     def received(self, topic: str) -> list:
         with self._lock:
             return list(self.messages[topic])

@@ -139,20 +139,19 @@ def test_repeated_sigint_while_stopping_is_still_a_clean_stop(nodes, ros_env, tm
 def test_lockstep_graph_equals_offline_closed_loop(controller, ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=2.0, controller=controller)
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
-        probe.subscribe("/joint_states", JointState)
-        probe.subscribe("/joint1/effort_command", JointState)
-        # The probe is one more subscriber of /joint_states (the plant waits for it) and of
-        # /joint1/effort_command (joint1's controller waits for it before it follows the plant).
+        # The probe is one of the run's listeners: it hears every topic, and every node waits
+        # for it (the plant before step 0, joint1's controller before it follows the plant).
         # Step 0 is re-sent if incomplete after resend_after_s (a recovery the exact counts
         # below would see as a duplicate): a generous value for a loaded machine.
+        probe.listen_to_graph()
         result = run_graph(
             scenario,
             controller,
             tmp_path / "run",
             record=False,
             env=ros_env,
-            plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
-            node_overrides={"/joint1/controller": {"extra_subscribers": 1}},
+            plant_overrides={"resend_after_s": 10.0},
+            listeners=1,
             say=lambda _: None,
         )
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from probe import Probe
 from rclpy.parameter import parameter_value_to_python
-from sensor_msgs.msg import JointState
 
 from delta_analysis.runs import load_bag_run
 from delta_bag.reader import read_bag
@@ -72,14 +71,15 @@ def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp
     if controller == "pid":
         aux = {t: v for t, v in aux.items() if not t.endswith("/eso_state")}
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
-        probe.subscribe("/joint_states", JointState)
+        probe.listen_to_graph()  # one of the run's listeners: every node waits for it
         result = run_graph(
             scenario,
             controller,
             tmp_path / "run",
             record=True,
             env=ros_env,
-            plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
+            plant_overrides={"resend_after_s": 10.0},
+            listeners=1,
             say=lambda _: None,
         )
         assert result.returncode == 0, f"{result.failure}\n{result.logs}"

@@ -15,7 +15,6 @@ import yaml
 from probe import Probe
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter, parameter_value_to_python
-from sensor_msgs.msg import JointState
 from type_description_interfaces.srv import GetTypeDescription
 
 from delta_bag.reader import read_bag
@@ -57,9 +56,10 @@ class GraphThread:
             run_dir,
             record=True,
             env=ros_env,
-            # the probe is one more /joint_states subscriber: the plant must wait for it too,
-            # or it could start before a controller subscribed (that one would miss step 0)
-            plant_overrides={"extra_subscribers": 1, "resend_after_s": 10.0},
+            # the probe is one of the run's listeners: every node must wait for it too, or the
+            # plant could start before it heard step 0
+            plant_overrides={"resend_after_s": 10.0},
+            listeners=1,
             say=lambda _: None,
             stop=self.stop,
             options=SEPARATE,  # joint1's controller logs to logs/joint1_controller.log
@@ -108,7 +108,7 @@ def bag_efforts(bag) -> np.ndarray:
 def test_live_bandwidth_change_is_recorded_and_reproduced_offline(ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=3.0)
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
-        probe.subscribe("/joint_states", JointState)
+        probe.listen_to_graph()  # one of the run's listeners (GraphThread's listeners=1)
         graph = GraphThread(scenario, ros_env, tmp_path / "run")
         graph.wait_running(probe, 300)
         seen = len(probe.received("/joint_states"))
@@ -170,7 +170,7 @@ REFUSALS = [
 def test_parameter_services_on_every_node_and_refused_changes(ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=60.0)
     with Probe(int(ros_env["ROS_DOMAIN_ID"])) as probe:
-        probe.subscribe("/joint_states", JointState)
+        probe.listen_to_graph()  # one of the run's listeners (GraphThread's listeners=1)
         graph = GraphThread(scenario, ros_env, tmp_path / "run")
         try:
             graph.wait_running(probe, 200)

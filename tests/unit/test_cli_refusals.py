@@ -20,7 +20,7 @@ import pytest
 from delta_bringup import bringup, simulate
 from delta_bringup.controllers import ControllerSpec, parse_controller_list
 from delta_bringup.errors import ConfigError
-from delta_bringup.graph import plan_graph
+from delta_bringup.plan import plan_graph, write_plan_files
 from delta_bringup.scenario import load_scenario
 from delta_ros import ros_args
 
@@ -122,8 +122,9 @@ def _full_disk_run_dir(tmp_path: Path) -> Path:
 def test_a_full_disk_for_the_parameter_files_is_a_one_line_config_error(tmp_path):
     run_dir = _full_disk_run_dir(tmp_path)
     scenario = load_scenario(REPO / "config" / "scenarios" / "figure8_triangle.yaml")
+    plan = plan_graph(scenario, "ladrc", run_dir)  # planning writes nothing
     with pytest.raises(ConfigError) as error:
-        plan_graph(scenario, "ladrc", run_dir)
+        write_plan_files(plan)
     text = str(error.value)
     assert "\n" not in text
     assert text == (

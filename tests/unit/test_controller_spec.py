@@ -121,7 +121,7 @@ def test_runners_key_by_label_and_pass_the_spec(tmp_path):
 
 
 def test_plan_of_a_command_and_of_external(tmp_path):
-    from delta_bringup.graph import plan_graph
+    from delta_bringup.plan import plan_graph, write_plan_files
     from delta_bringup.scenario import load_scenario
 
     scenario = load_scenario("figure8_triangle", duration_s=1.0)
@@ -139,12 +139,15 @@ def test_plan_of_a_command_and_of_external(tmp_path):
     assert command[:4] == ("python3", "examples/pd_controller.py", "--joint", "joint1")
     params = tmp_path / "a" / "params" / "joint1_controller.yaml"
     assert command[4:] == ("--ros-args", "-r", "__ns:=/joint1", "--params-file", str(params))
-    plant = plan.nodes[-1].ros_args
-    assert "effort_subscribers:=1" in plant  # the plant, not the controller, counts the recorder
+    # the plant, not the user's controller, counts the recorder
+    assert plan.record.parameters["/plant"]["listeners"] == 1
+    assert "listeners" not in plan.record.parameters["/joint1/controller"]
     assert plan.record.controllers["joint2"].command[3] == "joint2"
     assert plan.record.parameters["/joint1/controller"]["joint"] == "joint1"
     plan = plan_graph(scenario, "external", tmp_path / "b", record=False)
     assert [n.name for n in plan.nodes] == ["trajectory", "plant"]
+    assert not (tmp_path / "b").exists(), "planning writes nothing"
+    write_plan_files(plan)
     assert (tmp_path / "b" / "params" / "joint3_controller.yaml").is_file()
 
 

@@ -601,7 +601,7 @@ def dry_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     ) -> GraphRun:
         with monkeypatch.context() as m:
             m.setattr(
-                "delta_bringup.graph.node_parameters",
+                "delta_bringup.plan.node_parameters",
                 lambda s, c: node_parameters(s, c, check_feasibility=False),
             )
             plan = plan_graph(scenario, controller, run_dir, record, options=options)

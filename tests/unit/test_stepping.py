@@ -141,9 +141,7 @@ def view(**changes) -> GraphView:
 GATE = StartGate(
     JOINTS,
     {j: f"/{j}/effort_command" for j in JOINTS},
-    extra_subscribers=1,
-    aux_subscribers=1,
-    effort_subscribers=1,
+    listeners=1,
 )
 
 

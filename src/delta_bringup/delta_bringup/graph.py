@@ -1,15 +1,10 @@
-"""Bring-up of the node graph for one scenario: every node its own process, as `ros2 run` starts it.
+"""Running one plan of the node graph (``delta_bringup.plan``): start, supervise, stop.
 
-``plan_graph`` writes one ros__parameters file per node (``delta_bringup.compose``) into
-RUN_DIR/params/ (``delta_bag.run_record.RunLayout``) and lists the node processes: the plant,
-the trajectory node, the controllers (namespaces /joint1../joint3: ours, a user's command, or
-none when the user starts them, ``delta_bringup.controllers``) and, when recording, the
-recorder, which writes the run record (who controlled each joint, the interface version, the
-node parameters, the execution options) into the bag. ``run_graph`` starts them from
-the colcon install, relays the plant's progress, and stops everything cleanly at the end
-(SIGINT, escalating to SIGTERM and SIGKILL), or as soon as any node fails, naming it. Used by
-scripts/bringup, scripts/experiment, scripts/demo and the ROS tests; ``launch/delta.launch.py``
-starts the same plan under ``ros2 launch``.
+``run_graph`` plans the run (its record first), writes the plan's parameter files, starts every
+process from the colcon install as ``ros2 run`` would, relays the plant's progress, and stops
+everything cleanly at the end (SIGINT, escalating to SIGTERM and SIGKILL), or as soon as any
+node fails, naming it. Used by scripts/bringup, scripts/experiment, scripts/demo and the ROS
+tests; ``launch/delta.launch.py`` starts the same plan under ``ros2 launch``.
 """
 
 from __future__ import annotations
@@ -23,30 +18,27 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import yaml
-
-from delta_bag.run_record import JointController, RunLayout, RunRecord
-from delta_bringup.compose import (
-    PLANT,
-    TRAJECTORY,
-    controller_fqn,
-    node_parameters,
-    parameter_schedules,
-)
-from delta_bringup.controllers import ControllerSpec, given_parameters
-from delta_bringup.errors import ConfigError
+from delta_bag.run_record import RunLayout
+from delta_bringup.compose import controller_fqn
+from delta_bringup.controllers import ControllerSpec
 from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
-from delta_bringup.processes import (
-    NodeProcesses,
-    lease_domain_id,
-    write_node_blocks,
-    write_params_file,
+from delta_bringup.plan import (  # noqa: F401 - re-exported: the plan's names, where callers look
+    CONTROLLER_PRIORITY,
+    EXTERNAL_STARTUP_TIMEOUT_S,
+    PLANT_PRIORITY,
+    TRAJECTORY_PRIORITY,
+    GraphPlan,
+    NodeLaunch,
+    cpu_plan,
+    plan_graph,
+    run_parameters,
+    write_plan_files,
 )
+from delta_bringup.processes import NodeProcesses, lease_domain_id
 from delta_bringup.scenario import Scenario
 from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import (
@@ -55,9 +47,7 @@ from delta_ros.exit_codes import (
     EXIT_STALE_COMMAND,
     EXIT_WRONG_STAMP,
 )
-from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
 from delta_ros.run_end_protocol import ANNOUNCED
-from delta_ros.schedule import format_schedule
 from delta_ros.shm import remove_stale_port_segments
 from delta_sim.plant_setup import JOINTS
 
@@ -65,8 +55,6 @@ _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock s
 _PROGRESS = re.compile(r"progress: (.*)$")
 _WAITING = re.compile(r"waiting for: (.*)$")
 _LIVE_URL = re.compile(r"live view: (Foxglove WebSocket on ws://\S+)")
-EXTERNAL_STARTUP_TIMEOUT_S = 600.0
-"""How long the plant waits for controllers the user starts by hand (--controller external) [s]."""
 END_EXIT_WAIT_S = 5.0
 """After the plant has announced the end of the run and exited, how long the runner waits for
 the other nodes to exit by themselves (they follow /plant/run_end; the recorder closes its bag
@@ -102,6 +90,7 @@ def run_graph(
     stop: threading.Event | None = None,
     options: ExecutionOptions | None = None,
     live: bool = False,
+    listeners: int = 0,
 ) -> GraphRun:
     """Run ``scenario`` through the node graph; returns when the run is over and all nodes stopped.
 
@@ -114,6 +103,8 @@ def run_graph(
     ``stop`` ends the run early (as Ctrl-C does), from another thread. ``options``: how the
     processes run (default the scenario's ``execution``; see ``plan_graph``). ``live``: serve
     the running graph over the Foxglove WebSocket protocol (delta_description's live view).
+    ``listeners``: further listeners every node waits for (a test's probe that subscribes to
+    every topic, ``delta_ros.participants``).
     """
     env = dict(os.environ if env is None else env)
     removed = remove_stale_port_segments()  # or a node that picks one waits for it forever
@@ -132,329 +123,10 @@ def run_graph(
             node_overrides,
             options,
             live=live,
+            listeners=listeners,
         )
+        write_plan_files(plan)
         return _run_plan(plan, scenario, env, say, timeout_s, stop)
-
-
-@dataclass(frozen=True)
-class NodeLaunch:
-    """One node process of the graph, as ``ros2 run PACKAGE EXECUTABLE --ros-args ...`` starts
-    it."""
-
-    name: str  # process name: its log is logs/NAME.log
-    package: str
-    executable: str
-    ros_args: tuple[str, ...]  # after --ros-args: remaps, --params-file, -p overrides
-    cpus: frozenset[int] | None = None
-    niceness: int | None = None
-    args: tuple[str, ...] = ()  # before --ros-args
-    command: tuple[str, ...] = ()  # a user's controller: this command line, instead of ros2 run
-    fifo_priority: int | None = None  # SCHED_FIFO set from outside (a user's realtime controller)
-
-
-@dataclass(frozen=True)
-class GraphPlan:
-    """The node processes of one run, in start order (the plant last), and where things go."""
-
-    controller: str  # the controllers' label
-    run_dir: Path
-    bag_dir: Path | None
-    nodes: tuple[NodeLaunch, ...]
-    options: ExecutionOptions = field(default_factory=ExecutionOptions)  # what built it
-    spec: ControllerSpec | None = None
-    record: RunRecord | None = None
-
-
-def run_parameters(scenario: Scenario, controller: str | None = None) -> dict[str, dict]:
-    """Every node's parameters for a run of ``scenario``, by fully qualified name: the composed
-    ones (``delta_bringup.compose.node_parameters``), each node's scheduled changes, the plant's
-    step timeout and progress period, the trajectory node's end. What ``plan_graph`` writes to
-    the parameter files (before the recorder's and realtime's additions), and what
-    config/node_defaults.yaml holds for the default scenario (delta_bringup.node_defaults)."""
-    params = node_parameters(scenario, controller or scenario.controller)
-    # each node applies its own scheduled changes at their steps (see delta_bringup.compose)
-    for name, schedule in parameter_schedules(scenario, params).items():
-        params[name]["parameter_schedule"] = format_schedule(schedule)
-    params[PLANT].update(step_timeout_s=scenario.step_timeout_s, progress_period_s=1.0)
-    params[TRAJECTORY].update(duration_s=scenario.duration_s)
-    return params
-
-
-def plan_graph(
-    scenario: Scenario,
-    controller: str | ControllerSpec | None,
-    run_dir: Path,
-    record: bool | None = None,
-    plant_overrides: dict | None = None,
-    node_overrides: dict[str, dict] | None = None,
-    options: ExecutionOptions | None = None,
-    live: bool = False,
-) -> GraphPlan:
-    """Compose the node parameters of ``scenario``, write them to ``run_dir/params/``, and return
-    the processes to start: the recorder (when recording), three controllers (ours, or the
-    commands of an outside controller, or none for ``external``), the trajectory node, the
-    plant. ``run_graph`` and ``launch/delta.launch.py`` both start exactly these.
-
-    ``options`` (default ``scenario.execution``) decides composition, CPU pinning, realtime
-    scheduling and the trajectory node's niceness here; its node-level fields (executor,
-    parameter services, GC freeze) go to every node as command-line arguments
-    (``ExecutionOptions.node_arguments``)."""
-    options = scenario.execution if options is None else options
-    if (
-        options.composed_controllers
-        and scenario.network is not None
-        and any(name.endswith("_controller") for name in scenario.network.remote)
-    ):
-        # the link puts the processes it names on the other host: the three controllers as
-        # processes of their own, as ``network.remote`` names them
-        options = replace(options, composed_controllers=False)
-    spec = (
-        controller
-        if isinstance(controller, ControllerSpec)
-        else ControllerSpec.parse(controller or scenario.controller)
-    )
-    controller = spec.label
-    ours = spec.kind == "ours"
-    record = scenario.record if record is None else record
-    layout = RunLayout(run_dir)
-    run_dir = layout.run_dir
-    # an outside controller is given what the contract says (delta_bringup.controllers), taken
-    # from our controllers' composition (b0 of the nominal model, h, the torque limit)
-    params = run_parameters(scenario, spec.label if ours else "ladrc")
-    if not ours:
-        for joint in JOINTS:
-            fqn = controller_fqn(joint)
-            if "parameter_schedule" in params[fqn]:
-                raise ConfigError(
-                    f"scenario {scenario.name}: parameter_changes of {fqn} need our "
-                    f"controller; {spec.label} is not ours (drop them or run ladrc/pid)"
-                )
-            params[fqn] = given_parameters(params[fqn])
-    if scenario.mode == "realtime" and options.realtime_scheduling:
-        params[PLANT].update(realtime_priority=PLANT_PRIORITY, lock_memory=True)
-        params[TRAJECTORY].update(realtime_priority=TRAJECTORY_PRIORITY, lock_memory=True)
-        for joint in JOINTS if ours else ():
-            params[controller_fqn(joint)].update(
-                realtime_priority=CONTROLLER_PRIORITY, lock_memory=True
-            )
-    if spec.kind == "external":
-        params[PLANT].update(startup_timeout_s=EXTERNAL_STARTUP_TIMEOUT_S)
-    params[PLANT].update(plant_overrides or {})
-    for name, overrides in (node_overrides or {}).items():
-        if name in params:
-            params[name].update(overrides)
-    # What depends on the recorder goes on the command line, not into the parameter files, so
-    # that the files repeat the run node by node with or without a recorder.
-    recorders = 1 if record else 0
-
-    def extra(name: str, key: str = "extra_subscribers") -> list[str]:
-        return ["-p", f"{key}:={params[name].pop(key, 0) + recorders}"]
-
-    plant_extra = extra(PLANT) + [
-        "-p",
-        f"aux_subscribers:={recorders}",
-        "-p",
-        f"effort_subscribers:={recorders}",
-        "-p",
-        "discovery_s:=0.0",  # the plant is told of every node here, by count
-    ]
-    controller_extra = {
-        joint: extra(controller_fqn(joint)) + extra(controller_fqn(joint), "eso_subscribers")
-        if ours
-        else []
-        for joint in JOINTS
-    }
-    trajectory_extra = [
-        "-p",
-        f"expected_subscribers:={3 + recorders}",
-        "-p",
-        f"platform_subscribers:={recorders}",
-    ]
-    files = {
-        name: _params_file(write_params_file, layout.params_file(name), name, values)
-        for name, values in params.items()
-    }
-    bag_dir = layout.bag_dir(scenario.name, controller) if record else None
-    pinning = cpu_plan(pinning=options.cpu_pinning)
-    node_args = options.node_arguments()
-    nodes = []
-    commands = {}  # joint -> the command line that starts its controller
-    if spec.kind == "command":
-        groups = [[joint] for joint in JOINTS] if spec.per_joint else [list(JOINTS)]
-        for group in groups:
-            argv = spec.argv(group, [files[controller_fqn(j)] for j in group])
-            for joint in group:
-                commands[joint] = tuple(argv)
-            name = f"{group[0]}_controller" if len(group) == 1 else "controllers"
-            cpus = set().union(*(pinning.get(f"{j}_controller", set()) for j in group))
-            # realtime: the priority ours ask for themselves, given from outside
-            fifo = (
-                CONTROLLER_PRIORITY
-                if scenario.mode == "realtime" and options.realtime_scheduling
-                else None
-            )
-            nodes.append(
-                NodeLaunch(
-                    name,
-                    "",
-                    "",
-                    (),
-                    cpus=frozenset(cpus) if cpus else None,
-                    command=tuple(argv),
-                    fifo_priority=fifo,
-                )
-            )
-    run_record = RunRecord(
-        controller_interface_version=CONTROLLER_INTERFACE_VERSION,
-        scenario=scenario.name,
-        mode=scenario.mode,
-        duration_s=scenario.duration_s,
-        controllers={
-            joint: JointController(
-                label=controller,
-                kind=spec.kind,
-                node=controller_fqn(joint),
-                command=commands.get(joint, ()),
-                package="delta_ladrc" if ours else "",
-                executable=("controllers" if options.composed_controllers else "controller")
-                if ours
-                else "",
-            )
-            for joint in JOINTS
-        },
-        parameters=params,
-        options=options.to_dict(),
-        run_dir=str(run_dir.resolve()),
-    )
-    if live:  # best-effort sampled subscriptions: the plant does not wait for it
-        nodes.append(NodeLaunch("live_view", "delta_description", "live_view", ()))
-    if record:
-        recorder_file = _params_file(
-            write_params_file,
-            layout.params_file("/recorder"),
-            "/recorder",
-            {"run_record": run_record.to_json()},
-        )
-        nodes.insert(
-            0,
-            NodeLaunch(
-                "recorder",
-                "delta_bag",
-                "record",
-                (
-                    "--params-file",
-                    str(recorder_file),
-                    "-p",
-                    f"output:={bag_dir}",
-                    "-p",
-                    "use_sim_time:=true",
-                ),
-                args=node_args,
-            ),
-        )
-    if ours and options.composed_controllers:
-        cpus = set().union(*(pinning.get(f"{joint}_controller", set()) for joint in JOINTS))
-        overrides = controller_extra[JOINTS[0]]  # -p applies to every node of the process
-        if any(controller_extra[joint] != overrides for joint in JOINTS):
-            # values that differ by joint go into one more file, a block per controller (each
-            # node of the process takes its own block), after the controllers' own files
-            overrides = [
-                "--params-file",
-                str(
-                    _params_file(
-                        write_node_blocks,
-                        layout.params_file("/controllers/overrides"),
-                        {controller_fqn(j): _ros_args_values(controller_extra[j]) for j in JOINTS},
-                    )
-                ),
-            ]
-        nodes.append(
-            NodeLaunch(
-                "controllers",
-                "delta_ladrc",
-                "controllers",
-                tuple(
-                    arg
-                    for joint in JOINTS
-                    for arg in ("--params-file", str(files[controller_fqn(joint)]))
-                )
-                + tuple(overrides),
-                cpus=frozenset(cpus) if cpus else None,
-                args=(*JOINTS, *node_args),
-            )
-        )
-    for joint in JOINTS if ours and not options.composed_controllers else ():
-        cpus = pinning.get(f"{joint}_controller")
-        nodes.append(
-            NodeLaunch(
-                f"{joint}_controller",
-                "delta_ladrc",
-                "controller",
-                (
-                    "-r",
-                    f"__ns:=/{joint}",
-                    "--params-file",
-                    str(files[controller_fqn(joint)]),
-                    *controller_extra[joint],
-                ),
-                cpus=frozenset(cpus) if cpus else None,
-                args=node_args,
-            )
-        )
-    # The trajectory node works one step ahead of the plant, off the critical path: it can
-    # yield the CPU to the plant and the controllers (scripts/bench_graph measures this).
-    nodes.append(
-        NodeLaunch(
-            "trajectory",
-            "delta_trajectory",
-            "trajectory",
-            ("--params-file", str(files[TRAJECTORY]), *trajectory_extra),
-            niceness=options.trajectory_niceness,
-            args=node_args,
-        )
-    )
-    cpus = pinning.get("plant")
-    nodes.append(
-        NodeLaunch(
-            "plant",
-            "delta_sim",
-            "plant",
-            ("--params-file", str(files[PLANT]), *plant_extra),
-            cpus=frozenset(cpus) if cpus else None,
-            args=node_args,
-        )
-    )
-    return GraphPlan(
-        controller=controller,
-        run_dir=run_dir,
-        bag_dir=bag_dir,
-        nodes=tuple(nodes),
-        options=options,
-        spec=spec,
-        record=run_record,
-    )
-
-
-def _params_file(write: Callable[..., Path], path: Path, *args: Any) -> Path:
-    """``write(path, *args)``; a parameter file that cannot be written (a full disk, a
-    read-only run directory) is a ConfigError of one line naming it."""
-    try:
-        return write(path, *args)
-    except OSError as error:
-        raise ConfigError(
-            f"cannot write the parameter file {path}: {error.strerror or error}"
-        ) from None
-
-
-def _ros_args_values(args: list[str]) -> dict[str, Any]:
-    """The ``-p NAME:=VALUE`` pairs of ``args`` as parameters (VALUE read as YAML, as ROS does)."""
-    values = {}
-    for flag, assignment in zip(args[::2], args[1::2]):
-        if flag != "-p":
-            raise ValueError(f"not a parameter assignment: {flag} {assignment}")
-        name, _, text = assignment.partition(":=")
-        values[name] = yaml.safe_load(text)
-    return values
 
 
 def _run_plan(
@@ -703,32 +375,6 @@ def _verdict(log_path: Path) -> str:
 
 def _say_stopping(signum, frame) -> None:
     os.write(sys.stderr.fileno(), b"[bringup] stopping the nodes, one at a time; please wait\n")
-
-
-PLANT_PRIORITY = 80
-CONTROLLER_PRIORITY = 70
-TRAJECTORY_PRIORITY = 60
-"""SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first."""
-
-
-def cpu_plan(available: set[int] | None = None, pinning: bool = True) -> dict[str, set[int]]:
-    """CPUs to pin the plant and the controllers to (``pinning=False``, the option
-    ``ExecutionOptions.cpu_pinning``: none).
-
-    The plant and the controllers take turns on the lockstep critical path (the plant waits for
-    the efforts, the controllers for the state), so giving the plant one CPU and the controllers
-    the others keeps each side's caches warm and stops them from migrating: scripts/bench_graph
-    measured 0.98 against 0.85 unpinned (paired runs, 2 cores). The trajectory node and the
-    recorder stay free.
-    """
-    cpus = sorted(available if available is not None else os.sched_getaffinity(0))
-    if not pinning or len(cpus) < 2:
-        return {}
-    plan = {"plant": {cpus[0]}}
-    rest = cpus[1:]
-    for i, joint in enumerate(JOINTS):
-        plan[f"{joint}_controller"] = {rest[i]} if len(rest) >= len(JOINTS) else set(rest)
-    return plan
 
 
 def default_run_dir(scenario: Scenario, controller: str | ControllerSpec | None) -> Path:

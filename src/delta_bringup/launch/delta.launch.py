@@ -7,7 +7,7 @@
         controller_command:="python3 examples/pd_controller.py --joint {joint}"
     ros2 launch delta_bringup delta.launch.py controller:=external   # you start the controllers
 
-Starts the processes of ``delta_bringup.graph.plan_graph``, exactly those ``scripts/bringup``
+Starts the processes of ``delta_bringup.plan.plan_graph``, exactly those ``scripts/bringup``
 starts, with the same parameter files: the recorder (record:=true), the controllers (ours, one
 per joint in /joint1../joint3; a user's command; none with controller:=external;
 docs/controller_interface.md), the trajectory node and the plant. The run directory is the
@@ -47,7 +47,7 @@ from launch_ros.actions import Node
 
 from delta_bag.run_record import RunLayout
 from delta_bringup.controllers import ControllerSpec
-from delta_bringup.graph import plan_graph
+from delta_bringup.plan import plan_graph, write_plan_files
 from delta_bringup.scenario import load_scenario
 from delta_ros.exit_codes import describe_exit
 
@@ -91,6 +91,7 @@ def _nodes(context):
     )
     run_dir = layout.run_dir
     plan = plan_graph(scenario, spec, run_dir, record=_truthy(arg("record")))
+    write_plan_files(plan)
     logs = layout.logs_dir
     logs.mkdir(parents=True, exist_ok=True)
     actions = [

@@ -21,7 +21,8 @@ on /parameter_applied stamped with that step. ``parameter_schedule`` (from the s
 ``parameter_changes``) is applied the same way at its steps.
 
 Start-up: it subscribes to /joint_states only once effort_command has matched the plant and
-``extra_subscribers`` more (a recorder, a test's probe), and eso_state ``eso_subscribers``. The
+the run's ``listeners`` (recorders, a test's probe; delta_ros.participants), and eso_state the
+``listeners``. The
 plant starts only when every controller's /joint_states subscription has matched, so nobody
 listening to this controller can miss a step.
 
@@ -57,6 +58,7 @@ from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
+from delta_ros.participants import LISTENERS
 from delta_ros.qos import CONTROL_QOS, volatile_readers
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import (
@@ -78,30 +80,13 @@ ADMISSION_POLL_S = 0.25
 """How often the node checks who publishes on its input topics [s]."""
 
 NODE_PARAMETERS = (
-    ParamSpec(
-        "extra_subscribers",
-        0,
-        "effort_command subscribers besides the plant (a "
-        "recorder, a probe) to match before this controller subscribes to "
-        "/joint_states, so that the plant, which waits for that subscription, "
-        "cannot start before they hear every step (every reader already on the graph is "
-        "matched first in any case) [-]",
-        0,
-        100,
-    ),
+    LISTENERS,
     ParamSpec("state_publisher", "/plant", "the one node admitted on /joint_states"),
     ParamSpec("reference_publisher", "/trajectory", "the one node admitted on /joint_reference"),
     ParamSpec(
         "admit_publishers",
         "",
         "further nodes (fully qualified, comma-separated) admitted on the input topics",
-    ),
-    ParamSpec(
-        "eso_subscribers",
-        0,
-        "eso_state subscribers (a recorder) to match likewise (LADRC only) [-]",
-        0,
-        100,
     ),
     ParamSpec(
         "aux_decimation",
@@ -167,8 +152,7 @@ class ControllerNode(Node):
         self.pub_eso = (
             self.create_publisher(JointState, "eso_state", CONTROL_QOS) if self.is_ladrc else None
         )
-        self.extra_subscribers = values["extra_subscribers"]
-        self.eso_subscribers = values["eso_subscribers"]
+        self.listeners = values["listeners"]
         self.state_subscription = None  # see subscribe_when_matched
         self.match_timer = self.create_timer(
             MATCH_POLL_S, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -206,8 +190,8 @@ class ControllerNode(Node):
             self.context.try_shutdown()
 
     def subscribe_when_matched(self) -> bool:
-        """Subscribe to /joint_states once effort_command has matched the plant and
-        ``extra_subscribers`` more, and eso_state ``eso_subscribers``; True once subscribed.
+        """Subscribe to /joint_states once effort_command has matched the plant and the run's
+        ``listeners``, and eso_state the ``listeners``; True once subscribed.
         Called by a steady-clock timer until it succeeds (the plant's /clock does not run yet)."""
         if self.state_subscription is not None:
             return True
@@ -215,10 +199,10 @@ class ControllerNode(Node):
         # already on the graph (a recorder started by hand, which nobody counts, would
         # otherwise miss the first answers while its endpoints are still being matched)
         efforts = self.pub_effort.get_subscription_count()
-        wanted = max(1 + self.extra_subscribers, volatile_readers(self, self.pub_effort.topic_name))
+        wanted = max(1 + self.listeners, volatile_readers(self, self.pub_effort.topic_name))
         esos = self.pub_eso.get_subscription_count() if self.pub_eso is not None else 0
         eso_wanted = (
-            max(self.eso_subscribers, volatile_readers(self, self.pub_eso.topic_name))
+            max(self.listeners, volatile_readers(self, self.pub_eso.topic_name))
             if self.pub_eso is not None
             else 0
         )
@@ -235,10 +219,8 @@ class ControllerNode(Node):
         )
         self.destroy_timer(self.match_timer)
         self.get_logger().info(
-            f"{self.joint}: effort_command matched the plant and "
-            f"{self.extra_subscribers} more, eso_state "
-            f"{self.eso_subscribers if self.pub_eso else 'n/a'}; "
-            "following /joint_states"
+            f"{self.joint}: effort_command matched the plant and {self.listeners} "
+            f"listener(s){', eso_state as many' if self.pub_eso else ''}; following /joint_states"
         )
         return True
 

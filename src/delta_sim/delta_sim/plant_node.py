@@ -141,9 +141,7 @@ class PlantNode(Node):
         self.gate = StartGate(
             JOINTS,
             self.effort_topics,
-            p["extra_subscribers"],
-            p["aux_subscribers"],
-            p["effort_subscribers"],
+            p["listeners"],
             p["wait_for_reference"],
             p["trajectory_node"],
         )

@@ -5,6 +5,7 @@ node, the interface tables and the bring-up share them. docs/interfaces.md has e
 from __future__ import annotations
 
 from delta_ros.param_spec import ParamSpec
+from delta_ros.participants import LISTENERS
 from delta_ros.realtime import REALTIME_PARAMETERS
 from delta_ros.schedule import SCHEDULE_SPEC
 from delta_sim.command_watchdog import STALE_ACTIONS
@@ -32,9 +33,7 @@ NODE_PARAMETERS = (
     ParamSpec(
         "discovery_s",
         1.5,
-        "wall time after the plant's start before step 0 at the earliest, so that a node started "
-        "before the plant that it is not told to wait for (a recorder started by hand) is "
-        "discovered, and waited for, first (the bring-up, which tells it every node, gives 0) [s]",
+        "earliest step 0 after the plant's start, so that uncounted readers are found first [s]",
         0.0,
         60.0,
     ),
@@ -48,30 +47,7 @@ NODE_PARAMETERS = (
         0.0,
         10.0,
     ),
-    ParamSpec(
-        "extra_subscribers",
-        0,
-        "further /joint_states subscribers to wait for (for example a recorder) [-]",
-        0,
-        100,
-    ),
-    ParamSpec(
-        "aux_subscribers",
-        0,
-        "subscribers (a recorder) that /platform_pose, "
-        "/plant/disturbance, /clock (besides the trajectory node) and /tf (when on) must "
-        "match before step 0 [-]",
-        0,
-        100,
-    ),
-    ParamSpec(
-        "effort_subscribers",
-        0,
-        "subscribers (a recorder) that every /jointN/effort_command must have besides the "
-        "plant before step 0, so that a controller need not know who listens to it [-]",
-        0,
-        100,
-    ),
+    LISTENERS,
     ParamSpec(
         "aux_decimation",
         10,

@@ -40,6 +40,7 @@ from delta_ros.lean_spin import take_all
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
+from delta_ros.participants import LISTENERS
 from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS, LATCHED_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import node_options, run_node
@@ -52,21 +53,7 @@ from delta_trajectory.errors import TrajectoryError
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
 
 NODE_PARAMETERS = (
-    ParamSpec(
-        "expected_subscribers",
-        3,
-        "/joint_reference subscribers to match before "
-        "following /clock (the three controllers, plus a recorder) [-]",
-        0,
-        100,
-    ),
-    ParamSpec(
-        "platform_subscribers",
-        0,
-        "/platform_reference subscribers (a recorder) to match before following /clock [-]",
-        0,
-        100,
-    ),
+    LISTENERS,
     ParamSpec(
         "reference_window_steps",
         100,
@@ -149,8 +136,7 @@ class TrajectoryNode(Node):
         self.run_end = follow_run_end(self, values["stay_after_run"])
         # Subscribe to /clock (which starts the plant) only once every reference subscriber
         # has matched, so that no controller can miss the reference of step 0.
-        self.expected_subscribers = values["expected_subscribers"]
-        self.platform_subscribers = values["platform_subscribers"]
+        self.listeners = values["listeners"]
         self.match_timer = self.create_timer(
             0.02, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
@@ -164,8 +150,8 @@ class TrajectoryNode(Node):
 
     def subscribe_when_matched(self) -> None:
         if (
-            self.pub_joint.get_subscription_count() < self.expected_subscribers
-            or self.pub_point.get_subscription_count() < self.platform_subscribers
+            self.pub_joint.get_subscription_count() < len(JOINTS) + self.listeners
+            or self.pub_point.get_subscription_count() < self.listeners
         ):
             return
         self.destroy_timer(self.match_timer)
@@ -183,7 +169,7 @@ class TrajectoryNode(Node):
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
         self.get_logger().info(
-            f"/joint_reference matched {self.expected_subscribers} subscriber(s); "
+            f"/joint_reference matched the controllers and {self.listeners} listener(s); "
             f"windows of {self.window} step(s) sent ahead; following /clock"
         )
 

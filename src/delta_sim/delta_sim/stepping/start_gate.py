@@ -3,16 +3,17 @@
 Step 0 goes out only when it cannot be missed. The plant's adapter looks at the graph
 (``GraphView``: matched and discovered endpoint counts, the trajectory's start pose) and asks
 the gate what is missing; step 0 goes out once nothing is, ``settle_s`` later and no earlier
-than ``discovery_s`` after the plant's start. Wanted, with ``recorders`` recorders told of:
+than ``discovery_s`` after the plant's start. Wanted, with ``listeners`` the run's listeners
+(``delta_ros.participants``):
 
 - every /jointN/effort_command has a matched publisher, identified by admission;
-- /joint_states has matched the three controllers plus ``extra_subscribers`` and every volatile
+- /joint_states has matched the three controllers plus ``listeners`` and every volatile
   reader already discovered (a recorder started by hand, which nothing counts);
-- every effort topic has ``effort_subscribers`` subscribers besides the plant (a recorder must
-  hear each controller's first answer);
-- /platform_pose, /plant/disturbance, /tf (when on) have matched ``aux_subscribers``, /clock that
+- every effort topic has ``listeners`` subscribers besides the plant (a recorder must hear
+  each controller's first answer);
+- /platform_pose, /plant/disturbance, /tf (when on) have matched ``listeners``, /clock that
   plus the trajectory node, whose /clock subscription is reliable (rclpy's time source
-  subscribes best effort and must not count as a recorder);
+  subscribes best effort and must not count as a listener);
 - with ``wait_for_reference``, the trajectory node on /clock and its start pose received.
 
 Pure: no rclpy.
@@ -45,9 +46,7 @@ class StartGate:
 
     joints: Sequence[str]
     effort_topics: Mapping[str, str]  # joint -> topic
-    extra_subscribers: int = 0
-    aux_subscribers: int = 0
-    effort_subscribers: int = 0
+    listeners: int = 0
     wait_for_reference: bool = True
     trajectory_node: str = "trajectory"
 
@@ -59,7 +58,7 @@ class StartGate:
             if view.effort_publishers[joint] < 1
         ]
         missing += [f"{topic} (publishers not yet identified)" for topic in view.unsettled]
-        wanted = len(self.joints) + self.extra_subscribers
+        wanted = len(self.joints) + self.listeners
         if view.state_matched < wanted:
             missing.append(f"/joint_states subscribers ({view.state_matched} of {wanted} matched)")
         if view.state_matched < view.state_discovered:
@@ -69,17 +68,16 @@ class StartGate:
             )
         for topic in self.effort_topics.values():
             have = view.effort_listeners[topic]
-            if have < self.effort_subscribers:
+            if have < self.listeners:
                 missing.append(
-                    f"{topic} subscribers besides the plant ({have} of "
-                    f"{self.effort_subscribers} discovered)"
+                    f"{topic} subscribers besides the plant ({have} of {self.listeners} discovered)"
                 )
         reference = int(self.wait_for_reference)
         for topic, have in view.aux_matched.items():
-            wanted = self.aux_subscribers + (reference if topic == "/clock" else 0)
+            wanted = self.listeners + (reference if topic == "/clock" else 0)
             if have < wanted:
                 missing.append(f"{topic} subscribers ({have} of {wanted} matched)")
-        wanted = self.aux_subscribers + reference
+        wanted = self.listeners + reference
         if view.clock_reliable < wanted:
             missing.append(
                 f"/clock reliable subscribers ({view.clock_reliable} of {wanted} discovered)"
