@@ -195,10 +195,8 @@ def frontier_lines(card: Mapping[str, Any]) -> list[str]:
     return out
 
 
-def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
-    """scorecard.json, report.md and the figures in ``out``; the paths and the printed table."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+def _draw_figures(card: Mapping[str, Any], out: Path, worst: str) -> dict[str, Any]:
+    """Draw errors.png, torque.png, worst_joint_errors.png and, when placed, frontier.png."""
     labels = card["labels"]
     tests = list(card["tests"])
     results = {n: t["results"] for n, t in card["tests"].items()}
@@ -218,7 +216,6 @@ def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
             f"{card['suite_id']}: torque use against the limit (config/robot.yaml)",
         ),
     }  # fmt: skip
-    worst = worst_test(card)
     series = card.get("_series", {})
     window = (results[worst].get(user, {}).get("metrics") or {}).get("window_s")
     if window is None:
@@ -242,14 +239,17 @@ def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
         figures["frontier"] = plot_frontier_placement(
             frontier, frontier.get("points", {}), out / "frontier.png"
         )
-    card = {k: v for k, v in card.items() if k != "_series"}
-    card["worst_test"] = worst
-    card["figures"] = {k: Path(v).name for k, v in figures.items()}
-    (out / "scorecard.json").write_text(json.dumps(number(card), indent=1) + "\n")
+    return figures
+
+
+def _heading_lines(card: Mapping[str, Any]) -> list[str]:
+    """report.md's title, command, run and the suite's verdict for each controller."""
+    tests = list(card["tests"])
+    results = {n: t["results"] for n, t in card["tests"].items()}
+    user = card["controller"]["label"]
     passed = card["passed"]
     user_tests = [n for n in tests if (results[n].get(user, {}).get("grade") or {}).get("passed")]
-    rules = card["suite"]["rules"]
-    md = [
+    return [
         f"# {card['suite_id']}: {_name(user)} on the bench, beside LADRC and PID",
         "",
         f"Command: `{card.get('command', 'scripts/evaluate')}`  ",
@@ -266,13 +266,42 @@ def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
             f"{_name(k)}: {'passed' if v else 'failed'}." for k, v in passed.items() if k != user
         ),
         "",
+    ]
+
+
+def _frontier_section(card: Mapping[str, Any], figures: Mapping[str, Any]) -> list[str]:
+    """report.md's section placing each controller on the offline frontier."""
+    frontier = card.get("frontier") or {}
+    fcfg = frontier.get("config", {})
+    return [
+        "## Error vs noise torque",
+        "",
+        "The frontier of LADRC and PID tunings offline (delta_studies.frontier: "
+        f"{len(frontier.get('rows', []))} tunings, sensor "
+        f"{_num(1e6 * fcfg.get('noise_std_rad', math.nan))} urad + quantization, seed "
+        f"{fcfg.get('sensor_seed', '-')}), in the coordinates a bag gives: the Cartesian RMS "
+        "error of the measured angles on `noise_low`, and the noise torque of `hold_noise` "
+        "against `hold`. Each controller's point comes from its own graph runs.",
+        "",
+        *frontier_lines(card),
+        "",
+        f"![frontier]({figures['frontier'].name})",
+        "",
+    ]
+
+
+def _report_markdown(card: Mapping[str, Any], figures: Mapping[str, Any]) -> str:
+    """The text of report.md for ``card`` (with its ``worst_test``) and its drawn figures."""
+    worst = card["worst_test"]
+    md = [
+        *_heading_lines(card),
         "## Scorecard",
         "",
         scorecard_table(card),
         "",
         "Rules (every test, every controller):",
         "",
-        *[f"- `{k}`: {v}" for k, v in rules.items()],
+        *[f"- `{k}`: {v}" for k, v in card["suite"]["rules"].items()],
         "",
         "## Metrics",
         "",
@@ -301,22 +330,7 @@ def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
         "",
     ]
     if "frontier" in figures:
-        fcfg = frontier.get("config", {})
-        md += [
-            "## Error vs noise torque",
-            "",
-            "The frontier of LADRC and PID tunings offline (delta_studies.frontier: "
-            f"{len(frontier.get('rows', []))} tunings, sensor "
-            f"{_num(1e6 * fcfg.get('noise_std_rad', math.nan))} urad + quantization, seed "
-            f"{fcfg.get('sensor_seed', '-')}), in the coordinates a bag gives: the Cartesian RMS "
-            "error of the measured angles on `noise_low`, and the noise torque of `hold_noise` "
-            "against `hold`. Each controller's point comes from its own graph runs.",
-            "",
-            *frontier_lines(card),
-            "",
-            f"![frontier]({figures['frontier'].name})",
-            "",
-        ]
+        md += _frontier_section(card, figures)
     md += [
         "## Files",
         "",
@@ -325,14 +339,33 @@ def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
         "baselines' where they were computed).",
         "",
     ]
-    (out / "report.md").write_text("\n".join(md))
-    table = "\n".join(
-        f"{n:20} " + "  ".join(f"{_name(x)}: {_cell(results[n].get(x, {}))}" for x in labels)
-        for n in tests
+    return "\n".join(md)
+
+
+def _console_table(card: Mapping[str, Any]) -> str:
+    """One line per test: each controller's PASS or FAIL, as scripts/evaluate prints it."""
+    results = {n: t["results"] for n, t in card["tests"].items()}
+    return "\n".join(
+        f"{n:20} "
+        + "  ".join(f"{_name(x)}: {_cell(results[n].get(x, {}))}" for x in card["labels"])
+        for n in card["tests"]
     )
+
+
+def write_report(card: dict[str, Any], out: Path) -> dict[str, str]:
+    """scorecard.json, report.md and the figures in ``out``; the paths and the printed table."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    worst = worst_test(card)
+    figures = _draw_figures(card, out, worst)
+    card = {k: v for k, v in card.items() if k != "_series"}
+    card["worst_test"] = worst
+    card["figures"] = {k: Path(v).name for k, v in figures.items()}
+    (out / "scorecard.json").write_text(json.dumps(number(card), indent=1) + "\n")
+    (out / "report.md").write_text(_report_markdown(card, figures))
     return {
         "report": str(out / "report.md"),
         "scorecard": str(out / "scorecard.json"),
-        "table": table,
+        "table": _console_table(card),
         **{k: str(v) for k, v in figures.items()},
     }
