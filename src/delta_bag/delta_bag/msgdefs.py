@@ -15,8 +15,9 @@ does this module:
 - full text = text(root) + for each new dependency: "\\n" + "=" * 80 + "\\n" + "MSG: dep\\n"
   + full text of dep (recursively).
 
-Definitions are looked up under each prefix of ``AMENT_PREFIX_PATH`` and then under this
-interpreter's prefix (a virtual environment holding the ROS 2 wheels). The type hash
+Definitions are looked up under each prefix of the ament index
+(``ament_index_python.get_search_paths``: AMENT_PREFIX_PATH's existing directories) and then
+under this interpreter's prefix (a virtual environment holding the ROS 2 wheels). The type hash
 (``RIHS01_<64 hex>``, REP 2011) is read from ``share/pkg/msg/Type.json`` (``type_hashes``), the
 file rosidl generates next to the .msg.
 """
@@ -24,7 +25,6 @@ file rosidl generates next to the .msg.
 from __future__ import annotations
 
 import json
-import os
 import re
 import sys
 from functools import lru_cache
@@ -72,8 +72,13 @@ _MAX_DEPTH = 50
 
 
 def search_prefixes() -> list[Path]:
-    """Install prefixes searched for ``share/PKG``: AMENT_PREFIX_PATH, then ``sys.prefix``."""
-    prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    """Install prefixes searched for ``share/PKG``: the ament index's, then ``sys.prefix``."""
+    try:
+        from ament_index_python.search_paths import get_search_paths
+
+        prefixes = [Path(p) for p in get_search_paths()]
+    except (ImportError, OSError):  # no ROS environment; AMENT_PREFIX_PATH unset
+        prefixes = []
     for extra in (Path(sys.prefix),):
         if extra not in prefixes:
             prefixes.append(extra)

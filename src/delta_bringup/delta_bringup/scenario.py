@@ -32,6 +32,7 @@ from typing import Any
 from delta_bringup.errors import ConfigError
 from delta_bringup.netns import NetworkConfig, network_from_dict
 from delta_ros import environment
+from delta_ros.config_files import ConfigNotFoundError, find_config_dir
 from delta_ros.execution import ExecutionOptions, ExecutionOptionsError
 from delta_ros.param_spec import brief_repr
 from delta_sim.closed_loop import SensorModel
@@ -76,30 +77,19 @@ def _text(key: str, value: Any, pattern: re.Pattern[str] | None = None) -> str:
 def config_dir() -> Path:
     """The configuration directory: robot, controllers, trajectories and ``scenarios/``.
 
-    In order: ``$DELTA_CONFIG_DIR``; the repository's ``config/`` when this module runs from a
-    source checkout (a ``--symlink-install`` build does); ``share/delta_bringup/config`` of the
-    installed package (found through the ament index). Relative paths in a scenario resolve here.
+    Found by ``delta_ros.config_files.find_config_dir``: ``$DELTA_CONFIG_DIR``; the repository's
+    ``config/`` when running from a source checkout; ``share/delta_bringup/config`` of the
+    installed package (the ament index). Relative paths in a scenario resolve here.
+
+    Raises
+    ------
+    ConfigError
+        None of them holds robot.yaml (the message names each place searched).
     """
-    env = environment.config_file(environment.CONFIG_DIR)
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve()
-    if len(here.parents) > 3 and (here.parents[3] / "config" / "robot.yaml").is_file():
-        return here.parents[3] / "config"
     try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    except ImportError:  # no ROS environment: only the source tree could have served
-        raise ConfigError(
-            f"cannot find config/ above {here} and ament_index_python is not "
-            "importable (source the workspace, or set DELTA_CONFIG_DIR)"
-        ) from None
-    try:
-        return Path(get_package_share_directory("delta_bringup")) / "config"
-    except PackageNotFoundError:
-        raise ConfigError(
-            f"cannot find config/ above {here}, and delta_bringup is not on "
-            "AMENT_PREFIX_PATH (source the workspace, or set DELTA_CONFIG_DIR)"
-        ) from None
+        return find_config_dir("delta_bringup", "robot.yaml", environment.CONFIG_DIR, __file__)
+    except ConfigNotFoundError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def scenario_path(name_or_path: str | Path) -> Path:

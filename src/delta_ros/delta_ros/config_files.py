@@ -1,9 +1,12 @@
-"""Where a package's configuration file is found: one rule for every package.
+"""Where a package's configuration is found: one finder for every package, on the ament index.
 
-In order: the environment variable naming the file; the repository's ``config/`` (the source
-tree, which a --symlink-install build runs from); ``share/PACKAGE/config/`` under each prefix of
-AMENT_PREFIX_PATH (an installed package); ``./config``. If none exists, the source-tree path is
-returned, so that the error about the missing file names where it was expected.
+A file ``filename`` of ``package`` is, in order: the one the environment variable names (an
+override: nothing else is searched); the repository's ``config/`` when the code runs from a
+source checkout (a ``--symlink-install`` build does: a file added there is seen without a
+reinstall, under the repository's paths); ``share/PACKAGE/config/`` of the installed package
+(``ament_index_python.get_package_share_directory``). :func:`find_config_file` returns the
+first that exists; :func:`find_config_dir` a whole directory (the bring-up's, with ``scenarios/``)
+and refuses, on one line naming what was searched, when there is none.
 
 Reading one is guarded against hostile content: at most ``MAX_CONFIG_BYTES`` are read (a
 device or a runaway file given as a path is refused, not swallowed), the text must be UTF-8,
@@ -15,7 +18,6 @@ messages about values use ``delta_ros.param_spec.brief_repr`` so that it costs n
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,18 @@ import yaml
 from delta_ros import environment
 from delta_ros.param_spec import brief_repr
 
+__all__ = [
+    "MAX_CONFIG_BYTES",
+    "ConfigNotFoundError",
+    "config_candidates",
+    "find_config_dir",
+    "find_config_file",
+    "load_keyed_yaml",
+    "load_yaml_file",
+    "package_share",
+    "yaml_problem",
+]
+
 #: Larger configuration files are refused before parsing (the shipped ones are a few kB) [bytes].
 MAX_CONFIG_BYTES = 1_000_000
 # libyaml's parser when PyYAML has it (the wheels and Debian's python3-yaml do): ten times
@@ -32,28 +46,92 @@ MAX_CONFIG_BYTES = 1_000_000
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
-def find_config_file(package: str, filename: str, env_var: str, module_file: str) -> Path:
-    """The path of ``filename`` for ``package`` (see the module docstring for the order).
+class ConfigNotFoundError(LookupError):
+    """No configuration directory where it was searched (the message names the places)."""
 
-    ``module_file`` is the ``__file__`` of a module at src/PACKAGE/PACKAGE/MODULE.py, from which
-    the repository root is found.
+
+def package_share(package: str) -> Path | None:
+    """``share/PACKAGE`` of the installed ``package`` through the ament index, or None when it
+    is not installed, no prefix is set or ament_index_python is missing (no ROS environment)."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+    except ImportError:
+        return None
+    try:
+        return Path(get_package_share_directory(package))
+    except (LookupError, ValueError, OSError):  # PackageNotFoundError; AMENT_PREFIX_PATH unset
+        return None
+
+
+def _checkout_config(module_file: str | None) -> Path | None:
+    """The repository's ``config/`` if ``module_file`` (default: this module), a module at
+    src/PACKAGE/PACKAGE/MODULE.py, runs from a source checkout that has one."""
+    here = Path(module_file or __file__).resolve()
+    if len(here.parents) <= 3 or not (here.parents[1] / "package.xml").is_file():
+        return None
+    config = here.parents[3] / "config"
+    return config if config.is_dir() else None
+
+
+def config_candidates(
+    package: str, filename: str = "", env_var: str | None = None, module_file: str | None = None
+) -> list[Path]:
+    """The places searched for ``filename`` of ``package`` (its config directory when
+    ``filename`` is empty), in order (see the module docstring): the override alone when
+    ``env_var`` names one, else the checkout's ``config/`` and the installed share's."""
+    override = environment.config_file(env_var) if env_var else None
+    if override:
+        return [Path(override)]
+    out = []
+    checkout = _checkout_config(module_file)
+    if checkout is not None:
+        out.append(checkout / filename if filename else checkout)
+    share = package_share(package)
+    if share is not None:
+        out.append(share / "config" / filename if filename else share / "config")
+    return out
+
+
+def find_config_file(
+    package: str, filename: str, env_var: str | None = None, module_file: str | None = None
+) -> Path:
+    """The path of ``filename`` for ``package``: the first of :func:`config_candidates` that
+    exists. If none does, the first searched (``config/FILENAME`` when nothing was), so that the
+    reader's error names where the file was expected.
+
+    ``env_var`` names the override variable (``delta_ros.environment``); ``module_file`` is the
+    ``__file__`` of a module of the package, from which its checkout is found (default: this
+    module's, in the same repository).
     """
-    env = environment.config_file(env_var)
-    if env:
-        return Path(env)
-    here = Path(module_file).resolve()
-    repo = here.parents[3] / "config" / filename if len(here.parents) > 3 else None
-    if repo is not None and repo.is_file():
-        return repo
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            candidate = Path(prefix) / "share" / package / "config" / filename
-            if candidate.is_file():
-                return candidate
-    cwd = Path.cwd() / "config" / filename
-    if cwd.is_file():
-        return cwd
-    return repo if repo is not None else cwd
+    candidates = config_candidates(package, filename, env_var, module_file)
+    for path in candidates:
+        if path.is_file():
+            return path
+    return candidates[0] if candidates else Path("config") / filename
+
+
+def find_config_dir(
+    package: str, marker: str, env_var: str | None = None, module_file: str | None = None
+) -> Path:
+    """The configuration directory of ``package``: the first of :func:`config_candidates` that
+    holds the file ``marker`` (the override as given).
+
+    Raises
+    ------
+    ConfigNotFoundError
+        None does; the one-line message names each place searched.
+    """
+    candidates = config_candidates(package, "", env_var, module_file)
+    if env_var and environment.config_file(env_var):
+        return candidates[0]
+    for path in candidates:
+        if (path / marker).is_file():
+            return path
+    searched = ", ".join(str(p) for p in candidates) or "no checkout, no installed share"
+    hint = f"source the workspace, or set {env_var}" if env_var else "source the workspace"
+    raise ConfigNotFoundError(
+        f"no config directory of {package} with {marker} (searched: {searched}; {hint})"
+    )
 
 
 def yaml_problem(exc: yaml.YAMLError) -> str:

@@ -222,8 +222,8 @@ class RobotParams:
 
 
 def find_robot_yaml() -> Path:
-    """Locate config/robot.yaml: $DELTA_ROBOT_YAML, the source tree, the ament share, ./config
-    (delta_sim.config_files.find_config_file)."""
+    """Locate config/robot.yaml: $DELTA_ROBOT_YAML, the source tree, the ament share of delta_sim
+    (delta_ros.config_files.find_config_file)."""
     return find_config_file("delta_sim", "robot.yaml", environment.ROBOT_YAML, __file__)
 
 

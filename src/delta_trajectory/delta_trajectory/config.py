@@ -171,7 +171,7 @@ def trajectory_from_dict(name: str, d: Mapping[str, Any]) -> TrajectorySpec:
 
 def find_trajectories_yaml() -> Path:
     """Locate config/trajectories.yaml: $DELTA_TRAJECTORIES_YAML, the source tree, the ament
-    share of delta_trajectory, then ./config (delta_sim.config_files.find_config_file)."""
+    share of delta_trajectory (delta_ros.config_files.find_config_file)."""
     return find_config_file(
         "delta_trajectory", "trajectories.yaml", environment.TRAJECTORIES_YAML, __file__
     )
