@@ -28,6 +28,7 @@ import json
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -299,7 +300,8 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The command line of scripts/experiment."""
     parser = argparse.ArgumentParser(
         prog="scripts/experiment",
         description=__doc__,
@@ -348,7 +350,11 @@ def main(argv=None) -> int:
         "--scenario", help="Monte Carlo scenario, name or path (default figure8_triangle)"
     )
     execution.add_arguments(parser)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _selection(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list:
+    """[trajectories, disturbances, models, controller specs] chosen; parser.error otherwise."""
     selection = []
     for value, known in (
         (args.trajectories, TRAJECTORIES),
@@ -373,42 +379,50 @@ def main(argv=None) -> int:
         parser.error("--seed and --scenario belong to --montecarlo N")
     if args.duration is not None and not args.duration > 0:
         parser.error(f"--duration must be > 0 s, got {args.duration}")
-    out = args.out or Path("runs") / f"experiment-{time.strftime('%Y%m%dT%H%M%S')}"
-    out.mkdir(parents=True, exist_ok=True)
-    extras: dict = {}
-    if args.montecarlo is not None:
-        try:
-            config = GraphMonteCarlo(
-                draws=args.montecarlo,
-                seed=1 if args.seed is None else args.seed,
-                scenario=args.scenario or "figure8_triangle",
-                controllers=tuple(spec.text() for spec in selection[3]),
-                duration_s=args.duration,
-            )
-            tasks = draw_tasks(config, out, fetch=args.fetch_bags)
-        except USER_ERRORS as error:
-            print(f"[experiment] refused: {error}", file=sys.stderr)
-            return 2
-        tasks = tasks[: args.limit] if args.limit else tasks
-        draws = {run_label(i): montecarlo_draw(config, i) for i in range(config.draws)}
-        extras = {task.key: {"draw": draws[task.key[0]]} for task in tasks}
+    return selection
 
-        def table(results: dict) -> str:
-            return summarise_draws(config, results, out)
 
-        what = f"Monte Carlo runs ({config.draws} draws, seed {config.seed})"
-    else:
-        tasks = matrix_tasks(out, selection, args.duration, args.limit, fetch=args.fetch_bags)
+_Plan = tuple[list[RunTask], dict, Callable[[dict], str], str]
+"""(tasks, extras per task key, the table of the results, what the runs are)."""
 
-        def table(results: dict) -> str:
-            return summarise(results, out)
 
-        what = "runs"
-    # the execution flags given, over each run's scenario block (CPU pinning: engine.execute_run)
-    tasks = [
-        replace(task, options=execution.from_arguments(args, task.scenario.execution))
-        for task in tasks
-    ]
+def _montecarlo_plan(args: argparse.Namespace, out: Path, specs: list) -> _Plan | None:
+    """The Monte Carlo's tasks (``--montecarlo N``); None when refused (printed)."""
+    try:
+        config = GraphMonteCarlo(
+            draws=args.montecarlo,
+            seed=1 if args.seed is None else args.seed,
+            scenario=args.scenario or "figure8_triangle",
+            controllers=tuple(spec.text() for spec in specs),
+            duration_s=args.duration,
+        )
+        tasks = draw_tasks(config, out, fetch=args.fetch_bags)
+    except USER_ERRORS as error:
+        print(f"[experiment] refused: {error}", file=sys.stderr)
+        return None
+    tasks = tasks[: args.limit] if args.limit else tasks
+    draws = {run_label(i): montecarlo_draw(config, i) for i in range(config.draws)}
+    extras = {task.key: {"draw": draws[task.key[0]]} for task in tasks}
+
+    def table(results: dict) -> str:
+        return summarise_draws(config, results, out)
+
+    return tasks, extras, table, f"Monte Carlo runs ({config.draws} draws, seed {config.seed})"
+
+
+def _matrix_plan(args: argparse.Namespace, out: Path, selection: list) -> _Plan:
+    """The matrix's tasks (the default)."""
+    tasks = matrix_tasks(out, selection, args.duration, args.limit, fetch=args.fetch_bags)
+
+    def table(results: dict) -> str:
+        return summarise(results, out)
+
+    return tasks, {}, table, "runs"
+
+
+def _execute(args: argparse.Namespace, out: Path, plan: _Plan) -> int:
+    """Run the planned tasks, print the table and ``runs_ok=K/N``; the exit code."""
+    tasks, extras, table, what = plan
     where = "serially in this process" if args.serial else "on the Dask engine"
     print(
         f"[experiment] {len(tasks)} {what} through the node graph {where}, into {out}",
@@ -435,6 +449,27 @@ def main(argv=None) -> int:
     ok = sum(v["ok"] for v in results.values())
     print(f"runs_ok={ok}/{len(tasks)}", flush=True)
     return 0 if ok == len(tasks) else 1
+
+
+def main(argv=None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    selection = _selection(parser, args)
+    out = args.out or Path("runs") / f"experiment-{time.strftime('%Y%m%dT%H%M%S')}"
+    out.mkdir(parents=True, exist_ok=True)
+    if args.montecarlo is not None:
+        plan = _montecarlo_plan(args, out, selection[3])
+        if plan is None:
+            return 2
+    else:
+        plan = _matrix_plan(args, out, selection)
+    tasks, extras, table, what = plan
+    # the execution flags given, over each run's scenario block (CPU pinning: engine.execute_run)
+    tasks = [
+        replace(task, options=execution.from_arguments(args, task.scenario.execution))
+        for task in tasks
+    ]
+    return _execute(args, out, (tasks, extras, table, what))
 
 
 if __name__ == "__main__":
