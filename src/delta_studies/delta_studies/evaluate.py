@@ -390,6 +390,125 @@ def describe(outcome: Mapping[str, Any], graded: Mapping[str, Any]) -> str:
     return "FAIL " + "; ".join(parts)
 
 
+def _baseline_plan(
+    base_specs: Sequence[ControllerSpec],
+    tests: Sequence[BenchTest],
+    out: Path,
+    cache: BaselineCache | None,
+    refresh: bool,
+    fetch: bool,
+) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]], dict[str, str], list[RunTask]]:
+    """Per baseline: its cached outcomes and series, where they come from, and the tasks of the
+    tests not in the cache (all of them with ``refresh`` or no cache)."""
+    outcomes: dict[str, dict[str, Any]] = {}
+    series: dict[str, dict[str, Any]] = {}
+    source: dict[str, str] = {}
+    tasks: list[RunTask] = []
+    for base in base_specs:
+        outcomes[base.label], series[base.label] = {}, {}
+        missing = []
+        for test in tests:
+            outcome, kept = (
+                ({}, None) if (refresh or cache is None) else cache.get(base.label, test.name)
+            )
+            if outcome:
+                outcomes[base.label][test.name] = outcome
+                series[base.label][test.name] = kept
+            else:
+                missing.append(test)
+        source[base.label] = (
+            "cache"
+            if not missing
+            else "computed"
+            if len(missing) == len(tests)
+            else "cache+computed"
+        )
+        tasks += make_tasks(missing, base, out, fetch)
+    return outcomes, series, source, tasks
+
+
+def _announce(
+    spec: ControllerSpec,
+    tests: Sequence[BenchTest],
+    tasks: Sequence[RunTask],
+    cache: BaselineCache | None,
+    base_specs: Sequence[ControllerSpec],
+    out: Path,
+) -> None:
+    """Say what the suite runs: the tests, the baselines not cached, the graph runs."""
+    baseline_runs = sum(1 for t in tasks if t.key[0] != spec.label)
+    _say(
+        f"[evaluate] suite {SUITE_ID}: {len(tests)} tests for {spec.label}"
+        + (
+            f", plus {baseline_runs} baseline runs not in the cache ({cache.dir})"
+            if baseline_runs and cache is not None
+            else f", baselines from the cache ({cache.dir})"
+            if cache is not None and base_specs
+            else ""
+        )
+        + f"; {len(tasks)} graph runs into {out}"
+    )
+
+
+def _result_handler(
+    spec: ControllerSpec,
+    by_name: Mapping[str, BenchTest],
+    limits: Limits,
+    outcomes: dict[str, dict[str, Any]],
+    series: dict[str, dict[str, Any]],
+    cache: BaselineCache | None,
+    progress: Progress,
+) -> Callable[[RunResult], None]:
+    """What each finished run does: its outcome and series kept (a baseline's cached too), and
+    its progress line said."""
+
+    def on_result(result: RunResult) -> None:
+        label, name = result.key
+        test = by_name[name]
+        outcome, kept = outcome_of(test, result, limits)
+        outcomes[label][name] = outcome
+        series[label][name] = kept
+        graded = grade(test, outcome, limits)
+        if label != spec.label and cache is not None:
+            cache.put(label, name, outcome, kept)
+        _say(progress.line(result.key, describe(outcome, graded)))
+
+    return on_result
+
+
+def _suite_frontier(
+    by_name: Mapping[str, BenchTest],
+    tests: Sequence[BenchTest],
+    cache: BaselineCache | None,
+    refresh: bool,
+) -> dict[str, Any] | None:
+    """The offline frontier (from the cache, else computed and cached), when the suite has the
+    tests that place a controller on it (noise_low, hold_noise, hold); else None."""
+    frontier: dict[str, Any] | None = None
+    if all(n in by_name for n in ("noise_low", "hold_noise", "hold")):
+        frontier = (cache.frontier() if cache is not None and not refresh else None) or None
+        if frontier is None:
+            frontier = number(offline_frontier(tests, _say))
+            if cache is not None:
+                cache.put_frontier(frontier)
+    return frontier
+
+
+def _placements(
+    frontier: Mapping[str, Any] | None, points: Mapping[str, Any]
+) -> dict[str, dict[str, Any]]:
+    """Per controller with a point, its place against each family's frontier."""
+    placement = {}
+    if frontier is not None:
+        for label, point in points.items():
+            if point is not None:
+                placement[label] = {
+                    family: place(point, frontier["fronts"][family])
+                    for family in frontier["fronts"]
+                }
+    return placement
+
+
 def evaluate_suite(
     spec: ControllerSpec,
     tests: Sequence[BenchTest],
@@ -411,73 +530,26 @@ def evaluate_suite(
     limits = robot_limits()
     started = time.monotonic()
     by_name = {t.name: t for t in tests}
-    outcomes: dict[str, dict[str, dict[str, Any]]] = {}
-    series: dict[str, dict[str, Any]] = {}
-    source: dict[str, str] = {}
     base_specs = [ControllerSpec.parse(b) for b in baselines]
     tasks = make_tasks(tests, spec, out, fetch)
-    for base in base_specs:
-        outcomes[base.label], series[base.label] = {}, {}
-        missing = []
-        for test in tests:
-            outcome, kept = (
-                ({}, None) if (refresh or cache is None) else cache.get(base.label, test.name)
-            )
-            if outcome:
-                outcomes[base.label][test.name] = outcome
-                series[base.label][test.name] = kept
-            else:
-                missing.append(test)
-        source[base.label] = (
-            "cache"
-            if not missing
-            else "computed"
-            if len(missing) == len(tests)
-            else "cache+computed"
-        )
-        tasks += make_tasks(missing, base, out, fetch)
+    outcomes, series, source, base_tasks = _baseline_plan(
+        base_specs, tests, out, cache, refresh, fetch
+    )
+    tasks += base_tasks
     outcomes[spec.label], series[spec.label] = {}, {}
     source[spec.label] = "run"
     lockstep = [t for t in tasks if t.scenario.mode != "realtime"]
     realtime = [t for t in tasks if t.scenario.mode == "realtime"]
-    baseline_runs = sum(1 for t in tasks if t.key[0] != spec.label)
-    _say(
-        f"[evaluate] suite {SUITE_ID}: {len(tests)} tests for {spec.label}"
-        + (
-            f", plus {baseline_runs} baseline runs not in the cache ({cache.dir})"
-            if baseline_runs and cache is not None
-            else f", baselines from the cache ({cache.dir})"
-            if cache is not None and base_specs
-            else ""
-        )
-        + f"; {len(tasks)} graph runs into {out}"
-    )
+    _announce(spec, tests, tasks, cache, base_specs, out)
     progress = Progress(tasks, started)
-
-    def on_result(result: RunResult) -> None:
-        label, name = result.key
-        test = by_name[name]
-        outcome, kept = outcome_of(test, result, limits)
-        outcomes[label][name] = outcome
-        series[label][name] = kept
-        graded = grade(test, outcome, limits)
-        if label != spec.label and cache is not None:
-            cache.put(label, name, outcome, kept)
-        _say(progress.line(result.key, describe(outcome, graded)))
-
+    on_result = _result_handler(spec, by_name, limits, outcomes, series, cache, progress)
     run_phase(lockstep, on_result, scheduler, workers, serial, retries)
     if realtime:
         _say(f"[evaluate] {len(realtime)} realtime runs, one at a time")
         run_phase(realtime, on_result, scheduler, 1, serial, retries)
     graph_s = time.monotonic() - started
 
-    frontier: dict[str, Any] | None = None
-    if all(n in by_name for n in ("noise_low", "hold_noise", "hold")):
-        frontier = (cache.frontier() if cache is not None and not refresh else None) or None
-        if frontier is None:
-            frontier = number(offline_frontier(tests, _say))
-            if cache is not None:
-                cache.put_frontier(frontier)
+    frontier = _suite_frontier(by_name, tests, cache, refresh)
     labels = [spec.label, *[b.label for b in base_specs]]
     for label in labels:
         add_rejection(tests, outcomes[label], series[label])
@@ -487,14 +559,7 @@ def evaluate_suite(
         if all(name in outcomes[label] for name in by_name)
     }
     points = {label: frontier_point(outcomes[label], series[label]) for label in labels}
-    placement = {}
-    if frontier is not None:
-        for label, point in points.items():
-            if point is not None:
-                placement[label] = {
-                    family: place(point, frontier["fronts"][family])
-                    for family in frontier["fronts"]
-                }
+    placement = _placements(frontier, points)
     passed = suite_passed(grades.get(spec.label, {}))
     return {
         "suite": bench_suite.definition(tests, limits),
