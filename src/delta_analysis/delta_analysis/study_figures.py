@@ -327,22 +327,18 @@ FRONTIER_STYLE = {
 }
 
 
-def plot_frontier(
+_MODEL_DASHES = {"nominal": "-", "payload+100%": "--", "b0-50%": ":"}
+"""Line style of each model error's frontiers and ratios (others: "-.")."""
+
+
+def _frontier_clouds(
+    ax: Any,
     results: dict[str, Any],
-    path: Path,
     family_labels: Mapping[str, str],
     row_labels: Sequence[str],
-) -> Path:
-    """Clouds and frontiers; the frontiers under the model errors; the ratio along them.
-
-    ``results``: what ``delta_studies.frontier.frontier_study`` returns; ``family_labels``: a
-    legend label per controller family; ``row_labels``: the tuning label of each of
-    ``results["rows"]`` (the names ``shipped`` and ``graph_checks`` use).
-    """
+) -> None:
+    """Every tuning, each family's frontier, the shipped tunings and the graph-checked ones."""
     label_of = {id(row): label for row, label in zip(results["rows"], row_labels)}
-    models = [("nominal", results), *results["model_errors"].items()]
-    fig, axes = subplots(1, 3, figsize=(19, 6.0), constrained_layout=True)
-    ax = axes[0]
     shipped = {f: p["tuning"] for f, p in results["shipped"].items()}
     checked = {c["tuning"] for c in results["graph_checks"]}
     for family, front in results["fronts"].items():
@@ -396,8 +392,11 @@ def plot_frontier(
     )
     ax.legend(fontsize=7.5, loc="lower left")
 
-    ax = axes[1]
-    dashes = {"nominal": "-", "payload+100%": "--", "b0-50%": ":"}
+
+def _model_error_fronts(
+    ax: Any, models: Sequence[tuple[str, Any]], family_labels: Mapping[str, str]
+) -> None:
+    """The LADRC and feedforward-PID frontiers, nominal and under each model error."""
     for model, block in models:
         for family, front in block["fronts"].items():
             if family == "pid_plain":
@@ -406,7 +405,7 @@ def plot_frontier(
             ax.plot(
                 [r["noise_torque_nm"] for r in front],
                 [r["error_mm"] for r in front],
-                dashes.get(model, "-."),
+                _MODEL_DASHES.get(model, "-."),
                 color=color,
                 marker=marker,
                 ms=4,
@@ -421,7 +420,11 @@ def plot_frontier(
     )
     ax.legend(fontsize=7.5, loc="lower left")
 
-    ax = axes[2]
+
+def _equal_noise_ratios(
+    ax: Any, models: Sequence[tuple[str, Any]], family_labels: Mapping[str, str]
+) -> None:
+    """LADRC's error over each PID's at equal noise torque, nominal and per model error."""
     for model, block in models:
         for pair, c in block["comparisons"].items():
             n = c["equal_noise"]
@@ -431,7 +434,7 @@ def plot_frontier(
             ax.plot(
                 n["x"],
                 n["ratio"],
-                dashes.get(model, "-."),
+                _MODEL_DASHES.get(model, "-."),
                 color=color,
                 lw=2,
                 label=f"LADRC / {family_labels[pair.split('/')[1]]}, {model}: median "
@@ -446,6 +449,10 @@ def plot_frontier(
         title="LADRC / PID error at equal noise torque (log-log interpolation)",
     )
     ax.legend(fontsize=7.5)
+
+
+def _decade_ticks(axes: Any) -> None:
+    """Grid and plain tick labels; one label per decade on an axis spanning more than three."""
     from matplotlib.ticker import LogLocator
 
     for ax in axes:
@@ -454,6 +461,27 @@ def plot_frontier(
         for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
             if hi / lo > 1e3:  # 1-2-5 labels would collide over more than three decades
                 axis.set_major_locator(LogLocator(base=10.0, subs=(1.0,)))
+
+
+def plot_frontier(
+    results: dict[str, Any],
+    path: Path,
+    family_labels: Mapping[str, str],
+    row_labels: Sequence[str],
+) -> Path:
+    """Clouds and frontiers; the frontiers under the model errors; the ratio along them.
+
+    ``results``: what ``delta_studies.frontier.frontier_study`` returns; ``family_labels``: a
+    legend label per controller family; ``row_labels``: the tuning label of each of
+    ``results["rows"]`` (the names ``shipped`` and ``graph_checks`` use).
+    """
+    models = [("nominal", results), *results["model_errors"].items()]
+    fig, axes = subplots(1, 3, figsize=(19, 6.0), constrained_layout=True)
+    _frontier_clouds(axes[0], results, family_labels, row_labels)
+    _model_error_fronts(axes[1], models, family_labels)
+    _equal_noise_ratios(axes[2], models, family_labels)
+    _decade_ticks(axes)
+    cfg = results["config"]
     fig.suptitle(
         f"Error vs noise torque on {Path(cfg['scenario_path']).stem}: Pareto frontiers of "
         "LADRC (w_c x w_o/w_c) and matched PID (w_c x derivative filter), offline, seeded",
