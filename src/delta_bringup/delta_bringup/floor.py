@@ -43,8 +43,9 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
+from typing import Any
 
 from delta_bringup.processes import STACK_DUMP_SIGNAL, lease_domain_id
 
@@ -294,111 +295,109 @@ def _role_main(argv: list[str]) -> int:
     return _run_role(args)
 
 
-def _run_role(args: argparse.Namespace) -> int:
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.node import Node
+def _echo_side(
+    node: Any, args: argparse.Namespace, wires: tuple[Any, Any], cpu_at: dict, stop: Any
+) -> tuple[Any, Callable[[], None]]:
+    """The echo role: answer each ping with a pong of its stamp; (publisher, measure)."""
     from sensor_msgs.msg import JointState
 
     from delta_ros.lean_spin import spin_lean
     from delta_ros.qos import CONTROL_QOS
-    from delta_ros.realtime import apply_realtime
-    from delta_ros.run import StopFlag, enable_stack_dumps, init_ros
-    from delta_ros.wire import JointStateWire
 
-    enable_stack_dumps()
-    init_ros(None)
-    node = Node(f"floor_{args.role}")
-    stop = StopFlag()
+    three, one = wires
+    total = args.warmup + args.count
+    publisher = node.create_publisher(JointState, PONG_TOPIC, CONTROL_QOS)
+
+    def on_ping(data: bytes) -> None:
+        k = three.decode(data).stamp_ns
+        if k == args.warmup:
+            cpu_at["first"] = time.process_time()
+        if not args.silent:
+            publisher.publish(one.encode(k, effort=(0.0,)))
+        if k == total - 1:
+            cpu_at["last"] = time.process_time()
+            stop.set()
+
+    node.create_subscription(JointState, PING_TOPIC, on_ping, CONTROL_QOS, raw=True)
+    return publisher, lambda: spin_lean(node, stop)
+
+
+def _ping_side(
+    node: Any,
+    args: argparse.Namespace,
+    wires: tuple[Any, Any],
+    cpu_at: dict,
+    stop: Any,
+    result: dict,
+) -> tuple[Any, Callable[[], None]]:
+    """The ping role: ping after each pong (lockstep) or at each period's start (realtime),
+    timing the round trips into ``result``; (publisher, measure)."""
+    from sensor_msgs.msg import JointState
+
+    from delta_ros.lean_spin import spin_lean
+    from delta_ros.qos import CONTROL_QOS
+
+    three, one = wires
     total = args.warmup + args.count
     period_ns = int(round(args.period_us * 1e3))
-    three = JointStateWire(("joint1", "joint2", "joint3"), expect=[(3, 3, 3)])
-    one = JointStateWire(("joint1",), expect=[(0, 0, 1)])
-    result: dict = {"rtt_us": []}
-    cpu_at: dict[str, float] = {}
+    publisher = node.create_publisher(JointState, PING_TOPIC, CONTROL_QOS)
+    state = {"k": -1, "answered": True, "misses": 0, "periods": 0}
+    sent_ns: dict[int, int] = {}  # ping k -> when it was published
+    values = (0.1, 0.2, 0.3)
 
-    if args.role == "echo":
-        publisher = node.create_publisher(JointState, PONG_TOPIC, CONTROL_QOS)
+    def send(k: int) -> None:
+        state["k"], state["answered"] = k, False
+        if k == args.warmup:
+            cpu_at["first"] = time.process_time()
+        sent_ns[k] = time.monotonic_ns()
+        publisher.publish(three.encode(k, values, values, values))
 
-        def on_ping(data: bytes) -> None:
-            k = three.decode(data).stamp_ns
-            if k == args.warmup:
-                cpu_at["first"] = time.process_time()
-            if not args.silent:
-                publisher.publish(one.encode(k, effort=(0.0,)))
-            if k == total - 1:
+    def on_pong(data: bytes) -> None:
+        now = time.monotonic_ns()
+        k = one.decode(data).stamp_ns
+        sent = sent_ns.pop(k, None)
+        if sent is not None and k >= args.warmup:
+            result["rtt_us"].append((now - sent) * 1e-3)
+        if k != state["k"]:
+            return  # a pong after its period ended (realtime): counted as a miss
+        state["answered"] = True
+        if args.mode == "realtime":
+            return  # the next ping waits for its period; the last verdict ends the run
+        if k == total - 1:
+            cpu_at["last"] = time.process_time()
+            stop.set()
+        else:
+            send(k + 1)
+
+    node.create_subscription(JointState, PONG_TOPIC, on_pong, CONTROL_QOS, raw=True)
+
+    class Periods:
+        """The realtime ping's deadlines: one ping at the start of each period."""
+
+        spin_margin_ns = 100_000
+
+        def __init__(self) -> None:
+            self.start_ns: int | None = None
+
+        def due_ns(self) -> int | None:
+            if self.start_ns is None:
+                return None
+            return self.start_ns + (state["k"] + 1) * period_ns
+
+        def on_due(self) -> None:
+            k = state["k"] + 1
+            if k > args.warmup:  # period k starts: did pong k-1 arrive? (count verdicts)
+                state["periods"] += 1
+                state["misses"] += 0 if state["answered"] else 1
+            if k >= total:
                 cpu_at["last"] = time.process_time()
                 stop.set()
+                return
+            send(k)
 
-        node.create_subscription(JointState, PING_TOPIC, on_ping, CONTROL_QOS, raw=True)
-    else:
-        publisher = node.create_publisher(JointState, PING_TOPIC, CONTROL_QOS)
-        state = {"k": -1, "answered": True, "misses": 0, "periods": 0}
-        sent_ns: dict[int, int] = {}  # ping k -> when it was published
-        values = (0.1, 0.2, 0.3)
+    periods = Periods()
 
-        def send(k: int) -> None:
-            state["k"], state["answered"] = k, False
-            if k == args.warmup:
-                cpu_at["first"] = time.process_time()
-            sent_ns[k] = time.monotonic_ns()
-            publisher.publish(three.encode(k, values, values, values))
-
-        def on_pong(data: bytes) -> None:
-            now = time.monotonic_ns()
-            k = one.decode(data).stamp_ns
-            sent = sent_ns.pop(k, None)
-            if sent is not None and k >= args.warmup:
-                result["rtt_us"].append((now - sent) * 1e-3)
-            if k != state["k"]:
-                return  # a pong after its period ended (realtime): counted as a miss
-            state["answered"] = True
-            if args.mode == "realtime":
-                return  # the next ping waits for its period; the last verdict ends the run
-            if k == total - 1:
-                cpu_at["last"] = time.process_time()
-                stop.set()
-            else:
-                send(k + 1)
-
-        node.create_subscription(JointState, PONG_TOPIC, on_pong, CONTROL_QOS, raw=True)
-
-        class Periods:
-            """The realtime ping's deadlines: one ping at the start of each period."""
-
-            spin_margin_ns = 100_000
-
-            def __init__(self) -> None:
-                self.start_ns: int | None = None
-
-            def due_ns(self) -> int | None:
-                if self.start_ns is None:
-                    return None
-                return self.start_ns + (state["k"] + 1) * period_ns
-
-            def on_due(self) -> None:
-                k = state["k"] + 1
-                if k > args.warmup:  # period k starts: did pong k-1 arrive? (count verdicts)
-                    state["periods"] += 1
-                    state["misses"] += 0 if state["answered"] else 1
-                if k >= total:
-                    cpu_at["last"] = time.process_time()
-                    stop.set()
-                    return
-                send(k)
-
-        periods = Periods()
-
-    scheduling = apply_realtime(args.fifo, args.fifo > 0) if args.fifo else "normal scheduling"
-    # wait for the other side (both directions matched), then give discovery a moment
-    deadline = time.monotonic() + 20.0
-    other = PING_TOPIC if args.role == "echo" else PONG_TOPIC
-    while publisher.get_subscription_count() == 0 or node.count_publishers(other) == 0:
-        if time.monotonic() > deadline:
-            print(f"floor {args.role}: the other process never connected", file=sys.stderr)
-            return 1
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if args.role == "ping":
+    def measure() -> None:
         time.sleep(0.3)
         if args.mode == "lockstep":
             send(0)
@@ -408,8 +407,50 @@ def _run_role(args: argparse.Namespace) -> int:
             state["k"] = -1
             spin_lean(node, stop, periods)
         result.update(misses=state["misses"], periods=state["periods"])
+
+    return publisher, measure
+
+
+def _wait_for_peer(node: Any, publisher: Any, role: str) -> bool:
+    """Spin until the other process's endpoints match both ways (False after 20 s)."""
+    import rclpy
+
+    # wait for the other side (both directions matched), then give discovery a moment
+    deadline = time.monotonic() + 20.0
+    other = PING_TOPIC if role == "echo" else PONG_TOPIC
+    while publisher.get_subscription_count() == 0 or node.count_publishers(other) == 0:
+        if time.monotonic() > deadline:
+            print(f"floor {role}: the other process never connected", file=sys.stderr)
+            return False
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return True
+
+
+def _run_role(args: argparse.Namespace) -> int:
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+
+    from delta_ros.realtime import apply_realtime
+    from delta_ros.run import StopFlag, enable_stack_dumps, init_ros
+    from delta_ros.wire import JointStateWire
+
+    enable_stack_dumps()
+    init_ros(None)
+    node = Node(f"floor_{args.role}")
+    stop = StopFlag()
+    three = JointStateWire(("joint1", "joint2", "joint3"), expect=[(3, 3, 3)])
+    one = JointStateWire(("joint1",), expect=[(0, 0, 1)])
+    result: dict = {"rtt_us": []}
+    cpu_at: dict[str, float] = {}
+    if args.role == "echo":
+        publisher, measure = _echo_side(node, args, (three, one), cpu_at, stop)
     else:
-        spin_lean(node, stop)
+        publisher, measure = _ping_side(node, args, (three, one), cpu_at, stop, result)
+    scheduling = apply_realtime(args.fifo, args.fifo > 0) if args.fifo else "normal scheduling"
+    if not _wait_for_peer(node, publisher, args.role):
+        return 1
+    measure()
     # the last ping (the echo stops on it) or pong must reach the other side before this
     # process leaves: a writer gone before its reader acknowledged takes the message with it
     publisher.wait_for_all_acked(Duration(seconds=5.0))
