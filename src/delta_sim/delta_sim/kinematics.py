@@ -47,6 +47,8 @@ __all__ = [
     "BatchGeometry",
     "batch_geometry",
     "batch_measures",
+    "inverse_many",
+    "forward_many",
     "singularity_measures_many",
 ]
 
@@ -82,6 +84,51 @@ def as_vec3(x: ArrayLike, name: str) -> NDArray[np.float64]:
     if v.shape != (3,):
         raise ValueError(f"{name} must have shape (3,), got {v.shape}")
     return v
+
+
+def _unreachable_chain(
+    p: NDArray[np.float64],
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    disc: NDArray[np.float64],
+    i: int,
+    L: float,
+    forearm: float,
+) -> str:
+    """Why chain ``i`` cannot reach ``p`` [m]: too far from or too close to its elbow circle."""
+    # The elbow moves on a circle of radius L about the joint axis; the platform joint, seen
+    # from chain i's axis point, is at distance dist.
+    z = p[2]
+    dist = math.sqrt(x[i] ** 2 + y[i] ** 2 + z**2)
+    why = (
+        f"too far: the platform joint is {dist:.4f} m from the joint axis and the "
+        f"forearm (l = {forearm} m) cannot reach the elbow circle (L = {L} m)"
+        if dist > L
+        else f"too close: the platform joint is {dist:.4f} m from the joint axis, "
+        f"and the forearm (l = {forearm} m) is too long to meet the elbow circle "
+        f"(L = {L} m)"
+    )
+    others = [str(j + 1) for j in range(i + 1, 3) if disc[j] < 0.0]
+    also = f"; chain(s) {', '.join(others)} cannot reach it either" if others else ""
+    return (
+        f"point {np.round(p, 6).tolist()} m is unreachable for chain {i + 1} "
+        f"(azimuth {math.degrees(CHAIN_AZIMUTHS_RAD[i]):.0f} deg): {why} "
+        f"(E^2 + F^2 - G^2 = {disc[i]:.3e} < 0){also}"
+    )
+
+
+def _check_joint_limits(
+    params: RobotParams, theta: NDArray[np.float64], p: NDArray[np.float64]
+) -> None:
+    """UnreachableError naming the first joint of ``theta`` [rad] outside the joint range."""
+    lo, hi = params.joint_min_rad, params.joint_max_rad
+    for i in range(3):
+        if not lo <= theta[i] <= hi:
+            raise UnreachableError(
+                f"point {np.round(p, 6).tolist()} m needs joint {i + 1} at "
+                f"{math.degrees(theta[i]):.2f} deg, outside the joint range "
+                f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+            )
 
 
 class DeltaKinematics:
@@ -160,24 +207,7 @@ class DeltaKinematics:
         theta = np.empty(3)
         for i in range(3):
             if disc[i] < 0.0:
-                # The elbow moves on a circle of radius L about the joint axis; the platform
-                # joint, seen from chain i's axis point, is at distance dist.
-                dist = math.sqrt(x[i] ** 2 + y[i] ** 2 + z**2)
-                why = (
-                    f"too far: the platform joint is {dist:.4f} m from the joint axis and the "
-                    f"forearm (l = {forearm} m) cannot reach the elbow circle (L = {L} m)"
-                    if dist > L
-                    else f"too close: the platform joint is {dist:.4f} m from the joint axis, "
-                    f"and the forearm (l = {forearm} m) is too long to meet the elbow circle "
-                    f"(L = {L} m)"
-                )
-                others = [str(j + 1) for j in range(i + 1, 3) if disc[j] < 0.0]
-                also = f"; chain(s) {', '.join(others)} cannot reach it either" if others else ""
-                raise UnreachableError(
-                    f"point {np.round(p, 6).tolist()} m is unreachable for chain {i + 1} "
-                    f"(azimuth {math.degrees(CHAIN_AZIMUTHS_RAD[i]):.0f} deg): {why} "
-                    f"(E^2 + F^2 - G^2 = {disc[i]:.3e} < 0){also}"
-                )
+                raise UnreachableError(_unreachable_chain(p, x, y, disc, i, L, forearm))
             half = math.atan2(-F[i] - math.sqrt(disc[i]), G[i] - E[i])
             th = 2.0 * half
             if th > math.pi:
@@ -186,59 +216,12 @@ class DeltaKinematics:
                 th += 2.0 * math.pi
             theta[i] = th
         if check_limits:
-            self._check_limits(theta, p)
+            _check_joint_limits(self.params, theta, p)
         return theta
 
-    def _check_limits(self, theta: NDArray[np.float64], p: NDArray[np.float64]) -> None:
-        lo, hi = self.params.joint_min_rad, self.params.joint_max_rad
-        for i in range(3):
-            if not lo <= theta[i] <= hi:
-                raise UnreachableError(
-                    f"point {np.round(p, 6).tolist()} m needs joint {i + 1} at "
-                    f"{math.degrees(theta[i]):.2f} deg, outside the joint range "
-                    f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
-                )
-
     def inverse_batch(self, points: ArrayLike) -> NDArray[np.float64]:
-        """Vectorised :meth:`inverse` (no limit check).
-
-        Parameters
-        ----------
-        points : array_like, shape (n, 3)
-            Platform positions [m].
-
-        Returns
-        -------
-        theta : ndarray, shape (n, 3)
-            Joint angles [rad].
-
-        Raises
-        ------
-        UnreachableError
-            Naming the first unreachable row and chain.
-        """
-        P = np.asarray(points, dtype=float)
-        if P.ndim != 2 or P.shape[1] != 3:
-            raise ValueError(f"points must have shape (n, 3), got {P.shape}")
-        x = P @ self.u.T - self.a
-        y = P @ self.t.T
-        z = P[:, 2:3]
-        L, forearm = self.L, self.l
-        E = -2.0 * L * x
-        F = 2.0 * L * z
-        G = x * x + y * y + z * z + L * L - forearm * forearm
-        disc = E * E + F * F - G * G
-        bad = ~(disc >= 0.0)
-        if np.any(bad):
-            k, i = map(int, np.argwhere(bad)[0])
-            raise UnreachableError(
-                f"point {k} = {np.round(P[k], 6).tolist()} m is unreachable for chain {i + 1} "
-                f"(E^2 + F^2 - G^2 = {disc[k, i]:.3e} < 0)"
-            )
-        th = 2.0 * np.arctan2(-F - np.sqrt(disc), G - E)
-        return np.where(
-            th > math.pi, th - 2.0 * math.pi, np.where(th <= -math.pi, th + 2.0 * math.pi, th)
-        )
+        """Vectorised :meth:`inverse` (no limit check): :func:`inverse_many` of this robot."""
+        return inverse_many(self, points)
 
     # ---------------------------------------------------------------------------------
     # forward kinematics
@@ -297,36 +280,8 @@ class DeltaKinematics:
         return c + math.sqrt(h2) * n
 
     def forward_batch(self, thetas: ArrayLike) -> NDArray[np.float64]:
-        """Vectorised :meth:`forward`: shape (n, 3) joint angles [rad] -> (n, 3) positions [m].
-
-        Raises
-        ------
-        UnreachableError, SingularityError
-            As :meth:`forward`, naming the first bad row.
-        """
-        T = np.asarray(thetas, dtype=float)
-        if T.ndim != 2 or T.shape[1] != 3:
-            raise ValueError(f"thetas must have shape (n, 3), got {T.shape}")
-        c = np.cos(T)[:, :, None]
-        s = np.sin(T)[:, :, None]
-        C = self.R * self.u + self.L * (c * self.u - s * _E_Z) - self.r * self.u  # (n,3,3)
-        a = C[:, 0] - C[:, 2]
-        b = C[:, 1] - C[:, 2]
-        axb = np.cross(a, b)
-        n2 = np.einsum("ij,ij->i", axb, axb)
-        if np.any(n2 < 1e-24):
-            k = int(np.argmax(n2 < 1e-24))
-            raise SingularityError(f"row {k}: the three sphere centres are on a line")
-        aa = np.einsum("ij,ij->i", a, a)[:, None]
-        bb = np.einsum("ij,ij->i", b, b)[:, None]
-        offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2[:, None])
-        h2 = self.l * self.l - np.einsum("ij,ij->i", offset, offset)
-        if np.any(~(h2 >= 0.0)):
-            k = int(np.argmax(~(h2 >= 0.0)))
-            raise UnreachableError(f"row {k}: joint angles {T[k].tolist()} cannot be assembled")
-        n = axb / np.sqrt(n2)[:, None]
-        n = np.where(n[:, 2:3] > 0.0, -n, n)
-        return C[:, 2] + offset + np.sqrt(h2)[:, None] * n
+        """Vectorised :meth:`forward`: :func:`forward_many` of this robot."""
+        return forward_many(self, thetas)
 
     # ---------------------------------------------------------------------------------
     # differential kinematics
@@ -599,6 +554,96 @@ def batch_measures(
         ll = params.forearm_length_m * params.upper_arm_length_m
         trans[geo.ok] = np.min(np.abs(geo.sb[geo.ok]), axis=1) / ll
     return cond, trans
+
+
+def inverse_many(kinematics: DeltaKinematics, points: ArrayLike) -> NDArray[np.float64]:
+    """Batched :meth:`DeltaKinematics.inverse` (no limit check).
+
+    Parameters
+    ----------
+    kinematics : DeltaKinematics
+        Its geometry is used.
+    points : array_like, shape (n, 3)
+        Platform positions [m].
+
+    Returns
+    -------
+    theta : ndarray, shape (n, 3)
+        Joint angles [rad].
+
+    Raises
+    ------
+    UnreachableError
+        Naming the first unreachable row and chain.
+    """
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {P.shape}")
+    x = P @ kinematics.u.T - kinematics.a
+    y = P @ kinematics.t.T
+    z = P[:, 2:3]
+    L, forearm = kinematics.L, kinematics.l
+    E = -2.0 * L * x
+    F = 2.0 * L * z
+    G = x * x + y * y + z * z + L * L - forearm * forearm
+    disc = E * E + F * F - G * G
+    bad = ~(disc >= 0.0)
+    if np.any(bad):
+        k, i = map(int, np.argwhere(bad)[0])
+        raise UnreachableError(
+            f"point {k} = {np.round(P[k], 6).tolist()} m is unreachable for chain {i + 1} "
+            f"(E^2 + F^2 - G^2 = {disc[k, i]:.3e} < 0)"
+        )
+    th = 2.0 * np.arctan2(-F - np.sqrt(disc), G - E)
+    return np.where(
+        th > math.pi, th - 2.0 * math.pi, np.where(th <= -math.pi, th + 2.0 * math.pi, th)
+    )
+
+
+def forward_many(kinematics: DeltaKinematics, thetas: ArrayLike) -> NDArray[np.float64]:
+    """Batched :meth:`DeltaKinematics.forward`.
+
+    Parameters
+    ----------
+    kinematics : DeltaKinematics
+        Its geometry is used.
+    thetas : array_like, shape (n, 3)
+        Joint angles [rad].
+
+    Returns
+    -------
+    p : ndarray, shape (n, 3)
+        Platform positions [m].
+
+    Raises
+    ------
+    UnreachableError, SingularityError
+        As :meth:`DeltaKinematics.forward`, naming the first bad row.
+    """
+    T = np.asarray(thetas, dtype=float)
+    if T.ndim != 2 or T.shape[1] != 3:
+        raise ValueError(f"thetas must have shape (n, 3), got {T.shape}")
+    R, r, L, u = kinematics.R, kinematics.r, kinematics.L, kinematics.u
+    c = np.cos(T)[:, :, None]
+    s = np.sin(T)[:, :, None]
+    C = R * u + L * (c * u - s * _E_Z) - r * u  # (n,3,3)
+    a = C[:, 0] - C[:, 2]
+    b = C[:, 1] - C[:, 2]
+    axb = np.cross(a, b)
+    n2 = np.einsum("ij,ij->i", axb, axb)
+    if np.any(n2 < 1e-24):
+        k = int(np.argmax(n2 < 1e-24))
+        raise SingularityError(f"row {k}: the three sphere centres are on a line")
+    aa = np.einsum("ij,ij->i", a, a)[:, None]
+    bb = np.einsum("ij,ij->i", b, b)[:, None]
+    offset = np.cross(aa * b - bb * a, axb) / (2.0 * n2[:, None])
+    h2 = kinematics.l * kinematics.l - np.einsum("ij,ij->i", offset, offset)
+    if np.any(~(h2 >= 0.0)):
+        k = int(np.argmax(~(h2 >= 0.0)))
+        raise UnreachableError(f"row {k}: joint angles {T[k].tolist()} cannot be assembled")
+    n = axb / np.sqrt(n2)[:, None]
+    n = np.where(n[:, 2:3] > 0.0, -n, n)
+    return C[:, 2] + offset + np.sqrt(h2)[:, None] * n
 
 
 def singularity_measures_many(
