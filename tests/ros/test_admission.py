@@ -26,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from delta_analysis.runs import load_bag_run
 from delta_bag import read_bag
-from delta_bringup.graph import plan_graph, run_graph
+from delta_bringup.graph import plan_graph, run_graph, write_plan_files
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
@@ -111,6 +111,7 @@ def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, 
     steps, bad = 200, range(50, 60)
     scenario = load_scenario(FIGURE8, duration_s=steps * 1e-3)
     plan = plan_graph(scenario, "ladrc", tmp_path / "run", record=True, options=SEPARATE)
+    write_plan_files(plan)
     with Probe(int(ros_env["ROS_DOMAIN_ID"]), name="controller", namespace="/joint1") as probe:
         effort = probe.node.create_publisher(JointState, "/joint1/effort_command", CONTROL_QOS)
 

@@ -1,0 +1,222 @@
+"""What advances the plant: the controllers' answers (lockstep) or the wall clock (realtime).
+
+Both sources have one interface, fed by the plant node: ``command`` for each admitted, decoded
+effort command, ``step_zero_heard`` once every joint has answered state 0 and every recorder
+heard it, ``supervise`` from the plant's supervision timer. Lockstep integrates step k when
+every joint has answered state k; realtime starts the wall clock at that moment and integrates
+each period with the commands that had arrived by its start (``delta_sim.stepping.realtime``).
+Until step 0 is complete both supervise it alike: re-sends of state 0, the step timeout.
+docs/stepping.md describes the protocol.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from delta_ros.exit_codes import EXIT_WRONG_STAMP
+
+if TYPE_CHECKING:
+    from delta_sim.plant_node import PlantNode
+
+
+class StepSource:
+    """The supervision both sources share until step 0 is complete."""
+
+    kind = ""  # how a timeout is named
+
+    def __init__(self, plant: PlantNode) -> None:
+        self.plant = plant
+
+    def efforts(self) -> np.ndarray:
+        """The pending step's efforts, in joint order [N m]."""
+        return np.array([self.plant.efforts[j] for j in self.plant.joints])
+
+    def unexpected_stamp(self, joint: str, stamp_ns: int) -> None:
+        """A command stamped other than the pending step: a repeat passes, a wrong stamp is
+        named (delta_sim.step_answers)."""
+        plant = self.plant
+        kind, message = plant.answers.classify(joint, stamp_ns, plant.k)
+        if message:
+            plant.get_logger().error(message)
+        elif kind == "wrong":
+            plant.get_logger().error(
+                f"{joint}: {plant.answers.by_joint[joint].wrong_total} commands answering no "
+                f"pending step so far (the last stamped {stamp_ns} ns, expected "
+                f"{plant.k * plant.period_ns} ns)",
+                throttle_duration_sec=1.0,
+            )
+
+    def supervise_pending(self, now: float) -> None:
+        """The pending step: its timeout (naming who did not answer, or which recorder did not
+        hear step 0), and re-sends of state 0."""
+        plant = self.plant
+        if plant.step0_held:
+            plant.complete_step_zero()  # a recorder may have left the graph
+            if not plant.step0_held:
+                return
+        waited = now - plant.t_step_first
+        timeout_s = plant.p["step_timeout_s"]
+        if waited > timeout_s and plant.step0_held:
+            plant.fail(
+                f"{self.kind}: every joint answered step 0, but after {waited:.1f} s still "
+                f"waiting for: {', '.join(plant.start_up.recorders_waiting())}",
+                reason="step_timeout",
+            )
+        elif waited > timeout_s:
+            missing = [j for j, v in plant.efforts.items() if v is None]
+            reason, named = plant.answers.timeout(missing, plant.k)
+            plant.fail(
+                f"{self.kind}: no effort for step {plant.k} (t = {plant.k * plant.h:.3f} s) "
+                f"after {waited:.1f} s from: {named}",
+                EXIT_WRONG_STAMP if reason == "wrong_stamp" else 1,
+                reason=reason,
+            )
+        elif plant.k == 0 and now - plant.t_step_published > plant.p["resend_after_s"]:
+            plant.publish_state(resend=True)
+
+
+class LockstepSource(StepSource):
+    """Step k is integrated once every joint has answered state k."""
+
+    kind = "lockstep timeout"
+
+    def command(self, joint: str, effort: float, stamp_ns: int) -> None:
+        """An admitted command of ``joint`` stamped ``stamp_ns``."""
+        plant = self.plant
+        if not plant.started:
+            return
+        if stamp_ns != plant.k * plant.period_ns:
+            self.unexpected_stamp(joint, stamp_ns)
+            return  # a repeat of an earlier step, or a wrong stamp
+        if not math.isfinite(effort):
+            plant.diagnostics.count(joint, effort, stamp_ns, plant.k)
+        plant.efforts[joint] = effort
+        if all(v is not None for v in plant.efforts.values()):
+            if plant.k == 0:
+                plant.complete_step_zero()
+            else:
+                self.complete()
+
+    def step_zero_heard(self) -> None:
+        self.complete()
+
+    def complete(self) -> None:
+        """Every joint has answered step k: integrate it and publish step k + 1."""
+        plant = self.plant
+        t0 = time.perf_counter()
+        plant.split["wait"] += t0 - plant.t_wait_from
+        plant.advance(self.efforts())
+        plant.split["integrate"] += time.perf_counter() - t0
+        for j in plant.joints:
+            plant.efforts[j] = None
+        plant.after_step()
+
+    def supervise(self, now: float) -> None:
+        self.supervise_pending(now)
+
+
+class RealtimeSource(StepSource):
+    """The wall clock advances the plant period by period, from the moment every joint has
+    answered state 0; each period applies the newest admitted command answering a published
+    state. In the lean loop it is the node's deadline (``due_ns``, ``on_due``); under the
+    other executors a timer ticks it."""
+
+    kind = "realtime start"
+
+    def __init__(self, plant: PlantNode, spin_margin_ns: int) -> None:
+        super().__init__(plant)
+        self.spin_margin_ns = spin_margin_ns
+        self.next = 1  # the next period to integrate
+        self.timer = None
+
+    def command(self, joint: str, effort: float, stamp_ns: int) -> None:
+        plant = self.plant
+        rejected = plant.steps.arrive(joint, time.monotonic_ns(), effort, stamp_ns)
+        if rejected:
+            plant.get_logger().error(rejected)
+        if not math.isfinite(effort):
+            plant.diagnostics.count(joint, effort, stamp_ns, plant.k)
+        if plant.started and not plant.clock_started:
+            if stamp_ns != 0:
+                self.unexpected_stamp(joint, stamp_ns)
+            else:
+                plant.efforts[joint] = effort
+                if all(v is not None for v in plant.efforts.values()):
+                    plant.complete_step_zero()
+
+    def step_zero_heard(self) -> None:
+        """Every joint has answered state 0: the wall clock starts now (t = 0)."""
+        plant = self.plant
+        plant.clock_started = True
+        plant.t_run_start_ns = time.monotonic_ns()
+        plant.t_run_start = plant.t_last_progress = plant.t_run_start_ns * 1e-9
+        plant.watchdog.state_published(0, plant.t_run_start_ns)  # ages count from the start
+        plant.efforts = {j: None for j in plant.joints}
+        plant.get_logger().info(
+            f"every joint answered state 0 "
+            f"{(plant.t_run_start - plant.t_step_first) * 1e3:.1f} ms after its first "
+            "publication; the realtime clock starts (t = 0)"
+        )
+        if plant.deadline is None:
+            self.timer = plant.create_timer(plant.h, self.tick, clock=plant.wall_clock())
+
+    def supervise(self, now: float) -> None:
+        """Before the clock starts, as lockstep; then a joint silent for ``step_timeout_s``
+        ends the run."""
+        plant = self.plant
+        if not plant.clock_started:
+            self.supervise_pending(now)
+            return
+        timeout_s = plant.p["step_timeout_s"]
+        last = {j: plant.steps.arrivals[j] for j in plant.joints}
+        silent = [
+            j
+            for j in plant.joints
+            if now - (last[j][-1][0] * 1e-9 if last[j] else plant.t_run_start) > timeout_s
+        ]
+        if silent:
+            plant.fail(
+                f"realtime: no effort for {timeout_s:g} s from: {', '.join(silent)}",
+                reason="step_timeout",
+            )
+
+    def due_ns(self) -> int | None:
+        """The start of the next period (monotonic ns), once running (lean loop deadline)."""
+        plant = self.plant
+        if not plant.clock_started or plant.finished:
+            return None
+        return plant.t_run_start_ns + self.next * plant.period_ns
+
+    def on_due(self) -> None:
+        self.tick()
+
+    def tick(self) -> None:
+        """Advance to the wall clock: every period that is due is integrated with the commands
+        that had arrived by its start; the state is published once, after the last of them
+        (states of periods the plant fell behind on are never seen, as samples a real bus
+        drops)."""
+        plant = self.plant
+        due = (time.monotonic_ns() - plant.t_run_start_ns) // plant.period_ns
+        if plant.last_steps is not None:
+            due = min(due, plant.last_steps)
+        if self.next > due:
+            return
+        while self.next <= due:
+            start_ns = plant.t_run_start_ns + plant.k * plant.period_ns
+            outcome = plant.steps.period(plant.k, start_ns, plant.h)
+            for error, line in outcome.events:
+                (plant.get_logger().error if error else plant.get_logger().warn)(line)
+            if outcome.stop:
+                plant.fail(outcome.stop, outcome.exit_code, outcome.reason)
+                return
+            plant.timing.add_period(
+                late_by_s=(time.monotonic() - plant.t_run_start) - self.next * plant.h
+            )
+            self.next += 1
+            plant.live.at_step(plant.k, plant.k * plant.period_ns)  # before period k
+            plant.advance(np.array(outcome.tau))
+        plant.after_step()
