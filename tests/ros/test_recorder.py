@@ -41,11 +41,14 @@ PROJECT_TOPICS = {
 # parameter event at start-up may or may not reach the recorder), so they are left out of the
 # counts
 PARAMETER_TOPICS = ("/parameter_events", "/parameter_applied")
+# the nodes' parameter announcements (delta_ros.params): here the recorder's own alone
+ANNOUNCEMENTS = "/run/parameters"
 RECORDED_TOPICS = {
     **PROJECT_TOPICS,
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/plant/run_end": "diagnostic_msgs/msg/DiagnosticStatus",
     **{topic: "rcl_interfaces/msg/ParameterEvent" for topic in PARAMETER_TOPICS},
+    ANNOUNCEMENTS: "rcl_interfaces/msg/ParameterEvent",
     # the robot (from the plant; the synthetic publisher publishes none of them)
     "/robot_description": "std_msgs/msg/String",
     "/tf_static": "tf2_msgs/msg/TFMessage",
@@ -330,11 +333,15 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     expected["/robot_markers"] = steps // marker_every  # (/diagnostics: no publisher, no topic)
     counts = {t.topic_metadata.name: t.message_count for t in meta.topics_with_message_count}
     others = sum(counts.pop(t, 0) for t in PARAMETER_TOPICS)
+    # the recorder announced its own parameters, latched; nobody else announced, so it wrote
+    # no run record built from announcements
+    assert counts.pop(ANNOUNCEMENTS) == 1
     assert counts == expected
-    assert meta.message_count == sum(expected.values()) + others
+    assert meta.message_count == sum(expected.values()) + others + 1
+    assert "delta.run_record" not in meta.custom_data, meta.custom_data
     for info in meta.topics_with_message_count:
         topic = info.topic_metadata
-        if topic.name in PARAMETER_TOPICS:
+        if topic.name in (*PARAMETER_TOPICS, ANNOUNCEMENTS):
             continue
         assert topic.type == RECORDED_TOPICS[topic.name]
         # the graph's type hash (recorded) is the one rosidl wrote next to the .msg
@@ -352,8 +359,11 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
     np.testing.assert_array_equal(data["/clock"]["clock_ns"], stamps)
     # log time of /clock is the sim time it carries (the recorder's clock is /clock itself)
     np.testing.assert_array_equal(data["/clock"].log_time_ns, stamps)
+    (announced,) = data[ANNOUNCEMENTS]["messages"]
+    assert announced.node == "/recorder"
+    assert {p.name for p in announced.new_parameters} >= {"output", "topics", "run_record"}
     for topic, series in data.items():
-        if topic in ("/clock", "/robot_markers", *PARAMETER_TOPICS):
+        if topic in ("/clock", "/robot_markers", *PARAMETER_TOPICS, ANNOUNCEMENTS):
             continue
         np.testing.assert_array_equal(series["stamp_ns"], stamps, err_msg=topic)
         assert np.all(np.diff(series.log_time_ns) >= 0), topic
@@ -438,7 +448,7 @@ def test_sigkill_loses_under_0_1_s_of_steps_and_reindex_keeps_every_complete_chu
     lost_steps = {}
     lag_ns = 0  # the recorder's receive lag: log time (its /clock) - stamp
     for topic, series in data.items():
-        if topic in ("/robot_markers", *PARAMETER_TOPICS):
+        if topic in ("/robot_markers", *PARAMETER_TOPICS, ANNOUNCEMENTS):
             continue
         values = series["clock_ns"] if topic == "/clock" else series["stamp_ns"]
         np.testing.assert_array_equal(values, np.arange(len(series)) * PERIOD_NS, err_msg=topic)
@@ -536,11 +546,18 @@ def test_latched_topics_are_subscribed_transient_local_before_any_publisher(
 ):
     """/plant/run_end, /robot_description and /tf_static are subscribed as the plant offers them
     from the start: a re-subscription when the plant appears could miss the one announcement it
-    publishes just before it exits (it did, on a loaded CI machine)."""
+    publishes just before it exits (it did, on a loaded CI machine); so are the nodes'
+    parameter announcements (/run/parameters), each published once."""
     recorder = nodes.start(
         "recorder", "delta_bag", "record", ros_args=["-p", f"output:={tmp_path / 'bag'}"]
     )
-    topics = ["/plant/run_end", "/robot_description", "/tf_static", "/joint_states"]
+    topics = [
+        "/plant/run_end",
+        "/robot_description",
+        "/tf_static",
+        ANNOUNCEMENTS,
+        "/joint_states",
+    ]
     probe = subprocess.run(
         [sys.executable, str(HERE), "durabilities", *topics],
         env=ros_env,
@@ -553,6 +570,7 @@ def test_latched_topics_are_subscribed_transient_local_before_any_publisher(
         "/plant/run_end transient_local",
         "/robot_description transient_local",
         "/tf_static transient_local",
+        "/run/parameters transient_local",
         "/joint_states volatile",
     ], probe.stdout + probe.stderr
 

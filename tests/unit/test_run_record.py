@@ -13,9 +13,12 @@ from delta_bag.errors import BagFormatError
 from delta_bag.run_record import (
     RECORD_KEY,
     VERSION_KEY,
+    AnnouncedGraph,
     JointController,
     RunLayout,
     RunRecord,
+    announced_parameters,
+    record_from_announcements,
     record_from_custom_data,
 )
 
@@ -55,6 +58,10 @@ def test_json_round_trip_and_refusals():
     r = record()
     assert RunRecord.from_json(r.to_json()) == r
     assert r.controller_label == "pd_controller"
+    assert r.source == "given"
+    older = json.loads(r.to_json())
+    del older["source"]  # a record written before the field: given to the recorder
+    assert RunRecord.from_dict(older) == r
     assert record_from_custom_data({}) is None
     with pytest.raises(BagFormatError, match="not JSON"):
         RunRecord.from_json("{")
@@ -129,3 +136,91 @@ def test_record_in_a_bag_read_back_independently(tmp_path):
         assert {kv.key: kv.value for kv in decoded.values}["timing"] == json.dumps(timing)
     # and our reader
     assert record_from_custom_data(open_bag(bag_dir).metadata.custom_data) == r
+
+
+GRAPH = AnnouncedGraph(
+    plant="/plant",
+    controllers={j: f"/{j}/controller" for j in ("joint1", "joint2", "joint3")},
+    version_parameter="controller_interface_version",
+    version=7,
+)
+
+
+def test_a_record_built_from_hand_made_announcements():
+    announced = {
+        "/plant": {
+            "mode": "realtime",
+            "duration_s": 2.5,
+            "controller_interface_version": 1,
+            "payload_kg": 1.5,
+        },
+        "/trajectory": {"trajectory": "circle", "entry_time_s": -1.0},
+        "/joint1/controller": {"joint": "joint1", "controller_type": "ladrc", "b0": 0.4},
+        "/joint2/controller": {"joint": "joint2", "controller_type": "pid", "b0": 0.5},
+        "/joint3/controller": {"joint": "joint3"},  # a node of ours that names no law
+        "/recorder": {"output": "bag", "run_record": ""},
+    }
+    r = record_from_announcements(announced, GRAPH)
+    assert (r.source, r.scenario, r.mode, r.duration_s) == ("announced", "by_hand", "realtime", 2.5)
+    assert r.controller_interface_version == 1  # the plant's own, not the graph's default
+    assert r.parameters == announced and r.parameters is not announced
+    assert r.controllers == {
+        "joint1": JointController("ladrc", "ours", "/joint1/controller"),
+        "joint2": JointController("pid", "ours", "/joint2/controller"),
+        "joint3": JointController("unknown", "external", "/joint3/controller"),
+    }
+    assert r.controller_label == "ladrc+pid+unknown"
+    assert r.options == {} and r.run_dir == ""
+    assert RunRecord.from_json(r.to_json()) == r
+    assert record_from_custom_data(r.custom_data()) == r
+    # no plant announced: nothing is made up
+    alone = record_from_announcements({"/joint1/controller": {"controller_type": "pid"}}, GRAPH)
+    assert (alone.mode, alone.duration_s, alone.controller_interface_version) == ("unknown", 0.0, 7)
+    assert alone.controller_label == "pid+unknown"
+    rebuilt = record_from_announcements(announced, GRAPH, source="bag_announcements")
+    assert rebuilt.source == "bag_announcements" and rebuilt.controllers == r.controllers
+
+
+def test_announced_parameters_of_parameter_events():
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import Parameter
+
+    def event(node, **values):
+        message = ParameterEvent(node=node)
+        message.new_parameters = [
+            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()
+        ]
+        return message
+
+    unset = event("/plant")
+    unset.new_parameters = [Parameter("robot_config").to_parameter_msg()]  # NOT_SET
+    messages = [
+        event("/plant", mode="lockstep", steps=5),
+        event(
+            "joint1/controller",
+            b0=0.39,
+            feedforward=True,
+            gains=[1.0, 2.5],
+            steps=[1, 2],
+            flags=[True, False],
+            names=["a", "b"],
+            law="ladrc",
+        ),
+        event("/plant", mode="realtime", duration_s=2.0),  # the later one holds everything
+    ]
+    got = announced_parameters(messages + [unset])
+    assert got == {
+        "/plant": {},
+        "/joint1/controller": {
+            "b0": 0.39,
+            "feedforward": True,
+            "gains": [1.0, 2.5],
+            "steps": [1, 2],
+            "flags": [True, False],
+            "names": ["a", "b"],
+            "law": "ladrc",
+        },
+    }
+    assert announced_parameters(messages)["/plant"] == {"mode": "realtime", "duration_s": 2.0}
+    assert all(type(v) is float for v in got["/joint1/controller"]["gains"])
+    assert json.loads(json.dumps(got)) == got  # plain values, JSON as they are

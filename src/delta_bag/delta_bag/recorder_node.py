@@ -2,58 +2,33 @@
 
 ``ros2 run delta_bag record --ros-args -p output:=DIR [-p topics:="['/a', '/b']"]``
 
-Per topic, as ``ros2 bag record`` does it:
+Per topic a raw (serialized) subscription whose CDR bytes go straight into the bag
+(:class:`delta_bag.BagWriter`). Its QoS is requested as ``ros2 bag record`` requests it
+(keep_last ``queue_depth``, reliable, volatile; /clock best-effort; ``LATCHED_TOPICS``
+transient local) and adapted to the publishers' offers before the topic's first message. A
+topic enters the bag with its first publisher or message, with their offered QoS and the type
+hash the graph reports. Log time = receive time on the node's clock (simulated time under
+``use_sim_time``), publish time = the DDS source timestamp, as rosbag2 Jazzy stores them.
 
-- a raw (serialized) subscription: the CDR bytes go straight into the bag
-  (:class:`delta_bag.BagWriter`), no Python message is ever built;
-- requested QoS: keep_last ``queue_depth`` (10000 by default: ten seconds of a 1 kHz topic
-  may wait to be taken before anything is lost, so a recorder starved of CPU for a moment on
-  a loaded machine catches up instead of dropping; the queue costs memory only when it
-  fills), volatile, reliable, except /clock, which starts
-  best-effort (a best-effort subscription matches reliable and best-effort publishers), and the
-  project's latched topics (``LATCHED_TOPICS``), which start transient local as their
-  publishers offer them: re-subscribing there would open a window in which a new reader is not
-  yet matched by the writer, and /plant/run_end, published once just before the plant exits,
-  was lost that way on a loaded machine. As soon
-  as publishers show on the graph, and before the topic's first message, the request is
-  adapted to their offers with rosbag2's rule (reliable only if all offer reliable,
-  transient_local only if all offer it): /clock from the plant (reliable) is then recorded
-  reliably too;
-- the topic enters the bag (schema + channel) when its first publisher is seen, or with its
-  first message, carrying the offered QoS of all its publishers then on the graph
-  (``get_publishers_info_by_topic``) and the type hash the graph reports; a topic that never
-  had a publisher is not in the bag (rosbag2 does the same);
-- log time = receive time on the node's clock: simulated time when ``use_sim_time`` is true
-  (the latest /clock value taken, /clock being taken first in every cycle), else the wall
-  clock; publish time = the DDS source timestamp of the message info (wall clock of the
-  publisher's write), exactly as rosbag2 Jazzy stores it.
+Status (delta_ros.recording): on /recorder/status (latched), per recorded topic the messages
+received, at start and at each topic's first message; the plant holds step 0 until every
+recorder on the graph has heard each topic that carries it.
 
-Status (delta_ros.recording): on /recorder/status (latched) the recorder says, per recorded
-topic, how many messages it has received: once at start and again whenever a topic gets its
-first message. The plant holds step 0 until every recorder on the graph has heard each topic
-that carries step 0, so a recorder started before the others loses nothing while their writers
-are still matching it.
+The loop: one rcl wait set over every subscription and the node's services; each wake drains
+every subscription until empty, /clock first, then answers the services.
 
-The loop: one rcl wait set over every subscription (timeout 100 ms); when it wakes, each
-subscription is drained until empty, /clock first. This is what an executor does, minus its
-per-callback overhead, which is what lets one Python process keep up with a dozen 1 kHz topics
-(scripts/bench_recorder measures it). The node's services (parameters, type description) are in
-the same wait set and answered after each drain (``delta_ros.lean_spin.serve_ready_services``).
+The run record (delta_bag.run_record): a ``run_record`` given as parameter goes into the bag's
+custom_data at once. Without one, the recorder keeps the parameters the nodes announce on
+/run/parameters (delta_ros.params; followed even when ``topics`` leaves it out) and, when it
+closes the bag, writes the record built from them (source ``announced``), provided a node
+other than itself announced.
 
-Shutdown: SIGINT or SIGTERM set a flag the loop checks after each wake, so a signal never
-interrupts a write; the bag is then closed completely (summary, statistics, metadata.yaml). A
-SIGKILL leaves the file readable up to its last complete chunk; ``ros2 run delta_bag reindex DIR``
-repairs it. What a crash can lose is bounded: a chunk is closed at 768 KiB (rosbag2's byte
-budget) and, with ``max_chunk_span_s`` (default 0.1 s), before a message whose log time is that
-much after the last log time already in the file, so the messages at risk (taken, not yet in
-the file) span less than 0.1 s of log time: of simulated time under ``use_sim_time``.
-
-End of the run (delta_ros.run_end): the recorder records the plant's announcement on
-/plant/run_end like any topic (it follows it even when ``topics`` leaves it out), then keeps
-recording until no other node publishes on the recorded topics any more (the trajectory node and
-the controllers leave on the announcement, the plant after it) or ``run_end_grace_s`` has
-passed, and then closes the bag and exits 0, as on SIGINT. ``stay_after_run`` true: it records
-on until stopped.
+Shutdown: SIGINT or SIGTERM stop the loop after its current wake, and the bag is closed
+completely. A SIGKILL leaves it readable up to its last complete chunk (``max_chunk_span_s``
+bounds the log time lost; ``ros2 run delta_bag reindex DIR`` repairs it). After the plant's
+/plant/run_end (recorded, and followed even when ``topics`` leaves it out) it records until no
+other node publishes on the recorded topics, or ``run_end_grace_s`` at most, then closes the
+bag and exits 0, unless ``stay_after_run``. docs/recording.md gives the reasons for each rule.
 """
 
 from __future__ import annotations
@@ -78,11 +53,23 @@ from rclpy.serialization import deserialize_message
 from delta_bag import BagError, BagWriter, QosProfile, msgdefs
 from delta_bag.errors import BagFormatError
 from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
-from delta_bag.run_record import VERSION_KEY, RunRecord
-from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
+from delta_bag.run_record import (
+    VERSION_KEY,
+    AnnouncedGraph,
+    RunRecord,
+    announced_parameters,
+    record_from_announcements,
+)
+from delta_ros.interface import (
+    CONTROLLER_INTERFACE_PARAMETER,
+    CONTROLLER_INTERFACE_VERSION,
+    JOINTS,
+    PLANT,
+    controller_fqn,
+)
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
-from delta_ros.params import declare_parameters
+from delta_ros.params import PARAMETERS_TOPIC, PARAMETERS_TYPE, declare_parameters
 from delta_ros.recording import RECORDER_STATUS_QOS, RECORDER_STATUS_TOPIC, status_message
 from delta_ros.run import (
     StopFlag,
@@ -117,16 +104,26 @@ PROJECT_TOPICS: dict[str, str] = {
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
     RUN_END_TOPIC: RUN_END_TYPE,
+    PARAMETERS_TOPIC: PARAMETERS_TYPE,
 }
 """Every topic of docs/model.md's topic table and its type (what the recorder records by
 default), with the plant's verdict on the commands (/diagnostics) and the parameter changes:
 accepted (/parameter_events) and applied, stamped with the step they took effect at
-(/parameter_applied, delta_ros.live_params), and the plant's end-of-run announcement
-(/plant/run_end, delta_ros.run_end)."""
+(/parameter_applied, delta_ros.live_params), the plant's end-of-run announcement
+(/plant/run_end, delta_ros.run_end) and the nodes' parameters (/run/parameters,
+delta_ros.params)."""
 
-LATCHED_TOPICS = frozenset({RUN_END_TOPIC, "/robot_description", "/tf_static"})
+LATCHED_TOPICS = frozenset({RUN_END_TOPIC, PARAMETERS_TOPIC, "/robot_description", "/tf_static"})
 """Project topics published with delta_ros.qos.LATCHED_QOS (transient local): their
 subscriptions start transient local."""
+
+ANNOUNCED_GRAPH = AnnouncedGraph(
+    plant=PLANT,
+    controllers={joint: controller_fqn(joint) for joint in JOINTS},
+    version_parameter=CONTROLLER_INTERFACE_PARAMETER,
+    version=CONTROLLER_INTERFACE_VERSION,
+)
+"""The graph's names a record built from announcements looks for (delta_ros.interface)."""
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -165,6 +162,7 @@ RECORDER_PARAMETERS = (
         "run_record",
         "",
         "the run record (JSON, delta_bag.run_record) written into the bag's custom_data; "
+        "empty: the record built at close from the nodes' announcements on /run/parameters; "
         "the controller interface version is written in any case",
     ),
     ParamSpec(
@@ -278,6 +276,10 @@ class RecorderNode(Node):
         self.run_end_wall = 0.0
         if not self.stay_after_run and RUN_END_TOPIC not in self.slots:
             self.slots[RUN_END_TOPIC] = _project_slot(RUN_END_TOPIC, recorded=False)
+        self.record_given = bool(values["run_record"])
+        self.announced: dict[str, dict[str, Any]] = {}  # node -> its announced parameters
+        if not self.record_given and PARAMETERS_TOPIC not in self.slots:
+            self.slots[PARAMETERS_TOPIC] = _project_slot(PARAMETERS_TOPIC, recorded=False)
         if self.use_sim_time and CLOCK_TOPIC not in self.slots:
             self.slots[CLOCK_TOPIC] = _Slot(CLOCK_TOPIC, CLOCK_TYPE, recorded=False)
         if CLOCK_TOPIC in self.slots:  # taken first in every cycle (sim-time log times)
@@ -448,6 +450,8 @@ class RecorderNode(Node):
                         self.sim_now_ns = clock
                 elif topic == RUN_END_TOPIC and self.run_end is None:
                     self._on_run_end(data)
+                elif topic == PARAMETERS_TOPIC and not self.record_given:
+                    self._on_announcement(data)
                 if not slot.recorded:
                     continue
                 if not slot.registered:
@@ -478,6 +482,22 @@ class RecorderNode(Node):
             )
         )
 
+    def _on_announcement(self, data: bytes) -> None:
+        """A node announced its parameters (delta_ros.params): keep its latest announcement."""
+        try:
+            event_class = self.slots[PARAMETERS_TOPIC].msg_class  # rcl_interfaces' ParameterEvent
+            self.announced.update(announced_parameters([deserialize_message(data, event_class)]))
+        except Exception as error:  # a malformed announcement is recorded, not followed
+            self.get_logger().warning(f"ignored a malformed {PARAMETERS_TOPIC}: {error}")
+
+    def announced_record(self) -> RunRecord | None:
+        """The run record built from the announcements heard (source ``announced``), or None:
+        a record was given, or no node but this one announced."""
+        others = set(self.announced) - {self.get_fully_qualified_name()}
+        if self.record_given or not others:
+            return None
+        return record_from_announcements(self.announced, ANNOUNCED_GRAPH)
+
     def _run_over(self, now: float) -> bool:
         """After the announcement: True once no other node publishes on a recorded topic, or
         ``run_end_grace_s`` after it."""
@@ -503,6 +523,17 @@ class RecorderNode(Node):
         """Close the bag (complete file and metadata.yaml) and say what it holds."""
         if self.bag.closed or self.abandoned:
             return
+        record = self.announced_record()
+        if record is not None:
+            # BagWriter takes custom_data at creation; the record is known only now, before the
+            # final rosbag2 record and metadata.yaml are written from it
+            self.bag._file.custom_data.update(record.custom_data())
+            print(
+                f"[recorder] run record built from the announcements of "
+                f"{', '.join(sorted(record.parameters))}: {record.controller_label}, "
+                f"{record.mode}",
+                flush=True,
+            )
         metadata = self.bag.close()
         counts = ", ".join(
             f"{t.topic_metadata.name}: {t.message_count}"

@@ -22,17 +22,22 @@ key :data:`RECORD_KEY`; the same map is in the MCAP file's ``rosbag2`` metadata 
                                 "package": "", "executable": "",
                                 "node": "/joint1/controller"}, ...},
      "parameters": {"/plant": {...}, "/trajectory": {...}, "/jointN/controller": {...}},
-     "options": {...}}        # the execution options (executor, pinning, ...), as given
+     "options": {...},        # the execution options (executor, pinning, ...), as given
+     "source": "given"}       # who wrote it: SOURCE_GIVEN, SOURCE_ANNOUNCED, ...
 
-``controller_interface_version`` is also written on its own (:data:`VERSION_KEY`), by the
-recorder, whoever started it. No rclpy here: the analysis reads it too.
+A record is given to the recorder (the bring-up), or built by :func:`record_from_announcements`
+from the parameters every node of ours announces on /run/parameters (delta_ros.params): by the
+recorder at close when none was given, or by the analysis from a bag that holds the messages
+but no record. ``controller_interface_version`` is also written on its own
+(:data:`VERSION_KEY`), by the recorder, whoever started it. docs/recording.md says which path is
+taken when. No rclpy here: the analysis reads it too.
 """
 
 from __future__ import annotations
 
 import json
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,6 +50,17 @@ VERSION_KEY = "delta.controller_interface_version"
 """``custom_data`` key of the controller interface version the run's plant speaks."""
 RECORD_VERSION = 1
 """Version of the record's own layout (this module)."""
+
+SOURCE_GIVEN = "given"
+"""``RunRecord.source`` of a record handed to the recorder (the bring-up's ``run_record``)."""
+SOURCE_ANNOUNCED = "announced"
+"""... of a record the recorder built at close from the announcements it heard."""
+SOURCE_BAG_ANNOUNCEMENTS = "bag_announcements"
+"""... of a record the analysis built from the announcements in a bag without a record."""
+ANNOUNCED_SCENARIO = "by_hand"
+"""``RunRecord.scenario`` of a record built from announcements (no scenario is announced)."""
+CONTROLLER_LAW_PARAMETER = "controller_type"
+"""The controller node's parameter naming its law (delta_ladrc's table): a joint's label."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +129,7 @@ class RunRecord:
     options: Mapping[str, Any] = field(default_factory=dict)
     record_version: int = RECORD_VERSION
     run_dir: str = ""  # where the run was written: parameters may name files inside it
+    source: str = SOURCE_GIVEN  # who wrote the record (SOURCE_* above)
 
     def parameters_at(self, run_dir: Path | str) -> dict[str, dict[str, Any]]:
         """The node parameters with the files they name inside the run's directory found under
@@ -178,6 +195,7 @@ class RunRecord:
                 options=dict(data.get("options", {})),
                 record_version=int(data.get("record_version", RECORD_VERSION)),
                 run_dir=str(data.get("run_dir", "")),
+                source=str(data.get("source", SOURCE_GIVEN)),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise BagFormatError(f"run record: malformed ({error!r})") from None
@@ -197,3 +215,96 @@ def record_from_custom_data(custom_data: Mapping[str, str]) -> RunRecord | None:
     """The run record of a bag's ``custom_data``, or None when it has none."""
     text = custom_data.get(RECORD_KEY)
     return None if text is None else RunRecord.from_json(text)
+
+
+# ---- records built from the nodes' announcements ---------------------------------------------
+_VALUE_FIELDS = {
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
+_ARRAY_ITEM = {
+    "byte_array_value": lambda b: b if isinstance(b, int) else int.from_bytes(bytes(b), "little"),
+    "bool_array_value": bool,
+    "integer_array_value": int,
+    "double_array_value": float,
+    "string_array_value": str,
+}
+
+
+def parameter_value(value: Any) -> Any:
+    """A decoded rcl_interfaces/ParameterValue (an rclpy message or a bag reader's decoded
+    object) as a plain value: bool, int, float, str or a list of them; None if not set."""
+    name = _VALUE_FIELDS.get(int(getattr(value, "type", 0)))
+    if name is None:
+        return None
+    got = getattr(value, name)
+    item = _ARRAY_ITEM.get(name)
+    return [item(v) for v in got] if item is not None else got
+
+
+def announced_parameters(messages: Iterable[Any]) -> dict[str, dict[str, Any]]:
+    """Per announcing node (fully qualified), its parameters by name, from decoded
+    rcl_interfaces/ParameterEvent announcements (``node``, ``new_parameters``), in the order
+    received: a node's later announcement, which holds every parameter declared so far,
+    replaces its earlier one. Parameters that are not set are left out."""
+    out: dict[str, dict[str, Any]] = {}
+    for message in messages:
+        node = str(message.node)
+        node = node if node.startswith("/") else f"/{node}"
+        values = {str(p.name): parameter_value(p.value) for p in message.new_parameters}
+        out[node] = {name: value for name, value in values.items() if value is not None}
+    return out
+
+
+@dataclass(frozen=True)
+class AnnouncedGraph:
+    """The names :func:`record_from_announcements` looks for: delta_ros.interface's, passed in
+    (this module imports nothing of ours)."""
+
+    plant: str  # the plant node, whose parameters give the mode and the duration
+    controllers: Mapping[str, str]  # joint -> its controller node
+    version_parameter: str  # the plant's parameter holding the controller interface version
+    version: int  # the version to record when the plant announced none
+
+
+def record_from_announcements(
+    announced: Mapping[str, Mapping[str, Any]],
+    graph: AnnouncedGraph,
+    *,
+    source: str = SOURCE_ANNOUNCED,
+    scenario: str = ANNOUNCED_SCENARIO,
+) -> RunRecord:
+    """The run record of a graph whose nodes announced their parameters (``announced``: node ->
+    parameters, :func:`announced_parameters`).
+
+    Parameters are every announcing node's. Per joint of ``graph.controllers`` the controller is
+    labelled with its node's :data:`CONTROLLER_LAW_PARAMETER` (kind ``ours``; package and
+    executable empty: an announcement does not say how the node was started); a joint whose
+    node announced no law gets label ``unknown``, kind ``external``. Mode and duration are the
+    plant's ``mode`` and ``duration_s`` (``unknown`` and 0.0 when it announced none), the
+    interface version its ``graph.version_parameter`` (else ``graph.version``).
+    """
+    parameters = {str(node): dict(values) for node, values in announced.items()}
+    plant = parameters.get(graph.plant, {})
+    controllers = {}
+    for joint, node in graph.controllers.items():
+        law = parameters.get(node, {}).get(CONTROLLER_LAW_PARAMETER)
+        controllers[joint] = JointController(
+            label=str(law) if law else "unknown", kind="ours" if law else "external", node=node
+        )
+    return RunRecord(
+        controller_interface_version=int(plant.get(graph.version_parameter, graph.version)),
+        scenario=scenario,
+        mode=str(plant.get("mode", "unknown")),
+        duration_s=float(plant.get("duration_s", 0.0)),
+        controllers=controllers,
+        parameters=parameters,
+        source=source,
+    )

@@ -5,6 +5,12 @@ Every parameter a node reads is declared here with a description (unit included)
 ``read_only`` unless the spec is ``tunable`` (changed at runtime through delta_ros.live_params).
 Values outside the range, an unknown choice, or an override for a parameter the node does not
 declare are refused at start with a message naming the parameter.
+
+Each call also announces the node's parameters (every one declared so far, with its value) on
+:data:`PARAMETERS_TOPIC`, once: the recorder builds a run's record from these announcements
+when nobody handed it one (delta_bag.run_record, docs/recording.md). The announcement is a
+plain publisher of its own, so it goes out whether or not the node serves parameter services
+(``ExecutionOptions.parameter_services``).
 """
 
 from __future__ import annotations
@@ -12,11 +18,23 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterEvent
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 
 from delta_ros.param_spec import ParameterError, ParamSpec
+from delta_ros.qos import LATCHED_QOS
+
+PARAMETERS_TOPIC = "/run/parameters"
+"""The one topic every node of ours announces its parameters on (:func:`announce_parameters`)."""
+PARAMETERS_TYPE = "rcl_interfaces/msg/ParameterEvent"
+"""Its type: ``node`` the announcing node's fully qualified name, ``new_parameters`` its
+parameters, ``stamp`` the node's clock at the announcement."""
+PARAMETERS_QOS: QoSProfile = LATCHED_QOS
+"""Reliable, transient local, keep last 1 per writer: a recorder started later still gets each
+node's latest announcement, for as long as that node lives."""
+_ANNOUNCER = "_delta_parameters_announcer"  # the node attribute holding its publisher
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -87,4 +105,23 @@ def declare_parameters(
                 f"parameter '{spec.name}' must be one of {list(spec.choices)}, got {value!r}"
             )
         values[spec.name] = value
+    announce_parameters(node)
     return values
+
+
+def announce_parameters(node: Node) -> None:
+    """Publish every parameter ``node`` has declared so far, with its value, on
+    :data:`PARAMETERS_TOPIC` (one message; the node's publisher is created at its first call).
+    ``declare_parameters`` calls it; a node that declares more later may call it again."""
+    publisher = getattr(node, _ANNOUNCER, None)
+    if publisher is None:
+        publisher = node.create_publisher(ParameterEvent, PARAMETERS_TOPIC, PARAMETERS_QOS)
+        setattr(node, _ANNOUNCER, publisher)
+    parameters = node.get_parameters_by_prefix("")
+    publisher.publish(
+        ParameterEvent(
+            stamp=node.get_clock().now().to_msg(),
+            node=node.get_fully_qualified_name(),
+            new_parameters=[parameters[name].to_parameter_msg() for name in sorted(parameters)],
+        )
+    )

@@ -1,12 +1,10 @@
 """The robot description (URDF) generated from :class:`~delta_sim.params.RobotParams`, and the
 frame transforms of every link from the joint angles (pure: no rclpy, no messages).
 
-A Delta robot is three closed chains; a URDF is a tree. As is usual for parallel robots the
-tree is cut: chain 1 carries the platform, chains 2 and 3 end at their forearms (their wrist
-closures are the cut), and the passive joints' values come from the plant's kinematics
-(:class:`~delta_sim.kinematics.DeltaKinematics`), never from a solver of the tree.
-
-Tree (frame names = link names; every joint's child frame is its link)::
+The URDF tree is cut as usual for a parallel robot: chain 1 carries the platform, chains 2 and 3
+end at their forearms, and the passive joints' values come from the plant's kinematics
+(:class:`~delta_sim.kinematics.DeltaKinematics`), never from a solver of the tree. A revolute
+joint's transform is ``T(origin) Rot(axis, q)``; frame names are link names::
 
     base                                       z up, base plane z = 0 (docs/model.md section 1)
      +- joint{i}        revolute, axis y       upper_arm{i}  origin R u_i, yaw phi_i; q = theta_i
@@ -17,37 +15,12 @@ Tree (frame names = link names; every joint's child frame is its link)::
      |               +- wrist1_swing revolute, axis y platform_mount1  q = -(theta_1 + alpha_1)
      |                   +- platform_fixed fixed      platform   origin (-r, 0, 0), yaw -phi_1
 
-A revolute joint's transform is ``T(origin) Rot(axis, q)``. With R_y(theta) x = (cos theta, 0,
--sin theta), q = theta_i > 0 turns the arm down, as in the kinematics. The forearm frame's x axis
-runs along the forearm (the midline of the parallelogram) from the elbow E_i to the platform
-joint P_i = p + r u_i: with d = (P_i - E_i) / l written in the upper-arm frame,
-R_y(alpha) R_z(beta) x = d gives
-
-    beta_i = asin(d_y),   alpha_i = atan2(-d_z, d_x)
-
-(the two hinges of a parallelogram: alpha about the arm's axis, beta its shear). The wrist undoes
-both, so the platform only translates: its frame has the base's orientation at p = FK(theta).
-
-Masses and inertias follow the plant's model (delta_sim.dynamics.TruthDynamics) wherever it has
-one, and the drawn shape's where it has none, so that every moving link has a mass and a
-positive definite inertia tensor satisfying the triangle inequality (what a physics engine's
-URDF import, MuJoCo's for one, demands):
-
-- upper arm: m_arm at l_cm; about the joint axis (y) and about z the plant's I_arm,cm; about its
-  length (x) the box of the drawing, m_arm (w^2 + w^2) / 12 (the plant has no rotation about x);
-- elbow: m_elbow at the elbow (a point mass in the plant), with the inertia of the drawn sphere,
-  2/5 m_elbow r^2;
-- forearm: the thin rod of mass m_f from E_i to P_i, m_f l^2 / 12 across it (the plant's), and
-  the drawn cylinder's m_f r^2 / 2 about its length;
-- the platform with its payload, m_platform + m_payload: it only translates, so the plant needs
-  no inertia; the drawn disc's (m (3 r^2 + t^2) / 12 across, m r^2 / 2 about z). Of that mass,
-  ``WRIST_PART_MASS_KG`` each is placed at the platform joint P_1 on ``wrist1`` and on
-  ``platform_mount1`` (the parts of the ball joint there, as small spheres), so that no link
-  that moves is massless; both translate with the platform, so the translating mass stays m_p.
-
-Every link's collision shapes are its visuals. The drive's reflected inertia N^2 J_motor and the
-friction F_v, F_c are joint properties: the friction goes in each active joint's <dynamics>, the
-gear ratio in a <transmission>; N^2 J_motor has no URDF element and is left out.
+with beta_i = asin(d_y) and alpha_i = atan2(-d_z, d_x), d = (P_i - E_i) / l in the upper-arm
+frame (:meth:`DeltaDescription.joint_positions`); the platform only translates. Masses and
+inertias follow the plant's model, the drawn shapes' where it has none (``WRIST_PART_MASS_KG``
+on each of wrist1 and platform_mount1); collision shapes are the visuals; friction goes in each
+active joint's <dynamics>, the gear ratio in a <transmission>. The derivation and the mass
+table: docs/visualization.md, "The robot description".
 """
 
 from __future__ import annotations
@@ -477,11 +450,6 @@ class DeltaDescription:
     # ------------------------------------------------------------------ URDF text
     def urdf(self) -> str:
         """The URDF document (UTF-8 XML text) of this robot."""
-        P = self.params
-
-        def fmt(values: tuple[float, ...]) -> str:
-            return " ".join(f"{v:.12g}" for v in values)
-
         robot = ET.Element("robot", name=self.name)
         robot.append(
             ET.Comment(
@@ -491,69 +459,88 @@ class DeltaDescription:
         )
         for name, rgba in MATERIALS.items():
             material = ET.SubElement(robot, "material", name=name)
-            ET.SubElement(material, "color", rgba=fmt(rgba))
+            ET.SubElement(material, "color", rgba=_fmt(rgba))
         for link in self.links:
-            element = ET.SubElement(robot, "link", name=link.name)
-            for kind in ("visual", "collision"):  # the collision shapes are the visuals
-                for visual in link.visuals:
-                    v = ET.SubElement(element, kind)
-                    ET.SubElement(v, "origin", xyz=fmt(visual.xyz), rpy=fmt(visual.rpy))
-                    geometry = ET.SubElement(v, "geometry")
-                    if visual.shape == "box":
-                        ET.SubElement(geometry, "box", size=fmt(visual.size))
-                    elif visual.shape == "cylinder":
-                        radius, length = visual.size
-                        ET.SubElement(
-                            geometry, "cylinder", radius=fmt((radius,)), length=fmt((length,))
-                        )
-                    else:
-                        ET.SubElement(geometry, "sphere", radius=fmt(visual.size))
-                    if kind == "visual":
-                        ET.SubElement(v, "material", name=visual.material)
-            if link.mass is not None:
-                inertial = ET.SubElement(element, "inertial")
-                ET.SubElement(inertial, "origin", xyz=fmt(link.com), rpy="0 0 0")
-                ET.SubElement(inertial, "mass", value=fmt((link.mass,)))
-                ixx, iyy, izz = link.inertia
-                ET.SubElement(
-                    inertial,
-                    "inertia",
-                    ixx=fmt((ixx,)),
-                    ixy="0",
-                    ixz="0",
-                    iyy=fmt((iyy,)),
-                    iyz="0",
-                    izz=fmt((izz,)),
-                )
+            _add_link(robot, link)
         for joint in self.joints:
-            element = ET.SubElement(robot, "joint", name=joint.name, type=joint.kind)
-            ET.SubElement(element, "parent", link=joint.parent)
-            ET.SubElement(element, "child", link=joint.child)
-            ET.SubElement(element, "origin", xyz=fmt(joint.xyz), rpy=fmt(joint.rpy))
-            if joint.kind == "fixed":
-                continue
-            ET.SubElement(element, "axis", xyz=fmt(joint.axis))
-            ET.SubElement(
-                element,
-                "limit",
-                lower=fmt((joint.lower,)),
-                upper=fmt((joint.upper,)),
-                effort=fmt((joint.effort,)),
-                velocity=fmt((_VELOCITY_LIMIT_RAD_S,)),
-            )
-            if joint.name in JOINTS:
-                ET.SubElement(
-                    element,
-                    "dynamics",
-                    damping=fmt((P.viscous_friction_nms_per_rad,)),
-                    friction=fmt((P.coulomb_friction_nm,)),
-                )
-        for i, joint in enumerate(JOINTS, start=1):
-            transmission = ET.SubElement(robot, "transmission", name=f"{joint}_transmission")
-            ET.SubElement(transmission, "type").text = "transmission_interface/SimpleTransmission"
-            tj = ET.SubElement(transmission, "joint", name=joint)
-            ET.SubElement(tj, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
-            actuator = ET.SubElement(transmission, "actuator", name=f"motor{i}")
-            ET.SubElement(actuator, "mechanicalReduction").text = fmt((P.gear_ratio,))
+            _add_joint(robot, joint, self.params)
+        _add_transmissions(robot, self.params)
         ET.indent(robot, space="  ")
         return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+
+
+# ---------------------------------------------------------------------- URDF elements
+def _fmt(values: tuple[float, ...]) -> str:
+    """Numbers as URDF attribute text: space-separated, 12 significant digits."""
+    return " ".join(f"{v:.12g}" for v in values)
+
+
+def _add_link(robot: ET.Element, link: LinkSpec) -> None:
+    """``link``'s <link>: its visuals, the same shapes as collisions, its <inertial>."""
+    element = ET.SubElement(robot, "link", name=link.name)
+    for kind in ("visual", "collision"):  # the collision shapes are the visuals
+        for visual in link.visuals:
+            v = ET.SubElement(element, kind)
+            ET.SubElement(v, "origin", xyz=_fmt(visual.xyz), rpy=_fmt(visual.rpy))
+            geometry = ET.SubElement(v, "geometry")
+            if visual.shape == "box":
+                ET.SubElement(geometry, "box", size=_fmt(visual.size))
+            elif visual.shape == "cylinder":
+                radius, length = visual.size
+                ET.SubElement(geometry, "cylinder", radius=_fmt((radius,)), length=_fmt((length,)))
+            else:
+                ET.SubElement(geometry, "sphere", radius=_fmt(visual.size))
+            if kind == "visual":
+                ET.SubElement(v, "material", name=visual.material)
+    if link.mass is not None:
+        inertial = ET.SubElement(element, "inertial")
+        ET.SubElement(inertial, "origin", xyz=_fmt(link.com), rpy="0 0 0")
+        ET.SubElement(inertial, "mass", value=_fmt((link.mass,)))
+        ixx, iyy, izz = link.inertia
+        ET.SubElement(
+            inertial,
+            "inertia",
+            ixx=_fmt((ixx,)),
+            ixy="0",
+            ixz="0",
+            iyy=_fmt((iyy,)),
+            iyz="0",
+            izz=_fmt((izz,)),
+        )
+
+
+def _add_joint(robot: ET.Element, joint: JointSpec, params: RobotParams) -> None:
+    """``joint``'s <joint>: origin, axis and limits; an active joint's friction in <dynamics>."""
+    element = ET.SubElement(robot, "joint", name=joint.name, type=joint.kind)
+    ET.SubElement(element, "parent", link=joint.parent)
+    ET.SubElement(element, "child", link=joint.child)
+    ET.SubElement(element, "origin", xyz=_fmt(joint.xyz), rpy=_fmt(joint.rpy))
+    if joint.kind == "fixed":
+        return
+    ET.SubElement(element, "axis", xyz=_fmt(joint.axis))
+    ET.SubElement(
+        element,
+        "limit",
+        lower=_fmt((joint.lower,)),
+        upper=_fmt((joint.upper,)),
+        effort=_fmt((joint.effort,)),
+        velocity=_fmt((_VELOCITY_LIMIT_RAD_S,)),
+    )
+    if joint.name in JOINTS:
+        ET.SubElement(
+            element,
+            "dynamics",
+            damping=_fmt((params.viscous_friction_nms_per_rad,)),
+            friction=_fmt((params.coulomb_friction_nm,)),
+        )
+
+
+def _add_transmissions(robot: ET.Element, params: RobotParams) -> None:
+    """One <transmission> per active joint: its motor and the gear ratio."""
+    for i, joint in enumerate(JOINTS, start=1):
+        transmission = ET.SubElement(robot, "transmission", name=f"{joint}_transmission")
+        ET.SubElement(transmission, "type").text = "transmission_interface/SimpleTransmission"
+        tj = ET.SubElement(transmission, "joint", name=joint)
+        ET.SubElement(tj, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
+        actuator = ET.SubElement(transmission, "actuator", name=f"motor{i}")
+        ET.SubElement(actuator, "mechanicalReduction").text = _fmt((params.gear_ratio,))
