@@ -35,7 +35,7 @@ from delta_bringup.errors import ConfigError
 from delta_bringup.processes import write_params_file
 from delta_bringup.scenario import Scenario
 from delta_ros.execution import ExecutionOptions
-from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
+from delta_ros.interface import CONTROLLER_INTERFACE_VERSION, RECORDER
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
@@ -45,7 +45,6 @@ PLANT_PRIORITY = 80
 CONTROLLER_PRIORITY = 70
 TRAJECTORY_PRIORITY = 60
 """SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first."""
-RECORDER = "/recorder"
 
 
 @dataclass(frozen=True)

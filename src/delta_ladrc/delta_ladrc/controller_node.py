@@ -54,6 +54,7 @@ from trajectory_msgs.msg import JointTrajectory
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.execution import split_node_arguments
+from delta_ros.interface import REFERENCE_TOPIC, STATE_TOPIC
 from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
@@ -157,16 +158,14 @@ class ControllerNode(Node):
         self.match_timer = self.create_timer(
             MATCH_POLL_S, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
-        self.create_subscription(
-            JointTrajectory, "/joint_reference", self.on_reference, CONTROL_QOS
-        )
+        self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self.on_reference, CONTROL_QOS)
         self.exit_code = 0
         admitted = parse_admitted(values["admit_publishers"])
         self.guard = PublisherGuard(
             self,
             {
-                "/joint_states": {values["state_publisher"]} | admitted,
-                "/joint_reference": {values["reference_publisher"]} | admitted,
+                STATE_TOPIC: {values["state_publisher"]} | admitted,
+                REFERENCE_TOPIC: {values["reference_publisher"]} | admitted,
             },
         )
         self.create_timer(
@@ -215,7 +214,7 @@ class ControllerNode(Node):
             )
             return False
         self.state_subscription = self.create_subscription(
-            JointState, "/joint_states", self.on_state, CONTROL_QOS, raw=True
+            JointState, STATE_TOPIC, self.on_state, CONTROL_QOS, raw=True
         )
         self.destroy_timer(self.match_timer)
         self.get_logger().info(
@@ -261,7 +260,7 @@ class ControllerNode(Node):
         if stamp_ns not in self.references:
             self.report_reference_gap(stamp_ns)
         self.try_update(stamp_ns)
-        self.bound(self.states, MAX_PENDING_STATES, "/joint_reference")
+        self.bound(self.states, MAX_PENDING_STATES, REFERENCE_TOPIC)
 
     def contradiction(self, names: tuple[str, ...]) -> str | None:
         """Why this controller's ``joint`` contradicts the plant's /joint_states ``names``
@@ -302,7 +301,7 @@ class ControllerNode(Node):
             if stamp_ns in self.states:
                 self.try_update(stamp_ns)
                 last = self.last_stamp_ns
-        self.bound(self.references, MAX_PENDING_REFERENCES, "/joint_states")
+        self.bound(self.references, MAX_PENDING_REFERENCES, STATE_TOPIC)
 
     def report_reference_gap(self, stamp_ns: int) -> None:
         """Say so when the state of a step arrives before its reference: in lockstep the step

@@ -36,6 +36,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from delta_ros.interface import CLOCK_TOPIC, REFERENCE_TOPIC
 from delta_ros.lean_spin import take_all
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
@@ -123,7 +124,7 @@ class TrajectoryNode(Node):
         )
         # windows by index, from the current one: (joint message, its platform points)
         self.sent: dict[int, tuple[JointTrajectory, list[PointStamped]]] = {}
-        self.pub_joint = self.create_publisher(JointTrajectory, "/joint_reference", CONTROL_QOS)
+        self.pub_joint = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
         self.pub_start = self.create_publisher(JointState, START_POSE_TOPIC, LATCHED_QOS)
         self.pub_start.publish(
@@ -157,10 +158,10 @@ class TrajectoryNode(Node):
         self.destroy_timer(self.match_timer)
         self.publish_windows(until=self.ahead)
         if self.window == 1:  # a message per step: follow every tick
-            self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS, raw=True)
+            self.create_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS, raw=True)
         else:  # windows ahead: the latest tick, looked at every clock_poll_s
             clock = self.create_subscription(
-                ClockMsg, "/clock", self.on_clock, CLOCK_LATEST_QOS, raw=True
+                ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_LATEST_QOS, raw=True
             )
             self.polled_subscriptions = {clock}
             self.create_timer(

@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from delta_ros.admission import PublisherGuard
+from delta_ros.interface import controller_fqn
 
 
 class EffortAdmission:
@@ -35,7 +36,7 @@ class EffortAdmission:
     ) -> None:
         self.effort_topics = effort_topics
         self.guard = PublisherGuard(
-            node, {topic: {f"/{j}/controller", *admitted} for j, topic in effort_topics.items()}
+            node, {topic: {controller_fqn(j), *admitted} for j, topic in effort_topics.items()}
         )
         self.subscriptions: Mapping[str, Subscription] = {}
         self.held: list[tuple[str, bytes]] = []  # commands waiting for admission to settle

@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from delta_ros.exit_codes import EXIT_WRONG_STAMP
 
-if TYPE_CHECKING:
-    from delta_sim.plant_node import PlantNode
+PlantNode = Any
+"""The plant node (``delta_sim.plant_node.PlantNode``) whose steps a source drives; not
+imported, since that module imports this one."""
 
 
 class StepSource:

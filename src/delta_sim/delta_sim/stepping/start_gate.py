@@ -24,6 +24,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from delta_ros.interface import CLOCK_TOPIC
+
 
 @dataclass(frozen=True)
 class GraphView:
@@ -74,7 +76,7 @@ class StartGate:
                 )
         reference = int(self.wait_for_reference)
         for topic, have in view.aux_matched.items():
-            wanted = self.listeners + (reference if topic == "/clock" else 0)
+            wanted = self.listeners + (reference if topic == CLOCK_TOPIC else 0)
             if have < wanted:
                 missing.append(f"{topic} subscribers ({have} of {wanted} matched)")
         wanted = self.listeners + reference
