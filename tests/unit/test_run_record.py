@@ -165,8 +165,8 @@ def test_a_record_built_from_hand_made_announcements():
     assert r.controller_interface_version == 1  # the plant's own, not the graph's default
     assert r.parameters == announced and r.parameters is not announced
     assert r.controllers == {
-        "joint1": JointController("ladrc", "ours", "/joint1/controller"),
-        "joint2": JointController("pid", "ours", "/joint2/controller"),
+        "joint1": JointController("ladrc", "announced", "/joint1/controller"),
+        "joint2": JointController("pid", "announced", "/joint2/controller"),
         "joint3": JointController("unknown", "external", "/joint3/controller"),
     }
     assert r.controller_label == "ladrc+pid+unknown"

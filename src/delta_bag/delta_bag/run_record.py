@@ -109,7 +109,8 @@ class JointController:
     """Who controlled one joint: a label, how it was started, its node name."""
 
     label: str  # "ladrc", "pid", the user's name ("mine") or the command's program
-    kind: str  # "ours" (a node of delta_ladrc), "command" (started by the runner), "external"
+    kind: str  # "ours" (a node of delta_ladrc), "command" (started by the runner), "external",
+    # "announced" (a node that announced its law on /run/parameters, however it was started)
     node: str  # fully qualified node name, /jointN/controller
     command: tuple[str, ...] = ()  # the command line the runner started (kind "command")
     package: str = ""  # kind "ours": package and executable, as ros2 run names them
@@ -285,7 +286,7 @@ def record_from_announcements(
     parameters, :func:`announced_parameters`).
 
     Parameters are every announcing node's. Per joint of ``graph.controllers`` the controller is
-    labelled with its node's :data:`CONTROLLER_LAW_PARAMETER` (kind ``ours``; package and
+    labelled with its node's :data:`CONTROLLER_LAW_PARAMETER` (kind ``announced``; package and
     executable empty: an announcement does not say how the node was started); a joint whose
     node announced no law gets label ``unknown``, kind ``external``. Mode and duration are the
     plant's ``mode`` and ``duration_s`` (``unknown`` and 0.0 when it announced none), the
@@ -297,7 +298,7 @@ def record_from_announcements(
     for joint, node in graph.controllers.items():
         law = parameters.get(node, {}).get(CONTROLLER_LAW_PARAMETER)
         controllers[joint] = JointController(
-            label=str(law) if law else "unknown", kind="ours" if law else "external", node=node
+            label=str(law) if law else "unknown", kind="announced" if law else "external", node=node
         )
     return RunRecord(
         controller_interface_version=int(plant.get(graph.version_parameter, graph.version)),
