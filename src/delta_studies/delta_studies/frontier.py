@@ -1,55 +1,30 @@
 """Pareto frontiers of tracking error against noise torque: LADRC and PID (studies frontier).
 
-A comparison at one tuning of each controller is an opinion; this study compares what each
-controller can reach for a given price in sensor-noise amplification. Every run is the offline
-twin of the node graph (``delta_studies.studies.simulate_case``: the plant, reference, sensor and
-controllers a lockstep bring-up builds), with a seeded joint-angle sensor: Gaussian noise of
-std sigma, then a uniform quantizer of step q (the figure-8 scenario's own sensor is perfect,
-so both come from :class:`FrontierConfig`). For every tuning:
+Every run is the offline twin of the node graph (``delta_studies.studies.simulate_case``) with a
+seeded joint-angle sensor: Gaussian noise of std sigma, then a quantizer of step q
+(:class:`FrontierConfig`). Per tuning (:func:`tuning_cases`):
 
-- tracking run: the scenario (figure8_triangle: the figure-8 helix under the 15 N m, 1.5 Hz
-  triangular disturbance) with the sensor on, over t >= T_e (the entry time, 1 s): Cartesian
-  RMS error e = rms |FK(q_ref) - FK(q)| of the true joints [mm], peak and RMS |u| [N m], time
-  at the torque limit [s], and the divergence verdict of ``studies.divergence_verdict``;
-- noise-only run: the same tuning with the reference held at the figure-8's start pose
-  (trajectory ``hold``, the workspace centre, where the figure-8 starts), the disturbance off
-  and the same sensor (same seed), and its twin with a perfect sensor (no noise, no
-  quantization). The noise torque is
+- tracking run (the scenario, sensor on, over t >= T_e, the entry time): Cartesian RMS error
+  e = rms |FK(q_ref) - FK(q)| of the true joints [mm], peak and RMS |u| [N m], time at the
+  torque limit [s], and the verdict of ``studies.divergence_verdict``;
+- noise-only run (reference held at the tracking trajectory's start pose, disturbance off, same
+  sensor and seed) and its perfect-sensor twin, whose commands u and u* give the noise torque
 
       T_n = sqrt( mean over k with t_k >= T_e, joints i, of (u_k,i - u*_k,i)^2 )   [N m]
 
-  with u the command with the sensor on and u* the twin's: the torque the sensor alone puts
-  into the command (the held twin's command is the settling holding torque, the same in both).
+Tunings: LADRC over w_c x w_o/w_c; PID matched at w_c (``PidParams.matched``) over w_c x its
+derivative-filter pole p = 1/Tf - 3 w_c as a multiple of w_c, with the feedforward (``pid``) and
+without it (``pid_plain``). Stable: the noise-only run bounded and the tracking run bounded or
+only "error large" (``TRACKING_BOUNDED``). A frontier (:func:`pareto_front`) is the set of stable
+tunings that no other has both T_n' <= T_n and e' <= e, one strictly smaller.
+:func:`compare_frontiers`: over the common range of T_n of two frontiers, at ``samples``
+log-spaced values, the log-log interpolated ratio e_LADRC / e_PID at equal noise torque (and the
+noise-torque ratio at equal error over the common range of e); ``frontier_ratio`` is its median
+against ``pid``. The comparison is repeated under each model error (``MODEL_ERRORS``: the
+frontier tunings re-run) and :func:`graph_checks` re-runs frontier points through the node graph.
 
-Tunings: LADRC over w_c x w_o/w_c (law with the reference-acceleration feedforward); PID
-matched at w_c on J_n = 1/b0 (triple pole at -w_c, ``PidParams.matched``) over w_c x its
-derivative filter, given by the filter pole p = 1/Tf - 3 w_c as a multiple of w_c
-(Tf = 1 / ((3 + p/w_c) w_c); the shipped Tf = 1/(10 w_c) is p/w_c = 7), once with the
-project's feedforward (D on rdot - ydot, + J_n rddot: ``pid``) and once plain (D on -ydot, no
-acceleration term: ``pid_plain``).
-
-A tuning is stable when its noise-only run is bounded (``studies.divergence_verdict``) and its
-tracking run is bounded or only "error large" (over 50 mrad RMS in the last second: plain PID at
-low w_c lags the figure-8 that much without diverging; non-finite states, a locked saturation
-or a growing error count as unstable). Among the stable tunings of a controller the frontier is
-the non-dominated set in (T_n, e) (:func:`pareto_front`: no other tuning has T_n' <= T_n and
-e' <= e with one strictly smaller).
-
-Comparison (:func:`compare_frontiers`): a frontier sorted by T_n is strictly decreasing; in
-log-log it is the polyline log e(log T_n). Over the common range of T_n of two frontiers
-[larger of the minima, smaller of the maxima], at ``samples`` log-spaced values: the error
-ratio e_LADRC(T_n) / e_PID(T_n) (equal noise torque); likewise over the common range of e, the
-noise-torque ratio T_n,LADRC(e) / T_n,PID(e) (equal error). ``frontier_ratio`` is the median
-of the first against PID with feedforward. The same comparison is made under each model error
-(payload +100 %: the true payload doubled; b0 -50 %: the controllers' b0 halved, so both are
-designed on a wrong nominal model): the tunings of each nominal frontier are re-run (both runs,
-under the error) and the frontiers re-taken among them.
-
-Graph check: points of each frontier re-run through the node graph (lockstep, recorded,
-``delta_analysis``). The bag's /joint_states holds the measured angles, so the graph's error is
-compared with the offline run's error of the measured angles (``error_measured_mm``), the
-command numbers (peak, RMS, saturation, noise torque) directly, and the bag's angles and
-commands with the offline arrays.
+The method in full and the measured frontiers: docs/results.md, "The fair comparison as a
+frontier".
 """
 
 from __future__ import annotations
