@@ -2,47 +2,26 @@
 
 A run is a task: ``RunTask`` (a scenario, a controller, node parameter overrides and the
 directory to write to) -> ``RunResult`` (the metrics of its bag, where the bag is, how long it
-took, on which host, at which attempt). ``execute_run`` is what a Dask worker executes: it leases
-a free ROS_DOMAIN_ID *on the worker's host* (``delta_bringup.processes.lease_domain_id``), runs
-the node graph there with DDS discovery limited to localhost (``delta_bringup.graph.run_graph``),
-analyses the bag where it was written and returns the numbers; nothing of ROS crosses hosts, so
-graphs never see each other. The bag stays where the run executed: with ``--out`` on shared
-storage every host writes into the same tree. With ``RunTask.fetch`` the worker runs in a
-scratch directory of its own host instead and returns the attempt's files (bag, logs, parameter
-files) as bytes with the result; the client writes them under RUN_DIR/attempt-N and the scratch
-directory is removed: no shared storage needed.
+took, on which host, at which attempt).
 
-Protocol of one run of many (``run_tasks``):
+- ``execute_run``: what a worker executes; on a ROS_DOMAIN_ID leased on the worker's host
+  (``delta_bringup.processes.lease_domain_id``), DDS on localhost, the graph run
+  (``delta_bringup.graph.run_graph``) and its bag analysed where it was written, into
+  RUN_DIR/attempt-N; with ``RunTask.fetch`` in a scratch directory, the files returned as bytes.
+- ``run_tasks``: at most as many tasks in flight as the cluster has worker threads, each
+  retried once (``RunFailed``: the failure and the nodes' log tails); results to ``on_result``
+  in completion order, a progress line at most every ``progress_period_s``; a task that fails
+  twice, or whose workers kept dying, comes back as a failed ``RunResult``; no waiting on a
+  cluster without workers beyond ``no_worker_timeout_s``; Ctrl-C sets a ``distributed.Event``
+  every running task watches, cancels what is in flight and re-raises.
+- ``make_client``: the given scheduler, else a local cluster of ``local_workers()``
+  single-threaded workers on 127.0.0.1 (``cores // CORES_PER_RUN``, at least two where there are
+  two cores: two graph runs overlap their idle phases), one allowed failure per task.
+- ``run_serial``: the same tasks one after another in this process.
+- ``map_batches`` / ``BatchMap``: offline work as batches of many items per task, in order, each
+  retried once (a local cluster with ``cores_per_task=1``: one worker per core).
 
-- tasks are submitted with ``retries=1``, as many at a time as the cluster has worker threads
-  (the rest wait on the client and follow as runs finish); a run that fails raises ``RunFailed``
-  (its failure and its nodes' log tails), so Dask runs it once more, on any worker (a run whose
-  graph ended cleanly but whose bag lacks effort commands the graph published,
-  ``delta_analysis.runs.Run.missing``, fails too: its numbers would be NaN or partial); a worker
-  lost mid-run (killed, its host gone) has its task rescheduled by the scheduler (the local
-  cluster allows one such loss per task, ``distributed.scheduler.allowed-failures``; an
-  existing scheduler keeps its own setting, 3 by default). Each attempt writes into a directory
-  of its own, RUN_DIR/attempt-N, so a retry never meets the debris of the one before.
-- results are handed to ``on_result`` as they finish, in completion order, with a progress
-  line (done, failed, running, ETA) at most every ``progress_period_s``;
-- a task that fails twice, or whose workers kept dying, comes back as a failed ``RunResult``
-  carrying the log tail; the client never waits on a cluster without workers for more than
-  ``no_worker_timeout_s``;
-- Ctrl-C (KeyboardInterrupt) sets a ``distributed.Event`` that every running task watches (its
-  graph then stops as on Ctrl-C, the bag closed), cancels what is in flight, and re-raises:
-  what ``on_result`` already had stays written.
-
-The local cluster (``make_client`` without an address) is sized to what one graph run costs:
-six processes on the lockstep critical path keep about two cores busy (scripts/bench_graph), so
-``cores // CORES_PER_RUN`` worker processes with one thread each (one run at a time per
-worker), but at least two where there are two cores: a run also spends seconds starting,
-connecting, stopping and analysing, when it leaves the CPU to another, and on the shared 2-core
-reference machine two runs at a time did the 36-run matrix in 498 s against 1199 s one at a
-time (README, "Running many runs"). Listening on 127.0.0.1 only, no dashboard.
-
-Offline work (``map_batches``: the studies' closed-loop simulations, one process each) goes as
-batches of many items per task, in order, each task retried once; a local cluster for it has one
-worker per core (``cores_per_task=1``).
+Protocol, cluster sizing and measurements: docs/many_runs.md.
 """
 
 from __future__ import annotations
