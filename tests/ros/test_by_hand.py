@@ -125,6 +125,66 @@ def test_five_nodes_by_hand_run_the_default_scenario_as_the_bring_up(nodes, tmp_
     assert end.sim_time_s == pytest.approx(scenario.duration_s) and msg.level == 0
     for name in ("trajectory", *JOINTS):
         assert "the run ended" in started[name].log_path.read_text(), name
+    analysed_as_the_bring_up_describes_it(bag, tmp_path)
+
+
+def analysed_as_the_bring_up_describes_it(bag: Path, tmp_path: Path) -> None:
+    """The by-hand bag, moved where nothing lies beside it, describes its run as the
+    bring-up's record would: the recorder built the record from the nodes' announcements on
+    /run/parameters. The same bag without any record (as a foreign recorder writes it, the
+    announcements still in it) is described alike from its /run/parameters messages."""
+    from delta_bag import BagWriter, open_bag
+
+    moved = tmp_path / "elsewhere" / "by-hand"
+    moved.parent.mkdir()
+    os.replace(bag, moved)
+    described_from_the_bag_alone(moved, "announced")
+    announced = {m.node for m in read_bag(moved)["/run/parameters"]["messages"]}
+    graph = {"/plant", "/trajectory", "/recorder", *(f"/{j}/controller" for j in JOINTS)}
+    assert graph <= announced, f"announcements recorded from {sorted(announced)}"
+    foreign = tmp_path / "foreign" / "by-hand"  # the same messages, no custom_data at all
+    contents = open_bag(moved)
+    with BagWriter(foreign) as copy:
+        for topic in contents.topics:
+            copy.add_topic(
+                topic.name,
+                topic.type,
+                topic.offered_qos_profiles,
+                type_hash=topic.type_description_hash or None,
+            )
+        for m in contents.messages():
+            copy.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    described_from_the_bag_alone(foreign, "bag_announcements")
+
+
+def described_from_the_bag_alone(path: Path, source: str) -> None:
+    """The analysis of the by-hand bag at ``path`` names the controller, the mode, b0 and the
+    entry time, says nothing is unknown or assumed, and gives the disturbance estimate."""
+    from delta_analysis.report import analyze_runs, format_table
+    from delta_analysis.runs import load_bag_run
+    from delta_bringup.node_defaults import node_defaults
+
+    run = load_bag_run(path)
+    out = path.parent / "analysis"
+    result = analyze_runs([run], out, title="by hand")
+    text = format_table(result) + "\n" + (out / "report.md").read_text()
+    for words in ("unknown", "not recoverable", "assumed"):
+        assert words not in text, f"{words!r} in the analysis of {path}:\n{text}"
+    assert run.record is not None and run.record["source"] == source, run.record
+    labels = {j: c["label"] for j, c in run.record["controllers"].items()}
+    assert labels == {j: "ladrc" for j in JOINTS}
+    assert (run.info.controller, run.info.mode) == ("ladrc", "lockstep")
+    assert run.info.b0 is not None, run.info.b0_source
+    b0 = [node_defaults()[f"/{j}/controller"]["b0"] for j in JOINTS]
+    np.testing.assert_allclose(run.info.b0, b0, rtol=1e-12)
+    assert run.info.entry_time_s == 1.0, run.info.entry_source
+    assert run.verdict.startswith("completed (plant exit code 0, 5000 steps"), run.verdict
+    metrics = result["runs"]["by-hand"]
+    assert metrics["run"]["controller"] == "ladrc"
+    assert metrics["run"]["b0_source"] == "controller parameters"
+    assert 0.0 < metrics["disturbance_estimate_lag_ms"] < 100.0, metrics
+    assert "disturbance" in result["figures"], result["figures"]
+    assert (out / result["figures"]["disturbance"]).is_file()
 
 
 @pytest.mark.parametrize(

@@ -26,11 +26,12 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
-    """RUN/params + RUN/ladrc (full), and a faulty bag (dropped and repeated efforts)."""
+    """RUN/ladrc (full, the run record in the bag), a faulty bag (dropped and repeated
+    efforts) and RUN/params, the parameter files for --params."""
     root = tmp_path_factory.mktemp("bags")
     syn.write_params(root / "run" / "params")
     s = syn.cached_series()
-    good = syn.write_bag(root / "run" / "ladrc", s)
+    good = syn.write_bag(root / "run" / "ladrc", s, parameters=syn.PARAMETERS)
     faulty_series = syn.cached_series()
     # the plant applied u_{k-3} over step k = 1500 on joint 1 (a stale command)
     faulty_series["applied"][1501, 0] = faulty_series["command"][1497, 0]
@@ -39,6 +40,7 @@ def bags(tmp_path_factory):
         faulty_series,
         drop=frozenset({(100, 0), (101, 0), (syn.N - 1, 2)}),
         repeat=frozenset({(0, 1)}),
+        parameters=syn.PARAMETERS,
     )
     return root, good, faulty
 
@@ -142,12 +144,11 @@ def test_faulty_bag_timing_and_comparison(bags, tmp_path, capsys):
 
 def test_overrides_and_missing_parameters(bags, tmp_path):
     root, good, _ = bags
-    lone = tmp_path / "lone"
-    lone.mkdir()
-    shutil.copytree(good, lone / "bag")
+    lone = tmp_path / "lone"  # the good bag's messages without its record (and no files)
+    syn.write_bag(lone / "bag", syn.cached_series())
     run = load_bag_run(lone / "bag")
     assert run.info.torque_limit_nm == 300.0 and run.info.b0 is None
-    assert any("no parameter files" in n for n in run.notes)
+    assert any("no run record and no /run/parameters in the bag" in n for n in run.notes)
     assert (
         main(
             [

@@ -13,8 +13,9 @@ from delta_analysis.errors import AnalysisError
 from delta_analysis.runs import (
     DEFAULT_TORQUE_LIMIT_NM,
     Run,
+    bag_description,
     entry_time_from_parameters,
-    find_params_dir,
+    load_bag_run,
     load_params_dir,
     loop_timing,
     resolve_info,
@@ -119,15 +120,65 @@ def test_entry_time_from_the_trajectories_file(tmp_path):
     assert entry_time_from_parameters({}) == (None, "no trajectory parameters")
 
 
-def test_params_dir_is_found_beside_the_bag(tmp_path):
-    syn.write_params(tmp_path / "run" / "params")
-    bag = tmp_path / "run" / "scenario-ladrc"
-    bag.mkdir()
-    assert find_params_dir(bag) == tmp_path / "run" / "params"
-    assert find_params_dir(tmp_path / "elsewhere") is None
-    loaded = load_params_dir(tmp_path / "run" / "params")
+def test_parameter_files_are_read_when_given_and_never_looked_for(tmp_path):
+    """A bag with neither record nor announcements gets the defaults, marked as assumed, even
+    with the bring-up's parameter files beside it; ``params_dir`` given reads them."""
+    params = syn.write_params(tmp_path / "run" / "params")
+    loaded = load_params_dir(params)
     assert loaded["/joint2/controller"]["b0"] == syn.B0[1]
     assert set(loaded) == set(syn.PARAMETERS)
+    bag = syn.write_bag(tmp_path / "run" / "scenario-ladrc", syn.cached_series())
+    run = load_bag_run(bag)
+    assert run.record is None and run.info.b0 is None and run.info.mode == "unknown"
+    assert run.info.torque_limit_nm == DEFAULT_TORQUE_LIMIT_NM
+    assert any(n.startswith("no run record and no /run/parameters") for n in run.notes)
+    assert any("ASSUMED" in n for n in run.notes), run.notes
+    given = load_bag_run(bag, params_dir=params)
+    np.testing.assert_array_equal(given.info.b0, syn.B0)
+    assert given.info.torque_limit_nm == syn.LIMIT_NM and given.info.mode == "lockstep"
+    assert any(f"parameters from {params} (given)" in n for n in given.notes), given.notes
+
+
+def test_a_bag_without_a_record_is_described_by_the_announcements_in_it(tmp_path):
+    """Path 2 of bag_description: the /run/parameters messages of a bag without a record give
+    the same context as the bring-up's record of the same parameters (path 1)."""
+    s = syn.cached_series()
+    recorded = load_bag_run(syn.write_bag(tmp_path / "record", s, parameters=syn.PARAMETERS))
+    announced = load_bag_run(syn.write_bag(tmp_path / "announced", s, announcements=syn.PARAMETERS))
+    assert recorded.record["source"] == "given"
+    assert announced.record["source"] == "bag_announcements"
+    assert announced.record["scenario"] == "by_hand"
+    assert announced.record["parameters"] == syn.PARAMETERS
+    assert {j: c["label"] for j, c in announced.record["controllers"].items()} == {
+        j: "ladrc" for j in syn.JOINTS
+    }
+    for run in (recorded, announced):
+        assert (run.info.controller, run.info.mode) == ("ladrc", "lockstep")
+        np.testing.assert_array_equal(run.info.b0, syn.B0)
+        assert run.info.b0_source == "controller parameters"
+        assert run.info.torque_limit_nm == syn.LIMIT_NM
+        assert run.info.entry_time_s == syn.SETTLE
+        assert run.info.robot.payload_mass_kg == syn.PAYLOAD_KG
+    (note,) = [n for n in announced.notes if "announcements in it" in n]
+    assert note.startswith("controlled by ladrc (controller interface version 1); no run record")
+
+
+def test_the_record_in_a_bag_wins_over_its_announcements(tmp_path):
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import Parameter
+
+    record = syn.bring_up_record(syn.PARAMETERS)
+    pid = ParameterEvent(node="/joint1/controller")
+    pid.new_parameters = [Parameter("controller_type", value="pid").to_parameter_msg()]
+    kept, parameters, note = bag_description(tmp_path / "bag", record, [pid])
+    assert kept == record and parameters == syn.PARAMETERS
+    assert note.endswith("parameters from the run record in the bag"), note
+    built, parameters, _ = bag_description(tmp_path / "bag", None, [pid])
+    assert built.source == "bag_announcements" and parameters == {
+        "/joint1/controller": {"controller_type": "pid"}
+    }
+    assert built.controller_label == "pid+unknown"  # joint2 and joint3 announced nothing
+    assert bag_description(tmp_path / "bag", None, [])[:2] == (None, {})
 
 
 def test_run_from_closed_loop():

@@ -142,6 +142,31 @@ def write_params(directory: Path, parameters=None) -> Path:
     return directory
 
 
+def bring_up_record(parameters: dict):
+    """The run record the bring-up hands the recorder for a run of ``parameters``: the
+    controllers labelled with their ``controller_type``, mode and duration the plant's."""
+    from delta_bag.run_record import JointController, RunRecord
+
+    plant = parameters.get("/plant", {})
+    return RunRecord(
+        controller_interface_version=1,
+        scenario="synthetic",
+        mode=plant.get("mode", "lockstep"),
+        duration_s=plant.get("duration_s", 0.0),
+        controllers={
+            j: JointController(
+                label=parameters[f"/{j}/controller"]["controller_type"],
+                kind="ours",
+                node=f"/{j}/controller",
+                package="delta_ladrc",
+                executable="controllers",
+            )
+            for j in JOINTS
+        },
+        parameters=parameters,
+    )
+
+
 def write_bag(
     path: Path,
     s: dict[str, np.ndarray],
@@ -154,8 +179,14 @@ def write_bag(
     foreign: tuple = (),
     run_end: tuple = (),
     parameter_events: tuple = (),
+    parameters: dict | None = None,
+    announcements: dict | None = None,
 ) -> Path:
     """Serialise the series as the node graph's messages into a bag at ``path``.
+
+    ``parameters``: node -> parameters, written as the bring-up's run record in the bag
+    (:func:`bring_up_record`). ``announcements``: node -> parameters, written as the nodes'
+    announcements on /run/parameters at t = 0 (delta_ros.params), with no record.
 
     ``drop`` / ``repeat``: (step, joint index) pairs whose effort is left out / sent twice.
     ``applied``: (step, node, {name: value}) written to /parameter_applied at that step.
@@ -191,13 +222,25 @@ def write_bag(
         topics["/parameter_applied"] = "rcl_interfaces/msg/ParameterEvent"
     if parameter_events:
         topics["/parameter_events"] = "rcl_interfaces/msg/ParameterEvent"
+    if announcements:
+        from rcl_interfaces.msg import ParameterEvent
+        from rclpy.parameter import Parameter
+
+        topics["/run/parameters"] = "rcl_interfaces/msg/ParameterEvent"
+    custom_data = bring_up_record(parameters).custom_data() if parameters else None
 
     def floats(row):
         return [float(v) for v in row]
 
-    with BagWriter(path) as bag:
+    with BagWriter(path, custom_data=custom_data) as bag:
         for name, type_name in topics.items():
             bag.add_topic(name, type_name, [QosProfile()])
+        for node, values in (announcements or {}).items():
+            event = ParameterEvent(node=node)
+            event.new_parameters = [
+                Parameter(n, value=v).to_parameter_msg() for n, v in values.items()
+            ]
+            bag.write("/run/parameters", serialize_message(event), 0)
         for k, tk in enumerate(s["t"]):
             ns = int(round(tk * 1e9))
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)

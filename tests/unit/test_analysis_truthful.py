@@ -38,7 +38,6 @@ def test_nan_commands_are_recorded_commands_and_the_run_reached_its_end(tmp_path
     """joint3's controller publishes NaN from step 500 in lockstep; the plant applies 0 N m,
     completes the 2 s and announces ``invalid`` (exit 4)."""
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
     s = syn.cached_series()
     s["command"][500:, 2] = np.nan
     s["applied"][501:, 2] = 0.0  # what the plant applies for a non-finite command
@@ -50,6 +49,7 @@ def test_nan_commands_are_recorded_commands_and_the_run_reached_its_end(tmp_path
             "run invalid: 1501 non-finite effort command(s) applied as 0 N m",
             2000,
         ),
+        parameters=_params(2.0),
     )
     run = load_bag_run(bag)
     assert not run.missing, run.missing  # all 2001 commands are in the bag
@@ -71,10 +71,9 @@ def test_nan_commands_are_recorded_commands_and_the_run_reached_its_end(tmp_path
 
 def test_a_lost_command_is_still_missing_beside_non_finite_ones(tmp_path):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
     s = syn.cached_series()
     s["command"][500:, 2] = np.nan
-    bag = syn.write_bag(root / "nan_lost", s, drop=frozenset({(700, 2)}))
+    bag = syn.write_bag(root / "nan_lost", s, drop=frozenset({(700, 2)}), parameters=_params(2.0))
     run = load_bag_run(bag)
     assert "joint3 1 of 2001 steps" in run.missing, run.missing
     assert "joint3 1500 of 2001 steps, the first at step 500" in run.non_finite, run.non_finite
@@ -128,8 +127,12 @@ def test_a_run_shorter_than_the_metrics_window_is_analysed_over_what_there_is(tm
     """0.5 s of a trajectory entering at 1 s (scripts/bringup --duration 0.5): the metrics cover
     the whole run and say so."""
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(0.5))
-    bag = syn.write_bag(root / "short", _short(501), run_end=("completed", "run completed", 500))
+    bag = syn.write_bag(
+        root / "short",
+        _short(501),
+        run_end=("completed", "run completed", 500),
+        parameters=_params(0.5),
+    )
     out = tmp_path / "out"
     assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
     printed = capsys.readouterr().out
@@ -145,9 +148,13 @@ def test_a_run_shorter_than_the_metrics_window_is_analysed_over_what_there_is(tm
 
 def test_an_interrupted_run_prints_its_verdict_first_and_gets_a_result(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(30.0))
     message = "interrupted (SIGINT or SIGTERM) at t = 0.582 s, step 582"
-    bag = syn.write_bag(root / "stopped", _short(583), run_end=("interrupted", message, 582))
+    bag = syn.write_bag(
+        root / "stopped",
+        _short(583),
+        run_end=("interrupted", message, 582),
+        parameters=_params(30.0),
+    )
     assert main([str(bag), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
     printed = capsys.readouterr().out
     verdict = printed.index("the plant's verdict: interrupted")
@@ -158,8 +165,7 @@ def test_an_interrupted_run_prints_its_verdict_first_and_gets_a_result(tmp_path,
 
 def test_a_window_given_beyond_the_run_is_one_line(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(0.5))
-    bag = syn.write_bag(root / "short", _short(501))
+    bag = syn.write_bag(root / "short", _short(501), parameters=_params(0.5))
     args = [str(bag), "--out", str(tmp_path / "out"), "--no-figures", "--settle", "3"]
     assert main(args) == 2
     err = capsys.readouterr().err
@@ -171,8 +177,12 @@ def test_the_bring_up_s_results_table_of_a_short_run(tmp_path):
     from delta_bringup.bringup import results_table
 
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(0.5))
-    bag = syn.write_bag(root / "short", _short(501), run_end=("completed", "run completed", 500))
+    bag = syn.write_bag(
+        root / "short",
+        _short(501),
+        run_end=("completed", "run completed", 500),
+        parameters=_params(0.5),
+    )
     table = results_table(bag, tmp_path / "analysis")
     assert "metrics over t >= 0 s (shortened: the run ends at t = 0.500 s" in table, table
     assert "joint error RMS" in table
@@ -185,9 +195,11 @@ def test_the_demo_analyses_short_runs(tmp_path, capsys):
     bags = {}
     for controller in ("ladrc", "pid"):
         root = tmp_path / controller
-        syn.write_params(root / "params", _params(0.2))
         bags[controller] = syn.write_bag(
-            root / "bag", _short(201), run_end=("completed", "run completed", 200)
+            root / "bag",
+            _short(201),
+            run_end=("completed", "run completed", 200),
+            parameters=_params(0.2),
         )
     analysis = analyse_bags(bags, tmp_path / "analysis", figures=False)
     printed = capsys.readouterr().out
@@ -199,8 +211,7 @@ def test_the_demo_analyses_short_runs(tmp_path, capsys):
 # ------------------------------------------------------------------ --out naming a file
 def test_analyze_out_naming_a_file_is_one_line(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
-    bag = syn.write_bag(root / "full", syn.cached_series())
+    bag = syn.write_bag(root / "full", syn.cached_series(), parameters=_params(2.0))
     taken = tmp_path / "taken"
     taken.write_text("not a directory\n")
     assert main([str(bag), "--out", str(taken), "--no-figures"]) == 2
@@ -227,7 +238,6 @@ def test_ros2_param_is_a_parameter_change_by_a_named_client_not_an_intruder(tmp_
     client's own declarations and the controller's change on /parameter_events, the step it
     took effect at on /parameter_applied; and an unknown node's events, which stay foreign."""
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
     change = {"observer_bandwidth_rad_s": 500.0}
     bag = syn.write_bag(
         root / "tuned",
@@ -240,6 +250,7 @@ def test_ros2_param_is_a_parameter_change_by_a_named_client_not_an_intruder(tmp_
             (1200, "/stranger", ["use_sim_time"], {}),
         ),
         applied=((406, "/joint1/controller", change),),
+        parameters=_params(2.0),
     )
     run = load_bag_run(bag)
     assert "delta_param_client" not in run.foreign and "_ros2cli" not in run.foreign, run.foreign
@@ -265,13 +276,13 @@ def test_a_scheduled_change_is_named_as_scheduled(tmp_path):
     parameters["/joint1/controller"]["parameter_schedule"] = json.dumps(
         [{"step": 1500, "parameter": "observer_bandwidth_rad_s", "value": 500.0}]
     )
-    syn.write_params(root / "params", parameters)
     change = {"observer_bandwidth_rad_s": 500.0}
     bag = syn.write_bag(
         root / "scheduled",
         syn.cached_series(),
         parameter_events=((100, "/delta_param_client", ["use_sim_time"], {}),),
         applied=((1500, "/joint1/controller", change),),
+        parameters=parameters,
     )
     (scheduled,) = load_bag_run(bag).parameter_changes
     assert scheduled.by == "parameter_schedule", scheduled
@@ -289,13 +300,12 @@ def _realtime_applied(s: dict) -> np.ndarray:
 
 def test_a_healthy_realtime_run_reads_clean_and_a_late_command_stands_out(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0, mode="realtime"))
     s = syn.cached_series()
     s["applied"] = _realtime_applied(s)
-    clean = syn.write_bag(root / "clean", s)
+    clean = syn.write_bag(root / "clean", s, parameters=_params(2.0, mode="realtime"))
     late = copy.deepcopy(s)
     late["applied"][1001, 0] = late["command"][997, 0]  # over [t_1000, t_1001): u_997, 3 old
-    late_bag = syn.write_bag(root / "late", late)
+    late_bag = syn.write_bag(root / "late", late, parameters=_params(2.0, mode="realtime"))
     out = tmp_path / "out"
     assert main([str(clean), str(late_bag), "--out", str(out), "--no-figures"]) == 0
     printed = capsys.readouterr().out

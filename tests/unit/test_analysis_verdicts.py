@@ -19,7 +19,6 @@ from delta_analysis.verdicts import (
     foreign_parameter_events,
     missing_efforts,
     missing_states,
-    plant_log_verdict,
 )
 
 H_NS = 1_000_000
@@ -68,15 +67,9 @@ def test_foreign_count_by_stamp_grid_and_content():
     assert foreign_count(off_grid, np.zeros((3, 1)), H_NS) == 2
 
 
-def test_foreign_parameter_events_and_plant_log():
+def test_foreign_parameter_events():
     events = ["/plant", "joint1/controller", "/intruder", "/intruder", "/trajectory"]
     assert foreign_parameter_events(events) == {"/intruder": 2}
-    log = (
-        "[INFO] [1.0] [plant]: all participants connected\n"
-        "[ERROR] [2.0] [plant]: realtime: stale command from joint2 at t = 0.290 s\n"
-        "[INFO] [2.1] [plant]: realtime loop timing: {}\n"
-    )
-    assert plant_log_verdict(log) == "realtime: stale command from joint2 at t = 0.290 s"
 
 
 def _params(duration_s: float) -> dict:
@@ -87,11 +80,11 @@ def _params(duration_s: float) -> dict:
 
 def test_a_run_cut_short_is_incomplete_and_names_who_stopped_it(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(5.0))  # planned 5 s; the bag holds 2 s
     bag = syn.write_bag(
         root / "short",
         syn.cached_series(),
         run_end=("stale_command", "realtime: stale command from joint2 at t = 2.000 s"),
+        parameters=_params(5.0),  # planned 5 s; the bag holds 2 s
     )
     run = load_bag_run(bag)
     assert run.incomplete
@@ -109,15 +102,31 @@ def test_a_run_cut_short_is_incomplete_and_names_who_stopped_it(tmp_path, capsys
     assert '"incomplete": true' in metrics
 
 
+def test_who_stopped_a_run_is_read_from_the_bag_alone(tmp_path):
+    """Without /plant/run_end in the bag the one who stopped the run is unknown, whatever lies
+    beside the bag: a plant log there naming a verdict is not read."""
+    root = tmp_path / "run"
+    (root / "logs").mkdir(parents=True)
+    (root / "logs" / "plant.log").write_text(
+        "[ERROR] [2.0] [plant]: realtime: stale command from joint2 at t = 2.000 s\n"
+    )
+    run = load_bag_run(syn.write_bag(root / "short", syn.cached_series(), parameters=_params(5.0)))
+    assert run.ended_early == (
+        "ended at t = 2.000 s of a planned 5.000 s; stopped by unknown (no /plant/run_end in "
+        "the bag)"
+    ), run.ended_early
+    assert run.verdict == ""
+
+
 def test_a_completed_run_whose_bag_lost_its_last_states_is_an_incomplete_recording(tmp_path):
     # the plant announced that it completed 2100 steps of a planned 2.1 s; the bag's states end
     # at step 2000 (a recorder that lost the tail): the recording is short, not the run
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.1))
     bag = syn.write_bag(
         root / "short_tail",
         syn.cached_series(),
         run_end=("completed", "run completed: t = 2.100 s", 2100),
+        parameters=_params(2.1),
     )
     run = load_bag_run(bag)
     assert run.incomplete and not run.ended_early, run.ended_early
@@ -126,8 +135,7 @@ def test_a_completed_run_whose_bag_lost_its_last_states_is_an_incomplete_recordi
 
 def test_a_complete_run_is_not_marked(tmp_path):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
-    run = load_bag_run(syn.write_bag(root / "full", syn.cached_series()))
+    run = load_bag_run(syn.write_bag(root / "full", syn.cached_series(), parameters=_params(2.0)))
     assert not run.incomplete and not run.ended_early and not run.foreign
 
 
@@ -135,9 +143,8 @@ def test_a_realtime_bag_without_one_joints_efforts_is_an_incomplete_recording(tm
     root = tmp_path / "run"
     parameters = _params(2.0)
     parameters["/plant"]["mode"] = "realtime"
-    syn.write_params(root / "params", parameters)
     joint2_lost = frozenset((k, 1) for k in range(syn.N))
-    bag = syn.write_bag(root / "lost", syn.cached_series(), drop=joint2_lost)
+    bag = syn.write_bag(root / "lost", syn.cached_series(), drop=joint2_lost, parameters=parameters)
     run = load_bag_run(bag)
     assert run.incomplete and not run.ended_early
     assert f"joint2 {syn.N} of {syn.N} steps" in run.missing, run.missing
@@ -151,9 +158,10 @@ def test_a_realtime_bag_without_one_joints_efforts_is_an_incomplete_recording(tm
 
 def test_an_intruders_efforts_are_marked_and_counted(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
     intruder = tuple((k, 0, 123.0) for k in range(500, 514))  # 14 efforts on joint1
-    bag = syn.write_bag(root / "intruded", syn.cached_series(), foreign=intruder)
+    bag = syn.write_bag(
+        root / "intruded", syn.cached_series(), foreign=intruder, parameters=_params(2.0)
+    )
     run = load_bag_run(bag)
     assert "14 on /joint1/effort_command" in run.foreign, run.foreign
     assert "joint2" not in run.foreign and "/joint_states" not in run.foreign
@@ -165,8 +173,7 @@ def test_an_intruders_efforts_are_marked_and_counted(tmp_path, capsys):
 
 def test_integrity_warnings_that_lost_nothing_are_printed_and_in_the_report(tmp_path, capsys):
     root = tmp_path / "run"
-    syn.write_params(root / "params", _params(2.0))
-    bag = syn.write_bag(root / "warned", syn.cached_series())
+    bag = syn.write_bag(root / "warned", syn.cached_series(), parameters=_params(2.0))
     mcap_file = next(bag.glob("*.mcap"))
     data = bytearray(mcap_file.read_bytes())
     at = len(data) - 8 - 29 - 40  # inside the summary section: its CRC no longer matches

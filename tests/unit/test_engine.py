@@ -144,9 +144,11 @@ def test_a_clean_exit_whose_bag_lost_efforts_is_a_failed_attempt(tmp_path, monke
     from delta_studies import engine
 
     def graph_with_a_lossy_recording(scenario, controller, run_dir, **_):
-        syn.write_params(Path(run_dir) / "params")
         bag = syn.write_bag(
-            Path(run_dir) / "bag", syn.cached_series(), drop=frozenset({(10, 0), (11, 0)})
+            Path(run_dir) / "bag",
+            syn.cached_series(),
+            drop=frozenset({(10, 0), (11, 0)}),
+            parameters=syn.PARAMETERS,
         )
         return GraphRun(returncode=0, run_dir=Path(run_dir), bag_dir=bag)
 

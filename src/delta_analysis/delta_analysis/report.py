@@ -646,9 +646,8 @@ their ages. A clean run reads 1 and 0 in either mode. Repeated state stamps: the
 re-sends of step 0 until every node has matched.
 metrics.json also holds, per joint, the recorder's receive delay (log time - stamp, on the
 simulated clock of a use_sim_time recording): it shows the recorder's backlog, not the loop's
-latency. When the bring-up's plant log lies beside the bag (RUN_DIR/logs/plant.log), the
-realtime plant's own measurement (command age percentiles, deadline-miss rate) is copied into
-loop_timing.plant_log.
+latency. The realtime plant's own measurement (command age percentiles, deadline-miss rate),
+announced in /plant/run_end and recorded in the bag, is copied into loop_timing.plant_log.
 """
 
 

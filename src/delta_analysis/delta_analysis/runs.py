@@ -2,62 +2,37 @@
 
 Grid. Step k of a run is the time t_k = k h at which the plant sampled the state. A bag is put
 on that grid by header stamp: the grid is the sorted set of distinct /joint_states stamps, and
-every other stamped message (reference, effort commands, observer states, disturbance) goes to
-the row whose stamp equals its own exactly (in lockstep every topic carries one message per
-step with the step's stamp; docs/model.md "Time and the control loop"). A step with no message on a
-topic leaves NaN in that topic's columns; repeated stamps keep the first message and are counted.
+every other stamped message goes to the row whose stamp equals its own exactly (in lockstep
+every topic carries one message per step with the step's stamp; docs/model.md "Time and the
+control loop"). A step with no message on a topic leaves NaN in that topic's columns; repeated
+stamps keep the first message and are counted.
 
 Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
 
     t            (n,) step times t_k [s]
-    q, qd        joint angle [rad] and rate [rad/s]. From a bag: /joint_states position (the
-                 MEASURED angle: the true one when the sensor model is off) and velocity (true).
-                 Offline: the true state (``ClosedLoopResult.q``), as scripts/simulate uses.
-    q_ref, qd_ref, qdd_ref   /joint_reference points (positions, velocities, accelerations), each
-                 at its stamp: header stamp + time_from_start (one point per message, or a
-                 window of points ahead)
-    command      u_k: the torque the controller computed at t_k (/jointN/effort_command effort)
-    applied      the torque the plant applied over [t_{k-1}, t_k) (/joint_states effort; offline
-                 sat(u_{k-1}), 0 at k = 0): the input the observer saw before its step k
-    disturbance  injected d(t_k) (/plant/disturbance effort, recorded every aux_decimation steps;
-                 the steps between computed from the plant's parameters, see
-                 :func:`injected_on_grid`); NaN if not recorded
-    estimate     z3_k / b0: the observer's total-disturbance estimate as an equivalent torque
-                 (/jointN/eso_state effort, every aux_decimation steps: NaN between; offline
-                 observer[:, :, 2] / b0); NaN for PID
+    q, qd        joint angle [rad] and rate [rad/s]: from a bag /joint_states position (the
+                 MEASURED angle) and velocity (true); offline the true state
+    q_ref, qd_ref, qdd_ref   /joint_reference points, each at its header stamp +
+                 time_from_start (one point per message, or a window of points ahead)
+    command      u_k: the torque the controller computed at t_k (/jointN/effort_command)
+    applied      the torque the plant applied over [t_{k-1}, t_k) (/joint_states effort;
+                 offline sat(u_{k-1}), 0 at k = 0): the input the observer saw before step k
+    disturbance  injected d(t_k) (/plant/disturbance, every aux_decimation steps; the steps
+                 between computed from the plant's parameters, :func:`injected_on_grid`)
+    estimate     z3_k / b0: the observer's total-disturbance estimate as a torque
+                 (/jointN/eso_state effort, every aux_decimation steps); NaN for PID
 
-and ``parameter_changes``: the runtime parameter changes, each at the step it took effect at
-(a bag's /parameter_applied, stamped with that step; offline: the schedule the loop applied),
-each with who asked for it (``ParameterChange.by``: the node's schedule, or the parameter client
-last seen on /parameter_events before it, delta_analysis.verdicts).
+and ``parameter_changes``: the runtime changes, each at the step it took effect at (a bag's
+/parameter_applied; offline the loop's schedule), with who asked for it.
 
-:class:`RunInfo` carries what the numbers need besides the series (robot model, torque limit,
-b0, entry time, control period), each with a sentence saying where it came from. For a bag it
-is read from the run record inside the bag (``delta_bag.run_record``: who controlled each joint,
-the interface version, the node parameters, the execution options; in the bag's
-``custom_data``), from explicit overrides, else from defaults that the report names. A bag
-without a record (an older one, or recorded by hand) falls back to the parameter files beside
-it (``RUN_DIR/params/``, ``delta_bag.run_record.RunLayout``), and the report says so. The
-realtime plant's own timing summary is the ``timing`` value of its end-of-run announcement
-(/plant/run_end, recorded), never a log file.
-
-:class:`LoopTiming` is what a bag shows of the loop timing (the wall-clock command age is not in
-a bag): per joint the effort messages per step, steps without one, repeated stamps; stamp gaps
-of /joint_states; and the applied-versus-commanded check: the plant applied over
-[t_k, t_{k+1}) the torque it reports in /joint_states at t_{k+1}; it is "fresh" when it equals
-sat(u_k) (the command answering state k, age 0), "stale" when it equals an earlier command
-sat(u_j), j < k (age k - j steps), "unmatched" when it equals no command of the last
-``max_age_steps``; a step whose command u_k is not in the bag, or is not finite, is not judged.
-Whether an age is normal depends on the mode (docs/controller_interface.md): in lockstep the
-answer to state k acts over [t_k, t_{k+1}) (normal age 0), in realtime one period later
-(normal age 1: the one-sample delay). An applied command no older than the normal age is "on
-time", an older one "late".
-
-Integrity: a bag is read only once verified (:func:`delta_bag.open_bag`: chunk CRCs, record
-lengths, counts against metadata.yaml); a damaged or short bag is refused, unless
-``load_bag_run(..., salvage=True)``, which reads its intact chunks and marks the run
-incomplete: ``Run.integrity`` is then the bag's account of what was skipped (chunks, byte
-offsets, log-time ranges, message counts) and what metadata.yaml promised that is missing.
+:class:`RunInfo` carries what the numbers need besides the series (robot, torque limit, b0,
+entry time, control period), each with a phrase saying where it came from: for a bag, the
+parameters :func:`bag_description` finds in the bag alone (its run record, else its
+/run/parameters announcements, else defaults marked as assumed; docs/recording.md), or
+explicit overrides. :class:`LoopTiming` is what a bag shows of the loop timing
+(:func:`loop_timing`). A bag is read only once verified (:func:`delta_bag.open_bag`);
+``load_bag_run(..., salvage=True)`` reads a damaged one's intact chunks instead and marks the
+run incomplete (``Run.integrity``: what was skipped, what metadata.yaml promised).
 """
 
 from __future__ import annotations
@@ -84,6 +59,17 @@ from delta_analysis.verdicts import (
     non_finite_efforts,
     parameter_clients,
 )
+from delta_bag.run_record import (
+    SOURCE_ANNOUNCED,
+    SOURCE_BAG_ANNOUNCEMENTS,
+    AnnouncedGraph,
+    RunRecord,
+    announced_parameters,
+    parameter_value,
+    record_from_announcements,
+    record_from_custom_data,
+)
+from delta_ros.interface import CONTROLLER_INTERFACE_PARAMETER, CONTROLLER_INTERFACE_VERSION
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -105,8 +91,8 @@ __all__ = [
     "PLANT",
     "TRAJECTORY",
     "controller_fqn",
-    "find_params_dir",
     "load_params_dir",
+    "bag_description",
     "resolve_info",
     "entry_time_from_parameters",
     "run_from_closed_loop",
@@ -125,6 +111,7 @@ DEFAULT_SETTLE_S = 1.0
 APPLIED_TOPIC = "/parameter_applied"
 RUN_END_TOPIC = "/plant/run_end"  # the plant's end-of-run announcement (DiagnosticStatus)
 PARAMETER_EVENTS_TOPIC = "/parameter_events"
+PARAMETERS_TOPIC = "/run/parameters"  # the nodes' parameter announcements (delta_ros.params)
 STATE_TOPIC = "/joint_states"
 REFERENCE_TOPIC = "/joint_reference"
 PLATFORM_REFERENCE_TOPIC = "/platform_reference"
@@ -195,19 +182,6 @@ class RunInfo:
     @property
     def kinematics(self) -> DeltaKinematics:
         return DeltaKinematics(self.robot)
-
-
-def find_params_dir(bag_path: str | Path) -> Path | None:
-    """The bring-up's parameter directory of a bag without a run record: the run directory's
-    (``delta_bag.run_record.RunLayout``) of ``BAG`` or of ``BAG/..``."""
-    from delta_bag.run_record import RunLayout
-
-    bag = Path(bag_path)
-    base = bag if bag.is_dir() else bag.parent
-    for candidate in (RunLayout(base).params_dir, RunLayout(base.parent).params_dir):
-        if (candidate / "plant.yaml").is_file():
-            return candidate
-    return None
 
 
 def load_params_dir(directory: str | Path) -> dict[str, dict[str, Any]]:
@@ -304,86 +278,29 @@ def resolve_info(
     parameters = dict(parameters or {})
     plant_values = parameters.get(PLANT)
     controllers = [parameters.get(controller_fqn(j)) for j in JOINTS]
-    have_controllers = all(c is not None for c in controllers)
-
-    if robot is not None:
-        robot_source = "given"
-    elif robot_config is not None or plant_values is None:
-        robot = load_robot_params(robot_config)
-        if payload_kg is not None and payload_kg >= 0.0:
-            robot = robot.with_payload(payload_kg)
-        robot_source = (
-            f"{robot_config or DEFAULT_ROBOT_YAML}, payload "
-            f"{robot.payload_mass_kg:g} kg"
-            + (
-                ""
-                if plant_values is not None or robot_config is not None
-                else " (no plant parameters)"
-            )
-        )
-    else:
-        values = dict(plant_values)
-        if payload_kg is not None:
-            values["payload_kg"] = payload_kg
-        robot = build_plant(values).robot
-        robot_source = (
-            f"plant parameters ({Path(values.get('robot_config') or DEFAULT_ROBOT_YAML).name}"
-            f", payload {robot.payload_mass_kg:g} kg)"
-        )
+    robot, robot_source = _resolve_robot(plant_values, robot, robot_config, payload_kg)
     plant_limit = float(robot.torque_limit_nm)
-
-    if torque_limit_nm is not None:
-        limit, limit_source = float(torque_limit_nm), "given"
-    elif plant_values is not None or have_controllers:
-        limits = [plant_limit] if plant_values is not None else []
-        limits += [
-            float(c["torque_limit_nm"])
-            for c in controllers
-            if c is not None and "torque_limit_nm" in c
-        ]
-        limit = min(limits) if limits else plant_limit
-        limit_source = "min of plant and controller limits (parameters)"
-    elif robot_config is not None:
-        limit, limit_source = plant_limit, "robot file"
-    else:
-        limit, limit_source = DEFAULT_TORQUE_LIMIT_NM, f"default {DEFAULT_TORQUE_LIMIT_NM:g} N m"
-
-    types = {str(c.get("controller_type")) for c in controllers if c is not None}
-    if controller is None:
-        if len(types) == 1:
-            controller = types.pop()
-        elif has_observer is not None:
-            controller = "ladrc" if has_observer else "unknown"
-        else:
-            controller = "unknown"
-
-    b0_arr = _per_joint(b0, "b0")
-    if b0_arr is not None:
-        b0_source = "given"
-    elif have_controllers and all("b0" in c for c in controllers):
-        b0_arr = np.array([float(c["b0"]) for c in controllers])
-        b0_source = "controller parameters"
-    else:
-        b0_source = "unknown (no controller parameters; pass b0)"
-
+    limit, limit_source = _resolve_torque_limit(
+        torque_limit_nm, plant_values, controllers, robot_config, plant_limit
+    )
+    b0_arr, b0_source = _resolve_b0(b0, controllers)
     if entry_time_s is not None:
         entry, entry_source = float(entry_time_s), "given"
     else:
         entry, entry_source = entry_time_from_parameters(parameters)
-
     if control_period_s is None:
-        for values in (plant_values, *controllers, parameters.get(TRAJECTORY)):
-            if values and "control_period_s" in values:
-                control_period_s = float(values["control_period_s"])
-                break
-        else:
-            control_period_s = 1e-3
+        periods = [
+            float(values["control_period_s"])
+            for values in (plant_values, *controllers, parameters.get(TRAJECTORY))
+            if values and "control_period_s" in values
+        ]
+        control_period_s = periods[0] if periods else 1e-3
     if mode is None:
         mode = str(plant_values.get("mode", "lockstep")) if plant_values else "unknown"
     return RunInfo(
         label=label,
         source=source,
-        controller=controller,
+        controller=_resolve_controller(controller, controllers, has_observer),
         mode=mode,
         control_period_s=float(control_period_s),
         robot=robot,
@@ -400,12 +317,90 @@ def resolve_info(
     )
 
 
+def _resolve_robot(
+    plant_values: Mapping[str, Any] | None,
+    robot: RobotParams | None,
+    robot_config: str | Path | None,
+    payload_kg: float | None,
+) -> tuple[RobotParams, str]:
+    """(true robot, where it came from): given, a robot file, or the plant's parameters."""
+    if robot is not None:
+        return robot, "given"
+    if robot_config is not None or plant_values is None:
+        robot = load_robot_params(robot_config)
+        if payload_kg is not None and payload_kg >= 0.0:
+            robot = robot.with_payload(payload_kg)
+        unknown = plant_values is None and robot_config is None
+        return robot, (
+            f"{robot_config or DEFAULT_ROBOT_YAML}, payload {robot.payload_mass_kg:g} kg"
+            + (" (no plant parameters)" if unknown else "")
+        )
+    values = dict(plant_values)
+    if payload_kg is not None:
+        values["payload_kg"] = payload_kg
+    robot = build_plant(values).robot
+    return robot, (
+        f"plant parameters ({Path(values.get('robot_config') or DEFAULT_ROBOT_YAML).name}"
+        f", payload {robot.payload_mass_kg:g} kg)"
+    )
+
+
+def _resolve_torque_limit(
+    given: float | None,
+    plant_values: Mapping[str, Any] | None,
+    controllers: Sequence[Mapping[str, Any] | None],
+    robot_config: str | Path | None,
+    plant_limit: float,
+) -> tuple[float, str]:
+    """(torque limit for the saturation time [N m], where it came from)."""
+    if given is not None:
+        return float(given), "given"
+    if plant_values is not None or all(c is not None for c in controllers):
+        limits = [plant_limit] if plant_values is not None else []
+        limits += [float(c["torque_limit_nm"]) for c in controllers if c and "torque_limit_nm" in c]
+        return (min(limits) if limits else plant_limit), (
+            "min of plant and controller limits (parameters)"
+        )
+    if robot_config is not None:
+        return plant_limit, "robot file"
+    return DEFAULT_TORQUE_LIMIT_NM, f"default {DEFAULT_TORQUE_LIMIT_NM:g} N m"
+
+
+def _resolve_b0(
+    given: float | Sequence[float] | None, controllers: Sequence[Mapping[str, Any] | None]
+) -> tuple[np.ndarray | None, str]:
+    """(observer b0 per joint or None, where it came from): given, or every controller's own
+    ``b0`` when all three are > 0 (0 is "from the nominal model", never a controller's gain)."""
+    b0 = _per_joint(given, "b0")
+    if b0 is not None:
+        return b0, "given"
+    if all(c is not None and "b0" in c for c in controllers):
+        values = np.array([float(c["b0"]) for c in controllers])  # type: ignore[index]
+        if np.all(values > 0.0):
+            return values, "controller parameters"
+        return None, "unknown (b0 0 in the controller parameters; pass b0)"
+    return None, "unknown (no controller parameters; pass b0)"
+
+
+def _resolve_controller(
+    given: str | None, controllers: Sequence[Mapping[str, Any] | None], has_observer: bool | None
+) -> str:
+    """The controller type: given, the controllers' common ``controller_type``, else ladrc
+    when an observer state was recorded, else unknown."""
+    if given is not None:
+        return given
+    types = {str(c.get("controller_type")) for c in controllers if c is not None}
+    if len(types) == 1:
+        return types.pop()
+    return "ladrc" if has_observer else "unknown"
+
+
 # --------------------------------------------------------------------------------------
 # Loop timing as a bag shows it
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class JointTiming:
-    """One joint's effort stream against the state grid (see the module docstring)."""
+    """One joint's effort stream against the state grid (:func:`loop_timing`)."""
 
     messages: int  # /jointN/effort_command messages in the bag
     steps_without: int  # grid steps with no effort stamped t_k
@@ -537,7 +532,15 @@ def loop_timing(
     max_age_steps: int = 1000,
     normal_age_steps: int = 0,
 ) -> LoopTiming:
-    """Loop timing from the stamps of a bag (module docstring).
+    """Loop timing from the stamps of a bag (the wall-clock command age is not in a bag).
+
+    Per joint: the effort messages per step, steps without one, repeated stamps; the stamp gaps
+    of /joint_states; and the applied-versus-commanded check. The plant applied over
+    [t_k, t_{k+1}) the torque it reports in /joint_states at t_{k+1}: "fresh" when it equals
+    sat(u_k) (the command answering state k, age 0), "stale" when it equals an earlier command
+    sat(u_j), j < k (age k - j steps), "unmatched" when it equals no command of the last
+    ``max_age_steps``; a step whose command u_k is not in the bag, or not finite, is not
+    judged. An applied command no older than ``normal_age_steps`` is on time, an older one late.
 
     Parameters
     ----------
@@ -654,39 +657,13 @@ UNNAMED_CLIENT = "unnamed client"
 """``ParameterChange.by`` of a runtime change whose client left no /parameter_events in the bag."""
 
 
-_PARAMETER_VALUE_FIELDS = {
-    1: "bool_value",
-    2: "integer_value",
-    3: "double_value",
-    4: "string_value",
-    5: "byte_array_value",
-    6: "bool_array_value",
-    7: "integer_array_value",
-    8: "double_array_value",
-    9: "string_array_value",
-}
-
-
-def _parameter_value(value: Any) -> Any:
-    """A decoded rcl_interfaces/ParameterValue as a plain Python value (None if not set)."""
-    name = _PARAMETER_VALUE_FIELDS.get(int(getattr(value, "type", 0)))
-    if name is None:
-        return None
-    got = getattr(value, name)
-    return (
-        got
-        if name in ("bool_value", "integer_value", "double_value", "string_value")
-        else [v for v in got]
-    )
-
-
 def parameter_changes_from_messages(messages: Sequence[Any], period_s: float) -> tuple:
     """:class:`ParameterChange` of decoded /parameter_applied messages (ParameterEvent, stamp =
     the step it took effect at), in time order."""
     out = []
     for m in messages:
         stamp_ns = int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec)
-        changes = {p.name: _parameter_value(p.value) for p in m.changed_parameters}
+        changes = {p.name: parameter_value(p.value) for p in m.changed_parameters}
         out.append(
             ParameterChange(
                 stamp_ns * 1e-9, int(round(stamp_ns * 1e-9 / period_s)), m.node, changes
@@ -954,6 +931,193 @@ def injected_on_grid(
     )
 
 
+@dataclass(frozen=True)
+class _BagSeries:
+    """A bag's series on its state grid (:func:`load_bag_run`), before the run's context."""
+
+    grid: np.ndarray  # distinct /joint_states stamps [ns], sorted
+    q: np.ndarray
+    qd: np.ndarray
+    applied: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    disturbance: np.ndarray  # as recorded (NaN between the recorded steps)
+    command: np.ndarray
+    present: np.ndarray  # (n, 3) bool: the bag holds an effort of that joint and step
+    estimate: np.ndarray
+    efforts: Mapping[str, tuple[np.ndarray, np.ndarray]]  # joint -> (stamps, log times) [ns]
+    has_observer: bool
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.grid * 1e-9
+
+
+BAG_TOPICS = (
+    STATE_TOPIC,
+    REFERENCE_TOPIC,
+    DISTURBANCE_TOPIC,
+    *(effort_topic(j) for j in JOINTS),
+    *(eso_topic(j) for j in JOINTS),
+    DIAGNOSTICS_TOPIC,
+    APPLIED_TOPIC,
+    RUN_END_TOPIC,
+    PARAMETER_EVENTS_TOPIC,
+    PARAMETERS_TOPIC,
+)
+"""The topics :func:`load_bag_run` reads (those the bag has)."""
+
+
+def _read_bag(path: Path, salvage: bool) -> tuple[Any, RunRecord | None, dict[str, Any]]:
+    """(verified contents, run record or None, decoded topics of ``BAG_TOPICS``) of a bag."""
+    from delta_bag import BagError, BagIntegrityError, open_bag, read_bag
+
+    try:
+        contents = open_bag(path, salvage=salvage)
+    except BagIntegrityError as error:
+        raise AnalysisError(str(error)) from error
+    except (BagError, OSError) as error:
+        raise AnalysisError(f"cannot open bag {path}: {error}") from error
+    types = contents.topic_types()
+    missing = [t for t in (STATE_TOPIC, REFERENCE_TOPIC) if t not in types]
+    if missing:
+        raise AnalysisError(f"bag {path} has no {', '.join(missing)} (topics: {sorted(types)})")
+    try:
+        record = record_from_custom_data(contents.metadata.custom_data)
+    except BagError as error:
+        raise AnalysisError(f"bag {path}: {error}") from error
+    try:
+        data = read_bag(contents, [t for t in BAG_TOPICS if t in types])
+    except (BagError, OSError) as error:
+        raise AnalysisError(f"cannot read bag {path}: {error}") from error
+    return contents, record, data
+
+
+def _bag_series(path: Path, data: Mapping[str, Any], verdict_line: str) -> _BagSeries:
+    """Every series of the bag on its state grid (module docstring); refused when the bag
+    holds the state of fewer than two steps (naming the plant's verdict, if any)."""
+    state = data[STATE_TOPIC]
+    if len(np.unique(state["stamp_ns"])) < 2:
+        said = f"the plant's verdict: {verdict_line}; " if verdict_line else ""
+        held = (
+            "holds no message"
+            if len(state) == 0
+            else f"holds the state of one step only (t = {int(state['stamp_ns'][0]) * 1e-9:.3f} s)"
+        )
+        raise AnalysisError(
+            f"bag {path}: {said}/joint_states {held}: no run to analyse"
+            + ("" if verdict_line else " (and no /plant/run_end in the bag)")
+        )
+    grid, first = _first_by_stamp(state["stamp_ns"])
+    names = state["name"]
+    ref = data[REFERENCE_TOPIC]
+    ref_names = ref["joint_names"] if len(ref) else list(JOINTS)
+    # every point of every message (one per step, or windows ahead), by its own stamp
+    q_ref, qd_ref, qdd_ref = (
+        _on_grid(grid, ref["point_stamp_ns"], _columns(ref_names, ref[f"point_{key}"], JOINTS))
+        for key in ("positions", "velocities", "accelerations")
+    )
+    disturbance = np.full((len(grid), 3), np.nan)
+    if DISTURBANCE_TOPIC in data and len(data[DISTURBANCE_TOPIC]):
+        dist = data[DISTURBANCE_TOPIC]
+        disturbance = _on_grid(
+            grid, dist["stamp_ns"], _columns(dist["name"], dist["effort"], JOINTS)
+        )
+    command = np.full((len(grid), 3), np.nan)
+    present = np.zeros((len(grid), 3), dtype=bool)
+    estimate = np.full((len(grid), 3), np.nan)
+    efforts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    has_observer = False
+    for i, joint in enumerate(JOINTS):
+        msg = data.get(effort_topic(joint))
+        if msg is not None and len(msg):
+            command[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
+            present[:, i] = np.isin(grid, msg["stamp_ns"])
+            efforts[joint] = (msg["stamp_ns"], msg["log_time_ns"])
+        msg = data.get(eso_topic(joint))
+        if msg is not None and len(msg):
+            estimate[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
+            has_observer = True
+    return _BagSeries(
+        grid=grid,
+        q=_columns(names, state["position"][first], JOINTS),
+        qd=_columns(names, state["velocity"][first], JOINTS),
+        applied=_columns(names, state["effort"][first], JOINTS),
+        q_ref=q_ref,
+        qd_ref=qd_ref,
+        qdd_ref=qdd_ref,
+        disturbance=disturbance,
+        command=command,
+        present=present,
+        estimate=estimate,
+        efforts=efforts,
+        has_observer=has_observer,
+    )
+
+
+BAG_GRAPH = AnnouncedGraph(
+    plant=PLANT,
+    controllers={joint: controller_fqn(joint) for joint in JOINTS},
+    version_parameter=CONTROLLER_INTERFACE_PARAMETER,
+    version=CONTROLLER_INTERFACE_VERSION,
+)
+"""The graph's names a record rebuilt from a bag's announcements looks for."""
+
+
+UNDESCRIBED = (
+    "no run record and no /run/parameters in the bag: robot, torque limit and control period "
+    "ASSUMED (the defaults, the period from the stamps); mode, b0 and entry time not known"
+)
+"""The note of a bag that describes nothing of its run (:func:`bag_description`, path 3)."""
+
+
+def bag_description(
+    path: Path,
+    record: RunRecord | None,
+    announcements: Sequence[Any],
+    params_dir: str | Path | None = None,
+) -> tuple[RunRecord | None, dict[str, dict[str, Any]], str]:
+    """Who ran a bag's run and with which parameters, from the bag alone: (record, node
+    parameters, a note for the report). Each bag takes one of three paths (docs/recording.md):
+
+    1. The bag's run record (given to the recorder, or built by it at close from the nodes'
+       announcements): its parameters, files inside the run's directory found where the bag is
+       now (``RunRecord.parameters_at``).
+    2. No record (a foreign recorder, ``ros2 bag record -a``; or ours killed before it closed
+       the bag): the record :func:`delta_bag.run_record.record_from_announcements` builds from
+       the bag's /run/parameters messages (``announcements``, decoded ParameterEvents), source
+       ``bag_announcements``.
+    3. Neither: no parameters; :func:`resolve_info`'s defaults, which the note marks as assumed.
+
+    ``params_dir`` (``analyze --params``, given explicitly) replaces the parameters on any path;
+    nothing beside the bag is looked at otherwise.
+    """
+    if record is None and announcements:
+        record = record_from_announcements(
+            announced_parameters(announcements), BAG_GRAPH, source=SOURCE_BAG_ANNOUNCEMENTS
+        )
+    if params_dir is not None:
+        parameters = load_params_dir(params_dir)
+        note = f"parameters from {params_dir} (given)"
+    elif record is not None:
+        parameters = record.parameters_at(Path(path).resolve().parent)
+        note = {
+            SOURCE_ANNOUNCED: "parameters from the run record the recorder built from the "
+            "nodes' announcements (/run/parameters)",
+            SOURCE_BAG_ANNOUNCEMENTS: "no run record in the bag: parameters from the nodes' "
+            "announcements in it (/run/parameters)",
+        }.get(record.source, "parameters from the run record in the bag")
+    else:
+        return None, {}, UNDESCRIBED
+    if record is not None:
+        note = (
+            f"controlled by {record.controller_label} (controller interface version "
+            f"{record.controller_interface_version}); {note}"
+        )
+    return record, parameters, note
+
+
 def load_bag_run(
     path: str | Path,
     label: str | None = None,
@@ -971,9 +1135,8 @@ def load_bag_run(
     label : str, optional
         Name in tables and legends; default: the bag directory's name.
     params_dir : str or Path, optional
-        Directory of node parameter files, instead of the run record in the bag; a bag without
-        a record: default :func:`find_params_dir` (none found: the defaults of
-        :func:`resolve_info`).
+        Directory of node parameter files to use instead of the parameters the bag describes
+        (:func:`bag_description`, which says what is read when).
     salvage : bool
         Read a damaged or short bag's intact chunks instead of refusing it; the run is then
         marked incomplete (``Run.integrity``).
@@ -987,176 +1150,145 @@ def load_bag_run(
         The bag is damaged or short (without ``salvage``; the message says what is wrong), or
         has no /joint_states or /joint_reference, or no message on them.
     """
-    from delta_bag import BagError, BagIntegrityError, open_bag, read_bag
-    from delta_bag.run_record import record_from_custom_data
-
     path = Path(path)
     label = label or (path.name if path.is_dir() else path.stem)
-    try:
-        contents = open_bag(path, salvage=salvage)
-    except BagIntegrityError as error:
-        raise AnalysisError(str(error)) from error
-    except (BagError, OSError) as error:
-        raise AnalysisError(f"cannot open bag {path}: {error}") from error
-    types = contents.topic_types()
-    missing = [t for t in (STATE_TOPIC, REFERENCE_TOPIC) if t not in types]
-    if missing:
-        raise AnalysisError(f"bag {path} has no {', '.join(missing)} (topics: {sorted(types)})")
-    wanted = [
-        STATE_TOPIC,
-        REFERENCE_TOPIC,
-        DISTURBANCE_TOPIC,
-        *(effort_topic(j) for j in JOINTS),
-        *(eso_topic(j) for j in JOINTS),
-        DIAGNOSTICS_TOPIC,
-        APPLIED_TOPIC,
-        RUN_END_TOPIC,
-        PARAMETER_EVENTS_TOPIC,
-    ]
-    try:
-        record = record_from_custom_data(contents.metadata.custom_data)
-    except BagError as error:
-        raise AnalysisError(f"bag {path}: {error}") from error
-    try:
-        data = read_bag(contents, [t for t in wanted if t in types])
-    except (BagError, OSError) as error:
-        raise AnalysisError(f"cannot read bag {path}: {error}") from error
-
-    state = data[STATE_TOPIC]
+    contents, record, data = _read_bag(path, salvage)
     run_end = _run_end(data)
     verdict_line = describe_run_end(run_end)
-    if len(np.unique(state["stamp_ns"])) < 2:
-        said = f"the plant's verdict: {verdict_line}; " if verdict_line else ""
-        held = (
-            "holds no message"
-            if len(state) == 0
-            else f"holds the state of one step only (t = {int(state['stamp_ns'][0]) * 1e-9:.3f} s)"
-        )
-        raise AnalysisError(
-            f"bag {path}: {said}/joint_states {held}: no run to analyse"
-            + ("" if verdict_line else " (and no /plant/run_end in the bag)")
-        )
-    grid, first = _first_by_stamp(state["stamp_ns"])
-    names = state["name"]
-    q = _columns(names, state["position"][first], JOINTS)
-    qd = _columns(names, state["velocity"][first], JOINTS)
-    applied = _columns(names, state["effort"][first], JOINTS)
-    ref = data[REFERENCE_TOPIC]
-    ref_names = ref["joint_names"] if len(ref) else list(JOINTS)
-    # every point of every message (one per step, or windows ahead), by its own stamp
-    q_ref, qd_ref, qdd_ref = (
-        _on_grid(grid, ref["point_stamp_ns"], _columns(ref_names, ref[f"point_{key}"], JOINTS))
-        for key in ("positions", "velocities", "accelerations")
-    )
-    if DISTURBANCE_TOPIC in data and len(data[DISTURBANCE_TOPIC]):
-        dist = data[DISTURBANCE_TOPIC]
-        disturbance = _on_grid(
-            grid, dist["stamp_ns"], _columns(dist["name"], dist["effort"], JOINTS)
-        )
-    else:
-        disturbance = np.full((len(grid), 3), np.nan)
-
-    command = np.full((len(grid), 3), np.nan)
-    present = np.zeros((len(grid), 3), dtype=bool)  # an effort of that step is in the bag
-    estimate = np.full((len(grid), 3), np.nan)
-    efforts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    has_observer = False
-    for i, joint in enumerate(JOINTS):
-        topic = effort_topic(joint)
-        if topic in data and len(data[topic]):
-            msg = data[topic]
-            command[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
-            present[:, i] = np.isin(grid, msg["stamp_ns"])
-            efforts[joint] = (msg["stamp_ns"], msg["log_time_ns"])
-        topic = eso_topic(joint)
-        if topic in data and len(data[topic]):
-            msg = data[topic]
-            estimate[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
-            has_observer = True
-
-    t = grid * 1e-9
-    h_stamps = float(np.median(np.diff(grid))) * 1e-9 if len(grid) > 1 else 1e-3
-    from_record = params_dir is None and record is not None
-    if record is not None:  # who controlled the run: the bag says, whatever the parameters
+    series = _bag_series(path, data, verdict_line)
+    announcements = data[PARAMETERS_TOPIC]["messages"] if PARAMETERS_TOPIC in data else []
+    record, parameters, described = bag_description(path, record, announcements, params_dir)
+    if record is not None and record.controller_label != "unknown":
         overrides.setdefault("controller", record.controller_label)
-    if from_record:
-        # the files a parameter names inside the run directory, where the bag's run is now
-        parameters = record.parameters_at(Path(path).resolve().parent)
-    else:
-        if params_dir is None:
-            params_dir = find_params_dir(path)
-        parameters = load_params_dir(params_dir) if params_dir is not None else {}
     if not parameters:
-        overrides.setdefault("control_period_s", h_stamps)
+        overrides.setdefault("control_period_s", float(np.median(np.diff(series.grid))) * 1e-9)
     info = resolve_info(
-        label, f"bag {path}", parameters, has_observer=has_observer, q_is_measured=True, **overrides
+        label,
+        f"bag {path}",
+        parameters,
+        has_observer=series.has_observer,
+        q_is_measured=True,
+        **overrides,
     )
-    integrity = contents.integrity.to_dict() if contents.integrity is not None else None
-    notes = []
     parameter_changes = parameter_changes_from_messages(
-        data[APPLIED_TOPIC]["messages"] if APPLIED_TOPIC in data else [],
-        info.control_period_s,
+        data[APPLIED_TOPIC]["messages"] if APPLIED_TOPIC in data else [], info.control_period_s
     )
-    disturbance, note = injected_on_grid(
-        t, disturbance, parameters.get(PLANT) if parameters else None, parameter_changes
-    )
-    if note:
-        notes.append(note)
-    if integrity is not None and integrity["incomplete"]:
-        notes.append(f"INCOMPLETE (salvaged): {integrity['summary']}")
-    verdict = plant_verdict(data.get(DIAGNOSTICS_TOPIC))
-    if verdict:
-        notes.append(f"INVALID run: {verdict}")
-    early = _ended_early(path, state, run_end, parameters, info.control_period_s)
-    foreign = _foreign(
-        data, efforts_present=[effort_topic(j) for j in JOINTS], h=info.control_period_s
+    disturbance, injected_note = injected_on_grid(
+        series.t, series.disturbance, parameters.get(PLANT), parameter_changes
     )
     clients = parameter_clients(_parameter_event_times(data))
-    parameter_changes = _attributed(
-        parameter_changes, clients, _applied_times(data, info.control_period_s), parameters
+    marks = _bag_marks(data, series, info, run_end, parameters)
+    integrity = contents.integrity.to_dict() if contents.integrity is not None else None
+    notes = [injected_note] if injected_note else []
+    notes += _bag_notes(series, info, marks, integrity, clients, described)
+    return Run(
+        info=info,
+        t=series.t,
+        q=series.q,
+        qd=series.qd,
+        q_ref=series.q_ref,
+        qd_ref=series.qd_ref,
+        qdd_ref=series.qdd_ref,
+        command=series.command,
+        applied=series.applied,
+        disturbance=disturbance,
+        estimate=series.estimate,
+        timing=loop_timing(
+            series.grid,
+            len(data[STATE_TOPIC]),
+            info.control_period_s,
+            series.efforts,
+            series.command,
+            series.applied,
+            info.plant_torque_limit_nm,
+            normal_age_steps=1 if info.mode == "realtime" else 0,
+        ),
+        notes=tuple(notes),
+        plant_log=run_end_timing(data.get(RUN_END_TOPIC)),
+        record=record.to_dict() if record is not None else None,
+        integrity=integrity,
+        invalid=marks["invalid"],
+        parameter_changes=_attributed(
+            parameter_changes, clients, _applied_times(data, info.control_period_s), parameters
+        ),
+        ended_early=marks["ended_early"],
+        foreign=marks["foreign"],
+        missing=marks["missing"],
+        non_finite=marks["non_finite"],
+        verdict=verdict_line,
     )
-    clients_text = describe_parameter_clients(clients)
-    if clients_text:
-        notes.append(clients_text)
-    if early:
-        notes.append(f"INCOMPLETE run: {early}")
-    if foreign:
-        notes.append(f"FOREIGN messages: {foreign}")
-    if integrity is not None and integrity.get("warnings"):
-        notes.append("integrity warnings (no message lost): " + "; ".join(integrity["warnings"]))
-    if from_record:
-        notes.append(
-            f"controlled by {record.controller_label} (controller interface version "
-            f"{record.controller_interface_version}); parameters from the run record in the bag"
-        )
-    elif params_dir is None:
-        notes.append("no run record in the bag and no parameter files beside it: defaults used")
-    else:
-        notes.append(f"no run record in the bag: parameters from {params_dir}")
-    if has_observer and info.b0 is None:
-        notes.append(
-            "observer estimate recorded but b0 unknown: no comparison with the true "
-            "total disturbance (give b0, e.g. analyze --b0)"
-        )
+
+
+def _bag_marks(
+    data: Mapping[str, Any],
+    series: _BagSeries,
+    info: RunInfo,
+    run_end: Mapping[str, str] | None,
+    parameters: Mapping[str, Mapping[str, Any]],
+) -> dict[str, str]:
+    """The verdicts a bag carries (delta_analysis.verdicts), each one line or '': ``invalid``
+    (the plant's /diagnostics), ``ended_early``, ``foreign``, ``missing``, ``non_finite``."""
+    state = data[STATE_TOPIC]
     announced = _announced_steps(run_end)
     lost_states = missing_states(
         int(state["stamp_ns"].max()), info.control_period_s, announced, info.mode
     )
-    missing = describe_missing(
-        missing_efforts(command, info.mode, present),
-        len(grid),
-        info.mode,
-        lost_states,
-        announced or 0,
-    )
-    if missing:
-        notes.append(f"INCOMPLETE recording: {missing}")
-    non_finite = describe_non_finite(non_finite_efforts(command, present, t), len(grid))
-    if non_finite:
-        notes.append(f"NON-FINITE commands: {non_finite}")
+    return {
+        "invalid": plant_verdict(data.get(DIAGNOSTICS_TOPIC)),
+        "ended_early": _ended_early(state, run_end, parameters, info.control_period_s),
+        "foreign": _foreign(
+            data, efforts_present=[effort_topic(j) for j in JOINTS], h=info.control_period_s
+        ),
+        "missing": describe_missing(
+            missing_efforts(series.command, info.mode, series.present),
+            len(series.grid),
+            info.mode,
+            lost_states,
+            announced or 0,
+        ),
+        "non_finite": describe_non_finite(
+            non_finite_efforts(series.command, series.present, series.t), len(series.grid)
+        ),
+    }
+
+
+def _bag_notes(
+    series: _BagSeries,
+    info: RunInfo,
+    marks: Mapping[str, str],
+    integrity: Mapping[str, Any] | None,
+    clients: Mapping[str, Sequence[float]],
+    described: str,
+) -> list[str]:
+    """The report's notes on a bag's run, in the order the report prints them."""
+    notes = []
+    if integrity is not None and integrity["incomplete"]:
+        notes.append(f"INCOMPLETE (salvaged): {integrity['summary']}")
+    if marks["invalid"]:
+        notes.append(f"INVALID run: {marks['invalid']}")
+    clients_text = describe_parameter_clients(clients)
+    if clients_text:
+        notes.append(clients_text)
+    if marks["ended_early"]:
+        notes.append(f"INCOMPLETE run: {marks['ended_early']}")
+    if marks["foreign"]:
+        notes.append(f"FOREIGN messages: {marks['foreign']}")
+    if integrity is not None and integrity.get("warnings"):
+        notes.append("integrity warnings (no message lost): " + "; ".join(integrity["warnings"]))
+    notes.append(described)
+    if series.has_observer and info.b0 is None:
+        notes.append(
+            "observer estimate recorded but b0 unknown: no comparison with the true "
+            "total disturbance (give b0, e.g. analyze --b0)"
+        )
+    if marks["missing"]:
+        notes.append(f"INCOMPLETE recording: {marks['missing']}")
+    if marks["non_finite"]:
+        notes.append(f"NON-FINITE commands: {marks['non_finite']}")
+    t, last = series.t, len(series.grid) - 1
     for i, joint in enumerate(JOINTS):
-        missing_u = np.flatnonzero(~present[:, i])
-        if missing_u.size == 1 and missing_u[0] == len(grid) - 1:
+        missing_u = np.flatnonzero(~series.present[:, i])
+        if missing_u.size == 1 and missing_u[0] == last:
             notes.append(
                 f"{joint}: the final step's effort (computed after the plant's last "
                 "step, never applied) is not in the bag"
@@ -1166,55 +1298,21 @@ def load_bag_run(
                 f"{joint}: {missing_u.size} step(s) without an effort command, first "
                 f"at t = {t[missing_u[0]]:.4f} s"
             )
-    if not np.all(np.isfinite(q_ref).all(axis=1)):
-        missing_ref = int(np.count_nonzero(~np.isfinite(q_ref).all(axis=1)))
+    if not np.all(np.isfinite(series.q_ref).all(axis=1)):
+        missing_ref = int(np.count_nonzero(~np.isfinite(series.q_ref).all(axis=1)))
         notes.append(f"{missing_ref} step(s) without a reference")
-    timing = loop_timing(
-        grid,
-        len(state),
-        info.control_period_s,
-        efforts,
-        command,
-        applied,
-        info.plant_torque_limit_nm,
-        normal_age_steps=1 if info.mode == "realtime" else 0,
-    )
-    return Run(
-        info=info,
-        t=t,
-        q=q,
-        qd=qd,
-        q_ref=q_ref,
-        qd_ref=qd_ref,
-        qdd_ref=qdd_ref,
-        command=command,
-        applied=applied,
-        disturbance=disturbance,
-        estimate=estimate,
-        timing=timing,
-        notes=tuple(notes),
-        plant_log=run_end_timing(data.get(RUN_END_TOPIC)),
-        record=record.to_dict() if record is not None else None,
-        integrity=integrity,
-        invalid=verdict,
-        parameter_changes=parameter_changes,
-        ended_early=early,
-        foreign=foreign,
-        missing=missing,
-        non_finite=non_finite,
-        verdict=verdict_line,
-    )
+    return notes
 
 
 def _ended_early(
-    path: Path,
     state: Any,
     announced: Mapping[str, str] | None,
     parameters: Mapping[str, Any],
     period_s: float,
 ) -> str:
-    """'ended at t = ... s of a planned ... s; stopped by ...' or '' (delta_analysis.verdicts)."""
-    from delta_analysis.verdicts import ended_early, plant_log_verdict
+    """'ended at t = ... s of a planned ... s; stopped by ...' or '' (delta_analysis.verdicts):
+    who stopped it is the plant's /plant/run_end in the bag, or unknown."""
+    from delta_analysis.verdicts import ended_early
 
     planned = (parameters.get(PLANT) or {}).get("duration_s")
     last_ns = int(state["stamp_ns"].max())
@@ -1236,14 +1334,7 @@ def _ended_early(
     if announced is not None:
         who = f"the plant: {announced.get('reason', '?')}: {announced['message']}"
     else:
-        base = path if path.is_dir() else path.parent
-        who = ""
-        for log in (base / "logs" / "plant.log", base.parent / "logs" / "plant.log"):
-            if log.is_file():
-                who = plant_log_verdict(log.read_text(errors="replace"))
-                who = f"the plant ({log}): {who}" if who else ""
-                break
-        who = who or "unknown (no /plant/run_end in the bag, no plant log beside it)"
+        who = "unknown (no /plant/run_end in the bag)"
     return f"{early_text}; stopped by {who}"
 
 

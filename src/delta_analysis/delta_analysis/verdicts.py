@@ -1,44 +1,38 @@
 """Verdicts a bag carries that the metrics alone would hide: a run that ended early, messages
 the graph published that the bag lacks, non-finite commands, messages from publishers outside
-the graph, and the parameter clients that tuned the run.
+the graph, and the parameter clients that tuned the run. Read from the bag alone.
 
 Ended early. A run planned for D seconds (the plant's ``duration_s``; 0: until stopped) at
 period h has its last state at t_N = N h with N = round(D / h). A bag whose last /joint_states
-stamp is before t_N ended early: the run is INCOMPLETE, whatever its integrity. A run that
-reached t_N is not, whatever its verdict (``invalid``: it completed with non-finite commands).
-Who stopped it is the plant's end-of-run announcement (/plant/run_end: its ``reason`` and
-one-line verdict) when the bag holds one, else the plant's last error line in the bring-up's
-logs/plant.log beside the bag, else unknown. With no plan known, a verdict other than
-``completed`` and ``invalid`` marks the run as ended early.
+stamp is before t_N ended early: the run is INCOMPLETE, whatever its integrity; one that reached
+t_N is not, whatever its verdict (``invalid`` completed with non-finite commands). Who stopped
+it is the plant's end-of-run announcement in the bag (/plant/run_end: its ``reason`` and
+one-line verdict), else unknown. With no plan known, a verdict other than ``completed`` and
+``invalid`` marks the run as ended early.
 
-Missing messages. In lockstep the plant publishes the state of every step, so a bag whose last
-state is before the last step the plant announced (/plant/run_end's ``steps``) lacks the states
-in between: the run went on, the recording did not (the run did not end early then). And the
-plant integrates step k only with every joint's effort
-stamped t_k, so a bag whose run went past step k and holds no effort of joint i stamped t_k
-lost that message (the last step is the exception: its efforts are computed after the plant's
-last integration and may come after the recorder has stopped). In realtime a late or skipped
-answer is legitimate (the plant's deadline statistics count it), so only a joint with no effort
-in the bag at all marks the recording as incomplete. Either way the run is INCOMPLETE: its
-torque metrics would cover a part of the run, or nothing (NaN). A command whose effort is NaN
-or infinite is a recorded command: it is present, and counted as non-finite instead (per joint,
-with its first step), which the plant's verdict ``invalid`` names too.
+Missing messages. In lockstep the plant publishes the state of every step and integrates step k
+only with every joint's effort stamped t_k: a bag whose last state is before the last step the
+plant announced (/plant/run_end's ``steps``) lacks the states in between (the recording stopped,
+not the run), and one whose run went past step k without an effort of joint i stamped t_k lost
+that message (not the last step's: its efforts come after the plant's last integration). In
+realtime a late or skipped answer is legitimate (the plant's deadline statistics count it), so
+only a joint with no effort at all marks the recording as incomplete. Either way the run is
+INCOMPLETE. A NaN or infinite effort is a recorded command: present, and counted as non-finite
+(per joint, with its first step), which the plant's verdict ``invalid`` names too.
 
 Foreign messages. The graph publishes every per-step topic (/joint_states, the efforts,
 /joint_reference, /clock) exactly once per step, stamped t_k = k h, and re-sends step 0 with
-identical content (the plant while endpoints match, the controllers and the trajectory node
-answering it again). So, per topic, a message is foreign when its stamp is off the step grid,
-or when an earlier message of the same stamp differs from it (the first of each stamp is taken
-as the graph's own: a second graph on the same domain, started at the same time, publishes
-from the same grid, and which one was ours is not decidable from the bag). /parameter_events
-from a node that is none of the graph's and none of the parameter tools' is foreign too.
-Counts per topic.
+identical content. So, per topic, a message is foreign when its stamp is off the step grid, or
+when an earlier message of the same stamp differs from it (the first of each stamp is taken as
+the graph's own: which of two graphs on one domain was ours is not decidable from the bag).
+/parameter_events from a node that is none of the graph's and none of the parameter tools' is
+foreign too. Counts per topic.
 
 Parameter clients. ``ros2 param`` (the project's stand-in, node ``/delta_param_client``, or
 ros2cli's hidden ``/_ros2cli_*`` nodes) is a node on the domain for as long as a call lasts, and
-rclpy publishes its own parameter declarations on /parameter_events: those are a parameter
-client at a time, not an intruder. The change itself is the graph node's (its /parameter_events
-entry, and /parameter_applied with the step it took effect at). Pure: no rclpy.
+rclpy publishes its own parameter declarations on /parameter_events: a parameter client at a
+time, not an intruder. The change itself is the graph node's (its /parameter_events entry, and
+/parameter_applied with the step it took effect at). Pure: no rclpy.
 """
 
 from __future__ import annotations
@@ -289,11 +283,3 @@ def describe_run_end(announced: Mapping[str, str] | None) -> str:
     if facts:
         head += f" ({', '.join(facts)})"
     return f"{head}: {announced.get('message', '')}"
-
-
-def plant_log_verdict(log_text: str) -> str:
-    """The plant's last error line in its log (the bring-up's logs/plant.log), or ''."""
-    for line in reversed(log_text.splitlines()):
-        if "[ERROR]" in line and "[plant]" in line:
-            return line.split("]: ", 1)[-1].strip()
-    return ""
