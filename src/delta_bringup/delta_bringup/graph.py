@@ -137,11 +137,11 @@ def _run_plan(
     timeout_s: float | None,
     stop: threading.Event | None,
 ) -> GraphRun:
-    controller, run_dir, bag_dir = plan.controller, plan.run_dir, plan.bag_dir
+    """Start ``plan``'s processes, watch them until the run is over, stop them all."""
+    run_dir = plan.run_dir
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     started = time.monotonic()
-    started_wall = time.time()
-    result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=bag_dir)
+    result = GraphRun(returncode=1, run_dir=run_dir, bag_dir=plan.bag_dir)
     if scenario.mode == "realtime" and scenario.network is None:
         result.host = _probe_host(scenario, plan.options, env, say)
     host_cpu = cpu_times()
@@ -154,30 +154,13 @@ def _run_plan(
     if scenario.network is not None:
         remote_names(scenario.network, [node.name for node in plan.nodes])
     with link_context as link, NodeProcesses(RunLayout(run_dir).logs_dir, env=env) as nodes:
-        for node in plan.nodes:
-            prefix, node_env = link_environment(link, node.name, {})
-            process = nodes.start(
-                node.name,
-                node.package,
-                node.executable,
-                args=list(node.args),
-                ros_args=list(node.ros_args),
-                cpus=set(node.cpus) if node.cpus else None,
-                niceness=node.niceness or 0,
-                prefix=prefix,
-                extra_env=node_env,
-                command=node.command,
-                fifo_priority=node.fifo_priority,
-                hold_signals=not node.command,  # ours unblock them in delta_ros.entry
-            )
+        plant = _start_nodes(plan, nodes, link)
         if link is not None:
             say(f"[bringup] network: {link.describe()}")
-        plant = process
         say(
-            f"[bringup] {scenario.name}: {controller}, {scenario.mode}, {scenario.duration_s:g} s; "
-            f"{len(nodes.processes)} nodes started "
-            f"(ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), "
-            f"logs in {run_dir / 'logs'}"
+            f"[bringup] {scenario.name}: {plan.controller}, {scenario.mode}, "
+            f"{scenario.duration_s:g} s; {len(nodes.processes)} nodes started "
+            f"(ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID', '0')}), logs in {run_dir / 'logs'}"
         )
         external = plan.spec is not None and plan.spec.kind == "external"
         if external:
@@ -188,115 +171,10 @@ def _run_plan(
                 "(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), as docs/controller_interface.md "
                 f"says; their parameters: {RunLayout(run_dir).params_dir}/jointN_controller.yaml"
             )
-
-        seen = 0
-        live_view = next((p for p in nodes.processes if p.name == "live_view"), None)
-        connected = False
-        ended = False  # the plant announced the end of the run: the others leave with exit 0
-        interrupted = False
-
-        def interrupt(signum, frame):
-            raise KeyboardInterrupt
-
-        previous = (
-            {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-            if threading.current_thread() is threading.main_thread()
-            else {}
-        )
-        try:
-            while True:
-                time.sleep(0.2)
-                lines = plant.log_path.read_text(errors="replace").splitlines()
-                for line in lines[seen:]:
-                    if not connected and "all participants connected" in line:
-                        connected = True
-                        stamp = _LOG_STAMP.search(line)
-                        if stamp:
-                            result.startup_s = float(stamp.group(1)) - started_wall
-                        say(
-                            "[bringup] graph connected"
-                            + (f" {result.startup_s:.2f} s after start" if stamp else "")
-                            + "; running"
-                        )
-                    if ANNOUNCED in line:
-                        ended = True
-                    match = _PROGRESS.search(line)
-                    if match:
-                        say(f"[bringup] {match.group(1)}")
-                    match = _WAITING.search(line) if external and not connected else None
-                    if match:
-                        say(f"[bringup] still waiting for: {match.group(1)}")
-                seen = len(lines)
-                if live_view is not None and (
-                    url := _LIVE_URL.search(live_view.log_path.read_text(errors="replace"))
-                ):
-                    say(f"[bringup] live view: {url.group(1)} (Foxglove: Open connection)")
-                    live_view = None
-                failed = [p for p in nodes.failed() if p is not plant]
-                if failed:
-                    result.failure = ", ".join(
-                        f"{p.name} exited with code {p.returncode}{_verdict(p.log_path)}"
-                        for p in failed
-                    )
-                    break
-                if plant.returncode is not None:
-                    if plant.returncode != 0:
-                        result.failure = f"plant exited with code {plant.returncode}" + (
-                            _verdict(plant.log_path)
-                        )
-                    break
-                early = [
-                    p
-                    for p in nodes.processes
-                    if p.returncode is not None and not (ended and p.returncode == 0)
-                ]
-                if early:
-                    result.failure = ", ".join(f"{p.name} stopped early" for p in early)
-                    break
-                if stop is not None and stop.is_set():
-                    raise KeyboardInterrupt
-                if time.monotonic() - started > limit:
-                    result.failure = f"run exceeded {limit:.0f} s wall time"
-                    break
-        except KeyboardInterrupt:
-            interrupted = True
-            result.failure = "interrupted (SIGINT or SIGTERM)"
-        finally:
-            # A second Ctrl-C must not cut the stop short (nodes run in their own sessions and
-            # would be orphaned): while stopping, signals only say so.
-            for sig in previous:
-                signal.signal(sig, _say_stopping)
-            try:
-                if ended and plant.returncode is not None and not interrupted:
-                    # The others leave by themselves on the announcement (LINGER_S after it); a
-                    # SIGINT that reaches a Python node already in its interpreter's
-                    # finalization, where SIGINT's default action is back, kills it (exit -2).
-                    # The live view does not follow the run: it is stopped at once.
-                    nodes.wait_exit(
-                        END_EXIT_WAIT_S,
-                        only=[p.name for p in nodes.processes if p.name != "live_view"],
-                    )
-                # The recorder goes last, so that it still takes the answers to the final state.
-                nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
-                result.exit_codes = nodes.stop_all()
-            finally:
-                for sig, handler in previous.items():
-                    signal.signal(sig, handler)
-        bad = {name: code for name, code in result.exit_codes.items() if code != 0}
-        if bad and not result.failure:
-            result.failure = "nodes did not stop cleanly: " + ", ".join(
-                f"{name} exit {code}" for name, code in bad.items()
-            )
-        if result.failure:
-            say(f"[bringup] FAILED: {result.failure}")
-            # A node killed at the end of stop_all wrote its threads' stacks first: show them.
-            tails = [
-                f"--- {p.name} (exit {p.returncode}) ---\n{p.log_tail(40 if p.name in bad else 8)}"
-                for p in nodes.processes
-                if p.name in bad or p is plant
-            ]
-            result.logs = "\n".join(tails)
-            say("[bringup] " + result.logs)
+        watch = _RunWatch(nodes, plant, say, external, time.time())
+        interrupted = _watch_until_over(watch, result, stop, started, limit)
+        _report_stop(nodes, plant, result, say)
+        result.startup_s = watch.startup_s
         if link is not None:
             result.network = {"link": link.describe(), "veth": link.counters()}
     if link is not None:  # the delay line writes its statistics when it stops
@@ -306,15 +184,196 @@ def _run_plan(
         result.host["steal_fraction_during_run"] = steal_fraction(host_cpu, cpu_times())
         say("[bringup] host: " + describe_host(result.host))
         (run_dir / "host.json").write_text(json.dumps(result.host, indent=1) + "\n")
-    if interrupted:
-        result.returncode = 130
-    elif EXIT_INTRUDER in result.exit_codes.values() or plant.returncode == EXIT_INTRUDER:
-        result.returncode = EXIT_INTRUDER
-    elif plant.returncode in (EXIT_INVALID, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP):
-        result.returncode = plant.returncode  # the plant's verdict (docs/verdicts.md)
-    else:
-        result.returncode = 1 if result.failure else 0
+    result.returncode = _exit_code(result, plant.returncode, interrupted)
     return result
+
+
+def _start_nodes(plan: GraphPlan, nodes: NodeProcesses, link: EmulatedLink | None):
+    """Start every process of ``plan`` in order; returns the last, the plant."""
+    for node in plan.nodes:
+        prefix, node_env = link_environment(link, node.name, {})
+        process = nodes.start(
+            node.name,
+            node.package,
+            node.executable,
+            args=list(node.args),
+            ros_args=list(node.ros_args),
+            cpus=set(node.cpus) if node.cpus else None,
+            niceness=node.niceness or 0,
+            prefix=prefix,
+            extra_env=node_env,
+            command=node.command,
+            fifo_priority=node.fifo_priority,
+            hold_signals=not node.command,  # ours unblock them in delta_ros.entry
+        )
+    return process
+
+
+class _RunWatch:
+    """What the runner follows while the graph runs: the plant's log (connected, progress,
+    the announced end), the live view's address, and every process's exit."""
+
+    def __init__(
+        self,
+        nodes: NodeProcesses,
+        plant,
+        say: Callable[[str], None],
+        external: bool,
+        started_wall: float,
+    ) -> None:
+        self.nodes, self.plant, self.say, self.external = nodes, plant, say, external
+        self.started_wall = started_wall
+        self.seen = 0
+        self.connected = False
+        self.ended = False  # the plant announced the end of the run: the others leave with 0
+        self.startup_s: float | None = None
+        self.live_view = next((p for p in nodes.processes if p.name == "live_view"), None)
+
+    def read_logs(self) -> None:
+        """Relay what the plant's log says since the last look, and the live view's address."""
+        lines = self.plant.log_path.read_text(errors="replace").splitlines()
+        for line in lines[self.seen :]:
+            if not self.connected and "all participants connected" in line:
+                self.connected = True
+                stamp = _LOG_STAMP.search(line)
+                if stamp:
+                    self.startup_s = float(stamp.group(1)) - self.started_wall
+                self.say(
+                    "[bringup] graph connected"
+                    + (f" {self.startup_s:.2f} s after start" if stamp else "")
+                    + "; running"
+                )
+            if ANNOUNCED in line:
+                self.ended = True
+            match = _PROGRESS.search(line)
+            if match:
+                self.say(f"[bringup] {match.group(1)}")
+            match = _WAITING.search(line) if self.external and not self.connected else None
+            if match:
+                self.say(f"[bringup] still waiting for: {match.group(1)}")
+        self.seen = len(lines)
+        if self.live_view is not None and (
+            url := _LIVE_URL.search(self.live_view.log_path.read_text(errors="replace"))
+        ):
+            self.say(f"[bringup] live view: {url.group(1)} (Foxglove: Open connection)")
+            self.live_view = None
+
+    def failure(self) -> str | None:
+        """Why the run is over ('' for a clean end), or None while it goes on."""
+        plant = self.plant
+        failed = [p for p in self.nodes.failed() if p is not plant]
+        if failed:
+            return ", ".join(
+                f"{p.name} exited with code {p.returncode}{_verdict(p.log_path)}" for p in failed
+            )
+        if plant.returncode is not None:
+            if plant.returncode != 0:
+                return f"plant exited with code {plant.returncode}" + _verdict(plant.log_path)
+            return ""
+        early = [
+            p
+            for p in self.nodes.processes
+            if p.returncode is not None and not (self.ended and p.returncode == 0)
+        ]
+        if early:
+            return ", ".join(f"{p.name} stopped early" for p in early)
+        return None
+
+
+def _watch_until_over(
+    watch: _RunWatch,
+    result: GraphRun,
+    stop: threading.Event | None,
+    started: float,
+    limit: float,
+) -> bool:
+    """Follow the run until it is over, then stop every process (the recorder last); sets
+    ``result.failure`` and ``result.exit_codes``. Whether it was interrupted (Ctrl-C, SIGTERM,
+    ``stop``)."""
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = (
+        {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+        if threading.current_thread() is threading.main_thread()
+        else {}
+    )
+    interrupted = False
+    try:
+        while True:
+            time.sleep(0.2)
+            watch.read_logs()
+            failure = watch.failure()
+            if failure is not None:
+                result.failure = failure
+                break
+            if stop is not None and stop.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() - started > limit:
+                result.failure = f"run exceeded {limit:.0f} s wall time"
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+        result.failure = "interrupted (SIGINT or SIGTERM)"
+    finally:
+        # A second Ctrl-C must not cut the stop short (nodes run in their own sessions and
+        # would be orphaned): while stopping, signals only say so.
+        for sig in previous:
+            signal.signal(sig, _say_stopping)
+        try:
+            result.exit_codes = _stop_nodes(watch, interrupted)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+    return interrupted
+
+
+def _stop_nodes(watch: _RunWatch, interrupted: bool) -> dict[str, int | None]:
+    """Stop every process, the recorder last; their exit codes."""
+    nodes = watch.nodes
+    if watch.ended and watch.plant.returncode is not None and not interrupted:
+        # The others leave by themselves on the announcement (LINGER_S after it); a SIGINT
+        # that reaches a Python node already in its interpreter's finalization, where
+        # SIGINT's default action is back, kills it (exit -2). The live view does not follow
+        # the run: it is stopped at once.
+        nodes.wait_exit(
+            END_EXIT_WAIT_S, only=[p.name for p in nodes.processes if p.name != "live_view"]
+        )
+    # The recorder goes last, so that it still takes the answers to the final state.
+    nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
+    return nodes.stop_all()
+
+
+def _report_stop(nodes: NodeProcesses, plant, result: GraphRun, say: Callable[[str], None]) -> None:
+    """Name what failed, with the log tails of the nodes that did (and the plant's)."""
+    bad = {name: code for name, code in result.exit_codes.items() if code != 0}
+    if bad and not result.failure:
+        result.failure = "nodes did not stop cleanly: " + ", ".join(
+            f"{name} exit {code}" for name, code in bad.items()
+        )
+    if result.failure:
+        say(f"[bringup] FAILED: {result.failure}")
+        # A node killed at the end of stop_all wrote its threads' stacks first: show them.
+        tails = [
+            f"--- {p.name} (exit {p.returncode}) ---\n{p.log_tail(40 if p.name in bad else 8)}"
+            for p in nodes.processes
+            if p.name in bad or p is plant
+        ]
+        result.logs = "\n".join(tails)
+        say("[bringup] " + result.logs)
+
+
+def _exit_code(result: GraphRun, plant_code: int | None, interrupted: bool) -> int:
+    """The bring-up's exit code (docs/verdicts.md): 130 when interrupted, else the plant's
+    verdict where it has one, else 1 for any failure."""
+    if interrupted:
+        return 130
+    if EXIT_INTRUDER in result.exit_codes.values() or plant_code == EXIT_INTRUDER:
+        return EXIT_INTRUDER
+    if plant_code in (EXIT_INVALID, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP):
+        return plant_code  # the plant's verdict (docs/verdicts.md)
+    return 1 if result.failure else 0
 
 
 def _probe_host(
