@@ -89,3 +89,29 @@ def test_a_change_after_the_end_of_the_run_is_refused():
         )
     with pytest.raises(ConfigError, match="exactly the keys"):
         load_scenario(FIGURE8, parameter_changes=[{"time_s": 1.0, "node": "/plant"}])
+
+
+@pytest.mark.parametrize("controller", ["ladrc", "pid"])
+def test_the_offline_loop_of_a_run_record_is_the_scenario_s(controller, tmp_path):
+    """The bring-up's plan (its record, with every node's final parameters and schedules) run
+    offline equals the scenario run offline, bit for bit: the record alone says what ran."""
+    from delta_bringup.compose import run_offline_record
+    from delta_bringup.plan import plan_graph
+
+    changes = [
+        change(0.3, "/joint1/controller", "observer_bandwidth_rad_s", 350.0),
+        change(0.5, "/plant", "disturbance_amplitude_nm", [20.0, 0.0, 5.0]),
+    ]
+    if controller == "pid":
+        changes = changes[1:]
+    scenario = load_scenario(
+        FIGURE8, duration_s=0.8, controller=controller, parameter_changes=changes
+    )
+    record = plan_graph(scenario, controller, tmp_path / "run").record
+    from_record = run_offline_record(record)
+    from_scenario = run_offline(scenario, controller)
+    np.testing.assert_array_equal(from_record.measured, from_scenario.measured)
+    np.testing.assert_array_equal(from_record.command, from_scenario.command)
+    assert from_record.parameter_changes == from_scenario.parameter_changes
+    assert len(from_record.parameter_changes) == len(changes)
+    assert not (tmp_path / "run").exists()

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from delta_bag.run_record import RunRecord
 from delta_bringup.errors import ConfigError
 from delta_bringup.scenario import Scenario
 from delta_ladrc.errors import ConfigError as ControllerConfigError
@@ -49,7 +50,7 @@ from delta_ladrc.factory import (
 )
 from delta_ros.interface import PLANT, TRAJECTORY, controller_fqn  # importable from here too
 from delta_ros.param_spec import ParamSpec, brief_repr, resolve
-from delta_ros.schedule import Schedule, coerce_value, step_at
+from delta_ros.schedule import Schedule, coerce_value, parse_schedule, step_at
 from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop
 from delta_sim.config_files import load_yaml_file
 from delta_sim.dynamics import LumpedDynamics
@@ -303,13 +304,45 @@ def run_offline(
     parameters = parameters or node_parameters(scenario, controller)
     if schedules is None:
         schedules = parameter_schedules(scenario, parameters)
+    return _offline_loop(
+        parameters, schedules, scenario.control_period_s, scenario.duration_s, command_delay_steps
+    )
+
+
+def run_offline_record(record: RunRecord, command_delay_steps: int = 0) -> ClosedLoopResult:
+    """The offline closed loop of a run's record alone (``delta_bag.run_record.RunRecord``,
+    what the bring-up planned and the bag holds): the nodes' parameters as recorded, each node's
+    ``parameter_schedule`` applied at its steps. Equals the graph's run of that record."""
+    # each core takes its own table's parameters; the node's own (timeouts, the handshake,
+    # realtime scheduling) do not change the physics or the control
+    parameters = {
+        fqn: {k: v for k, v in values.items() if k in {s.name for s in _node_tables(fqn) or ()}}
+        for fqn, values in record.parameters.items()
+    }
+    schedules = {
+        fqn: parse_schedule(values["parameter_schedule"], _node_tables(fqn) or ())
+        for fqn, values in record.parameters.items()
+        if values.get("parameter_schedule")
+    }
+    h = parameters[PLANT]["control_period_s"]
+    return _offline_loop(parameters, schedules, h, record.duration_s, command_delay_steps)
+
+
+def _offline_loop(
+    parameters: Mapping[str, dict[str, Any]],
+    schedules: Mapping[str, Schedule],
+    h: float,
+    duration_s: float,
+    command_delay_steps: int,
+) -> ClosedLoopResult:
+    """The closed loop of ``parameters`` for ``duration_s``, ``schedules`` applied at their
+    steps (period ``h`` s)."""
     setup = build_plant(parameters[PLANT])
     reference = build_reference(parameters[TRAJECTORY], check=False).reference
     controllers = [build_controller(parameters[controller_fqn(j)]) for j in JOINTS]
     targets = {PLANT: setup.plant.retune} | {
         controller_fqn(j): c.retune for j, c in zip(JOINTS, controllers)
     }
-    h = scenario.control_period_s
     current = {fqn: dict(parameters[fqn]) for fqn in schedules}
     checks = {fqn: change_checker(fqn, parameters[fqn]) for fqn in schedules}
     steps = sorted({step for schedule in schedules.values() for step in schedule})
@@ -334,7 +367,7 @@ def run_offline(
         setup.plant,
         controllers,
         reference,
-        scenario.duration_s,
+        duration_s,
         x0=setup.x0,
         sensor=setup.sensor,
         on_step=on_step if steps else None,
