@@ -180,3 +180,20 @@ def test_the_start_pose_must_match_the_reference():
     assert start_pose_mismatch(JOINTS, [0.1, 0.2, 0.3], None, 1e-6) is None
     text = start_pose_mismatch(JOINTS, [0.1, 0.2, 0.3], [0.1, 0.25, 0.3], 1e-6)
     assert "joint2 is 0.05 rad off" in text and "initial_positions_rad" in text
+
+
+def test_a_decimated_topic_keeps_its_rate_when_realtime_skips_steps():
+    """Realtime publishes only the last of the periods integrated at once: a topic decimated by
+    10 goes out at the first published step at or after each multiple of 10, not only on
+    published multiples (which a plant that fell behind steps over)."""
+    from delta_sim.stepping.decimation import Decimation
+
+    lockstep = Decimation(10)
+    assert [k for k in range(35) if lockstep.due(k)] == [0, 10, 20, 30]
+    published = [0, 1, 3, 7, 9, 12, 13, 19, 22, 30, 31, 38, 41, 59, 61]
+    realtime = Decimation(10)
+    due = [k for k in published if realtime.due(k)]
+    assert due == [0, 12, 22, 30, 41, 59, 61]
+    # the old rule (k % 10 == 0) would have sent only 0 and 30 of these
+    assert [k for k in published if k % 10 == 0] == [0, 30]
+    assert not any(Decimation(0).due(k) for k in range(20))

@@ -16,6 +16,7 @@ from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.ros.markers import robot_marker_array
 from delta_sim.ros.robot_tf import RobotStatePublisher
+from delta_sim.stepping.decimation import Decimation
 
 
 def every_steps(rate_hz: float, h: float) -> int:
@@ -26,7 +27,9 @@ def every_steps(rate_hz: float, h: float) -> int:
 class AuxiliaryPublishers:
     """/platform_pose (FK of the measured joints) and /plant/disturbance (the injected torque)
     every ``aux_every`` steps, /robot_markers every ``marker_every``, /tf every ``tf_every``
-    (0: off). A re-sent step publishes the first two again, not the pictures."""
+    (0: off), each with the first published step at or after each multiple
+    (``delta_sim.stepping.decimation``). A re-sent step publishes the first two again, not the
+    pictures."""
 
     def __init__(
         self,
@@ -45,6 +48,9 @@ class AuxiliaryPublishers:
         self.aux_every, self.marker_every = aux_every, marker_every
         self.robot_tf, self.tf_every = robot_tf, tf_every
         self.path: list[np.ndarray] = []
+        self.pose_due, self.markers_due, self.tf_due = (
+            Decimation(every) for every in (aux_every, marker_every, tf_every)
+        )
         self.pub_pose = node.create_publisher(PointStamped, PLATFORM_POSE_TOPIC, CONTROL_QOS)
         self.pub_dist = node.create_publisher(JointState, DISTURBANCE_TOPIC, CONTROL_QOS)
         self.pub_markers = node.create_publisher(MarkerArray, ROBOT_MARKERS_TOPIC, MARKER_QOS)
@@ -56,9 +62,10 @@ class AuxiliaryPublishers:
 
     def publish(self, k: int, t: float, measured: np.ndarray, stamp_ns: int, resend: bool) -> None:
         """What is due at step ``k`` (time ``t`` [s]) for the ``measured`` joint angles [rad]."""
-        pose_due = k % self.aux_every == 0
-        markers_due = self.marker_every and k % self.marker_every == 0 and not resend
-        tf_due = self.tf_every and k % self.tf_every == 0 and not resend
+        # a re-sent step 0 carries its pose and disturbance again (a recorder must hear them)
+        pose_due = (resend and k % self.aux_every == 0) or (not resend and self.pose_due.due(k))
+        markers_due = not resend and self.markers_due.due(k)
+        tf_due = not resend and self.tf_due.due(k)
         if not (pose_due or markers_due or tf_due):
             return
         stamp = stamp_from_ns(stamp_ns)
