@@ -3,42 +3,22 @@
 Run one per joint, in the joint's namespace:
     ros2 run delta_ladrc controller --ros-args -r __ns:=/joint1 -p joint:=joint1 ...
 
-Protocol (identical in lockstep and realtime): when this node holds both /joint_states and
-/joint_reference for the same stamp t_k, it calls the core controller once
-(``update(y_k, r_k, rdot_k, rddot_k, h)``) and publishes ``effort_command`` (sensor_msgs/JointState,
-one joint, torque in ``effort``) stamped t_k, then, for LADRC, ``eso_state`` (z1 in position,
-z2 in velocity, z3 / b0 as an equivalent torque in effort). A state whose stamp was already
-answered (the plant re-publishes an incomplete step 0) gets the same command again, and the
-same eso_state; the controller is never updated twice for one stamp. The controller never
-reads a clock.
+For each stamp t_k of which it holds both /joint_states and /joint_reference, the node calls
+the core controller once (``update(y_k, r_k, rdot_k, rddot_k, h)``) and publishes
+``effort_command`` (sensor_msgs/JointState, one joint, the torque in ``effort``) stamped t_k,
+then, for LADRC, ``eso_state`` (z1 in position, z2 in velocity, z3 / b0 in effort). A stamp
+already answered gets the same messages again; the node never reads a clock.
 
-Runtime tuning (delta_ros.live_params): the tunable parameters of ``CONTROLLER_PARAMETERS``
-(bandwidths, b0, gains form, feedforward, limits, PID gains and filter) accept ``ros2 param set``.
-A change is checked as at start plus the nominal loop's stability (``factory.checked_change``),
-refused with a one-line reason or accepted; an accepted change takes effect at the next step
-this node computes, through ``retune`` (observer state and last command kept), and is published
-on /parameter_applied stamped with that step. ``parameter_schedule`` (from the scenario's
-``parameter_changes``) is applied the same way at its steps.
+The tunable parameters of ``CONTROLLER_PARAMETERS`` accept ``ros2 param set``: a change is
+checked by ``factory.checked_change`` and applied at the next step through ``retune``;
+``parameter_schedule`` is applied the same way at its steps (delta_ros.live_params).
 
-Start-up: it subscribes to /joint_states only once effort_command has matched the plant and
-the run's ``listeners`` (recorders, a test's probe; delta_ros.participants), and eso_state the
-``listeners``. The
-plant starts only when every controller's /joint_states subscription has matched, so nobody
-listening to this controller can miss a step.
+Exit codes: 0 on the plant's /plant/run_end (unless ``stay_after_run``), 2 when ``joint`` or
+``effort_command`` contradicts the plant, 3 for a foreign publisher on /joint_states or
+/joint_reference.
 
-Admission: /joint_states may come from ``state_publisher`` (the plant) and /joint_reference from
-``reference_publisher`` (the trajectory node) alone, plus ``admit_publishers``; a foreign
-publisher on either, found at start or when it appears (``delta_ros.admission``), is named and
-the controller exits with code 3.
-
-Contradictions with the plant are refused by name at the first /joint_states message (the
-plant's first publication), exit code 2: a ``joint`` that is not among its names, or an
-``effort_command`` topic that is another joint's (/jointM/effort_command, which the plant
-applies to jointM, while ``joint`` is jointN). The plant then names the joint whose effort is
-missing and ends the run.
-
-End of the run: on the plant's announcement (/plant/run_end) the node exits 0, unless
-``stay_after_run`` (delta_ros.run_end).
+The protocol in full (start-up, admission, contradictions, tuning, the end of the run):
+docs/stepping.md, "The controller's side".
 """
 
 from __future__ import annotations

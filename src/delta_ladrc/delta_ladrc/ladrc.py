@@ -1,6 +1,6 @@
 """Linear ADRC for one joint: second-order plant, third-order discrete ESO, PD law.
 
-Plant class (paper eq. 4-5): ydd = f + b0 u, with f the total disturbance (everything but
+Plant class (paper eqs. 4-5): ydd = f + b0 u, with f the total disturbance (everything but
 b0 u: gravity, coupling, friction, the input-gain error (b - b0) u, the external torque).
 Observer: :mod:`delta_ladrc.eso` (ZOH current form, triple eigenvalue at exp(-w_o h)).
 
@@ -11,42 +11,17 @@ Control law (paper eqs. 7-8, plus switchable tracking feedforward)::
 with z = z(k), the observer state AFTER it has taken the measurement y(k). Each step, in order:
 (1) observer update with y(k) and the input applied over the last period, (2) the law, (3) rate
 limit |u(k) - u(k-1)| <= rate_limit dt, then magnitude limit |u(k)| <= torque_limit, (4) store
-the applied u(k): it is what the observer is fed at the next step.
+the applied u(k): it is what the observer is fed at the next step. The observer's |z3| is
+clamped to z3_limit_factor * b0 * torque_limit_nm (z3_limit_factor = inf: no clamp).
 
 Gains from the bandwidths (Gao's parameterisation), closed-loop poles of the nominal loop:
 - ``'discrete'`` (default): both controller poles exactly at z_c = exp(-w_c h) for the
   ZOH double integrator, kp = (1 - z_c)^2 / h^2, kd = (1 - z_c)(3 + z_c) / (2 h);
 - ``'quasi_continuous'``: kp = w_c^2, kd = 2 w_c; only stable for w_c h < 1, refused otherwise.
 
-Conventions of the loop (docs/CONTRACTS.md):
-- ``reset(y, u0)``: z1 = y, z2 = 0, z3 = -b0 u0, so that with the reference at the measured
-  position and at rest the first command is exactly u0 (bumpless hand-over, e.g. holding torque).
-  ``update()`` without a previous ``reset()`` resets from its first measurement with u0 = 0.
-- non-finite measurement: observer time update only (prediction with the held input), last
-  command held, ``fault`` set; non-finite reference: full observer update, command held,
-  ``fault`` set; non-finite or non-positive dt: nothing changes, command held, ``fault`` set.
-  ``fault`` describes the latest update (None when it was good); ``fault_count`` counts all.
-  update() never raises.
-- ``retune(params)`` between two updates: new gains, b0, feedforward and limits; the observer
-  state and the last applied command are kept (bumpless: the next command is the one a
-  controller built with ``params`` and this state computes).
-- dt_s: if it differs from the configured sample time by more than 1e-9 relative, the observer
-  gains and (for 'discrete' gains) kp, kd are recomputed for that dt and cached (bounded cache);
-  ``dt_mismatch_count`` counts such steps. The step is not held: the ZOH model is exact for any
-  dt, so the estimate stays consistent with the interval the input was actually held.
-- z3 during long saturation: the APPLIED input is fed back, so z3 keeps estimating the true
-  total disturbance while saturated (a disturbance arriving during saturation is estimated as
-  fast as otherwise) and cannot wind up. z3 is deliberately NOT frozen while saturated: that
-  would leave a stale estimate when saturation ends. As a safety net, |z3| is clamped to
-  z3_limit_factor * b0 * torque_limit_nm (default factor 2): it bounds the estimate (and the
-  published equivalent torque) after an impact beyond the actuator's authority or a wild
-  measurement. It does not change the recovery from such an impact (the command is saturated
-  while the clamp acts), and with the default factor it stays inactive for any disturbance the
-  actuator can reject (tested with 250 N m against a 300 N m limit), so the observer is linear
-  in normal operation. When it does act the observer is
-  no longer linear; after a single-sample 0.05 rad measurement outlier the peak deviation is
-  10 mrad with factor 2 against 7 mrad unclamped (18 against 32 mrad for a 10 rad outlier).
-  z3_limit_factor = inf disables it.
+``update()`` never raises: a non-finite input or dt holds the last command and sets ``fault``.
+Start, faults, a dt off the sample time, saturation and the z3 clamp in full: docs/model.md,
+"How the LADRC behaves at its edges".
 """
 
 from __future__ import annotations

@@ -6,39 +6,18 @@
     topic hz TOPIC [-w N] [--wall-time]
     node list [-a] [-c]
 
-The output is what ``ros2 topic`` and ``ros2 node`` print in Jazzy: ``topic list`` one name
-per line (``-t``: ``NAME [TYPE]``), sorted; ``topic echo`` each message as a YAML document in
-the message's field order (arrays, strings and bytes cut after 128 elements with ``...``
-unless ``--full-length``) followed by ``---``; ``topic hz`` once a second ``average rate:
-R`` then ``\\tmin: Ss max: Ss std dev: Ss window: N`` over the last N (default 10000)
-intervals between messages as they arrived, on this tool's clock (wall time here); ``node
-list`` the fully qualified names, sorted, hidden nodes (a name starting with ``_``) only with
-``-a``.
-
-The tool is one hidden node (``_delta_ros2cli_PID``, so that it does not appear in ``node
-list``) on this shell's ROS_DOMAIN_ID, without parameter services, type-description service or
-/rosout publisher. It waits for discovery before it answers: at least ``--spin-time`` / 4, and
-until the graph it sees has stopped changing for that long, at most ``--spin-time`` (default
-2 s).
-
-Reading a running graph leaves the graph alone:
-
-- ``echo`` subscribes best effort whatever its publishers offer, except where every publisher
-  is reliable and transient local (a latched message: /plant/run_end, /trajectory/start_pose,
-  /robot_description), which needs a reliable reader to be delivered. The durability follows
-  the publishers as ros2cli's echo does (transient local when every publisher offers it). A
-  best-effort reader sends no acknowledgements, so however slowly a terminal prints, no writer
-  of the 1 kHz loop waits for it or keeps messages for it; ``--qos-reliability`` and
-  ``--qos-durability`` override the choice;
-- ``hz`` subscribes best effort (ros2cli's sensor-data profile) and takes the messages without
-  deserialising them (only their arrival times count), in the project's lean loop
-  (``delta_ros.lean_spin``), at the lowest CPU priority (nice 19): on a machine whose cores
-  the graph keeps busy, the tool gets what the graph leaves;
-- nothing is published but the one ``/parameter_events`` message every rclpy node sends when
-  it declares ``use_sim_time``, before any reader has matched it.
+``main_topic`` and ``main_node`` are the executables ``ros2 run delta_ros topic`` and
+``ros2 run delta_ros node``. They print what ``ros2 topic`` and ``ros2 node`` print in Jazzy.
+The tool joins the graph on this shell's ROS_DOMAIN_ID as one hidden node
+(``_delta_ros2cli_PID``) without parameter services, waits for discovery (at most
+``--spin-time``, default 2 s) before it answers, and reads best effort (``echo``: reliable on
+a latched topic), so that a running graph is left alone.
 
 Exit codes: 0 (also after Ctrl-C), 1 when the topic cannot be found or its type imported, or
 ``--timeout`` passed without a message, 2 on bad usage.
+
+The output formats, the discovery wait and the QoS choices in full: docs/commands.md,
+"ros2 topic and ros2 node".
 """
 
 from __future__ import annotations

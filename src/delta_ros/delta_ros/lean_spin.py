@@ -1,49 +1,24 @@
-"""A lean spin loop for one node on the 1 kHz critical path.
+"""A lean spin loop for the nodes on the 1 kHz critical path, in place of rclpy's executor.
 
-rclpy's SingleThreadedExecutor rebuilds its wait set from every entity of the node and wraps
-each callback in a Task and a coroutine on every iteration; on this machine that costs on the
-order of 100-300 us per callback, more than the DDS round trip itself. ``spin_lean`` waits on
-the node's subscriptions, timers and services with reusable wait sets, and drains every
-ready subscription before waiting again. Subscriptions are served before timers, so a timer
-(the realtime plant's period) always acts on the newest data; services (the parameter services
-and ``~/get_type_description``) come last, between two callbacks, never in the middle of one.
-A loop that wakes a few thousand times a second does not need to look at its services on every
-wake: they join the wait set at most every ``SERVICE_POLL_S`` (5 ms; each service in the wait
-set costs ~1 us per wake in rmw), and on every wait that can block for long (an idle node
-wakes for a request at once). A request is answered within ~5 ms of its arrival while the loop
-is busy. Callbacks run in this thread, in arrival order per subscription, exactly as with the
-single-threaded executor.
+``spin_lean(nodes, stop, deadline=None)`` runs the subscription, timer and service callbacks
+of one node, or of several sharing a context (the composed controllers), in the calling
+thread until ``stop.is_set()`` or the context shuts down. On each wake it drains every ready
+subscription (in arrival order per subscription), then runs the ready timers, then, at most
+every ``SERVICE_POLL_S``, answers service requests for at most ``SERVICE_BUDGET_S`` per look
+and at most ``SERVICE_SHARE`` of a busy loop's time; requests beyond that stay queued in the
+middleware for the next look.
 
-Service work is bounded so that it can never starve the loop: one look at the services answers
-requests for at most ``SERVICE_BUDGET_S`` (at least one request), and the next look comes no
-sooner than ``SERVICE_POLL_S`` and than ``SERVICE_SHARE`` allows: after answering for d seconds
-the loop serves its subscriptions and deadline for at least d (1 - share) / share before it
-looks again, so requests take at most that share of a busy loop's time. Requests beyond the
-budget stay queued in the middleware (the parameter services keep up to 1000) and are answered
-at the next looks: every request is answered, a burst just takes longer. The services take
-turns: each look starts where the last one stopped.
+With a ``Deadline`` the loop sleeps until ``spin_margin_ns`` before ``due_ns()``, then polls,
+and calls ``on_due()`` at the deadline, after taking what arrived up to then. A subscription
+in the node's ``polled_subscriptions`` (a set) is left out of the wait set: the node takes its
+messages when it wants them (``take_all``).
 
-Serving a service is what rclpy's executor does (``executors.Executor._take_service``): take the
-request (``service_take_request(Request)`` returns the request and its header, or None), call
-the callback with a fresh Response, send the response with the request's header. A callback
-that raises is logged and its request dropped (the client times out): a bad request must not
-stop the node. ``add_services`` and ``serve_ready_services`` let a node with its own loop (the
-recorder) serve its services from its own wait set.
+``add_services``, ``serve_ready_services``, ``serve_within`` and ``serve_one`` serve services
+from a wait set of the caller's (the recorder's own loop). Clients, guard conditions and
+waitables (QoS event callbacks) are not served.
 
-A node with a period of its own (the realtime plant) gives the loop a ``Deadline``: the loop
-sleeps in its wait until ``spin_margin_ns`` before the deadline (woken by any message), then
-polls (waits of zero timeout, taking every message as it arrives) until the deadline, and calls
-``on_due`` on time, after taking what arrived up to that moment. An rclpy timer instead fires
-when the wait returns after its period, late by the wake-up and whatever callback ran first.
-
-A subscription in the node's ``polled_subscriptions`` (a set, when the node has one) is not
-waited on: the node takes its messages when it wants them (``take_all``, from a timer), so a
-topic the node needs only now and then (the trajectory node's /clock) does not wake it on every
-message.
-
-What it does not serve: clients, guard conditions, waitables (QoS event callbacks). It returns
-when ``stop`` is set (SIGINT or SIGTERM, see ``delta_ros.run.stop_on_signals``) or the node's
-context is shut down (``context.try_shutdown()`` from a callback).
+Why the loop exists, its order of work and its service budget: docs/performance.md, "The lean
+spin loop".
 """
 
 from __future__ import annotations
