@@ -15,7 +15,9 @@ serves the standard parameter services (``~/list_parameters``, ``~/get_parameter
 Each table shows both defaults: the table's (``ParamSpec.default``, what a node declares when it
 has no block in config/node_defaults.yaml, as under another namespace, and what ``--help``
 prints) and the one a node started by hand uses (its block of config/node_defaults.yaml, the
-default scenario's parameters; delta_ros.node_defaults), where the two differ.
+default scenario's parameters; delta_ros.node_defaults), where the two differ. What a
+parameter needs beyond its one-line description (``ros2 param describe`` prints that line) is
+a note in ``PARAMETER_NOTES``, listed under its node's table.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ from delta_ros.param_spec import ParamSpec
 __all__ = [
     "NODES",
     "NodeInterface",
+    "PARAMETER_NOTES",
     "by_hand_defaults",
     "format_page",
     "graph_table",
@@ -163,6 +166,52 @@ NODES = (
 )
 
 
+_SCHEDULE_NOTE = (
+    'A JSON list `[{"step": k, "parameter": NAME, "value": V}, ...]` of changes to this '
+    "node's own tunable parameters. The bring-up writes it from the scenario's "
+    "`parameter_changes`. The node checks the whole schedule at start (a refused entry stops "
+    "it there) and applies each entry itself at the boundary of step k, as it applies an "
+    "accepted `ros2 param set`, announcing it on /parameter_applied."
+)
+
+PARAMETER_NOTES: dict[tuple[str, str], str] = {
+    (PLANT, "start_pose_tolerance_rad"): (
+        "Before step 0 the plant compares `initial_positions_rad` with the start pose the "
+        f"trajectory node latches on {START_POSE_TOPIC} (with `wait_for_reference`); a larger "
+        "difference on any joint refuses the start and names both poses, since a plant that "
+        "starts away from its reference would show as a tracking error at t = 0."
+    ),
+    (PLANT, "command_timeout_periods"): (
+        "Realtime only. The per-joint watchdog (`delta_sim.command_watchdog`) measures from "
+        "its publication how long a state has gone unanswered by the joint's newest command; "
+        "past this many periods that command is stale, and `stale_command_action` says what "
+        "follows (stop the run with exit code 5, hold the command, or apply 0 N m)."
+    ),
+    (PLANT, "parameter_schedule"): _SCHEDULE_NOTE,
+    (TRAJECTORY, "clock_poll_s"): (
+        "With `reference_window_steps` above 1 the node does not wake on every /clock tick: "
+        "its /clock subscription keeps only the latest tick and stays out of the lean loop's "
+        "wait set, and a timer on the steady clock reads it this often. With one-step windows "
+        "the node follows every tick and this is not used."
+    ),
+    (TRAJECTORY, "duration_s"): (
+        "The bring-up gives it the plant's `duration_s`, so that the reference ends with the "
+        "run and every topic carries exactly one message per step; no point of any window "
+        "lies after it."
+    ),
+    (CONTROLLER_FQN_PATTERN, "parameter_schedule"): _SCHEDULE_NOTE,
+    (CONTROLLER_FQN_PATTERN, "nominal_plant_gain"): (
+        "A change made while the controller runs is accepted only if the sampled loop on the "
+        "nominal plant k0/s^2 stays stable (`delta_ladrc.factory.checked_change`). The "
+        "bring-up sets each joint's own k0, the nominal model's 1/M_ii at the start pose "
+        "before the scenario's `b0_scale`; 0 checks against the `b0` the controller started "
+        "with."
+    ),
+}
+"""(node name as in ``NODES``, parameter name) -> the details of that parameter beyond its
+one-line description, listed under the node's table on docs/interfaces.md."""
+
+
 def node_parameters() -> dict[str, Sequence[ParamSpec]]:
     """Node name -> the ParamSpec table the node declares (imported here, not at module load:
     the node modules import rclpy)."""
@@ -239,10 +288,28 @@ def _default(value: object) -> str:
 def format_page(
     parameters: dict[str, Sequence[ParamSpec]] | None = None,
     by_hand: dict[str, dict[str, object]] | None = None,
+    notes: dict[tuple[str, str], str] | None = None,
 ) -> str:
-    """The whole of docs/interfaces.md."""
+    """The whole of docs/interfaces.md.
+
+    Parameters
+    ----------
+    parameters : dict, optional
+        Node name -> its ParamSpec table; default ``node_parameters()``.
+    by_hand : dict, optional
+        Node name -> its block of config/node_defaults.yaml; default ``by_hand_defaults()``.
+    notes : dict, optional
+        (node name, parameter name) -> a longer note, listed under the node's table in the
+        table's order; default ``PARAMETER_NOTES``.
+
+    Returns
+    -------
+    str
+        The page, Markdown.
+    """
     tables = node_parameters() if parameters is None else parameters
     hand = by_hand_defaults() if by_hand is None else by_hand
+    notes = PARAMETER_NOTES if notes is None else notes
     out = [
         "# Node interfaces",
         "",
@@ -263,6 +330,8 @@ def format_page(
         "table default). The controllers' column is joint1's block: `joint`, `b0` and",
         "`nominal_plant_gain` are each joint's own. The bring-up writes each run's values into",
         "its parameter files.",
+        "A parameter with more to say than its one-line description (what `ros2 param",
+        "describe` prints) has a note in the list under its node's table.",
         "",
     ]
     for node in NODES:
@@ -289,6 +358,11 @@ def format_page(
                 f"| {_cell(spec.description)} |"
             )
         out.append("")
+        noted = [spec.name for spec in tables[node.name] if (node.name, spec.name) in notes]
+        if noted:
+            out += ["Notes:", ""]
+            out += [f"- `{name}`: {notes[node.name, name]}" for name in noted]
+            out.append("")
     return "\n".join(out)
 
 

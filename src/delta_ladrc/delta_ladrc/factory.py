@@ -107,8 +107,8 @@ CONTROLLER_PARAMETERS = (
     ParamSpec(
         "nominal_plant_gain",
         0.0,
-        "k0 = 1/M_ii of the nominal model, the plant k0/s^2 a runtime change is checked "
-        "against for stability (0: the b0 the controller started with) [rad/s^2 per N m]",
+        "nominal plant gain k0 = 1/M_ii that runtime changes are checked against "
+        "(0: the start b0) [rad/s^2 per N m]",
         0.0,
         1e6,
     ),

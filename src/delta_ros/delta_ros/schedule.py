@@ -36,9 +36,8 @@ Schedule = dict[int, dict[str, Any]]
 SCHEDULE_SPEC = ParamSpec(
     "parameter_schedule",
     "",
-    "parameter changes this node applies itself at given control steps, JSON "
-    '[{"step": k, "parameter": NAME, "value": V}, ...] (written by the bring-up from the '
-    "scenario's parameter_changes; empty: none)",
+    "changes this node applies itself at given control steps, JSON list of "
+    "{step, parameter, value}; empty: none",
 )
 
 _MAX_ENTRIES = 10_000

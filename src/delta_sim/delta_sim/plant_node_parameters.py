@@ -42,8 +42,7 @@ NODE_PARAMETERS = (
     ParamSpec(
         "start_pose_tolerance_rad",
         1e-6,
-        "largest difference per joint between initial_positions_rad and the trajectory's "
-        "start pose (/trajectory/start_pose) accepted at start [rad]",
+        "largest per-joint difference from the trajectory's start pose accepted at start [rad]",
         0.0,
         10.0,
     ),
@@ -85,8 +84,8 @@ NODE_PARAMETERS = (
     ParamSpec(
         "command_timeout_periods",
         100,
-        "realtime: a published state unanswered for longer than this many periods makes the "
-        "joint's command stale (delta_sim.command_watchdog) [-]",
+        "realtime: periods a published state may go unanswered before the joint's command is "
+        "stale [-]",
         1,
         10_000_000,
     ),

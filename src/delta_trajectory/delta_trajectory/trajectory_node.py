@@ -72,8 +72,7 @@ NODE_PARAMETERS = (
     ParamSpec(
         "clock_poll_s",
         0.01,
-        "with windows of more than one step: look at the latest /clock tick this often "
-        "(wall time) instead of waking on every tick [s]",
+        "windows of several steps: read the latest /clock tick this often (wall time) [s]",
         0.0001,
         1.0,
     ),
@@ -87,8 +86,7 @@ NODE_PARAMETERS = (
     ParamSpec(
         "duration_s",
         0.0,
-        "publish no step after this simulated time (the plant's run "
-        "length, so every topic has one message per step); 0: no end [s]",
+        "publish no step after this simulated time (the plant's run length); 0: no end [s]",
         0.0,
         1e6,
     ),
