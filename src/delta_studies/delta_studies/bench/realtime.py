@@ -11,24 +11,33 @@ state to the start of the period the command is applied in (the plant's timing r
 Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds (five node processes, no
 recorder) with the project's realtime scheduling (SCHED_FIFO, locked memory, the plant's period
 by absolute deadlines: ``delta_ros.realtime``, ``delta_ros.lean_spin``) and without it
-(``ExecutionOptions(realtime_scheduling=False)``), alternating ``--repeat`` times in one
+(``ExecutionOptions(realtime_scheduling=False)``), in ``--rounds`` rounds (default 3) in one
 invocation (paired runs), and prints each run's statistics and the medians.
 
 Part 2 finds the highest control rate with misses under 1 %: runs of ``--search-duration``
 seconds at the rates of ``--rates`` (Hz, ascending), with the default scheduling, stopping at
 the first rate that misses 1 % or more.
 
-The floor (``delta_bringup.floor``): each round of part 1 first measures the bare round trip
-between two rclpy processes, pinned as the plant and a controller are, at the same 1 kHz on
-absolute deadlines, with each scheduling: its miss rate (periods that start before their answer
-is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss rate over the floor's
-FIFO miss rate (goal <= 3), as medians of the paired rounds; the steal time (``/proc/stat``)
-during each run is printed beside its misses, and for each FIFO run where its CPU went, per
-process and thread in us per period (``delta_studies.bench.threads``).
+Two yardsticks start every round of part 1, pinned as the plant and the controllers are:
+
+- the floor (``delta_bringup.floor``): the bare round trip between two rclpy processes at the
+  same 1 kHz on absolute deadlines, with each scheduling: its miss rate (periods that start
+  before their answer is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss
+  rate over the floor's FIFO miss rate (goal <= 3);
+- the bare step (``delta_studies.bench.bare_step``): the graph's step and nothing else at 1 kHz
+  under SCHED_FIFO at the graph's priorities with locked memory: the plant integrates one
+  period at each absolute deadline with the newest answers and publishes the next state, the
+  three LADRC cores (one process) answer, and a period whose answer to the previous state was
+  not in by its deadline is a miss, per joint, as the plant counts them. ``miss_over_bare`` is
+  the graph's FIFO miss rate over the bare step's.
+
+The ratios are medians of the rounds' paired ratios; the steal time (``/proc/stat``) during each
+run is printed beside its misses, and for each FIFO run where its CPU went, per process and
+thread in us per period (``delta_studies.bench.threads``).
 
 Each line of the runs is ``KEY=VALUE`` friendly; the last lines are ``realtime_miss_rate=VALUE``
-(the median of part 1 with the default scheduling), ``floor_miss_rate=`` and
-``miss_over_floor=``.
+(the median of part 1 with the default scheduling), ``floor_miss_rate=``, ``miss_over_floor=``,
+``bare_miss_rate=`` and ``miss_over_bare=``.
 """
 
 from __future__ import annotations
@@ -44,6 +53,7 @@ from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
+from delta_studies.bench.bare_step import BareRun, controller_values, run_bare_step
 from delta_studies.bench.graph import floor_cpus
 from delta_studies.bench.threads import ThreadSampler, breakdown_lines
 
@@ -110,11 +120,26 @@ def line(label: str, stats: dict) -> str:
     )
 
 
-def ratio(graph: float, floor: float) -> str:
-    """graph / floor, written out where the floor missed nothing."""
-    if floor > 0:
-        return f"{graph / floor:.2f}"
-    return "1.00 (neither missed)" if graph == 0 else "inf (the floor missed nothing)"
+def ratio(graph: float, base: float, name: str = "floor") -> str:
+    """graph / base, written out where the base (the floor, the bare step) missed nothing."""
+    if base > 0:
+        return f"{graph / base:.2f}"
+    return "1.00 (neither missed)" if graph == 0 else f"inf (the {name} missed nothing)"
+
+
+def paired_ratio(graph: list[float], base: list[float], name: str) -> str:
+    """The median of the rounds' graph / base ratios, written out where a base missed nothing
+    (then the ratio of the medians, as ``ratio`` writes it)."""
+    if all(b > 0 for b in base):
+        return f"{statistics.median(g / b for g, b in zip(graph, base)):.2f}"
+    return ratio(statistics.median(graph), statistics.median(base), name)
+
+
+def bare_line(label: str, bare: BareRun, steal: float | None) -> str:
+    """``line`` of a bare step's realtime run."""
+    return line(label, {**bare.stats, "steal_fraction": steal}).replace(
+        "deadline_miss_rate=", "bare_miss_rate=", 1
+    )
 
 
 def main() -> int:
@@ -123,8 +148,15 @@ def main() -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--duration", type=float, default=10.0, help="seconds per 1 kHz run")
-    parser.add_argument("--repeat", type=int, default=1, help="paired rounds of part 1")
+    parser.add_argument("--duration", type=float, default=5.0, help="seconds per 1 kHz run")
+    parser.add_argument(
+        "--rounds",
+        "--repeat",
+        dest="rounds",
+        type=int,
+        default=3,
+        help="paired rounds of part 1 (the yardsticks, then the graph)",
+    )
     parser.add_argument(
         "--rates",
         default="250,500,750,1000,1250,1500,2000",
@@ -132,17 +164,21 @@ def main() -> int:
     )
     parser.add_argument("--search-duration", type=float, default=4.0, help="seconds per rate")
     parser.add_argument(
-        "--floor-periods", type=int, default=5000, help="1 kHz periods per floor measurement"
+        "--floor-periods", type=int, default=3000, help="1 kHz periods per floor measurement"
     )
     args = parser.parse_args()
-    if args.repeat < 1 or args.duration <= 0:
-        parser.error("--repeat must be >= 1 and --duration > 0")
+    if args.rounds < 1 or args.duration <= 0:
+        parser.error("--rounds must be >= 1 and --duration > 0")
     rates = sorted(float(r) for r in args.rates.split(",") if r.strip())
     results: dict[str, list[dict]] = {name: [] for name in SCHEDULING}
     floors: dict[str, list] = {name: [] for name in SCHEDULING}
+    bares: list[BareRun] = []
+    bare_misses: list[float] = []  # the bare step's miss rates, by round
     cpus = floor_cpus()
+    controllers = controller_values()
+    periods = int(round(args.duration * 1000.0))
     with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
-        for round_ in range(args.repeat):
+        for round_ in range(args.rounds):
             for name, options in SCHEDULING.items():
                 before = cpu_times()
                 floor = measure_floor(
@@ -162,10 +198,28 @@ def main() -> int:
                     + f" ({floor.scheduling})",
                     flush=True,
                 )
+            before = cpu_times()
+            bare = run_bare_step(periods, "realtime", fifo=True, controllers=controllers)
+            bares.append(bare)
+            bare_misses.append(bare.stats["deadline_miss_rate"])
+            print(
+                bare_line(
+                    f"bare step, 1 kHz,   fifo scheduling, round {round_ + 1}",
+                    bare,
+                    steal_fraction(before, cpu_times()),
+                ),
+                flush=True,
+            )
+            print("  where its CPU went (us per 1 ms period, main threads first):")
+            print("\n".join(bare.breakdown), flush=True)
             for name, options in SCHEDULING.items():
                 stats = realtime_run(1000.0, args.duration, options, Path(tmp) / f"{name}{round_}")
                 results[name].append(stats)
-                print(line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats), flush=True)
+                text = line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats)
+                if name == "fifo":
+                    over = ratio(stats["deadline_miss_rate"], bare_misses[-1], "bare step")
+                    text += f" miss_over_bare={over}"
+                print(text, flush=True)
                 if name == "fifo":
                     print("  where its CPU went (us per 1 ms period, main threads first):")
                     print("\n".join(stats["breakdown"]), flush=True)
@@ -178,8 +232,22 @@ def main() -> int:
             }
             for name, runs in results.items()
         }
+        graph_misses = [r["deadline_miss_rate"] for r in results["fifo"]]
+        bare_median = {
+            key: statistics.median(v for b in bares if (v := b.stats[key]) is not None)
+            for key in bares[0].stats
+            if any(b.stats[key] is not None for b in bares)
+        }
+        print(
+            line(
+                f"bare step, 1 kHz,   fifo scheduling, median of {args.rounds}", bare_median
+            ).replace("deadline_miss_rate=", "bare_miss_rate=", 1)
+        )
         for name, stats in medians.items():
-            print(line(f"1 kHz, {name:>6} scheduling, median of {args.repeat}", stats))
+            text = line(f"1 kHz, {name:>6} scheduling, median of {args.rounds}", stats)
+            if name == "fifo":
+                text += f" miss_over_bare={paired_ratio(graph_misses, bare_misses, 'bare step')}"
+            print(text)
         best = None
         for rate in rates:
             stats = realtime_run(
@@ -205,6 +273,11 @@ def main() -> int:
     print(f"realtime_miss_rate={graph_miss:.4f}")
     print(f"floor_miss_rate={floor_miss:.4f}")
     print(f"miss_over_floor={ratio(graph_miss, floor_miss)} (goal <= 3; SCHED_FIFO)")
+    print(f"bare_miss_rate={statistics.median(bare_misses):.4f}")
+    print(
+        f"miss_over_bare={paired_ratio(graph_misses, bare_misses, 'bare step')} "
+        "(SCHED_FIFO; median of the rounds' ratios)"
+    )
     return 0
 
 
