@@ -5,12 +5,14 @@
 
 Protocol:
 
-- the bag (a directory, or a bare .mcap or .mcap.zstd) is verified before anything is published
-  (:func:`delta_bag.open_bag`: chunk CRCs, record lengths, counts against metadata.yaml); a
-  damaged or short bag (a killed recorder's included) is refused, exit 2, with one line naming
-  the chunk, its log-time range and message count, or the counts promised and found.
-  ``--salvage`` plays every intact chunk instead and first prints, one line each, exactly what
-  is skipped;
+- the bag (a directory, or a bare .mcap or .mcap.zstd) is read through rosbag2_py's
+  ``SequentialReader`` API in delta_bag's implementation (:mod:`delta_bag.sequential`, whatever
+  backend :mod:`delta_bag.rosbag2` chose: the check and ``--salvage`` below are its own) and is
+  verified before anything is published (chunk CRCs, record lengths, counts against
+  metadata.yaml); a damaged or short bag (a killed recorder's included) is refused, exit 2,
+  with one line naming the chunk, its log-time range and message count, or the counts promised
+  and found. ``--salvage`` plays every intact chunk instead and first prints, one line each,
+  exactly what is skipped;
 - the messages are played in log-time order; message i is published, as the bytes the bag holds
   (``Publisher.publish(bytes)``), at wall time ``t0 + (log_i - log_0) / R`` (R = ``--rate``,
   default 1): the original spacing scaled by 1/R. A late message is published at once (no
@@ -62,9 +64,11 @@ from rclpy.qos import (
 )
 from rclpy.utilities import remove_ros_args
 
-from delta_bag import BagError, QosProfile, iter_messages, open_bag
+from delta_bag import BagError, QosProfile
 from delta_bag.qos import INFINITE_NS
 from delta_bag.recorder_node import CLOCK_TOPIC, import_message_type
+from delta_bag.rosbag2 import offered_qos
+from delta_bag.sequential import ConverterOptions, SequentialReader, StorageFilter, StorageOptions
 from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
 
 MIN_DEPTH = 1000
@@ -260,26 +264,28 @@ class ReplayNode(Node):
         super().__init__("replay", **node_options(services=False))  # play() serves none
         self.options = options
         self.input = sys.stdin  # --stepped reads its commands here
-        self.contents = open_bag(options.bag, salvage=options.salvage)
-        integrity = self.contents.integrity
+        self.reader = SequentialReader(salvage=options.salvage)
+        self.reader.open(StorageOptions(uri=str(options.bag)), ConverterOptions("", "cdr"))
+        integrity = self.reader.integrity
         if integrity is not None and not integrity.ok:
             print(f"[replay] salvaging: {integrity.summary()}", flush=True)
             for line in integrity.report_lines():
                 print(f"[replay] {line}", flush=True)
-        types = self.contents.topic_types()
+        topics = self.reader.get_all_topics_and_types()
+        types = {t.name: t.type for t in topics}
         selected = list(types) if options.topics is None else list(options.topics)
         unknown = [t for t in selected if t not in types]
         if unknown:
             raise BagError(f"topic(s) {unknown} not in bag {options.bag}; topics: {sorted(types)}")
-        self.selected = selected
+        self.selected = selected  # the reader's filter passes these topics only
+        self.reader.set_filter(StorageFilter(topics=selected))
         self.publishers_by_topic: dict[str, Any] = {}
-        for info in self.contents.metadata.topics_with_message_count:
-            meta = info.topic_metadata
+        for meta in topics:
             if meta.name not in selected:
                 continue
             msg_class = import_message_type(meta.type)
             self.publishers_by_topic[meta.name] = self.create_publisher(
-                msg_class, meta.name, publisher_qos(meta.offered_qos_profiles)
+                msg_class, meta.name, publisher_qos(offered_qos(meta))
             )
         self.clock_from_bag = CLOCK_TOPIC in self.publishers_by_topic
         self.clock_publisher = None
@@ -321,20 +327,22 @@ class ReplayNode(Node):
         complete = False  # True once every message was published
         stepper = Stepper(self.input, stop) if self.options.stepped else None
         played_from = None
-        for message in iter_messages(self.contents, self.selected):
+        reader = self.reader
+        while reader.has_next():
+            topic, data, log_ns = reader.read_next()
             if played_from is None:
                 played_from = time.monotonic()
             if stepper is not None:
-                go = stepper.admit(message.log_time_ns)
+                go = stepper.admit(log_ns)
                 if go is None:
                     break
                 if go == "timed":
                     stepper = None  # from here on, timed from this message
             if stepper is None:
                 if first_log is None:
-                    first_log = message.log_time_ns
+                    first_log = log_ns
                     start = time.monotonic()
-                due = start + (message.log_time_ns - first_log) / 1e9 / rate
+                due = start + (log_ns - first_log) / 1e9 / rate
                 ahead = due - time.monotonic()
                 if stop.is_set() or (ahead > 0.0 and stop.wait(ahead)):
                     break
@@ -342,13 +350,11 @@ class ReplayNode(Node):
                     worst_late = max(worst_late, -ahead)
             elif stop.is_set():
                 break
-            if clock_pub is not None and message.log_time_ns > last_clock:
-                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(
-                    message.log_time_ns, 1_000_000_000
-                )
+            if clock_pub is not None and log_ns > last_clock:
+                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(log_ns, 1_000_000_000)
                 clock_pub.publish(clock_msg)
-                last_clock = message.log_time_ns
-            if _publish(publishers[message.topic], message.data, stop):
+                last_clock = log_ns
+            if _publish(publishers[topic], data, stop):
                 count += 1
             else:
                 undelivered += 1
