@@ -24,6 +24,7 @@ from pathlib import Path
 from delta_bag.run_record import RunLayout
 from delta_bringup.compose import controller_fqn
 from delta_bringup.controllers import ControllerSpec
+from delta_bringup.errors import ConfigError
 from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
 from delta_bringup.netns import EmulatedLink, link_environment, remote_names
 from delta_bringup.plan import (  # noqa: F401 - re-exported: the plan's names, where callers look
@@ -38,7 +39,7 @@ from delta_bringup.plan import (  # noqa: F401 - re-exported: the plan's names, 
     run_parameters,
     write_plan_files,
 )
-from delta_bringup.processes import NodeProcesses, lease_domain_id
+from delta_bringup.processes import NodeProcesses, claim_domain_id, lease_domain_id
 from delta_bringup.scenario import Scenario
 from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import (
@@ -110,8 +111,11 @@ def run_graph(
     removed = remove_stale_port_segments()  # or a node that picks one waits for it forever
     if removed:
         say(f"[bringup] removed {len(removed)} stale Fast DDS port file(s): {', '.join(removed)}")
-    pinned = bool(env.get("ROS_DOMAIN_ID"))
-    with contextlib.nullcontext() if pinned else lease_domain_id() as domain:
+    pinned = env.get("ROS_DOMAIN_ID", "")
+    if pinned and not pinned.isdigit():
+        raise ConfigError(f"ROS_DOMAIN_ID={pinned!r} is not a domain id (an integer)")
+    # a pinned domain is claimed as a leased one is: two runs never share one unknowingly
+    with claim_domain_id(int(pinned)) if pinned else lease_domain_id() as domain:
         if not pinned:
             env["ROS_DOMAIN_ID"] = str(domain)
         plan = plan_graph(

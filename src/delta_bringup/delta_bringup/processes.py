@@ -48,12 +48,14 @@ def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
     DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
     for domain in range(first, last + 1):
         # The flock lives as long as the handle: it stays open while the lease is yielded.
-        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "w")  # noqa: SIM115 - held across yield
+        # "a+": opening must not erase the holder's id before the lock is ours
+        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "a+")  # noqa: SIM115 - held across yield
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             handle.close()
             continue
+        _mark_holder(handle)
         _HELD[domain] = handle
         try:
             yield domain
@@ -62,6 +64,72 @@ def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
             handle.close()
         return
     raise ConfigError(f"no free ROS_DOMAIN_ID in {first}..{last} (locks in {DOMAIN_LOCK_DIR})")
+
+
+@contextmanager
+def claim_domain_id(domain: int) -> Iterator[int]:
+    """Hold the lease of a ROS_DOMAIN_ID the caller chose (a pinned one), as
+    ``lease_domain_id`` holds the ones it hands out; already held by this process: nothing
+    to do.
+
+    Raises
+    ------
+    ConfigError
+        Another run on this machine (or a node it left running) holds ``domain``.
+    """
+    if domain in _HELD:
+        yield domain
+        return
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    path = DOMAIN_LOCK_DIR / f"{domain}.lock"
+    handle = open(path, "a+")  # noqa: SIM115 - held across yield; not truncated before locked
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        if _holder(path) in _ancestors():
+            yield domain  # the lease of the process that started this one (a test, a study)
+            return
+        raise ConfigError(
+            f"ROS_DOMAIN_ID={domain} is in use by another run on this machine (lock {path}); "
+            "stop it, choose another ROS_DOMAIN_ID, or unset ROS_DOMAIN_ID to get a free one"
+        ) from None
+    _mark_holder(handle)
+    _HELD[domain] = handle
+    try:
+        yield domain
+    finally:
+        _HELD.pop(domain, None)
+        handle.close()
+
+
+def _mark_holder(handle) -> None:
+    """Write this process's id into a lock file it has just locked."""
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"{os.getpid()}\n")
+    handle.flush()
+
+
+def _holder(path: Path) -> int | None:
+    """The process id written into a lock file by its holder, or None."""
+    try:
+        return int(path.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _ancestors() -> set[int]:
+    """This process's ancestors' ids (parent, grandparent, ...), from /proc."""
+    found, pid = set(), os.getppid()
+    while pid > 1 and pid not in found:
+        found.add(pid)
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+            pid = int(stat.rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    return found
 
 
 def find_executable(package: str, executable: str) -> Path:

@@ -52,7 +52,7 @@ from delta_sim.ros.command_diagnostics import CommandDiagnostics
 from delta_sim.ros.effort_admission import EffortAdmission
 from delta_sim.ros.robot_tf import RobotStatePublisher
 from delta_sim.ros.run_ending import PlantRunEnd, finished_line, json_safe, write_timing_report
-from delta_sim.ros.start_up import PlantStartUp
+from delta_sim.ros.start_up import TWIN_LOOK_S, PlantStartUp, wait_for_twin
 from delta_sim.ros.step_sources import LockstepSource, RealtimeSource
 from delta_sim.step_answers import StepAnswers
 from delta_sim.stepping.realtime import RealtimeSteps
@@ -69,6 +69,9 @@ class PlantNode(Node):
         self.exit_code = 0
         defaults = load_node_defaults("delta_sim", __file__, self.get_fully_qualified_name())
         p = self.p = declare_parameters(self, PLANT_PARAMETERS + NODE_PARAMETERS, defaults)
+        # before any publisher exists: a second graph's plant must not disturb the first's nodes
+        if twin := wait_for_twin(self, min(p["discovery_s"], TWIN_LOOK_S)):
+            raise DeltaSimError(twin)
         self.declare_parameter(  # the controller interface this plant speaks: read-only
             CONTROLLER_INTERFACE_PARAMETER,
             CONTROLLER_INTERFACE_VERSION,
@@ -215,7 +218,7 @@ class PlantNode(Node):
             return
         verdict = self.start_up.judge(time.monotonic(), self.x[:3])
         if verdict.failure:
-            self.fail(verdict.failure, verdict.code)
+            self.fail(verdict.failure, verdict.code, announce=verdict.announce)
         elif verdict.ready:
             self.started = True
             self.t_run_start_ns = time.monotonic_ns()
@@ -236,16 +239,22 @@ class PlantNode(Node):
         self.source.supervise(now)
 
     # ----------------------------------------------------------------- the end of the run
-    def fail(self, message: str, code: int = 1, reason: str = "failed") -> None:
+    def fail(
+        self, message: str, code: int = 1, reason: str = "failed", announce: bool = True
+    ) -> None:
         if self.finished:
             return
         self.get_logger().error(message)
-        self.finish(code, reason, message)
+        self.finish(code, reason, message, announce)
 
-    def finish(self, code: int, reason: str = "completed", verdict: str = "") -> None:
+    def finish(
+        self, code: int, reason: str = "completed", verdict: str = "", announce: bool = True
+    ) -> None:
         publishers = (self.pub_state, self.pub_clock, *self.aux.publishers)
         if not self.finished:
-            self.exit_code = self.ending.finish(code, reason, verdict, self.k, self.h, publishers)
+            self.exit_code = self.ending.finish(
+                code, reason, verdict, self.k, self.h, publishers, announce
+            )
             self.context.try_shutdown()
 
     @property

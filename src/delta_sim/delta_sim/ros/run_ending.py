@@ -63,10 +63,11 @@ class PlantRunEnd:
         step: int,
         h: float,
         publishers: Sequence[Publisher],
+        announce: bool = True,
     ) -> int:
         """End the run at ``step`` (period ``h`` s) with ``code``/``reason``/``verdict``,
-        announce it, wait for ``publishers``' readers; returns the exit code (0 if already
-        ended)."""
+        announce it (unless not ``announce``: a plant refused beside another graph), wait for
+        ``publishers``' readers; returns the exit code."""
         if self.finished:
             return self.exit_code
         self.finished = True
@@ -79,6 +80,9 @@ class PlantRunEnd:
             self.node.get_logger().error(invalid)
             if not code:
                 code, reason, verdict = EXIT_INVALID, "invalid", invalid
+        if not announce:
+            self.reason, self.exit_code = reason, code
+            return code
         self.diagnostics.publish(step)
         self.announce(code, reason, verdict, step, h, timing)
         # Reliable delivery needs the writer alive until its readers have acknowledged:

@@ -9,6 +9,7 @@ start-up timeout, ``settle_s``, ``discovery_s``). docs/stepping.md describes the
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -35,6 +36,34 @@ from delta_sim.stepping.start_gate import GraphView, StartGate, start_pose_misma
 
 LOG_EVERY_S = 2.0
 """How often a wait is logged [s]."""
+TWIN_LOOK_S = 1.0
+"""How long a plant started by hand looks for another of its name before it publishes [s]."""
+
+
+def twin_of(node: Node) -> str:
+    """Why ``node`` must not run: another node of its name on the domain (a second graph), or
+    ''. Said, never announced on /plant/run_end, which the other graph's nodes follow."""
+    name, namespace = node.get_name(), node.get_namespace()
+    same = [n for n, ns in node.get_node_names_and_namespaces() if (n, ns) == (name, namespace)]
+    if len(same) < 2:
+        return ""
+    return (
+        f"another node named {fully_qualified(namespace, name)} is on ROS_DOMAIN_ID "
+        f"{os.environ.get('ROS_DOMAIN_ID', '0')} (a second graph): stop it, or start this graph "
+        "on another domain"
+    )
+
+
+def wait_for_twin(node: Node, look_s: float) -> str:
+    """``twin_of(node)`` once found within ``look_s`` of discovery, or '' (0: not looked for;
+    the bring-up claims its domain instead)."""
+    deadline = time.monotonic() + look_s
+    while look_s > 0:
+        twin = twin_of(node)
+        if twin or time.monotonic() >= deadline:
+            return twin
+        time.sleep(0.05)
+    return ""
 
 
 @dataclass(frozen=True)
@@ -44,6 +73,7 @@ class StartVerdict:
     ready: bool = False
     failure: str = ""
     code: int = 1
+    announce: bool = True  # False: the failure is not this graph's to announce on its topics
 
 
 class PlantStartUp:
@@ -137,6 +167,9 @@ class PlantStartUp:
         """Whether step 0 may go out at ``now`` (monotonic s), the plant starting at
         ``initial`` (rad): everyone connected for ``settle_s``, ``discovery_s`` passed, the
         start pose agreed; or why the run cannot start."""
+        twin = twin_of(self.node)
+        if twin:
+            return StartVerdict(failure=f"[refused] {twin}", code=EXIT_CONFIG, announce=False)
         missing = self.gate.missing(self.graph_view())
         if missing:
             self.t_all_seen = None
