@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
+import os
 import re
 import sys
 import types
@@ -416,7 +417,7 @@ def test_this_process_backend_matches_whether_rosbag2_py_imports():
         real = True
     except ImportError:
         real = False
-    forced = __import__("os").environ.get("DELTA_BAG_BACKEND", "")
+    forced = os.environ.get("DELTA_BAG_BACKEND", "")
     expected = (
         forced if forced in ("rosbag2_py", "delta_bag") else ("rosbag2_py" if real else "delta_bag")
     )
