@@ -17,7 +17,6 @@ from pathlib import Path
 import pytest
 
 from delta_bringup import interfaces
-from delta_ros.interface import RECORDER
 
 REPO = Path(__file__).resolve().parents[2]
 MAX_DESCRIPTION = 120  # characters
@@ -29,11 +28,6 @@ LONG_MODULE_DOCSTRINGS = {
 }
 
 _NODES = [node.name for node in interfaces.NODES]
-_RECORDER_LONG = pytest.mark.xfail(
-    strict=True,
-    reason="the recorder's max_chunk_span_s, run_record and run_end_grace_s descriptions are "
-    "still longer than one line of 120 characters (delta_bag.recorder_node)",
-)
 
 
 def _long_descriptions(node: str) -> list[str]:
@@ -48,7 +42,7 @@ def _long_descriptions(node: str) -> list[str]:
 
 @pytest.mark.parametrize(
     "node",
-    [pytest.param(n, marks=_RECORDER_LONG) if n == RECORDER else n for n in _NODES],
+    _NODES,
 )
 def test_every_parameter_description_is_one_short_line(node: str) -> None:
     long = _long_descriptions(node)

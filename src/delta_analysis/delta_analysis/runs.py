@@ -69,7 +69,22 @@ from delta_bag.run_record import (
     record_from_announcements,
     record_from_custom_data,
 )
-from delta_ros.interface import CONTROLLER_INTERFACE_PARAMETER, CONTROLLER_INTERFACE_VERSION
+from delta_ros.interface import (  # noqa: F401 - the graph's names, importable from here too
+    APPLIED_TOPIC,
+    CONTROLLER_INTERFACE_PARAMETER,
+    CONTROLLER_INTERFACE_VERSION,
+    DIAGNOSTICS_TOPIC,
+    DISTURBANCE_TOPIC,
+    PARAMETER_EVENTS_TOPIC,
+    PARAMETERS_TOPIC,
+    PLANT,
+    PLATFORM_REFERENCE_TOPIC,
+    REFERENCE_TOPIC,
+    RUN_END_TOPIC,
+    STATE_TOPIC,
+    TRAJECTORY,
+    controller_fqn,
+)
 from delta_sim.closed_loop import ClosedLoopResult
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
@@ -101,29 +116,13 @@ __all__ = [
     "run_end_timing",
 ]
 
-PLANT = "/plant"
-TRAJECTORY = "/trajectory"
 DEFAULT_TORQUE_LIMIT_NM = 300.0
 """Torque limit [N m] assumed when neither parameters nor an override give one."""
 DEFAULT_SETTLE_S = 1.0
 """Settling window [s] when the trajectory's entry time cannot be recovered."""
 
-APPLIED_TOPIC = "/parameter_applied"
-RUN_END_TOPIC = "/plant/run_end"  # the plant's end-of-run announcement (DiagnosticStatus)
-PARAMETER_EVENTS_TOPIC = "/parameter_events"
-PARAMETERS_TOPIC = "/run/parameters"  # the nodes' parameter announcements (delta_ros.params)
-STATE_TOPIC = "/joint_states"
-REFERENCE_TOPIC = "/joint_reference"
-PLATFORM_REFERENCE_TOPIC = "/platform_reference"
-DISTURBANCE_TOPIC = "/plant/disturbance"
-DIAGNOSTICS_TOPIC = "/diagnostics"
 PLANT_COMMAND_CHECK = "plant: effort commands"
 """The name of the plant's DiagnosticStatus about the commands it received."""
-
-
-def controller_fqn(joint: str) -> str:
-    """Fully qualified name of a joint's controller node, e.g. ``/joint1/controller``."""
-    return f"/{joint}/controller"
 
 
 def effort_topic(joint: str) -> str:

@@ -61,11 +61,19 @@ from delta_bag.run_record import (
     record_from_announcements,
 )
 from delta_ros.interface import (
+    CLOCK_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
     CONTROLLER_INTERFACE_VERSION,
+    DISTURBANCE_TOPIC,
     JOINTS,
     PLANT,
+    PLATFORM_POSE_TOPIC,
+    PLATFORM_REFERENCE_TOPIC,
+    REFERENCE_TOPIC,
+    STATE_TOPIC,
     controller_fqn,
+    effort_topic,
+    eso_topic,
 )
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
@@ -88,14 +96,14 @@ from delta_ros.run_end import (
 )
 
 PROJECT_TOPICS: dict[str, str] = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/joint_reference": "trajectory_msgs/msg/JointTrajectory",
-    "/platform_reference": "geometry_msgs/msg/PointStamped",
-    **{f"/joint{j}/effort_command": "sensor_msgs/msg/JointState" for j in (1, 2, 3)},
-    **{f"/joint{j}/eso_state": "sensor_msgs/msg/JointState" for j in (1, 2, 3)},
-    "/plant/disturbance": "sensor_msgs/msg/JointState",
-    "/platform_pose": "geometry_msgs/msg/PointStamped",
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    STATE_TOPIC: "sensor_msgs/msg/JointState",
+    REFERENCE_TOPIC: "trajectory_msgs/msg/JointTrajectory",
+    PLATFORM_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
+    **{effort_topic(j): "sensor_msgs/msg/JointState" for j in JOINTS},
+    **{eso_topic(j): "sensor_msgs/msg/JointState" for j in JOINTS},
+    DISTURBANCE_TOPIC: "sensor_msgs/msg/JointState",
+    PLATFORM_POSE_TOPIC: "geometry_msgs/msg/PointStamped",
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
     "/robot_description": "std_msgs/msg/String",
     "/tf_static": "tf2_msgs/msg/TFMessage",
@@ -125,7 +133,6 @@ ANNOUNCED_GRAPH = AnnouncedGraph(
 )
 """The graph's names a record built from announcements looks for (delta_ros.interface)."""
 
-CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 WAIT_TIMEOUT_NS = 100_000_000
 
@@ -152,18 +159,14 @@ RECORDER_PARAMETERS = (
     ParamSpec(
         "max_chunk_span_s",
         0.1,
-        "log-time budget of a chunk (simulated time under use_sim_time): a chunk is closed "
-        "before a message this much after the last one in the file, so a crash loses less "
-        "than this much log time; 0: the 768 KiB byte budget alone [s]",
+        "log time at most in one chunk, so a crash loses less than this (0: bytes alone) [s]",
         0.0,
         3600.0,
     ),
     ParamSpec(
         "run_record",
         "",
-        "the run record (JSON, delta_bag.run_record) written into the bag's custom_data; "
-        "empty: the record built at close from the nodes' announcements on /run/parameters; "
-        "the controller interface version is written in any case",
+        "the run record (JSON) for the bag; empty: built from the nodes' announcements",
     ),
     ParamSpec(
         "discovery_period_s",
@@ -176,8 +179,7 @@ RECORDER_PARAMETERS = (
     ParamSpec(
         "run_end_grace_s",
         2.0,
-        "after /plant/run_end: record until no other node publishes on the recorded topics, "
-        "or this long at most, then close the bag and exit [s] (wall clock)",
+        "after /plant/run_end, record until the others have left, this long at most [s]",
         0.0,
         3600.0,
     ),

@@ -3,42 +3,11 @@
 ``ros2 run delta_bag replay BAG [--rate R | --stepped] [--topics T ...] [--delay S]
 [--wait-for-subscribers [S]] [--salvage] [--ros-args ...]``
 
-Protocol:
-
-- the bag (a directory, or a bare .mcap or .mcap.zstd) is read through rosbag2_py's
-  ``SequentialReader`` API in delta_bag's implementation (:mod:`delta_bag.sequential`, whatever
-  backend :mod:`delta_bag.rosbag2` chose: the check and ``--salvage`` below are its own) and is
-  verified before anything is published (chunk CRCs, record lengths, counts against
-  metadata.yaml); a damaged or short bag (a killed recorder's included) is refused, exit 2,
-  with one line naming the chunk, its log-time range and message count, or the counts promised
-  and found. ``--salvage`` plays every intact chunk instead and first prints, one line each,
-  exactly what is skipped;
-- the messages are played in log-time order; message i is published, as the bytes the bag holds
-  (``Publisher.publish(bytes)``), at wall time ``t0 + (log_i - log_0) / R`` (R = ``--rate``,
-  default 1): the original spacing scaled by 1/R. A late message is published at once (no
-  message is skipped);
-- each topic's publisher uses the QoS its original publishers offered (metadata
-  ``offered_qos_profiles``), as ``ros2 bag play`` does: if all offers agree on the policies
-  that decide compatibility (reliability, durability, deadline, liveliness and lease), that
-  profile with keep_last history, depth max(offered depth, 1000); otherwise reliable, volatile.
-  A reliable volatile topic is published with keep-all history instead, at any ``--rate``: a
-  subscriber that falls behind makes the replay wait (a publish refused while the writer's
-  history is full is retried) instead of losing a sample, and a message that still could not
-  be published, or a topic not acknowledged at the end, is counted and named;
-- /clock: if the bag holds /clock (and it is selected), it is replayed like any topic;
-  otherwise a /clock (rosgraph_msgs/Clock = the log time) is published, reliable keep_last 100,
-  before each message whose log time is later than the last /clock sent. Nodes with
-  ``use_sim_time`` then run on the bag's time;
-- ``--stepped``: one step at a time, a step being every message of one log time (in the
-  project's bags, one control step: the recorder logs on simulated time). Before each step it
-  asks on standard input: an empty line plays one step, a number N plays N steps, ``c``
-  continues with the timing above (at ``--rate``), ``q`` or the end of input stops. So
-  ``printf '100\n' | ros2 run delta_bag replay BAG --stepped`` plays exactly 100 steps;
-- ``--delay S`` waits S seconds of wall time before the first message (rosbag2's --delay);
-  ``--wait-for-subscribers [S]`` first waits (up to S s, default 10) until every publisher has
-  a matched subscription, so nothing published early is lost to discovery;
-- at the end, waits (up to 5 s) until reliable subscribers acknowledged everything, logs what
-  it published and how late it ran, and exits 0. SIGINT stops it early (exit 0).
+The bag is verified before anything is published (a damaged one is refused, exit 2, unless
+``--salvage``); messages are published as the bytes the bag holds, in log-time order, at
+``t0 + (log_i - log_0) / R``, each topic with the QoS its original publishers offered; a /clock
+is published when the bag has none; ``--stepped`` plays step by step from standard input.
+The protocol in full is docs/commands.md ("Replaying a bag").
 """
 
 from __future__ import annotations

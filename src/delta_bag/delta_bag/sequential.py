@@ -25,24 +25,7 @@ not honour are refused with :class:`~delta_bag.errors.BagUnsupportedError` at ``
 progress). ``start_time_ns``/``end_time_ns`` drop writes outside that receive-time range, as
 rosbag2's writer does; its reader ignores them, and so does this one.
 
-Differences a caller can see: errors are :class:`~delta_bag.errors.BagError` subclasses (a
-wrong call order raises :class:`BagStateError`, also a ``RuntimeError`` like rosbag2_py's);
-``create_topic`` of a known name with another type raises instead of being ignored; an empty
-``type_description_hash`` is looked up from the installed type description, as the message
-definition is by both; ``offered_qos_profiles`` hold :class:`delta_bag.qos.QosProfile` (or
-version-9 QoS maps) where rosbag2_py holds its ``QoS`` wrappers (:mod:`delta_bag.rosbag2`
-converts); ``get_metadata()`` times have ``.nanoseconds`` (:class:`Nanoseconds`) where rosbag2_py
-gives rclpy's ``Time``/``Duration``; topic ids read back are 0, as rosbag2 reads them from
-metadata.yaml.
-
-delta_bag's own extras, keyword-only and absent from rosbag2_py: ``SequentialWriter(
-max_chunk_span_ns=, chunk_size=)`` (the crash-loss bound and chunk size of
-:class:`delta_bag.BagWriter`), ``update_custom_data``, ``flush``, ``abandon``,
-``message_count``, ``durable_message_count``, ``metadata``, ``bag``;
-``create_topic(topic, message_definition=)`` (rosbag2_cpp's overload);
-``SequentialReader(salvage=)`` and its ``integrity`` and ``contents``. The reader verifies every
-byte of the bag at ``open`` (:func:`delta_bag.open_bag`) and refuses a damaged one with
-:class:`~delta_bag.errors.BagIntegrityError` unless ``salvage=True``.
+What it leaves out or does differently, and its own extras: docs/platform.md.
 """
 
 from __future__ import annotations

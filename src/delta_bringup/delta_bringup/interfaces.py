@@ -175,6 +175,22 @@ _SCHEDULE_NOTE = (
 )
 
 PARAMETER_NOTES: dict[tuple[str, str], str] = {
+    (RECORDER, "max_chunk_span_s"): (
+        "A chunk is closed before a message that comes this much log time (simulated time "
+        "under `use_sim_time`) after the first one in it, so a crash loses less than this much "
+        "of the run; 0 leaves only the 768 KiB byte budget of a chunk."
+    ),
+    (RECORDER, "run_record"): (
+        "The bring-up gives the run's record (JSON, `delta_bag.run_record`), written whole into "
+        "the bag's custom_data. Empty (a recorder started by hand): at close the recorder "
+        "builds a record from the parameters the nodes announced on /run/parameters. The "
+        "controller interface version is written in either case."
+    ),
+    (RECORDER, "run_end_grace_s"): (
+        "Once the plant has announced the end on /plant/run_end, the recorder goes on "
+        "recording until no other node publishes on the recorded topics (the controllers' last "
+        "answers), or for this much wall time at most, then closes the bag and exits."
+    ),
     (PLANT, "start_pose_tolerance_rad"): (
         "Before step 0 the plant compares `initial_positions_rad` with the start pose the "
         f"trajectory node latches on {START_POSE_TOPIC} (with `wait_for_reference`); a larger "

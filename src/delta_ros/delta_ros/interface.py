@@ -45,6 +45,7 @@ APPLIED_TOPIC = "/parameter_applied"  # live parameter changes, with the step th
 RECORDER_STATUS_TOPIC = "/recorder/status"  # each recorder's messages received, per topic
 DIAGNOSTICS_TOPIC = "/diagnostics"  # the nodes' diagnostics
 PARAMETER_EVENTS_TOPIC = "/parameter_events"  # ROS's parameter events
+PARAMETERS_TOPIC = "/run/parameters"  # every node's parameters, announced once (latched)
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"  # the URDF (latched)
 TF_TOPIC = "/tf"  # the links' moving transforms
 TF_STATIC_TOPIC = "/tf_static"  # the links' fixed transforms (latched)

@@ -23,11 +23,10 @@ from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+from delta_ros.interface import PARAMETERS_TOPIC
 from delta_ros.param_spec import ParameterError, ParamSpec
 from delta_ros.qos import LATCHED_QOS
 
-PARAMETERS_TOPIC = "/run/parameters"
-"""The one topic every node of ours announces its parameters on (:func:`announce_parameters`)."""
 PARAMETERS_TYPE = "rcl_interfaces/msg/ParameterEvent"
 """Its type: ``node`` the announcing node's fully qualified name, ``new_parameters`` its
 parameters, ``stamp`` the node's clock at the announcement."""
