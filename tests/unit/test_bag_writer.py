@@ -368,3 +368,17 @@ def test_a_sigkilled_writer_loses_less_than_its_log_time_budget(tmp_path):
     print(f"SIGKILLed writer: {2345 - len(kept)} of 2345 steps lost, {lost_ns / 1e9:.3f} s")
     assert 0 <= lost_ns < SPAN_NS and 2345 - len(kept) == lost_ns // STEP_NS
     np.testing.assert_array_equal(kept["position"][:, 0], np.arange(len(kept)))
+
+
+def test_custom_data_added_before_close_is_in_the_metadata_and_the_file(tmp_path):
+    """A record known only at the end (a by-hand run's, built from the announcements) goes into
+    metadata.yaml and the MCAP file's rosbag2 record; once closed the bag refuses a change."""
+    from delta_bag import BagError, BagWriter
+    from delta_bag.metadata import read_metadata
+
+    bag = BagWriter(tmp_path / "bag", custom_data={"a": "1"})
+    bag.update_custom_data({"b": 2})
+    bag.close()
+    assert read_metadata(tmp_path / "bag").custom_data == {"a": "1", "b": "2"}
+    with pytest.raises(BagError, match="closed"):
+        bag.update_custom_data({"c": "3"})

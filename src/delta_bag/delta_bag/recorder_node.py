@@ -527,9 +527,8 @@ class RecorderNode(Node):
             return
         record = self.announced_record()
         if record is not None:
-            # BagWriter takes custom_data at creation; the record is known only now, before the
-            # final rosbag2 record and metadata.yaml are written from it
-            self.bag._file.custom_data.update(record.custom_data())
+            # known only now, before the final rosbag2 record and metadata.yaml are written
+            self.bag.update_custom_data(record.custom_data())
             print(
                 f"[recorder] run record built from the announcements of "
                 f"{', '.join(sorted(record.parameters))}: {record.controller_label}, "

@@ -455,10 +455,7 @@ class SequentialWriter:
     def update_custom_data(self, custom_data: Mapping[str, str]) -> None:
         """Add to the bag's ``custom_data`` before it is closed (rosbag2 takes it at open only):
         the final ``rosbag2`` record and metadata.yaml carry it."""
-        bag = self._open_bag()
-        # BagWriter takes custom_data at creation and has no public way to add to it; its
-        # storage file writes the final rosbag2 record and metadata.yaml from this map
-        bag._file.custom_data.update({str(k): str(v) for k, v in custom_data.items()})
+        self._open_bag().update_custom_data(custom_data)
 
     def flush(self) -> None:
         """End the chunk in progress and hand it to the OS."""

@@ -448,6 +448,13 @@ class BagWriter:
         """The topics added so far."""
         return self._file.topics
 
+    def update_custom_data(self, custom_data: Mapping[str, str]) -> None:
+        """Add to the bag's ``custom_data`` before it is closed (a record known only at the end):
+        the final ``rosbag2`` metadata record and metadata.yaml carry it."""
+        if self.closed:
+            raise BagError("the bag is closed: custom_data can no longer change")
+        self._file.custom_data.update({str(k): str(v) for k, v in custom_data.items()})
+
     def has_topic(self, name: str) -> bool:
         return self._file.has_topic(name)
 
