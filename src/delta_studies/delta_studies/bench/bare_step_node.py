@@ -53,6 +53,7 @@ RESULT = "bare_result "
 """Prefix of the JSON line each role prints at its end."""
 STARTED = "bare_started"
 """The line a role prints when its measured part begins."""
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 PING_TOPIC = "/bare/ping"
 PONG_TOPIC = "/bare/pong"
 POLL_NS = 50_000_000
@@ -107,6 +108,14 @@ class _WaitLoop:
                 callback(taken[0])
                 taken_count += 1
         return taken_count
+
+
+def _clock_type() -> type:
+    """rosgraph_msgs/msg/Clock's class, imported by its name as the project's tools import a
+    topic's type (``delta_ros.graph_cli.message_class``)."""
+    from delta_ros.graph_cli import message_class
+
+    return message_class(CLOCK_TYPE)
 
 
 def _ignore(_message: Any) -> None:  # pragma: no cover - never called: the loop takes them
@@ -187,7 +196,6 @@ class _BarePlant:
         import numpy as np
         from sensor_msgs.msg import JointState
 
-        from delta_bag.recorder_node import CLOCK_TYPE, import_message_type
         from delta_ros.interface import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
         from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
         from delta_ros.wire import JointStateWire, encode_clock
@@ -219,9 +227,7 @@ class _BarePlant:
         _start_rclpy(args)
         self.node = node = _node("plant")
         self.pub_state = node.create_publisher(JointState, STATE_TOPIC, CONTROL_QOS)
-        self.pub_clock = node.create_publisher(
-            import_message_type(CLOCK_TYPE), CLOCK_TOPIC, CLOCK_QOS
-        )
+        self.pub_clock = node.create_publisher(_clock_type(), CLOCK_TOPIC, CLOCK_QOS)
         self.state_wire = JointStateWire(JOINTS)
         self.effort_subscriptions = [
             node.create_subscription(JointState, effort_topic(j), _ignore, CONTROL_QOS, raw=True)
@@ -489,7 +495,6 @@ def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from delta_bag.recorder_node import CLOCK_TYPE, import_message_type
     from delta_ros.interface import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
 
     _start_rclpy(args)
@@ -504,7 +509,7 @@ def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
         )
 
     reliable = qos(ReliabilityPolicy.RELIABLE)
-    topics = [(CLOCK_TOPIC, import_message_type(CLOCK_TYPE), qos(ReliabilityPolicy.BEST_EFFORT))]
+    topics = [(CLOCK_TOPIC, _clock_type(), qos(ReliabilityPolicy.BEST_EFFORT))]
     topics += [(STATE_TOPIC, JointState, reliable)]
     topics += [(effort_topic(j), JointState, reliable) for j in JOINTS]
     received = {name: 0 for name, _, _ in topics}
