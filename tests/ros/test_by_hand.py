@@ -277,6 +277,29 @@ def test_an_interrupted_run_is_announced_and_every_node_leaves(nodes, tmp_path):
     np.testing.assert_array_equal(np.unique(stamps), np.arange(end.steps + 1) * 1_000_000)
 
 
+def test_a_terminal_ctrl_c_to_every_node_at_once_still_records_how_the_run_ended(
+    nodes, tmp_path
+):
+    """A terminal's Ctrl-C under ``ros2 launch`` reaches every process of the group at once:
+    the recorder gets its SIGINT together with the plant, and must still hold the plant's
+    announcement (before, it closed the bag first: analysis said "stopped by unknown")."""
+    bag = tmp_path / "bag"
+    started = start_by_hand(
+        nodes,
+        ["joint1", "joint2", "joint3", "trajectory", "plant"],
+        extra={"plant": ["-p", "duration_s:=600.0"], "trajectory": ["-p", "duration_s:=600.0"]},
+        bag=bag,
+    )
+    plant = started["plant"]
+    wait_for_line(plant, "progress: t = ", 120.0)
+    for process in started.values():  # as the terminal does: every process, at once
+        os.killpg(process.popen.pid, signal.SIGINT)
+    codes = wait_all(started, 60.0)
+    assert codes == {name: 0 for name in started}, f"{codes}\n{logs(started)}"
+    end, msg = run_end_of(bag)
+    assert end.reason == "interrupted" and end.steps > 0, end
+
+
 def test_a_realtime_run_announces_its_timing_and_the_bring_up_counts_it_a_success(
     ros_env, tmp_path
 ):

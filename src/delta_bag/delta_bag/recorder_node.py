@@ -39,6 +39,7 @@ import importlib
 import struct
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
@@ -384,17 +385,43 @@ class RecorderNode(Node):
 
     # -- the loop --------------------------------------------------------------------------
     def record(self, stop: StopFlag) -> None:
-        """Take and write messages until ``stop`` is set (checked after every wake).
+        """Take and write messages until ``stop`` is set (checked after every wake), or the run
+        is over (``_run_over``).
 
-        After ``stop``, what the middleware already holds is taken and written too, so a
+        A stop that comes while the plant is still on the graph without having announced the
+        end (a terminal's Ctrl-C reaches every process of ``ros2 launch`` at once) records on
+        until its announcement, ``run_end_grace_s`` at most, so that the bag says how the run
+        ended. After that, what the middleware already holds is taken and written too, so a
         message acknowledged to its publisher before the signal is in the bag.
         """
+        handles = self._record_until(stop.is_set)
+        if stop.is_set() and self.run_end is None and self._plant_on_graph():
+            deadline = time.monotonic() + self.run_end_grace_s
+            handles = self._record_until(
+                lambda: (
+                    self.run_end is not None
+                    or time.monotonic() > deadline
+                    or not self._plant_on_graph()
+                )
+            )
+        self._drain(handles)
+
+    def _plant_on_graph(self) -> bool:
+        """Whether a node besides this one publishes /plant/run_end (the plant lives)."""
+        me = (self.get_name(), self.get_namespace())
+        return any(
+            (info.node_name, info.node_namespace) != me
+            for info in self.get_publishers_info_by_topic(RUN_END_TOPIC)
+        )
+
+    def _record_until(self, done: Callable[[], bool]) -> list[tuple[_Slot, Any, Any]]:
+        """Take and write messages until ``done()`` or the run is over; the handles waited on."""
         context = self.context
         next_discovery = 0.0
         wait_set = None
         handles: list[tuple[_Slot, Any, Any]] = []
         services = list(self.services)
-        while not stop.is_set():
+        while not done():
             now = time.monotonic()
             if now >= next_discovery:
                 if any(not s.registered for s in self.slots.values()):
@@ -425,7 +452,7 @@ class RecorderNode(Node):
             wait_set.wait(WAIT_TIMEOUT_NS)
             self._drain(handles)
             serve_ready_services(self, wait_set, services)
-        self._drain(handles)
+        return handles
 
     def _drain(self, handles: list[tuple[_Slot, Any, Any]]) -> None:
         """Take every message waiting on every subscription (in ``handles`` order) and write it."""
