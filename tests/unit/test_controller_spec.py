@@ -1,6 +1,7 @@
 """ControllerSpec: what a runner's controller string means (delta_bringup.controllers)."""
 
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -77,6 +78,7 @@ def test_argv_per_joint_and_for_all(tmp_path):
     assert argv[3:] == [
         "--ros-args",
         *[a for f in files for a in ("--params-file", str(f))],
+        "--",  # the ROS arguments end before the command's own flag
         "--verbose",
     ]
 
@@ -164,3 +166,46 @@ def test_the_example_imports_nothing_of_ours():
             names.add((node.module or "").split(".")[0])
     ros = {"rclpy", "builtin_interfaces", "diagnostic_msgs", "sensor_msgs", "trajectory_msgs"}
     assert names - set(sys.stdlib_module_names) <= ros, names  # the standard library, and ROS
+
+
+def test_ros_args_before_the_user_s_own_flags_are_closed_with_a_double_dash(tmp_path):
+    """``{ros_args}`` placed before the controller's own flags: the ROS arguments end with
+    ``--``, so rclpy does not take ``--joint joint1`` for one of them (it refused them:
+    UnknownROSArgsError)."""
+    spec = ControllerSpec.parse("mine=python3 c.py {ros_args} --joint {joint}")
+    argv = spec.argv(["joint1"], [Path("/p/joint1_controller.yaml")])
+    assert argv == [
+        "python3",
+        "c.py",
+        "--ros-args",
+        "-r",
+        "__ns:=/joint1",
+        "--params-file",
+        "/p/joint1_controller.yaml",
+        "--",
+        "--joint",
+        "joint1",
+    ]
+    last = ControllerSpec.parse("mine=python3 c.py --joint {joint} {ros_args}")
+    assert last.argv(["joint1"], [Path("/p/j.yaml")])[-1] == "/p/j.yaml", "nothing after: no --"
+    rclpy_utilities = pytest.importorskip("rclpy.utilities")
+    params = tmp_path / "joint1_controller.yaml"
+    params.write_text("/**:\n  ros__parameters: {}\n")
+    argv[6] = str(params)
+    assert rclpy_utilities.remove_ros_args(argv[1:]) == ["c.py", "--joint", "joint1"]
+
+
+def test_external_controllers_can_be_labelled(tmp_path):
+    """Two hand-started controllers told apart in bags and tables: ``--controller external
+    --controller-label NAME`` labels the run's record."""
+    from delta_bringup.plan import plan_graph
+    from delta_bringup.scenario import load_scenario
+
+    spec = ControllerSpec.parse("external", label="my_js_controller")
+    assert (spec.label, spec.kind) == ("my_js_controller", "external")
+    assert ControllerSpec.parse(spec.text()).kind == "external"
+    plan = plan_graph(load_scenario("figure8_triangle", duration_s=0.5), spec, tmp_path / "r")
+    assert {c.label for c in plan.record.controllers.values()} == {"my_js_controller"}
+    assert [n.name for n in plan.nodes] == ["recorder", "trajectory", "plant"]
+    with pytest.raises(ConfigError, match="label"):
+        ControllerSpec.parse("external", label="pid")

@@ -47,7 +47,9 @@ def main(argv=None) -> int:
         help="your controller's command, with {joint} (once per joint) or {joints} (once)",
     )
     parser.add_argument(
-        "--controller-label", metavar="NAME", help="label of --controller-command's runs"
+        "--controller-label",
+        metavar="NAME",
+        help="label of the runs of --controller-command, or of --controller external",
     )
     parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override the scenario's")
     parser.add_argument("--duration", type=float, help="simulated seconds (override)")
@@ -62,13 +64,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.controller and args.controller_command:
         parser.error("--controller and --controller-command: give one of them")
-    if args.controller_label and not args.controller_command:
-        parser.error("--controller-label belongs to --controller-command")
+    if args.controller_label and not (args.controller_command or args.controller == "external"):
+        parser.error("--controller-label belongs to --controller-command or --controller external")
     try:
         spec = (
             ControllerSpec.parse(args.controller_command, label=args.controller_label)
             if args.controller_command
-            else ControllerSpec.parse(args.controller)
+            else ControllerSpec.parse(args.controller, label=args.controller_label)
             if args.controller
             else None
         )

@@ -59,6 +59,14 @@ class ControllerSpec:
         text = (text or "").strip()
         if not text:
             raise ConfigError("controller: empty; give ladrc, pid, external, NAME=CMD or CMD")
+        if text == EXTERNAL and label is not None and label != EXTERNAL:
+            # controllers a user starts by hand: the label names them in bags and tables
+            if not _NAME.match(label) or label in OURS:
+                raise ConfigError(
+                    f"controller label {label!r}: letters, digits and _.+- only, starting with "
+                    "a letter, and not ladrc or pid"
+                )
+            return ControllerSpec(label, "external")
         if text in OURS or text == EXTERNAL:
             if label is not None and label != text:
                 raise ConfigError(f"controller {text!r} takes no label (got {label!r})")
@@ -88,7 +96,10 @@ class ControllerSpec:
         return "{joint}" in self.command
 
     def text(self) -> str:
-        """The string that parses back to this spec."""
+        """The string that parses back to this spec (an external controller's label is not
+        part of it: give it again as ``label``)."""
+        if self.kind == "external":
+            return EXTERNAL
         return self.label if self.kind != "command" else f"{self.label}={self.command}"
 
     def argv(self, joints: Sequence[str], params_files: Sequence[Path]) -> list[str]:
@@ -101,9 +112,11 @@ class ControllerSpec:
             for path in params_files:
                 ros_args += ["--params-file", str(path)]
         out: list[str] = []
-        for token in shlex.split(self.command):
+        tokens = shlex.split(self.command)
+        for i, token in enumerate(tokens):
             if token == "{ros_args}":
-                out += ros_args
+                # the user's own flags after it are not ROS arguments: close them ("--")
+                out += ros_args + (["--"] if i < len(tokens) - 1 else [])
                 continue
             out.append(token.format(joint=joints[0], joints=",".join(joints), ros_args=""))
         if "{ros_args}" not in self.command:
