@@ -209,3 +209,29 @@ def test_external_controllers_can_be_labelled(tmp_path):
     assert [n.name for n in plan.nodes] == ["recorder", "trajectory", "plant"]
     with pytest.raises(ConfigError, match="label"):
         ControllerSpec.parse("external", label="pid")
+
+
+def test_a_user_s_per_joint_parameter_file_is_keyed_by_the_full_and_the_bare_node_name(tmp_path):
+    """rclpy and rclcpp take a node's block by its full name (/joint1/controller); rclnodejs
+    looks under the bare node name only (controller) and silently ran with its own b0. A file
+    read by one node (one per joint) holds the same block under both."""
+    import yaml
+
+    from delta_bringup.plan import plan_graph, write_plan_files
+    from delta_bringup.scenario import load_scenario
+
+    scenario = load_scenario("figure8_triangle", duration_s=0.5)
+    for controller, run in ((PD, "a"), ("external", "b")):
+        plan = plan_graph(scenario, controller, tmp_path / run, record=False)
+        write_plan_files(plan)
+        for joint in ("joint1", "joint2", "joint3"):
+            blocks = yaml.safe_load(
+                (tmp_path / run / "params" / f"{joint}_controller.yaml").read_text()
+            )
+            full = blocks[f"/{joint}/controller"]["ros__parameters"]
+            assert blocks["controller"]["ros__parameters"] == full
+            assert full["joint"] == joint and full["b0"] > 0
+    plan = plan_graph(scenario, "all=my_ctl --joints {joints}", tmp_path / "c", record=False)
+    write_plan_files(plan)  # one process reads all three files: full names only
+    blocks = yaml.safe_load((tmp_path / "c" / "params" / "joint2_controller.yaml").read_text())
+    assert list(blocks) == ["/joint2/controller"]

@@ -32,10 +32,10 @@ from delta_bringup.compose import (
 )
 from delta_bringup.controllers import ControllerSpec, given_parameters
 from delta_bringup.errors import ConfigError
-from delta_bringup.processes import write_params_file
+from delta_bringup.processes import write_node_blocks
 from delta_bringup.scenario import Scenario
 from delta_ros.execution import ExecutionOptions
-from delta_ros.interface import CONTROLLER_INTERFACE_VERSION, RECORDER
+from delta_ros.interface import CONTROLLER_INTERFACE_VERSION, CONTROLLER_NAME, RECORDER
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 
@@ -74,8 +74,8 @@ class GraphPlan:
     options: ExecutionOptions = field(default_factory=ExecutionOptions)  # what built it
     spec: ControllerSpec | None = None
     record: RunRecord | None = None
-    files: Mapping[Path, tuple[str, Mapping[str, Any]]] = field(default_factory=dict)
-    """Parameter files to write before starting: path -> (node name, parameters)."""
+    files: Mapping[Path, Mapping[str, Mapping[str, Any]]] = field(default_factory=dict)
+    """Parameter files to write before starting: path -> {node name: parameters}."""
 
 
 def run_parameters(scenario: Scenario, controller: str | None = None) -> dict[str, dict]:
@@ -141,12 +141,18 @@ def plan_graph(
         node_overrides or {},
     )
     files = {
-        layout.params_file(name): (name, values) for name, values in run_record.parameters.items()
+        layout.params_file(name): {name: values} for name, values in run_record.parameters.items()
     }
+    if spec.kind == "external" or (spec.kind == "command" and spec.per_joint):
+        # a file per joint, read by one node: its block also under the bare node name, where
+        # client libraries such as rclnodejs look (rclpy and rclcpp take the full name)
+        for joint in JOINTS:
+            fqn = controller_fqn(joint)
+            files[layout.params_file(fqn)][CONTROLLER_NAME] = run_record.parameters[fqn]
     bag_dir = layout.bag_dir(scenario.name, spec.label) if recording else None
     nodes = launch_nodes(run_record, spec, options, layout, bag_dir, live)
     if recording:
-        files[layout.params_file(RECORDER)] = (RECORDER, {"run_record": run_record.to_json()})
+        files[layout.params_file(RECORDER)] = {RECORDER: {"run_record": run_record.to_json()}}
     return GraphPlan(
         controller=spec.label,
         run_dir=layout.run_dir,
@@ -162,9 +168,9 @@ def plan_graph(
 def write_plan_files(plan: GraphPlan) -> None:
     """Write the plan's parameter files; one that cannot be written (a full disk, a read-only
     run directory) is a ConfigError of one line naming it."""
-    for path, (name, values) in plan.files.items():
+    for path, blocks in plan.files.items():
         try:
-            write_params_file(path, name, values)
+            write_node_blocks(path, blocks)
         except OSError as error:
             raise ConfigError(
                 f"cannot write the parameter file {path}: {error.strerror or error}"
