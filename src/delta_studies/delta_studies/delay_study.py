@@ -40,7 +40,7 @@ import numpy as np
 from delta_analysis.study_figures import plot_delay
 from delta_bag.reader import read_bag
 from delta_bringup.compose import TRAJECTORY, controller_fqn, node_parameters, run_offline
-from delta_bringup.controllers import ControllerSpec
+from delta_bringup.controllers import ControllerSpec, parse_controller_list
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_graph
 from delta_bringup.netns import NetworkConfig
@@ -186,9 +186,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--controllers",
         nargs="+",
-        default=["ladrc", "pid"],
+        default=["ladrc,pid"],
         metavar="ladrc|pid|NAME=CMD",
-        help="ours (model and graph) or yours, NAME='CMD ... {joint} ...' (graph runs only)",
+        help="comma-separated as scripts/experiment takes them (space-separated works too): "
+        "ours (model and graph) or yours, NAME='CMD ... {joint} ...' (graph runs only)",
     )
     parser.add_argument("--scenario", default="figure8_remote_realtime")
     parser.add_argument("--no-graph", action="store_true", help="the offline model only")
@@ -199,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(scenario_path(args.scenario), duration_s=args.duration)
         if scenario.network is None:
             scenario = dataclasses.replace(scenario, network=NetworkConfig())
-        specs = {s.label: s for s in map(ControllerSpec.parse, args.controllers)}
+        specs = {s.label: s for s in parse_controller_list(",".join(args.controllers))}
         if any(s.kind == "external" for s in specs.values()):
             raise ValueError("--controllers: 'external' belongs to scripts/bringup")
         ours = [c for c, s in specs.items() if s.kind == "ours"]

@@ -411,8 +411,16 @@ def _montecarlo_plan(args: argparse.Namespace, out: Path, specs: list) -> _Plan 
 
 
 def _matrix_plan(args: argparse.Namespace, out: Path, selection: list) -> _Plan:
-    """The matrix's tasks (the default)."""
-    tasks = matrix_tasks(out, selection, args.duration, args.limit, fetch=args.fetch_bags)
+    """The matrix's tasks (the default); says what ``--limit`` leaves out."""
+    every = matrix_tasks(out, selection, args.duration, fetch=args.fetch_bags)
+    tasks = every[: args.limit] if args.limit else every
+    if len(tasks) < len(every):
+        left_out = sorted({t.key[3] for t in every} - {t.key[3] for t in tasks})
+        print(
+            f"[experiment] --limit {args.limit}: {len(tasks)} of {len(every)} runs"
+            + (f"; no run of {', '.join(left_out)}" if left_out else ""),
+            flush=True,
+        )
 
     def table(results: dict) -> str:
         return summarise(results, out)
