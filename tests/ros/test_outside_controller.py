@@ -192,3 +192,35 @@ def test_a_controller_leaving_by_itself_after_the_run_is_not_signalled(ros_env, 
     assert {name: result.exit_codes[f"{name}_controller"] for name in JOINTS} == {
         name: 0 for name in JOINTS
     }
+
+
+STUBBORN = REPO / "tests" / "ros" / "stubborn_controller.py"
+
+
+def test_a_controller_that_ignores_sigint_and_sigterm_is_killed_and_named(ros_env, tmp_path):
+    """A user's controller that ignores SIGINT and SIGTERM after a completed run: killed with
+    SIGKILL (not with the stack-dump signal our nodes answer, which killed it as exit -10 and
+    showed nothing), named with what was done to it; the run completed, so the bring-up still
+    shows its table (GraphRun.completed)."""
+    scenario = load_scenario("figure8_triangle", mode="lockstep", duration_s=0.2)
+    command = f"{sys.executable} {STUBBORN} --after-run ignore-signals --joint {{joint}}"
+    spec = ControllerSpec.parse(f"stubborn={command}")
+    result = run_graph(scenario, spec, tmp_path / "run", env=ros_env, say=lambda line: None)
+    assert result.completed, result.failure + "\n" + result.logs
+    assert result.returncode == 1
+    codes = {name: result.exit_codes[f"{name}_controller"] for name in JOINTS}
+    assert codes == {name: -9 for name in JOINTS}, codes
+    assert "ignored SIGINT and SIGTERM: killed (SIGKILL)" in result.failure, result.failure
+    assert result.exit_codes["plant"] == 0 and result.exit_codes["recorder"] == 0
+
+
+def test_a_controller_that_leaves_only_on_sigint_gets_one_line_of_advice(ros_env, tmp_path):
+    scenario = load_scenario("figure8_triangle", mode="lockstep", duration_s=0.2)
+    command = f"{sys.executable} {STUBBORN} --after-run wait-for-sigint --joint {{joint}}"
+    said: list[str] = []
+    result = run_graph(
+        scenario, ControllerSpec.parse(command), tmp_path / "run", env=ros_env, say=said.append
+    )
+    assert result.returncode == 0 and result.completed, result.failure + "\n" + result.logs
+    advice = [line for line in said if "left only when stopped (SIGINT)" in line]
+    assert len(advice) == 3 and "docs/controller_interface.md" in advice[0], said

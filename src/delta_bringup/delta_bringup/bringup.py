@@ -91,9 +91,11 @@ def main(argv=None) -> int:
     except USER_ERRORS as error:
         print(f"[bringup] refused: {error}", file=sys.stderr)
         return 2
-    if result.returncode == 0:
+    if result.returncode == 0 or result.completed:
+        # a run that completed is shown even when a node then had to be stopped by force
         print(
-            f"[bringup] done in {result.wall_s:.1f} s wall; run directory {result.run_dir}"
+            f"[bringup] {'done' if result.returncode == 0 else 'run completed'} in "
+            f"{result.wall_s:.1f} s wall; run directory {result.run_dir}"
             + (f"; bag {result.bag_dir}" if result.bag_dir else "")
         )
         if result.bag_dir is not None:

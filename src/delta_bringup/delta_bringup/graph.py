@@ -76,6 +76,7 @@ class GraphRun:
     startup_s: float | None = None  # first node started -> the plant's step 0 (its log stamp)
     network: dict | None = None  # across an emulated link: its description, counters, delays
     host: dict | None = None  # realtime: the machine's floor before the run, steal during it
+    completed: bool = False  # the plant announced a completed run (whatever stopping took)
 
 
 def run_graph(
@@ -177,6 +178,7 @@ def _run_plan(
             )
         watch = _RunWatch(nodes, plant, say, external, time.time())
         interrupted = _watch_until_over(watch, result, stop, started, limit)
+        result.completed = watch.ended and plant.returncode == 0 and not interrupted
         _report_stop(nodes, plant, result, say)
         result.startup_s = watch.startup_s
         if link is not None:
@@ -336,25 +338,36 @@ def _watch_until_over(
 def _stop_nodes(watch: _RunWatch, interrupted: bool) -> dict[str, int | None]:
     """Stop every process, the recorder last; their exit codes."""
     nodes = watch.nodes
+    lingering = []
     if watch.ended and watch.plant.returncode is not None and not interrupted:
         # The others leave by themselves on the announcement (LINGER_S after it); a SIGINT
         # that reaches a Python node already in its interpreter's finalization, where
         # SIGINT's default action is back, kills it (exit -2). The live view does not follow
         # the run: it is stopped at once.
-        nodes.wait_exit(
+        lingering = nodes.wait_exit(
             END_EXIT_WAIT_S, only=[p.name for p in nodes.processes if p.name != "live_view"]
         )
     # The recorder goes last, so that it still takes the answers to the final state.
     nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
-    return nodes.stop_all()
+    codes = nodes.stop_all()
+    for process in lingering:
+        if not process.ours and process.returncode == 0:
+            watch.say(
+                f"[bringup] note: {process.name} left only when stopped (SIGINT), not on the "
+                "plant's /plant/run_end; a controller should leave by itself when the run ends "
+                "(docs/controller_interface.md)"
+            )
+    return codes
 
 
 def _report_stop(nodes: NodeProcesses, plant, result: GraphRun, say: Callable[[str], None]) -> None:
     """Name what failed, with the log tails of the nodes that did (and the plant's)."""
     bad = {name: code for name, code in result.exit_codes.items() if code != 0}
+    notes = {p.name: p.stop_note for p in nodes.processes if p.stop_note}
     if bad and not result.failure:
         result.failure = "nodes did not stop cleanly: " + ", ".join(
-            f"{name} exit {code}" for name, code in bad.items()
+            f"{name} exit {code}" + (f" ({notes[name]})" if name in notes else "")
+            for name, code in bad.items()
         )
     if result.failure:
         say(f"[bringup] FAILED: {result.failure}")

@@ -5,9 +5,10 @@ AMENT_PREFIX_PATH (``ament_index_python.get_package_prefix``), exactly what ``ro
 ``NodeProcesses`` starts each node in its own session (process group), sends its output to a log
 file, and stops them all: SIGINT first (the ROS way), then SIGTERM, then SIGKILL after timeouts,
 so no child outlives the group, even when the caller fails; one node at a time (see
-``NodeProcesses.stop_all``). A node that ignores SIGTERM is sent
+``NodeProcesses.stop_all``). A node of ours that ignores SIGTERM is sent
 ``STACK_DUMP_SIGNAL`` before SIGKILL: our nodes answer it by writing every thread's Python stack
-to their log (``delta_ros.run.enable_stack_dumps``), so a hang says where it hung.
+to their log (``delta_ros.run.enable_stack_dumps``), so a hang says where it hung; a user's
+command is not (it may have no handler for it). ``NodeProcess.stop_note`` says what it took.
 
 ``lease_domain_id()`` hands out a ROS_DOMAIN_ID no other run on this machine holds (an
 exclusive lock file per id), so concurrent bring-ups, experiments and tests never share DDS
@@ -177,6 +178,8 @@ class NodeProcess:
     argv: list[str]
     log_path: Path
     popen: subprocess.Popen = field(repr=False)
+    ours: bool = True  # a node executable of ours (it answers STACK_DUMP_SIGNAL), not a command
+    stop_note: str = ""  # what stopping it took, when more than SIGINT
 
     @property
     def returncode(self) -> int | None:
@@ -280,7 +283,7 @@ class NodeProcesses:
                     os.sched_setscheduler(popen.pid, os.SCHED_FIFO, os.sched_param(fifo_priority))
         finally:
             log.close()
-        process = NodeProcess(name, argv, log_path, popen)
+        process = NodeProcess(name, argv, log_path, popen, ours=not command)
         self.processes.append(process)
         return process
 
@@ -327,10 +330,22 @@ class NodeProcesses:
             alive = [p for p in chosen if p.popen.poll() is None]
             if not alive:
                 break
+            for process in alive:
+                process.stop_note = (
+                    f"ignored SIGINT for {sigint_timeout_s:g} s: sent SIGTERM"
+                    if sig == signal.SIGTERM
+                    else f"ignored SIGINT and SIGTERM: killed (SIGKILL) {sigterm_timeout_s:g} s "
+                    "after SIGTERM"
+                )
             if sig == signal.SIGKILL:
-                for process in alive:  # the leader only: its stack, into its log
+                # the leader only: its stack, into its log; a user's command may have no
+                # handler for it (SIGUSR1 would kill it, saying nothing)
+                dumping = [process for process in alive if process.ours]
+                for process in dumping:
                     _signal_process(process.popen, STACK_DUMP_SIGNAL)
-                time.sleep(0.5)
+                    process.stop_note += "; its threads' stacks are in its log"
+                if dumping:
+                    time.sleep(0.5)
             for process in alive:
                 _signal_group(process.popen, sig)
             deadline = time.monotonic() + timeout
