@@ -1,66 +1,27 @@
 """Benchmark of the lockstep node graph: real-time factor and where each step's time goes.
 
-Runs figure8 with LADRC through the real graph (five node processes; with ``+rec`` a recorder
-too) once per variant and round, in one invocation so that the variants see the same machine
-load (``--rounds N``, default 3: the variants run in turn N times, paired runs, medians).
-Variants (``--variants``, default ``default,default+rec``):
+Runs figure8 with LADRC through the real graph (five node processes; ``+rec``: the recorder
+too) once per variant in each of ``--rounds`` rounds (default 3; paired runs, medians). Each
+round starts with the floor (``delta_bringup.floor``) and a plain ping-pong beside it
+(``bare_step.measure_pingpong``); each variant runs right after the bare step it is set against
+(``delta_studies.bench.bare_step``, with a recorder-like process for ``+rec``).
 
-- ``default``: the project's defaults (lean loop, plant and controllers pinned, parameter
-  services served, references in windows of 100 steps, auxiliary topics every 10 steps);
-- ``per-step``: one reference message per step and every auxiliary topic every step (the
-  protocol before windows and decimation); ``window-only``: windows, auxiliaries every step;
-- ``composed``: the three controllers in one process (``delta_ladrc controllers``; the
-  default layout); ``separate``: one process per controller node; ``composed-events`` and
-  ``separate-events``: those, and every node on the EventsExecutor;
-- ``nofreeze``: without ``gc.freeze()`` after start-up (``delta_ros.run``);
-- ``noservices`` (no parameter services), ``unpinned``, ``single`` (rclpy's
-  SingleThreadedExecutor), ``events`` (rclpy's EventsExecutor);
-- ``async``: asynchronous publication (``RMW_FASTRTPS_PUBLICATION_MODE``). (Choosing Fast
-  DDS's transports by ``FASTDDS_BUILTIN_TRANSPORTS`` or an XML profile is not a variant: with
-  ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` rmw_fastrtps sets the participant's transports
-  itself, shared memory plus UDPv4 on 127.0.0.1, and neither changes anything.)
-- any of them with ``+rec``: with the recorder.
+Variants (``--variants``, default ``default,default+rec``; the first is the reference;
+``VARIANTS`` holds what each changes): ``default``; the protocol ``per-step``,
+``window-only``; the layout ``composed``, ``separate``, ``composed-events``,
+``separate-events``; ``nofreeze``, ``noservices``, ``unpinned``; the executor ``single``,
+``events``; ``async`` publication; each also with ``+rec``.
 
-For each run it prints the real-time factor, the wall time per 1 ms step and its split as the
-plant sees it (waiting for the three efforts after publishing the state - the DDS round trip
-through the controllers -, its own integration, publishing the state, publishing the auxiliary
-topics) and the CPU time all node processes used per step once connected (less sensitive to
-other load than the wall clock), then per variant the medians and the ratio to the first
-variant's run of the same round.
-
-Two yardsticks run in every round, so that the graph's figures are read against what this
-machine can do at that moment:
-
-- the bare step (``delta_studies.bench.bare_step``): the graph's step and nothing else (the
-  plant's model step, the state and the clock, the three LADRC cores composed in one process
-  answering, on the graph's topics, QoS, wire format and CPU pinning; with a recorder-like
-  process taking every message for the ``+rec`` variants), as many steps as the graph runs,
-  once per round right before the first variant it is set against. Beside every speed figure
-  of a variant: ``step_over_bare=`` (its wall time per step over the bare step's of the same
-  round) and ``cpu_over_bare=`` (its CPU per step over the bare step's, counted the same way:
-  every process from step 0 to its exit); a ``+rec`` variant is set against the bare step with
-  its recorder;
-- the floor (``delta_bringup.floor``), at the start of the round: the bare round trip between
-  two rclpy processes pinned as the plant and a controller are, on the graph's loop and wire
-  format, and beside it a plain two-process ping-pong of the same messages
-  (``bare_step.measure_pingpong``: a reused wait set, nothing of the project's loop):
-  ``floor_over_pingpong`` is the floor's lockstep median over the ping-pong's.
-  ``step_over_floor`` is the first variant's wall time per step over the round trip median of
-  the same round, ``cpu_over_floor`` its CPU per step over the CPU of one bare round trip, and
-  ``recorder_ratio`` the wall time per step of ``default+rec`` over ``default`` (when both run;
-  ``bare_recorder_ratio`` the same of the bare step).
-
-The goals (issue "speed judged against the floor"): step_over_floor <= 1.5, recorder_ratio <=
-1.2, cpu_over_floor <= 2.5. For the first variant and the bare step, where the CPU goes: per
-process and per thread, in us per step (``delta_studies.bench.threads``, sampled at 4 Hz from
-/proc).
-
-The last lines are ``startup_s=`` (first node process started to the plant's step 0, from the
-plant's log stamp), ``cpu_per_step_us=``, ``lockstep_rtf=`` of the first variant, then
-``floor_rtt_median_us=``, ``cpu_over_floor=``, ``recorder_ratio=`` (where measured),
+Per run: the real-time factor, the plant's split of a step, the CPU per step of all node
+processes, ``step_over_bare=`` and ``cpu_over_bare=``; then per variant the medians and the
+ratios to the first variant, paired by round. The last lines, medians of the rounds (ratios
+paired by round): ``startup_s=``, ``cpu_per_step_us=``, ``lockstep_rtf=`` (first variant),
+``floor_rtt_median_us=``, ``floor_rtt_p99_us=``, ``floor_cpu_per_roundtrip_us=``,
+``cpu_over_floor=``, ``recorder_ratio=`` and ``bare_recorder_ratio=`` (where measured),
 ``step_over_floor=``, ``pingpong_rtt_median_us=``, ``floor_over_pingpong=``,
-``bare_step_us=``, ``bare_cpu_per_step_us=``, ``step_over_bare=`` and ``cpu_over_bare=`` (all
-medians of the rounds; the ratios paired by round).
+``bare_step_us=``, ``bare_cpu_per_step_us=``, ``step_over_bare=``, ``cpu_over_bare=``.
+
+What each figure means, the goals and the measurements: docs/performance.md, "The bare step".
 """
 
 import argparse
@@ -70,17 +31,18 @@ import re
 import statistics
 import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from delta_bringup.floor import measure_floor
+from delta_bringup.floor import Floor, measure_floor
 from delta_bringup.graph import cpu_plan, run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
 from delta_ros.interface import JOINTS, PLANT, TRAJECTORY, controller_fqn
 from delta_studies.bench.bare_step import (
     BareRun,
+    PingPong,
     children_cpu_s,
     controller_values,
     measure_pingpong,
@@ -205,7 +167,8 @@ def over_bare(step_us: float, cpu_us: float, bare: BareRun) -> str:
     return f"step_over_bare={step_us / bare.step_us:.2f} cpu_over_bare={cpu_us / bare.cpu_us:.2f}"
 
 
-def main() -> int:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line, with ``variants`` split into a list of known variant names."""
     parser = argparse.ArgumentParser(
         prog="scripts/bench_graph",
         description=__doc__,
@@ -232,105 +195,153 @@ def main() -> int:
         default=3000,
         help="round trips per floor and ping-pong measurement",
     )
-    args = parser.parse_args()
-    variants = args.variants.split(",")
+    args = parser.parse_args(argv)
+    args.variants = args.variants.split(",")
     unknown = []
-    for name in variants:
+    for name in args.variants:
         try:
             variant(name)
         except KeyError:
             unknown.append(name)
     if unknown or args.rounds < 1:
         parser.error(f"unknown variant(s) {unknown} (known: {', '.join(VARIANTS)}) or --rounds < 1")
-    scenario = load_scenario("figure8", duration_s=args.duration)
-    runs: dict[str, list[float]] = {v: [] for v in variants}
-    cpu: dict[str, list[float]] = {v: [] for v in variants}
-    startup: dict[str, list[float]] = {v: [] for v in variants}
-    step: dict[str, list[float]] = {v: [] for v in variants}
-    against: dict[str, list[tuple[float, float]]] = {v: [] for v in variants}  # over the bare
-    floors, pingpongs = [], []
-    bares: dict[bool, list[BareRun]] = {False: [], True: []}  # by recorder
-    recording = sorted({variant(v)[3] for v in variants})  # the bare steps the variants need
-    pinned = variant(variants[0])[0].cpu_pinning  # the yardsticks pinned as the first variant
-    controllers = controller_values()
-    with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
-        for round_ in range(args.rounds):
-            floor = measure_floor("lockstep", args.floor_count, cpus=floor_cpus(pinned))
-            floors.append(floor)
-            print(f"{'floor':>16}: {floor.summary()}", flush=True)
-            pingpong = measure_pingpong(args.floor_count, cpus=floor_cpus(pinned))
-            pingpongs.append(pingpong)
-            print(
-                f"{'ping-pong':>16}: {pingpong.summary()}; floor_over_pingpong="
-                f"{floor.rtt_median_us / pingpong.rtt_median_us:.2f}",
-                flush=True,
-            )
-            for name in variants:
-                record = variant(name)[3]
-                if len(bares[record]) <= round_:  # its bare step, right before it
-                    bare = run_bare_step(
-                        scenario.steps, record=record, pinning=pinned, controllers=controllers
-                    )
-                    if not (bare.answered_every_step and bare.consecutive):
-                        raise SystemExit(
-                            f"bench_graph: the bare step missed answers: {bare.summary()}"
-                        )
-                    bares[record].append(bare)
-                    label = "bare+rec" if record else "bare"
-                    print(f"{label:>16}: {bare.summary()}", flush=True)
-                    print("\n".join(bare.breakdown), flush=True)
-                run = run_variant(scenario, name, Path(tmp) / f"{name}-{round_}")
-                runs[name].append(run.rtf)
-                cpu[name].append(run.cpu_us)
-                startup[name].append(run.startup_s)
-                step[name].append(run.step_us)
-                bare = bares[variant(name)[3]][-1]
-                against[name].append((run.step_us / bare.step_us, run.cpu_us / bare.cpu_us))
-                print(
-                    f"{name:>16}: real-time factor {run.rtf:.2f}; {run.split}; "
-                    f"{over_bare(run.step_us, run.cpu_us, bare)}; CPU of all "
-                    f"processes {run.cpu_us:.0f} us per step (after start-up); bring-up "
-                    f"{run.startup_s:.2f} s; {run.step_us / floor.rtt_median_us:.2f}x the "
-                    "floor's round trip",
-                    flush=True,
-                )
-                if name == variants[0]:
-                    print(f"{'':>16}  where its CPU went (us per step, main threads first):")
-                    print("\n".join(run.breakdown), flush=True)
-    first = variants[0]
+    return args
+
+
+@dataclass
+class Rounds:
+    """What the rounds measured: per variant its runs and their (wall, CPU) ratios to the bare
+    step of the same round, in round order; the yardsticks by round."""
+
+    variants: list[str]
+    runs: dict[str, list[VariantRun]] = field(init=False)
+    against: dict[str, list[tuple[float, float]]] = field(init=False)
+    floors: list[Floor] = field(default_factory=list)
+    pingpongs: list[PingPong] = field(default_factory=list)
+    bares: dict[bool, list[BareRun]] = field(default_factory=lambda: {False: [], True: []})
+
+    def __post_init__(self) -> None:
+        self.runs = {v: [] for v in self.variants}
+        self.against = {v: [] for v in self.variants}
+
+    def of(self, name: str, key: str) -> list[float]:
+        """One figure (a field of ``VariantRun``) of a variant's runs, in round order."""
+        return [getattr(run, key) for run in self.runs[name]]
+
+
+def measure_yardsticks(floor_count: int, pinned: bool, rounds: Rounds) -> Floor:
+    """The floor and the ping-pong of one round, printed; the floor."""
+    floor = measure_floor("lockstep", floor_count, cpus=floor_cpus(pinned))
+    rounds.floors.append(floor)
+    print(f"{'floor':>16}: {floor.summary()}", flush=True)
+    pingpong = measure_pingpong(floor_count, cpus=floor_cpus(pinned))
+    rounds.pingpongs.append(pingpong)
+    print(
+        f"{'ping-pong':>16}: {pingpong.summary()}; floor_over_pingpong="
+        f"{floor.rtt_median_us / pingpong.rtt_median_us:.2f}",
+        flush=True,
+    )
+    return floor
+
+
+def measure_bare_step(steps: int, record: bool, pinned: bool, controllers: dict) -> BareRun:
+    """One bare step (with the recorder-like process if ``record``), checked and printed."""
+    bare = run_bare_step(steps, record=record, pinning=pinned, controllers=controllers)
+    if not (bare.answered_every_step and bare.consecutive):
+        raise SystemExit(f"bench_graph: the bare step missed answers: {bare.summary()}")
+    label = "bare+rec" if record else "bare"
+    print(f"{label:>16}: {bare.summary()}", flush=True)
+    print("\n".join(bare.breakdown), flush=True)
+    return bare
+
+
+def print_run(name: str, run: VariantRun, bare: BareRun, floor: Floor, first: bool) -> None:
+    """A variant's run against its bare step and the floor (and, for the first variant, where
+    its CPU went)."""
+    print(
+        f"{name:>16}: real-time factor {run.rtf:.2f}; {run.split}; "
+        f"{over_bare(run.step_us, run.cpu_us, bare)}; CPU of all "
+        f"processes {run.cpu_us:.0f} us per step (after start-up); bring-up "
+        f"{run.startup_s:.2f} s; {run.step_us / floor.rtt_median_us:.2f}x the "
+        "floor's round trip",
+        flush=True,
+    )
+    if first:
+        print(f"{'':>16}  where its CPU went (us per step, main threads first):")
+        print("\n".join(run.breakdown), flush=True)
+
+
+def run_round(
+    round_: int,
+    scenario,
+    args: argparse.Namespace,
+    rounds: Rounds,
+    workdir: Path,
+    controllers: dict,
+) -> None:
+    """One round: the yardsticks, then each variant right after its bare step (one bare step
+    per round with the recorder-like process and one without, as the variants need them)."""
+    pinned = variant(rounds.variants[0])[0].cpu_pinning  # the yardsticks pinned as the first
+    floor = measure_yardsticks(args.floor_count, pinned, rounds)
+    for name in rounds.variants:
+        record = variant(name)[3]
+        if len(rounds.bares[record]) <= round_:  # its bare step, right before it
+            bare = measure_bare_step(scenario.steps, record, pinned, controllers)
+            rounds.bares[record].append(bare)
+        run = run_variant(scenario, name, workdir / f"{name}-{round_}")
+        rounds.runs[name].append(run)
+        bare = rounds.bares[record][-1]
+        rounds.against[name].append((run.step_us / bare.step_us, run.cpu_us / bare.cpu_us))
+        print_run(name, run, bare, floor, first=name == rounds.variants[0])
+
+
+def print_medians(rounds: Rounds, count: int) -> None:
+    """The medians of the bare steps and of each variant, with the paired ratios."""
+    first = rounds.variants[0]
     median = statistics.median
-    print(f"medians of {args.rounds} round(s); ratios are paired (same round) to {first}:")
-    for record in recording:
-        runs_ = bares[record]
+    print(f"medians of {count} round(s); ratios are paired (same round) to {first}:")
+    for record in sorted({variant(v)[3] for v in rounds.variants}):  # the bare steps measured
+        runs_ = rounds.bares[record]
         label = "bare+rec" if record else "bare"
         print(
             f"{label:>16}: {median(b.step_us for b in runs_):.0f} us per step, CPU "
             f"{median(b.cpu_us for b in runs_):.0f} us per step "
             f"({median(b.loop_cpu_us for b in runs_):.0f} in the loop)"
         )
-    for name in variants:
-        rtf_ratio = median(a / b for a, b in zip(runs[name], runs[first]))
-        cpu_ratio = median(a / b for a, b in zip(cpu[name], cpu[first]))
+    for name in rounds.variants:
+        rtf, cpu = rounds.of(name, "rtf"), rounds.of(name, "cpu_us")
+        rtf_ratio = median(a / b for a, b in zip(rtf, rounds.of(first, "rtf")))
+        cpu_ratio = median(a / b for a, b in zip(cpu, rounds.of(first, "cpu_us")))
         print(
-            f"{name:>16}: real-time factor {median(runs[name]):.2f} "
-            f"(x{rtf_ratio:.2f}), CPU {median(cpu[name]):.0f} us per step "
-            f"(x{cpu_ratio:.2f}), bring-up {median(startup[name]):.2f} s; "
-            f"step_over_bare={median(a for a, _ in against[name]):.2f} "
-            f"cpu_over_bare={median(c for _, c in against[name]):.2f}"
+            f"{name:>16}: real-time factor {median(rtf):.2f} "
+            f"(x{rtf_ratio:.2f}), CPU {median(cpu):.0f} us per step "
+            f"(x{cpu_ratio:.2f}), bring-up {median(rounds.of(name, 'startup_s')):.2f} s; "
+            f"step_over_bare={median(a for a, _ in rounds.against[name]):.2f} "
+            f"cpu_over_bare={median(c for _, c in rounds.against[name]):.2f}"
             + (" (against the bare step with its recorder)" if variant(name)[3] else "")
         )
-    step_over_floor = median(s / f.rtt_median_us for s, f in zip(step[first], floors))
-    cpu_over_floor = median(c / f.cpu_per_roundtrip_us for c, f in zip(cpu[first], floors))
-    print(f"startup_s={median(startup[first]):.2f}")
-    print(f"cpu_per_step_us={median(cpu[first]):.0f}")
-    print(f"lockstep_rtf={median(runs[first]):.3f}")
+
+
+def print_summary(rounds: Rounds) -> None:
+    """The last lines, ``KEY=VALUE``: the first variant against the yardsticks, medians of the
+    rounds (the ratios paired by round)."""
+    first = rounds.variants[0]
+    median = statistics.median
+    floors, pingpongs, bares = rounds.floors, rounds.pingpongs, rounds.bares
+    step, cpu = rounds.of(first, "step_us"), rounds.of(first, "cpu_us")
+    step_over_floor = median(s / f.rtt_median_us for s, f in zip(step, floors))
+    cpu_over_floor = median(c / f.cpu_per_roundtrip_us for c, f in zip(cpu, floors))
+    print(f"startup_s={median(rounds.of(first, 'startup_s')):.2f}")
+    print(f"cpu_per_step_us={median(cpu):.0f}")
+    print(f"lockstep_rtf={median(rounds.of(first, 'rtf')):.3f}")
     print(f"floor_rtt_median_us={median(f.rtt_median_us for f in floors):.0f}")
     print(f"floor_rtt_p99_us={median(f.rtt_p99_us for f in floors):.0f}")
     floor_cpu = median(f.cpu_per_roundtrip_us for f in floors)
     print(f"floor_cpu_per_roundtrip_us={floor_cpu:.0f}")
     print(f"cpu_over_floor={cpu_over_floor:.2f} (goal <= 2.5)")
-    if "default" in step and "default+rec" in step:
-        ratio = median(a / b for a, b in zip(step["default+rec"], step["default"]))
+    if "default" in rounds.runs and "default+rec" in rounds.runs:
+        with_rec, without = rounds.of("default+rec", "step_us"), rounds.of("default", "step_us")
+        ratio = median(a / b for a, b in zip(with_rec, without))
         print(f"recorder_ratio={ratio:.2f} (goal <= 1.2)")
     if bares[True] and bares[False]:
         ratio = median(a.step_us / b.step_us for a, b in zip(bares[True], bares[False]))
@@ -342,8 +353,20 @@ def main() -> int:
     reference = bares[variant(first)[3]]
     print(f"bare_step_us={median(b.step_us for b in reference):.0f}")
     print(f"bare_cpu_per_step_us={median(b.cpu_us for b in reference):.0f}")
-    print(f"step_over_bare={median(a for a, _ in against[first]):.2f} ({first})")
-    print(f"cpu_over_bare={median(c for _, c in against[first]):.2f} ({first})")
+    print(f"step_over_bare={median(a for a, _ in rounds.against[first]):.2f} ({first})")
+    print(f"cpu_over_bare={median(c for _, c in rounds.against[first]):.2f} ({first})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    scenario = load_scenario("figure8", duration_s=args.duration)
+    rounds = Rounds(args.variants)
+    controllers = controller_values()
+    with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
+        for round_ in range(args.rounds):
+            run_round(round_, scenario, args, rounds, Path(tmp), controllers)
+    print_medians(rounds, args.rounds)
+    print_summary(rounds)
     return 0
 
 

@@ -47,9 +47,10 @@ import json
 import statistics
 import sys
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from delta_bringup.floor import cpu_times, measure_floor, steal_fraction
+from delta_bringup.floor import Floor, cpu_times, measure_floor, steal_fraction
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
@@ -142,7 +143,8 @@ def bare_line(label: str, bare: BareRun, steal: float | None) -> str:
     )
 
 
-def main() -> int:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line, checked."""
     parser = argparse.ArgumentParser(
         prog="scripts/bench_realtime",
         description=__doc__,
@@ -166,97 +168,140 @@ def main() -> int:
     parser.add_argument(
         "--floor-periods", type=int, default=3000, help="1 kHz periods per floor measurement"
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.rounds < 1 or args.duration <= 0:
         parser.error("--rounds must be >= 1 and --duration > 0")
-    rates = sorted(float(r) for r in args.rates.split(",") if r.strip())
-    results: dict[str, list[dict]] = {name: [] for name in SCHEDULING}
-    floors: dict[str, list] = {name: [] for name in SCHEDULING}
-    bares: list[BareRun] = []
-    bare_misses: list[float] = []  # the bare step's miss rates, by round
-    cpus = floor_cpus()
-    controllers = controller_values()
-    periods = int(round(args.duration * 1000.0))
-    with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
-        for round_ in range(args.rounds):
-            for name, options in SCHEDULING.items():
-                before = cpu_times()
-                floor = measure_floor(
-                    "realtime",
-                    args.floor_periods,
-                    1e-3,
-                    fifo=options.realtime_scheduling,
-                    cpus=cpus,
-                )
-                floors[name].append(floor)
-                steal = steal_fraction(before, cpu_times())
-                print(
-                    f"floor, {name:>6} scheduling, round {round_ + 1}: "
-                    f"floor_miss_rate={floor.miss_rate:.4f} "
-                    f"rtt_median_us={floor.rtt_median_us:.0f} rtt_p99_us={floor.rtt_p99_us:.0f}"
-                    + (f" steal={100 * steal:.1f}%" if steal is not None else "")
-                    + f" ({floor.scheduling})",
-                    flush=True,
-                )
-            before = cpu_times()
-            bare = run_bare_step(periods, "realtime", fifo=True, controllers=controllers)
-            bares.append(bare)
-            bare_misses.append(bare.stats["deadline_miss_rate"])
-            print(
-                bare_line(
-                    f"bare step, 1 kHz,   fifo scheduling, round {round_ + 1}",
-                    bare,
-                    steal_fraction(before, cpu_times()),
-                ),
-                flush=True,
-            )
-            print("  where its CPU went (us per 1 ms period, main threads first):")
-            print("\n".join(bare.breakdown), flush=True)
-            for name, options in SCHEDULING.items():
-                stats = realtime_run(1000.0, args.duration, options, Path(tmp) / f"{name}{round_}")
-                results[name].append(stats)
-                text = line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats)
-                if name == "fifo":
-                    over = ratio(stats["deadline_miss_rate"], bare_misses[-1], "bare step")
-                    text += f" miss_over_bare={over}"
-                print(text, flush=True)
-                if name == "fifo":
-                    print("  where its CPU went (us per 1 ms period, main threads first):")
-                    print("\n".join(stats["breakdown"]), flush=True)
-        medians = {
-            name: {
-                key: statistics.median(r[key] for r in runs if r.get(key) is not None)
-                for key in runs[0]
-                if isinstance(runs[0][key], (int, float))
-                and any(r.get(key) is not None for r in runs)
-            }
-            for name, runs in results.items()
-        }
-        graph_misses = [r["deadline_miss_rate"] for r in results["fifo"]]
-        bare_median = {
-            key: statistics.median(v for b in bares if (v := b.stats[key]) is not None)
-            for key in bares[0].stats
-            if any(b.stats[key] is not None for b in bares)
-        }
-        print(
-            line(
-                f"bare step, 1 kHz,   fifo scheduling, median of {args.rounds}", bare_median
-            ).replace("deadline_miss_rate=", "bare_miss_rate=", 1)
+    return args
+
+
+@dataclass
+class Rounds:
+    """What the rounds of part 1 measured, by scheduling and in round order."""
+
+    results: dict[str, list[dict]] = field(default_factory=lambda: {n: [] for n in SCHEDULING})
+    floors: dict[str, list[Floor]] = field(default_factory=lambda: {n: [] for n in SCHEDULING})
+    bares: list[BareRun] = field(default_factory=list)
+
+    @property
+    def bare_misses(self) -> list[float]:
+        """The bare step's miss rates, by round."""
+        return [bare.stats["deadline_miss_rate"] for bare in self.bares]
+
+    @property
+    def graph_misses(self) -> list[float]:
+        """The graph's miss rates under SCHED_FIFO, by round."""
+        return [r["deadline_miss_rate"] for r in self.results["fifo"]]
+
+
+def measure_floors(round_: int, periods: int, cpus, rounds: Rounds) -> None:
+    """The floor at 1 kHz with each scheduling, printed."""
+    for name, options in SCHEDULING.items():
+        before = cpu_times()
+        floor = measure_floor(
+            "realtime",
+            periods,
+            1e-3,
+            fifo=options.realtime_scheduling,
+            cpus=cpus,
         )
-        for name, stats in medians.items():
-            text = line(f"1 kHz, {name:>6} scheduling, median of {args.rounds}", stats)
-            if name == "fifo":
-                text += f" miss_over_bare={paired_ratio(graph_misses, bare_misses, 'bare step')}"
-            print(text)
-        best = None
-        for rate in rates:
-            stats = realtime_run(
-                rate, args.search_duration, ExecutionOptions(), Path(tmp) / f"rate{rate:g}"
-            )
-            print(line(f"{rate:g} Hz", stats), flush=True)
-            if stats["deadline_miss_rate"] >= 0.01:
-                break
-            best = rate
+        rounds.floors[name].append(floor)
+        steal = steal_fraction(before, cpu_times())
+        print(
+            f"floor, {name:>6} scheduling, round {round_ + 1}: "
+            f"floor_miss_rate={floor.miss_rate:.4f} "
+            f"rtt_median_us={floor.rtt_median_us:.0f} rtt_p99_us={floor.rtt_p99_us:.0f}"
+            + (f" steal={100 * steal:.1f}%" if steal is not None else "")
+            + f" ({floor.scheduling})",
+            flush=True,
+        )
+
+
+def measure_bare_step(round_: int, periods: int, controllers: dict) -> BareRun:
+    """The bare step at 1 kHz under SCHED_FIFO, printed with where its CPU went."""
+    before = cpu_times()
+    bare = run_bare_step(periods, "realtime", fifo=True, controllers=controllers)
+    print(
+        bare_line(
+            f"bare step, 1 kHz,   fifo scheduling, round {round_ + 1}",
+            bare,
+            steal_fraction(before, cpu_times()),
+        ),
+        flush=True,
+    )
+    print("  where its CPU went (us per 1 ms period, main threads first):")
+    print("\n".join(bare.breakdown), flush=True)
+    return bare
+
+
+def run_round(
+    round_: int, args: argparse.Namespace, rounds: Rounds, workdir: Path, cpus, controllers: dict
+) -> None:
+    """One round of part 1: the floors, the bare step, then the graph with each scheduling."""
+    measure_floors(round_, args.floor_periods, cpus, rounds)
+    periods = int(round(args.duration * 1000.0))
+    rounds.bares.append(measure_bare_step(round_, periods, controllers))
+    for name, options in SCHEDULING.items():
+        stats = realtime_run(1000.0, args.duration, options, workdir / f"{name}{round_}")
+        rounds.results[name].append(stats)
+        text = line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats)
+        if name == "fifo":
+            over = ratio(stats["deadline_miss_rate"], rounds.bare_misses[-1], "bare step")
+            text += f" miss_over_bare={over}"
+        print(text, flush=True)
+        if name == "fifo":
+            print("  where its CPU went (us per 1 ms period, main threads first):")
+            print("\n".join(stats["breakdown"]), flush=True)
+
+
+def median_stats(runs: list[dict]) -> dict[str, float]:
+    """The median of each numeric figure of ``runs`` over the runs that have it."""
+    return {
+        key: statistics.median(r[key] for r in runs if r.get(key) is not None)
+        for key in runs[0]
+        if isinstance(runs[0][key], (int, float)) and any(r.get(key) is not None for r in runs)
+    }
+
+
+def print_medians(rounds: Rounds, count: int) -> dict[str, dict[str, float]]:
+    """The medians of part 1, the bare step's and the graph's by scheduling, printed; the
+    graph's."""
+    medians = {name: median_stats(runs) for name, runs in rounds.results.items()}
+    bares = rounds.bares
+    bare_median = {
+        key: statistics.median(v for b in bares if (v := b.stats[key]) is not None)
+        for key in bares[0].stats
+        if any(b.stats[key] is not None for b in bares)
+    }
+    print(
+        line(f"bare step, 1 kHz,   fifo scheduling, median of {count}", bare_median).replace(
+            "deadline_miss_rate=", "bare_miss_rate=", 1
+        )
+    )
+    for name, stats in medians.items():
+        text = line(f"1 kHz, {name:>6} scheduling, median of {count}", stats)
+        if name == "fifo":
+            over = paired_ratio(rounds.graph_misses, rounds.bare_misses, "bare step")
+            text += f" miss_over_bare={over}"
+        print(text)
+    return medians
+
+
+def search_rates(rates: list[float], duration_s: float, workdir: Path) -> float | None:
+    """Part 2: the rates in turn, until one misses 1 % or more; the highest that did not."""
+    best = None
+    for rate in rates:
+        stats = realtime_run(rate, duration_s, ExecutionOptions(), workdir / f"rate{rate:g}")
+        print(line(f"{rate:g} Hz", stats), flush=True)
+        if stats["deadline_miss_rate"] >= 0.01:
+            break
+        best = rate
+    return best
+
+
+def print_summary(
+    rates: list[float], best: float | None, medians: dict[str, dict[str, float]], rounds: Rounds
+) -> None:
+    """The last lines: the highest rate of part 2, then part 1 against the yardsticks."""
     if rates:
         print(
             "highest_rate_under_1pct_misses_hz="
@@ -264,20 +309,35 @@ def main() -> int:
             + (f" (of {', '.join(f'{r:g}' for r in rates)})")
         )
     graph_miss = medians["fifo"]["deadline_miss_rate"]
-    floor_miss = statistics.median(f.miss_rate for f in floors["fifo"])
-    normal_floor = statistics.median(f.miss_rate for f in floors["normal"])
+    floor_miss = statistics.median(f.miss_rate for f in rounds.floors["fifo"])
+    normal_floor = statistics.median(f.miss_rate for f in rounds.floors["normal"])
+    normal_miss = medians["normal"]["deadline_miss_rate"]
     print(
-        f"normal scheduling: graph {medians['normal']['deadline_miss_rate']:.4f}, floor "
-        f"{normal_floor:.4f}, ratio {ratio(medians['normal']['deadline_miss_rate'], normal_floor)}"
+        f"normal scheduling: graph {normal_miss:.4f}, floor "
+        f"{normal_floor:.4f}, ratio {ratio(normal_miss, normal_floor)}"
     )
     print(f"realtime_miss_rate={graph_miss:.4f}")
     print(f"floor_miss_rate={floor_miss:.4f}")
     print(f"miss_over_floor={ratio(graph_miss, floor_miss)} (goal <= 3; SCHED_FIFO)")
-    print(f"bare_miss_rate={statistics.median(bare_misses):.4f}")
+    print(f"bare_miss_rate={statistics.median(rounds.bare_misses):.4f}")
     print(
-        f"miss_over_bare={paired_ratio(graph_misses, bare_misses, 'bare step')} "
+        f"miss_over_bare={paired_ratio(rounds.graph_misses, rounds.bare_misses, 'bare step')} "
         "(SCHED_FIFO; median of the rounds' ratios)"
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    rates = sorted(float(r) for r in args.rates.split(",") if r.strip())
+    rounds = Rounds()
+    cpus = floor_cpus()
+    controllers = controller_values()
+    with tempfile.TemporaryDirectory(prefix="bench_realtime_") as tmp:
+        for round_ in range(args.rounds):
+            run_round(round_, args, rounds, Path(tmp), cpus, controllers)
+        medians = print_medians(rounds, args.rounds)
+        best = search_rates(rates, args.search_duration, Path(tmp))
+    print_summary(rates, best, medians, rounds)
     return 0
 
 
