@@ -269,7 +269,7 @@ def test_an_interrupted_run_is_announced_and_every_node_leaves(nodes, tmp_path):
     assert codes == {name: 0 for name in started}, f"{codes}\n{logs(started)}"
     end, msg = run_end_of(bag)
     assert end.reason == "interrupted" and msg.level == 2 and end.steps > 0
-    assert end.message.startswith("interrupted (SIGINT or SIGTERM)")
+    assert end.message.startswith("interrupted (SIGINT) at t = "), end.message
     # every state up to the last step is in the bag, once (step 0 may have been re-sent: see
     # the first test)
     stamps = np.asarray(read_bag(bag)["/joint_states"].fields["stamp_ns"])

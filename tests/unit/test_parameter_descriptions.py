@@ -24,7 +24,6 @@ MAX_MODULE_DOCSTRING = 40  # lines, as ast.get_docstring gives them
 LONG_MODULE_DOCSTRINGS = {
     # at most three; each waits for its docstring to move into docs/
     "src/delta_studies/delta_studies/bench/bare_step.py",
-    "src/delta_studies/delta_studies/bench/graph.py",
 }
 
 _NODES = [node.name for node in interfaces.NODES]

@@ -86,8 +86,12 @@ class StopFlag:
 
     def __init__(self) -> None:
         self._set = False
+        self.reason = ""  # what stopped it: "SIGINT", "SIGHUP: its terminal closed", ...
 
-    def set(self) -> None:
+    def set(self, reason: str = "") -> None:
+        global _STOP_REASON
+        if not self._set:
+            self.reason = _STOP_REASON = reason or _STOP_REASON
         self._set = True
 
     def is_set(self) -> bool:
@@ -106,7 +110,8 @@ class StopFlag:
 
 @contextmanager
 def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
-    """SIGINT and SIGTERM set the returned flag, for the main thread to stop at its next poll.
+    """SIGINT, SIGTERM and SIGHUP (a closed terminal) set the returned flag, for the main
+    thread to stop at its next poll; ``StopFlag.reason`` (and :func:`stop_reason`) names it.
 
     Used with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``: rclpy's own handlers
     shut the context down from a second thread while the main thread, woken by the signal too,
@@ -129,7 +134,8 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
     if interrupted():  # a Ctrl-C between the node's imports and here (delta_ros.entry)
         stop.set()
     previous = {
-        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
+        sig: signal.signal(sig, lambda signum, _frame: stop.set(STOP_SIGNALS[signum]))
+        for sig in STOP_SIGNALS
     }
     watch_parent(stop)
     try:
@@ -141,6 +147,22 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopFlag]:
         else:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
+STOP_SIGNALS = {
+    signal.SIGINT: "SIGINT",
+    signal.SIGTERM: "SIGTERM",
+    signal.SIGHUP: "SIGHUP: its terminal closed",
+}
+"""The signals that stop a node cleanly, and how its stop is then named."""
+_STOP_REASON = ""
+
+
+def stop_reason() -> str:
+    """What stopped this process's node (``StopFlag.reason``), or '' (nothing yet, or a
+    shutdown of its own)."""
+    return _STOP_REASON
 
 
 PARENT_PID_ENV = environment.PARENT_PID
@@ -167,7 +189,7 @@ def watch_parent(stop: StopFlag, period_s: float = 0.5) -> None:
                     file=sys.stderr,
                     flush=True,
                 )
-                stop.set()
+                stop.set(f"the process that started it ({parent}) is gone")
                 return
             time.sleep(period_s)
 

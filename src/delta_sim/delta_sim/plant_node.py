@@ -37,7 +37,7 @@ from delta_ros.node_defaults import load_node_defaults
 from delta_ros.params import declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
 from delta_ros.realtime import apply_realtime
-from delta_ros.run import executor_kind, node_options, run_node
+from delta_ros.run import executor_kind, node_options, run_node, stop_reason
 from delta_ros.schedule import parse_schedule
 from delta_ros.wire import JointStateWire, WireError, encode_clock
 from delta_sim.command_watchdog import CommandWatchdog
@@ -280,7 +280,7 @@ class PlantNode(Node):
     def destroy_node(self) -> None:
         self.report_timing()  # a run stopped by SIGINT still reports
         if not self.finished and self.context.ok():  # stopped from outside (SIGINT, SIGTERM)
-            self.ending.interrupted(self.exit_code, self.k, self.h)
+            self.ending.interrupted(self.exit_code, self.k, self.h, stop_reason())
         super().destroy_node()
 
     # ----------------------------------------------------------------- the step

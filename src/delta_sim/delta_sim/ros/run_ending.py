@@ -96,12 +96,15 @@ class PlantRunEnd:
         self.exit_code = code
         return code
 
-    def interrupted(self, code: int, step: int, h: float) -> None:
-        """Stopped from outside (SIGINT, SIGTERM) before any other end: say so, once."""
+    def interrupted(self, code: int, step: int, h: float, cause: str = "") -> None:
+        """Stopped from outside before any other end (``cause``: what stopped it, e.g.
+        SIGINT, SIGHUP, the runner gone): say so, once."""
         if self.finished:
             return
         self.finished = True
-        verdict = f"interrupted (SIGINT or SIGTERM) at t = {step * h:.3f} s, step {step}"
+        verdict = (
+            f"interrupted ({cause or 'SIGINT or SIGTERM'}) at t = {step * h:.3f} s, step {step}"
+        )
         self.announce(code, "interrupted", verdict, step, h, self.timing_summary())
         self.publisher.wait_for_all_acked(Duration(seconds=1.0))
 
