@@ -23,6 +23,7 @@ from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
+from delta_ros.exit_codes import EXIT_PARTICIPANT_LEFT
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
@@ -240,7 +241,7 @@ def test_killed_controller_is_named_and_bringup_fails(ros_env, tmp_path):
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(int(pid), signal.SIGKILL)
     text = "".join(lines)
-    assert bringup.returncode == 1, text
+    assert bringup.returncode == EXIT_PARTICIPANT_LEFT, text  # a node failed during the run
     assert "joint2_controller" in text and "FAILED" in text, text
 
 

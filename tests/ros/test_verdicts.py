@@ -16,14 +16,16 @@ from composed_graph import start_graph
 from probe import Probe
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from test_by_hand import run_end_of
 
 from delta_analysis.runs import load_bag_run
 from delta_bag import open_bag
+from delta_bringup.controllers import ControllerSpec
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
 from delta_ros.execution import ExecutionOptions
-from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+from delta_ros.exit_codes import EXIT_PARTICIPANT_LEFT, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
 from delta_studies.bench.startup import NODE_EXECUTABLES, handlers_in_place
 
 REPO = Path(__file__).resolve().parents[2]
@@ -314,3 +316,28 @@ def test_a_runner_s_stop_in_a_node_s_first_instant_is_a_clean_exit(
         assert code == 0, (sig, delay, code, text[-2000:])
         assert "Traceback" not in text and "KeyboardInterrupt" not in text, (delay, text[-2000:])
         assert "while starting: stopped before the node started" in text, text[-2000:]
+
+
+CRASHING = Path(__file__).resolve().parent / "crashing_controller.py"
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_controller_crashing_mid_run_is_one_verdict_in_every_mode(ros_env, tmp_path, mode):
+    """joint3's controller raises at step 300 (a traceback, exit 1): the plant sees its
+    publisher vanish and ends the run naming joint3 (participant_left, exit 8), in lockstep as
+    in realtime (where the watchdog raced it before: exit 5, and 1 in lockstep); the bag's
+    /plant/run_end says the same, and the bring-up exits with the same code."""
+    scenario = load_scenario(FIGURE8, mode=mode, duration_s=2.0)
+    command = (
+        f"crash={sys.executable} {CRASHING} --crash-step 300 --crash-joint joint3 --joint {{joint}}"
+    )
+    result = run_graph(
+        scenario, ControllerSpec.parse(command), tmp_path / "run", env=ros_env, say=lambda _: None
+    )
+    assert result.returncode == EXIT_PARTICIPANT_LEFT, (result.failure, result.logs)
+    # named by the plant's verdict or by the controller's exit, whichever the runner saw first
+    assert "joint3" in result.failure, result.failure
+    assert result.exit_codes["joint3_controller"] == 1, result.exit_codes
+    end, _msg = run_end_of(result.bag_dir)
+    assert (end.reason, end.exit_code) == ("participant_left", EXIT_PARTICIPANT_LEFT), end
+    assert end.message.startswith("joint3: controller left the graph during the run"), end

@@ -14,6 +14,7 @@ import json
 import os
 import re
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -45,6 +46,7 @@ from delta_ros.execution import ExecutionOptions
 from delta_ros.exit_codes import (
     EXIT_INTRUDER,
     EXIT_INVALID,
+    EXIT_PARTICIPANT_LEFT,
     EXIT_STALE_COMMAND,
     EXIT_WRONG_STAMP,
 )
@@ -56,6 +58,9 @@ _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock s
 _PROGRESS = re.compile(r"progress: (.*)$")
 _WAITING = re.compile(r"waiting for: (.*)$")
 _LIVE_URL = re.compile(r"live view: (Foxglove WebSocket on ws://\S+)")
+PLANT_VERDICT_WAIT_S = 3.0
+"""After a node failed during the run, how long the runner waits for the plant's own verdict
+(it sees a controller's publisher vanish) before it stops the graph [s]."""
 END_EXIT_WAIT_S = 5.0
 """After the plant has announced the end of the run and exited, how long the runner waits for
 the other nodes to exit by themselves (they follow /plant/run_end; the recorder closes its bag
@@ -77,6 +82,7 @@ class GraphRun:
     network: dict | None = None  # across an emulated link: its description, counters, delays
     host: dict | None = None  # realtime: the machine's floor before the run, steal during it
     completed: bool = False  # the plant announced a completed run (whatever stopping took)
+    participant_failed: bool = False  # a node (not the plant) failed during the run
 
 
 def run_graph(
@@ -179,6 +185,7 @@ def _run_plan(
         watch = _RunWatch(nodes, plant, say, external, time.time())
         interrupted = _watch_until_over(watch, result, stop, started, limit)
         result.completed = watch.ended and plant.returncode == 0 and not interrupted
+        result.participant_failed = bool(watch.failed)
         _report_stop(nodes, plant, result, say)
         result.startup_s = watch.startup_s
         if link is not None:
@@ -233,6 +240,7 @@ class _RunWatch:
         self.connected = False
         self.ended = False  # the plant announced the end of the run: the others leave with 0
         self.startup_s: float | None = None
+        self.failed: list = []  # the processes (not the plant) that failed during the run
         self.live_view = next((p for p in nodes.processes if p.name == "live_view"), None)
 
     def read_logs(self) -> None:
@@ -269,12 +277,20 @@ class _RunWatch:
         plant = self.plant
         failed = [p for p in self.nodes.failed() if p is not plant]
         if failed:
+            self.failed = failed
             return ", ".join(
                 f"{p.name} exited with code {p.returncode}{_verdict(p.log_path)}" for p in failed
             )
         if plant.returncode is not None:
             if plant.returncode != 0:
-                return f"plant exited with code {plant.returncode}" + _verdict(plant.log_path)
+                # the plant's verdict, and the failed nodes it may be about (a crashed
+                # controller the plant saw leave before this look saw it exit)
+                time.sleep(0.2)
+                self.failed = [p for p in self.nodes.failed() if p is not plant]
+                return "; ".join(
+                    [f"plant exited with code {plant.returncode}" + _verdict(plant.log_path)]
+                    + [f"{p.name} exited with code {p.returncode}" for p in self.failed]
+                )
             return ""
         early = [
             p
@@ -313,6 +329,8 @@ def _watch_until_over(
             failure = watch.failure()
             if failure is not None:
                 result.failure = failure
+                if watch.failed:
+                    _let_the_plant_judge(watch)
                 break
             if stop is not None and stop.is_set():
                 raise KeyboardInterrupt
@@ -333,6 +351,23 @@ def _watch_until_over(
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
     return interrupted
+
+
+def _let_the_plant_judge(watch: _RunWatch, grace_s: float = PLANT_VERDICT_WAIT_S) -> None:
+    """A node failed during the run: give the plant ``grace_s`` to find out by itself (a
+    controller's publisher gone) and announce its verdict, which the bag then holds, before
+    the runner stops everything."""
+    deadline = time.monotonic() + grace_s
+    while not watch.ended and watch.plant.returncode is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+        watch.read_logs()
+    if watch.plant.returncode is None and watch.ended:
+        _wait(watch.plant, END_EXIT_WAIT_S)
+
+
+def _wait(process, timeout_s: float) -> None:
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        process.popen.wait(timeout_s)
 
 
 def _stop_nodes(watch: _RunWatch, interrupted: bool) -> dict[str, int | None]:
@@ -388,8 +423,10 @@ def _exit_code(result: GraphRun, plant_code: int | None, interrupted: bool) -> i
         return 130
     if EXIT_INTRUDER in result.exit_codes.values() or plant_code == EXIT_INTRUDER:
         return EXIT_INTRUDER
-    if plant_code in (EXIT_INVALID, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP):
+    if plant_code in (EXIT_INVALID, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP, EXIT_PARTICIPANT_LEFT):
         return plant_code  # the plant's verdict (docs/verdicts.md)
+    if result.participant_failed:
+        return EXIT_PARTICIPANT_LEFT  # the same fault, whoever noticed it first
     return 1 if result.failure else 0
 
 
@@ -443,7 +480,13 @@ def _verdict(log_path: Path) -> str:
     for line in reversed(log_path.read_text(errors="replace").splitlines()):
         if any(
             word in line
-            for word in ("foreign publisher", "run invalid", "stale command from", "timeout:")
+            for word in (
+                "foreign publisher",
+                "run invalid",
+                "stale command from",
+                "timeout:",
+                "controller left the graph",
+            )
         ):
             return ": " + line.split("]: ", 1)[-1]
     return ""

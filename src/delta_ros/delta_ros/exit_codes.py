@@ -12,6 +12,9 @@ EXIT_STALE_COMMAND = 5
 EXIT_WRONG_STAMP = 6
 """A joint answered with stamps of no pending (lockstep) or published (realtime) step: in
 lockstep the step timed out, in realtime the joint's last admitted command went stale."""
+EXIT_PARTICIPANT_LEFT = 8
+"""A node of the graph left during the run: a controller's publisher vanished from its effort
+topic (the plant's verdict), or a node's process exited with an error (the bring-up's)."""
 EXIT_SUITE_FAILED = 7
 """``scripts/evaluate``: the controller failed at least one test of the suite (not a node's
 code)."""
@@ -24,6 +27,7 @@ EXIT_MEANINGS = {
     EXIT_INVALID: "invalid (non-finite commands)",
     EXIT_STALE_COMMAND: "stale_command (a realtime command older than command_timeout_periods)",
     EXIT_WRONG_STAMP: "wrong_stamp (a controller answering no pending or published step)",
+    EXIT_PARTICIPANT_LEFT: "participant_left (a node of the graph left or failed during the run)",
 }
 """What each exit code of a node says (docs/verdicts.md), for launchers that print verdicts."""
 

@@ -23,6 +23,7 @@ REASONS = (
     "stale_command",
     "wrong_stamp",
     "intruder",
+    "participant_left",
     "invalid",
     "interrupted",
     "failed",

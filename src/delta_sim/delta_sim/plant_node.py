@@ -13,7 +13,6 @@ docs/interfaces.md.
 from __future__ import annotations
 
 import json
-import os
 import time
 
 import numpy as np
@@ -24,7 +23,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from delta_ros.admission import parse_admitted
-from delta_ros.exit_codes import EXIT_INTRUDER
 from delta_ros.interface import (
     CLOCK_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
@@ -214,7 +212,8 @@ class PlantNode(Node):
             return
         if self.started:
             self.diagnostics.publish_due(self.k)
-            self.supervise_run(time.monotonic())
+            if not self.supervise_departures():
+                self.supervise_run(time.monotonic())
             return
         verdict = self.start_up.judge(time.monotonic(), self.x[:3])
         if verdict.failure:
@@ -225,6 +224,14 @@ class PlantNode(Node):
             self.t_run_start = self.t_last_progress = self.t_run_start_ns * 1e-9
             self.get_logger().info("all participants connected; starting at t = 0")
             self.publish_state()
+
+    def supervise_departures(self) -> bool:
+        """End the run when a joint's controller has left the graph (its publisher gone, as a
+        crashed controller's is); whether it did."""
+        verdict = self.admission.departure(self.k, self.h)
+        if verdict:
+            self.fail(*verdict)
+        return verdict is not None
 
     def supervise_run(self, now: float) -> None:
         """During the run: progress, then the step source's own supervision."""
@@ -256,11 +263,6 @@ class PlantNode(Node):
                 code, reason, verdict, self.k, self.h, publishers, announce
             )
             self.context.try_shutdown()
-
-    @property
-    def end_reason(self) -> str:
-        """The verdict's reason (docs/verdicts.md), once the run has ended."""
-        return self.ending.reason
 
     def report_timing(self) -> dict | None:
         """The realtime loop statistics (NaN as None), logged and written once; None in
@@ -314,14 +316,9 @@ class PlantNode(Node):
     def supervise_admission(self) -> bool:
         """Stop the run on an intruder; once every publisher is identified, take the commands
         held back meanwhile (delta_sim.ros.effort_admission). Whether the run goes on."""
-        intruders = self.admission.intruders()
-        if intruders:
-            self.fail(
-                f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
-                f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
-                EXIT_INTRUDER,
-                reason="intruder",
-            )
+        verdict = self.admission.intrusion()
+        if verdict:
+            self.fail(*verdict)
         if self.finished:
             return False
         for joint, data in self.admission.release():

@@ -49,6 +49,8 @@ def classify_failure(failure: str) -> str:
     ):
         if word in text:
             return verdict
+    if "controller exited with code" in text or "controllers exited with code" in text:
+        return "crash"  # the cause, whatever the plant then said (participant_left)
     if "plant exited with code" in text:
         code = text.split("plant exited with code", 1)[1].split()[0].rstrip(":,")
         with contextlib.suppress(ValueError):
@@ -59,8 +61,6 @@ def classify_failure(failure: str) -> str:
         if "timeout" in text:
             return "step_timeout"
         return "failed"
-    if "controller exited with code" in text or "controllers exited with code" in text:
-        return "crash"
     if "stopped early" in text:
         return "stopped_early"
     if "timeout" in text:

@@ -9,12 +9,14 @@ is still unnamed is held until admission has settled, then replayed.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping, Sequence
 
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from delta_ros.admission import PublisherGuard
+from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_PARTICIPANT_LEFT
 from delta_ros.interface import controller_fqn
 
 
@@ -40,6 +42,7 @@ class EffortAdmission:
         )
         self.subscriptions: Mapping[str, Subscription] = {}
         self.held: list[tuple[str, bytes]] = []  # commands waiting for admission to settle
+        self.seen: set[str] = set()  # joints whose effort topic has had a publisher
 
     def admits(self, joint: str, data: bytes, check: Callable[[], bool]) -> bool:
         """Whether ``data`` (a command of ``joint``) may be taken now. ``check`` runs the full
@@ -53,6 +56,39 @@ class EffortAdmission:
             self.held.append((joint, data))
             return False
         return True
+
+    def intrusion(self) -> tuple[str, int, str] | None:
+        """The verdict (message, exit code, reason) on foreign publishers, or None."""
+        intruders = self.intruders()
+        if not intruders:
+            return None
+        return (
+            f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
+            f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
+            EXIT_INTRUDER,
+            "intruder",
+        )
+
+    def departure(self, step: int, h: float) -> tuple[str, int, str] | None:
+        """The verdict (message, exit code, reason) on controllers that left the graph at
+        ``step`` (period ``h`` s), or None."""
+        gone = self.departed()
+        if not gone:
+            return None
+        return (
+            f"{', '.join(gone)}: controller left the graph during the run at t = "
+            f"{step * h:.3f} s, step {step} (no publisher on "
+            f"{', '.join(self.effort_topics[j] for j in gone)})",
+            EXIT_PARTICIPANT_LEFT,
+            "participant_left",
+        )
+
+    def departed(self) -> list[str]:
+        """Joints whose effort topic had a publisher and now has none (their controller left
+        the graph)."""
+        counts = {j: self.subscriptions[j].get_publisher_count() for j in self.effort_topics}
+        self.seen |= {j for j, n in counts.items() if n > 0}
+        return [j for j in self.effort_topics if j in self.seen and counts[j] == 0]
 
     def intruders(self) -> list[str]:
         """The foreign publishers on the effort topics, one phrase each ([] if none)."""

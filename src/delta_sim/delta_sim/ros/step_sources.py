@@ -212,7 +212,9 @@ class RealtimeSource(StepSource):
             for error, line in outcome.events:
                 (plant.get_logger().error if error else plant.get_logger().warn)(line)
             if outcome.stop:
-                plant.fail(outcome.stop, outcome.exit_code, outcome.reason)
+                # a stale command of a controller that left the graph: say that it left
+                if not plant.supervise_departures():
+                    plant.fail(outcome.stop, outcome.exit_code, outcome.reason)
                 return
             plant.timing.add_period(
                 late_by_s=(time.monotonic() - plant.t_run_start) - self.next * plant.h
