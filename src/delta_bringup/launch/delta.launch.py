@@ -110,11 +110,16 @@ def _nodes(context):
     plant = None
     for node in plan.nodes:
         env = {"ROS_LOG_DIR": str(logs / node.name)}
-        if node.command:  # a user's controller: its own command line
+        if node.command:  # a user's controller: its own command line, judged as ours are
             action = ExecuteProcess(
                 cmd=list(node.command), output="screen", additional_env=env, name=node.name
             )
             actions.append(action)
+            actions.append(
+                RegisterEventHandler(
+                    OnProcessExit(target_action=action, on_exit=_node_exited(node.name))
+                )
+            )
             continue
         action = Node(
             package=node.package,
