@@ -154,13 +154,21 @@ def test_non_finite_commands_are_counted_and_invalidate_the_run(nodes, ros_env, 
     assert (applied[51:61, 0] == 0.0).all(), "a NaN command is applied as zero torque"
 
 
-@pytest.mark.parametrize(("name", "namespace"), [("controller", "/joint1"), ("stray", "")])
-def test_an_intruder_s_commands_are_never_applied(name, namespace, ros_env, tmp_path):
+@pytest.mark.parametrize(
+    ("name", "namespace", "mode"),
+    [
+        ("controller", "/joint1", "lockstep"),
+        ("stray", "", "lockstep"),
+        ("controller", "/joint1", "realtime"),
+    ],
+)
+def test_an_intruder_s_commands_are_never_applied(name, namespace, mode, ros_env, tmp_path):
     """An impersonator with the controller's own node name, or a stray node, answering every
     state with 50 N m on /joint1/effort_command: the run stops naming it (exit 3, in the bag)
     and not one of its commands was integrated (the applied torque the plant reports in
-    /joint_states never is 50 N m). Before, 28 of 72 of an impersonator's were applied."""
-    scenario = load_scenario(FIGURE8, duration_s=300.0)
+    /joint_states never is 50 N m), in lockstep as in realtime. Before, 28 of 72 of an
+    impersonator's were applied."""
+    scenario = load_scenario(FIGURE8, duration_s=300.0, mode=mode)
     outcome = {}
     runner = threading.Thread(
         target=lambda: outcome.update(
