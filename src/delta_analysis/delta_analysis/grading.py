@@ -150,13 +150,13 @@ TIMING_KEYS = (
 )
 
 
-def realtime_timing(plant_log: Mapping[str, Any] | None) -> dict[str, float]:
+def realtime_timing(plant_timing: Mapping[str, Any] | None) -> dict[str, float]:
     """Command ages [us] and the deadline-miss rate of a realtime run, from the plant's timing
-    summary (``delta_analysis.runs.Run.plant_log``); NaN for what it does not hold (a lockstep
+    summary (``delta_analysis.runs.Run.plant_timing``); NaN for what it does not hold (a lockstep
     run holds none)."""
     out: dict[str, float] = {}
     for key in TIMING_KEYS:
-        value = (plant_log or {}).get(key)
+        value = (plant_timing or {}).get(key)
         out[key] = float(value) if isinstance(value, (int, float)) else math.nan
     return out
 

@@ -92,9 +92,9 @@ TIMING_ROWS = (
     ("max_stamp_gap_s", "largest state interval [s]"),
 )
 PLANT_LOG_ROWS = (
-    ("command_age_p50_us", "plant log: command age p50 [us]"),
-    ("command_age_p99_us", "plant log: command age p99 [us]"),
-    ("deadline_miss_rate", "plant log: deadline-miss rate"),
+    ("command_age_p50_us", "plant: command age p50 [us]"),
+    ("command_age_p99_us", "plant: command age p99 [us]"),
+    ("deadline_miss_rate", "plant: deadline-miss rate"),
 )
 #: Keys divided by the baseline run's in the comparison.
 COMPARED_KEYS = METRIC_KEYS + ("disturbance_estimate_vs_total_rms_nm",)
@@ -195,8 +195,8 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
             )
     if run.timing is not None:
         metrics["loop_timing"] = run.timing.to_dict()
-        if run.plant_log is not None:
-            metrics["loop_timing"]["plant_log"] = dict(run.plant_log)
+        if run.plant_timing is not None:
+            metrics["loop_timing"]["plant_timing"] = dict(run.plant_timing)
     metrics["run"] = {
         "label": run.label,
         "record": dict(run.record) if run.record is not None else None,
@@ -456,13 +456,16 @@ def _rows(result: dict[str, Any]) -> list[tuple[str, str, list[Any]]]:
     if any("loop_timing" in runs[n] for n in order):
         for key, label in TIMING_ROWS:
             rows.append(("timing", label, [runs[n].get("loop_timing", {}).get(key) for n in order]))
-    if any("plant_log" in runs[n].get("loop_timing", {}) for n in order):
+    if any("plant_timing" in runs[n].get("loop_timing", {}) for n in order):
         for key, label in PLANT_LOG_ROWS:
             rows.append(
                 (
                     "timing",
                     label,
-                    [runs[n].get("loop_timing", {}).get("plant_log", {}).get(key) for n in order],
+                    [
+                        runs[n].get("loop_timing", {}).get("plant_timing", {}).get(key)
+                        for n in order
+                    ],
                 )
             )
     return rows
@@ -647,7 +650,7 @@ re-sends of step 0 until every node has matched.
 metrics.json also holds, per joint, the recorder's receive delay (log time - stamp, on the
 simulated clock of a use_sim_time recording): it shows the recorder's backlog, not the loop's
 latency. The realtime plant's own measurement (command age percentiles, deadline-miss rate),
-announced in /plant/run_end and recorded in the bag, is copied into loop_timing.plant_log.
+announced in /plant/run_end and recorded in the bag, is copied into loop_timing.plant_timing.
 """
 
 

@@ -688,7 +688,7 @@ class Run:
     estimate: np.ndarray
     timing: LoopTiming | None = None
     notes: tuple[str, ...] = ()
-    plant_log: Mapping[str, Any] | None = None  # realtime plant's own timing (/plant/run_end)
+    plant_timing: Mapping[str, Any] | None = None  # realtime plant's own timing (/plant/run_end)
     integrity: Mapping[str, Any] | None = None  # the bag's integrity account (BagIntegrity)
     invalid: str = ""  # the plant's verdict when it judged the run invalid (/diagnostics)
     parameter_changes: tuple[ParameterChange, ...] = ()  # runtime changes, in time order
@@ -1203,7 +1203,7 @@ def load_bag_run(
             normal_age_steps=1 if info.mode == "realtime" else 0,
         ),
         notes=tuple(notes),
-        plant_log=run_end_timing(data.get(RUN_END_TOPIC)),
+        plant_timing=run_end_timing(data.get(RUN_END_TOPIC)),
         record=record.to_dict() if record is not None else None,
         integrity=integrity,
         invalid=marks["invalid"],

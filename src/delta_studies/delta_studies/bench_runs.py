@@ -118,7 +118,7 @@ def bench_metrics(
         metrics.update(step)
         metrics["step_peak_mrad_per_nm"] = step["peak_deviation_mrad"] / STEP_AMPLITUDE_NM
     if test.mode == "realtime":
-        metrics.update(realtime_timing(run.plant_log))
+        metrics.update(realtime_timing(run.plant_timing))
         if run.timing is not None:
             timing = run.timing.to_dict()
             metrics["late_steps"] = timing.get("late_steps")

@@ -47,7 +47,8 @@ from delta_bringup.netns import NetworkConfig
 from delta_bringup.scenario import load_scenario, scenario_path
 from delta_ladrc.factory import build_controller
 from delta_ladrc.tuning import nominal_delay_margin
-from delta_ros.interface import STATE_TOPIC
+from delta_ros.interface import RUN_END_TOPIC, STATE_TOPIC
+from delta_ros.run_end import parse_run_end
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import load_robot_params
 from delta_studies.cases import divergence_verdict
@@ -96,8 +97,7 @@ def graph_run(scenario, controller: str, delay_ms: float, jitter_ms: float, out:
     controller = spec.label if spec.kind == "ours" else "ladrc"  # the reference's composition
     row: dict[str, Any] = {"controller": spec.label, "delay_ms": delay_ms, "jitter_ms": jitter_ms}
     row["wall_s"] = time.monotonic() - started
-    plant_log = (out / "logs" / "plant.log").read_text(errors="replace")
-    row["diverged"] = "non-finite" in plant_log
+    row["diverged"] = "non-finite" in _verdict_in(result.bag_dir)
     if result.returncode != 0 and not row["diverged"]:
         row["failure"] = result.failure
         return row
@@ -237,3 +237,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _verdict_in(bag_dir: Path | None) -> str:
+    """The plant's verdict line recorded in the bag (/plant/run_end), or ''."""
+    if bag_dir is None or not bag_dir.exists():
+        return ""
+    ends = read_bag(bag_dir, topics=[RUN_END_TOPIC], salvage=True)[RUN_END_TOPIC]["messages"]
+    return parse_run_end(ends[-1]).message if ends else ""
