@@ -277,9 +277,7 @@ def test_an_interrupted_run_is_announced_and_every_node_leaves(nodes, tmp_path):
     np.testing.assert_array_equal(np.unique(stamps), np.arange(end.steps + 1) * 1_000_000)
 
 
-def test_a_terminal_ctrl_c_to_every_node_at_once_still_records_how_the_run_ended(
-    nodes, tmp_path
-):
+def test_a_terminal_ctrl_c_to_every_node_at_once_still_records_how_the_run_ended(nodes, tmp_path):
     """A terminal's Ctrl-C under ``ros2 launch`` reaches every process of the group at once:
     the recorder gets its SIGINT together with the plant, and must still hold the plant's
     announcement (before, it closed the bag first: analysis said "stopped by unknown")."""
