@@ -48,7 +48,6 @@ from delta_bringup.scenario import load_scenario, scenario_path
 from delta_ladrc.factory import build_controller
 from delta_ladrc.tuning import nominal_delay_margin
 from delta_ros.interface import RUN_END_TOPIC, STATE_TOPIC
-from delta_ros.run_end import parse_run_end
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import load_robot_params
 from delta_studies.cases import divergence_verdict
@@ -244,4 +243,4 @@ def _verdict_in(bag_dir: Path | None) -> str:
     if bag_dir is None or not bag_dir.exists():
         return ""
     ends = read_bag(bag_dir, topics=[RUN_END_TOPIC], salvage=True)[RUN_END_TOPIC]["messages"]
-    return parse_run_end(ends[-1]).message if ends else ""
+    return str(ends[-1].message) if ends else ""

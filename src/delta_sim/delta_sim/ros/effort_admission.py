@@ -10,14 +10,18 @@ is still unnamed is held until admission has settled, then replayed.
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Mapping, Sequence
 
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
-from delta_ros.admission import PublisherGuard
+from delta_ros.admission import PublisherGuard, unexpected_publishers
 from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_PARTICIPANT_LEFT
 from delta_ros.interface import controller_fqn
+
+NAME_WAIT_S = 3.0
+"""How long the end of a realtime run waits for a stranger's node name, to name it [s]."""
 
 
 class EffortAdmission:
@@ -65,6 +69,36 @@ class EffortAdmission:
         return (
             f"foreign publisher(s) on the control topics: {'; '.join(intruders)} "
             f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}); stopping the run",
+            EXIT_INTRUDER,
+            "intruder",
+        )
+
+    def unidentified(self) -> tuple[str, int, str] | None:
+        """The verdict (message, exit code, reason) when a realtime command went stale while
+        its topic had a publisher not yet identified (its commands, and the controller's, held
+        meanwhile: a stranger on a control topic stopped the run), or None."""
+        topics = self.guard.unsettled()
+        if not topics:
+            return None
+        # the run ends either way; a moment more lets the stranger's node name arrive
+        deadline = time.monotonic() + NAME_WAIT_S
+        while True:
+            found = {
+                topic: unexpected_publishers(self.guard.node, topic, self.guard.admitted[topic])
+                for topic in topics
+            }
+            if time.monotonic() >= deadline or not any(u for _, u in found.values()):
+                break
+            time.sleep(0.05)
+        who = [
+            f"{topic}: {', '.join(foreign + unnamed) or 'a publisher not yet named'}"
+            for topic, (foreign, unnamed) in found.items()
+        ]
+        return (
+            f"foreign publisher(s) on the control topics: {'; '.join(who)} (ROS_DOMAIN_ID "
+            f"{os.environ.get('ROS_DOMAIN_ID', '0')}); realtime: their commands, and the "
+            "controllers', were held while they were identified until one went stale; stopping "
+            "the run",
             EXIT_INTRUDER,
             "intruder",
         )

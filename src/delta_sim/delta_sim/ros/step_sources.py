@@ -212,9 +212,12 @@ class RealtimeSource(StepSource):
             for error, line in outcome.events:
                 (plant.get_logger().error if error else plant.get_logger().warn)(line)
             if outcome.stop:
-                # a stale command of a controller that left the graph: say that it left
-                if not plant.supervise_departures():
-                    plant.fail(outcome.stop, outcome.exit_code, outcome.reason)
+                # a stale command of a controller that left the graph, or one held while a
+                # stranger on its topic is identified: say so, not only that it went stale
+                if plant.supervise_departures():
+                    return
+                verdict = plant.admission.unidentified()
+                plant.fail(*(verdict or (outcome.stop, outcome.exit_code, outcome.reason)))
                 return
             plant.timing.add_period(
                 late_by_s=(time.monotonic() - plant.t_run_start) - self.next * plant.h
