@@ -19,7 +19,7 @@ field                     default  meaning
 
 It is built in one of three places: a command line (``add_arguments`` / ``from_arguments`` of
 scripts/bringup, scripts/experiment, the benchmarks), a scenario's ``execution:`` block
-(``from_dict``), or in code. The bring-up (``delta_bringup.graph.plan_graph``) applies the
+(``from_dict``), or in code. The bring-up (``delta_bringup.plan.plan_graph``) applies the
 process-level fields itself and hands the node-level ones (executor, parameter services, GC
 freeze) to each node as command-line arguments before ``--ros-args`` (``node_arguments``), which
 ``delta_ros.run`` reads back (``split_node_arguments``). ``to_dict`` is what a run's record keeps.
