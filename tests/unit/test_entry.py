@@ -19,8 +19,8 @@ from pathlib import Path
 import pytest
 
 # A node module whose import sends this process SIGINT from inside a weakref callback, as an
-# interrupt landing in importlib's module-lock callback does: the handler's exception is printed
-# ("Exception ignored in ...") and dropped, and the import goes on.
+# interrupt landing in importlib's module-lock callback does: Python drops the handler's
+# exception (through sys.unraisablehook) and the import goes on.
 _SWALLOWING_MODULE = """
 import os, signal, weakref
 
@@ -91,7 +91,10 @@ def test_a_signal_during_the_import_is_a_clean_exit(tmp_path):
 
 def test_a_signal_whose_exception_python_swallowed_still_stops_the_start(tmp_path):
     done = _start(tmp_path, _SWALLOWING_MODULE)
-    assert "Exception ignored in" in done.stderr  # the case: Python dropped the exception
+    # Python drops an exception raised in a weakref callback and reports it through
+    # sys.unraisablehook ("Exception ignored in ... Traceback"); the start's hook keeps that
+    # off the console: the node's output is the one line (seen in CI before the hook)
+    assert "Exception ignored in" not in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert done.returncode == 0, (done.stdout, done.stderr)
     assert "[node_module] SIGINT while starting: stopped before the node started" in done.stdout
     assert "main ran" not in done.stdout
@@ -227,3 +230,19 @@ def test_ctrl_c_during_a_runner_s_imports_is_one_line_and_exit_130(argv, tmp_pat
     assert proc.returncode == 130, (proc.returncode, out[-2000:], err[-2000:])
     assert len(lines) == 1 and "stopped" in lines[0], lines
     assert list(tmp_path.iterdir()) == [], "nothing was started, nothing created"
+
+
+def test_the_start_s_unraisable_hook_passes_other_exceptions_on():
+    from delta_ros.entry import StartInterrupted, _unraisable
+
+    seen = []
+    hook = _unraisable(seen.append)
+
+    class Unraisable:
+        def __init__(self, exc):
+            self.exc_value = exc
+
+    hook(Unraisable(StartInterrupted(2)))
+    error = ValueError("a real one")
+    hook(Unraisable(error))
+    assert [u.exc_value for u in seen] == [error]

@@ -36,6 +36,7 @@ import importlib
 import signal
 import sys
 from collections.abc import Callable
+from typing import Any
 
 from delta_ros.exit_codes import EXIT_CONFIG
 
@@ -68,9 +69,31 @@ def interrupted() -> bool:
     return _pending
 
 
+def _unraisable(hook: Callable[[Any], object]) -> Callable[[Any], object]:
+    """A ``sys.unraisablehook`` that drops StartInterrupted silently (raised where Python
+    cannot propagate it: it is remembered in ``_raised`` and stops the start all the same) and
+    hands anything else to ``hook``."""
+
+    def quiet(unraisable: Any) -> object:
+        if isinstance(unraisable.exc_value, StartInterrupted):
+            return None
+        return hook(unraisable)
+
+    return quiet
+
+
 def _import(module: str, function: str, what: str) -> Callable[[], int] | None:
     """``module.function`` imported under the handlers of the module docstring (1. and 2.), or
     None, after one line naming ``what`` was stopped, when a signal came during the import."""
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable(previous_hook)  # no "Exception ignored in" traceback
+    try:
+        return _import_under_handlers(module, function, what)
+    finally:
+        sys.unraisablehook = previous_hook
+
+
+def _import_under_handlers(module: str, function: str, what: str) -> Callable[[], int] | None:
     try:  # the handlers are set inside: a signal right after the first one is caught too
         for sig in _SIGNALS:
             signal.signal(sig, _raise)
