@@ -14,7 +14,6 @@ import json
 import os
 import re
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -362,12 +361,7 @@ def _let_the_plant_judge(watch: _RunWatch, grace_s: float = PLANT_VERDICT_WAIT_S
         time.sleep(0.1)
         watch.read_logs()
     if watch.plant.returncode is None and watch.ended:
-        _wait(watch.plant, END_EXIT_WAIT_S)
-
-
-def _wait(process, timeout_s: float) -> None:
-    with contextlib.suppress(subprocess.TimeoutExpired):
-        process.popen.wait(timeout_s)
+        watch.nodes.wait_exit(END_EXIT_WAIT_S, only=[watch.plant.name])
 
 
 def _stop_nodes(watch: _RunWatch, interrupted: bool) -> dict[str, int | None]:

@@ -46,23 +46,12 @@ _HELD: dict[int, Any] = {}
 @contextmanager
 def lease_domain_id(first: int = 20, last: int = 99) -> Iterator[int]:
     """Hold a ROS_DOMAIN_ID in [first, last] that no other lease on this machine holds."""
-    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
     for domain in range(first, last + 1):
-        # The flock lives as long as the handle: it stays open while the lease is yielded.
-        # "a+": opening must not erase the holder's id before the lock is ours
-        handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "a+")  # noqa: SIM115 - held across yield
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
+        handle = _try_lock(domain)
+        if handle is None:
             continue
-        _mark_holder(handle)
-        _HELD[domain] = handle
-        try:
+        with _holding(domain, handle):
             yield domain
-        finally:
-            _HELD.pop(domain, None)
-            handle.close()
         return
     raise ConfigError(f"no free ROS_DOMAIN_ID in {first}..{last} (locks in {DOMAIN_LOCK_DIR})")
 
@@ -81,24 +70,41 @@ def claim_domain_id(domain: int) -> Iterator[int]:
     if domain in _HELD:
         yield domain
         return
-    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
-    path = DOMAIN_LOCK_DIR / f"{domain}.lock"
-    handle = open(path, "a+")  # noqa: SIM115 - held across yield; not truncated before locked
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.close()
+    handle = _try_lock(domain)
+    if handle is None:
+        path = DOMAIN_LOCK_DIR / f"{domain}.lock"
         if _holder(path) in _ancestors():
             yield domain  # the lease of the process that started this one (a test, a study)
             return
         raise ConfigError(
             f"ROS_DOMAIN_ID={domain} is in use by another run on this machine (lock {path}); "
             "stop it, choose another ROS_DOMAIN_ID, or unset ROS_DOMAIN_ID to get a free one"
-        ) from None
+        )
+    with _holding(domain, handle):
+        yield domain
+
+
+def _try_lock(domain: int) -> Any | None:
+    """The lock file of ``domain``, locked by this process, or None (another holds it)."""
+    DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    # "a+": opening must not erase the holder's id before the lock is ours; the flock lives as
+    # long as the handle, which stays open while the lease is held
+    handle = open(DOMAIN_LOCK_DIR / f"{domain}.lock", "a+")  # noqa: SIM115 - held across yield
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle
+
+
+@contextmanager
+def _holding(domain: int, handle: Any) -> Iterator[None]:
+    """Hold ``domain``'s lease through its locked ``handle`` (recorded in ``_HELD``)."""
     _mark_holder(handle)
     _HELD[domain] = handle
     try:
-        yield domain
+        yield
     finally:
         _HELD.pop(domain, None)
         handle.close()
