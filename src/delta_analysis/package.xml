@@ -9,6 +9,7 @@
 
   <depend>delta_sim</depend>
   <depend>delta_bag</depend>
+  <depend>delta_protocol</depend>
   <depend>delta_ros</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@delta-ladrc.dev">Delta LADRC maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <depend>delta_protocol</depend>
   <depend>delta_ros</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -12,6 +12,7 @@
   <depend>delta_trajectory</depend>
   <depend>delta_bag</depend>
   <depend>delta_analysis</depend>
+  <depend>delta_protocol</depend>
   <depend>delta_ros</depend>
   <exec_depend>delta_description</exec_depend>
   <!-- websockets: the WebSocket client of the live-view benchmark (bench/live.py), no rosdep key used here: pip install websockets==17.4 (requirements.txt) -->

@@ -13,6 +13,7 @@
   <depend>delta_trajectory</depend>
   <depend>delta_bag</depend>
   <depend>delta_analysis</depend>
+  <depend>delta_protocol</depend>
   <depend>delta_ros</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <depend>delta_sim</depend>
+  <depend>delta_protocol</depend>
   <depend>delta_ros</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

@@ -28,8 +28,8 @@ from delta_analysis.runs import load_bag_run
 from delta_bag import read_bag
 from delta_bringup.graph import plan_graph, run_graph, write_plan_files
 from delta_bringup.scenario import load_scenario
+from delta_protocol.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_ros.execution import ExecutionOptions
-from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_INVALID
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.run_end import parse_run_end
 

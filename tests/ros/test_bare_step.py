@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from delta_ros.interface import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
+from delta_protocol.names import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
 from delta_studies.bench.bare_step import measure_pingpong, run_bare_step
 
 pytestmark = pytest.mark.ros

@@ -22,8 +22,8 @@ from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
+from delta_protocol.exit_codes import EXIT_PARTICIPANT_LEFT
 from delta_ros.execution import ExecutionOptions
-from delta_ros.exit_codes import EXIT_PARTICIPANT_LEFT
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"

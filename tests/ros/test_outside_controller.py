@@ -21,7 +21,7 @@ from delta_bringup.controllers import ControllerSpec
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import NodeProcesses, find_executable
 from delta_bringup.scenario import load_scenario
-from delta_ros.interface import CONTROLLER_INTERFACE_VERSION
+from delta_protocol.names import CONTROLLER_INTERFACE_VERSION
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "examples" / "pd_controller.py"

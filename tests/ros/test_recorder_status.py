@@ -18,13 +18,13 @@ from probe import Probe
 from sensor_msgs.msg import JointState
 
 from delta_bringup.scenario import load_scenario
+from delta_protocol.names import RECORDER_STATUS_TOPIC
+from delta_protocol.recorders import recorders_waiting
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.recording import (
     RECORDER_STATUS_QOS,
     RECORDER_STATUS_READER_QOS,
-    RECORDER_STATUS_TOPIC,
     parse_status,
-    recorders_waiting,
     status_message,
 )
 

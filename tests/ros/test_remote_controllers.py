@@ -200,7 +200,7 @@ def test_graph_across_an_emulated_link(permitted, ros_env, tmp_path):
             assert direction["forwarded"] > 0 and direction["dropped"] == 0, direction
             assert direction["hold_min_us"] >= delay_ms * 1e3, direction
         # ...so every command is at least a round trip old: the plant's command age runs from
-        # the moment it hands the state a command answers to DDS (delta_sim.realtime_stats).
+        # the moment it hands the state a command answers to DDS (delta_protocol.timing).
         assert timing["command_age_min_us"] >= 2 * delay_ms * 1e3, timing
         assert timing["command_age_p50_us"] >= 2 * delay_ms * 1e3, timing
         time.sleep(0.5)  # let the last captured packets reach their files

@@ -25,7 +25,7 @@ from delta_bag import read_bag
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
 from delta_bringup.scenario import load_scenario
-from delta_ros.exit_codes import EXIT_STALE_COMMAND
+from delta_protocol.exit_codes import EXIT_STALE_COMMAND
 from delta_ros.qos import WRITER_HISTORY_DEPTH
 from delta_ros.run_end import parse_run_end
 from delta_ros.shm import remove_stale_port_segments

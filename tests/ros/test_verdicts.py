@@ -24,8 +24,8 @@ from delta_bringup.controllers import ControllerSpec
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
+from delta_protocol.exit_codes import EXIT_PARTICIPANT_LEFT, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
 from delta_ros.execution import ExecutionOptions
-from delta_ros.exit_codes import EXIT_PARTICIPANT_LEFT, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
 from delta_studies.bench.startup import NODE_EXECUTABLES, handlers_in_place
 
 REPO = Path(__file__).resolve().parents[2]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from delta_sim.command_watchdog import CommandWatchdog
-from delta_sim.step_answers import StepAnswers
+from delta_protocol.lockstep import StepAnswers
+from delta_protocol.watchdog import CommandWatchdog
 
 H = 1_000_000  # 1 ms [ns]
 JOINTS = ("joint1", "joint2", "joint3")

@@ -22,7 +22,6 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 ADAPTERS: set[str] = set()  # ROS adapters named otherwise than the rules above (none now)
 PURE_IN_ADAPTER_PACKAGES = {
     "delta_ros.param_spec",
-    "delta_ros.exit_codes",
     "delta_ros.schedule",
     "delta_ros.wire",
 }
@@ -98,6 +97,10 @@ def test_walk_finds_the_core_modules_of_every_package() -> None:
         "delta_analysis.metrics",
         "delta_bringup.compose",
         "delta_ros.param_spec",
+        "delta_protocol.start_gate",
+        "delta_protocol.realtime",
+        "delta_protocol.lockstep",
+        "delta_protocol.participants",
     ):
         assert expected in names
     assert not any(n.endswith("_node") for n in names)

@@ -30,16 +30,16 @@ SRC = REPO / "src"
 PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / "package.xml").is_file())
 
 ALLOWED = {
-    "delta_ros": set(),
-    "delta_sim": {"delta_ros"},
-    "delta_ladrc": {"delta_ros"},
-    "delta_trajectory": {"delta_sim", "delta_ros"},
-    "delta_bag": {"delta_ros"},
-    # delta_ros: the graph's names (delta_ros.interface), pure
-    "delta_analysis": {"delta_sim", "delta_bag", "delta_ros"},
+    "delta_protocol": set(),
+    "delta_ros": {"delta_protocol"},
+    "delta_sim": {"delta_protocol", "delta_ros"},
+    "delta_ladrc": {"delta_protocol", "delta_ros"},
+    "delta_trajectory": {"delta_protocol", "delta_sim", "delta_ros"},
+    "delta_bag": {"delta_protocol", "delta_ros"},
+    "delta_analysis": {"delta_protocol", "delta_sim", "delta_bag", "delta_ros"},
     # the description's data, the `urdf` command and the live view; the generator itself is in
     # delta_sim, which publishes the description and must not depend on this package
-    "delta_description": {"delta_sim", "delta_bag", "delta_ros"},
+    "delta_description": {"delta_protocol", "delta_sim", "delta_bag", "delta_ros"},
     "delta_bringup": {
         "delta_sim",
         "delta_ladrc",
@@ -48,6 +48,7 @@ ALLOWED = {
         "delta_analysis",
         "delta_description",
         "delta_ros",
+        "delta_protocol",
     },
     "delta_studies": {
         "delta_bringup",
@@ -57,6 +58,7 @@ ALLOWED = {
         "delta_bag",
         "delta_analysis",
         "delta_ros",
+        "delta_protocol",
     },
 }
 # Modules of a package that may import nothing of ours but their own package (a node's
@@ -64,7 +66,7 @@ ALLOWED = {
 SELF_CONTAINED = {
     "delta_ladrc": lambda name: name not in {"delta_ladrc.controller_node", "delta_ladrc.factory"},
     "delta_bag": lambda name: not name.endswith("_node"),
-    "delta_ros": lambda name: True,
+    "delta_protocol": lambda name: True,
 }
 # Import name -> the package.xml key that declares it (None: standard library or build tool).
 KEYS = {
@@ -302,7 +304,7 @@ def _executables_named_in_readme() -> list[tuple[str, str]]:
 
 def test_the_readme_names_an_executable_of_every_node_package() -> None:
     named = {package for package, _ in _executables_named_in_readme()}
-    assert named >= set(PACKAGES) - {"delta_ros"}
+    assert named >= set(PACKAGES) - {"delta_ros", "delta_protocol"}  # no executables
 
 
 @pytest.mark.parametrize("package,executable", _executables_named_in_readme())

@@ -1,4 +1,4 @@
-"""The realtime loop statistics (delta_sim.realtime_stats) against an independent count."""
+"""The realtime loop statistics (delta_protocol.timing) against an independent count."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_sim.realtime_stats import BLOCK_PERIODS, LoopTimingStats
+from delta_protocol.timing import BLOCK_PERIODS, LoopTimingStats
 
 
 def test_miss_rate_ages_and_the_timeline_against_numpy():

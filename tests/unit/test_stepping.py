@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
-from delta_sim.command_watchdog import CommandWatchdog
-from delta_sim.realtime_stats import LoopTimingStats
-from delta_sim.stepping.realtime import RealtimeSteps
-from delta_sim.stepping.start_gate import GraphView, StartGate, start_pose_mismatch
+from delta_protocol.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+from delta_protocol.realtime import RealtimeSteps
+from delta_protocol.start_gate import GraphView, StartGate, start_pose_mismatch
+from delta_protocol.timing import LoopTimingStats
+from delta_protocol.watchdog import CommandWatchdog
 
 JOINTS = ("joint1", "joint2", "joint3")
 H_NS = 1_000_000
@@ -186,7 +186,7 @@ def test_a_decimated_topic_keeps_its_rate_when_realtime_skips_steps():
     """Realtime publishes only the last of the periods integrated at once: a topic decimated by
     10 goes out at the first published step at or after each multiple of 10, not only on
     published multiples (which a plant that fell behind steps over)."""
-    from delta_sim.stepping.decimation import Decimation
+    from delta_sim.decimation import Decimation
 
     lockstep = Decimation(10)
     assert [k for k in range(35) if lockstep.due(k)] == [0, 10, 20, 30]

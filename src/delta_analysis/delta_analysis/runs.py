@@ -69,7 +69,7 @@ from delta_bag.run_record import (
     record_from_announcements,
     record_from_custom_data,
 )
-from delta_ros.interface import (  # noqa: F401 - the graph's names, importable from here too
+from delta_protocol.names import (  # noqa: F401 - the graph's names, importable from here too
     APPLIED_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
     CONTROLLER_INTERFACE_VERSION,
@@ -479,7 +479,7 @@ def run_end_timing(run_end: Any) -> dict[str, Any] | None:
 
     The plant announces the end of the run once (diagnostic_msgs/DiagnosticStatus); its
     ``timing`` value is the JSON summary of the loop (command age percentiles [us],
-    deadline-miss rate; :class:`delta_sim.realtime_stats.LoopTimingStats`).
+    deadline-miss rate; :class:`delta_protocol.timing.LoopTimingStats`).
     """
     if run_end is None or len(run_end) == 0:
         return None

@@ -61,7 +61,7 @@ from delta_bag.run_record import (
     announced_parameters,
     record_from_announcements,
 )
-from delta_ros.interface import (
+from delta_protocol.names import (
     CLOCK_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
     CONTROLLER_INTERFACE_VERSION,
@@ -70,6 +70,7 @@ from delta_ros.interface import (
     PLANT,
     PLATFORM_POSE_TOPIC,
     PLATFORM_REFERENCE_TOPIC,
+    RECORDER_STATUS_TOPIC,
     REFERENCE_TOPIC,
     STATE_TOPIC,
     controller_fqn,
@@ -79,7 +80,7 @@ from delta_ros.interface import (
 from delta_ros.lean_spin import add_services, serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import PARAMETERS_TOPIC, PARAMETERS_TYPE, declare_parameters
-from delta_ros.recording import RECORDER_STATUS_QOS, RECORDER_STATUS_TOPIC, status_message
+from delta_ros.recording import RECORDER_STATUS_QOS, status_message
 from delta_ros.run import (
     StopFlag,
     enable_stack_dumps,
@@ -132,7 +133,7 @@ ANNOUNCED_GRAPH = AnnouncedGraph(
     version_parameter=CONTROLLER_INTERFACE_PARAMETER,
     version=CONTROLLER_INTERFACE_VERSION,
 )
-"""The graph's names a record built from announcements looks for (delta_ros.interface)."""
+"""The graph's names a record built from announcements looks for (delta_protocol.names)."""
 
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 WAIT_TIMEOUT_NS = 100_000_000

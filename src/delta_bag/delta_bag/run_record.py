@@ -266,7 +266,7 @@ def announced_parameters(messages: Iterable[Any]) -> dict[str, dict[str, Any]]:
 
 @dataclass(frozen=True)
 class AnnouncedGraph:
-    """The names :func:`record_from_announcements` looks for: delta_ros.interface's, passed in
+    """The names :func:`record_from_announcements` looks for: delta_protocol.names's, passed in
     (this module imports nothing of ours)."""
 
     plant: str  # the plant node, whose parameters give the mode and the duration

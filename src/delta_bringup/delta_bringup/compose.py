@@ -48,7 +48,7 @@ from delta_ladrc.factory import (
     checked_change,
     resolve_controller_parameters,
 )
-from delta_ros.interface import PLANT, TRAJECTORY, controller_fqn  # importable from here too
+from delta_protocol.names import PLANT, TRAJECTORY, controller_fqn  # importable from here too
 from delta_ros.param_spec import ParamSpec, brief_repr, resolve
 from delta_ros.schedule import Schedule, coerce_value, parse_schedule, step_at
 from delta_sim.closed_loop import ClosedLoopResult, run_closed_loop

@@ -20,7 +20,7 @@ Lockstep (``mode="lockstep"``): ping k+1 goes out as soon as pong k is in; the r
 the time from publishing ping k to taking pong k. Realtime (``mode="realtime"``): ping k goes
 out at the start of period k (absolute deadlines t0 + k h, ``delta_ros.lean_spin.Deadline``);
 a *miss* is a period k+1 that starts before pong k has arrived: the same rule as the plant's
-deadline misses (``delta_sim.realtime_stats``), with the whole period as the budget (the plant
+deadline misses (``delta_protocol.timing``), with the whole period as the budget (the plant
 spends part of it integrating before it publishes, so the graph's budget is shorter).
 
 Each process measures its own CPU time (``time.process_time``: all its threads, the middleware's

@@ -41,15 +41,15 @@ from delta_bringup.plan import (  # noqa: F401 - re-exported: the plan's names, 
 )
 from delta_bringup.processes import NodeProcesses, claim_domain_id, lease_domain_id
 from delta_bringup.scenario import Scenario
-from delta_ros.execution import ExecutionOptions
-from delta_ros.exit_codes import (
+from delta_protocol.exit_codes import (
     EXIT_INTRUDER,
     EXIT_INVALID,
     EXIT_PARTICIPANT_LEFT,
     EXIT_STALE_COMMAND,
     EXIT_WRONG_STAMP,
 )
-from delta_ros.run_end_protocol import ANNOUNCED
+from delta_protocol.run_end import ANNOUNCED
+from delta_ros.execution import ExecutionOptions
 from delta_ros.shm import remove_stale_port_segments
 from delta_sim.plant_setup import JOINTS
 

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from delta_ros.interface import (
+from delta_protocol.names import (
     APPLIED_TOPIC,
     CLOCK_TOPIC,
     CONTROLLER_FQN_PATTERN,
@@ -198,7 +198,7 @@ PARAMETER_NOTES: dict[tuple[str, str], str] = {
         "starts away from its reference would show as a tracking error at t = 0."
     ),
     (PLANT, "command_timeout_periods"): (
-        "Realtime only. The per-joint watchdog (`delta_sim.command_watchdog`) measures from "
+        "Realtime only. The per-joint watchdog (`delta_protocol.watchdog`) measures from "
         "its publication how long a state has gone unanswered by the joint's newest command; "
         "past this many periods that command is stale, and `stale_command_action` says what "
         "follows (stop the run with exit code 5, hold the command, or apply 0 N m)."

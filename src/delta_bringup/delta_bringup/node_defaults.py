@@ -30,7 +30,7 @@ from delta_bringup.errors import USER_ERRORS
 from delta_bringup.graph import run_parameters
 from delta_bringup.interfaces import BY_HAND_BLOCK
 from delta_bringup.scenario import config_dir, load_scenario
-from delta_ros.interface import CONTROLLER_FQN_PATTERN, PLANT, RECORDER, TRAJECTORY
+from delta_protocol.names import CONTROLLER_FQN_PATTERN, PLANT, RECORDER, TRAJECTORY
 from delta_ros.node_defaults import FILENAME
 
 DEFAULT_SCENARIO = "figure8_triangle"

@@ -34,8 +34,8 @@ from delta_bringup.controllers import ControllerSpec, given_parameters
 from delta_bringup.errors import ConfigError
 from delta_bringup.processes import write_node_blocks
 from delta_bringup.scenario import Scenario
+from delta_protocol.names import CONTROLLER_INTERFACE_VERSION, CONTROLLER_NAME, RECORDER
 from delta_ros.execution import ExecutionOptions
-from delta_ros.interface import CONTROLLER_INTERFACE_VERSION, CONTROLLER_NAME, RECORDER
 from delta_ros.schedule import format_schedule
 from delta_sim.plant_setup import JOINTS
 

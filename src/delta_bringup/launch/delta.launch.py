@@ -49,7 +49,7 @@ from delta_bag.run_record import RunLayout
 from delta_bringup.controllers import ControllerSpec
 from delta_bringup.plan import plan_graph, write_plan_files
 from delta_bringup.scenario import load_scenario
-from delta_ros.exit_codes import describe_exit
+from delta_protocol.exit_codes import describe_exit
 
 # After the plant exits: time for the controllers' answers to its last state to reach the
 # recorder before every node is stopped (scripts/bringup stops the recorder last instead).

@@ -48,7 +48,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_bag import msgdefs
-from delta_ros.interface import (
+from delta_protocol.names import (
     DISTURBANCE_TOPIC,
     JOINTS,
     PLATFORM_POSE_TOPIC,

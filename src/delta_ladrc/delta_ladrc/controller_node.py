@@ -32,9 +32,9 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
+from delta_protocol.names import REFERENCE_TOPIC, STATE_TOPIC
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.execution import split_node_arguments
-from delta_ros.interface import REFERENCE_TOPIC, STATE_TOPIC
 from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec

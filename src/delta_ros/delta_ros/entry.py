@@ -38,7 +38,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from delta_ros.exit_codes import EXIT_CONFIG
+from delta_protocol.exit_codes import EXIT_CONFIG
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _pending = False

@@ -40,7 +40,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from delta_ros.interface import APPLIED_TOPIC
+from delta_protocol.names import APPLIED_TOPIC
 from delta_ros.param_spec import ParameterError, ParamSpec
 from delta_ros.schedule import Schedule, coerce_value
 from delta_ros.stamps import stamp_from_ns

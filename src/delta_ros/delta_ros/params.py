@@ -23,7 +23,7 @@ from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from delta_ros.interface import PARAMETERS_TOPIC
+from delta_protocol.names import PARAMETERS_TOPIC
 from delta_ros.param_spec import ParameterError, ParamSpec
 from delta_ros.qos import LATCHED_QOS
 

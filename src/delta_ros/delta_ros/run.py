@@ -19,10 +19,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from delta_protocol.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
 from delta_ros import environment, ros_args
 from delta_ros.entry import interrupted
 from delta_ros.execution import ExecutionOptions, ExecutionOptionsError, split_node_arguments
-from delta_ros.exit_codes import EXIT_CONFIG, EXIT_INTRUDER, EXIT_INVALID  # noqa: F401 - re-exported for the nodes
 from delta_ros.lean_spin import POLL_S, spin_lean
 from delta_ros.param_spec import ParamSpec
 

@@ -31,8 +31,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from delta_ros.qos import LATCHED_QOS
-from delta_ros.run_end_protocol import (  # noqa: F401 - the protocol, re-exported
+from delta_protocol.run_end import (  # noqa: F401 - the protocol, re-exported
     ANNOUNCED,
     INTERRUPTED_LINGER_S,
     LINGER_S,
@@ -40,9 +39,18 @@ from delta_ros.run_end_protocol import (  # noqa: F401 - the protocol, re-export
     RUN_END_NAME,
     RUN_END_TOPIC,
     RUN_END_TYPE,
-    STAY_AFTER_RUN,
     RunEnd,
 )
+from delta_ros.param_spec import ParamSpec
+from delta_ros.qos import LATCHED_QOS
+
+STAY_AFTER_RUN = ParamSpec(
+    "stay_after_run",
+    False,
+    "keep running after the plant announces the end of the run on /plant/run_end "
+    "(false: exit 0 then)",
+)
+"""Declared by every node that follows the run (trajectory, controllers, recorder)."""
 
 
 def build_run_end(end: RunEnd) -> DiagnosticStatus:

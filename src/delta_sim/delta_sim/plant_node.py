@@ -4,7 +4,7 @@ Lockstep (default), step k with t_k = k h: publish /clock = t_k and /joint_state
 wait for /jointN/effort_command stamped t_k from every joint; integrate one period with those
 torques held (``delta_sim.plant.Plant.step``); k <- k + 1. Realtime: the wall clock advances the
 plant period by period, each applying the newest admitted command (``delta_sim.stepping``).
-Who must be connected before step 0 is the start gate's (``delta_sim.stepping.start_gate``);
+Who must be connected before step 0 is the start gate's (``delta_protocol.start_gate``);
 the run ends with one announcement on /plant/run_end (``delta_ros.run_end``). The protocol in
 full, with its history, is docs/stepping.md; the node's topics and parameters are
 docs/interfaces.md.
@@ -22,14 +22,18 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from delta_ros.admission import parse_admitted
-from delta_ros.interface import (
+from delta_protocol.lockstep import StepAnswers
+from delta_protocol.names import (
     CLOCK_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
     CONTROLLER_INTERFACE_VERSION,
     STATE_TOPIC,
     effort_topic,
 )
+from delta_protocol.realtime import RealtimeSteps
+from delta_protocol.timing import LoopTimingStats
+from delta_protocol.watchdog import CommandWatchdog
+from delta_ros.admission import parse_admitted
 from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.params import declare_parameters
@@ -38,13 +42,11 @@ from delta_ros.realtime import apply_realtime
 from delta_ros.run import executor_kind, node_options, run_node, stop_reason
 from delta_ros.schedule import parse_schedule
 from delta_ros.wire import JointStateWire, WireError, encode_clock
-from delta_sim.command_watchdog import CommandWatchdog
 from delta_sim.description import DeltaDescription
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_node_parameters import NODE_PARAMETERS, START_POSE_TOPIC
 from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
-from delta_sim.realtime_stats import LoopTimingStats
 from delta_sim.ros.auxiliary import AuxiliaryPublishers, every_steps
 from delta_sim.ros.command_diagnostics import CommandDiagnostics
 from delta_sim.ros.effort_admission import EffortAdmission
@@ -52,8 +54,6 @@ from delta_sim.ros.robot_tf import RobotStatePublisher
 from delta_sim.ros.run_ending import PlantRunEnd, finished_line, json_safe, write_timing_report
 from delta_sim.ros.start_up import TWIN_LOOK_S, PlantStartUp, wait_for_twin
 from delta_sim.ros.step_sources import LockstepSource, RealtimeSource
-from delta_sim.step_answers import StepAnswers
-from delta_sim.stepping.realtime import RealtimeSteps
 
 __all__ = ["NODE_PARAMETERS", "START_POSE_TOPIC", "PlantNode", "main"]
 

@@ -4,11 +4,11 @@ node, the interface tables and the bring-up share them. docs/interfaces.md has e
 
 from __future__ import annotations
 
+from delta_protocol.watchdog import STALE_ACTIONS
 from delta_ros.param_spec import ParamSpec
 from delta_ros.participants import LISTENERS
 from delta_ros.realtime import REALTIME_PARAMETERS
 from delta_ros.schedule import SCHEDULE_SPEC
-from delta_sim.command_watchdog import STALE_ACTIONS
 
 START_POSE_TOPIC = "/trajectory/start_pose"
 """The trajectory node's start pose (sensor_msgs/JointState, latched), checked at start."""

@@ -22,7 +22,7 @@ import numpy as np
 from delta_analysis.grading import disturbance_rejection, realtime_timing, step_recovery
 from delta_analysis.metrics import RunSeries, tracking_metrics
 from delta_analysis.runs import DEFAULT_SETTLE_S, load_bag_run
-from delta_ros.exit_codes import EXIT_MEANINGS
+from delta_protocol.exit_codes import EXIT_MEANINGS
 from delta_sim.disturbance import disturbance_from_config
 from delta_studies.bench_suite import (
     PRE_STEP_WINDOW_S,

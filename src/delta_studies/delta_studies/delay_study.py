@@ -47,7 +47,7 @@ from delta_bringup.netns import NetworkConfig
 from delta_bringup.scenario import load_scenario, scenario_path
 from delta_ladrc.factory import build_controller
 from delta_ladrc.tuning import nominal_delay_margin
-from delta_ros.interface import RUN_END_TOPIC, STATE_TOPIC
+from delta_protocol.names import RUN_END_TOPIC, STATE_TOPIC
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.params import load_robot_params
 from delta_studies.cases import divergence_verdict

@@ -48,8 +48,8 @@ import numpy as np
 from delta_bringup.controllers import ControllerSpec
 from delta_bringup.errors import USER_ERRORS
 from delta_bringup.scenario import config_dir
+from delta_protocol.exit_codes import EXIT_SUITE_FAILED
 from delta_ros import environment
-from delta_ros.exit_codes import EXIT_SUITE_FAILED
 from delta_studies import bench_suite
 from delta_studies.bench_runs import add_rejection, outcome_of
 from delta_studies.bench_suite import (

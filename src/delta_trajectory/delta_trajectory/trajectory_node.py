@@ -36,7 +36,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from delta_ros.interface import CLOCK_TOPIC, REFERENCE_TOPIC
+from delta_protocol.names import CLOCK_TOPIC, REFERENCE_TOPIC
 from delta_ros.lean_spin import take_all
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec

@@ -9,14 +9,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from delta_ros.interface import DISTURBANCE_TOPIC, PLATFORM_POSE_TOPIC, ROBOT_MARKERS_TOPIC
+from delta_protocol.names import DISTURBANCE_TOPIC, PLATFORM_POSE_TOPIC, ROBOT_MARKERS_TOPIC
 from delta_ros.qos import CONTROL_QOS, MARKER_QOS
 from delta_ros.stamps import stamp_from_ns
+from delta_sim.decimation import Decimation
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.ros.markers import robot_marker_array
 from delta_sim.ros.robot_tf import RobotStatePublisher
-from delta_sim.stepping.decimation import Decimation
 
 
 def every_steps(rate_hz: float, h: float) -> int:
@@ -28,7 +28,7 @@ class AuxiliaryPublishers:
     """/platform_pose (FK of the measured joints) and /plant/disturbance (the injected torque)
     every ``aux_every`` steps, /robot_markers every ``marker_every``, /tf every ``tf_every``
     (0: off), each with the first published step at or after each multiple
-    (``delta_sim.stepping.decimation``). A re-sent step publishes the first two again, not the
+    (``delta_sim.decimation``). A re-sent step publishes the first two again, not the
     pictures."""
 
     def __init__(

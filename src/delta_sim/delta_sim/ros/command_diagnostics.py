@@ -9,7 +9,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from delta_ros.interface import DIAGNOSTICS_TOPIC
+from delta_protocol.names import DIAGNOSTICS_TOPIC
 from delta_ros.qos import CONTROL_QOS
 from delta_ros.stamps import stamp_from_ns
 

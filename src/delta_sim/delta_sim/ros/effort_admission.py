@@ -16,9 +16,9 @@ from collections.abc import Callable, Mapping, Sequence
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
+from delta_protocol.exit_codes import EXIT_INTRUDER, EXIT_PARTICIPANT_LEFT
+from delta_protocol.names import controller_fqn
 from delta_ros.admission import PublisherGuard, unexpected_publishers
-from delta_ros.exit_codes import EXIT_INTRUDER, EXIT_PARTICIPANT_LEFT
-from delta_ros.interface import controller_fqn
 
 NAME_WAIT_S = 3.0
 """How long the end of a realtime run waits for a stranger's node name, to name it [s]."""

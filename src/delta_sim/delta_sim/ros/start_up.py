@@ -2,8 +2,8 @@
 
 It owns the two start-up subscriptions (the trajectory's latched start pose, the recorders'
 status, ``delta_ros.recording``), turns endpoint counts into a
-:class:`~delta_sim.stepping.start_gate.GraphView` for
-:class:`~delta_sim.stepping.start_gate.StartGate`, and keeps the start-up clocks (the
+:class:`~delta_protocol.start_gate.GraphView` for
+:class:`~delta_protocol.start_gate.StartGate`, and keeps the start-up clocks (the
 start-up timeout, ``settle_s``, ``discovery_s``). docs/stepping.md describes the protocol.
 """
 
@@ -22,17 +22,14 @@ from rclpy.qos import ReliabilityPolicy
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
+from delta_protocol.exit_codes import EXIT_CONFIG
+from delta_protocol.names import RECORDER_STATUS_TOPIC
+from delta_protocol.recorders import recorders_waiting
+from delta_protocol.start_gate import GraphView, StartGate, start_pose_mismatch
 from delta_ros.admission import PublisherGuard, fully_qualified
-from delta_ros.exit_codes import EXIT_CONFIG
 from delta_ros.qos import LATCHED_QOS, volatile_readers
-from delta_ros.recording import (
-    RECORDER_STATUS_READER_QOS,
-    RECORDER_STATUS_TOPIC,
-    parse_status,
-    recorders_waiting,
-)
+from delta_ros.recording import RECORDER_STATUS_READER_QOS, parse_status
 from delta_sim.plant_node_parameters import START_POSE_TOPIC
-from delta_sim.stepping.start_gate import GraphView, StartGate, start_pose_mismatch
 
 LOG_EVERY_S = 2.0
 """How often a wait is logged [s]."""

@@ -4,7 +4,7 @@ Both sources have one interface, fed by the plant node: ``command`` for each adm
 effort command, ``step_zero_heard`` once every joint has answered state 0 and every recorder
 heard it, ``supervise`` from the plant's supervision timer. Lockstep integrates step k when
 every joint has answered state k; realtime starts the wall clock at that moment and integrates
-each period with the commands that had arrived by its start (``delta_sim.stepping.realtime``).
+each period with the commands that had arrived by its start (``delta_protocol.realtime``).
 Until step 0 is complete both supervise it alike: re-sends of state 0, the step timeout.
 docs/stepping.md describes the protocol.
 """
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_ros.exit_codes import EXIT_WRONG_STAMP
+from delta_protocol.exit_codes import EXIT_WRONG_STAMP
 
 PlantNode = Any
 """The plant node (``delta_sim.plant_node.PlantNode``) whose steps a source drives; not
@@ -38,7 +38,7 @@ class StepSource:
 
     def unexpected_stamp(self, joint: str, stamp_ns: int) -> None:
         """A command stamped other than the pending step: a repeat passes, a wrong stamp is
-        named (delta_sim.step_answers)."""
+        named (delta_protocol.lockstep)."""
         plant = self.plant
         kind, message = plant.answers.classify(joint, stamp_ns, plant.k)
         if message:

@@ -60,7 +60,7 @@ from typing import Any
 from delta_bringup.floor import percentile
 from delta_bringup.plan import CONTROLLER_PRIORITY, PLANT_PRIORITY, cpu_plan
 from delta_bringup.processes import STACK_DUMP_SIGNAL, lease_domain_id
-from delta_ros.interface import JOINTS
+from delta_protocol.names import JOINTS
 from delta_studies.bench.bare_step_node import RESULT, STARTED
 from delta_studies.bench.threads import ThreadSampler, breakdown_lines, descendants
 
@@ -261,7 +261,7 @@ def controller_values() -> dict[str, dict[str, Any]]:
     """The parameters the graph's three LADRC controllers get for figure8, by joint."""
     from delta_bringup.compose import node_parameters
     from delta_bringup.scenario import load_scenario
-    from delta_ros.interface import controller_fqn
+    from delta_protocol.names import controller_fqn
 
     params = node_parameters(load_scenario("figure8"), "ladrc", check_feasibility=False)
     return {joint: params[controller_fqn(joint)] for joint in JOINTS}

@@ -11,7 +11,7 @@ Roles of the bare step (the graph's step and nothing else):
   Realtime: after step 0 (answered by all three, as the graph's clock starts), the plant
   integrates one period at each absolute deadline t0 + m h with the newest answer of each joint
   and publishes state m; a joint whose newest answer is not the one to state m-1 at deadline m
-  is a deadline miss (the plant's rule, ``delta_sim.realtime_stats``, judged from m = 2).
+  is a deadline miss (the plant's rule, ``delta_protocol.timing``, judged from m = 2).
 - ``controllers``: the three joints' LADRC cores (``delta_ladrc.factory.build_controller``, no
   node class) in one process, as the default graph composes them: three rclpy nodes
   /jointN/controller, each with its own raw /joint_states subscription, each decoding the state,
@@ -196,7 +196,7 @@ class _BarePlant:
         import numpy as np
         from sensor_msgs.msg import JointState
 
-        from delta_ros.interface import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
+        from delta_protocol.names import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
         from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
         from delta_ros.wire import JointStateWire, encode_clock
         from delta_sim.plant_setup import build_plant
@@ -402,7 +402,7 @@ def _controllers(args: argparse.Namespace, stop: _Stop) -> int:
     from sensor_msgs.msg import JointState
 
     from delta_ladrc.factory import build_controller
-    from delta_ros.interface import CONTROLLER_NAME, JOINTS, STATE_TOPIC
+    from delta_protocol.names import CONTROLLER_NAME, JOINTS, STATE_TOPIC
     from delta_ros.qos import CONTROL_QOS
     from delta_ros.wire import JointStateWire
 
@@ -495,7 +495,7 @@ def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from delta_ros.interface import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
+    from delta_protocol.names import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
 
     _start_rclpy(args)
     node = _node("recorder")

@@ -38,8 +38,8 @@ from typing import Any
 from delta_bringup.floor import Floor, measure_floor
 from delta_bringup.graph import cpu_plan, run_graph
 from delta_bringup.scenario import load_scenario
+from delta_protocol.names import JOINTS, PLANT, TRAJECTORY, controller_fqn
 from delta_ros.execution import ExecutionOptions
-from delta_ros.interface import JOINTS, PLANT, TRAJECTORY, controller_fqn
 from delta_studies.bench.bare_step import (
     BareRun,
     PingPong,

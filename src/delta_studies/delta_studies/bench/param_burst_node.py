@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from delta_ros.interface import JOINTS, PARAMETER_EVENTS_TOPIC, controller_fqn
+from delta_protocol.names import JOINTS, PARAMETER_EVENTS_TOPIC, controller_fqn
 
 PARAMETER = "torque_limit_nm"
 TARGET = controller_fqn(JOINTS[0])

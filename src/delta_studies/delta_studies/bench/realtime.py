@@ -6,7 +6,7 @@ applies, per period, the latest command that has arrived (zero-order hold, one s
 computational delay). A deadline miss is a period integrated without the command that answers
 the state published one period before; the command age is the wall time from publishing that
 state to the start of the period the command is applied in (the plant's timing report,
-``delta_sim.realtime_stats``).
+``delta_protocol.timing``).
 
 Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds (five node processes, no
 recorder) with the project's realtime scheduling (SCHED_FIFO, locked memory, the plant's period

@@ -8,7 +8,7 @@ import json
 import sys
 import time
 
-from delta_ros.interface import JOINTS
+from delta_protocol.names import JOINTS
 from delta_studies.bench.recorder import TOPICS
 
 

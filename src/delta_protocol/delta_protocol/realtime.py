@@ -5,7 +5,7 @@ newest command that had *arrived* by the period's start: a zero-order hold with 
 delay real hardware has. A command is admitted only if it answers a state the plant published:
 its stamp lies on the step grid and names a step no later than the newest published one. Any
 other command (off the grid, ahead of the plant, a wall-clock stamp) is never applied; it is
-named once per joint, and when the watchdog (``delta_sim.command_watchdog``) then finds the
+named once per joint, and when the watchdog (``delta_protocol.watchdog``) then finds the
 joint's last admitted command stale, the verdict is ``wrong_stamp`` (the joint answered, but
 not a published state) instead of ``stale_command``. Pure: no rclpy, no clock of its own.
 """
@@ -17,10 +17,10 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from delta_ros.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
-from delta_sim.command_watchdog import CommandWatchdog
-from delta_sim.realtime_stats import LoopTimingStats
-from delta_sim.step_answers import format_stamp
+from delta_protocol.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+from delta_protocol.lockstep import format_stamp
+from delta_protocol.timing import LoopTimingStats
+from delta_protocol.watchdog import CommandWatchdog
 
 
 @dataclass

@@ -1,9 +1,9 @@
-"""The end-of-run announcement's protocol, without ROS: its topic, reasons and content.
+"""The end-of-run announcement's protocol, without ROS: its reasons and content.
 
-``delta_ros.run_end`` turns a ``RunEnd`` into the ``diagnostic_msgs/msg/DiagnosticStatus`` on
-/plant/run_end and back, and follows it in a node; this module holds what a process that does
-not touch ROS needs (the bring-up reads the plant's log for ``ANNOUNCED``; analysis reads the
-recorded message's values).
+``delta_ros.run_end`` (the adapter) turns a ``RunEnd`` into the
+``diagnostic_msgs/msg/DiagnosticStatus`` on /plant/run_end and back, and follows it in a node;
+this module holds what a process that does not touch ROS needs (the bring-up reads the plant's
+log for ``ANNOUNCED``; analysis reads the recorded message's values).
 """
 
 from __future__ import annotations
@@ -12,8 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from delta_ros.interface import RUN_END_TOPIC  # noqa: F401 - re-exported (its home: interface)
-from delta_ros.param_spec import ParamSpec
+from delta_protocol.names import RUN_END_TOPIC  # noqa: F401 - re-exported (its home: names)
 
 RUN_END_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 RUN_END_NAME = "plant"
@@ -45,13 +44,6 @@ teardown), and peers tearing down their DDS participants all at once have deadlo
 
 ANNOUNCED = "announced on /plant/run_end"
 """Words of the plant's log line when it publishes the announcement (the bring-up reads it)."""
-
-STAY_AFTER_RUN = ParamSpec(
-    "stay_after_run",
-    False,
-    "keep running after the plant announces the end of the run on /plant/run_end "
-    "(false: exit 0 then)",
-)
 
 
 @dataclass(frozen=True)

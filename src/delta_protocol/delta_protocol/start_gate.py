@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from delta_ros.interface import CLOCK_TOPIC
+from delta_protocol.names import CLOCK_TOPIC
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ Recovery (hold, zero) is named too. Counts over the whole run, however long a st
 stale periods per joint, stale episodes, the longest unanswered time.
 
 The published-state log keeps every state some joint has not answered yet (and nothing older),
-so the command age of ``delta_sim.realtime_stats`` is exact for any stall length: a command
+so the command age of ``delta_protocol.timing`` is exact for any stall length: a command
 answering a state published 3 s ago is 3 s old. Pure: no rclpy, no clock of its own.
 """
 
