@@ -302,8 +302,8 @@ def test_the_foxglove_layout_names_only_topics_a_bag_or_the_live_view_has() -> N
     import json
     import re
 
-    from delta_bag.recorder_node import PROJECT_TOPICS
     from delta_description.live_node import ERROR_TOPIC, LATCHED, SAMPLED
+    from delta_protocol.recorders import PROJECT_TOPICS
 
     layout = json.loads((REPO / "src/delta_description/foxglove/delta_layout.json").read_text())
     scripts = layout["userNodes"].values()

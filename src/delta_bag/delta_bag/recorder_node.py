@@ -2,84 +2,67 @@
 
 ``ros2 run delta_bag record --ros-args -p output:=DIR [-p topics:="['/a', '/b']"]``
 
-Per topic a raw (serialized) subscription whose CDR bytes go straight into the bag
-(:class:`delta_bag.BagWriter`). Its QoS is requested as ``ros2 bag record`` requests it
-(keep_last ``queue_depth``, reliable, volatile; /clock best-effort; ``LATCHED_TOPICS``
-transient local) and adapted to the publishers' offers before the topic's first message. A
-topic enters the bag with its first publisher or message, with their offered QoS and the type
-hash the graph reports. Log time = receive time on the node's clock (simulated time under
-``use_sim_time``), publish time = the DDS source timestamp, as rosbag2 Jazzy stores them.
+:class:`RecorderNode` is an adapter. It makes one raw subscription per topic (CDR bytes straight
+into :class:`delta_bag.BagWriter`), waits on one rcl wait set over them and its services (each
+wake drains every subscription, /clock first, then answers the services), feeds what it takes
+to pure objects and publishes or closes as they decide: ``delta_bag.recorder`` (the slots and
+their QoS, the log time, the run record: given, or built at close from the nodes'
+announcements), ``delta_protocol.recorders.RecorderStatus`` (the messages received per topic,
+on /recorder/status at start and at each topic's first message) and
+``delta_protocol.recorders.RecordingEnd`` (after /plant/run_end, record until the other nodes
+have left, ``run_end_grace_s`` at most, then close the bag and exit 0).
 
-Status (delta_ros.recording): on /recorder/status (latched), per recorded topic the messages
-received, at start and at each topic's first message; the plant holds step 0 until every
-recorder on the graph has heard each topic that carries it.
-
-The loop: one rcl wait set over every subscription and the node's services; each wake drains
-every subscription until empty, /clock first, then answers the services.
-
-The run record (delta_bag.run_record): a ``run_record`` given as parameter goes into the bag's
-custom_data at once. Without one, the recorder keeps the parameters the nodes announce on
-/run/parameters (delta_ros.params; followed even when ``topics`` leaves it out) and, when it
-closes the bag, writes the record built from them (source ``announced``), provided a node
-other than itself announced.
-
-Shutdown: SIGINT or SIGTERM stop the loop after its current wake, and the bag is closed
-completely. A SIGKILL leaves it readable up to its last complete chunk (``max_chunk_span_s``
-bounds the log time lost; ``ros2 run delta_bag reindex DIR`` repairs it). After the plant's
-/plant/run_end (recorded, and followed even when ``topics`` leaves it out) it records until no
-other node publishes on the recorded topics, or ``run_end_grace_s`` at most, then closes the
-bag and exits 0, unless ``stay_after_run``. docs/recording.md gives the reasons for each rule.
+SIGINT or SIGTERM stop the loop after its current wake and close the bag completely; a SIGKILL
+leaves it readable up to its last complete chunk (``ros2 run delta_bag reindex DIR``).
+docs/recording.md gives the reasons for each rule.
 """
 
 from __future__ import annotations
 
 import contextlib
-import errno
-import importlib
-import struct
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
-from datetime import datetime
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from delta_bag import BagError, BagWriter, QosProfile, msgdefs
-from delta_bag.errors import BagFormatError
-from delta_bag.qos import INFINITE_NS, adapt_request_to_offers
-from delta_bag.run_record import (
-    VERSION_KEY,
-    AnnouncedGraph,
-    RunRecord,
-    announced_parameters,
-    record_from_announcements,
+from delta_bag import BagError, BagWriter
+from delta_bag.recorder import (
+    Announcements,
+    RecorderOptions,
+    Slot,
+    bag_custom_data,
+    clock_ns_from_cdr,
+    closed_line,
+    import_message_type,  # delta_bag.replay_node imports it (and CLOCK_TOPIC) from here
+    qos_from_rclpy,
+    record_line,
+    recorder_slots,
+    type_hash_of,
+    write_failed_line,
 )
+from delta_bag.ros.wait_set import Handles, SubscriptionWaits
+from delta_bag.run_record import AnnouncedGraph
 from delta_protocol.names import (
     CLOCK_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
     CONTROLLER_INTERFACE_VERSION,
-    DISTURBANCE_TOPIC,
     JOINTS,
+    PARAMETERS_TOPIC,
     PLANT,
-    PLATFORM_POSE_TOPIC,
-    PLATFORM_REFERENCE_TOPIC,
     RECORDER_STATUS_TOPIC,
-    REFERENCE_TOPIC,
-    STATE_TOPIC,
+    RUN_END_TOPIC,
     controller_fqn,
-    effort_topic,
-    eso_topic,
 )
-from delta_ros.lean_spin import add_services, serve_ready_services
+from delta_protocol.recorders import LATCHED_TOPICS, PROJECT_TOPICS, RecorderStatus, RecordingEnd
+from delta_ros.lean_spin import serve_ready_services
 from delta_ros.param_spec import ParamSpec
-from delta_ros.params import PARAMETERS_TOPIC, PARAMETERS_TYPE, declare_parameters
+from delta_ros.params import declare_parameters
 from delta_ros.recording import RECORDER_STATUS_QOS, status_message
 from delta_ros.run import (
     StopFlag,
@@ -89,43 +72,7 @@ from delta_ros.run import (
     node_options,
     stop_on_signals,
 )
-from delta_ros.run_end import (
-    RUN_END_TOPIC,
-    RUN_END_TYPE,
-    STAY_AFTER_RUN,
-    RunEnd,
-    parse_run_end,
-)
-
-PROJECT_TOPICS: dict[str, str] = {
-    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
-    STATE_TOPIC: "sensor_msgs/msg/JointState",
-    REFERENCE_TOPIC: "trajectory_msgs/msg/JointTrajectory",
-    PLATFORM_REFERENCE_TOPIC: "geometry_msgs/msg/PointStamped",
-    **{effort_topic(j): "sensor_msgs/msg/JointState" for j in JOINTS},
-    **{eso_topic(j): "sensor_msgs/msg/JointState" for j in JOINTS},
-    DISTURBANCE_TOPIC: "sensor_msgs/msg/JointState",
-    PLATFORM_POSE_TOPIC: "geometry_msgs/msg/PointStamped",
-    "/robot_markers": "visualization_msgs/msg/MarkerArray",
-    "/robot_description": "std_msgs/msg/String",
-    "/tf_static": "tf2_msgs/msg/TFMessage",
-    "/tf": "tf2_msgs/msg/TFMessage",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
-    "/parameter_applied": "rcl_interfaces/msg/ParameterEvent",
-    RUN_END_TOPIC: RUN_END_TYPE,
-    PARAMETERS_TOPIC: PARAMETERS_TYPE,
-}
-"""Every topic of docs/model.md's topic table and its type (what the recorder records by
-default), with the plant's verdict on the commands (/diagnostics) and the parameter changes:
-accepted (/parameter_events) and applied, stamped with the step they took effect at
-(/parameter_applied, delta_ros.live_params), the plant's end-of-run announcement
-(/plant/run_end, delta_ros.run_end) and the nodes' parameters (/run/parameters,
-delta_ros.params)."""
-
-LATCHED_TOPICS = frozenset({RUN_END_TOPIC, PARAMETERS_TOPIC, "/robot_description", "/tf_static"})
-"""Project topics published with delta_ros.qos.LATCHED_QOS (transient local): their
-subscriptions start transient local."""
+from delta_ros.run_end import STAY_AFTER_RUN, parse_run_end
 
 ANNOUNCED_GRAPH = AnnouncedGraph(
     plant=PLANT,
@@ -134,9 +81,6 @@ ANNOUNCED_GRAPH = AnnouncedGraph(
     version=CONTROLLER_INTERFACE_VERSION,
 )
 """The graph's names a record built from announcements looks for (delta_protocol.names)."""
-
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-WAIT_TIMEOUT_NS = 100_000_000
 
 RECORDER_PARAMETERS = (
     ParamSpec(
@@ -187,122 +131,33 @@ RECORDER_PARAMETERS = (
     ),
 )
 
-_TIME_LE = struct.Struct("<iI")
-_TIME_BE = struct.Struct(">iI")
-
-
-def default_output_name(now: datetime | None = None) -> str:
-    """rosbag2's default bag name, ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
-    return (now or datetime.now()).strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
-
-
-def qos_from_rclpy(profile: QoSProfile) -> QosProfile:
-    """The bag form of an rclpy QoS profile (as the graph reports a publisher's offer)."""
-
-    def ns(duration: Any) -> int:
-        return max(0, min(int(duration.nanoseconds), INFINITE_NS))
-
-    return QosProfile(
-        history=profile.history.name.lower(),
-        depth=int(profile.depth),
-        reliability=profile.reliability.name.lower(),
-        durability=profile.durability.name.lower(),
-        deadline_ns=ns(profile.deadline),
-        lifespan_ns=ns(profile.lifespan),
-        liveliness=profile.liveliness.name.lower(),
-        liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
-    )
-
-
-def import_message_type(type_name: str) -> type:
-    """The Python class of ``pkg/msg/Type``."""
-    package, namespace, name = msgdefs.split_type_name(type_name)
-    try:
-        return getattr(importlib.import_module(f"{package}.{namespace}"), name)
-    except (ImportError, AttributeError):
-        raise BagError(
-            f"message type {type_name} is not installed (no Python module "
-            f"{package}.{namespace}.{name})"
-        ) from None
-
-
-def clock_ns_from_cdr(data: bytes) -> int | None:
-    """Nanoseconds of a CDR-serialized rosgraph_msgs/Clock (sec, nanosec after the 4-byte
-    encapsulation header), or None if the buffer is too short or the time negative."""
-    if len(data) < 12:
-        return None
-    sec, nsec = (_TIME_LE if data[1] & 1 else _TIME_BE).unpack_from(data, 4)
-    return sec * 1_000_000_000 + nsec if sec >= 0 else None
-
-
-@dataclass
-class _Slot:
-    """One subscribed topic: its subscription and its state in the bag."""
-
-    name: str
-    type_name: str | None
-    recorded: bool = True  # False: only /clock for sim time, not written
-    msg_class: Any = None
-    subscription: Any = None
-    reliability: str = "reliable"
-    durability: str = "volatile"
-    registered: bool = False
-    received: int = 0
-
-
-def _project_slot(name: str, recorded: bool = True) -> _Slot:
-    """The slot of topic ``name``: the type and durability the project gives it, if any."""
-    durability = "transient_local" if name in LATCHED_TOPICS else "volatile"
-    return _Slot(name, PROJECT_TOPICS.get(name), recorded=recorded, durability=durability)
-
 
 class RecorderNode(Node):
     """Raw subscriptions to the recorded topics; :meth:`record` drains them into a BagWriter."""
 
     def __init__(self) -> None:
         super().__init__("recorder", **node_options())
-        values = declare_parameters(self, RECORDER_PARAMETERS)
-        topics = list(dict.fromkeys(str(t) for t in values["topics"]))
-        bad = [t for t in topics if not t.startswith("/")]
-        if bad or not topics:
-            raise BagError(f"parameter 'topics' must list absolute topic names, got {topics!r}")
-        self.output = values["output"] or default_output_name()
+        o = self.options = RecorderOptions.from_parameters(
+            declare_parameters(self, RECORDER_PARAMETERS)
+        )
         self.abandoned = False  # a write failed: the file was closed as it was
-        self.queue_depth = int(values["queue_depth"])
-        self.discovery_period_s = float(values["discovery_period_s"])
-        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
-        compression = "zstd" if values["storage_preset_profile"] == "zstd_fast" else "none"
-        self.slots: dict[str, _Slot] = {name: _project_slot(name) for name in topics}
-        self.stay_after_run = bool(values["stay_after_run"])
-        self.run_end_grace_s = float(values["run_end_grace_s"])
-        self.run_end: RunEnd | None = None
-        self.run_end_wall = 0.0
-        if not self.stay_after_run and RUN_END_TOPIC not in self.slots:
-            self.slots[RUN_END_TOPIC] = _project_slot(RUN_END_TOPIC, recorded=False)
-        self.record_given = bool(values["run_record"])
-        self.announced: dict[str, dict[str, Any]] = {}  # node -> its announced parameters
-        if not self.record_given and PARAMETERS_TOPIC not in self.slots:
-            self.slots[PARAMETERS_TOPIC] = _project_slot(PARAMETERS_TOPIC, recorded=False)
-        if self.use_sim_time and CLOCK_TOPIC not in self.slots:
-            self.slots[CLOCK_TOPIC] = _Slot(CLOCK_TOPIC, CLOCK_TYPE, recorded=False)
-        if CLOCK_TOPIC in self.slots:  # taken first in every cycle (sim-time log times)
-            self.slots = {CLOCK_TOPIC: self.slots.pop(CLOCK_TOPIC), **self.slots}
-            if self.slots[CLOCK_TOPIC].type_name is None:
-                self.slots[CLOCK_TOPIC].type_name = CLOCK_TYPE
-            self.slots[CLOCK_TOPIC].reliability = "best_effort"
-        span_s = float(values["max_chunk_span_s"])
-        custom_data = {VERSION_KEY: str(CONTROLLER_INTERFACE_VERSION)}
-        if values["run_record"]:
-            try:  # checked before the bag exists: a malformed record refuses the start
-                custom_data.update(RunRecord.from_json(values["run_record"]).custom_data())
-            except BagFormatError as error:
-                raise ValueError(f"parameter 'run_record': {error}") from None
+        self.use_sim_time = sim = bool(self.get_parameter("use_sim_time").value)
+        self.end = RecordingEnd(o.run_end_grace_s, o.stay_after_run)
+        me = self.get_fully_qualified_name()
+        self.announcements = None if o.run_record else Announcements(me, ANNOUNCED_GRAPH)
+        announced = [PARAMETERS_TOPIC] if self.announcements is not None else []
+        self.followed = {RUN_END_TOPIC, *announced}  # the topics it reads (_follow)
+        unrecorded = ([] if o.stay_after_run else [RUN_END_TOPIC]) + announced  # subscribed to
+        self.slots = recorder_slots(
+            o.topics, unrecorded, PROJECT_TOPICS, LATCHED_TOPICS, clock=CLOCK_TOPIC, sim_time=sim
+        )
+        self.status = RecorderStatus(s.name for s in self.slots.values() if s.recorded)
+        custom_data = bag_custom_data(CONTROLLER_INTERFACE_VERSION, o.run_record)  # may refuse
         self.bag = BagWriter(
-            self.output,
-            compression=compression,
+            o.output,
+            compression=o.compression,
             custom_data=custom_data,
-            max_chunk_span_ns=round(span_s * 1e9) if span_s > 0.0 else None,
+            max_chunk_span_ns=o.max_chunk_span_ns,
         )
         self.sim_now_ns = 0
         for slot in self.slots.values():
@@ -311,29 +166,24 @@ class RecorderNode(Node):
         self.pub_status = self.create_publisher(
             DiagnosticStatus, RECORDER_STATUS_TOPIC, RECORDER_STATUS_QOS
         )
-        self.heard_all: list | None = None  # the handles once each had a message
-        self.publish_status()
+        self._tell()
         self.get_logger().info(
-            f"recording {sum(s.recorded for s in self.slots.values())} topics to {self.output} "
-            f"(log time: {'/clock' if self.use_sim_time else 'wall clock'})"
+            f"recording {len(self.status.received)} topics to {o.output} "
+            f"(log time: {'/clock' if sim else 'wall clock'})"
         )
 
-    # -- subscriptions ---------------------------------------------------------------------
-    def _subscribe(self, slot: _Slot) -> None:
+    # -- the graph -------------------------------------------------------------------------
+    def _subscribe(self, slot: Slot) -> None:
+        """(Re)make the slot's subscription, with the QoS it requests."""
         assert slot.type_name is not None
         slot.msg_class = import_message_type(slot.type_name)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=self.queue_depth,
-            reliability=ReliabilityPolicy.RELIABLE
-            if slot.reliability == "reliable"
-            else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL
-            if slot.durability == "transient_local"
-            else DurabilityPolicy.VOLATILE,
+            depth=self.options.queue_depth,
+            reliability=ReliabilityPolicy[slot.reliability.upper()],  # reliable, best_effort
+            durability=DurabilityPolicy[slot.durability.upper()],  # transient_local, volatile
         )
-        old = slot.subscription
-        # The callback is never called: record() takes the messages itself.
+        old = slot.subscription  # the callback is never called: record() takes the messages
         slot.subscription = self.create_subscription(
             slot.msg_class, slot.name, _never, qos, raw=True
         )
@@ -343,245 +193,130 @@ class RecorderNode(Node):
     def _discover(self) -> None:
         """Register topics whose publishers appeared; adapt QoS before the first message."""
         for slot in self.slots.values():
-            if slot.registered:
-                continue
-            infos = self.get_publishers_info_by_topic(slot.name)
+            infos = [] if slot.registered else self.get_publishers_info_by_topic(slot.name)
             if not infos:
                 continue
             offers = [qos_from_rclpy(i.qos_profile) for i in infos]
-            wanted = adapt_request_to_offers(offers)
-            if slot.type_name is None:
-                slot.type_name = infos[0].topic_type
-                slot.reliability, slot.durability = wanted
-                self._subscribe(slot)
-            elif slot.received == 0 and wanted != (slot.reliability, slot.durability):
-                slot.reliability, slot.durability = wanted
+            if slot.adapt(offers, infos[0].topic_type, self.status.heard(slot.name)):
                 self._subscribe(slot)
             if slot.recorded:
                 self._register(slot, infos)
-            else:
-                slot.registered = True
+            slot.registered = True
 
-    def _register(self, slot: _Slot, infos: list | None = None) -> None:
+    def _register(self, slot: Slot, infos: list | None = None) -> None:
         """Add the topic to the bag with the offers of the publishers now on the graph."""
-        if infos is None:
-            infos = self.get_publishers_info_by_topic(slot.name)
+        infos = self.get_publishers_info_by_topic(slot.name) if infos is None else infos
         assert slot.type_name is not None
         offers = [qos_from_rclpy(i.qos_profile) for i in infos if i.topic_type == slot.type_name]
-        type_hash = None
-        for info in infos:
-            text = str(getattr(info, "topic_type_hash", ""))
-            if text.startswith("RIHS01_") and len(text) == 7 + 64:
-                type_hash = text
-                break
-        self.bag.add_topic(slot.name, slot.type_name, offers, type_hash=type_hash)
+        self.bag.add_topic(slot.name, slot.type_name, offers, type_hash=type_hash_of(infos))
         slot.registered = True
 
-    def publish_status(self) -> None:
-        """What this recorder has received so far, per recorded topic (delta_ros.recording)."""
-        received = {s.name: s.received for s in self.slots.values() if s.recorded}
-        self.pub_status.publish(
-            status_message(self.get_fully_qualified_name(), str(self.output), received)
-        )
-
-    # -- the loop --------------------------------------------------------------------------
-    def record(self, stop: StopFlag) -> None:
-        """Take and write messages until ``stop`` is set (checked after every wake), or the run
-        is over (``_run_over``).
-
-        A stop that comes while the plant is still on the graph without having announced the
-        end (a terminal's Ctrl-C reaches every process of ``ros2 launch`` at once) records on
-        until its announcement, ``run_end_grace_s`` at most, so that the bag says how the run
-        ended. After that, what the middleware already holds is taken and written too, so a
-        message acknowledged to its publisher before the signal is in the bag.
-        """
-        handles = self._record_until(stop.is_set)
-        if stop.is_set() and self.run_end is None and self._plant_on_graph():
-            deadline = time.monotonic() + self.run_end_grace_s
-            handles = self._record_until(
-                lambda: (
-                    self.run_end is not None
-                    or time.monotonic() > deadline
-                    or not self._plant_on_graph()
-                )
-            )
-        self._drain(handles)
-
-    def _plant_on_graph(self) -> bool:
-        """Whether a node besides this one publishes /plant/run_end (the plant lives)."""
+    def _others_publish(self, topics: Iterable[str]) -> bool:
+        """Whether a node besides this one publishes on one of ``topics``."""
         me = (self.get_name(), self.get_namespace())
         return any(
             (info.node_name, info.node_namespace) != me
-            for info in self.get_publishers_info_by_topic(RUN_END_TOPIC)
+            for topic in topics
+            for info in self.get_publishers_info_by_topic(topic)
         )
 
-    def _record_until(self, done: Callable[[], bool]) -> list[tuple[_Slot, Any, Any]]:
+    def _plant_on_graph(self) -> bool:
+        """Whether a node besides this one publishes /plant/run_end (the plant lives)."""
+        return self._others_publish([RUN_END_TOPIC])
+
+    def _tell(self) -> None:
+        """Publish the status, if one is due (``RecorderStatus.to_publish``)."""
+        if (received := self.status.to_publish()) is not None:
+            me = self.get_fully_qualified_name()
+            self.pub_status.publish(status_message(me, str(self.options.output), received))
+
+    # -- the loop --------------------------------------------------------------------------
+    def record(self, stop: StopFlag) -> None:
+        """Take and write messages until ``stop`` is set (checked after every wake) or the run
+        is over (``RecordingEnd.over``); after a stop, on until the run's end if
+        ``RecordingEnd.waits_after_stop``. Then what the middleware already holds is taken and
+        written too: a message acknowledged to its publisher before the signal is in the bag."""
+        handles = self._record_until(stop.is_set)
+        if stop.is_set() and self.end.waits_after_stop(self._plant_on_graph):
+            stopped, over = time.monotonic(), self.end.stop_wait_over
+            handles = self._record_until(
+                lambda: over(time.monotonic(), stopped, self._plant_on_graph)
+            )
+        self._drain(handles)
+
+    def _record_until(self, done: Callable[[], bool]) -> Handles:
         """Take and write messages until ``done()`` or the run is over; the handles waited on."""
-        context = self.context
-        next_discovery = 0.0
-        wait_set = None
-        handles: list[tuple[_Slot, Any, Any]] = []
-        services = list(self.services)
+        next_discovery, waits = 0.0, SubscriptionWaits(self)
         while not done():
             now = time.monotonic()
             if now >= next_discovery:
                 if any(not s.registered for s in self.slots.values()):
                     self._discover()
-                next_discovery = now + self.discovery_period_s
-                if self.run_end is not None and not self.stay_after_run and self._run_over(now):
+                next_discovery = now + self.options.discovery_period_s
+                if self.end.over(now, lambda: self._others_publish(self.slots)):
                     break
-            current = [
-                (s, s.subscription.handle, s.msg_class)
-                for s in self.slots.values()
-                if s.subscription is not None
-            ]
-            if not current:  # nothing to wait on yet (types from the graph)
-                handles = []
-                time.sleep(WAIT_TIMEOUT_NS / 1e9)
-                continue
-            if (
-                wait_set is None
-                or len(current) != len(handles)
-                or any(a[1] is not b[1] for a, b in zip(current, handles))
-            ):
-                handles = current
-                wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, len(services), 0, context.handle)
-            wait_set.clear_entities()
-            for _slot, handle, _cls in handles:
-                wait_set.add_subscription(handle)
-            add_services(wait_set, services)
-            wait_set.wait(WAIT_TIMEOUT_NS)
-            self._drain(handles)
-            serve_ready_services(self, wait_set, services)
-        return handles
+            if waits.wait(self.slots.values()):
+                self._drain(waits.handles)
+                serve_ready_services(self, waits.wait_set, waits.services)
+        return waits.handles
 
-    def _drain(self, handles: list[tuple[_Slot, Any, Any]]) -> None:
-        """Take every message waiting on every subscription (in ``handles`` order) and write it."""
-        write = self.bag.write
-        wall_ns = time.time_ns
-        sim = self.use_sim_time
-        silent = (
-            [slot for slot, _handle, _cls in handles if slot.recorded and not slot.received]
-            if self.heard_all is not handles
-            else []
-        )
+    def _drain(self, handles: Handles) -> None:
+        """Take every message waiting on every subscription (in ``handles`` order) and write it;
+        then the status, if a topic had its first message."""
+        write, wall_ns, sim = self.bag.write, time.time_ns, self.use_sim_time
         for slot, handle, msg_class in handles:
-            take = handle.take_message
-            topic = slot.name
-            is_clock = topic == CLOCK_TOPIC
-            while True:
-                taken = take(msg_class, True)
-                if taken is None:
-                    break
+            take, topic, written = handle.take_message, slot.name, 0
+            clock = topic == CLOCK_TOPIC and sim
+            follow = not clock and topic in self.followed
+            while (taken := take(msg_class, True)) is not None:
                 data, info = taken
-                if is_clock and sim:
-                    clock = clock_ns_from_cdr(data)
-                    if clock is not None:
-                        self.sim_now_ns = clock
-                elif topic == RUN_END_TOPIC and self.run_end is None:
-                    self._on_run_end(data)
-                elif topic == PARAMETERS_TOPIC and not self.record_given:
-                    self._on_announcement(data)
+                if clock:
+                    if (ns := clock_ns_from_cdr(data)) is not None:
+                        self.sim_now_ns = ns
+                elif follow:
+                    self._follow(topic, data)
                 if not slot.recorded:
                     continue
                 if not slot.registered:
                     self._register(slot)
                 log_ns = self.sim_now_ns if sim else wall_ns()
-                publish_ns = info.get("source_timestamp") or log_ns
-                write(topic, data, log_ns, publish_ns)
-                slot.received += 1
-        if any(slot.received for slot in silent):  # a topic's first message: tell the plant
-            self.publish_status()
-        if not silent:
-            self.heard_all = handles  # every topic has had a message: nothing more to tell
+                write(topic, data, log_ns, info.get("source_timestamp") or log_ns)
+                written += 1
+            if written:
+                self.status.count(topic, written)
+        self._tell()
 
-    def _on_run_end(self, data: bytes) -> None:
-        """The plant announced the end of the run: say so, and start the grace period."""
+    def _follow(self, topic: str, data: bytes) -> None:
+        """A message on /plant/run_end (the first is followed) or /run/parameters (each node's
+        latest is kept). A malformed one is recorded, not followed."""
         try:
-            self.run_end = parse_run_end(deserialize_message(data, DiagnosticStatus))
-        except Exception as error:  # a malformed announcement is recorded, not followed
-            self.get_logger().warning(f"ignored a malformed {RUN_END_TOPIC}: {error}")
-            return
-        self.run_end_wall = time.monotonic()
-        self.get_logger().info(
-            f"the run ended: {self.run_end.summary()}; "
-            + (
-                "recording on (stay_after_run is true)"
-                if self.stay_after_run
-                else "closing the bag once the other nodes have left"
-            )
-        )
+            if topic == PARAMETERS_TOPIC:
+                event_class = self.slots[topic].msg_class  # rcl_interfaces' ParameterEvent
+                self.announcements.add(deserialize_message(data, event_class))
+            elif not self.end.ended:
+                end = parse_run_end(deserialize_message(data, DiagnosticStatus))
+                self.get_logger().info(self.end.announced(end, time.monotonic()))
+        except Exception as error:
+            self.get_logger().warning(f"ignored a malformed {topic}: {error}")
 
-    def _on_announcement(self, data: bytes) -> None:
-        """A node announced its parameters (delta_ros.params): keep its latest announcement."""
-        try:
-            event_class = self.slots[PARAMETERS_TOPIC].msg_class  # rcl_interfaces' ParameterEvent
-            self.announced.update(announced_parameters([deserialize_message(data, event_class)]))
-        except Exception as error:  # a malformed announcement is recorded, not followed
-            self.get_logger().warning(f"ignored a malformed {PARAMETERS_TOPIC}: {error}")
-
-    def announced_record(self) -> RunRecord | None:
-        """The run record built from the announcements heard (source ``announced``), or None:
-        a record was given, or no node but this one announced."""
-        others = set(self.announced) - {self.get_fully_qualified_name()}
-        if self.record_given or not others:
-            return None
-        return record_from_announcements(self.announced, ANNOUNCED_GRAPH)
-
-    def _run_over(self, now: float) -> bool:
-        """After the announcement: True once no other node publishes on a recorded topic, or
-        ``run_end_grace_s`` after it."""
-        if now - self.run_end_wall >= self.run_end_grace_s:
-            return True
-        me = (self.get_name(), self.get_namespace())
-        for slot in self.slots.values():
-            for info in self.get_publishers_info_by_topic(slot.name):
-                if (info.node_name, info.node_namespace) != me:
-                    return False
-        return True
-
+    # -- the end ---------------------------------------------------------------------------
     def write_failed(self, error: OSError) -> None:
         """A write to the bag failed: close its file as it is (no summary: that write would
         fail too) and say so in one line."""
-        kept = self.bag.durable_message_count
-        self.abandoned = True
+        kept, self.abandoned = self.bag.durable_message_count, True
         with contextlib.suppress(OSError):
             self.bag.abandon()
-        print(_write_failed_line(self.output, error, kept), file=sys.stderr, flush=True)
+        print(write_failed_line(self.options.output, error, kept), file=sys.stderr, flush=True)
 
     def close_bag(self) -> None:
         """Close the bag (complete file and metadata.yaml) and say what it holds."""
         if self.bag.closed or self.abandoned:
             return
-        record = self.announced_record()
-        if record is not None:
-            # known only now, before the final rosbag2 record and metadata.yaml are written
+        record = self.announcements.record() if self.announcements is not None else None
+        if record is not None:  # known only now, before the final records are written
             self.bag.update_custom_data(record.custom_data())
-            print(
-                f"[recorder] run record built from the announcements of "
-                f"{', '.join(sorted(record.parameters))}: {record.controller_label}, "
-                f"{record.mode}",
-                flush=True,
-            )
-        metadata = self.bag.close()
-        counts = ", ".join(
-            f"{t.topic_metadata.name}: {t.message_count}"
-            for t in metadata.topics_with_message_count
-        )
-        print(
-            f"[recorder] closed bag {self.output}: {metadata.message_count} messages ({counts})",
-            flush=True,
-        )
-
-
-def _write_failed_line(output: Any, error: OSError, kept: int) -> str:
-    """The one line a failed write gets: where, what is kept, how to salvage."""
-    what = "disk full" if error.errno == errno.ENOSPC else f"write failed ({error.strerror})"
-    return (
-        f"[recorder] {what} writing {output}: recording stopped; the bag keeps the {kept} "
-        f"message(s) already in its file; salvage it with 'ros2 run delta_bag reindex {output}' "
-        f"(or read it with 'analyze --salvage') once there is space"
-    )
+            print(record_line(record), flush=True)
+        print(closed_line(self.options.output, self.bag.close()), flush=True)
 
 
 def _never(_message: Any) -> None:  # pragma: no cover - never called, see RecorderNode.record
