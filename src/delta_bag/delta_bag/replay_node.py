@@ -1,13 +1,15 @@
 """Replay node: publishes a bag's messages again, with their original timing and /clock.
 
 ``ros2 run delta_bag replay BAG [--rate R | --stepped] [--topics T ...] [--delay S]
-[--wait-for-subscribers [S]] [--salvage] [--ros-args ...]``
+[--wait-for-subscribers [S]] [--clock [HZ]] [--salvage] [--ros-args ...]``
 
 The bag is verified before anything is published (a damaged one is refused, exit 2, unless
 ``--salvage``); messages are published as the bytes the bag holds, in log-time order, at
 ``t0 + (log_i - log_0) / R``, each topic with the QoS its original publishers offered; a /clock
 is published when the bag has none; ``--stepped`` plays step by step from standard input.
-The protocol in full is docs/commands.md ("Replaying a bag").
+``--clock [HZ]`` is rosbag2's: /clock at HZ (default 40) per second of wall time, carrying the
+player's time, and the bag's own /clock is not replayed. The protocol in full is
+docs/commands.md ("Replaying a bag").
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import argparse
 import os
 import select
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -41,6 +44,8 @@ from delta_bag.sequential import ConverterOptions, SequentialReader, StorageFilt
 from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
 
 MIN_DEPTH = 1000
+DEFAULT_CLOCK_HZ = 40.0
+"""``--clock`` without a value: rosbag2's default (``ros2 bag play --clock``, Jazzy)."""
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
@@ -143,6 +148,18 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         "--delay", type=float, default=0.0, help="wall time to wait before the first message [s]"
     )
     parser.add_argument(
+        "--clock",
+        type=_positive_hz,
+        nargs="?",
+        const=DEFAULT_CLOCK_HZ,
+        default=None,
+        metavar="HZ",
+        help="as rosbag2's ros2 bag play --clock: publish /clock at HZ per second of wall time "
+        f"(default {DEFAULT_CLOCK_HZ:g}) with the playback time, instead of the bag's own /clock "
+        "(not replayed then); without it, /clock goes out before every later log time, or the "
+        "bag's own is replayed",
+    )
+    parser.add_argument(
         "--wait-for-subscribers",
         type=float,
         nargs="?",
@@ -157,6 +174,79 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     if options.delay < 0.0:
         parser.error(f"--delay must be >= 0, got {options.delay}")
     return options
+
+
+def _positive_hz(text: str) -> float:
+    """``--clock``'s value: a finite frequency > 0 [Hz] (rosbag2: 'Value must be positive')."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a frequency: {text!r}") from None
+    if not 0.0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be > 0 Hz, got {text}")
+    return value
+
+
+class ClockTimer:
+    """``--clock HZ``: /clock every 1/HZ s of wall time from its own thread, as rosbag2's
+    player does with a wall timer, each message carrying the player's time: held (paused) at
+    a log time, or running from one at ``rate`` x wall time. Missed periods (a stalled
+    process) are skipped, not made up in a burst, as an rcl timer does."""
+
+    def __init__(self, publisher: Any, clock_class: Any, hz: float, rate: float) -> None:
+        self.publisher = publisher
+        self.msg = clock_class()
+        self.period_s = 1.0 / hz
+        self.rate = rate
+        self.lock = threading.Lock()
+        self.held_ns: int | None = None  # paused at this time (None: nothing to say yet)
+        self.origin: tuple[int, float] | None = None  # (log time, monotonic) while running
+        self.published = 0
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="clock", daemon=True)
+
+    def hold(self, log_ns: int) -> None:
+        with self.lock:
+            self.held_ns, self.origin = log_ns, None
+
+    def run_from(self, log_ns: int, monotonic_s: float) -> None:
+        with self.lock:
+            self.held_ns, self.origin = None, (log_ns, monotonic_s)
+
+    def now_ns(self) -> int | None:
+        """The player's time [ns], or None before it is known."""
+        with self.lock:
+            if self.origin is None:
+                return self.held_ns
+            log_ns, start = self.origin
+        return log_ns + int((time.monotonic() - start) * self.rate * 1e9)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def stop(self) -> None:
+        self.done.set()
+        if self.thread.is_alive():
+            self.thread.join(5.0)
+
+    def _run(self) -> None:
+        due = time.monotonic()
+        while not self.done.is_set():
+            now_ns = self.now_ns()
+            if now_ns is not None:
+                self.msg.clock.sec, self.msg.clock.nanosec = divmod(now_ns, 1_000_000_000)
+                try:
+                    self.publisher.publish(self.msg)
+                    self.published += 1
+                except _rclpy.RCLError:  # the context going down under us at the end
+                    return
+            due += self.period_s
+            left = due - time.monotonic()
+            if left < 0.0:  # behind by whole periods: skip them
+                due += (int(-left / self.period_s) + 1) * self.period_s
+                left = due - time.monotonic()
+            if self.done.wait(max(0.0, left)):
+                return
 
 
 class Stepper:
@@ -246,6 +336,16 @@ class ReplayNode(Node):
         unknown = [t for t in selected if t not in types]
         if unknown:
             raise BagError(f"topic(s) {unknown} not in bag {options.bag}; topics: {sorted(types)}")
+        self.clock_hz = getattr(options, "clock", None)
+        self.clock_left_out = False  # --clock HZ: the bag's own /clock is not replayed
+        if self.clock_hz is not None and CLOCK_TOPIC in selected:
+            selected.remove(CLOCK_TOPIC)  # rosbag2 adds /clock to the topics it excludes
+            self.clock_left_out = True
+            if not selected:
+                raise BagError(
+                    f"--clock publishes its own {CLOCK_TOPIC} instead of the bag's: --topics "
+                    f"leaves nothing else to play in {options.bag}"
+                )
         self.selected = selected  # the reader's filter passes these topics only
         self.reader.set_filter(StorageFilter(topics=selected))
         self.publishers_by_topic: dict[str, Any] = {}
@@ -258,11 +358,34 @@ class ReplayNode(Node):
             )
         self.clock_from_bag = CLOCK_TOPIC in self.publishers_by_topic
         self.clock_publisher = None
+        self.clock_timer: ClockTimer | None = None
         if not self.clock_from_bag:
             from rosgraph_msgs.msg import Clock
 
             self.clock_class = Clock
             self.clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
+            if self.clock_hz is not None:
+                self.clock_timer = ClockTimer(
+                    self.clock_publisher, Clock, self.clock_hz, options.rate
+                )
+                self.clock_timer.hold(self._first_log_time())
+
+    def _first_log_time(self) -> int | None:
+        """The log time playback starts from (the first selected message's), or None."""
+        wanted = set(self.selected)
+        for message in self.reader.contents.messages(wanted):
+            return int(message.log_time_ns)
+        return None
+
+    def clock_text(self) -> str:
+        """How /clock is published, for the last line."""
+        if self.clock_timer is not None:
+            left_out = "; the bag's own /clock not replayed" if self.clock_left_out else ""
+            return (
+                f"/clock at {self.clock_hz:g} Hz of the playback time "
+                f"({self.clock_timer.published} messages{left_out})"
+            )
+        return "/clock from the bag" if self.clock_from_bag else "/clock from log times"
 
     def _all_publishers(self) -> list[Any]:
         extra = [self.clock_publisher] if self.clock_publisher is not None else []
@@ -285,7 +408,8 @@ class ReplayNode(Node):
         and lateness."""
         rate = self.options.rate
         publishers = self.publishers_by_topic
-        clock_pub = self.clock_publisher
+        timer = self.clock_timer
+        clock_pub = self.clock_publisher if timer is None else None  # HZ: the timer's alone
         clock_msg = self.clock_class() if clock_pub is not None else None
         last_clock = -1
         first_log = None
@@ -307,10 +431,14 @@ class ReplayNode(Node):
                     break
                 if go == "timed":
                     stepper = None  # from here on, timed from this message
+                elif timer is not None:
+                    timer.hold(log_ns)  # the player's time: this step's
             if stepper is None:
                 if first_log is None:
                     first_log = log_ns
                     start = time.monotonic()
+                    if timer is not None:
+                        timer.run_from(first_log, start)
                 due = start + (log_ns - first_log) / 1e9 / rate
                 ahead = due - time.monotonic()
                 if stop.is_set() or (ahead > 0.0 and stop.wait(ahead)):
@@ -379,21 +507,26 @@ def main(args: list[str] | None = None) -> int:
             except (ValueError, BagError, OSError) as error:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return 2
+            if node.clock_timer is not None:  # from now on, as rosbag2's from its start
+                node.clock_timer.start()
             if options.wait_for_subscribers is not None:
                 node.wait_for_subscribers(options.wait_for_subscribers, stop)
             if options.delay > 0.0:
                 stop.wait(options.delay)
-            stats = node.play(stop)
+            try:
+                stats = node.play(stop)
+            finally:
+                if node.clock_timer is not None:  # playback over: so is its time
+                    node.clock_timer.stop()
             unacked = []
             if not stop.is_set():  # a signal means now: no 5 s wait in C code
                 unacked = node.wait_acked()
-            clock = "from the bag" if node.clock_from_bag else "from log times"
             print(
                 f"[replay] {'published' if stats['complete'] else 'stopped early after'} "
                 f"{int(stats['messages'])} messages of "
                 f"{len(node.publishers_by_topic)} topics in {stats['elapsed_s']:.3f} s "
-                f"({'stepped' if options.stepped else f'rate {options.rate}'}, /clock {clock}, "
-                f"worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)",
+                f"({'stepped' if options.stepped else f'rate {options.rate}'}, "
+                f"{node.clock_text()}, worst lateness {stats['worst_late_s'] * 1e3:.1f} ms)",
                 flush=True,
             )
             if stats["undelivered"]:
@@ -410,6 +543,8 @@ def main(args: list[str] | None = None) -> int:
                 )
         finally:
             if node is not None:
+                if node.clock_timer is not None:
+                    node.clock_timer.stop()
                 node.destroy_node()
             rclpy.try_shutdown()
     return 0
