@@ -186,6 +186,11 @@ def verdict_lines(run: Run) -> list[str]:
     lines = []
     if run.verdict:
         lines.append(f"the plant's verdict: {run.verdict}")
+    elif run.foreign_run_end:
+        lines.append(
+            "the plant's verdict: no verdict recorded (the bag's /plant/run_end is another "
+            "plant's: see FOREIGN messages)"
+        )
     if run.integrity is not None and run.integrity.get("incomplete"):
         lines.append(f"INCOMPLETE, salvaged: {run.integrity['summary']}")
         lines += [f"skipped {region['description']}" for region in run.integrity["skipped"]]

@@ -223,6 +223,7 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         "invalid": run.invalid,
         "non_finite": run.non_finite,
         "verdict": run.verdict,
+        "foreign_run_end": list(run.foreign_run_end),
         "window_shortened": shortened,
         "skipped": list(run.integrity.get("skipped", [])) if run.integrity else [],
         "integrity": dict(run.integrity) if run.integrity is not None else None,

@@ -698,6 +698,7 @@ class Run:
     missing: str = ""  # messages the graph published that the bag lacks (delta_analysis.verdicts)
     non_finite: str = ""  # recorded non-finite effort commands, per joint with the first step
     verdict: str = ""  # the plant's end-of-run announcement (/plant/run_end) as one line
+    foreign_run_end: tuple[str, ...] = ()  # other plants' /plant/run_end in the bag, described
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -993,9 +994,12 @@ def _read_bag(path: Path, salvage: bool) -> tuple[Any, RunRecord | None, dict[st
     return contents, record, data
 
 
-def _bag_series(path: Path, data: Mapping[str, Any], verdict_line: str) -> _BagSeries:
+def _bag_series(
+    path: Path, data: Mapping[str, Any], verdict_line: str, foreign_ends: Sequence[str] = ()
+) -> _BagSeries:
     """Every series of the bag on its state grid (module docstring); refused when the bag
-    holds the state of fewer than two steps (naming the plant's verdict, if any)."""
+    holds the state of fewer than two steps (naming the plant's verdict, if any, and another
+    plant's announcements, ``foreign_ends``)."""
     state = data[STATE_TOPIC]
     if len(np.unique(state["stamp_ns"])) < 2:
         said = f"the plant's verdict: {verdict_line}; " if verdict_line else ""
@@ -1004,10 +1008,15 @@ def _bag_series(path: Path, data: Mapping[str, Any], verdict_line: str) -> _BagS
             if len(state) == 0
             else f"holds the state of one step only (t = {int(state['stamp_ns'][0]) * 1e-9:.3f} s)"
         )
-        raise AnalysisError(
-            f"bag {path}: {said}/joint_states {held}: no run to analyse"
-            + ("" if verdict_line else " (and no /plant/run_end in the bag)")
-        )
+        if verdict_line:
+            unsaid = ""
+        elif foreign_ends:
+            unsaid = " (and no /plant/run_end of this run's plant in the bag; FOREIGN: " + (
+                "; ".join(foreign_ends) + ")"
+            )
+        else:
+            unsaid = " (and no /plant/run_end in the bag)"
+        raise AnalysisError(f"bag {path}: {said}/joint_states {held}: no run to analyse{unsaid}")
     grid, first = _first_by_stamp(state["stamp_ns"])
     names = state["name"]
     ref = data[REFERENCE_TOPIC]
@@ -1152,9 +1161,9 @@ def load_bag_run(
     path = Path(path)
     label = label or (path.name if path.is_dir() else path.stem)
     contents, record, data = _read_bag(path, salvage)
-    run_end = _run_end(data)
+    own_end, run_end, foreign_ends = _run_end(data)
     verdict_line = describe_run_end(run_end)
-    series = _bag_series(path, data, verdict_line)
+    series = _bag_series(path, data, verdict_line, foreign_ends)
     announcements = data[PARAMETERS_TOPIC]["messages"] if PARAMETERS_TOPIC in data else []
     record, parameters, described = bag_description(path, record, announcements, params_dir)
     if record is not None and record.controller_label != "unknown":
@@ -1176,7 +1185,7 @@ def load_bag_run(
         series.t, series.disturbance, parameters.get(PLANT), parameter_changes
     )
     clients = parameter_clients(_parameter_event_times(data))
-    marks = _bag_marks(data, series, info, run_end, parameters)
+    marks = _bag_marks(data, series, info, run_end, parameters, foreign_ends)
     integrity = contents.integrity.to_dict() if contents.integrity is not None else None
     notes = [injected_note] if injected_note else []
     notes += _bag_notes(series, info, marks, integrity, clients, described)
@@ -1203,7 +1212,7 @@ def load_bag_run(
             normal_age_steps=1 if info.mode == "realtime" else 0,
         ),
         notes=tuple(notes),
-        plant_timing=run_end_timing(data.get(RUN_END_TOPIC)),
+        plant_timing=run_end_timing({"messages": [own_end]} if own_end is not None else None),
         record=record.to_dict() if record is not None else None,
         integrity=integrity,
         invalid=marks["invalid"],
@@ -1215,6 +1224,7 @@ def load_bag_run(
         missing=marks["missing"],
         non_finite=marks["non_finite"],
         verdict=verdict_line,
+        foreign_run_end=tuple(foreign_ends),
     )
 
 
@@ -1224,9 +1234,11 @@ def _bag_marks(
     info: RunInfo,
     run_end: Mapping[str, str] | None,
     parameters: Mapping[str, Mapping[str, Any]],
+    foreign_ends: Sequence[str] = (),
 ) -> dict[str, str]:
     """The verdicts a bag carries (delta_analysis.verdicts), each one line or '': ``invalid``
-    (the plant's /diagnostics), ``ended_early``, ``foreign``, ``missing``, ``non_finite``."""
+    (the plant's /diagnostics), ``ended_early``, ``foreign``, ``missing``, ``non_finite``.
+    ``run_end`` is the run's own announcement, ``foreign_ends`` another plant's, described."""
     state = data[STATE_TOPIC]
     announced = _announced_steps(run_end)
     lost_states = missing_states(
@@ -1234,9 +1246,14 @@ def _bag_marks(
     )
     return {
         "invalid": plant_verdict(data.get(DIAGNOSTICS_TOPIC)),
-        "ended_early": _ended_early(state, run_end, parameters, info.control_period_s),
+        "ended_early": _ended_early(
+            state, run_end, parameters, info.control_period_s, bool(foreign_ends)
+        ),
         "foreign": _foreign(
-            data, efforts_present=[effort_topic(j) for j in JOINTS], h=info.control_period_s
+            data,
+            efforts_present=[effort_topic(j) for j in JOINTS],
+            h=info.control_period_s,
+            run_ends=foreign_ends,
         ),
         "missing": describe_missing(
             missing_efforts(series.command, info.mode, series.present),
@@ -1308,9 +1325,11 @@ def _ended_early(
     announced: Mapping[str, str] | None,
     parameters: Mapping[str, Any],
     period_s: float,
+    foreign_ends: bool = False,
 ) -> str:
     """'ended at t = ... s of a planned ... s; stopped by ...' or '' (delta_analysis.verdicts):
-    who stopped it is the plant's /plant/run_end in the bag, or unknown."""
+    who stopped it is the plant's /plant/run_end in the bag, or unknown (``foreign_ends``: the
+    bag holds another plant's announcement only)."""
     from delta_analysis.verdicts import ended_early
 
     planned = (parameters.get(PLANT) or {}).get("duration_s")
@@ -1332,18 +1351,37 @@ def _ended_early(
         early_text = f"ended at t = {early[0]:.3f} s of a planned {early[1]:.3f} s"
     if announced is not None:
         who = f"the plant: {announced.get('reason', '?')}: {announced['message']}"
+    elif foreign_ends:
+        who = "unknown (no /plant/run_end of this run's plant in the bag, only another plant's)"
     else:
         who = "unknown (no /plant/run_end in the bag)"
     return f"{early_text}; stopped by {who}"
 
 
-def _run_end(data: Mapping[str, Any]) -> dict[str, str] | None:
-    """The plant's announcement in the bag (/plant/run_end, delta_analysis.verdicts), or None."""
-    from delta_analysis.verdicts import run_end_verdict
+def _run_end(data: Mapping[str, Any]) -> tuple[Any, dict[str, str] | None, list[str]]:
+    """The run's own announcement in the bag (/plant/run_end; delta_analysis.verdicts decides
+    which one is its plant's): (the decoded message, its content, or None, None), and each other
+    plant's announcement, described for the FOREIGN line."""
+    from delta_analysis.verdicts import announcements, describe_foreign_run_end, judge_run_ends
 
     if RUN_END_TOPIC not in data or not len(data[RUN_END_TOPIC]):
-        return None
-    return run_end_verdict(data[RUN_END_TOPIC]["messages"])
+        return None, None, []
+    ends = data[RUN_END_TOPIC]
+    found = announcements(ends["messages"], ends["log_time_ns"], ends["publish_time_ns"])
+    state = data[STATE_TOPIC]
+    first_publish = last_ns = None
+    period_s = 0.0
+    if len(state):
+        first_publish = int(state["publish_time_ns"].min())
+        last_ns = int(state["stamp_ns"].max())
+        stamps = np.unique(state["stamp_ns"])
+        if len(stamps) > 1:  # only for an announcement without sim_time_s
+            period_s = float(np.median(np.diff(stamps))) * 1e-9
+    own, foreign = judge_run_ends(found, first_publish, last_ns, period_s)
+    described = [describe_foreign_run_end(found[i], why) for i, why in sorted(foreign.items())]
+    if own is None:
+        return None, None, described
+    return ends["messages"][own], dict(found[own].values), described
 
 
 def _announced_steps(announced: Mapping[str, str] | None) -> int | None:
@@ -1413,8 +1451,11 @@ def _attributed(
     return tuple(out)
 
 
-def _foreign(data: Mapping[str, Any], efforts_present: Sequence[str], h: float) -> str:
-    """Foreign messages on the per-step topics and /parameter_events, one line or ''."""
+def _foreign(
+    data: Mapping[str, Any], efforts_present: Sequence[str], h: float, run_ends: Sequence[str] = ()
+) -> str:
+    """Foreign messages on the per-step topics and /parameter_events, and another plant's
+    announcements (``run_ends``, described), one line or ''."""
     from delta_analysis.verdicts import describe_foreign, foreign_count, foreign_parameter_events
 
     period_ns = int(round(h * 1e9))
@@ -1430,4 +1471,4 @@ def _foreign(data: Mapping[str, Any], efforts_present: Sequence[str], h: float) 
     events = {}
     if PARAMETER_EVENTS_TOPIC in data and len(data[PARAMETER_EVENTS_TOPIC]):
         events = foreign_parameter_events(m.node for m in data[PARAMETER_EVENTS_TOPIC]["messages"])
-    return describe_foreign(counts, events)
+    return describe_foreign(counts, events, run_ends)

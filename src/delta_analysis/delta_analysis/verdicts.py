@@ -28,6 +28,18 @@ the graph's own: which of two graphs on one domain was ours is not decidable fro
 /parameter_events from a node that is none of the graph's and none of the parameter tools' is
 foreign too. Counts per topic.
 
+The run's own announcement. The plant announces the end of the run once, after it published
+the state of its last step N (``steps`` N, ``sim_time_s`` N h), and only after it published
+its first state. A bag recorded beside a second graph on the domain can hold that graph's
+plant's /plant/run_end too (latched: received when the recorder joined). So an announcement is
+another plant's (:func:`judge_run_ends`) when it ends before the bag's last state (its
+``sim_time_s``, else ``steps`` x h, earlier than that state's stamp), or when it was published
+(its DDS source timestamp, the bag's publish time) before the bag's first state. Of several
+announcements that pass both, the plant's own is the one whose end is nearest the bag's last
+state (the last received among equals); the others are foreign too. The receive time is not
+used: on simulated time the recorder logs a latched announcement and state 0 both at 0, and on
+the wall clock a plant that ends at step 0 can have its announcement taken before state 0.
+
 Parameter clients. ``ros2 param`` (the project's stand-in, node ``/delta_param_client``, or
 ros2cli's hidden ``/_ros2cli_*`` nodes) is a node on the domain for as long as a call lasts, and
 rclpy publishes its own parameter declarations on /parameter_events: a parameter client at a
@@ -39,9 +51,12 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from delta_protocol.run_end import RUN_END_NAME
 
 GRAPH_NODES = frozenset(
     {
@@ -245,10 +260,14 @@ def describe_parameter_clients(clients: Mapping[str, Sequence[float]]) -> str:
     )
 
 
-def describe_foreign(counts: Mapping[str, int], events: Mapping[str, int]) -> str:
-    """One line naming the foreign messages, or '' when there are none."""
+def describe_foreign(
+    counts: Mapping[str, int], events: Mapping[str, int], run_ends: Sequence[str] = ()
+) -> str:
+    """One line naming the foreign messages, or '' when there are none; ``run_ends``: another
+    plant's announcements, each described (:func:`describe_foreign_run_end`)."""
     parts = [f"{n} on {topic}" for topic, n in counts.items() if n]
     parts += [f"{n} /parameter_events from {node}" for node, n in events.items() if n]
+    parts += list(run_ends)
     if not parts:
         return ""
     return (
@@ -283,3 +302,105 @@ def describe_run_end(announced: Mapping[str, str] | None) -> str:
     if facts:
         head += f" ({', '.join(facts)})"
     return f"{head}: {announced.get('message', '')}"
+
+
+@dataclass(frozen=True)
+class Announcement:
+    """One /plant/run_end message of a bag: its content (:func:`run_end_verdict`'s dict), its
+    DiagnosticStatus name, and when it was received (log time) and published (DDS source
+    timestamp) [ns]."""
+
+    values: Mapping[str, str]
+    name: str
+    log_time_ns: int
+    publish_time_ns: int
+
+    def end_ns(self, period_s: float) -> int | None:
+        """The simulated time it announces the run reached [ns]: ``sim_time_s``, else
+        ``steps`` x ``period_s``; None when it says neither."""
+        with contextlib.suppress(KeyError, ValueError, OverflowError):
+            return int(round(float(self.values["sim_time_s"]) * 1e9))
+        with contextlib.suppress(KeyError, ValueError):
+            if period_s > 0:
+                return int(round(int(self.values["steps"]) * period_s * 1e9))
+        return None
+
+
+def announcements(messages: Sequence[Any], log_ns: Sequence[int], publish_ns: Sequence[int]):
+    """The :class:`Announcement` of each decoded /plant/run_end message, in bag order."""
+    return [
+        Announcement(
+            run_end_verdict([m]) or {},
+            str(getattr(m, "name", "")),
+            int(log),
+            int(published),
+        )
+        for m, log, published in zip(messages, log_ns, publish_ns, strict=True)
+    ]
+
+
+def judge_run_ends(
+    found: Sequence[Announcement],
+    first_state_publish_ns: int | None,
+    last_state_ns: int | None,
+    period_s: float,
+) -> tuple[int | None, dict[int, str]]:
+    """Which of a bag's announcements is the run's own (module docstring): (its index or None,
+    {index: why it is another plant's} for the others).
+
+    ``first_state_publish_ns``: the earliest publish time of the bag's /joint_states;
+    ``last_state_ns``: their latest header stamp (None, both, for a bag without states);
+    ``period_s``: the control period, for an announcement that gives steps but no time.
+    """
+    tolerance_ns = 1_000  # the announced time is steps x h as a float: 1 us is far above that
+    foreign: dict[int, str] = {}
+    fits: list[int] = []
+    for i, a in enumerate(found):
+        end_ns = a.end_ns(period_s)
+        why = []
+        if a.name != RUN_END_NAME:
+            why.append(f"not a plant's announcement (name {a.name!r})")
+        if (
+            end_ns is not None
+            and last_state_ns is not None
+            and end_ns + tolerance_ns < last_state_ns
+        ):
+            why.append(
+                f"it announces the end at t = {end_ns * 1e-9:.3f} s, but the bag's states "
+                f"reach t = {last_state_ns * 1e-9:.3f} s"
+            )
+        if first_state_publish_ns is not None and a.publish_time_ns < first_state_publish_ns:
+            early = (first_state_publish_ns - a.publish_time_ns) * 1e-9
+            why.append(f"published {early:.3f} s before the run's first state")
+        if why:
+            foreign[i] = "; ".join(why)
+        else:
+            fits.append(i)
+    if not fits:
+        return None, foreign
+
+    def distance(i: int) -> tuple[float, int]:
+        end_ns = found[i].end_ns(period_s)
+        if end_ns is None or last_state_ns is None:
+            return 0.0, -i
+        return abs(end_ns - last_state_ns), -i
+
+    own = min(fits, key=distance)
+    for i in fits:
+        if i != own:
+            foreign[i] = (
+                "a second announcement (the plant announces once): the run's own is the one "
+                "whose end is nearest the bag's last state"
+                if last_state_ns is not None
+                else "a second announcement (the plant announces once; with no state in the "
+                "bag, the last one received is taken)"
+            )
+    return own, foreign
+
+
+def describe_foreign_run_end(announced: Announcement, why: str) -> str:
+    """One announcement of another plant, for the FOREIGN line."""
+    return (
+        f"/plant/run_end received at t = {announced.log_time_ns * 1e-9:.3f} s that is not this "
+        f"run's plant's ({why}): {describe_run_end(announced.values) or 'empty'}"
+    )
