@@ -13,6 +13,12 @@ and calls ``on_due()`` at the deadline, after taking what arrived up to then. A 
 in the node's ``polled_subscriptions`` (a set) is left out of the wait set: the node takes its
 messages when it wants them (``take_all``).
 
+The loop keeps its lists of the nodes' entities and its wait sets from wake to wake, and reads
+them again only when a node has created or destroyed a subscription, timer or service or
+changed its ``polled_subscriptions`` (``_Entities``; a node's start-up does so from its
+callbacks); it reads ``Context.ok()`` once per wake, and after each callback only a flag the
+context's shutdown sets.
+
 ``add_services``, ``serve_ready_services``, ``serve_within`` and ``serve_one`` serve services
 from a wait set of the caller's (the recorder's own loop). Clients, guard conditions and
 waitables (QoS event callbacks) are not served.
@@ -59,31 +65,22 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
     until ``stop`` or their context shuts down."""
     nodes = [nodes] if isinstance(nodes, Node) else list(nodes)
     context = nodes[0].context
-    full = lean = None  # wait sets with and without the services
-    shape = None
+    shut = _Shutdown()
+    context.on_shutdown(shut.set)  # held weakly: gone with ``shut``
+    entities = _Entities(nodes, context)
     next_service_check = 0.0
     turn = 0  # the service the next look starts with
-    while context.ok() and not stop.is_set():
-        # read on every pass: a node may choose what it polls after the loop started
-        subscriptions = [
-            s
-            for node in nodes
-            for s in node.subscriptions
-            if s not in getattr(node, "polled_subscriptions", ())
-        ]
-        timers = [t for node in nodes for t in node.timers]
-        services = [(node, service) for node in nodes for service in node.services]
-        if shape != (len(subscriptions), len(timers), len(services)):
-            shape = (len(subscriptions), len(timers), len(services))
-            full = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, context.handle)
-            lean = _rclpy.WaitSet(shape[0], 0, shape[1], 0, 0, 0, context.handle)
+    while not stop.is_set() and context.ok():
+        if entities.changed():
+            entities.rebuild()
+        subscriptions, timers, services = entities.subscriptions, entities.timers, entities.services
         now = time.monotonic()
         # an rcl wait set must hold something: with every subscription polled and no timer, the
         # services are waited on at every pass
         with_services = bool(services) and (
             now >= next_service_check or not (subscriptions or timers)
         )
-        wait_set = full if with_services else lean
+        wait_set = entities.full if with_services else entities.lean
         timeout_s = POLL_S if with_services else min(POLL_S, next_service_check - now)
         due = deadline.due_ns() if deadline is not None else None
         if due is not None:
@@ -94,25 +91,35 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
             if due is not None and time.monotonic_ns() >= due:
                 deadline.on_due()
             continue
+        # rcl_wait leaves only the ready entities in the wait set: it is filled again each time
         wait_set.clear_entities()
+        add_subscription, add_timer = wait_set.add_subscription, wait_set.add_timer
         try:
-            for subscription in subscriptions:
-                wait_set.add_subscription(subscription.handle)
-            for timer in timers:
-                wait_set.add_timer(timer.handle)
+            for _, handle, _ in subscriptions:
+                add_subscription(handle)
+            for _, handle, _ in timers:
+                add_timer(handle)
             if with_services:
-                add_services(wait_set, [service for _, service in services])
+                for _, service in services:
+                    wait_set.add_service(service.handle)
             wait_set.wait(max(0, int(timeout_s * 1e9)))
         except InvalidHandle:
             return
-        if not context.ok():
+        if shut.done:
             return
-        ready_timers = wait_set.get_ready_entities("timer")
-        ready_subscriptions = wait_set.get_ready_entities("subscription")
-        _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers)
-        if due is not None and context.ok() and time.monotonic_ns() >= due:
+        if subscriptions:
+            ready = wait_set.get_ready_entities("subscription")
+            if ready and _take_ready(entities, ready, shut):
+                return
+        if timers:
+            ready = wait_set.get_ready_entities("timer")
+            if ready and _run_ready(entities, ready, shut):
+                return
+        if due is not None and time.monotonic_ns() >= due:
             deadline.on_due()
-        if with_services and context.ok():
+            if shut.done:
+                return
+        if with_services:
             t0 = time.monotonic()
             turn = serve_within(wait_set, services, SERVICE_BUDGET_S, turn)
             now = time.monotonic()
@@ -120,21 +127,115 @@ def spin_lean(nodes: Node | Sequence[Node], stop: Stop, deadline: Deadline | Non
             next_service_check = now + max(SERVICE_POLL_S, rest)
 
 
-def _dispatch(context, subscriptions, timers, ready_subscriptions, ready_timers) -> None:
-    """Drain every ready subscription, then run every ready timer."""
-    for subscription in subscriptions:
-        if subscription.handle.pointer in ready_subscriptions:
-            handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
+class _Shutdown:
+    """Set by the context's shutdown (``Context.on_shutdown``): the loop reads a boolean after
+    each callback instead of ``Context.ok()``, which takes a lock."""
+
+    __slots__ = ("done", "__weakref__")
+
+    def __init__(self) -> None:
+        self.done = False
+
+    def set(self) -> None:
+        self.done = True
+
+
+_UNSET = object()  # a node without ``polled_subscriptions``
+
+
+class _Entities:
+    """What ``spin_lean`` waits on: the nodes' subscriptions (less the polled ones) as
+    ``(pointer, handle, subscription)``, timers as ``(pointer, handle, timer)``, services as
+    ``(node, service)``, and the two wait sets (with and without the services) sized for them.
+
+    Rebuilt when ``changed()``: a node created or destroyed a subscription, a timer or a
+    service, or changed its ``polled_subscriptions`` (start-up does all of these, from
+    callbacks). The test compares rclpy's own lists of each node, which ``create_*`` and
+    ``destroy_*`` change in place, and the polled sets with copies of them: one comparison in C
+    of a few identities per wake. An rclpy without those lists makes ``changed()`` always true
+    (the entities are read again on each wake, through the public properties)."""
+
+    def __init__(self, nodes: list[Node], context: Any) -> None:
+        self.nodes = nodes
+        self.context = context
+        lists = [getattr(node, name, None) for node in nodes for name in _LISTS]
+        self.live = lists if all(type(x) is list for x in lists) else None
+        self.seen: list = []
+        self.polled_seen: list = []
+        self.shape: tuple[int, int, int] | None = None
+        self.subscriptions: list = []
+        self.timers: list = []
+        self.services: list = []
+        self.full = self.lean = None
+        self.rebuild()
+
+    def changed(self) -> bool:
+        """Whether the entities differ from the last ``rebuild``."""
+        if self.moved():
+            return True
+        return [getattr(n, "polled_subscriptions", _UNSET) for n in self.nodes] != self.polled_seen
+
+    def moved(self) -> bool:
+        """Whether a subscription, timer or service was created or destroyed since the last
+        ``rebuild`` (by a callback of this wake: see ``holds``)."""
+        return self.live is None or self.live != self.seen
+
+    def holds(self, entity: Any) -> bool:
+        """Whether a node still holds the subscription or timer ``entity`` (not destroyed)."""
+        return any(entity is e for node in self.nodes for e in (*node.subscriptions, *node.timers))
+
+    def rebuild(self) -> None:
+        nodes = self.nodes
+        if self.live is not None:
+            self.seen = [list(x) for x in self.live]
+        polled = [getattr(n, "polled_subscriptions", _UNSET) for n in nodes]
+        self.polled_seen = [p if p is _UNSET else frozenset(p) for p in polled]
+        self.subscriptions = [
+            (s.handle.pointer, s.handle, s)
+            for node, skip in zip(nodes, polled)
+            for s in node.subscriptions
+            if skip is _UNSET or s not in skip
+        ]
+        self.timers = [(t.handle.pointer, t.handle, t) for node in nodes for t in node.timers]
+        self.services = [(node, service) for node in nodes for service in node.services]
+        shape = (len(self.subscriptions), len(self.timers), len(self.services))
+        if shape != self.shape:
+            self.shape = shape
+            handle = self.context.handle
+            self.full = _rclpy.WaitSet(shape[0], 0, shape[1], 0, shape[2], 0, handle)
+            self.lean = _rclpy.WaitSet(shape[0], 0, shape[1], 0, 0, 0, handle)
+
+
+_LISTS = ("_subscriptions", "_timers", "_services")  # rclpy.node.Node's own
+
+
+def _take_ready(entities: _Entities, ready: Any, shut: _Shutdown) -> bool:
+    """Drain every ready subscription, in order; True once the context has shut down."""
+    for pointer, handle, subscription in entities.subscriptions:
+        if pointer in ready:
+            if entities.moved() and not entities.holds(subscription):
+                continue  # destroyed by a callback of this wake
+            msg_type, raw = subscription.msg_type, subscription.raw
             while (taken := handle.take_message(msg_type, raw)) is not None:
                 subscription.callback(taken[0])
-                if not context.ok():
-                    return
-    for timer in timers:
-        if timer.handle.pointer in ready_timers and timer.handle.is_timer_ready():
-            timer.handle.call_timer()
+                if shut.done:
+                    return True
+    return False
+
+
+def _run_ready(entities: _Entities, ready: Any, shut: _Shutdown) -> bool:
+    """Run every ready timer, in order; True once the context has shut down."""
+    for pointer, handle, timer in entities.timers:
+        if pointer in ready:
+            if entities.moved() and not entities.holds(timer):
+                continue  # destroyed by a callback of this wake
+            if not handle.is_timer_ready():
+                continue
+            handle.call_timer()
             timer.callback()
-            if not context.ok():
-                return
+            if shut.done:
+                return True
+    return False
 
 
 def take_all(subscription: Any) -> int:

@@ -1,4 +1,5 @@
-"""sensor_msgs/JointState as CDR bytes, without a Python message on the 1 kHz path.
+"""sensor_msgs/JointState and trajectory_msgs/JointTrajectory as CDR bytes, without a Python
+message on the 1 kHz path.
 
 The per-step messages (/joint_states, /jointN/effort_command) are JointStates of a fixed set of
 joints. Building a Python message, converting it to C and serializing it costs rclpy tens of
@@ -10,6 +11,11 @@ decoder reads the lengths it finds, so a message from another publisher is read 
 one of ours. Published with ``Publisher.publish(bytes)`` and taken with ``raw=True``
 subscriptions (docs/model.md section 6).
 
+/joint_reference carries a window of up to ``reference_window_steps`` points ahead in one
+JointTrajectory: ``JointTrajectoryWire`` encodes the trajectory node's windows, and
+``decode_joint_trajectory`` reads any serialized JointTrajectory into a ``TrajectoryWindow`` of
+per-joint columns (one unpack for the usual layout; every other layout read field by field).
+
 CDR as used here: a 4-byte encapsulation header (``00 01 00 00``: CDR, little endian), then the
 fields in order, each primitive aligned to its size counted from the end of that header; a
 string is a uint32 length (including the terminating NUL), the bytes and the NUL; a sequence is
@@ -17,6 +23,10 @@ a uint32 count and its elements.
 
 JointState: header (stamp: int32 sec, uint32 nanosec; frame_id: string), name: string[],
 position, velocity, effort: float64[].
+
+JointTrajectory: header, joint_names: string[], points: JointTrajectoryPoint[]; a point:
+positions, velocities, accelerations, effort: float64[], time_from_start (int32 sec, uint32
+nanosec).
 """
 
 from __future__ import annotations
@@ -31,7 +41,7 @@ _STAMP = struct.Struct("<iI")
 
 
 class WireError(ValueError):
-    """Bytes that are not a little-endian CDR JointState."""
+    """Bytes that are not a little-endian CDR message of the type expected."""
 
 
 class DecodedJointState(NamedTuple):
@@ -218,3 +228,266 @@ def decode_clock(data: bytes) -> int:
         raise WireError("not a little-endian CDR Clock")
     _, sec, nanosec = _CLOCK.unpack_from(data)
     return sec * 1_000_000_000 + nanosec
+
+
+# --- trajectory_msgs/JointTrajectory -------------------------------------------------------------
+
+
+class TrajectoryWindow(NamedTuple):
+    """A decoded JointTrajectory, in columns: point k of joint ``joint_names[i]`` is at
+    ``start_ns + offsets_ns[k]`` [ns] with position ``positions[i][k]``, velocity
+    ``velocities[i][k]``, acceleration ``accelerations[i][k]`` and effort ``efforts[i][k]``.
+
+    Each of the four is a tuple of ``len(joint_names)`` columns of ``len(offsets_ns)`` values,
+    or ``()`` when the points carry none of it (no points, or every point's array empty)."""
+
+    joint_names: tuple[str, ...]
+    start_ns: int  # header.stamp
+    offsets_ns: tuple[int, ...]  # each point's time_from_start
+    positions: tuple[tuple[float, ...], ...]
+    velocities: tuple[tuple[float, ...], ...]
+    accelerations: tuple[tuple[float, ...], ...]
+    efforts: tuple[tuple[float, ...], ...]
+    frame_id: str = ""
+
+
+_CACHED_LAYOUTS = 16  # point layouts kept per cache (window sizes, alignments) [-]
+
+
+def _points_format(start: int, n: int, counts: int, points: int) -> tuple[str, int]:
+    """The struct format (no byte order) of a points sequence at ``start`` (from the data
+    start, 4-aligned): its count, then ``points`` points of ``counts`` arrays of ``n`` values
+    each and ``4 - counts`` empty ones, and time_from_start; and the offset after it."""
+    parts = ["I"]
+    offset = start + 4
+    for _ in range(points):
+        for array in range(4):
+            parts.append("x" * _pad(offset, 4) + "I")
+            offset += _pad(offset, 4) + 4
+            if array < counts and n:
+                parts.append("x" * _pad(offset, 8) + f"{n}d")
+                offset += _pad(offset, 8) + 8 * n
+        parts.append("iI")  # time_from_start, 4-aligned after a count or doubles
+        offset += 8
+    return "".join(parts), offset
+
+
+def _cached(cache: dict, key: tuple, make) -> struct.Struct:
+    layout = cache.get(key)
+    if layout is None:
+        if len(cache) >= _CACHED_LAYOUTS:
+            cache.clear()
+        layout = cache[key] = make()
+    return layout
+
+
+class JointTrajectoryWire:
+    """Encoder of the trajectory node's JointTrajectories: one set of joints, every point with
+    positions, velocities and accelerations of each joint and no effort.
+
+    ``encode(start_ns, offsets_ns, positions, velocities, accelerations)`` returns the
+    serialized message: header stamp ``start_ns``, and per point k time_from_start
+    ``offsets_ns[k]`` [ns] and the three sequences ``positions[k]`` ... (each of
+    ``len(joint_names)`` floats). The bytes are those rmw_fastrtps puts on the wire for the same
+    typed message, padding written as zeros (``serialize_message`` leaves it uninitialised and
+    appends its unused reserve). The part after the stamp up to the points (frame_id, names) is
+    built once; the points are packed with one precompiled Struct per window size.
+    """
+
+    def __init__(self, joint_names: Sequence[str], frame_id: str = "") -> None:
+        self.joint_names = tuple(joint_names)
+        body = _string(frame_id, _STAMP.size)
+        offset = _STAMP.size + len(body)
+        body += b"\x00" * _pad(offset, 4) + _U32.pack(len(self.joint_names))
+        for name in self.joint_names:
+            body += _string(name, _STAMP.size + len(body))
+        offset = _STAMP.size + len(body)
+        body += b"\x00" * _pad(offset, 4)
+        self._fixed = body  # frame_id, names, the padding before the points count
+        self._points_at = _STAMP.size + len(body)  # offset of the points count
+        self._layouts: dict[tuple, struct.Struct] = {}
+
+    def _layout(self, points: int) -> struct.Struct:
+        n = len(self.joint_names)
+        return _cached(
+            self._layouts,
+            (points,),
+            lambda: struct.Struct("<" + _points_format(self._points_at, n, 3, points)[0]),
+        )
+
+    def encode(
+        self,
+        start_ns: int,
+        offsets_ns: Sequence[int],
+        positions: Sequence[Sequence[float]],
+        velocities: Sequence[Sequence[float]],
+        accelerations: Sequence[Sequence[float]],
+    ) -> bytes:
+        n = len(self.joint_names)
+        count = len(offsets_ns)
+        if not len(positions) == len(velocities) == len(accelerations) == count:
+            raise ValueError(
+                f"{count} offsets, {len(positions)} positions, {len(velocities)} velocities, "
+                f"{len(accelerations)} accelerations: one of each per point"
+            )
+        values: list = [count]
+        for offset_ns, q, qd, qdd in zip(offsets_ns, positions, velocities, accelerations):
+            if not len(q) == len(qd) == len(qdd) == n:
+                raise ValueError(
+                    f"a point has {len(q)}, {len(qd)}, {len(qdd)} values for {n} joints"
+                )
+            values += (n, *q, n, *qd, n, *qdd, 0, *divmod(int(offset_ns), 1_000_000_000))
+        sec, nanosec = divmod(int(start_ns), 1_000_000_000)
+        return b"".join(
+            (
+                ENCAPSULATION,
+                _STAMP.pack(sec, nanosec),
+                self._fixed,
+                self._layout(count).pack(*values),
+            )
+        )
+
+
+_FAST_LAYOUTS: dict[tuple, tuple[struct.Struct, int]] = {}  # (offset % 8, n, points) -> layout
+
+
+def _fast_layout(at: int, n: int, points: int) -> tuple[struct.Struct, int]:
+    """The Struct of a points sequence at ``at`` of ``points`` points with n, n, n, 0 values
+    (the trajectory node's), and its size."""
+
+    def make() -> tuple[struct.Struct, int]:
+        fmt, end = _points_format(at % 8, n, 3, points)
+        return struct.Struct("<" + fmt), end - at % 8
+
+    return _cached(_FAST_LAYOUTS, (at % 8, n, points), make)
+
+
+def decode_joint_trajectory(data: bytes) -> TrajectoryWindow:
+    """Read a serialized JointTrajectory (any names, frame_id, number of points, arrays) into a
+    ``TrajectoryWindow``; raises WireError on bytes that are not one (short, not little-endian
+    CDR, lengths past the end) and on a message whose points hold an array of neither
+    ``len(joint_names)`` nor 0 values, or hold that array in some points and not in others.
+
+    The trajectory node's layout (positions, velocities and accelerations of every joint, no
+    effort) is read with one precompiled unpack; any other one point by point, to the same
+    result for the same bytes."""
+    if len(data) < 4 + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
+        raise WireError("not a little-endian CDR message")
+    view = memoryview(data)[4:]
+    size = len(view)
+    try:
+        sec, nanosec = _STAMP.unpack_from(view, 0)
+        offset = _STAMP.size
+        (length,) = _U32.unpack_from(view, offset)  # frame_id
+        offset += 4
+        if length < 1 or offset + length > size:
+            raise WireError("frame_id past the end of the message")
+        frame_id = bytes(view[offset : offset + length - 1]).decode()
+        offset += length
+        offset += _pad(offset, 4)
+        (count,) = _U32.unpack_from(view, offset)
+        offset += 4
+        if 4 * count > size - offset:
+            raise WireError("joint names past the end of the message")
+        names = []
+        for _ in range(count):
+            offset += _pad(offset, 4)
+            (length,) = _U32.unpack_from(view, offset)
+            offset += 4
+            if length < 1 or offset + length > size:
+                raise WireError("string past the end of the message")
+            names.append(bytes(view[offset : offset + length - 1]).decode())
+            offset += length
+        offset += _pad(offset, 4)
+        (points,) = _U32.unpack_from(view, offset)
+        if 20 * points > size - offset - 4:  # a point is 20 bytes at least
+            raise WireError("points past the end of the message")
+        n = len(names)
+        columns = None
+        if n and points:
+            layout, length = _fast_layout(offset, n, points)
+            if offset + length <= size:
+                columns = _fast_columns(layout.unpack_from(view, offset), n, points)
+        if columns is None:
+            columns = _read_points(view, offset + 4, n, points)
+    except struct.error as error:
+        raise WireError(f"truncated message: {error}") from None
+    except UnicodeDecodeError as error:
+        raise WireError(f"a string is not UTF-8: {error}") from None
+    offsets_ns, positions, velocities, accelerations, efforts = columns
+    return TrajectoryWindow(
+        tuple(names),
+        sec * 1_000_000_000 + nanosec,
+        offsets_ns,
+        positions,
+        velocities,
+        accelerations,
+        efforts,
+        frame_id,
+    )
+
+
+def _fast_columns(values: tuple, n: int, points: int) -> tuple | None:
+    """The columns of the trajectory node's layout from its unpacked ``values`` (the points
+    count, then per point: n, n values, n, n values, n, n values, 0, sec, nanosec), or None
+    when the counts say the layout is another."""
+    stride = 3 * n + 6
+    if not (
+        values[1::stride].count(n) == points
+        and values[2 + n :: stride].count(n) == points
+        and values[3 + 2 * n :: stride].count(n) == points
+        and values[4 + 3 * n :: stride].count(0) == points
+    ):
+        return None
+    secs, nanosecs = values[5 + 3 * n :: stride], values[6 + 3 * n :: stride]
+    if secs.count(0) == points:  # a window shorter than a second (the usual case)
+        offsets_ns = nanosecs
+    else:
+        offsets_ns = tuple([s * 1_000_000_000 + ns for s, ns in zip(secs, nanosecs)])
+    return (
+        offsets_ns,
+        tuple(values[2 + i :: stride] for i in range(n)),
+        tuple(values[3 + n + i :: stride] for i in range(n)),
+        tuple(values[4 + 2 * n + i :: stride] for i in range(n)),
+        (),
+    )
+
+
+_KINDS = ("positions", "velocities", "accelerations", "effort")
+
+
+def _read_points(view: memoryview, offset: int, n: int, points: int) -> tuple:
+    """The columns of ``points`` points from ``offset`` on, read field by field."""
+    size = len(view)
+    arrays: list[list[tuple[float, ...]]] = [[], [], [], []]
+    offsets_ns = []
+    for _ in range(points):
+        for kind in arrays:
+            offset += _pad(offset, 4)
+            (count,) = _U32.unpack_from(view, offset)
+            offset += 4
+            if count:
+                offset += _pad(offset, 8)
+                if 8 * count > size - offset:
+                    raise WireError("array past the end of the message")
+                kind.append(struct.unpack_from(f"<{count}d", view, offset))
+                offset += 8 * count
+            else:
+                kind.append(())
+        offset += _pad(offset, 4)
+        sec, nanosec = _STAMP.unpack_from(view, offset)
+        offset += _STAMP.size
+        offsets_ns.append(sec * 1_000_000_000 + nanosec)
+    columns = []
+    for kind, values in zip(_KINDS, arrays):
+        lengths = {len(v) for v in values}
+        if lengths <= {0}:
+            columns.append(())
+        elif lengths == {n}:
+            flat = [x for v in values for x in v]
+            columns.append(tuple(tuple(flat[i::n]) for i in range(n)))
+        else:
+            raise WireError(
+                f"the points hold {sorted(lengths)} {kind} for {n} joint names (0 or {n} in all)"
+            )
+    return (tuple(offsets_ns), *columns)

@@ -17,6 +17,9 @@ With windows of more than one step the node does not wake on every tick: its /cl
 subscription keeps the latest tick only, and a steady timer looks at it every ``clock_poll_s``
 (the subscription is not in the lean loop's wait set; ``delta_ros.lean_spin``).
 
+The windows go out as CDR bytes (``delta_ros.wire.JointTrajectoryWire``: the bytes the typed
+message would put on the wire, without building 100 Python points and converting them).
+
 /platform_reference (geometry_msgs/PointStamped, the Cartesian reference point) goes out for
 every ``aux_decimation``-th step, with the window that holds it. The feasibility check runs at
 start; an infeasible trajectory is refused with the time, the point and the reason.
@@ -34,7 +37,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from delta_protocol.names import CLOCK_TOPIC, REFERENCE_TOPIC
 from delta_ros.lean_spin import take_all
@@ -46,8 +49,8 @@ from delta_ros.qos import CLOCK_LATEST_QOS, CLOCK_QOS, CONTROL_QOS, LATCHED_QOS
 from delta_ros.realtime import REALTIME_PARAMETERS, apply_realtime
 from delta_ros.run import node_options, run_node
 from delta_ros.run_end import STAY_AFTER_RUN, follow_run_end
-from delta_ros.stamps import duration_from_ns, stamp_from_ns
-from delta_ros.wire import WireError, decode_clock
+from delta_ros.stamps import stamp_from_ns
+from delta_ros.wire import JointTrajectoryWire, WireError, decode_clock
 from delta_sim.errors import DeltaSimError
 from delta_sim.joints import JOINTS
 from delta_trajectory.errors import TrajectoryError
@@ -120,8 +123,9 @@ class TrajectoryNode(Node):
         self.last_step = (
             int(round(values["duration_s"] / self.h)) if values["duration_s"] > 0 else None
         )
-        # windows by index, from the current one: (joint message, its platform points)
-        self.sent: dict[int, tuple[JointTrajectory, list[PointStamped]]] = {}
+        # windows by index, from the current one: (joint message's bytes, its platform points)
+        self.sent: dict[int, tuple[bytes, list[PointStamped]]] = {}
+        self.joint_wire = JointTrajectoryWire(JOINTS)
         self.pub_joint = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, CONTROL_QOS)
         self.pub_point = self.create_publisher(PointStamped, "/platform_reference", CONTROL_QOS)
         self.pub_start = self.create_publisher(JointState, START_POSE_TOPIC, LATCHED_QOS)
@@ -205,23 +209,18 @@ class TrajectoryNode(Node):
             self.sent[self.next_window] = self.publish_window(first, last)
             self.next_window += 1
 
-    def publish_window(self, first: int, last: int) -> tuple[JointTrajectory, list[PointStamped]]:
-        """The points of steps ``first`` ... ``last`` in one message, and their platform
-        references at the decimation; returns the messages (a repeated tick sends them again)."""
-        joint = JointTrajectory(joint_names=list(JOINTS))
-        joint.header.stamp = stamp_from_ns(first * self.period_ns)
-        points = []
+    def publish_window(self, first: int, last: int) -> tuple[bytes, list[PointStamped]]:
+        """The points of steps ``first`` ... ``last`` in one message (its CDR bytes), and their
+        platform references at the decimation; returns the messages (a repeated tick sends them
+        again)."""
+        offsets, positions, velocities, accelerations = [], [], [], []
         platform = []
         for k in range(first, last + 1):
             p, _, _, q, qd, qdd = self.reference.sample_full(k * self.h)
-            points.append(
-                JointTrajectoryPoint(
-                    positions=q.tolist(),
-                    velocities=qd.tolist(),
-                    accelerations=qdd.tolist(),
-                    time_from_start=duration_from_ns((k - first) * self.period_ns),
-                )
-            )
+            offsets.append((k - first) * self.period_ns)
+            positions.append(q.tolist())
+            velocities.append(qd.tolist())
+            accelerations.append(qdd.tolist())
             if k % self.aux_every == 0:
                 point = PointStamped()
                 point.header.stamp = stamp_from_ns(k * self.period_ns)
@@ -229,7 +228,9 @@ class TrajectoryNode(Node):
                 point.point.x, point.point.y, point.point.z = (float(v) for v in p)
                 self.pub_point.publish(point)
                 platform.append(point)
-        joint.points = points
+        joint = self.joint_wire.encode(
+            first * self.period_ns, offsets, positions, velocities, accelerations
+        )
         self.pub_joint.publish(joint)
         return joint, platform
 
