@@ -7,6 +7,7 @@ import math
 import pytest
 
 from delta_protocol.exit_codes import EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+from delta_protocol.participants import Participants
 from delta_protocol.realtime import RealtimeSteps
 from delta_protocol.start_gate import GraphView, StartGate, start_pose_mismatch
 from delta_protocol.timing import LoopTimingStats
@@ -141,7 +142,7 @@ def view(**changes) -> GraphView:
 GATE = StartGate(
     JOINTS,
     {j: f"/{j}/effort_command" for j in JOINTS},
-    listeners=1,
+    Participants(tuple(JOINTS), listeners=1),
 )
 
 

@@ -3,11 +3,12 @@
 Run one per joint, in the joint's namespace:
     ros2 run delta_ladrc controller --ros-args -r __ns:=/joint1 -p joint:=joint1 ...
 
-For each stamp t_k of which it holds both /joint_states and /joint_reference, the node calls
-the core controller once (``update(y_k, r_k, rdot_k, rddot_k, h)``) and publishes
-``effort_command`` (sensor_msgs/JointState, one joint, the torque in ``effort``) stamped t_k,
-then, for LADRC, ``eso_state`` (z1 in position, z2 in velocity, z3 / b0 in effort). A stamp
-already answered gets the same messages again; the node never reads a clock.
+For each stamp t_k of which it holds both /joint_states and /joint_reference (which stamps to
+answer, and when, is ``delta_protocol.pairing``'s), the node calls the core controller once
+(``update(y_k, r_k, rdot_k, rddot_k, h)``) and publishes ``effort_command``
+(sensor_msgs/JointState, one joint, the torque in ``effort``) stamped t_k, then, for LADRC,
+``eso_state`` (z1 in position, z2 in velocity, z3 / b0 in effort). A stamp already answered
+gets the same messages again; the node never reads a clock.
 
 The tunable parameters of ``CONTROLLER_PARAMETERS`` accept ``ros2 param set``: a change is
 checked by ``factory.checked_change`` and applied at the next step through ``retune``;
@@ -33,6 +34,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
 from delta_protocol.names import REFERENCE_TOPIC, STATE_TOPIC
+from delta_protocol.pairing import StepPairing, Update
+from delta_protocol.participants import Participants, shortfall
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.execution import split_node_arguments
 from delta_ros.live_params import LiveParameters
@@ -80,12 +83,6 @@ NODE_PARAMETERS = (
     STAY_AFTER_RUN,
     *REALTIME_PARAMETERS,
 )
-MAX_PENDING_STATES = 1000
-"""States kept waiting for their reference before the oldest is dropped."""
-MAX_PENDING_REFERENCES = 200_000
-"""Reference points kept ahead (200 s at 1 kHz) before the oldest is dropped."""
-STALE_SWEEP_STEPS = 256
-"""Every this many updates, drop buffered inputs older than the step answered."""
 
 
 class ControllerNode(Node):
@@ -116,12 +113,7 @@ class ControllerNode(Node):
         self.is_ladrc = values["controller_type"] == "ladrc"
         self.index = 0
         self.state_names: tuple[str, ...] = ()
-        # pending inputs by stamp [ns]: states waiting for their reference, references ahead
-        self.states: dict[int, float] = {}
-        self.references: dict[int, tuple[float, float, float]] = {}
-        self.last_stamp_ns: int | None = None  # the last step answered
-        self.started = False
-        self.updates = 0
+        self.pairing = StepPairing(self.h, self.period_ns)  # which stamps to answer
         self.aux_every = values["aux_decimation"]
         # effort_command and eso_state go out as CDR bytes (delta_ros.wire)
         self.effort_wire = JointStateWire([self.joint])
@@ -133,7 +125,7 @@ class ControllerNode(Node):
         self.pub_eso = (
             self.create_publisher(JointState, "eso_state", CONTROL_QOS) if self.is_ladrc else None
         )
-        self.listeners = values["listeners"]
+        self.participants = Participants(listeners=values["listeners"])
         self.state_subscription = None  # see subscribe_when_matched
         self.match_timer = self.create_timer(
             MATCH_POLL_S, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -177,19 +169,23 @@ class ControllerNode(Node):
         # the counted ones (the plant, and a recorder the runner counts), and every reader
         # already on the graph (a recorder started by hand, which nobody counts, would
         # otherwise miss the first answers while its endpoints are still being matched)
-        efforts = self.pub_effort.get_subscription_count()
-        wanted = max(1 + self.listeners, volatile_readers(self, self.pub_effort.topic_name))
-        esos = self.pub_eso.get_subscription_count() if self.pub_eso is not None else 0
-        eso_wanted = (
-            max(self.listeners, volatile_readers(self, self.pub_eso.topic_name))
-            if self.pub_eso is not None
-            else 0
-        )
-        if efforts < wanted or esos < eso_wanted:
+        waiting = [
+            shortfall(
+                pub.topic_name,
+                pub.get_subscription_count(),
+                wanted,
+                volatile_readers(self, pub.topic_name),
+            )
+            for pub, wanted in (
+                (self.pub_effort, self.participants.effort_readers()),
+                (self.pub_eso, self.participants.aux_readers()),
+            )
+            if pub is not None
+        ]
+        if any(waiting):
             self.get_logger().info(
-                f"{self.joint}: waiting for effort_command subscribers ({efforts} of "
-                f"{wanted} matched, the plant among them)"
-                + (f" and eso_state subscribers ({esos} of {eso_wanted})" if eso_wanted else ""),
+                f"{self.joint}: waiting for {'; '.join(w for w in waiting if w)} (the plant "
+                "among the effort_command subscribers)",
                 throttle_duration_sec=2.0,
             )
             return False
@@ -198,7 +194,7 @@ class ControllerNode(Node):
         )
         self.destroy_timer(self.match_timer)
         self.get_logger().info(
-            f"{self.joint}: effort_command matched the plant and {self.listeners} "
+            f"{self.joint}: effort_command matched the plant and {self.participants.listeners} "
             f"listener(s){', eso_state as many' if self.pub_eso else ''}; following /joint_states"
         )
         return True
@@ -229,18 +225,16 @@ class ControllerNode(Node):
             # their DDS participants at the same moment have deadlocked Fast DDS (see
             # delta_bringup.processes.NodeProcesses.stop_all)
             self.run_end.linger_s = LINGER_S * (2 + self.index)
-        stamp_ns = msg.stamp_ns
-        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
-            if stamp_ns == self.last_stamp_ns:
-                self.publish()  # a repeated step: answer it again, unchanged
-                if self.eso_bytes:  # and its observer state (a recorder may need it)
-                    self.pub_eso.publish(self.eso_bytes)
-            return
-        self.states[stamp_ns] = msg.position[self.index]
-        if stamp_ns not in self.references:
-            self.report_reference_gap(stamp_ns)
-        self.try_update(stamp_ns)
-        self.bound(self.states, MAX_PENDING_STATES, REFERENCE_TOPIC)
+        update = self.pairing.state(msg.stamp_ns, msg.position[self.index])
+        if update is True:  # a repeated step: answer it again, unchanged
+            self.publish()
+            if self.eso_bytes:  # and its observer state (a recorder may need it)
+                self.pub_eso.publish(self.eso_bytes)
+        elif update:
+            self.answer(update)
+        elif self.pairing.waiting_for_reference(msg.stamp_ns):
+            self.report_reference_gap(msg.stamp_ns)
+        self.report_dropped()
 
     def contradiction(self, names: tuple[str, ...]) -> str | None:
         """Why this controller's ``joint`` contradicts the plant's /joint_states ``names``
@@ -267,26 +261,18 @@ class ControllerNode(Node):
         if not msg.points or self.joint not in msg.joint_names:
             return
         i = list(msg.joint_names).index(self.joint)
-        start_ns = ns_from_stamp(msg.header.stamp)
-        last = self.last_stamp_ns
-        for point in msg.points:
-            stamp_ns = start_ns + ns_from_stamp(point.time_from_start)
-            if last is not None and stamp_ns <= last:
-                continue
-            self.references[stamp_ns] = (
-                point.positions[i],
-                point.velocities[i],
-                point.accelerations[i],
-            )
-            if stamp_ns in self.states:
-                self.try_update(stamp_ns)
-                last = self.last_stamp_ns
-        self.bound(self.references, MAX_PENDING_REFERENCES, STATE_TOPIC)
+        points = [
+            (ns_from_stamp(p.time_from_start), p.positions[i], p.velocities[i], p.accelerations[i])
+            for p in msg.points
+        ]
+        for update in self.pairing.reference(ns_from_stamp(msg.header.stamp), points):
+            self.answer(update)
+        self.report_dropped()
 
     def report_reference_gap(self, stamp_ns: int) -> None:
         """Say so when the state of a step arrives before its reference: in lockstep the step
         waits for the reference; a window that comes late shows up here."""
-        ahead = max(self.references, default=None)
+        ahead = self.pairing.reference_ahead_ns()
         self.get_logger().warning(
             f"{self.joint}: ran out of reference at t = {stamp_ns * 1e-9:.4f} s ("
             + (
@@ -298,52 +284,31 @@ class ControllerNode(Node):
             throttle_duration_sec=1.0,
         )
 
-    def try_update(self, stamp_ns: int) -> None:
-        if stamp_ns not in self.states or stamp_ns not in self.references:
-            return
-        y = self.states.pop(stamp_ns)
-        r, rd, rdd = self.references.pop(stamp_ns)
-        step = stamp_ns // self.period_ns
-        self.live.at_step(step, stamp_ns)  # the step boundary
-        if not self.started:
-            self.controller.reset(y)
-            self.started = True
-        # The step is the stamp difference: h in lockstep; more when a realtime plant skipped
-        # periods (the core recomputes its discretisation for that dt).
-        dt = self.h
-        if self.last_stamp_ns is not None:
-            elapsed_ns = stamp_ns - self.last_stamp_ns
-            if elapsed_ns != self.period_ns:
-                dt = elapsed_ns * 1e-9
-        u = self.controller.update(y, r, rd, rdd, dt)
-        self.last_stamp_ns = stamp_ns
-        self.effort_bytes = self.effort_wire.encode(stamp_ns, effort=(u,))
+    def answer(self, update: Update) -> None:
+        """One core update for ``update``'s step, its command and observer state published."""
+        self.live.at_step(update.step, update.stamp_ns)  # the step boundary
+        if update.first:
+            self.controller.reset(update.y)
+        u = self.controller.update(update.y, update.r, update.rd, update.rdd, update.dt)
+        self.effort_bytes = self.effort_wire.encode(update.stamp_ns, effort=(u,))
         self.publish()
         self.eso_bytes = b""
-        if self.pub_eso is not None and step % self.aux_every == 0:
+        if self.pub_eso is not None and update.step % self.aux_every == 0:
             z1, z2, z3 = self.controller.observer_state
             self.eso_bytes = self.effort_wire.encode(
-                stamp_ns, (z1,), (z2,), (z3 / self.controller.b0,)
+                update.stamp_ns, (z1,), (z2,), (z3 / self.controller.b0,)
             )
             self.pub_eso.publish(self.eso_bytes)
-        self.updates += 1
-        if self.updates % STALE_SWEEP_STEPS == 0 or self.states:
-            # what a realtime plant's skipped periods left behind
-            for old in [s for s in self.states if s < stamp_ns]:
-                del self.states[old]
-        if self.updates % STALE_SWEEP_STEPS == 0:
-            for old in [s for s in self.references if s < stamp_ns]:
-                del self.references[old]
         if self.controller.fault:
             self.get_logger().warning(
                 f"{self.joint}: {self.controller.fault}", throttle_duration_sec=1.0
             )
 
-    def bound(self, pending: dict, most: int, other: str) -> None:
-        """Keep at most ``most`` unmatched entries: the other stream may be absent."""
-        if len(pending) > most:
-            for old in sorted(pending)[: len(pending) - most]:
-                del pending[old]
+    def report_dropped(self) -> None:
+        """Say so when unmatched inputs were dropped: the other stream may be absent."""
+        if self.pairing.dropped:
+            other = REFERENCE_TOPIC if self.pairing.dropped == "reference" else STATE_TOPIC
+            self.pairing.dropped = ""
             self.get_logger().warning(
                 f"{self.joint}: no matching {other} message; waiting", throttle_duration_sec=5.0
             )

@@ -10,13 +10,18 @@ that arrives is classified:
 When step k times out, each joint still missing is named either *silent* (nothing from it since
 step k was published) or *answering the wrong step* (the last stamp it carried since then and
 how many), and the verdict is ``wrong_stamp`` if any missing joint was answering, else
-``step_timeout``. Pure: no rclpy.
+``step_timeout``. :class:`PendingStep` holds the answers of the step the plant waits on and
+decides, from the wall times it is given, when step 0 is re-sent and when a step times out.
+Pure: no rclpy, no clock of its own.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+
+from delta_protocol.exit_codes import EXIT_WRONG_STAMP
+from delta_protocol.run_end import Verdict
 
 
 @dataclass
@@ -90,6 +95,97 @@ class StepAnswers:
             else:
                 parts.append(f"{joint} (silent)")
         return ("wrong_stamp" if answering else "step_timeout"), ", ".join(parts)
+
+
+RESEND = "resend"
+""":meth:`PendingStep.supervise`'s decision to publish state 0 again."""
+
+
+class PendingStep:
+    """The step the plant waits on: one answer per joint (module docstring).
+
+    Parameters
+    ----------
+    joints : sequence of str
+        Joint names, in the plant's order (the order of :meth:`take`).
+    period_ns : int
+        Control period h [ns], > 0.
+    period_s : float
+        The same in seconds, for messages.
+    """
+
+    def __init__(self, joints: Sequence[str], period_ns: int, period_s: float) -> None:
+        self.joints = tuple(joints)
+        self.period_s = period_s
+        self.answers = StepAnswers(self.joints, period_ns)
+        self.efforts: dict[str, float | None] = dict.fromkeys(self.joints)
+        self.held = False  # every joint answered step 0, a recorder has not heard it all yet
+
+    def answer(self, joint: str, effort: float, stamp_ns: int, step: int) -> tuple[str, str]:
+        """``joint``'s command stamped ``stamp_ns`` while ``step`` is pending: kept if it
+        answers it. Returns ``(kind, message)`` as :meth:`StepAnswers.classify`, except that a
+        wrong stamp always gets a message (the first in full, the later ones counted: log those
+        throttled)."""
+        kind, message = self.answers.classify(joint, stamp_ns, step)
+        if kind == "pending":
+            self.efforts[joint] = effort
+        elif kind == "wrong" and not message:
+            message = (
+                f"{joint}: {self.answers.by_joint[joint].wrong_total} commands answering no "
+                f"pending step so far (the last stamped {stamp_ns} ns, expected "
+                f"{step * self.answers.period_ns} ns)"
+            )
+        return kind, message
+
+    @property
+    def complete(self) -> bool:
+        """Whether every joint has answered the pending step."""
+        return all(v is not None for v in self.efforts.values())
+
+    def take(self) -> list[float]:
+        """The pending step's efforts in joint order [N m]; the next step starts empty."""
+        tau = [self.efforts[j] for j in self.joints]
+        self.clear()
+        return tau  # type: ignore[return-value]
+
+    def clear(self) -> None:
+        """Forget the answers held (realtime: the clock starts; lockstep: the step is taken)."""
+        self.efforts = dict.fromkeys(self.joints)
+
+    def supervise(
+        self,
+        step: int,
+        waited_s: float,
+        since_published_s: float,
+        timeout_s: float,
+        resend_after_s: float,
+        source: str,
+        recorders_waiting: Callable[[], list[str]],
+    ) -> Verdict | str | None:
+        """What the plant does about the pending ``step``, ``waited_s`` after its first
+        publication and ``since_published_s`` after the last: a :class:`Verdict` once
+        ``timeout_s`` has passed (naming who did not answer, or which recorder did not hear
+        step 0), :data:`RESEND` for state 0 after ``resend_after_s``, else None. ``source``
+        names the step source in the verdict."""
+        if waited_s > timeout_s and self.held:
+            return Verdict(
+                f"{source}: every joint answered step 0, but after {waited_s:.1f} s still "
+                f"waiting for: {', '.join(recorders_waiting())}",
+                1,
+                "step_timeout",
+            )
+        if waited_s > timeout_s:
+            missing = [j for j, v in self.efforts.items() if v is None]
+            reason, named = self.answers.timeout(missing, step)
+            return Verdict(
+                f"{source}: no effort for step {step} (t = {step * self.period_s:.3f} s) "
+                f"after {waited_s:.1f} s from: {named}",
+                EXIT_WRONG_STAMP if reason == "wrong_stamp" else 1,
+                reason,
+            )
+        if step == 0 and since_published_s > resend_after_s:
+            return RESEND
+        return None
 
 
 def format_stamp(stamp_ns: int | None) -> str:

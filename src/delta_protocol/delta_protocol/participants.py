@@ -4,7 +4,7 @@ The graph's own nodes are fixed (the plant, the trajectory node, one controller 
 each publisher knows whom to wait for among them. What it cannot know is how many further
 nodes must hear every message from step 0: recorders, a test's probe. That is the run's one
 handshake value, ``listeners``, the same on every node. Before its first message of the run, a
-publisher waits until its topic has matched :meth:`Participants.readers` subscriptions:
+publisher waits until its topic has matched as many subscriptions as :class:`Participants` says:
 
 ==============================================  ===========================================
 topic                                           matched readers wanted
@@ -25,13 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from delta_protocol.names import (
-    CLOCK_TOPIC,
-    JOINTS,
-    REFERENCE_TOPIC,
-    STATE_TOPIC,
-    effort_topic,
-)
+from delta_protocol.names import JOINTS
 
 
 @dataclass(frozen=True)
@@ -56,19 +50,31 @@ class Participants:
         if self.listeners < 0:
             raise ValueError(f"participants: listeners = {self.listeners} must be >= 0")
 
-    def readers(self, topic: str) -> int:
-        """Matched subscriptions a publisher of ``topic`` waits for before the run's first
-        message (module docstring's table)."""
-        if topic in (STATE_TOPIC, REFERENCE_TOPIC):
-            return len(self.joints) + self.listeners
-        if topic in {effort_topic(j) for j in self.joints}:
-            return 1 + self.listeners
-        if topic == CLOCK_TOPIC:
-            return self.listeners + int(self.trajectory_on_clock)
+    @property
+    def controllers(self) -> int:
+        """The graph's controllers: one per joint."""
+        return len(self.joints)
+
+    def state_readers(self) -> int:
+        """Readers /joint_states (and /joint_reference) wait for: the controllers + listeners."""
+        return self.controllers + self.listeners
+
+    def effort_readers(self) -> int:
+        """Readers a joint's effort topic waits for: the plant + listeners."""
+        return 1 + self.listeners
+
+    def clock_readers(self) -> int:
+        """Readers /clock waits for: listeners, + the trajectory node when it ticks on it."""
+        return self.listeners + int(self.trajectory_on_clock)
+
+    def aux_readers(self) -> int:
+        """Readers an auxiliary topic (eso_state, /platform_reference, /platform_pose,
+        /plant/disturbance, /tf) waits for: the listeners."""
         return self.listeners
 
-    def shortfall(self, topic: str, matched: int, discovered: int = 0) -> str:
-        """What ``topic``'s publisher still waits for, ``''`` once ``matched`` reaches both the
-        wanted readers and the ``discovered`` ones nobody counted."""
-        wanted = max(self.readers(topic), discovered)
-        return "" if matched >= wanted else f"{topic} subscribers ({matched} of {wanted} matched)"
+
+def shortfall(topic: str, matched: int, wanted: int, discovered: int = 0) -> str:
+    """What ``topic``'s publisher still waits for, ``''`` once ``matched`` reaches both the
+    ``wanted`` readers and the ``discovered`` ones nobody counted."""
+    wanted = max(wanted, discovered)
+    return "" if matched >= wanted else f"{topic} subscribers ({matched} of {wanted} matched)"

@@ -112,6 +112,21 @@ class RealtimeSteps:
                 return value, stamp
         return 0.0, -1
 
+    def periods_due(self, elapsed_ns: int, last_steps: int | None) -> int:
+        """The last period due ``elapsed_ns`` after the clock's start (at most ``last_steps``,
+        the run's length, when it has one)."""
+        due = elapsed_ns // self.period_ns
+        return due if last_steps is None else min(due, last_steps)
+
+    def silent(self, now_s: float, start_s: float, timeout_s: float) -> list[str]:
+        """The joints whose newest admitted command arrived more than ``timeout_s`` before
+        ``now_s`` (or none since the clock's start ``start_s``): the run ends naming them."""
+        return [
+            j
+            for j in self.joints
+            if now_s - (self.arrivals[j][-1][0] * 1e-9 if self.arrivals[j] else start_s) > timeout_s
+        ]
+
     def period(self, k: int, start_ns: int, h: float) -> PeriodOutcome:
         """Judge and pick every joint's command for period ``k`` starting at ``start_ns`` [ns]
         (``h`` the period [s], for the messages)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from delta_protocol.names import RUN_END_TOPIC  # noqa: F401 - re-exported (its home: names)
 
@@ -44,6 +44,15 @@ teardown), and peers tearing down their DDS participants all at once have deadlo
 
 ANNOUNCED = "announced on /plant/run_end"
 """Words of the plant's log line when it publishes the announcement (the bring-up reads it)."""
+
+
+class Verdict(NamedTuple):
+    """Why a run must end now: the one-line ``message``, the plant's ``exit_code`` and the
+    ``reason`` (one of ``REASONS``) it is announced with."""
+
+    message: str
+    exit_code: int = 1
+    reason: str = "failed"
 
 
 @dataclass(frozen=True)

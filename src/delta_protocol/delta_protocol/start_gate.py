@@ -4,7 +4,7 @@ Step 0 goes out only when it cannot be missed. The plant's adapter looks at the 
 (``GraphView``: matched and discovered endpoint counts, the trajectory's start pose) and asks
 the gate what is missing; step 0 goes out once nothing is, ``settle_s`` later and no earlier
 than ``discovery_s`` after the plant's start. Wanted, with ``listeners`` the run's listeners
-(``delta_ros.participants``):
+(``delta_protocol.participants``):
 
 - every /jointN/effort_command has a matched publisher, identified by admission;
 - /joint_states has matched the three controllers plus ``listeners`` and every volatile
@@ -25,6 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from delta_protocol.names import CLOCK_TOPIC
+from delta_protocol.participants import Participants
 
 
 @dataclass(frozen=True)
@@ -48,9 +49,13 @@ class StartGate:
 
     joints: Sequence[str]
     effort_topics: Mapping[str, str]  # joint -> topic
-    listeners: int = 0
-    wait_for_reference: bool = True
+    participants: Participants = Participants()  # trajectory_on_clock: wait for the reference
     trajectory_node: str = "trajectory"
+
+    @property
+    def wait_for_reference(self) -> bool:
+        """Whether the trajectory node (on /clock, its start pose) is waited for."""
+        return self.participants.trajectory_on_clock
 
     def missing(self, view: GraphView) -> list[str]:
         """Who is not connected yet, one phrase each ([] once step 0 may go out)."""
@@ -60,7 +65,8 @@ class StartGate:
             if view.effort_publishers[joint] < 1
         ]
         missing += [f"{topic} (publishers not yet identified)" for topic in view.unsettled]
-        wanted = len(self.joints) + self.listeners
+        who = self.participants
+        wanted = who.state_readers()
         if view.state_matched < wanted:
             missing.append(f"/joint_states subscribers ({view.state_matched} of {wanted} matched)")
         if view.state_matched < view.state_discovered:
@@ -68,18 +74,18 @@ class StartGate:
                 f"/joint_states subscribers ({view.state_matched} of {view.state_discovered} "
                 "discovered matched)"
             )
+        besides = who.effort_readers() - 1  # the plant is one of them
         for topic in self.effort_topics.values():
             have = view.effort_listeners[topic]
-            if have < self.listeners:
+            if have < besides:
                 missing.append(
-                    f"{topic} subscribers besides the plant ({have} of {self.listeners} discovered)"
+                    f"{topic} subscribers besides the plant ({have} of {besides} discovered)"
                 )
-        reference = int(self.wait_for_reference)
         for topic, have in view.aux_matched.items():
-            wanted = self.listeners + (reference if topic == CLOCK_TOPIC else 0)
+            wanted = who.clock_readers() if topic == CLOCK_TOPIC else who.aux_readers()
             if have < wanted:
                 missing.append(f"{topic} subscribers ({have} of {wanted} matched)")
-        wanted = self.listeners + reference
+        wanted = who.clock_readers()
         if view.clock_reliable < wanted:
             missing.append(
                 f"/clock reliable subscribers ({view.clock_reliable} of {wanted} discovered)"

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from delta_protocol.lockstep import StepAnswers
+from delta_protocol.lockstep import PendingStep
 from delta_protocol.names import (
     CLOCK_TOPIC,
     CONTROLLER_INTERFACE_PARAMETER,
@@ -141,10 +141,9 @@ class PlantNode(Node):
             self.pub_clock,
             counted + ([robot_tf.pub_tf] if robot_tf else []),
             p,
-            on_recorder_status=lambda: self.step0_held and self.complete_step_zero(),
+            on_recorder_status=lambda: self.pending.held and self.complete_step_zero(),
         )
-        self.step0_held = False  # every joint answered step 0; a recorder has not heard it all
-        self.efforts: dict[str, float | None] = {j: None for j in JOINTS}
+        self.pending = PendingStep(JOINTS, self.period_ns, self.h)  # the step waited on
         self.state_wire = JointStateWire(JOINTS)
         self.effort_wires = {j: JointStateWire([j], expect=[(0, 0, 1)]) for j in JOINTS}
         self.state_bytes = self.clock_bytes = b""
@@ -156,7 +155,6 @@ class PlantNode(Node):
             JOINTS, self.period_ns, p["command_timeout_periods"], p["stale_command_action"]
         )
         self.steps = RealtimeSteps(JOINTS, self.period_ns, self.watchdog, self.timing)
-        self.answers = StepAnswers(JOINTS, self.period_ns)
         self.timing_summary: dict | None = None
         self.ending = PlantRunEnd(self, self.diagnostics, self.report_timing)
         # Lockstep cost split, seconds summed over steps: state published -> last effort in,
@@ -193,15 +191,15 @@ class PlantNode(Node):
         waiting = self.start_up.recorders_waiting()
         now = time.monotonic()
         if waiting:
-            self.start_up.log_recorders_waiting(waiting, not self.step0_held, now)
-            self.step0_held = True
+            self.start_up.log_recorders_waiting(waiting, not self.pending.held, now)
+            self.pending.held = True
             return
-        if self.step0_held:
+        if self.pending.held:
             self.get_logger().info(
                 f"every recorder has heard step 0, {(now - self.t_step_first) * 1e3:.0f} ms "
                 "after its first publication"
             )
-        self.step0_held = False
+        self.pending.held = False
         self.source.step_zero_heard()
 
     def supervise(self) -> None:

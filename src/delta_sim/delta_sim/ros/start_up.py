@@ -24,6 +24,7 @@ from sensor_msgs.msg import JointState
 
 from delta_protocol.exit_codes import EXIT_CONFIG
 from delta_protocol.names import RECORDER_STATUS_TOPIC
+from delta_protocol.participants import Participants
 from delta_protocol.recorders import recorders_waiting
 from delta_protocol.start_gate import GraphView, StartGate, start_pose_mismatch
 from delta_ros.admission import PublisherGuard, fully_qualified
@@ -114,8 +115,7 @@ class PlantStartUp:
         self.gate = StartGate(
             joints,
             effort_topics,
-            params["listeners"],
-            params["wait_for_reference"],
+            Participants(tuple(joints), params["listeners"], params["wait_for_reference"]),
             params["trajectory_node"],
         )
         self.reference_start: list[float] | None = None

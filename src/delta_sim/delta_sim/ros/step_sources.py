@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_protocol.exit_codes import EXIT_WRONG_STAMP
+from delta_protocol.lockstep import RESEND
 
 PlantNode = Any
 """The plant node (``delta_sim.plant_node.PlantNode``) whose steps a source drives; not
@@ -25,59 +25,46 @@ imported, since that module imports this one."""
 
 
 class StepSource:
-    """The supervision both sources share until step 0 is complete."""
+    """The supervision both sources share until step 0 is complete (``PendingStep``)."""
 
     kind = ""  # how a timeout is named
 
     def __init__(self, plant: PlantNode) -> None:
         self.plant = plant
-
-    def efforts(self) -> np.ndarray:
-        """The pending step's efforts, in joint order [N m]."""
-        return np.array([self.plant.efforts[j] for j in self.plant.joints])
+        self.pending = plant.pending
 
     def unexpected_stamp(self, joint: str, stamp_ns: int) -> None:
         """A command stamped other than the pending step: a repeat passes, a wrong stamp is
-        named (delta_protocol.lockstep)."""
+        named (the first in full, then counted)."""
         plant = self.plant
-        kind, message = plant.answers.classify(joint, stamp_ns, plant.k)
-        if message:
+        kind, message = self.pending.answer(joint, math.nan, stamp_ns, plant.k)
+        if kind != "wrong":
+            return
+        if self.pending.answers.by_joint[joint].wrong_total == 1:
             plant.get_logger().error(message)
-        elif kind == "wrong":
-            plant.get_logger().error(
-                f"{joint}: {plant.answers.by_joint[joint].wrong_total} commands answering no "
-                f"pending step so far (the last stamped {stamp_ns} ns, expected "
-                f"{plant.k * plant.period_ns} ns)",
-                throttle_duration_sec=1.0,
-            )
+        else:
+            plant.get_logger().error(message, throttle_duration_sec=1.0)
 
     def supervise_pending(self, now: float) -> None:
-        """The pending step: its timeout (naming who did not answer, or which recorder did not
-        hear step 0), and re-sends of state 0."""
+        """The pending step: its timeout, and re-sends of state 0."""
         plant = self.plant
-        if plant.step0_held:
+        if self.pending.held:
             plant.complete_step_zero()  # a recorder may have left the graph
-            if not plant.step0_held:
+            if not self.pending.held:
                 return
-        waited = now - plant.t_step_first
-        timeout_s = plant.p["step_timeout_s"]
-        if waited > timeout_s and plant.step0_held:
-            plant.fail(
-                f"{self.kind}: every joint answered step 0, but after {waited:.1f} s still "
-                f"waiting for: {', '.join(plant.start_up.recorders_waiting())}",
-                reason="step_timeout",
-            )
-        elif waited > timeout_s:
-            missing = [j for j, v in plant.efforts.items() if v is None]
-            reason, named = plant.answers.timeout(missing, plant.k)
-            plant.fail(
-                f"{self.kind}: no effort for step {plant.k} (t = {plant.k * plant.h:.3f} s) "
-                f"after {waited:.1f} s from: {named}",
-                EXIT_WRONG_STAMP if reason == "wrong_stamp" else 1,
-                reason=reason,
-            )
-        elif plant.k == 0 and now - plant.t_step_published > plant.p["resend_after_s"]:
+        decision = self.pending.supervise(
+            plant.k,
+            now - plant.t_step_first,
+            now - plant.t_step_published,
+            plant.p["step_timeout_s"],
+            plant.p["resend_after_s"],
+            self.kind,
+            plant.start_up.recorders_waiting,
+        )
+        if decision == RESEND:
             plant.publish_state(resend=True)
+        elif decision:
+            plant.fail(*decision)
 
 
 class LockstepSource(StepSource):
@@ -95,8 +82,8 @@ class LockstepSource(StepSource):
             return  # a repeat of an earlier step, or a wrong stamp
         if not math.isfinite(effort):
             plant.diagnostics.count(joint, effort, stamp_ns, plant.k)
-        plant.efforts[joint] = effort
-        if all(v is not None for v in plant.efforts.values()):
+        self.pending.answer(joint, effort, stamp_ns, plant.k)
+        if self.pending.complete:
             if plant.k == 0:
                 plant.complete_step_zero()
             else:
@@ -110,10 +97,8 @@ class LockstepSource(StepSource):
         plant = self.plant
         t0 = time.perf_counter()
         plant.split["wait"] += t0 - plant.t_wait_from
-        plant.advance(self.efforts())
+        plant.advance(np.array(self.pending.take()))
         plant.split["integrate"] += time.perf_counter() - t0
-        for j in plant.joints:
-            plant.efforts[j] = None
         plant.after_step()
 
     def supervise(self, now: float) -> None:
@@ -145,8 +130,8 @@ class RealtimeSource(StepSource):
             if stamp_ns != 0:
                 self.unexpected_stamp(joint, stamp_ns)
             else:
-                plant.efforts[joint] = effort
-                if all(v is not None for v in plant.efforts.values()):
+                self.pending.answer(joint, effort, stamp_ns, 0)
+                if self.pending.complete:
                     plant.complete_step_zero()
 
     def step_zero_heard(self) -> None:
@@ -156,7 +141,7 @@ class RealtimeSource(StepSource):
         plant.t_run_start_ns = time.monotonic_ns()
         plant.t_run_start = plant.t_last_progress = plant.t_run_start_ns * 1e-9
         plant.watchdog.state_published(0, plant.t_run_start_ns)  # ages count from the start
-        plant.efforts = {j: None for j in plant.joints}
+        self.pending.clear()
         plant.get_logger().info(
             f"every joint answered state 0 "
             f"{(plant.t_run_start - plant.t_step_first) * 1e3:.1f} ms after its first "
@@ -173,12 +158,7 @@ class RealtimeSource(StepSource):
             self.supervise_pending(now)
             return
         timeout_s = plant.p["step_timeout_s"]
-        last = {j: plant.steps.arrivals[j] for j in plant.joints}
-        silent = [
-            j
-            for j in plant.joints
-            if now - (last[j][-1][0] * 1e-9 if last[j] else plant.t_run_start) > timeout_s
-        ]
+        silent = plant.steps.silent(now, plant.t_run_start, timeout_s)
         if silent:
             plant.fail(
                 f"realtime: no effort for {timeout_s:g} s from: {', '.join(silent)}",
@@ -201,9 +181,7 @@ class RealtimeSource(StepSource):
         (states of periods the plant fell behind on are never seen, as samples a real bus
         drops)."""
         plant = self.plant
-        due = (time.monotonic_ns() - plant.t_run_start_ns) // plant.period_ns
-        if plant.last_steps is not None:
-            due = min(due, plant.last_steps)
+        due = plant.steps.periods_due(time.monotonic_ns() - plant.t_run_start_ns, plant.last_steps)
         if self.next > due:
             return
         while self.next <= due:
