@@ -47,6 +47,8 @@ __all__ = [
     "truth_accel",
     "truth_inverse_dynamics_rows",
     "rk4_step",
+    "triangle_table",
+    "step_table",
     "HAVE_NUMBA",
     "N_PARAMS",
 ]
@@ -371,3 +373,29 @@ def rk4_step(x, tau_cmd, dist, period, substeps, pv, x_out):  # pragma: no cover
     for n in range(6):
         x_out[n] = y[n]
     return True
+
+
+@_jit
+def triangle_table(t, offsets, freq, phase_turns, amp, out):  # pragma: no cover - compiled
+    """d_i = A_i (1 - 4 |frac(f t_k + phase_i / (2 pi) + 1/4) - 1/2|) at t_k = t + offsets[k]
+    into ``out`` (n, 3): :meth:`delta_sim.disturbance.TriangleWave.torque_many` of those times,
+    the same operations in the same order (so the same bits).
+
+    offsets: (n,) [s]; freq [Hz]; phase_turns: (3,) phase_i / (2 pi); amp: (3,) A_i [N m].
+    """
+    for k in range(offsets.shape[0]):
+        ft = freq * (t + offsets[k])
+        for i in range(3):
+            x = ft + phase_turns[i] + 0.25
+            frac = x - np.floor(x)
+            out[k, i] = amp[i] * (1.0 - 4.0 * abs(frac - 0.5))
+
+
+@_jit
+def step_table(t, offsets, start, amp, out):  # pragma: no cover - compiled
+    """d_i = A_i where t + offsets[k] >= start, else 0, into ``out`` (n, 3):
+    :meth:`delta_sim.disturbance.StepDisturbance.torque_many` of those times."""
+    for k in range(offsets.shape[0]):
+        on = t + offsets[k] >= start
+        for i in range(3):
+            out[k, i] = amp[i] if on else 0.0

@@ -8,8 +8,10 @@ positive d_i pushes joint i towards positive theta_i (arm down). Models, per joi
   tri(x) = (2/pi) asin(sin x), a zero-mean triangle of peak 1 in phase with sin x
 - :class:`StepDisturbance`:   d_i(t) = A_i for t >= t_0, else 0
 
-Each model is a frozen dataclass with ``torque(t) -> (3,)`` and a vectorised
-``torque_many(ts) -> (n, 3)`` (the plant reads d at the RK4 stage times in one call).
+Each model is a frozen dataclass with ``torque(t) -> (3,)``, a vectorised
+``torque_many(ts) -> (n, 3)`` (numpy, the definition) and ``torque_table(t, offsets) -> (n, 3)``,
+``torque_many(t + offsets)`` bit for bit from a compiled kernel (``delta_sim._fast``): the plant
+reads d at the RK4 stage times of every step through it.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from delta_ros.param_spec import brief_repr
+from delta_sim import _fast
 from delta_sim.errors import ConfigError
 
 __all__ = [
@@ -31,10 +34,12 @@ __all__ = [
     "TriangleWave",
     "StepDisturbance",
     "disturbance_from_config",
+    "warm_up_kernels",
     "DISTURBANCE_TYPES",
 ]
 
 PerJoint = float | Sequence[float]
+_AT_T = np.zeros(1)  # the offsets of a table of one time, t itself
 
 
 class Disturbance(Protocol):
@@ -100,6 +105,10 @@ class NoDisturbance:
         """Zero torque [N m], shape (n, 3)."""
         return np.zeros((np.size(ts), 3))
 
+    def torque_table(self, t: float, offsets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Zero torque [N m] at t + ``offsets`` (n,) [s], shape (n, 3)."""
+        return np.zeros((len(offsets), 3))
+
 
 @dataclass(frozen=True)
 class TriangleWave:
@@ -120,6 +129,7 @@ class TriangleWave:
     phase_rad: PerJoint = 0.0
     _amp: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _phase: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _turns: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         amp = _per_joint(self.amplitude_nm, "amplitude_nm")
@@ -129,6 +139,7 @@ class TriangleWave:
         object.__setattr__(self, "frequency_hz", _finite(self.frequency_hz, "frequency_hz", 0.0))
         object.__setattr__(self, "_amp", np.array(amp))
         object.__setattr__(self, "_phase", np.array(phase))
+        object.__setattr__(self, "_turns", self._phase / (2.0 * math.pi))
 
     def torque_many(self, ts: ArrayLike) -> NDArray[np.float64]:
         """d at times ``ts`` [s], shape (n,) -> (n, 3) [N m]."""
@@ -138,9 +149,16 @@ class TriangleWave:
         frac = x - np.floor(x)
         return self._amp * (1.0 - 4.0 * np.abs(frac - 0.5))
 
+    def torque_table(self, t: float, offsets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """d at t + ``offsets`` (n,) [s], shape (n, 3) [N m]: ``torque_many(t + offsets)``."""
+        out = np.empty((len(offsets), 3))
+        _fast.triangle_table(float(t), offsets, self.frequency_hz, self._turns, self._amp, out)
+        return out
+
     def torque(self, t: float) -> NDArray[np.float64]:
-        """d(t) [N m], shape (3,)."""
-        return self.torque_many(t)[0]
+        """d(t) [N m], shape (3,): ``torque_many(t)[0]``."""
+        # t + 0.0 is t but for the sign of a zero, which the kernel's + 1/4 drops
+        return self.torque_table(t, _AT_T)[0]
 
 
 @dataclass(frozen=True)
@@ -170,9 +188,23 @@ class StepDisturbance:
         t = np.atleast_1d(np.asarray(ts, dtype=float))[:, None]
         return np.where(t >= self.start_s, self._amp, 0.0)
 
+    def torque_table(self, t: float, offsets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """d at t + ``offsets`` (n,) [s], shape (n, 3) [N m]: ``torque_many(t + offsets)``."""
+        out = np.empty((len(offsets), 3))
+        _fast.step_table(float(t), offsets, self.start_s, self._amp, out)
+        return out
+
     def torque(self, t: float) -> NDArray[np.float64]:
         """d(t) [N m], shape (3,)."""
         return self._amp.copy() if t >= self.start_s else np.zeros(3)
+
+
+def warm_up_kernels() -> None:
+    """Compile (or load from numba's cache) every model's ``torque_table`` kernel now, a few
+    milliseconds each the first time in a process, rather than at the first step after a live
+    change of the disturbance's type."""
+    for model in (TriangleWave(0.0, 0.0), StepDisturbance(0.0)):
+        model.torque_table(0.0, _AT_T)
 
 
 DISTURBANCE_TYPES = ("none", "triangle", "step")

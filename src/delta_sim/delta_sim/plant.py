@@ -20,18 +20,26 @@ same scheme on the numpy reference model (slow; for cross-checks).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from delta_sim import _fast
-from delta_sim.disturbance import NoDisturbance
+from delta_sim.disturbance import NoDisturbance, warm_up_kernels
 from delta_sim.dynamics import TruthDynamics
 from delta_sim.errors import ConfigError, DeltaSimError
 from delta_sim.params import RobotParams
 
 __all__ = ["Plant"]
+
+
+def _contiguous(a: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``a`` as a C-contiguous float64 array of shape (n,): itself when it is one already."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (n,) and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(np.asarray(a, dtype=float).reshape(n))
 
 
 class Plant:
@@ -46,7 +54,8 @@ class Plant:
     substeps : int, optional
         RK4 steps per period, >= 1 (default 5).
     disturbance : object with ``torque(t) -> (3,)``, optional
-        Injected d(t) [N m]; ``torque_many(ts) -> (n, 3)`` is used when present. Default none.
+        Injected d(t) [N m]; ``torque_table(t, offsets) -> (n, 3)`` (d at t + offsets) or else
+        ``torque_many(ts) -> (n, 3)`` is used when present. Default none.
     use_fast : bool, optional
         Integrate with the compiled kernel (default) or the numpy reference model.
 
@@ -88,7 +97,14 @@ class Plant:
             0.5 * self.control_period_s / self.substeps
         )
         self._zero_dist = np.zeros((2 * self.substeps + 1, 3))
-        self._no_dist = isinstance(self.disturbance, NoDisturbance)
+        self._use_disturbance(self.disturbance)
+        if self.use_fast:
+            warm_up_kernels()  # a live change of the disturbance does not compile mid-run
+
+    def _use_disturbance(self, disturbance: Any) -> None:
+        self._no_dist = isinstance(disturbance, NoDisturbance)
+        # the reference (use_fast=False) reads the numpy definition, torque_many
+        self._dist_table = getattr(disturbance, "torque_table", None) if self.use_fast else None
 
     def retune(self, params: RobotParams | None = None, disturbance: Any = None) -> None:
         """Use other robot parameters (e.g. another payload) and/or another disturbance from
@@ -114,14 +130,23 @@ class Plant:
             self._pv_cache = {}
         if disturbance is not None:
             self.disturbance = disturbance
-            self._no_dist = isinstance(disturbance, NoDisturbance)
+            self._use_disturbance(disturbance)
 
     # ------------------------------------------------------------------------------------
     def saturate(self, tau: ArrayLike) -> NDArray[np.float64]:
         """Applied torque sat(tau) [N m], shape (3,): clipped to the limit, non-finite -> 0."""
-        t = np.asarray(tau, dtype=float).reshape(3)
-        t = np.where(np.isfinite(t), t, 0.0)
-        return np.clip(t, -self.torque_limit_nm, self.torque_limit_nm)
+        lim = self.torque_limit_nm
+        out = []
+        # floats, not numpy ufuncs on 3 elements: the same values (the limit is > 0)
+        for v in np.asarray(tau, dtype=float).reshape(3).tolist():
+            if not math.isfinite(v):
+                v = 0.0
+            elif v > lim:
+                v = lim
+            elif v < -lim:
+                v = -lim
+            out.append(v)
+        return np.array(out)
 
     def stage_times(self, t: float) -> NDArray[np.float64]:
         """Times t + k h / 2, k = 0..2 substeps [s], at which ``step`` reads d."""
@@ -131,6 +156,8 @@ class Plant:
         """d at :meth:`stage_times` [N m], shape (2 substeps + 1, 3)."""
         if self._no_dist:
             return self._zero_dist
+        if self._dist_table is not None:
+            return np.ascontiguousarray(self._dist_table(t, self._half_steps), dtype=float)
         ts = self.stage_times(t)
         many = getattr(self.disturbance, "torque_many", None)
         if many is not None:
@@ -205,11 +232,11 @@ class Plant:
         ndarray, shape (6,)
             State at t_k + T; all NaN (and ``last_error`` set) if the integration failed.
         """
-        xv = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(6))
+        xv = _contiguous(x, 6)
         dist = self.disturbance_table(float(t))
         if self.use_fast:
             out = np.empty(6)
-            tau = np.ascontiguousarray(np.asarray(tau_cmd, dtype=float).reshape(3))
+            tau = _contiguous(tau_cmd, 3)
             # the kernel saturates (same rule as saturate()) to save a numpy round trip
             ok = _fast.rk4_step(xv, tau, dist, self.control_period_s, self.substeps, self._pv, out)
         else:
