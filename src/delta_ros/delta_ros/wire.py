@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 ENCAPSULATION = b"\x00\x01\x00\x00"
 _U32 = struct.Struct("<I")
@@ -491,3 +491,183 @@ def _read_points(view: memoryview, offset: int, n: int, points: int) -> tuple:
                 f"the points hold {sorted(lengths)} {kind} for {n} joint names (0 or {n} in all)"
             )
     return (tuple(offsets_ns), *columns)
+
+
+# ---------------------------------------------------------------------------------------------
+# Messages of other types that differ from a sample only in a few fields (CdrTemplate).
+
+_PRIMITIVES = {
+    "boolean": "?",
+    "octet": "c",
+    "uint8": "B",
+    "int8": "b",
+    "uint16": "H",
+    "int16": "h",
+    "uint32": "I",
+    "int32": "i",
+    "uint64": "Q",
+    "int64": "q",
+    "float": "f",
+    "double": "d",
+}
+
+
+def _field_kind(kind: str) -> tuple[str, str, int | None]:
+    """('scalar' | 'sequence' | 'array', element type, array length) of an rclpy field type
+    (``get_fields_and_field_types``); bounds of bounded strings and sequences are dropped."""
+    if kind.startswith("sequence<"):
+        return "sequence", kind[len("sequence<") : -1].split(",")[0].strip(), None
+    if kind.endswith("]"):
+        element, _, length = kind[:-1].rpartition("[")
+        return "array", element, int(length)
+    return "scalar", kind, None
+
+
+class _Hole(NamedTuple):
+    """Where ``CdrTemplate.encode`` writes values: a fixed run of primitives (``layout``), or a
+    sequence of elements of ``doubles`` float64 each (its count, padding and values)."""
+
+    layout: struct.Struct | None
+    doubles: int
+    pad: int  # variable hole: bytes of padding between the count and the first value
+
+
+class CdrTemplate:
+    """CDR bytes of messages that are a sample message but for a few fields (the holes).
+
+    The sample's type is read through rclpy's introspection (``get_fields_and_field_types``)
+    and written as ``serialize_message`` writes it (XCDR1, little endian, module docstring);
+    every field but the holes is serialized once. A hole is a field's path from the message,
+    names and sequence indices, e.g. ``("header", "stamp")`` or ``("markers", 4, "points")``,
+    listed in the order of the message. Each call of ``encode`` gives one value sequence per
+    hole: the primitives of the field flattened in field order (a stamp: ``(sec, nanosec)``; a
+    Point: ``(x, y, z)``), or, for a hole that is a sequence of elements made of float64 only
+    (e.g. ``geometry_msgs/Point[]``), all its elements' values flattened, or those values
+    already packed as little-endian float64 bytes (``numpy.ndarray.tobytes`` of a '<f8'
+    array): any number of elements if the sample's sequence has some, none if it is empty (the
+    padding after the sequence depends on that; keep a template per case).
+    """
+
+    def __init__(self, sample: Any, holes: Sequence[tuple]) -> None:
+        self._wanted = [tuple(h) for h in holes]
+        self._chunks: list[bytes] = []
+        self._holes: list[_Hole] = []
+        self._buffer = bytearray()
+        self._offset = 0
+        self._fmt: list[str] | None = None  # the format of the fixed hole being compiled
+        self._message(sample, ())
+        if len(self._holes) != len(self._wanted):
+            found = len(self._holes)
+            raise ValueError(
+                f"hole {self._wanted[found]!r} is not a field of the sample (or out of order)"
+            )
+        self._tail = bytes(self._buffer)
+        del self._buffer, self._fmt
+
+    # -- compiling
+    def _primitive(self, code: str, value: Any) -> None:
+        size = struct.calcsize(code)
+        pad = _pad(self._offset, min(size, 8))
+        if self._fmt is not None:
+            self._fmt.append("x" * pad + code)
+        else:
+            self._buffer += b"\x00" * pad + struct.pack("<" + code, value)
+        self._offset += pad + size
+
+    def _string(self, text: str) -> None:
+        if self._fmt is not None:
+            raise ValueError("a hole cannot hold a string")
+        data = text.encode() + b"\x00"
+        self._primitive("I", len(data))
+        self._buffer += data
+        self._offset += len(data)
+
+    def _value(self, value: Any, element: str, path: tuple) -> None:
+        code = _PRIMITIVES.get(element)
+        if code is not None:
+            self._primitive(code, value)
+        elif element == "string" or element.startswith("string<"):
+            self._string(value)
+        elif "/" in element:
+            self._message(value, path)
+        else:
+            raise ValueError(f"field type {element!r} is not supported")
+
+    def _message(self, msg: Any, path: tuple) -> None:
+        for name, kind in msg.get_fields_and_field_types().items():
+            here = (*path, name)
+            wanted = len(self._holes) < len(self._wanted) and self._wanted[len(self._holes)]
+            if here == wanted:
+                self._hole(getattr(msg, name), kind, here)
+            else:
+                self._field(getattr(msg, name), kind, here)
+
+    def _field(self, value: Any, kind: str, path: tuple) -> None:
+        shape, element, _ = _field_kind(kind)
+        if shape == "scalar":
+            self._value(value, element, path)
+            return
+        if shape == "sequence":
+            self._primitive("I", len(value))
+        for i, item in enumerate(value):
+            here = (*path, i)
+            wanted = len(self._holes) < len(self._wanted) and self._wanted[len(self._holes)]
+            if here == wanted and "/" in element:
+                self._hole(item, element, here)
+            else:
+                self._value(item, element, here)
+
+    def _hole(self, value: Any, kind: str, path: tuple) -> None:
+        if self._fmt is not None:
+            raise ValueError(f"hole {path!r} inside another hole")
+        shape, element, _ = _field_kind(kind)
+        if shape == "sequence":  # a variable hole: the count, then elements of float64 only
+            pad = _pad(self._offset, 4)
+            self._buffer += b"\x00" * pad
+            self._offset += pad + 4  # the count, written per call
+            self._chunks.append(bytes(self._buffer))
+            self._buffer = bytearray()
+            self._fmt = []
+            for i, item in enumerate(value[:1]):
+                self._value(item, element, (*path, i))
+            codes = "".join(self._fmt)
+            values = codes.lstrip("x")
+            if values.strip("d"):
+                raise ValueError(f"hole {path!r}: a sequence hole holds float64 values only")
+            self._offset += 8 * len(values) * max(len(value) - 1, 0)
+            self._holes.append(_Hole(None, len(values), len(codes) - len(values)))
+        else:
+            self._chunks.append(bytes(self._buffer))
+            self._buffer = bytearray()
+            self._fmt = []
+            self._value(value, element, path)
+            self._holes.append(_Hole(struct.Struct("<" + "".join(self._fmt)), 0, 0))
+        self._fmt = None
+
+    # -- encoding
+    def encode(self, *values: Sequence[float | int]) -> bytes:
+        """The serialized message with each hole's values (class docstring), in hole order."""
+        if len(values) != len(self._holes):
+            raise ValueError(f"{len(self._holes)} holes, {len(values)} value sequences given")
+        out = [ENCAPSULATION]
+        for chunk, hole, given in zip(self._chunks, self._holes, values):
+            out.append(chunk)
+            if hole.layout is not None:
+                out.append(hole.layout.pack(*given))
+                continue
+            packed = isinstance(given, (bytes, bytearray, memoryview))
+            size = len(given) // 8 if packed else len(given)
+            count = size // hole.doubles if hole.doubles else 0
+            if (
+                (packed and len(given) % 8)
+                or count * hole.doubles != size
+                or (count > 0) != (hole.doubles > 0)
+            ):
+                raise ValueError(
+                    f"{len(given)} {'bytes' if packed else 'values'} for a sequence hole of "
+                    + (f"elements of {hole.doubles} float64" if hole.doubles else "no elements")
+                )
+            out.append(_U32.pack(count) + b"\x00" * hole.pad)
+            out.append(bytes(given) if packed else struct.pack(f"<{size}d", *given))
+        out.append(self._tail)
+        return b"".join(out)

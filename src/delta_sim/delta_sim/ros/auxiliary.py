@@ -1,22 +1,37 @@
 """The plant's topics off the critical path: /platform_pose, /plant/disturbance, /robot_markers
-and /tf, published after the state of the steps they are due at."""
+and /tf, published after the state of the steps they are due at.
+
+Each goes out as CDR bytes (``delta_ros.wire``), and only to a topic that has a subscription:
+the count of each publisher's matched subscriptions is asked again at most once every
+``LISTENERS_REFRESH_S`` of wall time, so a subscriber that joins during the run is served from
+then on (a recorder, which subscribes to every topic before step 0, gets every message). Step
+0 and a re-sent state go out whoever listens."""
 
 from __future__ import annotations
+
+import math
+import time
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from delta_protocol.names import DISTURBANCE_TOPIC, PLATFORM_POSE_TOPIC, ROBOT_MARKERS_TOPIC
 from delta_ros.qos import CONTROL_QOS, MARKER_QOS
-from delta_ros.stamps import stamp_from_ns
+from delta_ros.wire import CdrTemplate, JointStateWire
 from delta_sim.decimation import Decimation
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
-from delta_sim.ros.markers import robot_marker_array
+from delta_sim.ros.markers import RobotMarkersWire, Trace
 from delta_sim.ros.robot_tf import RobotStatePublisher
+
+LISTENERS_REFRESH_S = 1.0
+"""How long a publisher's count of matched subscriptions is trusted [s of wall time]."""
+TRACE_POINTS = 400
+"""Platform positions kept for the markers' traced path [-]."""
 
 
 def every_steps(rate_hz: float, h: float) -> int:
@@ -24,12 +39,36 @@ def every_steps(rate_hz: float, h: float) -> int:
     return max(1, int(round(1.0 / (rate_hz * h)))) if rate_hz > 0 else 0
 
 
+class Listeners:
+    """Whether ``publisher`` has a matched subscription, counted again at most once every
+    ``refresh_s`` [s] of ``time.monotonic``."""
+
+    def __init__(self, publisher: Publisher, refresh_s: float = LISTENERS_REFRESH_S) -> None:
+        self.publisher = publisher
+        self.refresh_s = refresh_s
+        self.count = 0
+        self.counted_at = -math.inf
+
+    def any(self, now: float) -> bool:
+        if now - self.counted_at >= self.refresh_s:
+            self.count = self.publisher.get_subscription_count()
+            self.counted_at = now
+        return self.count > 0
+
+
+def point_stamped_wire(frame_id: str) -> CdrTemplate:
+    """geometry_msgs/PointStamped in ``frame_id``: ``encode((sec, nanosec), (x, y, z))``."""
+    sample = PointStamped()
+    sample.header.frame_id = frame_id
+    return CdrTemplate(sample, [("header", "stamp"), ("point",)])
+
+
 class AuxiliaryPublishers:
     """/platform_pose (FK of the measured joints) and /plant/disturbance (the injected torque)
     every ``aux_every`` steps, /robot_markers every ``marker_every``, /tf every ``tf_every``
     (0: off), each with the first published step at or after each multiple
-    (``delta_sim.decimation``). A re-sent step publishes the first two again, not the
-    pictures."""
+    (``delta_sim.decimation``; the schedule is kept whether a topic is listened to or not). A
+    re-sent step publishes the first two again, not the pictures."""
 
     def __init__(
         self,
@@ -47,13 +86,26 @@ class AuxiliaryPublishers:
         self.plant = plant  # its ``disturbance`` (replaced by a live change) gives torque(t)
         self.aux_every, self.marker_every = aux_every, marker_every
         self.robot_tf, self.tf_every = robot_tf, tf_every
-        self.path: list[np.ndarray] = []
+        self.path = Trace(TRACE_POINTS)
         self.pose_due, self.markers_due, self.tf_due = (
             Decimation(every) for every in (aux_every, marker_every, tf_every)
         )
         self.pub_pose = node.create_publisher(PointStamped, PLATFORM_POSE_TOPIC, CONTROL_QOS)
         self.pub_dist = node.create_publisher(JointState, DISTURBANCE_TOPIC, CONTROL_QOS)
         self.pub_markers = node.create_publisher(MarkerArray, ROBOT_MARKERS_TOPIC, MARKER_QOS)
+        self.pose_wire = point_stamped_wire("base")
+        self.dist_wire = JointStateWire(joints)
+        self.markers_wire = RobotMarkersWire(kinematics)
+        self.listeners = {
+            name: Listeners(publisher)
+            for name, publisher in (
+                ("pose", self.pub_pose),
+                ("disturbance", self.pub_dist),
+                ("markers", self.pub_markers),
+                ("tf", robot_tf.pub_tf if robot_tf else None),
+            )
+            if publisher is not None
+        }
 
     @property
     def publishers(self) -> list:
@@ -68,26 +120,32 @@ class AuxiliaryPublishers:
         tf_due = not resend and self.tf_due.due(k)
         if not (pose_due or markers_due or tf_due):
             return
-        stamp = stamp_from_ns(stamp_ns)
-        try:
-            p = self.kinematics.forward(measured)
-        except DeltaSimError:
-            p = np.full(3, np.nan)
+        dist_due = pose_due
+        if k > 0 and not resend:  # step 0 and a re-sent state go out whoever listens
+            now = time.monotonic()
+            listeners = self.listeners
+            pose_due = pose_due and listeners["pose"].any(now)
+            dist_due = dist_due and listeners["disturbance"].any(now)
+            markers_due = markers_due and listeners["markers"].any(now)
+            tf_due = tf_due and "tf" in listeners and listeners["tf"].any(now)
+        stamp = divmod(int(stamp_ns), 1_000_000_000)
+        p = None
+        if pose_due or markers_due or tf_due:
+            try:
+                p = self.kinematics.forward(measured)
+            except DeltaSimError:
+                p = np.full(3, np.nan)
         if pose_due:
-            pose = PointStamped()
-            pose.header.stamp = stamp
-            pose.header.frame_id = "base"
-            pose.point.x, pose.point.y, pose.point.z = (float(v) for v in p)
-            self.pub_pose.publish(pose)
-            dist = JointState(name=list(self.joints))
-            dist.header.stamp = stamp
-            dist.effort = [float(v) for v in self.plant.disturbance.torque(t)]
-            self.pub_dist.publish(dist)
-        if markers_due and np.all(np.isfinite(p)):
+            self.pub_pose.publish(self.pose_wire.encode(stamp, [float(v) for v in p]))
+        if dist_due:
+            effort = [float(v) for v in self.plant.disturbance.torque(t)]
+            self.pub_dist.publish(self.dist_wire.encode(stamp_ns, (), (), effort))
+        if p is None or not (math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])):
+            return
+        if markers_due:
             self.path.append(p)
-            del self.path[:-400]
             self.pub_markers.publish(
-                robot_marker_array(self.kinematics, measured, p, self.path, stamp)
+                self.markers_wire.encode(measured, p, self.path.points, stamp_ns)
             )
-        if tf_due and np.all(np.isfinite(p)):
-            self.robot_tf.publish(measured, p, stamp)
+        if tf_due:
+            self.robot_tf.publish(measured, p, stamp_ns)

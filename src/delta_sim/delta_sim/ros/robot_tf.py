@@ -8,7 +8,8 @@
 - /tf: tf2_msgs/msg/TFMessage with every moving joint (the three active joints and the passive
   ones from the kinematics), stamped with the step's simulated time (the plant passes it to
   ``publish``); reliable, volatile, keep last 100 (tf2's dynamic QoS), every ``tf_decimation``
-  steps.
+  steps. Published as CDR bytes (``delta_ros.wire.CdrTemplate``): the frame names are
+  serialized once, each sample packs its stamps, translations and rotations.
 
 Every stamp is simulated time, as on every other topic of the plant: never the wall clock.
 
@@ -27,7 +28,8 @@ from tf2_msgs.msg import TFMessage
 
 from delta_protocol.names import ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC
 from delta_ros.qos import LATCHED_QOS
-from delta_sim.description import DeltaDescription, quaternion_xyzw
+from delta_ros.wire import CdrTemplate
+from delta_sim.description import DeltaDescription, _rot, quaternion_xyzw, rpy_matrix
 
 TF_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -55,8 +57,60 @@ def transform_message(transforms: list, stamp: Time) -> TFMessage:
     return TFMessage(transforms=out)
 
 
+class MovingTransforms:
+    """``description.transforms(theta, p)``, the same arrays to the bit, with each moving
+    joint's constant part (the rotation of its URDF rpy, its axis and origin) computed once
+    instead of at every sample."""
+
+    def __init__(self, description: DeltaDescription) -> None:
+        self.description = description
+        self._joints = [
+            (joint, rpy_matrix(joint.rpy), np.asarray(joint.axis, dtype=float), joint.xyz)
+            for joint in description.moving
+        ]
+
+    def __call__(self, theta: np.ndarray, p: np.ndarray | None = None) -> list:
+        """(joint, rotation (3, 3), translation (3,)) of every moving joint (the /tf set)."""
+        q = self.description.joint_positions(theta, p)
+        # as DeltaDescription.joint_transform: rpy_matrix(rpy) @ _rot(axis, q)
+        return [
+            (joint, rpy @ _rot(axis, q[joint.name]), np.asarray(xyz, dtype=float))
+            for joint, rpy, axis, xyz in self._joints
+        ]
+
+
+class TransformWire:
+    """The bytes of ``transform_message(transforms, stamp)`` (the same message once
+    deserialized), without building it: one ``CdrTemplate`` per set of (parent, child)
+    frames."""
+
+    def __init__(self) -> None:
+        self._frames: tuple = ()
+        self._template: CdrTemplate | None = None
+
+    def encode(self, transforms: list, stamp_ns: int) -> bytes:
+        """Serialized TFMessage of (joint, rotation (3, 3), translation (3,)) triples, every
+        transform stamped ``stamp_ns`` [ns]."""
+        frames = tuple((joint.parent, joint.child) for joint, _, _ in transforms)
+        if self._template is None or frames != self._frames:
+            holes = []
+            for i in range(len(transforms)):
+                holes += [("transforms", i, "header", "stamp"), ("transforms", i, "transform")]
+            self._template = CdrTemplate(transform_message(transforms, Time()), holes)
+            self._frames = frames
+        stamp = divmod(int(stamp_ns), 1_000_000_000)
+        values: list = []
+        for _, rotation, translation in transforms:
+            values.append(stamp)
+            values.append(
+                [float(v) for v in translation] + [float(v) for v in quaternion_xyzw(rotation)]
+            )
+        return self._template.encode(*values)
+
+
 class RobotStatePublisher:
-    """The plant's description and TF publishers (``publish(theta, p, stamp)`` per sample)."""
+    """The plant's description and TF publishers (``publish(theta, p, stamp_ns)`` per
+    sample)."""
 
     def __init__(
         self, node: Node, description: DeltaDescription, start_stamp: Time | None = None
@@ -68,6 +122,8 @@ class RobotStatePublisher:
         self.pub_static = node.create_publisher(TFMessage, TF_STATIC_TOPIC, LATCHED_QOS)
         self.pub_tf = node.create_publisher(TFMessage, TF_TOPIC, TF_QOS)
         self.publishers = (self.pub_description, self.pub_static, self.pub_tf)
+        self.wire = TransformWire()
+        self.transforms = MovingTransforms(description)
         self.pub_description.publish(String(data=description.urdf()))
         self.pub_static.publish(
             transform_message(
@@ -75,7 +131,8 @@ class RobotStatePublisher:
             )
         )
 
-    def publish(self, theta: np.ndarray, p: np.ndarray, stamp: Time) -> None:
+    def publish(self, theta: np.ndarray, p: np.ndarray, stamp_ns: int) -> None:
         """/tf for measured joint angles ``theta`` [rad] and platform position ``p`` [m], stamped
-        ``stamp``: the simulated time of the step they were measured at."""
-        self.pub_tf.publish(transform_message(self.description.transforms(theta, p), stamp))
+        ``stamp_ns`` [ns]: the simulated time of the step they were measured at."""
+        transforms = self.transforms(theta, p)
+        self.pub_tf.publish(self.wire.encode(transforms, stamp_ns))
