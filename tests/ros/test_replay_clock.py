@@ -13,6 +13,7 @@ later log time: 500 per second.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -25,7 +26,22 @@ STANDIN = REPO / "scripts" / "standin" / "ros2"
 T0_NS = 5_000_000_000
 STEP_NS = 2_000_000
 STEPS = 1501  # 3.000 s of log time
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+STANDIN_MARK = "The Delta LADRC project's stand-in for ros2"
+
+
+def _real_ros2_on_path() -> bool:
+    for d in os.environ.get("PATH", "").split(os.pathsep):
+        exe = Path(d) / "ros2"
+        if exe.is_file() and STANDIN_MARK not in exe.read_text(errors="replace"):
+            return True
+    return False
+
+
+pytestmark = [
+    pytest.mark.ros,
+    pytest.mark.slow,
+    pytest.mark.skipif(_real_ros2_on_path(), reason="a real ros2 on PATH: the stand-in gives way"),
+]
 
 
 def _bag(path: Path, with_clock: bool) -> Path:
@@ -73,10 +89,11 @@ def _play(nodes, ros_env, bag: Path, *args: str) -> tuple[list[int], int, str]:
         )
         probe.node.create_subscription(Clock, "/clock", on_clock, best_effort)
         probe.subscribe("/joint_states", JointState)
-        # --delay: options rosbag2 has too, so that the same command line plays with a real
-        # ros2; the wait lets the probe discover the player before the first message
+        # the probe and the player discover each other before the first message (the
+        # replay's --wait-for-subscribers, which rosbag2 lacks: the stand-in only, see pytestmark)
+        wait = ["--wait-for-subscribers", "60", "--delay", "0.5"]
         player = nodes.start(
-            "play", "", "", command=[str(STANDIN), "bag", "play", str(bag), "--delay", "2", *args]
+            "play", "", "", command=[str(STANDIN), "bag", "play", str(bag), *wait, *args]
         )
         assert player.popen.wait(120) == 0, player.log_tail(40)
         probe.wait_for(
