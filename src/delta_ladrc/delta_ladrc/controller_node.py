@@ -55,8 +55,12 @@ from delta_ros.run import (
 )
 from delta_ros.run_end import LINGER_S, STAY_AFTER_RUN, follow_run_end
 from delta_ros.schedule import SCHEDULE_SPEC, parse_schedule
-from delta_ros.stamps import ns_from_stamp
-from delta_ros.wire import JointStateWire, WireError, decode_joint_state
+from delta_ros.wire import (
+    JointStateWire,
+    WireError,
+    decode_joint_state,
+    decode_joint_trajectory,
+)
 
 MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
@@ -130,7 +134,9 @@ class ControllerNode(Node):
         self.match_timer = self.create_timer(
             MATCH_POLL_S, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
-        self.create_subscription(JointTrajectory, REFERENCE_TOPIC, self.on_reference, CONTROL_QOS)
+        self.create_subscription(  # CDR bytes as well (delta_ros.wire)
+            JointTrajectory, REFERENCE_TOPIC, self.on_reference, CONTROL_QOS, raw=True
+        )
         self.exit_code = 0
         admitted = parse_admitted(values["admit_publishers"])
         self.guard = PublisherGuard(
@@ -255,17 +261,28 @@ class ControllerNode(Node):
             )
         return None
 
-    def on_reference(self, msg: JointTrajectory) -> None:
+    def on_reference(self, data: bytes) -> None:
         """Buffer every point of a reference message (one step or a window ahead), keyed by its
         time: header stamp + time_from_start; points of steps already answered are ignored."""
-        if not msg.points or self.joint not in msg.joint_names:
+        try:
+            window = decode_joint_trajectory(data)
+        except WireError as error:
+            window, problem = None, str(error)
+        else:
+            if self.joint not in window.joint_names or not window.offsets_ns:
+                return
+            complete = window.positions and window.velocities and window.accelerations
+            problem = "" if complete else "points without positions, velocities, accelerations"
+        if problem:
+            self.get_logger().error(
+                f"{self.joint}: unreadable /joint_reference message ({problem}); ignored",
+                throttle_duration_sec=1.0,
+            )
             return
-        i = list(msg.joint_names).index(self.joint)
-        points = [
-            (ns_from_stamp(p.time_from_start), p.positions[i], p.velocities[i], p.accelerations[i])
-            for p in msg.points
-        ]
-        for update in self.pairing.reference(ns_from_stamp(msg.header.stamp), points):
+        i = window.joint_names.index(self.joint)
+        columns = window.positions[i], window.velocities[i], window.accelerations[i]
+        points = list(zip(window.offsets_ns, *columns))
+        for update in self.pairing.reference(window.start_ns, points):
             self.answer(update)
         self.report_dropped()
 

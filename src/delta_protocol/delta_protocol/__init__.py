@@ -8,7 +8,8 @@ objects what they receive and publish what the objects decide. In the order of a
 - :mod:`~delta_protocol.participants`: who takes part (the graph's own nodes and ``listeners``)
   and which readers each publisher waits for;
 - :mod:`~delta_protocol.start_gate`: who must be connected before step 0, the start pose;
-- :mod:`~delta_protocol.recorders`: what the recorders must have heard of step 0;
+- :mod:`~delta_protocol.recorders`: what the recorders must have heard of step 0, what a
+  recorder tells the plant and when it closes its bag;
 - :mod:`~delta_protocol.lockstep`: lockstep steps (step k once every joint answered state k),
   and which answers are repeats or wrong stamps;
 - :mod:`~delta_protocol.pairing`: the controller's side, a state and a reference per stamp;

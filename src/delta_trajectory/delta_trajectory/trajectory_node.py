@@ -40,6 +40,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_protocol.names import CLOCK_TOPIC, REFERENCE_TOPIC
+from delta_protocol.participants import Participants
 from delta_ros.lean_spin import take_all
 from delta_ros.node_defaults import load_node_defaults
 from delta_ros.param_spec import ParamSpec
@@ -139,7 +140,7 @@ class TrajectoryNode(Node):
         self.run_end = follow_run_end(self, values["stay_after_run"])
         # Subscribe to /clock (which starts the plant) only once every reference subscriber
         # has matched, so that no controller can miss the reference of step 0.
-        self.listeners = values["listeners"]
+        self.participants = Participants(tuple(JOINTS), values["listeners"])
         self.match_timer = self.create_timer(
             0.02, self.subscribe_when_matched, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
@@ -152,9 +153,10 @@ class TrajectoryNode(Node):
         )
 
     def subscribe_when_matched(self) -> None:
+        who = self.participants
         if (
-            self.pub_joint.get_subscription_count() < len(JOINTS) + self.listeners
-            or self.pub_point.get_subscription_count() < self.listeners
+            self.pub_joint.get_subscription_count() < who.state_readers()
+            or self.pub_point.get_subscription_count() < who.aux_readers()
         ):
             return
         self.destroy_timer(self.match_timer)
@@ -172,7 +174,7 @@ class TrajectoryNode(Node):
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
             )
         self.get_logger().info(
-            f"/joint_reference matched the controllers and {self.listeners} listener(s); "
+            f"/joint_reference matched the controllers and {who.listeners} listener(s); "
             f"windows of {self.window} step(s) sent ahead; following /clock"
         )
 
