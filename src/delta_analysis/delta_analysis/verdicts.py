@@ -28,17 +28,9 @@ the graph's own: which of two graphs on one domain was ours is not decidable fro
 /parameter_events from a node that is none of the graph's and none of the parameter tools' is
 foreign too. Counts per topic.
 
-The run's own announcement. The plant announces the end of the run once, after it published
-the state of its last step N (``steps`` N, ``sim_time_s`` N h), and only after it published
-its first state. A bag recorded beside a second graph on the domain can hold that graph's
-plant's /plant/run_end too (latched: received when the recorder joined). So an announcement is
-another plant's (:func:`judge_run_ends`) when it ends before the bag's last state (its
-``sim_time_s``, else ``steps`` x h, earlier than that state's stamp), or when it was published
-(its DDS source timestamp, the bag's publish time) before the bag's first state. Of several
-announcements that pass both, the plant's own is the one whose end is nearest the bag's last
-state (the last received among equals); the others are foreign too. The receive time is not
-used: on simulated time the recorder logs a latched announcement and state 0 both at 0, and on
-the wall clock a plant that ends at step 0 can have its announcement taken before state 0.
+The run's own announcement. A bag recorded beside a second graph can hold that graph's latched
+/plant/run_end too: :func:`judge_run_ends` tells the plant's own from the others (its rules are
+in docs/verdicts.md).
 
 Parameter clients. ``ros2 param`` (the project's stand-in, node ``/delta_param_client``, or
 ros2cli's hidden ``/_ros2cli_*`` nodes) is a node on the domain for as long as a call lasts, and
