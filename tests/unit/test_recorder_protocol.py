@@ -407,3 +407,33 @@ def test_the_lines_the_recorder_prints() -> None:
     assert (
         closed_line("bag", metadata) == "[recorder] closed bag bag: 5 messages (/clock: 3, /a: 2)"
     )
+
+
+def _end(steps: int, h: float = 0.001) -> RunEnd:
+    return RunEnd("completed", 0, steps, steps * h, "completed")
+
+
+def test_another_plants_announcement_is_recorded_not_followed() -> None:
+    """A second graph's latched /plant/run_end: published before the recorder started, or
+    before this run's first state, or ending before the last state recorded."""
+    end = RecordingEnd(grace_s=2.0, stay_after_run=False, started_ns=1_000)
+    line = end.announced(_end(0), 10.0, published_ns=900)  # latched from before our start
+    assert "another plant's" in line and "before this recorder started" in line
+    assert not end.ended
+    end.state(0, 2_000)  # state 0 of this run, published at 2 us
+    end.state(3_405_000_000, 5_000)
+    line = end.announced(_end(0), 11.0, published_ns=1_500)
+    assert "before the first state recorded" in line and not end.ended
+    line = end.announced(_end(17), 11.5, published_ns=6_000)  # ends at 0.017 s
+    assert "ends at t = 0.017 s, before the last state recorded" in line and not end.ended
+    line = end.announced(_end(3405), 12.0, published_ns=7_000)  # this run's own
+    assert end.ended and end.run_end.steps == 3405 and "another" not in line
+    assert end.over(12.0 + 2.0, lambda: True)
+
+
+def test_a_run_that_ends_before_its_first_state_is_still_followed() -> None:
+    """The plant refused at step 0 (an intruder) announces before any state: it is believed,
+    since it was published after the recorder started."""
+    end = RecordingEnd(grace_s=2.0, stay_after_run=False, started_ns=1_000)
+    end.announced(RunEnd("intruder", 3, 0, 0.0, "intruder on /joint1/effort_command"), 5.0, 1_200)
+    assert end.ended

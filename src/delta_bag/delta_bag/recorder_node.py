@@ -57,6 +57,7 @@ from delta_protocol.names import (
     PLANT,
     RECORDER_STATUS_TOPIC,
     RUN_END_TOPIC,
+    STATE_TOPIC,
     controller_fqn,
 )
 from delta_protocol.recorders import LATCHED_TOPICS, PROJECT_TOPICS, RecorderStatus, RecordingEnd
@@ -142,7 +143,7 @@ class RecorderNode(Node):
         )
         self.abandoned = False  # a write failed: the file was closed as it was
         self.use_sim_time = sim = bool(self.get_parameter("use_sim_time").value)
-        self.end = RecordingEnd(o.run_end_grace_s, o.stay_after_run)
+        self.end = RecordingEnd(o.run_end_grace_s, o.stay_after_run, time.time_ns())
         me = self.get_fully_qualified_name()
         self.announcements = None if o.run_record else Announcements(me, ANNOUNCED_GRAPH)
         announced = [PARAMETERS_TOPIC] if self.announcements is not None else []
@@ -268,13 +269,16 @@ class RecorderNode(Node):
             take, topic, written = handle.take_message, slot.name, 0
             clock = topic == CLOCK_TOPIC and sim
             follow = not clock and topic in self.followed
+            state = topic == STATE_TOPIC
             while (taken := take(msg_class, True)) is not None:
                 data, info = taken
                 if clock:
                     if (ns := clock_ns_from_cdr(data)) is not None:
                         self.sim_now_ns = ns
                 elif follow:
-                    self._follow(topic, data)
+                    self._follow(topic, data, info.get("source_timestamp", 0))
+                elif state:  # the header stamp leads the message as it leads a Clock
+                    self.end.state(clock_ns_from_cdr(data), info.get("source_timestamp", 0))
                 if not slot.recorded:
                     continue
                 if not slot.registered:
@@ -286,7 +290,7 @@ class RecorderNode(Node):
                 self.status.count(topic, written)
         self._tell()
 
-    def _follow(self, topic: str, data: bytes) -> None:
+    def _follow(self, topic: str, data: bytes, published_ns: int) -> None:
         """A message on /plant/run_end (the first is followed) or /run/parameters (each node's
         latest is kept). A malformed one is recorded, not followed."""
         try:
@@ -295,7 +299,7 @@ class RecorderNode(Node):
                 self.announcements.add(deserialize_message(data, event_class))
             elif not self.end.ended:
                 end = parse_run_end(deserialize_message(data, DiagnosticStatus))
-                self.get_logger().info(self.end.announced(end, time.monotonic()))
+                self.get_logger().info(self.end.announced(end, time.monotonic(), published_ns))
         except Exception as error:
             self.get_logger().warning(f"ignored a malformed {topic}: {error}")
 

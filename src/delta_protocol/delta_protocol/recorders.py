@@ -170,23 +170,59 @@ class RecordingEnd:
     stay_after_run
         Record on after the announcement until stopped.
 
-    Times are a monotonic clock's [s], given by the caller.
+    started_ns
+        When the recorder started, on the clock of the DDS source timestamps (wall time) [ns].
+
+    Times are a monotonic clock's [s], given by the caller. Only the run's own plant's
+    announcement is followed: the plant announces once, after it published the state of its
+    last step, so an announcement published before the recorder started (a second graph's,
+    latched) or before the first state recorded, or one that ends before the last state
+    recorded, is another plant's (:meth:`foreign`): recorded, not followed.
     """
 
-    def __init__(self, grace_s: float, stay_after_run: bool) -> None:
+    def __init__(self, grace_s: float, stay_after_run: bool, started_ns: int = 0) -> None:
         self.grace_s = grace_s
         self.stay_after_run = stay_after_run
+        self.started_ns = started_ns
         self.run_end: RunEnd | None = None  # the announcement, once received
         self.arrived_s = 0.0  # when it arrived
+        self.first_state_published_ns: int | None = None  # source timestamp of the first state
+        self.last_state_ns: int | None = None  # stamp of the newest state recorded
+
+    def state(self, stamp_ns: int | None, published_ns: int) -> None:
+        """A /joint_states message stamped ``stamp_ns``, published at ``published_ns`` (its
+        source timestamp), was recorded."""
+        if self.first_state_published_ns is None:
+            self.first_state_published_ns = published_ns
+        if stamp_ns is not None and (self.last_state_ns is None or stamp_ns > self.last_state_ns):
+            self.last_state_ns = stamp_ns
+
+    def foreign(self, end: RunEnd, published_ns: int) -> str:
+        """Why the announcement ``end`` published at ``published_ns`` is another plant's, or
+        ``''`` when it can be this run's."""
+        if published_ns and published_ns < self.started_ns:
+            return "published before this recorder started"
+        first = self.first_state_published_ns
+        if published_ns and first is not None and published_ns < first:
+            return "published before the first state recorded"
+        last = self.last_state_ns
+        if last is not None and end.sim_time_s < last * 1e-9 - 1e-6:
+            return f"ends at t = {end.sim_time_s:.3f} s, before the last state recorded"
+        return ""
 
     @property
     def ended(self) -> bool:
         """Whether the announcement arrived."""
         return self.run_end is not None
 
-    def announced(self, end: RunEnd, now_s: float) -> str:
-        """The announcement ``end`` arrived at ``now_s``: keep it and start the grace period
-        (only the first is kept: a repeat changes nothing). Returns the line to log."""
+    def announced(self, end: RunEnd, now_s: float, published_ns: int = 0) -> str:
+        """The announcement ``end``, published at ``published_ns`` (0: unknown), arrived at
+        ``now_s``: keep it and start the grace period, unless it is another plant's (only the
+        first is kept: a repeat changes nothing). Returns the line to log."""
+        if why := self.foreign(end, published_ns):
+            return (
+                f"another plant's /plant/run_end ({why}): recorded, not followed: {end.summary()}"
+            )
         if self.run_end is None:
             self.run_end = end
             self.arrived_s = now_s
