@@ -23,7 +23,11 @@ from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from delta_protocol.names import PARAMETERS_TOPIC
+from delta_protocol.names import (
+    CONTROLLER_INTERFACE_PARAMETER,
+    CONTROLLER_INTERFACE_VERSION,
+    PARAMETERS_TOPIC,
+)
 from delta_ros.param_spec import ParameterError, ParamSpec
 from delta_ros.qos import LATCHED_QOS
 
@@ -106,6 +110,19 @@ def declare_parameters(
         values[spec.name] = value
     announce_parameters(node)
     return values
+
+
+def declare_interface_version(node: Node) -> None:
+    """Declare the read-only ``controller_interface_version`` the plant speaks
+    (docs/controller_interface.md)."""
+    node.declare_parameter(
+        CONTROLLER_INTERFACE_PARAMETER,
+        CONTROLLER_INTERFACE_VERSION,
+        ParameterDescriptor(
+            description="version of the controller interface (docs/controller_interface.md)",
+            read_only=True,
+        ),
+    )
 
 
 def announce_parameters(node: Node) -> None:

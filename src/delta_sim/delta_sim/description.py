@@ -112,7 +112,7 @@ MATERIALS = {
 }
 
 
-def _rot(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
+def axis_rotation(axis: NDArray[np.float64], angle: float) -> NDArray[np.float64]:
     """Rotation matrix about a unit ``axis`` by ``angle`` [rad] (Rodrigues)."""
     x, y, z = axis
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
@@ -123,7 +123,7 @@ def rpy_matrix(rpy: ArrayLike) -> NDArray[np.float64]:
     """URDF's fixed-axis roll-pitch-yaw: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
     roll, pitch, yaw = (float(v) for v in rpy)
     ex, ey, ez = np.eye(3)
-    return _rot(ez, yaw) @ _rot(ey, pitch) @ _rot(ex, roll)
+    return axis_rotation(ez, yaw) @ axis_rotation(ey, pitch) @ axis_rotation(ex, roll)
 
 
 def quaternion_xyzw(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -423,7 +423,7 @@ class DeltaDescription:
         """(rotation (3, 3), translation (3,)) of ``joint``'s child frame in its parent frame."""
         rotation = rpy_matrix(joint.rpy)
         if joint.kind != "fixed":
-            rotation = rotation @ _rot(np.asarray(joint.axis, dtype=float), q)
+            rotation = rotation @ axis_rotation(np.asarray(joint.axis, dtype=float), q)
         return rotation, np.asarray(joint.xyz, dtype=float)
 
     def transforms(

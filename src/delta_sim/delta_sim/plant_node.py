@@ -3,7 +3,7 @@
 Lockstep (default), step k with t_k = k h: publish /clock = t_k and /joint_states stamped t_k;
 wait for /jointN/effort_command stamped t_k from every joint; integrate one period with those
 torques held (``delta_sim.plant.Plant.step``); k <- k + 1. Realtime: the wall clock advances the
-plant period by period, each applying the newest admitted command (``delta_sim.stepping``).
+plant period by period, each applying the newest admitted command (``delta_protocol.realtime``).
 Who must be connected before step 0 is the start gate's (``delta_protocol.start_gate``);
 the run ends with one announcement on /plant/run_end (``delta_ros.run_end``). The protocol in
 full, with its history, is docs/stepping.md; the node's topics and parameters are
@@ -12,11 +12,9 @@ docs/interfaces.md.
 
 from __future__ import annotations
 
-import json
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -25,8 +23,6 @@ from sensor_msgs.msg import JointState
 from delta_protocol.lockstep import PendingStep
 from delta_protocol.names import (
     CLOCK_TOPIC,
-    CONTROLLER_INTERFACE_PARAMETER,
-    CONTROLLER_INTERFACE_VERSION,
     STATE_TOPIC,
     effort_topic,
 )
@@ -36,7 +32,7 @@ from delta_protocol.watchdog import CommandWatchdog
 from delta_ros.admission import parse_admitted
 from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
-from delta_ros.params import declare_parameters
+from delta_ros.params import declare_interface_version, declare_parameters
 from delta_ros.qos import CLOCK_QOS, CONTROL_QOS
 from delta_ros.realtime import apply_realtime
 from delta_ros.run import executor_kind, node_options, run_node, stop_reason
@@ -46,12 +42,18 @@ from delta_sim.description import DeltaDescription
 from delta_sim.errors import DeltaSimError
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.plant_node_parameters import NODE_PARAMETERS, START_POSE_TOPIC
-from delta_sim.plant_setup import JOINTS, PLANT_PARAMETERS, build_plant, plant_change
+from delta_sim.plant_setup import (
+    JOINTS,
+    PLANT_PARAMETERS,
+    PlantSetup,
+    build_plant,
+    plant_change,
+)
 from delta_sim.ros.auxiliary import AuxiliaryPublishers, every_steps
 from delta_sim.ros.command_diagnostics import CommandDiagnostics
 from delta_sim.ros.effort_admission import EffortAdmission
 from delta_sim.ros.robot_tf import RobotStatePublisher
-from delta_sim.ros.run_ending import PlantRunEnd, finished_line, json_safe, write_timing_report
+from delta_sim.ros.run_ending import PlantRunEnd, RealtimeReport, finished_line
 from delta_sim.ros.start_up import TWIN_LOOK_S, PlantStartUp, wait_for_twin
 from delta_sim.ros.step_sources import LockstepSource, RealtimeSource
 
@@ -59,8 +61,8 @@ __all__ = ["NODE_PARAMETERS", "START_POSE_TOPIC", "PlantNode", "main"]
 
 
 class PlantNode(Node):
-    """The plant: physics from delta_sim.plant, the step protocol from delta_sim.stepping,
-    messages here."""
+    """The plant: physics from delta_sim.plant, the step protocol's decisions from
+    delta_protocol, messages here."""
 
     def __init__(self) -> None:
         super().__init__("plant", **node_options())
@@ -70,15 +72,22 @@ class PlantNode(Node):
         # before any publisher exists: a second graph's plant must not disturb the first's nodes
         if twin := wait_for_twin(self, min(p["discovery_s"], TWIN_LOOK_S)):
             raise DeltaSimError(twin)
-        self.declare_parameter(  # the controller interface this plant speaks: read-only
-            CONTROLLER_INTERFACE_PARAMETER,
-            CONTROLLER_INTERFACE_VERSION,
-            ParameterDescriptor(
-                description="version of the controller interface (docs/controller_interface.md)",
-                read_only=True,
-            ),
-        )
+        declare_interface_version(self)  # the controller interface this plant speaks
         setup = build_plant(p)
+        self._model(setup)
+        self._topics(setup)
+        self._protocol()
+        self.get_logger().info(apply_realtime(p["realtime_priority"], p["lock_memory"]))
+        self.start_up.begin()
+        self.get_logger().info(
+            f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
+            f"{p['physics_substeps']}, duration={p['duration_s']:g} s, "
+            f"disturbance={p['disturbance_type']}, payload={setup.robot.payload_mass_kg:g} kg"
+        )
+
+    def _model(self, setup: PlantSetup) -> None:
+        """The plant, its sensor, state and live parameters."""
+        p = self.p
         self.plant = setup.plant
         self.live = LiveParameters(
             self,
@@ -99,6 +108,10 @@ class PlantNode(Node):
         self.applied = self.measured = np.zeros(3)
         self.last_steps = int(round(p["duration_s"] / self.h)) if p["duration_s"] > 0 else None
         self.k = 0
+
+    def _topics(self, setup: PlantSetup) -> None:
+        """Publishers and subscriptions, admission, the start-up adapter."""
+        p = self.p
         tf_every = every_steps(p["tf_rate_hz"], self.h)
         robot_tf = RobotStatePublisher(self, DeltaDescription(setup.robot)) if tf_every else None
         self.pub_clock = self.create_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
@@ -143,10 +156,15 @@ class PlantNode(Node):
             p,
             on_recorder_status=lambda: self.pending.held and self.complete_step_zero(),
         )
-        self.pending = PendingStep(JOINTS, self.period_ns, self.h)  # the step waited on
         self.state_wire = JointStateWire(JOINTS)
         self.effort_wires = {j: JointStateWire([j], expect=[(0, 0, 1)]) for j in JOINTS}
         self.state_bytes = self.clock_bytes = b""
+
+    def _protocol(self) -> None:
+        """The protocol's objects: the pending step, the realtime steps and watchdog, the step
+        source, the run's end; the supervision timer."""
+        p = self.p
+        self.pending = PendingStep(JOINTS, self.period_ns, self.h)  # the step waited on
         self.started = self.clock_started = False  # clock: realtime, every joint answered 0
         self.t_step_published = self.t_step_first = 0.0
         self.t_wait_from = self.t_run_start = self.t_last_progress = 0.0
@@ -155,7 +173,9 @@ class PlantNode(Node):
             JOINTS, self.period_ns, p["command_timeout_periods"], p["stale_command_action"]
         )
         self.steps = RealtimeSteps(JOINTS, self.period_ns, self.watchdog, self.timing)
-        self.timing_summary: dict | None = None
+        self.realtime_report = RealtimeReport(
+            self.timing, self.watchdog, p["timing_report"], self.get_logger().info
+        )
         self.ending = PlantRunEnd(self, self.diagnostics, self.report_timing)
         # Lockstep cost split, seconds summed over steps: state published -> last effort in,
         # integration, publishing (state and auxiliary topics).
@@ -168,13 +188,6 @@ class PlantNode(Node):
         )
         # realtime: the period by absolute deadlines in the lean loop, by a timer otherwise
         self.deadline = self.source if self.realtime and executor_kind() == "lean" else None
-        self.get_logger().info(apply_realtime(p["realtime_priority"], p["lock_memory"]))
-        self.start_up.begin()
-        self.get_logger().info(
-            f"plant ready: mode={p['mode']}, h={self.h * 1e3:g} ms, substeps="
-            f"{p['physics_substeps']}, duration={p['duration_s']:g} s, "
-            f"disturbance={p['disturbance_type']}, payload={setup.robot.payload_mass_kg:g} kg"
-        )
 
     @staticmethod
     def wall_clock() -> Clock:
@@ -263,19 +276,8 @@ class PlantNode(Node):
             self.context.try_shutdown()
 
     def report_timing(self) -> dict | None:
-        """The realtime loop statistics (NaN as None), logged and written once; None in
-        lockstep."""
-        if not self.realtime or self.timing_summary is not None:
-            return self.timing_summary
-        summary = json_safe(self.timing.summary() | self.watchdog.summary())
-        self.timing_summary = summary
-        self.get_logger().info("realtime loop timing: " + json.dumps(summary))
-        if self.p["timing_report"]:
-            # the file also has the misses over time and when period 0 started (the system's
-            # CLOCK_MONOTONIC, comparable with other processes' time.monotonic())
-            timeline = self.timing.timeline() | {"clock_start_monotonic_s": self.t_run_start}
-            write_timing_report(self.p["timing_report"], summary, timeline)
-        return summary
+        """The realtime loop statistics, logged and written once; None in lockstep."""
+        return self.realtime_report.report(self.t_run_start) if self.realtime else None
 
     def destroy_node(self) -> None:
         self.report_timing()  # a run stopped by SIGINT still reports

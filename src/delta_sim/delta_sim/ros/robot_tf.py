@@ -29,7 +29,7 @@ from tf2_msgs.msg import TFMessage
 from delta_protocol.names import ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC
 from delta_ros.qos import LATCHED_QOS
 from delta_ros.wire import CdrTemplate
-from delta_sim.description import DeltaDescription, _rot, quaternion_xyzw, rpy_matrix
+from delta_sim.description import DeltaDescription, axis_rotation, quaternion_xyzw, rpy_matrix
 
 TF_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -72,9 +72,9 @@ class MovingTransforms:
     def __call__(self, theta: np.ndarray, p: np.ndarray | None = None) -> list:
         """(joint, rotation (3, 3), translation (3,)) of every moving joint (the /tf set)."""
         q = self.description.joint_positions(theta, p)
-        # as DeltaDescription.joint_transform: rpy_matrix(rpy) @ _rot(axis, q)
+        # as DeltaDescription.joint_transform: rpy_matrix(rpy) @ axis_rotation(axis, q)
         return [
-            (joint, rpy @ _rot(axis, q[joint.name]), np.asarray(xyz, dtype=float))
+            (joint, rpy @ axis_rotation(axis, q[joint.name]), np.asarray(xyz, dtype=float))
             for joint, rpy, axis, xyz in self._joints
         ]
 

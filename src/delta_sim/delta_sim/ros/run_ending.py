@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
@@ -118,6 +119,35 @@ class PlantRunEnd:
         end = RunEnd(reason, int(code), step, sim_t, verdict, timing)
         self.publisher.publish(build_run_end(end))
         self.node.get_logger().info(f"{ANNOUNCED}: {end.summary()}")
+
+
+class RealtimeReport:
+    """The realtime loop's statistics at the end of a run: computed, logged and written once.
+
+    Parameters
+    ----------
+    timing, watchdog
+        The plant's loop-timing statistics and command watchdog (delta_protocol).
+    path
+        Where to write the JSON report with its timeline ('' for nowhere).
+    log
+        Called with the one line that gives the summary.
+    """
+
+    def __init__(self, timing: Any, watchdog: Any, path: str, log: Callable[[str], Any]) -> None:
+        self.timing, self.watchdog, self.path, self.log = timing, watchdog, path, log
+        self.summary: dict | None = None
+
+    def report(self, clock_start_s: float) -> dict:
+        """The summary (NaN as None); the file also has the misses over time and when period 0
+        started, ``clock_start_s`` (CLOCK_MONOTONIC, comparable with other processes')."""
+        if self.summary is None:
+            self.summary = json_safe(self.timing.summary() | self.watchdog.summary())
+            self.log("realtime loop timing: " + json.dumps(self.summary))
+            if self.path:
+                timeline = self.timing.timeline() | {"clock_start_monotonic_s": clock_start_s}
+                write_timing_report(self.path, self.summary, timeline)
+        return self.summary
 
 
 def json_safe(summary: dict) -> dict:
