@@ -11,7 +11,11 @@ gives, with B = [b_i^T] (rows), beta_i = bdot_i thetad_i and a_P = Jdot thetad::
 
 (b_i . beta_i = 0 since the elbow moves on a circle). The state derivative is
 xdot = [thetad, M^-1 (sat(u) + d - C thetad - G - F)]; the RK4 step holds u over the control
-period and takes ``substeps`` fixed steps, reading d at the stage times from a table.
+period and takes ``substeps`` fixed steps, reading d at the stage times from a table; the
+scratch arrays of its derivative evaluations are allocated once per step (``_deriv``,
+``_accel`` and ``_terms`` take them; ``truth_accel`` and ``truth_terms`` allocate their own).
+``triangle_table`` and ``step_table`` are the disturbance models' d at the stage times
+(``delta_sim.disturbance``, ``torque_table``).
 
 If the configuration cannot be assembled (circumradius > l) or is singular, the kernel returns
 NaN; the caller turns that into an exception. Without numba the same functions run as plain
@@ -90,6 +94,13 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
 
     th, qd: (3,) joint angles [rad], rates [rad/s]; pv: packed parameters (:func:`pack_params`).
     """
+    return _terms(th, qd, pv, M, cqd, grav, fric, np.empty((5, 3, 3)), np.empty((4, 3)))
+
+
+@_jit
+def _terms(th, qd, pv, M, cqd, grav, fric, mats, vecs):  # pragma: no cover - compiled
+    """:func:`truth_terms` with its scratch arrays given: ``mats`` (5, 3, 3), ``vecs`` (4, 3),
+    every element written before it is read (a caller allocates them once, not per call)."""
     # pv layout: see pack_params (_R, _RP, _L, _LF, _IDIAG, _MPF, _MF6, _GARM, _GPLAT, ...)
     R = pv[0]
     rp = pv[1]
@@ -152,7 +163,7 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
     py = C2y + oy + hs * ny
     pz = C2z + oz + hs * nz
     # s_i = p - C_i, b_i = -L (s u_i + c e_z)
-    S = np.empty((3, 3))
+    S = mats[0]
     S[0, 0] = px - C0x
     S[0, 1] = py - C0y
     S[0, 2] = pz - C0z
@@ -162,7 +173,7 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
     S[2, 0] = px - C2x
     S[2, 1] = py - C2y
     S[2, 2] = pz - C2z
-    Bm = np.empty((3, 3))
+    Bm = mats[1]
     Bm[0, 0] = -L * s0 * ux0
     Bm[0, 1] = -L * s0 * uy0
     Bm[0, 2] = -L * c0
@@ -176,7 +187,7 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
     q0 = qd[0] * qd[0]
     q1 = qd[1] * qd[1]
     q2 = qd[2] * qd[2]
-    Bt = np.empty((3, 3))
+    Bt = mats[2]
     Bt[0, 0] = -L * c0 * ux0 * q0
     Bt[0, 1] = -L * c0 * uy0 * q0
     Bt[0, 2] = L * s0 * q0
@@ -187,7 +198,7 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
     Bt[2, 1] = -L * c2 * uy2 * q2
     Bt[2, 2] = L * s2 * q2
     # A^-1 = adj(A)/det(A), columns are cross products of rows
-    Ai = np.empty((3, 3))
+    Ai = mats[3]
     Ai[0, 0] = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
     Ai[1, 0] = S[1, 2] * S[2, 0] - S[1, 0] * S[2, 2]
     Ai[2, 0] = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
@@ -201,18 +212,18 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
     if det == 0.0 or not math.isfinite(det):
         return False
     inv = 1.0 / det
-    sb = np.empty(3)
+    sb = vecs[0]
     for i in range(3):
         sb[i] = S[i, 0] * Bm[i, 0] + S[i, 1] * Bm[i, 1] + S[i, 2] * Bm[i, 2]
-    J = np.empty((3, 3))
+    J = mats[4]
     for r in range(3):
         for c in range(3):
             J[r, c] = Ai[r, c] * inv * sb[c]
     # platform velocity, Bdot thetad - Adot pdot, a_P = Jdot thetad
-    pd = np.empty(3)
+    pd = vecs[1]
     for r in range(3):
         pd[r] = J[r, 0] * qd[0] + J[r, 1] * qd[1] + J[r, 2] * qd[2]
-    rhs = np.empty(3)
+    rhs = vecs[2]
     for i in range(3):
         # sdot_i = pd - b_i qd_i ; Bdot_ii qd_i = (sdot_i . b_i + s_i . bdot_i) qd_i
         sdx = pd[0] - Bm[i, 0] * qd[i]
@@ -221,7 +232,7 @@ def truth_terms(th, qd, pv, M, cqd, grav, fric):  # pragma: no cover - compiled
         bd = (sdx * Bm[i, 0] + sdy * Bm[i, 1] + sdz * Bm[i, 2]) * qd[i]
         bd += S[i, 0] * Bt[i, 0] + S[i, 1] * Bt[i, 1] + S[i, 2] * Bt[i, 2]
         rhs[i] = bd - (sdx * pd[0] + sdy * pd[1] + sdz * pd[2])
-    ap = np.empty(3)
+    ap = vecs[3]
     for r in range(3):
         ap[r] = (Ai[r, 0] * rhs[0] + Ai[r, 1] * rhs[1] + Ai[r, 2] * rhs[2]) * inv
     mpf = pv[5]
@@ -259,14 +270,30 @@ def truth_accel(th, qd, tq, pv, out):  # pragma: no cover - compiled
     th, qd, tq: (3,) joint angles [rad], rates [rad/s], total torque tau + d [N m];
     pv: packed parameters (see :func:`pack_params`).
     """
-    M = np.empty((3, 3))
-    cqd = np.empty(3)
-    grav = np.empty(3)
-    fric = np.empty(3)
-    if not truth_terms(th, qd, pv, M, cqd, grav, fric):
+    return _accel(
+        th,
+        qd,
+        tq,
+        pv,
+        out,
+        np.empty((3, 3)),
+        np.empty((4, 3)),
+        np.empty((5, 3, 3)),
+        np.empty((4, 3)),
+    )
+
+
+@_jit
+def _accel(th, qd, tq, pv, out, M, terms, mats, vecs):  # pragma: no cover - compiled
+    """:func:`truth_accel` with its scratch arrays given: ``M`` (3, 3), ``terms`` (4, 3) and
+    those of :func:`_terms`."""
+    cqd = terms[0]
+    grav = terms[1]
+    fric = terms[2]
+    if not _terms(th, qd, pv, M, cqd, grav, fric, mats, vecs):
         return False
     # right-hand side tq - C qd - G - F
-    f = np.empty(3)
+    f = terms[3]
     for i in range(3):
         f[i] = tq[i] - cqd[i] - grav[i] - fric[i]
     # solve M x = f (symmetric 3x3, adjugate)
@@ -294,8 +321,10 @@ def truth_inverse_dynamics_rows(th, qd, qdd, pv, out):  # pragma: no cover - com
     cqd = np.empty(3)
     grav = np.empty(3)
     fric = np.empty(3)
+    mats = np.empty((5, 3, 3))
+    vecs = np.empty((4, 3))
     for k in range(th.shape[0]):
-        if not truth_terms(th[k], qd[k], pv, M, cqd, grav, fric):
+        if not _terms(th[k], qd[k], pv, M, cqd, grav, fric, mats, vecs):
             for i in range(3):
                 out[k, i] = np.nan
             continue
@@ -311,14 +340,15 @@ def truth_inverse_dynamics_rows(th, qd, qdd, pv, out):  # pragma: no cover - com
 
 
 @_jit
-def _deriv(x, tau, d, pv, k):  # pragma: no cover - compiled
+def _deriv(x, tau, d, pv, k, scratch, M, terms, mats, vecs):  # pragma: no cover - compiled
+    """xdot at ``x`` into ``k`` (6,); ``scratch`` (2, 3) and the rest: :func:`_accel`'s."""
     th = x[0:3]
     qd = x[3:6]
-    tq = np.empty(3)
+    tq = scratch[0]
     for i in range(3):
         tq[i] = tau[i] + d[i]
-    acc = np.empty(3)
-    ok = truth_accel(th, qd, tq, pv, acc)
+    acc = scratch[1]
+    ok = _accel(th, qd, tq, pv, acc, M, terms, mats, vecs)
     for i in range(3):
         k[i] = qd[i]
         k[3 + i] = acc[i]
@@ -353,17 +383,23 @@ def rk4_step(x, tau_cmd, dist, period, substeps, pv, x_out):  # pragma: no cover
     k3 = np.empty(6)
     k4 = np.empty(6)
     tmp = np.empty(6)
+    # the derivatives' scratch, allocated once per step (not once per evaluation)
+    sc = np.empty((2, 3))
+    M = np.empty((3, 3))
+    terms = np.empty((4, 3))
+    mats = np.empty((5, 3, 3))
+    vecs = np.empty((4, 3))
     for j in range(substeps):
-        ok = _deriv(y, tau, dist[2 * j], pv, k1)
+        ok = _deriv(y, tau, dist[2 * j], pv, k1, sc, M, terms, mats, vecs)
         for n in range(6):
             tmp[n] = y[n] + 0.5 * h * k1[n]
-        ok = ok and _deriv(tmp, tau, dist[2 * j + 1], pv, k2)
+        ok = ok and _deriv(tmp, tau, dist[2 * j + 1], pv, k2, sc, M, terms, mats, vecs)
         for n in range(6):
             tmp[n] = y[n] + 0.5 * h * k2[n]
-        ok = ok and _deriv(tmp, tau, dist[2 * j + 1], pv, k3)
+        ok = ok and _deriv(tmp, tau, dist[2 * j + 1], pv, k3, sc, M, terms, mats, vecs)
         for n in range(6):
             tmp[n] = y[n] + h * k3[n]
-        ok = ok and _deriv(tmp, tau, dist[2 * j + 2], pv, k4)
+        ok = ok and _deriv(tmp, tau, dist[2 * j + 2], pv, k4, sc, M, terms, mats, vecs)
         if not ok:
             for n in range(6):
                 x_out[n] = np.nan
