@@ -19,6 +19,11 @@ black dashed); every axis labelled with its unit, every figure titled, with a le
                            tracking error [mrad], joint 1's estimate z3/b0 against the true
                            total f_true/b0, and the estimation error per joint [N m], each with
                            its RMS per segment between changes written on the plot
+    timing.png             realtime runs only: per joint, the controller's answer time (effort
+                           publish time - state publish time of the same stamp, in control
+                           periods h) over the run and as a histogram, against the period (the
+                           budget within which an answer acts in the next period) and the
+                           plant's command age p50/p99 (delta_analysis.answer_times)
 
 Topics sampled every n-th step (eso_state, /plant/disturbance) sit on the per-step time grid
 with NaN between their samples; they are drawn through their own samples (``_samples``), not
@@ -38,11 +43,14 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
+from delta_analysis.answer_times import AnswerTimes
 from delta_sim.plant_setup import JOINTS
 
-__all__ = ["FIGURE_NAMES", "write_figures"]
+__all__ = ["FIGURE_NAMES", "REALTIME_FIGURE_NAMES", "write_figures"]
 
 FIGURE_NAMES = ("path", "joints", "cartesian_error", "torques", "disturbance", "parameter_changes")
+REALTIME_FIGURE_NAMES = ("timing",)
+"""Figures drawn only for realtime runs whose bag holds publish times."""
 CHANGE_STYLE = {"color": "0.25", "linestyle": "-.", "linewidth": 1.0}
 DPI = 110
 STYLE = {
@@ -82,6 +90,7 @@ class FigureRun:
         self.settle_s, self.torque_limit_nm = settle_s, torque_limit_nm
         self.changes: list[tuple[float, str, str]] = []  # (t [s], node, "name = value, ...")
         self.segments: list[dict] = []  # report's metrics per segment between changes
+        self.answer_times: AnswerTimes | None = None  # realtime bag: answer times (timing.png)
 
     @property
     def has_estimate(self) -> bool:
@@ -463,11 +472,190 @@ def parameter_changes_figure(run: FigureRun, path: Path) -> Path:
     return _save(fig, path)
 
 
+PERIOD_STYLE = {"color": "C3", "linestyle": "-", "linewidth": 1.4}
+PERIOD_LABEL = "1 period h: the budget to act in the next period"
+PLANT_AGE_STYLES = {
+    "p50": {"linestyle": "--", "linewidth": 1.1},
+    "p99": {"linestyle": ":", "linewidth": 1.4},
+}
+
+
+def _timed(runs: Sequence[FigureRun]) -> list[tuple[int, FigureRun]]:
+    """(index, run) of the runs with answer times: a run keeps its colour C<index>."""
+    return [(i, r) for i, r in enumerate(runs) if r.answer_times and r.answer_times.available]
+
+
+def _answer_ylim(runs: Sequence[FigureRun]) -> tuple[float, float, float, int]:
+    """(bottom and top of the answer-time axis [periods], largest answer, answers above the
+    top): room for the period line, the plant's p99 and the answers up to their 99.9th
+    percentile, with the numbers' box above them (a rare far outlier would otherwise flatten
+    the rest); below 0 only if some answer is (the two publishers' clocks disagree)."""
+    values = np.concatenate(
+        [r.answer_times.periods[np.isfinite(r.answer_times.periods)] for r in runs]
+    )
+    marks = [1.0, float(np.percentile(values, 99.9))]
+    marks += [r.answer_times.plant_age_p99_periods for r in runs]
+    top = max(m for m in marks if np.isfinite(m)) / (0.85 if len(runs) == 1 else 0.75)
+    biggest = float(values.max())
+    if biggest <= top * 1.5:
+        top = max(top, biggest * 1.05)
+    bottom = min(0.0, 1.05 * float(values.min()))
+    return bottom, top, biggest, int(np.count_nonzero(values > top))
+
+
+def _answer_text(runs: Sequence[FigureRun], j: int, several: bool) -> str:
+    lines = []
+    for r in runs:
+        s = r.answer_times.summary()[r.answer_times.joints[j]]
+        lines.append(
+            (f"{r.label}: " if several else "")
+            + f"median {s['median']:.3g} h, p99 {s['p99']:.3g} h, max {s['max']:.3g} h; "
+            + f"later than 1 h: {s['over_period']} of {s['answers']}"
+            + f" ({100.0 * s['over_period_fraction']:.2g} %)"
+        )
+    return "\n".join(lines)
+
+
+def timing_title(runs: Sequence[FigureRun]) -> str:
+    """The title of ``timing.png``: what is drawn, the period, and the plant's miss rate."""
+    runs = [r for _, r in _timed(runs)]
+    periods = sorted({r.answer_times.period_s for r in runs})
+    h = " / ".join(f"{p * 1e3:g} ms" for p in periods)
+    text = f"Realtime: controller answer time vs. the control period h = {h}"
+    text += "  -  " + ", ".join(r.label for r in runs)
+    misses = [
+        f"{r.label} {100.0 * r.answer_times.deadline_miss_rate:.3g} %"
+        if len(runs) > 1
+        else f"{100.0 * r.answer_times.deadline_miss_rate:.3g} %"
+        for r in runs
+        if np.isfinite(r.answer_times.deadline_miss_rate)
+    ]
+    if misses:
+        text += "\nthe plant's deadline misses (commands applied late): " + ", ".join(misses)
+    return text
+
+
+def timing_figure(runs: Sequence[FigureRun], path: Path) -> Path:
+    """Per joint: answer time [periods] over the run and its histogram (``timing.png``), of
+    the runs with answer times (each in its colour among ``runs``)."""
+    timed = _timed(runs)
+    fig = Figure(figsize=(12.5, 10))
+    grid = fig.add_gridspec(3, 2, width_ratios=(3.2, 1.0))
+    bottom, top, biggest, above = _answer_ylim([r for _, r in timed])
+    several = len(timed) > 1
+    bins = np.linspace(bottom, top, 121)
+    periods = {r.answer_times.period_s for _, r in timed}
+    axes = []
+    for j in range(3):
+        ax_t = fig.add_subplot(grid[j, 0], sharex=axes[0][0] if axes else None)
+        ax_h = fig.add_subplot(grid[j, 1], sharey=ax_t)
+        axes.append((ax_t, ax_h))
+        explained = False
+        for i, r in timed:
+            a = r.answer_times
+            keep = np.isfinite(a.periods[:, j])
+            t, y = a.t[keep], a.periods[keep, j]
+            ax_t.plot(
+                t,
+                y,
+                linestyle="none",
+                marker=".",
+                markersize=1.5,
+                alpha=0.5,
+                color=_colour(i),
+                label=f"answer time, one dot per step ({r.label})",
+            )
+            ax_h.hist(
+                np.minimum(y, top),
+                bins=bins,
+                orientation="horizontal",
+                histtype="stepfilled" if not several else "step",
+                alpha=0.6 if not several else 1.0,
+                color=_colour(i),
+                log=True,
+            )
+            for key, value in (
+                ("p50", a.plant_age_p50_periods),
+                ("p99", a.plant_age_p99_periods),
+            ):
+                if np.isfinite(value):
+                    style = {**PLANT_AGE_STYLES[key], "color": _colour(i) if several else "0.3"}
+                    label = f"plant's command age {key} = {value:.3g} h" + (
+                        f" ({r.label})" if several else ""
+                    )
+                    if key == "p50" and not explained:
+                        label += " (state sent -> the period start applying its answer)"
+                        explained = True
+                    ax_t.axhline(value, label=label, **style)
+                    ax_h.axhline(value, **style)
+        ax_t.axhline(1.0, label=PERIOD_LABEL, **PERIOD_STYLE)
+        ax_h.axhline(1.0, **PERIOD_STYLE)
+        ax_t.set_ylim(bottom, top)
+        ax_t.set_ylabel(f"{JOINTS[j]} answer time [periods h]")
+        ax_t.text(
+            0.01,
+            0.97,
+            _answer_text([r for _, r in timed], j, several),
+            transform=ax_t.transAxes,
+            ha="left",
+            va="top",
+            fontsize=8.5,
+            bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.85},
+        )
+        if above:
+            ax_t.text(
+                0.99,
+                0.97,
+                f"{above} answer(s) above the axis, up to {biggest:.3g} h",
+                transform=ax_t.transAxes,
+                ha="right",
+                va="top",
+                fontsize=8,
+                color="0.4",
+            )
+        ax_h.tick_params(labelleft=False)
+        if len(periods) == 1:
+            h_ms = next(iter(periods)) * 1e3
+            ms = ax_h.secondary_yaxis(
+                "right", functions=(lambda v, h=h_ms: v * h, lambda v, h=h_ms: v / h)
+            )
+            ms.set_ylabel("answer time [ms]")
+    for ax_t, _ in axes[:-1]:
+        ax_t.tick_params(labelbottom=False)
+    axes[0][0].set_title(
+        "answer time = effort publish time - /joint_states publish time, same stamp t_k",
+        fontsize=10,
+    )
+    axes[0][1].set_title("distribution", fontsize=10)
+    axes[-1][0].set_xlabel("time t_k of the state answered [s]")
+    axes[-1][1].set_xlabel("steps (log scale)")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, frameon=False)
+    rows = -(-len(labels) // 2)
+    fig.suptitle(timing_title(runs))
+    height = fig.get_figheight()
+    fig.subplots_adjust(
+        left=0.07,
+        right=0.93,
+        top=1.0 - 1.0 / height,
+        bottom=(0.75 + 0.25 * rows) / height,
+        wspace=0.05,
+        hspace=0.15,
+    )
+    for handle in fig.legends[0].legend_handles:  # the dots of the legend big enough to see
+        if getattr(handle, "get_marker", lambda: None)() == ".":
+            handle.set_markersize(8)
+            handle.set_alpha(1.0)
+    return _save(fig, path)
+
+
 def write_figures(runs: Sequence[FigureRun], out_dir: str | Path) -> dict[str, Path]:
     """Write every figure that applies to ``runs`` into ``out_dir``; name -> file.
 
     ``disturbance.png`` is skipped when no run has an observer estimate or a non-zero
-    injected disturbance, ``parameter_changes.png`` when no run has parameter changes.
+    injected disturbance, ``parameter_changes.png`` when no run has parameter changes,
+    ``timing.png`` when no run has answer times (realtime bags only: lockstep and offline
+    runs have none).
     """
     if not runs:
         return {}
@@ -486,4 +674,6 @@ def write_figures(runs: Sequence[FigureRun], out_dir: str | Path) -> dict[str, P
             written["parameter_changes"] = parameter_changes_figure(
                 changed[0], out / "parameter_changes.png"
             )
+        if _timed(runs):
+            written["timing"] = timing_figure(runs, out / "timing.png")
     return written

@@ -7,7 +7,9 @@ objects (from bags or offline results) and, per run, over the samples with t_k >
   cartesian_rms_mm, cartesian_max_mm, joint_rms_mrad, joint_max_mrad, torque_rms_nm,
   torque_peak_nm (of the commanded u_k), saturation_time_s (time with some |u_k,i| at the limit);
 - the disturbance numbers of :mod:`delta_analysis.disturbance` (LADRC runs);
-- for bags, the loop timing the bag shows (:class:`~delta_analysis.runs.LoopTiming`);
+- for bags, the loop timing the bag shows (:class:`~delta_analysis.runs.LoopTiming`); for a
+  realtime bag also the controllers' answer times (:mod:`delta_analysis.answer_times`:
+  ``loop_timing.answer_times``, per joint in periods, drawn in ``timing.png``);
 - for a run salvaged from a damaged or short bag (``analyze --salvage``): ``run.incomplete``
   true, ``run.skipped`` (each skipped chunk or stretch: file, chunk, byte offset, log-time range,
   messages per topic, why) and ``run.integrity`` (readable, promised and missing counts); the
@@ -39,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from delta_analysis import figures as figs
+from delta_analysis.answer_times import AnswerTimes, answer_times
 from delta_analysis.disturbance import disturbance_metrics, total_disturbance_torque
 from delta_analysis.metrics import METRIC_KEYS, RunSeries, forward_many, tracking_metrics
 from delta_analysis.robot_figure import robot_figure
@@ -112,6 +115,7 @@ class AnalysedRun:
     p: np.ndarray  # FK(q) [m], (n, 3)
     p_ref: np.ndarray  # FK(q_ref) [m], (n, 3)
     total: np.ndarray | None  # f_true / b0 [N m], (n, 3), when an estimate is compared
+    answers: AnswerTimes | None = None  # a realtime bag's answer times (timing.png)
 
     def figure_run(self) -> figs.FigureRun:
         r = self.run
@@ -131,6 +135,7 @@ class AnalysedRun:
         )
         run.changes = [(c.t_s, c.node, c.values_text()) for c in r.parameter_changes]
         run.segments = self.metrics.get("segments", [])
+        run.answer_times = self.answers if self.answers and self.answers.available else None
         return run
 
 
@@ -193,10 +198,20 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
                 f"{', '.join(model)} changed at runtime: the true total disturbance is computed "
                 "with the start values throughout"
             )
+    answers = None
     if run.timing is not None:
         metrics["loop_timing"] = run.timing.to_dict()
         if run.plant_timing is not None:
             metrics["loop_timing"]["plant_timing"] = dict(run.plant_timing)
+    if info.mode == "realtime" and run.publish_times is not None:
+        answers = answer_times(run.publish_times, info.control_period_s, run.plant_timing)
+        if answers.available:
+            metrics.setdefault("loop_timing", {})["answer_times"] = {
+                "unit": "control periods",
+                "joints": answers.summary(),
+            }
+        else:
+            notes.append(f"no controller answer times (timing.png): {answers.unavailable}")
     metrics["run"] = {
         "label": run.label,
         "record": dict(run.record) if run.record is not None else None,
@@ -236,6 +251,7 @@ def analyse_run(run: Run, settle_s: float | None = None) -> AnalysedRun:
         forward_many(kinematics, run.q),
         forward_many(kinematics, run.q_ref),
         total,
+        answers,
     )
 
 
@@ -652,6 +668,10 @@ metrics.json also holds, per joint, the recorder's receive delay (log time - sta
 simulated clock of a use_sim_time recording): it shows the recorder's backlog, not the loop's
 latency. The realtime plant's own measurement (command age percentiles, deadline-miss rate),
 announced in /plant/run_end and recorded in the bag, is copied into loop_timing.plant_timing.
+In a realtime run each controller's answer time, the publish time of its effort stamped t_k
+minus that of the /joint_states stamped t_k (DDS source timestamps, one machine's clock), is
+given in periods in loop_timing.answer_times (median, p99, max, answers later than 1 h per
+joint) and drawn in timing.png against the period and the plant's command age.
 """
 
 
@@ -750,6 +770,7 @@ def format_markdown(result: dict[str, Any]) -> str:
             "disturbance": "Injected and total disturbance against the estimate",
             "parameter_changes": "Tracking error and disturbance estimate before and after "
             "the parameter changes",
+            "timing": "Realtime: the controllers' answer times against the control period",
         }
         for name, file in result["figures"].items():
             out += [f"![{captions.get(name, name)}]({file})", ""]

@@ -23,7 +23,10 @@ Columns of a :class:`Run` (all (n, 3) unless noted; SI units, torques in N m):
                  (/jointN/eso_state effort, every aux_decimation steps); NaN for PID
 
 and ``parameter_changes``: the runtime changes, each at the step it took effect at (a bag's
-/parameter_applied; offline the loop's schedule), with who asked for it.
+/parameter_applied; offline the loop's schedule), with who asked for it; for a bag,
+``publish_times``: every /joint_states and effort message's stamp and publish time (the DDS
+source timestamp; :class:`delta_analysis.answer_times.PublishTimes`), from which the report
+computes the controllers' answer times of a realtime run.
 
 :class:`RunInfo` carries what the numbers need besides the series (robot, torque limit, b0,
 entry time, control period), each with a phrase saying where it came from: for a bag, the
@@ -48,6 +51,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from delta_analysis.answer_times import PublishTimes
 from delta_analysis.errors import AnalysisError
 from delta_analysis.verdicts import (
     describe_missing,
@@ -699,6 +703,7 @@ class Run:
     non_finite: str = ""  # recorded non-finite effort commands, per joint with the first step
     verdict: str = ""  # the plant's end-of-run announcement (/plant/run_end) as one line
     foreign_run_end: tuple[str, ...] = ()  # other plants' /plant/run_end in the bag, described
+    publish_times: PublishTimes | None = None  # a bag's publish times of state and efforts
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -948,6 +953,7 @@ class _BagSeries:
     estimate: np.ndarray
     efforts: Mapping[str, tuple[np.ndarray, np.ndarray]]  # joint -> (stamps, log times) [ns]
     has_observer: bool
+    publish: PublishTimes  # every state's and effort's stamp and publish time [ns]
 
     @property
     def t(self) -> np.ndarray:
@@ -1036,6 +1042,7 @@ def _bag_series(
     present = np.zeros((len(grid), 3), dtype=bool)
     estimate = np.full((len(grid), 3), np.nan)
     efforts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    effort_publish: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     has_observer = False
     for i, joint in enumerate(JOINTS):
         msg = data.get(effort_topic(joint))
@@ -1043,6 +1050,7 @@ def _bag_series(
             command[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
             present[:, i] = np.isin(grid, msg["stamp_ns"])
             efforts[joint] = (msg["stamp_ns"], msg["log_time_ns"])
+            effort_publish[joint] = (msg["stamp_ns"], msg["publish_time_ns"])
         msg = data.get(eso_topic(joint))
         if msg is not None and len(msg):
             estimate[:, i] = _on_grid(grid, msg["stamp_ns"], msg["effort"][:, :1])[:, 0]
@@ -1061,6 +1069,12 @@ def _bag_series(
         estimate=estimate,
         efforts=efforts,
         has_observer=has_observer,
+        publish=PublishTimes(
+            state_stamp_ns=state["stamp_ns"],
+            state_publish_ns=state["publish_time_ns"],
+            state_log_ns=state["log_time_ns"],
+            efforts=effort_publish,
+        ),
     )
 
 
@@ -1225,6 +1239,7 @@ def load_bag_run(
         non_finite=marks["non_finite"],
         verdict=verdict_line,
         foreign_run_end=tuple(foreign_ends),
+        publish_times=series.publish,
     )
 
 
