@@ -12,6 +12,7 @@ docs/interfaces.md.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -345,7 +346,7 @@ class PlantNode(Node):
         self.k += 1
 
     def after_step(self) -> None:
-        if not np.all(np.isfinite(self.x)):
+        if not all(map(math.isfinite, self.x.tolist())):
             self.publish_state()
             self.fail(f"plant state became non-finite at t = {self.k * self.h:.4f} s")
             return
