@@ -3,6 +3,7 @@ YAML of ``topic echo``, the lines of ``topic hz`` and the QoS ``echo`` subscribe
 
 from __future__ import annotations
 
+import time
 from types import SimpleNamespace
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -60,3 +61,46 @@ def test_echo_subscribes_best_effort_except_to_a_latched_topic():
     assert qos.durability == DurabilityPolicy.VOLATILE
     qos = graph_cli.echo_qos(_session(CONTROL_QOS), "/joint_states", "reliable", None)
     assert qos.reliability == ReliabilityPolicy.RELIABLE
+
+
+class _ScriptedGraph:
+    """A node whose view of the graph is itself alone until ``joins_after_s``, then a plant."""
+
+    def __init__(self, joins_after_s: float) -> None:
+        self.start = time.monotonic()
+        self.joins_after_s = joins_after_s
+
+    def _joined(self) -> bool:
+        return time.monotonic() - self.start >= self.joins_after_s
+
+    def get_node_names_and_namespaces(self):
+        own = [("_delta_ros2cli_1", "/")]
+        return own + ([("plant", "/")] if self._joined() else [])
+
+    def get_topic_names_and_types(self):
+        own = [("/parameter_events", ["rcl_interfaces/msg/ParameterEvent"])]
+        return own + ([("/joint_states", ["sensor_msgs/msg/JointState"])] if self._joined() else [])
+
+
+def _discovering(node, spin_time_s: float):
+    from delta_ros.graph_cli import Session
+
+    session = Session.__new__(Session)  # no rclpy: the discovery wait alone
+    session.node, session.spin_time_s = node, spin_time_s
+    return session
+
+
+def test_discovery_waits_past_a_quiet_graph_of_its_own_node_alone() -> None:
+    """A discovery slower than a quarter of --spin-time is still waited for (CI: `ros2 topic
+    list` against a running bring-up printed only /parameter_events)."""
+    graph = _ScriptedGraph(joins_after_s=0.9)
+    started = time.monotonic()
+    _discovering(graph, 2.0).discover()
+    assert graph._joined(), "returned before the plant was discovered"
+    assert time.monotonic() - started < 2.0  # and settled after it, before --spin-time
+
+
+def test_an_empty_domain_answers_after_the_spin_time() -> None:
+    started = time.monotonic()
+    _discovering(_ScriptedGraph(joins_after_s=99.0), 0.4).discover()
+    assert 0.4 <= time.monotonic() - started < 1.0

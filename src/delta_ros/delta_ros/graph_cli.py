@@ -172,7 +172,8 @@ class Session:
         self.spin_time_s = spin_time_s
 
     def discover(self, found=None) -> None:
-        """Wait until the graph stops changing (module docstring), or ``found()`` is true."""
+        """Wait until the graph stops changing (module docstring), or ``found()`` is true; a
+        graph of this node alone is not settled (a slow discovery has found nobody yet)."""
         quiet = self.spin_time_s / 4
         start = last_change = time.monotonic()
         seen = None
@@ -185,7 +186,12 @@ class Session:
             )
             if view != seen:
                 seen, last_change = view, now
-            elif found is None and now - start >= quiet and now - last_change >= quiet:
+            elif (
+                found is None
+                and len(view[0]) > 1  # not only this node: discovery has begun
+                and now - start >= quiet
+                and now - last_change >= quiet
+            ):
                 return
             time.sleep(0.05)
 
