@@ -10,6 +10,7 @@ import time
 
 import pytest
 import rclpy
+from in_process import shut_down
 from rclpy.context import Context
 from rosgraph_msgs.msg import Clock
 
@@ -59,4 +60,4 @@ def test_a_subscription_polled_after_the_loop_started_is_left_to_take_all(ros_en
         stop.set()
         if loop is not None:
             loop.join(5.0)
-        rclpy.try_shutdown(context=context)
+        shut_down(context)

@@ -11,6 +11,7 @@ import time
 
 import pytest
 import rclpy
+from in_process import shut_down
 from rclpy.context import Context
 from rosgraph_msgs.msg import Clock
 
@@ -36,7 +37,7 @@ def context(ros_env):
     context = Context()
     rclpy.init(context=context, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     yield context
-    rclpy.try_shutdown(context=context)
+    shut_down(context)
 
 
 def spin_in_thread(nodes, stop) -> threading.Thread:

@@ -9,6 +9,7 @@ import time
 
 import pytest
 import rclpy
+from in_process import shut_down
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -68,4 +69,4 @@ def test_every_node_announces_its_parameters_latched_without_parameter_services(
         }
         assert announced["/plant_like"] == {**rclpy_own, "mode": "lockstep"}
     finally:
-        rclpy.try_shutdown(context=context)
+        shut_down(context)

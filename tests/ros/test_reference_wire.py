@@ -12,6 +12,7 @@ import time
 
 import pytest
 import rclpy
+from in_process import shut_down
 from rclpy.serialization import deserialize_message
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -88,4 +89,4 @@ def test_the_windows_are_the_typed_messages_bytes(ros_env):
             assert len(decoded.offsets_ns) == len(message.points)
         assert len(sent[0][1].points) == window and len(sent[2][1].points) == 37
     finally:
-        rclpy.try_shutdown()
+        shut_down()
