@@ -266,16 +266,13 @@ class ControllerNode(Node):
         time: header stamp + time_from_start; points of steps already answered are ignored."""
         try:
             window = decode_joint_trajectory(data)
-        except WireError as error:
-            window, problem = None, str(error)
-        else:
             if self.joint not in window.joint_names or not window.offsets_ns:
                 return
-            complete = window.positions and window.velocities and window.accelerations
-            problem = "" if complete else "points without positions, velocities, accelerations"
-        if problem:
+            if not (window.positions and window.velocities and window.accelerations):
+                raise WireError("points without positions, velocities, accelerations")
+        except WireError as error:
             self.get_logger().error(
-                f"{self.joint}: unreadable /joint_reference message ({problem}); ignored",
+                f"{self.joint}: unreadable /joint_reference message ({error}); ignored",
                 throttle_duration_sec=1.0,
             )
             return

@@ -12,8 +12,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from delta_protocol.names import RUN_END_TOPIC  # noqa: F401 - re-exported (its home: names)
-
 RUN_END_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 RUN_END_NAME = "plant"
 REASONS = (

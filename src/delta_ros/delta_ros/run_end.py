@@ -31,13 +31,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from delta_protocol.names import RUN_END_TOPIC
 from delta_protocol.run_end import (  # noqa: F401 - the protocol, re-exported
     ANNOUNCED,
     INTERRUPTED_LINGER_S,
     LINGER_S,
     REASONS,
     RUN_END_NAME,
-    RUN_END_TOPIC,
     RUN_END_TYPE,
     RunEnd,
 )

@@ -64,6 +64,25 @@ def _string(text: str, offset: int) -> bytes:
     return b"\x00" * _pad(offset, 4) + _U32.pack(len(data)) + data
 
 
+def _read_strings(view: memoryview, offset: int, size: int) -> tuple[list[str], int]:
+    """The CDR string sequence at ``offset`` (4-aligned: its count, then each string's length,
+    bytes and NUL) of a message body ``size`` bytes long, and the offset after it."""
+    (count,) = _U32.unpack_from(view, offset)
+    offset += 4
+    if 4 * count > size - offset:
+        raise WireError("strings past the end of the message")
+    names = []
+    for _ in range(count):
+        offset += _pad(offset, 4)
+        (length,) = _U32.unpack_from(view, offset)
+        offset += 4
+        if length < 1 or offset + length > size:
+            raise WireError("string past the end of the message")
+        names.append(bytes(view[offset : offset + length - 1]).decode())
+        offset += length
+    return names, offset
+
+
 def _string_check(text: str, offset: int) -> tuple[int, bytes]:
     """(offset in the message, the bytes that must be there) of a string written at
     ``offset`` (from the data start): its length and characters, not the padding before it."""
@@ -176,17 +195,7 @@ def decode_joint_state(data: bytes) -> DecodedJointState:
         (length,) = _U32.unpack_from(view, offset)  # frame_id
         offset += 4 + length
         offset += _pad(offset, 4)
-        (count,) = _U32.unpack_from(view, offset)
-        offset += 4
-        names = []
-        for _ in range(count):
-            offset += _pad(offset, 4)
-            (length,) = _U32.unpack_from(view, offset)
-            offset += 4
-            if length < 1 or offset + length > size:
-                raise WireError("string past the end of the message")
-            names.append(bytes(view[offset : offset + length - 1]).decode())
-            offset += length
+        names, offset = _read_strings(view, offset, size)
         arrays = []
         for _ in range(3):
             offset += _pad(offset, 4)
@@ -385,19 +394,7 @@ def decode_joint_trajectory(data: bytes) -> TrajectoryWindow:
         frame_id = bytes(view[offset : offset + length - 1]).decode()
         offset += length
         offset += _pad(offset, 4)
-        (count,) = _U32.unpack_from(view, offset)
-        offset += 4
-        if 4 * count > size - offset:
-            raise WireError("joint names past the end of the message")
-        names = []
-        for _ in range(count):
-            offset += _pad(offset, 4)
-            (length,) = _U32.unpack_from(view, offset)
-            offset += 4
-            if length < 1 or offset + length > size:
-                raise WireError("string past the end of the message")
-            names.append(bytes(view[offset : offset + length - 1]).decode())
-            offset += length
+        names, offset = _read_strings(view, offset, size)
         offset += _pad(offset, 4)
         (points,) = _U32.unpack_from(view, offset)
         if 20 * points > size - offset - 4:  # a point is 20 bytes at least

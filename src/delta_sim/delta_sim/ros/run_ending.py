@@ -20,9 +20,10 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 
 from delta_protocol.exit_codes import EXIT_INVALID
+from delta_protocol.names import RUN_END_TOPIC
 from delta_ros import environment
 from delta_ros.qos import LATCHED_QOS
-from delta_ros.run_end import ANNOUNCED, RUN_END_TOPIC, RunEnd, build_run_end
+from delta_ros.run_end import ANNOUNCED, RunEnd, build_run_end
 from delta_sim.ros.command_diagnostics import CommandDiagnostics
 
 ACK_WAIT_S = 2.0
