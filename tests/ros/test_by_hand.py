@@ -22,6 +22,7 @@ from delta_bag.reader import read_bag
 from delta_bringup.compose import run_offline
 from delta_bringup.graph import run_graph
 from delta_bringup.node_defaults import DEFAULT_SCENARIO
+from delta_bringup.processes import STACK_DUMP_SIGNAL
 from delta_bringup.scenario import load_scenario
 from delta_ros.run_end import parse_run_end
 from delta_sim.plant_node import NODE_PARAMETERS
@@ -65,14 +66,24 @@ def start_by_hand(nodes, order, extra=None, bag: Path | None = None) -> dict:
 
 
 def wait_all(started: dict, timeout_s: float) -> dict[str, int | None]:
+    """Wait for every process to exit; one still running then writes its threads' stacks to its
+    log (``logs`` shows them), so that a hang says where it is."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline and any(p.returncode is None for p in started.values()):
         time.sleep(0.2)
+    hung = [p for p in started.values() if p.returncode is None]
+    for process in hung:
+        os.kill(process.popen.pid, STACK_DUMP_SIGNAL)
+    if hung:
+        time.sleep(1.0)
     return {name: p.returncode for name, p in started.items()}
 
 
 def logs(started: dict) -> str:
-    return "\n".join(f"--- {n}\n{p.log_tail(15)}" for n, p in started.items())
+    """Each process's last log lines; a process still running, its last 80 (its stacks)."""
+    return "\n".join(
+        f"--- {n}\n{p.log_tail(15 if p.returncode is not None else 80)}" for n, p in started.items()
+    )
 
 
 def run_end_of(bag: Path):
