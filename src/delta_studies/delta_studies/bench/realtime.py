@@ -8,15 +8,15 @@ the state published one period before; the command age is the wall time from pub
 state to the start of the period the command is applied in (the plant's timing report,
 ``delta_protocol.timing``).
 
-Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds (five node processes, no
-recorder) with the project's realtime scheduling (SCHED_FIFO, locked memory, the plant's period
-by absolute deadlines: ``delta_ros.realtime``, ``delta_ros.lean_spin``) and without it
-(``ExecutionOptions(realtime_scheduling=False)``), in ``--rounds`` rounds (default 3) in one
-invocation (paired runs), and prints each run's statistics and the medians.
-
-Part 2 finds the highest control rate with misses under 1 %: runs of ``--search-duration``
-seconds at the rates of ``--rates`` (Hz, ascending), with the default scheduling, stopping at
-the first rate that misses 1 % or more.
+Part 1 runs figure8 with LADRC at 1 kHz for ``--duration`` seconds in ``--rounds`` paired rounds
+(default 3): the reduced graph (five node processes, no recorder, TF off) with the project's
+realtime scheduling (SCHED_FIFO, locked memory, the plant's period by absolute deadlines:
+``delta_ros.realtime``, ``delta_ros.lean_spin``) and without it
+(``ExecutionOptions(realtime_scheduling=False)``), then ``fifo+rec``: the default graph
+(recorder, TF, live parameters) under SCHED_FIFO (``--no-default-graph`` skips it). It prints
+each run's statistics and the medians. Part 2 finds the highest control rate with misses under
+1 %: reduced-graph runs of ``--search-duration`` seconds at the rates of ``--rates`` (Hz,
+ascending), default scheduling, up to the first rate that misses 1 % or more.
 
 Two yardsticks start every round of part 1, pinned as the plant and the controllers are:
 
@@ -24,20 +24,19 @@ Two yardsticks start every round of part 1, pinned as the plant and the controll
   same 1 kHz on absolute deadlines, with each scheduling: its miss rate (periods that start
   before their answer is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss
   rate over the floor's FIFO miss rate (goal <= 3);
-- the bare step (``delta_studies.bench.bare_step``): the graph's step and nothing else at 1 kHz
-  under SCHED_FIFO at the graph's priorities with locked memory: the plant integrates one
-  period at each absolute deadline with the newest answers and publishes the next state, the
-  three LADRC cores (one process) answer, and a period whose answer to the previous state was
-  not in by its deadline is a miss, per joint, as the plant counts them. ``miss_over_bare`` is
-  the graph's FIFO miss rate over the bare step's.
+- the bare step (``delta_studies.bench.bare_step``): the graph's step alone at 1 kHz under
+  SCHED_FIFO at the graph's priorities with locked memory: the plant integrates one period at
+  each deadline and publishes the next state, the three LADRC cores (one process) answer; a
+  period without the answer to the previous state is a miss, per joint, as the plant counts
+  them. ``miss_over_bare`` is the graph's FIFO miss rate over the bare step's.
 
-The ratios are medians of the rounds' paired ratios; the steal time (``/proc/stat``) during each
-run is printed beside its misses, and for each FIFO run where its CPU went, per process and
-thread in us per period (``delta_studies.bench.threads``).
-
-Each line of the runs is ``KEY=VALUE`` friendly; the last lines are ``realtime_miss_rate=VALUE``
-(the median of part 1 with the default scheduling), ``floor_miss_rate=``, ``miss_over_floor=``,
-``bare_miss_rate=`` and ``miss_over_bare=``.
+Summary ratios are medians of the rounds' paired ratios (``miss_over_floor``: of the medians);
+each run prints its steal time (``/proc/stat``) and, under FIFO, where its CPU went per process
+and thread in us per period (``delta_studies.bench.threads``). Lines are ``KEY=VALUE``
+friendly; the last are ``realtime_miss_rate=`` (part 1's median, reduced graph, FIFO),
+``floor_miss_rate=``, ``miss_over_floor=``, ``bare_miss_rate=``, ``miss_over_bare=``, then, of
+``fifo+rec``, ``realtime_rec_miss_rate=``, ``miss_over_floor_rec=``, ``miss_over_bare_rec=`` and
+``goal_rec=met`` or ``not met`` (the issue's goal: its median <= max(3x the floor's, 0.3 %)).
 """
 
 from __future__ import annotations
@@ -62,16 +61,36 @@ SCHEDULING = {
     "fifo": ExecutionOptions(),
     "normal": ExecutionOptions(realtime_scheduling=False),
 }
+# the default graph (recorder, TF, live parameters) under SCHED_FIFO, beside the reduced ones
+DEFAULT_GRAPH = "fifo+rec"
+GOAL_FLOOR_FACTOR = 3.0  # the issue's goal: misses <= max(3x the floor's, 0.3 %)
+GOAL_MIN_MISS_RATE = 0.003
+
+
+def rec_goal(miss_rate: float, floor_miss_rate: float) -> tuple[float, bool]:
+    """The issue's goal for the default graph: its bound, max(3x the floor's miss rate, 0.3 %),
+    and whether ``miss_rate`` is within it."""
+    bound = max(GOAL_FLOOR_FACTOR * floor_miss_rate, GOAL_MIN_MISS_RATE)
+    return bound, miss_rate <= bound
 
 
 def realtime_run(
-    rate_hz: float, duration_s: float, options: ExecutionOptions, workdir: Path
+    rate_hz: float,
+    duration_s: float,
+    options: ExecutionOptions,
+    workdir: Path,
+    default_graph: bool = False,
 ) -> dict:
-    """One realtime run of figure8 (LADRC) at ``rate_hz``; the plant's timing report."""
+    """One realtime run of figure8 (LADRC) at ``rate_hz``; the plant's timing report.
+    ``default_graph``: the default graph (the recorder, its bag in ``workdir``, and the plant's
+    TF), else the reduced one (no recorder, TF off)."""
     scenario = load_scenario(
         "figure8", mode="realtime", duration_s=duration_s, control_period_s=1.0 / rate_hz
     )
     report = workdir / "timing.json"
+    overrides: dict = {"timing_report": str(report)}
+    if not default_graph:
+        overrides["tf_rate_hz"] = 0.0  # TF off
     before = cpu_times()
     marks: list[dict] = []
     with ThreadSampler() as sampler:
@@ -84,10 +103,10 @@ def realtime_run(
             scenario,
             "ladrc",
             workdir,
-            record=False,
+            record=default_graph,
             options=options,
             say=say,
-            plant_overrides={"timing_report": str(report), "tf_rate_hz": 0.0},  # TF off
+            plant_overrides=overrides,
         )
         threads = sampler.since(marks[0]) if marks else {}
     if result.returncode != 0 or not report.is_file():
@@ -128,7 +147,7 @@ def ratio(graph: float, base: float, name: str = "floor") -> str:
     return "1.00 (neither missed)" if graph == 0 else f"inf (the {name} missed nothing)"
 
 
-def paired_ratio(graph: list[float], base: list[float], name: str) -> str:
+def paired_ratio(graph: list[float], base: list[float], name: str = "floor") -> str:
     """The median of the rounds' graph / base ratios, written out where a base missed nothing
     (then the ratio of the medians, as ``ratio`` writes it)."""
     if all(b > 0 for b in base):
@@ -164,6 +183,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default="250,500,750,1000,1250,1500,2000",
         help="control rates to try in part 2, ascending [Hz] (empty: skip part 2)",
     )
+    parser.add_argument(
+        "--no-default-graph",
+        dest="default_graph",
+        action="store_false",
+        help="skip fifo+rec, the default graph (recorder, TF) under SCHED_FIFO, in part 1",
+    )
     parser.add_argument("--search-duration", type=float, default=4.0, help="seconds per rate")
     parser.add_argument(
         "--floor-periods", type=int, default=3000, help="1 kHz periods per floor measurement"
@@ -176,9 +201,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 @dataclass
 class Rounds:
-    """What the rounds of part 1 measured, by scheduling and in round order."""
+    """What the rounds of part 1 measured, by variant (a scheduling, or ``fifo+rec``) and in
+    round order."""
 
-    results: dict[str, list[dict]] = field(default_factory=lambda: {n: [] for n in SCHEDULING})
+    results: dict[str, list[dict]] = field(
+        default_factory=lambda: {n: [] for n in (*SCHEDULING, DEFAULT_GRAPH)}
+    )
     floors: dict[str, list[Floor]] = field(default_factory=lambda: {n: [] for n in SCHEDULING})
     bares: list[BareRun] = field(default_factory=list)
 
@@ -191,6 +219,16 @@ class Rounds:
     def graph_misses(self) -> list[float]:
         """The graph's miss rates under SCHED_FIFO, by round."""
         return [r["deadline_miss_rate"] for r in self.results["fifo"]]
+
+    @property
+    def rec_misses(self) -> list[float]:
+        """The default graph's miss rates (``fifo+rec``), by round (none: not run)."""
+        return [r["deadline_miss_rate"] for r in self.results[DEFAULT_GRAPH]]
+
+    @property
+    def floor_misses(self) -> list[float]:
+        """The floor's miss rates under SCHED_FIFO, by round."""
+        return [f.miss_rate for f in self.floors["fifo"]]
 
 
 def measure_floors(round_: int, periods: int, cpus, rounds: Rounds) -> None:
@@ -233,22 +271,36 @@ def measure_bare_step(round_: int, periods: int, controllers: dict) -> BareRun:
     return bare
 
 
+def label(name: str, when: str) -> str:
+    """The label of a graph run's line: the variant (a scheduling, or ``fifo+rec``) and when."""
+    if name == DEFAULT_GRAPH:
+        return f"1 kHz, {name} (default graph: recorder, TF), {when}"
+    return f"1 kHz, {name:>6} scheduling, {when}"
+
+
 def run_round(
     round_: int, args: argparse.Namespace, rounds: Rounds, workdir: Path, cpus, controllers: dict
 ) -> None:
-    """One round of part 1: the floors, the bare step, then the graph with each scheduling."""
+    """One round of part 1: the floors, the bare step, then the graph with each scheduling and
+    the default graph under SCHED_FIFO (unless ``--no-default-graph``)."""
     measure_floors(round_, args.floor_periods, cpus, rounds)
     periods = int(round(args.duration * 1000.0))
     rounds.bares.append(measure_bare_step(round_, periods, controllers))
-    for name, options in SCHEDULING.items():
-        stats = realtime_run(1000.0, args.duration, options, workdir / f"{name}{round_}")
+    variants = [(name, options, False) for name, options in SCHEDULING.items()]
+    if args.default_graph:
+        variants.append((DEFAULT_GRAPH, SCHEDULING["fifo"], True))
+    for name, options, default_graph in variants:
+        run_dir = workdir / f"{name.replace('+', '_')}{round_}"
+        stats = realtime_run(1000.0, args.duration, options, run_dir, default_graph)
         rounds.results[name].append(stats)
-        text = line(f"1 kHz, {name:>6} scheduling, round {round_ + 1}", stats)
-        if name == "fifo":
-            over = ratio(stats["deadline_miss_rate"], rounds.bare_misses[-1], "bare step")
-            text += f" miss_over_bare={over}"
+        text = line(label(name, f"round {round_ + 1}"), stats)
+        miss = stats["deadline_miss_rate"]
+        if name == DEFAULT_GRAPH:
+            text += f" miss_over_floor={ratio(miss, rounds.floor_misses[-1])}"
+        if name != "normal":
+            text += f" miss_over_bare={ratio(miss, rounds.bare_misses[-1], 'bare step')}"
         print(text, flush=True)
-        if name == "fifo":
+        if name != "normal":
             print("  where its CPU went (us per 1 ms period, main threads first):")
             print("\n".join(stats["breakdown"]), flush=True)
 
@@ -263,9 +315,9 @@ def median_stats(runs: list[dict]) -> dict[str, float]:
 
 
 def print_medians(rounds: Rounds, count: int) -> dict[str, dict[str, float]]:
-    """The medians of part 1, the bare step's and the graph's by scheduling, printed; the
+    """The medians of part 1, the bare step's and the graph's by variant, printed; the
     graph's."""
-    medians = {name: median_stats(runs) for name, runs in rounds.results.items()}
+    medians = {name: median_stats(runs) for name, runs in rounds.results.items() if runs}
     bares = rounds.bares
     bare_median = {
         key: statistics.median(v for b in bares if (v := b.stats[key]) is not None)
@@ -278,10 +330,12 @@ def print_medians(rounds: Rounds, count: int) -> dict[str, dict[str, float]]:
         )
     )
     for name, stats in medians.items():
-        text = line(f"1 kHz, {name:>6} scheduling, median of {count}", stats)
-        if name == "fifo":
-            over = paired_ratio(rounds.graph_misses, rounds.bare_misses, "bare step")
-            text += f" miss_over_bare={over}"
+        text = line(label(name, f"median of {count}"), stats)
+        if name == DEFAULT_GRAPH:
+            text += f" miss_over_floor={paired_ratio(rounds.rec_misses, rounds.floor_misses)}"
+        if name != "normal":
+            misses = rounds.rec_misses if name == DEFAULT_GRAPH else rounds.graph_misses
+            text += f" miss_over_bare={paired_ratio(misses, rounds.bare_misses, 'bare step')}"
         print(text)
     return medians
 
@@ -301,7 +355,8 @@ def search_rates(rates: list[float], duration_s: float, workdir: Path) -> float 
 def print_summary(
     rates: list[float], best: float | None, medians: dict[str, dict[str, float]], rounds: Rounds
 ) -> None:
-    """The last lines: the highest rate of part 2, then part 1 against the yardsticks."""
+    """The last lines: the highest rate of part 2, then part 1 against the yardsticks (the
+    default graph's last, ``rec_summary``)."""
     if rates:
         print(
             "highest_rate_under_1pct_misses_hz="
@@ -324,6 +379,26 @@ def print_summary(
         f"miss_over_bare={paired_ratio(rounds.graph_misses, rounds.bare_misses, 'bare step')} "
         "(SCHED_FIFO; median of the rounds' ratios)"
     )
+    if DEFAULT_GRAPH in medians:
+        print("\n".join(rec_summary(medians[DEFAULT_GRAPH]["deadline_miss_rate"], rounds)))
+
+
+def rec_summary(rec_miss: float, rounds: Rounds) -> list[str]:
+    """The default graph's last lines: its median miss rate, its paired ratios over the floor
+    and the bare step, and whether it meets the issue's goal (``rec_goal``, of the medians)."""
+    floor_miss = statistics.median(rounds.floor_misses)
+    bound, met = rec_goal(rec_miss, floor_miss)
+    graph = "SCHED_FIFO, default graph with recorder"
+    over_floor = paired_ratio(rounds.rec_misses, rounds.floor_misses)
+    over_bare = paired_ratio(rounds.rec_misses, rounds.bare_misses, "bare step")
+    return [
+        f"realtime_rec_miss_rate={rec_miss:.4f} (goal <= max(3x floor, 0.3 %) = {bound:.4f}; "
+        f"{graph})",
+        f"miss_over_floor_rec={over_floor} (goal <= max(3x floor, 0.3 %); {graph}; median of "
+        "the rounds' ratios)",
+        f"miss_over_bare_rec={over_bare} ({graph}; median of the rounds' ratios)",
+        f"goal_rec={'met' if met else 'not met'}",
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
