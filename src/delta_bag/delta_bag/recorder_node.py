@@ -25,7 +25,6 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -74,6 +73,7 @@ from delta_ros.run import (
     stop_on_signals,
 )
 from delta_ros.run_end import STAY_AFTER_RUN, parse_run_end
+from delta_ros.teardown import end_nodes
 
 ANNOUNCED_GRAPH = AnnouncedGraph(
     plant=PLANT,
@@ -355,12 +355,11 @@ def main(args: list[str] | None = None) -> int:
             print(f"[recorder] stopped by {error!r}", file=sys.stderr, flush=True)
             code = 1
         finally:
-            if node is not None:
-                try:
+            try:
+                if node is not None:
                     node.close_bag()
-                finally:
-                    node.destroy_node()
-            rclpy.try_shutdown()
+            finally:
+                end_nodes([node], code)
     return code
 
 

@@ -23,7 +23,6 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import rclpy
 from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -42,6 +41,7 @@ from delta_bag.recorder_node import CLOCK_TOPIC, import_message_type
 from delta_bag.rosbag2 import offered_qos
 from delta_bag.sequential import ConverterOptions, SequentialReader, StorageFilter, StorageOptions
 from delta_ros.run import StopFlag, enable_stack_dumps, init_ros, node_options, stop_on_signals
+from delta_ros.teardown import end_nodes
 
 MIN_DEPTH = 1000
 DEFAULT_CLOCK_HZ = 40.0
@@ -542,11 +542,9 @@ def main(args: list[str] | None = None) -> int:
                     flush=True,
                 )
         finally:
-            if node is not None:
-                if node.clock_timer is not None:
-                    node.clock_timer.stop()
-                node.destroy_node()
-            rclpy.try_shutdown()
+            if node is not None and node.clock_timer is not None:
+                node.clock_timer.stop()
+            end_nodes([node], 0)
     return 0
 
 

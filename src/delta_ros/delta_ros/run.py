@@ -25,6 +25,7 @@ from delta_ros.entry import interrupted
 from delta_ros.execution import ExecutionOptions, ExecutionOptionsError, split_node_arguments
 from delta_ros.lean_spin import POLL_S, spin_lean
 from delta_ros.param_spec import ParamSpec
+from delta_ros.teardown import end_nodes
 
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
 """rclpy's switch of the ~/get_type_description service (on by default)."""
@@ -344,7 +345,10 @@ def run_nodes(
         except ExternalShutdownException:
             pass
         finally:
-            for node in nodes:
-                node.destroy_node()
-            rclpy.try_shutdown()
+            end_nodes(nodes, exit_code(nodes))
+    return exit_code(nodes)
+
+
+def exit_code(nodes: Sequence[Node]) -> int:
+    """The process's exit code: the highest ``exit_code`` attribute of ``nodes`` (0 without)."""
     return max((int(getattr(node, "exit_code", 0) or 0) for node in nodes), default=0)
