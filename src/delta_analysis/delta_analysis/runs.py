@@ -1084,7 +1084,9 @@ BAG_GRAPH = AnnouncedGraph(
     version_parameter=CONTROLLER_INTERFACE_PARAMETER,
     version=CONTROLLER_INTERFACE_VERSION,
 )
-"""The graph's names a record rebuilt from a bag's announcements looks for."""
+"""The graph's names a record rebuilt from a bag's announcements looks for (the recorder's
+``delta_bag.recorder_node.ANNOUNCED_GRAPH``: a bag module imports nothing of ours, and the
+analysis must not import a node)."""
 
 
 UNDESCRIBED = (
@@ -1175,7 +1177,7 @@ def load_bag_run(
     path = Path(path)
     label = label or (path.name if path.is_dir() else path.stem)
     contents, record, data = _read_bag(path, salvage)
-    own_end, run_end, foreign_ends = _run_end(data)
+    own_end, run_end, foreign_ends = own_run_end(data)
     verdict_line = describe_run_end(run_end)
     series = _bag_series(path, data, verdict_line, foreign_ends)
     announcements = data[PARAMETERS_TOPIC]["messages"] if PARAMETERS_TOPIC in data else []
@@ -1373,20 +1375,21 @@ def _ended_early(
     return f"{early_text}; stopped by {who}"
 
 
-def _run_end(data: Mapping[str, Any]) -> tuple[Any, dict[str, str] | None, list[str]]:
-    """The run's own announcement in the bag (/plant/run_end; delta_analysis.verdicts decides
-    which one is its plant's): (the decoded message, its content, or None, None), and each other
-    plant's announcement, described for the FOREIGN line."""
+def own_run_end(data: Mapping[str, Any]) -> tuple[Any, dict[str, str] | None, list[str]]:
+    """The run's own announcement in a bag's ``data`` (``read_bag`` of at least /plant/run_end
+    and /joint_states; delta_analysis.verdicts decides which one is its plant's): (the decoded
+    message, its content, or None, None), and each other plant's announcement, described for
+    the FOREIGN line."""
     from delta_analysis.verdicts import announcements, describe_foreign_run_end, judge_run_ends
 
     if RUN_END_TOPIC not in data or not len(data[RUN_END_TOPIC]):
         return None, None, []
     ends = data[RUN_END_TOPIC]
     found = announcements(ends["messages"], ends["log_time_ns"], ends["publish_time_ns"])
-    state = data[STATE_TOPIC]
+    state = data.get(STATE_TOPIC)
     first_publish = last_ns = None
     period_s = 0.0
-    if len(state):
+    if state is not None and len(state):
         first_publish = int(state["publish_time_ns"].min())
         last_ns = int(state["stamp_ns"].max())
         stamps = np.unique(state["stamp_ns"])
@@ -1400,7 +1403,7 @@ def _run_end(data: Mapping[str, Any]) -> tuple[Any, dict[str, str] | None, list[
 
 
 def _announced_steps(announced: Mapping[str, str] | None) -> int | None:
-    """The last step the plant announced (``_run_end``), or None (no announcement)."""
+    """The last step the plant announced (``own_run_end``), or None (no announcement)."""
     try:
         return int(announced["steps"]) if announced and "steps" in announced else None
     except ValueError:

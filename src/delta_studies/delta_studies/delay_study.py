@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from delta_analysis.runs import own_run_end
 from delta_analysis.study_figures import plot_delay
 from delta_bag.reader import read_bag
 from delta_bringup.compose import TRAJECTORY, controller_fqn, node_parameters, run_offline
@@ -96,7 +97,7 @@ def graph_run(scenario, controller: str, delay_ms: float, jitter_ms: float, out:
     controller = spec.label if spec.kind == "ours" else "ladrc"  # the reference's composition
     row: dict[str, Any] = {"controller": spec.label, "delay_ms": delay_ms, "jitter_ms": jitter_ms}
     row["wall_s"] = time.monotonic() - started
-    row["diverged"] = "non-finite" in _verdict_in(result.bag_dir)
+    row["diverged"] = "non-finite" in verdict_in(result.bag_dir)
     if result.returncode != 0 and not row["diverged"]:
         row["failure"] = result.failure
         return row
@@ -238,9 +239,17 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-def _verdict_in(bag_dir: Path | None) -> str:
-    """The plant's verdict line recorded in the bag (/plant/run_end), or ''."""
+def verdict_in(bag_dir: Path | None) -> str:
+    """The verdict line of the run's own plant recorded in the bag (/plant/run_end, another
+    plant's announcements set aside: ``delta_analysis.runs.own_run_end``), or ''."""
     if bag_dir is None or not bag_dir.exists():
         return ""
-    ends = read_bag(bag_dir, topics=[RUN_END_TOPIC], salvage=True)[RUN_END_TOPIC]["messages"]
-    return str(ends[-1].message) if ends else ""
+    try:
+        data = read_bag(bag_dir, topics=[RUN_END_TOPIC, STATE_TOPIC], salvage=True)
+    except KeyError:  # no state to judge the announcements by, or no announcement at all
+        try:
+            data = read_bag(bag_dir, topics=[RUN_END_TOPIC], salvage=True)
+        except KeyError:
+            return ""
+    own, _, _ = own_run_end(data)
+    return "" if own is None else str(own.message)
