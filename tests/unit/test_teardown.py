@@ -11,6 +11,8 @@ import time
 
 import pytest
 
+from delta_ros.teardown import HUNG_TEARDOWN
+
 HANG = textwrap.dedent(
     """
     import ctypes, sys
@@ -46,7 +48,7 @@ def test_a_teardown_hung_in_c_with_the_gil_ends_by_the_limit_with_its_own_exit_c
     assert "tearing down" in done.stdout and "not reached" not in done.stdout
     assert took < 15.0  # the interpreter's start, then 1.5 s (60 s without the bound)
     # the stacks, written before the end: faulthandler's header and the hung function
-    assert "Timeout (" in done.stderr, done.stderr
+    assert HUNG_TEARDOWN.search(done.stderr), done.stderr  # what the bring-up looks for
     assert "destroy_participant" in done.stderr, done.stderr
 
 
@@ -56,4 +58,4 @@ def test_a_teardown_that_finishes_exits_at_once_with_the_interpreters_code():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert time.monotonic() - t0 < 15.0  # not the 30 s of the bound
-    assert "Timeout (" not in done.stderr
+    assert not HUNG_TEARDOWN.search(done.stderr)

@@ -51,6 +51,7 @@ from delta_protocol.exit_codes import (
 from delta_protocol.run_end import ANNOUNCED
 from delta_ros.execution import ExecutionOptions
 from delta_ros.shm import remove_stale_port_segments
+from delta_ros.teardown import HUNG_TEARDOWN, TEARDOWN_LIMIT_S
 from delta_sim.plant_setup import JOINTS
 
 _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")  # an rcutils log line's wall-clock stamp
@@ -379,6 +380,14 @@ def _stop_nodes(watch: _RunWatch, interrupted: bool) -> dict[str, int | None]:
     # The recorder goes last, so that it still takes the answers to the final state.
     nodes.stop_all(only=[p.name for p in nodes.processes if p.name != "recorder"])
     codes = nodes.stop_all()
+    for process in nodes.processes:
+        if process.ours and _teardown_hung(process):
+            watch.say(
+                f"[bringup] note: {process.name}'s middleware teardown hung (a Fast DDS deadlock "
+                f"among peers stopping together); it ended {TEARDOWN_LIMIT_S:g} s after it began, "
+                f"with its own exit code {process.returncode}, its threads' stacks in its log "
+                "(docs/reliability.md, 'Stopping nodes')"
+            )
     for process in lingering:
         if not process.ours and process.returncode == 0:
             watch.say(
@@ -387,6 +396,14 @@ def _stop_nodes(watch: _RunWatch, interrupted: bool) -> dict[str, int | None]:
                 "(docs/controller_interface.md)"
             )
     return codes
+
+
+def _teardown_hung(process) -> bool:
+    """Whether the node's log says its teardown reached the bound (delta_ros.teardown)."""
+    try:
+        return HUNG_TEARDOWN.search(process.log_path.read_text(errors="replace")) is not None
+    except OSError:
+        return False
 
 
 def _report_stop(nodes: NodeProcesses, plant, result: GraphRun, say: Callable[[str], None]) -> None:

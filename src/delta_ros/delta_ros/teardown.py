@@ -23,11 +23,13 @@ import contextlib
 import ctypes
 import ctypes.util
 import faulthandler
+import re
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import rclpy
-from rclpy.node import Node
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 TEARDOWN_LIMIT_S = 4.0
 """Longest a node's teardown may take before the process ends anyway [s]: under the 5 s a
@@ -36,6 +38,9 @@ sending SIGTERM, which would end it as killed (-15). A clean teardown takes 20-3
 
 TEARDOWN_STACKS_LEAD_S = 0.5
 """How long before the limit the threads' stacks are written [s]."""
+
+HUNG_TEARDOWN = re.compile(r"^Timeout \(\d+:\d\d:\d\d(\.\d+)?\)!$", re.MULTILINE)
+"""faulthandler's first line, in the log of a node whose teardown reached the limit's lead."""
 
 _SIGEV_THREAD = 2  # <signal.h>
 _CLOCK_MONOTONIC = 1  # <time.h>
@@ -103,6 +108,8 @@ def bound_exit(exit_code: int, limit_s: float = TEARDOWN_LIMIT_S) -> None:
 
 def end_nodes(nodes: Sequence[Node | None], exit_code: int) -> None:
     """Destroy ``nodes`` (None: never made) and shut rclpy down, bounded by ``bound_exit``."""
+    import rclpy
+
     bound_exit(exit_code)
     for node in nodes:
         if node is not None:
