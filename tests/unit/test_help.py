@@ -172,8 +172,9 @@ def test_the_standin_has_the_topic_and_node_verbs_and_bag_play_clock(tmp_path: P
         proc = _run([str(STANDIN), *verb, "--help"], tmp_path)
         assert proc.returncode == 0, proc.stderr[-1500:]
         assert f"usage: ros2 {verb[0]} {verb[1]}" in proc.stdout, proc.stdout[:500]
-    # --clock [HZ] is taken (the replay publishes /clock anyway) and said so, not refused
+    # --clock [HZ] is passed on to the replay (/clock at HZ of the playback time, as rosbag2
+    # does) and what it does is said, not refused
     proc = _run([str(STANDIN), "bag", "play", "--clock", "100", "--help"], tmp_path)
     assert proc.returncode == 0 and "usage: ros2 run delta_bag replay" in proc.stdout
-    assert "always publishes /clock" in proc.stderr
+    assert "bag play --clock 100: /clock at 100 Hz of the playback time" in proc.stderr
     assert list(tmp_path.iterdir()) == []
