@@ -107,3 +107,15 @@ def test_environment_reads_are_in_one_module() -> None:
     for example in ('os.environ.get("DELTA_X")', "os.environ['DELTA_X']", 'env.get("DELTA_X")'):
         assert read.search(example), example
     assert environment.scratch_dir is not None and "DELTA_EXECUTOR" not in environment.VARIABLES
+
+
+def test_node_overrides_reach_the_recorder_too(tmp_path: Path) -> None:
+    """An override by node name changes the recorder's parameter file as it changes the
+    others' (they were dropped for /recorder, whose file holds the run record)."""
+    scenario = load_scenario("figure8", duration_s=0.1)
+    overrides = {"/recorder": {"max_chunk_span_s": 0.5}, "/plant": {"progress_period_s": 7.0}}
+    plan = plan_graph(scenario, "ladrc", tmp_path / "a", record=True, node_overrides=overrides)
+    by_node = {node: values for blocks in plan.files.values() for node, values in blocks.items()}
+    assert by_node["/recorder"]["max_chunk_span_s"] == 0.5
+    assert "run_record" in by_node["/recorder"]
+    assert by_node["/plant"]["progress_period_s"] == 7.0

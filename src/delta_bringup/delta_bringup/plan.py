@@ -152,7 +152,8 @@ def plan_graph(
     bag_dir = layout.bag_dir(scenario.name, spec.label) if recording else None
     nodes = launch_nodes(run_record, spec, options, layout, bag_dir, live)
     if recording:
-        files[layout.params_file(RECORDER)] = {RECORDER: {"run_record": run_record.to_json()}}
+        recorder = {**(node_overrides or {}).get(RECORDER, {}), "run_record": run_record.to_json()}
+        files[layout.params_file(RECORDER)] = {RECORDER: recorder}
     return GraphPlan(
         controller=spec.label,
         run_dir=layout.run_dir,
