@@ -11,6 +11,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from composed_graph import start_graph
 from probe import Probe
@@ -20,11 +21,13 @@ from test_by_hand import run_end_of
 
 from delta_analysis.runs import load_bag_run
 from delta_bag import open_bag
+from delta_bag.reader import read_bag
 from delta_bringup.controllers import ControllerSpec
 from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
 from delta_protocol.exit_codes import EXIT_PARTICIPANT_LEFT, EXIT_STALE_COMMAND, EXIT_WRONG_STAMP
+from delta_protocol.names import JOINTS
 from delta_ros.execution import ExecutionOptions
 from delta_studies.bench.startup import NODE_EXECUTABLES, handlers_in_place
 
@@ -112,6 +115,30 @@ def _pids_of(run_dir: Path, name: str) -> list[int]:
     return [int(pid) for pid in out.split()]
 
 
+def _stall_evidence(run_dir: Path, graph) -> str:
+    """For a failure: the other nodes' last log lines and, from the bag, the last publish time
+    of each joint's answers and of the states (whose silence came first)."""
+    lines = []
+    for log in sorted((run_dir / "logs").glob("*.log")):
+        if log.name != "plant.log":
+            tail = log.read_text(errors="replace").splitlines()[-6:]
+            lines += [f"--- {log.name}", *tail]
+    try:
+        data = read_bag(graph.bag_dir, salvage=True)
+        for topic in ("/joint_states", *(f"/{j}/effort_command" for j in JOINTS)):
+            published = np.sort(data[topic]["publish_time_ns"])
+            gaps = np.diff(published)
+            at = int(np.argmax(gaps)) if len(gaps) else 0
+            lines.append(
+                f"{topic}: {len(published)} messages, last published {published[-1]} ns; "
+                f"longest silence {gaps[at] * 1e-6 if len(gaps) else 0:.1f} ms from "
+                f"{published[at]} ns"
+            )
+    except Exception as error:  # the evidence must not hide the failure
+        lines.append(f"bag unreadable: {error!r}")
+    return "\n".join(lines)
+
+
 def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable_bag(
     ros_env, tmp_path
 ):
@@ -159,7 +186,7 @@ def test_a_stalled_realtime_controller_is_named_and_ends_the_run_with_a_readable
     assert graph.returncode == EXIT_STALE_COMMAND, f"{graph.failure}\n{text[-3000:]}"
     assert graph.exit_codes["plant"] == EXIT_STALE_COMMAND
     named = [line for line in text.splitlines() if "stale command:" in line]
-    assert named and "joint2" in named[0], text[-3000:]
+    assert named and "joint2" in named[0], f"{text[-3000:]}\n{_stall_evidence(run_dir, graph)}"
     # named within its timeout: the age it gives is just past 0.2 s, well inside the 0.5 s stall
     # (printed to the microsecond, so an age less than 0.5 us past the timeout prints as 0.2)
     age = float(named[0].split("unanswered for ")[1].split(" s")[0])
