@@ -198,3 +198,21 @@ def test_a_decimated_topic_keeps_its_rate_when_realtime_skips_steps():
     # the old rule (k % 10 == 0) would have sent only 0 and 30 of these
     assert [k for k in published if k % 10 == 0] == [0, 30]
     assert not any(Decimation(0).due(k) for k in range(20))
+
+
+def test_answered_once_every_joint_has_answered_the_state_or_a_later_one():
+    """``answered(k)``, when the realtime plant publishes a period's auxiliaries: only once each
+    joint's newest admitted command answers state k (or later); a wrong stamp counts for none."""
+    steps = make_steps()
+    steps.published(0)
+    steps.published(1)
+    assert not steps.answered(1)  # nothing yet
+    steps.arrive(JOINTS[0], 10, 1.0, 1 * H_NS)
+    steps.arrive(JOINTS[1], 11, 1.0, 1 * H_NS)
+    assert not steps.answered(1)  # one joint missing
+    steps.arrive(JOINTS[2], 12, 1.0, 0)  # answers the older state
+    assert steps.answered(0) and not steps.answered(1)
+    steps.arrive(JOINTS[2], 13, 1.0, 1 * H_NS + 1)  # off the grid: not admitted
+    assert not steps.answered(1)
+    steps.arrive(JOINTS[2], 14, 1.0, 1 * H_NS)
+    assert steps.answered(1) and steps.answered(0) and not steps.answered(2)

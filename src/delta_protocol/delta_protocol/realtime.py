@@ -82,6 +82,11 @@ class RealtimeSteps:
         """The state of ``step`` went out (a re-send too)."""
         self.newest_published = max(self.newest_published, step)
 
+    def answered(self, step: int) -> bool:
+        """Whether every joint's newest admitted command answers ``step`` or a later state."""
+        stamp_ns = step * self.period_ns
+        return all(a and a[-1][2] >= stamp_ns for a in self.arrivals.values())
+
     def arrive(self, joint: str, arrival_ns: int, effort: float, stamp_ns: int) -> str:
         """A command of ``joint`` arrived at ``arrival_ns`` [ns]; returns a line naming it when
         it answers no published state (the first of the joint), else ''."""

@@ -271,6 +271,7 @@ class PlantNode(Node):
     ) -> None:
         publishers = (self.pub_state, self.pub_clock, *self.aux.publishers)
         if not self.finished:
+            self.aux.flush()  # a realtime run's last auxiliaries, before the announcement
             self.exit_code = self.ending.finish(
                 code, reason, verdict, self.k, self.h, publishers, announce
             )
@@ -309,7 +310,10 @@ class PlantNode(Node):
             self.t_step_first = self.t_step_published
             if self.realtime and self.clock_started:
                 self.watchdog.state_published(self.k, handed_ns)
-        self.aux.publish(self.k, self.k * self.h, self.measured, stamp_ns, resend)
+        if self.realtime and self.clock_started:  # after the answers (RealtimeSource)
+            self.aux.hold(self.k, self.k * self.h, self.measured, stamp_ns, resend)
+        else:
+            self.aux.publish(self.k, self.k * self.h, self.measured, stamp_ns, resend)
         self.t_wait_from = time.perf_counter()
         self.split["publish_state"] += t1 - t0
         self.split["publish_aux"] += self.t_wait_from - t1

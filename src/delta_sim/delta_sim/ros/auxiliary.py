@@ -87,6 +87,7 @@ class AuxiliaryPublishers:
         self.aux_every, self.marker_every = aux_every, marker_every
         self.robot_tf, self.tf_every = robot_tf, tf_every
         self.path = Trace(TRACE_POINTS)
+        self.held: tuple | None = None  # ``hold``'s step, until ``flush``
         self.pose_due, self.markers_due, self.tf_due = (
             Decimation(every) for every in (aux_every, marker_every, tf_every)
         )
@@ -106,6 +107,22 @@ class AuxiliaryPublishers:
             )
             if publisher is not None
         }
+
+    def hold(self, k: int, t: float, measured: np.ndarray, stamp_ns: int, resend: bool) -> None:
+        """Keep ``publish``'s arguments for ``flush`` (realtime: the auxiliaries of a period go
+        out once its answers are in, not between its state and them); a step still held (an
+        answer never came) is published first."""
+        self.flush()
+        self.held = (k, t, measured, stamp_ns, resend)
+
+    def flush(self) -> float:
+        """Publish what ``hold`` kept, if anything; the seconds it took."""
+        if self.held is None:
+            return 0.0
+        held, self.held = self.held, None
+        t0 = time.perf_counter()
+        self.publish(*held)
+        return time.perf_counter() - t0
 
     @property
     def publishers(self) -> list:
