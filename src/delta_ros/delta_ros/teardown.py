@@ -34,7 +34,7 @@ if TYPE_CHECKING:
 TEARDOWN_LIMIT_S = 4.0
 """Longest a node's teardown may take before the process ends anyway [s]: under the 5 s a
 runner of ours (``NodeProcesses.stop_all``) or ``ros2 launch`` waits after SIGINT before
-sending SIGTERM, which would end it as killed (-15). A clean teardown takes 20-300 ms here."""
+sending SIGTERM, which would end it as killed (-15)."""
 
 TEARDOWN_STACKS_LEAD_S = 0.5
 """How long before the limit the threads' stacks are written [s]."""
