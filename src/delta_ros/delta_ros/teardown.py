@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import ctypes.util
 import faulthandler
+import platform
 import re
 import sys
 from collections.abc import Sequence
@@ -44,6 +44,9 @@ HUNG_TEARDOWN = re.compile(r"^Timeout \(\d+:\d\d:\d\d(\.\d+)?\)!$", re.MULTILINE
 
 _SIGEV_THREAD = 2  # <signal.h>
 _CLOCK_MONOTONIC = 1  # <time.h>
+_SIGVAL_IN_REGISTER = ("x86_64", "aarch64")
+"""Where a ``union sigval`` argument is passed as ``_exit``'s int is (the first integer
+register), so that the timer's thread may call ``_exit`` as its notify function."""
 
 
 class _Sigevent(ctypes.Structure):
@@ -71,10 +74,14 @@ def exit_timer(exit_code: int, after_s: float) -> bool:
     """Arm a one-shot POSIX timer whose own thread calls ``_exit(exit_code)`` ``after_s``
     seconds from now (``SIGEV_THREAD``: it needs neither Python's lock nor the main thread).
     False where it cannot be made. Never disarmed: the process is ending."""
-    if not sys.platform.startswith("linux") or ctypes.sizeof(_Sigevent) != 64:
+    if (
+        not sys.platform.startswith("linux")
+        or platform.machine() not in _SIGVAL_IN_REGISTER
+        or ctypes.sizeof(_Sigevent) != 64
+    ):
         return False
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc = ctypes.CDLL(None)  # the process's own symbols, libc's among them
         timer_create, timer_settime = libc.timer_create, libc.timer_settime
         exit_now = ctypes.cast(libc._exit, ctypes.c_void_p).value
     except (OSError, AttributeError):

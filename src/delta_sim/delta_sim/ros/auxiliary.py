@@ -87,7 +87,7 @@ class AuxiliaryPublishers:
         self.aux_every, self.marker_every = aux_every, marker_every
         self.robot_tf, self.tf_every = robot_tf, tf_every
         self.path = Trace(TRACE_POINTS)
-        self.held: tuple | None = None  # ``hold``'s step, until ``flush``
+        self._held: tuple | None = None  # ``hold``'s arguments, until ``flush``
         self.pose_due, self.markers_due, self.tf_due = (
             Decimation(every) for every in (aux_every, marker_every, tf_every)
         )
@@ -113,13 +113,18 @@ class AuxiliaryPublishers:
         out once its answers are in, not between its state and them); a step still held (an
         answer never came) is published first."""
         self.flush()
-        self.held = (k, t, measured, stamp_ns, resend)
+        self._held = (k, t, measured, stamp_ns, resend)
+
+    @property
+    def held_step(self) -> int | None:
+        """The step whose auxiliaries ``hold`` keeps, or None."""
+        return None if self._held is None else self._held[0]
 
     def flush(self) -> float:
         """Publish what ``hold`` kept, if anything; the seconds it took."""
-        if self.held is None:
+        if self._held is None:
             return 0.0
-        held, self.held = self.held, None
+        held, self._held = self._held, None
         t0 = time.perf_counter()
         self.publish(*held)
         return time.perf_counter() - t0

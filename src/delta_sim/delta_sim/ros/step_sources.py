@@ -124,8 +124,8 @@ class RealtimeSource(StepSource):
         rejected = plant.steps.arrive(joint, time.monotonic_ns(), effort, stamp_ns)
         if rejected:
             plant.get_logger().error(rejected)
-        held = plant.aux.held
-        if held is not None and plant.steps.answered(held[0]):
+        held = plant.aux.held_step
+        if held is not None and plant.steps.answered(held):
             plant.split["publish_aux"] += plant.aux.flush()  # the period's answers are in
         if not math.isfinite(effort):
             plant.diagnostics.count(joint, effort, stamp_ns, plant.k)
