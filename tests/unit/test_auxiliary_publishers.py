@@ -69,11 +69,11 @@ def clock(monkeypatch):
     return fake
 
 
-def _aux(node, aux_every=10, marker_every=50, tf_every=20):
+def _aux(node, aux_every=10, marker_every=50, tf_every=20, max_wait_ns=0):
     plant = Plant(P, disturbance=TriangleWave([15.0, 15.0, 15.0], 1.5, [0.0, 2.1, 4.2]))
     robot_tf = RobotStatePublisher(node, DeltaDescription(P))
     return AuxiliaryPublishers(
-        node, JOINTS, KIN, plant, aux_every, marker_every, robot_tf, tf_every
+        node, JOINTS, KIN, plant, aux_every, marker_every, robot_tf, tf_every, max_wait_ns
     ), plant
 
 
@@ -183,3 +183,34 @@ def test_listeners_ask_again_after_the_refresh_period():
     pub.subscriptions = 2
     assert not listeners.any(10.999) and pub.asked == 1
     assert listeners.any(11.0) and pub.asked == 2
+
+
+def test_held_pieces_go_out_as_published_ones_whatever_the_idle_time(clock):
+    """Realtime holds a step's pieces and flushes them in the idle time it has left: however
+    little that is, the same messages go out in the same order per topic as lockstep's."""
+    published, held = FakeNode(), FakeNode()
+    aux, _ = _aux(published)
+    aux_held, _ = _aux(held, max_wait_ns=5_000_000)
+    ticks = [0]
+
+    def monotonic_ns():  # every look at the clock is 0.1 ms later: each piece costs 0.1 ms
+        ticks[0] += 100_000
+        return ticks[0]
+
+    aux_held.queue.clock = monotonic_ns
+    for pub in (*published.publishers.values(), *held.publishers.values()):
+        pub.subscriptions = 1
+    rng = np.random.default_rng(3)
+    longest = 0
+    for k in range(400):
+        ticks[0] = max(ticks[0], k * 1_000_000)
+        args = (k, k * H, _measured(k), k * 1_000_000, False)
+        aux.publish(*args)
+        aux_held.hold(*args)
+        # some periods leave no idle time, some a little, some plenty
+        aux_held.flush(ticks[0] + int(rng.choice([0, 150_000, 10**9])))
+        longest = max(longest, len(aux_held.queue))
+    aux_held.flush()  # the run's end
+    assert longest >= 2  # pieces did wait for a later window
+    for topic, pub in published.publishers.items():
+        assert len(pub.sent) > 0 and held.publishers[topic].sent == pub.sent, topic

@@ -126,6 +126,7 @@ class PlantNode(Node):
             every_steps(p["marker_rate_hz"], self.h),
             robot_tf,
             tf_every,
+            max_wait_ns=p["aux_decimation"] * self.period_ns,
         )
         self.joints = JOINTS
         self.effort_topics = {j: effort_topic(j) for j in JOINTS}

@@ -24,6 +24,7 @@ from delta_ros.qos import CONTROL_QOS, MARKER_QOS
 from delta_ros.wire import CdrTemplate, JointStateWire
 from delta_sim.decimation import Decimation
 from delta_sim.errors import DeltaSimError
+from delta_sim.idle_work import IdleQueue, Job
 from delta_sim.kinematics import DeltaKinematics
 from delta_sim.ros.markers import RobotMarkersWire, Trace
 from delta_sim.ros.robot_tf import RobotStatePublisher
@@ -68,7 +69,8 @@ class AuxiliaryPublishers:
     every ``aux_every`` steps, /robot_markers every ``marker_every``, /tf every ``tf_every``
     (0: off), each with the first published step at or after each multiple
     (``delta_sim.decimation``; the schedule is kept whether a topic is listened to or not). A
-    re-sent step publishes the first two again, not the pictures."""
+    re-sent step publishes the first two again, not the pictures. Held pieces (``hold``,
+    ``flush``) wait at most ``max_wait_ns`` [ns] for idle time."""
 
     def __init__(
         self,
@@ -80,6 +82,7 @@ class AuxiliaryPublishers:
         marker_every: int,
         robot_tf: RobotStatePublisher | None,
         tf_every: int,
+        max_wait_ns: int = 0,
     ) -> None:
         self.joints = joints
         self.kinematics = kinematics
@@ -87,7 +90,7 @@ class AuxiliaryPublishers:
         self.aux_every, self.marker_every = aux_every, marker_every
         self.robot_tf, self.tf_every = robot_tf, tf_every
         self.path = Trace(TRACE_POINTS)
-        self._held: tuple | None = None  # ``hold``'s arguments, until ``flush``
+        self.queue = IdleQueue(max_wait_ns)  # realtime: ``hold``'s pieces until ``flush``
         self.pose_due, self.markers_due, self.tf_due = (
             Decimation(every) for every in (aux_every, marker_every, tf_every)
         )
@@ -109,24 +112,23 @@ class AuxiliaryPublishers:
         }
 
     def hold(self, k: int, t: float, measured: np.ndarray, stamp_ns: int, resend: bool) -> None:
-        """Keep ``publish``'s arguments for ``flush`` (realtime: the auxiliaries of a period go
-        out once its answers are in, not between its state and them); a step still held (an
-        answer never came) is published first."""
-        self.flush()
-        self._held = (k, t, measured, stamp_ns, resend)
+        """Queue what ``publish`` would send for ``flush`` (realtime: the auxiliaries go out in
+        the idle time after a period's answers, not between its state and them); pieces that
+        have waited twice ``max_wait_ns`` (no answer came meanwhile) go out first."""
+        self.queue.run_overdue(2 * self.queue.max_wait_ns)
+        for kind, job in self.jobs(k, t, measured, stamp_ns, resend):
+            self.queue.add(kind, job)
 
     @property
-    def held_step(self) -> int | None:
-        """The step whose auxiliaries ``hold`` keeps, or None."""
-        return None if self._held is None else self._held[0]
+    def waiting(self) -> bool:
+        """Whether ``hold`` queued pieces that have not gone out yet."""
+        return len(self.queue) > 0
 
-    def flush(self) -> float:
-        """Publish what ``hold`` kept, if anything; the seconds it took."""
-        if self._held is None:
-            return 0.0
-        held, self._held = self._held, None
+    def flush(self, until_ns: float = math.inf) -> float:
+        """Publish the queued pieces, oldest first, each while its expected cost ends by
+        ``until_ns`` [monotonic ns] (by default all); the seconds it took."""
         t0 = time.perf_counter()
-        self.publish(*held)
+        self.queue.run(until_ns)
         return time.perf_counter() - t0
 
     @property
@@ -136,12 +138,20 @@ class AuxiliaryPublishers:
 
     def publish(self, k: int, t: float, measured: np.ndarray, stamp_ns: int, resend: bool) -> None:
         """What is due at step ``k`` (time ``t`` [s]) for the ``measured`` joint angles [rad]."""
+        for _, job in self.jobs(k, t, measured, stamp_ns, resend):
+            for _ in job:  # every slice at once
+                pass
+
+    def jobs(self, k: int, t: float, measured: np.ndarray, stamp_ns: int, resend: bool) -> list:
+        """The pieces due at step ``k`` as ``(kind, job)`` in publication order: ``pose`` (the
+        pose and the disturbance), ``markers``, ``tf``, each job a generator of slices
+        (delta_sim.idle_work); the decimation advances now."""
         # a re-sent step 0 carries its pose and disturbance again (a recorder must hear them)
         pose_due = (resend and k % self.aux_every == 0) or (not resend and self.pose_due.due(k))
         markers_due = not resend and self.markers_due.due(k)
         tf_due = not resend and self.tf_due.due(k)
         if not (pose_due or markers_due or tf_due):
-            return
+            return []
         dist_due = pose_due
         if k > 0 and not resend:  # step 0 and a re-sent state go out whoever listens
             now = time.monotonic()
@@ -150,24 +160,40 @@ class AuxiliaryPublishers:
             dist_due = dist_due and listeners["disturbance"].any(now)
             markers_due = markers_due and listeners["markers"].any(now)
             tf_due = tf_due and "tf" in listeners and listeners["tf"].any(now)
-        stamp = divmod(int(stamp_ns), 1_000_000_000)
-        p = None
-        if pose_due or markers_due or tf_due:
-            try:
-                p = self.kinematics.forward(measured)
-            except DeltaSimError:
-                p = np.full(3, np.nan)
-        if pose_due:
-            self.pub_pose.publish(self.pose_wire.encode(stamp, [float(v) for v in p]))
-        if dist_due:
-            effort = [float(v) for v in self.plant.disturbance.torque(t)]
-            self.pub_dist.publish(self.dist_wire.encode(stamp_ns, (), (), effort))
-        if p is None or not (math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])):
-            return
-        if markers_due:
-            self.path.append(p)
-            self.pub_markers.publish(
-                self.markers_wire.encode(measured, p, self.path.points, stamp_ns)
-            )
-        if tf_due:
-            self.robot_tf.publish(measured, p, stamp_ns)
+        found: list[np.ndarray] = []  # the forward kinematics, once, by the first piece needing it
+
+        def position() -> np.ndarray | None:
+            if not found:
+                try:
+                    found.append(self.kinematics.forward(measured))
+                except DeltaSimError:
+                    found.append(np.full(3, np.nan))
+            p = found[0]
+            finite = math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
+            return p if finite else None
+
+        def pose() -> Job:
+            if pose_due:
+                position()  # a pose that forward kinematics cannot give goes out as NaN
+                stamp = divmod(int(stamp_ns), 1_000_000_000)
+                self.pub_pose.publish(self.pose_wire.encode(stamp, [float(v) for v in found[0]]))
+                yield
+            if dist_due:
+                effort = [float(v) for v in self.plant.disturbance.torque(t)]
+                self.pub_dist.publish(self.dist_wire.encode(stamp_ns, (), (), effort))
+
+        def markers() -> Job:
+            p = position()
+            if p is not None:
+                self.path.append(p)
+                data = self.markers_wire.encode(measured, p, self.path.points, stamp_ns)
+                yield
+                self.pub_markers.publish(data)
+
+        def tf() -> Job:
+            p = position()
+            if p is not None:
+                yield from self.robot_tf.sample(measured, p, stamp_ns)
+
+        due = (("pose", pose, pose_due or dist_due), ("markers", markers, markers_due))
+        return [(kind, job()) for kind, job, is_due in (*due, ("tf", tf, tf_due)) if is_due]

@@ -18,6 +18,8 @@ The maths is in delta_sim.description; this module only builds the messages.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TransformStamped
@@ -134,5 +136,15 @@ class RobotStatePublisher:
     def publish(self, theta: np.ndarray, p: np.ndarray, stamp_ns: int) -> None:
         """/tf for measured joint angles ``theta`` [rad] and platform position ``p`` [m], stamped
         ``stamp_ns`` [ns]: the simulated time of the step they were measured at."""
+        for _ in self.sample(theta, p, stamp_ns):
+            pass
+
+    def sample(self, theta: np.ndarray, p: np.ndarray, stamp_ns: int) -> Iterator[None]:
+        """``publish`` in three slices, a ``yield`` after each of the first two: the
+        transforms, their bytes, the publication (the realtime plant runs them in idle time,
+        ``delta_sim.idle_work``)."""
         transforms = self.transforms(theta, p)
-        self.pub_tf.publish(self.wire.encode(transforms, stamp_ns))
+        yield
+        data = self.wire.encode(transforms, stamp_ns)
+        yield
+        self.pub_tf.publish(data)

@@ -124,9 +124,9 @@ class RealtimeSource(StepSource):
         rejected = plant.steps.arrive(joint, time.monotonic_ns(), effort, stamp_ns)
         if rejected:
             plant.get_logger().error(rejected)
-        held = plant.aux.held_step
-        if held is not None and plant.steps.answered(held):
-            plant.split["publish_aux"] += plant.aux.flush()  # the period's answers are in
+        if plant.aux.waiting and plant.steps.answered(plant.k):  # the period's answers are in
+            until_ns = plant.t_run_start_ns + self.next * plant.period_ns - self.spin_margin_ns
+            plant.split["publish_aux"] += plant.aux.flush(until_ns)  # in the idle time left
         if not math.isfinite(effort):
             plant.diagnostics.count(joint, effort, stamp_ns, plant.k)
         if plant.started and not plant.clock_started:
