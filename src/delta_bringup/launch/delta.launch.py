@@ -23,7 +23,8 @@ only when an action or event handler raises. So when the plant, or any other nod
 non-zero code, the verdict is printed (``[delta] VERDICT: plant exit code 5: stale_command
 ...``) and, once the drain is over, an action raises: ``ros2 launch`` then ends with exit code
 1. Launch cannot carry the node's own code (5 here): the printed verdict gives it, and
-docs/verdicts.md lists them.
+docs/verdicts.md lists them. The verdict is the first non-zero exit; the nodes that exit after
+it, stopped by the shutdown it began, are named on ``[delta] after the verdict:`` lines.
 """
 
 import time
@@ -108,6 +109,7 @@ def _nodes(context):
             )
         )
     plant = None
+    verdict = _Verdict()
     for node in plan.nodes:
         env = {"ROS_LOG_DIR": str(logs / node.name)}
         if node.command:  # a user's controller: its own command line, judged as ours are
@@ -117,7 +119,7 @@ def _nodes(context):
             actions.append(action)
             actions.append(
                 RegisterEventHandler(
-                    OnProcessExit(target_action=action, on_exit=_node_exited(node.name))
+                    OnProcessExit(target_action=action, on_exit=_node_exited(node.name, verdict))
                 )
             )
             continue
@@ -134,10 +136,11 @@ def _nodes(context):
         else:
             actions.append(
                 RegisterEventHandler(
-                    OnProcessExit(target_action=action, on_exit=_node_exited(node.name))
+                    OnProcessExit(target_action=action, on_exit=_node_exited(node.name, verdict))
                 )
             )
-    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=_plant_exited)))
+    plant_exit = OnProcessExit(target_action=plant, on_exit=_plant_exited(verdict))
+    actions.append(RegisterEventHandler(plant_exit))
     return actions
 
 
@@ -152,31 +155,54 @@ def _fail(verdict: str):
     return OpaqueFunction(function=raise_)
 
 
-def _plant_exited(event, context):
+class _Verdict:
+    """The run's verdict: the first non-zero exit. The nodes that exit after it were stopped
+    by the shutdown it began (or died of the same cause): they are named, not judged again."""
+
+    def __init__(self) -> None:
+        self.given = ""
+
+    def judge(self, name: str, returncode: int) -> tuple[str, bool]:
+        """The line to print for ``name``'s non-zero exit, and whether it is the verdict."""
+        exit_text = f"{name} {describe_exit(returncode)}"
+        if self.given:
+            return f"[delta] after the verdict: {exit_text}", False
+        self.given = exit_text
+        return f"[delta] VERDICT: {exit_text}", True
+
+
+def _plant_exited(verdict: _Verdict):
     """The run is over when the plant exits: report how, then shut the launch down (and make
     the launch fail if the plant did)."""
-    if event.returncode == 0:
+
+    def on_exit(event, context):
+        if event.returncode == 0:
+            return [
+                LogInfo(msg=f"plant finished; stopping the other nodes in {DRAIN_S:g} s"),
+                TimerAction(
+                    period=DRAIN_S, actions=[EmitEvent(event=Shutdown(reason="plant finished"))]
+                ),
+            ]
+        line, first = verdict.judge("plant", event.returncode)
+        if not first:
+            return [LogInfo(msg=line)]
         return [
-            LogInfo(msg=f"plant finished; stopping the other nodes in {DRAIN_S:g} s"),
-            TimerAction(
-                period=DRAIN_S, actions=[EmitEvent(event=Shutdown(reason="plant finished"))]
-            ),
+            LogInfo(msg=f"{line}; stopping the other nodes in {DRAIN_S:g} s"),
+            TimerAction(period=DRAIN_S, actions=[_fail(verdict.given)]),
         ]
-    verdict = f"plant {describe_exit(event.returncode)}"
-    return [
-        LogInfo(msg=f"[delta] VERDICT: {verdict}; stopping the other nodes in {DRAIN_S:g} s"),
-        TimerAction(period=DRAIN_S, actions=[_fail(verdict)]),
-    ]
+
+    return on_exit
 
 
-def _node_exited(name: str):
-    """A node other than the plant exited: a non-zero code fails the launch, with its verdict."""
+def _node_exited(name: str, verdict: _Verdict):
+    """A node other than the plant exited: the first non-zero code fails the launch, with its
+    verdict."""
 
     def on_exit(event, context):
         if event.returncode == 0:
             return None
-        verdict = f"{name} {describe_exit(event.returncode)}"
-        return [LogInfo(msg=f"[delta] VERDICT: {verdict}"), _fail(verdict)]
+        line, first = verdict.judge(name, event.returncode)
+        return [LogInfo(msg=line), _fail(verdict.given)] if first else [LogInfo(msg=line)]
 
     return on_exit
 
