@@ -57,7 +57,7 @@ def test_a_spike_is_expected_again_until_it_decays():
         assert queue.expected_ns["tf", 0] == expected
 
 
-def test_a_job_that_waited_max_wait_runs_whatever_the_time():
+def test_a_job_that_waited_max_wait_runs_a_slice_per_window_whatever_the_time():
     clock, ran = Clock(), []
     queue = IdleQueue(max_wait_ns=5_000, clock=clock)
     queue.add("tf", _job(clock, ran, "tf0", 1_000, 1_000))
@@ -70,14 +70,18 @@ def test_a_job_that_waited_max_wait_runs_whatever_the_time():
     queue.run(until_ns=clock.now + 999)
     assert ran == ["tf0.0", "tf0.1"]  # tf1 waited 4999 ns and does not fit
     clock.now += 1
-    queue.run(until_ns=clock.now)  # tf1 has waited 5000 ns: all of it runs; pose1 waited 3000
-    assert ran[2:] == ["tf1.0", "tf1.1"] and len(queue) == 1
-    clock.now += 1_999
-    queue.run_overdue(5_000)
-    assert len(queue) == 1
+    queue.run(until_ns=clock.now)  # tf1 has waited 5000 ns: one slice, and the window is over
+    assert ran[2:] == ["tf1.0"] and len(queue) == 2
+    queue.run(until_ns=clock.now + 10**6)  # a window with room: the rest, in order
+    assert ran[3:] == ["tf1.1", "pose1.0"] and len(queue) == 0
+    queue.add("tf", _job(clock, ran, "tf2", 1_000, 1_000))
+    clock.now += 10_000
+    queue.run_overdue(10_001)  # the backstop waits longer
+    assert len(ran) == 5
     clock.now += 1
-    queue.run_overdue(5_000)
-    assert ran[4:] == ["pose1.0"]
+    queue.run_overdue(10_001)
+    queue.run_overdue(10_001)
+    assert ran[5:] == ["tf2.0", "tf2.1"] and len(queue) == 0  # a slice per call
 
 
 def test_run_without_a_limit_empties_the_queue_and_run_overdue_leaves_fresh_jobs():

@@ -7,11 +7,13 @@ markers) overran that idle time and started the next period late; one /tf sample
 about as long as the idle time. :class:`IdleQueue` runs its jobs oldest first in slices: a job
 is a generator, and each ``yield`` ends a slice. A slice runs only while its expected cost
 still ends before the time the queue is given, else it and everything behind it wait for the
-next idle window; a job that has waited ``max_wait_ns`` runs in the next window whatever the
-time, so the backlog stays bounded when there is never room (and :meth:`IdleQueue.run_overdue`
-runs what waited longer still when no window comes). The expected cost of a slice (a
-job's kind and the slice's index) is the longest it took recently: the largest of its last
-duration and the previous expectation times ``decay``. Pure: no ROS; the clock is injected.
+next idle window; a job that has waited ``max_wait_ns`` runs one slice in the next window
+whatever the time (and that window is then over), so the backlog stays bounded when there is
+never room (the plant queues fewer than one slice per period), and
+:meth:`IdleQueue.run_overdue` runs a slice of what waited longer still when no window comes.
+The expected cost of a slice (a job's kind and the slice's index) is the longest it took
+recently: the largest of its last duration and the previous expectation times ``decay``. Pure:
+no ROS; the clock is injected.
 """
 
 from __future__ import annotations
@@ -55,13 +57,14 @@ class IdleQueue:
 
     def run(self, until_ns: float = math.inf) -> None:
         """Run queued slices, oldest job first, while each one's expected cost ends by
-        ``until_ns`` [ns of ``clock``] or its job has waited ``max_wait_ns``; by default all of
-        them. Stops at the first slice that does neither, so the jobs keep their order."""
+        ``until_ns`` [ns of ``clock``]; by default all of them. Stops at the first slice that
+        does not fit, so the jobs keep their order, after running it if its job has waited
+        ``max_wait_ns``."""
         self._run(until_ns, self.max_wait_ns)
 
     def run_overdue(self, waited_ns: int) -> None:
-        """Run the jobs at the head of the queue that have waited ``waited_ns`` [ns] (a
-        backstop for when no idle window comes at all)."""
+        """Run one slice of the job at the head of the queue if it has waited ``waited_ns``
+        [ns] (a backstop for when no idle window comes at all)."""
         self._run(-math.inf, waited_ns)
 
     def _run(self, until_ns: float, max_wait_ns: int) -> None:
@@ -71,7 +74,8 @@ class IdleQueue:
             queued_ns, kind, job, index = entry
             start_ns = clock()
             slice_expected_ns = expected.get((kind, index), 0)
-            if start_ns + slice_expected_ns > until_ns and start_ns - queued_ns < max_wait_ns:
+            fits = start_ns + slice_expected_ns <= until_ns
+            if not fits and start_ns - queued_ns < max_wait_ns:
                 return
             try:
                 next(job)
@@ -80,3 +84,5 @@ class IdleQueue:
                 jobs.popleft()
             took_ns = clock() - start_ns
             expected[kind, index] = max(took_ns, int(slice_expected_ns * self.decay))
+            if not fits:  # an overdue slice that did not fit ends the window
+                return

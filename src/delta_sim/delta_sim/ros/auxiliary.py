@@ -113,8 +113,8 @@ class AuxiliaryPublishers:
 
     def hold(self, k: int, t: float, measured: np.ndarray, stamp_ns: int, resend: bool) -> None:
         """Queue what ``publish`` would send for ``flush`` (realtime: the auxiliaries go out in
-        the idle time after a period's answers, not between its state and them); pieces that
-        have waited twice ``max_wait_ns`` (no answer came meanwhile) go out first."""
+        the idle time after a period's answers, not between its state and them); a slice of a
+        piece that has waited twice ``max_wait_ns`` (no answer came meanwhile) goes out first."""
         self.queue.run_overdue(2 * self.queue.max_wait_ns)
         for kind, job in self.jobs(k, t, measured, stamp_ns, resend):
             self.queue.add(kind, job)
