@@ -214,3 +214,17 @@ def test_held_pieces_go_out_as_published_ones_whatever_the_idle_time(clock):
     assert longest >= 2  # pieces did wait for a later window
     for topic, pub in published.publishers.items():
         assert len(pub.sent) > 0 and held.publishers[topic].sent == pub.sent, topic
+
+
+def test_a_held_disturbance_is_the_one_of_its_step_after_a_live_change(clock):
+    node = FakeNode()
+    aux, plant = _aux(node, max_wait_ns=10**9)
+    for pub in node.publishers.values():
+        pub.subscriptions = 1
+    aux.hold(10, 10 * H, _measured(10), 10_000_000, False)  # the pose and disturbance are due
+    expected = [float(v) for v in plant.disturbance.torque(10 * H)]
+    plant.disturbance = TriangleWave([40.0, 40.0, 40.0], 3.0, [0.0, 0.0, 0.0])  # a live change
+    aux.flush()
+    sent = deserialize_message(node.publishers["/plant/disturbance"].sent[-1], JointState)
+    assert list(sent.effort) == expected
+    assert expected != [float(v) for v in plant.disturbance.torque(10 * H)]

@@ -161,6 +161,8 @@ class AuxiliaryPublishers:
             markers_due = markers_due and listeners["markers"].any(now)
             tf_due = tf_due and "tf" in listeners and listeners["tf"].any(now)
         found: list[np.ndarray] = []  # the forward kinematics, once, by the first piece needing it
+        # step k's disturbance: a live change may replace the plant's before a held piece goes out
+        disturbance = self.plant.disturbance
 
         def position() -> np.ndarray | None:
             if not found:
@@ -179,7 +181,7 @@ class AuxiliaryPublishers:
                 self.pub_pose.publish(self.pose_wire.encode(stamp, [float(v) for v in found[0]]))
                 yield
             if dist_due:
-                effort = [float(v) for v in self.plant.disturbance.torque(t)]
+                effort = [float(v) for v in disturbance.torque(t)]
                 self.pub_dist.publish(self.dist_wire.encode(stamp_ns, (), (), effort))
 
         def markers() -> Job:
