@@ -124,9 +124,10 @@ class RealtimeSource(StepSource):
         rejected = plant.steps.arrive(joint, time.monotonic_ns(), effort, stamp_ns)
         if rejected:
             plant.get_logger().error(rejected)
-        if plant.aux.waiting and plant.steps.answered(plant.k):  # the period's answers are in
-            until_ns = plant.t_run_start_ns + self.next * plant.period_ns - self.spin_margin_ns
-            plant.split["publish_aux"] += plant.aux.flush(until_ns)  # in the idle time left
+        waiting = plant.aux.waiting and plant.steps.answered(plant.k)
+        if waiting and (due_ns := self.due_ns()) is not None:
+            # the period's answers are in: its auxiliaries, in the idle time left
+            plant.split["publish_aux"] += plant.aux.flush(due_ns - self.spin_margin_ns)
         if not math.isfinite(effort):
             plant.diagnostics.count(joint, effort, stamp_ns, plant.k)
         if plant.started and not plant.clock_started:
