@@ -7,7 +7,7 @@
   static QoS).
 - /tf: tf2_msgs/msg/TFMessage with every moving joint (the three active joints and the passive
   ones from the kinematics), stamped with the step's simulated time (the plant passes it to
-  ``publish``); reliable, volatile, keep last 100 (tf2's dynamic QoS), every ``tf_decimation``
+  ``sample``); reliable, volatile, keep last 100 (tf2's dynamic QoS), every ``tf_decimation``
   steps. Published as CDR bytes (``delta_ros.wire.CdrTemplate``): the frame names are
   serialized once, each sample packs its stamps, translations and rotations.
 
@@ -111,7 +111,7 @@ class TransformWire:
 
 
 class RobotStatePublisher:
-    """The plant's description and TF publishers (``publish(theta, p, stamp_ns)`` per
+    """The plant's description and TF publishers (``sample(theta, p, stamp_ns)`` per /tf
     sample)."""
 
     def __init__(
@@ -133,16 +133,11 @@ class RobotStatePublisher:
             )
         )
 
-    def publish(self, theta: np.ndarray, p: np.ndarray, stamp_ns: int) -> None:
-        """/tf for measured joint angles ``theta`` [rad] and platform position ``p`` [m], stamped
-        ``stamp_ns`` [ns]: the simulated time of the step they were measured at."""
-        for _ in self.sample(theta, p, stamp_ns):
-            pass
-
     def sample(self, theta: np.ndarray, p: np.ndarray, stamp_ns: int) -> Iterator[None]:
-        """``publish`` in three slices, a ``yield`` after each of the first two: the
-        transforms, their bytes, the publication (the realtime plant runs them in idle time,
-        ``delta_sim.idle_work``)."""
+        """/tf for measured joint angles ``theta`` [rad] and platform position ``p`` [m], stamped
+        ``stamp_ns`` [ns] (the simulated time of the step they were measured at), as a
+        generator of three slices, a ``yield`` after each of the first two: the transforms,
+        their bytes, the publication (``delta_sim.idle_work``; run it out to publish at once)."""
         transforms = self.transforms(theta, p)
         yield
         data = self.wire.encode(transforms, stamp_ns)
