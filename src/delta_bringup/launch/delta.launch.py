@@ -50,7 +50,7 @@ from delta_bag.run_record import RunLayout
 from delta_bringup.controllers import ControllerSpec
 from delta_bringup.plan import plan_graph, write_plan_files
 from delta_bringup.scenario import load_scenario
-from delta_protocol.exit_codes import describe_exit
+from delta_protocol.exit_codes import FirstExit
 
 # After the plant exits: time for the controllers' answers to its last state to reach the
 # recorder before every node is stopped (scripts/bringup stops the recorder last instead).
@@ -109,7 +109,7 @@ def _nodes(context):
             )
         )
     plant = None
-    verdict = _Verdict()
+    verdict = FirstExit()
     for node in plan.nodes:
         env = {"ROS_LOG_DIR": str(logs / node.name)}
         if node.command:  # a user's controller: its own command line, judged as ours are
@@ -155,23 +155,7 @@ def _fail(verdict: str):
     return OpaqueFunction(function=raise_)
 
 
-class _Verdict:
-    """The run's verdict: the first non-zero exit. The nodes that exit after it were stopped
-    by the shutdown it began (or died of the same cause): they are named, not judged again."""
-
-    def __init__(self) -> None:
-        self.given = ""
-
-    def judge(self, name: str, returncode: int) -> tuple[str, bool]:
-        """The line to print for ``name``'s non-zero exit, and whether it is the verdict."""
-        exit_text = f"{name} {describe_exit(returncode)}"
-        if self.given:
-            return f"[delta] after the verdict: {exit_text}", False
-        self.given = exit_text
-        return f"[delta] VERDICT: {exit_text}", True
-
-
-def _plant_exited(verdict: _Verdict):
+def _plant_exited(verdict: FirstExit):
     """The run is over when the plant exits: report how, then shut the launch down (and make
     the launch fail if the plant did)."""
 
@@ -194,7 +178,7 @@ def _plant_exited(verdict: _Verdict):
     return on_exit
 
 
-def _node_exited(name: str, verdict: _Verdict):
+def _node_exited(name: str, verdict: FirstExit):
     """A node other than the plant exited: the first non-zero code fails the launch, with its
     verdict."""
 

@@ -39,3 +39,21 @@ def describe_exit(code: int | None) -> str:
     if code < 0:
         return f"exit code {code}: killed by signal {-code}"
     return f"exit code {code}: {EXIT_MEANINGS.get(code, 'failed')}"
+
+
+class FirstExit:
+    """A launcher's verdict among its processes' exits: the first non-zero exit. The processes
+    that exit non-zero after it were stopped by the shutdown it began (or died of the same
+    cause): they are named, not judged again."""
+
+    def __init__(self) -> None:
+        self.given = ""
+        """The verdict's text (``'NAME exit code C: ...'``), empty while every exit was 0."""
+
+    def judge(self, name: str, returncode: int) -> tuple[str, bool]:
+        """The line to print for ``name``'s non-zero exit, and whether it is the verdict."""
+        exit_text = f"{name} {describe_exit(returncode)}"
+        if self.given:
+            return f"[delta] after the verdict: {exit_text}", False
+        self.given = exit_text
+        return f"[delta] VERDICT: {exit_text}", True
