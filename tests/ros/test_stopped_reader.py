@@ -1,4 +1,4 @@
-"""A reader outside the graph that stops reading cannot slow or stop a run (issue 30, item 8).
+"""A reader outside the graph that stops reading cannot stop a run (issue 30, item 8).
 
 A user's `ros2 topic echo /joint_states` suspended with Ctrl-Z, or a subscriber that never takes
 its messages, never acknowledges what the graph's reliable writers send it. With keep-all
@@ -7,7 +7,7 @@ writers that filled their history and Fast DDS finally failed a publish: the pla
 history (``delta_ros.qos.WRITER_HISTORY_DEPTH`` messages) so that such a writer would fill.
 Lockstep: the run completes and equals the offline loop. Realtime: no crash and no hang, the
 plant's own verdict recorded (completed, or a stale command: the stopped reader still slows
-every publish).
+every publish on its topic for as long as its lease lasts).
 """
 
 from __future__ import annotations
@@ -104,10 +104,10 @@ def test_a_reader_that_stops_reading_does_not_stop_the_run(mode, ros_env, tmp_pa
         _stop(strangers)
     assert not stopped, f"a stranger process ended before the run did: {stopped}"
     if mode == "realtime":
-        # What realtime guarantees so far: no crash and no hang; the run ends with the plant's
-        # own verdict, recorded. A stopped reader still makes every publish slower (Fast DDS
-        # pushes into its full shared-memory port), so a run may end by the watchdog:
-        # docs/reliability.md has the numbers.
+        # What realtime guarantees: no crash and no hang; the run ends with the plant's own
+        # verdict, recorded. A stopped reader still makes every publish on its topic slower
+        # until its lease expires (Fast DDS re-opens its unresponsive shared-memory port on
+        # each send), so a run may end by the watchdog: docs/reliability.md has the numbers.
         assert result.returncode in (0, EXIT_STALE_COMMAND), f"{result.failure}\n{result.logs}"
         bag = read_bag(result.bag_dir, ["/joint_states", "/plant/run_end"])
         (end,) = [parse_run_end(m) for m in bag["/plant/run_end"]["messages"]]
