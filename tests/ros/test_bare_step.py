@@ -41,6 +41,16 @@ def test_the_recorder_takes_every_message_of_the_step(ros_env):
     assert 0 < received[CLOCK_TOPIC] <= received[STATE_TOPIC]  # /clock: best effort, as recorded
 
 
+def test_the_reader_in_the_plants_process_takes_every_message_of_the_step(ros_env):
+    run = run_bare_step(STEPS, record=True, reader_in_plant=True, env=ros_env)
+    assert run.answered_every_step and run.consecutive
+    assert run.reader_in_plant and "recorder in the plant's process" in run.summary()
+    received = run.recorder["received"]
+    assert received[STATE_TOPIC] >= STEPS
+    assert all(received[effort_topic(j)] >= STEPS for j in JOINTS)
+    assert 0 < received[CLOCK_TOPIC] <= received[STATE_TOPIC]
+
+
 def test_realtime_bare_step_judges_every_period(ros_env):
     run = run_bare_step(STEPS, mode="realtime", env=ros_env)
     assert run.steps == STEPS
@@ -67,3 +77,5 @@ def test_bad_arguments_are_refused():
         run_bare_step(10, mode="sometimes")
     with pytest.raises(ValueError, match="steps >= 2"):
         run_bare_step(1)
+    with pytest.raises(ValueError, match="reader_in_plant needs record"):
+        run_bare_step(10, reader_in_plant=True)

@@ -20,7 +20,9 @@ the plant and the controllers (``delta_bringup.plan.cpu_plan``):
   as the default graph composes them (three nodes, three subscriptions), each decoding the
   state and answering with a one-joint JointState; the reference holds the start pose;
 - with ``record=True``, a recorder-like process taking every message of the five topics with raw
-  subscriptions of the recorder's QoS.
+  subscriptions of the recorder's QoS; with ``reader_in_plant=True`` too, the same reader as a
+  thread of the plant's process instead (what composing the recorder with the plant would
+  save, docs/performance.md).
 
 Each process: one reused rcl wait set over the subscriptions' public handles, ``gc.freeze()``
 after start-up, nothing else (no parameter services, supervision, watchdog, diagnostics,
@@ -105,6 +107,7 @@ class BareRun:
     controllers: Mapping[str, Any]
     recorder: Mapping[str, Any] | None
     breakdown: tuple[str, ...]  # per process and thread, us per step
+    reader_in_plant: bool = False  # the recorder-like reader ran as a thread of the plant
 
     @property
     def answered_every_step(self) -> bool:
@@ -139,7 +142,8 @@ class BareRun:
         return {key: self.plant.get(key) for key in keys}
 
     def summary(self) -> str:
-        label = f"bare step ({self.mode}{', recorder' if self.record else ''}"
+        reader = ", recorder in the plant's process" if self.reader_in_plant else ", recorder"
+        label = f"bare step ({self.mode}{reader if self.record else ''}"
         label += f"{', SCHED_FIFO' if self.fifo else ''}, {self.steps} steps)"
         if self.mode == "realtime":
             rate = self.stats["deadline_miss_rate"]
@@ -281,17 +285,21 @@ def run_bare_step(
     env: Mapping[str, str] | None = None,
     timeout_s: float = 120.0,
     controllers: Mapping[str, Mapping[str, Any]] | None = None,
+    reader_in_plant: bool = False,
 ) -> BareRun:
     """Run the bare step once: ``steps`` lockstep steps (realtime: 1 kHz periods after the
     handshake of step 0), with the recorder-like process if ``record``, SCHED_FIFO at the
     graph's priorities and locked memory if ``fifo``, pinned as the graph pins its processes
     unless ``pinning`` is False. ``controllers``: the controllers' parameters by joint (default
-    ``controller_values()``). Raises RuntimeError when a process fails or does not finish
-    within ``timeout_s``."""
+    ``controller_values()``). ``reader_in_plant`` (with ``record``): the recorder-like reader as
+    a thread of the plant's process, not a process of its own. Raises RuntimeError when a
+    process fails or does not finish within ``timeout_s``."""
     if mode not in ("lockstep", "realtime"):
         raise ValueError(f"mode must be lockstep or realtime, not {mode!r}")
     if steps < 2:
         raise ValueError("steps >= 2 are needed")
+    if reader_in_plant and not record:
+        raise ValueError("reader_in_plant needs record=True")
     values = dict(controllers or controller_values())
     plan = cpu_plan(pinning=pinning)
     common = [f"--steps={steps}", f"--mode={mode}", *(["--record"] if record else [])]
@@ -307,7 +315,7 @@ def run_bare_step(
 
         children: dict[str, _Child] = {}
         try:
-            if record:
+            if record and not reader_in_plant:
                 children["recorder"] = _Child("recorder", common, child_env)
             children["controllers"] = _Child(
                 "controllers",
@@ -321,7 +329,12 @@ def run_bare_step(
             )
             children["plant"] = _Child(
                 "plant",
-                [*common, *_cpus(plan, "plant"), *([f"--fifo={PLANT_PRIORITY}"] if fifo else [])],
+                [
+                    *common,
+                    *(["--reader-thread"] if reader_in_plant else []),
+                    *_cpus(plan, "plant"),
+                    *([f"--fifo={PLANT_PRIORITY}"] if fifo else []),
+                ],
                 child_env,
                 on_started=started,
             )
@@ -362,8 +375,9 @@ def run_bare_step(
         split_us={k: v / n * 1e6 for k, v in plant["split_s"].items()},
         plant=plant,
         controllers=results["controllers"],
-        recorder=results.get("recorder"),
+        recorder=plant.get("recorder") if reader_in_plant else results.get("recorder"),
         breakdown=tuple(breakdown_lines(threads, n)),
+        reader_in_plant=reader_in_plant,
     )
 
 
@@ -411,12 +425,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--record", action="store_true")
+    parser.add_argument(
+        "--reader-in-plant",
+        action="store_true",
+        help="with --record: the recorder-like reader as a thread of the plant's process",
+    )
     parser.add_argument("--fifo", action="store_true")
     parser.add_argument("--unpinned", action="store_true")
     parser.add_argument("--pingpong", type=int, default=0, help="also N plain round trips")
     args = parser.parse_args(argv)
     try:
-        run = run_bare_step(args.steps, args.mode, args.record, args.fifo, not args.unpinned)
+        run = run_bare_step(
+            args.steps,
+            args.mode,
+            args.record or args.reader_in_plant,
+            args.fifo,
+            not args.unpinned,
+            reader_in_plant=args.reader_in_plant,
+        )
     except (RuntimeError, ValueError) as error:
         print(f"bare step: {error}", file=sys.stderr)
         return 2

@@ -19,6 +19,8 @@ Roles of the bare step (the graph's step and nothing else):
   stamped as the state. A repeated stamp (step 0 re-sent) is answered again, unchanged.
 - ``recorder`` (optional): takes every message of the five topics with raw subscriptions, as the
   project's recorder subscribes (keep-last 10000, reliable; /clock best-effort), and counts them.
+  With ``plant --reader-thread`` the same reader runs as a thread of the plant's process
+  instead (no recorder process).
 
 Roles of the ping-pong (plain rclpy, nothing of the project's but the QoS): ``ping`` publishes
 the same three-joint JointState bytes (serialized once by rclpy, the stamp patched in) on
@@ -45,6 +47,7 @@ import os
 import signal
 import struct
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -225,6 +228,7 @@ class _BarePlant:
         self.t_published = 0.0  # perf_counter after the last publication [s]
 
         _start_rclpy(args)
+        self.reader = _ReaderThread(args.steps, stop) if args.reader_thread else None
         self.node = node = _node("plant")
         self.pub_state = node.create_publisher(JointState, STATE_TOPIC, CONTROL_QOS)
         self.pub_clock = node.create_publisher(_clock_type(), CLOCK_TOPIC, CLOCK_QOS)
@@ -236,11 +240,15 @@ class _BarePlant:
         wires = [JointStateWire([j], expect=[(0, 0, 1)]) for j in JOINTS]
         takers = [self._taker(i, wire) for i, wire in enumerate(wires)]
         self.loop = _WaitLoop(node.context, list(zip(self.effort_subscriptions, takers)))
-        readers = n + int(args.record)  # /joint_states: the three controllers, the recorder
+        # /joint_states: the three controllers, the recorder (its own process, or a thread here)
+        readers = n + int(args.record or args.reader_thread)
         _wait_until(
             lambda: (
                 self.pub_state.get_subscription_count() >= readers
-                and (not args.record or self.pub_clock.get_subscription_count() >= 1)
+                and (
+                    not (args.record or args.reader_thread)
+                    or self.pub_clock.get_subscription_count() >= 1
+                )
                 and all(s.get_publisher_count() >= 1 for s in self.effort_subscriptions)
             ),
             stop,
@@ -392,7 +400,34 @@ def _plant(args: argparse.Namespace, stop: _Stop) -> int:
         unexpected=bare.unexpected,
         finite=all(math.isfinite(v) for v in bare.x),
     )
-    return _finish([bare.pub_state, bare.pub_clock], result, [bare.node])
+    nodes = [bare.node]
+    if bare.reader is not None:
+        result["recorder"] = bare.reader.join()
+        nodes.append(bare.reader.reader.node)
+    return _finish([bare.pub_state, bare.pub_clock], result, nodes)
+
+
+class _ReaderThread:
+    """The recorder-like reader as a thread of the plant's process (``--reader-thread``):
+    in-process, its subscriptions take the plant's own topics without a shared-memory
+    hand-off, and the answers from the one delivery that also serves the plant."""
+
+    def __init__(self, steps: int, stop: _Stop) -> None:
+        self.reader = _Reader()
+        self.report: dict[str, Any] = {}
+        self.thread = threading.Thread(
+            target=lambda: self.report.update(
+                self.reader.run(steps, stop, lambda: time.thread_time())
+            ),
+            name="bare_reader",
+            daemon=True,
+        )
+        self.thread.start()
+
+    def join(self) -> dict[str, Any]:
+        """Its report, once it has taken every message (within ``IDLE_S`` and a margin)."""
+        self.thread.join(IDLE_S + 5.0)
+        return dict(self.report) if self.report else {"received": {}, "bytes": 0, "cpu_s": 0.0}
 
 
 # --- the controllers ---------------------------------------------------------------------------
@@ -491,63 +526,76 @@ def _controllers(args: argparse.Namespace, stop: _Stop) -> int:
 # --- the recorder ------------------------------------------------------------------------------
 
 
-def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
+class _Reader:
+    """The recorder-like reader (module docstring): a node of its own taking every message of
+    the five topics with raw subscriptions and counting them, in the context rclpy was started
+    with; ``run`` takes them until every state and answer of ``steps`` steps is in (or ``stop``,
+    or ``IDLE_S`` without a message once some came) and returns its report."""
 
-    from delta_protocol.names import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
+    def __init__(self) -> None:
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
 
-    _start_rclpy(args)
-    node = _node("recorder")
+        from delta_protocol.names import CLOCK_TOPIC, JOINTS, STATE_TOPIC, effort_topic
 
-    def qos(reliability: ReliabilityPolicy) -> QoSProfile:
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=RECORDER_DEPTH,
-            reliability=reliability,
-            durability=DurabilityPolicy.VOLATILE,
+        self.node = node = _node("recorder")
+
+        def qos(reliability: ReliabilityPolicy) -> QoSProfile:
+            return QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=RECORDER_DEPTH,
+                reliability=reliability,
+                durability=DurabilityPolicy.VOLATILE,
+            )
+
+        reliable = qos(ReliabilityPolicy.RELIABLE)
+        topics = [(CLOCK_TOPIC, _clock_type(), qos(ReliabilityPolicy.BEST_EFFORT))]
+        topics += [(STATE_TOPIC, JointState, reliable)]
+        topics += [(effort_topic(j), JointState, reliable) for j in JOINTS]
+        self.received = {name: 0 for name, _, _ in topics}
+        self.size = 0
+        self.wanted = [STATE_TOPIC, *(effort_topic(j) for j in JOINTS)]
+        self.loop = _WaitLoop(
+            node.context,
+            [
+                (
+                    node.create_subscription(cls, name, _ignore, profile, raw=True),
+                    self._counter(name),
+                )
+                for name, cls, profile in topics
+            ],
         )
 
-    reliable = qos(ReliabilityPolicy.RELIABLE)
-    topics = [(CLOCK_TOPIC, _clock_type(), qos(ReliabilityPolicy.BEST_EFFORT))]
-    topics += [(STATE_TOPIC, JointState, reliable)]
-    topics += [(effort_topic(j), JointState, reliable) for j in JOINTS]
-    received = {name: 0 for name, _, _ in topics}
-    size = [0]
-
-    def counter(name: str) -> Callable[[bytes], None]:
+    def _counter(self, name: str) -> Callable[[bytes], None]:
         def take(data: bytes) -> None:
-            received[name] += 1
-            size[0] += len(data)
+            self.received[name] += 1
+            self.size += len(data)
 
         return take
 
-    loop = _WaitLoop(
-        node.context,
-        [
-            (node.create_subscription(cls, name, _ignore, profile, raw=True), counter(name))
-            for name, cls, profile in topics
-        ],
-    )
+    def run(self, steps: int, stop: _Stop, cpu: Callable[[], float]) -> dict[str, Any]:
+        """Take until done; ``cpu`` is the clock its CPU is measured with (its process's, or
+        its thread's when it shares the plant's process)."""
+        received, wanted = self.received, self.wanted
+        heard = 0.0
+        cpu0 = None
+        while not stop.set and min(received[t] for t in wanted) < steps:
+            self.loop.wait(POLL_NS)
+            if self.loop.drain():
+                heard = time.monotonic()
+                if cpu0 is None:
+                    cpu0 = cpu()
+            elif heard and time.monotonic() - heard > IDLE_S:
+                break
+        self.loop.drain()
+        return {"received": received, "bytes": self.size, "cpu_s": cpu() - (cpu0 or cpu())}
+
+
+def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
+    _start_rclpy(args)
+    reader = _Reader()
     _settle(args)
-    heard = 0.0
-    cpu0 = None
-    wanted = [STATE_TOPIC, *(effort_topic(j) for j in JOINTS)]
-    while not stop.set and min(received[t] for t in wanted) < args.steps:
-        loop.wait(POLL_NS)
-        if loop.drain():
-            heard = time.monotonic()
-            if cpu0 is None:
-                cpu0 = time.process_time()
-        elif heard and time.monotonic() - heard > IDLE_S:
-            break
-    loop.drain()
-    result = {
-        "received": received,
-        "bytes": size[0],
-        "cpu_s": time.process_time() - (cpu0 or time.process_time()),
-    }
-    return _finish([], result, [node])
+    return _finish([], reader.run(args.steps, stop, time.process_time), [reader.node])
 
 
 # --- the plain ping-pong -----------------------------------------------------------------------
@@ -646,6 +694,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=5000, help="steps (realtime: periods)")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--record", action="store_true", help="a recorder takes every message")
+    parser.add_argument(
+        "--reader-thread",
+        action="store_true",
+        help="plant: the recorder-like reader as a thread of the plant's process",
+    )
     parser.add_argument("--fifo", type=int, default=0, help="SCHED_FIFO priority (0: normal)")
     parser.add_argument("--cpus", default="", help="comma-separated CPUs to pin to")
     parser.add_argument("--controllers", default="{}", help="controllers: JSON, joint -> values")
