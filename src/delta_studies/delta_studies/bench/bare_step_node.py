@@ -416,9 +416,7 @@ class _ReaderThread:
         self.reader = _Reader()
         self.report: dict[str, Any] = {}
         self.thread = threading.Thread(
-            target=lambda: self.report.update(
-                self.reader.run(steps, stop, lambda: time.thread_time())
-            ),
+            target=lambda: self.report.update(self.reader.run(steps, stop, time.thread_time)),
             name="bare_reader",
             daemon=True,
         )
