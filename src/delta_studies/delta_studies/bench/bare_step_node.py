@@ -423,9 +423,12 @@ class _ReaderThread:
         self.thread.start()
 
     def join(self) -> dict[str, Any]:
-        """Its report, once it has taken every message (within ``IDLE_S`` and a margin)."""
+        """Its report, once it has taken every message (within ``IDLE_S`` and a margin); the
+        role fails, as a recorder process would, if it has not ended by then."""
         self.thread.join(IDLE_S + 5.0)
-        return dict(self.report) if self.report else {"received": {}, "bytes": 0, "cpu_s": 0.0}
+        if self.thread.is_alive() or not self.report:
+            raise SystemExit("bare step: the plant's reader thread did not finish")
+        return dict(self.report)
 
 
 # --- the controllers ---------------------------------------------------------------------------
