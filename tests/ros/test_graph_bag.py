@@ -1,8 +1,8 @@
 """A recorded lockstep run: the bag holds exactly one message per step on every per-step topic,
 the reference of every step exactly once (in windows of points), one message per
 ``aux_decimation`` steps on the auxiliary topics, with the stamps and values the live run
-published (and the offline closed loop computed), with scheduled parameter changes applied at
-exactly their steps by the graph and offline alike."""
+published (and the offline closed loop computed), each logged at its own step's time, with
+scheduled parameter changes applied at exactly their steps by the graph and offline alike."""
 
 from __future__ import annotations
 
@@ -106,6 +106,17 @@ def test_recorded_lockstep_run_matches_live_and_offline(controller, ros_env, tmp
                 else np.asarray(data.fields["stamp_ns"])
             )
             np.testing.assert_array_equal(stamps, want, err_msg=topic)
+            # logged at the simulated time it was published in (docs/recording.md): the plant's
+            # and the answers at their step's; a reference earlier, its window going out ahead;
+            # an observer state after its step's answer, so in that step or a later one
+            logs = np.asarray(data.log_time_ns)
+            if topic == "/platform_reference":
+                assert np.all(logs <= want) and np.all(np.diff(logs) >= 0), topic
+            elif topic.endswith("/eso_state"):
+                late = logs - want
+                assert np.all(late >= 0) and np.all(late < every * 1_000_000), (topic, late.max())
+            else:
+                np.testing.assert_array_equal(logs, want, err_msg=f"{topic} log times")
     # the reference: windows of REFERENCE_WINDOW points, every step's point exactly once
     reference = bag["/joint_reference"]
     assert reference.type == "trajectory_msgs/msg/JointTrajectory"

@@ -305,6 +305,7 @@ def test_the_options_read_from_the_parameters() -> None:
         "max_chunk_span_s": 0.1,
         "run_record": "",
         "discovery_period_s": 0.1,
+        "take_period_s": 0.002,
         "stay_after_run": False,
         "run_end_grace_s": 2.0,
     }
@@ -313,6 +314,7 @@ def test_the_options_read_from_the_parameters() -> None:
     o = RecorderOptions.from_parameters(values, now=now)
     assert o.output == "rosbag2_2024_01_02-03_04_05"
     assert (o.queue_depth, o.discovery_period_s, o.run_record) == (10000, 0.1, "")
+    assert o.take_period_s == 0.002
     assert (o.stay_after_run, o.run_end_grace_s) == (False, 2.0)
     assert (o.topics, o.compression, o.max_chunk_span_ns) == (["/a", "/b"], "zstd", 100_000_000)
     o = RecorderOptions.from_parameters(

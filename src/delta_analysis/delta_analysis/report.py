@@ -664,9 +664,10 @@ it acts over the next period); "commands of normal age" is the fraction of judge
 whose applied command was no older than that, "late commands" counts the older ones, with
 their ages. A clean run reads 1 and 0 in either mode. Repeated state stamps: the plant's
 re-sends of step 0 until every node has matched.
-metrics.json also holds, per joint, the recorder's receive delay (log time - stamp, on the
-simulated clock of a use_sim_time recording): it shows the recorder's backlog, not the loop's
-latency. The realtime plant's own measurement (command age percentiles, deadline-miss rate),
+metrics.json also holds, per joint, the receive delay (log time - stamp, on the simulated
+clock of a use_sim_time recording, whose log time is the simulated time at the message's
+publication): 0 for an answer published before the next step's /clock, one period per step
+later. The realtime plant's own measurement (command age percentiles, deadline-miss rate),
 announced in /plant/run_end and recorded in the bag, is copied into loop_timing.plant_timing.
 In a realtime run each controller's answer time, the publish time of its effort stamped t_k
 minus that of the /joint_states stamped t_k (DDS source timestamps, one machine's clock), is

@@ -6,7 +6,8 @@ holds the rest:
 - :class:`Slot` and :func:`recorder_slots`: one subscribed topic each, with the QoS it requests
   (rosbag2's adaptation to the publishers' offers, :meth:`Slot.adapt`);
 - :func:`qos_from_rclpy`, :func:`type_hash_of`: the graph's publisher information in bag form;
-- :func:`clock_ns_from_cdr`: the simulated log time, read from a /clock message's CDR bytes;
+- :func:`clock_ns_from_cdr` and :class:`SimLogTimes`: the simulated log time, read from a
+  /clock message's CDR bytes and given to each message by when it was published;
 - :func:`bag_custom_data` and :class:`Announcements`: the run record, given or built at close
   from the nodes' announced parameters;
 - :class:`RecorderOptions` (its parameters, read) and the lines the recorder prints.
@@ -17,6 +18,7 @@ gives the rules.
 
 from __future__ import annotations
 
+import bisect
 import errno
 import importlib
 import struct
@@ -63,6 +65,7 @@ class RecorderOptions:
     output: str  # the bag directory
     queue_depth: int
     discovery_period_s: float
+    take_period_s: float  # at most one take of what arrived per this much wall time
     compression: str  # the writer's: "none" or "zstd"
     max_chunk_span_ns: int | None
     run_record: str  # JSON, or empty: built from the announcements
@@ -78,6 +81,7 @@ class RecorderOptions:
             output=str(values["output"]) or default_output_name(now),
             queue_depth=int(values["queue_depth"]),
             discovery_period_s=float(values["discovery_period_s"]),
+            take_period_s=float(values["take_period_s"]),
             compression="zstd" if values["storage_preset_profile"] == "zstd_fast" else "none",
             max_chunk_span_ns=round(span_s * 1e9) if span_s > 0.0 else None,
             run_record=str(values["run_record"]),
@@ -194,6 +198,43 @@ def clock_ns_from_cdr(data: bytes) -> int | None:
         return None
     sec, nsec = (_TIME_LE if data[1] & 1 else _TIME_BE).unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec if sec >= 0 else None
+
+
+class SimLogTimes:
+    """The log time of a message in a ``use_sim_time`` recording: the simulated time of the
+    latest /clock published at or before it (both by their DDS source timestamps, the
+    publishers' wall clock), so it does not depend on when the recorder takes either.
+
+    ``keep`` clocks are remembered; a message published before all of them gets the time of the
+    last one forgotten (0 before any /clock)."""
+
+    def __init__(self, keep: int = 4096) -> None:
+        if keep < 1:
+            raise ValueError(f"keep must be >= 1, got {keep}")
+        self.keep = keep
+        self._published: list[int] = []  # source timestamps [ns], ascending
+        self._sim: list[int] = []  # the simulated time each carried [ns]
+        self._before_ns = 0  # the simulated time of the last clock forgotten
+        self.latest_ns = 0  # the simulated time of the latest /clock published
+
+    def clock(self, published_ns: int, sim_ns: int) -> None:
+        """A /clock carrying ``sim_ns``, published at ``published_ns``."""
+        i = bisect.bisect_right(self._published, published_ns)
+        self._published.insert(i, published_ns)
+        self._sim.insert(i, sim_ns)
+        if len(self._published) > 2 * self.keep:  # forget in blocks: O(1) per clock on average
+            cut = len(self._published) - self.keep
+            self._before_ns = self._sim[cut - 1]
+            del self._published[:cut], self._sim[:cut]
+        self.latest_ns = self._sim[-1]
+
+    def at(self, published_ns: int) -> int:
+        """The log time [ns] of a message published at ``published_ns`` (0: unknown, then the
+        latest /clock's time)."""
+        if published_ns <= 0:
+            return self.latest_ns
+        i = bisect.bisect_right(self._published, published_ns)
+        return self._sim[i - 1] if i else self._before_ns
 
 
 def bag_custom_data(version: int, run_record: str) -> dict[str, str]:

@@ -4,7 +4,8 @@
 
 :class:`RecorderNode` is an adapter. It makes one raw subscription per topic (CDR bytes straight
 into :class:`delta_bag.BagWriter`), waits on one rcl wait set over them and its services (each
-wake drains every subscription, /clock first, then answers the services), feeds what it takes
+wake drains every subscription, /clock last, then answers the services; the next wait comes
+``take_period_s`` later, so one wake takes a period's messages), feeds what it takes
 to pure objects and publishes or closes as they decide: ``delta_bag.recorder`` (the slots and
 their QoS, the log time, the run record: given, or built at close from the nodes'
 announcements), ``delta_protocol.recorders.RecorderStatus`` (the messages received per topic,
@@ -34,6 +35,7 @@ from delta_bag import BagError, BagWriter
 from delta_bag.recorder import (
     Announcements,
     RecorderOptions,
+    SimLogTimes,
     Slot,
     bag_custom_data,
     clock_ns_from_cdr,
@@ -116,6 +118,13 @@ RECORDER_PARAMETERS = (
         "the run record (JSON) for the bag; empty: built from the nodes' announcements",
     ),
     ParamSpec(
+        "take_period_s",
+        0.002,
+        "after a take, wait this long before the next one (0: take each arrival) [s] (wall clock)",
+        0.0,
+        1.0,
+    ),
+    ParamSpec(
         "discovery_period_s",
         0.1,
         "period of the graph poll for publishers [s] (wall clock)",
@@ -160,7 +169,7 @@ class RecorderNode(Node):
             custom_data=custom_data,
             max_chunk_span_ns=o.max_chunk_span_ns,
         )
-        self.sim_now_ns = 0
+        self.log_times = SimLogTimes()
         for slot in self.slots.values():
             if slot.type_name is not None:
                 self._subscribe(slot)
@@ -247,7 +256,8 @@ class RecorderNode(Node):
 
     def _record_until(self, done: Callable[[], bool]) -> Handles:
         """Take and write messages until ``done()`` or the run is over; the handles waited on."""
-        next_discovery, waits = 0.0, SubscriptionWaits(self)
+        next_discovery, next_take, waits = 0.0, 0.0, SubscriptionWaits(self)
+        period = self.options.take_period_s
         while not done():
             now = time.monotonic()
             if now >= next_discovery:
@@ -256,38 +266,56 @@ class RecorderNode(Node):
                 next_discovery = now + self.options.discovery_period_s
                 if self.end.over(now, lambda: self._others_publish(self.slots)):
                     break
+            if now < next_take:  # let a period's messages gather: one wake takes them all
+                time.sleep(next_take - now)
             if waits.wait(self.slots.values()):
+                next_take = time.monotonic() + period
                 self._drain(waits.handles)
                 serve_ready_services(self, waits.wait_set, waits.services)
         return waits.handles
 
     def _drain(self, handles: Handles) -> None:
-        """Take every message waiting on every subscription (in ``handles`` order) and write it;
-        then the status, if a topic had its first message."""
-        write, wall_ns, sim = self.bag.write, time.time_ns, self.use_sim_time
-        for slot, handle, msg_class in handles:
-            take, topic, written = handle.take_message, slot.name, 0
-            clock = topic == CLOCK_TOPIC and sim
-            follow = not clock and topic in self.followed
+        """Take every message waiting on every subscription (in ``handles`` order, /clock last,
+        so that no message taken was published after a /clock not yet taken) and write them in
+        log-time order; then the status, if a topic had its first message."""
+        sim, log_times = self.use_sim_time, self.log_times
+        entries: list[tuple[int, int, int, str, bytes, int]] = []  # log, rank, seq, topic, ...
+        clock = next((h for h in handles if h[0].name == CLOCK_TOPIC), None)
+        for slot, handle, msg_class in [h for h in handles if h is not clock] + (
+            [clock] if clock is not None else []
+        ):
+            take, topic = handle.take_message, slot.name
+            is_clock = topic == CLOCK_TOPIC
+            follow = not is_clock and topic in self.followed
             state = topic == STATE_TOPIC
             while (taken := take(msg_class, True)) is not None:
                 data, info = taken
-                if clock:
-                    if (ns := clock_ns_from_cdr(data)) is not None:
-                        self.sim_now_ns = ns
+                published = info.get("source_timestamp") or 0
+                sim_ns = clock_ns_from_cdr(data) if is_clock and sim else None
+                if sim_ns is not None:
+                    log_times.clock(published, sim_ns)
                 elif follow:
-                    self._follow(topic, data, info.get("source_timestamp", 0))
+                    self._follow(topic, data, published)
                 elif state:  # the header stamp leads the message as it leads a Clock
-                    self.end.state(clock_ns_from_cdr(data), info.get("source_timestamp", 0))
+                    self.end.state(clock_ns_from_cdr(data), published)
                 if not slot.recorded:
                     continue
                 if not slot.registered:
                     self._register(slot)
-                log_ns = self.sim_now_ns if sim else wall_ns()
-                write(topic, data, log_ns, info.get("source_timestamp") or log_ns)
-                written += 1
-            if written:
-                self.status.count(topic, written)
+                if not sim:  # the middleware's receive time, however late the take
+                    log = info.get("received_timestamp") or time.time_ns()
+                else:  # a clock's own time; another message's once every /clock is in
+                    log = sim_ns if sim_ns is not None else -1
+                entries.append((log, not is_clock, len(entries), topic, data, published))
+        if sim:
+            entries = [(e[0] if e[0] >= 0 else log_times.at(e[5]), *e[1:]) for e in entries]
+        entries.sort()  # by log time, a step's /clock first, then as taken
+        write, counts = self.bag.write, dict.fromkeys((e[3] for e in entries), 0)
+        for log, _rank, _seq, topic, data, published in entries:
+            write(topic, data, log, published or log)
+            counts[topic] += 1
+        for topic, count in counts.items():
+            self.status.count(topic, count)
         self._tell()
 
     def _follow(self, topic: str, data: bytes, published_ns: int) -> None:

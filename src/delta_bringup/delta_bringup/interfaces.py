@@ -180,6 +180,12 @@ PARAMETER_NOTES: dict[tuple[str, str], str] = {
         "under `use_sim_time`) after the first one in it, so a crash loses less than this much "
         "of the run; 0 leaves only the 768 KiB byte budget of a chunk."
     ),
+    (RECORDER, "take_period_s"): (
+        "One wake of the recorder takes every message that has arrived; the next wait starts "
+        "this long after it, so a wake takes a few steps' messages instead of one arrival each "
+        "(a wake's fixed cost is rcl's wait). The messages wait in the middleware meanwhile "
+        "(`queue_depth` per topic); the log times do not depend on it (docs/recording.md)."
+    ),
     (RECORDER, "run_record"): (
         "The bring-up gives the run's record (JSON, `delta_bag.run_record`), written whole into "
         "the bag's custom_data. Empty (a recorder started by hand): at close the recorder "

@@ -302,9 +302,9 @@ class PlantNode(Node):
         if self.realtime:
             self.steps.published(self.k)
         t0 = time.perf_counter()
+        self.pub_clock.publish(self.clock_bytes)  # the step's time, before anything of it
         handed_ns = time.monotonic_ns()  # the state handed to DDS: command ages count from here
-        self.pub_state.publish(self.state_bytes)  # the controllers' input first
-        self.pub_clock.publish(self.clock_bytes)  # the trajectory node's tick
+        self.pub_state.publish(self.state_bytes)
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
         if not resend:

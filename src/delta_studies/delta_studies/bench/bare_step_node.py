@@ -281,9 +281,9 @@ class _BarePlant:
         data = self.state_wire.encode(stamp, x[:3].tolist(), x[3:].tolist(), self.applied)
         self.pending_ns, self.got = stamp, 0
         t0 = time.perf_counter()
+        self.pub_clock.publish(self.encode_clock(stamp))  # the step's time first, as the plant
         self.sent_ns[k] = time.monotonic_ns()
         self.pub_state.publish(data)
-        self.pub_clock.publish(self.encode_clock(stamp))
         self.t_published = time.perf_counter()
         self.split["publish"] += self.t_published - t0
 
