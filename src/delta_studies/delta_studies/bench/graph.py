@@ -13,7 +13,8 @@ Variants (``--variants``, default ``default,default+rec``; the first is the refe
 ``events``; ``async`` publication; each also with ``+rec``.
 
 Per run: the real-time factor, the plant's split of a step, the CPU per step of all node
-processes, ``step_over_bare=`` and ``cpu_over_bare=``; then per variant the medians and the
+processes, ``step_over_bare=`` and ``cpu_over_bare=``, and where the CPU went per process and
+thread (``delta_studies.bench.threads``); then per variant the medians and the
 ratios to the first variant, paired by round. The last lines, medians of the rounds (ratios
 paired by round): ``startup_s=``, ``cpu_per_step_us=``, ``lockstep_rtf=`` (first variant),
 ``floor_rtt_median_us=``, ``floor_rtt_p99_us=``, ``floor_cpu_per_roundtrip_us=``,
@@ -255,9 +256,8 @@ def measure_bare_step(steps: int, record: bool, pinned: bool, controllers: dict)
     return bare
 
 
-def print_run(name: str, run: VariantRun, bare: BareRun, floor: Floor, first: bool) -> None:
-    """A variant's run against its bare step and the floor (and, for the first variant, where
-    its CPU went)."""
+def print_run(name: str, run: VariantRun, bare: BareRun, floor: Floor) -> None:
+    """A variant's run against its bare step and the floor, and where its CPU went."""
     print(
         f"{name:>16}: real-time factor {run.rtf:.2f}; {run.split}; "
         f"{over_bare(run.step_us, run.cpu_us, bare)}; CPU of all "
@@ -266,9 +266,8 @@ def print_run(name: str, run: VariantRun, bare: BareRun, floor: Floor, first: bo
         "floor's round trip",
         flush=True,
     )
-    if first:
-        print(f"{'':>16}  where its CPU went (us per step, main threads first):")
-        print("\n".join(run.breakdown), flush=True)
+    print(f"{'':>16}  where its CPU went (us per step, main threads first):")
+    print("\n".join(run.breakdown), flush=True)
 
 
 def run_round(
@@ -292,7 +291,7 @@ def run_round(
         rounds.runs[name].append(run)
         bare = rounds.bares[record][-1]
         rounds.against[name].append((run.step_us / bare.step_us, run.cpu_us / bare.cpu_us))
-        print_run(name, run, bare, floor, first=name == rounds.variants[0])
+        print_run(name, run, bare, floor)
 
 
 def print_medians(rounds: Rounds, count: int) -> None:
