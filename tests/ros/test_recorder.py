@@ -366,8 +366,8 @@ def test_sigint_gives_a_complete_lossless_bag(nodes, ros_env, tmp_path):
         if topic in ("/clock", "/robot_markers", *PARAMETER_TOPICS, ANNOUNCEMENTS):
             continue
         np.testing.assert_array_equal(series["stamp_ns"], stamps, err_msg=topic)
-        assert np.all(np.diff(series.log_time_ns) >= 0), topic
-        assert series.log_time_ns[0] >= 0 and series.log_time_ns[-1] <= stamps[-1]
+        # logged at the simulated time it was published in: each step's /clock goes out first
+        np.testing.assert_array_equal(series.log_time_ns, stamps, err_msg=topic)
         # publish time = DDS source timestamp, on the wall clock
         assert (
             wall_start <= series.publish_time_ns.min() <= series.publish_time_ns.max() <= wall_end
@@ -446,7 +446,7 @@ def test_sigkill_loses_under_0_1_s_of_steps_and_reindex_keeps_every_complete_chu
     data = read_bag(bag, salvage=True)
     assert sum(len(s) for s in data.values()) == in_chunks
     lost_steps = {}
-    lag_ns = 0  # the recorder's receive lag: log time (its /clock) - stamp
+    lag_ns = 0  # log time - stamp: 0 here, each step's /clock published before the rest
     for topic, series in data.items():
         if topic in ("/robot_markers", *PARAMETER_TOPICS, ANNOUNCEMENTS):
             continue
@@ -465,10 +465,9 @@ def test_sigkill_loses_under_0_1_s_of_steps_and_reindex_keeps_every_complete_chu
     # /clock logs its own time, so its steps lost ARE the simulated time lost.
     assert 0 <= lost_sim_ns < budget_ns
     assert lost_steps["/clock"] * PERIOD_NS == lost_sim_ns
-    # A message taken late carries a later log time: a topic loses what /clock lost plus the
-    # recorder's receive lag for its last messages. That lag is not in the bag (those messages
-    # are the lost ones); the kept ones show 14-18 ms on a quiet machine, and the last ones
-    # were seen up to 38 ms later than /clock under load, so the bound allows 100 ms of lag.
+    # A topic loses what /clock lost plus what of its last messages was taken but not yet in a
+    # complete chunk: a take writes its messages in log-time order, but the messages of one
+    # step can come in two takes (take_period_s apart); the bound allows 100 ms of that.
     for topic, lost in lost_steps.items():
         assert lost_sim_ns <= lost * PERIOD_NS <= lost_sim_ns + max(lag_ns, 100_000_000), topic
     markers = len(data["/robot_markers"])
