@@ -280,10 +280,7 @@ class RecorderNode(Node):
         log-time order; then the status, if a topic had its first message."""
         sim, log_times = self.use_sim_time, self.log_times
         entries: list[tuple[int, int, int, str, bytes, int]] = []  # log, rank, seq, topic, ...
-        clock = next((h for h in handles if h[0].name == CLOCK_TOPIC), None)
-        for slot, handle, msg_class in [h for h in handles if h is not clock] + (
-            [clock] if clock is not None else []
-        ):
+        for slot, handle, msg_class in sorted(handles, key=lambda h: h[0].name == CLOCK_TOPIC):
             take, topic = handle.take_message, slot.name
             is_clock = topic == CLOCK_TOPIC
             follow = not is_clock and topic in self.followed
