@@ -1,0 +1,79 @@
+"""The figures table of docs/performance.md (delta_studies.bench.docs_table): read from the
+benches' printed lines, rendered against the goals, put between the page's markers."""
+
+from __future__ import annotations
+
+import pytest
+
+from delta_studies.bench.docs_table import (
+    BEGIN,
+    END,
+    graph_figures,
+    realtime_figures,
+    render_table,
+    replace_section,
+)
+
+GRAPH = """\
+medians of 3 round(s); ratios are paired (same round) to default:
+            bare: 400 us per step, CPU 400 us per step (383 in the loop)
+        bare+rec: 391 us per step, CPU 566 us per step (543 in the loop)
+         default: real-time factor 2.27 (x1.00), CPU 601 us per step (x1.00), bring-up 2.17 s; step_over_bare=1.30 cpu_over_bare=1.51
+     default+rec: real-time factor 1.58 (x0.70), CPU 913 us per step (x1.52), bring-up 2.15 s; step_over_bare=1.62 cpu_over_bare=1.61 (against the bare step with its recorder)
+step_over_bare=1.30 (default)
+"""  # noqa: E501
+REALTIME = """\
+realtime_miss_rate=0.0157
+floor_miss_rate=0.0043
+bare_miss_rate=0.0066
+realtime_rec_miss_rate=0.0133 (goal <= max(3x floor, 0.3 %) = 0.0130; SCHED_FIFO)
+miss_over_floor_rec=3.08 (goal <= max(3x floor, 0.3 %))
+goal_rec=not met
+highest_rate_under_1pct_misses_hz=1000 (of 250, 500)
+"""
+
+
+def test_the_medians_and_the_realtime_summary_are_read() -> None:
+    figures = graph_figures(GRAPH)
+    assert list(figures) == ["default", "default+rec"]  # the bare lines are not variants
+    assert figures["default+rec"] == {
+        "rtf": 1.58,
+        "cpu_us": 913.0,
+        "step_over_bare": 1.62,
+        "cpu_over_bare": 1.61,
+    }
+    rt = realtime_figures(REALTIME)
+    assert rt["realtime_rec_miss_rate"] == "0.0133" and rt["goal_rec"] == "not met"
+    assert rt["highest_rate_under_1pct_misses_hz"] == "1000"
+    with pytest.raises(ValueError, match="no variant medians"):
+        graph_figures("nothing")
+    with pytest.raises(ValueError, match="lacks goal_rec"):
+        realtime_figures(REALTIME.replace("goal_rec=not met\n", ""))
+
+
+def test_the_table_holds_both_runs_their_difference_and_the_goals() -> None:
+    one = graph_figures(GRAPH)
+    two = {k: dict(v) for k, v in one.items()}
+    two["default"]["step_over_bare"] = 1.17  # 1.30 vs 1.17: 11 % apart; 1.17 alone would meet
+    table = render_table([one, two], realtime_figures(REALTIME), "2026-12-25", "cmd")
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in table.splitlines()}
+    wall = rows[("default", "wall per step / bare")]
+    assert "| 1.30 | 1.17 | 11 % | <= 1.25 (not met) |" in wall
+    cpu = rows[("default+rec", "CPU / bare")]
+    assert "| 1.61 | 1.61 | 0 % | <= 1.5 (not met) |" in cpu
+    assert "1.33 % of the periods missed" in table  # 0.0133 as a percentage
+    assert "the floor 0.43 %" in table and "1000 Hz" in table
+    assert "goal max(3x the floor's, 0.3 %): not met)" in table
+    no_floor = {**realtime_figures(REALTIME), "miss_over_floor_rec": "inf"}
+    assert "over the floor none (the floor missed no period)" in render_table(
+        [one, two], no_floor, "", ""
+    )
+
+
+def test_the_section_between_the_markers_is_replaced_and_nothing_else() -> None:
+    page = f"# Title\n\nbefore\n{BEGIN}\nold table\n{END}\nafter\n"
+    new = replace_section(page, "| new |\n")
+    assert new == f"# Title\n\nbefore\n{BEGIN}\n\n| new |\n\n{END}\nafter\n"
+    assert replace_section(new, "| new |\n") == new  # idempotent
+    with pytest.raises(ValueError, match="no section"):
+        replace_section("# no markers\n", "x")
