@@ -3,6 +3,8 @@ benches' printed lines, rendered against the goals, put between the page's marke
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import pytest
 
 from delta_studies.bench.docs_table import (
@@ -13,15 +15,21 @@ from delta_studies.bench.docs_table import (
     render_table,
     replace_section,
 )
+from delta_studies.bench.graph import Rounds, variant_lines
 
-GRAPH = """\
-medians of 3 round(s); ratios are paired (same round) to default:
-            bare: 400 us per step, CPU 400 us per step (383 in the loop)
-        bare+rec: 391 us per step, CPU 566 us per step (543 in the loop)
-         default: real-time factor 2.27 (x1.00), CPU 601 us per step (x1.00), bring-up 2.17 s; step_over_bare=1.30 cpu_over_bare=1.51
-     default+rec: real-time factor 1.58 (x0.70), CPU 913 us per step (x1.52), bring-up 2.15 s; step_over_bare=1.62 cpu_over_bare=1.61 (against the bare step with its recorder)
-step_over_bare=1.30 (default)
-"""  # noqa: E501
+
+def graph_output() -> str:
+    """bench_graph's per-variant lines, made by bench_graph itself from three rounds."""
+    rounds = Rounds(["default", "default+rec"])
+    for name, rtfs, against in (
+        ("default", (2.27, 2.41, 2.1), [(1.30, 1.51), (1.2, 1.4), (1.4, 1.6)]),
+        ("default+rec", (1.58, 1.5, 1.6), [(1.62, 1.61), (1.7, 1.7), (1.5, 1.5)]),
+    ):
+        rounds.runs[name] = [SimpleNamespace(rtf=r) for r in rtfs]
+        rounds.against[name] = against
+    return "startup_s=2.13\nstep_over_bare=1.30 (default)\n" + "\n".join(variant_lines(rounds))
+
+
 REALTIME = """\
 realtime_miss_rate=0.0157
 floor_miss_rate=0.0043
@@ -34,25 +42,22 @@ highest_rate_under_1pct_misses_hz=1000 (of 250, 500)
 
 
 def test_the_medians_and_the_realtime_summary_are_read() -> None:
-    figures = graph_figures(GRAPH)
-    assert list(figures) == ["default", "default+rec"]  # the bare lines are not variants
-    assert figures["default+rec"] == {
-        "rtf": 1.58,
-        "cpu_us": 913.0,
-        "step_over_bare": 1.62,
-        "cpu_over_bare": 1.61,
-    }
+    figures = graph_figures(graph_output())
+    assert list(figures) == ["default", "default+rec"]  # the first variant's lines are not one
+    # the medians of the three rounds
+    assert figures["default"] == {"rtf": 2.27, "step_over_bare": 1.30, "cpu_over_bare": 1.51}
+    assert figures["default+rec"] == {"rtf": 1.58, "step_over_bare": 1.62, "cpu_over_bare": 1.61}
     rt = realtime_figures(REALTIME)
     assert rt["realtime_rec_miss_rate"] == "0.0133" and rt["goal_rec"] == "not met"
     assert rt["highest_rate_under_1pct_misses_hz"] == "1000"
-    with pytest.raises(ValueError, match="no variant medians"):
+    with pytest.raises(ValueError, match="no per-variant figures"):
         graph_figures("nothing")
     with pytest.raises(ValueError, match="lacks goal_rec"):
         realtime_figures(REALTIME.replace("goal_rec=not met\n", ""))
 
 
 def test_the_table_holds_both_runs_their_difference_and_the_goals() -> None:
-    one = graph_figures(GRAPH)
+    one = graph_figures(graph_output())
     two = {k: dict(v) for k, v in one.items()}
     two["default"]["step_over_bare"] = 1.17  # 1.30 vs 1.17: 11 % apart; 1.17 alone would meet
     table = render_table([one, two], realtime_figures(REALTIME), "2026-12-25", "cmd")

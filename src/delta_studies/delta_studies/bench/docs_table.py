@@ -6,7 +6,7 @@ ratios to the yardsticks against the goals; ``--write`` puts it into docs/perfor
 between the markers ``BEGIN`` and ``END`` (the section "The figures now").
 
 The pure part (``graph_figures``, ``realtime_figures``, ``render_table``, ``replace_section``)
-reads the benches' printed lines and is tested without running them.
+reads the benches' ``KEY=VALUE`` lines and is tested without running them.
 """
 
 from __future__ import annotations
@@ -23,12 +23,8 @@ from pathlib import Path
 BEGIN = "<!-- bench_docs: begin (scripts/bench_docs --write) -->"
 END = "<!-- bench_docs: end -->"
 
-_MEDIAN = re.compile(
-    r"^\s*(?P<name>\S+): real-time factor (?P<rtf>[0-9.]+) \(x[0-9.]+\), CPU (?P<cpu>[0-9]+) us "
-    r"per step.*step_over_bare=(?P<step>[0-9.]+) cpu_over_bare=(?P<cpu_over>[0-9.]+)",
-    re.MULTILINE,
-)
-_KEY = re.compile(r"^(?P<key>[a-z_0-9]+)=(?P<value>.*)$", re.MULTILINE)
+_KEY = re.compile(r"^(?P<key>[a-z_0-9]+(?:\[[^\]]+\])?)=(?P<value>.*)$", re.MULTILINE)
+_VARIANT = re.compile(r"^rtf\[(?P<name>[^\]]+)\]$")
 
 GRAPH_GOALS = {"step_over_bare": 1.25, "cpu_over_bare": 1.5}
 """The lockstep goals (issue 32): at most this, with and without the recorder."""
@@ -40,20 +36,14 @@ def summary_values(text: str) -> dict[str, str]:
 
 
 def graph_figures(text: str) -> dict[str, dict[str, float]]:
-    """Per variant of a ``bench_graph`` output, its medians: ``rtf``, ``cpu_us``,
-    ``step_over_bare``, ``cpu_over_bare``."""
-    found = {
-        m["name"]: {
-            "rtf": float(m["rtf"]),
-            "cpu_us": float(m["cpu"]),
-            "step_over_bare": float(m["step"]),
-            "cpu_over_bare": float(m["cpu_over"]),
-        }
-        for m in _MEDIAN.finditer(text)
-    }
-    if not found:
-        raise ValueError("no variant medians in the bench_graph output")
-    return found
+    """Per variant of a ``bench_graph`` output (its ``rtf[NAME]=``, ``step_over_bare[NAME]=``,
+    ``cpu_over_bare[NAME]=`` lines), its medians ``rtf``, ``step_over_bare``, ``cpu_over_bare``."""
+    values = summary_values(text)
+    names = [m["name"] for key in values if (m := _VARIANT.match(key))]
+    if not names:
+        raise ValueError("no per-variant figures in the bench_graph output")
+    keys = ("rtf", "step_over_bare", "cpu_over_bare")
+    return {name: {k: float(values[f"{k}[{name}]"].split()[0]) for k in keys} for name in names}
 
 
 def realtime_figures(text: str) -> dict[str, str]:

@@ -20,7 +20,8 @@ paired by round): ``startup_s=``, ``cpu_per_step_us=``, ``lockstep_rtf=`` (first
 ``floor_rtt_median_us=``, ``floor_rtt_p99_us=``, ``floor_cpu_per_roundtrip_us=``,
 ``cpu_over_floor=``, ``recorder_ratio=`` and ``bare_recorder_ratio=`` (where measured),
 ``step_over_floor=``, ``pingpong_rtt_median_us=``, ``floor_over_pingpong=``,
-``bare_step_us=``, ``bare_cpu_per_step_us=``, ``step_over_bare=``, ``cpu_over_bare=``.
+``bare_step_us=``, ``bare_cpu_per_step_us=``, ``step_over_bare=``, ``cpu_over_bare=``; then
+per variant ``rtf[NAME]=``, ``step_over_bare[NAME]=``, ``cpu_over_bare[NAME]=``.
 
 What each figure means, the goals and the measurements: docs/performance.md, "The bare step".
 """
@@ -354,6 +355,19 @@ def print_summary(rounds: Rounds) -> None:
     print(f"bare_cpu_per_step_us={median(b.cpu_us for b in reference):.0f}")
     print(f"step_over_bare={median(a for a, _ in rounds.against[first]):.2f} ({first})")
     print(f"cpu_over_bare={median(c for _, c in rounds.against[first]):.2f} ({first})")
+    print("\n".join(variant_lines(rounds)))
+
+
+def variant_lines(rounds: Rounds) -> list[str]:
+    """Every variant's medians as ``KEY[NAME]=VALUE`` lines (``rtf``, ``step_over_bare``,
+    ``cpu_over_bare``), as ``print_medians`` gives them."""
+    median = statistics.median
+    lines = []
+    for name in rounds.variants:
+        lines.append(f"rtf[{name}]={median(rounds.of(name, 'rtf')):.2f}")
+        lines.append(f"step_over_bare[{name}]={median(a for a, _ in rounds.against[name]):.2f}")
+        lines.append(f"cpu_over_bare[{name}]={median(c for _, c in rounds.against[name]):.2f}")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
