@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -279,7 +280,7 @@ class RecorderNode(Node):
         so that no message taken was published after a /clock not yet taken) and write them in
         log-time order; then the status, if a topic had its first message."""
         sim, log_times = self.use_sim_time, self.log_times
-        entries: list[tuple[int, int, int, str, bytes, int]] = []  # log, rank, seq, topic, ...
+        taken_all: list[tuple[str, bytes, int, int | None]] = []  # topic, data, published, log
         for slot, handle, msg_class in sorted(handles, key=lambda h: h[0].name == CLOCK_TOPIC):
             take, topic = handle.take_message, slot.name
             is_clock = topic == CLOCK_TOPIC
@@ -299,19 +300,24 @@ class RecorderNode(Node):
                     continue
                 if not slot.registered:
                     self._register(slot)
-                if not sim:  # the middleware's receive time, however late the take
-                    log = info.get("received_timestamp") or time.time_ns()
-                else:  # a clock's own time; another message's once every /clock is in
-                    log = sim_ns if sim_ns is not None else -1
-                entries.append((log, not is_clock, len(entries), topic, data, published))
-        if sim:
-            entries = [(e[0] if e[0] >= 0 else log_times.at(e[5]), *e[1:]) for e in entries]
-        entries.sort()  # by log time, a step's /clock first, then as taken
-        write, counts = self.bag.write, dict.fromkeys((e[3] for e in entries), 0)
-        for log, _rank, _seq, topic, data, published in entries:
-            write(topic, data, log, published or log)
-            counts[topic] += 1
-        for topic, count in counts.items():
+                # wall clock: the middleware's receive time, however late the take; sim time: a
+                # clock's own, another message's (None) once every /clock is in
+                log = sim_ns if sim else info.get("received_timestamp") or time.time_ns()
+                taken_all.append((topic, data, published, log))
+        entries = sorted(  # by log time, a step's /clock first, then as taken
+            (
+                log_times.at(published) if log is None else log,
+                topic != CLOCK_TOPIC,
+                seq,
+                topic,
+                data,
+                published,
+            )
+            for seq, (topic, data, published, log) in enumerate(taken_all)
+        )
+        for log, _, _, topic, data, published in entries:
+            self.bag.write(topic, data, log, published or log)
+        for topic, count in Counter(topic for topic, *_ in taken_all).items():
             self.status.count(topic, count)
         self._tell()
 

@@ -240,15 +240,12 @@ class _BarePlant:
         wires = [JointStateWire([j], expect=[(0, 0, 1)]) for j in JOINTS]
         takers = [self._taker(i, wire) for i, wire in enumerate(wires)]
         self.loop = _WaitLoop(node.context, list(zip(self.effort_subscriptions, takers)))
-        # /joint_states: the three controllers, the recorder (its own process, or a thread here)
-        readers = n + int(args.record or args.reader_thread)
+        recorded = args.record or args.reader_thread  # its own process, or a thread here
+        readers = n + int(recorded)  # /joint_states: the three controllers, the recorder
         _wait_until(
             lambda: (
                 self.pub_state.get_subscription_count() >= readers
-                and (
-                    not (args.record or args.reader_thread)
-                    or self.pub_clock.get_subscription_count() >= 1
-                )
+                and (not recorded or self.pub_clock.get_subscription_count() >= 1)
                 and all(s.get_publisher_count() >= 1 for s in self.effort_subscriptions)
             ),
             stop,
