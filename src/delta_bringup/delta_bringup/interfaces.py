@@ -210,6 +210,15 @@ PARAMETER_NOTES: dict[tuple[str, str], str] = {
         "follows (stop the run with exit code 5, hold the command, or apply 0 N m)."
     ),
     (PLANT, "parameter_schedule"): _SCHEDULE_NOTE,
+    (TRAJECTORY, "windows_ahead"): (
+        "The first three windows go out before the node follows /clock; on each tick at least "
+        "two windows lie beyond the one holding the plant's step, and one more goes out, up to "
+        "this many beyond it. Once the run's last window is out (and step 0 is complete) the "
+        "node drops its /clock subscription: at the defaults a 5 s run has its whole reference "
+        "out after 48 looks at /clock (about 0.5 s of wall time), and the plant's /clock one "
+        "reader fewer for the rest of it (docs/performance.md, \"The trajectory node off "
+        "/clock\")."
+    ),
     (TRAJECTORY, "clock_poll_s"): (
         "With `reference_window_steps` above 1 the node does not wake on every /clock tick: "
         "its /clock subscription keeps only the latest tick and stays out of the lean loop's "

@@ -104,7 +104,7 @@ REFERENCE_QOS = QoSProfile(
 )
 MAX_REFERENCE_POINTS = 100_000
 """Reference points kept at most (the oldest go first): a bound, far above what windows ahead
-of the plant hold (3 windows of 100 points by default)."""
+of the plant hold (at most 101 windows of 100 points by default)."""
 
 
 def _message_type(type_name: str) -> type:

@@ -7,15 +7,18 @@ positions, velocities, accelerations (q, qd, qdd of t_k) and time_from_start = t
 controllers buffer the points and sample them by stamp (header + time_from_start), so a point
 is the exact reference of its step, as with one message per step (``reference_window_steps``
 1). References do not depend on the robot's state: windows go out ahead of the plant, off the
-lockstep critical path (plant -> controllers -> plant). The first ``windows_ahead`` + 1 windows
-are sent before the node follows /clock (and so before the plant starts); on each /clock tick
-t_k the node makes sure the ``windows_ahead`` windows after the one holding step k are out. A
-repeated tick (the plant re-publishing an incomplete step) sends the windows from step k on
-again, with their /platform_reference points (the controllers ignore points they already
-hold; a recorder that had not heard them gets them now). No point lies after ``duration_s``.
-With windows of more than one step the node does not wake on every tick: its /clock
-subscription keeps the latest tick only, and a steady timer looks at it every ``clock_poll_s``
-(the subscription is not in the lean loop's wait set; ``delta_ros.lean_spin``).
+lockstep critical path (plant -> controllers -> plant). Which windows go out when is
+``delta_trajectory.windows.WindowSchedule``: the first three before the node follows /clock
+(and so before the plant starts); on each /clock tick t_k at least two windows beyond the one
+holding step k, and one more per tick up to ``windows_ahead`` beyond it; once the run's last
+window is out (and step 0 complete) the node drops its /clock subscription, and the plant's
+/clock has one reader fewer. A repeated tick (the plant re-publishing an incomplete step 0)
+sends the windows from step k on again, with their /platform_reference points (the
+controllers ignore points they already hold; a recorder that had not heard them gets them
+now). No point lies after ``duration_s``. With windows of more than one step the node does
+not wake on every tick: its /clock subscription keeps the latest tick only, and a steady timer
+looks at it every ``clock_poll_s`` (the subscription is not in the lean loop's wait set;
+``delta_ros.lean_spin``).
 
 The windows go out as CDR bytes (``delta_ros.wire.JointTrajectoryWire``: the bytes the typed
 message would put on the wire, without building 100 Python points and converting them).
@@ -56,6 +59,7 @@ from delta_sim.errors import DeltaSimError
 from delta_sim.joints import JOINTS
 from delta_trajectory.errors import TrajectoryError
 from delta_trajectory.reference_setup import TRAJECTORY_PARAMETERS, build_reference
+from delta_trajectory.windows import WindowSchedule
 
 NODE_PARAMETERS = (
     LISTENERS,
@@ -68,8 +72,8 @@ NODE_PARAMETERS = (
     ),
     ParamSpec(
         "windows_ahead",
-        2,
-        "windows sent beyond the one holding the plant's step [-]",
+        100,
+        "windows sent beyond the one holding the plant's step at most, one more per tick [-]",
         1,
         1000,
     ),
@@ -115,15 +119,13 @@ class TrajectoryNode(Node):
         self.period_ns = int(round(values["control_period_s"] * 1e9))
         self.h = values["control_period_s"]
         self.window = values["reference_window_steps"]
-        self.ahead = values["windows_ahead"]
         self.clock_poll_s = values["clock_poll_s"]
         self.polled_subscriptions: set = set()  # see delta_ros.lean_spin
         self.aux_every = values["aux_decimation"]
-        self.next_window = 0  # first window not yet published
-        self.last_tick: int | None = None  # step of the last /clock tick seen
-        self.last_step = (
-            int(round(values["duration_s"] / self.h)) if values["duration_s"] > 0 else None
-        )
+        last_step = int(round(values["duration_s"] / self.h)) if values["duration_s"] > 0 else None
+        self.schedule = WindowSchedule(self.window, values["windows_ahead"], last_step)
+        self.clock_subscription = self.clock_timer = None  # while the node follows /clock
+        self.stop_timer = None  # drops them, once
         # windows by index, from the current one: (joint message's bytes, its platform points)
         self.sent: dict[int, tuple[bytes, list[PointStamped]]] = {}
         self.joint_wire = JointTrajectoryWire(JOINTS)
@@ -160,15 +162,17 @@ class TrajectoryNode(Node):
         ):
             return
         self.destroy_timer(self.match_timer)
-        self.publish_windows(until=self.ahead)
+        self.publish_windows(self.schedule.at_start())
         if self.window == 1:  # a message per step: follow every tick
-            self.create_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS, raw=True)
+            self.clock_subscription = self.create_subscription(
+                ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS, raw=True
+            )
         else:  # windows ahead: the latest tick, looked at every clock_poll_s
-            clock = self.create_subscription(
+            clock = self.clock_subscription = self.create_subscription(
                 ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_LATEST_QOS, raw=True
             )
             self.polled_subscriptions = {clock}
-            self.create_timer(
+            self.clock_timer = self.create_timer(
                 self.clock_poll_s,
                 lambda: take_all(clock),
                 clock=Clock(clock_type=ClockType.STEADY_TIME),
@@ -184,32 +188,52 @@ class TrajectoryNode(Node):
         except WireError as error:
             self.get_logger().error(f"unreadable /clock message ({error})", throttle_duration_sec=1)
             return
-        window = k // self.window
-        if self.last_tick is not None and k <= self.last_tick:
+        resend_from, new = self.schedule.tick(k)
+        if resend_from is not None:
             # the plant re-published an incomplete step: send what covers it again
             for j in sorted(self.sent):
-                if j >= window:
+                if j >= resend_from:
                     joint, points = self.sent[j]
                     self.pub_joint.publish(joint)
                     for point in points:
                         self.pub_point.publish(point)
             return
-        self.last_tick = k
-        self.publish_windows(until=window + self.ahead)
+        self.publish_windows(new)
+        window = k // self.window
         for old in [j for j in self.sent if j < window]:
             del self.sent[old]
+        if self.schedule.done and self.stop_timer is None:
+            # not from within the subscription's own take: a timer's callback drops it
+            self.stop_timer = self.create_timer(
+                0.001, self.stop_following_clock, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
 
-    def publish_windows(self, until: int) -> None:
-        """Publish every window not yet sent up to index ``until`` (none past the last step)."""
-        while self.next_window <= until:
-            first = self.next_window * self.window
-            if self.last_step is not None and first > self.last_step:
-                return
+    def stop_following_clock(self) -> None:
+        """Every window of the run is out and step 0 complete: drop the /clock subscription
+        (and its timer), so that the plant's /clock has one reader fewer for the rest of the
+        run (delta_trajectory.windows)."""
+        last = self.schedule.last_step
+        self.get_logger().info(
+            f"every window of the run is out (to t = {last * self.h:.3f} s); "
+            "no longer following /clock"
+        )
+        for timer in (self.stop_timer, self.clock_timer):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self.polled_subscriptions = set()
+        self.destroy_subscription(self.clock_subscription)
+        self.clock_subscription = self.clock_timer = None
+        self.sent.clear()  # no tick can ask for a window again
+
+    def publish_windows(self, windows: list[int]) -> None:
+        """Publish ``windows`` (indices, in order; none past the run's last step)."""
+        last_step = self.schedule.last_step
+        for j in windows:
+            first = j * self.window
             last = first + self.window - 1
-            if self.last_step is not None:
-                last = min(last, self.last_step)
-            self.sent[self.next_window] = self.publish_window(first, last)
-            self.next_window += 1
+            if last_step is not None:
+                last = min(last, last_step)
+            self.sent[j] = self.publish_window(first, last)
 
     def publish_window(self, first: int, last: int) -> tuple[bytes, list[PointStamped]]:
         """The points of steps ``first`` ... ``last`` in one message (its CDR bytes), and their
