@@ -4,9 +4,11 @@ per tick, nothing past the run) over many tick sequences, and the default run wo
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from delta_protocol.pairing import MAX_PENDING_REFERENCES, StepPairing
 from delta_trajectory.windows import LEAD, WindowSchedule
 
 
@@ -91,3 +93,18 @@ def test_the_rules_hold_for_any_ticks(window, ahead, last_step, gaps):
     # done exactly when the last window is out and a tick of step >= 1 was seen
     expect_done = last_window is not None and sent[-1] == last_window and step >= 1
     assert schedule.done == expect_done
+
+
+def test_a_look_ahead_the_controllers_would_drop_is_refused():
+    window = 1000
+    most = MAX_PENDING_REFERENCES // window - 1  # (most + 1) windows fill the buffer exactly
+    WindowSchedule(window=window, ahead=most, last_step=None)
+    with pytest.raises(ValueError, match="more than a controller buffers"):
+        WindowSchedule(window=window, ahead=most + 1, last_step=None)
+    # the bound is the controllers' own: that many points ahead are all kept, one more is not
+    pairing = StepPairing(period_s=0.001, period_ns=1_000_000)
+    points = [(i * 1_000_000, 0.0, 0.0, 0.0) for i in range((most + 1) * window)]
+    pairing.reference(0, points)
+    assert len(pairing.references) == (most + 1) * window and not pairing.dropped
+    pairing.reference(len(points) * 1_000_000, [(0, 0.0, 0.0, 0.0)])
+    assert pairing.dropped == "state"  # the oldest point went

@@ -217,7 +217,8 @@ PARAMETER_NOTES: dict[tuple[str, str], str] = {
         "node drops its /clock subscription: at the defaults a 5 s run has its whole reference "
         "out after 48 looks at /clock (about 0.5 s of wall time), and the plant's /clock one "
         "reader fewer for the rest of it (docs/performance.md, \"The trajectory node off "
-        "/clock\")."
+        "/clock\"). Refused at start when (`windows_ahead` + 1) x `reference_window_steps` "
+        "exceeds 200,000 points, what the project's controllers buffer ahead."
     ),
     (TRAJECTORY, "clock_poll_s"): (
         "With `reference_window_steps` above 1 the node does not wake on every /clock tick: "

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from delta_protocol.pairing import MAX_PENDING_REFERENCES
+
 LEAD = 2
 """Windows always kept out beyond the one holding the plant's step (at most ``windows_ahead``)."""
 
@@ -33,6 +35,10 @@ class WindowSchedule:
         ``windows_ahead``: windows sent beyond the plant's at most, >= 1.
     last_step : int or None
         The run's last step (None: no end, the node follows /clock for ever).
+
+    Raises ``ValueError`` when ``ahead`` + 1 windows hold more points than a controller of the
+    project buffers ahead (``delta_protocol.pairing.MAX_PENDING_REFERENCES``): it would drop
+    the oldest, and a lockstep step would wait for them for ever.
     """
 
     window: int
@@ -40,6 +46,15 @@ class WindowSchedule:
     last_step: int | None
     next_window: int = 0  # the first window not yet sent
     last_tick: int | None = None  # the step of the newest tick
+
+    def __post_init__(self) -> None:
+        points = (self.ahead + 1) * self.window
+        if points > MAX_PENDING_REFERENCES:
+            raise ValueError(
+                f"windows_ahead = {self.ahead} windows of reference_window_steps = {self.window}"
+                f" put up to {points} points ahead, more than a controller buffers "
+                f"({MAX_PENDING_REFERENCES}); lower one of them"
+            )
 
     @property
     def last_window(self) -> int | None:
