@@ -1,7 +1,7 @@
 """The speed figures of docs/performance.md, measured and written by one command.
 
-``scripts/bench_docs [--write]`` runs ``scripts/bench_graph`` twice (so the table shows whether
-two runs agree) and ``scripts/bench_realtime`` once, in turn, and prints the table of their
+``scripts/bench_docs [--write]`` runs ``scripts/bench_graph`` twice and ``scripts/bench_realtime``
+twice (so the tables show whether two runs agree), in turn, and prints the tables of their
 ratios to the yardsticks against the goals; ``--write`` puts it into docs/performance.md
 between the markers ``BEGIN`` and ``END`` (the section "The figures now").
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import math
 import os
 import re
 import subprocess
@@ -54,6 +55,7 @@ def realtime_figures(text: str) -> dict[str, str]:
         "floor_miss_rate",
         "bare_miss_rate",
         "miss_over_floor_rec",
+        "miss_over_bare_rec",
         "goal_rec",
         "highest_rate_under_1pct_misses_hz",
     )
@@ -65,23 +67,78 @@ def realtime_figures(text: str) -> dict[str, str]:
 
 
 def _agreement(a: float, b: float) -> str:
+    """How far apart two runs' figures are, relative to the smaller ('-' if that is not > 0)."""
+    if not (min(a, b) > 0 and math.isfinite(a) and math.isfinite(b)):
+        return "-"
     return f"{abs(a - b) / min(a, b) * 100:.0f} %"
+
+
+def _number(text: str) -> float:
+    """A figure's value, NaN where the bench printed a word (``inf`` stays infinite)."""
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def _realtime_rows(runs: Sequence[Mapping[str, str]]) -> list[str]:
+    """The realtime table: the default graph's misses with the recorder, its yardsticks and the
+    highest rate under 1 % misses, per run, against the goals."""
+    head = " | ".join(f"run {i + 1}" for i in range(len(runs)))
+    lines = [
+        f"| realtime, SCHED_FIFO | {head} | two runs differ by | goal |",
+        "|---|" + "---|" * len(runs) + "---|---|",
+    ]
+    verdicts = [run["goal_rec"] for run in runs]
+    goal_rec = "met" if all(v == "met" for v in verdicts) else "not met"
+    for key, label, percent, goal in (
+        (
+            "realtime_rec_miss_rate",
+            "misses at 1 kHz, default graph",
+            True,
+            f"<= max(3x the floor's, 0.3 %) ({goal_rec})",
+        ),
+        ("floor_miss_rate", "misses of the floor", True, ""),
+        ("bare_miss_rate", "misses of the bare step", True, ""),
+        ("miss_over_floor_rec", "default graph / floor", False, ""),
+        ("miss_over_bare_rec", "default graph / bare step", False, ""),
+        (
+            "highest_rate_under_1pct_misses_hz",
+            "highest rate under 1 % misses (Hz)",
+            False,
+            ">= 1000 ("
+            + (
+                "met"
+                if all(_number(r["highest_rate_under_1pct_misses_hz"]) >= 1000 for r in runs)
+                else "not met"
+            )
+            + ")",
+        ),
+    ):
+        values = [_number(run[key]) * (100 if percent else 1) for run in runs]
+        cells = " | ".join(
+            (f"{v:.2f} %" if percent else f"{v:g}") if math.isfinite(v) else run[key]
+            for v, run in zip(values, runs)
+        )
+        differ = _agreement(values[0], values[1]) if len(runs) >= 2 else "-"
+        lines.append(f"| {label} | {cells} | {differ} | {goal} |")
+    return lines
 
 
 def render_table(
     graph_runs: Sequence[Mapping[str, Mapping[str, float]]],
-    realtime: Mapping[str, str],
+    realtime_runs: Sequence[Mapping[str, str]],
     when: str,
     command: str,
 ) -> str:
     """The markdown the section holds: lockstep ratios per variant and run (with the two runs'
-    difference) against the goals, then the realtime line."""
+    difference) against the goals, then the realtime runs' figures the same way."""
     names = list(graph_runs[0])
     runs = len(graph_runs)
     head = " | ".join(f"run {i + 1}" for i in range(runs))
     lines = [
-        f"Measured {when} by `{command}` (each bench_graph run: medians of its rounds, ratios to",
-        "the bare step of the same round).",
+        f"Measured {when} by `{command}` (each bench run: medians of its rounds, ratios to the",
+        "yardsticks of the same round; a miss rate over a floor that missed nothing is inf).",
         "",
         f"| variant | figure | {head} | two runs differ by | goal |",
         "|---|---|" + "---|" * runs + "---|---|",
@@ -99,18 +156,7 @@ def render_table(
             lines.append(f"| {name} | {label} | {cells} | {differ} | <= {goal} ({met}) |")
         rtf = " | ".join(f"{run[name]['rtf']:.2f}" for run in graph_runs)
         lines.append(f"| {name} | real-time factor | {rtf} | | |")
-    rate = float(realtime["realtime_rec_miss_rate"]) * 100
-    over = realtime["miss_over_floor_rec"]
-    over = "none (the floor missed no period)" if over == "inf" else over
-    lines += [
-        "",
-        f"Realtime at 1 kHz, SCHED_FIFO, the default graph with the recorder: {rate:.2f} % of the "
-        f"periods missed (the floor {float(realtime['floor_miss_rate']) * 100:.2f} %, the bare "
-        f"step {float(realtime['bare_miss_rate']) * 100:.2f} %; over the floor "
-        f"{over}; goal max(3x the floor's, 0.3 %): "
-        f"{realtime['goal_rec']}); the highest rate under 1 % misses "
-        f"{realtime['highest_rate_under_1pct_misses_hz']} Hz (goal 1000).",
-    ]
+    lines += ["", *_realtime_rows(realtime_runs)]
     return "\n".join(lines) + "\n"
 
 
@@ -144,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     scripts = repo / "scripts"
     graph_args = ["--rounds", str(options.rounds), "--duration", str(options.duration)]
     graph_runs = [graph_figures(_run(scripts / "bench_graph", graph_args)) for _ in range(2)]
-    realtime = realtime_figures(_run(scripts / "bench_realtime", ["--rounds", str(options.rounds)]))
+    realtime_args = ["--rounds", str(options.rounds)]
+    realtime = [realtime_figures(_run(scripts / "bench_realtime", realtime_args)) for _ in range(2)]
     command = f"scripts/bench_docs --rounds {options.rounds} --duration {options.duration:g}"
     table = render_table(graph_runs, realtime, dt.date.today().isoformat(), command)
     print(table, end="")
