@@ -307,8 +307,8 @@ class PlantNode(Node):
         self.pub_state.publish(self.state_bytes)
         t1 = time.perf_counter()
         self.t_step_published = time.monotonic()
-        if not resend:
-            self.t_step_first = self.t_step_published
+        if not resend:  # waits for the answers count from the state's hand-over, as ages do
+            self.t_step_first = handed_ns * 1e-9
             if self.realtime and self.clock_started:
                 self.watchdog.state_published(self.k, handed_ns)
         if self.realtime and self.clock_started:  # after the answers (RealtimeSource)
