@@ -24,6 +24,8 @@ def test_the_default_run_sends_everything_within_its_first_ticks_and_then_stops(
         sent += new
         assert not schedule.done or k >= 1
     assert sent == list(range(51))
+    assert schedule.steps(0) == (0, 99) and schedule.steps(49) == (4900, 4999)
+    assert schedule.steps(50) == (5000, 5000)  # the last window holds the last step alone
     assert schedule.done  # step 47's tick: everything out, step 0 long complete
     assert schedule.tick(48) == (None, [])
 

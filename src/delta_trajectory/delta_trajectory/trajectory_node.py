@@ -226,14 +226,9 @@ class TrajectoryNode(Node):
         self.sent.clear()  # no tick can ask for a window again
 
     def publish_windows(self, windows: list[int]) -> None:
-        """Publish ``windows`` (indices, in order; none past the run's last step)."""
-        last_step = self.schedule.last_step
+        """Publish ``windows`` (indices, in order)."""
         for j in windows:
-            first = j * self.window
-            last = first + self.window - 1
-            if last_step is not None:
-                last = min(last, last_step)
-            self.sent[j] = self.publish_window(first, last)
+            self.sent[j] = self.publish_window(*self.schedule.steps(j))
 
     def publish_window(self, first: int, last: int) -> tuple[bytes, list[PointStamped]]:
         """The points of steps ``first`` ... ``last`` in one message (its CDR bytes), and their

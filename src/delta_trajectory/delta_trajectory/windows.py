@@ -61,6 +61,12 @@ class WindowSchedule:
         """The index of the run's last window (None: no end)."""
         return None if self.last_step is None else self.last_step // self.window
 
+    def steps(self, j: int) -> tuple[int, int]:
+        """The first and the last step of window ``j`` (none past the run's last step)."""
+        first = j * self.window
+        last = first + self.window - 1
+        return first, last if self.last_step is None else min(last, self.last_step)
+
     def at_start(self) -> list[int]:
         """The windows to send before following /clock."""
         return self._send_until(min(self.ahead, LEAD))
