@@ -6,6 +6,7 @@ import contextlib
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import threading
@@ -23,7 +24,9 @@ from delta_bringup.graph import run_graph
 from delta_bringup.processes import find_executable
 from delta_bringup.scenario import load_scenario
 from delta_protocol.exit_codes import EXIT_PARTICIPANT_LEFT
+from delta_ros import tracepoints
 from delta_ros.execution import ExecutionOptions
+from delta_studies.trace_realtime import Tracepoints
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURE8 = REPO / "config" / "scenarios" / "figure8.yaml"
@@ -289,12 +292,14 @@ def test_bad_parameter_is_refused_at_start_naming_it(nodes, package, executable,
 def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path):
     scenario = load_scenario(FIGURE8, duration_s=2.0, mode="realtime")
     report = tmp_path / "timing.json"
+    traced = tmp_path / "tracepoints"
+    traced.mkdir()
     result = run_graph(
         scenario,
         "ladrc",
         tmp_path / "run",
         record=False,
-        env=ros_env,
+        env={**ros_env, tracepoints.ENV: str(traced)},
         plant_overrides={"timing_report": str(report)},
         say=lambda _: None,
         options=SEPARATE,  # each controller process says what scheduling it got
@@ -313,6 +318,21 @@ def test_realtime_mode_reports_command_age_and_deadline_misses(ros_env, tmp_path
     # not bounded (scripts/bench_realtime measures it).
     assert 0.0 < timing["command_age_p50_us"] <= timing["command_age_p99_us"]
     assert timing["command_age_p50_us"] < 50_000, timing
+    # The plant judges and integrates period k at its start and publishes the state at its end
+    # when the next period starts: no state goes out before its time, no period is judged
+    # before its start, and both happen early in the period (a plant that integrated period k
+    # at its end would judge it a whole period late).
+    period_ns = round(scenario.control_period_s * 1e9)
+    t = Tracepoints.load(traced, period_ns)
+    assert set(t.periods) == set(range(scenario.steps)), "every period judged once"
+    # the states of boundaries a late plant fell behind on are never published
+    assert set(t.states) <= set(range(scenario.steps + 1)) and len(t.states) > scenario.steps / 2
+    steps = sorted(set(t.periods) & set(t.states) - {0})  # state 0 goes out before the clock
+    assert all(t.states[k][0] >= t.periods[k] for k in steps), "a state went out early"
+    assert all(t.judged[k] >= t.periods[k] for k in steps), "a period judged before its start"
+    assert statistics.median(t.judged[k] - t.periods[k] for k in steps) < period_ns / 2
+    assert statistics.median(t.states[k][0] - t.periods[k] for k in steps) < period_ns / 2
+    assert set(t.answers) == {"joint1", "joint2", "joint3"}  # each controller wrote its rows
     # a realtime run asks for SCHED_FIFO and locked memory, and each loop node says what it got
     for name in ("plant", "trajectory", "joint1_controller"):
         log = (tmp_path / "run" / "logs" / f"{name}.log").read_text()

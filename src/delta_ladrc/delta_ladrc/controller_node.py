@@ -25,6 +25,8 @@ docs/stepping.md, "The controller's side".
 from __future__ import annotations
 
 import sys
+import threading
+import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -36,6 +38,7 @@ from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked
 from delta_protocol.names import REFERENCE_TOPIC, STATE_TOPIC
 from delta_protocol.pairing import StepPairing, Update
 from delta_protocol.participants import Participants, shortfall
+from delta_ros import tracepoints
 from delta_ros.admission import PublisherGuard, parse_admitted
 from delta_ros.execution import split_node_arguments
 from delta_ros.live_params import LiveParameters
@@ -206,6 +209,7 @@ class ControllerNode(Node):
         return True
 
     def on_state(self, data: bytes) -> None:
+        entered_ns = time.monotonic_ns() if tracepoints.ON else 0
         try:
             if self.state_wire is not None:
                 msg = self.state_wire.decode(data)
@@ -238,6 +242,15 @@ class ControllerNode(Node):
                 self.pub_eso.publish(self.eso_bytes)
         elif update:
             self.answer(update)
+            if tracepoints.ON:
+                tracepoints.record(
+                    "answer",
+                    self.joint,
+                    update.stamp_ns,
+                    entered_ns,
+                    time.monotonic_ns(),
+                    threading.get_native_id(),
+                )
         elif self.pairing.waiting_for_reference(msg.stamp_ns):
             self.report_reference_gap(msg.stamp_ns)
         self.report_dropped()

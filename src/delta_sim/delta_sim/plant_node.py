@@ -13,6 +13,7 @@ docs/interfaces.md.
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -30,6 +31,7 @@ from delta_protocol.names import (
 from delta_protocol.realtime import RealtimeSteps
 from delta_protocol.timing import LoopTimingStats
 from delta_protocol.watchdog import CommandWatchdog
+from delta_ros import tracepoints
 from delta_ros.admission import parse_admitted
 from delta_ros.live_params import LiveParameters
 from delta_ros.node_defaults import load_node_defaults
@@ -306,6 +308,10 @@ class PlantNode(Node):
         handed_ns = time.monotonic_ns()  # the state handed to DDS: command ages count from here
         self.pub_state.publish(self.state_bytes)
         t1 = time.perf_counter()
+        if tracepoints.ON:
+            tracepoints.record(
+                "state", self.k, handed_ns, time.monotonic_ns(), threading.get_native_id()
+            )
         self.t_step_published = time.monotonic()
         if not resend:  # waits for the answers count from the state's hand-over, as ages do
             self.t_step_first = handed_ns * 1e-9
@@ -346,8 +352,17 @@ class PlantNode(Node):
         self.source.command(joint, msg.effort[0], msg.stamp_ns)
 
     def advance(self, tau: np.ndarray) -> None:
-        self.applied = self.plant.saturate(tau)
-        self.x = self.plant.step(self.k * self.h, self.x, tau)
+        """Integrate step k under ``tau`` and make its end the plant's state (k + 1)."""
+        self.commit(self.integrate(tau))
+
+    def integrate(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the torque applied over step k, the state at its end) under ``tau``; the plant's
+        state is left as it is (``commit`` makes it the plant's)."""
+        return self.plant.saturate(tau), self.plant.step(self.k * self.h, self.x, tau)
+
+    def commit(self, step: tuple[np.ndarray, np.ndarray]) -> None:
+        """Step k integrated (``integrate``): its end becomes the plant's state, k + 1."""
+        self.applied, self.x = step
         self.k += 1
 
     def after_step(self) -> None:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from delta_protocol.lockstep import RESEND
+from delta_ros import tracepoints
 
 PlantNode = Any
 """The plant node (``delta_sim.plant_node.PlantNode``) whose steps a source drives; not
@@ -116,12 +117,16 @@ class RealtimeSource(StepSource):
     def __init__(self, plant: PlantNode, spin_margin_ns: int) -> None:
         super().__init__(plant)
         self.spin_margin_ns = spin_margin_ns
-        self.next = 1  # the next period to integrate
+        self.next = 1  # the next period boundary due: its state is integrated, held until then
+        self.held: tuple[np.ndarray, np.ndarray] | None = None  # that state (``integrate``)
         self.timer = None
 
     def command(self, joint: str, effort: float, stamp_ns: int) -> None:
         plant = self.plant
-        rejected = plant.steps.arrive(joint, time.monotonic_ns(), effort, stamp_ns)
+        arrival_ns = time.monotonic_ns()
+        if tracepoints.ON:
+            tracepoints.record("taken", joint, stamp_ns, arrival_ns)
+        rejected = plant.steps.arrive(joint, arrival_ns, effort, stamp_ns)
         if rejected:
             plant.get_logger().error(rejected)
         waiting = plant.aux.waiting and plant.steps.answered(plant.k)
@@ -153,6 +158,7 @@ class RealtimeSource(StepSource):
         )
         if plant.deadline is None:
             self.timer = plant.create_timer(plant.h, self.tick, clock=plant.wall_clock())
+        self.integrate_ahead()  # period 0: the answers to state 0 are in
 
     def supervise(self, now: float) -> None:
         """Before the clock starts, as lockstep; then a joint silent for ``step_timeout_s``
@@ -180,31 +186,47 @@ class RealtimeSource(StepSource):
         self.tick()
 
     def tick(self) -> None:
-        """Advance to the wall clock: every period that is due is integrated with the commands
-        that had arrived by its start; the state is published once, after the last of them
-        (states of periods the plant fell behind on are never seen, as samples a real bus
-        drops)."""
+        """Advance to the wall clock: at each period boundary that is due, the state integrated
+        at the previous one becomes the plant's; the newest of them is published, then the
+        period it starts is judged and integrated at once (its commands are those that had
+        arrived by its start), and held until its end is due. States of boundaries the plant
+        fell behind on are never seen, as samples a real bus drops."""
         plant = self.plant
         due = plant.steps.periods_due(time.monotonic_ns() - plant.t_run_start_ns, plant.last_steps)
-        if self.next > due:
-            return
-        while self.next <= due:
-            start_ns = plant.t_run_start_ns + plant.k * plant.period_ns
-            outcome = plant.steps.period(plant.k, start_ns, plant.h)
-            for error, line in outcome.events:
-                (plant.get_logger().error if error else plant.get_logger().warn)(line)
-            if outcome.stop:
-                # a stale command of a controller that left the graph, or one held while a
-                # stranger on its topic is identified: say so, not only that it went stale
-                if plant.supervise_departures():
-                    return
+        if self.next > due or self.held is None:
+            return  # not yet due, or the run ended at the last judgement
+        while True:
+            plant.commit(self.held)
+            self.next += 1
+            if self.next > due:
+                break
+            if not self.integrate_ahead():
+                return
+        plant.after_step()  # publishes the state, or ends the run at its last step
+        if not plant.finished:
+            self.integrate_ahead()
+
+    def integrate_ahead(self) -> bool:
+        """Judge period k, which starts at the boundary just reached, and integrate it: the
+        state at its end is held until that boundary is due. False when the judgement ended
+        the run (a stale command)."""
+        plant = self.plant
+        self.held = None
+        k = plant.k
+        start_ns = plant.t_run_start_ns + k * plant.period_ns
+        outcome = plant.steps.period(k, start_ns, plant.h)
+        if tracepoints.ON:
+            tracepoints.record("period", k, start_ns, time.monotonic_ns())
+        for error, line in outcome.events:
+            (plant.get_logger().error if error else plant.get_logger().warn)(line)
+        if outcome.stop:
+            # a stale command of a controller that left the graph, or one held while a
+            # stranger on its topic is identified: say so, not only that it went stale
+            if not plant.supervise_departures():
                 verdict = plant.admission.unidentified()
                 plant.fail(*(verdict or (outcome.stop, outcome.exit_code, outcome.reason)))
-                return
-            plant.timing.add_period(
-                late_by_s=(time.monotonic() - plant.t_run_start) - self.next * plant.h
-            )
-            self.next += 1
-            plant.live.at_step(plant.k, plant.k * plant.period_ns)  # before period k
-            plant.advance(np.array(outcome.tau))
-        plant.after_step()
+            return False
+        plant.timing.add_period(late_by_s=(time.monotonic_ns() - start_ns) * 1e-9)
+        plant.live.at_step(k, k * plant.period_ns)  # before period k
+        self.held = plant.integrate(np.array(outcome.tau))
+        return True

@@ -9,9 +9,10 @@ Roles of the bare step (the graph's step and nothing else):
   (``delta_ros.qos``), takes the three one-joint answers on /jointN/effort_command and spends
   ``Plant.step`` on them. Lockstep: step k+1 goes out once the three answers stamped k are in.
   Realtime: after step 0 (answered by all three, as the graph's clock starts), the plant
-  integrates one period at each absolute deadline t0 + m h with the newest answer of each joint
-  and publishes state m; a joint whose newest answer is not the one to state m-1 at deadline m
-  is a deadline miss (the plant's rule, ``delta_protocol.timing``, judged from m = 2).
+  publishes state m at each absolute deadline t0 + m h, integrated at the deadline before, and
+  then integrates period m with the newest answer of each joint, as the plant node does; a
+  joint whose newest answer is not the one to state m-1 at deadline m is a deadline miss (the
+  plant's rule, ``delta_protocol.timing``, judged from m = 2).
 - ``controllers``: the three joints' LADRC cores (``delta_ladrc.factory.build_controller``, no
   node class) in one process, as the default graph composes them: three rclpy nodes
   /jointN/controller, each with its own raw /joint_states subscription, each decoding the state,
@@ -330,11 +331,14 @@ class _BarePlant:
                 return k
 
     def run_realtime(self, result: dict) -> int:
-        """Periods 1..steps on absolute deadlines t0 + m h: at deadline m judge each joint's
-        newest answer (on time: the one to state m-1, taken by then), integrate with it,
-        publish state m; returns the periods integrated."""
+        """Periods 1..steps on absolute deadlines t0 + m h, as the plant runs them: at deadline
+        m publish state m, integrated at the deadline before, then judge each joint's newest
+        answer (on time: the one to state m-1, taken by then) and integrate period m with it,
+        held until deadline m+1; period 0 is integrated at t0 under the handshake's answers.
+        Returns the periods judged."""
         loop, n, period_ns, steps = self.loop, self.n, self.period_ns, self.steps
         t0 = time.monotonic_ns()
+        self.integrate(0)
         m = 1
         misses = commands = 0
         ages_us: list[float] = []
@@ -349,6 +353,8 @@ class _BarePlant:
                 continue
             last = min(steps, (now - t0) // period_ns)  # every period due now (late: several)
             for p in range(m, last + 1):
+                if p == last and p < steps:
+                    self.publish(p)  # the newest state first; those fallen behind on never
                 start = t0 + p * period_ns
                 if p >= 2:  # periods 0 and 1 apply the handshake's answers (as the plant does)
                     wanted = (p - 1) * period_ns
@@ -360,10 +366,9 @@ class _BarePlant:
                             misses += 1
                             blocks[p // BLOCK_PERIODS] += 1
                 late_us.append((now - start) * 1e-3)
-                self.integrate(p)
+                if p < steps:
+                    self.integrate(p)
             m = last + 1
-            if m <= steps:
-                self.publish(last)
         result.update(
             periods=len(late_us),
             commands=commands,

@@ -1,0 +1,119 @@
+"""delta_studies.trace_realtime: the misses from the step's tracepoints, and the scheduler's
+runs, against hand-worked periods and lines (no kernel trace needed)."""
+
+from __future__ import annotations
+
+import random
+
+from delta_studies.trace_realtime import (
+    SchedTrace,
+    Tracepoints,
+    misses,
+    overlapping,
+    report,
+    windows_of,
+)
+
+MS = 1_000_000
+
+
+def _rows(tmp_path, rows: list[str], name: str = "tracepoints_1.txt") -> None:
+    (tmp_path / name).write_text("".join(line + "\n" for line in rows))
+
+
+def test_a_command_taken_after_its_period_started_is_a_miss_and_its_slowest_hand_off_named(
+    tmp_path,
+):
+    # state k handed at k ms + 0.1 ms; period k starts at k ms
+    rows = [f"state {k} {k * MS + 100_000} {k * MS + 150_000} 7" for k in range(5)]
+    rows += [f"period {k} {k * MS} {k * MS + 20_000}" for k in range(5)]
+    # joint1 answers every state 0.3 ms after it; joint2 answers state 2 1.1 ms after it
+    for k in range(4):
+        rows.append(f"answer joint1 {k * MS} {k * MS + 200_000} {k * MS + 380_000} 8")
+        rows.append(f"taken joint1 {k * MS} {k * MS + 400_000}")
+        late = 1_100_000 if k == 2 else 300_000
+        rows.append(f"answer joint2 {k * MS} {k * MS + 150_000} {k * MS + late} 8")
+        rows.append(f"taken joint2 {k * MS} {k * MS + late + 30_000}")
+    rows.append(f"taken joint2 {2 * MS} {2 * MS + 5_000_000}")  # a repeat: the first take counts
+    _rows(tmp_path, rows)
+    t = Tracepoints.load(tmp_path, MS)
+    found, judged = misses(t)
+    assert judged == 3 * 2  # periods 2, 3, 4 for two joints
+    assert [(m.k, m.joint) for m in found] == [(3, "joint2")]
+    (miss,) = found
+    assert miss.budget_ns == 3 * MS - (2 * MS + 100_000)
+    assert miss.to_controller_ns == 50_000
+    assert miss.controller_ns == 950_000
+    assert miss.to_plant_ns == 30_000
+    assert miss.longest == "the controller's computation"
+    assert windows_of(t, [3]) == [(2 * MS + 100_000, 3 * MS)]
+    lines = report(t, None, {})
+    assert lines[0] == "commands judged 6, missed 1 (16.67 %)"
+    assert "the controller's computation 1" in lines[1]
+
+
+def test_a_command_never_answered_is_a_miss_without_hand_offs(tmp_path):
+    rows = [f"state {k} {k * MS + 100_000} {k * MS + 150_000} 7" for k in range(4)]
+    rows += [f"period {k} {k * MS} {k * MS}" for k in range(4)]
+    rows += [f"answer joint1 {k * MS} {k * MS + 200_000} {k * MS + 300_000} 8" for k in (0, 1)]
+    rows += [f"taken joint1 {k * MS} {k * MS + 350_000}" for k in (0, 1)]
+    _rows(tmp_path, rows)
+    found, judged = misses(Tracepoints.load(tmp_path, MS))
+    assert judged == 2 and [m.k for m in found] == [3]
+    assert found[0].longest == "no answer" and found[0].to_plant_ns is None
+
+
+def _switch(cpu: int, t_s: float, prev: int, tgid: int, nxt: int, name: str = "x") -> str:
+    return (
+        f"  a-{prev} ({tgid:7d}) [{cpu:03d}] d..2. {t_s:.6f}: sched_switch: prev_comm=a "
+        f"prev_pid={prev} prev_prio=120 prev_state=S ==> next_comm={name} next_pid={nxt} "
+        "next_prio=19"
+    )
+
+
+def test_runs_from_switches_and_their_share_of_windows_against_a_direct_sum():
+    rng = random.Random(3)
+    lines = []
+    for cpu in (0, 1):
+        t_us, running = 1_000_000, 0
+        for _ in range(200):
+            nxt = rng.choice([0, 11, 12, 13])
+            lines.append(_switch(cpu, t_us / 1e6, running, 100 + running, nxt, f"n{nxt}"))
+            t_us += rng.choice([10, 50, 200, 400])
+            running = nxt
+    lines.insert(5, "  tracer: nop (not a switch)")
+    sched = SchedTrace.parse(lines)
+    assert set(sched.runs) == {0, 1}
+    # every run but each CPU's last (still running at the end) is kept, in order
+    assert sum(len(r) for r in sched.runs.values()) == 2 * 199
+    windows = [(1_000_100_000, 1_010_000_000), (1_020_000_000, 1_030_000_000)]
+    used = sched.share(windows)
+    # the same sums counted on a 1 us grid (every time here is a whole microsecond)
+    direct: dict[int, int] = {}
+    for runs in sched.runs.values():
+        for start, end, tid, _ in runs:
+            for lo, hi in windows:
+                inside = len(range(max(start, lo), min(end, hi), 1000))
+                direct[tid] = direct.get(tid, 0) + 1000 * inside
+    assert {tid: v for tid, v in direct.items() if v} == {t: v for t, v in used.items() if v}
+    assert sched.names[11] == "n11"
+    long = sched.long_runs(150.0)
+    assert long and all(end - start >= 150_000 for runs in long.values() for start, end in runs)
+    assert 0 not in long  # the idle task is not a thread's run
+
+
+def test_tgid_of_a_run_comes_from_the_line_that_ends_it():
+    lines = [
+        _switch(0, 1.000000, 0, 0, 42, "dds.ev.0"),
+        _switch(0, 1.000400, 42, 40, 0, "swapper/0"),
+    ]
+    sched = SchedTrace.parse(lines)
+    assert sched.runs[0] == [(1_000_000_000, 1_000_400_000, 42, 40)]
+
+
+def test_overlapping_counts_each_window_once():
+    windows = [(0, 10), (20, 30), (40, 50), (60, 70)]
+    runs = [(5, 25), (45, 46), (71, 80), (-5, -1)]
+    assert overlapping(windows, runs) == 3
+    assert overlapping(windows, []) == 0
+    assert overlapping([], runs) == 0
