@@ -25,8 +25,9 @@ Two yardsticks start every round of part 1, pinned as the plant and the controll
   before their answer is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss
   rate over the floor's FIFO miss rate (goal <= 3);
 - the bare step (``delta_studies.bench.bare_step``): the graph's step alone at 1 kHz under
-  SCHED_FIFO at the graph's priorities with locked memory: the plant integrates one period at
-  each deadline and publishes the next state, the three LADRC cores (one process) answer; a
+  SCHED_FIFO at the graph's priorities with locked memory: at each deadline the plant publishes
+  the state it integrated at the one before and integrates the period that starts, as the plant
+  node does, the three LADRC cores (one process) answer; a
   period without the answer to the previous state is a miss, per joint, as the plant counts
   them. ``miss_over_bare`` is the graph's FIFO miss rate over the bare step's.
 
