@@ -117,3 +117,50 @@ def test_overlapping_counts_each_window_once():
     assert overlapping(windows, runs) == 3
     assert overlapping(windows, []) == 0
     assert overlapping([], runs) == 0
+
+
+def test_the_kernel_trace_settings_are_set_for_the_run_and_put_back(tmp_path):
+    from delta_studies.trace_realtime import KernelTrace
+
+    root = tmp_path / "tracing"
+    files = {
+        "trace": "",
+        "tracing_on": "0",
+        "trace_clock": "[local] global counter uptime perf mono",
+        "buffer_size_kb": "7 (expanded: 1408)",
+        "options/record-tgid": "0",
+        "events/sched/sched_switch/enable": "0",
+        "events/sched/sched_wakeup/enable": "1",
+    }
+    for name, text in files.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(text + "\n")
+    with KernelTrace(root) as kernel:
+        assert kernel.available
+        assert (root / "trace_clock").read_text().strip() == "mono"
+        assert (root / "tracing_on").read_text().strip() == "1"
+        assert (root / "options/record-tgid").read_text().strip() == "1"
+        assert (root / "events/sched/sched_switch/enable").read_text().strip() == "1"
+        (root / "trace").write_text("a line\n")
+        kernel.stop(tmp_path / "copy.txt")
+        assert (tmp_path / "copy.txt").read_text() == "a line\n"
+        assert (root / "tracing_on").read_text().strip() == "0"
+    restored = {name: (root / name).read_text().strip() for name in files}
+    assert restored == {
+        "trace": "",
+        "tracing_on": "0",
+        "trace_clock": "local",
+        "buffer_size_kb": "1408",
+        "options/record-tgid": "0",
+        "events/sched/sched_switch/enable": "0",
+        "events/sched/sched_wakeup/enable": "1",
+    }
+
+
+def test_without_a_trace_file_system_nothing_is_touched(tmp_path):
+    from delta_studies.trace_realtime import KernelTrace
+
+    with KernelTrace(tmp_path / "absent") as kernel:
+        assert not kernel.available
+        kernel.stop(tmp_path / "copy.txt")
+    assert not (tmp_path / "copy.txt").exists() and not (tmp_path / "absent").exists()

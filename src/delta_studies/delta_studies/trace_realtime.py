@@ -23,7 +23,9 @@ default). The measurements made with it are in docs/performance.md.
 from __future__ import annotations
 
 import argparse
+import bisect
 import collections
+import os
 import re
 import statistics
 import sys
@@ -162,7 +164,7 @@ class SchedTrace:
         for runs in self.runs.values():
             starts = [r[0] for r in runs]
             for lo, hi in windows:
-                i = max(0, _bisect(starts, lo) - 1)
+                i = max(0, bisect.bisect_left(starts, lo) - 1)
                 while i < len(runs) and runs[i][0] < hi:
                     start, end, tid, _ = runs[i]
                     overlap = min(end, hi) - max(start, lo)
@@ -181,19 +183,13 @@ class SchedTrace:
         return dict(out)
 
 
-def _bisect(values: list[int], x: int) -> int:
-    import bisect
-
-    return bisect.bisect_left(values, x)
-
-
 def overlapping(windows: list[tuple[int, int]], runs: list[tuple[int, int]]) -> int:
     """How many ``windows`` overlap at least one of ``runs`` (both lists of (start, end))."""
     runs = sorted(runs)
     ends = [end for _, end in runs]
     count = 0
     for lo, hi in windows:
-        i = _bisect(ends, lo + 1)  # the first run that ends after lo
+        i = bisect.bisect_left(ends, lo + 1)  # the first run that ends after lo
         count += i < len(runs) and runs[i][0] < hi
     return count
 
@@ -281,9 +277,10 @@ class KernelTrace:
         if self.available:
             for name in self.SETTINGS:
                 text = (self.root / name).read_text()
-                # the clock is listed with the chosen one in brackets
-                chosen = re.search(r"\[(\S+)\]", text)
-                self.saved[name] = chosen[1] if chosen else text.split()[0]
+                # the clock is listed with the chosen one in brackets; a buffer never used
+                # reads "7 (expanded: 1408)"
+                chosen = re.search(r"\[(\S+)\]|expanded: (\d+)", text)
+                self.saved[name] = (chosen[1] or chosen[2]) if chosen else text.split()[0]
             self._write("tracing_on", "0")
             self._write("trace_clock", "mono")
             self._write("buffer_size_kb", str(BUFFER_KB))
@@ -314,8 +311,6 @@ class KernelTrace:
 
 
 def _writable(path: Path) -> bool:
-    import os
-
     return path.is_file() and os.access(path, os.W_OK)
 
 
@@ -333,13 +328,19 @@ def run(duration_s: float, scenario_name: str, out: Path, say=print) -> list[str
     with KernelTrace() as kernel:
         if not kernel.available:
             say(f"[trace] {TRACEFS} is not mounted or not writable: tracepoints only")
+        say(f"[trace] {scenario_name}, realtime, {duration_s:g} s, the default graph ...")
 
         def follow(line: str) -> None:
             if "graph connected" in line:
                 labels.update({key.tid: f"{key.process}:{key.thread}" for key in sampler.mark()})
 
         result = run_graph(
-            scenario, "ladrc", out / "run", record=True, env={**_env(), ENV: str(rows)}, say=follow
+            scenario,
+            "ladrc",
+            out / "run",
+            record=True,
+            env={**os.environ, ENV: str(rows)},
+            say=follow,
         )
         kernel.stop(out / "sched.txt")
     if result.returncode != 0:
@@ -354,8 +355,6 @@ def run(duration_s: float, scenario_name: str, out: Path, say=print) -> list[str
 
 def _own_threads() -> dict[int, str]:
     """This process's threads (the runner's): tid -> name."""
-    import os
-
     names = {}
     for tid in os.listdir("/proc/self/task"):
         try:
@@ -363,12 +362,6 @@ def _own_threads() -> dict[int, str]:
         except OSError:
             continue
     return names
-
-
-def _env() -> dict[str, str]:
-    import os
-
-    return dict(os.environ)
 
 
 def main(argv: list[str] | None = None) -> int:
