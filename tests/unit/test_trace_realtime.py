@@ -48,8 +48,13 @@ def test_a_command_taken_after_its_period_started_is_a_miss_and_its_slowest_hand
     assert miss.longest == "the controller's computation"
     assert windows_of(t, [3]) == [(2 * MS + 100_000, 3 * MS)]
     lines = report(t, None, {})
-    assert lines[0] == "commands judged 6, missed 1 (16.67 %)"
-    assert "the controller's computation 1" in lines[1]
+    assert lines[:3] == [
+        "the median period [us]: the state handed over 100 after the period's start",
+        "  joint1: its callback 100 after the hand-over, 180 long; taken 20 after it went out",
+        "  joint2: its callback 50 after the hand-over, 150 long; taken 30 after it went out",
+    ]
+    assert lines[3] == "commands judged 6, missed 1 (16.67 %)"
+    assert "the controller's computation 1" in lines[4]
 
 
 def test_a_command_never_answered_is_a_miss_without_hand_offs(tmp_path):

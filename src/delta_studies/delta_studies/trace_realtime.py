@@ -6,6 +6,9 @@ default realtime graph (recorder and TF on, SCHED_FIFO) with the step's tracepoi
 may write to it (root), the scheduler's ``sched_switch`` and ``sched_wakeup`` events in the same
 clock (``trace_clock`` mono). It prints:
 
+- the median period: when the state went out after the period's start, when each
+  controller's callback began after that, how long it took, and when the plant took its
+  command after it went out;
 - the misses, counted as the plant counts them (the command answering state k-1 not taken by
   the plant at the start of period k), and for each the hand-off that took longest: the
   state's delivery to the controller's callback, the controller's computation and
@@ -199,11 +202,36 @@ def windows_of(t: Tracepoints, ks) -> list[tuple[int, int]]:
     return [(t.states[k - 1][0], t.periods[k]) for k in ks if k - 1 in t.states and k in t.periods]
 
 
+def chain(t: Tracepoints) -> list[str]:
+    """The median period: when the state went out after the period's start, and per joint when
+    its controller's callback began after the hand-over, how long it took, and when the plant
+    took its command after it went out [us]."""
+    steps = sorted(set(t.periods) & set(t.states) - {0})  # state 0 goes out before the clock
+
+    def med(values) -> str:
+        values = list(values)
+        return f"{statistics.median(values) / 1e3:.0f}" if values else "-"
+
+    lines = [
+        "the median period [us]: the state handed over "
+        f"{med(t.states[k][0] - t.periods[k] for k in steps)} after the period's start"
+    ]
+    for joint in sorted(t.answers):
+        answers = {k: a for k, a in t.answers[joint].items() if k in t.states}
+        taken = t.taken.get(joint, {})
+        lines.append(
+            f"  {joint}: its callback {med(a[0] - t.states[k][0] for k, a in answers.items())} "
+            f"after the hand-over, {med(a[1] - a[0] for a in answers.values())} long; taken "
+            f"{med(taken[k] - a[1] for k, a in answers.items() if k in taken)} after it went out"
+        )
+    return lines
+
+
 def report(t: Tracepoints, sched: SchedTrace | None, labels: dict[int, str]) -> list[str]:
     """The report's lines (module docstring); ``labels`` names threads by tid
     (``process:thread``)."""
     found, judged = misses(t)
-    lines = [
+    lines = chain(t) + [
         f"commands judged {judged}, missed {len(found)} ({100 * len(found) / max(judged, 1):.2f} %)"
     ]
     if not found:
@@ -316,6 +344,7 @@ def _writable(path: Path) -> bool:
 
 def run(duration_s: float, scenario_name: str, out: Path, say=print) -> list[str]:
     """One traced realtime run of ``scenario_name`` (LADRC, the default graph); the report."""
+    from delta_bringup.floor import cpu_times, steal_fraction
     from delta_bringup.graph import run_graph
     from delta_bringup.scenario import load_scenario
     from delta_studies.bench.threads import ThreadSampler
@@ -325,6 +354,7 @@ def run(duration_s: float, scenario_name: str, out: Path, say=print) -> list[str
     rows.mkdir(parents=True, exist_ok=True)
     labels = {tid: f"trace_realtime:{name}" for tid, name in _own_threads().items()}
     sampler = ThreadSampler()  # one look at the graph's threads when it connects, for names
+    before = cpu_times()
     with KernelTrace() as kernel:
         if not kernel.available:
             say(f"[trace] {TRACEFS} is not mounted or not writable: tracepoints only")
@@ -343,6 +373,7 @@ def run(duration_s: float, scenario_name: str, out: Path, say=print) -> list[str
             say=follow,
         )
         kernel.stop(out / "sched.txt")
+    steal = steal_fraction(before, cpu_times())
     if result.returncode != 0:
         raise SystemExit(f"trace_realtime: the run failed: {result.failure}")
     t = Tracepoints.load(rows, round(scenario.control_period_s * 1e9))
@@ -350,7 +381,8 @@ def run(duration_s: float, scenario_name: str, out: Path, say=print) -> list[str
     if kernel.available:
         with (out / "sched.txt").open() as lines:
             sched = SchedTrace.parse(lines)
-    return report(t, sched, labels)
+    stolen = f"{100 * steal:.1f} %" if steal is not None else "unknown"
+    return [f"the host's stolen CPU time during the run: {stolen}", *report(t, sched, labels)]
 
 
 def _own_threads() -> dict[int, str]:
