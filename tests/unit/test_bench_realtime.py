@@ -83,3 +83,41 @@ def test_the_summary_lines_of_the_default_graph():
 def test_the_default_graph_runs_unless_asked_not_to():
     assert parse_args([]).default_graph
     assert not parse_args(["--no-default-graph"]).default_graph
+
+
+@pytest.mark.parametrize(
+    ("misses", "decided"),
+    [
+        ([], None),
+        ([0.001], None),
+        ([0.001, 0.002], True),  # two of three under 1 %: the third cannot change it
+        ([0.02, 0.03], False),
+        ([0.001, 0.02], None),
+        ([0.001, 0.02, 0.005], True),
+        ([0.001, 0.02, 0.01], False),  # 1 % itself does not hold
+    ],
+)
+def test_a_rate_holds_when_most_of_its_tries_miss_under_one_percent(misses, decided):
+    from delta_studies.bench.realtime import rate_holds
+
+    assert rate_holds(misses, 3) is decided
+
+
+def test_the_search_tries_each_rate_until_decided_and_stops_at_the_first_that_fails(
+    monkeypatch, tmp_path, capsys
+):
+    from delta_studies.bench import realtime
+
+    tries = {250.0: [0.001, 0.002], 500.0: [0.02, 0.001, 0.003], 1000.0: [0.03, 0.001, 0.02]}
+    runs: list[float] = []
+
+    def fake_run(rate, duration_s, options, workdir, default_graph=False):
+        runs.append(rate)
+        return {"deadline_miss_rate": tries[rate][runs.count(rate) - 1], "steal_fraction": 0.0}
+
+    monkeypatch.setattr(realtime, "realtime_run", fake_run)
+    best = realtime.search_rates([250.0, 500.0, 1000.0, 2000.0], 1.0, tmp_path, tries=3)
+    assert best == 500.0
+    assert runs == [250.0, 250.0, 500.0, 500.0, 500.0, 1000.0, 1000.0, 1000.0]
+    assert "1000 Hz, try 3: deadline_miss_rate=0.0200" in capsys.readouterr().out
+    assert parse_args([]).search_tries == 3

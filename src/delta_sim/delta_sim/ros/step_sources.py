@@ -192,7 +192,8 @@ class RealtimeSource(StepSource):
         arrived by its start), and held until its end is due. States of boundaries the plant
         fell behind on are never seen, as samples a real bus drops."""
         plant = self.plant
-        due = plant.steps.periods_due(time.monotonic_ns() - plant.t_run_start_ns, plant.last_steps)
+        woke_ns = time.monotonic_ns()
+        due = plant.steps.periods_due(woke_ns - plant.t_run_start_ns, plant.last_steps)
         if self.next > due or self.held is None:
             return  # not yet due, or the run ended at the last judgement
         while True:
@@ -200,16 +201,17 @@ class RealtimeSource(StepSource):
             self.next += 1
             if self.next > due:
                 break
-            if not self.integrate_ahead():
+            if not self.integrate_ahead(woke_ns):
                 return
         plant.after_step()  # publishes the state, or ends the run at its last step
         if not plant.finished:
-            self.integrate_ahead()
+            self.integrate_ahead(woke_ns)
 
-    def integrate_ahead(self) -> bool:
+    def integrate_ahead(self, woke_ns: int | None = None) -> bool:
         """Judge period k, which starts at the boundary just reached, and integrate it: the
-        state at its end is held until that boundary is due. False when the judgement ended
-        the run (a stale command)."""
+        state at its end is held until that boundary is due. ``woke_ns``: when the tick that
+        reached it began (the period's lateness counts to it; None: now). False when the
+        judgement ended the run (a stale command)."""
         plant = self.plant
         self.held = None
         k = plant.k
@@ -226,7 +228,8 @@ class RealtimeSource(StepSource):
                 verdict = plant.admission.unidentified()
                 plant.fail(*(verdict or (outcome.stop, outcome.exit_code, outcome.reason)))
             return False
-        plant.timing.add_period(late_by_s=(time.monotonic_ns() - start_ns) * 1e-9)
+        woke_ns = time.monotonic_ns() if woke_ns is None else woke_ns
+        plant.timing.add_period(late_by_s=(woke_ns - start_ns) * 1e-9)
         plant.live.at_step(k, k * plant.period_ns)  # before period k
         self.held = plant.integrate(np.array(outcome.tau))
         return True

@@ -16,7 +16,8 @@ realtime scheduling (SCHED_FIFO, locked memory, the plant's period by absolute d
 (recorder, TF, live parameters) under SCHED_FIFO (``--no-default-graph`` skips it). It prints
 each run's statistics and the medians. Part 2 finds the highest control rate with misses under
 1 %: reduced-graph runs of ``--search-duration`` seconds at the rates of ``--rates`` (Hz,
-ascending), default scheduling, up to the first rate that misses 1 % or more.
+ascending), default scheduling, up to the first rate that does not hold: a rate holds when most
+of up to ``--search-tries`` runs (default 3; two when they agree) miss under 1 %.
 
 Two yardsticks start every round of part 1, pinned as the plant and the controllers are:
 
@@ -66,6 +67,7 @@ SCHEDULING = {
 DEFAULT_GRAPH = "fifo+rec"
 GOAL_FLOOR_FACTOR = 3.0  # the issue's goal: misses <= max(3x the floor's, 0.3 %)
 GOAL_MIN_MISS_RATE = 0.003
+SEARCH_MISS_RATE = 0.01  # part 2: a rate holds while most of its runs miss less than this
 
 
 def rec_goal(miss_rate: float, floor_miss_rate: float) -> tuple[float, bool]:
@@ -190,7 +192,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_false",
         help="skip fifo+rec, the default graph (recorder, TF) under SCHED_FIFO, in part 1",
     )
-    parser.add_argument("--search-duration", type=float, default=4.0, help="seconds per rate")
+    parser.add_argument("--search-duration", type=float, default=4.0, help="seconds per run")
+    parser.add_argument(
+        "--search-tries",
+        type=int,
+        default=3,
+        help="part 2: runs per rate at most; a rate holds when most of them miss under 1 %%",
+    )
     parser.add_argument(
         "--floor-periods", type=int, default=3000, help="1 kHz periods per floor measurement"
     )
@@ -341,13 +349,32 @@ def print_medians(rounds: Rounds, count: int) -> dict[str, dict[str, float]]:
     return medians
 
 
-def search_rates(rates: list[float], duration_s: float, workdir: Path) -> float | None:
-    """Part 2: the rates in turn, until one misses 1 % or more; the highest that did not."""
+def rate_holds(miss_rates: list[float], tries: int) -> bool | None:
+    """Whether a rate holds (most of ``tries`` runs miss under ``SEARCH_MISS_RATE``), from the
+    runs so far; None while the rest could still decide it."""
+    need = tries // 2 + 1
+    held = sum(m < SEARCH_MISS_RATE for m in miss_rates)
+    if held >= need:
+        return True
+    if len(miss_rates) - held >= need:
+        return False
+    return None
+
+
+def search_rates(
+    rates: list[float], duration_s: float, workdir: Path, tries: int = 3
+) -> float | None:
+    """Part 2: the rates in turn, until one does not hold (most of up to ``tries`` runs miss 1 %
+    or more: one run on a noisy host is not the rate's verdict); the highest that held."""
     best = None
     for rate in rates:
-        stats = realtime_run(rate, duration_s, ExecutionOptions(), workdir / f"rate{rate:g}")
-        print(line(f"{rate:g} Hz", stats), flush=True)
-        if stats["deadline_miss_rate"] >= 0.01:
+        misses: list[float] = []
+        while (held := rate_holds(misses, tries)) is None:
+            run_dir = workdir / f"rate{rate:g}_{len(misses)}"
+            stats = realtime_run(rate, duration_s, ExecutionOptions(), run_dir)
+            print(line(f"{rate:g} Hz, try {len(misses) + 1}", stats), flush=True)
+            misses.append(stats["deadline_miss_rate"])
+        if not held:
             break
         best = rate
     return best
@@ -412,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
         for round_ in range(args.rounds):
             run_round(round_, args, rounds, Path(tmp), cpus, controllers)
         medians = print_medians(rounds, args.rounds)
-        best = search_rates(rates, args.search_duration, Path(tmp))
+        best = search_rates(rates, args.search_duration, Path(tmp), args.search_tries)
     print_summary(rates, best, medians, rounds)
     return 0
 
