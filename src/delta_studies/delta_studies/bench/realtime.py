@@ -26,11 +26,10 @@ Two yardsticks start every round of part 1, pinned as the plant and the controll
   before their answer is in) is the machine's own. ``miss_over_floor`` is the graph's FIFO miss
   rate over the floor's FIFO miss rate (goal <= 3);
 - the bare step (``delta_studies.bench.bare_step``): the graph's step alone at 1 kHz under
-  SCHED_FIFO at the graph's priorities with locked memory: at each deadline the plant publishes
-  the state it integrated at the one before and integrates the period that starts, as the plant
-  node does, the three LADRC cores (one process) answer; a
-  period without the answer to the previous state is a miss, per joint, as the plant counts
-  them. ``miss_over_bare`` is the graph's FIFO miss rate over the bare step's.
+  SCHED_FIFO at the graph's priorities with locked memory, its plant's loop the plant node's,
+  the three LADRC cores (one process) answering; a period without the answer to the previous
+  state is a miss, per joint, as the plant counts them. ``miss_over_bare`` is the graph's FIFO
+  miss rate over the bare step's.
 
 Summary ratios are medians of the rounds' paired ratios (``miss_over_floor``: of the medians);
 each run prints its steal time (``/proc/stat``) and, under FIFO, where its CPU went per process
