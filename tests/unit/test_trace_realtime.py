@@ -68,9 +68,9 @@ def test_a_command_never_answered_is_a_miss_without_hand_offs(tmp_path):
     assert found[0].longest == "no answer" and found[0].to_plant_ns is None
 
 
-def _switch(cpu: int, t_s: float, prev: int, tgid: int, nxt: int, name: str = "x") -> str:
+def _switch(cpu: int, t_s: float, prev: int, nxt: int, name: str = "x") -> str:
     return (
-        f"  a-{prev} ({tgid:7d}) [{cpu:03d}] d..2. {t_s:.6f}: sched_switch: prev_comm=a "
+        f"  a-{prev}     [{cpu:03d}] d..2. {t_s:.6f}: sched_switch: prev_comm=a "
         f"prev_pid={prev} prev_prio=120 prev_state=S ==> next_comm={name} next_pid={nxt} "
         "next_prio=19"
     )
@@ -83,7 +83,7 @@ def test_runs_from_switches_and_their_share_of_windows_against_a_direct_sum():
         t_us, running = 1_000_000, 0
         for _ in range(200):
             nxt = rng.choice([0, 11, 12, 13])
-            lines.append(_switch(cpu, t_us / 1e6, running, 100 + running, nxt, f"n{nxt}"))
+            lines.append(_switch(cpu, t_us / 1e6, running, nxt, f"n{nxt}"))
             t_us += rng.choice([10, 50, 200, 400])
             running = nxt
     lines.insert(5, "  tracer: nop (not a switch)")
@@ -96,7 +96,7 @@ def test_runs_from_switches_and_their_share_of_windows_against_a_direct_sum():
     # the same sums counted on a 1 us grid (every time here is a whole microsecond)
     direct: dict[int, int] = {}
     for runs in sched.runs.values():
-        for start, end, tid, _ in runs:
+        for start, end, tid in runs:
             for lo, hi in windows:
                 inside = len(range(max(start, lo), min(end, hi), 1000))
                 direct[tid] = direct.get(tid, 0) + 1000 * inside
@@ -107,13 +107,17 @@ def test_runs_from_switches_and_their_share_of_windows_against_a_direct_sum():
     assert 0 not in long  # the idle task is not a thread's run
 
 
-def test_tgid_of_a_run_comes_from_the_line_that_ends_it():
+def test_a_run_is_the_switched_to_thread_until_the_next_switch_on_its_cpu():
     lines = [
-        _switch(0, 1.000000, 0, 0, 42, "dds.ev.0"),
-        _switch(0, 1.000400, 42, 40, 0, "swapper/0"),
+        _switch(0, 1.000000, 0, 42, "dds.ev.0"),
+        _switch(1, 1.000100, 0, 7, "python3"),
+        # a line as the trace prints it with the tgid option on (someone else's setting)
+        "  dds.ev.0-42 (  40) [000] d..2. 1.000400: sched_switch: prev_comm=dds.ev.0 prev_pid=42 "
+        "prev_prio=18 prev_state=S ==> next_comm=swapper/0 next_pid=0 next_prio=120",
     ]
     sched = SchedTrace.parse(lines)
-    assert sched.runs[0] == [(1_000_000_000, 1_000_400_000, 42, 40)]
+    assert sched.runs == {0: [(1_000_000_000, 1_000_400_000, 42)]}
+    assert sched.names == {42: "dds.ev.0", 7: "python3", 0: "swapper/0"}
 
 
 def test_overlapping_counts_each_window_once():
@@ -133,9 +137,8 @@ def test_the_kernel_trace_settings_are_set_for_the_run_and_put_back(tmp_path):
         "tracing_on": "0",
         "trace_clock": "[local] global counter uptime perf mono",
         "buffer_size_kb": "7 (expanded: 1408)",
-        "options/record-tgid": "0",
         "events/sched/sched_switch/enable": "0",
-        "events/sched/sched_wakeup/enable": "1",
+        "events/sched/sched_wakeup/enable": "1",  # not ours: left as it is
     }
     for name, text in files.items():
         (root / name).parent.mkdir(parents=True, exist_ok=True)
@@ -144,7 +147,6 @@ def test_the_kernel_trace_settings_are_set_for_the_run_and_put_back(tmp_path):
         assert kernel.available
         assert (root / "trace_clock").read_text().strip() == "mono"
         assert (root / "tracing_on").read_text().strip() == "1"
-        assert (root / "options/record-tgid").read_text().strip() == "1"
         assert (root / "events/sched/sched_switch/enable").read_text().strip() == "1"
         (root / "trace").write_text("a line\n")
         kernel.stop(tmp_path / "copy.txt")
@@ -156,7 +158,6 @@ def test_the_kernel_trace_settings_are_set_for_the_run_and_put_back(tmp_path):
         "tracing_on": "0",
         "trace_clock": "local",
         "buffer_size_kb": "1408",
-        "options/record-tgid": "0",
         "events/sched/sched_switch/enable": "0",
         "events/sched/sched_wakeup/enable": "1",
     }

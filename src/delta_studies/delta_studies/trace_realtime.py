@@ -3,7 +3,7 @@
 ``python -m delta_studies.trace_realtime [--duration S] [--scenario NAME] [--out DIR]`` runs the
 default realtime graph (recorder and TF on, SCHED_FIFO) with the step's tracepoints on
 (``delta_ros.tracepoints``) and, where the kernel's trace file system is mounted and this process
-may write to it (root), the scheduler's ``sched_switch`` and ``sched_wakeup`` events in the same
+may write to it (root), the scheduler's ``sched_switch`` events in the same
 clock (``trace_clock`` mono). It prints:
 
 - the median period: when the state went out after the period's start, when each
@@ -18,7 +18,7 @@ clock (``trace_clock`` mono). It prints:
   the runs of a thread longer than ``LONG_RUN_US`` per second; and how many missed windows
   overlap such a run of each thread (what ran instead).
 
-The kernel trace's settings (clock, buffer size, events, the tgid option) are put back as they
+The kernel trace's settings (clock, buffer size, the event) are put back as they
 were afterwards. The rows and the trace are kept in ``--out`` (a temporary directory by
 default). The measurements made with it are in docs/performance.md.
 """
@@ -39,14 +39,13 @@ from pathlib import Path
 from delta_ros.tracepoints import ENV
 
 TRACEFS = Path("/sys/kernel/tracing")
-EVENTS = ("sched/sched_switch", "sched/sched_wakeup")
+EVENTS = ("sched/sched_switch",)
 BUFFER_KB = 200_000  # per CPU: about 60 s of a 1 kHz graph's scheduler events
 LONG_RUN_US = 150.0
 """A thread running this long without a switch is reported (a 1 kHz period is 1000 us)."""
 
 _SWITCH = re.compile(
-    r"\(\s*(\d+|-+)\)\s+\[(\d+)\]\s+\S+\s+(\d+\.\d+): sched_switch: prev_comm=.*? prev_pid=(\d+) "
-    r".*? ==> next_comm=(.*?) next_pid=(\d+) next_prio=(\d+)"
+    r"\[(\d+)\]\s+\S+\s+(\d+\.\d+): sched_switch: .*? ==> next_comm=(.*?) next_pid=(\d+) "
 )
 
 
@@ -133,31 +132,28 @@ def misses(t: Tracepoints) -> tuple[list[Miss], int]:
 
 @dataclass
 class SchedTrace:
-    """Per CPU, the runs of each thread from the scheduler's switches: arrays of (start, end,
-    tid, tgid) in ns; ``names`` the comm of each tid."""
+    """Per CPU, the runs of each thread from the scheduler's switches: lists of (start, end,
+    tid), times in ns; ``names`` the comm of each tid."""
 
-    runs: dict[int, list[tuple[int, int, int, int]]]
+    runs: dict[int, list[tuple[int, int, int]]]
     names: dict[int, str]
 
     @classmethod
     def parse(cls, lines) -> SchedTrace:
-        """Runs from ``sched_switch`` lines of the trace (recorded with the tgid option)."""
+        """Runs from the ``sched_switch`` lines of the trace (other lines are skipped)."""
         runs: dict[int, list] = collections.defaultdict(list)
         names: dict[int, str] = {}
         current: dict[int, tuple[int, int]] = {}
-        tgids: dict[int, int] = {}
         for line in lines:
             m = _SWITCH.search(line)
             if not m:
                 continue
-            cpu, t = int(m[2]), round(float(m[3]) * 1e9)
-            tid, name = int(m[6]), m[5]
-            names[tid] = name
-            if m[1].isdigit():
-                tgids[int(m[4])] = int(m[1])  # the tgid column is the previous task's
+            cpu, t = int(m[1]), round(float(m[2]) * 1e9)
+            tid = int(m[4])
+            names[tid] = m[3]
             if cpu in current:
                 start, running = current[cpu]
-                runs[cpu].append((start, t, running, tgids.get(running, running)))
+                runs[cpu].append((start, t, running))
             current[cpu] = (t, tid)
         return cls(dict(runs), names)
 
@@ -169,7 +165,7 @@ class SchedTrace:
             for lo, hi in windows:
                 i = max(0, bisect.bisect_left(starts, lo) - 1)
                 while i < len(runs) and runs[i][0] < hi:
-                    start, end, tid, _ = runs[i]
+                    start, end, tid = runs[i]
                     overlap = min(end, hi) - max(start, lo)
                     if overlap > 0:
                         used[tid] += overlap
@@ -180,7 +176,7 @@ class SchedTrace:
         """Runs of a thread (not the idle task) of at least ``threshold_us``, by tid."""
         out: dict[int, list] = collections.defaultdict(list)
         for runs in self.runs.values():
-            for start, end, tid, _ in runs:
+            for start, end, tid in runs:
                 if tid and end - start >= threshold_us * 1e3:
                     out[tid].append((start, end))
         return dict(out)
@@ -292,7 +288,7 @@ class KernelTrace:
     trace's settings are restored on exit. ``available`` is False (and nothing is touched)
     where the trace file system is not mounted or not writable."""
 
-    SETTINGS = ("trace_clock", "buffer_size_kb", "options/record-tgid", "tracing_on") + tuple(
+    SETTINGS = ("trace_clock", "buffer_size_kb", "tracing_on") + tuple(
         f"events/{e}/enable" for e in EVENTS
     )
 
@@ -312,7 +308,6 @@ class KernelTrace:
             self._write("tracing_on", "0")
             self._write("trace_clock", "mono")
             self._write("buffer_size_kb", str(BUFFER_KB))
-            self._write("options/record-tgid", "1")
             for event in EVENTS:
                 self._write(f"events/{event}/enable", "1")
             self._write("trace", "")
