@@ -43,3 +43,48 @@ def test_fifo_for_every_thread_the_others_one_level_up_or_a_named_refusal():
         assert policy == os.SCHED_FIFO, tid
         assert level == (10 if int(tid) == got["me"] else 11), (tid, level)
     assert "memory locked" in got["line"] or "memory not locked (mlockall" in got["line"]
+
+
+LOCK_CHILD = r"""
+import ctypes, json, mmap
+from delta_ros.realtime import lock_memory
+
+def area_kib(address):  # Rss and Locked [KiB] of the mapping holding ``address`` (smaps)
+    found, fields = False, {}
+    for line in open("/proc/self/smaps"):
+        head = line.split()[0]
+        if "-" in head and not head.endswith(":"):
+            lo, hi = (int(x, 16) for x in head.split("-"))
+            if found:
+                break
+            found = lo <= address < hi
+        elif found and head in ("Rss:", "Locked:"):
+            fields[head[:-1]] = int(line.split()[1])
+    return fields
+
+refusal = lock_memory()
+area = mmap.mmap(-1, 64 << 20)  # a new mapping, untouched
+address = ctypes.addressof(ctypes.c_char.from_buffer(area))
+mapped = area_kib(address)
+for offset in range(0, 16 << 20, mmap.PAGESIZE):  # touch its first 16 MiB
+    area[offset] = 1
+touched = area_kib(address)
+print(json.dumps({"refusal": refusal, "mapped": mapped, "touched": touched}))
+"""
+
+
+def test_later_pages_are_locked_as_they_are_touched_not_all_at_once():
+    out = subprocess.run(
+        [sys.executable, "-c", LOCK_CHILD], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    if got["refusal"]:
+        assert got["refusal"].startswith("memory not locked (mlockall: "), got["refusal"]
+        return
+    mapped, touched = got["mapped"], got["touched"]
+    # a new 64 MiB mapping is not populated when it is made (MCL_FUTURE alone populates it)
+    assert mapped["Rss"] < 1 << 10, mapped
+    # the 16 MiB touched since are resident and locked, the rest not
+    assert 16 << 10 <= touched["Rss"] < 17 << 10, touched
+    assert touched["Locked"] >= 16 << 10, touched

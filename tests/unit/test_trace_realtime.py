@@ -8,6 +8,7 @@ import random
 from delta_studies.trace_realtime import (
     SchedTrace,
     Tracepoints,
+    collector_lines,
     misses,
     overlapping,
     report,
@@ -66,6 +67,24 @@ def test_a_command_never_answered_is_a_miss_without_hand_offs(tmp_path):
     found, judged = misses(Tracepoints.load(tmp_path, MS))
     assert judged == 2 and [m.k for m in found] == [3]
     assert found[0].longest == "no answer" and found[0].to_plant_ns is None
+
+
+def test_collector_passes_of_each_process_in_the_run_and_the_missed_windows_they_overlap(
+    tmp_path,
+):
+    periods = [f"period {k} {k * MS} {k * MS}" for k in range(10)]
+    _rows(tmp_path, periods, "tracepoints_40.txt")
+    # process 41: a pass before the run (not counted), two in it; one overlaps window (3.1, 4)
+    _rows(
+        tmp_path,
+        [f"gc 2 {-5 * MS} {-4 * MS}", "gc 0 3500000 3800000", "gc 1 7000000 7050000"],
+        "tracepoints_41.txt",
+    )
+    t = Tracepoints.load(tmp_path, MS)
+    assert t.gc == {41: [(-5 * MS, -4 * MS), (3_500_000, 3_800_000), (7_000_000, 7_050_000)]}
+    lines = collector_lines(t, [(3_100_000, 4 * MS), (5_100_000, 6 * MS)], {41: "plant:python3"})
+    assert lines[1].split() == ["plant", "2", "300", "1"]
+    assert collector_lines(Tracepoints(), [], {}) == []
 
 
 def _switch(cpu: int, t_s: float, prev: int, nxt: int, name: str = "x") -> str:

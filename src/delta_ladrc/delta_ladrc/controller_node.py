@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from delta_ladrc.factory import CONTROLLER_PARAMETERS, build_controller, checked_change
+from delta_protocol.held_references import HeldReferences
 from delta_protocol.names import REFERENCE_TOPIC, STATE_TOPIC
 from delta_protocol.pairing import StepPairing, Update
 from delta_protocol.participants import Participants, shortfall
@@ -63,12 +64,21 @@ from delta_ros.wire import (
     WireError,
     decode_joint_state,
     decode_joint_trajectory,
+    trajectory_stamp_ns,
 )
 
 MATCH_POLL_S = 0.01
 """How often the node checks its publishers' matches before it follows /joint_states [s]."""
 ADMISSION_POLL_S = 0.25
 """How often the node checks who publishes on its input topics [s]."""
+DECODE_AHEAD_STEPS = 20
+"""A held reference message is decoded once a state comes within this many steps of its
+stamp (delta_protocol.held_references), plus ``DECODE_STAGGER_STEPS`` per joint index, so
+that composed controllers decode a window in different periods [-]."""
+DECODE_STAGGER_STEPS = 5
+DECODE_DELAY_S = 0.0001
+"""The due messages are decoded this long after the answer that found them due, in a wake of
+their own (a one-shot timer): after every answer of that wake has gone out [s]."""
 
 NODE_PARAMETERS = (
     LISTENERS,
@@ -121,6 +131,12 @@ class ControllerNode(Node):
         self.index = 0
         self.state_names: tuple[str, ...] = ()
         self.pairing = StepPairing(self.h, self.period_ns)  # which stamps to answer
+        self.held = HeldReferences(DECODE_AHEAD_STEPS * self.period_ns)  # references undecoded
+        self.decode_until_ns = 0  # decode_due takes the held messages due by this stamp
+        self.decode_timer = self.create_timer(
+            DECODE_DELAY_S, self.decode_due, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.decode_timer.cancel()
         self.aux_every = values["aux_decimation"]
         # effort_command and eso_state go out as CDR bytes (delta_ros.wire)
         self.effort_wire = JointStateWire([self.joint])
@@ -251,8 +267,15 @@ class ControllerNode(Node):
                     time.monotonic_ns(),
                     threading.get_native_id(),
                 )
-        elif self.pairing.waiting_for_reference(msg.stamp_ns):
-            self.report_reference_gap(msg.stamp_ns)
+        elif update is None:
+            self.release_held()  # its reference may be in a message held undecoded
+            if self.pairing.waiting_for_reference(msg.stamp_ns):
+                self.report_reference_gap(msg.stamp_ns)
+        due_ns = msg.stamp_ns + DECODE_STAGGER_STEPS * self.index * self.period_ns
+        if self.held.has_due(due_ns):  # the next states' points: decoded once the wake is over
+            self.decode_until_ns = due_ns
+            if self.decode_timer.is_canceled():
+                self.decode_timer.reset()
         self.report_dropped()
 
     def contradiction(self, names: tuple[str, ...]) -> str | None:
@@ -275,8 +298,40 @@ class ControllerNode(Node):
         return None
 
     def on_reference(self, data: bytes) -> None:
-        """Buffer every point of a reference message (one step or a window ahead), keyed by its
-        time: header stamp + time_from_start; points of steps already answered are ignored."""
+        """Hold a reference message (one step or a window ahead) undecoded until a state comes
+        near its stamp (delta_protocol.held_references); a state waiting for its reference
+        has the held messages decoded at once."""
+        try:
+            stamp_ns = trajectory_stamp_ns(data)
+        except WireError as error:
+            self.get_logger().error(
+                f"{self.joint}: unreadable /joint_reference message ({error}); ignored",
+                throttle_duration_sec=1.0,
+            )
+            return
+        if not self.held.hold(stamp_ns, data):
+            self.pairing.dropped = "state"  # the oldest held message: no state came for it
+        if self.pairing.states:
+            self.release_held()
+        self.report_dropped()
+
+    def decode_due(self) -> None:
+        """The one-shot timer: decode the held messages due by ``decode_until_ns``."""
+        self.decode_timer.cancel()
+        for data in self.held.due(self.decode_until_ns):
+            self.take_reference(data)
+        self.report_dropped()
+
+    def release_held(self) -> None:
+        """Decode the held reference messages, oldest first, while a state waits for its
+        reference."""
+        while self.pairing.states and len(self.held):
+            self.take_reference(self.held.next())
+
+    def take_reference(self, data: bytes) -> None:
+        """Buffer every point of a reference message, keyed by its time: header stamp +
+        time_from_start; points of steps already answered are ignored, and a state waiting for
+        one of them is answered."""
         try:
             window = decode_joint_trajectory(data)
             if self.joint not in window.joint_names or not window.offsets_ns:
@@ -294,7 +349,6 @@ class ControllerNode(Node):
         points = list(zip(window.offsets_ns, *columns))
         for update in self.pairing.reference(window.start_ns, points):
             self.answer(update)
-        self.report_dropped()
 
     def report_reference_gap(self, stamp_ns: int) -> None:
         """Say so when the state of a step arrives before its reference: in lockstep the step

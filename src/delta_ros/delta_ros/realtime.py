@@ -6,7 +6,8 @@ the middleware's receive and event threads, which exist once the node does) unde
 threads one level above the calling thread, so that they deliver a message while the node's own
 thread polls for a deadline on the same CPU: a FIFO thread is never preempted by one of its own
 level), and locks the
-process's memory (``mlockall(MCL_CURRENT | MCL_FUTURE)``) so that no page fault stalls a period.
+process's memory (``lock_memory``: what is mapped now, and later pages as they are first
+touched) so that no page is taken away from a running period.
 Threads started later inherit the policy from the thread that starts them. Where the process is
 not allowed (no CAP_SYS_NICE, RLIMIT_RTPRIO 0, RLIMIT_MEMLOCK too small), nothing fails: the
 returned sentence says what the process got and what it was refused, for the node's log.
@@ -26,6 +27,7 @@ from delta_ros.param_spec import ParamSpec
 
 MCL_CURRENT = 1
 MCL_FUTURE = 2
+MCL_ONFAULT = 4
 
 
 NORMAL_THREADS = ("dds.asyn",)
@@ -76,14 +78,23 @@ def set_fifo(priority: int) -> tuple[int, str]:
 
 
 def lock_memory() -> str:
-    """``mlockall(MCL_CURRENT | MCL_FUTURE)``; '' when it worked, else why not."""
+    """Lock the process's memory: what is mapped now, populated at once
+    (``mlockall(MCL_CURRENT)``), and every page mapped later as it is first touched
+    (``MCL_FUTURE | MCL_ONFAULT``); '' when it worked, else why not.
+
+    ``MCL_FUTURE`` alone would populate each new mapping whole when it is made: a 1 MiB arena
+    of Python's allocator became 256 page faults in one call, 3-5 ms that stalled the periods
+    around it (docs/performance.md, "Locked memory and reference windows")."""
     name = ctypes.util.find_library("c")
     if name is None:
         return "memory not locked (no C library found)"
     libc = ctypes.CDLL(name, use_errno=True)
-    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+    if libc.mlockall(MCL_CURRENT) != 0:
         errno = ctypes.get_errno()
         return f"memory not locked (mlockall: {os.strerror(errno)}; needs CAP_IPC_LOCK)"
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0:
+        errno = ctypes.get_errno()
+        return f"memory locked, later mappings not (mlockall: {os.strerror(errno)})"
     return ""
 
 

@@ -20,12 +20,17 @@ in):
 ``answer JOINT STAMP_NS ENTERED_NS ANSWERED_NS TID``
     a controller's callback for the state stamped STAMP_NS began, and its command had been
     published; TID is the controller's thread.
+``gc GENERATION START_NS STOP_NS``
+    a pass of Python's cyclic garbage collector over GENERATION (0, 1 or 2) in this process
+    (every process with the tracepoints on; the collector stops the process's Python threads).
 """
 
 from __future__ import annotations
 
 import atexit
+import gc
 import os
+import time
 from pathlib import Path
 
 ENV = "DELTA_TRACE_DIR"
@@ -52,5 +57,17 @@ def write(directory: str | os.PathLike | None = DIRECTORY) -> Path | None:
     return path
 
 
+_gc_started_ns = 0
+
+
+def _on_gc(phase: str, info: dict) -> None:
+    global _gc_started_ns
+    if phase == "start":
+        _gc_started_ns = time.monotonic_ns()
+    else:
+        _rows.append(("gc", info["generation"], _gc_started_ns, time.monotonic_ns()))
+
+
 if ON:
     atexit.register(write)
+    gc.callbacks.append(_on_gc)

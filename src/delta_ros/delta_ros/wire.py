@@ -371,6 +371,16 @@ def _fast_layout(at: int, n: int, points: int) -> tuple[struct.Struct, int]:
     return _cached(_FAST_LAYOUTS, (at % 8, n, points), make)
 
 
+def trajectory_stamp_ns(data: bytes) -> int:
+    """The header stamp [ns] of a serialized JointTrajectory (or of any message that begins
+    with a std_msgs/Header), read without decoding the rest; raises WireError on bytes too short
+    or not little-endian CDR."""
+    if len(data) < 4 + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
+        raise WireError("not a little-endian CDR message")
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 def decode_joint_trajectory(data: bytes) -> TrajectoryWindow:
     """Read a serialized JointTrajectory (any names, frame_id, number of points, arrays) into a
     ``TrajectoryWindow``; raises WireError on bytes that are not one (short, not little-endian

@@ -9,6 +9,8 @@ clock (``trace_clock`` mono). It prints:
 - the median period: when the state went out after the period's start, when each
   controller's callback began after that, how long it took, and when the plant took its
   command after it went out;
+- the Python garbage collector's passes in each process during the run, and how many missed
+  windows they overlap;
 - the misses, counted as the plant counts them (the command answering state k-1 not taken by
   the plant at the start of period k), and for each the hand-off that took longest: the
   state's delivery to the controller's callback, the controller's computation and
@@ -58,6 +60,7 @@ class Tracepoints:
     judged: dict[int, int] = field(default_factory=dict)  # k: when the plant judged it [ns]
     taken: dict[str, dict[int, int]] = field(default_factory=dict)  # joint: {k: taken [ns]}
     answers: dict[str, dict[int, tuple[int, int]]] = field(default_factory=dict)
+    gc: dict[int, list[tuple[int, int]]] = field(default_factory=dict)  # pid: [(start, stop)]
     period_ns: int = 1_000_000
 
     @classmethod
@@ -65,6 +68,7 @@ class Tracepoints:
         """The rows of every ``tracepoints_*.txt`` in ``directory``."""
         t = cls(period_ns=period_ns)
         for path in sorted(directory.glob("tracepoints_*.txt")):
+            pid = int(path.stem.split("_")[-1])
             for line in path.read_text().splitlines():
                 kind, *f = line.split()
                 if kind == "state":
@@ -76,6 +80,8 @@ class Tracepoints:
                     t.taken.setdefault(f[0], {}).setdefault(int(f[1]) // period_ns, int(f[2]))
                 elif kind == "answer":
                     t.answers.setdefault(f[0], {})[int(f[1]) // period_ns] = (int(f[2]), int(f[3]))
+                elif kind == "gc":
+                    t.gc.setdefault(pid, []).append((int(f[1]), int(f[2])))
         return t
 
 
@@ -247,9 +253,10 @@ def report(t: Tracepoints, sched: SchedTrace | None, labels: dict[int, str]) -> 
         f"the controller {us(m.controller_ns for m in found)}, "
         f"to the plant {us(m.to_plant_ns for m in found)}"
     )
+    missed_ks = sorted({m.k for m in found})
+    lines += collector_lines(t, windows_of(t, missed_ks), labels)
     if sched is None:
         return lines
-    missed_ks = sorted({m.k for m in found})
     on_time = [k for k in sorted(t.periods) if k >= 2 and k not in set(missed_ks)]
     missed_w, on_time_w = windows_of(t, missed_ks), windows_of(t, on_time[::10])
     span_m = sum(hi - lo for lo, hi in missed_w) * len(sched.runs) or 1
@@ -281,6 +288,31 @@ def report(t: Tracepoints, sched: SchedTrace | None, labels: dict[int, str]) -> 
                 f"{overlapping(missed_w, runs):5d}"
             )
     return lines
+
+
+def collector_lines(
+    t: Tracepoints, missed_w: list[tuple[int, int]], labels: dict[int, str]
+) -> list[str]:
+    """Per process, the garbage collector's passes during the run (from period 0): how many,
+    the longest [us], and how many of the missed windows ``missed_w`` they overlap."""
+    if not t.periods:
+        return []
+    first, last = min(t.periods.values()), max(t.periods.values())
+    lines = []
+    for pid, passes in sorted(t.gc.items()):
+        during = [(a, b) for a, b in passes if first <= a <= last]
+        if during:
+            name = labels.get(pid, f"pid {pid}").split(":")[0]
+            lines.append(
+                f"  {name:44s} {len(during):6d} {max(b - a for a, b in during) / 1e3:6.0f} "
+                f"{overlapping(missed_w, during):5d}"
+            )
+    return (
+        ["garbage-collector passes in the run: count, longest [us], missed windows they overlap:"]
+        + lines
+        if lines
+        else []
+    )
 
 
 class KernelTrace:
