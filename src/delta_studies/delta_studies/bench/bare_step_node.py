@@ -19,7 +19,8 @@ Roles of the bare step (the graph's step and nothing else):
   updating its core (reference: hold the start pose) and answering with a one-joint JointState
   stamped as the state. A repeated stamp (step 0 re-sent) is answered again, unchanged.
 - ``recorder`` (optional): takes every message of the five topics with raw subscriptions, as the
-  project's recorder subscribes (keep-last 10000, reliable; /clock best-effort), and counts them.
+  project's recorder subscribes (keep-last 10000, reliable, /clock too: the recorder asks for
+  what the publishers offer), and counts them.
   With ``plant --reader-thread`` the same reader runs as a thread of the plant's process
   instead (no recorder process).
 
@@ -543,16 +544,14 @@ class _Reader:
 
         self.node = node = _node("recorder")
 
-        def qos(reliability: ReliabilityPolicy) -> QoSProfile:
-            return QoSProfile(
-                history=HistoryPolicy.KEEP_LAST,
-                depth=RECORDER_DEPTH,
-                reliability=reliability,
-                durability=DurabilityPolicy.VOLATILE,
-            )
-
-        reliable = qos(ReliabilityPolicy.RELIABLE)
-        topics = [(CLOCK_TOPIC, _clock_type(), qos(ReliabilityPolicy.BEST_EFFORT))]
+        reliable = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=RECORDER_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        # /clock reliable as well: the recorder asks for what the publishers offer (as rosbag2)
+        topics = [(CLOCK_TOPIC, _clock_type(), reliable)]
         topics += [(STATE_TOPIC, JointState, reliable)]
         topics += [(effort_topic(j), JointState, reliable) for j in JOINTS]
         self.received = {name: 0 for name, _, _ in topics}
