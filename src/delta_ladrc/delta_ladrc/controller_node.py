@@ -316,9 +316,11 @@ class ControllerNode(Node):
         self.report_dropped()
 
     def decode_due(self) -> None:
-        """The one-shot timer: decode the held messages due by ``decode_until_ns``."""
+        """The one-shot timer: decode the held messages due by ``decode_until_ns`` and those of
+        the next ``DECODE_AHEAD_STEPS`` steps with them (one wake for twenty one-step
+        messages)."""
         self.decode_timer.cancel()
-        for data in self.held.due(self.decode_until_ns):
+        for data in self.held.due(self.decode_until_ns + self.held.ahead_ns):
             self.take_reference(data)
         self.report_dropped()
 
