@@ -7,7 +7,7 @@ threads one level above the calling thread, so that they deliver a message while
 thread polls for a deadline on the same CPU: a FIFO thread is never preempted by one of its own
 level), and locks the
 process's memory (``lock_memory``: what is mapped now, and later pages as they are first
-touched) so that no page is taken away from a running period.
+touched) so that no page of it is swapped out from under a running period.
 Threads started later inherit the policy from the thread that starts them. Where the process is
 not allowed (no CAP_SYS_NICE, RLIMIT_RTPRIO 0, RLIMIT_MEMLOCK too small), nothing fails: the
 returned sentence says what the process got and what it was refused, for the node's log.
