@@ -1,5 +1,5 @@
 """delta_protocol.held_references against a list model, and the header stamp read without
-decoding (delta_ros.wire.trajectory_stamp_ns) against the full decoder."""
+decoding (delta_ros.wire.header_stamp_ns) against the full decoder."""
 
 import random
 
@@ -10,7 +10,7 @@ from delta_ros.wire import (
     JointTrajectoryWire,
     WireError,
     decode_joint_trajectory,
-    trajectory_stamp_ns,
+    header_stamp_ns,
 )
 
 MS = 1_000_000
@@ -31,9 +31,7 @@ def test_next_takes_the_oldest_and_holding_beyond_most_drops_it():
     held = HeldReferences(ahead_ns=0, most=2)
     assert held.hold(5, b"a") and held.hold(3, b"b")
     assert not held.hold(9, b"c")  # a dropped
-    assert held.latest_ns == 9
     assert held.next() == b"b" and held.next() == b"c" and held.next() is None
-    assert held.latest_ns is None
 
 
 @pytest.mark.parametrize("ahead, most", [(-1, 10), (0, 0)])
@@ -64,15 +62,14 @@ def test_random_operations_match_a_list_model():
             else:
                 assert held.next() == (model.pop(0)[1] if model else None)
             assert len(held) == len(model)
-            assert held.latest_ns == max((s for s, _ in model), default=None)
 
 
 def test_the_header_stamp_is_the_decoders():
     wire = JointTrajectoryWire(["joint1", "joint2", "joint3"], frame_id="base")
     for start_ns in (0, 1, 999_999_999, 1_000_000_000, 123 * MS + 7, 2**31 * 1_000_000_000 - 1):
         data = wire.encode(start_ns, [0, MS], [[0.0] * 3] * 2, [[0.0] * 3] * 2, [[0.0] * 3] * 2)
-        assert trajectory_stamp_ns(data) == decode_joint_trajectory(data).start_ns == start_ns
+        assert header_stamp_ns(data) == decode_joint_trajectory(data).start_ns == start_ns
     with pytest.raises(WireError):
-        trajectory_stamp_ns(b"\x00\x01\x00\x00\x01\x00")  # too short for a stamp
+        header_stamp_ns(b"\x00\x01\x00\x00\x01\x00")  # too short for a stamp
     with pytest.raises(WireError):
-        trajectory_stamp_ns(b"\x00\x00\x00\x00" + bytes(8))  # big-endian CDR
+        header_stamp_ns(b"\x00\x00\x00\x00" + bytes(8))  # big-endian CDR

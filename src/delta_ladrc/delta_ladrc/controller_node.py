@@ -64,7 +64,7 @@ from delta_ros.wire import (
     WireError,
     decode_joint_state,
     decode_joint_trajectory,
-    trajectory_stamp_ns,
+    header_stamp_ns,
 )
 
 MATCH_POLL_S = 0.01
@@ -132,7 +132,7 @@ class ControllerNode(Node):
         self.state_names: tuple[str, ...] = ()
         self.pairing = StepPairing(self.h, self.period_ns)  # which stamps to answer
         self.held = HeldReferences(DECODE_AHEAD_STEPS * self.period_ns)  # references undecoded
-        self.decode_until_ns = 0  # decode_due takes the held messages due by this stamp
+        self.decode_until_ns = 0  # decode_due takes the held messages due by this stamp [ns]
         self.decode_timer = self.create_timer(
             DECODE_DELAY_S, self.decode_due, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
@@ -273,7 +273,9 @@ class ControllerNode(Node):
                 self.report_reference_gap(msg.stamp_ns)
         due_ns = msg.stamp_ns + DECODE_STAGGER_STEPS * self.index * self.period_ns
         if self.held.has_due(due_ns):  # the next states' points: decoded once the wake is over
-            self.decode_until_ns = due_ns
+            # with those of the next DECODE_AHEAD_STEPS steps (one wake for twenty one-step
+            # messages)
+            self.decode_until_ns = due_ns + DECODE_AHEAD_STEPS * self.period_ns
             if self.decode_timer.is_canceled():
                 self.decode_timer.reset()
         self.report_dropped()
@@ -302,25 +304,25 @@ class ControllerNode(Node):
         near its stamp (delta_protocol.held_references); a state waiting for its reference
         has the held messages decoded at once."""
         try:
-            stamp_ns = trajectory_stamp_ns(data)
+            stamp_ns = header_stamp_ns(data)
         except WireError as error:
-            self.get_logger().error(
-                f"{self.joint}: unreadable /joint_reference message ({error}); ignored",
-                throttle_duration_sec=1.0,
-            )
+            self.report_unreadable_reference(error)
             return
         if not self.held.hold(stamp_ns, data):
             self.pairing.dropped = "state"  # the oldest held message: no state came for it
-        if self.pairing.states:
-            self.release_held()
+        self.release_held()  # for a state waiting for its reference, if any
         self.report_dropped()
 
+    def report_unreadable_reference(self, error: WireError) -> None:
+        self.get_logger().error(
+            f"{self.joint}: unreadable /joint_reference message ({error}); ignored",
+            throttle_duration_sec=1.0,
+        )
+
     def decode_due(self) -> None:
-        """The one-shot timer: decode the held messages due by ``decode_until_ns`` and those of
-        the next ``DECODE_AHEAD_STEPS`` steps with them (one wake for twenty one-step
-        messages)."""
+        """The one-shot timer: decode the held messages due by ``decode_until_ns``."""
         self.decode_timer.cancel()
-        for data in self.held.due(self.decode_until_ns + self.held.ahead_ns):
+        for data in self.held.due(self.decode_until_ns):
             self.take_reference(data)
         self.report_dropped()
 
@@ -341,10 +343,7 @@ class ControllerNode(Node):
             if not (window.positions and window.velocities and window.accelerations):
                 raise WireError("points without positions, velocities, accelerations")
         except WireError as error:
-            self.get_logger().error(
-                f"{self.joint}: unreadable /joint_reference message ({error}); ignored",
-                throttle_duration_sec=1.0,
-            )
+            self.report_unreadable_reference(error)
             return
         i = window.joint_names.index(self.joint)
         columns = window.positions[i], window.velocities[i], window.accelerations[i]

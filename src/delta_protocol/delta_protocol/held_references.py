@@ -63,8 +63,3 @@ class HeldReferences:
     def next(self) -> bytes | None:
         """Take the oldest message, or None."""
         return self._held.popleft()[1] if self._held else None
-
-    @property
-    def latest_ns(self) -> int | None:
-        """The latest header stamp held [ns], or None."""
-        return max((stamp for stamp, _ in self._held), default=None)

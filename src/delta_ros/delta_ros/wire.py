@@ -90,6 +90,16 @@ def _string_check(text: str, offset: int) -> tuple[int, bytes]:
     return 4 + offset + _pad(offset, 4), _U32.pack(len(data)) + data
 
 
+def header_stamp_ns(data: bytes) -> int:
+    """The header stamp [ns] of a serialized message that begins with a std_msgs/Header (a
+    JointState, a JointTrajectory), read without decoding the rest; raises WireError on bytes
+    too short or not little-endian CDR."""
+    if len(data) < 4 + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
+        raise WireError("not a little-endian CDR message")
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 class JointStateWire:
     """Encoder of the JointStates of one set of joints, and decoder of any JointState.
 
@@ -185,12 +195,10 @@ class JointStateWire:
 def decode_joint_state(data: bytes) -> DecodedJointState:
     """Read a serialized JointState (any names, any array lengths); raises WireError on bytes
     that are not one (short, not little-endian CDR, lengths past the end)."""
-    if len(data) < 4 + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
-        raise WireError("not a little-endian CDR message")
+    stamp_ns = header_stamp_ns(data)
     view = memoryview(data)[4:]
     size = len(view)
     try:
-        sec, nanosec = _STAMP.unpack_from(view, 0)
         offset = _STAMP.size
         (length,) = _U32.unpack_from(view, offset)  # frame_id
         offset += 4 + length
@@ -214,7 +222,7 @@ def decode_joint_state(data: bytes) -> DecodedJointState:
     except UnicodeDecodeError as error:
         raise WireError(f"a joint name is not UTF-8: {error}") from None
     return DecodedJointState(
-        stamp_ns=sec * 1_000_000_000 + nanosec,
+        stamp_ns=stamp_ns,
         name=tuple(names),
         position=arrays[0],
         velocity=arrays[1],
@@ -371,16 +379,6 @@ def _fast_layout(at: int, n: int, points: int) -> tuple[struct.Struct, int]:
     return _cached(_FAST_LAYOUTS, (at % 8, n, points), make)
 
 
-def trajectory_stamp_ns(data: bytes) -> int:
-    """The header stamp [ns] of a serialized JointTrajectory (or of any message that begins
-    with a std_msgs/Header), read without decoding the rest; raises WireError on bytes too short
-    or not little-endian CDR."""
-    if len(data) < 4 + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
-        raise WireError("not a little-endian CDR message")
-    sec, nanosec = _STAMP.unpack_from(data, 4)
-    return sec * 1_000_000_000 + nanosec
-
-
 def decode_joint_trajectory(data: bytes) -> TrajectoryWindow:
     """Read a serialized JointTrajectory (any names, frame_id, number of points, arrays) into a
     ``TrajectoryWindow``; raises WireError on bytes that are not one (short, not little-endian
@@ -390,12 +388,10 @@ def decode_joint_trajectory(data: bytes) -> TrajectoryWindow:
     The trajectory node's layout (positions, velocities and accelerations of every joint, no
     effort) is read with one precompiled unpack; any other one point by point, to the same
     result for the same bytes."""
-    if len(data) < 4 + _STAMP.size or data[:2] != ENCAPSULATION[:2]:
-        raise WireError("not a little-endian CDR message")
+    start_ns = header_stamp_ns(data)
     view = memoryview(data)[4:]
     size = len(view)
     try:
-        sec, nanosec = _STAMP.unpack_from(view, 0)
         offset = _STAMP.size
         (length,) = _U32.unpack_from(view, offset)  # frame_id
         offset += 4
@@ -424,7 +420,7 @@ def decode_joint_trajectory(data: bytes) -> TrajectoryWindow:
     offsets_ns, positions, velocities, accelerations, efforts = columns
     return TrajectoryWindow(
         tuple(names),
-        sec * 1_000_000_000 + nanosec,
+        start_ns,
         offsets_ns,
         positions,
         velocities,
