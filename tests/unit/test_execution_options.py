@@ -36,10 +36,17 @@ def test_dict_round_trip_and_refusals() -> None:
 
 
 def test_node_arguments_are_read_back_and_leave_the_rest() -> None:
-    options = ExecutionOptions(executor="single", parameter_services=False, gc_freeze=False)
+    options = ExecutionOptions(
+        executor="single", parameter_services=False, gc_freeze=False, batch_scheduling=False
+    )
     argv = ["plant", *options.node_arguments(), "--ros-args", "-p", "x:=1"]
     read, rest = split_node_arguments(argv)
-    assert (read.executor, read.parameter_services, read.gc_freeze) == ("single", False, False)
+    assert (read.executor, read.parameter_services, read.gc_freeze, read.batch_scheduling) == (
+        "single",
+        False,
+        False,
+        False,
+    )
     assert rest == ["plant", "--ros-args", "-p", "x:=1"]
     # after --ros-args nothing is taken; absent flags keep their defaults
     read, rest = split_node_arguments(["x", "--ros-args", "--executor=events"])
@@ -56,6 +63,10 @@ def test_command_line_flags_over_a_base() -> None:
     args = parser.parse_args(["--composed-controllers", "--no-cpu-pinning", "--executor", "lean"])
     assert execution.from_arguments(args, base) == ExecutionOptions(
         executor="lean", composed_controllers=True, cpu_pinning=False
+    )
+    args = parser.parse_args(["--no-batch-scheduling"])
+    assert execution.from_arguments(args, base) == ExecutionOptions(
+        executor="events", batch_scheduling=False
     )
     args = parser.parse_args(["--separate-controllers"])
     assert execution.from_arguments(args, base) == ExecutionOptions(
@@ -78,7 +89,8 @@ def test_the_plan_carries_the_options(tmp_path: Path) -> None:
     plan = plan_graph(scenario, "ladrc", tmp_path / "a", record=True, options=options)
     assert plan.options == options
     for node in plan.nodes:
-        assert node.args[-3:] == options.node_arguments(), node.name
+        flags = options.node_arguments()
+        assert node.args[-len(flags) :] == flags, node.name
     assert {n.name: n.niceness for n in plan.nodes}["trajectory"] == 3
     # the defaults compose the controllers; the scenario's block is the default of its runs
     names = [n.name for n in plan_graph(scenario, "ladrc", tmp_path / "c", record=False).nodes]

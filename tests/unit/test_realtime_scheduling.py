@@ -88,3 +88,53 @@ def test_later_pages_are_locked_as_they_are_touched_not_all_at_once():
     # the 16 MiB touched since are resident and locked, the rest not
     assert 16 << 10 <= touched["Rss"] < 17 << 10, touched
     assert touched["Locked"] >= 16 << 10, touched
+
+
+BATCH_CHILD = r"""
+import ctypes, json, os, threading
+from delta_ros.realtime import batch_calling_thread, batch_middleware
+
+libc = ctypes.CDLL(None, use_errno=True)
+PR_SET_NAME = 15
+ready, done, tids = threading.Barrier(5), threading.Event(), {}
+
+def worker(name, fifo):
+    libc.prctl(PR_SET_NAME, name.encode(), 0, 0, 0)
+    if fifo:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        except PermissionError:
+            pass
+    tids[name] = threading.get_native_id()
+    ready.wait()
+    done.wait(30)
+
+for name, fifo in (("dds.ev.0", False), ("dds.ev.1", True), ("dds.shm.7411", False),
+                   ("python3", False)):
+    threading.Thread(target=worker, args=(name, fifo), daemon=True).start()
+ready.wait()
+before = {n: os.sched_getscheduler(t) for n, t in tids.items()}
+changed = batch_middleware()
+after = {n: os.sched_getscheduler(t) for n, t in tids.items()}
+main_before = os.sched_getscheduler(0)
+calling = batch_calling_thread()
+print(json.dumps({"before": before, "after": after, "changed": changed,
+                  "main": [main_before, os.sched_getscheduler(0)], "calling": calling,
+                  "others_after_calling": {n: os.sched_getscheduler(t) for n, t in tids.items()}}))
+done.set()
+"""
+
+
+def test_only_the_event_threads_under_normal_scheduling_are_batched():
+    out = subprocess.run(
+        [sys.executable, "-c", BATCH_CHILD], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    before, after = got["before"], got["after"]
+    assert before["dds.ev.0"] == os.SCHED_OTHER and after["dds.ev.0"] == os.SCHED_BATCH
+    assert after["dds.ev.1"] == before["dds.ev.1"]  # a FIFO event thread (a realtime process)
+    assert after["dds.shm.7411"] == after["python3"] == os.SCHED_OTHER  # receive thread, others
+    assert got["changed"] == 1 + (before["dds.ev.1"] == os.SCHED_OTHER)
+    assert got["main"] == [os.SCHED_OTHER, os.SCHED_BATCH] and got["calling"] is True
+    assert got["others_after_calling"] == after  # the calling thread only

@@ -66,13 +66,16 @@ from delta_protocol.recorders import LATCHED_TOPICS, PROJECT_TOPICS, RecorderSta
 from delta_ros.lean_spin import serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
+from delta_ros.realtime import batch_calling_thread
 from delta_ros.recording import RECORDER_STATUS_QOS, status_message
 from delta_ros.run import (
     StopFlag,
+    batch_middleware_threads,
     enable_stack_dumps,
     init_ros,
     node_help,
     node_options,
+    process_options,
     stop_on_signals,
 )
 from delta_ros.run_end import STAY_AFTER_RUN, parse_run_end
@@ -378,6 +381,11 @@ def main(args: list[str] | None = None) -> int:
             except (ValueError, BagError, OSError) as error:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return 2
+            # its middleware's event thread and its own thread under SCHED_BATCH: woken, they
+            # wait for a free CPU instead of preempting the step's threads (delta_ros.realtime)
+            batch_middleware_threads()
+            if process_options().batch_scheduling:
+                batch_calling_thread()
             node.record(stop)
         except OSError as error:  # a full disk, most likely: one line, and a bag that salvages
             node.write_failed(error)

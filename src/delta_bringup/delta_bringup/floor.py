@@ -432,7 +432,7 @@ def _run_role(args: argparse.Namespace) -> int:
     from rclpy.node import Node
 
     from delta_ros.realtime import apply_realtime
-    from delta_ros.run import StopFlag, enable_stack_dumps, init_ros
+    from delta_ros.run import StopFlag, batch_middleware_threads, enable_stack_dumps, init_ros
     from delta_ros.wire import JointStateWire
 
     enable_stack_dumps()
@@ -448,6 +448,7 @@ def _run_role(args: argparse.Namespace) -> int:
     else:
         publisher, measure = _ping_side(node, args, (three, one), cpu_at, stop, result)
     scheduling = apply_realtime(args.fifo, args.fifo > 0) if args.fifo else "normal scheduling"
+    batch_middleware_threads()  # as the graph's nodes
     if not _wait_for_peer(node, publisher, args.role):
         return 1
     measure()

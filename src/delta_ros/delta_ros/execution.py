@@ -14,6 +14,9 @@ field                     default  meaning
 ``realtime_scheduling``   True     realtime runs ask for SCHED_FIFO and locked memory
 ``parameter_services``    True     every node serves its parameter services
 ``gc_freeze``             True     ``gc.freeze()`` after start-up (delta_ros.run)
+``batch_scheduling``      True     the middleware's event threads of a process under normal
+                                   scheduling, and the recorder's thread, under SCHED_BATCH
+                                   (delta_ros.realtime.batch_middleware)
 ``trajectory_niceness``   5        nice value of the trajectory node (it works a step ahead)
 ========================  =======  =========================================================
 
@@ -21,8 +24,9 @@ It is built in one of three places: a command line (``add_arguments`` / ``from_a
 scripts/bringup, scripts/experiment, the benchmarks), a scenario's ``execution:`` block
 (``from_dict``), or in code. The bring-up (``delta_bringup.plan.plan_graph``) applies the
 process-level fields itself and hands the node-level ones (executor, parameter services, GC
-freeze) to each node as command-line arguments before ``--ros-args`` (``node_arguments``), which
-``delta_ros.run`` reads back (``split_node_arguments``). ``to_dict`` is what a run's record keeps.
+freeze, batch scheduling) to each node as command-line arguments before ``--ros-args``
+(``node_arguments``), which ``delta_ros.run`` reads back (``split_node_arguments``).
+``to_dict`` is what a run's record keeps.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ _NODE_FLAGS = {
     "executor": "--executor",
     "parameter_services": "--parameter-services",
     "gc_freeze": "--gc-freeze",
+    "batch_scheduling": "--batch-scheduling",
 }
 
 
@@ -66,6 +71,7 @@ class ExecutionOptions:
     realtime_scheduling: bool = True
     parameter_services: bool = True
     gc_freeze: bool = True
+    batch_scheduling: bool = True
     trajectory_niceness: int = 5
 
     def __post_init__(self) -> None:
@@ -111,15 +117,16 @@ class ExecutionOptions:
             f"{_NODE_FLAGS['executor']}={self.executor}",
             f"{_NODE_FLAGS['parameter_services']}={_on_off(self.parameter_services)}",
             f"{_NODE_FLAGS['gc_freeze']}={_on_off(self.gc_freeze)}",
+            f"{_NODE_FLAGS['batch_scheduling']}={_on_off(self.batch_scheduling)}",
         )
 
 
 def split_node_arguments(argv: Sequence[str]) -> tuple[ExecutionOptions, list[str]]:
     """The node-level options of a node's command line, and the command line without them.
 
-    Reads ``--executor=KIND``, ``--parameter-services=on|off`` and ``--gc-freeze=on|off``
-    (``node_arguments``) wherever they stand before ``--ros-args``; absent ones keep their
-    defaults. Raises ExecutionOptionsError for a bad value.
+    Reads ``--executor=KIND``, ``--parameter-services=on|off``, ``--gc-freeze=on|off`` and
+    ``--batch-scheduling=on|off`` (``node_arguments``) wherever they stand before
+    ``--ros-args``; absent ones keep their defaults. Raises ExecutionOptionsError for a bad value.
     """
     values: dict[str, Any] = {}
     rest: list[str] = []
@@ -183,6 +190,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_const",
         const=False,
         help="no gc.freeze() after start-up",
+    )
+    group.add_argument(
+        "--no-batch-scheduling",
+        dest="batch_scheduling",
+        action="store_const",
+        const=False,
+        help="leave the middleware's event threads and the recorder under SCHED_OTHER",
     )
     group.add_argument(
         "--trajectory-niceness", type=int, help="nice value of the trajectory node (default 5)"

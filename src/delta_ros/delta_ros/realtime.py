@@ -12,6 +12,15 @@ Threads started later inherit the policy from the thread that starts them. Where
 not allowed (no CAP_SYS_NICE, RLIMIT_RTPRIO 0, RLIMIT_MEMLOCK too small), nothing fails: the
 returned sentence says what the process got and what it was refused, for the node's log.
 
+``batch_middleware()`` is for a process under normal scheduling (every lockstep run): it puts
+the middleware's event threads under SCHED_BATCH, which the kernel never lets preempt a running
+thread when they wake. Fast DDS wakes its event thread for a timer after every sample a writer
+hands to a reliable reader in another process; woken on the publishing thread's CPU, it took
+the CPU in the middle of the publication only to wait for the writer's lock the publisher held,
+two task switches per sample. Under SCHED_BATCH it runs when the node's thread waits, with the
+same share of the CPU. ``batch_calling_thread()`` does the same for a thread that works in the
+gaps (the recorder's).
+
 The kernel's realtime throttling (``/proc/sys/kernel/sched_rt_runtime_us``, 0.95 s of every
 second by default) still leaves other processes 5 % of each CPU, should a FIFO thread spin.
 """
@@ -35,6 +44,11 @@ NORMAL_THREADS = ("dds.asyn",)
 writer thread is off the critical path (publication is synchronous), and it spins while a
 matched reader's shared-memory port is full (a reader stopped with Ctrl-Z): above the node's
 thread on its CPU it would starve it for good."""
+
+
+BATCH_THREADS = ("dds.ev.",)
+"""Name prefixes of the middleware threads ``batch_middleware`` puts under SCHED_BATCH: Fast
+DDS's event threads (timers: nack suppression, heartbeats, announcements)."""
 
 
 def _threads() -> list[int]:
@@ -96,6 +110,35 @@ def lock_memory() -> str:
         errno = ctypes.get_errno()
         return f"memory locked, later mappings not (mlockall: {os.strerror(errno)})"
     return ""
+
+
+def batch_middleware() -> int:
+    """SCHED_BATCH for the middleware's event threads (``BATCH_THREADS``) that run under
+    SCHED_OTHER; a realtime process's FIFO threads are left as they are. Returns how many
+    threads were changed (0 where the kernel refuses)."""
+    changed = 0
+    for tid in _threads():
+        if not _thread_name(tid).startswith(BATCH_THREADS):
+            continue
+        try:
+            if os.sched_getscheduler(tid) != os.SCHED_OTHER:
+                continue
+            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
+        except OSError:  # the thread ended meanwhile, or a policy the kernel does not allow
+            continue
+        changed += 1
+    return changed
+
+
+def batch_calling_thread() -> bool:
+    """SCHED_BATCH for the calling thread if it runs under SCHED_OTHER; whether it changed."""
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            return False
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except OSError:
+        return False
+    return True
 
 
 def apply_realtime(priority: int, memory: bool) -> str:

@@ -25,6 +25,7 @@ from delta_ros.entry import interrupted
 from delta_ros.execution import ExecutionOptions, ExecutionOptionsError, split_node_arguments
 from delta_ros.lean_spin import POLL_S, spin_lean
 from delta_ros.param_spec import ParamSpec
+from delta_ros.realtime import batch_middleware
 from delta_ros.teardown import end_nodes
 
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
@@ -211,11 +212,18 @@ def freeze_start_up_objects() -> None:
     gc.freeze()
 
 
+def batch_middleware_threads() -> int:
+    """The middleware's event threads under SCHED_BATCH (``delta_ros.realtime.batch_middleware``,
+    after start-up, when they all exist), unless ``--batch-scheduling=off``; how many changed."""
+    return batch_middleware() if _process_options.batch_scheduling else 0
+
+
 def init_ros(args: list[str] | None) -> None:
     """``rclpy.init`` without rclpy's signal handlers (see ``stop_on_signals``), after taking
     this process's execution options (``--executor=``, ``--parameter-services=``,
-    ``--gc-freeze=``) off the command line (``delta_ros.execution.split_node_arguments``;
-    raises its ExecutionOptionsError for a bad value).
+    ``--gc-freeze=``, ``--batch-scheduling=``) off the command line
+    (``delta_ros.execution.split_node_arguments``; raises its ExecutionOptionsError for a bad
+    value).
 
     ROS arguments rcl cannot take (a missing or unparsable ``--params-file``, a malformed
     ``-p``) are a command-line error, as argparse treats its own: one line ``[refused] ...`` on
@@ -341,6 +349,7 @@ def run_nodes(
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return EXIT_CONFIG
             freeze_start_up_objects()
+            batch_middleware_threads()
             spin(nodes, stop)
         except ExternalShutdownException:
             pass

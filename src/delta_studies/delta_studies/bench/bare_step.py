@@ -286,14 +286,17 @@ def run_bare_step(
     timeout_s: float = 120.0,
     controllers: Mapping[str, Mapping[str, Any]] | None = None,
     reader_in_plant: bool = False,
+    batch: bool = True,
 ) -> BareRun:
     """Run the bare step once: ``steps`` lockstep steps (realtime: 1 kHz periods after the
     handshake of step 0), with the recorder-like process if ``record``, SCHED_FIFO at the
     graph's priorities and locked memory if ``fifo``, pinned as the graph pins its processes
     unless ``pinning`` is False. ``controllers``: the controllers' parameters by joint (default
     ``controller_values()``). ``reader_in_plant`` (with ``record``): the recorder-like reader as
-    a thread of the plant's process, not a process of its own. Raises RuntimeError when a
-    process fails or does not finish within ``timeout_s``."""
+    a thread of the plant's process, not a process of its own. ``batch``: the middleware's event
+    threads and the reader's thread under SCHED_BATCH, as the graph's (its default
+    ``batch_scheduling``). Raises RuntimeError when a process fails or does not finish within
+    ``timeout_s``."""
     if mode not in ("lockstep", "realtime"):
         raise ValueError(f"mode must be lockstep or realtime, not {mode!r}")
     if steps < 2:
@@ -302,7 +305,12 @@ def run_bare_step(
         raise ValueError("reader_in_plant needs record=True")
     values = dict(controllers or controller_values())
     plan = cpu_plan(pinning=pinning)
-    common = [f"--steps={steps}", f"--mode={mode}", *(["--record"] if record else [])]
+    common = [
+        f"--steps={steps}",
+        f"--mode={mode}",
+        *(["--record"] if record else []),
+        *([] if batch else ["--no-batch"]),
+    ]
     at_start: list[float] = []
     marks: list[dict] = []
     with _domain(env) as child_env, ThreadSampler() as sampler:
@@ -432,6 +440,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--fifo", action="store_true")
     parser.add_argument("--unpinned", action="store_true")
+    parser.add_argument(
+        "--no-batch",
+        dest="batch",
+        action="store_false",
+        help="the middleware's event threads and the reader's under SCHED_OTHER, not SCHED_BATCH",
+    )
     parser.add_argument("--pingpong", type=int, default=0, help="also N plain round trips")
     args = parser.parse_args(argv)
     try:
@@ -442,6 +456,7 @@ def main(argv: list[str] | None = None) -> int:
             args.fifo,
             not args.unpinned,
             reader_in_plant=args.reader_in_plant,
+            batch=args.batch,
         )
     except (RuntimeError, ValueError) as error:
         print(f"bare step: {error}", file=sys.stderr)

@@ -146,11 +146,14 @@ def _start_rclpy(args: argparse.Namespace) -> None:
 
 
 def _settle(args: argparse.Namespace) -> str:
-    """After start-up: SCHED_FIFO and locked memory if asked (every thread exists now), then
-    the start-up objects frozen out of the collector's reach."""
-    from delta_ros.realtime import apply_realtime
+    """After start-up: SCHED_FIFO and locked memory if asked (every thread exists now), the
+    middleware's event threads under SCHED_BATCH unless ``--no-batch`` (as the graph's, through
+    the same function), then the start-up objects frozen out of the collector's reach."""
+    from delta_ros.realtime import apply_realtime, batch_middleware
 
     scheduling = apply_realtime(args.fifo, True) if args.fifo else "normal scheduling"
+    if args.batch:
+        batch_middleware()
     gc.collect()
     gc.freeze()
     return scheduling
@@ -597,6 +600,10 @@ def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
     _start_rclpy(args)
     reader = _Reader()
     _settle(args)
+    if args.batch:  # as the project's recorder: it takes in the gaps
+        from delta_ros.realtime import batch_calling_thread
+
+        batch_calling_thread()
     return _finish([], reader.run(args.steps, stop, time.process_time), [reader.node])
 
 
@@ -702,6 +709,12 @@ def main(argv: list[str] | None = None) -> int:
         help="plant: the recorder-like reader as a thread of the plant's process",
     )
     parser.add_argument("--fifo", type=int, default=0, help="SCHED_FIFO priority (0: normal)")
+    parser.add_argument(
+        "--no-batch",
+        dest="batch",
+        action="store_false",
+        help="leave the middleware's event threads (and the recorder's) under SCHED_OTHER",
+    )
     parser.add_argument("--cpus", default="", help="comma-separated CPUs to pin to")
     parser.add_argument("--controllers", default="{}", help="controllers: JSON, joint -> values")
     parser.add_argument("--count", type=int, default=3000, help="ping-pong: measured round trips")

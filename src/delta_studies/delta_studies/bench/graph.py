@@ -71,6 +71,7 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, str], dict[str, int]]] = {
     "composed-events": ({"composed_controllers": True, "executor": "events"}, {}, {}),
     "separate-events": ({"composed_controllers": False, "executor": "events"}, {}, {}),
     "nofreeze": ({"gc_freeze": False}, {}, {}),
+    "nobatch": ({"batch_scheduling": False}, {}, {}),
     "async": ({}, {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}, {}),
 }
 NODE_KEYS = {  # which node declares which of the variant parameters

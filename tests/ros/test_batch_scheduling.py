@@ -1,0 +1,59 @@
+"""A node started as ``ros2 run`` starts it has its middleware's event thread under SCHED_BATCH
+once it runs (delta_ros.run.batch_middleware_threads), its own thread and the receive threads
+left under SCHED_OTHER; with ``--batch-scheduling=off`` every thread stays under SCHED_OTHER."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+def policies(pid: int) -> dict[str, set[int]]:
+    """Scheduling policies of a process's threads by thread name (``comm``)."""
+    found: dict[str, set[int]] = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/comm") as stream:
+                name = stream.read().strip()
+            found.setdefault(name, set()).add(os.sched_getscheduler(int(tid)))
+        except (OSError, ProcessLookupError):
+            continue  # a thread that ended meanwhile
+    return found
+
+
+def wait_for(condition, timeout_s: float, what: str):
+    deadline = time.monotonic() + timeout_s
+    while not (got := condition()):
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
+    return got
+
+
+@pytest.mark.parametrize("batch", [True, False])
+def test_the_event_thread_runs_under_sched_batch_unless_turned_off(nodes, batch):
+    node = nodes.start(
+        "trajectory",
+        "delta_trajectory",
+        "trajectory",
+        args=() if batch else ("--batch-scheduling=off",),
+        ros_args=("-p", "duration_s:=30.0"),
+    )
+    pid = node.popen.pid
+    wait_for(lambda: "ready" in node.log_tail(), 60.0, f"the node's start: {node.log_tail()}")
+    if batch:
+        wait_for(
+            lambda: policies(pid).get("dds.ev.0") == {os.SCHED_BATCH},
+            10.0,
+            f"dds.ev.0 under SCHED_BATCH: {policies(pid)}",
+        )
+    else:
+        time.sleep(3.0)  # well past the point where the node batches (the case above)
+    got = policies(pid)
+    assert got["dds.ev.0"] == ({os.SCHED_BATCH} if batch else {os.SCHED_OTHER}), got
+    others = {p for name, ps in got.items() if not name.startswith("dds.ev.") for p in ps}
+    assert others == {os.SCHED_OTHER}, got
+    assert node.returncode is None, node.log_tail()
