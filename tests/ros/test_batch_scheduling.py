@@ -1,6 +1,7 @@
 """A node started as ``ros2 run`` starts it has its middleware's event thread under SCHED_BATCH
 once it runs (delta_ros.run.batch_middleware_threads), its own thread and the receive threads
-left under SCHED_OTHER; with ``--batch-scheduling=off`` every thread stays under SCHED_OTHER."""
+left under SCHED_OTHER; with ``--batch-scheduling=off`` every thread stays under SCHED_OTHER. The
+recorder, off the step's critical path, batches every middleware thread and its own."""
 
 from __future__ import annotations
 
@@ -57,3 +58,21 @@ def test_the_event_thread_runs_under_sched_batch_unless_turned_off(nodes, batch)
     others = {p for name, ps in got.items() if not name.startswith("dds.ev.") for p in ps}
     assert others == {os.SCHED_OTHER}, got
     assert node.returncode is None, node.log_tail()
+
+
+def test_the_recorder_batches_every_middleware_thread_and_its_own(nodes, tmp_path):
+    recorder = nodes.start(
+        "recorder", "delta_bag", "record", ros_args=("-p", f"output:={tmp_path / 'bag'}")
+    )
+    pid = recorder.popen.pid
+    wait_for(lambda: "recording" in recorder.log_tail(), 60.0, recorder.log_tail())
+
+    def settled() -> dict[str, set[int]] | None:
+        got = policies(pid)
+        middleware = [ps for name, ps in got.items() if name.startswith("dds.")]
+        return got if middleware and all(ps == {os.SCHED_BATCH} for ps in middleware) else None
+
+    got = wait_for(settled, 10.0, f"every dds.* thread under SCHED_BATCH: {policies(pid)}")
+    assert {"dds.ev.0"} <= set(got) and any(n.startswith("dds.shm.") for n in got), got
+    assert os.sched_getscheduler(pid) == os.SCHED_BATCH  # its own (main) thread
+    assert recorder.returncode is None, recorder.log_tail()

@@ -92,7 +92,7 @@ def test_later_pages_are_locked_as_they_are_touched_not_all_at_once():
 
 BATCH_CHILD = r"""
 import ctypes, json, os, threading
-from delta_ros.realtime import batch_calling_thread, batch_middleware
+from delta_ros.realtime import MIDDLEWARE_THREADS, batch_calling_thread, batch_middleware
 
 libc = ctypes.CDLL(None, use_errno=True)
 PR_SET_NAME = 15
@@ -118,14 +118,17 @@ changed = batch_middleware()
 after = {n: os.sched_getscheduler(t) for n, t in tids.items()}
 main_before = os.sched_getscheduler(0)
 calling = batch_calling_thread()
+others_after_calling = {n: os.sched_getscheduler(t) for n, t in tids.items()}
+changed_all = batch_middleware(MIDDLEWARE_THREADS)
 print(json.dumps({"before": before, "after": after, "changed": changed,
                   "main": [main_before, os.sched_getscheduler(0)], "calling": calling,
-                  "others_after_calling": {n: os.sched_getscheduler(t) for n, t in tids.items()}}))
+                  "others_after_calling": others_after_calling, "changed_all": changed_all,
+                  "after_all": {n: os.sched_getscheduler(t) for n, t in tids.items()}}))
 done.set()
 """
 
 
-def test_only_the_event_threads_under_normal_scheduling_are_batched():
+def test_only_the_middleware_threads_named_under_normal_scheduling_are_batched():
     out = subprocess.run(
         [sys.executable, "-c", BATCH_CHILD], capture_output=True, text=True, timeout=60
     )
@@ -138,3 +141,7 @@ def test_only_the_event_threads_under_normal_scheduling_are_batched():
     assert got["changed"] == 1 + (before["dds.ev.1"] == os.SCHED_OTHER)
     assert got["main"] == [os.SCHED_OTHER, os.SCHED_BATCH] and got["calling"] is True
     assert got["others_after_calling"] == after  # the calling thread only
+    # every middleware thread (the recorder's way): the receive thread too, nothing else
+    after_all = got["after_all"]
+    assert after_all["dds.shm.7411"] == os.SCHED_BATCH and got["changed_all"] == 1
+    assert after_all["python3"] == os.SCHED_OTHER and after_all["dds.ev.1"] == after["dds.ev.1"]

@@ -66,7 +66,7 @@ from delta_protocol.recorders import LATCHED_TOPICS, PROJECT_TOPICS, RecorderSta
 from delta_ros.lean_spin import serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.realtime import batch_calling_thread
+from delta_ros.realtime import MIDDLEWARE_THREADS, batch_calling_thread
 from delta_ros.recording import RECORDER_STATUS_QOS, status_message
 from delta_ros.run import (
     StopFlag,
@@ -381,9 +381,9 @@ def main(args: list[str] | None = None) -> int:
             except (ValueError, BagError, OSError) as error:
                 print(f"[refused] {error}", file=sys.stderr, flush=True)
                 return 2
-            # its middleware's event thread and its own thread under SCHED_BATCH: woken, they
-            # wait for a free CPU instead of preempting the step's threads (delta_ros.realtime)
-            batch_middleware_threads()
+            # every middleware thread and its own under SCHED_BATCH: woken (the receive thread by
+            # every sample), they wait for a free CPU instead of preempting the step's threads
+            batch_middleware_threads(MIDDLEWARE_THREADS)  # (delta_ros.realtime)
             if process_options().batch_scheduling:
                 batch_calling_thread()
             node.record(stop)

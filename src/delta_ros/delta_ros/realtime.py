@@ -18,8 +18,9 @@ thread when they wake. Fast DDS wakes its event thread for a timer after every s
 hands to a reliable reader in another process; woken on the publishing thread's CPU, it took
 the CPU in the middle of the publication only to wait for the writer's lock the publisher held,
 two task switches per sample. Under SCHED_BATCH it runs when the node's thread waits, with the
-same share of the CPU. ``batch_calling_thread()`` does the same for a thread that works in the
-gaps (the recorder's).
+same share of the CPU. A process off the step's critical path (the recorder) batches every
+middleware thread (``MIDDLEWARE_THREADS``: its receive thread, woken by every sample, preempted
+the publishing writer the same way) and its own thread (``batch_calling_thread()``).
 
 The kernel's realtime throttling (``/proc/sys/kernel/sched_rt_runtime_us``, 0.95 s of every
 second by default) still leaves other processes 5 % of each CPU, should a FIFO thread spin.
@@ -46,9 +47,13 @@ matched reader's shared-memory port is full (a reader stopped with Ctrl-Z): abov
 thread on its CPU it would starve it for good."""
 
 
-BATCH_THREADS = ("dds.ev.",)
-"""Name prefixes of the middleware threads ``batch_middleware`` puts under SCHED_BATCH: Fast
-DDS's event threads (timers: nack suppression, heartbeats, announcements)."""
+EVENT_THREADS = ("dds.ev.",)
+"""Name prefixes of Fast DDS's event threads (timers: nack suppression, heartbeats,
+announcements): what ``batch_middleware`` puts under SCHED_BATCH by default."""
+MIDDLEWARE_THREADS = ("dds.",)
+"""Name prefixes of every Fast DDS thread (event, receive, watchdog): what a process off the
+step's critical path (the recorder) puts under SCHED_BATCH, so that its receive thread, woken
+by each sample a writer pushes, does not preempt that writer on its CPU either."""
 
 
 def _threads() -> list[int]:
@@ -112,13 +117,13 @@ def lock_memory() -> str:
     return ""
 
 
-def batch_middleware() -> int:
-    """SCHED_BATCH for the middleware's event threads (``BATCH_THREADS``) that run under
-    SCHED_OTHER; a realtime process's FIFO threads are left as they are. Returns how many
-    threads were changed (0 where the kernel refuses)."""
+def batch_middleware(prefixes: tuple[str, ...] = EVENT_THREADS) -> int:
+    """SCHED_BATCH for the middleware threads named ``prefixes...`` (by default the event
+    threads) that run under SCHED_OTHER; a realtime process's FIFO threads are left as they are.
+    Returns how many threads were changed (0 where the kernel refuses)."""
     changed = 0
     for tid in _threads():
-        if not _thread_name(tid).startswith(BATCH_THREADS):
+        if not _thread_name(tid).startswith(prefixes):
             continue
         try:
             if os.sched_getscheduler(tid) != os.SCHED_OTHER:

@@ -601,8 +601,9 @@ def _recorder(args: argparse.Namespace, stop: _Stop) -> int:
     reader = _Reader()
     _settle(args)
     if args.batch:  # as the project's recorder: it takes in the gaps
-        from delta_ros.realtime import batch_calling_thread
+        from delta_ros.realtime import MIDDLEWARE_THREADS, batch_calling_thread, batch_middleware
 
+        batch_middleware(MIDDLEWARE_THREADS)
         batch_calling_thread()
     return _finish([], reader.run(args.steps, stop, time.process_time), [reader.node])
 
