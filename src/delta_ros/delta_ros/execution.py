@@ -15,8 +15,8 @@ field                     default  meaning
 ``parameter_services``    True     every node serves its parameter services
 ``gc_freeze``             True     ``gc.freeze()`` after start-up (delta_ros.run)
 ``batch_scheduling``      True     the middleware's event threads of a process under normal
-                                   scheduling, and the recorder's thread, under SCHED_BATCH
-                                   (delta_ros.realtime.batch_middleware)
+                                   scheduling (the recorder: every middleware thread, and its
+                                   own) under SCHED_BATCH (delta_ros.realtime.batch_middleware)
 ``trajectory_niceness``   5        nice value of the trajectory node (it works a step ahead)
 ========================  =======  =========================================================
 

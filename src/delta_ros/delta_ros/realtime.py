@@ -1,4 +1,5 @@
-"""Realtime scheduling for a node process: SCHED_FIFO for every thread, memory locked.
+"""Scheduling for a node process: SCHED_FIFO and locked memory for a realtime run, SCHED_BATCH
+for the middleware's helper threads otherwise.
 
 ``apply_realtime(priority, lock_memory)`` puts every thread of the process (the node's thread and
 the middleware's receive and event threads, which exist once the node does) under SCHED_FIFO at
