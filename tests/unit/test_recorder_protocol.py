@@ -101,6 +101,26 @@ def test_after_the_announcement_the_bag_closes_when_the_others_left_or_after_the
     assert end.over(50.0, _never_asked)
 
 
+def test_a_recorder_that_fell_behind_records_on_while_newer_states_come_in() -> None:
+    end = RecordingEnd(grace_s=2.0, stay_after_run=False)
+    end.state(1_000_000_000, published_ns=1, now_s=9.0)  # the newest state when it ended
+    end.announced(END, now_s=10.0)
+    end.state(1_500_000_000, published_ns=2, now_s=11.5)  # the backlog still coming in
+    assert not end.over(12.0, lambda: True)  # 2 s after the announcement: not over
+    assert not end.over(13.4, lambda: True)
+    end.state(1_500_000_000, published_ns=3, now_s=13.0)  # a repeat of a state is no progress
+    assert end.over(13.5, _never_asked)  # 2 s after the newest state
+    assert end.over(12.0, lambda: False)  # the publishers left: nothing more can come
+
+
+def test_states_before_the_announcement_do_not_extend_the_grace() -> None:
+    end = RecordingEnd(grace_s=2.0, stay_after_run=False)
+    end.state(2_000_000_000, published_ns=1, now_s=9.9)  # the last step's state, then the end
+    end.announced(END, now_s=10.0)
+    assert not end.over(11.999, lambda: True)
+    assert end.over(12.0, _never_asked)
+
+
 def test_only_the_first_announcement_counts() -> None:
     end = RecordingEnd(grace_s=2.0, stay_after_run=False)
     end.announced(END, now_s=10.0)

@@ -139,7 +139,8 @@ RECORDER_PARAMETERS = (
     ParamSpec(
         "run_end_grace_s",
         2.0,
-        "after /plant/run_end, record until the others have left, this long at most [s]",
+        "after /plant/run_end, record until the others have left, at most this long after it "
+        "and after the newest state [s]",
         0.0,
         3600.0,
     ),
@@ -282,7 +283,7 @@ class RecorderNode(Node):
         """Take every message waiting on every subscription (in ``handles`` order, /clock last,
         so that no message taken was published after a /clock not yet taken) and write them in
         log-time order; then the status, if a topic had its first message."""
-        sim, log_times = self.use_sim_time, self.log_times
+        sim, log_times, now_s = self.use_sim_time, self.log_times, time.monotonic()
         taken_all: list[tuple[str, bytes, int, int | None]] = []  # topic, data, published, log
         for slot, handle, msg_class in sorted(handles, key=lambda h: h[0].name == CLOCK_TOPIC):
             take, topic = handle.take_message, slot.name
@@ -298,7 +299,7 @@ class RecorderNode(Node):
                 elif follow:
                     self._follow(topic, data, published)
                 elif state:  # the header stamp leads the message as it leads a Clock
-                    self.end.state(clock_ns_from_cdr(data), published)
+                    self.end.state(clock_ns_from_cdr(data), published, now_s)
                 if not slot.recorded:
                     continue
                 if not slot.registered:

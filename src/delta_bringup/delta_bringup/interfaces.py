@@ -195,7 +195,9 @@ PARAMETER_NOTES: dict[tuple[str, str], str] = {
     (RECORDER, "run_end_grace_s"): (
         "Once the plant has announced the end on /plant/run_end, the recorder goes on "
         "recording until no other node publishes on the recorded topics (the controllers' last "
-        "answers), or for this much wall time at most, then closes the bag and exits."
+        "answers), or for this much wall time at most after the announcement and after the "
+        "newest state it recorded (a recorder that fell behind still receives the run's last "
+        "steps), then closes the bag and exits."
     ),
     (PLANT, "start_pose_tolerance_rad"): (
         "Before step 0 the plant compares `initial_positions_rad` with the start pose the "

@@ -10,7 +10,8 @@ docs/stepping.md says why (a volatile reader gets a reliable writer's messages o
 writer has matched it).
 
 :class:`RecordingEnd` is the recorder's side of /plant/run_end: after the announcement it
-records until no other node publishes on its topics, or a grace period at most; a stop that
+records until no other node publishes on its topics, or a grace period at most (after the
+announcement and after the newest state recorded); a stop that
 comes before the announcement, while the plant is still on the graph, waits for it as long.
 ``PROJECT_TOPICS`` is what a recorder records by default. ``delta_bag.recorder_node`` is the
 adapter; docs/recording.md gives the rules.
@@ -165,8 +166,9 @@ class RecordingEnd:
     Parameters
     ----------
     grace_s
-        How long, at most, the recorder records on after the announcement (or waits for it after
-        a stop) [s].
+        How long, at most, the recorder records on after the announcement, or after the newest
+        state that came in since (a recorder that lagged still receives the run's last steps),
+        or waits for the announcement after a stop [s].
     stay_after_run
         Record on after the announcement until stopped.
 
@@ -188,14 +190,16 @@ class RecordingEnd:
         self.arrived_s = 0.0  # when it arrived
         self.first_state_published_ns: int | None = None  # source timestamp of the first state
         self.last_state_ns: int | None = None  # stamp of the newest state recorded
+        self.last_state_s = 0.0  # when it was recorded
 
-    def state(self, stamp_ns: int | None, published_ns: int) -> None:
+    def state(self, stamp_ns: int | None, published_ns: int, now_s: float = 0.0) -> None:
         """A /joint_states message stamped ``stamp_ns``, published at ``published_ns`` (its
-        source timestamp), was recorded."""
+        source timestamp), was recorded at ``now_s``."""
         if self.first_state_published_ns is None:
             self.first_state_published_ns = published_ns
         if stamp_ns is not None and (self.last_state_ns is None or stamp_ns > self.last_state_ns):
             self.last_state_ns = stamp_ns
+            self.last_state_s = now_s
 
     def foreign(self, end: RunEnd, published_ns: int) -> str:
         """Why the announcement ``end`` published at ``published_ns`` is another plant's, or
@@ -235,12 +239,18 @@ class RecordingEnd:
 
     def over(self, now_s: float, others_publish: Callable[[], bool]) -> bool:
         """Whether to close the bag at ``now_s``: after the announcement (never with
-        ``stay_after_run``), once ``grace_s`` passed since it or else once ``others_publish()``
-        (a node besides the recorder publishes on a recorded topic) is False. ``others_publish``
-        is asked only within the grace period."""
+        ``stay_after_run``), once ``grace_s`` passed since it and since the newest state
+        recorded, or else once ``others_publish()`` (a node besides the recorder publishes on a
+        recorded topic) is False. ``others_publish`` is asked only within the grace period.
+
+        The plant publishes its last state before it announces, so a recorder that keeps up has
+        its newest state before the announcement and closes ``grace_s`` after it at most. One
+        that fell behind (starved of CPU by a realtime run) is still receiving the run's last
+        steps from the publishers' histories: each newer state keeps the bag open for another
+        ``grace_s``, as long as the publishers are there."""
         if self.run_end is None or self.stay_after_run:
             return False
-        if now_s - self.arrived_s >= self.grace_s:
+        if now_s - max(self.arrived_s, self.last_state_s) >= self.grace_s:
             return True
         return not others_publish()
 
