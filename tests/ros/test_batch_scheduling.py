@@ -10,6 +10,8 @@ import time
 
 import pytest
 
+from delta_ros.realtime import NORMAL_THREADS
+
 pytestmark = pytest.mark.ros
 
 
@@ -75,4 +77,26 @@ def test_the_recorder_batches_every_middleware_thread_and_its_own(nodes, tmp_pat
     got = wait_for(settled, 10.0, f"every dds.* thread under SCHED_BATCH: {policies(pid)}")
     assert {"dds.ev.0"} <= set(got) and any(n.startswith("dds.shm.") for n in got), got
     assert os.sched_getscheduler(pid) == os.SCHED_BATCH  # its own (main) thread
+    assert recorder.returncode is None, recorder.log_tail()
+
+
+def test_the_recorder_of_a_realtime_run_takes_sched_fifo_and_keeps_it(nodes, tmp_path):
+    """With ``realtime_priority`` (a realtime bring-up sets it above the trajectory node's) every
+    thread of the recorder runs under SCHED_FIFO, which SCHED_BATCH leaves alone; the threads
+    ``apply_realtime`` leaves under normal scheduling (``NORMAL_THREADS``) are batched."""
+    recorder = nodes.start(
+        "recorder",
+        "delta_bag",
+        "record",
+        ros_args=("-p", f"output:={tmp_path / 'bag'}", "-p", "realtime_priority:=65"),
+    )
+    pid = recorder.popen.pid
+    wait_for(lambda: "recording" in recorder.log_tail(), 60.0, recorder.log_tail())
+    assert "SCHED_FIFO priority 65" in recorder.log_tail(), recorder.log_tail()
+    time.sleep(1.0)  # past the point where the recorder batches (the case above)
+    got = policies(pid)
+    normal = {n for n in got if n.startswith(NORMAL_THREADS)}
+    assert {p for n, ps in got.items() if n not in normal for p in ps} == {os.SCHED_FIFO}, got
+    assert {p for n in normal for p in got[n]} <= {os.SCHED_BATCH}, got
+    assert os.sched_getparam(pid).sched_priority == 65
     assert recorder.returncode is None, recorder.log_tail()

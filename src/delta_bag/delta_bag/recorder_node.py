@@ -66,7 +66,12 @@ from delta_protocol.recorders import LATCHED_TOPICS, PROJECT_TOPICS, RecorderSta
 from delta_ros.lean_spin import serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.realtime import MIDDLEWARE_THREADS, batch_calling_thread
+from delta_ros.realtime import (
+    MIDDLEWARE_THREADS,
+    REALTIME_PARAMETERS,
+    apply_realtime,
+    batch_calling_thread,
+)
 from delta_ros.recording import RECORDER_STATUS_QOS, status_message
 from delta_ros.run import (
     StopFlag,
@@ -144,6 +149,7 @@ RECORDER_PARAMETERS = (
         0.0,
         3600.0,
     ),
+    *REALTIME_PARAMETERS,
 )
 
 
@@ -152,9 +158,8 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__("recorder", **node_options())
-        o = self.options = RecorderOptions.from_parameters(
-            declare_parameters(self, RECORDER_PARAMETERS)
-        )
+        values = declare_parameters(self, RECORDER_PARAMETERS)
+        o = self.options = RecorderOptions.from_parameters(values)
         self.abandoned = False  # a write failed: the file was closed as it was
         self.use_sim_time = sim = bool(self.get_parameter("use_sim_time").value)
         self.end = RecordingEnd(o.run_end_grace_s, o.stay_after_run, time.time_ns())
@@ -182,9 +187,12 @@ class RecorderNode(Node):
             DiagnosticStatus, RECORDER_STATUS_TOPIC, RECORDER_STATUS_QOS
         )
         self._tell()
+        # a realtime run's bring-up asks for SCHED_FIFO above the trajectory node's: starved by
+        # the run's FIFO threads, the recorder's shared-memory port filled (docs/recording.md)
+        scheduling = apply_realtime(values["realtime_priority"], values["lock_memory"])
         self.get_logger().info(
             f"recording {len(self.status.received)} topics to {o.output} "
-            f"(log time: {'/clock' if sim else 'wall clock'})"
+            f"(log time: {'/clock' if sim else 'wall clock'}); {scheduling}"
         )
 
     # -- the graph -------------------------------------------------------------------------

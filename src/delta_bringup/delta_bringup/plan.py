@@ -43,8 +43,10 @@ EXTERNAL_STARTUP_TIMEOUT_S = 600.0
 """How long the plant waits for controllers the user starts by hand (--controller external) [s]."""
 PLANT_PRIORITY = 80
 CONTROLLER_PRIORITY = 70
+RECORDER_PRIORITY = 65
 TRAJECTORY_PRIORITY = 60
-"""SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first."""
+"""SCHED_FIFO priorities of a realtime run (``delta_ros.realtime``): the plant's period first;
+the recorder above the trajectory node, whose look-ahead at the start would starve it."""
 
 
 @dataclass(frozen=True)
@@ -152,7 +154,12 @@ def plan_graph(
     bag_dir = layout.bag_dir(scenario.name, spec.label) if recording else None
     nodes = launch_nodes(run_record, spec, options, layout, bag_dir, live)
     if recording:
-        recorder = {**(node_overrides or {}).get(RECORDER, {}), "run_record": run_record.to_json()}
+        realtime = scenario.mode == "realtime" and options.realtime_scheduling
+        recorder = {
+            **({"realtime_priority": RECORDER_PRIORITY, "lock_memory": True} if realtime else {}),
+            **(node_overrides or {}).get(RECORDER, {}),
+            "run_record": run_record.to_json(),
+        }
         files[layout.params_file(RECORDER)] = {RECORDER: recorder}
     return GraphPlan(
         controller=spec.label,
