@@ -442,8 +442,8 @@ def test_another_plants_announcement_is_recorded_not_followed() -> None:
     line = end.announced(_end(0), 10.0, published_ns=900)  # latched from before our start
     assert "another plant's" in line and "before this recorder started" in line
     assert not end.ended
-    end.state(0, 2_000)  # state 0 of this run, published at 2 us
-    end.state(3_405_000_000, 5_000)
+    end.state(0, 2_000, 10.5)  # state 0 of this run, published at 2 us
+    end.state(3_405_000_000, 5_000, 10.6)
     line = end.announced(_end(0), 11.0, published_ns=1_500)
     assert "before the first state recorded" in line and not end.ended
     line = end.announced(_end(17), 11.5, published_ns=6_000)  # ends at 0.017 s

@@ -66,12 +66,7 @@ from delta_protocol.recorders import LATCHED_TOPICS, PROJECT_TOPICS, RecorderSta
 from delta_ros.lean_spin import serve_ready_services
 from delta_ros.param_spec import ParamSpec
 from delta_ros.params import declare_parameters
-from delta_ros.realtime import (
-    MIDDLEWARE_THREADS,
-    REALTIME_PARAMETERS,
-    apply_realtime,
-    batch_calling_thread,
-)
+from delta_ros.realtime import MIDDLEWARE_THREADS, REALTIME_PARAMETERS, apply_realtime
 from delta_ros.recording import RECORDER_STATUS_QOS, status_message
 from delta_ros.run import (
     StopFlag,
@@ -80,7 +75,6 @@ from delta_ros.run import (
     init_ros,
     node_help,
     node_options,
-    process_options,
     stop_on_signals,
 )
 from delta_ros.run_end import STAY_AFTER_RUN, parse_run_end
@@ -392,9 +386,7 @@ def main(args: list[str] | None = None) -> int:
                 return 2
             # every middleware thread and its own under SCHED_BATCH: woken (the receive thread by
             # every sample), they wait for a free CPU instead of preempting the step's threads
-            batch_middleware_threads(MIDDLEWARE_THREADS)  # (delta_ros.realtime)
-            if process_options().batch_scheduling:
-                batch_calling_thread()
+            batch_middleware_threads(MIDDLEWARE_THREADS, calling_thread=True)
             node.record(stop)
         except OSError as error:  # a full disk, most likely: one line, and a bag that salvages
             node.write_failed(error)

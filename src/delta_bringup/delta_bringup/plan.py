@@ -154,9 +154,8 @@ def plan_graph(
     bag_dir = layout.bag_dir(scenario.name, spec.label) if recording else None
     nodes = launch_nodes(run_record, spec, options, layout, bag_dir, live)
     if recording:
-        realtime = scenario.mode == "realtime" and options.realtime_scheduling
         recorder = {
-            **({"realtime_priority": RECORDER_PRIORITY, "lock_memory": True} if realtime else {}),
+            **_realtime_parameters(RECORDER_PRIORITY, scenario.mode, options),
             **(node_overrides or {}).get(RECORDER, {}),
             "run_record": run_record.to_json(),
         }
@@ -183,6 +182,19 @@ def write_plan_files(plan: GraphPlan) -> None:
             raise ConfigError(
                 f"cannot write the parameter file {path}: {error.strerror or error}"
             ) from None
+
+
+def _realtime_scheduled(mode: str, options: ExecutionOptions) -> bool:
+    """Whether a run in ``mode`` asks for SCHED_FIFO (``ExecutionOptions.realtime_scheduling``)."""
+    return mode == "realtime" and options.realtime_scheduling
+
+
+def _realtime_parameters(priority: int, mode: str, options: ExecutionOptions) -> dict:
+    """A node's ``realtime_priority`` and ``lock_memory`` (``delta_ros.realtime``) for a run in
+    ``mode``: none unless it is scheduled as realtime."""
+    if not _realtime_scheduled(mode, options):
+        return {}
+    return {"realtime_priority": priority, "lock_memory": True}
 
 
 def _effective_options(scenario: Scenario, options: ExecutionOptions | None) -> ExecutionOptions:
@@ -222,13 +234,11 @@ def compose_record(
                 f"controller; {spec.label} is not ours (drop them or run ladrc/pid)"
             )
         params[fqn] = given_parameters(params[fqn])
-    realtime = scenario.mode == "realtime" and options.realtime_scheduling
     priorities = {PLANT: PLANT_PRIORITY, TRAJECTORY: TRAJECTORY_PRIORITY}
     for name in ours_names:
         params[name]["listeners"] = listeners
-        if realtime:
-            priority = priorities.get(name, CONTROLLER_PRIORITY)
-            params[name].update(realtime_priority=priority, lock_memory=True)
+        priority = priorities.get(name, CONTROLLER_PRIORITY)
+        params[name].update(_realtime_parameters(priority, scenario.mode, options))
     params[PLANT]["discovery_s"] = 0.0  # the plant is told of every listener
     if spec.kind == "external":
         params[PLANT].update(startup_timeout_s=EXTERNAL_STARTUP_TIMEOUT_S)
@@ -306,9 +316,7 @@ def launch_nodes(
                 args=node_args,
             )
         )
-    fifo = (
-        CONTROLLER_PRIORITY if record.mode == "realtime" and options.realtime_scheduling else None
-    )
+    fifo = CONTROLLER_PRIORITY if _realtime_scheduled(record.mode, options) else None
     seen: set[tuple[str, ...]] = set()
     for joint, controller in record.controllers.items() if spec.kind == "command" else ():
         if controller.command in seen:

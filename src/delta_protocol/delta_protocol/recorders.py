@@ -192,7 +192,7 @@ class RecordingEnd:
         self.last_state_ns: int | None = None  # stamp of the newest state recorded
         self.last_state_s = 0.0  # when it was recorded
 
-    def state(self, stamp_ns: int | None, published_ns: int, now_s: float = 0.0) -> None:
+    def state(self, stamp_ns: int | None, published_ns: int, now_s: float) -> None:
         """A /joint_states message stamped ``stamp_ns``, published at ``published_ns`` (its
         source timestamp), was recorded at ``now_s``."""
         if self.first_state_published_ns is None:

@@ -122,27 +122,21 @@ def batch_middleware(prefixes: tuple[str, ...] = EVENT_THREADS) -> int:
     """SCHED_BATCH for the middleware threads named ``prefixes...`` (by default the event
     threads) that run under SCHED_OTHER; a realtime process's FIFO threads are left as they are.
     Returns how many threads were changed (0 where the kernel refuses)."""
-    changed = 0
-    for tid in _threads():
-        if not _thread_name(tid).startswith(prefixes):
-            continue
-        try:
-            if os.sched_getscheduler(tid) != os.SCHED_OTHER:
-                continue
-            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
-        except OSError:  # the thread ended meanwhile, or a policy the kernel does not allow
-            continue
-        changed += 1
-    return changed
+    return sum(_batch(tid) for tid in _threads() if _thread_name(tid).startswith(prefixes))
 
 
 def batch_calling_thread() -> bool:
     """SCHED_BATCH for the calling thread if it runs under SCHED_OTHER; whether it changed."""
+    return _batch(0)
+
+
+def _batch(tid: int) -> bool:
+    """SCHED_BATCH for thread ``tid`` (0: the calling one) if it runs under SCHED_OTHER."""
     try:
-        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+        if os.sched_getscheduler(tid) != os.SCHED_OTHER:
             return False
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    except OSError:
+        os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
+    except OSError:  # the thread ended meanwhile, or a policy the kernel does not allow
         return False
     return True
 

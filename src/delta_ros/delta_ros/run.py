@@ -25,7 +25,7 @@ from delta_ros.entry import interrupted
 from delta_ros.execution import ExecutionOptions, ExecutionOptionsError, split_node_arguments
 from delta_ros.lean_spin import POLL_S, spin_lean
 from delta_ros.param_spec import ParamSpec
-from delta_ros.realtime import EVENT_THREADS, batch_middleware
+from delta_ros.realtime import EVENT_THREADS, batch_calling_thread, batch_middleware
 from delta_ros.teardown import end_nodes
 
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
@@ -212,11 +212,15 @@ def freeze_start_up_objects() -> None:
     gc.freeze()
 
 
-def batch_middleware_threads(prefixes: tuple[str, ...] = EVENT_THREADS) -> int:
-    """The middleware threads named ``prefixes...`` (by default the event threads) under
-    SCHED_BATCH (``delta_ros.realtime.batch_middleware``, after start-up, when they all exist),
-    unless ``--batch-scheduling=off``; how many changed."""
-    return batch_middleware(prefixes) if _process_options.batch_scheduling else 0
+def batch_middleware_threads(
+    prefixes: tuple[str, ...] = EVENT_THREADS, calling_thread: bool = False
+) -> int:
+    """The middleware threads named ``prefixes...`` (by default the event threads), and the
+    calling thread if ``calling_thread``, under SCHED_BATCH (``delta_ros.realtime``, after
+    start-up, when they all exist), unless ``--batch-scheduling=off``; how many changed."""
+    if not _process_options.batch_scheduling:
+        return 0
+    return batch_middleware(prefixes) + int(calling_thread and batch_calling_thread())
 
 
 def init_ros(args: list[str] | None) -> None:
